@@ -1,0 +1,296 @@
+//! The validated linkage: what every downstream consumer (the symbolic mechanics in `model-gen`,
+//! the numeric Lagrangian in `tests/`, the runtime) reads. Constructed only by validation, so its
+//! invariants hold: names resolve, the joint tree is rooted at the ground and listed parent
+//! before child, every closure closes a loop, and mobility equals the number of actuated
+//! coordinates.
+
+use crate::expr::Expr;
+use std::collections::BTreeMap;
+
+/// Whether the mechanism moves in the x–y plane (rotations about z) or in space.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Kind {
+    Planar,
+    Spatial,
+}
+
+/// A 3-vector of parameter expressions. Planar specs give two components; z is then zero.
+pub type Vec3 = [Expr; 3];
+
+/// How a parameter gets its value.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ParamKind {
+    /// Folded into generated code as a constant.
+    Fixed { value: f64 },
+    /// A field of the generated `Params` struct, set by the controller within `[min, max]`.
+    Runtime { default: f64, min: f64, max: f64 },
+    /// Defined by an expression over other parameters (evaluated, never a field of its own).
+    Derived { expr: Expr },
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Parameter {
+    pub name: String,
+    pub kind: ParamKind,
+    /// SI unit as written in the spec ("m", "kg", "kg m^2", "rad", "m/s^2"); empty if none given.
+    pub unit: String,
+    pub doc: String,
+}
+
+/// The inertia tensor about the centre of mass, in the body frame.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Inertia {
+    /// Planar specs: the moment about the z axis through the centre of mass.
+    Planar(Expr),
+    /// Spatial specs: `[ixx, iyy, izz, ixy, ixz, iyz]` of the symmetric tensor.
+    Full([Expr; 6]),
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Body {
+    pub name: String,
+    pub mass: Expr,
+    /// Centre of mass in the body frame.
+    pub com: Vec3,
+    pub inertia: Inertia,
+    /// Named points in the body frame (e.g. `tip`), ordered by name.
+    pub points: BTreeMap<String, Vec3>,
+}
+
+/// A body reference: the ground (the fixed world frame) or an index into [`Linkage::bodies`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum BodyRef {
+    Ground,
+    Body(usize),
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum JointType {
+    Revolute,
+    Prismatic,
+}
+
+/// A joint of the kinematic tree. The child frame is
+/// `parent ∘ Trans(origin) ∘ Rot(rotation) ∘ Motion(axis, q)`, where `Motion` is a rotation by
+/// `q` about `axis` (revolute) or a translation by `q` along it (prismatic), `axis` being
+/// expressed in the joint frame (after the fixed rotation).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Joint {
+    pub name: String,
+    /// The generalized coordinate this joint introduces (e.g. `Q1`).
+    pub coordinate: String,
+    pub joint_type: JointType,
+    pub parent: BodyRef,
+    /// Index into [`Linkage::bodies`].
+    pub child: usize,
+    /// Position of the joint in the parent frame.
+    pub origin: Vec3,
+    /// Fixed rotation of the joint frame relative to the parent frame, as roll–pitch–yaw angles
+    /// `[rx, ry, rz]` applied as `Rz(rz) Ry(ry) Rx(rx)`. Planar specs set only `rz` (`angle`).
+    pub rotation: Vec3,
+    /// Unit axis in the joint frame. Planar revolute joints: `[0, 0, 1]`; planar prismatic
+    /// joints: in the x–y plane.
+    pub axis: [f64; 3],
+    pub actuated: bool,
+    /// Allowed coordinate range `[min, max]` (rad or m), if given.
+    pub limits: Option<(f64, f64)>,
+}
+
+/// Default assembly mode of a loop: the sign of the determinant of that loop's passive
+/// constraint Jacobian (∂Φ/∂q_p for the passive coordinates the loop determines) at the
+/// configuration to use. For a 2R dyad the two circle intersections have opposite signs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AssemblyMode {
+    Positive,
+    Negative,
+}
+
+impl AssemblyMode {
+    /// +1.0 or −1.0.
+    pub fn sign(self) -> f64 {
+        match self {
+            AssemblyMode::Positive => 1.0,
+            AssemblyMode::Negative => -1.0,
+        }
+    }
+}
+
+/// A point on a body: the body and the point's position in its frame (resolved from a named
+/// point, or given directly).
+#[derive(Debug, Clone, PartialEq)]
+pub struct BodyPoint {
+    pub body: usize,
+    /// Name of the point on the body, if it was referred to by name.
+    pub point: Option<String>,
+    pub position: Vec3,
+}
+
+/// A loop closure: a cut revolute (planar: 2 equations) or spherical (spatial: 3 equations)
+/// joint pinning point `a` to point `b`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Closure {
+    pub name: String,
+    pub a: BodyPoint,
+    pub b: BodyPoint,
+    pub assembly_mode: AssemblyMode,
+}
+
+/// A point whose position, Jacobian and inverse kinematics the model provides (e.g. the foot).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TaskPoint {
+    pub name: String,
+    pub at: BodyPoint,
+}
+
+/// A sensor mount: an IMU (or other angle sensor) riding on a body, measuring that body's angle
+/// relative to `relative_to` (the ground if `None`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sensor {
+    pub name: String,
+    pub kind: String,
+    pub body: usize,
+    pub relative_to: Option<usize>,
+}
+
+/// A generalized coordinate, in model order (actuated first, then passive, each in spec order).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Coordinate {
+    pub name: String,
+    /// Index into [`Linkage::joints`].
+    pub joint: usize,
+    pub actuated: bool,
+}
+
+/// A validated linkage.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Linkage {
+    pub name: String,
+    pub description: String,
+    /// The spec file as given (relative path), for provenance in generated files.
+    pub source: String,
+    pub kind: Kind,
+    /// Gravity acceleration vector in the world frame.
+    pub gravity: Vec3,
+    /// Parameters in dependency order: a derived parameter comes after everything it refers to.
+    pub parameters: Vec<Parameter>,
+    pub bodies: Vec<Body>,
+    /// Joints in tree order: a joint whose parent is a body comes after the joint that moves it.
+    pub joints: Vec<Joint>,
+    pub closures: Vec<Closure>,
+    pub task_points: Vec<TaskPoint>,
+    pub sensors: Vec<Sensor>,
+}
+
+impl Linkage {
+    /// The coordinates in model order: actuated first, then passive.
+    pub fn coordinates(&self) -> Vec<Coordinate> {
+        let mut out: Vec<Coordinate> = Vec::with_capacity(self.joints.len());
+        for actuated in [true, false] {
+            for (i, j) in self.joints.iter().enumerate() {
+                if j.actuated == actuated {
+                    out.push(Coordinate {
+                        name: j.coordinate.clone(),
+                        joint: i,
+                        actuated,
+                    });
+                }
+            }
+        }
+        out
+    }
+
+    /// Number of actuated coordinates (the mobility, by validation).
+    pub fn actuated_count(&self) -> usize {
+        self.joints.iter().filter(|j| j.actuated).count()
+    }
+
+    /// Number of scalar closure equations: 2 per closure in the plane, 3 in space.
+    pub fn closure_equations(&self) -> usize {
+        let per = match self.kind {
+            Kind::Planar => 2,
+            Kind::Spatial => 3,
+        };
+        per * self.closures.len()
+    }
+
+    /// The joint that moves `body` (its parent joint in the tree).
+    pub fn parent_joint(&self, body: usize) -> Option<usize> {
+        self.joints.iter().position(|j| j.child == body)
+    }
+
+    /// Index of the body called `name`.
+    pub fn body_index(&self, name: &str) -> Option<usize> {
+        self.bodies.iter().position(|b| b.name == name)
+    }
+
+    /// The parameter called `name`.
+    pub fn parameter(&self, name: &str) -> Option<&Parameter> {
+        self.parameters.iter().find(|p| p.name == name)
+    }
+
+    /// Names of the runtime parameters, in spec order.
+    pub fn runtime_parameters(&self) -> Vec<&Parameter> {
+        self.parameters
+            .iter()
+            .filter(|p| matches!(p.kind, ParamKind::Runtime { .. }))
+            .collect()
+    }
+
+    /// Every numeric parameter value (fixed, runtime and derived), with runtime parameters at
+    /// their defaults unless `overrides` sets them. Fails on an unknown override, a runtime value
+    /// outside its range, or a non-finite result.
+    pub fn parameter_values(
+        &self,
+        overrides: &BTreeMap<String, f64>,
+    ) -> Result<BTreeMap<String, f64>, ParamError> {
+        for name in overrides.keys() {
+            match self.parameter(name).map(|p| &p.kind) {
+                None => return Err(ParamError::Unknown(name.clone())),
+                Some(ParamKind::Derived { .. }) => return Err(ParamError::Derived(name.clone())),
+                Some(_) => {}
+            }
+        }
+        let mut values = BTreeMap::new();
+        for p in &self.parameters {
+            let v = match &p.kind {
+                ParamKind::Fixed { value } => overrides.get(&p.name).copied().unwrap_or(*value),
+                ParamKind::Runtime { default, min, max } => {
+                    let v = overrides.get(&p.name).copied().unwrap_or(*default);
+                    if !(v >= *min && v <= *max) {
+                        return Err(ParamError::OutOfRange {
+                            name: p.name.clone(),
+                            value: v,
+                            min: *min,
+                            max: *max,
+                        });
+                    }
+                    v
+                }
+                ParamKind::Derived { expr } => expr.eval(&values),
+            };
+            if !v.is_finite() {
+                return Err(ParamError::NonFinite(p.name.clone()));
+            }
+            values.insert(p.name.clone(), v);
+        }
+        Ok(values)
+    }
+}
+
+/// Why a set of parameter values was refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ParamError {
+    #[error("unknown parameter `{0}`")]
+    Unknown(String),
+    #[error("parameter `{0}` is derived from others and cannot be set")]
+    Derived(String),
+    #[error("parameter `{name}` = {value} is outside its allowed range [{min}, {max}]")]
+    OutOfRange {
+        name: String,
+        value: f64,
+        min: f64,
+        max: f64,
+    },
+    #[error("parameter `{0}` evaluates to a non-finite value")]
+    NonFinite(String),
+}
