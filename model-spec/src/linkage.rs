@@ -35,6 +35,9 @@ pub struct Parameter {
     /// SI unit as written in the spec ("m", "kg", "kg m^2", "rad", "m/s^2"); empty if none given.
     pub unit: String,
     pub doc: String,
+    /// Marked `positive = true` in the spec: validation requires a value (or the whole range of a
+    /// runtime parameter) greater than zero.
+    pub positive: bool,
 }
 
 /// The inertia tensor about the centre of mass, in the body frame.
