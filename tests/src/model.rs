@@ -1,0 +1,376 @@
+//! The linkage turned into numbers: every parameter expression of the spec evaluated once, the
+//! joint tree resolved into parent indices and fixed transforms, the coordinate order fixed
+//! (actuated first, as `Linkage::coordinates`). Everything downstream reads only this.
+
+use crate::error::Error;
+use model_spec::{BodyPoint, BodyRef, Expr, Inertia, JointType, Kind, Linkage, Vec3};
+use nalgebra::{Matrix3, Rotation3, Vector3};
+use std::collections::BTreeMap;
+
+/// A body's mass properties in its own frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BodyInertia {
+    pub name: String,
+    pub mass: f64,
+    pub com: Vector3<f64>,
+    /// Inertia tensor about the centre of mass (planar specs: only `zz` is non-zero).
+    pub inertia: Matrix3<f64>,
+}
+
+/// A joint with its fixed part evaluated.
+#[derive(Debug, Clone, PartialEq)]
+pub struct JointFrame {
+    /// Parent body, `None` for the ground.
+    pub parent: Option<usize>,
+    pub child: usize,
+    pub origin: Vector3<f64>,
+    /// The fixed rotation `Rz(rz) Ry(ry) Rx(rx)`.
+    pub rotation: Matrix3<f64>,
+    /// Unit axis in the joint frame.
+    pub axis: Vector3<f64>,
+    pub prismatic: bool,
+    /// Index of the joint's coordinate in model order.
+    pub coordinate: usize,
+}
+
+/// A point fixed on a body.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PointOnBody {
+    pub body: usize,
+    pub position: Vector3<f64>,
+}
+
+/// A loop closure: point `a` pinned to point `b`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ClosurePoints {
+    pub name: String,
+    pub a: PointOnBody,
+    pub b: PointOnBody,
+    /// +1 or −1: the sign of this loop's passive determinant at the default assembly.
+    pub assembly_sign: f64,
+    /// The passive coordinates (model order) this loop determines, if they could be assigned:
+    /// those on the loop's tree path not already claimed by an earlier loop.
+    pub passive: Vec<usize>,
+}
+
+/// The numeric model of a linkage.
+#[derive(Debug, Clone)]
+pub struct NumericModel {
+    pub name: String,
+    pub kind: Kind,
+    /// Coordinate names in model order.
+    pub coordinates: Vec<String>,
+    pub actuated: usize,
+    /// Joints in tree order (parent before child).
+    pub joints: Vec<JointFrame>,
+    pub bodies: Vec<BodyInertia>,
+    pub closures: Vec<ClosurePoints>,
+    /// Task points by name, in spec order.
+    pub tasks: Vec<(String, PointOnBody)>,
+    pub gravity: Vector3<f64>,
+    /// Every parameter value used.
+    pub parameters: BTreeMap<String, f64>,
+    /// Per coordinate (model order): the spec limits, if any.
+    pub limits: Vec<Option<(f64, f64)>>,
+    /// Per coordinate (model order): whether it is a prismatic coordinate.
+    pub prismatic: Vec<bool>,
+    /// A characteristic length of the mechanism (largest distance in the spec), for ranges
+    /// of prismatic coordinates and for scaling tolerances.
+    pub length_scale: f64,
+}
+
+/// Evaluates an expression and refuses a non-finite result, naming the place.
+fn eval(
+    expr: &Expr,
+    values: &BTreeMap<String, f64>,
+    what: impl Fn() -> String,
+) -> Result<f64, Error> {
+    let v = expr.eval(values);
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(Error::NonFinite { what: what() })
+    }
+}
+
+fn eval3(v: &Vec3, values: &BTreeMap<String, f64>, what: &str) -> Result<Vector3<f64>, Error> {
+    let mut out = Vector3::zeros();
+    for (i, e) in v.iter().enumerate() {
+        out[i] = eval(e, values, || format!("{what}[{i}]"))?;
+    }
+    Ok(out)
+}
+
+impl NumericModel {
+    /// Evaluates the linkage at the parameter defaults, with `overrides` applied (see
+    /// `Linkage::parameter_values`), and checks the tree structure it relies on.
+    pub fn new(
+        linkage: &Linkage,
+        overrides: &BTreeMap<String, f64>,
+    ) -> Result<NumericModel, Error> {
+        let values = linkage.parameter_values(overrides)?;
+        let coords = linkage.coordinates();
+        let mut coordinate_of_joint = vec![usize::MAX; linkage.joints.len()];
+        for (k, c) in coords.iter().enumerate() {
+            if c.joint >= linkage.joints.len() {
+                return Err(Error::Structure(format!(
+                    "coordinate `{}` has no joint",
+                    c.name
+                )));
+            }
+            coordinate_of_joint[c.joint] = k;
+        }
+
+        let mut bodies = Vec::with_capacity(linkage.bodies.len());
+        for b in &linkage.bodies {
+            let mass = eval(&b.mass, &values, || format!("mass of body `{}`", b.name))?;
+            let com = eval3(&b.com, &values, &format!("com of body `{}`", b.name))?;
+            let what = |c: &str| format!("inertia {c} of body `{}`", b.name);
+            let inertia = match &b.inertia {
+                Inertia::Planar(izz) => {
+                    let izz = eval(izz, &values, || what("izz"))?;
+                    Matrix3::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, izz)
+                }
+                Inertia::Full([ixx, iyy, izz, ixy, ixz, iyz]) => {
+                    let ixx = eval(ixx, &values, || what("ixx"))?;
+                    let iyy = eval(iyy, &values, || what("iyy"))?;
+                    let izz = eval(izz, &values, || what("izz"))?;
+                    let ixy = eval(ixy, &values, || what("ixy"))?;
+                    let ixz = eval(ixz, &values, || what("ixz"))?;
+                    let iyz = eval(iyz, &values, || what("iyz"))?;
+                    Matrix3::new(ixx, ixy, ixz, ixy, iyy, iyz, ixz, iyz, izz)
+                }
+            };
+            bodies.push(BodyInertia {
+                name: b.name.clone(),
+                mass,
+                com,
+                inertia,
+            });
+        }
+
+        // Tree order: every body moved by exactly one joint, the parent placed before.
+        let mut placed = vec![false; bodies.len()];
+        let mut joints = Vec::with_capacity(linkage.joints.len());
+        for (ji, j) in linkage.joints.iter().enumerate() {
+            let parent = match j.parent {
+                BodyRef::Ground => None,
+                BodyRef::Body(p) => {
+                    if p >= bodies.len() || !placed[p] {
+                        return Err(Error::Structure(format!(
+                            "joint `{}`: parent body {p} is not placed before it",
+                            j.name
+                        )));
+                    }
+                    Some(p)
+                }
+            };
+            if j.child >= bodies.len() || placed[j.child] {
+                return Err(Error::Structure(format!(
+                    "joint `{}`: child body {} is missing or already moved by another joint",
+                    j.name, j.child
+                )));
+            }
+            placed[j.child] = true;
+            let origin = eval3(&j.origin, &values, &format!("origin of joint `{}`", j.name))?;
+            let rpy = eval3(
+                &j.rotation,
+                &values,
+                &format!("rotation of joint `{}`", j.name),
+            )?;
+            let rotation = *Rotation3::from_axis_angle(&Vector3::z_axis(), rpy[2]).matrix()
+                * *Rotation3::from_axis_angle(&Vector3::y_axis(), rpy[1]).matrix()
+                * *Rotation3::from_axis_angle(&Vector3::x_axis(), rpy[0]).matrix();
+            let axis = Vector3::from(j.axis);
+            let norm = axis.norm();
+            if !(norm.is_finite() && norm > 0.0) {
+                return Err(Error::Structure(format!(
+                    "joint `{}` has a zero axis",
+                    j.name
+                )));
+            }
+            joints.push(JointFrame {
+                parent,
+                child: j.child,
+                origin,
+                rotation,
+                axis: axis / norm,
+                prismatic: j.joint_type == JointType::Prismatic,
+                coordinate: coordinate_of_joint[ji],
+            });
+        }
+        if let Some(b) = placed.iter().position(|p| !p) {
+            return Err(Error::Structure(format!(
+                "body `{}` is moved by no joint",
+                bodies[b].name
+            )));
+        }
+
+        let point = |p: &BodyPoint, what: &str| -> Result<PointOnBody, Error> {
+            if p.body >= bodies.len() {
+                return Err(Error::Structure(format!("{what}: no body {}", p.body)));
+            }
+            Ok(PointOnBody {
+                body: p.body,
+                position: eval3(&p.position, &values, what)?,
+            })
+        };
+        let mut closures = Vec::with_capacity(linkage.closures.len());
+        for c in &linkage.closures {
+            closures.push(ClosurePoints {
+                name: c.name.clone(),
+                a: point(&c.a, &format!("closure `{}` point a", c.name))?,
+                b: point(&c.b, &format!("closure `{}` point b", c.name))?,
+                assembly_sign: c.assembly_mode.sign(),
+                passive: Vec::new(),
+            });
+        }
+        let mut tasks = Vec::with_capacity(linkage.task_points.len());
+        for t in &linkage.task_points {
+            tasks.push((
+                t.name.clone(),
+                point(&t.at, &format!("task point `{}`", t.name))?,
+            ));
+        }
+        let gravity = eval3(&linkage.gravity, &values, "gravity")?;
+
+        let n = coords.len();
+        let mut limits = vec![None; n];
+        let mut prismatic = vec![false; n];
+        for j in &joints {
+            prismatic[j.coordinate] = j.prismatic;
+        }
+        for (k, c) in coords.iter().enumerate() {
+            limits[k] = linkage.joints[c.joint].limits;
+        }
+
+        let mut length_scale: f64 = 0.0;
+        for j in &joints {
+            length_scale = length_scale.max(j.origin.norm());
+        }
+        for b in &bodies {
+            length_scale = length_scale.max(b.com.norm());
+        }
+        for p in closures
+            .iter()
+            .flat_map(|c| [&c.a, &c.b])
+            .chain(tasks.iter().map(|t| &t.1))
+        {
+            length_scale = length_scale.max(p.position.norm());
+        }
+        if length_scale == 0.0 {
+            length_scale = 1.0;
+        }
+
+        let mut model = NumericModel {
+            name: linkage.name.clone(),
+            kind: linkage.kind,
+            coordinates: coords.iter().map(|c| c.name.clone()).collect(),
+            actuated: linkage.actuated_count(),
+            joints,
+            bodies,
+            closures,
+            tasks,
+            gravity,
+            parameters: values,
+            limits,
+            prismatic,
+            length_scale,
+        };
+        let dim = model.dim();
+        if model.n() != model.actuated + dim * model.closures.len() {
+            return Err(Error::Structure(format!(
+                "{} coordinates, {} closure equations and {} actuated coordinates do not balance",
+                model.n(),
+                dim * model.closures.len(),
+                model.actuated
+            )));
+        }
+        model.assign_loop_coordinates();
+        Ok(model)
+    }
+
+    /// Number of coordinates.
+    pub fn n(&self) -> usize {
+        self.coordinates.len()
+    }
+
+    /// Number of actuated coordinates.
+    pub fn na(&self) -> usize {
+        self.actuated
+    }
+
+    /// Number of closure equations.
+    pub fn nc(&self) -> usize {
+        self.dim() * self.closures.len()
+    }
+
+    /// Components of a point kept by closures and task points: 2 (x, y) in the plane, 3 in space.
+    pub fn dim(&self) -> usize {
+        match self.kind {
+            Kind::Planar => 2,
+            Kind::Spatial => 3,
+        }
+    }
+
+    /// Index of a coordinate by name.
+    pub fn coordinate_index(&self, name: &str) -> Option<usize> {
+        self.coordinates.iter().position(|c| c == name)
+    }
+
+    /// Index of a task point by name.
+    pub fn task_index(&self, name: &str) -> Result<usize, Error> {
+        self.tasks
+            .iter()
+            .position(|(n, _)| n == name)
+            .ok_or_else(|| Error::UnknownTask(name.to_string()))
+    }
+
+    /// The coordinates (model order) of the joints between `body` and the ground.
+    fn path_to_ground(&self, body: usize) -> Vec<usize> {
+        let mut out = Vec::new();
+        let mut current = Some(body);
+        while let Some(b) = current {
+            match self.joints.iter().find(|j| j.child == b) {
+                Some(j) => {
+                    out.push(j.coordinate);
+                    current = j.parent;
+                }
+                None => break,
+            }
+        }
+        out
+    }
+
+    /// Assigns each loop the passive coordinates it determines: the passive coordinates on
+    /// the tree path between its two points, minus those claimed by earlier loops, in model
+    /// order. Left empty for every loop when the count does not match the loop's equations
+    /// (then only the whole passive determinant is meaningful).
+    fn assign_loop_coordinates(&mut self) {
+        let dim = self.dim();
+        let mut claimed = vec![false; self.n()];
+        let mut assigned = Vec::with_capacity(self.closures.len());
+        for c in &self.closures {
+            let pa = self.path_to_ground(c.a.body);
+            let pb = self.path_to_ground(c.b.body);
+            let mut mine: Vec<usize> = pa
+                .iter()
+                .filter(|k| !pb.contains(k))
+                .chain(pb.iter().filter(|k| !pa.contains(k)))
+                .copied()
+                .filter(|&k| k >= self.actuated && !claimed[k])
+                .collect();
+            mine.sort_unstable();
+            if mine.len() != dim {
+                return;
+            }
+            for &k in &mine {
+                claimed[k] = true;
+            }
+            assigned.push(mine);
+        }
+        for (c, mine) in self.closures.iter_mut().zip(assigned) {
+            c.passive = mine;
+        }
+    }
+}
