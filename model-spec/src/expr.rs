@@ -7,6 +7,12 @@
 
 use std::collections::BTreeMap;
 
+mod parser;
+
+pub use parser::{
+    ExprError, MAX_DEPTH, NameRef, ParsedExpr, RESERVED_NAMES, parse, parse_with_names,
+};
+
 /// Functions a parameter expression may call.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub enum Func {
@@ -36,6 +42,30 @@ pub enum Expr {
 }
 
 impl Expr {
+    /// Parses a parameter expression (see [`parse`]).
+    pub fn parse(text: &str) -> Result<Expr, ExprError> {
+        parse(text)
+    }
+
+    /// The expression in the spec's own syntax, with the fewest parentheses, such that
+    /// [`Expr::parse`] gives back this very tree (unlike `Display`, which parenthesises fully).
+    pub fn to_source(&self) -> String {
+        let mut out = String::new();
+        parser::write_source(self, &mut out);
+        out
+    }
+
+    /// Depth of the tree (a leaf is 1). The parser accepts at most [`MAX_DEPTH`].
+    pub fn depth(&self) -> usize {
+        match self {
+            Expr::Num(_) | Expr::Pi | Expr::Param(_) => 1,
+            Expr::Neg(a) | Expr::Pow(a, _) | Expr::Call(_, a) => 1 + a.depth(),
+            Expr::Add(a, b) | Expr::Sub(a, b) | Expr::Mul(a, b) | Expr::Div(a, b) => {
+                1 + a.depth().max(b.depth())
+            }
+        }
+    }
+
     /// A literal.
     pub fn num(v: f64) -> Expr {
         Expr::Num(v)

@@ -1,10 +1,111 @@
 //! `model-spec`: the declarative linkage spec. A TOML file describing links (bodies), joints,
 //! masses, inertias, loop closures and parameters is parsed, validated all at once, and turned
 //! into a [`Linkage`]; every problem found is reported with its `file:line:col` and a
-//! rustc-style snippet.
+//! rustc-style snippet. [`to_toml`] writes a linkage back as a spec.
 
+mod diagnostic;
+mod document;
 pub mod expr;
 pub mod linkage;
+mod validate;
+mod writer;
 
-pub use expr::{Expr, Func};
+pub use diagnostic::{Diagnostic, Diagnostics, Related};
+pub use expr::{Expr, ExprError, Func};
 pub use linkage::*;
+pub use writer::to_toml;
+
+use std::path::{Path, PathBuf};
+
+/// Parses and validates a spec. `file` names it in diagnostics and becomes
+/// [`Linkage::source`].
+pub fn parse_str(source: &str, file: &str) -> Result<Linkage, Diagnostics> {
+    let mut problems = diagnostic::Problems::default();
+    let linkage = document::read(source, &mut problems)
+        .and_then(|raw| validate::validate(&raw, &mut problems));
+    match linkage {
+        Some(mut l) if problems.is_empty() => {
+            l.source = file.to_string();
+            Ok(l)
+        }
+        _ => {
+            if problems.is_empty() {
+                // Unreachable by construction (validation only withholds the linkage when it
+                // found a problem), but never report failure without saying why.
+                problems.push(diagnostic::Problem::new(
+                    0..0,
+                    "the spec could not be validated",
+                    "here",
+                ));
+            }
+            Err(problems.into_diagnostics(source, file))
+        }
+    }
+}
+
+/// Why a spec file could not be loaded.
+#[derive(Debug, thiserror::Error)]
+pub enum LoadError {
+    #[error("cannot read `{path}`: {source}")]
+    Io {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{0}")]
+    Invalid(Diagnostics),
+}
+
+impl LoadError {
+    /// For a terminal or a log: every diagnostic rendered, or the I/O error.
+    pub fn render(&self) -> String {
+        match self {
+            LoadError::Io { .. } => format!("error: {self}"),
+            LoadError::Invalid(d) => d.render(),
+        }
+    }
+
+    /// Like [`LoadError::render`], with ANSI colours.
+    pub fn render_styled(&self) -> String {
+        match self {
+            LoadError::Io { .. } => format!("error: {self}"),
+            LoadError::Invalid(d) => d.render_styled(),
+        }
+    }
+
+    /// The diagnostics, when the file was read but is not a valid spec.
+    pub fn diagnostics(&self) -> Option<&Diagnostics> {
+        match self {
+            LoadError::Invalid(d) => Some(d),
+            LoadError::Io { .. } => None,
+        }
+    }
+}
+
+/// Reads and validates the spec at `path`; [`Linkage::source`] is `path` as given.
+pub fn load(path: &Path) -> Result<Linkage, LoadError> {
+    let name = path.to_string_lossy().into_owned();
+    let source = std::fs::read_to_string(path).map_err(|source| LoadError::Io {
+        path: name.clone(),
+        source,
+    })?;
+    parse_str(&source, &name).map_err(LoadError::Invalid)
+}
+
+/// The directory of the specs shipped with this crate.
+pub fn shipped_specs_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("specs")
+}
+
+/// The shipped spec files (`*.toml` in [`shipped_specs_dir`]), sorted.
+pub fn shipped_specs() -> Vec<PathBuf> {
+    let mut out: Vec<PathBuf> = std::fs::read_dir(shipped_specs_dir())
+        .map(|dir| {
+            dir.filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+                .collect()
+        })
+        .unwrap_or_default();
+    out.sort();
+    out
+}

@@ -1,0 +1,300 @@
+//! Diagnostics: one located problem in a spec file, and the collection of all of them that a
+//! failed parse returns. Rendered rustc-style with `annotate-snippets` (a title, the offending
+//! line with a labelled underline, related locations, notes), and in a one-line
+//! `file:line:col: error: message` form for editors and logs.
+
+use annotate_snippets::{AnnotationKind, Group, Level, Renderer, Snippet};
+use std::fmt;
+use std::ops::Range;
+
+/// A secondary location of a diagnostic (e.g. where a duplicated name was first defined).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Related {
+    /// 1-based line.
+    pub line: usize,
+    /// 1-based column, in characters.
+    pub col: usize,
+    pub label: String,
+    /// Byte range in the source.
+    pub span: Range<usize>,
+}
+
+/// One problem in a spec file.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Diagnostic {
+    /// The file as given to the parser.
+    pub file: String,
+    /// 1-based line of the start of `span`.
+    pub line: usize,
+    /// 1-based column of the start of `span`, in characters.
+    pub col: usize,
+    /// One line: what is wrong.
+    pub message: String,
+    /// A short label under the offending text.
+    pub label: String,
+    /// Byte range in the source.
+    pub span: Range<usize>,
+    /// Other locations that explain the problem.
+    pub related: Vec<Related>,
+    /// Further explanation, one line each (rendered as `= note: ...`).
+    pub notes: Vec<String>,
+}
+
+impl Diagnostic {
+    /// `file:line:col: error: message`.
+    pub fn one_line(&self) -> String {
+        format!(
+            "{}:{}:{}: error: {}",
+            self.file, self.line, self.col, self.message
+        )
+    }
+
+    /// Renders this diagnostic against the source it was found in (plain text, no colour).
+    pub fn render(&self, source: &str) -> String {
+        Renderer::plain().render(&[self.group(source)])
+    }
+
+    /// Renders with ANSI colours, for a terminal.
+    pub fn render_styled(&self, source: &str) -> String {
+        Renderer::styled().render(&[self.group(source)])
+    }
+
+    fn group<'a>(&'a self, source: &'a str) -> Group<'a> {
+        let span = clamp(source, &self.span);
+        let mut snippet = Snippet::source(source).path(self.file.as_str()).annotation(
+            AnnotationKind::Primary
+                .span(span)
+                .label(self.label.as_str()),
+        );
+        for r in &self.related {
+            snippet = snippet.annotation(
+                AnnotationKind::Context
+                    .span(clamp(source, &r.span))
+                    .label(r.label.as_str()),
+            );
+        }
+        let mut group = Level::ERROR
+            .primary_title(self.message.as_str())
+            .element(snippet);
+        for note in &self.notes {
+            group = group.element(Level::NOTE.message(note.as_str()));
+        }
+        group
+    }
+}
+
+impl fmt::Display for Diagnostic {
+    /// The one-line form (rendering the snippet needs the source: see [`Diagnostic::render`]).
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.one_line())
+    }
+}
+
+/// Keeps a span inside the source and on character boundaries, so that rendering never panics
+/// whatever span a caller built.
+fn clamp(source: &str, span: &Range<usize>) -> Range<usize> {
+    let fix = |mut i: usize| {
+        i = i.min(source.len());
+        while !source.is_char_boundary(i) {
+            i -= 1;
+        }
+        i
+    };
+    let start = fix(span.start);
+    let end = fix(span.end.max(span.start));
+    start..end
+}
+
+/// Every problem found in one spec file, in file order, with the source text so that the whole
+/// set can be rendered (`Display` renders every diagnostic).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Diagnostics {
+    /// The file as given to the parser.
+    pub file: String,
+    /// The spec text the spans point into.
+    pub source: String,
+    pub items: Vec<Diagnostic>,
+}
+
+impl Diagnostics {
+    pub fn len(&self) -> usize {
+        self.items.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.items.is_empty()
+    }
+
+    pub fn iter(&self) -> std::slice::Iter<'_, Diagnostic> {
+        self.items.iter()
+    }
+
+    /// All diagnostics, rustc-style, plain text, separated by blank lines.
+    pub fn render(&self) -> String {
+        self.render_with(Renderer::plain())
+    }
+
+    /// All diagnostics with ANSI colours, for a terminal.
+    pub fn render_styled(&self) -> String {
+        self.render_with(Renderer::styled())
+    }
+
+    fn render_with(&self, renderer: Renderer) -> String {
+        let groups: Vec<String> = self
+            .items
+            .iter()
+            .map(|d| renderer.render(&[d.group(&self.source)]))
+            .collect();
+        groups.join("\n\n")
+    }
+
+    /// One `file:line:col: error: message` line per diagnostic.
+    pub fn one_line(&self) -> String {
+        let lines: Vec<String> = self.items.iter().map(Diagnostic::one_line).collect();
+        lines.join("\n")
+    }
+
+    /// A one-line summary: `specs/bad.toml: 3 errors`.
+    pub fn summary(&self) -> String {
+        let n = self.items.len();
+        format!("{}: {n} error{}", self.file, if n == 1 { "" } else { "s" })
+    }
+}
+
+impl fmt::Display for Diagnostics {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.render())
+    }
+}
+
+impl std::error::Error for Diagnostics {}
+
+impl<'a> IntoIterator for &'a Diagnostics {
+    type Item = &'a Diagnostic;
+    type IntoIter = std::slice::Iter<'a, Diagnostic>;
+    fn into_iter(self) -> Self::IntoIter {
+        self.items.iter()
+    }
+}
+
+/// A problem as the checks find it: spans only. Turned into a [`Diagnostic`] (with lines and
+/// columns) once all checks have run.
+#[derive(Debug, Clone)]
+pub(crate) struct Problem {
+    pub span: Range<usize>,
+    pub message: String,
+    pub label: String,
+    pub related: Vec<(Range<usize>, String)>,
+    pub notes: Vec<String>,
+}
+
+impl Problem {
+    pub fn new(span: Range<usize>, message: impl Into<String>, label: impl Into<String>) -> Self {
+        Problem {
+            span,
+            message: message.into(),
+            label: label.into(),
+            related: Vec::new(),
+            notes: Vec::new(),
+        }
+    }
+
+    pub fn related(mut self, span: Range<usize>, label: impl Into<String>) -> Self {
+        self.related.push((span, label.into()));
+        self
+    }
+
+    pub fn note(mut self, note: impl Into<String>) -> Self {
+        self.notes.push(note.into());
+        self
+    }
+}
+
+/// The collector every check pushes into.
+#[derive(Debug, Default)]
+pub(crate) struct Problems(pub Vec<Problem>);
+
+impl Problems {
+    pub fn push(&mut self, p: Problem) {
+        self.0.push(p);
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.0.is_empty()
+    }
+
+    /// Locates every problem in `source`, in file order (stable for problems at one place),
+    /// without exact duplicates.
+    pub fn into_diagnostics(self, source: &str, file: &str) -> Diagnostics {
+        let index = LineIndex::new(source);
+        let mut problems = self.0;
+        problems.sort_by_key(|p| (p.span.start, p.span.end));
+        let mut items: Vec<Diagnostic> = Vec::with_capacity(problems.len());
+        for p in problems {
+            let span = clamp(source, &p.span);
+            let (line, col) = index.locate(source, span.start);
+            let related = p
+                .related
+                .into_iter()
+                .map(|(s, label)| {
+                    let s = clamp(source, &s);
+                    let (line, col) = index.locate(source, s.start);
+                    Related {
+                        line,
+                        col,
+                        label,
+                        span: s,
+                    }
+                })
+                .collect();
+            let d = Diagnostic {
+                file: file.to_string(),
+                line,
+                col,
+                message: p.message,
+                label: p.label,
+                span,
+                related,
+                notes: p.notes,
+            };
+            if !items.contains(&d) {
+                items.push(d);
+            }
+        }
+        Diagnostics {
+            file: file.to_string(),
+            source: source.to_string(),
+            items,
+        }
+    }
+}
+
+/// Byte offsets of line starts, to turn an offset into a 1-based line and column.
+struct LineIndex {
+    starts: Vec<usize>,
+}
+
+impl LineIndex {
+    fn new(source: &str) -> Self {
+        let mut starts = vec![0];
+        starts.extend(source.match_indices('\n').map(|(i, _)| i + 1));
+        LineIndex { starts }
+    }
+
+    /// Line and column (1-based, column in characters) of byte `offset`. An offset at the very
+    /// end of a file that ends with a newline is reported on the last line, as the renderer
+    /// shows it.
+    fn locate(&self, source: &str, offset: usize) -> (usize, usize) {
+        let mut offset = offset.min(source.len());
+        if offset == source.len() && offset > 0 && source.ends_with('\n') {
+            offset -= 1;
+        }
+        let line = match self.starts.binary_search(&offset) {
+            Ok(i) => i,
+            Err(i) => i - 1,
+        };
+        let start = self.starts[line];
+        let col = source[start..offset].chars().count() + 1;
+        (line + 1, col)
+    }
+}

@@ -1,0 +1,211 @@
+//! Validation: from the raw spec (as written) to the [`Linkage`] (what it means), checking every
+//! rule of the spec format and collecting every violation. The checks run in dependency order
+//! (parameters, then what refers to them; bodies, then joints, then the tree, then what hangs
+//! on it), each working on whatever the earlier ones could make sense of, so one mistake is
+//! reported once rather than as a cascade.
+
+mod attach;
+mod bodies;
+pub(crate) mod inertia;
+mod joints;
+mod names;
+mod params;
+mod tree;
+
+use crate::diagnostic::{Problem, Problems};
+use crate::document::{Num, RawSpec, Span, Vector};
+use crate::expr::Expr;
+use crate::linkage::{Kind, Linkage, Vec3};
+use names::check_identifier;
+use params::ParamEnv;
+
+/// What the checks share: the spec kind (if it is valid) and the parameter environment.
+pub(crate) struct Cx {
+    pub kind: Option<Kind>,
+    pub env: ParamEnv,
+}
+
+fn zero() -> Vec3 {
+    [Expr::Num(0.0), Expr::Num(0.0), Expr::Num(0.0)]
+}
+
+impl Cx {
+    /// Components of a vector for this kind: planar 2 (`[x, y]`), spatial 3.
+    fn components(&self) -> Option<(usize, &'static str)> {
+        self.kind.map(|k| match k {
+            Kind::Planar => (2, "a planar spec takes [x, y]"),
+            Kind::Spatial => (3, "a spatial spec takes [x, y, z]"),
+        })
+    }
+
+    /// A scalar: its expression and its value at the defaults (if computable).
+    fn scalar(&self, num: &Num, what: &str, problems: &mut Problems) -> (Expr, Option<f64>) {
+        let v = self.env.evaluate(num, what, problems);
+        (num.expr.clone(), v)
+    }
+
+    /// A point or direction of the spec's dimension, as a `Vec3` (planar: z = 0), with its
+    /// values at the defaults when computable.
+    fn vector(&self, v: &Vector, what: &str, problems: &mut Problems) -> (Vec3, Option<[f64; 3]>) {
+        let mut ok = true;
+        if let Some((n, hint)) = self.components()
+            && v.items.len() != n
+        {
+            problems.push(Problem::new(
+                v.span.clone(),
+                format!(
+                    "{what} has {} component{}, expected {n}",
+                    v.items.len(),
+                    if v.items.len() == 1 { "" } else { "s" }
+                ),
+                hint,
+            ));
+            ok = false;
+        }
+        let mut exprs = zero();
+        let mut values = [0.0; 3];
+        for (i, item) in v.items.iter().enumerate() {
+            let (e, val) = self.scalar(item, what, problems);
+            if i < 3 {
+                exprs[i] = e;
+                match val {
+                    Some(x) => values[i] = x,
+                    None => ok = false,
+                }
+            }
+        }
+        (exprs, ok.then_some(values))
+    }
+
+    fn vector_or_zero(
+        &self,
+        v: Option<&Vector>,
+        what: &str,
+        problems: &mut Problems,
+    ) -> (Vec3, Option<[f64; 3]>) {
+        match v {
+            Some(v) => self.vector(v, what, problems),
+            None => (zero(), Some([0.0; 3])),
+        }
+    }
+}
+
+/// Checks `raw` and builds the linkage, or reports why not (every reason in `problems`).
+pub(crate) fn validate(raw: &RawSpec, problems: &mut Problems) -> Option<Linkage> {
+    let (parameters, env) = params::check(&raw.parameters, problems);
+    let kind = raw
+        .model
+        .as_ref()
+        .and_then(|m| m.kind.as_ref().map(|k| k.value));
+    let cx = Cx { kind, env };
+
+    let mut name = String::new();
+    let mut description = String::new();
+    let mut gravity = zero();
+    let mut model_span: Span = 0..0;
+    if let Some(m) = &raw.model {
+        model_span = m.header.clone();
+        if let Some(n) = &m.name {
+            model_span = n.span.clone();
+            check_identifier(n, "model name", problems);
+            name = n.value.clone();
+        }
+        description = m
+            .description
+            .as_ref()
+            .map(|d| d.value.clone())
+            .unwrap_or_default();
+        gravity = cx
+            .vector_or_zero(m.gravity.as_ref(), "`gravity`", problems)
+            .0;
+    }
+
+    let (bodies, index) = bodies::check(&cx, &raw.bodies, problems);
+    if raw.bodies.is_empty() {
+        problems.push(Problem::new(
+            model_span.clone(),
+            "the spec has no bodies",
+            "a mechanism needs at least one [[bodies]] entry",
+        ));
+    }
+    let joints = joints::check(&cx, &raw.joints, &index, problems);
+    let tree = tree::check(&index.nodes, &joints.edges, problems);
+    let closures = attach::closures(&cx, &raw.closures, &index, &tree, problems);
+    let task_points = attach::task_points(&cx, &raw.task_points, &index, problems);
+    let sensors = attach::sensors(&raw.sensors, &index, problems);
+
+    if let Some(kind) = kind {
+        mobility(kind, &joints.joints, closures.len(), &model_span, problems);
+    }
+
+    if !problems.is_empty() {
+        return None;
+    }
+    let kind = kind?;
+    let mut ordered = Vec::with_capacity(joints.joints.len());
+    for &j in &tree.order {
+        ordered.push(joints.joints[j].clone());
+    }
+    Some(Linkage {
+        name,
+        description,
+        source: String::new(),
+        kind,
+        gravity,
+        parameters,
+        bodies,
+        joints: ordered,
+        closures,
+        task_points,
+        sensors,
+    })
+}
+
+/// Mobility (coordinates − closure equations) must equal the number of actuated coordinates:
+/// each degree of freedom is driven by exactly one actuator, and nothing is over-constrained.
+fn mobility(
+    kind: Kind,
+    joints: &[crate::linkage::Joint],
+    closures: usize,
+    at: &Span,
+    problems: &mut Problems,
+) {
+    let per = match kind {
+        Kind::Planar => 2,
+        Kind::Spatial => 3,
+    };
+    let coordinates = joints.len() as i64;
+    let equations = (per * closures) as i64;
+    let mobility = coordinates - equations;
+    let actuated: Vec<&str> = joints
+        .iter()
+        .filter(|j| j.actuated)
+        .map(|j| j.coordinate.as_str())
+        .collect();
+    if mobility == actuated.len() as i64 {
+        return;
+    }
+    let kind_word = match kind {
+        Kind::Planar => "planar",
+        Kind::Spatial => "spatial",
+    };
+    problems.push(
+        Problem::new(
+            at.clone(),
+            format!(
+                "mobility is {mobility} but {} coordinate{} actuated",
+                actuated.len(),
+                if actuated.len() == 1 { " is" } else { "s are" }
+            ),
+            format!("this mechanism has {mobility} degree(s) of freedom"),
+        )
+        .note(format!(
+            "mobility = {coordinates} coordinates − {equations} closure equations ({per} per {kind_word} closure)"
+        ))
+        .note(if actuated.is_empty() {
+            "no joint has `actuated = true`".to_string()
+        } else {
+            format!("actuated: {}", actuated.join(", "))
+        }),
+    );
+}

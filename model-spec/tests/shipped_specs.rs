@@ -1,0 +1,284 @@
+//! The shipped specs: each loads, validates, round-trips through `to_toml`, and has the
+//! coordinates, counts and values the mechanism calls for.
+
+use model_spec::{
+    BodyRef, Expr, Inertia, JointType, Kind, Linkage, ParamKind, load, parse_str, shipped_specs,
+    shipped_specs_dir, to_toml,
+};
+use std::collections::BTreeMap;
+
+fn spec(name: &str) -> Linkage {
+    let path = shipped_specs_dir().join(format!("{name}.toml"));
+    match load(&path) {
+        Ok(l) => l,
+        Err(e) => panic!("{}", e.render()),
+    }
+}
+
+fn coordinates(l: &Linkage) -> Vec<String> {
+    l.coordinates().into_iter().map(|c| c.name).collect()
+}
+
+#[test]
+fn the_shipped_set_is_the_expected_one() {
+    let names: Vec<String> = shipped_specs()
+        .iter()
+        .map(|p| p.file_stem().unwrap().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(
+        names,
+        [
+            "double_pendulum",
+            "four_bar",
+            "knee_5bar",
+            "knee_5bar_leg",
+            "serial_chain_7",
+            "slider_crank",
+            "spatial_arm"
+        ]
+    );
+}
+
+#[test]
+fn every_shipped_spec_loads_and_round_trips() {
+    for path in shipped_specs() {
+        let linkage = load(&path).unwrap_or_else(|e| panic!("{}", e.render()));
+        assert_eq!(linkage.source, path.to_string_lossy());
+        let written = to_toml(&linkage);
+        let file = path.to_string_lossy();
+        let again = parse_str(&written, &file)
+            .unwrap_or_else(|d| panic!("written-back spec of {file} invalid:\n{d}\n{written}"));
+        assert_eq!(again, linkage, "{file} does not round-trip:\n{written}");
+        // Writing is deterministic and a fixed point.
+        assert_eq!(to_toml(&again), written);
+        // Invariants the Linkage documents.
+        assert_eq!(
+            linkage.joints.len() - linkage.closure_equations(),
+            linkage.actuated_count(),
+            "{file}: mobility"
+        );
+        for (i, j) in linkage.joints.iter().enumerate() {
+            if let BodyRef::Body(p) = j.parent {
+                let pj = linkage.parent_joint(p).unwrap();
+                assert!(pj < i, "{file}: joint {} before its parent's joint", j.name);
+            }
+            let n = j.axis.iter().map(|a| a * a).sum::<f64>().sqrt();
+            assert!(
+                (n - 1.0).abs() < 1e-12,
+                "{file}: axis of {} not unit",
+                j.name
+            );
+        }
+        let mut seen = Vec::new();
+        for p in &linkage.parameters {
+            if let ParamKind::Derived { expr } = &p.kind {
+                for r in expr.references() {
+                    assert!(seen.contains(&r), "{file}: {} before {r}", p.name);
+                }
+            }
+            seen.push(p.name.clone());
+        }
+        let values = linkage
+            .parameter_values(&BTreeMap::new())
+            .unwrap_or_else(|e| panic!("{file}: {e}"));
+        for b in &linkage.bodies {
+            assert!(b.mass.eval(&values) > 0.0, "{file}: mass of {}", b.name);
+        }
+    }
+}
+
+#[test]
+fn knee_5bar_matches_the_paper() {
+    let l = spec("knee_5bar");
+    assert_eq!(l.name, "knee_5bar");
+    assert_eq!(l.kind, Kind::Planar);
+    assert_eq!(coordinates(&l), ["Q1", "Q2", "Q3", "Q4"]);
+    assert_eq!(l.actuated_count(), 2);
+    assert_eq!(l.closures.len(), 1);
+    assert_eq!(l.bodies.len(), 4);
+    assert_eq!(l.gravity[1], Expr::Neg(Box::new(Expr::Param("g".into()))));
+    let v = l.parameter_values(&BTreeMap::new()).unwrap();
+    let table3 = [
+        ("m1", 0.06877),
+        ("m2", 0.05575),
+        ("m3", 0.06877),
+        ("m4", 0.04765),
+        ("L1", 0.6119),
+        ("L2", 0.4679),
+        ("L3", 0.6119),
+        ("L4", 0.3419),
+        ("lc1", 0.306),
+        ("lc2", 0.2339),
+        ("lc3", 0.306),
+        ("lc4", 0.1709),
+        ("J1", 0.30522e-2),
+        ("J2", 0.15516e-2),
+        ("J3", 0.30522e-2),
+        ("J4", 0.074428e-2),
+        ("g", 9.81),
+    ];
+    for (name, want) in table3 {
+        assert!((v[name] - want).abs() < 1e-12, "{name} = {}", v[name]);
+        assert!(l.parameter(name).unwrap().positive, "{name} positive");
+    }
+    assert!(v.contains_key("L5"));
+    // Q3 rides on link1's tip, Q4 on link2's tip; Q2 sits at (L5, 0).
+    let q2 = &l.joints[1];
+    assert_eq!(q2.origin[0], Expr::Param("L5".into()));
+    let q3 = &l.joints[2];
+    assert_eq!(q3.parent, BodyRef::Body(l.body_index("link1").unwrap()));
+    assert_eq!(q3.origin[0], Expr::Param("L1".into()));
+    assert!(!q3.actuated);
+    let foot = &l.closures[0];
+    assert_eq!(l.bodies[foot.a.body].name, "link3");
+    assert_eq!(l.bodies[foot.b.body].name, "link4");
+    assert_eq!(l.task_points[0].name, "foot");
+    let sensors: Vec<(&str, &str, Option<&str>)> = l
+        .sensors
+        .iter()
+        .map(|s| {
+            (
+                s.name.as_str(),
+                l.bodies[s.body].name.as_str(),
+                s.relative_to.map(|r| l.bodies[r].name.as_str()),
+            )
+        })
+        .collect();
+    assert_eq!(
+        sensors,
+        [
+            ("imu_L3", "link3", Some("link1")),
+            ("imu_L4", "link4", Some("link2"))
+        ]
+    );
+    for b in &l.bodies {
+        assert!(matches!(b.inertia, Inertia::Planar(_)));
+        assert_eq!(b.points.len(), 1);
+    }
+}
+
+#[test]
+fn knee_5bar_leg_adds_the_leg_loop() {
+    let l = spec("knee_5bar_leg");
+    assert_eq!(coordinates(&l), ["Q1", "Q2", "Q3", "Q4", "rho1", "rho2"]);
+    assert_eq!(l.closures.len(), 2);
+    assert_eq!(l.closure_equations(), 4);
+    let runtime: Vec<&str> = l
+        .runtime_parameters()
+        .iter()
+        .map(|p| p.name.as_str())
+        .collect();
+    assert_eq!(
+        runtime,
+        [
+            "x",
+            "hip_y",
+            "thigh_length",
+            "shank_length",
+            "thigh_mass",
+            "shank_mass",
+            "thigh_com",
+            "shank_com",
+            "thigh_inertia",
+            "shank_inertia"
+        ]
+    );
+    let names: Vec<&str> = l.parameters.iter().map(|p| p.name.as_str()).collect();
+    let l6 = names.iter().position(|n| *n == "L6").unwrap();
+    let hip_x = names.iter().position(|n| *n == "hip_x").unwrap();
+    assert!(l6 < hip_x);
+    let v = l.parameter_values(&BTreeMap::new()).unwrap();
+    assert!((v["hip_x"] - (0.30 + 0.4165 + 0.4845)).abs() < 1e-12);
+    // Every runtime range covers 1.40–1.90 m patients (Drillis & Contini: thigh 0.245 H,
+    // shank to the heel 0.285 H).
+    for (name, lo, hi) in [
+        ("thigh_length", 0.245 * 1.40, 0.245 * 1.90),
+        ("shank_length", 0.285 * 1.40, 0.285 * 1.90),
+    ] {
+        let ParamKind::Runtime { min, max, .. } = l.parameter(name).unwrap().kind else {
+            panic!("{name} not runtime");
+        };
+        assert!(min <= lo && hi <= max, "{name} range [{min}, {max}]");
+    }
+    let rho1 = l.joints.iter().find(|j| j.coordinate == "rho1").unwrap();
+    assert_eq!(rho1.parent, BodyRef::Ground);
+    assert_eq!(rho1.origin[0], Expr::Param("hip_x".into()));
+    assert_eq!(rho1.origin[1], Expr::Param("hip_y".into()));
+    let heel = l.closures.iter().find(|c| c.name == "heel").unwrap();
+    assert_eq!(l.bodies[heel.a.body].name, "shank");
+    assert_eq!(heel.a.point.as_deref(), Some("heel"));
+    assert_eq!(l.bodies[heel.b.body].name, "link3");
+    let tps: Vec<&str> = l.task_points.iter().map(|t| t.name.as_str()).collect();
+    assert_eq!(tps, ["foot", "knee"]);
+    // The device part is the same as knee_5bar.
+    let device = spec("knee_5bar");
+    assert_eq!(&l.bodies[..4], &device.bodies[..]);
+    assert_eq!(&l.joints[..4], &device.joints[..]);
+}
+
+#[test]
+fn generality_specs_have_the_expected_structure() {
+    let dp = spec("double_pendulum");
+    assert_eq!(coordinates(&dp), ["q1", "q2"]);
+    assert_eq!((dp.actuated_count(), dp.closures.len()), (2, 0));
+
+    let fb = spec("four_bar");
+    assert_eq!(coordinates(&fb), ["theta", "phi", "psi"]);
+    assert_eq!((fb.actuated_count(), fb.closures.len()), (1, 1));
+    let v = fb.parameter_values(&BTreeMap::new()).unwrap();
+    let mut lens = [v["a"], v["b"], v["c"], v["d"]];
+    lens.sort_by(f64::total_cmp);
+    assert!(lens[0] + lens[3] <= lens[1] + lens[2], "Grashof");
+    assert_eq!(lens[0], v["a"], "the crank is the shortest link");
+
+    let sc = spec("slider_crank");
+    assert_eq!(coordinates(&sc), ["theta", "phi", "s"]);
+    let s = sc.joints.iter().find(|j| j.coordinate == "s").unwrap();
+    assert_eq!(s.joint_type, JointType::Prismatic);
+    assert_eq!(s.axis, [1.0, 0.0, 0.0]);
+    assert_eq!(s.parent, BodyRef::Ground);
+
+    let chain = spec("serial_chain_7");
+    assert_eq!(
+        coordinates(&chain),
+        ["q1", "q2", "q3", "q4", "q5", "q6", "q7"]
+    );
+    assert_eq!(chain.actuated_count(), 7);
+    let v = chain.parameter_values(&BTreeMap::new()).unwrap();
+    let lengths: Vec<f64> = (1..=7).map(|i| v[&format!("L{i}")]).collect();
+    assert!(
+        lengths.windows(2).all(|w| w[0] != w[1]),
+        "different lengths"
+    );
+
+    let arm = spec("spatial_arm");
+    assert_eq!(arm.kind, Kind::Spatial);
+    assert_eq!(coordinates(&arm), ["q1", "q2", "q3"]);
+    let axes: Vec<[f64; 3]> = arm.joints.iter().map(|j| j.axis).collect();
+    assert_eq!(axes[2], [1.0 / 3.0, 2.0 / 3.0, 2.0 / 3.0]);
+    let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    for (i, j) in [(0, 2), (1, 2)] {
+        let d = dot(axes[i], axes[j]).abs();
+        assert!(
+            d > 1e-3 && d < 1.0 - 1e-3,
+            "axes {i}, {j}: neither parallel nor orthogonal"
+        );
+    }
+    for b in &arm.bodies {
+        let Inertia::Full(c) = &b.inertia else {
+            panic!("planar inertia in a spatial spec")
+        };
+        assert!(
+            c[3..].iter().any(|e| !e.is_zero()),
+            "{}: products of inertia",
+            b.name
+        );
+    }
+    for l in [&dp, &fb, &sc, &chain, &arm] {
+        assert!(
+            l.task_points.iter().any(|t| t.name == "tip"),
+            "{}: task point `tip`",
+            l.name
+        );
+    }
+}
