@@ -135,8 +135,12 @@ pub(crate) fn brake(
 ) -> Option<QuinticSegment> {
     let [p0, v0, a0] = state;
     let segment = |t: f64| QuinticSegment::new(t0, t, state, p0 + v0 * t / 2.0 + a0 * t * t / 12.0);
+    // Braking from ṡ0 with s̈0 = 0 peaks at 1.5 ṡ0 / T in deceleration: start the search at half
+    // the duration that needs, so that few steps reach the first feasible one.
+    let first = path.at(p0).d_ds;
+    let joint_speed = (first[0] * v0).abs().max((first[1] * v0).abs());
+    let mut t = (0.75 * joint_speed / limits.acceleration).max(1e-3);
     let mut infeasible = None;
-    let mut t = 1e-3;
     loop {
         if t > max_duration {
             return None;
@@ -148,7 +152,7 @@ pub(crate) fn brake(
         t *= 1.2;
     }
     if let Some(mut lo) = infeasible {
-        for _ in 0..40 {
+        while t - lo > 1e-6 * t {
             let mid = 0.5 * (lo + t);
             if segment(mid).within(path, limits) {
                 t = mid;
@@ -162,7 +166,7 @@ pub(crate) fn brake(
 
 /// The maximum of a non-negative function on [0, 1].
 fn peak(f: impl Fn(f64) -> f64) -> f64 {
-    const N: usize = 256;
+    const N: usize = 128;
     let samples: Vec<f64> = (0..=N).map(|i| f(i as f64 / N as f64)).collect();
     let mut best = samples.iter().copied().fold(0.0, f64::max);
     for i in 0..=N {
