@@ -60,16 +60,31 @@ impl Diagnostic {
     }
 
     fn group<'a>(&'a self, source: &'a str) -> Group<'a> {
-        let span = clamp(source, &self.span);
-        let mut snippet = Snippet::source(source).path(self.file.as_str()).annotation(
-            AnnotationKind::Primary
-                .span(span)
-                .label(self.label.as_str()),
-        );
-        for r in &self.related {
+        // Hand the renderer only the lines the annotations touch, so that rendering many
+        // diagnostics of a large file stays linear in what is shown.
+        let spans: Vec<Range<usize>> = std::iter::once(&self.span)
+            .chain(self.related.iter().map(|r| &r.span))
+            .map(|s| clamp(source, s))
+            .collect();
+        let first = spans.iter().map(|s| s.start).min().unwrap_or(0);
+        let last = spans.iter().map(|s| s.end).max().unwrap_or(0);
+        let from = source[..first].rfind('\n').map_or(0, |i| i + 1);
+        let to = source[last..].find('\n').map_or(source.len(), |i| last + i);
+        let excerpt = &source[from..to];
+        let line_start = source[..from].matches('\n').count() + 1;
+        let local = |s: &Range<usize>| s.start - from..s.end.min(to) - from;
+        let mut snippet = Snippet::source(excerpt)
+            .line_start(line_start)
+            .path(self.file.as_str())
+            .annotation(
+                AnnotationKind::Primary
+                    .span(local(&spans[0]))
+                    .label(self.label.as_str()),
+            );
+        for (r, span) in self.related.iter().zip(&spans[1..]) {
             snippet = snippet.annotation(
                 AnnotationKind::Context
-                    .span(clamp(source, &r.span))
+                    .span(local(span))
                     .label(r.label.as_str()),
             );
         }
@@ -230,7 +245,12 @@ impl Problems {
         let mut problems = self.0;
         problems.sort_by_key(|p| (p.span.start, p.span.end));
         let mut items: Vec<Diagnostic> = Vec::with_capacity(problems.len());
+        let mut seen: std::collections::HashSet<(usize, usize, String, String)> =
+            std::collections::HashSet::new();
         for p in problems {
+            if !seen.insert((p.span.start, p.span.end, p.message.clone(), p.label.clone())) {
+                continue;
+            }
             let span = clamp(source, &p.span);
             let (line, col) = index.locate(source, span.start);
             let related = p
@@ -242,7 +262,7 @@ impl Problems {
                     Related {
                         line,
                         col,
-                        label,
+                        label: single_line(&label),
                         span: s,
                     }
                 })
@@ -251,15 +271,13 @@ impl Problems {
                 file: file.to_string(),
                 line,
                 col,
-                message: p.message,
-                label: p.label,
+                message: single_line(&p.message),
+                label: single_line(&p.label),
                 span,
                 related,
-                notes: p.notes,
+                notes: p.notes.iter().map(|n| single_line(n)).collect(),
             };
-            if !items.contains(&d) {
-                items.push(d);
-            }
+            items.push(d);
         }
         Diagnostics {
             file: file.to_string(),
@@ -269,16 +287,43 @@ impl Problems {
     }
 }
 
+/// Messages quote names and values from the file, which may hold newlines or other control
+/// characters: escape those so that every message stays on one line.
+fn single_line(s: &str) -> String {
+    if !s.chars().any(char::is_control) {
+        return s.to_string();
+    }
+    s.chars()
+        .map(|c| {
+            if c.is_control() {
+                c.escape_debug().to_string()
+            } else {
+                c.to_string()
+            }
+        })
+        .collect()
+}
+
 /// Byte offsets of line starts, to turn an offset into a 1-based line and column.
 struct LineIndex {
     starts: Vec<usize>,
+    /// Whether each line is pure ASCII (its columns are then byte differences).
+    ascii: Vec<bool>,
 }
 
 impl LineIndex {
     fn new(source: &str) -> Self {
         let mut starts = vec![0];
         starts.extend(source.match_indices('\n').map(|(i, _)| i + 1));
-        LineIndex { starts }
+        let ascii = starts
+            .iter()
+            .enumerate()
+            .map(|(i, &s)| {
+                let e = starts.get(i + 1).copied().unwrap_or(source.len());
+                source.as_bytes()[s..e].is_ascii()
+            })
+            .collect();
+        LineIndex { starts, ascii }
     }
 
     /// Line and column (1-based, column in characters) of byte `offset`. An offset at the very
@@ -294,7 +339,11 @@ impl LineIndex {
             Err(i) => i - 1,
         };
         let start = self.starts[line];
-        let col = source[start..offset].chars().count() + 1;
+        let col = if self.ascii[line] {
+            offset - start + 1
+        } else {
+            source[start..offset].chars().count() + 1
+        };
         (line + 1, col)
     }
 }

@@ -173,6 +173,48 @@ pub(crate) struct RawSpec {
     pub sensors: Vec<RawSensor>,
 }
 
+/// Every key the format knows, in any table: a key outside this set is a misspelling.
+const ALL_KEYS: &[&str] = &[
+    "model",
+    "parameters",
+    "bodies",
+    "joints",
+    "closures",
+    "task_points",
+    "sensors",
+    "name",
+    "description",
+    "kind",
+    "gravity",
+    "value",
+    "expr",
+    "range",
+    "unit",
+    "doc",
+    "positive",
+    "mass",
+    "com",
+    "inertia",
+    "points",
+    "coordinate",
+    "type",
+    "parent",
+    "child",
+    "origin",
+    "angle",
+    "rpy",
+    "axis",
+    "actuated",
+    "limits",
+    "a",
+    "b",
+    "assembly_mode",
+    "body",
+    "point",
+    "position",
+    "relative_to",
+];
+
 /// Most TOML syntax errors reported for one file: after a real syntax error the parser's
 /// recovery mostly repeats itself.
 const MAX_SYNTAX_ERRORS: usize = 10;
@@ -330,8 +372,14 @@ pub(crate) fn closest<'c>(
     candidates: impl IntoIterator<Item = &'c str>,
 ) -> Option<&'c str> {
     let limit = (word.chars().count() / 3).clamp(1, 3);
+    // Bounded work on pathological specs (thousands of names): suggestions are a courtesy.
+    if word.len() > 64 {
+        return None;
+    }
     candidates
         .into_iter()
+        .take(1000)
+        .filter(|c| c.len() <= 64)
         .map(|c| (edit_distance(word, c), c))
         .filter(|(d, _)| *d <= limit)
         .min_by_key(|(d, _)| *d)
@@ -394,6 +442,15 @@ impl<'t, 'i> Table<'t, 'i> {
     }
 
     fn missing(&self, key: &str, problems: &mut Problems) {
+        // A misspelt key (`mas = ...`) is reported as unknown, with "did you mean `mass`?";
+        // saying that `mass` is missing as well would tell the same thing twice.
+        let misspelt = self.table.iter().any(|(k, _)| {
+            let k: &str = k.get_ref();
+            k != key && !ALL_KEYS.contains(&k) && closest(k, [key]).is_some()
+        });
+        if misspelt {
+            return;
+        }
         problems.push(Problem::new(
             self.header.clone(),
             format!("missing `{key}` in {}", self.what),

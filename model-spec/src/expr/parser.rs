@@ -524,15 +524,17 @@ impl Parser {
 
     /// After an opening parenthesis at `open`: `sum ")"`.
     fn parenthesised(&mut self, open: Range<usize>) -> Result<Node, ExprError> {
-        self.enter(open.clone())?;
+        // `sum` counts this level of nesting.
         let inner = self.sum()?;
-        self.leave();
         let close = self.bump();
         if close.kind != Tok::RParen {
             return Err(ExprError {
-                message: "unclosed `(`".into(),
-                label: format!("expected `)`, found {}", close.kind.describe()),
-                span: close.span,
+                message: format!(
+                    "unclosed `(`: expected `)`, found {}",
+                    close.kind.describe()
+                ),
+                label: "this `(` is never closed".into(),
+                span: open,
             });
         }
         Ok(inner)

@@ -98,6 +98,15 @@ pub(crate) fn check(cx: &Cx, raw: &[RawBody], problems: &mut Problems) -> (Vec<B
     let mut names = Namespace::default();
     let mut index = BodyIndex::default();
     let mut bodies = Vec::with_capacity(raw.len());
+    // Bodies whose name is duplicated or reserved: references to the name cannot tell them
+    // apart, so the tree does not blame them for a missing or extra parent joint (the name is
+    // the problem, and it is reported).
+    let mut count: BTreeMap<&str, usize> = BTreeMap::new();
+    for b in raw {
+        if let Some(n) = &b.name {
+            *count.entry(n.value.as_str()).or_default() += 1;
+        }
+    }
     for (i, b) in raw.iter().enumerate() {
         let name = b.name.as_ref().map(|n| n.value.clone()).unwrap_or_default();
         let what = format!("body `{name}`");
@@ -118,6 +127,7 @@ pub(crate) fn check(cx: &Cx, raw: &[RawBody], problems: &mut Problems) -> (Vec<B
             }
         }
         index.nodes.push(Node {
+            ambiguous: name == "ground" || count.get(name.as_str()).is_some_and(|c| *c > 1),
             name: name.clone(),
             span: b
                 .name

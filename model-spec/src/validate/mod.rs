@@ -134,7 +134,15 @@ pub(crate) fn validate(raw: &RawSpec, problems: &mut Problems) -> Option<Linkage
     let task_points = attach::task_points(&cx, &raw.task_points, &index, problems);
     let sensors = attach::sensors(&raw.sensors, &index, problems);
 
-    if let Some(kind) = kind {
+    // An `actuated` flag that did not read (reported) leaves the count of actuated coordinates
+    // unknown: a mobility report would only repeat that problem.
+    let actuation_known = raw
+        .joints
+        .iter()
+        .all(|j| j.actuated.is_some() || !j.keys.has("actuated"));
+    if let Some(kind) = kind
+        && actuation_known
+    {
         mobility(kind, &joints.joints, closures.len(), &model_span, problems);
     }
 

@@ -26,6 +26,9 @@ pub(crate) struct Node {
     pub name: String,
     /// Where the body is named (or its table, when it has no valid name).
     pub span: Span,
+    /// Its name is duplicated or reserved (reported as such): joints naming it cannot be
+    /// attributed, so its parent count is not reported.
+    pub ambiguous: bool,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -88,6 +91,7 @@ pub(crate) fn check(bodies: &[Node], joints: &[Edge], problems: &mut Problems) -
     let mut reach = vec![Reach::Unknown; n];
     for b in 0..n {
         match parents[b].as_slice() {
+            [] if bodies[b].ambiguous => reach[b] = Reach::BadParent,
             [] => {
                 problems.push(
                     Problem::new(
@@ -103,7 +107,7 @@ pub(crate) fn check(bodies: &[Node], joints: &[Edge], problems: &mut Problems) -
                 reach[b] = Reach::Orphan;
             }
             [first, rest @ ..] => {
-                for &extra in rest {
+                for &extra in rest.iter().filter(|_| !bodies[b].ambiguous) {
                     problems.push(
                         Problem::new(
                             joints[extra].child_span.clone(),
