@@ -45,6 +45,25 @@ pub struct State {
     pub qd: DVector<f64>,
 }
 
+/// Which closed configurations count as usable states.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Acceptance {
+    /// Configurations with a smaller transmission index are rejected.
+    pub min_transmission: f64,
+    /// Whether the passive coordinates must lie within their spec limits too (the actuated
+    /// ones always do: they are drawn there).
+    pub passive_limits: bool,
+}
+
+impl Default for Acceptance {
+    fn default() -> Acceptance {
+        Acceptance {
+            min_transmission: 0.2,
+            passive_limits: true,
+        }
+    }
+}
+
 /// Largest change of an actuated coordinate per continuation step (rad, or m per length
 /// scale).
 const CONTINUATION_STEP: f64 = 0.05;
@@ -64,19 +83,27 @@ impl NumericModel {
 
     /// Whether every coordinate lies within its spec limits.
     pub fn within_limits(&self, q: &[f64]) -> bool {
-        q.iter().zip(&self.limits).all(|(v, l)| match l {
-            Some((lo, hi)) => *v >= *lo && *v <= *hi,
-            None => true,
-        })
+        self.within_limits_of(q, q.len())
     }
 
-    /// A configuration that closes every loop in the default assembly modes, within limits,
-    /// with transmission ≥ `min_transmission`: Newton from random starts, the first with the
-    /// actuated coordinates at mid-range.
+    /// Whether the first `count` coordinates lie within their spec limits.
+    fn within_limits_of(&self, q: &[f64], count: usize) -> bool {
+        q.iter()
+            .zip(&self.limits)
+            .take(count)
+            .all(|(v, l)| match l {
+                Some((lo, hi)) => *v >= *lo && *v <= *hi,
+                None => true,
+            })
+    }
+
+    /// A configuration that closes every loop in the default assembly modes and passes
+    /// `accept`: Newton from random starts, the first with the actuated coordinates at
+    /// mid-range.
     pub fn assemble(
         &self,
         rng: &mut SplitMix64,
-        min_transmission: f64,
+        accept: Acceptance,
     ) -> Result<DVector<f64>, Error> {
         const ATTEMPTS: usize = 400;
         let n = self.n();
@@ -92,12 +119,14 @@ impl NumericModel {
                     }
                 })
                 .collect();
-            let candidate = self.passive_coordinates(&guess[..self.na()], &guess);
-            match candidate {
-                Ok(q) => match self.acceptable(q.as_slice(), min_transmission) {
-                    Ok(()) => return Ok(q),
-                    Err(why) => last = why,
-                },
+            match self.passive_coordinates(&guess[..self.na()], &guess) {
+                Ok(mut q) => {
+                    self.wrap_passive_angles(&mut q);
+                    match self.acceptable(q.as_slice(), accept) {
+                        Ok(()) => return Ok(q),
+                        Err(why) => last = why,
+                    }
+                }
                 Err(e) => last = e.to_string(),
             }
         }
@@ -107,11 +136,33 @@ impl NumericModel {
         })
     }
 
+    /// Shifts passive revolute angles by whole turns into their limits (into (−π, π] without
+    /// limits): Newton may land on an equivalent angle a turn away.
+    pub fn wrap_passive_angles(&self, q: &mut DVector<f64>) {
+        let turn = 2.0 * PI;
+        for k in self.na()..self.n().min(q.len()) {
+            if self.prismatic[k] {
+                continue;
+            }
+            let (lo, hi) = self.limits[k].unwrap_or((-PI, PI));
+            let shifted = q[k] - turn * ((q[k] - lo) / turn).floor();
+            if shifted <= hi {
+                q[k] = shifted;
+            }
+        }
+    }
+
     /// Why a configuration is not a usable state, if it is not.
-    fn acceptable(&self, q: &[f64], min_transmission: f64) -> Result<(), String> {
-        if !self.within_limits(q) {
+    fn acceptable(&self, q: &[f64], accept: Acceptance) -> Result<(), String> {
+        let checked = if accept.passive_limits {
+            self.n()
+        } else {
+            self.na()
+        };
+        if !self.within_limits_of(q, checked) {
             return Err("outside the joint limits".into());
         }
+        let min_transmission = accept.min_transmission;
         if !self.in_default_assembly(q).map_err(|e| e.to_string())? {
             return Err("not in the default assembly mode".into());
         }
@@ -168,25 +219,37 @@ pub struct StateSampler<'m> {
     model: &'m NumericModel,
     rng: SplitMix64,
     reference: DVector<f64>,
-    /// States with a smaller transmission index are rejected.
-    pub min_transmission: f64,
+    accept: Acceptance,
     /// Actuated velocities are uniform in ±speed (rad/s; length scale per s for prismatic).
     pub speed: f64,
 }
 
 impl<'m> StateSampler<'m> {
-    /// A sampler with its own seed; finds the reference assembly first.
+    /// A sampler with its own seed and the default acceptance (transmission ≥ 0.2, every
+    /// coordinate within its limits); finds the reference assembly first.
     pub fn new(model: &'m NumericModel, seed: u64) -> Result<StateSampler<'m>, Error> {
+        StateSampler::with_acceptance(model, seed, Acceptance::default())
+    }
+
+    pub fn with_acceptance(
+        model: &'m NumericModel,
+        seed: u64,
+        accept: Acceptance,
+    ) -> Result<StateSampler<'m>, Error> {
         let mut rng = SplitMix64::new(seed);
-        let min_transmission = 0.2;
-        let reference = model.assemble(&mut rng, min_transmission)?;
+        let reference = model.assemble(&mut rng, accept)?;
         Ok(StateSampler {
             model,
             rng,
             reference,
-            min_transmission,
+            accept,
             speed: 1.0,
         })
+    }
+
+    /// Which states this sampler accepts.
+    pub fn acceptance(&self) -> Acceptance {
+        self.accept
     }
 
     /// The assembled configuration random states are continued from.
@@ -210,18 +273,51 @@ impl<'m> StateSampler<'m> {
             let q = if m.nc() == 0 {
                 DVector::from_vec(qa)
             } else {
-                match m.continue_to(self.reference.as_slice(), &qa, self.min_transmission) {
-                    Ok(q) => q,
+                match m.continue_to(self.reference.as_slice(), &qa, self.accept.min_transmission) {
+                    Ok(mut q) => {
+                        m.wrap_passive_angles(&mut q);
+                        q
+                    }
                     Err(e) => {
                         last = e.to_string();
                         continue;
                     }
                 }
             };
-            match m.acceptable(q.as_slice(), self.min_transmission) {
+            match m.acceptable(q.as_slice(), self.accept) {
                 Ok(()) => return Ok(q),
                 Err(why) => last = why,
             }
+        }
+        Err(Error::NoState {
+            attempts: ATTEMPTS,
+            last,
+        })
+    }
+
+    /// A rest configuration on the default branch (see `NumericModel::rest_configuration`):
+    /// descends from the reference and then from random configurations until one reaches a
+    /// point where |G_r| is below `tolerance` (a descent can end on a singularity when the
+    /// branch's lowest point there is one).
+    pub fn rest(&mut self, tolerance: f64) -> Result<DVector<f64>, Error> {
+        const ATTEMPTS: usize = 12;
+        let mut start = self.reference.clone();
+        let mut last = String::from("no attempt");
+        for _ in 0..ATTEMPTS {
+            match self
+                .model
+                .rest_configuration(start.as_slice(), self.accept.min_transmission)
+            {
+                Ok(q) => {
+                    let g = self.model.reduced_gravity(q.as_slice())?.amax();
+                    if g < tolerance {
+                        return Ok(q);
+                    }
+                    last = format!("descent stopped with |G_r| = {g:e}");
+                }
+                Err(e) => last = e.to_string(),
+            }
+            start = self.configuration()?;
         }
         Err(Error::NoState {
             attempts: ATTEMPTS,

@@ -5,9 +5,9 @@
 
 mod common;
 
-use common::checks::{BOUNDS, LOWER, check_properties, energy_figures};
+use common::checks::{BOUNDS, LOWER, Motion, check_properties, energy_run};
 use common::fixtures::{self, PENDULUM};
-use crosscheck::{Error, Free, NumericModel, StateSampler};
+use crosscheck::{Acceptance, Error, NumericModel, StateSampler};
 use nalgebra::{DMatrix, DVector, Matrix2, Vector2};
 use std::collections::BTreeMap;
 
@@ -90,7 +90,8 @@ fn double_pendulum_matches_the_textbook_model() {
 
 fn check(linkage: &model_spec::Linkage, seed: u64, samples: usize) {
     let m = model(linkage);
-    check_properties(&m, seed, samples).assert_within(&m.name, BOUNDS, LOWER);
+    check_properties(&m, seed, samples, Acceptance::default())
+        .assert_within(&m.name, BOUNDS, LOWER);
 }
 
 #[test]
@@ -113,74 +114,29 @@ fn spatial_loop_properties() {
     check(&fixtures::spatial_loop(), 4, 20);
 }
 
-/// Free motion (τ = 0) for 2 s at 1 ms from a few random states: energy is conserved and the
-/// closure stays met. Then a sinusoidal τ(t) for 1 s: E(t) − E(0) equals the work done.
-fn energy(linkage: &model_spec::Linkage, seed: u64) {
-    let m = model(linkage);
-    let mut sampler = StateSampler::new(&m, seed).unwrap();
-    sampler.speed = 0.5;
-    let s = sampler.state().unwrap();
-    let free = m
-        .simulate(s.q.as_slice(), s.qd_a.as_slice(), 1e-3, 2.0, Free(m.na()))
-        .unwrap();
-    let f = energy_figures(&m, &free);
-    eprintln!(
-        "{} free 2 s: |dE|/max K {:.2e} (max K {:.3} J), min transmission {:.3}, max |Phi|/L {:.1e}",
-        m.name, f.drift, f.max_kinetic, f.min_transmission, f.closure
-    );
-    assert!(
-        f.drift < 1e-6,
-        "{}: free-motion energy drift {:e}",
-        m.name,
-        f.drift
-    );
-    assert!(
-        f.closure < 1e-12,
-        "{}: closure residual {:e}",
-        m.name,
-        f.closure
-    );
-
-    let na = m.na();
-    let amplitude: Vec<f64> = (0..na).map(|k| 0.5 + 0.3 * k as f64).collect();
-    let torque = move |t: f64, _q: &[f64], _qd: &[f64]| {
-        DVector::from_fn(na, |k, _| amplitude[k] * (3.0 * t + k as f64).sin())
-    };
-    let forced = m
-        .simulate(s.q.as_slice(), s.qd_a.as_slice(), 1e-3, 1.0, torque)
-        .unwrap();
-    let f = energy_figures(&m, &forced);
-    let work = forced.last().map(|s| s.work).unwrap_or(0.0);
-    eprintln!(
-        "{} forced 1 s: |E - E0 - W|/max K {:.2e} (W = {work:.4} J, max K {:.3} J)",
-        m.name, f.drift, f.max_kinetic
-    );
-    assert!(
-        f.drift < 1e-6,
-        "{}: forced-motion power balance {:e}",
-        m.name,
-        f.drift
-    );
+fn energy(linkage: &model_spec::Linkage, seed: u64, motion: Motion) {
+    energy_run(&model(linkage), seed, motion, Acceptance::default());
 }
 
 #[test]
 fn double_pendulum_energy() {
-    energy(&fixtures::double_pendulum(), 11);
+    energy(&fixtures::double_pendulum(), 11, Motion::FreeFromRest);
 }
 
 #[test]
 fn four_bar_energy() {
-    energy(&fixtures::four_bar(), 12);
+    energy(&fixtures::four_bar(), 12, Motion::FreeFromRest);
 }
 
+/// Held: its prismatic joint has no rest (the slide would fall forever).
 #[test]
 fn spatial_arm_energy() {
-    energy(&fixtures::spatial_arm(), 13);
+    energy(&fixtures::spatial_arm(), 13, Motion::Held);
 }
 
 #[test]
 fn spatial_loop_energy() {
-    energy(&fixtures::spatial_loop(), 14);
+    energy(&fixtures::spatial_loop(), 14, Motion::FreeFromRest);
 }
 
 #[test]
@@ -193,7 +149,8 @@ fn states_are_reproducible_and_consistent() {
         assert_eq!(sa, sb);
         assert!(m.closure_residual(sa.q.as_slice()).unwrap().amax() < 1e-14);
         assert!(m.in_default_assembly(sa.q.as_slice()).unwrap());
-        assert!(m.transmission(sa.q.as_slice()).unwrap() >= a.min_transmission);
+        assert!(m.transmission(sa.q.as_slice()).unwrap() >= a.acceptance().min_transmission);
+        assert!(m.within_limits(sa.q.as_slice()));
     }
 }
 

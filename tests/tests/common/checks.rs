@@ -4,7 +4,7 @@
 //! and single (never nested) finite differences of the dual-number derivatives, on the
 //! constraint manifold where the passive coordinates come from Newton.
 
-use crosscheck::{NumericModel, State, StateSampler};
+use crosscheck::{Acceptance, Free, NumericModel, Sample, State, StateSampler};
 use nalgebra::{DMatrix, DVector};
 use std::collections::BTreeMap;
 
@@ -91,28 +91,53 @@ fn on_manifold(model: &NumericModel, qa: &DVector<f64>, near: &DVector<f64>) -> 
         .unwrap()
 }
 
-/// The default tolerances of [`check_properties`].
+/// A vector as a one-column matrix, so that one difference helper serves both.
+pub fn col(v: &DVector<f64>) -> DMatrix<f64> {
+    DMatrix::from_column_slice(v.len(), 1, v.as_slice())
+}
+
+/// f'(0) by central differences with one Richardson step (error O(h⁴), round-off ~ ε/h).
+pub fn d1(f: impl Fn(f64) -> DMatrix<f64>, h: f64) -> DMatrix<f64> {
+    let central = |h: f64| (f(h) - f(-h)) / (2.0 * h);
+    (central(0.5 * h) * 4.0 - central(h)) / 3.0
+}
+
+/// f''(0) by central second differences with one Richardson step (error O(h⁴), round-off
+/// ~ ε/h²).
+pub fn d2(f: impl Fn(f64) -> DMatrix<f64>, h: f64) -> DMatrix<f64> {
+    let f0 = f(0.0);
+    let second = |h: f64| (f(h) - &f0 * 2.0 + f(-h)) / (h * h);
+    (second(0.5 * h) * 4.0 - second(h)) / 3.0
+}
+
+/// Step of the first differences (rad or m).
+const H1: f64 = 1e-3;
+/// Step of the second differences.
+const H2: f64 = 4e-3;
+
+/// The default tolerances of [`check_properties`]: round-off level for identities and
+/// independent routes, difference-level for comparisons with differences.
 pub const BOUNDS: &[(&str, f64)] = &[
     ("M symmetric", 1e-15),
     ("K = 1/2 qd'M qd", 1e-13),
     ("Mdot - 2C skew", 1e-13),
     ("C qd: Christoffel vs Lagrange", 1e-12),
-    ("Mdot: duals vs central difference", 1e-7),
+    ("Mdot: duals vs differences", 1e-9),
     ("G = dV/dq", 1e-13),
     ("Phi(q) / length", 1e-13),
     ("Phi_q S", 1e-13),
-    ("Phi_q: duals vs central difference", 1e-8),
-    ("bias: duals vs second difference", 1e-5),
-    ("S qd_a vs difference on manifold", 1e-7),
-    ("Sdot qd_a vs second difference on manifold", 1e-5),
+    ("Phi_q: duals vs differences", 1e-9),
+    ("bias: duals vs second differences", 1e-7),
+    ("S qd_a vs differences on manifold", 1e-9),
+    ("Sdot qd_a vs second differences on manifold", 1e-7),
     ("Phi_q qdd + bias (reduced qdd)", 1e-12),
     ("reduced vs KKT qdd", 1e-10),
     ("inverse(forward(tau)) = tau", 1e-11),
     ("h_r = C_r qd_a + G_r", 1e-12),
-    ("Mr_dot: chain rule vs difference on manifold", 1e-6),
+    ("Mr_dot: chain rule vs differences on manifold", 1e-8),
     ("Mr_dot - 2C_r skew", 1e-13),
-    ("task J qd_a vs difference on manifold", 1e-7),
-    ("task Jdot qd_a vs second difference on manifold", 1e-5),
+    ("task J qd_a vs differences on manifold", 1e-9),
+    ("task Jdot qd_a vs second differences on manifold", 1e-7),
     ("power: dE/dt = tau . qd_a", 1e-12),
 ];
 
@@ -120,8 +145,8 @@ pub const BOUNDS: &[(&str, f64)] = &[
 pub const CLOSED_ONLY: &[&str] = &[
     "Phi(q) / length",
     "Phi_q S",
-    "Phi_q: duals vs central difference",
-    "bias: duals vs second difference",
+    "Phi_q: duals vs differences",
+    "bias: duals vs second differences",
     "Phi_q qdd + bias (reduced qdd)",
 ];
 
@@ -131,14 +156,23 @@ pub const LOWER: &[(&str, f64)] = &[
 ];
 
 /// Runs every check at `samples` random consistent states of `model`.
-pub fn check_properties(model: &NumericModel, seed: u64, samples: usize) -> Figures {
-    let mut sampler = StateSampler::new(model, seed).unwrap();
+pub fn check_properties(
+    model: &NumericModel,
+    seed: u64,
+    samples: usize,
+    accept: Acceptance,
+) -> Figures {
+    let mut sampler = StateSampler::with_acceptance(model, seed, accept).unwrap();
     let mut f = Figures::default();
-    let (n, na) = (model.n(), model.na());
+    let na = model.na();
     let length = model.length_scale;
     for _ in 0..samples {
         let State { q, qd_a, qd } = sampler.state().unwrap();
         let (qs, qds) = (q.as_slice(), qd.as_slice());
+        let along = |t: f64| &q + &qd * t;
+        // Differences along q̇ step the same distance in q whatever the speed.
+        let speed = qd.amax().max(1e-6);
+        let (h1, h2) = (H1 / speed, H2 / speed);
 
         // Tree dynamics.
         let m = model.mass_matrix(qs).unwrap();
@@ -162,16 +196,10 @@ pub fn check_properties(model: &NumericModel, seed: u64, samples: usize) -> Figu
             "C qd: Christoffel vs Lagrange",
             relv(&cqd, &lagrange, c.amax() * qd.amax()),
         );
-        let h = 1e-6;
-        let m_plus = model.mass_matrix((&q + &qd * h).as_slice()).unwrap();
-        let m_minus = model.mass_matrix((&q - &qd * h).as_slice()).unwrap();
+        let mdot_fd = d1(|t| model.mass_matrix(along(t).as_slice()).unwrap(), h1);
         f.record(
-            "Mdot: duals vs central difference",
-            rel(
-                &mdot,
-                &((m_plus - m_minus) / (2.0 * h)),
-                m.amax() * qd.amax(),
-            ),
+            "Mdot: duals vs differences",
+            rel(&mdot, &mdot_fd, m.amax() * qd.amax()),
         );
         let g = model.gravity_vector(qs).unwrap();
         let dv = model.potential_gradient(qs).unwrap();
@@ -186,48 +214,41 @@ pub fn check_properties(model: &NumericModel, seed: u64, samples: usize) -> Figu
             f.record("Phi(q) / length", phi.amax() / length);
             let phi_q = model.closure_jacobian(qs).unwrap();
             f.record("Phi_q S", (&phi_q * &s).amax() / phi_q.amax());
-            let fd = DMatrix::from_fn(model.nc(), n, |_, _| 0.0);
-            let mut fd = fd;
-            for j in 0..n {
-                let mut qp = q.clone();
-                let mut qm = q.clone();
-                qp[j] += h;
-                qm[j] -= h;
-                let col = (model.closure_residual(qp.as_slice()).unwrap()
-                    - model.closure_residual(qm.as_slice()).unwrap())
-                    / (2.0 * h);
-                fd.set_column(j, &col);
+            let mut fd = DMatrix::zeros(model.nc(), model.n());
+            for j in 0..model.n() {
+                let column = d1(
+                    |t| {
+                        let mut qq = q.clone();
+                        qq[j] += t;
+                        col(&model.closure_residual(qq.as_slice()).unwrap())
+                    },
+                    H1,
+                );
+                fd.set_column(j, &column.column(0));
             }
-            f.record(
-                "Phi_q: duals vs central difference",
-                rel(&phi_q, &fd, length),
-            );
+            f.record("Phi_q: duals vs differences", rel(&phi_q, &fd, length));
             let bias = model.closure_bias(qs, qds).unwrap();
-            let h2 = 1e-3;
-            let second = (model.closure_residual((&q + &qd * h2).as_slice()).unwrap() - phi * 2.0
-                + model.closure_residual((&q - &qd * h2).as_slice()).unwrap())
-                / (h2 * h2);
+            let second = d2(
+                |t| col(&model.closure_residual(along(t).as_slice()).unwrap()),
+                h2,
+            );
             f.record(
-                "bias: duals vs second difference",
-                relv(&bias, &second, length * qd.amax().powi(2)),
+                "bias: duals vs second differences",
+                rel(&col(&bias), &second, length * qd.amax().powi(2)),
             );
         }
 
         // Motion along the manifold: q(t) = passive(qa + t qd_a), so q̇ = S q̇_a, q̈ = Ṡ q̇_a.
         let qa = q.rows(0, na).into_owned();
         let path = |t: f64| on_manifold(model, &(&qa + &qd_a * t), &q);
-        let (q_p, q_m) = (path(h), path(-h));
         f.record(
-            "S qd_a vs difference on manifold",
-            relv(&qd, &((&q_p - &q_m) / (2.0 * h)), qd.amax()),
+            "S qd_a vs differences on manifold",
+            rel(&col(&qd), &d1(|t| col(&path(t)), h1), qd.amax()),
         );
-        let h2 = 1e-3;
-        let (q_p2, q_m2) = (path(h2), path(-h2));
         let sdot = model.projection_bias(qs, qd_a.as_slice()).unwrap();
-        let second = (&q_p2 - &q * 2.0 + &q_m2) / (h2 * h2);
         f.record(
-            "Sdot qd_a vs second difference on manifold",
-            relv(&sdot, &second, qd.amax().powi(2)),
+            "Sdot qd_a vs second differences on manifold",
+            rel(&col(&sdot), &d2(|t| col(&path(t)), h2), qd.amax().powi(2)),
         );
 
         // Closed-chain dynamics.
@@ -269,15 +290,17 @@ pub fn check_properties(model: &NumericModel, seed: u64, samples: usize) -> Figu
         let mr_dot = sdot_m.transpose() * &m * &s
             + s.transpose() * &mdot * &s
             + s.transpose() * &m * &sdot_m;
-        let mr = |qq: &DVector<f64>| {
-            model
-                .reduced_dynamics(qq.as_slice(), qd_a.as_slice())
-                .unwrap()
-                .mass
-        };
-        let mr_fd = (mr(&q_p) - mr(&q_m)) / (2.0 * h);
+        let mr_fd = d1(
+            |t| {
+                model
+                    .reduced_dynamics(path(t).as_slice(), qd_a.as_slice())
+                    .unwrap()
+                    .mass
+            },
+            h1,
+        );
         f.record(
-            "Mr_dot: chain rule vs difference on manifold",
+            "Mr_dot: chain rule vs differences on manifold",
             rel(&mr_dot, &mr_fd, reduced.mass.amax() * qd_a.amax()),
         );
         let skew_r = &mr_dot - &c_r * 2.0;
@@ -288,18 +311,16 @@ pub fn check_properties(model: &NumericModel, seed: u64, samples: usize) -> Figu
 
         // Task points.
         for task in 0..model.tasks.len() {
+            let x = |t: f64| col(&model.task_position(task, path(t).as_slice()).unwrap());
             let j = model.task_jacobian(task, qs).unwrap();
-            let x = |qq: &DVector<f64>| model.task_position(task, qq.as_slice()).unwrap();
-            let v = &j * &qd_a;
             f.record(
-                "task J qd_a vs difference on manifold",
-                relv(&v, &((x(&q_p) - x(&q_m)) / (2.0 * h)), length * qd_a.amax()),
+                "task J qd_a vs differences on manifold",
+                rel(&col(&(&j * &qd_a)), &d1(x, h1), length * qd_a.amax()),
             );
             let jdot = model.task_jdot_qd(task, qs, qd_a.as_slice()).unwrap();
-            let second = (x(&q_p2) - x(&q) * 2.0 + x(&q_m2)) / (h2 * h2);
             f.record(
-                "task Jdot qd_a vs second difference on manifold",
-                relv(&jdot, &second, length * qd_a.amax().powi(2)),
+                "task Jdot qd_a vs second differences on manifold",
+                rel(&col(&jdot), &d2(x, h2), length * qd_a.amax().powi(2)),
             );
         }
 
@@ -323,7 +344,7 @@ pub struct EnergyFigures {
     pub closure: f64,
 }
 
-pub fn energy_figures(model: &NumericModel, samples: &[crosscheck::Sample]) -> EnergyFigures {
+pub fn energy_figures(model: &NumericModel, samples: &[Sample]) -> EnergyFigures {
     let e0 = samples[0].energy;
     let max_kinetic = samples.iter().map(|s| s.kinetic).fold(0.0, f64::max);
     let drift = samples
@@ -346,4 +367,127 @@ pub fn energy_figures(model: &NumericModel, samples: &[crosscheck::Sample]) -> E
             .fold(f64::INFINITY, f64::min),
         closure,
     }
+}
+
+/// How an energy run moves the mechanism.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Motion {
+    /// τ = 0 from near the rest configuration (the local minimum of V on the default branch),
+    /// with random velocities: the motion stays near rest, clear of singularities.
+    FreeFromRest,
+    /// Held around a random state by the conservative joint torque
+    /// τ = G_r(q0) − K (q_a − q_a0) (its work is counted in W), for mechanisms without a usable
+    /// rest: a free prismatic joint, or the knee with the leg, whose weight pulls the device
+    /// onto a singularity.
+    Held,
+}
+
+/// ∂G_r/∂q_a by central differences of the exact G_r along the manifold (only to size the
+/// holding spring).
+fn gravity_stiffness(model: &NumericModel, q: &DVector<f64>) -> DMatrix<f64> {
+    let na = model.na();
+    let h = 1e-6;
+    let qa = q.rows(0, na).into_owned();
+    let mut out = DMatrix::zeros(na, na);
+    for k in 0..na {
+        let mut g = DVector::zeros(na);
+        for (sign, weight) in [(1.0, 1.0), (-1.0, -1.0)] {
+            let mut target = qa.clone();
+            target[k] += sign * h;
+            let qq = on_manifold(model, &target, q);
+            g += model.reduced_gravity(qq.as_slice()).unwrap() * weight;
+        }
+        out.set_column(k, &(g / (2.0 * h)));
+    }
+    out
+}
+
+/// Runs 2 s of unforced motion (τ = 0, or the holding torque alone) and 1 s of forced motion
+/// (plus τ(t) = A_k sin(3t + k), A_k = 2 rad/s² · M_r,kk) with RK4 at 1 ms, and asserts
+/// |E − E0 − W| / max K < 1e-6 and |Φ| / length < 1e-12 throughout.
+pub fn energy_run(model: &NumericModel, seed: u64, motion: Motion, accept: Acceptance) {
+    let name = &model.name;
+    let na = model.na();
+    let mut sampler = StateSampler::with_acceptance(model, seed, accept).unwrap();
+    let weight: f64 = model.bodies.iter().map(|b| b.mass).sum::<f64>()
+        * model.gravity.norm()
+        * model.length_scale;
+    let start = match motion {
+        Motion::FreeFromRest => {
+            let rest = sampler.rest(1e-8 * weight).unwrap();
+            let qd_a = sampler.vector(na, 0.5);
+            State {
+                qd: model.velocities(rest.as_slice(), qd_a.as_slice()).unwrap(),
+                q: rest,
+                qd_a,
+            }
+        }
+        Motion::Held => {
+            sampler.speed = 0.2;
+            sampler.state().unwrap()
+        }
+    };
+    let reduced = model
+        .reduced_dynamics(start.q.as_slice(), &vec![0.0; na])
+        .unwrap();
+    let amplitude: Vec<f64> = (0..na).map(|k| 2.0 * reduced.mass[(k, k)]).collect();
+    let (offset, stiffness) = match motion {
+        Motion::FreeFromRest => (DVector::zeros(na), vec![0.0; na]),
+        Motion::Held => {
+            // ω ≈ 20 rad/s on the diagonal, plus enough to dominate the change of G_r.
+            let h = gravity_stiffness(model, &start.q);
+            let k = (0..na)
+                .map(|i| {
+                    400.0 * reduced.mass[(i, i)]
+                        + 2.0 * h.row(i).iter().map(|v| v.abs()).sum::<f64>()
+                })
+                .collect();
+            (reduced.gravity.clone(), k)
+        }
+    };
+    let qa0 = start.q.rows(0, na).into_owned();
+    let hold = |q: &[f64]| DVector::from_fn(na, |k, _| offset[k] - stiffness[k] * (q[k] - qa0[k]));
+    let label = match motion {
+        Motion::FreeFromRest => "free from rest",
+        Motion::Held => "held",
+    };
+
+    let (q0, qd0) = (start.q.as_slice(), start.qd_a.as_slice());
+    let unforced = match motion {
+        Motion::FreeFromRest => model.simulate(q0, qd0, 1e-3, 2.0, Free(na)),
+        Motion::Held => model.simulate(q0, qd0, 1e-3, 2.0, |_t: f64, q: &[f64], _qd: &[f64]| {
+            hold(q)
+        }),
+    }
+    .unwrap();
+    let f = energy_figures(model, &unforced);
+    eprintln!(
+        "{name} {label}, 2 s: |E - E0 - W|/max K {:.2e} (max K {:.3e} J), min transmission {:.3}, max |Phi|/L {:.1e}",
+        f.drift, f.max_kinetic, f.min_transmission, f.closure
+    );
+    assert!(f.drift < 1e-6, "{name}: energy drift {:e}", f.drift);
+    assert!(
+        f.closure < 1e-12,
+        "{name}: closure residual {:e}",
+        f.closure
+    );
+
+    let torque = |t: f64, q: &[f64], _qd: &[f64]| {
+        hold(q) + DVector::from_fn(na, |k, _| amplitude[k] * (3.0 * t + k as f64).sin())
+    };
+    let forced = model.simulate(q0, qd0, 1e-3, 1.0, torque).unwrap();
+    let f = energy_figures(model, &forced);
+    eprintln!(
+        "{name} {label} + tau(t), 1 s: |E - E0 - W|/max K {:.2e} (W = {:.3e} J, max K {:.3e} J), min transmission {:.3}",
+        f.drift,
+        forced.last().map(|s| s.work).unwrap_or(0.0),
+        f.max_kinetic,
+        f.min_transmission
+    );
+    assert!(f.drift < 1e-6, "{name}: power balance {:e}", f.drift);
+    assert!(
+        f.closure < 1e-12,
+        "{name}: closure residual {:e}",
+        f.closure
+    );
 }
