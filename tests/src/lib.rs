@@ -5,7 +5,8 @@
 //! over the number type, so that every derivative (Jacobians, ∂M/∂q, Φ̇_q q̇, J̇ q̇) comes from
 //! dual numbers; the tree dynamics (M, Christoffel C, G, energies); the loop closures; the
 //! projection onto the actuated coordinates with inverse and forward dynamics and the KKT
-//! multipliers; task points; reproducible random consistent states; and an RK4 integrator.
+//! multipliers; task points; reproducible random consistent states and rest configurations;
+//! and an RK4 integrator.
 //! The public API takes coordinate slices in model order (actuated first) and returns
 //! nalgebra `DMatrix` / `DVector`, so a comparison with generated code is one line.
 

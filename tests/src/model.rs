@@ -120,6 +120,12 @@ impl NumericModel {
             }
             coordinate_of_joint[c.joint] = k;
         }
+        if let Some(j) = coordinate_of_joint.iter().position(|&k| k == usize::MAX) {
+            return Err(Error::Structure(format!(
+                "joint `{}` has no coordinate",
+                linkage.joints[j].name
+            )));
+        }
 
         let mut bodies = Vec::with_capacity(linkage.bodies.len());
         for b in &linkage.bodies {
