@@ -1,4 +1,5 @@
 //! `model-gen`: from a validated linkage to correct, fast, auditable code. The symbolic engine
 //! ([`sym`]) derives the mechanics; emitters write allocation-free Rust and readable equations.
 
+pub mod mechanics;
 pub mod sym;

@@ -1,0 +1,117 @@
+//! Loop closures: Φ(q) = p_a(q) − p_b(q) for each cut joint (2 equations in the plane, 3 in space),
+//! the constraint Jacobian Φ_q, and the bias Φ̇_q q̇ that the acceleration-level constraint
+//! Φ_q q̈ + Φ̇_q q̇ = 0 needs. Also the loop structure: which joints each loop contains.
+
+use crate::sym::{Arena, ExprId};
+use model_spec::{Kind, Linkage};
+
+use super::kinematics::{TreeKinematics, V3, path_to_ground, vec3};
+use super::symbols::CoordinateSymbols;
+
+#[derive(Debug, Clone)]
+pub struct ClosureModel {
+    /// Φ, all closures stacked (NC entries).
+    pub residual: Vec<ExprId>,
+    /// Φ_q, NC × N.
+    pub jacobian: Vec<Vec<ExprId>>,
+    /// Φ̇_q q̇, NC entries.
+    pub bias: Vec<ExprId>,
+    /// For each closure: the rows of its equations in the stacked Φ.
+    pub rows: Vec<std::ops::Range<usize>>,
+    /// For each closure: world positions of its two points.
+    pub points: Vec<(V3, V3)>,
+}
+
+/// Number of equations one closure contributes.
+pub fn equations_per_closure(linkage: &Linkage) -> usize {
+    match linkage.kind {
+        Kind::Planar => 2,
+        Kind::Spatial => 3,
+    }
+}
+
+/// The joints of a closure's loop, split by side: the joints on the path from the ground to each
+/// point that are not shared by both paths.
+pub fn loop_sides(linkage: &Linkage, closure: usize) -> (Vec<usize>, Vec<usize>) {
+    let c = &linkage.closures[closure];
+    let pa = path_to_ground(linkage, c.a.body);
+    let pb = path_to_ground(linkage, c.b.body);
+    let common = pa.iter().zip(&pb).take_while(|(x, y)| x == y).count();
+    (pa[common..].to_vec(), pb[common..].to_vec())
+}
+
+pub fn derive(
+    arena: &mut Arena,
+    linkage: &Linkage,
+    coords: &[CoordinateSymbols],
+    tree: &TreeKinematics,
+) -> ClosureModel {
+    let dims = equations_per_closure(linkage);
+    let mut residual = Vec::new();
+    let mut rows = Vec::new();
+    let mut points = Vec::new();
+    for c in &linkage.closures {
+        let la = vec3(arena, &c.a.position);
+        let lb = vec3(arena, &c.b.position);
+        let pa = tree.point(arena, c.a.body, &la);
+        let pb = tree.point(arena, c.b.body, &lb);
+        let start = residual.len();
+        for d in 0..dims {
+            let e = arena.sub(pa[d], pb[d]);
+            residual.push(arena.expand(e));
+        }
+        rows.push(start..residual.len());
+        points.push((pa, pb));
+    }
+    let jacobian: Vec<Vec<ExprId>> = residual
+        .iter()
+        .map(|phi| {
+            coords
+                .iter()
+                .map(|c| {
+                    let d = arena.diff(*phi, c.q);
+                    arena.expand(d)
+                })
+                .collect()
+        })
+        .collect();
+    let bias = jacobian
+        .iter()
+        .map(|row| second_order_bias(arena, row, coords))
+        .collect();
+    ClosureModel {
+        residual,
+        jacobian,
+        bias,
+        rows,
+        points,
+    }
+}
+
+/// Given a row of a Jacobian (∂f/∂q), the bias term (d/dt ∂f/∂q) q̇ = Σ_k ∂(∂f/∂q · q̇)/∂q_k q̇_k.
+pub fn second_order_bias(
+    arena: &mut Arena,
+    row: &[ExprId],
+    coords: &[CoordinateSymbols],
+) -> ExprId {
+    let terms: Vec<ExprId> = row
+        .iter()
+        .zip(coords)
+        .map(|(j, c)| {
+            let qd = arena.sym(c.qd);
+            arena.mul2(*j, qd)
+        })
+        .collect();
+    let jqd = arena.add(&terms);
+    let mut out = Vec::new();
+    for c in coords {
+        let d = arena.diff(jqd, c.q);
+        if arena.is_zero(d) {
+            continue;
+        }
+        let qd = arena.sym(c.qd);
+        out.push(arena.mul2(d, qd));
+    }
+    let s = arena.add(&out);
+    arena.expand(s)
+}

@@ -1,0 +1,91 @@
+//! From a validated [`Linkage`] to a symbolic [`Model`]: tree kinematics, loop closures and their
+//! solve order, Lagrangian dynamics in tree coordinates, task points with their Jacobians and
+//! inverse kinematics. What is small and closed-form stays symbolic (M, C, G, Φ, Φ_q, positions);
+//! the projection onto the actuated coordinates (S = [I; −Φ_p⁻¹ Φ_a]) is left to fixed-size
+//! numeric factorisations in the emitted code, never a symbolic inverse.
+
+pub mod closure;
+pub mod dyad;
+pub mod dynamics;
+pub mod kinematics;
+pub mod loops;
+pub mod symbols;
+pub mod tasks;
+
+use crate::sym::Arena;
+use model_spec::Linkage;
+
+pub use closure::ClosureModel;
+pub use dyad::{Dyad, DyadShape};
+pub use dynamics::TreeDynamics;
+pub use kinematics::TreeKinematics;
+pub use loops::{LoopError, LoopSolve};
+pub use symbols::{CoordinateSymbols, ParameterSymbol};
+pub use tasks::{IkChain, TaskModel};
+
+/// The symbolic model of one linkage.
+#[derive(Debug, Clone)]
+pub struct Model {
+    pub arena: Arena,
+    pub linkage: Linkage,
+    pub parameters: Vec<ParameterSymbol>,
+    /// Coordinates in model order: actuated first.
+    pub coordinates: Vec<CoordinateSymbols>,
+    pub tree: TreeKinematics,
+    pub dynamics: TreeDynamics,
+    pub closures: ClosureModel,
+    /// Passive-coordinate solve, in order.
+    pub loops: Vec<LoopSolve>,
+    pub tasks: Vec<TaskModel>,
+}
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum MechanicsError {
+    #[error("spec `{spec}`: {source}")]
+    Loops { spec: String, source: LoopError },
+}
+
+impl Model {
+    /// Derives the whole model.
+    pub fn derive(linkage: &Linkage) -> Result<Model, MechanicsError> {
+        let mut arena = Arena::new();
+        let (parameters, coordinates) = symbols::declare(&mut arena, linkage);
+        let tree = kinematics::tree(&mut arena, linkage, &coordinates);
+        let dynamics = dynamics::derive(&mut arena, linkage, &coordinates, &tree);
+        let closures = closure::derive(&mut arena, linkage, &coordinates, &tree);
+        let loops =
+            loops::plan(&mut arena, linkage, &coordinates, &tree, &closures).map_err(|source| {
+                MechanicsError::Loops {
+                    spec: linkage.name.clone(),
+                    source,
+                }
+            })?;
+        let tasks = tasks::derive(&mut arena, linkage, &coordinates, &tree);
+        Ok(Model {
+            arena,
+            linkage: linkage.clone(),
+            parameters,
+            coordinates,
+            tree,
+            dynamics,
+            closures,
+            loops,
+            tasks,
+        })
+    }
+
+    /// Number of tree coordinates.
+    pub fn n(&self) -> usize {
+        self.coordinates.len()
+    }
+
+    /// Number of actuated coordinates.
+    pub fn na(&self) -> usize {
+        self.coordinates.iter().filter(|c| c.actuated).count()
+    }
+
+    /// Number of closure equations.
+    pub fn nc(&self) -> usize {
+        self.closures.residual.len()
+    }
+}
