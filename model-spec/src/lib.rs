@@ -82,6 +82,12 @@ impl LoadError {
     }
 }
 
+impl From<Diagnostics> for LoadError {
+    fn from(d: Diagnostics) -> Self {
+        LoadError::Invalid(d)
+    }
+}
+
 /// Reads and validates the spec at `path`; [`Linkage::source`] is `path` as given.
 pub fn load(path: &Path) -> Result<Linkage, LoadError> {
     let name = path.to_string_lossy().into_owned();
