@@ -7,4 +7,5 @@ pub mod object_dictionary;
 pub mod rng;
 pub mod sdo_server;
 
+pub use bno055::{ImuFault, NoDelay, SimBno055};
 pub use epos4::{MotorModel, SimEpos4, SimEpos4Config, SimEpos4Handle, SimStats};
