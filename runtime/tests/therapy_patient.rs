@@ -243,3 +243,33 @@ fn leg_forward_kinematics_follows_the_papers_convention() {
     assert!(LegGeometry::new(0.4, 0.0).is_err());
     assert!(LegGeometry::new(f64::INFINITY, 0.4).is_err());
 }
+
+#[test]
+fn every_design_patient_fits_the_leg_spec_ranges() {
+    let spec = model_spec::load(&model_spec::shipped_specs_dir().join("knee_5bar_leg.toml"))
+        .unwrap_or_else(|e| panic!("{}", e.render()));
+    let range_of = |name: &str| {
+        let p = spec
+            .parameters
+            .iter()
+            .find(|p| p.name == name)
+            .unwrap_or_else(|| panic!("the leg spec has no parameter {name}"));
+        match p.kind {
+            model_spec::ParamKind::Runtime { min, max, .. } => (min, max),
+            ref other => panic!("{name} is not a runtime parameter: {other:?}"),
+        }
+    };
+    for i in 0..=10 {
+        let h = 1.40 + 0.05 * f64::from(i);
+        for bmi in [20.0, 22.5, 25.0] {
+            let p = PatientSpec::new(h, bmi * h * h).build().unwrap();
+            for (name, value) in p.spec_parameters() {
+                let (min, max) = range_of(name);
+                assert!(
+                    (min..=max).contains(&value),
+                    "H {h:.2} m, BMI {bmi}: {name} = {value} outside [{min}, {max}]"
+                );
+            }
+        }
+    }
+}

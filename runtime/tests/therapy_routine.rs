@@ -554,3 +554,34 @@ fn invalid_requests_are_errors() {
         Err(RoutineError::SettingOutOfRange { field: "speed", .. })
     ));
 }
+
+#[test]
+fn heel_slide_hip_check_finds_an_interior_maximum() {
+    // Thigh much longer than the shank: φ_h peaks inside the knee range, at κ* = acos(−S/T)
+    // (126.9°, φ_h 36.87°), above its value at the 140° end (35.5°).
+    let leg = LegGeometry::new(0.5, 0.3).unwrap();
+    let peak = heel_slide_hip_flexion(&leg, (-0.6f64).acos()).to_degrees();
+    let end = heel_slide_hip_flexion(&leg, 140f64.to_radians()).to_degrees();
+    assert!(
+        (peak - 36.8699).abs() < 1e-3 && end < peak - 1.0,
+        "{peak} {end}"
+    );
+    let settings = |hip_max: f64| TherapySettings {
+        hip_rom_deg: [0.0, hip_max],
+        knee_rom_deg: [0.0, 140.0],
+        ..quick(Exercise::HeelSlide)
+    };
+    assert!(matches!(
+        Trajectory::plan(&settings(36.5), &leg),
+        Err(RoutineError::HeelSlideOutsideHipRom { .. })
+    ));
+    let traj = Trajectory::plan(&settings(37.0), &leg).unwrap();
+    let highest = times(&traj, 0.05)
+        .map(|t| traj.sample(t).unwrap().patient.position[0])
+        .fold(0.0, f64::max)
+        .to_degrees();
+    assert!(
+        (highest - peak).abs() < 1e-3 && highest <= 37.0,
+        "{highest}"
+    );
+}

@@ -252,8 +252,12 @@ impl Trajectory {
                 let at_rest = v == 0.0 && a == 0.0;
                 if moving_away {
                     let remaining = seg.end_time() - t;
-                    let stop = brake(&self.path, t, [p, v, a], self.limits, remaining)
-                        .filter(|b| (seg.end - b.end) * (seg.end - p) >= 0.0);
+                    // A useful stop lies between home and the segment's own end.
+                    let stop =
+                        brake(&self.path, t, [p, v, a], self.limits, remaining).filter(|b| {
+                            (seg.end - b.end) * (seg.end - p) >= 0.0
+                                && (b.end - home) * (p - home) >= 0.0
+                        });
                     match stop {
                         Some(b) => {
                             plan.push_move(b, reversal(Motion::Braking));
@@ -414,17 +418,20 @@ fn finite_time(t: f64) -> Result<f64, RoutineError> {
     }
 }
 
-/// The hip flexion a heel slide over `knee` needs must lie in the patient's hip range.
+/// The hip flexion a heel slide over `knee` needs must lie in the patient's hip range. Its
+/// extremes are at the ends of the knee range or where dφ_h/dκ = S (S + T cos κ)/d² vanishes,
+/// κ* = acos(−S/T), which exists when the thigh is longer than the shank.
 fn check_heel_slide_hip(
     settings: &TherapySettings,
     leg: &LegGeometry,
     knee: [f64; 2],
     hip: [f64; 2],
 ) -> Result<(), RoutineError> {
-    const SAMPLES: usize = 1000;
+    let turning = (leg.shank < leg.thigh)
+        .then(|| (-leg.shank / leg.thigh).acos())
+        .filter(|k| (knee[0]..=knee[1]).contains(k));
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-    for i in 0..=SAMPLES {
-        let kappa = knee[0] + (knee[1] - knee[0]) * i as f64 / SAMPLES as f64;
+    for kappa in [knee[0], knee[1]].into_iter().chain(turning) {
         let phi = heel_slide_hip_flexion(leg, kappa);
         lo = lo.min(phi);
         hi = hi.max(phi);
