@@ -57,6 +57,16 @@ impl QuaternionSource for FixedReference {
     }
 }
 
+/// The BNO055's two I²C addresses (pin COM3 low / high). Note the `bno055` crate calls 0x29
+/// its "default" and 0x28 its "alternative"; the names here say the address itself.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Bno055Address {
+    /// 0x28 (COM3 low; the usual breakout default and the domain notes' address).
+    X28,
+    /// 0x29 (COM3 high).
+    X29,
+}
+
 /// One BNO055 on an I²C bus.
 pub struct Bno055Imu<I, D> {
     device: Bno055<I>,
@@ -69,13 +79,12 @@ where
     E: embedded_hal::i2c::Error,
     D: DelayNs,
 {
-    /// At address 0x28 (`alternative_address`: 0x29). Talks to nothing until `init`.
-    pub fn new(i2c: I, delay: D, alternative_address: bool) -> Self {
+    /// Talks to nothing until `init`.
+    pub fn new(i2c: I, delay: D, address: Bno055Address) -> Self {
         let device = Bno055::new(i2c);
-        let device = if alternative_address {
-            device.with_alternative_address()
-        } else {
-            device
+        let device = match address {
+            Bno055Address::X28 => device.with_alternative_address(),
+            Bno055Address::X29 => device,
         };
         Bno055Imu { device, delay }
     }

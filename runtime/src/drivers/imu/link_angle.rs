@@ -4,9 +4,12 @@
 //!
 //! - **Relative quaternion**: r = q_ref* ⊗ q_link; after calibration at a pose of known angle
 //!   θ₀ (orientation r₀), r ⊗ r₀* is a rotation about the plane normal as seen by the reference
-//!   IMU, and θ = θ₀ + twist(r ⊗ r₀*, n_ref). Mounting misalignments cancel exactly; works in
-//!   any plane orientation, but needs the two IMUs to share their heading reference (true in
-//!   NDOF mode, drifting in IMU mode 0x08 where heading is integrated gyro).
+//!   IMU, and θ = θ₀ + twist(r ⊗ r₀*, n_ref). Mounting misalignments cancel exactly and it works
+//!   in any plane orientation. It needs the two IMUs' heading references (yaw about gravity,
+//!   integrated gyro in IMU mode 0x08) to agree *at calibration*: a mismatch that appears later
+//!   only swings the rotation axis in a vertical plane and leaves the twist exact, but a mismatch
+//!   present at calibration errs once the reference link moves (0.014 rad for 10° of mismatch
+//!   and 0.7 rad of motion, see the tests).
 //! - **Gravity inclination**: each IMU's up vector in its own frame, u = q* ⊗ ẑ ⊗ q, has an
 //!   angle φ in the plane ⟂ n (measured from the IMU's own in-plane axis); θ = θ₀ + wrap((φ_ref
 //!   − φ_link) − (φ_ref,0 − φ_link,0)). Immune to heading drift (tilt from gravity is absolute),

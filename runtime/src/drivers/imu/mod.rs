@@ -6,7 +6,7 @@ pub mod link_angle;
 pub mod quaternion;
 pub mod sensor;
 
-pub use bno055::{Bno055Imu, FixedReference, ImuError, QuaternionSource};
+pub use bno055::{Bno055Address, Bno055Imu, FixedReference, ImuError, QuaternionSource};
 pub use link_angle::{AngleMethod, LinkAngleError, LinkAngleEstimator};
 pub use quaternion::Quaternion;
 pub use sensor::{ImuLinkSensor, LinkSensorError};
