@@ -867,8 +867,9 @@ impl<B: CanBus> Epos4Drive<B> {
         None
     }
 
-    /// Latches and returns the current failure.
+    /// Handles what has been received, then latches and returns the current failure.
     fn check(&mut self) -> Result<(), DriveError> {
+        self.drain()?;
         if self.latched.is_none() {
             self.latched = self.detect_failure();
         }
