@@ -8,6 +8,53 @@
 //! - [`imu`]: BNO055 IMUs and link angles from their quaternions.
 //! - [`sim`]: simulated EPOS4 nodes and BNO055 devices, with fault injection.
 //! - [`clock`]: the time sources every timeout is measured with.
+//!
+//! # A control loop over two simulated drives
+//! The same code runs on hardware with `can::SocketCanBus::open("can0")` in place of
+//! `bus.port()` (feature `linux-can`) and real time passing in place of `bus.advance`.
+//! ```
+//! use runtime::drivers::can::MemoryBus;
+//! use runtime::drivers::canopen::{BusMaster, NodeId};
+//! use runtime::drivers::cia402::{Epos4Config, Epos4Drive, JointLimits};
+//! use runtime::drivers::hal::Actuator;
+//! use runtime::drivers::sim::{SimEpos4, SimEpos4Config};
+//! use std::time::Duration;
+//!
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! let bus = MemoryBus::new();
+//! let host = NodeId::new(100)?;
+//! let limits = JointLimits { min_position: -1.0, max_position: 1.0, max_velocity: 3.0, max_torque: 5.0 };
+//! let mut drives = Vec::new();
+//! for id in [1, 2] {
+//!     let node = NodeId::new(id)?;
+//!     SimEpos4::new(SimEpos4Config::new(node, 100.0))?.attach(&bus);
+//!     let mut config = Epos4Config::new(node, 4096, 100.0, limits);
+//!     config.host_heartbeat = Some((host, Duration::from_millis(50)));
+//!     drives.push(Epos4Drive::new(bus.port(), config)?);
+//! }
+//! let mut master = BusMaster::new(bus.port(), Some((host, Duration::from_millis(10))));
+//! for drive in &mut drives {
+//!     drive.configure()?;
+//!     drive.enable()?;
+//! }
+//! for _ in 0..100 {
+//!     // Read every actuator; on any error, quick-stop them all and leave the loop.
+//!     let states: Result<Vec<_>, _> = drives.iter_mut().map(|d| d.read()).collect();
+//!     let Ok(states) = states else {
+//!         for d in &mut drives {
+//!             let _ = d.quick_stop();
+//!         }
+//!         break;
+//!     };
+//!     for (drive, state) in drives.iter_mut().zip(&states) {
+//!         drive.command_torque(-20.0 * state.position - 1.0 * state.velocity)?;
+//!     }
+//!     master.sync()?; // the drives apply the torques and sample on this SYNC
+//!     bus.advance(Duration::from_millis(1)); // on hardware: wait for the next period
+//! }
+//! # Ok(())
+//! # }
+//! ```
 
 pub mod can;
 pub mod canopen;

@@ -2,7 +2,7 @@
 //! eight data bytes, or a remote request. It implements `embedded_can::Frame` so the CANopen
 //! layer is written against the standard trait and any backend (in-memory, SocketCAN) can carry it.
 
-use embedded_can::{ExtendedId, Frame, Id, StandardId};
+use embedded_can::{Frame, Id, StandardId};
 use std::fmt;
 
 /// Largest payload of a classic CAN frame.
@@ -120,11 +120,6 @@ pub fn from_embedded<F: Frame>(frame: &F) -> Option<CanFrame> {
     } else {
         <CanFrame as Frame>::new(frame.id(), frame.data())
     }
-}
-
-/// An extended identifier, for completeness of the `Frame` implementation.
-pub fn extended_id(raw: u32) -> Option<Id> {
-    ExtendedId::new(raw).map(Id::from)
 }
 
 impl fmt::Debug for CanFrame {

@@ -22,7 +22,7 @@
 //! previous torque for that cycle.
 
 use super::objects as obj;
-use super::state::{Command, DriveState, Statusword, next_command_to_enable, transition};
+use super::state::{Command, DriveState, next_command_to_enable, transition};
 use super::units::{DriveUnits, Polarity, UnitError};
 use crate::drivers::can::{BusError, CanBus, CanFrame};
 use crate::drivers::canopen::cob::{self, NodeId, PdoNumber};
@@ -1105,9 +1105,4 @@ impl<B: CanBus> Actuator for Epos4Drive<B> {
     fn disable(&mut self) -> Result<(), DriveError> {
         self.disable_voltage()
     }
-}
-
-/// Statusword helper re-exported for callers that decode TPDO data themselves.
-pub fn decode_statusword(statusword: u16) -> Statusword {
-    Statusword(statusword)
 }
