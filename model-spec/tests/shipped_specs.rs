@@ -2,8 +2,8 @@
 //! coordinates, counts and values the mechanism calls for.
 
 use model_spec::{
-    BodyRef, Expr, Inertia, JointType, Kind, Linkage, ParamKind, load, parse_str, shipped_specs,
-    shipped_specs_dir, to_toml,
+    AssemblyMode, BodyRef, Expr, Inertia, JointType, Kind, Linkage, ParamKind, load, parse_str,
+    shipped_specs, shipped_specs_dir, to_toml,
 };
 use std::collections::BTreeMap;
 
@@ -121,7 +121,6 @@ fn knee_5bar_matches_the_paper() {
         assert!((v[name] - want).abs() < 1e-12, "{name} = {}", v[name]);
         assert!(l.parameter(name).unwrap().positive, "{name} positive");
     }
-    assert!(v.contains_key("L5"));
     // Q3 rides on link1's tip, Q4 on link2's tip; Q2 sits at (L5, 0).
     let q2 = &l.joints[1];
     assert_eq!(q2.origin[0], Expr::Param("L5".into()));
@@ -133,6 +132,30 @@ fn knee_5bar_matches_the_paper() {
     assert_eq!(l.bodies[foot.a.body].name, "link3");
     assert_eq!(l.bodies[foot.b.body].name, "link4");
     assert_eq!(l.task_points[0].name, "foot");
+    // The geometry analysis (tests/tests/device_geometry.rs): L5, the assembly mode
+    // det dPhi/d(Q3, Q4) < 0 and the recommended joint limits (degrees).
+    assert_eq!(v["L5"], 0.40);
+    assert_eq!(foot.assembly_mode, AssemblyMode::Negative);
+    let limits_deg: Vec<(f64, f64)> = l
+        .joints
+        .iter()
+        .map(|j| {
+            let (lo, hi) = j.limits.unwrap();
+            (lo.to_degrees(), hi.to_degrees())
+        })
+        .collect();
+    let want = [
+        (-15.0, 75.0),
+        (-125.0, 35.0),
+        (-135.0, -30.0),
+        (10.0, 165.0),
+    ];
+    for (got, want) in limits_deg.iter().zip(want) {
+        assert!(
+            (got.0 - want.0).abs() < 1e-9 && (got.1 - want.1).abs() < 1e-9,
+            "{got:?} vs {want:?}"
+        );
+    }
     let sensors: Vec<(&str, &str, Option<&str>)> = l
         .sensors
         .iter()
@@ -188,7 +211,10 @@ fn knee_5bar_leg_adds_the_leg_loop() {
     let hip_x = names.iter().position(|n| *n == "hip_x").unwrap();
     assert!(l6 < hip_x);
     let v = l.parameter_values(&BTreeMap::new()).unwrap();
-    assert!((v["hip_x"] - (0.30 + 0.4165 + 0.4845)).abs() < 1e-12);
+    // The default patient at their best set-up offset, the table 0.45 m below the actuators
+    // (tests/tests/device_geometry.rs).
+    assert!((v["hip_x"] - (0.5825 + 0.4165 + 0.4845)).abs() < 1e-12);
+    assert_eq!(v["hip_y"], -0.45);
     // Every runtime range covers 1.40–1.90 m patients (Drillis & Contini: thigh 0.245 H,
     // shank to the heel 0.285 H).
     for (name, lo, hi) in [
@@ -200,14 +226,26 @@ fn knee_5bar_leg_adds_the_leg_loop() {
         };
         assert!(min <= lo && hi <= max, "{name} range [{min}, {max}]");
     }
+    // de Leva 1996's shortest thigh in the design range (female, 1.40 m): 0.2974 m.
+    let ParamKind::Runtime { min, .. } = l.parameter("thigh_length").unwrap().kind else {
+        panic!("thigh_length not runtime");
+    };
+    assert!(min <= 368.5 / 1735.0 * 1.40, "thigh_length min {min}");
     let rho1 = l.joints.iter().find(|j| j.coordinate == "rho1").unwrap();
     assert_eq!(rho1.parent, BodyRef::Ground);
+    // Hip flexion from about -15 deg to 125 deg (rho1 = pi - flexion), knee flexion from about
+    // -11 deg to 143 deg.
+    assert_eq!(rho1.limits, Some((1.0, 3.4)));
+    let rho2 = l.joints.iter().find(|j| j.coordinate == "rho2").unwrap();
+    assert_eq!(rho2.limits, Some((-0.2, 2.5)));
     assert_eq!(rho1.origin[0], Expr::Param("hip_x".into()));
     assert_eq!(rho1.origin[1], Expr::Param("hip_y".into()));
     let heel = l.closures.iter().find(|c| c.name == "heel").unwrap();
     assert_eq!(l.bodies[heel.a.body].name, "shank");
     assert_eq!(heel.a.point.as_deref(), Some("heel"));
     assert_eq!(l.bodies[heel.b.body].name, "link3");
+    // Knee flexed: det dPhi_leg/d(rho1, rho2) = T S sin(rho2) > 0.
+    assert_eq!(heel.assembly_mode, AssemblyMode::Positive);
     let tps: Vec<&str> = l.task_points.iter().map(|t| t.name.as_str()).collect();
     assert_eq!(tps, ["foot", "knee"]);
     // The device part is the same as knee_5bar.
@@ -281,4 +319,43 @@ fn generality_specs_have_the_expected_structure() {
             l.name
         );
     }
+}
+
+#[test]
+fn four_bar_assembly_mode_fits_the_rocker_limits() {
+    // Every closed configuration with the rocker inside its limits has the spec's sign of
+    // det dPhi/d(phi, psi) = -b c sin(psi - (theta + phi)), Phi = p(coupler end) - p(rocker tip).
+    let l = spec("four_bar");
+    let v = l.parameter_values(&BTreeMap::new()).unwrap();
+    let (a, b, c, d) = (v["a"], v["b"], v["c"], v["d"]);
+    let psi_joint = l.joints.iter().find(|j| j.coordinate == "psi").unwrap();
+    let (lo, hi) = psi_joint.limits.unwrap();
+    let sign = l.closures[0].assembly_mode.sign();
+    let mut inside = 0;
+    for i in 0..720 {
+        let theta = std::f64::consts::TAU * f64::from(i) / 720.0;
+        // The coupler end: a circle of radius b about the crank tip meets one of radius c
+        // about D = (d, 0).
+        let crank_tip = (a * theta.cos(), a * theta.sin());
+        let (dx, dy) = (d - crank_tip.0, -crank_tip.1);
+        let r = dx.hypot(dy);
+        let along = (b * b - c * c + r * r) / (2.0 * r);
+        let across = (b * b - along * along).sqrt();
+        assert!(across.is_finite(), "Grashof crank: closes at every angle");
+        for side in [1.0, -1.0] {
+            let p = (
+                crank_tip.0 + (along * dx - side * across * dy) / r,
+                crank_tip.1 + (along * dy + side * across * dx) / r,
+            );
+            let coupler = (p.1 - crank_tip.1).atan2(p.0 - crank_tip.0);
+            let psi = p.1.atan2(p.0 - d);
+            if (lo..=hi).contains(&psi) {
+                inside += 1;
+                let det = -b * c * (psi - coupler).sin();
+                assert!(det * sign > 0.0, "theta = {theta}: det {det}");
+            }
+        }
+    }
+    // One of the two branches at every crank angle.
+    assert_eq!(inside, 720);
 }

@@ -14,7 +14,7 @@ use std::collections::BTreeMap;
 /// (a spec error, reported to the spec's owner). Their states are drawn in the default mode
 /// with the passive limits ignored. `default_assembly_modes_fit_the_limits` checks this list
 /// both ways, so it cannot go stale when a spec is fixed.
-const ASSEMBLY_OUTSIDE_LIMITS: &[&str] = &["four_bar"];
+const ASSEMBLY_OUTSIDE_LIMITS: &[&str] = &[];
 
 fn load(name: &str) -> NumericModel {
     let path = model_spec::shipped_specs_dir().join(format!("{name}.toml"));
