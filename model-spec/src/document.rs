@@ -1,7 +1,7 @@
 //! Reading the TOML document into the raw spec: the spec's tables as written, every value with
 //! its byte span in the file. This layer owns the *shape* of the file: TOML syntax, unknown keys
 //! (typos), wrong types, missing required keys, enumerated words (`kind`, `type`,
-//! `assembly_mode`), literal numbers that are not finite and parameter expressions that do not
+//! `assembly_mode`, `working_modes`), literal numbers that are not finite and parameter expressions that do not
 //! parse. What the values *mean* (names resolving, the joint tree, physics) is checked by
 //! `validate`. Every problem is collected; reading goes on past each one.
 
@@ -151,6 +151,9 @@ pub(crate) struct RawClosure {
 pub(crate) struct RawTaskPoint {
     pub name: Option<Sp<String>>,
     pub at: RawBodyPoint,
+    /// `working_modes = [...]` and the array's span. `None` when the key is absent, or when it
+    /// did not read (reported).
+    pub working_modes: Option<Sp<Vec<AssemblyMode>>>,
 }
 
 #[derive(Debug, Clone)]
@@ -213,6 +216,7 @@ const ALL_KEYS: &[&str] = &[
     "point",
     "position",
     "relative_to",
+    "working_modes",
 ];
 
 /// Most TOML syntax errors reported for one file: after a real syntax error the parser's
@@ -366,6 +370,39 @@ pub(crate) fn edit_distance(a: &str, b: &str) -> usize {
     prev[b.len()]
 }
 
+/// The two words of an assembly or working mode.
+const MODE_WORDS: &[(&str, AssemblyMode)] = &[
+    ("positive", AssemblyMode::Positive),
+    ("negative", AssemblyMode::Negative),
+];
+
+/// `s` as one of `words`, or an "invalid `key`" problem (with a "did you mean" for a near miss).
+fn match_word<T: Copy>(
+    key: &str,
+    what: &str,
+    s: Sp<String>,
+    words: &[(&str, T)],
+    problems: &mut Problems,
+) -> Option<Sp<T>> {
+    if let Some((_, t)) = words.iter().find(|(w, _)| *w == s.value) {
+        return Some(Sp {
+            value: *t,
+            span: s.span,
+        });
+    }
+    let options: Vec<String> = words.iter().map(|(w, _)| format!("\"{w}\"")).collect();
+    let mut p = Problem::new(
+        s.span.clone(),
+        format!("invalid `{key}` \"{}\" in {what}", s.value),
+        format!("expected {}", options.join(" or ")),
+    );
+    if let Some(c) = closest(&s.value, words.iter().map(|(w, _)| *w)) {
+        p = p.note(format!("did you mean \"{c}\"?"));
+    }
+    problems.push(p);
+    None
+}
+
 /// The closest candidate to `word`, if it is close enough to be a likely typo.
 pub(crate) fn closest<'c>(
     word: &str,
@@ -506,23 +543,48 @@ impl<'t, 'i> Table<'t, 'i> {
         } else {
             self.string(key, problems)?
         };
-        if let Some((_, t)) = words.iter().find(|(w, _)| *w == s.value) {
-            return Some(Sp {
-                value: *t,
-                span: s.span,
-            });
+        match_word(key, &self.what, s, words, problems)
+    }
+
+    /// An array of words from a fixed set; each element that is not one is reported. `None`
+    /// when the key is absent, is not an array, or has an element that did not read (so that
+    /// what depends on the list, such as its length, is not checked on a partial one).
+    fn words<T: Copy>(
+        &self,
+        key: &str,
+        words: &[(&str, T)],
+        problems: &mut Problems,
+    ) -> Option<Sp<Vec<T>>> {
+        let v = self.get(key)?;
+        let DeValue::Array(items) = v.get_ref() else {
+            wrong_type(key, &self.what, "an array of strings", v, problems);
+            return None;
+        };
+        let mut out = Vec::with_capacity(items.len());
+        let mut ok = true;
+        for item in items.iter() {
+            let word = match item.get_ref() {
+                DeValue::String(s) => {
+                    let s = Sp {
+                        value: s.to_string(),
+                        span: item.span(),
+                    };
+                    match_word(key, &self.what, s, words, problems)
+                }
+                _ => {
+                    wrong_type(key, &self.what, "an array of strings", item, problems);
+                    None
+                }
+            };
+            match word {
+                Some(w) => out.push(w.value),
+                None => ok = false,
+            }
         }
-        let options: Vec<String> = words.iter().map(|(w, _)| format!("\"{w}\"")).collect();
-        let mut p = Problem::new(
-            s.span.clone(),
-            format!("invalid `{key}` \"{}\" in {}", s.value, self.what),
-            format!("expected {}", options.join(" or ")),
-        );
-        if let Some(c) = closest(&s.value, words.iter().map(|(w, _)| *w)) {
-            p = p.note(format!("did you mean \"{c}\"?"));
-        }
-        problems.push(p);
-        None
+        ok.then_some(Sp {
+            value: out,
+            span: v.span(),
+        })
     }
 
     fn table_field(&self, key: &str, problems: &mut Problems) -> Option<Table<'t, 'i>> {
@@ -976,15 +1038,7 @@ impl Reader<'_> {
         RawClosure {
             a,
             b,
-            assembly_mode: t.word(
-                "assembly_mode",
-                &[
-                    ("positive", AssemblyMode::Positive),
-                    ("negative", AssemblyMode::Negative),
-                ],
-                true,
-                problems,
-            ),
+            assembly_mode: t.word("assembly_mode", MODE_WORDS, true, problems),
             name,
         }
     }
@@ -997,9 +1051,13 @@ impl Reader<'_> {
         };
         let name = t.required_string("name", problems);
         t.rename("task point", name.as_ref());
-        t.keys(&["name", "body", "point", "position"], problems);
+        t.keys(
+            &["name", "body", "point", "position", "working_modes"],
+            problems,
+        );
         RawTaskPoint {
             at: self.body_point(&t, problems),
+            working_modes: t.words("working_modes", MODE_WORDS, problems),
             name,
         }
     }

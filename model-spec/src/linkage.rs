@@ -102,6 +102,7 @@ pub struct Joint {
 /// Default assembly mode of a loop: the sign of the determinant of that loop's passive
 /// constraint Jacobian (∂Φ/∂q_p for the passive coordinates the loop determines) at the
 /// configuration to use. For a 2R dyad the two circle intersections have opposite signs.
+/// Also a chain's inverse-kinematics working mode ([`TaskPoint::working_modes`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum AssemblyMode {
     Positive,
@@ -143,6 +144,12 @@ pub struct Closure {
 pub struct TaskPoint {
     pub name: String,
     pub at: BodyPoint,
+    /// The inverse-kinematics working mode of each chain reaching the point, in chain order
+    /// ([`Linkage::pinned_points`] of `at`): the sign of the chain's 2×2 Jacobian determinant
+    /// det ∂P/∂(q_proximal, q_distal), which for a 2R chain is the sign of the sine of its
+    /// elbow (distal, relative) angle. Empty when the spec gives none; otherwise, by
+    /// validation, one per chain, each chain two joints from the ground, in a planar spec.
+    pub working_modes: Vec<AssemblyMode>,
 }
 
 /// A sensor mount: an IMU (or other angle sensor) riding on a body, measuring that body's angle
@@ -216,6 +223,12 @@ impl Linkage {
         per * self.closures.len()
     }
 
+    /// The points pinned to `at` through closures, `at` first: for a task point, the chains
+    /// reaching it in chain order (see [`pinned_points`]).
+    pub fn pinned_points(&self, at: &BodyPoint) -> Vec<BodyPoint> {
+        pinned_points(&self.closures, at)
+    }
+
     /// The joint that moves `body` (its parent joint in the tree).
     pub fn parent_joint(&self, body: usize) -> Option<usize> {
         self.joints.iter().position(|j| j.child == body)
@@ -277,6 +290,29 @@ impl Linkage {
             values.insert(p.name.clone(), v);
         }
         Ok(values)
+    }
+}
+
+/// The points that coincide with `at` through `closures`, `at` first, then each point a closure
+/// pins to one already found, the closures taken in order and the pass repeated until nothing
+/// is added (transitively pinned points come after directly pinned ones). Points compare by
+/// body and position expression. The order is the chain order of [`TaskPoint::working_modes`].
+pub fn pinned_points(closures: &[Closure], at: &BodyPoint) -> Vec<BodyPoint> {
+    let same = |p: &BodyPoint, q: &BodyPoint| p.body == q.body && p.position == q.position;
+    let mut found = vec![at.clone()];
+    loop {
+        let mut grew = false;
+        for c in closures {
+            for (this, other) in [(&c.a, &c.b), (&c.b, &c.a)] {
+                if found.iter().any(|p| same(p, this)) && !found.iter().any(|p| same(p, other)) {
+                    found.push(other.clone());
+                    grew = true;
+                }
+            }
+        }
+        if !grew {
+            return found;
+        }
     }
 }
 

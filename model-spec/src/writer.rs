@@ -53,6 +53,14 @@ fn key(s: &str) -> String {
     if bare { s.to_string() } else { string(s) }
 }
 
+/// The spec's word for an assembly or working mode.
+fn mode_word(mode: AssemblyMode) -> &'static str {
+    match mode {
+        AssemblyMode::Positive => "positive",
+        AssemblyMode::Negative => "negative",
+    }
+}
+
 /// A float literal that reads back as exactly `v` (`{:?}` is Rust's shortest round-trip form
 /// and always has a `.` or an exponent, as TOML floats need).
 fn float(v: f64) -> String {
@@ -225,11 +233,7 @@ impl Writer {
             self.line("a", a);
             let b = self.body_point(l, &c.b);
             self.line("b", b);
-            let mode = match c.assembly_mode {
-                AssemblyMode::Positive => "positive",
-                AssemblyMode::Negative => "negative",
-            };
-            self.line("assembly_mode", string(mode));
+            self.line("assembly_mode", string(mode_word(c.assembly_mode)));
         }
 
         for t in &l.task_points {
@@ -247,6 +251,14 @@ impl Writer {
                     let pos = self.vector(&t.at.position);
                     self.line("position", pos);
                 }
+            }
+            if !t.working_modes.is_empty() {
+                let modes: Vec<String> = t
+                    .working_modes
+                    .iter()
+                    .map(|m| string(mode_word(*m)))
+                    .collect();
+                self.line("working_modes", format!("[{}]", modes.join(", ")));
             }
         }
 

@@ -359,3 +359,57 @@ fn four_bar_assembly_mode_fits_the_rocker_limits() {
     // One of the two branches at every crank angle.
     assert_eq!(inside, 720);
 }
+
+#[test]
+fn knee_task_points_give_the_working_mode_of_each_chain() {
+    use AssemblyMode::{Negative, Positive};
+    // Chain order: the task point's own body, then the bodies pinned to it through closures.
+    let chains = |l: &Linkage, task: usize| -> Vec<String> {
+        l.pinned_points(&l.task_points[task].at)
+            .iter()
+            .map(|p| l.bodies[p.body].name.clone())
+            .collect()
+    };
+    let device = spec("knee_5bar");
+    assert_eq!(chains(&device, 0), ["link3", "link4"]);
+    // sin Q3 < 0, sin Q4 > 0 (tests/tests/device_geometry.rs).
+    assert_eq!(device.task_points[0].working_modes, [Negative, Positive]);
+
+    let leg = spec("knee_5bar_leg");
+    assert_eq!(chains(&leg, 0), ["link3", "link4", "shank"]);
+    // ... and sin rho2 > 0: the knee flexed.
+    assert_eq!(
+        leg.task_points[0].working_modes,
+        [Negative, Positive, Positive]
+    );
+    // The knee hangs from the hip by one joint: no working mode.
+    assert_eq!(leg.task_points[1].name, "knee");
+    assert_eq!(chains(&leg, 1), ["thigh"]);
+    assert!(leg.task_points[1].working_modes.is_empty());
+
+    // No limits, no preferred elbow.
+    let dp = spec("double_pendulum");
+    assert!(dp.task_points[0].working_modes.is_empty());
+}
+
+#[test]
+fn working_modes_are_optional_and_round_trip() {
+    let base = std::fs::read_to_string(shipped_specs_dir().join("knee_5bar.toml")).unwrap();
+    let without = base.replace("working_modes = [\"negative\", \"positive\"]\n", "");
+    assert_ne!(without, base);
+    let l = parse_str(&without, "knee_5bar.toml").unwrap();
+    assert!(l.task_points[0].working_modes.is_empty());
+    assert!(!to_toml(&l).contains("working_modes"));
+    // Written back in the order given.
+    let swapped = base.replace(
+        "working_modes = [\"negative\", \"positive\"]",
+        "working_modes = [\"positive\", \"negative\"]",
+    );
+    let l = parse_str(&swapped, "knee_5bar.toml").unwrap();
+    let written = to_toml(&l);
+    assert!(written.contains("working_modes = [\"positive\", \"negative\"]\n"));
+    assert_eq!(
+        parse_str(&written, "again").unwrap().task_points,
+        l.task_points
+    );
+}

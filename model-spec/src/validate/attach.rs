@@ -1,5 +1,6 @@
 //! What hangs on the tree: loop closures (two points on two bodies of different branches, so
-//! that each closes a loop), task points and sensor mounts.
+//! that each closes a loop), task points (with one working mode per chain reaching them, when
+//! given) and sensor mounts.
 
 use super::Cx;
 use super::bodies::BodyIndex;
@@ -8,7 +9,7 @@ use super::tree::Tree;
 use crate::diagnostic::{Problem, Problems};
 use crate::document::{RawBodyPoint, RawClosure, RawSensor, RawTaskPoint, Sp};
 use crate::expr::Expr;
-use crate::linkage::{AssemblyMode, BodyPoint, Closure, Sensor, TaskPoint};
+use crate::linkage::{AssemblyMode, BodyPoint, Closure, Kind, Sensor, TaskPoint, pinned_points};
 
 /// Resolves `{ body, point | position }`; `what` is e.g. "point `a` of closure `foot`".
 fn body_point(
@@ -45,15 +46,18 @@ fn declare(name: &Option<Sp<String>>, ns: &mut Namespace, what: &str, problems: 
     }
 }
 
+/// The closures, and whether both points of every one resolved (otherwise a placeholder stands
+/// in for each point that did not, and what depends on which points coincide is not checked).
 pub(crate) fn closures(
     cx: &Cx,
     raw: &[RawClosure],
     bodies: &BodyIndex,
     tree: &Tree,
     problems: &mut Problems,
-) -> Vec<Closure> {
+) -> (Vec<Closure>, bool) {
     let mut names = Namespace::default();
     let mut out = Vec::with_capacity(raw.len());
+    let mut resolved = true;
     for c in raw {
         declare(&c.name, &mut names, "closure", problems);
         let name = c.name.as_ref().map(|n| n.value.clone()).unwrap_or_default();
@@ -124,6 +128,7 @@ pub(crate) fn closures(
                 }
             }
         }
+        resolved &= a.is_some() && b.is_some();
         out.push(Closure {
             name,
             a: a.unwrap_or_else(placeholder_point),
@@ -135,7 +140,7 @@ pub(crate) fn closures(
                 .unwrap_or(AssemblyMode::Positive),
         });
     }
-    out
+    (out, resolved)
 }
 
 fn placeholder_point() -> BodyPoint {
@@ -146,10 +151,14 @@ fn placeholder_point() -> BodyPoint {
     }
 }
 
+/// `closures`: the resolved closures, `None` when some did not resolve (then which points
+/// coincide is unknown and the working modes are not counted against the chains).
 pub(crate) fn task_points(
     cx: &Cx,
     raw: &[RawTaskPoint],
     bodies: &BodyIndex,
+    tree: &Tree,
+    closures: Option<&[Closure]>,
     problems: &mut Problems,
 ) -> Vec<TaskPoint> {
     let mut names = Namespace::default();
@@ -158,12 +167,92 @@ pub(crate) fn task_points(
             declare(&t.name, &mut names, "task point", problems);
             let name = t.name.as_ref().map(|n| n.value.clone()).unwrap_or_default();
             let at = body_point(cx, &t.at, bodies, &format!("task point `{name}`"), problems);
+            let working_modes = match (&t.working_modes, &at, closures) {
+                (Some(modes), Some(at), Some(closures)) if !modes.value.is_empty() => {
+                    let chains = pinned_points(closures, at);
+                    check_working_modes(cx, &name, modes, &chains, bodies, tree, problems);
+                    modes.value.clone()
+                }
+                (Some(modes), _, _) => modes.value.clone(),
+                (None, _, _) => Vec::new(),
+            };
             TaskPoint {
                 name,
                 at: at.unwrap_or_else(placeholder_point),
+                working_modes,
             }
         })
         .collect()
+}
+
+/// A working mode is the sign of a planar two-joint chain's 2×2 Jacobian determinant: the list
+/// needs a planar spec, one entry per chain reaching the point, and chains of two joints.
+fn check_working_modes(
+    cx: &Cx,
+    name: &str,
+    modes: &Sp<Vec<AssemblyMode>>,
+    chains: &[BodyPoint],
+    bodies: &BodyIndex,
+    tree: &Tree,
+    problems: &mut Problems,
+) {
+    let order = "the chains, in order: the task point's own body, then the bodies pinned to it \
+                 through closures, in closure order";
+    if cx.kind == Some(Kind::Spatial) {
+        problems.push(
+            Problem::new(
+                modes.span.clone(),
+                format!("task point `{name}` gives working modes in a spatial spec"),
+                "working modes are defined for planar specs only",
+            )
+            .note("a working mode is the sign of a planar chain's 2×2 Jacobian determinant"),
+        );
+        return;
+    }
+    let through: Vec<String> = chains
+        .iter()
+        .map(|c| format!("`{}`", bodies.name(c.body)))
+        .collect();
+    if modes.value.len() != chains.len() {
+        problems.push(
+            Problem::new(
+                modes.span.clone(),
+                format!(
+                    "task point `{name}` gives {} working mode{} but {} chain{} reach{} it",
+                    modes.value.len(),
+                    if modes.value.len() == 1 { "" } else { "s" },
+                    chains.len(),
+                    if chains.len() == 1 { "" } else { "s" },
+                    if chains.len() == 1 { "es" } else { "" },
+                ),
+                "one working mode per chain",
+            )
+            .note(format!("{order}: {}", through.join(", "))),
+        );
+        return;
+    }
+    for chain in chains {
+        if let Some(n) = tree.depth(chain.body)
+            && n != 2
+        {
+            problems.push(
+                Problem::new(
+                    modes.span.clone(),
+                    format!(
+                        "task point `{name}`: the chain through `{}` has {n} joint{}, so it has \
+                         no working mode",
+                        bodies.name(chain.body),
+                        if n == 1 { "" } else { "s" }
+                    ),
+                    "working modes need chains of two joints",
+                )
+                .note(
+                    "a working mode is the sign of a two-joint chain's 2×2 Jacobian \
+                     determinant det ∂P/∂(q_proximal, q_distal)",
+                ),
+            );
+        }
+    }
 }
 
 pub(crate) fn sensors(

@@ -130,8 +130,10 @@ pub(crate) fn validate(raw: &RawSpec, problems: &mut Problems) -> Option<Linkage
     }
     let joints = joints::check(&cx, &raw.joints, &index, problems);
     let tree = tree::check(&index.nodes, &joints.edges, problems);
-    let closures = attach::closures(&cx, &raw.closures, &index, &tree, problems);
-    let task_points = attach::task_points(&cx, &raw.task_points, &index, problems);
+    let (closures, closures_resolved) =
+        attach::closures(&cx, &raw.closures, &index, &tree, problems);
+    let pinning = closures_resolved.then_some(closures.as_slice());
+    let task_points = attach::task_points(&cx, &raw.task_points, &index, &tree, pinning, problems);
     let sensors = attach::sensors(&raw.sensors, &index, problems);
 
     // An `actuated` flag that did not read (reported) leaves the count of actuated coordinates

@@ -62,6 +62,22 @@ impl Tree {
         self.reach.get(body) == Some(&Reach::Ground)
     }
 
+    /// Number of joints between `body` and the ground, when its chain of parents ends there.
+    pub fn depth(&self, body: usize) -> Option<usize> {
+        if !self.grounded(body) {
+            return None;
+        }
+        let mut cur = body;
+        for n in 1..=self.up.len() {
+            match self.up.get(cur).copied().flatten() {
+                Some(BodyRef::Ground) => return Some(n),
+                Some(BodyRef::Body(p)) => cur = p,
+                None => return None,
+            }
+        }
+        None
+    }
+
     /// True when `a` lies on the chain of parents of `b` (a body is not its own ancestor).
     pub fn is_ancestor(&self, a: usize, b: usize) -> bool {
         let mut cur = b;
