@@ -7,6 +7,8 @@ use model_gen::sym::{Arena, ExprId, Program, SymbolId, SymbolKind};
 use num_dual::{Dual64, DualNum};
 use proptest::prelude::*;
 
+const ATAN2_OFFSET: f64 = std::f64::consts::SQRT_2 / 10.0;
+
 /// A random expression tree, built as a recipe so proptest can shrink it.
 #[derive(Debug, Clone)]
 enum Recipe {
@@ -84,7 +86,11 @@ fn build(a: &mut Arena, vars: &[ExprId], r: &Recipe) -> ExprId {
             a.sqrt(r)
         }
         Recipe::Atan2(y, x) => {
+            // Offset y by an irrational constant so it is never an exact zero, where the sign
+            // of zero (a floating-point artefact, not mathematics) decides between ±π.
             let (y, x) = (build(a, vars, y), build(a, vars, x));
+            let off = a.float(ATAN2_OFFSET);
+            let y = a.add2(y, off);
             a.atan2(y, x)
         }
     }
@@ -106,7 +112,7 @@ fn direct<T: DualNum<Primitive = f64> + Copy>(r: &Recipe, x: &[T]) -> T {
             let v = direct(a, x);
             (v * v + T::from(1.0)).sqrt()
         }
-        Recipe::Atan2(a, b) => direct(a, x).atan2(direct(b, x)),
+        Recipe::Atan2(a, b) => (direct(a, x) + T::from(ATAN2_OFFSET)).atan2(direct(b, x)),
     }
 }
 

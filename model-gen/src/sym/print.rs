@@ -11,6 +11,8 @@ use std::collections::HashMap;
 pub enum Style {
     Plain,
     Latex,
+    /// A Rust expression over `f64` with math through `libm` (used by `emit::rust`).
+    Rust,
 }
 
 /// Precedence of a printed fragment: how tightly it binds.
@@ -71,6 +73,8 @@ pub fn latex_symbol(name: &str) -> String {
 
 fn number_text(n: Number, style: Style) -> String {
     match (n, style) {
+        // Always a float literal (`1.0`, not `1`), the shortest that round-trips.
+        (n, Style::Rust) => format!("{:?}", n.to_f64()),
         (Number::Rational(r), Style::Latex) if !r.is_integer() => {
             let sign = if r.numer() < 0 { "-" } else { "" };
             format!("{sign}\\frac{{{}}}{{{}}}", r.numer().abs(), r.denom())
@@ -112,7 +116,7 @@ impl Arena {
             let (s, p) = &done[c];
             if *p < min {
                 match style {
-                    Style::Plain => format!("({s})"),
+                    Style::Plain | Style::Rust => format!("({s})"),
                     Style::Latex => format!("\\left({s}\\right)"),
                 }
             } else {
@@ -122,6 +126,7 @@ impl Arena {
         let func = |name: &str, arg: String| -> String {
             match style {
                 Style::Plain => format!("{name}({arg})"),
+                Style::Rust => format!("libm::{name}({arg})"),
                 Style::Latex => format!("\\{name}\\left({arg}\\right)"),
             }
         };
@@ -137,7 +142,7 @@ impl Arena {
             }
             Node::Sym(s) => {
                 let name = (naming.symbol)(*s).unwrap_or_else(|| match style {
-                    Style::Plain => self.symbol(*s).name.clone(),
+                    Style::Plain | Style::Rust => self.symbol(*s).name.clone(),
                     Style::Latex => latex_symbol(&self.symbol(*s).name),
                 });
                 (name, Prec::Atom)
@@ -147,10 +152,14 @@ impl Arena {
                 let mut parts: Vec<(bool, String, bool)> = ts
                     .iter()
                     .map(|t| {
-                        let neg = self.reads_negative(*t) && !matches!(self.node(*t), Node::Add(_));
+                        // A term bound to a name (an SSA temp) prints as that name.
+                        let named = (naming.node)(*t).is_some();
+                        let neg = !named
+                            && self.reads_negative(*t)
+                            && !matches!(self.node(*t), Node::Add(_));
                         let text = if neg {
                             let (c, rest) = self.split_coefficient_ref(*t);
-                            self.term_text(c.neg(), rest, style, done)
+                            self.term_text(c.neg(), rest, style, naming, done)
                         } else {
                             wrap(t, Prec::Product)
                         };
@@ -171,7 +180,7 @@ impl Arena {
             }
             Node::Mul(_) => {
                 let (c, rest) = self.split_coefficient_ref(n);
-                let text = self.term_text(c, rest, style, done);
+                let text = self.term_text(c, rest, style, naming, done);
                 let prec = if c.is_negative() {
                     Prec::Sum
                 } else {
@@ -183,6 +192,7 @@ impl Arena {
                 let base = wrap(b, Prec::Atom);
                 match style {
                     Style::Plain => (format!("{base}^{k}"), Prec::Atom),
+                    Style::Rust => (rust_power(&base, *k), Prec::Product),
                     Style::Latex if *k < 0 => (
                         format!(
                             "\\frac{{1}}{{{}}}",
@@ -201,14 +211,20 @@ impl Arena {
             Node::Cos(a) => (func("cos", done[a].0.clone()), Prec::Atom),
             Node::Sqrt(a) => match style {
                 Style::Plain => (format!("sqrt({})", done[a].0), Prec::Atom),
+                Style::Rust => (format!("libm::sqrt({})", done[a].0), Prec::Atom),
                 Style::Latex => (format!("\\sqrt{{{}}}", done[a].0), Prec::Atom),
             },
             Node::Abs(a) => match style {
                 Style::Plain => (format!("abs({})", done[a].0), Prec::Atom),
+                Style::Rust => (format!("libm::fabs({})", done[a].0), Prec::Atom),
                 Style::Latex => (format!("\\left|{}\\right|", done[a].0), Prec::Atom),
             },
             Node::Atan2([y, x]) => match style {
                 Style::Plain => (format!("atan2({}, {})", done[y].0, done[x].0), Prec::Atom),
+                Style::Rust => (
+                    format!("libm::atan2({}, {})", done[y].0, done[x].0),
+                    Prec::Atom,
+                ),
                 Style::Latex => (
                     format!(
                         "\\operatorname{{atan2}}\\left({}, {}\\right)",
@@ -238,13 +254,14 @@ impl Arena {
         c: Number,
         factors: Vec<ExprId>,
         style: Style,
+        naming: &Naming,
         done: &HashMap<ExprId, (String, Prec)>,
     ) -> String {
         let text = |e: &ExprId| -> String {
             let (s, p) = &done[e];
             if *p < Prec::Product {
                 match style {
-                    Style::Plain => format!("({s})"),
+                    Style::Plain | Style::Rust => format!("({s})"),
                     Style::Latex => format!("\\left({s}\\right)"),
                 }
             } else {
@@ -254,7 +271,7 @@ impl Arena {
         let (mut num, mut den): (Vec<String>, Vec<String>) = (vec![], vec![]);
         for f in &factors {
             match self.node(*f) {
-                Node::Pow(b, k) if *k < 0 && done.contains_key(b) => {
+                Node::Pow(b, k) if *k < 0 && (naming.node)(*f).is_none() => {
                     let base = {
                         let (s, p) = &done[b];
                         if *p < Prec::Atom && *k != -1 {
@@ -270,6 +287,7 @@ impl Arena {
                     } else {
                         match style {
                             Style::Plain => format!("{base}^{}", -k),
+                            Style::Rust => rust_power(&base, -k),
                             Style::Latex => format!("{base}^{{{}}}", -k),
                         }
                     });
@@ -285,6 +303,7 @@ impl Arena {
         };
         let sep = match style {
             Style::Plain => "*",
+            Style::Rust => " * ",
             Style::Latex => " ",
         };
         let mut head: Vec<String> = Vec::new();
@@ -297,17 +316,37 @@ impl Arena {
             format!("{sign}{numer}")
         } else {
             match style {
-                Style::Plain => {
-                    let d = if den.len() == 1 {
+                Style::Plain | Style::Rust => {
+                    let (times, over) = if style == Style::Rust {
+                        (" * ", " / ")
+                    } else {
+                        ("*", "/")
+                    };
+                    let d = if den.len() == 1 && !den[0].contains(' ') {
                         den[0].clone()
                     } else {
-                        format!("({})", den.join("*"))
+                        format!("({})", den.join(times))
                     };
-                    format!("{sign}{numer}/{d}")
+                    format!("{sign}{numer}{over}{d}")
                 }
                 Style::Latex => format!("{sign}\\frac{{{numer}}}{{{}}}", den.join(" ")),
             }
         }
+    }
+}
+
+/// `x * x * x` for a positive power, `1.0 / (x * x)` for a negative one.
+fn rust_power(base: &str, k: i32) -> String {
+    let m = k.unsigned_abs() as usize;
+    let product = vec![base; m].join(" * ");
+    if k < 0 {
+        if m == 1 {
+            format!("1.0 / {product}")
+        } else {
+            format!("1.0 / ({product})")
+        }
+    } else {
+        product
     }
 }
 

@@ -174,6 +174,7 @@ pub fn double_pendulum() -> Linkage {
     l.task_points = vec![TaskPoint {
         name: "tip".into(),
         at: point(1, Some("tip"), v3(0.6, 0.0, 0.0)),
+        working_modes: Vec::new(),
     }];
     l
 }
@@ -224,6 +225,7 @@ pub fn four_bar() -> Linkage {
     l.task_points = vec![TaskPoint {
         name: "coupler_mid".into(),
         at: point(1, None, v3(0.35, 0.05, 0.0)),
+        working_modes: Vec::new(),
     }];
     l
 }
@@ -307,6 +309,7 @@ pub fn spatial_arm() -> Linkage {
     l.task_points = vec![TaskPoint {
         name: "tool".into(),
         at: point(2, Some("tip"), v3(0.2, 0.02, 0.0)),
+        working_modes: Vec::new(),
     }];
     l
 }
@@ -403,6 +406,7 @@ pub fn spatial_loop() -> Linkage {
     l.task_points = vec![TaskPoint {
         name: "elbow".into(),
         at: point(2, None, v3(0.35, 0.0, 0.0)),
+        working_modes: Vec::new(),
     }];
     l
 }
