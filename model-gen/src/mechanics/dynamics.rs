@@ -6,7 +6,7 @@
 use crate::sym::{Arena, ExprId};
 use model_spec::{Inertia, JointType, Kind, Linkage};
 
-use super::kinematics::{M3, TreeKinematics, V3, mat_mul, path_to_ground, vec3};
+use super::kinematics::{M3, TreeKinematics, V3, path_to_ground, vec3};
 use super::symbols::{CoordinateSymbols, translate};
 
 /// The tree-coordinate dynamics.
@@ -24,9 +24,10 @@ pub struct TreeDynamics {
     pub potential_energy: ExprId,
 }
 
-fn world_inertia(arena: &mut Arena, rotation: &M3, inertia: &Inertia) -> M3 {
+/// The inertia tensor about the centre of mass in the body frame.
+fn body_inertia(arena: &mut Arena, inertia: &Inertia) -> M3 {
     let z = arena.zero();
-    let local: M3 = match inertia {
+    match inertia {
         Inertia::Planar(izz) => {
             let izz = translate(arena, izz);
             [[z, z, z], [z, z, z], [z, z, izz]]
@@ -36,15 +37,7 @@ fn world_inertia(arena: &mut Arena, rotation: &M3, inertia: &Inertia) -> M3 {
             // [ixx, iyy, izz, ixy, ixz, iyz]
             [[e[0], e[3], e[4]], [e[3], e[1], e[5]], [e[4], e[5], e[2]]]
         }
-    };
-    let mut rt = *rotation;
-    for (i, row) in rt.iter_mut().enumerate() {
-        for (j, x) in row.iter_mut().enumerate() {
-            *x = rotation[j][i];
-        }
     }
-    let ri = mat_mul(arena, rotation, &local);
-    mat_mul(arena, &ri, &rt)
 }
 
 pub fn derive(
@@ -91,15 +84,36 @@ pub fn derive(
                     .then(|| tree.joint_axes[j])
             })
             .collect();
+        // Rotational energy ½ ωᵀ R I Rᵀ ω is evaluated in the body frame, (Rᵀω)ᵀ I (Rᵀω), so the
+        // inertia stays the spec's constant tensor instead of a rotated symbolic one.
+        let z = arena.zero();
         let iw = if planar {
             let izz = match &body.inertia {
                 Inertia::Planar(e) => translate(arena, e),
                 Inertia::Full(v) => translate(arena, &v[2]),
             };
-            let z = arena.zero();
             [[z, z, z], [z, z, z], [z, z, izz]]
         } else {
-            world_inertia(arena, &tree.bodies[bi].rotation, &body.inertia)
+            body_inertia(arena, &body.inertia)
+        };
+        let jw: Vec<Option<V3>> = if planar {
+            jw
+        } else {
+            let r = tree.bodies[bi].rotation;
+            jw.into_iter()
+                .map(|col| {
+                    col.map(|a| {
+                        let mut out = [z; 3];
+                        for (k, o) in out.iter_mut().enumerate() {
+                            let t: Vec<ExprId> =
+                                (0..3).map(|d| arena.mul2(r[d][k], a[d])).collect();
+                            let sum = arena.add(&t);
+                            *o = arena.expand(sum);
+                        }
+                        out
+                    })
+                })
+                .collect()
         };
         for i in 0..n {
             for j in i..n {

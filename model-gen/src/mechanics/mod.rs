@@ -49,6 +49,7 @@ impl Model {
     /// Derives the whole model.
     pub fn derive(linkage: &Linkage) -> Result<Model, MechanicsError> {
         let mut arena = Arena::new();
+        arena.keep_factored = linkage.kind == model_spec::Kind::Spatial;
         let (parameters, coordinates) = symbols::declare(&mut arena, linkage);
         let tree = kinematics::tree(&mut arena, linkage, &coordinates);
         let dynamics = dynamics::derive(&mut arena, linkage, &coordinates, &tree);

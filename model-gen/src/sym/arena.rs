@@ -89,6 +89,10 @@ pub struct Arena {
     symbol_index: HashMap<String, SymbolId>,
     pub(crate) diff_memo: HashMap<(ExprId, SymbolId), ExprId>,
     pub(crate) expand_memo: HashMap<ExprId, ExprId>,
+    /// When set, [`Arena::expand`] is the identity: for spatial mechanisms, multiplying rotation
+    /// products out into sums of trig of angle sums costs more operations than the factored form
+    /// that CSE shares.
+    pub keep_factored: bool,
 }
 
 impl Arena {

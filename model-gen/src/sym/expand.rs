@@ -12,6 +12,9 @@ use super::arena::{Arena, ExprId, Node};
 impl Arena {
     /// The expanded, trig-linearised form of `e` (memoised).
     pub fn expand(&mut self, e: ExprId) -> ExprId {
+        if self.keep_factored {
+            return e;
+        }
         if let Some(&x) = self.expand_memo.get(&e) {
             return x;
         }
