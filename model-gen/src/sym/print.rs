@@ -100,6 +100,16 @@ impl Arena {
         done.remove(&e).map(|p| p.0).unwrap_or_default()
     }
 
+    /// A Rust expression as a token stream (`proc_macro2`), for emitters that splice
+    /// expressions into `quote!` output. Errors only if a symbol name is not a Rust token.
+    pub fn rust_tokens(
+        &self,
+        e: ExprId,
+        naming: &Naming,
+    ) -> Result<proc_macro2::TokenStream, proc_macro2::LexError> {
+        self.print(e, Style::Rust, naming).parse()
+    }
+
     /// Plain text with the symbols' own names.
     pub fn to_plain(&self, e: ExprId) -> String {
         self.print(e, Style::Plain, &Naming::plain())
@@ -369,5 +379,10 @@ mod tests {
         assert_eq!(a.to_plain(e), "J3 - 2*m3*lc3*cos(Q3)");
         let l = a.print(e, Style::Latex, &Naming::plain());
         assert_eq!(l, "J_{3} - 2 m_{3} l_{c3} \\cos\\left(Q_{3}\\right)");
+        let tokens = a.rust_tokens(e, &Naming::plain()).unwrap();
+        assert_eq!(
+            tokens.to_string(),
+            "J3 - 2.0 * m3 * lc3 * libm :: cos (Q3)"
+        );
     }
 }
