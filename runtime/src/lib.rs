@@ -1,7 +1,11 @@
 //! The knee-rehab runtime: links the generated model to drivers, control and safety.
 
 pub mod drivers;
+pub mod knee_joint;
+pub mod model;
 pub mod patient;
 pub mod plots;
+pub mod reference;
 pub mod routine;
 pub mod sea;
+pub mod setup;

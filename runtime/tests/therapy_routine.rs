@@ -215,6 +215,7 @@ fn range_ends_are_reached_exactly_and_never_passed() {
         let settings = TherapySettings {
             hip_rom_deg: [3.0, 100.0],
             knee_rom_deg: [7.0, 110.0],
+            slr_knee_flexion_deg: 7.0,
             ..quick(exercise)
         };
         let traj = Trajectory::plan(&settings, &reference_leg()).unwrap();
@@ -267,6 +268,7 @@ fn range_ends_are_reached_exactly_and_never_passed() {
 fn straight_leg_raise_holds_the_knee_and_maps_to_leg_angles() {
     let settings = TherapySettings {
         knee_rom_deg: [4.0, 90.0],
+        slr_knee_flexion_deg: 4.0,
         ..quick(Exercise::StraightLegRaise)
     };
     let traj = Trajectory::plan(&settings, &reference_leg()).unwrap();
@@ -528,7 +530,7 @@ fn invalid_requests_are_errors() {
     // A heel slide to 140° needs about 82° of hip flexion.
     let narrow_hip = TherapySettings {
         hip_rom_deg: [0.0, 60.0],
-        knee_rom_deg: [0.0, 140.0],
+        knee_rom_deg: [5.0, 140.0],
         ..quick(Exercise::HeelSlide)
     };
     let err = Trajectory::plan(&narrow_hip, &leg).unwrap_err();
@@ -568,7 +570,7 @@ fn heel_slide_hip_check_finds_an_interior_maximum() {
     );
     let settings = |hip_max: f64| TherapySettings {
         hip_rom_deg: [0.0, hip_max],
-        knee_rom_deg: [0.0, 140.0],
+        knee_rom_deg: [5.0, 140.0],
         ..quick(Exercise::HeelSlide)
     };
     assert!(matches!(

@@ -19,7 +19,8 @@ use crate::patient::LegGeometry;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Exercise {
-    /// Hip flexion with the knee locked.
+    /// Hip flexion with the knee held extended (within 5° by default: never straight, where
+    /// the leg loop is singular).
     StraightLegRaise,
     /// Coupled hip and knee flexion with the heel kept on the table.
     HeelSlide,

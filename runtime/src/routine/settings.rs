@@ -20,6 +20,18 @@ pub const PAUSE_LIMITS_S: (f64, f64) = (0.0, 59.0);
 pub const MAX_WARM_UP_CYCLES: u32 = 30;
 /// Repetitions in one session.
 pub const MAX_REPETITIONS: u32 = 1000;
+/// Knee flexion below which no routine may go, degrees: the leg loop is singular with the knee
+/// straight (det ∂Φ_leg/∂(ρ1, ρ2) = T S sin ρ2), so the knee is never driven to full extension.
+pub const MIN_KNEE_FLEXION_DEG: f64 = 2.0;
+/// The straight-leg raise holds the knee here by default: "knee extended within 5°".
+pub const DEFAULT_SLR_KNEE_FLEXION_DEG: f64 = 5.0;
+/// The knee flexion a straight-leg raise may hold, degrees.
+pub const SLR_KNEE_FLEXION_LIMITS_DEG: (f64, f64) = (MIN_KNEE_FLEXION_DEG, 30.0);
+/// The heel slide's default extension end, degrees. With the knee free (a relaxed patient) and
+/// the heel pinned to the foot plate, the leg is a three-hinge arch: the gravity moment at the
+/// knee is carried by a thrust along the leg that grows as 1/sin κ (≈ 530 N at 5°, ≈ 140 N at
+/// 20° for the default patient), so the slide starts at 20°.
+pub const DEFAULT_HEEL_SLIDE_KNEE_MIN_DEG: f64 = 20.0;
 /// Reverse-on-load threshold, N: 10–60 kg-force, the range of one commercial device.
 pub const REVERSE_ON_LOAD_LIMITS_N: (f64, f64) = (10.0 * 9.80665, 60.0 * 9.80665);
 
@@ -29,9 +41,14 @@ pub struct TherapySettings {
     pub exercise: Exercise,
     /// Hip flexion [min, max], degrees. The leg raise moves over it; the heel slide must stay in it.
     pub hip_rom_deg: [f64; 2],
-    /// Knee flexion [min, max], degrees. The heel slide moves over it; the leg raise holds the
-    /// knee at its minimum (full extension for most patients).
+    /// Knee flexion [min, max], degrees. The heel slide moves over it (its minimum at least
+    /// [`MIN_KNEE_FLEXION_DEG`]); the leg raise holds the knee at `slr_knee_flexion_deg`, which
+    /// must lie in it.
     pub knee_rom_deg: [f64; 2],
+    /// The knee flexion the straight-leg raise holds, degrees: "knee extended within 5°" by
+    /// default. Never 0: the leg loop is singular with the knee straight.
+    #[serde(default = "default_slr_knee_flexion")]
+    pub slr_knee_flexion_deg: f64,
     /// Peak joint speed (the faster of hip and knee), °/min.
     pub speed_deg_per_min: f64,
     /// Peak joint acceleration (hip and knee), °/s².
@@ -59,12 +76,13 @@ impl TherapySettings {
         }
     }
 
-    /// A heel slide to `knee_max_deg` with moderate defaults.
+    /// A heel slide from [`DEFAULT_HEEL_SLIDE_KNEE_MIN_DEG`] to `knee_max_deg` with moderate
+    /// defaults.
     pub fn heel_slide(knee_max_deg: f64) -> Self {
         Self {
             exercise: Exercise::HeelSlide,
             hip_rom_deg: [0.0, 100.0],
-            knee_rom_deg: [0.0, knee_max_deg],
+            knee_rom_deg: [DEFAULT_HEEL_SLIDE_KNEE_MIN_DEG, knee_max_deg],
             ..Self::defaults()
         }
     }
@@ -74,6 +92,7 @@ impl TherapySettings {
             exercise: Exercise::HeelSlide,
             hip_rom_deg: [0.0, 100.0],
             knee_rom_deg: [0.0, 140.0],
+            slr_knee_flexion_deg: DEFAULT_SLR_KNEE_FLEXION_DEG,
             speed_deg_per_min: 90.0,
             max_acceleration_deg_per_s2: 10.0,
             pause_at_extension_s: 2.0,
@@ -88,6 +107,38 @@ impl TherapySettings {
     pub fn validate(&self) -> Result<(), RoutineError> {
         rom("hip", self.hip_rom_deg, HIP_ROM_LIMITS_DEG)?;
         rom("knee", self.knee_rom_deg, KNEE_ROM_LIMITS_DEG)?;
+        match self.exercise {
+            Exercise::StraightLegRaise => {
+                in_range(
+                    "straight-leg raise knee flexion",
+                    self.slr_knee_flexion_deg,
+                    SLR_KNEE_FLEXION_LIMITS_DEG,
+                    "°",
+                )?;
+                let [lo, hi] = self.knee_rom_deg;
+                if !(lo..=hi).contains(&self.slr_knee_flexion_deg) {
+                    return Err(RoutineError::SettingOutOfRange {
+                        field: "straight-leg raise knee flexion (must lie in the knee range)",
+                        value: self.slr_knee_flexion_deg,
+                        lo,
+                        hi,
+                        unit: "°",
+                    });
+                }
+            }
+            Exercise::HeelSlide => {
+                if self.knee_rom_deg[0] < MIN_KNEE_FLEXION_DEG {
+                    return Err(RoutineError::SettingOutOfRange {
+                        field: "heel slide knee range minimum (the leg loop is singular with the \
+                                knee straight)",
+                        value: self.knee_rom_deg[0],
+                        lo: MIN_KNEE_FLEXION_DEG,
+                        hi: self.knee_rom_deg[1],
+                        unit: "°",
+                    });
+                }
+            }
+        }
         in_range(
             "speed",
             self.speed_deg_per_min,
@@ -150,6 +201,10 @@ impl TherapySettings {
     pub fn max_acceleration_rad_per_s2(&self) -> f64 {
         self.max_acceleration_deg_per_s2.to_radians()
     }
+}
+
+fn default_slr_knee_flexion() -> f64 {
+    DEFAULT_SLR_KNEE_FLEXION_DEG
 }
 
 fn finite(field: &'static str, value: f64) -> Result<f64, RoutineError> {
@@ -277,6 +332,27 @@ mod tests {
                     ..ok.clone()
                 },
                 "reverse",
+            ),
+            (
+                TherapySettings {
+                    knee_rom_deg: [0.0, 120.0],
+                    ..ok.clone()
+                },
+                "singular",
+            ),
+            (
+                TherapySettings {
+                    slr_knee_flexion_deg: 0.0,
+                    ..TherapySettings::straight_leg_raise(45.0)
+                },
+                "straight-leg raise knee",
+            ),
+            (
+                TherapySettings {
+                    knee_rom_deg: [10.0, 90.0],
+                    ..TherapySettings::straight_leg_raise(45.0)
+                },
+                "must lie in the knee range",
             ),
         ];
         for (settings, word) in cases {

@@ -142,7 +142,7 @@ impl Trajectory {
         let (path, range) = match settings.exercise {
             Exercise::StraightLegRaise => (
                 JointPath::StraightLegRaise {
-                    knee_flexion: knee[0],
+                    knee_flexion: settings.slr_knee_flexion_deg.to_radians(),
                 },
                 hip,
             ),

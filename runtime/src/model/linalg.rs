@@ -1,0 +1,94 @@
+//! The small fixed-size linear algebra the controller needs (2 × 2 solves, products), without a
+//! matrix library: every solve checks its determinant against the matrix scale, so a singular
+//! system is an error, never a division by zero.
+
+use super::ModelError;
+
+/// Relative determinant below which a 2 × 2 matrix counts as singular.
+const SINGULAR_2X2: f64 = 1e-12;
+
+/// det(a) / (|col 0| |col 1|): in [−1, 1], 0 when singular.
+pub fn normalised_det2(a: &[[f64; 2]; 2]) -> f64 {
+    let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
+    let scale = a[0][0].hypot(a[1][0]) * a[0][1].hypot(a[1][1]);
+    if scale > 0.0 && scale.is_finite() {
+        det / scale
+    } else {
+        0.0
+    }
+}
+
+/// x with a x = b.
+pub fn solve2(a: &[[f64; 2]; 2], b: &[f64; 2]) -> Result<[f64; 2], ModelError> {
+    let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
+    let measure = normalised_det2(a);
+    if !det.is_finite() || measure.abs() < SINGULAR_2X2 {
+        return Err(ModelError::Singular { measure });
+    }
+    let x = [
+        (b[0] * a[1][1] - a[0][1] * b[1]) / det,
+        (a[0][0] * b[1] - a[1][0] * b[0]) / det,
+    ];
+    if x.iter().all(|v| v.is_finite()) {
+        Ok(x)
+    } else {
+        Err(ModelError::NonFinite)
+    }
+}
+
+/// x with aᵀ x = b.
+pub fn solve2_transposed(a: &[[f64; 2]; 2], b: &[f64; 2]) -> Result<[f64; 2], ModelError> {
+    solve2(&transpose2(a), b)
+}
+
+pub fn transpose2(a: &[[f64; 2]; 2]) -> [[f64; 2]; 2] {
+    [[a[0][0], a[1][0]], [a[0][1], a[1][1]]]
+}
+
+/// a b.
+pub fn mul2(a: &[[f64; 2]; 2], b: &[f64; 2]) -> [f64; 2] {
+    [
+        a[0][0] * b[0] + a[0][1] * b[1],
+        a[1][0] * b[0] + a[1][1] * b[1],
+    ]
+}
+
+/// aᵀ b.
+pub fn mul2_transposed(a: &[[f64; 2]; 2], b: &[f64; 2]) -> [f64; 2] {
+    [
+        a[0][0] * b[0] + a[1][0] * b[1],
+        a[0][1] * b[0] + a[1][1] * b[1],
+    ]
+}
+
+pub fn dot2(a: &[f64; 2], b: &[f64; 2]) -> f64 {
+    a[0] * b[0] + a[1] * b[1]
+}
+
+pub fn add2(a: &[f64; 2], b: &[f64; 2]) -> [f64; 2] {
+    [a[0] + b[0], a[1] + b[1]]
+}
+
+pub fn sub2(a: &[f64; 2], b: &[f64; 2]) -> [f64; 2] {
+    [a[0] - b[0], a[1] - b[1]]
+}
+
+pub fn norm2(a: &[f64; 2]) -> f64 {
+    a[0].hypot(a[1])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn solves_and_refuses_singular() {
+        let a = [[2.0, 1.0], [1.0, 3.0]];
+        let x = solve2(&a, &[3.0, 5.0]).unwrap();
+        assert!((x[0] - 0.8).abs() < 1e-15 && (x[1] - 1.4).abs() < 1e-15);
+        let y = solve2_transposed(&[[2.0, 0.0], [1.0, 1.0]], &[3.0, 1.0]).unwrap();
+        assert!((2.0 * y[0] + y[1] - 3.0).abs() < 1e-15 && (y[1] - 1.0).abs() < 1e-15);
+        assert!(solve2(&[[1.0, 2.0], [2.0, 4.0]], &[1.0, 1.0]).is_err());
+        assert!(solve2(&[[f64::NAN, 0.0], [0.0, 1.0]], &[1.0, 1.0]).is_err());
+    }
+}

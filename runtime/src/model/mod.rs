@@ -1,0 +1,213 @@
+//! The mechanism model as the controller, the simulator, the set-up search and the safety
+//! supervisor use it: exactly the calls they need, behind one trait, so that the same code runs
+//! on the generated modules (`generated::knee_5bar_leg`, `generated::knee_5bar`) and, for tests
+//! and the benchmark baseline, on the independent numeric Lagrangian (`crosscheck`).
+//!
+//! [`Mechanism`] is generic over the sizes of one closed-chain model with two actuated
+//! coordinates: `N` tree coordinates in model order (actuated first), `NC` closure equations,
+//! `K` chains reaching the foot, `NL` loops. The two models of this device are
+//! [`LegModel`] (device + leg: Q1 Q2 Q3 Q4 ρ1 ρ2; loops `foot`, `heel`; chains L1–L3, L2–L4 and
+//! the leg) and [`DeviceModel`] (device only: Q1 Q2 Q3 Q4; loop `foot`; chains L1–L3, L2–L4).
+//!
+//! Sign conventions are the generated API's (docs/generated-api.md): M q̈ + C q̇ + G = τ + Φ_qᵀ λ
+//! with Φ = p_a − p_b per closure; for the `heel` closure (p_heel − p_foot) its λ is the force
+//! the device's foot exerts on the patient's heel.
+
+pub mod generated;
+pub mod limits;
+pub mod linalg;
+mod parameters;
+
+#[cfg(feature = "baseline")]
+pub mod numeric;
+
+pub use parameters::{HIP_Y_M, LegParameters};
+
+use serde::Serialize;
+use thiserror::Error;
+
+/// Actuated coordinates (Q1, Q2) of both models.
+pub const NA: usize = 2;
+/// Coordinates of the device + leg model: Q1 Q2 Q3 Q4 ρ1 ρ2.
+pub const LEG_N: usize = 6;
+/// Coordinates of the device model: Q1 Q2 Q3 Q4.
+pub const DEVICE_N: usize = 4;
+
+/// Index of ρ1 (thigh angle) and ρ2 (knee angle) in the leg model's coordinates.
+pub const RHO1: usize = 4;
+pub const RHO2: usize = 5;
+
+/// A branch of a dyad or a loop: the sign of its 2×2 determinant (the generated `Branch`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Branch {
+    Positive,
+    Negative,
+}
+
+impl Branch {
+    /// +1 or −1.
+    pub fn sign(self) -> f64 {
+        match self {
+            Branch::Positive => 1.0,
+            Branch::Negative => -1.0,
+        }
+    }
+
+    /// Whether `value` lies strictly on this branch's side of zero.
+    pub fn holds(self, value: f64) -> bool {
+        value * self.sign() > 0.0
+    }
+}
+
+/// The device's working modes (IK branch of each chain, [`Branch`] = sign of the chain's elbow
+/// sine) and assembly modes (sign of each loop's passive determinant), chosen by the geometry
+/// analysis (tests/tests/device_geometry.rs): chain L1–L3 with sin Q3 < 0, chain L2–L4 with
+/// sin Q4 > 0, the leg with sin ρ2 > 0 (knee above the table); device loop det ∂Φ/∂(Q3, Q4) < 0,
+/// leg loop det ∂Φ/∂(ρ1, ρ2) = T S sin ρ2 > 0.
+pub const LEG_WORKING_MODES: [Branch; 3] = [Branch::Negative, Branch::Positive, Branch::Positive];
+pub const LEG_ASSEMBLY_MODES: [Branch; 2] = [Branch::Negative, Branch::Positive];
+pub const DEVICE_WORKING_MODES: [Branch; 2] = [Branch::Negative, Branch::Positive];
+pub const DEVICE_ASSEMBLY_MODES: [Branch; 1] = [Branch::Negative];
+
+/// Why a model evaluation failed.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum ModelError {
+    #[error("target out of reach (circle intersection measure {measure:e} < 0)")]
+    Unreachable { measure: f64 },
+    #[error("singular configuration (normalised pivot or determinant {measure:e})")]
+    Singular { measure: f64 },
+    #[error("loop closure did not converge (residual {residual:e})")]
+    NotConverged { residual: f64 },
+    #[error("a non-finite input or result")]
+    NonFinite,
+    #[error("parameter {name} = {value} is outside the spec's range")]
+    ParameterOutOfRange { name: String, value: f64 },
+    #[error("loop {loop_index} left its assembly mode (determinant {determinant:e})")]
+    AssemblyFlipped { loop_index: usize, determinant: f64 },
+    #[error("{0}")]
+    Backend(String),
+}
+
+/// M_r q̈_a + h_r = τ_a in the actuated coordinates, and the gravity part G_r of h_r.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ReducedDynamics {
+    pub mass: [[f64; NA]; NA],
+    pub bias: [f64; NA],
+    pub gravity: [f64; NA],
+}
+
+/// One closed-chain model with two actuated coordinates (see the module notes for the sizes).
+/// Every method refuses non-finite input with [`ModelError::NonFinite`] rather than returning
+/// NaN.
+pub trait Mechanism<const N: usize, const NC: usize, const K: usize, const NL: usize> {
+    /// The spec's name (`knee_5bar_leg`, `knee_5bar`).
+    fn name(&self) -> &'static str;
+    /// Coordinate names in model order.
+    fn coordinates(&self) -> [&'static str; N];
+    /// Every numeric parameter with the spec's names (fixed, runtime and derived), spec order.
+    fn parameters(&self) -> Vec<(String, f64)>;
+
+    /// The full coordinates closing every loop for the actuated `qa`, in the model's assembly
+    /// modes; `guess` (full coordinates) seeds iterative solvers.
+    fn passive_coordinates(&self, qa: &[f64; NA], guess: &[f64; N])
+    -> Result<[f64; N], ModelError>;
+    /// S (N × NA): q̇ = S q̇_a.
+    fn velocity_map(&self, q: &[f64; N]) -> Result<[[f64; NA]; N], ModelError>;
+    /// M_r, h_r, G_r at (q, q̇_a).
+    fn reduced_dynamics(
+        &self,
+        q: &[f64; N],
+        qd_a: &[f64; NA],
+    ) -> Result<ReducedDynamics, ModelError>;
+    /// τ_a = M_r q̈_a + h_r.
+    fn inverse_dynamics(
+        &self,
+        q: &[f64; N],
+        qd_a: &[f64; NA],
+        qdd_a: &[f64; NA],
+    ) -> Result<[f64; NA], ModelError>;
+    /// q̈_a = M_r⁻¹ (τ_a − h_r).
+    fn forward_dynamics(
+        &self,
+        q: &[f64; N],
+        qd_a: &[f64; NA],
+        tau: &[f64; NA],
+    ) -> Result<[f64; NA], ModelError>;
+    /// λ (closures in spec order, x and y each) for the motion (q, q̇_a, q̈_a) under the
+    /// actuated torques that produce it.
+    fn constraint_forces(
+        &self,
+        q: &[f64; N],
+        qd_a: &[f64; NA],
+        qdd_a: &[f64; NA],
+    ) -> Result<[f64; NC], ModelError>;
+    /// Φ(q).
+    fn closure_residual(&self, q: &[f64; N]) -> [f64; NC];
+    /// Φ_q(q).
+    fn closure_jacobian(&self, q: &[f64; N]) -> [[f64; N]; NC];
+
+    /// The foot (L3's tip) in the device frame.
+    fn foot_position(&self, q: &[f64; N]) -> [f64; 2];
+    /// ∂foot/∂q_a on the closed chain.
+    fn foot_jacobian(&self, q: &[f64; N]) -> Result<[[f64; NA]; 2], ModelError>;
+    /// J̇ q̇_a (foot acceleration = J q̈_a + J̇ q̇_a).
+    fn foot_jdot_qd(&self, q: &[f64; N], qd_a: &[f64; NA]) -> Result<[f64; 2], ModelError>;
+    /// All coordinates placing the foot at `target`, each chain in its working mode.
+    fn foot_inverse_kinematics(
+        &self,
+        target: &[f64; 2],
+        modes: &[Branch; K],
+    ) -> Result<[f64; N], ModelError>;
+    /// Serial singularity measure of each chain to the foot: sin of its elbow, signed.
+    fn serial_measures(&self, q: &[f64; N]) -> [f64; K];
+    /// Parallel singularity measure of each loop: det/Π|col| of its passive block, signed.
+    fn parallel_measures(&self, q: &[f64; N]) -> [f64; NL];
+
+    /// T(q, q̇).
+    fn kinetic_energy(&self, q: &[f64; N], qd: &[f64; N]) -> f64;
+    /// V(q).
+    fn potential_energy(&self, q: &[f64; N]) -> f64;
+
+    /// q̇ = S q̇_a.
+    fn full_velocity(&self, q: &[f64; N], qd_a: &[f64; NA]) -> Result<[f64; N], ModelError> {
+        let s = self.velocity_map(q)?;
+        Ok(std::array::from_fn(|i| {
+            s[i][0] * qd_a[0] + s[i][1] * qd_a[1]
+        }))
+    }
+}
+
+/// The device + leg model (Q1 Q2 Q3 Q4 ρ1 ρ2; loops foot, heel; chains L1–L3, L2–L4, leg).
+pub trait LegModel: Mechanism<LEG_N, 4, 3, 2> {
+    /// The hip joint in the device frame.
+    fn hip(&self) -> [f64; 2];
+    /// The runtime parameters the model was built with.
+    fn leg_parameters(&self) -> &LegParameters;
+}
+
+/// The device model alone (Q1 Q2 Q3 Q4; loop foot; chains L1–L3, L2–L4).
+pub trait DeviceModel: Mechanism<DEVICE_N, 2, 2, 1> {}
+
+impl<T: Mechanism<DEVICE_N, 2, 2, 1>> DeviceModel for T {}
+
+/// Refuses a non-finite entry.
+pub(crate) fn check_finite(values: &[f64]) -> Result<(), ModelError> {
+    if values.iter().all(|v| v.is_finite()) {
+        Ok(())
+    } else {
+        Err(ModelError::NonFinite)
+    }
+}
+
+/// The device's singularity margin at a configuration: the smallest of |sin Q3|, |sin Q4| and
+/// the device loop's parallel measure taken with the sign of its assembly mode (a flipped
+/// assembly counts as negative).
+pub fn device_margin(serial: &[f64], device_parallel: f64) -> f64 {
+    let serial_min = serial
+        .iter()
+        .take(2)
+        .map(|s| s.abs())
+        .fold(f64::INFINITY, f64::min);
+    serial_min.min(device_parallel * DEVICE_ASSEMBLY_MODES[0].sign())
+}
