@@ -2,5 +2,7 @@
 //! ([`sym`]) derives the mechanics; emitters write allocation-free Rust and readable equations.
 
 pub mod emit;
+pub mod eval;
+pub mod export;
 pub mod mechanics;
 pub mod sym;

@@ -1,0 +1,442 @@
+//! Numeric evaluation of a model, straight from its symbolic expressions (no generated code):
+//! the `model-gen eval` subcommand and a reference the generated crate can be checked against.
+//!
+//! Given the actuated coordinates, the passive ones are found by running the model's loop plan
+//! numerically ([`assembly`]: closed-form dyads in the spec's default assembly mode, damped
+//! Newton otherwise). With Φ_q = [Φ_a Φ_p] at that configuration, the velocities and the
+//! reduced dynamics follow as everywhere else in the project:
+//!
+//! S = [I; −Φ_p⁻¹ Φ_a], q̇ = S q̇_a, Ṡ q̇_a = [0; −Φ_p⁻¹ Φ̇_q q̇],
+//! M_r = Sᵀ M S, h_r = Sᵀ (M Ṡ q̇_a + C q̇ + G), G_r = Sᵀ G, τ_a = M_r q̈_a + h_r.
+//!
+//! Every failure (a bad count, an unknown or out-of-range parameter, a loop that cannot close, a
+//! parallel singularity, a non-finite result) is an [`EvalError`] naming the cause; no NaN is
+//! ever returned.
+
+mod assembly;
+pub mod linalg;
+mod reference;
+mod report;
+
+use crate::mechanics::Model;
+use crate::sym::{Program, SymbolId};
+use model_spec::{JointType, ParamError};
+use std::collections::{BTreeMap, HashMap};
+
+pub use linalg::{Lu, Matrix, is_positive_definite};
+
+/// Below this normalised determinant of Φ_p the mechanism counts as singular.
+const SINGULAR: f64 = 1e-9;
+/// Below this normalised determinant a result carries a note that it is near a singularity.
+const NEAR_SINGULAR: f64 = 0.05;
+/// Largest closure residual (m) a solved configuration may leave.
+const CLOSURE_TOLERANCE: f64 = 1e-8;
+
+/// Why an evaluation was refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum EvalError {
+    #[error(transparent)]
+    Parameter(#[from] ParamError),
+    #[error("{what} needs {expected} value{} ({names}), got {got}", if *.expected == 1 { "" } else { "s" })]
+    WrongCount {
+        what: String,
+        expected: usize,
+        got: usize,
+        names: String,
+    },
+    #[error("{what} of `{name}` is {value}: values must be finite")]
+    NotFinite {
+        what: String,
+        name: String,
+        value: f64,
+    },
+    #[error("{closures} cannot be assembled at {at}: {reason}")]
+    Unreachable {
+        /// "closure `foot`" or "closures `a`, `b`".
+        closures: String,
+        at: String,
+        reason: String,
+    },
+    #[error("the mechanism is singular at {at}: {reason}")]
+    Singular { at: String, reason: String },
+    #[error("the {what} is not finite at {at}")]
+    NonFiniteResult { what: String, at: String },
+    #[error("internal error in model-gen (please report): {0}")]
+    Internal(String),
+}
+
+/// A model with its parameter values fixed and its expressions compiled for evaluation.
+#[derive(Debug)]
+pub struct Evaluator<'m> {
+    model: &'m Model,
+    params: BTreeMap<String, f64>,
+    param_env: HashMap<SymbolId, f64>,
+    steps: Vec<assembly::Step>,
+    /// Φ (NC), then Φ_q row-major (NC × N).
+    constraints: Program,
+    /// M (N × N), C (N × N), G (N), Φ̇_q q̇ (NC).
+    dynamics: Program,
+}
+
+/// A configuration closing every loop, with the closure Jacobian there.
+#[derive(Debug, Clone)]
+pub struct Assembly {
+    /// All coordinates, model order.
+    pub q: Vec<f64>,
+    /// Φ(q).
+    pub residual: Vec<f64>,
+    /// Φ_q(q), NC × N.
+    pub jacobian: Matrix,
+    /// |normalised det Φ_p|: 1 far from a parallel singularity, 0 at one (1 without closures).
+    pub transmission: f64,
+    /// Passive coordinates that came out outside their joint limits.
+    pub outside_limits: Vec<usize>,
+}
+
+/// Everything `model-gen eval` reports for one state.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Evaluation {
+    pub model: String,
+    /// Every numeric parameter (fixed, runtime, derived) by name.
+    pub params: BTreeMap<String, f64>,
+    /// Coordinate names, model order (actuated first).
+    pub coordinates: Vec<String>,
+    pub actuated: usize,
+    pub q: Vec<f64>,
+    pub qd: Vec<f64>,
+    /// M_r (NA × NA).
+    pub mass_matrix: Matrix,
+    /// h_r = Sᵀ (M Ṡ q̇_a + C q̇ + G).
+    pub bias: Vec<f64>,
+    /// G_r = Sᵀ G.
+    pub gravity: Vec<f64>,
+    /// τ_a = M_r q̈_a + h_r, when q̈_a was given.
+    pub tau: Option<Vec<f64>>,
+    /// Φ at the solved configuration.
+    pub closure_residual: Vec<f64>,
+    /// See [`Assembly::transmission`].
+    pub transmission: f64,
+    /// Things worth knowing about the state that do not make it invalid (a passive coordinate
+    /// outside its limits, closeness to a singularity).
+    pub notes: Vec<String>,
+}
+
+impl<'m> Evaluator<'m> {
+    /// Fixes the parameters (defaults, with `overrides` applied and derived ones recomputed) and
+    /// compiles the model's expressions.
+    pub fn new(model: &'m Model, overrides: &BTreeMap<String, f64>) -> Result<Self, EvalError> {
+        let params = model.linkage.parameter_values(overrides)?;
+        let mut param_env = HashMap::new();
+        for p in &model.parameters {
+            let value = params.get(&p.name).copied().ok_or_else(|| {
+                EvalError::Internal(format!("parameter `{}` has no value", p.name))
+            })?;
+            param_env.insert(p.sym, value);
+        }
+        let closures = &model.closures;
+        let mut roots = closures.residual.clone();
+        roots.extend(closures.jacobian.iter().flatten());
+        let constraints = Program::new(&model.arena, &roots);
+        let d = &model.dynamics;
+        let mut roots: Vec<_> = d.mass_matrix.iter().flatten().copied().collect();
+        roots.extend(d.coriolis.iter().flatten());
+        roots.extend(&d.gravity);
+        roots.extend(&closures.bias);
+        let dynamics = Program::new(&model.arena, &roots);
+        Ok(Evaluator {
+            model,
+            params,
+            param_env,
+            steps: assembly::compile(model),
+            constraints,
+            dynamics,
+        })
+    }
+
+    pub fn model(&self) -> &Model {
+        self.model
+    }
+
+    /// Every parameter value in use, by name.
+    pub fn params(&self) -> &BTreeMap<String, f64> {
+        &self.params
+    }
+
+    /// `Q1=0.1000, Q2=-0.2000`: the actuated state, for messages.
+    pub fn describe(&self, qa: &[f64]) -> String {
+        let names = self.model.coordinates.iter().filter(|c| c.actuated);
+        let parts: Vec<String> = names
+            .zip(qa)
+            .map(|(c, v)| format!("{}={v:.4}", c.name))
+            .collect();
+        parts.join(", ")
+    }
+
+    /// The midpoint of each coordinate's joint limits (0 without limits), model order.
+    pub fn limit_midpoints(&self) -> Vec<f64> {
+        self.model
+            .coordinates
+            .iter()
+            .map(|c| {
+                self.model.linkage.joints[c.joint]
+                    .limits
+                    .map_or(0.0, |(lo, hi)| 0.5 * (lo + hi))
+            })
+            .collect()
+    }
+
+    fn check_values(
+        &self,
+        what: &str,
+        values: &[f64],
+        actuated_only: bool,
+    ) -> Result<(), EvalError> {
+        let coords: Vec<&str> = self
+            .model
+            .coordinates
+            .iter()
+            .filter(|c| c.actuated || !actuated_only)
+            .map(|c| c.name.as_str())
+            .collect();
+        if values.len() != coords.len() {
+            return Err(EvalError::WrongCount {
+                what: what.to_string(),
+                expected: coords.len(),
+                got: values.len(),
+                names: coords.join(", "),
+            });
+        }
+        if let Some((name, v)) = coords.iter().zip(values).find(|(_, v)| !v.is_finite()) {
+            return Err(EvalError::NotFinite {
+                what: what.to_string(),
+                name: name.to_string(),
+                value: *v,
+            });
+        }
+        Ok(())
+    }
+
+    fn run(
+        &self,
+        program: &Program,
+        values: &HashMap<SymbolId, f64>,
+        what: &str,
+    ) -> Result<Vec<f64>, EvalError> {
+        let env = |s: SymbolId| values.get(&s).or_else(|| self.param_env.get(&s)).copied();
+        program
+            .run(&self.model.arena, &env)
+            .map_err(|e| EvalError::Internal(format!("{e} while evaluating {what}")))
+    }
+
+    fn constraint_values(&self, q: &[f64]) -> Result<(Vec<f64>, Matrix), EvalError> {
+        let mut env = HashMap::new();
+        for (c, v) in self.model.coordinates.iter().zip(q) {
+            env.insert(c.q, *v);
+        }
+        let out = self.run(&self.constraints, &env, "the closure constraints")?;
+        let (nc, n) = (self.model.nc(), self.model.n());
+        let residual = out[..nc].to_vec();
+        let jacobian = Matrix::from_rows(nc, n, out[nc..].to_vec());
+        Ok((residual, jacobian))
+    }
+
+    /// Solves the passive coordinates for the actuated `qa` (model order) in the default
+    /// assembly mode of every loop.
+    pub fn assemble(&self, qa: &[f64]) -> Result<Assembly, EvalError> {
+        self.check_values("the actuated position", qa, true)?;
+        let model = self.model;
+        let na = model.na();
+        let mut q = self.limit_midpoints();
+        q[..na].copy_from_slice(qa);
+        let mut known = HashMap::new();
+        for (c, v) in model.coordinates.iter().zip(&q).take(na) {
+            known.insert(c.q, *v);
+        }
+        let at = self.describe(qa);
+        for step in &self.steps {
+            step.solve(self, &mut known, &mut q, &at)?;
+        }
+        let (residual, jacobian) = self.constraint_values(&q)?;
+        // A NaN residual counts as the worst (f64::max would skip it).
+        let worst = residual.iter().fold(0.0f64, |m, r| {
+            if r.is_nan() {
+                f64::INFINITY
+            } else {
+                m.max(r.abs())
+            }
+        });
+        if worst > CLOSURE_TOLERANCE {
+            return Err(EvalError::Internal(format!(
+                "the loop solve left a closure residual of {worst:e} at {at}"
+            )));
+        }
+        let transmission = jacobian
+            .columns(na, model.n())
+            .normalised_determinant()
+            .abs();
+        let outside_limits = (na..model.n())
+            .filter(|i| {
+                model.linkage.joints[model.coordinates[*i].joint]
+                    .limits
+                    .is_some_and(|(lo, hi)| q[*i] < lo || q[*i] > hi)
+            })
+            .collect();
+        Ok(Assembly {
+            q,
+            residual,
+            jacobian,
+            transmission,
+            outside_limits,
+        })
+    }
+
+    /// Evaluates the reduced dynamics at the actuated position `qa` and velocity `qda` (and the
+    /// actuator forces for the acceleration `qdda`, when given).
+    pub fn evaluate(
+        &self,
+        qa: &[f64],
+        qda: &[f64],
+        qdda: Option<&[f64]>,
+    ) -> Result<Evaluation, EvalError> {
+        self.check_values("the actuated velocity", qda, true)?;
+        if let Some(a) = qdda {
+            self.check_values("the actuated acceleration", a, true)?;
+        }
+        let asm = self.assemble(qa)?;
+        let at = self.describe(qa);
+        let model = self.model;
+        let (n, na, nc) = (model.n(), model.na(), model.nc());
+        // S = [I; −Φ_p⁻¹ Φ_a]
+        let passive = if nc > 0 {
+            if asm.transmission < SINGULAR {
+                return Err(EvalError::Singular {
+                    at,
+                    reason: format!(
+                        "the passive constraint Jacobian Φ_p is singular (normalised determinant {:.1e}): a parallel singularity, where the actuators lose control of the passive joints",
+                        asm.transmission
+                    ),
+                });
+            }
+            let phi_p = asm.jacobian.columns(na, n);
+            Some(Lu::factor(&phi_p).ok_or_else(|| EvalError::Singular {
+                at: at.clone(),
+                reason: "the passive constraint Jacobian Φ_p has a zero pivot".into(),
+            })?)
+        } else {
+            None
+        };
+        let mut s = Matrix::zeros(n, na);
+        for i in 0..na {
+            s[(i, i)] = 1.0;
+        }
+        if let Some(lu) = &passive {
+            let x = lu.solve_matrix(&asm.jacobian.columns(0, na));
+            for r in 0..nc {
+                for c in 0..na {
+                    s[(na + r, c)] = -x[(r, c)];
+                }
+            }
+        }
+        let qd = s.mul_vec(qda);
+        let mut env = HashMap::new();
+        for (i, c) in model.coordinates.iter().enumerate() {
+            env.insert(c.q, asm.q[i]);
+            env.insert(c.qd, qd[i]);
+        }
+        let out = self.run(&self.dynamics, &env, "the dynamics")?;
+        let mass = Matrix::from_rows(n, n, out[..n * n].to_vec());
+        let coriolis = Matrix::from_rows(n, n, out[n * n..2 * n * n].to_vec());
+        let gravity = out[2 * n * n..2 * n * n + n].to_vec();
+        let bias = &out[2 * n * n + n..];
+        // Ṡ q̇_a: zero in the actuated rows; Φ_p (Ṡ q̇_a)_p = −Φ̇_q q̇ below.
+        let mut sdot_qd = vec![0.0; n];
+        if let Some(lu) = &passive {
+            let neg: Vec<f64> = bias.iter().map(|b| -b).collect();
+            sdot_qd[na..].copy_from_slice(&lu.solve(&neg));
+        }
+        let st = s.transpose();
+        let mass_r = st.mul(&mass).mul(&s);
+        let m_sdot = mass.mul_vec(&sdot_qd);
+        let c_qd = coriolis.mul_vec(&qd);
+        let full: Vec<f64> = (0..n).map(|i| m_sdot[i] + c_qd[i] + gravity[i]).collect();
+        let h_r = st.mul_vec(&full);
+        let g_r = st.mul_vec(&gravity);
+        let tau = qdda.map(|a| {
+            let m_a = mass_r.mul_vec(a);
+            m_a.iter()
+                .zip(&h_r)
+                .map(|(x, h)| x + h)
+                .collect::<Vec<f64>>()
+        });
+        let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+        for (what, ok) in [
+            ("passive velocity", finite(&qd)),
+            ("mass matrix", mass_r.is_finite()),
+            ("bias h", finite(&h_r)),
+            ("gravity term", finite(&g_r)),
+            ("actuator force", tau.as_deref().is_none_or(finite)),
+        ] {
+            if !ok {
+                return Err(EvalError::NonFiniteResult {
+                    what: what.into(),
+                    at,
+                });
+            }
+        }
+        let mut notes = Vec::new();
+        for (i, c) in model.coordinates.iter().enumerate().take(na) {
+            if let Some((lo, hi)) = model.linkage.joints[c.joint].limits
+                && (asm.q[i] < lo || asm.q[i] > hi)
+            {
+                notes.push(format!(
+                    "actuated coordinate `{}` = {:.4} is outside its limits [{lo}, {hi}]",
+                    c.name, asm.q[i]
+                ));
+            }
+        }
+        for i in &asm.outside_limits {
+            let c = &model.coordinates[*i];
+            if let Some((lo, hi)) = model.linkage.joints[c.joint].limits {
+                notes.push(format!(
+                    "passive coordinate `{}` = {:.4} is outside its limits [{lo}, {hi}] in this assembly mode",
+                    c.name, asm.q[*i]
+                ));
+            }
+        }
+        if nc > 0 && asm.transmission < NEAR_SINGULAR {
+            notes.push(format!(
+                "close to a parallel singularity (normalised det Φ_p = {:.3})",
+                asm.transmission
+            ));
+        }
+        Ok(Evaluation {
+            model: model.linkage.name.clone(),
+            params: self.params.clone(),
+            coordinates: model.coordinates.iter().map(|c| c.name.clone()).collect(),
+            actuated: na,
+            q: asm.q,
+            qd,
+            mass_matrix: mass_r,
+            bias: h_r,
+            gravity: g_r,
+            tau,
+            closure_residual: asm.residual,
+            transmission: asm.transmission,
+            notes,
+        })
+    }
+
+    /// Whether coordinate `i` is an angle (wrapped) rather than a length.
+    fn is_angle(&self, i: usize) -> bool {
+        self.model.linkage.joints[self.model.coordinates[i].joint].joint_type == JointType::Revolute
+    }
+}
+
+/// `angle` shifted by a multiple of 2π into (centre − π, centre + π].
+fn wrap_near(angle: f64, centre: f64) -> f64 {
+    let tau = std::f64::consts::TAU;
+    angle - tau * ((angle - centre) / tau).round()
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,462 @@
+//! The loop plan run numerically: each step of [`Model::loops`] finds the passive coordinates it
+//! owns from the ones already known.
+//!
+//! A dyad is a circle intersection (mechanics/dyad.rs): with D = C2 − C1, d = |D|,
+//! a = (r1² − r2² + d²) / 2d and h = ±√(r1² − a²), X = C1 + (a D + h R90 D) / d. The branch is
+//! fixed by the closure's assembly mode: h > 0 gives det > 0 of the loop's passive Jacobian (in
+//! model order) exactly when the dyad's `positive_is_plus` says so. When r1² − a² < 0 the two
+//! circles miss each other and the message says by how much. Angles are wrapped to within π of
+//! their joint limits' midpoint (of 0 without limits).
+//!
+//! A Newton step iterates on the step's residual and Jacobian from the limits' midpoints, with
+//! the step halved until the residual decreases. A single-loop step must land in the loop's
+//! assembly mode (the sign of the determinant of its Jacobian, columns in model order); other
+//! starting guesses (angles turned by ±π/2, π) are tried when it does not, and a solution
+//! within the joint limits is preferred.
+
+use super::{EvalError, Evaluator, Lu, Matrix, wrap_near};
+use crate::mechanics::{Dyad, DyadShape, LoopSolve, Model};
+use crate::sym::{Program, SymbolId};
+use model_spec::AssemblyMode;
+use std::collections::HashMap;
+use std::f64::consts::{FRAC_PI_2, PI};
+
+/// Newton iterations per starting guess.
+const MAX_ITERATIONS: usize = 100;
+/// Step halvings before a Newton start counts as stalled.
+const MAX_HALVINGS: usize = 40;
+/// Closure residual (m) at which a Newton solve has converged.
+const NEWTON_TOLERANCE: f64 = 1e-12;
+
+/// One compiled step of the loop plan.
+#[derive(Debug)]
+pub(super) enum Step {
+    Dyad {
+        closure: usize,
+        dyad: Dyad,
+        /// Take h > 0.
+        plus: bool,
+        /// C1x, C1y, C2x, C2y, r1², r2².
+        centres: Program,
+        angles: [Program; 2],
+    },
+    Newton {
+        closures: Vec<usize>,
+        unknowns: Vec<usize>,
+        /// The residual (`unknowns.len()` rows), then its Jacobian row-major.
+        system: Program,
+        /// The mode a single-loop step must land in.
+        mode: Option<AssemblyMode>,
+    },
+}
+
+pub(super) fn compile(model: &Model) -> Vec<Step> {
+    let arena = &model.arena;
+    model
+        .loops
+        .iter()
+        .map(|step| match step {
+            LoopSolve::Dyad {
+                closure,
+                dyad,
+                mode,
+            } => {
+                let roots = [
+                    dyad.centre1[0],
+                    dyad.centre1[1],
+                    dyad.centre2[0],
+                    dyad.centre2[1],
+                    dyad.radius1_sq,
+                    dyad.radius2_sq,
+                ];
+                Step::Dyad {
+                    closure: *closure,
+                    dyad: dyad.clone(),
+                    plus: (*mode == AssemblyMode::Positive) == dyad.positive_is_plus,
+                    centres: Program::new(arena, &roots),
+                    angles: [
+                        Program::new(arena, &[dyad.angles[0]]),
+                        Program::new(arena, &[dyad.angles[1]]),
+                    ],
+                }
+            }
+            LoopSolve::Newton {
+                closures,
+                unknowns,
+                residual,
+                jacobian,
+            } => {
+                let mut roots = residual.clone();
+                roots.extend(jacobian.iter().flatten());
+                Step::Newton {
+                    closures: closures.clone(),
+                    unknowns: unknowns.clone(),
+                    system: Program::new(arena, &roots),
+                    mode: (closures.len() == 1)
+                        .then(|| model.linkage.closures[closures[0]].assembly_mode),
+                }
+            }
+        })
+        .collect()
+}
+
+fn closure_names(model: &Model, closures: &[usize]) -> String {
+    let names: Vec<String> = closures
+        .iter()
+        .map(|c| format!("`{}`", model.linkage.closures[*c].name))
+        .collect();
+    let plural = if names.len() == 1 { "" } else { "s" };
+    format!("closure{plural} {}", names.join(", "))
+}
+
+fn mode_name(mode: AssemblyMode) -> &'static str {
+    match mode {
+        AssemblyMode::Positive => "positive",
+        AssemblyMode::Negative => "negative",
+    }
+}
+
+impl Step {
+    /// Solves this step's unknowns, writing them into `q` and `known`.
+    pub(super) fn solve(
+        &self,
+        ev: &Evaluator,
+        known: &mut HashMap<SymbolId, f64>,
+        q: &mut [f64],
+        at: &str,
+    ) -> Result<(), EvalError> {
+        match self {
+            Step::Dyad {
+                closure,
+                dyad,
+                plus,
+                centres,
+                angles,
+            } => solve_dyad(ev, *closure, dyad, *plus, centres, angles, known, q, at),
+            Step::Newton {
+                closures,
+                unknowns,
+                system,
+                mode,
+            } => solve_newton(ev, closures, unknowns, system, *mode, known, q, at),
+        }
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn solve_dyad(
+    ev: &Evaluator,
+    closure: usize,
+    dyad: &Dyad,
+    plus: bool,
+    centres: &Program,
+    angles: &[Program; 2],
+    known: &mut HashMap<SymbolId, f64>,
+    q: &mut [f64],
+    at: &str,
+) -> Result<(), EvalError> {
+    let model = ev.model();
+    let v = ev.run(centres, known, "a dyad's centres")?;
+    let unreachable = |reason: String| EvalError::Unreachable {
+        closures: closure_names(model, &[closure]),
+        at: at.to_string(),
+        reason,
+    };
+    if v.iter().any(|x| !x.is_finite()) {
+        return Err(EvalError::NonFiniteResult {
+            what: format!(
+                "geometry of the dyad for closure `{}`",
+                model.linkage.closures[closure].name
+            ),
+            at: at.to_string(),
+        });
+    }
+    let (c1, c2) = ([v[0], v[1]], [v[2], v[3]]);
+    let (r1_sq, r2_sq) = (v[4].max(0.0), v[5].max(0.0));
+    let (r1, r2) = (r1_sq.sqrt(), r2_sq.sqrt());
+    let dx = [c2[0] - c1[0], c2[1] - c1[1]];
+    let d_sq = dx[0] * dx[0] + dx[1] * dx[1];
+    let d = d_sq.sqrt();
+    let scale = (r1 + r2 + d).max(f64::MIN_POSITIVE);
+    let names = |k: usize| model.coordinates[dyad.unknowns[k]].name.as_str();
+    if d <= 1e-12 * scale {
+        return Err(unreachable(match dyad.shape {
+            DyadShape::Split => format!(
+                "the joints of `{}` and `{}` coincide, so where the chains meet is undetermined",
+                names(0),
+                names(1)
+            ),
+            DyadShape::Serial => format!(
+                "the point to reach coincides with the joint of `{}`, so the chain's pose is undetermined",
+                names(0)
+            ),
+        }));
+    }
+    let a = (r1_sq - r2_sq + d_sq) / (2.0 * d);
+    let mut h_sq = r1_sq - a * a;
+    if h_sq < 0.0 {
+        if h_sq > -1e-12 * scale * scale {
+            // Round-off at a fully stretched or folded chain: the two intersections merge (a
+            // singular configuration, which the evaluation reports as such).
+            h_sq = 0.0;
+        } else {
+            let too_far = d > r1 + r2;
+            let gap = if too_far {
+                d - r1 - r2
+            } else {
+                (r1 - r2).abs() - d
+            };
+            return Err(unreachable(match (dyad.shape, too_far) {
+                (DyadShape::Split, true) => format!(
+                    "the chains are {gap:.4} m too short (the joints of `{}` and `{}` are {d:.4} m apart, the links after them {r1:.4} m + {r2:.4} m long)",
+                    names(0),
+                    names(1)
+                ),
+                (DyadShape::Split, false) => format!(
+                    "the chains cannot fold that close: the joints of `{}` and `{}` are {d:.4} m apart, {gap:.4} m less than the difference of the links after them ({r1:.4} m and {r2:.4} m)",
+                    names(0),
+                    names(1)
+                ),
+                (DyadShape::Serial, true) => format!(
+                    "the chain of `{}` and `{}` is {gap:.4} m too short to reach (the point is {d:.4} m from its base joint, the links are {r1:.4} m + {r2:.4} m long)",
+                    names(0),
+                    names(1)
+                ),
+                (DyadShape::Serial, false) => format!(
+                    "the chain of `{}` and `{}` cannot fold that tight: the point is {d:.4} m from its base joint, {gap:.4} m less than the difference of its links ({r1:.4} m and {r2:.4} m)",
+                    names(0),
+                    names(1)
+                ),
+            }));
+        }
+    }
+    let h = if plus { h_sq.sqrt() } else { -h_sq.sqrt() };
+    let x = [
+        c1[0] + (a * dx[0] - h * dx[1]) / d,
+        c1[1] + (a * dx[1] + h * dx[0]) / d,
+    ];
+    known.insert(dyad.x_symbols[0], x[0]);
+    known.insert(dyad.x_symbols[1], x[1]);
+    let mid = ev.limit_midpoints();
+    for (k, program) in angles.iter().enumerate() {
+        let i = dyad.unknowns[k];
+        let raw = ev.run(program, known, "a dyad's angle")?[0];
+        if !raw.is_finite() {
+            return Err(EvalError::NonFiniteResult {
+                what: format!("angle `{}`", model.coordinates[i].name),
+                at: at.to_string(),
+            });
+        }
+        let value = wrap_near(raw, mid[i]);
+        q[i] = value;
+        known.insert(model.coordinates[i].q, value);
+    }
+    Ok(())
+}
+
+/// How one Newton start ended.
+enum Outcome {
+    Converged(Vec<f64>),
+    Failed { residual: f64 },
+}
+
+fn max_abs(v: &[f64]) -> f64 {
+    v.iter().fold(0.0f64, |m, x| {
+        if x.is_finite() {
+            m.max(x.abs())
+        } else {
+            f64::INFINITY
+        }
+    })
+}
+
+/// A Newton iterate: the unknowns, the residual and Jacobian there, the residual's size.
+type Iterate = (Vec<f64>, Vec<f64>, Matrix, f64);
+
+struct NewtonSystem<'a> {
+    ev: &'a Evaluator<'a>,
+    program: &'a Program,
+    unknowns: &'a [usize],
+    env: HashMap<SymbolId, f64>,
+}
+
+impl NewtonSystem<'_> {
+    fn eval(&mut self, x: &[f64]) -> Result<(Vec<f64>, Matrix), EvalError> {
+        let model = self.ev.model();
+        for (u, v) in self.unknowns.iter().zip(x) {
+            self.env.insert(model.coordinates[*u].q, *v);
+        }
+        let out = self.ev.run(self.program, &self.env, "a loop's residual")?;
+        let k = self.unknowns.len();
+        Ok((
+            out[..k].to_vec(),
+            Matrix::from_rows(k, k, out[k..].to_vec()),
+        ))
+    }
+
+    /// One Newton step from `x` (residual `r`, Jacobian `j`, size `size`): the full step, halved
+    /// until the residual decreases (`halvings` tries). `None` when it does not.
+    fn step(
+        &mut self,
+        x: &[f64],
+        r: &[f64],
+        j: &Matrix,
+        size: f64,
+        halvings: usize,
+    ) -> Result<Option<Iterate>, EvalError> {
+        let measure = j.normalised_determinant().abs();
+        if measure.is_nan() || measure <= 1e-14 {
+            return Ok(None);
+        }
+        let Some(lu) = Lu::factor(j) else {
+            return Ok(None);
+        };
+        let neg: Vec<f64> = r.iter().map(|v| -v).collect();
+        let step = lu.solve(&neg);
+        let mut alpha = 1.0;
+        for _ in 0..halvings {
+            let trial: Vec<f64> = x.iter().zip(&step).map(|(a, s)| a + alpha * s).collect();
+            let (tr, tj) = self.eval(&trial)?;
+            let ts = max_abs(&tr);
+            if ts < size {
+                return Ok(Some((trial, tr, tj, ts)));
+            }
+            alpha *= 0.5;
+        }
+        Ok(None)
+    }
+
+    fn run(&mut self, mut x: Vec<f64>) -> Result<Outcome, EvalError> {
+        let (mut r, mut j) = self.eval(&x)?;
+        let mut size = max_abs(&r);
+        for _ in 0..MAX_ITERATIONS {
+            if size <= NEWTON_TOLERANCE {
+                // One more full step where it helps, so the result is exact to round-off.
+                if let Some((polished, ..)) = self.step(&x, &r, &j, size, 1)? {
+                    x = polished;
+                }
+                return Ok(Outcome::Converged(x));
+            }
+            match self.step(&x, &r, &j, size, MAX_HALVINGS)? {
+                Some(next) => (x, r, j, size) = next,
+                None => break,
+            }
+        }
+        Ok(Outcome::Failed { residual: size })
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn solve_newton(
+    ev: &Evaluator,
+    closures: &[usize],
+    unknowns: &[usize],
+    program: &Program,
+    mode: Option<AssemblyMode>,
+    known: &mut HashMap<SymbolId, f64>,
+    q: &mut [f64],
+    at: &str,
+) -> Result<(), EvalError> {
+    let model = ev.model();
+    let mid = ev.limit_midpoints();
+    let base: Vec<f64> = unknowns.iter().map(|u| mid[*u]).collect();
+    let angles: Vec<usize> = (0..unknowns.len())
+        .filter(|k| ev.is_angle(unknowns[*k]))
+        .collect();
+    let mut guesses = vec![base.clone()];
+    for offset in [PI, FRAC_PI_2, -FRAC_PI_2] {
+        if angles.is_empty() {
+            break;
+        }
+        let mut g = base.clone();
+        for k in &angles {
+            g[*k] += offset;
+        }
+        guesses.push(g);
+    }
+    if angles.len() > 1 {
+        for k in &angles {
+            let mut g = base.clone();
+            g[*k] += PI;
+            guesses.push(g);
+        }
+    }
+    // Model-order column permutation, for the assembly-mode sign.
+    let mut order: Vec<usize> = (0..unknowns.len()).collect();
+    order.sort_by_key(|k| unknowns[*k]);
+    let mut system = NewtonSystem {
+        ev,
+        program,
+        unknowns,
+        env: known.clone(),
+    };
+    let mut best_residual = f64::INFINITY;
+    let mut other_mode = false;
+    let mut chosen: Option<Vec<f64>> = None;
+    for guess in &guesses {
+        let x = match system.run(guess.clone())? {
+            Outcome::Converged(x) => x,
+            Outcome::Failed { residual } => {
+                best_residual = best_residual.min(residual);
+                continue;
+            }
+        };
+        let x: Vec<f64> = x
+            .iter()
+            .enumerate()
+            .map(|(k, v)| {
+                if ev.is_angle(unknowns[k]) {
+                    wrap_near(*v, mid[unknowns[k]])
+                } else {
+                    *v
+                }
+            })
+            .collect();
+        if let Some(mode) = mode {
+            let (_, j) = system.eval(&x)?;
+            let mut ordered = Matrix::zeros(j.rows, j.cols);
+            for r in 0..j.rows {
+                for (c, k) in order.iter().enumerate() {
+                    ordered[(r, c)] = j[(r, *k)];
+                }
+            }
+            let det = ordered.normalised_determinant();
+            if det * mode.sign() <= 0.0 {
+                other_mode = true;
+                continue;
+            }
+        }
+        let in_limits = unknowns.iter().zip(&x).all(|(u, v)| {
+            model.linkage.joints[model.coordinates[*u].joint]
+                .limits
+                .is_none_or(|(lo, hi)| *v >= lo && *v <= hi)
+        });
+        if in_limits {
+            chosen = Some(x);
+            break;
+        }
+        chosen.get_or_insert(x);
+    }
+    let Some(x) = chosen else {
+        let reason = match (other_mode, mode) {
+            (true, Some(mode)) => format!(
+                "it closes only in the other assembly mode, not the spec's `{}`",
+                mode_name(mode)
+            ),
+            _ => format!(
+                "Newton's method did not converge from {} starting guesses (smallest residual {best_residual:.3e} m): the loop most likely cannot close there",
+                guesses.len()
+            ),
+        };
+        return Err(EvalError::Unreachable {
+            closures: closure_names(model, closures),
+            at: at.to_string(),
+            reason,
+        });
+    };
+    for (u, v) in unknowns.iter().zip(&x) {
+        q[*u] = *v;
+        known.insert(model.coordinates[*u].q, *v);
+    }
+    Ok(())
+}

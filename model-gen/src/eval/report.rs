@@ -1,0 +1,88 @@
+//! How an [`Evaluation`] is shown: JSON with fixed keys for scripts and tests (`params`,
+//! `coordinates`, `q`, `qd`, `M`, `h`, `G`, `tau` when an acceleration was given,
+//! `closure_residual`), and an aligned table for people.
+
+use super::Evaluation;
+use serde_json::{Map, Value, json};
+use std::fmt::Write;
+
+impl Evaluation {
+    /// The JSON object `model-gen eval --json` prints.
+    pub fn to_json(&self) -> Value {
+        let mut out = Map::new();
+        out.insert("params".into(), json!(self.params));
+        out.insert("coordinates".into(), json!(self.coordinates));
+        out.insert("q".into(), json!(self.q));
+        out.insert("qd".into(), json!(self.qd));
+        out.insert("M".into(), json!(self.mass_matrix.to_nested()));
+        out.insert("h".into(), json!(self.bias));
+        out.insert("G".into(), json!(self.gravity));
+        if let Some(tau) = &self.tau {
+            out.insert("tau".into(), json!(tau));
+        }
+        out.insert("closure_residual".into(), json!(self.closure_residual));
+        Value::Object(out)
+    }
+
+    /// A readable report.
+    pub fn table(&self) -> String {
+        let mut s = String::new();
+        let width = self
+            .coordinates
+            .iter()
+            .map(String::len)
+            .chain(["coordinate".len()])
+            .max()
+            .unwrap_or(0);
+        let _ = writeln!(s, "{}", self.model);
+        let _ = writeln!(s, "  {:<width$}  {:>14}  {:>14}", "coordinate", "q", "qd");
+        for (i, name) in self.coordinates.iter().enumerate() {
+            let role = if i < self.actuated {
+                "actuated"
+            } else {
+                "passive"
+            };
+            let _ = writeln!(
+                s,
+                "  {name:<width$}  {:>14.6}  {:>14.6}  {role}",
+                self.q[i], self.qd[i]
+            );
+        }
+        let actuated = &self.coordinates[..self.actuated];
+        let _ = writeln!(s, "\nreduced dynamics in ({}):", actuated.join(", "));
+        let _ = writeln!(s, "  M =");
+        for row in self.mass_matrix.to_nested() {
+            let _ = writeln!(s, "    [{}]", numbers(&row));
+        }
+        let _ = writeln!(s, "  h = [{}]   (C q̇ + G, projected)", numbers(&self.bias));
+        let _ = writeln!(s, "  G = [{}]", numbers(&self.gravity));
+        if let Some(tau) = &self.tau {
+            let _ = writeln!(s, "  tau = [{}]   (M q̈ + h)", numbers(tau));
+        }
+        if !self.closure_residual.is_empty() {
+            let worst = self
+                .closure_residual
+                .iter()
+                .fold(0.0f64, |m, r| m.max(r.abs()));
+            let _ = writeln!(
+                s,
+                "\nclosures: max |Φ| = {worst:.3e} m, transmission (|normalised det Φ_p|) = {:.4}",
+                self.transmission
+            );
+        }
+        let _ = writeln!(s, "\nparameters:");
+        let pw = self.params.keys().map(String::len).max().unwrap_or(0);
+        for (name, value) in &self.params {
+            let _ = writeln!(s, "  {name:<pw$} = {value}");
+        }
+        for note in &self.notes {
+            let _ = writeln!(s, "\nnote: {note}");
+        }
+        s
+    }
+}
+
+fn numbers(v: &[f64]) -> String {
+    let parts: Vec<String> = v.iter().map(|x| format!("{x:>14.6e}")).collect();
+    parts.join(", ")
+}

@@ -1,0 +1,321 @@
+//! The `model-gen` command line: check specs, generate Rust from one, evaluate its dynamics
+//! numerically at a state, or export it to MuJoCo. Thin on purpose: every subcommand is a call
+//! into the library (`model_spec`, `model_gen::mechanics`, `eval`, `export`, `emit`), and every
+//! failure is one clear message on stderr with a non-zero exit (1: the input is wrong or the
+//! state is infeasible; 2: usage, or a feature not available yet).
+
+use clap::{Parser, Subcommand, ValueEnum};
+use model_gen::eval::Evaluator;
+use model_gen::mechanics::Model;
+use std::collections::BTreeMap;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "model-gen",
+    version,
+    about = "Linkage specs to kinematics and dynamics: check, generate, evaluate, export"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Validate specs and derive their mechanics; print every problem with file:line:col.
+    Check {
+        /// Spec files (TOML).
+        #[arg(required = true, value_name = "SPEC")]
+        specs: Vec<PathBuf>,
+    },
+    /// Generate the Rust module of a spec (to stdout, or FILE, rewritten only when it changes).
+    Generate {
+        spec: PathBuf,
+        #[arg(short, long, value_name = "FILE")]
+        output: Option<PathBuf>,
+    },
+    /// Evaluate the reduced dynamics at a state, straight from the symbolic model.
+    Eval(EvalArgs),
+    /// Export the mechanism to another tool's format.
+    Export {
+        spec: PathBuf,
+        #[arg(long, value_enum, default_value_t = ExportFormat::Mjcf)]
+        format: ExportFormat,
+        #[arg(short, long, value_name = "FILE")]
+        output: Option<PathBuf>,
+        /// Override a parameter's default (repeatable).
+        #[arg(long = "param", value_name = "NAME=VALUE", value_parser = parse_param)]
+        params: Vec<(String, f64)>,
+    },
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum ExportFormat {
+    /// MuJoCo MJCF (XML).
+    Mjcf,
+}
+
+/// Comma-separated numbers, e.g. `0.1,-0.3`.
+#[derive(Debug, Clone)]
+struct Numbers(Vec<f64>);
+
+#[derive(Debug, clap::Args)]
+struct EvalArgs {
+    spec: PathBuf,
+    /// Actuated positions, comma-separated, in model order (default: the midpoints of the joint
+    /// limits, or the nearest state where every loop closes).
+    #[arg(long, value_name = "Q1,Q2,...", allow_hyphen_values = true, value_parser = parse_numbers)]
+    q: Option<Numbers>,
+    /// Actuated velocities (default: zero).
+    #[arg(long, value_name = "QD1,QD2,...", allow_hyphen_values = true, value_parser = parse_numbers)]
+    qd: Option<Numbers>,
+    /// Actuated accelerations: also report the actuator forces tau = M qdd + h.
+    #[arg(long, value_name = "QDD1,QDD2,...", allow_hyphen_values = true, value_parser = parse_numbers)]
+    qdd: Option<Numbers>,
+    /// Override a parameter's default (repeatable).
+    #[arg(long = "param", value_name = "NAME=VALUE", value_parser = parse_param)]
+    params: Vec<(String, f64)>,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    json: bool,
+}
+
+fn parse_number(text: &str) -> Result<f64, String> {
+    let t = text.trim();
+    let v: f64 = t.parse().map_err(|_| format!("`{t}` is not a number"))?;
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(format!("`{t}` is not a finite number"))
+    }
+}
+
+fn parse_numbers(text: &str) -> Result<Numbers, String> {
+    if text.trim().is_empty() {
+        return Ok(Numbers(Vec::new()));
+    }
+    text.split(',')
+        .map(parse_number)
+        .collect::<Result<_, _>>()
+        .map(Numbers)
+}
+
+fn parse_param(text: &str) -> Result<(String, f64), String> {
+    let (name, value) = text
+        .split_once('=')
+        .ok_or_else(|| format!("`{text}` is not NAME=VALUE"))?;
+    let name = name.trim();
+    if name.is_empty() {
+        return Err(format!("`{text}` has no parameter name"));
+    }
+    Ok((name.to_string(), parse_number(value)?))
+}
+
+/// A failed subcommand: what to print, and the exit code.
+#[derive(Debug)]
+struct Failure {
+    message: String,
+    code: u8,
+}
+
+impl Failure {
+    fn input(message: impl Into<String>) -> Failure {
+        Failure {
+            message: message.into(),
+            code: 1,
+        }
+    }
+}
+
+fn main() -> ExitCode {
+    std::panic::set_hook(Box::new(|info| {
+        eprintln!("model-gen: internal error (a bug, please report it with the spec): {info}");
+    }));
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Check { specs } => return check(&specs),
+        Command::Generate { spec, output } => generate(&spec, output.as_deref()),
+        Command::Eval(args) => eval(&args),
+        Command::Export {
+            spec,
+            format: ExportFormat::Mjcf,
+            output,
+            params,
+        } => export_mjcf(&spec, output.as_deref(), &params),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(f) => {
+            eprintln!("{}", f.message);
+            ExitCode::from(f.code)
+        }
+    }
+}
+
+fn render(d: &model_spec::Diagnostics) -> String {
+    if std::io::stderr().is_terminal() {
+        d.render_styled()
+    } else {
+        d.render()
+    }
+}
+
+/// `check`: every spec's diagnostics (rendered, then one line each), then a summary.
+fn check(specs: &[PathBuf]) -> ExitCode {
+    let (mut clean, mut problems) = (0usize, 0usize);
+    for path in specs {
+        match model_spec::load(path) {
+            Ok(linkage) => match Model::derive(&linkage) {
+                Ok(model) => {
+                    clean += 1;
+                    eprintln!(
+                        "ok: {} (`{}`: {} coordinates, {} actuated, {} closure{})",
+                        path.display(),
+                        linkage.name,
+                        model.n(),
+                        model.na(),
+                        linkage.closures.len(),
+                        if linkage.closures.len() == 1 { "" } else { "s" }
+                    );
+                }
+                Err(e) => {
+                    problems += 1;
+                    eprintln!("{}: error: {e}", path.display());
+                }
+            },
+            Err(e) => match e.diagnostics() {
+                Some(d) => {
+                    problems += d.len();
+                    eprintln!("{}\n", render(d));
+                    eprintln!("{}", d.one_line());
+                    eprintln!("{}\n", d.summary());
+                }
+                None => {
+                    problems += 1;
+                    eprintln!("{}: error: {e}", path.display());
+                }
+            },
+        }
+    }
+    let failed = specs.len() - clean;
+    eprintln!(
+        "checked {} spec{}: {clean} ok, {failed} with problems ({problems} error{})",
+        specs.len(),
+        if specs.len() == 1 { "" } else { "s" },
+        if problems == 1 { "" } else { "s" },
+    );
+    if failed == 0 {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    }
+}
+
+fn load_model(spec: &Path) -> Result<Model, Failure> {
+    let linkage = model_spec::load(spec).map_err(|e| match e.diagnostics() {
+        Some(d) => Failure::input(format!(
+            "{}\n\n{}\n{}",
+            render(d),
+            d.one_line(),
+            d.summary()
+        )),
+        None => Failure::input(format!("error: {e}")),
+    })?;
+    Model::derive(&linkage).map_err(|e| Failure::input(format!("error: {e}")))
+}
+
+/// The Rust emitter (`model_gen::emit::rust`).
+fn emit_rust(model: &Model) -> Result<String, Failure> {
+    model_gen::emit::rust::generate(model).map_err(|e| Failure::input(format!("error: {e}")))
+}
+
+/// Writes `contents` to `path` unless the file already holds exactly that (so build systems
+/// watching it see no change); stdout when no path is given.
+fn write_output(path: Option<&Path>, contents: &str) -> Result<(), Failure> {
+    let Some(path) = path else {
+        return print_stdout(contents);
+    };
+    if std::fs::read(path).is_ok_and(|old| old == contents.as_bytes()) {
+        eprintln!("{} is up to date", path.display());
+        return Ok(());
+    }
+    std::fs::write(path, contents)
+        .map_err(|e| Failure::input(format!("error: cannot write `{}`: {e}", path.display())))?;
+    eprintln!("wrote {}", path.display());
+    Ok(())
+}
+
+/// Writes to stdout; a closed pipe (`model-gen eval ... | head`) is not an error.
+fn print_stdout(text: &str) -> Result<(), Failure> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(Failure::input(format!(
+            "error: cannot write to stdout: {e}"
+        ))),
+        _ => Ok(()),
+    }
+}
+
+fn generate(spec: &Path, output: Option<&Path>) -> Result<(), Failure> {
+    let model = load_model(spec)?;
+    let code = emit_rust(&model)?;
+    write_output(output, &code)
+}
+
+fn overrides(params: &[(String, f64)]) -> Result<BTreeMap<String, f64>, Failure> {
+    let mut map = BTreeMap::new();
+    for (name, value) in params {
+        if map.insert(name.clone(), *value).is_some() {
+            return Err(Failure::input(format!(
+                "error: --param `{name}` is given more than once"
+            )));
+        }
+    }
+    Ok(map)
+}
+
+fn eval(args: &EvalArgs) -> Result<(), Failure> {
+    let model = load_model(&args.spec)?;
+    let spec = args.spec.display();
+    let fail = |e: model_gen::eval::EvalError| Failure::input(format!("error: {spec}: {e}"));
+    let ev = Evaluator::new(&model, &overrides(&args.params)?).map_err(fail)?;
+    let qa = match &args.q {
+        Some(Numbers(q)) => q.clone(),
+        None => {
+            let q = ev.reference_state().map_err(fail)?;
+            eprintln!("note: no --q given: evaluating at {}", ev.describe(&q));
+            q
+        }
+    };
+    let qd = match &args.qd {
+        Some(Numbers(v)) => v.clone(),
+        None => vec![0.0; model.na()],
+    };
+    let qdd = args.qdd.as_ref().map(|Numbers(v)| v.as_slice());
+    let result = ev.evaluate(&qa, &qd, qdd).map_err(fail)?;
+    if args.json {
+        for note in &result.notes {
+            eprintln!("note: {note}");
+        }
+        let text = serde_json::to_string_pretty(&result.to_json())
+            .map_err(|e| Failure::input(format!("error: cannot write JSON: {e}")))?;
+        print_stdout(&format!("{text}\n"))
+    } else {
+        print_stdout(&result.table())
+    }
+}
+
+fn export_mjcf(
+    spec: &Path,
+    output: Option<&Path>,
+    params: &[(String, f64)],
+) -> Result<(), Failure> {
+    let model = load_model(spec)?;
+    let xml = model_gen::export::mjcf::to_mjcf(&model, &overrides(params)?)
+        .map_err(|e| Failure::input(format!("error: {}: {e}", spec.display())))?;
+    write_output(output, &xml)
+}

@@ -1,0 +1,183 @@
+//! `model-gen check`: clean on every shipped spec; on every malformed spec of model-spec's
+//! corpus a non-zero exit, the rendered diagnostics and one `file:line:col: error: reason` line
+//! per problem (as many as the file's header announces); and neither a panic nor a hang on
+//! garbage.
+
+mod cli_support;
+
+use cli_support::{run, shipped};
+use std::path::{Path, PathBuf};
+
+fn malformed() -> Vec<PathBuf> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../model-spec/tests/malformed");
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    files.sort();
+    assert!(files.len() >= 50, "malformed corpus: {} files", files.len());
+    files
+}
+
+/// The `file:line:col: error: reason` lines of `stderr` for `file`.
+fn one_line_errors<'a>(stderr: &'a str, file: &str) -> Vec<&'a str> {
+    stderr
+        .lines()
+        .filter(|l| {
+            let Some(rest) = l.strip_prefix(file).and_then(|r| r.strip_prefix(':')) else {
+                return false;
+            };
+            let mut parts = rest.splitn(3, ':');
+            let line = parts
+                .next()
+                .is_some_and(|p| p.parse::<usize>().is_ok_and(|n| n >= 1));
+            let col = parts
+                .next()
+                .is_some_and(|p| p.parse::<usize>().is_ok_and(|n| n >= 1));
+            let reason = parts
+                .next()
+                .and_then(|p| p.strip_prefix(" error: "))
+                .is_some_and(|r| !r.trim().is_empty());
+            line && col && reason
+        })
+        .collect()
+}
+
+#[test]
+fn every_shipped_spec_is_clean() {
+    for spec in shipped() {
+        let out = run(&[Path::new("check"), &spec]);
+        assert!(out.ok(), "{}:\n{}", spec.display(), out.stderr);
+        assert!(out.stderr.contains("ok: "), "{}", out.stderr);
+        assert!(
+            out.stderr.contains("checked 1 spec: 1 ok, 0 with problems"),
+            "{}",
+            out.stderr
+        );
+    }
+    let mut args = vec![PathBuf::from("check")];
+    args.extend(shipped());
+    let out = run(&args);
+    assert!(out.ok(), "{}", out.stderr);
+    let n = shipped().len();
+    assert!(
+        out.stderr.contains(&format!(
+            "checked {n} specs: {n} ok, 0 with problems (0 errors)"
+        )),
+        "{}",
+        out.stderr
+    );
+}
+
+#[test]
+fn every_malformed_spec_fails_with_located_errors() {
+    for spec in malformed() {
+        let source = std::fs::read_to_string(&spec).unwrap();
+        let expected: usize = source
+            .lines()
+            .find_map(|l| l.strip_prefix("# diagnostics: "))
+            .and_then(|n| n.trim().parse().ok())
+            .expect("header `# diagnostics: N`");
+        let out = run(&[Path::new("check"), &spec]);
+        let file = spec.to_string_lossy();
+        assert_eq!(out.code, Some(1), "{file}:\n{}", out.stderr);
+        let lines = one_line_errors(&out.stderr, &file);
+        assert_eq!(
+            lines.len(),
+            expected,
+            "{file}: expected {expected} located errors:\n{}",
+            out.stderr
+        );
+        // The rendered form too: rustc-style title and location arrow.
+        assert!(out.stderr.contains("error: "), "{}", out.stderr);
+        assert!(
+            out.stderr.contains(&format!("--> {file}:")),
+            "{}",
+            out.stderr
+        );
+        assert!(
+            out.stderr.contains(&format!(
+                "{file}: {expected} error{}",
+                if expected == 1 { "" } else { "s" }
+            )),
+            "{}",
+            out.stderr
+        );
+        assert!(out.stdout.is_empty());
+    }
+}
+
+#[test]
+fn all_problems_of_all_files_are_reported_in_one_run() {
+    let bad = malformed();
+    let mut args = vec![PathBuf::from("check"), cli_support::spec("knee_5bar")];
+    args.extend(bad.iter().take(5).cloned());
+    let out = run(&args);
+    assert_eq!(out.code, Some(1));
+    for spec in bad.iter().take(5) {
+        assert!(!one_line_errors(&out.stderr, &spec.to_string_lossy()).is_empty());
+    }
+    assert!(
+        out.stderr
+            .contains("checked 6 specs: 1 ok, 5 with problems"),
+        "{}",
+        out.stderr
+    );
+}
+
+#[test]
+fn missing_files_and_usage_errors_are_reported() {
+    let out = run(&["check", "/nonexistent/spec.toml"]);
+    assert_eq!(out.code, Some(1));
+    assert!(
+        out.stderr
+            .contains("/nonexistent/spec.toml: error: cannot read"),
+        "{}",
+        out.stderr
+    );
+    let out = run(&["check"]);
+    assert_eq!(out.code, Some(2), "{}", out.stderr);
+    assert!(out.stderr.contains("SPEC"), "{}", out.stderr);
+}
+
+#[test]
+fn garbage_never_panics_or_hangs() {
+    let dir = std::env::temp_dir().join(format!("model-gen-cli-check-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut cases: Vec<(&str, Vec<u8>)> = vec![
+        ("empty", Vec::new()),
+        ("binary", (0..=255u8).cycle().take(4096).collect()),
+        (
+            "deep_array",
+            format!("x = {}", "[".repeat(100_000)).into_bytes(),
+        ),
+        ("deep_table", "[a.".repeat(20_000).into_bytes()),
+        (
+            "long_line",
+            format!("[model]\nname = \"{}\"", "a".repeat(1_000_000)).into_bytes(),
+        ),
+        ("deep_expression", {
+            let e = format!("{}1{}", "(".repeat(50_000), ")".repeat(50_000));
+            format!("[parameters.p]\nexpr = \"{e}\"\n").into_bytes()
+        }),
+    ];
+    // A valid spec with its tail cut at a few places.
+    let knee = std::fs::read(cli_support::spec("knee_5bar")).unwrap();
+    for cut in [1, knee.len() / 3, knee.len() / 2, knee.len() - 7] {
+        cases.push(("truncated", knee[..cut].to_vec()));
+    }
+    for (i, (name, bytes)) in cases.iter().enumerate() {
+        let path = dir.join(format!("{i}_{name}.toml"));
+        std::fs::write(&path, bytes).unwrap();
+        let out = run(&[Path::new("check"), &path]);
+        assert_eq!(out.code, Some(1), "{name}: {}", out.stderr);
+        assert!(
+            !out.stderr.contains("internal error"),
+            "{name}: {}",
+            out.stderr
+        );
+        assert!(out.stderr.contains("error"), "{name}: {}", out.stderr);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
