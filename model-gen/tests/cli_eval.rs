@@ -384,6 +384,45 @@ fn knee_unreachable_state_is_refused_clearly() {
 }
 
 #[test]
+fn newton_loops_solve_and_refuse_clearly() {
+    // The slider-crank's loop (a prismatic unknown) is solved by Newton: check it against the
+    // closed form s = r cos θ + √(l² − r² sin² θ), φ = atan2(−r sin θ, s − r cos θ) − θ.
+    let path = spec("slider_crank");
+    let (r, l) = (0.05, 0.2);
+    for theta in [0.0f64, 0.7, 2.0, -2.6] {
+        let s = eval(&path, Some(&[theta]), &[0.0], None, &[]).unwrap();
+        let q = s.vec("q");
+        let slide = r * theta.cos() + (l * l - (r * theta.sin()).powi(2)).sqrt();
+        let phi = (-r * theta.sin()).atan2(slide - r * theta.cos()) - theta;
+        let wrapped = phi - std::f64::consts::TAU * (phi / std::f64::consts::TAU).round();
+        assert!(
+            close(q[2], slide, 1e-10),
+            "s at θ = {theta}: {} vs {slide}",
+            q[2]
+        );
+        assert!(
+            close(q[1], wrapped, 1e-10),
+            "φ at θ = {theta}: {} vs {wrapped}",
+            q[1]
+        );
+    }
+    // A rod shorter than the crank cannot reach the guide at θ = π/2.
+    let err = eval(
+        &path,
+        Some(&[std::f64::consts::FRAC_PI_2]),
+        &[0.0],
+        None,
+        &["--param", "l=0.01"],
+    )
+    .unwrap_err();
+    assert!(
+        err.contains("closure `wrist_pin` cannot be assembled at theta=1.5708"),
+        "{err}"
+    );
+    assert!(err.contains("Newton's method did not converge"), "{err}");
+}
+
+#[test]
 fn bad_arguments_are_refused_with_the_cause() {
     let knee = spec("knee_5bar").to_string_lossy().into_owned();
     let leg = spec("knee_5bar_leg").to_string_lossy().into_owned();

@@ -7,15 +7,27 @@ use super::*;
 use crate::mechanics::LoopSolve;
 use model_spec::AssemblyMode;
 
+/// The shipped specs, found from this crate's directory.
+fn specs_dir() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../model-spec/specs")
+}
+
 fn shipped() -> Vec<Model> {
-    model_spec::shipped_specs()
+    let mut paths: Vec<_> = std::fs::read_dir(specs_dir())
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    paths.sort();
+    assert!(paths.len() >= 7);
+    paths
         .iter()
         .map(|p| Model::derive(&model_spec::load(p).unwrap()).unwrap())
         .collect()
 }
 
 fn model(name: &str) -> Model {
-    let path = model_spec::shipped_specs_dir().join(format!("{name}.toml"));
+    let path = specs_dir().join(format!("{name}.toml"));
     Model::derive(&model_spec::load(&path).unwrap()).unwrap()
 }
 
@@ -234,4 +246,48 @@ fn angles_wrap_near_the_midpoint() {
     );
     assert!((wrap_near(-0.1, 3.1) - (std::f64::consts::TAU - 0.1)).abs() < 1e-12);
     assert_eq!(wrap_near(-0.1, 3.0), -0.1);
+}
+
+#[test]
+fn newton_honours_the_assembly_mode_too() {
+    // The slider-crank's loop has a prismatic unknown, so it is a Newton step. Its other mode
+    // is the rod folded back: s = r cos θ − √(l² − r² sin² θ), outside the slider's limits.
+    let mut linkage = model("slider_crank").linkage;
+    let base = Model::derive(&linkage).unwrap();
+    assert!(matches!(base.loops[0], LoopSolve::Newton { .. }));
+    let mode = linkage.closures[0].assembly_mode;
+    linkage.closures[0].assembly_mode = match mode {
+        AssemblyMode::Positive => AssemblyMode::Negative,
+        AssemblyMode::Negative => AssemblyMode::Positive,
+    };
+    let flipped = Model::derive(&linkage).unwrap();
+    let theta = 0.8f64;
+    let (r, l) = (0.05, 0.2);
+    let root = (l * l - (r * theta.sin()).powi(2)).sqrt();
+    for (model, s_want) in [
+        (&base, r * theta.cos() + root),
+        (&flipped, r * theta.cos() - root),
+    ] {
+        let ev = Evaluator::new(model, &BTreeMap::new()).unwrap();
+        let asm = ev.assemble(&[theta]).unwrap();
+        assert!(
+            (asm.q[2] - s_want).abs() < 1e-10,
+            "s = {} vs {s_want}",
+            asm.q[2]
+        );
+        let det = Lu::factor(&asm.jacobian.columns(1, 3))
+            .unwrap()
+            .determinant();
+        let want = model.linkage.closures[0].assembly_mode.sign();
+        assert!(det * want > 0.0);
+    }
+    let ev = Evaluator::new(&flipped, &BTreeMap::new()).unwrap();
+    let e = ev.evaluate(&[theta], &[0.0], None).unwrap();
+    assert!(
+        e.notes
+            .iter()
+            .any(|n| n.contains("`s`") && n.contains("outside its limits")),
+        "{:?}",
+        e.notes
+    );
 }
