@@ -33,7 +33,9 @@ enum Command {
     },
     /// Generate the Rust module of a spec (to stdout, or FILE, rewritten only when it changes).
     Generate {
+        /// The spec file (TOML).
         spec: PathBuf,
+        /// Write here instead of stdout.
         #[arg(short, long, value_name = "FILE")]
         output: Option<PathBuf>,
     },
@@ -41,9 +43,12 @@ enum Command {
     Eval(EvalArgs),
     /// Export the mechanism to another tool's format.
     Export {
+        /// The spec file (TOML).
         spec: PathBuf,
+        /// The output format.
         #[arg(long, value_enum, default_value_t = ExportFormat::Mjcf)]
         format: ExportFormat,
+        /// Write here instead of stdout.
         #[arg(short, long, value_name = "FILE")]
         output: Option<PathBuf>,
         /// Override a parameter's default (repeatable).
@@ -64,6 +69,7 @@ struct Numbers(Vec<f64>);
 
 #[derive(Debug, clap::Args)]
 struct EvalArgs {
+    /// The spec file (TOML).
     spec: PathBuf,
     /// Actuated positions, comma-separated, in model order (default: the midpoints of the joint
     /// limits, or the nearest state where every loop closes).

@@ -54,7 +54,7 @@ impl Evaluation {
         for row in self.mass_matrix.to_nested() {
             let _ = writeln!(s, "    [{}]", numbers(&row));
         }
-        let _ = writeln!(s, "  h = [{}]   (C q̇ + G, projected)", numbers(&self.bias));
+        let _ = writeln!(s, "  h = [{}]   Sᵀ(M Ṡq̇ + C q̇ + G)", numbers(&self.bias));
         let _ = writeln!(s, "  G = [{}]", numbers(&self.gravity));
         if let Some(tau) = &self.tau {
             let _ = writeln!(s, "  tau = [{}]   (M q̈ + h)", numbers(tau));
