@@ -260,6 +260,9 @@ pub enum ModelError {
     NonFinite,
     /// A runtime parameter is non-finite or outside its range (`index` into `PARAMETERS`).
     ParameterOutOfRange { index: usize, value: f64 },
+    /// A Newton loop solve converged, but to the other assembly mode than the one asked for
+    /// (`measure`: the loop's parallel measure there); start it from a guess in that mode.
+    WrongAssembly { measure: f64 },
 }
 /// An assembly or working mode: the sign of the determinant of a loop's (or chain's) 2×2
 /// Jacobian with respect to its two unknown joint angles.
@@ -278,14 +281,14 @@ fn solve<const K: usize, const R: usize>(
     mut a: [[f64; K]; K],
     mut b: [[f64; R]; K],
 ) -> Result<[[f64; R]; K], ModelError> {
+    if !a.iter().all(|row| all_finite(row)) || !b.iter().all(|row| all_finite(row)) {
+        return Err(ModelError::NonFinite);
+    }
     let mut scale = 0.0f64;
     for row in a.iter() {
         for v in row.iter() {
             scale = scale.max(libm::fabs(*v));
         }
-    }
-    if !scale.is_finite() {
-        return Err(ModelError::NonFinite);
     }
     if scale == 0.0 {
         scale = 1.0;
@@ -818,6 +821,9 @@ fn passive_block(jac: &[[f64; N]; NC]) -> [[f64; NP]; NC] {
 }
 /// S = [I; −Φ_p⁻¹ Φ_a]: q̇ = S q̇_a on the constraint manifold.
 pub fn velocity_map(p: &Params, q: &[f64; N]) -> Result<[[f64; NA]; N], ModelError> {
+    if !all_finite(q) {
+        return Err(ModelError::NonFinite);
+    }
     let jac = closure_jacobian(p, q);
     let mut rhs = [[0.0; NA]; NC];
     for r in 0..NC {
@@ -850,8 +856,15 @@ pub fn full_velocity(
     q: &[f64; N],
     qd_a: &[f64; NA],
 ) -> Result<[f64; N], ModelError> {
+    if !all_finite(qd_a) {
+        return Err(ModelError::NonFinite);
+    }
     let s = velocity_map(p, q)?;
-    Ok(apply(&s, qd_a))
+    let qd = apply(&s, qd_a);
+    if !all_finite(&qd) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(qd)
 }
 /// Ṡ q̇_a: the coordinate accelerations when q̈_a = 0 (Φ_q q̈ + Φ̇_q q̇ = 0).
 pub fn acceleration_bias(
@@ -870,6 +883,9 @@ pub fn acceleration_bias(
     let mut out = [0.0; N];
     for i in 0..NP {
         out[NA + i] = passive[i][0];
+    }
+    if !all_finite(&out) {
+        return Err(ModelError::NonFinite);
     }
     Ok(out)
 }
@@ -1118,6 +1134,9 @@ pub fn foot_jacobian(p: &Params, q: &[f64; N]) -> Result<[[f64; NA]; 2], ModelEr
             }
         }
     }
+    if !out.iter().all(|row| all_finite(row)) {
+        return Err(ModelError::NonFinite);
+    }
     Ok(out)
 }
 /// J̇ q̇_a of `foot` (the task acceleration when q̈_a = 0): J Ṡq̇_a + J̇ q̇.
@@ -1134,6 +1153,9 @@ pub fn foot_jdot_qd(
         for k in 0..N {
             out[r] += j[r][k] * sqd[k];
         }
+    }
+    if !all_finite(&out) {
+        return Err(ModelError::NonFinite);
     }
     Ok(out)
 }
@@ -1283,6 +1305,9 @@ pub fn knee_jacobian(p: &Params, q: &[f64; N]) -> Result<[[f64; NA]; 2], ModelEr
             }
         }
     }
+    if !out.iter().all(|row| all_finite(row)) {
+        return Err(ModelError::NonFinite);
+    }
     Ok(out)
 }
 /// J̇ q̇_a of `knee` (the task acceleration when q̈_a = 0): J Ṡq̇_a + J̇ q̇.
@@ -1299,6 +1324,9 @@ pub fn knee_jdot_qd(
         for k in 0..N {
             out[r] += j[r][k] * sqd[k];
         }
+    }
+    if !all_finite(&out) {
+        return Err(ModelError::NonFinite);
     }
     Ok(out)
 }

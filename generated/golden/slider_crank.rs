@@ -68,6 +68,9 @@ pub enum ModelError {
     NonFinite,
     /// A runtime parameter is non-finite or outside its range (`index` into `PARAMETERS`).
     ParameterOutOfRange { index: usize, value: f64 },
+    /// A Newton loop solve converged, but to the other assembly mode than the one asked for
+    /// (`measure`: the loop's parallel measure there); start it from a guess in that mode.
+    WrongAssembly { measure: f64 },
 }
 /// An assembly or working mode: the sign of the determinant of a loop's (or chain's) 2×2
 /// Jacobian with respect to its two unknown joint angles.
@@ -86,14 +89,14 @@ fn solve<const K: usize, const R: usize>(
     mut a: [[f64; K]; K],
     mut b: [[f64; R]; K],
 ) -> Result<[[f64; R]; K], ModelError> {
+    if !a.iter().all(|row| all_finite(row)) || !b.iter().all(|row| all_finite(row)) {
+        return Err(ModelError::NonFinite);
+    }
     let mut scale = 0.0f64;
     for row in a.iter() {
         for v in row.iter() {
             scale = scale.max(libm::fabs(*v));
         }
-    }
-    if !scale.is_finite() {
-        return Err(ModelError::NonFinite);
     }
     if scale == 0.0 {
         scale = 1.0;
@@ -354,6 +357,7 @@ pub fn passive_coordinates_in(
     let [_, guess_phi, guess_s] = *guess;
     let mut u = [guess_phi, guess_s];
     let mut residual_norm = f64::INFINITY;
+    let mut measure = 0.0;
     for _ in 0..30 {
         let [phi, s] = u;
         let c_phi = libm::cos(phi);
@@ -366,6 +370,11 @@ pub fn passive_coordinates_in(
             -s + t13 + t14 + 0.05 * c_theta,
             0.05 * s_theta + 0.2 * c_phi * s_theta + 0.2 * s_phi * c_theta,
         ];
+        let jac = [
+            [-0.2 * c_phi * s_theta - 0.2 * s_phi * c_theta, -1.0],
+            [t13 + t14, 0.0],
+        ];
+        measure = normalized_determinant::<2>(jac);
         residual_norm = libm::sqrt(r.iter().map(|x| x * x).sum::<f64>());
         if !residual_norm.is_finite() {
             return Err(ModelError::NonFinite);
@@ -373,10 +382,6 @@ pub fn passive_coordinates_in(
         if residual_norm < 1e-13 {
             break;
         }
-        let jac = [
-            [-0.2 * c_phi * s_theta - 0.2 * s_phi * c_theta, -1.0],
-            [t13 + t14, 0.0],
-        ];
         let mut rhs = [[0.0; 1]; 2];
         for i in 0..2 {
             rhs[i][0] = r[i];
@@ -389,6 +394,15 @@ pub fn passive_coordinates_in(
     if !(residual_norm < 1e-9) {
         return Err(ModelError::NotConverged {
             residual: residual_norm,
+        });
+    }
+    let wanted = match modes[0] {
+        Branch::Positive => 1.0,
+        Branch::Negative => -1.0,
+    };
+    if !(measure * wanted > 0.0) {
+        return Err(ModelError::WrongAssembly {
+            measure,
         });
     }
     let [phi, s] = u;
@@ -430,6 +444,9 @@ fn passive_block(jac: &[[f64; N]; NC]) -> [[f64; NP]; NC] {
 }
 /// S = [I; −Φ_p⁻¹ Φ_a]: q̇ = S q̇_a on the constraint manifold.
 pub fn velocity_map(p: &Params, q: &[f64; N]) -> Result<[[f64; NA]; N], ModelError> {
+    if !all_finite(q) {
+        return Err(ModelError::NonFinite);
+    }
     let jac = closure_jacobian(p, q);
     let mut rhs = [[0.0; NA]; NC];
     for r in 0..NC {
@@ -462,8 +479,15 @@ pub fn full_velocity(
     q: &[f64; N],
     qd_a: &[f64; NA],
 ) -> Result<[f64; N], ModelError> {
+    if !all_finite(qd_a) {
+        return Err(ModelError::NonFinite);
+    }
     let s = velocity_map(p, q)?;
-    Ok(apply(&s, qd_a))
+    let qd = apply(&s, qd_a);
+    if !all_finite(&qd) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(qd)
 }
 /// Ṡ q̇_a: the coordinate accelerations when q̈_a = 0 (Φ_q q̈ + Φ̇_q q̇ = 0).
 pub fn acceleration_bias(
@@ -482,6 +506,9 @@ pub fn acceleration_bias(
     let mut out = [0.0; N];
     for i in 0..NP {
         out[NA + i] = passive[i][0];
+    }
+    if !all_finite(&out) {
+        return Err(ModelError::NonFinite);
     }
     Ok(out)
 }
@@ -699,6 +726,9 @@ pub fn tip_jacobian(p: &Params, q: &[f64; N]) -> Result<[[f64; NA]; 2], ModelErr
             }
         }
     }
+    if !out.iter().all(|row| all_finite(row)) {
+        return Err(ModelError::NonFinite);
+    }
     Ok(out)
 }
 /// J̇ q̇_a of `tip` (the task acceleration when q̈_a = 0): J Ṡq̇_a + J̇ q̇.
@@ -715,6 +745,9 @@ pub fn tip_jdot_qd(
         for k in 0..N {
             out[r] += j[r][k] * sqd[k];
         }
+    }
+    if !all_finite(&out) {
+        return Err(ModelError::NonFinite);
     }
     Ok(out)
 }

@@ -32,7 +32,7 @@ const MODE_STATES: usize = 100;
 /// Specs whose generated `passive_coordinates_in` ignores the requested assembly modes (a
 /// generator bug, reported): the Newton loop solve converges to the guess's branch, whatever
 /// `modes` says, and returns it as if it were the requested one. Checked both ways.
-const IGNORES_ASSEMBLY_MODES: &[&str] = &["slider_crank"];
+const IGNORES_ASSEMBLY_MODES: &[&str] = &[];
 
 fn run(generated: &dyn Generated, seed: u64, chains: &[Chain]) {
     let num = numeric(generated.name(), &BTreeMap::new());
@@ -142,13 +142,7 @@ fn every_shipped_spec_is_covered() {
 /// Functions that (a generator bug, reported) answer a NaN input with `Ok` carrying NaN (they
 /// do not check their inputs or outputs), or with `Singular { measure: NaN }` (the pivoting
 /// solve's scale uses `f64::max`, which skips NaN, so a NaN matrix passes its finiteness check).
-const NAN_LEAKS: &[&str] = &[
-    "velocity_map",
-    "full_velocity",
-    "acceleration_bias",
-    "task Jacobian",
-    "task Jdot",
-];
+const NAN_LEAKS: &[&str] = &[];
 
 /// Non-finite inputs are `NonFinite`, unreachable targets `Unreachable` with a negative
 /// measure; a `Result` never carries a NaN.
@@ -301,6 +295,11 @@ fn bad_input_is_an_error_never_nan() {
                     }
                     Err(GenError::NotConverged { residual }) => {
                         assert!(residual.is_finite() && residual > 0.0);
+                        other += 1;
+                    }
+                    // A Newton loop that converged from the guess into the other mode.
+                    Err(GenError::WrongAssembly { measure }) => {
+                        assert!(measure.is_finite());
                         other += 1;
                     }
                     Err(e) => panic!("{name}: passive_coordinates({qa}): {e:?}"),

@@ -549,6 +549,11 @@ impl<'m> Emitter<'m> {
             .iter()
             .map(|s| match s {
                 LoopSolve::Dyad { mode, .. } => branch(*mode),
+                // A single-closure Newton step has the closure's mode (checked once it converges);
+                // a coupled group is not checked and reads Positive.
+                LoopSolve::Newton { closures, .. } if closures.len() == 1 => {
+                    branch(model.linkage.closures[closures[0]].assembly_mode)
+                }
                 LoopSolve::Newton { .. } => "Branch::Positive",
             })
             .collect();
@@ -818,6 +823,7 @@ impl<'m> Emitter<'m> {
                     let inits: Vec<String> = names_u.iter().map(|n| format!("guess_{n}")).collect();
                     let _ = writeln!(body, "let mut u = [{}];", inits.join(", "));
                     let _ = writeln!(body, "let mut residual_norm = f64::INFINITY;");
+                    let _ = writeln!(body, "let mut measure = 0.0;");
                     let _ = writeln!(body, "for _ in 0..{NEWTON_ITERATIONS} {{");
                     let _ = writeln!(body, "let [{}] = u;", names_u.join(", "));
                     let mut outs = residual.clone();
@@ -840,6 +846,8 @@ impl<'m> Emitter<'m> {
                         })
                         .collect();
                     let _ = writeln!(body, "let r = [{}];", r.join(", "));
+                    let _ = writeln!(body, "let jac = [{}];", jrows.join(", "));
+                    let _ = writeln!(body, "measure = normalized_determinant::<{k_u}>(jac);");
                     let _ = writeln!(
                         body,
                         "residual_norm = libm::sqrt(r.iter().map(|x| x * x).sum::<f64>());"
@@ -849,7 +857,6 @@ impl<'m> Emitter<'m> {
                         "if !residual_norm.is_finite() {{ return Err(ModelError::NonFinite); }}"
                     );
                     let _ = writeln!(body, "if residual_norm < 1e-13 {{ break; }}");
-                    let _ = writeln!(body, "let jac = [{}];", jrows.join(", "));
                     let _ = writeln!(body, "let mut rhs = [[0.0; 1]; {k_u}];");
                     let _ = writeln!(body, "for i in 0..{k_u} {{ rhs[i][0] = r[i]; }}");
                     let _ = writeln!(body, "let step = solve::<{k_u}, 1>(jac, rhs)?;");
@@ -859,6 +866,13 @@ impl<'m> Emitter<'m> {
                         body,
                         "if !(residual_norm < 1e-9) {{ return Err(ModelError::NotConverged {{ residual: residual_norm }}); }}"
                     );
+                    if closures.len() == 1 {
+                        // Newton keeps the guess's branch: refuse a result in the other mode.
+                        let _ = writeln!(
+                            body,
+                            "let wanted = match modes[{k}] {{ Branch::Positive => 1.0, Branch::Negative => -1.0 }};\nif !(measure * wanted > 0.0) {{ return Err(ModelError::WrongAssembly {{ measure }}); }}"
+                        );
+                    }
                     let _ = writeln!(body, "let [{}] = u;", names_u.join(", "));
                     // The sin/cos computed inside the loop are out of scope now.
                     for u in unknowns {
@@ -984,7 +998,7 @@ impl<'m> Emitter<'m> {
         ));
         let _ = writeln!(
             out,
-            "/// Jacobian of `{n}` with respect to the actuated coordinates: J S.\npub fn {tn}_jacobian(p: &Params, q: &[f64; N]) -> Result<[[f64; NA]; {d}], ModelError> {{\nlet s = velocity_map(p, q)?;\nlet j = {tn}_jacobian_tree(p, q);\nlet mut out = [[0.0; NA]; {d}];\nfor r in 0..{d} {{ for c in 0..NA {{ for k in 0..N {{ out[r][c] += j[r][k] * s[k][c]; }} }} }}\nOk(out)\n}}\n/// J̇ q̇_a of `{n}` (the task acceleration when q̈_a = 0): J Ṡq̇_a + J̇ q̇.\npub fn {tn}_jdot_qd(p: &Params, q: &[f64; N], qd_a: &[f64; NA]) -> Result<[f64; {d}], ModelError> {{\nlet qd = full_velocity(p, q, qd_a)?;\nlet sqd = acceleration_bias(p, q, qd_a)?;\nlet j = {tn}_jacobian_tree(p, q);\nlet mut out = {tn}_bias_tree(p, q, &qd);\nfor r in 0..{d} {{ for k in 0..N {{ out[r] += j[r][k] * sqd[k]; }} }}\nOk(out)\n}}",
+            "/// Jacobian of `{n}` with respect to the actuated coordinates: J S.\npub fn {tn}_jacobian(p: &Params, q: &[f64; N]) -> Result<[[f64; NA]; {d}], ModelError> {{\nlet s = velocity_map(p, q)?;\nlet j = {tn}_jacobian_tree(p, q);\nlet mut out = [[0.0; NA]; {d}];\nfor r in 0..{d} {{ for c in 0..NA {{ for k in 0..N {{ out[r][c] += j[r][k] * s[k][c]; }} }} }}\nif !out.iter().all(|row| all_finite(row)) {{ return Err(ModelError::NonFinite); }}\nOk(out)\n}}\n/// J̇ q̇_a of `{n}` (the task acceleration when q̈_a = 0): J Ṡq̇_a + J̇ q̇.\npub fn {tn}_jdot_qd(p: &Params, q: &[f64; N], qd_a: &[f64; NA]) -> Result<[f64; {d}], ModelError> {{\nlet qd = full_velocity(p, q, qd_a)?;\nlet sqd = acceleration_bias(p, q, qd_a)?;\nlet j = {tn}_jacobian_tree(p, q);\nlet mut out = {tn}_bias_tree(p, q, &qd);\nfor r in 0..{d} {{ for k in 0..N {{ out[r] += j[r][k] * sqd[k]; }} }}\nif !all_finite(&out) {{ return Err(ModelError::NonFinite); }}\nOk(out)\n}}",
             n = task.name
         );
         if let Some(chains) = &task.ik {

@@ -61,6 +61,11 @@ fn leg_error(e: leg::ModelError) -> ModelError {
         leg::ModelError::Singular { measure } => ModelError::Singular { measure },
         leg::ModelError::NotConverged { residual } => ModelError::NotConverged { residual },
         leg::ModelError::NonFinite => ModelError::NonFinite,
+        // Only Newton-solved loops report it; the knee loops are closed-form dyads.
+        leg::ModelError::WrongAssembly { measure } => ModelError::AssemblyFlipped {
+            loop_index: 0,
+            determinant: measure,
+        },
         leg::ModelError::ParameterOutOfRange { index, value } => ModelError::ParameterOutOfRange {
             name: leg::PARAMETERS
                 .get(index)
@@ -76,6 +81,11 @@ fn device_error(e: dev::ModelError) -> ModelError {
         dev::ModelError::Singular { measure } => ModelError::Singular { measure },
         dev::ModelError::NotConverged { residual } => ModelError::NotConverged { residual },
         dev::ModelError::NonFinite => ModelError::NonFinite,
+        // Only Newton-solved loops report it; the knee loops are closed-form dyads.
+        dev::ModelError::WrongAssembly { measure } => ModelError::AssemblyFlipped {
+            loop_index: 0,
+            determinant: measure,
+        },
         dev::ModelError::ParameterOutOfRange { index, value } => ModelError::ParameterOutOfRange {
             name: dev::PARAMETERS
                 .get(index)

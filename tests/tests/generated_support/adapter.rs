@@ -46,6 +46,7 @@ pub enum GenError {
     NotConverged { residual: f64 },
     NonFinite,
     ParameterOutOfRange { index: usize, value: f64 },
+    WrongAssembly { measure: f64 },
 }
 
 /// The reduced dynamics M_r, h_r, G_r.
@@ -176,6 +177,7 @@ macro_rules! generated_model {
                     E::ParameterOutOfRange { index, value } => {
                         G::ParameterOutOfRange { index, value }
                     }
+                    E::WrongAssembly { measure } => G::WrongAssembly { measure },
                 }
             }
 

@@ -615,6 +615,9 @@ pub fn assembly_modes(
                 }
                 Err(GenError::Unreachable { measure }) => assert!(measure < 0.0),
                 Err(GenError::Singular { .. }) | Err(GenError::NotConverged { .. }) => {}
+                // Newton from the sampler's configuration stays in its branch: asking for the
+                // other one is refused rather than answered with the wrong branch.
+                Err(GenError::WrongAssembly { .. }) => {}
                 Err(e) => panic!("{}: modes {modes:?}: {e:?}", generated.name()),
             }
         }
