@@ -1,0 +1,110 @@
+//! Every emitted function of the shipped specs against the numeric-Lagrangian baseline
+//! (`crosscheck::NumericModel`: nalgebra kinematics, num-dual derivatives, numeric projection)
+//! for the same quantity, at the same consistent state, measured in the same run. The README
+//! tabulates the ratios; reproduce with `cargo bench -p crosscheck --bench generated_vs_numeric`.
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use crosscheck::{NumericModel, StateSampler};
+use std::collections::BTreeMap;
+use std::hint::black_box;
+
+fn numeric(name: &str) -> NumericModel {
+    let path = model_spec::shipped_specs_dir().join(format!("{name}.toml"));
+    let linkage = model_spec::load(&path).expect("shipped spec loads");
+    NumericModel::new(&linkage, &BTreeMap::new()).expect("numeric model")
+}
+
+/// Benchmarks one spec: `$m` is the generated module, `$name` its spec name.
+macro_rules! bench_spec {
+    ($c:expr, $m:ident, $name:literal) => {{
+        use generated::$m as g;
+        let num = numeric($name);
+        let mut sampler = StateSampler::new(&num, 7).expect("sampler");
+        let s = sampler.state().expect("state");
+        let p = g::Params::default();
+        let mut q = [0.0; g::N];
+        q.copy_from_slice(s.q.as_slice());
+        let mut qd = [0.0; g::N];
+        qd.copy_from_slice(s.qd.as_slice());
+        let mut qd_a = [0.0; g::NA];
+        qd_a.copy_from_slice(s.qd_a.as_slice());
+        let qdd_a = [0.3; g::NA];
+        let mut qa = [0.0; g::NA];
+        qa.copy_from_slice(&q[..g::NA]);
+        let mut group = $c.benchmark_group($name);
+        group.bench_function("mass_matrix/generated", |b| {
+            b.iter(|| g::mass_matrix(black_box(&p), black_box(&q)))
+        });
+        group.bench_function("mass_matrix/numeric", |b| {
+            b.iter(|| num.mass_matrix(black_box(q.as_slice())).expect("M"))
+        });
+        group.bench_function("coriolis_times_qd/generated", |b| {
+            b.iter(|| {
+                let c = g::coriolis_matrix(black_box(&p), black_box(&q), black_box(&qd));
+                let mut out = [0.0; g::N];
+                for i in 0..g::N {
+                    for j in 0..g::N {
+                        out[i] += c[i][j] * qd[j];
+                    }
+                }
+                out
+            })
+        });
+        group.bench_function("coriolis_times_qd/numeric", |b| {
+            b.iter(|| num.coriolis_vector(black_box(&q), black_box(&qd)).expect("Cqd"))
+        });
+        group.bench_function("gravity_vector/generated", |b| {
+            b.iter(|| g::gravity_vector(black_box(&p), black_box(&q)))
+        });
+        group.bench_function("gravity_vector/numeric", |b| {
+            b.iter(|| num.gravity_vector(black_box(&q)).expect("G"))
+        });
+        group.bench_function("inverse_dynamics/generated", |b| {
+            b.iter(|| g::inverse_dynamics(black_box(&p), black_box(&q), black_box(&qd_a), black_box(&qdd_a)))
+        });
+        group.bench_function("inverse_dynamics/numeric", |b| {
+            b.iter(|| num.inverse_dynamics(black_box(&q), black_box(&qd_a), black_box(&qdd_a)).expect("tau"))
+        });
+        group.bench_function("forward_dynamics/generated", |b| {
+            b.iter(|| g::forward_dynamics(black_box(&p), black_box(&q), black_box(&qd_a), black_box(&qdd_a)))
+        });
+        group.bench_function("forward_dynamics/numeric", |b| {
+            b.iter(|| num.forward_dynamics(black_box(&q), black_box(&qd_a), black_box(&qdd_a)).expect("qdd"))
+        });
+        if g::NC > 0 {
+            group.bench_function("passive_coordinates/generated", |b| {
+                b.iter(|| g::passive_coordinates(black_box(&p), black_box(&qa), black_box(&q)))
+            });
+            group.bench_function("passive_coordinates/numeric", |b| {
+                b.iter(|| num.passive_coordinates(black_box(&qa), black_box(&q)).expect("q"))
+            });
+            group.bench_function("constraint_forces/generated", |b| {
+                b.iter(|| g::constraint_forces(black_box(&p), black_box(&q), black_box(&qd_a), black_box(&qdd_a)))
+            });
+            group.bench_function("constraint_forces/numeric", |b| {
+                b.iter(|| num.constraint_forces(black_box(&q), black_box(&qd_a), black_box(&qdd_a)).expect("lambda"))
+            });
+        }
+        group.finish();
+    }};
+}
+
+fn benches(c: &mut Criterion) {
+    bench_spec!(c, knee_5bar, "knee_5bar");
+    bench_spec!(c, knee_5bar_leg, "knee_5bar_leg");
+    bench_spec!(c, double_pendulum, "double_pendulum");
+    bench_spec!(c, four_bar, "four_bar");
+    bench_spec!(c, slider_crank, "slider_crank");
+    bench_spec!(c, serial_chain_7, "serial_chain_7");
+    bench_spec!(c, spatial_arm, "spatial_arm");
+}
+
+criterion_group! {
+    name = generated_vs_numeric;
+    config = Criterion::default()
+        .sample_size(20)
+        .warm_up_time(std::time::Duration::from_millis(300))
+        .measurement_time(std::time::Duration::from_millis(700));
+    targets = benches
+}
+criterion_main!(generated_vs_numeric);
