@@ -126,7 +126,7 @@ pub fn locked_knee_share<M: LegModel>(
     let heel = model.foot_position(q);
     let axis = sub2(&heel, &model.hip());
     let length = axis[0].hypot(axis[1]);
-    if !(length > 0.0) {
+    if length.is_nan() || length <= 0.0 {
         return Err(ModelError::Singular { measure: 0.0 });
     }
     let u = [axis[0] / length, axis[1] / length];

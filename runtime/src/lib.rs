@@ -1,11 +1,16 @@
 //! The knee-rehab runtime: links the generated model to drivers, control and safety.
 
+pub mod control;
 pub mod drivers;
 pub mod knee_joint;
 pub mod model;
 pub mod patient;
 pub mod plots;
 pub mod reference;
+pub mod report;
 pub mod routine;
+pub mod safety;
 pub mod sea;
+pub mod session;
 pub mod setup;
+pub mod sim;

@@ -259,7 +259,7 @@ pub fn choose_placement<M: LegModel>(
             best = (x, m);
         }
     }
-    if !(best.1 > 0.0) {
+    if best.1.is_nan() || best.1 <= 0.0 {
         return Err(SetupError::Unreachable {
             lo: X_RANGE_M.0,
             hi: X_RANGE_M.1,

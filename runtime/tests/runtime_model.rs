@@ -7,9 +7,7 @@ use runtime::knee_joint::{heel_force, knee_torque_actuated, locked_knee_share};
 use runtime::model::generated::{GeneratedDevice, GeneratedLeg};
 use runtime::model::limits::JOINT_LIMITS;
 use runtime::model::numeric::{NumericDevice, NumericLeg};
-use runtime::model::{
-    DEVICE_WORKING_MODES, HIP_Y_M, LEG_WORKING_MODES, LegModel, LegParameters, Mechanism,
-};
+use runtime::model::{DEVICE_WORKING_MODES, HIP_Y_M, LEG_WORKING_MODES, LegParameters, Mechanism};
 use runtime::patient::PatientSpec;
 use runtime::reference::heel_motion;
 use runtime::setup::{SetupTargets, choose_placement};

@@ -9,7 +9,7 @@
 //! joint acceleration) are applied to both joints.
 
 pub mod path;
-mod segment;
+pub(crate) mod segment;
 pub mod settings;
 pub mod trajectory;
 

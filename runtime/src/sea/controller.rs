@@ -143,6 +143,20 @@ impl TorqueController {
         self.integral = 0.0;
     }
 
+    /// Presets the integrator so that holding the spring torque `torque` with the motor at rest
+    /// and the demand equal to it is an equilibrium of the loop: a bumpless start on a spring
+    /// that already carries a load. From τ_m = w τ_d − K_p τ̂ + K_i I with τ_m = τ̂ = τ_d = τ:
+    /// I = τ (1 − w + K_p) / K_i.
+    pub fn preset_for_hold(&mut self, torque: f64) {
+        let g = self.gains;
+        if torque.is_finite() && g.ki > 0.0 {
+            let integral = torque * (1.0 - g.reference_weight + g.kp) / g.ki;
+            if integral.is_finite() {
+                self.integral = integral;
+            }
+        }
+    }
+
     /// One control step of length `dt` (s).
     pub fn step(
         &mut self,

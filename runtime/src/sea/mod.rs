@@ -11,11 +11,13 @@
 //! torque loop is designed for a closed-loop natural frequency at or below it ([`controller`]).
 
 pub mod controller;
+pub mod deflection;
 pub mod plant;
 
 pub use controller::{
     SeaSensors, TorqueCommand, TorqueController, TorqueDemand, TorqueGains, TorqueLoopDesign,
 };
+pub use deflection::{DeflectionController, DeflectionDemand, DeflectionLoopDesign};
 pub use plant::{LinkMotion, SeaPlant, SeaState};
 
 use serde::{Deserialize, Serialize};

@@ -1,0 +1,390 @@
+//! One simulated therapy session end to end: the patient's routine planned, the plant started at
+//! rest in the routine's first pose (springs preloaded with the holding torques), the control
+//! loop run against the simulated devices until the trajectory is over (or a protective stop
+//! has held the leg for a while), and everything recorded: plant samples at a fixed rate, the
+//! event log, and the figures a therapist and a test look at (tracking errors, peak torques and
+//! heel forces, range of motion reached, limit crossings).
+
+// Joint-indexed arrays are walked in parallel (both actuators, or x and y): an index reads
+// more plainly than zipped iterators.
+#![allow(clippy::needless_range_loop)]
+
+use std::time::Instant;
+
+use serde::Serialize;
+use thiserror::Error;
+
+use crate::control::feedforward::feedforward;
+use crate::control::{Controller, ControllerConfig, ControllerError, Mode};
+use crate::knee_joint::KneeJoint;
+use crate::model::limits::JOINT_LIMITS;
+use crate::model::{DeviceModel, LEG_WORKING_MODES, LegModel, ModelError, NA};
+use crate::patient::LegGeometry;
+use crate::reference::device_reference;
+use crate::routine::{Exercise, RoutineError, TherapySettings, Trajectory};
+use crate::safety::SafetyLimits;
+use crate::safety::events::Event;
+use crate::sea::SeaParameters;
+use crate::sim::plant::{Plant, PlantError, PlantState};
+use crate::sim::{ScheduledFault, SimConfig, World};
+
+/// What to simulate and how.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SessionSpec {
+    pub settings: TherapySettings,
+    pub sea: SeaParameters,
+    pub sim: SimConfig,
+    pub faults: Vec<ScheduledFault>,
+    /// Time simulated after the trajectory's end, s.
+    pub settle_s: f64,
+    /// Time simulated after a protective stop came to rest, s.
+    pub hold_after_stop_s: f64,
+    /// Period of the recorded samples, s.
+    pub record_period_s: f64,
+    /// Stop the simulation here whatever happens, s.
+    pub max_duration_s: Option<f64>,
+    /// The controller's gains and filters (default: [`ControllerConfig::for_actuator`]).
+    pub controller: Option<ControllerConfig>,
+}
+
+impl SessionSpec {
+    pub fn new(settings: TherapySettings) -> Self {
+        Self {
+            settings,
+            sea: SeaParameters::maxon_ec90_flat_with_100_to_1_gear(),
+            sim: SimConfig::default(),
+            faults: Vec::new(),
+            settle_s: 1.0,
+            hold_after_stop_s: 2.0,
+            record_period_s: 0.01,
+            max_duration_s: None,
+            controller: None,
+        }
+    }
+}
+
+/// One recorded sample: the plant's truth and what the controller did.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Record {
+    pub t: f64,
+    /// Q1 Q2 Q3 Q4 ρ1 ρ2 of the plant.
+    pub q: [f64; 6],
+    pub qd: [f64; 6],
+    /// The plant's forward dynamics at this state under `tau_link` (and the knee torque).
+    pub qdd_a: [f64; NA],
+    /// Spring (link-side) torques applied, N·m.
+    pub tau_link: [f64; NA],
+    /// Motor torques applied (gearbox output), N·m.
+    pub tau_motor: [f64; NA],
+    pub tau_demand: [f64; NA],
+    pub foot: [f64; 2],
+    /// The heel closure's force in the plant (foot on heel), N.
+    pub heel_force: [f64; 2],
+    /// The controller's estimate of it, N.
+    pub heel_force_estimate: [f64; 2],
+    pub knee_torque: f64,
+    pub hip_flexion_deg: f64,
+    pub knee_flexion_deg: f64,
+    pub reference_q: [f64; NA],
+    pub reference_patient_deg: Option<[f64; 2]>,
+    pub mode: Mode,
+    pub energy: f64,
+}
+
+/// Figures of a run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SessionStats {
+    /// max |q_ref − q| of Q1, Q2 while running, rad.
+    pub max_tracking_error_rad: [f64; NA],
+    pub rms_tracking_error_rad: [f64; NA],
+    /// max |reference − plant| of hip and knee flexion while running, °.
+    pub max_patient_error_deg: [f64; 2],
+    pub peak_link_torque_nm: [f64; NA],
+    pub peak_motor_torque_nm: [f64; NA],
+    pub peak_heel_force_n: f64,
+    pub peak_heel_force_estimate_n: f64,
+    /// Hip and knee flexion reached by the plant [min, max], °.
+    pub hip_range_deg: [f64; 2],
+    pub knee_range_deg: [f64; 2],
+    /// Samples in which the plant was outside the joint limits or the session's ROM limits.
+    pub limit_crossings: usize,
+    /// Motor torque commands that were not finite (never expected).
+    pub non_finite_commands: usize,
+    pub control_cycles: usize,
+    /// Simulated time, s.
+    pub simulated_s: f64,
+    /// Wall-clock time of the run, s.
+    pub wall_s: f64,
+}
+
+/// A finished run.
+#[derive(Debug, Clone, Serialize)]
+pub struct SessionRun {
+    pub records: Vec<Record>,
+    pub events: Vec<Event>,
+    pub stats: SessionStats,
+    pub limits: SafetyLimits,
+    pub final_mode: Mode,
+    pub knee: KneeJoint,
+    pub controller: ControllerConfig,
+    /// Set when the plant itself could not be advanced (the run ends there).
+    pub plant_failure: Option<String>,
+}
+
+/// Why a session could not be run.
+#[derive(Debug, Error)]
+pub enum SessionError {
+    #[error("routine: {0}")]
+    Routine(#[from] RoutineError),
+    #[error("model: {0}")]
+    Model(#[from] ModelError),
+    #[error("controller: {0}")]
+    Controller(#[from] ControllerError),
+    #[error("simulation: {0}")]
+    Plant(#[from] PlantError),
+}
+
+/// The knee the plant's patient has in this exercise.
+pub fn patient_knee(settings: &TherapySettings) -> KneeJoint {
+    match settings.exercise {
+        Exercise::StraightLegRaise => KneeJoint::locked(settings.slr_knee_flexion_deg.to_radians()),
+        Exercise::HeelSlide => KneeJoint::relaxed(),
+    }
+}
+
+/// The plant's resting pose near the routine's first pose `q`, and the spring torques holding
+/// it: with a held knee, the knee carries its share of the leg's weight by bending from its
+/// reference (ρ2 = ρ_ref − τ_k/K), which moves the heel a little along the hip–heel line (the
+/// least heel motion that bends the knee that much); a few fixed-point steps find that pose.
+fn resting_start<M: LegModel>(
+    model: &M,
+    knee: &KneeJoint,
+    q: &[f64; 6],
+) -> Result<([f64; 6], [f64; NA]), ModelError> {
+    let zero = [0.0; NA];
+    let mut pose = *q;
+    let mut ff = feedforward(model, knee.behaviour, &pose, &zero, &zero)?;
+    if knee.stiffness > 0.0 {
+        let p = model.leg_parameters();
+        let (t, s) = (p.thigh_length, p.shank_length);
+        let hip = model.hip();
+        let heel = model.foot_position(q);
+        let ray = [heel[0] - hip[0], heel[1] - hip[1]];
+        let length = ray[0].hypot(ray[1]);
+        if length.is_nan() || length <= 0.0 {
+            return Err(ModelError::Singular { measure: 0.0 });
+        }
+        for _ in 0..6 {
+            let rho2 = knee.reference - ff.knee_torque / knee.stiffness;
+            let d = (t * t + s * s + 2.0 * t * s * rho2.cos()).sqrt();
+            let target = [hip[0] + ray[0] * d / length, hip[1] + ray[1] * d / length];
+            pose = model.foot_inverse_kinematics(&target, &LEG_WORKING_MODES)?;
+            ff = feedforward(model, knee.behaviour, &pose, &zero, &zero)?;
+        }
+    }
+    Ok((pose, ff.tau))
+}
+
+fn update_range(range: &mut [f64; 2], value: f64) {
+    range[0] = range[0].min(value);
+    range[1] = range[1].max(value);
+}
+
+/// Runs one session of `spec` on the patient placed in `model` (`device`: the device model for
+/// the heel force estimate). `progress` is told (simulated time, planned end) now and then.
+pub fn run_session<M, D>(
+    model: M,
+    device: D,
+    spec: &SessionSpec,
+    progress: &mut dyn FnMut(f64, f64),
+) -> Result<SessionRun, SessionError>
+where
+    M: LegModel + Clone,
+    D: DeviceModel,
+{
+    let wall = Instant::now();
+    let p = *model.leg_parameters();
+    let leg = LegGeometry::new(p.thigh_length, p.shank_length)
+        .map_err(|e| ModelError::Backend(e.to_string()))?;
+    let trajectory = Trajectory::plan(&spec.settings, &leg)?;
+    let knee = patient_knee(&spec.settings);
+    let period = spec.sim.control_period_s;
+
+    // The plant at rest in the first pose, the springs carrying the holding torques.
+    let start = device_reference(&model, &trajectory.sample(trajectory.start_time())?)?;
+    let (q0, hold) = resting_start(&model, &knee, &start.q)?;
+    let state = PlantState {
+        qa: [q0[0], q0[1]],
+        qd_a: [0.0; NA],
+        theta: std::array::from_fn(|i| q0[i] + hold[i] / spec.sea.stiffness),
+        theta_dot: [0.0; NA],
+    };
+    let plant = Plant::new(model.clone(), [spec.sea; NA], knee, state, q0)?;
+    let mut world = World::new(plant, spec.sim, spec.faults.clone());
+    let config = spec
+        .controller
+        .unwrap_or_else(|| ControllerConfig::for_actuator(&spec.sea, period));
+    let limits = SafetyLimits::for_session(&spec.settings, period);
+    let end_planned = trajectory.end_time() + spec.settle_s;
+    let mut controller = Controller::new(
+        model,
+        device,
+        [spec.sea; NA],
+        config,
+        limits,
+        trajectory,
+        knee.behaviour,
+    )?;
+    let mut io = world.io();
+    // A refused start is recorded in the controller's events; the loop then holds nothing.
+    let _ = controller.start(&mut io, world.time());
+
+    let mut records = Vec::new();
+    let mut next_record = 0.0;
+    let mut stats = SessionStats {
+        max_tracking_error_rad: [0.0; NA],
+        rms_tracking_error_rad: [0.0; NA],
+        max_patient_error_deg: [0.0; 2],
+        peak_link_torque_nm: [0.0; NA],
+        peak_motor_torque_nm: [0.0; NA],
+        peak_heel_force_n: 0.0,
+        peak_heel_force_estimate_n: 0.0,
+        hip_range_deg: [f64::INFINITY, f64::NEG_INFINITY],
+        knee_range_deg: [f64::INFINITY, f64::NEG_INFINITY],
+        limit_crossings: 0,
+        non_finite_commands: 0,
+        control_cycles: 0,
+        simulated_s: 0.0,
+        wall_s: 0.0,
+    };
+    let mut square_error = [0.0; NA];
+    let mut running_cycles = 0usize;
+    let mut rest_since: Option<f64> = None;
+    let mut last_progress = 0.0;
+    let mut plant_failure = None;
+    loop {
+        if let Err(e) = world.advance() {
+            plant_failure = Some(e.to_string());
+            break;
+        }
+        let t = world.time();
+        let report = controller.step(&mut io, t);
+        stats.control_cycles += 1;
+        if let Some(m) = report.motor_torque {
+            for i in 0..NA {
+                if !m[i].is_finite() {
+                    stats.non_finite_commands += 1;
+                }
+                stats.peak_motor_torque_nm[i] = stats.peak_motor_torque_nm[i].max(m[i].abs());
+            }
+        }
+        let sample = match world.sample() {
+            Ok(s) => s,
+            Err(e) => {
+                plant_failure = Some(e.to_string());
+                break;
+            }
+        };
+        let hip = (std::f64::consts::PI - sample.q[4]).to_degrees();
+        let knee_deg = sample.q[5].to_degrees();
+        if report.mode == Mode::Running {
+            running_cycles += 1;
+            for i in 0..NA {
+                let e = report.reference.q[i] - sample.q[i];
+                stats.max_tracking_error_rad[i] = stats.max_tracking_error_rad[i].max(e.abs());
+                square_error[i] += e * e;
+            }
+            if let Some(r) = report.reference_patient {
+                let e = [
+                    (r[0].to_degrees() - hip).abs(),
+                    (r[1].to_degrees() - knee_deg).abs(),
+                ];
+                for k in 0..2 {
+                    stats.max_patient_error_deg[k] = stats.max_patient_error_deg[k].max(e[k]);
+                }
+            }
+        }
+        for i in 0..NA {
+            stats.peak_link_torque_nm[i] =
+                stats.peak_link_torque_nm[i].max(sample.tau_link[i].abs());
+        }
+        stats.peak_heel_force_n = stats
+            .peak_heel_force_n
+            .max(sample.heel_force[0].hypot(sample.heel_force[1]));
+        stats.peak_heel_force_estimate_n = stats
+            .peak_heel_force_estimate_n
+            .max(report.heel_force[0].hypot(report.heel_force[1]));
+        update_range(&mut stats.hip_range_deg, hip);
+        update_range(&mut stats.knee_range_deg, knee_deg);
+        let outside_joints = sample
+            .q
+            .iter()
+            .zip(JOINT_LIMITS)
+            .take(4)
+            .any(|(v, (lo, hi))| !(lo..=hi).contains(v));
+        let (h, k) = (limits.hip_rom, limits.knee_rom);
+        let outside_rom = !(h[0]..=h[1]).contains(&(std::f64::consts::PI - sample.q[4]))
+            || !(k[0]..=k[1]).contains(&sample.q[5]);
+        if outside_joints || outside_rom {
+            stats.limit_crossings += 1;
+        }
+        if t + 1e-9 >= next_record {
+            next_record += spec.record_period_s;
+            records.push(Record {
+                t,
+                q: sample.q,
+                qd: sample.qd,
+                qdd_a: sample.qdd_a,
+                tau_link: sample.tau_link,
+                tau_motor: sample.tau_motor,
+                tau_demand: report.tau_demand,
+                foot: sample.foot,
+                heel_force: sample.heel_force,
+                heel_force_estimate: report.heel_force,
+                knee_torque: sample.knee_torque,
+                hip_flexion_deg: hip,
+                knee_flexion_deg: knee_deg,
+                reference_q: report.reference.q,
+                reference_patient_deg: report
+                    .reference_patient
+                    .map(|r| [r[0].to_degrees(), r[1].to_degrees()]),
+                mode: report.mode,
+                energy: sample.energy,
+            });
+        }
+        if t - last_progress >= 0.5 {
+            last_progress = t;
+            progress(t, end_planned);
+        }
+        let mode = controller.mode();
+        if matches!(mode, Mode::Stopped | Mode::DriveStopped) {
+            let since = *rest_since.get_or_insert(t);
+            if t - since >= spec.hold_after_stop_s {
+                break;
+            }
+        } else if !mode.latched() && t >= end_planned {
+            break;
+        }
+        if spec.max_duration_s.is_some_and(|max| t >= max) {
+            break;
+        }
+    }
+    progress(world.time(), end_planned);
+    if running_cycles > 0 {
+        for i in 0..NA {
+            stats.rms_tracking_error_rad[i] = (square_error[i] / running_cycles as f64).sqrt();
+        }
+    }
+    stats.simulated_s = world.time();
+    stats.wall_s = wall.elapsed().as_secs_f64();
+    Ok(SessionRun {
+        records,
+        events: controller.events().events().to_vec(),
+        stats,
+        limits,
+        final_mode: controller.mode(),
+        knee,
+        controller: config,
+        plant_failure,
+    })
+}

@@ -1,0 +1,409 @@
+//! Simulated sensors and drives behind the driver traits ([`Actuator`], [`LinkAngleSensor`]):
+//! what the control loop sees of the simulated plant, with the imperfections of the real parts.
+//!
+//! - motor encoders: 4096 counts per turn × 4 (quadrature) × gear 100 on the gearbox output;
+//!   the velocity is the drive's: the difference of quantised positions over one cycle;
+//! - spring deflection encoders (one per SEA, across the spring): 20-bit absolute, 2²⁰ counts
+//!   per turn (6 µrad, 0.005 N·m at k = 800 N·m/rad);
+//! - IMUs on L3 and L4 reporting Q3 and Q4 (relative to L1, L2): a new sample every 10 ms
+//!   (BNO055 fusion rate), 10 ms old, with 0.2° of Gaussian noise;
+//! - drives: torque commands clamped to the drive limit, applied from the next plant step;
+//!   disabled or quick-stopped drives apply no torque.
+//!
+//! All devices share one [`SimBus`] (single-threaded, `Rc<RefCell<…>>`), which the simulation
+//! world updates after every control period; fault injection freezes or fails a device there.
+
+// Joint-indexed arrays are walked in parallel (both actuators, or x and y): an index reads
+// more plainly than zipped iterators.
+#![allow(clippy::needless_range_loop)]
+
+use std::cell::RefCell;
+use std::collections::VecDeque;
+use std::rc::Rc;
+use std::time::Duration;
+
+use serde::Serialize;
+
+use super::noise::Noise;
+use crate::drivers::hal::{Actuator, ActuatorState, LinkAngleSample, LinkAngleSensor, SampleStamp};
+use crate::model::NA;
+
+/// Resolution and timing of the simulated sensors.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SensorConfig {
+    /// Motor encoder counts per turn of the gearbox output (cpr × 4 × gear ratio).
+    pub motor_counts_per_turn: f64,
+    /// Spring deflection encoder counts per turn.
+    pub deflection_counts_per_turn: f64,
+    /// IMU angle noise (1 σ), rad.
+    pub imu_noise_rad: f64,
+    /// IMU latency, s.
+    pub imu_latency_s: f64,
+    /// IMU sample period, s.
+    pub imu_period_s: f64,
+    /// The drives' torque limit (gearbox output), N·m.
+    pub drive_torque_limit: f64,
+    pub seed: u64,
+}
+
+impl Default for SensorConfig {
+    fn default() -> Self {
+        Self {
+            motor_counts_per_turn: 4096.0 * 4.0 * 100.0,
+            deflection_counts_per_turn: f64::from(1u32 << 20),
+            imu_noise_rad: 0.2f64.to_radians(),
+            imu_latency_s: 0.010,
+            imu_period_s: 0.010,
+            drive_torque_limit: 120.0,
+            seed: 0x5EED_2024,
+        }
+    }
+}
+
+/// Why a simulated device refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SimDeviceError {
+    #[error("drive {joint}: torque command {value} is not finite")]
+    NonFinite { joint: usize, value: f64 },
+    #[error("drive {joint} is not enabled")]
+    NotEnabled { joint: usize },
+    #[error("{device} has failed (injected fault)")]
+    Failed { device: String },
+    #[error("{device} has no sample yet")]
+    NoSample { device: String },
+}
+
+#[derive(Debug, Clone, Default)]
+struct ImuChannel {
+    /// (time, true angle), oldest first, covering at least the latency.
+    history: VecDeque<(f64, f64)>,
+    next_sample_t: f64,
+    sample: Option<LinkAngleSample>,
+    counter: u64,
+    frozen: bool,
+    failed: bool,
+}
+
+impl ImuChannel {
+    /// The true angle at time `t` (linear interpolation in the history).
+    fn angle_at(&self, t: f64) -> Option<f64> {
+        let mut previous: Option<(f64, f64)> = None;
+        for &(ti, ai) in &self.history {
+            if ti >= t {
+                return Some(match previous {
+                    Some((t0, a0)) if ti > t0 => a0 + (ai - a0) * (t - t0) / (ti - t0),
+                    _ => ai,
+                });
+            }
+            previous = Some((ti, ai));
+        }
+        previous.map(|p| p.1)
+    }
+}
+
+#[derive(Debug)]
+struct BusState {
+    config: SensorConfig,
+    noise: Noise,
+    t: f64,
+    cycle: u64,
+    position: [f64; NA],
+    velocity: [f64; NA],
+    deflection: [f64; NA],
+    deflection_frozen: [bool; NA],
+    encoder_frozen: [bool; NA],
+    commands: [f64; NA],
+    enabled: [bool; NA],
+    quick_stopped: [bool; NA],
+    imu: [ImuChannel; NA],
+    started: bool,
+}
+
+/// The shared state of all simulated devices.
+#[derive(Debug, Clone)]
+pub struct SimBus {
+    inner: Rc<RefCell<BusState>>,
+}
+
+fn quantise(value: f64, counts_per_turn: f64) -> f64 {
+    let step = std::f64::consts::TAU / counts_per_turn;
+    (value / step).round() * step
+}
+
+fn stamp(counter: u64, t: f64) -> SampleStamp {
+    SampleStamp {
+        counter,
+        time: Duration::from_secs_f64(t.max(0.0)),
+    }
+}
+
+impl SimBus {
+    pub fn new(config: SensorConfig) -> Self {
+        Self {
+            inner: Rc::new(RefCell::new(BusState {
+                noise: Noise::new(config.seed),
+                config,
+                t: 0.0,
+                cycle: 0,
+                position: [0.0; NA],
+                velocity: [0.0; NA],
+                deflection: [0.0; NA],
+                deflection_frozen: [false; NA],
+                encoder_frozen: [false; NA],
+                commands: [0.0; NA],
+                enabled: [false; NA],
+                quick_stopped: [false; NA],
+                imu: [ImuChannel::default(), ImuChannel::default()],
+                started: false,
+            })),
+        }
+    }
+
+    /// New readings at time `t` from the true motor angles θ, spring deflections θ − q_a and
+    /// the passive angles Q3, Q4.
+    pub fn update(&self, t: f64, theta: [f64; NA], deflection: [f64; NA], passive: [f64; NA]) {
+        let mut b = self.inner.borrow_mut();
+        let dt = t - b.t;
+        let config = b.config;
+        for i in 0..NA {
+            if b.encoder_frozen[i] {
+                continue;
+            }
+            let p = quantise(theta[i], config.motor_counts_per_turn);
+            b.velocity[i] = if b.started && dt > 0.0 {
+                (p - b.position[i]) / dt
+            } else {
+                0.0
+            };
+            b.position[i] = p;
+            if !b.deflection_frozen[i] {
+                b.deflection[i] = quantise(deflection[i], config.deflection_counts_per_turn);
+            }
+        }
+        for i in 0..NA {
+            let horizon = t - 4.0 * config.imu_latency_s.max(config.imu_period_s);
+            let channel = &mut b.imu[i];
+            channel.history.push_back((t, passive[i]));
+            while channel.history.len() > 2 && channel.history[1].0 < horizon {
+                channel.history.pop_front();
+            }
+        }
+        // IMU samples due by now (their fusion clock runs on its own period).
+        for i in 0..NA {
+            loop {
+                let due = b.imu[i].next_sample_t;
+                if due > t + 1e-12 {
+                    break;
+                }
+                let seen = b.imu[i].angle_at(due - config.imu_latency_s);
+                let noise = b.noise.normal() * config.imu_noise_rad;
+                let channel = &mut b.imu[i];
+                channel.next_sample_t = due + config.imu_period_s;
+                if channel.frozen || channel.failed {
+                    continue;
+                }
+                if let Some(angle) = seen {
+                    channel.counter += 1;
+                    channel.sample = Some(LinkAngleSample {
+                        angle: angle + noise,
+                        stamp: stamp(channel.counter, due),
+                    });
+                }
+            }
+        }
+        b.t = t;
+        b.cycle += 1;
+        b.started = true;
+    }
+
+    /// The torques the drives apply now (0 when disabled or quick-stopped).
+    pub fn applied_torques(&self) -> [f64; NA] {
+        let b = self.inner.borrow();
+        std::array::from_fn(|i| {
+            if b.enabled[i] && !b.quick_stopped[i] {
+                b.commands[i]
+            } else {
+                0.0
+            }
+        })
+    }
+
+    /// Whether drive `joint` was quick-stopped.
+    pub fn quick_stopped(&self, joint: usize) -> bool {
+        self.inner
+            .borrow()
+            .quick_stopped
+            .get(joint)
+            .copied()
+            .unwrap_or(false)
+    }
+
+    /// Fault injection: IMU `index` keeps its last sample (the counter stops).
+    pub fn freeze_imu(&self, index: usize) {
+        if let Some(c) = self.inner.borrow_mut().imu.get_mut(index) {
+            c.frozen = true;
+        }
+    }
+
+    /// Fault injection: IMU `index` fails every read.
+    pub fn fail_imu(&self, index: usize) {
+        if let Some(c) = self.inner.borrow_mut().imu.get_mut(index) {
+            c.failed = true;
+        }
+    }
+
+    /// Fault injection: the deflection encoder of `joint` keeps its last reading.
+    pub fn freeze_deflection(&self, joint: usize) {
+        if let Some(f) = self.inner.borrow_mut().deflection_frozen.get_mut(joint) {
+            *f = true;
+        }
+    }
+
+    /// Fault injection: the motor encoder of `joint` stops updating (and its stamp with it).
+    pub fn freeze_encoder(&self, joint: usize) {
+        if let Some(f) = self.inner.borrow_mut().encoder_frozen.get_mut(joint) {
+            *f = true;
+        }
+    }
+
+    pub fn actuator(&self, joint: usize) -> SimActuator {
+        SimActuator {
+            bus: self.clone(),
+            joint,
+            stamp: 0,
+        }
+    }
+
+    pub fn deflection_sensor(&self, joint: usize) -> SimDeflectionSensor {
+        SimDeflectionSensor {
+            bus: self.clone(),
+            joint,
+            stamp: 0,
+        }
+    }
+
+    pub fn imu(&self, index: usize) -> SimImu {
+        SimImu {
+            bus: self.clone(),
+            index,
+        }
+    }
+}
+
+/// A simulated EPOS4 + motor + gearbox in cyclic synchronous torque mode.
+#[derive(Debug, Clone)]
+pub struct SimActuator {
+    bus: SimBus,
+    joint: usize,
+    stamp: u64,
+}
+
+impl Actuator for SimActuator {
+    type Error = SimDeviceError;
+
+    fn read(&mut self) -> Result<ActuatorState, SimDeviceError> {
+        let b = self.bus.inner.borrow();
+        let j = self.joint.min(NA - 1);
+        if !b.encoder_frozen[j] {
+            self.stamp = b.cycle;
+        }
+        let applied = if b.enabled[j] && !b.quick_stopped[j] {
+            b.commands[j]
+        } else {
+            0.0
+        };
+        Ok(ActuatorState {
+            position: b.position[j],
+            velocity: b.velocity[j],
+            torque: applied,
+            stamp: stamp(self.stamp, b.t),
+        })
+    }
+
+    fn command_torque(&mut self, torque: f64) -> Result<(), SimDeviceError> {
+        let joint = self.joint.min(NA - 1);
+        if !torque.is_finite() {
+            return Err(SimDeviceError::NonFinite {
+                joint,
+                value: torque,
+            });
+        }
+        let mut b = self.bus.inner.borrow_mut();
+        if !b.enabled[joint] || b.quick_stopped[joint] {
+            return Err(SimDeviceError::NotEnabled { joint });
+        }
+        let limit = b.config.drive_torque_limit;
+        b.commands[joint] = torque.clamp(-limit, limit);
+        Ok(())
+    }
+
+    fn enable(&mut self) -> Result<(), SimDeviceError> {
+        let joint = self.joint.min(NA - 1);
+        let mut b = self.bus.inner.borrow_mut();
+        b.enabled[joint] = true;
+        b.quick_stopped[joint] = false;
+        b.commands[joint] = 0.0;
+        Ok(())
+    }
+
+    fn quick_stop(&mut self) -> Result<(), SimDeviceError> {
+        let joint = self.joint.min(NA - 1);
+        let mut b = self.bus.inner.borrow_mut();
+        b.quick_stopped[joint] = true;
+        b.commands[joint] = 0.0;
+        Ok(())
+    }
+
+    fn disable(&mut self) -> Result<(), SimDeviceError> {
+        let joint = self.joint.min(NA - 1);
+        let mut b = self.bus.inner.borrow_mut();
+        b.enabled[joint] = false;
+        b.commands[joint] = 0.0;
+        Ok(())
+    }
+}
+
+/// A simulated spring deflection encoder: θ − q_a of one SEA, quantised.
+#[derive(Debug, Clone)]
+pub struct SimDeflectionSensor {
+    bus: SimBus,
+    joint: usize,
+    stamp: u64,
+}
+
+impl LinkAngleSensor for SimDeflectionSensor {
+    type Error = SimDeviceError;
+
+    fn read_angle(&mut self) -> Result<LinkAngleSample, SimDeviceError> {
+        let b = self.bus.inner.borrow();
+        let j = self.joint.min(NA - 1);
+        if !b.deflection_frozen[j] {
+            self.stamp = b.cycle;
+        }
+        Ok(LinkAngleSample {
+            angle: b.deflection[j],
+            stamp: stamp(self.stamp, b.t),
+        })
+    }
+}
+
+/// A simulated IMU pair giving Q3 (index 0, L3 relative to L1) or Q4 (index 1).
+#[derive(Debug, Clone)]
+pub struct SimImu {
+    bus: SimBus,
+    index: usize,
+}
+
+impl LinkAngleSensor for SimImu {
+    type Error = SimDeviceError;
+
+    fn read_angle(&mut self) -> Result<LinkAngleSample, SimDeviceError> {
+        let b = self.bus.inner.borrow();
+        let channel = &b.imu[self.index.min(NA - 1)];
+        let device = format!("IMU of L{}", self.index + 3);
+        if channel.failed {
+            return Err(SimDeviceError::Failed { device });
+        }
+        channel.sample.ok_or(SimDeviceError::NoSample { device })
+    }
+}
