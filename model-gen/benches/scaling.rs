@@ -46,8 +46,8 @@ fn chain_spec(n: usize) -> String {
 
 fn model_of(n: usize) -> Model {
     let src = chain_spec(n);
-    let linkage = model_spec::parse_str(&src, &format!("chain_{n}.toml"))
-        .unwrap_or_else(|d| panic!("{d}"));
+    let linkage =
+        model_spec::parse_str(&src, &format!("chain_{n}.toml")).unwrap_or_else(|d| panic!("{d}"));
     Model::derive(&linkage).expect("derives")
 }
 
@@ -63,7 +63,11 @@ fn benches(c: &mut Criterion) {
                 .map(|(_, c)| c.total())
                 .unwrap_or(0)
         };
-        let (m, cc, g) = (get("mass_matrix"), get("coriolis_matrix"), get("gravity_vector"));
+        let (m, cc, g) = (
+            get("mass_matrix"),
+            get("coriolis_matrix"),
+            get("gravity_vector"),
+        );
         println!(
             "{n:5} | {:5} | {m:11} | {cc:15} | {g:14} | {}",
             model.arena.len(),
@@ -82,8 +86,8 @@ fn benches(c: &mut Criterion) {
         });
     }
     group.finish();
-    let arm = model_spec::load(&model_spec::shipped_specs_dir().join("spatial_arm.toml"))
-        .expect("loads");
+    let arm =
+        model_spec::load(&model_spec::shipped_specs_dir().join("spatial_arm.toml")).expect("loads");
     let counts = op_counts(&Model::derive(&arm).expect("derives")).expect("emits");
     for (name, c) in &counts {
         if ["mass_matrix", "coriolis_matrix", "gravity_vector"].contains(&name.as_str()) {

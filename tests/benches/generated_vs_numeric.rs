@@ -51,7 +51,10 @@ macro_rules! bench_spec {
             })
         });
         group.bench_function("coriolis_times_qd/numeric", |b| {
-            b.iter(|| num.coriolis_vector(black_box(&q), black_box(&qd)).expect("Cqd"))
+            b.iter(|| {
+                num.coriolis_vector(black_box(&q), black_box(&qd))
+                    .expect("Cqd")
+            })
         });
         group.bench_function("gravity_vector/generated", |b| {
             b.iter(|| g::gravity_vector(black_box(&p), black_box(&q)))
@@ -60,29 +63,62 @@ macro_rules! bench_spec {
             b.iter(|| num.gravity_vector(black_box(&q)).expect("G"))
         });
         group.bench_function("inverse_dynamics/generated", |b| {
-            b.iter(|| g::inverse_dynamics(black_box(&p), black_box(&q), black_box(&qd_a), black_box(&qdd_a)))
+            b.iter(|| {
+                g::inverse_dynamics(
+                    black_box(&p),
+                    black_box(&q),
+                    black_box(&qd_a),
+                    black_box(&qdd_a),
+                )
+            })
         });
         group.bench_function("inverse_dynamics/numeric", |b| {
-            b.iter(|| num.inverse_dynamics(black_box(&q), black_box(&qd_a), black_box(&qdd_a)).expect("tau"))
+            b.iter(|| {
+                num.inverse_dynamics(black_box(&q), black_box(&qd_a), black_box(&qdd_a))
+                    .expect("tau")
+            })
         });
         group.bench_function("forward_dynamics/generated", |b| {
-            b.iter(|| g::forward_dynamics(black_box(&p), black_box(&q), black_box(&qd_a), black_box(&qdd_a)))
+            b.iter(|| {
+                g::forward_dynamics(
+                    black_box(&p),
+                    black_box(&q),
+                    black_box(&qd_a),
+                    black_box(&qdd_a),
+                )
+            })
         });
         group.bench_function("forward_dynamics/numeric", |b| {
-            b.iter(|| num.forward_dynamics(black_box(&q), black_box(&qd_a), black_box(&qdd_a)).expect("qdd"))
+            b.iter(|| {
+                num.forward_dynamics(black_box(&q), black_box(&qd_a), black_box(&qdd_a))
+                    .expect("qdd")
+            })
         });
         if g::NC > 0 {
             group.bench_function("passive_coordinates/generated", |b| {
                 b.iter(|| g::passive_coordinates(black_box(&p), black_box(&qa), black_box(&q)))
             });
             group.bench_function("passive_coordinates/numeric", |b| {
-                b.iter(|| num.passive_coordinates(black_box(&qa), black_box(&q)).expect("q"))
+                b.iter(|| {
+                    num.passive_coordinates(black_box(&qa), black_box(&q))
+                        .expect("q")
+                })
             });
             group.bench_function("constraint_forces/generated", |b| {
-                b.iter(|| g::constraint_forces(black_box(&p), black_box(&q), black_box(&qd_a), black_box(&qdd_a)))
+                b.iter(|| {
+                    g::constraint_forces(
+                        black_box(&p),
+                        black_box(&q),
+                        black_box(&qd_a),
+                        black_box(&qdd_a),
+                    )
+                })
             });
             group.bench_function("constraint_forces/numeric", |b| {
-                b.iter(|| num.constraint_forces(black_box(&q), black_box(&qd_a), black_box(&qdd_a)).expect("lambda"))
+                b.iter(|| {
+                    num.constraint_forces(black_box(&q), black_box(&qd_a), black_box(&qdd_a))
+                        .expect("lambda")
+                })
             });
         }
         group.finish();

@@ -380,9 +380,6 @@ mod tests {
         let l = a.print(e, Style::Latex, &Naming::plain());
         assert_eq!(l, "J_{3} - 2 m_{3} l_{c3} \\cos\\left(Q_{3}\\right)");
         let tokens = a.rust_tokens(e, &Naming::plain()).unwrap();
-        assert_eq!(
-            tokens.to_string(),
-            "J3 - 2.0 * m3 * lc3 * libm :: cos (Q3)"
-        );
+        assert_eq!(tokens.to_string(), "J3 - 2.0 * m3 * lc3 * libm :: cos (Q3)");
     }
 }
