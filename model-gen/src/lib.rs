@@ -5,4 +5,5 @@ pub mod emit;
 pub mod eval;
 pub mod export;
 pub mod mechanics;
+pub mod report;
 pub mod sym;
