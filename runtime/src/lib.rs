@@ -1,5 +1,6 @@
 //! The knee-rehab runtime: links the generated model to drivers, control and safety.
 
+pub mod bench;
 pub mod control;
 pub mod drivers;
 pub mod knee_joint;

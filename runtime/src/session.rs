@@ -15,7 +15,8 @@ use serde::Serialize;
 use thiserror::Error;
 
 use crate::control::feedforward::feedforward;
-use crate::control::{Controller, ControllerConfig, ControllerError, Mode};
+use crate::control::io::DeviceIo;
+use crate::control::{Controller, ControllerConfig, ControllerError, CycleReport, Mode};
 use crate::knee_joint::KneeJoint;
 use crate::model::limits::JOINT_LIMITS;
 use crate::model::{DeviceModel, LEG_WORKING_MODES, LegModel, ModelError, NA};
@@ -25,6 +26,7 @@ use crate::routine::{Exercise, RoutineError, TherapySettings, Trajectory};
 use crate::safety::SafetyLimits;
 use crate::safety::events::Event;
 use crate::sea::SeaParameters;
+use crate::sim::devices::{SimActuator, SimDeflectionSensor, SimImu};
 use crate::sim::plant::{Plant, PlantError, PlantState};
 use crate::sim::{ScheduledFault, SimConfig, World};
 
@@ -83,6 +85,8 @@ pub struct Record {
     /// The controller's estimate of it, N.
     pub heel_force_estimate: [f64; 2],
     pub knee_torque: f64,
+    /// |estimated − expected| heel force: what reverse-on-load watches, N.
+    pub load: f64,
     pub hip_flexion_deg: f64,
     pub knee_flexion_deg: f64,
     pub reference_q: [f64; NA],
@@ -190,6 +194,75 @@ fn update_range(range: &mut [f64; 2], value: f64) {
     range[1] = range[1].max(value);
 }
 
+/// A session set up and started, ready to be stepped by hand (tests drive faults and timing
+/// through it; [`run_session`] steps it to the end).
+pub struct Rig<M: LegModel, D: DeviceModel> {
+    pub world: World<M>,
+    pub controller: Controller<M, D>,
+    pub io: DeviceIo<SimActuator, SimDeflectionSensor, SimImu>,
+    pub limits: SafetyLimits,
+    pub config: ControllerConfig,
+    pub knee: KneeJoint,
+    /// The trajectory's end plus the settling time, s.
+    pub end_planned: f64,
+}
+
+impl<M: LegModel + Clone, D: DeviceModel> Rig<M, D> {
+    /// Plans the routine, starts the plant at rest in its first pose (the springs carrying the
+    /// holding torques) and starts the controller.
+    pub fn new(model: M, device: D, spec: &SessionSpec) -> Result<Self, SessionError> {
+        let p = *model.leg_parameters();
+        let leg = LegGeometry::new(p.thigh_length, p.shank_length)
+            .map_err(|e| ModelError::Backend(e.to_string()))?;
+        let trajectory = Trajectory::plan(&spec.settings, &leg)?;
+        let knee = patient_knee(&spec.settings);
+        let period = spec.sim.control_period_s;
+        let start = device_reference(&model, &trajectory.sample(trajectory.start_time())?)?;
+        let (q0, hold) = resting_start(&model, &knee, &start.q)?;
+        let state = PlantState {
+            qa: [q0[0], q0[1]],
+            qd_a: [0.0; NA],
+            theta: std::array::from_fn(|i| q0[i] + hold[i] / spec.sea.stiffness),
+            theta_dot: [0.0; NA],
+        };
+        let plant = Plant::new(model.clone(), [spec.sea; NA], knee, state, q0)?;
+        let world = World::new(plant, spec.sim, spec.faults.clone());
+        let config = spec
+            .controller
+            .unwrap_or_else(|| ControllerConfig::for_actuator(&spec.sea, period));
+        let limits = SafetyLimits::for_session(&spec.settings, period);
+        let end_planned = trajectory.end_time() + spec.settle_s;
+        let mut controller = Controller::new(
+            model,
+            device,
+            [spec.sea; NA],
+            config,
+            limits,
+            trajectory,
+            knee.behaviour,
+        )?;
+        let mut io = world.io();
+        // A refused start is recorded in the controller's events; the loop then holds nothing.
+        let _ = controller.start(&mut io, world.time());
+        Ok(Self {
+            world,
+            controller,
+            io,
+            limits,
+            config,
+            knee,
+            end_planned,
+        })
+    }
+
+    /// One control period: the plant advanced, then one controller cycle.
+    pub fn step(&mut self) -> Result<CycleReport, PlantError> {
+        self.world.advance()?;
+        let t = self.world.time();
+        Ok(self.controller.step(&mut self.io, t))
+    }
+}
+
 /// Runs one session of `spec` on the patient placed in `model` (`device`: the device model for
 /// the heel force estimate). `progress` is told (simulated time, planned end) now and then.
 pub fn run_session<M, D>(
@@ -203,42 +276,16 @@ where
     D: DeviceModel,
 {
     let wall = Instant::now();
-    let p = *model.leg_parameters();
-    let leg = LegGeometry::new(p.thigh_length, p.shank_length)
-        .map_err(|e| ModelError::Backend(e.to_string()))?;
-    let trajectory = Trajectory::plan(&spec.settings, &leg)?;
-    let knee = patient_knee(&spec.settings);
-    let period = spec.sim.control_period_s;
-
-    // The plant at rest in the first pose, the springs carrying the holding torques.
-    let start = device_reference(&model, &trajectory.sample(trajectory.start_time())?)?;
-    let (q0, hold) = resting_start(&model, &knee, &start.q)?;
-    let state = PlantState {
-        qa: [q0[0], q0[1]],
-        qd_a: [0.0; NA],
-        theta: std::array::from_fn(|i| q0[i] + hold[i] / spec.sea.stiffness),
-        theta_dot: [0.0; NA],
-    };
-    let plant = Plant::new(model.clone(), [spec.sea; NA], knee, state, q0)?;
-    let mut world = World::new(plant, spec.sim, spec.faults.clone());
-    let config = spec
-        .controller
-        .unwrap_or_else(|| ControllerConfig::for_actuator(&spec.sea, period));
-    let limits = SafetyLimits::for_session(&spec.settings, period);
-    let end_planned = trajectory.end_time() + spec.settle_s;
-    let mut controller = Controller::new(
-        model,
-        device,
-        [spec.sea; NA],
-        config,
+    let rig = Rig::new(model, device, spec)?;
+    let Rig {
+        mut world,
+        mut controller,
+        mut io,
         limits,
-        trajectory,
-        knee.behaviour,
-    )?;
-    let mut io = world.io();
-    // A refused start is recorded in the controller's events; the loop then holds nothing.
-    let _ = controller.start(&mut io, world.time());
-
+        config,
+        knee,
+        end_planned,
+    } = rig;
     let mut records = Vec::new();
     let mut next_record = 0.0;
     let mut stats = SessionStats {
@@ -342,6 +389,7 @@ where
                 heel_force: sample.heel_force,
                 heel_force_estimate: report.heel_force,
                 knee_torque: sample.knee_torque,
+                load: report.load,
                 hip_flexion_deg: hip,
                 knee_flexion_deg: knee_deg,
                 reference_q: report.reference.q,

@@ -312,3 +312,15 @@ pub fn choose_placement<M: LegModel>(
         targets: *targets,
     })
 }
+
+/// The patient placed for `targets` on the generated model: the set-up and the leg model's
+/// runtime parameters at the chosen x (the table at [`crate::model::HIP_Y_M`]).
+pub fn place_patient(
+    patient: &crate::patient::Patient,
+    targets: &SetupTargets,
+) -> Result<(Setup, LegParameters), SetupError> {
+    let leg = LegParameters::for_patient(patient, X_RANGE_M.0, crate::model::HIP_Y_M);
+    let setup = choose_placement(&leg, targets, crate::model::generated::GeneratedLeg::new)?;
+    let placed = leg.at_x(setup.x_m);
+    Ok((setup, placed))
+}

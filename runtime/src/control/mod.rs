@@ -595,7 +595,12 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
                     readings.theta[i] = s.position;
                     theta_dot[i] = s.velocity;
                     if let Some(v) = self.watchdogs.actuators[i].observe(s.stamp.counter, t) {
-                        violations.push(v);
+                        // Without the motor angle neither the link angle nor the motor loop
+                        // can be trusted: the drives hold on their own (quick stop).
+                        if self.mode != Mode::DriveStopped {
+                            self.events.record(t, v.kind, v.cause.clone());
+                        }
+                        self.drive_stop(io, t, v.cause);
                     }
                 }
                 Err(e) => {

@@ -26,8 +26,13 @@ pub enum FaultKind {
     DeflectionFreeze { joint: usize },
     /// The motor encoder of joint 0 or 1 stops.
     EncoderFreeze { joint: usize },
-    /// The patient's knee pushes with an extra torque for a while (a spasm).
-    Spasm { knee_torque: f64, duration_s: f64 },
+    /// The patient's knee pushes with an extra torque for a while (a spasm): it rises smoothly
+    /// to `knee_torque` over `rise_s`, holds, and falls as smoothly by `duration_s`.
+    Spasm {
+        knee_torque: f64,
+        rise_s: f64,
+        duration_s: f64,
+    },
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -61,7 +66,8 @@ pub struct World<M: LegModel> {
     bus: SimBus,
     config: SimConfig,
     faults: Vec<ScheduledFault>,
-    spasm_until: Option<f64>,
+    /// (start, rise, duration, peak torque) of the spasm under way.
+    spasm: Option<(f64, f64, f64, f64)>,
 }
 
 impl<M: LegModel> World<M> {
@@ -73,7 +79,7 @@ impl<M: LegModel> World<M> {
             bus,
             config,
             faults,
-            spasm_until: None,
+            spasm: None,
         };
         world.publish();
         world
@@ -118,6 +124,23 @@ impl<M: LegModel> World<M> {
         self.plant.set_motor_torque(torque)?;
         let dt = self.config.control_period_s / self.config.substeps.max(1) as f64;
         for _ in 0..self.config.substeps.max(1) {
+            if let Some((start, rise, duration, peak)) = self.spasm {
+                let t = self.plant.time() - start;
+                let rise = rise.clamp(1e-3, 0.5 * duration);
+                let shape = |u: f64| 0.5 - 0.5 * (std::f64::consts::PI * u.clamp(0.0, 1.0)).cos();
+                let level = if t < rise {
+                    shape(t / rise)
+                } else if t > duration - rise {
+                    shape((duration - t) / rise)
+                } else {
+                    1.0
+                };
+                self.plant.set_knee_disturbance(peak * level);
+                if t >= duration {
+                    self.plant.set_knee_disturbance(0.0);
+                    self.spasm = None;
+                }
+            }
             self.plant.step(dt)?;
         }
         let t = self.plant.time();
@@ -133,16 +156,18 @@ impl<M: LegModel> World<M> {
                 FaultKind::EncoderFreeze { joint } => self.bus.freeze_encoder(joint),
                 FaultKind::Spasm {
                     knee_torque,
+                    rise_s,
                     duration_s,
                 } => {
-                    self.plant.set_knee_disturbance(knee_torque);
-                    self.spasm_until = Some(t + duration_s);
+                    if [knee_torque, rise_s, duration_s]
+                        .iter()
+                        .all(|v| v.is_finite())
+                        && duration_s > 0.0
+                    {
+                        self.spasm = Some((t, rise_s, duration_s, knee_torque));
+                    }
                 }
             }
-        }
-        if self.spasm_until.is_some_and(|end| t >= end) {
-            self.plant.set_knee_disturbance(0.0);
-            self.spasm_until = None;
         }
         self.publish();
         Ok(())

@@ -1,0 +1,281 @@
+//! Nanoseconds per call of the generated functions the controller relies on, and of the
+//! independent numeric Lagrangian (`crosscheck`, behind the `baseline` feature) doing the same
+//! job, measured in the same run at the same state: the default patient placed by the set-up,
+//! in a heel-slide pose (knee 60°), moving with q̇_a = (0.1, −0.2) rad/s, q̈_a = (0.3, 0.4) rad/s².
+//!
+//! The numeric reference has no closed-form IK or loop solution; its baseline for those is what
+//! one would do with it: damped Newton on the closure (passive coordinates) and Newton on the
+//! foot position over the actuated coordinates, with the loop re-solved at every step (IK),
+//! both from a start 0.02 rad away.
+
+use std::hint::black_box;
+use std::time::{Duration, Instant};
+
+use serde::Serialize;
+
+use crate::model::generated::{GeneratedDevice, GeneratedLeg};
+use crate::model::linalg::solve2;
+use crate::model::{LEG_WORKING_MODES, LegModel, Mechanism, ModelError, NA};
+use crate::patient::PatientSpec;
+use crate::reference::heel_motion;
+use crate::routine::heel_slide_hip_flexion;
+use crate::setup::{SetupTargets, place_patient};
+
+/// One measured function.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Measurement {
+    /// `model/function`, e.g. `knee_5bar/inverse_dynamics`.
+    pub name: String,
+    pub generated_ns: f64,
+    /// The numeric Lagrangian doing the same (None without the `baseline` feature).
+    pub baseline_ns: Option<f64>,
+}
+
+impl Measurement {
+    /// baseline / generated.
+    pub fn speedup(&self) -> Option<f64> {
+        self.baseline_ns.map(|b| b / self.generated_ns)
+    }
+}
+
+/// ns per call of `f`, run for about `budget`.
+fn time<T>(budget: Duration, mut f: impl FnMut() -> T) -> f64 {
+    // Warm up and size a batch of about a millisecond.
+    let mut batch = 1u64;
+    loop {
+        let start = Instant::now();
+        for _ in 0..batch {
+            black_box(f());
+        }
+        if start.elapsed() >= Duration::from_millis(1) || batch >= 1 << 30 {
+            break;
+        }
+        batch *= 2;
+    }
+    let start = Instant::now();
+    let mut calls = 0u64;
+    while start.elapsed() < budget {
+        for _ in 0..batch {
+            black_box(f());
+        }
+        calls += batch;
+    }
+    start.elapsed().as_nanos() as f64 / calls.max(1) as f64
+}
+
+/// Newton on the foot position over the actuated coordinates, the loops re-solved each step.
+pub fn newton_ik<const N: usize, const NC: usize, const K: usize, const NL: usize>(
+    model: &impl Mechanism<N, NC, K, NL>,
+    target: &[f64; 2],
+    guess: &[f64; N],
+) -> Result<[f64; N], ModelError> {
+    let mut q = *guess;
+    for _ in 0..30 {
+        q = model.passive_coordinates(&[q[0], q[1]], &q)?;
+        let foot = model.foot_position(&q);
+        let r = [target[0] - foot[0], target[1] - foot[1]];
+        if r[0].hypot(r[1]) < 1e-12 {
+            return Ok(q);
+        }
+        let step = solve2(&model.foot_jacobian(&q)?, &r)?;
+        q[0] += step[0];
+        q[1] += step[1];
+    }
+    Err(ModelError::NotConverged { residual: f64::NAN })
+}
+
+/// The benchmark state: the default patient's leg model and a heel-slide pose.
+fn state() -> Result<(GeneratedLeg, [f64; 2], [f64; 6]), ModelError> {
+    let patient = PatientSpec::new(1.70, 65.0)
+        .build()
+        .map_err(|e| ModelError::Backend(e.to_string()))?;
+    let (_, leg) = place_patient(&patient, &SetupTargets::default())
+        .map_err(|e| ModelError::Backend(e.to_string()))?;
+    let model = GeneratedLeg::new(leg)?;
+    let geometry = crate::patient::LegGeometry {
+        thigh: leg.thigh_length,
+        shank: leg.shank_length,
+    };
+    let knee = 60f64.to_radians();
+    let hip = heel_slide_hip_flexion(&geometry, knee);
+    let (heel, _, _) = heel_motion(
+        model.hip(),
+        leg.thigh_length,
+        leg.shank_length,
+        [std::f64::consts::PI - hip, knee],
+        [0.0; 2],
+        [0.0; 2],
+    );
+    let q = model.foot_inverse_kinematics(&heel, &LEG_WORKING_MODES)?;
+    Ok((model, heel, q))
+}
+
+/// Runs every measurement, `budget` per function and implementation.
+pub fn run(budget: Duration) -> Result<Vec<Measurement>, ModelError> {
+    let (leg, heel, q) = state()?;
+    let device = GeneratedDevice::new();
+    let q4 = [q[0], q[1], q[2], q[3]];
+    let qd: [f64; NA] = [0.1, -0.2];
+    let qdd: [f64; NA] = [0.3, 0.4];
+    let tau = leg.inverse_dynamics(&q, &qd, &qdd)?;
+    let tau4 = device.inverse_dynamics(&q4, &qd, &qdd)?;
+    let near4 = [q4[0] + 0.02, q4[1] - 0.02, q4[2], q4[3]];
+    let near = [q[0] + 0.02, q[1] - 0.02, q[2], q[3], q[4], q[5]];
+    let p = *leg.params();
+    let dp = generated::knee_5bar::Params::default();
+    use generated::{knee_5bar as d, knee_5bar_leg as l};
+    let dmodes = [d::Branch::Negative, d::Branch::Positive];
+    let lmodes = [
+        l::Branch::Negative,
+        l::Branch::Positive,
+        l::Branch::Positive,
+    ];
+    let qa = [q[0], q[1]];
+
+    let generated: Vec<(&str, f64)> = vec![
+        (
+            "knee_5bar/inverse_dynamics",
+            time(budget, || {
+                d::inverse_dynamics(&dp, black_box(&q4), black_box(&qd), black_box(&qdd))
+            }),
+        ),
+        (
+            "knee_5bar/forward_dynamics",
+            time(budget, || {
+                d::forward_dynamics(&dp, black_box(&q4), black_box(&qd), black_box(&tau4))
+            }),
+        ),
+        (
+            "knee_5bar/foot_inverse_kinematics",
+            time(budget, || {
+                d::foot_inverse_kinematics(&dp, black_box(&heel), &dmodes)
+            }),
+        ),
+        (
+            "knee_5bar/passive_coordinates",
+            time(budget, || {
+                d::passive_coordinates(&dp, black_box(&qa), black_box(&near4))
+            }),
+        ),
+        (
+            "knee_5bar_leg/inverse_dynamics",
+            time(budget, || {
+                l::inverse_dynamics(&p, black_box(&q), black_box(&qd), black_box(&qdd))
+            }),
+        ),
+        (
+            "knee_5bar_leg/forward_dynamics",
+            time(budget, || {
+                l::forward_dynamics(&p, black_box(&q), black_box(&qd), black_box(&tau))
+            }),
+        ),
+        (
+            "knee_5bar_leg/constraint_forces",
+            time(budget, || {
+                l::constraint_forces(&p, black_box(&q), black_box(&qd), black_box(&qdd))
+            }),
+        ),
+        (
+            "knee_5bar_leg/foot_inverse_kinematics",
+            time(budget, || {
+                l::foot_inverse_kinematics(&p, black_box(&heel), &lmodes)
+            }),
+        ),
+        (
+            "knee_5bar_leg/passive_coordinates",
+            time(budget, || {
+                l::passive_coordinates(&p, black_box(&qa), black_box(&near))
+            }),
+        ),
+    ];
+    let baseline = baseline(budget, &leg, &heel, &q, &qd, &qdd, &tau, &tau4)?;
+    Ok(generated
+        .into_iter()
+        .map(|(name, ns)| Measurement {
+            name: name.to_string(),
+            generated_ns: ns,
+            baseline_ns: baseline.iter().find(|(n, _)| *n == name).map(|(_, b)| *b),
+        })
+        .collect())
+}
+
+#[cfg(feature = "baseline")]
+#[allow(clippy::too_many_arguments)]
+fn baseline(
+    budget: Duration,
+    leg: &GeneratedLeg,
+    heel: &[f64; 2],
+    q: &[f64; 6],
+    qd: &[f64; NA],
+    qdd: &[f64; NA],
+    tau: &[f64; NA],
+    tau4: &[f64; NA],
+) -> Result<Vec<(&'static str, f64)>, ModelError> {
+    use crate::model::numeric::{NumericDevice, NumericLeg};
+    let nd = NumericDevice::new()?;
+    let nl = NumericLeg::new(*leg.leg_parameters())?;
+    let q4 = [q[0], q[1], q[2], q[3]];
+    let near4 = [q4[0] + 0.02, q4[1] - 0.02, q4[2], q4[3]];
+    let near = [q[0] + 0.02, q[1] - 0.02, q[2], q[3], q[4], q[5]];
+    let qa = [q[0], q[1]];
+    // The Newton baselines must land where the closed forms do.
+    let check = newton_ik(&nl, heel, &near)?;
+    if (check[0] - q[0]).abs() > 1e-9 || (check[1] - q[1]).abs() > 1e-9 {
+        return Err(ModelError::Backend(
+            "baseline IK did not reproduce the pose".into(),
+        ));
+    }
+    Ok(vec![
+        (
+            "knee_5bar/inverse_dynamics",
+            time(budget, || nd.inverse_dynamics(black_box(&q4), qd, qdd)),
+        ),
+        (
+            "knee_5bar/forward_dynamics",
+            time(budget, || nd.forward_dynamics(black_box(&q4), qd, tau4)),
+        ),
+        (
+            "knee_5bar/foot_inverse_kinematics",
+            time(budget, || newton_ik(&nd, black_box(heel), &near4)),
+        ),
+        (
+            "knee_5bar/passive_coordinates",
+            time(budget, || nd.passive_coordinates(black_box(&qa), &near4)),
+        ),
+        (
+            "knee_5bar_leg/inverse_dynamics",
+            time(budget, || nl.inverse_dynamics(black_box(q), qd, qdd)),
+        ),
+        (
+            "knee_5bar_leg/forward_dynamics",
+            time(budget, || nl.forward_dynamics(black_box(q), qd, tau)),
+        ),
+        (
+            "knee_5bar_leg/constraint_forces",
+            time(budget, || nl.constraint_forces(black_box(q), qd, qdd)),
+        ),
+        (
+            "knee_5bar_leg/foot_inverse_kinematics",
+            time(budget, || newton_ik(&nl, black_box(heel), &near)),
+        ),
+        (
+            "knee_5bar_leg/passive_coordinates",
+            time(budget, || nl.passive_coordinates(black_box(&qa), &near)),
+        ),
+    ])
+}
+
+#[cfg(not(feature = "baseline"))]
+#[allow(clippy::too_many_arguments)]
+fn baseline(
+    _budget: Duration,
+    _leg: &GeneratedLeg,
+    _heel: &[f64; 2],
+    _q: &[f64; 6],
+    _qd: &[f64; NA],
+    _qdd: &[f64; NA],
+    _tau: &[f64; NA],
+    _tau4: &[f64; NA],
+) -> Result<Vec<(&'static str, f64)>, ModelError> {
+    Ok(Vec::new())
+}

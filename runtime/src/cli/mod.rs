@@ -1,0 +1,139 @@
+//! The command line: argument definitions (clap) and dispatch. Each command lives in its own
+//! module; they share the patient options and the error type.
+
+mod bench;
+mod configure;
+mod model;
+mod simulate;
+
+use std::path::PathBuf;
+
+use clap::{Args as ClapArgs, Parser, Subcommand, ValueEnum};
+use thiserror::Error;
+
+use runtime::patient::{Patient, PatientSpec};
+
+/// Simulate and inspect the five-bar knee rehabilitation device.
+#[derive(Debug, Parser)]
+#[command(name = "knee-rehab", version, about)]
+pub struct Args {
+    #[command(subcommand)]
+    pub command: Option<Command>,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Simulate a therapy session; write trajectory.csv, summary.json and SVG figures.
+    Simulate(simulate::SimulateArgs),
+    /// Evaluate the generated model at one state (reduced dynamics, foot, forces, margins).
+    Model(model::ModelArgs),
+    /// Set a patient up: leg segments, placement x, reachable range of motion.
+    Configure(configure::ConfigureArgs),
+    /// ns per call of the generated functions and of the numeric-Lagrangian baseline.
+    Bench(bench::BenchArgs),
+    /// The demonstration session (also what runs without a command).
+    Demo {
+        /// Where to write the outputs.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+    },
+}
+
+/// The patient, as `configure`, `model` and `simulate` take it.
+#[derive(Debug, Clone, ClapArgs)]
+pub struct PatientArgs {
+    /// Body height, m (1.40–1.90).
+    #[arg(long, default_value_t = 1.70)]
+    pub height: f64,
+    /// Body mass, kg.
+    #[arg(long, default_value_t = 65.0)]
+    pub mass: f64,
+    /// Measured thigh length (hip to knee), m; replaces the table's estimate.
+    #[arg(long)]
+    pub thigh: Option<f64>,
+    /// Measured shank length (knee to ankle, as the paper measures the leg), m; the model's
+    /// shank adds the ankle height to reach the heel.
+    #[arg(long)]
+    pub shank: Option<f64>,
+    /// Accept a height outside 1.40–1.90 m.
+    #[arg(long)]
+    pub force_height: bool,
+}
+
+impl PatientArgs {
+    pub fn build(&self) -> Result<Patient, CliError> {
+        let mut spec = PatientSpec::new(self.height, self.mass);
+        if let Some(t) = self.thigh {
+            spec = spec.measured_thigh(t);
+        }
+        if let Some(s) = self.shank {
+            spec = spec.measured_leg(s);
+        }
+        if self.force_height {
+            spec = spec.force_height();
+        }
+        Ok(spec.build()?)
+    }
+}
+
+/// The two routines.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum RoutineArg {
+    /// Straight-leg raise: hip flexion with the knee held extended.
+    LegRaise,
+    /// Knee flexion–extension as a heel slide: hip and knee flex together, heel on the table.
+    KneeFlexion,
+}
+
+/// Why a command failed.
+#[derive(Debug, Error)]
+pub enum CliError {
+    #[error("patient: {0}")]
+    Patient(#[from] runtime::patient::PatientError),
+    #[error("routine: {0}")]
+    Routine(#[from] runtime::routine::RoutineError),
+    #[error("set-up: {0}")]
+    Setup(#[from] runtime::setup::SetupError),
+    #[error("model: {0}")]
+    Model(#[from] runtime::model::ModelError),
+    #[error("session: {0}")]
+    Session(#[from] runtime::session::SessionError),
+    #[error("output: {0}")]
+    Report(#[from] runtime::report::ReportError),
+    #[error("{0}")]
+    Json(#[from] serde_json::Error),
+    #[error("{0}")]
+    Usage(String),
+}
+
+/// A pair "a,b" of numbers (negative values allowed: `--qd -0.3,0.5` or `--qd=-0.3,0.5`).
+pub fn parse_pair(s: &str) -> Result<[f64; 2], String> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    if parts.len() != 2 {
+        return Err(format!(
+            "expected two numbers separated by a comma, got {s:?}"
+        ));
+    }
+    let mut out = [0.0; 2];
+    for (o, p) in out.iter_mut().zip(&parts) {
+        let v: f64 = p
+            .parse()
+            .map_err(|_| format!("{p:?} in {s:?} is not a number"))?;
+        if !v.is_finite() {
+            return Err(format!("{p:?} in {s:?} is not finite"));
+        }
+        *o = v;
+    }
+    Ok(out)
+}
+
+pub fn run(args: Args) -> Result<(), CliError> {
+    match args.command {
+        Some(Command::Simulate(a)) => simulate::run(&a),
+        Some(Command::Model(a)) => model::run(&a),
+        Some(Command::Configure(a)) => configure::run(&a),
+        Some(Command::Bench(a)) => bench::run(&a),
+        Some(Command::Demo { out }) => simulate::demo(&out),
+        None => simulate::demo(&PathBuf::from("out")),
+    }
+}

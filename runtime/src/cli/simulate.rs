@@ -1,0 +1,304 @@
+//! `knee-rehab simulate` and the demonstration session: plan the routine for the patient, place
+//! them, run the simulated session with a progress bar, write the outputs and say where.
+
+use std::path::{Path, PathBuf};
+
+use clap::Args as ClapArgs;
+use indicatif::{ProgressBar, ProgressStyle};
+
+use runtime::model::generated::{GeneratedDevice, GeneratedLeg};
+use runtime::patient::Patient;
+use runtime::report::{SummaryInputs, write_session};
+use runtime::routine::TherapySettings;
+use runtime::routine::settings::{DEFAULT_HEEL_SLIDE_KNEE_MIN_DEG, DEFAULT_SLR_KNEE_FLEXION_DEG};
+use runtime::safety::events::EventKind;
+use runtime::session::{SessionRun, SessionSpec, run_session};
+use runtime::setup::{SetupTargets, place_patient};
+use runtime::sim::{FaultKind, ScheduledFault};
+
+use super::{CliError, PatientArgs, RoutineArg};
+
+#[derive(Debug, ClapArgs)]
+pub struct SimulateArgs {
+    /// The routine.
+    #[arg(long, value_enum)]
+    pub routine: RoutineArg,
+    #[command(flatten)]
+    pub patient: PatientArgs,
+    /// Full-range repetitions.
+    #[arg(long, default_value_t = 2)]
+    pub reps: u32,
+    /// Warm-up cycles (mid-range to full) before the repetitions.
+    #[arg(long, default_value_t = 1)]
+    pub warm_up: u32,
+    /// Peak joint speed, °/min (14–230).
+    #[arg(long, default_value_t = 120.0)]
+    pub speed: f64,
+    /// Leg raise: largest hip flexion, °.
+    #[arg(long, default_value_t = 60.0)]
+    pub hip_max: f64,
+    /// Leg raise: the knee flexion held ("knee extended within 5°"), °.
+    #[arg(long, default_value_t = DEFAULT_SLR_KNEE_FLEXION_DEG)]
+    pub knee_hold: f64,
+    /// Knee flexion: the extension end, °.
+    #[arg(long, default_value_t = DEFAULT_HEEL_SLIDE_KNEE_MIN_DEG)]
+    pub knee_min: f64,
+    /// Knee flexion: the flexion end, °.
+    #[arg(long, default_value_t = 120.0)]
+    pub knee_max: f64,
+    /// Pause at each end, s.
+    #[arg(long, default_value_t = 1.0)]
+    pub pause: f64,
+    /// Reverse-on-load threshold (unexpected heel force), N.
+    #[arg(long, default_value_t = 150.0)]
+    pub reverse_on_load: f64,
+    /// Inject a fault: imu-freeze@T, imu-failure@T, deflection-freeze@T, encoder-freeze@T
+    /// (on the first device) or spasm@T (an extensor knee torque rising to 25 N·m over 1 s,
+    /// 3 s long), T in s.
+    #[arg(long = "fault")]
+    pub faults: Vec<String>,
+    /// Stop the simulation after this many seconds whatever happens.
+    #[arg(long)]
+    pub max_time: Option<f64>,
+    /// Output directory.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+fn parse_fault(s: &str) -> Result<ScheduledFault, CliError> {
+    let (kind, at) = s
+        .split_once('@')
+        .ok_or_else(|| CliError::Usage(format!("--fault {s:?}: expected KIND@SECONDS")))?;
+    let at_s: f64 = at
+        .parse()
+        .ok()
+        .filter(|t: &f64| t.is_finite() && *t >= 0.0)
+        .ok_or_else(|| CliError::Usage(format!("--fault {s:?}: {at:?} is not a time in s")))?;
+    let fault = match kind {
+        "imu-freeze" => FaultKind::ImuFreeze { imu: 0 },
+        "imu-failure" => FaultKind::ImuFailure { imu: 0 },
+        "deflection-freeze" => FaultKind::DeflectionFreeze { joint: 0 },
+        "encoder-freeze" => FaultKind::EncoderFreeze { joint: 0 },
+        "spasm" => FaultKind::Spasm {
+            knee_torque: -25.0,
+            rise_s: 1.0,
+            duration_s: 3.0,
+        },
+        other => {
+            return Err(CliError::Usage(format!(
+                "--fault {s:?}: unknown fault {other:?} (imu-freeze, imu-failure, \
+                 deflection-freeze, encoder-freeze, spasm)"
+            )));
+        }
+    };
+    Ok(ScheduledFault { at_s, fault })
+}
+
+fn settings(a: &SimulateArgs) -> TherapySettings {
+    let base = match a.routine {
+        RoutineArg::LegRaise => TherapySettings {
+            slr_knee_flexion_deg: a.knee_hold,
+            ..TherapySettings::straight_leg_raise(a.hip_max)
+        },
+        RoutineArg::KneeFlexion => TherapySettings {
+            knee_rom_deg: [a.knee_min, a.knee_max],
+            ..TherapySettings::heel_slide(a.knee_max)
+        },
+    };
+    TherapySettings {
+        speed_deg_per_min: a.speed,
+        warm_up_cycles: a.warm_up,
+        repetitions: a.reps,
+        pause_at_extension_s: a.pause,
+        pause_at_flexion_s: a.pause,
+        reverse_on_load_n: a.reverse_on_load,
+        ..base
+    }
+}
+
+/// The set-up targets: this routine's range, the other routine's defaults.
+fn targets(a: &SimulateArgs) -> SetupTargets {
+    let mut t = SetupTargets::default();
+    match a.routine {
+        RoutineArg::LegRaise => {
+            t.slr_hip_max_deg = a.hip_max;
+            t.slr_knee_deg = a.knee_hold;
+        }
+        RoutineArg::KneeFlexion => t.heel_slide_knee_deg = [a.knee_min, a.knee_max],
+    }
+    t
+}
+
+/// Runs one session and writes it to `out`.
+#[allow(clippy::too_many_arguments)]
+fn simulate_session(
+    patient: &Patient,
+    settings: TherapySettings,
+    targets: &SetupTargets,
+    faults: Vec<ScheduledFault>,
+    max_time: Option<f64>,
+    out: &Path,
+    title: &str,
+    quiet: bool,
+) -> Result<SessionRun, CliError> {
+    settings.validate()?;
+    let (setup, leg) = place_patient(patient, targets)?;
+    let model = GeneratedLeg::new(leg)?;
+    let device = GeneratedDevice::new();
+    let mut spec = SessionSpec::new(settings.clone());
+    spec.faults = faults;
+    spec.max_duration_s = max_time;
+    let bar = if quiet {
+        ProgressBar::hidden()
+    } else {
+        let bar = ProgressBar::new(1000);
+        if let Ok(style) =
+            ProgressStyle::with_template("{msg} [{bar:40}] {percent:>3}% (simulated {prefix})")
+        {
+            bar.set_style(style.progress_chars("=> "));
+        }
+        bar.set_message(title.to_string());
+        bar
+    };
+    let run = run_session(model, device, &spec, &mut |t, end| {
+        if end > 0.0 {
+            bar.set_position((1000.0 * (t / end).clamp(0.0, 1.0)) as u64);
+            bar.set_prefix(format!("{t:.0}/{end:.0} s"));
+        }
+    })?;
+    bar.finish_and_clear();
+    let inputs = SummaryInputs {
+        patient,
+        settings: &settings,
+        setup: &setup,
+        model_name: "knee_5bar_leg (generated)",
+    };
+    let written = write_session(out, &model, &device, &run, &inputs, title)?;
+    report(title, out, &setup, &run, &written);
+    Ok(run)
+}
+
+fn report(
+    title: &str,
+    out: &Path,
+    setup: &runtime::setup::Setup,
+    run: &SessionRun,
+    written: &[PathBuf],
+) {
+    let s = &run.stats;
+    println!("{title}: outputs in {}", out.display());
+    for w in written {
+        println!("  {}", w.display());
+    }
+    println!(
+        "  placement x = {:.4} m (design margin {:.3}); simulated {:.1} s in {:.2} s wall",
+        setup.x_m, setup.margin, s.simulated_s, s.wall_s
+    );
+    println!(
+        "  hip {:.1}°..{:.1}°, knee {:.1}°..{:.1}°; max tracking error Q1 {:.4}°, Q2 {:.4}°; \
+         hip/knee vs routine {:.2}°/{:.2}°",
+        s.hip_range_deg[0],
+        s.hip_range_deg[1],
+        s.knee_range_deg[0],
+        s.knee_range_deg[1],
+        s.max_tracking_error_rad[0].to_degrees(),
+        s.max_tracking_error_rad[1].to_degrees(),
+        s.max_patient_error_deg[0],
+        s.max_patient_error_deg[1],
+    );
+    println!(
+        "  peak spring torques {:.1} / {:.1} N·m, peak heel force {:.0} N",
+        s.peak_link_torque_nm[0], s.peak_link_torque_nm[1], s.peak_heel_force_n
+    );
+    for e in &run.events {
+        println!("  {:9.3} s  {:?}: {}", e.t, e.kind, e.cause);
+    }
+    if run
+        .events
+        .iter()
+        .any(|e| e.kind == EventKind::ProtectiveStop)
+    {
+        println!("  the session ended in a protective stop (latched; leg held at rest)");
+    }
+    if let Some(f) = &run.plant_failure {
+        println!("  the simulation itself stopped: {f}");
+    }
+}
+
+pub fn run(a: &SimulateArgs) -> Result<(), CliError> {
+    let patient = a.patient.build()?;
+    for w in &patient.warnings {
+        eprintln!("warning: {w}");
+    }
+    let faults = a
+        .faults
+        .iter()
+        .map(|f| parse_fault(f))
+        .collect::<Result<Vec<_>, _>>()?;
+    let title = match a.routine {
+        RoutineArg::LegRaise => "Straight-leg raise",
+        RoutineArg::KneeFlexion => "Knee flexion (heel slide)",
+    };
+    simulate_session(
+        &patient,
+        settings(a),
+        &targets(a),
+        faults,
+        a.max_time,
+        &a.out,
+        title,
+        a.quiet,
+    )?;
+    Ok(())
+}
+
+/// The demonstration: both routines for the default patient (1.70 m, 65 kg), one warm-up cycle
+/// and one repetition each at 180°/min, written to `out/leg-raise` and `out/knee-flexion`.
+pub fn demo(out: &Path) -> Result<(), CliError> {
+    let patient = runtime::patient::PatientSpec::new(1.70, 65.0).build()?;
+    println!(
+        "knee-rehab demonstration: default patient 1.70 m, 65 kg (thigh {:.3} m, shank {:.3} m)",
+        patient.thigh.length, patient.shank.length
+    );
+    let quick = |s: TherapySettings| TherapySettings {
+        speed_deg_per_min: 180.0,
+        warm_up_cycles: 1,
+        repetitions: 1,
+        pause_at_extension_s: 1.0,
+        pause_at_flexion_s: 1.0,
+        ..s
+    };
+    let targets = SetupTargets::default();
+    for (name, title, settings) in [
+        (
+            "leg-raise",
+            "Straight-leg raise",
+            quick(TherapySettings::straight_leg_raise(60.0)),
+        ),
+        (
+            "knee-flexion",
+            "Knee flexion (heel slide)",
+            quick(TherapySettings::heel_slide(120.0)),
+        ),
+    ] {
+        simulate_session(
+            &patient,
+            settings,
+            &targets,
+            Vec::new(),
+            None,
+            &out.join(name),
+            title,
+            false,
+        )?;
+    }
+    println!(
+        "done: open {}/leg-raise/*.svg and {}/knee-flexion/*.svg, or read summary.json there",
+        out.display(),
+        out.display()
+    );
+    Ok(())
+}
