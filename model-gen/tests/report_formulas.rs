@@ -160,13 +160,14 @@ fn angle_close(a: f64, b: f64) -> bool {
     (wrap_angle(a - b, 0.0)).abs() < 1e-9
 }
 
-/// Random actuated coordinates within their limits (or ±π); the passive ones from the
-/// generated solver. `None` where the loops do not close.
+/// Random actuated coordinates within their limits (or ±3 rad), and the passive ones from the
+/// generated solver (`None` where it refuses: the loops do not close, or Newton lands in the
+/// other assembly mode).
 fn manifold_state(
     report: &Report,
     code: &Generated,
     rng: &mut Rng,
-) -> Option<(Vec<f64>, Vec<f64>)> {
+) -> (Vec<f64>, Option<Vec<f64>>) {
     let (n, na) = (report.model.n(), report.model.na());
     let qa: Vec<f64> = (0..na)
         .map(|i| {
@@ -176,8 +177,8 @@ fn manifold_state(
         })
         .collect();
     let guess: Vec<f64> = (0..n).map(|i| report.limit_midpoint(i)).collect();
-    let q = (code.passive)(&qa, &guess)?;
-    Some((qa, q))
+    let q = (code.passive)(&qa, &guess);
+    (qa, q)
 }
 
 /// Values every body's mass, planar inertia and the gravity vector take.
@@ -377,16 +378,24 @@ fn check(name: &str, code: &Generated) -> usize {
 
     // On the manifold: the loop recipe, the inverse kinematics, S, the reduced dynamics and
     // the constraint forces.
-    let mut on_manifold = 0;
+    let (mut on_manifold, mut refused) = (0, 0);
     for _ in 0..200 {
         if on_manifold >= 24 {
             break;
         }
-        let Some((qa, q)) = manifold_state(&report, code, &mut rng) else {
+        let guess: Vec<f64> = (0..n).map(|i| report.limit_midpoint(i)).collect();
+        let (qa, q) = manifold_state(&report, code, &mut rng);
+        let Some(q) = q else {
+            // Where the generated solver refuses, so does the printed recipe.
+            let recipe = eval.passive_coordinates(&qa, &guess);
+            assert!(
+                recipe.is_err(),
+                "{name}: the recipe assembles {qa:?}, the generated code does not: {recipe:?}"
+            );
+            refused += 1;
             continue;
         };
         on_manifold += 1;
-        let guess: Vec<f64> = (0..n).map(|i| report.limit_midpoint(i)).collect();
         let recipe = eval.passive_coordinates(&qa, &guess).unwrap();
         for i in 0..n {
             assert!(
@@ -401,7 +410,14 @@ fn check(name: &str, code: &Generated) -> usize {
             let Some((ik, _)) = &task.ik else { continue };
             let p = (task.position)(&q);
             let target = [p[0], p[1]];
-            let Some(expected) = ik(target) else { continue };
+            let Some(expected) = ik(target) else {
+                let mine = eval.inverse_kinematics(t, target);
+                assert!(
+                    mine.is_err(),
+                    "{name}: the IK recipe solves {target:?}, the generated IK does not"
+                );
+                continue;
+            };
             let got = eval.inverse_kinematics(t, target).unwrap();
             for i in 0..n {
                 assert!(
@@ -539,6 +555,7 @@ fn check(name: &str, code: &Generated) -> usize {
         on_manifold >= 10,
         "{name}: only {on_manifold} assembled states"
     );
+    eprintln!("{name}: {on_manifold} assembled states, {refused} refused by both");
     comparisons
 }
 

@@ -950,13 +950,21 @@ impl<'r> Builder<'r> {
                         .map(|u| format!("${}$", self.coordinate(*u)))
                         .collect();
                     blocks.push(self.text(&format!(
-                        "Step {}: cut joint{} {}: no closed form (not two revolutes). Newton's method on {} = 0 for {}, from the caller's guess, with the Jacobian columns of the loop-closure section: at most {} iterations, stopping when the residual norm is below $10^{{-13}}$ m; a final residual above $10^{{-9}}$ m is reported as not converged.",
+                        "Step {}: cut joint{} {}: no closed form (not two revolutes). Newton's method on {} = 0 for {}, from the caller's guess, with the Jacobian columns of the loop-closure section: at most {} iterations, stopping when the residual norm is below $10^{{-13}}$ m; a final residual above $10^{{-9}}$ m is reported as not converged.{}",
                         step + 1,
                         if closures.len() > 1 { "s" } else { "" },
                         names.join(", "),
                         r.join(", "),
                         u.join(", "),
-                        super::numeric::NEWTON_ITERATIONS
+                        super::numeric::NEWTON_ITERATIONS,
+                        match closures.as_slice() {
+                            [c] => format!(
+                                " Newton keeps the branch of its guess, so the result must be in the assembly mode ({}, the sign of the normalised determinant of $\\partial \\Phi / \\partial ({})$ at the solution); one in the other mode is refused.",
+                                mode_word(l.closures[*c].assembly_mode),
+                                unknowns.iter().map(|u| self.coordinate(*u)).collect::<Vec<_>>().join(", ")
+                            ),
+                            _ => String::new(),
+                        }
                     )));
                 }
             }

@@ -29,6 +29,8 @@ pub enum SolveError {
     NotConverged { what: String, residual: f64 },
     #[error("{what} has a non-finite value")]
     NonFinite { what: String },
+    #[error("the Newton solve of {what} landed in the other assembly mode (measure {measure:.3e})")]
+    WrongAssembly { what: String, measure: f64 },
     #[error("{what}: expected {expected} values, got {got}")]
     Dimension {
         what: &'static str,
@@ -122,6 +124,42 @@ pub fn solve(mut a: Vec<Vec<f64>>, mut b: Vec<Vec<f64>>) -> Option<Vec<Vec<f64>>
         }
     }
     Some(x)
+}
+
+/// det(a) divided by the product of its column norms (0 when a column vanishes).
+pub fn normalized_determinant(a: &[Vec<f64>]) -> f64 {
+    let k = a.len();
+    let norms: f64 = (0..k)
+        .map(|c| a.iter().map(|r| r[c] * r[c]).sum::<f64>().sqrt())
+        .product();
+    if norms.is_nan() || norms <= 0.0 {
+        return 0.0;
+    }
+    // Gaussian elimination with partial pivoting, tracking the sign of the row swaps.
+    let mut m = a.to_vec();
+    let mut det = 1.0;
+    for col in 0..k {
+        let Some(pivot) = (col..k).max_by(|x, y| m[*x][col].abs().total_cmp(&m[*y][col].abs()))
+        else {
+            return 0.0;
+        };
+        if m[pivot][col] == 0.0 {
+            return 0.0;
+        }
+        if pivot != col {
+            m.swap(col, pivot);
+            det = -det;
+        }
+        det *= m[col][col];
+        let pivot_row = m[col].clone();
+        for row in m.iter_mut().skip(col + 1) {
+            let f = row[col] / pivot_row[col];
+            for (x, p) in row.iter_mut().zip(&pivot_row).skip(col) {
+                *x -= f * p;
+            }
+        }
+    }
+    det / norms
 }
 
 /// The reduced dynamics at a state, from the printed M, C, G and Φ_q.
@@ -312,6 +350,27 @@ impl<'r> Evaluator<'r> {
                             what,
                             residual: norm,
                         });
+                    }
+                    // Newton keeps the guess's branch: a single loop must land in its
+                    // assembly mode (the sign of det ∂Φ/∂u over the unknowns in this order).
+                    if let [c] = closures.as_slice() {
+                        let wanted = model.linkage.closures[*c].assembly_mode.sign();
+                        let qs: Vec<Quantity> = rows
+                            .iter()
+                            .flat_map(|r| {
+                                unknowns
+                                    .iter()
+                                    .map(move |u| Quantity::ClosureJacobian { row: *r, col: *u })
+                            })
+                            .collect();
+                        let v = self.values(&qs, &q, &HashMap::new())?;
+                        let k = unknowns.len();
+                        let jac: Vec<Vec<f64>> =
+                            (0..k).map(|i| v[i * k..(i + 1) * k].to_vec()).collect();
+                        let measure = normalized_determinant(&jac);
+                        if measure.is_nan() || measure * wanted <= 0.0 {
+                            return Err(SolveError::WrongAssembly { what, measure });
+                        }
                     }
                 }
             }
