@@ -1,0 +1,274 @@
+//! The `knee-rehab` binary: `simulate` writes the CSV with the required columns, the summary with
+//! the required keys and the SVG figures; `model --json` has its keys and takes negative pairs in
+//! both argument forms; `configure` sets a patient up and refuses one outside the design range;
+//! `bench --json` reports the generated functions and their numeric baseline.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+use serde_json::Value;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_knee-rehab"))
+}
+
+fn out_dir(name: &str) -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn run_ok(cmd: &mut Command) -> String {
+    let out = cmd.output().unwrap();
+    assert!(
+        out.status.success(),
+        "{:?} failed: {}\n{}",
+        cmd,
+        String::from_utf8_lossy(&out.stderr),
+        String::from_utf8_lossy(&out.stdout)
+    );
+    String::from_utf8(out.stdout).unwrap()
+}
+
+const REQUIRED_COLUMNS: [&str; 17] = [
+    "t",
+    "q1",
+    "q2",
+    "q3",
+    "q4",
+    "rho1",
+    "rho2",
+    "qd1",
+    "qd2",
+    "qdd1",
+    "qdd2",
+    "tau_link1",
+    "tau_link2",
+    "foot_x",
+    "foot_y",
+    "hip_flexion_deg",
+    "knee_flexion_deg",
+];
+
+#[test]
+fn simulate_writes_the_csv_the_summary_and_the_figures() {
+    let dir = out_dir("cli_simulate");
+    let stdout = run_ok(
+        bin()
+            .args([
+                "simulate",
+                "--routine",
+                "knee-flexion",
+                "--height",
+                "1.90",
+                "--mass",
+                "80",
+                "--knee-max",
+                "50",
+                "--reps",
+                "1",
+                "--warm-up",
+                "0",
+                "--speed",
+                "230",
+                "--pause",
+                "0.5",
+                "--quiet",
+                "--out",
+            ])
+            .arg(&dir),
+    );
+    assert!(stdout.contains("outputs in"), "{stdout}");
+
+    let mut csv = csv::Reader::from_path(dir.join("trajectory.csv")).unwrap();
+    let header: Vec<String> = csv.headers().unwrap().iter().map(str::to_owned).collect();
+    for c in REQUIRED_COLUMNS {
+        assert!(
+            header.iter().any(|h| h == c),
+            "missing column {c}: {header:?}"
+        );
+    }
+    let index = |c: &str| header.iter().position(|h| h == c).unwrap();
+    let mut rows = 0;
+    let mut last_t = -1.0;
+    for row in csv.records() {
+        let row = row.unwrap();
+        for c in REQUIRED_COLUMNS {
+            let v: f64 = row[index(c)].parse().unwrap();
+            assert!(v.is_finite(), "{c} = {v}");
+        }
+        let t: f64 = row[index("t")].parse().unwrap();
+        assert!(t > last_t);
+        last_t = t;
+        // The patient angles are the leg coordinates in degrees.
+        let rho1: f64 = row[index("rho1")].parse().unwrap();
+        let hip: f64 = row[index("hip_flexion_deg")].parse().unwrap();
+        assert!((hip - (std::f64::consts::PI - rho1).to_degrees()).abs() < 1e-6);
+        rows += 1;
+    }
+    assert!(rows > 1000, "{rows} rows");
+
+    let summary: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    for key in [
+        "params",
+        "patient",
+        "routine",
+        "rom_limits",
+        "rom_reached",
+        "peak_torques",
+        "peak_foot_force_n",
+        "events",
+    ] {
+        assert!(summary.get(key).is_some(), "summary lacks {key}");
+    }
+    let params = summary["params"].as_object().unwrap();
+    for p in [
+        "L1",
+        "L5",
+        "x",
+        "hip_y",
+        "thigh_length",
+        "shank_inertia",
+        "L6",
+        "hip_x",
+    ] {
+        assert!(params[p].as_f64().is_some(), "params lacks {p}");
+    }
+    for joint in ["hip_deg", "knee_deg"] {
+        let r = summary["rom_limits"][joint].as_array().unwrap();
+        assert_eq!(r.len(), 2);
+        assert!(r[0].as_f64().unwrap() < r[1].as_f64().unwrap());
+    }
+    let reached = summary["rom_reached"]["knee_deg"].as_array().unwrap();
+    assert!(reached[1].as_f64().unwrap() > 49.5);
+    let events = summary["events"].as_array().unwrap();
+    assert!(!events.is_empty());
+    for e in events {
+        assert!(e["t"].as_f64().is_some() && e["kind"].is_string() && e["cause"].is_string());
+    }
+    assert!(events.iter().any(|e| e["kind"] == "session_end"));
+    assert!(summary["peak_foot_force_n"].as_f64().unwrap() > 0.0);
+    assert_eq!(summary["patient"]["height_m"].as_f64().unwrap(), 1.90);
+
+    for figure in [
+        "joint_angles.svg",
+        "hip_knee.svg",
+        "torques.svg",
+        "heel_force.svg",
+        "foot_path.svg",
+    ] {
+        let svg = std::fs::read_to_string(dir.join(figure)).unwrap();
+        assert!(
+            svg.starts_with("<svg") && svg.contains("</svg>"),
+            "{figure}"
+        );
+    }
+}
+
+#[test]
+fn model_prints_the_state_in_json_with_either_argument_form() {
+    let a = run_ok(bin().args([
+        "model", "--q", "0.3,-1.9", "--qd", "-0.3,0.5", "--qdd", "1,-2", "--json",
+    ]));
+    let b = run_ok(bin().args([
+        "model",
+        "--q=0.3,-1.9",
+        "--qd=-0.3,0.5",
+        "--qdd=1,-2",
+        "--json",
+    ]));
+    assert_eq!(a, b);
+    let v: Value = serde_json::from_str(&a).unwrap();
+    for key in [
+        "params",
+        "coordinates",
+        "q",
+        "qd",
+        "M",
+        "h",
+        "G",
+        "tau",
+        "closure_residual",
+        "foot",
+        "J_foot",
+        "foot_force",
+        "serial_measures",
+        "parallel_measures",
+    ] {
+        assert!(v.get(key).is_some(), "model --json lacks {key}");
+    }
+    assert_eq!(v["coordinates"].as_array().unwrap().len(), 6);
+    assert_eq!(v["qd"][0].as_f64().unwrap(), -0.3);
+    for r in v["closure_residual"].as_array().unwrap() {
+        assert!(r.as_f64().unwrap().abs() < 1e-12);
+    }
+    // τ = M q̈ + h.
+    let m = |i: usize, j: usize| v["M"][i][j].as_f64().unwrap();
+    let h = |i: usize| v["h"][i].as_f64().unwrap();
+    let tau = |i: usize| v["tau"][i].as_f64().unwrap();
+    assert!((tau(0) - (m(0, 0) - 2.0 * m(0, 1) + h(0))).abs() < 1e-9);
+    assert!((tau(1) - (m(1, 0) - 2.0 * m(1, 1) + h(1))).abs() < 1e-9);
+
+    let d: Value = serde_json::from_str(&run_ok(bin().args([
+        "model",
+        "--q",
+        "0.3,-1.9",
+        "--device-only",
+        "--json",
+    ])))
+    .unwrap();
+    assert_eq!(d["coordinates"].as_array().unwrap().len(), 4);
+    assert!(d["foot_force"].is_null() && d.get("tau").is_none());
+    assert_eq!(d["foot"], v["foot"]);
+
+    let bad = bin()
+        .args(["model", "--q", "0.3", "--json"])
+        .output()
+        .unwrap();
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("two numbers"));
+}
+
+#[test]
+fn configure_places_a_patient_and_refuses_one_outside_the_range() {
+    let s = run_ok(bin().args(["configure", "--height", "1.40", "--mass", "43"]));
+    assert!(
+        s.contains("placement: x =") && s.contains("reachable"),
+        "{s}"
+    );
+    let v: Value = serde_json::from_str(&run_ok(bin().args([
+        "configure",
+        "--height",
+        "1.90",
+        "--mass",
+        "80",
+        "--json",
+    ])))
+    .unwrap();
+    let x = v["setup"]["x_m"].as_f64().unwrap();
+    assert!((0.5..0.65).contains(&x), "{x}");
+    assert!(v["setup"]["margin"].as_f64().unwrap() >= 0.3);
+    let refused = bin()
+        .args(["configure", "--height", "2.05", "--mass", "90"])
+        .output()
+        .unwrap();
+    assert!(!refused.status.success());
+    assert!(String::from_utf8_lossy(&refused.stderr).contains("design range"));
+}
+
+#[test]
+fn bench_reports_generated_and_baseline_ns_per_call() {
+    let v: Value =
+        serde_json::from_str(&run_ok(bin().args(["bench", "--json", "--budget-ms", "5"]))).unwrap();
+    for f in [
+        "knee_5bar/inverse_dynamics",
+        "knee_5bar/forward_dynamics",
+        "knee_5bar/foot_inverse_kinematics",
+        "knee_5bar_leg/inverse_dynamics",
+    ] {
+        let g = v[f].as_f64().unwrap();
+        let b = v[format!("baseline/{f}")].as_f64().unwrap();
+        assert!(g > 0.0 && b > g, "{f}: {g} vs {b}");
+    }
+}
