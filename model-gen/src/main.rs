@@ -55,6 +55,14 @@ enum Command {
         #[arg(long = "param", value_name = "NAME=VALUE", value_parser = parse_param)]
         params: Vec<(String, f64)>,
     },
+    /// Write the readable equations for audit: equations.md, equations.tex, mechanism.svg.
+    Report {
+        /// The spec file (TOML).
+        spec: PathBuf,
+        /// The directory to write into (created if missing; files rewritten only on change).
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+    },
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -151,6 +159,7 @@ fn main() -> ExitCode {
             output,
             params,
         } => export_mjcf(&spec, output.as_deref(), &params),
+        Command::Report { spec, out } => report(&spec, &out),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -264,6 +273,20 @@ fn print_stdout(text: &str) -> Result<(), Failure> {
         ))),
         _ => Ok(()),
     }
+}
+
+/// `report`: the audit report of a spec.
+fn report(spec: &Path, out: &Path) -> Result<(), Failure> {
+    // ReportError renders spec diagnostics and I/O problems with their own `error:` prefix.
+    let written = model_gen::report::write_report(spec, out)
+        .map_err(|e| Failure::input(e.to_string()))?;
+    if written.is_empty() {
+        println!("{}: the report is up to date", out.display());
+    }
+    for path in written {
+        println!("wrote {}", path.display());
+    }
+    Ok(())
 }
 
 fn generate(spec: &Path, output: Option<&Path>) -> Result<(), Failure> {
