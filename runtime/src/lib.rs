@@ -3,6 +3,7 @@
 pub mod bench;
 pub mod control;
 pub mod drivers;
+pub mod hardware;
 pub mod knee_joint;
 pub mod model;
 pub mod patient;
