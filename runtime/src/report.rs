@@ -357,10 +357,12 @@ pub fn write_figures<M: LegModel, D: DeviceModel>(
             x_label: "time (s)".into(),
             y_label: "torque (N m)".into(),
             series: vec![
-                series(r, "spring Q1", |x| x.tau_link[0]),
-                series(r, "spring Q2", |x| x.tau_link[1]),
+                // Motors first: their ripple (the stiff motor loop on quantised sensors) would
+                // hide the spring torques the links feel.
                 series(r, "motor Q1", |x| x.tau_motor[0]),
                 series(r, "motor Q2", |x| x.tau_motor[1]),
+                series(r, "spring Q1", |x| x.tau_link[0]),
+                series(r, "spring Q2", |x| x.tau_link[1]),
                 series(r, "knee (patient)", |x| x.knee_torque),
             ],
         },

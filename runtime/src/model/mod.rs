@@ -192,6 +192,7 @@ pub trait DeviceModel: Mechanism<DEVICE_N, 2, 2, 1> {}
 impl<T: Mechanism<DEVICE_N, 2, 2, 1>> DeviceModel for T {}
 
 /// Refuses a non-finite entry.
+#[cfg_attr(not(feature = "baseline"), allow(dead_code))]
 pub(crate) fn check_finite(values: &[f64]) -> Result<(), ModelError> {
     if values.iter().all(|v| v.is_finite()) {
         Ok(())
