@@ -18,6 +18,9 @@
 //! resort if the drivers cannot be trusted); then the host heartbeat (when due) and the SYNC
 //! that makes the drives apply the torques and sample again.
 
+// Joint-indexed arrays are walked in parallel: an index reads more plainly than zips.
+#![allow(clippy::needless_range_loop)]
+
 use super::links::{BoardedDeflection, DrivenJoint, JointBoard, LinkImu};
 use super::spring_encoder::{SpringEncoder, SpringEncoderConfig, SpringEncoderError};
 use crate::control::io::DeviceIo;

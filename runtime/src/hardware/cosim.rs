@@ -23,8 +23,9 @@
 
 use super::backend::{HardwareBackend, HardwareConfig, HardwareError, QuickStopRecord};
 use super::links::{SharedI2c, SimI2cBus};
+use super::run::{RunError, SessionPlan, plan_session};
 use super::spring_encoder::{SimSpringEncoder, SimSpringEncoderHandle};
-use crate::control::{Controller, ControllerConfig, ControllerError, Mode};
+use crate::control::{ControllerError, Mode};
 use crate::drivers::can::{BusPort, FrameFilter, MemoryBus};
 use crate::drivers::canopen::cob::{self, PdoNumber};
 use crate::drivers::canopen::emcy::codes;
@@ -35,11 +36,10 @@ use crate::drivers::sim::{
     ImuFault, MotorModel, NoDelay, SimBno055, SimEpos4, SimEpos4Config, SimEpos4Handle,
 };
 use crate::model::{DeviceModel, LegModel, ModelError, NA};
-use crate::patient::LegGeometry;
-use crate::routine::{RoutineError, Trajectory};
+use crate::routine::RoutineError;
 use crate::safety::SafetyLimits;
 use crate::safety::events::Event;
-use crate::session::{Rig, SessionError, SessionSpec, patient_knee};
+use crate::session::{Rig, SessionError, SessionSpec};
 use crate::sim::plant::{Plant, PlantError};
 use std::time::{Duration, Instant};
 
@@ -254,7 +254,16 @@ where
     let period = spec.sim.control_period_s;
     let period_d = Duration::from_secs_f64(period);
     let sea = [spec.sea; NA];
-    let limits = SafetyLimits::for_session(&spec.settings, period);
+    let SessionPlan {
+        mut controller,
+        limits,
+        ..
+    } = plan_session(model.clone(), device, spec).map_err(|e| match e {
+        RunError::Routine(e) => CoSimError::Routine(e),
+        RunError::Model(e) => CoSimError::Model(e),
+        RunError::Controller(e) => CoSimError::Controller(e),
+        other => CoSimError::Device(other.to_string()),
+    })?;
     let devices = CoSimDevices::new(
         &plant,
         spec.sim.sensors.imu_noise_rad,
@@ -277,23 +286,6 @@ where
             .map_err(|e| e.to_string())
     })?;
 
-    let p = *model.leg_parameters();
-    let leg = LegGeometry::new(p.thigh_length, p.shank_length)
-        .map_err(|e| ModelError::Backend(e.to_string()))?;
-    let trajectory = Trajectory::plan(&spec.settings, &leg)?;
-    let knee = patient_knee(&spec.settings);
-    let controller_config = spec
-        .controller
-        .unwrap_or_else(|| ControllerConfig::for_actuator(&spec.sea, period));
-    let mut controller = Controller::new(
-        model,
-        device,
-        sea,
-        controller_config,
-        limits,
-        trajectory,
-        knee.behaviour,
-    )?;
     let _ = controller.start(&mut backend.io, plant.time());
 
     let mut faults: Vec<ScheduledCoSimFault> = faults.to_vec();

@@ -9,6 +9,8 @@ pub mod backend;
 pub mod cosim;
 pub mod dry_run;
 pub mod links;
+#[cfg(feature = "linux-can")]
+pub mod linux_i2c;
 pub mod run;
 pub mod spring_encoder;
 

@@ -15,6 +15,7 @@
 
 use crate::drivers::can::{BusError, CanBus, CanFrame, MemoryBus, SimulatedNode};
 use crate::drivers::canopen::cob::{self, NodeId, PdoNumber, Service};
+use crate::drivers::canopen::heartbeat::HeartbeatProducer;
 use crate::drivers::canopen::nmt::{self, NmtCommand, NmtState, NmtTarget};
 use crate::drivers::canopen::sdo::SdoAbortCode;
 use crate::drivers::canopen::sdo_client::{SdoClient, SdoError};
@@ -36,6 +37,10 @@ pub const RESOLUTION: u16 = 0x6001;
 pub const POSITION_VALUE: u16 = 0x6004;
 /// 0x1800 TPDO1 communication parameter (sub 2: transmission type).
 pub const TPDO1_COMMUNICATION: u16 = 0x1800;
+/// 0x1017 producer heartbeat time, ms.
+pub const PRODUCER_HEARTBEAT_TIME: u16 = 0x1017;
+/// 0x1018 identity (1 vendor, 2 product, 3 revision, 4 serial).
+pub const IDENTITY: u16 = 0x1018;
 
 /// How one spring encoder is read.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -208,7 +213,7 @@ impl<B: CanBus> SpringEncoder<B> {
         self.nmt(NmtCommand::EnterPreOperational)?;
         self.identify()?;
         let resolution = u32::from_le_bytes(fixed(node, RESOLUTION, self.upload(RESOLUTION, 0)?)?);
-        if resolution < 2 || resolution > 1 << 30 {
+        if !(2..=1 << 30).contains(&resolution) {
             return Err(SpringEncoderError::Resolution { node, resolution });
         }
         self.sdo
@@ -314,6 +319,8 @@ pub struct SimSpringEncoder {
     silent: bool,
     booted: bool,
     tpdos: u64,
+    heartbeat: HeartbeatProducer,
+    now: Duration,
     outbox: Vec<CanFrame>,
 }
 
@@ -352,6 +359,17 @@ impl SimSpringEncoder {
             2,
             Entry::fixed(Access::ReadWrite, vec![0xFF]),
         );
+        od.insert(
+            PRODUCER_HEARTBEAT_TIME,
+            0,
+            Entry::fixed(Access::ReadWrite, 0u16.to_le_bytes().to_vec()),
+        );
+        od.insert(IDENTITY, 0, Entry::fixed(Access::ReadOnly, vec![4]));
+        // A made-up vendor and product: the simulated encoder claims to be no real part.
+        for (sub, v) in [(1, 0x0000_0123u32), (2, 0x0406_0020), (3, 0x0001_0000)] {
+            od.insert(IDENTITY, sub, u32e(Access::ReadOnly, v));
+        }
+        od.insert(IDENTITY, 4, u32e(Access::ReadOnly, u32::from(node.raw())));
         SimSpringEncoder {
             node,
             od,
@@ -362,6 +380,8 @@ impl SimSpringEncoder {
             silent: false,
             booted: false,
             tpdos: 0,
+            heartbeat: HeartbeatProducer::new(node, Duration::ZERO),
+            now: Duration::ZERO,
             outbox: Vec::new(),
         }
     }
@@ -398,15 +418,22 @@ impl ObjectAccess for SimSpringEncoder {
         if index == TPDO1_COMMUNICATION && self.nmt == NmtState::Operational {
             return Err(SdoAbortCode::DEVICE_STATE);
         }
-        self.od.write(index, subindex, data)
+        self.od.write(index, subindex, data)?;
+        if index == PRODUCER_HEARTBEAT_TIME {
+            let ms = self.od.u16(PRODUCER_HEARTBEAT_TIME, 0);
+            self.heartbeat
+                .set_period(Duration::from_millis(ms.into()), self.now);
+        }
+        Ok(())
     }
 }
 
 impl SimulatedNode for SimSpringEncoder {
-    fn on_frame(&mut self, frame: &CanFrame, _now: Duration, out: &mut Vec<CanFrame>) {
+    fn on_frame(&mut self, frame: &CanFrame, now: Duration, out: &mut Vec<CanFrame>) {
         if self.silent {
             return;
         }
+        self.now = now;
         let Some(id) = frame.standard_id() else {
             return;
         };
@@ -450,10 +477,14 @@ impl SimulatedNode for SimSpringEncoder {
         out.append(&mut self.outbox);
     }
 
-    fn advance_to(&mut self, _now: Duration, out: &mut Vec<CanFrame>) {
+    fn advance_to(&mut self, now: Duration, out: &mut Vec<CanFrame>) {
+        self.now = now;
         if self.silent {
             self.outbox.clear();
             return;
+        }
+        if let Some(frame) = self.heartbeat.poll(now, self.nmt) {
+            self.outbox.push(frame);
         }
         if !self.booted {
             self.booted = true;
