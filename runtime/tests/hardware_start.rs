@@ -67,8 +67,8 @@ fn the_simulators_resting_start_is_within_the_start_tolerance() {
         let rig = Rig::new(model, GeneratedDevice::new(), &spec).unwrap();
         let rest = rig.world.plant().state().qa;
         let plan = plan_session(model, GeneratedDevice::new(), &spec).unwrap();
-        for i in 0..2 {
-            let d = (rest[i] - plan.start.q[i]).abs().to_degrees();
+        for (i, (r, s)) in rest.iter().zip(plan.start.q).enumerate() {
+            let d = (r - s).abs().to_degrees();
             println!("{exercise:?} Q{}: rest {d:.2}° from the start pose", i + 1);
             assert!(d <= START_POSE_TOLERANCE_DEG, "{d}");
         }
