@@ -52,9 +52,12 @@ pub struct SimulateArgs {
     /// Reverse-on-load threshold (unexpected heel force), N.
     #[arg(long, default_value_t = 150.0)]
     pub reverse_on_load: f64,
-    /// Inject a fault: imu-freeze@T, imu-failure@T, deflection-freeze@T, encoder-freeze@T
-    /// (on the first device) or spasm@T (an extensor knee torque rising to 25 N·m over 1 s,
-    /// 3 s long), T in s.
+    /// Inject a fault KIND@T (T in s): imu-dropout (IMU of L3 stops, reads time out),
+    /// encoder-glitch (Q1's motor encoder 5000 counts off for 3 readings), motor-fault (drive
+    /// Q1 to its fault state), can-timeout (the CAN link to both drives goes silent), spasm (an
+    /// extensor knee torque of 35 N·m within 0.2 s, 1.5 s long: a protective stop on the
+    /// knee's speed; held with the knee flexed ≳ 65°), spasm-mild (25 N·m over 1 s: the routine only reverses), imu-freeze, imu-failure,
+    /// deflection-freeze, encoder-freeze (on the first device).
     #[arg(long = "fault")]
     pub faults: Vec<String>,
     /// Stop the simulation after this many seconds whatever happens.
@@ -78,19 +81,21 @@ fn parse_fault(s: &str) -> Result<ScheduledFault, CliError> {
         .filter(|t: &f64| t.is_finite() && *t >= 0.0)
         .ok_or_else(|| CliError::Usage(format!("--fault {s:?}: {at:?} is not a time in s")))?;
     let fault = match kind {
+        "imu-dropout" => FaultKind::ImuDropout { imu: 0 },
+        "encoder-glitch" => FaultKind::ENCODER_GLITCH,
+        "motor-fault" => FaultKind::MotorFault { joint: 0 },
+        "can-timeout" => FaultKind::CanTimeout,
+        "spasm" => FaultKind::STRONG_SPASM,
+        "spasm-mild" => FaultKind::MILD_SPASM,
         "imu-freeze" => FaultKind::ImuFreeze { imu: 0 },
         "imu-failure" => FaultKind::ImuFailure { imu: 0 },
         "deflection-freeze" => FaultKind::DeflectionFreeze { joint: 0 },
         "encoder-freeze" => FaultKind::EncoderFreeze { joint: 0 },
-        "spasm" => FaultKind::Spasm {
-            knee_torque: -25.0,
-            rise_s: 1.0,
-            duration_s: 3.0,
-        },
         other => {
             return Err(CliError::Usage(format!(
-                "--fault {s:?}: unknown fault {other:?} (imu-freeze, imu-failure, \
-                 deflection-freeze, encoder-freeze, spasm)"
+                "--fault {s:?}: unknown fault {other:?} (imu-dropout, encoder-glitch, \
+                 motor-fault, can-timeout, spasm, spasm-mild, imu-freeze, imu-failure, \
+                 deflection-freeze, encoder-freeze)"
             )));
         }
     };

@@ -277,6 +277,10 @@ pub struct Controller<M: LegModel, D: DeviceModel> {
     last_motor_torque: [f64; NA],
     last_deflection: [f64; NA],
     last_imu_counter: [Option<u64>; NA],
+    /// The last plausible motor encoder reading (position, velocity) and how many readings
+    /// in a row have been rejected since.
+    last_theta: [Option<(f64, f64)>; NA],
+    rejected_theta: [u32; NA],
     stiffness: [f64; NA],
     heel_force_started: bool,
     feedback: [f64; NA],
@@ -356,6 +360,8 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
             last_motor_torque: [0.0; NA],
             last_deflection: [0.0; NA],
             last_imu_counter: [None; NA],
+            last_theta: [None; NA],
+            rejected_theta: [0; NA],
             stiffness: [sea[0].stiffness, sea[1].stiffness],
             heel_force_started: false,
             feedback: [0.0; NA],
@@ -516,6 +522,14 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
             EventKind::DriveQuickStop,
             format!("{cause}: drive-side quick stop on both drives{detail}"),
         );
+        // The same latched stop, the drives doing the stopping.
+        if !self.mode.latched() {
+            self.events.record(
+                t,
+                EventKind::ProtectiveStop,
+                format!("{cause} — drive-side quick stop (motor brakes hold the leg)"),
+            );
+        }
         self.mode = Mode::DriveStopped;
     }
 
@@ -592,8 +606,54 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
         for i in 0..NA {
             match io.actuators[i].read() {
                 Ok(s) => {
-                    readings.theta[i] = s.position;
-                    theta_dot[i] = s.velocity;
+                    // A motor encoder cannot move farther in one cycle than the drive can
+                    // turn: a larger jump is a glitch, rejected (the last plausible reading
+                    // stands in) and a protective stop; rejected for longer than the encoder
+                    // timeout, the encoder is lost and the drives quick-stop.
+                    let step = self.supervisor.limits().max_encoder_step_rad;
+                    let (position, velocity) = match self.last_theta[i] {
+                        Some((last, v))
+                            if !s.position.is_finite() || (s.position - last).abs() > step =>
+                        {
+                            self.rejected_theta[i] += 1;
+                            violations.push(Violation {
+                                kind: EventKind::Plausibility,
+                                cause: format!(
+                                    "motor encoder Q{}: jumped {:.2}° in one cycle (at most \
+                                     {:.2}° plausible); reading rejected",
+                                    i + 1,
+                                    (s.position - last).to_degrees(),
+                                    step.to_degrees()
+                                ),
+                            });
+                            (last, v)
+                        }
+                        last => {
+                            self.rejected_theta[i] = 0;
+                            let v = match last {
+                                Some((_, v))
+                                    if !s.velocity.is_finite()
+                                        || s.velocity.abs() > step / period =>
+                                {
+                                    v
+                                }
+                                _ => s.velocity,
+                            };
+                            self.last_theta[i] = Some((s.position, v));
+                            (s.position, v)
+                        }
+                    };
+                    readings.theta[i] = position;
+                    theta_dot[i] = velocity;
+                    let lost = f64::from(self.rejected_theta[i]) * period
+                        > self.supervisor.limits().encoder_timeout_s;
+                    if lost {
+                        self.drive_stop(
+                            io,
+                            t,
+                            format!("motor encoder Q{}: implausible for too long", i + 1),
+                        );
+                    }
                     if let Some(v) = self.watchdogs.actuators[i].observe(s.stamp.counter, t) {
                         // Without the motor angle neither the link angle nor the motor loop
                         // can be trusted: the drives hold on their own (quick stop).

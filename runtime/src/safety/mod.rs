@@ -61,6 +61,8 @@ pub struct SafetyLimits {
     pub imu_timeout_s: f64,
     /// Longest time without a new encoder sample, s.
     pub encoder_timeout_s: f64,
+    /// Largest plausible motor encoder change in one control cycle, rad.
+    pub max_encoder_step_rad: f64,
     /// Longest gap between control cycles, s.
     pub deadline_s: f64,
     /// Deceleration of the protective stop, rad/s².
@@ -100,6 +102,8 @@ impl SafetyLimits {
             persistence_cycles: 20,
             imu_timeout_s: 0.05,
             encoder_timeout_s: 0.005,
+            // 10× the largest joint speed allowed: well beyond what the drive can turn.
+            max_encoder_step_rad: 10.0 * 1.0 * period_s,
             deadline_s: 3.0 * period_s,
             stop_deceleration: 0.5,
         }

@@ -8,7 +8,12 @@
 //! - IMUs on L3 and L4 reporting Q3 and Q4 (relative to L1, L2): a new sample every 10 ms
 //!   (BNO055 fusion rate), 10 ms old, with 0.2° of Gaussian noise;
 //! - drives: torque commands clamped to the drive limit, applied from the next plant step;
-//!   disabled or quick-stopped drives apply no torque.
+//!   a quick-stopped or faulted drive applies no motor torque and engages the motor's fail-safe
+//!   holding brake instead ([`SimBus::braking`]; the world applies it to the plant), so the
+//!   springs keep carrying the leg against a locked motor; a disabled drive applies nothing;
+//! - the CAN link: when it goes silent (fault injection) every read, command and quick-stop
+//!   request times out; each drive keeps its last torque until its own RPDO timeout
+//!   ([`SensorConfig::drive_link_timeout_s`]) and then quick-stops on its own, as an EPOS4 does.
 //!
 //! All devices share one [`SimBus`] (single-threaded, `Rc<RefCell<…>>`), which the simulation
 //! world updates after every control period; fault injection freezes or fails a device there.
@@ -43,6 +48,10 @@ pub struct SensorConfig {
     pub imu_period_s: f64,
     /// The drives' torque limit (gearbox output), N·m.
     pub drive_torque_limit: f64,
+    /// The holding brake's slip torque (gearbox output), N·m.
+    pub brake_torque_limit: f64,
+    /// How long a drive keeps its last command without hearing from the master, s.
+    pub drive_link_timeout_s: f64,
     pub seed: u64,
 }
 
@@ -55,6 +64,8 @@ impl Default for SensorConfig {
             imu_latency_s: 0.010,
             imu_period_s: 0.010,
             drive_torque_limit: 120.0,
+            brake_torque_limit: 150.0,
+            drive_link_timeout_s: 0.010,
             seed: 0x5EED_2024,
         }
     }
@@ -71,6 +82,10 @@ pub enum SimDeviceError {
     Failed { device: String },
     #[error("{device} has no sample yet")]
     NoSample { device: String },
+    #[error("{device}: no response (timed out)")]
+    Timeout { device: String },
+    #[error("drive {joint} is in its fault state (power stage off)")]
+    DriveFault { joint: usize },
 }
 
 #[derive(Debug, Clone, Default)]
@@ -82,6 +97,8 @@ struct ImuChannel {
     counter: u64,
     frozen: bool,
     failed: bool,
+    /// Dropped out: no new samples and every read times out.
+    dropped: bool,
 }
 
 impl ImuChannel {
@@ -112,11 +129,40 @@ struct BusState {
     deflection: [f64; NA],
     deflection_frozen: [bool; NA],
     encoder_frozen: [bool; NA],
+    /// An encoder glitch under way: (offset in counts, readings left).
+    encoder_glitch: [(f64, u32); NA],
+    /// The drive is in its fault state.
+    faulted: [bool; NA],
+    /// Since when the CAN link has been silent, s.
+    link_silent_since: Option<f64>,
     commands: [f64; NA],
     enabled: [bool; NA],
     quick_stopped: [bool; NA],
     imu: [ImuChannel; NA],
     started: bool,
+}
+
+impl BusState {
+    fn applied(&self, i: usize) -> f64 {
+        if self.enabled[i] && !self.quick_stopped[i] && !self.faulted[i] {
+            self.commands[i]
+        } else {
+            0.0
+        }
+    }
+
+    /// The error of a drive that cannot be reached or is faulted.
+    fn unreachable(&self, joint: usize) -> Option<SimDeviceError> {
+        if self.link_silent_since.is_some() {
+            Some(SimDeviceError::Timeout {
+                device: format!("drive {joint} (CAN)"),
+            })
+        } else if self.faulted[joint] {
+            Some(SimDeviceError::DriveFault { joint })
+        } else {
+            None
+        }
+    }
 }
 
 /// The shared state of all simulated devices.
@@ -150,6 +196,9 @@ impl SimBus {
                 deflection: [0.0; NA],
                 deflection_frozen: [false; NA],
                 encoder_frozen: [false; NA],
+                encoder_glitch: [(0.0, 0); NA],
+                faulted: [false; NA],
+                link_silent_since: None,
                 commands: [0.0; NA],
                 enabled: [false; NA],
                 quick_stopped: [false; NA],
@@ -169,7 +218,12 @@ impl SimBus {
             if b.encoder_frozen[i] {
                 continue;
             }
-            let p = quantise(theta[i], config.motor_counts_per_turn);
+            let mut p = quantise(theta[i], config.motor_counts_per_turn);
+            let (offset, left) = b.encoder_glitch[i];
+            if left > 0 {
+                p += offset * std::f64::consts::TAU / config.motor_counts_per_turn;
+                b.encoder_glitch[i].1 = left - 1;
+            }
             b.velocity[i] = if b.started && dt > 0.0 {
                 (p - b.position[i]) / dt
             } else {
@@ -199,7 +253,7 @@ impl SimBus {
                 let noise = b.noise.normal() * config.imu_noise_rad;
                 let channel = &mut b.imu[i];
                 channel.next_sample_t = due + config.imu_period_s;
-                if channel.frozen || channel.failed {
+                if channel.frozen || channel.failed || channel.dropped {
                     continue;
                 }
                 if let Some(angle) = seen {
@@ -211,21 +265,66 @@ impl SimBus {
                 }
             }
         }
+        // The drives' own RPDO timeout: without the master, each quick-stops by itself.
+        if let Some(since) = b.link_silent_since
+            && t - since >= config.drive_link_timeout_s - 1e-12
+        {
+            for i in 0..NA {
+                if b.enabled[i] {
+                    b.quick_stopped[i] = true;
+                }
+            }
+        }
         b.t = t;
         b.cycle += 1;
         b.started = true;
     }
 
-    /// The torques the drives apply now (0 when disabled or quick-stopped).
+    /// The torques the drives apply now (0 when disabled, quick-stopped or faulted).
     pub fn applied_torques(&self) -> [f64; NA] {
         let b = self.inner.borrow();
-        std::array::from_fn(|i| {
-            if b.enabled[i] && !b.quick_stopped[i] {
-                b.commands[i]
-            } else {
-                0.0
-            }
-        })
+        std::array::from_fn(|i| b.applied(i))
+    }
+
+    /// Whether the holding brake of `joint`'s motor is engaged (quick-stopped or faulted).
+    pub fn braking(&self, joint: usize) -> bool {
+        let b = self.inner.borrow();
+        joint < NA && (b.quick_stopped[joint] || b.faulted[joint])
+    }
+
+    /// The brake's slip torque, N·m.
+    pub fn brake_torque_limit(&self) -> f64 {
+        self.inner.borrow().config.brake_torque_limit
+    }
+
+    /// Fault injection: the motor encoder of `joint` reads `counts` counts off for the next
+    /// `readings` readings (an implausible jump and back).
+    pub fn glitch_encoder(&self, joint: usize, counts: f64, readings: u32) {
+        if let Some(g) = self.inner.borrow_mut().encoder_glitch.get_mut(joint) {
+            *g = (counts, readings);
+        }
+    }
+
+    /// Fault injection: drive `joint` goes to its fault state (no torque, reads report it).
+    pub fn fault_drive(&self, joint: usize) {
+        if let Some(f) = self.inner.borrow_mut().faulted.get_mut(joint) {
+            *f = true;
+        }
+    }
+
+    /// Fault injection: the CAN link to both drives goes silent from now on.
+    pub fn silence_link(&self) {
+        let mut b = self.inner.borrow_mut();
+        if b.link_silent_since.is_none() {
+            b.link_silent_since = Some(b.t);
+        }
+    }
+
+    /// Fault injection: IMU `index` drops out (no new samples, reads time out).
+    pub fn drop_imu(&self, index: usize) {
+        if let Some(c) = self.inner.borrow_mut().imu.get_mut(index) {
+            c.dropped = true;
+        }
     }
 
     /// Whether drive `joint` was quick-stopped.
@@ -304,14 +403,13 @@ impl Actuator for SimActuator {
     fn read(&mut self) -> Result<ActuatorState, SimDeviceError> {
         let b = self.bus.inner.borrow();
         let j = self.joint.min(NA - 1);
+        if let Some(e) = b.unreachable(j) {
+            return Err(e);
+        }
         if !b.encoder_frozen[j] {
             self.stamp = b.cycle;
         }
-        let applied = if b.enabled[j] && !b.quick_stopped[j] {
-            b.commands[j]
-        } else {
-            0.0
-        };
+        let applied = b.applied(j);
         Ok(ActuatorState {
             position: b.position[j],
             velocity: b.velocity[j],
@@ -329,6 +427,9 @@ impl Actuator for SimActuator {
             });
         }
         let mut b = self.bus.inner.borrow_mut();
+        if let Some(e) = b.unreachable(joint) {
+            return Err(e);
+        }
         if !b.enabled[joint] || b.quick_stopped[joint] {
             return Err(SimDeviceError::NotEnabled { joint });
         }
@@ -340,6 +441,9 @@ impl Actuator for SimActuator {
     fn enable(&mut self) -> Result<(), SimDeviceError> {
         let joint = self.joint.min(NA - 1);
         let mut b = self.bus.inner.borrow_mut();
+        if let Some(e) = b.unreachable(joint) {
+            return Err(e);
+        }
         b.enabled[joint] = true;
         b.quick_stopped[joint] = false;
         b.commands[joint] = 0.0;
@@ -349,6 +453,10 @@ impl Actuator for SimActuator {
     fn quick_stop(&mut self) -> Result<(), SimDeviceError> {
         let joint = self.joint.min(NA - 1);
         let mut b = self.bus.inner.borrow_mut();
+        // A silent node cannot be told; a faulted drive is already in its fault reaction.
+        if let Some(e) = b.unreachable(joint) {
+            return Err(e);
+        }
         b.quick_stopped[joint] = true;
         b.commands[joint] = 0.0;
         Ok(())
@@ -403,6 +511,9 @@ impl LinkAngleSensor for SimImu {
         let device = format!("IMU of L{}", self.index + 3);
         if channel.failed {
             return Err(SimDeviceError::Failed { device });
+        }
+        if channel.dropped {
+            return Err(SimDeviceError::Timeout { device });
         }
         channel.sample.ok_or(SimDeviceError::NoSample { device })
     }

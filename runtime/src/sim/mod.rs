@@ -1,6 +1,8 @@
 //! The simulator, the default backend: the plant ([`plant`]) stepped at the plant rate, the
 //! simulated drives and sensors ([`devices`]) updated after every control period, and fault
-//! injection on a schedule. [`World::io`] hands the control loop its devices through the
+//! injection on a schedule. A quick-stopped or faulted drive's motor is held by its holding
+//! brake, modelled here on the true motor state as a stiff, critically damped lock at the
+//! angle where it engaged, slipping beyond the brake's torque ([`BRAKE_STIFFNESS`]). [`World::io`] hands the control loop its devices through the
 //! driver traits, exactly as the hardware backends would.
 
 pub mod devices;
@@ -26,6 +28,18 @@ pub enum FaultKind {
     DeflectionFreeze { joint: usize },
     /// The motor encoder of joint 0 or 1 stops.
     EncoderFreeze { joint: usize },
+    /// IMU 0 or 1 drops out: no new samples, every read times out.
+    ImuDropout { imu: usize },
+    /// The motor encoder of joint 0 or 1 reads `counts` counts off for `readings` readings.
+    EncoderGlitch {
+        joint: usize,
+        counts: f64,
+        readings: u32,
+    },
+    /// Drive 0 or 1 goes to its fault state: no torque, reads and commands report the fault.
+    MotorFault { joint: usize },
+    /// The CAN link to both drives goes silent: reads, commands and quick stops time out.
+    CanTimeout,
     /// The patient's knee pushes with an extra torque for a while (a spasm): it rises smoothly
     /// to `knee_torque` over `rise_s`, holds, and falls as smoothly by `duration_s`.
     Spasm {
@@ -35,11 +49,43 @@ pub enum FaultKind {
     },
 }
 
+impl FaultKind {
+    /// Q1's motor encoder 5000 counts off (≈ 1.1° at the gearbox output, twice the plausible
+    /// step of one cycle) for 3 readings, then true again.
+    pub const ENCODER_GLITCH: FaultKind = FaultKind::EncoderGlitch {
+        joint: 0,
+        counts: 5000.0,
+        readings: 3,
+    };
+    /// An extensor spasm strong and fast enough that the knee is pushed towards extension
+    /// faster than the patient speed limit allows before the reverse on load could act: a
+    /// protective stop, then the leg held against the rest of the spasm. 35 N·m within 0.2 s,
+    /// 1.5 s long; held from a knee of ≈ 65° on (default patient; at ≈ 55° the drives'
+    /// 120 N·m no longer suffice against it through the leg's arch and the knee is forced
+    /// towards extension despite the stop).
+    pub const STRONG_SPASM: FaultKind = FaultKind::Spasm {
+        knee_torque: -35.0,
+        rise_s: 0.2,
+        duration_s: 1.5,
+    };
+    /// A mild extensor spasm the reverse on load relieves (no stop).
+    pub const MILD_SPASM: FaultKind = FaultKind::Spasm {
+        knee_torque: -25.0,
+        rise_s: 1.0,
+        duration_s: 3.0,
+    };
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct ScheduledFault {
     pub at_s: f64,
     pub fault: FaultKind,
 }
+
+/// The holding brake's lock stiffness at the gearbox output, N·m/rad (25× the spring's).
+pub const BRAKE_STIFFNESS: f64 = 2.0e4;
+/// The brake lock's damping, N·m·s/rad (about critical with the 5.5 kg·m² reflected rotor).
+pub const BRAKE_DAMPING: f64 = 660.0;
 
 /// Rates of the simulation.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -68,6 +114,8 @@ pub struct World<M: LegModel> {
     faults: Vec<ScheduledFault>,
     /// (start, rise, duration, peak torque) of the spasm under way.
     spasm: Option<(f64, f64, f64, f64)>,
+    /// The motor angle each engaged brake holds, rad.
+    brake_lock: [Option<f64>; NA],
 }
 
 impl<M: LegModel> World<M> {
@@ -80,6 +128,7 @@ impl<M: LegModel> World<M> {
             config,
             faults,
             spasm: None,
+            brake_lock: [None; NA],
         };
         world.publish();
         world
@@ -120,10 +169,11 @@ impl<M: LegModel> World<M> {
     /// Advances one control period: the drives' torques held, the plant stepped, faults due
     /// applied, the sensors updated.
     pub fn advance(&mut self) -> Result<(), PlantError> {
-        let torque: [f64; NA] = self.bus.applied_torques();
-        self.plant.set_motor_torque(torque)?;
+        let commanded: [f64; NA] = self.bus.applied_torques();
         let dt = self.config.control_period_s / self.config.substeps.max(1) as f64;
         for _ in 0..self.config.substeps.max(1) {
+            let torque = self.motor_torque(commanded);
+            self.plant.set_motor_torque(torque)?;
             if let Some((start, rise, duration, peak)) = self.spasm {
                 let t = self.plant.time() - start;
                 let rise = rise.clamp(1e-3, 0.5 * duration);
@@ -154,6 +204,18 @@ impl<M: LegModel> World<M> {
                 FaultKind::ImuFailure { imu } => self.bus.fail_imu(imu),
                 FaultKind::DeflectionFreeze { joint } => self.bus.freeze_deflection(joint),
                 FaultKind::EncoderFreeze { joint } => self.bus.freeze_encoder(joint),
+                FaultKind::ImuDropout { imu } => self.bus.drop_imu(imu),
+                FaultKind::EncoderGlitch {
+                    joint,
+                    counts,
+                    readings,
+                } => {
+                    if counts.is_finite() {
+                        self.bus.glitch_encoder(joint, counts, readings);
+                    }
+                }
+                FaultKind::MotorFault { joint } => self.bus.fault_drive(joint),
+                FaultKind::CanTimeout => self.bus.silence_link(),
                 FaultKind::Spasm {
                     knee_torque,
                     rise_s,
@@ -171,6 +233,26 @@ impl<M: LegModel> World<M> {
         }
         self.publish();
         Ok(())
+    }
+
+    /// The motor torques for the next plant step: the drives' where they act, the brakes'
+    /// where they are engaged (locking the motor where it was when the brake engaged).
+    fn motor_torque(&mut self, commanded: [f64; NA]) -> [f64; NA] {
+        let x = *self.plant.state();
+        let limit = self.bus.brake_torque_limit();
+        std::array::from_fn(|i| {
+            if !self.bus.braking(i) {
+                self.brake_lock[i] = None;
+                return commanded[i];
+            }
+            let lock = *self.brake_lock[i].get_or_insert(x.theta[i]);
+            let torque = -BRAKE_STIFFNESS * (x.theta[i] - lock) - BRAKE_DAMPING * x.theta_dot[i];
+            if torque.is_finite() {
+                torque.clamp(-limit, limit)
+            } else {
+                0.0
+            }
+        })
     }
 
     pub fn sample(&self) -> Result<PlantSample, PlantError> {
