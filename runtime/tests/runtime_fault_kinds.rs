@@ -12,6 +12,15 @@
 //! IMU watchdog, less the age of the last sample), encoder-glitch 0 ms (the same cycle: the jump
 //! exceeds the plausible step), motor-fault and can-timeout 0 ms (the first failed read), spasm
 //! 95 ms (35 N·m within 0.2 s at a knee of 66°: the knee's speed crosses 20°/s).
+//!
+//! Limits found, not asserted here: with the motors on their brakes the springs alone hold the
+//! leg from a knee of ≈ 26° on (faults at 8–12 s of this routine); at ≤ 24° (the start pose at
+//! 20°) the leg's negative gravity stiffness near extension beats the locked springs and the
+//! knee is forced to extension within ≈ 0.5 s (the plant model then fails). The spasm's stop
+//! cause names what the supervisor measures (the knee's speed): it cannot tell a spasm from
+//! other unexpected knee motion. At a knee of ≈ 55° the drives' 120 N·m cannot resist the
+//! 35 N·m spasm through the leg's arch either: the stop latches but the knee is forced towards
+//! extension.
 
 use std::process::Command;
 
@@ -20,8 +29,9 @@ use runtime::model::generated::{GeneratedDevice, GeneratedLeg};
 use runtime::patient::PatientSpec;
 use runtime::routine::TherapySettings;
 use runtime::safety::events::{Event, EventKind};
-use runtime::session::{Record, SessionRun, SessionSpec, run_session};
+use runtime::session::{Record, Rig, SessionRun, SessionSpec, run_session};
 use runtime::setup::{SetupTargets, place_patient};
+use runtime::sim::devices::SensorConfig;
 use runtime::sim::{FaultKind, ScheduledFault};
 
 fn model() -> GeneratedLeg {
@@ -387,4 +397,63 @@ fn unknown_fault_kinds_are_refused_with_the_list() {
         err.contains("brownout") && err.contains("can-timeout"),
         "{err}"
     );
+}
+
+/// A rig stepped to `at_s` with `fault` scheduled there.
+fn rig_at(fault: FaultKind, at_s: f64) -> Rig<GeneratedLeg, GeneratedDevice> {
+    let mut s = SessionSpec::new(short_heel_slide());
+    s.faults = vec![ScheduledFault { at_s, fault }];
+    let mut rig = Rig::new(model(), GeneratedDevice::new(), &s).unwrap();
+    while rig.world.time() < at_s - 1e-9 {
+        rig.step().unwrap();
+    }
+    rig
+}
+
+#[test]
+fn on_a_can_timeout_each_drive_keeps_its_last_torque_until_its_own_timeout_then_brakes() {
+    let at = MID_SLIDE_S;
+    let mut rig = rig_at(FaultKind::CanTimeout, at);
+    let before = rig.world.bus().applied_torques();
+    assert!(before.iter().all(|v| v.abs() > 1.0), "{before:?}");
+    let timeout = SensorConfig::default().drive_link_timeout_s;
+    let mut braked_at = None;
+    for _ in 0..50 {
+        let report = rig.step().unwrap();
+        let t = rig.world.time();
+        assert!(
+            report.motor_torque.is_none(),
+            "nothing is commanded after the loss"
+        );
+        let bus = rig.world.bus();
+        match braked_at {
+            None if bus.braking(0) && bus.braking(1) => braked_at = Some(t),
+            None => assert_eq!(bus.applied_torques(), before, "at {t}"),
+            Some(_) => assert_eq!(bus.applied_torques(), [0.0; 2]),
+        }
+    }
+    let braked_at = braked_at.expect("the drives quick-stopped on their own");
+    assert!(
+        (braked_at - at - timeout).abs() < 1.5e-3,
+        "braked {} ms after the loss",
+        (braked_at - at) * 1e3
+    );
+    assert_eq!(rig.controller.mode(), Mode::DriveStopped);
+}
+
+#[test]
+fn on_a_motor_fault_the_faulted_drive_drops_its_torque_and_the_other_quick_stops() {
+    let mut rig = rig_at(FaultKind::MotorFault { joint: 0 }, MID_SLIDE_S);
+    rig.step().unwrap();
+    let bus = rig.world.bus();
+    assert_eq!(bus.applied_torques(), [0.0; 2]);
+    // The faulted drive refused the quick stop (it is in its fault reaction); the healthy one
+    // quick-stopped; both motors are on their brakes.
+    assert!(!bus.quick_stopped(0) && bus.quick_stopped(1));
+    assert!(bus.braking(0) && bus.braking(1));
+    assert_eq!(rig.controller.mode(), Mode::DriveStopped);
+    let events = rig.controller.events().events();
+    let qs = first(events, EventKind::DriveQuickStop).unwrap();
+    assert!(qs.cause.contains("quick stop failed on Q1"), "{}", qs.cause);
+    assert!(!qs.cause.contains("Q2:"), "{}", qs.cause);
 }

@@ -1,5 +1,6 @@
 //! Faults: a frozen or failing IMU, a late control cycle and a lost motor encoder each end the
-//! session in a latched stop, recorded with its cause; a protective stop decelerates smoothly and
+//! session in a latched stop (the fault kinds of `simulate --fault` are in
+//! `runtime_fault_kinds.rs`), recorded with its cause; a protective stop decelerates smoothly and
 //! then holds the leg where it stopped (the springs keep carrying it: never zero torque); the
 //! stop cannot be undone by starting again; a spasm makes the routine reverse to the extension
 //! end instead.
@@ -143,7 +144,12 @@ fn a_failing_imu_and_a_lost_motor_encoder_are_caught_by_their_watchdogs() {
     }
     let timeout = first(&run.events, EventKind::SensorTimeout).unwrap();
     assert!(timeout > 2.0 && timeout < 2.01, "{timeout}");
-    assert!(first(&run.events, EventKind::DriveQuickStop).is_some());
+    let quick_stop = first(&run.events, EventKind::DriveQuickStop).expect("drive quick stop");
+    // Recorded as the session's protective stop too, at the same instant.
+    assert_eq!(
+        first(&run.events, EventKind::ProtectiveStop),
+        Some(quick_stop)
+    );
     assert_eq!(run.final_mode, Mode::DriveStopped);
 }
 
