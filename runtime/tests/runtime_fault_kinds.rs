@@ -11,7 +11,9 @@
 //! Measured stop latencies (fault → `protective_stop`, 1 kHz loop): imu-dropout 40 ms (the 50 ms
 //! IMU watchdog, less the age of the last sample), encoder-glitch 0 ms (the same cycle: the jump
 //! exceeds the plausible step), motor-fault and can-timeout 0 ms (the first failed read), spasm
-//! 95 ms (35 N·m within 0.2 s at a knee of 66°: the knee's speed crosses 20°/s).
+//! 95 / 103 / 113 ms (35 N·m within 0.2 s at a knee of 66° / 76° / 87°: the knee's speed
+//! crosses 20°/s). An encoder that stays implausible is given up after the 5 ms encoder timeout
+//! (drive quick stop).
 //!
 //! Limits found, not asserted here: with the motors on their brakes the springs alone hold the
 //! leg from a knee of ≈ 26° on (faults at 8–12 s of this routine); at ≤ 24° (the start pose at
@@ -308,6 +310,17 @@ fn a_strong_spasm_ends_in_a_protective_stop_not_only_a_reversal() {
     let r = run(FaultKind::STRONG_SPASM, 20.0);
     assert!(r.records.last().unwrap().t > 22.5);
     assert!(first(&r.events, EventKind::ReverseOnLoad).is_none());
+    // Further into the flexion (knee ≈ 76° and 87°) the same spasm stops and is held too.
+    for at in [23.0, 28.0] {
+        check(
+            &format!("spasm@{at}"),
+            FaultKind::STRONG_SPASM,
+            at,
+            &["knee speed"],
+            0.15,
+            Held::ByController,
+        );
+    }
 }
 
 fn knee_rehab() -> Command {
@@ -456,4 +469,31 @@ fn on_a_motor_fault_the_faulted_drive_drops_its_torque_and_the_other_quick_stops
     let qs = first(events, EventKind::DriveQuickStop).unwrap();
     assert!(qs.cause.contains("quick stop failed on Q1"), "{}", qs.cause);
     assert!(!qs.cause.contains("Q2:"), "{}", qs.cause);
+}
+
+#[test]
+fn an_encoder_that_stays_implausible_is_lost_and_the_drives_quick_stop() {
+    // 5000 counts off for good: every reading is rejected; after the 5 ms encoder timeout the
+    // loop no longer trusts the motor angle and the drives quick-stop (brakes hold).
+    let r = run(
+        FaultKind::EncoderGlitch {
+            joint: 0,
+            counts: 5000.0,
+            readings: u32::MAX,
+        },
+        MID_SLIDE_S,
+    );
+    let stop = first(&r.events, EventKind::ProtectiveStop).unwrap();
+    assert!(stop.cause.contains("motor encoder Q1"), "{}", stop.cause);
+    let qs = first(&r.events, EventKind::DriveQuickStop).expect("drive quick stop");
+    assert!(
+        qs.cause.contains("implausible for too long"),
+        "{}",
+        qs.cause
+    );
+    let lost_after = qs.t - MID_SLIDE_S;
+    assert!((0.005..0.0075).contains(&lost_after), "{lost_after}");
+    assert_eq!(r.final_mode, Mode::DriveStopped);
+    assert!(r.plant_failure.is_none());
+    assert_eq!(r.stats.limit_crossings, 0);
 }
