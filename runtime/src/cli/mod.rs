@@ -4,6 +4,7 @@
 mod bench;
 mod configure;
 mod model;
+mod run;
 mod simulate;
 
 use std::path::PathBuf;
@@ -31,6 +32,9 @@ pub enum Command {
     Configure(configure::ConfigureArgs),
     /// ns per call of the generated functions and of the numeric-Lagrangian baseline.
     Bench(bench::BenchArgs),
+    /// Run the same session as `simulate` on the hardware (EPOS4 drives over SocketCAN, BNO055
+    /// IMUs over Linux I²C; needs the `linux-can` feature), or only check it with --dry-run.
+    Run(run::RunArgs),
     /// The demonstration session (also what runs without a command).
     Demo {
         /// Where to write the outputs.
@@ -104,6 +108,8 @@ pub enum CliError {
     Json(#[from] serde_json::Error),
     #[error("{0}")]
     Usage(String),
+    #[error("hardware: {0}")]
+    Hardware(#[from] runtime::hardware::run::RunError),
 }
 
 /// A pair "a,b" of numbers (negative values allowed: `--qd -0.3,0.5` or `--qd=-0.3,0.5`).
@@ -133,6 +139,7 @@ pub fn run(args: Args) -> Result<(), CliError> {
         Some(Command::Model(a)) => model::run(&a),
         Some(Command::Configure(a)) => configure::run(&a),
         Some(Command::Bench(a)) => bench::run(&a),
+        Some(Command::Run(a)) => run::run(&a),
         Some(Command::Demo { out }) => simulate::demo(&out),
         None => simulate::demo(&PathBuf::from("out")),
     }

@@ -102,7 +102,7 @@ fn parse_fault(s: &str) -> Result<ScheduledFault, CliError> {
     Ok(ScheduledFault { at_s, fault })
 }
 
-fn settings(a: &SimulateArgs) -> TherapySettings {
+pub(super) fn settings(a: &SimulateArgs) -> TherapySettings {
     let base = match a.routine {
         RoutineArg::LegRaise => TherapySettings {
             slr_knee_flexion_deg: a.knee_hold,
@@ -125,7 +125,7 @@ fn settings(a: &SimulateArgs) -> TherapySettings {
 }
 
 /// The set-up targets: this routine's range, the other routine's defaults.
-fn targets(a: &SimulateArgs) -> SetupTargets {
+pub(super) fn targets(a: &SimulateArgs) -> SetupTargets {
     let mut t = SetupTargets::default();
     match a.routine {
         RoutineArg::LegRaise => {
