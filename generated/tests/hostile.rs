@@ -91,9 +91,8 @@ fn knee_forward_kinematics_over_a_dense_grid() {
     }
     // Non-finite inputs are refused; huge finite ones give finite results or an error.
     fn check<const K: usize, E>(s: f64, r: Result<[f64; K], E>) {
-        match r {
-            Ok(v) => assert!(s.is_finite() && v.iter().all(|x| x.is_finite())),
-            Err(_) => {}
+        if let Ok(v) = r {
+            assert!(s.is_finite() && v.iter().all(|x| x.is_finite()));
         }
     }
     for &s in &SPECIALS {

@@ -278,8 +278,8 @@ fn print_stdout(text: &str) -> Result<(), Failure> {
 /// `report`: the audit report of a spec.
 fn report(spec: &Path, out: &Path) -> Result<(), Failure> {
     // ReportError renders spec diagnostics and I/O problems with their own `error:` prefix.
-    let written = model_gen::report::write_report(spec, out)
-        .map_err(|e| Failure::input(e.to_string()))?;
+    let written =
+        model_gen::report::write_report(spec, out).map_err(|e| Failure::input(e.to_string()))?;
     if written.is_empty() {
         println!("{}: the report is up to date", out.display());
     }

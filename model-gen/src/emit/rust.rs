@@ -583,7 +583,7 @@ impl<'m> Emitter<'m> {
             "gravity_vector",
             "Gravity vector G(q) = ∂V/∂q in tree coordinates.",
             false,
-            &[dynamics.gravity.clone()],
+            std::slice::from_ref(&dynamics.gravity),
             Shape::Vector,
         );
         out.push_str(&text);
@@ -608,7 +608,7 @@ impl<'m> Emitter<'m> {
             "closure_residual",
             "Loop-closure residual Φ(q) = p_a − p_b of each cut joint, stacked (m).",
             false,
-            &[closures.residual.clone()],
+            std::slice::from_ref(&closures.residual),
             Shape::Vector,
         );
         out.push_str(&text);
@@ -624,7 +624,7 @@ impl<'m> Emitter<'m> {
             "closure_bias",
             "Constraint bias Φ̇_q q̇, so that Φ_q q̈ + Φ̇_q q̇ = 0 on the manifold.",
             true,
-            &[closures.bias.clone()],
+            std::slice::from_ref(&closures.bias),
             Shape::Vector,
         );
         out.push_str(&text);
@@ -976,7 +976,7 @@ impl<'m> Emitter<'m> {
             &format!("{tn}_position"),
             &format!("World position of the task point `{}` (m).", task.name),
             false,
-            &[task.position.clone()],
+            std::slice::from_ref(&task.position),
             Shape::Vector,
         ));
         out.push_str(&self.symbolic_fn(
@@ -993,7 +993,7 @@ impl<'m> Emitter<'m> {
             &format!("{tn}_bias_tree"),
             &format!("J̇ q̇ of `{}` over the tree coordinates.", task.name),
             true,
-            &[task.bias.clone()],
+            std::slice::from_ref(&task.bias),
             Shape::Vector,
         ));
         let _ = writeln!(

@@ -133,6 +133,8 @@ pub fn derive(
             }
         }
     }
+    // Both indices are needed: the upper triangle is expanded and mirrored.
+    #[allow(clippy::needless_range_loop)]
     for i in 0..n {
         for j in i..n {
             let e = arena.expand(mass[i][j]);

@@ -24,6 +24,9 @@ fn gcd(mut a: i128, mut b: i128) -> i128 {
     a
 }
 
+// Named like the std::ops traits but total (never panic, degrade to a float): kept as inherent
+// methods so that no call site needs a trait import and none can pick up a panicking operator.
+#[allow(clippy::should_implement_trait)]
 impl Rational {
     pub const ZERO: Rational = Rational { num: 0, den: 1 };
     pub const ONE: Rational = Rational { num: 1, den: 1 };
@@ -168,6 +171,7 @@ impl std::hash::Hash for Number {
     }
 }
 
+#[allow(clippy::should_implement_trait)]
 impl Number {
     pub const ZERO: Number = Number::Rational(Rational::ZERO);
     pub const ONE: Number = Number::Rational(Rational::ONE);

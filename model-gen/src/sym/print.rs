@@ -284,9 +284,9 @@ impl Arena {
                 Node::Pow(b, k) if *k < 0 && (naming.node)(*f).is_none() => {
                     let base = {
                         let (s, p) = &done[b];
-                        if *p < Prec::Atom && *k != -1 {
-                            format!("({s})")
-                        } else if *p < Prec::Product {
+                        // A power's base is never a product (powers distribute over
+                        // products), so anything below an atom is a sum: parenthesise it.
+                        if *p < Prec::Atom {
                             format!("({s})")
                         } else {
                             s.clone()
