@@ -563,71 +563,70 @@ impl<'m> Emitter<'m> {
             modes.join(", ")
         );
         let dynamics = model.dynamics.clone();
-        let text = self.symbolic_fn(
-            "mass_matrix",
-            "Mass matrix M(q) in tree coordinates (symmetric positive definite).",
-            false,
-            &dynamics.mass_matrix,
-            Shape::Matrix(n),
-        );
-        out.push_str(&text);
-        let text = self.symbolic_fn(
-            "coriolis_matrix",
-            "Coriolis matrix C(q, q̇) from the Christoffel symbols of M, so that Ṁ − 2C is skew-symmetric.",
-            true,
-            &dynamics.coriolis,
-            Shape::Matrix(n),
-        );
-        out.push_str(&text);
-        let text = self.symbolic_fn(
-            "gravity_vector",
-            "Gravity vector G(q) = ∂V/∂q in tree coordinates.",
-            false,
-            std::slice::from_ref(&dynamics.gravity),
-            Shape::Vector,
-        );
-        out.push_str(&text);
-        let text = self.symbolic_fn(
-            "kinetic_energy",
-            "Kinetic energy K = ½ q̇ᵀ M(q) q̇ (J).",
-            true,
-            &[vec![dynamics.kinetic_energy]],
-            Shape::Scalar,
-        );
-        out.push_str(&text);
-        let text = self.symbolic_fn(
-            "potential_energy",
-            "Potential energy V = −Σ m g·p_c (J).",
-            false,
-            &[vec![dynamics.potential_energy]],
-            Shape::Scalar,
-        );
-        out.push_str(&text);
         let closures = model.closures.clone();
-        let text = self.symbolic_fn(
-            "closure_residual",
-            "Loop-closure residual Φ(q) = p_a − p_b of each cut joint, stacked (m).",
-            false,
-            std::slice::from_ref(&closures.residual),
-            Shape::Vector,
-        );
-        out.push_str(&text);
-        let text = self.symbolic_fn(
-            "closure_jacobian",
-            "Constraint Jacobian Φ_q = ∂Φ/∂q (NC × N).",
-            false,
-            &closures.jacobian,
-            Shape::Matrix(n),
-        );
-        out.push_str(&text);
-        let text = self.symbolic_fn(
-            "closure_bias",
-            "Constraint bias Φ̇_q q̇, so that Φ_q q̈ + Φ̇_q q̇ = 0 on the manifold.",
-            true,
-            std::slice::from_ref(&closures.bias),
-            Shape::Vector,
-        );
-        out.push_str(&text);
+        // (name, doc, takes q̇, rows, shape) of every function emitted straight from the model.
+        let symbolic: [(&str, &str, bool, Vec<Vec<ExprId>>, Shape); 8] = [
+            (
+                "mass_matrix",
+                "Mass matrix M(q) in tree coordinates (symmetric positive definite).",
+                false,
+                dynamics.mass_matrix,
+                Shape::Matrix(n),
+            ),
+            (
+                "coriolis_matrix",
+                "Coriolis matrix C(q, q̇) from the Christoffel symbols of M, so that Ṁ − 2C is skew-symmetric.",
+                true,
+                dynamics.coriolis,
+                Shape::Matrix(n),
+            ),
+            (
+                "gravity_vector",
+                "Gravity vector G(q) = ∂V/∂q in tree coordinates.",
+                false,
+                vec![dynamics.gravity],
+                Shape::Vector,
+            ),
+            (
+                "kinetic_energy",
+                "Kinetic energy K = ½ q̇ᵀ M(q) q̇ (J).",
+                true,
+                vec![vec![dynamics.kinetic_energy]],
+                Shape::Scalar,
+            ),
+            (
+                "potential_energy",
+                "Potential energy V = −Σ m g·p_c (J).",
+                false,
+                vec![vec![dynamics.potential_energy]],
+                Shape::Scalar,
+            ),
+            (
+                "closure_residual",
+                "Loop-closure residual Φ(q) = p_a − p_b of each cut joint, stacked (m).",
+                false,
+                vec![closures.residual],
+                Shape::Vector,
+            ),
+            (
+                "closure_jacobian",
+                "Constraint Jacobian Φ_q = ∂Φ/∂q (NC × N).",
+                false,
+                closures.jacobian,
+                Shape::Matrix(n),
+            ),
+            (
+                "closure_bias",
+                "Constraint bias Φ̇_q q̇, so that Φ_q q̈ + Φ̇_q q̇ = 0 on the manifold.",
+                true,
+                vec![closures.bias],
+                Shape::Vector,
+            ),
+        ];
+        for (name, doc, with_qd, rows, shape) in symbolic {
+            let text = self.symbolic_fn(name, doc, with_qd, &rows, shape);
+            out.push_str(&text);
+        }
         out.push_str(&self.passive_fn());
         out.push_str(&self.parallel_measures_fn());
         out.push_str(prelude::PROJECTION);

@@ -63,13 +63,30 @@ pub fn derive(
         rows.push(start..residual.len());
         points.push((pa, pb));
     }
-    let jacobian: Vec<Vec<ExprId>> = residual
+    let (jacobian, bias) = jacobian_with_bias(arena, &residual, coords);
+    ClosureModel {
+        residual,
+        jacobian,
+        bias,
+        rows,
+        points,
+    }
+}
+
+/// The Jacobian ∂f/∂q of a vector of expressions and its bias (d/dt ∂f/∂q) q̇: shared by the
+/// closures (Φ_q, Φ̇_q q̇) and the task points (J, J̇ q̇).
+pub fn jacobian_with_bias(
+    arena: &mut Arena,
+    f: &[ExprId],
+    coords: &[CoordinateSymbols],
+) -> (Vec<Vec<ExprId>>, Vec<ExprId>) {
+    let jacobian: Vec<Vec<ExprId>> = f
         .iter()
-        .map(|phi| {
+        .map(|x| {
             coords
                 .iter()
                 .map(|c| {
-                    let d = arena.diff(*phi, c.q);
+                    let d = arena.diff(*x, c.q);
                     arena.expand(d)
                 })
                 .collect()
@@ -79,13 +96,7 @@ pub fn derive(
         .iter()
         .map(|row| second_order_bias(arena, row, coords))
         .collect();
-    ClosureModel {
-        residual,
-        jacobian,
-        bias,
-        rows,
-        points,
-    }
+    (jacobian, bias)
 }
 
 /// Given a row of a Jacobian (∂f/∂q), the bias term (d/dt ∂f/∂q) q̇ = Σ_k ∂(∂f/∂q · q̇)/∂q_k q̇_k.

@@ -7,7 +7,7 @@ use crate::sym::{Arena, ExprId, SymbolId, SymbolKind};
 use model_spec::{JointType, Kind, Linkage};
 use std::collections::HashMap;
 
-use super::closure::second_order_bias;
+use super::closure::jacobian_with_bias;
 use super::dyad::{Dyad, DyadShape, diff2, direction, norm_sq, x_symbols};
 use super::kinematics::{TreeKinematics, V3, path_to_ground, vec3};
 use super::symbols::CoordinateSymbols;
@@ -63,22 +63,7 @@ pub fn derive(
         let local = vec3(arena, &task.at.position);
         let p = tree.point(arena, task.at.body, &local);
         let position: Vec<ExprId> = p[..dims].to_vec();
-        let jacobian: Vec<Vec<ExprId>> = position
-            .iter()
-            .map(|x| {
-                coords
-                    .iter()
-                    .map(|c| {
-                        let d = arena.diff(*x, c.q);
-                        arena.expand(d)
-                    })
-                    .collect()
-            })
-            .collect();
-        let bias = jacobian
-            .iter()
-            .map(|row| second_order_bias(arena, row, coords))
-            .collect();
+        let (jacobian, bias) = jacobian_with_bias(arena, &position, coords);
         let target = [
             arena.declare(&format!("{}_target_x", task.name), SymbolKind::Other),
             arena.declare(&format!("{}_target_y", task.name), SymbolKind::Other),
