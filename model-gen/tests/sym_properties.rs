@@ -104,7 +104,16 @@ fn direct<T: DualNum<Primitive = f64> + Copy>(r: &Recipe, x: &[T]) -> T {
         Recipe::Add(a, b) => direct(a, x) + direct(b, x),
         Recipe::Sub(a, b) => direct(a, x) - direct(b, x),
         Recipe::Mul(a, b) => direct(a, x) * direct(b, x),
-        Recipe::Div(a, b) => direct(a, x) / direct(b, x),
+        Recipe::Div(a, b) => {
+            // Division by an exact zero has no value (its sign of infinity is an artefact of
+            // signed zeros): NaN, which `close` does not compare.
+            let d = direct(b, x);
+            if d.re() == 0.0 {
+                T::from(f64::NAN)
+            } else {
+                direct(a, x) / d
+            }
+        }
         Recipe::Pow(a, k) => direct(a, x).powi(*k),
         Recipe::Sin(a) => direct(a, x).sin(),
         Recipe::Cos(a) => direct(a, x).cos(),

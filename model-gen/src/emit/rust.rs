@@ -565,7 +565,7 @@ impl<'m> Emitter<'m> {
         let dynamics = model.dynamics.clone();
         let closures = model.closures.clone();
         // (name, doc, takes q̇, rows, shape) of every function emitted straight from the model.
-        let symbolic: [(&str, &str, bool, Vec<Vec<ExprId>>, Shape); 8] = [
+        let symbolic: [SymbolicFn; 8] = [
             (
                 "mass_matrix",
                 "Mass matrix M(q) in tree coordinates (symmetric positive definite).",
@@ -1110,6 +1110,9 @@ impl<'m> Emitter<'m> {
         )
     }
 }
+
+/// A function emitted straight from the model: name, doc, takes q̇, rows of outputs, shape.
+type SymbolicFn = (&'static str, &'static str, bool, Vec<Vec<ExprId>>, Shape);
 
 #[derive(Clone, Copy)]
 enum Shape {
