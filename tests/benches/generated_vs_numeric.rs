@@ -16,7 +16,7 @@ fn numeric(name: &str) -> NumericModel {
 
 /// Benchmarks one spec: `$m` is the generated module, `$name` its spec name.
 macro_rules! bench_spec {
-    ($c:expr, $m:ident, $name:literal) => {{
+    ($c:expr, $m:ident, $name:literal, $pos:ident, $jac:ident, $jdot:ident) => {{
         use generated::$m as g;
         let num = numeric($name);
         let mut sampler = StateSampler::new(&num, 7).expect("sampler");
@@ -94,7 +94,73 @@ macro_rules! bench_spec {
                     .expect("qdd")
             })
         });
+        group.bench_function("kinetic_energy/generated", |b| {
+            b.iter(|| g::kinetic_energy(black_box(&p), black_box(&q), black_box(&qd)))
+        });
+        group.bench_function("kinetic_energy/numeric", |b| {
+            b.iter(|| {
+                num.kinetic_energy(black_box(&q), black_box(&qd))
+                    .expect("K")
+            })
+        });
+        group.bench_function("potential_energy/generated", |b| {
+            b.iter(|| g::potential_energy(black_box(&p), black_box(&q)))
+        });
+        group.bench_function("potential_energy/numeric", |b| {
+            b.iter(|| num.potential_energy(black_box(&q)).expect("V"))
+        });
+        group.bench_function("reduced_dynamics/generated", |b| {
+            b.iter(|| g::reduced_dynamics(black_box(&p), black_box(&q), black_box(&qd_a)))
+        });
+        group.bench_function("reduced_dynamics/numeric", |b| {
+            b.iter(|| {
+                num.reduced_dynamics(black_box(&q), black_box(&qd_a))
+                    .expect("reduced")
+            })
+        });
+        group.bench_function("task_position/generated", |b| {
+            b.iter(|| g::$pos(black_box(&p), black_box(&q)))
+        });
+        group.bench_function("task_position/numeric", |b| {
+            b.iter(|| num.task_position(0, black_box(&q)).expect("position"))
+        });
+        group.bench_function("task_jacobian/generated", |b| {
+            b.iter(|| g::$jac(black_box(&p), black_box(&q)))
+        });
+        group.bench_function("task_jacobian/numeric", |b| {
+            b.iter(|| num.task_jacobian(0, black_box(&q)).expect("J"))
+        });
+        group.bench_function("task_jdot_qd/generated", |b| {
+            b.iter(|| g::$jdot(black_box(&p), black_box(&q), black_box(&qd_a)))
+        });
+        group.bench_function("task_jdot_qd/numeric", |b| {
+            b.iter(|| {
+                num.task_jdot_qd(0, black_box(&q), black_box(&qd_a))
+                    .expect("Jdot qd")
+            })
+        });
         if g::NC > 0 {
+            group.bench_function("closure_jacobian/generated", |b| {
+                b.iter(|| g::closure_jacobian(black_box(&p), black_box(&q)))
+            });
+            group.bench_function("closure_jacobian/numeric", |b| {
+                b.iter(|| num.closure_jacobian(black_box(&q)).expect("Phi_q"))
+            });
+            group.bench_function("closure_bias/generated", |b| {
+                b.iter(|| g::closure_bias(black_box(&p), black_box(&q), black_box(&qd)))
+            });
+            group.bench_function("closure_bias/numeric", |b| {
+                b.iter(|| {
+                    num.closure_bias(black_box(&q), black_box(&qd))
+                        .expect("bias")
+                })
+            });
+            group.bench_function("velocity_map/generated", |b| {
+                b.iter(|| g::velocity_map(black_box(&p), black_box(&q)))
+            });
+            group.bench_function("velocity_map/numeric", |b| {
+                b.iter(|| num.projection(black_box(&q)).expect("S"))
+            });
             group.bench_function("passive_coordinates/generated", |b| {
                 b.iter(|| g::passive_coordinates(black_box(&p), black_box(&qa), black_box(&q)))
             });
@@ -126,13 +192,62 @@ macro_rules! bench_spec {
 }
 
 fn benches(c: &mut Criterion) {
-    bench_spec!(c, knee_5bar, "knee_5bar");
-    bench_spec!(c, knee_5bar_leg, "knee_5bar_leg");
-    bench_spec!(c, double_pendulum, "double_pendulum");
-    bench_spec!(c, four_bar, "four_bar");
-    bench_spec!(c, slider_crank, "slider_crank");
-    bench_spec!(c, serial_chain_7, "serial_chain_7");
-    bench_spec!(c, spatial_arm, "spatial_arm");
+    bench_spec!(
+        c,
+        knee_5bar,
+        "knee_5bar",
+        foot_position,
+        foot_jacobian,
+        foot_jdot_qd
+    );
+    bench_spec!(
+        c,
+        knee_5bar_leg,
+        "knee_5bar_leg",
+        foot_position,
+        foot_jacobian,
+        foot_jdot_qd
+    );
+    bench_spec!(
+        c,
+        double_pendulum,
+        "double_pendulum",
+        tip_position,
+        tip_jacobian,
+        tip_jdot_qd
+    );
+    bench_spec!(
+        c,
+        four_bar,
+        "four_bar",
+        tip_position,
+        tip_jacobian,
+        tip_jdot_qd
+    );
+    bench_spec!(
+        c,
+        slider_crank,
+        "slider_crank",
+        tip_position,
+        tip_jacobian,
+        tip_jdot_qd
+    );
+    bench_spec!(
+        c,
+        serial_chain_7,
+        "serial_chain_7",
+        tip_position,
+        tip_jacobian,
+        tip_jdot_qd
+    );
+    bench_spec!(
+        c,
+        spatial_arm,
+        "spatial_arm",
+        tip_position,
+        tip_jacobian,
+        tip_jdot_qd
+    );
 }
 
 criterion_group! {
