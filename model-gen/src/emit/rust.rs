@@ -5,7 +5,7 @@
 //! The text is assembled, parsed with `syn` and printed with `prettyplease` in-process, so the
 //! output is deterministic and independent of any installed rustfmt.
 
-use crate::mechanics::{DyadShape, LoopSolve, Model};
+use crate::mechanics::{Dyad, DyadShape, LoopSolve, Model};
 use crate::sym::{Arena, ExprId, Naming, Node, OpCounts, Style, SymbolId, SymbolKind};
 use model_spec::{AssemblyMode, Kind, ParamKind};
 use std::collections::{BTreeSet, HashMap, HashSet};
@@ -755,49 +755,7 @@ impl<'m> Emitter<'m> {
                         DyadShape::Serial => "serial dyad: X is the middle joint",
                     };
                     let _ = writeln!(body, "// Loop `{cname}`: {shape}, closed form.");
-                    let centre = |i: usize, me: &Self| me.wrap_centre(dyad.unknowns[i]);
-                    let (c0, c1) = (centre(0, self), centre(1, self));
-                    let b = self.block(
-                        &[
-                            dyad.centre1[0],
-                            dyad.centre1[1],
-                            dyad.centre2[0],
-                            dyad.centre2[1],
-                            dyad.radius1_sq,
-                            dyad.radius2_sq,
-                        ],
-                        &mut have,
-                        name,
-                    );
-                    body.push_str(&b.lines);
-                    let sign = if dyad.positive_is_plus {
-                        "match modes[K] { Branch::Positive => 1.0, Branch::Negative => -1.0 }"
-                    } else {
-                        "match modes[K] { Branch::Positive => -1.0, Branch::Negative => 1.0 }"
-                    }
-                    .replace('K', &k.to_string());
-                    let (xs, ys) = (
-                        self.names[&dyad.x_symbols[0]].clone(),
-                        self.names[&dyad.x_symbols[1]].clone(),
-                    );
-                    let _ = writeln!(
-                        body,
-                        "let [{xs}, {ys}] = circle_intersection([{}, {}], [{}, {}], {}, {}, {sign})?;",
-                        b.outputs[0],
-                        b.outputs[1],
-                        b.outputs[2],
-                        b.outputs[3],
-                        b.outputs[4],
-                        b.outputs[5]
-                    );
-                    let u0 = self.names[&model.coordinates[dyad.unknowns[0]].q].clone();
-                    let u1 = self.names[&model.coordinates[dyad.unknowns[1]].q].clone();
-                    let a0 = self.block(&[dyad.angles[0]], &mut have, name);
-                    body.push_str(&a0.lines);
-                    let _ = writeln!(body, "let {u0} = wrap_angle({}, {c0:?});", a0.outputs[0]);
-                    let a1 = self.block(&[dyad.angles[1]], &mut have, name);
-                    body.push_str(&a1.lines);
-                    let _ = writeln!(body, "let {u1} = wrap_angle({}, {c1:?});", a1.outputs[0]);
+                    self.dyad_solve(dyad, k, &mut have, name, &mut body);
                 }
                 LoopSolve::Newton {
                     closures,
@@ -913,6 +871,56 @@ impl<'m> Emitter<'m> {
         format!(
             "/// Forward kinematics of the loops: all coordinates from the actuated ones, in the given\n/// assembly modes. Loops are solved in dependency order; `guess` seeds Newton solves (if any)\n/// and is otherwise unused.\n///\n/// Cost: {c}.\npub fn passive_coordinates_in(p: &Params, qa: &[f64; NA], guess: &[f64; N], modes: &[Branch; NL]) -> Result<[f64; N], ModelError> {{\nlet _ = (p, modes);\n{body}}}\n\n/// [`passive_coordinates_in`] in the spec's default assembly modes.\npub fn passive_coordinates(p: &Params, qa: &[f64; NA], guess: &[f64; N]) -> Result<[f64; N], ModelError> {{\npassive_coordinates_in(p, qa, guess, &DEFAULT_ASSEMBLY)\n}}\n"
         )
+    }
+
+    /// The closed-form solve of one dyad (a loop's or an IK chain's): its centres and radii,
+    /// the circle intersection on the branch `modes[mode_index]` asks for, then each unknown
+    /// angle wrapped near its joint's range.
+    fn dyad_solve(
+        &mut self,
+        dyad: &Dyad,
+        mode_index: usize,
+        have: &mut BTreeSet<String>,
+        name: &str,
+        body: &mut String,
+    ) {
+        let b = self.block(
+            &[
+                dyad.centre1[0],
+                dyad.centre1[1],
+                dyad.centre2[0],
+                dyad.centre2[1],
+                dyad.radius1_sq,
+                dyad.radius2_sq,
+            ],
+            have,
+            name,
+        );
+        body.push_str(&b.lines);
+        let (plus, minus) = if dyad.positive_is_plus {
+            ("1.0", "-1.0")
+        } else {
+            ("-1.0", "1.0")
+        };
+        let sign = format!(
+            "match modes[{mode_index}] {{ Branch::Positive => {plus}, Branch::Negative => {minus} }}"
+        );
+        let (xs, ys) = (
+            self.names[&dyad.x_symbols[0]].clone(),
+            self.names[&dyad.x_symbols[1]].clone(),
+        );
+        let _ = writeln!(
+            body,
+            "let [{xs}, {ys}] = circle_intersection([{}, {}], [{}, {}], {}, {}, {sign})?;",
+            b.outputs[0], b.outputs[1], b.outputs[2], b.outputs[3], b.outputs[4], b.outputs[5]
+        );
+        for i in 0..2 {
+            let u = self.names[&self.model.coordinates[dyad.unknowns[i]].q].clone();
+            let centre = self.wrap_centre(dyad.unknowns[i]);
+            let a = self.block(&[dyad.angles[i]], have, name);
+            body.push_str(&a.lines);
+            let _ = writeln!(body, "let {u} = wrap_angle({}, {centre:?});", a.outputs[0]);
+        }
     }
 
     /// Wrapping centre of a coordinate: the midpoint of its limits (or 0).
@@ -1032,8 +1040,6 @@ impl<'m> Emitter<'m> {
         let mut chain_docs = Vec::new();
         for (ci, chain) in chains.iter().enumerate() {
             let dy = &chain.dyad;
-            let u0 = self.names[&model.coordinates[dy.unknowns[0]].q].clone();
-            let u1 = self.names[&model.coordinates[dy.unknowns[1]].q].clone();
             chain_docs.push(format!(
                 "{ci}: through `{}` ({}, {})",
                 chain.body,
@@ -1045,36 +1051,7 @@ impl<'m> Emitter<'m> {
                 "// Chain {ci} through `{}`: a 2R dyad from the ground to the target.",
                 chain.body
             );
-            let b = self.block(
-                &[dy.centre1[0], dy.centre1[1], dy.radius1_sq, dy.radius2_sq],
-                &mut have,
-                &name,
-            );
-            body.push_str(&b.lines);
-            let sign = if dy.positive_is_plus {
-                format!("match modes[{ci}] {{ Branch::Positive => 1.0, Branch::Negative => -1.0 }}")
-            } else {
-                format!("match modes[{ci}] {{ Branch::Positive => -1.0, Branch::Negative => 1.0 }}")
-            };
-            let (xs, ys) = (
-                self.names[&dy.x_symbols[0]].clone(),
-                self.names[&dy.x_symbols[1]].clone(),
-            );
-            let _ = writeln!(
-                body,
-                "let [{xs}, {ys}] = circle_intersection([{}, {}], [{tx}, {ty}], {}, {}, {sign})?;",
-                b.outputs[0], b.outputs[1], b.outputs[2], b.outputs[3]
-            );
-            let (c0, c1) = (
-                self.wrap_centre(dy.unknowns[0]),
-                self.wrap_centre(dy.unknowns[1]),
-            );
-            let a0 = self.block(&[dy.angles[0]], &mut have, &name);
-            body.push_str(&a0.lines);
-            let _ = writeln!(body, "let {u0} = wrap_angle({}, {c0:?});", a0.outputs[0]);
-            let a1 = self.block(&[dy.angles[1]], &mut have, &name);
-            body.push_str(&a1.lines);
-            let _ = writeln!(body, "let {u1} = wrap_angle({}, {c1:?});", a1.outputs[0]);
+            self.dyad_solve(dy, ci, &mut have, &name, &mut body);
         }
         let all: Vec<String> = model
             .coordinates
