@@ -12,6 +12,10 @@
 //! Every failure (a bad count, an unknown or out-of-range parameter, a loop that cannot close, a
 //! parallel singularity, a non-finite result) is an [`EvalError`] naming the cause; no NaN is
 //! ever returned.
+//!
+//! The support code the generated modules share (circle intersection, angle wrapping, modes) is
+//! `model_kernel`'s, called here too, so that this reference cannot drift from what it checks;
+//! [`linalg`] is the kernel's solve and normalised determinant at sizes known only at run time.
 
 mod assembly;
 pub mod linalg;
@@ -20,7 +24,8 @@ mod report;
 
 use crate::mechanics::Model;
 use crate::sym::{Program, SymbolId};
-use model_spec::{JointType, ParamError};
+use model_kernel::Branch;
+use model_spec::{AssemblyMode, JointType, ParamError};
 use std::collections::{BTreeMap, HashMap};
 
 pub use linalg::{Lu, Matrix, is_positive_definite};
@@ -272,7 +277,7 @@ impl<'m> Evaluator<'m> {
         }
         let transmission = jacobian
             .columns(na, model.n())
-            .normalised_determinant()
+            .normalized_determinant()
             .abs();
         let outside_limits = (na..model.n())
             .filter(|i| {
@@ -432,10 +437,14 @@ impl<'m> Evaluator<'m> {
     }
 }
 
-/// `angle` shifted by a multiple of 2π into (centre − π, centre + π].
-fn wrap_near(angle: f64, centre: f64) -> f64 {
-    let tau = std::f64::consts::TAU;
-    angle - tau * ((angle - centre) / tau).round()
+/// The kernel's branch for a spec's assembly or working mode: both are the sign of the same
+/// determinant, so the evaluators pick a dyad's side (`Branch::dyad_side`) and check a Newton
+/// result's mode exactly as the generated code does.
+pub fn branch(mode: AssemblyMode) -> Branch {
+    match mode {
+        AssemblyMode::Positive => Branch::Positive,
+        AssemblyMode::Negative => Branch::Negative,
+    }
 }
 
 #[cfg(test)]

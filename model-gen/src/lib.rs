@@ -1,9 +1,16 @@
 //! `model-gen`: from a validated linkage to correct, fast, auditable code. The symbolic engine
 //! ([`sym`]) derives the mechanics; emitters write allocation-free Rust and readable equations.
+//!
+//! The default features are what a build script needs (engine, mechanics, emission); the `cli`
+//! feature adds the `model-gen` binary and the modules behind it: numeric evaluation
+//! (`eval`), audit reports (`report`) and export (`export`).
 
 pub mod emit;
+#[cfg(feature = "cli")]
 pub mod eval;
+#[cfg(feature = "cli")]
 pub mod export;
 pub mod mechanics;
+#[cfg(feature = "cli")]
 pub mod report;
 pub mod sym;

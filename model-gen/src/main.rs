@@ -184,6 +184,15 @@ fn check(specs: &[PathBuf]) -> ExitCode {
     for path in specs {
         match model_spec::load(path) {
             Ok(linkage) => match Model::derive(&linkage) {
+                // The names the generated module would have are part of what is checked.
+                Ok(model) if let Err(e) = model_gen::emit::rust::generate(&model) => {
+                    problems += 1;
+                    let source = std::fs::read_to_string(path).unwrap_or_default();
+                    eprintln!(
+                        "{}\n",
+                        model_gen::emit::rust::explain(&e, &model, &source)
+                    );
+                }
                 Ok(model) => {
                     clean += 1;
                     eprintln!(
@@ -242,9 +251,12 @@ fn load_model(spec: &Path) -> Result<Model, Failure> {
     Model::derive(&linkage).map_err(|e| Failure::input(format!("error: {e}")))
 }
 
-/// The Rust emitter (`model_gen::emit::rust`).
-fn emit_rust(model: &Model) -> Result<String, Failure> {
-    model_gen::emit::rust::generate(model).map_err(|e| Failure::input(format!("error: {e}")))
+/// The Rust emitter (`model_gen::emit::rust`); a name clash is located in the spec.
+fn emit_rust(model: &Model, spec: &Path) -> Result<String, Failure> {
+    model_gen::emit::rust::generate(model).map_err(|e| {
+        let source = std::fs::read_to_string(spec).unwrap_or_default();
+        Failure::input(model_gen::emit::rust::explain(&e, model, &source))
+    })
 }
 
 /// Writes `contents` to `path` unless the file already holds exactly that (so build systems
@@ -291,7 +303,7 @@ fn report(spec: &Path, out: &Path) -> Result<(), Failure> {
 
 fn generate(spec: &Path, output: Option<&Path>) -> Result<(), Failure> {
     let model = load_model(spec)?;
-    let code = emit_rust(&model)?;
+    let code = emit_rust(&model, spec)?;
     write_output(output, &code)
 }
 

@@ -1,8 +1,9 @@
 //! The committed reports of the shipped knee specs (`docs/reports/<spec>/`) must equal what
 //! `model-gen report` renders now, so that every change to an equation shows up in review.
-//! Refresh them with `cargo run -p model-gen -- report model-spec/specs/<spec>.toml --out
-//! docs/reports/<spec>` or `UPDATE_REPORTS=1 cargo test -p model-gen --test report_docs`, and
-//! commit the result. Also: `write_report` writes the same files and leaves unchanged ones alone.
+//! Refresh them with `cargo run -p model-gen --features cli -- report
+//! model-spec/specs/<spec>.toml --out docs/reports/<spec>` or `UPDATE_REPORTS=1 cargo test -p
+//! model-gen --test report_docs`, and commit the result. Also: `write_report` writes the same
+//! files and leaves unchanged ones alone.
 
 use model_gen::report::{FILES, ReportError, refresh_command, render, write_report};
 use std::path::{Path, PathBuf};

@@ -1,9 +1,11 @@
 //! Diagnostics: one located problem in a spec file, and the collection of all of them that a
 //! failed parse returns. Rendered rustc-style with `annotate-snippets` (a title, the offending
 //! line with a labelled underline, related locations, notes), and in a one-line
-//! `file:line:col: error: message` form for editors and logs.
+//! `file:line:col: error: message` form for editors and logs. Problems found after validation
+//! (by a code generator) are [`Located`] in the spec the same way and rendered the same way.
 
 use annotate_snippets::{AnnotationKind, Group, Level, Renderer, Snippet};
+use std::borrow::Cow;
 use std::fmt;
 use std::ops::Range;
 
@@ -51,17 +53,17 @@ impl Diagnostic {
 
     /// Renders this diagnostic against the source it was found in (plain text, no colour).
     pub fn render(&self, source: &str) -> String {
-        Renderer::plain().render(&[self.group(source)])
+        Renderer::plain().render(&[self.group(&self.excerpt(source))])
     }
 
     /// Renders with ANSI colours, for a terminal.
     pub fn render_styled(&self, source: &str) -> String {
-        Renderer::styled().render(&[self.group(source)])
+        Renderer::styled().render(&[self.group(&self.excerpt(source))])
     }
 
-    fn group<'a>(&'a self, source: &'a str) -> Group<'a> {
-        // Hand the renderer only the lines the annotations touch, so that rendering many
-        // diagnostics of a large file stays linear in what is shown.
+    /// The lines the annotations touch: the renderer is handed only those, so that rendering
+    /// many diagnostics of a large file stays linear in what is shown.
+    fn excerpt<'s>(&self, source: &'s str) -> Excerpt<'s> {
         let spans: Vec<Range<usize>> = std::iter::once(&self.span)
             .chain(self.related.iter().map(|r| &r.span))
             .map(|s| clamp(source, s))
@@ -70,21 +72,39 @@ impl Diagnostic {
         let last = spans.iter().map(|s| s.end).max().unwrap_or(0);
         let from = source[..first].rfind('\n').map_or(0, |i| i + 1);
         let to = source[last..].find('\n').map_or(source.len(), |i| last + i);
-        let excerpt = &source[from..to];
-        let line_start = source[..from].matches('\n').count() + 1;
-        let local = |s: &Range<usize>| s.start - from..s.end.min(to) - from;
-        let mut snippet = Snippet::source(excerpt)
-            .line_start(line_start)
+        let (text, shifts) = printable(&source[from..to]);
+        // Offsets in the excerpt, moved past the replacements that grew before them.
+        let local = |i: usize| {
+            let i = i - from;
+            i + shifts
+                .iter()
+                .filter(|(at, _)| *at < i)
+                .map(|(_, grew)| grew)
+                .sum::<usize>()
+        };
+        Excerpt {
+            text,
+            line_start: source[..from].matches('\n').count() + 1,
+            spans: spans
+                .iter()
+                .map(|s| local(s.start)..local(s.end.min(to)))
+                .collect(),
+        }
+    }
+
+    fn group<'a>(&'a self, excerpt: &'a Excerpt<'_>) -> Group<'a> {
+        let mut snippet = Snippet::source(excerpt.text.as_ref())
+            .line_start(excerpt.line_start)
             .path(self.file.as_str())
             .annotation(
                 AnnotationKind::Primary
-                    .span(local(&spans[0]))
+                    .span(excerpt.spans[0].clone())
                     .label(self.label.as_str()),
             );
-        for (r, span) in self.related.iter().zip(&spans[1..]) {
+        for (r, span) in self.related.iter().zip(&excerpt.spans[1..]) {
             snippet = snippet.annotation(
                 AnnotationKind::Context
-                    .span(local(span))
+                    .span(span.clone())
                     .label(r.label.as_str()),
             );
         }
@@ -96,6 +116,41 @@ impl Diagnostic {
         }
         group
     }
+}
+
+/// The source lines a diagnostic shows, safe to print, and its spans (primary first) in them.
+struct Excerpt<'s> {
+    text: Cow<'s, str>,
+    line_start: usize,
+    spans: Vec<Range<usize>>,
+}
+
+/// `lines` as they may be printed: the renderer shows C0 controls as control pictures and the
+/// bidirectional embeddings, overrides and isolates as U+FFFD, but prints the other characters
+/// free text refuses as they are (C1 controls such as NEL and CSI, which terminals may obey, the
+/// marks U+200E, U+200F, U+061C, the line and paragraph separators); those become U+FFFD too.
+/// Also returns where a replacement is longer than what it replaced: (offset, bytes added).
+fn printable(lines: &str) -> (Cow<'_, str>, Vec<(usize, usize)>) {
+    let unsafe_char = |c: char| !c.is_ascii() && crate::text::refusal(c).is_some();
+    if !lines.chars().any(unsafe_char) {
+        return (Cow::Borrowed(lines), Vec::new());
+    }
+    let mut out = String::with_capacity(lines.len() + 8);
+    let mut shifts = Vec::new();
+    for (at, c) in lines.char_indices() {
+        if unsafe_char(c) {
+            out.push(char::REPLACEMENT_CHARACTER);
+            let grew = char::REPLACEMENT_CHARACTER
+                .len_utf8()
+                .saturating_sub(c.len_utf8());
+            if grew > 0 {
+                shifts.push((at, grew));
+            }
+        } else {
+            out.push(c);
+        }
+    }
+    (Cow::Owned(out), shifts)
 }
 
 impl fmt::Display for Diagnostic {
@@ -158,7 +213,7 @@ impl Diagnostics {
         let groups: Vec<String> = self
             .items
             .iter()
-            .map(|d| renderer.render(&[d.group(&self.source)]))
+            .map(|d| renderer.render(&[d.group(&d.excerpt(&self.source))]))
             .collect();
         groups.join("\n\n")
     }
@@ -192,20 +247,27 @@ impl<'a> IntoIterator for &'a Diagnostics {
     }
 }
 
-/// A problem as the checks find it: spans only. Turned into a [`Diagnostic`] (with lines and
-/// columns) once all checks have run.
-#[derive(Debug, Clone)]
-pub(crate) struct Problem {
+/// A problem located in a spec by byte spans only: what validation finds, and what a consumer
+/// finds later (a code generator reporting two names that derive the same Rust identifier, say).
+/// [`located_diagnostics`] turns a set of them into [`Diagnostics`] (lines, columns, snippets)
+/// exactly as a failed parse does.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Located {
+    /// Byte range in the spec source (kept inside it, on character boundaries, when rendered).
     pub span: Range<usize>,
+    /// One line: what is wrong.
     pub message: String,
+    /// A short label under the offending text.
     pub label: String,
+    /// Other locations that explain the problem, each with its label.
     pub related: Vec<(Range<usize>, String)>,
+    /// Further explanation, one line each.
     pub notes: Vec<String>,
 }
 
-impl Problem {
+impl Located {
     pub fn new(span: Range<usize>, message: impl Into<String>, label: impl Into<String>) -> Self {
-        Problem {
+        Located {
             span,
             message: message.into(),
             label: label.into(),
@@ -214,15 +276,28 @@ impl Problem {
         }
     }
 
+    /// Adds a secondary location.
     pub fn related(mut self, span: Range<usize>, label: impl Into<String>) -> Self {
         self.related.push((span, label.into()));
         self
     }
 
+    /// Adds a note.
     pub fn note(mut self, note: impl Into<String>) -> Self {
         self.notes.push(note.into());
         self
     }
+}
+
+/// What the checks call a [`Located`].
+pub(crate) type Problem = Located;
+
+/// Renders `problems` against the spec `source` (named `file`) exactly like validation's
+/// diagnostics: in file order, exact duplicates dropped, spans kept inside the source, messages,
+/// labels and notes on one line. Spans are byte ranges of `source`, such as
+/// [`Linkage::name_span`](crate::Linkage::name_span) gives.
+pub fn located_diagnostics(source: &str, file: &str, problems: Vec<Located>) -> Diagnostics {
+    Problems(problems).into_diagnostics(source, file)
 }
 
 /// The collector every check pushes into.
@@ -287,15 +362,17 @@ impl Problems {
     }
 }
 
-/// Messages quote names and values from the file, which may hold newlines or other control
-/// characters: escape those so that every message stays on one line.
+/// Messages quote names and values from the file, which may hold newlines, other control
+/// characters or bidirectional controls: escape every character free text refuses (and newline
+/// and tab), so that every message stays on one line and reads as written.
 fn single_line(s: &str) -> String {
-    if !s.chars().any(char::is_control) {
+    let escape = |c: char| c.is_control() || crate::text::refusal(c).is_some();
+    if !s.chars().any(escape) {
         return s.to_string();
     }
     s.chars()
         .map(|c| {
-            if c.is_control() {
+            if escape(c) {
                 c.escape_debug().to_string()
             } else {
                 c.to_string()

@@ -1,13 +1,15 @@
 //! Reading the TOML document into the raw spec: the spec's tables as written, every value with
 //! its byte span in the file. This layer owns the *shape* of the file: TOML syntax, unknown keys
 //! (typos), wrong types, missing required keys, enumerated words (`kind`, `type`,
-//! `assembly_mode`, `working_modes`), literal numbers that are not finite and parameter expressions that do not
-//! parse. What the values *mean* (names resolving, the joint tree, physics) is checked by
-//! `validate`. Every problem is collected; reading goes on past each one.
+//! `assembly_mode`, `working_modes`), literal numbers that are not finite, parameter
+//! expressions that do not parse, and free text that is not only text (see `text`). What the
+//! values *mean* (names resolving, the joint tree, physics) is checked by `validate`. Every
+//! problem is collected; reading goes on past each one.
 
 use crate::diagnostic::{Problem, Problems};
 use crate::expr::{Expr, NameRef, parse_with_names};
 use crate::linkage::{AssemblyMode, JointType, Kind};
+use crate::text;
 use std::collections::BTreeMap;
 use std::ops::Range;
 use toml::Spanned;
@@ -66,6 +68,7 @@ impl Keys {
 pub(crate) struct RawModel {
     pub header: Span,
     pub name: Option<Sp<String>>,
+    /// Free text.
     pub description: Option<Sp<String>>,
     pub kind: Option<Sp<Kind>>,
     pub gravity: Option<Vector>,
@@ -88,7 +91,9 @@ pub(crate) struct RawParam {
     pub expr: Option<Num>,
     pub kind: Option<Sp<ParamTag>>,
     pub range: Option<Pair>,
+    /// Free text.
     pub unit: Option<Sp<String>>,
+    /// Free text.
     pub doc: Option<Sp<String>>,
     pub positive: Option<Sp<bool>>,
 }
@@ -159,6 +164,7 @@ pub(crate) struct RawTaskPoint {
 #[derive(Debug, Clone)]
 pub(crate) struct RawSensor {
     pub name: Option<Sp<String>>,
+    /// Free text (not an enumerated word: any kind of sensor may be named).
     pub kind: Option<Sp<String>>,
     pub body: Option<Sp<String>>,
     pub relative_to: Option<Sp<String>>,
@@ -509,6 +515,14 @@ impl<'t, 'i> Table<'t, 'i> {
         }
     }
 
+    /// Free text (a description, a unit, a doc, a sensor's kind): a string that holds only text
+    /// (see [`crate::text`]). Text with a refused character is reported and read as absent, so
+    /// that it never reaches the linkage and nothing else is reported because of it.
+    fn text(&self, key: &str, problems: &mut Problems) -> Option<Sp<String>> {
+        let s = self.string(key, problems)?;
+        text::check(&s, key, &self.what, problems).then_some(s)
+    }
+
     fn required_string(&self, key: &str, problems: &mut Problems) -> Option<Sp<String>> {
         if self.get(key).is_none() {
             self.missing(key, problems);
@@ -844,7 +858,7 @@ impl Reader<'_> {
         RawModel {
             header: t.header.clone(),
             name,
-            description: t.string("description", problems),
+            description: t.text("description", problems),
             kind: t.word(
                 "kind",
                 &[("planar", Kind::Planar), ("spatial", Kind::Spatial)],
@@ -881,8 +895,8 @@ impl Reader<'_> {
                 problems,
             ),
             range: self.field_pair(t, "range", problems),
-            unit: t.string("unit", problems),
-            doc: t.string("doc", problems),
+            unit: t.text("unit", problems),
+            doc: t.text("doc", problems),
             positive: t.boolean("positive", problems),
             keys,
             name,
@@ -1072,7 +1086,7 @@ impl Reader<'_> {
         t.rename("sensor", name.as_ref());
         t.keys(&["name", "kind", "body", "relative_to"], problems);
         RawSensor {
-            kind: t.string("kind", problems),
+            kind: t.text("kind", problems),
             body: t.required_string("body", problems),
             relative_to: t.string("relative_to", problems),
             name,

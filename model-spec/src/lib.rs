@@ -1,16 +1,19 @@
 //! `model-spec`: the declarative linkage spec. A TOML file describing links (bodies), joints,
 //! masses, inertias, loop closures and parameters is parsed, validated all at once, and turned
 //! into a [`Linkage`]; every problem found is reported with its `file:line:col` and a
-//! rustc-style snippet. [`to_toml`] writes a linkage back as a spec.
+//! rustc-style snippet. [`to_toml`] writes a linkage back as a spec. A consumer that finds a
+//! problem later (a code generator, about the names it derives) locates it with
+//! [`Linkage::name_span`] and reports it the same way with [`located_diagnostics`].
 
 mod diagnostic;
 mod document;
 pub mod expr;
 pub mod linkage;
+mod text;
 mod validate;
 mod writer;
 
-pub use diagnostic::{Diagnostic, Diagnostics, Related};
+pub use diagnostic::{Diagnostic, Diagnostics, Located, Related, located_diagnostics};
 pub use expr::{Expr, ExprError, Func};
 pub use linkage::*;
 pub use writer::to_toml;

@@ -2,10 +2,12 @@
 //! the numeric Lagrangian in `tests/`, the runtime) reads. Constructed only by validation, so its
 //! invariants hold: names resolve, the joint tree is rooted at the ground and listed parent
 //! before child, every closure closes a loop, and mobility equals the number of actuated
-//! coordinates.
+//! coordinates. It also remembers where each name was declared, so that a consumer can report
+//! a problem with a name in the spec itself.
 
 use crate::expr::Expr;
 use std::collections::BTreeMap;
+use std::ops::Range;
 
 /// Whether the mechanism moves in the x–y plane (rotations about z) or in space.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -171,6 +173,74 @@ pub struct Coordinate {
     pub actuated: bool,
 }
 
+/// What kind of spec item a name belongs to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum NameKind {
+    /// The model's `name`.
+    Model,
+    /// A parameter (the key of its `[parameters.NAME]` table).
+    Parameter,
+    Body,
+    /// A named point of a body, written `body.point` (e.g. `link3.tip`): point names are only
+    /// unique per body, and a name cannot hold a `.`.
+    Point,
+    /// A joint by its name: its `name`, or its coordinate when it gives none (the span is then
+    /// the coordinate's).
+    Joint,
+    Coordinate,
+    Closure,
+    TaskPoint,
+    Sensor,
+}
+
+/// Where each name of a linkage is declared in the spec source it was read from: the byte span
+/// of the declaring string value or key. Empty for a linkage built by hand.
+///
+/// Spans say where a linkage was written, not what it is: `==` on `NameSpans` is always true,
+/// so that linkages that differ only in formatting (a spec and its [`to_toml`](crate::to_toml)
+/// write-back, say) compare equal.
+#[derive(Debug, Clone, Default)]
+pub struct NameSpans {
+    spans: BTreeMap<NameKind, BTreeMap<String, Range<usize>>>,
+}
+
+impl NameSpans {
+    /// The span of the declaration of `name` of this kind, if known.
+    pub fn get(&self, kind: NameKind, name: &str) -> Option<Range<usize>> {
+        self.spans.get(&kind)?.get(name).cloned()
+    }
+
+    /// Every known declaration, by kind, then name.
+    pub fn iter(&self) -> impl Iterator<Item = (NameKind, &str, Range<usize>)> + '_ {
+        self.spans.iter().flat_map(|(kind, names)| {
+            names
+                .iter()
+                .map(|(name, span)| (*kind, name.as_str(), span.clone()))
+        })
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.spans.is_empty()
+    }
+
+    /// Records a declaration; the first one of a name is kept (validation refuses duplicates,
+    /// and reports them at the second).
+    pub(crate) fn declare(&mut self, kind: NameKind, name: &str, span: Range<usize>) {
+        self.spans
+            .entry(kind)
+            .or_default()
+            .entry(name.to_string())
+            .or_insert(span);
+    }
+}
+
+impl PartialEq for NameSpans {
+    /// Always true: see [`NameSpans`].
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
 /// A validated linkage.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Linkage {
@@ -189,9 +259,21 @@ pub struct Linkage {
     pub closures: Vec<Closure>,
     pub task_points: Vec<TaskPoint>,
     pub sensors: Vec<Sensor>,
+    /// Where each name is declared in the spec source, for consumers that report problems
+    /// about names they derive (see [`Linkage::name_span`]). Ignored by `==`.
+    pub name_spans: NameSpans,
 }
 
 impl Linkage {
+    /// Byte span of the declaration of `name` of this kind in the spec source, if known: the
+    /// source given to [`parse_str`](crate::parse_str) (or read by [`load`](crate::load)), for
+    /// [`located_diagnostics`](crate::located_diagnostics). `None` for a name the linkage does
+    /// not declare, and for every name of a linkage built by hand. A point is named
+    /// `body.point` ([`NameKind::Point`]).
+    pub fn name_span(&self, kind: NameKind, name: &str) -> Option<Range<usize>> {
+        self.name_spans.get(kind, name)
+    }
+
     /// The coordinates in model order: actuated first, then passive.
     pub fn coordinates(&self) -> Vec<Coordinate> {
         let mut out: Vec<Coordinate> = Vec::with_capacity(self.joints.len());

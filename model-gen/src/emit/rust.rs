@@ -1,25 +1,39 @@
-//! Emits one self-contained, `no_std`-compatible Rust module per spec: fixed parameters folded
-//! as constants, runtime parameters in a `Params` struct, functions over fixed-size arrays with
-//! math through `libm`, SSA `let`s from CSE, one sin/cos per angle (sums of angles by the
-//! addition formulas), no allocation and no panicking path (errors are `ModelError` values).
-//! The text is assembled, parsed with `syn` and printed with `prettyplease` in-process, so the
-//! output is deterministic and independent of any installed rustfmt.
+//! Emits one `no_std` Rust module per spec, built as tokens: fixed parameters folded as
+//! constants, runtime parameters in a `Params` struct, functions over fixed-size arrays with math
+//! through `libm`, SSA `let`s from CSE with temporaries numbered per function, one sin/cos per
+//! angle and named angle sums, no allocation and no panicking path (errors are
+//! `model_kernel::ModelError` values). The support code (solves, circle intersection, the
+//! projection) is the `model-kernel` crate's, called by path; the module implements the
+//! kernel's `Linkage`, `TaskPoint` and `InverseKinematics` traits on top of its free functions.
+//!
+//! Every identifier comes from the module's [`Namespace`], every spec string reaches the output
+//! as a string-literal token (`#[doc = "…"]`, `&str` constants), and the items are assembled
+//! with `quote!`, checked by `syn` and printed by `prettyplease` in-process, so the output is
+//! deterministic and independent of any installed rustfmt.
 
-use crate::mechanics::{Dyad, DyadShape, LoopSolve, Model};
-use crate::sym::{Arena, ExprId, Naming, Node, OpCounts, Style, SymbolId, SymbolKind};
-use model_spec::{AssemblyMode, Kind, ParamKind};
+use super::lower::Lowering;
+use super::namespace::{self, NameClash, Namespace, Origin, camel_case, ident};
+use super::tokens::{self, ExprTokensError, Names};
+use crate::mechanics::{Dyad, LoopSolve, Model};
+use crate::sym::{ExprId, OpCounts, SymbolId, SymbolKind};
+use model_spec::{AssemblyMode, NameKind, ParamKind};
+use proc_macro2::{Ident, Literal, TokenStream, TokenTree};
+use quote::{format_ident, quote};
 use std::collections::{BTreeSet, HashMap, HashSet};
-use std::fmt::Write as _;
 
-use super::prelude;
-
-/// Newton iterations of a loop solve that has no closed form.
-pub const NEWTON_ITERATIONS: usize = 30;
+pub use model_kernel::NEWTON_ITERATIONS;
 
 #[derive(Debug, thiserror::Error)]
 pub enum EmitError {
     #[error("spec `{spec}`: parameter `{name}` has a non-finite value")]
     NonFinite { spec: String, name: String },
+    #[error("spec `{spec}`: {clash}")]
+    NameClash { spec: String, clash: NameClash },
+    #[error("spec `{spec}`: {source}")]
+    Expression {
+        spec: String,
+        source: ExprTokensError,
+    },
     #[error(
         "spec `{spec}`: the generated code does not parse ({message}); this is a generator bug"
     )]
@@ -29,382 +43,422 @@ pub enum EmitError {
 /// Generates the module for `model`.
 pub fn generate(model: &Model) -> Result<String, EmitError> {
     let mut e = Emitter::new(model)?;
-    let text = e.module();
-    if let Ok(dir) = std::env::var("MODEL_GEN_DUMP_RAW") {
-        // Debugging aid: the text before formatting.
-        let _ = std::fs::write(format!("{dir}/{}.raw.rs", model.linkage.name), &text);
-    }
-    let file = syn::parse_file(&text).map_err(|err| EmitError::Syntax {
+    let tokens = e.module()?;
+    let file: syn::File = syn::parse2(tokens).map_err(|err| EmitError::Syntax {
         spec: model.linkage.name.clone(),
         message: err.to_string(),
     })?;
     let mut out = prettyplease::unparse(&file);
-    // The @generated line must be the first line, before any attributes prettyplease reorders.
-    out.insert_str(0, &e.header());
+    out.insert_str(0, &header(model));
     Ok(out)
+}
+
+/// [`generate`], with a name clash rendered as a located diagnostic against the spec's
+/// `source` (rustc-style, then its one-line form); other errors as one `error:` line.
+pub fn generate_or_explain(model: &Model, source: &str) -> Result<String, String> {
+    generate(model).map_err(|e| explain(&e, model, source))
+}
+
+/// An emitter error for a person: located in the spec where it can be.
+pub fn explain(e: &EmitError, model: &Model, source: &str) -> String {
+    match e {
+        EmitError::NameClash { clash, .. } => {
+            let d = namespace::clash_diagnostics(clash, &model.linkage, source);
+            format!("{}\n\n{}", d.render(), d.one_line())
+        }
+        other => format!("error: {other}"),
+    }
 }
 
 /// Op counts of each emitted function, for benchmarks and the report.
 pub fn op_counts(model: &Model) -> Result<Vec<(String, OpCounts)>, EmitError> {
     let mut e = Emitter::new(model)?;
-    let _ = e.module();
+    e.module()?;
     Ok(e.counts)
 }
 
-const KEYWORDS: [&str; 38] = [
-    "as", "break", "const", "continue", "crate", "else", "enum", "extern", "false", "fn", "for",
-    "if", "impl", "in", "let", "loop", "match", "mod", "move", "mut", "pub", "ref", "return",
-    "self", "Self", "static", "struct", "super", "trait", "true", "type", "unsafe", "use", "where",
-    "while", "async", "await", "dyn",
-];
+/// The one line of plain text in a module: where it came from, escaped so that no file name can
+/// end the comment's line.
+fn header(model: &Model) -> String {
+    let source: String = model.linkage.source.escape_debug().collect();
+    format!(
+        "// @generated by model-gen {} from {source}. Do not edit: regenerate with `cargo run -p model-gen --features cli -- generate {source}`.\n",
+        env!("CARGO_PKG_VERSION"),
+    )
+}
 
-fn ident(name: &str) -> String {
-    let mut s: String = name
-        .chars()
-        .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+/// Free text as doc attributes, one per line. The spec check refuses control and bidirectional
+/// characters; should one reach here anyway it is written as a visible escape, never itself.
+fn doc(text: &str) -> TokenStream {
+    let lines: Vec<TokenStream> = text
+        .split('\n')
+        .map(|line| {
+            let safe: String = line
+                .chars()
+                .map(|c| {
+                    if (c.is_control() && c != '\t') || is_direction_control(c) {
+                        c.escape_unicode().collect()
+                    } else {
+                        c.to_string()
+                    }
+                })
+                .collect();
+            let lit = Literal::string(&format!(" {safe}"));
+            quote!(#[doc = #lit])
+        })
         .collect();
-    if s.is_empty() || s.starts_with(|c: char| c.is_ascii_digit()) {
-        s.insert(0, '_');
-    }
-    if KEYWORDS.contains(&s.as_str()) {
-        s.push('_');
-    }
-    s
+    quote!(#(#lines)*)
 }
 
-/// One function's straight-line code.
-struct Block {
-    lines: String,
-    outputs: Vec<String>,
+fn is_direction_control(c: char) -> bool {
+    matches!(c, '\u{202A}'..='\u{202E}' | '\u{2066}'..='\u{2069}' | '\u{200E}' | '\u{200F}' | '\u{061C}' | '\u{2028}' | '\u{2029}')
 }
+
+fn usize_lit(v: usize) -> Literal {
+    Literal::usize_unsuffixed(v)
+}
+
+/// Every identifier in a token stream (to bind only what a body uses).
+fn idents_in(t: &TokenStream, out: &mut HashSet<String>) {
+    for tt in t.clone() {
+        match tt {
+            TokenTree::Ident(i) => {
+                out.insert(i.to_string());
+            }
+            TokenTree::Group(g) => idents_in(&g.stream(), out),
+            _ => {}
+        }
+    }
+}
+
+fn branch(m: AssemblyMode) -> TokenStream {
+    match m {
+        AssemblyMode::Positive => quote!(::model_kernel::Branch::Positive),
+        AssemblyMode::Negative => quote!(::model_kernel::Branch::Negative),
+    }
+}
+
+/// The emitted statements of one block of straight-line code and its output expressions.
+struct Block {
+    stmts: Vec<TokenStream>,
+    outputs: Vec<TokenStream>,
+}
+
+/// The shape of a symbolic function's result.
+#[derive(Clone, Copy)]
+enum Shape {
+    Scalar,
+    Vector,
+    /// With its number of columns (rows may be absent: a spec without closures).
+    Matrix(usize),
+}
+
+/// The generator's names: function arguments and module items, reserved before any spec name.
+const ARGUMENTS: &[&str] = &[
+    "p", "q", "qd", "qa", "qd_a", "qdd_a", "tau", "guess", "modes", "target", "_p", "_guess",
+    "_modes", "_qd", "_q", "jac", "unknowns", "residual", "residual_norm", "measure", "vel_map",
+    "sqd", "qdd", "mass", "gravity", "tree_bias", "forces",
+];
+const ITEMS: &[(&str, &str)] = &[
+    ("NAME", "model name constant"),
+    ("N", "number of tree coordinates"),
+    ("NA", "number of actuated coordinates"),
+    ("NP", "number of passive coordinates"),
+    ("NC", "number of closure equations"),
+    ("NL", "number of loop solve steps"),
+    ("COORDINATES", "coordinate names"),
+    ("PARAMETERS", "parameter names"),
+    ("JOINT_LIMITS", "joint limits"),
+    ("TASK_POINTS", "task point names"),
+    ("DEFAULT_ASSEMBLY", "default assembly modes"),
+    ("Params", "runtime parameter struct"),
+    ("Model", "model type"),
+    ("ModelError", "error type"),
+    ("Branch", "mode type"),
+    ("ReducedDynamics", "reduced dynamics type"),
+    ("mass_matrix", "function"),
+    ("coriolis_matrix", "function"),
+    ("gravity_vector", "function"),
+    ("kinetic_energy", "function"),
+    ("potential_energy", "function"),
+    ("closure_residual", "function"),
+    ("closure_jacobian", "function"),
+    ("closure_bias", "function"),
+    ("passive_coordinates_in", "function"),
+    ("passive_coordinates", "function"),
+    ("parallel_measures", "function"),
+    ("velocity_map", "function"),
+    ("full_velocity", "function"),
+    ("acceleration_bias", "function"),
+    ("reduced_dynamics", "function"),
+    ("inverse_dynamics", "function"),
+    ("forward_dynamics", "function"),
+    ("constraint_forces", "function"),
+];
 
 struct Emitter<'m> {
     model: &'m Model,
-    arena: Arena,
-    /// Rust text of each symbol.
-    names: HashMap<SymbolId, String>,
-    /// sin/cos symbols of each base angle symbol.
-    trig: HashMap<SymbolId, (SymbolId, SymbolId)>,
-    lowered: HashMap<ExprId, ExprId>,
-    sum_trig: HashMap<Vec<(i64, SymbolId)>, (ExprId, ExprId)>,
+    low: Lowering,
+    ns: Namespace,
+    /// Tokens of each symbol: a local, `p.field`, or (trig values) a local named on first use.
+    names: HashMap<SymbolId, TokenStream>,
     /// Derived runtime parameters: symbol → definition, in dependency order.
     derived_runtime: Vec<(SymbolId, ExprId)>,
     fixed_values: HashMap<String, f64>,
-    /// Fixed parameters by symbol: folded into the arithmetic as numbers.
-    fixed_syms: HashMap<SymbolId, f64>,
     counts: Vec<(String, OpCounts)>,
+    /// The next temporary's number in the function being emitted.
     temp_counter: usize,
+    /// Runtime parameter fields by parameter index.
+    fields: HashMap<usize, Ident>,
+}
+
+fn spec_origin(kind: NameKind, name: &str, role: impl Into<String>) -> Origin {
+    Origin::Spec {
+        kind,
+        name: name.to_string(),
+        role: role.into(),
+    }
 }
 
 impl<'m> Emitter<'m> {
     fn new(model: &'m Model) -> Result<Emitter<'m>, EmitError> {
-        let mut arena = model.arena.clone();
         let linkage = &model.linkage;
+        let spec = linkage.name.clone();
+        let clash = |clash: NameClash| EmitError::NameClash {
+            spec: spec.clone(),
+            clash,
+        };
         let defaults = linkage
             .parameter_values(&Default::default())
             .unwrap_or_default();
-        let mut names = HashMap::new();
-        let mut used: HashSet<String> = HashSet::new();
+        let mut ns = Namespace::new();
+        for a in ARGUMENTS {
+            ns.reserve(a, "function argument or local");
+        }
+        for (item, what) in ITEMS {
+            ns.reserve(item, what);
+        }
+        // Public names derived from the spec, exact or an error.
         let mut fixed_values = HashMap::new();
+        let mut fields = HashMap::new();
+        let mut names: HashMap<SymbolId, TokenStream> = HashMap::new();
+        for (i, p) in model.parameters.iter().enumerate() {
+            match (&p.kind, p.runtime) {
+                (ParamKind::Runtime { .. }, _) => {
+                    let f = namespace::field(
+                        &p.name,
+                        spec_origin(NameKind::Parameter, &p.name, "its `Params` field"),
+                    )
+                    .map_err(clash)?;
+                    names.insert(p.sym, quote!(p.#f));
+                    fields.insert(i, f);
+                }
+                (_, false) => {
+                    let v = defaults.get(&p.name).copied().unwrap_or(f64::NAN);
+                    if !v.is_finite() {
+                        return Err(EmitError::NonFinite {
+                            spec: spec.clone(),
+                            name: p.name.clone(),
+                        });
+                    }
+                    fixed_values.insert(p.name.clone(), v);
+                    let c = ns
+                        .exact(
+                            &p.name.to_uppercase(),
+                            spec_origin(NameKind::Parameter, &p.name, "its constant"),
+                        )
+                        .map_err(clash)?;
+                    names.insert(p.sym, quote!(#c));
+                }
+                _ => {}
+            }
+        }
+        for t in &model.tasks {
+            let base = t.name.to_lowercase();
+            let mut public: Vec<String> = [
+                "position",
+                "jacobian_tree",
+                "bias_tree",
+                "jacobian",
+                "jdot_qd",
+            ]
+            .iter()
+            .map(|s| format!("{base}_{s}"))
+            .collect();
+            if t.ik.is_some() {
+                public.push(format!("{base}_inverse_kinematics"));
+                public.push(format!("{base}_serial_measures"));
+                public.push(format!("{}_CHAINS", t.name.to_uppercase()));
+                public.push(format!("{}_DEFAULT_WORKING_MODES", t.name.to_uppercase()));
+            }
+            public.push(format!("{}Point", camel_case(&t.name)));
+            for n in public {
+                ns.exact(&n, spec_origin(NameKind::TaskPoint, &t.name, format!("`{n}`")))
+                    .map_err(clash)?;
+            }
+        }
+        // Locals derived from the spec: free names close to the spec's, whatever it calls them.
         let mut derived_runtime = Vec::new();
         for c in &model.coordinates {
-            let base = ident(&c.name.to_lowercase());
-            for (sym, suffix) in [(c.q, ""), (c.qd, "_dot"), (c.qdd, "_ddot")] {
-                let n = format!("{base}{suffix}");
-                used.insert(n.clone());
-                names.insert(sym, n);
+            let base = c.name.to_lowercase();
+            for (sym, suffix, role) in [
+                (c.q, "", "value"),
+                (c.qd, "_dot", "velocity"),
+                (c.qdd, "_ddot", "acceleration"),
+            ] {
+                let id = ns.fresh(
+                    &format!("{base}{suffix}"),
+                    spec_origin(NameKind::Coordinate, &c.name, role),
+                );
+                names.insert(sym, quote!(#id));
             }
         }
         for p in &model.parameters {
-            let text = if p.runtime {
-                match p.kind {
-                    ParamKind::Derived { .. } => {
-                        let mut n = ident(&p.name.to_lowercase());
-                        while used.contains(&n) {
-                            n.push_str("_p");
-                        }
-                        if let Some(def) = p.definition {
-                            derived_runtime.push((p.sym, def));
-                        }
-                        n
-                    }
-                    _ => format!("p.{}", ident(&p.name)),
+            if let (ParamKind::Derived { .. }, true) = (&p.kind, p.runtime) {
+                let id = ns.fresh(
+                    &p.name.to_lowercase(),
+                    spec_origin(NameKind::Parameter, &p.name, "a local"),
+                );
+                names.insert(p.sym, quote!(#id));
+                if let Some(def) = p.definition {
+                    derived_runtime.push((p.sym, def));
                 }
-            } else {
-                let v = defaults.get(&p.name).copied().unwrap_or(f64::NAN);
-                if !v.is_finite() {
-                    return Err(EmitError::NonFinite {
-                        spec: linkage.name.clone(),
-                        name: p.name.clone(),
-                    });
-                }
-                fixed_values.insert(p.name.clone(), v);
-                let mut n = ident(&p.name.to_uppercase());
-                while used.contains(&n) {
-                    n = format!("P_{n}");
-                }
-                n
-            };
-            used.insert(text.clone());
-            names.insert(p.sym, text);
+            }
         }
-        let others: Vec<(SymbolId, String)> = arena
+        let others: Vec<(SymbolId, String)> = model
+            .arena
             .symbols()
             .filter(|(s, sym)| !names.contains_key(s) && sym.kind == SymbolKind::Other)
-            .map(|(s, sym)| (s, ident(&sym.name.to_lowercase())))
+            .map(|(s, sym)| (s, sym.name.to_lowercase()))
             .collect();
-        names.extend(others);
+        for (s, n) in others {
+            let id = ns.fresh(&n, Origin::Generator("loop or target point coordinate"));
+            names.insert(s, quote!(#id));
+        }
         let fixed_syms = model
             .parameters
             .iter()
             .filter(|p| !p.runtime)
             .filter_map(|p| fixed_values.get(&p.name).map(|v| (p.sym, *v)))
             .collect();
-        let _ = &mut arena;
-        Ok(Emitter {
-            fixed_syms,
+        let mut e = Emitter {
             model,
-            arena,
+            low: Lowering::new(model.arena.clone(), fixed_syms),
+            ns,
             names,
-            trig: HashMap::new(),
-            lowered: HashMap::new(),
-            sum_trig: HashMap::new(),
             derived_runtime,
             fixed_values,
             counts: Vec::new(),
             temp_counter: 0,
-        })
-    }
-
-    fn header(&self) -> String {
-        format!(
-            "// @generated by model-gen {} from {}. Do not edit: regenerate with `cargo run -p model-gen -- generate {}`.\n",
-            env!("CARGO_PKG_VERSION"),
-            self.model.linkage.source,
-            self.model.linkage.source
-        )
-    }
-
-    // ----- trig lowering ------------------------------------------------------------------
-
-    /// The sin and cos symbols of a base angle (a coordinate or parameter symbol).
-    fn trig_symbols(&mut self, s: SymbolId) -> (SymbolId, SymbolId) {
-        if let Some(p) = self.trig.get(&s) {
-            return *p;
-        }
-        let base = self.names[&s].replace("p.", "").to_lowercase();
-        let ss = self
-            .arena
-            .declare(&format!("__s_{base}"), SymbolKind::Other);
-        let cs = self
-            .arena
-            .declare(&format!("__c_{base}"), SymbolKind::Other);
-        self.names.insert(ss, format!("s_{base}"));
-        self.names.insert(cs, format!("c_{base}"));
-        self.trig.insert(s, (ss, cs));
-        (ss, cs)
-    }
-
-    /// A trig argument as Σ k_i s_i + c with integer k over coordinate/parameter symbols.
-    fn linear_form(&self, arg: ExprId) -> Option<(Vec<(i64, SymbolId)>, f64)> {
-        let a = &self.arena;
-        let term = |t: ExprId| -> Option<(i64, SymbolId)> {
-            match a.node(t) {
-                Node::Sym(s) => Some((1, *s)),
-                Node::Mul(fs) if fs.len() == 2 => {
-                    let k = a.as_number(fs[0])?.to_f64();
-                    let s = a.as_symbol(fs[1])?;
-                    (k.fract() == 0.0 && k.abs() < 64.0).then_some((k as i64, s))
-                }
-                _ => None,
-            }
+            fields,
         };
-        let ok = |s: SymbolId| {
-            matches!(
-                a.symbol(s).kind,
-                SymbolKind::Coordinate(_) | SymbolKind::Parameter
-            )
+        e.name_trig_values();
+        Ok(e)
+    }
+
+    /// Lowers every expression the module emits once, so that every sine and cosine has its
+    /// name before any function is written (names stable across functions).
+    fn name_trig_values(&mut self) {
+        let m = self.model;
+        let mut all: Vec<ExprId> = Vec::new();
+        all.extend(m.dynamics.mass_matrix.iter().flatten());
+        all.extend(m.dynamics.coriolis.iter().flatten());
+        all.extend(&m.dynamics.gravity);
+        all.push(m.dynamics.kinetic_energy);
+        all.push(m.dynamics.potential_energy);
+        all.extend(&m.closures.residual);
+        all.extend(m.closures.jacobian.iter().flatten());
+        all.extend(&m.closures.bias);
+        for step in &m.loops {
+            match step {
+                LoopSolve::Dyad { dyad, .. } => all.extend(dyad_exprs(dyad)),
+                LoopSolve::Newton {
+                    residual, jacobian, ..
+                } => {
+                    all.extend(residual);
+                    all.extend(jacobian.iter().flatten());
+                }
+            }
+        }
+        for t in &m.tasks {
+            all.extend(&t.position);
+            all.extend(t.jacobian.iter().flatten());
+            all.extend(&t.bias);
+            for c in t.ik.iter().flatten() {
+                all.extend(dyad_exprs(&c.dyad));
+                all.push(c.serial_measure);
+            }
+        }
+        for e in all {
+            self.low.lower(e);
+        }
+        let trig: Vec<(SymbolId, super::lower::TrigValue)> =
+            self.low.trig.iter().map(|(k, v)| (*k, v.clone())).collect();
+        for (sym, value) in trig {
+            let angle = self.angle_name(&value.angle);
+            let prefix = if value.is_sin { "s" } else { "c" };
+            let id = self.ns.fresh(
+                &format!("{prefix}_{angle}"),
+                Origin::Generator("sine or cosine"),
+            );
+            self.names.insert(sym, quote!(#id));
+        }
+    }
+
+    /// `q1`, `q13` (q1 + q3), `q1_nq3` (q1 − q3), `2q1`: a readable name of an angle sum.
+    fn angle_name(&self, angle: &[(i64, SymbolId)]) -> String {
+        let base = |s: SymbolId| -> String {
+            self.names
+                .get(&s)
+                .map(|t| t.to_string().replace("p . ", "").replace("r#", ""))
+                .unwrap_or_default()
+                .to_lowercase()
         };
-        let (mut terms, mut c) = (Vec::new(), 0.0);
-        match a.node(arg) {
-            Node::Add(ts) => {
-                for t in ts.iter() {
-                    if let Some(n) = a.as_number(*t) {
-                        c += n.to_f64();
-                    } else {
-                        terms.push(term(*t)?);
-                    }
-                }
-            }
-            _ => terms.push(term(arg)?),
-        }
-        terms.iter().all(|(_, s)| ok(*s)).then_some((terms, c))
-    }
-
-    /// (sin, cos) of Σ k_i s_i, by the addition formulas from one sin/cos per symbol.
-    fn sum_sin_cos(&mut self, terms: &[(i64, SymbolId)]) -> (ExprId, ExprId) {
-        if let Some(p) = self.sum_trig.get(terms) {
-            return *p;
-        }
-        let out = match terms {
-            [] => (self.arena.zero(), self.arena.one()),
-            [(1, s)] => {
-                let (ss, cs) = self.trig_symbols(*s);
-                (self.arena.sym(ss), self.arena.sym(cs))
-            }
-            [(k, s)] if *k < 0 => {
-                let (sn, cn) = self.sum_sin_cos(&[(-k, *s)]);
-                (self.arena.neg(sn), cn)
-            }
-            [(k, s)] => {
-                let (s1, c1) = self.sum_sin_cos(&[(1, *s)]);
-                let (sk, ck) = self.sum_sin_cos(&[(k - 1, *s)]);
-                self.combine(s1, c1, sk, ck)
-            }
-            [first, rest @ ..] => {
-                let (sa, ca) = self.sum_sin_cos(&[*first]);
-                let (sb, cb) = self.sum_sin_cos(rest);
-                self.combine(sa, ca, sb, cb)
-            }
+        let parts: Vec<(i64, String)> = angle.iter().map(|(k, s)| (*k, base(*s))).collect();
+        // OpenSYMORO's compact form when every angle is prefix + one digit with the same prefix.
+        let split = |n: &str| -> Option<(String, char)> {
+            let mut cs = n.chars();
+            let last = cs.next_back()?;
+            let head: String = cs.collect();
+            (last.is_ascii_digit() && !head.is_empty() && !head.ends_with(|c: char| c.is_ascii_digit()))
+                .then_some((head, last))
         };
-        self.sum_trig.insert(terms.to_vec(), out);
-        out
-    }
-
-    fn combine(&mut self, sa: ExprId, ca: ExprId, sb: ExprId, cb: ExprId) -> (ExprId, ExprId) {
-        let a = &mut self.arena;
-        let p1 = a.mul2(sa, cb);
-        let p2 = a.mul2(ca, sb);
-        let sin = a.add2(p1, p2);
-        let p3 = a.mul2(ca, cb);
-        let p4 = a.mul2(sa, sb);
-        let cos = a.sub(p3, p4);
-        (sin, cos)
-    }
-
-    /// Rewrites trig of linear angle sums into products of per-angle sin/cos symbols.
-    fn lower(&mut self, e: ExprId) -> ExprId {
-        if let Some(x) = self.lowered.get(&e) {
-            return *x;
-        }
-        for n in self.arena.reachable(&[e]) {
-            if self.lowered.contains_key(&n) {
-                continue;
-            }
-            let node = self.arena.node(n).clone();
-            let x = match node {
-                Node::Sin(arg) | Node::Cos(arg) if self.linear_form(arg).is_some() => {
-                    let (terms, c) = self.linear_form(arg).unwrap_or_default();
-                    let (s, co) = self.sum_sin_cos(&terms);
-                    let is_sin = matches!(node, Node::Sin(_));
-                    if c == 0.0 {
-                        if is_sin { s } else { co }
-                    } else {
-                        // sin(L + c) = sin L cos c + cos L sin c; cos(L + c) = cos L cos c − sin L sin c.
-                        let (sc, cc) = (self.arena.float(c.sin()), self.arena.float(c.cos()));
-                        let a = &mut self.arena;
-                        if is_sin {
-                            let x1 = a.mul2(s, cc);
-                            let x2 = a.mul2(co, sc);
-                            a.add2(x1, x2)
-                        } else {
-                            let x1 = a.mul2(co, cc);
-                            let x2 = a.mul2(s, sc);
-                            a.sub(x1, x2)
-                        }
-                    }
-                }
-                // Fixed parameters fold into the arithmetic, so products of them are one constant.
-                Node::Sym(s) if self.fixed_syms.contains_key(&s) => {
-                    self.arena.float(self.fixed_syms[&s])
-                }
-                _ => {
-                    let kids: Vec<ExprId> =
-                        node.children().iter().map(|c| self.lowered[c]).collect();
-                    if kids.is_empty() {
-                        n
-                    } else {
-                        self.arena.rebuild(n, &kids)
-                    }
-                }
-            };
-            self.lowered.insert(n, x);
-        }
-        self.lowered[&e]
-    }
-
-    // ----- straight-line code --------------------------------------------------------------
-
-    fn text(&self, e: ExprId, temps: &HashMap<ExprId, String>) -> String {
-        let symbol = |s: SymbolId| self.names.get(&s).cloned();
-        let node = |n: ExprId| temps.get(&n).cloned();
-        let naming = Naming {
-            symbol: &symbol,
-            node: &node,
-        };
-        self.arena.print(e, Style::Rust, &naming)
-    }
-
-    /// Straight-line code computing `outputs`: sin/cos of the angles it needs (once per
-    /// function: `have` records what earlier blocks computed), derived parameters, SSA temps.
-    fn block(&mut self, outputs: &[ExprId], have: &mut BTreeSet<String>, name: &str) -> Block {
-        let lowered: Vec<ExprId> = outputs.iter().map(|o| self.lower(*o)).collect();
-        let mut lines = String::new();
-        let mut counts = OpCounts::default();
-        let free = self.arena.free_symbols(&lowered);
-        // Derived runtime parameters used (with their own dependencies), in spec order.
-        let mut need: HashSet<SymbolId> = free.iter().copied().collect();
-        for (s, def) in self.derived_runtime.clone().iter().rev() {
-            if need.contains(s) {
-                need.extend(self.arena.free_symbols(&[*def]));
+        if parts.len() > 1 && parts.iter().all(|(k, _)| *k == 1) {
+            let splits: Vec<Option<(String, char)>> = parts.iter().map(|(_, n)| split(n)).collect();
+            if let Some(Some((head, _))) = splits.first()
+                && splits.iter().all(|s| s.as_ref().is_some_and(|(h, _)| h == head))
+            {
+                let digits: String = splits.iter().flatten().map(|(_, d)| *d).collect();
+                return format!("{head}{digits}");
             }
         }
-        for (s, def) in self.derived_runtime.clone() {
-            let n = self.names[&s].clone();
-            if need.contains(&s) && have.insert(n.clone()) {
-                let t = self.text(def, &HashMap::new());
-                let _ = writeln!(lines, "let {n} = {t};");
-            }
-        }
-        let mut trig_pairs: Vec<(SymbolId, (SymbolId, SymbolId))> =
-            self.trig.iter().map(|(k, v)| (*k, *v)).collect();
-        trig_pairs.sort();
-        let mut trig_lines: Vec<(String, String)> = Vec::new();
-        for (base, (ss, cs)) in trig_pairs {
-            let b = self.names[&base].clone();
-            for (sym, f) in [(ss, "sin"), (cs, "cos")] {
-                if free.contains(&sym) {
-                    let n = self.names[&sym].clone();
-                    trig_lines.push((n.clone(), format!("let {n} = libm::{f}({b});")));
-                }
-            }
-        }
-        trig_lines.sort();
-        for (key, line) in trig_lines {
-            if have.insert(key) {
-                counts.trig += 1;
-                let _ = writeln!(lines, "{line}");
-            }
-        }
-        let ssa = self.arena.cse(&lowered);
-        counts = counts.plus(ssa.counts);
-        let mut temps: HashMap<ExprId, String> = HashMap::new();
-        for t in &ssa.temps {
-            let n = format!("t{}", self.temp_counter);
-            self.temp_counter += 1;
-            let body = self.text(*t, &temps);
-            let _ = writeln!(lines, "let {n} = {body};");
-            temps.insert(*t, n);
-        }
-        let outputs = lowered
+        parts
             .iter()
-            .map(|o| match temps.get(o) {
-                Some(n) => n.clone(),
-                None => self.text(*o, &temps),
+            .map(|(k, n)| match k {
+                1 => n.clone(),
+                -1 => format!("n{n}"),
+                k if *k < 0 => format!("n{}{n}", -k),
+                k => format!("{k}{n}"),
             })
-            .collect();
-        self.add_counts(name, counts);
-        Block { lines, outputs }
+            .collect::<Vec<_>>()
+            .join("_")
+    }
+
+    fn expr_tokens(&self, e: ExprId, temps: &HashMap<ExprId, TokenStream>) -> Result<TokenStream, EmitError> {
+        let names = &self.names;
+        let symbol = |s: SymbolId| names.get(&s).cloned();
+        tokens::expr(
+            &self.low.arena,
+            e,
+            &Names {
+                symbol: &symbol,
+                temp: temps,
+            },
+        )
+        .map_err(|source| EmitError::Expression {
+            spec: self.model.linkage.name.clone(),
+            source,
+        })
     }
 
     fn add_counts(&mut self, name: &str, c: OpCounts) {
@@ -422,23 +476,126 @@ impl<'m> Emitter<'m> {
             .unwrap_or_default()
     }
 
-    /// `let [q1, _, q3] = *q;` binding only what the code uses.
-    fn bind(&self, array: &str, syms: &[SymbolId], body: &str) -> String {
-        let names: Vec<String> = syms
+    /// Opens a function: its temporaries are numbered from 0 in a scope of their own.
+    fn begin_function(&mut self) {
+        self.ns.push();
+        self.temp_counter = 0;
+    }
+
+    fn end_function(&mut self) {
+        self.ns.pop();
+    }
+
+    /// Straight-line code computing `outputs` (already lowered): the derived parameters, sines
+    /// and cosines it needs that `have` does not hold yet, then the SSA temporaries.
+    fn block(
+        &mut self,
+        outputs: &[ExprId],
+        have: &mut BTreeSet<SymbolId>,
+        name: &str,
+    ) -> Result<Block, EmitError> {
+        let mut stmts = Vec::new();
+        let mut counts = OpCounts::default();
+        let trig = self.low.trig_needed(outputs);
+        let mut roots: Vec<ExprId> = outputs.to_vec();
+        for s in &trig {
+            let v = &self.low.trig[s];
+            match v.definition {
+                Some(d) => roots.push(d),
+                None => {
+                    for (_, a) in &v.angle {
+                        let e = self.low.arena.sym(*a);
+                        roots.push(e);
+                    }
+                }
+            }
+        }
+        // Derived runtime parameters used (with their own dependencies), in spec order.
+        let mut need: HashSet<SymbolId> = self.low.arena.free_symbols(&roots).into_iter().collect();
+        for (s, def) in self.derived_runtime.iter().rev() {
+            if need.contains(s) {
+                need.extend(self.low.arena.free_symbols(&[*def]));
+            }
+        }
+        for (s, def) in self.derived_runtime.clone() {
+            if need.contains(&s) && have.insert(s) {
+                let lowered = self.low.lower(def);
+                let value = self.expr_tokens(lowered, &HashMap::new())?;
+                let n = &self.names[&s];
+                stmts.push(quote!(let #n = #value;));
+            }
+        }
+        // Single angles first, in coordinate and parameter order (sine, then cosine), then the
+        // sums, each after the values its addition formula uses.
+        let mut trig = trig;
+        trig.sort_by_key(|s| {
+            let v = &self.low.trig[s];
+            match v.definition {
+                None => (0, v.angle[0].1, !v.is_sin, *s),
+                Some(_) => (1, *s, false, *s),
+            }
+        });
+        for s in trig {
+            if !have.insert(s) {
+                continue;
+            }
+            let v = self.low.trig[&s].clone();
+            let n = self.names[&s].clone();
+            match v.definition {
+                None => {
+                    let angle = &self.names[&v.angle[0].1];
+                    let f = if v.is_sin { quote!(sin) } else { quote!(cos) };
+                    stmts.push(quote!(let #n = ::libm::#f(#angle);));
+                    counts.trig += 1;
+                }
+                Some(def) => {
+                    let value = self.expr_tokens(def, &HashMap::new())?;
+                    stmts.push(quote!(let #n = #value;));
+                    counts.muls += 2;
+                    counts.adds += 1;
+                }
+            }
+        }
+        let ssa = self.low.arena.cse(outputs);
+        counts = counts.plus(ssa.counts);
+        let mut temps: HashMap<ExprId, TokenStream> = HashMap::new();
+        for t in &ssa.temps {
+            let id = self
+                .ns
+                .fresh(&format!("t{}", self.temp_counter), Origin::Generator("temporary"));
+            self.temp_counter += 1;
+            let value = self.expr_tokens(*t, &temps)?;
+            stmts.push(quote!(let #id = #value;));
+            temps.insert(*t, quote!(#id));
+        }
+        let outputs = outputs
+            .iter()
+            .map(|o| match temps.get(o) {
+                Some(n) => Ok(n.clone()),
+                None => self.expr_tokens(*o, &temps),
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        self.add_counts(name, counts);
+        Ok(Block { stmts, outputs })
+    }
+
+    /// `let [q1, _, q3] = *q;` binding only what `body` uses (nothing if it uses none).
+    fn bind(&self, array: &TokenStream, syms: &[SymbolId], used: &HashSet<String>) -> TokenStream {
+        let names: Vec<TokenStream> = syms
             .iter()
             .map(|s| {
                 let n = &self.names[s];
-                if body.contains(n.as_str()) && uses_ident(body, n) {
+                if used.contains(&n.to_string()) {
                     n.clone()
                 } else {
-                    "_".to_string()
+                    quote!(_)
                 }
             })
             .collect();
-        if names.iter().all(|n| n == "_") {
-            format!("let _ = {array};\n")
+        if names.iter().all(|n| n.to_string() == "_") {
+            quote!()
         } else {
-            format!("let [{}] = *{array};\n", names.join(", "))
+            quote!(let [#(#names),*] = *#array;)
         }
     }
 
@@ -450,121 +607,180 @@ impl<'m> Emitter<'m> {
         self.model.coordinates.iter().map(|c| c.qd).collect()
     }
 
+    fn cost_doc(&self, name: &str) -> TokenStream {
+        let c = self.counts_of(name);
+        doc(&format!("\nCost: {c}."))
+    }
+
+    /// `p` if the body reads it, `_p` otherwise (no `let _ = p;` noise).
+    fn params_arg(used: &HashSet<String>) -> TokenStream {
+        if used.contains("p") {
+            quote!(p: &Params)
+        } else {
+            quote!(_p: &Params)
+        }
+    }
+
     /// A pure function of (p, q[, qd]) returning a scalar, vector or matrix of expressions.
     fn symbolic_fn(
         &mut self,
         name: &str,
-        doc: &str,
+        summary: &str,
         with_qd: bool,
         rows: &[Vec<ExprId>],
         shape: Shape,
-    ) -> String {
-        let flat: Vec<ExprId> = rows.iter().flatten().copied().collect();
+    ) -> Result<TokenStream, EmitError> {
+        self.begin_function();
+        let flat: Vec<ExprId> = rows
+            .iter()
+            .flatten()
+            .map(|e| self.low.lower(*e))
+            .collect();
         let mut have = BTreeSet::new();
-        let b = self.block(&flat, &mut have, name);
+        let b = self.block(&flat, &mut have, name)?;
         let mut it = b.outputs.into_iter();
         let value = match shape {
-            Shape::Scalar => it.next().unwrap_or_else(|| "0.0".into()),
-            Shape::Vector => format!("[{}]", it.collect::<Vec<_>>().join(", ")),
+            Shape::Scalar => it.next().unwrap_or_else(|| quote!(0.0)),
+            Shape::Vector => {
+                let v: Vec<TokenStream> = it.collect();
+                quote!([#(#v),*])
+            }
             Shape::Matrix(_) => {
-                let rows_txt: Vec<String> = rows
+                let rows_t: Vec<TokenStream> = rows
                     .iter()
                     .map(|r| {
-                        let row: Vec<String> = (0..r.len()).filter_map(|_| it.next()).collect();
-                        format!("[{}]", row.join(", "))
+                        let row: Vec<TokenStream> = (0..r.len()).filter_map(|_| it.next()).collect();
+                        quote!([#(#row),*])
                     })
                     .collect();
-                format!("[{}]", rows_txt.join(", "))
+                quote!([#(#rows_t),*])
             }
         };
-        let body = format!("{}{value}", b.lines);
+        let stmts = b.stmts;
+        let body = quote!(#(#stmts)* #value);
+        let mut used = HashSet::new();
+        idents_in(&body, &mut used);
         let ret = match shape {
-            Shape::Scalar => "f64".to_string(),
-            Shape::Vector => format!("[f64; {}]", rows.iter().map(|r| r.len()).sum::<usize>()),
-            Shape::Matrix(cols) => format!("[[f64; {cols}]; {}]", rows.len()),
+            Shape::Scalar => quote!(f64),
+            Shape::Vector => {
+                let k = usize_lit(rows.iter().map(|r| r.len()).sum::<usize>());
+                quote!([f64; #k])
+            }
+            Shape::Matrix(cols) => {
+                let (c, r) = (usize_lit(cols), usize_lit(rows.len()));
+                quote!([[f64; #c]; #r])
+            }
         };
-        let qd_arg = if with_qd { ", qd: &[f64; N]" } else { "" };
-        let mut binds = self.bind("q", &self.q_syms(), &body);
-        if with_qd {
-            binds.push_str(&self.bind("qd", &self.qd_syms(), &body));
-        }
-        let c = self.counts_of(name);
-        format!(
-            "{doc}\n///\n/// Cost: {c}.\npub fn {name}(p: &Params, q: &[f64; N]{qd_arg}) -> {ret} {{\nlet _ = p;\n{binds}{body}\n}}\n",
-            doc = doc_lines(doc),
-        )
+        let q_bind = self.bind(&quote!(q), &self.q_syms(), &used);
+        let qd_bind = if with_qd {
+            self.bind(&quote!(qd), &self.qd_syms(), &used)
+        } else {
+            quote!()
+        };
+        let p_arg = Self::params_arg(&used);
+        let q_arg = if q_bind.is_empty() {
+            quote!(_q: &[f64; N])
+        } else {
+            quote!(q: &[f64; N])
+        };
+        let qd_arg = match (with_qd, qd_bind.is_empty()) {
+            (false, _) => quote!(),
+            (true, true) => quote!(, _qd: &[f64; N]),
+            (true, false) => quote!(, qd: &[f64; N]),
+        };
+        self.end_function();
+        let docs = doc(summary);
+        let cost = self.cost_doc(name);
+        let fname = ident(name);
+        Ok(quote! {
+            #docs
+            #cost
+            pub fn #fname(#p_arg, #q_arg #qd_arg) -> #ret {
+                #q_bind
+                #qd_bind
+                #body
+            }
+        })
     }
 
     // ----- the module ----------------------------------------------------------------------
 
-    fn module(&mut self) -> String {
+    fn module(&mut self) -> Result<TokenStream, EmitError> {
         let model = self.model;
         let l = &model.linkage;
-        let (n, na, nc) = (model.n(), model.na(), model.nc());
-        let mut out = String::new();
-        let _ = writeln!(
-            out,
-            "// Kinematics and dynamics of `{}`: {}\n//\n// Coordinates (actuated first): {}. See `docs/generated-api.md` for the conventions.\n",
-            l.name,
-            l.description.replace('\n', " "),
-            model
-                .coordinates
-                .iter()
-                .map(|c| c.name.as_str())
-                .collect::<Vec<_>>()
-                .join(", ")
+        let (n, na, nc, nl) = (model.n(), model.na(), model.nc(), model.loops.len());
+        let (n_l, na_l, np_l, nc_l, nl_l) = (
+            usize_lit(n),
+            usize_lit(na),
+            usize_lit(n - na),
+            usize_lit(nc),
+            usize_lit(nl),
         );
-        let _ = writeln!(out, "pub const NAME: &str = {:?};", l.name);
-        let _ = writeln!(out, "/// Tree coordinates.\npub const N: usize = {n};");
-        let _ = writeln!(
-            out,
-            "/// Actuated coordinates (the mobility).\npub const NA: usize = {na};"
-        );
-        let _ = writeln!(
-            out,
-            "/// Passive coordinates.\npub const NP: usize = {};",
-            n - na
-        );
-        let _ = writeln!(out, "/// Closure equations.\npub const NC: usize = {nc};");
-        let _ = writeln!(
-            out,
-            "/// Loop solve steps.\npub const NL: usize = {};",
-            model.loops.len()
-        );
-        let coords: Vec<String> = model
+        let name = Literal::string(&l.name);
+        let coords: Vec<Literal> = model
             .coordinates
             .iter()
-            .map(|c| format!("{:?}", c.name))
+            .map(|c| Literal::string(&c.name))
             .collect();
-        let _ = writeln!(
-            out,
-            "/// Coordinate names, in model order.\npub const COORDINATES: [&str; N] = [{}];",
-            coords.join(", ")
-        );
-        self.params_section(&mut out);
-        out.push_str(prelude::TYPES);
-        // Default assembly modes of the loop solve steps.
-        let modes: Vec<&str> = model
+        let limits: Vec<TokenStream> = model
+            .coordinates
+            .iter()
+            .map(|c| match l.joints[c.joint].limits {
+                Some((lo, hi)) => {
+                    let (lo, hi) = (tokens::float(lo), tokens::float(hi));
+                    match (lo, hi) {
+                        (Ok(lo), Ok(hi)) => quote!((#lo, #hi)),
+                        _ => quote!((f64::NEG_INFINITY, f64::INFINITY)),
+                    }
+                }
+                None => quote!((f64::NEG_INFINITY, f64::INFINITY)),
+            })
+            .collect();
+        let tasks: Vec<Literal> = model.tasks.iter().map(|t| Literal::string(&t.name)).collect();
+        let k_tasks = usize_lit(tasks.len());
+        let params = self.params_section()?;
+        let modes: Vec<TokenStream> = model
             .loops
             .iter()
             .map(|s| match s {
                 LoopSolve::Dyad { mode, .. } => branch(*mode),
-                // A single-closure Newton step has the closure's mode (checked once it converges);
-                // a coupled group is not checked and reads Positive.
+                // A single-closure Newton step has the closure's mode (checked once it
+                // converges); a coupled group's mode is not checked and reads Positive.
                 LoopSolve::Newton { closures, .. } if closures.len() == 1 => {
                     branch(model.linkage.closures[closures[0]].assembly_mode)
                 }
-                LoopSolve::Newton { .. } => "Branch::Positive",
+                LoopSolve::Newton { .. } => branch(AssemblyMode::Positive),
             })
             .collect();
-        let _ = writeln!(
-            out,
-            "/// Default assembly mode of each loop solve step (the spec's `assembly_mode`).\npub const DEFAULT_ASSEMBLY: [Branch; NL] = [{}];",
-            modes.join(", ")
-        );
+        let mut items = vec![quote! {
+            pub use ::model_kernel::{Branch, ModelError};
+            /// The dynamics reduced to the actuated coordinates (see `model_kernel::ReducedDynamics`).
+            pub type ReducedDynamics = ::model_kernel::ReducedDynamics<NA>;
+            /// The spec's model name.
+            pub const NAME: &str = #name;
+            /// Tree coordinates.
+            pub const N: usize = #n_l;
+            /// Actuated coordinates (the mobility).
+            pub const NA: usize = #na_l;
+            /// Passive coordinates.
+            pub const NP: usize = #np_l;
+            /// Closure equations.
+            pub const NC: usize = #nc_l;
+            /// Loop solve steps.
+            pub const NL: usize = #nl_l;
+            /// Coordinate names, in model order (actuated first).
+            pub const COORDINATES: [&str; N] = [#(#coords),*];
+            /// Joint limits `(min, max)` of each coordinate, rad or m, in model order;
+            /// `(-∞, +∞)` where the spec gives none.
+            pub const JOINT_LIMITS: [(f64, f64); N] = [#(#limits),*];
+            /// Task point names, in spec order.
+            pub const TASK_POINTS: [&str; #k_tasks] = [#(#tasks),*];
+            #params
+            /// Default assembly mode of each loop solve step (the spec's `assembly_mode`).
+            pub const DEFAULT_ASSEMBLY: [Branch; NL] = [#(#modes),*];
+        }];
         let dynamics = model.dynamics.clone();
         let closures = model.closures.clone();
-        // (name, doc, takes q̇, rows, shape) of every function emitted straight from the model.
         let symbolic: [SymbolicFn; 8] = [
             (
                 "mass_matrix",
@@ -623,139 +839,151 @@ impl<'m> Emitter<'m> {
                 Shape::Vector,
             ),
         ];
-        for (name, doc, with_qd, rows, shape) in symbolic {
-            let text = self.symbolic_fn(name, doc, with_qd, &rows, shape);
-            out.push_str(&text);
+        for (fname, summary, with_qd, rows, shape) in symbolic {
+            items.push(self.symbolic_fn(fname, summary, with_qd, &rows, shape)?);
         }
-        out.push_str(&self.passive_fn());
-        out.push_str(&self.parallel_measures_fn());
-        out.push_str(prelude::PROJECTION);
+        items.push(self.passive_fn()?);
+        items.push(self.parallel_measures_fn());
+        items.push(projection());
+        let mut task_impls = Vec::new();
         for t in 0..model.tasks.len() {
-            out.push_str(&self.task_fns(t));
+            let (fns, imp) = self.task_fns(t)?;
+            items.push(fns);
+            task_impls.push(imp);
         }
-        out
+        items.push(self.linkage_impl());
+        items.extend(task_impls);
+        Ok(quote!(#(#items)*))
     }
 
-    fn params_section(&mut self, out: &mut String) {
+    fn params_section(&mut self) -> Result<TokenStream, EmitError> {
         let model = self.model;
         let l = &model.linkage;
         let mut names = Vec::new();
-        let mut value_exprs = Vec::new();
-        let mut fields = String::new();
-        let mut defaults = String::new();
-        let mut checks = String::new();
+        let mut consts = Vec::new();
+        let mut fields = Vec::new();
+        let mut defaults = Vec::new();
+        let mut checks = Vec::new();
+        let mut values: Vec<TokenStream> = Vec::new();
         for (i, (p, ps)) in l.parameters.iter().zip(&model.parameters).enumerate() {
-            names.push(format!("{:?}", p.name));
+            names.push(Literal::string(&p.name));
             let unit = if p.unit.is_empty() {
                 String::new()
             } else {
                 format!(" ({})", p.unit)
             };
-            let doc = if p.doc.is_empty() {
+            let text = if p.doc.is_empty() {
                 p.name.clone()
             } else {
                 p.doc.replace('\n', " ")
             };
             match &p.kind {
                 ParamKind::Runtime { default, min, max } => {
-                    let f = ident(&p.name);
-                    let _ = writeln!(
-                        fields,
-                        "/// {doc}{unit}; allowed [{min}, {max}].\npub {f}: f64,"
+                    let f = self.fields[&i].clone();
+                    let docs = doc(&format!("{text}{unit}; allowed [{min}, {max}]."));
+                    let (d, lo, hi) = (
+                        self.number(*default, &p.name)?,
+                        self.number(*min, &p.name)?,
+                        self.number(*max, &p.name)?,
                     );
-                    let _ = writeln!(defaults, "{f}: {default:?},");
-                    let _ = writeln!(
-                        checks,
-                        "if !(self.{f} >= {min:?} && self.{f} <= {max:?}) {{ return Err(ModelError::ParameterOutOfRange {{ index: {i}, value: self.{f} }}); }}"
-                    );
-                    value_exprs.push(format!("self.{f}"));
+                    let index = usize_lit(i);
+                    fields.push(quote!(#docs pub #f: f64,));
+                    defaults.push(quote!(#f: #d,));
+                    checks.push(quote! {
+                        if !(self.#f >= #lo && self.#f <= #hi) {
+                            return Err(ModelError::ParameterOutOfRange { index: #index, value: self.#f });
+                        }
+                    });
+                    values.push(quote!(p.#f));
                 }
                 _ if !ps.runtime => {
                     let v = self.fixed_values.get(&p.name).copied().unwrap_or(0.0);
-                    let cname = self.names[&ps.sym].clone();
+                    let value = self.number(v, &p.name)?;
                     let what = match &p.kind {
                         ParamKind::Derived { expr } => format!(" = {}", expr.to_source()),
                         _ => String::new(),
                     };
-                    let _ = writeln!(
-                        out,
-                        "/// `{}`{what}: {doc}{unit} (fixed).\n#[allow(non_upper_case_globals)]\npub const {cname}: f64 = {v:?};",
-                        p.name
-                    );
-                    value_exprs.push(cname);
+                    let docs = doc(&format!("`{}`{what}: {text}{unit} (fixed).", p.name));
+                    let c = self.names[&ps.sym].clone();
+                    consts.push(quote!(#docs pub const #c: f64 = #value;));
+                    values.push(c);
                 }
-                _ => {
-                    // Derived from runtime parameters: computed on demand.
-                    let def = ps.definition.unwrap_or_else(|| self.arena.zero());
-                    let t = self.text(def, &HashMap::new()).replace("p.", "self.");
-                    value_exprs
-                        .push(format!("{{ let p = self; let _ = p; {t} }}").replace("self.", "p."));
-                }
+                _ => values.push(self.names[&ps.sym].clone()),
             }
         }
         // Derived values may refer to other derived runtime values by local name: bind them all.
-        let mut derived_lets = String::new();
+        let mut derived = Vec::new();
         for (s, def) in self.derived_runtime.clone() {
-            let t = self.text(def, &HashMap::new());
-            let _ = writeln!(derived_lets, "let {} = {t};", self.names[&s]);
+            let lowered = self.low.lower(def);
+            let t = self.expr_tokens(lowered, &HashMap::new())?;
+            let n = &self.names[&s];
+            derived.push(quote!(let #n = #t;));
         }
-        let values: Vec<String> = l
-            .parameters
-            .iter()
-            .zip(&model.parameters)
-            .zip(&value_exprs)
-            .map(|((p, ps), v)| match (&p.kind, ps.runtime) {
-                (ParamKind::Derived { .. }, true) => self.names[&ps.sym].clone(),
-                (ParamKind::Runtime { .. }, _) => format!("p.{}", ident(&p.name)),
-                _ => v.clone(),
-            })
-            .collect();
-        let np = names.len();
-        let _ = writeln!(
-            out,
-            "/// Every numeric parameter, in spec order.\npub const PARAMETERS: [&str; {np}] = [{}];",
-            names.join(", ")
-        );
-        let _ = writeln!(
-            out,
-            "/// The runtime parameters (the controller sets them, e.g. for a patient).\n#[derive(Clone, Copy, Debug, PartialEq)]\n#[allow(non_snake_case)]\npub struct Params {{\n{fields}}}\nimpl Default for Params {{\nfn default() -> Params {{ Params {{ {defaults} }} }}\n}}\nimpl Params {{\n/// Every runtime parameter finite and within its spec range.\npub fn check(&self) -> Result<(), ModelError> {{\n{checks}Ok(())\n}}\n/// Every parameter value (fixed, runtime and derived), in the order of `PARAMETERS`.\npub fn values(&self) -> [f64; {np}] {{\nlet p = self;\nlet _ = p;\n{derived_lets}[{}]\n}}\n}}",
-            values.join(", ")
-        );
+        let body = quote!(#(#derived)* [#(#values),*]);
+        let mut used = HashSet::new();
+        idents_in(&body, &mut used);
+        let bind_p = if used.contains("p") {
+            quote!(let p = self;)
+        } else {
+            quote!()
+        };
+        let np = usize_lit(names.len());
+        Ok(quote! {
+            #(#consts)*
+            /// Every numeric parameter, in spec order.
+            pub const PARAMETERS: [&str; #np] = [#(#names),*];
+            /// The runtime parameters (the controller sets them, e.g. for a patient).
+            #[derive(Clone, Copy, Debug, PartialEq)]
+            #[allow(non_snake_case)]
+            pub struct Params { #(#fields)* }
+            impl Default for Params {
+                fn default() -> Params { Params { #(#defaults)* } }
+            }
+            impl Params {
+                /// Every runtime parameter finite and within its spec range.
+                pub fn check(&self) -> Result<(), ModelError> {
+                    #(#checks)*
+                    Ok(())
+                }
+                /// Every parameter value (fixed, runtime and derived), in the order of `PARAMETERS`.
+                pub fn values(&self) -> [f64; #np] {
+                    #bind_p
+                    #body
+                }
+            }
+        })
+    }
+
+    fn number(&self, v: f64, what: &str) -> Result<TokenStream, EmitError> {
+        tokens::float(v).map_err(|_| EmitError::NonFinite {
+            spec: self.model.linkage.name.clone(),
+            name: what.to_string(),
+        })
     }
 
     /// The passive-coordinate solve (forward kinematics of the loops).
-    fn passive_fn(&mut self) -> String {
+    fn passive_fn(&mut self) -> Result<TokenStream, EmitError> {
         let model = self.model;
         let name = "passive_coordinates";
-        let mut body = String::new();
+        self.begin_function();
+        let mut body: Vec<TokenStream> = Vec::new();
         let mut have = BTreeSet::new();
-        let qa: Vec<String> = model
+        let qa: Vec<TokenStream> = model
             .coordinates
             .iter()
             .filter(|c| c.actuated)
             .map(|c| self.names[&c.q].clone())
             .collect();
-        let guesses: Vec<String> = model
-            .coordinates
-            .iter()
-            .map(|c| format!("guess_{}", self.names[&c.q]))
-            .collect();
-        let _ = writeln!(
-            body,
-            "if !all_finite(qa) || !all_finite(guess) {{ return Err(ModelError::NonFinite); }}"
-        );
-        let _ = writeln!(body, "let [{}] = *qa;", qa.join(", "));
-        let _ = writeln!(body, "let [{}] = *guess;", guesses.join(", "));
+        let mut guesses: Vec<Ident> = Vec::new();
+        for c in &model.coordinates {
+            let base = self.names[&c.q].to_string().to_lowercase();
+            guesses.push(self.ns.fresh(&format!("guess_{base}"), Origin::Generator("guess")));
+        }
+        let mut newton_docs = Vec::new();
         for (k, step) in model.loops.clone().iter().enumerate() {
             match step {
-                LoopSolve::Dyad { closure, dyad, .. } => {
-                    let cname = &model.linkage.closures[*closure].name;
-                    let shape = match dyad.shape {
-                        DyadShape::Split => "split dyad: X is the pinned point",
-                        DyadShape::Serial => "serial dyad: X is the middle joint",
-                    };
-                    let _ = writeln!(body, "// Loop `{cname}`: {shape}, closed form.");
-                    self.dyad_solve(dyad, k, &mut have, name, &mut body);
+                LoopSolve::Dyad { dyad, .. } => {
+                    body.extend(self.dyad_solve(dyad, k, &mut have, name)?);
                 }
                 LoopSolve::Newton {
                     closures,
@@ -763,164 +991,216 @@ impl<'m> Emitter<'m> {
                     residual,
                     jacobian,
                 } => {
-                    let list: Vec<&str> = closures
+                    let list: Vec<String> = closures
                         .iter()
-                        .map(|c| model.linkage.closures[*c].name.as_str())
+                        .map(|c| format!("`{}`", model.linkage.closures[*c].name))
                         .collect();
-                    let _ = writeln!(
-                        body,
-                        "// Loops {}: no closed form; Newton from the guess, {NEWTON_ITERATIONS} iterations at most.",
-                        list.join(", ")
-                    );
-                    let k_u = unknowns.len();
-                    let names_u: Vec<String> = unknowns
+                    newton_docs.push(list.join(", "));
+                    let k_u = usize_lit(unknowns.len());
+                    let names_u: Vec<TokenStream> = unknowns
                         .iter()
                         .map(|u| self.names[&model.coordinates[*u].q].clone())
                         .collect();
-                    let inits: Vec<String> = names_u.iter().map(|n| format!("guess_{n}")).collect();
-                    let _ = writeln!(body, "let mut u = [{}];", inits.join(", "));
-                    let _ = writeln!(body, "let mut residual_norm = f64::INFINITY;");
-                    let _ = writeln!(body, "let mut measure = 0.0;");
-                    let _ = writeln!(body, "for _ in 0..{NEWTON_ITERATIONS} {{");
-                    let _ = writeln!(body, "let [{}] = u;", names_u.join(", "));
-                    let mut outs = residual.clone();
-                    outs.extend(jacobian.iter().flatten().copied());
-                    // Inside the loop the unknowns change: recompute their sin/cos each time.
-                    let mut inner = have.clone();
-                    for u in unknowns {
-                        let nm = self.names[&model.coordinates[*u].q].clone();
-                        inner.retain(|h| !h.ends_with(&format!("_{nm}")));
-                    }
-                    let b = self.block(&outs, &mut inner, name);
-                    body.push_str(&b.lines);
-                    let r: Vec<String> = b.outputs[..k_u].to_vec();
-                    let jrows: Vec<String> = (0..k_u)
+                    let inits: Vec<&Ident> = unknowns.iter().map(|u| &guesses[*u]).collect();
+                    let mut outs: Vec<ExprId> = residual.iter().map(|e| self.low.lower(*e)).collect();
+                    let jac_flat: Vec<ExprId> = jacobian
+                        .iter()
+                        .flatten()
+                        .map(|e| self.low.lower(*e))
+                        .collect();
+                    outs.extend(jac_flat);
+                    // Inside the loop the unknowns change: their sines and cosines are recomputed
+                    // each iteration, and are out of scope after it.
+                    let unknown_syms: HashSet<SymbolId> =
+                        unknowns.iter().map(|u| model.coordinates[*u].q).collect();
+                    let depends = |low: &Lowering, s: &SymbolId| {
+                        low.trig
+                            .get(s)
+                            .is_some_and(|v| v.angle.iter().any(|(_, a)| unknown_syms.contains(a)))
+                    };
+                    // What does not depend on the unknowns is computed once, before the loop.
+                    let independent: Vec<SymbolId> = self
+                        .low
+                        .trig_needed(&outs)
+                        .into_iter()
+                        .filter(|s| !depends(&self.low, s))
+                        .collect();
+                    let hoisted: Vec<ExprId> =
+                        independent.iter().map(|s| self.low.arena.sym(*s)).collect();
+                    let before = self.block(&hoisted, &mut have, name)?;
+                    body.extend(before.stmts);
+                    let mut inner: BTreeSet<SymbolId> =
+                        have.iter().filter(|s| !depends(&self.low, s)).copied().collect();
+                    let b = self.block(&outs, &mut inner, name)?;
+                    let ku = unknowns.len();
+                    let r = &b.outputs[..ku];
+                    let jrows: Vec<TokenStream> = (0..ku)
                         .map(|i| {
-                            format!(
-                                "[{}]",
-                                b.outputs[k_u + i * k_u..k_u + (i + 1) * k_u].join(", ")
-                            )
+                            let row = &b.outputs[ku + i * ku..ku + (i + 1) * ku];
+                            quote!([#(#row),*])
                         })
                         .collect();
-                    let _ = writeln!(body, "let r = [{}];", r.join(", "));
-                    let _ = writeln!(body, "let jac = [{}];", jrows.join(", "));
-                    let _ = writeln!(body, "measure = normalized_determinant::<{k_u}>(jac);");
-                    let _ = writeln!(
-                        body,
-                        "residual_norm = libm::sqrt(r.iter().map(|x| x * x).sum::<f64>());"
-                    );
-                    let _ = writeln!(
-                        body,
-                        "if !residual_norm.is_finite() {{ return Err(ModelError::NonFinite); }}"
-                    );
-                    let _ = writeln!(body, "if residual_norm < 1e-13 {{ break; }}");
-                    let _ = writeln!(body, "let mut rhs = [[0.0; 1]; {k_u}];");
-                    let _ = writeln!(body, "for i in 0..{k_u} {{ rhs[i][0] = r[i]; }}");
-                    let _ = writeln!(body, "let step = solve::<{k_u}, 1>(jac, rhs)?;");
-                    let _ = writeln!(body, "for i in 0..{k_u} {{ u[i] -= step[i][0]; }}");
-                    let _ = writeln!(body, "}}");
-                    let _ = writeln!(
-                        body,
-                        "if !(residual_norm < 1e-9) {{ return Err(ModelError::NotConverged {{ residual: residual_norm }}); }}"
-                    );
-                    if closures.len() == 1 {
+                    let stmts = &b.stmts;
+                    let mode_check = if closures.len() == 1 {
+                        let kl = usize_lit(k);
                         // Newton keeps the guess's branch: refuse a result in the other mode.
-                        let _ = writeln!(
-                            body,
-                            "let wanted = match modes[{k}] {{ Branch::Positive => 1.0, Branch::Negative => -1.0 }};\nif !(measure * wanted > 0.0) {{ return Err(ModelError::WrongAssembly {{ measure }}); }}"
-                        );
-                    }
-                    let _ = writeln!(body, "let [{}] = u;", names_u.join(", "));
-                    // The sin/cos computed inside the loop are out of scope now.
-                    for u in unknowns {
-                        let nm = self.names[&model.coordinates[*u].q].clone();
-                        have.retain(|h| !h.ends_with(&format!("_{nm}")));
-                    }
+                        quote! {
+                            if !modes[#kl].holds(measure) {
+                                return Err(ModelError::WrongAssembly { measure });
+                            }
+                        }
+                    } else {
+                        quote!()
+                    };
+                    body.push(quote! {
+                        let mut unknowns: [f64; #k_u] = [#(#inits),*];
+                        let mut residual_norm = f64::INFINITY;
+                        let mut measure = 0.0;
+                        for _ in 0..::model_kernel::NEWTON_ITERATIONS {
+                            let [#(#names_u),*] = unknowns;
+                            #(#stmts)*
+                            let residual = [#(#r),*];
+                            let jac = [#(#jrows),*];
+                            measure = ::model_kernel::normalized_determinant(jac);
+                            residual_norm = ::model_kernel::norm(&residual);
+                            if !residual_norm.is_finite() {
+                                return Err(ModelError::NonFinite);
+                            }
+                            if residual_norm < ::model_kernel::NEWTON_TOLERANCE {
+                                break;
+                            }
+                            ::model_kernel::newton_step(&mut unknowns, residual, jac)?;
+                        }
+                        if !(residual_norm < ::model_kernel::NEWTON_ACCEPT) {
+                            return Err(ModelError::NotConverged { residual: residual_norm });
+                        }
+                        #mode_check
+                        let [#(#names_u),*] = unknowns;
+                    });
+                    have.retain(|s| !depends(&self.low, s));
                 }
             }
         }
-        let all: Vec<String> = model
+        let all: Vec<TokenStream> = model
             .coordinates
             .iter()
             .map(|c| self.names[&c.q].clone())
             .collect();
-        let _ = writeln!(body, "let q = [{}];", all.join(", "));
-        let _ = writeln!(
-            body,
-            "if !all_finite(&q) {{ return Err(ModelError::NonFinite); }}"
-        );
-        let _ = writeln!(body, "Ok(q)");
-        let c = self.counts_of(name);
-        let used_guess: Vec<String> = guesses
+        let steps = quote!(#(#body)*);
+        let mut used = HashSet::new();
+        idents_in(&steps, &mut used);
+        let guess_pat: Vec<TokenStream> = guesses
             .iter()
             .map(|g| {
-                if uses_ident(&body.replace("let [", "let_bind ["), g)
-                    && body.matches(g.as_str()).count() > 1
-                {
-                    g.clone()
+                if used.contains(&g.to_string()) {
+                    quote!(#g)
                 } else {
-                    "_".into()
+                    quote!(_)
                 }
             })
             .collect();
-        let body = body.replacen(
-            &format!("let [{}] = *guess;", guesses.join(", ")),
-            &format!("let [{}] = *guess;", used_guess.join(", ")),
-            1,
-        );
-        format!(
-            "/// Forward kinematics of the loops: all coordinates from the actuated ones, in the given\n/// assembly modes. Loops are solved in dependency order; `guess` seeds Newton solves (if any)\n/// and is otherwise unused.\n///\n/// Cost: {c}.\npub fn passive_coordinates_in(p: &Params, qa: &[f64; NA], guess: &[f64; N], modes: &[Branch; NL]) -> Result<[f64; N], ModelError> {{\nlet _ = (p, modes);\n{body}}}\n\n/// [`passive_coordinates_in`] in the spec's default assembly modes.\npub fn passive_coordinates(p: &Params, qa: &[f64; NA], guess: &[f64; N]) -> Result<[f64; N], ModelError> {{\npassive_coordinates_in(p, qa, guess, &DEFAULT_ASSEMBLY)\n}}\n"
-        )
+        let guess_bind = if used.iter().any(|u| guesses.iter().any(|g| g == u)) {
+            quote!(let [#(#guess_pat),*] = *guess;)
+        } else {
+            quote!()
+        };
+        let qa_bind = if qa.is_empty() {
+            quote!()
+        } else {
+            quote!(let [#(#qa),*] = *qa;)
+        };
+        let fn_body = quote! {
+            if !::model_kernel::all_finite(qa) || !::model_kernel::all_finite(guess) {
+                return Err(ModelError::NonFinite);
+            }
+            #qa_bind
+            #guess_bind
+            #steps
+            let q = [#(#all),*];
+            if !::model_kernel::all_finite(&q) {
+                return Err(ModelError::NonFinite);
+            }
+            Ok(q)
+        };
+        let mut used = HashSet::new();
+        idents_in(&fn_body, &mut used);
+        self.end_function();
+        let p_arg = Self::params_arg(&used);
+        let modes_arg = if used.contains("modes") {
+            quote!(modes: &[Branch; NL])
+        } else {
+            quote!(_modes: &[Branch; NL])
+        };
+        let newton = if newton_docs.is_empty() {
+            "Every loop has a closed form; `guess` is only checked to be finite.".to_string()
+        } else {
+            format!(
+                "Loops {} have no closed form: Newton from `guess`, {} iterations at most.",
+                newton_docs.join("; "),
+                NEWTON_ITERATIONS
+            )
+        };
+        let docs = doc(&format!(
+            "Forward kinematics of the loops: all coordinates from the actuated ones, in the given\nassembly modes, loops solved in dependency order. {newton}"
+        ));
+        let cost = self.cost_doc(name);
+        Ok(quote! {
+            #docs
+            #cost
+            pub fn passive_coordinates_in(#p_arg, qa: &[f64; NA], guess: &[f64; N], #modes_arg) -> Result<[f64; N], ModelError> {
+                #fn_body
+            }
+            /// [`passive_coordinates_in`] in the spec's default assembly modes.
+            pub fn passive_coordinates(p: &Params, qa: &[f64; NA], guess: &[f64; N]) -> Result<[f64; N], ModelError> {
+                passive_coordinates_in(p, qa, guess, &DEFAULT_ASSEMBLY)
+            }
+        })
     }
 
     /// The closed-form solve of one dyad (a loop's or an IK chain's): its centres and radii,
-    /// the circle intersection on the branch `modes[mode_index]` asks for, then each unknown
-    /// angle wrapped near its joint's range.
+    /// the circle intersection on the side `modes[mode_index]` asks for, then each unknown
+    /// angle wrapped near the midpoint of its joint's range.
     fn dyad_solve(
         &mut self,
         dyad: &Dyad,
         mode_index: usize,
-        have: &mut BTreeSet<String>,
+        have: &mut BTreeSet<SymbolId>,
         name: &str,
-        body: &mut String,
-    ) {
-        let b = self.block(
-            &[
-                dyad.centre1[0],
-                dyad.centre1[1],
-                dyad.centre2[0],
-                dyad.centre2[1],
-                dyad.radius1_sq,
-                dyad.radius2_sq,
-            ],
-            have,
-            name,
-        );
-        body.push_str(&b.lines);
-        let (plus, minus) = if dyad.positive_is_plus {
-            ("1.0", "-1.0")
-        } else {
-            ("-1.0", "1.0")
-        };
-        let sign = format!(
-            "match modes[{mode_index}] {{ Branch::Positive => {plus}, Branch::Negative => {minus} }}"
-        );
-        let (xs, ys) = (
-            self.names[&dyad.x_symbols[0]].clone(),
-            self.names[&dyad.x_symbols[1]].clone(),
-        );
-        let _ = writeln!(
-            body,
-            "let [{xs}, {ys}] = circle_intersection([{}, {}], [{}, {}], {}, {}, {sign})?;",
-            b.outputs[0], b.outputs[1], b.outputs[2], b.outputs[3], b.outputs[4], b.outputs[5]
-        );
+    ) -> Result<Vec<TokenStream>, EmitError> {
+        let inputs: Vec<ExprId> = [
+            dyad.centre1[0],
+            dyad.centre1[1],
+            dyad.centre2[0],
+            dyad.centre2[1],
+            dyad.radius1_sq,
+            dyad.radius2_sq,
+        ]
+        .iter()
+        .map(|e| self.low.lower(*e))
+        .collect();
+        let b = self.block(&inputs, have, name)?;
+        let mut out = b.stmts;
+        let o = &b.outputs;
+        let (c1x, c1y, c2x, c2y, r1, r2) = (&o[0], &o[1], &o[2], &o[3], &o[4], &o[5]);
+        let plus = dyad.positive_is_plus;
+        let mi = usize_lit(mode_index);
+        let (xs, ys) = (&self.names[&dyad.x_symbols[0]], &self.names[&dyad.x_symbols[1]]);
+        out.push(quote! {
+            let [#xs, #ys] = ::model_kernel::circle_intersection(
+                [#c1x, #c1y], [#c2x, #c2y], #r1, #r2, modes[#mi].dyad_side(#plus),
+            )?;
+        });
         for i in 0..2 {
             let u = self.names[&self.model.coordinates[dyad.unknowns[i]].q].clone();
-            let centre = self.wrap_centre(dyad.unknowns[i]);
-            let a = self.block(&[dyad.angles[i]], have, name);
-            body.push_str(&a.lines);
-            let _ = writeln!(body, "let {u} = wrap_angle({}, {centre:?});", a.outputs[0]);
+            let centre = self.number(self.wrap_centre(dyad.unknowns[i]), "joint limits")?;
+            let lowered = self.low.lower(dyad.angles[i]);
+            let angle = self.low.simplify_angle(lowered);
+            let a = self.block(&[angle], have, name)?;
+            out.extend(a.stmts);
+            let v = &a.outputs[0];
+            out.push(quote!(let #u = ::model_kernel::wrap_angle(#v, #centre);));
         }
+        Ok(out)
     }
 
     /// Wrapping centre of a coordinate: the midpoint of its limits (or 0).
@@ -932,7 +1212,7 @@ impl<'m> Emitter<'m> {
             .unwrap_or(0.0)
     }
 
-    fn parallel_measures_fn(&mut self) -> String {
+    fn parallel_measures_fn(&mut self) -> TokenStream {
         let model = self.model;
         let mut parts = Vec::new();
         for step in &model.loops {
@@ -952,41 +1232,57 @@ impl<'m> Emitter<'m> {
                     unknowns.clone(),
                 ),
             };
-            let k = rows.len();
-            let m: Vec<String> = rows
+            let m: Vec<TokenStream> = rows
                 .iter()
                 .map(|r| {
-                    format!(
-                        "[{}]",
-                        cols.iter()
-                            .map(|c| format!("jac[{r}][{c}]"))
-                            .collect::<Vec<_>>()
-                            .join(", ")
-                    )
+                    let r = usize_lit(*r);
+                    let entries: Vec<TokenStream> = cols
+                        .iter()
+                        .map(|c| {
+                            let c = usize_lit(*c);
+                            quote!(jac[#r][#c])
+                        })
+                        .collect();
+                    quote!([#(#entries),*])
                 })
                 .collect();
-            parts.push(format!("normalized_determinant::<{k}>([{}])", m.join(", ")));
+            parts.push(quote!(::model_kernel::normalized_determinant([#(#m),*])));
         }
-        format!(
-            "/// Parallel (type II) singularity measure of each loop solve step: the determinant of the\n/// loop's passive constraint Jacobian block divided by the product of its column norms, in\n/// [−1, 1]; 0 at the singularity (the five-bar's L3 ∥ L4 \"transition\"). Its sign is the\n/// assembly mode.\npub fn parallel_measures(p: &Params, q: &[f64; N]) -> [f64; NL] {{\nlet jac = closure_jacobian(p, q);\nlet _ = jac;\n[{}]\n}}\n",
-            parts.join(", ")
-        )
+        let body = if parts.is_empty() {
+            quote!([])
+        } else {
+            quote!(let jac = closure_jacobian(p, q); [#(#parts),*])
+        };
+        let args = if parts.is_empty() {
+            quote!(_p: &Params, _q: &[f64; N])
+        } else {
+            quote!(p: &Params, q: &[f64; N])
+        };
+        quote! {
+            /// Parallel (type II) singularity measure of each loop solve step: the determinant of
+            /// the loop's passive constraint Jacobian block divided by the product of its column
+            /// norms, in [−1, 1]; 0 at the singularity. Its sign is the assembly mode.
+            pub fn parallel_measures(#args) -> [f64; NL] {
+                #body
+            }
+        }
     }
 
-    fn task_fns(&mut self, t: usize) -> String {
+    /// A task point's functions, and its type implementing the kernel's traits.
+    fn task_fns(&mut self, t: usize) -> Result<(TokenStream, TokenStream), EmitError> {
         let model = self.model;
         let task = model.tasks[t].clone();
-        let tn = ident(&task.name.to_lowercase());
-        let d = task.position.len();
-        let mut out = String::new();
-        out.push_str(&self.symbolic_fn(
+        let tn = task.name.to_lowercase();
+        let d = usize_lit(task.position.len());
+        let mut out = Vec::new();
+        out.push(self.symbolic_fn(
             &format!("{tn}_position"),
             &format!("World position of the task point `{}` (m).", task.name),
             false,
             std::slice::from_ref(&task.position),
             Shape::Vector,
-        ));
-        out.push_str(&self.symbolic_fn(
+        )?);
+        out.push(self.symbolic_fn(
             &format!("{tn}_jacobian_tree"),
             &format!(
                 "Jacobian of `{}` with respect to all tree coordinates.",
@@ -995,23 +1291,65 @@ impl<'m> Emitter<'m> {
             false,
             &task.jacobian,
             Shape::Matrix(model.n()),
-        ));
-        out.push_str(&self.symbolic_fn(
+        )?);
+        out.push(self.symbolic_fn(
             &format!("{tn}_bias_tree"),
             &format!("J̇ q̇ of `{}` over the tree coordinates.", task.name),
             true,
             std::slice::from_ref(&task.bias),
             Shape::Vector,
+        )?);
+        let position = format_ident!("{tn}_position");
+        let jac_tree = format_ident!("{tn}_jacobian_tree");
+        let bias_tree = format_ident!("{tn}_bias_tree");
+        let jacobian = format_ident!("{tn}_jacobian");
+        let jdot = format_ident!("{tn}_jdot_qd");
+        let doc_j = doc(&format!(
+            "Jacobian of `{}` with respect to the actuated coordinates: J S.",
+            task.name
         ));
-        let _ = writeln!(
-            out,
-            "/// Jacobian of `{n}` with respect to the actuated coordinates: J S.\npub fn {tn}_jacobian(p: &Params, q: &[f64; N]) -> Result<[[f64; NA]; {d}], ModelError> {{\nlet s = velocity_map(p, q)?;\nlet j = {tn}_jacobian_tree(p, q);\nlet mut out = [[0.0; NA]; {d}];\nfor r in 0..{d} {{ for c in 0..NA {{ for k in 0..N {{ out[r][c] += j[r][k] * s[k][c]; }} }} }}\nif !out.iter().all(|row| all_finite(row)) {{ return Err(ModelError::NonFinite); }}\nOk(out)\n}}\n/// J̇ q̇_a of `{n}` (the task acceleration when q̈_a = 0): J Ṡq̇_a + J̇ q̇.\npub fn {tn}_jdot_qd(p: &Params, q: &[f64; N], qd_a: &[f64; NA]) -> Result<[f64; {d}], ModelError> {{\nlet qd = full_velocity(p, q, qd_a)?;\nlet sqd = acceleration_bias(p, q, qd_a)?;\nlet j = {tn}_jacobian_tree(p, q);\nlet mut out = {tn}_bias_tree(p, q, &qd);\nfor r in 0..{d} {{ for k in 0..N {{ out[r] += j[r][k] * sqd[k]; }} }}\nif !all_finite(&out) {{ return Err(ModelError::NonFinite); }}\nOk(out)\n}}",
-            n = task.name
-        );
+        let doc_jd = doc(&format!(
+            "J̇ q̇_a of `{}` (the task acceleration when q̈_a = 0): J Ṡq̇_a + J̇ q̇.",
+            task.name
+        ));
+        out.push(quote! {
+            #doc_j
+            pub fn #jacobian(p: &Params, q: &[f64; N]) -> Result<[[f64; NA]; #d], ModelError> {
+                ::model_kernel::projection::task_jacobian(&#jac_tree(p, q), &velocity_map(p, q)?)
+            }
+            #doc_jd
+            pub fn #jdot(p: &Params, q: &[f64; N], qd_a: &[f64; NA]) -> Result<[f64; #d], ModelError> {
+                let qd = full_velocity(p, q, qd_a)?;
+                let sqd = acceleration_bias(p, q, qd_a)?;
+                ::model_kernel::projection::task_bias(&#jac_tree(p, q), &sqd, &#bias_tree(p, q, &qd))
+            }
+        });
+        let ty = format_ident!("{}Point", camel_case(&task.name));
+        let name_lit = Literal::string(&task.name);
+        let ty_doc = doc(&format!(
+            "The task point `{}` through the kernel's traits.",
+            task.name
+        ));
+        let mut imp = quote! {
+            #ty_doc
+            #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+            pub struct #ty;
+            impl ::model_kernel::TaskPoint<N, NA, #d> for #ty {
+                type Params = Params;
+                const NAME: &'static str = #name_lit;
+                fn position(p: &Params, q: &[f64; N]) -> [f64; #d] { #position(p, q) }
+                fn jacobian_tree(p: &Params, q: &[f64; N]) -> [[f64; N]; #d] { #jac_tree(p, q) }
+                fn bias_tree(p: &Params, q: &[f64; N], qd: &[f64; N]) -> [f64; #d] { #bias_tree(p, q, qd) }
+                fn jacobian(p: &Params, q: &[f64; N]) -> Result<[[f64; NA]; #d], ModelError> { #jacobian(p, q) }
+                fn jdot_qd(p: &Params, q: &[f64; N], qd_a: &[f64; NA]) -> Result<[f64; #d], ModelError> { #jdot(p, q, qd_a) }
+            }
+        };
         if let Some(chains) = &task.ik {
-            out.push_str(&self.ik_fns(&tn, &task.name, task.target, chains, t));
+            let (fns, ik_imp) = self.ik_fns(&tn, &task.name, task.target, chains, t, &ty)?;
+            out.push(fns);
+            imp.extend(ik_imp);
         }
-        out
+        Ok((quote!(#(#out)*), imp))
     }
 
     fn ik_fns(
@@ -1021,22 +1359,16 @@ impl<'m> Emitter<'m> {
         target: [SymbolId; 2],
         chains: &[crate::mechanics::IkChain],
         t: usize,
-    ) -> String {
+        ty: &Ident,
+    ) -> Result<(TokenStream, TokenStream), EmitError> {
         let model = self.model;
-        let k = chains.len();
-        let upper = tn.to_uppercase();
+        let k = usize_lit(chains.len());
+        let upper = task_name.to_uppercase();
         let name = format!("{tn}_inverse_kinematics");
-        let mut body = String::new();
+        self.begin_function();
+        let mut body = Vec::new();
         let mut have = BTreeSet::new();
-        let (tx, ty) = (
-            self.names[&target[0]].clone(),
-            self.names[&target[1]].clone(),
-        );
-        let _ = writeln!(
-            body,
-            "if !all_finite(target) {{ return Err(ModelError::NonFinite); }}"
-        );
-        let _ = writeln!(body, "let [{tx}, {ty}] = *target;");
+        let (tx, ty_) = (self.names[&target[0]].clone(), self.names[&target[1]].clone());
         let mut chain_docs = Vec::new();
         for (ci, chain) in chains.iter().enumerate() {
             let dy = &chain.dyad;
@@ -1046,32 +1378,29 @@ impl<'m> Emitter<'m> {
                 model.coordinates[dy.unknowns[0]].name,
                 model.coordinates[dy.unknowns[1]].name
             ));
-            let _ = writeln!(
-                body,
-                "// Chain {ci} through `{}`: a 2R dyad from the ground to the target.",
-                chain.body
-            );
-            self.dyad_solve(dy, ci, &mut have, &name, &mut body);
+            body.extend(self.dyad_solve(dy, ci, &mut have, &name)?);
         }
-        let all: Vec<String> = model
+        self.end_function();
+        let all: Vec<TokenStream> = model
             .coordinates
             .iter()
             .map(|c| self.names[&c.q].clone())
             .collect();
-        let _ = writeln!(body, "let q = [{}];", all.join(", "));
-        let _ = writeln!(
-            body,
-            "if !all_finite(&q) {{ return Err(ModelError::NonFinite); }}"
-        );
-        let _ = writeln!(body, "Ok(q)");
-        let c = self.counts_of(&name);
-        let defaults: Vec<&str> = (0..k)
+        let defaults: Vec<TokenStream> = (0..chains.len())
             .map(|i| {
-                working_mode(model, t, i)
-                    .map(branch)
-                    .unwrap_or("Branch::Positive")
+                branch(
+                    model.linkage.task_points[t]
+                        .working_modes
+                        .get(i)
+                        .copied()
+                        .unwrap_or(AssemblyMode::Positive),
+                )
             })
             .collect();
+        let steps = quote!(#(#body)*);
+        let mut used = HashSet::new();
+        idents_in(&steps, &mut used);
+        let p_arg = Self::params_arg(&used);
         let measures: Vec<ExprId> = chains.iter().map(|c| c.serial_measure).collect();
         let serial = self.symbolic_fn(
             &format!("{tn}_serial_measures"),
@@ -1079,64 +1408,182 @@ impl<'m> Emitter<'m> {
             false,
             &[measures],
             Shape::Vector,
-        );
-        format!(
-            "/// Number of chains reaching `{task_name}`.\npub const {upper}_CHAINS: usize = {k};\n/// Default working mode of each chain (the spec's `working_modes`).\npub const {upper}_DEFAULT_WORKING_MODES: [Branch; {k}] = [{}];\n/// Inverse kinematics of `{task_name}`: every coordinate from the point's position, each chain a\n/// closed-form 2R dyad (errata 5: the paper's Eq. 9 corrected). Chains: {}. An unreachable target\n/// is `ModelError::Unreachable`, never NaN.\n///\n/// Cost: {c}.\npub fn {name}(p: &Params, target: &[f64; 2], modes: &[Branch; {k}]) -> Result<[f64; N], ModelError> {{\nlet _ = (p, modes);\n{body}}}\n{serial}",
-            defaults.join(", "),
+        )?;
+        let chains_c = format_ident!("{upper}_CHAINS");
+        let modes_c = format_ident!("{upper}_DEFAULT_WORKING_MODES");
+        let fname = ident(&name);
+        let serial_f = format_ident!("{tn}_serial_measures");
+        let docs = doc(&format!(
+            "Inverse kinematics of `{task_name}`: every coordinate from the point's position, each chain a\nclosed-form 2R dyad. Chains: {}. An unreachable target is\n`ModelError::Unreachable`, never NaN.",
             chain_docs.join("; ")
-        )
+        ));
+        let cost = self.cost_doc(&name);
+        let chains_doc = doc(&format!("Number of chains reaching `{task_name}`."));
+        let fns = quote! {
+            #chains_doc
+            pub const #chains_c: usize = #k;
+            /// Default working mode of each chain (the spec's `working_modes`).
+            pub const #modes_c: [Branch; #k] = [#(#defaults),*];
+            #docs
+            #cost
+            pub fn #fname(#p_arg, target: &[f64; 2], modes: &[Branch; #k]) -> Result<[f64; N], ModelError> {
+                if !::model_kernel::all_finite(target) {
+                    return Err(ModelError::NonFinite);
+                }
+                let [#tx, #ty_] = *target;
+                #steps
+                let q = [#(#all),*];
+                if !::model_kernel::all_finite(&q) {
+                    return Err(ModelError::NonFinite);
+                }
+                Ok(q)
+            }
+            #serial
+        };
+        let imp = quote! {
+            impl ::model_kernel::InverseKinematics<N, NA, #k> for #ty {
+                const DEFAULT_WORKING_MODES: [Branch; #k] = #modes_c;
+                fn inverse_kinematics(p: &Params, target: &[f64; 2], modes: &[Branch; #k]) -> Result<[f64; N], ModelError> {
+                    #fname(p, target, modes)
+                }
+                fn serial_measures(p: &Params, q: &[f64; N]) -> [f64; #k] { #serial_f(p, q) }
+            }
+        };
+        Ok((fns, imp))
+    }
+
+    /// `Model`: the module through the kernel's [`model_kernel::Linkage`] trait.
+    fn linkage_impl(&self) -> TokenStream {
+        quote! {
+            /// This module's model through the kernel's traits (`model_kernel::Linkage`), for
+            /// code written once over every spec. The free functions are the same calls.
+            #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+            pub struct Model;
+            impl ::model_kernel::Linkage<N, NA, NC, NL> for Model {
+                type Params = Params;
+                const NAME: &'static str = NAME;
+                const COORDINATES: [&'static str; N] = COORDINATES;
+                const JOINT_LIMITS: [(f64, f64); N] = JOINT_LIMITS;
+                const DEFAULT_ASSEMBLY: [Branch; NL] = DEFAULT_ASSEMBLY;
+                const PARAMETERS: &'static [&'static str] = &PARAMETERS;
+                const TASK_POINTS: &'static [&'static str] = &TASK_POINTS;
+                fn check(p: &Params) -> Result<(), ModelError> { p.check() }
+                fn parameter_value(p: &Params, index: usize) -> Option<f64> { p.values().get(index).copied() }
+                fn mass_matrix(p: &Params, q: &[f64; N]) -> [[f64; N]; N] { mass_matrix(p, q) }
+                fn coriolis_matrix(p: &Params, q: &[f64; N], qd: &[f64; N]) -> [[f64; N]; N] { coriolis_matrix(p, q, qd) }
+                fn gravity_vector(p: &Params, q: &[f64; N]) -> [f64; N] { gravity_vector(p, q) }
+                fn kinetic_energy(p: &Params, q: &[f64; N], qd: &[f64; N]) -> f64 { kinetic_energy(p, q, qd) }
+                fn potential_energy(p: &Params, q: &[f64; N]) -> f64 { potential_energy(p, q) }
+                fn closure_residual(p: &Params, q: &[f64; N]) -> [f64; NC] { closure_residual(p, q) }
+                fn closure_jacobian(p: &Params, q: &[f64; N]) -> [[f64; N]; NC] { closure_jacobian(p, q) }
+                fn closure_bias(p: &Params, q: &[f64; N], qd: &[f64; N]) -> [f64; NC] { closure_bias(p, q, qd) }
+                fn passive_coordinates_in(p: &Params, qa: &[f64; NA], guess: &[f64; N], modes: &[Branch; NL]) -> Result<[f64; N], ModelError> {
+                    passive_coordinates_in(p, qa, guess, modes)
+                }
+                fn parallel_measures(p: &Params, q: &[f64; N]) -> [f64; NL] { parallel_measures(p, q) }
+                fn velocity_map(p: &Params, q: &[f64; N]) -> Result<[[f64; NA]; N], ModelError> { velocity_map(p, q) }
+                fn full_velocity(p: &Params, q: &[f64; N], qd_a: &[f64; NA]) -> Result<[f64; N], ModelError> { full_velocity(p, q, qd_a) }
+                fn acceleration_bias(p: &Params, q: &[f64; N], qd_a: &[f64; NA]) -> Result<[f64; N], ModelError> { acceleration_bias(p, q, qd_a) }
+                fn reduced_dynamics(p: &Params, q: &[f64; N], qd_a: &[f64; NA]) -> Result<ReducedDynamics, ModelError> { reduced_dynamics(p, q, qd_a) }
+                fn inverse_dynamics(p: &Params, q: &[f64; N], qd_a: &[f64; NA], qdd_a: &[f64; NA]) -> Result<[f64; NA], ModelError> { inverse_dynamics(p, q, qd_a, qdd_a) }
+                fn forward_dynamics(p: &Params, q: &[f64; N], qd_a: &[f64; NA], tau: &[f64; NA]) -> Result<[f64; NA], ModelError> { forward_dynamics(p, q, qd_a, tau) }
+                fn constraint_forces(p: &Params, q: &[f64; N], qd_a: &[f64; NA], qdd_a: &[f64; NA]) -> Result<[f64; NC], ModelError> { constraint_forces(p, q, qd_a, qdd_a) }
+            }
+        }
+    }
+}
+
+/// The expressions a dyad solve emits.
+fn dyad_exprs(d: &Dyad) -> Vec<ExprId> {
+    vec![
+        d.centre1[0],
+        d.centre1[1],
+        d.centre2[0],
+        d.centre2[1],
+        d.radius1_sq,
+        d.radius2_sq,
+        d.angles[0],
+        d.angles[1],
+    ]
+}
+
+/// The projection onto the actuated coordinates: the kernel's, over this module's symbolic
+/// functions.
+fn projection() -> TokenStream {
+    quote! {
+        /// S = [I; −Φ_p⁻¹ Φ_a]: q̇ = S q̇_a on the constraint manifold.
+        pub fn velocity_map(p: &Params, q: &[f64; N]) -> Result<[[f64; NA]; N], ModelError> {
+            if !::model_kernel::all_finite(q) {
+                return Err(ModelError::NonFinite);
+            }
+            ::model_kernel::projection::velocity_map::<N, NA, NP, NC>(&closure_jacobian(p, q))
+        }
+        /// All coordinate velocities q̇ = S q̇_a.
+        pub fn full_velocity(p: &Params, q: &[f64; N], qd_a: &[f64; NA]) -> Result<[f64; N], ModelError> {
+            if !::model_kernel::all_finite(qd_a) {
+                return Err(ModelError::NonFinite);
+            }
+            let qd = ::model_kernel::projection::apply(&velocity_map(p, q)?, qd_a);
+            if !::model_kernel::all_finite(&qd) {
+                return Err(ModelError::NonFinite);
+            }
+            Ok(qd)
+        }
+        /// Ṡ q̇_a: the coordinate accelerations when q̈_a = 0 (Φ_q q̈ + Φ̇_q q̇ = 0).
+        pub fn acceleration_bias(p: &Params, q: &[f64; N], qd_a: &[f64; NA]) -> Result<[f64; N], ModelError> {
+            let qd = full_velocity(p, q, qd_a)?;
+            ::model_kernel::projection::acceleration_bias::<N, NA, NP, NC>(&closure_jacobian(p, q), &closure_bias(p, q, &qd))
+        }
+        /// M_r, h_r and G_r at a state on the constraint manifold: M_r = SᵀMS,
+        /// h_r = Sᵀ(M Ṡq̇_a + C q̇ + G), G_r = SᵀG.
+        pub fn reduced_dynamics(p: &Params, q: &[f64; N], qd_a: &[f64; NA]) -> Result<ReducedDynamics, ModelError> {
+            if !::model_kernel::all_finite(qd_a) {
+                return Err(ModelError::NonFinite);
+            }
+            let vel_map = velocity_map(p, q)?;
+            let qd = ::model_kernel::projection::apply(&vel_map, qd_a);
+            let jac = closure_jacobian(p, q);
+            let sqd = ::model_kernel::projection::acceleration_bias::<N, NA, NP, NC>(&jac, &closure_bias(p, q, &qd))?;
+            let mass = mass_matrix(p, q);
+            let gravity = gravity_vector(p, q);
+            let tree_bias = ::model_kernel::projection::generalized_forces(&mass, &sqd, &coriolis_matrix(p, q, &qd), &qd, &gravity);
+            ::model_kernel::projection::reduce(&mass, &vel_map, &tree_bias, &gravity)
+        }
+        /// Inverse dynamics τ = M_r q̈_a + h_r (actuator torques or forces).
+        pub fn inverse_dynamics(p: &Params, q: &[f64; N], qd_a: &[f64; NA], qdd_a: &[f64; NA]) -> Result<[f64; NA], ModelError> {
+            if !::model_kernel::all_finite(qdd_a) {
+                return Err(ModelError::NonFinite);
+            }
+            ::model_kernel::projection::actuator_forces(&reduced_dynamics(p, q, qd_a)?, qdd_a)
+        }
+        /// Forward dynamics q̈_a = M_r⁻¹ (τ − h_r), by a fixed-size factorisation.
+        pub fn forward_dynamics(p: &Params, q: &[f64; N], qd_a: &[f64; NA], tau: &[f64; NA]) -> Result<[f64; NA], ModelError> {
+            if !::model_kernel::all_finite(tau) {
+                return Err(ModelError::NonFinite);
+            }
+            ::model_kernel::projection::actuated_accelerations(&reduced_dynamics(p, q, qd_a)?, tau)
+        }
+        /// The closure multipliers λ (forces in the cut joints, world frame) with the convention
+        /// M q̈ + C q̇ + G = τ + Φ_qᵀ λ, from the passive rows: Φ_pᵀ λ = (M q̈ + C q̇ + G)_p.
+        pub fn constraint_forces(p: &Params, q: &[f64; N], qd_a: &[f64; NA], qdd_a: &[f64; NA]) -> Result<[f64; NC], ModelError> {
+            if !::model_kernel::all_finite(qd_a) || !::model_kernel::all_finite(qdd_a) {
+                return Err(ModelError::NonFinite);
+            }
+            let vel_map = velocity_map(p, q)?;
+            let qd = ::model_kernel::projection::apply(&vel_map, qd_a);
+            let jac = closure_jacobian(p, q);
+            let sqd = ::model_kernel::projection::acceleration_bias::<N, NA, NP, NC>(&jac, &closure_bias(p, q, &qd))?;
+            let qdd = ::model_kernel::projection::full_acceleration(&vel_map, qdd_a, &sqd);
+            let forces = ::model_kernel::projection::generalized_forces(&mass_matrix(p, q), &qdd, &coriolis_matrix(p, q, &qd), &qd, &gravity_vector(p, q));
+            ::model_kernel::projection::closure_multipliers::<N, NA, NP, NC>(&jac, &forces)
+        }
     }
 }
 
 /// A function emitted straight from the model: name, doc, takes q̇, rows of outputs, shape.
 type SymbolicFn = (&'static str, &'static str, bool, Vec<Vec<ExprId>>, Shape);
 
-#[derive(Clone, Copy)]
-enum Shape {
-    Scalar,
-    Vector,
-    /// With its number of columns (rows may be absent: a spec without closures).
-    Matrix(usize),
-}
-
-/// The spec's working mode of chain `i` of task point `t`, if given.
-fn working_mode(model: &Model, t: usize, i: usize) -> Option<AssemblyMode> {
-    model.linkage.task_points[t].working_modes.get(i).copied()
-}
-
-fn branch(m: AssemblyMode) -> &'static str {
-    match m {
-        AssemblyMode::Positive => "Branch::Positive",
-        AssemblyMode::Negative => "Branch::Negative",
-    }
-}
-
-fn doc_lines(doc: &str) -> String {
-    doc.lines()
-        .map(|l| format!("/// {l}"))
-        .collect::<Vec<_>>()
-        .join("\n")
-}
-
-/// True when `name` occurs in `body` as a whole identifier.
-fn uses_ident(body: &str, name: &str) -> bool {
-    let bytes = body.as_bytes();
-    let is_id = |c: u8| c.is_ascii_alphanumeric() || c == b'_';
-    let mut start = 0;
-    while let Some(pos) = body[start..].find(name) {
-        let i = start + pos;
-        let j = i + name.len();
-        let before = i == 0 || !is_id(bytes[i - 1]) && bytes[i - 1] != b'.';
-        let after = j >= bytes.len() || !is_id(bytes[j]);
-        if before && after {
-            return true;
-        }
-        start = j;
-    }
-    false
-}
-
 /// Whether a spec is planar (for emitters that care).
 pub fn is_planar(model: &Model) -> bool {
-    model.linkage.kind == Kind::Planar
+    model.linkage.kind == model_spec::Kind::Planar
 }

@@ -1,12 +1,13 @@
 //! The loop plan run numerically: each step of [`Model::loops`] finds the passive coordinates it
 //! owns from the ones already known.
 //!
-//! A dyad is a circle intersection (mechanics/dyad.rs): with D = C2 − C1, d = |D|,
-//! a = (r1² − r2² + d²) / 2d and h = ±√(r1² − a²), X = C1 + (a D + h R90 D) / d. The branch is
-//! fixed by the closure's assembly mode: h > 0 gives det > 0 of the loop's passive Jacobian (in
-//! model order) exactly when the dyad's `positive_is_plus` says so. When r1² − a² < 0 the two
-//! circles miss each other and the message says by how much. Angles are wrapped to within π of
-//! their joint limits' midpoint (of 0 without limits).
+//! A dyad is a circle intersection (mechanics/dyad.rs), computed by the generated code's own
+//! `model_kernel::circle_intersection`: with D = C2 − C1, d = |D|, a = (r1² − r2² + d²) / 2d and
+//! h = ±√(r1² − a²), X = C1 + (a D + h R90 D) / d. The side is the closure's assembly mode
+//! through `Branch::dyad_side`: h > 0 gives det > 0 of the loop's passive Jacobian (in model
+//! order) exactly when the dyad's `positive_is_plus` says so. When r1² − a² < 0 the two circles
+//! miss each other and the message says by how much. Angles are wrapped by the kernel's
+//! `wrap_angle` to (m − π, m + π] around their joint limits' midpoint m (0 without limits).
 //!
 //! A Newton step iterates on the step's residual and Jacobian from the limits' midpoints, with
 //! the step halved until the residual decreases. A single-loop step must land in the loop's
@@ -14,9 +15,10 @@
 //! starting guesses (angles turned by ±π/2, π) are tried when it does not, and a solution
 //! within the joint limits is preferred.
 
-use super::{EvalError, Evaluator, Lu, Matrix, wrap_near};
+use super::{EvalError, Evaluator, Lu, Matrix, branch};
 use crate::mechanics::{Dyad, DyadShape, LoopSolve, Model};
 use crate::sym::{Program, SymbolId};
+use model_kernel::{ModelError, circle_intersection, wrap_angle};
 use model_spec::AssemblyMode;
 use std::collections::HashMap;
 use std::f64::consts::{FRAC_PI_2, PI};
@@ -25,7 +27,8 @@ use std::f64::consts::{FRAC_PI_2, PI};
 const MAX_ITERATIONS: usize = 100;
 /// Step halvings before a Newton start counts as stalled.
 const MAX_HALVINGS: usize = 40;
-/// Closure residual (m) at which a Newton solve has converged.
+/// Largest |Φ| entry (m) at which a Newton solve has converged. Not the kernel's
+/// `NEWTON_TOLERANCE`: this damped, multi-start solve measures the largest entry, not the norm.
 const NEWTON_TOLERANCE: f64 = 1e-12;
 
 /// One compiled step of the loop plan.
@@ -34,8 +37,8 @@ pub(super) enum Step {
     Dyad {
         closure: usize,
         dyad: Dyad,
-        /// Take h > 0.
-        plus: bool,
+        /// The kernel's `side` for the spec's mode: +1 takes h > 0.
+        side: f64,
         /// C1x, C1y, C2x, C2y, r1², r2².
         centres: Program,
         angles: [Program; 2],
@@ -72,7 +75,7 @@ pub(super) fn compile(model: &Model) -> Vec<Step> {
                 Step::Dyad {
                     closure: *closure,
                     dyad: dyad.clone(),
-                    plus: (*mode == AssemblyMode::Positive) == dyad.positive_is_plus,
+                    side: branch(*mode).dyad_side(dyad.positive_is_plus),
                     centres: Program::new(arena, &roots),
                     angles: [
                         Program::new(arena, &[dyad.angles[0]]),
@@ -129,10 +132,10 @@ impl Step {
             Step::Dyad {
                 closure,
                 dyad,
-                plus,
+                side,
                 centres,
                 angles,
-            } => solve_dyad(ev, *closure, dyad, *plus, centres, angles, known, q, at),
+            } => solve_dyad(ev, *closure, dyad, *side, centres, angles, known, q, at),
             Step::Newton {
                 closures,
                 unknowns,
@@ -148,7 +151,7 @@ fn solve_dyad(
     ev: &Evaluator,
     closure: usize,
     dyad: &Dyad,
-    plus: bool,
+    side: f64,
     centres: &Program,
     angles: &[Program; 2],
     known: &mut HashMap<SymbolId, f64>,
@@ -157,30 +160,58 @@ fn solve_dyad(
 ) -> Result<(), EvalError> {
     let model = ev.model();
     let v = ev.run(centres, known, "a dyad's centres")?;
+    let (c1, c2, r1_sq, r2_sq) = ([v[0], v[1]], [v[2], v[3]], v[4], v[5]);
+    let x = match circle_intersection(c1, c2, r1_sq, r2_sq, side) {
+        Ok(x) => x,
+        Err(e) => dyad_failure(ev, closure, dyad, e, [c1, c2], [r1_sq, r2_sq], at)?,
+    };
+    known.insert(dyad.x_symbols[0], x[0]);
+    known.insert(dyad.x_symbols[1], x[1]);
+    let mid = ev.limit_midpoints();
+    for (k, program) in angles.iter().enumerate() {
+        let i = dyad.unknowns[k];
+        let raw = ev.run(program, known, "a dyad's angle")?[0];
+        if !raw.is_finite() {
+            return Err(EvalError::NonFiniteResult {
+                what: format!("angle `{}`", model.coordinates[i].name),
+                at: at.to_string(),
+            });
+        }
+        let value = wrap_angle(raw, mid[i]);
+        q[i] = value;
+        known.insert(model.coordinates[i].q, value);
+    }
+    Ok(())
+}
+
+/// What a dyad whose circle intersection the kernel refused means for the mechanism, named:
+/// which joints coincide, or by how much the chains miss each other. The one refusal that is
+/// not an error here is round-off at a fully stretched or folded chain, where the two
+/// intersections merge: the generated code refuses it (as it must, having no tolerance to
+/// judge by), but the evaluation takes the tangent point (h = 0) and then reports the
+/// configuration as the singularity it is, with its measure.
+fn dyad_failure(
+    ev: &Evaluator,
+    closure: usize,
+    dyad: &Dyad,
+    error: ModelError,
+    [c1, c2]: [[f64; 2]; 2],
+    [r1_sq, r2_sq]: [f64; 2],
+    at: &str,
+) -> Result<[f64; 2], EvalError> {
+    let model = ev.model();
     let unreachable = |reason: String| EvalError::Unreachable {
         closures: closure_names(model, &[closure]),
         at: at.to_string(),
         reason,
     };
-    if v.iter().any(|x| !x.is_finite()) {
-        return Err(EvalError::NonFiniteResult {
-            what: format!(
-                "geometry of the dyad for closure `{}`",
-                model.linkage.closures[closure].name
-            ),
-            at: at.to_string(),
-        });
-    }
-    let (c1, c2) = ([v[0], v[1]], [v[2], v[3]]);
-    let (r1_sq, r2_sq) = (v[4].max(0.0), v[5].max(0.0));
-    let (r1, r2) = (r1_sq.sqrt(), r2_sq.sqrt());
-    let dx = [c2[0] - c1[0], c2[1] - c1[1]];
-    let d_sq = dx[0] * dx[0] + dx[1] * dx[1];
-    let d = d_sq.sqrt();
-    let scale = (r1 + r2 + d).max(f64::MIN_POSITIVE);
     let names = |k: usize| model.coordinates[dyad.unknowns[k]].name.as_str();
-    if d <= 1e-12 * scale {
-        return Err(unreachable(match dyad.shape {
+    let (dx, dy) = (c2[0] - c1[0], c2[1] - c1[1]);
+    let d_sq = dx * dx + dy * dy;
+    let d = d_sq.sqrt();
+    let (r1, r2) = (r1_sq.max(0.0).sqrt(), r2_sq.max(0.0).sqrt());
+    match error {
+        ModelError::Singular { .. } => Err(unreachable(match dyad.shape {
             DyadShape::Split => format!(
                 "the joints of `{}` and `{}` coincide, so where the chains meet is undetermined",
                 names(0),
@@ -190,23 +221,22 @@ fn solve_dyad(
                 "the point to reach coincides with the joint of `{}`, so the chain's pose is undetermined",
                 names(0)
             ),
-        }));
-    }
-    let a = (r1_sq - r2_sq + d_sq) / (2.0 * d);
-    let mut h_sq = r1_sq - a * a;
-    if h_sq < 0.0 {
-        if h_sq > -1e-12 * scale * scale {
-            // Round-off at a fully stretched or folded chain: the two intersections merge (a
-            // singular configuration, which the evaluation reports as such).
-            h_sq = 0.0;
-        } else {
+        })),
+        ModelError::Unreachable { measure } => {
+            let scale = r1 + r2 + d;
+            if measure > -1e-12 * scale * scale {
+                // h = 0 in the kernel's X = C1 + (a D + h R90 D) / d.
+                eprintln!("TANGENT-PATH measure={measure:e}");
+                let a = (r1_sq - r2_sq + d_sq) / (2.0 * d);
+                return Ok([c1[0] + a * dx / d, c1[1] + a * dy / d]);
+            }
             let too_far = d > r1 + r2;
             let gap = if too_far {
                 d - r1 - r2
             } else {
                 (r1 - r2).abs() - d
             };
-            return Err(unreachable(match (dyad.shape, too_far) {
+            Err(unreachable(match (dyad.shape, too_far) {
                 (DyadShape::Split, true) => format!(
                     "the chains are {gap:.4} m too short (the joints of `{}` and `{}` are {d:.4} m apart, the links after them {r1:.4} m + {r2:.4} m long)",
                     names(0),
@@ -227,31 +257,17 @@ fn solve_dyad(
                     names(0),
                     names(1)
                 ),
-            }));
+            }))
         }
+        // A non-finite centre or radius (the only other refusal of a circle intersection).
+        _ => Err(EvalError::NonFiniteResult {
+            what: format!(
+                "geometry of the dyad for closure `{}`",
+                model.linkage.closures[closure].name
+            ),
+            at: at.to_string(),
+        }),
     }
-    let h = if plus { h_sq.sqrt() } else { -h_sq.sqrt() };
-    let x = [
-        c1[0] + (a * dx[0] - h * dx[1]) / d,
-        c1[1] + (a * dx[1] + h * dx[0]) / d,
-    ];
-    known.insert(dyad.x_symbols[0], x[0]);
-    known.insert(dyad.x_symbols[1], x[1]);
-    let mid = ev.limit_midpoints();
-    for (k, program) in angles.iter().enumerate() {
-        let i = dyad.unknowns[k];
-        let raw = ev.run(program, known, "a dyad's angle")?[0];
-        if !raw.is_finite() {
-            return Err(EvalError::NonFiniteResult {
-                what: format!("angle `{}`", model.coordinates[i].name),
-                at: at.to_string(),
-            });
-        }
-        let value = wrap_near(raw, mid[i]);
-        q[i] = value;
-        known.insert(model.coordinates[i].q, value);
-    }
-    Ok(())
 }
 
 /// How one Newton start ended.
@@ -304,7 +320,7 @@ impl NewtonSystem<'_> {
         size: f64,
         halvings: usize,
     ) -> Result<Option<Iterate>, EvalError> {
-        let measure = j.normalised_determinant().abs();
+        let measure = j.normalized_determinant().abs();
         if measure.is_nan() || measure <= 1e-14 {
             return Ok(None);
         }
@@ -406,7 +422,7 @@ fn solve_newton(
             .enumerate()
             .map(|(k, v)| {
                 if ev.is_angle(unknowns[k]) {
-                    wrap_near(*v, mid[unknowns[k]])
+                    wrap_angle(*v, mid[unknowns[k]])
                 } else {
                     *v
                 }
@@ -420,8 +436,7 @@ fn solve_newton(
                     ordered[(r, c)] = j[(r, *k)];
                 }
             }
-            let det = ordered.normalised_determinant();
-            if det * mode.sign() <= 0.0 {
+            if !branch(mode).holds(ordered.normalized_determinant()) {
                 other_mode = true;
                 continue;
             }

@@ -1,7 +1,14 @@
-//! The small dense linear algebra the numeric evaluation needs: row-major matrices, products,
-//! and an LU factorisation with partial pivoting for the closure Jacobian's passive block and
-//! the Newton steps. The matrices are at most a few dozen rows, so clarity beats blocking; the
-//! crate keeps no linear-algebra dependency (the generated code has its own fixed-size solves).
+//! The small dense linear algebra the numeric evaluators (`eval` and the report's recipes) need,
+//! sized at run time: row-major matrices, products, and one LU factorisation with partial
+//! pivoting for the closure Jacobian's passive block and the Newton steps over k unknowns.
+//!
+//! The generated modules do the same with `model_kernel`'s fixed-size `solve` and
+//! `normalized_determinant`; the sizes here come from the spec at run time, so this is their
+//! dynamically sized counterpart, kept to the kernel's rules (the same pivot choice, the same
+//! refusals, the same Hadamard ratio) so that an evaluator and the generated code it is checked
+//! against round alike. The matrices are at most a few dozen rows, so clarity beats blocking.
+
+use model_kernel::{ModelError, SINGULAR_PIVOT};
 
 /// A dense row-major matrix.
 #[derive(Debug, Clone, PartialEq)]
@@ -32,6 +39,12 @@ impl Matrix {
     pub fn from_rows(rows: usize, cols: usize, data: Vec<f64>) -> Matrix {
         debug_assert_eq!(data.len(), rows * cols);
         Matrix { rows, cols, data }
+    }
+
+    /// A matrix from nested rows of `cols` values each.
+    pub fn from_nested(cols: usize, rows: &[Vec<f64>]) -> Matrix {
+        debug_assert!(rows.iter().all(|r| r.len() == cols));
+        Matrix::from_rows(rows.len(), cols, rows.concat())
     }
 
     /// The columns `from..to`, all rows.
@@ -81,9 +94,8 @@ impl Matrix {
 
     /// The rows as nested vectors (for output).
     pub fn to_nested(&self) -> Vec<Vec<f64>> {
-        self.data
-            .chunks(self.cols.max(1))
-            .map(<[f64]>::to_vec)
+        (0..self.rows)
+            .map(|r| self.data[r * self.cols..(r + 1) * self.cols].to_vec())
             .collect()
     }
 
@@ -91,21 +103,26 @@ impl Matrix {
         self.data.iter().all(|x| x.is_finite())
     }
 
-    /// det(A) / Π ‖column‖ of a square matrix: in [−1, 1], 0 when singular, ±1 for orthogonal
-    /// columns. Scale-free, so one threshold serves every mechanism and unit.
-    pub fn normalised_determinant(&self) -> f64 {
-        if self.rows == 0 {
-            return 1.0;
-        }
+    /// The largest magnitude of an entry (0 for an empty matrix).
+    fn largest_magnitude(&self) -> f64 {
+        self.data.iter().fold(0.0f64, |m, v| m.max(v.abs()))
+    }
+
+    /// det(A) / Π ‖column‖ of a square matrix (the Hadamard ratio, `model_kernel`'s
+    /// `normalized_determinant` at a size known only at run time): in [−1, 1], 0 when singular,
+    /// for a zero column or a non-finite entry, ±1 for orthogonal columns (1 for 0 × 0).
+    /// Scale-free, so one threshold serves every mechanism and unit.
+    pub fn normalized_determinant(&self) -> f64 {
+        debug_assert_eq!(self.rows, self.cols);
         let scale: f64 = (0..self.cols)
             .map(|c| {
                 (0..self.rows)
-                    .map(|r| self[(r, c)].powi(2))
+                    .map(|r| self[(r, c)] * self[(r, c)])
                     .sum::<f64>()
                     .sqrt()
             })
             .product();
-        if scale == 0.0 || !scale.is_finite() {
+        if !(scale > 0.0) || !scale.is_finite() {
             return 0.0;
         }
         Lu::factor(self).map_or(0.0, |lu| lu.determinant() / scale)
@@ -137,18 +154,44 @@ pub struct Lu {
 }
 
 impl Lu {
-    /// Factors a square matrix; `None` when a pivot is exactly zero (or not finite).
+    /// Factors a square matrix; `None` when an entry is not finite or a pivot is exactly zero.
     pub fn factor(a: &Matrix) -> Option<Lu> {
+        Lu::factor_refusing(a, 0.0).ok()
+    }
+
+    /// Factors `a` as `model_kernel::solve` eliminates: a non-finite entry is
+    /// [`ModelError::NonFinite`], and a pivot whose magnitude relative to the largest entry of
+    /// `a` is not above `min_pivot` is [`ModelError::Singular`] with that relative pivot.
+    fn factor_refusing(a: &Matrix, min_pivot: f64) -> Result<Lu, ModelError> {
         debug_assert_eq!(a.rows, a.cols);
+        if !a.is_finite() {
+            return Err(ModelError::NonFinite);
+        }
         let n = a.rows;
+        let mut scale = a.largest_magnitude();
+        if scale == 0.0 {
+            scale = 1.0;
+        }
         let mut lu = a.clone();
         let mut perm: Vec<usize> = (0..n).collect();
         let mut sign = 1.0;
         for k in 0..n {
-            let pivot = (k..n).max_by(|i, j| lu[(*i, k)].abs().total_cmp(&lu[(*j, k)].abs()))?;
+            // The first of equally large candidates, as the kernel picks it: on a tie the choice
+            // decides the rounding, and the evaluators are held to the generated code.
+            let mut pivot = k;
+            for r in k + 1..n {
+                if lu[(r, k)].abs() > lu[(pivot, k)].abs() {
+                    pivot = r;
+                }
+            }
             let p = lu[(pivot, k)];
-            if p == 0.0 || !p.is_finite() {
-                return None;
+            let measure = p / scale;
+            // Finite input can still overflow during elimination.
+            if !measure.is_finite() {
+                return Err(ModelError::NonFinite);
+            }
+            if !(measure.abs() > min_pivot) {
+                return Err(ModelError::Singular { measure });
             }
             if pivot != k {
                 for c in 0..n {
@@ -166,7 +209,7 @@ impl Lu {
                 }
             }
         }
-        Some(Lu { lu, perm, sign })
+        Ok(Lu { lu, perm, sign })
     }
 
     pub fn determinant(&self) -> f64 {
@@ -202,6 +245,16 @@ impl Lu {
         }
         out
     }
+}
+
+/// Solves A X = B by the rules of `model_kernel::solve`, at sizes known only at run time: a
+/// non-finite entry is [`ModelError::NonFinite`], a pivot below
+/// [`SINGULAR_PIVOT`] relative to the largest entry of A is [`ModelError::Singular`].
+pub fn solve(a: &Matrix, b: &Matrix) -> Result<Matrix, ModelError> {
+    if !b.is_finite() {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(Lu::factor_refusing(a, SINGULAR_PIVOT)?.solve_matrix(b))
 }
 
 /// Whether a symmetric matrix is positive definite (Cholesky succeeds).
@@ -251,10 +304,63 @@ mod tests {
     #[test]
     fn singular_matrices_are_refused_or_measured_zero() {
         let a = Matrix::from_rows(2, 2, vec![1.0, 2.0, 2.0, 4.0]);
-        assert!(a.normalised_determinant().abs() < 1e-15);
+        assert!(a.normalized_determinant().abs() < 1e-15);
         let rot = Matrix::from_rows(2, 2, vec![0.0, -3.0, 3.0, 0.0]);
-        assert!((rot.normalised_determinant() - 1.0).abs() < 1e-15);
+        assert!((rot.normalized_determinant() - 1.0).abs() < 1e-15);
         assert!(Lu::factor(&Matrix::zeros(2, 2)).is_none());
+    }
+
+    /// 3 × 3 matrices with ties, a zero column, a singular one, a tiny pivot and a NaN: the
+    /// cases where a pivot rule or a refusal could differ from the kernel's.
+    fn awkward_matrices() -> Vec<[[f64; 3]; 3]> {
+        let mut out = vec![
+            [[1.0, 2.0, 3.0], [-1.0, 0.5, 2.0], [1.0, -2.0, 0.25]],
+            [[0.0, 2.0, 1.0], [1.0, 1.0, 0.0], [3.0, 0.0, 4.0]],
+            [[1.0, 0.0, 2.0], [2.0, 0.0, 1.0], [0.5, 0.0, 3.0]],
+            [[1.0, 2.0, 3.0], [2.0, 4.0, 6.0], [0.0, 1.0, 1.0]],
+            [[1.0, 0.0, 0.0], [0.0, 1e-14, 0.0], [0.0, 0.0, 1.0]],
+            [[1.0, f64::NAN, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+        ];
+        // Deterministic xorshift values, rounded to quarters so that ties are common.
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        for _ in 0..200 {
+            let mut m = [[0.0; 3]; 3];
+            for v in m.iter_mut().flatten() {
+                state ^= state << 13;
+                state ^= state >> 7;
+                state ^= state << 17;
+                *v = ((state >> 11) % 9) as f64 * 0.25 - 1.0;
+            }
+            out.push(m);
+        }
+        out
+    }
+
+    #[test]
+    fn agrees_with_the_kernel_to_the_bit() {
+        for a in awkward_matrices() {
+            let m = Matrix::from_rows(3, 3, a.concat());
+            let (ours, kernel) = (
+                m.normalized_determinant(),
+                model_kernel::normalized_determinant(a),
+            );
+            assert_eq!(
+                ours.to_bits(),
+                kernel.to_bits(),
+                "{a:?}: {ours} vs {kernel}"
+            );
+            let b = [[1.0, -0.5], [0.25, 2.0], [-1.5, 0.75]];
+            let ours = solve(&m, &Matrix::from_rows(3, 2, b.concat()));
+            match (ours, model_kernel::solve(a, b)) {
+                (Ok(x), Ok(y)) => {
+                    let y: Vec<u64> = y.concat().iter().map(|v| v.to_bits()).collect();
+                    let x: Vec<u64> = x.data.iter().map(|v| v.to_bits()).collect();
+                    assert_eq!(x, y, "{a:?}");
+                }
+                (Err(e), Err(f)) => assert_eq!(e, f, "{a:?}"),
+                (x, y) => panic!("{a:?}: {x:?} vs {y:?}"),
+            }
+        }
     }
 
     #[test]

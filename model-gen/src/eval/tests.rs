@@ -240,12 +240,16 @@ fn a_singular_configuration_is_refused() {
 }
 
 #[test]
-fn angles_wrap_near_the_midpoint() {
-    assert!(
-        (wrap_near(2.5 * std::f64::consts::PI, 0.0) - 0.5 * std::f64::consts::PI).abs() < 1e-12
-    );
-    assert!((wrap_near(-0.1, 3.1) - (std::f64::consts::TAU - 0.1)).abs() < 1e-12);
-    assert_eq!(wrap_near(-0.1, 3.0), -0.1);
+fn a_mode_takes_the_side_of_h_its_dyad_says() {
+    // mechanics/dyad.rs: h > 0 is the positive mode exactly when `positive_is_plus`.
+    for mode in [AssemblyMode::Positive, AssemblyMode::Negative] {
+        for positive_is_plus in [true, false] {
+            let plus = (mode == AssemblyMode::Positive) == positive_is_plus;
+            let side = branch(mode).dyad_side(positive_is_plus);
+            assert_eq!(side, if plus { 1.0 } else { -1.0 });
+            assert_eq!(branch(mode).sign(), mode.sign());
+        }
+    }
 }
 
 #[test]

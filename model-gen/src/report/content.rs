@@ -6,6 +6,7 @@
 use super::simplify::readable;
 use super::svg::{Geometry, geometry};
 use crate::emit::rust::{EmitError, op_counts};
+use crate::eval::branch;
 use crate::mechanics::{DyadShape, LoopSolve, Model};
 use crate::sym::{ExprId, OpCounts, SymbolId, SymbolKind};
 use model_spec::{AssemblyMode, Kind, ParamKind};
@@ -218,14 +219,6 @@ pub struct Report {
     pub geometry: Geometry,
 }
 
-/// Sign of h in the circle intersection for a mode (mechanics/dyad.rs, emit/rust.rs).
-fn branch_sign(positive_is_plus: bool, mode: AssemblyMode) -> f64 {
-    match (positive_is_plus, mode) {
-        (true, AssemblyMode::Positive) | (false, AssemblyMode::Negative) => 1.0,
-        _ => -1.0,
-    }
-}
-
 impl Report {
     /// Collects every formula of `model` in its readable form.
     pub fn build(model: &Model) -> Result<Report, EmitError> {
@@ -398,7 +391,7 @@ impl Report {
                         unknowns: dyad.unknowns,
                         point: dyad.x_symbols,
                         mode: *mode,
-                        sign: branch_sign(dyad.positive_is_plus, *mode),
+                        sign: branch(*mode).dyad_side(dyad.positive_is_plus),
                     });
                     (
                         model.closures.rows[*closure].clone().collect(),
@@ -533,7 +526,7 @@ impl Report {
                         }
                         let spec_mode = linkage.task_points[t].working_modes.get(c).copied();
                         let mode = spec_mode.unwrap_or(AssemblyMode::Positive);
-                        let sign = branch_sign(dy.positive_is_plus, mode);
+                        let sign = branch(mode).dyad_side(dy.positive_is_plus);
                         let [num, den, offset, disc] =
                             half_angle(arena, dy, task.target, sign, &positive);
                         for (part, e) in [

@@ -956,7 +956,7 @@ impl<'r> Builder<'r> {
                         names.join(", "),
                         r.join(", "),
                         u.join(", "),
-                        super::numeric::NEWTON_ITERATIONS,
+                        model_kernel::NEWTON_ITERATIONS,
                         match closures.as_slice() {
                             [c] => format!(
                                 " Newton keeps the branch of its guess, so the result must be in the assembly mode ({}, the sign of the normalised determinant of $\\partial \\Phi / \\partial ({})$ at the solution); one in the other mode is refused.",

@@ -22,8 +22,11 @@ mod svg;
 
 pub use content::{HalfAnglePart, IkRecipe, LoopRecipe, Quantity, Report, Side};
 pub use document::{Doc, PLAIN_TEXT_HEADING, plain_label};
+/// The angle wrapping of the report's recipes and of the generated code (the kernel's), for
+/// the tests that compare wrapped angles.
+pub use model_kernel::wrap_angle;
 pub use notation::{Notation, Target, paper_trig};
-pub use numeric::{Evaluator, Reduced, SolveError, circle_intersection, solve, wrap_angle};
+pub use numeric::{Evaluator, Reduced, SolveError};
 
 use crate::mechanics::{MechanicsError, Model};
 use askama::Template;

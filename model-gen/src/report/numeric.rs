@@ -3,14 +3,19 @@
 //! kinematics, S = [I; −Φ_p⁻¹Φ_a], the reduced dynamics, the constraint forces) run on the
 //! printed expressions. Used for the reference pose and its numbers in the report, and by the
 //! tests that hold every printed formula to the generated code.
+//!
+//! The recipes run on the generated code's own support code, so that a printed number is the
+//! generated code's number: `model_kernel`'s circle intersection, angle wrapping, modes and
+//! Newton constants, and its solve and normalised determinant at run-time sizes
+//! ([`crate::eval::linalg`]). The kernel's errors are located here: [`SolveError`] names the loop,
+//! chain or matrix that failed.
 
 use super::content::{HalfAnglePart, IkRecipe, LoopRecipe, Quantity, Report};
+use crate::eval::branch;
+use crate::eval::linalg::{self, Matrix};
 use crate::sym::{EvalError, ExprId, Program, SymbolId, SymbolKind};
+use model_kernel::{ModelError, NEWTON_ACCEPT, NEWTON_ITERATIONS, NEWTON_TOLERANCE, wrap_angle};
 use std::collections::HashMap;
-use std::f64::consts::PI;
-
-/// Newton iterations of a loop without a closed form (as in the emitted code).
-pub const NEWTON_ITERATIONS: usize = 30;
 
 /// Why a recipe produced no result.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -51,115 +56,54 @@ fn check_len(what: &'static str, v: &[f64], expected: usize) -> Result<(), Solve
     }
 }
 
-/// `angle` shifted by whole turns into (centre − π, centre + π] (as in the emitted code).
-pub fn wrap_angle(angle: f64, centre: f64) -> f64 {
-    let turn = 2.0 * PI;
-    let k = ((centre + PI - angle) / turn).floor();
-    angle + k * turn
+impl SolveError {
+    /// A kernel error, located at `what`. A circle intersection's `Singular` is not this: it
+    /// means coincident centres ([`circle_intersection`]).
+    fn located(error: ModelError, what: String) -> SolveError {
+        match error {
+            ModelError::Unreachable { measure } => SolveError::Unreachable { what, measure },
+            ModelError::Singular { .. } => SolveError::Singular { what },
+            ModelError::NotConverged { residual } => SolveError::NotConverged { what, residual },
+            ModelError::WrongAssembly { measure } => SolveError::WrongAssembly { what, measure },
+            // The recipes pass the kernel no runtime parameters: only a non-finite value here.
+            ModelError::NonFinite | ModelError::ParameterOutOfRange { .. } => {
+                SolveError::NonFinite { what }
+            }
+        }
+    }
 }
 
-/// The circle intersection the report prints: X = C1 + (a D + h R90 D)/d.
-pub fn circle_intersection(
+/// The circle intersection the report prints, X = C1 + (a D + h R90 D)/d with h of sign
+/// `side`: the kernel's, with coincident centres named as such.
+fn circle_intersection(
     c1: [f64; 2],
     c2: [f64; 2],
     r1_sq: f64,
     r2_sq: f64,
-    sign: f64,
-    what: &str,
+    side: f64,
+    what: String,
 ) -> Result<[f64; 2], SolveError> {
-    let (dx, dy) = (c2[0] - c1[0], c2[1] - c1[1]);
-    let d_sq = dx * dx + dy * dy;
-    if d_sq.is_nan() || d_sq <= 1e-24 {
-        return Err(SolveError::Coincident { what: what.into() });
-    }
-    let d = d_sq.sqrt();
-    let a = (r1_sq - r2_sq + d_sq) / (2.0 * d);
-    let h_sq = r1_sq - a * a;
-    if h_sq.is_nan() || h_sq < 0.0 {
-        return Err(SolveError::Unreachable {
-            what: what.into(),
-            measure: h_sq,
-        });
-    }
-    let h = sign * h_sq.sqrt();
-    Ok([c1[0] + (a * dx - h * dy) / d, c1[1] + (a * dy + h * dx) / d])
+    model_kernel::circle_intersection(c1, c2, r1_sq, r2_sq, side).map_err(|e| match e {
+        ModelError::Singular { .. } => SolveError::Coincident { what },
+        e => SolveError::located(e, what),
+    })
 }
 
-/// Gaussian elimination with partial pivoting: solves `a x = b` for each column of `b`.
-pub fn solve(mut a: Vec<Vec<f64>>, mut b: Vec<Vec<f64>>) -> Option<Vec<Vec<f64>>> {
-    let k = a.len();
-    let scale = a
-        .iter()
-        .flatten()
-        .fold(0.0f64, |m, v| m.max(v.abs()))
-        .max(f64::MIN_POSITIVE);
-    for col in 0..k {
-        let pivot = (col..k).max_by(|x, y| a[*x][col].abs().total_cmp(&a[*y][col].abs()))?;
-        let relative = a[pivot][col].abs() / scale;
-        if relative.is_nan() || relative <= 1e-12 {
-            return None;
-        }
-        a.swap(col, pivot);
-        b.swap(col, pivot);
-        let (pivot_row, pivot_rhs) = (a[col].clone(), b[col].clone());
-        for r in col + 1..k {
-            let f = a[r][col] / pivot_row[col];
-            for (x, p) in a[r].iter_mut().zip(&pivot_row).skip(col) {
-                *x -= f * p;
-            }
-            for (x, p) in b[r].iter_mut().zip(&pivot_rhs) {
-                *x -= f * p;
-            }
-        }
-    }
-    let cols = b.first().map_or(0, |r| r.len());
-    let mut x = vec![vec![0.0; cols]; k];
-    for col in (0..k).rev() {
-        for c in 0..cols {
-            let mut s = b[col][c];
-            for j in col + 1..k {
-                s -= a[col][j] * x[j][c];
-            }
-            x[col][c] = s / a[col][col];
-        }
-    }
-    Some(x)
-}
+/// What [`SolveError`] names when Φ_p cannot be factorised.
+const PASSIVE_JACOBIAN: &str = "the passive constraint Jacobian";
 
-/// det(a) divided by the product of its column norms (0 when a column vanishes).
-pub fn normalized_determinant(a: &[Vec<f64>]) -> f64 {
-    let k = a.len();
-    let norms: f64 = (0..k)
-        .map(|c| a.iter().map(|r| r[c] * r[c]).sum::<f64>().sqrt())
-        .product();
-    if norms.is_nan() || norms <= 0.0 {
-        return 0.0;
-    }
-    // Gaussian elimination with partial pivoting, tracking the sign of the row swaps.
-    let mut m = a.to_vec();
-    let mut det = 1.0;
-    for col in 0..k {
-        let Some(pivot) = (col..k).max_by(|x, y| m[*x][col].abs().total_cmp(&m[*y][col].abs()))
-        else {
-            return 0.0;
-        };
-        if m[pivot][col] == 0.0 {
-            return 0.0;
-        }
-        if pivot != col {
-            m.swap(col, pivot);
-            det = -det;
-        }
-        det *= m[col][col];
-        let pivot_row = m[col].clone();
-        for row in m.iter_mut().skip(col + 1) {
-            let f = row[col] / pivot_row[col];
-            for (x, p) in row.iter_mut().zip(&pivot_row).skip(col) {
-                *x -= f * p;
-            }
-        }
-    }
-    det / norms
+/// Solves `a x = b` (each column of `b`, `cols` of them) as the kernel's `solve` does, for the
+/// nested rows the report's results are kept in.
+fn solve(
+    a: &[Vec<f64>],
+    b: &[Vec<f64>],
+    cols: usize,
+    what: &str,
+) -> Result<Vec<Vec<f64>>, SolveError> {
+    let a = Matrix::from_nested(a.len(), a);
+    let x = linalg::solve(&a, &Matrix::from_nested(cols, b))
+        .map_err(|e| SolveError::located(e, what.into()))?;
+    Ok(x.to_nested())
 }
 
 /// The reduced dynamics at a state, from the printed M, C, G and Φ_q.
@@ -292,7 +236,7 @@ impl<'r> Evaluator<'r> {
                         &HashMap::new(),
                     )?;
                     let x =
-                        circle_intersection([v[0], v[1]], [v[2], v[3]], v[4], v[5], *sign, &what)?;
+                        circle_intersection([v[0], v[1]], [v[2], v[3]], v[4], v[5], *sign, what)?;
                     let mut extra: HashMap<SymbolId, f64> = HashMap::new();
                     extra.insert(point[0], x[0]);
                     extra.insert(point[1], x[1]);
@@ -331,21 +275,19 @@ impl<'r> Evaluator<'r> {
                         if !norm.is_finite() {
                             return Err(SolveError::NonFinite { what });
                         }
-                        if norm < 1e-13 {
+                        if norm < NEWTON_TOLERANCE {
                             break;
                         }
-                        let jac: Vec<Vec<f64>> = (0..k)
-                            .map(|i| v[k + i * k..k + (i + 1) * k].to_vec())
-                            .collect();
-                        let rhs: Vec<Vec<f64>> = (0..k).map(|i| vec![v[i]]).collect();
-                        let step = solve(jac, rhs).ok_or_else(|| SolveError::Singular {
-                            what: format!("the Newton Jacobian of {what}"),
+                        let jac = Matrix::from_rows(k, k, v[k..].to_vec());
+                        let rhs = Matrix::from_rows(k, 1, v[..k].to_vec());
+                        let step = linalg::solve(&jac, &rhs).map_err(|e| {
+                            SolveError::located(e, format!("the Newton Jacobian of {what}"))
                         })?;
                         for (i, u) in unknowns.iter().enumerate() {
-                            q[*u] -= step[i][0];
+                            q[*u] -= step.data[i];
                         }
                     }
-                    if norm.is_nan() || norm >= 1e-9 {
+                    if !(norm < NEWTON_ACCEPT) {
                         return Err(SolveError::NotConverged {
                             what,
                             residual: norm,
@@ -354,7 +296,7 @@ impl<'r> Evaluator<'r> {
                     // Newton keeps the guess's branch: a single loop must land in its
                     // assembly mode (the sign of det ∂Φ/∂u over the unknowns in this order).
                     if let [c] = closures.as_slice() {
-                        let wanted = model.linkage.closures[*c].assembly_mode.sign();
+                        let wanted = branch(model.linkage.closures[*c].assembly_mode);
                         let qs: Vec<Quantity> = rows
                             .iter()
                             .flat_map(|r| {
@@ -365,10 +307,8 @@ impl<'r> Evaluator<'r> {
                             .collect();
                         let v = self.values(&qs, &q, &HashMap::new())?;
                         let k = unknowns.len();
-                        let jac: Vec<Vec<f64>> =
-                            (0..k).map(|i| v[i * k..(i + 1) * k].to_vec()).collect();
-                        let measure = normalized_determinant(&jac);
-                        if measure.is_nan() || measure * wanted <= 0.0 {
+                        let measure = Matrix::from_rows(k, k, v).normalized_determinant();
+                        if !wanted.holds(measure) {
                             return Err(SolveError::WrongAssembly { what, measure });
                         }
                     }
@@ -425,7 +365,7 @@ impl<'r> Evaluator<'r> {
                 &extra,
             )?;
             let what = format!("the chain through `{}`", chain.body);
-            let x = circle_intersection([v[0], v[1]], target, v[2], v[3], chain.sign, &what)?;
+            let x = circle_intersection([v[0], v[1]], target, v[2], v[3], chain.sign, what)?;
             extra.insert(chain.point[0], x[0]);
             extra.insert(chain.point[1], x[1]);
             for (k, u) in chain.unknowns.iter().enumerate() {
@@ -533,15 +473,12 @@ impl<'r> Evaluator<'r> {
             .iter()
             .map(|r| r[..na].iter().map(|v| -v).collect())
             .collect();
-        let singular = || SolveError::Singular {
-            what: "the passive constraint Jacobian".into(),
-        };
         let mut s = vec![vec![0.0; na]; n];
         for (i, row) in s.iter_mut().enumerate().take(na) {
             row[i] = 1.0;
         }
         if n > na {
-            let x = solve(passive.clone(), minus_active).ok_or_else(singular)?;
+            let x = solve(&passive, &minus_active, na, PASSIVE_JACOBIAN)?;
             s[na..].clone_from_slice(&x);
         }
         let qd: Vec<f64> = (0..n)
@@ -555,7 +492,7 @@ impl<'r> Evaluator<'r> {
                         .map(|v| vec![-v])
                 })
                 .collect::<Result<_, _>>()?;
-            let x = solve(passive, bias).ok_or_else(singular)?;
+            let x = solve(&passive, &bias, 1, PASSIVE_JACOBIAN)?;
             for i in 0..n - na {
                 sqd[na + i] = x[i][0];
             }
@@ -623,9 +560,7 @@ impl<'r> Evaluator<'r> {
                 Ok(vec![mq + cq + g])
             })
             .collect::<Result<_, SolveError>>()?;
-        let x = solve(transposed, rhs).ok_or_else(|| SolveError::Singular {
-            what: "the passive constraint Jacobian".into(),
-        })?;
+        let x = solve(&transposed, &rhs, 1, PASSIVE_JACOBIAN)?;
         Ok(x.into_iter().map(|v| v[0]).collect())
     }
 

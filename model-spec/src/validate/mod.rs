@@ -168,6 +168,7 @@ pub(crate) fn validate(raw: &RawSpec, problems: &mut Problems) -> Option<Linkage
         closures,
         task_points,
         sensors,
+        name_spans: names::spans(raw),
     })
 }
 

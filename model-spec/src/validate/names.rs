@@ -1,8 +1,10 @@
 //! Names: the identifier rule every name of a spec follows (names become Rust identifiers and
-//! appear in expressions), and namespaces that report duplicates with both locations.
+//! appear in expressions), namespaces that report duplicates with both locations, and the
+//! declaration spans a valid linkage keeps for consumers that report problems about names.
 
 use crate::diagnostic::{Problem, Problems};
-use crate::document::{Sp, Span, closest};
+use crate::document::{RawSpec, Sp, Span, closest};
+use crate::linkage::{NameKind, NameSpans};
 use std::collections::BTreeMap;
 
 /// `[A-Za-z_][A-Za-z0-9_]*`.
@@ -78,4 +80,47 @@ pub(crate) fn unknown<'c>(
         Some(c) => p.note(format!("did you mean `{c}`?")),
         None => p,
     }
+}
+
+/// Where every name of a valid spec is declared. Read from the raw spec once validation has
+/// passed, so every name is an identifier, unique in its kind.
+pub(crate) fn spans(raw: &RawSpec) -> NameSpans {
+    let mut out = NameSpans::default();
+    let mut put = |kind, name: Option<&Sp<String>>| {
+        if let Some(n) = name {
+            out.declare(kind, &n.value, n.span.clone());
+        }
+    };
+    put(
+        NameKind::Model,
+        raw.model.as_ref().and_then(|m| m.name.as_ref()),
+    );
+    for p in &raw.parameters {
+        put(NameKind::Parameter, Some(&p.name));
+    }
+    for j in &raw.joints {
+        put(NameKind::Coordinate, j.coordinate.as_ref());
+        put(NameKind::Joint, j.name.as_ref().or(j.coordinate.as_ref()));
+    }
+    for c in &raw.closures {
+        put(NameKind::Closure, c.name.as_ref());
+    }
+    for t in &raw.task_points {
+        put(NameKind::TaskPoint, t.name.as_ref());
+    }
+    for s in &raw.sensors {
+        put(NameKind::Sensor, s.name.as_ref());
+    }
+    for b in &raw.bodies {
+        let Some(body) = &b.name else { continue };
+        put(NameKind::Body, Some(body));
+        for (point, _) in &b.points {
+            let qualified = Sp {
+                value: format!("{}.{}", body.value, point.value),
+                span: point.span.clone(),
+            };
+            put(NameKind::Point, Some(&qualified));
+        }
+    }
+    out
 }

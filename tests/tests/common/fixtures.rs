@@ -115,6 +115,7 @@ fn linkage(name: &str, kind: Kind, gravity: [Expr; 3], parameters: Vec<Parameter
         closures: Vec::new(),
         task_points: Vec::new(),
         sensors: Vec::new(),
+        name_spans: Default::default(),
     }
 }
 

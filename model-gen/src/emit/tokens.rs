@@ -1,0 +1,260 @@
+//! Expressions of the engine as Rust tokens: identifiers come from the module's [`Namespace`]
+//! (never from text), numbers are float literal tokens, functions are `::libm` paths, and
+//! operator precedence is resolved here with explicit parentheses. Nothing is parsed back from
+//! text, so no name or number can change the structure of the code it appears in.
+//!
+//! [`Namespace`]: super::namespace::Namespace
+
+use crate::sym::{Arena, ExprId, Node, Number, SymbolId};
+use proc_macro2::{Literal, TokenStream};
+use quote::quote;
+use std::collections::HashMap;
+
+/// How an expression binds, loosest first.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+enum Prec {
+    Sum,
+    Product,
+    Atom,
+}
+
+/// A constant that is not finite cannot be written (the model folded to an overflow).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("a constant of the generated code is not finite ({value})")]
+pub struct NonFiniteConstant {
+    pub value: f64,
+}
+
+/// A finite float as an unsuffixed literal token (`0.5`, `2.0`); the sign is separate.
+pub fn float(v: f64) -> Result<TokenStream, NonFiniteConstant> {
+    if !v.is_finite() {
+        return Err(NonFiniteConstant { value: v });
+    }
+    let lit = Literal::f64_unsuffixed(v.abs());
+    Ok(if v.is_sign_negative() && v != 0.0 {
+        quote!(-#lit)
+    } else {
+        quote!(#lit)
+    })
+}
+
+/// Names of what an expression refers to: symbols (coordinates, parameters, trig values) and
+/// SSA temporaries.
+pub struct Names<'a> {
+    pub symbol: &'a dyn Fn(SymbolId) -> Option<TokenStream>,
+    pub temp: &'a HashMap<ExprId, TokenStream>,
+}
+
+/// The tokens of `e`; a bound temporary (other than `e` itself) prints as its name.
+pub fn expr(arena: &Arena, e: ExprId, names: &Names) -> Result<TokenStream, ExprTokensError> {
+    let mut done: HashMap<ExprId, (TokenStream, Prec)> = HashMap::new();
+    for n in arena.reachable(&[e]) {
+        let printed = match names.temp.get(&n) {
+            Some(t) if n != e => (t.clone(), Prec::Atom),
+            _ => node(arena, n, names, &done)?,
+        };
+        done.insert(n, printed);
+    }
+    Ok(done.remove(&e).map(|p| p.0).unwrap_or_default())
+}
+
+/// Why an expression could not be written.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ExprTokensError {
+    #[error(transparent)]
+    NonFinite(#[from] NonFiniteConstant),
+    #[error("the symbol `{0}` has no name in the generated code")]
+    Unnamed(String),
+}
+
+fn wrap(done: &HashMap<ExprId, (TokenStream, Prec)>, c: ExprId, min: Prec) -> TokenStream {
+    let (t, p) = &done[&c];
+    if *p < min { quote!((#t)) } else { t.clone() }
+}
+
+/// Coefficient and other factors of a term.
+fn split(arena: &Arena, e: ExprId) -> (Number, Vec<ExprId>) {
+    match arena.node(e) {
+        Node::Num(n) => (*n, vec![]),
+        Node::Mul(fs) => match arena.as_number(fs[0]) {
+            Some(c) => (c, fs[1..].to_vec()),
+            None => (Number::ONE, fs.to_vec()),
+        },
+        _ => (Number::ONE, vec![e]),
+    }
+}
+
+fn node(
+    arena: &Arena,
+    n: ExprId,
+    names: &Names,
+    done: &HashMap<ExprId, (TokenStream, Prec)>,
+) -> Result<(TokenStream, Prec), ExprTokensError> {
+    let call = |f: &str, args: &[ExprId]| -> (TokenStream, Prec) {
+        let f = proc_macro2::Ident::new(f, proc_macro2::Span::call_site());
+        let args: Vec<&TokenStream> = args.iter().map(|a| &done[a].0).collect();
+        (quote!(::libm::#f(#(#args),*)), Prec::Atom)
+    };
+    Ok(match arena.node(n) {
+        Node::Num(v) => {
+            let prec = if v.is_negative() {
+                Prec::Sum
+            } else {
+                Prec::Atom
+            };
+            (float(v.to_f64())?, prec)
+        }
+        Node::Sym(s) => match (names.symbol)(*s) {
+            Some(t) => (t, Prec::Atom),
+            None => return Err(ExprTokensError::Unnamed(arena.symbol(*s).name.clone())),
+        },
+        Node::Add(ts) => {
+            // Numbers last, then shorter terms first, then by text: a stable reading order.
+            let mut parts: Vec<(bool, String, TokenStream, bool)> = Vec::with_capacity(ts.len());
+            for t in ts.iter() {
+                let named = names.temp.contains_key(t);
+                let negative =
+                    !named && arena.reads_negative(*t) && !matches!(arena.node(*t), Node::Add(_));
+                let tokens = if negative {
+                    let (c, rest) = split(arena, *t);
+                    term(arena, c.neg(), &rest, names, done)?
+                } else {
+                    wrap(done, *t, Prec::Product)
+                };
+                let key = tokens.to_string();
+                parts.push((arena.as_number(*t).is_some(), key, tokens, negative));
+            }
+            parts.sort_by(|a, b| (a.0, a.1.len(), &a.1).cmp(&(b.0, b.1.len(), &b.1)));
+            let mut out = TokenStream::new();
+            for (i, (_, _, t, negative)) in parts.into_iter().enumerate() {
+                out.extend(match (i, negative) {
+                    (0, true) => quote!(-#t),
+                    (0, false) => t,
+                    (_, true) => quote!(- #t),
+                    (_, false) => quote!(+ #t),
+                });
+            }
+            (out, Prec::Sum)
+        }
+        Node::Mul(_) => {
+            let (c, rest) = split(arena, n);
+            let prec = if c.is_negative() {
+                Prec::Sum
+            } else {
+                Prec::Product
+            };
+            (term(arena, c, &rest, names, done)?, prec)
+        }
+        Node::Pow(b, k) => {
+            let base = wrap(done, *b, Prec::Atom);
+            (power(&base, *k), Prec::Product)
+        }
+        Node::Sin(a) => call("sin", &[*a]),
+        Node::Cos(a) => call("cos", &[*a]),
+        Node::Sqrt(a) => call("sqrt", &[*a]),
+        Node::Abs(a) => call("fabs", &[*a]),
+        Node::Atan2([y, x]) => call("atan2", &[*y, *x]),
+    })
+}
+
+/// `x * x * x` for a positive power, `1.0 / (x * x)` for a negative one.
+fn power(base: &TokenStream, k: i32) -> TokenStream {
+    let m = k.unsigned_abs().max(1);
+    let mut product = base.clone();
+    for _ in 1..m {
+        product = quote!(#product * #base);
+    }
+    match (k < 0, m) {
+        (false, _) => product,
+        (true, 1) => quote!(1.0 / #product),
+        (true, _) => quote!(1.0 / (#product)),
+    }
+}
+
+/// `c · f1 · f2 … / (d1 · d2 …)` with negative powers as the denominator.
+fn term(
+    arena: &Arena,
+    c: Number,
+    factors: &[ExprId],
+    names: &Names,
+    done: &HashMap<ExprId, (TokenStream, Prec)>,
+) -> Result<TokenStream, ExprTokensError> {
+    let mut num: Vec<(String, TokenStream)> = Vec::new();
+    let mut den: Vec<TokenStream> = Vec::new();
+    for f in factors {
+        match arena.node(*f) {
+            Node::Pow(b, k) if *k < 0 && !names.temp.contains_key(f) => {
+                let base = wrap(done, *b, Prec::Atom);
+                let m = -k;
+                if m == 1 {
+                    den.push(base);
+                } else {
+                    den.push(power(&base, m));
+                }
+            }
+            _ => {
+                let t = wrap(done, *f, Prec::Product);
+                num.push((t.to_string(), t));
+            }
+        }
+    }
+    num.sort_by(|a, b| (a.0.len(), &a.0).cmp(&(b.0.len(), &b.0)));
+    let negative = c.is_negative();
+    let mag = if negative { c.neg() } else { c };
+    let mut head: Vec<TokenStream> = Vec::new();
+    if !mag.is_one() || num.is_empty() {
+        head.push(float(mag.to_f64())?);
+    }
+    head.extend(num.into_iter().map(|(_, t)| t));
+    let mut it = head.into_iter();
+    let first = it.next().unwrap_or_default();
+    let numer = it.fold(first, |acc, f| quote!(#acc * #f));
+    let body = match den.len() {
+        0 => numer,
+        1 if den[0].clone().into_iter().count() == 1 => {
+            let d = &den[0];
+            quote!(#numer / #d)
+        }
+        _ => {
+            let mut it = den.into_iter();
+            let first = it.next().unwrap_or_default();
+            let d = it.fold(first, |acc, f| quote!(#acc * #f));
+            quote!(#numer / (#d))
+        }
+    };
+    Ok(if negative { quote!(-#body) } else { body })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sym::SymbolKind;
+
+    #[test]
+    fn prints_with_precedence_and_named_symbols() {
+        let mut a = Arena::new();
+        let x = a.var("x", SymbolKind::Parameter);
+        let y = a.var("y", SymbolKind::Parameter);
+        let sx = a.as_symbol(x).unwrap();
+        let s = a.add2(x, y);
+        let three = a.int(3);
+        let neg = a.neg(three);
+        let prod = a.mul(&[neg, s, y]);
+        let inv = a.pow(x, -2);
+        let e = a.add2(prod, inv);
+        let temps = HashMap::new();
+        let sym = |id: SymbolId| -> Option<TokenStream> {
+            Some(if id == sx { quote!(p.x) } else { quote!(y_local) })
+        };
+        let names = Names {
+            symbol: &sym,
+            temp: &temps,
+        };
+        let t = expr(&a, e, &names).unwrap();
+        let parsed: syn::Expr = syn::parse2(t.clone()).unwrap();
+        let text = quote!(#parsed).to_string();
+        assert!(text.contains("p . x + y_local"), "{text}");
+        assert!(text.contains("3.0"), "{text}");
+        assert!(float(f64::INFINITY).is_err());
+    }
+}
