@@ -72,7 +72,8 @@ fn generate(path: &Path, shown: &str) -> Result<(String, String), String> {
     let source = std::fs::read_to_string(path).map_err(|e| format!("error: {shown}: {e}"))?;
     let linkage = model_spec::parse_str(&source, shown).map_err(|d| d.to_string())?;
     let model = model_gen::mechanics::Model::derive(&linkage).map_err(|e| format!("error: {e}"))?;
-    let code = model_gen::emit::rust::generate(&model).map_err(|e| format!("error: {e}"))?;
+    // A name clash is rendered located in the spec, like a validation error.
+    let code = model_gen::emit::rust::generate_or_explain(&model, &source)?;
     Ok((linkage.description, code))
 }
 

@@ -184,13 +184,13 @@ pub fn passive_coordinates_in(
     }
     let [theta] = *qa;
     let [_, guess_phi, guess_s] = *guess;
+    let s_theta = ::libm::sin(theta);
+    let c_theta = ::libm::cos(theta);
     let mut unknowns: [f64; 2] = [guess_phi, guess_s];
     let mut residual_norm = f64::INFINITY;
     let mut measure = 0.0;
     for _ in 0..::model_kernel::NEWTON_ITERATIONS {
         let [phi, s] = unknowns;
-        let s_theta = ::libm::sin(theta);
-        let c_theta = ::libm::cos(theta);
         let s_phi = ::libm::sin(phi);
         let c_phi = ::libm::cos(phi);
         let s_theta_phi = c_phi * s_theta + s_phi * c_theta;

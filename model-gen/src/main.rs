@@ -188,10 +188,7 @@ fn check(specs: &[PathBuf]) -> ExitCode {
                 Ok(model) if let Err(e) = model_gen::emit::rust::generate(&model) => {
                     problems += 1;
                     let source = std::fs::read_to_string(path).unwrap_or_default();
-                    eprintln!(
-                        "{}\n",
-                        model_gen::emit::rust::explain(&e, &model, &source)
-                    );
+                    eprintln!("{}\n", model_gen::emit::rust::explain(&e, &model, &source));
                 }
                 Ok(model) => {
                     clean += 1;

@@ -11,11 +11,12 @@
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 
+use model_kernel::ModelError as KernelError;
 use serde::Serialize;
 
 use crate::model::generated::{GeneratedDevice, GeneratedLeg};
 use crate::model::linalg::solve2;
-use crate::model::{LEG_WORKING_MODES, LegModel, Mechanism, ModelError, NA};
+use crate::model::{LegModel, Mechanism, ModelError, NA};
 use crate::patient::PatientSpec;
 use crate::reference::heel_motion;
 use crate::routine::heel_slide_hip_flexion;
@@ -81,7 +82,7 @@ pub fn newton_ik<const N: usize, const NC: usize, const K: usize, const NL: usiz
         q[0] += step[0];
         q[1] += step[1];
     }
-    Err(ModelError::NotConverged { residual: f64::NAN })
+    Err(KernelError::NotConverged { residual: f64::NAN }.into())
 }
 
 /// The benchmark state: the default patient's leg model and a heel-slide pose.
@@ -106,7 +107,7 @@ fn state() -> Result<(GeneratedLeg, [f64; 2], [f64; 6]), ModelError> {
         [0.0; 2],
         [0.0; 2],
     );
-    let q = model.foot_inverse_kinematics(&heel, &LEG_WORKING_MODES)?;
+    let q = model.foot_inverse_kinematics(&heel, &model.working_modes())?;
     Ok((model, heel, q))
 }
 
@@ -124,12 +125,7 @@ pub fn run(budget: Duration) -> Result<Vec<Measurement>, ModelError> {
     let p = *leg.params();
     let dp = generated::knee_5bar::Params::default();
     use generated::{knee_5bar as d, knee_5bar_leg as l};
-    let dmodes = [d::Branch::Negative, d::Branch::Positive];
-    let lmodes = [
-        l::Branch::Negative,
-        l::Branch::Positive,
-        l::Branch::Positive,
-    ];
+    let (dmodes, lmodes) = (d::FOOT_DEFAULT_WORKING_MODES, l::FOOT_DEFAULT_WORKING_MODES);
     let qa = [q[0], q[1]];
 
     let generated: Vec<(&str, f64)> = vec![

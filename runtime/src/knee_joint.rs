@@ -20,6 +20,7 @@
 //! component along the hip–heel line (the device only lifts and guides the leg, it does not
 //! push along it). With the knee relaxed the expected knee torque is its damping alone.
 
+use model_kernel::ModelError as KernelError;
 use serde::Serialize;
 
 use crate::model::linalg::{dot2, solve2_transposed, sub2};
@@ -127,7 +128,7 @@ pub fn locked_knee_share<M: LegModel>(
     let axis = sub2(&heel, &model.hip());
     let length = axis[0].hypot(axis[1]);
     if length.is_nan() || length <= 0.0 {
-        return Err(ModelError::Singular { measure: 0.0 });
+        return Err(KernelError::Singular { measure: 0.0 }.into());
     }
     let u = [axis[0] / length, axis[1] / length];
     let w = knee_force_direction(model, q)?;
@@ -137,7 +138,7 @@ pub fn locked_knee_share<M: LegModel>(
     }
     let share = dot2(&u, &free) / along;
     if !share.is_finite() {
-        return Err(ModelError::NonFinite);
+        return Err(KernelError::NonFinite.into());
     }
     Ok(share.clamp(-MAX_ASSUMED_KNEE_TORQUE_NM, MAX_ASSUMED_KNEE_TORQUE_NM))
 }

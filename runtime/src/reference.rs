@@ -6,7 +6,7 @@
 use serde::Serialize;
 
 use crate::model::linalg::solve2;
-use crate::model::{LEG_WORKING_MODES, LegModel, ModelError, NA, RHO1, RHO2};
+use crate::model::{LegModel, ModelError, NA, RHO1, RHO2};
 use crate::routine::{Phase, TrajectorySample};
 
 /// The device state a routine sample asks for.
@@ -69,7 +69,7 @@ pub fn device_reference<M: LegModel>(
         leg.velocity,
         leg.acceleration,
     );
-    let q = model.foot_inverse_kinematics(&heel, &LEG_WORKING_MODES)?;
+    let q = model.foot_inverse_kinematics(&heel, &model.working_modes())?;
     // The IK's leg angles are the routine's own: anything else means a wrong working mode.
     let mismatch = (q[RHO1] - leg.position[0])
         .abs()

@@ -11,8 +11,7 @@ use serde::Serialize;
 use serde_json::{Map, Value, json};
 use thiserror::Error;
 
-use crate::model::limits::device_within_limits;
-use crate::model::{DEVICE_WORKING_MODES, DeviceModel, LegModel, device_margin};
+use crate::model::{DeviceModel, LegModel, device_margin};
 use crate::patient::Patient;
 use crate::plots::{
     MechanismDrawing, PlotError, Pose, Series, TimeSeriesChart, write_mechanism_drawing,
@@ -20,7 +19,7 @@ use crate::plots::{
 };
 use crate::routine::TherapySettings;
 use crate::session::{Record, SessionRun};
-use crate::setup::Setup;
+use crate::setup::{Setup, device_within_limits};
 
 /// Why the outputs could not be written.
 #[derive(Debug, Error)]
@@ -277,7 +276,8 @@ fn pose_lines<M: LegModel>(model: &M, q: &[f64; 6]) -> Vec<Vec<(f64, f64)>> {
 /// The foot's workspace in the device's working modes, inside the joint limits and with the
 /// device margin ≥ 0.1, as a polygon around `centre` (radial search, 120 directions).
 pub fn workspace_outline<D: DeviceModel>(device: &D, centre: [f64; 2]) -> Vec<(f64, f64)> {
-    let ok = |p: [f64; 2]| match device.foot_inverse_kinematics(&p, &DEVICE_WORKING_MODES) {
+    let modes = device.working_modes();
+    let ok = |p: [f64; 2]| match device.foot_inverse_kinematics(&p, &modes) {
         Ok(q) => {
             device_within_limits(&q)
                 && device_margin(&device.serial_measures(&q), device.parallel_measures(&q)[0])

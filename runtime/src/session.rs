@@ -11,6 +11,7 @@
 
 use std::time::Instant;
 
+use model_kernel::ModelError as KernelError;
 use serde::Serialize;
 use thiserror::Error;
 
@@ -18,14 +19,14 @@ use crate::control::feedforward::feedforward;
 use crate::control::io::DeviceIo;
 use crate::control::{Controller, ControllerConfig, ControllerError, CycleReport, Mode};
 use crate::knee_joint::KneeJoint;
-use crate::model::limits::JOINT_LIMITS;
-use crate::model::{DeviceModel, LEG_WORKING_MODES, LegModel, ModelError, NA};
+use crate::model::{DeviceModel, LegModel, ModelError, NA};
 use crate::patient::LegGeometry;
 use crate::reference::device_reference;
 use crate::routine::{Exercise, RoutineError, TherapySettings, Trajectory};
 use crate::safety::SafetyLimits;
 use crate::safety::events::Event;
 use crate::sea::SeaParameters;
+use crate::setup::device_within_limits;
 use crate::sim::devices::{SimActuator, SimDeflectionSensor, SimImu};
 use crate::sim::plant::{Plant, PlantError, PlantState};
 use crate::sim::{ScheduledFault, SimConfig, World};
@@ -176,13 +177,13 @@ fn resting_start<M: LegModel>(
         let ray = [heel[0] - hip[0], heel[1] - hip[1]];
         let length = ray[0].hypot(ray[1]);
         if length.is_nan() || length <= 0.0 {
-            return Err(ModelError::Singular { measure: 0.0 });
+            return Err(KernelError::Singular { measure: 0.0 }.into());
         }
         for _ in 0..6 {
             let rho2 = knee.reference - ff.knee_torque / knee.stiffness;
             let d = (t * t + s * s + 2.0 * t * s * rho2.cos()).sqrt();
             let target = [hip[0] + ray[0] * d / length, hip[1] + ray[1] * d / length];
-            pose = model.foot_inverse_kinematics(&target, &LEG_WORKING_MODES)?;
+            pose = model.foot_inverse_kinematics(&target, &model.working_modes())?;
             ff = feedforward(model, knee.behaviour, &pose, &zero, &zero)?;
         }
     }
@@ -363,12 +364,7 @@ where
             .max(report.heel_force[0].hypot(report.heel_force[1]));
         update_range(&mut stats.hip_range_deg, hip);
         update_range(&mut stats.knee_range_deg, knee_deg);
-        let outside_joints = sample
-            .q
-            .iter()
-            .zip(JOINT_LIMITS)
-            .take(4)
-            .any(|(v, (lo, hi))| !(lo..=hi).contains(v));
+        let outside_joints = !device_within_limits(&sample.q);
         let (h, k) = (limits.hip_rom, limits.knee_rom);
         let outside_rom = !(h[0]..=h[1]).contains(&(std::f64::consts::PI - sample.q[4]))
             || !(k[0]..=k[1]).contains(&sample.q[5]);

@@ -11,11 +11,11 @@
 //! search walks the spec's range on a 2.5 mm grid and refines around the best point to 0.5 mm,
 //! maximising the smaller of the two routines' minimum margins.
 
+use generated::knee_5bar_leg as leg;
 use serde::Serialize;
 use thiserror::Error;
 
-use crate::model::limits::device_within_limits;
-use crate::model::{LEG_WORKING_MODES, LegModel, LegParameters, ModelError, device_margin};
+use crate::model::{LegModel, LegPlacement, ModelError, device_margin};
 use crate::patient::LegGeometry;
 use crate::reference::heel_motion;
 use crate::routine::heel_slide_hip_flexion;
@@ -120,11 +120,20 @@ fn pose_at(kind: PathKind, leg: &LegGeometry, deg: f64) -> [f64; 2] {
     }
 }
 
+/// Whether the device coordinates Q1..Q4 of `q` lie within the spec's joint limits
+/// (`knee_5bar_leg::JOINT_LIMITS`).
+pub fn device_within_limits(q: &[f64]) -> bool {
+    q.iter()
+        .take(4)
+        .zip(leg::JOINT_LIMITS)
+        .all(|(v, (lo, hi))| (lo..=hi).contains(v))
+}
+
 /// The device margin of one patient pose, −1 when unreachable or outside the joint limits.
 fn pose_margin<M: LegModel>(model: &M, leg: &LegGeometry, patient: [f64; 2]) -> f64 {
     let rho = [std::f64::consts::PI - patient[0], patient[1]];
     let (heel, _, _) = heel_motion(model.hip(), leg.thigh, leg.shank, rho, [0.0; 2], [0.0; 2]);
-    match model.foot_inverse_kinematics(&heel, &LEG_WORKING_MODES) {
+    match model.foot_inverse_kinematics(&heel, &model.working_modes()) {
         Ok(q) if device_within_limits(&q) => {
             device_margin(&model.serial_measures(&q), model.parallel_measures(&q)[0])
         }
@@ -192,9 +201,9 @@ fn check_target(field: &'static str, value: f64, (lo, hi): (f64, f64)) -> Result
 /// `make` builds the model for a placement (the generated model in the runtime, the numeric
 /// one in tests).
 pub fn choose_placement<M: LegModel>(
-    leg: &LegParameters,
+    leg: &leg::Params,
     targets: &SetupTargets,
-    make: impl Fn(LegParameters) -> Result<M, ModelError>,
+    make: impl Fn(leg::Params) -> Result<M, ModelError>,
 ) -> Result<Setup, SetupError> {
     check_target("slr hip max", targets.slr_hip_max_deg, HIP_ROM_LIMITS_DEG)?;
     check_target("slr knee", targets.slr_knee_deg, KNEE_ROM_LIMITS_DEG)?;
@@ -318,8 +327,8 @@ pub fn choose_placement<M: LegModel>(
 pub fn place_patient(
     patient: &crate::patient::Patient,
     targets: &SetupTargets,
-) -> Result<(Setup, LegParameters), SetupError> {
-    let leg = LegParameters::for_patient(patient, X_RANGE_M.0, crate::model::HIP_Y_M);
+) -> Result<(Setup, leg::Params), SetupError> {
+    let leg = leg::Params::for_patient(patient, X_RANGE_M.0, crate::model::HIP_Y_M);
     let setup = choose_placement(&leg, targets, crate::model::generated::GeneratedLeg::new)?;
     let placed = leg.at_x(setup.x_m);
     Ok((setup, placed))

@@ -1,25 +1,27 @@
 //! The model adapters: the generated modules agree with the independent numeric Lagrangian
-//! behind the same trait (every call the controller, simulator and set-up use), the joint
-//! limits match the spec, the knee load share does what it says, and the set-up finds the
-//! placement the geometry analysis found.
+//! behind the same trait (every call the controller, simulator and set-up use, and the modes
+//! each reads from the spec), the joint limits the runtime enforces are the spec's, the knee
+//! load share does what it says, and the set-up finds the placement the geometry analysis found.
 
+use generated::{knee_5bar as dev, knee_5bar_leg as leg};
 use runtime::knee_joint::{heel_force, knee_torque_actuated, locked_knee_share};
 use runtime::model::generated::{GeneratedDevice, GeneratedLeg};
-use runtime::model::limits::JOINT_LIMITS;
 use runtime::model::numeric::{NumericDevice, NumericLeg};
-use runtime::model::{DEVICE_WORKING_MODES, HIP_Y_M, LEG_WORKING_MODES, LegParameters, Mechanism};
+use runtime::model::{Branch, HIP_Y_M, LegPlacement, Mechanism};
 use runtime::patient::PatientSpec;
 use runtime::reference::heel_motion;
-use runtime::setup::{SetupTargets, choose_placement};
+use runtime::routine::TherapySettings;
+use runtime::safety::SafetyLimits;
+use runtime::setup::{SetupTargets, choose_placement, device_within_limits};
 
-fn leg(height: f64, mass: f64, x: f64) -> LegParameters {
+fn leg(height: f64, mass: f64, x: f64) -> leg::Params {
     let p = PatientSpec::new(height, mass).build().unwrap();
-    LegParameters::for_patient(&p, x, HIP_Y_M)
+    leg::Params::for_patient(&p, x, HIP_Y_M)
 }
 
 /// Heel targets along both routines of the default patient (SLR hip 0–60° with the knee at 5°,
 /// heel slide 20–120°).
-fn heel_targets(p: &LegParameters) -> Vec<[f64; 2]> {
+fn heel_targets(p: &leg::Params) -> Vec<[f64; 2]> {
     let geometry = runtime::patient::LegGeometry::new(p.thigh_length, p.shank_length).unwrap();
     let mut out = Vec::new();
     for deg in (0..=60).step_by(15) {
@@ -71,6 +73,14 @@ fn generated_leg_model_agrees_with_the_numeric_lagrangian() {
         let p = leg(h, m, 0.58);
         let g = GeneratedLeg::new(p).unwrap();
         let n = NumericLeg::new(p).unwrap();
+        // The modes: the generated module's constants, the spec's as the numeric model read it.
+        let modes = g.working_modes();
+        assert_eq!(modes, n.working_modes());
+        assert_eq!(
+            modes,
+            [Branch::Negative, Branch::Positive, Branch::Positive]
+        );
+        assert_eq!(leg::DEFAULT_ASSEMBLY, [Branch::Negative, Branch::Positive]);
         let mut names_g: Vec<_> = g.parameters();
         let mut names_n: Vec<_> = n.parameters();
         names_g.sort_by(|a, b| a.0.cmp(&b.0));
@@ -81,12 +91,10 @@ fn generated_leg_model_agrees_with_the_numeric_lagrangian() {
             assert!((a.1 - b.1).abs() < 1e-12, "{} {} {}", a.0, a.1, b.1);
         }
         for target in heel_targets(&p) {
-            let Ok(q) = g.foot_inverse_kinematics(&target, &LEG_WORKING_MODES) else {
+            let Ok(q) = g.foot_inverse_kinematics(&target, &modes) else {
                 continue;
             };
-            let qn = n
-                .foot_inverse_kinematics(&target, &LEG_WORKING_MODES)
-                .unwrap();
+            let qn = n.foot_inverse_kinematics(&target, &modes).unwrap();
             close(&q, &qn, 1e-10, "ik");
             close(&g.closure_residual(&q), &[0.0; 4], 1e-12, "residual");
             let qa = [q[0], q[1]];
@@ -171,15 +179,16 @@ fn generated_leg_model_agrees_with_the_numeric_lagrangian() {
 fn generated_device_model_agrees_with_the_numeric_lagrangian() {
     let g = GeneratedDevice::new();
     let n = NumericDevice::new().unwrap();
+    let modes = g.working_modes();
+    assert_eq!(modes, n.working_modes());
+    assert_eq!(modes, [Branch::Negative, Branch::Positive]);
+    assert_eq!(dev::DEFAULT_ASSEMBLY, [Branch::Negative]);
     let p = leg(1.70, 65.0, 0.58);
     for target in heel_targets(&p) {
-        let q = g
-            .foot_inverse_kinematics(&target, &DEVICE_WORKING_MODES)
-            .unwrap();
+        let q = g.foot_inverse_kinematics(&target, &modes).unwrap();
         close(
             &q,
-            &n.foot_inverse_kinematics(&target, &DEVICE_WORKING_MODES)
-                .unwrap(),
+            &n.foot_inverse_kinematics(&target, &modes).unwrap(),
             1e-10,
             "ik",
         );
@@ -208,7 +217,7 @@ fn the_heel_force_follows_from_the_device_alone() {
     let d = GeneratedDevice::new();
     for target in heel_targets(&p) {
         let q = g
-            .foot_inverse_kinematics(&target, &LEG_WORKING_MODES)
+            .foot_inverse_kinematics(&target, &g.working_modes())
             .unwrap();
         let (qd, qdd) = ([0.1, -0.2], [0.3, 0.4]);
         let tau = g.inverse_dynamics(&q, &qd, &qdd).unwrap();
@@ -238,7 +247,7 @@ fn a_free_knee_near_extension_needs_a_huge_heel_thrust_and_the_locked_share_remo
     )
     .0;
     let q = g
-        .foot_inverse_kinematics(&heel, &LEG_WORKING_MODES)
+        .foot_inverse_kinematics(&heel, &g.working_modes())
         .unwrap();
     let zero = [0.0; 2];
     let free = heel_force(&g, &q, &zero, &zero, 0.0).unwrap();
@@ -266,13 +275,41 @@ fn a_free_knee_near_extension_needs_a_huge_heel_thrust_and_the_locked_share_remo
 }
 
 #[test]
-fn joint_limits_are_the_specs() {
+fn the_joint_limits_the_runtime_enforces_are_the_specs() {
     let linkage =
         model_spec::load(&model_spec::shipped_specs_dir().join("knee_5bar_leg.toml")).unwrap();
-    for (c, limits) in linkage.coordinates().iter().zip(JOINT_LIMITS) {
-        let spec = linkage.joints[c.joint].limits.unwrap();
-        assert_eq!(spec, limits, "{}", c.name);
+    let spec: Vec<(f64, f64)> = linkage
+        .coordinates()
+        .iter()
+        .map(|c| linkage.joints[c.joint].limits.unwrap())
+        .collect();
+    // The supervisor's device limits; the device model (the workspace outline) has the same.
+    let limits = SafetyLimits::for_session(&TherapySettings::heel_slide(120.0), 1e-3);
+    assert_eq!(limits.joint_limits.as_slice(), &spec[..4]);
+    assert_eq!(dev::JOINT_LIMITS.as_slice(), &spec[..4]);
+    // The set-up's (and the session's limit crossings'): each edge in, just past it out.
+    let inside: Vec<f64> = spec.iter().map(|(lo, hi)| 0.5 * (lo + hi)).collect();
+    for (i, (lo, hi)) in spec.iter().enumerate().take(4) {
+        for (edge, past) in [(*lo, lo - 1e-9), (*hi, hi + 1e-9)] {
+            let mut q = inside.clone();
+            q[i] = edge;
+            assert!(
+                device_within_limits(&q),
+                "{}: {edge}",
+                linkage.coordinates()[i].name
+            );
+            q[i] = past;
+            assert!(
+                !device_within_limits(&q),
+                "{}: {past}",
+                linkage.coordinates()[i].name
+            );
+        }
     }
+    // ρ1 and ρ2 are the patient's: the session's range of motion limits them, not these.
+    let mut q = inside;
+    q[4] = spec[4].1 + 1.0;
+    assert!(device_within_limits(&q));
 }
 
 #[test]

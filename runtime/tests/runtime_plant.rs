@@ -3,18 +3,19 @@
 //! the motors put in minus what the motor damping and the knee dissipate; and the same plant on
 //! the independent numeric Lagrangian follows the same motion.
 
+use generated::knee_5bar_leg as leg;
 use runtime::knee_joint::{KneeJoint, knee_torque_actuated};
 use runtime::model::generated::GeneratedLeg;
 use runtime::model::numeric::NumericLeg;
-use runtime::model::{HIP_Y_M, LEG_WORKING_MODES, LegModel, LegParameters, Mechanism};
+use runtime::model::{HIP_Y_M, LegModel, LegPlacement, Mechanism};
 use runtime::patient::PatientSpec;
 use runtime::reference::heel_motion;
 use runtime::sea::SeaParameters;
 use runtime::sim::plant::{Plant, PlantState};
 
-fn leg() -> LegParameters {
+fn leg() -> leg::Params {
     let p = PatientSpec::new(1.70, 65.0).build().unwrap();
-    LegParameters::for_patient(&p, 0.58, HIP_Y_M)
+    leg::Params::for_patient(&p, 0.58, HIP_Y_M)
 }
 
 /// A heel-slide pose (knee 60°) and the motor angles that put `preload` on the springs.
@@ -34,7 +35,7 @@ fn start<M: LegModel>(model: &M, preload: [f64; 2]) -> (PlantState, [f64; 6]) {
     )
     .0;
     let q = model
-        .foot_inverse_kinematics(&heel, &LEG_WORKING_MODES)
+        .foot_inverse_kinematics(&heel, &model.working_modes())
         .unwrap();
     let sea = SeaParameters::maxon_ec90_flat_with_100_to_1_gear();
     let state = PlantState {

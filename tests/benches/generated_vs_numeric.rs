@@ -5,6 +5,7 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use crosscheck::{NumericModel, StateSampler};
+use model_kernel::{Linkage, TaskPoint};
 use std::collections::BTreeMap;
 use std::hint::black_box;
 
@@ -14,57 +15,179 @@ fn numeric(name: &str) -> NumericModel {
     NumericModel::new(&linkage, &BTreeMap::new()).expect("numeric model")
 }
 
-/// Benchmarks one spec: `$m` is the generated module, `$name` its spec name.
-macro_rules! bench_spec {
-    ($c:expr, $m:ident, $name:literal, $pos:ident, $jac:ident, $jdot:ident) => {{
-        use generated::$m as g;
-        let num = numeric($name);
-        let mut sampler = StateSampler::new(&num, 7).expect("sampler");
-        let s = sampler.state().expect("state");
-        let p = g::Params::default();
-        let mut q = [0.0; g::N];
-        q.copy_from_slice(s.q.as_slice());
-        let mut qd = [0.0; g::N];
-        qd.copy_from_slice(s.qd.as_slice());
-        let mut qd_a = [0.0; g::NA];
-        qd_a.copy_from_slice(s.qd_a.as_slice());
-        let qdd_a = [0.3; g::NA];
-        let mut qa = [0.0; g::NA];
-        qa.copy_from_slice(&q[..g::NA]);
-        let mut group = $c.benchmark_group($name);
-        group.bench_function("mass_matrix/generated", |b| {
-            b.iter(|| g::mass_matrix(black_box(&p), black_box(&q)))
-        });
-        group.bench_function("mass_matrix/numeric", |b| {
-            b.iter(|| num.mass_matrix(black_box(q.as_slice())).expect("M"))
-        });
-        group.bench_function("coriolis_times_qd/generated", |b| {
-            b.iter(|| {
-                let c = g::coriolis_matrix(black_box(&p), black_box(&q), black_box(&qd));
-                let mut out = [0.0; g::N];
-                for i in 0..g::N {
-                    for j in 0..g::N {
-                        out[i] += c[i][j] * qd[j];
-                    }
+/// Benchmarks one spec: its `Model` (`M`) and its first task point (`T`), through the kernel's
+/// traits (which forward to the module's free functions).
+fn bench_spec<
+    M,
+    T,
+    const N: usize,
+    const NA: usize,
+    const NC: usize,
+    const NL: usize,
+    const D: usize,
+>(
+    c: &mut Criterion,
+) where
+    M: Linkage<N, NA, NC, NL>,
+    T: TaskPoint<N, NA, D, Params = M::Params>,
+{
+    let name = M::NAME;
+    let num = numeric(name);
+    let task = num.task_index(T::NAME).expect("task point");
+    let mut sampler = StateSampler::new(&num, 7).expect("sampler");
+    let s = sampler.state().expect("state");
+    let p = M::Params::default();
+    let mut q = [0.0; N];
+    q.copy_from_slice(s.q.as_slice());
+    let mut qd = [0.0; N];
+    qd.copy_from_slice(s.qd.as_slice());
+    let mut qd_a = [0.0; NA];
+    qd_a.copy_from_slice(s.qd_a.as_slice());
+    let qdd_a = [0.3; NA];
+    let mut qa = [0.0; NA];
+    qa.copy_from_slice(&q[..NA]);
+    let mut group = c.benchmark_group(name);
+    group.bench_function("mass_matrix/generated", |b| {
+        b.iter(|| M::mass_matrix(black_box(&p), black_box(&q)))
+    });
+    group.bench_function("mass_matrix/numeric", |b| {
+        b.iter(|| num.mass_matrix(black_box(q.as_slice())).expect("M"))
+    });
+    group.bench_function("coriolis_times_qd/generated", |b| {
+        b.iter(|| {
+            let c = M::coriolis_matrix(black_box(&p), black_box(&q), black_box(&qd));
+            let mut out = [0.0; N];
+            for i in 0..N {
+                for j in 0..N {
+                    out[i] += c[i][j] * qd[j];
                 }
-                out
+            }
+            out
+        })
+    });
+    group.bench_function("coriolis_times_qd/numeric", |b| {
+        b.iter(|| {
+            num.coriolis_vector(black_box(&q), black_box(&qd))
+                .expect("Cqd")
+        })
+    });
+    group.bench_function("gravity_vector/generated", |b| {
+        b.iter(|| M::gravity_vector(black_box(&p), black_box(&q)))
+    });
+    group.bench_function("gravity_vector/numeric", |b| {
+        b.iter(|| num.gravity_vector(black_box(&q)).expect("G"))
+    });
+    group.bench_function("inverse_dynamics/generated", |b| {
+        b.iter(|| {
+            M::inverse_dynamics(
+                black_box(&p),
+                black_box(&q),
+                black_box(&qd_a),
+                black_box(&qdd_a),
+            )
+        })
+    });
+    group.bench_function("inverse_dynamics/numeric", |b| {
+        b.iter(|| {
+            num.inverse_dynamics(black_box(&q), black_box(&qd_a), black_box(&qdd_a))
+                .expect("tau")
+        })
+    });
+    group.bench_function("forward_dynamics/generated", |b| {
+        b.iter(|| {
+            M::forward_dynamics(
+                black_box(&p),
+                black_box(&q),
+                black_box(&qd_a),
+                black_box(&qdd_a),
+            )
+        })
+    });
+    group.bench_function("forward_dynamics/numeric", |b| {
+        b.iter(|| {
+            num.forward_dynamics(black_box(&q), black_box(&qd_a), black_box(&qdd_a))
+                .expect("qdd")
+        })
+    });
+    group.bench_function("kinetic_energy/generated", |b| {
+        b.iter(|| M::kinetic_energy(black_box(&p), black_box(&q), black_box(&qd)))
+    });
+    group.bench_function("kinetic_energy/numeric", |b| {
+        b.iter(|| {
+            num.kinetic_energy(black_box(&q), black_box(&qd))
+                .expect("K")
+        })
+    });
+    group.bench_function("potential_energy/generated", |b| {
+        b.iter(|| M::potential_energy(black_box(&p), black_box(&q)))
+    });
+    group.bench_function("potential_energy/numeric", |b| {
+        b.iter(|| num.potential_energy(black_box(&q)).expect("V"))
+    });
+    group.bench_function("reduced_dynamics/generated", |b| {
+        b.iter(|| M::reduced_dynamics(black_box(&p), black_box(&q), black_box(&qd_a)))
+    });
+    group.bench_function("reduced_dynamics/numeric", |b| {
+        b.iter(|| {
+            num.reduced_dynamics(black_box(&q), black_box(&qd_a))
+                .expect("reduced")
+        })
+    });
+    group.bench_function("task_position/generated", |b| {
+        b.iter(|| T::position(black_box(&p), black_box(&q)))
+    });
+    group.bench_function("task_position/numeric", |b| {
+        b.iter(|| num.task_position(task, black_box(&q)).expect("position"))
+    });
+    group.bench_function("task_jacobian/generated", |b| {
+        b.iter(|| T::jacobian(black_box(&p), black_box(&q)))
+    });
+    group.bench_function("task_jacobian/numeric", |b| {
+        b.iter(|| num.task_jacobian(task, black_box(&q)).expect("J"))
+    });
+    group.bench_function("task_jdot_qd/generated", |b| {
+        b.iter(|| T::jdot_qd(black_box(&p), black_box(&q), black_box(&qd_a)))
+    });
+    group.bench_function("task_jdot_qd/numeric", |b| {
+        b.iter(|| {
+            num.task_jdot_qd(task, black_box(&q), black_box(&qd_a))
+                .expect("Jdot qd")
+        })
+    });
+    if NC > 0 {
+        group.bench_function("closure_jacobian/generated", |b| {
+            b.iter(|| M::closure_jacobian(black_box(&p), black_box(&q)))
+        });
+        group.bench_function("closure_jacobian/numeric", |b| {
+            b.iter(|| num.closure_jacobian(black_box(&q)).expect("Phi_q"))
+        });
+        group.bench_function("closure_bias/generated", |b| {
+            b.iter(|| M::closure_bias(black_box(&p), black_box(&q), black_box(&qd)))
+        });
+        group.bench_function("closure_bias/numeric", |b| {
+            b.iter(|| {
+                num.closure_bias(black_box(&q), black_box(&qd))
+                    .expect("bias")
             })
         });
-        group.bench_function("coriolis_times_qd/numeric", |b| {
+        group.bench_function("velocity_map/generated", |b| {
+            b.iter(|| M::velocity_map(black_box(&p), black_box(&q)))
+        });
+        group.bench_function("velocity_map/numeric", |b| {
+            b.iter(|| num.projection(black_box(&q)).expect("S"))
+        });
+        group.bench_function("passive_coordinates/generated", |b| {
+            b.iter(|| M::passive_coordinates(black_box(&p), black_box(&qa), black_box(&q)))
+        });
+        group.bench_function("passive_coordinates/numeric", |b| {
             b.iter(|| {
-                num.coriolis_vector(black_box(&q), black_box(&qd))
-                    .expect("Cqd")
+                num.passive_coordinates(black_box(&qa), black_box(&q))
+                    .expect("q")
             })
         });
-        group.bench_function("gravity_vector/generated", |b| {
-            b.iter(|| g::gravity_vector(black_box(&p), black_box(&q)))
-        });
-        group.bench_function("gravity_vector/numeric", |b| {
-            b.iter(|| num.gravity_vector(black_box(&q)).expect("G"))
-        });
-        group.bench_function("inverse_dynamics/generated", |b| {
+        group.bench_function("constraint_forces/generated", |b| {
             b.iter(|| {
-                g::inverse_dynamics(
+                M::constraint_forces(
                     black_box(&p),
                     black_box(&q),
                     black_box(&qd_a),
@@ -72,182 +195,37 @@ macro_rules! bench_spec {
                 )
             })
         });
-        group.bench_function("inverse_dynamics/numeric", |b| {
+        group.bench_function("constraint_forces/numeric", |b| {
             b.iter(|| {
-                num.inverse_dynamics(black_box(&q), black_box(&qd_a), black_box(&qdd_a))
-                    .expect("tau")
+                num.constraint_forces(black_box(&q), black_box(&qd_a), black_box(&qdd_a))
+                    .expect("lambda")
             })
         });
-        group.bench_function("forward_dynamics/generated", |b| {
-            b.iter(|| {
-                g::forward_dynamics(
-                    black_box(&p),
-                    black_box(&q),
-                    black_box(&qd_a),
-                    black_box(&qdd_a),
-                )
-            })
-        });
-        group.bench_function("forward_dynamics/numeric", |b| {
-            b.iter(|| {
-                num.forward_dynamics(black_box(&q), black_box(&qd_a), black_box(&qdd_a))
-                    .expect("qdd")
-            })
-        });
-        group.bench_function("kinetic_energy/generated", |b| {
-            b.iter(|| g::kinetic_energy(black_box(&p), black_box(&q), black_box(&qd)))
-        });
-        group.bench_function("kinetic_energy/numeric", |b| {
-            b.iter(|| {
-                num.kinetic_energy(black_box(&q), black_box(&qd))
-                    .expect("K")
-            })
-        });
-        group.bench_function("potential_energy/generated", |b| {
-            b.iter(|| g::potential_energy(black_box(&p), black_box(&q)))
-        });
-        group.bench_function("potential_energy/numeric", |b| {
-            b.iter(|| num.potential_energy(black_box(&q)).expect("V"))
-        });
-        group.bench_function("reduced_dynamics/generated", |b| {
-            b.iter(|| g::reduced_dynamics(black_box(&p), black_box(&q), black_box(&qd_a)))
-        });
-        group.bench_function("reduced_dynamics/numeric", |b| {
-            b.iter(|| {
-                num.reduced_dynamics(black_box(&q), black_box(&qd_a))
-                    .expect("reduced")
-            })
-        });
-        group.bench_function("task_position/generated", |b| {
-            b.iter(|| g::$pos(black_box(&p), black_box(&q)))
-        });
-        group.bench_function("task_position/numeric", |b| {
-            b.iter(|| num.task_position(0, black_box(&q)).expect("position"))
-        });
-        group.bench_function("task_jacobian/generated", |b| {
-            b.iter(|| g::$jac(black_box(&p), black_box(&q)))
-        });
-        group.bench_function("task_jacobian/numeric", |b| {
-            b.iter(|| num.task_jacobian(0, black_box(&q)).expect("J"))
-        });
-        group.bench_function("task_jdot_qd/generated", |b| {
-            b.iter(|| g::$jdot(black_box(&p), black_box(&q), black_box(&qd_a)))
-        });
-        group.bench_function("task_jdot_qd/numeric", |b| {
-            b.iter(|| {
-                num.task_jdot_qd(0, black_box(&q), black_box(&qd_a))
-                    .expect("Jdot qd")
-            })
-        });
-        if g::NC > 0 {
-            group.bench_function("closure_jacobian/generated", |b| {
-                b.iter(|| g::closure_jacobian(black_box(&p), black_box(&q)))
-            });
-            group.bench_function("closure_jacobian/numeric", |b| {
-                b.iter(|| num.closure_jacobian(black_box(&q)).expect("Phi_q"))
-            });
-            group.bench_function("closure_bias/generated", |b| {
-                b.iter(|| g::closure_bias(black_box(&p), black_box(&q), black_box(&qd)))
-            });
-            group.bench_function("closure_bias/numeric", |b| {
-                b.iter(|| {
-                    num.closure_bias(black_box(&q), black_box(&qd))
-                        .expect("bias")
-                })
-            });
-            group.bench_function("velocity_map/generated", |b| {
-                b.iter(|| g::velocity_map(black_box(&p), black_box(&q)))
-            });
-            group.bench_function("velocity_map/numeric", |b| {
-                b.iter(|| num.projection(black_box(&q)).expect("S"))
-            });
-            group.bench_function("passive_coordinates/generated", |b| {
-                b.iter(|| g::passive_coordinates(black_box(&p), black_box(&qa), black_box(&q)))
-            });
-            group.bench_function("passive_coordinates/numeric", |b| {
-                b.iter(|| {
-                    num.passive_coordinates(black_box(&qa), black_box(&q))
-                        .expect("q")
-                })
-            });
-            group.bench_function("constraint_forces/generated", |b| {
-                b.iter(|| {
-                    g::constraint_forces(
-                        black_box(&p),
-                        black_box(&q),
-                        black_box(&qd_a),
-                        black_box(&qdd_a),
-                    )
-                })
-            });
-            group.bench_function("constraint_forces/numeric", |b| {
-                b.iter(|| {
-                    num.constraint_forces(black_box(&q), black_box(&qd_a), black_box(&qdd_a))
-                        .expect("lambda")
-                })
-            });
-        }
-        group.finish();
-    }};
+    }
+    group.finish();
 }
 
-fn benches(c: &mut Criterion) {
-    bench_spec!(
-        c,
-        knee_5bar,
-        "knee_5bar",
-        foot_position,
-        foot_jacobian,
-        foot_jdot_qd
-    );
-    bench_spec!(
-        c,
-        knee_5bar_leg,
-        "knee_5bar_leg",
-        foot_position,
-        foot_jacobian,
-        foot_jdot_qd
-    );
-    bench_spec!(
-        c,
-        double_pendulum,
-        "double_pendulum",
-        tip_position,
-        tip_jacobian,
-        tip_jdot_qd
-    );
-    bench_spec!(
-        c,
-        four_bar,
-        "four_bar",
-        tip_position,
-        tip_jacobian,
-        tip_jdot_qd
-    );
-    bench_spec!(
-        c,
-        slider_crank,
-        "slider_crank",
-        tip_position,
-        tip_jacobian,
-        tip_jdot_qd
-    );
-    bench_spec!(
-        c,
-        serial_chain_7,
-        "serial_chain_7",
-        tip_position,
-        tip_jacobian,
-        tip_jdot_qd
-    );
-    bench_spec!(
-        c,
-        spatial_arm,
-        "spatial_arm",
-        tip_position,
-        tip_jacobian,
-        tip_jdot_qd
-    );
+/// The benched specs, each `spec: TaskPoint type` (the task point benched); every entry of
+/// `generated::SPECS` must be listed.
+macro_rules! benches {
+    ($($m:ident: $point:ident;)+) => {
+        fn benches(c: &mut Criterion) {
+            let mut listed = [$(stringify!($m)),+];
+            listed.sort();
+            assert_eq!(&listed[..], &generated::SPECS[..], "benched specs vs generated::SPECS");
+            $(bench_spec::<generated::$m::Model, generated::$m::$point, _, _, _, _, _>(c);)+
+        }
+    };
+}
+
+benches! {
+    knee_5bar: FootPoint;
+    knee_5bar_leg: FootPoint;
+    double_pendulum: TipPoint;
+    four_bar: TipPoint;
+    slider_crank: TipPoint;
+    serial_chain_7: TipPoint;
+    spatial_arm: TipPoint;
 }
 
 criterion_group! {

@@ -11,11 +11,9 @@
 mod generated_support;
 
 use crosscheck::{Acceptance, StateSampler};
-use generated_support::adapter::{DoublePendulum, FourBar, Knee5bar, Knee5barLeg, SerialChain7};
-use generated_support::adapter::{SliderCrank, SpatialArm};
 use generated_support::checks::{Chain, KNEE_CHAINS, KNEE_LEG_CHAINS, PENDULUM_CHAINS};
 use generated_support::checks::{Options, assembly_modes, check_structure, crosscheck};
-use generated_support::{GenError, Generated, Table, numeric, shipped};
+use generated_support::{ModelError, Table, adapter, adapter_of, numeric, shipped};
 use std::collections::BTreeMap;
 
 /// Random consistent states per spec.
@@ -34,7 +32,10 @@ const MODE_STATES: usize = 100;
 /// `modes` says, and returns it as if it were the requested one. Checked both ways.
 const IGNORES_ASSEMBLY_MODES: &[&str] = &[];
 
-fn run(generated: &dyn Generated, seed: u64, chains: &[Chain]) {
+fn run(name: &str, seed: u64, chains: &[Chain]) {
+    let generated = adapter_of(name);
+    let generated = generated.as_ref();
+    assert_eq!(generated.name(), name, "the adapter of {name}");
     let num = numeric(generated.name(), &BTreeMap::new());
     let mut table = Table::new(generated.name());
     check_structure(generated, &num, &mut table);
@@ -88,55 +89,72 @@ fn run(generated: &dyn Generated, seed: u64, chains: &[Chain]) {
     }
 }
 
-#[test]
-fn knee_5bar() {
-    run(&Knee5bar::default(), 31, KNEE_CHAINS);
+/// One test per spec: `spec: seed, chain table;`.
+macro_rules! crosscheck_tests {
+    ($($spec:ident: $seed:expr, $chains:expr;)*) => {
+        $(
+            #[test]
+            fn $spec() {
+                run(stringify!($spec), $seed, $chains);
+            }
+        )*
+        const COVERED: &[&str] = &[$(stringify!($spec)),*];
+    };
 }
 
-#[test]
-fn knee_5bar_leg() {
-    run(&Knee5barLeg::default(), 32, KNEE_LEG_CHAINS);
+crosscheck_tests! {
+    knee_5bar: 31, KNEE_CHAINS;
+    knee_5bar_leg: 32, KNEE_LEG_CHAINS;
+    double_pendulum: 33, PENDULUM_CHAINS;
+    four_bar: 34, &[];
+    slider_crank: 35, &[];
+    serial_chain_7: 36, &[];
+    spatial_arm: 37, &[];
 }
 
-#[test]
-fn double_pendulum() {
-    run(&DoublePendulum::default(), 33, PENDULUM_CHAINS);
-}
-
-#[test]
-fn four_bar() {
-    run(&FourBar::default(), 34, &[]);
-}
-
-#[test]
-fn slider_crank() {
-    run(&SliderCrank::default(), 35, &[]);
-}
-
-#[test]
-fn serial_chain_7() {
-    run(&SerialChain7::default(), 36, &[]);
-}
-
-#[test]
-fn spatial_arm() {
-    run(&SpatialArm::default(), 37, &[]);
-}
-
+/// Every spec the `generated` crate ships (`generated::SPECS`, which are the spec files) has an
+/// adapter and a cross-check, and the adapter table and the tests list nothing else.
 #[test]
 fn every_shipped_spec_is_covered() {
-    let covered: Vec<&str> = shipped().iter().map(|g| g.name()).collect();
-    for path in model_spec::shipped_specs() {
-        let stem = path
-            .file_stem()
-            .and_then(|s| s.to_str())
-            .unwrap_or_default();
+    let mut stems: Vec<String> = model_spec::shipped_specs()
+        .iter()
+        .map(|path| {
+            path.file_stem()
+                .and_then(|s| s.to_str())
+                .unwrap_or_default()
+                .to_string()
+        })
+        .collect();
+    stems.sort();
+    assert_eq!(
+        stems,
+        generated::SPECS,
+        "generated::SPECS vs the spec files"
+    );
+    for name in generated::SPECS {
+        let adapter = adapter::by_name(name)
+            .unwrap_or_else(|| panic!("shipped spec {name} has no adapter (`shipped!` table)"));
+        assert_eq!(adapter.name(), name, "the adapter listed as {name}");
         assert!(
-            covered.contains(&stem),
-            "shipped spec {stem} has no generated cross-check"
+            COVERED.contains(&name),
+            "shipped spec {name} has no generated cross-check"
         );
     }
-    assert_eq!(covered.len(), model_spec::shipped_specs().len());
+    let mut adapted: Vec<&str> = adapter::SHIPPED.iter().map(|(name, _)| *name).collect();
+    adapted.sort();
+    assert_eq!(
+        adapted,
+        generated::SPECS,
+        "the adapter table vs generated::SPECS"
+    );
+    let mut covered = COVERED.to_vec();
+    covered.sort();
+    assert_eq!(
+        covered,
+        generated::SPECS,
+        "the cross-checks vs generated::SPECS"
+    );
+    assert_eq!(shipped().len(), generated::SPECS.len());
 }
 
 /// Functions that (a generator bug, reported) answer a NaN input with `Ok` carrying NaN (they
@@ -162,7 +180,7 @@ fn bad_input_is_an_error_never_nan() {
         let mut nan_a = zero.clone();
         nan_a[0] = f64::NAN;
         let mut finite =
-            |what: &str, r: Result<nalgebra::DVector<f64>, GenError>, must_fail: bool| match r {
+            |what: &str, r: Result<nalgebra::DVector<f64>, ModelError>, must_fail: bool| match r {
                 Ok(v) => {
                     if must_fail {
                         violations.push(format!("{name}: {what} accepted a NaN input: Ok({v:?})"));
@@ -170,7 +188,7 @@ fn bad_input_is_an_error_never_nan() {
                         violations.push(format!("{name}: {what} returned Ok with NaN: {v:?}"));
                     }
                 }
-                Err(GenError::NonFinite) => {}
+                Err(ModelError::NonFinite) => {}
                 Err(e) => violations.push(format!("{name}: {what}: {e:?}, expected NonFinite")),
             };
         finite(
@@ -250,20 +268,20 @@ fn bad_input_is_an_error_never_nan() {
             let modes = &ik.default_modes;
             assert_eq!(
                 generated.inverse_kinematics(&[f64::NAN, 0.0], modes),
-                Err(GenError::NonFinite),
+                Err(ModelError::NonFinite),
                 "{name}: IK of a NaN target"
             );
             let far = 10.0 * num.length_scale;
             match generated.inverse_kinematics(&[far, -far], modes) {
-                Err(GenError::Unreachable { measure }) => assert!(measure < 0.0),
+                Err(ModelError::Unreachable { measure }) => assert!(measure < 0.0),
                 other => panic!("{name}: IK of an unreachable target: {other:?}"),
             }
             // The origin of the proximal joint (the chain folded onto itself is out of reach
             // for unequal links, a singular circle intersection for equal ones).
             match generated.inverse_kinematics(&[0.0, 0.0], modes) {
                 Ok(v) => assert!(v.iter().all(|x| x.is_finite())),
-                Err(GenError::Unreachable { measure }) => assert!(measure < 0.0),
-                Err(GenError::Singular { .. }) => {}
+                Err(ModelError::Unreachable { measure }) => assert!(measure < 0.0),
+                Err(ModelError::Singular { .. }) => {}
                 Err(e) => panic!("{name}: IK at the base: {e:?}"),
             }
         }
@@ -285,20 +303,20 @@ fn bad_input_is_an_error_never_nan() {
                         );
                         ok += 1;
                     }
-                    Err(GenError::Unreachable { measure }) => {
+                    Err(ModelError::Unreachable { measure }) => {
                         assert!(measure < 0.0);
                         unreachable += 1;
                     }
-                    Err(GenError::Singular { measure }) => {
+                    Err(ModelError::Singular { measure }) => {
                         assert!(measure.is_finite());
                         other += 1;
                     }
-                    Err(GenError::NotConverged { residual }) => {
+                    Err(ModelError::NotConverged { residual }) => {
                         assert!(residual.is_finite() && residual > 0.0);
                         other += 1;
                     }
                     // A Newton loop that converged from the guess into the other mode.
-                    Err(GenError::WrongAssembly { measure }) => {
+                    Err(ModelError::WrongAssembly { measure }) => {
                         assert!(measure.is_finite());
                         other += 1;
                     }
@@ -410,7 +428,7 @@ fn runtime_parameters_are_checked() {
 #[test]
 fn a_one_micron_parameter_error_is_caught() {
     let defaults = generated::knee_5bar_leg::Params::default();
-    let perturbed = Knee5barLeg::new(generated::knee_5bar_leg::Params {
+    let perturbed = adapter::knee_5bar_leg(generated::knee_5bar_leg::Params {
         shank_com: defaults.shank_com + 1e-6,
         ..defaults
     });

@@ -12,7 +12,7 @@
 mod generated_support;
 
 use crosscheck::{NumericModel, StateSampler};
-use generated_support::{Generated, numeric, shipped};
+use generated_support::{Generated, adapter_of, numeric, shipped};
 use nalgebra::{DMatrix, DVector};
 use std::collections::BTreeMap;
 
@@ -374,12 +374,13 @@ fn start_of(name: &str) -> Start {
 }
 
 macro_rules! energy_tests {
-    ($($spec:ident: $adapter:ident, $seed:expr;)*) => {
+    ($($spec:ident: $seed:expr;)*) => {
         $(
             #[test]
             fn $spec() {
-                let generated = generated_support::adapter::$adapter::default();
-                energy_run(&generated, $seed, start_of(stringify!($spec)));
+                let generated = adapter_of(stringify!($spec));
+                assert_eq!(generated.name(), stringify!($spec));
+                energy_run(generated.as_ref(), $seed, start_of(stringify!($spec)));
             }
         )*
         const COVERED: &[&str] = &[$(stringify!($spec)),*];
@@ -387,13 +388,13 @@ macro_rules! energy_tests {
 }
 
 energy_tests! {
-    knee_5bar: Knee5bar, 101;
-    knee_5bar_leg: Knee5barLeg, 102;
-    double_pendulum: DoublePendulum, 103;
-    four_bar: FourBar, 104;
-    slider_crank: SliderCrank, 105;
-    serial_chain_7: SerialChain7, 106;
-    spatial_arm: SpatialArm, 107;
+    knee_5bar: 101;
+    knee_5bar_leg: 102;
+    double_pendulum: 103;
+    four_bar: 104;
+    slider_crank: 105;
+    serial_chain_7: 106;
+    spatial_arm: 107;
 }
 
 #[test]
@@ -405,5 +406,5 @@ fn every_shipped_spec_is_simulated() {
             g.name()
         );
     }
-    assert_eq!(COVERED.len(), model_spec::shipped_specs().len());
+    assert_eq!(COVERED.len(), generated::SPECS.len());
 }

@@ -13,7 +13,7 @@ mod generated_support;
 
 use crosscheck::StateSampler;
 use generated::knee_5bar_leg as leg;
-use generated_support::adapter::Knee5barLeg;
+use generated_support::adapter;
 use generated_support::checks::{KNEE_LEG_CHAINS, Options, check_structure, crosscheck};
 use generated_support::{Table, numeric};
 use proptest::test_runner::{Config, TestCaseError, TestRng, TestRunner};
@@ -111,7 +111,7 @@ fn generated_matches_numeric_across_patients() {
                 TestCaseError::fail(format!("H = {height} m, BMI {bmi}: Params::check: {e:?}"))
             })?;
             let num = numeric("knee_5bar_leg", &overrides);
-            let generated = Knee5barLeg::new(params);
+            let generated = adapter::knee_5bar_leg(params);
             let mut table = Table::new("patient");
             check_structure(&generated, &num, &mut table);
             let mut sampler = StateSampler::new(&num, seed).map_err(|e| {

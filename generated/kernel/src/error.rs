@@ -35,7 +35,10 @@ impl fmt::Display for ModelError {
                 write!(f, "singular configuration (relative pivot {measure:e})")
             }
             ModelError::NotConverged { residual } => {
-                write!(f, "the loop solve did not converge (residual {residual:e} m)")
+                write!(
+                    f,
+                    "the loop solve did not converge (residual {residual:e} m)"
+                )
             }
             ModelError::NonFinite => f.write_str("a non-finite input or result"),
             ModelError::ParameterOutOfRange { index, value } => write!(

@@ -10,6 +10,9 @@
 //! - [`traits`]: [`Linkage`], [`TaskPoint`] and [`InverseKinematics`], implemented by every
 //!   generated module on top of its free functions, so that callers can be generic over specs.
 #![no_std]
+// `!(x > y)` is deliberate throughout: unlike `x <= y` it is true for NaN, so a NaN measure is
+// refused. Index loops over fixed-size arrays read as the formulas they implement.
+#![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)]
 
 pub mod error;
 pub mod geometry;

@@ -91,9 +91,7 @@ pub fn velocity_map<const N: usize, const NA: usize, const NP: usize, const NC: 
     for (i, row) in s.iter_mut().enumerate().take(NA) {
         row[i] = 1.0;
     }
-    for i in 0..NP {
-        s[NA + i] = passive[i];
-    }
+    s[NA..].copy_from_slice(&passive);
     Ok(s)
 }
 

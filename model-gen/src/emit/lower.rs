@@ -81,9 +81,14 @@ impl Lowering {
         terms.iter().all(|(_, s)| angle(*s)).then_some((terms, c))
     }
 
-    fn trig_symbol(&mut self, angle: &AngleSum, is_sin: bool, definition: Option<ExprId>) -> ExprId {
+    fn trig_symbol(
+        &mut self,
+        angle: &AngleSum,
+        is_sin: bool,
+        definition: Option<ExprId>,
+    ) -> ExprId {
         let label = format!("__{}{}", if is_sin { "s" } else { "c" }, self.trig.len());
-        let s = self.arena.declare(&label, SymbolKind::Other);
+        let s = self.arena.fresh_symbol(&label, SymbolKind::Other);
         self.trig.insert(
             s,
             TrigValue {
@@ -178,7 +183,9 @@ impl Lowering {
                     }
                 }
                 // Fixed parameters fold into the arithmetic, so products of them are one constant.
-                (Node::Sym(s), _) if self.fixed.contains_key(&s) => self.arena.float(self.fixed[&s]),
+                (Node::Sym(s), _) if self.fixed.contains_key(&s) => {
+                    self.arena.float(self.fixed[&s])
+                }
                 (node, _) => {
                     let kids: Vec<ExprId> =
                         node.children().iter().map(|c| self.lowered[c]).collect();

@@ -27,13 +27,63 @@ use std::collections::BTreeMap;
 /// pattern would match instead of binding (`let None = …` does not bind).
 const KEYWORDS: &[&str] = &[
     // strict
-    "as", "async", "await", "break", "const", "continue", "crate", "dyn", "else", "enum", "extern",
-    "false", "fn", "for", "if", "impl", "in", "let", "loop", "match", "mod", "move", "mut", "pub",
-    "ref", "return", "self", "Self", "static", "struct", "super", "trait", "true", "type", "unsafe",
-    "use", "where", "while", // reserved
-    "abstract", "become", "box", "do", "final", "gen", "macro", "override", "priv", "try", "typeof",
-    "unsized", "virtual", "yield", // weak
-    "macro_rules", "raw", "safe", "union", "static",
+    "as",
+    "async",
+    "await",
+    "break",
+    "const",
+    "continue",
+    "crate",
+    "dyn",
+    "else",
+    "enum",
+    "extern",
+    "false",
+    "fn",
+    "for",
+    "if",
+    "impl",
+    "in",
+    "let",
+    "loop",
+    "match",
+    "mod",
+    "move",
+    "mut",
+    "pub",
+    "ref",
+    "return",
+    "self",
+    "Self",
+    "static",
+    "struct",
+    "super",
+    "trait",
+    "true",
+    "type",
+    "unsafe",
+    "use",
+    "where",
+    "while", // reserved
+    "abstract",
+    "become",
+    "box",
+    "do",
+    "final",
+    "gen",
+    "macro",
+    "override",
+    "priv",
+    "try",
+    "typeof",
+    "unsized",
+    "virtual",
+    "yield", // weak
+    "macro_rules",
+    "raw",
+    "safe",
+    "union",
+    "static",
 ];
 
 /// Keywords that cannot be written as raw identifiers.
@@ -41,8 +91,26 @@ const NOT_RAW: &[&str] = &["self", "Self", "super", "crate", "_"];
 
 /// Names in scope in every module that a spec-derived item must not shadow or take.
 const PRELUDE: &[&str] = &[
-    "Ok", "Err", "Some", "None", "Result", "Option", "Default", "Clone", "Copy", "Debug",
-    "PartialEq", "f64", "f32", "usize", "bool", "core", "libm", "model_kernel", "std", "alloc",
+    "Ok",
+    "Err",
+    "Some",
+    "None",
+    "Result",
+    "Option",
+    "Default",
+    "Clone",
+    "Copy",
+    "Debug",
+    "PartialEq",
+    "f64",
+    "f32",
+    "usize",
+    "bool",
+    "core",
+    "libm",
+    "model_kernel",
+    "std",
+    "alloc",
 ];
 
 /// Who asked for a name.
@@ -61,8 +129,10 @@ pub enum Origin {
 impl std::fmt::Display for Origin {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            Origin::Generator(what) => write!(f, "the generator's {what}"),
-            Origin::Spec { kind, name, role } => write!(f, "{} `{name}` ({role})", kind_text(*kind)),
+            Origin::Generator(what) => write!(f, "the generator ({what})"),
+            Origin::Spec { kind, name, role } => {
+                write!(f, "{} `{name}` ({role})", kind_text(*kind))
+            }
         }
     }
 }
@@ -84,7 +154,7 @@ pub fn kind_text(kind: NameKind) -> &'static str {
 
 /// Two origins that need the same public identifier.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("the identifier `{ident}` is needed by {first} and by {second}")]
+#[error("{second} needs the Rust identifier `{ident}`, already taken by {first}")]
 pub struct NameClash {
     pub ident: String,
     pub first: Origin,
@@ -182,23 +252,23 @@ impl Namespace {
 
     /// Exactly `name`, a public item derived from the spec; a clash with anything already in
     /// the module is an error naming both origins.
-    pub fn exact(&mut self, name: &str, origin: Origin) -> Result<Ident, NameClash> {
+    pub fn exact(&mut self, name: &str, origin: Origin) -> Result<Ident, Box<NameClash>> {
         if let Some(first) = self.get(name) {
-            return Err(NameClash {
+            return Err(Box::new(NameClash {
                 ident: name.to_string(),
                 first: first.clone(),
                 second: origin,
-            });
+            }));
         }
         if !is_ascii_identifier(name) || is_keyword(name) {
             // Public item names are built by the emitter with suffixes (`_position`, `Point`)
             // or upper-cased, so this is the keyword case: nothing can be both a keyword and
             // the item the spec asks for.
-            return Err(NameClash {
+            return Err(Box::new(NameClash {
                 ident: name.to_string(),
-                first: Origin::Generator("keyword (Rust reserves it)"),
+                first: Origin::Generator("reserved keyword"),
                 second: origin,
-            });
+            }));
         }
         self.insert(name.to_string(), origin);
         Ok(ident(name))
@@ -207,13 +277,13 @@ impl Namespace {
 
 /// A public struct field named exactly like the spec's name: raw if it is a keyword; the names
 /// that cannot be raw are an error.
-pub fn field(name: &str, origin: Origin) -> Result<Ident, NameClash> {
+pub fn field(name: &str, origin: Origin) -> Result<Ident, Box<NameClash>> {
     if NOT_RAW.contains(&name) || !is_ascii_identifier(name) {
-        return Err(NameClash {
+        return Err(Box::new(NameClash {
             ident: name.to_string(),
-            first: Origin::Generator("keyword that cannot be a field name, even raw"),
+            first: Origin::Generator("keyword that no field may be named, even as a raw identifier"),
             second: origin,
-        });
+        }));
     }
     if is_keyword(name) {
         Ok(Ident::new_raw(name, Span::call_site()))
@@ -235,6 +305,44 @@ pub fn camel_case(name: &str) -> String {
             }
         })
         .collect()
+}
+
+/// A name clash as a located diagnostic: at the second name's declaration in the spec, with
+/// the first one's (when it is a spec name too) as the related place, or a note saying what the
+/// generator uses the identifier for.
+pub fn clash_diagnostics(
+    clash: &NameClash,
+    linkage: &model_spec::Linkage,
+    source: &str,
+) -> model_spec::Diagnostics {
+    let span_of = |o: &Origin| match o {
+        Origin::Spec { kind, name, .. } => linkage.name_span(*kind, name),
+        Origin::Generator(_) => None,
+    };
+    let message = format!(
+        "{} needs the Rust identifier `{}`, already taken by {}",
+        clash.second, clash.ident, clash.first
+    );
+    let mut problem = model_spec::Located::new(
+        span_of(&clash.second).unwrap_or(0..0),
+        message,
+        format!("becomes `{}`", clash.ident),
+    );
+    match span_of(&clash.first) {
+        Some(first) => {
+            problem = problem.related(first, format!("also becomes `{}`", clash.ident));
+        }
+        None => {
+            problem = problem.note(format!(
+                "`{}` is taken by {}",
+                clash.ident, clash.first
+            ));
+        }
+    }
+    problem = problem.note(
+        "public names of the generated module (constants, functions and types derived from the spec) must be distinct, and distinct from the generator's own; rename one of them",
+    );
+    model_spec::located_diagnostics(source, &linkage.source, vec![problem])
 }
 
 #[cfg(test)]
@@ -260,10 +368,16 @@ mod tests {
         assert_eq!(ns.fresh("_", spec("_")).to_string(), "__1");
         assert_eq!(ns.fresh("None", spec("None")).to_string(), "None_1");
         ns.push();
-        assert_eq!(ns.fresh("t0", Origin::Generator("temporary")).to_string(), "t0");
+        assert_eq!(
+            ns.fresh("t0", Origin::Generator("temporary")).to_string(),
+            "t0"
+        );
         ns.pop();
         ns.push();
-        assert_eq!(ns.fresh("t0", Origin::Generator("temporary")).to_string(), "t0");
+        assert_eq!(
+            ns.fresh("t0", Origin::Generator("temporary")).to_string(),
+            "t0"
+        );
     }
 
     #[test]
@@ -275,50 +389,9 @@ mod tests {
         assert!(e.to_string().contains("coordinate `n`"));
         ns.exact("tip_position", spec("tip")).unwrap();
         assert!(ns.exact("tip_position", spec("TIP")).is_err());
-        assert_eq!(
-            field("type", spec("type")).unwrap().to_string(),
-            "r#type"
-        );
+        assert_eq!(field("type", spec("type")).unwrap().to_string(), "r#type");
         assert!(field("self", spec("self")).is_err());
         assert_eq!(camel_case("foot"), "Foot");
         assert_eq!(camel_case("TIP_2"), "Tip2");
     }
-}
-
-/// A name clash as a located diagnostic: at the second name's declaration in the spec, with
-/// the first one's (when it is a spec name too) as the related place, or a note saying what the
-/// generator uses the identifier for.
-pub fn clash_diagnostics(
-    clash: &NameClash,
-    linkage: &model_spec::Linkage,
-    source: &str,
-) -> model_spec::Diagnostics {
-    let span_of = |o: &Origin| match o {
-        Origin::Spec { kind, name, .. } => linkage.name_span(*kind, name),
-        Origin::Generator(_) => None,
-    };
-    let message = format!(
-        "{} would be the Rust identifier `{}`, which {} already is",
-        clash.second, clash.ident, clash.first
-    );
-    let mut problem = model_spec::Located::new(
-        span_of(&clash.second).unwrap_or(0..0),
-        message,
-        format!("becomes `{}`", clash.ident),
-    );
-    match span_of(&clash.first) {
-        Some(first) => {
-            problem = problem.related(first, format!("also becomes `{}`", clash.ident));
-        }
-        None => {
-            problem = problem.note(format!(
-                "the generated module uses `{}` as {}",
-                clash.ident, clash.first
-            ));
-        }
-    }
-    problem = problem.note(
-        "public names of the generated module (constants, functions and types derived from the spec) must be distinct, and distinct from the generator's own; rename one of them",
-    );
-    model_spec::located_diagnostics(source, &linkage.source, vec![problem])
 }

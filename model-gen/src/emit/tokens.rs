@@ -244,7 +244,11 @@ mod tests {
         let e = a.add2(prod, inv);
         let temps = HashMap::new();
         let sym = |id: SymbolId| -> Option<TokenStream> {
-            Some(if id == sx { quote!(p.x) } else { quote!(y_local) })
+            Some(if id == sx {
+                quote!(p.x)
+            } else {
+                quote!(y_local)
+            })
         };
         let names = Names {
             symbol: &sym,

@@ -64,14 +64,7 @@ pub(super) fn compile(model: &Model) -> Vec<Step> {
                 dyad,
                 mode,
             } => {
-                let roots = [
-                    dyad.centre1[0],
-                    dyad.centre1[1],
-                    dyad.centre2[0],
-                    dyad.centre2[1],
-                    dyad.radius1_sq,
-                    dyad.radius2_sq,
-                ];
+                let roots = dyad.inputs();
                 Step::Dyad {
                     closure: *closure,
                     dyad: dyad.clone(),
@@ -226,7 +219,6 @@ fn dyad_failure(
             let scale = r1 + r2 + d;
             if measure > -1e-12 * scale * scale {
                 // h = 0 in the kernel's X = C1 + (a D + h R90 D) / d.
-                eprintln!("TANGENT-PATH measure={measure:e}");
                 let a = (r1_sq - r2_sq + d_sq) / (2.0 * d);
                 return Ok([c1[0] + a * dx / d, c1[1] + a * dy / d]);
             }

@@ -122,7 +122,8 @@ impl Matrix {
                     .sqrt()
             })
             .product();
-        if !(scale > 0.0) || !scale.is_finite() {
+        // A product of norms: 0, positive, or not finite (NaN included).
+        if scale == 0.0 || !scale.is_finite() {
             return 0.0;
         }
         Lu::factor(self).map_or(0.0, |lu| lu.determinant() / scale)
@@ -190,7 +191,7 @@ impl Lu {
             if !measure.is_finite() {
                 return Err(ModelError::NonFinite);
             }
-            if !(measure.abs() > min_pivot) {
+            if measure.abs() <= min_pivot {
                 return Err(ModelError::Singular { measure });
             }
             if pivot != k {

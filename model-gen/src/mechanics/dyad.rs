@@ -47,6 +47,21 @@ pub struct Dyad {
     pub positive_is_plus: bool,
 }
 
+impl Dyad {
+    /// What a solve evaluates before the circle intersection: both centres' x and y, then both
+    /// squared radii.
+    pub fn inputs(&self) -> [ExprId; 6] {
+        [
+            self.centre1[0],
+            self.centre1[1],
+            self.centre2[0],
+            self.centre2[1],
+            self.radius1_sq,
+            self.radius2_sq,
+        ]
+    }
+}
+
 /// The planar direction angle of a vector.
 pub fn direction(arena: &mut Arena, v: [ExprId; 2]) -> ExprId {
     arena.atan2(v[1], v[0])
@@ -68,7 +83,7 @@ pub fn norm_sq(arena: &mut Arena, v: [ExprId; 2]) -> ExprId {
 /// Declares the two symbols a dyad's X is bound to.
 pub fn x_symbols(arena: &mut Arena, tag: &str) -> [SymbolId; 2] {
     [
-        arena.declare(&format!("{tag}_x"), SymbolKind::Other),
-        arena.declare(&format!("{tag}_y"), SymbolKind::Other),
+        arena.fresh_symbol(&format!("{tag}_x"), SymbolKind::Other),
+        arena.fresh_symbol(&format!("{tag}_y"), SymbolKind::Other),
     ]
 }

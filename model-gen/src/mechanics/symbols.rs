@@ -64,9 +64,9 @@ pub fn declare(
         .enumerate()
         .map(|(i, c)| CoordinateSymbols {
             name: c.name.clone(),
-            q: arena.declare(&c.name, SymbolKind::Coordinate(i)),
-            qd: arena.declare(&format!("{}_dot", c.name), SymbolKind::Velocity(i)),
-            qdd: arena.declare(&format!("{}_ddot", c.name), SymbolKind::Acceleration(i)),
+            q: arena.fresh_symbol(&c.name, SymbolKind::Coordinate(i)),
+            qd: arena.fresh_symbol(&format!("{}_dot", c.name), SymbolKind::Velocity(i)),
+            qdd: arena.fresh_symbol(&format!("{}_ddot", c.name), SymbolKind::Acceleration(i)),
             actuated: c.actuated,
             joint: c.joint,
         })

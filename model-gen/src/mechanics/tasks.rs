@@ -65,8 +65,8 @@ pub fn derive(
         let position: Vec<ExprId> = p[..dims].to_vec();
         let (jacobian, bias) = jacobian_with_bias(arena, &position, coords);
         let target = [
-            arena.declare(&format!("{}_target_x", task.name), SymbolKind::Other),
-            arena.declare(&format!("{}_target_y", task.name), SymbolKind::Other),
+            arena.fresh_symbol(&format!("{}_target_x", task.name), SymbolKind::Other),
+            arena.fresh_symbol(&format!("{}_target_y", task.name), SymbolKind::Other),
         ];
         let ik = if linkage.kind == Kind::Planar {
             inverse_kinematics(

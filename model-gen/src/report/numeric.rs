@@ -271,7 +271,7 @@ impl<'r> Evaluator<'r> {
                         }
                         let v = self.values(&qs, &q, &HashMap::new())?;
                         let k = rows.len();
-                        norm = v[..k].iter().map(|x| x * x).sum::<f64>().sqrt();
+                        norm = model_kernel::norm(&v[..k]);
                         if !norm.is_finite() {
                             return Err(SolveError::NonFinite { what });
                         }
@@ -287,7 +287,8 @@ impl<'r> Evaluator<'r> {
                             q[*u] -= step.data[i];
                         }
                     }
-                    if !(norm < NEWTON_ACCEPT) {
+                    // Never NaN: the loop refused a non-finite norm.
+                    if norm >= NEWTON_ACCEPT {
                         return Err(SolveError::NotConverged {
                             what,
                             residual: norm,

@@ -138,6 +138,19 @@ impl Arena {
         s
     }
 
+    /// A new symbol that no name lookup finds: for what the mechanics derives (coordinates,
+    /// their rates, loop and target points), whose names are built from the spec's and could
+    /// otherwise coincide with a parameter's (`x_dot` the parameter and the velocity of `x`).
+    /// Only parameters, which spec expressions refer to by name, are interned by name.
+    pub fn fresh_symbol(&mut self, name: &str, kind: SymbolKind) -> SymbolId {
+        let s = SymbolId(self.symbols.len() as u32);
+        self.symbols.push(Symbol {
+            name: name.to_string(),
+            kind,
+        });
+        s
+    }
+
     /// The symbol called `name`, if declared.
     pub fn lookup(&self, name: &str) -> Option<SymbolId> {
         self.symbol_index.get(name).copied()

@@ -2,8 +2,10 @@
 //! overriding), where to place them, and how far each routine reaches there.
 
 use clap::Args as ClapArgs;
-use serde_json::json;
+use generated::knee_5bar_leg as leg;
+use serde_json::{Map, Value, json};
 
+use runtime::model::LegPlacement;
 use runtime::setup::{DESIGN_MARGIN, SetupTargets, place_patient};
 
 use super::{CliError, PatientArgs};
@@ -23,6 +25,16 @@ pub struct ConfigureArgs {
     pub json: bool,
 }
 
+/// The leg's runtime parameters as a JSON object, spec names as keys.
+fn params_json(leg: &leg::Params) -> Value {
+    Value::Object(
+        leg.named()
+            .into_iter()
+            .map(|(name, value)| (name.to_string(), json!(value)))
+            .collect::<Map<String, Value>>(),
+    )
+}
+
 pub fn run(a: &ConfigureArgs) -> Result<(), CliError> {
     let patient = a.patient.build()?;
     let targets = SetupTargets {
@@ -34,7 +46,7 @@ pub fn run(a: &ConfigureArgs) -> Result<(), CliError> {
     if a.json {
         let value = json!({
             "patient": patient,
-            "params": leg,
+            "params": params_json(&leg),
             "setup": setup,
             "hip": leg.hip(),
         });

@@ -7,7 +7,7 @@ use clap::Args as ClapArgs;
 use serde_json::{Map, Value, json};
 
 use runtime::model::generated::{GeneratedDevice, GeneratedLeg};
-use runtime::model::{Mechanism, device_margin};
+use runtime::model::{LegPlacement, Mechanism, device_margin};
 use runtime::setup::{SetupTargets, place_patient};
 
 use super::{CliError, PatientArgs, parse_pair};

@@ -4,6 +4,7 @@
 //! [`crate::knee_joint`]): τ = M_r q̈_d + h_r − Sᵀ e_ρ2 τ_k. It also gives the heel force the
 //! motion should produce, against which the measured one is compared (reverse on load).
 
+use model_kernel::ModelError as KernelError;
 use serde::Serialize;
 
 use crate::knee_joint::{KneeBehaviour, heel_force, knee_torque_actuated, locked_knee_share};
@@ -43,6 +44,6 @@ pub fn feedforward<M: LegModel>(
             heel_force,
         })
     } else {
-        Err(ModelError::NonFinite)
+        Err(KernelError::NonFinite.into())
     }
 }

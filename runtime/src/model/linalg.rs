@@ -2,6 +2,8 @@
 //! matrix library: every solve checks its determinant against the matrix scale, so a singular
 //! system is an error, never a division by zero.
 
+use model_kernel::ModelError as KernelError;
+
 use super::ModelError;
 
 /// Relative determinant below which a 2 × 2 matrix counts as singular.
@@ -23,7 +25,7 @@ pub fn solve2(a: &[[f64; 2]; 2], b: &[f64; 2]) -> Result<[f64; 2], ModelError> {
     let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
     let measure = normalised_det2(a);
     if !det.is_finite() || measure.abs() < SINGULAR_2X2 {
-        return Err(ModelError::Singular { measure });
+        return Err(KernelError::Singular { measure }.into());
     }
     let x = [
         (b[0] * a[1][1] - a[0][1] * b[1]) / det,
@@ -32,7 +34,7 @@ pub fn solve2(a: &[[f64; 2]; 2], b: &[f64; 2]) -> Result<[f64; 2], ModelError> {
     if x.iter().all(|v| v.is_finite()) {
         Ok(x)
     } else {
-        Err(ModelError::NonFinite)
+        Err(KernelError::NonFinite.into())
     }
 }
 

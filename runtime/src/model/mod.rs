@@ -12,94 +12,63 @@
 //! Sign conventions are the generated API's (docs/generated-api.md): M q̈ + C q̇ + G = τ + Φ_qᵀ λ
 //! with Φ = p_a − p_b per closure; for the `heel` closure (p_heel − p_foot) its λ is the force
 //! the device's foot exerts on the patient's heel.
+//!
+//! Names, sizes, joint limits and modes are the generated modules' (from the spec): the working
+//! modes ([`Mechanism::working_modes`], the `foot` task point's `DEFAULT_WORKING_MODES`: the sign
+//! of each chain's elbow sine) and assembly modes (each module's `DEFAULT_ASSEMBLY`: the sign of
+//! each loop's passive determinant) were chosen by the geometry analysis
+//! (tests/tests/device_geometry.rs): chain L1–L3 with sin Q3 < 0, chain L2–L4 with sin Q4 > 0,
+//! the leg with sin ρ2 > 0 (knee above the table); device loop det ∂Φ/∂(Q3, Q4) < 0, leg loop
+//! det ∂Φ/∂(ρ1, ρ2) = T S sin ρ2 > 0. The joint limits are `knee_5bar_leg::JOINT_LIMITS`.
 
 pub mod generated;
-pub mod limits;
 pub mod linalg;
-mod parameters;
+mod placement;
 
 #[cfg(feature = "baseline")]
 pub mod numeric;
 
-pub use parameters::{HIP_Y_M, LegParameters};
+pub use model_kernel::Branch;
+pub use placement::{HIP_Y_M, LegPlacement};
 
-use serde::Serialize;
+use ::generated::{knee_5bar as dev, knee_5bar_leg as leg};
 use thiserror::Error;
 
 /// Actuated coordinates (Q1, Q2) of both models.
 pub const NA: usize = 2;
 /// Coordinates of the device + leg model: Q1 Q2 Q3 Q4 ρ1 ρ2.
-pub const LEG_N: usize = 6;
+pub const LEG_N: usize = leg::N;
 /// Coordinates of the device model: Q1 Q2 Q3 Q4.
-pub const DEVICE_N: usize = 4;
+pub const DEVICE_N: usize = dev::N;
 
 /// Index of ρ1 (thigh angle) and ρ2 (knee angle) in the leg model's coordinates.
 pub const RHO1: usize = 4;
 pub const RHO2: usize = 5;
 
-/// A branch of a dyad or a loop: the sign of its 2×2 determinant (the generated `Branch`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Branch {
-    Positive,
-    Negative,
-}
-
-impl Branch {
-    /// +1 or −1.
-    pub fn sign(self) -> f64 {
-        match self {
-            Branch::Positive => 1.0,
-            Branch::Negative => -1.0,
-        }
-    }
-
-    /// Whether `value` lies strictly on this branch's side of zero.
-    pub fn holds(self, value: f64) -> bool {
-        value * self.sign() > 0.0
-    }
-}
-
-/// The device's working modes (IK branch of each chain, [`Branch`] = sign of the chain's elbow
-/// sine) and assembly modes (sign of each loop's passive determinant), chosen by the geometry
-/// analysis (tests/tests/device_geometry.rs): chain L1–L3 with sin Q3 < 0, chain L2–L4 with
-/// sin Q4 > 0, the leg with sin ρ2 > 0 (knee above the table); device loop det ∂Φ/∂(Q3, Q4) < 0,
-/// leg loop det ∂Φ/∂(ρ1, ρ2) = T S sin ρ2 > 0.
-pub const LEG_WORKING_MODES: [Branch; 3] = [Branch::Negative, Branch::Positive, Branch::Positive];
-pub const LEG_ASSEMBLY_MODES: [Branch; 2] = [Branch::Negative, Branch::Positive];
-pub const DEVICE_WORKING_MODES: [Branch; 2] = [Branch::Negative, Branch::Positive];
-pub const DEVICE_ASSEMBLY_MODES: [Branch; 1] = [Branch::Negative];
-
-/// Why a model evaluation failed.
+/// Why a model evaluation failed: what the model functions report (the kernel's error, shared
+/// by the generated modules and, mapped, the numeric baseline), or what only the runtime finds.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum ModelError {
-    #[error("target out of reach (circle intersection measure {measure:e} < 0)")]
-    Unreachable { measure: f64 },
-    #[error("singular configuration (normalised pivot or determinant {measure:e})")]
-    Singular { measure: f64 },
-    #[error("loop closure did not converge (residual {residual:e})")]
-    NotConverged { residual: f64 },
-    #[error("a non-finite input or result")]
-    NonFinite,
+    #[error(transparent)]
+    Model(#[from] model_kernel::ModelError),
+    /// A runtime parameter outside the spec's range, by its spec name (the kernel's error gives
+    /// its index into the module's `PARAMETERS`).
     #[error("parameter {name} = {value} is outside the spec's range")]
-    ParameterOutOfRange { name: String, value: f64 },
+    ParameterOutOfRange { name: &'static str, value: f64 },
+    /// The numeric baseline's loop solve landed in the other assembly mode of loop `loop_index`.
     #[error("loop {loop_index} left its assembly mode (determinant {determinant:e})")]
     AssemblyFlipped { loop_index: usize, determinant: f64 },
+    /// Anything else: the numeric backend's own failures, and the runtime's consistency checks.
     #[error("{0}")]
     Backend(String),
 }
 
 /// M_r q̈_a + h_r = τ_a in the actuated coordinates, and the gravity part G_r of h_r.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct ReducedDynamics {
-    pub mass: [[f64; NA]; NA],
-    pub bias: [f64; NA],
-    pub gravity: [f64; NA],
-}
+pub type ReducedDynamics = model_kernel::ReducedDynamics<NA>;
 
 /// One closed-chain model with two actuated coordinates (see the module notes for the sizes).
-/// Every method refuses non-finite input with [`ModelError::NonFinite`] rather than returning
-/// NaN.
+/// Every method refuses non-finite input with the kernel's `ModelError::NonFinite` rather than
+/// returning NaN.
 pub trait Mechanism<const N: usize, const NC: usize, const K: usize, const NL: usize> {
     /// The spec's name (`knee_5bar_leg`, `knee_5bar`).
     fn name(&self) -> &'static str;
@@ -153,6 +122,9 @@ pub trait Mechanism<const N: usize, const NC: usize, const K: usize, const NL: u
     fn foot_jacobian(&self, q: &[f64; N]) -> Result<[[f64; NA]; 2], ModelError>;
     /// J̇ q̇_a (foot acceleration = J q̈_a + J̇ q̇_a).
     fn foot_jdot_qd(&self, q: &[f64; N], qd_a: &[f64; NA]) -> Result<[f64; 2], ModelError>;
+    /// The spec's working mode of each chain to the foot (what [`Self::foot_inverse_kinematics`]
+    /// is given everywhere in the runtime).
+    fn working_modes(&self) -> [Branch; K];
     /// All coordinates placing the foot at `target`, each chain in its working mode.
     fn foot_inverse_kinematics(
         &self,
@@ -179,17 +151,17 @@ pub trait Mechanism<const N: usize, const NC: usize, const K: usize, const NL: u
 }
 
 /// The device + leg model (Q1 Q2 Q3 Q4 ρ1 ρ2; loops foot, heel; chains L1–L3, L2–L4, leg).
-pub trait LegModel: Mechanism<LEG_N, 4, 3, 2> {
+pub trait LegModel: Mechanism<LEG_N, { leg::NC }, { leg::FOOT_CHAINS }, { leg::NL }> {
     /// The hip joint in the device frame.
     fn hip(&self) -> [f64; 2];
     /// The runtime parameters the model was built with.
-    fn leg_parameters(&self) -> &LegParameters;
+    fn leg_parameters(&self) -> &leg::Params;
 }
 
 /// The device model alone (Q1 Q2 Q3 Q4; loop foot; chains L1–L3, L2–L4).
-pub trait DeviceModel: Mechanism<DEVICE_N, 2, 2, 1> {}
+pub trait DeviceModel: Mechanism<DEVICE_N, { dev::NC }, { dev::FOOT_CHAINS }, { dev::NL }> {}
 
-impl<T: Mechanism<DEVICE_N, 2, 2, 1>> DeviceModel for T {}
+impl<T: Mechanism<DEVICE_N, { dev::NC }, { dev::FOOT_CHAINS }, { dev::NL }>> DeviceModel for T {}
 
 /// Refuses a non-finite entry.
 #[cfg_attr(not(feature = "baseline"), allow(dead_code))]
@@ -197,18 +169,18 @@ pub(crate) fn check_finite(values: &[f64]) -> Result<(), ModelError> {
     if values.iter().all(|v| v.is_finite()) {
         Ok(())
     } else {
-        Err(ModelError::NonFinite)
+        Err(model_kernel::ModelError::NonFinite.into())
     }
 }
 
 /// The device's singularity margin at a configuration: the smallest of |sin Q3|, |sin Q4| and
-/// the device loop's parallel measure taken with the sign of its assembly mode (a flipped
-/// assembly counts as negative).
+/// the device loop's parallel measure taken with the sign of its assembly mode
+/// (`knee_5bar::DEFAULT_ASSEMBLY`; a flipped assembly counts as negative).
 pub fn device_margin(serial: &[f64], device_parallel: f64) -> f64 {
     let serial_min = serial
         .iter()
         .take(2)
         .map(|s| s.abs())
         .fold(f64::INFINITY, f64::min);
-    serial_min.min(device_parallel * DEVICE_ASSEMBLY_MODES[0].sign())
+    serial_min.min(device_parallel * dev::DEFAULT_ASSEMBLY[0].sign())
 }

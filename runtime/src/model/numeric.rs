@@ -6,16 +6,21 @@
 //! them from plain geometry: each chain is a 2R dyad whose first coordinate is an absolute
 //! angle from its base and whose second is the relative elbow angle (true for both knee specs),
 //! so the elbow sine is sin of that coordinate, and each loop's parallel measure is the
-//! normalised determinant of its block of Φ_q. Behind the `baseline` feature.
+//! normalised determinant of its block of Φ_q. The assembly and working modes are the spec's
+//! (each closure's `assembly_mode`, the `foot` task point's `working_modes`), read with it.
+//! Behind the `baseline` feature.
 
 use std::collections::BTreeMap;
 
 use crosscheck::NumericModel;
+use generated::knee_5bar_leg as leg;
+use model_kernel::ModelError as KernelError;
+use model_spec::AssemblyMode;
 
 use super::linalg::normalised_det2;
 use super::{
-    Branch, DEVICE_ASSEMBLY_MODES, DEVICE_N, LEG_ASSEMBLY_MODES, LEG_N, LegModel, LegParameters,
-    Mechanism, ModelError, NA, ReducedDynamics, check_finite,
+    Branch, DEVICE_N, LEG_N, LegModel, LegPlacement, Mechanism, ModelError, NA, ReducedDynamics,
+    check_finite,
 };
 
 const LEG_SPEC: &str = include_str!(concat!(
@@ -47,6 +52,8 @@ pub struct Numeric<const N: usize, const NC: usize, const K: usize, const NL: us
     /// Per loop: its closure rows start and its two passive columns.
     loops: [(usize, [usize; 2]); NL],
     assembly: [Branch; NL],
+    /// The spec's working mode of each chain to the foot.
+    working: [Branch; K],
     /// Parameter names in the spec's (dependency) order.
     parameter_names: Vec<String>,
     /// What else the model was built from (the leg's runtime parameters).
@@ -54,32 +61,70 @@ pub struct Numeric<const N: usize, const NC: usize, const K: usize, const NL: us
 }
 
 /// The device + leg (`knee_5bar_leg.toml`).
-pub type NumericLeg = Numeric<LEG_N, 4, 3, 2, LegParameters>;
+pub type NumericLeg = Numeric<LEG_N, 4, 3, 2, leg::Params>;
 /// The device alone (`knee_5bar.toml`).
 pub type NumericDevice = Numeric<DEVICE_N, 2, 2, 1, ()>;
 
 fn backend(e: crosscheck::Error) -> ModelError {
     match e {
-        crosscheck::Error::Singular { measure } => ModelError::Singular { measure },
-        crosscheck::Error::NoConvergence { residual, .. } => ModelError::NotConverged { residual },
-        crosscheck::Error::NonFinite { .. } => ModelError::NonFinite,
-        crosscheck::Error::NotPositiveDefinite(_) => ModelError::Singular { measure: 0.0 },
+        crosscheck::Error::Singular { measure } => KernelError::Singular { measure }.into(),
+        crosscheck::Error::NoConvergence { residual, .. } => {
+            KernelError::NotConverged { residual }.into()
+        }
+        crosscheck::Error::NonFinite { .. } => KernelError::NonFinite.into(),
+        crosscheck::Error::NotPositiveDefinite(_) => KernelError::Singular { measure: 0.0 }.into(),
         other => ModelError::Backend(other.to_string()),
     }
 }
 
-fn load(
+/// What one spec gives the numeric model: the model, the parameter names in spec order, and
+/// the assembly mode of each closure and the working mode of each chain to the foot.
+struct Loaded<const K: usize, const NL: usize> {
+    model: NumericModel,
+    parameter_names: Vec<String>,
+    assembly: [Branch; NL],
+    working: [Branch; K],
+}
+
+fn branch(mode: &AssemblyMode) -> Branch {
+    match mode {
+        AssemblyMode::Positive => Branch::Positive,
+        AssemblyMode::Negative => Branch::Negative,
+    }
+}
+
+/// Exactly `M` modes, or what the spec gives instead.
+fn modes<const M: usize>(
+    given: impl Iterator<Item = Branch>,
+    what: &str,
+) -> Result<[Branch; M], ModelError> {
+    let v: Vec<Branch> = given.collect();
+    v.as_slice().try_into().map_err(|_| {
+        ModelError::Backend(format!("expected {M} {what}, the spec gives {}", v.len()))
+    })
+}
+
+fn load<const K: usize, const NL: usize>(
     source: &str,
     file: &str,
     overrides: &BTreeMap<String, f64>,
-) -> Result<(NumericModel, Vec<String>), ModelError> {
+) -> Result<Loaded<K, NL>, ModelError> {
     let linkage = model_spec::parse_str(source, file)
         .map_err(|d| ModelError::Backend(format!("{file}: {}", d.render())))?;
-    let names = linkage.parameters.iter().map(|p| p.name.clone()).collect();
-    Ok((
-        NumericModel::new(&linkage, overrides).map_err(backend)?,
-        names,
-    ))
+    let foot = linkage
+        .task_points
+        .iter()
+        .find(|t| t.name == "foot")
+        .ok_or_else(|| ModelError::Backend(format!("{file}: no task point `foot`")))?;
+    Ok(Loaded {
+        model: NumericModel::new(&linkage, overrides).map_err(backend)?,
+        parameter_names: linkage.parameters.iter().map(|p| p.name.clone()).collect(),
+        assembly: modes(
+            linkage.closures.iter().map(|c| branch(&c.assembly_mode)),
+            "closures",
+        )?,
+        working: modes(foot.working_modes.iter().map(branch), "foot working modes")?,
+    })
 }
 
 fn parameter(model: &NumericModel, name: &str) -> Result<f64, ModelError> {
@@ -92,13 +137,14 @@ fn parameter(model: &NumericModel, name: &str) -> Result<f64, ModelError> {
 
 impl NumericLeg {
     /// The numeric device + leg model with the given runtime parameters.
-    pub fn new(leg: LegParameters) -> Result<Self, ModelError> {
+    pub fn new(leg: leg::Params) -> Result<Self, ModelError> {
         let overrides: BTreeMap<String, f64> = leg
             .named()
             .iter()
             .map(|(n, v)| ((*n).to_string(), *v))
             .collect();
-        let (model, parameter_names) = load(LEG_SPEC, "knee_5bar_leg.toml", &overrides)?;
+        let loaded = load(LEG_SPEC, "knee_5bar_leg.toml", &overrides)?;
+        let model = loaded.model;
         let l = |n| parameter(&model, n);
         let chains = [
             Chain {
@@ -126,8 +172,9 @@ impl NumericLeg {
             coordinates: ["Q1", "Q2", "Q3", "Q4", "rho1", "rho2"],
             chains,
             loops: [(0, [2, 3]), (2, [4, 5])],
-            assembly: LEG_ASSEMBLY_MODES,
-            parameter_names,
+            assembly: loaded.assembly,
+            working: loaded.working,
+            parameter_names: loaded.parameter_names,
             extra: leg,
         })
     }
@@ -136,7 +183,8 @@ impl NumericLeg {
 impl NumericDevice {
     /// The numeric device model.
     pub fn new() -> Result<Self, ModelError> {
-        let (model, parameter_names) = load(DEVICE_SPEC, "knee_5bar.toml", &BTreeMap::new())?;
+        let loaded = load(DEVICE_SPEC, "knee_5bar.toml", &BTreeMap::new())?;
+        let model = loaded.model;
         let l = |n| parameter(&model, n);
         let chains = [
             Chain {
@@ -158,8 +206,9 @@ impl NumericDevice {
             coordinates: ["Q1", "Q2", "Q3", "Q4"],
             chains,
             loops: [(0, [2, 3])],
-            assembly: DEVICE_ASSEMBLY_MODES,
-            parameter_names,
+            assembly: loaded.assembly,
+            working: loaded.working,
+            parameter_names: loaded.parameter_names,
             extra: (),
         })
     }
@@ -193,7 +242,10 @@ impl<const N: usize, const NC: usize, const K: usize, const NL: usize, X> Numeri
 }
 
 /// 2R dyad from `base` (links `a`, `b`) reaching `p` with the elbow sine's sign `mode`:
-/// (absolute angle of the first link, relative angle of the second).
+/// (absolute angle of the first link, relative angle of the second). Refused as the kernel's
+/// circle intersection refuses it: coincident centres are `Singular` (measure d²), a target out
+/// of reach `Unreachable` with h² = a² − e² < 0 (e: the elbow's projection on the base–target
+/// line).
 fn dyad(
     base: [f64; 2],
     a: f64,
@@ -203,10 +255,13 @@ fn dyad(
 ) -> Result<(f64, f64), ModelError> {
     let (dx, dy) = (p[0] - base[0], p[1] - base[1]);
     let d2 = dx * dx + dy * dy;
-    let d = d2.sqrt();
-    if d > a + b || d < (a - b).abs() {
-        let measure = (d - (a - b).abs()).min(a + b - d);
-        return Err(ModelError::Unreachable { measure });
+    if d2 <= 1e-24 {
+        return Err(KernelError::Singular { measure: d2 }.into());
+    }
+    let e = (d2 + a * a - b * b) / (2.0 * d2.sqrt());
+    let h2 = a * a - e * e;
+    if h2 < 0.0 {
+        return Err(KernelError::Unreachable { measure: h2 }.into());
     }
     let c = ((d2 - a * a - b * b) / (2.0 * a * b)).clamp(-1.0, 1.0);
     let elbow = mode.sign() * c.acos();
@@ -371,6 +426,10 @@ impl<const N: usize, const NC: usize, const K: usize, const NL: usize, X> Mechan
         Self::array(b.as_slice())
     }
 
+    fn working_modes(&self) -> [Branch; K] {
+        self.working
+    }
+
     fn foot_inverse_kinematics(
         &self,
         target: &[f64; 2],
@@ -419,7 +478,7 @@ impl LegModel for NumericLeg {
         self.extra.hip()
     }
 
-    fn leg_parameters(&self) -> &LegParameters {
+    fn leg_parameters(&self) -> &leg::Params {
         &self.extra
     }
 }

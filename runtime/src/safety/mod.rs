@@ -24,9 +24,9 @@
 pub mod events;
 pub mod stop;
 
+use generated::knee_5bar_leg as leg;
 use serde::Serialize;
 
-use crate::model::limits::JOINT_LIMITS;
 use crate::routine::TherapySettings;
 use events::EventKind;
 
@@ -80,12 +80,7 @@ impl SafetyLimits {
         let knee = settings.knee_rom_deg;
         let speed = settings.speed_rad_per_s();
         Self {
-            joint_limits: [
-                JOINT_LIMITS[0],
-                JOINT_LIMITS[1],
-                JOINT_LIMITS[2],
-                JOINT_LIMITS[3],
-            ],
+            joint_limits: std::array::from_fn(|i| leg::JOINT_LIMITS[i]),
             hip_rom: [(hip[0] - tol).to_radians(), (hip[1] + tol).to_radians()],
             knee_rom: [
                 (knee[0] - tol).max(0.0).to_radians(),

@@ -4,9 +4,10 @@
 //! checked on the generated values, and the inverse kinematics round trips. Each figure goes
 //! into a [`Table`]; the caller prints and asserts it.
 
-use super::adapter::{GenError, Generated, Mode};
+use super::adapter::{Generated, Ik};
 use super::{RELATIVE, Table};
 use crosscheck::{NumericModel, State, StateSampler, normalised_determinant};
+use model_kernel::{Branch, ModelError};
 use nalgebra::{DMatrix, DVector};
 
 /// Where a chain reaching the IK task point gets its point's Jacobian in the numeric model.
@@ -93,15 +94,15 @@ pub fn chain_measures(num: &NumericModel, task: usize, chains: &[Chain], q: &[f6
 }
 
 /// Every combination of `k` modes.
-pub fn all_modes(k: usize) -> Vec<Vec<Mode>> {
+pub fn all_modes(k: usize) -> Vec<Vec<Branch>> {
     (0..1usize << k)
         .map(|bits| {
             (0..k)
                 .map(|i| {
                     if bits >> i & 1 == 1 {
-                        Mode::Negative
+                        Branch::Negative
                     } else {
-                        Mode::Positive
+                        Branch::Positive
                     }
                 })
                 .collect()
@@ -109,7 +110,8 @@ pub fn all_modes(k: usize) -> Vec<Vec<Mode>> {
         .collect()
 }
 
-/// The static part: names, sizes, parameter values and default modes agree with the spec.
+/// The static part: names, sizes, joint limits, parameter values and default modes agree with
+/// the spec.
 pub fn check_structure(generated: &dyn Generated, num: &NumericModel, table: &mut Table) {
     let name = generated.name();
     assert_eq!(name, num.name, "module name");
@@ -122,6 +124,29 @@ pub fn check_structure(generated: &dyn Generated, num: &NumericModel, table: &mu
         .map(|s| s.to_string())
         .collect();
     assert_eq!(coordinates, num.coordinates, "{name}: coordinate order");
+    let limits = generated.joint_limits();
+    assert_eq!(
+        limits.len(),
+        num.limits.len(),
+        "{name}: JOINT_LIMITS length"
+    );
+    let (mut values, mut reference) = (Vec::new(), Vec::new());
+    for (k, (&(lo, hi), spec)) in limits.iter().zip(&num.limits).enumerate() {
+        match *spec {
+            Some((min, max)) => {
+                values.extend([lo, hi]);
+                reference.extend([min, max]);
+            }
+            None => assert!(
+                lo == f64::NEG_INFINITY && hi == f64::INFINITY,
+                "{name}: {} has no spec limits, JOINT_LIMITS says ({lo}, {hi})",
+                num.coordinates[k]
+            ),
+        }
+    }
+    if !values.is_empty() {
+        table.compare("joint limits", &values, &reference, 1e-300);
+    }
     let mut values = Vec::new();
     let mut reference = Vec::new();
     for (p, v) in generated.parameters() {
@@ -157,6 +182,20 @@ pub fn check_structure(generated: &dyn Generated, num: &NumericModel, table: &mu
             modes, signs,
             "{name}: DEFAULT_ASSEMBLY vs the spec's assembly modes"
         );
+    }
+    if let Some(ik) = generated.ik() {
+        let spec = super::linkage(name);
+        let point = &spec.task_points[ik.task];
+        assert_eq!(ik.default_modes.len(), ik.chains, "{name}: IK chains");
+        if !point.working_modes.is_empty() {
+            let modes: Vec<f64> = ik.default_modes.iter().map(|m| m.sign()).collect();
+            let signs: Vec<f64> = point.working_modes.iter().map(|m| m.sign()).collect();
+            assert_eq!(
+                modes, signs,
+                "{name}: {} DEFAULT_WORKING_MODES vs the spec's working modes",
+                point.name
+            );
+        }
     }
 }
 
@@ -240,6 +279,13 @@ pub fn crosscheck(
     };
     let (n, na, nc) = (num.n(), num.na(), num.nc());
     let length = num.length_scale;
+    // An IK task point the adapter table leaves out would skip the IK checks silently.
+    assert_eq!(
+        generated.ik().map_or(0, |ik| ik.chains),
+        options.chains.len(),
+        "{}: IK chains of the module vs the chain table",
+        num.name
+    );
     for _ in 0..states {
         let State { q, qd_a, qd } = sampler.state().unwrap();
         let (qs, qds, qas) = (q.as_slice(), qd.as_slice(), qd_a.as_slice());
@@ -331,7 +377,7 @@ pub fn crosscheck(
         let wrong_mode = measures
             .iter()
             .zip(generated.default_assembly())
-            .filter(|(v, m)| Mode::of(**v) != *m)
+            .filter(|(v, m)| !m.holds(**v))
             .count();
         table.figure(
             "parallel measure sign != default assembly",
@@ -490,7 +536,7 @@ pub fn crosscheck(
 fn inverse_kinematics(
     generated: &dyn Generated,
     num: &NumericModel,
-    ik: &super::adapter::Ik,
+    ik: &Ik,
     options: &Options,
     sampler: &mut StateSampler,
     q: &DVector<f64>,
@@ -505,11 +551,17 @@ fn inverse_kinematics(
     let reference = chain_measures(num, ik.task, chains, qs);
     let serial = generated.serial_measures(qs);
     table.compare("serial measures", serial.as_slice(), &reference, 1e-300);
-    let matching: Vec<Mode> = reference.iter().map(|v| Mode::of(*v)).collect();
+    let matching: Vec<Branch> = reference
+        .iter()
+        .map(|v| {
+            Branch::of(*v)
+                .unwrap_or_else(|| panic!("{}: numeric serial measure {v} at q = {q}", num.name))
+        })
+        .collect();
     let mismatched = serial
         .iter()
         .zip(&matching)
-        .filter(|(v, m)| Mode::of(**v) != **m)
+        .filter(|(v, m)| !m.holds(**v))
         .count();
     table.figure("serial measure sign != numeric", mismatched as f64, 0.0);
 
@@ -543,7 +595,7 @@ fn inverse_kinematics(
             .serial_measures(q_m.as_slice())
             .iter()
             .zip(&modes)
-            .filter(|(v, m)| Mode::of(**v) != **m)
+            .filter(|(v, m)| !m.holds(**v))
             .count();
         table.figure("IK: serial measure sign != requested", wrong as f64, 0.0);
     }
@@ -569,7 +621,7 @@ fn inverse_kinematics(
                 );
             }
         }
-        Err(GenError::Unreachable { measure }) => {
+        Err(ModelError::Unreachable { measure }) => {
             assert!(measure < 0.0, "{}: unreachable measure {measure}", num.name)
         }
         Err(e) => panic!("{}: IK at random target {random_target}: {e:?}", num.name),
@@ -606,18 +658,18 @@ pub fn assembly_modes(
                         .parallel_measures(qm.as_slice())
                         .iter()
                         .zip(&modes)
-                        .filter(|(v, m)| Mode::of(**v) != **m)
+                        .filter(|(v, m)| !m.holds(**v))
                         .count();
                     wrong_modes += wrong;
                     if !known_to_ignore_modes {
                         table.figure("other modes: parallel sign != requested", wrong as f64, 0.0);
                     }
                 }
-                Err(GenError::Unreachable { measure }) => assert!(measure < 0.0),
-                Err(GenError::Singular { .. }) | Err(GenError::NotConverged { .. }) => {}
+                Err(ModelError::Unreachable { measure }) => assert!(measure < 0.0),
+                Err(ModelError::Singular { .. }) | Err(ModelError::NotConverged { .. }) => {}
                 // Newton from the sampler's configuration stays in its branch: asking for the
                 // other one is refused rather than answered with the wrong branch.
-                Err(GenError::WrongAssembly { .. }) => {}
+                Err(ModelError::WrongAssembly { .. }) => {}
                 Err(e) => panic!("{}: modes {modes:?}: {e:?}", generated.name()),
             }
         }

@@ -1,6 +1,7 @@
-//! Support for the cross-checks of the generated code against the numeric reference: a
-//! dynamic interface over the generated modules ([`adapter`]), the numeric models of the
-//! shipped specs, and the table of worst errors each check prints and asserts.
+//! Support for the cross-checks of the generated code against the numeric reference: one
+//! dynamic interface over the generated modules, generic over the kernel's traits
+//! ([`adapter`]), the numeric models of the shipped specs, and the table of worst errors each
+//! check prints and asserts.
 //!
 //! Error measures (both against the numeric reference value `b`):
 //! * `entry`: max over entries of |a − b| / max(1, |b|), the acceptance measure (≤ 1e-9);
@@ -17,7 +18,9 @@ use nalgebra::{DMatrix, DVector};
 use std::collections::BTreeMap;
 
 #[allow(unused_imports)]
-pub use adapter::{GenError, Generated, Mode};
+pub use adapter::Generated;
+#[allow(unused_imports)]
+pub use model_kernel::ModelError;
 
 /// The acceptance bound of every cross-checked quantity (per-entry relative, see the module
 /// docs).
@@ -34,17 +37,20 @@ pub fn numeric(name: &str, overrides: &BTreeMap<String, f64>) -> NumericModel {
     NumericModel::new(&linkage(name), overrides).unwrap_or_else(|e| panic!("{name}: {e}"))
 }
 
-/// Every shipped spec with its generated module (at the spec defaults).
+/// The adapter of the shipped spec `name` (at its defaults); panics, naming the spec, when the
+/// adapter table does not list it.
+pub fn adapter_of(name: &str) -> Box<dyn Generated> {
+    adapter::by_name(name).unwrap_or_else(|| {
+        panic!("shipped spec {name} has no adapter: add it to the `shipped!` table in adapter.rs")
+    })
+}
+
+/// Every shipped spec (`generated::SPECS`) with its generated module (at the spec defaults).
 pub fn shipped() -> Vec<Box<dyn Generated>> {
-    vec![
-        Box::new(adapter::Knee5bar::default()),
-        Box::new(adapter::Knee5barLeg::default()),
-        Box::new(adapter::DoublePendulum::default()),
-        Box::new(adapter::FourBar::default()),
-        Box::new(adapter::SliderCrank::default()),
-        Box::new(adapter::SerialChain7::default()),
-        Box::new(adapter::SpatialArm::default()),
-    ]
+    generated::SPECS
+        .iter()
+        .map(|name| adapter_of(name))
+        .collect()
 }
 
 /// max over entries of |a − b| / max(1, |b|).
