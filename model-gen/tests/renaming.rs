@@ -17,8 +17,10 @@
 //! scratch cargo project under `CARGO_TARGET_TMPDIR` that depends on `model-kernel` and `libm`
 //! only, builds it offline, and compares each renamed module with its original through the
 //! kernel's `Linkage`, `TaskPoint` and `InverseKinematics` traits at deterministic random
-//! states: every value must be bit-identical or within 1e-12 relative, every `Ok`/`Err` the
-//! same.
+//! states: every `Ok`/`Err` the same, and every value bit-identical or within 1e-12 of the
+//! magnitude of its output (the emitter orders terms by their text, so names can reorder the
+//! same floating-point operations). Neither test skips silently: the number of specs, cases,
+//! pairs and assembled states is asserted.
 
 use model_gen::emit::namespace::{Origin, camel_case};
 use model_gen::emit::rust::{EmitError, explain, generate};
@@ -32,233 +34,58 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 /// Property cases per shipped spec.
-const CASES_PER_SPEC: u32 = 64;
+const CASES_PER_SPEC: u32 = 128;
 /// Random hostile renamings compiled per shipped spec (besides the hand-made ones).
 const RANDOM_PER_SPEC: usize = 3;
 /// States compared per pair of modules.
 const STATES: usize = 50;
-/// Largest relative difference accepted between a renamed module and its original.
+/// Largest difference accepted between a value of a renamed module and the original's, relative
+/// to the magnitude of the output it belongs to (its largest entry, at least 1). Not zero: the
+/// emitter orders the terms of a sum and the factors of a product by their text, so other
+/// names can mean another order of the same floating-point operations.
 const TOLERANCE: f64 = 1e-12;
 
 /// Every Rust keyword (strict, reserved, weak; 2024 edition) and `_`.
+#[rustfmt::skip]
 const KEYWORDS: &[&str] = &[
-    "as",
-    "async",
-    "await",
-    "break",
-    "const",
-    "continue",
-    "crate",
-    "dyn",
-    "else",
-    "enum",
-    "extern",
-    "false",
-    "fn",
-    "for",
-    "if",
-    "impl",
-    "in",
-    "let",
-    "loop",
-    "match",
-    "mod",
-    "move",
-    "mut",
-    "pub",
-    "ref",
-    "return",
-    "self",
-    "Self",
-    "static",
-    "struct",
-    "super",
-    "trait",
-    "true",
-    "type",
-    "unsafe",
-    "use",
-    "where",
-    "while",
-    "abstract",
-    "become",
-    "box",
-    "do",
-    "final",
-    "gen",
-    "macro",
-    "override",
-    "priv",
-    "try",
-    "typeof",
-    "unsized",
-    "virtual",
-    "yield",
-    "macro_rules",
-    "raw",
-    "safe",
-    "union",
-    "_",
+    "as", "async", "await", "break", "const", "continue", "crate", "dyn", "else", "enum", "extern",
+    "false", "fn", "for", "if", "impl", "in", "let", "loop", "match", "mod", "move", "mut", "pub",
+    "ref", "return", "self", "Self", "static", "struct", "super", "trait", "true", "type",
+    "unsafe", "use", "where", "while", "abstract", "become", "box", "do", "final", "gen", "macro",
+    "override", "priv", "try", "typeof", "unsized", "virtual", "yield", "macro_rules", "raw",
+    "safe", "union", "_",
 ];
 
 /// The generator's own names: function arguments and locals, module items, temporaries, the
 /// names it gives sines and cosines (and the labels of its trig symbols), prelude names, crates.
+#[rustfmt::skip]
 const GENERATOR: &[&str] = &[
-    "p",
-    "q",
-    "qd",
-    "qa",
-    "qd_a",
-    "qdd_a",
-    "tau",
-    "guess",
-    "modes",
-    "target",
-    "_p",
-    "_q",
-    "_qd",
-    "_guess",
-    "_modes",
-    "jac",
-    "unknowns",
-    "residual",
-    "residual_norm",
-    "measure",
-    "vel_map",
-    "sqd",
-    "qdd",
-    "mass",
-    "gravity",
-    "tree_bias",
-    "forces",
-    "t0",
-    "t1",
-    "t2",
-    "t10",
-    "s_q1",
-    "c_q1",
-    "s_q12",
-    "c_q13",
-    "__s0",
-    "__c0",
-    "__s1",
-    "__c1",
-    "N",
-    "NA",
-    "NC",
-    "NL",
-    "NP",
-    "NAME",
-    "COORDINATES",
-    "PARAMETERS",
-    "JOINT_LIMITS",
-    "TASK_POINTS",
-    "DEFAULT_ASSEMBLY",
-    "Params",
-    "Model",
-    "ModelError",
-    "Branch",
-    "ReducedDynamics",
-    "mass_matrix",
-    "coriolis_matrix",
-    "gravity_vector",
-    "kinetic_energy",
-    "potential_energy",
-    "closure",
-    "closure_residual",
-    "closure_jacobian",
-    "closure_bias",
-    "passive_coordinates",
-    "passive_coordinates_in",
-    "parallel_measures",
-    "velocity_map",
-    "full_velocity",
-    "acceleration_bias",
-    "reduced_dynamics",
-    "inverse_dynamics",
-    "forward_dynamics",
-    "constraint_forces",
-    "check",
-    "values",
-    "parameter_value",
-    "position",
-    "jacobian",
-    "libm",
-    "core",
-    "std",
-    "alloc",
-    "model_kernel",
-    "Ok",
-    "Err",
-    "Some",
-    "None",
-    "Result",
-    "Option",
-    "Default",
-    "Clone",
-    "Copy",
-    "Debug",
-    "PartialEq",
-    "f64",
-    "f32",
-    "usize",
-    "bool",
-    "n",
-    "na",
-    "nc",
-    "nl",
-    "np",
-    "name",
-    "params",
-    "model",
-    "Point",
-    "CHAINS",
+    "p", "q", "qd", "qa", "qd_a", "qdd_a", "tau", "guess", "modes", "target", "_p", "_q", "_qd",
+    "_guess", "_modes", "jac", "unknowns", "residual", "residual_norm", "measure", "vel_map",
+    "sqd", "qdd", "mass", "gravity", "tree_bias", "forces", "t0", "t1", "t2", "t10", "s_q1",
+    "c_q1", "s_q12", "c_q13", "__s0", "__c0", "__s1", "__c1", "N", "NA", "NC", "NL", "NP", "NAME",
+    "COORDINATES", "PARAMETERS", "JOINT_LIMITS", "TASK_POINTS", "DEFAULT_ASSEMBLY", "Params",
+    "Model", "ModelError", "Branch", "ReducedDynamics", "mass_matrix", "coriolis_matrix",
+    "gravity_vector", "kinetic_energy", "potential_energy", "closure", "closure_residual",
+    "closure_jacobian", "closure_bias", "passive_coordinates", "passive_coordinates_in",
+    "parallel_measures", "velocity_map", "full_velocity", "acceleration_bias", "reduced_dynamics",
+    "inverse_dynamics", "forward_dynamics", "constraint_forces", "check", "values",
+    "parameter_value", "position", "jacobian", "libm", "core", "std", "alloc", "model_kernel",
+    "Ok", "Err", "Some", "None", "Result", "Option", "Default", "Clone", "Copy", "Debug",
+    "PartialEq", "f64", "f32", "usize", "bool", "n", "na", "nc", "nl", "np", "name", "params",
+    "model", "Point", "CHAINS",
 ];
 
 /// Names the spec check refuses (expression functions and `pi`, the ground body).
 const SPEC_RESERVED: &[&str] = &["pi", "sin", "cos", "sqrt", "abs", "ground"];
 
 /// Ordinary names, and derived forms of names the shipped specs use.
+#[rustfmt::skip]
 const ORDINARY: &[&str] = &[
-    "theta1",
-    "theta2",
-    "alpha",
-    "beta",
-    "gamma",
-    "x",
-    "y",
-    "z",
-    "l",
-    "L",
-    "m",
-    "M",
-    "a",
-    "A",
-    "q1",
-    "Q1",
-    "q2",
-    "q1_dot",
-    "q1_ddot",
-    "x_dot",
-    "tip",
-    "TIP",
-    "Tip",
-    "foot",
-    "Foot",
-    "FOOT",
-    "knee",
-    "heel",
-    "link1",
-    "Link1",
-    "loop_foot_x",
-    "foot_target_x",
-    "guess_q3",
-    "ik_foot_0_x",
-    "tip_position",
-    "TipPoint",
-    "FootPoint",
-    "TIP_CHAINS",
-    "foot_chains",
+    "theta1", "theta2", "alpha", "beta", "gamma", "x", "y", "z", "l", "L", "m", "M", "a", "A",
+    "q1", "Q1", "q2", "q1_dot", "q1_ddot", "x_dot", "tip", "TIP", "Tip", "foot", "Foot", "FOOT",
+    "knee", "heel", "link1", "Link1", "loop_foot_x", "foot_target_x", "guess_q3", "ik_foot_0_x",
+    "tip_position", "TipPoint", "FootPoint", "TIP_CHAINS", "foot_chains",
 ];
 
 // ---------------------------------------------------------------------------------------------
@@ -739,11 +566,22 @@ fn renamings_generate_or_clash_located() {
             panic!("{}: {e}", spec.stem);
         }
         let [generated, clashed, refused] = counts.get();
+        assert!(
+            generated + clashed + refused >= CASES_PER_SPEC as usize,
+            "{}: fewer cases ran than asked",
+            spec.stem
+        );
+        assert!(
+            generated > 0,
+            "{}: no renaming generated a module: the property says nothing",
+            spec.stem
+        );
         let _ = writeln!(
             summary,
-            "{:<16} {CASES_PER_SPEC} cases: {generated} generated, {clashed} name clashes \
-             (located), {refused} refused by the check (located)",
-            spec.stem
+            "{:<16} {} cases ({CASES_PER_SPEC} new, the rest persisted): {generated} generated, \
+             {clashed} name clashes (located), {refused} refused by the check (located)",
+            spec.stem,
+            generated + clashed + refused
         );
     }
     println!("{summary}");
@@ -853,10 +691,20 @@ fn crafted(spec: &Spec) -> Vec<(String, Renaming)> {
         forms.push(format!("ik_{}_0_x", t.name));
     }
     forms.push(format!("s_{lc0}"));
-    let mut params: Vec<Option<String>> = vec![None; id.coordinates.len()];
-    params.extend(forms.into_iter().map(Some));
-    params.truncate(id.coordinates.len() + id.parameters.len());
-    out.push(("derived parameters", params));
+    // Runtime and derived parameters first: they stay symbols in the code (fixed ones fold).
+    let mut order: Vec<usize> = (0..l.parameters.len()).collect();
+    order.sort_by_key(|&i| match l.parameters[i].kind {
+        ParamKind::Runtime { .. } => 0,
+        ParamKind::Derived { .. } => 1,
+        ParamKind::Fixed { .. } => 2,
+    });
+    let mut params: Vec<Option<String>> = vec![None; l.parameters.len()];
+    for (i, form) in order.into_iter().zip(forms) {
+        params[i] = Some(form);
+    }
+    let mut choices: Vec<Option<String>> = vec![None; id.coordinates.len()];
+    choices.extend(params);
+    out.push(("derived parameters", choices));
 
     out.into_iter()
         .map(|(label, choices)| (label.to_string(), Renaming::from_choices(l, &choices)))
@@ -1269,10 +1117,10 @@ fn renamed_modules_compile_and_agree() {
                 "{}: fewer than {RANDOM_PER_SPEC} hostile renamings generate in 200 draws",
                 spec.stem
             );
-            if let Some((r, g)) = hostile(spec, &mut rng).unwrap_or_else(|e| panic!("{e}")) {
-                if !chosen.iter().any(|(_, c, _)| *c == r) {
-                    chosen.push(("random".to_string(), r, g));
-                }
+            if let Some((r, g)) = hostile(spec, &mut rng).unwrap_or_else(|e| panic!("{e}"))
+                && !chosen.iter().any(|(_, c, _)| *c == r)
+            {
+                chosen.push(("random".to_string(), r, g));
             }
         }
         for (label, r) in crafted(spec) {
@@ -1393,7 +1241,8 @@ fn renamed_modules_compile_and_agree() {
             .lines()
             .find(|l| l.starts_with(&format!("m_{stem}_{k}:")))
             .unwrap_or(line);
-        if !(rel <= TOLERANCE) || states != STATES {
+        // NaN (a comparison that failed to run) is bad too.
+        if rel.is_nan() || rel > TOLERANCE || states != STATES {
             bad.push(format!("{line}\n    {described}"));
         }
         if differing == 0 {

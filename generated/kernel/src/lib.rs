@@ -23,7 +23,9 @@ pub mod traits;
 
 pub use error::ModelError;
 pub use geometry::{circle_intersection, wrap_angle};
-pub use linalg::{SINGULAR_PIVOT, all_finite, newton_step, norm, normalized_determinant, solve};
+pub use linalg::{
+    SINGULAR_PIVOT, all_finite, all_finite_rows, newton_step, norm, normalized_determinant, solve,
+};
 pub use mode::Branch;
 pub use projection::ReducedDynamics;
 pub use traits::{InverseKinematics, Linkage, TaskPoint};

@@ -12,6 +12,11 @@ pub fn all_finite(values: &[f64]) -> bool {
     values.iter().all(|v| v.is_finite())
 }
 
+/// Whether every entry of a matrix is finite.
+pub fn all_finite_rows<const R: usize, const C: usize>(m: &[[f64; C]; R]) -> bool {
+    m.iter().all(|row| all_finite(row))
+}
+
 /// The Euclidean norm of `v`.
 pub fn norm(v: &[f64]) -> f64 {
     libm::sqrt(v.iter().map(|x| x * x).sum::<f64>())

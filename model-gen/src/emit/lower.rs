@@ -32,6 +32,10 @@ pub struct Lowering {
     sums: HashMap<AngleSum, (ExprId, ExprId)>,
     /// Every trig value symbol, by symbol (ascending: definitions come after what they use).
     pub trig: BTreeMap<SymbolId, TrigValue>,
+    /// Named intermediate values (S entries, passive velocities, …): symbol → definition over
+    /// lowered expressions and earlier named values. A product with a named value stays a
+    /// product with one factor, so the value is computed once however often it is used.
+    pub defs: BTreeMap<SymbolId, ExprId>,
 }
 
 impl Lowering {
@@ -42,7 +46,60 @@ impl Lowering {
             lowered: HashMap::new(),
             sums: HashMap::new(),
             trig: BTreeMap::new(),
+            defs: BTreeMap::new(),
         }
+    }
+
+    /// `e` as a named value (itself if it is a number or a symbol already).
+    pub fn define(&mut self, label: &str, e: ExprId) -> ExprId {
+        if matches!(self.arena.node(e), Node::Num(_) | Node::Sym(_)) {
+            return e;
+        }
+        let s = self.arena.fresh_symbol(label, SymbolKind::Other);
+        self.defs.insert(s, e);
+        self.arena.sym(s)
+    }
+
+    /// The named values `exprs` need (transitively), grouped in stages: each stage's values
+    /// use only the values of earlier stages.
+    pub fn defs_needed(&self, exprs: &[ExprId]) -> Vec<Vec<SymbolId>> {
+        let mut level: BTreeMap<SymbolId, usize> = BTreeMap::new();
+        let mut stack: Vec<SymbolId> = self
+            .arena
+            .free_symbols(exprs)
+            .into_iter()
+            .filter(|s| self.defs.contains_key(s))
+            .collect();
+        let mut order: Vec<SymbolId> = Vec::new();
+        let mut seen = std::collections::BTreeSet::new();
+        while let Some(s) = stack.pop() {
+            if seen.insert(s) {
+                order.push(s);
+                for d in self.arena.free_symbols(&[self.defs[&s]]) {
+                    if self.defs.contains_key(&d) {
+                        stack.push(d);
+                    }
+                }
+            }
+        }
+        // Definitions only use values defined before them (ascending ids): one ascending sweep.
+        order.sort_unstable();
+        for s in &order {
+            let l = self
+                .arena
+                .free_symbols(&[self.defs[s]])
+                .into_iter()
+                .filter_map(|d| level.get(&d).map(|x| x + 1))
+                .max()
+                .unwrap_or(0);
+            level.insert(*s, l);
+        }
+        let depth = level.values().max().map_or(0, |m| m + 1);
+        let mut stages = vec![Vec::new(); depth];
+        for (s, l) in level {
+            stages[l].push(s);
+        }
+        stages
     }
 
     /// A trig argument as Σ kᵢ θᵢ + c with integer kᵢ over coordinate or parameter symbols.

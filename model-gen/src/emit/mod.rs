@@ -3,6 +3,7 @@
 //! cosine), take every identifier from the module's [`namespace`], write expressions as
 //! [`tokens`], and assemble, check and print the items in [`rust`].
 
+pub mod fused;
 pub mod lower;
 pub mod namespace;
 pub mod rust;

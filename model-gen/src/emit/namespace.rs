@@ -281,7 +281,9 @@ pub fn field(name: &str, origin: Origin) -> Result<Ident, Box<NameClash>> {
     if NOT_RAW.contains(&name) || !is_ascii_identifier(name) {
         return Err(Box::new(NameClash {
             ident: name.to_string(),
-            first: Origin::Generator("keyword that no field may be named, even as a raw identifier"),
+            first: Origin::Generator(
+                "keyword that no field may be named, even as a raw identifier",
+            ),
             second: origin,
         }));
     }
@@ -333,10 +335,7 @@ pub fn clash_diagnostics(
             problem = problem.related(first, format!("also becomes `{}`", clash.ident));
         }
         None => {
-            problem = problem.note(format!(
-                "`{}` is taken by {}",
-                clash.ident, clash.first
-            ));
+            problem = problem.note(format!("`{}` is taken by {}", clash.ident, clash.first));
         }
     }
     problem = problem.note(

@@ -11,6 +11,7 @@
 //! with `quote!`, checked by `syn` and printed by `prettyplease` in-process, so the output is
 //! deterministic and independent of any installed rustfmt.
 
+use super::fused::{self, Pivot, Reduction};
 use super::lower::Lowering;
 use super::namespace::{self, NameClash, Namespace, Origin, camel_case, ident};
 use super::tokens::{self, ExprTokensError, Names};
@@ -153,6 +154,34 @@ enum Shape {
     Matrix(usize),
 }
 
+/// An input array of a fused function.
+#[derive(Clone, Copy)]
+enum Input {
+    Q,
+    QdA,
+    QddA,
+    Tau,
+}
+
+impl Input {
+    fn ty(self) -> TokenStream {
+        match self {
+            Input::Q => quote!(&[f64; N]),
+            _ => quote!(&[f64; NA]),
+        }
+    }
+}
+
+/// How a fused function's outputs form its result.
+#[derive(Clone, Copy)]
+enum Layout {
+    Vector,
+    /// Rows of this many columns.
+    Matrix(usize),
+    /// `ReducedDynamics` with this many actuated coordinates.
+    Reduced(usize),
+}
+
 /// The generator's names: function arguments and module items, reserved before any spec name.
 const ARGUMENTS: &[&str] = &[
     "p",
@@ -234,6 +263,8 @@ struct Emitter<'m> {
     temp_counter: usize,
     /// Runtime parameter fields by parameter index.
     fields: HashMap<usize, Ident>,
+    /// Symbols of the actuator forces (forward dynamics), once declared.
+    tau: Option<Vec<SymbolId>>,
 }
 
 fn spec_origin(kind: NameKind, name: &str, role: impl Into<String>) -> Origin {
@@ -378,6 +409,7 @@ impl<'m> Emitter<'m> {
             counts: Vec::new(),
             temp_counter: 0,
             fields,
+            tau: None,
         };
         e.name_trig_values();
         Ok(e)
@@ -429,6 +461,21 @@ impl<'m> Emitter<'m> {
                 Origin::Generator("sine or cosine"),
             );
             self.names.insert(sym, quote!(#id));
+        }
+    }
+
+    /// Names of the named intermediate values, from their labels (module-wide, so that a
+    /// value reads the same in every function that computes it).
+    fn name_values(&mut self) {
+        let defs: Vec<SymbolId> = self.low.defs.keys().copied().collect();
+        for s in defs {
+            if !self.names.contains_key(&s) {
+                let label = self.low.arena.symbol(s).name.clone();
+                let id = self
+                    .ns
+                    .fresh(&label, Origin::Generator("intermediate value"));
+                self.names.insert(s, quote!(#id));
+            }
         }
     }
 
@@ -521,12 +568,46 @@ impl<'m> Emitter<'m> {
         self.ns.pop();
     }
 
-    /// Straight-line code computing `outputs` (already lowered): the derived parameters, sines
-    /// and cosines it needs that `have` does not hold yet, then the SSA temporaries.
+    /// Straight-line code computing `outputs` (already lowered): the named values they use,
+    /// stage by stage (each stage one CSE over what earlier stages did not compute), then the
+    /// outputs themselves; sines, cosines and derived parameters as each stage first needs them.
     fn block(
         &mut self,
         outputs: &[ExprId],
         have: &mut BTreeSet<SymbolId>,
+        name: &str,
+    ) -> Result<Block, EmitError> {
+        let mut known: HashMap<ExprId, TokenStream> = HashMap::new();
+        let mut stmts = Vec::new();
+        for stage in self.low.defs_needed(outputs) {
+            let stage: Vec<SymbolId> = stage.into_iter().filter(|s| !have.contains(s)).collect();
+            if stage.is_empty() {
+                continue;
+            }
+            let roots: Vec<ExprId> = stage.iter().map(|s| self.low.defs[s]).collect();
+            let b = self.stage(&roots, have, &mut known, name)?;
+            stmts.extend(b.stmts);
+            for (s, value) in stage.iter().zip(b.outputs) {
+                let n = self.names[s].clone();
+                stmts.push(quote!(let #n = #value;));
+                have.insert(*s);
+            }
+        }
+        let b = self.stage(outputs, have, &mut known, name)?;
+        stmts.extend(b.stmts);
+        Ok(Block {
+            stmts,
+            outputs: b.outputs,
+        })
+    }
+
+    /// One stage of a block: the derived parameters, sines and cosines `outputs` need that
+    /// `have` does not hold yet, then the SSA temporaries (nodes of `known` are bound already).
+    fn stage(
+        &mut self,
+        outputs: &[ExprId],
+        have: &mut BTreeSet<SymbolId>,
+        known: &mut HashMap<ExprId, TokenStream>,
         name: &str,
     ) -> Result<Block, EmitError> {
         let mut stmts = Vec::new();
@@ -591,16 +672,17 @@ impl<'m> Emitter<'m> {
                 }
             }
         }
-        let ssa = self.low.arena.cse(outputs);
+        let known_set: HashSet<ExprId> = known.keys().copied().collect();
+        let ssa = self.low.arena.cse_with(outputs, &known_set);
         counts = counts.plus(ssa.counts);
-        let mut temps: HashMap<ExprId, TokenStream> = HashMap::new();
+        let temps = known;
         for t in &ssa.temps {
             let id = self.ns.fresh(
                 &format!("t{}", self.temp_counter),
                 Origin::Generator("temporary"),
             );
             self.temp_counter += 1;
-            let value = self.expr_tokens(*t, &temps)?;
+            let value = self.expr_tokens(*t, temps)?;
             stmts.push(quote!(let #id = #value;));
             temps.insert(*t, quote!(#id));
         }
@@ -608,7 +690,7 @@ impl<'m> Emitter<'m> {
             .iter()
             .map(|o| match temps.get(o) {
                 Some(n) => Ok(n.clone()),
-                None => self.expr_tokens(*o, &temps),
+                None => self.expr_tokens(*o, temps),
             })
             .collect::<Result<Vec<_>, _>>()?;
         self.add_counts(name, counts);
@@ -881,10 +963,15 @@ impl<'m> Emitter<'m> {
         }
         items.push(self.passive_fn()?);
         items.push(self.parallel_measures_fn());
-        items.push(projection());
+        let reduction = Reduction::build(model, &mut self.low);
+        self.name_values();
+        match &reduction {
+            Some(r) => items.push(self.fused_projection(r)?),
+            None => items.push(projection()),
+        }
         let mut task_impls = Vec::new();
         for t in 0..model.tasks.len() {
-            let (fns, imp) = self.task_fns(t)?;
+            let (fns, imp) = self.task_fns(t, reduction.as_ref())?;
             items.push(fns);
             task_impls.push(imp);
         }
@@ -1306,7 +1393,11 @@ impl<'m> Emitter<'m> {
     }
 
     /// A task point's functions, and its type implementing the kernel's traits.
-    fn task_fns(&mut self, t: usize) -> Result<(TokenStream, TokenStream), EmitError> {
+    fn task_fns(
+        &mut self,
+        t: usize,
+        reduction: Option<&Reduction>,
+    ) -> Result<(TokenStream, TokenStream), EmitError> {
         let model = self.model;
         let task = model.tasks[t].clone();
         let tn = task.name.to_lowercase();
@@ -1349,18 +1440,73 @@ impl<'m> Emitter<'m> {
             "J̇ q̇_a of `{}` (the task acceleration when q̈_a = 0): J Ṡq̇_a + J̇ q̇.",
             task.name
         ));
-        out.push(quote! {
-            #doc_j
-            pub fn #jacobian(p: &Params, q: &[f64; N]) -> Result<[[f64; NA]; #d], ModelError> {
-                ::model_kernel::projection::task_jacobian(&#jac_tree(p, q), &velocity_map(p, q)?)
+        match reduction {
+            Some(r) => {
+                // J S and J Ṡq̇_a + J̇ q̇ in one body each, over the closed-form S.
+                let j_tree: Vec<Vec<ExprId>> = task
+                    .jacobian
+                    .iter()
+                    .map(|row| row.iter().map(|e| self.low.lower(*e)).collect())
+                    .collect();
+                let a = &mut self.low.arena;
+                let js: Vec<ExprId> = j_tree
+                    .iter()
+                    .flat_map(|row| {
+                        (0..model.na())
+                            .map(|c| {
+                                let t: Vec<ExprId> =
+                                    row.iter().zip(&r.s).map(|(j, s)| a.mul2(*j, s[c])).collect();
+                                a.add(&t)
+                            })
+                            .collect::<Vec<_>>()
+                    })
+                    .collect();
+                let mut jd: Vec<ExprId> = Vec::new();
+                for (row, b) in j_tree.iter().zip(&task.bias) {
+                    let lowered = self.low.lower(*b);
+                    let a = &mut self.low.arena;
+                    let bias = r.at_velocity(a, lowered);
+                    let mut t: Vec<ExprId> =
+                        row.iter().zip(&r.sqd).map(|(j, x)| a.mul2(*j, *x)).collect();
+                    t.push(bias);
+                    jd.push(a.add(&t));
+                }
+                let dn = task.position.len();
+                let jac_fn = self.fused_fn(
+                    &format!("{tn}_jacobian"),
+                    doc_j,
+                    &[Input::Q],
+                    r,
+                    js,
+                    quote!([[f64; NA]; #d]),
+                    Layout::Matrix(model.na()),
+                )?;
+                let jd_fn = self.fused_fn(
+                    &format!("{tn}_jdot_qd"),
+                    doc_jd,
+                    &[Input::Q, Input::QdA],
+                    r,
+                    jd,
+                    quote!([f64; #d]),
+                    Layout::Vector,
+                )?;
+                let _ = dn;
+                out.push(jac_fn);
+                out.push(jd_fn);
             }
-            #doc_jd
-            pub fn #jdot(p: &Params, q: &[f64; N], qd_a: &[f64; NA]) -> Result<[f64; #d], ModelError> {
-                let qd = full_velocity(p, q, qd_a)?;
-                let sqd = acceleration_bias(p, q, qd_a)?;
-                ::model_kernel::projection::task_bias(&#jac_tree(p, q), &sqd, &#bias_tree(p, q, &qd))
-            }
-        });
+            None => out.push(quote! {
+                #doc_j
+                pub fn #jacobian(p: &Params, q: &[f64; N]) -> Result<[[f64; NA]; #d], ModelError> {
+                    ::model_kernel::projection::task_jacobian(&#jac_tree(p, q), &velocity_map(p, q)?)
+                }
+                #doc_jd
+                pub fn #jdot(p: &Params, q: &[f64; N], qd_a: &[f64; NA]) -> Result<[f64; #d], ModelError> {
+                    let qd = full_velocity(p, q, qd_a)?;
+                    let sqd = acceleration_bias(p, q, qd_a)?;
+                    ::model_kernel::projection::task_bias(&#jac_tree(p, q), &sqd, &#bias_tree(p, q, &qd))
+                }
+            }),
+        }
         let ty = format_ident!("{}Point", camel_case(&task.name));
         let name_lit = Literal::string(&task.name);
         let ty_doc = doc(&format!(
@@ -1490,6 +1636,304 @@ impl<'m> Emitter<'m> {
             }
         };
         Ok((fns, imp))
+    }
+
+    /// One fused function: its inputs bound from the arrays it takes, one block of straight-line
+    /// code for all `outputs` (and the pivots' determinants and scales), each pivot checked,
+    /// the result checked finite.
+    #[allow(clippy::too_many_arguments)]
+    fn fused_fn(
+        &mut self,
+        name: &str,
+        docs: TokenStream,
+        inputs: &[Input],
+        r: &Reduction,
+        outputs: Vec<ExprId>,
+        ret: TokenStream,
+        layout: Layout,
+    ) -> Result<TokenStream, EmitError> {
+        self.fused_with(name, docs, inputs, &r.pivots.clone(), outputs, ret, layout)
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn fused_with(
+        &mut self,
+        name: &str,
+        docs: TokenStream,
+        inputs: &[Input],
+        pivots: &[Pivot],
+        outputs: Vec<ExprId>,
+        ret: TokenStream,
+        layout: Layout,
+    ) -> Result<TokenStream, EmitError> {
+        self.begin_function();
+        let k = outputs.len();
+        let mut all = outputs;
+        for pv in pivots {
+            all.push(pv.det);
+            all.push(pv.frobenius_sq);
+        }
+        let mut have = BTreeSet::new();
+        let b = self.block(&all, &mut have, name)?;
+        let stmts = b.stmts;
+        let mut checks = Vec::new();
+        let mut extra = OpCounts::default();
+        for (i, pv) in pivots.iter().enumerate() {
+            let det = &b.outputs[k + 2 * i];
+            let frob = &b.outputs[k + 2 * i + 1];
+            let scale_id = self
+                .ns
+                .fresh("pivot_scale", Origin::Generator("pivot scale"));
+            let scale = match pv.size {
+                1 => quote!(::libm::sqrt(#frob)),
+                2 => quote!(#frob),
+                _ => quote!((#frob) * ::libm::sqrt(#frob)),
+            };
+            extra.muls += 1 + usize::from(pv.size > 2);
+            extra.sqrts += usize::from(pv.size != 2);
+            let pivot = tokens::float(model_kernel::SINGULAR_PIVOT).unwrap_or_default();
+            // The determinant compared with the block's scale: a unit-free relative pivot.
+            checks.push(quote! {
+                let #scale_id = #scale;
+                if !(::libm::fabs(#det) > #pivot * #scale_id) {
+                    return Err(ModelError::Singular { measure: (#det) / #scale_id });
+                }
+            });
+        }
+        self.add_counts(name, extra);
+        let outs = &b.outputs[..k];
+        let (value, finite) = match layout {
+            Layout::Vector => (
+                quote!([#(#outs),*]),
+                quote!(::model_kernel::all_finite(&value)),
+            ),
+            Layout::Matrix(cols) => {
+                let rows: Vec<TokenStream> = outs
+                    .chunks(cols.max(1))
+                    .map(|row| quote!([#(#row),*]))
+                    .collect();
+                (
+                    quote!([#(#rows),*]),
+                    quote!(::model_kernel::all_finite_rows(&value)),
+                )
+            }
+            Layout::Reduced(na) => {
+                let mass: Vec<TokenStream> = outs[..na * na]
+                    .chunks(na.max(1))
+                    .map(|row| quote!([#(#row),*]))
+                    .collect();
+                let bias = &outs[na * na..na * na + na];
+                let gravity = &outs[na * na + na..];
+                (
+                    quote!(ReducedDynamics { mass: [#(#mass),*], bias: [#(#bias),*], gravity: [#(#gravity),*] }),
+                    quote!(
+                        ::model_kernel::all_finite_rows(&value.mass)
+                            && ::model_kernel::all_finite(&value.bias)
+                            && ::model_kernel::all_finite(&value.gravity)
+                    ),
+                )
+            }
+        };
+        let body = quote!(#(#stmts)* #(#checks)* let value = #value;);
+        let mut used = HashSet::new();
+        idents_in(&body, &mut used);
+        let mut args = vec![Self::params_arg(&used)];
+        let mut guards = Vec::new();
+        let mut binds = Vec::new();
+        for input in inputs {
+            let (arg, syms) = self.input(*input);
+            // Every input is checked, read or not: a NaN in is an error, whatever the spec.
+            let b = self.bind(&quote!(#arg), &syms, &used);
+            let ty = input.ty();
+            args.push(quote!(#arg: #ty));
+            guards.push(quote!(!::model_kernel::all_finite(#arg)));
+            binds.push(b);
+        }
+        self.end_function();
+        let guard = if guards.is_empty() {
+            quote!()
+        } else {
+            quote! {
+                if #(#guards)||* {
+                    return Err(ModelError::NonFinite);
+                }
+            }
+        };
+        let cost = self.cost_doc(name);
+        let fname = ident(name);
+        Ok(quote! {
+            #docs
+            #cost
+            pub fn #fname(#(#args),*) -> Result<#ret, ModelError> {
+                #guard
+                #(#binds)*
+                #body
+                if !(#finite) {
+                    return Err(ModelError::NonFinite);
+                }
+                Ok(value)
+            }
+        })
+    }
+
+    /// An input array and the symbols it binds.
+    fn input(&mut self, input: Input) -> (Ident, Vec<SymbolId>) {
+        let m = self.model;
+        let na = m.na();
+        match input {
+            Input::Q => (ident("q"), self.q_syms()),
+            Input::QdA => (
+                ident("qd_a"),
+                m.coordinates[..na].iter().map(|c| c.qd).collect(),
+            ),
+            Input::QddA => (
+                ident("qdd_a"),
+                m.coordinates[..na].iter().map(|c| c.qdd).collect(),
+            ),
+            Input::Tau => (ident("tau"), self.tau_symbols()),
+        }
+    }
+
+    /// Symbols for the actuator forces, named after their coordinates (`tau_q1`).
+    fn tau_symbols(&mut self) -> Vec<SymbolId> {
+        if let Some(t) = &self.tau {
+            return t.clone();
+        }
+        let m = self.model;
+        let mut out = Vec::new();
+        for c in &m.coordinates[..m.na()] {
+            let s = self
+                .low
+                .arena
+                .fresh_symbol(&format!("tau_{}", c.name), SymbolKind::Other);
+            let base = self.names[&c.q].to_string();
+            let id = self
+                .ns
+                .fresh(&format!("tau_{base}"), Origin::Generator("actuator force"));
+            self.names.insert(s, quote!(#id));
+            out.push(s);
+        }
+        self.tau = Some(out.clone());
+        out
+    }
+
+    /// velocity_map … constraint_forces in closed form, each one fused body.
+    fn fused_projection(&mut self, r: &Reduction) -> Result<TokenStream, EmitError> {
+        let m = self.model;
+        let na = m.na();
+        let mut items = Vec::new();
+        let s_flat: Vec<ExprId> = r.s.iter().flatten().copied().collect();
+        items.push(self.fused_fn(
+            "velocity_map",
+            doc("S = [I; −Φ_p⁻¹ Φ_a]: q̇ = S q̇_a on the constraint manifold (closed form: the\nadjugate and determinant of each loop's passive block)."),
+            &[Input::Q],
+            r,
+            s_flat,
+            quote!([[f64; NA]; N]),
+            Layout::Matrix(na),
+        )?);
+        items.push(self.fused_fn(
+            "full_velocity",
+            doc("All coordinate velocities q̇ = S q̇_a."),
+            &[Input::Q, Input::QdA],
+            r,
+            r.qd.clone(),
+            quote!([f64; N]),
+            Layout::Vector,
+        )?);
+        items.push(self.fused_fn(
+            "acceleration_bias",
+            doc("Ṡ q̇_a: the coordinate accelerations when q̈_a = 0 (Φ_q q̈ + Φ̇_q q̇ = 0)."),
+            &[Input::Q, Input::QdA],
+            r,
+            r.sqd.clone(),
+            quote!([f64; N]),
+            Layout::Vector,
+        )?);
+        // M_r, h_r, G_r.
+        let a = &mut self.low.arena;
+        let mr = r.reduced_mass(a);
+        let tree_bias = r.forces(a, &r.sqd);
+        let hr = r.project(a, &tree_bias);
+        let gr = r.project(a, &r.gravity);
+        let mut reduced: Vec<ExprId> = mr.iter().flatten().copied().collect();
+        reduced.extend(&hr);
+        reduced.extend(&gr);
+        items.push(self.fused_fn(
+            "reduced_dynamics",
+            doc("M_r, h_r and G_r at a state on the constraint manifold: M_r = SᵀMS,\nh_r = Sᵀ(M Ṡq̇_a + C q̇ + G), G_r = SᵀG."),
+            &[Input::Q, Input::QdA],
+            r,
+            reduced,
+            quote!(ReducedDynamics),
+            Layout::Reduced(na),
+        )?);
+        // τ = Sᵀ (M q̈ + C q̇ + G) with q̈ = S q̈_a + Ṡq̇_a.
+        let qdd_a: Vec<ExprId> = m.coordinates[..na]
+            .iter()
+            .map(|c| self.low.arena.sym(c.qdd))
+            .collect();
+        let a = &mut self.low.arena;
+        let qdd = r.accelerations(a, &qdd_a);
+        let forces = r.forces(a, &qdd);
+        let tau = r.project(a, &forces);
+        items.push(self.fused_fn(
+            "inverse_dynamics",
+            doc("Inverse dynamics τ = M_r q̈_a + h_r (actuator torques or forces), as\nτ = Sᵀ(M q̈ + C q̇ + G) with q̈ = S q̈_a + Ṡq̇_a."),
+            &[Input::Q, Input::QdA, Input::QddA],
+            r,
+            tau,
+            quote!([f64; NA]),
+            Layout::Vector,
+        )?);
+        // Forward dynamics: closed form for a small M_r, the kernel's factorisation above.
+        if na <= fused::MAX_CLOSED_FORM {
+            let tau_syms = self.tau_symbols();
+            let a = &mut self.low.arena;
+            let rhs: Vec<ExprId> = tau_syms
+                .iter()
+                .zip(&hr)
+                .map(|(t, h)| {
+                    let t = a.sym(*t);
+                    a.sub(t, *h)
+                })
+                .collect();
+            let (qdd_sol, mass_pivot) = fused::solve_small(a, &mr, &rhs);
+            let mut pivots = r.pivots.clone();
+            pivots.push(mass_pivot);
+            items.push(self.fused_with(
+                "forward_dynamics",
+                doc("Forward dynamics q̈_a = M_r⁻¹ (τ − h_r), in closed form (adjugate of M_r)."),
+                &[Input::Q, Input::QdA, Input::Tau],
+                &pivots,
+                qdd_sol,
+                quote!([f64; NA]),
+                Layout::Vector,
+            )?);
+        } else {
+            items.push(quote! {
+                /// Forward dynamics q̈_a = M_r⁻¹ (τ − h_r), by a fixed-size factorisation.
+                pub fn forward_dynamics(p: &Params, q: &[f64; N], qd_a: &[f64; NA], tau: &[f64; NA]) -> Result<[f64; NA], ModelError> {
+                    if !::model_kernel::all_finite(tau) {
+                        return Err(ModelError::NonFinite);
+                    }
+                    ::model_kernel::projection::actuated_accelerations(&reduced_dynamics(p, q, qd_a)?, tau)
+                }
+            });
+        }
+        // λ from the passive rows: Φ_pᵀ λ = (M q̈ + C q̇ + G)_p.
+        let a = &mut self.low.arena;
+        let lambda = r.transpose_solve(a, m, &forces);
+        items.push(self.fused_fn(
+            "constraint_forces",
+            doc("The closure multipliers λ (forces in the cut joints, world frame) with the convention\nM q̈ + C q̇ + G = τ + Φ_qᵀ λ, from the passive rows: Φ_pᵀ λ = (M q̈ + C q̇ + G)_p."),
+            &[Input::Q, Input::QdA, Input::QddA],
+            r,
+            lambda,
+            quote!([f64; NC]),
+            Layout::Vector,
+        )?);
+        Ok(quote!(#(#items)*))
     }
 
     /// `Model`: the module through the kernel's [`model_kernel::Linkage`] trait.

@@ -60,7 +60,7 @@ pub enum ReportError {
 
 /// The command that refreshes the committed report of a shipped spec.
 pub fn refresh_command(source: &str, name: &str) -> String {
-    format!("cargo run -p model-gen -- report {source} --out docs/reports/{name}")
+    format!("cargo run -p model-gen --features cli -- report {source} --out docs/reports/{name}")
 }
 
 /// Renders the report of a linkage: `(file name, contents)` for each of [`FILES`].

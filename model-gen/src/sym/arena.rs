@@ -290,6 +290,21 @@ impl Arena {
         out
     }
 
+    /// Like [`Arena::reachable`], without descending into the nodes of `stop` (which are
+    /// included themselves): what remains to compute when `stop` is already computed.
+    pub fn reachable_until(&self, roots: &[ExprId], stop: &HashSet<ExprId>) -> Vec<ExprId> {
+        let mut seen: HashSet<ExprId> = HashSet::new();
+        let mut stack: Vec<ExprId> = roots.to_vec();
+        while let Some(e) = stack.pop() {
+            if seen.insert(e) && !stop.contains(&e) {
+                stack.extend_from_slice(self.node(e).children());
+            }
+        }
+        let mut out: Vec<ExprId> = seen.into_iter().collect();
+        out.sort_unstable();
+        out
+    }
+
     /// The symbols an expression depends on, in id order.
     pub fn free_symbols(&self, roots: &[ExprId]) -> Vec<SymbolId> {
         let mut out: Vec<SymbolId> = self

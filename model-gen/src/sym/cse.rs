@@ -68,6 +68,13 @@ impl Ssa {
 
 /// The operations one node costs when printed with its children as operands.
 pub fn node_cost(arena: &Arena, e: ExprId) -> OpCounts {
+    node_cost_with(arena, e, &|_| false)
+}
+
+/// [`node_cost`] when the nodes for which `named` holds are bound to temporaries: a reciprocal
+/// bound to a name (`let t = 1.0 / x;`) is a factor like any other where it is used, so the one
+/// division is counted once, where the temporary is computed.
+pub fn node_cost_with(arena: &Arena, e: ExprId, named: &dyn Fn(ExprId) -> bool) -> OpCounts {
     let mut c = OpCounts::default();
     match arena.node(e) {
         Node::Num(_) | Node::Sym(_) | Node::Abs(_) => {}
@@ -79,7 +86,7 @@ pub fn node_cost(arena: &Arena, e: ExprId) -> OpCounts {
             let mut has_denom = false;
             for f in fs.iter().skip(usize::from(coefficient)) {
                 match arena.node(*f) {
-                    Node::Pow(_, k) if *k < 0 => {
+                    Node::Pow(_, k) if *k < 0 && !named(*f) => {
                         if has_denom {
                             denom_muls += 1;
                         }
@@ -112,9 +119,18 @@ pub fn node_cost(arena: &Arena, e: ExprId) -> OpCounts {
 impl Arena {
     /// Eliminates common subexpressions of `roots` into SSA.
     pub fn cse(&self, roots: &[ExprId]) -> Ssa {
-        let order = self.reachable(roots);
+        self.cse_with(roots, &std::collections::HashSet::new())
+    }
+
+    /// [`Arena::cse`] where the nodes of `known` are already bound to names (by an earlier
+    /// stage of the same function): they are leaves here, neither recomputed nor counted.
+    pub fn cse_with(&self, roots: &[ExprId], known: &std::collections::HashSet<ExprId>) -> Ssa {
+        let order = self.reachable_until(roots, known);
         let mut uses: HashMap<ExprId, usize> = HashMap::new();
         for &n in &order {
+            if known.contains(&n) {
+                continue;
+            }
             for c in self.node(n).children() {
                 *uses.entry(*c).or_insert(0) += 1;
             }
@@ -122,16 +138,15 @@ impl Arena {
         for r in roots {
             *uses.entry(*r).or_insert(0) += 1;
         }
-        let leaf = |e: ExprId| matches!(self.node(e), Node::Num(_) | Node::Sym(_));
+        let leaf =
+            |e: ExprId| known.contains(&e) || matches!(self.node(e), Node::Num(_) | Node::Sym(_));
         let mut depth: HashMap<ExprId, usize> = HashMap::new();
         let mut temps = Vec::new();
-        let mut counts = OpCounts::default();
         for &n in &order {
             if leaf(n) {
                 depth.insert(n, 0);
                 continue;
             }
-            counts = counts.plus(node_cost(self, n));
             let d = 1 + self
                 .node(n)
                 .children()
@@ -149,6 +164,14 @@ impl Arena {
                 depth.insert(n, 0);
             } else {
                 depth.insert(n, d);
+            }
+        }
+        let named: std::collections::HashSet<ExprId> = temps.iter().copied().collect();
+        let is_named = |e: ExprId| named.contains(&e);
+        let mut counts = OpCounts::default();
+        for &n in &order {
+            if !leaf(n) {
+                counts = counts.plus(node_cost_with(self, n, &is_named));
             }
         }
         Ssa {

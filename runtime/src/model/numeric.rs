@@ -135,6 +135,25 @@ fn parameter(model: &NumericModel, name: &str) -> Result<f64, ModelError> {
         .ok_or_else(|| ModelError::Backend(format!("spec has no parameter `{name}`")))
 }
 
+/// The device's chains of both specs: L1–L3 from A1 (Q1, Q3) and L2–L4 from A2 (Q2, Q4).
+fn device_chains(model: &NumericModel) -> Result<[Chain; 2], ModelError> {
+    let l = |n| parameter(model, n);
+    Ok([
+        Chain {
+            base: [0.0, 0.0],
+            first: l("L1")?,
+            second: l("L3")?,
+            coordinates: (0, 2),
+        },
+        Chain {
+            base: [l("L5")?, 0.0],
+            first: l("L2")?,
+            second: l("L4")?,
+            coordinates: (1, 3),
+        },
+    ])
+}
+
 impl NumericLeg {
     /// The numeric device + leg model with the given runtime parameters.
     pub fn new(leg: leg::Params) -> Result<Self, ModelError> {
@@ -145,20 +164,10 @@ impl NumericLeg {
             .collect();
         let loaded = load(LEG_SPEC, "knee_5bar_leg.toml", &overrides)?;
         let model = loaded.model;
-        let l = |n| parameter(&model, n);
+        let [l1_l3, l2_l4] = device_chains(&model)?;
         let chains = [
-            Chain {
-                base: [0.0, 0.0],
-                first: l("L1")?,
-                second: l("L3")?,
-                coordinates: (0, 2),
-            },
-            Chain {
-                base: [l("L5")?, 0.0],
-                first: l("L2")?,
-                second: l("L4")?,
-                coordinates: (1, 3),
-            },
+            l1_l3,
+            l2_l4,
             Chain {
                 base: leg.hip(),
                 first: leg.thigh_length,
@@ -185,21 +194,7 @@ impl NumericDevice {
     pub fn new() -> Result<Self, ModelError> {
         let loaded = load(DEVICE_SPEC, "knee_5bar.toml", &BTreeMap::new())?;
         let model = loaded.model;
-        let l = |n| parameter(&model, n);
-        let chains = [
-            Chain {
-                base: [0.0, 0.0],
-                first: l("L1")?,
-                second: l("L3")?,
-                coordinates: (0, 2),
-            },
-            Chain {
-                base: [l("L5")?, 0.0],
-                first: l("L2")?,
-                second: l("L4")?,
-                coordinates: (1, 3),
-            },
-        ];
+        let chains = device_chains(&model)?;
         Ok(Self {
             model,
             name: "knee_5bar",
