@@ -57,6 +57,34 @@ impl Params {
 }
 /// Default assembly mode of each loop solve step (the spec's `assembly_mode`).
 pub const DEFAULT_ASSEMBLY: [Branch; NL] = [];
+/// The sines and cosines of every coordinate at one configuration, computed once and
+/// read by the `*_at` functions (the per-cycle state of a controller, in the manner of
+/// Pinocchio's `Data`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Kinematics {
+    /// The configuration, in model order.
+    pub q: [f64; N],
+    /// sin q_i.
+    pub sin: [f64; N],
+    /// cos q_i.
+    pub cos: [f64; N],
+}
+impl Kinematics {
+    /// The state of `q` (every entry finite, else `ModelError::NonFinite`).
+    pub fn new(q: &[f64; N]) -> Result<Kinematics, ModelError> {
+        if !::model_kernel::all_finite(q) {
+            return Err(ModelError::NonFinite);
+        }
+        let mut sin = [0.0; N];
+        let mut cos = [0.0; N];
+        for i in 0..N {
+            let (s, c) = ::libm::sincos(q[i]);
+            sin[i] = s;
+            cos[i] = c;
+        }
+        Ok(Kinematics { q: *q, sin, cos })
+    }
+}
 /// Mass matrix M(q) in tree coordinates (symmetric positive definite).
 ///
 /// Cost: 2 add, 2 mul, 0 div, 1 trig, 0 sqrt.
@@ -78,13 +106,11 @@ pub fn coriolis_matrix(_p: &Params, q: &[f64; N], qd: &[f64; N]) -> [[f64; 2]; 2
 }
 /// Gravity vector G(q) = ∂V/∂q in tree coordinates.
 ///
-/// Cost: 2 add, 4 mul, 0 div, 4 trig, 0 sqrt.
+/// Cost: 2 add, 4 mul, 0 div, 2 trig, 0 sqrt.
 pub fn gravity_vector(_p: &Params, q: &[f64; N]) -> [f64; 2] {
     let [q1, q2] = *q;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
     let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
     let t0 = 1.5696 * c_q12;
     [t0 + 6.867 * c_q1, t0]
@@ -102,13 +128,11 @@ pub fn kinetic_energy(_p: &Params, q: &[f64; N], qd: &[f64; N]) -> f64 {
 }
 /// Potential energy V = −Σ m g·p_c (J).
 ///
-/// Cost: 2 add, 4 mul, 0 div, 4 trig, 0 sqrt.
+/// Cost: 2 add, 4 mul, 0 div, 2 trig, 0 sqrt.
 pub fn potential_energy(_p: &Params, q: &[f64; N]) -> f64 {
     let [q1, q2] = *q;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
     let s_q12 = c_q1 * s_q2 + c_q2 * s_q1;
     6.867 * s_q1 + 1.5696 * s_q12
 }
@@ -178,6 +202,23 @@ pub fn velocity_map(_p: &Params, q: &[f64; N]) -> Result<[[f64; NA]; N], ModelEr
     }
     Ok(value)
 }
+/// [`velocity_map`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 0 add, 0 mul, 0 div, 0 trig, 0 sqrt.
+pub fn velocity_map_at(
+    _p: &Params,
+    kin: &Kinematics,
+) -> Result<[[f64; NA]; N], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) {
+        return Err(ModelError::NonFinite);
+    }
+    let value = [[1.0, 0.0], [0.0, 1.0]];
+    if !(::model_kernel::all_finite_rows(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
 /// All coordinate velocities q̇ = S q̇_a.
 ///
 /// Cost: 0 add, 0 mul, 0 div, 0 trig, 0 sqrt.
@@ -187,6 +228,25 @@ pub fn full_velocity(
     qd_a: &[f64; NA],
 ) -> Result<[f64; N], ModelError> {
     if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a) {
+        return Err(ModelError::NonFinite);
+    }
+    let [q1_dot, q2_dot] = *qd_a;
+    let value = [q1_dot, q2_dot];
+    if !(::model_kernel::all_finite(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`full_velocity`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 0 add, 0 mul, 0 div, 0 trig, 0 sqrt.
+pub fn full_velocity_at(
+    _p: &Params,
+    kin: &Kinematics,
+    qd_a: &[f64; NA],
+) -> Result<[f64; N], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [q1_dot, q2_dot] = *qd_a;
@@ -213,10 +273,28 @@ pub fn acceleration_bias(
     }
     Ok(value)
 }
+/// [`acceleration_bias`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 0 add, 0 mul, 0 div, 0 trig, 0 sqrt.
+pub fn acceleration_bias_at(
+    _p: &Params,
+    kin: &Kinematics,
+    qd_a: &[f64; NA],
+) -> Result<[f64; N], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+        return Err(ModelError::NonFinite);
+    }
+    let value = [0.0, 0.0];
+    if !(::model_kernel::all_finite(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
 /// M_r, h_r and G_r at a state on the constraint manifold: M_r = SᵀMS,
 /// h_r = Sᵀ(M Ṡq̇_a + C q̇ + G), G_r = SᵀG.
 ///
-/// Cost: 9 add, 17 mul, 0 div, 4 trig, 0 sqrt.
+/// Cost: 9 add, 17 mul, 0 div, 2 trig, 0 sqrt.
 pub fn reduced_dynamics(
     _p: &Params,
     q: &[f64; N],
@@ -227,10 +305,46 @@ pub fn reduced_dynamics(
     }
     let [q1, q2] = *q;
     let [q1_dot, q2_dot] = *qd_a;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
+    let t0 = 0.08 * c_q2 + 0.042666666666666665;
+    let t1 = 1.5696 * c_q12;
+    let t2 = 6.867 * c_q1;
+    let value = ReducedDynamics {
+        mass: [[0.16 * c_q2 + 0.3426666666666667, t0], [t0, 0.042666666666666665]],
+        bias: [
+            t1 + t2 - 0.08 * s_q2 * q1_dot * q2_dot
+                + q2_dot * (-0.08 * s_q2 * q1_dot - 0.08 * s_q2 * q2_dot),
+            t1 + 0.08 * s_q2 * q1_dot * q1_dot,
+        ],
+        gravity: [t1 + t2, t1],
+    };
+    if !(::model_kernel::all_finite_rows(&value.mass)
+        && ::model_kernel::all_finite(&value.bias)
+        && ::model_kernel::all_finite(&value.gravity))
+    {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`reduced_dynamics`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 9 add, 17 mul, 0 div, 0 trig, 0 sqrt.
+pub fn reduced_dynamics_at(
+    _p: &Params,
+    kin: &Kinematics,
+    qd_a: &[f64; NA],
+) -> Result<ReducedDynamics, ModelError> {
+    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+        return Err(ModelError::NonFinite);
+    }
+    let [q1_dot, q2_dot] = *qd_a;
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
     let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
     let t0 = 0.08 * c_q2 + 0.042666666666666665;
     let t1 = 1.5696 * c_q12;
@@ -255,7 +369,7 @@ pub fn reduced_dynamics(
 /// Inverse dynamics τ = M_r q̈_a + h_r (actuator torques or forces), as
 /// τ = Sᵀ(M q̈ + C q̇ + G) with q̈ = S q̈_a + Ṡq̇_a.
 ///
-/// Cost: 12 add, 21 mul, 0 div, 4 trig, 0 sqrt.
+/// Cost: 12 add, 21 mul, 0 div, 2 trig, 0 sqrt.
 pub fn inverse_dynamics(
     _p: &Params,
     q: &[f64; N],
@@ -270,10 +384,44 @@ pub fn inverse_dynamics(
     let [q1, q2] = *q;
     let [q1_dot, q2_dot] = *qd_a;
     let [q1_ddot, q2_ddot] = *qdd_a;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
+    let t0 = 0.08 * c_q2 + 0.042666666666666665;
+    let t1 = 1.5696 * c_q12;
+    let value = [
+        t1 + 6.867 * c_q1 + t0 * q2_ddot - 0.08 * s_q2 * q1_dot * q2_dot
+            + q1_ddot * (0.16 * c_q2 + 0.3426666666666667)
+            + q2_dot * (-0.08 * s_q2 * q1_dot - 0.08 * s_q2 * q2_dot),
+        t1 + t0 * q1_ddot + 0.08 * s_q2 * q1_dot * q1_dot
+            + 0.042666666666666665 * q2_ddot,
+    ];
+    if !(::model_kernel::all_finite(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`inverse_dynamics`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 12 add, 21 mul, 0 div, 0 trig, 0 sqrt.
+pub fn inverse_dynamics_at(
+    _p: &Params,
+    kin: &Kinematics,
+    qd_a: &[f64; NA],
+    qdd_a: &[f64; NA],
+) -> Result<[f64; NA], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a)
+        || !::model_kernel::all_finite(qdd_a)
+    {
+        return Err(ModelError::NonFinite);
+    }
+    let [q1_dot, q2_dot] = *qd_a;
+    let [q1_ddot, q2_ddot] = *qdd_a;
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
     let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
     let t0 = 0.08 * c_q2 + 0.042666666666666665;
     let t1 = 1.5696 * c_q12;
@@ -291,7 +439,7 @@ pub fn inverse_dynamics(
 }
 /// Forward dynamics q̈_a = M_r⁻¹ (τ − h_r), in closed form (adjugate of M_r).
 ///
-/// Cost: 21 add, 36 mul, 1 div, 4 trig, 0 sqrt.
+/// Cost: 21 add, 36 mul, 1 div, 2 trig, 0 sqrt.
 pub fn forward_dynamics(
     _p: &Params,
     q: &[f64; N],
@@ -306,10 +454,60 @@ pub fn forward_dynamics(
     let [q1, q2] = *q;
     let [q1_dot, q2_dot] = *qd_a;
     let [tau_q1, tau_q2] = *tau;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
+    let t0 = 0.16 * c_q2 + 0.3426666666666667;
+    let t1 = -0.08 * s_q2 * q1_dot - 0.08 * s_q2 * q2_dot;
+    let t2 = -1.5696 * c_q12;
+    let t3 = t2 + tau_q2 - 0.08 * s_q2 * q1_dot * q1_dot;
+    let t4 = (0.08 * c_q2 + 0.042666666666666665) * (0.08 * c_q2 + 0.042666666666666665);
+    let t5 = -t4 + 0.006826666666666667 * c_q2 + 0.014620444444444445;
+    let t6 = -0.08 * c_q2 - 0.042666666666666665;
+    let t7 = 1.0 / t5;
+    let pivot_scale = t0 * t0 + 2.0 * t4 + 0.0018204444444444444;
+    if !(::libm::fabs(t5) > 0.000000000001 * pivot_scale) {
+        return Err(ModelError::Singular {
+            measure: (t5) / pivot_scale,
+        });
+    }
+    let value = [
+        t7
+            * (t3 * t6 - 0.292992 * c_q1 - 0.0669696 * c_q12
+                + 0.042666666666666665 * tau_q1 - 0.042666666666666665 * t1 * q2_dot
+                + 0.0034133333333333333 * s_q2 * q1_dot * q2_dot),
+        t7
+            * (t0 * t3
+                + t6
+                    * (t2 + tau_q1 - t1 * q2_dot - 6.867 * c_q1
+                        + 0.08 * s_q2 * q1_dot * q2_dot)),
+    ];
+    if !(::model_kernel::all_finite(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`forward_dynamics`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 21 add, 36 mul, 1 div, 0 trig, 0 sqrt.
+pub fn forward_dynamics_at(
+    _p: &Params,
+    kin: &Kinematics,
+    qd_a: &[f64; NA],
+    tau: &[f64; NA],
+) -> Result<[f64; NA], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a)
+        || !::model_kernel::all_finite(tau)
+    {
+        return Err(ModelError::NonFinite);
+    }
+    let [q1_dot, q2_dot] = *qd_a;
+    let [tau_q1, tau_q2] = *tau;
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
     let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
     let t0 = 0.16 * c_q2 + 0.3426666666666667;
     let t1 = -0.08 * s_q2 * q1_dot - 0.08 * s_q2 * q2_dot;
@@ -362,28 +560,45 @@ pub fn constraint_forces(
     }
     Ok(value)
 }
+/// [`constraint_forces`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 0 add, 0 mul, 0 div, 0 trig, 0 sqrt.
+pub fn constraint_forces_at(
+    _p: &Params,
+    kin: &Kinematics,
+    qd_a: &[f64; NA],
+    qdd_a: &[f64; NA],
+) -> Result<[f64; NC], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a)
+        || !::model_kernel::all_finite(qdd_a)
+    {
+        return Err(ModelError::NonFinite);
+    }
+    let value = [];
+    if !(::model_kernel::all_finite(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
 /// World position of the task point `tip` (m).
 ///
-/// Cost: 4 add, 8 mul, 0 div, 4 trig, 0 sqrt.
+/// Cost: 4 add, 8 mul, 0 div, 2 trig, 0 sqrt.
 pub fn tip_position(_p: &Params, q: &[f64; N]) -> [f64; 2] {
     let [q1, q2] = *q;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
     let s_q12 = c_q1 * s_q2 + c_q2 * s_q1;
     let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
     [0.5 * c_q1 + 0.4 * c_q12, 0.5 * s_q1 + 0.4 * s_q12]
 }
 /// Jacobian of `tip` with respect to all tree coordinates.
 ///
-/// Cost: 4 add, 8 mul, 0 div, 4 trig, 0 sqrt.
+/// Cost: 4 add, 8 mul, 0 div, 2 trig, 0 sqrt.
 pub fn tip_jacobian_tree(_p: &Params, q: &[f64; N]) -> [[f64; 2]; 2] {
     let [q1, q2] = *q;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
     let s_q12 = c_q1 * s_q2 + c_q2 * s_q1;
     let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
     let t0 = 0.4 * c_q12;
@@ -392,14 +607,12 @@ pub fn tip_jacobian_tree(_p: &Params, q: &[f64; N]) -> [[f64; 2]; 2] {
 }
 /// J̇ q̇ of `tip` over the tree coordinates.
 ///
-/// Cost: 8 add, 24 mul, 0 div, 4 trig, 0 sqrt.
+/// Cost: 8 add, 24 mul, 0 div, 2 trig, 0 sqrt.
 pub fn tip_bias_tree(_p: &Params, q: &[f64; N], qd: &[f64; N]) -> [f64; 2] {
     let [q1, q2] = *q;
     let [q1_dot, q2_dot] = *qd;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
     let s_q12 = c_q1 * s_q2 + c_q2 * s_q1;
     let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
     let t0 = q1_dot * q1_dot;
@@ -413,16 +626,39 @@ pub fn tip_bias_tree(_p: &Params, q: &[f64; N], qd: &[f64; N]) -> [f64; 2] {
 }
 /// Jacobian of `tip` with respect to the actuated coordinates: J S.
 ///
-/// Cost: 4 add, 8 mul, 0 div, 4 trig, 0 sqrt.
+/// Cost: 4 add, 8 mul, 0 div, 2 trig, 0 sqrt.
 pub fn tip_jacobian(_p: &Params, q: &[f64; N]) -> Result<[[f64; NA]; 2], ModelError> {
     if !::model_kernel::all_finite(q) {
         return Err(ModelError::NonFinite);
     }
     let [q1, q2] = *q;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let s_q12 = c_q1 * s_q2 + c_q2 * s_q1;
+    let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
+    let t0 = 0.4 * c_q12;
+    let t1 = -0.4 * s_q12;
+    let value = [[t1 - 0.5 * s_q1, t1], [t0 + 0.5 * c_q1, t0]];
+    if !(::model_kernel::all_finite_rows(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`tip_jacobian`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 4 add, 8 mul, 0 div, 0 trig, 0 sqrt.
+pub fn tip_jacobian_at(
+    _p: &Params,
+    kin: &Kinematics,
+) -> Result<[[f64; NA]; 2], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) {
+        return Err(ModelError::NonFinite);
+    }
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
     let s_q12 = c_q1 * s_q2 + c_q2 * s_q1;
     let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
     let t0 = 0.4 * c_q12;
@@ -435,7 +671,7 @@ pub fn tip_jacobian(_p: &Params, q: &[f64; N]) -> Result<[[f64; NA]; 2], ModelEr
 }
 /// J̇ q̇_a of `tip` (the task acceleration when q̈_a = 0): J Ṡq̇_a + J̇ q̇.
 ///
-/// Cost: 8 add, 24 mul, 0 div, 4 trig, 0 sqrt.
+/// Cost: 8 add, 24 mul, 0 div, 2 trig, 0 sqrt.
 pub fn tip_jdot_qd(
     _p: &Params,
     q: &[f64; N],
@@ -446,10 +682,40 @@ pub fn tip_jdot_qd(
     }
     let [q1, q2] = *q;
     let [q1_dot, q2_dot] = *qd_a;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let s_q12 = c_q1 * s_q2 + c_q2 * s_q1;
+    let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
+    let t0 = q1_dot * q1_dot;
+    let t1 = q2_dot * q2_dot;
+    let value = [
+        -0.5 * t0 * c_q1 - 0.4 * t0 * c_q12 - 0.4 * t1 * c_q12
+            - 0.8 * c_q12 * q1_dot * q2_dot,
+        -0.5 * t0 * s_q1 - 0.4 * t0 * s_q12 - 0.4 * t1 * s_q12
+            - 0.8 * s_q12 * q1_dot * q2_dot,
+    ];
+    if !(::model_kernel::all_finite(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`tip_jdot_qd`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 8 add, 24 mul, 0 div, 0 trig, 0 sqrt.
+pub fn tip_jdot_qd_at(
+    _p: &Params,
+    kin: &Kinematics,
+    qd_a: &[f64; NA],
+) -> Result<[f64; 2], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+        return Err(ModelError::NonFinite);
+    }
+    let [q1_dot, q2_dot] = *qd_a;
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
     let s_q12 = c_q1 * s_q2 + c_q2 * s_q1;
     let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
     let t0 = q1_dot * q1_dot;

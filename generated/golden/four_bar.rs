@@ -76,6 +76,34 @@ impl Params {
 }
 /// Default assembly mode of each loop solve step (the spec's `assembly_mode`).
 pub const DEFAULT_ASSEMBLY: [Branch; NL] = [::model_kernel::Branch::Negative];
+/// The sines and cosines of every coordinate at one configuration, computed once and
+/// read by the `*_at` functions (the per-cycle state of a controller, in the manner of
+/// Pinocchio's `Data`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Kinematics {
+    /// The configuration, in model order.
+    pub q: [f64; N],
+    /// sin q_i.
+    pub sin: [f64; N],
+    /// cos q_i.
+    pub cos: [f64; N],
+}
+impl Kinematics {
+    /// The state of `q` (every entry finite, else `ModelError::NonFinite`).
+    pub fn new(q: &[f64; N]) -> Result<Kinematics, ModelError> {
+        if !::model_kernel::all_finite(q) {
+            return Err(ModelError::NonFinite);
+        }
+        let mut sin = [0.0; N];
+        let mut cos = [0.0; N];
+        for i in 0..N {
+            let (s, c) = ::libm::sincos(q[i]);
+            sin[i] = s;
+            cos[i] = c;
+        }
+        Ok(Kinematics { q: *q, sin, cos })
+    }
+}
 /// Mass matrix M(q) in tree coordinates (symmetric positive definite).
 ///
 /// Cost: 2 add, 2 mul, 0 div, 1 trig, 0 sqrt.
@@ -105,13 +133,11 @@ pub fn coriolis_matrix(_p: &Params, q: &[f64; N], qd: &[f64; N]) -> [[f64; 3]; 3
 }
 /// Gravity vector G(q) = ∂V/∂q in tree coordinates.
 ///
-/// Cost: 2 add, 5 mul, 0 div, 5 trig, 0 sqrt.
+/// Cost: 2 add, 5 mul, 0 div, 3 trig, 0 sqrt.
 pub fn gravity_vector(_p: &Params, q: &[f64; N]) -> [f64; 3] {
     let [theta, phi, psi] = *q;
-    let s_theta = ::libm::sin(theta);
-    let c_theta = ::libm::cos(theta);
-    let s_phi = ::libm::sin(phi);
-    let c_phi = ::libm::cos(phi);
+    let (s_theta, c_theta) = ::libm::sincos(theta);
+    let (s_phi, c_phi) = ::libm::sincos(phi);
     let c_psi = ::libm::cos(psi);
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let t0 = 1.201725 * c_theta_phi;
@@ -132,28 +158,23 @@ pub fn kinetic_energy(_p: &Params, q: &[f64; N], qd: &[f64; N]) -> f64 {
 }
 /// Potential energy V = −Σ m g·p_c (J).
 ///
-/// Cost: 3 add, 5 mul, 0 div, 5 trig, 0 sqrt.
+/// Cost: 3 add, 5 mul, 0 div, 3 trig, 0 sqrt.
 pub fn potential_energy(_p: &Params, q: &[f64; N]) -> f64 {
     let [theta, phi, psi] = *q;
-    let s_theta = ::libm::sin(theta);
-    let c_theta = ::libm::cos(theta);
-    let s_phi = ::libm::sin(phi);
-    let c_phi = ::libm::cos(phi);
+    let (s_theta, c_theta) = ::libm::sincos(theta);
+    let (s_phi, c_phi) = ::libm::sincos(phi);
     let s_psi = ::libm::sin(psi);
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     0.8829 * s_psi + 0.7848 * s_theta + 1.201725 * s_theta_phi
 }
 /// Loop-closure residual Φ(q) = p_a − p_b of each cut joint, stacked (m).
 ///
-/// Cost: 7 add, 10 mul, 0 div, 6 trig, 0 sqrt.
+/// Cost: 7 add, 10 mul, 0 div, 3 trig, 0 sqrt.
 pub fn closure_residual(_p: &Params, q: &[f64; N]) -> [f64; 2] {
     let [theta, phi, psi] = *q;
-    let s_theta = ::libm::sin(theta);
-    let c_theta = ::libm::cos(theta);
-    let s_phi = ::libm::sin(phi);
-    let c_phi = ::libm::cos(phi);
-    let s_psi = ::libm::sin(psi);
-    let c_psi = ::libm::cos(psi);
+    let (s_theta, c_theta) = ::libm::sincos(theta);
+    let (s_phi, c_phi) = ::libm::sincos(phi);
+    let (s_psi, c_psi) = ::libm::sincos(psi);
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     [
@@ -163,15 +184,12 @@ pub fn closure_residual(_p: &Params, q: &[f64; N]) -> [f64; 2] {
 }
 /// Constraint Jacobian Φ_q = ∂Φ/∂q (NC × N).
 ///
-/// Cost: 4 add, 10 mul, 0 div, 6 trig, 0 sqrt.
+/// Cost: 4 add, 10 mul, 0 div, 3 trig, 0 sqrt.
 pub fn closure_jacobian(_p: &Params, q: &[f64; N]) -> [[f64; 3]; 2] {
     let [theta, phi, psi] = *q;
-    let s_theta = ::libm::sin(theta);
-    let c_theta = ::libm::cos(theta);
-    let s_phi = ::libm::sin(phi);
-    let c_phi = ::libm::cos(phi);
-    let s_psi = ::libm::sin(psi);
-    let c_psi = ::libm::cos(psi);
+    let (s_theta, c_theta) = ::libm::sincos(theta);
+    let (s_phi, c_phi) = ::libm::sincos(phi);
+    let (s_psi, c_psi) = ::libm::sincos(psi);
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let t0 = 0.35 * c_theta_phi;
@@ -180,16 +198,13 @@ pub fn closure_jacobian(_p: &Params, q: &[f64; N]) -> [[f64; 3]; 2] {
 }
 /// Constraint bias Φ̇_q q̇, so that Φ_q q̈ + Φ̇_q q̇ = 0 on the manifold.
 ///
-/// Cost: 10 add, 29 mul, 0 div, 6 trig, 0 sqrt.
+/// Cost: 10 add, 29 mul, 0 div, 3 trig, 0 sqrt.
 pub fn closure_bias(_p: &Params, q: &[f64; N], qd: &[f64; N]) -> [f64; 2] {
     let [theta, phi, psi] = *q;
     let [theta_dot, phi_dot, psi_dot] = *qd;
-    let s_theta = ::libm::sin(theta);
-    let c_theta = ::libm::cos(theta);
-    let s_phi = ::libm::sin(phi);
-    let c_phi = ::libm::cos(phi);
-    let s_psi = ::libm::sin(psi);
-    let c_psi = ::libm::cos(psi);
+    let (s_theta, c_theta) = ::libm::sincos(theta);
+    let (s_phi, c_phi) = ::libm::sincos(phi);
+    let (s_psi, c_psi) = ::libm::sincos(psi);
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let t0 = theta_dot * theta_dot;
@@ -205,7 +220,7 @@ pub fn closure_bias(_p: &Params, q: &[f64; N], qd: &[f64; N]) -> [f64; 2] {
 /// Forward kinematics of the loops: all coordinates from the actuated ones, in the given
 /// assembly modes, loops solved in dependency order. Every loop has a closed form; `guess` is only checked to be finite.
 ///
-/// Cost: 4 add, 4 mul, 0 div, 4 trig, 0 sqrt.
+/// Cost: 4 add, 4 mul, 0 div, 3 trig, 0 sqrt.
 pub fn passive_coordinates_in(
     _p: &Params,
     qa: &[f64; NA],
@@ -216,8 +231,7 @@ pub fn passive_coordinates_in(
         return Err(ModelError::NonFinite);
     }
     let [theta] = *qa;
-    let s_theta = ::libm::sin(theta);
-    let c_theta = ::libm::cos(theta);
+    let (s_theta, c_theta) = ::libm::sincos(theta);
     let [loop_coupler_rocker_x, loop_coupler_rocker_y] = ::model_kernel::circle_intersection(
         [0.1 * c_theta, 0.1 * s_theta],
         [0.4, 0.0],
@@ -261,18 +275,52 @@ pub fn parallel_measures(p: &Params, q: &[f64; N]) -> [f64; NL] {
 /// S = [I; −Φ_p⁻¹ Φ_a]: q̇ = S q̇_a on the constraint manifold (closed form: the
 /// adjugate and determinant of each loop's passive block).
 ///
-/// Cost: 7 add, 23 mul, 1 div, 6 trig, 0 sqrt.
+/// Cost: 7 add, 23 mul, 1 div, 3 trig, 0 sqrt.
 pub fn velocity_map(_p: &Params, q: &[f64; N]) -> Result<[[f64; NA]; N], ModelError> {
     if !::model_kernel::all_finite(q) {
         return Err(ModelError::NonFinite);
     }
     let [theta, phi, psi] = *q;
-    let s_theta = ::libm::sin(theta);
-    let c_theta = ::libm::cos(theta);
-    let s_phi = ::libm::sin(phi);
-    let c_phi = ::libm::cos(phi);
-    let s_psi = ::libm::sin(psi);
-    let c_psi = ::libm::cos(psi);
+    let (s_theta, c_theta) = ::libm::sincos(theta);
+    let (s_phi, c_phi) = ::libm::sincos(phi);
+    let (s_psi, c_psi) = ::libm::sincos(psi);
+    let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
+    let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
+    let det_coupler_rocker = 0.105 * c_psi * s_theta_phi - 0.105 * s_psi * c_theta_phi;
+    let t0 = 1.0 / det_coupler_rocker;
+    let t1 = 0.1 * s_theta + 0.35 * s_theta_phi;
+    let t2 = -0.1 * c_theta - 0.35 * c_theta_phi;
+    let dphi_dtheta = t0 * (-0.3 * t1 * c_psi - 0.3 * t2 * s_psi);
+    let dpsi_dtheta = t0 * (-0.35 * t1 * c_theta_phi - 0.35 * t2 * s_theta_phi);
+    let pivot_scale = 0.2125;
+    if !(::libm::fabs(det_coupler_rocker) > 0.000000000001 * pivot_scale) {
+        return Err(ModelError::Singular {
+            measure: (det_coupler_rocker) / pivot_scale,
+        });
+    }
+    let value = [[1.0], [dphi_dtheta], [dpsi_dtheta]];
+    if !(::model_kernel::all_finite_rows(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`velocity_map`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 7 add, 23 mul, 1 div, 0 trig, 0 sqrt.
+pub fn velocity_map_at(
+    _p: &Params,
+    kin: &Kinematics,
+) -> Result<[[f64; NA]; N], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) {
+        return Err(ModelError::NonFinite);
+    }
+    let s_theta = kin.sin[0];
+    let c_theta = kin.cos[0];
+    let s_phi = kin.sin[1];
+    let c_phi = kin.cos[1];
+    let s_psi = kin.sin[2];
+    let c_psi = kin.cos[2];
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let det_coupler_rocker = 0.105 * c_psi * s_theta_phi - 0.105 * s_psi * c_theta_phi;
@@ -295,7 +343,7 @@ pub fn velocity_map(_p: &Params, q: &[f64; N]) -> Result<[[f64; NA]; N], ModelEr
 }
 /// All coordinate velocities q̇ = S q̇_a.
 ///
-/// Cost: 7 add, 25 mul, 1 div, 6 trig, 0 sqrt.
+/// Cost: 7 add, 25 mul, 1 div, 3 trig, 0 sqrt.
 pub fn full_velocity(
     _p: &Params,
     q: &[f64; N],
@@ -306,12 +354,48 @@ pub fn full_velocity(
     }
     let [theta, phi, psi] = *q;
     let [theta_dot] = *qd_a;
-    let s_theta = ::libm::sin(theta);
-    let c_theta = ::libm::cos(theta);
-    let s_phi = ::libm::sin(phi);
-    let c_phi = ::libm::cos(phi);
-    let s_psi = ::libm::sin(psi);
-    let c_psi = ::libm::cos(psi);
+    let (s_theta, c_theta) = ::libm::sincos(theta);
+    let (s_phi, c_phi) = ::libm::sincos(phi);
+    let (s_psi, c_psi) = ::libm::sincos(psi);
+    let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
+    let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
+    let det_coupler_rocker = 0.105 * c_psi * s_theta_phi - 0.105 * s_psi * c_theta_phi;
+    let t0 = 1.0 / det_coupler_rocker;
+    let t1 = 0.1 * s_theta + 0.35 * s_theta_phi;
+    let t2 = -0.1 * c_theta - 0.35 * c_theta_phi;
+    let dphi_dtheta = t0 * (-0.3 * t1 * c_psi - 0.3 * t2 * s_psi);
+    let dpsi_dtheta = t0 * (-0.35 * t1 * c_theta_phi - 0.35 * t2 * s_theta_phi);
+    let pivot_scale = 0.2125;
+    if !(::libm::fabs(det_coupler_rocker) > 0.000000000001 * pivot_scale) {
+        return Err(ModelError::Singular {
+            measure: (det_coupler_rocker) / pivot_scale,
+        });
+    }
+    let value = [theta_dot, theta_dot * dphi_dtheta, theta_dot * dpsi_dtheta];
+    if !(::model_kernel::all_finite(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`full_velocity`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 7 add, 25 mul, 1 div, 0 trig, 0 sqrt.
+pub fn full_velocity_at(
+    _p: &Params,
+    kin: &Kinematics,
+    qd_a: &[f64; NA],
+) -> Result<[f64; N], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+        return Err(ModelError::NonFinite);
+    }
+    let [theta_dot] = *qd_a;
+    let s_theta = kin.sin[0];
+    let c_theta = kin.cos[0];
+    let s_phi = kin.sin[1];
+    let c_phi = kin.cos[1];
+    let s_psi = kin.sin[2];
+    let c_psi = kin.cos[2];
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let det_coupler_rocker = 0.105 * c_psi * s_theta_phi - 0.105 * s_psi * c_theta_phi;
@@ -334,7 +418,7 @@ pub fn full_velocity(
 }
 /// Ṡ q̇_a: the coordinate accelerations when q̈_a = 0 (Φ_q q̈ + Φ̇_q q̇ = 0).
 ///
-/// Cost: 17 add, 60 mul, 3 div, 6 trig, 0 sqrt.
+/// Cost: 17 add, 60 mul, 3 div, 3 trig, 0 sqrt.
 pub fn acceleration_bias(
     _p: &Params,
     q: &[f64; N],
@@ -345,12 +429,57 @@ pub fn acceleration_bias(
     }
     let [theta, phi, psi] = *q;
     let [theta_dot] = *qd_a;
-    let s_theta = ::libm::sin(theta);
-    let c_theta = ::libm::cos(theta);
-    let s_phi = ::libm::sin(phi);
-    let c_phi = ::libm::cos(phi);
-    let s_psi = ::libm::sin(psi);
-    let c_psi = ::libm::cos(psi);
+    let (s_theta, c_theta) = ::libm::sincos(theta);
+    let (s_phi, c_phi) = ::libm::sincos(phi);
+    let (s_psi, c_psi) = ::libm::sincos(psi);
+    let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
+    let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
+    let det_coupler_rocker = 0.105 * c_psi * s_theta_phi - 0.105 * s_psi * c_theta_phi;
+    let t0 = 1.0 / det_coupler_rocker;
+    let t1 = 0.1 * s_theta + 0.35 * s_theta_phi;
+    let t2 = -0.1 * c_theta - 0.35 * c_theta_phi;
+    let dphi_dtheta = t0 * (-0.3 * t1 * c_psi - 0.3 * t2 * s_psi);
+    let dpsi_dtheta = t0 * (-0.35 * t1 * c_theta_phi - 0.35 * t2 * s_theta_phi);
+    let t3 = theta_dot * theta_dot;
+    let t4 = dphi_dtheta * dphi_dtheta;
+    let t5 = dpsi_dtheta * dpsi_dtheta;
+    let t6 = 0.1 * t3 * c_theta - 0.3 * t3 * t5 * c_psi + 0.35 * t3 * c_theta_phi
+        + 0.35 * t3 * t4 * c_theta_phi + 0.7 * t3 * c_theta_phi * dphi_dtheta;
+    let t7 = 0.1 * t3 * s_theta - 0.3 * t3 * t5 * s_psi + 0.35 * t3 * s_theta_phi
+        + 0.35 * t3 * t4 * s_theta_phi + 0.7 * t3 * dphi_dtheta * s_theta_phi;
+    let phi_ddot_bias = t0 * (-0.3 * t6 * c_psi - 0.3 * t7 * s_psi);
+    let psi_ddot_bias = t0 * (-0.35 * t6 * c_theta_phi - 0.35 * t7 * s_theta_phi);
+    let pivot_scale = 0.2125;
+    if !(::libm::fabs(det_coupler_rocker) > 0.000000000001 * pivot_scale) {
+        return Err(ModelError::Singular {
+            measure: (det_coupler_rocker) / pivot_scale,
+        });
+    }
+    let value = [0.0, phi_ddot_bias, psi_ddot_bias];
+    if !(::model_kernel::all_finite(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`acceleration_bias`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 17 add, 60 mul, 3 div, 0 trig, 0 sqrt.
+pub fn acceleration_bias_at(
+    _p: &Params,
+    kin: &Kinematics,
+    qd_a: &[f64; NA],
+) -> Result<[f64; N], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+        return Err(ModelError::NonFinite);
+    }
+    let [theta_dot] = *qd_a;
+    let s_theta = kin.sin[0];
+    let c_theta = kin.cos[0];
+    let s_phi = kin.sin[1];
+    let c_phi = kin.cos[1];
+    let s_psi = kin.sin[2];
+    let c_psi = kin.cos[2];
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let det_coupler_rocker = 0.105 * c_psi * s_theta_phi - 0.105 * s_psi * c_theta_phi;
@@ -383,7 +512,7 @@ pub fn acceleration_bias(
 /// M_r, h_r and G_r at a state on the constraint manifold: M_r = SᵀMS,
 /// h_r = Sᵀ(M Ṡq̇_a + C q̇ + G), G_r = SᵀG.
 ///
-/// Cost: 37 add, 90 mul, 3 div, 6 trig, 0 sqrt.
+/// Cost: 37 add, 90 mul, 3 div, 3 trig, 0 sqrt.
 pub fn reduced_dynamics(
     _p: &Params,
     q: &[f64; N],
@@ -394,12 +523,86 @@ pub fn reduced_dynamics(
     }
     let [theta, phi, psi] = *q;
     let [theta_dot] = *qd_a;
-    let s_theta = ::libm::sin(theta);
-    let c_theta = ::libm::cos(theta);
-    let s_phi = ::libm::sin(phi);
-    let c_phi = ::libm::cos(phi);
-    let s_psi = ::libm::sin(psi);
-    let c_psi = ::libm::cos(psi);
+    let (s_theta, c_theta) = ::libm::sincos(theta);
+    let (s_phi, c_phi) = ::libm::sincos(phi);
+    let (s_psi, c_psi) = ::libm::sincos(psi);
+    let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
+    let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
+    let det_coupler_rocker = 0.105 * c_psi * s_theta_phi - 0.105 * s_psi * c_theta_phi;
+    let t0 = 1.0 / det_coupler_rocker;
+    let t1 = 0.1 * s_theta + 0.35 * s_theta_phi;
+    let t2 = -0.1 * c_theta - 0.35 * c_theta_phi;
+    let dphi_dtheta = t0 * (-0.3 * t1 * c_psi - 0.3 * t2 * s_psi);
+    let dpsi_dtheta = t0 * (-0.35 * t1 * c_theta_phi - 0.35 * t2 * s_theta_phi);
+    let t3 = theta_dot * theta_dot;
+    let t4 = dphi_dtheta * dphi_dtheta;
+    let t5 = dpsi_dtheta * dpsi_dtheta;
+    let t6 = 0.1 * t3 * c_theta - 0.3 * t3 * t5 * c_psi + 0.35 * t3 * c_theta_phi
+        + 0.35 * t3 * t4 * c_theta_phi + 0.7 * t3 * c_theta_phi * dphi_dtheta;
+    let t7 = 0.1 * t3 * s_theta - 0.3 * t3 * t5 * s_psi + 0.35 * t3 * s_theta_phi
+        + 0.35 * t3 * t4 * s_theta_phi + 0.7 * t3 * dphi_dtheta * s_theta_phi;
+    let phi_ddot_bias = t0 * (-0.3 * t6 * c_psi - 0.3 * t7 * s_psi);
+    let psi_ddot_bias = t0 * (-0.35 * t6 * c_theta_phi - 0.35 * t7 * s_theta_phi);
+    let t8 = 0.01225 * c_phi;
+    let t9 = t8 + 0.028583333333333332;
+    let t10 = 1.201725 * c_theta_phi;
+    let t11 = 0.7848 * c_theta;
+    let pivot_scale = 0.2125;
+    if !(::libm::fabs(det_coupler_rocker) > 0.000000000001 * pivot_scale) {
+        return Err(ModelError::Singular {
+            measure: (det_coupler_rocker) / pivot_scale,
+        });
+    }
+    let value = ReducedDynamics {
+        mass: [
+            [
+                0.018 * t5 + 0.0245 * c_phi + t9 * dphi_dtheta
+                    + dphi_dtheta
+                        * (t8 + 0.028583333333333332 * dphi_dtheta
+                            + 0.028583333333333332) + 0.03625,
+            ],
+        ],
+        bias: [
+            t10 + t11 + t9 * phi_ddot_bias - 0.01225 * t3 * s_phi * dphi_dtheta
+                + dpsi_dtheta * (0.8829 * c_psi + 0.018 * psi_ddot_bias)
+                + dphi_dtheta
+                    * (t10 + 0.01225 * t3 * s_phi + 0.028583333333333332 * phi_ddot_bias)
+                + theta_dot * dphi_dtheta
+                    * (-0.01225 * s_phi * theta_dot
+                        - 0.01225 * s_phi * theta_dot * dphi_dtheta),
+        ],
+        gravity: [
+            t10 + t11 + 0.8829 * c_psi * dpsi_dtheta
+                + 1.201725 * c_theta_phi * dphi_dtheta,
+        ],
+    };
+    if !(::model_kernel::all_finite_rows(&value.mass)
+        && ::model_kernel::all_finite(&value.bias)
+        && ::model_kernel::all_finite(&value.gravity))
+    {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`reduced_dynamics`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 37 add, 90 mul, 3 div, 0 trig, 0 sqrt.
+pub fn reduced_dynamics_at(
+    _p: &Params,
+    kin: &Kinematics,
+    qd_a: &[f64; NA],
+) -> Result<ReducedDynamics, ModelError> {
+    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+        return Err(ModelError::NonFinite);
+    }
+    let [theta_dot] = *qd_a;
+    let s_theta = kin.sin[0];
+    let c_theta = kin.cos[0];
+    let s_phi = kin.sin[1];
+    let c_phi = kin.cos[1];
+    let s_psi = kin.sin[2];
+    let c_psi = kin.cos[2];
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let det_coupler_rocker = 0.105 * c_psi * s_theta_phi - 0.105 * s_psi * c_theta_phi;
@@ -461,7 +664,7 @@ pub fn reduced_dynamics(
 /// Inverse dynamics τ = M_r q̈_a + h_r (actuator torques or forces), as
 /// τ = Sᵀ(M q̈ + C q̇ + G) with q̈ = S q̈_a + Ṡq̇_a.
 ///
-/// Cost: 34 add, 89 mul, 3 div, 6 trig, 0 sqrt.
+/// Cost: 34 add, 89 mul, 3 div, 3 trig, 0 sqrt.
 pub fn inverse_dynamics(
     _p: &Params,
     q: &[f64; N],
@@ -476,12 +679,77 @@ pub fn inverse_dynamics(
     let [theta, phi, psi] = *q;
     let [theta_dot] = *qd_a;
     let [theta_ddot] = *qdd_a;
-    let s_theta = ::libm::sin(theta);
-    let c_theta = ::libm::cos(theta);
-    let s_phi = ::libm::sin(phi);
-    let c_phi = ::libm::cos(phi);
-    let s_psi = ::libm::sin(psi);
-    let c_psi = ::libm::cos(psi);
+    let (s_theta, c_theta) = ::libm::sincos(theta);
+    let (s_phi, c_phi) = ::libm::sincos(phi);
+    let (s_psi, c_psi) = ::libm::sincos(psi);
+    let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
+    let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
+    let det_coupler_rocker = 0.105 * c_psi * s_theta_phi - 0.105 * s_psi * c_theta_phi;
+    let t0 = 1.0 / det_coupler_rocker;
+    let t1 = 0.1 * s_theta + 0.35 * s_theta_phi;
+    let t2 = -0.1 * c_theta - 0.35 * c_theta_phi;
+    let dphi_dtheta = t0 * (-0.3 * t1 * c_psi - 0.3 * t2 * s_psi);
+    let dpsi_dtheta = t0 * (-0.35 * t1 * c_theta_phi - 0.35 * t2 * s_theta_phi);
+    let t3 = theta_dot * theta_dot;
+    let t4 = dphi_dtheta * dphi_dtheta;
+    let t5 = dpsi_dtheta * dpsi_dtheta;
+    let t6 = 0.1 * t3 * c_theta - 0.3 * t3 * t5 * c_psi + 0.35 * t3 * c_theta_phi
+        + 0.35 * t3 * t4 * c_theta_phi + 0.7 * t3 * c_theta_phi * dphi_dtheta;
+    let t7 = 0.1 * t3 * s_theta - 0.3 * t3 * t5 * s_psi + 0.35 * t3 * s_theta_phi
+        + 0.35 * t3 * t4 * s_theta_phi + 0.7 * t3 * dphi_dtheta * s_theta_phi;
+    let phi_ddot_bias = t0 * (-0.3 * t6 * c_psi - 0.3 * t7 * s_psi);
+    let psi_ddot_bias = t0 * (-0.35 * t6 * c_theta_phi - 0.35 * t7 * s_theta_phi);
+    let t8 = 0.01225 * c_phi + 0.028583333333333332;
+    let t9 = 1.201725 * c_theta_phi;
+    let pivot_scale = 0.2125;
+    if !(::libm::fabs(det_coupler_rocker) > 0.000000000001 * pivot_scale) {
+        return Err(ModelError::Singular {
+            measure: (det_coupler_rocker) / pivot_scale,
+        });
+    }
+    let value = [
+        t9 + 0.7848 * c_theta - 0.01225 * t3 * s_phi * dphi_dtheta
+            + theta_ddot * (0.0245 * c_phi + 0.03625)
+            + t8 * (phi_ddot_bias + theta_ddot * dphi_dtheta)
+            + dpsi_dtheta
+                * (0.8829 * c_psi + 0.018 * psi_ddot_bias
+                    + 0.018 * theta_ddot * dpsi_dtheta)
+            + theta_dot * dphi_dtheta
+                * (-0.01225 * s_phi * theta_dot
+                    - 0.01225 * s_phi * theta_dot * dphi_dtheta)
+            + dphi_dtheta
+                * (t9 + t8 * theta_ddot + 0.01225 * t3 * s_phi
+                    + 0.028583333333333332 * phi_ddot_bias
+                    + 0.028583333333333332 * theta_ddot * dphi_dtheta),
+    ];
+    if !(::model_kernel::all_finite(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`inverse_dynamics`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 34 add, 89 mul, 3 div, 0 trig, 0 sqrt.
+pub fn inverse_dynamics_at(
+    _p: &Params,
+    kin: &Kinematics,
+    qd_a: &[f64; NA],
+    qdd_a: &[f64; NA],
+) -> Result<[f64; NA], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a)
+        || !::model_kernel::all_finite(qdd_a)
+    {
+        return Err(ModelError::NonFinite);
+    }
+    let [theta_dot] = *qd_a;
+    let [theta_ddot] = *qdd_a;
+    let s_theta = kin.sin[0];
+    let c_theta = kin.cos[0];
+    let s_phi = kin.sin[1];
+    let c_phi = kin.cos[1];
+    let s_psi = kin.sin[2];
+    let c_psi = kin.cos[2];
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let det_coupler_rocker = 0.105 * c_psi * s_theta_phi - 0.105 * s_psi * c_theta_phi;
@@ -529,7 +797,7 @@ pub fn inverse_dynamics(
 }
 /// Forward dynamics q̈_a = M_r⁻¹ (τ − h_r), in closed form (adjugate of M_r).
 ///
-/// Cost: 35 add, 89 mul, 5 div, 6 trig, 1 sqrt.
+/// Cost: 35 add, 89 mul, 5 div, 3 trig, 1 sqrt.
 pub fn forward_dynamics(
     _p: &Params,
     q: &[f64; N],
@@ -544,12 +812,82 @@ pub fn forward_dynamics(
     let [theta, phi, psi] = *q;
     let [theta_dot] = *qd_a;
     let [tau_theta] = *tau;
-    let s_theta = ::libm::sin(theta);
-    let c_theta = ::libm::cos(theta);
-    let s_phi = ::libm::sin(phi);
-    let c_phi = ::libm::cos(phi);
-    let s_psi = ::libm::sin(psi);
-    let c_psi = ::libm::cos(psi);
+    let (s_theta, c_theta) = ::libm::sincos(theta);
+    let (s_phi, c_phi) = ::libm::sincos(phi);
+    let (s_psi, c_psi) = ::libm::sincos(psi);
+    let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
+    let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
+    let det_coupler_rocker = 0.105 * c_psi * s_theta_phi - 0.105 * s_psi * c_theta_phi;
+    let t0 = 1.0 / det_coupler_rocker;
+    let t1 = 0.1 * s_theta + 0.35 * s_theta_phi;
+    let t2 = -0.1 * c_theta - 0.35 * c_theta_phi;
+    let dphi_dtheta = t0 * (-0.3 * t1 * c_psi - 0.3 * t2 * s_psi);
+    let dpsi_dtheta = t0 * (-0.35 * t1 * c_theta_phi - 0.35 * t2 * s_theta_phi);
+    let t3 = theta_dot * theta_dot;
+    let t4 = dphi_dtheta * dphi_dtheta;
+    let t5 = dpsi_dtheta * dpsi_dtheta;
+    let t6 = 0.1 * t3 * c_theta - 0.3 * t3 * t5 * c_psi + 0.35 * t3 * c_theta_phi
+        + 0.35 * t3 * t4 * c_theta_phi + 0.7 * t3 * c_theta_phi * dphi_dtheta;
+    let t7 = 0.1 * t3 * s_theta - 0.3 * t3 * t5 * s_psi + 0.35 * t3 * s_theta_phi
+        + 0.35 * t3 * t4 * s_theta_phi + 0.7 * t3 * dphi_dtheta * s_theta_phi;
+    let phi_ddot_bias = t0 * (-0.3 * t6 * c_psi - 0.3 * t7 * s_psi);
+    let psi_ddot_bias = t0 * (-0.35 * t6 * c_theta_phi - 0.35 * t7 * s_theta_phi);
+    let t8 = 0.01225 * c_phi;
+    let t9 = t8 + 0.028583333333333332;
+    let t10 = 0.018 * t5 + 0.0245 * c_phi + t9 * dphi_dtheta
+        + dphi_dtheta * (t8 + 0.028583333333333332 * dphi_dtheta + 0.028583333333333332)
+        + 0.03625;
+    let pivot_scale = 0.2125;
+    if !(::libm::fabs(det_coupler_rocker) > 0.000000000001 * pivot_scale) {
+        return Err(ModelError::Singular {
+            measure: (det_coupler_rocker) / pivot_scale,
+        });
+    }
+    let pivot_scale_1 = ::libm::sqrt(t10 * t10);
+    if !(::libm::fabs(t10) > 0.000000000001 * pivot_scale_1) {
+        return Err(ModelError::Singular {
+            measure: (t10) / pivot_scale_1,
+        });
+    }
+    let value = [
+        (tau_theta - 0.7848 * c_theta - t9 * phi_ddot_bias - 1.201725 * c_theta_phi
+            + 0.01225 * t3 * s_phi * dphi_dtheta
+            - dpsi_dtheta * (0.8829 * c_psi + 0.018 * psi_ddot_bias)
+            - dphi_dtheta
+                * (0.01225 * t3 * s_phi + 1.201725 * c_theta_phi
+                    + 0.028583333333333332 * phi_ddot_bias)
+            - theta_dot * dphi_dtheta
+                * (-0.01225 * s_phi * theta_dot
+                    - 0.01225 * s_phi * theta_dot * dphi_dtheta)) / t10,
+    ];
+    if !(::model_kernel::all_finite(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`forward_dynamics`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 35 add, 89 mul, 5 div, 0 trig, 1 sqrt.
+pub fn forward_dynamics_at(
+    _p: &Params,
+    kin: &Kinematics,
+    qd_a: &[f64; NA],
+    tau: &[f64; NA],
+) -> Result<[f64; NA], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a)
+        || !::model_kernel::all_finite(tau)
+    {
+        return Err(ModelError::NonFinite);
+    }
+    let [theta_dot] = *qd_a;
+    let [tau_theta] = *tau;
+    let s_theta = kin.sin[0];
+    let c_theta = kin.cos[0];
+    let s_phi = kin.sin[1];
+    let c_phi = kin.cos[1];
+    let s_psi = kin.sin[2];
+    let c_psi = kin.cos[2];
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let det_coupler_rocker = 0.105 * c_psi * s_theta_phi - 0.105 * s_psi * c_theta_phi;
@@ -603,7 +941,7 @@ pub fn forward_dynamics(
 /// The closure multipliers λ (forces in the cut joints, world frame) with the convention
 /// M q̈ + C q̇ + G = τ + Φ_qᵀ λ, from the passive rows: Φ_pᵀ λ = (M q̈ + C q̇ + G)_p.
 ///
-/// Cost: 26 add, 80 mul, 5 div, 6 trig, 0 sqrt.
+/// Cost: 26 add, 80 mul, 5 div, 3 trig, 0 sqrt.
 pub fn constraint_forces(
     _p: &Params,
     q: &[f64; N],
@@ -618,12 +956,69 @@ pub fn constraint_forces(
     let [theta, phi, psi] = *q;
     let [theta_dot] = *qd_a;
     let [theta_ddot] = *qdd_a;
-    let s_theta = ::libm::sin(theta);
-    let c_theta = ::libm::cos(theta);
-    let s_phi = ::libm::sin(phi);
-    let c_phi = ::libm::cos(phi);
-    let s_psi = ::libm::sin(psi);
-    let c_psi = ::libm::cos(psi);
+    let (s_theta, c_theta) = ::libm::sincos(theta);
+    let (s_phi, c_phi) = ::libm::sincos(phi);
+    let (s_psi, c_psi) = ::libm::sincos(psi);
+    let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
+    let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
+    let det_coupler_rocker = 0.105 * c_psi * s_theta_phi - 0.105 * s_psi * c_theta_phi;
+    let t0 = 1.0 / det_coupler_rocker;
+    let t1 = 0.1 * s_theta + 0.35 * s_theta_phi;
+    let t2 = -0.1 * c_theta - 0.35 * c_theta_phi;
+    let dphi_dtheta = t0 * (-0.3 * t1 * c_psi - 0.3 * t2 * s_psi);
+    let dpsi_dtheta = t0 * (-0.35 * t1 * c_theta_phi - 0.35 * t2 * s_theta_phi);
+    let t3 = theta_dot * theta_dot;
+    let t4 = dphi_dtheta * dphi_dtheta;
+    let t5 = dpsi_dtheta * dpsi_dtheta;
+    let t6 = 0.1 * t3 * c_theta - 0.3 * t3 * t5 * c_psi + 0.35 * t3 * c_theta_phi
+        + 0.35 * t3 * t4 * c_theta_phi + 0.7 * t3 * c_theta_phi * dphi_dtheta;
+    let t7 = 0.1 * t3 * s_theta - 0.3 * t3 * t5 * s_psi + 0.35 * t3 * s_theta_phi
+        + 0.35 * t3 * t4 * s_theta_phi + 0.7 * t3 * dphi_dtheta * s_theta_phi;
+    let phi_ddot_bias = t0 * (-0.3 * t6 * c_psi - 0.3 * t7 * s_psi);
+    let psi_ddot_bias = t0 * (-0.35 * t6 * c_theta_phi - 0.35 * t7 * s_theta_phi);
+    let t8 = 0.01225 * t3 * s_phi + 1.201725 * c_theta_phi
+        + 0.028583333333333332 * phi_ddot_bias
+        + 0.028583333333333332 * theta_ddot * dphi_dtheta
+        + theta_ddot * (0.01225 * c_phi + 0.028583333333333332);
+    let t9 = 0.8829 * c_psi + 0.018 * psi_ddot_bias + 0.018 * theta_ddot * dpsi_dtheta;
+    let pivot_scale = 0.2125;
+    if !(::libm::fabs(det_coupler_rocker) > 0.000000000001 * pivot_scale) {
+        return Err(ModelError::Singular {
+            measure: (det_coupler_rocker) / pivot_scale,
+        });
+    }
+    let value = [
+        t0 * (-0.3 * t8 * c_psi - 0.35 * t9 * c_theta_phi),
+        t0 * (-0.3 * t8 * s_psi - 0.35 * t9 * s_theta_phi),
+    ];
+    if !(::model_kernel::all_finite(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`constraint_forces`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 26 add, 80 mul, 5 div, 0 trig, 0 sqrt.
+pub fn constraint_forces_at(
+    _p: &Params,
+    kin: &Kinematics,
+    qd_a: &[f64; NA],
+    qdd_a: &[f64; NA],
+) -> Result<[f64; NC], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a)
+        || !::model_kernel::all_finite(qdd_a)
+    {
+        return Err(ModelError::NonFinite);
+    }
+    let [theta_dot] = *qd_a;
+    let [theta_ddot] = *qdd_a;
+    let s_theta = kin.sin[0];
+    let c_theta = kin.cos[0];
+    let s_phi = kin.sin[1];
+    let c_phi = kin.cos[1];
+    let s_psi = kin.sin[2];
+    let c_psi = kin.cos[2];
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let det_coupler_rocker = 0.105 * c_psi * s_theta_phi - 0.105 * s_psi * c_theta_phi;
@@ -663,13 +1058,11 @@ pub fn constraint_forces(
 }
 /// World position of the task point `tip` (m).
 ///
-/// Cost: 6 add, 10 mul, 0 div, 4 trig, 0 sqrt.
+/// Cost: 6 add, 10 mul, 0 div, 2 trig, 0 sqrt.
 pub fn tip_position(_p: &Params, q: &[f64; N]) -> [f64; 2] {
     let [theta, phi, _] = *q;
-    let s_theta = ::libm::sin(theta);
-    let c_theta = ::libm::cos(theta);
-    let s_phi = ::libm::sin(phi);
-    let c_phi = ::libm::cos(phi);
+    let (s_theta, c_theta) = ::libm::sincos(theta);
+    let (s_phi, c_phi) = ::libm::sincos(phi);
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     [
@@ -679,13 +1072,11 @@ pub fn tip_position(_p: &Params, q: &[f64; N]) -> [f64; 2] {
 }
 /// Jacobian of `tip` with respect to all tree coordinates.
 ///
-/// Cost: 8 add, 10 mul, 0 div, 4 trig, 0 sqrt.
+/// Cost: 8 add, 10 mul, 0 div, 2 trig, 0 sqrt.
 pub fn tip_jacobian_tree(_p: &Params, q: &[f64; N]) -> [[f64; 3]; 2] {
     let [theta, phi, _] = *q;
-    let s_theta = ::libm::sin(theta);
-    let c_theta = ::libm::cos(theta);
-    let s_phi = ::libm::sin(phi);
-    let c_phi = ::libm::cos(phi);
+    let (s_theta, c_theta) = ::libm::sincos(theta);
+    let (s_phi, c_phi) = ::libm::sincos(phi);
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let t0 = 0.175 * c_theta_phi;
@@ -696,14 +1087,12 @@ pub fn tip_jacobian_tree(_p: &Params, q: &[f64; N]) -> [[f64; 3]; 2] {
 }
 /// J̇ q̇ of `tip` over the tree coordinates.
 ///
-/// Cost: 14 add, 38 mul, 0 div, 4 trig, 0 sqrt.
+/// Cost: 14 add, 38 mul, 0 div, 2 trig, 0 sqrt.
 pub fn tip_bias_tree(_p: &Params, q: &[f64; N], qd: &[f64; N]) -> [f64; 2] {
     let [theta, phi, _] = *q;
     let [theta_dot, phi_dot, _] = *qd;
-    let s_theta = ::libm::sin(theta);
-    let c_theta = ::libm::cos(theta);
-    let s_phi = ::libm::sin(phi);
-    let c_phi = ::libm::cos(phi);
+    let (s_theta, c_theta) = ::libm::sincos(theta);
+    let (s_phi, c_phi) = ::libm::sincos(phi);
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let t0 = theta_dot * theta_dot;
@@ -721,18 +1110,56 @@ pub fn tip_bias_tree(_p: &Params, q: &[f64; N], qd: &[f64; N]) -> [f64; 2] {
 }
 /// Jacobian of `tip` with respect to the actuated coordinates: J S.
 ///
-/// Cost: 14 add, 25 mul, 2 div, 6 trig, 0 sqrt.
+/// Cost: 14 add, 25 mul, 2 div, 3 trig, 0 sqrt.
 pub fn tip_jacobian(_p: &Params, q: &[f64; N]) -> Result<[[f64; NA]; 2], ModelError> {
     if !::model_kernel::all_finite(q) {
         return Err(ModelError::NonFinite);
     }
     let [theta, phi, psi] = *q;
-    let s_theta = ::libm::sin(theta);
-    let c_theta = ::libm::cos(theta);
-    let s_phi = ::libm::sin(phi);
-    let c_phi = ::libm::cos(phi);
-    let s_psi = ::libm::sin(psi);
-    let c_psi = ::libm::cos(psi);
+    let (s_theta, c_theta) = ::libm::sincos(theta);
+    let (s_phi, c_phi) = ::libm::sincos(phi);
+    let (s_psi, c_psi) = ::libm::sincos(psi);
+    let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
+    let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
+    let det_coupler_rocker = 0.105 * c_psi * s_theta_phi - 0.105 * s_psi * c_theta_phi;
+    let dphi_dtheta = (-0.3 * c_psi * (0.1 * s_theta + 0.35 * s_theta_phi)
+        - 0.3 * s_psi * (-0.1 * c_theta - 0.35 * c_theta_phi)) / det_coupler_rocker;
+    let t0 = 0.175 * c_theta_phi;
+    let t1 = -0.08 * s_theta_phi;
+    let t2 = -0.175 * s_theta_phi;
+    let t3 = -0.08 * c_theta_phi;
+    let pivot_scale = 0.2125;
+    if !(::libm::fabs(det_coupler_rocker) > 0.000000000001 * pivot_scale) {
+        return Err(ModelError::Singular {
+            measure: (det_coupler_rocker) / pivot_scale,
+        });
+    }
+    let value = [
+        [t2 + t3 - 0.1 * s_theta + (t2 + t3) * dphi_dtheta],
+        [t0 + t1 + 0.1 * c_theta + (t0 + t1) * dphi_dtheta],
+    ];
+    if !(::model_kernel::all_finite_rows(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`tip_jacobian`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 14 add, 25 mul, 2 div, 0 trig, 0 sqrt.
+pub fn tip_jacobian_at(
+    _p: &Params,
+    kin: &Kinematics,
+) -> Result<[[f64; NA]; 2], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) {
+        return Err(ModelError::NonFinite);
+    }
+    let s_theta = kin.sin[0];
+    let c_theta = kin.cos[0];
+    let s_phi = kin.sin[1];
+    let c_phi = kin.cos[1];
+    let s_psi = kin.sin[2];
+    let c_psi = kin.cos[2];
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let det_coupler_rocker = 0.105 * c_psi * s_theta_phi - 0.105 * s_psi * c_theta_phi;
@@ -759,7 +1186,7 @@ pub fn tip_jacobian(_p: &Params, q: &[f64; N]) -> Result<[[f64; NA]; 2], ModelEr
 }
 /// J̇ q̇_a of `tip` (the task acceleration when q̈_a = 0): J Ṡq̇_a + J̇ q̇.
 ///
-/// Cost: 32 add, 98 mul, 2 div, 6 trig, 0 sqrt.
+/// Cost: 32 add, 98 mul, 2 div, 3 trig, 0 sqrt.
 pub fn tip_jdot_qd(
     _p: &Params,
     q: &[f64; N],
@@ -770,12 +1197,70 @@ pub fn tip_jdot_qd(
     }
     let [theta, phi, psi] = *q;
     let [theta_dot] = *qd_a;
-    let s_theta = ::libm::sin(theta);
-    let c_theta = ::libm::cos(theta);
-    let s_phi = ::libm::sin(phi);
-    let c_phi = ::libm::cos(phi);
-    let s_psi = ::libm::sin(psi);
-    let c_psi = ::libm::cos(psi);
+    let (s_theta, c_theta) = ::libm::sincos(theta);
+    let (s_phi, c_phi) = ::libm::sincos(phi);
+    let (s_psi, c_psi) = ::libm::sincos(psi);
+    let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
+    let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
+    let det_coupler_rocker = 0.105 * c_psi * s_theta_phi - 0.105 * s_psi * c_theta_phi;
+    let t0 = 1.0 / det_coupler_rocker;
+    let t1 = 0.1 * s_theta + 0.35 * s_theta_phi;
+    let t2 = -0.1 * c_theta - 0.35 * c_theta_phi;
+    let dphi_dtheta = t0 * (-0.3 * t1 * c_psi - 0.3 * t2 * s_psi);
+    let dpsi_dtheta = t0 * (-0.35 * t1 * c_theta_phi - 0.35 * t2 * s_theta_phi);
+    let t3 = theta_dot * theta_dot;
+    let t4 = dphi_dtheta * dphi_dtheta;
+    let t5 = dpsi_dtheta * dpsi_dtheta;
+    let phi_ddot_bias = t0
+        * (-0.3 * c_psi
+            * (0.1 * t3 * c_theta - 0.3 * t3 * t5 * c_psi + 0.35 * t3 * c_theta_phi
+                + 0.35 * t3 * t4 * c_theta_phi + 0.7 * t3 * c_theta_phi * dphi_dtheta)
+            - 0.3 * s_psi
+                * (0.1 * t3 * s_theta - 0.3 * t3 * t5 * s_psi + 0.35 * t3 * s_theta_phi
+                    + 0.35 * t3 * t4 * s_theta_phi
+                    + 0.7 * t3 * dphi_dtheta * s_theta_phi));
+    let pivot_scale = 0.2125;
+    if !(::libm::fabs(det_coupler_rocker) > 0.000000000001 * pivot_scale) {
+        return Err(ModelError::Singular {
+            measure: (det_coupler_rocker) / pivot_scale,
+        });
+    }
+    let value = [
+        -0.1 * t3 * c_theta + 0.08 * t3 * s_theta_phi - 0.175 * t3 * c_theta_phi
+            + 0.08 * t3 * t4 * s_theta_phi - 0.175 * t3 * t4 * c_theta_phi
+            + 0.16 * t3 * dphi_dtheta * s_theta_phi
+            - 0.35 * t3 * c_theta_phi * dphi_dtheta
+            + phi_ddot_bias * (-0.08 * c_theta_phi - 0.175 * s_theta_phi),
+        -0.1 * t3 * s_theta - 0.08 * t3 * c_theta_phi - 0.175 * t3 * s_theta_phi
+            - 0.08 * t3 * t4 * c_theta_phi - 0.175 * t3 * t4 * s_theta_phi
+            - 0.16 * t3 * c_theta_phi * dphi_dtheta
+            - 0.35 * t3 * dphi_dtheta * s_theta_phi
+            + phi_ddot_bias * (-0.08 * s_theta_phi + 0.175 * c_theta_phi),
+    ];
+    if !(::model_kernel::all_finite(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`tip_jdot_qd`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 32 add, 98 mul, 2 div, 0 trig, 0 sqrt.
+pub fn tip_jdot_qd_at(
+    _p: &Params,
+    kin: &Kinematics,
+    qd_a: &[f64; NA],
+) -> Result<[f64; 2], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+        return Err(ModelError::NonFinite);
+    }
+    let [theta_dot] = *qd_a;
+    let s_theta = kin.sin[0];
+    let c_theta = kin.cos[0];
+    let s_phi = kin.sin[1];
+    let c_phi = kin.cos[1];
+    let s_psi = kin.sin[2];
+    let c_psi = kin.cos[2];
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let det_coupler_rocker = 0.105 * c_psi * s_theta_phi - 0.105 * s_psi * c_theta_phi;

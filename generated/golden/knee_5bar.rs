@@ -104,6 +104,34 @@ impl Params {
 }
 /// Default assembly mode of each loop solve step (the spec's `assembly_mode`).
 pub const DEFAULT_ASSEMBLY: [Branch; NL] = [::model_kernel::Branch::Negative];
+/// The sines and cosines of every coordinate at one configuration, computed once and
+/// read by the `*_at` functions (the per-cycle state of a controller, in the manner of
+/// Pinocchio's `Data`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Kinematics {
+    /// The configuration, in model order.
+    pub q: [f64; N],
+    /// sin q_i.
+    pub sin: [f64; N],
+    /// cos q_i.
+    pub cos: [f64; N],
+}
+impl Kinematics {
+    /// The state of `q` (every entry finite, else `ModelError::NonFinite`).
+    pub fn new(q: &[f64; N]) -> Result<Kinematics, ModelError> {
+        if !::model_kernel::all_finite(q) {
+            return Err(ModelError::NonFinite);
+        }
+        let mut sin = [0.0; N];
+        let mut cos = [0.0; N];
+        for i in 0..N {
+            let (s, c) = ::libm::sincos(q[i]);
+            sin[i] = s;
+            cos[i] = c;
+        }
+        Ok(Kinematics { q: *q, sin, cos })
+    }
+}
 /// Mass matrix M(q) in tree coordinates (symmetric positive definite).
 ///
 /// Cost: 4 add, 4 mul, 0 div, 2 trig, 0 sqrt.
@@ -139,17 +167,13 @@ pub fn coriolis_matrix(_p: &Params, q: &[f64; N], qd: &[f64; N]) -> [[f64; 4]; 4
 }
 /// Gravity vector G(q) = ∂V/∂q in tree coordinates.
 ///
-/// Cost: 4 add, 8 mul, 0 div, 8 trig, 0 sqrt.
+/// Cost: 4 add, 8 mul, 0 div, 4 trig, 0 sqrt.
 pub fn gravity_vector(_p: &Params, q: &[f64; N]) -> [f64; 4] {
     let [q1, q2, q3, q4] = *q;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
-    let s_q3 = ::libm::sin(q3);
-    let c_q3 = ::libm::cos(q3);
-    let s_q4 = ::libm::sin(q4);
-    let c_q4 = ::libm::cos(q4);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let (s_q4, c_q4) = ::libm::sincos(q4);
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
     let t0 = 0.2064379122 * c_q13;
@@ -174,17 +198,13 @@ pub fn kinetic_energy(_p: &Params, q: &[f64; N], qd: &[f64; N]) -> f64 {
 }
 /// Potential energy V = −Σ m g·p_c (J).
 ///
-/// Cost: 5 add, 8 mul, 0 div, 8 trig, 0 sqrt.
+/// Cost: 5 add, 8 mul, 0 div, 4 trig, 0 sqrt.
 pub fn potential_energy(_p: &Params, q: &[f64; N]) -> f64 {
     let [q1, q2, q3, q4] = *q;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
-    let s_q3 = ::libm::sin(q3);
-    let c_q3 = ::libm::cos(q3);
-    let s_q4 = ::libm::sin(q4);
-    let c_q4 = ::libm::cos(q4);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let (s_q4, c_q4) = ::libm::sincos(q4);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
     0.3466398816 * s_q2 + 0.2064379122 * s_q13 + 0.61924627323 * s_q1
@@ -192,17 +212,13 @@ pub fn potential_energy(_p: &Params, q: &[f64; N]) -> f64 {
 }
 /// Loop-closure residual Φ(q) = p_a − p_b of each cut joint, stacked (m).
 ///
-/// Cost: 11 add, 16 mul, 0 div, 8 trig, 0 sqrt.
+/// Cost: 11 add, 16 mul, 0 div, 4 trig, 0 sqrt.
 pub fn closure_residual(_p: &Params, q: &[f64; N]) -> [f64; 2] {
     let [q1, q2, q3, q4] = *q;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
-    let s_q3 = ::libm::sin(q3);
-    let c_q3 = ::libm::cos(q3);
-    let s_q4 = ::libm::sin(q4);
-    let c_q4 = ::libm::cos(q4);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let (s_q4, c_q4) = ::libm::sincos(q4);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
@@ -214,17 +230,13 @@ pub fn closure_residual(_p: &Params, q: &[f64; N]) -> [f64; 2] {
 }
 /// Constraint Jacobian Φ_q = ∂Φ/∂q (NC × N).
 ///
-/// Cost: 8 add, 16 mul, 0 div, 8 trig, 0 sqrt.
+/// Cost: 8 add, 16 mul, 0 div, 4 trig, 0 sqrt.
 pub fn closure_jacobian(_p: &Params, q: &[f64; N]) -> [[f64; 4]; 2] {
     let [q1, q2, q3, q4] = *q;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
-    let s_q3 = ::libm::sin(q3);
-    let c_q3 = ::libm::cos(q3);
-    let s_q4 = ::libm::sin(q4);
-    let c_q4 = ::libm::cos(q4);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let (s_q4, c_q4) = ::libm::sincos(q4);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
@@ -240,18 +252,14 @@ pub fn closure_jacobian(_p: &Params, q: &[f64; N]) -> [[f64; 4]; 2] {
 }
 /// Constraint bias Φ̇_q q̇, so that Φ_q q̈ + Φ̇_q q̇ = 0 on the manifold.
 ///
-/// Cost: 18 add, 48 mul, 0 div, 8 trig, 0 sqrt.
+/// Cost: 18 add, 48 mul, 0 div, 4 trig, 0 sqrt.
 pub fn closure_bias(_p: &Params, q: &[f64; N], qd: &[f64; N]) -> [f64; 2] {
     let [q1, q2, q3, q4] = *q;
     let [q1_dot, q2_dot, q3_dot, q4_dot] = *qd;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
-    let s_q3 = ::libm::sin(q3);
-    let c_q3 = ::libm::cos(q3);
-    let s_q4 = ::libm::sin(q4);
-    let c_q4 = ::libm::cos(q4);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let (s_q4, c_q4) = ::libm::sincos(q4);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
@@ -272,7 +280,7 @@ pub fn closure_bias(_p: &Params, q: &[f64; N], qd: &[f64; N]) -> [f64; 2] {
 /// Forward kinematics of the loops: all coordinates from the actuated ones, in the given
 /// assembly modes, loops solved in dependency order. Every loop has a closed form; `guess` is only checked to be finite.
 ///
-/// Cost: 8 add, 8 mul, 0 div, 6 trig, 0 sqrt.
+/// Cost: 8 add, 8 mul, 0 div, 4 trig, 0 sqrt.
 pub fn passive_coordinates_in(
     _p: &Params,
     qa: &[f64; NA],
@@ -283,10 +291,8 @@ pub fn passive_coordinates_in(
         return Err(ModelError::NonFinite);
     }
     let [q1, q2] = *qa;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
     let [loop_foot_x, loop_foot_y] = ::model_kernel::circle_intersection(
         [0.6119 * c_q1, 0.6119 * s_q1],
         [0.4679 * c_q2 + 0.4, 0.4679 * s_q2],
@@ -330,20 +336,61 @@ pub fn parallel_measures(p: &Params, q: &[f64; N]) -> [f64; NL] {
 /// S = [I; −Φ_p⁻¹ Φ_a]: q̇ = S q̇_a on the constraint manifold (closed form: the
 /// adjugate and determinant of each loop's passive block).
 ///
-/// Cost: 13 add, 41 mul, 1 div, 8 trig, 0 sqrt.
+/// Cost: 13 add, 41 mul, 1 div, 4 trig, 0 sqrt.
 pub fn velocity_map(_p: &Params, q: &[f64; N]) -> Result<[[f64; NA]; N], ModelError> {
     if !::model_kernel::all_finite(q) {
         return Err(ModelError::NonFinite);
     }
     let [q1, q2, q3, q4] = *q;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
-    let s_q3 = ::libm::sin(q3);
-    let c_q3 = ::libm::cos(q3);
-    let s_q4 = ::libm::sin(q4);
-    let c_q4 = ::libm::cos(q4);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
+    let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
+    let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
+    let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
+    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
+    let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
+    let t1 = 1.0 / det_foot;
+    let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
+    let t3 = -0.4679 * s_q2 - 0.3419 * s_q24;
+    let t4 = 0.4679 * c_q2 + 0.3419 * c_q24;
+    let dq3_dq1 = t1 * (-0.3419 * t0 * c_q24 - 0.3419 * t2 * s_q24);
+    let dq4_dq1 = t1 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
+    let dq3_dq2 = t1 * (-0.3419 * t3 * c_q24 - 0.3419 * t4 * s_q24);
+    let dq4_dq2 = t1 * (-0.6119 * t3 * c_q13 - 0.6119 * t4 * s_q13);
+    let pivot_scale = 0.49131722;
+    if !(::libm::fabs(det_foot) > 0.000000000001 * pivot_scale) {
+        return Err(ModelError::Singular {
+            measure: (det_foot) / pivot_scale,
+        });
+    }
+    let value = [[1.0, 0.0], [0.0, 1.0], [dq3_dq1, dq3_dq2], [dq4_dq1, dq4_dq2]];
+    if !(::model_kernel::all_finite_rows(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`velocity_map`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 13 add, 41 mul, 1 div, 0 trig, 0 sqrt.
+pub fn velocity_map_at(
+    _p: &Params,
+    kin: &Kinematics,
+) -> Result<[[f64; NA]; N], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) {
+        return Err(ModelError::NonFinite);
+    }
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
@@ -372,7 +419,7 @@ pub fn velocity_map(_p: &Params, q: &[f64; N]) -> Result<[[f64; NA]; N], ModelEr
 }
 /// All coordinate velocities q̇ = S q̇_a.
 ///
-/// Cost: 15 add, 45 mul, 1 div, 8 trig, 0 sqrt.
+/// Cost: 15 add, 45 mul, 1 div, 4 trig, 0 sqrt.
 pub fn full_velocity(
     _p: &Params,
     q: &[f64; N],
@@ -383,14 +430,62 @@ pub fn full_velocity(
     }
     let [q1, q2, q3, q4] = *q;
     let [q1_dot, q2_dot] = *qd_a;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
-    let s_q3 = ::libm::sin(q3);
-    let c_q3 = ::libm::cos(q3);
-    let s_q4 = ::libm::sin(q4);
-    let c_q4 = ::libm::cos(q4);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
+    let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
+    let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
+    let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
+    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
+    let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
+    let t1 = 1.0 / det_foot;
+    let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
+    let t3 = -0.4679 * s_q2 - 0.3419 * s_q24;
+    let t4 = 0.4679 * c_q2 + 0.3419 * c_q24;
+    let dq3_dq1 = t1 * (-0.3419 * t0 * c_q24 - 0.3419 * t2 * s_q24);
+    let dq4_dq1 = t1 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
+    let dq3_dq2 = t1 * (-0.3419 * t3 * c_q24 - 0.3419 * t4 * s_q24);
+    let dq4_dq2 = t1 * (-0.6119 * t3 * c_q13 - 0.6119 * t4 * s_q13);
+    let pivot_scale = 0.49131722;
+    if !(::libm::fabs(det_foot) > 0.000000000001 * pivot_scale) {
+        return Err(ModelError::Singular {
+            measure: (det_foot) / pivot_scale,
+        });
+    }
+    let value = [
+        q1_dot,
+        q2_dot,
+        q1_dot * dq3_dq1 + q2_dot * dq3_dq2,
+        q1_dot * dq4_dq1 + q2_dot * dq4_dq2,
+    ];
+    if !(::model_kernel::all_finite(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`full_velocity`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 15 add, 45 mul, 1 div, 0 trig, 0 sqrt.
+pub fn full_velocity_at(
+    _p: &Params,
+    kin: &Kinematics,
+    qd_a: &[f64; NA],
+) -> Result<[f64; N], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+        return Err(ModelError::NonFinite);
+    }
+    let [q1_dot, q2_dot] = *qd_a;
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
@@ -424,7 +519,7 @@ pub fn full_velocity(
 }
 /// Ṡ q̇_a: the coordinate accelerations when q̈_a = 0 (Φ_q q̈ + Φ̇_q q̇ = 0).
 ///
-/// Cost: 31 add, 93 mul, 3 div, 8 trig, 0 sqrt.
+/// Cost: 31 add, 93 mul, 3 div, 4 trig, 0 sqrt.
 pub fn acceleration_bias(
     _p: &Params,
     q: &[f64; N],
@@ -435,14 +530,71 @@ pub fn acceleration_bias(
     }
     let [q1, q2, q3, q4] = *q;
     let [q1_dot, q2_dot] = *qd_a;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
-    let s_q3 = ::libm::sin(q3);
-    let c_q3 = ::libm::cos(q3);
-    let s_q4 = ::libm::sin(q4);
-    let c_q4 = ::libm::cos(q4);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
+    let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
+    let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
+    let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
+    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
+    let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
+    let t1 = 1.0 / det_foot;
+    let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
+    let t3 = -0.4679 * s_q2 - 0.3419 * s_q24;
+    let t4 = 0.4679 * c_q2 + 0.3419 * c_q24;
+    let dq3_dq1 = t1 * (-0.3419 * t0 * c_q24 - 0.3419 * t2 * s_q24);
+    let dq4_dq1 = t1 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
+    let dq3_dq2 = t1 * (-0.3419 * t3 * c_q24 - 0.3419 * t4 * s_q24);
+    let dq4_dq2 = t1 * (-0.6119 * t3 * c_q13 - 0.6119 * t4 * s_q13);
+    let t5 = q1_dot * q1_dot;
+    let t6 = q2_dot * q2_dot;
+    let t7 = q1_dot * dq3_dq1 + q2_dot * dq3_dq2;
+    let t8 = q1_dot * dq4_dq1 + q2_dot * dq4_dq2;
+    let t9 = t7 * t7;
+    let t10 = t8 * t8;
+    let t11 = -0.4679 * t6 * c_q2 + 0.6119 * t5 * c_q1 - 0.3419 * t6 * c_q24
+        + 0.6119 * t5 * c_q13 + 0.6119 * t9 * c_q13 - 0.3419 * t10 * c_q24
+        - 0.6838 * t8 * c_q24 * q2_dot + 1.2238 * t7 * c_q13 * q1_dot;
+    let t12 = -0.4679 * t6 * s_q2 + 0.6119 * t5 * s_q1 - 0.3419 * t6 * s_q24
+        + 0.6119 * t5 * s_q13 + 0.6119 * t9 * s_q13 - 0.3419 * t10 * s_q24
+        - 0.6838 * t8 * s_q24 * q2_dot + 1.2238 * t7 * s_q13 * q1_dot;
+    let q3_ddot_bias = t1 * (-0.3419 * t11 * c_q24 - 0.3419 * t12 * s_q24);
+    let q4_ddot_bias = t1 * (-0.6119 * t11 * c_q13 - 0.6119 * t12 * s_q13);
+    let pivot_scale = 0.49131722;
+    if !(::libm::fabs(det_foot) > 0.000000000001 * pivot_scale) {
+        return Err(ModelError::Singular {
+            measure: (det_foot) / pivot_scale,
+        });
+    }
+    let value = [0.0, 0.0, q3_ddot_bias, q4_ddot_bias];
+    if !(::model_kernel::all_finite(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`acceleration_bias`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 31 add, 93 mul, 3 div, 0 trig, 0 sqrt.
+pub fn acceleration_bias_at(
+    _p: &Params,
+    kin: &Kinematics,
+    qd_a: &[f64; NA],
+) -> Result<[f64; N], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+        return Err(ModelError::NonFinite);
+    }
+    let [q1_dot, q2_dot] = *qd_a;
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
@@ -486,7 +638,7 @@ pub fn acceleration_bias(
 /// M_r, h_r and G_r at a state on the constraint manifold: M_r = SᵀMS,
 /// h_r = Sᵀ(M Ṡq̇_a + C q̇ + G), G_r = SᵀG.
 ///
-/// Cost: 73 add, 155 mul, 3 div, 8 trig, 0 sqrt.
+/// Cost: 73 add, 155 mul, 3 div, 4 trig, 0 sqrt.
 pub fn reduced_dynamics(
     _p: &Params,
     q: &[f64; N],
@@ -497,14 +649,111 @@ pub fn reduced_dynamics(
     }
     let [q1, q2, q3, q4] = *q;
     let [q1_dot, q2_dot] = *qd_a;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
-    let s_q3 = ::libm::sin(q3);
-    let c_q3 = ::libm::cos(q3);
-    let s_q4 = ::libm::sin(q4);
-    let c_q4 = ::libm::cos(q4);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
+    let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
+    let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
+    let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
+    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
+    let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
+    let t1 = 1.0 / det_foot;
+    let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
+    let t3 = -0.4679 * s_q2 - 0.3419 * s_q24;
+    let t4 = 0.4679 * c_q2 + 0.3419 * c_q24;
+    let dq3_dq1 = t1 * (-0.3419 * t0 * c_q24 - 0.3419 * t2 * s_q24);
+    let dq4_dq1 = t1 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
+    let dq3_dq2 = t1 * (-0.3419 * t3 * c_q24 - 0.3419 * t4 * s_q24);
+    let dq4_dq2 = t1 * (-0.6119 * t3 * c_q13 - 0.6119 * t4 * s_q13);
+    let t5 = q1_dot * q1_dot;
+    let t6 = q2_dot * q2_dot;
+    let t7 = q1_dot * dq3_dq1 + q2_dot * dq3_dq2;
+    let t8 = q1_dot * dq4_dq1 + q2_dot * dq4_dq2;
+    let t9 = t7 * t7;
+    let t10 = t8 * t8;
+    let t11 = -0.4679 * t6 * c_q2 + 0.6119 * t5 * c_q1 - 0.3419 * t6 * c_q24
+        + 0.6119 * t5 * c_q13 + 0.6119 * t9 * c_q13 - 0.3419 * t10 * c_q24
+        - 0.6838 * t8 * c_q24 * q2_dot + 1.2238 * t7 * c_q13 * q1_dot;
+    let t12 = -0.4679 * t6 * s_q2 + 0.6119 * t5 * s_q1 - 0.3419 * t6 * s_q24
+        + 0.6119 * t5 * s_q13 + 0.6119 * t9 * s_q13 - 0.3419 * t10 * s_q24
+        - 0.6838 * t8 * s_q24 * q2_dot + 1.2238 * t7 * s_q13 * q1_dot;
+    let q3_ddot_bias = t1 * (-0.3419 * t11 * c_q24 - 0.3419 * t12 * s_q24);
+    let q4_ddot_bias = t1 * (-0.6119 * t11 * c_q13 - 0.6119 * t12 * s_q13);
+    let t13 = 0.012876591078 * c_q3;
+    let t14 = t13 + 0.00949154772;
+    let t15 = 0.0038102898415 * c_q4;
+    let t16 = t15 + 0.0021359844965;
+    let t17 = 0.2064379122 * c_q13;
+    let t18 = 0.61924627323 * c_q1;
+    let t19 = 0.07988660685 * c_q24;
+    let t20 = 0.3466398816 * c_q2;
+    let t21 = t13 + 0.00949154772 * dq3_dq1 + 0.00949154772;
+    let t22 = t15 + 0.0021359844965 * dq4_dq2 + 0.0021359844965;
+    let t23 = t17 + 0.012876591078 * t5 * s_q3 + 0.00949154772 * q3_ddot_bias;
+    let t24 = t19 + 0.0038102898415 * t6 * s_q4 + 0.0021359844965 * q4_ddot_bias;
+    let pivot_scale = 0.49131722;
+    if !(::libm::fabs(det_foot) > 0.000000000001 * pivot_scale) {
+        return Err(ModelError::Singular {
+            measure: (det_foot) / pivot_scale,
+        });
+    }
+    let value = ReducedDynamics {
+        mass: [
+            [
+                t14 * dq3_dq1 + t21 * dq3_dq1 + 0.025753182156 * c_q3
+                    + 0.0021359844965 * dq4_dq1 * dq4_dq1 + 0.0447320695597,
+                t14 * dq3_dq2 + t22 * dq4_dq1 + 0.00949154772 * dq3_dq1 * dq3_dq2,
+            ],
+            [
+                t16 * dq4_dq1 + t21 * dq3_dq2 + 0.0021359844965 * dq4_dq1 * dq4_dq2,
+                t16 * dq4_dq2 + t22 * dq4_dq2 + 0.007620579683 * c_q4
+                    + 0.00949154772 * dq3_dq2 * dq3_dq2 + 0.0171696569905,
+            ],
+        ],
+        bias: [
+            t17 + t18 + t23 * dq3_dq1 + t24 * dq4_dq1 + t14 * q3_ddot_bias
+                - 0.012876591078 * t7 * s_q3 * q1_dot
+                + t7 * (-0.012876591078 * t7 * s_q3 - 0.012876591078 * s_q3 * q1_dot),
+            t19 + t20 + t23 * dq3_dq2 + t24 * dq4_dq2 + t16 * q4_ddot_bias
+                - 0.0038102898415 * t8 * s_q4 * q2_dot
+                + t8 * (-0.0038102898415 * t8 * s_q4 - 0.0038102898415 * s_q4 * q2_dot),
+        ],
+        gravity: [
+            t17 + t18 + 0.2064379122 * c_q13 * dq3_dq1 + 0.07988660685 * c_q24 * dq4_dq1,
+            t19 + t20 + 0.2064379122 * c_q13 * dq3_dq2 + 0.07988660685 * c_q24 * dq4_dq2,
+        ],
+    };
+    if !(::model_kernel::all_finite_rows(&value.mass)
+        && ::model_kernel::all_finite(&value.bias)
+        && ::model_kernel::all_finite(&value.gravity))
+    {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`reduced_dynamics`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 73 add, 155 mul, 3 div, 0 trig, 0 sqrt.
+pub fn reduced_dynamics_at(
+    _p: &Params,
+    kin: &Kinematics,
+    qd_a: &[f64; NA],
+) -> Result<ReducedDynamics, ModelError> {
+    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+        return Err(ModelError::NonFinite);
+    }
+    let [q1_dot, q2_dot] = *qd_a;
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
@@ -588,7 +837,7 @@ pub fn reduced_dynamics(
 /// Inverse dynamics τ = M_r q̈_a + h_r (actuator torques or forces), as
 /// τ = Sᵀ(M q̈ + C q̇ + G) with q̈ = S q̈_a + Ṡq̇_a.
 ///
-/// Cost: 65 add, 145 mul, 3 div, 8 trig, 0 sqrt.
+/// Cost: 65 add, 145 mul, 3 div, 4 trig, 0 sqrt.
 pub fn inverse_dynamics(
     _p: &Params,
     q: &[f64; N],
@@ -603,14 +852,96 @@ pub fn inverse_dynamics(
     let [q1, q2, q3, q4] = *q;
     let [q1_dot, q2_dot] = *qd_a;
     let [q1_ddot, q2_ddot] = *qdd_a;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
-    let s_q3 = ::libm::sin(q3);
-    let c_q3 = ::libm::cos(q3);
-    let s_q4 = ::libm::sin(q4);
-    let c_q4 = ::libm::cos(q4);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
+    let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
+    let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
+    let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
+    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
+    let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
+    let t1 = 1.0 / det_foot;
+    let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
+    let t3 = -0.4679 * s_q2 - 0.3419 * s_q24;
+    let t4 = 0.4679 * c_q2 + 0.3419 * c_q24;
+    let dq3_dq1 = t1 * (-0.3419 * t0 * c_q24 - 0.3419 * t2 * s_q24);
+    let dq4_dq1 = t1 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
+    let dq3_dq2 = t1 * (-0.3419 * t3 * c_q24 - 0.3419 * t4 * s_q24);
+    let dq4_dq2 = t1 * (-0.6119 * t3 * c_q13 - 0.6119 * t4 * s_q13);
+    let t5 = q1_dot * q1_dot;
+    let t6 = q2_dot * q2_dot;
+    let t7 = q1_dot * dq3_dq1 + q2_dot * dq3_dq2;
+    let t8 = q1_dot * dq4_dq1 + q2_dot * dq4_dq2;
+    let t9 = t7 * t7;
+    let t10 = t8 * t8;
+    let t11 = -0.4679 * t6 * c_q2 + 0.6119 * t5 * c_q1 - 0.3419 * t6 * c_q24
+        + 0.6119 * t5 * c_q13 + 0.6119 * t9 * c_q13 - 0.3419 * t10 * c_q24
+        - 0.6838 * t8 * c_q24 * q2_dot + 1.2238 * t7 * c_q13 * q1_dot;
+    let t12 = -0.4679 * t6 * s_q2 + 0.6119 * t5 * s_q1 - 0.3419 * t6 * s_q24
+        + 0.6119 * t5 * s_q13 + 0.6119 * t9 * s_q13 - 0.3419 * t10 * s_q24
+        - 0.6838 * t8 * s_q24 * q2_dot + 1.2238 * t7 * s_q13 * q1_dot;
+    let q3_ddot_bias = t1 * (-0.3419 * t11 * c_q24 - 0.3419 * t12 * s_q24);
+    let q4_ddot_bias = t1 * (-0.6119 * t11 * c_q13 - 0.6119 * t12 * s_q13);
+    let t13 = 0.012876591078 * c_q3 + 0.00949154772;
+    let t14 = 0.0038102898415 * c_q4 + 0.0021359844965;
+    let t15 = 0.2064379122 * c_q13;
+    let t16 = 0.07988660685 * c_q24;
+    let t17 = t15 + t13 * q1_ddot + 0.012876591078 * t5 * s_q3
+        + 0.00949154772 * q3_ddot_bias + 0.00949154772 * dq3_dq1 * q1_ddot
+        + 0.00949154772 * dq3_dq2 * q2_ddot;
+    let t18 = t16 + t14 * q2_ddot + 0.0038102898415 * t6 * s_q4
+        + 0.0021359844965 * q4_ddot_bias + 0.0021359844965 * dq4_dq1 * q1_ddot
+        + 0.0021359844965 * dq4_dq2 * q2_ddot;
+    let pivot_scale = 0.49131722;
+    if !(::libm::fabs(det_foot) > 0.000000000001 * pivot_scale) {
+        return Err(ModelError::Singular {
+            measure: (det_foot) / pivot_scale,
+        });
+    }
+    let value = [
+        t15 + t17 * dq3_dq1 + t18 * dq4_dq1 + 0.61924627323 * c_q1
+            - 0.012876591078 * t7 * s_q3 * q1_dot
+            + q1_ddot * (0.025753182156 * c_q3 + 0.0447320695597)
+            + t13 * (q3_ddot_bias + dq3_dq1 * q1_ddot + dq3_dq2 * q2_ddot)
+            + t7 * (-0.012876591078 * t7 * s_q3 - 0.012876591078 * s_q3 * q1_dot),
+        t16 + t17 * dq3_dq2 + t18 * dq4_dq2 + 0.3466398816 * c_q2
+            - 0.0038102898415 * t8 * s_q4 * q2_dot
+            + q2_ddot * (0.007620579683 * c_q4 + 0.0171696569905)
+            + t14 * (q4_ddot_bias + dq4_dq1 * q1_ddot + dq4_dq2 * q2_ddot)
+            + t8 * (-0.0038102898415 * t8 * s_q4 - 0.0038102898415 * s_q4 * q2_dot),
+    ];
+    if !(::model_kernel::all_finite(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`inverse_dynamics`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 65 add, 145 mul, 3 div, 0 trig, 0 sqrt.
+pub fn inverse_dynamics_at(
+    _p: &Params,
+    kin: &Kinematics,
+    qd_a: &[f64; NA],
+    qdd_a: &[f64; NA],
+) -> Result<[f64; NA], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a)
+        || !::model_kernel::all_finite(qdd_a)
+    {
+        return Err(ModelError::NonFinite);
+    }
+    let [q1_dot, q2_dot] = *qd_a;
+    let [q1_ddot, q2_ddot] = *qdd_a;
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
@@ -674,7 +1005,7 @@ pub fn inverse_dynamics(
 }
 /// Forward dynamics q̈_a = M_r⁻¹ (τ − h_r), in closed form (adjugate of M_r).
 ///
-/// Cost: 79 add, 170 mul, 4 div, 8 trig, 0 sqrt.
+/// Cost: 79 add, 170 mul, 4 div, 4 trig, 0 sqrt.
 pub fn forward_dynamics(
     _p: &Params,
     q: &[f64; N],
@@ -689,14 +1020,118 @@ pub fn forward_dynamics(
     let [q1, q2, q3, q4] = *q;
     let [q1_dot, q2_dot] = *qd_a;
     let [tau_q1, tau_q2] = *tau;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
-    let s_q3 = ::libm::sin(q3);
-    let c_q3 = ::libm::cos(q3);
-    let s_q4 = ::libm::sin(q4);
-    let c_q4 = ::libm::cos(q4);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
+    let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
+    let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
+    let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
+    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
+    let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
+    let t1 = 1.0 / det_foot;
+    let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
+    let t3 = -0.4679 * s_q2 - 0.3419 * s_q24;
+    let t4 = 0.4679 * c_q2 + 0.3419 * c_q24;
+    let dq3_dq1 = t1 * (-0.3419 * t0 * c_q24 - 0.3419 * t2 * s_q24);
+    let dq4_dq1 = t1 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
+    let dq3_dq2 = t1 * (-0.3419 * t3 * c_q24 - 0.3419 * t4 * s_q24);
+    let dq4_dq2 = t1 * (-0.6119 * t3 * c_q13 - 0.6119 * t4 * s_q13);
+    let t5 = q1_dot * q1_dot;
+    let t6 = q2_dot * q2_dot;
+    let t7 = q1_dot * dq3_dq1 + q2_dot * dq3_dq2;
+    let t8 = q1_dot * dq4_dq1 + q2_dot * dq4_dq2;
+    let t9 = t7 * t7;
+    let t10 = t8 * t8;
+    let t11 = -0.4679 * t6 * c_q2 + 0.6119 * t5 * c_q1 - 0.3419 * t6 * c_q24
+        + 0.6119 * t5 * c_q13 + 0.6119 * t9 * c_q13 - 0.3419 * t10 * c_q24
+        - 0.6838 * t8 * c_q24 * q2_dot + 1.2238 * t7 * c_q13 * q1_dot;
+    let t12 = -0.4679 * t6 * s_q2 + 0.6119 * t5 * s_q1 - 0.3419 * t6 * s_q24
+        + 0.6119 * t5 * s_q13 + 0.6119 * t9 * s_q13 - 0.3419 * t10 * s_q24
+        - 0.6838 * t8 * s_q24 * q2_dot + 1.2238 * t7 * s_q13 * q1_dot;
+    let q3_ddot_bias = t1 * (-0.3419 * t11 * c_q24 - 0.3419 * t12 * s_q24);
+    let q4_ddot_bias = t1 * (-0.6119 * t11 * c_q13 - 0.6119 * t12 * s_q13);
+    let t13 = 0.012876591078 * c_q3;
+    let t14 = t13 + 0.00949154772;
+    let t15 = 0.0038102898415 * c_q4;
+    let t16 = t15 + 0.0021359844965;
+    let t17 = t13 + 0.00949154772 * dq3_dq1 + 0.00949154772;
+    let t18 = t15 + 0.0021359844965 * dq4_dq2 + 0.0021359844965;
+    let t19 = t14 * dq3_dq1 + t17 * dq3_dq1 + 0.025753182156 * c_q3
+        + 0.0021359844965 * dq4_dq1 * dq4_dq1 + 0.0447320695597;
+    let t20 = t14 * dq3_dq2 + t18 * dq4_dq1 + 0.00949154772 * dq3_dq1 * dq3_dq2;
+    let t21 = t16 * dq4_dq1 + t17 * dq3_dq2 + 0.0021359844965 * dq4_dq1 * dq4_dq2;
+    let t22 = t16 * dq4_dq2 + t18 * dq4_dq2 + 0.007620579683 * c_q4
+        + 0.00949154772 * dq3_dq2 * dq3_dq2 + 0.0171696569905;
+    let t23 = 0.2064379122 * c_q13 + 0.012876591078 * t5 * s_q3
+        + 0.00949154772 * q3_ddot_bias;
+    let t24 = 0.07988660685 * c_q24 + 0.0038102898415 * t6 * s_q4
+        + 0.0021359844965 * q4_ddot_bias;
+    let t25 = tau_q1 - t23 * dq3_dq1 - t24 * dq4_dq1 - t14 * q3_ddot_bias
+        - 0.2064379122 * c_q13 - 0.61924627323 * c_q1
+        + 0.012876591078 * t7 * s_q3 * q1_dot
+        - t7 * (-0.012876591078 * t7 * s_q3 - 0.012876591078 * s_q3 * q1_dot);
+    let t26 = tau_q2 - t23 * dq3_dq2 - t24 * dq4_dq2 - t16 * q4_ddot_bias
+        - 0.3466398816 * c_q2 - 0.07988660685 * c_q24
+        + 0.0038102898415 * t8 * s_q4 * q2_dot
+        - t8 * (-0.0038102898415 * t8 * s_q4 - 0.0038102898415 * s_q4 * q2_dot);
+    let t27 = t19 * t22 - t20 * t21;
+    let t28 = 1.0 / t27;
+    let pivot_scale = 0.49131722;
+    if !(::libm::fabs(det_foot) > 0.000000000001 * pivot_scale) {
+        return Err(ModelError::Singular {
+            measure: (det_foot) / pivot_scale,
+        });
+    }
+    let pivot_scale_1 = t19 * t19 + t20 * t20 + t21 * t21 + t22 * t22;
+    if !(::libm::fabs(t27) > 0.000000000001 * pivot_scale_1) {
+        return Err(ModelError::Singular {
+            measure: (t27) / pivot_scale_1,
+        });
+    }
+    let value = [
+        t28
+            * (t22 * t25
+                + t26
+                    * (-t14 * dq3_dq2 - t18 * dq4_dq1
+                        - 0.00949154772 * dq3_dq1 * dq3_dq2)),
+        t28
+            * (t19 * t26
+                + t25
+                    * (-t16 * dq4_dq1 - t17 * dq3_dq2
+                        - 0.0021359844965 * dq4_dq1 * dq4_dq2)),
+    ];
+    if !(::model_kernel::all_finite(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`forward_dynamics`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 79 add, 170 mul, 4 div, 0 trig, 0 sqrt.
+pub fn forward_dynamics_at(
+    _p: &Params,
+    kin: &Kinematics,
+    qd_a: &[f64; NA],
+    tau: &[f64; NA],
+) -> Result<[f64; NA], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a)
+        || !::model_kernel::all_finite(tau)
+    {
+        return Err(ModelError::NonFinite);
+    }
+    let [q1_dot, q2_dot] = *qd_a;
+    let [tau_q1, tau_q2] = *tau;
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
@@ -783,7 +1218,7 @@ pub fn forward_dynamics(
 /// The closure multipliers λ (forces in the cut joints, world frame) with the convention
 /// M q̈ + C q̇ + G = τ + Φ_qᵀ λ, from the passive rows: Φ_pᵀ λ = (M q̈ + C q̇ + G)_p.
 ///
-/// Cost: 45 add, 121 mul, 5 div, 8 trig, 0 sqrt.
+/// Cost: 45 add, 121 mul, 5 div, 4 trig, 0 sqrt.
 pub fn constraint_forces(
     _p: &Params,
     q: &[f64; N],
@@ -798,14 +1233,86 @@ pub fn constraint_forces(
     let [q1, q2, q3, q4] = *q;
     let [q1_dot, q2_dot] = *qd_a;
     let [q1_ddot, q2_ddot] = *qdd_a;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
-    let s_q3 = ::libm::sin(q3);
-    let c_q3 = ::libm::cos(q3);
-    let s_q4 = ::libm::sin(q4);
-    let c_q4 = ::libm::cos(q4);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
+    let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
+    let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
+    let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
+    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
+    let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
+    let t1 = 1.0 / det_foot;
+    let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
+    let t3 = -0.4679 * s_q2 - 0.3419 * s_q24;
+    let t4 = 0.4679 * c_q2 + 0.3419 * c_q24;
+    let dq3_dq1 = t1 * (-0.3419 * t0 * c_q24 - 0.3419 * t2 * s_q24);
+    let dq4_dq1 = t1 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
+    let dq3_dq2 = t1 * (-0.3419 * t3 * c_q24 - 0.3419 * t4 * s_q24);
+    let dq4_dq2 = t1 * (-0.6119 * t3 * c_q13 - 0.6119 * t4 * s_q13);
+    let t5 = q1_dot * q1_dot;
+    let t6 = q2_dot * q2_dot;
+    let t7 = q1_dot * dq3_dq1 + q2_dot * dq3_dq2;
+    let t8 = q1_dot * dq4_dq1 + q2_dot * dq4_dq2;
+    let t9 = t7 * t7;
+    let t10 = t8 * t8;
+    let t11 = -0.4679 * t6 * c_q2 + 0.6119 * t5 * c_q1 - 0.3419 * t6 * c_q24
+        + 0.6119 * t5 * c_q13 + 0.6119 * t9 * c_q13 - 0.3419 * t10 * c_q24
+        - 0.6838 * t8 * c_q24 * q2_dot + 1.2238 * t7 * c_q13 * q1_dot;
+    let t12 = -0.4679 * t6 * s_q2 + 0.6119 * t5 * s_q1 - 0.3419 * t6 * s_q24
+        + 0.6119 * t5 * s_q13 + 0.6119 * t9 * s_q13 - 0.3419 * t10 * s_q24
+        - 0.6838 * t8 * s_q24 * q2_dot + 1.2238 * t7 * s_q13 * q1_dot;
+    let q3_ddot_bias = t1 * (-0.3419 * t11 * c_q24 - 0.3419 * t12 * s_q24);
+    let q4_ddot_bias = t1 * (-0.6119 * t11 * c_q13 - 0.6119 * t12 * s_q13);
+    let t13 = 0.2064379122 * c_q13 + 0.012876591078 * t5 * s_q3
+        + 0.00949154772 * q3_ddot_bias + 0.00949154772 * dq3_dq1 * q1_ddot
+        + 0.00949154772 * dq3_dq2 * q2_ddot
+        + q1_ddot * (0.012876591078 * c_q3 + 0.00949154772);
+    let t14 = 0.07988660685 * c_q24 + 0.0038102898415 * t6 * s_q4
+        + 0.0021359844965 * q4_ddot_bias + 0.0021359844965 * dq4_dq1 * q1_ddot
+        + 0.0021359844965 * dq4_dq2 * q2_ddot
+        + q2_ddot * (0.0038102898415 * c_q4 + 0.0021359844965);
+    let pivot_scale = 0.49131722;
+    if !(::libm::fabs(det_foot) > 0.000000000001 * pivot_scale) {
+        return Err(ModelError::Singular {
+            measure: (det_foot) / pivot_scale,
+        });
+    }
+    let value = [
+        t1 * (-0.3419 * t13 * c_q24 - 0.6119 * t14 * c_q13),
+        t1 * (-0.3419 * t13 * s_q24 - 0.6119 * t14 * s_q13),
+    ];
+    if !(::model_kernel::all_finite(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`constraint_forces`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 45 add, 121 mul, 5 div, 0 trig, 0 sqrt.
+pub fn constraint_forces_at(
+    _p: &Params,
+    kin: &Kinematics,
+    qd_a: &[f64; NA],
+    qdd_a: &[f64; NA],
+) -> Result<[f64; NC], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a)
+        || !::model_kernel::all_finite(qdd_a)
+    {
+        return Err(ModelError::NonFinite);
+    }
+    let [q1_dot, q2_dot] = *qd_a;
+    let [q1_ddot, q2_ddot] = *qdd_a;
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
@@ -859,26 +1366,22 @@ pub fn constraint_forces(
 }
 /// World position of the task point `foot` (m).
 ///
-/// Cost: 4 add, 8 mul, 0 div, 4 trig, 0 sqrt.
+/// Cost: 4 add, 8 mul, 0 div, 2 trig, 0 sqrt.
 pub fn foot_position(_p: &Params, q: &[f64; N]) -> [f64; 2] {
     let [q1, _, q3, _] = *q;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q3 = ::libm::sin(q3);
-    let c_q3 = ::libm::cos(q3);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q3, c_q3) = ::libm::sincos(q3);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     [0.6119 * c_q1 + 0.6119 * c_q13, 0.6119 * s_q1 + 0.6119 * s_q13]
 }
 /// Jacobian of `foot` with respect to all tree coordinates.
 ///
-/// Cost: 4 add, 8 mul, 0 div, 4 trig, 0 sqrt.
+/// Cost: 4 add, 8 mul, 0 div, 2 trig, 0 sqrt.
 pub fn foot_jacobian_tree(_p: &Params, q: &[f64; N]) -> [[f64; 4]; 2] {
     let [q1, _, q3, _] = *q;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q3 = ::libm::sin(q3);
-    let c_q3 = ::libm::cos(q3);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q3, c_q3) = ::libm::sincos(q3);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let t0 = 0.6119 * c_q13;
@@ -887,14 +1390,12 @@ pub fn foot_jacobian_tree(_p: &Params, q: &[f64; N]) -> [[f64; 4]; 2] {
 }
 /// J̇ q̇ of `foot` over the tree coordinates.
 ///
-/// Cost: 8 add, 24 mul, 0 div, 4 trig, 0 sqrt.
+/// Cost: 8 add, 24 mul, 0 div, 2 trig, 0 sqrt.
 pub fn foot_bias_tree(_p: &Params, q: &[f64; N], qd: &[f64; N]) -> [f64; 2] {
     let [q1, _, q3, _] = *q;
     let [q1_dot, _, q3_dot, _] = *qd;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q3 = ::libm::sin(q3);
-    let c_q3 = ::libm::cos(q3);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q3, c_q3) = ::libm::sincos(q3);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let t0 = q1_dot * q1_dot;
@@ -908,20 +1409,68 @@ pub fn foot_bias_tree(_p: &Params, q: &[f64; N], qd: &[f64; N]) -> [f64; 2] {
 }
 /// Jacobian of `foot` with respect to the actuated coordinates: J S.
 ///
-/// Cost: 15 add, 43 mul, 1 div, 8 trig, 0 sqrt.
+/// Cost: 15 add, 43 mul, 1 div, 4 trig, 0 sqrt.
 pub fn foot_jacobian(_p: &Params, q: &[f64; N]) -> Result<[[f64; NA]; 2], ModelError> {
     if !::model_kernel::all_finite(q) {
         return Err(ModelError::NonFinite);
     }
     let [q1, q2, q3, q4] = *q;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
-    let s_q3 = ::libm::sin(q3);
-    let c_q3 = ::libm::cos(q3);
-    let s_q4 = ::libm::sin(q4);
-    let c_q4 = ::libm::cos(q4);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
+    let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
+    let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
+    let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
+    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
+    let t0 = 1.0 / det_foot;
+    let dq3_dq1 = t0
+        * (-0.3419 * c_q24 * (0.6119 * s_q1 + 0.6119 * s_q13)
+            - 0.3419 * s_q24 * (-0.6119 * c_q1 - 0.6119 * c_q13));
+    let dq3_dq2 = t0
+        * (-0.3419 * s_q24 * (0.4679 * c_q2 + 0.3419 * c_q24)
+            - 0.3419 * c_q24 * (-0.4679 * s_q2 - 0.3419 * s_q24));
+    let pivot_scale = 0.49131722;
+    if !(::libm::fabs(det_foot) > 0.000000000001 * pivot_scale) {
+        return Err(ModelError::Singular {
+            measure: (det_foot) / pivot_scale,
+        });
+    }
+    let value = [
+        [
+            -0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * s_q13 * dq3_dq1,
+            -0.6119 * s_q13 * dq3_dq2,
+        ],
+        [
+            0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * c_q13 * dq3_dq1,
+            0.6119 * c_q13 * dq3_dq2,
+        ],
+    ];
+    if !(::model_kernel::all_finite_rows(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`foot_jacobian`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 15 add, 43 mul, 1 div, 0 trig, 0 sqrt.
+pub fn foot_jacobian_at(
+    _p: &Params,
+    kin: &Kinematics,
+) -> Result<[[f64; NA]; 2], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) {
+        return Err(ModelError::NonFinite);
+    }
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
@@ -957,7 +1506,7 @@ pub fn foot_jacobian(_p: &Params, q: &[f64; N]) -> Result<[[f64; NA]; 2], ModelE
 }
 /// J̇ q̇_a of `foot` (the task acceleration when q̈_a = 0): J Ṡq̇_a + J̇ q̇.
 ///
-/// Cost: 38 add, 111 mul, 2 div, 8 trig, 0 sqrt.
+/// Cost: 38 add, 111 mul, 2 div, 4 trig, 0 sqrt.
 pub fn foot_jdot_qd(
     _p: &Params,
     q: &[f64; N],
@@ -968,14 +1517,77 @@ pub fn foot_jdot_qd(
     }
     let [q1, q2, q3, q4] = *q;
     let [q1_dot, q2_dot] = *qd_a;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
-    let s_q3 = ::libm::sin(q3);
-    let c_q3 = ::libm::cos(q3);
-    let s_q4 = ::libm::sin(q4);
-    let c_q4 = ::libm::cos(q4);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
+    let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
+    let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
+    let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
+    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
+    let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
+    let t1 = 1.0 / det_foot;
+    let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
+    let t3 = -0.4679 * s_q2 - 0.3419 * s_q24;
+    let t4 = 0.4679 * c_q2 + 0.3419 * c_q24;
+    let dq3_dq1 = t1 * (-0.3419 * t0 * c_q24 - 0.3419 * t2 * s_q24);
+    let dq4_dq1 = t1 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
+    let dq3_dq2 = t1 * (-0.3419 * t3 * c_q24 - 0.3419 * t4 * s_q24);
+    let dq4_dq2 = t1 * (-0.6119 * t3 * c_q13 - 0.6119 * t4 * s_q13);
+    let t5 = q1_dot * q1_dot;
+    let t6 = q2_dot * q2_dot;
+    let t7 = q1_dot * dq3_dq1 + q2_dot * dq3_dq2;
+    let t8 = q1_dot * dq4_dq1 + q2_dot * dq4_dq2;
+    let t9 = t7 * t7;
+    let t10 = t8 * t8;
+    let q3_ddot_bias = t1
+        * (-0.3419 * c_q24
+            * (-0.4679 * t6 * c_q2 + 0.6119 * t5 * c_q1 - 0.3419 * t6 * c_q24
+                + 0.6119 * t5 * c_q13 + 0.6119 * t9 * c_q13 - 0.3419 * t10 * c_q24
+                - 0.6838 * t8 * c_q24 * q2_dot + 1.2238 * t7 * c_q13 * q1_dot)
+            - 0.3419 * s_q24
+                * (-0.4679 * t6 * s_q2 + 0.6119 * t5 * s_q1 - 0.3419 * t6 * s_q24
+                    + 0.6119 * t5 * s_q13 + 0.6119 * t9 * s_q13 - 0.3419 * t10 * s_q24
+                    - 0.6838 * t8 * s_q24 * q2_dot + 1.2238 * t7 * s_q13 * q1_dot));
+    let pivot_scale = 0.49131722;
+    if !(::libm::fabs(det_foot) > 0.000000000001 * pivot_scale) {
+        return Err(ModelError::Singular {
+            measure: (det_foot) / pivot_scale,
+        });
+    }
+    let value = [
+        -0.6119 * t5 * c_q1 - 0.6119 * t5 * c_q13 - 0.6119 * t9 * c_q13
+            - 1.2238 * t7 * c_q13 * q1_dot - 0.6119 * s_q13 * q3_ddot_bias,
+        -0.6119 * t5 * s_q1 - 0.6119 * t5 * s_q13 - 0.6119 * t9 * s_q13
+            - 1.2238 * t7 * s_q13 * q1_dot + 0.6119 * c_q13 * q3_ddot_bias,
+    ];
+    if !(::model_kernel::all_finite(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`foot_jdot_qd`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 38 add, 111 mul, 2 div, 0 trig, 0 sqrt.
+pub fn foot_jdot_qd_at(
+    _p: &Params,
+    kin: &Kinematics,
+    qd_a: &[f64; NA],
+) -> Result<[f64; 2], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+        return Err(ModelError::NonFinite);
+    }
+    let [q1_dot, q2_dot] = *qd_a;
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;

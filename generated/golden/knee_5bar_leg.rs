@@ -247,6 +247,34 @@ pub const DEFAULT_ASSEMBLY: [Branch; NL] = [
     ::model_kernel::Branch::Negative,
     ::model_kernel::Branch::Positive,
 ];
+/// The sines and cosines of every coordinate at one configuration, computed once and
+/// read by the `*_at` functions (the per-cycle state of a controller, in the manner of
+/// Pinocchio's `Data`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Kinematics {
+    /// The configuration, in model order.
+    pub q: [f64; N],
+    /// sin q_i.
+    pub sin: [f64; N],
+    /// cos q_i.
+    pub cos: [f64; N],
+}
+impl Kinematics {
+    /// The state of `q` (every entry finite, else `ModelError::NonFinite`).
+    pub fn new(q: &[f64; N]) -> Result<Kinematics, ModelError> {
+        if !::model_kernel::all_finite(q) {
+            return Err(ModelError::NonFinite);
+        }
+        let mut sin = [0.0; N];
+        let mut cos = [0.0; N];
+        for i in 0..N {
+            let (s, c) = ::libm::sincos(q[i]);
+            sin[i] = s;
+            cos[i] = c;
+        }
+        Ok(Kinematics { q: *q, sin, cos })
+    }
+}
 /// Mass matrix M(q) in tree coordinates (symmetric positive definite).
 ///
 /// Cost: 12 add, 17 mul, 0 div, 3 trig, 0 sqrt.
@@ -315,21 +343,15 @@ pub fn coriolis_matrix(p: &Params, q: &[f64; N], qd: &[f64; N]) -> [[f64; 6]; 6]
 }
 /// Gravity vector G(q) = ∂V/∂q in tree coordinates.
 ///
-/// Cost: 7 add, 19 mul, 0 div, 12 trig, 0 sqrt.
+/// Cost: 7 add, 19 mul, 0 div, 6 trig, 0 sqrt.
 pub fn gravity_vector(p: &Params, q: &[f64; N]) -> [f64; 6] {
     let [q1, q2, q3, q4, rho1, rho2] = *q;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
-    let s_q3 = ::libm::sin(q3);
-    let c_q3 = ::libm::cos(q3);
-    let s_q4 = ::libm::sin(q4);
-    let c_q4 = ::libm::cos(q4);
-    let s_rho1 = ::libm::sin(rho1);
-    let c_rho1 = ::libm::cos(rho1);
-    let s_rho2 = ::libm::sin(rho2);
-    let c_rho2 = ::libm::cos(rho2);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let (s_rho1, c_rho1) = ::libm::sincos(rho1);
+    let (s_rho2, c_rho2) = ::libm::sincos(rho2);
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
     let c_rho12 = c_rho1 * c_rho2 - s_rho1 * s_rho2;
@@ -376,21 +398,15 @@ pub fn kinetic_energy(p: &Params, q: &[f64; N], qd: &[f64; N]) -> f64 {
 }
 /// Potential energy V = −Σ m g·p_c (J).
 ///
-/// Cost: 11 add, 23 mul, 0 div, 12 trig, 0 sqrt.
+/// Cost: 11 add, 23 mul, 0 div, 6 trig, 0 sqrt.
 pub fn potential_energy(p: &Params, q: &[f64; N]) -> f64 {
     let [q1, q2, q3, q4, rho1, rho2] = *q;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
-    let s_q3 = ::libm::sin(q3);
-    let c_q3 = ::libm::cos(q3);
-    let s_q4 = ::libm::sin(q4);
-    let c_q4 = ::libm::cos(q4);
-    let s_rho1 = ::libm::sin(rho1);
-    let c_rho1 = ::libm::cos(rho1);
-    let s_rho2 = ::libm::sin(rho2);
-    let c_rho2 = ::libm::cos(rho2);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let (s_rho1, c_rho1) = ::libm::sincos(rho1);
+    let (s_rho2, c_rho2) = ::libm::sincos(rho2);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
     let s_rho12 = c_rho1 * s_rho2 + c_rho2 * s_rho1;
@@ -402,23 +418,17 @@ pub fn potential_energy(p: &Params, q: &[f64; N]) -> f64 {
 }
 /// Loop-closure residual Φ(q) = p_a − p_b of each cut joint, stacked (m).
 ///
-/// Cost: 21 add, 28 mul, 0 div, 12 trig, 0 sqrt.
+/// Cost: 21 add, 28 mul, 0 div, 6 trig, 0 sqrt.
 pub fn closure_residual(p: &Params, q: &[f64; N]) -> [f64; 4] {
     let [q1, q2, q3, q4, rho1, rho2] = *q;
     let l6 = p.x + p.shank_length + p.thigh_length;
     let hip_x = l6;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
-    let s_q3 = ::libm::sin(q3);
-    let c_q3 = ::libm::cos(q3);
-    let s_q4 = ::libm::sin(q4);
-    let c_q4 = ::libm::cos(q4);
-    let s_rho1 = ::libm::sin(rho1);
-    let c_rho1 = ::libm::cos(rho1);
-    let s_rho2 = ::libm::sin(rho2);
-    let c_rho2 = ::libm::cos(rho2);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let (s_rho1, c_rho1) = ::libm::sincos(rho1);
+    let (s_rho2, c_rho2) = ::libm::sincos(rho2);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
@@ -436,21 +446,15 @@ pub fn closure_residual(p: &Params, q: &[f64; N]) -> [f64; 4] {
 }
 /// Constraint Jacobian Φ_q = ∂Φ/∂q (NC × N).
 ///
-/// Cost: 14 add, 28 mul, 0 div, 12 trig, 0 sqrt.
+/// Cost: 14 add, 28 mul, 0 div, 6 trig, 0 sqrt.
 pub fn closure_jacobian(p: &Params, q: &[f64; N]) -> [[f64; 6]; 4] {
     let [q1, q2, q3, q4, rho1, rho2] = *q;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
-    let s_q3 = ::libm::sin(q3);
-    let c_q3 = ::libm::cos(q3);
-    let s_q4 = ::libm::sin(q4);
-    let c_q4 = ::libm::cos(q4);
-    let s_rho1 = ::libm::sin(rho1);
-    let c_rho1 = ::libm::cos(rho1);
-    let s_rho2 = ::libm::sin(rho2);
-    let c_rho2 = ::libm::cos(rho2);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let (s_rho1, c_rho1) = ::libm::sincos(rho1);
+    let (s_rho2, c_rho2) = ::libm::sincos(rho2);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
@@ -474,22 +478,16 @@ pub fn closure_jacobian(p: &Params, q: &[f64; N]) -> [[f64; 6]; 4] {
 }
 /// Constraint bias Φ̇_q q̇, so that Φ_q q̈ + Φ̇_q q̇ = 0 on the manifold.
 ///
-/// Cost: 34 add, 92 mul, 0 div, 12 trig, 0 sqrt.
+/// Cost: 34 add, 92 mul, 0 div, 6 trig, 0 sqrt.
 pub fn closure_bias(p: &Params, q: &[f64; N], qd: &[f64; N]) -> [f64; 4] {
     let [q1, q2, q3, q4, rho1, rho2] = *q;
     let [q1_dot, q2_dot, q3_dot, q4_dot, rho1_dot, rho2_dot] = *qd;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
-    let s_q3 = ::libm::sin(q3);
-    let c_q3 = ::libm::cos(q3);
-    let s_q4 = ::libm::sin(q4);
-    let c_q4 = ::libm::cos(q4);
-    let s_rho1 = ::libm::sin(rho1);
-    let c_rho1 = ::libm::cos(rho1);
-    let s_rho2 = ::libm::sin(rho2);
-    let c_rho2 = ::libm::cos(rho2);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let (s_rho1, c_rho1) = ::libm::sincos(rho1);
+    let (s_rho2, c_rho2) = ::libm::sincos(rho2);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
@@ -522,7 +520,7 @@ pub fn closure_bias(p: &Params, q: &[f64; N], qd: &[f64; N]) -> [f64; 4] {
 /// Forward kinematics of the loops: all coordinates from the actuated ones, in the given
 /// assembly modes, loops solved in dependency order. Every loop has a closed form; `guess` is only checked to be finite.
 ///
-/// Cost: 20 add, 24 mul, 0 div, 14 trig, 0 sqrt.
+/// Cost: 20 add, 24 mul, 0 div, 10 trig, 0 sqrt.
 pub fn passive_coordinates_in(
     p: &Params,
     qa: &[f64; NA],
@@ -533,10 +531,8 @@ pub fn passive_coordinates_in(
         return Err(ModelError::NonFinite);
     }
     let [q1, q2] = *qa;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
     let [loop_foot_x, loop_foot_y] = ::model_kernel::circle_intersection(
         [0.6119 * c_q1, 0.6119 * s_q1],
         [0.4679 * c_q2 + 0.4, 0.4679 * s_q2],
@@ -553,8 +549,7 @@ pub fn passive_coordinates_in(
     let q4 = ::model_kernel::wrap_angle(-q2 + t1, 1.5271630954950381);
     let l6 = p.x + p.shank_length + p.thigh_length;
     let hip_x = l6;
-    let s_q3 = ::libm::sin(q3);
-    let c_q3 = ::libm::cos(q3);
+    let (s_q3, c_q3) = ::libm::sincos(q3);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let [loop_heel_x, loop_heel_y] = ::model_kernel::circle_intersection(
@@ -567,8 +562,7 @@ pub fn passive_coordinates_in(
     let t2 = ::libm::atan2(-p.hip_y + loop_heel_y, -hip_x + loop_heel_x);
     let t3 = ::libm::atan2(0.0, p.thigh_length);
     let rho1 = ::model_kernel::wrap_angle(t2 - t3, 2.2);
-    let s_rho1 = ::libm::sin(rho1);
-    let c_rho1 = ::libm::cos(rho1);
+    let (s_rho1, c_rho1) = ::libm::sincos(rho1);
     let t4 = ::libm::atan2(
         -loop_heel_y + 0.6119 * s_q1 + 0.6119 * s_q13,
         -loop_heel_x + 0.6119 * c_q1 + 0.6119 * c_q13,
@@ -608,24 +602,102 @@ pub fn parallel_measures(p: &Params, q: &[f64; N]) -> [f64; NL] {
 /// S = [I; −Φ_p⁻¹ Φ_a]: q̇ = S q̇_a on the constraint manifold (closed form: the
 /// adjugate and determinant of each loop's passive block).
 ///
-/// Cost: 30 add, 102 mul, 2 div, 12 trig, 0 sqrt.
+/// Cost: 30 add, 102 mul, 2 div, 6 trig, 0 sqrt.
 pub fn velocity_map(p: &Params, q: &[f64; N]) -> Result<[[f64; NA]; N], ModelError> {
     if !::model_kernel::all_finite(q) {
         return Err(ModelError::NonFinite);
     }
     let [q1, q2, q3, q4, rho1, rho2] = *q;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
-    let s_q3 = ::libm::sin(q3);
-    let c_q3 = ::libm::cos(q3);
-    let s_q4 = ::libm::sin(q4);
-    let c_q4 = ::libm::cos(q4);
-    let s_rho1 = ::libm::sin(rho1);
-    let c_rho1 = ::libm::cos(rho1);
-    let s_rho2 = ::libm::sin(rho2);
-    let c_rho2 = ::libm::cos(rho2);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let (s_rho1, c_rho1) = ::libm::sincos(rho1);
+    let (s_rho2, c_rho2) = ::libm::sincos(rho2);
+    let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
+    let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
+    let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
+    let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
+    let s_rho12 = c_rho1 * s_rho2 + c_rho2 * s_rho1;
+    let c_rho12 = c_rho1 * c_rho2 - s_rho1 * s_rho2;
+    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
+    let det_heel = s_rho12 * p.shank_length
+        * (c_rho1 * p.thigh_length + c_rho12 * p.shank_length)
+        + c_rho12 * p.shank_length
+            * (-s_rho1 * p.thigh_length - s_rho12 * p.shank_length);
+    let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
+    let t1 = -s_rho1 * p.thigh_length - s_rho12 * p.shank_length;
+    let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
+    let t3 = 1.0 / det_foot;
+    let t4 = -c_rho1 * p.thigh_length - c_rho12 * p.shank_length;
+    let t5 = 1.0 / det_heel;
+    let t6 = -0.3419 * t0 * c_q24 - 0.3419 * t2 * s_q24;
+    let t7 = -0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * t3 * t6 * s_q13;
+    let t8 = 0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * t3 * t6 * c_q13;
+    let t9 = -0.4679 * s_q2 - 0.3419 * s_q24;
+    let t10 = 0.4679 * c_q2 + 0.3419 * c_q24;
+    let t11 = -0.3419 * t9 * c_q24 - 0.3419 * t10 * s_q24;
+    let dq3_dq1 = t3 * t6;
+    let dq4_dq1 = t3 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
+    let drho1_dq1 = t5 * (t7 * c_rho12 * p.shank_length + t8 * s_rho12 * p.shank_length);
+    let drho2_dq1 = t5 * (t1 * t8 + t4 * t7);
+    let dq3_dq2 = t3 * t11;
+    let dq4_dq2 = t3 * (-0.6119 * t9 * c_q13 - 0.6119 * t10 * s_q13);
+    let drho1_dq2 = t5
+        * (0.6119 * t3 * t11 * c_q13 * s_rho12 * p.shank_length
+            - 0.6119 * t3 * t11 * s_q13 * c_rho12 * p.shank_length);
+    let drho2_dq2 = t5
+        * (0.6119 * t1 * t3 * t11 * c_q13 - 0.6119 * t3 * t4 * t11 * s_q13);
+    let pivot_scale = 0.49131722;
+    if !(::libm::fabs(det_foot) > 0.000000000001 * pivot_scale) {
+        return Err(ModelError::Singular {
+            measure: (det_foot) / pivot_scale,
+        });
+    }
+    let pivot_scale_1 = p.thigh_length * p.thigh_length
+        + 2.0 * p.shank_length * p.shank_length
+        + 2.0 * c_rho2 * p.shank_length * p.thigh_length;
+    if !(::libm::fabs(det_heel) > 0.000000000001 * pivot_scale_1) {
+        return Err(ModelError::Singular {
+            measure: (det_heel) / pivot_scale_1,
+        });
+    }
+    let value = [
+        [1.0, 0.0],
+        [0.0, 1.0],
+        [dq3_dq1, dq3_dq2],
+        [dq4_dq1, dq4_dq2],
+        [drho1_dq1, drho1_dq2],
+        [drho2_dq1, drho2_dq2],
+    ];
+    if !(::model_kernel::all_finite_rows(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`velocity_map`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 30 add, 102 mul, 2 div, 0 trig, 0 sqrt.
+pub fn velocity_map_at(
+    p: &Params,
+    kin: &Kinematics,
+) -> Result<[[f64; NA]; N], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) {
+        return Err(ModelError::NonFinite);
+    }
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
+    let s_rho1 = kin.sin[4];
+    let c_rho1 = kin.cos[4];
+    let s_rho2 = kin.sin[5];
+    let c_rho2 = kin.cos[5];
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
@@ -689,7 +761,7 @@ pub fn velocity_map(p: &Params, q: &[f64; N]) -> Result<[[f64; NA]; N], ModelErr
 }
 /// All coordinate velocities q̇ = S q̇_a.
 ///
-/// Cost: 34 add, 110 mul, 2 div, 12 trig, 0 sqrt.
+/// Cost: 34 add, 110 mul, 2 div, 6 trig, 0 sqrt.
 pub fn full_velocity(
     p: &Params,
     q: &[f64; N],
@@ -700,18 +772,98 @@ pub fn full_velocity(
     }
     let [q1, q2, q3, q4, rho1, rho2] = *q;
     let [q1_dot, q2_dot] = *qd_a;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
-    let s_q3 = ::libm::sin(q3);
-    let c_q3 = ::libm::cos(q3);
-    let s_q4 = ::libm::sin(q4);
-    let c_q4 = ::libm::cos(q4);
-    let s_rho1 = ::libm::sin(rho1);
-    let c_rho1 = ::libm::cos(rho1);
-    let s_rho2 = ::libm::sin(rho2);
-    let c_rho2 = ::libm::cos(rho2);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let (s_rho1, c_rho1) = ::libm::sincos(rho1);
+    let (s_rho2, c_rho2) = ::libm::sincos(rho2);
+    let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
+    let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
+    let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
+    let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
+    let s_rho12 = c_rho1 * s_rho2 + c_rho2 * s_rho1;
+    let c_rho12 = c_rho1 * c_rho2 - s_rho1 * s_rho2;
+    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
+    let det_heel = s_rho12 * p.shank_length
+        * (c_rho1 * p.thigh_length + c_rho12 * p.shank_length)
+        + c_rho12 * p.shank_length
+            * (-s_rho1 * p.thigh_length - s_rho12 * p.shank_length);
+    let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
+    let t1 = -s_rho1 * p.thigh_length - s_rho12 * p.shank_length;
+    let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
+    let t3 = 1.0 / det_foot;
+    let t4 = -c_rho1 * p.thigh_length - c_rho12 * p.shank_length;
+    let t5 = 1.0 / det_heel;
+    let t6 = -0.3419 * t0 * c_q24 - 0.3419 * t2 * s_q24;
+    let t7 = -0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * t3 * t6 * s_q13;
+    let t8 = 0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * t3 * t6 * c_q13;
+    let t9 = -0.4679 * s_q2 - 0.3419 * s_q24;
+    let t10 = 0.4679 * c_q2 + 0.3419 * c_q24;
+    let t11 = -0.3419 * t9 * c_q24 - 0.3419 * t10 * s_q24;
+    let dq3_dq1 = t3 * t6;
+    let dq4_dq1 = t3 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
+    let drho1_dq1 = t5 * (t7 * c_rho12 * p.shank_length + t8 * s_rho12 * p.shank_length);
+    let drho2_dq1 = t5 * (t1 * t8 + t4 * t7);
+    let dq3_dq2 = t3 * t11;
+    let dq4_dq2 = t3 * (-0.6119 * t9 * c_q13 - 0.6119 * t10 * s_q13);
+    let drho1_dq2 = t5
+        * (0.6119 * t3 * t11 * c_q13 * s_rho12 * p.shank_length
+            - 0.6119 * t3 * t11 * s_q13 * c_rho12 * p.shank_length);
+    let drho2_dq2 = t5
+        * (0.6119 * t1 * t3 * t11 * c_q13 - 0.6119 * t3 * t4 * t11 * s_q13);
+    let pivot_scale = 0.49131722;
+    if !(::libm::fabs(det_foot) > 0.000000000001 * pivot_scale) {
+        return Err(ModelError::Singular {
+            measure: (det_foot) / pivot_scale,
+        });
+    }
+    let pivot_scale_1 = p.thigh_length * p.thigh_length
+        + 2.0 * p.shank_length * p.shank_length
+        + 2.0 * c_rho2 * p.shank_length * p.thigh_length;
+    if !(::libm::fabs(det_heel) > 0.000000000001 * pivot_scale_1) {
+        return Err(ModelError::Singular {
+            measure: (det_heel) / pivot_scale_1,
+        });
+    }
+    let value = [
+        q1_dot,
+        q2_dot,
+        q1_dot * dq3_dq1 + q2_dot * dq3_dq2,
+        q1_dot * dq4_dq1 + q2_dot * dq4_dq2,
+        q1_dot * drho1_dq1 + q2_dot * drho1_dq2,
+        q1_dot * drho2_dq1 + q2_dot * drho2_dq2,
+    ];
+    if !(::model_kernel::all_finite(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`full_velocity`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 34 add, 110 mul, 2 div, 0 trig, 0 sqrt.
+pub fn full_velocity_at(
+    p: &Params,
+    kin: &Kinematics,
+    qd_a: &[f64; NA],
+) -> Result<[f64; N], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+        return Err(ModelError::NonFinite);
+    }
+    let [q1_dot, q2_dot] = *qd_a;
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
+    let s_rho1 = kin.sin[4];
+    let c_rho1 = kin.cos[4];
+    let s_rho2 = kin.sin[5];
+    let c_rho2 = kin.cos[5];
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
@@ -775,7 +927,7 @@ pub fn full_velocity(
 }
 /// Ṡ q̇_a: the coordinate accelerations when q̈_a = 0 (Φ_q q̈ + Φ̇_q q̇ = 0).
 ///
-/// Cost: 68 add, 208 mul, 8 div, 12 trig, 0 sqrt.
+/// Cost: 68 add, 208 mul, 8 div, 6 trig, 0 sqrt.
 pub fn acceleration_bias(
     p: &Params,
     q: &[f64; N],
@@ -786,18 +938,121 @@ pub fn acceleration_bias(
     }
     let [q1, q2, q3, q4, rho1, rho2] = *q;
     let [q1_dot, q2_dot] = *qd_a;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
-    let s_q3 = ::libm::sin(q3);
-    let c_q3 = ::libm::cos(q3);
-    let s_q4 = ::libm::sin(q4);
-    let c_q4 = ::libm::cos(q4);
-    let s_rho1 = ::libm::sin(rho1);
-    let c_rho1 = ::libm::cos(rho1);
-    let s_rho2 = ::libm::sin(rho2);
-    let c_rho2 = ::libm::cos(rho2);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let (s_rho1, c_rho1) = ::libm::sincos(rho1);
+    let (s_rho2, c_rho2) = ::libm::sincos(rho2);
+    let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
+    let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
+    let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
+    let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
+    let s_rho12 = c_rho1 * s_rho2 + c_rho2 * s_rho1;
+    let c_rho12 = c_rho1 * c_rho2 - s_rho1 * s_rho2;
+    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
+    let det_heel = s_rho12 * p.shank_length
+        * (c_rho1 * p.thigh_length + c_rho12 * p.shank_length)
+        + c_rho12 * p.shank_length
+            * (-s_rho1 * p.thigh_length - s_rho12 * p.shank_length);
+    let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
+    let t1 = -s_rho1 * p.thigh_length - s_rho12 * p.shank_length;
+    let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
+    let t3 = 1.0 / det_foot;
+    let t4 = -c_rho1 * p.thigh_length - c_rho12 * p.shank_length;
+    let t5 = 1.0 / det_heel;
+    let t6 = -0.3419 * t0 * c_q24 - 0.3419 * t2 * s_q24;
+    let t7 = -0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * t3 * t6 * s_q13;
+    let t8 = 0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * t3 * t6 * c_q13;
+    let t9 = -0.4679 * s_q2 - 0.3419 * s_q24;
+    let t10 = 0.4679 * c_q2 + 0.3419 * c_q24;
+    let t11 = -0.3419 * t9 * c_q24 - 0.3419 * t10 * s_q24;
+    let dq3_dq1 = t3 * t6;
+    let dq4_dq1 = t3 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
+    let drho1_dq1 = t5 * (t7 * c_rho12 * p.shank_length + t8 * s_rho12 * p.shank_length);
+    let drho2_dq1 = t5 * (t1 * t8 + t4 * t7);
+    let dq3_dq2 = t3 * t11;
+    let dq4_dq2 = t3 * (-0.6119 * t9 * c_q13 - 0.6119 * t10 * s_q13);
+    let drho1_dq2 = t5
+        * (0.6119 * t3 * t11 * c_q13 * s_rho12 * p.shank_length
+            - 0.6119 * t3 * t11 * s_q13 * c_rho12 * p.shank_length);
+    let drho2_dq2 = t5
+        * (0.6119 * t1 * t3 * t11 * c_q13 - 0.6119 * t3 * t4 * t11 * s_q13);
+    let t12 = q1_dot * q1_dot;
+    let t13 = q2_dot * q2_dot;
+    let t14 = q1_dot * dq3_dq1 + q2_dot * dq3_dq2;
+    let t15 = q1_dot * dq4_dq1 + q2_dot * dq4_dq2;
+    let t16 = q1_dot * drho1_dq1 + q2_dot * drho1_dq2;
+    let t17 = q1_dot * drho2_dq1 + q2_dot * drho2_dq2;
+    let t18 = t14 * t14;
+    let t19 = t15 * t15;
+    let t20 = -0.4679 * t13 * c_q2 + 0.6119 * t12 * c_q1 - 0.3419 * t13 * c_q24
+        - 0.3419 * t19 * c_q24 + 0.6119 * t12 * c_q13 + 0.6119 * t18 * c_q13
+        - 0.6838 * t15 * c_q24 * q2_dot + 1.2238 * t14 * c_q13 * q1_dot;
+    let t21 = -0.4679 * t13 * s_q2 + 0.6119 * t12 * s_q1 - 0.3419 * t13 * s_q24
+        - 0.3419 * t19 * s_q24 + 0.6119 * t12 * s_q13 + 0.6119 * t18 * s_q13
+        - 0.6838 * t15 * s_q24 * q2_dot + 1.2238 * t14 * s_q13 * q1_dot;
+    let t22 = t16 * t16;
+    let t23 = t17 * t17;
+    let t24 = -0.3419 * t20 * c_q24 - 0.3419 * t21 * s_q24;
+    let t25 = -0.6119 * t12 * c_q1 - 0.6119 * t12 * c_q13 - 0.6119 * t18 * c_q13
+        - 0.6119 * t3 * t24 * s_q13 - 1.2238 * t14 * c_q13 * q1_dot
+        + t22 * c_rho1 * p.thigh_length + t22 * c_rho12 * p.shank_length
+        + t23 * c_rho12 * p.shank_length + 2.0 * t16 * t17 * c_rho12 * p.shank_length;
+    let t26 = -0.6119 * t12 * s_q1 - 0.6119 * t12 * s_q13 - 0.6119 * t18 * s_q13
+        + 0.6119 * t3 * t24 * c_q13 - 1.2238 * t14 * s_q13 * q1_dot
+        + t22 * s_rho1 * p.thigh_length + t22 * s_rho12 * p.shank_length
+        + t23 * s_rho12 * p.shank_length + 2.0 * t16 * t17 * s_rho12 * p.shank_length;
+    let q3_ddot_bias = t3 * t24;
+    let q4_ddot_bias = t3 * (-0.6119 * t20 * c_q13 - 0.6119 * t21 * s_q13);
+    let rho1_ddot_bias = t5
+        * (t25 * c_rho12 * p.shank_length + t26 * s_rho12 * p.shank_length);
+    let rho2_ddot_bias = t5 * (t1 * t26 + t4 * t25);
+    let pivot_scale = 0.49131722;
+    if !(::libm::fabs(det_foot) > 0.000000000001 * pivot_scale) {
+        return Err(ModelError::Singular {
+            measure: (det_foot) / pivot_scale,
+        });
+    }
+    let pivot_scale_1 = p.thigh_length * p.thigh_length
+        + 2.0 * p.shank_length * p.shank_length
+        + 2.0 * c_rho2 * p.shank_length * p.thigh_length;
+    if !(::libm::fabs(det_heel) > 0.000000000001 * pivot_scale_1) {
+        return Err(ModelError::Singular {
+            measure: (det_heel) / pivot_scale_1,
+        });
+    }
+    let value = [0.0, 0.0, q3_ddot_bias, q4_ddot_bias, rho1_ddot_bias, rho2_ddot_bias];
+    if !(::model_kernel::all_finite(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`acceleration_bias`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 68 add, 208 mul, 8 div, 0 trig, 0 sqrt.
+pub fn acceleration_bias_at(
+    p: &Params,
+    kin: &Kinematics,
+    qd_a: &[f64; NA],
+) -> Result<[f64; N], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+        return Err(ModelError::NonFinite);
+    }
+    let [q1_dot, q2_dot] = *qd_a;
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
+    let s_rho1 = kin.sin[4];
+    let c_rho1 = kin.cos[4];
+    let s_rho2 = kin.sin[5];
+    let c_rho2 = kin.cos[5];
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
@@ -885,7 +1140,7 @@ pub fn acceleration_bias(
 /// M_r, h_r and G_r at a state on the constraint manifold: M_r = SᵀMS,
 /// h_r = Sᵀ(M Ṡq̇_a + C q̇ + G), G_r = SᵀG.
 ///
-/// Cost: 150 add, 343 mul, 8 div, 12 trig, 0 sqrt.
+/// Cost: 150 add, 343 mul, 8 div, 6 trig, 0 sqrt.
 pub fn reduced_dynamics(
     p: &Params,
     q: &[f64; N],
@@ -896,18 +1151,191 @@ pub fn reduced_dynamics(
     }
     let [q1, q2, q3, q4, rho1, rho2] = *q;
     let [q1_dot, q2_dot] = *qd_a;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
-    let s_q3 = ::libm::sin(q3);
-    let c_q3 = ::libm::cos(q3);
-    let s_q4 = ::libm::sin(q4);
-    let c_q4 = ::libm::cos(q4);
-    let s_rho1 = ::libm::sin(rho1);
-    let c_rho1 = ::libm::cos(rho1);
-    let s_rho2 = ::libm::sin(rho2);
-    let c_rho2 = ::libm::cos(rho2);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let (s_rho1, c_rho1) = ::libm::sincos(rho1);
+    let (s_rho2, c_rho2) = ::libm::sincos(rho2);
+    let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
+    let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
+    let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
+    let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
+    let s_rho12 = c_rho1 * s_rho2 + c_rho2 * s_rho1;
+    let c_rho12 = c_rho1 * c_rho2 - s_rho1 * s_rho2;
+    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
+    let det_heel = s_rho12 * p.shank_length
+        * (c_rho1 * p.thigh_length + c_rho12 * p.shank_length)
+        + c_rho12 * p.shank_length
+            * (-s_rho1 * p.thigh_length - s_rho12 * p.shank_length);
+    let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
+    let t1 = -s_rho1 * p.thigh_length - s_rho12 * p.shank_length;
+    let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
+    let t3 = 1.0 / det_foot;
+    let t4 = -c_rho1 * p.thigh_length - c_rho12 * p.shank_length;
+    let t5 = 1.0 / det_heel;
+    let t6 = -0.3419 * t0 * c_q24 - 0.3419 * t2 * s_q24;
+    let t7 = -0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * t3 * t6 * s_q13;
+    let t8 = 0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * t3 * t6 * c_q13;
+    let t9 = -0.4679 * s_q2 - 0.3419 * s_q24;
+    let t10 = 0.4679 * c_q2 + 0.3419 * c_q24;
+    let t11 = -0.3419 * t9 * c_q24 - 0.3419 * t10 * s_q24;
+    let dq3_dq1 = t3 * t6;
+    let dq4_dq1 = t3 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
+    let drho1_dq1 = t5 * (t7 * c_rho12 * p.shank_length + t8 * s_rho12 * p.shank_length);
+    let drho2_dq1 = t5 * (t1 * t8 + t4 * t7);
+    let dq3_dq2 = t3 * t11;
+    let dq4_dq2 = t3 * (-0.6119 * t9 * c_q13 - 0.6119 * t10 * s_q13);
+    let drho1_dq2 = t5
+        * (0.6119 * t3 * t11 * c_q13 * s_rho12 * p.shank_length
+            - 0.6119 * t3 * t11 * s_q13 * c_rho12 * p.shank_length);
+    let drho2_dq2 = t5
+        * (0.6119 * t1 * t3 * t11 * c_q13 - 0.6119 * t3 * t4 * t11 * s_q13);
+    let t12 = q1_dot * q1_dot;
+    let t13 = q2_dot * q2_dot;
+    let t14 = q1_dot * dq3_dq1 + q2_dot * dq3_dq2;
+    let t15 = q1_dot * dq4_dq1 + q2_dot * dq4_dq2;
+    let t16 = q1_dot * drho1_dq1 + q2_dot * drho1_dq2;
+    let t17 = q1_dot * drho2_dq1 + q2_dot * drho2_dq2;
+    let t18 = t14 * t14;
+    let t19 = t15 * t15;
+    let t20 = -0.4679 * t13 * c_q2 + 0.6119 * t12 * c_q1 - 0.3419 * t13 * c_q24
+        - 0.3419 * t19 * c_q24 + 0.6119 * t12 * c_q13 + 0.6119 * t18 * c_q13
+        - 0.6838 * t15 * c_q24 * q2_dot + 1.2238 * t14 * c_q13 * q1_dot;
+    let t21 = -0.4679 * t13 * s_q2 + 0.6119 * t12 * s_q1 - 0.3419 * t13 * s_q24
+        - 0.3419 * t19 * s_q24 + 0.6119 * t12 * s_q13 + 0.6119 * t18 * s_q13
+        - 0.6838 * t15 * s_q24 * q2_dot + 1.2238 * t14 * s_q13 * q1_dot;
+    let t22 = t16 * t16;
+    let t23 = t17 * t17;
+    let t24 = -0.3419 * t20 * c_q24 - 0.3419 * t21 * s_q24;
+    let t25 = -0.6119 * t12 * c_q1 - 0.6119 * t12 * c_q13 - 0.6119 * t18 * c_q13
+        - 0.6119 * t3 * t24 * s_q13 - 1.2238 * t14 * c_q13 * q1_dot
+        + t22 * c_rho1 * p.thigh_length + t22 * c_rho12 * p.shank_length
+        + t23 * c_rho12 * p.shank_length + 2.0 * t16 * t17 * c_rho12 * p.shank_length;
+    let t26 = -0.6119 * t12 * s_q1 - 0.6119 * t12 * s_q13 - 0.6119 * t18 * s_q13
+        + 0.6119 * t3 * t24 * c_q13 - 1.2238 * t14 * s_q13 * q1_dot
+        + t22 * s_rho1 * p.thigh_length + t22 * s_rho12 * p.shank_length
+        + t23 * s_rho12 * p.shank_length + 2.0 * t16 * t17 * s_rho12 * p.shank_length;
+    let q3_ddot_bias = t3 * t24;
+    let q4_ddot_bias = t3 * (-0.6119 * t20 * c_q13 - 0.6119 * t21 * s_q13);
+    let rho1_ddot_bias = t5
+        * (t25 * c_rho12 * p.shank_length + t26 * s_rho12 * p.shank_length);
+    let rho2_ddot_bias = t5 * (t1 * t26 + t4 * t25);
+    let t27 = p.thigh_length * p.thigh_length;
+    let t28 = p.shank_mass * p.shank_com * p.shank_com;
+    let t29 = t28 + p.shank_inertia;
+    let t30 = 0.012876591078 * c_q3;
+    let t31 = t30 + 0.00949154772;
+    let t32 = 0.0038102898415 * c_q4;
+    let t33 = t32 + 0.0021359844965;
+    let t34 = t28 + p.shank_inertia + p.thigh_inertia + t27 * p.shank_mass
+        + p.thigh_mass * p.thigh_com * p.thigh_com
+        + 2.0 * c_rho2 * p.shank_com * p.shank_mass * p.thigh_length;
+    let t35 = t28 + p.shank_inertia
+        + c_rho2 * p.shank_com * p.shank_mass * p.thigh_length;
+    let t36 = 0.2064379122 * c_q13;
+    let t37 = 0.61924627323 * c_q1;
+    let t38 = 0.07988660685 * c_q24;
+    let t39 = 0.3466398816 * c_q2;
+    let t40 = 9.81 * c_rho1 * p.thigh_com * p.thigh_mass;
+    let t41 = 9.81 * c_rho1 * p.shank_mass * p.thigh_length;
+    let t42 = 9.81 * c_rho12 * p.shank_com * p.shank_mass;
+    let t43 = t40 + t41 + t42;
+    let t44 = t30 + 0.00949154772 * dq3_dq1 + 0.00949154772;
+    let t45 = t32 + 0.0021359844965 * dq4_dq2 + 0.0021359844965;
+    let t46 = t34 * drho1_dq1 + t35 * drho2_dq1;
+    let t47 = t34 * drho1_dq2 + t35 * drho2_dq2;
+    let t48 = t29 * drho2_dq1 + t35 * drho1_dq1;
+    let t49 = t29 * drho2_dq2 + t35 * drho1_dq2;
+    let t50 = t36 + 0.012876591078 * t12 * s_q3 + 0.00949154772 * q3_ddot_bias;
+    let t51 = t38 + 0.0038102898415 * t13 * s_q4 + 0.0021359844965 * q4_ddot_bias;
+    let t52 = t40 + t41 + t42 + t34 * rho1_ddot_bias + t35 * rho2_ddot_bias
+        - t16 * t17 * s_rho2 * p.shank_com * p.shank_mass * p.thigh_length
+        + t17
+            * (-t16 * s_rho2 * p.shank_com * p.shank_mass * p.thigh_length
+                - t17 * s_rho2 * p.shank_com * p.shank_mass * p.thigh_length);
+    let t53 = t42 + t29 * rho2_ddot_bias + t35 * rho1_ddot_bias
+        + t22 * s_rho2 * p.shank_com * p.shank_mass * p.thigh_length;
+    let pivot_scale = 0.49131722;
+    if !(::libm::fabs(det_foot) > 0.000000000001 * pivot_scale) {
+        return Err(ModelError::Singular {
+            measure: (det_foot) / pivot_scale,
+        });
+    }
+    let pivot_scale_1 = t27 + 2.0 * p.shank_length * p.shank_length
+        + 2.0 * c_rho2 * p.shank_length * p.thigh_length;
+    if !(::libm::fabs(det_heel) > 0.000000000001 * pivot_scale_1) {
+        return Err(ModelError::Singular {
+            measure: (det_heel) / pivot_scale_1,
+        });
+    }
+    let value = ReducedDynamics {
+        mass: [
+            [
+                t31 * dq3_dq1 + t44 * dq3_dq1 + t46 * drho1_dq1 + t48 * drho2_dq1
+                    + 0.025753182156 * c_q3 + 0.0021359844965 * dq4_dq1 * dq4_dq1
+                    + 0.0447320695597,
+                t31 * dq3_dq2 + t45 * dq4_dq1 + t47 * drho1_dq1 + t49 * drho2_dq1
+                    + 0.00949154772 * dq3_dq1 * dq3_dq2,
+            ],
+            [
+                t33 * dq4_dq1 + t44 * dq3_dq2 + t46 * drho1_dq2 + t48 * drho2_dq2
+                    + 0.0021359844965 * dq4_dq1 * dq4_dq2,
+                t33 * dq4_dq2 + t45 * dq4_dq2 + t47 * drho1_dq2 + t49 * drho2_dq2
+                    + 0.007620579683 * c_q4 + 0.00949154772 * dq3_dq2 * dq3_dq2
+                    + 0.0171696569905,
+            ],
+        ],
+        bias: [
+            t36 + t37 + t50 * dq3_dq1 + t51 * dq4_dq1 + t52 * drho1_dq1 + t53 * drho2_dq1
+                + t31 * q3_ddot_bias - 0.012876591078 * t14 * s_q3 * q1_dot
+                + t14 * (-0.012876591078 * t14 * s_q3 - 0.012876591078 * s_q3 * q1_dot),
+            t38 + t39 + t50 * dq3_dq2 + t51 * dq4_dq2 + t52 * drho1_dq2 + t53 * drho2_dq2
+                + t33 * q4_ddot_bias - 0.0038102898415 * t15 * s_q4 * q2_dot
+                + t15 * (-0.0038102898415 * t15 * s_q4 - 0.0038102898415 * s_q4 * q2_dot),
+        ],
+        gravity: [
+            t36 + t37 + t43 * drho1_dq1 + 0.2064379122 * c_q13 * dq3_dq1
+                + 0.07988660685 * c_q24 * dq4_dq1
+                + 9.81 * c_rho12 * drho2_dq1 * p.shank_com * p.shank_mass,
+            t38 + t39 + t43 * drho1_dq2 + 0.2064379122 * c_q13 * dq3_dq2
+                + 0.07988660685 * c_q24 * dq4_dq2
+                + 9.81 * c_rho12 * drho2_dq2 * p.shank_com * p.shank_mass,
+        ],
+    };
+    if !(::model_kernel::all_finite_rows(&value.mass)
+        && ::model_kernel::all_finite(&value.bias)
+        && ::model_kernel::all_finite(&value.gravity))
+    {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`reduced_dynamics`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 150 add, 343 mul, 8 div, 0 trig, 0 sqrt.
+pub fn reduced_dynamics_at(
+    p: &Params,
+    kin: &Kinematics,
+    qd_a: &[f64; NA],
+) -> Result<ReducedDynamics, ModelError> {
+    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+        return Err(ModelError::NonFinite);
+    }
+    let [q1_dot, q2_dot] = *qd_a;
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
+    let s_rho1 = kin.sin[4];
+    let c_rho1 = kin.cos[4];
+    let s_rho2 = kin.sin[5];
+    let c_rho2 = kin.cos[5];
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
@@ -1065,7 +1493,7 @@ pub fn reduced_dynamics(
 /// Inverse dynamics τ = M_r q̈_a + h_r (actuator torques or forces), as
 /// τ = Sᵀ(M q̈ + C q̇ + G) with q̈ = S q̈_a + Ṡq̇_a.
 ///
-/// Cost: 128 add, 311 mul, 8 div, 12 trig, 0 sqrt.
+/// Cost: 128 add, 311 mul, 8 div, 6 trig, 0 sqrt.
 pub fn inverse_dynamics(
     p: &Params,
     q: &[f64; N],
@@ -1080,18 +1508,164 @@ pub fn inverse_dynamics(
     let [q1, q2, q3, q4, rho1, rho2] = *q;
     let [q1_dot, q2_dot] = *qd_a;
     let [q1_ddot, q2_ddot] = *qdd_a;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
-    let s_q3 = ::libm::sin(q3);
-    let c_q3 = ::libm::cos(q3);
-    let s_q4 = ::libm::sin(q4);
-    let c_q4 = ::libm::cos(q4);
-    let s_rho1 = ::libm::sin(rho1);
-    let c_rho1 = ::libm::cos(rho1);
-    let s_rho2 = ::libm::sin(rho2);
-    let c_rho2 = ::libm::cos(rho2);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let (s_rho1, c_rho1) = ::libm::sincos(rho1);
+    let (s_rho2, c_rho2) = ::libm::sincos(rho2);
+    let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
+    let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
+    let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
+    let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
+    let s_rho12 = c_rho1 * s_rho2 + c_rho2 * s_rho1;
+    let c_rho12 = c_rho1 * c_rho2 - s_rho1 * s_rho2;
+    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
+    let det_heel = s_rho12 * p.shank_length
+        * (c_rho1 * p.thigh_length + c_rho12 * p.shank_length)
+        + c_rho12 * p.shank_length
+            * (-s_rho1 * p.thigh_length - s_rho12 * p.shank_length);
+    let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
+    let t1 = -s_rho1 * p.thigh_length - s_rho12 * p.shank_length;
+    let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
+    let t3 = 1.0 / det_foot;
+    let t4 = -c_rho1 * p.thigh_length - c_rho12 * p.shank_length;
+    let t5 = 1.0 / det_heel;
+    let t6 = -0.3419 * t0 * c_q24 - 0.3419 * t2 * s_q24;
+    let t7 = -0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * t3 * t6 * s_q13;
+    let t8 = 0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * t3 * t6 * c_q13;
+    let t9 = -0.4679 * s_q2 - 0.3419 * s_q24;
+    let t10 = 0.4679 * c_q2 + 0.3419 * c_q24;
+    let t11 = -0.3419 * t9 * c_q24 - 0.3419 * t10 * s_q24;
+    let dq3_dq1 = t3 * t6;
+    let dq4_dq1 = t3 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
+    let drho1_dq1 = t5 * (t7 * c_rho12 * p.shank_length + t8 * s_rho12 * p.shank_length);
+    let drho2_dq1 = t5 * (t1 * t8 + t4 * t7);
+    let dq3_dq2 = t3 * t11;
+    let dq4_dq2 = t3 * (-0.6119 * t9 * c_q13 - 0.6119 * t10 * s_q13);
+    let drho1_dq2 = t5
+        * (0.6119 * t3 * t11 * c_q13 * s_rho12 * p.shank_length
+            - 0.6119 * t3 * t11 * s_q13 * c_rho12 * p.shank_length);
+    let drho2_dq2 = t5
+        * (0.6119 * t1 * t3 * t11 * c_q13 - 0.6119 * t3 * t4 * t11 * s_q13);
+    let t12 = q1_dot * q1_dot;
+    let t13 = q2_dot * q2_dot;
+    let t14 = q1_dot * dq3_dq1 + q2_dot * dq3_dq2;
+    let t15 = q1_dot * dq4_dq1 + q2_dot * dq4_dq2;
+    let t16 = q1_dot * drho1_dq1 + q2_dot * drho1_dq2;
+    let t17 = q1_dot * drho2_dq1 + q2_dot * drho2_dq2;
+    let t18 = t14 * t14;
+    let t19 = t15 * t15;
+    let t20 = -0.4679 * t13 * c_q2 + 0.6119 * t12 * c_q1 - 0.3419 * t13 * c_q24
+        - 0.3419 * t19 * c_q24 + 0.6119 * t12 * c_q13 + 0.6119 * t18 * c_q13
+        - 0.6838 * t15 * c_q24 * q2_dot + 1.2238 * t14 * c_q13 * q1_dot;
+    let t21 = -0.4679 * t13 * s_q2 + 0.6119 * t12 * s_q1 - 0.3419 * t13 * s_q24
+        - 0.3419 * t19 * s_q24 + 0.6119 * t12 * s_q13 + 0.6119 * t18 * s_q13
+        - 0.6838 * t15 * s_q24 * q2_dot + 1.2238 * t14 * s_q13 * q1_dot;
+    let t22 = t16 * t16;
+    let t23 = t17 * t17;
+    let t24 = -0.3419 * t20 * c_q24 - 0.3419 * t21 * s_q24;
+    let t25 = -0.6119 * t12 * c_q1 - 0.6119 * t12 * c_q13 - 0.6119 * t18 * c_q13
+        - 0.6119 * t3 * t24 * s_q13 - 1.2238 * t14 * c_q13 * q1_dot
+        + t22 * c_rho1 * p.thigh_length + t22 * c_rho12 * p.shank_length
+        + t23 * c_rho12 * p.shank_length + 2.0 * t16 * t17 * c_rho12 * p.shank_length;
+    let t26 = -0.6119 * t12 * s_q1 - 0.6119 * t12 * s_q13 - 0.6119 * t18 * s_q13
+        + 0.6119 * t3 * t24 * c_q13 - 1.2238 * t14 * s_q13 * q1_dot
+        + t22 * s_rho1 * p.thigh_length + t22 * s_rho12 * p.shank_length
+        + t23 * s_rho12 * p.shank_length + 2.0 * t16 * t17 * s_rho12 * p.shank_length;
+    let q3_ddot_bias = t3 * t24;
+    let q4_ddot_bias = t3 * (-0.6119 * t20 * c_q13 - 0.6119 * t21 * s_q13);
+    let rho1_ddot_bias = t5
+        * (t25 * c_rho12 * p.shank_length + t26 * s_rho12 * p.shank_length);
+    let rho2_ddot_bias = t5 * (t1 * t26 + t4 * t25);
+    let t27 = p.thigh_length * p.thigh_length;
+    let t28 = p.shank_mass * p.shank_com * p.shank_com;
+    let t29 = 0.012876591078 * c_q3 + 0.00949154772;
+    let t30 = 0.0038102898415 * c_q4 + 0.0021359844965;
+    let t31 = t28 + p.shank_inertia
+        + c_rho2 * p.shank_com * p.shank_mass * p.thigh_length;
+    let t32 = 0.2064379122 * c_q13;
+    let t33 = 0.07988660685 * c_q24;
+    let t34 = 9.81 * c_rho12 * p.shank_com * p.shank_mass;
+    let t35 = rho1_ddot_bias + q1_ddot * drho1_dq1 + q2_ddot * drho1_dq2;
+    let t36 = rho2_ddot_bias + q1_ddot * drho2_dq1 + q2_ddot * drho2_dq2;
+    let t37 = t32 + t29 * q1_ddot + 0.012876591078 * t12 * s_q3
+        + 0.00949154772 * q3_ddot_bias + 0.00949154772 * dq3_dq1 * q1_ddot
+        + 0.00949154772 * dq3_dq2 * q2_ddot;
+    let t38 = t33 + t30 * q2_ddot + 0.0038102898415 * t13 * s_q4
+        + 0.0021359844965 * q4_ddot_bias + 0.0021359844965 * dq4_dq1 * q1_ddot
+        + 0.0021359844965 * dq4_dq2 * q2_ddot;
+    let t39 = t34 + t31 * t36 + 9.81 * c_rho1 * p.thigh_com * p.thigh_mass
+        + 9.81 * c_rho1 * p.shank_mass * p.thigh_length
+        - t16 * t17 * s_rho2 * p.shank_com * p.shank_mass * p.thigh_length
+        + t17
+            * (-t16 * s_rho2 * p.shank_com * p.shank_mass * p.thigh_length
+                - t17 * s_rho2 * p.shank_com * p.shank_mass * p.thigh_length)
+        + t35
+            * (t28 + p.shank_inertia + p.thigh_inertia + t27 * p.shank_mass
+                + p.thigh_mass * p.thigh_com * p.thigh_com
+                + 2.0 * c_rho2 * p.shank_com * p.shank_mass * p.thigh_length);
+    let t40 = t34 + t31 * t35 + t36 * (t28 + p.shank_inertia)
+        + t22 * s_rho2 * p.shank_com * p.shank_mass * p.thigh_length;
+    let pivot_scale = 0.49131722;
+    if !(::libm::fabs(det_foot) > 0.000000000001 * pivot_scale) {
+        return Err(ModelError::Singular {
+            measure: (det_foot) / pivot_scale,
+        });
+    }
+    let pivot_scale_1 = t27 + 2.0 * p.shank_length * p.shank_length
+        + 2.0 * c_rho2 * p.shank_length * p.thigh_length;
+    if !(::libm::fabs(det_heel) > 0.000000000001 * pivot_scale_1) {
+        return Err(ModelError::Singular {
+            measure: (det_heel) / pivot_scale_1,
+        });
+    }
+    let value = [
+        t32 + t37 * dq3_dq1 + t38 * dq4_dq1 + t39 * drho1_dq1 + t40 * drho2_dq1
+            + 0.61924627323 * c_q1 - 0.012876591078 * t14 * s_q3 * q1_dot
+            + q1_ddot * (0.025753182156 * c_q3 + 0.0447320695597)
+            + t29 * (q3_ddot_bias + dq3_dq1 * q1_ddot + dq3_dq2 * q2_ddot)
+            + t14 * (-0.012876591078 * t14 * s_q3 - 0.012876591078 * s_q3 * q1_dot),
+        t33 + t37 * dq3_dq2 + t38 * dq4_dq2 + t39 * drho1_dq2 + t40 * drho2_dq2
+            + 0.3466398816 * c_q2 - 0.0038102898415 * t15 * s_q4 * q2_dot
+            + q2_ddot * (0.007620579683 * c_q4 + 0.0171696569905)
+            + t30 * (q4_ddot_bias + dq4_dq1 * q1_ddot + dq4_dq2 * q2_ddot)
+            + t15 * (-0.0038102898415 * t15 * s_q4 - 0.0038102898415 * s_q4 * q2_dot),
+    ];
+    if !(::model_kernel::all_finite(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`inverse_dynamics`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 128 add, 311 mul, 8 div, 0 trig, 0 sqrt.
+pub fn inverse_dynamics_at(
+    p: &Params,
+    kin: &Kinematics,
+    qd_a: &[f64; NA],
+    qdd_a: &[f64; NA],
+) -> Result<[f64; NA], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a)
+        || !::model_kernel::all_finite(qdd_a)
+    {
+        return Err(ModelError::NonFinite);
+    }
+    let [q1_dot, q2_dot] = *qd_a;
+    let [q1_ddot, q2_ddot] = *qdd_a;
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
+    let s_rho1 = kin.sin[4];
+    let c_rho1 = kin.cos[4];
+    let s_rho2 = kin.sin[5];
+    let c_rho2 = kin.cos[5];
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
@@ -1217,7 +1791,7 @@ pub fn inverse_dynamics(
 }
 /// Forward dynamics q̈_a = M_r⁻¹ (τ − h_r), in closed form (adjugate of M_r).
 ///
-/// Cost: 154 add, 352 mul, 9 div, 12 trig, 0 sqrt.
+/// Cost: 154 add, 352 mul, 9 div, 6 trig, 0 sqrt.
 pub fn forward_dynamics(
     p: &Params,
     q: &[f64; N],
@@ -1232,18 +1806,191 @@ pub fn forward_dynamics(
     let [q1, q2, q3, q4, rho1, rho2] = *q;
     let [q1_dot, q2_dot] = *qd_a;
     let [tau_q1, tau_q2] = *tau;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
-    let s_q3 = ::libm::sin(q3);
-    let c_q3 = ::libm::cos(q3);
-    let s_q4 = ::libm::sin(q4);
-    let c_q4 = ::libm::cos(q4);
-    let s_rho1 = ::libm::sin(rho1);
-    let c_rho1 = ::libm::cos(rho1);
-    let s_rho2 = ::libm::sin(rho2);
-    let c_rho2 = ::libm::cos(rho2);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let (s_rho1, c_rho1) = ::libm::sincos(rho1);
+    let (s_rho2, c_rho2) = ::libm::sincos(rho2);
+    let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
+    let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
+    let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
+    let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
+    let s_rho12 = c_rho1 * s_rho2 + c_rho2 * s_rho1;
+    let c_rho12 = c_rho1 * c_rho2 - s_rho1 * s_rho2;
+    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
+    let det_heel = s_rho12 * p.shank_length
+        * (c_rho1 * p.thigh_length + c_rho12 * p.shank_length)
+        + c_rho12 * p.shank_length
+            * (-s_rho1 * p.thigh_length - s_rho12 * p.shank_length);
+    let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
+    let t1 = -s_rho1 * p.thigh_length - s_rho12 * p.shank_length;
+    let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
+    let t3 = 1.0 / det_foot;
+    let t4 = -c_rho1 * p.thigh_length - c_rho12 * p.shank_length;
+    let t5 = 1.0 / det_heel;
+    let t6 = -0.3419 * t0 * c_q24 - 0.3419 * t2 * s_q24;
+    let t7 = -0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * t3 * t6 * s_q13;
+    let t8 = 0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * t3 * t6 * c_q13;
+    let t9 = -0.4679 * s_q2 - 0.3419 * s_q24;
+    let t10 = 0.4679 * c_q2 + 0.3419 * c_q24;
+    let t11 = -0.3419 * t9 * c_q24 - 0.3419 * t10 * s_q24;
+    let dq3_dq1 = t3 * t6;
+    let dq4_dq1 = t3 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
+    let drho1_dq1 = t5 * (t7 * c_rho12 * p.shank_length + t8 * s_rho12 * p.shank_length);
+    let drho2_dq1 = t5 * (t1 * t8 + t4 * t7);
+    let dq3_dq2 = t3 * t11;
+    let dq4_dq2 = t3 * (-0.6119 * t9 * c_q13 - 0.6119 * t10 * s_q13);
+    let drho1_dq2 = t5
+        * (0.6119 * t3 * t11 * c_q13 * s_rho12 * p.shank_length
+            - 0.6119 * t3 * t11 * s_q13 * c_rho12 * p.shank_length);
+    let drho2_dq2 = t5
+        * (0.6119 * t1 * t3 * t11 * c_q13 - 0.6119 * t3 * t4 * t11 * s_q13);
+    let t12 = q1_dot * q1_dot;
+    let t13 = q2_dot * q2_dot;
+    let t14 = q1_dot * dq3_dq1 + q2_dot * dq3_dq2;
+    let t15 = q1_dot * dq4_dq1 + q2_dot * dq4_dq2;
+    let t16 = q1_dot * drho1_dq1 + q2_dot * drho1_dq2;
+    let t17 = q1_dot * drho2_dq1 + q2_dot * drho2_dq2;
+    let t18 = t14 * t14;
+    let t19 = t15 * t15;
+    let t20 = -0.4679 * t13 * c_q2 + 0.6119 * t12 * c_q1 - 0.3419 * t13 * c_q24
+        - 0.3419 * t19 * c_q24 + 0.6119 * t12 * c_q13 + 0.6119 * t18 * c_q13
+        - 0.6838 * t15 * c_q24 * q2_dot + 1.2238 * t14 * c_q13 * q1_dot;
+    let t21 = -0.4679 * t13 * s_q2 + 0.6119 * t12 * s_q1 - 0.3419 * t13 * s_q24
+        - 0.3419 * t19 * s_q24 + 0.6119 * t12 * s_q13 + 0.6119 * t18 * s_q13
+        - 0.6838 * t15 * s_q24 * q2_dot + 1.2238 * t14 * s_q13 * q1_dot;
+    let t22 = t16 * t16;
+    let t23 = t17 * t17;
+    let t24 = -0.3419 * t20 * c_q24 - 0.3419 * t21 * s_q24;
+    let t25 = -0.6119 * t12 * c_q1 - 0.6119 * t12 * c_q13 - 0.6119 * t18 * c_q13
+        - 0.6119 * t3 * t24 * s_q13 - 1.2238 * t14 * c_q13 * q1_dot
+        + t22 * c_rho1 * p.thigh_length + t22 * c_rho12 * p.shank_length
+        + t23 * c_rho12 * p.shank_length + 2.0 * t16 * t17 * c_rho12 * p.shank_length;
+    let t26 = -0.6119 * t12 * s_q1 - 0.6119 * t12 * s_q13 - 0.6119 * t18 * s_q13
+        + 0.6119 * t3 * t24 * c_q13 - 1.2238 * t14 * s_q13 * q1_dot
+        + t22 * s_rho1 * p.thigh_length + t22 * s_rho12 * p.shank_length
+        + t23 * s_rho12 * p.shank_length + 2.0 * t16 * t17 * s_rho12 * p.shank_length;
+    let q3_ddot_bias = t3 * t24;
+    let q4_ddot_bias = t3 * (-0.6119 * t20 * c_q13 - 0.6119 * t21 * s_q13);
+    let rho1_ddot_bias = t5
+        * (t25 * c_rho12 * p.shank_length + t26 * s_rho12 * p.shank_length);
+    let rho2_ddot_bias = t5 * (t1 * t26 + t4 * t25);
+    let t27 = p.thigh_length * p.thigh_length;
+    let t28 = p.shank_mass * p.shank_com * p.shank_com;
+    let t29 = t28 + p.shank_inertia;
+    let t30 = 0.012876591078 * c_q3;
+    let t31 = t30 + 0.00949154772;
+    let t32 = 0.0038102898415 * c_q4;
+    let t33 = t32 + 0.0021359844965;
+    let t34 = t28 + p.shank_inertia + p.thigh_inertia + t27 * p.shank_mass
+        + p.thigh_mass * p.thigh_com * p.thigh_com
+        + 2.0 * c_rho2 * p.shank_com * p.shank_mass * p.thigh_length;
+    let t35 = t28 + p.shank_inertia
+        + c_rho2 * p.shank_com * p.shank_mass * p.thigh_length;
+    let t36 = 9.81 * c_rho12 * p.shank_com * p.shank_mass;
+    let t37 = t30 + 0.00949154772 * dq3_dq1 + 0.00949154772;
+    let t38 = t32 + 0.0021359844965 * dq4_dq2 + 0.0021359844965;
+    let t39 = t34 * drho1_dq1 + t35 * drho2_dq1;
+    let t40 = t34 * drho1_dq2 + t35 * drho2_dq2;
+    let t41 = t29 * drho2_dq1 + t35 * drho1_dq1;
+    let t42 = t29 * drho2_dq2 + t35 * drho1_dq2;
+    let t43 = t31 * dq3_dq1 + t37 * dq3_dq1 + t39 * drho1_dq1 + t41 * drho2_dq1
+        + 0.025753182156 * c_q3 + 0.0021359844965 * dq4_dq1 * dq4_dq1 + 0.0447320695597;
+    let t44 = t31 * dq3_dq2 + t38 * dq4_dq1 + t40 * drho1_dq1 + t42 * drho2_dq1
+        + 0.00949154772 * dq3_dq1 * dq3_dq2;
+    let t45 = t33 * dq4_dq1 + t37 * dq3_dq2 + t39 * drho1_dq2 + t41 * drho2_dq2
+        + 0.0021359844965 * dq4_dq1 * dq4_dq2;
+    let t46 = t33 * dq4_dq2 + t38 * dq4_dq2 + t40 * drho1_dq2 + t42 * drho2_dq2
+        + 0.007620579683 * c_q4 + 0.00949154772 * dq3_dq2 * dq3_dq2 + 0.0171696569905;
+    let t47 = 0.2064379122 * c_q13 + 0.012876591078 * t12 * s_q3
+        + 0.00949154772 * q3_ddot_bias;
+    let t48 = 0.07988660685 * c_q24 + 0.0038102898415 * t13 * s_q4
+        + 0.0021359844965 * q4_ddot_bias;
+    let t49 = t36 + t34 * rho1_ddot_bias + t35 * rho2_ddot_bias
+        + 9.81 * c_rho1 * p.thigh_com * p.thigh_mass
+        + 9.81 * c_rho1 * p.shank_mass * p.thigh_length
+        - t16 * t17 * s_rho2 * p.shank_com * p.shank_mass * p.thigh_length
+        + t17
+            * (-t16 * s_rho2 * p.shank_com * p.shank_mass * p.thigh_length
+                - t17 * s_rho2 * p.shank_com * p.shank_mass * p.thigh_length);
+    let t50 = t36 + t29 * rho2_ddot_bias + t35 * rho1_ddot_bias
+        + t22 * s_rho2 * p.shank_com * p.shank_mass * p.thigh_length;
+    let t51 = tau_q1 - t47 * dq3_dq1 - t48 * dq4_dq1 - t49 * drho1_dq1 - t50 * drho2_dq1
+        - t31 * q3_ddot_bias - 0.2064379122 * c_q13 - 0.61924627323 * c_q1
+        + 0.012876591078 * t14 * s_q3 * q1_dot
+        - t14 * (-0.012876591078 * t14 * s_q3 - 0.012876591078 * s_q3 * q1_dot);
+    let t52 = tau_q2 - t47 * dq3_dq2 - t48 * dq4_dq2 - t49 * drho1_dq2 - t50 * drho2_dq2
+        - t33 * q4_ddot_bias - 0.3466398816 * c_q2 - 0.07988660685 * c_q24
+        + 0.0038102898415 * t15 * s_q4 * q2_dot
+        - t15 * (-0.0038102898415 * t15 * s_q4 - 0.0038102898415 * s_q4 * q2_dot);
+    let t53 = t43 * t46 - t44 * t45;
+    let t54 = 1.0 / t53;
+    let pivot_scale = 0.49131722;
+    if !(::libm::fabs(det_foot) > 0.000000000001 * pivot_scale) {
+        return Err(ModelError::Singular {
+            measure: (det_foot) / pivot_scale,
+        });
+    }
+    let pivot_scale_1 = t27 + 2.0 * p.shank_length * p.shank_length
+        + 2.0 * c_rho2 * p.shank_length * p.thigh_length;
+    if !(::libm::fabs(det_heel) > 0.000000000001 * pivot_scale_1) {
+        return Err(ModelError::Singular {
+            measure: (det_heel) / pivot_scale_1,
+        });
+    }
+    let pivot_scale_2 = t43 * t43 + t44 * t44 + t45 * t45 + t46 * t46;
+    if !(::libm::fabs(t53) > 0.000000000001 * pivot_scale_2) {
+        return Err(ModelError::Singular {
+            measure: (t53) / pivot_scale_2,
+        });
+    }
+    let value = [
+        t54
+            * (t46 * t51
+                + t52
+                    * (-t31 * dq3_dq2 - t38 * dq4_dq1 - t40 * drho1_dq1 - t42 * drho2_dq1
+                        - 0.00949154772 * dq3_dq1 * dq3_dq2)),
+        t54
+            * (t43 * t52
+                + t51
+                    * (-t33 * dq4_dq1 - t37 * dq3_dq2 - t39 * drho1_dq2 - t41 * drho2_dq2
+                        - 0.0021359844965 * dq4_dq1 * dq4_dq2)),
+    ];
+    if !(::model_kernel::all_finite(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`forward_dynamics`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 154 add, 352 mul, 9 div, 0 trig, 0 sqrt.
+pub fn forward_dynamics_at(
+    p: &Params,
+    kin: &Kinematics,
+    qd_a: &[f64; NA],
+    tau: &[f64; NA],
+) -> Result<[f64; NA], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a)
+        || !::model_kernel::all_finite(tau)
+    {
+        return Err(ModelError::NonFinite);
+    }
+    let [q1_dot, q2_dot] = *qd_a;
+    let [tau_q1, tau_q2] = *tau;
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
+    let s_rho1 = kin.sin[4];
+    let c_rho1 = kin.cos[4];
+    let s_rho2 = kin.sin[5];
+    let c_rho2 = kin.cos[5];
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
@@ -1397,7 +2144,7 @@ pub fn forward_dynamics(
 /// The closure multipliers λ (forces in the cut joints, world frame) with the convention
 /// M q̈ + C q̇ + G = τ + Φ_qᵀ λ, from the passive rows: Φ_pᵀ λ = (M q̈ + C q̇ + G)_p.
 ///
-/// Cost: 108 add, 293 mul, 14 div, 12 trig, 0 sqrt.
+/// Cost: 108 add, 293 mul, 14 div, 6 trig, 0 sqrt.
 pub fn constraint_forces(
     p: &Params,
     q: &[f64; N],
@@ -1412,18 +2159,159 @@ pub fn constraint_forces(
     let [q1, q2, q3, q4, rho1, rho2] = *q;
     let [q1_dot, q2_dot] = *qd_a;
     let [q1_ddot, q2_ddot] = *qdd_a;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
-    let s_q3 = ::libm::sin(q3);
-    let c_q3 = ::libm::cos(q3);
-    let s_q4 = ::libm::sin(q4);
-    let c_q4 = ::libm::cos(q4);
-    let s_rho1 = ::libm::sin(rho1);
-    let c_rho1 = ::libm::cos(rho1);
-    let s_rho2 = ::libm::sin(rho2);
-    let c_rho2 = ::libm::cos(rho2);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let (s_rho1, c_rho1) = ::libm::sincos(rho1);
+    let (s_rho2, c_rho2) = ::libm::sincos(rho2);
+    let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
+    let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
+    let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
+    let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
+    let s_rho12 = c_rho1 * s_rho2 + c_rho2 * s_rho1;
+    let c_rho12 = c_rho1 * c_rho2 - s_rho1 * s_rho2;
+    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
+    let det_heel = s_rho12 * p.shank_length
+        * (c_rho1 * p.thigh_length + c_rho12 * p.shank_length)
+        + c_rho12 * p.shank_length
+            * (-s_rho1 * p.thigh_length - s_rho12 * p.shank_length);
+    let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
+    let t1 = -s_rho1 * p.thigh_length - s_rho12 * p.shank_length;
+    let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
+    let t3 = 1.0 / det_foot;
+    let t4 = -c_rho1 * p.thigh_length - c_rho12 * p.shank_length;
+    let t5 = 1.0 / det_heel;
+    let t6 = -0.3419 * t0 * c_q24 - 0.3419 * t2 * s_q24;
+    let t7 = -0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * t3 * t6 * s_q13;
+    let t8 = 0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * t3 * t6 * c_q13;
+    let t9 = -0.4679 * s_q2 - 0.3419 * s_q24;
+    let t10 = 0.4679 * c_q2 + 0.3419 * c_q24;
+    let t11 = -0.3419 * t9 * c_q24 - 0.3419 * t10 * s_q24;
+    let dq3_dq1 = t3 * t6;
+    let dq4_dq1 = t3 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
+    let drho1_dq1 = t5 * (t7 * c_rho12 * p.shank_length + t8 * s_rho12 * p.shank_length);
+    let drho2_dq1 = t5 * (t1 * t8 + t4 * t7);
+    let dq3_dq2 = t3 * t11;
+    let dq4_dq2 = t3 * (-0.6119 * t9 * c_q13 - 0.6119 * t10 * s_q13);
+    let drho1_dq2 = t5
+        * (0.6119 * t3 * t11 * c_q13 * s_rho12 * p.shank_length
+            - 0.6119 * t3 * t11 * s_q13 * c_rho12 * p.shank_length);
+    let drho2_dq2 = t5
+        * (0.6119 * t1 * t3 * t11 * c_q13 - 0.6119 * t3 * t4 * t11 * s_q13);
+    let t12 = q1_dot * q1_dot;
+    let t13 = q2_dot * q2_dot;
+    let t14 = q1_dot * dq3_dq1 + q2_dot * dq3_dq2;
+    let t15 = q1_dot * dq4_dq1 + q2_dot * dq4_dq2;
+    let t16 = q1_dot * drho1_dq1 + q2_dot * drho1_dq2;
+    let t17 = q1_dot * drho2_dq1 + q2_dot * drho2_dq2;
+    let t18 = t14 * t14;
+    let t19 = t15 * t15;
+    let t20 = -0.4679 * t13 * c_q2 + 0.6119 * t12 * c_q1 - 0.3419 * t13 * c_q24
+        - 0.3419 * t19 * c_q24 + 0.6119 * t12 * c_q13 + 0.6119 * t18 * c_q13
+        - 0.6838 * t15 * c_q24 * q2_dot + 1.2238 * t14 * c_q13 * q1_dot;
+    let t21 = -0.4679 * t13 * s_q2 + 0.6119 * t12 * s_q1 - 0.3419 * t13 * s_q24
+        - 0.3419 * t19 * s_q24 + 0.6119 * t12 * s_q13 + 0.6119 * t18 * s_q13
+        - 0.6838 * t15 * s_q24 * q2_dot + 1.2238 * t14 * s_q13 * q1_dot;
+    let t22 = t16 * t16;
+    let t23 = t17 * t17;
+    let t24 = -0.3419 * t20 * c_q24 - 0.3419 * t21 * s_q24;
+    let t25 = -0.6119 * t12 * c_q1 - 0.6119 * t12 * c_q13 - 0.6119 * t18 * c_q13
+        - 0.6119 * t3 * t24 * s_q13 - 1.2238 * t14 * c_q13 * q1_dot
+        + t22 * c_rho1 * p.thigh_length + t22 * c_rho12 * p.shank_length
+        + t23 * c_rho12 * p.shank_length + 2.0 * t16 * t17 * c_rho12 * p.shank_length;
+    let t26 = -0.6119 * t12 * s_q1 - 0.6119 * t12 * s_q13 - 0.6119 * t18 * s_q13
+        + 0.6119 * t3 * t24 * c_q13 - 1.2238 * t14 * s_q13 * q1_dot
+        + t22 * s_rho1 * p.thigh_length + t22 * s_rho12 * p.shank_length
+        + t23 * s_rho12 * p.shank_length + 2.0 * t16 * t17 * s_rho12 * p.shank_length;
+    let q3_ddot_bias = t3 * t24;
+    let q4_ddot_bias = t3 * (-0.6119 * t20 * c_q13 - 0.6119 * t21 * s_q13);
+    let rho1_ddot_bias = t5
+        * (t25 * c_rho12 * p.shank_length + t26 * s_rho12 * p.shank_length);
+    let rho2_ddot_bias = t5 * (t1 * t26 + t4 * t25);
+    let t27 = p.thigh_length * p.thigh_length;
+    let t28 = p.shank_mass * p.shank_com * p.shank_com;
+    let t29 = t28 + p.shank_inertia
+        + c_rho2 * p.shank_com * p.shank_mass * p.thigh_length;
+    let t30 = 9.81 * c_rho12 * p.shank_com * p.shank_mass;
+    let t31 = rho1_ddot_bias + q1_ddot * drho1_dq1 + q2_ddot * drho1_dq2;
+    let t32 = rho2_ddot_bias + q1_ddot * drho2_dq1 + q2_ddot * drho2_dq2;
+    let t33 = 0.07988660685 * c_q24 + 0.0038102898415 * t13 * s_q4
+        + 0.0021359844965 * q4_ddot_bias + 0.0021359844965 * dq4_dq1 * q1_ddot
+        + 0.0021359844965 * dq4_dq2 * q2_ddot
+        + q2_ddot * (0.0038102898415 * c_q4 + 0.0021359844965);
+    let t34 = t30 + t29 * t32 + 9.81 * c_rho1 * p.thigh_com * p.thigh_mass
+        + 9.81 * c_rho1 * p.shank_mass * p.thigh_length
+        - t16 * t17 * s_rho2 * p.shank_com * p.shank_mass * p.thigh_length
+        + t17
+            * (-t16 * s_rho2 * p.shank_com * p.shank_mass * p.thigh_length
+                - t17 * s_rho2 * p.shank_com * p.shank_mass * p.thigh_length)
+        + t31
+            * (t28 + p.shank_inertia + p.thigh_inertia + t27 * p.shank_mass
+                + p.thigh_mass * p.thigh_com * p.thigh_com
+                + 2.0 * c_rho2 * p.shank_com * p.shank_mass * p.thigh_length);
+    let t35 = t30 + t29 * t31 + t32 * (t28 + p.shank_inertia)
+        + t22 * s_rho2 * p.shank_com * p.shank_mass * p.thigh_length;
+    let t36 = t4 * t35 + t34 * c_rho12 * p.shank_length;
+    let t37 = t1 * t35 + t34 * s_rho12 * p.shank_length;
+    let t38 = 0.2064379122 * c_q13 - 0.6119 * t5 * t36 * s_q13
+        + 0.6119 * t5 * t37 * c_q13 + 0.012876591078 * t12 * s_q3
+        + 0.00949154772 * q3_ddot_bias + 0.00949154772 * dq3_dq1 * q1_ddot
+        + 0.00949154772 * dq3_dq2 * q2_ddot
+        + q1_ddot * (0.012876591078 * c_q3 + 0.00949154772);
+    let pivot_scale = 0.49131722;
+    if !(::libm::fabs(det_foot) > 0.000000000001 * pivot_scale) {
+        return Err(ModelError::Singular {
+            measure: (det_foot) / pivot_scale,
+        });
+    }
+    let pivot_scale_1 = t27 + 2.0 * p.shank_length * p.shank_length
+        + 2.0 * c_rho2 * p.shank_length * p.thigh_length;
+    if !(::libm::fabs(det_heel) > 0.000000000001 * pivot_scale_1) {
+        return Err(ModelError::Singular {
+            measure: (det_heel) / pivot_scale_1,
+        });
+    }
+    let value = [
+        t3 * (-0.3419 * t38 * c_q24 - 0.6119 * t33 * c_q13),
+        t3 * (-0.3419 * t38 * s_q24 - 0.6119 * t33 * s_q13),
+        t5 * t36,
+        t5 * t37,
+    ];
+    if !(::model_kernel::all_finite(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`constraint_forces`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 108 add, 293 mul, 14 div, 0 trig, 0 sqrt.
+pub fn constraint_forces_at(
+    p: &Params,
+    kin: &Kinematics,
+    qd_a: &[f64; NA],
+    qdd_a: &[f64; NA],
+) -> Result<[f64; NC], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a)
+        || !::model_kernel::all_finite(qdd_a)
+    {
+        return Err(ModelError::NonFinite);
+    }
+    let [q1_dot, q2_dot] = *qd_a;
+    let [q1_ddot, q2_ddot] = *qdd_a;
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
+    let s_rho1 = kin.sin[4];
+    let c_rho1 = kin.cos[4];
+    let s_rho2 = kin.sin[5];
+    let c_rho2 = kin.cos[5];
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
@@ -1544,26 +2432,22 @@ pub fn constraint_forces(
 }
 /// World position of the task point `foot` (m).
 ///
-/// Cost: 4 add, 8 mul, 0 div, 4 trig, 0 sqrt.
+/// Cost: 4 add, 8 mul, 0 div, 2 trig, 0 sqrt.
 pub fn foot_position(_p: &Params, q: &[f64; N]) -> [f64; 2] {
     let [q1, _, q3, _, _, _] = *q;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q3 = ::libm::sin(q3);
-    let c_q3 = ::libm::cos(q3);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q3, c_q3) = ::libm::sincos(q3);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     [0.6119 * c_q1 + 0.6119 * c_q13, 0.6119 * s_q1 + 0.6119 * s_q13]
 }
 /// Jacobian of `foot` with respect to all tree coordinates.
 ///
-/// Cost: 4 add, 8 mul, 0 div, 4 trig, 0 sqrt.
+/// Cost: 4 add, 8 mul, 0 div, 2 trig, 0 sqrt.
 pub fn foot_jacobian_tree(_p: &Params, q: &[f64; N]) -> [[f64; 6]; 2] {
     let [q1, _, q3, _, _, _] = *q;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q3 = ::libm::sin(q3);
-    let c_q3 = ::libm::cos(q3);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q3, c_q3) = ::libm::sincos(q3);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let t0 = 0.6119 * c_q13;
@@ -1575,14 +2459,12 @@ pub fn foot_jacobian_tree(_p: &Params, q: &[f64; N]) -> [[f64; 6]; 2] {
 }
 /// J̇ q̇ of `foot` over the tree coordinates.
 ///
-/// Cost: 8 add, 24 mul, 0 div, 4 trig, 0 sqrt.
+/// Cost: 8 add, 24 mul, 0 div, 2 trig, 0 sqrt.
 pub fn foot_bias_tree(_p: &Params, q: &[f64; N], qd: &[f64; N]) -> [f64; 2] {
     let [q1, _, q3, _, _, _] = *q;
     let [q1_dot, _, q3_dot, _, _, _] = *qd;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q3 = ::libm::sin(q3);
-    let c_q3 = ::libm::cos(q3);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q3, c_q3) = ::libm::sincos(q3);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let t0 = q1_dot * q1_dot;
@@ -1596,24 +2478,88 @@ pub fn foot_bias_tree(_p: &Params, q: &[f64; N], qd: &[f64; N]) -> [f64; 2] {
 }
 /// Jacobian of `foot` with respect to the actuated coordinates: J S.
 ///
-/// Cost: 22 add, 62 mul, 1 div, 12 trig, 0 sqrt.
+/// Cost: 22 add, 62 mul, 1 div, 6 trig, 0 sqrt.
 pub fn foot_jacobian(p: &Params, q: &[f64; N]) -> Result<[[f64; NA]; 2], ModelError> {
     if !::model_kernel::all_finite(q) {
         return Err(ModelError::NonFinite);
     }
     let [q1, q2, q3, q4, rho1, rho2] = *q;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
-    let s_q3 = ::libm::sin(q3);
-    let c_q3 = ::libm::cos(q3);
-    let s_q4 = ::libm::sin(q4);
-    let c_q4 = ::libm::cos(q4);
-    let s_rho1 = ::libm::sin(rho1);
-    let c_rho1 = ::libm::cos(rho1);
-    let s_rho2 = ::libm::sin(rho2);
-    let c_rho2 = ::libm::cos(rho2);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let (s_rho1, c_rho1) = ::libm::sincos(rho1);
+    let (s_rho2, c_rho2) = ::libm::sincos(rho2);
+    let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
+    let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
+    let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
+    let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
+    let s_rho12 = c_rho1 * s_rho2 + c_rho2 * s_rho1;
+    let c_rho12 = c_rho1 * c_rho2 - s_rho1 * s_rho2;
+    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
+    let det_heel = s_rho12 * p.shank_length
+        * (c_rho1 * p.thigh_length + c_rho12 * p.shank_length)
+        + c_rho12 * p.shank_length
+            * (-s_rho1 * p.thigh_length - s_rho12 * p.shank_length);
+    let t0 = 1.0 / det_foot;
+    let dq3_dq1 = t0
+        * (-0.3419 * c_q24 * (0.6119 * s_q1 + 0.6119 * s_q13)
+            - 0.3419 * s_q24 * (-0.6119 * c_q1 - 0.6119 * c_q13));
+    let dq3_dq2 = t0
+        * (-0.3419 * s_q24 * (0.4679 * c_q2 + 0.3419 * c_q24)
+            - 0.3419 * c_q24 * (-0.4679 * s_q2 - 0.3419 * s_q24));
+    let pivot_scale = 0.49131722;
+    if !(::libm::fabs(det_foot) > 0.000000000001 * pivot_scale) {
+        return Err(ModelError::Singular {
+            measure: (det_foot) / pivot_scale,
+        });
+    }
+    let pivot_scale_1 = p.thigh_length * p.thigh_length
+        + 2.0 * p.shank_length * p.shank_length
+        + 2.0 * c_rho2 * p.shank_length * p.thigh_length;
+    if !(::libm::fabs(det_heel) > 0.000000000001 * pivot_scale_1) {
+        return Err(ModelError::Singular {
+            measure: (det_heel) / pivot_scale_1,
+        });
+    }
+    let value = [
+        [
+            -0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * s_q13 * dq3_dq1,
+            -0.6119 * s_q13 * dq3_dq2,
+        ],
+        [
+            0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * c_q13 * dq3_dq1,
+            0.6119 * c_q13 * dq3_dq2,
+        ],
+    ];
+    if !(::model_kernel::all_finite_rows(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`foot_jacobian`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 22 add, 62 mul, 1 div, 0 trig, 0 sqrt.
+pub fn foot_jacobian_at(
+    p: &Params,
+    kin: &Kinematics,
+) -> Result<[[f64; NA]; 2], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) {
+        return Err(ModelError::NonFinite);
+    }
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
+    let s_rho1 = kin.sin[4];
+    let c_rho1 = kin.cos[4];
+    let s_rho2 = kin.sin[5];
+    let c_rho2 = kin.cos[5];
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
@@ -1663,7 +2609,7 @@ pub fn foot_jacobian(p: &Params, q: &[f64; N]) -> Result<[[f64; NA]; 2], ModelEr
 }
 /// J̇ q̇_a of `foot` (the task acceleration when q̈_a = 0): J Ṡq̇_a + J̇ q̇.
 ///
-/// Cost: 45 add, 130 mul, 2 div, 12 trig, 0 sqrt.
+/// Cost: 45 add, 130 mul, 2 div, 6 trig, 0 sqrt.
 pub fn foot_jdot_qd(
     p: &Params,
     q: &[f64; N],
@@ -1674,18 +2620,97 @@ pub fn foot_jdot_qd(
     }
     let [q1, q2, q3, q4, rho1, rho2] = *q;
     let [q1_dot, q2_dot] = *qd_a;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
-    let s_q3 = ::libm::sin(q3);
-    let c_q3 = ::libm::cos(q3);
-    let s_q4 = ::libm::sin(q4);
-    let c_q4 = ::libm::cos(q4);
-    let s_rho1 = ::libm::sin(rho1);
-    let c_rho1 = ::libm::cos(rho1);
-    let s_rho2 = ::libm::sin(rho2);
-    let c_rho2 = ::libm::cos(rho2);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let (s_rho1, c_rho1) = ::libm::sincos(rho1);
+    let (s_rho2, c_rho2) = ::libm::sincos(rho2);
+    let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
+    let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
+    let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
+    let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
+    let s_rho12 = c_rho1 * s_rho2 + c_rho2 * s_rho1;
+    let c_rho12 = c_rho1 * c_rho2 - s_rho1 * s_rho2;
+    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
+    let det_heel = s_rho12 * p.shank_length
+        * (c_rho1 * p.thigh_length + c_rho12 * p.shank_length)
+        + c_rho12 * p.shank_length
+            * (-s_rho1 * p.thigh_length - s_rho12 * p.shank_length);
+    let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
+    let t1 = -0.6119 * c_q1 - 0.6119 * c_q13;
+    let t2 = 1.0 / det_foot;
+    let t3 = -0.4679 * s_q2 - 0.3419 * s_q24;
+    let t4 = 0.4679 * c_q2 + 0.3419 * c_q24;
+    let dq3_dq1 = t2 * (-0.3419 * t0 * c_q24 - 0.3419 * t1 * s_q24);
+    let dq4_dq1 = t2 * (-0.6119 * t0 * c_q13 - 0.6119 * t1 * s_q13);
+    let dq3_dq2 = t2 * (-0.3419 * t3 * c_q24 - 0.3419 * t4 * s_q24);
+    let dq4_dq2 = t2 * (-0.6119 * t3 * c_q13 - 0.6119 * t4 * s_q13);
+    let t5 = q1_dot * q1_dot;
+    let t6 = q2_dot * q2_dot;
+    let t7 = q1_dot * dq3_dq1 + q2_dot * dq3_dq2;
+    let t8 = q1_dot * dq4_dq1 + q2_dot * dq4_dq2;
+    let t9 = t7 * t7;
+    let t10 = t8 * t8;
+    let q3_ddot_bias = t2
+        * (-0.3419 * c_q24
+            * (-0.4679 * t6 * c_q2 + 0.6119 * t5 * c_q1 - 0.3419 * t6 * c_q24
+                + 0.6119 * t5 * c_q13 + 0.6119 * t9 * c_q13 - 0.3419 * t10 * c_q24
+                - 0.6838 * t8 * c_q24 * q2_dot + 1.2238 * t7 * c_q13 * q1_dot)
+            - 0.3419 * s_q24
+                * (-0.4679 * t6 * s_q2 + 0.6119 * t5 * s_q1 - 0.3419 * t6 * s_q24
+                    + 0.6119 * t5 * s_q13 + 0.6119 * t9 * s_q13 - 0.3419 * t10 * s_q24
+                    - 0.6838 * t8 * s_q24 * q2_dot + 1.2238 * t7 * s_q13 * q1_dot));
+    let pivot_scale = 0.49131722;
+    if !(::libm::fabs(det_foot) > 0.000000000001 * pivot_scale) {
+        return Err(ModelError::Singular {
+            measure: (det_foot) / pivot_scale,
+        });
+    }
+    let pivot_scale_1 = p.thigh_length * p.thigh_length
+        + 2.0 * p.shank_length * p.shank_length
+        + 2.0 * c_rho2 * p.shank_length * p.thigh_length;
+    if !(::libm::fabs(det_heel) > 0.000000000001 * pivot_scale_1) {
+        return Err(ModelError::Singular {
+            measure: (det_heel) / pivot_scale_1,
+        });
+    }
+    let value = [
+        -0.6119 * t5 * c_q1 - 0.6119 * t5 * c_q13 - 0.6119 * t9 * c_q13
+            - 1.2238 * t7 * c_q13 * q1_dot - 0.6119 * s_q13 * q3_ddot_bias,
+        -0.6119 * t5 * s_q1 - 0.6119 * t5 * s_q13 - 0.6119 * t9 * s_q13
+            - 1.2238 * t7 * s_q13 * q1_dot + 0.6119 * c_q13 * q3_ddot_bias,
+    ];
+    if !(::model_kernel::all_finite(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`foot_jdot_qd`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 45 add, 130 mul, 2 div, 0 trig, 0 sqrt.
+pub fn foot_jdot_qd_at(
+    p: &Params,
+    kin: &Kinematics,
+    qd_a: &[f64; NA],
+) -> Result<[f64; 2], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+        return Err(ModelError::NonFinite);
+    }
+    let [q1_dot, q2_dot] = *qd_a;
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
+    let s_rho1 = kin.sin[4];
+    let c_rho1 = kin.cos[4];
+    let s_rho2 = kin.sin[5];
+    let c_rho2 = kin.cos[5];
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
@@ -1758,7 +2783,7 @@ pub const FOOT_DEFAULT_WORKING_MODES: [Branch; 3] = [
 /// closed-form 2R dyad. Chains: 0: through `link3` (Q1, Q3); 1: through `link4` (Q2, Q4); 2: through `shank` (rho1, rho2). An unreachable target is
 /// `ModelError::Unreachable`, never NaN.
 ///
-/// Cost: 13 add, 4 mul, 0 div, 10 trig, 0 sqrt.
+/// Cost: 13 add, 4 mul, 0 div, 9 trig, 0 sqrt.
 pub fn foot_inverse_kinematics(
     p: &Params,
     target: &[f64; 2],
@@ -1802,8 +2827,7 @@ pub fn foot_inverse_kinematics(
     let t4 = ::libm::atan2(0.0, p.thigh_length);
     let t5 = ::libm::atan2(-p.hip_y + ik_foot_2_y, -hip_x + ik_foot_2_x);
     let rho1 = ::model_kernel::wrap_angle(-t4 + t5, 2.2);
-    let s_rho1 = ::libm::sin(rho1);
-    let c_rho1 = ::libm::cos(rho1);
+    let (s_rho1, c_rho1) = ::libm::sincos(rho1);
     let t6 = ::libm::atan2(-ik_foot_2_y + foot_target_y, -ik_foot_2_x + foot_target_x);
     let t7 = ::libm::atan2(s_rho1 * p.shank_length, c_rho1 * p.shank_length);
     let rho2 = ::model_kernel::wrap_angle(t6 - t7, 1.15);
@@ -1828,22 +2852,20 @@ pub fn foot_serial_measures(p: &Params, q: &[f64; N]) -> [f64; 3] {
 }
 /// World position of the task point `knee` (m).
 ///
-/// Cost: 2 add, 2 mul, 0 div, 2 trig, 0 sqrt.
+/// Cost: 2 add, 2 mul, 0 div, 1 trig, 0 sqrt.
 pub fn knee_position(p: &Params, q: &[f64; N]) -> [f64; 2] {
     let [_, _, _, _, rho1, _] = *q;
     let l6 = p.x + p.shank_length + p.thigh_length;
     let hip_x = l6;
-    let s_rho1 = ::libm::sin(rho1);
-    let c_rho1 = ::libm::cos(rho1);
+    let (s_rho1, c_rho1) = ::libm::sincos(rho1);
     [hip_x + c_rho1 * p.thigh_length, p.hip_y + s_rho1 * p.thigh_length]
 }
 /// Jacobian of `knee` with respect to all tree coordinates.
 ///
-/// Cost: 0 add, 2 mul, 0 div, 2 trig, 0 sqrt.
+/// Cost: 0 add, 2 mul, 0 div, 1 trig, 0 sqrt.
 pub fn knee_jacobian_tree(p: &Params, q: &[f64; N]) -> [[f64; 6]; 2] {
     let [_, _, _, _, rho1, _] = *q;
-    let s_rho1 = ::libm::sin(rho1);
-    let c_rho1 = ::libm::cos(rho1);
+    let (s_rho1, c_rho1) = ::libm::sincos(rho1);
     [
         [0.0, 0.0, 0.0, 0.0, -s_rho1 * p.thigh_length, 0.0],
         [0.0, 0.0, 0.0, 0.0, c_rho1 * p.thigh_length, 0.0],
@@ -1851,35 +2873,99 @@ pub fn knee_jacobian_tree(p: &Params, q: &[f64; N]) -> [[f64; 6]; 2] {
 }
 /// J̇ q̇ of `knee` over the tree coordinates.
 ///
-/// Cost: 0 add, 5 mul, 0 div, 2 trig, 0 sqrt.
+/// Cost: 0 add, 5 mul, 0 div, 1 trig, 0 sqrt.
 pub fn knee_bias_tree(p: &Params, q: &[f64; N], qd: &[f64; N]) -> [f64; 2] {
     let [_, _, _, _, rho1, _] = *q;
     let [_, _, _, _, rho1_dot, _] = *qd;
-    let s_rho1 = ::libm::sin(rho1);
-    let c_rho1 = ::libm::cos(rho1);
+    let (s_rho1, c_rho1) = ::libm::sincos(rho1);
     let t0 = rho1_dot * rho1_dot;
     [-t0 * c_rho1 * p.thigh_length, -t0 * s_rho1 * p.thigh_length]
 }
 /// Jacobian of `knee` with respect to the actuated coordinates: J S.
 ///
-/// Cost: 24 add, 82 mul, 2 div, 12 trig, 0 sqrt.
+/// Cost: 24 add, 82 mul, 2 div, 6 trig, 0 sqrt.
 pub fn knee_jacobian(p: &Params, q: &[f64; N]) -> Result<[[f64; NA]; 2], ModelError> {
     if !::model_kernel::all_finite(q) {
         return Err(ModelError::NonFinite);
     }
     let [q1, q2, q3, q4, rho1, rho2] = *q;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
-    let s_q3 = ::libm::sin(q3);
-    let c_q3 = ::libm::cos(q3);
-    let s_q4 = ::libm::sin(q4);
-    let c_q4 = ::libm::cos(q4);
-    let s_rho1 = ::libm::sin(rho1);
-    let c_rho1 = ::libm::cos(rho1);
-    let s_rho2 = ::libm::sin(rho2);
-    let c_rho2 = ::libm::cos(rho2);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let (s_rho1, c_rho1) = ::libm::sincos(rho1);
+    let (s_rho2, c_rho2) = ::libm::sincos(rho2);
+    let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
+    let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
+    let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
+    let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
+    let s_rho12 = c_rho1 * s_rho2 + c_rho2 * s_rho1;
+    let c_rho12 = c_rho1 * c_rho2 - s_rho1 * s_rho2;
+    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
+    let det_heel = s_rho12 * p.shank_length
+        * (c_rho1 * p.thigh_length + c_rho12 * p.shank_length)
+        + c_rho12 * p.shank_length
+            * (-s_rho1 * p.thigh_length - s_rho12 * p.shank_length);
+    let t0 = 1.0 / det_foot;
+    let t1 = 1.0 / det_heel;
+    let t2 = -0.3419 * c_q24 * (0.6119 * s_q1 + 0.6119 * s_q13)
+        - 0.3419 * s_q24 * (-0.6119 * c_q1 - 0.6119 * c_q13);
+    let t3 = -0.3419 * s_q24 * (0.4679 * c_q2 + 0.3419 * c_q24)
+        - 0.3419 * c_q24 * (-0.4679 * s_q2 - 0.3419 * s_q24);
+    let drho1_dq1 = t1
+        * (s_rho12 * p.shank_length
+            * (0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * t0 * t2 * c_q13)
+            + c_rho12 * p.shank_length
+                * (-0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * t0 * t2 * s_q13));
+    let drho1_dq2 = t1
+        * (0.6119 * t0 * t3 * c_q13 * s_rho12 * p.shank_length
+            - 0.6119 * t0 * t3 * s_q13 * c_rho12 * p.shank_length);
+    let pivot_scale = 0.49131722;
+    if !(::libm::fabs(det_foot) > 0.000000000001 * pivot_scale) {
+        return Err(ModelError::Singular {
+            measure: (det_foot) / pivot_scale,
+        });
+    }
+    let pivot_scale_1 = p.thigh_length * p.thigh_length
+        + 2.0 * p.shank_length * p.shank_length
+        + 2.0 * c_rho2 * p.shank_length * p.thigh_length;
+    if !(::libm::fabs(det_heel) > 0.000000000001 * pivot_scale_1) {
+        return Err(ModelError::Singular {
+            measure: (det_heel) / pivot_scale_1,
+        });
+    }
+    let value = [
+        [-s_rho1 * drho1_dq1 * p.thigh_length, -s_rho1 * drho1_dq2 * p.thigh_length],
+        [c_rho1 * drho1_dq1 * p.thigh_length, c_rho1 * drho1_dq2 * p.thigh_length],
+    ];
+    if !(::model_kernel::all_finite_rows(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`knee_jacobian`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 24 add, 82 mul, 2 div, 0 trig, 0 sqrt.
+pub fn knee_jacobian_at(
+    p: &Params,
+    kin: &Kinematics,
+) -> Result<[[f64; NA]; 2], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) {
+        return Err(ModelError::NonFinite);
+    }
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
+    let s_rho1 = kin.sin[4];
+    let c_rho1 = kin.cos[4];
+    let s_rho2 = kin.sin[5];
+    let c_rho2 = kin.cos[5];
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
@@ -1930,7 +3016,7 @@ pub fn knee_jacobian(p: &Params, q: &[f64; N]) -> Result<[[f64; NA]; 2], ModelEr
 }
 /// J̇ q̇_a of `knee` (the task acceleration when q̈_a = 0): J Ṡq̇_a + J̇ q̇.
 ///
-/// Cost: 68 add, 210 mul, 5 div, 12 trig, 0 sqrt.
+/// Cost: 68 add, 210 mul, 5 div, 6 trig, 0 sqrt.
 pub fn knee_jdot_qd(
     p: &Params,
     q: &[f64; N],
@@ -1941,18 +3027,125 @@ pub fn knee_jdot_qd(
     }
     let [q1, q2, q3, q4, rho1, rho2] = *q;
     let [q1_dot, q2_dot] = *qd_a;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
-    let s_q3 = ::libm::sin(q3);
-    let c_q3 = ::libm::cos(q3);
-    let s_q4 = ::libm::sin(q4);
-    let c_q4 = ::libm::cos(q4);
-    let s_rho1 = ::libm::sin(rho1);
-    let c_rho1 = ::libm::cos(rho1);
-    let s_rho2 = ::libm::sin(rho2);
-    let c_rho2 = ::libm::cos(rho2);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let (s_rho1, c_rho1) = ::libm::sincos(rho1);
+    let (s_rho2, c_rho2) = ::libm::sincos(rho2);
+    let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
+    let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
+    let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
+    let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
+    let s_rho12 = c_rho1 * s_rho2 + c_rho2 * s_rho1;
+    let c_rho12 = c_rho1 * c_rho2 - s_rho1 * s_rho2;
+    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
+    let det_heel = s_rho12 * p.shank_length
+        * (c_rho1 * p.thigh_length + c_rho12 * p.shank_length)
+        + c_rho12 * p.shank_length
+            * (-s_rho1 * p.thigh_length - s_rho12 * p.shank_length);
+    let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
+    let t1 = -s_rho1 * p.thigh_length - s_rho12 * p.shank_length;
+    let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
+    let t3 = 1.0 / det_foot;
+    let t4 = -c_rho1 * p.thigh_length - c_rho12 * p.shank_length;
+    let t5 = 1.0 / det_heel;
+    let t6 = -0.3419 * t0 * c_q24 - 0.3419 * t2 * s_q24;
+    let t7 = -0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * t3 * t6 * s_q13;
+    let t8 = 0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * t3 * t6 * c_q13;
+    let t9 = -0.4679 * s_q2 - 0.3419 * s_q24;
+    let t10 = 0.4679 * c_q2 + 0.3419 * c_q24;
+    let t11 = -0.3419 * t9 * c_q24 - 0.3419 * t10 * s_q24;
+    let dq3_dq1 = t3 * t6;
+    let dq4_dq1 = t3 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
+    let drho1_dq1 = t5 * (t7 * c_rho12 * p.shank_length + t8 * s_rho12 * p.shank_length);
+    let drho2_dq1 = t5 * (t1 * t8 + t4 * t7);
+    let dq3_dq2 = t3 * t11;
+    let dq4_dq2 = t3 * (-0.6119 * t9 * c_q13 - 0.6119 * t10 * s_q13);
+    let drho1_dq2 = t5
+        * (0.6119 * t3 * t11 * c_q13 * s_rho12 * p.shank_length
+            - 0.6119 * t3 * t11 * s_q13 * c_rho12 * p.shank_length);
+    let drho2_dq2 = t5
+        * (0.6119 * t1 * t3 * t11 * c_q13 - 0.6119 * t3 * t4 * t11 * s_q13);
+    let t12 = q1_dot * q1_dot;
+    let t13 = q2_dot * q2_dot;
+    let t14 = q1_dot * dq3_dq1 + q2_dot * dq3_dq2;
+    let t15 = q1_dot * dq4_dq1 + q2_dot * dq4_dq2;
+    let t16 = q1_dot * drho1_dq1 + q2_dot * drho1_dq2;
+    let t17 = q1_dot * drho2_dq1 + q2_dot * drho2_dq2;
+    let t18 = t14 * t14;
+    let t19 = t15 * t15;
+    let t20 = t16 * t16;
+    let t21 = t17 * t17;
+    let t22 = -0.3419 * c_q24
+        * (-0.4679 * t13 * c_q2 + 0.6119 * t12 * c_q1 - 0.3419 * t13 * c_q24
+            - 0.3419 * t19 * c_q24 + 0.6119 * t12 * c_q13 + 0.6119 * t18 * c_q13
+            - 0.6838 * t15 * c_q24 * q2_dot + 1.2238 * t14 * c_q13 * q1_dot)
+        - 0.3419 * s_q24
+            * (-0.4679 * t13 * s_q2 + 0.6119 * t12 * s_q1 - 0.3419 * t13 * s_q24
+                - 0.3419 * t19 * s_q24 + 0.6119 * t12 * s_q13 + 0.6119 * t18 * s_q13
+                - 0.6838 * t15 * s_q24 * q2_dot + 1.2238 * t14 * s_q13 * q1_dot);
+    let rho1_ddot_bias = t5
+        * (c_rho12 * p.shank_length
+            * (-0.6119 * t12 * c_q1 - 0.6119 * t12 * c_q13 - 0.6119 * t18 * c_q13
+                - 0.6119 * t3 * t22 * s_q13 - 1.2238 * t14 * c_q13 * q1_dot
+                + t20 * c_rho1 * p.thigh_length + t20 * c_rho12 * p.shank_length
+                + t21 * c_rho12 * p.shank_length
+                + 2.0 * t16 * t17 * c_rho12 * p.shank_length)
+            + s_rho12 * p.shank_length
+                * (-0.6119 * t12 * s_q1 - 0.6119 * t12 * s_q13 - 0.6119 * t18 * s_q13
+                    + 0.6119 * t3 * t22 * c_q13 - 1.2238 * t14 * s_q13 * q1_dot
+                    + t20 * s_rho1 * p.thigh_length + t20 * s_rho12 * p.shank_length
+                    + t21 * s_rho12 * p.shank_length
+                    + 2.0 * t16 * t17 * s_rho12 * p.shank_length));
+    let pivot_scale = 0.49131722;
+    if !(::libm::fabs(det_foot) > 0.000000000001 * pivot_scale) {
+        return Err(ModelError::Singular {
+            measure: (det_foot) / pivot_scale,
+        });
+    }
+    let pivot_scale_1 = p.thigh_length * p.thigh_length
+        + 2.0 * p.shank_length * p.shank_length
+        + 2.0 * c_rho2 * p.shank_length * p.thigh_length;
+    if !(::libm::fabs(det_heel) > 0.000000000001 * pivot_scale_1) {
+        return Err(ModelError::Singular {
+            measure: (det_heel) / pivot_scale_1,
+        });
+    }
+    let value = [
+        -t20 * c_rho1 * p.thigh_length - s_rho1 * rho1_ddot_bias * p.thigh_length,
+        -t20 * s_rho1 * p.thigh_length + c_rho1 * rho1_ddot_bias * p.thigh_length,
+    ];
+    if !(::model_kernel::all_finite(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`knee_jdot_qd`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 68 add, 210 mul, 5 div, 0 trig, 0 sqrt.
+pub fn knee_jdot_qd_at(
+    p: &Params,
+    kin: &Kinematics,
+    qd_a: &[f64; NA],
+) -> Result<[f64; 2], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+        return Err(ModelError::NonFinite);
+    }
+    let [q1_dot, q2_dot] = *qd_a;
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
+    let s_rho1 = kin.sin[4];
+    let c_rho1 = kin.cos[4];
+    let s_rho2 = kin.sin[5];
+    let c_rho2 = kin.cos[5];
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;

@@ -98,23 +98,45 @@ impl Params {
 }
 /// Default assembly mode of each loop solve step (the spec's `assembly_mode`).
 pub const DEFAULT_ASSEMBLY: [Branch; NL] = [];
+/// The sines and cosines of every coordinate at one configuration, computed once and
+/// read by the `*_at` functions (the per-cycle state of a controller, in the manner of
+/// Pinocchio's `Data`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Kinematics {
+    /// The configuration, in model order.
+    pub q: [f64; N],
+    /// sin q_i.
+    pub sin: [f64; N],
+    /// cos q_i.
+    pub cos: [f64; N],
+}
+impl Kinematics {
+    /// The state of `q` (every entry finite, else `ModelError::NonFinite`).
+    pub fn new(q: &[f64; N]) -> Result<Kinematics, ModelError> {
+        if !::model_kernel::all_finite(q) {
+            return Err(ModelError::NonFinite);
+        }
+        let mut sin = [0.0; N];
+        let mut cos = [0.0; N];
+        for i in 0..N {
+            let (s, c) = ::libm::sincos(q[i]);
+            sin[i] = s;
+            cos[i] = c;
+        }
+        Ok(Kinematics { q: *q, sin, cos })
+    }
+}
 /// Mass matrix M(q) in tree coordinates (symmetric positive definite).
 ///
-/// Cost: 277 add, 92 mul, 0 div, 12 trig, 0 sqrt.
+/// Cost: 277 add, 92 mul, 0 div, 6 trig, 0 sqrt.
 pub fn mass_matrix(_p: &Params, q: &[f64; N]) -> [[f64; 7]; 7] {
     let [_, q2, q3, q4, q5, q6, q7] = *q;
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
-    let s_q3 = ::libm::sin(q3);
-    let c_q3 = ::libm::cos(q3);
-    let s_q4 = ::libm::sin(q4);
-    let c_q4 = ::libm::cos(q4);
-    let s_q5 = ::libm::sin(q5);
-    let c_q5 = ::libm::cos(q5);
-    let s_q6 = ::libm::sin(q6);
-    let c_q6 = ::libm::cos(q6);
-    let s_q7 = ::libm::sin(q7);
-    let c_q7 = ::libm::cos(q7);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let (s_q5, c_q5) = ::libm::sincos(q5);
+    let (s_q6, c_q6) = ::libm::sincos(q6);
+    let (s_q7, c_q7) = ::libm::sincos(q7);
     let s_q23 = c_q2 * s_q3 + c_q3 * s_q2;
     let c_q23 = c_q2 * c_q3 - s_q2 * s_q3;
     let s_q234 = c_q4 * s_q23 + s_q4 * c_q23;
@@ -242,22 +264,16 @@ pub fn mass_matrix(_p: &Params, q: &[f64; N]) -> [[f64; 7]; 7] {
 }
 /// Coriolis matrix C(q, q̇) from the Christoffel symbols of M, so that Ṁ − 2C is skew-symmetric.
 ///
-/// Cost: 1489 add, 386 mul, 0 div, 12 trig, 0 sqrt.
+/// Cost: 1489 add, 386 mul, 0 div, 6 trig, 0 sqrt.
 pub fn coriolis_matrix(_p: &Params, q: &[f64; N], qd: &[f64; N]) -> [[f64; 7]; 7] {
     let [_, q2, q3, q4, q5, q6, q7] = *q;
     let [q1_dot, q2_dot, q3_dot, q4_dot, q5_dot, q6_dot, q7_dot] = *qd;
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
-    let s_q3 = ::libm::sin(q3);
-    let c_q3 = ::libm::cos(q3);
-    let s_q4 = ::libm::sin(q4);
-    let c_q4 = ::libm::cos(q4);
-    let s_q5 = ::libm::sin(q5);
-    let c_q5 = ::libm::cos(q5);
-    let s_q6 = ::libm::sin(q6);
-    let c_q6 = ::libm::cos(q6);
-    let s_q7 = ::libm::sin(q7);
-    let c_q7 = ::libm::cos(q7);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let (s_q5, c_q5) = ::libm::sincos(q5);
+    let (s_q6, c_q6) = ::libm::sincos(q6);
+    let (s_q7, c_q7) = ::libm::sincos(q7);
     let s_q23 = c_q2 * s_q3 + c_q3 * s_q2;
     let c_q23 = c_q2 * c_q3 - s_q2 * s_q3;
     let s_q234 = c_q4 * s_q23 + s_q4 * c_q23;
@@ -620,23 +636,16 @@ pub fn coriolis_matrix(_p: &Params, q: &[f64; N], qd: &[f64; N]) -> [[f64; 7]; 7
 }
 /// Gravity vector G(q) = ∂V/∂q in tree coordinates.
 ///
-/// Cost: 32 add, 29 mul, 0 div, 14 trig, 0 sqrt.
+/// Cost: 32 add, 29 mul, 0 div, 7 trig, 0 sqrt.
 pub fn gravity_vector(_p: &Params, q: &[f64; N]) -> [f64; 7] {
     let [q1, q2, q3, q4, q5, q6, q7] = *q;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
-    let s_q3 = ::libm::sin(q3);
-    let c_q3 = ::libm::cos(q3);
-    let s_q4 = ::libm::sin(q4);
-    let c_q4 = ::libm::cos(q4);
-    let s_q5 = ::libm::sin(q5);
-    let c_q5 = ::libm::cos(q5);
-    let s_q6 = ::libm::sin(q6);
-    let c_q6 = ::libm::cos(q6);
-    let s_q7 = ::libm::sin(q7);
-    let c_q7 = ::libm::cos(q7);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let (s_q5, c_q5) = ::libm::sincos(q5);
+    let (s_q6, c_q6) = ::libm::sincos(q6);
+    let (s_q7, c_q7) = ::libm::sincos(q7);
     let s_q12 = c_q1 * s_q2 + c_q2 * s_q1;
     let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
     let s_q123 = c_q3 * s_q12 + s_q3 * c_q12;
@@ -666,22 +675,16 @@ pub fn gravity_vector(_p: &Params, q: &[f64; N]) -> [f64; 7] {
 }
 /// Kinetic energy K = ½ q̇ᵀ M(q) q̇ (J).
 ///
-/// Cost: 304 add, 806 mul, 0 div, 12 trig, 0 sqrt.
+/// Cost: 304 add, 806 mul, 0 div, 6 trig, 0 sqrt.
 pub fn kinetic_energy(_p: &Params, q: &[f64; N], qd: &[f64; N]) -> f64 {
     let [_, q2, q3, q4, q5, q6, q7] = *q;
     let [q1_dot, q2_dot, q3_dot, q4_dot, q5_dot, q6_dot, q7_dot] = *qd;
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
-    let s_q3 = ::libm::sin(q3);
-    let c_q3 = ::libm::cos(q3);
-    let s_q4 = ::libm::sin(q4);
-    let c_q4 = ::libm::cos(q4);
-    let s_q5 = ::libm::sin(q5);
-    let c_q5 = ::libm::cos(q5);
-    let s_q6 = ::libm::sin(q6);
-    let c_q6 = ::libm::cos(q6);
-    let s_q7 = ::libm::sin(q7);
-    let c_q7 = ::libm::cos(q7);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let (s_q5, c_q5) = ::libm::sincos(q5);
+    let (s_q6, c_q6) = ::libm::sincos(q6);
+    let (s_q7, c_q7) = ::libm::sincos(q7);
     let s_q23 = c_q2 * s_q3 + c_q3 * s_q2;
     let c_q23 = c_q2 * c_q3 - s_q2 * s_q3;
     let s_q234 = c_q4 * s_q23 + s_q4 * c_q23;
@@ -844,23 +847,16 @@ pub fn kinetic_energy(_p: &Params, q: &[f64; N], qd: &[f64; N]) -> f64 {
 }
 /// Potential energy V = −Σ m g·p_c (J).
 ///
-/// Cost: 17 add, 29 mul, 0 div, 14 trig, 0 sqrt.
+/// Cost: 17 add, 29 mul, 0 div, 7 trig, 0 sqrt.
 pub fn potential_energy(_p: &Params, q: &[f64; N]) -> f64 {
     let [q1, q2, q3, q4, q5, q6, q7] = *q;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
-    let s_q3 = ::libm::sin(q3);
-    let c_q3 = ::libm::cos(q3);
-    let s_q4 = ::libm::sin(q4);
-    let c_q4 = ::libm::cos(q4);
-    let s_q5 = ::libm::sin(q5);
-    let c_q5 = ::libm::cos(q5);
-    let s_q6 = ::libm::sin(q6);
-    let c_q6 = ::libm::cos(q6);
-    let s_q7 = ::libm::sin(q7);
-    let c_q7 = ::libm::cos(q7);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let (s_q5, c_q5) = ::libm::sincos(q5);
+    let (s_q6, c_q6) = ::libm::sincos(q6);
+    let (s_q7, c_q7) = ::libm::sincos(q7);
     let s_q12 = c_q1 * s_q2 + c_q2 * s_q1;
     let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
     let s_q123 = c_q3 * s_q12 + s_q3 * c_q12;
@@ -949,6 +945,31 @@ pub fn velocity_map(_p: &Params, q: &[f64; N]) -> Result<[[f64; NA]; N], ModelEr
     }
     Ok(value)
 }
+/// [`velocity_map`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 0 add, 0 mul, 0 div, 0 trig, 0 sqrt.
+pub fn velocity_map_at(
+    _p: &Params,
+    kin: &Kinematics,
+) -> Result<[[f64; NA]; N], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) {
+        return Err(ModelError::NonFinite);
+    }
+    let value = [
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+    ];
+    if !(::model_kernel::all_finite_rows(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
 /// All coordinate velocities q̇ = S q̇_a.
 ///
 /// Cost: 0 add, 0 mul, 0 div, 0 trig, 0 sqrt.
@@ -958,6 +979,25 @@ pub fn full_velocity(
     qd_a: &[f64; NA],
 ) -> Result<[f64; N], ModelError> {
     if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a) {
+        return Err(ModelError::NonFinite);
+    }
+    let [q1_dot, q2_dot, q3_dot, q4_dot, q5_dot, q6_dot, q7_dot] = *qd_a;
+    let value = [q1_dot, q2_dot, q3_dot, q4_dot, q5_dot, q6_dot, q7_dot];
+    if !(::model_kernel::all_finite(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`full_velocity`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 0 add, 0 mul, 0 div, 0 trig, 0 sqrt.
+pub fn full_velocity_at(
+    _p: &Params,
+    kin: &Kinematics,
+    qd_a: &[f64; NA],
+) -> Result<[f64; N], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [q1_dot, q2_dot, q3_dot, q4_dot, q5_dot, q6_dot, q7_dot] = *qd_a;
@@ -984,10 +1024,28 @@ pub fn acceleration_bias(
     }
     Ok(value)
 }
+/// [`acceleration_bias`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 0 add, 0 mul, 0 div, 0 trig, 0 sqrt.
+pub fn acceleration_bias_at(
+    _p: &Params,
+    kin: &Kinematics,
+    qd_a: &[f64; NA],
+) -> Result<[f64; N], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+        return Err(ModelError::NonFinite);
+    }
+    let value = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+    if !(::model_kernel::all_finite(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
 /// M_r, h_r and G_r at a state on the constraint manifold: M_r = SᵀMS,
 /// h_r = Sᵀ(M Ṡq̇_a + C q̇ + G), G_r = SᵀG.
 ///
-/// Cost: 1847 add, 517 mul, 0 div, 14 trig, 0 sqrt.
+/// Cost: 536 add, 317 mul, 0 div, 7 trig, 0 sqrt.
 pub fn reduced_dynamics(
     _p: &Params,
     q: &[f64; N],
@@ -998,20 +1056,13 @@ pub fn reduced_dynamics(
     }
     let [q1, q2, q3, q4, q5, q6, q7] = *q;
     let [q1_dot, q2_dot, q3_dot, q4_dot, q5_dot, q6_dot, q7_dot] = *qd_a;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
-    let s_q3 = ::libm::sin(q3);
-    let c_q3 = ::libm::cos(q3);
-    let s_q4 = ::libm::sin(q4);
-    let c_q4 = ::libm::cos(q4);
-    let s_q5 = ::libm::sin(q5);
-    let c_q5 = ::libm::cos(q5);
-    let s_q6 = ::libm::sin(q6);
-    let c_q6 = ::libm::cos(q6);
-    let s_q7 = ::libm::sin(q7);
-    let c_q7 = ::libm::cos(q7);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let (s_q5, c_q5) = ::libm::sincos(q5);
+    let (s_q6, c_q6) = ::libm::sincos(q6);
+    let (s_q7, c_q7) = ::libm::sincos(q7);
     let s_q23 = c_q2 * s_q3 + c_q3 * s_q2;
     let c_q23 = c_q2 * c_q3 - s_q2 * s_q3;
     let s_q234 = c_q4 * s_q23 + s_q4 * c_q23;
@@ -1032,15 +1083,10 @@ pub fn reduced_dynamics(
     let c_q456 = c_q6 * c_q45 - s_q6 * s_q45;
     let s_q56 = c_q5 * s_q6 + c_q6 * s_q5;
     let c_q56 = c_q5 * c_q6 - s_q5 * s_q6;
-    let s_q234567 = c_q7 * s_q23456 + s_q7 * c_q23456;
     let c_q234567 = c_q7 * c_q23456 - s_q7 * s_q23456;
-    let s_q34567 = c_q7 * s_q3456 + s_q7 * c_q3456;
     let c_q34567 = c_q7 * c_q3456 - s_q7 * s_q3456;
-    let s_q4567 = c_q7 * s_q456 + s_q7 * c_q456;
     let c_q4567 = c_q7 * c_q456 - s_q7 * s_q456;
-    let s_q567 = c_q7 * s_q56 + s_q7 * c_q56;
     let c_q567 = c_q7 * c_q56 - s_q7 * s_q56;
-    let s_q67 = c_q6 * s_q7 + c_q7 * s_q6;
     let c_q67 = c_q6 * c_q7 - s_q6 * s_q7;
     let s_q12 = c_q1 * s_q2 + c_q2 * s_q1;
     let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
@@ -1052,520 +1098,498 @@ pub fn reduced_dynamics(
     let c_q12345 = c_q5 * c_q1234 - s_q5 * s_q1234;
     let s_q123456 = c_q6 * s_q12345 + s_q6 * c_q12345;
     let c_q123456 = c_q6 * c_q12345 - s_q6 * s_q12345;
+    let s_q1234567 = c_q7 * s_q123456 + s_q7 * c_q123456;
     let c_q1234567 = c_q7 * c_q123456 - s_q7 * s_q123456;
-    let t0 = 0.00972 * c_q34567;
-    let t1 = 0.00864 * c_q4567;
-    let t2 = 0.00756 * c_q567;
-    let t3 = 0.00648 * c_q67;
-    let t4 = 0.0054 * c_q7;
-    let t5 = 0.44064 * c_q3;
-    let t6 = 0.21672 * c_q4;
-    let t7 = 0.24381 * c_q34;
-    let t8 = 0.09072 * c_q5;
-    let t9 = 0.11664 * c_q345;
-    let t10 = 0.10368 * c_q45;
-    let t11 = 0.0297 * c_q6;
-    let t12 = 0.04455 * c_q3456;
-    let t13 = 0.0396 * c_q456;
-    let t14 = 0.03465 * c_q56;
-    let t15 = 0.0054 * c_q234567;
-    let t16 = 0.2448 * c_q23;
-    let t17 = 0.13545 * c_q234;
-    let t18 = 0.0648 * c_q2345;
-    let t19 = 0.02475 * c_q23456;
-    let t20 = t0 + t1 + t2 + t3 + t4 + t5 + t6 + t7 + t8 + t9 + t10 + t11 + t12 + t13
-        + t14 + t15 + t16 + t17 + t18 + t19 + 0.40095 * c_q2 + 0.65583;
-    let t21 = 0.00486 * c_q34567;
-    let t22 = 0.22032 * c_q3;
-    let t23 = 0.121905 * c_q34;
-    let t24 = 0.05832 * c_q345;
-    let t25 = 0.022275 * c_q3456;
-    let t26 = t1 + t2 + t3 + t4 + t6 + t8 + t10 + t11 + t13 + t14 + t15 + t16 + t17 + t18
-        + t19 + t21 + t22 + t23 + t24 + t25 + 0.31563;
-    let t27 = 0.00432 * c_q4567;
-    let t28 = 0.10836 * c_q4;
-    let t29 = 0.05184 * c_q45;
-    let t30 = 0.0198 * c_q456;
-    let t31 = t2 + t3 + t4 + t8 + t11 + t14 + t15 + t17 + t18 + t19 + t21 + t23 + t24
-        + t25 + t27 + t28 + t29 + t30 + 0.13323;
-    let t32 = 0.00378 * c_q567;
-    let t33 = 0.04536 * c_q5;
-    let t34 = 0.017325 * c_q56;
-    let t35 = t3 + t4 + t11 + t15 + t18 + t19 + t21 + t24 + t25 + t27 + t29 + t30 + t32
-        + t33 + t34 + 0.0465;
-    let t36 = 0.00324 * c_q67;
-    let t37 = 0.01485 * c_q6;
-    let t38 = t4 + t15 + t19 + t21 + t25 + t27 + t30 + t32 + t34 + t36 + t37 + 0.01194;
-    let t39 = 0.0027 * c_q7;
-    let t40 = t15 + t21 + t27 + t32 + t36 + t39 + 0.00144;
-    let t41 = t1 + t2 + t3 + t4 + t6 + t8 + t10 + t11 + t13 + t14 + t21 + t22 + t23 + t24
-        + t25 + 0.31563;
-    let t42 = t2 + t3 + t4 + t8 + t11 + t14 + t21 + t23 + t24 + t25 + t27 + t28 + t29
-        + t30 + 0.13323;
-    let t43 = t3 + t4 + t11 + t21 + t24 + t25 + t27 + t29 + t30 + t32 + t33 + t34
+    let t0 = q1_dot * q1_dot;
+    let t1 = 0.00972 * c_q34567;
+    let t2 = 0.00864 * c_q4567;
+    let t3 = 0.00756 * c_q567;
+    let t4 = 0.00648 * c_q67;
+    let t5 = 0.0054 * c_q7;
+    let t6 = 0.44064 * c_q3;
+    let t7 = 0.21672 * c_q4;
+    let t8 = 0.24381 * c_q34;
+    let t9 = 0.09072 * c_q5;
+    let t10 = 0.11664 * c_q345;
+    let t11 = 0.10368 * c_q45;
+    let t12 = 0.0297 * c_q6;
+    let t13 = 0.04455 * c_q3456;
+    let t14 = 0.0396 * c_q456;
+    let t15 = 0.03465 * c_q56;
+    let t16 = 0.0054 * c_q234567;
+    let t17 = 0.2448 * c_q23;
+    let t18 = 0.13545 * c_q234;
+    let t19 = 0.0648 * c_q2345;
+    let t20 = 0.02475 * c_q23456;
+    let t21 = t1 + t2 + t3 + t4 + t5 + t6 + t7 + t8 + t9 + t10 + t11 + t12 + t13 + t14
+        + t15 + t16 + t17 + t18 + t19 + t20 + 0.40095 * c_q2 + 0.65583;
+    let t22 = 0.00486 * c_q34567;
+    let t23 = 0.22032 * c_q3;
+    let t24 = 0.121905 * c_q34;
+    let t25 = 0.05832 * c_q345;
+    let t26 = 0.022275 * c_q3456;
+    let t27 = t2 + t3 + t4 + t5 + t7 + t9 + t11 + t12 + t14 + t15 + t16 + t17 + t18 + t19
+        + t20 + t22 + t23 + t24 + t25 + t26 + 0.31563;
+    let t28 = 0.00432 * c_q4567;
+    let t29 = 0.10836 * c_q4;
+    let t30 = 0.05184 * c_q45;
+    let t31 = 0.0198 * c_q456;
+    let t32 = t3 + t4 + t5 + t9 + t12 + t15 + t16 + t18 + t19 + t20 + t22 + t24 + t25
+        + t26 + t28 + t29 + t30 + t31 + 0.13323;
+    let t33 = 0.00378 * c_q567;
+    let t34 = 0.04536 * c_q5;
+    let t35 = 0.017325 * c_q56;
+    let t36 = t4 + t5 + t12 + t16 + t19 + t20 + t22 + t25 + t26 + t28 + t30 + t31 + t33
+        + t34 + t35 + 0.0465;
+    let t37 = 0.00324 * c_q67;
+    let t38 = 0.01485 * c_q6;
+    let t39 = t5 + t16 + t20 + t22 + t26 + t28 + t31 + t33 + t35 + t37 + t38 + 0.01194;
+    let t40 = 0.0027 * c_q7;
+    let t41 = t16 + t22 + t28 + t33 + t37 + t40 + 0.00144;
+    let t42 = t2 + t3 + t4 + t5 + t7 + t9 + t11 + t12 + t14 + t15 + t22 + t23 + t24 + t25
+        + t26 + 0.31563;
+    let t43 = t3 + t4 + t5 + t9 + t12 + t15 + t22 + t24 + t25 + t26 + t28 + t29 + t30
+        + t31 + 0.13323;
+    let t44 = t4 + t5 + t12 + t22 + t25 + t26 + t28 + t30 + t31 + t33 + t34 + t35
         + 0.0465;
-    let t44 = t4 + t21 + t25 + t27 + t30 + t32 + t34 + t36 + t37 + 0.01194;
-    let t45 = t21 + t27 + t32 + t36 + t39 + 0.00144;
-    let t46 = t2 + t3 + t4 + t8 + t11 + t14 + t27 + t28 + t29 + t30 + 0.13323;
-    let t47 = t3 + t4 + t11 + t27 + t29 + t30 + t32 + t33 + t34 + 0.0465;
-    let t48 = t4 + t27 + t30 + t32 + t34 + t36 + t37 + 0.01194;
-    let t49 = t27 + t32 + t36 + t39 + 0.00144;
-    let t50 = t3 + t4 + t11 + t32 + t33 + t34 + 0.0465;
-    let t51 = t4 + t32 + t34 + t36 + t37 + 0.01194;
-    let t52 = t32 + t36 + t39 + 0.00144;
-    let t53 = t4 + t36 + t37 + 0.01194;
-    let t54 = t36 + t39 + 0.00144;
-    let t55 = t39 + 0.00144;
-    let t56 = -0.0054 * q2_dot * s_q234567;
-    let t57 = -0.0054 * q3_dot * s_q234567;
-    let t58 = -0.00486 * q3_dot * s_q34567;
-    let t59 = -0.0054 * q4_dot * s_q234567;
-    let t60 = -0.00486 * q4_dot * s_q34567;
-    let t61 = -0.00432 * q4_dot * s_q4567;
-    let t62 = -0.0054 * q5_dot * s_q234567;
-    let t63 = -0.00486 * q5_dot * s_q34567;
-    let t64 = -0.00432 * q5_dot * s_q4567;
-    let t65 = -0.00378 * q5_dot * s_q567;
-    let t66 = -0.0054 * q6_dot * s_q234567;
-    let t67 = -0.00486 * q6_dot * s_q34567;
-    let t68 = -0.00432 * q6_dot * s_q4567;
-    let t69 = -0.00378 * q6_dot * s_q567;
-    let t70 = -0.00324 * s_q67 * q6_dot;
-    let t71 = -0.0054 * q7_dot * s_q234567;
-    let t72 = -0.00486 * q7_dot * s_q34567;
-    let t73 = -0.00432 * q7_dot * s_q4567;
-    let t74 = -0.00378 * q7_dot * s_q567;
-    let t75 = -0.00324 * s_q67 * q7_dot;
-    let t76 = -0.0027 * s_q7 * q7_dot;
-    let t77 = -0.40095 * s_q2 * q2_dot;
-    let t78 = -0.2448 * s_q23 * q2_dot;
-    let t79 = -0.13545 * q2_dot * s_q234;
-    let t80 = -0.0648 * q2_dot * s_q2345;
-    let t81 = -0.02475 * q2_dot * s_q23456;
-    let t82 = -0.2448 * s_q23 * q3_dot;
-    let t83 = -0.13545 * q3_dot * s_q234;
-    let t84 = -0.0648 * q3_dot * s_q2345;
-    let t85 = -0.02475 * q3_dot * s_q23456;
-    let t86 = -0.22032 * s_q3 * q3_dot;
-    let t87 = -0.121905 * s_q34 * q3_dot;
-    let t88 = -0.05832 * q3_dot * s_q345;
-    let t89 = -0.022275 * q3_dot * s_q3456;
-    let t90 = -0.13545 * q4_dot * s_q234;
-    let t91 = -0.0648 * q4_dot * s_q2345;
-    let t92 = -0.02475 * q4_dot * s_q23456;
-    let t93 = -0.121905 * s_q34 * q4_dot;
-    let t94 = -0.05832 * q4_dot * s_q345;
-    let t95 = -0.022275 * q4_dot * s_q3456;
-    let t96 = -0.10836 * s_q4 * q4_dot;
-    let t97 = -0.05184 * s_q45 * q4_dot;
-    let t98 = -0.0198 * q4_dot * s_q456;
-    let t99 = -0.0648 * q5_dot * s_q2345;
-    let t100 = -0.02475 * q5_dot * s_q23456;
-    let t101 = -0.05832 * q5_dot * s_q345;
-    let t102 = -0.022275 * q5_dot * s_q3456;
-    let t103 = -0.05184 * s_q45 * q5_dot;
-    let t104 = -0.0198 * q5_dot * s_q456;
-    let t105 = -0.04536 * s_q5 * q5_dot;
-    let t106 = -0.017325 * s_q56 * q5_dot;
-    let t107 = -0.02475 * q6_dot * s_q23456;
-    let t108 = -0.022275 * q6_dot * s_q3456;
-    let t109 = -0.0198 * q6_dot * s_q456;
-    let t110 = -0.017325 * s_q56 * q6_dot;
-    let t111 = -0.01485 * s_q6 * q6_dot;
-    let t112 = -0.0054 * q1_dot * s_q234567;
-    let t113 = -0.2448 * s_q23 * q1_dot;
-    let t114 = -0.13545 * q1_dot * s_q234;
-    let t115 = -0.0648 * q1_dot * s_q2345;
-    let t116 = -0.02475 * q1_dot * s_q23456;
-    let t117 = -0.00486 * q1_dot * s_q34567;
-    let t118 = -0.00486 * q2_dot * s_q34567;
-    let t119 = -0.22032 * s_q3 * q1_dot;
-    let t120 = -0.121905 * s_q34 * q1_dot;
-    let t121 = -0.05832 * q1_dot * s_q345;
-    let t122 = -0.022275 * q1_dot * s_q3456;
-    let t123 = -0.22032 * s_q3 * q2_dot;
-    let t124 = -0.121905 * s_q34 * q2_dot;
-    let t125 = -0.05832 * q2_dot * s_q345;
-    let t126 = -0.022275 * q2_dot * s_q3456;
-    let t127 = -0.00432 * q1_dot * s_q4567;
-    let t128 = -0.00432 * q2_dot * s_q4567;
-    let t129 = -0.00432 * q3_dot * s_q4567;
-    let t130 = -0.10836 * s_q4 * q1_dot;
-    let t131 = -0.05184 * s_q45 * q1_dot;
-    let t132 = -0.0198 * q1_dot * s_q456;
-    let t133 = -0.10836 * s_q4 * q2_dot;
-    let t134 = -0.05184 * s_q45 * q2_dot;
-    let t135 = -0.0198 * q2_dot * s_q456;
-    let t136 = -0.10836 * s_q4 * q3_dot;
-    let t137 = -0.05184 * s_q45 * q3_dot;
-    let t138 = -0.0198 * q3_dot * s_q456;
-    let t139 = -0.00378 * q1_dot * s_q567;
-    let t140 = -0.00378 * q2_dot * s_q567;
-    let t141 = -0.00378 * q3_dot * s_q567;
-    let t142 = -0.00378 * q4_dot * s_q567;
-    let t143 = -0.04536 * s_q5 * q1_dot;
-    let t144 = -0.017325 * s_q56 * q1_dot;
-    let t145 = -0.04536 * s_q5 * q2_dot;
-    let t146 = -0.017325 * s_q56 * q2_dot;
-    let t147 = -0.04536 * s_q5 * q3_dot;
-    let t148 = -0.017325 * s_q56 * q3_dot;
-    let t149 = -0.04536 * s_q5 * q4_dot;
-    let t150 = -0.017325 * s_q56 * q4_dot;
-    let t151 = -0.00324 * s_q67 * q1_dot;
-    let t152 = -0.00324 * s_q67 * q2_dot;
-    let t153 = -0.00324 * s_q67 * q3_dot;
-    let t154 = -0.00324 * s_q67 * q4_dot;
-    let t155 = -0.00324 * s_q67 * q5_dot;
-    let t156 = -0.01485 * s_q6 * q1_dot;
-    let t157 = -0.01485 * s_q6 * q2_dot;
-    let t158 = -0.01485 * s_q6 * q3_dot;
-    let t159 = -0.01485 * s_q6 * q4_dot;
-    let t160 = -0.01485 * s_q6 * q5_dot;
-    let t161 = -0.0027 * s_q7 * q1_dot;
-    let t162 = -0.0027 * s_q7 * q2_dot;
-    let t163 = -0.0027 * s_q7 * q3_dot;
-    let t164 = -0.0027 * s_q7 * q4_dot;
-    let t165 = -0.0027 * s_q7 * q5_dot;
-    let t166 = -0.0027 * s_q7 * q6_dot;
-    let t167 = 0.0054 * q1_dot * s_q234567;
-    let t168 = 0.2448 * s_q23 * q1_dot;
-    let t169 = 0.13545 * q1_dot * s_q234;
-    let t170 = 0.0648 * q1_dot * s_q2345;
-    let t171 = 0.02475 * q1_dot * s_q23456;
-    let t172 = 0.00486 * q1_dot * s_q34567;
-    let t173 = 0.00486 * q2_dot * s_q34567;
-    let t174 = 0.22032 * s_q3 * q1_dot;
-    let t175 = 0.121905 * s_q34 * q1_dot;
-    let t176 = 0.05832 * q1_dot * s_q345;
-    let t177 = 0.022275 * q1_dot * s_q3456;
-    let t178 = 0.22032 * s_q3 * q2_dot;
-    let t179 = 0.121905 * s_q34 * q2_dot;
-    let t180 = 0.05832 * q2_dot * s_q345;
-    let t181 = 0.022275 * q2_dot * s_q3456;
-    let t182 = 0.00432 * q1_dot * s_q4567;
-    let t183 = 0.00432 * q2_dot * s_q4567;
-    let t184 = 0.00432 * q3_dot * s_q4567;
-    let t185 = 0.10836 * s_q4 * q1_dot;
-    let t186 = 0.05184 * s_q45 * q1_dot;
-    let t187 = 0.0198 * q1_dot * s_q456;
-    let t188 = 0.10836 * s_q4 * q2_dot;
-    let t189 = 0.05184 * s_q45 * q2_dot;
-    let t190 = 0.0198 * q2_dot * s_q456;
-    let t191 = 0.10836 * s_q4 * q3_dot;
-    let t192 = 0.05184 * s_q45 * q3_dot;
-    let t193 = 0.0198 * q3_dot * s_q456;
-    let t194 = 0.00378 * q1_dot * s_q567;
-    let t195 = 0.00378 * q2_dot * s_q567;
-    let t196 = 0.00378 * q3_dot * s_q567;
-    let t197 = 0.00378 * q4_dot * s_q567;
-    let t198 = 0.04536 * s_q5 * q1_dot;
-    let t199 = 0.017325 * s_q56 * q1_dot;
-    let t200 = 0.04536 * s_q5 * q2_dot;
-    let t201 = 0.017325 * s_q56 * q2_dot;
-    let t202 = 0.04536 * s_q5 * q3_dot;
-    let t203 = 0.017325 * s_q56 * q3_dot;
-    let t204 = 0.04536 * s_q5 * q4_dot;
-    let t205 = 0.017325 * s_q56 * q4_dot;
-    let t206 = 0.00324 * s_q67 * q1_dot;
-    let t207 = 0.00324 * s_q67 * q2_dot;
-    let t208 = 0.00324 * s_q67 * q3_dot;
-    let t209 = 0.00324 * s_q67 * q4_dot;
-    let t210 = 0.00324 * s_q67 * q5_dot;
-    let t211 = 0.01485 * s_q6 * q1_dot;
-    let t212 = 0.01485 * s_q6 * q2_dot;
-    let t213 = 0.01485 * s_q6 * q3_dot;
-    let t214 = 0.01485 * s_q6 * q4_dot;
-    let t215 = 0.01485 * s_q6 * q5_dot;
-    let t216 = 0.0027 * s_q7 * q6_dot;
-    let t217 = 0.0027 * s_q7 * q1_dot;
-    let t218 = 0.0027 * s_q7 * q2_dot;
-    let t219 = 0.0027 * s_q7 * q3_dot;
-    let t220 = 0.0027 * s_q7 * q4_dot;
-    let t221 = 0.0027 * s_q7 * q5_dot;
-    let t222 = 0.17658 * c_q1234567;
-    let t223 = 20.0124 * c_q1;
-    let t224 = 13.111065 * c_q12;
-    let t225 = 8.00496 * c_q123;
-    let t226 = 4.429215 * c_q1234;
-    let t227 = 2.11896 * c_q12345;
-    let t228 = 0.809325 * c_q123456;
+    let t45 = t5 + t22 + t26 + t28 + t31 + t33 + t35 + t37 + t38 + 0.01194;
+    let t46 = t22 + t28 + t33 + t37 + t40 + 0.00144;
+    let t47 = t3 + t4 + t5 + t9 + t12 + t15 + t28 + t29 + t30 + t31 + 0.13323;
+    let t48 = t4 + t5 + t12 + t28 + t30 + t31 + t33 + t34 + t35 + 0.0465;
+    let t49 = t5 + t28 + t31 + t33 + t35 + t37 + t38 + 0.01194;
+    let t50 = t28 + t33 + t37 + t40 + 0.00144;
+    let t51 = t4 + t5 + t12 + t33 + t34 + t35 + 0.0465;
+    let t52 = t5 + t33 + t35 + t37 + t38 + 0.01194;
+    let t53 = t33 + t37 + t40 + 0.00144;
+    let t54 = t5 + t37 + t38 + 0.01194;
+    let t55 = t37 + t40 + 0.00144;
+    let t56 = t40 + 0.00144;
+    let t57 = 0.17658 * c_q1234567;
+    let t58 = 13.111065 * c_q12;
+    let t59 = 8.00496 * c_q123;
+    let t60 = 4.429215 * c_q1234;
+    let t61 = 2.11896 * c_q12345;
+    let t62 = 0.809325 * c_q123456;
+    let t63 = -0.3 * t0 * c_q1;
+    let t64 = -0.3 * t0 * s_q1;
+    let t65 = (q1_dot + q2_dot) * (q1_dot + q2_dot);
+    let t66 = (q1_dot + q2_dot + q3_dot) * (q1_dot + q2_dot + q3_dot);
+    let t67 = (q1_dot + q2_dot + q3_dot + q4_dot) * (q1_dot + q2_dot + q3_dot + q4_dot);
+    let t68 = (q1_dot + q2_dot + q3_dot + q4_dot + q5_dot)
+        * (q1_dot + q2_dot + q3_dot + q4_dot + q5_dot);
+    let t69 = (q1_dot + q2_dot + q3_dot + q4_dot + q5_dot + q6_dot)
+        * (q1_dot + q2_dot + q3_dot + q4_dot + q5_dot + q6_dot);
+    let t70 = (q1_dot + q2_dot + q3_dot + q4_dot + q5_dot + q6_dot + q7_dot)
+        * (q1_dot + q2_dot + q3_dot + q4_dot + q5_dot + q6_dot + q7_dot);
+    let t71 = -0.27 * t65 * c_q12;
+    let t72 = -0.27 * t65 * s_q12;
+    let t73 = -0.24 * t66 * c_q123;
+    let t74 = -0.24 * t66 * s_q123;
+    let t75 = -0.21 * t67 * c_q1234;
+    let t76 = -0.21 * t67 * s_q1234;
+    let t77 = -0.18 * t68 * c_q12345;
+    let t78 = -0.18 * t68 * s_q12345;
+    let t79 = -0.018 * t70 * c_q1234567;
+    let t80 = -0.018 * t70 * s_q1234567;
+    let t81 = -0.0825 * t69 * c_q123456;
+    let t82 = -0.0825 * t69 * s_q123456;
+    let t83 = -0.216 * t68 * c_q12345;
+    let t84 = -0.216 * t68 * s_q12345;
+    let t85 = -0.4515 * t67 * c_q1234;
+    let t86 = -0.4515 * t67 * s_q1234;
+    let t87 = -0.816 * t66 * c_q123;
+    let t88 = -0.816 * t66 * s_q123;
+    let t89 = 0.2295 * c_q12 * (t64 - 0.135 * t65 * s_q12 + 9.81);
+    let t90 = -0.2295 * s_q12 * (t63 - 0.135 * t65 * c_q12);
+    let t91 = 0.168 * c_q123 * (t64 + t72 - 0.12 * t66 * s_q123 + 9.81);
+    let t92 = -0.168 * s_q123 * (t63 + t71 - 0.12 * t66 * c_q123);
+    let t93 = 0.1155 * c_q1234 * (t64 + t72 + t74 - 0.105 * t67 * s_q1234 + 9.81);
+    let t94 = -0.1155 * s_q1234 * (t63 + t71 + t73 - 0.105 * t67 * c_q1234);
+    let t95 = 0.072 * c_q12345 * (t64 + t72 + t74 + t76 - 0.09 * t68 * s_q12345 + 9.81);
+    let t96 = -0.072 * s_q12345 * (t63 + t71 + t73 + t75 - 0.09 * t68 * c_q12345);
+    let t97 = 0.0375 * c_q123456
+        * (t64 + t72 + t74 + t76 + t78 - 0.075 * t69 * s_q123456 + 9.81);
+    let t98 = -0.0375 * s_q123456
+        * (t63 + t71 + t73 + t75 + t77 - 0.075 * t69 * c_q123456);
+    let t99 = t63 + t71 + t73 + t75 + t77 - 0.15 * t69 * c_q123456
+        - 0.06 * t70 * c_q1234567;
+    let t100 = t64 + t72 + t74 + t76 + t78 - 0.15 * t69 * s_q123456
+        - 0.06 * t70 * s_q1234567 + 9.81;
+    let t101 = 0.018 * t100 * c_q1234567;
+    let t102 = -0.018 * t99 * s_q1234567;
+    let t103 = 0.045 * t100 * c_q123456;
+    let t104 = -0.045 * t99 * s_q123456;
+    let t105 = 0.18 * c_q12345
+        * (t80 + t82 - 0.24 * t0 * s_q1 - 0.216 * t65 * s_q12 - 0.192 * t66 * s_q123
+            - 0.168 * t67 * s_q1234 - 0.144 * t68 * s_q12345 + 7.848);
+    let t106 = -0.18 * s_q12345
+        * (t79 + t81 - 0.24 * t0 * c_q1 - 0.216 * t65 * c_q12 - 0.192 * t66 * c_q123
+            - 0.168 * t67 * c_q1234 - 0.144 * t68 * c_q12345);
+    let t107 = 0.21 * c_q1234
+        * (t80 + t82 + t84 - 0.48 * t0 * s_q1 - 0.432 * t65 * s_q12
+            - 0.384 * t66 * s_q123 - 0.336 * t67 * s_q1234 + 15.696);
+    let t108 = -0.21 * s_q1234
+        * (t79 + t81 + t83 - 0.48 * t0 * c_q1 - 0.432 * t65 * c_q12
+            - 0.384 * t66 * c_q123 - 0.336 * t67 * c_q1234);
+    let t109 = 0.24 * c_q123
+        * (t80 + t82 + t84 + t86 - 0.81 * t0 * s_q1 - 0.729 * t65 * s_q12
+            - 0.648 * t66 * s_q123 + 26.487);
+    let t110 = -0.24 * s_q123
+        * (t79 + t81 + t83 + t85 - 0.81 * t0 * c_q1 - 0.729 * t65 * c_q12
+            - 0.648 * t66 * c_q123);
+    let t111 = 0.27 * c_q12
+        * (t80 + t82 + t84 + t86 + t88 - 1.23 * t0 * s_q1 - 1.107 * t65 * s_q12
+            + 40.221);
+    let t112 = -0.27 * s_q12
+        * (t79 + t81 + t83 + t85 + t87 - 1.23 * t0 * c_q1 - 1.107 * t65 * c_q12);
     let value = ReducedDynamics {
         mass: [
             [
-                t0 + t1 + t2 + t3 + t4 + t5 + t6 + t7 + t8 + t9 + t10 + t11 + t12 + t13
-                    + t14 + 0.8019 * c_q2 + 0.4896 * c_q23 + 0.2709 * c_q234
+                t1 + t2 + t3 + t4 + t5 + t6 + t7 + t8 + t9 + t10 + t11 + t12 + t13 + t14
+                    + t15 + 0.8019 * c_q2 + 0.4896 * c_q23 + 0.2709 * c_q234
                     + 0.1296 * c_q2345 + 0.0495 * c_q23456 + 0.0108 * c_q234567
                     + 1.23783,
-                t20,
-                t26,
-                t31,
-                t35,
-                t38,
-                t40,
+                t21,
+                t27,
+                t32,
+                t36,
+                t39,
+                t41,
             ],
             [
-                t20,
-                t0 + t1 + t2 + t3 + t4 + t5 + t6 + t7 + t8 + t9 + t10 + t11 + t12 + t13
-                    + t14 + 0.65583,
-                t41,
+                t21,
+                t1 + t2 + t3 + t4 + t5 + t6 + t7 + t8 + t9 + t10 + t11 + t12 + t13 + t14
+                    + t15 + 0.65583,
                 t42,
                 t43,
                 t44,
                 t45,
+                t46,
             ],
             [
-                t26,
-                t41,
-                t1 + t2 + t3 + t4 + t6 + t8 + t10 + t11 + t13 + t14 + 0.31563,
-                t46,
+                t27,
+                t42,
+                t2 + t3 + t4 + t5 + t7 + t9 + t11 + t12 + t14 + t15 + 0.31563,
                 t47,
                 t48,
                 t49,
+                t50,
             ],
-            [t31, t42, t46, t2 + t3 + t4 + t8 + t11 + t14 + 0.13323, t50, t51, t52],
-            [t35, t43, t47, t50, t3 + t4 + t11 + 0.0465, t53, t54],
-            [t38, t44, t48, t51, t53, t4 + 0.01194, t55],
-            [t40, t45, t49, t52, t54, t55, 0.00144],
+            [t32, t43, t47, t3 + t4 + t5 + t9 + t12 + t15 + 0.13323, t51, t52, t53],
+            [t36, t44, t48, t51, t4 + t5 + t12 + 0.0465, t54, t55],
+            [t39, t45, t49, t52, t54, t5 + 0.01194, t56],
+            [t41, t46, t50, t53, t55, t56, 0.00144],
         ],
         bias: [
-            t222 + t223 + t224 + t225 + t226 + t227 + t228
-                + q7_dot
-                    * (t56 + t57 + t58 + t59 + t60 + t61 + t62 + t63 + t64 + t65 + t66
-                        + t67 + t68 + t69 + t70 + t71 + t72 + t73 + t74 + t75 + t76
-                        + t112 + t117 + t118 + t127 + t128 + t129 + t139 + t140 + t141
-                        + t142 + t151 + t152 + t153 + t154 + t155 + t161 + t162 + t163
-                        + t164 + t165 + t166)
-                + q1_dot
-                    * (t56 + t57 + t58 + t59 + t60 + t61 + t62 + t63 + t64 + t65 + t66
-                        + t67 + t68 + t69 + t70 + t71 + t72 + t73 + t74 + t75 + t76 + t77
-                        + t78 + t79 + t80 + t81 + t82 + t83 + t84 + t85 + t86 + t87 + t88
-                        + t89 + t90 + t91 + t92 + t93 + t94 + t95 + t96 + t97 + t98 + t99
-                        + t100 + t101 + t102 + t103 + t104 + t105 + t106 + t107 + t108
-                        + t109 + t110 + t111)
-                + q2_dot
-                    * (t56 + t57 + t58 + t59 + t60 + t61 + t62 + t63 + t64 + t65 + t66
-                        + t67 + t68 + t69 + t70 + t71 + t72 + t73 + t74 + t75 + t76 + t77
-                        + t78 + t79 + t80 + t81 + t82 + t83 + t84 + t85 + t86 + t87 + t88
-                        + t89 + t90 + t91 + t92 + t93 + t94 + t95 + t96 + t97 + t98 + t99
-                        + t100 + t101 + t102 + t103 + t104 + t105 + t106 + t107 + t108
-                        + t109 + t110 + t111 + t112 + t113 + t114 + t115 + t116
-                        - 0.40095 * s_q2 * q1_dot)
-                + q6_dot
-                    * (t56 + t57 + t58 + t59 + t60 + t61 + t62 + t63 + t64 + t65 + t66
-                        + t67 + t68 + t69 + t70 + t71 + t72 + t73 + t74 + t75 + t76 + t81
-                        + t85 + t89 + t92 + t95 + t98 + t100 + t102 + t104 + t106 + t107
-                        + t108 + t109 + t110 + t111 + t112 + t116 + t117 + t118 + t122
-                        + t126 + t127 + t128 + t129 + t132 + t135 + t138 + t139 + t140
-                        + t141 + t142 + t144 + t146 + t148 + t150 + t151 + t152 + t153
-                        + t154 + t155 + t156 + t157 + t158 + t159 + t160)
-                + q3_dot
-                    * (t56 + t57 + t58 + t59 + t60 + t61 + t62 + t63 + t64 + t65 + t66
-                        + t67 + t68 + t69 + t70 + t71 + t72 + t73 + t74 + t75 + t76 + t78
-                        + t79 + t80 + t81 + t82 + t83 + t84 + t85 + t86 + t87 + t88 + t89
-                        + t90 + t91 + t92 + t93 + t94 + t95 + t96 + t97 + t98 + t99
-                        + t100 + t101 + t102 + t103 + t104 + t105 + t106 + t107 + t108
-                        + t109 + t110 + t111 + t112 + t113 + t114 + t115 + t116 + t117
-                        + t118 + t119 + t120 + t121 + t122 + t123 + t124 + t125 + t126)
-                + q4_dot
-                    * (t56 + t57 + t58 + t59 + t60 + t61 + t62 + t63 + t64 + t65 + t66
-                        + t67 + t68 + t69 + t70 + t71 + t72 + t73 + t74 + t75 + t76 + t79
-                        + t80 + t81 + t83 + t84 + t85 + t87 + t88 + t89 + t90 + t91 + t92
-                        + t93 + t94 + t95 + t96 + t97 + t98 + t99 + t100 + t101 + t102
-                        + t103 + t104 + t105 + t106 + t107 + t108 + t109 + t110 + t111
-                        + t112 + t114 + t115 + t116 + t117 + t118 + t120 + t121 + t122
-                        + t124 + t125 + t126 + t127 + t128 + t129 + t130 + t131 + t132
-                        + t133 + t134 + t135 + t136 + t137 + t138)
-                + q5_dot
-                    * (t56 + t57 + t58 + t59 + t60 + t61 + t62 + t63 + t64 + t65 + t66
-                        + t67 + t68 + t69 + t70 + t71 + t72 + t73 + t74 + t75 + t76 + t80
-                        + t81 + t84 + t85 + t88 + t89 + t91 + t92 + t94 + t95 + t97 + t98
-                        + t99 + t100 + t101 + t102 + t103 + t104 + t105 + t106 + t107
-                        + t108 + t109 + t110 + t111 + t112 + t115 + t116 + t117 + t118
-                        + t121 + t122 + t125 + t126 + t127 + t128 + t129 + t131 + t132
-                        + t134 + t135 + t137 + t138 + t139 + t140 + t141 + t142 + t143
-                        + t144 + t145 + t146 + t147 + t148 + t149 + t150),
-            t222 + t224 + t225 + t226 + t227 + t228
-                + q2_dot
-                    * (t58 + t60 + t61 + t63 + t64 + t65 + t67 + t68 + t69 + t70 + t72
-                        + t73 + t74 + t75 + t76 + t86 + t87 + t88 + t89 + t93 + t94 + t95
-                        + t96 + t97 + t98 + t101 + t102 + t103 + t104 + t105 + t106
-                        + t108 + t109 + t110 + t111)
-                + q7_dot
-                    * (t58 + t60 + t61 + t63 + t64 + t65 + t67 + t68 + t69 + t70 + t72
-                        + t73 + t74 + t75 + t76 + t117 + t118 + t127 + t128 + t129 + t139
-                        + t140 + t141 + t142 + t151 + t152 + t153 + t154 + t155 + t161
-                        + t162 + t163 + t164 + t165 + t166)
-                + q1_dot
-                    * (t58 + t60 + t61 + t63 + t64 + t65 + t67 + t68 + t69 + t70 + t72
-                        + t73 + t74 + t75 + t76 + t86 + t87 + t88 + t89 + t93 + t94 + t95
-                        + t96 + t97 + t98 + t101 + t102 + t103 + t104 + t105 + t106
-                        + t108 + t109 + t110 + t111 + t167 + t168 + t169 + t170 + t171
-                        + 0.40095 * s_q2 * q1_dot)
-                + q3_dot
-                    * (t58 + t60 + t61 + t63 + t64 + t65 + t67 + t68 + t69 + t70 + t72
-                        + t73 + t74 + t75 + t76 + t86 + t87 + t88 + t89 + t93 + t94 + t95
-                        + t96 + t97 + t98 + t101 + t102 + t103 + t104 + t105 + t106
-                        + t108 + t109 + t110 + t111 + t117 + t118 + t119 + t120 + t121
-                        + t122 + t123 + t124 + t125 + t126)
-                + q6_dot
-                    * (t58 + t60 + t61 + t63 + t64 + t65 + t67 + t68 + t69 + t70 + t72
-                        + t73 + t74 + t75 + t76 + t89 + t95 + t98 + t102 + t104 + t106
-                        + t108 + t109 + t110 + t111 + t117 + t118 + t122 + t126 + t127
-                        + t128 + t129 + t132 + t135 + t138 + t139 + t140 + t141 + t142
-                        + t144 + t146 + t148 + t150 + t151 + t152 + t153 + t154 + t155
-                        + t156 + t157 + t158 + t159 + t160)
-                + q4_dot
-                    * (t58 + t60 + t61 + t63 + t64 + t65 + t67 + t68 + t69 + t70 + t72
-                        + t73 + t74 + t75 + t76 + t87 + t88 + t89 + t93 + t94 + t95 + t96
-                        + t97 + t98 + t101 + t102 + t103 + t104 + t105 + t106 + t108
-                        + t109 + t110 + t111 + t117 + t118 + t120 + t121 + t122 + t124
-                        + t125 + t126 + t127 + t128 + t129 + t130 + t131 + t132 + t133
-                        + t134 + t135 + t136 + t137 + t138)
-                + q5_dot
-                    * (t58 + t60 + t61 + t63 + t64 + t65 + t67 + t68 + t69 + t70 + t72
-                        + t73 + t74 + t75 + t76 + t88 + t89 + t94 + t95 + t97 + t98
-                        + t101 + t102 + t103 + t104 + t105 + t106 + t108 + t109 + t110
-                        + t111 + t117 + t118 + t121 + t122 + t125 + t126 + t127 + t128
-                        + t129 + t131 + t132 + t134 + t135 + t137 + t138 + t139 + t140
-                        + t141 + t142 + t143 + t144 + t145 + t146 + t147 + t148 + t149
-                        + t150),
-            t222 + t225 + t226 + t227 + t228
-                + q3_dot
-                    * (t61 + t64 + t65 + t68 + t69 + t70 + t73 + t74 + t75 + t76 + t96
-                        + t97 + t98 + t103 + t104 + t105 + t106 + t109 + t110 + t111)
-                + q7_dot
-                    * (t61 + t64 + t65 + t68 + t69 + t70 + t73 + t74 + t75 + t76 + t127
-                        + t128 + t129 + t139 + t140 + t141 + t142 + t151 + t152 + t153
-                        + t154 + t155 + t161 + t162 + t163 + t164 + t165 + t166)
-                + q2_dot
-                    * (t61 + t64 + t65 + t68 + t69 + t70 + t73 + t74 + t75 + t76 + t96
-                        + t97 + t98 + t103 + t104 + t105 + t106 + t109 + t110 + t111
-                        + t172 + t173 + t174 + t175 + t176 + t177 + t178 + t179 + t180
-                        + t181)
-                + q4_dot
-                    * (t61 + t64 + t65 + t68 + t69 + t70 + t73 + t74 + t75 + t76 + t96
-                        + t97 + t98 + t103 + t104 + t105 + t106 + t109 + t110 + t111
-                        + t127 + t128 + t129 + t130 + t131 + t132 + t133 + t134 + t135
-                        + t136 + t137 + t138)
-                + q1_dot
-                    * (t61 + t64 + t65 + t68 + t69 + t70 + t73 + t74 + t75 + t76 + t96
-                        + t97 + t98 + t103 + t104 + t105 + t106 + t109 + t110 + t111
-                        + t167 + t168 + t169 + t170 + t171 + t172 + t173 + t174 + t175
-                        + t176 + t177 + t178 + t179 + t180 + t181)
-                + q5_dot
-                    * (t61 + t64 + t65 + t68 + t69 + t70 + t73 + t74 + t75 + t76 + t97
-                        + t98 + t103 + t104 + t105 + t106 + t109 + t110 + t111 + t127
-                        + t128 + t129 + t131 + t132 + t134 + t135 + t137 + t138 + t139
-                        + t140 + t141 + t142 + t143 + t144 + t145 + t146 + t147 + t148
-                        + t149 + t150)
-                + q6_dot
-                    * (t61 + t64 + t65 + t68 + t69 + t70 + t73 + t74 + t75 + t76 + t98
-                        + t104 + t106 + t109 + t110 + t111 + t127 + t128 + t129 + t132
-                        + t135 + t138 + t139 + t140 + t141 + t142 + t144 + t146 + t148
-                        + t150 + t151 + t152 + t153 + t154 + t155 + t156 + t157 + t158
-                        + t159 + t160),
-            t222 + t226 + t227 + t228
-                + q4_dot
-                    * (t65 + t69 + t70 + t74 + t75 + t76 + t105 + t106 + t110 + t111)
-                + q7_dot
-                    * (t65 + t69 + t70 + t74 + t75 + t76 + t139 + t140 + t141 + t142
-                        + t151 + t152 + t153 + t154 + t155 + t161 + t162 + t163 + t164
-                        + t165 + t166)
-                + q3_dot
-                    * (t65 + t69 + t70 + t74 + t75 + t76 + t105 + t106 + t110 + t111
-                        + t182 + t183 + t184 + t185 + t186 + t187 + t188 + t189 + t190
-                        + t191 + t192 + t193)
-                + q5_dot
-                    * (t65 + t69 + t70 + t74 + t75 + t76 + t105 + t106 + t110 + t111
-                        + t139 + t140 + t141 + t142 + t143 + t144 + t145 + t146 + t147
-                        + t148 + t149 + t150)
-                + q6_dot
-                    * (t65 + t69 + t70 + t74 + t75 + t76 + t106 + t110 + t111 + t139
-                        + t140 + t141 + t142 + t144 + t146 + t148 + t150 + t151 + t152
-                        + t153 + t154 + t155 + t156 + t157 + t158 + t159 + t160)
-                + q2_dot
-                    * (t65 + t69 + t70 + t74 + t75 + t76 + t105 + t106 + t110 + t111
-                        + t172 + t173 + t175 + t176 + t177 + t179 + t180 + t181 + t182
-                        + t183 + t184 + t185 + t186 + t187 + t188 + t189 + t190 + t191
-                        + t192 + t193)
-                + q1_dot
-                    * (t65 + t69 + t70 + t74 + t75 + t76 + t105 + t106 + t110 + t111
-                        + t167 + t169 + t170 + t171 + t172 + t173 + t175 + t176 + t177
-                        + t179 + t180 + t181 + t182 + t183 + t184 + t185 + t186 + t187
-                        + t188 + t189 + t190 + t191 + t192 + t193),
-            t222 + t227 + t228 + q5_dot * (t70 + t75 + t76 + t111)
-                + q6_dot
-                    * (t70 + t75 + t76 + t111 + t151 + t152 + t153 + t154 + t155 + t156
-                        + t157 + t158 + t159 + t160)
-                + q7_dot
-                    * (t70 + t75 + t76 + t151 + t152 + t153 + t154 + t155 + t161 + t162
-                        + t163 + t164 + t165 + t166)
-                + q4_dot
-                    * (t70 + t75 + t76 + t111 + t194 + t195 + t196 + t197 + t198 + t199
-                        + t200 + t201 + t202 + t203 + t204 + t205)
-                + q3_dot
-                    * (t70 + t75 + t76 + t111 + t182 + t183 + t184 + t186 + t187 + t189
-                        + t190 + t192 + t193 + t194 + t195 + t196 + t197 + t198 + t199
-                        + t200 + t201 + t202 + t203 + t204 + t205)
-                + q2_dot
-                    * (t70 + t75 + t76 + t111 + t172 + t173 + t176 + t177 + t180 + t181
-                        + t182 + t183 + t184 + t186 + t187 + t189 + t190 + t192 + t193
-                        + t194 + t195 + t196 + t197 + t198 + t199 + t200 + t201 + t202
-                        + t203 + t204 + t205)
-                + q1_dot
-                    * (t70 + t75 + t76 + t111 + t167 + t170 + t171 + t172 + t173 + t176
-                        + t177 + t180 + t181 + t182 + t183 + t184 + t186 + t187 + t189
-                        + t190 + t192 + t193 + t194 + t195 + t196 + t197 + t198 + t199
-                        + t200 + t201 + t202 + t203 + t204 + t205),
-            t222 + t228 - 0.0027 * s_q7 * q6_dot * q7_dot
-                + q7_dot * (t76 + t161 + t162 + t163 + t164 + t165 + t166)
-                + q5_dot
-                    * (t76 + t206 + t207 + t208 + t209 + t210 + t211 + t212 + t213 + t214
-                        + t215)
-                + q4_dot
-                    * (t76 + t194 + t195 + t196 + t197 + t199 + t201 + t203 + t205 + t206
-                        + t207 + t208 + t209 + t210 + t211 + t212 + t213 + t214 + t215)
-                + q3_dot
-                    * (t76 + t182 + t183 + t184 + t187 + t190 + t193 + t194 + t195 + t196
-                        + t197 + t199 + t201 + t203 + t205 + t206 + t207 + t208 + t209
-                        + t210 + t211 + t212 + t213 + t214 + t215)
-                + q2_dot
-                    * (t76 + t172 + t173 + t177 + t181 + t182 + t183 + t184 + t187 + t190
-                        + t193 + t194 + t195 + t196 + t197 + t199 + t201 + t203 + t205
-                        + t206 + t207 + t208 + t209 + t210 + t211 + t212 + t213 + t214
-                        + t215)
-                + q1_dot
-                    * (t76 + t167 + t171 + t172 + t173 + t177 + t181 + t182 + t183 + t184
-                        + t187 + t190 + t193 + t194 + t195 + t196 + t197 + t199 + t201
-                        + t203 + t205 + t206 + t207 + t208 + t209 + t210 + t211 + t212
-                        + t213 + t214 + t215),
-            t222 + q6_dot * (t216 + t217 + t218 + t219 + t220 + t221)
-                + q5_dot
-                    * (t206 + t207 + t208 + t209 + t210 + t216 + t217 + t218 + t219
-                        + t220 + t221)
-                + q4_dot
-                    * (t194 + t195 + t196 + t197 + t206 + t207 + t208 + t209 + t210
-                        + t216 + t217 + t218 + t219 + t220 + t221)
-                + q3_dot
-                    * (t182 + t183 + t184 + t194 + t195 + t196 + t197 + t206 + t207
-                        + t208 + t209 + t210 + t216 + t217 + t218 + t219 + t220 + t221)
-                + q2_dot
-                    * (t172 + t173 + t182 + t183 + t184 + t194 + t195 + t196 + t197
-                        + t206 + t207 + t208 + t209 + t210 + t216 + t217 + t218 + t219
-                        + t220 + t221)
-                + q1_dot
-                    * (t167 + t172 + t173 + t182 + t183 + t184 + t194 + t195 + t196
-                        + t197 + t206 + t207 + t208 + t209 + t210 + t216 + t217 + t218
-                        + t219 + t220 + t221),
+            t89 + t90 + t91 + t92 + t93 + t94 + t95 + t96 + t97 + t98 + t101 + t102
+                + t103 + t104 + t105 + t106 + t107 + t108 + t109 + t110 + t111 + t112
+                + 0.045 * t0 * c_q1 * s_q1 + 0.3 * c_q1 * (-0.15 * t0 * s_q1 + 9.81)
+                - 0.3 * s_q1
+                    * (t79 + t81 + t83 + t85 + t87 - 1.74 * t0 * c_q1
+                        - 1.3365 * t65 * c_q12)
+                + 0.3 * c_q1
+                    * (t80 + t82 + t84 + t86 + t88 - 1.74 * t0 * s_q1
+                        - 1.3365 * t65 * s_q12 + 56.898),
+            t89 + t90 + t91 + t92 + t93 + t94 + t95 + t96 + t97 + t98 + t101 + t102
+                + t103 + t104 + t105 + t106 + t107 + t108 + t109 + t110 + t111 + t112,
+            t91 + t92 + t93 + t94 + t95 + t96 + t97 + t98 + t101 + t102 + t103 + t104
+                + t105 + t106 + t107 + t108 + t109 + t110,
+            t93 + t94 + t95 + t96 + t97 + t98 + t101 + t102 + t103 + t104 + t105 + t106
+                + t107 + t108,
+            t95 + t96 + t97 + t98 + t101 + t102 + t103 + t104 + t105 + t106,
+            t97 + t98 + t101 + t102 + t103 + t104,
+            t101 + t102,
         ],
         gravity: [
-            t222 + t223 + t224 + t225 + t226 + t227 + t228,
-            t222 + t224 + t225 + t226 + t227 + t228,
-            t222 + t225 + t226 + t227 + t228,
-            t222 + t226 + t227 + t228,
-            t222 + t227 + t228,
-            t222 + t228,
-            t222,
+            t57 + t58 + t59 + t60 + t61 + t62 + 20.0124 * c_q1,
+            t57 + t58 + t59 + t60 + t61 + t62,
+            t57 + t59 + t60 + t61 + t62,
+            t57 + t60 + t61 + t62,
+            t57 + t61 + t62,
+            t57 + t62,
+            t57,
+        ],
+    };
+    if !(::model_kernel::all_finite_rows(&value.mass)
+        && ::model_kernel::all_finite(&value.bias)
+        && ::model_kernel::all_finite(&value.gravity))
+    {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`reduced_dynamics`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 536 add, 317 mul, 0 div, 0 trig, 0 sqrt.
+pub fn reduced_dynamics_at(
+    _p: &Params,
+    kin: &Kinematics,
+    qd_a: &[f64; NA],
+) -> Result<ReducedDynamics, ModelError> {
+    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+        return Err(ModelError::NonFinite);
+    }
+    let [q1_dot, q2_dot, q3_dot, q4_dot, q5_dot, q6_dot, q7_dot] = *qd_a;
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
+    let s_q5 = kin.sin[4];
+    let c_q5 = kin.cos[4];
+    let s_q6 = kin.sin[5];
+    let c_q6 = kin.cos[5];
+    let s_q7 = kin.sin[6];
+    let c_q7 = kin.cos[6];
+    let s_q23 = c_q2 * s_q3 + c_q3 * s_q2;
+    let c_q23 = c_q2 * c_q3 - s_q2 * s_q3;
+    let s_q234 = c_q4 * s_q23 + s_q4 * c_q23;
+    let c_q234 = c_q4 * c_q23 - s_q4 * s_q23;
+    let s_q34 = c_q3 * s_q4 + c_q4 * s_q3;
+    let c_q34 = c_q3 * c_q4 - s_q3 * s_q4;
+    let s_q2345 = c_q5 * s_q234 + s_q5 * c_q234;
+    let c_q2345 = c_q5 * c_q234 - s_q5 * s_q234;
+    let s_q345 = c_q5 * s_q34 + s_q5 * c_q34;
+    let c_q345 = c_q5 * c_q34 - s_q5 * s_q34;
+    let s_q45 = c_q4 * s_q5 + c_q5 * s_q4;
+    let c_q45 = c_q4 * c_q5 - s_q4 * s_q5;
+    let s_q23456 = c_q6 * s_q2345 + s_q6 * c_q2345;
+    let c_q23456 = c_q6 * c_q2345 - s_q6 * s_q2345;
+    let s_q3456 = c_q6 * s_q345 + s_q6 * c_q345;
+    let c_q3456 = c_q6 * c_q345 - s_q6 * s_q345;
+    let s_q456 = c_q6 * s_q45 + s_q6 * c_q45;
+    let c_q456 = c_q6 * c_q45 - s_q6 * s_q45;
+    let s_q56 = c_q5 * s_q6 + c_q6 * s_q5;
+    let c_q56 = c_q5 * c_q6 - s_q5 * s_q6;
+    let c_q234567 = c_q7 * c_q23456 - s_q7 * s_q23456;
+    let c_q34567 = c_q7 * c_q3456 - s_q7 * s_q3456;
+    let c_q4567 = c_q7 * c_q456 - s_q7 * s_q456;
+    let c_q567 = c_q7 * c_q56 - s_q7 * s_q56;
+    let c_q67 = c_q6 * c_q7 - s_q6 * s_q7;
+    let s_q12 = c_q1 * s_q2 + c_q2 * s_q1;
+    let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
+    let s_q123 = c_q3 * s_q12 + s_q3 * c_q12;
+    let c_q123 = c_q3 * c_q12 - s_q3 * s_q12;
+    let s_q1234 = c_q4 * s_q123 + s_q4 * c_q123;
+    let c_q1234 = c_q4 * c_q123 - s_q4 * s_q123;
+    let s_q12345 = c_q5 * s_q1234 + s_q5 * c_q1234;
+    let c_q12345 = c_q5 * c_q1234 - s_q5 * s_q1234;
+    let s_q123456 = c_q6 * s_q12345 + s_q6 * c_q12345;
+    let c_q123456 = c_q6 * c_q12345 - s_q6 * s_q12345;
+    let s_q1234567 = c_q7 * s_q123456 + s_q7 * c_q123456;
+    let c_q1234567 = c_q7 * c_q123456 - s_q7 * s_q123456;
+    let t0 = q1_dot * q1_dot;
+    let t1 = 0.00972 * c_q34567;
+    let t2 = 0.00864 * c_q4567;
+    let t3 = 0.00756 * c_q567;
+    let t4 = 0.00648 * c_q67;
+    let t5 = 0.0054 * c_q7;
+    let t6 = 0.44064 * c_q3;
+    let t7 = 0.21672 * c_q4;
+    let t8 = 0.24381 * c_q34;
+    let t9 = 0.09072 * c_q5;
+    let t10 = 0.11664 * c_q345;
+    let t11 = 0.10368 * c_q45;
+    let t12 = 0.0297 * c_q6;
+    let t13 = 0.04455 * c_q3456;
+    let t14 = 0.0396 * c_q456;
+    let t15 = 0.03465 * c_q56;
+    let t16 = 0.0054 * c_q234567;
+    let t17 = 0.2448 * c_q23;
+    let t18 = 0.13545 * c_q234;
+    let t19 = 0.0648 * c_q2345;
+    let t20 = 0.02475 * c_q23456;
+    let t21 = t1 + t2 + t3 + t4 + t5 + t6 + t7 + t8 + t9 + t10 + t11 + t12 + t13 + t14
+        + t15 + t16 + t17 + t18 + t19 + t20 + 0.40095 * c_q2 + 0.65583;
+    let t22 = 0.00486 * c_q34567;
+    let t23 = 0.22032 * c_q3;
+    let t24 = 0.121905 * c_q34;
+    let t25 = 0.05832 * c_q345;
+    let t26 = 0.022275 * c_q3456;
+    let t27 = t2 + t3 + t4 + t5 + t7 + t9 + t11 + t12 + t14 + t15 + t16 + t17 + t18 + t19
+        + t20 + t22 + t23 + t24 + t25 + t26 + 0.31563;
+    let t28 = 0.00432 * c_q4567;
+    let t29 = 0.10836 * c_q4;
+    let t30 = 0.05184 * c_q45;
+    let t31 = 0.0198 * c_q456;
+    let t32 = t3 + t4 + t5 + t9 + t12 + t15 + t16 + t18 + t19 + t20 + t22 + t24 + t25
+        + t26 + t28 + t29 + t30 + t31 + 0.13323;
+    let t33 = 0.00378 * c_q567;
+    let t34 = 0.04536 * c_q5;
+    let t35 = 0.017325 * c_q56;
+    let t36 = t4 + t5 + t12 + t16 + t19 + t20 + t22 + t25 + t26 + t28 + t30 + t31 + t33
+        + t34 + t35 + 0.0465;
+    let t37 = 0.00324 * c_q67;
+    let t38 = 0.01485 * c_q6;
+    let t39 = t5 + t16 + t20 + t22 + t26 + t28 + t31 + t33 + t35 + t37 + t38 + 0.01194;
+    let t40 = 0.0027 * c_q7;
+    let t41 = t16 + t22 + t28 + t33 + t37 + t40 + 0.00144;
+    let t42 = t2 + t3 + t4 + t5 + t7 + t9 + t11 + t12 + t14 + t15 + t22 + t23 + t24 + t25
+        + t26 + 0.31563;
+    let t43 = t3 + t4 + t5 + t9 + t12 + t15 + t22 + t24 + t25 + t26 + t28 + t29 + t30
+        + t31 + 0.13323;
+    let t44 = t4 + t5 + t12 + t22 + t25 + t26 + t28 + t30 + t31 + t33 + t34 + t35
+        + 0.0465;
+    let t45 = t5 + t22 + t26 + t28 + t31 + t33 + t35 + t37 + t38 + 0.01194;
+    let t46 = t22 + t28 + t33 + t37 + t40 + 0.00144;
+    let t47 = t3 + t4 + t5 + t9 + t12 + t15 + t28 + t29 + t30 + t31 + 0.13323;
+    let t48 = t4 + t5 + t12 + t28 + t30 + t31 + t33 + t34 + t35 + 0.0465;
+    let t49 = t5 + t28 + t31 + t33 + t35 + t37 + t38 + 0.01194;
+    let t50 = t28 + t33 + t37 + t40 + 0.00144;
+    let t51 = t4 + t5 + t12 + t33 + t34 + t35 + 0.0465;
+    let t52 = t5 + t33 + t35 + t37 + t38 + 0.01194;
+    let t53 = t33 + t37 + t40 + 0.00144;
+    let t54 = t5 + t37 + t38 + 0.01194;
+    let t55 = t37 + t40 + 0.00144;
+    let t56 = t40 + 0.00144;
+    let t57 = 0.17658 * c_q1234567;
+    let t58 = 13.111065 * c_q12;
+    let t59 = 8.00496 * c_q123;
+    let t60 = 4.429215 * c_q1234;
+    let t61 = 2.11896 * c_q12345;
+    let t62 = 0.809325 * c_q123456;
+    let t63 = -0.3 * t0 * c_q1;
+    let t64 = -0.3 * t0 * s_q1;
+    let t65 = (q1_dot + q2_dot) * (q1_dot + q2_dot);
+    let t66 = (q1_dot + q2_dot + q3_dot) * (q1_dot + q2_dot + q3_dot);
+    let t67 = (q1_dot + q2_dot + q3_dot + q4_dot) * (q1_dot + q2_dot + q3_dot + q4_dot);
+    let t68 = (q1_dot + q2_dot + q3_dot + q4_dot + q5_dot)
+        * (q1_dot + q2_dot + q3_dot + q4_dot + q5_dot);
+    let t69 = (q1_dot + q2_dot + q3_dot + q4_dot + q5_dot + q6_dot)
+        * (q1_dot + q2_dot + q3_dot + q4_dot + q5_dot + q6_dot);
+    let t70 = (q1_dot + q2_dot + q3_dot + q4_dot + q5_dot + q6_dot + q7_dot)
+        * (q1_dot + q2_dot + q3_dot + q4_dot + q5_dot + q6_dot + q7_dot);
+    let t71 = -0.27 * t65 * c_q12;
+    let t72 = -0.27 * t65 * s_q12;
+    let t73 = -0.24 * t66 * c_q123;
+    let t74 = -0.24 * t66 * s_q123;
+    let t75 = -0.21 * t67 * c_q1234;
+    let t76 = -0.21 * t67 * s_q1234;
+    let t77 = -0.18 * t68 * c_q12345;
+    let t78 = -0.18 * t68 * s_q12345;
+    let t79 = -0.018 * t70 * c_q1234567;
+    let t80 = -0.018 * t70 * s_q1234567;
+    let t81 = -0.0825 * t69 * c_q123456;
+    let t82 = -0.0825 * t69 * s_q123456;
+    let t83 = -0.216 * t68 * c_q12345;
+    let t84 = -0.216 * t68 * s_q12345;
+    let t85 = -0.4515 * t67 * c_q1234;
+    let t86 = -0.4515 * t67 * s_q1234;
+    let t87 = -0.816 * t66 * c_q123;
+    let t88 = -0.816 * t66 * s_q123;
+    let t89 = 0.2295 * c_q12 * (t64 - 0.135 * t65 * s_q12 + 9.81);
+    let t90 = -0.2295 * s_q12 * (t63 - 0.135 * t65 * c_q12);
+    let t91 = 0.168 * c_q123 * (t64 + t72 - 0.12 * t66 * s_q123 + 9.81);
+    let t92 = -0.168 * s_q123 * (t63 + t71 - 0.12 * t66 * c_q123);
+    let t93 = 0.1155 * c_q1234 * (t64 + t72 + t74 - 0.105 * t67 * s_q1234 + 9.81);
+    let t94 = -0.1155 * s_q1234 * (t63 + t71 + t73 - 0.105 * t67 * c_q1234);
+    let t95 = 0.072 * c_q12345 * (t64 + t72 + t74 + t76 - 0.09 * t68 * s_q12345 + 9.81);
+    let t96 = -0.072 * s_q12345 * (t63 + t71 + t73 + t75 - 0.09 * t68 * c_q12345);
+    let t97 = 0.0375 * c_q123456
+        * (t64 + t72 + t74 + t76 + t78 - 0.075 * t69 * s_q123456 + 9.81);
+    let t98 = -0.0375 * s_q123456
+        * (t63 + t71 + t73 + t75 + t77 - 0.075 * t69 * c_q123456);
+    let t99 = t63 + t71 + t73 + t75 + t77 - 0.15 * t69 * c_q123456
+        - 0.06 * t70 * c_q1234567;
+    let t100 = t64 + t72 + t74 + t76 + t78 - 0.15 * t69 * s_q123456
+        - 0.06 * t70 * s_q1234567 + 9.81;
+    let t101 = 0.018 * t100 * c_q1234567;
+    let t102 = -0.018 * t99 * s_q1234567;
+    let t103 = 0.045 * t100 * c_q123456;
+    let t104 = -0.045 * t99 * s_q123456;
+    let t105 = 0.18 * c_q12345
+        * (t80 + t82 - 0.24 * t0 * s_q1 - 0.216 * t65 * s_q12 - 0.192 * t66 * s_q123
+            - 0.168 * t67 * s_q1234 - 0.144 * t68 * s_q12345 + 7.848);
+    let t106 = -0.18 * s_q12345
+        * (t79 + t81 - 0.24 * t0 * c_q1 - 0.216 * t65 * c_q12 - 0.192 * t66 * c_q123
+            - 0.168 * t67 * c_q1234 - 0.144 * t68 * c_q12345);
+    let t107 = 0.21 * c_q1234
+        * (t80 + t82 + t84 - 0.48 * t0 * s_q1 - 0.432 * t65 * s_q12
+            - 0.384 * t66 * s_q123 - 0.336 * t67 * s_q1234 + 15.696);
+    let t108 = -0.21 * s_q1234
+        * (t79 + t81 + t83 - 0.48 * t0 * c_q1 - 0.432 * t65 * c_q12
+            - 0.384 * t66 * c_q123 - 0.336 * t67 * c_q1234);
+    let t109 = 0.24 * c_q123
+        * (t80 + t82 + t84 + t86 - 0.81 * t0 * s_q1 - 0.729 * t65 * s_q12
+            - 0.648 * t66 * s_q123 + 26.487);
+    let t110 = -0.24 * s_q123
+        * (t79 + t81 + t83 + t85 - 0.81 * t0 * c_q1 - 0.729 * t65 * c_q12
+            - 0.648 * t66 * c_q123);
+    let t111 = 0.27 * c_q12
+        * (t80 + t82 + t84 + t86 + t88 - 1.23 * t0 * s_q1 - 1.107 * t65 * s_q12
+            + 40.221);
+    let t112 = -0.27 * s_q12
+        * (t79 + t81 + t83 + t85 + t87 - 1.23 * t0 * c_q1 - 1.107 * t65 * c_q12);
+    let value = ReducedDynamics {
+        mass: [
+            [
+                t1 + t2 + t3 + t4 + t5 + t6 + t7 + t8 + t9 + t10 + t11 + t12 + t13 + t14
+                    + t15 + 0.8019 * c_q2 + 0.4896 * c_q23 + 0.2709 * c_q234
+                    + 0.1296 * c_q2345 + 0.0495 * c_q23456 + 0.0108 * c_q234567
+                    + 1.23783,
+                t21,
+                t27,
+                t32,
+                t36,
+                t39,
+                t41,
+            ],
+            [
+                t21,
+                t1 + t2 + t3 + t4 + t5 + t6 + t7 + t8 + t9 + t10 + t11 + t12 + t13 + t14
+                    + t15 + 0.65583,
+                t42,
+                t43,
+                t44,
+                t45,
+                t46,
+            ],
+            [
+                t27,
+                t42,
+                t2 + t3 + t4 + t5 + t7 + t9 + t11 + t12 + t14 + t15 + 0.31563,
+                t47,
+                t48,
+                t49,
+                t50,
+            ],
+            [t32, t43, t47, t3 + t4 + t5 + t9 + t12 + t15 + 0.13323, t51, t52, t53],
+            [t36, t44, t48, t51, t4 + t5 + t12 + 0.0465, t54, t55],
+            [t39, t45, t49, t52, t54, t5 + 0.01194, t56],
+            [t41, t46, t50, t53, t55, t56, 0.00144],
+        ],
+        bias: [
+            t89 + t90 + t91 + t92 + t93 + t94 + t95 + t96 + t97 + t98 + t101 + t102
+                + t103 + t104 + t105 + t106 + t107 + t108 + t109 + t110 + t111 + t112
+                + 0.045 * t0 * c_q1 * s_q1 + 0.3 * c_q1 * (-0.15 * t0 * s_q1 + 9.81)
+                - 0.3 * s_q1
+                    * (t79 + t81 + t83 + t85 + t87 - 1.74 * t0 * c_q1
+                        - 1.3365 * t65 * c_q12)
+                + 0.3 * c_q1
+                    * (t80 + t82 + t84 + t86 + t88 - 1.74 * t0 * s_q1
+                        - 1.3365 * t65 * s_q12 + 56.898),
+            t89 + t90 + t91 + t92 + t93 + t94 + t95 + t96 + t97 + t98 + t101 + t102
+                + t103 + t104 + t105 + t106 + t107 + t108 + t109 + t110 + t111 + t112,
+            t91 + t92 + t93 + t94 + t95 + t96 + t97 + t98 + t101 + t102 + t103 + t104
+                + t105 + t106 + t107 + t108 + t109 + t110,
+            t93 + t94 + t95 + t96 + t97 + t98 + t101 + t102 + t103 + t104 + t105 + t106
+                + t107 + t108,
+            t95 + t96 + t97 + t98 + t101 + t102 + t103 + t104 + t105 + t106,
+            t97 + t98 + t101 + t102 + t103 + t104,
+            t101 + t102,
+        ],
+        gravity: [
+            t57 + t58 + t59 + t60 + t61 + t62 + 20.0124 * c_q1,
+            t57 + t58 + t59 + t60 + t61 + t62,
+            t57 + t59 + t60 + t61 + t62,
+            t57 + t60 + t61 + t62,
+            t57 + t61 + t62,
+            t57 + t62,
+            t57,
         ],
     };
     if !(::model_kernel::all_finite_rows(&value.mass)
@@ -1579,7 +1603,7 @@ pub fn reduced_dynamics(
 /// Inverse dynamics τ = M_r q̈_a + h_r (actuator torques or forces), as
 /// τ = Sᵀ(M q̈ + C q̇ + G) with q̈ = S q̈_a + Ṡq̇_a.
 ///
-/// Cost: 1875 add, 566 mul, 0 div, 14 trig, 0 sqrt.
+/// Cost: 434 add, 383 mul, 0 div, 7 trig, 0 sqrt.
 pub fn inverse_dynamics(
     _p: &Params,
     q: &[f64; N],
@@ -1594,50 +1618,13 @@ pub fn inverse_dynamics(
     let [q1, q2, q3, q4, q5, q6, q7] = *q;
     let [q1_dot, q2_dot, q3_dot, q4_dot, q5_dot, q6_dot, q7_dot] = *qd_a;
     let [q1_ddot, q2_ddot, q3_ddot, q4_ddot, q5_ddot, q6_ddot, q7_ddot] = *qdd_a;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
-    let s_q3 = ::libm::sin(q3);
-    let c_q3 = ::libm::cos(q3);
-    let s_q4 = ::libm::sin(q4);
-    let c_q4 = ::libm::cos(q4);
-    let s_q5 = ::libm::sin(q5);
-    let c_q5 = ::libm::cos(q5);
-    let s_q6 = ::libm::sin(q6);
-    let c_q6 = ::libm::cos(q6);
-    let s_q7 = ::libm::sin(q7);
-    let c_q7 = ::libm::cos(q7);
-    let s_q23 = c_q2 * s_q3 + c_q3 * s_q2;
-    let c_q23 = c_q2 * c_q3 - s_q2 * s_q3;
-    let s_q234 = c_q4 * s_q23 + s_q4 * c_q23;
-    let c_q234 = c_q4 * c_q23 - s_q4 * s_q23;
-    let s_q34 = c_q3 * s_q4 + c_q4 * s_q3;
-    let c_q34 = c_q3 * c_q4 - s_q3 * s_q4;
-    let s_q2345 = c_q5 * s_q234 + s_q5 * c_q234;
-    let c_q2345 = c_q5 * c_q234 - s_q5 * s_q234;
-    let s_q345 = c_q5 * s_q34 + s_q5 * c_q34;
-    let c_q345 = c_q5 * c_q34 - s_q5 * s_q34;
-    let s_q45 = c_q4 * s_q5 + c_q5 * s_q4;
-    let c_q45 = c_q4 * c_q5 - s_q4 * s_q5;
-    let s_q23456 = c_q6 * s_q2345 + s_q6 * c_q2345;
-    let c_q23456 = c_q6 * c_q2345 - s_q6 * s_q2345;
-    let s_q3456 = c_q6 * s_q345 + s_q6 * c_q345;
-    let c_q3456 = c_q6 * c_q345 - s_q6 * s_q345;
-    let s_q456 = c_q6 * s_q45 + s_q6 * c_q45;
-    let c_q456 = c_q6 * c_q45 - s_q6 * s_q45;
-    let s_q56 = c_q5 * s_q6 + c_q6 * s_q5;
-    let c_q56 = c_q5 * c_q6 - s_q5 * s_q6;
-    let s_q234567 = c_q7 * s_q23456 + s_q7 * c_q23456;
-    let c_q234567 = c_q7 * c_q23456 - s_q7 * s_q23456;
-    let s_q34567 = c_q7 * s_q3456 + s_q7 * c_q3456;
-    let c_q34567 = c_q7 * c_q3456 - s_q7 * s_q3456;
-    let s_q4567 = c_q7 * s_q456 + s_q7 * c_q456;
-    let c_q4567 = c_q7 * c_q456 - s_q7 * s_q456;
-    let s_q567 = c_q7 * s_q56 + s_q7 * c_q56;
-    let c_q567 = c_q7 * c_q56 - s_q7 * s_q56;
-    let s_q67 = c_q6 * s_q7 + c_q7 * s_q6;
-    let c_q67 = c_q6 * c_q7 - s_q6 * s_q7;
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let (s_q5, c_q5) = ::libm::sincos(q5);
+    let (s_q6, c_q6) = ::libm::sincos(q6);
+    let (s_q7, c_q7) = ::libm::sincos(q7);
     let s_q12 = c_q1 * s_q2 + c_q2 * s_q1;
     let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
     let s_q123 = c_q3 * s_q12 + s_q3 * c_q12;
@@ -1648,484 +1635,379 @@ pub fn inverse_dynamics(
     let c_q12345 = c_q5 * c_q1234 - s_q5 * s_q1234;
     let s_q123456 = c_q6 * s_q12345 + s_q6 * c_q12345;
     let c_q123456 = c_q6 * c_q12345 - s_q6 * s_q12345;
+    let s_q1234567 = c_q7 * s_q123456 + s_q7 * c_q123456;
     let c_q1234567 = c_q7 * c_q123456 - s_q7 * s_q123456;
-    let t0 = 0.00972 * c_q34567;
-    let t1 = 0.00864 * c_q4567;
-    let t2 = 0.00756 * c_q567;
-    let t3 = 0.00648 * c_q67;
-    let t4 = 0.0054 * c_q7;
-    let t5 = 0.44064 * c_q3;
-    let t6 = 0.21672 * c_q4;
-    let t7 = 0.24381 * c_q34;
-    let t8 = 0.09072 * c_q5;
-    let t9 = 0.11664 * c_q345;
-    let t10 = 0.10368 * c_q45;
-    let t11 = 0.0297 * c_q6;
-    let t12 = 0.04455 * c_q3456;
-    let t13 = 0.0396 * c_q456;
-    let t14 = 0.03465 * c_q56;
-    let t15 = 0.0054 * c_q234567;
-    let t16 = 0.2448 * c_q23;
-    let t17 = 0.13545 * c_q234;
-    let t18 = 0.0648 * c_q2345;
-    let t19 = 0.02475 * c_q23456;
-    let t20 = t0 + t1 + t2 + t3 + t4 + t5 + t6 + t7 + t8 + t9 + t10 + t11 + t12 + t13
-        + t14 + t15 + t16 + t17 + t18 + t19 + 0.40095 * c_q2 + 0.65583;
-    let t21 = 0.00486 * c_q34567;
-    let t22 = 0.22032 * c_q3;
-    let t23 = 0.121905 * c_q34;
-    let t24 = 0.05832 * c_q345;
-    let t25 = 0.022275 * c_q3456;
-    let t26 = t1 + t2 + t3 + t4 + t6 + t8 + t10 + t11 + t13 + t14 + t15 + t16 + t17 + t18
-        + t19 + t21 + t22 + t23 + t24 + t25 + 0.31563;
-    let t27 = 0.00432 * c_q4567;
-    let t28 = 0.10836 * c_q4;
-    let t29 = 0.05184 * c_q45;
-    let t30 = 0.0198 * c_q456;
-    let t31 = t2 + t3 + t4 + t8 + t11 + t14 + t15 + t17 + t18 + t19 + t21 + t23 + t24
-        + t25 + t27 + t28 + t29 + t30 + 0.13323;
-    let t32 = 0.00378 * c_q567;
-    let t33 = 0.04536 * c_q5;
-    let t34 = 0.017325 * c_q56;
-    let t35 = t3 + t4 + t11 + t15 + t18 + t19 + t21 + t24 + t25 + t27 + t29 + t30 + t32
-        + t33 + t34 + 0.0465;
-    let t36 = 0.00324 * c_q67;
-    let t37 = 0.01485 * c_q6;
-    let t38 = t4 + t15 + t19 + t21 + t25 + t27 + t30 + t32 + t34 + t36 + t37 + 0.01194;
-    let t39 = 0.0027 * c_q7;
-    let t40 = t15 + t21 + t27 + t32 + t36 + t39 + 0.00144;
-    let t41 = t1 + t2 + t3 + t4 + t6 + t8 + t10 + t11 + t13 + t14 + t21 + t22 + t23 + t24
-        + t25 + 0.31563;
-    let t42 = t2 + t3 + t4 + t8 + t11 + t14 + t21 + t23 + t24 + t25 + t27 + t28 + t29
-        + t30 + 0.13323;
-    let t43 = t3 + t4 + t11 + t21 + t24 + t25 + t27 + t29 + t30 + t32 + t33 + t34
-        + 0.0465;
-    let t44 = t4 + t21 + t25 + t27 + t30 + t32 + t34 + t36 + t37 + 0.01194;
-    let t45 = t21 + t27 + t32 + t36 + t39 + 0.00144;
-    let t46 = t2 + t3 + t4 + t8 + t11 + t14 + t27 + t28 + t29 + t30 + 0.13323;
-    let t47 = t3 + t4 + t11 + t27 + t29 + t30 + t32 + t33 + t34 + 0.0465;
-    let t48 = t4 + t27 + t30 + t32 + t34 + t36 + t37 + 0.01194;
-    let t49 = t27 + t32 + t36 + t39 + 0.00144;
-    let t50 = t3 + t4 + t11 + t32 + t33 + t34 + 0.0465;
-    let t51 = t4 + t32 + t34 + t36 + t37 + 0.01194;
-    let t52 = t32 + t36 + t39 + 0.00144;
-    let t53 = t4 + t36 + t37 + 0.01194;
-    let t54 = t36 + t39 + 0.00144;
-    let t55 = t39 + 0.00144;
-    let t56 = -0.0054 * q2_dot * s_q234567;
-    let t57 = -0.0054 * q3_dot * s_q234567;
-    let t58 = -0.00486 * q3_dot * s_q34567;
-    let t59 = -0.0054 * q4_dot * s_q234567;
-    let t60 = -0.00486 * q4_dot * s_q34567;
-    let t61 = -0.00432 * q4_dot * s_q4567;
-    let t62 = -0.0054 * q5_dot * s_q234567;
-    let t63 = -0.00486 * q5_dot * s_q34567;
-    let t64 = -0.00432 * q5_dot * s_q4567;
-    let t65 = -0.00378 * q5_dot * s_q567;
-    let t66 = -0.0054 * q6_dot * s_q234567;
-    let t67 = -0.00486 * q6_dot * s_q34567;
-    let t68 = -0.00432 * q6_dot * s_q4567;
-    let t69 = -0.00378 * q6_dot * s_q567;
-    let t70 = -0.00324 * s_q67 * q6_dot;
-    let t71 = -0.0054 * q7_dot * s_q234567;
-    let t72 = -0.00486 * q7_dot * s_q34567;
-    let t73 = -0.00432 * q7_dot * s_q4567;
-    let t74 = -0.00378 * q7_dot * s_q567;
-    let t75 = -0.00324 * s_q67 * q7_dot;
-    let t76 = -0.0027 * s_q7 * q7_dot;
-    let t77 = -0.40095 * s_q2 * q2_dot;
-    let t78 = -0.2448 * s_q23 * q2_dot;
-    let t79 = -0.13545 * q2_dot * s_q234;
-    let t80 = -0.0648 * q2_dot * s_q2345;
-    let t81 = -0.02475 * q2_dot * s_q23456;
-    let t82 = -0.2448 * s_q23 * q3_dot;
-    let t83 = -0.13545 * q3_dot * s_q234;
-    let t84 = -0.0648 * q3_dot * s_q2345;
-    let t85 = -0.02475 * q3_dot * s_q23456;
-    let t86 = -0.22032 * s_q3 * q3_dot;
-    let t87 = -0.121905 * s_q34 * q3_dot;
-    let t88 = -0.05832 * q3_dot * s_q345;
-    let t89 = -0.022275 * q3_dot * s_q3456;
-    let t90 = -0.13545 * q4_dot * s_q234;
-    let t91 = -0.0648 * q4_dot * s_q2345;
-    let t92 = -0.02475 * q4_dot * s_q23456;
-    let t93 = -0.121905 * s_q34 * q4_dot;
-    let t94 = -0.05832 * q4_dot * s_q345;
-    let t95 = -0.022275 * q4_dot * s_q3456;
-    let t96 = -0.10836 * s_q4 * q4_dot;
-    let t97 = -0.05184 * s_q45 * q4_dot;
-    let t98 = -0.0198 * q4_dot * s_q456;
-    let t99 = -0.0648 * q5_dot * s_q2345;
-    let t100 = -0.02475 * q5_dot * s_q23456;
-    let t101 = -0.05832 * q5_dot * s_q345;
-    let t102 = -0.022275 * q5_dot * s_q3456;
-    let t103 = -0.05184 * s_q45 * q5_dot;
-    let t104 = -0.0198 * q5_dot * s_q456;
-    let t105 = -0.04536 * s_q5 * q5_dot;
-    let t106 = -0.017325 * s_q56 * q5_dot;
-    let t107 = -0.02475 * q6_dot * s_q23456;
-    let t108 = -0.022275 * q6_dot * s_q3456;
-    let t109 = -0.0198 * q6_dot * s_q456;
-    let t110 = -0.017325 * s_q56 * q6_dot;
-    let t111 = -0.01485 * s_q6 * q6_dot;
-    let t112 = -0.0054 * q1_dot * s_q234567;
-    let t113 = -0.2448 * s_q23 * q1_dot;
-    let t114 = -0.13545 * q1_dot * s_q234;
-    let t115 = -0.0648 * q1_dot * s_q2345;
-    let t116 = -0.02475 * q1_dot * s_q23456;
-    let t117 = -0.00486 * q1_dot * s_q34567;
-    let t118 = -0.00486 * q2_dot * s_q34567;
-    let t119 = -0.22032 * s_q3 * q1_dot;
-    let t120 = -0.121905 * s_q34 * q1_dot;
-    let t121 = -0.05832 * q1_dot * s_q345;
-    let t122 = -0.022275 * q1_dot * s_q3456;
-    let t123 = -0.22032 * s_q3 * q2_dot;
-    let t124 = -0.121905 * s_q34 * q2_dot;
-    let t125 = -0.05832 * q2_dot * s_q345;
-    let t126 = -0.022275 * q2_dot * s_q3456;
-    let t127 = -0.00432 * q1_dot * s_q4567;
-    let t128 = -0.00432 * q2_dot * s_q4567;
-    let t129 = -0.00432 * q3_dot * s_q4567;
-    let t130 = -0.10836 * s_q4 * q1_dot;
-    let t131 = -0.05184 * s_q45 * q1_dot;
-    let t132 = -0.0198 * q1_dot * s_q456;
-    let t133 = -0.10836 * s_q4 * q2_dot;
-    let t134 = -0.05184 * s_q45 * q2_dot;
-    let t135 = -0.0198 * q2_dot * s_q456;
-    let t136 = -0.10836 * s_q4 * q3_dot;
-    let t137 = -0.05184 * s_q45 * q3_dot;
-    let t138 = -0.0198 * q3_dot * s_q456;
-    let t139 = -0.00378 * q1_dot * s_q567;
-    let t140 = -0.00378 * q2_dot * s_q567;
-    let t141 = -0.00378 * q3_dot * s_q567;
-    let t142 = -0.00378 * q4_dot * s_q567;
-    let t143 = -0.04536 * s_q5 * q1_dot;
-    let t144 = -0.017325 * s_q56 * q1_dot;
-    let t145 = -0.04536 * s_q5 * q2_dot;
-    let t146 = -0.017325 * s_q56 * q2_dot;
-    let t147 = -0.04536 * s_q5 * q3_dot;
-    let t148 = -0.017325 * s_q56 * q3_dot;
-    let t149 = -0.04536 * s_q5 * q4_dot;
-    let t150 = -0.017325 * s_q56 * q4_dot;
-    let t151 = -0.00324 * s_q67 * q1_dot;
-    let t152 = -0.00324 * s_q67 * q2_dot;
-    let t153 = -0.00324 * s_q67 * q3_dot;
-    let t154 = -0.00324 * s_q67 * q4_dot;
-    let t155 = -0.00324 * s_q67 * q5_dot;
-    let t156 = -0.01485 * s_q6 * q1_dot;
-    let t157 = -0.01485 * s_q6 * q2_dot;
-    let t158 = -0.01485 * s_q6 * q3_dot;
-    let t159 = -0.01485 * s_q6 * q4_dot;
-    let t160 = -0.01485 * s_q6 * q5_dot;
-    let t161 = -0.0027 * s_q7 * q1_dot;
-    let t162 = -0.0027 * s_q7 * q2_dot;
-    let t163 = -0.0027 * s_q7 * q3_dot;
-    let t164 = -0.0027 * s_q7 * q4_dot;
-    let t165 = -0.0027 * s_q7 * q5_dot;
-    let t166 = -0.0027 * s_q7 * q6_dot;
-    let t167 = 0.0054 * q1_dot * s_q234567;
-    let t168 = 0.2448 * s_q23 * q1_dot;
-    let t169 = 0.13545 * q1_dot * s_q234;
-    let t170 = 0.0648 * q1_dot * s_q2345;
-    let t171 = 0.02475 * q1_dot * s_q23456;
-    let t172 = 0.00486 * q1_dot * s_q34567;
-    let t173 = 0.00486 * q2_dot * s_q34567;
-    let t174 = 0.22032 * s_q3 * q1_dot;
-    let t175 = 0.121905 * s_q34 * q1_dot;
-    let t176 = 0.05832 * q1_dot * s_q345;
-    let t177 = 0.022275 * q1_dot * s_q3456;
-    let t178 = 0.22032 * s_q3 * q2_dot;
-    let t179 = 0.121905 * s_q34 * q2_dot;
-    let t180 = 0.05832 * q2_dot * s_q345;
-    let t181 = 0.022275 * q2_dot * s_q3456;
-    let t182 = 0.00432 * q1_dot * s_q4567;
-    let t183 = 0.00432 * q2_dot * s_q4567;
-    let t184 = 0.00432 * q3_dot * s_q4567;
-    let t185 = 0.10836 * s_q4 * q1_dot;
-    let t186 = 0.05184 * s_q45 * q1_dot;
-    let t187 = 0.0198 * q1_dot * s_q456;
-    let t188 = 0.10836 * s_q4 * q2_dot;
-    let t189 = 0.05184 * s_q45 * q2_dot;
-    let t190 = 0.0198 * q2_dot * s_q456;
-    let t191 = 0.10836 * s_q4 * q3_dot;
-    let t192 = 0.05184 * s_q45 * q3_dot;
-    let t193 = 0.0198 * q3_dot * s_q456;
-    let t194 = 0.00378 * q1_dot * s_q567;
-    let t195 = 0.00378 * q2_dot * s_q567;
-    let t196 = 0.00378 * q3_dot * s_q567;
-    let t197 = 0.00378 * q4_dot * s_q567;
-    let t198 = 0.04536 * s_q5 * q1_dot;
-    let t199 = 0.017325 * s_q56 * q1_dot;
-    let t200 = 0.04536 * s_q5 * q2_dot;
-    let t201 = 0.017325 * s_q56 * q2_dot;
-    let t202 = 0.04536 * s_q5 * q3_dot;
-    let t203 = 0.017325 * s_q56 * q3_dot;
-    let t204 = 0.04536 * s_q5 * q4_dot;
-    let t205 = 0.017325 * s_q56 * q4_dot;
-    let t206 = 0.00324 * s_q67 * q1_dot;
-    let t207 = 0.00324 * s_q67 * q2_dot;
-    let t208 = 0.00324 * s_q67 * q3_dot;
-    let t209 = 0.00324 * s_q67 * q4_dot;
-    let t210 = 0.00324 * s_q67 * q5_dot;
-    let t211 = 0.01485 * s_q6 * q1_dot;
-    let t212 = 0.01485 * s_q6 * q2_dot;
-    let t213 = 0.01485 * s_q6 * q3_dot;
-    let t214 = 0.01485 * s_q6 * q4_dot;
-    let t215 = 0.01485 * s_q6 * q5_dot;
-    let t216 = 0.0027 * s_q7 * q6_dot;
-    let t217 = 0.0027 * s_q7 * q1_dot;
-    let t218 = 0.0027 * s_q7 * q2_dot;
-    let t219 = 0.0027 * s_q7 * q3_dot;
-    let t220 = 0.0027 * s_q7 * q4_dot;
-    let t221 = 0.0027 * s_q7 * q5_dot;
-    let t222 = 0.17658 * c_q1234567;
-    let t223 = 13.111065 * c_q12;
-    let t224 = 8.00496 * c_q123;
-    let t225 = 4.429215 * c_q1234;
-    let t226 = 2.11896 * c_q12345;
-    let t227 = 0.809325 * c_q123456;
+    let t0 = q1_dot * q1_dot;
+    let t1 = -0.3 * t0 * c_q1;
+    let t2 = -0.3 * t0 * s_q1;
+    let t3 = q1_ddot + q2_ddot;
+    let t4 = (q1_dot + q2_dot) * (q1_dot + q2_dot);
+    let t5 = q1_ddot + q2_ddot + q3_ddot;
+    let t6 = (q1_dot + q2_dot + q3_dot) * (q1_dot + q2_dot + q3_dot);
+    let t7 = q1_ddot + q2_ddot + q3_ddot + q4_ddot;
+    let t8 = (q1_dot + q2_dot + q3_dot + q4_dot) * (q1_dot + q2_dot + q3_dot + q4_dot);
+    let t9 = q1_ddot + q2_ddot + q3_ddot + q4_ddot + q5_ddot;
+    let t10 = (q1_dot + q2_dot + q3_dot + q4_dot + q5_dot)
+        * (q1_dot + q2_dot + q3_dot + q4_dot + q5_dot);
+    let t11 = q1_ddot + q2_ddot + q3_ddot + q4_ddot + q5_ddot + q6_ddot;
+    let t12 = (q1_dot + q2_dot + q3_dot + q4_dot + q5_dot + q6_dot)
+        * (q1_dot + q2_dot + q3_dot + q4_dot + q5_dot + q6_dot);
+    let t13 = q1_ddot + q2_ddot + q3_ddot + q4_ddot + q5_ddot + q6_ddot + q7_ddot;
+    let t14 = (q1_dot + q2_dot + q3_dot + q4_dot + q5_dot + q6_dot + q7_dot)
+        * (q1_dot + q2_dot + q3_dot + q4_dot + q5_dot + q6_dot + q7_dot);
+    let t15 = -0.3 * s_q1 * q1_ddot;
+    let t16 = 0.3 * c_q1 * q1_ddot;
+    let t17 = -0.27 * t3 * s_q12;
+    let t18 = 0.27 * t3 * c_q12;
+    let t19 = -0.27 * t4 * c_q12;
+    let t20 = -0.27 * t4 * s_q12;
+    let t21 = -0.24 * t5 * s_q123;
+    let t22 = 0.24 * t5 * c_q123;
+    let t23 = -0.24 * t6 * c_q123;
+    let t24 = -0.24 * t6 * s_q123;
+    let t25 = -0.21 * t7 * s_q1234;
+    let t26 = 0.21 * t7 * c_q1234;
+    let t27 = -0.21 * t8 * c_q1234;
+    let t28 = -0.21 * t8 * s_q1234;
+    let t29 = -0.18 * t9 * s_q12345;
+    let t30 = 0.18 * t9 * c_q12345;
+    let t31 = -0.18 * t10 * c_q12345;
+    let t32 = -0.18 * t10 * s_q12345;
+    let t33 = 0.2295 * c_q12
+        * (t2 + t16 + 0.135 * t3 * c_q12 - 0.135 * t4 * s_q12 + 9.81);
+    let t34 = -0.2295 * s_q12 * (t1 + t15 - 0.135 * t3 * s_q12 - 0.135 * t4 * c_q12);
+    let t35 = 0.168 * c_q123
+        * (t2 + t16 + t18 + t20 + 0.12 * t5 * c_q123 - 0.12 * t6 * s_q123 + 9.81);
+    let t36 = -0.168 * s_q123
+        * (t1 + t15 + t17 + t19 - 0.12 * t5 * s_q123 - 0.12 * t6 * c_q123);
+    let t37 = 0.1155 * c_q1234
+        * (t2 + t16 + t18 + t20 + t22 + t24 + 0.105 * t7 * c_q1234 - 0.105 * t8 * s_q1234
+            + 9.81);
+    let t38 = -0.1155 * s_q1234
+        * (t1 + t15 + t17 + t19 + t21 + t23 - 0.105 * t7 * s_q1234
+            - 0.105 * t8 * c_q1234);
+    let t39 = 0.072 * c_q12345
+        * (t2 + t16 + t18 + t20 + t22 + t24 + t26 + t28 + 0.09 * t9 * c_q12345
+            - 0.09 * t10 * s_q12345 + 9.81);
+    let t40 = -0.072 * s_q12345
+        * (t1 + t15 + t17 + t19 + t21 + t23 + t25 + t27 - 0.09 * t9 * s_q12345
+            - 0.09 * t10 * c_q12345);
+    let t41 = 0.0375 * c_q123456
+        * (t2 + t16 + t18 + t20 + t22 + t24 + t26 + t28 + t30 + t32
+            + 0.075 * t11 * c_q123456 - 0.075 * t12 * s_q123456 + 9.81);
+    let t42 = -0.0375 * s_q123456
+        * (t1 + t15 + t17 + t19 + t21 + t23 + t25 + t27 + t29 + t31
+            - 0.075 * t11 * s_q123456 - 0.075 * t12 * c_q123456);
+    let t43 = t1 + t15 + t17 + t19 + t21 + t23 + t25 + t27 + t29 + t31
+        - 0.15 * t11 * s_q123456 - 0.15 * t12 * c_q123456 - 0.06 * t13 * s_q1234567
+        - 0.06 * t14 * c_q1234567;
+    let t44 = t2 + t16 + t18 + t20 + t22 + t24 + t26 + t28 + t30 + t32
+        + 0.15 * t11 * c_q123456 - 0.15 * t12 * s_q123456 + 0.06 * t13 * c_q1234567
+        - 0.06 * t14 * s_q1234567 + 9.81;
+    let t45 = -0.018 * t13 * s_q1234567;
+    let t46 = -0.018 * t14 * c_q1234567;
+    let t47 = 0.018 * t13 * c_q1234567;
+    let t48 = -0.018 * t14 * s_q1234567;
+    let t49 = 0.00036 * q7_ddot;
+    let t50 = 0.018 * t44 * c_q1234567;
+    let t51 = -0.018 * t43 * s_q1234567;
+    let t52 = 0.045 * t44 * c_q123456;
+    let t53 = -0.045 * t43 * s_q123456;
+    let t54 = -0.0825 * t11 * s_q123456;
+    let t55 = -0.0825 * t12 * c_q123456;
+    let t56 = 0.0825 * t11 * c_q123456;
+    let t57 = -0.0825 * t12 * s_q123456;
+    let t58 = 0.18 * c_q12345
+        * (t47 + t48 + t56 + t57 - 0.24 * t0 * s_q1 + 0.216 * t3 * c_q12
+            - 0.216 * t4 * s_q12 + 0.192 * t5 * c_q123 - 0.192 * t6 * s_q123
+            + 0.168 * t7 * c_q1234 - 0.168 * t8 * s_q1234 + 0.144 * t9 * c_q12345
+            + 0.24 * c_q1 * q1_ddot - 0.144 * t10 * s_q12345 + 7.848);
+    let t59 = -0.18 * s_q12345
+        * (t45 + t46 + t54 + t55 - 0.24 * t0 * c_q1 - 0.216 * t3 * s_q12
+            - 0.216 * t4 * c_q12 - 0.192 * t5 * s_q123 - 0.192 * t6 * c_q123
+            - 0.168 * t7 * s_q1234 - 0.168 * t8 * c_q1234 - 0.144 * t9 * s_q12345
+            - 0.24 * s_q1 * q1_ddot - 0.144 * t10 * c_q12345);
+    let t60 = -0.216 * t9 * s_q12345;
+    let t61 = -0.216 * t10 * c_q12345;
+    let t62 = 0.216 * t9 * c_q12345;
+    let t63 = -0.216 * t10 * s_q12345;
+    let t64 = 0.21 * c_q1234
+        * (t47 + t48 + t56 + t57 + t62 + t63 - 0.48 * t0 * s_q1 + 0.432 * t3 * c_q12
+            - 0.432 * t4 * s_q12 + 0.384 * t5 * c_q123 - 0.384 * t6 * s_q123
+            + 0.336 * t7 * c_q1234 - 0.336 * t8 * s_q1234 + 0.48 * c_q1 * q1_ddot
+            + 15.696);
+    let t65 = -0.21 * s_q1234
+        * (t45 + t46 + t54 + t55 + t60 + t61 - 0.48 * t0 * c_q1 - 0.432 * t3 * s_q12
+            - 0.432 * t4 * c_q12 - 0.384 * t5 * s_q123 - 0.384 * t6 * c_q123
+            - 0.336 * t7 * s_q1234 - 0.336 * t8 * c_q1234 - 0.48 * s_q1 * q1_ddot);
+    let t66 = -0.4515 * t7 * s_q1234;
+    let t67 = -0.4515 * t8 * c_q1234;
+    let t68 = 0.4515 * t7 * c_q1234;
+    let t69 = -0.4515 * t8 * s_q1234;
+    let t70 = 0.24 * c_q123
+        * (t47 + t48 + t56 + t57 + t62 + t63 + t68 + t69 - 0.81 * t0 * s_q1
+            + 0.729 * t3 * c_q12 - 0.729 * t4 * s_q12 + 0.648 * t5 * c_q123
+            - 0.648 * t6 * s_q123 + 0.81 * c_q1 * q1_ddot + 26.487);
+    let t71 = -0.24 * s_q123
+        * (t45 + t46 + t54 + t55 + t60 + t61 + t66 + t67 - 0.81 * t0 * c_q1
+            - 0.729 * t3 * s_q12 - 0.729 * t4 * c_q12 - 0.648 * t5 * s_q123
+            - 0.648 * t6 * c_q123 - 0.81 * s_q1 * q1_ddot);
+    let t72 = -0.816 * t5 * s_q123;
+    let t73 = -0.816 * t6 * c_q123;
+    let t74 = 0.816 * t5 * c_q123;
+    let t75 = -0.816 * t6 * s_q123;
+    let t76 = 0.27 * c_q12
+        * (t47 + t48 + t56 + t57 + t62 + t63 + t68 + t69 + t74 + t75 - 1.23 * t0 * s_q1
+            + 1.107 * t3 * c_q12 - 1.107 * t4 * s_q12 + 1.23 * c_q1 * q1_ddot + 40.221);
+    let t77 = -0.27 * s_q12
+        * (t45 + t46 + t54 + t55 + t60 + t61 + t66 + t67 + t72 + t73 - 1.23 * t0 * c_q1
+            - 1.107 * t3 * s_q12 - 1.107 * t4 * c_q12 - 1.23 * s_q1 * q1_ddot);
+    let t78 = 0.0245475 * q2_ddot;
+    let t79 = 0.01422 * q3_ddot;
+    let t80 = 0.0075 * q4_ddot;
+    let t81 = 0.0034575 * q5_ddot;
+    let t82 = 0.0012975 * q6_ddot;
     let value = [
-        t222 + t223 + t224 + t225 + t226 + t227 + t20 * q2_ddot + t26 * q3_ddot
-            + t31 * q4_ddot + t35 * q5_ddot + t38 * q6_ddot + t40 * q7_ddot
-            + 20.0124 * c_q1
-            + q1_ddot
-                * (t0 + t1 + t2 + t3 + t4 + t5 + t6 + t7 + t8 + t9 + t10 + t11 + t12
-                    + t13 + t14 + 0.8019 * c_q2 + 0.4896 * c_q23 + 0.2709 * c_q234
-                    + 0.1296 * c_q2345 + 0.0495 * c_q23456 + 0.0108 * c_q234567
-                    + 1.23783)
-            + q7_dot
-                * (t56 + t57 + t58 + t59 + t60 + t61 + t62 + t63 + t64 + t65 + t66 + t67
-                    + t68 + t69 + t70 + t71 + t72 + t73 + t74 + t75 + t76 + t112 + t117
-                    + t118 + t127 + t128 + t129 + t139 + t140 + t141 + t142 + t151 + t152
-                    + t153 + t154 + t155 + t161 + t162 + t163 + t164 + t165 + t166)
-            + q1_dot
-                * (t56 + t57 + t58 + t59 + t60 + t61 + t62 + t63 + t64 + t65 + t66 + t67
-                    + t68 + t69 + t70 + t71 + t72 + t73 + t74 + t75 + t76 + t77 + t78
-                    + t79 + t80 + t81 + t82 + t83 + t84 + t85 + t86 + t87 + t88 + t89
-                    + t90 + t91 + t92 + t93 + t94 + t95 + t96 + t97 + t98 + t99 + t100
-                    + t101 + t102 + t103 + t104 + t105 + t106 + t107 + t108 + t109 + t110
-                    + t111)
-            + q2_dot
-                * (t56 + t57 + t58 + t59 + t60 + t61 + t62 + t63 + t64 + t65 + t66 + t67
-                    + t68 + t69 + t70 + t71 + t72 + t73 + t74 + t75 + t76 + t77 + t78
-                    + t79 + t80 + t81 + t82 + t83 + t84 + t85 + t86 + t87 + t88 + t89
-                    + t90 + t91 + t92 + t93 + t94 + t95 + t96 + t97 + t98 + t99 + t100
-                    + t101 + t102 + t103 + t104 + t105 + t106 + t107 + t108 + t109 + t110
-                    + t111 + t112 + t113 + t114 + t115 + t116 - 0.40095 * s_q2 * q1_dot)
-            + q6_dot
-                * (t56 + t57 + t58 + t59 + t60 + t61 + t62 + t63 + t64 + t65 + t66 + t67
-                    + t68 + t69 + t70 + t71 + t72 + t73 + t74 + t75 + t76 + t81 + t85
-                    + t89 + t92 + t95 + t98 + t100 + t102 + t104 + t106 + t107 + t108
-                    + t109 + t110 + t111 + t112 + t116 + t117 + t118 + t122 + t126 + t127
-                    + t128 + t129 + t132 + t135 + t138 + t139 + t140 + t141 + t142 + t144
-                    + t146 + t148 + t150 + t151 + t152 + t153 + t154 + t155 + t156 + t157
-                    + t158 + t159 + t160)
-            + q3_dot
-                * (t56 + t57 + t58 + t59 + t60 + t61 + t62 + t63 + t64 + t65 + t66 + t67
-                    + t68 + t69 + t70 + t71 + t72 + t73 + t74 + t75 + t76 + t78 + t79
-                    + t80 + t81 + t82 + t83 + t84 + t85 + t86 + t87 + t88 + t89 + t90
-                    + t91 + t92 + t93 + t94 + t95 + t96 + t97 + t98 + t99 + t100 + t101
-                    + t102 + t103 + t104 + t105 + t106 + t107 + t108 + t109 + t110 + t111
-                    + t112 + t113 + t114 + t115 + t116 + t117 + t118 + t119 + t120 + t121
-                    + t122 + t123 + t124 + t125 + t126)
-            + q4_dot
-                * (t56 + t57 + t58 + t59 + t60 + t61 + t62 + t63 + t64 + t65 + t66 + t67
-                    + t68 + t69 + t70 + t71 + t72 + t73 + t74 + t75 + t76 + t79 + t80
-                    + t81 + t83 + t84 + t85 + t87 + t88 + t89 + t90 + t91 + t92 + t93
-                    + t94 + t95 + t96 + t97 + t98 + t99 + t100 + t101 + t102 + t103
-                    + t104 + t105 + t106 + t107 + t108 + t109 + t110 + t111 + t112 + t114
-                    + t115 + t116 + t117 + t118 + t120 + t121 + t122 + t124 + t125 + t126
-                    + t127 + t128 + t129 + t130 + t131 + t132 + t133 + t134 + t135 + t136
-                    + t137 + t138)
-            + q5_dot
-                * (t56 + t57 + t58 + t59 + t60 + t61 + t62 + t63 + t64 + t65 + t66 + t67
-                    + t68 + t69 + t70 + t71 + t72 + t73 + t74 + t75 + t76 + t80 + t81
-                    + t84 + t85 + t88 + t89 + t91 + t92 + t94 + t95 + t97 + t98 + t99
-                    + t100 + t101 + t102 + t103 + t104 + t105 + t106 + t107 + t108 + t109
-                    + t110 + t111 + t112 + t115 + t116 + t117 + t118 + t121 + t122 + t125
-                    + t126 + t127 + t128 + t129 + t131 + t132 + t134 + t135 + t137 + t138
-                    + t139 + t140 + t141 + t142 + t143 + t144 + t145 + t146 + t147 + t148
-                    + t149 + t150),
-        t222 + t223 + t224 + t225 + t226 + t227 + t20 * q1_ddot + t41 * q3_ddot
-            + t42 * q4_ddot + t43 * q5_ddot + t44 * q6_ddot + t45 * q7_ddot
-            + q2_ddot
-                * (t0 + t1 + t2 + t3 + t4 + t5 + t6 + t7 + t8 + t9 + t10 + t11 + t12
-                    + t13 + t14 + 0.65583)
-            + q2_dot
-                * (t58 + t60 + t61 + t63 + t64 + t65 + t67 + t68 + t69 + t70 + t72 + t73
-                    + t74 + t75 + t76 + t86 + t87 + t88 + t89 + t93 + t94 + t95 + t96
-                    + t97 + t98 + t101 + t102 + t103 + t104 + t105 + t106 + t108 + t109
-                    + t110 + t111)
-            + q7_dot
-                * (t58 + t60 + t61 + t63 + t64 + t65 + t67 + t68 + t69 + t70 + t72 + t73
-                    + t74 + t75 + t76 + t117 + t118 + t127 + t128 + t129 + t139 + t140
-                    + t141 + t142 + t151 + t152 + t153 + t154 + t155 + t161 + t162 + t163
-                    + t164 + t165 + t166)
-            + q1_dot
-                * (t58 + t60 + t61 + t63 + t64 + t65 + t67 + t68 + t69 + t70 + t72 + t73
-                    + t74 + t75 + t76 + t86 + t87 + t88 + t89 + t93 + t94 + t95 + t96
-                    + t97 + t98 + t101 + t102 + t103 + t104 + t105 + t106 + t108 + t109
-                    + t110 + t111 + t167 + t168 + t169 + t170 + t171
-                    + 0.40095 * s_q2 * q1_dot)
-            + q3_dot
-                * (t58 + t60 + t61 + t63 + t64 + t65 + t67 + t68 + t69 + t70 + t72 + t73
-                    + t74 + t75 + t76 + t86 + t87 + t88 + t89 + t93 + t94 + t95 + t96
-                    + t97 + t98 + t101 + t102 + t103 + t104 + t105 + t106 + t108 + t109
-                    + t110 + t111 + t117 + t118 + t119 + t120 + t121 + t122 + t123 + t124
-                    + t125 + t126)
-            + q6_dot
-                * (t58 + t60 + t61 + t63 + t64 + t65 + t67 + t68 + t69 + t70 + t72 + t73
-                    + t74 + t75 + t76 + t89 + t95 + t98 + t102 + t104 + t106 + t108
-                    + t109 + t110 + t111 + t117 + t118 + t122 + t126 + t127 + t128 + t129
-                    + t132 + t135 + t138 + t139 + t140 + t141 + t142 + t144 + t146 + t148
-                    + t150 + t151 + t152 + t153 + t154 + t155 + t156 + t157 + t158 + t159
-                    + t160)
-            + q4_dot
-                * (t58 + t60 + t61 + t63 + t64 + t65 + t67 + t68 + t69 + t70 + t72 + t73
-                    + t74 + t75 + t76 + t87 + t88 + t89 + t93 + t94 + t95 + t96 + t97
-                    + t98 + t101 + t102 + t103 + t104 + t105 + t106 + t108 + t109 + t110
-                    + t111 + t117 + t118 + t120 + t121 + t122 + t124 + t125 + t126 + t127
-                    + t128 + t129 + t130 + t131 + t132 + t133 + t134 + t135 + t136 + t137
-                    + t138)
-            + q5_dot
-                * (t58 + t60 + t61 + t63 + t64 + t65 + t67 + t68 + t69 + t70 + t72 + t73
-                    + t74 + t75 + t76 + t88 + t89 + t94 + t95 + t97 + t98 + t101 + t102
-                    + t103 + t104 + t105 + t106 + t108 + t109 + t110 + t111 + t117 + t118
-                    + t121 + t122 + t125 + t126 + t127 + t128 + t129 + t131 + t132 + t134
-                    + t135 + t137 + t138 + t139 + t140 + t141 + t142 + t143 + t144 + t145
-                    + t146 + t147 + t148 + t149 + t150),
-        t222 + t224 + t225 + t226 + t227 + t26 * q1_ddot + t41 * q2_ddot + t46 * q4_ddot
-            + t47 * q5_ddot + t48 * q6_ddot + t49 * q7_ddot
-            + q3_ddot * (t1 + t2 + t3 + t4 + t6 + t8 + t10 + t11 + t13 + t14 + 0.31563)
-            + q3_dot
-                * (t61 + t64 + t65 + t68 + t69 + t70 + t73 + t74 + t75 + t76 + t96 + t97
-                    + t98 + t103 + t104 + t105 + t106 + t109 + t110 + t111)
-            + q7_dot
-                * (t61 + t64 + t65 + t68 + t69 + t70 + t73 + t74 + t75 + t76 + t127
-                    + t128 + t129 + t139 + t140 + t141 + t142 + t151 + t152 + t153 + t154
-                    + t155 + t161 + t162 + t163 + t164 + t165 + t166)
-            + q2_dot
-                * (t61 + t64 + t65 + t68 + t69 + t70 + t73 + t74 + t75 + t76 + t96 + t97
-                    + t98 + t103 + t104 + t105 + t106 + t109 + t110 + t111 + t172 + t173
-                    + t174 + t175 + t176 + t177 + t178 + t179 + t180 + t181)
-            + q4_dot
-                * (t61 + t64 + t65 + t68 + t69 + t70 + t73 + t74 + t75 + t76 + t96 + t97
-                    + t98 + t103 + t104 + t105 + t106 + t109 + t110 + t111 + t127 + t128
-                    + t129 + t130 + t131 + t132 + t133 + t134 + t135 + t136 + t137
-                    + t138)
-            + q1_dot
-                * (t61 + t64 + t65 + t68 + t69 + t70 + t73 + t74 + t75 + t76 + t96 + t97
-                    + t98 + t103 + t104 + t105 + t106 + t109 + t110 + t111 + t167 + t168
-                    + t169 + t170 + t171 + t172 + t173 + t174 + t175 + t176 + t177 + t178
-                    + t179 + t180 + t181)
-            + q5_dot
-                * (t61 + t64 + t65 + t68 + t69 + t70 + t73 + t74 + t75 + t76 + t97 + t98
-                    + t103 + t104 + t105 + t106 + t109 + t110 + t111 + t127 + t128 + t129
-                    + t131 + t132 + t134 + t135 + t137 + t138 + t139 + t140 + t141 + t142
-                    + t143 + t144 + t145 + t146 + t147 + t148 + t149 + t150)
-            + q6_dot
-                * (t61 + t64 + t65 + t68 + t69 + t70 + t73 + t74 + t75 + t76 + t98 + t104
-                    + t106 + t109 + t110 + t111 + t127 + t128 + t129 + t132 + t135 + t138
-                    + t139 + t140 + t141 + t142 + t144 + t146 + t148 + t150 + t151 + t152
-                    + t153 + t154 + t155 + t156 + t157 + t158 + t159 + t160),
-        t222 + t225 + t226 + t227 + t31 * q1_ddot + t42 * q2_ddot + t46 * q3_ddot
-            + t50 * q5_ddot + t51 * q6_ddot + t52 * q7_ddot
-            + q4_ddot * (t2 + t3 + t4 + t8 + t11 + t14 + 0.13323)
-            + q4_dot * (t65 + t69 + t70 + t74 + t75 + t76 + t105 + t106 + t110 + t111)
-            + q7_dot
-                * (t65 + t69 + t70 + t74 + t75 + t76 + t139 + t140 + t141 + t142 + t151
-                    + t152 + t153 + t154 + t155 + t161 + t162 + t163 + t164 + t165
-                    + t166)
-            + q3_dot
-                * (t65 + t69 + t70 + t74 + t75 + t76 + t105 + t106 + t110 + t111 + t182
-                    + t183 + t184 + t185 + t186 + t187 + t188 + t189 + t190 + t191 + t192
-                    + t193)
-            + q5_dot
-                * (t65 + t69 + t70 + t74 + t75 + t76 + t105 + t106 + t110 + t111 + t139
-                    + t140 + t141 + t142 + t143 + t144 + t145 + t146 + t147 + t148 + t149
-                    + t150)
-            + q6_dot
-                * (t65 + t69 + t70 + t74 + t75 + t76 + t106 + t110 + t111 + t139 + t140
-                    + t141 + t142 + t144 + t146 + t148 + t150 + t151 + t152 + t153 + t154
-                    + t155 + t156 + t157 + t158 + t159 + t160)
-            + q2_dot
-                * (t65 + t69 + t70 + t74 + t75 + t76 + t105 + t106 + t110 + t111 + t172
-                    + t173 + t175 + t176 + t177 + t179 + t180 + t181 + t182 + t183 + t184
-                    + t185 + t186 + t187 + t188 + t189 + t190 + t191 + t192 + t193)
-            + q1_dot
-                * (t65 + t69 + t70 + t74 + t75 + t76 + t105 + t106 + t110 + t111 + t167
-                    + t169 + t170 + t171 + t172 + t173 + t175 + t176 + t177 + t179 + t180
-                    + t181 + t182 + t183 + t184 + t185 + t186 + t187 + t188 + t189 + t190
-                    + t191 + t192 + t193),
-        t222 + t226 + t227 + t35 * q1_ddot + t43 * q2_ddot + t47 * q3_ddot
-            + t50 * q4_ddot + t53 * q6_ddot + t54 * q7_ddot
-            + q5_dot * (t70 + t75 + t76 + t111) + q5_ddot * (t3 + t4 + t11 + 0.0465)
-            + q6_dot
-                * (t70 + t75 + t76 + t111 + t151 + t152 + t153 + t154 + t155 + t156
-                    + t157 + t158 + t159 + t160)
-            + q7_dot
-                * (t70 + t75 + t76 + t151 + t152 + t153 + t154 + t155 + t161 + t162
-                    + t163 + t164 + t165 + t166)
-            + q4_dot
-                * (t70 + t75 + t76 + t111 + t194 + t195 + t196 + t197 + t198 + t199
-                    + t200 + t201 + t202 + t203 + t204 + t205)
-            + q3_dot
-                * (t70 + t75 + t76 + t111 + t182 + t183 + t184 + t186 + t187 + t189
-                    + t190 + t192 + t193 + t194 + t195 + t196 + t197 + t198 + t199 + t200
-                    + t201 + t202 + t203 + t204 + t205)
-            + q2_dot
-                * (t70 + t75 + t76 + t111 + t172 + t173 + t176 + t177 + t180 + t181
-                    + t182 + t183 + t184 + t186 + t187 + t189 + t190 + t192 + t193 + t194
-                    + t195 + t196 + t197 + t198 + t199 + t200 + t201 + t202 + t203 + t204
-                    + t205)
-            + q1_dot
-                * (t70 + t75 + t76 + t111 + t167 + t170 + t171 + t172 + t173 + t176
-                    + t177 + t180 + t181 + t182 + t183 + t184 + t186 + t187 + t189 + t190
-                    + t192 + t193 + t194 + t195 + t196 + t197 + t198 + t199 + t200 + t201
-                    + t202 + t203 + t204 + t205),
-        t222 + t227 + t38 * q1_ddot + t44 * q2_ddot + t48 * q3_ddot + t51 * q4_ddot
-            + t53 * q5_ddot + t55 * q7_ddot + q6_ddot * (t4 + 0.01194)
-            - 0.0027 * s_q7 * q6_dot * q7_dot
-            + q7_dot * (t76 + t161 + t162 + t163 + t164 + t165 + t166)
-            + q5_dot
-                * (t76 + t206 + t207 + t208 + t209 + t210 + t211 + t212 + t213 + t214
-                    + t215)
-            + q4_dot
-                * (t76 + t194 + t195 + t196 + t197 + t199 + t201 + t203 + t205 + t206
-                    + t207 + t208 + t209 + t210 + t211 + t212 + t213 + t214 + t215)
-            + q3_dot
-                * (t76 + t182 + t183 + t184 + t187 + t190 + t193 + t194 + t195 + t196
-                    + t197 + t199 + t201 + t203 + t205 + t206 + t207 + t208 + t209 + t210
-                    + t211 + t212 + t213 + t214 + t215)
-            + q2_dot
-                * (t76 + t172 + t173 + t177 + t181 + t182 + t183 + t184 + t187 + t190
-                    + t193 + t194 + t195 + t196 + t197 + t199 + t201 + t203 + t205 + t206
-                    + t207 + t208 + t209 + t210 + t211 + t212 + t213 + t214 + t215)
-            + q1_dot
-                * (t76 + t167 + t171 + t172 + t173 + t177 + t181 + t182 + t183 + t184
-                    + t187 + t190 + t193 + t194 + t195 + t196 + t197 + t199 + t201 + t203
-                    + t205 + t206 + t207 + t208 + t209 + t210 + t211 + t212 + t213 + t214
-                    + t215),
-        t222 + t40 * q1_ddot + t45 * q2_ddot + t49 * q3_ddot + t52 * q4_ddot
-            + t54 * q5_ddot + t55 * q6_ddot + 0.00144 * q7_ddot
-            + q6_dot * (t216 + t217 + t218 + t219 + t220 + t221)
-            + q5_dot
-                * (t206 + t207 + t208 + t209 + t210 + t216 + t217 + t218 + t219 + t220
-                    + t221)
-            + q4_dot
-                * (t194 + t195 + t196 + t197 + t206 + t207 + t208 + t209 + t210 + t216
-                    + t217 + t218 + t219 + t220 + t221)
-            + q3_dot
-                * (t182 + t183 + t184 + t194 + t195 + t196 + t197 + t206 + t207 + t208
-                    + t209 + t210 + t216 + t217 + t218 + t219 + t220 + t221)
-            + q2_dot
-                * (t172 + t173 + t182 + t183 + t184 + t194 + t195 + t196 + t197 + t206
-                    + t207 + t208 + t209 + t210 + t216 + t217 + t218 + t219 + t220
-                    + t221)
-            + q1_dot
-                * (t167 + t172 + t173 + t182 + t183 + t184 + t194 + t195 + t196 + t197
-                    + t206 + t207 + t208 + t209 + t210 + t216 + t217 + t218 + t219 + t220
-                    + t221),
+        t33 + t34 + t35 + t36 + t37 + t38 + t39 + t40 + t41 + t42 + t49 + t50 + t51 + t52
+            + t53 + t58 + t59 + t64 + t65 + t70 + t71 + t76 + t77 + t78 + t79 + t80 + t81
+            + t82 + 0.0395475 * q1_ddot
+            - 0.3 * s_q1 * (-0.15 * t0 * c_q1 - 0.15 * s_q1 * q1_ddot)
+            + 0.3 * c_q1 * (-0.15 * t0 * s_q1 + 0.15 * c_q1 * q1_ddot + 9.81)
+            - 0.3 * s_q1
+                * (t45 + t46 + t54 + t55 + t60 + t61 + t66 + t67 + t72 + t73
+                    - 1.74 * t0 * c_q1 - 1.3365 * t3 * s_q12 - 1.3365 * t4 * c_q12
+                    - 1.74 * s_q1 * q1_ddot)
+            + 0.3 * c_q1
+                * (t47 + t48 + t56 + t57 + t62 + t63 + t68 + t69 + t74 + t75
+                    - 1.74 * t0 * s_q1 + 1.3365 * t3 * c_q12 - 1.3365 * t4 * s_q12
+                    + 1.74 * c_q1 * q1_ddot + 56.898),
+        t33 + t34 + t35 + t36 + t37 + t38 + t39 + t40 + t41 + t42 + t49 + t50 + t51 + t52
+            + t53 + t58 + t59 + t64 + t65 + t70 + t71 + t76 + t77 + t78 + t79 + t80 + t81
+            + t82 + 0.0245475 * q1_ddot,
+        t35 + t36 + t37 + t38 + t39 + t40 + t41 + t42 + t49 + t50 + t51 + t52 + t53 + t58
+            + t59 + t64 + t65 + t70 + t71 + t79 + t80 + t81 + t82 + 0.01422 * q1_ddot
+            + 0.01422 * q2_ddot,
+        t37 + t38 + t39 + t40 + t41 + t42 + t49 + t50 + t51 + t52 + t53 + t58 + t59 + t64
+            + t65 + t80 + t81 + t82 + 0.0075 * q1_ddot + 0.0075 * q2_ddot
+            + 0.0075 * q3_ddot,
+        t39 + t40 + t41 + t42 + t49 + t50 + t51 + t52 + t53 + t58 + t59 + t81 + t82
+            + 0.0034575 * q1_ddot + 0.0034575 * q2_ddot + 0.0034575 * q3_ddot
+            + 0.0034575 * q4_ddot,
+        t41 + t42 + t49 + t50 + t51 + t52 + t53 + t82 + 0.0012975 * q1_ddot
+            + 0.0012975 * q2_ddot + 0.0012975 * q3_ddot + 0.0012975 * q4_ddot
+            + 0.0012975 * q5_ddot,
+        t49 + t50 + t51 + 0.00036 * q1_ddot + 0.00036 * q2_ddot + 0.00036 * q3_ddot
+            + 0.00036 * q4_ddot + 0.00036 * q5_ddot + 0.00036 * q6_ddot,
+    ];
+    if !(::model_kernel::all_finite(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`inverse_dynamics`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 434 add, 383 mul, 0 div, 0 trig, 0 sqrt.
+pub fn inverse_dynamics_at(
+    _p: &Params,
+    kin: &Kinematics,
+    qd_a: &[f64; NA],
+    qdd_a: &[f64; NA],
+) -> Result<[f64; NA], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a)
+        || !::model_kernel::all_finite(qdd_a)
+    {
+        return Err(ModelError::NonFinite);
+    }
+    let [q1_dot, q2_dot, q3_dot, q4_dot, q5_dot, q6_dot, q7_dot] = *qd_a;
+    let [q1_ddot, q2_ddot, q3_ddot, q4_ddot, q5_ddot, q6_ddot, q7_ddot] = *qdd_a;
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
+    let s_q5 = kin.sin[4];
+    let c_q5 = kin.cos[4];
+    let s_q6 = kin.sin[5];
+    let c_q6 = kin.cos[5];
+    let s_q7 = kin.sin[6];
+    let c_q7 = kin.cos[6];
+    let s_q12 = c_q1 * s_q2 + c_q2 * s_q1;
+    let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
+    let s_q123 = c_q3 * s_q12 + s_q3 * c_q12;
+    let c_q123 = c_q3 * c_q12 - s_q3 * s_q12;
+    let s_q1234 = c_q4 * s_q123 + s_q4 * c_q123;
+    let c_q1234 = c_q4 * c_q123 - s_q4 * s_q123;
+    let s_q12345 = c_q5 * s_q1234 + s_q5 * c_q1234;
+    let c_q12345 = c_q5 * c_q1234 - s_q5 * s_q1234;
+    let s_q123456 = c_q6 * s_q12345 + s_q6 * c_q12345;
+    let c_q123456 = c_q6 * c_q12345 - s_q6 * s_q12345;
+    let s_q1234567 = c_q7 * s_q123456 + s_q7 * c_q123456;
+    let c_q1234567 = c_q7 * c_q123456 - s_q7 * s_q123456;
+    let t0 = q1_dot * q1_dot;
+    let t1 = -0.3 * t0 * c_q1;
+    let t2 = -0.3 * t0 * s_q1;
+    let t3 = q1_ddot + q2_ddot;
+    let t4 = (q1_dot + q2_dot) * (q1_dot + q2_dot);
+    let t5 = q1_ddot + q2_ddot + q3_ddot;
+    let t6 = (q1_dot + q2_dot + q3_dot) * (q1_dot + q2_dot + q3_dot);
+    let t7 = q1_ddot + q2_ddot + q3_ddot + q4_ddot;
+    let t8 = (q1_dot + q2_dot + q3_dot + q4_dot) * (q1_dot + q2_dot + q3_dot + q4_dot);
+    let t9 = q1_ddot + q2_ddot + q3_ddot + q4_ddot + q5_ddot;
+    let t10 = (q1_dot + q2_dot + q3_dot + q4_dot + q5_dot)
+        * (q1_dot + q2_dot + q3_dot + q4_dot + q5_dot);
+    let t11 = q1_ddot + q2_ddot + q3_ddot + q4_ddot + q5_ddot + q6_ddot;
+    let t12 = (q1_dot + q2_dot + q3_dot + q4_dot + q5_dot + q6_dot)
+        * (q1_dot + q2_dot + q3_dot + q4_dot + q5_dot + q6_dot);
+    let t13 = q1_ddot + q2_ddot + q3_ddot + q4_ddot + q5_ddot + q6_ddot + q7_ddot;
+    let t14 = (q1_dot + q2_dot + q3_dot + q4_dot + q5_dot + q6_dot + q7_dot)
+        * (q1_dot + q2_dot + q3_dot + q4_dot + q5_dot + q6_dot + q7_dot);
+    let t15 = -0.3 * s_q1 * q1_ddot;
+    let t16 = 0.3 * c_q1 * q1_ddot;
+    let t17 = -0.27 * t3 * s_q12;
+    let t18 = 0.27 * t3 * c_q12;
+    let t19 = -0.27 * t4 * c_q12;
+    let t20 = -0.27 * t4 * s_q12;
+    let t21 = -0.24 * t5 * s_q123;
+    let t22 = 0.24 * t5 * c_q123;
+    let t23 = -0.24 * t6 * c_q123;
+    let t24 = -0.24 * t6 * s_q123;
+    let t25 = -0.21 * t7 * s_q1234;
+    let t26 = 0.21 * t7 * c_q1234;
+    let t27 = -0.21 * t8 * c_q1234;
+    let t28 = -0.21 * t8 * s_q1234;
+    let t29 = -0.18 * t9 * s_q12345;
+    let t30 = 0.18 * t9 * c_q12345;
+    let t31 = -0.18 * t10 * c_q12345;
+    let t32 = -0.18 * t10 * s_q12345;
+    let t33 = 0.2295 * c_q12
+        * (t2 + t16 + 0.135 * t3 * c_q12 - 0.135 * t4 * s_q12 + 9.81);
+    let t34 = -0.2295 * s_q12 * (t1 + t15 - 0.135 * t3 * s_q12 - 0.135 * t4 * c_q12);
+    let t35 = 0.168 * c_q123
+        * (t2 + t16 + t18 + t20 + 0.12 * t5 * c_q123 - 0.12 * t6 * s_q123 + 9.81);
+    let t36 = -0.168 * s_q123
+        * (t1 + t15 + t17 + t19 - 0.12 * t5 * s_q123 - 0.12 * t6 * c_q123);
+    let t37 = 0.1155 * c_q1234
+        * (t2 + t16 + t18 + t20 + t22 + t24 + 0.105 * t7 * c_q1234 - 0.105 * t8 * s_q1234
+            + 9.81);
+    let t38 = -0.1155 * s_q1234
+        * (t1 + t15 + t17 + t19 + t21 + t23 - 0.105 * t7 * s_q1234
+            - 0.105 * t8 * c_q1234);
+    let t39 = 0.072 * c_q12345
+        * (t2 + t16 + t18 + t20 + t22 + t24 + t26 + t28 + 0.09 * t9 * c_q12345
+            - 0.09 * t10 * s_q12345 + 9.81);
+    let t40 = -0.072 * s_q12345
+        * (t1 + t15 + t17 + t19 + t21 + t23 + t25 + t27 - 0.09 * t9 * s_q12345
+            - 0.09 * t10 * c_q12345);
+    let t41 = 0.0375 * c_q123456
+        * (t2 + t16 + t18 + t20 + t22 + t24 + t26 + t28 + t30 + t32
+            + 0.075 * t11 * c_q123456 - 0.075 * t12 * s_q123456 + 9.81);
+    let t42 = -0.0375 * s_q123456
+        * (t1 + t15 + t17 + t19 + t21 + t23 + t25 + t27 + t29 + t31
+            - 0.075 * t11 * s_q123456 - 0.075 * t12 * c_q123456);
+    let t43 = t1 + t15 + t17 + t19 + t21 + t23 + t25 + t27 + t29 + t31
+        - 0.15 * t11 * s_q123456 - 0.15 * t12 * c_q123456 - 0.06 * t13 * s_q1234567
+        - 0.06 * t14 * c_q1234567;
+    let t44 = t2 + t16 + t18 + t20 + t22 + t24 + t26 + t28 + t30 + t32
+        + 0.15 * t11 * c_q123456 - 0.15 * t12 * s_q123456 + 0.06 * t13 * c_q1234567
+        - 0.06 * t14 * s_q1234567 + 9.81;
+    let t45 = -0.018 * t13 * s_q1234567;
+    let t46 = -0.018 * t14 * c_q1234567;
+    let t47 = 0.018 * t13 * c_q1234567;
+    let t48 = -0.018 * t14 * s_q1234567;
+    let t49 = 0.00036 * q7_ddot;
+    let t50 = 0.018 * t44 * c_q1234567;
+    let t51 = -0.018 * t43 * s_q1234567;
+    let t52 = 0.045 * t44 * c_q123456;
+    let t53 = -0.045 * t43 * s_q123456;
+    let t54 = -0.0825 * t11 * s_q123456;
+    let t55 = -0.0825 * t12 * c_q123456;
+    let t56 = 0.0825 * t11 * c_q123456;
+    let t57 = -0.0825 * t12 * s_q123456;
+    let t58 = 0.18 * c_q12345
+        * (t47 + t48 + t56 + t57 - 0.24 * t0 * s_q1 + 0.216 * t3 * c_q12
+            - 0.216 * t4 * s_q12 + 0.192 * t5 * c_q123 - 0.192 * t6 * s_q123
+            + 0.168 * t7 * c_q1234 - 0.168 * t8 * s_q1234 + 0.144 * t9 * c_q12345
+            + 0.24 * c_q1 * q1_ddot - 0.144 * t10 * s_q12345 + 7.848);
+    let t59 = -0.18 * s_q12345
+        * (t45 + t46 + t54 + t55 - 0.24 * t0 * c_q1 - 0.216 * t3 * s_q12
+            - 0.216 * t4 * c_q12 - 0.192 * t5 * s_q123 - 0.192 * t6 * c_q123
+            - 0.168 * t7 * s_q1234 - 0.168 * t8 * c_q1234 - 0.144 * t9 * s_q12345
+            - 0.24 * s_q1 * q1_ddot - 0.144 * t10 * c_q12345);
+    let t60 = -0.216 * t9 * s_q12345;
+    let t61 = -0.216 * t10 * c_q12345;
+    let t62 = 0.216 * t9 * c_q12345;
+    let t63 = -0.216 * t10 * s_q12345;
+    let t64 = 0.21 * c_q1234
+        * (t47 + t48 + t56 + t57 + t62 + t63 - 0.48 * t0 * s_q1 + 0.432 * t3 * c_q12
+            - 0.432 * t4 * s_q12 + 0.384 * t5 * c_q123 - 0.384 * t6 * s_q123
+            + 0.336 * t7 * c_q1234 - 0.336 * t8 * s_q1234 + 0.48 * c_q1 * q1_ddot
+            + 15.696);
+    let t65 = -0.21 * s_q1234
+        * (t45 + t46 + t54 + t55 + t60 + t61 - 0.48 * t0 * c_q1 - 0.432 * t3 * s_q12
+            - 0.432 * t4 * c_q12 - 0.384 * t5 * s_q123 - 0.384 * t6 * c_q123
+            - 0.336 * t7 * s_q1234 - 0.336 * t8 * c_q1234 - 0.48 * s_q1 * q1_ddot);
+    let t66 = -0.4515 * t7 * s_q1234;
+    let t67 = -0.4515 * t8 * c_q1234;
+    let t68 = 0.4515 * t7 * c_q1234;
+    let t69 = -0.4515 * t8 * s_q1234;
+    let t70 = 0.24 * c_q123
+        * (t47 + t48 + t56 + t57 + t62 + t63 + t68 + t69 - 0.81 * t0 * s_q1
+            + 0.729 * t3 * c_q12 - 0.729 * t4 * s_q12 + 0.648 * t5 * c_q123
+            - 0.648 * t6 * s_q123 + 0.81 * c_q1 * q1_ddot + 26.487);
+    let t71 = -0.24 * s_q123
+        * (t45 + t46 + t54 + t55 + t60 + t61 + t66 + t67 - 0.81 * t0 * c_q1
+            - 0.729 * t3 * s_q12 - 0.729 * t4 * c_q12 - 0.648 * t5 * s_q123
+            - 0.648 * t6 * c_q123 - 0.81 * s_q1 * q1_ddot);
+    let t72 = -0.816 * t5 * s_q123;
+    let t73 = -0.816 * t6 * c_q123;
+    let t74 = 0.816 * t5 * c_q123;
+    let t75 = -0.816 * t6 * s_q123;
+    let t76 = 0.27 * c_q12
+        * (t47 + t48 + t56 + t57 + t62 + t63 + t68 + t69 + t74 + t75 - 1.23 * t0 * s_q1
+            + 1.107 * t3 * c_q12 - 1.107 * t4 * s_q12 + 1.23 * c_q1 * q1_ddot + 40.221);
+    let t77 = -0.27 * s_q12
+        * (t45 + t46 + t54 + t55 + t60 + t61 + t66 + t67 + t72 + t73 - 1.23 * t0 * c_q1
+            - 1.107 * t3 * s_q12 - 1.107 * t4 * c_q12 - 1.23 * s_q1 * q1_ddot);
+    let t78 = 0.0245475 * q2_ddot;
+    let t79 = 0.01422 * q3_ddot;
+    let t80 = 0.0075 * q4_ddot;
+    let t81 = 0.0034575 * q5_ddot;
+    let t82 = 0.0012975 * q6_ddot;
+    let value = [
+        t33 + t34 + t35 + t36 + t37 + t38 + t39 + t40 + t41 + t42 + t49 + t50 + t51 + t52
+            + t53 + t58 + t59 + t64 + t65 + t70 + t71 + t76 + t77 + t78 + t79 + t80 + t81
+            + t82 + 0.0395475 * q1_ddot
+            - 0.3 * s_q1 * (-0.15 * t0 * c_q1 - 0.15 * s_q1 * q1_ddot)
+            + 0.3 * c_q1 * (-0.15 * t0 * s_q1 + 0.15 * c_q1 * q1_ddot + 9.81)
+            - 0.3 * s_q1
+                * (t45 + t46 + t54 + t55 + t60 + t61 + t66 + t67 + t72 + t73
+                    - 1.74 * t0 * c_q1 - 1.3365 * t3 * s_q12 - 1.3365 * t4 * c_q12
+                    - 1.74 * s_q1 * q1_ddot)
+            + 0.3 * c_q1
+                * (t47 + t48 + t56 + t57 + t62 + t63 + t68 + t69 + t74 + t75
+                    - 1.74 * t0 * s_q1 + 1.3365 * t3 * c_q12 - 1.3365 * t4 * s_q12
+                    + 1.74 * c_q1 * q1_ddot + 56.898),
+        t33 + t34 + t35 + t36 + t37 + t38 + t39 + t40 + t41 + t42 + t49 + t50 + t51 + t52
+            + t53 + t58 + t59 + t64 + t65 + t70 + t71 + t76 + t77 + t78 + t79 + t80 + t81
+            + t82 + 0.0245475 * q1_ddot,
+        t35 + t36 + t37 + t38 + t39 + t40 + t41 + t42 + t49 + t50 + t51 + t52 + t53 + t58
+            + t59 + t64 + t65 + t70 + t71 + t79 + t80 + t81 + t82 + 0.01422 * q1_ddot
+            + 0.01422 * q2_ddot,
+        t37 + t38 + t39 + t40 + t41 + t42 + t49 + t50 + t51 + t52 + t53 + t58 + t59 + t64
+            + t65 + t80 + t81 + t82 + 0.0075 * q1_ddot + 0.0075 * q2_ddot
+            + 0.0075 * q3_ddot,
+        t39 + t40 + t41 + t42 + t49 + t50 + t51 + t52 + t53 + t58 + t59 + t81 + t82
+            + 0.0034575 * q1_ddot + 0.0034575 * q2_ddot + 0.0034575 * q3_ddot
+            + 0.0034575 * q4_ddot,
+        t41 + t42 + t49 + t50 + t51 + t52 + t53 + t82 + 0.0012975 * q1_ddot
+            + 0.0012975 * q2_ddot + 0.0012975 * q3_ddot + 0.0012975 * q4_ddot
+            + 0.0012975 * q5_ddot,
+        t49 + t50 + t51 + 0.00036 * q1_ddot + 0.00036 * q2_ddot + 0.00036 * q3_ddot
+            + 0.00036 * q4_ddot + 0.00036 * q5_ddot + 0.00036 * q6_ddot,
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);
@@ -2168,25 +2050,39 @@ pub fn constraint_forces(
     }
     Ok(value)
 }
+/// [`constraint_forces`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 0 add, 0 mul, 0 div, 0 trig, 0 sqrt.
+pub fn constraint_forces_at(
+    _p: &Params,
+    kin: &Kinematics,
+    qd_a: &[f64; NA],
+    qdd_a: &[f64; NA],
+) -> Result<[f64; NC], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a)
+        || !::model_kernel::all_finite(qdd_a)
+    {
+        return Err(ModelError::NonFinite);
+    }
+    let value = [];
+    if !(::model_kernel::all_finite(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
 /// World position of the task point `tip` (m).
 ///
-/// Cost: 24 add, 38 mul, 0 div, 14 trig, 0 sqrt.
+/// Cost: 24 add, 38 mul, 0 div, 7 trig, 0 sqrt.
 pub fn tip_position(_p: &Params, q: &[f64; N]) -> [f64; 2] {
     let [q1, q2, q3, q4, q5, q6, q7] = *q;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
-    let s_q3 = ::libm::sin(q3);
-    let c_q3 = ::libm::cos(q3);
-    let s_q4 = ::libm::sin(q4);
-    let c_q4 = ::libm::cos(q4);
-    let s_q5 = ::libm::sin(q5);
-    let c_q5 = ::libm::cos(q5);
-    let s_q6 = ::libm::sin(q6);
-    let c_q6 = ::libm::cos(q6);
-    let s_q7 = ::libm::sin(q7);
-    let c_q7 = ::libm::cos(q7);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let (s_q5, c_q5) = ::libm::sincos(q5);
+    let (s_q6, c_q6) = ::libm::sincos(q6);
+    let (s_q7, c_q7) = ::libm::sincos(q7);
     let s_q12 = c_q1 * s_q2 + c_q2 * s_q1;
     let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
     let s_q123 = c_q3 * s_q12 + s_q3 * c_q12;
@@ -2208,23 +2104,16 @@ pub fn tip_position(_p: &Params, q: &[f64; N]) -> [f64; 2] {
 }
 /// Jacobian of `tip` with respect to all tree coordinates.
 ///
-/// Cost: 54 add, 38 mul, 0 div, 14 trig, 0 sqrt.
+/// Cost: 54 add, 38 mul, 0 div, 7 trig, 0 sqrt.
 pub fn tip_jacobian_tree(_p: &Params, q: &[f64; N]) -> [[f64; 7]; 2] {
     let [q1, q2, q3, q4, q5, q6, q7] = *q;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
-    let s_q3 = ::libm::sin(q3);
-    let c_q3 = ::libm::cos(q3);
-    let s_q4 = ::libm::sin(q4);
-    let c_q4 = ::libm::cos(q4);
-    let s_q5 = ::libm::sin(q5);
-    let c_q5 = ::libm::cos(q5);
-    let s_q6 = ::libm::sin(q6);
-    let c_q6 = ::libm::cos(q6);
-    let s_q7 = ::libm::sin(q7);
-    let c_q7 = ::libm::cos(q7);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let (s_q5, c_q5) = ::libm::sincos(q5);
+    let (s_q6, c_q6) = ::libm::sincos(q6);
+    let (s_q7, c_q7) = ::libm::sincos(q7);
     let s_q12 = c_q1 * s_q2 + c_q2 * s_q1;
     let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
     let s_q123 = c_q3 * s_q12 + s_q3 * c_q12;
@@ -2272,24 +2161,17 @@ pub fn tip_jacobian_tree(_p: &Params, q: &[f64; N]) -> [[f64; 7]; 2] {
 }
 /// J̇ q̇ of `tip` over the tree coordinates.
 ///
-/// Cost: 178 add, 479 mul, 0 div, 14 trig, 0 sqrt.
+/// Cost: 178 add, 479 mul, 0 div, 7 trig, 0 sqrt.
 pub fn tip_bias_tree(_p: &Params, q: &[f64; N], qd: &[f64; N]) -> [f64; 2] {
     let [q1, q2, q3, q4, q5, q6, q7] = *q;
     let [q1_dot, q2_dot, q3_dot, q4_dot, q5_dot, q6_dot, q7_dot] = *qd;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
-    let s_q3 = ::libm::sin(q3);
-    let c_q3 = ::libm::cos(q3);
-    let s_q4 = ::libm::sin(q4);
-    let c_q4 = ::libm::cos(q4);
-    let s_q5 = ::libm::sin(q5);
-    let c_q5 = ::libm::cos(q5);
-    let s_q6 = ::libm::sin(q6);
-    let c_q6 = ::libm::cos(q6);
-    let s_q7 = ::libm::sin(q7);
-    let c_q7 = ::libm::cos(q7);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let (s_q5, c_q5) = ::libm::sincos(q5);
+    let (s_q6, c_q6) = ::libm::sincos(q6);
+    let (s_q7, c_q7) = ::libm::sincos(q7);
     let s_q12 = c_q1 * s_q2 + c_q2 * s_q1;
     let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
     let s_q123 = c_q3 * s_q12 + s_q3 * c_q12;
@@ -2388,26 +2270,93 @@ pub fn tip_bias_tree(_p: &Params, q: &[f64; N], qd: &[f64; N]) -> [f64; 2] {
 }
 /// Jacobian of `tip` with respect to the actuated coordinates: J S.
 ///
-/// Cost: 54 add, 38 mul, 0 div, 14 trig, 0 sqrt.
+/// Cost: 54 add, 38 mul, 0 div, 7 trig, 0 sqrt.
 pub fn tip_jacobian(_p: &Params, q: &[f64; N]) -> Result<[[f64; NA]; 2], ModelError> {
     if !::model_kernel::all_finite(q) {
         return Err(ModelError::NonFinite);
     }
     let [q1, q2, q3, q4, q5, q6, q7] = *q;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
-    let s_q3 = ::libm::sin(q3);
-    let c_q3 = ::libm::cos(q3);
-    let s_q4 = ::libm::sin(q4);
-    let c_q4 = ::libm::cos(q4);
-    let s_q5 = ::libm::sin(q5);
-    let c_q5 = ::libm::cos(q5);
-    let s_q6 = ::libm::sin(q6);
-    let c_q6 = ::libm::cos(q6);
-    let s_q7 = ::libm::sin(q7);
-    let c_q7 = ::libm::cos(q7);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let (s_q5, c_q5) = ::libm::sincos(q5);
+    let (s_q6, c_q6) = ::libm::sincos(q6);
+    let (s_q7, c_q7) = ::libm::sincos(q7);
+    let s_q12 = c_q1 * s_q2 + c_q2 * s_q1;
+    let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
+    let s_q123 = c_q3 * s_q12 + s_q3 * c_q12;
+    let c_q123 = c_q3 * c_q12 - s_q3 * s_q12;
+    let s_q1234 = c_q4 * s_q123 + s_q4 * c_q123;
+    let c_q1234 = c_q4 * c_q123 - s_q4 * s_q123;
+    let s_q12345 = c_q5 * s_q1234 + s_q5 * c_q1234;
+    let c_q12345 = c_q5 * c_q1234 - s_q5 * s_q1234;
+    let s_q123456 = c_q6 * s_q12345 + s_q6 * c_q12345;
+    let c_q123456 = c_q6 * c_q12345 - s_q6 * s_q12345;
+    let s_q1234567 = c_q7 * s_q123456 + s_q7 * c_q123456;
+    let c_q1234567 = c_q7 * c_q123456 - s_q7 * s_q123456;
+    let t0 = 0.27 * c_q12;
+    let t1 = 0.24 * c_q123;
+    let t2 = 0.21 * c_q1234;
+    let t3 = 0.18 * c_q12345;
+    let t4 = 0.15 * c_q123456;
+    let t5 = 0.12 * c_q1234567;
+    let t6 = -0.27 * s_q12;
+    let t7 = -0.24 * s_q123;
+    let t8 = -0.21 * s_q1234;
+    let t9 = -0.18 * s_q12345;
+    let t10 = -0.15 * s_q123456;
+    let t11 = -0.12 * s_q1234567;
+    let value = [
+        [
+            t6 + t7 + t8 + t9 + t10 + t11 - 0.3 * s_q1,
+            t6 + t7 + t8 + t9 + t10 + t11,
+            t7 + t8 + t9 + t10 + t11,
+            t8 + t9 + t10 + t11,
+            t9 + t10 + t11,
+            t10 + t11,
+            t11,
+        ],
+        [
+            t0 + t1 + t2 + t3 + t4 + t5 + 0.3 * c_q1,
+            t0 + t1 + t2 + t3 + t4 + t5,
+            t1 + t2 + t3 + t4 + t5,
+            t2 + t3 + t4 + t5,
+            t3 + t4 + t5,
+            t4 + t5,
+            t5,
+        ],
+    ];
+    if !(::model_kernel::all_finite_rows(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`tip_jacobian`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 54 add, 38 mul, 0 div, 0 trig, 0 sqrt.
+pub fn tip_jacobian_at(
+    _p: &Params,
+    kin: &Kinematics,
+) -> Result<[[f64; NA]; 2], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) {
+        return Err(ModelError::NonFinite);
+    }
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
+    let s_q5 = kin.sin[4];
+    let c_q5 = kin.cos[4];
+    let s_q6 = kin.sin[5];
+    let c_q6 = kin.cos[5];
+    let s_q7 = kin.sin[6];
+    let c_q7 = kin.cos[6];
     let s_q12 = c_q1 * s_q2 + c_q2 * s_q1;
     let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
     let s_q123 = c_q3 * s_q12 + s_q3 * c_q12;
@@ -2459,7 +2408,7 @@ pub fn tip_jacobian(_p: &Params, q: &[f64; N]) -> Result<[[f64; NA]; 2], ModelEr
 }
 /// J̇ q̇_a of `tip` (the task acceleration when q̈_a = 0): J Ṡq̇_a + J̇ q̇.
 ///
-/// Cost: 178 add, 479 mul, 0 div, 14 trig, 0 sqrt.
+/// Cost: 178 add, 479 mul, 0 div, 7 trig, 0 sqrt.
 pub fn tip_jdot_qd(
     _p: &Params,
     q: &[f64; N],
@@ -2470,20 +2419,140 @@ pub fn tip_jdot_qd(
     }
     let [q1, q2, q3, q4, q5, q6, q7] = *q;
     let [q1_dot, q2_dot, q3_dot, q4_dot, q5_dot, q6_dot, q7_dot] = *qd_a;
-    let s_q1 = ::libm::sin(q1);
-    let c_q1 = ::libm::cos(q1);
-    let s_q2 = ::libm::sin(q2);
-    let c_q2 = ::libm::cos(q2);
-    let s_q3 = ::libm::sin(q3);
-    let c_q3 = ::libm::cos(q3);
-    let s_q4 = ::libm::sin(q4);
-    let c_q4 = ::libm::cos(q4);
-    let s_q5 = ::libm::sin(q5);
-    let c_q5 = ::libm::cos(q5);
-    let s_q6 = ::libm::sin(q6);
-    let c_q6 = ::libm::cos(q6);
-    let s_q7 = ::libm::sin(q7);
-    let c_q7 = ::libm::cos(q7);
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let (s_q5, c_q5) = ::libm::sincos(q5);
+    let (s_q6, c_q6) = ::libm::sincos(q6);
+    let (s_q7, c_q7) = ::libm::sincos(q7);
+    let s_q12 = c_q1 * s_q2 + c_q2 * s_q1;
+    let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
+    let s_q123 = c_q3 * s_q12 + s_q3 * c_q12;
+    let c_q123 = c_q3 * c_q12 - s_q3 * s_q12;
+    let s_q1234 = c_q4 * s_q123 + s_q4 * c_q123;
+    let c_q1234 = c_q4 * c_q123 - s_q4 * s_q123;
+    let s_q12345 = c_q5 * s_q1234 + s_q5 * c_q1234;
+    let c_q12345 = c_q5 * c_q1234 - s_q5 * s_q1234;
+    let s_q123456 = c_q6 * s_q12345 + s_q6 * c_q12345;
+    let c_q123456 = c_q6 * c_q12345 - s_q6 * s_q12345;
+    let s_q1234567 = c_q7 * s_q123456 + s_q7 * c_q123456;
+    let c_q1234567 = c_q7 * c_q123456 - s_q7 * s_q123456;
+    let t0 = q1_dot * q1_dot;
+    let t1 = q2_dot * q2_dot;
+    let t2 = q3_dot * q3_dot;
+    let t3 = q4_dot * q4_dot;
+    let t4 = q5_dot * q5_dot;
+    let t5 = q6_dot * q6_dot;
+    let t6 = q7_dot * q7_dot;
+    let value = [
+        -0.3 * t0 * c_q1 - 0.27 * t0 * c_q12 - 0.27 * t1 * c_q12 - 0.24 * t0 * c_q123
+            - 0.24 * t1 * c_q123 - 0.24 * t2 * c_q123 - 0.21 * t0 * c_q1234
+            - 0.21 * t1 * c_q1234 - 0.21 * t2 * c_q1234 - 0.21 * t3 * c_q1234
+            - 0.18 * t0 * c_q12345 - 0.18 * t1 * c_q12345 - 0.18 * t2 * c_q12345
+            - 0.18 * t3 * c_q12345 - 0.18 * t4 * c_q12345 - 0.15 * t0 * c_q123456
+            - 0.15 * t1 * c_q123456 - 0.15 * t2 * c_q123456 - 0.15 * t3 * c_q123456
+            - 0.15 * t4 * c_q123456 - 0.15 * t5 * c_q123456 - 0.12 * t0 * c_q1234567
+            - 0.12 * t1 * c_q1234567 - 0.12 * t2 * c_q1234567 - 0.12 * t3 * c_q1234567
+            - 0.12 * t4 * c_q1234567 - 0.12 * t5 * c_q1234567 - 0.12 * t6 * c_q1234567
+            - 0.54 * c_q12 * q1_dot * q2_dot - 0.48 * c_q123 * q1_dot * q2_dot
+            - 0.48 * c_q123 * q1_dot * q3_dot - 0.48 * c_q123 * q2_dot * q3_dot
+            - 0.42 * q1_dot * q2_dot * c_q1234 - 0.42 * q1_dot * q3_dot * c_q1234
+            - 0.42 * q1_dot * q4_dot * c_q1234 - 0.42 * q2_dot * q3_dot * c_q1234
+            - 0.42 * q2_dot * q4_dot * c_q1234 - 0.42 * q3_dot * q4_dot * c_q1234
+            - 0.3 * q1_dot * q2_dot * c_q123456 - 0.3 * q1_dot * q3_dot * c_q123456
+            - 0.3 * q1_dot * q4_dot * c_q123456 - 0.3 * q1_dot * q5_dot * c_q123456
+            - 0.3 * q1_dot * q6_dot * c_q123456 - 0.3 * q2_dot * q3_dot * c_q123456
+            - 0.3 * q2_dot * q4_dot * c_q123456 - 0.3 * q2_dot * q5_dot * c_q123456
+            - 0.3 * q2_dot * q6_dot * c_q123456 - 0.3 * q3_dot * q4_dot * c_q123456
+            - 0.3 * q3_dot * q5_dot * c_q123456 - 0.3 * q3_dot * q6_dot * c_q123456
+            - 0.3 * q4_dot * q5_dot * c_q123456 - 0.3 * q4_dot * q6_dot * c_q123456
+            - 0.3 * q5_dot * q6_dot * c_q123456 - 0.36 * q1_dot * q2_dot * c_q12345
+            - 0.36 * q1_dot * q3_dot * c_q12345 - 0.36 * q1_dot * q4_dot * c_q12345
+            - 0.36 * q1_dot * q5_dot * c_q12345 - 0.36 * q2_dot * q3_dot * c_q12345
+            - 0.36 * q2_dot * q4_dot * c_q12345 - 0.36 * q2_dot * q5_dot * c_q12345
+            - 0.36 * q3_dot * q4_dot * c_q12345 - 0.36 * q3_dot * q5_dot * c_q12345
+            - 0.36 * q4_dot * q5_dot * c_q12345 - 0.24 * q1_dot * q2_dot * c_q1234567
+            - 0.24 * q1_dot * q3_dot * c_q1234567 - 0.24 * q1_dot * q4_dot * c_q1234567
+            - 0.24 * q1_dot * q5_dot * c_q1234567 - 0.24 * q1_dot * q6_dot * c_q1234567
+            - 0.24 * q1_dot * q7_dot * c_q1234567 - 0.24 * q2_dot * q3_dot * c_q1234567
+            - 0.24 * q2_dot * q4_dot * c_q1234567 - 0.24 * q2_dot * q5_dot * c_q1234567
+            - 0.24 * q2_dot * q6_dot * c_q1234567 - 0.24 * q2_dot * q7_dot * c_q1234567
+            - 0.24 * q3_dot * q4_dot * c_q1234567 - 0.24 * q3_dot * q5_dot * c_q1234567
+            - 0.24 * q3_dot * q6_dot * c_q1234567 - 0.24 * q3_dot * q7_dot * c_q1234567
+            - 0.24 * q4_dot * q5_dot * c_q1234567 - 0.24 * q4_dot * q6_dot * c_q1234567
+            - 0.24 * q4_dot * q7_dot * c_q1234567 - 0.24 * q5_dot * q6_dot * c_q1234567
+            - 0.24 * q5_dot * q7_dot * c_q1234567 - 0.24 * q6_dot * q7_dot * c_q1234567,
+        -0.3 * t0 * s_q1 - 0.27 * t0 * s_q12 - 0.27 * t1 * s_q12 - 0.24 * t0 * s_q123
+            - 0.24 * t1 * s_q123 - 0.24 * t2 * s_q123 - 0.21 * t0 * s_q1234
+            - 0.21 * t1 * s_q1234 - 0.21 * t2 * s_q1234 - 0.21 * t3 * s_q1234
+            - 0.18 * t0 * s_q12345 - 0.18 * t1 * s_q12345 - 0.18 * t2 * s_q12345
+            - 0.18 * t3 * s_q12345 - 0.18 * t4 * s_q12345 - 0.15 * t0 * s_q123456
+            - 0.15 * t1 * s_q123456 - 0.15 * t2 * s_q123456 - 0.15 * t3 * s_q123456
+            - 0.15 * t4 * s_q123456 - 0.15 * t5 * s_q123456 - 0.12 * t0 * s_q1234567
+            - 0.12 * t1 * s_q1234567 - 0.12 * t2 * s_q1234567 - 0.12 * t3 * s_q1234567
+            - 0.12 * t4 * s_q1234567 - 0.12 * t5 * s_q1234567 - 0.12 * t6 * s_q1234567
+            - 0.54 * s_q12 * q1_dot * q2_dot - 0.48 * q1_dot * q2_dot * s_q123
+            - 0.48 * q1_dot * q3_dot * s_q123 - 0.48 * q2_dot * q3_dot * s_q123
+            - 0.42 * q1_dot * q2_dot * s_q1234 - 0.42 * q1_dot * q3_dot * s_q1234
+            - 0.42 * q1_dot * q4_dot * s_q1234 - 0.42 * q2_dot * q3_dot * s_q1234
+            - 0.42 * q2_dot * q4_dot * s_q1234 - 0.42 * q3_dot * q4_dot * s_q1234
+            - 0.3 * q1_dot * q2_dot * s_q123456 - 0.3 * q1_dot * q3_dot * s_q123456
+            - 0.3 * q1_dot * q4_dot * s_q123456 - 0.3 * q1_dot * q5_dot * s_q123456
+            - 0.3 * q1_dot * q6_dot * s_q123456 - 0.3 * q2_dot * q3_dot * s_q123456
+            - 0.3 * q2_dot * q4_dot * s_q123456 - 0.3 * q2_dot * q5_dot * s_q123456
+            - 0.3 * q2_dot * q6_dot * s_q123456 - 0.3 * q3_dot * q4_dot * s_q123456
+            - 0.3 * q3_dot * q5_dot * s_q123456 - 0.3 * q3_dot * q6_dot * s_q123456
+            - 0.3 * q4_dot * q5_dot * s_q123456 - 0.3 * q4_dot * q6_dot * s_q123456
+            - 0.3 * q5_dot * q6_dot * s_q123456 - 0.36 * q1_dot * q2_dot * s_q12345
+            - 0.36 * q1_dot * q3_dot * s_q12345 - 0.36 * q1_dot * q4_dot * s_q12345
+            - 0.36 * q1_dot * q5_dot * s_q12345 - 0.36 * q2_dot * q3_dot * s_q12345
+            - 0.36 * q2_dot * q4_dot * s_q12345 - 0.36 * q2_dot * q5_dot * s_q12345
+            - 0.36 * q3_dot * q4_dot * s_q12345 - 0.36 * q3_dot * q5_dot * s_q12345
+            - 0.36 * q4_dot * q5_dot * s_q12345 - 0.24 * q1_dot * q2_dot * s_q1234567
+            - 0.24 * q1_dot * q3_dot * s_q1234567 - 0.24 * q1_dot * q4_dot * s_q1234567
+            - 0.24 * q1_dot * q5_dot * s_q1234567 - 0.24 * q1_dot * q6_dot * s_q1234567
+            - 0.24 * q1_dot * q7_dot * s_q1234567 - 0.24 * q2_dot * q3_dot * s_q1234567
+            - 0.24 * q2_dot * q4_dot * s_q1234567 - 0.24 * q2_dot * q5_dot * s_q1234567
+            - 0.24 * q2_dot * q6_dot * s_q1234567 - 0.24 * q2_dot * q7_dot * s_q1234567
+            - 0.24 * q3_dot * q4_dot * s_q1234567 - 0.24 * q3_dot * q5_dot * s_q1234567
+            - 0.24 * q3_dot * q6_dot * s_q1234567 - 0.24 * q3_dot * q7_dot * s_q1234567
+            - 0.24 * q4_dot * q5_dot * s_q1234567 - 0.24 * q4_dot * q6_dot * s_q1234567
+            - 0.24 * q4_dot * q7_dot * s_q1234567 - 0.24 * q5_dot * q6_dot * s_q1234567
+            - 0.24 * q5_dot * q7_dot * s_q1234567 - 0.24 * q6_dot * q7_dot * s_q1234567,
+    ];
+    if !(::model_kernel::all_finite(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`tip_jdot_qd`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 178 add, 479 mul, 0 div, 0 trig, 0 sqrt.
+pub fn tip_jdot_qd_at(
+    _p: &Params,
+    kin: &Kinematics,
+    qd_a: &[f64; NA],
+) -> Result<[f64; 2], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+        return Err(ModelError::NonFinite);
+    }
+    let [q1_dot, q2_dot, q3_dot, q4_dot, q5_dot, q6_dot, q7_dot] = *qd_a;
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
+    let s_q5 = kin.sin[4];
+    let c_q5 = kin.cos[4];
+    let s_q6 = kin.sin[5];
+    let c_q6 = kin.cos[5];
+    let s_q7 = kin.sin[6];
+    let c_q7 = kin.cos[6];
     let s_q12 = c_q1 * s_q2 + c_q2 * s_q1;
     let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
     let s_q123 = c_q3 * s_q12 + s_q3 * c_q12;

@@ -60,6 +60,34 @@ impl Params {
 }
 /// Default assembly mode of each loop solve step (the spec's `assembly_mode`).
 pub const DEFAULT_ASSEMBLY: [Branch; NL] = [::model_kernel::Branch::Positive];
+/// The sines and cosines of every coordinate at one configuration, computed once and
+/// read by the `*_at` functions (the per-cycle state of a controller, in the manner of
+/// Pinocchio's `Data`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Kinematics {
+    /// The configuration, in model order.
+    pub q: [f64; N],
+    /// sin q_i.
+    pub sin: [f64; N],
+    /// cos q_i.
+    pub cos: [f64; N],
+}
+impl Kinematics {
+    /// The state of `q` (every entry finite, else `ModelError::NonFinite`).
+    pub fn new(q: &[f64; N]) -> Result<Kinematics, ModelError> {
+        if !::model_kernel::all_finite(q) {
+            return Err(ModelError::NonFinite);
+        }
+        let mut sin = [0.0; N];
+        let mut cos = [0.0; N];
+        for i in 0..N {
+            let (s, c) = ::libm::sincos(q[i]);
+            sin[i] = s;
+            cos[i] = c;
+        }
+        Ok(Kinematics { q: *q, sin, cos })
+    }
+}
 /// Mass matrix M(q) in tree coordinates (symmetric positive definite).
 ///
 /// Cost: 2 add, 2 mul, 0 div, 1 trig, 0 sqrt.
@@ -85,13 +113,11 @@ pub fn coriolis_matrix(_p: &Params, q: &[f64; N], qd: &[f64; N]) -> [[f64; 3]; 3
 }
 /// Gravity vector G(q) = ∂V/∂q in tree coordinates.
 ///
-/// Cost: 2 add, 4 mul, 0 div, 4 trig, 0 sqrt.
+/// Cost: 2 add, 4 mul, 0 div, 2 trig, 0 sqrt.
 pub fn gravity_vector(_p: &Params, q: &[f64; N]) -> [f64; 3] {
     let [theta, phi, _] = *q;
-    let s_theta = ::libm::sin(theta);
-    let c_theta = ::libm::cos(theta);
-    let s_phi = ::libm::sin(phi);
-    let c_phi = ::libm::cos(phi);
+    let (s_theta, c_theta) = ::libm::sincos(theta);
+    let (s_phi, c_phi) = ::libm::sincos(phi);
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let t0 = 0.2943 * c_theta_phi;
     [t0 + 0.24525 * c_theta, t0, 0.0]
@@ -110,38 +136,32 @@ pub fn kinetic_energy(_p: &Params, q: &[f64; N], qd: &[f64; N]) -> f64 {
 }
 /// Potential energy V = −Σ m g·p_c (J).
 ///
-/// Cost: 2 add, 4 mul, 0 div, 4 trig, 0 sqrt.
+/// Cost: 2 add, 4 mul, 0 div, 2 trig, 0 sqrt.
 pub fn potential_energy(_p: &Params, q: &[f64; N]) -> f64 {
     let [theta, phi, _] = *q;
-    let s_theta = ::libm::sin(theta);
-    let c_theta = ::libm::cos(theta);
-    let s_phi = ::libm::sin(phi);
-    let c_phi = ::libm::cos(phi);
+    let (s_theta, c_theta) = ::libm::sincos(theta);
+    let (s_phi, c_phi) = ::libm::sincos(phi);
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     0.24525 * s_theta + 0.2943 * s_theta_phi
 }
 /// Loop-closure residual Φ(q) = p_a − p_b of each cut joint, stacked (m).
 ///
-/// Cost: 5 add, 8 mul, 0 div, 4 trig, 0 sqrt.
+/// Cost: 5 add, 8 mul, 0 div, 2 trig, 0 sqrt.
 pub fn closure_residual(_p: &Params, q: &[f64; N]) -> [f64; 2] {
     let [theta, phi, s] = *q;
-    let s_theta = ::libm::sin(theta);
-    let c_theta = ::libm::cos(theta);
-    let s_phi = ::libm::sin(phi);
-    let c_phi = ::libm::cos(phi);
+    let (s_theta, c_theta) = ::libm::sincos(theta);
+    let (s_phi, c_phi) = ::libm::sincos(phi);
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     [-s + 0.05 * c_theta + 0.2 * c_theta_phi, 0.05 * s_theta + 0.2 * s_theta_phi]
 }
 /// Constraint Jacobian Φ_q = ∂Φ/∂q (NC × N).
 ///
-/// Cost: 4 add, 8 mul, 0 div, 4 trig, 0 sqrt.
+/// Cost: 4 add, 8 mul, 0 div, 2 trig, 0 sqrt.
 pub fn closure_jacobian(_p: &Params, q: &[f64; N]) -> [[f64; 3]; 2] {
     let [theta, phi, _] = *q;
-    let s_theta = ::libm::sin(theta);
-    let c_theta = ::libm::cos(theta);
-    let s_phi = ::libm::sin(phi);
-    let c_phi = ::libm::cos(phi);
+    let (s_theta, c_theta) = ::libm::sincos(theta);
+    let (s_phi, c_phi) = ::libm::sincos(phi);
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let t0 = 0.2 * c_theta_phi;
@@ -150,14 +170,12 @@ pub fn closure_jacobian(_p: &Params, q: &[f64; N]) -> [[f64; 3]; 2] {
 }
 /// Constraint bias Φ̇_q q̇, so that Φ_q q̈ + Φ̇_q q̇ = 0 on the manifold.
 ///
-/// Cost: 8 add, 24 mul, 0 div, 4 trig, 0 sqrt.
+/// Cost: 8 add, 24 mul, 0 div, 2 trig, 0 sqrt.
 pub fn closure_bias(_p: &Params, q: &[f64; N], qd: &[f64; N]) -> [f64; 2] {
     let [theta, phi, _] = *q;
     let [theta_dot, phi_dot, _] = *qd;
-    let s_theta = ::libm::sin(theta);
-    let c_theta = ::libm::cos(theta);
-    let s_phi = ::libm::sin(phi);
-    let c_phi = ::libm::cos(phi);
+    let (s_theta, c_theta) = ::libm::sincos(theta);
+    let (s_phi, c_phi) = ::libm::sincos(phi);
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let t0 = theta_dot * theta_dot;
@@ -172,7 +190,7 @@ pub fn closure_bias(_p: &Params, q: &[f64; N], qd: &[f64; N]) -> [f64; 2] {
 /// Forward kinematics of the loops: all coordinates from the actuated ones, in the given
 /// assembly modes, loops solved in dependency order. Loops `wrist_pin` have no closed form: Newton from `guess`, 30 iterations at most.
 ///
-/// Cost: 5 add, 9 mul, 0 div, 4 trig, 0 sqrt.
+/// Cost: 5 add, 9 mul, 0 div, 2 trig, 0 sqrt.
 pub fn passive_coordinates_in(
     _p: &Params,
     qa: &[f64; NA],
@@ -184,15 +202,13 @@ pub fn passive_coordinates_in(
     }
     let [theta] = *qa;
     let [_, guess_phi, guess_s] = *guess;
-    let s_theta = ::libm::sin(theta);
-    let c_theta = ::libm::cos(theta);
+    let (s_theta, c_theta) = ::libm::sincos(theta);
     let mut unknowns: [f64; 2] = [guess_phi, guess_s];
     let mut residual_norm = f64::INFINITY;
     let mut measure = 0.0;
     for _ in 0..::model_kernel::NEWTON_ITERATIONS {
         let [phi, s] = unknowns;
-        let s_phi = ::libm::sin(phi);
-        let c_phi = ::libm::cos(phi);
+        let (s_phi, c_phi) = ::libm::sincos(phi);
         let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
         let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
         let t0 = 0.2 * c_theta_phi;
@@ -248,16 +264,50 @@ pub fn parallel_measures(p: &Params, q: &[f64; N]) -> [f64; NL] {
 /// S = [I; −Φ_p⁻¹ Φ_a]: q̇ = S q̇_a on the constraint manifold (closed form: the
 /// adjugate and determinant of each loop's passive block).
 ///
-/// Cost: 5 add, 16 mul, 1 div, 4 trig, 0 sqrt.
+/// Cost: 5 add, 16 mul, 1 div, 2 trig, 0 sqrt.
 pub fn velocity_map(_p: &Params, q: &[f64; N]) -> Result<[[f64; NA]; N], ModelError> {
     if !::model_kernel::all_finite(q) {
         return Err(ModelError::NonFinite);
     }
     let [theta, phi, _] = *q;
-    let s_theta = ::libm::sin(theta);
-    let c_theta = ::libm::cos(theta);
-    let s_phi = ::libm::sin(phi);
-    let c_phi = ::libm::cos(phi);
+    let (s_theta, c_theta) = ::libm::sincos(theta);
+    let (s_phi, c_phi) = ::libm::sincos(phi);
+    let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
+    let det_wrist_pin = 0.2 * c_theta_phi;
+    let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
+    let t0 = 1.0 / det_wrist_pin;
+    let t1 = -0.05 * c_theta - 0.2 * c_theta_phi;
+    let dphi_dtheta = t0 * t1;
+    let ds_dtheta = t0
+        * (-0.2 * t1 * s_theta_phi
+            - 0.2 * c_theta_phi * (0.05 * s_theta + 0.2 * s_theta_phi));
+    let pivot_scale = 1.04;
+    if !(::libm::fabs(det_wrist_pin) > 0.000000000001 * pivot_scale) {
+        return Err(ModelError::Singular {
+            measure: (det_wrist_pin) / pivot_scale,
+        });
+    }
+    let value = [[1.0], [dphi_dtheta], [ds_dtheta]];
+    if !(::model_kernel::all_finite_rows(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`velocity_map`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 5 add, 16 mul, 1 div, 0 trig, 0 sqrt.
+pub fn velocity_map_at(
+    _p: &Params,
+    kin: &Kinematics,
+) -> Result<[[f64; NA]; N], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) {
+        return Err(ModelError::NonFinite);
+    }
+    let s_theta = kin.sin[0];
+    let c_theta = kin.cos[0];
+    let s_phi = kin.sin[1];
+    let c_phi = kin.cos[1];
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let det_wrist_pin = 0.2 * c_theta_phi;
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
@@ -281,7 +331,7 @@ pub fn velocity_map(_p: &Params, q: &[f64; N]) -> Result<[[f64; NA]; N], ModelEr
 }
 /// All coordinate velocities q̇ = S q̇_a.
 ///
-/// Cost: 5 add, 18 mul, 1 div, 4 trig, 0 sqrt.
+/// Cost: 5 add, 18 mul, 1 div, 2 trig, 0 sqrt.
 pub fn full_velocity(
     _p: &Params,
     q: &[f64; N],
@@ -292,10 +342,46 @@ pub fn full_velocity(
     }
     let [theta, phi, _] = *q;
     let [theta_dot] = *qd_a;
-    let s_theta = ::libm::sin(theta);
-    let c_theta = ::libm::cos(theta);
-    let s_phi = ::libm::sin(phi);
-    let c_phi = ::libm::cos(phi);
+    let (s_theta, c_theta) = ::libm::sincos(theta);
+    let (s_phi, c_phi) = ::libm::sincos(phi);
+    let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
+    let det_wrist_pin = 0.2 * c_theta_phi;
+    let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
+    let t0 = 1.0 / det_wrist_pin;
+    let t1 = -0.05 * c_theta - 0.2 * c_theta_phi;
+    let dphi_dtheta = t0 * t1;
+    let ds_dtheta = t0
+        * (-0.2 * t1 * s_theta_phi
+            - 0.2 * c_theta_phi * (0.05 * s_theta + 0.2 * s_theta_phi));
+    let pivot_scale = 1.04;
+    if !(::libm::fabs(det_wrist_pin) > 0.000000000001 * pivot_scale) {
+        return Err(ModelError::Singular {
+            measure: (det_wrist_pin) / pivot_scale,
+        });
+    }
+    let value = [theta_dot, theta_dot * dphi_dtheta, ds_dtheta * theta_dot];
+    if !(::model_kernel::all_finite(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`full_velocity`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 5 add, 18 mul, 1 div, 0 trig, 0 sqrt.
+pub fn full_velocity_at(
+    _p: &Params,
+    kin: &Kinematics,
+    qd_a: &[f64; NA],
+) -> Result<[f64; N], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+        return Err(ModelError::NonFinite);
+    }
+    let [theta_dot] = *qd_a;
+    let s_theta = kin.sin[0];
+    let c_theta = kin.cos[0];
+    let s_phi = kin.sin[1];
+    let c_phi = kin.cos[1];
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let det_wrist_pin = 0.2 * c_theta_phi;
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
@@ -319,7 +405,7 @@ pub fn full_velocity(
 }
 /// Ṡ q̇_a: the coordinate accelerations when q̈_a = 0 (Φ_q q̈ + Φ̇_q q̇ = 0).
 ///
-/// Cost: 10 add, 36 mul, 3 div, 4 trig, 0 sqrt.
+/// Cost: 10 add, 36 mul, 3 div, 2 trig, 0 sqrt.
 pub fn acceleration_bias(
     _p: &Params,
     q: &[f64; N],
@@ -330,10 +416,53 @@ pub fn acceleration_bias(
     }
     let [theta, phi, _] = *q;
     let [theta_dot] = *qd_a;
-    let s_theta = ::libm::sin(theta);
-    let c_theta = ::libm::cos(theta);
-    let s_phi = ::libm::sin(phi);
-    let c_phi = ::libm::cos(phi);
+    let (s_theta, c_theta) = ::libm::sincos(theta);
+    let (s_phi, c_phi) = ::libm::sincos(phi);
+    let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
+    let det_wrist_pin = 0.2 * c_theta_phi;
+    let dphi_dtheta = (-0.05 * c_theta - 0.2 * c_theta_phi) / det_wrist_pin;
+    let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
+    let t0 = theta_dot * theta_dot;
+    let t1 = 1.0 / det_wrist_pin;
+    let t2 = dphi_dtheta * dphi_dtheta;
+    let t3 = 0.05 * t0 * s_theta + 0.2 * t0 * s_theta_phi + 0.2 * t0 * t2 * s_theta_phi
+        + 0.4 * t0 * dphi_dtheta * s_theta_phi;
+    let phi_ddot_bias = t1 * t3;
+    let s_ddot_bias = t1
+        * (-0.2 * t3 * s_theta_phi
+            - 0.2 * c_theta_phi
+                * (0.05 * t0 * c_theta + 0.2 * t0 * c_theta_phi
+                    + 0.2 * t0 * t2 * c_theta_phi
+                    + 0.4 * t0 * c_theta_phi * dphi_dtheta));
+    let pivot_scale = 1.04;
+    if !(::libm::fabs(det_wrist_pin) > 0.000000000001 * pivot_scale) {
+        return Err(ModelError::Singular {
+            measure: (det_wrist_pin) / pivot_scale,
+        });
+    }
+    let value = [0.0, phi_ddot_bias, s_ddot_bias];
+    if !(::model_kernel::all_finite(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`acceleration_bias`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 10 add, 36 mul, 3 div, 0 trig, 0 sqrt.
+pub fn acceleration_bias_at(
+    _p: &Params,
+    kin: &Kinematics,
+    qd_a: &[f64; NA],
+) -> Result<[f64; N], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+        return Err(ModelError::NonFinite);
+    }
+    let [theta_dot] = *qd_a;
+    let s_theta = kin.sin[0];
+    let c_theta = kin.cos[0];
+    let s_phi = kin.sin[1];
+    let c_phi = kin.cos[1];
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let det_wrist_pin = 0.2 * c_theta_phi;
     let dphi_dtheta = (-0.05 * c_theta - 0.2 * c_theta_phi) / det_wrist_pin;
@@ -365,7 +494,7 @@ pub fn acceleration_bias(
 /// M_r, h_r and G_r at a state on the constraint manifold: M_r = SᵀMS,
 /// h_r = Sᵀ(M Ṡq̇_a + C q̇ + G), G_r = SᵀG.
 ///
-/// Cost: 30 add, 70 mul, 3 div, 4 trig, 0 sqrt.
+/// Cost: 30 add, 70 mul, 3 div, 2 trig, 0 sqrt.
 pub fn reduced_dynamics(
     _p: &Params,
     q: &[f64; N],
@@ -376,10 +505,81 @@ pub fn reduced_dynamics(
     }
     let [theta, phi, _] = *q;
     let [theta_dot] = *qd_a;
-    let s_theta = ::libm::sin(theta);
-    let c_theta = ::libm::cos(theta);
-    let s_phi = ::libm::sin(phi);
-    let c_phi = ::libm::cos(phi);
+    let (s_theta, c_theta) = ::libm::sincos(theta);
+    let (s_phi, c_phi) = ::libm::sincos(phi);
+    let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
+    let det_wrist_pin = 0.2 * c_theta_phi;
+    let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
+    let t0 = 1.0 / det_wrist_pin;
+    let t1 = -0.05 * c_theta - 0.2 * c_theta_phi;
+    let dphi_dtheta = t0 * t1;
+    let ds_dtheta = t0
+        * (-0.2 * t1 * s_theta_phi
+            - 0.2 * c_theta_phi * (0.05 * s_theta + 0.2 * s_theta_phi));
+    let t2 = theta_dot * theta_dot;
+    let t3 = dphi_dtheta * dphi_dtheta;
+    let t4 = 0.05 * t2 * s_theta + 0.2 * t2 * s_theta_phi + 0.2 * t2 * t3 * s_theta_phi
+        + 0.4 * t2 * dphi_dtheta * s_theta_phi;
+    let phi_ddot_bias = t0 * t4;
+    let s_ddot_bias = t0
+        * (-0.2 * t4 * s_theta_phi
+            - 0.2 * c_theta_phi
+                * (0.05 * t2 * c_theta + 0.2 * t2 * c_theta_phi
+                    + 0.2 * t2 * t3 * c_theta_phi
+                    + 0.4 * t2 * c_theta_phi * dphi_dtheta));
+    let t5 = 0.0015 * c_phi;
+    let t6 = t5 + 0.004;
+    let t7 = 0.2943 * c_theta_phi;
+    let t8 = 0.24525 * c_theta;
+    let pivot_scale = 1.04;
+    if !(::libm::fabs(det_wrist_pin) > 0.000000000001 * pivot_scale) {
+        return Err(ModelError::Singular {
+            measure: (det_wrist_pin) / pivot_scale,
+        });
+    }
+    let value = ReducedDynamics {
+        mass: [
+            [
+                0.003 * c_phi + t6 * dphi_dtheta + 0.5 * ds_dtheta * ds_dtheta
+                    + dphi_dtheta * (t5 + 0.004 * dphi_dtheta + 0.004)
+                    + 0.005083333333333333,
+            ],
+        ],
+        bias: [
+            t7 + t8 + t6 * phi_ddot_bias + 0.5 * ds_dtheta * s_ddot_bias
+                - 0.0015 * t2 * s_phi * dphi_dtheta
+                + dphi_dtheta * (t7 + 0.0015 * t2 * s_phi + 0.004 * phi_ddot_bias)
+                + theta_dot * dphi_dtheta
+                    * (-0.0015 * s_phi * theta_dot
+                        - 0.0015 * s_phi * theta_dot * dphi_dtheta),
+        ],
+        gravity: [t7 + t8 + 0.2943 * c_theta_phi * dphi_dtheta],
+    };
+    if !(::model_kernel::all_finite_rows(&value.mass)
+        && ::model_kernel::all_finite(&value.bias)
+        && ::model_kernel::all_finite(&value.gravity))
+    {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`reduced_dynamics`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 30 add, 70 mul, 3 div, 0 trig, 0 sqrt.
+pub fn reduced_dynamics_at(
+    _p: &Params,
+    kin: &Kinematics,
+    qd_a: &[f64; NA],
+) -> Result<ReducedDynamics, ModelError> {
+    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+        return Err(ModelError::NonFinite);
+    }
+    let [theta_dot] = *qd_a;
+    let s_theta = kin.sin[0];
+    let c_theta = kin.cos[0];
+    let s_phi = kin.sin[1];
+    let c_phi = kin.cos[1];
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let det_wrist_pin = 0.2 * c_theta_phi;
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
@@ -439,7 +639,7 @@ pub fn reduced_dynamics(
 /// Inverse dynamics τ = M_r q̈_a + h_r (actuator torques or forces), as
 /// τ = Sᵀ(M q̈ + C q̇ + G) with q̈ = S q̈_a + Ṡq̇_a.
 ///
-/// Cost: 28 add, 70 mul, 3 div, 4 trig, 0 sqrt.
+/// Cost: 28 add, 70 mul, 3 div, 2 trig, 0 sqrt.
 pub fn inverse_dynamics(
     _p: &Params,
     q: &[f64; N],
@@ -454,10 +654,74 @@ pub fn inverse_dynamics(
     let [theta, phi, _] = *q;
     let [theta_dot] = *qd_a;
     let [theta_ddot] = *qdd_a;
-    let s_theta = ::libm::sin(theta);
-    let c_theta = ::libm::cos(theta);
-    let s_phi = ::libm::sin(phi);
-    let c_phi = ::libm::cos(phi);
+    let (s_theta, c_theta) = ::libm::sincos(theta);
+    let (s_phi, c_phi) = ::libm::sincos(phi);
+    let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
+    let det_wrist_pin = 0.2 * c_theta_phi;
+    let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
+    let t0 = 1.0 / det_wrist_pin;
+    let t1 = -0.05 * c_theta - 0.2 * c_theta_phi;
+    let dphi_dtheta = t0 * t1;
+    let ds_dtheta = t0
+        * (-0.2 * t1 * s_theta_phi
+            - 0.2 * c_theta_phi * (0.05 * s_theta + 0.2 * s_theta_phi));
+    let t2 = theta_dot * theta_dot;
+    let t3 = dphi_dtheta * dphi_dtheta;
+    let t4 = 0.05 * t2 * s_theta + 0.2 * t2 * s_theta_phi + 0.2 * t2 * t3 * s_theta_phi
+        + 0.4 * t2 * dphi_dtheta * s_theta_phi;
+    let phi_ddot_bias = t0 * t4;
+    let s_ddot_bias = t0
+        * (-0.2 * t4 * s_theta_phi
+            - 0.2 * c_theta_phi
+                * (0.05 * t2 * c_theta + 0.2 * t2 * c_theta_phi
+                    + 0.2 * t2 * t3 * c_theta_phi
+                    + 0.4 * t2 * c_theta_phi * dphi_dtheta));
+    let t5 = 0.0015 * c_phi + 0.004;
+    let t6 = 0.2943 * c_theta_phi;
+    let pivot_scale = 1.04;
+    if !(::libm::fabs(det_wrist_pin) > 0.000000000001 * pivot_scale) {
+        return Err(ModelError::Singular {
+            measure: (det_wrist_pin) / pivot_scale,
+        });
+    }
+    let value = [
+        t6 + 0.24525 * c_theta - 0.0015 * t2 * s_phi * dphi_dtheta
+            + t5 * (phi_ddot_bias + theta_ddot * dphi_dtheta)
+            + theta_ddot * (0.003 * c_phi + 0.005083333333333333)
+            + ds_dtheta * (0.5 * s_ddot_bias + 0.5 * ds_dtheta * theta_ddot)
+            + theta_dot * dphi_dtheta
+                * (-0.0015 * s_phi * theta_dot
+                    - 0.0015 * s_phi * theta_dot * dphi_dtheta)
+            + dphi_dtheta
+                * (t6 + t5 * theta_ddot + 0.0015 * t2 * s_phi + 0.004 * phi_ddot_bias
+                    + 0.004 * theta_ddot * dphi_dtheta),
+    ];
+    if !(::model_kernel::all_finite(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`inverse_dynamics`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 28 add, 70 mul, 3 div, 0 trig, 0 sqrt.
+pub fn inverse_dynamics_at(
+    _p: &Params,
+    kin: &Kinematics,
+    qd_a: &[f64; NA],
+    qdd_a: &[f64; NA],
+) -> Result<[f64; NA], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a)
+        || !::model_kernel::all_finite(qdd_a)
+    {
+        return Err(ModelError::NonFinite);
+    }
+    let [theta_dot] = *qd_a;
+    let [theta_ddot] = *qdd_a;
+    let s_theta = kin.sin[0];
+    let c_theta = kin.cos[0];
+    let s_phi = kin.sin[1];
+    let c_phi = kin.cos[1];
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let det_wrist_pin = 0.2 * c_theta_phi;
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
@@ -505,7 +769,7 @@ pub fn inverse_dynamics(
 }
 /// Forward dynamics q̈_a = M_r⁻¹ (τ − h_r), in closed form (adjugate of M_r).
 ///
-/// Cost: 29 add, 71 mul, 5 div, 4 trig, 1 sqrt.
+/// Cost: 29 add, 71 mul, 5 div, 2 trig, 1 sqrt.
 pub fn forward_dynamics(
     _p: &Params,
     q: &[f64; N],
@@ -520,10 +784,79 @@ pub fn forward_dynamics(
     let [theta, phi, _] = *q;
     let [theta_dot] = *qd_a;
     let [tau_theta] = *tau;
-    let s_theta = ::libm::sin(theta);
-    let c_theta = ::libm::cos(theta);
-    let s_phi = ::libm::sin(phi);
-    let c_phi = ::libm::cos(phi);
+    let (s_theta, c_theta) = ::libm::sincos(theta);
+    let (s_phi, c_phi) = ::libm::sincos(phi);
+    let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
+    let det_wrist_pin = 0.2 * c_theta_phi;
+    let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
+    let t0 = 1.0 / det_wrist_pin;
+    let t1 = -0.05 * c_theta - 0.2 * c_theta_phi;
+    let dphi_dtheta = t0 * t1;
+    let ds_dtheta = t0
+        * (-0.2 * t1 * s_theta_phi
+            - 0.2 * c_theta_phi * (0.05 * s_theta + 0.2 * s_theta_phi));
+    let t2 = theta_dot * theta_dot;
+    let t3 = dphi_dtheta * dphi_dtheta;
+    let t4 = 0.05 * t2 * s_theta + 0.2 * t2 * s_theta_phi + 0.2 * t2 * t3 * s_theta_phi
+        + 0.4 * t2 * dphi_dtheta * s_theta_phi;
+    let phi_ddot_bias = t0 * t4;
+    let s_ddot_bias = t0
+        * (-0.2 * t4 * s_theta_phi
+            - 0.2 * c_theta_phi
+                * (0.05 * t2 * c_theta + 0.2 * t2 * c_theta_phi
+                    + 0.2 * t2 * t3 * c_theta_phi
+                    + 0.4 * t2 * c_theta_phi * dphi_dtheta));
+    let t5 = 0.0015 * c_phi;
+    let t6 = t5 + 0.004;
+    let t7 = 0.003 * c_phi + t6 * dphi_dtheta + 0.5 * ds_dtheta * ds_dtheta
+        + dphi_dtheta * (t5 + 0.004 * dphi_dtheta + 0.004) + 0.005083333333333333;
+    let pivot_scale = 1.04;
+    if !(::libm::fabs(det_wrist_pin) > 0.000000000001 * pivot_scale) {
+        return Err(ModelError::Singular {
+            measure: (det_wrist_pin) / pivot_scale,
+        });
+    }
+    let pivot_scale_1 = ::libm::sqrt(t7 * t7);
+    if !(::libm::fabs(t7) > 0.000000000001 * pivot_scale_1) {
+        return Err(ModelError::Singular {
+            measure: (t7) / pivot_scale_1,
+        });
+    }
+    let value = [
+        (tau_theta - 0.24525 * c_theta - t6 * phi_ddot_bias - 0.2943 * c_theta_phi
+            - 0.5 * ds_dtheta * s_ddot_bias + 0.0015 * t2 * s_phi * dphi_dtheta
+            - dphi_dtheta
+                * (0.0015 * t2 * s_phi + 0.2943 * c_theta_phi + 0.004 * phi_ddot_bias)
+            - theta_dot * dphi_dtheta
+                * (-0.0015 * s_phi * theta_dot
+                    - 0.0015 * s_phi * theta_dot * dphi_dtheta)) / t7,
+    ];
+    if !(::model_kernel::all_finite(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`forward_dynamics`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 29 add, 71 mul, 5 div, 0 trig, 1 sqrt.
+pub fn forward_dynamics_at(
+    _p: &Params,
+    kin: &Kinematics,
+    qd_a: &[f64; NA],
+    tau: &[f64; NA],
+) -> Result<[f64; NA], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a)
+        || !::model_kernel::all_finite(tau)
+    {
+        return Err(ModelError::NonFinite);
+    }
+    let [theta_dot] = *qd_a;
+    let [tau_theta] = *tau;
+    let s_theta = kin.sin[0];
+    let c_theta = kin.cos[0];
+    let s_phi = kin.sin[1];
+    let c_phi = kin.cos[1];
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let det_wrist_pin = 0.2 * c_theta_phi;
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
@@ -577,7 +910,7 @@ pub fn forward_dynamics(
 /// The closure multipliers λ (forces in the cut joints, world frame) with the convention
 /// M q̈ + C q̇ + G = τ + Φ_qᵀ λ, from the passive rows: Φ_pᵀ λ = (M q̈ + C q̇ + G)_p.
 ///
-/// Cost: 19 add, 57 mul, 5 div, 4 trig, 0 sqrt.
+/// Cost: 19 add, 57 mul, 5 div, 2 trig, 0 sqrt.
 pub fn constraint_forces(
     _p: &Params,
     q: &[f64; N],
@@ -592,10 +925,68 @@ pub fn constraint_forces(
     let [theta, phi, _] = *q;
     let [theta_dot] = *qd_a;
     let [theta_ddot] = *qdd_a;
-    let s_theta = ::libm::sin(theta);
-    let c_theta = ::libm::cos(theta);
-    let s_phi = ::libm::sin(phi);
-    let c_phi = ::libm::cos(phi);
+    let (s_theta, c_theta) = ::libm::sincos(theta);
+    let (s_phi, c_phi) = ::libm::sincos(phi);
+    let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
+    let det_wrist_pin = 0.2 * c_theta_phi;
+    let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
+    let t0 = 1.0 / det_wrist_pin;
+    let t1 = -0.05 * c_theta - 0.2 * c_theta_phi;
+    let dphi_dtheta = t0 * t1;
+    let ds_dtheta = t0
+        * (-0.2 * t1 * s_theta_phi
+            - 0.2 * c_theta_phi * (0.05 * s_theta + 0.2 * s_theta_phi));
+    let t2 = theta_dot * theta_dot;
+    let t3 = dphi_dtheta * dphi_dtheta;
+    let t4 = 0.05 * t2 * s_theta + 0.2 * t2 * s_theta_phi + 0.2 * t2 * t3 * s_theta_phi
+        + 0.4 * t2 * dphi_dtheta * s_theta_phi;
+    let phi_ddot_bias = t0 * t4;
+    let s_ddot_bias = t0
+        * (-0.2 * t4 * s_theta_phi
+            - 0.2 * c_theta_phi
+                * (0.05 * t2 * c_theta + 0.2 * t2 * c_theta_phi
+                    + 0.2 * t2 * t3 * c_theta_phi
+                    + 0.4 * t2 * c_theta_phi * dphi_dtheta));
+    let t5 = 0.5 * s_ddot_bias + 0.5 * ds_dtheta * theta_ddot;
+    let pivot_scale = 1.04;
+    if !(::libm::fabs(det_wrist_pin) > 0.000000000001 * pivot_scale) {
+        return Err(ModelError::Singular {
+            measure: (det_wrist_pin) / pivot_scale,
+        });
+    }
+    let value = [
+        -0.2 * t0 * t5 * c_theta_phi,
+        t0
+            * (0.0015 * t2 * s_phi + 0.2943 * c_theta_phi + 0.004 * phi_ddot_bias
+                - 0.2 * t5 * s_theta_phi + 0.004 * theta_ddot * dphi_dtheta
+                + theta_ddot * (0.0015 * c_phi + 0.004)),
+    ];
+    if !(::model_kernel::all_finite(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`constraint_forces`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 19 add, 57 mul, 5 div, 0 trig, 0 sqrt.
+pub fn constraint_forces_at(
+    _p: &Params,
+    kin: &Kinematics,
+    qd_a: &[f64; NA],
+    qdd_a: &[f64; NA],
+) -> Result<[f64; NC], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a)
+        || !::model_kernel::all_finite(qdd_a)
+    {
+        return Err(ModelError::NonFinite);
+    }
+    let [theta_dot] = *qd_a;
+    let [theta_ddot] = *qdd_a;
+    let s_theta = kin.sin[0];
+    let c_theta = kin.cos[0];
+    let s_phi = kin.sin[1];
+    let c_phi = kin.cos[1];
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let det_wrist_pin = 0.2 * c_theta_phi;
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
@@ -656,16 +1047,46 @@ pub fn tip_bias_tree(_p: &Params, _q: &[f64; N], _qd: &[f64; N]) -> [f64; 2] {
 }
 /// Jacobian of `tip` with respect to the actuated coordinates: J S.
 ///
-/// Cost: 5 add, 14 mul, 2 div, 4 trig, 0 sqrt.
+/// Cost: 5 add, 14 mul, 2 div, 2 trig, 0 sqrt.
 pub fn tip_jacobian(_p: &Params, q: &[f64; N]) -> Result<[[f64; NA]; 2], ModelError> {
     if !::model_kernel::all_finite(q) {
         return Err(ModelError::NonFinite);
     }
     let [theta, phi, _] = *q;
-    let s_theta = ::libm::sin(theta);
-    let c_theta = ::libm::cos(theta);
-    let s_phi = ::libm::sin(phi);
-    let c_phi = ::libm::cos(phi);
+    let (s_theta, c_theta) = ::libm::sincos(theta);
+    let (s_phi, c_phi) = ::libm::sincos(phi);
+    let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
+    let det_wrist_pin = 0.2 * c_theta_phi;
+    let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
+    let ds_dtheta = (-0.2 * c_theta_phi * (0.05 * s_theta + 0.2 * s_theta_phi)
+        - 0.2 * s_theta_phi * (-0.05 * c_theta - 0.2 * c_theta_phi)) / det_wrist_pin;
+    let pivot_scale = 1.04;
+    if !(::libm::fabs(det_wrist_pin) > 0.000000000001 * pivot_scale) {
+        return Err(ModelError::Singular {
+            measure: (det_wrist_pin) / pivot_scale,
+        });
+    }
+    let value = [[ds_dtheta], [0.0]];
+    if !(::model_kernel::all_finite_rows(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`tip_jacobian`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 5 add, 14 mul, 2 div, 0 trig, 0 sqrt.
+pub fn tip_jacobian_at(
+    _p: &Params,
+    kin: &Kinematics,
+) -> Result<[[f64; NA]; 2], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) {
+        return Err(ModelError::NonFinite);
+    }
+    let s_theta = kin.sin[0];
+    let c_theta = kin.cos[0];
+    let s_phi = kin.sin[1];
+    let c_phi = kin.cos[1];
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let det_wrist_pin = 0.2 * c_theta_phi;
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
@@ -685,7 +1106,7 @@ pub fn tip_jacobian(_p: &Params, q: &[f64; N]) -> Result<[[f64; NA]; 2], ModelEr
 }
 /// J̇ q̇_a of `tip` (the task acceleration when q̈_a = 0): J Ṡq̇_a + J̇ q̇.
 ///
-/// Cost: 10 add, 34 mul, 4 div, 4 trig, 0 sqrt.
+/// Cost: 10 add, 34 mul, 4 div, 2 trig, 0 sqrt.
 pub fn tip_jdot_qd(
     _p: &Params,
     q: &[f64; N],
@@ -696,10 +1117,49 @@ pub fn tip_jdot_qd(
     }
     let [theta, phi, _] = *q;
     let [theta_dot] = *qd_a;
-    let s_theta = ::libm::sin(theta);
-    let c_theta = ::libm::cos(theta);
-    let s_phi = ::libm::sin(phi);
-    let c_phi = ::libm::cos(phi);
+    let (s_theta, c_theta) = ::libm::sincos(theta);
+    let (s_phi, c_phi) = ::libm::sincos(phi);
+    let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
+    let det_wrist_pin = 0.2 * c_theta_phi;
+    let dphi_dtheta = (-0.05 * c_theta - 0.2 * c_theta_phi) / det_wrist_pin;
+    let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
+    let t0 = theta_dot * theta_dot;
+    let t1 = dphi_dtheta * dphi_dtheta;
+    let s_ddot_bias = (-0.2 * c_theta_phi
+        * (0.05 * t0 * c_theta + 0.2 * t0 * c_theta_phi + 0.2 * t0 * t1 * c_theta_phi
+            + 0.4 * t0 * c_theta_phi * dphi_dtheta)
+        - 0.2 * s_theta_phi
+            * (0.05 * t0 * s_theta + 0.2 * t0 * s_theta_phi + 0.2 * t0 * t1 * s_theta_phi
+                + 0.4 * t0 * dphi_dtheta * s_theta_phi)) / det_wrist_pin;
+    let pivot_scale = 1.04;
+    if !(::libm::fabs(det_wrist_pin) > 0.000000000001 * pivot_scale) {
+        return Err(ModelError::Singular {
+            measure: (det_wrist_pin) / pivot_scale,
+        });
+    }
+    let value = [s_ddot_bias, 0.0];
+    if !(::model_kernel::all_finite(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`tip_jdot_qd`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 10 add, 34 mul, 4 div, 0 trig, 0 sqrt.
+pub fn tip_jdot_qd_at(
+    _p: &Params,
+    kin: &Kinematics,
+    qd_a: &[f64; NA],
+) -> Result<[f64; 2], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+        return Err(ModelError::NonFinite);
+    }
+    let [theta_dot] = *qd_a;
+    let s_theta = kin.sin[0];
+    let c_theta = kin.cos[0];
+    let s_phi = kin.sin[1];
+    let c_phi = kin.cos[1];
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let det_wrist_pin = 0.2 * c_theta_phi;
     let dphi_dtheta = (-0.05 * c_theta - 0.2 * c_theta_phi) / det_wrist_pin;

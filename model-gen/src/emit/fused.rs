@@ -13,7 +13,7 @@
 //! `None` and the emitter keeps the kernel's numeric factorisation.
 
 use super::lower::Lowering;
-use crate::mechanics::{LoopSolve, Model};
+use crate::mechanics::{LoopSolve, Model, rnea};
 use crate::sym::{Arena, ExprId, SymbolId};
 use std::collections::HashMap;
 
@@ -50,6 +50,13 @@ pub struct Reduction {
     inverses: Vec<ExprId>,
     /// Substitution of the passive velocity symbols by their expressions.
     velocity: HashMap<ExprId, ExprId>,
+    /// M q̈ + C q̇ + G by the recursive Newton–Euler pass, lowered, over the velocity and
+    /// acceleration symbols of every coordinate; and those acceleration symbols.
+    newton_euler: Vec<ExprId>,
+    acceleration_symbols: Vec<ExprId>,
+    /// Whether [`Reduction::forces`] uses the Newton–Euler pass (else M q̈ + C q̇ + G from the
+    /// Lagrangian): whichever costs fewer operations for this spec.
+    pub by_newton_euler: bool,
 }
 
 /// det and adjugate of a k × k block (k ≤ 3).
@@ -207,6 +214,9 @@ impl Reduction {
             steps,
             inverses,
             velocity: HashMap::new(),
+            newton_euler: Vec::new(),
+            acceleration_symbols: Vec::new(),
+            by_newton_euler: false,
         };
         // S: identity on the actuated rows, Φ_p X = −Φ_a for the passive ones.
         let mut s = vec![vec![low.arena.zero(); na]; n];
@@ -282,7 +292,41 @@ impl Reduction {
             .iter()
             .map(|e| low.lower(*e))
             .collect();
+        // τ = M q̈ + C q̇ + G by Newton–Euler, in the model's own arena terms, then lowered.
+        let qd_syms: Vec<ExprId> = model
+            .coordinates
+            .iter()
+            .map(|c| low.arena.sym(c.qd))
+            .collect();
+        let qdd_syms: Vec<ExprId> = model
+            .coordinates
+            .iter()
+            .map(|c| low.arena.sym(c.qdd))
+            .collect();
+        let raw = rnea::generalized_forces(
+            &mut low.arena,
+            &model.linkage,
+            &model.coordinates,
+            &model.tree,
+            &model.dynamics.com,
+            &qd_syms,
+            &qdd_syms,
+        );
+        r.newton_euler = raw
+            .iter()
+            .map(|e| {
+                let l = low.lower(*e);
+                r.at_velocity(&mut low.arena, l)
+            })
+            .collect();
+        r.acceleration_symbols = qdd_syms.clone();
         r.mass = mass;
+        // The folded Lagrangian terms of a small closed chain can be cheaper than the
+        // recursion (the paper's five-bar); for serial chains the recursion wins by far.
+        // Measure both on τ at the acceleration symbols and keep the cheaper.
+        let lagrange = r.lagrange_forces(&mut low.arena, &qdd_syms);
+        let cost = |a: &Arena, e: &[ExprId]| a.cse(e).counts.total();
+        r.by_newton_euler = cost(&low.arena, &r.newton_euler) < cost(&low.arena, &lagrange);
         r.s = s;
         r.qd = qd;
         r.sqd = sqd;
@@ -424,8 +468,26 @@ impl Reduction {
             .collect()
     }
 
-    /// M w + C q̇ + G: the generalized forces of the motion with accelerations `w`.
+    /// M w + C q̇ + G: the generalized forces of the motion with accelerations `w`, by the
+    /// Newton–Euler pass (no mass matrix, no Christoffel symbols) or the Lagrangian terms.
     pub fn forces(&self, a: &mut Arena, w: &[ExprId]) -> Vec<ExprId> {
+        if !self.by_newton_euler {
+            return self.lagrange_forces(a, w);
+        }
+        let map: HashMap<ExprId, ExprId> = self
+            .acceleration_symbols
+            .iter()
+            .copied()
+            .zip(w.iter().copied())
+            .collect();
+        self.newton_euler
+            .iter()
+            .map(|e| a.substitute(*e, &map))
+            .collect()
+    }
+
+    /// M w + C q̇ + G from the Lagrangian's M, C and G.
+    fn lagrange_forces(&self, a: &mut Arena, w: &[ExprId]) -> Vec<ExprId> {
         let mw = mat_vec(a, &self.mass, w);
         mw.iter()
             .zip(&self.coriolis_qd)

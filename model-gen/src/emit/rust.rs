@@ -226,6 +226,7 @@ const ITEMS: &[(&str, &str)] = &[
     ("DEFAULT_ASSEMBLY", "default assembly modes"),
     ("Params", "runtime parameter struct"),
     ("Model", "model type"),
+    ("Kinematics", "per-configuration state type"),
     ("ModelError", "error type"),
     ("Branch", "mode type"),
     ("ReducedDynamics", "reduced dynamics type"),
@@ -265,6 +266,8 @@ struct Emitter<'m> {
     fields: HashMap<usize, Ident>,
     /// Symbols of the actuator forces (forward dynamics), once declared.
     tau: Option<Vec<SymbolId>>,
+    /// While emitting a `*_at` function: coordinates' sines and cosines come from `kin`.
+    trig_from_state: bool,
 }
 
 fn spec_origin(kind: NameKind, name: &str, role: impl Into<String>) -> Origin {
@@ -410,6 +413,7 @@ impl<'m> Emitter<'m> {
             temp_counter: 0,
             fields,
             tau: None,
+            trig_from_state: false,
         };
         e.name_trig_values();
         Ok(e)
@@ -651,6 +655,17 @@ impl<'m> Emitter<'m> {
                 Some(_) => (1, *s, false, *s),
             }
         });
+        // The sine and cosine of one angle come from one `sincos` (one argument reduction).
+        let pair_of = |low: &Lowering, s: SymbolId| -> Option<SymbolId> {
+            let v = &low.trig[&s];
+            low.trig
+                .iter()
+                .find(|(o, w)| {
+                    **o != s && w.definition.is_none() && w.angle == v.angle && w.is_sin != v.is_sin
+                })
+                .map(|(o, _)| *o)
+        };
+        let wanted: HashSet<SymbolId> = trig.iter().copied().collect();
         for s in trig {
             if !have.insert(s) {
                 continue;
@@ -659,10 +674,32 @@ impl<'m> Emitter<'m> {
             let n = self.names[&s].clone();
             match v.definition {
                 None => {
-                    let angle = &self.names[&v.angle[0].1];
-                    let f = if v.is_sin { quote!(sin) } else { quote!(cos) };
-                    stmts.push(quote!(let #n = ::libm::#f(#angle);));
-                    counts.trig += 1;
+                    let base = v.angle[0].1;
+                    let from_state = match self.low.arena.symbol(base).kind {
+                        SymbolKind::Coordinate(i) if self.trig_from_state => Some(usize_lit(i)),
+                        _ => None,
+                    };
+                    let angle = &self.names[&base];
+                    let partner = pair_of(&self.low, s)
+                        .filter(|o| wanted.contains(o) && !have.contains(o));
+                    match (from_state, partner) {
+                        (Some(i), _) => {
+                            let f = if v.is_sin { quote!(sin) } else { quote!(cos) };
+                            stmts.push(quote!(let #n = kin.#f[#i];));
+                        }
+                        (None, Some(o)) => {
+                            have.insert(o);
+                            let m = self.names[&o].clone();
+                            let (sn, cn) = if v.is_sin { (n, m) } else { (m, n) };
+                            stmts.push(quote!(let (#sn, #cn) = ::libm::sincos(#angle);));
+                            counts.trig += 1;
+                        }
+                        (None, None) => {
+                            let f = if v.is_sin { quote!(sin) } else { quote!(cos) };
+                            stmts.push(quote!(let #n = ::libm::#f(#angle);));
+                            counts.trig += 1;
+                        }
+                    }
                 }
                 Some(def) => {
                     let value = self.expr_tokens(def, &HashMap::new())?;
@@ -897,6 +934,34 @@ impl<'m> Emitter<'m> {
             #params
             /// Default assembly mode of each loop solve step (the spec's `assembly_mode`).
             pub const DEFAULT_ASSEMBLY: [Branch; NL] = [#(#modes),*];
+            /// The sines and cosines of every coordinate at one configuration, computed once and
+            /// read by the `*_at` functions (the per-cycle state of a controller, in the manner of
+            /// Pinocchio's `Data`).
+            #[derive(Clone, Copy, Debug, PartialEq)]
+            pub struct Kinematics {
+                /// The configuration, in model order.
+                pub q: [f64; N],
+                /// sin q_i.
+                pub sin: [f64; N],
+                /// cos q_i.
+                pub cos: [f64; N],
+            }
+            impl Kinematics {
+                /// The state of `q` (every entry finite, else `ModelError::NonFinite`).
+                pub fn new(q: &[f64; N]) -> Result<Kinematics, ModelError> {
+                    if !::model_kernel::all_finite(q) {
+                        return Err(ModelError::NonFinite);
+                    }
+                    let mut sin = [0.0; N];
+                    let mut cos = [0.0; N];
+                    for i in 0..N {
+                        let (s, c) = ::libm::sincos(q[i]);
+                        sin[i] = s;
+                        cos[i] = c;
+                    }
+                    Ok(Kinematics { q: *q, sin, cos })
+                }
+            }
         }];
         let dynamics = model.dynamics.clone();
         let closures = model.closures.clone();
@@ -1655,6 +1720,8 @@ impl<'m> Emitter<'m> {
         self.fused_with(name, docs, inputs, &r.pivots.clone(), outputs, ret, layout)
     }
 
+    /// [`Emitter::fused_variant`] twice: the function of (p, q, …), and `<name>_at` of
+    /// (p, kin, …) that reads the coordinates' sines and cosines from a [`Kinematics`] state.
     #[allow(clippy::too_many_arguments)]
     fn fused_with(
         &mut self,
@@ -1665,6 +1732,47 @@ impl<'m> Emitter<'m> {
         outputs: Vec<ExprId>,
         ret: TokenStream,
         layout: Layout,
+    ) -> Result<TokenStream, EmitError> {
+        let plain = self.fused_variant(
+            name,
+            docs,
+            inputs,
+            pivots,
+            outputs.clone(),
+            ret.clone(),
+            layout,
+            false,
+        )?;
+        let at_doc = doc(&format!(
+            "[`{name}`] at a configuration whose sines and cosines a [`Kinematics`] holds: none\nis computed here (a controller computes them once per cycle)."
+        ));
+        self.trig_from_state = true;
+        let at = self.fused_variant(
+            &format!("{name}_at"),
+            at_doc,
+            inputs,
+            pivots,
+            outputs,
+            ret,
+            layout,
+            true,
+        );
+        self.trig_from_state = false;
+        let at = at?;
+        Ok(quote!(#plain #at))
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn fused_variant(
+        &mut self,
+        name: &str,
+        docs: TokenStream,
+        inputs: &[Input],
+        pivots: &[Pivot],
+        outputs: Vec<ExprId>,
+        ret: TokenStream,
+        layout: Layout,
+        at: bool,
     ) -> Result<TokenStream, EmitError> {
         self.begin_function();
         let k = outputs.len();
@@ -1743,6 +1851,12 @@ impl<'m> Emitter<'m> {
         for input in inputs {
             let (arg, syms) = self.input(*input);
             // Every input is checked, read or not: a NaN in is an error, whatever the spec.
+            if at && matches!(input, Input::Q) {
+                binds.push(self.bind(&quote!((&kin.q)), &syms, &used));
+                args.push(quote!(kin: &Kinematics));
+                guards.push(quote!(!::model_kernel::all_finite(&kin.q)));
+                continue;
+            }
             let b = self.bind(&quote!(#arg), &syms, &used);
             let ty = input.ty();
             args.push(quote!(#arg: #ty));

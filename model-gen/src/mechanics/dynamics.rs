@@ -25,7 +25,7 @@ pub struct TreeDynamics {
 }
 
 /// The inertia tensor about the centre of mass in the body frame.
-fn body_inertia(arena: &mut Arena, inertia: &Inertia) -> M3 {
+pub(crate) fn body_inertia(arena: &mut Arena, inertia: &Inertia) -> M3 {
     let z = arena.zero();
     match inertia {
         Inertia::Planar(izz) => {

@@ -9,6 +9,7 @@ pub mod dyad;
 pub mod dynamics;
 pub mod kinematics;
 pub mod loops;
+pub mod rnea;
 pub mod symbols;
 pub mod tasks;
 

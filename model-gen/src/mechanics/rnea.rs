@@ -1,0 +1,201 @@
+//! The generalized forces of a motion, τ = M(q) q̈ + C(q, q̇) q̇ + G(q), by a recursive
+//! Newton–Euler pass over the kinematic tree (Luh, Walker and Paul; as RobCoGen and SYMORO
+//! emit it), built as an expression DAG: velocities and accelerations outward from the ground
+//! (which accelerates at −g, so gravity comes out with the rest), each body's inertial force
+//! and moment, then forces inward and their projection on each joint axis. Every body costs a
+//! fixed number of operations on top of its pose, so the cost grows about linearly with the
+//! number of bodies — unlike C q̇ from the Christoffel symbols, whose C alone grows as n³ terms.
+//!
+//! Vectors are in the world frame (the poses of [`TreeKinematics`]); a body's moment is formed
+//! in its own frame, where its inertia tensor is the spec's constant one.
+
+use super::dynamics::body_inertia;
+use super::kinematics::{TreeKinematics, V3};
+use super::symbols::{CoordinateSymbols, translate};
+use crate::sym::{Arena, ExprId};
+use model_spec::{BodyRef, Inertia, JointType, Kind, Linkage};
+
+fn add(a: &mut Arena, x: &V3, y: &V3) -> V3 {
+    [a.add2(x[0], y[0]), a.add2(x[1], y[1]), a.add2(x[2], y[2])]
+}
+
+fn sub(a: &mut Arena, x: &V3, y: &V3) -> V3 {
+    [a.sub(x[0], y[0]), a.sub(x[1], y[1]), a.sub(x[2], y[2])]
+}
+
+fn scale(a: &mut Arena, x: &V3, s: ExprId) -> V3 {
+    [a.mul2(x[0], s), a.mul2(x[1], s), a.mul2(x[2], s)]
+}
+
+fn cross(a: &mut Arena, x: &V3, y: &V3) -> V3 {
+    let c = |a: &mut Arena, i: usize, j: usize| {
+        let p = a.mul2(x[i], y[j]);
+        let q = a.mul2(x[j], y[i]);
+        a.sub(p, q)
+    };
+    [c(a, 1, 2), c(a, 2, 0), c(a, 0, 1)]
+}
+
+fn dot(a: &mut Arena, x: &V3, y: &V3) -> ExprId {
+    let t: Vec<ExprId> = (0..3).map(|i| a.mul2(x[i], y[i])).collect();
+    a.add(&t)
+}
+
+/// Rᵀ v (world to body frame) and R v (body to world).
+fn rotate(a: &mut Arena, r: &[[ExprId; 3]; 3], v: &V3, transpose: bool) -> V3 {
+    let mut out = [a.zero(); 3];
+    for (i, o) in out.iter_mut().enumerate() {
+        let t: Vec<ExprId> = (0..3)
+            .map(|k| {
+                let m = if transpose { r[k][i] } else { r[i][k] };
+                a.mul2(m, v[k])
+            })
+            .collect();
+        *o = a.add(&t);
+    }
+    out
+}
+
+/// One body's motion: angular velocity and acceleration, and the acceleration of its frame's
+/// origin, all in the world frame.
+#[derive(Clone, Copy)]
+struct Motion {
+    origin: V3,
+    omega: V3,
+    alpha: V3,
+    accel: V3,
+}
+
+/// τ_i for every tree coordinate, in model order, as expressions of q, `qd` and `qdd` (one
+/// expression per coordinate each, e.g. the velocity and acceleration symbols, or any other
+/// expressions for them).
+pub fn generalized_forces(
+    arena: &mut Arena,
+    linkage: &Linkage,
+    coords: &[CoordinateSymbols],
+    tree: &TreeKinematics,
+    com: &[V3],
+    qd: &[ExprId],
+    qdd: &[ExprId],
+) -> Vec<ExprId> {
+    let a = arena;
+    let z = a.zero();
+    let gravity: V3 = [
+        translate(a, &linkage.gravity[0]),
+        translate(a, &linkage.gravity[1]),
+        translate(a, &linkage.gravity[2]),
+    ];
+    // The ground accelerates upward at g: every body then carries its weight as inertia.
+    let ground = Motion {
+        origin: [z; 3],
+        omega: [z; 3],
+        alpha: [z; 3],
+        accel: [a.neg(gravity[0]), a.neg(gravity[1]), a.neg(gravity[2])],
+    };
+    let nb = linkage.bodies.len();
+    let mut motion: Vec<Option<Motion>> = vec![None; nb];
+    // Outward: joints are in tree order (parent first).
+    for (ji, joint) in linkage.joints.iter().enumerate() {
+        let parent = match joint.parent {
+            BodyRef::Ground => ground,
+            BodyRef::Body(b) => motion[b].unwrap_or(ground),
+        };
+        let ci = tree.joint_coordinate[ji];
+        let (v, w) = (qd[ci], qdd[ci]);
+        let axis = tree.joint_axes[ji];
+        let origin = tree.bodies[joint.child].position;
+        // The child frame's origin as a point moving with the parent (its joint point).
+        let r = sub(a, &origin, &parent.origin);
+        let ar = cross(a, &parent.alpha, &r);
+        let wr = cross(a, &parent.omega, &r);
+        let wwr = cross(a, &parent.omega, &wr);
+        let mut accel = add(a, &parent.accel, &ar);
+        accel = add(a, &accel, &wwr);
+        let (omega, alpha) = match joint.joint_type {
+            JointType::Revolute => {
+                let zv = scale(a, &axis, v);
+                let omega = add(a, &parent.omega, &zv);
+                let zw = scale(a, &axis, w);
+                let coriolis = cross(a, &parent.omega, &zv);
+                let alpha = add(a, &parent.alpha, &zw);
+                (omega, add(a, &alpha, &coriolis))
+            }
+            JointType::Prismatic => {
+                // Sliding along the axis: z q̈ + 2 ω × z q̇ on top of the carried acceleration.
+                let zv = scale(a, &axis, v);
+                let zw = scale(a, &axis, w);
+                let c = cross(a, &parent.omega, &zv);
+                let two = a.int(2);
+                let c2 = scale(a, &c, two);
+                accel = add(a, &accel, &zw);
+                accel = add(a, &accel, &c2);
+                (parent.omega, parent.alpha)
+            }
+        };
+        motion[joint.child] = Some(Motion {
+            origin,
+            omega,
+            alpha,
+            accel,
+        });
+    }
+    let planar = linkage.kind == Kind::Planar;
+    // Each body's inertial force and its moment about the body frame's origin.
+    let mut force: Vec<V3> = Vec::with_capacity(nb);
+    let mut moment: Vec<V3> = Vec::with_capacity(nb);
+    for (bi, body) in linkage.bodies.iter().enumerate() {
+        let m = motion[bi].unwrap_or(ground);
+        let mass = translate(a, &body.mass);
+        let r = sub(a, &com[bi], &m.origin);
+        let ar = cross(a, &m.alpha, &r);
+        let wr = cross(a, &m.omega, &r);
+        let wwr = cross(a, &m.omega, &wr);
+        let mut ac = add(a, &m.accel, &ar);
+        ac = add(a, &ac, &wwr);
+        let f = scale(a, &ac, mass);
+        let n = if planar {
+            // Rotation about z only: I α, and ω × I ω = 0.
+            let izz = match &body.inertia {
+                Inertia::Planar(e) => translate(a, e),
+                Inertia::Full(v) => translate(a, &v[2]),
+            };
+            [z, z, a.mul2(izz, m.alpha[2])]
+        } else {
+            let rot = tree.bodies[bi].rotation;
+            let inertia = body_inertia(a, &body.inertia);
+            let wl = rotate(a, &rot, &m.omega, true);
+            let al = rotate(a, &rot, &m.alpha, true);
+            let iw = rotate(a, &inertia, &wl, false);
+            let ia = rotate(a, &inertia, &al, false);
+            let gyro = cross(a, &wl, &iw);
+            let nl = add(a, &ia, &gyro);
+            rotate(a, &rot, &nl, false)
+        };
+        let rf = cross(a, &r, &f);
+        moment.push(add(a, &n, &rf));
+        force.push(f);
+    }
+    // Inward: children before parents (reverse tree order).
+    let mut tau = vec![z; coords.len()];
+    for (ji, joint) in linkage.joints.iter().enumerate().rev() {
+        let child = joint.child;
+        let ci = tree.joint_coordinate[ji];
+        let axis = tree.joint_axes[ji];
+        tau[ci] = match joint.joint_type {
+            JointType::Revolute => dot(a, &axis, &moment[child]),
+            JointType::Prismatic => dot(a, &axis, &force[child]),
+        };
+        if let BodyRef::Body(p) = joint.parent {
+            let po = motion[p].unwrap_or(ground).origin;
+            let co = motion[child].unwrap_or(ground).origin;
+            let d = sub(a, &co, &po);
+            let fc = force[child];
+            let lever = cross(a, &d, &fc);
+            let mc = moment[child];
+            let carried = add(a, &mc, &lever);
+            moment[p] = add(a, &moment[p], &carried);
+            force[p] = add(a, &force[p], &fc);
+        }
+    }
+    tau
+}
