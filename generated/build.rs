@@ -40,12 +40,13 @@ fn main() {
         // A relative name keeps the @generated header reproducible across machines.
         let shown = format!("model-spec/specs/{stem}.toml");
         let result = module_ident(&stem, &shown).and_then(|ident| {
-            let (description, code) = generate(&path, &shown)?;
-            Ok((ident, description, code))
+            let (description, code, single) = generate(&path, &shown)?;
+            Ok((ident, description, code, single))
         });
         match result {
-            Ok((ident, description, code)) => {
+            Ok((ident, description, code, single)) => {
                 write_if_changed(&out_dir.join(format!("{stem}.rs")), &code);
+                write_if_changed(&out_dir.join(format!("{stem}_f32.rs")), &single);
                 modules.push(Module {
                     stem,
                     ident,
@@ -67,14 +68,18 @@ fn main() {
     }
 }
 
-/// The spec's description and its generated module.
-fn generate(path: &Path, shown: &str) -> Result<(String, String), String> {
+/// The spec's description and its generated module, in double and in single precision.
+fn generate(path: &Path, shown: &str) -> Result<(String, String, String), String> {
     let source = std::fs::read_to_string(path).map_err(|e| format!("error: {shown}: {e}"))?;
     let linkage = model_spec::parse_str(&source, shown).map_err(|d| d.to_string())?;
-    let model = model_gen::mechanics::Model::derive(&linkage).map_err(|e| format!("error: {e}"))?;
+    let mut model =
+        model_gen::mechanics::Model::derive(&linkage).map_err(|e| format!("error: {e}"))?;
     // A name clash is rendered located in the spec, like a validation error.
+    model.linkage.precision = model_spec::Precision::F64;
     let code = model_gen::emit::rust::generate_or_explain(&model, &source)?;
-    Ok((linkage.description, code))
+    model.linkage.precision = model_spec::Precision::F32;
+    let single = model_gen::emit::rust::generate_or_explain(&model, &source)?;
+    Ok((linkage.description, code, single))
 }
 
 /// Strict and reserved keywords up to edition 2024 (`gen`), which cannot name a module.
@@ -127,10 +132,30 @@ fn modules_rs(modules: &[Module]) -> Result<String, String> {
             }
         }
     });
+    let singles = modules.iter().map(|m| {
+        let ident = &m.ident;
+        let doc = Literal::string(&format!(
+            " `{}` in single precision (`f32`), for controllers on a single-precision FPU.",
+            m.stem
+        ));
+        let file = Literal::string(&format!("/{}_f32.rs", m.stem));
+        quote! {
+            #[doc = #doc]
+            #[allow(clippy::all)]
+            pub mod #ident {
+                include!(concat!(env!("OUT_DIR"), #file));
+            }
+        }
+    });
     let tokens: TokenStream = quote! {
         /// The shipped specs by file stem, sorted: each is also the name of its module.
         pub const SPECS: [&str; #count] = [#(#stems),*];
         #(#items)*
+        /// Every shipped spec again in single precision (`[model] precision = "f32"`): the same
+        /// functions over `f32`, without the kernel's (`f64`) traits.
+        pub mod single {
+            #(#singles)*
+        }
     };
     let file = syn::parse2::<syn::File>(tokens)
         .map_err(|e| format!("error: generated/build.rs: modules.rs does not parse: {e}"))?;

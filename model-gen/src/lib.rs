@@ -5,6 +5,8 @@
 //! feature adds the `model-gen` binary and the modules behind it: numeric evaluation
 //! (`eval`), audit reports (`report`) and export (`export`).
 
+#[cfg(feature = "cli")]
+pub mod bench;
 pub mod emit;
 #[cfg(feature = "cli")]
 pub mod eval;

@@ -38,6 +38,10 @@ enum Command {
         /// Write here instead of stdout.
         #[arg(short, long, value_name = "FILE")]
         output: Option<PathBuf>,
+        /// The floating-point type of the generated code (default: the spec's
+        /// `[model] precision`, else f64).
+        #[arg(long, value_enum)]
+        precision: Option<PrecisionArg>,
     },
     /// Evaluate the reduced dynamics at a state, straight from the symbolic model.
     Eval(EvalArgs),
@@ -63,6 +67,8 @@ enum Command {
         #[arg(long, value_name = "DIR")]
         out: PathBuf,
     },
+    /// Time every function of the generated module (release build of a timing harness).
+    Bench(BenchArgs),
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -95,6 +101,25 @@ struct EvalArgs {
     /// Print JSON instead of a table.
     #[arg(long)]
     json: bool,
+}
+
+#[derive(Debug, clap::Args)]
+struct BenchArgs {
+    /// The spec file (TOML).
+    spec: PathBuf,
+    /// Print one JSON object: function name → median ns per call.
+    #[arg(long)]
+    json: bool,
+    /// Override a parameter's default (repeatable): a runtime parameter is set in `Params`, a
+    /// fixed one changes the spec before generation.
+    #[arg(long = "param", value_name = "NAME=VALUE", value_parser = parse_param)]
+    params: Vec<(String, f64)>,
+    /// Random consistent states to time over.
+    #[arg(long, hide = true, default_value_t = model_gen::bench::DEFAULT_STATES)]
+    states: usize,
+    /// Timed rounds after the warm-up.
+    #[arg(long, hide = true, default_value_t = model_gen::bench::DEFAULT_ROUNDS)]
+    rounds: usize,
 }
 
 fn parse_number(text: &str) -> Result<f64, String> {
@@ -151,7 +176,11 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Check { specs } => return check(&specs),
-        Command::Generate { spec, output } => generate(&spec, output.as_deref()),
+        Command::Generate {
+            spec,
+            output,
+            precision,
+        } => generate(&spec, output.as_deref(), precision),
         Command::Eval(args) => eval(&args),
         Command::Export {
             spec,
@@ -160,6 +189,7 @@ fn main() -> ExitCode {
             params,
         } => export_mjcf(&spec, output.as_deref(), &params),
         Command::Report { spec, out } => report(&spec, &out),
+        Command::Bench(args) => bench(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -298,8 +328,24 @@ fn report(spec: &Path, out: &Path) -> Result<(), Failure> {
     Ok(())
 }
 
-fn generate(spec: &Path, output: Option<&Path>) -> Result<(), Failure> {
-    let model = load_model(spec)?;
+/// `--precision`.
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+enum PrecisionArg {
+    F64,
+    F32,
+}
+
+fn generate(
+    spec: &Path,
+    output: Option<&Path>,
+    precision: Option<PrecisionArg>,
+) -> Result<(), Failure> {
+    let mut model = load_model(spec)?;
+    match precision {
+        Some(PrecisionArg::F64) => model.linkage.precision = model_spec::Precision::F64,
+        Some(PrecisionArg::F32) => model.linkage.precision = model_spec::Precision::F32,
+        None => {}
+    }
     let code = emit_rust(&model, spec)?;
     write_output(output, &code)
 }
@@ -356,4 +402,43 @@ fn export_mjcf(
     let xml = model_gen::export::mjcf::to_mjcf(&model, &overrides(params)?)
         .map_err(|e| Failure::input(format!("error: {}: {e}", spec.display())))?;
     write_output(output, &xml)
+}
+
+/// `bench`: generate, build with a timing harness, time every public function.
+fn bench(args: &BenchArgs) -> Result<(), Failure> {
+    if args.states == 0 || args.rounds == 0 {
+        return Err(Failure {
+            message: "error: --states and --rounds must be at least 1".into(),
+            code: 2,
+        });
+    }
+    let spec = args.spec.display();
+    let fail = |e: model_gen::bench::BenchError| Failure::input(format!("error: {spec}: {e}"));
+    let mut model = load_model(&args.spec)?;
+    let (fixed, runtime) =
+        model_gen::bench::split_overrides(&model.linkage, &overrides(&args.params)?)
+            .map_err(fail)?;
+    if let Some(linkage) = fixed {
+        model = Model::derive(&linkage).map_err(|e| Failure::input(format!("error: {e}")))?;
+    }
+    let code = emit_rust(&model, &args.spec)?;
+    let options = model_gen::bench::Options {
+        states: args.states,
+        rounds: args.rounds,
+        ..Default::default()
+    };
+    let report = model_gen::bench::run(&model, &code, &runtime, &options, |m| {
+        eprintln!("model-gen: {m}")
+    })
+    .map_err(fail)?;
+    for note in report.notes() {
+        eprintln!("note: {note}");
+    }
+    if args.json {
+        let text = serde_json::to_string_pretty(&report.to_json())
+            .map_err(|e| Failure::input(format!("error: cannot write JSON: {e}")))?;
+        print_stdout(&format!("{text}\n"))
+    } else {
+        print_stdout(&report.table())
+    }
 }

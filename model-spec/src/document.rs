@@ -8,7 +8,7 @@
 
 use crate::diagnostic::{Problem, Problems};
 use crate::expr::{Expr, NameRef, parse_with_names};
-use crate::linkage::{AssemblyMode, JointType, Kind};
+use crate::linkage::{AssemblyMode, JointType, Kind, Precision};
 use crate::text;
 use std::collections::BTreeMap;
 use std::ops::Range;
@@ -72,6 +72,7 @@ pub(crate) struct RawModel {
     pub description: Option<Sp<String>>,
     pub kind: Option<Sp<Kind>>,
     pub gravity: Option<Vector>,
+    pub precision: Option<Sp<Precision>>,
 }
 
 /// `kind` of a parameter as written.
@@ -195,6 +196,7 @@ const ALL_KEYS: &[&str] = &[
     "description",
     "kind",
     "gravity",
+    "precision",
     "value",
     "expr",
     "range",
@@ -852,7 +854,10 @@ impl Reader<'_> {
             header: t.header.clone(),
             what: "`[model]`".into(),
         };
-        t.keys(&["name", "description", "kind", "gravity"], problems);
+        t.keys(
+            &["name", "description", "kind", "gravity", "precision"],
+            problems,
+        );
         let name = t.required_string("name", problems);
         t.what = "`[model]`".into();
         RawModel {
@@ -866,6 +871,12 @@ impl Reader<'_> {
                 problems,
             ),
             gravity: self.field_vector(&t, "gravity", problems),
+            precision: t.word(
+                "precision",
+                &[("f64", Precision::F64), ("f32", Precision::F32)],
+                false,
+                problems,
+            ),
         }
     }
 

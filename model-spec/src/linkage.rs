@@ -16,6 +16,16 @@ pub enum Kind {
     Spatial,
 }
 
+/// The floating-point type the generated code computes in (`[model] precision`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Precision {
+    /// Double precision (the default).
+    #[default]
+    F64,
+    /// Single precision, for controllers on microcontrollers with a single-precision FPU.
+    F32,
+}
+
 /// A 3-vector of parameter expressions. Planar specs give two components; z is then zero.
 pub type Vec3 = [Expr; 3];
 
@@ -249,6 +259,8 @@ pub struct Linkage {
     /// The spec file as given (relative path), for provenance in generated files.
     pub source: String,
     pub kind: Kind,
+    /// The generated code's floating-point type.
+    pub precision: Precision,
     /// Gravity acceleration vector in the world frame.
     pub gravity: Vec3,
     /// Parameters in dependency order: a derived parameter comes after everything it refers to.

@@ -134,6 +134,9 @@ impl Writer {
         );
         let gravity = self.vector(&l.gravity);
         self.line("gravity", gravity);
+        if l.precision == crate::linkage::Precision::F32 {
+            self.line("precision", string("f32"));
+        }
 
         for p in &l.parameters {
             let _ = writeln!(self.out, "\n[parameters.{}]", key(&p.name));

@@ -19,6 +19,7 @@ pub mod geometry;
 pub mod linalg;
 pub mod mode;
 pub mod projection;
+pub mod real;
 pub mod traits;
 
 pub use error::ModelError;
@@ -28,11 +29,12 @@ pub use linalg::{
 };
 pub use mode::Branch;
 pub use projection::ReducedDynamics;
+pub use real::Real;
 pub use traits::{InverseKinematics, Linkage, TaskPoint};
 
 /// Newton iterations of a loop solve that has no closed form.
 pub const NEWTON_ITERATIONS: usize = 30;
-/// A Newton loop solve stops once the residual norm is below this (m).
-pub const NEWTON_TOLERANCE: f64 = 1e-13;
-/// A Newton loop solve is accepted when its final residual norm is below this (m).
-pub const NEWTON_ACCEPT: f64 = 1e-9;
+/// A Newton loop solve stops once the residual norm is below this (m), in `f64`.
+pub const NEWTON_TOLERANCE: f64 = <f64 as Real>::NEWTON_TOLERANCE;
+/// A Newton loop solve is accepted when its final residual norm is below this (m), in `f64`.
+pub const NEWTON_ACCEPT: f64 = <f64 as Real>::NEWTON_ACCEPT;

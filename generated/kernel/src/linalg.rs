@@ -2,45 +2,53 @@
 //! singular matrix with its relative pivot rather than dividing by it, and the determinant
 //! normalised by the column norms (the Hadamard ratio), the singularity measure of a loop.
 
-use crate::ModelError;
+use crate::{ModelError, Real};
 
-/// Relative pivot below which a matrix is treated as singular.
-pub const SINGULAR_PIVOT: f64 = 1e-12;
+/// Relative pivot below which an `f64` matrix is treated as singular (`Real::SINGULAR_PIVOT`
+/// for each type).
+pub const SINGULAR_PIVOT: f64 = <f64 as Real>::SINGULAR_PIVOT;
 
 /// Whether every value is finite.
-pub fn all_finite(values: &[f64]) -> bool {
+pub fn all_finite<T: Real>(values: &[T]) -> bool {
     values.iter().all(|v| v.is_finite())
 }
 
 /// Whether every entry of a matrix is finite.
-pub fn all_finite_rows<const R: usize, const C: usize>(m: &[[f64; C]; R]) -> bool {
+pub fn all_finite_rows<T: Real, const R: usize, const C: usize>(m: &[[T; C]; R]) -> bool {
     m.iter().all(|row| all_finite(row))
 }
 
 /// The Euclidean norm of `v`.
-pub fn norm(v: &[f64]) -> f64 {
-    libm::sqrt(v.iter().map(|x| x * x).sum::<f64>())
+pub fn norm<T: Real>(v: &[T]) -> T {
+    let mut s = T::ZERO;
+    for x in v {
+        s += *x * *x;
+    }
+    s.sqrt()
 }
 
 /// One Newton step on `unknowns`: solves `jacobian · δ = residual` and subtracts δ.
-pub fn newton_step<const K: usize>(
-    unknowns: &mut [f64; K],
-    residual: [f64; K],
-    jacobian: [[f64; K]; K],
+pub fn newton_step<T: Real, const K: usize>(
+    unknowns: &mut [T; K],
+    residual: [T; K],
+    jacobian: [[T; K]; K],
 ) -> Result<(), ModelError> {
-    let rhs: [[f64; 1]; K] = core::array::from_fn(|i| [residual[i]]);
-    let step = solve::<K, 1>(jacobian, rhs)?;
+    let rhs: [[T; 1]; K] = core::array::from_fn(|i| [residual[i]]);
+    let step = solve::<T, K, 1>(jacobian, rhs)?;
     for (u, d) in unknowns.iter_mut().zip(step.iter()) {
         *u -= d[0];
     }
     Ok(())
 }
 
-fn largest_magnitude<const K: usize, const C: usize>(a: &[[f64; C]; K]) -> f64 {
-    let mut scale = 0.0f64;
+fn largest_magnitude<T: Real, const K: usize, const C: usize>(a: &[[T; C]; K]) -> T {
+    let mut scale = T::ZERO;
     for row in a.iter() {
         for v in row.iter() {
-            scale = scale.max(libm::fabs(*v));
+            let m = v.abs();
+            if m > scale {
+                scale = m;
+            }
         }
     }
     scale
@@ -49,28 +57,30 @@ fn largest_magnitude<const K: usize, const C: usize>(a: &[[f64; C]; K]) -> f64 {
 /// Solves `a x = b` (each column of `b`) by Gaussian elimination with partial pivoting.
 /// A non-finite entry is [`ModelError::NonFinite`]; a pivot below [`SINGULAR_PIVOT`] relative to
 /// the largest entry of `a` is [`ModelError::Singular`] with that relative pivot.
-pub fn solve<const K: usize, const R: usize>(
-    mut a: [[f64; K]; K],
-    mut b: [[f64; R]; K],
-) -> Result<[[f64; R]; K], ModelError> {
+pub fn solve<T: Real, const K: usize, const R: usize>(
+    mut a: [[T; K]; K],
+    mut b: [[T; R]; K],
+) -> Result<[[T; R]; K], ModelError> {
     if !a.iter().all(|row| all_finite(row)) || !b.iter().all(|row| all_finite(row)) {
         return Err(ModelError::NonFinite);
     }
     let mut scale = largest_magnitude(&a);
-    if scale == 0.0 {
-        scale = 1.0;
+    if scale == T::ZERO {
+        scale = T::ONE;
     }
     for col in 0..K {
         let mut pivot = col;
         for r in col + 1..K {
-            if libm::fabs(a[r][col]) > libm::fabs(a[pivot][col]) {
+            if a[r][col].abs() > a[pivot][col].abs() {
                 pivot = r;
             }
         }
         let measure = a[pivot][col] / scale;
         // `!(x > y)` rather than `x <= y`: true for NaN too.
-        if !(libm::fabs(measure) > SINGULAR_PIVOT) {
-            return Err(ModelError::Singular { measure });
+        if !(measure.abs() > T::SINGULAR_PIVOT) {
+            return Err(ModelError::Singular {
+                measure: measure.to_f64(),
+            });
         }
         a.swap(col, pivot);
         b.swap(col, pivot);
@@ -84,7 +94,7 @@ pub fn solve<const K: usize, const R: usize>(
             }
         }
     }
-    let mut x = [[0.0; R]; K];
+    let mut x = [[T::ZERO; R]; K];
     for col in (0..K).rev() {
         for c in 0..R {
             let mut s = b[col][c];
@@ -100,28 +110,28 @@ pub fn solve<const K: usize, const R: usize>(
 /// Determinant divided by the product of the column norms (Hadamard ratio, in [−1, 1]): 0 at a
 /// singularity (and for a zero column or a non-finite entry), ±1 when the columns are
 /// orthogonal. Its sign is the assembly mode of the block.
-pub fn normalized_determinant<const K: usize>(mut a: [[f64; K]; K]) -> f64 {
-    let mut norms = 1.0;
+pub fn normalized_determinant<T: Real, const K: usize>(mut a: [[T; K]; K]) -> T {
+    let mut norms = T::ONE;
     for c in 0..K {
-        let mut s = 0.0;
+        let mut s = T::ZERO;
         for row in a.iter() {
             s += row[c] * row[c];
         }
-        norms *= libm::sqrt(s);
+        norms *= s.sqrt();
     }
-    if !(norms > 0.0) || !norms.is_finite() {
-        return 0.0;
+    if !(norms > T::ZERO) || !norms.is_finite() {
+        return T::ZERO;
     }
-    let mut det = 1.0;
+    let mut det = T::ONE;
     for col in 0..K {
         let mut pivot = col;
         for r in col + 1..K {
-            if libm::fabs(a[r][col]) > libm::fabs(a[pivot][col]) {
+            if a[r][col].abs() > a[pivot][col].abs() {
                 pivot = r;
             }
         }
-        if a[pivot][col] == 0.0 {
-            return 0.0;
+        if a[pivot][col] == T::ZERO {
+            return T::ZERO;
         }
         if pivot != col {
             a.swap(col, pivot);
@@ -161,13 +171,25 @@ mod tests {
 
     #[test]
     fn newton_step_solves_a_linear_system_in_one_step() {
-        let mut u = [1.0, 1.0];
+        let mut u = [1.0f64, 1.0];
         // r(u) = A u − b with A = [[2, 1], [1, 3]], b = [3, 5]: one step lands on the root.
         let a = [[2.0, 1.0], [1.0, 3.0]];
         let r = [2.0 + 1.0 - 3.0, 1.0 + 3.0 - 5.0];
         newton_step(&mut u, r, a).unwrap();
         assert!((2.0 * u[0] + u[1] - 3.0).abs() < 1e-14 && (u[0] + 3.0 * u[1] - 5.0).abs() < 1e-14);
         assert_eq!(norm(&[3.0, 4.0]), 5.0);
+    }
+
+    #[test]
+    fn single_precision_judges_pivots_at_its_own_epsilon() {
+        let x = solve([[2.0f32, 1.0], [1.0, 3.0]], [[3.0], [5.0]]).unwrap();
+        assert!((2.0 * x[0][0] + x[1][0] - 3.0).abs() < 1e-6);
+        // A pivot of 1e-7 relative is singular in f32 (ε ≈ 1.2e-7) but not in f64.
+        assert!(matches!(
+            solve([[1.0f32, 1.0], [1.0, 1.0 + 1e-7]], [[1.0], [1.0]]),
+            Err(ModelError::Singular { .. })
+        ));
+        assert!(solve([[1.0f64, 1.0], [1.0, 1.0 + 1e-7]], [[1.0], [1.0]]).is_ok());
     }
 
     #[test]

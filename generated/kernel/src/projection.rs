@@ -8,20 +8,20 @@
 //! so that they are written and tested once, for every spec. The sizes are checked when a
 //! generated module instantiates them (`const` assertions), never at run time.
 
-use crate::{ModelError, all_finite, solve};
+use crate::{ModelError, Real, all_finite, solve};
 
 /// The dynamics reduced to the actuated coordinates: M_r q̈_a + h_r = τ, with
 /// M_r = SᵀMS, h_r = Sᵀ(M Ṡq̇_a + C q̇ + G), G_r = SᵀG.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct ReducedDynamics<const NA: usize> {
-    pub mass: [[f64; NA]; NA],
-    pub bias: [f64; NA],
-    pub gravity: [f64; NA],
+pub struct ReducedDynamics<const NA: usize, T = f64> {
+    pub mass: [[T; NA]; NA],
+    pub bias: [T; NA],
+    pub gravity: [T; NA],
 }
 
 /// `m v`.
-pub fn apply<const R: usize, const C: usize>(m: &[[f64; C]; R], v: &[f64; C]) -> [f64; R] {
-    let mut out = [0.0; R];
+pub fn apply<T: Real, const R: usize, const C: usize>(m: &[[T; C]; R], v: &[T; C]) -> [T; R] {
+    let mut out = [T::ZERO; R];
     for r in 0..R {
         for c in 0..C {
             out[r] += m[r][c] * v[c];
@@ -32,39 +32,39 @@ pub fn apply<const R: usize, const C: usize>(m: &[[f64; C]; R], v: &[f64; C]) ->
 
 /// M q̈ + C q̇ + G: the generalized forces of a motion (with q̈ = Ṡq̇_a, the tree bias of the
 /// reduced dynamics).
-pub fn generalized_forces<const N: usize>(
-    mass: &[[f64; N]; N],
-    qdd: &[f64; N],
-    coriolis: &[[f64; N]; N],
-    qd: &[f64; N],
-    gravity: &[f64; N],
-) -> [f64; N] {
+pub fn generalized_forces<T: Real, const N: usize>(
+    mass: &[[T; N]; N],
+    qdd: &[T; N],
+    coriolis: &[[T; N]; N],
+    qd: &[T; N],
+    gravity: &[T; N],
+) -> [T; N] {
     let mq = apply(mass, qdd);
     let cq = apply(coriolis, qd);
     core::array::from_fn(|i| mq[i] + cq[i] + gravity[i])
 }
 
 /// q̈ = S q̈_a + Ṡ q̇_a.
-pub fn full_acceleration<const N: usize, const NA: usize>(
-    s: &[[f64; NA]; N],
-    qdd_a: &[f64; NA],
-    sqd: &[f64; N],
-) -> [f64; N] {
+pub fn full_acceleration<T: Real, const N: usize, const NA: usize>(
+    s: &[[T; NA]; N],
+    qdd_a: &[T; NA],
+    sqd: &[T; N],
+) -> [T; N] {
     let sq = apply(s, qdd_a);
     core::array::from_fn(|i| sq[i] + sqd[i])
 }
 
 /// Refuses a non-finite entry of a matrix.
-fn finite_rows<const R: usize, const C: usize>(m: &[[f64; C]; R]) -> bool {
+fn finite_rows<T: Real, const R: usize, const C: usize>(m: &[[T; C]; R]) -> bool {
     m.iter().all(|row| all_finite(row))
 }
 
 /// Splits Φ_q into its passive block Φ_p (square: NC = NP, checked when instantiated).
-fn passive_block<const N: usize, const NA: usize, const NP: usize, const NC: usize>(
-    jac: &[[f64; N]; NC],
-) -> [[f64; NP]; NP] {
+fn passive_block<T: Real, const N: usize, const NA: usize, const NP: usize, const NC: usize>(
+    jac: &[[T; N]; NC],
+) -> [[T; NP]; NP] {
     const { assert!(N == NA + NP && NC == NP, "mobility: NC = NP = N − NA") };
-    let mut out = [[0.0; NP]; NP];
+    let mut out = [[T::ZERO; NP]; NP];
     for r in 0..NC.min(NP) {
         for c in 0..NP {
             out[r][c] = jac[r][NA + c];
@@ -74,22 +74,22 @@ fn passive_block<const N: usize, const NA: usize, const NP: usize, const NC: usi
 }
 
 /// S = [I; −Φ_p⁻¹ Φ_a] from the constraint Jacobian Φ_q: q̇ = S q̇_a on the manifold.
-pub fn velocity_map<const N: usize, const NA: usize, const NP: usize, const NC: usize>(
-    jac: &[[f64; N]; NC],
-) -> Result<[[f64; NA]; N], ModelError> {
+pub fn velocity_map<T: Real, const N: usize, const NA: usize, const NP: usize, const NC: usize>(
+    jac: &[[T; N]; NC],
+) -> Result<[[T; NA]; N], ModelError> {
     if !finite_rows(jac) {
         return Err(ModelError::NonFinite);
     }
-    let mut rhs = [[0.0; NA]; NP];
+    let mut rhs = [[T::ZERO; NA]; NP];
     for r in 0..NC.min(NP) {
         for c in 0..NA {
             rhs[r][c] = -jac[r][c];
         }
     }
-    let passive = solve::<NP, NA>(passive_block::<N, NA, NP, NC>(jac), rhs)?;
-    let mut s = [[0.0; NA]; N];
+    let passive = solve::<T, NP, NA>(passive_block::<T, N, NA, NP, NC>(jac), rhs)?;
+    let mut s = [[T::ZERO; NA]; N];
     for (i, row) in s.iter_mut().enumerate().take(NA) {
-        row[i] = 1.0;
+        row[i] = T::ONE;
     }
     s[NA..].copy_from_slice(&passive);
     Ok(s)
@@ -97,19 +97,25 @@ pub fn velocity_map<const N: usize, const NA: usize, const NP: usize, const NC: 
 
 /// Ṡ q̇_a, the coordinate accelerations when q̈_a = 0, from Φ_q and the closure bias Φ̇_q q̇
 /// (evaluated at q̇ = S q̇_a): Φ_p q̈_p = −Φ̇_q q̇, q̈_a = 0.
-pub fn acceleration_bias<const N: usize, const NA: usize, const NP: usize, const NC: usize>(
-    jac: &[[f64; N]; NC],
-    closure_bias: &[f64; NC],
-) -> Result<[f64; N], ModelError> {
+pub fn acceleration_bias<
+    T: Real,
+    const N: usize,
+    const NA: usize,
+    const NP: usize,
+    const NC: usize,
+>(
+    jac: &[[T; N]; NC],
+    closure_bias: &[T; NC],
+) -> Result<[T; N], ModelError> {
     if !finite_rows(jac) || !all_finite(closure_bias) {
         return Err(ModelError::NonFinite);
     }
-    let mut rhs = [[0.0; 1]; NP];
+    let mut rhs = [[T::ZERO; 1]; NP];
     for r in 0..NC.min(NP) {
         rhs[r][0] = -closure_bias[r];
     }
-    let passive = solve::<NP, 1>(passive_block::<N, NA, NP, NC>(jac), rhs)?;
-    let mut out = [0.0; N];
+    let passive = solve::<T, NP, 1>(passive_block::<T, N, NA, NP, NC>(jac), rhs)?;
+    let mut out = [T::ZERO; N];
     for i in 0..NP {
         out[NA + i] = passive[i][0];
     }
@@ -117,13 +123,13 @@ pub fn acceleration_bias<const N: usize, const NA: usize, const NP: usize, const
 }
 
 /// M_r = SᵀMS, h_r = Sᵀ tree_bias and G_r = SᵀG, where tree_bias = M Ṡq̇_a + C q̇ + G.
-pub fn reduce<const N: usize, const NA: usize>(
-    mass: &[[f64; N]; N],
-    s: &[[f64; NA]; N],
-    tree_bias: &[f64; N],
-    gravity: &[f64; N],
-) -> Result<ReducedDynamics<NA>, ModelError> {
-    let mut ms = [[0.0; NA]; N];
+pub fn reduce<T: Real, const N: usize, const NA: usize>(
+    mass: &[[T; N]; N],
+    s: &[[T; NA]; N],
+    tree_bias: &[T; N],
+    gravity: &[T; N],
+) -> Result<ReducedDynamics<NA, T>, ModelError> {
+    let mut ms = [[T::ZERO; NA]; N];
     for i in 0..N {
         for j in 0..NA {
             for k in 0..N {
@@ -132,9 +138,9 @@ pub fn reduce<const N: usize, const NA: usize>(
         }
     }
     let mut out = ReducedDynamics {
-        mass: [[0.0; NA]; NA],
-        bias: [0.0; NA],
-        gravity: [0.0; NA],
+        mass: [[T::ZERO; NA]; NA],
+        bias: [T::ZERO; NA],
+        gravity: [T::ZERO; NA],
     };
     for a in 0..NA {
         for b in 0..NA {
@@ -154,16 +160,16 @@ pub fn reduce<const N: usize, const NA: usize>(
 }
 
 /// τ = M_r q̈_a + h_r.
-pub fn actuator_forces<const NA: usize>(
-    r: &ReducedDynamics<NA>,
-    qdd_a: &[f64; NA],
-) -> Result<[f64; NA], ModelError> {
+pub fn actuator_forces<T: Real, const NA: usize>(
+    r: &ReducedDynamics<NA, T>,
+    qdd_a: &[T; NA],
+) -> Result<[T; NA], ModelError> {
     if !all_finite(qdd_a) {
         return Err(ModelError::NonFinite);
     }
     let mut tau = apply(&r.mass, qdd_a);
     for (t, b) in tau.iter_mut().zip(r.bias.iter()) {
-        *t += b;
+        *t += *b;
     }
     if !all_finite(&tau) {
         return Err(ModelError::NonFinite);
@@ -172,19 +178,19 @@ pub fn actuator_forces<const NA: usize>(
 }
 
 /// q̈_a = M_r⁻¹ (τ − h_r), by a fixed-size factorisation.
-pub fn actuated_accelerations<const NA: usize>(
-    r: &ReducedDynamics<NA>,
-    tau: &[f64; NA],
-) -> Result<[f64; NA], ModelError> {
+pub fn actuated_accelerations<T: Real, const NA: usize>(
+    r: &ReducedDynamics<NA, T>,
+    tau: &[T; NA],
+) -> Result<[T; NA], ModelError> {
     if !all_finite(tau) {
         return Err(ModelError::NonFinite);
     }
-    let mut rhs = [[0.0; 1]; NA];
+    let mut rhs = [[T::ZERO; 1]; NA];
     for i in 0..NA {
         rhs[i][0] = tau[i] - r.bias[i];
     }
-    let x = solve::<NA, 1>(r.mass, rhs)?;
-    let out: [f64; NA] = core::array::from_fn(|i| x[i][0]);
+    let x = solve::<T, NA, 1>(r.mass, rhs)?;
+    let out: [T; NA] = core::array::from_fn(|i| x[i][0]);
     if !all_finite(&out) {
         return Err(ModelError::NonFinite);
     }
@@ -193,25 +199,31 @@ pub fn actuated_accelerations<const NA: usize>(
 
 /// The closure multipliers λ with the convention M q̈ + C q̇ + G = τ + Φ_qᵀ λ, from the passive
 /// rows (τ_p = 0): Φ_pᵀ λ = (M q̈ + C q̇ + G)_p. `tree_forces` is M q̈ + C q̇ + G.
-pub fn closure_multipliers<const N: usize, const NA: usize, const NP: usize, const NC: usize>(
-    jac: &[[f64; N]; NC],
-    tree_forces: &[f64; N],
-) -> Result<[f64; NC], ModelError> {
+pub fn closure_multipliers<
+    T: Real,
+    const N: usize,
+    const NA: usize,
+    const NP: usize,
+    const NC: usize,
+>(
+    jac: &[[T; N]; NC],
+    tree_forces: &[T; N],
+) -> Result<[T; NC], ModelError> {
     if !finite_rows(jac) || !all_finite(tree_forces) {
         return Err(ModelError::NonFinite);
     }
-    let block = passive_block::<N, NA, NP, NC>(jac);
-    let mut transposed = [[0.0; NP]; NP];
-    let mut rhs = [[0.0; 1]; NP];
+    let block = passive_block::<T, N, NA, NP, NC>(jac);
+    let mut transposed = [[T::ZERO; NP]; NP];
+    let mut rhs = [[T::ZERO; 1]; NP];
     for i in 0..NP {
         for r in 0..NP {
             transposed[i][r] = block[r][i];
         }
         rhs[i][0] = tree_forces[NA + i];
     }
-    let x = solve::<NP, 1>(transposed, rhs)?;
+    let x = solve::<T, NP, 1>(transposed, rhs)?;
     // NC = NP: λ has one entry per passive row.
-    let out: [f64; NC] = core::array::from_fn(|i| if i < NP { x[i][0] } else { 0.0 });
+    let out: [T; NC] = core::array::from_fn(|i| if i < NP { x[i][0] } else { T::ZERO });
     if !all_finite(&out) {
         return Err(ModelError::NonFinite);
     }
@@ -219,11 +231,11 @@ pub fn closure_multipliers<const N: usize, const NA: usize, const NP: usize, con
 }
 
 /// J S: a task Jacobian over the tree coordinates mapped to the actuated ones.
-pub fn task_jacobian<const D: usize, const N: usize, const NA: usize>(
-    j_tree: &[[f64; N]; D],
-    s: &[[f64; NA]; N],
-) -> Result<[[f64; NA]; D], ModelError> {
-    let mut out = [[0.0; NA]; D];
+pub fn task_jacobian<T: Real, const D: usize, const N: usize, const NA: usize>(
+    j_tree: &[[T; N]; D],
+    s: &[[T; NA]; N],
+) -> Result<[[T; NA]; D], ModelError> {
+    let mut out = [[T::ZERO; NA]; D];
     for r in 0..D {
         for c in 0..NA {
             for k in 0..N {
@@ -238,11 +250,11 @@ pub fn task_jacobian<const D: usize, const N: usize, const NA: usize>(
 }
 
 /// J̇q̇_a = J Ṡq̇_a + J̇ q̇ of a task point, from its tree Jacobian, Ṡq̇_a and its tree bias J̇ q̇.
-pub fn task_bias<const D: usize, const N: usize>(
-    j_tree: &[[f64; N]; D],
-    sqd: &[f64; N],
-    tree_bias: &[f64; D],
-) -> Result<[f64; D], ModelError> {
+pub fn task_bias<T: Real, const D: usize, const N: usize>(
+    j_tree: &[[T; N]; D],
+    sqd: &[T; N],
+    tree_bias: &[T; D],
+) -> Result<[T; D], ModelError> {
     let mut out = *tree_bias;
     for r in 0..D {
         for k in 0..N {
@@ -265,7 +277,7 @@ mod tests {
 
     #[test]
     fn velocity_map_lies_in_the_null_space_of_the_constraints() {
-        let s = velocity_map::<4, 2, 2, 2>(&JAC).unwrap();
+        let s = velocity_map::<f64, 4, 2, 2, 2>(&JAC).unwrap();
         assert_eq!((s[0], s[1]), ([1.0, 0.0], [0.0, 1.0]));
         for r in 0..2 {
             for c in 0..2 {
@@ -274,14 +286,14 @@ mod tests {
             }
         }
         // A tree without closures: S = I.
-        let s = velocity_map::<2, 2, 0, 0>(&[]).unwrap();
+        let s = velocity_map::<f64, 2, 2, 0, 0>(&[]).unwrap();
         assert_eq!(s, [[1.0, 0.0], [0.0, 1.0]]);
     }
 
     #[test]
     fn acceleration_bias_cancels_the_closure_bias() {
         let bias = [0.25, -1.5];
-        let sqd = acceleration_bias::<4, 2, 2, 2>(&JAC, &bias).unwrap();
+        let sqd = acceleration_bias::<f64, 4, 2, 2, 2>(&JAC, &bias).unwrap();
         assert_eq!((sqd[0], sqd[1]), (0.0, 0.0));
         for r in 0..2 {
             let v: f64 = (0..4).map(|k| JAC[r][k] * sqd[k]).sum::<f64>() + bias[r];
@@ -297,7 +309,7 @@ mod tests {
             [0.3, 0.0, 1.0, 0.1],
             [0.0, 0.2, 0.1, 0.8],
         ];
-        let s = velocity_map::<4, 2, 2, 2>(&JAC).unwrap();
+        let s = velocity_map::<f64, 4, 2, 2, 2>(&JAC).unwrap();
         let tree_bias = [0.5, -0.2, 0.1, 0.3];
         let g = [0.4, 0.0, -0.1, 0.2];
         let r = reduce(&m, &s, &tree_bias, &g).unwrap();
@@ -312,7 +324,7 @@ mod tests {
         for i in 0..4 {
             forces[i] += tree_bias[i];
         }
-        let lambda = closure_multipliers::<4, 2, 2, 2>(&JAC, &forces).unwrap();
+        let lambda = closure_multipliers::<f64, 4, 2, 2, 2>(&JAC, &forces).unwrap();
         for i in 2..4 {
             let jt: f64 = (0..2).map(|r| JAC[r][i] * lambda[r]).sum();
             assert!((jt - forces[i]).abs() < 1e-12);
@@ -327,14 +339,14 @@ mod tests {
     fn singular_passive_block_is_an_error() {
         let jac = [[0.3, -0.7, 1.0, 2.0], [1.1, 0.4, 0.5, 1.0]];
         assert!(matches!(
-            velocity_map::<4, 2, 2, 2>(&jac),
+            velocity_map::<f64, 4, 2, 2, 2>(&jac),
             Err(ModelError::Singular { .. })
         ));
     }
 
     #[test]
     fn task_maps() {
-        let s = velocity_map::<4, 2, 2, 2>(&JAC).unwrap();
+        let s = velocity_map::<f64, 4, 2, 2, 2>(&JAC).unwrap();
         let j_tree = [[1.0, 0.0, 0.5, 0.0], [0.0, 1.0, 0.0, -0.5]];
         let j = task_jacobian(&j_tree, &s).unwrap();
         for r in 0..2 {

@@ -166,8 +166,8 @@ enum Input {
 impl Input {
     fn ty(self) -> TokenStream {
         match self {
-            Input::Q => quote!(&[f64; N]),
-            _ => quote!(&[f64; NA]),
+            Input::Q => quote!(&[Real; N]),
+            _ => quote!(&[Real; NA]),
         }
     }
 }
@@ -227,6 +227,7 @@ const ITEMS: &[(&str, &str)] = &[
     ("Params", "runtime parameter struct"),
     ("Model", "model type"),
     ("Kinematics", "per-configuration state type"),
+    ("Real", "floating-point type"),
     ("ModelError", "error type"),
     ("Branch", "mode type"),
     ("ReducedDynamics", "reduced dynamics type"),
@@ -268,6 +269,8 @@ struct Emitter<'m> {
     tau: Option<Vec<SymbolId>>,
     /// While emitting a `*_at` function: coordinates' sines and cosines come from `kin`.
     trig_from_state: bool,
+    /// Single precision (`[model] precision = "f32"`).
+    single: bool,
 }
 
 fn spec_origin(kind: NameKind, name: &str, role: impl Into<String>) -> Origin {
@@ -414,6 +417,7 @@ impl<'m> Emitter<'m> {
             fields,
             tau: None,
             trig_from_state: false,
+            single: model.linkage.precision == model_spec::Precision::F32,
         };
         e.name_trig_values();
         Ok(e)
@@ -539,6 +543,7 @@ impl<'m> Emitter<'m> {
             &Names {
                 symbol: &symbol,
                 temp: temps,
+                single: self.single,
             },
         )
         .map_err(|source| EmitError::Expression {
@@ -680,8 +685,8 @@ impl<'m> Emitter<'m> {
                         _ => None,
                     };
                     let angle = &self.names[&base];
-                    let partner = pair_of(&self.low, s)
-                        .filter(|o| wanted.contains(o) && !have.contains(o));
+                    let partner =
+                        pair_of(&self.low, s).filter(|o| wanted.contains(o) && !have.contains(o));
                     match (from_state, partner) {
                         (Some(i), _) => {
                             let f = if v.is_sin { quote!(sin) } else { quote!(cos) };
@@ -691,11 +696,12 @@ impl<'m> Emitter<'m> {
                             have.insert(o);
                             let m = self.names[&o].clone();
                             let (sn, cn) = if v.is_sin { (n, m) } else { (m, n) };
-                            stmts.push(quote!(let (#sn, #cn) = ::libm::sincos(#angle);));
+                            let f = self.libm("sincos");
+                            stmts.push(quote!(let (#sn, #cn) = ::libm::#f(#angle);));
                             counts.trig += 1;
                         }
                         (None, None) => {
-                            let f = if v.is_sin { quote!(sin) } else { quote!(cos) };
+                            let f = self.libm(if v.is_sin { "sin" } else { "cos" });
                             stmts.push(quote!(let #n = ::libm::#f(#angle);));
                             counts.trig += 1;
                         }
@@ -813,14 +819,14 @@ impl<'m> Emitter<'m> {
         let mut used = HashSet::new();
         idents_in(&body, &mut used);
         let ret = match shape {
-            Shape::Scalar => quote!(f64),
+            Shape::Scalar => quote!(Real),
             Shape::Vector => {
                 let k = usize_lit(rows.iter().map(|r| r.len()).sum::<usize>());
-                quote!([f64; #k])
+                quote!([Real; #k])
             }
             Shape::Matrix(cols) => {
                 let (c, r) = (usize_lit(cols), usize_lit(rows.len()));
-                quote!([[f64; #c]; #r])
+                quote!([[Real; #c]; #r])
             }
         };
         let q_bind = self.bind(&quote!(q), &self.q_syms(), &used);
@@ -831,14 +837,14 @@ impl<'m> Emitter<'m> {
         };
         let p_arg = Self::params_arg(&used);
         let q_arg = if q_bind.is_empty() {
-            quote!(_q: &[f64; N])
+            quote!(_q: &[Real; N])
         } else {
-            quote!(q: &[f64; N])
+            quote!(q: &[Real; N])
         };
         let qd_arg = match (with_qd, qd_bind.is_empty()) {
             (false, _) => quote!(),
-            (true, true) => quote!(, _qd: &[f64; N]),
-            (true, false) => quote!(, qd: &[f64; N]),
+            (true, true) => quote!(, _qd: &[Real; N]),
+            (true, false) => quote!(, qd: &[Real; N]),
         };
         self.end_function();
         let docs = doc(summary);
@@ -882,10 +888,10 @@ impl<'m> Emitter<'m> {
                     let (lo, hi) = (tokens::float(lo), tokens::float(hi));
                     match (lo, hi) {
                         (Ok(lo), Ok(hi)) => quote!((#lo, #hi)),
-                        _ => quote!((f64::NEG_INFINITY, f64::INFINITY)),
+                        _ => quote!((Real::NEG_INFINITY, Real::INFINITY)),
                     }
                 }
-                None => quote!((f64::NEG_INFINITY, f64::INFINITY)),
+                None => quote!((Real::NEG_INFINITY, Real::INFINITY)),
             })
             .collect();
         let tasks: Vec<Literal> = model
@@ -908,10 +914,29 @@ impl<'m> Emitter<'m> {
                 LoopSolve::Newton { .. } => branch(AssemblyMode::Positive),
             })
             .collect();
+        let (real_ty, real_doc, sincos) = if self.single {
+            (
+                quote!(f32),
+                doc(
+                    "The floating-point type of this module: single precision (`[model] precision = \"f32\"`).",
+                ),
+                ident("sincosf"),
+            )
+        } else {
+            (
+                quote!(f64),
+                doc(
+                    "The floating-point type of this module (`[model] precision`, `f64` by default).",
+                ),
+                ident("sincos"),
+            )
+        };
         let mut items = vec![quote! {
             pub use ::model_kernel::{Branch, ModelError};
+            #real_doc
+            pub type Real = #real_ty;
             /// The dynamics reduced to the actuated coordinates (see `model_kernel::ReducedDynamics`).
-            pub type ReducedDynamics = ::model_kernel::ReducedDynamics<NA>;
+            pub type ReducedDynamics = ::model_kernel::ReducedDynamics<NA, Real>;
             /// The spec's model name.
             pub const NAME: &str = #name;
             /// Tree coordinates.
@@ -928,7 +953,7 @@ impl<'m> Emitter<'m> {
             pub const COORDINATES: [&str; N] = [#(#coords),*];
             /// Joint limits `(min, max)` of each coordinate, rad or m, in model order;
             /// `(-∞, +∞)` where the spec gives none.
-            pub const JOINT_LIMITS: [(f64, f64); N] = [#(#limits),*];
+            pub const JOINT_LIMITS: [(Real, Real); N] = [#(#limits),*];
             /// Task point names, in spec order.
             pub const TASK_POINTS: [&str; #k_tasks] = [#(#tasks),*];
             #params
@@ -940,22 +965,22 @@ impl<'m> Emitter<'m> {
             #[derive(Clone, Copy, Debug, PartialEq)]
             pub struct Kinematics {
                 /// The configuration, in model order.
-                pub q: [f64; N],
+                pub q: [Real; N],
                 /// sin q_i.
-                pub sin: [f64; N],
+                pub sin: [Real; N],
                 /// cos q_i.
-                pub cos: [f64; N],
+                pub cos: [Real; N],
             }
             impl Kinematics {
                 /// The state of `q` (every entry finite, else `ModelError::NonFinite`).
-                pub fn new(q: &[f64; N]) -> Result<Kinematics, ModelError> {
+                pub fn new(q: &[Real; N]) -> Result<Kinematics, ModelError> {
                     if !::model_kernel::all_finite(q) {
                         return Err(ModelError::NonFinite);
                     }
                     let mut sin = [0.0; N];
                     let mut cos = [0.0; N];
                     for i in 0..N {
-                        let (s, c) = ::libm::sincos(q[i]);
+                        let (s, c) = ::libm::#sincos(q[i]);
                         sin[i] = s;
                         cos[i] = c;
                     }
@@ -1040,8 +1065,11 @@ impl<'m> Emitter<'m> {
             items.push(fns);
             task_impls.push(imp);
         }
-        items.push(self.linkage_impl());
-        items.extend(task_impls);
+        // The kernel's traits are over `f64`: a single-precision module has its free functions.
+        if !self.single {
+            items.push(self.linkage_impl());
+            items.extend(task_impls);
+        }
         Ok(quote!(#(#items)*))
     }
 
@@ -1076,11 +1104,12 @@ impl<'m> Emitter<'m> {
                         self.number(*max, &p.name)?,
                     );
                     let index = usize_lit(i);
-                    fields.push(quote!(#docs pub #f: f64,));
+                    let value_f64 = self.to_f64(quote!(self.#f));
+                    fields.push(quote!(#docs pub #f: Real,));
                     defaults.push(quote!(#f: #d,));
                     checks.push(quote! {
                         if !(self.#f >= #lo && self.#f <= #hi) {
-                            return Err(ModelError::ParameterOutOfRange { index: #index, value: self.#f });
+                            return Err(ModelError::ParameterOutOfRange { index: #index, value: #value_f64 });
                         }
                     });
                     values.push(quote!(p.#f));
@@ -1094,7 +1123,7 @@ impl<'m> Emitter<'m> {
                     };
                     let docs = doc(&format!("`{}`{what}: {text}{unit} (fixed).", p.name));
                     let c = self.names[&ps.sym].clone();
-                    consts.push(quote!(#docs pub const #c: f64 = #value;));
+                    consts.push(quote!(#docs pub const #c: Real = #value;));
                     values.push(c);
                 }
                 _ => values.push(self.names[&ps.sym].clone()),
@@ -1135,12 +1164,30 @@ impl<'m> Emitter<'m> {
                     Ok(())
                 }
                 /// Every parameter value (fixed, runtime and derived), in the order of `PARAMETERS`.
-                pub fn values(&self) -> [f64; #np] {
+                pub fn values(&self) -> [Real; #np] {
                     #bind_p
                     #body
                 }
             }
         })
+    }
+
+    /// A `libm` function of this module's precision (`sin`, or `sinf` in single precision).
+    fn libm(&self, name: &str) -> Ident {
+        if self.single {
+            format_ident!("{name}f")
+        } else {
+            ident(name)
+        }
+    }
+
+    /// An expression of type `Real` as the `f64` an error value holds.
+    fn to_f64(&self, e: TokenStream) -> TokenStream {
+        if self.single {
+            quote!(f64::from(#e))
+        } else {
+            e
+        }
     }
 
     fn number(&self, v: f64, what: &str) -> Result<TokenStream, EmitError> {
@@ -1237,20 +1284,22 @@ impl<'m> Emitter<'m> {
                         })
                         .collect();
                     let stmts = &b.stmts;
+                    let residual_f64 = self.to_f64(quote!(residual_norm));
                     let mode_check = if closures.len() == 1 {
                         let kl = usize_lit(k);
+                        let measure_f64 = self.to_f64(quote!(measure));
                         // Newton keeps the guess's branch: refuse a result in the other mode.
                         quote! {
-                            if !modes[#kl].holds(measure) {
-                                return Err(ModelError::WrongAssembly { measure });
+                            if !modes[#kl].holds(#measure_f64) {
+                                return Err(ModelError::WrongAssembly { measure: #measure_f64 });
                             }
                         }
                     } else {
                         quote!()
                     };
                     body.push(quote! {
-                        let mut unknowns: [f64; #k_u] = [#(#inits),*];
-                        let mut residual_norm = f64::INFINITY;
+                        let mut unknowns: [Real; #k_u] = [#(#inits),*];
+                        let mut residual_norm = Real::INFINITY;
                         let mut measure = 0.0;
                         for _ in 0..::model_kernel::NEWTON_ITERATIONS {
                             let [#(#names_u),*] = unknowns;
@@ -1262,13 +1311,13 @@ impl<'m> Emitter<'m> {
                             if !residual_norm.is_finite() {
                                 return Err(ModelError::NonFinite);
                             }
-                            if residual_norm < ::model_kernel::NEWTON_TOLERANCE {
+                            if residual_norm < <Real as ::model_kernel::Real>::NEWTON_TOLERANCE {
                                 break;
                             }
                             ::model_kernel::newton_step(&mut unknowns, residual, jac)?;
                         }
-                        if !(residual_norm < ::model_kernel::NEWTON_ACCEPT) {
-                            return Err(ModelError::NotConverged { residual: residual_norm });
+                        if !(residual_norm < <Real as ::model_kernel::Real>::NEWTON_ACCEPT) {
+                            return Err(ModelError::NotConverged { residual: #residual_f64 });
                         }
                         #mode_check
                         let [#(#names_u),*] = unknowns;
@@ -1343,11 +1392,11 @@ impl<'m> Emitter<'m> {
         Ok(quote! {
             #docs
             #cost
-            pub fn passive_coordinates_in(#p_arg, qa: &[f64; NA], guess: &[f64; N], #modes_arg) -> Result<[f64; N], ModelError> {
+            pub fn passive_coordinates_in(#p_arg, qa: &[Real; NA], guess: &[Real; N], #modes_arg) -> Result<[Real; N], ModelError> {
                 #fn_body
             }
             /// [`passive_coordinates_in`] in the spec's default assembly modes.
-            pub fn passive_coordinates(p: &Params, qa: &[f64; NA], guess: &[f64; N]) -> Result<[f64; N], ModelError> {
+            pub fn passive_coordinates(p: &Params, qa: &[Real; NA], guess: &[Real; N]) -> Result<[Real; N], ModelError> {
                 passive_coordinates_in(p, qa, guess, &DEFAULT_ASSEMBLY)
             }
         })
@@ -1374,9 +1423,14 @@ impl<'m> Emitter<'m> {
             &self.names[&dyad.x_symbols[0]],
             &self.names[&dyad.x_symbols[1]],
         );
+        let side = if self.single {
+            quote!(modes[#mi].dyad_side(#plus) as Real)
+        } else {
+            quote!(modes[#mi].dyad_side(#plus))
+        };
         out.push(quote! {
             let [#xs, #ys] = ::model_kernel::circle_intersection(
-                [#c1x, #c1y], [#c2x, #c2y], #r1, #r2, modes[#mi].dyad_side(#plus),
+                [#c1x, #c1y], [#c2x, #c2y], #r1, #r2, #side,
             )?;
         });
         for i in 0..2 {
@@ -1443,15 +1497,15 @@ impl<'m> Emitter<'m> {
             quote!(let jac = closure_jacobian(p, q); [#(#parts),*])
         };
         let args = if parts.is_empty() {
-            quote!(_p: &Params, _q: &[f64; N])
+            quote!(_p: &Params, _q: &[Real; N])
         } else {
-            quote!(p: &Params, q: &[f64; N])
+            quote!(p: &Params, q: &[Real; N])
         };
         quote! {
             /// Parallel (type II) singularity measure of each loop solve step: the determinant of
             /// the loop's passive constraint Jacobian block divided by the product of its column
             /// norms, in [−1, 1]; 0 at the singularity. Its sign is the assembly mode.
-            pub fn parallel_measures(#args) -> [f64; NL] {
+            pub fn parallel_measures(#args) -> [Real; NL] {
                 #body
             }
         }
@@ -1543,7 +1597,7 @@ impl<'m> Emitter<'m> {
                     &[Input::Q],
                     r,
                     js,
-                    quote!([[f64; NA]; #d]),
+                    quote!([[Real; NA]; #d]),
                     Layout::Matrix(model.na()),
                 )?;
                 let jd_fn = self.fused_fn(
@@ -1552,7 +1606,7 @@ impl<'m> Emitter<'m> {
                     &[Input::Q, Input::QdA],
                     r,
                     jd,
-                    quote!([f64; #d]),
+                    quote!([Real; #d]),
                     Layout::Vector,
                 )?;
                 let _ = dn;
@@ -1561,11 +1615,11 @@ impl<'m> Emitter<'m> {
             }
             None => out.push(quote! {
                 #doc_j
-                pub fn #jacobian(p: &Params, q: &[f64; N]) -> Result<[[f64; NA]; #d], ModelError> {
+                pub fn #jacobian(p: &Params, q: &[Real; N]) -> Result<[[Real; NA]; #d], ModelError> {
                     ::model_kernel::projection::task_jacobian(&#jac_tree(p, q), &velocity_map(p, q)?)
                 }
                 #doc_jd
-                pub fn #jdot(p: &Params, q: &[f64; N], qd_a: &[f64; NA]) -> Result<[f64; #d], ModelError> {
+                pub fn #jdot(p: &Params, q: &[Real; N], qd_a: &[Real; NA]) -> Result<[Real; #d], ModelError> {
                     let qd = full_velocity(p, q, qd_a)?;
                     let sqd = acceleration_bias(p, q, qd_a)?;
                     ::model_kernel::projection::task_bias(&#jac_tree(p, q), &sqd, &#bias_tree(p, q, &qd))
@@ -1585,11 +1639,11 @@ impl<'m> Emitter<'m> {
             impl ::model_kernel::TaskPoint<N, NA, #d> for #ty {
                 type Params = Params;
                 const NAME: &'static str = #name_lit;
-                fn position(p: &Params, q: &[f64; N]) -> [f64; #d] { #position(p, q) }
-                fn jacobian_tree(p: &Params, q: &[f64; N]) -> [[f64; N]; #d] { #jac_tree(p, q) }
-                fn bias_tree(p: &Params, q: &[f64; N], qd: &[f64; N]) -> [f64; #d] { #bias_tree(p, q, qd) }
-                fn jacobian(p: &Params, q: &[f64; N]) -> Result<[[f64; NA]; #d], ModelError> { #jacobian(p, q) }
-                fn jdot_qd(p: &Params, q: &[f64; N], qd_a: &[f64; NA]) -> Result<[f64; #d], ModelError> { #jdot(p, q, qd_a) }
+                fn position(p: &Params, q: &[Real; N]) -> [Real; #d] { #position(p, q) }
+                fn jacobian_tree(p: &Params, q: &[Real; N]) -> [[Real; N]; #d] { #jac_tree(p, q) }
+                fn bias_tree(p: &Params, q: &[Real; N], qd: &[Real; N]) -> [Real; #d] { #bias_tree(p, q, qd) }
+                fn jacobian(p: &Params, q: &[Real; N]) -> Result<[[Real; NA]; #d], ModelError> { #jacobian(p, q) }
+                fn jdot_qd(p: &Params, q: &[Real; N], qd_a: &[Real; NA]) -> Result<[Real; #d], ModelError> { #jdot(p, q, qd_a) }
             }
         };
         if let Some(chains) = &task.ik {
@@ -1677,7 +1731,7 @@ impl<'m> Emitter<'m> {
             pub const #modes_c: [Branch; #k] = [#(#defaults),*];
             #docs
             #cost
-            pub fn #fname(#p_arg, target: &[f64; 2], modes: &[Branch; #k]) -> Result<[f64; N], ModelError> {
+            pub fn #fname(#p_arg, target: &[Real; 2], modes: &[Branch; #k]) -> Result<[Real; N], ModelError> {
                 if !::model_kernel::all_finite(target) {
                     return Err(ModelError::NonFinite);
                 }
@@ -1694,10 +1748,10 @@ impl<'m> Emitter<'m> {
         let imp = quote! {
             impl ::model_kernel::InverseKinematics<N, NA, #k> for #ty {
                 const DEFAULT_WORKING_MODES: [Branch; #k] = #modes_c;
-                fn inverse_kinematics(p: &Params, target: &[f64; 2], modes: &[Branch; #k]) -> Result<[f64; N], ModelError> {
+                fn inverse_kinematics(p: &Params, target: &[Real; 2], modes: &[Branch; #k]) -> Result<[Real; N], ModelError> {
                     #fname(p, target, modes)
                 }
-                fn serial_measures(p: &Params, q: &[f64; N]) -> [f64; #k] { #serial_f(p, q) }
+                fn serial_measures(p: &Params, q: &[Real; N]) -> [Real; #k] { #serial_f(p, q) }
             }
         };
         Ok((fns, imp))
@@ -1792,19 +1846,22 @@ impl<'m> Emitter<'m> {
             let scale_id = self
                 .ns
                 .fresh("pivot_scale", Origin::Generator("pivot scale"));
+            let sqrt = self.libm("sqrt");
             let scale = match pv.size {
-                1 => quote!(::libm::sqrt(#frob)),
+                1 => quote!(::libm::#sqrt(#frob)),
                 2 => quote!(#frob),
-                _ => quote!((#frob) * ::libm::sqrt(#frob)),
+                _ => quote!((#frob) * ::libm::#sqrt(#frob)),
             };
             extra.muls += 1 + usize::from(pv.size > 2);
             extra.sqrts += usize::from(pv.size != 2);
-            let pivot = tokens::float(model_kernel::SINGULAR_PIVOT).unwrap_or_default();
+            let pivot = quote!(<Real as ::model_kernel::Real>::SINGULAR_PIVOT);
+            let fabs = self.libm("fabs");
+            let measure = self.to_f64(quote!((#det) / #scale_id));
             // The determinant compared with the block's scale: a unit-free relative pivot.
             checks.push(quote! {
                 let #scale_id = #scale;
-                if !(::libm::fabs(#det) > #pivot * #scale_id) {
-                    return Err(ModelError::Singular { measure: (#det) / #scale_id });
+                if !(::libm::#fabs(#det) > #pivot * #scale_id) {
+                    return Err(ModelError::Singular { measure: #measure });
                 }
             });
         }
@@ -1943,7 +2000,7 @@ impl<'m> Emitter<'m> {
             &[Input::Q],
             r,
             s_flat,
-            quote!([[f64; NA]; N]),
+            quote!([[Real; NA]; N]),
             Layout::Matrix(na),
         )?);
         items.push(self.fused_fn(
@@ -1952,7 +2009,7 @@ impl<'m> Emitter<'m> {
             &[Input::Q, Input::QdA],
             r,
             r.qd.clone(),
-            quote!([f64; N]),
+            quote!([Real; N]),
             Layout::Vector,
         )?);
         items.push(self.fused_fn(
@@ -1961,7 +2018,7 @@ impl<'m> Emitter<'m> {
             &[Input::Q, Input::QdA],
             r,
             r.sqd.clone(),
-            quote!([f64; N]),
+            quote!([Real; N]),
             Layout::Vector,
         )?);
         // M_r, h_r, G_r.
@@ -1997,7 +2054,7 @@ impl<'m> Emitter<'m> {
             &[Input::Q, Input::QdA, Input::QddA],
             r,
             tau,
-            quote!([f64; NA]),
+            quote!([Real; NA]),
             Layout::Vector,
         )?);
         // Forward dynamics: closed form for a small M_r, the kernel's factorisation above.
@@ -2021,13 +2078,13 @@ impl<'m> Emitter<'m> {
                 &[Input::Q, Input::QdA, Input::Tau],
                 &pivots,
                 qdd_sol,
-                quote!([f64; NA]),
+                quote!([Real; NA]),
                 Layout::Vector,
             )?);
         } else {
             items.push(quote! {
                 /// Forward dynamics q̈_a = M_r⁻¹ (τ − h_r), by a fixed-size factorisation.
-                pub fn forward_dynamics(p: &Params, q: &[f64; N], qd_a: &[f64; NA], tau: &[f64; NA]) -> Result<[f64; NA], ModelError> {
+                pub fn forward_dynamics(p: &Params, q: &[Real; N], qd_a: &[Real; NA], tau: &[Real; NA]) -> Result<[Real; NA], ModelError> {
                     if !::model_kernel::all_finite(tau) {
                         return Err(ModelError::NonFinite);
                     }
@@ -2044,7 +2101,7 @@ impl<'m> Emitter<'m> {
             &[Input::Q, Input::QdA, Input::QddA],
             r,
             lambda,
-            quote!([f64; NC]),
+            quote!([Real; NC]),
             Layout::Vector,
         )?);
         Ok(quote!(#(#items)*))
@@ -2061,31 +2118,31 @@ impl<'m> Emitter<'m> {
                 type Params = Params;
                 const NAME: &'static str = NAME;
                 const COORDINATES: [&'static str; N] = COORDINATES;
-                const JOINT_LIMITS: [(f64, f64); N] = JOINT_LIMITS;
+                const JOINT_LIMITS: [(Real, Real); N] = JOINT_LIMITS;
                 const DEFAULT_ASSEMBLY: [Branch; NL] = DEFAULT_ASSEMBLY;
                 const PARAMETERS: &'static [&'static str] = &PARAMETERS;
                 const TASK_POINTS: &'static [&'static str] = &TASK_POINTS;
                 fn check(p: &Params) -> Result<(), ModelError> { p.check() }
-                fn parameter_value(p: &Params, index: usize) -> Option<f64> { p.values().get(index).copied() }
-                fn mass_matrix(p: &Params, q: &[f64; N]) -> [[f64; N]; N] { mass_matrix(p, q) }
-                fn coriolis_matrix(p: &Params, q: &[f64; N], qd: &[f64; N]) -> [[f64; N]; N] { coriolis_matrix(p, q, qd) }
-                fn gravity_vector(p: &Params, q: &[f64; N]) -> [f64; N] { gravity_vector(p, q) }
-                fn kinetic_energy(p: &Params, q: &[f64; N], qd: &[f64; N]) -> f64 { kinetic_energy(p, q, qd) }
-                fn potential_energy(p: &Params, q: &[f64; N]) -> f64 { potential_energy(p, q) }
-                fn closure_residual(p: &Params, q: &[f64; N]) -> [f64; NC] { closure_residual(p, q) }
-                fn closure_jacobian(p: &Params, q: &[f64; N]) -> [[f64; N]; NC] { closure_jacobian(p, q) }
-                fn closure_bias(p: &Params, q: &[f64; N], qd: &[f64; N]) -> [f64; NC] { closure_bias(p, q, qd) }
-                fn passive_coordinates_in(p: &Params, qa: &[f64; NA], guess: &[f64; N], modes: &[Branch; NL]) -> Result<[f64; N], ModelError> {
+                fn parameter_value(p: &Params, index: usize) -> Option<Real> { p.values().get(index).copied() }
+                fn mass_matrix(p: &Params, q: &[Real; N]) -> [[Real; N]; N] { mass_matrix(p, q) }
+                fn coriolis_matrix(p: &Params, q: &[Real; N], qd: &[Real; N]) -> [[Real; N]; N] { coriolis_matrix(p, q, qd) }
+                fn gravity_vector(p: &Params, q: &[Real; N]) -> [Real; N] { gravity_vector(p, q) }
+                fn kinetic_energy(p: &Params, q: &[Real; N], qd: &[Real; N]) -> Real { kinetic_energy(p, q, qd) }
+                fn potential_energy(p: &Params, q: &[Real; N]) -> Real { potential_energy(p, q) }
+                fn closure_residual(p: &Params, q: &[Real; N]) -> [Real; NC] { closure_residual(p, q) }
+                fn closure_jacobian(p: &Params, q: &[Real; N]) -> [[Real; N]; NC] { closure_jacobian(p, q) }
+                fn closure_bias(p: &Params, q: &[Real; N], qd: &[Real; N]) -> [Real; NC] { closure_bias(p, q, qd) }
+                fn passive_coordinates_in(p: &Params, qa: &[Real; NA], guess: &[Real; N], modes: &[Branch; NL]) -> Result<[Real; N], ModelError> {
                     passive_coordinates_in(p, qa, guess, modes)
                 }
-                fn parallel_measures(p: &Params, q: &[f64; N]) -> [f64; NL] { parallel_measures(p, q) }
-                fn velocity_map(p: &Params, q: &[f64; N]) -> Result<[[f64; NA]; N], ModelError> { velocity_map(p, q) }
-                fn full_velocity(p: &Params, q: &[f64; N], qd_a: &[f64; NA]) -> Result<[f64; N], ModelError> { full_velocity(p, q, qd_a) }
-                fn acceleration_bias(p: &Params, q: &[f64; N], qd_a: &[f64; NA]) -> Result<[f64; N], ModelError> { acceleration_bias(p, q, qd_a) }
-                fn reduced_dynamics(p: &Params, q: &[f64; N], qd_a: &[f64; NA]) -> Result<ReducedDynamics, ModelError> { reduced_dynamics(p, q, qd_a) }
-                fn inverse_dynamics(p: &Params, q: &[f64; N], qd_a: &[f64; NA], qdd_a: &[f64; NA]) -> Result<[f64; NA], ModelError> { inverse_dynamics(p, q, qd_a, qdd_a) }
-                fn forward_dynamics(p: &Params, q: &[f64; N], qd_a: &[f64; NA], tau: &[f64; NA]) -> Result<[f64; NA], ModelError> { forward_dynamics(p, q, qd_a, tau) }
-                fn constraint_forces(p: &Params, q: &[f64; N], qd_a: &[f64; NA], qdd_a: &[f64; NA]) -> Result<[f64; NC], ModelError> { constraint_forces(p, q, qd_a, qdd_a) }
+                fn parallel_measures(p: &Params, q: &[Real; N]) -> [Real; NL] { parallel_measures(p, q) }
+                fn velocity_map(p: &Params, q: &[Real; N]) -> Result<[[Real; NA]; N], ModelError> { velocity_map(p, q) }
+                fn full_velocity(p: &Params, q: &[Real; N], qd_a: &[Real; NA]) -> Result<[Real; N], ModelError> { full_velocity(p, q, qd_a) }
+                fn acceleration_bias(p: &Params, q: &[Real; N], qd_a: &[Real; NA]) -> Result<[Real; N], ModelError> { acceleration_bias(p, q, qd_a) }
+                fn reduced_dynamics(p: &Params, q: &[Real; N], qd_a: &[Real; NA]) -> Result<ReducedDynamics, ModelError> { reduced_dynamics(p, q, qd_a) }
+                fn inverse_dynamics(p: &Params, q: &[Real; N], qd_a: &[Real; NA], qdd_a: &[Real; NA]) -> Result<[Real; NA], ModelError> { inverse_dynamics(p, q, qd_a, qdd_a) }
+                fn forward_dynamics(p: &Params, q: &[Real; N], qd_a: &[Real; NA], tau: &[Real; NA]) -> Result<[Real; NA], ModelError> { forward_dynamics(p, q, qd_a, tau) }
+                fn constraint_forces(p: &Params, q: &[Real; N], qd_a: &[Real; NA], qdd_a: &[Real; NA]) -> Result<[Real; NC], ModelError> { constraint_forces(p, q, qd_a, qdd_a) }
             }
         }
     }
@@ -2103,14 +2160,14 @@ fn dyad_exprs(d: &Dyad) -> Vec<ExprId> {
 fn projection() -> TokenStream {
     quote! {
         /// S = [I; −Φ_p⁻¹ Φ_a]: q̇ = S q̇_a on the constraint manifold.
-        pub fn velocity_map(p: &Params, q: &[f64; N]) -> Result<[[f64; NA]; N], ModelError> {
+        pub fn velocity_map(p: &Params, q: &[Real; N]) -> Result<[[Real; NA]; N], ModelError> {
             if !::model_kernel::all_finite(q) {
                 return Err(ModelError::NonFinite);
             }
-            ::model_kernel::projection::velocity_map::<N, NA, NP, NC>(&closure_jacobian(p, q))
+            ::model_kernel::projection::velocity_map::<_, N, NA, NP, NC>(&closure_jacobian(p, q))
         }
         /// All coordinate velocities q̇ = S q̇_a.
-        pub fn full_velocity(p: &Params, q: &[f64; N], qd_a: &[f64; NA]) -> Result<[f64; N], ModelError> {
+        pub fn full_velocity(p: &Params, q: &[Real; N], qd_a: &[Real; NA]) -> Result<[Real; N], ModelError> {
             if !::model_kernel::all_finite(qd_a) {
                 return Err(ModelError::NonFinite);
             }
@@ -2121,34 +2178,34 @@ fn projection() -> TokenStream {
             Ok(qd)
         }
         /// Ṡ q̇_a: the coordinate accelerations when q̈_a = 0 (Φ_q q̈ + Φ̇_q q̇ = 0).
-        pub fn acceleration_bias(p: &Params, q: &[f64; N], qd_a: &[f64; NA]) -> Result<[f64; N], ModelError> {
+        pub fn acceleration_bias(p: &Params, q: &[Real; N], qd_a: &[Real; NA]) -> Result<[Real; N], ModelError> {
             let qd = full_velocity(p, q, qd_a)?;
-            ::model_kernel::projection::acceleration_bias::<N, NA, NP, NC>(&closure_jacobian(p, q), &closure_bias(p, q, &qd))
+            ::model_kernel::projection::acceleration_bias::<_, N, NA, NP, NC>(&closure_jacobian(p, q), &closure_bias(p, q, &qd))
         }
         /// M_r, h_r and G_r at a state on the constraint manifold: M_r = SᵀMS,
         /// h_r = Sᵀ(M Ṡq̇_a + C q̇ + G), G_r = SᵀG.
-        pub fn reduced_dynamics(p: &Params, q: &[f64; N], qd_a: &[f64; NA]) -> Result<ReducedDynamics, ModelError> {
+        pub fn reduced_dynamics(p: &Params, q: &[Real; N], qd_a: &[Real; NA]) -> Result<ReducedDynamics, ModelError> {
             if !::model_kernel::all_finite(qd_a) {
                 return Err(ModelError::NonFinite);
             }
             let vel_map = velocity_map(p, q)?;
             let qd = ::model_kernel::projection::apply(&vel_map, qd_a);
             let jac = closure_jacobian(p, q);
-            let sqd = ::model_kernel::projection::acceleration_bias::<N, NA, NP, NC>(&jac, &closure_bias(p, q, &qd))?;
+            let sqd = ::model_kernel::projection::acceleration_bias::<_, N, NA, NP, NC>(&jac, &closure_bias(p, q, &qd))?;
             let mass = mass_matrix(p, q);
             let gravity = gravity_vector(p, q);
             let tree_bias = ::model_kernel::projection::generalized_forces(&mass, &sqd, &coriolis_matrix(p, q, &qd), &qd, &gravity);
             ::model_kernel::projection::reduce(&mass, &vel_map, &tree_bias, &gravity)
         }
         /// Inverse dynamics τ = M_r q̈_a + h_r (actuator torques or forces).
-        pub fn inverse_dynamics(p: &Params, q: &[f64; N], qd_a: &[f64; NA], qdd_a: &[f64; NA]) -> Result<[f64; NA], ModelError> {
+        pub fn inverse_dynamics(p: &Params, q: &[Real; N], qd_a: &[Real; NA], qdd_a: &[Real; NA]) -> Result<[Real; NA], ModelError> {
             if !::model_kernel::all_finite(qdd_a) {
                 return Err(ModelError::NonFinite);
             }
             ::model_kernel::projection::actuator_forces(&reduced_dynamics(p, q, qd_a)?, qdd_a)
         }
         /// Forward dynamics q̈_a = M_r⁻¹ (τ − h_r), by a fixed-size factorisation.
-        pub fn forward_dynamics(p: &Params, q: &[f64; N], qd_a: &[f64; NA], tau: &[f64; NA]) -> Result<[f64; NA], ModelError> {
+        pub fn forward_dynamics(p: &Params, q: &[Real; N], qd_a: &[Real; NA], tau: &[Real; NA]) -> Result<[Real; NA], ModelError> {
             if !::model_kernel::all_finite(tau) {
                 return Err(ModelError::NonFinite);
             }
@@ -2156,17 +2213,17 @@ fn projection() -> TokenStream {
         }
         /// The closure multipliers λ (forces in the cut joints, world frame) with the convention
         /// M q̈ + C q̇ + G = τ + Φ_qᵀ λ, from the passive rows: Φ_pᵀ λ = (M q̈ + C q̇ + G)_p.
-        pub fn constraint_forces(p: &Params, q: &[f64; N], qd_a: &[f64; NA], qdd_a: &[f64; NA]) -> Result<[f64; NC], ModelError> {
+        pub fn constraint_forces(p: &Params, q: &[Real; N], qd_a: &[Real; NA], qdd_a: &[Real; NA]) -> Result<[Real; NC], ModelError> {
             if !::model_kernel::all_finite(qd_a) || !::model_kernel::all_finite(qdd_a) {
                 return Err(ModelError::NonFinite);
             }
             let vel_map = velocity_map(p, q)?;
             let qd = ::model_kernel::projection::apply(&vel_map, qd_a);
             let jac = closure_jacobian(p, q);
-            let sqd = ::model_kernel::projection::acceleration_bias::<N, NA, NP, NC>(&jac, &closure_bias(p, q, &qd))?;
+            let sqd = ::model_kernel::projection::acceleration_bias::<_, N, NA, NP, NC>(&jac, &closure_bias(p, q, &qd))?;
             let qdd = ::model_kernel::projection::full_acceleration(&vel_map, qdd_a, &sqd);
             let forces = ::model_kernel::projection::generalized_forces(&mass_matrix(p, q), &qdd, &coriolis_matrix(p, q, &qd), &qd, &gravity_vector(p, q));
-            ::model_kernel::projection::closure_multipliers::<N, NA, NP, NC>(&jac, &forces)
+            ::model_kernel::projection::closure_multipliers::<_, N, NA, NP, NC>(&jac, &forces)
         }
     }
 }

@@ -43,6 +43,8 @@ pub fn float(v: f64) -> Result<TokenStream, NonFiniteConstant> {
 pub struct Names<'a> {
     pub symbol: &'a dyn Fn(SymbolId) -> Option<TokenStream>,
     pub temp: &'a HashMap<ExprId, TokenStream>,
+    /// Single precision: `libm`'s `f32` functions (`sinf`, …).
+    pub single: bool,
 }
 
 /// The tokens of `e`; a bound temporary (other than `e` itself) prints as its name.
@@ -91,7 +93,11 @@ fn node(
     done: &HashMap<ExprId, (TokenStream, Prec)>,
 ) -> Result<(TokenStream, Prec), ExprTokensError> {
     let call = |f: &str, args: &[ExprId]| -> (TokenStream, Prec) {
-        let f = proc_macro2::Ident::new(f, proc_macro2::Span::call_site());
+        let f = if names.single {
+            proc_macro2::Ident::new(&format!("{f}f"), proc_macro2::Span::call_site())
+        } else {
+            proc_macro2::Ident::new(f, proc_macro2::Span::call_site())
+        };
         let args: Vec<&TokenStream> = args.iter().map(|a| &done[a].0).collect();
         (quote!(::libm::#f(#(#args),*)), Prec::Atom)
     };
@@ -253,6 +259,7 @@ mod tests {
         let names = Names {
             symbol: &sym,
             temp: &temps,
+            single: false,
         };
         let t = expr(&a, e, &names).unwrap();
         let parsed: syn::Expr = syn::parse2(t.clone()).unwrap();

@@ -1037,7 +1037,7 @@ impl<'r> Builder<'r> {
                 }
             }
             blocks.push(Block::Equations(eqs));
-            blocks.push(self.text("Over the actuated coordinates: $J_a = J S$ and $\\dot J_a \\dot q_a = J \\dot S \\dot q_a + \\dot J \\dot q$, with $S$ of the reduced dynamics section (numeric in the generated code)."));
+            blocks.push(self.text("Over the actuated coordinates: $J_a = J S$ and $\\dot J_a \\dot q_a = J \\dot S \\dot q_a + \\dot J \\dot q$, with $S$ of the reduced dynamics section (in closed form in the generated code, where every loop's passive block has at most three unknowns)."));
             if let Some(chains) = self.report.ik.get(t).and_then(|c| c.as_ref()) {
                 blocks.push(self.text(&format!(
                     "Inverse kinematics of `{}`: every chain reaching the point (the point's own chain first, then those pinned to it by cut joints) is a 2R dyad from the ground; each is solved for the target $(X_e, Y_e)$ by the circle intersection of the forward kinematics section with $O_2 = (X_e, Y_e)$, its elbow being $X$. The working mode of a chain is the sign of $\\det \\partial P / \\partial(q_{{proximal}}, q_{{distal}})$, the sign of the sine of its elbow angle. The proximal angle also has the half-angle form of the paper's Eq. 9 as corrected in errata 5, printed below each chain from the same circle data: $N = 2 r_1 Y' \\pm \\sqrt{{\\Delta}}$ and $D = r_1^2 + 2 r_1 X' - r_2^2 + \\rho^2$, with $(X', Y') = (X_e, Y_e) - O_1$, $\\rho^2 = X'^2 + Y'^2$ and $\\Delta = ((r_1 + r_2)^2 - \\rho^2)(\\rho^2 - (r_1 - r_2)^2)$; the sign of the root is $\\sigma$.",
@@ -1316,7 +1316,7 @@ impl<'r> Builder<'r> {
         let mut blocks = vec![
             self.text("On the constraint manifold the velocities are $\\dot q = S \\dot q_a$, and projecting the tree dynamics with $S^T$ (which removes the cut-joint forces, $S^T \\Phi_q^T = 0$) gives the dynamics in the actuated coordinates:"),
             Block::Equations(defs),
-            self.text("$S$ is computed numerically at each state (a fixed-size LU factorisation of $\\Phi_p$ in `velocity_map`), never by a symbolic inverse; $\\Phi_a$ and $\\Phi_p$ are the column blocks of $\\Phi_q$ (the loop-closure section):"),
+            self.text("In the generated code $S$ is one straight-line body per function: each loop's passive block is inverted by its adjugate over its determinant (one division per loop, the determinant being that loop's parallel-singularity measure), block by block in loop-solve order; a spec whose loop blocks exceed three unknowns keeps a fixed-size LU factorisation of $\\Phi_p$. $\\Phi_a$ and $\\Phi_p$ are the column blocks of $\\Phi_q$ (the loop-closure section):"),
         ];
         let entry = |r: usize, c: usize| {
             self.tex(Quantity::ClosureJacobian { row: r, col: c })
@@ -1488,7 +1488,7 @@ impl<'r> Builder<'r> {
             title: "Operation counts of the emitted functions".into(),
             blocks: vec![
                 self.text(&format!(
-                    "Floating-point operations of the straight-line code of each symbolic function of `generated::{}` (after folding the fixed parameters, one sin/cos per angle with angle sums by the addition formulas, and common-subexpression elimination), as in the `Cost:` line of each function's documentation. The numeric projection (`velocity_map`, `reduced_dynamics`, ...) is fixed-size linear algebra on these results and is not counted.",
+                    "Floating-point operations of the straight-line code of each symbolic function of `generated::{}` (after folding the fixed parameters, one `sincos` per angle with angle sums by the addition formulas, and common-subexpression elimination), as in the `Cost:` line of each function's documentation; `trig` counts `libm` calls (a `sincos` is one). The reduction onto the actuated coordinates (`velocity_map`, `reduced_dynamics`, `inverse_dynamics`, …) is fused into the same straight-line code where the loops allow the closed form, and counted; the `*_at` twins read the coordinates' sines and cosines from a `Kinematics` state instead of computing them.",
                     self.report.model.linkage.name
                 )),
                 self.table(&["Function", "add", "mul", "div", "trig", "sqrt", "total"], "lrrrrrr", rows),

@@ -166,7 +166,9 @@ impl Arena {
                 depth.insert(n, d);
             }
         }
-        let named: std::collections::HashSet<ExprId> = temps.iter().copied().collect();
+        // Temporaries of this stage and values bound by earlier ones are both names here.
+        let named: std::collections::HashSet<ExprId> =
+            temps.iter().chain(known.iter()).copied().collect();
         let is_named = |e: ExprId| named.contains(&e);
         let mut counts = OpCounts::default();
         for &n in &order {

@@ -102,6 +102,7 @@ pub(crate) fn validate(raw: &RawSpec, problems: &mut Problems) -> Option<Linkage
     let mut name = String::new();
     let mut description = String::new();
     let mut gravity = zero();
+    let mut precision = crate::linkage::Precision::default();
     let mut model_span: Span = 0..0;
     if let Some(m) = &raw.model {
         model_span = m.header.clone();
@@ -118,6 +119,9 @@ pub(crate) fn validate(raw: &RawSpec, problems: &mut Problems) -> Option<Linkage
         gravity = cx
             .vector_or_zero(m.gravity.as_ref(), "`gravity`", problems)
             .0;
+        if let Some(p) = &m.precision {
+            precision = p.value;
+        }
     }
 
     let (bodies, index) = bodies::check(&cx, &raw.bodies, problems);
@@ -161,6 +165,7 @@ pub(crate) fn validate(raw: &RawSpec, problems: &mut Problems) -> Option<Linkage
         description,
         source: String::new(),
         kind,
+        precision,
         gravity,
         parameters,
         bodies,

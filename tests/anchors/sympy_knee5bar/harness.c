@@ -5,12 +5,20 @@
  *    random qd_a in [-3, 3] rad/s and qdd_a in [-20, 20] rad/s^2; fixed seed.
  * 2. Agreement: per state |tau_ours - tau_sympy|_inf / |tau_ours|_inf, max over the states,
  *    must be <= 1e-9 (exit 1 otherwise).
- * 3. Timing: ROUNDS interleaved rounds (after one warm-up round); in each, ours over all states
- *    REPS times, then sympy's (the order alternates each round); every tau goes into a volatile
- *    sink. Per-call ns of each round -> min and median.
+ *    The same for inverse_dynamics_at against inverse_dynamics, with each state's sin/cos from
+ *    Kinematics::new (ours_kinematics_new, computed once when the states are made and stored
+ *    with them): bit-identical count and max relative difference, which must be <= 1e-15
+ *    (exit 1 otherwise). Also reported, not checked: the same fed glibc sincos instead.
+ * 3. Timing: ROUNDS interleaved rounds (after one warm-up round); in each, three columns over
+ *    all states REPS times: ours (inverse_dynamics), ours_at (inverse_dynamics_at given the
+ *    stored sin/cos, i.e. what a controller pays per call once the cycle's Kinematics exists)
+ *    and sympy's; the order rotates each round. Every tau goes into a volatile sink. Per-call ns
+ *    of each round -> min and median.
  * 4. Trig floor, in the same rounds: the sines and cosines alone, per state, as each side needs
  *    them: glibc sincos of q1, q2, q1+q3, q2+q4 (what gcc makes of sympy's 4 sin + 4 cos) and
- *    Rust libm sin and cos of q1..q4 (ours_trig_floor; what the generated code calls).
+ *    Rust libm sin and cos of q1..q4 (ours_trig_floor), and Kinematics::new alone
+ *    (ours_kinematics_new: 4 libm sincos and a finite check; the split of inverse_dynamics into
+ *    Kinematics::new + inverse_dynamics_at).
  *
  * Usage: ./harness [rounds [reps [states]]]   (defaults 25, 4, 1000)
  */
@@ -19,12 +27,16 @@
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <string.h>
 #include <time.h>
 
 #include "sympy_knee.h"
 
 int32_t ours_inverse_dynamics(const double *q, const double *qd_a, const double *qdd_a,
                               double *tau);
+int32_t ours_inverse_dynamics_at(const double *q, const double *sin, const double *cos,
+                                 const double *qd_a, const double *qdd_a, double *tau);
+int32_t ours_kinematics_new(const double *q, double *sin, double *cos);
 int32_t ours_passive_coordinates(const double *qa, double *q);
 double ours_trig_floor(const double *q);
 
@@ -64,6 +76,7 @@ static double minimum(const double *v, int n) {
 
 typedef struct {
     double q[4], qd[2], qdd[2];
+    double sn[4], cs[4]; /* sin, cos of q from Kinematics::new, computed once per state */
 } State;
 
 static double time_ours(const State *s, int n, int reps) {
@@ -73,6 +86,28 @@ static double time_ours(const State *s, int n, int reps) {
         for (int i = 0; i < n; i++) {
             ours_inverse_dynamics(s[i].q, s[i].qd, s[i].qdd, tau);
             sink += tau[0] + tau[1];
+        }
+    return (now_ns() - t0) / ((double)n * reps);
+}
+
+static double time_ours_at(const State *s, int n, int reps) {
+    double tau[2];
+    double t0 = now_ns();
+    for (int r = 0; r < reps; r++)
+        for (int i = 0; i < n; i++) {
+            ours_inverse_dynamics_at(s[i].q, s[i].sn, s[i].cs, s[i].qd, s[i].qdd, tau);
+            sink += tau[0] + tau[1];
+        }
+    return (now_ns() - t0) / ((double)n * reps);
+}
+
+static double time_kin_new(const State *s, int n, int reps) {
+    double sn[4], cs[4];
+    double t0 = now_ns();
+    for (int r = 0; r < reps; r++)
+        for (int i = 0; i < n; i++) {
+            ours_kinematics_new(s[i].q, sn, cs);
+            sink += sn[0] + cs[1] + sn[2] + cs[3];
         }
     return (now_ns() - t0) / ((double)n * reps);
 }
@@ -131,6 +166,10 @@ int main(int argc, char **argv) {
             skipped++;
             continue;
         }
+        if (ours_kinematics_new(st.q, st.sn, st.cs) != 0) {
+            fprintf(stderr, "Kinematics::new failed at a state inverse_dynamics accepted\n");
+            return 2;
+        }
         s[got++] = st;
     }
 
@@ -173,38 +212,84 @@ int main(int argc, char **argv) {
         return 1;
     }
 
+    /* inverse_dynamics_at (given Kinematics::new's sin/cos) against inverse_dynamics. */
+    double at_worst = 0, at_glibc_worst = 0;
+    int at_worst_i = -1, at_exact = 0;
+    for (int i = 0; i < n; i++) {
+        double a[2], b[2], g[2], gs[4], gc[4];
+        ours_inverse_dynamics(s[i].q, s[i].qd, s[i].qdd, a);
+        int rb = ours_inverse_dynamics_at(s[i].q, s[i].sn, s[i].cs, s[i].qd, s[i].qdd, b);
+        for (int j = 0; j < 4; j++) sincos(s[i].q[j], &gs[j], &gc[j]);
+        ours_inverse_dynamics_at(s[i].q, gs, gc, s[i].qd, s[i].qdd, g);
+        double m = fmax(fabs(a[0]), fabs(a[1]));
+        m = m > 0 ? m : 1e-300;
+        double rel = fmax(fabs(a[0] - b[0]), fabs(a[1] - b[1])) / m;
+        double rel_g = fmax(fabs(a[0] - g[0]), fabs(a[1] - g[1])) / m;
+        if (rb == 0 && memcmp(a, b, sizeof a) == 0) at_exact++;
+        if (!(rel <= at_worst)) {
+            at_worst = rel;
+            at_worst_i = i;
+        }
+        if (!(rel_g <= at_glibc_worst)) at_glibc_worst = rel_g;
+    }
+    char at_where[32] = "";
+    if (at_worst_i >= 0) snprintf(at_where, sizeof at_where, " (state %d)", at_worst_i);
+    printf("inverse_dynamics_at (sin/cos from Kinematics::new) vs inverse_dynamics: bit-identical "
+           "at %d of %d states, max |dtau|_inf/|tau|_inf = %.3g%s; fed glibc sincos instead: "
+           "%.3g\n",
+           at_exact, n, at_worst, at_where, at_glibc_worst);
+    if (!(at_worst <= 1e-15)) {
+        fprintf(stderr, "inverse_dynamics_at DISAGREES with inverse_dynamics beyond 1e-15\n");
+        return 1;
+    }
+
     /* Timing. */
     time_ours(s, n, reps);
+    time_ours_at(s, n, reps);
     time_sympy(s, n, reps);
+    time_kin_new(s, n, reps);
     double *to = malloc(sizeof(double) * (size_t)rounds);
+    double *ta = malloc(sizeof(double) * (size_t)rounds);
+    double *tk = malloc(sizeof(double) * (size_t)rounds);
+    double *pair_at = malloc(sizeof(double) * (size_t)rounds);
     double *ts = malloc(sizeof(double) * (size_t)rounds);
     double *tc = malloc(sizeof(double) * (size_t)rounds);
     double *tr = malloc(sizeof(double) * (size_t)rounds);
     double *pair = malloc(sizeof(double) * (size_t)rounds);
     for (int r = 0; r < rounds; r++) {
-        if (r % 2 == 0) {
-            to[r] = time_ours(s, n, reps);
-            ts[r] = time_sympy(s, n, reps);
-        } else {
-            ts[r] = time_sympy(s, n, reps);
-            to[r] = time_ours(s, n, reps);
-        }
+        /* Rotate the order: (ours, at, sympy), (at, sympy, ours), (sympy, ours, at), ... */
+        for (int k = 0; k < 3; k++) switch ((r + k) % 3) {
+            case 0: to[r] = time_ours(s, n, reps); break;
+            case 1: ta[r] = time_ours_at(s, n, reps); break;
+            default: ts[r] = time_sympy(s, n, reps); break;
+            }
         pair[r] = to[r] / ts[r];
+        pair_at[r] = ta[r] / ts[r];
         tc[r] = time_trig(c_trig_floor, s, n, reps);
         tr[r] = time_trig(ours_trig_floor, s, n, reps);
+        tk[r] = time_kin_new(s, n, reps);
     }
-    double pair_med = median(pair, rounds);
+    double pair_med = median(pair, rounds), pair_at_med = median(pair_at, rounds);
+    double a_min = minimum(ta, rounds), a_med = median(ta, rounds);
+    double k_min = minimum(tk, rounds), k_med = median(tk, rounds);
     double tc_min = minimum(tc, rounds), tr_min = minimum(tr, rounds);
     double o_min = minimum(to, rounds), s_min = minimum(ts, rounds);
     double o_med = median(to, rounds), s_med = median(ts, rounds);
-    printf("rounds: %d, each %d x %d states per side (interleaved, alternating first)\n", rounds,
-           reps, n);
+    printf("rounds: %d, each %d x %d states per column (interleaved: ours, ours_at, sympy; the "
+           "order rotates each round)\n",
+           rounds, reps, n);
     printf("RESULT states=%d rounds=%d reps=%d ours_min=%.1f ours_med=%.1f sympy_min=%.1f "
            "sympy_med=%.1f ratio_min=%.2f ratio_med=%.2f ratio_paired_med=%.2f trig_glibc_min=%.1f "
-           "trig_libm_min=%.1f agree=%.3g\n",
+           "trig_libm_min=%.1f agree=%.3g at_min=%.1f at_med=%.1f ratio_at_min=%.2f ratio_at_med=%.2f "
+           "ratio_at_paired_med=%.2f kin_new_min=%.1f kin_new_med=%.1f at_bitexact=%d "
+           "at_agree=%.3g at_agree_glibc=%.3g\n",
            n, rounds, reps, o_min, o_med, s_min, s_med, o_min / s_min, o_med / s_med, pair_med,
-           tc_min, tr_min, worst);
+           tc_min, tr_min, worst, a_min, a_med, a_min / s_min, a_med / s_med, pair_at_med, k_min,
+           k_med, at_exact, at_worst, at_glibc_worst);
     free(pair);
+    free(pair_at);
+    free(ta);
+    free(tk);
     free(tc);
     free(tr);
     free(to);

@@ -103,6 +103,68 @@ pub unsafe extern "C" fn ours_inverse_dynamics(
     }
 }
 
+/// τ = inverse_dynamics_at(Kinematics { q, sin, cos }, q̇_a, q̈_a): the sines and cosines of
+/// q are handed in (as a controller computing them once per cycle would); `q`, `sin` and `cos`
+/// have N = 4 entries (model order), the rest NA = 2.
+///
+/// # Safety
+/// The pointers must be valid for 4, 4, 4, 2, 2 and 2 `f64`s.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn ours_inverse_dynamics_at(
+    q: *const f64,
+    sin: *const f64,
+    cos: *const f64,
+    qd_a: *const f64,
+    qdd_a: *const f64,
+    tau: *mut f64,
+) -> i32 {
+    let kin = unsafe {
+        k::Kinematics {
+            q: *(q as *const [f64; k::N]),
+            sin: *(sin as *const [f64; k::N]),
+            cos: *(cos as *const [f64; k::N]),
+        }
+    };
+    let (qd_a, qdd_a) = unsafe {
+        (&*(qd_a as *const [f64; k::NA]), &*(qdd_a as *const [f64; k::NA]))
+    };
+    let tau = unsafe { &mut *(tau as *mut [f64; k::NA]) };
+    match k::inverse_dynamics_at(&Params::default(), &kin, qd_a, qdd_a) {
+        Ok(t) => {
+            *tau = t;
+            0
+        }
+        Err(_) => {
+            *tau = [f64::NAN; k::NA];
+            1
+        }
+    }
+}
+
+/// Kinematics::new(q), its sines and cosines written to `sin` and `cos` (NaN on an error).
+///
+/// # Safety
+/// The pointers must be valid for 4 `f64`s each.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn ours_kinematics_new(q: *const f64, sin: *mut f64, cos: *mut f64) -> i32 {
+    let q = unsafe { &*(q as *const [f64; k::N]) };
+    let (sin, cos) = unsafe {
+        (&mut *(sin as *mut [f64; k::N]), &mut *(cos as *mut [f64; k::N]))
+    };
+    match k::Kinematics::new(q) {
+        Ok(kin) => {
+            *sin = kin.sin;
+            *cos = kin.cos;
+            0
+        }
+        Err(_) => {
+            *sin = [f64::NAN; k::N];
+            *cos = [f64::NAN; k::N];
+            1
+        }
+    }
+}
+
 /// The trig floor of the generated side: libm sin and cos of q1..q4, summed.
 ///
 /// # Safety
@@ -220,7 +282,14 @@ printf 'generated: %s / %s ns (min / median)   sympy cse C: %s / %s ns   ratio %
 printf 'trig alone (min): glibc 4 sincos %s ns, libm 4 sin + 4 cos %s ns   per-round paired ratio (median) %s   0.5x target: %s ns\n' \
     "$(val trig_glibc_min)" "$(val trig_libm_min)" "$(val ratio_paired_med)" \
     "$("$PYTHON" -c "print(f'{0.5 * $(val sympy_min):.1f}')")"
+printf 'given the cycle'"'"'s sin/cos (Kinematics): inverse_dynamics_at %s / %s ns (min / median)   ratio to sympy cse C (full function) %s / %s   per-round paired ratio (median) %s\n' \
+    "$(val at_min)" "$(val at_med)" "$(val ratio_at_min)" "$(val ratio_at_med)" "$(val ratio_at_paired_med)"
+printf 'Kinematics::new alone (4 libm sincos + finite check): %s / %s ns per call (min / median)\n' \
+    "$(val kin_new_min)" "$(val kin_new_med)"
 echo "sympy ops: $SYMPY_OPS_LINE   generated ops: $GEN_OPS"
-echo "generated code timed: $GEN_NOTE"
+REV="$(git -C "$ROOT" rev-parse --short HEAD 2>/dev/null || echo '?')"
+git -C "$ROOT" diff --quiet HEAD -- generated model-gen 2>/dev/null || REV="$REV + uncommitted generated/ or model-gen/ changes"
+echo "generated code timed: $GEN_NOTE; tree $REV"
 echo "agreement: max rel |dtau| $(val agree)   sympy $SYMPY_VERSION, $("$CC" --version | head -1), cargo offline: $OFFLINE"
+echo "inverse_dynamics_at vs inverse_dynamics (sin/cos from Kinematics::new): bit-identical at $(val at_bitexact) of $(val states) states, max rel |dtau| $(val at_agree); fed glibc sincos instead: max rel $(val at_agree_glibc)"
 echo "machine: $(lscpu 2>/dev/null | sed -n 's/^Model name: *//p' | head -1), $(nproc) cores, $(date -u +%Y-%m-%d)"

@@ -108,6 +108,7 @@ fn linkage(name: &str, kind: Kind, gravity: [Expr; 3], parameters: Vec<Parameter
         description: format!("hand-built {name} for the numeric reference tests"),
         source: String::new(),
         kind,
+        precision: Default::default(),
         gravity,
         parameters,
         bodies: Vec::new(),
