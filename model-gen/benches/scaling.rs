@@ -1,7 +1,8 @@
 //! How the generator's cost grows: generation time and emitted op counts of planar serial
-//! chains of 2–12 links (specs built in memory, the same shape as `serial_chain_7.toml`) and of
-//! the shipped spatial arm. Prints a table of op counts (M, C, G and their total) per chain
-//! length, then times generation with criterion.
+//! chains of 2–16 links (specs built in memory, the same shape as `serial_chain_7.toml`) and of
+//! the shipped spatial arm. Prints a table per chain length — derive and emit time (one run
+//! each), op counts of M, C (Christoffel), G and of the fused inverse dynamics — then times
+//! generation of 2–12 links with criterion.
 //!
 //! Run: `cargo bench -p model-gen --bench scaling`.
 
@@ -52,10 +53,15 @@ fn model_of(n: usize) -> Model {
 }
 
 fn benches(c: &mut Criterion) {
-    println!("links | nodes | mass_matrix | coriolis_matrix | gravity_vector | M+C+G ops");
-    for n in 2..=12 {
+    println!(
+        "links | derive ms | emit ms | mass_matrix | coriolis_matrix | gravity_vector | inverse_dynamics"
+    );
+    for n in (2..=16).step_by(2) {
+        let start = std::time::Instant::now();
         let model = model_of(n);
+        let derived = start.elapsed();
         let counts = op_counts(&model).expect("emits");
+        let emitted = start.elapsed() - derived;
         let get = |f: &str| {
             counts
                 .iter()
@@ -63,15 +69,16 @@ fn benches(c: &mut Criterion) {
                 .map(|(_, c)| c.total())
                 .unwrap_or(0)
         };
-        let (m, cc, g) = (
+        let (m, cc, g, id) = (
             get("mass_matrix"),
             get("coriolis_matrix"),
             get("gravity_vector"),
+            get("inverse_dynamics"),
         );
         println!(
-            "{n:5} | {:5} | {m:11} | {cc:15} | {g:14} | {}",
-            model.arena.len(),
-            m + cc + g
+            "{n:5} | {:9.0} | {:7.0} | {m:11} | {cc:15} | {g:14} | {id:16}",
+            derived.as_secs_f64() * 1e3,
+            emitted.as_secs_f64() * 1e3,
         );
     }
     let mut group = c.benchmark_group("generate_chain");
@@ -90,7 +97,9 @@ fn benches(c: &mut Criterion) {
         model_spec::load(&model_spec::shipped_specs_dir().join("spatial_arm.toml")).expect("loads");
     let counts = op_counts(&Model::derive(&arm).expect("derives")).expect("emits");
     for (name, c) in &counts {
-        if ["mass_matrix", "coriolis_matrix", "gravity_vector"].contains(&name.as_str()) {
+        if ["mass_matrix", "coriolis_matrix", "gravity_vector", "inverse_dynamics"]
+            .contains(&name.as_str())
+        {
             println!("spatial_arm {name}: {c} (total {})", c.total());
         }
     }

@@ -118,14 +118,22 @@ fn workspace_dir() -> PathBuf {
     dir.canonicalize().unwrap_or(dir)
 }
 
-/// `--param` overrides split by kind: the linkage with the fixed ones applied (`None` when none
-/// is overridden), and the runtime ones, which the harness sets in `Params`. Unknown and
-/// derived names, runtime values outside their range, and non-positive values of positive
-/// parameters are refused.
+/// `--param` overrides split by kind.
+#[derive(Debug, Clone)]
+pub struct Overrides {
+    /// The linkage with the fixed overrides applied (`None` when no fixed one is overridden):
+    /// generate from this.
+    pub linkage: Option<Linkage>,
+    /// The runtime overrides, which the harness sets in `Params`, in spec order.
+    pub runtime: Vec<(String, f64)>,
+}
+
+/// Splits `--param` overrides by kind (see [`Overrides`]). Unknown and derived names, runtime
+/// values outside their range, and non-positive values of positive parameters are refused.
 pub fn split_overrides(
     linkage: &Linkage,
     overrides: &BTreeMap<String, f64>,
-) -> Result<(Option<Linkage>, Vec<(String, f64)>), BenchError> {
+) -> Result<Overrides, BenchError> {
     linkage.parameter_values(overrides)?;
     let mut fixed = linkage.clone();
     let (mut changed, mut runtime) = (false, Vec::new());
@@ -133,7 +141,8 @@ pub fn split_overrides(
         let Some(&v) = overrides.get(&p.name) else {
             continue;
         };
-        if p.positive && !(v > 0.0) {
+        // Finite: `parameter_values` checked.
+        if p.positive && v <= 0.0 {
             return Err(BenchError::NotPositive {
                 name: p.name.clone(),
                 value: v,
@@ -152,7 +161,10 @@ pub fn split_overrides(
         // Derived values follow from the new fixed ones; check they are still finite.
         fixed.parameter_values(&BTreeMap::new())?;
     }
-    Ok((changed.then_some(fixed), runtime))
+    Ok(Overrides {
+        linkage: changed.then_some(fixed),
+        runtime,
+    })
 }
 
 /// One public free function of a generated module, and how the harness calls it.
@@ -1129,7 +1141,8 @@ mod tests {
             ik.call,
             ["p", "&s.target_foot", "&m::FOOT_DEFAULT_WORKING_MODES"]
         );
-        assert_eq!(module.extras[0].field, "target_foot");
+        let target = module.extras.iter().find(|e| e.field == "target_foot");
+        assert_eq!(target.unwrap().init, "m::foot_position(p, &q)");
         let pc = module
             .functions
             .iter()

@@ -415,11 +415,10 @@ fn bench(args: &BenchArgs) -> Result<(), Failure> {
     let spec = args.spec.display();
     let fail = |e: model_gen::bench::BenchError| Failure::input(format!("error: {spec}: {e}"));
     let mut model = load_model(&args.spec)?;
-    let (fixed, runtime) =
-        model_gen::bench::split_overrides(&model.linkage, &overrides(&args.params)?)
-            .map_err(fail)?;
-    if let Some(linkage) = fixed {
-        model = Model::derive(&linkage).map_err(|e| Failure::input(format!("error: {e}")))?;
+    let split = model_gen::bench::split_overrides(&model.linkage, &overrides(&args.params)?)
+        .map_err(fail)?;
+    if let Some(linkage) = &split.linkage {
+        model = Model::derive(linkage).map_err(|e| Failure::input(format!("error: {e}")))?;
     }
     let code = emit_rust(&model, &args.spec)?;
     let options = model_gen::bench::Options {
@@ -427,7 +426,7 @@ fn bench(args: &BenchArgs) -> Result<(), Failure> {
         rounds: args.rounds,
         ..Default::default()
     };
-    let report = model_gen::bench::run(&model, &code, &runtime, &options, |m| {
+    let report = model_gen::bench::run(&model, &code, &split.runtime, &options, |m| {
         eprintln!("model-gen: {m}")
     })
     .map_err(fail)?;
