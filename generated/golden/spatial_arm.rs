@@ -949,7 +949,7 @@ pub fn acceleration_bias_at(
 /// M_r, h_r and G_r at a state on the constraint manifold: M_r = SᵀMS,
 /// h_r = Sᵀ(M Ṡq̇_a + C q̇ + G), G_r = SᵀG.
 ///
-/// Cost: 374 add, 846 mul, 0 div, 3 trig, 0 sqrt.
+/// Cost: 387 add, 877 mul, 0 div, 3 trig, 0 sqrt.
 pub fn reduced_dynamics(
     _p: &Params,
     q: &[Real; N],
@@ -962,245 +962,260 @@ pub fn reduced_dynamics(
     let [q1_dot, q2_dot, q3_dot] = *qd_a;
     let (s_q1, c_q1) = ::libm::sincos(q1);
     let (s_q2, c_q2) = ::libm::sincos(q2);
-    let (s_q3, c_q3) = ::libm::sincos(q3);
-    let t0 = -0.9950041652780258 * s_q1 + 0.09983341664682815 * c_q1 * s_q2;
-    let t1 = 0.09983341664682815 * s_q1 + 0.9950041652780258 * c_q1 * s_q2;
-    let t2 = 0.8888888888888888 * c_q3 + 0.11111111111111116;
-    let t3 = -0.2222222222222222 * c_q3;
-    let t4 = t3 - 0.6666666666666666 * s_q3 + 0.2222222222222222;
-    let t5 = t3 + 0.6666666666666666 * s_q3 + 0.2222222222222222;
-    let t6 = 0.5555555555555556 * c_q3 + 0.4444444444444444;
-    let t7 = -0.4444444444444444 * c_q3;
-    let t8 = t7 - 0.3333333333333333 * s_q3 + 0.4444444444444444;
-    let t9 = t7 + 0.3333333333333333 * s_q3 + 0.4444444444444444;
-    let t10 = t0 * t5 + t1 * t4 + t2 * c_q1 * c_q2;
-    let t11 = -t2 * s_q2 + 0.9950041652780258 * t4 * c_q2
-        + 0.09983341664682815 * t5 * c_q2;
-    let t12 = -t4 * s_q2 + 0.9950041652780258 * t9 * c_q2
-        + 0.09983341664682815 * t6 * c_q2;
-    let t13 = -t5 * s_q2 + 0.9950041652780258 * t6 * c_q2
-        + 0.09983341664682815 * t8 * c_q2;
-    let t14 = 0.2 * c_q1 * c_q2 + 0.01 * c_q1 * s_q2;
-    let t15 = -0.2 * c_q2 * s_q1 - 0.01 * s_q1 * s_q2;
-    let t16 = 0.175 * t2 * c_q1 * c_q2;
-    let t17 = 0.175 * t0 * t5;
-    let t18 = 0.175 * t1 * t4;
-    let t19 = 0.005 * t4 * c_q1 * c_q2;
-    let t20 = 0.005 * t0 * t6;
-    let t21 = 0.005 * t1 * t9;
-    let t22 = t16 + t17 + t18 + t19 + t20 + t21 + 0.4 * c_q1 * c_q2;
-    let t23 = -0.9950041652780258 * c_q1 - 0.09983341664682815 * s_q1 * s_q2;
-    let t24 = 0.09983341664682815 * c_q1 - 0.9950041652780258 * s_q1 * s_q2;
-    let t25 = 0.005 * t6 * t23 + 0.005 * t9 * t24 + 0.175 * t4 * t24 + 0.175 * t5 * t23
-        - 0.4 * c_q2 * s_q1 - 0.005 * t4 * c_q2 * s_q1 - 0.175 * t2 * c_q2 * s_q1;
-    let t26 = 0.9950041652780258 * c_q1 + 0.09983341664682815 * s_q1 * s_q2;
-    let t27 = -0.09983341664682815 * c_q1 + 0.9950041652780258 * s_q1 * s_q2;
-    let t28 = t0 * t6 + t1 * t9 + t4 * c_q1 * c_q2;
-    let t29 = t0 * t8 + t1 * t6 + t5 * c_q1 * c_q2;
-    let t30 = t4 * t27 + t5 * t26 + t2 * c_q2 * s_q1;
-    let t31 = t6 * t26 + t9 * t27 + t4 * c_q2 * s_q1;
-    let t32 = t6 * t27 + t8 * t26 + t5 * c_q2 * s_q1;
-    let t33 = -0.2 * c_q1 * s_q2 + 0.01 * c_q1 * c_q2;
-    let t34 = -0.2 * s_q1 * s_q2 + 0.01 * c_q2 * s_q1;
-    let t35 = s_q1 * s_q1;
-    let t36 = c_q1 * c_q1;
-    let t37 = t35 + t36;
-    let t38 = -0.4 * c_q1 * s_q2 - 0.005 * t4 * c_q1 * s_q2 - 0.175 * t2 * c_q1 * s_q2
-        + 0.17412572892365452 * t4 * c_q1 * c_q2
-        + 0.004975020826390129 * t9 * c_q1 * c_q2
-        + 0.017470847913194927 * t5 * c_q1 * c_q2
-        + 0.0004991670832341407 * t6 * c_q1 * c_q2;
-    let t39 = -0.4 * s_q1 * s_q2 - 0.005 * t4 * s_q1 * s_q2 - 0.175 * t2 * s_q1 * s_q2
-        + 0.17412572892365452 * t4 * c_q2 * s_q1
-        + 0.004975020826390129 * t9 * c_q2 * s_q1
-        + 0.017470847913194927 * t5 * c_q2 * s_q1
-        + 0.0004991670832341407 * t6 * c_q2 * s_q1;
-    let t40 = -t10 * s_q1 + t30 * c_q1;
-    let t41 = -t28 * s_q1 + t31 * c_q1;
-    let t42 = -t29 * s_q1 + t32 * c_q1;
-    let t43 = 1.2 * t22 * t39 + 1.2 * t25 * t38 + 2.0 * t14 * t34 + 2.0 * t15 * t33
-        + 0.002 * t11 * t40 + 0.013 * t13 * t42 + 0.0002 * t12 * t42 + 0.0002 * t13 * t41
-        + 0.0003 * t11 * t42 + 0.0003 * t13 * t40 - 0.0004 * t11 * t41
-        - 0.0004 * t12 * t40 + 0.0125 * t12 * t41 + 0.0001 * t37 * c_q2
-        - 0.0008 * t37 * s_q2;
-    let t44 = -0.5967804990874651 * s_q1 + 0.729891721283236 * c_q1 * s_q2
+    let w_upper_arm_x = -s_q1 * q2_dot;
+    let w_upper_arm_y = c_q1 * q2_dot;
+    let w_forearm_z = q1_dot
+        + q3_dot * (0.729891721283236 * c_q2 - 0.3333333333333333 * s_q2);
+    let dw_upper_arm_x_1 = -c_q1 * q1_dot * q2_dot;
+    let dw_upper_arm_y_1 = -s_q1 * q1_dot * q2_dot;
+    let t0 = -0.5967804990874651 * s_q1 + 0.729891721283236 * c_q1 * s_q2
         + 0.3333333333333333 * c_q1 * c_q2;
-    let t45 = 0.5967804990874651 * c_q1 + 0.729891721283236 * s_q1 * s_q2
+    let t1 = 0.5967804990874651 * c_q1 + 0.729891721283236 * s_q1 * s_q2
         + 0.3333333333333333 * c_q2 * s_q1;
-    let t46 = 0.729891721283236 * c_q2 - 0.3333333333333333 * s_q2;
-    let t47 = 0.2222222222222222 * s_q3;
-    let t48 = t47 - 0.6666666666666666 * c_q3;
-    let t49 = t47 + 0.6666666666666666 * c_q3;
-    let t50 = 0.3333333333333333 * c_q3 + 0.4444444444444444 * s_q3;
-    let t51 = 0.005 * t1 * t50 + 0.175 * t0 * t49 + 0.175 * t1 * t48
-        + 0.005 * t48 * c_q1 * c_q2 - 0.002777777777777778 * t0 * s_q3
+    let t2 = 0.729891721283236 * c_q2 - 0.3333333333333333 * s_q2;
+    let t3 = 0.4 * c_q1 * c_q2 * q1_dot + 0.4 * s_q2 * w_upper_arm_x;
+    let t4 = -0.4 * c_q1 * c_q2 * w_upper_arm_y + 0.4 * c_q2 * s_q1 * w_upper_arm_x;
+    let t5 = -0.4 * c_q2 * s_q1 * q1_dot - 0.4 * s_q2 * w_upper_arm_y;
+    let w_forearm_x = t0 * q3_dot + w_upper_arm_x;
+    let w_forearm_y = t1 * q3_dot + w_upper_arm_y;
+    let dw_forearm_x_1 = dw_upper_arm_x_1 - t1 * q1_dot * q3_dot
+        + t2 * q3_dot * w_upper_arm_y;
+    let dw_forearm_y_1 = dw_upper_arm_y_1 + t0 * q1_dot * q3_dot
+        - t2 * q3_dot * w_upper_arm_x;
+    let dw_forearm_z_1 = -t0 * q3_dot * w_upper_arm_y + t1 * q3_dot * w_upper_arm_x;
+    let a_forearm_x_1 = -t3 * q1_dot + t4 * w_upper_arm_y
+        - 0.4 * s_q2 * dw_upper_arm_y_1;
+    let a_forearm_y_1 = t5 * q1_dot - t4 * w_upper_arm_x + 0.4 * s_q2 * dw_upper_arm_x_1;
+    let a_forearm_z_1 = t3 * w_upper_arm_x - t5 * w_upper_arm_y
+        - 0.4 * c_q1 * c_q2 * dw_upper_arm_y_1 + 0.4 * c_q2 * s_q1 * dw_upper_arm_x_1
+        + 9.81;
+    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let t6 = -0.9950041652780258 * s_q1 + 0.09983341664682815 * c_q1 * s_q2;
+    let t7 = 0.09983341664682815 * s_q1 + 0.9950041652780258 * c_q1 * s_q2;
+    let t8 = 0.8888888888888888 * c_q3 + 0.11111111111111116;
+    let t9 = -0.2222222222222222 * c_q3;
+    let t10 = t9 - 0.6666666666666666 * s_q3 + 0.2222222222222222;
+    let t11 = t9 + 0.6666666666666666 * s_q3 + 0.2222222222222222;
+    let t12 = 0.5555555555555556 * c_q3 + 0.4444444444444444;
+    let t13 = -0.4444444444444444 * c_q3;
+    let t14 = t13 - 0.3333333333333333 * s_q3 + 0.4444444444444444;
+    let t15 = t13 + 0.3333333333333333 * s_q3 + 0.4444444444444444;
+    let t16 = t6 * t11 + t7 * t10 + t8 * c_q1 * c_q2;
+    let t17 = -t8 * s_q2 + 0.9950041652780258 * t10 * c_q2
+        + 0.09983341664682815 * t11 * c_q2;
+    let t18 = -t10 * s_q2 + 0.9950041652780258 * t15 * c_q2
+        + 0.09983341664682815 * t12 * c_q2;
+    let t19 = -t11 * s_q2 + 0.9950041652780258 * t12 * c_q2
+        + 0.09983341664682815 * t14 * c_q2;
+    let t20 = 0.9950041652780258 * c_q1 + 0.09983341664682815 * s_q1 * s_q2;
+    let t21 = -0.09983341664682815 * c_q1 + 0.9950041652780258 * s_q1 * s_q2;
+    let t22 = t6 * t12 + t7 * t15 + t10 * c_q1 * c_q2;
+    let t23 = t6 * t14 + t7 * t12 + t11 * c_q1 * c_q2;
+    let t24 = t10 * t21 + t11 * t20 + t8 * c_q2 * s_q1;
+    let t25 = t12 * t20 + t15 * t21 + t10 * c_q2 * s_q1;
+    let t26 = t12 * t21 + t14 * t20 + t11 * c_q2 * s_q1;
+    let t27 = 0.005 * t6 * t12 + 0.005 * t7 * t15 + 0.175 * t6 * t11 + 0.175 * t7 * t10
+        + 0.175 * t8 * c_q1 * c_q2 + 0.005 * t10 * c_q1 * c_q2;
+    let t28 = 0.005 * t12 * t20 + 0.005 * t15 * t21 + 0.175 * t10 * t21
+        + 0.175 * t11 * t20 + 0.175 * t8 * c_q2 * s_q1 + 0.005 * t10 * c_q2 * s_q1;
+    let t29 = -0.175 * t8 * s_q2 - 0.005 * t10 * s_q2 + 0.17412572892365452 * t10 * c_q2
+        + 0.004975020826390129 * t15 * c_q2 + 0.017470847913194927 * t11 * c_q2
+        + 0.0004991670832341407 * t12 * c_q2;
+    let t30 = t27 * w_forearm_z - t29 * w_forearm_x;
+    let t31 = -t27 * w_forearm_y + t28 * w_forearm_x;
+    let t32 = -t28 * w_forearm_z + t29 * w_forearm_y;
+    let t33 = t16 * w_forearm_x + t17 * w_forearm_z + t24 * w_forearm_y;
+    let t34 = t18 * w_forearm_z + t22 * w_forearm_x + t25 * w_forearm_y;
+    let t35 = t19 * w_forearm_z + t23 * w_forearm_x + t26 * w_forearm_y;
+    let t36 = 0.002 * t16 * w_forearm_x + 0.002 * t17 * w_forearm_z
+        + 0.002 * t24 * w_forearm_y + 0.0003 * t19 * w_forearm_z
+        + 0.0003 * t23 * w_forearm_x + 0.0003 * t26 * w_forearm_y
+        - 0.0004 * t18 * w_forearm_z - 0.0004 * t22 * w_forearm_x
+        - 0.0004 * t25 * w_forearm_y;
+    let t37 = 0.0002 * t19 * w_forearm_z + 0.0002 * t23 * w_forearm_x
+        + 0.0002 * t26 * w_forearm_y - 0.0004 * t16 * w_forearm_x
+        - 0.0004 * t17 * w_forearm_z - 0.0004 * t24 * w_forearm_y
+        + 0.0125 * t18 * w_forearm_z + 0.0125 * t22 * w_forearm_x
+        + 0.0125 * t25 * w_forearm_y;
+    let t38 = 0.013 * t19 * w_forearm_z + 0.013 * t23 * w_forearm_x
+        + 0.013 * t26 * w_forearm_y + 0.0002 * t18 * w_forearm_z
+        + 0.0002 * t22 * w_forearm_x + 0.0002 * t25 * w_forearm_y
+        + 0.0003 * t16 * w_forearm_x + 0.0003 * t17 * w_forearm_z
+        + 0.0003 * t24 * w_forearm_y;
+    let t39 = 1.2 * a_forearm_x_1 - 1.2 * t30 * w_forearm_z + 1.2 * t31 * w_forearm_y
+        - 1.2 * t28 * dw_forearm_z_1 + 1.2 * t29 * dw_forearm_y_1;
+    let t40 = 1.2 * a_forearm_y_1 - 1.2 * t31 * w_forearm_x + 1.2 * t32 * w_forearm_z
+        + 1.2 * t27 * dw_forearm_z_1 - 1.2 * t29 * dw_forearm_x_1;
+    let t41 = 1.2 * a_forearm_z_1 + 1.2 * t30 * w_forearm_x - 1.2 * t32 * w_forearm_y
+        - 1.2 * t27 * dw_forearm_y_1 + 1.2 * t28 * dw_forearm_x_1;
+    let t42 = t34 * t38 - t35 * t37 + 0.002 * t16 * dw_forearm_x_1
+        + 0.002 * t17 * dw_forearm_z_1 + 0.002 * t24 * dw_forearm_y_1
+        + 0.0003 * t19 * dw_forearm_z_1 + 0.0003 * t23 * dw_forearm_x_1
+        + 0.0003 * t26 * dw_forearm_y_1 - 0.0004 * t18 * dw_forearm_z_1
+        - 0.0004 * t22 * dw_forearm_x_1 - 0.0004 * t25 * dw_forearm_y_1;
+    let t43 = -t33 * t38 + t35 * t36 + 0.0002 * t19 * dw_forearm_z_1
+        + 0.0002 * t23 * dw_forearm_x_1 + 0.0002 * t26 * dw_forearm_y_1
+        - 0.0004 * t16 * dw_forearm_x_1 - 0.0004 * t17 * dw_forearm_z_1
+        - 0.0004 * t24 * dw_forearm_y_1 + 0.0125 * t18 * dw_forearm_z_1
+        + 0.0125 * t22 * dw_forearm_x_1 + 0.0125 * t25 * dw_forearm_y_1;
+    let t44 = t33 * t37 - t34 * t36 + 0.013 * t19 * dw_forearm_z_1
+        + 0.013 * t23 * dw_forearm_x_1 + 0.013 * t26 * dw_forearm_y_1
+        + 0.0002 * t18 * dw_forearm_z_1 + 0.0002 * t22 * dw_forearm_x_1
+        + 0.0002 * t25 * dw_forearm_y_1 + 0.0003 * t16 * dw_forearm_x_1
+        + 0.0003 * t17 * dw_forearm_z_1 + 0.0003 * t24 * dw_forearm_y_1;
+    let f_forearm_x_1 = t39;
+    let f_forearm_y_1 = t40;
+    let f_forearm_z_1 = t41;
+    let n_forearm_x_1 = t16 * t42 + t22 * t43 + t23 * t44 + t28 * t41 - t29 * t40;
+    let n_forearm_y_1 = t24 * t42 + t25 * t43 + t26 * t44 - t27 * t41 + t29 * t39;
+    let n_forearm_z_1 = t17 * t42 + t18 * t43 + t19 * t44 + t27 * t40 - t28 * t39;
+    let t45 = 0.2 * c_q1 * c_q2 + 0.01 * c_q1 * s_q2;
+    let t46 = 0.2 * c_q2 * s_q1 + 0.01 * s_q1 * s_q2;
+    let t47 = -0.2 * s_q2 + 0.01 * c_q2;
+    let t48 = t45 * q1_dot - t47 * w_upper_arm_x;
+    let t49 = -t45 * w_upper_arm_y + t46 * w_upper_arm_x;
+    let t50 = -t46 * q1_dot + t47 * w_upper_arm_y;
+    let t51 = -s_q2 * q1_dot + c_q1 * c_q2 * w_upper_arm_x + c_q2 * s_q1 * w_upper_arm_y;
+    let t52 = c_q1 * w_upper_arm_y - s_q1 * w_upper_arm_x;
+    let t53 = c_q2 * q1_dot + c_q1 * s_q2 * w_upper_arm_x + s_q1 * s_q2 * w_upper_arm_y;
+    let t54 = -0.004 * s_q2 * q1_dot + 0.0002 * c_q2 * q1_dot
+        + 0.0008 * c_q1 * w_upper_arm_y - 0.0008 * s_q1 * w_upper_arm_x
+        + 0.004 * c_q1 * c_q2 * w_upper_arm_x + 0.004 * c_q2 * s_q1 * w_upper_arm_y
+        + 0.0002 * c_q1 * s_q2 * w_upper_arm_x + 0.0002 * s_q1 * s_q2 * w_upper_arm_y;
+    let t55 = 0.0001 * c_q2 * q1_dot - 0.0008 * s_q2 * q1_dot
+        + 0.028 * c_q1 * w_upper_arm_y - 0.028 * s_q1 * w_upper_arm_x
+        + 0.0001 * c_q1 * s_q2 * w_upper_arm_x + 0.0001 * s_q1 * s_q2 * w_upper_arm_y
+        + 0.0008 * c_q1 * c_q2 * w_upper_arm_x + 0.0008 * c_q2 * s_q1 * w_upper_arm_y;
+    let t56 = -0.0002 * s_q2 * q1_dot + 0.0285 * c_q2 * q1_dot
+        + 0.0001 * c_q1 * w_upper_arm_y - 0.0001 * s_q1 * w_upper_arm_x
+        + 0.0002 * c_q1 * c_q2 * w_upper_arm_x + 0.0002 * c_q2 * s_q1 * w_upper_arm_y
+        + 0.0285 * c_q1 * s_q2 * w_upper_arm_x + 0.0285 * s_q1 * s_q2 * w_upper_arm_y;
+    let t57 = 2.0 * t50 * q1_dot - 2.0 * t49 * w_upper_arm_x
+        - 2.0 * t47 * dw_upper_arm_x_1;
+    let t58 = 2.0 * t48 * w_upper_arm_x - 2.0 * t50 * w_upper_arm_y
+        - 2.0 * t45 * dw_upper_arm_y_1 + 2.0 * t46 * dw_upper_arm_x_1 + 19.62;
+    let t59 = t52 * t56 - t53 * t55 + 0.0008 * c_q1 * dw_upper_arm_y_1
+        - 0.0008 * s_q1 * dw_upper_arm_x_1 + 0.004 * c_q1 * c_q2 * dw_upper_arm_x_1
+        + 0.004 * c_q2 * s_q1 * dw_upper_arm_y_1
+        + 0.0002 * c_q1 * s_q2 * dw_upper_arm_x_1
+        + 0.0002 * s_q1 * s_q2 * dw_upper_arm_y_1;
+    let t60 = -t51 * t56 + t53 * t54 + 0.028 * c_q1 * dw_upper_arm_y_1
+        - 0.028 * s_q1 * dw_upper_arm_x_1 + 0.0001 * c_q1 * s_q2 * dw_upper_arm_x_1
+        + 0.0001 * s_q1 * s_q2 * dw_upper_arm_y_1
+        + 0.0008 * c_q1 * c_q2 * dw_upper_arm_x_1
+        + 0.0008 * c_q2 * s_q1 * dw_upper_arm_y_1;
+    let t61 = t51 * t55 - t52 * t54 + 0.0001 * c_q1 * dw_upper_arm_y_1
+        - 0.0001 * s_q1 * dw_upper_arm_x_1 + 0.0002 * c_q1 * c_q2 * dw_upper_arm_x_1
+        + 0.0002 * c_q2 * s_q1 * dw_upper_arm_y_1
+        + 0.0285 * c_q1 * s_q2 * dw_upper_arm_x_1
+        + 0.0285 * s_q1 * s_q2 * dw_upper_arm_y_1;
+    let t62 = -2.0 * t48 * q1_dot + 2.0 * t49 * w_upper_arm_y
+        + 2.0 * t47 * dw_upper_arm_y_1;
+    let n_upper_arm_x_1 = t46 * t58 - t47 * t57 - t60 * s_q1 + n_forearm_x_1
+        + t59 * c_q1 * c_q2 + t61 * c_q1 * s_q2 + 0.4 * s_q2 * f_forearm_y_1
+        + 0.4 * c_q2 * s_q1 * f_forearm_z_1;
+    let n_upper_arm_y_1 = -t45 * t58 + t47 * t62 + t60 * c_q1 + n_forearm_y_1
+        + t59 * c_q2 * s_q1 + t61 * s_q1 * s_q2 - 0.4 * s_q2 * f_forearm_x_1
+        - 0.4 * c_q1 * c_q2 * f_forearm_z_1;
+    let n_upper_arm_z_1 = t45 * t57 - t46 * t62 - t59 * s_q2 + t61 * c_q2 + n_forearm_z_1
+        + 0.4 * c_q1 * c_q2 * f_forearm_y_1 - 0.4 * c_q2 * s_q1 * f_forearm_x_1;
+    let t63 = -0.2 * c_q2 * s_q1 - 0.01 * s_q1 * s_q2;
+    let t64 = 0.005 * t6 * t12 + 0.005 * t7 * t15 + 0.175 * t6 * t11 + 0.175 * t7 * t10
+        + 0.4 * c_q1 * c_q2 + 0.175 * t8 * c_q1 * c_q2 + 0.005 * t10 * c_q1 * c_q2;
+    let t65 = -0.9950041652780258 * c_q1 - 0.09983341664682815 * s_q1 * s_q2;
+    let t66 = 0.09983341664682815 * c_q1 - 0.9950041652780258 * s_q1 * s_q2;
+    let t67 = 0.005 * t12 * t65 + 0.005 * t15 * t66 + 0.175 * t10 * t66
+        + 0.175 * t11 * t65 - 0.4 * c_q2 * s_q1 - 0.175 * t8 * c_q2 * s_q1
+        - 0.005 * t10 * c_q2 * s_q1;
+    let t68 = -0.2 * c_q1 * s_q2 + 0.01 * c_q1 * c_q2;
+    let t69 = -0.2 * s_q1 * s_q2 + 0.01 * c_q2 * s_q1;
+    let t70 = c_q1 * c_q1 + s_q1 * s_q1;
+    let t71 = -0.4 * c_q1 * s_q2 - 0.175 * t8 * c_q1 * s_q2 - 0.005 * t10 * c_q1 * s_q2
+        + 0.17412572892365452 * t10 * c_q1 * c_q2
+        + 0.004975020826390129 * t15 * c_q1 * c_q2
+        + 0.017470847913194927 * t11 * c_q1 * c_q2
+        + 0.0004991670832341407 * t12 * c_q1 * c_q2;
+    let t72 = -0.4 * s_q1 * s_q2 - 0.175 * t8 * s_q1 * s_q2 - 0.005 * t10 * s_q1 * s_q2
+        + 0.17412572892365452 * t10 * c_q2 * s_q1
+        + 0.004975020826390129 * t15 * c_q2 * s_q1
+        + 0.017470847913194927 * t11 * c_q2 * s_q1
+        + 0.0004991670832341407 * t12 * c_q2 * s_q1;
+    let t73 = -t16 * s_q1 + t24 * c_q1;
+    let t74 = -t22 * s_q1 + t25 * c_q1;
+    let t75 = -t23 * s_q1 + t26 * c_q1;
+    let t76 = 1.2 * t64 * t72 + 1.2 * t67 * t71 + 2.0 * t45 * t69 + 2.0 * t63 * t68
+        + 0.002 * t17 * t73 + 0.013 * t19 * t75 + 0.0002 * t18 * t75 + 0.0002 * t19 * t74
+        + 0.0003 * t17 * t75 + 0.0003 * t19 * t73 - 0.0004 * t17 * t74
+        - 0.0004 * t18 * t73 + 0.0125 * t18 * t74 + 0.0001 * t70 * c_q2
+        - 0.0008 * t70 * s_q2;
+    let t77 = 0.2222222222222222 * s_q3;
+    let t78 = t77 - 0.6666666666666666 * c_q3;
+    let t79 = t77 + 0.6666666666666666 * c_q3;
+    let t80 = 0.3333333333333333 * c_q3 + 0.4444444444444444 * s_q3;
+    let t81 = 0.005 * t7 * t80 + 0.175 * t6 * t79 + 0.175 * t7 * t78
+        + 0.005 * t78 * c_q1 * c_q2 - 0.002777777777777778 * t6 * s_q3
         - 0.15555555555555553 * c_q1 * c_q2 * s_q3;
-    let t52 = 0.005 * t27 * t50 + 0.175 * t26 * t49 + 0.175 * t27 * t48
-        + 0.005 * t48 * c_q2 * s_q1 - 0.002777777777777778 * t26 * s_q3
+    let t82 = 0.005 * t21 * t80 + 0.175 * t20 * t79 + 0.175 * t21 * t78
+        + 0.005 * t78 * c_q2 * s_q1 - 0.002777777777777778 * t20 * s_q3
         - 0.15555555555555553 * c_q2 * s_q1 * s_q3;
-    let t53 = t10 * t44 + t11 * t46 + t30 * t45;
-    let t54 = t12 * t46 + t28 * t44 + t31 * t45;
-    let t55 = t13 * t46 + t29 * t44 + t32 * t45;
-    let t56 = 1.2 * t22 * t52 + 1.2 * t25 * t51 + 0.002 * t11 * t53 + 0.013 * t13 * t55
-        + 0.0002 * t12 * t55 + 0.0002 * t13 * t54 + 0.0003 * t11 * t55
-        + 0.0003 * t13 * t53 - 0.0004 * t11 * t54 - 0.0004 * t12 * t53
-        + 0.0125 * t12 * t54;
-    let t57 = -0.4 * c_q2 - 0.005 * t4 * c_q2 - 0.175 * t2 * c_q2
-        - 0.17412572892365452 * t4 * s_q2 - 0.004975020826390129 * t9 * s_q2
-        - 0.017470847913194927 * t5 * s_q2 - 0.0004991670832341407 * t6 * s_q2;
-    let t58 = -0.005 * t48 * s_q2 + 0.17412572892365452 * t48 * c_q2
-        + 0.004975020826390129 * t50 * c_q2 + 0.017470847913194927 * t49 * c_q2
+    let t83 = t0 * t16 + t1 * t24 + t2 * t17;
+    let t84 = t0 * t22 + t1 * t25 + t2 * t18;
+    let t85 = t0 * t23 + t1 * t26 + t2 * t19;
+    let t86 = 1.2 * t64 * t82 + 1.2 * t67 * t81 + 0.002 * t17 * t83 + 0.013 * t19 * t85
+        + 0.0002 * t18 * t85 + 0.0002 * t19 * t84 + 0.0003 * t17 * t85
+        + 0.0003 * t19 * t83 - 0.0004 * t17 * t84 - 0.0004 * t18 * t83
+        + 0.0125 * t18 * t84;
+    let t87 = -0.4 * c_q2 - 0.175 * t8 * c_q2 - 0.005 * t10 * c_q2
+        - 0.17412572892365452 * t10 * s_q2 - 0.004975020826390129 * t15 * s_q2
+        - 0.017470847913194927 * t11 * s_q2 - 0.0004991670832341407 * t12 * s_q2;
+    let t88 = -0.005 * t78 * s_q2 + 0.17412572892365452 * t78 * c_q2
+        + 0.004975020826390129 * t80 * c_q2 + 0.017470847913194927 * t79 * c_q2
         + 0.15555555555555553 * s_q2 * s_q3 - 0.0002773150462411893 * c_q2 * s_q3;
-    let t59 = 1.2 * t38 * t51 + 1.2 * t39 * t52 + 1.2 * t57 * t58 + 0.002 * t40 * t53
-        + 0.013 * t42 * t55 + 0.0002 * t41 * t55 + 0.0002 * t42 * t54
-        + 0.0003 * t40 * t55 + 0.0003 * t42 * t53 - 0.0004 * t40 * t54
-        - 0.0004 * t41 * t53 + 0.0125 * t41 * t54;
-    let t60 = 0.2 * c_q2 * s_q1 + 0.01 * s_q1 * s_q2;
-    let t61 = -0.2 * s_q2 + 0.01 * c_q2;
-    let t62 = t16 + t17 + t18 + t19 + t20 + t21;
-    let t63 = 0.005 * t6 * t26 + 0.005 * t9 * t27 + 0.175 * t4 * t27 + 0.175 * t5 * t26
-        + 0.005 * t4 * c_q2 * s_q1 + 0.175 * t2 * c_q2 * s_q1;
-    let t64 = -0.005 * t4 * s_q2 - 0.175 * t2 * s_q2 + 0.17412572892365452 * t4 * c_q2
-        + 0.004975020826390129 * t9 * c_q2 + 0.017470847913194927 * t5 * c_q2
-        + 0.0004991670832341407 * t6 * c_q2;
-    let t65 = -0.4 * c_q1 * s_q2 * q2_dot - 0.4 * c_q2 * s_q1 * q1_dot;
-    let t66 = 0.4 * c_q1 * c_q2 * q1_dot - 0.4 * s_q1 * s_q2 * q2_dot;
-    let t67 = -0.4 * t35 * c_q2 * q2_dot - 0.4 * t36 * c_q2 * q2_dot;
-    let t68 = t44 * q3_dot - s_q1 * q2_dot;
-    let t69 = t45 * q3_dot + c_q1 * q2_dot;
-    let t70 = q1_dot + t46 * q3_dot;
-    let t71 = -t60 * q1_dot + t61 * c_q1 * q2_dot;
-    let t72 = t14 * q1_dot + t61 * s_q1 * q2_dot;
-    let t73 = -t14 * c_q1 * q2_dot - t60 * s_q1 * q2_dot;
-    let t74 = t35 * q2_dot + t36 * q2_dot;
-    let t75 = 0.0008 * t35 * q2_dot + 0.0008 * t36 * q2_dot - 0.004 * s_q2 * q1_dot
-        + 0.0002 * c_q2 * q1_dot;
-    let t76 = 0.028 * t35 * q2_dot + 0.028 * t36 * q2_dot + 0.0001 * c_q2 * q1_dot
-        - 0.0008 * s_q2 * q1_dot;
-    let t77 = 0.0001 * t35 * q2_dot + 0.0001 * t36 * q2_dot - 0.0002 * s_q2 * q1_dot
-        + 0.0285 * c_q2 * q1_dot;
-    let t78 = -t63 * t70 + t64 * t69;
-    let t79 = t62 * t70 - t64 * t68;
-    let t80 = -t62 * t69 + t63 * t68;
-    let t81 = t10 * t68 + t11 * t70 + t30 * t69;
-    let t82 = t12 * t70 + t28 * t68 + t31 * t69;
-    let t83 = t13 * t70 + t29 * t68 + t32 * t69;
-    let t84 = 0.002 * t10 * t68 + 0.002 * t11 * t70 + 0.002 * t30 * t69
-        + 0.0003 * t13 * t70 + 0.0003 * t29 * t68 + 0.0003 * t32 * t69
-        - 0.0004 * t12 * t70 - 0.0004 * t28 * t68 - 0.0004 * t31 * t69;
-    let t85 = 0.0002 * t13 * t70 + 0.0002 * t29 * t68 + 0.0002 * t32 * t69
-        - 0.0004 * t10 * t68 - 0.0004 * t11 * t70 - 0.0004 * t30 * t69
-        + 0.0125 * t12 * t70 + 0.0125 * t28 * t68 + 0.0125 * t31 * t69;
-    let t86 = 0.013 * t13 * t70 + 0.013 * t29 * t68 + 0.013 * t32 * t69
-        + 0.0002 * t12 * t70 + 0.0002 * t28 * t68 + 0.0002 * t31 * t69
-        + 0.0003 * t10 * t68 + 0.0003 * t11 * t70 + 0.0003 * t30 * t69;
-    let t87 = -t45 * q1_dot * q3_dot - c_q1 * q1_dot * q2_dot
-        + t46 * c_q1 * q2_dot * q3_dot;
-    let t88 = t44 * q1_dot * q3_dot - s_q1 * q1_dot * q2_dot
-        + t46 * s_q1 * q2_dot * q3_dot;
-    let t89 = -t44 * c_q1 * q2_dot * q3_dot - t45 * s_q1 * q2_dot * q3_dot;
-    let t90 = -2.0 * t72 * q1_dot + 2.0 * t73 * c_q1 * q2_dot
-        - 2.0 * t61 * s_q1 * q1_dot * q2_dot;
-    let t91 = 2.0 * t71 * q1_dot + 2.0 * t73 * s_q1 * q2_dot
-        + 2.0 * t61 * c_q1 * q1_dot * q2_dot;
-    let t92 = t74 * t77 - t76 * c_q2 * q1_dot - 0.004 * t35 * c_q2 * q1_dot * q2_dot
-        - 0.004 * t36 * c_q2 * q1_dot * q2_dot - 0.0002 * t35 * s_q2 * q1_dot * q2_dot
-        - 0.0002 * t36 * s_q2 * q1_dot * q2_dot;
-    let t93 = -t74 * t75 - t76 * s_q2 * q1_dot - 0.0002 * t35 * c_q2 * q1_dot * q2_dot
-        - 0.0002 * t36 * c_q2 * q1_dot * q2_dot - 0.0285 * t35 * s_q2 * q1_dot * q2_dot
-        - 0.0285 * t36 * s_q2 * q1_dot * q2_dot;
-    let t94 = -1.2 * t63 * t89 + 1.2 * t64 * t88 + 1.2 * t69 * t80 - 1.2 * t70 * t79
-        - 1.2 * t66 * q1_dot + 1.2 * t67 * c_q1 * q2_dot
-        + 0.48 * s_q1 * s_q2 * q1_dot * q2_dot;
-    let t95 = 1.2 * t62 * t89 - 1.2 * t64 * t87 - 1.2 * t68 * t80 + 1.2 * t70 * t78
-        + 1.2 * t65 * q1_dot + 1.2 * t67 * s_q1 * q2_dot
-        - 0.48 * c_q1 * s_q2 * q1_dot * q2_dot;
-    let t96 = t82 * t86 - t83 * t85 + 0.002 * t10 * t87 + 0.002 * t11 * t89
-        + 0.002 * t30 * t88 + 0.0003 * t13 * t89 + 0.0003 * t29 * t87
-        + 0.0003 * t32 * t88 - 0.0004 * t12 * t89 - 0.0004 * t28 * t87
-        - 0.0004 * t31 * t88;
-    let t97 = -t81 * t86 + t83 * t84 + 0.0002 * t13 * t89 + 0.0002 * t29 * t87
-        + 0.0002 * t32 * t88 - 0.0004 * t10 * t87 - 0.0004 * t11 * t89
-        - 0.0004 * t30 * t88 + 0.0125 * t12 * t89 + 0.0125 * t28 * t87
-        + 0.0125 * t31 * t88;
-    let t98 = t81 * t85 - t82 * t84 + 0.013 * t13 * t89 + 0.013 * t29 * t87
-        + 0.013 * t32 * t88 + 0.0002 * t12 * t89 + 0.0002 * t28 * t87
-        + 0.0002 * t31 * t88 + 0.0003 * t10 * t87 + 0.0003 * t11 * t89
-        + 0.0003 * t30 * t88;
-    let t99 = t11 * t96;
-    let t100 = t12 * t97;
-    let t101 = t13 * t98;
-    let t102 = t62 * t95;
-    let t103 = -t63 * t94;
-    let t104 = -2.0 * t71 * c_q1 * q2_dot - 2.0 * t72 * s_q1 * q2_dot
-        + 2.0 * t14 * s_q1 * q1_dot * q2_dot - 2.0 * t60 * c_q1 * q1_dot * q2_dot
-        + 19.62;
-    let t105 = t75 * c_q2 * q1_dot + t77 * s_q2 * q1_dot
-        - 0.0001 * t35 * s_q2 * q1_dot * q2_dot - 0.0001 * t36 * s_q2 * q1_dot * q2_dot
-        - 0.0008 * t35 * c_q2 * q1_dot * q2_dot - 0.0008 * t36 * c_q2 * q1_dot * q2_dot;
-    let t106 = -1.2 * t62 * t88 + 1.2 * t63 * t87 + 1.2 * t68 * t79 - 1.2 * t69 * t78
-        - 1.2 * t65 * c_q1 * q2_dot - 1.2 * t66 * s_q1 * q2_dot + 11.772;
-    let t107 = t10 * t96;
-    let t108 = t28 * t97;
-    let t109 = t29 * t98;
-    let t110 = t30 * t96;
-    let t111 = t31 * t97;
-    let t112 = t32 * t98;
-    let t113 = t63 * t106;
-    let t114 = -t64 * t95;
-    let t115 = t64 * t94;
-    let t116 = -t62 * t106;
+    let t89 = 1.2 * t71 * t81 + 1.2 * t72 * t82 + 1.2 * t87 * t88 + 0.002 * t73 * t83
+        + 0.013 * t75 * t85 + 0.0002 * t74 * t85 + 0.0002 * t75 * t84
+        + 0.0003 * t73 * t85 + 0.0003 * t75 * t83 - 0.0004 * t73 * t84
+        - 0.0004 * t74 * t83 + 0.0125 * t74 * t84;
     let value = ReducedDynamics {
         mass: [
             [
-                1.2 * t22 * t22 + 1.2 * t25 * t25 + 2.0 * t14 * t14 + 2.0 * t15 * t15
-                    + 0.002 * t11 * t11 + 0.013 * t13 * t13 + 0.0004 * t12 * t13
-                    + 0.0006 * t11 * t13 - 0.0008 * t11 * t12 + 0.0125 * t12 * t12
+                1.2 * t64 * t64 + 1.2 * t67 * t67 + 2.0 * t45 * t45 + 2.0 * t63 * t63
+                    + 0.002 * t17 * t17 + 0.013 * t19 * t19 + 0.0004 * t18 * t19
+                    + 0.0006 * t17 * t19 - 0.0008 * t17 * t18 + 0.0125 * t18 * t18
                     + 0.004 * s_q2 * s_q2 - 0.0004 * c_q2 * s_q2 + 0.0285 * c_q2 * c_q2
                     + 0.015,
-                t43,
-                t56,
+                t76,
+                t86,
             ],
             [
-                t43,
-                1.2 * t38 * t38 + 1.2 * t39 * t39 + 1.2 * t57 * t57 + 2.0 * t33 * t33
-                    + 2.0 * t34 * t34 + 0.002 * t40 * t40 + 0.013 * t42 * t42
-                    + 0.028 * t37 * t37 + 0.0004 * t41 * t42 + 0.0006 * t40 * t42
-                    - 0.0008 * t40 * t41 + 0.0125 * t41 * t41
+                t76,
+                1.2 * t71 * t71 + 1.2 * t72 * t72 + 1.2 * t87 * t87 + 2.0 * t68 * t68
+                    + 2.0 * t69 * t69 + 0.002 * t73 * t73 + 0.013 * t75 * t75
+                    + 0.028 * t70 * t70 + 0.0004 * t74 * t75 + 0.0006 * t73 * t75
+                    - 0.0008 * t73 * t74 + 0.0125 * t74 * t74
                     + 2.0 * (-0.2 * c_q2 - 0.01 * s_q2) * (-0.2 * c_q2 - 0.01 * s_q2),
-                t59,
+                t89,
             ],
             [
-                t56,
-                t59,
-                1.2 * t51 * t51 + 1.2 * t52 * t52 + 1.2 * t58 * t58 + 0.002 * t53 * t53
-                    + 0.013 * t55 * t55 + 0.0004 * t54 * t55 + 0.0006 * t53 * t55
-                    - 0.0008 * t53 * t54 + 0.0125 * t54 * t54,
+                t86,
+                t89,
+                1.2 * t81 * t81 + 1.2 * t82 * t82 + 1.2 * t88 * t88 + 0.002 * t83 * t83
+                    + 0.013 * t85 * t85 + 0.0004 * t84 * t85 + 0.0006 * t83 * t85
+                    - 0.0008 * t83 * t84 + 0.0125 * t84 * t84,
             ],
         ],
         bias: [
-            t99 + t100 + t101 + t102 + t103 + t14 * t91 - t60 * t90 - t92 * s_q2
-                + t93 * c_q2 - 0.4 * t94 * c_q2 * s_q1 + 0.4 * t95 * c_q1 * c_q2,
-            c_q1
-                * (t110 + t111 + t112 + t115 + t116 + t61 * t90 - t14 * t104
-                    + c_q1 * t105 - 0.4 * t94 * s_q2 + t92 * c_q2 * s_q1
-                    + t93 * s_q1 * s_q2 - 0.4 * c_q1 * c_q2 * t106)
-                - s_q1
-                    * (t107 + t108 + t109 + t113 + t114 - t61 * t91 + t60 * t104
-                        - s_q1 * t105 + 0.4 * t95 * s_q2 + t92 * c_q1 * c_q2
-                        + t93 * c_q1 * s_q2 + 0.4 * c_q2 * s_q1 * t106),
-            t46 * (t99 + t100 + t101 + t102 + t103)
-                + t44 * (t107 + t108 + t109 + t113 + t114)
-                + t45 * (t110 + t111 + t112 + t115 + t116),
+            n_upper_arm_z_1,
+            c_q1 * n_upper_arm_y_1 - s_q1 * n_upper_arm_x_1,
+            t0 * n_forearm_x_1 + t1 * n_forearm_y_1 + t2 * n_forearm_z_1,
         ],
         gravity: [
             0.0,
-            -0.1962 * s_q2 - 8.6328 * c_q2 - 2.0601 * t2 * c_q2 - 0.05886 * t4 * c_q2
-                - 2.049808080889261 * t4 * s_q2 - 0.2056668216341307 * t5 * s_q2
-                - 0.058565945168264605 * t9 * s_q2 - 0.0058761949038323045 * t6 * s_q2,
-            -0.05886 * t48 * s_q2 + 2.049808080889261 * t48 * c_q2
-                + 0.2056668216341307 * t49 * c_q2 + 1.8311999999999997 * s_q2 * s_q3
-                + 0.058565945168264605 * t50 * c_q2 - 0.0032645527243512803 * c_q2 * s_q3,
+            -0.1962 * s_q2 - 8.6328 * c_q2 - 2.0601 * t8 * c_q2 - 0.05886 * t10 * c_q2
+                - 2.049808080889261 * t10 * s_q2 - 0.2056668216341307 * t11 * s_q2
+                - 0.058565945168264605 * t15 * s_q2 - 0.0058761949038323045 * t12 * s_q2,
+            -0.05886 * t78 * s_q2 + 2.049808080889261 * t78 * c_q2
+                + 0.2056668216341307 * t79 * c_q2 + 1.8311999999999997 * s_q2 * s_q3
+                + 0.058565945168264605 * t80 * c_q2 - 0.0032645527243512803 * c_q2 * s_q3,
         ],
     };
     if !(::model_kernel::all_finite_rows(&value.mass)
@@ -1214,7 +1229,7 @@ pub fn reduced_dynamics(
 /// [`reduced_dynamics`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
 /// is computed here (a controller computes them once per cycle).
 ///
-/// Cost: 374 add, 846 mul, 0 div, 0 trig, 0 sqrt.
+/// Cost: 387 add, 877 mul, 0 div, 0 trig, 0 sqrt.
 pub fn reduced_dynamics_at(
     _p: &Params,
     kin: &Kinematics,
@@ -1228,246 +1243,261 @@ pub fn reduced_dynamics_at(
     let c_q1 = kin.cos[0];
     let s_q2 = kin.sin[1];
     let c_q2 = kin.cos[1];
+    let w_upper_arm_x = -s_q1 * q2_dot;
+    let w_upper_arm_y = c_q1 * q2_dot;
+    let w_forearm_z = q1_dot
+        + q3_dot * (0.729891721283236 * c_q2 - 0.3333333333333333 * s_q2);
+    let dw_upper_arm_x_1 = -c_q1 * q1_dot * q2_dot;
+    let dw_upper_arm_y_1 = -s_q1 * q1_dot * q2_dot;
+    let t0 = -0.5967804990874651 * s_q1 + 0.729891721283236 * c_q1 * s_q2
+        + 0.3333333333333333 * c_q1 * c_q2;
+    let t1 = 0.5967804990874651 * c_q1 + 0.729891721283236 * s_q1 * s_q2
+        + 0.3333333333333333 * c_q2 * s_q1;
+    let t2 = 0.729891721283236 * c_q2 - 0.3333333333333333 * s_q2;
+    let t3 = 0.4 * c_q1 * c_q2 * q1_dot + 0.4 * s_q2 * w_upper_arm_x;
+    let t4 = -0.4 * c_q1 * c_q2 * w_upper_arm_y + 0.4 * c_q2 * s_q1 * w_upper_arm_x;
+    let t5 = -0.4 * c_q2 * s_q1 * q1_dot - 0.4 * s_q2 * w_upper_arm_y;
+    let w_forearm_x = t0 * q3_dot + w_upper_arm_x;
+    let w_forearm_y = t1 * q3_dot + w_upper_arm_y;
+    let dw_forearm_x_1 = dw_upper_arm_x_1 - t1 * q1_dot * q3_dot
+        + t2 * q3_dot * w_upper_arm_y;
+    let dw_forearm_y_1 = dw_upper_arm_y_1 + t0 * q1_dot * q3_dot
+        - t2 * q3_dot * w_upper_arm_x;
+    let dw_forearm_z_1 = -t0 * q3_dot * w_upper_arm_y + t1 * q3_dot * w_upper_arm_x;
+    let a_forearm_x_1 = -t3 * q1_dot + t4 * w_upper_arm_y
+        - 0.4 * s_q2 * dw_upper_arm_y_1;
+    let a_forearm_y_1 = t5 * q1_dot - t4 * w_upper_arm_x + 0.4 * s_q2 * dw_upper_arm_x_1;
+    let a_forearm_z_1 = t3 * w_upper_arm_x - t5 * w_upper_arm_y
+        - 0.4 * c_q1 * c_q2 * dw_upper_arm_y_1 + 0.4 * c_q2 * s_q1 * dw_upper_arm_x_1
+        + 9.81;
     let s_q3 = kin.sin[2];
     let c_q3 = kin.cos[2];
-    let t0 = -0.9950041652780258 * s_q1 + 0.09983341664682815 * c_q1 * s_q2;
-    let t1 = 0.09983341664682815 * s_q1 + 0.9950041652780258 * c_q1 * s_q2;
-    let t2 = 0.8888888888888888 * c_q3 + 0.11111111111111116;
-    let t3 = -0.2222222222222222 * c_q3;
-    let t4 = t3 - 0.6666666666666666 * s_q3 + 0.2222222222222222;
-    let t5 = t3 + 0.6666666666666666 * s_q3 + 0.2222222222222222;
-    let t6 = 0.5555555555555556 * c_q3 + 0.4444444444444444;
-    let t7 = -0.4444444444444444 * c_q3;
-    let t8 = t7 - 0.3333333333333333 * s_q3 + 0.4444444444444444;
-    let t9 = t7 + 0.3333333333333333 * s_q3 + 0.4444444444444444;
-    let t10 = t0 * t5 + t1 * t4 + t2 * c_q1 * c_q2;
-    let t11 = -t2 * s_q2 + 0.9950041652780258 * t4 * c_q2
-        + 0.09983341664682815 * t5 * c_q2;
-    let t12 = -t4 * s_q2 + 0.9950041652780258 * t9 * c_q2
-        + 0.09983341664682815 * t6 * c_q2;
-    let t13 = -t5 * s_q2 + 0.9950041652780258 * t6 * c_q2
-        + 0.09983341664682815 * t8 * c_q2;
-    let t14 = 0.2 * c_q1 * c_q2 + 0.01 * c_q1 * s_q2;
-    let t15 = -0.2 * c_q2 * s_q1 - 0.01 * s_q1 * s_q2;
-    let t16 = 0.175 * t2 * c_q1 * c_q2;
-    let t17 = 0.175 * t0 * t5;
-    let t18 = 0.175 * t1 * t4;
-    let t19 = 0.005 * t4 * c_q1 * c_q2;
-    let t20 = 0.005 * t0 * t6;
-    let t21 = 0.005 * t1 * t9;
-    let t22 = t16 + t17 + t18 + t19 + t20 + t21 + 0.4 * c_q1 * c_q2;
-    let t23 = -0.9950041652780258 * c_q1 - 0.09983341664682815 * s_q1 * s_q2;
-    let t24 = 0.09983341664682815 * c_q1 - 0.9950041652780258 * s_q1 * s_q2;
-    let t25 = 0.005 * t6 * t23 + 0.005 * t9 * t24 + 0.175 * t4 * t24 + 0.175 * t5 * t23
-        - 0.4 * c_q2 * s_q1 - 0.005 * t4 * c_q2 * s_q1 - 0.175 * t2 * c_q2 * s_q1;
-    let t26 = 0.9950041652780258 * c_q1 + 0.09983341664682815 * s_q1 * s_q2;
-    let t27 = -0.09983341664682815 * c_q1 + 0.9950041652780258 * s_q1 * s_q2;
-    let t28 = t0 * t6 + t1 * t9 + t4 * c_q1 * c_q2;
-    let t29 = t0 * t8 + t1 * t6 + t5 * c_q1 * c_q2;
-    let t30 = t4 * t27 + t5 * t26 + t2 * c_q2 * s_q1;
-    let t31 = t6 * t26 + t9 * t27 + t4 * c_q2 * s_q1;
-    let t32 = t6 * t27 + t8 * t26 + t5 * c_q2 * s_q1;
-    let t33 = -0.2 * c_q1 * s_q2 + 0.01 * c_q1 * c_q2;
-    let t34 = -0.2 * s_q1 * s_q2 + 0.01 * c_q2 * s_q1;
-    let t35 = s_q1 * s_q1;
-    let t36 = c_q1 * c_q1;
-    let t37 = t35 + t36;
-    let t38 = -0.4 * c_q1 * s_q2 - 0.005 * t4 * c_q1 * s_q2 - 0.175 * t2 * c_q1 * s_q2
-        + 0.17412572892365452 * t4 * c_q1 * c_q2
-        + 0.004975020826390129 * t9 * c_q1 * c_q2
-        + 0.017470847913194927 * t5 * c_q1 * c_q2
-        + 0.0004991670832341407 * t6 * c_q1 * c_q2;
-    let t39 = -0.4 * s_q1 * s_q2 - 0.005 * t4 * s_q1 * s_q2 - 0.175 * t2 * s_q1 * s_q2
-        + 0.17412572892365452 * t4 * c_q2 * s_q1
-        + 0.004975020826390129 * t9 * c_q2 * s_q1
-        + 0.017470847913194927 * t5 * c_q2 * s_q1
-        + 0.0004991670832341407 * t6 * c_q2 * s_q1;
-    let t40 = -t10 * s_q1 + t30 * c_q1;
-    let t41 = -t28 * s_q1 + t31 * c_q1;
-    let t42 = -t29 * s_q1 + t32 * c_q1;
-    let t43 = 1.2 * t22 * t39 + 1.2 * t25 * t38 + 2.0 * t14 * t34 + 2.0 * t15 * t33
-        + 0.002 * t11 * t40 + 0.013 * t13 * t42 + 0.0002 * t12 * t42 + 0.0002 * t13 * t41
-        + 0.0003 * t11 * t42 + 0.0003 * t13 * t40 - 0.0004 * t11 * t41
-        - 0.0004 * t12 * t40 + 0.0125 * t12 * t41 + 0.0001 * t37 * c_q2
-        - 0.0008 * t37 * s_q2;
-    let t44 = -0.5967804990874651 * s_q1 + 0.729891721283236 * c_q1 * s_q2
-        + 0.3333333333333333 * c_q1 * c_q2;
-    let t45 = 0.5967804990874651 * c_q1 + 0.729891721283236 * s_q1 * s_q2
-        + 0.3333333333333333 * c_q2 * s_q1;
-    let t46 = 0.729891721283236 * c_q2 - 0.3333333333333333 * s_q2;
-    let t47 = 0.2222222222222222 * s_q3;
-    let t48 = t47 - 0.6666666666666666 * c_q3;
-    let t49 = t47 + 0.6666666666666666 * c_q3;
-    let t50 = 0.3333333333333333 * c_q3 + 0.4444444444444444 * s_q3;
-    let t51 = 0.005 * t1 * t50 + 0.175 * t0 * t49 + 0.175 * t1 * t48
-        + 0.005 * t48 * c_q1 * c_q2 - 0.002777777777777778 * t0 * s_q3
+    let t6 = -0.9950041652780258 * s_q1 + 0.09983341664682815 * c_q1 * s_q2;
+    let t7 = 0.09983341664682815 * s_q1 + 0.9950041652780258 * c_q1 * s_q2;
+    let t8 = 0.8888888888888888 * c_q3 + 0.11111111111111116;
+    let t9 = -0.2222222222222222 * c_q3;
+    let t10 = t9 - 0.6666666666666666 * s_q3 + 0.2222222222222222;
+    let t11 = t9 + 0.6666666666666666 * s_q3 + 0.2222222222222222;
+    let t12 = 0.5555555555555556 * c_q3 + 0.4444444444444444;
+    let t13 = -0.4444444444444444 * c_q3;
+    let t14 = t13 - 0.3333333333333333 * s_q3 + 0.4444444444444444;
+    let t15 = t13 + 0.3333333333333333 * s_q3 + 0.4444444444444444;
+    let t16 = t6 * t11 + t7 * t10 + t8 * c_q1 * c_q2;
+    let t17 = -t8 * s_q2 + 0.9950041652780258 * t10 * c_q2
+        + 0.09983341664682815 * t11 * c_q2;
+    let t18 = -t10 * s_q2 + 0.9950041652780258 * t15 * c_q2
+        + 0.09983341664682815 * t12 * c_q2;
+    let t19 = -t11 * s_q2 + 0.9950041652780258 * t12 * c_q2
+        + 0.09983341664682815 * t14 * c_q2;
+    let t20 = 0.9950041652780258 * c_q1 + 0.09983341664682815 * s_q1 * s_q2;
+    let t21 = -0.09983341664682815 * c_q1 + 0.9950041652780258 * s_q1 * s_q2;
+    let t22 = t6 * t12 + t7 * t15 + t10 * c_q1 * c_q2;
+    let t23 = t6 * t14 + t7 * t12 + t11 * c_q1 * c_q2;
+    let t24 = t10 * t21 + t11 * t20 + t8 * c_q2 * s_q1;
+    let t25 = t12 * t20 + t15 * t21 + t10 * c_q2 * s_q1;
+    let t26 = t12 * t21 + t14 * t20 + t11 * c_q2 * s_q1;
+    let t27 = 0.005 * t6 * t12 + 0.005 * t7 * t15 + 0.175 * t6 * t11 + 0.175 * t7 * t10
+        + 0.175 * t8 * c_q1 * c_q2 + 0.005 * t10 * c_q1 * c_q2;
+    let t28 = 0.005 * t12 * t20 + 0.005 * t15 * t21 + 0.175 * t10 * t21
+        + 0.175 * t11 * t20 + 0.175 * t8 * c_q2 * s_q1 + 0.005 * t10 * c_q2 * s_q1;
+    let t29 = -0.175 * t8 * s_q2 - 0.005 * t10 * s_q2 + 0.17412572892365452 * t10 * c_q2
+        + 0.004975020826390129 * t15 * c_q2 + 0.017470847913194927 * t11 * c_q2
+        + 0.0004991670832341407 * t12 * c_q2;
+    let t30 = t27 * w_forearm_z - t29 * w_forearm_x;
+    let t31 = -t27 * w_forearm_y + t28 * w_forearm_x;
+    let t32 = -t28 * w_forearm_z + t29 * w_forearm_y;
+    let t33 = t16 * w_forearm_x + t17 * w_forearm_z + t24 * w_forearm_y;
+    let t34 = t18 * w_forearm_z + t22 * w_forearm_x + t25 * w_forearm_y;
+    let t35 = t19 * w_forearm_z + t23 * w_forearm_x + t26 * w_forearm_y;
+    let t36 = 0.002 * t16 * w_forearm_x + 0.002 * t17 * w_forearm_z
+        + 0.002 * t24 * w_forearm_y + 0.0003 * t19 * w_forearm_z
+        + 0.0003 * t23 * w_forearm_x + 0.0003 * t26 * w_forearm_y
+        - 0.0004 * t18 * w_forearm_z - 0.0004 * t22 * w_forearm_x
+        - 0.0004 * t25 * w_forearm_y;
+    let t37 = 0.0002 * t19 * w_forearm_z + 0.0002 * t23 * w_forearm_x
+        + 0.0002 * t26 * w_forearm_y - 0.0004 * t16 * w_forearm_x
+        - 0.0004 * t17 * w_forearm_z - 0.0004 * t24 * w_forearm_y
+        + 0.0125 * t18 * w_forearm_z + 0.0125 * t22 * w_forearm_x
+        + 0.0125 * t25 * w_forearm_y;
+    let t38 = 0.013 * t19 * w_forearm_z + 0.013 * t23 * w_forearm_x
+        + 0.013 * t26 * w_forearm_y + 0.0002 * t18 * w_forearm_z
+        + 0.0002 * t22 * w_forearm_x + 0.0002 * t25 * w_forearm_y
+        + 0.0003 * t16 * w_forearm_x + 0.0003 * t17 * w_forearm_z
+        + 0.0003 * t24 * w_forearm_y;
+    let t39 = 1.2 * a_forearm_x_1 - 1.2 * t30 * w_forearm_z + 1.2 * t31 * w_forearm_y
+        - 1.2 * t28 * dw_forearm_z_1 + 1.2 * t29 * dw_forearm_y_1;
+    let t40 = 1.2 * a_forearm_y_1 - 1.2 * t31 * w_forearm_x + 1.2 * t32 * w_forearm_z
+        + 1.2 * t27 * dw_forearm_z_1 - 1.2 * t29 * dw_forearm_x_1;
+    let t41 = 1.2 * a_forearm_z_1 + 1.2 * t30 * w_forearm_x - 1.2 * t32 * w_forearm_y
+        - 1.2 * t27 * dw_forearm_y_1 + 1.2 * t28 * dw_forearm_x_1;
+    let t42 = t34 * t38 - t35 * t37 + 0.002 * t16 * dw_forearm_x_1
+        + 0.002 * t17 * dw_forearm_z_1 + 0.002 * t24 * dw_forearm_y_1
+        + 0.0003 * t19 * dw_forearm_z_1 + 0.0003 * t23 * dw_forearm_x_1
+        + 0.0003 * t26 * dw_forearm_y_1 - 0.0004 * t18 * dw_forearm_z_1
+        - 0.0004 * t22 * dw_forearm_x_1 - 0.0004 * t25 * dw_forearm_y_1;
+    let t43 = -t33 * t38 + t35 * t36 + 0.0002 * t19 * dw_forearm_z_1
+        + 0.0002 * t23 * dw_forearm_x_1 + 0.0002 * t26 * dw_forearm_y_1
+        - 0.0004 * t16 * dw_forearm_x_1 - 0.0004 * t17 * dw_forearm_z_1
+        - 0.0004 * t24 * dw_forearm_y_1 + 0.0125 * t18 * dw_forearm_z_1
+        + 0.0125 * t22 * dw_forearm_x_1 + 0.0125 * t25 * dw_forearm_y_1;
+    let t44 = t33 * t37 - t34 * t36 + 0.013 * t19 * dw_forearm_z_1
+        + 0.013 * t23 * dw_forearm_x_1 + 0.013 * t26 * dw_forearm_y_1
+        + 0.0002 * t18 * dw_forearm_z_1 + 0.0002 * t22 * dw_forearm_x_1
+        + 0.0002 * t25 * dw_forearm_y_1 + 0.0003 * t16 * dw_forearm_x_1
+        + 0.0003 * t17 * dw_forearm_z_1 + 0.0003 * t24 * dw_forearm_y_1;
+    let f_forearm_x_1 = t39;
+    let f_forearm_y_1 = t40;
+    let f_forearm_z_1 = t41;
+    let n_forearm_x_1 = t16 * t42 + t22 * t43 + t23 * t44 + t28 * t41 - t29 * t40;
+    let n_forearm_y_1 = t24 * t42 + t25 * t43 + t26 * t44 - t27 * t41 + t29 * t39;
+    let n_forearm_z_1 = t17 * t42 + t18 * t43 + t19 * t44 + t27 * t40 - t28 * t39;
+    let t45 = 0.2 * c_q1 * c_q2 + 0.01 * c_q1 * s_q2;
+    let t46 = 0.2 * c_q2 * s_q1 + 0.01 * s_q1 * s_q2;
+    let t47 = -0.2 * s_q2 + 0.01 * c_q2;
+    let t48 = t45 * q1_dot - t47 * w_upper_arm_x;
+    let t49 = -t45 * w_upper_arm_y + t46 * w_upper_arm_x;
+    let t50 = -t46 * q1_dot + t47 * w_upper_arm_y;
+    let t51 = -s_q2 * q1_dot + c_q1 * c_q2 * w_upper_arm_x + c_q2 * s_q1 * w_upper_arm_y;
+    let t52 = c_q1 * w_upper_arm_y - s_q1 * w_upper_arm_x;
+    let t53 = c_q2 * q1_dot + c_q1 * s_q2 * w_upper_arm_x + s_q1 * s_q2 * w_upper_arm_y;
+    let t54 = -0.004 * s_q2 * q1_dot + 0.0002 * c_q2 * q1_dot
+        + 0.0008 * c_q1 * w_upper_arm_y - 0.0008 * s_q1 * w_upper_arm_x
+        + 0.004 * c_q1 * c_q2 * w_upper_arm_x + 0.004 * c_q2 * s_q1 * w_upper_arm_y
+        + 0.0002 * c_q1 * s_q2 * w_upper_arm_x + 0.0002 * s_q1 * s_q2 * w_upper_arm_y;
+    let t55 = 0.0001 * c_q2 * q1_dot - 0.0008 * s_q2 * q1_dot
+        + 0.028 * c_q1 * w_upper_arm_y - 0.028 * s_q1 * w_upper_arm_x
+        + 0.0001 * c_q1 * s_q2 * w_upper_arm_x + 0.0001 * s_q1 * s_q2 * w_upper_arm_y
+        + 0.0008 * c_q1 * c_q2 * w_upper_arm_x + 0.0008 * c_q2 * s_q1 * w_upper_arm_y;
+    let t56 = -0.0002 * s_q2 * q1_dot + 0.0285 * c_q2 * q1_dot
+        + 0.0001 * c_q1 * w_upper_arm_y - 0.0001 * s_q1 * w_upper_arm_x
+        + 0.0002 * c_q1 * c_q2 * w_upper_arm_x + 0.0002 * c_q2 * s_q1 * w_upper_arm_y
+        + 0.0285 * c_q1 * s_q2 * w_upper_arm_x + 0.0285 * s_q1 * s_q2 * w_upper_arm_y;
+    let t57 = 2.0 * t50 * q1_dot - 2.0 * t49 * w_upper_arm_x
+        - 2.0 * t47 * dw_upper_arm_x_1;
+    let t58 = 2.0 * t48 * w_upper_arm_x - 2.0 * t50 * w_upper_arm_y
+        - 2.0 * t45 * dw_upper_arm_y_1 + 2.0 * t46 * dw_upper_arm_x_1 + 19.62;
+    let t59 = t52 * t56 - t53 * t55 + 0.0008 * c_q1 * dw_upper_arm_y_1
+        - 0.0008 * s_q1 * dw_upper_arm_x_1 + 0.004 * c_q1 * c_q2 * dw_upper_arm_x_1
+        + 0.004 * c_q2 * s_q1 * dw_upper_arm_y_1
+        + 0.0002 * c_q1 * s_q2 * dw_upper_arm_x_1
+        + 0.0002 * s_q1 * s_q2 * dw_upper_arm_y_1;
+    let t60 = -t51 * t56 + t53 * t54 + 0.028 * c_q1 * dw_upper_arm_y_1
+        - 0.028 * s_q1 * dw_upper_arm_x_1 + 0.0001 * c_q1 * s_q2 * dw_upper_arm_x_1
+        + 0.0001 * s_q1 * s_q2 * dw_upper_arm_y_1
+        + 0.0008 * c_q1 * c_q2 * dw_upper_arm_x_1
+        + 0.0008 * c_q2 * s_q1 * dw_upper_arm_y_1;
+    let t61 = t51 * t55 - t52 * t54 + 0.0001 * c_q1 * dw_upper_arm_y_1
+        - 0.0001 * s_q1 * dw_upper_arm_x_1 + 0.0002 * c_q1 * c_q2 * dw_upper_arm_x_1
+        + 0.0002 * c_q2 * s_q1 * dw_upper_arm_y_1
+        + 0.0285 * c_q1 * s_q2 * dw_upper_arm_x_1
+        + 0.0285 * s_q1 * s_q2 * dw_upper_arm_y_1;
+    let t62 = -2.0 * t48 * q1_dot + 2.0 * t49 * w_upper_arm_y
+        + 2.0 * t47 * dw_upper_arm_y_1;
+    let n_upper_arm_x_1 = t46 * t58 - t47 * t57 - t60 * s_q1 + n_forearm_x_1
+        + t59 * c_q1 * c_q2 + t61 * c_q1 * s_q2 + 0.4 * s_q2 * f_forearm_y_1
+        + 0.4 * c_q2 * s_q1 * f_forearm_z_1;
+    let n_upper_arm_y_1 = -t45 * t58 + t47 * t62 + t60 * c_q1 + n_forearm_y_1
+        + t59 * c_q2 * s_q1 + t61 * s_q1 * s_q2 - 0.4 * s_q2 * f_forearm_x_1
+        - 0.4 * c_q1 * c_q2 * f_forearm_z_1;
+    let n_upper_arm_z_1 = t45 * t57 - t46 * t62 - t59 * s_q2 + t61 * c_q2 + n_forearm_z_1
+        + 0.4 * c_q1 * c_q2 * f_forearm_y_1 - 0.4 * c_q2 * s_q1 * f_forearm_x_1;
+    let t63 = -0.2 * c_q2 * s_q1 - 0.01 * s_q1 * s_q2;
+    let t64 = 0.005 * t6 * t12 + 0.005 * t7 * t15 + 0.175 * t6 * t11 + 0.175 * t7 * t10
+        + 0.4 * c_q1 * c_q2 + 0.175 * t8 * c_q1 * c_q2 + 0.005 * t10 * c_q1 * c_q2;
+    let t65 = -0.9950041652780258 * c_q1 - 0.09983341664682815 * s_q1 * s_q2;
+    let t66 = 0.09983341664682815 * c_q1 - 0.9950041652780258 * s_q1 * s_q2;
+    let t67 = 0.005 * t12 * t65 + 0.005 * t15 * t66 + 0.175 * t10 * t66
+        + 0.175 * t11 * t65 - 0.4 * c_q2 * s_q1 - 0.175 * t8 * c_q2 * s_q1
+        - 0.005 * t10 * c_q2 * s_q1;
+    let t68 = -0.2 * c_q1 * s_q2 + 0.01 * c_q1 * c_q2;
+    let t69 = -0.2 * s_q1 * s_q2 + 0.01 * c_q2 * s_q1;
+    let t70 = c_q1 * c_q1 + s_q1 * s_q1;
+    let t71 = -0.4 * c_q1 * s_q2 - 0.175 * t8 * c_q1 * s_q2 - 0.005 * t10 * c_q1 * s_q2
+        + 0.17412572892365452 * t10 * c_q1 * c_q2
+        + 0.004975020826390129 * t15 * c_q1 * c_q2
+        + 0.017470847913194927 * t11 * c_q1 * c_q2
+        + 0.0004991670832341407 * t12 * c_q1 * c_q2;
+    let t72 = -0.4 * s_q1 * s_q2 - 0.175 * t8 * s_q1 * s_q2 - 0.005 * t10 * s_q1 * s_q2
+        + 0.17412572892365452 * t10 * c_q2 * s_q1
+        + 0.004975020826390129 * t15 * c_q2 * s_q1
+        + 0.017470847913194927 * t11 * c_q2 * s_q1
+        + 0.0004991670832341407 * t12 * c_q2 * s_q1;
+    let t73 = -t16 * s_q1 + t24 * c_q1;
+    let t74 = -t22 * s_q1 + t25 * c_q1;
+    let t75 = -t23 * s_q1 + t26 * c_q1;
+    let t76 = 1.2 * t64 * t72 + 1.2 * t67 * t71 + 2.0 * t45 * t69 + 2.0 * t63 * t68
+        + 0.002 * t17 * t73 + 0.013 * t19 * t75 + 0.0002 * t18 * t75 + 0.0002 * t19 * t74
+        + 0.0003 * t17 * t75 + 0.0003 * t19 * t73 - 0.0004 * t17 * t74
+        - 0.0004 * t18 * t73 + 0.0125 * t18 * t74 + 0.0001 * t70 * c_q2
+        - 0.0008 * t70 * s_q2;
+    let t77 = 0.2222222222222222 * s_q3;
+    let t78 = t77 - 0.6666666666666666 * c_q3;
+    let t79 = t77 + 0.6666666666666666 * c_q3;
+    let t80 = 0.3333333333333333 * c_q3 + 0.4444444444444444 * s_q3;
+    let t81 = 0.005 * t7 * t80 + 0.175 * t6 * t79 + 0.175 * t7 * t78
+        + 0.005 * t78 * c_q1 * c_q2 - 0.002777777777777778 * t6 * s_q3
         - 0.15555555555555553 * c_q1 * c_q2 * s_q3;
-    let t52 = 0.005 * t27 * t50 + 0.175 * t26 * t49 + 0.175 * t27 * t48
-        + 0.005 * t48 * c_q2 * s_q1 - 0.002777777777777778 * t26 * s_q3
+    let t82 = 0.005 * t21 * t80 + 0.175 * t20 * t79 + 0.175 * t21 * t78
+        + 0.005 * t78 * c_q2 * s_q1 - 0.002777777777777778 * t20 * s_q3
         - 0.15555555555555553 * c_q2 * s_q1 * s_q3;
-    let t53 = t10 * t44 + t11 * t46 + t30 * t45;
-    let t54 = t12 * t46 + t28 * t44 + t31 * t45;
-    let t55 = t13 * t46 + t29 * t44 + t32 * t45;
-    let t56 = 1.2 * t22 * t52 + 1.2 * t25 * t51 + 0.002 * t11 * t53 + 0.013 * t13 * t55
-        + 0.0002 * t12 * t55 + 0.0002 * t13 * t54 + 0.0003 * t11 * t55
-        + 0.0003 * t13 * t53 - 0.0004 * t11 * t54 - 0.0004 * t12 * t53
-        + 0.0125 * t12 * t54;
-    let t57 = -0.4 * c_q2 - 0.005 * t4 * c_q2 - 0.175 * t2 * c_q2
-        - 0.17412572892365452 * t4 * s_q2 - 0.004975020826390129 * t9 * s_q2
-        - 0.017470847913194927 * t5 * s_q2 - 0.0004991670832341407 * t6 * s_q2;
-    let t58 = -0.005 * t48 * s_q2 + 0.17412572892365452 * t48 * c_q2
-        + 0.004975020826390129 * t50 * c_q2 + 0.017470847913194927 * t49 * c_q2
+    let t83 = t0 * t16 + t1 * t24 + t2 * t17;
+    let t84 = t0 * t22 + t1 * t25 + t2 * t18;
+    let t85 = t0 * t23 + t1 * t26 + t2 * t19;
+    let t86 = 1.2 * t64 * t82 + 1.2 * t67 * t81 + 0.002 * t17 * t83 + 0.013 * t19 * t85
+        + 0.0002 * t18 * t85 + 0.0002 * t19 * t84 + 0.0003 * t17 * t85
+        + 0.0003 * t19 * t83 - 0.0004 * t17 * t84 - 0.0004 * t18 * t83
+        + 0.0125 * t18 * t84;
+    let t87 = -0.4 * c_q2 - 0.175 * t8 * c_q2 - 0.005 * t10 * c_q2
+        - 0.17412572892365452 * t10 * s_q2 - 0.004975020826390129 * t15 * s_q2
+        - 0.017470847913194927 * t11 * s_q2 - 0.0004991670832341407 * t12 * s_q2;
+    let t88 = -0.005 * t78 * s_q2 + 0.17412572892365452 * t78 * c_q2
+        + 0.004975020826390129 * t80 * c_q2 + 0.017470847913194927 * t79 * c_q2
         + 0.15555555555555553 * s_q2 * s_q3 - 0.0002773150462411893 * c_q2 * s_q3;
-    let t59 = 1.2 * t38 * t51 + 1.2 * t39 * t52 + 1.2 * t57 * t58 + 0.002 * t40 * t53
-        + 0.013 * t42 * t55 + 0.0002 * t41 * t55 + 0.0002 * t42 * t54
-        + 0.0003 * t40 * t55 + 0.0003 * t42 * t53 - 0.0004 * t40 * t54
-        - 0.0004 * t41 * t53 + 0.0125 * t41 * t54;
-    let t60 = 0.2 * c_q2 * s_q1 + 0.01 * s_q1 * s_q2;
-    let t61 = -0.2 * s_q2 + 0.01 * c_q2;
-    let t62 = t16 + t17 + t18 + t19 + t20 + t21;
-    let t63 = 0.005 * t6 * t26 + 0.005 * t9 * t27 + 0.175 * t4 * t27 + 0.175 * t5 * t26
-        + 0.005 * t4 * c_q2 * s_q1 + 0.175 * t2 * c_q2 * s_q1;
-    let t64 = -0.005 * t4 * s_q2 - 0.175 * t2 * s_q2 + 0.17412572892365452 * t4 * c_q2
-        + 0.004975020826390129 * t9 * c_q2 + 0.017470847913194927 * t5 * c_q2
-        + 0.0004991670832341407 * t6 * c_q2;
-    let t65 = -0.4 * c_q1 * s_q2 * q2_dot - 0.4 * c_q2 * s_q1 * q1_dot;
-    let t66 = 0.4 * c_q1 * c_q2 * q1_dot - 0.4 * s_q1 * s_q2 * q2_dot;
-    let t67 = -0.4 * t35 * c_q2 * q2_dot - 0.4 * t36 * c_q2 * q2_dot;
-    let t68 = t44 * q3_dot - s_q1 * q2_dot;
-    let t69 = t45 * q3_dot + c_q1 * q2_dot;
-    let t70 = q1_dot + t46 * q3_dot;
-    let t71 = -t60 * q1_dot + t61 * c_q1 * q2_dot;
-    let t72 = t14 * q1_dot + t61 * s_q1 * q2_dot;
-    let t73 = -t14 * c_q1 * q2_dot - t60 * s_q1 * q2_dot;
-    let t74 = t35 * q2_dot + t36 * q2_dot;
-    let t75 = 0.0008 * t35 * q2_dot + 0.0008 * t36 * q2_dot - 0.004 * s_q2 * q1_dot
-        + 0.0002 * c_q2 * q1_dot;
-    let t76 = 0.028 * t35 * q2_dot + 0.028 * t36 * q2_dot + 0.0001 * c_q2 * q1_dot
-        - 0.0008 * s_q2 * q1_dot;
-    let t77 = 0.0001 * t35 * q2_dot + 0.0001 * t36 * q2_dot - 0.0002 * s_q2 * q1_dot
-        + 0.0285 * c_q2 * q1_dot;
-    let t78 = -t63 * t70 + t64 * t69;
-    let t79 = t62 * t70 - t64 * t68;
-    let t80 = -t62 * t69 + t63 * t68;
-    let t81 = t10 * t68 + t11 * t70 + t30 * t69;
-    let t82 = t12 * t70 + t28 * t68 + t31 * t69;
-    let t83 = t13 * t70 + t29 * t68 + t32 * t69;
-    let t84 = 0.002 * t10 * t68 + 0.002 * t11 * t70 + 0.002 * t30 * t69
-        + 0.0003 * t13 * t70 + 0.0003 * t29 * t68 + 0.0003 * t32 * t69
-        - 0.0004 * t12 * t70 - 0.0004 * t28 * t68 - 0.0004 * t31 * t69;
-    let t85 = 0.0002 * t13 * t70 + 0.0002 * t29 * t68 + 0.0002 * t32 * t69
-        - 0.0004 * t10 * t68 - 0.0004 * t11 * t70 - 0.0004 * t30 * t69
-        + 0.0125 * t12 * t70 + 0.0125 * t28 * t68 + 0.0125 * t31 * t69;
-    let t86 = 0.013 * t13 * t70 + 0.013 * t29 * t68 + 0.013 * t32 * t69
-        + 0.0002 * t12 * t70 + 0.0002 * t28 * t68 + 0.0002 * t31 * t69
-        + 0.0003 * t10 * t68 + 0.0003 * t11 * t70 + 0.0003 * t30 * t69;
-    let t87 = -t45 * q1_dot * q3_dot - c_q1 * q1_dot * q2_dot
-        + t46 * c_q1 * q2_dot * q3_dot;
-    let t88 = t44 * q1_dot * q3_dot - s_q1 * q1_dot * q2_dot
-        + t46 * s_q1 * q2_dot * q3_dot;
-    let t89 = -t44 * c_q1 * q2_dot * q3_dot - t45 * s_q1 * q2_dot * q3_dot;
-    let t90 = -2.0 * t72 * q1_dot + 2.0 * t73 * c_q1 * q2_dot
-        - 2.0 * t61 * s_q1 * q1_dot * q2_dot;
-    let t91 = 2.0 * t71 * q1_dot + 2.0 * t73 * s_q1 * q2_dot
-        + 2.0 * t61 * c_q1 * q1_dot * q2_dot;
-    let t92 = t74 * t77 - t76 * c_q2 * q1_dot - 0.004 * t35 * c_q2 * q1_dot * q2_dot
-        - 0.004 * t36 * c_q2 * q1_dot * q2_dot - 0.0002 * t35 * s_q2 * q1_dot * q2_dot
-        - 0.0002 * t36 * s_q2 * q1_dot * q2_dot;
-    let t93 = -t74 * t75 - t76 * s_q2 * q1_dot - 0.0002 * t35 * c_q2 * q1_dot * q2_dot
-        - 0.0002 * t36 * c_q2 * q1_dot * q2_dot - 0.0285 * t35 * s_q2 * q1_dot * q2_dot
-        - 0.0285 * t36 * s_q2 * q1_dot * q2_dot;
-    let t94 = -1.2 * t63 * t89 + 1.2 * t64 * t88 + 1.2 * t69 * t80 - 1.2 * t70 * t79
-        - 1.2 * t66 * q1_dot + 1.2 * t67 * c_q1 * q2_dot
-        + 0.48 * s_q1 * s_q2 * q1_dot * q2_dot;
-    let t95 = 1.2 * t62 * t89 - 1.2 * t64 * t87 - 1.2 * t68 * t80 + 1.2 * t70 * t78
-        + 1.2 * t65 * q1_dot + 1.2 * t67 * s_q1 * q2_dot
-        - 0.48 * c_q1 * s_q2 * q1_dot * q2_dot;
-    let t96 = t82 * t86 - t83 * t85 + 0.002 * t10 * t87 + 0.002 * t11 * t89
-        + 0.002 * t30 * t88 + 0.0003 * t13 * t89 + 0.0003 * t29 * t87
-        + 0.0003 * t32 * t88 - 0.0004 * t12 * t89 - 0.0004 * t28 * t87
-        - 0.0004 * t31 * t88;
-    let t97 = -t81 * t86 + t83 * t84 + 0.0002 * t13 * t89 + 0.0002 * t29 * t87
-        + 0.0002 * t32 * t88 - 0.0004 * t10 * t87 - 0.0004 * t11 * t89
-        - 0.0004 * t30 * t88 + 0.0125 * t12 * t89 + 0.0125 * t28 * t87
-        + 0.0125 * t31 * t88;
-    let t98 = t81 * t85 - t82 * t84 + 0.013 * t13 * t89 + 0.013 * t29 * t87
-        + 0.013 * t32 * t88 + 0.0002 * t12 * t89 + 0.0002 * t28 * t87
-        + 0.0002 * t31 * t88 + 0.0003 * t10 * t87 + 0.0003 * t11 * t89
-        + 0.0003 * t30 * t88;
-    let t99 = t11 * t96;
-    let t100 = t12 * t97;
-    let t101 = t13 * t98;
-    let t102 = t62 * t95;
-    let t103 = -t63 * t94;
-    let t104 = -2.0 * t71 * c_q1 * q2_dot - 2.0 * t72 * s_q1 * q2_dot
-        + 2.0 * t14 * s_q1 * q1_dot * q2_dot - 2.0 * t60 * c_q1 * q1_dot * q2_dot
-        + 19.62;
-    let t105 = t75 * c_q2 * q1_dot + t77 * s_q2 * q1_dot
-        - 0.0001 * t35 * s_q2 * q1_dot * q2_dot - 0.0001 * t36 * s_q2 * q1_dot * q2_dot
-        - 0.0008 * t35 * c_q2 * q1_dot * q2_dot - 0.0008 * t36 * c_q2 * q1_dot * q2_dot;
-    let t106 = -1.2 * t62 * t88 + 1.2 * t63 * t87 + 1.2 * t68 * t79 - 1.2 * t69 * t78
-        - 1.2 * t65 * c_q1 * q2_dot - 1.2 * t66 * s_q1 * q2_dot + 11.772;
-    let t107 = t10 * t96;
-    let t108 = t28 * t97;
-    let t109 = t29 * t98;
-    let t110 = t30 * t96;
-    let t111 = t31 * t97;
-    let t112 = t32 * t98;
-    let t113 = t63 * t106;
-    let t114 = -t64 * t95;
-    let t115 = t64 * t94;
-    let t116 = -t62 * t106;
+    let t89 = 1.2 * t71 * t81 + 1.2 * t72 * t82 + 1.2 * t87 * t88 + 0.002 * t73 * t83
+        + 0.013 * t75 * t85 + 0.0002 * t74 * t85 + 0.0002 * t75 * t84
+        + 0.0003 * t73 * t85 + 0.0003 * t75 * t83 - 0.0004 * t73 * t84
+        - 0.0004 * t74 * t83 + 0.0125 * t74 * t84;
     let value = ReducedDynamics {
         mass: [
             [
-                1.2 * t22 * t22 + 1.2 * t25 * t25 + 2.0 * t14 * t14 + 2.0 * t15 * t15
-                    + 0.002 * t11 * t11 + 0.013 * t13 * t13 + 0.0004 * t12 * t13
-                    + 0.0006 * t11 * t13 - 0.0008 * t11 * t12 + 0.0125 * t12 * t12
+                1.2 * t64 * t64 + 1.2 * t67 * t67 + 2.0 * t45 * t45 + 2.0 * t63 * t63
+                    + 0.002 * t17 * t17 + 0.013 * t19 * t19 + 0.0004 * t18 * t19
+                    + 0.0006 * t17 * t19 - 0.0008 * t17 * t18 + 0.0125 * t18 * t18
                     + 0.004 * s_q2 * s_q2 - 0.0004 * c_q2 * s_q2 + 0.0285 * c_q2 * c_q2
                     + 0.015,
-                t43,
-                t56,
+                t76,
+                t86,
             ],
             [
-                t43,
-                1.2 * t38 * t38 + 1.2 * t39 * t39 + 1.2 * t57 * t57 + 2.0 * t33 * t33
-                    + 2.0 * t34 * t34 + 0.002 * t40 * t40 + 0.013 * t42 * t42
-                    + 0.028 * t37 * t37 + 0.0004 * t41 * t42 + 0.0006 * t40 * t42
-                    - 0.0008 * t40 * t41 + 0.0125 * t41 * t41
+                t76,
+                1.2 * t71 * t71 + 1.2 * t72 * t72 + 1.2 * t87 * t87 + 2.0 * t68 * t68
+                    + 2.0 * t69 * t69 + 0.002 * t73 * t73 + 0.013 * t75 * t75
+                    + 0.028 * t70 * t70 + 0.0004 * t74 * t75 + 0.0006 * t73 * t75
+                    - 0.0008 * t73 * t74 + 0.0125 * t74 * t74
                     + 2.0 * (-0.2 * c_q2 - 0.01 * s_q2) * (-0.2 * c_q2 - 0.01 * s_q2),
-                t59,
+                t89,
             ],
             [
-                t56,
-                t59,
-                1.2 * t51 * t51 + 1.2 * t52 * t52 + 1.2 * t58 * t58 + 0.002 * t53 * t53
-                    + 0.013 * t55 * t55 + 0.0004 * t54 * t55 + 0.0006 * t53 * t55
-                    - 0.0008 * t53 * t54 + 0.0125 * t54 * t54,
+                t86,
+                t89,
+                1.2 * t81 * t81 + 1.2 * t82 * t82 + 1.2 * t88 * t88 + 0.002 * t83 * t83
+                    + 0.013 * t85 * t85 + 0.0004 * t84 * t85 + 0.0006 * t83 * t85
+                    - 0.0008 * t83 * t84 + 0.0125 * t84 * t84,
             ],
         ],
         bias: [
-            t99 + t100 + t101 + t102 + t103 + t14 * t91 - t60 * t90 - t92 * s_q2
-                + t93 * c_q2 - 0.4 * t94 * c_q2 * s_q1 + 0.4 * t95 * c_q1 * c_q2,
-            c_q1
-                * (t110 + t111 + t112 + t115 + t116 + t61 * t90 - t14 * t104
-                    + c_q1 * t105 - 0.4 * t94 * s_q2 + t92 * c_q2 * s_q1
-                    + t93 * s_q1 * s_q2 - 0.4 * c_q1 * c_q2 * t106)
-                - s_q1
-                    * (t107 + t108 + t109 + t113 + t114 - t61 * t91 + t60 * t104
-                        - s_q1 * t105 + 0.4 * t95 * s_q2 + t92 * c_q1 * c_q2
-                        + t93 * c_q1 * s_q2 + 0.4 * c_q2 * s_q1 * t106),
-            t46 * (t99 + t100 + t101 + t102 + t103)
-                + t44 * (t107 + t108 + t109 + t113 + t114)
-                + t45 * (t110 + t111 + t112 + t115 + t116),
+            n_upper_arm_z_1,
+            c_q1 * n_upper_arm_y_1 - s_q1 * n_upper_arm_x_1,
+            t0 * n_forearm_x_1 + t1 * n_forearm_y_1 + t2 * n_forearm_z_1,
         ],
         gravity: [
             0.0,
-            -0.1962 * s_q2 - 8.6328 * c_q2 - 2.0601 * t2 * c_q2 - 0.05886 * t4 * c_q2
-                - 2.049808080889261 * t4 * s_q2 - 0.2056668216341307 * t5 * s_q2
-                - 0.058565945168264605 * t9 * s_q2 - 0.0058761949038323045 * t6 * s_q2,
-            -0.05886 * t48 * s_q2 + 2.049808080889261 * t48 * c_q2
-                + 0.2056668216341307 * t49 * c_q2 + 1.8311999999999997 * s_q2 * s_q3
-                + 0.058565945168264605 * t50 * c_q2 - 0.0032645527243512803 * c_q2 * s_q3,
+            -0.1962 * s_q2 - 8.6328 * c_q2 - 2.0601 * t8 * c_q2 - 0.05886 * t10 * c_q2
+                - 2.049808080889261 * t10 * s_q2 - 0.2056668216341307 * t11 * s_q2
+                - 0.058565945168264605 * t15 * s_q2 - 0.0058761949038323045 * t12 * s_q2,
+            -0.05886 * t78 * s_q2 + 2.049808080889261 * t78 * c_q2
+                + 0.2056668216341307 * t79 * c_q2 + 1.8311999999999997 * s_q2 * s_q3
+                + 0.058565945168264605 * t80 * c_q2 - 0.0032645527243512803 * c_q2 * s_q3,
         ],
     };
     if !(::model_kernel::all_finite_rows(&value.mass)
@@ -1481,7 +1511,7 @@ pub fn reduced_dynamics_at(
 /// Inverse dynamics τ = M_r q̈_a + h_r (actuator torques or forces), as
 /// τ = Sᵀ(M q̈ + C q̇ + G) with q̈ = S q̈_a + Ṡq̇_a.
 ///
-/// Cost: 257 add, 545 mul, 0 div, 3 trig, 0 sqrt.
+/// Cost: 260 add, 566 mul, 0 div, 3 trig, 0 sqrt.
 pub fn inverse_dynamics(
     _p: &Params,
     q: &[Real; N],
@@ -1498,158 +1528,166 @@ pub fn inverse_dynamics(
     let [q1_ddot, q2_ddot, q3_ddot] = *qdd_a;
     let (s_q1, c_q1) = ::libm::sincos(q1);
     let (s_q2, c_q2) = ::libm::sincos(q2);
-    let (s_q3, c_q3) = ::libm::sincos(q3);
-    let t0 = -0.9950041652780258 * s_q1 + 0.09983341664682815 * c_q1 * s_q2;
-    let t1 = 0.09983341664682815 * s_q1 + 0.9950041652780258 * c_q1 * s_q2;
-    let t2 = 0.8888888888888888 * c_q3 + 0.11111111111111116;
-    let t3 = -0.2222222222222222 * c_q3;
-    let t4 = t3 - 0.6666666666666666 * s_q3 + 0.2222222222222222;
-    let t5 = t3 + 0.6666666666666666 * s_q3 + 0.2222222222222222;
-    let t6 = 0.5555555555555556 * c_q3 + 0.4444444444444444;
-    let t7 = -0.4444444444444444 * c_q3;
-    let t8 = t7 - 0.3333333333333333 * s_q3 + 0.4444444444444444;
-    let t9 = t7 + 0.3333333333333333 * s_q3 + 0.4444444444444444;
-    let t10 = t0 * t5 + t1 * t4 + t2 * c_q1 * c_q2;
-    let t11 = -t2 * s_q2 + 0.9950041652780258 * t4 * c_q2
-        + 0.09983341664682815 * t5 * c_q2;
-    let t12 = -t4 * s_q2 + 0.9950041652780258 * t9 * c_q2
-        + 0.09983341664682815 * t6 * c_q2;
-    let t13 = -t5 * s_q2 + 0.9950041652780258 * t6 * c_q2
-        + 0.09983341664682815 * t8 * c_q2;
-    let t14 = 0.2 * c_q1 * c_q2 + 0.01 * c_q1 * s_q2;
-    let t15 = 0.9950041652780258 * c_q1 + 0.09983341664682815 * s_q1 * s_q2;
-    let t16 = -0.09983341664682815 * c_q1 + 0.9950041652780258 * s_q1 * s_q2;
-    let t17 = t0 * t6 + t1 * t9 + t4 * c_q1 * c_q2;
-    let t18 = t0 * t8 + t1 * t6 + t5 * c_q1 * c_q2;
-    let t19 = t4 * t16 + t5 * t15 + t2 * c_q2 * s_q1;
-    let t20 = t6 * t15 + t9 * t16 + t4 * c_q2 * s_q1;
-    let t21 = t6 * t16 + t8 * t15 + t5 * c_q2 * s_q1;
-    let t22 = s_q1 * s_q1;
-    let t23 = c_q1 * c_q1;
-    let t24 = -0.5967804990874651 * s_q1 + 0.729891721283236 * c_q1 * s_q2
+    let w_upper_arm_x = -s_q1 * q2_dot;
+    let w_upper_arm_y = c_q1 * q2_dot;
+    let dw_upper_arm_x = -s_q1 * q2_ddot - c_q1 * q1_dot * q2_dot;
+    let dw_upper_arm_y = c_q1 * q2_ddot - s_q1 * q1_dot * q2_dot;
+    let w_forearm_z = q1_dot
+        + q3_dot * (0.729891721283236 * c_q2 - 0.3333333333333333 * s_q2);
+    let t0 = -0.5967804990874651 * s_q1 + 0.729891721283236 * c_q1 * s_q2
         + 0.3333333333333333 * c_q1 * c_q2;
-    let t25 = 0.5967804990874651 * c_q1 + 0.729891721283236 * s_q1 * s_q2
+    let t1 = 0.5967804990874651 * c_q1 + 0.729891721283236 * s_q1 * s_q2
         + 0.3333333333333333 * c_q2 * s_q1;
-    let t26 = 0.729891721283236 * c_q2 - 0.3333333333333333 * s_q2;
-    let t27 = 0.2 * c_q2 * s_q1 + 0.01 * s_q1 * s_q2;
-    let t28 = -0.2 * s_q2 + 0.01 * c_q2;
-    let t29 = 0.005 * t0 * t6 + 0.005 * t1 * t9 + 0.175 * t0 * t5 + 0.175 * t1 * t4
-        + 0.005 * t4 * c_q1 * c_q2 + 0.175 * t2 * c_q1 * c_q2;
-    let t30 = 0.005 * t6 * t15 + 0.005 * t9 * t16 + 0.175 * t4 * t16 + 0.175 * t5 * t15
-        + 0.005 * t4 * c_q2 * s_q1 + 0.175 * t2 * c_q2 * s_q1;
-    let t31 = -0.005 * t4 * s_q2 - 0.175 * t2 * s_q2 + 0.17412572892365452 * t4 * c_q2
-        + 0.004975020826390129 * t9 * c_q2 + 0.017470847913194927 * t5 * c_q2
-        + 0.0004991670832341407 * t6 * c_q2;
-    let t32 = -s_q1 * q2_ddot;
-    let t33 = c_q1 * q2_ddot;
-    let t34 = -c_q1 * q1_dot * q2_dot;
-    let t35 = -s_q1 * q1_dot * q2_dot;
-    let t36 = t32 + t34;
-    let t37 = t33 + t35;
-    let t38 = -0.4 * c_q1 * s_q2 * q2_dot - 0.4 * c_q2 * s_q1 * q1_dot;
-    let t39 = 0.4 * c_q1 * c_q2 * q1_dot - 0.4 * s_q1 * s_q2 * q2_dot;
-    let t40 = -0.4 * t22 * c_q2 * q2_dot - 0.4 * t23 * c_q2 * q2_dot;
-    let t41 = t24 * q3_dot - s_q1 * q2_dot;
-    let t42 = t25 * q3_dot + c_q1 * q2_dot;
-    let t43 = q1_dot + t26 * q3_dot;
-    let t44 = t32 + t34 + t24 * q3_ddot - t25 * q1_dot * q3_dot
-        + t26 * c_q1 * q2_dot * q3_dot;
-    let t45 = t33 + t35 + t25 * q3_ddot + t24 * q1_dot * q3_dot
-        + t26 * s_q1 * q2_dot * q3_dot;
-    let t46 = q1_ddot + t26 * q3_ddot - t24 * c_q1 * q2_dot * q3_dot
-        - t25 * s_q1 * q2_dot * q3_dot;
-    let t47 = -t27 * q1_dot + t28 * c_q1 * q2_dot;
-    let t48 = t14 * q1_dot + t28 * s_q1 * q2_dot;
-    let t49 = -t14 * c_q1 * q2_dot - t27 * s_q1 * q2_dot;
-    let t50 = 2.0 * t28 * t37 - 2.0 * t48 * q1_dot - 2.0 * t27 * q1_ddot
-        + 2.0 * t49 * c_q1 * q2_dot;
-    let t51 = -2.0 * t28 * t36 + 2.0 * t47 * q1_dot + 2.0 * t14 * q1_ddot
-        + 2.0 * t49 * s_q1 * q2_dot;
-    let t52 = t22 * q2_dot + t23 * q2_dot;
-    let t53 = 0.0008 * t22 * q2_dot + 0.0008 * t23 * q2_dot - 0.004 * s_q2 * q1_dot
-        + 0.0002 * c_q2 * q1_dot;
-    let t54 = 0.028 * t22 * q2_dot + 0.028 * t23 * q2_dot + 0.0001 * c_q2 * q1_dot
-        - 0.0008 * s_q2 * q1_dot;
-    let t55 = 0.0001 * t22 * q2_dot + 0.0001 * t23 * q2_dot - 0.0002 * s_q2 * q1_dot
-        + 0.0285 * c_q2 * q1_dot;
-    let t56 = t52 * t55 - 0.0008 * t36 * s_q1 + 0.0008 * t37 * c_q1 - t54 * c_q2 * q1_dot
-        - 0.004 * s_q2 * q1_ddot + 0.0002 * c_q2 * q1_ddot + 0.004 * t36 * c_q1 * c_q2
-        + 0.004 * t37 * c_q2 * s_q1 + 0.0002 * t36 * c_q1 * s_q2
-        + 0.0002 * t37 * s_q1 * s_q2;
-    let t57 = -t52 * t53 - 0.0001 * t36 * s_q1 + 0.0001 * t37 * c_q1
-        - t54 * s_q2 * q1_dot - 0.0002 * s_q2 * q1_ddot + 0.0285 * c_q2 * q1_ddot
-        + 0.0002 * t36 * c_q1 * c_q2 + 0.0002 * t37 * c_q2 * s_q1
-        + 0.0285 * t36 * c_q1 * s_q2 + 0.0285 * t37 * s_q1 * s_q2;
-    let t58 = -t30 * t43 + t31 * t42;
-    let t59 = t29 * t43 - t31 * t41;
-    let t60 = -t29 * t42 + t30 * t41;
-    let t61 = -1.2 * t30 * t46 + 1.2 * t31 * t45 + 1.2 * t42 * t60 - 1.2 * t43 * t59
-        - 0.48 * t37 * s_q2 - 1.2 * t39 * q1_dot + 1.2 * t40 * c_q1 * q2_dot
-        - 0.48 * c_q2 * s_q1 * q1_ddot;
-    let t62 = 1.2 * t29 * t46 - 1.2 * t31 * t44 - 1.2 * t41 * t60 + 1.2 * t43 * t58
-        + 0.48 * t36 * s_q2 + 1.2 * t38 * q1_dot + 1.2 * t40 * s_q1 * q2_dot
-        + 0.48 * c_q1 * c_q2 * q1_ddot;
-    let t63 = t10 * t41 + t11 * t43 + t19 * t42;
-    let t64 = t12 * t43 + t17 * t41 + t20 * t42;
-    let t65 = t13 * t43 + t18 * t41 + t21 * t42;
-    let t66 = 0.002 * t10 * t41 + 0.002 * t11 * t43 + 0.002 * t19 * t42
-        + 0.0003 * t13 * t43 + 0.0003 * t18 * t41 + 0.0003 * t21 * t42
-        - 0.0004 * t12 * t43 - 0.0004 * t17 * t41 - 0.0004 * t20 * t42;
-    let t67 = 0.0002 * t13 * t43 + 0.0002 * t18 * t41 + 0.0002 * t21 * t42
-        - 0.0004 * t10 * t41 - 0.0004 * t11 * t43 - 0.0004 * t19 * t42
-        + 0.0125 * t12 * t43 + 0.0125 * t17 * t41 + 0.0125 * t20 * t42;
-    let t68 = 0.013 * t13 * t43 + 0.013 * t18 * t41 + 0.013 * t21 * t42
-        + 0.0002 * t12 * t43 + 0.0002 * t17 * t41 + 0.0002 * t20 * t42
-        + 0.0003 * t10 * t41 + 0.0003 * t11 * t43 + 0.0003 * t19 * t42;
-    let t69 = t64 * t68 - t65 * t67 + 0.002 * t10 * t44 + 0.002 * t11 * t46
-        + 0.002 * t19 * t45 + 0.0003 * t13 * t46 + 0.0003 * t18 * t44
-        + 0.0003 * t21 * t45 - 0.0004 * t12 * t46 - 0.0004 * t17 * t44
-        - 0.0004 * t20 * t45;
-    let t70 = -t63 * t68 + t65 * t66 + 0.0002 * t13 * t46 + 0.0002 * t18 * t44
-        + 0.0002 * t21 * t45 - 0.0004 * t10 * t44 - 0.0004 * t11 * t46
-        - 0.0004 * t19 * t45 + 0.0125 * t12 * t46 + 0.0125 * t17 * t44
-        + 0.0125 * t20 * t45;
-    let t71 = t63 * t67 - t64 * t66 + 0.013 * t13 * t46 + 0.013 * t18 * t44
-        + 0.013 * t21 * t45 + 0.0002 * t12 * t46 + 0.0002 * t17 * t44
-        + 0.0002 * t20 * t45 + 0.0003 * t10 * t44 + 0.0003 * t11 * t46
-        + 0.0003 * t19 * t45;
-    let t72 = t11 * t69;
-    let t73 = t12 * t70;
-    let t74 = t13 * t71;
-    let t75 = t29 * t62;
-    let t76 = -t30 * t61;
-    let t77 = -2.0 * t14 * t37 + 2.0 * t27 * t36 - 2.0 * t47 * c_q1 * q2_dot
-        - 2.0 * t48 * s_q1 * q2_dot + 19.62;
-    let t78 = -0.028 * t36 * s_q1 + 0.028 * t37 * c_q1 + t53 * c_q2 * q1_dot
-        + t55 * s_q2 * q1_dot + 0.0001 * c_q2 * q1_ddot - 0.0008 * s_q2 * q1_ddot
-        + 0.0001 * t36 * c_q1 * s_q2 + 0.0001 * t37 * s_q1 * s_q2
-        + 0.0008 * t36 * c_q1 * c_q2 + 0.0008 * t37 * c_q2 * s_q1;
-    let t79 = -1.2 * t29 * t45 + 1.2 * t30 * t44 + 1.2 * t41 * t59 - 1.2 * t42 * t58
-        + 0.48 * t36 * c_q2 * s_q1 - 0.48 * t37 * c_q1 * c_q2 - 1.2 * t38 * c_q1 * q2_dot
-        - 1.2 * t39 * s_q1 * q2_dot + 11.772;
-    let t80 = t10 * t69;
-    let t81 = t17 * t70;
-    let t82 = t18 * t71;
-    let t83 = t19 * t69;
-    let t84 = t20 * t70;
-    let t85 = t21 * t71;
-    let t86 = t30 * t79;
-    let t87 = -t31 * t62;
-    let t88 = t31 * t61;
-    let t89 = -t29 * t79;
+    let t2 = 0.729891721283236 * c_q2 - 0.3333333333333333 * s_q2;
+    let t3 = 0.4 * c_q1 * c_q2 * q1_dot + 0.4 * s_q2 * w_upper_arm_x;
+    let t4 = -0.4 * c_q1 * c_q2 * w_upper_arm_y + 0.4 * c_q2 * s_q1 * w_upper_arm_x;
+    let t5 = -0.4 * c_q2 * s_q1 * q1_dot - 0.4 * s_q2 * w_upper_arm_y;
+    let w_forearm_x = t0 * q3_dot + w_upper_arm_x;
+    let w_forearm_y = t1 * q3_dot + w_upper_arm_y;
+    let dw_forearm_x = t0 * q3_ddot + dw_upper_arm_x - t1 * q1_dot * q3_dot
+        + t2 * q3_dot * w_upper_arm_y;
+    let dw_forearm_y = t1 * q3_ddot + dw_upper_arm_y + t0 * q1_dot * q3_dot
+        - t2 * q3_dot * w_upper_arm_x;
+    let dw_forearm_z = q1_ddot + t2 * q3_ddot - t0 * q3_dot * w_upper_arm_y
+        + t1 * q3_dot * w_upper_arm_x;
+    let a_forearm_x = -t3 * q1_dot + t4 * w_upper_arm_y - 0.4 * c_q2 * s_q1 * q1_ddot
+        - 0.4 * s_q2 * dw_upper_arm_y;
+    let a_forearm_y = t5 * q1_dot - t4 * w_upper_arm_x + 0.4 * c_q1 * c_q2 * q1_ddot
+        + 0.4 * s_q2 * dw_upper_arm_x;
+    let a_forearm_z = t3 * w_upper_arm_x - t5 * w_upper_arm_y
+        - 0.4 * c_q1 * c_q2 * dw_upper_arm_y + 0.4 * c_q2 * s_q1 * dw_upper_arm_x + 9.81;
+    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let t6 = -0.9950041652780258 * s_q1 + 0.09983341664682815 * c_q1 * s_q2;
+    let t7 = 0.09983341664682815 * s_q1 + 0.9950041652780258 * c_q1 * s_q2;
+    let t8 = 0.8888888888888888 * c_q3 + 0.11111111111111116;
+    let t9 = -0.2222222222222222 * c_q3;
+    let t10 = t9 - 0.6666666666666666 * s_q3 + 0.2222222222222222;
+    let t11 = t9 + 0.6666666666666666 * s_q3 + 0.2222222222222222;
+    let t12 = 0.5555555555555556 * c_q3 + 0.4444444444444444;
+    let t13 = -0.4444444444444444 * c_q3;
+    let t14 = t13 - 0.3333333333333333 * s_q3 + 0.4444444444444444;
+    let t15 = t13 + 0.3333333333333333 * s_q3 + 0.4444444444444444;
+    let t16 = t6 * t11 + t7 * t10 + t8 * c_q1 * c_q2;
+    let t17 = -t8 * s_q2 + 0.9950041652780258 * t10 * c_q2
+        + 0.09983341664682815 * t11 * c_q2;
+    let t18 = -t10 * s_q2 + 0.9950041652780258 * t15 * c_q2
+        + 0.09983341664682815 * t12 * c_q2;
+    let t19 = -t11 * s_q2 + 0.9950041652780258 * t12 * c_q2
+        + 0.09983341664682815 * t14 * c_q2;
+    let t20 = 0.9950041652780258 * c_q1 + 0.09983341664682815 * s_q1 * s_q2;
+    let t21 = -0.09983341664682815 * c_q1 + 0.9950041652780258 * s_q1 * s_q2;
+    let t22 = t6 * t12 + t7 * t15 + t10 * c_q1 * c_q2;
+    let t23 = t6 * t14 + t7 * t12 + t11 * c_q1 * c_q2;
+    let t24 = t10 * t21 + t11 * t20 + t8 * c_q2 * s_q1;
+    let t25 = t12 * t20 + t15 * t21 + t10 * c_q2 * s_q1;
+    let t26 = t12 * t21 + t14 * t20 + t11 * c_q2 * s_q1;
+    let t27 = 0.005 * t6 * t12 + 0.005 * t7 * t15 + 0.175 * t6 * t11 + 0.175 * t7 * t10
+        + 0.175 * t8 * c_q1 * c_q2 + 0.005 * t10 * c_q1 * c_q2;
+    let t28 = 0.005 * t12 * t20 + 0.005 * t15 * t21 + 0.175 * t10 * t21
+        + 0.175 * t11 * t20 + 0.175 * t8 * c_q2 * s_q1 + 0.005 * t10 * c_q2 * s_q1;
+    let t29 = -0.175 * t8 * s_q2 - 0.005 * t10 * s_q2 + 0.17412572892365452 * t10 * c_q2
+        + 0.004975020826390129 * t15 * c_q2 + 0.017470847913194927 * t11 * c_q2
+        + 0.0004991670832341407 * t12 * c_q2;
+    let t30 = t27 * w_forearm_z - t29 * w_forearm_x;
+    let t31 = -t27 * w_forearm_y + t28 * w_forearm_x;
+    let t32 = 1.2 * a_forearm_x - 1.2 * t30 * w_forearm_z + 1.2 * t31 * w_forearm_y
+        - 1.2 * t28 * dw_forearm_z + 1.2 * t29 * dw_forearm_y;
+    let t33 = -t28 * w_forearm_z + t29 * w_forearm_y;
+    let t34 = 1.2 * a_forearm_y - 1.2 * t31 * w_forearm_x + 1.2 * t33 * w_forearm_z
+        + 1.2 * t27 * dw_forearm_z - 1.2 * t29 * dw_forearm_x;
+    let t35 = 1.2 * a_forearm_z + 1.2 * t30 * w_forearm_x - 1.2 * t33 * w_forearm_y
+        - 1.2 * t27 * dw_forearm_y + 1.2 * t28 * dw_forearm_x;
+    let t36 = t16 * w_forearm_x + t17 * w_forearm_z + t24 * w_forearm_y;
+    let t37 = t18 * w_forearm_z + t22 * w_forearm_x + t25 * w_forearm_y;
+    let t38 = t19 * w_forearm_z + t23 * w_forearm_x + t26 * w_forearm_y;
+    let t39 = 0.002 * t16 * w_forearm_x + 0.002 * t17 * w_forearm_z
+        + 0.002 * t24 * w_forearm_y + 0.0003 * t19 * w_forearm_z
+        + 0.0003 * t23 * w_forearm_x + 0.0003 * t26 * w_forearm_y
+        - 0.0004 * t18 * w_forearm_z - 0.0004 * t22 * w_forearm_x
+        - 0.0004 * t25 * w_forearm_y;
+    let t40 = 0.0002 * t19 * w_forearm_z + 0.0002 * t23 * w_forearm_x
+        + 0.0002 * t26 * w_forearm_y - 0.0004 * t16 * w_forearm_x
+        - 0.0004 * t17 * w_forearm_z - 0.0004 * t24 * w_forearm_y
+        + 0.0125 * t18 * w_forearm_z + 0.0125 * t22 * w_forearm_x
+        + 0.0125 * t25 * w_forearm_y;
+    let t41 = 0.013 * t19 * w_forearm_z + 0.013 * t23 * w_forearm_x
+        + 0.013 * t26 * w_forearm_y + 0.0002 * t18 * w_forearm_z
+        + 0.0002 * t22 * w_forearm_x + 0.0002 * t25 * w_forearm_y
+        + 0.0003 * t16 * w_forearm_x + 0.0003 * t17 * w_forearm_z
+        + 0.0003 * t24 * w_forearm_y;
+    let t42 = t37 * t41 - t38 * t40 + 0.002 * t16 * dw_forearm_x
+        + 0.002 * t17 * dw_forearm_z + 0.002 * t24 * dw_forearm_y
+        + 0.0003 * t19 * dw_forearm_z + 0.0003 * t23 * dw_forearm_x
+        + 0.0003 * t26 * dw_forearm_y - 0.0004 * t18 * dw_forearm_z
+        - 0.0004 * t22 * dw_forearm_x - 0.0004 * t25 * dw_forearm_y;
+    let t43 = -t36 * t41 + t38 * t39 + 0.0002 * t19 * dw_forearm_z
+        + 0.0002 * t23 * dw_forearm_x + 0.0002 * t26 * dw_forearm_y
+        - 0.0004 * t16 * dw_forearm_x - 0.0004 * t17 * dw_forearm_z
+        - 0.0004 * t24 * dw_forearm_y + 0.0125 * t18 * dw_forearm_z
+        + 0.0125 * t22 * dw_forearm_x + 0.0125 * t25 * dw_forearm_y;
+    let t44 = t36 * t40 - t37 * t39 + 0.013 * t19 * dw_forearm_z
+        + 0.013 * t23 * dw_forearm_x + 0.013 * t26 * dw_forearm_y
+        + 0.0002 * t18 * dw_forearm_z + 0.0002 * t22 * dw_forearm_x
+        + 0.0002 * t25 * dw_forearm_y + 0.0003 * t16 * dw_forearm_x
+        + 0.0003 * t17 * dw_forearm_z + 0.0003 * t24 * dw_forearm_y;
+    let f_forearm_x = t32;
+    let f_forearm_y = t34;
+    let f_forearm_z = t35;
+    let n_forearm_x = t16 * t42 + t22 * t43 + t23 * t44 + t28 * t35 - t29 * t34;
+    let n_forearm_y = t24 * t42 + t25 * t43 + t26 * t44 - t27 * t35 + t29 * t32;
+    let n_forearm_z = t17 * t42 + t18 * t43 + t19 * t44 + t27 * t34 - t28 * t32;
+    let t45 = 0.2 * c_q1 * c_q2 + 0.01 * c_q1 * s_q2;
+    let t46 = 0.2 * c_q2 * s_q1 + 0.01 * s_q1 * s_q2;
+    let t47 = -0.2 * s_q2 + 0.01 * c_q2;
+    let t48 = t45 * q1_dot - t47 * w_upper_arm_x;
+    let t49 = -t45 * w_upper_arm_y + t46 * w_upper_arm_x;
+    let t50 = -t46 * q1_dot + t47 * w_upper_arm_y;
+    let t51 = 2.0 * t50 * q1_dot + 2.0 * t45 * q1_ddot - 2.0 * t49 * w_upper_arm_x
+        - 2.0 * t47 * dw_upper_arm_x;
+    let t52 = 2.0 * t48 * w_upper_arm_x - 2.0 * t50 * w_upper_arm_y
+        - 2.0 * t45 * dw_upper_arm_y + 2.0 * t46 * dw_upper_arm_x + 19.62;
+    let t53 = -s_q2 * q1_dot + c_q1 * c_q2 * w_upper_arm_x + c_q2 * s_q1 * w_upper_arm_y;
+    let t54 = c_q1 * w_upper_arm_y - s_q1 * w_upper_arm_x;
+    let t55 = c_q2 * q1_dot + c_q1 * s_q2 * w_upper_arm_x + s_q1 * s_q2 * w_upper_arm_y;
+    let t56 = -0.004 * s_q2 * q1_dot + 0.0002 * c_q2 * q1_dot
+        + 0.0008 * c_q1 * w_upper_arm_y - 0.0008 * s_q1 * w_upper_arm_x
+        + 0.004 * c_q1 * c_q2 * w_upper_arm_x + 0.004 * c_q2 * s_q1 * w_upper_arm_y
+        + 0.0002 * c_q1 * s_q2 * w_upper_arm_x + 0.0002 * s_q1 * s_q2 * w_upper_arm_y;
+    let t57 = 0.0001 * c_q2 * q1_dot - 0.0008 * s_q2 * q1_dot
+        + 0.028 * c_q1 * w_upper_arm_y - 0.028 * s_q1 * w_upper_arm_x
+        + 0.0001 * c_q1 * s_q2 * w_upper_arm_x + 0.0001 * s_q1 * s_q2 * w_upper_arm_y
+        + 0.0008 * c_q1 * c_q2 * w_upper_arm_x + 0.0008 * c_q2 * s_q1 * w_upper_arm_y;
+    let t58 = -0.0002 * s_q2 * q1_dot + 0.0285 * c_q2 * q1_dot
+        + 0.0001 * c_q1 * w_upper_arm_y - 0.0001 * s_q1 * w_upper_arm_x
+        + 0.0002 * c_q1 * c_q2 * w_upper_arm_x + 0.0002 * c_q2 * s_q1 * w_upper_arm_y
+        + 0.0285 * c_q1 * s_q2 * w_upper_arm_x + 0.0285 * s_q1 * s_q2 * w_upper_arm_y;
+    let t59 = t54 * t58 - t55 * t57 - 0.004 * s_q2 * q1_ddot + 0.0002 * c_q2 * q1_ddot
+        + 0.0008 * c_q1 * dw_upper_arm_y - 0.0008 * s_q1 * dw_upper_arm_x
+        + 0.004 * c_q1 * c_q2 * dw_upper_arm_x + 0.004 * c_q2 * s_q1 * dw_upper_arm_y
+        + 0.0002 * c_q1 * s_q2 * dw_upper_arm_x + 0.0002 * s_q1 * s_q2 * dw_upper_arm_y;
+    let t60 = -t53 * t58 + t55 * t56 + 0.0001 * c_q2 * q1_ddot - 0.0008 * s_q2 * q1_ddot
+        + 0.028 * c_q1 * dw_upper_arm_y - 0.028 * s_q1 * dw_upper_arm_x
+        + 0.0001 * c_q1 * s_q2 * dw_upper_arm_x + 0.0001 * s_q1 * s_q2 * dw_upper_arm_y
+        + 0.0008 * c_q1 * c_q2 * dw_upper_arm_x + 0.0008 * c_q2 * s_q1 * dw_upper_arm_y;
+    let t61 = t53 * t57 - t54 * t56 - 0.0002 * s_q2 * q1_ddot + 0.0285 * c_q2 * q1_ddot
+        + 0.0001 * c_q1 * dw_upper_arm_y - 0.0001 * s_q1 * dw_upper_arm_x
+        + 0.0002 * c_q1 * c_q2 * dw_upper_arm_x + 0.0002 * c_q2 * s_q1 * dw_upper_arm_y
+        + 0.0285 * c_q1 * s_q2 * dw_upper_arm_x + 0.0285 * s_q1 * s_q2 * dw_upper_arm_y;
+    let t62 = -2.0 * t48 * q1_dot - 2.0 * t46 * q1_ddot + 2.0 * t49 * w_upper_arm_y
+        + 2.0 * t47 * dw_upper_arm_y;
+    let n_upper_arm_x = t46 * t52 - t47 * t51 - t60 * s_q1 + n_forearm_x
+        + t59 * c_q1 * c_q2 + t61 * c_q1 * s_q2 + 0.4 * s_q2 * f_forearm_y
+        + 0.4 * c_q2 * s_q1 * f_forearm_z;
+    let n_upper_arm_y = -t45 * t52 + t47 * t62 + t60 * c_q1 + n_forearm_y
+        + t59 * c_q2 * s_q1 + t61 * s_q1 * s_q2 - 0.4 * s_q2 * f_forearm_x
+        - 0.4 * c_q1 * c_q2 * f_forearm_z;
+    let n_upper_arm_z = t45 * t51 - t46 * t62 - t59 * s_q2 + t61 * c_q2 + n_forearm_z
+        + 0.4 * c_q1 * c_q2 * f_forearm_y - 0.4 * c_q2 * s_q1 * f_forearm_x;
+    let n_turret_z = n_upper_arm_z + 0.015 * q1_ddot;
     let value = [
-        t72 + t73 + t74 + t75 + t76 + t14 * t51 - t27 * t50 - t56 * s_q2 + t57 * c_q2
-            + 0.015 * q1_ddot - 0.4 * t61 * c_q2 * s_q1 + 0.4 * t62 * c_q1 * c_q2,
-        c_q1
-            * (t83 + t84 + t85 + t88 + t89 - t14 * t77 + t28 * t50 + t78 * c_q1
-                - 0.4 * t61 * s_q2 + t56 * c_q2 * s_q1 + t57 * s_q1 * s_q2
-                - 0.4 * t79 * c_q1 * c_q2)
-            - s_q1
-                * (t80 + t81 + t82 + t86 + t87 + t27 * t77 - t28 * t51 - t78 * s_q1
-                    + 0.4 * t62 * s_q2 + t56 * c_q1 * c_q2 + t57 * c_q1 * s_q2
-                    + 0.4 * t79 * c_q2 * s_q1),
-        t24 * (t80 + t81 + t82 + t86 + t87) + t25 * (t83 + t84 + t85 + t88 + t89)
-            + t26 * (t72 + t73 + t74 + t75 + t76),
+        n_turret_z,
+        c_q1 * n_upper_arm_y - s_q1 * n_upper_arm_x,
+        t0 * n_forearm_x + t1 * n_forearm_y + t2 * n_forearm_z,
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);
@@ -1659,7 +1697,7 @@ pub fn inverse_dynamics(
 /// [`inverse_dynamics`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
 /// is computed here (a controller computes them once per cycle).
 ///
-/// Cost: 257 add, 545 mul, 0 div, 0 trig, 0 sqrt.
+/// Cost: 260 add, 566 mul, 0 div, 0 trig, 0 sqrt.
 pub fn inverse_dynamics_at(
     _p: &Params,
     kin: &Kinematics,
@@ -1677,159 +1715,167 @@ pub fn inverse_dynamics_at(
     let c_q1 = kin.cos[0];
     let s_q2 = kin.sin[1];
     let c_q2 = kin.cos[1];
+    let w_upper_arm_x = -s_q1 * q2_dot;
+    let w_upper_arm_y = c_q1 * q2_dot;
+    let dw_upper_arm_x = -s_q1 * q2_ddot - c_q1 * q1_dot * q2_dot;
+    let dw_upper_arm_y = c_q1 * q2_ddot - s_q1 * q1_dot * q2_dot;
+    let w_forearm_z = q1_dot
+        + q3_dot * (0.729891721283236 * c_q2 - 0.3333333333333333 * s_q2);
+    let t0 = -0.5967804990874651 * s_q1 + 0.729891721283236 * c_q1 * s_q2
+        + 0.3333333333333333 * c_q1 * c_q2;
+    let t1 = 0.5967804990874651 * c_q1 + 0.729891721283236 * s_q1 * s_q2
+        + 0.3333333333333333 * c_q2 * s_q1;
+    let t2 = 0.729891721283236 * c_q2 - 0.3333333333333333 * s_q2;
+    let t3 = 0.4 * c_q1 * c_q2 * q1_dot + 0.4 * s_q2 * w_upper_arm_x;
+    let t4 = -0.4 * c_q1 * c_q2 * w_upper_arm_y + 0.4 * c_q2 * s_q1 * w_upper_arm_x;
+    let t5 = -0.4 * c_q2 * s_q1 * q1_dot - 0.4 * s_q2 * w_upper_arm_y;
+    let w_forearm_x = t0 * q3_dot + w_upper_arm_x;
+    let w_forearm_y = t1 * q3_dot + w_upper_arm_y;
+    let dw_forearm_x = t0 * q3_ddot + dw_upper_arm_x - t1 * q1_dot * q3_dot
+        + t2 * q3_dot * w_upper_arm_y;
+    let dw_forearm_y = t1 * q3_ddot + dw_upper_arm_y + t0 * q1_dot * q3_dot
+        - t2 * q3_dot * w_upper_arm_x;
+    let dw_forearm_z = q1_ddot + t2 * q3_ddot - t0 * q3_dot * w_upper_arm_y
+        + t1 * q3_dot * w_upper_arm_x;
+    let a_forearm_x = -t3 * q1_dot + t4 * w_upper_arm_y - 0.4 * c_q2 * s_q1 * q1_ddot
+        - 0.4 * s_q2 * dw_upper_arm_y;
+    let a_forearm_y = t5 * q1_dot - t4 * w_upper_arm_x + 0.4 * c_q1 * c_q2 * q1_ddot
+        + 0.4 * s_q2 * dw_upper_arm_x;
+    let a_forearm_z = t3 * w_upper_arm_x - t5 * w_upper_arm_y
+        - 0.4 * c_q1 * c_q2 * dw_upper_arm_y + 0.4 * c_q2 * s_q1 * dw_upper_arm_x + 9.81;
     let s_q3 = kin.sin[2];
     let c_q3 = kin.cos[2];
-    let t0 = -0.9950041652780258 * s_q1 + 0.09983341664682815 * c_q1 * s_q2;
-    let t1 = 0.09983341664682815 * s_q1 + 0.9950041652780258 * c_q1 * s_q2;
-    let t2 = 0.8888888888888888 * c_q3 + 0.11111111111111116;
-    let t3 = -0.2222222222222222 * c_q3;
-    let t4 = t3 - 0.6666666666666666 * s_q3 + 0.2222222222222222;
-    let t5 = t3 + 0.6666666666666666 * s_q3 + 0.2222222222222222;
-    let t6 = 0.5555555555555556 * c_q3 + 0.4444444444444444;
-    let t7 = -0.4444444444444444 * c_q3;
-    let t8 = t7 - 0.3333333333333333 * s_q3 + 0.4444444444444444;
-    let t9 = t7 + 0.3333333333333333 * s_q3 + 0.4444444444444444;
-    let t10 = t0 * t5 + t1 * t4 + t2 * c_q1 * c_q2;
-    let t11 = -t2 * s_q2 + 0.9950041652780258 * t4 * c_q2
-        + 0.09983341664682815 * t5 * c_q2;
-    let t12 = -t4 * s_q2 + 0.9950041652780258 * t9 * c_q2
-        + 0.09983341664682815 * t6 * c_q2;
-    let t13 = -t5 * s_q2 + 0.9950041652780258 * t6 * c_q2
-        + 0.09983341664682815 * t8 * c_q2;
-    let t14 = 0.2 * c_q1 * c_q2 + 0.01 * c_q1 * s_q2;
-    let t15 = 0.9950041652780258 * c_q1 + 0.09983341664682815 * s_q1 * s_q2;
-    let t16 = -0.09983341664682815 * c_q1 + 0.9950041652780258 * s_q1 * s_q2;
-    let t17 = t0 * t6 + t1 * t9 + t4 * c_q1 * c_q2;
-    let t18 = t0 * t8 + t1 * t6 + t5 * c_q1 * c_q2;
-    let t19 = t4 * t16 + t5 * t15 + t2 * c_q2 * s_q1;
-    let t20 = t6 * t15 + t9 * t16 + t4 * c_q2 * s_q1;
-    let t21 = t6 * t16 + t8 * t15 + t5 * c_q2 * s_q1;
-    let t22 = s_q1 * s_q1;
-    let t23 = c_q1 * c_q1;
-    let t24 = -0.5967804990874651 * s_q1 + 0.729891721283236 * c_q1 * s_q2
-        + 0.3333333333333333 * c_q1 * c_q2;
-    let t25 = 0.5967804990874651 * c_q1 + 0.729891721283236 * s_q1 * s_q2
-        + 0.3333333333333333 * c_q2 * s_q1;
-    let t26 = 0.729891721283236 * c_q2 - 0.3333333333333333 * s_q2;
-    let t27 = 0.2 * c_q2 * s_q1 + 0.01 * s_q1 * s_q2;
-    let t28 = -0.2 * s_q2 + 0.01 * c_q2;
-    let t29 = 0.005 * t0 * t6 + 0.005 * t1 * t9 + 0.175 * t0 * t5 + 0.175 * t1 * t4
-        + 0.005 * t4 * c_q1 * c_q2 + 0.175 * t2 * c_q1 * c_q2;
-    let t30 = 0.005 * t6 * t15 + 0.005 * t9 * t16 + 0.175 * t4 * t16 + 0.175 * t5 * t15
-        + 0.005 * t4 * c_q2 * s_q1 + 0.175 * t2 * c_q2 * s_q1;
-    let t31 = -0.005 * t4 * s_q2 - 0.175 * t2 * s_q2 + 0.17412572892365452 * t4 * c_q2
-        + 0.004975020826390129 * t9 * c_q2 + 0.017470847913194927 * t5 * c_q2
-        + 0.0004991670832341407 * t6 * c_q2;
-    let t32 = -s_q1 * q2_ddot;
-    let t33 = c_q1 * q2_ddot;
-    let t34 = -c_q1 * q1_dot * q2_dot;
-    let t35 = -s_q1 * q1_dot * q2_dot;
-    let t36 = t32 + t34;
-    let t37 = t33 + t35;
-    let t38 = -0.4 * c_q1 * s_q2 * q2_dot - 0.4 * c_q2 * s_q1 * q1_dot;
-    let t39 = 0.4 * c_q1 * c_q2 * q1_dot - 0.4 * s_q1 * s_q2 * q2_dot;
-    let t40 = -0.4 * t22 * c_q2 * q2_dot - 0.4 * t23 * c_q2 * q2_dot;
-    let t41 = t24 * q3_dot - s_q1 * q2_dot;
-    let t42 = t25 * q3_dot + c_q1 * q2_dot;
-    let t43 = q1_dot + t26 * q3_dot;
-    let t44 = t32 + t34 + t24 * q3_ddot - t25 * q1_dot * q3_dot
-        + t26 * c_q1 * q2_dot * q3_dot;
-    let t45 = t33 + t35 + t25 * q3_ddot + t24 * q1_dot * q3_dot
-        + t26 * s_q1 * q2_dot * q3_dot;
-    let t46 = q1_ddot + t26 * q3_ddot - t24 * c_q1 * q2_dot * q3_dot
-        - t25 * s_q1 * q2_dot * q3_dot;
-    let t47 = -t27 * q1_dot + t28 * c_q1 * q2_dot;
-    let t48 = t14 * q1_dot + t28 * s_q1 * q2_dot;
-    let t49 = -t14 * c_q1 * q2_dot - t27 * s_q1 * q2_dot;
-    let t50 = 2.0 * t28 * t37 - 2.0 * t48 * q1_dot - 2.0 * t27 * q1_ddot
-        + 2.0 * t49 * c_q1 * q2_dot;
-    let t51 = -2.0 * t28 * t36 + 2.0 * t47 * q1_dot + 2.0 * t14 * q1_ddot
-        + 2.0 * t49 * s_q1 * q2_dot;
-    let t52 = t22 * q2_dot + t23 * q2_dot;
-    let t53 = 0.0008 * t22 * q2_dot + 0.0008 * t23 * q2_dot - 0.004 * s_q2 * q1_dot
-        + 0.0002 * c_q2 * q1_dot;
-    let t54 = 0.028 * t22 * q2_dot + 0.028 * t23 * q2_dot + 0.0001 * c_q2 * q1_dot
-        - 0.0008 * s_q2 * q1_dot;
-    let t55 = 0.0001 * t22 * q2_dot + 0.0001 * t23 * q2_dot - 0.0002 * s_q2 * q1_dot
-        + 0.0285 * c_q2 * q1_dot;
-    let t56 = t52 * t55 - 0.0008 * t36 * s_q1 + 0.0008 * t37 * c_q1 - t54 * c_q2 * q1_dot
-        - 0.004 * s_q2 * q1_ddot + 0.0002 * c_q2 * q1_ddot + 0.004 * t36 * c_q1 * c_q2
-        + 0.004 * t37 * c_q2 * s_q1 + 0.0002 * t36 * c_q1 * s_q2
-        + 0.0002 * t37 * s_q1 * s_q2;
-    let t57 = -t52 * t53 - 0.0001 * t36 * s_q1 + 0.0001 * t37 * c_q1
-        - t54 * s_q2 * q1_dot - 0.0002 * s_q2 * q1_ddot + 0.0285 * c_q2 * q1_ddot
-        + 0.0002 * t36 * c_q1 * c_q2 + 0.0002 * t37 * c_q2 * s_q1
-        + 0.0285 * t36 * c_q1 * s_q2 + 0.0285 * t37 * s_q1 * s_q2;
-    let t58 = -t30 * t43 + t31 * t42;
-    let t59 = t29 * t43 - t31 * t41;
-    let t60 = -t29 * t42 + t30 * t41;
-    let t61 = -1.2 * t30 * t46 + 1.2 * t31 * t45 + 1.2 * t42 * t60 - 1.2 * t43 * t59
-        - 0.48 * t37 * s_q2 - 1.2 * t39 * q1_dot + 1.2 * t40 * c_q1 * q2_dot
-        - 0.48 * c_q2 * s_q1 * q1_ddot;
-    let t62 = 1.2 * t29 * t46 - 1.2 * t31 * t44 - 1.2 * t41 * t60 + 1.2 * t43 * t58
-        + 0.48 * t36 * s_q2 + 1.2 * t38 * q1_dot + 1.2 * t40 * s_q1 * q2_dot
-        + 0.48 * c_q1 * c_q2 * q1_ddot;
-    let t63 = t10 * t41 + t11 * t43 + t19 * t42;
-    let t64 = t12 * t43 + t17 * t41 + t20 * t42;
-    let t65 = t13 * t43 + t18 * t41 + t21 * t42;
-    let t66 = 0.002 * t10 * t41 + 0.002 * t11 * t43 + 0.002 * t19 * t42
-        + 0.0003 * t13 * t43 + 0.0003 * t18 * t41 + 0.0003 * t21 * t42
-        - 0.0004 * t12 * t43 - 0.0004 * t17 * t41 - 0.0004 * t20 * t42;
-    let t67 = 0.0002 * t13 * t43 + 0.0002 * t18 * t41 + 0.0002 * t21 * t42
-        - 0.0004 * t10 * t41 - 0.0004 * t11 * t43 - 0.0004 * t19 * t42
-        + 0.0125 * t12 * t43 + 0.0125 * t17 * t41 + 0.0125 * t20 * t42;
-    let t68 = 0.013 * t13 * t43 + 0.013 * t18 * t41 + 0.013 * t21 * t42
-        + 0.0002 * t12 * t43 + 0.0002 * t17 * t41 + 0.0002 * t20 * t42
-        + 0.0003 * t10 * t41 + 0.0003 * t11 * t43 + 0.0003 * t19 * t42;
-    let t69 = t64 * t68 - t65 * t67 + 0.002 * t10 * t44 + 0.002 * t11 * t46
-        + 0.002 * t19 * t45 + 0.0003 * t13 * t46 + 0.0003 * t18 * t44
-        + 0.0003 * t21 * t45 - 0.0004 * t12 * t46 - 0.0004 * t17 * t44
-        - 0.0004 * t20 * t45;
-    let t70 = -t63 * t68 + t65 * t66 + 0.0002 * t13 * t46 + 0.0002 * t18 * t44
-        + 0.0002 * t21 * t45 - 0.0004 * t10 * t44 - 0.0004 * t11 * t46
-        - 0.0004 * t19 * t45 + 0.0125 * t12 * t46 + 0.0125 * t17 * t44
-        + 0.0125 * t20 * t45;
-    let t71 = t63 * t67 - t64 * t66 + 0.013 * t13 * t46 + 0.013 * t18 * t44
-        + 0.013 * t21 * t45 + 0.0002 * t12 * t46 + 0.0002 * t17 * t44
-        + 0.0002 * t20 * t45 + 0.0003 * t10 * t44 + 0.0003 * t11 * t46
-        + 0.0003 * t19 * t45;
-    let t72 = t11 * t69;
-    let t73 = t12 * t70;
-    let t74 = t13 * t71;
-    let t75 = t29 * t62;
-    let t76 = -t30 * t61;
-    let t77 = -2.0 * t14 * t37 + 2.0 * t27 * t36 - 2.0 * t47 * c_q1 * q2_dot
-        - 2.0 * t48 * s_q1 * q2_dot + 19.62;
-    let t78 = -0.028 * t36 * s_q1 + 0.028 * t37 * c_q1 + t53 * c_q2 * q1_dot
-        + t55 * s_q2 * q1_dot + 0.0001 * c_q2 * q1_ddot - 0.0008 * s_q2 * q1_ddot
-        + 0.0001 * t36 * c_q1 * s_q2 + 0.0001 * t37 * s_q1 * s_q2
-        + 0.0008 * t36 * c_q1 * c_q2 + 0.0008 * t37 * c_q2 * s_q1;
-    let t79 = -1.2 * t29 * t45 + 1.2 * t30 * t44 + 1.2 * t41 * t59 - 1.2 * t42 * t58
-        + 0.48 * t36 * c_q2 * s_q1 - 0.48 * t37 * c_q1 * c_q2 - 1.2 * t38 * c_q1 * q2_dot
-        - 1.2 * t39 * s_q1 * q2_dot + 11.772;
-    let t80 = t10 * t69;
-    let t81 = t17 * t70;
-    let t82 = t18 * t71;
-    let t83 = t19 * t69;
-    let t84 = t20 * t70;
-    let t85 = t21 * t71;
-    let t86 = t30 * t79;
-    let t87 = -t31 * t62;
-    let t88 = t31 * t61;
-    let t89 = -t29 * t79;
+    let t6 = -0.9950041652780258 * s_q1 + 0.09983341664682815 * c_q1 * s_q2;
+    let t7 = 0.09983341664682815 * s_q1 + 0.9950041652780258 * c_q1 * s_q2;
+    let t8 = 0.8888888888888888 * c_q3 + 0.11111111111111116;
+    let t9 = -0.2222222222222222 * c_q3;
+    let t10 = t9 - 0.6666666666666666 * s_q3 + 0.2222222222222222;
+    let t11 = t9 + 0.6666666666666666 * s_q3 + 0.2222222222222222;
+    let t12 = 0.5555555555555556 * c_q3 + 0.4444444444444444;
+    let t13 = -0.4444444444444444 * c_q3;
+    let t14 = t13 - 0.3333333333333333 * s_q3 + 0.4444444444444444;
+    let t15 = t13 + 0.3333333333333333 * s_q3 + 0.4444444444444444;
+    let t16 = t6 * t11 + t7 * t10 + t8 * c_q1 * c_q2;
+    let t17 = -t8 * s_q2 + 0.9950041652780258 * t10 * c_q2
+        + 0.09983341664682815 * t11 * c_q2;
+    let t18 = -t10 * s_q2 + 0.9950041652780258 * t15 * c_q2
+        + 0.09983341664682815 * t12 * c_q2;
+    let t19 = -t11 * s_q2 + 0.9950041652780258 * t12 * c_q2
+        + 0.09983341664682815 * t14 * c_q2;
+    let t20 = 0.9950041652780258 * c_q1 + 0.09983341664682815 * s_q1 * s_q2;
+    let t21 = -0.09983341664682815 * c_q1 + 0.9950041652780258 * s_q1 * s_q2;
+    let t22 = t6 * t12 + t7 * t15 + t10 * c_q1 * c_q2;
+    let t23 = t6 * t14 + t7 * t12 + t11 * c_q1 * c_q2;
+    let t24 = t10 * t21 + t11 * t20 + t8 * c_q2 * s_q1;
+    let t25 = t12 * t20 + t15 * t21 + t10 * c_q2 * s_q1;
+    let t26 = t12 * t21 + t14 * t20 + t11 * c_q2 * s_q1;
+    let t27 = 0.005 * t6 * t12 + 0.005 * t7 * t15 + 0.175 * t6 * t11 + 0.175 * t7 * t10
+        + 0.175 * t8 * c_q1 * c_q2 + 0.005 * t10 * c_q1 * c_q2;
+    let t28 = 0.005 * t12 * t20 + 0.005 * t15 * t21 + 0.175 * t10 * t21
+        + 0.175 * t11 * t20 + 0.175 * t8 * c_q2 * s_q1 + 0.005 * t10 * c_q2 * s_q1;
+    let t29 = -0.175 * t8 * s_q2 - 0.005 * t10 * s_q2 + 0.17412572892365452 * t10 * c_q2
+        + 0.004975020826390129 * t15 * c_q2 + 0.017470847913194927 * t11 * c_q2
+        + 0.0004991670832341407 * t12 * c_q2;
+    let t30 = t27 * w_forearm_z - t29 * w_forearm_x;
+    let t31 = -t27 * w_forearm_y + t28 * w_forearm_x;
+    let t32 = 1.2 * a_forearm_x - 1.2 * t30 * w_forearm_z + 1.2 * t31 * w_forearm_y
+        - 1.2 * t28 * dw_forearm_z + 1.2 * t29 * dw_forearm_y;
+    let t33 = -t28 * w_forearm_z + t29 * w_forearm_y;
+    let t34 = 1.2 * a_forearm_y - 1.2 * t31 * w_forearm_x + 1.2 * t33 * w_forearm_z
+        + 1.2 * t27 * dw_forearm_z - 1.2 * t29 * dw_forearm_x;
+    let t35 = 1.2 * a_forearm_z + 1.2 * t30 * w_forearm_x - 1.2 * t33 * w_forearm_y
+        - 1.2 * t27 * dw_forearm_y + 1.2 * t28 * dw_forearm_x;
+    let t36 = t16 * w_forearm_x + t17 * w_forearm_z + t24 * w_forearm_y;
+    let t37 = t18 * w_forearm_z + t22 * w_forearm_x + t25 * w_forearm_y;
+    let t38 = t19 * w_forearm_z + t23 * w_forearm_x + t26 * w_forearm_y;
+    let t39 = 0.002 * t16 * w_forearm_x + 0.002 * t17 * w_forearm_z
+        + 0.002 * t24 * w_forearm_y + 0.0003 * t19 * w_forearm_z
+        + 0.0003 * t23 * w_forearm_x + 0.0003 * t26 * w_forearm_y
+        - 0.0004 * t18 * w_forearm_z - 0.0004 * t22 * w_forearm_x
+        - 0.0004 * t25 * w_forearm_y;
+    let t40 = 0.0002 * t19 * w_forearm_z + 0.0002 * t23 * w_forearm_x
+        + 0.0002 * t26 * w_forearm_y - 0.0004 * t16 * w_forearm_x
+        - 0.0004 * t17 * w_forearm_z - 0.0004 * t24 * w_forearm_y
+        + 0.0125 * t18 * w_forearm_z + 0.0125 * t22 * w_forearm_x
+        + 0.0125 * t25 * w_forearm_y;
+    let t41 = 0.013 * t19 * w_forearm_z + 0.013 * t23 * w_forearm_x
+        + 0.013 * t26 * w_forearm_y + 0.0002 * t18 * w_forearm_z
+        + 0.0002 * t22 * w_forearm_x + 0.0002 * t25 * w_forearm_y
+        + 0.0003 * t16 * w_forearm_x + 0.0003 * t17 * w_forearm_z
+        + 0.0003 * t24 * w_forearm_y;
+    let t42 = t37 * t41 - t38 * t40 + 0.002 * t16 * dw_forearm_x
+        + 0.002 * t17 * dw_forearm_z + 0.002 * t24 * dw_forearm_y
+        + 0.0003 * t19 * dw_forearm_z + 0.0003 * t23 * dw_forearm_x
+        + 0.0003 * t26 * dw_forearm_y - 0.0004 * t18 * dw_forearm_z
+        - 0.0004 * t22 * dw_forearm_x - 0.0004 * t25 * dw_forearm_y;
+    let t43 = -t36 * t41 + t38 * t39 + 0.0002 * t19 * dw_forearm_z
+        + 0.0002 * t23 * dw_forearm_x + 0.0002 * t26 * dw_forearm_y
+        - 0.0004 * t16 * dw_forearm_x - 0.0004 * t17 * dw_forearm_z
+        - 0.0004 * t24 * dw_forearm_y + 0.0125 * t18 * dw_forearm_z
+        + 0.0125 * t22 * dw_forearm_x + 0.0125 * t25 * dw_forearm_y;
+    let t44 = t36 * t40 - t37 * t39 + 0.013 * t19 * dw_forearm_z
+        + 0.013 * t23 * dw_forearm_x + 0.013 * t26 * dw_forearm_y
+        + 0.0002 * t18 * dw_forearm_z + 0.0002 * t22 * dw_forearm_x
+        + 0.0002 * t25 * dw_forearm_y + 0.0003 * t16 * dw_forearm_x
+        + 0.0003 * t17 * dw_forearm_z + 0.0003 * t24 * dw_forearm_y;
+    let f_forearm_x = t32;
+    let f_forearm_y = t34;
+    let f_forearm_z = t35;
+    let n_forearm_x = t16 * t42 + t22 * t43 + t23 * t44 + t28 * t35 - t29 * t34;
+    let n_forearm_y = t24 * t42 + t25 * t43 + t26 * t44 - t27 * t35 + t29 * t32;
+    let n_forearm_z = t17 * t42 + t18 * t43 + t19 * t44 + t27 * t34 - t28 * t32;
+    let t45 = 0.2 * c_q1 * c_q2 + 0.01 * c_q1 * s_q2;
+    let t46 = 0.2 * c_q2 * s_q1 + 0.01 * s_q1 * s_q2;
+    let t47 = -0.2 * s_q2 + 0.01 * c_q2;
+    let t48 = t45 * q1_dot - t47 * w_upper_arm_x;
+    let t49 = -t45 * w_upper_arm_y + t46 * w_upper_arm_x;
+    let t50 = -t46 * q1_dot + t47 * w_upper_arm_y;
+    let t51 = 2.0 * t50 * q1_dot + 2.0 * t45 * q1_ddot - 2.0 * t49 * w_upper_arm_x
+        - 2.0 * t47 * dw_upper_arm_x;
+    let t52 = 2.0 * t48 * w_upper_arm_x - 2.0 * t50 * w_upper_arm_y
+        - 2.0 * t45 * dw_upper_arm_y + 2.0 * t46 * dw_upper_arm_x + 19.62;
+    let t53 = -s_q2 * q1_dot + c_q1 * c_q2 * w_upper_arm_x + c_q2 * s_q1 * w_upper_arm_y;
+    let t54 = c_q1 * w_upper_arm_y - s_q1 * w_upper_arm_x;
+    let t55 = c_q2 * q1_dot + c_q1 * s_q2 * w_upper_arm_x + s_q1 * s_q2 * w_upper_arm_y;
+    let t56 = -0.004 * s_q2 * q1_dot + 0.0002 * c_q2 * q1_dot
+        + 0.0008 * c_q1 * w_upper_arm_y - 0.0008 * s_q1 * w_upper_arm_x
+        + 0.004 * c_q1 * c_q2 * w_upper_arm_x + 0.004 * c_q2 * s_q1 * w_upper_arm_y
+        + 0.0002 * c_q1 * s_q2 * w_upper_arm_x + 0.0002 * s_q1 * s_q2 * w_upper_arm_y;
+    let t57 = 0.0001 * c_q2 * q1_dot - 0.0008 * s_q2 * q1_dot
+        + 0.028 * c_q1 * w_upper_arm_y - 0.028 * s_q1 * w_upper_arm_x
+        + 0.0001 * c_q1 * s_q2 * w_upper_arm_x + 0.0001 * s_q1 * s_q2 * w_upper_arm_y
+        + 0.0008 * c_q1 * c_q2 * w_upper_arm_x + 0.0008 * c_q2 * s_q1 * w_upper_arm_y;
+    let t58 = -0.0002 * s_q2 * q1_dot + 0.0285 * c_q2 * q1_dot
+        + 0.0001 * c_q1 * w_upper_arm_y - 0.0001 * s_q1 * w_upper_arm_x
+        + 0.0002 * c_q1 * c_q2 * w_upper_arm_x + 0.0002 * c_q2 * s_q1 * w_upper_arm_y
+        + 0.0285 * c_q1 * s_q2 * w_upper_arm_x + 0.0285 * s_q1 * s_q2 * w_upper_arm_y;
+    let t59 = t54 * t58 - t55 * t57 - 0.004 * s_q2 * q1_ddot + 0.0002 * c_q2 * q1_ddot
+        + 0.0008 * c_q1 * dw_upper_arm_y - 0.0008 * s_q1 * dw_upper_arm_x
+        + 0.004 * c_q1 * c_q2 * dw_upper_arm_x + 0.004 * c_q2 * s_q1 * dw_upper_arm_y
+        + 0.0002 * c_q1 * s_q2 * dw_upper_arm_x + 0.0002 * s_q1 * s_q2 * dw_upper_arm_y;
+    let t60 = -t53 * t58 + t55 * t56 + 0.0001 * c_q2 * q1_ddot - 0.0008 * s_q2 * q1_ddot
+        + 0.028 * c_q1 * dw_upper_arm_y - 0.028 * s_q1 * dw_upper_arm_x
+        + 0.0001 * c_q1 * s_q2 * dw_upper_arm_x + 0.0001 * s_q1 * s_q2 * dw_upper_arm_y
+        + 0.0008 * c_q1 * c_q2 * dw_upper_arm_x + 0.0008 * c_q2 * s_q1 * dw_upper_arm_y;
+    let t61 = t53 * t57 - t54 * t56 - 0.0002 * s_q2 * q1_ddot + 0.0285 * c_q2 * q1_ddot
+        + 0.0001 * c_q1 * dw_upper_arm_y - 0.0001 * s_q1 * dw_upper_arm_x
+        + 0.0002 * c_q1 * c_q2 * dw_upper_arm_x + 0.0002 * c_q2 * s_q1 * dw_upper_arm_y
+        + 0.0285 * c_q1 * s_q2 * dw_upper_arm_x + 0.0285 * s_q1 * s_q2 * dw_upper_arm_y;
+    let t62 = -2.0 * t48 * q1_dot - 2.0 * t46 * q1_ddot + 2.0 * t49 * w_upper_arm_y
+        + 2.0 * t47 * dw_upper_arm_y;
+    let n_upper_arm_x = t46 * t52 - t47 * t51 - t60 * s_q1 + n_forearm_x
+        + t59 * c_q1 * c_q2 + t61 * c_q1 * s_q2 + 0.4 * s_q2 * f_forearm_y
+        + 0.4 * c_q2 * s_q1 * f_forearm_z;
+    let n_upper_arm_y = -t45 * t52 + t47 * t62 + t60 * c_q1 + n_forearm_y
+        + t59 * c_q2 * s_q1 + t61 * s_q1 * s_q2 - 0.4 * s_q2 * f_forearm_x
+        - 0.4 * c_q1 * c_q2 * f_forearm_z;
+    let n_upper_arm_z = t45 * t51 - t46 * t62 - t59 * s_q2 + t61 * c_q2 + n_forearm_z
+        + 0.4 * c_q1 * c_q2 * f_forearm_y - 0.4 * c_q2 * s_q1 * f_forearm_x;
+    let n_turret_z = n_upper_arm_z + 0.015 * q1_ddot;
     let value = [
-        t72 + t73 + t74 + t75 + t76 + t14 * t51 - t27 * t50 - t56 * s_q2 + t57 * c_q2
-            + 0.015 * q1_ddot - 0.4 * t61 * c_q2 * s_q1 + 0.4 * t62 * c_q1 * c_q2,
-        c_q1
-            * (t83 + t84 + t85 + t88 + t89 - t14 * t77 + t28 * t50 + t78 * c_q1
-                - 0.4 * t61 * s_q2 + t56 * c_q2 * s_q1 + t57 * s_q1 * s_q2
-                - 0.4 * t79 * c_q1 * c_q2)
-            - s_q1
-                * (t80 + t81 + t82 + t86 + t87 + t27 * t77 - t28 * t51 - t78 * s_q1
-                    + 0.4 * t62 * s_q2 + t56 * c_q1 * c_q2 + t57 * c_q1 * s_q2
-                    + 0.4 * t79 * c_q2 * s_q1),
-        t24 * (t80 + t81 + t82 + t86 + t87) + t25 * (t83 + t84 + t85 + t88 + t89)
-            + t26 * (t72 + t73 + t74 + t75 + t76),
+        n_turret_z,
+        c_q1 * n_upper_arm_y - s_q1 * n_upper_arm_x,
+        t0 * n_forearm_x + t1 * n_forearm_y + t2 * n_forearm_z,
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);
@@ -1838,7 +1884,7 @@ pub fn inverse_dynamics_at(
 }
 /// Forward dynamics q̈_a = M_r⁻¹ (τ − h_r), in closed form (adjugate of M_r).
 ///
-/// Cost: 384 add, 860 mul, 1 div, 3 trig, 1 sqrt.
+/// Cost: 397 add, 886 mul, 1 div, 3 trig, 1 sqrt.
 pub fn forward_dynamics(
     _p: &Params,
     q: &[Real; N],
@@ -1855,241 +1901,259 @@ pub fn forward_dynamics(
     let [tau_q1, tau_q2, tau_q3] = *tau;
     let (s_q1, c_q1) = ::libm::sincos(q1);
     let (s_q2, c_q2) = ::libm::sincos(q2);
-    let (s_q3, c_q3) = ::libm::sincos(q3);
-    let t0 = -0.9950041652780258 * s_q1 + 0.09983341664682815 * c_q1 * s_q2;
-    let t1 = 0.09983341664682815 * s_q1 + 0.9950041652780258 * c_q1 * s_q2;
-    let t2 = 0.8888888888888888 * c_q3 + 0.11111111111111116;
-    let t3 = -0.2222222222222222 * c_q3;
-    let t4 = t3 - 0.6666666666666666 * s_q3 + 0.2222222222222222;
-    let t5 = t3 + 0.6666666666666666 * s_q3 + 0.2222222222222222;
-    let t6 = 0.5555555555555556 * c_q3 + 0.4444444444444444;
-    let t7 = -0.4444444444444444 * c_q3;
-    let t8 = t7 - 0.3333333333333333 * s_q3 + 0.4444444444444444;
-    let t9 = t7 + 0.3333333333333333 * s_q3 + 0.4444444444444444;
-    let t10 = t0 * t5 + t1 * t4 + t2 * c_q1 * c_q2;
-    let t11 = -t2 * s_q2 + 0.9950041652780258 * t4 * c_q2
-        + 0.09983341664682815 * t5 * c_q2;
-    let t12 = -t4 * s_q2 + 0.9950041652780258 * t9 * c_q2
-        + 0.09983341664682815 * t6 * c_q2;
-    let t13 = -t5 * s_q2 + 0.9950041652780258 * t6 * c_q2
-        + 0.09983341664682815 * t8 * c_q2;
-    let t14 = 0.2 * c_q1 * c_q2 + 0.01 * c_q1 * s_q2;
-    let t15 = -0.2 * c_q2 * s_q1 - 0.01 * s_q1 * s_q2;
-    let t16 = 0.175 * t2 * c_q1 * c_q2;
-    let t17 = 0.175 * t0 * t5;
-    let t18 = 0.175 * t1 * t4;
-    let t19 = 0.005 * t4 * c_q1 * c_q2;
-    let t20 = 0.005 * t0 * t6;
-    let t21 = 0.005 * t1 * t9;
-    let t22 = t16 + t17 + t18 + t19 + t20 + t21 + 0.4 * c_q1 * c_q2;
-    let t23 = -0.9950041652780258 * c_q1 - 0.09983341664682815 * s_q1 * s_q2;
-    let t24 = 0.09983341664682815 * c_q1 - 0.9950041652780258 * s_q1 * s_q2;
-    let t25 = 0.005 * t6 * t23 + 0.005 * t9 * t24 + 0.175 * t4 * t24 + 0.175 * t5 * t23
-        - 0.4 * c_q2 * s_q1 - 0.005 * t4 * c_q2 * s_q1 - 0.175 * t2 * c_q2 * s_q1;
-    let t26 = 1.2 * t22 * t22 + 1.2 * t25 * t25 + 2.0 * t14 * t14 + 2.0 * t15 * t15
-        + 0.002 * t11 * t11 + 0.013 * t13 * t13 + 0.0004 * t12 * t13 + 0.0006 * t11 * t13
-        - 0.0008 * t11 * t12 + 0.0125 * t12 * t12 + 0.004 * s_q2 * s_q2
-        - 0.0004 * c_q2 * s_q2 + 0.0285 * c_q2 * c_q2 + 0.015;
-    let t27 = 0.9950041652780258 * c_q1 + 0.09983341664682815 * s_q1 * s_q2;
-    let t28 = -0.09983341664682815 * c_q1 + 0.9950041652780258 * s_q1 * s_q2;
-    let t29 = t0 * t6 + t1 * t9 + t4 * c_q1 * c_q2;
-    let t30 = t0 * t8 + t1 * t6 + t5 * c_q1 * c_q2;
-    let t31 = t4 * t28 + t5 * t27 + t2 * c_q2 * s_q1;
-    let t32 = t6 * t27 + t9 * t28 + t4 * c_q2 * s_q1;
-    let t33 = t6 * t28 + t8 * t27 + t5 * c_q2 * s_q1;
-    let t34 = -0.2 * c_q1 * s_q2 + 0.01 * c_q1 * c_q2;
-    let t35 = -0.2 * s_q1 * s_q2 + 0.01 * c_q2 * s_q1;
-    let t36 = s_q1 * s_q1;
-    let t37 = c_q1 * c_q1;
-    let t38 = t36 + t37;
-    let t39 = -0.4 * c_q1 * s_q2 - 0.005 * t4 * c_q1 * s_q2 - 0.175 * t2 * c_q1 * s_q2
-        + 0.17412572892365452 * t4 * c_q1 * c_q2
-        + 0.004975020826390129 * t9 * c_q1 * c_q2
-        + 0.017470847913194927 * t5 * c_q1 * c_q2
-        + 0.0004991670832341407 * t6 * c_q1 * c_q2;
-    let t40 = -0.4 * s_q1 * s_q2 - 0.005 * t4 * s_q1 * s_q2 - 0.175 * t2 * s_q1 * s_q2
-        + 0.17412572892365452 * t4 * c_q2 * s_q1
-        + 0.004975020826390129 * t9 * c_q2 * s_q1
-        + 0.017470847913194927 * t5 * c_q2 * s_q1
-        + 0.0004991670832341407 * t6 * c_q2 * s_q1;
-    let t41 = -t10 * s_q1 + t31 * c_q1;
-    let t42 = -t29 * s_q1 + t32 * c_q1;
-    let t43 = -t30 * s_q1 + t33 * c_q1;
-    let t44 = 1.2 * t22 * t40 + 1.2 * t25 * t39 + 2.0 * t14 * t35 + 2.0 * t15 * t34
-        + 0.002 * t11 * t41 + 0.013 * t13 * t43 + 0.0002 * t12 * t43 + 0.0002 * t13 * t42
-        + 0.0003 * t11 * t43 + 0.0003 * t13 * t41 - 0.0004 * t11 * t42
-        - 0.0004 * t12 * t41 + 0.0125 * t12 * t42 + 0.0001 * t38 * c_q2
-        - 0.0008 * t38 * s_q2;
-    let t45 = -0.5967804990874651 * s_q1 + 0.729891721283236 * c_q1 * s_q2
+    let w_upper_arm_x = -s_q1 * q2_dot;
+    let w_upper_arm_y = c_q1 * q2_dot;
+    let w_forearm_z = q1_dot
+        + q3_dot * (0.729891721283236 * c_q2 - 0.3333333333333333 * s_q2);
+    let dw_upper_arm_x_1 = -c_q1 * q1_dot * q2_dot;
+    let dw_upper_arm_y_1 = -s_q1 * q1_dot * q2_dot;
+    let t0 = -0.5967804990874651 * s_q1 + 0.729891721283236 * c_q1 * s_q2
         + 0.3333333333333333 * c_q1 * c_q2;
-    let t46 = 0.5967804990874651 * c_q1 + 0.729891721283236 * s_q1 * s_q2
+    let t1 = 0.5967804990874651 * c_q1 + 0.729891721283236 * s_q1 * s_q2
         + 0.3333333333333333 * c_q2 * s_q1;
-    let t47 = 0.729891721283236 * c_q2 - 0.3333333333333333 * s_q2;
-    let t48 = 0.2222222222222222 * s_q3;
-    let t49 = t48 - 0.6666666666666666 * c_q3;
-    let t50 = t48 + 0.6666666666666666 * c_q3;
-    let t51 = 0.3333333333333333 * c_q3 + 0.4444444444444444 * s_q3;
-    let t52 = 0.005 * t1 * t51 + 0.175 * t0 * t50 + 0.175 * t1 * t49
-        + 0.005 * t49 * c_q1 * c_q2 - 0.002777777777777778 * t0 * s_q3
+    let t2 = 0.729891721283236 * c_q2 - 0.3333333333333333 * s_q2;
+    let t3 = 0.4 * c_q1 * c_q2 * q1_dot + 0.4 * s_q2 * w_upper_arm_x;
+    let t4 = -0.4 * c_q1 * c_q2 * w_upper_arm_y + 0.4 * c_q2 * s_q1 * w_upper_arm_x;
+    let t5 = -0.4 * c_q2 * s_q1 * q1_dot - 0.4 * s_q2 * w_upper_arm_y;
+    let w_forearm_x = t0 * q3_dot + w_upper_arm_x;
+    let w_forearm_y = t1 * q3_dot + w_upper_arm_y;
+    let dw_forearm_x_1 = dw_upper_arm_x_1 - t1 * q1_dot * q3_dot
+        + t2 * q3_dot * w_upper_arm_y;
+    let dw_forearm_y_1 = dw_upper_arm_y_1 + t0 * q1_dot * q3_dot
+        - t2 * q3_dot * w_upper_arm_x;
+    let dw_forearm_z_1 = -t0 * q3_dot * w_upper_arm_y + t1 * q3_dot * w_upper_arm_x;
+    let a_forearm_x_1 = -t3 * q1_dot + t4 * w_upper_arm_y
+        - 0.4 * s_q2 * dw_upper_arm_y_1;
+    let a_forearm_y_1 = t5 * q1_dot - t4 * w_upper_arm_x + 0.4 * s_q2 * dw_upper_arm_x_1;
+    let a_forearm_z_1 = t3 * w_upper_arm_x - t5 * w_upper_arm_y
+        - 0.4 * c_q1 * c_q2 * dw_upper_arm_y_1 + 0.4 * c_q2 * s_q1 * dw_upper_arm_x_1
+        + 9.81;
+    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let t6 = -0.9950041652780258 * s_q1 + 0.09983341664682815 * c_q1 * s_q2;
+    let t7 = 0.09983341664682815 * s_q1 + 0.9950041652780258 * c_q1 * s_q2;
+    let t8 = 0.8888888888888888 * c_q3 + 0.11111111111111116;
+    let t9 = -0.2222222222222222 * c_q3;
+    let t10 = t9 - 0.6666666666666666 * s_q3 + 0.2222222222222222;
+    let t11 = t9 + 0.6666666666666666 * s_q3 + 0.2222222222222222;
+    let t12 = 0.5555555555555556 * c_q3 + 0.4444444444444444;
+    let t13 = -0.4444444444444444 * c_q3;
+    let t14 = t13 - 0.3333333333333333 * s_q3 + 0.4444444444444444;
+    let t15 = t13 + 0.3333333333333333 * s_q3 + 0.4444444444444444;
+    let t16 = t6 * t11 + t7 * t10 + t8 * c_q1 * c_q2;
+    let t17 = -t8 * s_q2 + 0.9950041652780258 * t10 * c_q2
+        + 0.09983341664682815 * t11 * c_q2;
+    let t18 = -t10 * s_q2 + 0.9950041652780258 * t15 * c_q2
+        + 0.09983341664682815 * t12 * c_q2;
+    let t19 = -t11 * s_q2 + 0.9950041652780258 * t12 * c_q2
+        + 0.09983341664682815 * t14 * c_q2;
+    let t20 = 0.9950041652780258 * c_q1 + 0.09983341664682815 * s_q1 * s_q2;
+    let t21 = -0.09983341664682815 * c_q1 + 0.9950041652780258 * s_q1 * s_q2;
+    let t22 = t6 * t12 + t7 * t15 + t10 * c_q1 * c_q2;
+    let t23 = t6 * t14 + t7 * t12 + t11 * c_q1 * c_q2;
+    let t24 = t10 * t21 + t11 * t20 + t8 * c_q2 * s_q1;
+    let t25 = t12 * t20 + t15 * t21 + t10 * c_q2 * s_q1;
+    let t26 = t12 * t21 + t14 * t20 + t11 * c_q2 * s_q1;
+    let t27 = 0.005 * t6 * t12 + 0.005 * t7 * t15 + 0.175 * t6 * t11 + 0.175 * t7 * t10
+        + 0.175 * t8 * c_q1 * c_q2 + 0.005 * t10 * c_q1 * c_q2;
+    let t28 = 0.005 * t12 * t20 + 0.005 * t15 * t21 + 0.175 * t10 * t21
+        + 0.175 * t11 * t20 + 0.175 * t8 * c_q2 * s_q1 + 0.005 * t10 * c_q2 * s_q1;
+    let t29 = -0.175 * t8 * s_q2 - 0.005 * t10 * s_q2 + 0.17412572892365452 * t10 * c_q2
+        + 0.004975020826390129 * t15 * c_q2 + 0.017470847913194927 * t11 * c_q2
+        + 0.0004991670832341407 * t12 * c_q2;
+    let t30 = t27 * w_forearm_z - t29 * w_forearm_x;
+    let t31 = -t27 * w_forearm_y + t28 * w_forearm_x;
+    let t32 = -t28 * w_forearm_z + t29 * w_forearm_y;
+    let t33 = t16 * w_forearm_x + t17 * w_forearm_z + t24 * w_forearm_y;
+    let t34 = t18 * w_forearm_z + t22 * w_forearm_x + t25 * w_forearm_y;
+    let t35 = t19 * w_forearm_z + t23 * w_forearm_x + t26 * w_forearm_y;
+    let t36 = 0.002 * t16 * w_forearm_x + 0.002 * t17 * w_forearm_z
+        + 0.002 * t24 * w_forearm_y + 0.0003 * t19 * w_forearm_z
+        + 0.0003 * t23 * w_forearm_x + 0.0003 * t26 * w_forearm_y
+        - 0.0004 * t18 * w_forearm_z - 0.0004 * t22 * w_forearm_x
+        - 0.0004 * t25 * w_forearm_y;
+    let t37 = 0.0002 * t19 * w_forearm_z + 0.0002 * t23 * w_forearm_x
+        + 0.0002 * t26 * w_forearm_y - 0.0004 * t16 * w_forearm_x
+        - 0.0004 * t17 * w_forearm_z - 0.0004 * t24 * w_forearm_y
+        + 0.0125 * t18 * w_forearm_z + 0.0125 * t22 * w_forearm_x
+        + 0.0125 * t25 * w_forearm_y;
+    let t38 = 0.013 * t19 * w_forearm_z + 0.013 * t23 * w_forearm_x
+        + 0.013 * t26 * w_forearm_y + 0.0002 * t18 * w_forearm_z
+        + 0.0002 * t22 * w_forearm_x + 0.0002 * t25 * w_forearm_y
+        + 0.0003 * t16 * w_forearm_x + 0.0003 * t17 * w_forearm_z
+        + 0.0003 * t24 * w_forearm_y;
+    let t39 = 1.2 * a_forearm_x_1 - 1.2 * t30 * w_forearm_z + 1.2 * t31 * w_forearm_y
+        - 1.2 * t28 * dw_forearm_z_1 + 1.2 * t29 * dw_forearm_y_1;
+    let t40 = 1.2 * a_forearm_y_1 - 1.2 * t31 * w_forearm_x + 1.2 * t32 * w_forearm_z
+        + 1.2 * t27 * dw_forearm_z_1 - 1.2 * t29 * dw_forearm_x_1;
+    let t41 = 1.2 * a_forearm_z_1 + 1.2 * t30 * w_forearm_x - 1.2 * t32 * w_forearm_y
+        - 1.2 * t27 * dw_forearm_y_1 + 1.2 * t28 * dw_forearm_x_1;
+    let t42 = t34 * t38 - t35 * t37 + 0.002 * t16 * dw_forearm_x_1
+        + 0.002 * t17 * dw_forearm_z_1 + 0.002 * t24 * dw_forearm_y_1
+        + 0.0003 * t19 * dw_forearm_z_1 + 0.0003 * t23 * dw_forearm_x_1
+        + 0.0003 * t26 * dw_forearm_y_1 - 0.0004 * t18 * dw_forearm_z_1
+        - 0.0004 * t22 * dw_forearm_x_1 - 0.0004 * t25 * dw_forearm_y_1;
+    let t43 = -t33 * t38 + t35 * t36 + 0.0002 * t19 * dw_forearm_z_1
+        + 0.0002 * t23 * dw_forearm_x_1 + 0.0002 * t26 * dw_forearm_y_1
+        - 0.0004 * t16 * dw_forearm_x_1 - 0.0004 * t17 * dw_forearm_z_1
+        - 0.0004 * t24 * dw_forearm_y_1 + 0.0125 * t18 * dw_forearm_z_1
+        + 0.0125 * t22 * dw_forearm_x_1 + 0.0125 * t25 * dw_forearm_y_1;
+    let t44 = t33 * t37 - t34 * t36 + 0.013 * t19 * dw_forearm_z_1
+        + 0.013 * t23 * dw_forearm_x_1 + 0.013 * t26 * dw_forearm_y_1
+        + 0.0002 * t18 * dw_forearm_z_1 + 0.0002 * t22 * dw_forearm_x_1
+        + 0.0002 * t25 * dw_forearm_y_1 + 0.0003 * t16 * dw_forearm_x_1
+        + 0.0003 * t17 * dw_forearm_z_1 + 0.0003 * t24 * dw_forearm_y_1;
+    let f_forearm_x_1 = t39;
+    let f_forearm_y_1 = t40;
+    let f_forearm_z_1 = t41;
+    let n_forearm_x_1 = t16 * t42 + t22 * t43 + t23 * t44 + t28 * t41 - t29 * t40;
+    let n_forearm_y_1 = t24 * t42 + t25 * t43 + t26 * t44 - t27 * t41 + t29 * t39;
+    let n_forearm_z_1 = t17 * t42 + t18 * t43 + t19 * t44 + t27 * t40 - t28 * t39;
+    let t45 = 0.2 * c_q1 * c_q2 + 0.01 * c_q1 * s_q2;
+    let t46 = 0.2 * c_q2 * s_q1 + 0.01 * s_q1 * s_q2;
+    let t47 = -0.2 * s_q2 + 0.01 * c_q2;
+    let t48 = t45 * q1_dot - t47 * w_upper_arm_x;
+    let t49 = -t45 * w_upper_arm_y + t46 * w_upper_arm_x;
+    let t50 = -t46 * q1_dot + t47 * w_upper_arm_y;
+    let t51 = -s_q2 * q1_dot + c_q1 * c_q2 * w_upper_arm_x + c_q2 * s_q1 * w_upper_arm_y;
+    let t52 = c_q1 * w_upper_arm_y - s_q1 * w_upper_arm_x;
+    let t53 = c_q2 * q1_dot + c_q1 * s_q2 * w_upper_arm_x + s_q1 * s_q2 * w_upper_arm_y;
+    let t54 = -0.004 * s_q2 * q1_dot + 0.0002 * c_q2 * q1_dot
+        + 0.0008 * c_q1 * w_upper_arm_y - 0.0008 * s_q1 * w_upper_arm_x
+        + 0.004 * c_q1 * c_q2 * w_upper_arm_x + 0.004 * c_q2 * s_q1 * w_upper_arm_y
+        + 0.0002 * c_q1 * s_q2 * w_upper_arm_x + 0.0002 * s_q1 * s_q2 * w_upper_arm_y;
+    let t55 = 0.0001 * c_q2 * q1_dot - 0.0008 * s_q2 * q1_dot
+        + 0.028 * c_q1 * w_upper_arm_y - 0.028 * s_q1 * w_upper_arm_x
+        + 0.0001 * c_q1 * s_q2 * w_upper_arm_x + 0.0001 * s_q1 * s_q2 * w_upper_arm_y
+        + 0.0008 * c_q1 * c_q2 * w_upper_arm_x + 0.0008 * c_q2 * s_q1 * w_upper_arm_y;
+    let t56 = -0.0002 * s_q2 * q1_dot + 0.0285 * c_q2 * q1_dot
+        + 0.0001 * c_q1 * w_upper_arm_y - 0.0001 * s_q1 * w_upper_arm_x
+        + 0.0002 * c_q1 * c_q2 * w_upper_arm_x + 0.0002 * c_q2 * s_q1 * w_upper_arm_y
+        + 0.0285 * c_q1 * s_q2 * w_upper_arm_x + 0.0285 * s_q1 * s_q2 * w_upper_arm_y;
+    let t57 = 2.0 * t50 * q1_dot - 2.0 * t49 * w_upper_arm_x
+        - 2.0 * t47 * dw_upper_arm_x_1;
+    let t58 = 2.0 * t48 * w_upper_arm_x - 2.0 * t50 * w_upper_arm_y
+        - 2.0 * t45 * dw_upper_arm_y_1 + 2.0 * t46 * dw_upper_arm_x_1 + 19.62;
+    let t59 = t52 * t56 - t53 * t55 + 0.0008 * c_q1 * dw_upper_arm_y_1
+        - 0.0008 * s_q1 * dw_upper_arm_x_1 + 0.004 * c_q1 * c_q2 * dw_upper_arm_x_1
+        + 0.004 * c_q2 * s_q1 * dw_upper_arm_y_1
+        + 0.0002 * c_q1 * s_q2 * dw_upper_arm_x_1
+        + 0.0002 * s_q1 * s_q2 * dw_upper_arm_y_1;
+    let t60 = -t51 * t56 + t53 * t54 + 0.028 * c_q1 * dw_upper_arm_y_1
+        - 0.028 * s_q1 * dw_upper_arm_x_1 + 0.0001 * c_q1 * s_q2 * dw_upper_arm_x_1
+        + 0.0001 * s_q1 * s_q2 * dw_upper_arm_y_1
+        + 0.0008 * c_q1 * c_q2 * dw_upper_arm_x_1
+        + 0.0008 * c_q2 * s_q1 * dw_upper_arm_y_1;
+    let t61 = t51 * t55 - t52 * t54 + 0.0001 * c_q1 * dw_upper_arm_y_1
+        - 0.0001 * s_q1 * dw_upper_arm_x_1 + 0.0002 * c_q1 * c_q2 * dw_upper_arm_x_1
+        + 0.0002 * c_q2 * s_q1 * dw_upper_arm_y_1
+        + 0.0285 * c_q1 * s_q2 * dw_upper_arm_x_1
+        + 0.0285 * s_q1 * s_q2 * dw_upper_arm_y_1;
+    let t62 = -2.0 * t48 * q1_dot + 2.0 * t49 * w_upper_arm_y
+        + 2.0 * t47 * dw_upper_arm_y_1;
+    let n_upper_arm_x_1 = t46 * t58 - t47 * t57 - t60 * s_q1 + n_forearm_x_1
+        + t59 * c_q1 * c_q2 + t61 * c_q1 * s_q2 + 0.4 * s_q2 * f_forearm_y_1
+        + 0.4 * c_q2 * s_q1 * f_forearm_z_1;
+    let n_upper_arm_y_1 = -t45 * t58 + t47 * t62 + t60 * c_q1 + n_forearm_y_1
+        + t59 * c_q2 * s_q1 + t61 * s_q1 * s_q2 - 0.4 * s_q2 * f_forearm_x_1
+        - 0.4 * c_q1 * c_q2 * f_forearm_z_1;
+    let n_upper_arm_z_1 = t45 * t57 - t46 * t62 - t59 * s_q2 + t61 * c_q2 + n_forearm_z_1
+        + 0.4 * c_q1 * c_q2 * f_forearm_y_1 - 0.4 * c_q2 * s_q1 * f_forearm_x_1;
+    let t63 = -0.2 * c_q2 * s_q1 - 0.01 * s_q1 * s_q2;
+    let t64 = 0.005 * t6 * t12 + 0.005 * t7 * t15 + 0.175 * t6 * t11 + 0.175 * t7 * t10
+        + 0.4 * c_q1 * c_q2 + 0.175 * t8 * c_q1 * c_q2 + 0.005 * t10 * c_q1 * c_q2;
+    let t65 = -0.9950041652780258 * c_q1 - 0.09983341664682815 * s_q1 * s_q2;
+    let t66 = 0.09983341664682815 * c_q1 - 0.9950041652780258 * s_q1 * s_q2;
+    let t67 = 0.005 * t12 * t65 + 0.005 * t15 * t66 + 0.175 * t10 * t66
+        + 0.175 * t11 * t65 - 0.4 * c_q2 * s_q1 - 0.175 * t8 * c_q2 * s_q1
+        - 0.005 * t10 * c_q2 * s_q1;
+    let t68 = 1.2 * t64 * t64 + 1.2 * t67 * t67 + 2.0 * t45 * t45 + 2.0 * t63 * t63
+        + 0.002 * t17 * t17 + 0.013 * t19 * t19 + 0.0004 * t18 * t19 + 0.0006 * t17 * t19
+        - 0.0008 * t17 * t18 + 0.0125 * t18 * t18 + 0.004 * s_q2 * s_q2
+        - 0.0004 * c_q2 * s_q2 + 0.0285 * c_q2 * c_q2 + 0.015;
+    let t69 = -0.2 * c_q1 * s_q2 + 0.01 * c_q1 * c_q2;
+    let t70 = -0.2 * s_q1 * s_q2 + 0.01 * c_q2 * s_q1;
+    let t71 = c_q1 * c_q1 + s_q1 * s_q1;
+    let t72 = -0.4 * c_q1 * s_q2 - 0.175 * t8 * c_q1 * s_q2 - 0.005 * t10 * c_q1 * s_q2
+        + 0.17412572892365452 * t10 * c_q1 * c_q2
+        + 0.004975020826390129 * t15 * c_q1 * c_q2
+        + 0.017470847913194927 * t11 * c_q1 * c_q2
+        + 0.0004991670832341407 * t12 * c_q1 * c_q2;
+    let t73 = -0.4 * s_q1 * s_q2 - 0.175 * t8 * s_q1 * s_q2 - 0.005 * t10 * s_q1 * s_q2
+        + 0.17412572892365452 * t10 * c_q2 * s_q1
+        + 0.004975020826390129 * t15 * c_q2 * s_q1
+        + 0.017470847913194927 * t11 * c_q2 * s_q1
+        + 0.0004991670832341407 * t12 * c_q2 * s_q1;
+    let t74 = -t16 * s_q1 + t24 * c_q1;
+    let t75 = -t22 * s_q1 + t25 * c_q1;
+    let t76 = -t23 * s_q1 + t26 * c_q1;
+    let t77 = 1.2 * t64 * t73 + 1.2 * t67 * t72 + 2.0 * t45 * t70 + 2.0 * t63 * t69
+        + 0.002 * t17 * t74 + 0.013 * t19 * t76 + 0.0002 * t18 * t76 + 0.0002 * t19 * t75
+        + 0.0003 * t17 * t76 + 0.0003 * t19 * t74 - 0.0004 * t17 * t75
+        - 0.0004 * t18 * t74 + 0.0125 * t18 * t75 + 0.0001 * t71 * c_q2
+        - 0.0008 * t71 * s_q2;
+    let t78 = 0.2222222222222222 * s_q3;
+    let t79 = t78 - 0.6666666666666666 * c_q3;
+    let t80 = t78 + 0.6666666666666666 * c_q3;
+    let t81 = 0.3333333333333333 * c_q3 + 0.4444444444444444 * s_q3;
+    let t82 = 0.005 * t7 * t81 + 0.175 * t6 * t80 + 0.175 * t7 * t79
+        + 0.005 * t79 * c_q1 * c_q2 - 0.002777777777777778 * t6 * s_q3
         - 0.15555555555555553 * c_q1 * c_q2 * s_q3;
-    let t53 = 0.005 * t28 * t51 + 0.175 * t27 * t50 + 0.175 * t28 * t49
-        + 0.005 * t49 * c_q2 * s_q1 - 0.002777777777777778 * t27 * s_q3
+    let t83 = 0.005 * t21 * t81 + 0.175 * t20 * t80 + 0.175 * t21 * t79
+        + 0.005 * t79 * c_q2 * s_q1 - 0.002777777777777778 * t20 * s_q3
         - 0.15555555555555553 * c_q2 * s_q1 * s_q3;
-    let t54 = t10 * t45 + t11 * t47 + t31 * t46;
-    let t55 = t12 * t47 + t29 * t45 + t32 * t46;
-    let t56 = t13 * t47 + t30 * t45 + t33 * t46;
-    let t57 = 1.2 * t22 * t53 + 1.2 * t25 * t52 + 0.002 * t11 * t54 + 0.013 * t13 * t56
-        + 0.0002 * t12 * t56 + 0.0002 * t13 * t55 + 0.0003 * t11 * t56
-        + 0.0003 * t13 * t54 - 0.0004 * t11 * t55 - 0.0004 * t12 * t54
-        + 0.0125 * t12 * t55;
-    let t58 = -0.4 * c_q2 - 0.005 * t4 * c_q2 - 0.175 * t2 * c_q2
-        - 0.17412572892365452 * t4 * s_q2 - 0.004975020826390129 * t9 * s_q2
-        - 0.017470847913194927 * t5 * s_q2 - 0.0004991670832341407 * t6 * s_q2;
-    let t59 = 1.2 * t39 * t39 + 1.2 * t40 * t40 + 1.2 * t58 * t58 + 2.0 * t34 * t34
-        + 2.0 * t35 * t35 + 0.002 * t41 * t41 + 0.013 * t43 * t43 + 0.028 * t38 * t38
-        + 0.0004 * t42 * t43 + 0.0006 * t41 * t43 - 0.0008 * t41 * t42
-        + 0.0125 * t42 * t42
+    let t84 = t0 * t16 + t1 * t24 + t2 * t17;
+    let t85 = t0 * t22 + t1 * t25 + t2 * t18;
+    let t86 = t0 * t23 + t1 * t26 + t2 * t19;
+    let t87 = 1.2 * t64 * t83 + 1.2 * t67 * t82 + 0.002 * t17 * t84 + 0.013 * t19 * t86
+        + 0.0002 * t18 * t86 + 0.0002 * t19 * t85 + 0.0003 * t17 * t86
+        + 0.0003 * t19 * t84 - 0.0004 * t17 * t85 - 0.0004 * t18 * t84
+        + 0.0125 * t18 * t85;
+    let t88 = -0.4 * c_q2 - 0.175 * t8 * c_q2 - 0.005 * t10 * c_q2
+        - 0.17412572892365452 * t10 * s_q2 - 0.004975020826390129 * t15 * s_q2
+        - 0.017470847913194927 * t11 * s_q2 - 0.0004991670832341407 * t12 * s_q2;
+    let t89 = 1.2 * t72 * t72 + 1.2 * t73 * t73 + 1.2 * t88 * t88 + 2.0 * t69 * t69
+        + 2.0 * t70 * t70 + 0.002 * t74 * t74 + 0.013 * t76 * t76 + 0.028 * t71 * t71
+        + 0.0004 * t75 * t76 + 0.0006 * t74 * t76 - 0.0008 * t74 * t75
+        + 0.0125 * t75 * t75
         + 2.0 * (-0.2 * c_q2 - 0.01 * s_q2) * (-0.2 * c_q2 - 0.01 * s_q2);
-    let t60 = -0.005 * t49 * s_q2 + 0.17412572892365452 * t49 * c_q2
-        + 0.004975020826390129 * t51 * c_q2 + 0.017470847913194927 * t50 * c_q2
+    let t90 = -0.005 * t79 * s_q2 + 0.17412572892365452 * t79 * c_q2
+        + 0.004975020826390129 * t81 * c_q2 + 0.017470847913194927 * t80 * c_q2
         + 0.15555555555555553 * s_q2 * s_q3 - 0.0002773150462411893 * c_q2 * s_q3;
-    let t61 = 1.2 * t39 * t52 + 1.2 * t40 * t53 + 1.2 * t58 * t60 + 0.002 * t41 * t54
-        + 0.013 * t43 * t56 + 0.0002 * t42 * t56 + 0.0002 * t43 * t55
-        + 0.0003 * t41 * t56 + 0.0003 * t43 * t54 - 0.0004 * t41 * t55
-        - 0.0004 * t42 * t54 + 0.0125 * t42 * t55;
-    let t62 = 1.2 * t52 * t52 + 1.2 * t53 * t53 + 1.2 * t60 * t60 + 0.002 * t54 * t54
-        + 0.013 * t56 * t56 + 0.0004 * t55 * t56 + 0.0006 * t54 * t56
-        - 0.0008 * t54 * t55 + 0.0125 * t55 * t55;
-    let t63 = 0.2 * c_q2 * s_q1 + 0.01 * s_q1 * s_q2;
-    let t64 = -0.2 * s_q2 + 0.01 * c_q2;
-    let t65 = t16 + t17 + t18 + t19 + t20 + t21;
-    let t66 = 0.005 * t6 * t27 + 0.005 * t9 * t28 + 0.175 * t4 * t28 + 0.175 * t5 * t27
-        + 0.005 * t4 * c_q2 * s_q1 + 0.175 * t2 * c_q2 * s_q1;
-    let t67 = -0.005 * t4 * s_q2 - 0.175 * t2 * s_q2 + 0.17412572892365452 * t4 * c_q2
-        + 0.004975020826390129 * t9 * c_q2 + 0.017470847913194927 * t5 * c_q2
-        + 0.0004991670832341407 * t6 * c_q2;
-    let t68 = -0.4 * c_q1 * s_q2 * q2_dot - 0.4 * c_q2 * s_q1 * q1_dot;
-    let t69 = 0.4 * c_q1 * c_q2 * q1_dot - 0.4 * s_q1 * s_q2 * q2_dot;
-    let t70 = -0.4 * t36 * c_q2 * q2_dot - 0.4 * t37 * c_q2 * q2_dot;
-    let t71 = t45 * q3_dot - s_q1 * q2_dot;
-    let t72 = t46 * q3_dot + c_q1 * q2_dot;
-    let t73 = q1_dot + t47 * q3_dot;
-    let t74 = -t63 * q1_dot + t64 * c_q1 * q2_dot;
-    let t75 = t14 * q1_dot + t64 * s_q1 * q2_dot;
-    let t76 = -t14 * c_q1 * q2_dot - t63 * s_q1 * q2_dot;
-    let t77 = t36 * q2_dot + t37 * q2_dot;
-    let t78 = 0.0008 * t36 * q2_dot + 0.0008 * t37 * q2_dot - 0.004 * s_q2 * q1_dot
-        + 0.0002 * c_q2 * q1_dot;
-    let t79 = 0.028 * t36 * q2_dot + 0.028 * t37 * q2_dot + 0.0001 * c_q2 * q1_dot
-        - 0.0008 * s_q2 * q1_dot;
-    let t80 = 0.0001 * t36 * q2_dot + 0.0001 * t37 * q2_dot - 0.0002 * s_q2 * q1_dot
-        + 0.0285 * c_q2 * q1_dot;
-    let t81 = -t66 * t73 + t67 * t72;
-    let t82 = t65 * t73 - t67 * t71;
-    let t83 = -t65 * t72 + t66 * t71;
-    let t84 = t10 * t71 + t11 * t73 + t31 * t72;
-    let t85 = t12 * t73 + t29 * t71 + t32 * t72;
-    let t86 = t13 * t73 + t30 * t71 + t33 * t72;
-    let t87 = 0.002 * t10 * t71 + 0.002 * t11 * t73 + 0.002 * t31 * t72
-        + 0.0003 * t13 * t73 + 0.0003 * t30 * t71 + 0.0003 * t33 * t72
-        - 0.0004 * t12 * t73 - 0.0004 * t29 * t71 - 0.0004 * t32 * t72;
-    let t88 = 0.0002 * t13 * t73 + 0.0002 * t30 * t71 + 0.0002 * t33 * t72
-        - 0.0004 * t10 * t71 - 0.0004 * t11 * t73 - 0.0004 * t31 * t72
-        + 0.0125 * t12 * t73 + 0.0125 * t29 * t71 + 0.0125 * t32 * t72;
-    let t89 = 0.013 * t13 * t73 + 0.013 * t30 * t71 + 0.013 * t33 * t72
-        + 0.0002 * t12 * t73 + 0.0002 * t29 * t71 + 0.0002 * t32 * t72
-        + 0.0003 * t10 * t71 + 0.0003 * t11 * t73 + 0.0003 * t31 * t72;
-    let t90 = -t46 * q1_dot * q3_dot - c_q1 * q1_dot * q2_dot
-        + t47 * c_q1 * q2_dot * q3_dot;
-    let t91 = t45 * q1_dot * q3_dot - s_q1 * q1_dot * q2_dot
-        + t47 * s_q1 * q2_dot * q3_dot;
-    let t92 = -t45 * c_q1 * q2_dot * q3_dot - t46 * s_q1 * q2_dot * q3_dot;
-    let t93 = -2.0 * t75 * q1_dot + 2.0 * t76 * c_q1 * q2_dot
-        - 2.0 * t64 * s_q1 * q1_dot * q2_dot;
-    let t94 = 2.0 * t74 * q1_dot + 2.0 * t76 * s_q1 * q2_dot
-        + 2.0 * t64 * c_q1 * q1_dot * q2_dot;
-    let t95 = t77 * t80 - t79 * c_q2 * q1_dot - 0.004 * t36 * c_q2 * q1_dot * q2_dot
-        - 0.004 * t37 * c_q2 * q1_dot * q2_dot - 0.0002 * t36 * s_q2 * q1_dot * q2_dot
-        - 0.0002 * t37 * s_q2 * q1_dot * q2_dot;
-    let t96 = -t77 * t78 - t79 * s_q2 * q1_dot - 0.0002 * t36 * c_q2 * q1_dot * q2_dot
-        - 0.0002 * t37 * c_q2 * q1_dot * q2_dot - 0.0285 * t36 * s_q2 * q1_dot * q2_dot
-        - 0.0285 * t37 * s_q2 * q1_dot * q2_dot;
-    let t97 = -1.2 * t66 * t92 + 1.2 * t67 * t91 + 1.2 * t72 * t83 - 1.2 * t73 * t82
-        - 1.2 * t69 * q1_dot + 1.2 * t70 * c_q1 * q2_dot
-        + 0.48 * s_q1 * s_q2 * q1_dot * q2_dot;
-    let t98 = 1.2 * t65 * t92 - 1.2 * t67 * t90 - 1.2 * t71 * t83 + 1.2 * t73 * t81
-        + 1.2 * t68 * q1_dot + 1.2 * t70 * s_q1 * q2_dot
-        - 0.48 * c_q1 * s_q2 * q1_dot * q2_dot;
-    let t99 = t85 * t89 - t86 * t88 + 0.002 * t10 * t90 + 0.002 * t11 * t92
-        + 0.002 * t31 * t91 + 0.0003 * t13 * t92 + 0.0003 * t30 * t90
-        + 0.0003 * t33 * t91 - 0.0004 * t12 * t92 - 0.0004 * t29 * t90
-        - 0.0004 * t32 * t91;
-    let t100 = -t84 * t89 + t86 * t87 + 0.0002 * t13 * t92 + 0.0002 * t30 * t90
-        + 0.0002 * t33 * t91 - 0.0004 * t10 * t90 - 0.0004 * t11 * t92
-        - 0.0004 * t31 * t91 + 0.0125 * t12 * t92 + 0.0125 * t29 * t90
-        + 0.0125 * t32 * t91;
-    let t101 = t84 * t88 - t85 * t87 + 0.013 * t13 * t92 + 0.013 * t30 * t90
-        + 0.013 * t33 * t91 + 0.0002 * t12 * t92 + 0.0002 * t29 * t90
-        + 0.0002 * t32 * t91 + 0.0003 * t10 * t90 + 0.0003 * t11 * t92
-        + 0.0003 * t31 * t91;
-    let t102 = -2.0 * t74 * c_q1 * q2_dot - 2.0 * t75 * s_q1 * q2_dot
-        + 2.0 * t14 * s_q1 * q1_dot * q2_dot - 2.0 * t63 * c_q1 * q1_dot * q2_dot
-        + 19.62;
-    let t103 = t78 * c_q2 * q1_dot + t80 * s_q2 * q1_dot
-        - 0.0001 * t36 * s_q2 * q1_dot * q2_dot - 0.0001 * t37 * s_q2 * q1_dot * q2_dot
-        - 0.0008 * t36 * c_q2 * q1_dot * q2_dot - 0.0008 * t37 * c_q2 * q1_dot * q2_dot;
-    let t104 = -1.2 * t65 * t91 + 1.2 * t66 * t90 + 1.2 * t71 * t82 - 1.2 * t72 * t81
-        - 1.2 * t68 * c_q1 * q2_dot - 1.2 * t69 * s_q1 * q2_dot + 11.772;
-    let t105 = t10 * t99;
-    let t106 = t29 * t100;
-    let t107 = t30 * t101;
-    let t108 = t31 * t99;
-    let t109 = t32 * t100;
-    let t110 = t33 * t101;
-    let t111 = t66 * t104;
-    let t112 = -t67 * t98;
-    let t113 = t67 * t97;
-    let t114 = -t65 * t104;
-    let t115 = tau_q1 - t11 * t99 - t14 * t94 + t63 * t93 - t65 * t98 + t66 * t97
-        - t12 * t100 - t13 * t101 + t95 * s_q2 - t96 * c_q2 + 0.4 * t97 * c_q2 * s_q1
-        - 0.4 * t98 * c_q1 * c_q2;
-    let t116 = tau_q2
-        - c_q1
-            * (t108 + t109 + t110 + t113 + t114 + t64 * t93 - t14 * t102 + c_q1 * t103
-                - 0.4 * t97 * s_q2 + t95 * c_q2 * s_q1 + t96 * s_q1 * s_q2
-                - 0.4 * c_q1 * c_q2 * t104)
-        + s_q1
-            * (t105 + t106 + t107 + t111 + t112 - t64 * t94 + t63 * t102 - s_q1 * t103
-                + 0.4 * t98 * s_q2 + t95 * c_q1 * c_q2 + t96 * c_q1 * s_q2
-                + 0.4 * c_q2 * s_q1 * t104);
-    let t117 = tau_q3 - t45 * (t105 + t106 + t107 + t111 + t112)
-        - t46 * (t108 + t109 + t110 + t113 + t114)
-        - t47 * (t11 * t99 + t65 * t98 - t66 * t97 + t12 * t100 + t13 * t101);
-    let t118 = t61 * t61;
-    let t119 = -t118 + t59 * t62;
-    let t120 = -t44 * t62 + t57 * t61;
-    let t121 = t44 * t61 - t57 * t59;
-    let t122 = t57 * t57;
-    let t123 = -t26 * t61 + t44 * t57;
-    let t124 = t44 * t44;
-    let t125 = t26 * t119 + t44 * t120 + t57 * t121;
-    let t126 = 1.0 / t125;
-    let pivot_scale = (t26 * t26 + t59 * t59 + t62 * t62 + 2.0 * t118 + 2.0 * t122
-        + 2.0 * t124)
+    let t91 = 1.2 * t72 * t82 + 1.2 * t73 * t83 + 1.2 * t88 * t90 + 0.002 * t74 * t84
+        + 0.013 * t76 * t86 + 0.0002 * t75 * t86 + 0.0002 * t76 * t85
+        + 0.0003 * t74 * t86 + 0.0003 * t76 * t84 - 0.0004 * t74 * t85
+        - 0.0004 * t75 * t84 + 0.0125 * t75 * t85;
+    let t92 = 1.2 * t82 * t82 + 1.2 * t83 * t83 + 1.2 * t90 * t90 + 0.002 * t84 * t84
+        + 0.013 * t86 * t86 + 0.0004 * t85 * t86 + 0.0006 * t84 * t86
+        - 0.0008 * t84 * t85 + 0.0125 * t85 * t85;
+    let t93 = tau_q1 - n_upper_arm_z_1;
+    let t94 = tau_q2 - c_q1 * n_upper_arm_y_1 + s_q1 * n_upper_arm_x_1;
+    let t95 = tau_q3 - t0 * n_forearm_x_1 - t1 * n_forearm_y_1 - t2 * n_forearm_z_1;
+    let t96 = t91 * t91;
+    let t97 = -t96 + t89 * t92;
+    let t98 = -t77 * t92 + t87 * t91;
+    let t99 = t77 * t91 - t87 * t89;
+    let t100 = t87 * t87;
+    let t101 = -t68 * t91 + t77 * t87;
+    let t102 = t77 * t77;
+    let t103 = t68 * t97 + t77 * t98 + t87 * t99;
+    let t104 = 1.0 / t103;
+    let pivot_scale = (2.0 * t96 + t68 * t68 + t89 * t89 + t92 * t92 + 2.0 * t100
+        + 2.0 * t102)
         * ::libm::sqrt(
-            t26 * t26 + t59 * t59 + t62 * t62 + 2.0 * t118 + 2.0 * t122 + 2.0 * t124,
+            2.0 * t96 + t68 * t68 + t89 * t89 + t92 * t92 + 2.0 * t100 + 2.0 * t102,
         );
-    if !(::libm::fabs(t125)
+    if !(::libm::fabs(t103)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
     {
         return Err(ModelError::Singular {
-            measure: (t125) / pivot_scale,
+            measure: (t103) / pivot_scale,
         });
     }
     let value = [
-        t126 * (t115 * t119 + t116 * t120 + t117 * t121),
-        t126 * (t115 * t120 + t117 * t123 + t116 * (-t122 + t26 * t62)),
-        t126 * (t115 * t121 + t116 * t123 + t117 * (-t124 + t26 * t59)),
+        t104 * (t93 * t97 + t94 * t98 + t95 * t99),
+        t104 * (t93 * t98 + t95 * t101 + t94 * (-t100 + t68 * t92)),
+        t104 * (t93 * t99 + t94 * t101 + t95 * (-t102 + t68 * t89)),
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);
@@ -2099,7 +2163,7 @@ pub fn forward_dynamics(
 /// [`forward_dynamics`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
 /// is computed here (a controller computes them once per cycle).
 ///
-/// Cost: 384 add, 860 mul, 1 div, 0 trig, 1 sqrt.
+/// Cost: 397 add, 886 mul, 1 div, 0 trig, 1 sqrt.
 pub fn forward_dynamics_at(
     _p: &Params,
     kin: &Kinematics,
@@ -2117,242 +2181,260 @@ pub fn forward_dynamics_at(
     let c_q1 = kin.cos[0];
     let s_q2 = kin.sin[1];
     let c_q2 = kin.cos[1];
+    let w_upper_arm_x = -s_q1 * q2_dot;
+    let w_upper_arm_y = c_q1 * q2_dot;
+    let w_forearm_z = q1_dot
+        + q3_dot * (0.729891721283236 * c_q2 - 0.3333333333333333 * s_q2);
+    let dw_upper_arm_x_1 = -c_q1 * q1_dot * q2_dot;
+    let dw_upper_arm_y_1 = -s_q1 * q1_dot * q2_dot;
+    let t0 = -0.5967804990874651 * s_q1 + 0.729891721283236 * c_q1 * s_q2
+        + 0.3333333333333333 * c_q1 * c_q2;
+    let t1 = 0.5967804990874651 * c_q1 + 0.729891721283236 * s_q1 * s_q2
+        + 0.3333333333333333 * c_q2 * s_q1;
+    let t2 = 0.729891721283236 * c_q2 - 0.3333333333333333 * s_q2;
+    let t3 = 0.4 * c_q1 * c_q2 * q1_dot + 0.4 * s_q2 * w_upper_arm_x;
+    let t4 = -0.4 * c_q1 * c_q2 * w_upper_arm_y + 0.4 * c_q2 * s_q1 * w_upper_arm_x;
+    let t5 = -0.4 * c_q2 * s_q1 * q1_dot - 0.4 * s_q2 * w_upper_arm_y;
+    let w_forearm_x = t0 * q3_dot + w_upper_arm_x;
+    let w_forearm_y = t1 * q3_dot + w_upper_arm_y;
+    let dw_forearm_x_1 = dw_upper_arm_x_1 - t1 * q1_dot * q3_dot
+        + t2 * q3_dot * w_upper_arm_y;
+    let dw_forearm_y_1 = dw_upper_arm_y_1 + t0 * q1_dot * q3_dot
+        - t2 * q3_dot * w_upper_arm_x;
+    let dw_forearm_z_1 = -t0 * q3_dot * w_upper_arm_y + t1 * q3_dot * w_upper_arm_x;
+    let a_forearm_x_1 = -t3 * q1_dot + t4 * w_upper_arm_y
+        - 0.4 * s_q2 * dw_upper_arm_y_1;
+    let a_forearm_y_1 = t5 * q1_dot - t4 * w_upper_arm_x + 0.4 * s_q2 * dw_upper_arm_x_1;
+    let a_forearm_z_1 = t3 * w_upper_arm_x - t5 * w_upper_arm_y
+        - 0.4 * c_q1 * c_q2 * dw_upper_arm_y_1 + 0.4 * c_q2 * s_q1 * dw_upper_arm_x_1
+        + 9.81;
     let s_q3 = kin.sin[2];
     let c_q3 = kin.cos[2];
-    let t0 = -0.9950041652780258 * s_q1 + 0.09983341664682815 * c_q1 * s_q2;
-    let t1 = 0.09983341664682815 * s_q1 + 0.9950041652780258 * c_q1 * s_q2;
-    let t2 = 0.8888888888888888 * c_q3 + 0.11111111111111116;
-    let t3 = -0.2222222222222222 * c_q3;
-    let t4 = t3 - 0.6666666666666666 * s_q3 + 0.2222222222222222;
-    let t5 = t3 + 0.6666666666666666 * s_q3 + 0.2222222222222222;
-    let t6 = 0.5555555555555556 * c_q3 + 0.4444444444444444;
-    let t7 = -0.4444444444444444 * c_q3;
-    let t8 = t7 - 0.3333333333333333 * s_q3 + 0.4444444444444444;
-    let t9 = t7 + 0.3333333333333333 * s_q3 + 0.4444444444444444;
-    let t10 = t0 * t5 + t1 * t4 + t2 * c_q1 * c_q2;
-    let t11 = -t2 * s_q2 + 0.9950041652780258 * t4 * c_q2
-        + 0.09983341664682815 * t5 * c_q2;
-    let t12 = -t4 * s_q2 + 0.9950041652780258 * t9 * c_q2
-        + 0.09983341664682815 * t6 * c_q2;
-    let t13 = -t5 * s_q2 + 0.9950041652780258 * t6 * c_q2
-        + 0.09983341664682815 * t8 * c_q2;
-    let t14 = 0.2 * c_q1 * c_q2 + 0.01 * c_q1 * s_q2;
-    let t15 = -0.2 * c_q2 * s_q1 - 0.01 * s_q1 * s_q2;
-    let t16 = 0.175 * t2 * c_q1 * c_q2;
-    let t17 = 0.175 * t0 * t5;
-    let t18 = 0.175 * t1 * t4;
-    let t19 = 0.005 * t4 * c_q1 * c_q2;
-    let t20 = 0.005 * t0 * t6;
-    let t21 = 0.005 * t1 * t9;
-    let t22 = t16 + t17 + t18 + t19 + t20 + t21 + 0.4 * c_q1 * c_q2;
-    let t23 = -0.9950041652780258 * c_q1 - 0.09983341664682815 * s_q1 * s_q2;
-    let t24 = 0.09983341664682815 * c_q1 - 0.9950041652780258 * s_q1 * s_q2;
-    let t25 = 0.005 * t6 * t23 + 0.005 * t9 * t24 + 0.175 * t4 * t24 + 0.175 * t5 * t23
-        - 0.4 * c_q2 * s_q1 - 0.005 * t4 * c_q2 * s_q1 - 0.175 * t2 * c_q2 * s_q1;
-    let t26 = 1.2 * t22 * t22 + 1.2 * t25 * t25 + 2.0 * t14 * t14 + 2.0 * t15 * t15
-        + 0.002 * t11 * t11 + 0.013 * t13 * t13 + 0.0004 * t12 * t13 + 0.0006 * t11 * t13
-        - 0.0008 * t11 * t12 + 0.0125 * t12 * t12 + 0.004 * s_q2 * s_q2
+    let t6 = -0.9950041652780258 * s_q1 + 0.09983341664682815 * c_q1 * s_q2;
+    let t7 = 0.09983341664682815 * s_q1 + 0.9950041652780258 * c_q1 * s_q2;
+    let t8 = 0.8888888888888888 * c_q3 + 0.11111111111111116;
+    let t9 = -0.2222222222222222 * c_q3;
+    let t10 = t9 - 0.6666666666666666 * s_q3 + 0.2222222222222222;
+    let t11 = t9 + 0.6666666666666666 * s_q3 + 0.2222222222222222;
+    let t12 = 0.5555555555555556 * c_q3 + 0.4444444444444444;
+    let t13 = -0.4444444444444444 * c_q3;
+    let t14 = t13 - 0.3333333333333333 * s_q3 + 0.4444444444444444;
+    let t15 = t13 + 0.3333333333333333 * s_q3 + 0.4444444444444444;
+    let t16 = t6 * t11 + t7 * t10 + t8 * c_q1 * c_q2;
+    let t17 = -t8 * s_q2 + 0.9950041652780258 * t10 * c_q2
+        + 0.09983341664682815 * t11 * c_q2;
+    let t18 = -t10 * s_q2 + 0.9950041652780258 * t15 * c_q2
+        + 0.09983341664682815 * t12 * c_q2;
+    let t19 = -t11 * s_q2 + 0.9950041652780258 * t12 * c_q2
+        + 0.09983341664682815 * t14 * c_q2;
+    let t20 = 0.9950041652780258 * c_q1 + 0.09983341664682815 * s_q1 * s_q2;
+    let t21 = -0.09983341664682815 * c_q1 + 0.9950041652780258 * s_q1 * s_q2;
+    let t22 = t6 * t12 + t7 * t15 + t10 * c_q1 * c_q2;
+    let t23 = t6 * t14 + t7 * t12 + t11 * c_q1 * c_q2;
+    let t24 = t10 * t21 + t11 * t20 + t8 * c_q2 * s_q1;
+    let t25 = t12 * t20 + t15 * t21 + t10 * c_q2 * s_q1;
+    let t26 = t12 * t21 + t14 * t20 + t11 * c_q2 * s_q1;
+    let t27 = 0.005 * t6 * t12 + 0.005 * t7 * t15 + 0.175 * t6 * t11 + 0.175 * t7 * t10
+        + 0.175 * t8 * c_q1 * c_q2 + 0.005 * t10 * c_q1 * c_q2;
+    let t28 = 0.005 * t12 * t20 + 0.005 * t15 * t21 + 0.175 * t10 * t21
+        + 0.175 * t11 * t20 + 0.175 * t8 * c_q2 * s_q1 + 0.005 * t10 * c_q2 * s_q1;
+    let t29 = -0.175 * t8 * s_q2 - 0.005 * t10 * s_q2 + 0.17412572892365452 * t10 * c_q2
+        + 0.004975020826390129 * t15 * c_q2 + 0.017470847913194927 * t11 * c_q2
+        + 0.0004991670832341407 * t12 * c_q2;
+    let t30 = t27 * w_forearm_z - t29 * w_forearm_x;
+    let t31 = -t27 * w_forearm_y + t28 * w_forearm_x;
+    let t32 = -t28 * w_forearm_z + t29 * w_forearm_y;
+    let t33 = t16 * w_forearm_x + t17 * w_forearm_z + t24 * w_forearm_y;
+    let t34 = t18 * w_forearm_z + t22 * w_forearm_x + t25 * w_forearm_y;
+    let t35 = t19 * w_forearm_z + t23 * w_forearm_x + t26 * w_forearm_y;
+    let t36 = 0.002 * t16 * w_forearm_x + 0.002 * t17 * w_forearm_z
+        + 0.002 * t24 * w_forearm_y + 0.0003 * t19 * w_forearm_z
+        + 0.0003 * t23 * w_forearm_x + 0.0003 * t26 * w_forearm_y
+        - 0.0004 * t18 * w_forearm_z - 0.0004 * t22 * w_forearm_x
+        - 0.0004 * t25 * w_forearm_y;
+    let t37 = 0.0002 * t19 * w_forearm_z + 0.0002 * t23 * w_forearm_x
+        + 0.0002 * t26 * w_forearm_y - 0.0004 * t16 * w_forearm_x
+        - 0.0004 * t17 * w_forearm_z - 0.0004 * t24 * w_forearm_y
+        + 0.0125 * t18 * w_forearm_z + 0.0125 * t22 * w_forearm_x
+        + 0.0125 * t25 * w_forearm_y;
+    let t38 = 0.013 * t19 * w_forearm_z + 0.013 * t23 * w_forearm_x
+        + 0.013 * t26 * w_forearm_y + 0.0002 * t18 * w_forearm_z
+        + 0.0002 * t22 * w_forearm_x + 0.0002 * t25 * w_forearm_y
+        + 0.0003 * t16 * w_forearm_x + 0.0003 * t17 * w_forearm_z
+        + 0.0003 * t24 * w_forearm_y;
+    let t39 = 1.2 * a_forearm_x_1 - 1.2 * t30 * w_forearm_z + 1.2 * t31 * w_forearm_y
+        - 1.2 * t28 * dw_forearm_z_1 + 1.2 * t29 * dw_forearm_y_1;
+    let t40 = 1.2 * a_forearm_y_1 - 1.2 * t31 * w_forearm_x + 1.2 * t32 * w_forearm_z
+        + 1.2 * t27 * dw_forearm_z_1 - 1.2 * t29 * dw_forearm_x_1;
+    let t41 = 1.2 * a_forearm_z_1 + 1.2 * t30 * w_forearm_x - 1.2 * t32 * w_forearm_y
+        - 1.2 * t27 * dw_forearm_y_1 + 1.2 * t28 * dw_forearm_x_1;
+    let t42 = t34 * t38 - t35 * t37 + 0.002 * t16 * dw_forearm_x_1
+        + 0.002 * t17 * dw_forearm_z_1 + 0.002 * t24 * dw_forearm_y_1
+        + 0.0003 * t19 * dw_forearm_z_1 + 0.0003 * t23 * dw_forearm_x_1
+        + 0.0003 * t26 * dw_forearm_y_1 - 0.0004 * t18 * dw_forearm_z_1
+        - 0.0004 * t22 * dw_forearm_x_1 - 0.0004 * t25 * dw_forearm_y_1;
+    let t43 = -t33 * t38 + t35 * t36 + 0.0002 * t19 * dw_forearm_z_1
+        + 0.0002 * t23 * dw_forearm_x_1 + 0.0002 * t26 * dw_forearm_y_1
+        - 0.0004 * t16 * dw_forearm_x_1 - 0.0004 * t17 * dw_forearm_z_1
+        - 0.0004 * t24 * dw_forearm_y_1 + 0.0125 * t18 * dw_forearm_z_1
+        + 0.0125 * t22 * dw_forearm_x_1 + 0.0125 * t25 * dw_forearm_y_1;
+    let t44 = t33 * t37 - t34 * t36 + 0.013 * t19 * dw_forearm_z_1
+        + 0.013 * t23 * dw_forearm_x_1 + 0.013 * t26 * dw_forearm_y_1
+        + 0.0002 * t18 * dw_forearm_z_1 + 0.0002 * t22 * dw_forearm_x_1
+        + 0.0002 * t25 * dw_forearm_y_1 + 0.0003 * t16 * dw_forearm_x_1
+        + 0.0003 * t17 * dw_forearm_z_1 + 0.0003 * t24 * dw_forearm_y_1;
+    let f_forearm_x_1 = t39;
+    let f_forearm_y_1 = t40;
+    let f_forearm_z_1 = t41;
+    let n_forearm_x_1 = t16 * t42 + t22 * t43 + t23 * t44 + t28 * t41 - t29 * t40;
+    let n_forearm_y_1 = t24 * t42 + t25 * t43 + t26 * t44 - t27 * t41 + t29 * t39;
+    let n_forearm_z_1 = t17 * t42 + t18 * t43 + t19 * t44 + t27 * t40 - t28 * t39;
+    let t45 = 0.2 * c_q1 * c_q2 + 0.01 * c_q1 * s_q2;
+    let t46 = 0.2 * c_q2 * s_q1 + 0.01 * s_q1 * s_q2;
+    let t47 = -0.2 * s_q2 + 0.01 * c_q2;
+    let t48 = t45 * q1_dot - t47 * w_upper_arm_x;
+    let t49 = -t45 * w_upper_arm_y + t46 * w_upper_arm_x;
+    let t50 = -t46 * q1_dot + t47 * w_upper_arm_y;
+    let t51 = -s_q2 * q1_dot + c_q1 * c_q2 * w_upper_arm_x + c_q2 * s_q1 * w_upper_arm_y;
+    let t52 = c_q1 * w_upper_arm_y - s_q1 * w_upper_arm_x;
+    let t53 = c_q2 * q1_dot + c_q1 * s_q2 * w_upper_arm_x + s_q1 * s_q2 * w_upper_arm_y;
+    let t54 = -0.004 * s_q2 * q1_dot + 0.0002 * c_q2 * q1_dot
+        + 0.0008 * c_q1 * w_upper_arm_y - 0.0008 * s_q1 * w_upper_arm_x
+        + 0.004 * c_q1 * c_q2 * w_upper_arm_x + 0.004 * c_q2 * s_q1 * w_upper_arm_y
+        + 0.0002 * c_q1 * s_q2 * w_upper_arm_x + 0.0002 * s_q1 * s_q2 * w_upper_arm_y;
+    let t55 = 0.0001 * c_q2 * q1_dot - 0.0008 * s_q2 * q1_dot
+        + 0.028 * c_q1 * w_upper_arm_y - 0.028 * s_q1 * w_upper_arm_x
+        + 0.0001 * c_q1 * s_q2 * w_upper_arm_x + 0.0001 * s_q1 * s_q2 * w_upper_arm_y
+        + 0.0008 * c_q1 * c_q2 * w_upper_arm_x + 0.0008 * c_q2 * s_q1 * w_upper_arm_y;
+    let t56 = -0.0002 * s_q2 * q1_dot + 0.0285 * c_q2 * q1_dot
+        + 0.0001 * c_q1 * w_upper_arm_y - 0.0001 * s_q1 * w_upper_arm_x
+        + 0.0002 * c_q1 * c_q2 * w_upper_arm_x + 0.0002 * c_q2 * s_q1 * w_upper_arm_y
+        + 0.0285 * c_q1 * s_q2 * w_upper_arm_x + 0.0285 * s_q1 * s_q2 * w_upper_arm_y;
+    let t57 = 2.0 * t50 * q1_dot - 2.0 * t49 * w_upper_arm_x
+        - 2.0 * t47 * dw_upper_arm_x_1;
+    let t58 = 2.0 * t48 * w_upper_arm_x - 2.0 * t50 * w_upper_arm_y
+        - 2.0 * t45 * dw_upper_arm_y_1 + 2.0 * t46 * dw_upper_arm_x_1 + 19.62;
+    let t59 = t52 * t56 - t53 * t55 + 0.0008 * c_q1 * dw_upper_arm_y_1
+        - 0.0008 * s_q1 * dw_upper_arm_x_1 + 0.004 * c_q1 * c_q2 * dw_upper_arm_x_1
+        + 0.004 * c_q2 * s_q1 * dw_upper_arm_y_1
+        + 0.0002 * c_q1 * s_q2 * dw_upper_arm_x_1
+        + 0.0002 * s_q1 * s_q2 * dw_upper_arm_y_1;
+    let t60 = -t51 * t56 + t53 * t54 + 0.028 * c_q1 * dw_upper_arm_y_1
+        - 0.028 * s_q1 * dw_upper_arm_x_1 + 0.0001 * c_q1 * s_q2 * dw_upper_arm_x_1
+        + 0.0001 * s_q1 * s_q2 * dw_upper_arm_y_1
+        + 0.0008 * c_q1 * c_q2 * dw_upper_arm_x_1
+        + 0.0008 * c_q2 * s_q1 * dw_upper_arm_y_1;
+    let t61 = t51 * t55 - t52 * t54 + 0.0001 * c_q1 * dw_upper_arm_y_1
+        - 0.0001 * s_q1 * dw_upper_arm_x_1 + 0.0002 * c_q1 * c_q2 * dw_upper_arm_x_1
+        + 0.0002 * c_q2 * s_q1 * dw_upper_arm_y_1
+        + 0.0285 * c_q1 * s_q2 * dw_upper_arm_x_1
+        + 0.0285 * s_q1 * s_q2 * dw_upper_arm_y_1;
+    let t62 = -2.0 * t48 * q1_dot + 2.0 * t49 * w_upper_arm_y
+        + 2.0 * t47 * dw_upper_arm_y_1;
+    let n_upper_arm_x_1 = t46 * t58 - t47 * t57 - t60 * s_q1 + n_forearm_x_1
+        + t59 * c_q1 * c_q2 + t61 * c_q1 * s_q2 + 0.4 * s_q2 * f_forearm_y_1
+        + 0.4 * c_q2 * s_q1 * f_forearm_z_1;
+    let n_upper_arm_y_1 = -t45 * t58 + t47 * t62 + t60 * c_q1 + n_forearm_y_1
+        + t59 * c_q2 * s_q1 + t61 * s_q1 * s_q2 - 0.4 * s_q2 * f_forearm_x_1
+        - 0.4 * c_q1 * c_q2 * f_forearm_z_1;
+    let n_upper_arm_z_1 = t45 * t57 - t46 * t62 - t59 * s_q2 + t61 * c_q2 + n_forearm_z_1
+        + 0.4 * c_q1 * c_q2 * f_forearm_y_1 - 0.4 * c_q2 * s_q1 * f_forearm_x_1;
+    let t63 = -0.2 * c_q2 * s_q1 - 0.01 * s_q1 * s_q2;
+    let t64 = 0.005 * t6 * t12 + 0.005 * t7 * t15 + 0.175 * t6 * t11 + 0.175 * t7 * t10
+        + 0.4 * c_q1 * c_q2 + 0.175 * t8 * c_q1 * c_q2 + 0.005 * t10 * c_q1 * c_q2;
+    let t65 = -0.9950041652780258 * c_q1 - 0.09983341664682815 * s_q1 * s_q2;
+    let t66 = 0.09983341664682815 * c_q1 - 0.9950041652780258 * s_q1 * s_q2;
+    let t67 = 0.005 * t12 * t65 + 0.005 * t15 * t66 + 0.175 * t10 * t66
+        + 0.175 * t11 * t65 - 0.4 * c_q2 * s_q1 - 0.175 * t8 * c_q2 * s_q1
+        - 0.005 * t10 * c_q2 * s_q1;
+    let t68 = 1.2 * t64 * t64 + 1.2 * t67 * t67 + 2.0 * t45 * t45 + 2.0 * t63 * t63
+        + 0.002 * t17 * t17 + 0.013 * t19 * t19 + 0.0004 * t18 * t19 + 0.0006 * t17 * t19
+        - 0.0008 * t17 * t18 + 0.0125 * t18 * t18 + 0.004 * s_q2 * s_q2
         - 0.0004 * c_q2 * s_q2 + 0.0285 * c_q2 * c_q2 + 0.015;
-    let t27 = 0.9950041652780258 * c_q1 + 0.09983341664682815 * s_q1 * s_q2;
-    let t28 = -0.09983341664682815 * c_q1 + 0.9950041652780258 * s_q1 * s_q2;
-    let t29 = t0 * t6 + t1 * t9 + t4 * c_q1 * c_q2;
-    let t30 = t0 * t8 + t1 * t6 + t5 * c_q1 * c_q2;
-    let t31 = t4 * t28 + t5 * t27 + t2 * c_q2 * s_q1;
-    let t32 = t6 * t27 + t9 * t28 + t4 * c_q2 * s_q1;
-    let t33 = t6 * t28 + t8 * t27 + t5 * c_q2 * s_q1;
-    let t34 = -0.2 * c_q1 * s_q2 + 0.01 * c_q1 * c_q2;
-    let t35 = -0.2 * s_q1 * s_q2 + 0.01 * c_q2 * s_q1;
-    let t36 = s_q1 * s_q1;
-    let t37 = c_q1 * c_q1;
-    let t38 = t36 + t37;
-    let t39 = -0.4 * c_q1 * s_q2 - 0.005 * t4 * c_q1 * s_q2 - 0.175 * t2 * c_q1 * s_q2
-        + 0.17412572892365452 * t4 * c_q1 * c_q2
-        + 0.004975020826390129 * t9 * c_q1 * c_q2
-        + 0.017470847913194927 * t5 * c_q1 * c_q2
-        + 0.0004991670832341407 * t6 * c_q1 * c_q2;
-    let t40 = -0.4 * s_q1 * s_q2 - 0.005 * t4 * s_q1 * s_q2 - 0.175 * t2 * s_q1 * s_q2
-        + 0.17412572892365452 * t4 * c_q2 * s_q1
-        + 0.004975020826390129 * t9 * c_q2 * s_q1
-        + 0.017470847913194927 * t5 * c_q2 * s_q1
-        + 0.0004991670832341407 * t6 * c_q2 * s_q1;
-    let t41 = -t10 * s_q1 + t31 * c_q1;
-    let t42 = -t29 * s_q1 + t32 * c_q1;
-    let t43 = -t30 * s_q1 + t33 * c_q1;
-    let t44 = 1.2 * t22 * t40 + 1.2 * t25 * t39 + 2.0 * t14 * t35 + 2.0 * t15 * t34
-        + 0.002 * t11 * t41 + 0.013 * t13 * t43 + 0.0002 * t12 * t43 + 0.0002 * t13 * t42
-        + 0.0003 * t11 * t43 + 0.0003 * t13 * t41 - 0.0004 * t11 * t42
-        - 0.0004 * t12 * t41 + 0.0125 * t12 * t42 + 0.0001 * t38 * c_q2
-        - 0.0008 * t38 * s_q2;
-    let t45 = -0.5967804990874651 * s_q1 + 0.729891721283236 * c_q1 * s_q2
-        + 0.3333333333333333 * c_q1 * c_q2;
-    let t46 = 0.5967804990874651 * c_q1 + 0.729891721283236 * s_q1 * s_q2
-        + 0.3333333333333333 * c_q2 * s_q1;
-    let t47 = 0.729891721283236 * c_q2 - 0.3333333333333333 * s_q2;
-    let t48 = 0.2222222222222222 * s_q3;
-    let t49 = t48 - 0.6666666666666666 * c_q3;
-    let t50 = t48 + 0.6666666666666666 * c_q3;
-    let t51 = 0.3333333333333333 * c_q3 + 0.4444444444444444 * s_q3;
-    let t52 = 0.005 * t1 * t51 + 0.175 * t0 * t50 + 0.175 * t1 * t49
-        + 0.005 * t49 * c_q1 * c_q2 - 0.002777777777777778 * t0 * s_q3
+    let t69 = -0.2 * c_q1 * s_q2 + 0.01 * c_q1 * c_q2;
+    let t70 = -0.2 * s_q1 * s_q2 + 0.01 * c_q2 * s_q1;
+    let t71 = c_q1 * c_q1 + s_q1 * s_q1;
+    let t72 = -0.4 * c_q1 * s_q2 - 0.175 * t8 * c_q1 * s_q2 - 0.005 * t10 * c_q1 * s_q2
+        + 0.17412572892365452 * t10 * c_q1 * c_q2
+        + 0.004975020826390129 * t15 * c_q1 * c_q2
+        + 0.017470847913194927 * t11 * c_q1 * c_q2
+        + 0.0004991670832341407 * t12 * c_q1 * c_q2;
+    let t73 = -0.4 * s_q1 * s_q2 - 0.175 * t8 * s_q1 * s_q2 - 0.005 * t10 * s_q1 * s_q2
+        + 0.17412572892365452 * t10 * c_q2 * s_q1
+        + 0.004975020826390129 * t15 * c_q2 * s_q1
+        + 0.017470847913194927 * t11 * c_q2 * s_q1
+        + 0.0004991670832341407 * t12 * c_q2 * s_q1;
+    let t74 = -t16 * s_q1 + t24 * c_q1;
+    let t75 = -t22 * s_q1 + t25 * c_q1;
+    let t76 = -t23 * s_q1 + t26 * c_q1;
+    let t77 = 1.2 * t64 * t73 + 1.2 * t67 * t72 + 2.0 * t45 * t70 + 2.0 * t63 * t69
+        + 0.002 * t17 * t74 + 0.013 * t19 * t76 + 0.0002 * t18 * t76 + 0.0002 * t19 * t75
+        + 0.0003 * t17 * t76 + 0.0003 * t19 * t74 - 0.0004 * t17 * t75
+        - 0.0004 * t18 * t74 + 0.0125 * t18 * t75 + 0.0001 * t71 * c_q2
+        - 0.0008 * t71 * s_q2;
+    let t78 = 0.2222222222222222 * s_q3;
+    let t79 = t78 - 0.6666666666666666 * c_q3;
+    let t80 = t78 + 0.6666666666666666 * c_q3;
+    let t81 = 0.3333333333333333 * c_q3 + 0.4444444444444444 * s_q3;
+    let t82 = 0.005 * t7 * t81 + 0.175 * t6 * t80 + 0.175 * t7 * t79
+        + 0.005 * t79 * c_q1 * c_q2 - 0.002777777777777778 * t6 * s_q3
         - 0.15555555555555553 * c_q1 * c_q2 * s_q3;
-    let t53 = 0.005 * t28 * t51 + 0.175 * t27 * t50 + 0.175 * t28 * t49
-        + 0.005 * t49 * c_q2 * s_q1 - 0.002777777777777778 * t27 * s_q3
+    let t83 = 0.005 * t21 * t81 + 0.175 * t20 * t80 + 0.175 * t21 * t79
+        + 0.005 * t79 * c_q2 * s_q1 - 0.002777777777777778 * t20 * s_q3
         - 0.15555555555555553 * c_q2 * s_q1 * s_q3;
-    let t54 = t10 * t45 + t11 * t47 + t31 * t46;
-    let t55 = t12 * t47 + t29 * t45 + t32 * t46;
-    let t56 = t13 * t47 + t30 * t45 + t33 * t46;
-    let t57 = 1.2 * t22 * t53 + 1.2 * t25 * t52 + 0.002 * t11 * t54 + 0.013 * t13 * t56
-        + 0.0002 * t12 * t56 + 0.0002 * t13 * t55 + 0.0003 * t11 * t56
-        + 0.0003 * t13 * t54 - 0.0004 * t11 * t55 - 0.0004 * t12 * t54
-        + 0.0125 * t12 * t55;
-    let t58 = -0.4 * c_q2 - 0.005 * t4 * c_q2 - 0.175 * t2 * c_q2
-        - 0.17412572892365452 * t4 * s_q2 - 0.004975020826390129 * t9 * s_q2
-        - 0.017470847913194927 * t5 * s_q2 - 0.0004991670832341407 * t6 * s_q2;
-    let t59 = 1.2 * t39 * t39 + 1.2 * t40 * t40 + 1.2 * t58 * t58 + 2.0 * t34 * t34
-        + 2.0 * t35 * t35 + 0.002 * t41 * t41 + 0.013 * t43 * t43 + 0.028 * t38 * t38
-        + 0.0004 * t42 * t43 + 0.0006 * t41 * t43 - 0.0008 * t41 * t42
-        + 0.0125 * t42 * t42
+    let t84 = t0 * t16 + t1 * t24 + t2 * t17;
+    let t85 = t0 * t22 + t1 * t25 + t2 * t18;
+    let t86 = t0 * t23 + t1 * t26 + t2 * t19;
+    let t87 = 1.2 * t64 * t83 + 1.2 * t67 * t82 + 0.002 * t17 * t84 + 0.013 * t19 * t86
+        + 0.0002 * t18 * t86 + 0.0002 * t19 * t85 + 0.0003 * t17 * t86
+        + 0.0003 * t19 * t84 - 0.0004 * t17 * t85 - 0.0004 * t18 * t84
+        + 0.0125 * t18 * t85;
+    let t88 = -0.4 * c_q2 - 0.175 * t8 * c_q2 - 0.005 * t10 * c_q2
+        - 0.17412572892365452 * t10 * s_q2 - 0.004975020826390129 * t15 * s_q2
+        - 0.017470847913194927 * t11 * s_q2 - 0.0004991670832341407 * t12 * s_q2;
+    let t89 = 1.2 * t72 * t72 + 1.2 * t73 * t73 + 1.2 * t88 * t88 + 2.0 * t69 * t69
+        + 2.0 * t70 * t70 + 0.002 * t74 * t74 + 0.013 * t76 * t76 + 0.028 * t71 * t71
+        + 0.0004 * t75 * t76 + 0.0006 * t74 * t76 - 0.0008 * t74 * t75
+        + 0.0125 * t75 * t75
         + 2.0 * (-0.2 * c_q2 - 0.01 * s_q2) * (-0.2 * c_q2 - 0.01 * s_q2);
-    let t60 = -0.005 * t49 * s_q2 + 0.17412572892365452 * t49 * c_q2
-        + 0.004975020826390129 * t51 * c_q2 + 0.017470847913194927 * t50 * c_q2
+    let t90 = -0.005 * t79 * s_q2 + 0.17412572892365452 * t79 * c_q2
+        + 0.004975020826390129 * t81 * c_q2 + 0.017470847913194927 * t80 * c_q2
         + 0.15555555555555553 * s_q2 * s_q3 - 0.0002773150462411893 * c_q2 * s_q3;
-    let t61 = 1.2 * t39 * t52 + 1.2 * t40 * t53 + 1.2 * t58 * t60 + 0.002 * t41 * t54
-        + 0.013 * t43 * t56 + 0.0002 * t42 * t56 + 0.0002 * t43 * t55
-        + 0.0003 * t41 * t56 + 0.0003 * t43 * t54 - 0.0004 * t41 * t55
-        - 0.0004 * t42 * t54 + 0.0125 * t42 * t55;
-    let t62 = 1.2 * t52 * t52 + 1.2 * t53 * t53 + 1.2 * t60 * t60 + 0.002 * t54 * t54
-        + 0.013 * t56 * t56 + 0.0004 * t55 * t56 + 0.0006 * t54 * t56
-        - 0.0008 * t54 * t55 + 0.0125 * t55 * t55;
-    let t63 = 0.2 * c_q2 * s_q1 + 0.01 * s_q1 * s_q2;
-    let t64 = -0.2 * s_q2 + 0.01 * c_q2;
-    let t65 = t16 + t17 + t18 + t19 + t20 + t21;
-    let t66 = 0.005 * t6 * t27 + 0.005 * t9 * t28 + 0.175 * t4 * t28 + 0.175 * t5 * t27
-        + 0.005 * t4 * c_q2 * s_q1 + 0.175 * t2 * c_q2 * s_q1;
-    let t67 = -0.005 * t4 * s_q2 - 0.175 * t2 * s_q2 + 0.17412572892365452 * t4 * c_q2
-        + 0.004975020826390129 * t9 * c_q2 + 0.017470847913194927 * t5 * c_q2
-        + 0.0004991670832341407 * t6 * c_q2;
-    let t68 = -0.4 * c_q1 * s_q2 * q2_dot - 0.4 * c_q2 * s_q1 * q1_dot;
-    let t69 = 0.4 * c_q1 * c_q2 * q1_dot - 0.4 * s_q1 * s_q2 * q2_dot;
-    let t70 = -0.4 * t36 * c_q2 * q2_dot - 0.4 * t37 * c_q2 * q2_dot;
-    let t71 = t45 * q3_dot - s_q1 * q2_dot;
-    let t72 = t46 * q3_dot + c_q1 * q2_dot;
-    let t73 = q1_dot + t47 * q3_dot;
-    let t74 = -t63 * q1_dot + t64 * c_q1 * q2_dot;
-    let t75 = t14 * q1_dot + t64 * s_q1 * q2_dot;
-    let t76 = -t14 * c_q1 * q2_dot - t63 * s_q1 * q2_dot;
-    let t77 = t36 * q2_dot + t37 * q2_dot;
-    let t78 = 0.0008 * t36 * q2_dot + 0.0008 * t37 * q2_dot - 0.004 * s_q2 * q1_dot
-        + 0.0002 * c_q2 * q1_dot;
-    let t79 = 0.028 * t36 * q2_dot + 0.028 * t37 * q2_dot + 0.0001 * c_q2 * q1_dot
-        - 0.0008 * s_q2 * q1_dot;
-    let t80 = 0.0001 * t36 * q2_dot + 0.0001 * t37 * q2_dot - 0.0002 * s_q2 * q1_dot
-        + 0.0285 * c_q2 * q1_dot;
-    let t81 = -t66 * t73 + t67 * t72;
-    let t82 = t65 * t73 - t67 * t71;
-    let t83 = -t65 * t72 + t66 * t71;
-    let t84 = t10 * t71 + t11 * t73 + t31 * t72;
-    let t85 = t12 * t73 + t29 * t71 + t32 * t72;
-    let t86 = t13 * t73 + t30 * t71 + t33 * t72;
-    let t87 = 0.002 * t10 * t71 + 0.002 * t11 * t73 + 0.002 * t31 * t72
-        + 0.0003 * t13 * t73 + 0.0003 * t30 * t71 + 0.0003 * t33 * t72
-        - 0.0004 * t12 * t73 - 0.0004 * t29 * t71 - 0.0004 * t32 * t72;
-    let t88 = 0.0002 * t13 * t73 + 0.0002 * t30 * t71 + 0.0002 * t33 * t72
-        - 0.0004 * t10 * t71 - 0.0004 * t11 * t73 - 0.0004 * t31 * t72
-        + 0.0125 * t12 * t73 + 0.0125 * t29 * t71 + 0.0125 * t32 * t72;
-    let t89 = 0.013 * t13 * t73 + 0.013 * t30 * t71 + 0.013 * t33 * t72
-        + 0.0002 * t12 * t73 + 0.0002 * t29 * t71 + 0.0002 * t32 * t72
-        + 0.0003 * t10 * t71 + 0.0003 * t11 * t73 + 0.0003 * t31 * t72;
-    let t90 = -t46 * q1_dot * q3_dot - c_q1 * q1_dot * q2_dot
-        + t47 * c_q1 * q2_dot * q3_dot;
-    let t91 = t45 * q1_dot * q3_dot - s_q1 * q1_dot * q2_dot
-        + t47 * s_q1 * q2_dot * q3_dot;
-    let t92 = -t45 * c_q1 * q2_dot * q3_dot - t46 * s_q1 * q2_dot * q3_dot;
-    let t93 = -2.0 * t75 * q1_dot + 2.0 * t76 * c_q1 * q2_dot
-        - 2.0 * t64 * s_q1 * q1_dot * q2_dot;
-    let t94 = 2.0 * t74 * q1_dot + 2.0 * t76 * s_q1 * q2_dot
-        + 2.0 * t64 * c_q1 * q1_dot * q2_dot;
-    let t95 = t77 * t80 - t79 * c_q2 * q1_dot - 0.004 * t36 * c_q2 * q1_dot * q2_dot
-        - 0.004 * t37 * c_q2 * q1_dot * q2_dot - 0.0002 * t36 * s_q2 * q1_dot * q2_dot
-        - 0.0002 * t37 * s_q2 * q1_dot * q2_dot;
-    let t96 = -t77 * t78 - t79 * s_q2 * q1_dot - 0.0002 * t36 * c_q2 * q1_dot * q2_dot
-        - 0.0002 * t37 * c_q2 * q1_dot * q2_dot - 0.0285 * t36 * s_q2 * q1_dot * q2_dot
-        - 0.0285 * t37 * s_q2 * q1_dot * q2_dot;
-    let t97 = -1.2 * t66 * t92 + 1.2 * t67 * t91 + 1.2 * t72 * t83 - 1.2 * t73 * t82
-        - 1.2 * t69 * q1_dot + 1.2 * t70 * c_q1 * q2_dot
-        + 0.48 * s_q1 * s_q2 * q1_dot * q2_dot;
-    let t98 = 1.2 * t65 * t92 - 1.2 * t67 * t90 - 1.2 * t71 * t83 + 1.2 * t73 * t81
-        + 1.2 * t68 * q1_dot + 1.2 * t70 * s_q1 * q2_dot
-        - 0.48 * c_q1 * s_q2 * q1_dot * q2_dot;
-    let t99 = t85 * t89 - t86 * t88 + 0.002 * t10 * t90 + 0.002 * t11 * t92
-        + 0.002 * t31 * t91 + 0.0003 * t13 * t92 + 0.0003 * t30 * t90
-        + 0.0003 * t33 * t91 - 0.0004 * t12 * t92 - 0.0004 * t29 * t90
-        - 0.0004 * t32 * t91;
-    let t100 = -t84 * t89 + t86 * t87 + 0.0002 * t13 * t92 + 0.0002 * t30 * t90
-        + 0.0002 * t33 * t91 - 0.0004 * t10 * t90 - 0.0004 * t11 * t92
-        - 0.0004 * t31 * t91 + 0.0125 * t12 * t92 + 0.0125 * t29 * t90
-        + 0.0125 * t32 * t91;
-    let t101 = t84 * t88 - t85 * t87 + 0.013 * t13 * t92 + 0.013 * t30 * t90
-        + 0.013 * t33 * t91 + 0.0002 * t12 * t92 + 0.0002 * t29 * t90
-        + 0.0002 * t32 * t91 + 0.0003 * t10 * t90 + 0.0003 * t11 * t92
-        + 0.0003 * t31 * t91;
-    let t102 = -2.0 * t74 * c_q1 * q2_dot - 2.0 * t75 * s_q1 * q2_dot
-        + 2.0 * t14 * s_q1 * q1_dot * q2_dot - 2.0 * t63 * c_q1 * q1_dot * q2_dot
-        + 19.62;
-    let t103 = t78 * c_q2 * q1_dot + t80 * s_q2 * q1_dot
-        - 0.0001 * t36 * s_q2 * q1_dot * q2_dot - 0.0001 * t37 * s_q2 * q1_dot * q2_dot
-        - 0.0008 * t36 * c_q2 * q1_dot * q2_dot - 0.0008 * t37 * c_q2 * q1_dot * q2_dot;
-    let t104 = -1.2 * t65 * t91 + 1.2 * t66 * t90 + 1.2 * t71 * t82 - 1.2 * t72 * t81
-        - 1.2 * t68 * c_q1 * q2_dot - 1.2 * t69 * s_q1 * q2_dot + 11.772;
-    let t105 = t10 * t99;
-    let t106 = t29 * t100;
-    let t107 = t30 * t101;
-    let t108 = t31 * t99;
-    let t109 = t32 * t100;
-    let t110 = t33 * t101;
-    let t111 = t66 * t104;
-    let t112 = -t67 * t98;
-    let t113 = t67 * t97;
-    let t114 = -t65 * t104;
-    let t115 = tau_q1 - t11 * t99 - t14 * t94 + t63 * t93 - t65 * t98 + t66 * t97
-        - t12 * t100 - t13 * t101 + t95 * s_q2 - t96 * c_q2 + 0.4 * t97 * c_q2 * s_q1
-        - 0.4 * t98 * c_q1 * c_q2;
-    let t116 = tau_q2
-        - c_q1
-            * (t108 + t109 + t110 + t113 + t114 + t64 * t93 - t14 * t102 + c_q1 * t103
-                - 0.4 * t97 * s_q2 + t95 * c_q2 * s_q1 + t96 * s_q1 * s_q2
-                - 0.4 * c_q1 * c_q2 * t104)
-        + s_q1
-            * (t105 + t106 + t107 + t111 + t112 - t64 * t94 + t63 * t102 - s_q1 * t103
-                + 0.4 * t98 * s_q2 + t95 * c_q1 * c_q2 + t96 * c_q1 * s_q2
-                + 0.4 * c_q2 * s_q1 * t104);
-    let t117 = tau_q3 - t45 * (t105 + t106 + t107 + t111 + t112)
-        - t46 * (t108 + t109 + t110 + t113 + t114)
-        - t47 * (t11 * t99 + t65 * t98 - t66 * t97 + t12 * t100 + t13 * t101);
-    let t118 = t61 * t61;
-    let t119 = -t118 + t59 * t62;
-    let t120 = -t44 * t62 + t57 * t61;
-    let t121 = t44 * t61 - t57 * t59;
-    let t122 = t57 * t57;
-    let t123 = -t26 * t61 + t44 * t57;
-    let t124 = t44 * t44;
-    let t125 = t26 * t119 + t44 * t120 + t57 * t121;
-    let t126 = 1.0 / t125;
-    let pivot_scale = (t26 * t26 + t59 * t59 + t62 * t62 + 2.0 * t118 + 2.0 * t122
-        + 2.0 * t124)
+    let t91 = 1.2 * t72 * t82 + 1.2 * t73 * t83 + 1.2 * t88 * t90 + 0.002 * t74 * t84
+        + 0.013 * t76 * t86 + 0.0002 * t75 * t86 + 0.0002 * t76 * t85
+        + 0.0003 * t74 * t86 + 0.0003 * t76 * t84 - 0.0004 * t74 * t85
+        - 0.0004 * t75 * t84 + 0.0125 * t75 * t85;
+    let t92 = 1.2 * t82 * t82 + 1.2 * t83 * t83 + 1.2 * t90 * t90 + 0.002 * t84 * t84
+        + 0.013 * t86 * t86 + 0.0004 * t85 * t86 + 0.0006 * t84 * t86
+        - 0.0008 * t84 * t85 + 0.0125 * t85 * t85;
+    let t93 = tau_q1 - n_upper_arm_z_1;
+    let t94 = tau_q2 - c_q1 * n_upper_arm_y_1 + s_q1 * n_upper_arm_x_1;
+    let t95 = tau_q3 - t0 * n_forearm_x_1 - t1 * n_forearm_y_1 - t2 * n_forearm_z_1;
+    let t96 = t91 * t91;
+    let t97 = -t96 + t89 * t92;
+    let t98 = -t77 * t92 + t87 * t91;
+    let t99 = t77 * t91 - t87 * t89;
+    let t100 = t87 * t87;
+    let t101 = -t68 * t91 + t77 * t87;
+    let t102 = t77 * t77;
+    let t103 = t68 * t97 + t77 * t98 + t87 * t99;
+    let t104 = 1.0 / t103;
+    let pivot_scale = (2.0 * t96 + t68 * t68 + t89 * t89 + t92 * t92 + 2.0 * t100
+        + 2.0 * t102)
         * ::libm::sqrt(
-            t26 * t26 + t59 * t59 + t62 * t62 + 2.0 * t118 + 2.0 * t122 + 2.0 * t124,
+            2.0 * t96 + t68 * t68 + t89 * t89 + t92 * t92 + 2.0 * t100 + 2.0 * t102,
         );
-    if !(::libm::fabs(t125)
+    if !(::libm::fabs(t103)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
     {
         return Err(ModelError::Singular {
-            measure: (t125) / pivot_scale,
+            measure: (t103) / pivot_scale,
         });
     }
     let value = [
-        t126 * (t115 * t119 + t116 * t120 + t117 * t121),
-        t126 * (t115 * t120 + t117 * t123 + t116 * (-t122 + t26 * t62)),
-        t126 * (t115 * t121 + t116 * t123 + t117 * (-t124 + t26 * t59)),
+        t104 * (t93 * t97 + t94 * t98 + t95 * t99),
+        t104 * (t93 * t98 + t95 * t101 + t94 * (-t100 + t68 * t92)),
+        t104 * (t93 * t99 + t94 * t101 + t95 * (-t102 + t68 * t89)),
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);

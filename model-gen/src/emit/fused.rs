@@ -52,8 +52,6 @@ pub struct Reduction {
     velocity: HashMap<ExprId, ExprId>,
     /// M q̈ + C q̇ + G by the recursive Newton–Euler pass, lowered, over the velocity and
     /// acceleration symbols of every coordinate; and those acceleration symbols.
-    newton_euler: Vec<ExprId>,
-    acceleration_symbols: Vec<ExprId>,
     /// Whether [`Reduction::forces`] uses the Newton–Euler pass (else M q̈ + C q̇ + G from the
     /// Lagrangian): whichever costs fewer operations for this spec.
     pub by_newton_euler: bool,
@@ -214,8 +212,6 @@ impl Reduction {
             steps,
             inverses,
             velocity: HashMap::new(),
-            newton_euler: Vec::new(),
-            acceleration_symbols: Vec::new(),
             by_newton_euler: false,
         };
         // S: identity on the actuated rows, Φ_p X = −Φ_a for the passive ones.
@@ -292,43 +288,20 @@ impl Reduction {
             .iter()
             .map(|e| low.lower(*e))
             .collect();
-        // τ = M q̈ + C q̇ + G by Newton–Euler, in the model's own arena terms, then lowered.
-        let qd_syms: Vec<ExprId> = model
-            .coordinates
-            .iter()
-            .map(|c| low.arena.sym(c.qd))
-            .collect();
+        r.mass = mass;
+        r.qd = qd;
+        // The folded Lagrangian terms of a small closed chain can be cheaper than the
+        // recursion (the paper's five-bar); for serial chains the recursion wins by far.
+        // Measure both on τ at the acceleration symbols and keep the cheaper.
         let qdd_syms: Vec<ExprId> = model
             .coordinates
             .iter()
             .map(|c| low.arena.sym(c.qdd))
             .collect();
-        let raw = rnea::generalized_forces(
-            &mut low.arena,
-            &model.linkage,
-            &model.coordinates,
-            &model.tree,
-            &model.dynamics.com,
-            &qd_syms,
-            &qdd_syms,
-        );
-        r.newton_euler = raw
-            .iter()
-            .map(|e| {
-                let l = low.lower(*e);
-                r.at_velocity(&mut low.arena, l)
-            })
-            .collect();
-        r.acceleration_symbols = qdd_syms.clone();
-        r.mass = mass;
-        // The folded Lagrangian terms of a small closed chain can be cheaper than the
-        // recursion (the paper's five-bar); for serial chains the recursion wins by far.
-        // Measure both on τ at the acceleration symbols and keep the cheaper.
         let lagrange = r.lagrange_forces(&mut low.arena, &qdd_syms);
-        let cost = |a: &Arena, e: &[ExprId]| a.cse(e).counts.total();
-        r.by_newton_euler = cost(&low.arena, &r.newton_euler) < cost(&low.arena, &lagrange);
+        let newton_euler = r.newton_euler_forces(low, model, &qdd_syms);
+        r.by_newton_euler = total_cost(low, &newton_euler) < total_cost(low, &lagrange);
         r.s = s;
-        r.qd = qd;
         r.sqd = sqd;
         Some(r)
     }
@@ -470,20 +443,26 @@ impl Reduction {
 
     /// M w + C q̇ + G: the generalized forces of the motion with accelerations `w`, by the
     /// Newton–Euler pass (no mass matrix, no Christoffel symbols) or the Lagrangian terms.
-    pub fn forces(&self, a: &mut Arena, w: &[ExprId]) -> Vec<ExprId> {
-        if !self.by_newton_euler {
-            return self.lagrange_forces(a, w);
+    pub fn forces(&self, low: &mut Lowering, model: &Model, w: &[ExprId]) -> Vec<ExprId> {
+        if self.by_newton_euler {
+            self.newton_euler_forces(low, model, w)
+        } else {
+            self.lagrange_forces(&mut low.arena, w)
         }
-        let map: HashMap<ExprId, ExprId> = self
-            .acceleration_symbols
-            .iter()
-            .copied()
-            .zip(w.iter().copied())
-            .collect();
-        self.newton_euler
-            .iter()
-            .map(|e| a.substitute(*e, &map))
-            .collect()
+    }
+
+    /// The Newton–Euler pass at q̇ = S q̇_a and q̈ = `w`, each body's vectors named.
+    fn newton_euler_forces(&self, low: &mut Lowering, model: &Model, w: &[ExprId]) -> Vec<ExprId> {
+        let raw = rnea::generalized_forces(
+            low,
+            &model.linkage,
+            &model.coordinates,
+            &model.tree,
+            &model.dynamics.com,
+            &self.qd,
+            w,
+        );
+        raw.iter().map(|e| low.lower(*e)).collect()
     }
 
     /// M w + C q̇ + G from the Lagrangian's M, C and G.
@@ -504,6 +483,32 @@ impl Reduction {
             .map(|(x, y)| a.add2(*x, *y))
             .collect()
     }
+}
+
+/// Named values are the pass's intermediate vectors, lowered as they are named.
+impl rnea::Namer for Lowering {
+    fn arena(&mut self) -> &mut Arena {
+        &mut self.arena
+    }
+    fn name(&mut self, label: &str, e: ExprId) -> ExprId {
+        let l = self.lower(e);
+        self.define(label, l)
+    }
+}
+
+/// The operations of straight-line code for `exprs`, the named values they need included
+/// (each stage counted over what earlier stages did not compute).
+fn total_cost(low: &Lowering, exprs: &[ExprId]) -> usize {
+    let mut known = std::collections::HashSet::new();
+    let mut total = 0;
+    for stage in low.defs_needed(exprs) {
+        let roots: Vec<ExprId> = stage.iter().map(|s| low.defs[s]).collect();
+        let ssa = low.arena.cse_with(&roots, &known);
+        total += ssa.counts.total();
+        known.extend(ssa.temps);
+        known.extend(roots);
+    }
+    total + low.arena.cse_with(exprs, &known).counts.total()
 }
 
 /// det, adjugate and pivot of a small symmetric positive matrix (the reduced mass matrix), for

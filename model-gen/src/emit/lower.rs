@@ -55,6 +55,11 @@ impl Lowering {
         if matches!(self.arena.node(e), Node::Num(_) | Node::Sym(_)) {
             return e;
         }
+        // The same value named twice (the Newton–Euler pass run for another acceleration
+        // shares its velocities) is one name.
+        if let Some((s, _)) = self.defs.iter().find(|(_, d)| **d == e) {
+            return self.arena.sym(*s);
+        }
         let s = self.arena.fresh_symbol(label, SymbolKind::Other);
         self.defs.insert(s, e);
         self.arena.sym(s)

@@ -250,6 +250,20 @@ impl Namespace {
         ident(&name)
     }
 
+    /// [`Namespace::fresh`], kept for the whole module even when a function's scope is open
+    /// (a value named while emitting one function reads the same in every later one).
+    pub fn fresh_module(&mut self, preferred: &str, origin: Origin) -> Ident {
+        let id = self.fresh(preferred, origin.clone());
+        if self.scopes.len() > 1 {
+            let name = id.to_string();
+            if let Some(top) = self.scopes.last_mut() {
+                top.remove(&name);
+            }
+            self.scopes[0].insert(name, origin);
+        }
+        id
+    }
+
     /// Exactly `name`, a public item derived from the spec; a clash with anything already in
     /// the module is an error naming both origins.
     pub fn exact(&mut self, name: &str, origin: Origin) -> Result<Ident, Box<NameClash>> {

@@ -481,7 +481,7 @@ impl<'m> Emitter<'m> {
                 let label = self.low.arena.symbol(s).name.clone();
                 let id = self
                     .ns
-                    .fresh(&label, Origin::Generator("intermediate value"));
+                    .fresh_module(&label, Origin::Generator("intermediate value"));
                 self.names.insert(s, quote!(#id));
             }
         }
@@ -586,6 +586,8 @@ impl<'m> Emitter<'m> {
         have: &mut BTreeSet<SymbolId>,
         name: &str,
     ) -> Result<Block, EmitError> {
+        // Values named since the last call (e.g. by the Newton–Euler pass) get their names.
+        self.name_values();
         let mut known: HashMap<ExprId, TokenStream> = HashMap::new();
         let mut stmts = Vec::new();
         for stage in self.low.defs_needed(outputs) {
@@ -2022,9 +2024,9 @@ impl<'m> Emitter<'m> {
             Layout::Vector,
         )?);
         // M_r, h_r, G_r.
+        let mr = r.reduced_mass(&mut self.low.arena);
+        let tree_bias = r.forces(&mut self.low, m, &r.sqd);
         let a = &mut self.low.arena;
-        let mr = r.reduced_mass(a);
-        let tree_bias = r.forces(a, &r.sqd);
         let hr = r.project(a, &tree_bias);
         let gr = r.project(a, &r.gravity);
         let mut reduced: Vec<ExprId> = mr.iter().flatten().copied().collect();
@@ -2044,9 +2046,9 @@ impl<'m> Emitter<'m> {
             .iter()
             .map(|c| self.low.arena.sym(c.qdd))
             .collect();
+        let qdd = r.accelerations(&mut self.low.arena, &qdd_a);
+        let forces = r.forces(&mut self.low, m, &qdd);
         let a = &mut self.low.arena;
-        let qdd = r.accelerations(a, &qdd_a);
-        let forces = r.forces(a, &qdd);
         let tau = r.project(a, &forces);
         items.push(self.fused_fn(
             "inverse_dynamics",

@@ -7,9 +7,38 @@
 //! number of bodies — unlike C q̇ from the Christoffel symbols, whose C alone grows as n³ terms.
 //!
 //! Vectors are in the world frame (the poses of [`TreeKinematics`]); a body's moment is formed
-//! in its own frame, where its inertia tensor is the spec's constant one.
+//! in its own frame, where its inertia tensor is the spec's constant one. Each body's velocity,
+//! acceleration, force and moment is handed to a [`Namer`], which may bind it to a name: a sum
+//! that is named stays one value however often later bodies add to it, so the pass is linear
+//! in the number of bodies rather than quadratic (the engine's canonical n-ary sums would
+//! otherwise flatten ω₁ + q̇₂ + … into every descendant).
 
 use super::dynamics::body_inertia;
+
+/// Where the pass builds its expressions, and how it names its intermediate vectors.
+pub trait Namer {
+    fn arena(&mut self) -> &mut Arena;
+    /// `e`, or a named value standing for it (`label` says what it is).
+    fn name(&mut self, label: &str, e: ExprId) -> ExprId;
+}
+
+/// Plain expressions, no names.
+impl Namer for Arena {
+    fn arena(&mut self) -> &mut Arena {
+        self
+    }
+    fn name(&mut self, _label: &str, e: ExprId) -> ExprId {
+        e
+    }
+}
+
+fn name3(n: &mut dyn Namer, label: &str, v: V3) -> V3 {
+    [
+        n.name(&format!("{label}_x"), v[0]),
+        n.name(&format!("{label}_y"), v[1]),
+        n.name(&format!("{label}_z"), v[2]),
+    ]
+}
 use super::kinematics::{TreeKinematics, V3};
 use super::symbols::{CoordinateSymbols, translate};
 use crate::sym::{Arena, ExprId};
@@ -70,7 +99,7 @@ struct Motion {
 /// expression per coordinate each, e.g. the velocity and acceleration symbols, or any other
 /// expressions for them).
 pub fn generalized_forces(
-    arena: &mut Arena,
+    namer: &mut dyn Namer,
     linkage: &Linkage,
     coords: &[CoordinateSymbols],
     tree: &TreeKinematics,
@@ -78,7 +107,7 @@ pub fn generalized_forces(
     qd: &[ExprId],
     qdd: &[ExprId],
 ) -> Vec<ExprId> {
-    let a = arena;
+    let a = namer.arena();
     let z = a.zero();
     let gravity: V3 = [
         translate(a, &linkage.gravity[0]),
@@ -104,6 +133,7 @@ pub fn generalized_forces(
         let (v, w) = (qd[ci], qdd[ci]);
         let axis = tree.joint_axes[ji];
         let origin = tree.bodies[joint.child].position;
+        let a = namer.arena();
         // The child frame's origin as a point moving with the parent (its joint point).
         let r = sub(a, &origin, &parent.origin);
         let ar = cross(a, &parent.alpha, &r);
@@ -132,11 +162,12 @@ pub fn generalized_forces(
                 (parent.omega, parent.alpha)
             }
         };
+        let body = &linkage.bodies[joint.child].name;
         motion[joint.child] = Some(Motion {
             origin,
-            omega,
-            alpha,
-            accel,
+            omega: name3(namer, &format!("w_{body}"), omega),
+            alpha: name3(namer, &format!("dw_{body}"), alpha),
+            accel: name3(namer, &format!("a_{body}"), accel),
         });
     }
     let planar = linkage.kind == Kind::Planar;
@@ -145,6 +176,7 @@ pub fn generalized_forces(
     let mut moment: Vec<V3> = Vec::with_capacity(nb);
     for (bi, body) in linkage.bodies.iter().enumerate() {
         let m = motion[bi].unwrap_or(ground);
+        let a = namer.arena();
         let mass = translate(a, &body.mass);
         let r = sub(a, &com[bi], &m.origin);
         let ar = cross(a, &m.alpha, &r);
@@ -172,26 +204,29 @@ pub fn generalized_forces(
             rotate(a, &rot, &nl, false)
         };
         let rf = cross(a, &r, &f);
-        moment.push(add(a, &n, &rf));
+        let total = add(a, &n, &rf);
+        moment.push(total);
         force.push(f);
     }
-    // Inward: children before parents (reverse tree order).
+    // Inward: children before parents (reverse tree order), each body's totals named once.
     let mut tau = vec![z; coords.len()];
     for (ji, joint) in linkage.joints.iter().enumerate().rev() {
         let child = joint.child;
+        let body = &linkage.bodies[child].name;
+        let fc = name3(namer, &format!("f_{body}"), force[child]);
+        let mc = name3(namer, &format!("n_{body}"), moment[child]);
         let ci = tree.joint_coordinate[ji];
         let axis = tree.joint_axes[ji];
+        let a = namer.arena();
         tau[ci] = match joint.joint_type {
-            JointType::Revolute => dot(a, &axis, &moment[child]),
-            JointType::Prismatic => dot(a, &axis, &force[child]),
+            JointType::Revolute => dot(a, &axis, &mc),
+            JointType::Prismatic => dot(a, &axis, &fc),
         };
         if let BodyRef::Body(p) = joint.parent {
             let po = motion[p].unwrap_or(ground).origin;
             let co = motion[child].unwrap_or(ground).origin;
             let d = sub(a, &co, &po);
-            let fc = force[child];
             let lever = cross(a, &d, &fc);
-            let mc = moment[child];
             let carried = add(a, &mc, &lever);
             moment[p] = add(a, &moment[p], &carried);
             force[p] = add(a, &force[p], &fc);
