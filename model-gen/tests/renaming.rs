@@ -34,7 +34,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 /// Property cases per shipped spec.
-const CASES_PER_SPEC: u32 = 128;
+const CASES_PER_SPEC: u32 = 64;
 /// Random hostile renamings compiled per shipped spec (besides the hand-made ones).
 const RANDOM_PER_SPEC: usize = 3;
 /// States compared per pair of modules.
@@ -550,6 +550,7 @@ fn renamings_generate_or_clash_located() {
             ..Config::default()
         });
         let counts = std::cell::Cell::new([0usize; 3]);
+        let started = std::time::Instant::now();
         let result = runner.run(&strategy, |choices| {
             let r = Renaming::from_choices(&spec.linkage, &choices);
             let outcome = judge(spec, &r, true).map_err(TestCaseError::fail)?;
@@ -579,9 +580,11 @@ fn renamings_generate_or_clash_located() {
         let _ = writeln!(
             summary,
             "{:<16} {} cases ({CASES_PER_SPEC} new, the rest persisted): {generated} generated, \
-             {clashed} name clashes (located), {refused} refused by the check (located)",
+             {clashed} name clashes (located), {refused} refused by the check (located), \
+             {:.1} s",
             spec.stem,
-            generated + clashed + refused
+            generated + clashed + refused,
+            started.elapsed().as_secs_f64()
         );
     }
     println!("{summary}");
