@@ -30,6 +30,19 @@ pub struct Pivot {
     pub size: usize,
 }
 
+/// How the generalized forces M q̈ + C q̇ + G are computed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ForceForm {
+    /// From the Lagrangian's M, C and G (folded constants make this the cheapest for small
+    /// closed chains such as the paper's five-bar).
+    Lagrange,
+    /// Newton–Euler with world-frame vectors (cheap for planar chains, where world angles are
+    /// named sums).
+    NewtonEulerWorld,
+    /// Newton–Euler in each body's own frame (cheap for spatial chains).
+    NewtonEulerLocal,
+}
+
 /// The closed-form reduction of one model, over the lowered arena.
 pub struct Reduction {
     /// S, N × NA.
@@ -52,9 +65,9 @@ pub struct Reduction {
     velocity: HashMap<ExprId, ExprId>,
     /// M q̈ + C q̇ + G by the recursive Newton–Euler pass, lowered, over the velocity and
     /// acceleration symbols of every coordinate; and those acceleration symbols.
-    /// Whether [`Reduction::forces`] uses the Newton–Euler pass (else M q̈ + C q̇ + G from the
-    /// Lagrangian): whichever costs fewer operations for this spec.
-    pub by_newton_euler: bool,
+    /// How [`Reduction::forces`] computes M q̈ + C q̇ + G: whichever costs fewer operations
+    /// for this spec.
+    pub forces_by: ForceForm,
 }
 
 /// det and adjugate of a k × k block (k ≤ 3).
@@ -212,7 +225,7 @@ impl Reduction {
             steps,
             inverses,
             velocity: HashMap::new(),
-            by_newton_euler: false,
+            forces_by: ForceForm::Lagrange,
         };
         // S: identity on the actuated rows, Φ_p X = −Φ_a for the passive ones.
         let mut s = vec![vec![low.arena.zero(); na]; n];
@@ -298,9 +311,20 @@ impl Reduction {
             .iter()
             .map(|c| low.arena.sym(c.qdd))
             .collect();
-        let lagrange = r.lagrange_forces(&mut low.arena, &qdd_syms);
-        let newton_euler = r.newton_euler_forces(low, model, &qdd_syms);
-        r.by_newton_euler = total_cost(low, &newton_euler) < total_cost(low, &lagrange);
+        let mut best = (usize::MAX, ForceForm::Lagrange);
+        for form in [
+            ForceForm::Lagrange,
+            ForceForm::NewtonEulerWorld,
+            ForceForm::NewtonEulerLocal,
+        ] {
+            r.forces_by = form;
+            let tau = r.forces(low, model, &qdd_syms);
+            let cost = total_cost(low, &tau);
+            if cost < best.0 {
+                best = (cost, form);
+            }
+        }
+        r.forces_by = best.1;
         r.s = s;
         r.sqd = sqd;
         Some(r)
@@ -444,24 +468,27 @@ impl Reduction {
     /// M w + C q̇ + G: the generalized forces of the motion with accelerations `w`, by the
     /// Newton–Euler pass (no mass matrix, no Christoffel symbols) or the Lagrangian terms.
     pub fn forces(&self, low: &mut Lowering, model: &Model, w: &[ExprId]) -> Vec<ExprId> {
-        if self.by_newton_euler {
-            self.newton_euler_forces(low, model, w)
-        } else {
-            self.lagrange_forces(&mut low.arena, w)
-        }
-    }
-
-    /// The Newton–Euler pass at q̇ = S q̇_a and q̈ = `w`, each body's vectors named.
-    fn newton_euler_forces(&self, low: &mut Lowering, model: &Model, w: &[ExprId]) -> Vec<ExprId> {
-        let raw = rnea::generalized_forces(
-            low,
-            &model.linkage,
-            &model.coordinates,
-            &model.tree,
-            &model.dynamics.com,
-            &self.qd,
-            w,
-        );
+        // The Newton–Euler passes run at q̇ = S q̇_a and q̈ = `w`, each body's vectors named.
+        let raw = match self.forces_by {
+            ForceForm::Lagrange => return self.lagrange_forces(&mut low.arena, w),
+            ForceForm::NewtonEulerWorld => rnea::generalized_forces(
+                low,
+                &model.linkage,
+                &model.coordinates,
+                &model.tree,
+                &model.dynamics.com,
+                &self.qd,
+                w,
+            ),
+            ForceForm::NewtonEulerLocal => rnea::generalized_forces_local(
+                low,
+                &model.linkage,
+                &model.coordinates,
+                &model.tree,
+                &self.qd,
+                w,
+            ),
+        };
         raw.iter().map(|e| low.lower(*e)).collect()
     }
 

@@ -93,7 +93,7 @@ fn identity(arena: &mut Arena) -> M3 {
     [[o, z, z], [z, o, z], [z, z, o]]
 }
 
-fn rot_z(arena: &mut Arena, angle: ExprId) -> M3 {
+pub(crate) fn rot_z(arena: &mut Arena, angle: ExprId) -> M3 {
     let (c, s) = (arena.cos(angle), arena.sin(angle));
     let ns = arena.neg(s);
     let (z, o) = (arena.zero(), arena.one());
@@ -101,7 +101,7 @@ fn rot_z(arena: &mut Arena, angle: ExprId) -> M3 {
 }
 
 /// Rotation by `angle` about the unit `axis` (Rodrigues: I + sin K + (1 − cos) K²).
-fn rot_axis(arena: &mut Arena, axis: [f64; 3], angle: ExprId) -> M3 {
+pub(crate) fn rot_axis(arena: &mut Arena, axis: [f64; 3], angle: ExprId) -> M3 {
     let k: Vec<ExprId> = axis.iter().map(|a| arena.float(*a)).collect();
     let z = arena.zero();
     let nk: Vec<ExprId> = k.iter().map(|x| arena.neg(*x)).collect();
@@ -122,7 +122,7 @@ fn rot_axis(arena: &mut Arena, axis: [f64; 3], angle: ExprId) -> M3 {
     out
 }
 
-fn rpy(arena: &mut Arena, r: &V3) -> M3 {
+pub(crate) fn rpy(arena: &mut Arena, r: &V3) -> M3 {
     // Rz(rz) Ry(ry) Rx(rx).
     let rz = rot_axis(arena, [0.0, 0.0, 1.0], r[2]);
     let ry = rot_axis(arena, [0.0, 1.0, 0.0], r[1]);

@@ -234,3 +234,190 @@ pub fn generalized_forces(
     }
     tau
 }
+
+/// Body-frame motion of one body: its angular velocity and acceleration and the acceleration of
+/// its frame's origin, in its own frame.
+#[derive(Clone, Copy)]
+struct LocalMotion {
+    omega: V3,
+    alpha: V3,
+    accel: V3,
+}
+
+/// [`generalized_forces`] with every vector in the frame of the body it belongs to (Luh, Walker
+/// and Paul's original form): a joint's rotation E (parent to child coordinates) is the
+/// transpose of its fixed rotation times the rotation about its axis, so each step involves the
+/// trigonometry of one joint angle only, and a body's inertia tensor and centre of mass are the
+/// spec's constants. Cheaper than the world frame when rotations compound (spatial arms); the
+/// emitter measures both.
+pub fn generalized_forces_local(
+    namer: &mut dyn Namer,
+    linkage: &Linkage,
+    coords: &[CoordinateSymbols],
+    tree: &TreeKinematics,
+    qd: &[ExprId],
+    qdd: &[ExprId],
+) -> Vec<ExprId> {
+    use super::kinematics::{rot_axis, rot_z, rpy, vec3};
+    let planar = linkage.kind == Kind::Planar;
+    let a = namer.arena();
+    let z = a.zero();
+    let gravity: V3 = [
+        translate(a, &linkage.gravity[0]),
+        translate(a, &linkage.gravity[1]),
+        translate(a, &linkage.gravity[2]),
+    ];
+    let ground = LocalMotion {
+        omega: [z; 3],
+        alpha: [z; 3],
+        accel: [a.neg(gravity[0]), a.neg(gravity[1]), a.neg(gravity[2])],
+    };
+    let nb = linkage.bodies.len();
+    let mut motion: Vec<Option<LocalMotion>> = vec![None; nb];
+    // Per joint: E (parent → child coordinates) and the child's origin in parent coordinates.
+    let mut rotation: Vec<[[ExprId; 3]; 3]> = Vec::with_capacity(linkage.joints.len());
+    let mut offset: Vec<V3> = Vec::with_capacity(linkage.joints.len());
+    for (ji, joint) in linkage.joints.iter().enumerate() {
+        let parent = match joint.parent {
+            BodyRef::Ground => ground,
+            BodyRef::Body(b) => motion[b].unwrap_or(ground),
+        };
+        let ci = tree.joint_coordinate[ji];
+        let (v, w) = (qd[ci], qdd[ci]);
+        let a = namer.arena();
+        let q = a.sym(coords[ci].q);
+        let origin = vec3(a, &joint.origin);
+        // R_fix: the joint frame in the parent's; R = R_fix · Rot(axis, q) for a revolute.
+        let fixed = if planar {
+            let rz = translate(a, &joint.rotation[2]);
+            rot_z(a, rz)
+        } else {
+            let r = vec3(a, &joint.rotation);
+            rpy(a, &r)
+        };
+        let axis: V3 = [
+            a.float(joint.axis[0]),
+            a.float(joint.axis[1]),
+            a.float(joint.axis[2]),
+        ];
+        let (r_pc, r_off) = match joint.joint_type {
+            JointType::Revolute => {
+                let m = rot_axis(a, joint.axis, q);
+                let mut out = [[z; 3]; 3];
+                for i in 0..3 {
+                    for j in 0..3 {
+                        let t: Vec<ExprId> = (0..3).map(|k| a.mul2(fixed[i][k], m[k][j])).collect();
+                        let s = a.add(&t);
+                        out[i][j] = a.expand(s);
+                    }
+                }
+                (out, origin)
+            }
+            JointType::Prismatic => {
+                // The child frame keeps the joint frame's orientation and slides along the axis.
+                let dir = rotate(a, &fixed, &axis, false);
+                let step = scale(a, &dir, q);
+                let off = add(a, &origin, &step);
+                (fixed, off)
+            }
+        };
+        // Parent's motion carried to the child's origin, in parent coordinates, then into the
+        // child's: E = Rᵀ.
+        let ar = cross(a, &parent.alpha, &r_off);
+        let wr = cross(a, &parent.omega, &r_off);
+        let wwr = cross(a, &parent.omega, &wr);
+        let mut carried = add(a, &parent.accel, &ar);
+        carried = add(a, &carried, &wwr);
+        let mut accel = rotate(a, &r_pc, &carried, true);
+        let omega_p = rotate(a, &r_pc, &parent.omega, true);
+        let alpha_p = rotate(a, &r_pc, &parent.alpha, true);
+        let (omega, alpha) = match joint.joint_type {
+            JointType::Revolute => {
+                let zv = scale(a, &axis, v);
+                let omega = add(a, &omega_p, &zv);
+                let zw = scale(a, &axis, w);
+                let coriolis = cross(a, &omega_p, &zv);
+                let alpha = add(a, &alpha_p, &zw);
+                (omega, add(a, &alpha, &coriolis))
+            }
+            JointType::Prismatic => {
+                // The axis in child coordinates is the joint frame's axis (no rotation by q).
+                let zv = scale(a, &axis, v);
+                let zw = scale(a, &axis, w);
+                let c = cross(a, &omega_p, &zv);
+                let two = a.int(2);
+                let c2 = scale(a, &c, two);
+                accel = add(a, &accel, &zw);
+                accel = add(a, &accel, &c2);
+                (omega_p, alpha_p)
+            }
+        };
+        let body = &linkage.bodies[joint.child].name;
+        motion[joint.child] = Some(LocalMotion {
+            omega: name3(namer, &format!("w_{body}"), omega),
+            alpha: name3(namer, &format!("dw_{body}"), alpha),
+            accel: name3(namer, &format!("a_{body}"), accel),
+        });
+        rotation.push(r_pc);
+        offset.push(r_off);
+    }
+    // Each body's inertial force and moment about its origin, in its own frame.
+    let mut force: Vec<V3> = Vec::with_capacity(nb);
+    let mut moment: Vec<V3> = Vec::with_capacity(nb);
+    for (bi, body) in linkage.bodies.iter().enumerate() {
+        let m = motion[bi].unwrap_or(ground);
+        let a = namer.arena();
+        let mass = translate(a, &body.mass);
+        let c = vec3(a, &body.com);
+        let ar = cross(a, &m.alpha, &c);
+        let wr = cross(a, &m.omega, &c);
+        let wwr = cross(a, &m.omega, &wr);
+        let mut ac = add(a, &m.accel, &ar);
+        ac = add(a, &ac, &wwr);
+        let f = scale(a, &ac, mass);
+        let n = if planar {
+            let izz = match &body.inertia {
+                Inertia::Planar(e) => translate(a, e),
+                Inertia::Full(v) => translate(a, &v[2]),
+            };
+            [z, z, a.mul2(izz, m.alpha[2])]
+        } else {
+            let inertia = body_inertia(a, &body.inertia);
+            let iw = rotate(a, &inertia, &m.omega, false);
+            let ia = rotate(a, &inertia, &m.alpha, false);
+            let gyro = cross(a, &m.omega, &iw);
+            add(a, &ia, &gyro)
+        };
+        let cf = cross(a, &c, &f);
+        moment.push(add(a, &n, &cf));
+        force.push(f);
+    }
+    // Inward, children before parents: a child's force and moment in its parent's frame.
+    let mut tau = vec![z; coords.len()];
+    for (ji, joint) in linkage.joints.iter().enumerate().rev() {
+        let child = joint.child;
+        let body = &linkage.bodies[child].name;
+        let fc = name3(namer, &format!("f_{body}"), force[child]);
+        let nc = name3(namer, &format!("n_{body}"), moment[child]);
+        let ci = tree.joint_coordinate[ji];
+        let a = namer.arena();
+        let axis: V3 = [
+            a.float(joint.axis[0]),
+            a.float(joint.axis[1]),
+            a.float(joint.axis[2]),
+        ];
+        tau[ci] = match joint.joint_type {
+            JointType::Revolute => dot(a, &axis, &nc),
+            JointType::Prismatic => dot(a, &axis, &fc),
+        };
+        if let BodyRef::Body(p) = joint.parent {
+            let fp = rotate(a, &rotation[ji], &fc, false);
+            let np = rotate(a, &rotation[ji], &nc, false);
+            let lever = cross(a, &offset[ji], &fp);
+            let carried = add(a, &np, &lever);
+            moment[p] = add(a, &moment[p], &carried);
+            force[p] = add(a, &force[p], &fp);
+        }
+    }
+    tau
+}
