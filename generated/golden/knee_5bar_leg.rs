@@ -1166,7 +1166,7 @@ pub fn acceleration_bias_at(
 /// M_r, h_r and G_r at a state on the constraint manifold: M_r = SᵀMS,
 /// h_r = Sᵀ(M Ṡq̇_a + C q̇ + G), G_r = SᵀG.
 ///
-/// Cost: 150 add, 349 mul, 2 div, 6 trig, 0 sqrt.
+/// Cost: 163 add, 369 mul, 2 div, 6 trig, 0 sqrt.
 pub fn reduced_dynamics(
     p: &Params,
     q: &[Real; N],
@@ -1194,6 +1194,12 @@ pub fn reduced_dynamics(
         * (c_rho1 * p.thigh_length + c_rho12 * p.shank_length)
         + c_rho12 * p.shank_length
             * (-s_rho1 * p.thigh_length - s_rho12 * p.shank_length);
+    let a_link1_x = 9.81 * s_q1;
+    let a_link1_y = 9.81 * c_q1;
+    let a_link2_x = 9.81 * s_q2;
+    let a_link2_y = 9.81 * c_q2;
+    let a_thigh_x = 9.81 * s_rho1;
+    let a_thigh_y = 9.81 * c_rho1;
     let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
     let t1 = -s_rho1 * p.thigh_length - s_rho12 * p.shank_length;
     let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
@@ -1206,6 +1212,8 @@ pub fn reduced_dynamics(
     let t9 = -0.4679 * s_q2 - 0.3419 * s_q24;
     let t10 = 0.4679 * c_q2 + 0.3419 * c_q24;
     let t11 = -0.3419 * t9 * c_q24 - 0.3419 * t10 * s_q24;
+    let t12 = a_link1_x - 0.6119 * q1_dot * q1_dot;
+    let t13 = a_link2_x - 0.4679 * q2_dot * q2_dot;
     let dq3_dq1 = t3 * t6;
     let dq4_dq1 = t3 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
     let drho1_dq1 = t5 * (t7 * c_rho12 * p.shank_length + t8 * s_rho12 * p.shank_length);
@@ -1217,71 +1225,91 @@ pub fn reduced_dynamics(
             - 0.6119 * t3 * t11 * s_q13 * c_rho12 * p.shank_length);
     let drho2_dq2 = t5
         * (0.6119 * t1 * t3 * t11 * c_q13 - 0.6119 * t3 * t4 * t11 * s_q13);
-    let t12 = q1_dot * q1_dot;
-    let t13 = q2_dot * q2_dot;
-    let t14 = q1_dot * dq3_dq1 + q2_dot * dq3_dq2;
-    let t15 = q1_dot * dq4_dq1 + q2_dot * dq4_dq2;
-    let t16 = q1_dot * drho1_dq1 + q2_dot * drho1_dq2;
-    let t17 = q1_dot * drho2_dq1 + q2_dot * drho2_dq2;
-    let t18 = t14 * t14;
-    let t19 = t15 * t15;
-    let t20 = -0.4679 * t13 * c_q2 + 0.6119 * t12 * c_q1 - 0.3419 * t13 * c_q24
-        - 0.3419 * t19 * c_q24 + 0.6119 * t12 * c_q13 + 0.6119 * t18 * c_q13
-        - 0.6838 * t15 * c_q24 * q2_dot + 1.2238 * t14 * c_q13 * q1_dot;
-    let t21 = -0.4679 * t13 * s_q2 + 0.6119 * t12 * s_q1 - 0.3419 * t13 * s_q24
-        - 0.3419 * t19 * s_q24 + 0.6119 * t12 * s_q13 + 0.6119 * t18 * s_q13
-        - 0.6838 * t15 * s_q24 * q2_dot + 1.2238 * t14 * s_q13 * q1_dot;
-    let t22 = t16 * t16;
-    let t23 = t17 * t17;
-    let t24 = -0.3419 * t20 * c_q24 - 0.3419 * t21 * s_q24;
-    let t25 = -0.6119 * t12 * c_q1 - 0.6119 * t12 * c_q13 - 0.6119 * t18 * c_q13
-        - 0.6119 * t3 * t24 * s_q13 - 1.2238 * t14 * c_q13 * q1_dot
-        + t22 * c_rho1 * p.thigh_length + t22 * c_rho12 * p.shank_length
-        + t23 * c_rho12 * p.shank_length + 2.0 * t16 * t17 * c_rho12 * p.shank_length;
-    let t26 = -0.6119 * t12 * s_q1 - 0.6119 * t12 * s_q13 - 0.6119 * t18 * s_q13
-        + 0.6119 * t3 * t24 * c_q13 - 1.2238 * t14 * s_q13 * q1_dot
-        + t22 * s_rho1 * p.thigh_length + t22 * s_rho12 * p.shank_length
-        + t23 * s_rho12 * p.shank_length + 2.0 * t16 * t17 * s_rho12 * p.shank_length;
-    let q3_ddot_bias = t3 * t24;
-    let q4_ddot_bias = t3 * (-0.6119 * t20 * c_q13 - 0.6119 * t21 * s_q13);
+    let a_link3_x_2 = t12 * c_q3 + s_q3 * a_link1_y;
+    let a_link3_y_2 = -t12 * s_q3 + c_q3 * a_link1_y;
+    let a_link4_x_2 = t13 * c_q4 + s_q4 * a_link2_y;
+    let a_link4_y_2 = -t13 * s_q4 + c_q4 * a_link2_y;
+    let t14 = q1_dot * q1_dot;
+    let t15 = q2_dot * q2_dot;
+    let t16 = q1_dot * dq3_dq1;
+    let t17 = q2_dot * dq3_dq2;
+    let t18 = t16 + t17;
+    let t19 = q1_dot * dq4_dq1;
+    let t20 = q2_dot * dq4_dq2;
+    let t21 = t19 + t20;
+    let t22 = q1_dot * drho1_dq1 + q2_dot * drho1_dq2;
+    let t23 = q1_dot * drho2_dq1 + q2_dot * drho2_dq2;
+    let t24 = t18 * t18;
+    let t25 = t21 * t21;
+    let t26 = -0.4679 * t15 * c_q2 + 0.6119 * t14 * c_q1 - 0.3419 * t15 * c_q24
+        - 0.3419 * t25 * c_q24 + 0.6119 * t14 * c_q13 + 0.6119 * t24 * c_q13
+        - 0.6838 * t21 * c_q24 * q2_dot + 1.2238 * t18 * c_q13 * q1_dot;
+    let t27 = -0.4679 * t15 * s_q2 + 0.6119 * t14 * s_q1 - 0.3419 * t15 * s_q24
+        - 0.3419 * t25 * s_q24 + 0.6119 * t14 * s_q13 + 0.6119 * t24 * s_q13
+        - 0.6838 * t21 * s_q24 * q2_dot + 1.2238 * t18 * s_q13 * q1_dot;
+    let t28 = t22 * t22;
+    let t29 = t23 * t23;
+    let t30 = -0.3419 * t26 * c_q24 - 0.3419 * t27 * s_q24;
+    let t31 = -0.6119 * t14 * c_q1 - 0.6119 * t14 * c_q13 - 0.6119 * t24 * c_q13
+        - 0.6119 * t3 * t30 * s_q13 - 1.2238 * t18 * c_q13 * q1_dot
+        + t28 * c_rho1 * p.thigh_length + t28 * c_rho12 * p.shank_length
+        + t29 * c_rho12 * p.shank_length + 2.0 * t22 * t23 * c_rho12 * p.shank_length;
+    let t32 = -0.6119 * t14 * s_q1 - 0.6119 * t14 * s_q13 - 0.6119 * t24 * s_q13
+        + 0.6119 * t3 * t30 * c_q13 - 1.2238 * t18 * s_q13 * q1_dot
+        + t28 * s_rho1 * p.thigh_length + t28 * s_rho12 * p.shank_length
+        + t29 * s_rho12 * p.shank_length + 2.0 * t22 * t23 * s_rho12 * p.shank_length;
+    let q3_ddot_bias = t3 * t30;
+    let q4_ddot_bias = t3 * (-0.6119 * t26 * c_q13 - 0.6119 * t27 * s_q13);
     let rho1_ddot_bias = t5
-        * (t25 * c_rho12 * p.shank_length + t26 * s_rho12 * p.shank_length);
-    let rho2_ddot_bias = t5 * (t1 * t26 + t4 * t25);
-    let t27 = p.thigh_length * p.thigh_length;
-    let t28 = p.shank_mass * p.shank_com * p.shank_com;
-    let t29 = t28 + p.shank_inertia;
-    let t30 = 0.012876591078 * c_q3;
-    let t31 = t30 + 0.00949154772;
-    let t32 = 0.0038102898415 * c_q4;
-    let t33 = t32 + 0.0021359844965;
-    let t34 = t28 + p.shank_inertia + p.thigh_inertia + t27 * p.shank_mass
+        * (t31 * c_rho12 * p.shank_length + t32 * s_rho12 * p.shank_length);
+    let rho2_ddot_bias = t5 * (t1 * t32 + t4 * t31);
+    let w_link3_z = t16 + t17 + q1_dot;
+    let w_link4_z = t19 + t20 + q2_dot;
+    let w_thigh_z = t22;
+    let t33 = a_thigh_x - p.thigh_length * w_thigh_z * w_thigh_z;
+    let t34 = a_thigh_y + rho1_ddot_bias * p.thigh_length;
+    let w_shank_z = w_thigh_z + q1_dot * drho2_dq1 + q2_dot * drho2_dq2;
+    let dw_shank_z_1 = rho1_ddot_bias + rho2_ddot_bias;
+    let a_shank_x_2 = t33 * c_rho2 + t34 * s_rho2;
+    let a_shank_y_2 = -t33 * s_rho2 + t34 * c_rho2;
+    let f_link4_x_2 = 0.04765 * a_link4_x_2 - 0.008143385 * w_link4_z * w_link4_z;
+    let f_link4_y_2 = 0.04765 * a_link4_y_2 + 0.008143385 * q4_ddot_bias;
+    let n_link4_z_2 = 0.008143385 * a_link4_y_2 + 0.0021359844965 * q4_ddot_bias;
+    let f_link3_x_2 = 0.06877 * a_link3_x_2 - 0.02104362 * w_link3_z * w_link3_z;
+    let f_link3_y_2 = 0.06877 * a_link3_y_2 + 0.02104362 * q3_ddot_bias;
+    let n_link3_z_2 = 0.02104362 * a_link3_y_2 + 0.00949154772 * q3_ddot_bias;
+    let t35 = a_shank_y_2 + dw_shank_z_1 * p.shank_com;
+    let f_shank_x_2 = p.shank_mass * (a_shank_x_2 - p.shank_com * w_shank_z * w_shank_z);
+    let f_shank_y_2 = t35 * p.shank_mass;
+    let n_shank_z_2 = dw_shank_z_1 * p.shank_inertia + t35 * p.shank_com * p.shank_mass;
+    let n_link2_z_2 = n_link4_z_2 + 0.013039925 * a_link2_y + 0.4679 * c_q4 * f_link4_y_2
+        + 0.4679 * s_q4 * f_link4_x_2;
+    let n_link1_z_2 = n_link3_z_2 + 0.02104362 * a_link1_y + 0.6119 * c_q3 * f_link3_y_2
+        + 0.6119 * s_q3 * f_link3_x_2;
+    let n_thigh_z_2 = n_shank_z_2 + rho1_ddot_bias * p.thigh_inertia
+        + p.thigh_length * (c_rho2 * f_shank_y_2 + s_rho2 * f_shank_x_2)
+        + p.thigh_com * p.thigh_mass * (a_thigh_y + p.thigh_com * rho1_ddot_bias);
+    let t36 = p.thigh_length * p.thigh_length;
+    let t37 = p.shank_mass * p.shank_com * p.shank_com;
+    let t38 = t37 + p.shank_inertia;
+    let t39 = 0.012876591078 * c_q3;
+    let t40 = t39 + 0.00949154772;
+    let t41 = 0.0038102898415 * c_q4;
+    let t42 = t41 + 0.0021359844965;
+    let t43 = t37 + p.shank_inertia + p.thigh_inertia + t36 * p.shank_mass
         + p.thigh_mass * p.thigh_com * p.thigh_com
         + 2.0 * c_rho2 * p.shank_com * p.shank_mass * p.thigh_length;
-    let t35 = t28 + p.shank_inertia
+    let t44 = t37 + p.shank_inertia
         + c_rho2 * p.shank_com * p.shank_mass * p.thigh_length;
-    let t36 = 0.2064379122 * c_q13;
-    let t37 = 0.61924627323 * c_q1;
-    let t38 = 0.07988660685 * c_q24;
-    let t39 = 0.3466398816 * c_q2;
-    let t40 = 9.81 * c_rho1 * p.thigh_com * p.thigh_mass;
-    let t41 = 9.81 * c_rho1 * p.shank_mass * p.thigh_length;
-    let t42 = 9.81 * c_rho12 * p.shank_com * p.shank_mass;
-    let t43 = t40 + t41 + t42;
-    let t44 = t30 + 0.00949154772 * dq3_dq1 + 0.00949154772;
-    let t45 = t32 + 0.0021359844965 * dq4_dq2 + 0.0021359844965;
-    let t46 = t34 * drho1_dq1 + t35 * drho2_dq1;
-    let t47 = t34 * drho1_dq2 + t35 * drho2_dq2;
-    let t48 = t29 * drho2_dq1 + t35 * drho1_dq1;
-    let t49 = t29 * drho2_dq2 + t35 * drho1_dq2;
-    let t50 = t36 + 0.012876591078 * t12 * s_q3 + 0.00949154772 * q3_ddot_bias;
-    let t51 = t38 + 0.0038102898415 * t13 * s_q4 + 0.0021359844965 * q4_ddot_bias;
-    let t52 = t40 + t41 + t42 + t34 * rho1_ddot_bias + t35 * rho2_ddot_bias
-        - t16 * t17 * s_rho2 * p.shank_com * p.shank_mass * p.thigh_length
-        + t17
-            * (-t16 * s_rho2 * p.shank_com * p.shank_mass * p.thigh_length
-                - t17 * s_rho2 * p.shank_com * p.shank_mass * p.thigh_length);
-    let t53 = t42 + t29 * rho2_ddot_bias + t35 * rho1_ddot_bias
-        + t22 * s_rho2 * p.shank_com * p.shank_mass * p.thigh_length;
+    let t45 = 9.81 * c_rho1 * p.thigh_com * p.thigh_mass
+        + 9.81 * c_rho12 * p.shank_com * p.shank_mass
+        + 9.81 * c_rho1 * p.shank_mass * p.thigh_length;
+    let t46 = t39 + 0.00949154772 * dq3_dq1 + 0.00949154772;
+    let t47 = t41 + 0.0021359844965 * dq4_dq2 + 0.0021359844965;
+    let t48 = t43 * drho1_dq1 + t44 * drho2_dq1;
+    let t49 = t43 * drho1_dq2 + t44 * drho2_dq2;
+    let t50 = t38 * drho2_dq1 + t44 * drho1_dq1;
+    let t51 = t38 * drho2_dq2 + t44 * drho1_dq2;
     let pivot_scale = 0.49131722;
     if !(::libm::fabs(det_foot)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -1290,7 +1318,7 @@ pub fn reduced_dynamics(
             measure: (det_foot) / pivot_scale,
         });
     }
-    let pivot_scale_1 = t27 + 2.0 * p.shank_length * p.shank_length
+    let pivot_scale_1 = t36 + 2.0 * p.shank_length * p.shank_length
         + 2.0 * c_rho2 * p.shank_length * p.thigh_length;
     if !(::libm::fabs(det_heel)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale_1)
@@ -1302,34 +1330,32 @@ pub fn reduced_dynamics(
     let value = ReducedDynamics {
         mass: [
             [
-                t31 * dq3_dq1 + t44 * dq3_dq1 + t46 * drho1_dq1 + t48 * drho2_dq1
+                t40 * dq3_dq1 + t46 * dq3_dq1 + t48 * drho1_dq1 + t50 * drho2_dq1
                     + 0.025753182156 * c_q3 + 0.0021359844965 * dq4_dq1 * dq4_dq1
                     + 0.0447320695597,
-                t31 * dq3_dq2 + t45 * dq4_dq1 + t47 * drho1_dq1 + t49 * drho2_dq1
+                t40 * dq3_dq2 + t47 * dq4_dq1 + t49 * drho1_dq1 + t51 * drho2_dq1
                     + 0.00949154772 * dq3_dq1 * dq3_dq2,
             ],
             [
-                t33 * dq4_dq1 + t44 * dq3_dq2 + t46 * drho1_dq2 + t48 * drho2_dq2
+                t42 * dq4_dq1 + t46 * dq3_dq2 + t48 * drho1_dq2 + t50 * drho2_dq2
                     + 0.0021359844965 * dq4_dq1 * dq4_dq2,
-                t33 * dq4_dq2 + t45 * dq4_dq2 + t47 * drho1_dq2 + t49 * drho2_dq2
+                t42 * dq4_dq2 + t47 * dq4_dq2 + t49 * drho1_dq2 + t51 * drho2_dq2
                     + 0.007620579683 * c_q4 + 0.00949154772 * dq3_dq2 * dq3_dq2
                     + 0.0171696569905,
             ],
         ],
         bias: [
-            t36 + t37 + t50 * dq3_dq1 + t51 * dq4_dq1 + t52 * drho1_dq1 + t53 * drho2_dq1
-                + t31 * q3_ddot_bias - 0.012876591078 * t14 * s_q3 * q1_dot
-                + t14 * (-0.012876591078 * t14 * s_q3 - 0.012876591078 * s_q3 * q1_dot),
-            t38 + t39 + t50 * dq3_dq2 + t51 * dq4_dq2 + t52 * drho1_dq2 + t53 * drho2_dq2
-                + t33 * q4_ddot_bias - 0.0038102898415 * t15 * s_q4 * q2_dot
-                + t15 * (-0.0038102898415 * t15 * s_q4 - 0.0038102898415 * s_q4 * q2_dot),
+            n_link1_z_2 + dq3_dq1 * n_link3_z_2 + dq4_dq1 * n_link4_z_2
+                + drho1_dq1 * n_thigh_z_2 + drho2_dq1 * n_shank_z_2,
+            n_link2_z_2 + dq3_dq2 * n_link3_z_2 + dq4_dq2 * n_link4_z_2
+                + drho1_dq2 * n_thigh_z_2 + drho2_dq2 * n_shank_z_2,
         ],
         gravity: [
-            t36 + t37 + t43 * drho1_dq1 + 0.2064379122 * c_q13 * dq3_dq1
-                + 0.07988660685 * c_q24 * dq4_dq1
+            t45 * drho1_dq1 + 0.2064379122 * c_q13 + 0.61924627323 * c_q1
+                + 0.2064379122 * c_q13 * dq3_dq1 + 0.07988660685 * c_q24 * dq4_dq1
                 + 9.81 * c_rho12 * drho2_dq1 * p.shank_com * p.shank_mass,
-            t38 + t39 + t43 * drho1_dq2 + 0.2064379122 * c_q13 * dq3_dq2
-                + 0.07988660685 * c_q24 * dq4_dq2
+            t45 * drho1_dq2 + 0.3466398816 * c_q2 + 0.07988660685 * c_q24
+                + 0.2064379122 * c_q13 * dq3_dq2 + 0.07988660685 * c_q24 * dq4_dq2
                 + 9.81 * c_rho12 * drho2_dq2 * p.shank_com * p.shank_mass,
         ],
     };
@@ -1344,7 +1370,7 @@ pub fn reduced_dynamics(
 /// [`reduced_dynamics`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
 /// is computed here (a controller computes them once per cycle).
 ///
-/// Cost: 150 add, 349 mul, 2 div, 0 trig, 0 sqrt.
+/// Cost: 163 add, 369 mul, 2 div, 0 trig, 0 sqrt.
 pub fn reduced_dynamics_at(
     p: &Params,
     kin: &Kinematics,
@@ -1377,6 +1403,12 @@ pub fn reduced_dynamics_at(
         * (c_rho1 * p.thigh_length + c_rho12 * p.shank_length)
         + c_rho12 * p.shank_length
             * (-s_rho1 * p.thigh_length - s_rho12 * p.shank_length);
+    let a_link1_x = 9.81 * s_q1;
+    let a_link1_y = 9.81 * c_q1;
+    let a_link2_x = 9.81 * s_q2;
+    let a_link2_y = 9.81 * c_q2;
+    let a_thigh_x = 9.81 * s_rho1;
+    let a_thigh_y = 9.81 * c_rho1;
     let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
     let t1 = -s_rho1 * p.thigh_length - s_rho12 * p.shank_length;
     let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
@@ -1389,6 +1421,8 @@ pub fn reduced_dynamics_at(
     let t9 = -0.4679 * s_q2 - 0.3419 * s_q24;
     let t10 = 0.4679 * c_q2 + 0.3419 * c_q24;
     let t11 = -0.3419 * t9 * c_q24 - 0.3419 * t10 * s_q24;
+    let t12 = a_link1_x - 0.6119 * q1_dot * q1_dot;
+    let t13 = a_link2_x - 0.4679 * q2_dot * q2_dot;
     let dq3_dq1 = t3 * t6;
     let dq4_dq1 = t3 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
     let drho1_dq1 = t5 * (t7 * c_rho12 * p.shank_length + t8 * s_rho12 * p.shank_length);
@@ -1400,71 +1434,91 @@ pub fn reduced_dynamics_at(
             - 0.6119 * t3 * t11 * s_q13 * c_rho12 * p.shank_length);
     let drho2_dq2 = t5
         * (0.6119 * t1 * t3 * t11 * c_q13 - 0.6119 * t3 * t4 * t11 * s_q13);
-    let t12 = q1_dot * q1_dot;
-    let t13 = q2_dot * q2_dot;
-    let t14 = q1_dot * dq3_dq1 + q2_dot * dq3_dq2;
-    let t15 = q1_dot * dq4_dq1 + q2_dot * dq4_dq2;
-    let t16 = q1_dot * drho1_dq1 + q2_dot * drho1_dq2;
-    let t17 = q1_dot * drho2_dq1 + q2_dot * drho2_dq2;
-    let t18 = t14 * t14;
-    let t19 = t15 * t15;
-    let t20 = -0.4679 * t13 * c_q2 + 0.6119 * t12 * c_q1 - 0.3419 * t13 * c_q24
-        - 0.3419 * t19 * c_q24 + 0.6119 * t12 * c_q13 + 0.6119 * t18 * c_q13
-        - 0.6838 * t15 * c_q24 * q2_dot + 1.2238 * t14 * c_q13 * q1_dot;
-    let t21 = -0.4679 * t13 * s_q2 + 0.6119 * t12 * s_q1 - 0.3419 * t13 * s_q24
-        - 0.3419 * t19 * s_q24 + 0.6119 * t12 * s_q13 + 0.6119 * t18 * s_q13
-        - 0.6838 * t15 * s_q24 * q2_dot + 1.2238 * t14 * s_q13 * q1_dot;
-    let t22 = t16 * t16;
-    let t23 = t17 * t17;
-    let t24 = -0.3419 * t20 * c_q24 - 0.3419 * t21 * s_q24;
-    let t25 = -0.6119 * t12 * c_q1 - 0.6119 * t12 * c_q13 - 0.6119 * t18 * c_q13
-        - 0.6119 * t3 * t24 * s_q13 - 1.2238 * t14 * c_q13 * q1_dot
-        + t22 * c_rho1 * p.thigh_length + t22 * c_rho12 * p.shank_length
-        + t23 * c_rho12 * p.shank_length + 2.0 * t16 * t17 * c_rho12 * p.shank_length;
-    let t26 = -0.6119 * t12 * s_q1 - 0.6119 * t12 * s_q13 - 0.6119 * t18 * s_q13
-        + 0.6119 * t3 * t24 * c_q13 - 1.2238 * t14 * s_q13 * q1_dot
-        + t22 * s_rho1 * p.thigh_length + t22 * s_rho12 * p.shank_length
-        + t23 * s_rho12 * p.shank_length + 2.0 * t16 * t17 * s_rho12 * p.shank_length;
-    let q3_ddot_bias = t3 * t24;
-    let q4_ddot_bias = t3 * (-0.6119 * t20 * c_q13 - 0.6119 * t21 * s_q13);
+    let a_link3_x_2 = t12 * c_q3 + s_q3 * a_link1_y;
+    let a_link3_y_2 = -t12 * s_q3 + c_q3 * a_link1_y;
+    let a_link4_x_2 = t13 * c_q4 + s_q4 * a_link2_y;
+    let a_link4_y_2 = -t13 * s_q4 + c_q4 * a_link2_y;
+    let t14 = q1_dot * q1_dot;
+    let t15 = q2_dot * q2_dot;
+    let t16 = q1_dot * dq3_dq1;
+    let t17 = q2_dot * dq3_dq2;
+    let t18 = t16 + t17;
+    let t19 = q1_dot * dq4_dq1;
+    let t20 = q2_dot * dq4_dq2;
+    let t21 = t19 + t20;
+    let t22 = q1_dot * drho1_dq1 + q2_dot * drho1_dq2;
+    let t23 = q1_dot * drho2_dq1 + q2_dot * drho2_dq2;
+    let t24 = t18 * t18;
+    let t25 = t21 * t21;
+    let t26 = -0.4679 * t15 * c_q2 + 0.6119 * t14 * c_q1 - 0.3419 * t15 * c_q24
+        - 0.3419 * t25 * c_q24 + 0.6119 * t14 * c_q13 + 0.6119 * t24 * c_q13
+        - 0.6838 * t21 * c_q24 * q2_dot + 1.2238 * t18 * c_q13 * q1_dot;
+    let t27 = -0.4679 * t15 * s_q2 + 0.6119 * t14 * s_q1 - 0.3419 * t15 * s_q24
+        - 0.3419 * t25 * s_q24 + 0.6119 * t14 * s_q13 + 0.6119 * t24 * s_q13
+        - 0.6838 * t21 * s_q24 * q2_dot + 1.2238 * t18 * s_q13 * q1_dot;
+    let t28 = t22 * t22;
+    let t29 = t23 * t23;
+    let t30 = -0.3419 * t26 * c_q24 - 0.3419 * t27 * s_q24;
+    let t31 = -0.6119 * t14 * c_q1 - 0.6119 * t14 * c_q13 - 0.6119 * t24 * c_q13
+        - 0.6119 * t3 * t30 * s_q13 - 1.2238 * t18 * c_q13 * q1_dot
+        + t28 * c_rho1 * p.thigh_length + t28 * c_rho12 * p.shank_length
+        + t29 * c_rho12 * p.shank_length + 2.0 * t22 * t23 * c_rho12 * p.shank_length;
+    let t32 = -0.6119 * t14 * s_q1 - 0.6119 * t14 * s_q13 - 0.6119 * t24 * s_q13
+        + 0.6119 * t3 * t30 * c_q13 - 1.2238 * t18 * s_q13 * q1_dot
+        + t28 * s_rho1 * p.thigh_length + t28 * s_rho12 * p.shank_length
+        + t29 * s_rho12 * p.shank_length + 2.0 * t22 * t23 * s_rho12 * p.shank_length;
+    let q3_ddot_bias = t3 * t30;
+    let q4_ddot_bias = t3 * (-0.6119 * t26 * c_q13 - 0.6119 * t27 * s_q13);
     let rho1_ddot_bias = t5
-        * (t25 * c_rho12 * p.shank_length + t26 * s_rho12 * p.shank_length);
-    let rho2_ddot_bias = t5 * (t1 * t26 + t4 * t25);
-    let t27 = p.thigh_length * p.thigh_length;
-    let t28 = p.shank_mass * p.shank_com * p.shank_com;
-    let t29 = t28 + p.shank_inertia;
-    let t30 = 0.012876591078 * c_q3;
-    let t31 = t30 + 0.00949154772;
-    let t32 = 0.0038102898415 * c_q4;
-    let t33 = t32 + 0.0021359844965;
-    let t34 = t28 + p.shank_inertia + p.thigh_inertia + t27 * p.shank_mass
+        * (t31 * c_rho12 * p.shank_length + t32 * s_rho12 * p.shank_length);
+    let rho2_ddot_bias = t5 * (t1 * t32 + t4 * t31);
+    let w_link3_z = t16 + t17 + q1_dot;
+    let w_link4_z = t19 + t20 + q2_dot;
+    let w_thigh_z = t22;
+    let t33 = a_thigh_x - p.thigh_length * w_thigh_z * w_thigh_z;
+    let t34 = a_thigh_y + rho1_ddot_bias * p.thigh_length;
+    let w_shank_z = w_thigh_z + q1_dot * drho2_dq1 + q2_dot * drho2_dq2;
+    let dw_shank_z_1 = rho1_ddot_bias + rho2_ddot_bias;
+    let a_shank_x_2 = t33 * c_rho2 + t34 * s_rho2;
+    let a_shank_y_2 = -t33 * s_rho2 + t34 * c_rho2;
+    let f_link4_x_2 = 0.04765 * a_link4_x_2 - 0.008143385 * w_link4_z * w_link4_z;
+    let f_link4_y_2 = 0.04765 * a_link4_y_2 + 0.008143385 * q4_ddot_bias;
+    let n_link4_z_2 = 0.008143385 * a_link4_y_2 + 0.0021359844965 * q4_ddot_bias;
+    let f_link3_x_2 = 0.06877 * a_link3_x_2 - 0.02104362 * w_link3_z * w_link3_z;
+    let f_link3_y_2 = 0.06877 * a_link3_y_2 + 0.02104362 * q3_ddot_bias;
+    let n_link3_z_2 = 0.02104362 * a_link3_y_2 + 0.00949154772 * q3_ddot_bias;
+    let t35 = a_shank_y_2 + dw_shank_z_1 * p.shank_com;
+    let f_shank_x_2 = p.shank_mass * (a_shank_x_2 - p.shank_com * w_shank_z * w_shank_z);
+    let f_shank_y_2 = t35 * p.shank_mass;
+    let n_shank_z_2 = dw_shank_z_1 * p.shank_inertia + t35 * p.shank_com * p.shank_mass;
+    let n_link2_z_2 = n_link4_z_2 + 0.013039925 * a_link2_y + 0.4679 * c_q4 * f_link4_y_2
+        + 0.4679 * s_q4 * f_link4_x_2;
+    let n_link1_z_2 = n_link3_z_2 + 0.02104362 * a_link1_y + 0.6119 * c_q3 * f_link3_y_2
+        + 0.6119 * s_q3 * f_link3_x_2;
+    let n_thigh_z_2 = n_shank_z_2 + rho1_ddot_bias * p.thigh_inertia
+        + p.thigh_length * (c_rho2 * f_shank_y_2 + s_rho2 * f_shank_x_2)
+        + p.thigh_com * p.thigh_mass * (a_thigh_y + p.thigh_com * rho1_ddot_bias);
+    let t36 = p.thigh_length * p.thigh_length;
+    let t37 = p.shank_mass * p.shank_com * p.shank_com;
+    let t38 = t37 + p.shank_inertia;
+    let t39 = 0.012876591078 * c_q3;
+    let t40 = t39 + 0.00949154772;
+    let t41 = 0.0038102898415 * c_q4;
+    let t42 = t41 + 0.0021359844965;
+    let t43 = t37 + p.shank_inertia + p.thigh_inertia + t36 * p.shank_mass
         + p.thigh_mass * p.thigh_com * p.thigh_com
         + 2.0 * c_rho2 * p.shank_com * p.shank_mass * p.thigh_length;
-    let t35 = t28 + p.shank_inertia
+    let t44 = t37 + p.shank_inertia
         + c_rho2 * p.shank_com * p.shank_mass * p.thigh_length;
-    let t36 = 0.2064379122 * c_q13;
-    let t37 = 0.61924627323 * c_q1;
-    let t38 = 0.07988660685 * c_q24;
-    let t39 = 0.3466398816 * c_q2;
-    let t40 = 9.81 * c_rho1 * p.thigh_com * p.thigh_mass;
-    let t41 = 9.81 * c_rho1 * p.shank_mass * p.thigh_length;
-    let t42 = 9.81 * c_rho12 * p.shank_com * p.shank_mass;
-    let t43 = t40 + t41 + t42;
-    let t44 = t30 + 0.00949154772 * dq3_dq1 + 0.00949154772;
-    let t45 = t32 + 0.0021359844965 * dq4_dq2 + 0.0021359844965;
-    let t46 = t34 * drho1_dq1 + t35 * drho2_dq1;
-    let t47 = t34 * drho1_dq2 + t35 * drho2_dq2;
-    let t48 = t29 * drho2_dq1 + t35 * drho1_dq1;
-    let t49 = t29 * drho2_dq2 + t35 * drho1_dq2;
-    let t50 = t36 + 0.012876591078 * t12 * s_q3 + 0.00949154772 * q3_ddot_bias;
-    let t51 = t38 + 0.0038102898415 * t13 * s_q4 + 0.0021359844965 * q4_ddot_bias;
-    let t52 = t40 + t41 + t42 + t34 * rho1_ddot_bias + t35 * rho2_ddot_bias
-        - t16 * t17 * s_rho2 * p.shank_com * p.shank_mass * p.thigh_length
-        + t17
-            * (-t16 * s_rho2 * p.shank_com * p.shank_mass * p.thigh_length
-                - t17 * s_rho2 * p.shank_com * p.shank_mass * p.thigh_length);
-    let t53 = t42 + t29 * rho2_ddot_bias + t35 * rho1_ddot_bias
-        + t22 * s_rho2 * p.shank_com * p.shank_mass * p.thigh_length;
+    let t45 = 9.81 * c_rho1 * p.thigh_com * p.thigh_mass
+        + 9.81 * c_rho12 * p.shank_com * p.shank_mass
+        + 9.81 * c_rho1 * p.shank_mass * p.thigh_length;
+    let t46 = t39 + 0.00949154772 * dq3_dq1 + 0.00949154772;
+    let t47 = t41 + 0.0021359844965 * dq4_dq2 + 0.0021359844965;
+    let t48 = t43 * drho1_dq1 + t44 * drho2_dq1;
+    let t49 = t43 * drho1_dq2 + t44 * drho2_dq2;
+    let t50 = t38 * drho2_dq1 + t44 * drho1_dq1;
+    let t51 = t38 * drho2_dq2 + t44 * drho1_dq2;
     let pivot_scale = 0.49131722;
     if !(::libm::fabs(det_foot)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -1473,7 +1527,7 @@ pub fn reduced_dynamics_at(
             measure: (det_foot) / pivot_scale,
         });
     }
-    let pivot_scale_1 = t27 + 2.0 * p.shank_length * p.shank_length
+    let pivot_scale_1 = t36 + 2.0 * p.shank_length * p.shank_length
         + 2.0 * c_rho2 * p.shank_length * p.thigh_length;
     if !(::libm::fabs(det_heel)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale_1)
@@ -1485,34 +1539,32 @@ pub fn reduced_dynamics_at(
     let value = ReducedDynamics {
         mass: [
             [
-                t31 * dq3_dq1 + t44 * dq3_dq1 + t46 * drho1_dq1 + t48 * drho2_dq1
+                t40 * dq3_dq1 + t46 * dq3_dq1 + t48 * drho1_dq1 + t50 * drho2_dq1
                     + 0.025753182156 * c_q3 + 0.0021359844965 * dq4_dq1 * dq4_dq1
                     + 0.0447320695597,
-                t31 * dq3_dq2 + t45 * dq4_dq1 + t47 * drho1_dq1 + t49 * drho2_dq1
+                t40 * dq3_dq2 + t47 * dq4_dq1 + t49 * drho1_dq1 + t51 * drho2_dq1
                     + 0.00949154772 * dq3_dq1 * dq3_dq2,
             ],
             [
-                t33 * dq4_dq1 + t44 * dq3_dq2 + t46 * drho1_dq2 + t48 * drho2_dq2
+                t42 * dq4_dq1 + t46 * dq3_dq2 + t48 * drho1_dq2 + t50 * drho2_dq2
                     + 0.0021359844965 * dq4_dq1 * dq4_dq2,
-                t33 * dq4_dq2 + t45 * dq4_dq2 + t47 * drho1_dq2 + t49 * drho2_dq2
+                t42 * dq4_dq2 + t47 * dq4_dq2 + t49 * drho1_dq2 + t51 * drho2_dq2
                     + 0.007620579683 * c_q4 + 0.00949154772 * dq3_dq2 * dq3_dq2
                     + 0.0171696569905,
             ],
         ],
         bias: [
-            t36 + t37 + t50 * dq3_dq1 + t51 * dq4_dq1 + t52 * drho1_dq1 + t53 * drho2_dq1
-                + t31 * q3_ddot_bias - 0.012876591078 * t14 * s_q3 * q1_dot
-                + t14 * (-0.012876591078 * t14 * s_q3 - 0.012876591078 * s_q3 * q1_dot),
-            t38 + t39 + t50 * dq3_dq2 + t51 * dq4_dq2 + t52 * drho1_dq2 + t53 * drho2_dq2
-                + t33 * q4_ddot_bias - 0.0038102898415 * t15 * s_q4 * q2_dot
-                + t15 * (-0.0038102898415 * t15 * s_q4 - 0.0038102898415 * s_q4 * q2_dot),
+            n_link1_z_2 + dq3_dq1 * n_link3_z_2 + dq4_dq1 * n_link4_z_2
+                + drho1_dq1 * n_thigh_z_2 + drho2_dq1 * n_shank_z_2,
+            n_link2_z_2 + dq3_dq2 * n_link3_z_2 + dq4_dq2 * n_link4_z_2
+                + drho1_dq2 * n_thigh_z_2 + drho2_dq2 * n_shank_z_2,
         ],
         gravity: [
-            t36 + t37 + t43 * drho1_dq1 + 0.2064379122 * c_q13 * dq3_dq1
-                + 0.07988660685 * c_q24 * dq4_dq1
+            t45 * drho1_dq1 + 0.2064379122 * c_q13 + 0.61924627323 * c_q1
+                + 0.2064379122 * c_q13 * dq3_dq1 + 0.07988660685 * c_q24 * dq4_dq1
                 + 9.81 * c_rho12 * drho2_dq1 * p.shank_com * p.shank_mass,
-            t38 + t39 + t43 * drho1_dq2 + 0.2064379122 * c_q13 * dq3_dq2
-                + 0.07988660685 * c_q24 * dq4_dq2
+            t45 * drho1_dq2 + 0.3466398816 * c_q2 + 0.07988660685 * c_q24
+                + 0.2064379122 * c_q13 * dq3_dq2 + 0.07988660685 * c_q24 * dq4_dq2
                 + 9.81 * c_rho12 * drho2_dq2 * p.shank_com * p.shank_mass,
         ],
     };
@@ -1527,7 +1579,7 @@ pub fn reduced_dynamics_at(
 /// Inverse dynamics τ = M_r q̈_a + h_r (actuator torques or forces), as
 /// τ = Sᵀ(M q̈ + C q̇ + G) with q̈ = S q̈_a + Ṡq̇_a.
 ///
-/// Cost: 128 add, 317 mul, 2 div, 6 trig, 0 sqrt.
+/// Cost: 127 add, 300 mul, 2 div, 6 trig, 0 sqrt.
 pub fn inverse_dynamics(
     p: &Params,
     q: &[Real; N],
@@ -1559,6 +1611,12 @@ pub fn inverse_dynamics(
         * (c_rho1 * p.thigh_length + c_rho12 * p.shank_length)
         + c_rho12 * p.shank_length
             * (-s_rho1 * p.thigh_length - s_rho12 * p.shank_length);
+    let a_link1_x = 9.81 * s_q1;
+    let a_link1_y = 9.81 * c_q1;
+    let a_link2_x = 9.81 * s_q2;
+    let a_link2_y = 9.81 * c_q2;
+    let a_thigh_x = 9.81 * s_rho1;
+    let a_thigh_y = 9.81 * c_rho1;
     let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
     let t1 = -s_rho1 * p.thigh_length - s_rho12 * p.shank_length;
     let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
@@ -1571,6 +1629,10 @@ pub fn inverse_dynamics(
     let t9 = -0.4679 * s_q2 - 0.3419 * s_q24;
     let t10 = 0.4679 * c_q2 + 0.3419 * c_q24;
     let t11 = -0.3419 * t9 * c_q24 - 0.3419 * t10 * s_q24;
+    let t12 = a_link1_y + 0.6119 * q1_ddot;
+    let t13 = a_link1_x - 0.6119 * q1_dot * q1_dot;
+    let t14 = a_link2_y + 0.4679 * q2_ddot;
+    let t15 = a_link2_x - 0.4679 * q2_dot * q2_dot;
     let dq3_dq1 = t3 * t6;
     let dq4_dq1 = t3 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
     let drho1_dq1 = t5 * (t7 * c_rho12 * p.shank_length + t8 * s_rho12 * p.shank_length);
@@ -1582,65 +1644,74 @@ pub fn inverse_dynamics(
             - 0.6119 * t3 * t11 * s_q13 * c_rho12 * p.shank_length);
     let drho2_dq2 = t5
         * (0.6119 * t1 * t3 * t11 * c_q13 - 0.6119 * t3 * t4 * t11 * s_q13);
-    let t12 = q1_dot * q1_dot;
-    let t13 = q2_dot * q2_dot;
-    let t14 = q1_dot * dq3_dq1 + q2_dot * dq3_dq2;
-    let t15 = q1_dot * dq4_dq1 + q2_dot * dq4_dq2;
-    let t16 = q1_dot * drho1_dq1 + q2_dot * drho1_dq2;
-    let t17 = q1_dot * drho2_dq1 + q2_dot * drho2_dq2;
-    let t18 = t14 * t14;
-    let t19 = t15 * t15;
-    let t20 = -0.4679 * t13 * c_q2 + 0.6119 * t12 * c_q1 - 0.3419 * t13 * c_q24
-        - 0.3419 * t19 * c_q24 + 0.6119 * t12 * c_q13 + 0.6119 * t18 * c_q13
-        - 0.6838 * t15 * c_q24 * q2_dot + 1.2238 * t14 * c_q13 * q1_dot;
-    let t21 = -0.4679 * t13 * s_q2 + 0.6119 * t12 * s_q1 - 0.3419 * t13 * s_q24
-        - 0.3419 * t19 * s_q24 + 0.6119 * t12 * s_q13 + 0.6119 * t18 * s_q13
-        - 0.6838 * t15 * s_q24 * q2_dot + 1.2238 * t14 * s_q13 * q1_dot;
-    let t22 = t16 * t16;
-    let t23 = t17 * t17;
-    let t24 = -0.3419 * t20 * c_q24 - 0.3419 * t21 * s_q24;
-    let t25 = -0.6119 * t12 * c_q1 - 0.6119 * t12 * c_q13 - 0.6119 * t18 * c_q13
-        - 0.6119 * t3 * t24 * s_q13 - 1.2238 * t14 * c_q13 * q1_dot
-        + t22 * c_rho1 * p.thigh_length + t22 * c_rho12 * p.shank_length
-        + t23 * c_rho12 * p.shank_length + 2.0 * t16 * t17 * c_rho12 * p.shank_length;
-    let t26 = -0.6119 * t12 * s_q1 - 0.6119 * t12 * s_q13 - 0.6119 * t18 * s_q13
-        + 0.6119 * t3 * t24 * c_q13 - 1.2238 * t14 * s_q13 * q1_dot
-        + t22 * s_rho1 * p.thigh_length + t22 * s_rho12 * p.shank_length
-        + t23 * s_rho12 * p.shank_length + 2.0 * t16 * t17 * s_rho12 * p.shank_length;
-    let q3_ddot_bias = t3 * t24;
-    let q4_ddot_bias = t3 * (-0.6119 * t20 * c_q13 - 0.6119 * t21 * s_q13);
+    let a_link3_x_1 = t12 * s_q3 + t13 * c_q3;
+    let a_link3_y_1 = t12 * c_q3 - t13 * s_q3;
+    let a_link4_x_1 = t14 * s_q4 + t15 * c_q4;
+    let a_link4_y_1 = t14 * c_q4 - t15 * s_q4;
+    let t16 = q1_dot * q1_dot;
+    let t17 = q2_dot * q2_dot;
+    let t18 = q1_dot * dq3_dq1;
+    let t19 = q2_dot * dq3_dq2;
+    let t20 = t18 + t19;
+    let t21 = q1_dot * dq4_dq1;
+    let t22 = q2_dot * dq4_dq2;
+    let t23 = t21 + t22;
+    let t24 = q1_dot * drho1_dq1 + q2_dot * drho1_dq2;
+    let t25 = q1_dot * drho2_dq1 + q2_dot * drho2_dq2;
+    let t26 = t20 * t20;
+    let t27 = t23 * t23;
+    let t28 = -0.4679 * t17 * c_q2 + 0.6119 * t16 * c_q1 - 0.3419 * t17 * c_q24
+        - 0.3419 * t27 * c_q24 + 0.6119 * t16 * c_q13 + 0.6119 * t26 * c_q13
+        - 0.6838 * t23 * c_q24 * q2_dot + 1.2238 * t20 * c_q13 * q1_dot;
+    let t29 = -0.4679 * t17 * s_q2 + 0.6119 * t16 * s_q1 - 0.3419 * t17 * s_q24
+        - 0.3419 * t27 * s_q24 + 0.6119 * t16 * s_q13 + 0.6119 * t26 * s_q13
+        - 0.6838 * t23 * s_q24 * q2_dot + 1.2238 * t20 * s_q13 * q1_dot;
+    let t30 = t24 * t24;
+    let t31 = t25 * t25;
+    let t32 = -0.3419 * t28 * c_q24 - 0.3419 * t29 * s_q24;
+    let t33 = -0.6119 * t16 * c_q1 - 0.6119 * t16 * c_q13 - 0.6119 * t26 * c_q13
+        - 0.6119 * t3 * t32 * s_q13 - 1.2238 * t20 * c_q13 * q1_dot
+        + t30 * c_rho1 * p.thigh_length + t30 * c_rho12 * p.shank_length
+        + t31 * c_rho12 * p.shank_length + 2.0 * t24 * t25 * c_rho12 * p.shank_length;
+    let t34 = -0.6119 * t16 * s_q1 - 0.6119 * t16 * s_q13 - 0.6119 * t26 * s_q13
+        + 0.6119 * t3 * t32 * c_q13 - 1.2238 * t20 * s_q13 * q1_dot
+        + t30 * s_rho1 * p.thigh_length + t30 * s_rho12 * p.shank_length
+        + t31 * s_rho12 * p.shank_length + 2.0 * t24 * t25 * s_rho12 * p.shank_length;
+    let q3_ddot_bias = t3 * t32;
+    let q4_ddot_bias = t3 * (-0.6119 * t28 * c_q13 - 0.6119 * t29 * s_q13);
     let rho1_ddot_bias = t5
-        * (t25 * c_rho12 * p.shank_length + t26 * s_rho12 * p.shank_length);
-    let rho2_ddot_bias = t5 * (t1 * t26 + t4 * t25);
-    let t27 = p.thigh_length * p.thigh_length;
-    let t28 = p.shank_mass * p.shank_com * p.shank_com;
-    let t29 = 0.012876591078 * c_q3 + 0.00949154772;
-    let t30 = 0.0038102898415 * c_q4 + 0.0021359844965;
-    let t31 = t28 + p.shank_inertia
-        + c_rho2 * p.shank_com * p.shank_mass * p.thigh_length;
-    let t32 = 0.2064379122 * c_q13;
-    let t33 = 0.07988660685 * c_q24;
-    let t34 = 9.81 * c_rho12 * p.shank_com * p.shank_mass;
-    let t35 = rho1_ddot_bias + q1_ddot * drho1_dq1 + q2_ddot * drho1_dq2;
-    let t36 = rho2_ddot_bias + q1_ddot * drho2_dq1 + q2_ddot * drho2_dq2;
-    let t37 = t32 + t29 * q1_ddot + 0.012876591078 * t12 * s_q3
-        + 0.00949154772 * q3_ddot_bias + 0.00949154772 * dq3_dq1 * q1_ddot
-        + 0.00949154772 * dq3_dq2 * q2_ddot;
-    let t38 = t33 + t30 * q2_ddot + 0.0038102898415 * t13 * s_q4
-        + 0.0021359844965 * q4_ddot_bias + 0.0021359844965 * dq4_dq1 * q1_ddot
-        + 0.0021359844965 * dq4_dq2 * q2_ddot;
-    let t39 = t34 + t31 * t36 + 9.81 * c_rho1 * p.thigh_com * p.thigh_mass
-        + 9.81 * c_rho1 * p.shank_mass * p.thigh_length
-        - t16 * t17 * s_rho2 * p.shank_com * p.shank_mass * p.thigh_length
-        + t17
-            * (-t16 * s_rho2 * p.shank_com * p.shank_mass * p.thigh_length
-                - t17 * s_rho2 * p.shank_com * p.shank_mass * p.thigh_length)
-        + t35
-            * (t28 + p.shank_inertia + p.thigh_inertia + t27 * p.shank_mass
-                + p.thigh_mass * p.thigh_com * p.thigh_com
-                + 2.0 * c_rho2 * p.shank_com * p.shank_mass * p.thigh_length);
-    let t40 = t34 + t31 * t35 + t36 * (t28 + p.shank_inertia)
-        + t22 * s_rho2 * p.shank_com * p.shank_mass * p.thigh_length;
+        * (t33 * c_rho12 * p.shank_length + t34 * s_rho12 * p.shank_length);
+    let rho2_ddot_bias = t5 * (t1 * t34 + t4 * t33);
+    let w_link3_z = t18 + t19 + q1_dot;
+    let w_link4_z = t21 + t22 + q2_dot;
+    let w_thigh_z = t24;
+    let w_shank_z = w_thigh_z + q1_dot * drho2_dq1 + q2_dot * drho2_dq2;
+    let f_link4_x_1 = 0.04765 * a_link4_x_1 - 0.008143385 * w_link4_z * w_link4_z;
+    let f_link3_x_1 = 0.06877 * a_link3_x_1 - 0.02104362 * w_link3_z * w_link3_z;
+    let dw_link3_z_1 = q1_ddot + q3_ddot_bias + dq3_dq1 * q1_ddot + dq3_dq2 * q2_ddot;
+    let dw_link4_z_1 = q2_ddot + q4_ddot_bias + dq4_dq1 * q1_ddot + dq4_dq2 * q2_ddot;
+    let dw_thigh_z = rho1_ddot_bias + q1_ddot * drho1_dq1 + q2_ddot * drho1_dq2;
+    let t35 = a_thigh_x - p.thigh_length * w_thigh_z * w_thigh_z;
+    let t36 = a_thigh_y + dw_thigh_z * p.thigh_length;
+    let dw_shank_z_2 = dw_thigh_z + rho2_ddot_bias + q1_ddot * drho2_dq1
+        + q2_ddot * drho2_dq2;
+    let a_shank_x_3 = t35 * c_rho2 + t36 * s_rho2;
+    let a_shank_y_3 = -t35 * s_rho2 + t36 * c_rho2;
+    let f_link4_y_3 = 0.04765 * a_link4_y_1 + 0.008143385 * dw_link4_z_1;
+    let n_link4_z_3 = 0.008143385 * a_link4_y_1 + 0.0021359844965 * dw_link4_z_1;
+    let f_link3_y_3 = 0.06877 * a_link3_y_1 + 0.02104362 * dw_link3_z_1;
+    let n_link3_z_3 = 0.02104362 * a_link3_y_1 + 0.00949154772 * dw_link3_z_1;
+    let t37 = a_shank_y_3 + dw_shank_z_2 * p.shank_com;
+    let f_shank_x_3 = p.shank_mass * (a_shank_x_3 - p.shank_com * w_shank_z * w_shank_z);
+    let f_shank_y_3 = t37 * p.shank_mass;
+    let n_shank_z_3 = dw_shank_z_2 * p.shank_inertia + t37 * p.shank_com * p.shank_mass;
+    let n_link2_z_3 = n_link4_z_3 + 0.013039925 * a_link2_y + 0.0046016384575 * q2_ddot
+        + 0.4679 * c_q4 * f_link4_y_3 + 0.4679 * s_q4 * f_link4_x_1;
+    let n_link1_z_3 = n_link3_z_3 + 0.02104362 * a_link1_y + 0.00949154772 * q1_ddot
+        + 0.6119 * c_q3 * f_link3_y_3 + 0.6119 * s_q3 * f_link3_x_1;
+    let n_thigh_z_3 = n_shank_z_3 + dw_thigh_z * p.thigh_inertia
+        + p.thigh_length * (c_rho2 * f_shank_y_3 + s_rho2 * f_shank_x_3)
+        + p.thigh_com * p.thigh_mass * (a_thigh_y + dw_thigh_z * p.thigh_com);
     let pivot_scale = 0.49131722;
     if !(::libm::fabs(det_foot)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -1649,7 +1720,8 @@ pub fn inverse_dynamics(
             measure: (det_foot) / pivot_scale,
         });
     }
-    let pivot_scale_1 = t27 + 2.0 * p.shank_length * p.shank_length
+    let pivot_scale_1 = p.thigh_length * p.thigh_length
+        + 2.0 * p.shank_length * p.shank_length
         + 2.0 * c_rho2 * p.shank_length * p.thigh_length;
     if !(::libm::fabs(det_heel)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale_1)
@@ -1659,16 +1731,10 @@ pub fn inverse_dynamics(
         });
     }
     let value = [
-        t32 + t37 * dq3_dq1 + t38 * dq4_dq1 + t39 * drho1_dq1 + t40 * drho2_dq1
-            + 0.61924627323 * c_q1 - 0.012876591078 * t14 * s_q3 * q1_dot
-            + q1_ddot * (0.025753182156 * c_q3 + 0.0447320695597)
-            + t29 * (q3_ddot_bias + dq3_dq1 * q1_ddot + dq3_dq2 * q2_ddot)
-            + t14 * (-0.012876591078 * t14 * s_q3 - 0.012876591078 * s_q3 * q1_dot),
-        t33 + t37 * dq3_dq2 + t38 * dq4_dq2 + t39 * drho1_dq2 + t40 * drho2_dq2
-            + 0.3466398816 * c_q2 - 0.0038102898415 * t15 * s_q4 * q2_dot
-            + q2_ddot * (0.007620579683 * c_q4 + 0.0171696569905)
-            + t30 * (q4_ddot_bias + dq4_dq1 * q1_ddot + dq4_dq2 * q2_ddot)
-            + t15 * (-0.0038102898415 * t15 * s_q4 - 0.0038102898415 * s_q4 * q2_dot),
+        n_link1_z_3 + dq3_dq1 * n_link3_z_3 + dq4_dq1 * n_link4_z_3
+            + drho1_dq1 * n_thigh_z_3 + drho2_dq1 * n_shank_z_3,
+        n_link2_z_3 + dq3_dq2 * n_link3_z_3 + dq4_dq2 * n_link4_z_3
+            + drho1_dq2 * n_thigh_z_3 + drho2_dq2 * n_shank_z_3,
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);
@@ -1678,7 +1744,7 @@ pub fn inverse_dynamics(
 /// [`inverse_dynamics`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
 /// is computed here (a controller computes them once per cycle).
 ///
-/// Cost: 128 add, 317 mul, 2 div, 0 trig, 0 sqrt.
+/// Cost: 127 add, 300 mul, 2 div, 0 trig, 0 sqrt.
 pub fn inverse_dynamics_at(
     p: &Params,
     kin: &Kinematics,
@@ -1715,6 +1781,12 @@ pub fn inverse_dynamics_at(
         * (c_rho1 * p.thigh_length + c_rho12 * p.shank_length)
         + c_rho12 * p.shank_length
             * (-s_rho1 * p.thigh_length - s_rho12 * p.shank_length);
+    let a_link1_x = 9.81 * s_q1;
+    let a_link1_y = 9.81 * c_q1;
+    let a_link2_x = 9.81 * s_q2;
+    let a_link2_y = 9.81 * c_q2;
+    let a_thigh_x = 9.81 * s_rho1;
+    let a_thigh_y = 9.81 * c_rho1;
     let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
     let t1 = -s_rho1 * p.thigh_length - s_rho12 * p.shank_length;
     let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
@@ -1727,6 +1799,10 @@ pub fn inverse_dynamics_at(
     let t9 = -0.4679 * s_q2 - 0.3419 * s_q24;
     let t10 = 0.4679 * c_q2 + 0.3419 * c_q24;
     let t11 = -0.3419 * t9 * c_q24 - 0.3419 * t10 * s_q24;
+    let t12 = a_link1_y + 0.6119 * q1_ddot;
+    let t13 = a_link1_x - 0.6119 * q1_dot * q1_dot;
+    let t14 = a_link2_y + 0.4679 * q2_ddot;
+    let t15 = a_link2_x - 0.4679 * q2_dot * q2_dot;
     let dq3_dq1 = t3 * t6;
     let dq4_dq1 = t3 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
     let drho1_dq1 = t5 * (t7 * c_rho12 * p.shank_length + t8 * s_rho12 * p.shank_length);
@@ -1738,65 +1814,74 @@ pub fn inverse_dynamics_at(
             - 0.6119 * t3 * t11 * s_q13 * c_rho12 * p.shank_length);
     let drho2_dq2 = t5
         * (0.6119 * t1 * t3 * t11 * c_q13 - 0.6119 * t3 * t4 * t11 * s_q13);
-    let t12 = q1_dot * q1_dot;
-    let t13 = q2_dot * q2_dot;
-    let t14 = q1_dot * dq3_dq1 + q2_dot * dq3_dq2;
-    let t15 = q1_dot * dq4_dq1 + q2_dot * dq4_dq2;
-    let t16 = q1_dot * drho1_dq1 + q2_dot * drho1_dq2;
-    let t17 = q1_dot * drho2_dq1 + q2_dot * drho2_dq2;
-    let t18 = t14 * t14;
-    let t19 = t15 * t15;
-    let t20 = -0.4679 * t13 * c_q2 + 0.6119 * t12 * c_q1 - 0.3419 * t13 * c_q24
-        - 0.3419 * t19 * c_q24 + 0.6119 * t12 * c_q13 + 0.6119 * t18 * c_q13
-        - 0.6838 * t15 * c_q24 * q2_dot + 1.2238 * t14 * c_q13 * q1_dot;
-    let t21 = -0.4679 * t13 * s_q2 + 0.6119 * t12 * s_q1 - 0.3419 * t13 * s_q24
-        - 0.3419 * t19 * s_q24 + 0.6119 * t12 * s_q13 + 0.6119 * t18 * s_q13
-        - 0.6838 * t15 * s_q24 * q2_dot + 1.2238 * t14 * s_q13 * q1_dot;
-    let t22 = t16 * t16;
-    let t23 = t17 * t17;
-    let t24 = -0.3419 * t20 * c_q24 - 0.3419 * t21 * s_q24;
-    let t25 = -0.6119 * t12 * c_q1 - 0.6119 * t12 * c_q13 - 0.6119 * t18 * c_q13
-        - 0.6119 * t3 * t24 * s_q13 - 1.2238 * t14 * c_q13 * q1_dot
-        + t22 * c_rho1 * p.thigh_length + t22 * c_rho12 * p.shank_length
-        + t23 * c_rho12 * p.shank_length + 2.0 * t16 * t17 * c_rho12 * p.shank_length;
-    let t26 = -0.6119 * t12 * s_q1 - 0.6119 * t12 * s_q13 - 0.6119 * t18 * s_q13
-        + 0.6119 * t3 * t24 * c_q13 - 1.2238 * t14 * s_q13 * q1_dot
-        + t22 * s_rho1 * p.thigh_length + t22 * s_rho12 * p.shank_length
-        + t23 * s_rho12 * p.shank_length + 2.0 * t16 * t17 * s_rho12 * p.shank_length;
-    let q3_ddot_bias = t3 * t24;
-    let q4_ddot_bias = t3 * (-0.6119 * t20 * c_q13 - 0.6119 * t21 * s_q13);
+    let a_link3_x_1 = t12 * s_q3 + t13 * c_q3;
+    let a_link3_y_1 = t12 * c_q3 - t13 * s_q3;
+    let a_link4_x_1 = t14 * s_q4 + t15 * c_q4;
+    let a_link4_y_1 = t14 * c_q4 - t15 * s_q4;
+    let t16 = q1_dot * q1_dot;
+    let t17 = q2_dot * q2_dot;
+    let t18 = q1_dot * dq3_dq1;
+    let t19 = q2_dot * dq3_dq2;
+    let t20 = t18 + t19;
+    let t21 = q1_dot * dq4_dq1;
+    let t22 = q2_dot * dq4_dq2;
+    let t23 = t21 + t22;
+    let t24 = q1_dot * drho1_dq1 + q2_dot * drho1_dq2;
+    let t25 = q1_dot * drho2_dq1 + q2_dot * drho2_dq2;
+    let t26 = t20 * t20;
+    let t27 = t23 * t23;
+    let t28 = -0.4679 * t17 * c_q2 + 0.6119 * t16 * c_q1 - 0.3419 * t17 * c_q24
+        - 0.3419 * t27 * c_q24 + 0.6119 * t16 * c_q13 + 0.6119 * t26 * c_q13
+        - 0.6838 * t23 * c_q24 * q2_dot + 1.2238 * t20 * c_q13 * q1_dot;
+    let t29 = -0.4679 * t17 * s_q2 + 0.6119 * t16 * s_q1 - 0.3419 * t17 * s_q24
+        - 0.3419 * t27 * s_q24 + 0.6119 * t16 * s_q13 + 0.6119 * t26 * s_q13
+        - 0.6838 * t23 * s_q24 * q2_dot + 1.2238 * t20 * s_q13 * q1_dot;
+    let t30 = t24 * t24;
+    let t31 = t25 * t25;
+    let t32 = -0.3419 * t28 * c_q24 - 0.3419 * t29 * s_q24;
+    let t33 = -0.6119 * t16 * c_q1 - 0.6119 * t16 * c_q13 - 0.6119 * t26 * c_q13
+        - 0.6119 * t3 * t32 * s_q13 - 1.2238 * t20 * c_q13 * q1_dot
+        + t30 * c_rho1 * p.thigh_length + t30 * c_rho12 * p.shank_length
+        + t31 * c_rho12 * p.shank_length + 2.0 * t24 * t25 * c_rho12 * p.shank_length;
+    let t34 = -0.6119 * t16 * s_q1 - 0.6119 * t16 * s_q13 - 0.6119 * t26 * s_q13
+        + 0.6119 * t3 * t32 * c_q13 - 1.2238 * t20 * s_q13 * q1_dot
+        + t30 * s_rho1 * p.thigh_length + t30 * s_rho12 * p.shank_length
+        + t31 * s_rho12 * p.shank_length + 2.0 * t24 * t25 * s_rho12 * p.shank_length;
+    let q3_ddot_bias = t3 * t32;
+    let q4_ddot_bias = t3 * (-0.6119 * t28 * c_q13 - 0.6119 * t29 * s_q13);
     let rho1_ddot_bias = t5
-        * (t25 * c_rho12 * p.shank_length + t26 * s_rho12 * p.shank_length);
-    let rho2_ddot_bias = t5 * (t1 * t26 + t4 * t25);
-    let t27 = p.thigh_length * p.thigh_length;
-    let t28 = p.shank_mass * p.shank_com * p.shank_com;
-    let t29 = 0.012876591078 * c_q3 + 0.00949154772;
-    let t30 = 0.0038102898415 * c_q4 + 0.0021359844965;
-    let t31 = t28 + p.shank_inertia
-        + c_rho2 * p.shank_com * p.shank_mass * p.thigh_length;
-    let t32 = 0.2064379122 * c_q13;
-    let t33 = 0.07988660685 * c_q24;
-    let t34 = 9.81 * c_rho12 * p.shank_com * p.shank_mass;
-    let t35 = rho1_ddot_bias + q1_ddot * drho1_dq1 + q2_ddot * drho1_dq2;
-    let t36 = rho2_ddot_bias + q1_ddot * drho2_dq1 + q2_ddot * drho2_dq2;
-    let t37 = t32 + t29 * q1_ddot + 0.012876591078 * t12 * s_q3
-        + 0.00949154772 * q3_ddot_bias + 0.00949154772 * dq3_dq1 * q1_ddot
-        + 0.00949154772 * dq3_dq2 * q2_ddot;
-    let t38 = t33 + t30 * q2_ddot + 0.0038102898415 * t13 * s_q4
-        + 0.0021359844965 * q4_ddot_bias + 0.0021359844965 * dq4_dq1 * q1_ddot
-        + 0.0021359844965 * dq4_dq2 * q2_ddot;
-    let t39 = t34 + t31 * t36 + 9.81 * c_rho1 * p.thigh_com * p.thigh_mass
-        + 9.81 * c_rho1 * p.shank_mass * p.thigh_length
-        - t16 * t17 * s_rho2 * p.shank_com * p.shank_mass * p.thigh_length
-        + t17
-            * (-t16 * s_rho2 * p.shank_com * p.shank_mass * p.thigh_length
-                - t17 * s_rho2 * p.shank_com * p.shank_mass * p.thigh_length)
-        + t35
-            * (t28 + p.shank_inertia + p.thigh_inertia + t27 * p.shank_mass
-                + p.thigh_mass * p.thigh_com * p.thigh_com
-                + 2.0 * c_rho2 * p.shank_com * p.shank_mass * p.thigh_length);
-    let t40 = t34 + t31 * t35 + t36 * (t28 + p.shank_inertia)
-        + t22 * s_rho2 * p.shank_com * p.shank_mass * p.thigh_length;
+        * (t33 * c_rho12 * p.shank_length + t34 * s_rho12 * p.shank_length);
+    let rho2_ddot_bias = t5 * (t1 * t34 + t4 * t33);
+    let w_link3_z = t18 + t19 + q1_dot;
+    let w_link4_z = t21 + t22 + q2_dot;
+    let w_thigh_z = t24;
+    let w_shank_z = w_thigh_z + q1_dot * drho2_dq1 + q2_dot * drho2_dq2;
+    let f_link4_x_1 = 0.04765 * a_link4_x_1 - 0.008143385 * w_link4_z * w_link4_z;
+    let f_link3_x_1 = 0.06877 * a_link3_x_1 - 0.02104362 * w_link3_z * w_link3_z;
+    let dw_link3_z_1 = q1_ddot + q3_ddot_bias + dq3_dq1 * q1_ddot + dq3_dq2 * q2_ddot;
+    let dw_link4_z_1 = q2_ddot + q4_ddot_bias + dq4_dq1 * q1_ddot + dq4_dq2 * q2_ddot;
+    let dw_thigh_z = rho1_ddot_bias + q1_ddot * drho1_dq1 + q2_ddot * drho1_dq2;
+    let t35 = a_thigh_x - p.thigh_length * w_thigh_z * w_thigh_z;
+    let t36 = a_thigh_y + dw_thigh_z * p.thigh_length;
+    let dw_shank_z_2 = dw_thigh_z + rho2_ddot_bias + q1_ddot * drho2_dq1
+        + q2_ddot * drho2_dq2;
+    let a_shank_x_3 = t35 * c_rho2 + t36 * s_rho2;
+    let a_shank_y_3 = -t35 * s_rho2 + t36 * c_rho2;
+    let f_link4_y_3 = 0.04765 * a_link4_y_1 + 0.008143385 * dw_link4_z_1;
+    let n_link4_z_3 = 0.008143385 * a_link4_y_1 + 0.0021359844965 * dw_link4_z_1;
+    let f_link3_y_3 = 0.06877 * a_link3_y_1 + 0.02104362 * dw_link3_z_1;
+    let n_link3_z_3 = 0.02104362 * a_link3_y_1 + 0.00949154772 * dw_link3_z_1;
+    let t37 = a_shank_y_3 + dw_shank_z_2 * p.shank_com;
+    let f_shank_x_3 = p.shank_mass * (a_shank_x_3 - p.shank_com * w_shank_z * w_shank_z);
+    let f_shank_y_3 = t37 * p.shank_mass;
+    let n_shank_z_3 = dw_shank_z_2 * p.shank_inertia + t37 * p.shank_com * p.shank_mass;
+    let n_link2_z_3 = n_link4_z_3 + 0.013039925 * a_link2_y + 0.0046016384575 * q2_ddot
+        + 0.4679 * c_q4 * f_link4_y_3 + 0.4679 * s_q4 * f_link4_x_1;
+    let n_link1_z_3 = n_link3_z_3 + 0.02104362 * a_link1_y + 0.00949154772 * q1_ddot
+        + 0.6119 * c_q3 * f_link3_y_3 + 0.6119 * s_q3 * f_link3_x_1;
+    let n_thigh_z_3 = n_shank_z_3 + dw_thigh_z * p.thigh_inertia
+        + p.thigh_length * (c_rho2 * f_shank_y_3 + s_rho2 * f_shank_x_3)
+        + p.thigh_com * p.thigh_mass * (a_thigh_y + dw_thigh_z * p.thigh_com);
     let pivot_scale = 0.49131722;
     if !(::libm::fabs(det_foot)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -1805,7 +1890,8 @@ pub fn inverse_dynamics_at(
             measure: (det_foot) / pivot_scale,
         });
     }
-    let pivot_scale_1 = t27 + 2.0 * p.shank_length * p.shank_length
+    let pivot_scale_1 = p.thigh_length * p.thigh_length
+        + 2.0 * p.shank_length * p.shank_length
         + 2.0 * c_rho2 * p.shank_length * p.thigh_length;
     if !(::libm::fabs(det_heel)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale_1)
@@ -1815,16 +1901,10 @@ pub fn inverse_dynamics_at(
         });
     }
     let value = [
-        t32 + t37 * dq3_dq1 + t38 * dq4_dq1 + t39 * drho1_dq1 + t40 * drho2_dq1
-            + 0.61924627323 * c_q1 - 0.012876591078 * t14 * s_q3 * q1_dot
-            + q1_ddot * (0.025753182156 * c_q3 + 0.0447320695597)
-            + t29 * (q3_ddot_bias + dq3_dq1 * q1_ddot + dq3_dq2 * q2_ddot)
-            + t14 * (-0.012876591078 * t14 * s_q3 - 0.012876591078 * s_q3 * q1_dot),
-        t33 + t37 * dq3_dq2 + t38 * dq4_dq2 + t39 * drho1_dq2 + t40 * drho2_dq2
-            + 0.3466398816 * c_q2 - 0.0038102898415 * t15 * s_q4 * q2_dot
-            + q2_ddot * (0.007620579683 * c_q4 + 0.0171696569905)
-            + t30 * (q4_ddot_bias + dq4_dq1 * q1_ddot + dq4_dq2 * q2_ddot)
-            + t15 * (-0.0038102898415 * t15 * s_q4 - 0.0038102898415 * s_q4 * q2_dot),
+        n_link1_z_3 + dq3_dq1 * n_link3_z_3 + dq4_dq1 * n_link4_z_3
+            + drho1_dq1 * n_thigh_z_3 + drho2_dq1 * n_shank_z_3,
+        n_link2_z_3 + dq3_dq2 * n_link3_z_3 + dq4_dq2 * n_link4_z_3
+            + drho1_dq2 * n_thigh_z_3 + drho2_dq2 * n_shank_z_3,
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);
@@ -1833,7 +1913,7 @@ pub fn inverse_dynamics_at(
 }
 /// Forward dynamics q̈_a = M_r⁻¹ (τ − h_r), in closed form (adjugate of M_r).
 ///
-/// Cost: 154 add, 358 mul, 3 div, 6 trig, 0 sqrt.
+/// Cost: 167 add, 363 mul, 3 div, 6 trig, 0 sqrt.
 pub fn forward_dynamics(
     p: &Params,
     q: &[Real; N],
@@ -1865,6 +1945,12 @@ pub fn forward_dynamics(
         * (c_rho1 * p.thigh_length + c_rho12 * p.shank_length)
         + c_rho12 * p.shank_length
             * (-s_rho1 * p.thigh_length - s_rho12 * p.shank_length);
+    let a_link1_x = 9.81 * s_q1;
+    let a_link1_y = 9.81 * c_q1;
+    let a_link2_x = 9.81 * s_q2;
+    let a_link2_y = 9.81 * c_q2;
+    let a_thigh_x = 9.81 * s_rho1;
+    let a_thigh_y = 9.81 * c_rho1;
     let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
     let t1 = -s_rho1 * p.thigh_length - s_rho12 * p.shank_length;
     let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
@@ -1877,6 +1963,8 @@ pub fn forward_dynamics(
     let t9 = -0.4679 * s_q2 - 0.3419 * s_q24;
     let t10 = 0.4679 * c_q2 + 0.3419 * c_q24;
     let t11 = -0.3419 * t9 * c_q24 - 0.3419 * t10 * s_q24;
+    let t12 = a_link1_x - 0.6119 * q1_dot * q1_dot;
+    let t13 = a_link2_x - 0.4679 * q2_dot * q2_dot;
     let dq3_dq1 = t3 * t6;
     let dq4_dq1 = t3 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
     let drho1_dq1 = t5 * (t7 * c_rho12 * p.shank_length + t8 * s_rho12 * p.shank_length);
@@ -1888,86 +1976,102 @@ pub fn forward_dynamics(
             - 0.6119 * t3 * t11 * s_q13 * c_rho12 * p.shank_length);
     let drho2_dq2 = t5
         * (0.6119 * t1 * t3 * t11 * c_q13 - 0.6119 * t3 * t4 * t11 * s_q13);
-    let t12 = q1_dot * q1_dot;
-    let t13 = q2_dot * q2_dot;
-    let t14 = q1_dot * dq3_dq1 + q2_dot * dq3_dq2;
-    let t15 = q1_dot * dq4_dq1 + q2_dot * dq4_dq2;
-    let t16 = q1_dot * drho1_dq1 + q2_dot * drho1_dq2;
-    let t17 = q1_dot * drho2_dq1 + q2_dot * drho2_dq2;
-    let t18 = t14 * t14;
-    let t19 = t15 * t15;
-    let t20 = -0.4679 * t13 * c_q2 + 0.6119 * t12 * c_q1 - 0.3419 * t13 * c_q24
-        - 0.3419 * t19 * c_q24 + 0.6119 * t12 * c_q13 + 0.6119 * t18 * c_q13
-        - 0.6838 * t15 * c_q24 * q2_dot + 1.2238 * t14 * c_q13 * q1_dot;
-    let t21 = -0.4679 * t13 * s_q2 + 0.6119 * t12 * s_q1 - 0.3419 * t13 * s_q24
-        - 0.3419 * t19 * s_q24 + 0.6119 * t12 * s_q13 + 0.6119 * t18 * s_q13
-        - 0.6838 * t15 * s_q24 * q2_dot + 1.2238 * t14 * s_q13 * q1_dot;
-    let t22 = t16 * t16;
-    let t23 = t17 * t17;
-    let t24 = -0.3419 * t20 * c_q24 - 0.3419 * t21 * s_q24;
-    let t25 = -0.6119 * t12 * c_q1 - 0.6119 * t12 * c_q13 - 0.6119 * t18 * c_q13
-        - 0.6119 * t3 * t24 * s_q13 - 1.2238 * t14 * c_q13 * q1_dot
-        + t22 * c_rho1 * p.thigh_length + t22 * c_rho12 * p.shank_length
-        + t23 * c_rho12 * p.shank_length + 2.0 * t16 * t17 * c_rho12 * p.shank_length;
-    let t26 = -0.6119 * t12 * s_q1 - 0.6119 * t12 * s_q13 - 0.6119 * t18 * s_q13
-        + 0.6119 * t3 * t24 * c_q13 - 1.2238 * t14 * s_q13 * q1_dot
-        + t22 * s_rho1 * p.thigh_length + t22 * s_rho12 * p.shank_length
-        + t23 * s_rho12 * p.shank_length + 2.0 * t16 * t17 * s_rho12 * p.shank_length;
-    let q3_ddot_bias = t3 * t24;
-    let q4_ddot_bias = t3 * (-0.6119 * t20 * c_q13 - 0.6119 * t21 * s_q13);
+    let a_link3_x_2 = t12 * c_q3 + s_q3 * a_link1_y;
+    let a_link3_y_2 = -t12 * s_q3 + c_q3 * a_link1_y;
+    let a_link4_x_2 = t13 * c_q4 + s_q4 * a_link2_y;
+    let a_link4_y_2 = -t13 * s_q4 + c_q4 * a_link2_y;
+    let t14 = q1_dot * q1_dot;
+    let t15 = q2_dot * q2_dot;
+    let t16 = q1_dot * dq3_dq1;
+    let t17 = q2_dot * dq3_dq2;
+    let t18 = t16 + t17;
+    let t19 = q1_dot * dq4_dq1;
+    let t20 = q2_dot * dq4_dq2;
+    let t21 = t19 + t20;
+    let t22 = q1_dot * drho1_dq1 + q2_dot * drho1_dq2;
+    let t23 = q1_dot * drho2_dq1 + q2_dot * drho2_dq2;
+    let t24 = t18 * t18;
+    let t25 = t21 * t21;
+    let t26 = -0.4679 * t15 * c_q2 + 0.6119 * t14 * c_q1 - 0.3419 * t15 * c_q24
+        - 0.3419 * t25 * c_q24 + 0.6119 * t14 * c_q13 + 0.6119 * t24 * c_q13
+        - 0.6838 * t21 * c_q24 * q2_dot + 1.2238 * t18 * c_q13 * q1_dot;
+    let t27 = -0.4679 * t15 * s_q2 + 0.6119 * t14 * s_q1 - 0.3419 * t15 * s_q24
+        - 0.3419 * t25 * s_q24 + 0.6119 * t14 * s_q13 + 0.6119 * t24 * s_q13
+        - 0.6838 * t21 * s_q24 * q2_dot + 1.2238 * t18 * s_q13 * q1_dot;
+    let t28 = t22 * t22;
+    let t29 = t23 * t23;
+    let t30 = -0.3419 * t26 * c_q24 - 0.3419 * t27 * s_q24;
+    let t31 = -0.6119 * t14 * c_q1 - 0.6119 * t14 * c_q13 - 0.6119 * t24 * c_q13
+        - 0.6119 * t3 * t30 * s_q13 - 1.2238 * t18 * c_q13 * q1_dot
+        + t28 * c_rho1 * p.thigh_length + t28 * c_rho12 * p.shank_length
+        + t29 * c_rho12 * p.shank_length + 2.0 * t22 * t23 * c_rho12 * p.shank_length;
+    let t32 = -0.6119 * t14 * s_q1 - 0.6119 * t14 * s_q13 - 0.6119 * t24 * s_q13
+        + 0.6119 * t3 * t30 * c_q13 - 1.2238 * t18 * s_q13 * q1_dot
+        + t28 * s_rho1 * p.thigh_length + t28 * s_rho12 * p.shank_length
+        + t29 * s_rho12 * p.shank_length + 2.0 * t22 * t23 * s_rho12 * p.shank_length;
+    let q3_ddot_bias = t3 * t30;
+    let q4_ddot_bias = t3 * (-0.6119 * t26 * c_q13 - 0.6119 * t27 * s_q13);
     let rho1_ddot_bias = t5
-        * (t25 * c_rho12 * p.shank_length + t26 * s_rho12 * p.shank_length);
-    let rho2_ddot_bias = t5 * (t1 * t26 + t4 * t25);
-    let t27 = p.thigh_length * p.thigh_length;
-    let t28 = p.shank_mass * p.shank_com * p.shank_com;
-    let t29 = t28 + p.shank_inertia;
-    let t30 = 0.012876591078 * c_q3;
-    let t31 = t30 + 0.00949154772;
-    let t32 = 0.0038102898415 * c_q4;
-    let t33 = t32 + 0.0021359844965;
-    let t34 = t28 + p.shank_inertia + p.thigh_inertia + t27 * p.shank_mass
+        * (t31 * c_rho12 * p.shank_length + t32 * s_rho12 * p.shank_length);
+    let rho2_ddot_bias = t5 * (t1 * t32 + t4 * t31);
+    let w_link3_z = t16 + t17 + q1_dot;
+    let w_link4_z = t19 + t20 + q2_dot;
+    let w_thigh_z = t22;
+    let t33 = a_thigh_x - p.thigh_length * w_thigh_z * w_thigh_z;
+    let t34 = a_thigh_y + rho1_ddot_bias * p.thigh_length;
+    let w_shank_z = w_thigh_z + q1_dot * drho2_dq1 + q2_dot * drho2_dq2;
+    let dw_shank_z_1 = rho1_ddot_bias + rho2_ddot_bias;
+    let a_shank_x_2 = t33 * c_rho2 + t34 * s_rho2;
+    let a_shank_y_2 = -t33 * s_rho2 + t34 * c_rho2;
+    let f_link4_x_2 = 0.04765 * a_link4_x_2 - 0.008143385 * w_link4_z * w_link4_z;
+    let f_link4_y_2 = 0.04765 * a_link4_y_2 + 0.008143385 * q4_ddot_bias;
+    let n_link4_z_2 = 0.008143385 * a_link4_y_2 + 0.0021359844965 * q4_ddot_bias;
+    let f_link3_x_2 = 0.06877 * a_link3_x_2 - 0.02104362 * w_link3_z * w_link3_z;
+    let f_link3_y_2 = 0.06877 * a_link3_y_2 + 0.02104362 * q3_ddot_bias;
+    let n_link3_z_2 = 0.02104362 * a_link3_y_2 + 0.00949154772 * q3_ddot_bias;
+    let t35 = a_shank_y_2 + dw_shank_z_1 * p.shank_com;
+    let f_shank_x_2 = p.shank_mass * (a_shank_x_2 - p.shank_com * w_shank_z * w_shank_z);
+    let f_shank_y_2 = t35 * p.shank_mass;
+    let n_shank_z_2 = dw_shank_z_1 * p.shank_inertia + t35 * p.shank_com * p.shank_mass;
+    let n_link2_z_2 = n_link4_z_2 + 0.013039925 * a_link2_y + 0.4679 * c_q4 * f_link4_y_2
+        + 0.4679 * s_q4 * f_link4_x_2;
+    let n_link1_z_2 = n_link3_z_2 + 0.02104362 * a_link1_y + 0.6119 * c_q3 * f_link3_y_2
+        + 0.6119 * s_q3 * f_link3_x_2;
+    let n_thigh_z_2 = n_shank_z_2 + rho1_ddot_bias * p.thigh_inertia
+        + p.thigh_length * (c_rho2 * f_shank_y_2 + s_rho2 * f_shank_x_2)
+        + p.thigh_com * p.thigh_mass * (a_thigh_y + p.thigh_com * rho1_ddot_bias);
+    let t36 = p.thigh_length * p.thigh_length;
+    let t37 = p.shank_mass * p.shank_com * p.shank_com;
+    let t38 = t37 + p.shank_inertia;
+    let t39 = 0.012876591078 * c_q3;
+    let t40 = t39 + 0.00949154772;
+    let t41 = 0.0038102898415 * c_q4;
+    let t42 = t41 + 0.0021359844965;
+    let t43 = t37 + p.shank_inertia + p.thigh_inertia + t36 * p.shank_mass
         + p.thigh_mass * p.thigh_com * p.thigh_com
         + 2.0 * c_rho2 * p.shank_com * p.shank_mass * p.thigh_length;
-    let t35 = t28 + p.shank_inertia
+    let t44 = t37 + p.shank_inertia
         + c_rho2 * p.shank_com * p.shank_mass * p.thigh_length;
-    let t36 = 9.81 * c_rho12 * p.shank_com * p.shank_mass;
-    let t37 = t30 + 0.00949154772 * dq3_dq1 + 0.00949154772;
-    let t38 = t32 + 0.0021359844965 * dq4_dq2 + 0.0021359844965;
-    let t39 = t34 * drho1_dq1 + t35 * drho2_dq1;
-    let t40 = t34 * drho1_dq2 + t35 * drho2_dq2;
-    let t41 = t29 * drho2_dq1 + t35 * drho1_dq1;
-    let t42 = t29 * drho2_dq2 + t35 * drho1_dq2;
-    let t43 = t31 * dq3_dq1 + t37 * dq3_dq1 + t39 * drho1_dq1 + t41 * drho2_dq1
+    let t45 = t39 + 0.00949154772 * dq3_dq1 + 0.00949154772;
+    let t46 = t41 + 0.0021359844965 * dq4_dq2 + 0.0021359844965;
+    let t47 = t43 * drho1_dq1 + t44 * drho2_dq1;
+    let t48 = t43 * drho1_dq2 + t44 * drho2_dq2;
+    let t49 = t38 * drho2_dq1 + t44 * drho1_dq1;
+    let t50 = t38 * drho2_dq2 + t44 * drho1_dq2;
+    let t51 = t40 * dq3_dq1 + t45 * dq3_dq1 + t47 * drho1_dq1 + t49 * drho2_dq1
         + 0.025753182156 * c_q3 + 0.0021359844965 * dq4_dq1 * dq4_dq1 + 0.0447320695597;
-    let t44 = t31 * dq3_dq2 + t38 * dq4_dq1 + t40 * drho1_dq1 + t42 * drho2_dq1
+    let t52 = t40 * dq3_dq2 + t46 * dq4_dq1 + t48 * drho1_dq1 + t50 * drho2_dq1
         + 0.00949154772 * dq3_dq1 * dq3_dq2;
-    let t45 = t33 * dq4_dq1 + t37 * dq3_dq2 + t39 * drho1_dq2 + t41 * drho2_dq2
+    let t53 = t42 * dq4_dq1 + t45 * dq3_dq2 + t47 * drho1_dq2 + t49 * drho2_dq2
         + 0.0021359844965 * dq4_dq1 * dq4_dq2;
-    let t46 = t33 * dq4_dq2 + t38 * dq4_dq2 + t40 * drho1_dq2 + t42 * drho2_dq2
+    let t54 = t42 * dq4_dq2 + t46 * dq4_dq2 + t48 * drho1_dq2 + t50 * drho2_dq2
         + 0.007620579683 * c_q4 + 0.00949154772 * dq3_dq2 * dq3_dq2 + 0.0171696569905;
-    let t47 = 0.2064379122 * c_q13 + 0.012876591078 * t12 * s_q3
-        + 0.00949154772 * q3_ddot_bias;
-    let t48 = 0.07988660685 * c_q24 + 0.0038102898415 * t13 * s_q4
-        + 0.0021359844965 * q4_ddot_bias;
-    let t49 = t36 + t34 * rho1_ddot_bias + t35 * rho2_ddot_bias
-        + 9.81 * c_rho1 * p.thigh_com * p.thigh_mass
-        + 9.81 * c_rho1 * p.shank_mass * p.thigh_length
-        - t16 * t17 * s_rho2 * p.shank_com * p.shank_mass * p.thigh_length
-        + t17
-            * (-t16 * s_rho2 * p.shank_com * p.shank_mass * p.thigh_length
-                - t17 * s_rho2 * p.shank_com * p.shank_mass * p.thigh_length);
-    let t50 = t36 + t29 * rho2_ddot_bias + t35 * rho1_ddot_bias
-        + t22 * s_rho2 * p.shank_com * p.shank_mass * p.thigh_length;
-    let t51 = tau_q1 - t47 * dq3_dq1 - t48 * dq4_dq1 - t49 * drho1_dq1 - t50 * drho2_dq1
-        - t31 * q3_ddot_bias - 0.2064379122 * c_q13 - 0.61924627323 * c_q1
-        + 0.012876591078 * t14 * s_q3 * q1_dot
-        - t14 * (-0.012876591078 * t14 * s_q3 - 0.012876591078 * s_q3 * q1_dot);
-    let t52 = tau_q2 - t47 * dq3_dq2 - t48 * dq4_dq2 - t49 * drho1_dq2 - t50 * drho2_dq2
-        - t33 * q4_ddot_bias - 0.3466398816 * c_q2 - 0.07988660685 * c_q24
-        + 0.0038102898415 * t15 * s_q4 * q2_dot
-        - t15 * (-0.0038102898415 * t15 * s_q4 - 0.0038102898415 * s_q4 * q2_dot);
-    let t53 = t43 * t46 - t44 * t45;
-    let t54 = 1.0 / t53;
+    let t55 = tau_q1 - n_link1_z_2 - dq3_dq1 * n_link3_z_2 - dq4_dq1 * n_link4_z_2
+        - drho1_dq1 * n_thigh_z_2 - drho2_dq1 * n_shank_z_2;
+    let t56 = tau_q2 - n_link2_z_2 - dq3_dq2 * n_link3_z_2 - dq4_dq2 * n_link4_z_2
+        - drho1_dq2 * n_thigh_z_2 - drho2_dq2 * n_shank_z_2;
+    let t57 = t51 * t54 - t52 * t53;
+    let t58 = 1.0 / t57;
     let pivot_scale = 0.49131722;
     if !(::libm::fabs(det_foot)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -1976,7 +2080,7 @@ pub fn forward_dynamics(
             measure: (det_foot) / pivot_scale,
         });
     }
-    let pivot_scale_1 = t27 + 2.0 * p.shank_length * p.shank_length
+    let pivot_scale_1 = t36 + 2.0 * p.shank_length * p.shank_length
         + 2.0 * c_rho2 * p.shank_length * p.thigh_length;
     if !(::libm::fabs(det_heel)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale_1)
@@ -1985,24 +2089,24 @@ pub fn forward_dynamics(
             measure: (det_heel) / pivot_scale_1,
         });
     }
-    let pivot_scale_2 = t43 * t43 + t44 * t44 + t45 * t45 + t46 * t46;
-    if !(::libm::fabs(t53)
+    let pivot_scale_2 = t51 * t51 + t52 * t52 + t53 * t53 + t54 * t54;
+    if !(::libm::fabs(t57)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale_2)
     {
         return Err(ModelError::Singular {
-            measure: (t53) / pivot_scale_2,
+            measure: (t57) / pivot_scale_2,
         });
     }
     let value = [
-        t54
-            * (t46 * t51
-                + t52
-                    * (-t31 * dq3_dq2 - t38 * dq4_dq1 - t40 * drho1_dq1 - t42 * drho2_dq1
+        t58
+            * (t54 * t55
+                + t56
+                    * (-t40 * dq3_dq2 - t46 * dq4_dq1 - t48 * drho1_dq1 - t50 * drho2_dq1
                         - 0.00949154772 * dq3_dq1 * dq3_dq2)),
-        t54
-            * (t43 * t52
-                + t51
-                    * (-t33 * dq4_dq1 - t37 * dq3_dq2 - t39 * drho1_dq2 - t41 * drho2_dq2
+        t58
+            * (t51 * t56
+                + t55
+                    * (-t42 * dq4_dq1 - t45 * dq3_dq2 - t47 * drho1_dq2 - t49 * drho2_dq2
                         - 0.0021359844965 * dq4_dq1 * dq4_dq2)),
     ];
     if !(::model_kernel::all_finite(&value)) {
@@ -2013,7 +2117,7 @@ pub fn forward_dynamics(
 /// [`forward_dynamics`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
 /// is computed here (a controller computes them once per cycle).
 ///
-/// Cost: 154 add, 358 mul, 3 div, 0 trig, 0 sqrt.
+/// Cost: 167 add, 363 mul, 3 div, 0 trig, 0 sqrt.
 pub fn forward_dynamics_at(
     p: &Params,
     kin: &Kinematics,
@@ -2050,6 +2154,12 @@ pub fn forward_dynamics_at(
         * (c_rho1 * p.thigh_length + c_rho12 * p.shank_length)
         + c_rho12 * p.shank_length
             * (-s_rho1 * p.thigh_length - s_rho12 * p.shank_length);
+    let a_link1_x = 9.81 * s_q1;
+    let a_link1_y = 9.81 * c_q1;
+    let a_link2_x = 9.81 * s_q2;
+    let a_link2_y = 9.81 * c_q2;
+    let a_thigh_x = 9.81 * s_rho1;
+    let a_thigh_y = 9.81 * c_rho1;
     let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
     let t1 = -s_rho1 * p.thigh_length - s_rho12 * p.shank_length;
     let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
@@ -2062,6 +2172,8 @@ pub fn forward_dynamics_at(
     let t9 = -0.4679 * s_q2 - 0.3419 * s_q24;
     let t10 = 0.4679 * c_q2 + 0.3419 * c_q24;
     let t11 = -0.3419 * t9 * c_q24 - 0.3419 * t10 * s_q24;
+    let t12 = a_link1_x - 0.6119 * q1_dot * q1_dot;
+    let t13 = a_link2_x - 0.4679 * q2_dot * q2_dot;
     let dq3_dq1 = t3 * t6;
     let dq4_dq1 = t3 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
     let drho1_dq1 = t5 * (t7 * c_rho12 * p.shank_length + t8 * s_rho12 * p.shank_length);
@@ -2073,86 +2185,102 @@ pub fn forward_dynamics_at(
             - 0.6119 * t3 * t11 * s_q13 * c_rho12 * p.shank_length);
     let drho2_dq2 = t5
         * (0.6119 * t1 * t3 * t11 * c_q13 - 0.6119 * t3 * t4 * t11 * s_q13);
-    let t12 = q1_dot * q1_dot;
-    let t13 = q2_dot * q2_dot;
-    let t14 = q1_dot * dq3_dq1 + q2_dot * dq3_dq2;
-    let t15 = q1_dot * dq4_dq1 + q2_dot * dq4_dq2;
-    let t16 = q1_dot * drho1_dq1 + q2_dot * drho1_dq2;
-    let t17 = q1_dot * drho2_dq1 + q2_dot * drho2_dq2;
-    let t18 = t14 * t14;
-    let t19 = t15 * t15;
-    let t20 = -0.4679 * t13 * c_q2 + 0.6119 * t12 * c_q1 - 0.3419 * t13 * c_q24
-        - 0.3419 * t19 * c_q24 + 0.6119 * t12 * c_q13 + 0.6119 * t18 * c_q13
-        - 0.6838 * t15 * c_q24 * q2_dot + 1.2238 * t14 * c_q13 * q1_dot;
-    let t21 = -0.4679 * t13 * s_q2 + 0.6119 * t12 * s_q1 - 0.3419 * t13 * s_q24
-        - 0.3419 * t19 * s_q24 + 0.6119 * t12 * s_q13 + 0.6119 * t18 * s_q13
-        - 0.6838 * t15 * s_q24 * q2_dot + 1.2238 * t14 * s_q13 * q1_dot;
-    let t22 = t16 * t16;
-    let t23 = t17 * t17;
-    let t24 = -0.3419 * t20 * c_q24 - 0.3419 * t21 * s_q24;
-    let t25 = -0.6119 * t12 * c_q1 - 0.6119 * t12 * c_q13 - 0.6119 * t18 * c_q13
-        - 0.6119 * t3 * t24 * s_q13 - 1.2238 * t14 * c_q13 * q1_dot
-        + t22 * c_rho1 * p.thigh_length + t22 * c_rho12 * p.shank_length
-        + t23 * c_rho12 * p.shank_length + 2.0 * t16 * t17 * c_rho12 * p.shank_length;
-    let t26 = -0.6119 * t12 * s_q1 - 0.6119 * t12 * s_q13 - 0.6119 * t18 * s_q13
-        + 0.6119 * t3 * t24 * c_q13 - 1.2238 * t14 * s_q13 * q1_dot
-        + t22 * s_rho1 * p.thigh_length + t22 * s_rho12 * p.shank_length
-        + t23 * s_rho12 * p.shank_length + 2.0 * t16 * t17 * s_rho12 * p.shank_length;
-    let q3_ddot_bias = t3 * t24;
-    let q4_ddot_bias = t3 * (-0.6119 * t20 * c_q13 - 0.6119 * t21 * s_q13);
+    let a_link3_x_2 = t12 * c_q3 + s_q3 * a_link1_y;
+    let a_link3_y_2 = -t12 * s_q3 + c_q3 * a_link1_y;
+    let a_link4_x_2 = t13 * c_q4 + s_q4 * a_link2_y;
+    let a_link4_y_2 = -t13 * s_q4 + c_q4 * a_link2_y;
+    let t14 = q1_dot * q1_dot;
+    let t15 = q2_dot * q2_dot;
+    let t16 = q1_dot * dq3_dq1;
+    let t17 = q2_dot * dq3_dq2;
+    let t18 = t16 + t17;
+    let t19 = q1_dot * dq4_dq1;
+    let t20 = q2_dot * dq4_dq2;
+    let t21 = t19 + t20;
+    let t22 = q1_dot * drho1_dq1 + q2_dot * drho1_dq2;
+    let t23 = q1_dot * drho2_dq1 + q2_dot * drho2_dq2;
+    let t24 = t18 * t18;
+    let t25 = t21 * t21;
+    let t26 = -0.4679 * t15 * c_q2 + 0.6119 * t14 * c_q1 - 0.3419 * t15 * c_q24
+        - 0.3419 * t25 * c_q24 + 0.6119 * t14 * c_q13 + 0.6119 * t24 * c_q13
+        - 0.6838 * t21 * c_q24 * q2_dot + 1.2238 * t18 * c_q13 * q1_dot;
+    let t27 = -0.4679 * t15 * s_q2 + 0.6119 * t14 * s_q1 - 0.3419 * t15 * s_q24
+        - 0.3419 * t25 * s_q24 + 0.6119 * t14 * s_q13 + 0.6119 * t24 * s_q13
+        - 0.6838 * t21 * s_q24 * q2_dot + 1.2238 * t18 * s_q13 * q1_dot;
+    let t28 = t22 * t22;
+    let t29 = t23 * t23;
+    let t30 = -0.3419 * t26 * c_q24 - 0.3419 * t27 * s_q24;
+    let t31 = -0.6119 * t14 * c_q1 - 0.6119 * t14 * c_q13 - 0.6119 * t24 * c_q13
+        - 0.6119 * t3 * t30 * s_q13 - 1.2238 * t18 * c_q13 * q1_dot
+        + t28 * c_rho1 * p.thigh_length + t28 * c_rho12 * p.shank_length
+        + t29 * c_rho12 * p.shank_length + 2.0 * t22 * t23 * c_rho12 * p.shank_length;
+    let t32 = -0.6119 * t14 * s_q1 - 0.6119 * t14 * s_q13 - 0.6119 * t24 * s_q13
+        + 0.6119 * t3 * t30 * c_q13 - 1.2238 * t18 * s_q13 * q1_dot
+        + t28 * s_rho1 * p.thigh_length + t28 * s_rho12 * p.shank_length
+        + t29 * s_rho12 * p.shank_length + 2.0 * t22 * t23 * s_rho12 * p.shank_length;
+    let q3_ddot_bias = t3 * t30;
+    let q4_ddot_bias = t3 * (-0.6119 * t26 * c_q13 - 0.6119 * t27 * s_q13);
     let rho1_ddot_bias = t5
-        * (t25 * c_rho12 * p.shank_length + t26 * s_rho12 * p.shank_length);
-    let rho2_ddot_bias = t5 * (t1 * t26 + t4 * t25);
-    let t27 = p.thigh_length * p.thigh_length;
-    let t28 = p.shank_mass * p.shank_com * p.shank_com;
-    let t29 = t28 + p.shank_inertia;
-    let t30 = 0.012876591078 * c_q3;
-    let t31 = t30 + 0.00949154772;
-    let t32 = 0.0038102898415 * c_q4;
-    let t33 = t32 + 0.0021359844965;
-    let t34 = t28 + p.shank_inertia + p.thigh_inertia + t27 * p.shank_mass
+        * (t31 * c_rho12 * p.shank_length + t32 * s_rho12 * p.shank_length);
+    let rho2_ddot_bias = t5 * (t1 * t32 + t4 * t31);
+    let w_link3_z = t16 + t17 + q1_dot;
+    let w_link4_z = t19 + t20 + q2_dot;
+    let w_thigh_z = t22;
+    let t33 = a_thigh_x - p.thigh_length * w_thigh_z * w_thigh_z;
+    let t34 = a_thigh_y + rho1_ddot_bias * p.thigh_length;
+    let w_shank_z = w_thigh_z + q1_dot * drho2_dq1 + q2_dot * drho2_dq2;
+    let dw_shank_z_1 = rho1_ddot_bias + rho2_ddot_bias;
+    let a_shank_x_2 = t33 * c_rho2 + t34 * s_rho2;
+    let a_shank_y_2 = -t33 * s_rho2 + t34 * c_rho2;
+    let f_link4_x_2 = 0.04765 * a_link4_x_2 - 0.008143385 * w_link4_z * w_link4_z;
+    let f_link4_y_2 = 0.04765 * a_link4_y_2 + 0.008143385 * q4_ddot_bias;
+    let n_link4_z_2 = 0.008143385 * a_link4_y_2 + 0.0021359844965 * q4_ddot_bias;
+    let f_link3_x_2 = 0.06877 * a_link3_x_2 - 0.02104362 * w_link3_z * w_link3_z;
+    let f_link3_y_2 = 0.06877 * a_link3_y_2 + 0.02104362 * q3_ddot_bias;
+    let n_link3_z_2 = 0.02104362 * a_link3_y_2 + 0.00949154772 * q3_ddot_bias;
+    let t35 = a_shank_y_2 + dw_shank_z_1 * p.shank_com;
+    let f_shank_x_2 = p.shank_mass * (a_shank_x_2 - p.shank_com * w_shank_z * w_shank_z);
+    let f_shank_y_2 = t35 * p.shank_mass;
+    let n_shank_z_2 = dw_shank_z_1 * p.shank_inertia + t35 * p.shank_com * p.shank_mass;
+    let n_link2_z_2 = n_link4_z_2 + 0.013039925 * a_link2_y + 0.4679 * c_q4 * f_link4_y_2
+        + 0.4679 * s_q4 * f_link4_x_2;
+    let n_link1_z_2 = n_link3_z_2 + 0.02104362 * a_link1_y + 0.6119 * c_q3 * f_link3_y_2
+        + 0.6119 * s_q3 * f_link3_x_2;
+    let n_thigh_z_2 = n_shank_z_2 + rho1_ddot_bias * p.thigh_inertia
+        + p.thigh_length * (c_rho2 * f_shank_y_2 + s_rho2 * f_shank_x_2)
+        + p.thigh_com * p.thigh_mass * (a_thigh_y + p.thigh_com * rho1_ddot_bias);
+    let t36 = p.thigh_length * p.thigh_length;
+    let t37 = p.shank_mass * p.shank_com * p.shank_com;
+    let t38 = t37 + p.shank_inertia;
+    let t39 = 0.012876591078 * c_q3;
+    let t40 = t39 + 0.00949154772;
+    let t41 = 0.0038102898415 * c_q4;
+    let t42 = t41 + 0.0021359844965;
+    let t43 = t37 + p.shank_inertia + p.thigh_inertia + t36 * p.shank_mass
         + p.thigh_mass * p.thigh_com * p.thigh_com
         + 2.0 * c_rho2 * p.shank_com * p.shank_mass * p.thigh_length;
-    let t35 = t28 + p.shank_inertia
+    let t44 = t37 + p.shank_inertia
         + c_rho2 * p.shank_com * p.shank_mass * p.thigh_length;
-    let t36 = 9.81 * c_rho12 * p.shank_com * p.shank_mass;
-    let t37 = t30 + 0.00949154772 * dq3_dq1 + 0.00949154772;
-    let t38 = t32 + 0.0021359844965 * dq4_dq2 + 0.0021359844965;
-    let t39 = t34 * drho1_dq1 + t35 * drho2_dq1;
-    let t40 = t34 * drho1_dq2 + t35 * drho2_dq2;
-    let t41 = t29 * drho2_dq1 + t35 * drho1_dq1;
-    let t42 = t29 * drho2_dq2 + t35 * drho1_dq2;
-    let t43 = t31 * dq3_dq1 + t37 * dq3_dq1 + t39 * drho1_dq1 + t41 * drho2_dq1
+    let t45 = t39 + 0.00949154772 * dq3_dq1 + 0.00949154772;
+    let t46 = t41 + 0.0021359844965 * dq4_dq2 + 0.0021359844965;
+    let t47 = t43 * drho1_dq1 + t44 * drho2_dq1;
+    let t48 = t43 * drho1_dq2 + t44 * drho2_dq2;
+    let t49 = t38 * drho2_dq1 + t44 * drho1_dq1;
+    let t50 = t38 * drho2_dq2 + t44 * drho1_dq2;
+    let t51 = t40 * dq3_dq1 + t45 * dq3_dq1 + t47 * drho1_dq1 + t49 * drho2_dq1
         + 0.025753182156 * c_q3 + 0.0021359844965 * dq4_dq1 * dq4_dq1 + 0.0447320695597;
-    let t44 = t31 * dq3_dq2 + t38 * dq4_dq1 + t40 * drho1_dq1 + t42 * drho2_dq1
+    let t52 = t40 * dq3_dq2 + t46 * dq4_dq1 + t48 * drho1_dq1 + t50 * drho2_dq1
         + 0.00949154772 * dq3_dq1 * dq3_dq2;
-    let t45 = t33 * dq4_dq1 + t37 * dq3_dq2 + t39 * drho1_dq2 + t41 * drho2_dq2
+    let t53 = t42 * dq4_dq1 + t45 * dq3_dq2 + t47 * drho1_dq2 + t49 * drho2_dq2
         + 0.0021359844965 * dq4_dq1 * dq4_dq2;
-    let t46 = t33 * dq4_dq2 + t38 * dq4_dq2 + t40 * drho1_dq2 + t42 * drho2_dq2
+    let t54 = t42 * dq4_dq2 + t46 * dq4_dq2 + t48 * drho1_dq2 + t50 * drho2_dq2
         + 0.007620579683 * c_q4 + 0.00949154772 * dq3_dq2 * dq3_dq2 + 0.0171696569905;
-    let t47 = 0.2064379122 * c_q13 + 0.012876591078 * t12 * s_q3
-        + 0.00949154772 * q3_ddot_bias;
-    let t48 = 0.07988660685 * c_q24 + 0.0038102898415 * t13 * s_q4
-        + 0.0021359844965 * q4_ddot_bias;
-    let t49 = t36 + t34 * rho1_ddot_bias + t35 * rho2_ddot_bias
-        + 9.81 * c_rho1 * p.thigh_com * p.thigh_mass
-        + 9.81 * c_rho1 * p.shank_mass * p.thigh_length
-        - t16 * t17 * s_rho2 * p.shank_com * p.shank_mass * p.thigh_length
-        + t17
-            * (-t16 * s_rho2 * p.shank_com * p.shank_mass * p.thigh_length
-                - t17 * s_rho2 * p.shank_com * p.shank_mass * p.thigh_length);
-    let t50 = t36 + t29 * rho2_ddot_bias + t35 * rho1_ddot_bias
-        + t22 * s_rho2 * p.shank_com * p.shank_mass * p.thigh_length;
-    let t51 = tau_q1 - t47 * dq3_dq1 - t48 * dq4_dq1 - t49 * drho1_dq1 - t50 * drho2_dq1
-        - t31 * q3_ddot_bias - 0.2064379122 * c_q13 - 0.61924627323 * c_q1
-        + 0.012876591078 * t14 * s_q3 * q1_dot
-        - t14 * (-0.012876591078 * t14 * s_q3 - 0.012876591078 * s_q3 * q1_dot);
-    let t52 = tau_q2 - t47 * dq3_dq2 - t48 * dq4_dq2 - t49 * drho1_dq2 - t50 * drho2_dq2
-        - t33 * q4_ddot_bias - 0.3466398816 * c_q2 - 0.07988660685 * c_q24
-        + 0.0038102898415 * t15 * s_q4 * q2_dot
-        - t15 * (-0.0038102898415 * t15 * s_q4 - 0.0038102898415 * s_q4 * q2_dot);
-    let t53 = t43 * t46 - t44 * t45;
-    let t54 = 1.0 / t53;
+    let t55 = tau_q1 - n_link1_z_2 - dq3_dq1 * n_link3_z_2 - dq4_dq1 * n_link4_z_2
+        - drho1_dq1 * n_thigh_z_2 - drho2_dq1 * n_shank_z_2;
+    let t56 = tau_q2 - n_link2_z_2 - dq3_dq2 * n_link3_z_2 - dq4_dq2 * n_link4_z_2
+        - drho1_dq2 * n_thigh_z_2 - drho2_dq2 * n_shank_z_2;
+    let t57 = t51 * t54 - t52 * t53;
+    let t58 = 1.0 / t57;
     let pivot_scale = 0.49131722;
     if !(::libm::fabs(det_foot)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -2161,7 +2289,7 @@ pub fn forward_dynamics_at(
             measure: (det_foot) / pivot_scale,
         });
     }
-    let pivot_scale_1 = t27 + 2.0 * p.shank_length * p.shank_length
+    let pivot_scale_1 = t36 + 2.0 * p.shank_length * p.shank_length
         + 2.0 * c_rho2 * p.shank_length * p.thigh_length;
     if !(::libm::fabs(det_heel)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale_1)
@@ -2170,24 +2298,24 @@ pub fn forward_dynamics_at(
             measure: (det_heel) / pivot_scale_1,
         });
     }
-    let pivot_scale_2 = t43 * t43 + t44 * t44 + t45 * t45 + t46 * t46;
-    if !(::libm::fabs(t53)
+    let pivot_scale_2 = t51 * t51 + t52 * t52 + t53 * t53 + t54 * t54;
+    if !(::libm::fabs(t57)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale_2)
     {
         return Err(ModelError::Singular {
-            measure: (t53) / pivot_scale_2,
+            measure: (t57) / pivot_scale_2,
         });
     }
     let value = [
-        t54
-            * (t46 * t51
-                + t52
-                    * (-t31 * dq3_dq2 - t38 * dq4_dq1 - t40 * drho1_dq1 - t42 * drho2_dq1
+        t58
+            * (t54 * t55
+                + t56
+                    * (-t40 * dq3_dq2 - t46 * dq4_dq1 - t48 * drho1_dq1 - t50 * drho2_dq1
                         - 0.00949154772 * dq3_dq1 * dq3_dq2)),
-        t54
-            * (t43 * t52
-                + t51
-                    * (-t33 * dq4_dq1 - t37 * dq3_dq2 - t39 * drho1_dq2 - t41 * drho2_dq2
+        t58
+            * (t51 * t56
+                + t55
+                    * (-t42 * dq4_dq1 - t45 * dq3_dq2 - t47 * drho1_dq2 - t49 * drho2_dq2
                         - 0.0021359844965 * dq4_dq1 * dq4_dq2)),
     ];
     if !(::model_kernel::all_finite(&value)) {
@@ -2198,7 +2326,7 @@ pub fn forward_dynamics_at(
 /// The closure multipliers λ (forces in the cut joints, world frame) with the convention
 /// M q̈ + C q̇ + G = τ + Φ_qᵀ λ, from the passive rows: Φ_pᵀ λ = (M q̈ + C q̇ + G)_p.
 ///
-/// Cost: 108 add, 305 mul, 2 div, 6 trig, 0 sqrt.
+/// Cost: 107 add, 290 mul, 2 div, 6 trig, 0 sqrt.
 pub fn constraint_forces(
     p: &Params,
     q: &[Real; N],
@@ -2230,6 +2358,12 @@ pub fn constraint_forces(
         * (c_rho1 * p.thigh_length + c_rho12 * p.shank_length)
         + c_rho12 * p.shank_length
             * (-s_rho1 * p.thigh_length - s_rho12 * p.shank_length);
+    let a_link1_x = 9.81 * s_q1;
+    let a_link1_y = 9.81 * c_q1;
+    let a_link2_x = 9.81 * s_q2;
+    let a_link2_y = 9.81 * c_q2;
+    let a_thigh_x = 9.81 * s_rho1;
+    let a_thigh_y = 9.81 * c_rho1;
     let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
     let t1 = -s_rho1 * p.thigh_length - s_rho12 * p.shank_length;
     let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
@@ -2253,6 +2387,10 @@ pub fn constraint_forces(
             - 0.6119 * t3 * t11 * s_q13 * c_rho12 * p.shank_length);
     let drho2_dq2 = t5
         * (0.6119 * t1 * t3 * t11 * c_q13 - 0.6119 * t3 * t4 * t11 * s_q13);
+    let a_link3_y_1 = c_q3 * (a_link1_y + 0.6119 * q1_ddot)
+        - s_q3 * (a_link1_x - 0.6119 * q1_dot * q1_dot);
+    let a_link4_y_1 = c_q4 * (a_link2_y + 0.4679 * q2_ddot)
+        - s_q4 * (a_link2_x - 0.4679 * q2_dot * q2_dot);
     let t12 = q1_dot * q1_dot;
     let t13 = q2_dot * q2_dot;
     let t14 = q1_dot * dq3_dq1 + q2_dot * dq3_dq2;
@@ -2283,36 +2421,29 @@ pub fn constraint_forces(
     let rho1_ddot_bias = t5
         * (t25 * c_rho12 * p.shank_length + t26 * s_rho12 * p.shank_length);
     let rho2_ddot_bias = t5 * (t1 * t26 + t4 * t25);
-    let t27 = p.thigh_length * p.thigh_length;
-    let t28 = p.shank_mass * p.shank_com * p.shank_com;
-    let t29 = t28 + p.shank_inertia
-        + c_rho2 * p.shank_com * p.shank_mass * p.thigh_length;
-    let t30 = 9.81 * c_rho12 * p.shank_com * p.shank_mass;
-    let t31 = rho1_ddot_bias + q1_ddot * drho1_dq1 + q2_ddot * drho1_dq2;
-    let t32 = rho2_ddot_bias + q1_ddot * drho2_dq1 + q2_ddot * drho2_dq2;
-    let t33 = 0.07988660685 * c_q24 + 0.0038102898415 * t13 * s_q4
-        + 0.0021359844965 * q4_ddot_bias + 0.0021359844965 * dq4_dq1 * q1_ddot
-        + 0.0021359844965 * dq4_dq2 * q2_ddot
-        + q2_ddot * (0.0038102898415 * c_q4 + 0.0021359844965);
-    let t34 = t30 + t29 * t32 + 9.81 * c_rho1 * p.thigh_com * p.thigh_mass
-        + 9.81 * c_rho1 * p.shank_mass * p.thigh_length
-        - t16 * t17 * s_rho2 * p.shank_com * p.shank_mass * p.thigh_length
-        + t17
-            * (-t16 * s_rho2 * p.shank_com * p.shank_mass * p.thigh_length
-                - t17 * s_rho2 * p.shank_com * p.shank_mass * p.thigh_length)
-        + t31
-            * (t28 + p.shank_inertia + p.thigh_inertia + t27 * p.shank_mass
-                + p.thigh_mass * p.thigh_com * p.thigh_com
-                + 2.0 * c_rho2 * p.shank_com * p.shank_mass * p.thigh_length);
-    let t35 = t30 + t29 * t31 + t32 * (t28 + p.shank_inertia)
-        + t22 * s_rho2 * p.shank_com * p.shank_mass * p.thigh_length;
-    let t36 = t4 * t35 + t34 * c_rho12 * p.shank_length;
-    let t37 = t1 * t35 + t34 * s_rho12 * p.shank_length;
-    let t38 = 0.2064379122 * c_q13 - 0.6119 * t5 * t36 * s_q13
-        + 0.6119 * t5 * t37 * c_q13 + 0.012876591078 * t12 * s_q3
-        + 0.00949154772 * q3_ddot_bias + 0.00949154772 * dq3_dq1 * q1_ddot
-        + 0.00949154772 * dq3_dq2 * q2_ddot
-        + q1_ddot * (0.012876591078 * c_q3 + 0.00949154772);
+    let w_thigh_z = t16;
+    let w_shank_z = w_thigh_z + q1_dot * drho2_dq1 + q2_dot * drho2_dq2;
+    let dw_link3_z_1 = q1_ddot + q3_ddot_bias + dq3_dq1 * q1_ddot + dq3_dq2 * q2_ddot;
+    let dw_link4_z_1 = q2_ddot + q4_ddot_bias + dq4_dq1 * q1_ddot + dq4_dq2 * q2_ddot;
+    let dw_thigh_z = rho1_ddot_bias + q1_ddot * drho1_dq1 + q2_ddot * drho1_dq2;
+    let t27 = a_thigh_x - p.thigh_length * w_thigh_z * w_thigh_z;
+    let t28 = a_thigh_y + dw_thigh_z * p.thigh_length;
+    let dw_shank_z_2 = dw_thigh_z + rho2_ddot_bias + q1_ddot * drho2_dq1
+        + q2_ddot * drho2_dq2;
+    let a_shank_x_3 = t27 * c_rho2 + t28 * s_rho2;
+    let a_shank_y_3 = -t27 * s_rho2 + t28 * c_rho2;
+    let n_link4_z_3 = 0.008143385 * a_link4_y_1 + 0.0021359844965 * dw_link4_z_1;
+    let n_link3_z_3 = 0.02104362 * a_link3_y_1 + 0.00949154772 * dw_link3_z_1;
+    let t29 = a_shank_y_3 + dw_shank_z_2 * p.shank_com;
+    let f_shank_x_3 = p.shank_mass * (a_shank_x_3 - p.shank_com * w_shank_z * w_shank_z);
+    let f_shank_y_3 = t29 * p.shank_mass;
+    let n_shank_z_3 = dw_shank_z_2 * p.shank_inertia + t29 * p.shank_com * p.shank_mass;
+    let n_thigh_z_3 = n_shank_z_3 + dw_thigh_z * p.thigh_inertia
+        + p.thigh_length * (c_rho2 * f_shank_y_3 + s_rho2 * f_shank_x_3)
+        + p.thigh_com * p.thigh_mass * (a_thigh_y + dw_thigh_z * p.thigh_com);
+    let t30 = t4 * n_shank_z_3 + c_rho12 * n_thigh_z_3 * p.shank_length;
+    let t31 = t1 * n_shank_z_3 + s_rho12 * n_thigh_z_3 * p.shank_length;
+    let t32 = n_link3_z_3 - 0.6119 * t5 * t30 * s_q13 + 0.6119 * t5 * t31 * c_q13;
     let pivot_scale = 0.49131722;
     if !(::libm::fabs(det_foot)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -2321,7 +2452,8 @@ pub fn constraint_forces(
             measure: (det_foot) / pivot_scale,
         });
     }
-    let pivot_scale_1 = t27 + 2.0 * p.shank_length * p.shank_length
+    let pivot_scale_1 = p.thigh_length * p.thigh_length
+        + 2.0 * p.shank_length * p.shank_length
         + 2.0 * c_rho2 * p.shank_length * p.thigh_length;
     if !(::libm::fabs(det_heel)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale_1)
@@ -2331,10 +2463,10 @@ pub fn constraint_forces(
         });
     }
     let value = [
-        t3 * (-0.3419 * t38 * c_q24 - 0.6119 * t33 * c_q13),
-        t3 * (-0.3419 * t38 * s_q24 - 0.6119 * t33 * s_q13),
-        t5 * t36,
-        t5 * t37,
+        t3 * (-0.3419 * t32 * c_q24 - 0.6119 * c_q13 * n_link4_z_3),
+        t3 * (-0.3419 * t32 * s_q24 - 0.6119 * s_q13 * n_link4_z_3),
+        t5 * t30,
+        t5 * t31,
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);
@@ -2344,7 +2476,7 @@ pub fn constraint_forces(
 /// [`constraint_forces`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
 /// is computed here (a controller computes them once per cycle).
 ///
-/// Cost: 108 add, 305 mul, 2 div, 0 trig, 0 sqrt.
+/// Cost: 107 add, 290 mul, 2 div, 0 trig, 0 sqrt.
 pub fn constraint_forces_at(
     p: &Params,
     kin: &Kinematics,
@@ -2381,6 +2513,12 @@ pub fn constraint_forces_at(
         * (c_rho1 * p.thigh_length + c_rho12 * p.shank_length)
         + c_rho12 * p.shank_length
             * (-s_rho1 * p.thigh_length - s_rho12 * p.shank_length);
+    let a_link1_x = 9.81 * s_q1;
+    let a_link1_y = 9.81 * c_q1;
+    let a_link2_x = 9.81 * s_q2;
+    let a_link2_y = 9.81 * c_q2;
+    let a_thigh_x = 9.81 * s_rho1;
+    let a_thigh_y = 9.81 * c_rho1;
     let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
     let t1 = -s_rho1 * p.thigh_length - s_rho12 * p.shank_length;
     let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
@@ -2404,6 +2542,10 @@ pub fn constraint_forces_at(
             - 0.6119 * t3 * t11 * s_q13 * c_rho12 * p.shank_length);
     let drho2_dq2 = t5
         * (0.6119 * t1 * t3 * t11 * c_q13 - 0.6119 * t3 * t4 * t11 * s_q13);
+    let a_link3_y_1 = c_q3 * (a_link1_y + 0.6119 * q1_ddot)
+        - s_q3 * (a_link1_x - 0.6119 * q1_dot * q1_dot);
+    let a_link4_y_1 = c_q4 * (a_link2_y + 0.4679 * q2_ddot)
+        - s_q4 * (a_link2_x - 0.4679 * q2_dot * q2_dot);
     let t12 = q1_dot * q1_dot;
     let t13 = q2_dot * q2_dot;
     let t14 = q1_dot * dq3_dq1 + q2_dot * dq3_dq2;
@@ -2434,36 +2576,29 @@ pub fn constraint_forces_at(
     let rho1_ddot_bias = t5
         * (t25 * c_rho12 * p.shank_length + t26 * s_rho12 * p.shank_length);
     let rho2_ddot_bias = t5 * (t1 * t26 + t4 * t25);
-    let t27 = p.thigh_length * p.thigh_length;
-    let t28 = p.shank_mass * p.shank_com * p.shank_com;
-    let t29 = t28 + p.shank_inertia
-        + c_rho2 * p.shank_com * p.shank_mass * p.thigh_length;
-    let t30 = 9.81 * c_rho12 * p.shank_com * p.shank_mass;
-    let t31 = rho1_ddot_bias + q1_ddot * drho1_dq1 + q2_ddot * drho1_dq2;
-    let t32 = rho2_ddot_bias + q1_ddot * drho2_dq1 + q2_ddot * drho2_dq2;
-    let t33 = 0.07988660685 * c_q24 + 0.0038102898415 * t13 * s_q4
-        + 0.0021359844965 * q4_ddot_bias + 0.0021359844965 * dq4_dq1 * q1_ddot
-        + 0.0021359844965 * dq4_dq2 * q2_ddot
-        + q2_ddot * (0.0038102898415 * c_q4 + 0.0021359844965);
-    let t34 = t30 + t29 * t32 + 9.81 * c_rho1 * p.thigh_com * p.thigh_mass
-        + 9.81 * c_rho1 * p.shank_mass * p.thigh_length
-        - t16 * t17 * s_rho2 * p.shank_com * p.shank_mass * p.thigh_length
-        + t17
-            * (-t16 * s_rho2 * p.shank_com * p.shank_mass * p.thigh_length
-                - t17 * s_rho2 * p.shank_com * p.shank_mass * p.thigh_length)
-        + t31
-            * (t28 + p.shank_inertia + p.thigh_inertia + t27 * p.shank_mass
-                + p.thigh_mass * p.thigh_com * p.thigh_com
-                + 2.0 * c_rho2 * p.shank_com * p.shank_mass * p.thigh_length);
-    let t35 = t30 + t29 * t31 + t32 * (t28 + p.shank_inertia)
-        + t22 * s_rho2 * p.shank_com * p.shank_mass * p.thigh_length;
-    let t36 = t4 * t35 + t34 * c_rho12 * p.shank_length;
-    let t37 = t1 * t35 + t34 * s_rho12 * p.shank_length;
-    let t38 = 0.2064379122 * c_q13 - 0.6119 * t5 * t36 * s_q13
-        + 0.6119 * t5 * t37 * c_q13 + 0.012876591078 * t12 * s_q3
-        + 0.00949154772 * q3_ddot_bias + 0.00949154772 * dq3_dq1 * q1_ddot
-        + 0.00949154772 * dq3_dq2 * q2_ddot
-        + q1_ddot * (0.012876591078 * c_q3 + 0.00949154772);
+    let w_thigh_z = t16;
+    let w_shank_z = w_thigh_z + q1_dot * drho2_dq1 + q2_dot * drho2_dq2;
+    let dw_link3_z_1 = q1_ddot + q3_ddot_bias + dq3_dq1 * q1_ddot + dq3_dq2 * q2_ddot;
+    let dw_link4_z_1 = q2_ddot + q4_ddot_bias + dq4_dq1 * q1_ddot + dq4_dq2 * q2_ddot;
+    let dw_thigh_z = rho1_ddot_bias + q1_ddot * drho1_dq1 + q2_ddot * drho1_dq2;
+    let t27 = a_thigh_x - p.thigh_length * w_thigh_z * w_thigh_z;
+    let t28 = a_thigh_y + dw_thigh_z * p.thigh_length;
+    let dw_shank_z_2 = dw_thigh_z + rho2_ddot_bias + q1_ddot * drho2_dq1
+        + q2_ddot * drho2_dq2;
+    let a_shank_x_3 = t27 * c_rho2 + t28 * s_rho2;
+    let a_shank_y_3 = -t27 * s_rho2 + t28 * c_rho2;
+    let n_link4_z_3 = 0.008143385 * a_link4_y_1 + 0.0021359844965 * dw_link4_z_1;
+    let n_link3_z_3 = 0.02104362 * a_link3_y_1 + 0.00949154772 * dw_link3_z_1;
+    let t29 = a_shank_y_3 + dw_shank_z_2 * p.shank_com;
+    let f_shank_x_3 = p.shank_mass * (a_shank_x_3 - p.shank_com * w_shank_z * w_shank_z);
+    let f_shank_y_3 = t29 * p.shank_mass;
+    let n_shank_z_3 = dw_shank_z_2 * p.shank_inertia + t29 * p.shank_com * p.shank_mass;
+    let n_thigh_z_3 = n_shank_z_3 + dw_thigh_z * p.thigh_inertia
+        + p.thigh_length * (c_rho2 * f_shank_y_3 + s_rho2 * f_shank_x_3)
+        + p.thigh_com * p.thigh_mass * (a_thigh_y + dw_thigh_z * p.thigh_com);
+    let t30 = t4 * n_shank_z_3 + c_rho12 * n_thigh_z_3 * p.shank_length;
+    let t31 = t1 * n_shank_z_3 + s_rho12 * n_thigh_z_3 * p.shank_length;
+    let t32 = n_link3_z_3 - 0.6119 * t5 * t30 * s_q13 + 0.6119 * t5 * t31 * c_q13;
     let pivot_scale = 0.49131722;
     if !(::libm::fabs(det_foot)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -2472,7 +2607,8 @@ pub fn constraint_forces_at(
             measure: (det_foot) / pivot_scale,
         });
     }
-    let pivot_scale_1 = t27 + 2.0 * p.shank_length * p.shank_length
+    let pivot_scale_1 = p.thigh_length * p.thigh_length
+        + 2.0 * p.shank_length * p.shank_length
         + 2.0 * c_rho2 * p.shank_length * p.thigh_length;
     if !(::libm::fabs(det_heel)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale_1)
@@ -2482,10 +2618,10 @@ pub fn constraint_forces_at(
         });
     }
     let value = [
-        t3 * (-0.3419 * t38 * c_q24 - 0.6119 * t33 * c_q13),
-        t3 * (-0.3419 * t38 * s_q24 - 0.6119 * t33 * s_q13),
-        t5 * t36,
-        t5 * t37,
+        t3 * (-0.3419 * t32 * c_q24 - 0.6119 * c_q13 * n_link4_z_3),
+        t3 * (-0.3419 * t32 * s_q24 - 0.6119 * s_q13 * n_link4_z_3),
+        t5 * t30,
+        t5 * t31,
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);

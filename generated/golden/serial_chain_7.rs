@@ -1047,7 +1047,7 @@ pub fn acceleration_bias_at(
 /// M_r, h_r and G_r at a state on the constraint manifold: M_r = SᵀMS,
 /// h_r = Sᵀ(M Ṡq̇_a + C q̇ + G), G_r = SᵀG.
 ///
-/// Cost: 387 add, 269 mul, 0 div, 7 trig, 0 sqrt.
+/// Cost: 377 add, 234 mul, 0 div, 7 trig, 0 sqrt.
 pub fn reduced_dynamics(
     _p: &Params,
     q: &[Real; N],
@@ -1059,85 +1059,68 @@ pub fn reduced_dynamics(
     let [q1, q2, q3, q4, q5, q6, q7] = *q;
     let [q1_dot, q2_dot, q3_dot, q4_dot, q5_dot, q6_dot, q7_dot] = *qd_a;
     let (s_q1, c_q1) = ::libm::sincos(q1);
-    let t0 = q1_dot * q1_dot;
     let w_link2_z = q1_dot + q2_dot;
-    let a_link2_x_1 = -0.3 * t0 * c_q1;
-    let a_link2_y_1 = -0.3 * t0 * s_q1 + 9.81;
+    let a_link1_x = 9.81 * s_q1;
+    let a_link1_y = 9.81 * c_q1;
     let (s_q2, c_q2) = ::libm::sincos(q2);
-    let s_q12 = c_q1 * s_q2 + c_q2 * s_q1;
-    let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
-    let t1 = w_link2_z * w_link2_z;
+    let t0 = a_link1_x - 0.3 * q1_dot * q1_dot;
     let w_link3_z = q3_dot + w_link2_z;
-    let a_link3_x_1 = a_link2_x_1 - 0.27 * t1 * c_q12;
-    let a_link3_y_1 = a_link2_y_1 - 0.27 * t1 * s_q12;
+    let a_link2_x_2 = t0 * c_q2 + s_q2 * a_link1_y;
+    let a_link2_y_2 = -t0 * s_q2 + c_q2 * a_link1_y;
     let (s_q3, c_q3) = ::libm::sincos(q3);
-    let s_q123 = c_q3 * s_q12 + s_q3 * c_q12;
-    let c_q123 = c_q3 * c_q12 - s_q3 * s_q12;
-    let t2 = w_link3_z * w_link3_z;
+    let t1 = a_link2_x_2 - 0.27 * w_link2_z * w_link2_z;
     let w_link4_z = q4_dot + w_link3_z;
-    let a_link4_x_1 = a_link3_x_1 - 0.24 * t2 * c_q123;
-    let a_link4_y_1 = a_link3_y_1 - 0.24 * t2 * s_q123;
+    let a_link3_x_2 = t1 * c_q3 + s_q3 * a_link2_y_2;
+    let a_link3_y_2 = -t1 * s_q3 + c_q3 * a_link2_y_2;
     let (s_q4, c_q4) = ::libm::sincos(q4);
-    let s_q1234 = c_q4 * s_q123 + s_q4 * c_q123;
-    let c_q1234 = c_q4 * c_q123 - s_q4 * s_q123;
-    let t3 = w_link4_z * w_link4_z;
+    let t2 = a_link3_x_2 - 0.24 * w_link3_z * w_link3_z;
     let w_link5_z = q5_dot + w_link4_z;
-    let a_link5_x_1 = a_link4_x_1 - 0.21 * t3 * c_q1234;
-    let a_link5_y_1 = a_link4_y_1 - 0.21 * t3 * s_q1234;
+    let a_link4_x_2 = t2 * c_q4 + s_q4 * a_link3_y_2;
+    let a_link4_y_2 = -t2 * s_q4 + c_q4 * a_link3_y_2;
     let (s_q5, c_q5) = ::libm::sincos(q5);
-    let s_q12345 = c_q5 * s_q1234 + s_q5 * c_q1234;
-    let c_q12345 = c_q5 * c_q1234 - s_q5 * s_q1234;
-    let t4 = w_link5_z * w_link5_z;
+    let t3 = a_link4_x_2 - 0.21 * w_link4_z * w_link4_z;
     let w_link6_z = q6_dot + w_link5_z;
-    let a_link6_x_1 = a_link5_x_1 - 0.18 * t4 * c_q12345;
-    let a_link6_y_1 = a_link5_y_1 - 0.18 * t4 * s_q12345;
+    let a_link5_x_2 = t3 * c_q5 + s_q5 * a_link4_y_2;
+    let a_link5_y_2 = -t3 * s_q5 + c_q5 * a_link4_y_2;
     let (s_q6, c_q6) = ::libm::sincos(q6);
-    let s_q123456 = c_q6 * s_q12345 + s_q6 * c_q12345;
-    let c_q123456 = c_q6 * c_q12345 - s_q6 * s_q12345;
-    let t5 = w_link6_z * w_link6_z;
+    let t4 = a_link5_x_2 - 0.18 * w_link5_z * w_link5_z;
     let w_link7_z = q7_dot + w_link6_z;
-    let a_link7_x_1 = a_link6_x_1 - 0.15 * t5 * c_q123456;
-    let a_link7_y_1 = a_link6_y_1 - 0.15 * t5 * s_q123456;
+    let a_link6_x_2 = t4 * c_q6 + s_q6 * a_link5_y_2;
+    let a_link6_y_2 = -t4 * s_q6 + c_q6 * a_link5_y_2;
     let (s_q7, c_q7) = ::libm::sincos(q7);
-    let s_q1234567 = c_q7 * s_q123456 + s_q7 * c_q123456;
-    let c_q1234567 = c_q7 * c_q123456 - s_q7 * s_q123456;
-    let t6 = w_link7_z * w_link7_z;
-    let f_link7_x_1 = 0.3 * a_link7_x_1 - 0.018 * t6 * c_q1234567;
-    let f_link7_y_1 = 0.3 * a_link7_y_1 - 0.018 * t6 * s_q1234567;
-    let n_link7_z_1 = 0.018 * c_q1234567 * (a_link7_y_1 - 0.06 * t6 * s_q1234567)
-        - 0.018 * s_q1234567 * (a_link7_x_1 - 0.06 * t6 * c_q1234567);
-    let f_link6_x_1 = f_link7_x_1 + 0.5 * a_link6_x_1 - 0.0375 * t5 * c_q123456;
-    let f_link6_y_1 = f_link7_y_1 + 0.5 * a_link6_y_1 - 0.0375 * t5 * s_q123456;
-    let n_link6_z_1 = n_link7_z_1 + 0.15 * c_q123456 * f_link7_y_1
-        - 0.15 * s_q123456 * f_link7_x_1
-        + 0.0375 * c_q123456 * (a_link6_y_1 - 0.075 * t5 * s_q123456)
-        - 0.0375 * s_q123456 * (a_link6_x_1 - 0.075 * t5 * c_q123456);
-    let f_link5_x_1 = f_link6_x_1 + 0.8 * a_link5_x_1 - 0.072 * t4 * c_q12345;
-    let f_link5_y_1 = f_link6_y_1 + 0.8 * a_link5_y_1 - 0.072 * t4 * s_q12345;
-    let n_link5_z_1 = n_link6_z_1 + 0.18 * c_q12345 * f_link6_y_1
-        - 0.18 * s_q12345 * f_link6_x_1
-        + 0.072 * c_q12345 * (a_link5_y_1 - 0.09 * t4 * s_q12345)
-        - 0.072 * s_q12345 * (a_link5_x_1 - 0.09 * t4 * c_q12345);
-    let f_link4_x_1 = f_link5_x_1 + 1.1 * a_link4_x_1 - 0.1155 * t3 * c_q1234;
-    let f_link4_y_1 = f_link5_y_1 + 1.1 * a_link4_y_1 - 0.1155 * t3 * s_q1234;
-    let n_link4_z_1 = n_link5_z_1 + 0.21 * c_q1234 * f_link5_y_1
-        - 0.21 * s_q1234 * f_link5_x_1
-        + 0.1155 * c_q1234 * (a_link4_y_1 - 0.105 * t3 * s_q1234)
-        - 0.1155 * s_q1234 * (a_link4_x_1 - 0.105 * t3 * c_q1234);
-    let f_link3_x_1 = f_link4_x_1 + 1.4 * a_link3_x_1 - 0.168 * t2 * c_q123;
-    let f_link3_y_1 = f_link4_y_1 + 1.4 * a_link3_y_1 - 0.168 * t2 * s_q123;
-    let n_link3_z_1 = n_link4_z_1 + 0.24 * c_q123 * f_link4_y_1
-        - 0.24 * s_q123 * f_link4_x_1
-        + 0.168 * c_q123 * (a_link3_y_1 - 0.12 * t2 * s_q123)
-        - 0.168 * s_q123 * (a_link3_x_1 - 0.12 * t2 * c_q123);
-    let f_link2_x_1 = f_link3_x_1 + 1.7 * a_link2_x_1 - 0.2295 * t1 * c_q12;
-    let f_link2_y_1 = f_link3_y_1 + 1.7 * a_link2_y_1 - 0.2295 * t1 * s_q12;
-    let n_link2_z_1 = n_link3_z_1 + 0.27 * c_q12 * f_link3_y_1
-        - 0.27 * s_q12 * f_link3_x_1
-        + 0.2295 * c_q12 * (a_link2_y_1 - 0.135 * t1 * s_q12)
-        - 0.2295 * s_q12 * (a_link2_x_1 - 0.135 * t1 * c_q12);
-    let n_link1_z_1 = n_link2_z_1 + 0.045 * t0 * c_q1 * s_q1 + 0.3 * c_q1 * f_link2_y_1
-        - 0.3 * s_q1 * f_link2_x_1 + 0.3 * c_q1 * (-0.15 * t0 * s_q1 + 9.81);
+    let t5 = a_link6_x_2 - 0.15 * w_link6_z * w_link6_z;
+    let a_link7_x_2 = t5 * c_q7 + s_q7 * a_link6_y_2;
+    let a_link7_y_2 = -t5 * s_q7 + c_q7 * a_link6_y_2;
+    let f_link7_x_2 = 0.3 * a_link7_x_2 - 0.018 * w_link7_z * w_link7_z;
+    let f_link7_y_2 = 0.3 * a_link7_y_2;
+    let n_link7_z_2 = 0.018 * a_link7_y_2;
+    let f_link6_x_2 = 0.5 * a_link6_x_2 + c_q7 * f_link7_x_2 - s_q7 * f_link7_y_2
+        - 0.0375 * w_link6_z * w_link6_z;
+    let f_link6_y_2 = 0.5 * a_link6_y_2 + c_q7 * f_link7_y_2 + s_q7 * f_link7_x_2;
+    let n_link6_z_2 = n_link7_z_2 + 0.0375 * a_link6_y_2 + 0.15 * c_q7 * f_link7_y_2
+        + 0.15 * s_q7 * f_link7_x_2;
+    let f_link5_x_2 = 0.8 * a_link5_x_2 + c_q6 * f_link6_x_2 - s_q6 * f_link6_y_2
+        - 0.072 * w_link5_z * w_link5_z;
+    let f_link5_y_2 = 0.8 * a_link5_y_2 + c_q6 * f_link6_y_2 + s_q6 * f_link6_x_2;
+    let n_link5_z_2 = n_link6_z_2 + 0.072 * a_link5_y_2 + 0.18 * c_q6 * f_link6_y_2
+        + 0.18 * s_q6 * f_link6_x_2;
+    let f_link4_x_2 = 1.1 * a_link4_x_2 + c_q5 * f_link5_x_2 - s_q5 * f_link5_y_2
+        - 0.1155 * w_link4_z * w_link4_z;
+    let f_link4_y_2 = 1.1 * a_link4_y_2 + c_q5 * f_link5_y_2 + s_q5 * f_link5_x_2;
+    let n_link4_z_2 = n_link5_z_2 + 0.1155 * a_link4_y_2 + 0.21 * c_q5 * f_link5_y_2
+        + 0.21 * s_q5 * f_link5_x_2;
+    let f_link3_x_2 = 1.4 * a_link3_x_2 + c_q4 * f_link4_x_2 - s_q4 * f_link4_y_2
+        - 0.168 * w_link3_z * w_link3_z;
+    let f_link3_y_2 = 1.4 * a_link3_y_2 + c_q4 * f_link4_y_2 + s_q4 * f_link4_x_2;
+    let n_link3_z_2 = n_link4_z_2 + 0.168 * a_link3_y_2 + 0.24 * c_q4 * f_link4_y_2
+        + 0.24 * s_q4 * f_link4_x_2;
+    let f_link2_x_2 = 1.7 * a_link2_x_2 + c_q3 * f_link3_x_2 - s_q3 * f_link3_y_2
+        - 0.2295 * w_link2_z * w_link2_z;
+    let f_link2_y_2 = 1.7 * a_link2_y_2 + c_q3 * f_link3_y_2 + s_q3 * f_link3_x_2;
+    let n_link2_z_2 = n_link3_z_2 + 0.2295 * a_link2_y_2 + 0.27 * c_q3 * f_link3_y_2
+        + 0.27 * s_q3 * f_link3_x_2;
+    let n_link1_z_2 = n_link2_z_2 + 0.3 * a_link1_y + 0.3 * c_q2 * f_link2_y_2
+        + 0.3 * s_q2 * f_link2_x_2;
     let s_q23 = c_q2 * s_q3 + c_q3 * s_q2;
     let c_q23 = c_q2 * c_q3 - s_q2 * s_q3;
     let s_q234 = c_q4 * s_q23 + s_q4 * c_q23;
@@ -1163,130 +1146,141 @@ pub fn reduced_dynamics(
     let c_q4567 = c_q7 * c_q456 - s_q7 * s_q456;
     let c_q567 = c_q7 * c_q56 - s_q7 * s_q56;
     let c_q67 = c_q6 * c_q7 - s_q6 * s_q7;
-    let t7 = 0.00972 * c_q34567;
-    let t8 = 0.00864 * c_q4567;
-    let t9 = 0.00756 * c_q567;
-    let t10 = 0.00648 * c_q67;
-    let t11 = 0.0054 * c_q7;
-    let t12 = 0.44064 * c_q3;
-    let t13 = 0.21672 * c_q4;
-    let t14 = 0.24381 * c_q34;
-    let t15 = 0.09072 * c_q5;
-    let t16 = 0.11664 * c_q345;
-    let t17 = 0.10368 * c_q45;
-    let t18 = 0.0297 * c_q6;
-    let t19 = 0.04455 * c_q3456;
-    let t20 = 0.0396 * c_q456;
-    let t21 = 0.03465 * c_q56;
-    let t22 = 0.0054 * c_q234567;
-    let t23 = 0.2448 * c_q23;
-    let t24 = 0.13545 * c_q234;
-    let t25 = 0.0648 * c_q2345;
-    let t26 = 0.02475 * c_q23456;
-    let t27 = t7 + t8 + t9 + t10 + t11 + t12 + t13 + t14 + t15 + t16 + t17 + t18 + t19
-        + t20 + t21 + t22 + t23 + t24 + t25 + t26 + 0.40095 * c_q2 + 0.65583;
-    let t28 = 0.00486 * c_q34567;
-    let t29 = 0.22032 * c_q3;
-    let t30 = 0.121905 * c_q34;
-    let t31 = 0.05832 * c_q345;
-    let t32 = 0.022275 * c_q3456;
-    let t33 = t8 + t9 + t10 + t11 + t13 + t15 + t17 + t18 + t20 + t21 + t22 + t23 + t24
-        + t25 + t26 + t28 + t29 + t30 + t31 + t32 + 0.31563;
-    let t34 = 0.00432 * c_q4567;
-    let t35 = 0.10836 * c_q4;
-    let t36 = 0.05184 * c_q45;
-    let t37 = 0.0198 * c_q456;
-    let t38 = t9 + t10 + t11 + t15 + t18 + t21 + t22 + t24 + t25 + t26 + t28 + t30 + t31
-        + t32 + t34 + t35 + t36 + t37 + 0.13323;
-    let t39 = 0.00378 * c_q567;
-    let t40 = 0.04536 * c_q5;
-    let t41 = 0.017325 * c_q56;
-    let t42 = t10 + t11 + t18 + t22 + t25 + t26 + t28 + t31 + t32 + t34 + t36 + t37 + t39
-        + t40 + t41 + 0.0465;
-    let t43 = 0.00324 * c_q67;
-    let t44 = 0.01485 * c_q6;
-    let t45 = t11 + t22 + t26 + t28 + t32 + t34 + t37 + t39 + t41 + t43 + t44 + 0.01194;
-    let t46 = 0.0027 * c_q7;
-    let t47 = t22 + t28 + t34 + t39 + t43 + t46 + 0.00144;
-    let t48 = t8 + t9 + t10 + t11 + t13 + t15 + t17 + t18 + t20 + t21 + t28 + t29 + t30
-        + t31 + t32 + 0.31563;
-    let t49 = t9 + t10 + t11 + t15 + t18 + t21 + t28 + t30 + t31 + t32 + t34 + t35 + t36
-        + t37 + 0.13323;
-    let t50 = t10 + t11 + t18 + t28 + t31 + t32 + t34 + t36 + t37 + t39 + t40 + t41
+    let s_q12 = c_q1 * s_q2 + c_q2 * s_q1;
+    let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
+    let s_q123 = c_q3 * s_q12 + s_q3 * c_q12;
+    let c_q123 = c_q3 * c_q12 - s_q3 * s_q12;
+    let s_q1234 = c_q4 * s_q123 + s_q4 * c_q123;
+    let c_q1234 = c_q4 * c_q123 - s_q4 * s_q123;
+    let s_q12345 = c_q5 * s_q1234 + s_q5 * c_q1234;
+    let c_q12345 = c_q5 * c_q1234 - s_q5 * s_q1234;
+    let s_q123456 = c_q6 * s_q12345 + s_q6 * c_q12345;
+    let c_q123456 = c_q6 * c_q12345 - s_q6 * s_q12345;
+    let c_q1234567 = c_q7 * c_q123456 - s_q7 * s_q123456;
+    let t6 = 0.00972 * c_q34567;
+    let t7 = 0.00864 * c_q4567;
+    let t8 = 0.00756 * c_q567;
+    let t9 = 0.00648 * c_q67;
+    let t10 = 0.0054 * c_q7;
+    let t11 = 0.44064 * c_q3;
+    let t12 = 0.21672 * c_q4;
+    let t13 = 0.24381 * c_q34;
+    let t14 = 0.09072 * c_q5;
+    let t15 = 0.11664 * c_q345;
+    let t16 = 0.10368 * c_q45;
+    let t17 = 0.0297 * c_q6;
+    let t18 = 0.04455 * c_q3456;
+    let t19 = 0.0396 * c_q456;
+    let t20 = 0.03465 * c_q56;
+    let t21 = 0.0054 * c_q234567;
+    let t22 = 0.2448 * c_q23;
+    let t23 = 0.13545 * c_q234;
+    let t24 = 0.0648 * c_q2345;
+    let t25 = 0.02475 * c_q23456;
+    let t26 = t6 + t7 + t8 + t9 + t10 + t11 + t12 + t13 + t14 + t15 + t16 + t17 + t18
+        + t19 + t20 + t21 + t22 + t23 + t24 + t25 + 0.40095 * c_q2 + 0.65583;
+    let t27 = 0.00486 * c_q34567;
+    let t28 = 0.22032 * c_q3;
+    let t29 = 0.121905 * c_q34;
+    let t30 = 0.05832 * c_q345;
+    let t31 = 0.022275 * c_q3456;
+    let t32 = t7 + t8 + t9 + t10 + t12 + t14 + t16 + t17 + t19 + t20 + t21 + t22 + t23
+        + t24 + t25 + t27 + t28 + t29 + t30 + t31 + 0.31563;
+    let t33 = 0.00432 * c_q4567;
+    let t34 = 0.10836 * c_q4;
+    let t35 = 0.05184 * c_q45;
+    let t36 = 0.0198 * c_q456;
+    let t37 = t8 + t9 + t10 + t14 + t17 + t20 + t21 + t23 + t24 + t25 + t27 + t29 + t30
+        + t31 + t33 + t34 + t35 + t36 + 0.13323;
+    let t38 = 0.00378 * c_q567;
+    let t39 = 0.04536 * c_q5;
+    let t40 = 0.017325 * c_q56;
+    let t41 = t9 + t10 + t17 + t21 + t24 + t25 + t27 + t30 + t31 + t33 + t35 + t36 + t38
+        + t39 + t40 + 0.0465;
+    let t42 = 0.00324 * c_q67;
+    let t43 = 0.01485 * c_q6;
+    let t44 = t10 + t21 + t25 + t27 + t31 + t33 + t36 + t38 + t40 + t42 + t43 + 0.01194;
+    let t45 = 0.0027 * c_q7;
+    let t46 = t21 + t27 + t33 + t38 + t42 + t45 + 0.00144;
+    let t47 = t7 + t8 + t9 + t10 + t12 + t14 + t16 + t17 + t19 + t20 + t27 + t28 + t29
+        + t30 + t31 + 0.31563;
+    let t48 = t8 + t9 + t10 + t14 + t17 + t20 + t27 + t29 + t30 + t31 + t33 + t34 + t35
+        + t36 + 0.13323;
+    let t49 = t9 + t10 + t17 + t27 + t30 + t31 + t33 + t35 + t36 + t38 + t39 + t40
         + 0.0465;
-    let t51 = t11 + t28 + t32 + t34 + t37 + t39 + t41 + t43 + t44 + 0.01194;
-    let t52 = t28 + t34 + t39 + t43 + t46 + 0.00144;
-    let t53 = t9 + t10 + t11 + t15 + t18 + t21 + t34 + t35 + t36 + t37 + 0.13323;
-    let t54 = t10 + t11 + t18 + t34 + t36 + t37 + t39 + t40 + t41 + 0.0465;
-    let t55 = t11 + t34 + t37 + t39 + t41 + t43 + t44 + 0.01194;
-    let t56 = t34 + t39 + t43 + t46 + 0.00144;
-    let t57 = t10 + t11 + t18 + t39 + t40 + t41 + 0.0465;
-    let t58 = t11 + t39 + t41 + t43 + t44 + 0.01194;
-    let t59 = t39 + t43 + t46 + 0.00144;
-    let t60 = t11 + t43 + t44 + 0.01194;
-    let t61 = t43 + t46 + 0.00144;
-    let t62 = t46 + 0.00144;
-    let t63 = 0.17658 * c_q1234567;
-    let t64 = 13.111065 * c_q12;
-    let t65 = 8.00496 * c_q123;
-    let t66 = 4.429215 * c_q1234;
-    let t67 = 2.11896 * c_q12345;
-    let t68 = 0.809325 * c_q123456;
+    let t50 = t10 + t27 + t31 + t33 + t36 + t38 + t40 + t42 + t43 + 0.01194;
+    let t51 = t27 + t33 + t38 + t42 + t45 + 0.00144;
+    let t52 = t8 + t9 + t10 + t14 + t17 + t20 + t33 + t34 + t35 + t36 + 0.13323;
+    let t53 = t9 + t10 + t17 + t33 + t35 + t36 + t38 + t39 + t40 + 0.0465;
+    let t54 = t10 + t33 + t36 + t38 + t40 + t42 + t43 + 0.01194;
+    let t55 = t33 + t38 + t42 + t45 + 0.00144;
+    let t56 = t9 + t10 + t17 + t38 + t39 + t40 + 0.0465;
+    let t57 = t10 + t38 + t40 + t42 + t43 + 0.01194;
+    let t58 = t38 + t42 + t45 + 0.00144;
+    let t59 = t10 + t42 + t43 + 0.01194;
+    let t60 = t42 + t45 + 0.00144;
+    let t61 = t45 + 0.00144;
+    let t62 = 0.17658 * c_q1234567;
+    let t63 = 13.111065 * c_q12;
+    let t64 = 8.00496 * c_q123;
+    let t65 = 4.429215 * c_q1234;
+    let t66 = 2.11896 * c_q12345;
+    let t67 = 0.809325 * c_q123456;
     let value = ReducedDynamics {
         mass: [
             [
-                t7 + t8 + t9 + t10 + t11 + t12 + t13 + t14 + t15 + t16 + t17 + t18 + t19
-                    + t20 + t21 + 0.8019 * c_q2 + 0.4896 * c_q23 + 0.2709 * c_q234
+                t6 + t7 + t8 + t9 + t10 + t11 + t12 + t13 + t14 + t15 + t16 + t17 + t18
+                    + t19 + t20 + 0.8019 * c_q2 + 0.4896 * c_q23 + 0.2709 * c_q234
                     + 0.1296 * c_q2345 + 0.0495 * c_q23456 + 0.0108 * c_q234567
                     + 1.23783,
-                t27,
-                t33,
-                t38,
-                t42,
-                t45,
-                t47,
+                t26,
+                t32,
+                t37,
+                t41,
+                t44,
+                t46,
             ],
             [
-                t27,
-                t7 + t8 + t9 + t10 + t11 + t12 + t13 + t14 + t15 + t16 + t17 + t18 + t19
-                    + t20 + t21 + 0.65583,
+                t26,
+                t6 + t7 + t8 + t9 + t10 + t11 + t12 + t13 + t14 + t15 + t16 + t17 + t18
+                    + t19 + t20 + 0.65583,
+                t47,
                 t48,
                 t49,
                 t50,
                 t51,
-                t52,
             ],
             [
-                t33,
-                t48,
-                t8 + t9 + t10 + t11 + t13 + t15 + t17 + t18 + t20 + t21 + 0.31563,
+                t32,
+                t47,
+                t7 + t8 + t9 + t10 + t12 + t14 + t16 + t17 + t19 + t20 + 0.31563,
+                t52,
                 t53,
                 t54,
                 t55,
-                t56,
             ],
-            [t38, t49, t53, t9 + t10 + t11 + t15 + t18 + t21 + 0.13323, t57, t58, t59],
-            [t42, t50, t54, t57, t10 + t11 + t18 + 0.0465, t60, t61],
-            [t45, t51, t55, t58, t60, t11 + 0.01194, t62],
-            [t47, t52, t56, t59, t61, t62, 0.00144],
+            [t37, t48, t52, t8 + t9 + t10 + t14 + t17 + t20 + 0.13323, t56, t57, t58],
+            [t41, t49, t53, t56, t9 + t10 + t17 + 0.0465, t59, t60],
+            [t44, t50, t54, t57, t59, t10 + 0.01194, t61],
+            [t46, t51, t55, t58, t60, t61, 0.00144],
         ],
         bias: [
-            n_link1_z_1,
-            n_link2_z_1,
-            n_link3_z_1,
-            n_link4_z_1,
-            n_link5_z_1,
-            n_link6_z_1,
-            n_link7_z_1,
+            n_link1_z_2,
+            n_link2_z_2,
+            n_link3_z_2,
+            n_link4_z_2,
+            n_link5_z_2,
+            n_link6_z_2,
+            n_link7_z_2,
         ],
         gravity: [
-            t63 + t64 + t65 + t66 + t67 + t68 + 20.0124 * c_q1,
-            t63 + t64 + t65 + t66 + t67 + t68,
-            t63 + t65 + t66 + t67 + t68,
-            t63 + t66 + t67 + t68,
-            t63 + t67 + t68,
-            t63 + t68,
-            t63,
+            t62 + t63 + t64 + t65 + t66 + t67 + 20.0124 * c_q1,
+            t62 + t63 + t64 + t65 + t66 + t67,
+            t62 + t64 + t65 + t66 + t67,
+            t62 + t65 + t66 + t67,
+            t62 + t66 + t67,
+            t62 + t67,
+            t62,
         ],
     };
     if !(::model_kernel::all_finite_rows(&value.mass)
@@ -1300,7 +1294,7 @@ pub fn reduced_dynamics(
 /// [`reduced_dynamics`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
 /// is computed here (a controller computes them once per cycle).
 ///
-/// Cost: 387 add, 269 mul, 0 div, 0 trig, 0 sqrt.
+/// Cost: 377 add, 234 mul, 0 div, 0 trig, 0 sqrt.
 pub fn reduced_dynamics_at(
     _p: &Params,
     kin: &Kinematics,
@@ -1312,91 +1306,74 @@ pub fn reduced_dynamics_at(
     let [q1_dot, q2_dot, q3_dot, q4_dot, q5_dot, q6_dot, q7_dot] = *qd_a;
     let s_q1 = kin.sin[0];
     let c_q1 = kin.cos[0];
-    let t0 = q1_dot * q1_dot;
     let w_link2_z = q1_dot + q2_dot;
-    let a_link2_x_1 = -0.3 * t0 * c_q1;
-    let a_link2_y_1 = -0.3 * t0 * s_q1 + 9.81;
+    let a_link1_x = 9.81 * s_q1;
+    let a_link1_y = 9.81 * c_q1;
     let s_q2 = kin.sin[1];
     let c_q2 = kin.cos[1];
-    let s_q12 = c_q1 * s_q2 + c_q2 * s_q1;
-    let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
-    let t1 = w_link2_z * w_link2_z;
+    let t0 = a_link1_x - 0.3 * q1_dot * q1_dot;
     let w_link3_z = q3_dot + w_link2_z;
-    let a_link3_x_1 = a_link2_x_1 - 0.27 * t1 * c_q12;
-    let a_link3_y_1 = a_link2_y_1 - 0.27 * t1 * s_q12;
+    let a_link2_x_2 = t0 * c_q2 + s_q2 * a_link1_y;
+    let a_link2_y_2 = -t0 * s_q2 + c_q2 * a_link1_y;
     let s_q3 = kin.sin[2];
     let c_q3 = kin.cos[2];
-    let s_q123 = c_q3 * s_q12 + s_q3 * c_q12;
-    let c_q123 = c_q3 * c_q12 - s_q3 * s_q12;
-    let t2 = w_link3_z * w_link3_z;
+    let t1 = a_link2_x_2 - 0.27 * w_link2_z * w_link2_z;
     let w_link4_z = q4_dot + w_link3_z;
-    let a_link4_x_1 = a_link3_x_1 - 0.24 * t2 * c_q123;
-    let a_link4_y_1 = a_link3_y_1 - 0.24 * t2 * s_q123;
+    let a_link3_x_2 = t1 * c_q3 + s_q3 * a_link2_y_2;
+    let a_link3_y_2 = -t1 * s_q3 + c_q3 * a_link2_y_2;
     let s_q4 = kin.sin[3];
     let c_q4 = kin.cos[3];
-    let s_q1234 = c_q4 * s_q123 + s_q4 * c_q123;
-    let c_q1234 = c_q4 * c_q123 - s_q4 * s_q123;
-    let t3 = w_link4_z * w_link4_z;
+    let t2 = a_link3_x_2 - 0.24 * w_link3_z * w_link3_z;
     let w_link5_z = q5_dot + w_link4_z;
-    let a_link5_x_1 = a_link4_x_1 - 0.21 * t3 * c_q1234;
-    let a_link5_y_1 = a_link4_y_1 - 0.21 * t3 * s_q1234;
+    let a_link4_x_2 = t2 * c_q4 + s_q4 * a_link3_y_2;
+    let a_link4_y_2 = -t2 * s_q4 + c_q4 * a_link3_y_2;
     let s_q5 = kin.sin[4];
     let c_q5 = kin.cos[4];
-    let s_q12345 = c_q5 * s_q1234 + s_q5 * c_q1234;
-    let c_q12345 = c_q5 * c_q1234 - s_q5 * s_q1234;
-    let t4 = w_link5_z * w_link5_z;
+    let t3 = a_link4_x_2 - 0.21 * w_link4_z * w_link4_z;
     let w_link6_z = q6_dot + w_link5_z;
-    let a_link6_x_1 = a_link5_x_1 - 0.18 * t4 * c_q12345;
-    let a_link6_y_1 = a_link5_y_1 - 0.18 * t4 * s_q12345;
+    let a_link5_x_2 = t3 * c_q5 + s_q5 * a_link4_y_2;
+    let a_link5_y_2 = -t3 * s_q5 + c_q5 * a_link4_y_2;
     let s_q6 = kin.sin[5];
     let c_q6 = kin.cos[5];
-    let s_q123456 = c_q6 * s_q12345 + s_q6 * c_q12345;
-    let c_q123456 = c_q6 * c_q12345 - s_q6 * s_q12345;
-    let t5 = w_link6_z * w_link6_z;
+    let t4 = a_link5_x_2 - 0.18 * w_link5_z * w_link5_z;
     let w_link7_z = q7_dot + w_link6_z;
-    let a_link7_x_1 = a_link6_x_1 - 0.15 * t5 * c_q123456;
-    let a_link7_y_1 = a_link6_y_1 - 0.15 * t5 * s_q123456;
+    let a_link6_x_2 = t4 * c_q6 + s_q6 * a_link5_y_2;
+    let a_link6_y_2 = -t4 * s_q6 + c_q6 * a_link5_y_2;
     let s_q7 = kin.sin[6];
     let c_q7 = kin.cos[6];
-    let s_q1234567 = c_q7 * s_q123456 + s_q7 * c_q123456;
-    let c_q1234567 = c_q7 * c_q123456 - s_q7 * s_q123456;
-    let t6 = w_link7_z * w_link7_z;
-    let f_link7_x_1 = 0.3 * a_link7_x_1 - 0.018 * t6 * c_q1234567;
-    let f_link7_y_1 = 0.3 * a_link7_y_1 - 0.018 * t6 * s_q1234567;
-    let n_link7_z_1 = 0.018 * c_q1234567 * (a_link7_y_1 - 0.06 * t6 * s_q1234567)
-        - 0.018 * s_q1234567 * (a_link7_x_1 - 0.06 * t6 * c_q1234567);
-    let f_link6_x_1 = f_link7_x_1 + 0.5 * a_link6_x_1 - 0.0375 * t5 * c_q123456;
-    let f_link6_y_1 = f_link7_y_1 + 0.5 * a_link6_y_1 - 0.0375 * t5 * s_q123456;
-    let n_link6_z_1 = n_link7_z_1 + 0.15 * c_q123456 * f_link7_y_1
-        - 0.15 * s_q123456 * f_link7_x_1
-        + 0.0375 * c_q123456 * (a_link6_y_1 - 0.075 * t5 * s_q123456)
-        - 0.0375 * s_q123456 * (a_link6_x_1 - 0.075 * t5 * c_q123456);
-    let f_link5_x_1 = f_link6_x_1 + 0.8 * a_link5_x_1 - 0.072 * t4 * c_q12345;
-    let f_link5_y_1 = f_link6_y_1 + 0.8 * a_link5_y_1 - 0.072 * t4 * s_q12345;
-    let n_link5_z_1 = n_link6_z_1 + 0.18 * c_q12345 * f_link6_y_1
-        - 0.18 * s_q12345 * f_link6_x_1
-        + 0.072 * c_q12345 * (a_link5_y_1 - 0.09 * t4 * s_q12345)
-        - 0.072 * s_q12345 * (a_link5_x_1 - 0.09 * t4 * c_q12345);
-    let f_link4_x_1 = f_link5_x_1 + 1.1 * a_link4_x_1 - 0.1155 * t3 * c_q1234;
-    let f_link4_y_1 = f_link5_y_1 + 1.1 * a_link4_y_1 - 0.1155 * t3 * s_q1234;
-    let n_link4_z_1 = n_link5_z_1 + 0.21 * c_q1234 * f_link5_y_1
-        - 0.21 * s_q1234 * f_link5_x_1
-        + 0.1155 * c_q1234 * (a_link4_y_1 - 0.105 * t3 * s_q1234)
-        - 0.1155 * s_q1234 * (a_link4_x_1 - 0.105 * t3 * c_q1234);
-    let f_link3_x_1 = f_link4_x_1 + 1.4 * a_link3_x_1 - 0.168 * t2 * c_q123;
-    let f_link3_y_1 = f_link4_y_1 + 1.4 * a_link3_y_1 - 0.168 * t2 * s_q123;
-    let n_link3_z_1 = n_link4_z_1 + 0.24 * c_q123 * f_link4_y_1
-        - 0.24 * s_q123 * f_link4_x_1
-        + 0.168 * c_q123 * (a_link3_y_1 - 0.12 * t2 * s_q123)
-        - 0.168 * s_q123 * (a_link3_x_1 - 0.12 * t2 * c_q123);
-    let f_link2_x_1 = f_link3_x_1 + 1.7 * a_link2_x_1 - 0.2295 * t1 * c_q12;
-    let f_link2_y_1 = f_link3_y_1 + 1.7 * a_link2_y_1 - 0.2295 * t1 * s_q12;
-    let n_link2_z_1 = n_link3_z_1 + 0.27 * c_q12 * f_link3_y_1
-        - 0.27 * s_q12 * f_link3_x_1
-        + 0.2295 * c_q12 * (a_link2_y_1 - 0.135 * t1 * s_q12)
-        - 0.2295 * s_q12 * (a_link2_x_1 - 0.135 * t1 * c_q12);
-    let n_link1_z_1 = n_link2_z_1 + 0.045 * t0 * c_q1 * s_q1 + 0.3 * c_q1 * f_link2_y_1
-        - 0.3 * s_q1 * f_link2_x_1 + 0.3 * c_q1 * (-0.15 * t0 * s_q1 + 9.81);
+    let t5 = a_link6_x_2 - 0.15 * w_link6_z * w_link6_z;
+    let a_link7_x_2 = t5 * c_q7 + s_q7 * a_link6_y_2;
+    let a_link7_y_2 = -t5 * s_q7 + c_q7 * a_link6_y_2;
+    let f_link7_x_2 = 0.3 * a_link7_x_2 - 0.018 * w_link7_z * w_link7_z;
+    let f_link7_y_2 = 0.3 * a_link7_y_2;
+    let n_link7_z_2 = 0.018 * a_link7_y_2;
+    let f_link6_x_2 = 0.5 * a_link6_x_2 + c_q7 * f_link7_x_2 - s_q7 * f_link7_y_2
+        - 0.0375 * w_link6_z * w_link6_z;
+    let f_link6_y_2 = 0.5 * a_link6_y_2 + c_q7 * f_link7_y_2 + s_q7 * f_link7_x_2;
+    let n_link6_z_2 = n_link7_z_2 + 0.0375 * a_link6_y_2 + 0.15 * c_q7 * f_link7_y_2
+        + 0.15 * s_q7 * f_link7_x_2;
+    let f_link5_x_2 = 0.8 * a_link5_x_2 + c_q6 * f_link6_x_2 - s_q6 * f_link6_y_2
+        - 0.072 * w_link5_z * w_link5_z;
+    let f_link5_y_2 = 0.8 * a_link5_y_2 + c_q6 * f_link6_y_2 + s_q6 * f_link6_x_2;
+    let n_link5_z_2 = n_link6_z_2 + 0.072 * a_link5_y_2 + 0.18 * c_q6 * f_link6_y_2
+        + 0.18 * s_q6 * f_link6_x_2;
+    let f_link4_x_2 = 1.1 * a_link4_x_2 + c_q5 * f_link5_x_2 - s_q5 * f_link5_y_2
+        - 0.1155 * w_link4_z * w_link4_z;
+    let f_link4_y_2 = 1.1 * a_link4_y_2 + c_q5 * f_link5_y_2 + s_q5 * f_link5_x_2;
+    let n_link4_z_2 = n_link5_z_2 + 0.1155 * a_link4_y_2 + 0.21 * c_q5 * f_link5_y_2
+        + 0.21 * s_q5 * f_link5_x_2;
+    let f_link3_x_2 = 1.4 * a_link3_x_2 + c_q4 * f_link4_x_2 - s_q4 * f_link4_y_2
+        - 0.168 * w_link3_z * w_link3_z;
+    let f_link3_y_2 = 1.4 * a_link3_y_2 + c_q4 * f_link4_y_2 + s_q4 * f_link4_x_2;
+    let n_link3_z_2 = n_link4_z_2 + 0.168 * a_link3_y_2 + 0.24 * c_q4 * f_link4_y_2
+        + 0.24 * s_q4 * f_link4_x_2;
+    let f_link2_x_2 = 1.7 * a_link2_x_2 + c_q3 * f_link3_x_2 - s_q3 * f_link3_y_2
+        - 0.2295 * w_link2_z * w_link2_z;
+    let f_link2_y_2 = 1.7 * a_link2_y_2 + c_q3 * f_link3_y_2 + s_q3 * f_link3_x_2;
+    let n_link2_z_2 = n_link3_z_2 + 0.2295 * a_link2_y_2 + 0.27 * c_q3 * f_link3_y_2
+        + 0.27 * s_q3 * f_link3_x_2;
+    let n_link1_z_2 = n_link2_z_2 + 0.3 * a_link1_y + 0.3 * c_q2 * f_link2_y_2
+        + 0.3 * s_q2 * f_link2_x_2;
     let s_q23 = c_q2 * s_q3 + c_q3 * s_q2;
     let c_q23 = c_q2 * c_q3 - s_q2 * s_q3;
     let s_q234 = c_q4 * s_q23 + s_q4 * c_q23;
@@ -1422,130 +1399,141 @@ pub fn reduced_dynamics_at(
     let c_q4567 = c_q7 * c_q456 - s_q7 * s_q456;
     let c_q567 = c_q7 * c_q56 - s_q7 * s_q56;
     let c_q67 = c_q6 * c_q7 - s_q6 * s_q7;
-    let t7 = 0.00972 * c_q34567;
-    let t8 = 0.00864 * c_q4567;
-    let t9 = 0.00756 * c_q567;
-    let t10 = 0.00648 * c_q67;
-    let t11 = 0.0054 * c_q7;
-    let t12 = 0.44064 * c_q3;
-    let t13 = 0.21672 * c_q4;
-    let t14 = 0.24381 * c_q34;
-    let t15 = 0.09072 * c_q5;
-    let t16 = 0.11664 * c_q345;
-    let t17 = 0.10368 * c_q45;
-    let t18 = 0.0297 * c_q6;
-    let t19 = 0.04455 * c_q3456;
-    let t20 = 0.0396 * c_q456;
-    let t21 = 0.03465 * c_q56;
-    let t22 = 0.0054 * c_q234567;
-    let t23 = 0.2448 * c_q23;
-    let t24 = 0.13545 * c_q234;
-    let t25 = 0.0648 * c_q2345;
-    let t26 = 0.02475 * c_q23456;
-    let t27 = t7 + t8 + t9 + t10 + t11 + t12 + t13 + t14 + t15 + t16 + t17 + t18 + t19
-        + t20 + t21 + t22 + t23 + t24 + t25 + t26 + 0.40095 * c_q2 + 0.65583;
-    let t28 = 0.00486 * c_q34567;
-    let t29 = 0.22032 * c_q3;
-    let t30 = 0.121905 * c_q34;
-    let t31 = 0.05832 * c_q345;
-    let t32 = 0.022275 * c_q3456;
-    let t33 = t8 + t9 + t10 + t11 + t13 + t15 + t17 + t18 + t20 + t21 + t22 + t23 + t24
-        + t25 + t26 + t28 + t29 + t30 + t31 + t32 + 0.31563;
-    let t34 = 0.00432 * c_q4567;
-    let t35 = 0.10836 * c_q4;
-    let t36 = 0.05184 * c_q45;
-    let t37 = 0.0198 * c_q456;
-    let t38 = t9 + t10 + t11 + t15 + t18 + t21 + t22 + t24 + t25 + t26 + t28 + t30 + t31
-        + t32 + t34 + t35 + t36 + t37 + 0.13323;
-    let t39 = 0.00378 * c_q567;
-    let t40 = 0.04536 * c_q5;
-    let t41 = 0.017325 * c_q56;
-    let t42 = t10 + t11 + t18 + t22 + t25 + t26 + t28 + t31 + t32 + t34 + t36 + t37 + t39
-        + t40 + t41 + 0.0465;
-    let t43 = 0.00324 * c_q67;
-    let t44 = 0.01485 * c_q6;
-    let t45 = t11 + t22 + t26 + t28 + t32 + t34 + t37 + t39 + t41 + t43 + t44 + 0.01194;
-    let t46 = 0.0027 * c_q7;
-    let t47 = t22 + t28 + t34 + t39 + t43 + t46 + 0.00144;
-    let t48 = t8 + t9 + t10 + t11 + t13 + t15 + t17 + t18 + t20 + t21 + t28 + t29 + t30
-        + t31 + t32 + 0.31563;
-    let t49 = t9 + t10 + t11 + t15 + t18 + t21 + t28 + t30 + t31 + t32 + t34 + t35 + t36
-        + t37 + 0.13323;
-    let t50 = t10 + t11 + t18 + t28 + t31 + t32 + t34 + t36 + t37 + t39 + t40 + t41
+    let s_q12 = c_q1 * s_q2 + c_q2 * s_q1;
+    let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
+    let s_q123 = c_q3 * s_q12 + s_q3 * c_q12;
+    let c_q123 = c_q3 * c_q12 - s_q3 * s_q12;
+    let s_q1234 = c_q4 * s_q123 + s_q4 * c_q123;
+    let c_q1234 = c_q4 * c_q123 - s_q4 * s_q123;
+    let s_q12345 = c_q5 * s_q1234 + s_q5 * c_q1234;
+    let c_q12345 = c_q5 * c_q1234 - s_q5 * s_q1234;
+    let s_q123456 = c_q6 * s_q12345 + s_q6 * c_q12345;
+    let c_q123456 = c_q6 * c_q12345 - s_q6 * s_q12345;
+    let c_q1234567 = c_q7 * c_q123456 - s_q7 * s_q123456;
+    let t6 = 0.00972 * c_q34567;
+    let t7 = 0.00864 * c_q4567;
+    let t8 = 0.00756 * c_q567;
+    let t9 = 0.00648 * c_q67;
+    let t10 = 0.0054 * c_q7;
+    let t11 = 0.44064 * c_q3;
+    let t12 = 0.21672 * c_q4;
+    let t13 = 0.24381 * c_q34;
+    let t14 = 0.09072 * c_q5;
+    let t15 = 0.11664 * c_q345;
+    let t16 = 0.10368 * c_q45;
+    let t17 = 0.0297 * c_q6;
+    let t18 = 0.04455 * c_q3456;
+    let t19 = 0.0396 * c_q456;
+    let t20 = 0.03465 * c_q56;
+    let t21 = 0.0054 * c_q234567;
+    let t22 = 0.2448 * c_q23;
+    let t23 = 0.13545 * c_q234;
+    let t24 = 0.0648 * c_q2345;
+    let t25 = 0.02475 * c_q23456;
+    let t26 = t6 + t7 + t8 + t9 + t10 + t11 + t12 + t13 + t14 + t15 + t16 + t17 + t18
+        + t19 + t20 + t21 + t22 + t23 + t24 + t25 + 0.40095 * c_q2 + 0.65583;
+    let t27 = 0.00486 * c_q34567;
+    let t28 = 0.22032 * c_q3;
+    let t29 = 0.121905 * c_q34;
+    let t30 = 0.05832 * c_q345;
+    let t31 = 0.022275 * c_q3456;
+    let t32 = t7 + t8 + t9 + t10 + t12 + t14 + t16 + t17 + t19 + t20 + t21 + t22 + t23
+        + t24 + t25 + t27 + t28 + t29 + t30 + t31 + 0.31563;
+    let t33 = 0.00432 * c_q4567;
+    let t34 = 0.10836 * c_q4;
+    let t35 = 0.05184 * c_q45;
+    let t36 = 0.0198 * c_q456;
+    let t37 = t8 + t9 + t10 + t14 + t17 + t20 + t21 + t23 + t24 + t25 + t27 + t29 + t30
+        + t31 + t33 + t34 + t35 + t36 + 0.13323;
+    let t38 = 0.00378 * c_q567;
+    let t39 = 0.04536 * c_q5;
+    let t40 = 0.017325 * c_q56;
+    let t41 = t9 + t10 + t17 + t21 + t24 + t25 + t27 + t30 + t31 + t33 + t35 + t36 + t38
+        + t39 + t40 + 0.0465;
+    let t42 = 0.00324 * c_q67;
+    let t43 = 0.01485 * c_q6;
+    let t44 = t10 + t21 + t25 + t27 + t31 + t33 + t36 + t38 + t40 + t42 + t43 + 0.01194;
+    let t45 = 0.0027 * c_q7;
+    let t46 = t21 + t27 + t33 + t38 + t42 + t45 + 0.00144;
+    let t47 = t7 + t8 + t9 + t10 + t12 + t14 + t16 + t17 + t19 + t20 + t27 + t28 + t29
+        + t30 + t31 + 0.31563;
+    let t48 = t8 + t9 + t10 + t14 + t17 + t20 + t27 + t29 + t30 + t31 + t33 + t34 + t35
+        + t36 + 0.13323;
+    let t49 = t9 + t10 + t17 + t27 + t30 + t31 + t33 + t35 + t36 + t38 + t39 + t40
         + 0.0465;
-    let t51 = t11 + t28 + t32 + t34 + t37 + t39 + t41 + t43 + t44 + 0.01194;
-    let t52 = t28 + t34 + t39 + t43 + t46 + 0.00144;
-    let t53 = t9 + t10 + t11 + t15 + t18 + t21 + t34 + t35 + t36 + t37 + 0.13323;
-    let t54 = t10 + t11 + t18 + t34 + t36 + t37 + t39 + t40 + t41 + 0.0465;
-    let t55 = t11 + t34 + t37 + t39 + t41 + t43 + t44 + 0.01194;
-    let t56 = t34 + t39 + t43 + t46 + 0.00144;
-    let t57 = t10 + t11 + t18 + t39 + t40 + t41 + 0.0465;
-    let t58 = t11 + t39 + t41 + t43 + t44 + 0.01194;
-    let t59 = t39 + t43 + t46 + 0.00144;
-    let t60 = t11 + t43 + t44 + 0.01194;
-    let t61 = t43 + t46 + 0.00144;
-    let t62 = t46 + 0.00144;
-    let t63 = 0.17658 * c_q1234567;
-    let t64 = 13.111065 * c_q12;
-    let t65 = 8.00496 * c_q123;
-    let t66 = 4.429215 * c_q1234;
-    let t67 = 2.11896 * c_q12345;
-    let t68 = 0.809325 * c_q123456;
+    let t50 = t10 + t27 + t31 + t33 + t36 + t38 + t40 + t42 + t43 + 0.01194;
+    let t51 = t27 + t33 + t38 + t42 + t45 + 0.00144;
+    let t52 = t8 + t9 + t10 + t14 + t17 + t20 + t33 + t34 + t35 + t36 + 0.13323;
+    let t53 = t9 + t10 + t17 + t33 + t35 + t36 + t38 + t39 + t40 + 0.0465;
+    let t54 = t10 + t33 + t36 + t38 + t40 + t42 + t43 + 0.01194;
+    let t55 = t33 + t38 + t42 + t45 + 0.00144;
+    let t56 = t9 + t10 + t17 + t38 + t39 + t40 + 0.0465;
+    let t57 = t10 + t38 + t40 + t42 + t43 + 0.01194;
+    let t58 = t38 + t42 + t45 + 0.00144;
+    let t59 = t10 + t42 + t43 + 0.01194;
+    let t60 = t42 + t45 + 0.00144;
+    let t61 = t45 + 0.00144;
+    let t62 = 0.17658 * c_q1234567;
+    let t63 = 13.111065 * c_q12;
+    let t64 = 8.00496 * c_q123;
+    let t65 = 4.429215 * c_q1234;
+    let t66 = 2.11896 * c_q12345;
+    let t67 = 0.809325 * c_q123456;
     let value = ReducedDynamics {
         mass: [
             [
-                t7 + t8 + t9 + t10 + t11 + t12 + t13 + t14 + t15 + t16 + t17 + t18 + t19
-                    + t20 + t21 + 0.8019 * c_q2 + 0.4896 * c_q23 + 0.2709 * c_q234
+                t6 + t7 + t8 + t9 + t10 + t11 + t12 + t13 + t14 + t15 + t16 + t17 + t18
+                    + t19 + t20 + 0.8019 * c_q2 + 0.4896 * c_q23 + 0.2709 * c_q234
                     + 0.1296 * c_q2345 + 0.0495 * c_q23456 + 0.0108 * c_q234567
                     + 1.23783,
-                t27,
-                t33,
-                t38,
-                t42,
-                t45,
-                t47,
+                t26,
+                t32,
+                t37,
+                t41,
+                t44,
+                t46,
             ],
             [
-                t27,
-                t7 + t8 + t9 + t10 + t11 + t12 + t13 + t14 + t15 + t16 + t17 + t18 + t19
-                    + t20 + t21 + 0.65583,
+                t26,
+                t6 + t7 + t8 + t9 + t10 + t11 + t12 + t13 + t14 + t15 + t16 + t17 + t18
+                    + t19 + t20 + 0.65583,
+                t47,
                 t48,
                 t49,
                 t50,
                 t51,
-                t52,
             ],
             [
-                t33,
-                t48,
-                t8 + t9 + t10 + t11 + t13 + t15 + t17 + t18 + t20 + t21 + 0.31563,
+                t32,
+                t47,
+                t7 + t8 + t9 + t10 + t12 + t14 + t16 + t17 + t19 + t20 + 0.31563,
+                t52,
                 t53,
                 t54,
                 t55,
-                t56,
             ],
-            [t38, t49, t53, t9 + t10 + t11 + t15 + t18 + t21 + 0.13323, t57, t58, t59],
-            [t42, t50, t54, t57, t10 + t11 + t18 + 0.0465, t60, t61],
-            [t45, t51, t55, t58, t60, t11 + 0.01194, t62],
-            [t47, t52, t56, t59, t61, t62, 0.00144],
+            [t37, t48, t52, t8 + t9 + t10 + t14 + t17 + t20 + 0.13323, t56, t57, t58],
+            [t41, t49, t53, t56, t9 + t10 + t17 + 0.0465, t59, t60],
+            [t44, t50, t54, t57, t59, t10 + 0.01194, t61],
+            [t46, t51, t55, t58, t60, t61, 0.00144],
         ],
         bias: [
-            n_link1_z_1,
-            n_link2_z_1,
-            n_link3_z_1,
-            n_link4_z_1,
-            n_link5_z_1,
-            n_link6_z_1,
-            n_link7_z_1,
+            n_link1_z_2,
+            n_link2_z_2,
+            n_link3_z_2,
+            n_link4_z_2,
+            n_link5_z_2,
+            n_link6_z_2,
+            n_link7_z_2,
         ],
         gravity: [
-            t63 + t64 + t65 + t66 + t67 + t68 + 20.0124 * c_q1,
-            t63 + t64 + t65 + t66 + t67 + t68,
-            t63 + t65 + t66 + t67 + t68,
-            t63 + t66 + t67 + t68,
-            t63 + t67 + t68,
-            t63 + t68,
-            t63,
+            t62 + t63 + t64 + t65 + t66 + t67 + 20.0124 * c_q1,
+            t62 + t63 + t64 + t65 + t66 + t67,
+            t62 + t64 + t65 + t66 + t67,
+            t62 + t65 + t66 + t67,
+            t62 + t66 + t67,
+            t62 + t67,
+            t62,
         ],
     };
     if !(::model_kernel::all_finite_rows(&value.mass)
@@ -1559,7 +1547,7 @@ pub fn reduced_dynamics_at(
 /// Inverse dynamics τ = M_r q̈_a + h_r (actuator torques or forces), as
 /// τ = Sᵀ(M q̈ + C q̇ + G) with q̈ = S q̈_a + Ṡq̇_a.
 ///
-/// Cost: 140 add, 254 mul, 0 div, 7 trig, 0 sqrt.
+/// Cost: 93 add, 132 mul, 0 div, 7 trig, 0 sqrt.
 pub fn inverse_dynamics(
     _p: &Params,
     q: &[Real; N],
@@ -1575,122 +1563,93 @@ pub fn inverse_dynamics(
     let [q1_dot, q2_dot, q3_dot, q4_dot, q5_dot, q6_dot, q7_dot] = *qd_a;
     let [q1_ddot, q2_ddot, q3_ddot, q4_ddot, q5_ddot, q6_ddot, q7_ddot] = *qdd_a;
     let (s_q1, c_q1) = ::libm::sincos(q1);
-    let t0 = q1_dot * q1_dot;
     let w_link2_z = q1_dot + q2_dot;
     let dw_link2_z = q1_ddot + q2_ddot;
-    let a_link2_x = -0.3 * t0 * c_q1 - 0.3 * s_q1 * q1_ddot;
-    let a_link2_y = -0.3 * t0 * s_q1 + 0.3 * c_q1 * q1_ddot + 9.81;
+    let a_link1_x = 9.81 * s_q1;
+    let a_link1_y = 9.81 * c_q1;
     let (s_q2, c_q2) = ::libm::sincos(q2);
-    let s_q12 = c_q1 * s_q2 + c_q2 * s_q1;
-    let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
-    let t1 = w_link2_z * w_link2_z;
+    let t0 = a_link1_y + 0.3 * q1_ddot;
+    let t1 = a_link1_x - 0.3 * q1_dot * q1_dot;
     let w_link3_z = q3_dot + w_link2_z;
     let dw_link3_z = q3_ddot + dw_link2_z;
-    let a_link3_x = a_link2_x - 0.27 * t1 * c_q12 - 0.27 * s_q12 * dw_link2_z;
-    let a_link3_y = a_link2_y - 0.27 * t1 * s_q12 + 0.27 * c_q12 * dw_link2_z;
+    let a_link2_x_1 = t0 * s_q2 + t1 * c_q2;
+    let a_link2_y_1 = t0 * c_q2 - t1 * s_q2;
     let (s_q3, c_q3) = ::libm::sincos(q3);
-    let s_q123 = c_q3 * s_q12 + s_q3 * c_q12;
-    let c_q123 = c_q3 * c_q12 - s_q3 * s_q12;
-    let t2 = w_link3_z * w_link3_z;
+    let t2 = a_link2_y_1 + 0.27 * dw_link2_z;
+    let t3 = a_link2_x_1 - 0.27 * w_link2_z * w_link2_z;
     let w_link4_z = q4_dot + w_link3_z;
     let dw_link4_z = q4_ddot + dw_link3_z;
-    let a_link4_x = a_link3_x - 0.24 * t2 * c_q123 - 0.24 * s_q123 * dw_link3_z;
-    let a_link4_y = a_link3_y - 0.24 * t2 * s_q123 + 0.24 * c_q123 * dw_link3_z;
+    let a_link3_x_1 = t2 * s_q3 + t3 * c_q3;
+    let a_link3_y_1 = t2 * c_q3 - t3 * s_q3;
     let (s_q4, c_q4) = ::libm::sincos(q4);
-    let s_q1234 = c_q4 * s_q123 + s_q4 * c_q123;
-    let c_q1234 = c_q4 * c_q123 - s_q4 * s_q123;
-    let t3 = w_link4_z * w_link4_z;
+    let t4 = a_link3_y_1 + 0.24 * dw_link3_z;
+    let t5 = a_link3_x_1 - 0.24 * w_link3_z * w_link3_z;
     let w_link5_z = q5_dot + w_link4_z;
     let dw_link5_z = q5_ddot + dw_link4_z;
-    let a_link5_x = a_link4_x - 0.21 * t3 * c_q1234 - 0.21 * s_q1234 * dw_link4_z;
-    let a_link5_y = a_link4_y - 0.21 * t3 * s_q1234 + 0.21 * c_q1234 * dw_link4_z;
+    let a_link4_x_1 = t4 * s_q4 + t5 * c_q4;
+    let a_link4_y_1 = t4 * c_q4 - t5 * s_q4;
     let (s_q5, c_q5) = ::libm::sincos(q5);
-    let s_q12345 = c_q5 * s_q1234 + s_q5 * c_q1234;
-    let c_q12345 = c_q5 * c_q1234 - s_q5 * s_q1234;
-    let t4 = w_link5_z * w_link5_z;
+    let t6 = a_link4_y_1 + 0.21 * dw_link4_z;
+    let t7 = a_link4_x_1 - 0.21 * w_link4_z * w_link4_z;
     let w_link6_z = q6_dot + w_link5_z;
     let dw_link6_z = q6_ddot + dw_link5_z;
-    let a_link6_x = a_link5_x - 0.18 * t4 * c_q12345 - 0.18 * s_q12345 * dw_link5_z;
-    let a_link6_y = a_link5_y - 0.18 * t4 * s_q12345 + 0.18 * c_q12345 * dw_link5_z;
+    let a_link5_x_1 = t6 * s_q5 + t7 * c_q5;
+    let a_link5_y_1 = t6 * c_q5 - t7 * s_q5;
     let (s_q6, c_q6) = ::libm::sincos(q6);
-    let s_q123456 = c_q6 * s_q12345 + s_q6 * c_q12345;
-    let c_q123456 = c_q6 * c_q12345 - s_q6 * s_q12345;
-    let t5 = w_link6_z * w_link6_z;
+    let t8 = a_link5_y_1 + 0.18 * dw_link5_z;
+    let t9 = a_link5_x_1 - 0.18 * w_link5_z * w_link5_z;
     let w_link7_z = q7_dot + w_link6_z;
     let dw_link7_z = q7_ddot + dw_link6_z;
-    let a_link7_x = a_link6_x - 0.15 * t5 * c_q123456 - 0.15 * s_q123456 * dw_link6_z;
-    let a_link7_y = a_link6_y - 0.15 * t5 * s_q123456 + 0.15 * c_q123456 * dw_link6_z;
+    let a_link6_x_1 = t8 * s_q6 + t9 * c_q6;
+    let a_link6_y_1 = t8 * c_q6 - t9 * s_q6;
     let (s_q7, c_q7) = ::libm::sincos(q7);
-    let s_q1234567 = c_q7 * s_q123456 + s_q7 * c_q123456;
-    let c_q1234567 = c_q7 * c_q123456 - s_q7 * s_q123456;
-    let t6 = w_link7_z * w_link7_z;
-    let f_link7_x = 0.3 * a_link7_x - 0.018 * t6 * c_q1234567
-        - 0.018 * dw_link7_z * s_q1234567;
-    let f_link7_y = 0.3 * a_link7_y - 0.018 * t6 * s_q1234567
-        + 0.018 * c_q1234567 * dw_link7_z;
-    let n_link7_z = 0.00036 * dw_link7_z
-        + 0.018 * c_q1234567
-            * (a_link7_y - 0.06 * t6 * s_q1234567 + 0.06 * c_q1234567 * dw_link7_z)
-        - 0.018 * s_q1234567
-            * (a_link7_x - 0.06 * t6 * c_q1234567 - 0.06 * dw_link7_z * s_q1234567);
-    let f_link6_x = f_link7_x + 0.5 * a_link6_x - 0.0375 * t5 * c_q123456
-        - 0.0375 * s_q123456 * dw_link6_z;
-    let f_link6_y = f_link7_y + 0.5 * a_link6_y - 0.0375 * t5 * s_q123456
-        + 0.0375 * c_q123456 * dw_link6_z;
-    let n_link6_z = n_link7_z + 0.0009375 * dw_link6_z + 0.15 * c_q123456 * f_link7_y
-        - 0.15 * f_link7_x * s_q123456
-        + 0.0375 * c_q123456
-            * (a_link6_y - 0.075 * t5 * s_q123456 + 0.075 * c_q123456 * dw_link6_z)
-        - 0.0375 * s_q123456
-            * (a_link6_x - 0.075 * t5 * c_q123456 - 0.075 * s_q123456 * dw_link6_z);
-    let f_link5_x = f_link6_x + 0.8 * a_link5_x - 0.072 * t4 * c_q12345
-        - 0.072 * s_q12345 * dw_link5_z;
-    let f_link5_y = f_link6_y + 0.8 * a_link5_y - 0.072 * t4 * s_q12345
-        + 0.072 * c_q12345 * dw_link5_z;
-    let n_link5_z = n_link6_z + 0.00216 * dw_link5_z + 0.18 * c_q12345 * f_link6_y
-        - 0.18 * s_q12345 * f_link6_x
-        + 0.072 * c_q12345
-            * (a_link5_y - 0.09 * t4 * s_q12345 + 0.09 * c_q12345 * dw_link5_z)
-        - 0.072 * s_q12345
-            * (a_link5_x - 0.09 * t4 * c_q12345 - 0.09 * s_q12345 * dw_link5_z);
-    let f_link4_x = f_link5_x + 1.1 * a_link4_x - 0.1155 * t3 * c_q1234
-        - 0.1155 * s_q1234 * dw_link4_z;
-    let f_link4_y = f_link5_y + 1.1 * a_link4_y - 0.1155 * t3 * s_q1234
-        + 0.1155 * c_q1234 * dw_link4_z;
-    let n_link4_z = n_link5_z + 0.0040425 * dw_link4_z + 0.21 * c_q1234 * f_link5_y
-        - 0.21 * s_q1234 * f_link5_x
-        + 0.1155 * c_q1234
-            * (a_link4_y - 0.105 * t3 * s_q1234 + 0.105 * c_q1234 * dw_link4_z)
-        - 0.1155 * s_q1234
-            * (a_link4_x - 0.105 * t3 * c_q1234 - 0.105 * s_q1234 * dw_link4_z);
-    let f_link3_x = f_link4_x + 1.4 * a_link3_x - 0.168 * t2 * c_q123
-        - 0.168 * s_q123 * dw_link3_z;
-    let f_link3_y = f_link4_y + 1.4 * a_link3_y - 0.168 * t2 * s_q123
-        + 0.168 * c_q123 * dw_link3_z;
-    let n_link3_z = n_link4_z + 0.00672 * dw_link3_z + 0.24 * c_q123 * f_link4_y
-        - 0.24 * s_q123 * f_link4_x
-        + 0.168 * c_q123 * (a_link3_y - 0.12 * t2 * s_q123 + 0.12 * c_q123 * dw_link3_z)
-        - 0.168 * s_q123 * (a_link3_x - 0.12 * t2 * c_q123 - 0.12 * s_q123 * dw_link3_z);
-    let f_link2_x = f_link3_x + 1.7 * a_link2_x - 0.2295 * t1 * c_q12
-        - 0.2295 * s_q12 * dw_link2_z;
-    let f_link2_y = f_link3_y + 1.7 * a_link2_y - 0.2295 * t1 * s_q12
-        + 0.2295 * c_q12 * dw_link2_z;
-    let n_link2_z = n_link3_z + 0.0103275 * dw_link2_z + 0.27 * c_q12 * f_link3_y
-        - 0.27 * s_q12 * f_link3_x
-        + 0.2295 * c_q12 * (a_link2_y - 0.135 * t1 * s_q12 + 0.135 * c_q12 * dw_link2_z)
-        - 0.2295 * s_q12 * (a_link2_x - 0.135 * t1 * c_q12 - 0.135 * s_q12 * dw_link2_z);
-    let n_link1_z = n_link2_z + 0.015 * q1_ddot + 0.3 * c_q1 * f_link2_y
-        - 0.3 * s_q1 * f_link2_x
-        - 0.3 * s_q1 * (-0.15 * t0 * c_q1 - 0.15 * s_q1 * q1_ddot)
-        + 0.3 * c_q1 * (-0.15 * t0 * s_q1 + 0.15 * c_q1 * q1_ddot + 9.81);
+    let t10 = a_link6_y_1 + 0.15 * dw_link6_z;
+    let t11 = a_link6_x_1 - 0.15 * w_link6_z * w_link6_z;
+    let a_link7_x_1 = t10 * s_q7 + t11 * c_q7;
+    let a_link7_y_1 = t10 * c_q7 - t11 * s_q7;
+    let f_link7_x_1 = 0.3 * a_link7_x_1 - 0.018 * w_link7_z * w_link7_z;
+    let f_link7_y_1 = 0.3 * a_link7_y_1 + 0.018 * dw_link7_z;
+    let n_link7_z_1 = 0.018 * a_link7_y_1 + 0.00144 * dw_link7_z;
+    let f_link6_x_1 = 0.5 * a_link6_x_1 + c_q7 * f_link7_x_1 - s_q7 * f_link7_y_1
+        - 0.0375 * w_link6_z * w_link6_z;
+    let f_link6_y_1 = 0.5 * a_link6_y_1 + c_q7 * f_link7_y_1 + s_q7 * f_link7_x_1
+        + 0.0375 * dw_link6_z;
+    let n_link6_z_1 = n_link7_z_1 + 0.00375 * dw_link6_z + 0.0375 * a_link6_y_1
+        + 0.15 * c_q7 * f_link7_y_1 + 0.15 * s_q7 * f_link7_x_1;
+    let f_link5_x_1 = 0.8 * a_link5_x_1 + c_q6 * f_link6_x_1 - s_q6 * f_link6_y_1
+        - 0.072 * w_link5_z * w_link5_z;
+    let f_link5_y_1 = 0.8 * a_link5_y_1 + 0.072 * dw_link5_z + c_q6 * f_link6_y_1
+        + s_q6 * f_link6_x_1;
+    let n_link5_z_1 = n_link6_z_1 + 0.072 * a_link5_y_1 + 0.00864 * dw_link5_z
+        + 0.18 * c_q6 * f_link6_y_1 + 0.18 * s_q6 * f_link6_x_1;
+    let f_link4_x_1 = 1.1 * a_link4_x_1 + c_q5 * f_link5_x_1 - s_q5 * f_link5_y_1
+        - 0.1155 * w_link4_z * w_link4_z;
+    let f_link4_y_1 = 1.1 * a_link4_y_1 + c_q5 * f_link5_y_1 + s_q5 * f_link5_x_1
+        + 0.1155 * dw_link4_z;
+    let n_link4_z_1 = n_link5_z_1 + 0.01617 * dw_link4_z + 0.1155 * a_link4_y_1
+        + 0.21 * c_q5 * f_link5_y_1 + 0.21 * s_q5 * f_link5_x_1;
+    let f_link3_x_1 = 1.4 * a_link3_x_1 + c_q4 * f_link4_x_1 - s_q4 * f_link4_y_1
+        - 0.168 * w_link3_z * w_link3_z;
+    let f_link3_y_1 = 1.4 * a_link3_y_1 + 0.168 * dw_link3_z + c_q4 * f_link4_y_1
+        + s_q4 * f_link4_x_1;
+    let n_link3_z_1 = n_link4_z_1 + 0.168 * a_link3_y_1 + 0.02688 * dw_link3_z
+        + 0.24 * c_q4 * f_link4_y_1 + 0.24 * s_q4 * f_link4_x_1;
+    let f_link2_x_1 = 1.7 * a_link2_x_1 + c_q3 * f_link3_x_1 - s_q3 * f_link3_y_1
+        - 0.2295 * w_link2_z * w_link2_z;
+    let f_link2_y_1 = 1.7 * a_link2_y_1 + c_q3 * f_link3_y_1 + s_q3 * f_link3_x_1
+        + 0.2295 * dw_link2_z;
+    let n_link2_z_1 = n_link3_z_1 + 0.04131 * dw_link2_z + 0.2295 * a_link2_y_1
+        + 0.27 * c_q3 * f_link3_y_1 + 0.27 * s_q3 * f_link3_x_1;
+    let n_link1_z_1 = n_link2_z_1 + 0.06 * q1_ddot + 0.3 * a_link1_y
+        + 0.3 * c_q2 * f_link2_y_1 + 0.3 * s_q2 * f_link2_x_1;
     let value = [
-        n_link1_z,
-        n_link2_z,
-        n_link3_z,
-        n_link4_z,
-        n_link5_z,
-        n_link6_z,
-        n_link7_z,
+        n_link1_z_1,
+        n_link2_z_1,
+        n_link3_z_1,
+        n_link4_z_1,
+        n_link5_z_1,
+        n_link6_z_1,
+        n_link7_z_1,
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);
@@ -1700,7 +1659,7 @@ pub fn inverse_dynamics(
 /// [`inverse_dynamics`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
 /// is computed here (a controller computes them once per cycle).
 ///
-/// Cost: 140 add, 254 mul, 0 div, 0 trig, 0 sqrt.
+/// Cost: 93 add, 132 mul, 0 div, 0 trig, 0 sqrt.
 pub fn inverse_dynamics_at(
     _p: &Params,
     kin: &Kinematics,
@@ -1716,128 +1675,99 @@ pub fn inverse_dynamics_at(
     let [q1_ddot, q2_ddot, q3_ddot, q4_ddot, q5_ddot, q6_ddot, q7_ddot] = *qdd_a;
     let s_q1 = kin.sin[0];
     let c_q1 = kin.cos[0];
-    let t0 = q1_dot * q1_dot;
     let w_link2_z = q1_dot + q2_dot;
     let dw_link2_z = q1_ddot + q2_ddot;
-    let a_link2_x = -0.3 * t0 * c_q1 - 0.3 * s_q1 * q1_ddot;
-    let a_link2_y = -0.3 * t0 * s_q1 + 0.3 * c_q1 * q1_ddot + 9.81;
+    let a_link1_x = 9.81 * s_q1;
+    let a_link1_y = 9.81 * c_q1;
     let s_q2 = kin.sin[1];
     let c_q2 = kin.cos[1];
-    let s_q12 = c_q1 * s_q2 + c_q2 * s_q1;
-    let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
-    let t1 = w_link2_z * w_link2_z;
+    let t0 = a_link1_y + 0.3 * q1_ddot;
+    let t1 = a_link1_x - 0.3 * q1_dot * q1_dot;
     let w_link3_z = q3_dot + w_link2_z;
     let dw_link3_z = q3_ddot + dw_link2_z;
-    let a_link3_x = a_link2_x - 0.27 * t1 * c_q12 - 0.27 * s_q12 * dw_link2_z;
-    let a_link3_y = a_link2_y - 0.27 * t1 * s_q12 + 0.27 * c_q12 * dw_link2_z;
+    let a_link2_x_1 = t0 * s_q2 + t1 * c_q2;
+    let a_link2_y_1 = t0 * c_q2 - t1 * s_q2;
     let s_q3 = kin.sin[2];
     let c_q3 = kin.cos[2];
-    let s_q123 = c_q3 * s_q12 + s_q3 * c_q12;
-    let c_q123 = c_q3 * c_q12 - s_q3 * s_q12;
-    let t2 = w_link3_z * w_link3_z;
+    let t2 = a_link2_y_1 + 0.27 * dw_link2_z;
+    let t3 = a_link2_x_1 - 0.27 * w_link2_z * w_link2_z;
     let w_link4_z = q4_dot + w_link3_z;
     let dw_link4_z = q4_ddot + dw_link3_z;
-    let a_link4_x = a_link3_x - 0.24 * t2 * c_q123 - 0.24 * s_q123 * dw_link3_z;
-    let a_link4_y = a_link3_y - 0.24 * t2 * s_q123 + 0.24 * c_q123 * dw_link3_z;
+    let a_link3_x_1 = t2 * s_q3 + t3 * c_q3;
+    let a_link3_y_1 = t2 * c_q3 - t3 * s_q3;
     let s_q4 = kin.sin[3];
     let c_q4 = kin.cos[3];
-    let s_q1234 = c_q4 * s_q123 + s_q4 * c_q123;
-    let c_q1234 = c_q4 * c_q123 - s_q4 * s_q123;
-    let t3 = w_link4_z * w_link4_z;
+    let t4 = a_link3_y_1 + 0.24 * dw_link3_z;
+    let t5 = a_link3_x_1 - 0.24 * w_link3_z * w_link3_z;
     let w_link5_z = q5_dot + w_link4_z;
     let dw_link5_z = q5_ddot + dw_link4_z;
-    let a_link5_x = a_link4_x - 0.21 * t3 * c_q1234 - 0.21 * s_q1234 * dw_link4_z;
-    let a_link5_y = a_link4_y - 0.21 * t3 * s_q1234 + 0.21 * c_q1234 * dw_link4_z;
+    let a_link4_x_1 = t4 * s_q4 + t5 * c_q4;
+    let a_link4_y_1 = t4 * c_q4 - t5 * s_q4;
     let s_q5 = kin.sin[4];
     let c_q5 = kin.cos[4];
-    let s_q12345 = c_q5 * s_q1234 + s_q5 * c_q1234;
-    let c_q12345 = c_q5 * c_q1234 - s_q5 * s_q1234;
-    let t4 = w_link5_z * w_link5_z;
+    let t6 = a_link4_y_1 + 0.21 * dw_link4_z;
+    let t7 = a_link4_x_1 - 0.21 * w_link4_z * w_link4_z;
     let w_link6_z = q6_dot + w_link5_z;
     let dw_link6_z = q6_ddot + dw_link5_z;
-    let a_link6_x = a_link5_x - 0.18 * t4 * c_q12345 - 0.18 * s_q12345 * dw_link5_z;
-    let a_link6_y = a_link5_y - 0.18 * t4 * s_q12345 + 0.18 * c_q12345 * dw_link5_z;
+    let a_link5_x_1 = t6 * s_q5 + t7 * c_q5;
+    let a_link5_y_1 = t6 * c_q5 - t7 * s_q5;
     let s_q6 = kin.sin[5];
     let c_q6 = kin.cos[5];
-    let s_q123456 = c_q6 * s_q12345 + s_q6 * c_q12345;
-    let c_q123456 = c_q6 * c_q12345 - s_q6 * s_q12345;
-    let t5 = w_link6_z * w_link6_z;
+    let t8 = a_link5_y_1 + 0.18 * dw_link5_z;
+    let t9 = a_link5_x_1 - 0.18 * w_link5_z * w_link5_z;
     let w_link7_z = q7_dot + w_link6_z;
     let dw_link7_z = q7_ddot + dw_link6_z;
-    let a_link7_x = a_link6_x - 0.15 * t5 * c_q123456 - 0.15 * s_q123456 * dw_link6_z;
-    let a_link7_y = a_link6_y - 0.15 * t5 * s_q123456 + 0.15 * c_q123456 * dw_link6_z;
+    let a_link6_x_1 = t8 * s_q6 + t9 * c_q6;
+    let a_link6_y_1 = t8 * c_q6 - t9 * s_q6;
     let s_q7 = kin.sin[6];
     let c_q7 = kin.cos[6];
-    let s_q1234567 = c_q7 * s_q123456 + s_q7 * c_q123456;
-    let c_q1234567 = c_q7 * c_q123456 - s_q7 * s_q123456;
-    let t6 = w_link7_z * w_link7_z;
-    let f_link7_x = 0.3 * a_link7_x - 0.018 * t6 * c_q1234567
-        - 0.018 * dw_link7_z * s_q1234567;
-    let f_link7_y = 0.3 * a_link7_y - 0.018 * t6 * s_q1234567
-        + 0.018 * c_q1234567 * dw_link7_z;
-    let n_link7_z = 0.00036 * dw_link7_z
-        + 0.018 * c_q1234567
-            * (a_link7_y - 0.06 * t6 * s_q1234567 + 0.06 * c_q1234567 * dw_link7_z)
-        - 0.018 * s_q1234567
-            * (a_link7_x - 0.06 * t6 * c_q1234567 - 0.06 * dw_link7_z * s_q1234567);
-    let f_link6_x = f_link7_x + 0.5 * a_link6_x - 0.0375 * t5 * c_q123456
-        - 0.0375 * s_q123456 * dw_link6_z;
-    let f_link6_y = f_link7_y + 0.5 * a_link6_y - 0.0375 * t5 * s_q123456
-        + 0.0375 * c_q123456 * dw_link6_z;
-    let n_link6_z = n_link7_z + 0.0009375 * dw_link6_z + 0.15 * c_q123456 * f_link7_y
-        - 0.15 * f_link7_x * s_q123456
-        + 0.0375 * c_q123456
-            * (a_link6_y - 0.075 * t5 * s_q123456 + 0.075 * c_q123456 * dw_link6_z)
-        - 0.0375 * s_q123456
-            * (a_link6_x - 0.075 * t5 * c_q123456 - 0.075 * s_q123456 * dw_link6_z);
-    let f_link5_x = f_link6_x + 0.8 * a_link5_x - 0.072 * t4 * c_q12345
-        - 0.072 * s_q12345 * dw_link5_z;
-    let f_link5_y = f_link6_y + 0.8 * a_link5_y - 0.072 * t4 * s_q12345
-        + 0.072 * c_q12345 * dw_link5_z;
-    let n_link5_z = n_link6_z + 0.00216 * dw_link5_z + 0.18 * c_q12345 * f_link6_y
-        - 0.18 * s_q12345 * f_link6_x
-        + 0.072 * c_q12345
-            * (a_link5_y - 0.09 * t4 * s_q12345 + 0.09 * c_q12345 * dw_link5_z)
-        - 0.072 * s_q12345
-            * (a_link5_x - 0.09 * t4 * c_q12345 - 0.09 * s_q12345 * dw_link5_z);
-    let f_link4_x = f_link5_x + 1.1 * a_link4_x - 0.1155 * t3 * c_q1234
-        - 0.1155 * s_q1234 * dw_link4_z;
-    let f_link4_y = f_link5_y + 1.1 * a_link4_y - 0.1155 * t3 * s_q1234
-        + 0.1155 * c_q1234 * dw_link4_z;
-    let n_link4_z = n_link5_z + 0.0040425 * dw_link4_z + 0.21 * c_q1234 * f_link5_y
-        - 0.21 * s_q1234 * f_link5_x
-        + 0.1155 * c_q1234
-            * (a_link4_y - 0.105 * t3 * s_q1234 + 0.105 * c_q1234 * dw_link4_z)
-        - 0.1155 * s_q1234
-            * (a_link4_x - 0.105 * t3 * c_q1234 - 0.105 * s_q1234 * dw_link4_z);
-    let f_link3_x = f_link4_x + 1.4 * a_link3_x - 0.168 * t2 * c_q123
-        - 0.168 * s_q123 * dw_link3_z;
-    let f_link3_y = f_link4_y + 1.4 * a_link3_y - 0.168 * t2 * s_q123
-        + 0.168 * c_q123 * dw_link3_z;
-    let n_link3_z = n_link4_z + 0.00672 * dw_link3_z + 0.24 * c_q123 * f_link4_y
-        - 0.24 * s_q123 * f_link4_x
-        + 0.168 * c_q123 * (a_link3_y - 0.12 * t2 * s_q123 + 0.12 * c_q123 * dw_link3_z)
-        - 0.168 * s_q123 * (a_link3_x - 0.12 * t2 * c_q123 - 0.12 * s_q123 * dw_link3_z);
-    let f_link2_x = f_link3_x + 1.7 * a_link2_x - 0.2295 * t1 * c_q12
-        - 0.2295 * s_q12 * dw_link2_z;
-    let f_link2_y = f_link3_y + 1.7 * a_link2_y - 0.2295 * t1 * s_q12
-        + 0.2295 * c_q12 * dw_link2_z;
-    let n_link2_z = n_link3_z + 0.0103275 * dw_link2_z + 0.27 * c_q12 * f_link3_y
-        - 0.27 * s_q12 * f_link3_x
-        + 0.2295 * c_q12 * (a_link2_y - 0.135 * t1 * s_q12 + 0.135 * c_q12 * dw_link2_z)
-        - 0.2295 * s_q12 * (a_link2_x - 0.135 * t1 * c_q12 - 0.135 * s_q12 * dw_link2_z);
-    let n_link1_z = n_link2_z + 0.015 * q1_ddot + 0.3 * c_q1 * f_link2_y
-        - 0.3 * s_q1 * f_link2_x
-        - 0.3 * s_q1 * (-0.15 * t0 * c_q1 - 0.15 * s_q1 * q1_ddot)
-        + 0.3 * c_q1 * (-0.15 * t0 * s_q1 + 0.15 * c_q1 * q1_ddot + 9.81);
+    let t10 = a_link6_y_1 + 0.15 * dw_link6_z;
+    let t11 = a_link6_x_1 - 0.15 * w_link6_z * w_link6_z;
+    let a_link7_x_1 = t10 * s_q7 + t11 * c_q7;
+    let a_link7_y_1 = t10 * c_q7 - t11 * s_q7;
+    let f_link7_x_1 = 0.3 * a_link7_x_1 - 0.018 * w_link7_z * w_link7_z;
+    let f_link7_y_1 = 0.3 * a_link7_y_1 + 0.018 * dw_link7_z;
+    let n_link7_z_1 = 0.018 * a_link7_y_1 + 0.00144 * dw_link7_z;
+    let f_link6_x_1 = 0.5 * a_link6_x_1 + c_q7 * f_link7_x_1 - s_q7 * f_link7_y_1
+        - 0.0375 * w_link6_z * w_link6_z;
+    let f_link6_y_1 = 0.5 * a_link6_y_1 + c_q7 * f_link7_y_1 + s_q7 * f_link7_x_1
+        + 0.0375 * dw_link6_z;
+    let n_link6_z_1 = n_link7_z_1 + 0.00375 * dw_link6_z + 0.0375 * a_link6_y_1
+        + 0.15 * c_q7 * f_link7_y_1 + 0.15 * s_q7 * f_link7_x_1;
+    let f_link5_x_1 = 0.8 * a_link5_x_1 + c_q6 * f_link6_x_1 - s_q6 * f_link6_y_1
+        - 0.072 * w_link5_z * w_link5_z;
+    let f_link5_y_1 = 0.8 * a_link5_y_1 + 0.072 * dw_link5_z + c_q6 * f_link6_y_1
+        + s_q6 * f_link6_x_1;
+    let n_link5_z_1 = n_link6_z_1 + 0.072 * a_link5_y_1 + 0.00864 * dw_link5_z
+        + 0.18 * c_q6 * f_link6_y_1 + 0.18 * s_q6 * f_link6_x_1;
+    let f_link4_x_1 = 1.1 * a_link4_x_1 + c_q5 * f_link5_x_1 - s_q5 * f_link5_y_1
+        - 0.1155 * w_link4_z * w_link4_z;
+    let f_link4_y_1 = 1.1 * a_link4_y_1 + c_q5 * f_link5_y_1 + s_q5 * f_link5_x_1
+        + 0.1155 * dw_link4_z;
+    let n_link4_z_1 = n_link5_z_1 + 0.01617 * dw_link4_z + 0.1155 * a_link4_y_1
+        + 0.21 * c_q5 * f_link5_y_1 + 0.21 * s_q5 * f_link5_x_1;
+    let f_link3_x_1 = 1.4 * a_link3_x_1 + c_q4 * f_link4_x_1 - s_q4 * f_link4_y_1
+        - 0.168 * w_link3_z * w_link3_z;
+    let f_link3_y_1 = 1.4 * a_link3_y_1 + 0.168 * dw_link3_z + c_q4 * f_link4_y_1
+        + s_q4 * f_link4_x_1;
+    let n_link3_z_1 = n_link4_z_1 + 0.168 * a_link3_y_1 + 0.02688 * dw_link3_z
+        + 0.24 * c_q4 * f_link4_y_1 + 0.24 * s_q4 * f_link4_x_1;
+    let f_link2_x_1 = 1.7 * a_link2_x_1 + c_q3 * f_link3_x_1 - s_q3 * f_link3_y_1
+        - 0.2295 * w_link2_z * w_link2_z;
+    let f_link2_y_1 = 1.7 * a_link2_y_1 + c_q3 * f_link3_y_1 + s_q3 * f_link3_x_1
+        + 0.2295 * dw_link2_z;
+    let n_link2_z_1 = n_link3_z_1 + 0.04131 * dw_link2_z + 0.2295 * a_link2_y_1
+        + 0.27 * c_q3 * f_link3_y_1 + 0.27 * s_q3 * f_link3_x_1;
+    let n_link1_z_1 = n_link2_z_1 + 0.06 * q1_ddot + 0.3 * a_link1_y
+        + 0.3 * c_q2 * f_link2_y_1 + 0.3 * s_q2 * f_link2_x_1;
     let value = [
-        n_link1_z,
-        n_link2_z,
-        n_link3_z,
-        n_link4_z,
-        n_link5_z,
-        n_link6_z,
-        n_link7_z,
+        n_link1_z_1,
+        n_link2_z_1,
+        n_link3_z_1,
+        n_link4_z_1,
+        n_link5_z_1,
+        n_link6_z_1,
+        n_link7_z_1,
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);

@@ -949,7 +949,7 @@ pub fn acceleration_bias_at(
 /// M_r, h_r and G_r at a state on the constraint manifold: M_r = SᵀMS,
 /// h_r = Sᵀ(M Ṡq̇_a + C q̇ + G), G_r = SᵀG.
 ///
-/// Cost: 387 add, 877 mul, 0 div, 3 trig, 0 sqrt.
+/// Cost: 309 add, 603 mul, 0 div, 3 trig, 0 sqrt.
 pub fn reduced_dynamics(
     _p: &Params,
     q: &[Real; N],
@@ -960,262 +960,224 @@ pub fn reduced_dynamics(
     }
     let [q1, q2, q3] = *q;
     let [q1_dot, q2_dot, q3_dot] = *qd_a;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
     let (s_q2, c_q2) = ::libm::sincos(q2);
-    let w_upper_arm_x = -s_q1 * q2_dot;
-    let w_upper_arm_y = c_q1 * q2_dot;
-    let w_forearm_z = q1_dot
-        + q3_dot * (0.729891721283236 * c_q2 - 0.3333333333333333 * s_q2);
-    let dw_upper_arm_x_1 = -c_q1 * q1_dot * q2_dot;
-    let dw_upper_arm_y_1 = -s_q1 * q1_dot * q2_dot;
-    let t0 = -0.5967804990874651 * s_q1 + 0.729891721283236 * c_q1 * s_q2
-        + 0.3333333333333333 * c_q1 * c_q2;
-    let t1 = 0.5967804990874651 * c_q1 + 0.729891721283236 * s_q1 * s_q2
-        + 0.3333333333333333 * c_q2 * s_q1;
-    let t2 = 0.729891721283236 * c_q2 - 0.3333333333333333 * s_q2;
-    let t3 = 0.4 * c_q1 * c_q2 * q1_dot + 0.4 * s_q2 * w_upper_arm_x;
-    let t4 = -0.4 * c_q1 * c_q2 * w_upper_arm_y + 0.4 * c_q2 * s_q1 * w_upper_arm_x;
-    let t5 = -0.4 * c_q2 * s_q1 * q1_dot - 0.4 * s_q2 * w_upper_arm_y;
-    let w_forearm_x = t0 * q3_dot + w_upper_arm_x;
-    let w_forearm_y = t1 * q3_dot + w_upper_arm_y;
-    let dw_forearm_x_1 = dw_upper_arm_x_1 - t1 * q1_dot * q3_dot
-        + t2 * q3_dot * w_upper_arm_y;
-    let dw_forearm_y_1 = dw_upper_arm_y_1 + t0 * q1_dot * q3_dot
-        - t2 * q3_dot * w_upper_arm_x;
-    let dw_forearm_z_1 = -t0 * q3_dot * w_upper_arm_y + t1 * q3_dot * w_upper_arm_x;
-    let a_forearm_x_1 = -t3 * q1_dot + t4 * w_upper_arm_y
-        - 0.4 * s_q2 * dw_upper_arm_y_1;
-    let a_forearm_y_1 = t5 * q1_dot - t4 * w_upper_arm_x + 0.4 * s_q2 * dw_upper_arm_x_1;
-    let a_forearm_z_1 = t3 * w_upper_arm_x - t5 * w_upper_arm_y
-        - 0.4 * c_q1 * c_q2 * dw_upper_arm_y_1 + 0.4 * c_q2 * s_q1 * dw_upper_arm_x_1
-        + 9.81;
+    let w_upper_arm_x_1 = -s_q2 * q1_dot;
+    let w_upper_arm_z = c_q2 * q1_dot;
+    let a_upper_arm_x = -9.81 * s_q2;
+    let a_upper_arm_z = 9.81 * c_q2;
+    let dw_upper_arm_x_2 = -c_q2 * q1_dot * q2_dot;
+    let dw_upper_arm_z_1 = -s_q2 * q1_dot * q2_dot;
     let (s_q3, c_q3) = ::libm::sincos(q3);
-    let t6 = -0.9950041652780258 * s_q1 + 0.09983341664682815 * c_q1 * s_q2;
-    let t7 = 0.09983341664682815 * s_q1 + 0.9950041652780258 * c_q1 * s_q2;
-    let t8 = 0.8888888888888888 * c_q3 + 0.11111111111111116;
-    let t9 = -0.2222222222222222 * c_q3;
-    let t10 = t9 - 0.6666666666666666 * s_q3 + 0.2222222222222222;
-    let t11 = t9 + 0.6666666666666666 * s_q3 + 0.2222222222222222;
-    let t12 = 0.5555555555555556 * c_q3 + 0.4444444444444444;
-    let t13 = -0.4444444444444444 * c_q3;
-    let t14 = t13 - 0.3333333333333333 * s_q3 + 0.4444444444444444;
-    let t15 = t13 + 0.3333333333333333 * s_q3 + 0.4444444444444444;
-    let t16 = t6 * t11 + t7 * t10 + t8 * c_q1 * c_q2;
-    let t17 = -t8 * s_q2 + 0.9950041652780258 * t10 * c_q2
-        + 0.09983341664682815 * t11 * c_q2;
-    let t18 = -t10 * s_q2 + 0.9950041652780258 * t15 * c_q2
-        + 0.09983341664682815 * t12 * c_q2;
-    let t19 = -t11 * s_q2 + 0.9950041652780258 * t12 * c_q2
-        + 0.09983341664682815 * t14 * c_q2;
-    let t20 = 0.9950041652780258 * c_q1 + 0.09983341664682815 * s_q1 * s_q2;
-    let t21 = -0.09983341664682815 * c_q1 + 0.9950041652780258 * s_q1 * s_q2;
-    let t22 = t6 * t12 + t7 * t15 + t10 * c_q1 * c_q2;
-    let t23 = t6 * t14 + t7 * t12 + t11 * c_q1 * c_q2;
-    let t24 = t10 * t21 + t11 * t20 + t8 * c_q2 * s_q1;
-    let t25 = t12 * t20 + t15 * t21 + t10 * c_q2 * s_q1;
-    let t26 = t12 * t21 + t14 * t20 + t11 * c_q2 * s_q1;
-    let t27 = 0.005 * t6 * t12 + 0.005 * t7 * t15 + 0.175 * t6 * t11 + 0.175 * t7 * t10
-        + 0.175 * t8 * c_q1 * c_q2 + 0.005 * t10 * c_q1 * c_q2;
-    let t28 = 0.005 * t12 * t20 + 0.005 * t15 * t21 + 0.175 * t10 * t21
-        + 0.175 * t11 * t20 + 0.175 * t8 * c_q2 * s_q1 + 0.005 * t10 * c_q2 * s_q1;
-    let t29 = -0.175 * t8 * s_q2 - 0.005 * t10 * s_q2 + 0.17412572892365452 * t10 * c_q2
-        + 0.004975020826390129 * t15 * c_q2 + 0.017470847913194927 * t11 * c_q2
-        + 0.0004991670832341407 * t12 * c_q2;
-    let t30 = t27 * w_forearm_z - t29 * w_forearm_x;
-    let t31 = -t27 * w_forearm_y + t28 * w_forearm_x;
-    let t32 = -t28 * w_forearm_z + t29 * w_forearm_y;
-    let t33 = t16 * w_forearm_x + t17 * w_forearm_z + t24 * w_forearm_y;
-    let t34 = t18 * w_forearm_z + t22 * w_forearm_x + t25 * w_forearm_y;
-    let t35 = t19 * w_forearm_z + t23 * w_forearm_x + t26 * w_forearm_y;
-    let t36 = 0.002 * t16 * w_forearm_x + 0.002 * t17 * w_forearm_z
-        + 0.002 * t24 * w_forearm_y + 0.0003 * t19 * w_forearm_z
-        + 0.0003 * t23 * w_forearm_x + 0.0003 * t26 * w_forearm_y
-        - 0.0004 * t18 * w_forearm_z - 0.0004 * t22 * w_forearm_x
-        - 0.0004 * t25 * w_forearm_y;
-    let t37 = 0.0002 * t19 * w_forearm_z + 0.0002 * t23 * w_forearm_x
-        + 0.0002 * t26 * w_forearm_y - 0.0004 * t16 * w_forearm_x
-        - 0.0004 * t17 * w_forearm_z - 0.0004 * t24 * w_forearm_y
-        + 0.0125 * t18 * w_forearm_z + 0.0125 * t22 * w_forearm_x
-        + 0.0125 * t25 * w_forearm_y;
-    let t38 = 0.013 * t19 * w_forearm_z + 0.013 * t23 * w_forearm_x
-        + 0.013 * t26 * w_forearm_y + 0.0002 * t18 * w_forearm_z
-        + 0.0002 * t22 * w_forearm_x + 0.0002 * t25 * w_forearm_y
-        + 0.0003 * t16 * w_forearm_x + 0.0003 * t17 * w_forearm_z
-        + 0.0003 * t24 * w_forearm_y;
-    let t39 = 1.2 * a_forearm_x_1 - 1.2 * t30 * w_forearm_z + 1.2 * t31 * w_forearm_y
-        - 1.2 * t28 * dw_forearm_z_1 + 1.2 * t29 * dw_forearm_y_1;
-    let t40 = 1.2 * a_forearm_y_1 - 1.2 * t31 * w_forearm_x + 1.2 * t32 * w_forearm_z
-        + 1.2 * t27 * dw_forearm_z_1 - 1.2 * t29 * dw_forearm_x_1;
-    let t41 = 1.2 * a_forearm_z_1 + 1.2 * t30 * w_forearm_x - 1.2 * t32 * w_forearm_y
-        - 1.2 * t27 * dw_forearm_y_1 + 1.2 * t28 * dw_forearm_x_1;
-    let t42 = t34 * t38 - t35 * t37 + 0.002 * t16 * dw_forearm_x_1
-        + 0.002 * t17 * dw_forearm_z_1 + 0.002 * t24 * dw_forearm_y_1
-        + 0.0003 * t19 * dw_forearm_z_1 + 0.0003 * t23 * dw_forearm_x_1
-        + 0.0003 * t26 * dw_forearm_y_1 - 0.0004 * t18 * dw_forearm_z_1
-        - 0.0004 * t22 * dw_forearm_x_1 - 0.0004 * t25 * dw_forearm_y_1;
-    let t43 = -t33 * t38 + t35 * t36 + 0.0002 * t19 * dw_forearm_z_1
-        + 0.0002 * t23 * dw_forearm_x_1 + 0.0002 * t26 * dw_forearm_y_1
-        - 0.0004 * t16 * dw_forearm_x_1 - 0.0004 * t17 * dw_forearm_z_1
-        - 0.0004 * t24 * dw_forearm_y_1 + 0.0125 * t18 * dw_forearm_z_1
-        + 0.0125 * t22 * dw_forearm_x_1 + 0.0125 * t25 * dw_forearm_y_1;
-    let t44 = t33 * t37 - t34 * t36 + 0.013 * t19 * dw_forearm_z_1
-        + 0.013 * t23 * dw_forearm_x_1 + 0.013 * t26 * dw_forearm_y_1
-        + 0.0002 * t18 * dw_forearm_z_1 + 0.0002 * t22 * dw_forearm_x_1
-        + 0.0002 * t25 * dw_forearm_y_1 + 0.0003 * t16 * dw_forearm_x_1
-        + 0.0003 * t17 * dw_forearm_z_1 + 0.0003 * t24 * dw_forearm_y_1;
-    let f_forearm_x_1 = t39;
-    let f_forearm_y_1 = t40;
-    let f_forearm_z_1 = t41;
-    let n_forearm_x_1 = t16 * t42 + t22 * t43 + t23 * t44 + t28 * t41 - t29 * t40;
-    let n_forearm_y_1 = t24 * t42 + t25 * t43 + t26 * t44 - t27 * t41 + t29 * t39;
-    let n_forearm_z_1 = t17 * t42 + t18 * t43 + t19 * t44 + t27 * t40 - t28 * t39;
-    let t45 = 0.2 * c_q1 * c_q2 + 0.01 * c_q1 * s_q2;
-    let t46 = 0.2 * c_q2 * s_q1 + 0.01 * s_q1 * s_q2;
-    let t47 = -0.2 * s_q2 + 0.01 * c_q2;
-    let t48 = t45 * q1_dot - t47 * w_upper_arm_x;
-    let t49 = -t45 * w_upper_arm_y + t46 * w_upper_arm_x;
-    let t50 = -t46 * q1_dot + t47 * w_upper_arm_y;
-    let t51 = -s_q2 * q1_dot + c_q1 * c_q2 * w_upper_arm_x + c_q2 * s_q1 * w_upper_arm_y;
-    let t52 = c_q1 * w_upper_arm_y - s_q1 * w_upper_arm_x;
-    let t53 = c_q2 * q1_dot + c_q1 * s_q2 * w_upper_arm_x + s_q1 * s_q2 * w_upper_arm_y;
-    let t54 = -0.004 * s_q2 * q1_dot + 0.0002 * c_q2 * q1_dot
-        + 0.0008 * c_q1 * w_upper_arm_y - 0.0008 * s_q1 * w_upper_arm_x
-        + 0.004 * c_q1 * c_q2 * w_upper_arm_x + 0.004 * c_q2 * s_q1 * w_upper_arm_y
-        + 0.0002 * c_q1 * s_q2 * w_upper_arm_x + 0.0002 * s_q1 * s_q2 * w_upper_arm_y;
-    let t55 = 0.0001 * c_q2 * q1_dot - 0.0008 * s_q2 * q1_dot
-        + 0.028 * c_q1 * w_upper_arm_y - 0.028 * s_q1 * w_upper_arm_x
-        + 0.0001 * c_q1 * s_q2 * w_upper_arm_x + 0.0001 * s_q1 * s_q2 * w_upper_arm_y
-        + 0.0008 * c_q1 * c_q2 * w_upper_arm_x + 0.0008 * c_q2 * s_q1 * w_upper_arm_y;
-    let t56 = -0.0002 * s_q2 * q1_dot + 0.0285 * c_q2 * q1_dot
-        + 0.0001 * c_q1 * w_upper_arm_y - 0.0001 * s_q1 * w_upper_arm_x
-        + 0.0002 * c_q1 * c_q2 * w_upper_arm_x + 0.0002 * c_q2 * s_q1 * w_upper_arm_y
-        + 0.0285 * c_q1 * s_q2 * w_upper_arm_x + 0.0285 * s_q1 * s_q2 * w_upper_arm_y;
-    let t57 = 2.0 * t50 * q1_dot - 2.0 * t49 * w_upper_arm_x
-        - 2.0 * t47 * dw_upper_arm_x_1;
-    let t58 = 2.0 * t48 * w_upper_arm_x - 2.0 * t50 * w_upper_arm_y
-        - 2.0 * t45 * dw_upper_arm_y_1 + 2.0 * t46 * dw_upper_arm_x_1 + 19.62;
-    let t59 = t52 * t56 - t53 * t55 + 0.0008 * c_q1 * dw_upper_arm_y_1
-        - 0.0008 * s_q1 * dw_upper_arm_x_1 + 0.004 * c_q1 * c_q2 * dw_upper_arm_x_1
-        + 0.004 * c_q2 * s_q1 * dw_upper_arm_y_1
-        + 0.0002 * c_q1 * s_q2 * dw_upper_arm_x_1
-        + 0.0002 * s_q1 * s_q2 * dw_upper_arm_y_1;
-    let t60 = -t51 * t56 + t53 * t54 + 0.028 * c_q1 * dw_upper_arm_y_1
-        - 0.028 * s_q1 * dw_upper_arm_x_1 + 0.0001 * c_q1 * s_q2 * dw_upper_arm_x_1
-        + 0.0001 * s_q1 * s_q2 * dw_upper_arm_y_1
-        + 0.0008 * c_q1 * c_q2 * dw_upper_arm_x_1
-        + 0.0008 * c_q2 * s_q1 * dw_upper_arm_y_1;
-    let t61 = t51 * t55 - t52 * t54 + 0.0001 * c_q1 * dw_upper_arm_y_1
-        - 0.0001 * s_q1 * dw_upper_arm_x_1 + 0.0002 * c_q1 * c_q2 * dw_upper_arm_x_1
-        + 0.0002 * c_q2 * s_q1 * dw_upper_arm_y_1
-        + 0.0285 * c_q1 * s_q2 * dw_upper_arm_x_1
-        + 0.0285 * s_q1 * s_q2 * dw_upper_arm_y_1;
-    let t62 = -2.0 * t48 * q1_dot + 2.0 * t49 * w_upper_arm_y
-        + 2.0 * t47 * dw_upper_arm_y_1;
-    let n_upper_arm_x_1 = t46 * t58 - t47 * t57 - t60 * s_q1 + n_forearm_x_1
-        + t59 * c_q1 * c_q2 + t61 * c_q1 * s_q2 + 0.4 * s_q2 * f_forearm_y_1
-        + 0.4 * c_q2 * s_q1 * f_forearm_z_1;
-    let n_upper_arm_y_1 = -t45 * t58 + t47 * t62 + t60 * c_q1 + n_forearm_y_1
-        + t59 * c_q2 * s_q1 + t61 * s_q1 * s_q2 - 0.4 * s_q2 * f_forearm_x_1
-        - 0.4 * c_q1 * c_q2 * f_forearm_z_1;
-    let n_upper_arm_z_1 = t45 * t57 - t46 * t62 - t59 * s_q2 + t61 * c_q2 + n_forearm_z_1
-        + 0.4 * c_q1 * c_q2 * f_forearm_y_1 - 0.4 * c_q2 * s_q1 * f_forearm_x_1;
-    let t63 = -0.2 * c_q2 * s_q1 - 0.01 * s_q1 * s_q2;
-    let t64 = 0.005 * t6 * t12 + 0.005 * t7 * t15 + 0.175 * t6 * t11 + 0.175 * t7 * t10
-        + 0.4 * c_q1 * c_q2 + 0.175 * t8 * c_q1 * c_q2 + 0.005 * t10 * c_q1 * c_q2;
-    let t65 = -0.9950041652780258 * c_q1 - 0.09983341664682815 * s_q1 * s_q2;
-    let t66 = 0.09983341664682815 * c_q1 - 0.9950041652780258 * s_q1 * s_q2;
-    let t67 = 0.005 * t12 * t65 + 0.005 * t15 * t66 + 0.175 * t10 * t66
-        + 0.175 * t11 * t65 - 0.4 * c_q2 * s_q1 - 0.175 * t8 * c_q2 * s_q1
-        - 0.005 * t10 * c_q2 * s_q1;
-    let t68 = -0.2 * c_q1 * s_q2 + 0.01 * c_q1 * c_q2;
-    let t69 = -0.2 * s_q1 * s_q2 + 0.01 * c_q2 * s_q1;
-    let t70 = c_q1 * c_q1 + s_q1 * s_q1;
-    let t71 = -0.4 * c_q1 * s_q2 - 0.175 * t8 * c_q1 * s_q2 - 0.005 * t10 * c_q1 * s_q2
-        + 0.17412572892365452 * t10 * c_q1 * c_q2
-        + 0.004975020826390129 * t15 * c_q1 * c_q2
-        + 0.017470847913194927 * t11 * c_q1 * c_q2
-        + 0.0004991670832341407 * t12 * c_q1 * c_q2;
-    let t72 = -0.4 * s_q1 * s_q2 - 0.175 * t8 * s_q1 * s_q2 - 0.005 * t10 * s_q1 * s_q2
-        + 0.17412572892365452 * t10 * c_q2 * s_q1
-        + 0.004975020826390129 * t15 * c_q2 * s_q1
-        + 0.017470847913194927 * t11 * c_q2 * s_q1
-        + 0.0004991670832341407 * t12 * c_q2 * s_q1;
-    let t73 = -t16 * s_q1 + t24 * c_q1;
-    let t74 = -t22 * s_q1 + t25 * c_q1;
-    let t75 = -t23 * s_q1 + t26 * c_q1;
-    let t76 = 1.2 * t64 * t72 + 1.2 * t67 * t71 + 2.0 * t45 * t69 + 2.0 * t63 * t68
-        + 0.002 * t17 * t73 + 0.013 * t19 * t75 + 0.0002 * t18 * t75 + 0.0002 * t19 * t74
-        + 0.0003 * t17 * t75 + 0.0003 * t19 * t73 - 0.0004 * t17 * t74
-        - 0.0004 * t18 * t73 + 0.0125 * t18 * t74 + 0.0001 * t70 * c_q2
-        - 0.0008 * t70 * s_q2;
-    let t77 = 0.2222222222222222 * s_q3;
-    let t78 = t77 - 0.6666666666666666 * c_q3;
-    let t79 = t77 + 0.6666666666666666 * c_q3;
-    let t80 = 0.3333333333333333 * c_q3 + 0.4444444444444444 * s_q3;
-    let t81 = 0.005 * t7 * t80 + 0.175 * t6 * t79 + 0.175 * t7 * t78
-        + 0.005 * t78 * c_q1 * c_q2 - 0.002777777777777778 * t6 * s_q3
+    let t0 = 0.8888888888888888 * c_q3 + 0.11111111111111116;
+    let t1 = -0.2222222222222222 * c_q3;
+    let t2 = t1 - 0.6666666666666666 * s_q3 + 0.2222222222222222;
+    let t3 = t1 + 0.6666666666666666 * s_q3 + 0.2222222222222222;
+    let t4 = 0.6666666666666666 * q3_dot;
+    let t5 = 0.729891721283236 * s_q3 - 0.19892683302915504 * c_q3 + 0.19892683302915504;
+    let t6 = -0.2432972404277453 * c_q3 - 0.5967804990874651 * s_q3 + 0.2432972404277453;
+    let t7 = t0 * w_upper_arm_x_1;
+    let t8 = t5 * q2_dot;
+    let t9 = t6 * w_upper_arm_z;
+    let t10 = -0.03327780554894272 * s_q3;
+    let t11 = t10 + 0.5971504992197159 * c_q3 + 0.3978536660583101;
+    let t12 = 0.3316680550926753 * s_q3 - 0.38676106420866246 * c_q3
+        + 0.4865944808554906;
+    let t13 = t2 * w_upper_arm_x_1;
+    let t14 = t11 * q2_dot;
+    let t15 = t12 * w_upper_arm_z;
+    let t16 = -0.3316680550926753 * s_q3 - 0.49768708270513823 * c_q3
+        + 0.3978536660583101;
+    let t17 = t10 + 0.5084096844225352 * c_q3 + 0.4865944808554906;
+    let t18 = t3 * w_upper_arm_x_1;
+    let t19 = t16 * q2_dot;
+    let t20 = t17 * w_upper_arm_z;
+    let t21 = t13 + t14 + t15;
+    let t22 = t18 + t19 + t20;
+    let t23 = t7 + t8 + t9;
+    let t24 = a_upper_arm_x - 0.4 * q2_dot * q2_dot
+        - 0.4 * w_upper_arm_z * w_upper_arm_z;
+    let t25 = 0.4 * dw_upper_arm_z_1 + 0.4 * q2_dot * w_upper_arm_x_1;
+    let t26 = a_upper_arm_z + 0.4 * w_upper_arm_z * w_upper_arm_x_1;
+    let w_forearm_x_1 = t7 + t8 + t9 + 0.3333333333333333 * q3_dot;
+    let w_forearm_y_1 = t4 + t13 + t14 + t15;
+    let w_forearm_z_1 = t4 + t18 + t19 + t20;
+    let dw_forearm_x_2 = t0 * dw_upper_arm_x_2 + t6 * dw_upper_arm_z_1
+        + 0.6666666666666666 * t21 * q3_dot - 0.6666666666666666 * t22 * q3_dot;
+    let dw_forearm_y_2 = t2 * dw_upper_arm_x_2 + t12 * dw_upper_arm_z_1
+        + 0.3333333333333333 * t22 * q3_dot - 0.6666666666666666 * t23 * q3_dot;
+    let dw_forearm_z_2 = t3 * dw_upper_arm_x_2 + t17 * dw_upper_arm_z_1
+        - 0.3333333333333333 * t21 * q3_dot + 0.6666666666666666 * t23 * q3_dot;
+    let a_forearm_x_2 = t0 * t24 + t5 * t25 + t6 * t26;
+    let a_forearm_y_2 = t2 * t24 + t11 * t25 + t12 * t26;
+    let a_forearm_z_2 = t3 * t24 + t16 * t25 + t17 * t26;
+    let t27 = w_forearm_z_1 * w_forearm_z_1;
+    let t28 = 0.002 * w_forearm_x_1 + 0.0003 * w_forearm_z_1 - 0.0004 * w_forearm_y_1;
+    let t29 = 0.0002 * w_forearm_z_1 - 0.0004 * w_forearm_x_1 + 0.0125 * w_forearm_y_1;
+    let t30 = 0.013 * w_forearm_z_1 + 0.0002 * w_forearm_y_1 + 0.0003 * w_forearm_x_1;
+    let t31 = 0.005 * w_forearm_x_1 - 0.175 * w_forearm_y_1;
+    let f_forearm_x_2 = -0.21 * t27 + 1.2 * a_forearm_x_2 - 0.006 * dw_forearm_z_2
+        + 1.2 * t31 * w_forearm_y_1;
+    let f_forearm_y_2 = -0.006 * t27 + 1.2 * a_forearm_y_2 + 0.21 * dw_forearm_z_2
+        - 1.2 * t31 * w_forearm_x_1;
+    let f_forearm_z_2 = 1.2 * a_forearm_z_2 - 0.21 * dw_forearm_y_2
+        + 0.006 * dw_forearm_x_2 + 0.21 * w_forearm_x_1 * w_forearm_z_1
+        + 0.006 * w_forearm_y_1 * w_forearm_z_1;
+    let n_forearm_x_2 = -t29 * w_forearm_z_1 + t30 * w_forearm_y_1
+        + 0.006 * a_forearm_z_2 + 0.0003 * dw_forearm_z_2 - 0.00145 * dw_forearm_y_2
+        + 0.00203 * dw_forearm_x_2 + 0.00003 * w_forearm_y_1 * w_forearm_z_1
+        + 0.00105 * w_forearm_x_1 * w_forearm_z_1;
+    let n_forearm_y_2 = t28 * w_forearm_z_1 - t30 * w_forearm_x_1 - 0.21 * a_forearm_z_2
+        + 0.0002 * dw_forearm_z_2 - 0.00145 * dw_forearm_x_2 + 0.04925 * dw_forearm_y_2
+        - 0.00105 * w_forearm_y_1 * w_forearm_z_1
+        - 0.03675 * w_forearm_x_1 * w_forearm_z_1;
+    let n_forearm_z_2 = -t28 * w_forearm_y_1 + t29 * w_forearm_x_1 + 0.21 * a_forearm_y_2
+        - 0.006 * a_forearm_x_2 + 0.0002 * dw_forearm_y_2 + 0.0003 * dw_forearm_x_2
+        + 0.04978 * dw_forearm_z_2 - 0.21 * t31 * w_forearm_x_1
+        - 0.006 * t31 * w_forearm_y_1;
+    let t32 = 0.0008 * q2_dot + 0.0002 * w_upper_arm_z + 0.004 * w_upper_arm_x_1;
+    let t33 = 0.028 * q2_dot + 0.0001 * w_upper_arm_z + 0.0008 * w_upper_arm_x_1;
+    let t34 = 0.0001 * q2_dot + 0.0285 * w_upper_arm_z + 0.0002 * w_upper_arm_x_1;
+    let t35 = 0.2 * w_upper_arm_z - 0.01 * w_upper_arm_x_1;
+    let n_upper_arm_x_2 = t34 * q2_dot + t0 * n_forearm_x_2 + t2 * n_forearm_y_2
+        + t3 * n_forearm_z_2 - t33 * w_upper_arm_z - 0.0038 * dw_upper_arm_z_1
+        + 0.0042 * dw_upper_arm_x_2 - 0.0002 * q2_dot * w_upper_arm_z
+        - 0.004 * q2_dot * w_upper_arm_x_1;
+    let n_upper_arm_y_2 = t5 * n_forearm_x_2 - 0.4 * a_upper_arm_z + t11 * n_forearm_y_2
+        + t16 * n_forearm_z_2 + t32 * w_upper_arm_z + 0.02 * a_upper_arm_x
+        - t34 * w_upper_arm_x_1 - 0.4 * t6 * f_forearm_x_2 + 0.0001 * dw_upper_arm_z_1
+        + 0.0008 * dw_upper_arm_x_2 - 0.4 * t12 * f_forearm_y_2
+        - 0.4 * t17 * f_forearm_z_2 - 0.02 * t35 * w_upper_arm_z
+        - 0.4 * t35 * w_upper_arm_x_1;
+    let n_upper_arm_z_2 = -t32 * q2_dot + t6 * n_forearm_x_2 + t12 * n_forearm_y_2
+        + t17 * n_forearm_z_2 + t33 * w_upper_arm_x_1 + 0.4 * t5 * f_forearm_x_2
+        - 0.0038 * dw_upper_arm_x_2 + 0.1085 * dw_upper_arm_z_1
+        + 0.4 * t11 * f_forearm_y_2 + 0.4 * t16 * f_forearm_z_2
+        + 0.004 * q2_dot * w_upper_arm_z + 0.08 * q2_dot * w_upper_arm_x_1;
+    let n_turret_z_2 = c_q2 * n_upper_arm_z_2 - s_q2 * n_upper_arm_x_2;
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let t36 = -0.9950041652780258 * s_q1 + 0.09983341664682815 * c_q1 * s_q2;
+    let t37 = 0.09983341664682815 * s_q1 + 0.9950041652780258 * c_q1 * s_q2;
+    let t38 = 0.5555555555555556 * c_q3 + 0.4444444444444444;
+    let t39 = -0.4444444444444444 * c_q3;
+    let t40 = t39 - 0.3333333333333333 * s_q3 + 0.4444444444444444;
+    let t41 = t39 + 0.3333333333333333 * s_q3 + 0.4444444444444444;
+    let t42 = t2 * t37 + t3 * t36 + t0 * c_q1 * c_q2;
+    let t43 = -t0 * s_q2 + 0.9950041652780258 * t2 * c_q2
+        + 0.09983341664682815 * t3 * c_q2;
+    let t44 = -t2 * s_q2 + 0.9950041652780258 * t41 * c_q2
+        + 0.09983341664682815 * t38 * c_q2;
+    let t45 = -t3 * s_q2 + 0.9950041652780258 * t38 * c_q2
+        + 0.09983341664682815 * t40 * c_q2;
+    let t46 = 0.2 * c_q1 * c_q2 + 0.01 * c_q1 * s_q2;
+    let t47 = -0.2 * c_q2 * s_q1 - 0.01 * s_q1 * s_q2;
+    let t48 = 0.175 * t2 * t37 + 0.175 * t3 * t36 + 0.005 * t36 * t38 + 0.005 * t37 * t41
+        + 0.4 * c_q1 * c_q2 + 0.005 * t2 * c_q1 * c_q2 + 0.175 * t0 * c_q1 * c_q2;
+    let t49 = -0.9950041652780258 * c_q1 - 0.09983341664682815 * s_q1 * s_q2;
+    let t50 = 0.09983341664682815 * c_q1 - 0.9950041652780258 * s_q1 * s_q2;
+    let t51 = 0.175 * t2 * t50 + 0.175 * t3 * t49 + 0.005 * t38 * t49 + 0.005 * t41 * t50
+        - 0.4 * c_q2 * s_q1 - 0.005 * t2 * c_q2 * s_q1 - 0.175 * t0 * c_q2 * s_q1;
+    let t52 = 0.9950041652780258 * c_q1 + 0.09983341664682815 * s_q1 * s_q2;
+    let t53 = -0.09983341664682815 * c_q1 + 0.9950041652780258 * s_q1 * s_q2;
+    let t54 = t36 * t38 + t37 * t41 + t2 * c_q1 * c_q2;
+    let t55 = t36 * t40 + t37 * t38 + t3 * c_q1 * c_q2;
+    let t56 = t2 * t53 + t3 * t52 + t0 * c_q2 * s_q1;
+    let t57 = t38 * t52 + t41 * t53 + t2 * c_q2 * s_q1;
+    let t58 = t38 * t53 + t40 * t52 + t3 * c_q2 * s_q1;
+    let t59 = -0.2 * c_q1 * s_q2 + 0.01 * c_q1 * c_q2;
+    let t60 = -0.2 * s_q1 * s_q2 + 0.01 * c_q2 * s_q1;
+    let t61 = c_q1 * c_q1 + s_q1 * s_q1;
+    let t62 = -0.4 * c_q1 * s_q2 - 0.005 * t2 * c_q1 * s_q2 - 0.175 * t0 * c_q1 * s_q2
+        + 0.17412572892365452 * t2 * c_q1 * c_q2
+        + 0.017470847913194927 * t3 * c_q1 * c_q2
+        + 0.004975020826390129 * t41 * c_q1 * c_q2
+        + 0.0004991670832341407 * t38 * c_q1 * c_q2;
+    let t63 = -0.4 * s_q1 * s_q2 - 0.005 * t2 * s_q1 * s_q2 - 0.175 * t0 * s_q1 * s_q2
+        + 0.17412572892365452 * t2 * c_q2 * s_q1
+        + 0.017470847913194927 * t3 * c_q2 * s_q1
+        + 0.004975020826390129 * t41 * c_q2 * s_q1
+        + 0.0004991670832341407 * t38 * c_q2 * s_q1;
+    let t64 = -t42 * s_q1 + t56 * c_q1;
+    let t65 = -t54 * s_q1 + t57 * c_q1;
+    let t66 = -t55 * s_q1 + t58 * c_q1;
+    let t67 = 1.2 * t48 * t63 + 1.2 * t51 * t62 + 2.0 * t46 * t60 + 2.0 * t47 * t59
+        + 0.002 * t43 * t64 + 0.013 * t45 * t66 + 0.0002 * t44 * t66 + 0.0002 * t45 * t65
+        + 0.0003 * t43 * t66 + 0.0003 * t45 * t64 - 0.0004 * t43 * t65
+        - 0.0004 * t44 * t64 + 0.0125 * t44 * t65 + 0.0001 * t61 * c_q2
+        - 0.0008 * t61 * s_q2;
+    let t68 = -0.5967804990874651 * s_q1 + 0.729891721283236 * c_q1 * s_q2
+        + 0.3333333333333333 * c_q1 * c_q2;
+    let t69 = 0.5967804990874651 * c_q1 + 0.729891721283236 * s_q1 * s_q2
+        + 0.3333333333333333 * c_q2 * s_q1;
+    let t70 = 0.729891721283236 * c_q2 - 0.3333333333333333 * s_q2;
+    let t71 = 0.2222222222222222 * s_q3;
+    let t72 = t71 - 0.6666666666666666 * c_q3;
+    let t73 = t71 + 0.6666666666666666 * c_q3;
+    let t74 = 0.3333333333333333 * c_q3 + 0.4444444444444444 * s_q3;
+    let t75 = 0.005 * t37 * t74 + 0.175 * t36 * t73 + 0.175 * t37 * t72
+        + 0.005 * t72 * c_q1 * c_q2 - 0.002777777777777778 * t36 * s_q3
         - 0.15555555555555553 * c_q1 * c_q2 * s_q3;
-    let t82 = 0.005 * t21 * t80 + 0.175 * t20 * t79 + 0.175 * t21 * t78
-        + 0.005 * t78 * c_q2 * s_q1 - 0.002777777777777778 * t20 * s_q3
+    let t76 = 0.005 * t53 * t74 + 0.175 * t52 * t73 + 0.175 * t53 * t72
+        + 0.005 * t72 * c_q2 * s_q1 - 0.002777777777777778 * t52 * s_q3
         - 0.15555555555555553 * c_q2 * s_q1 * s_q3;
-    let t83 = t0 * t16 + t1 * t24 + t2 * t17;
-    let t84 = t0 * t22 + t1 * t25 + t2 * t18;
-    let t85 = t0 * t23 + t1 * t26 + t2 * t19;
-    let t86 = 1.2 * t64 * t82 + 1.2 * t67 * t81 + 0.002 * t17 * t83 + 0.013 * t19 * t85
-        + 0.0002 * t18 * t85 + 0.0002 * t19 * t84 + 0.0003 * t17 * t85
-        + 0.0003 * t19 * t83 - 0.0004 * t17 * t84 - 0.0004 * t18 * t83
-        + 0.0125 * t18 * t84;
-    let t87 = -0.4 * c_q2 - 0.175 * t8 * c_q2 - 0.005 * t10 * c_q2
-        - 0.17412572892365452 * t10 * s_q2 - 0.004975020826390129 * t15 * s_q2
-        - 0.017470847913194927 * t11 * s_q2 - 0.0004991670832341407 * t12 * s_q2;
-    let t88 = -0.005 * t78 * s_q2 + 0.17412572892365452 * t78 * c_q2
-        + 0.004975020826390129 * t80 * c_q2 + 0.017470847913194927 * t79 * c_q2
+    let t77 = t42 * t68 + t43 * t70 + t56 * t69;
+    let t78 = t44 * t70 + t54 * t68 + t57 * t69;
+    let t79 = t45 * t70 + t55 * t68 + t58 * t69;
+    let t80 = 1.2 * t48 * t76 + 1.2 * t51 * t75 + 0.002 * t43 * t77 + 0.013 * t45 * t79
+        + 0.0002 * t44 * t79 + 0.0002 * t45 * t78 + 0.0003 * t43 * t79
+        + 0.0003 * t45 * t77 - 0.0004 * t43 * t78 - 0.0004 * t44 * t77
+        + 0.0125 * t44 * t78;
+    let t81 = -0.4 * c_q2 - 0.005 * t2 * c_q2 - 0.175 * t0 * c_q2
+        - 0.17412572892365452 * t2 * s_q2 - 0.017470847913194927 * t3 * s_q2
+        - 0.004975020826390129 * t41 * s_q2 - 0.0004991670832341407 * t38 * s_q2;
+    let t82 = -0.005 * t72 * s_q2 + 0.17412572892365452 * t72 * c_q2
+        + 0.004975020826390129 * t74 * c_q2 + 0.017470847913194927 * t73 * c_q2
         + 0.15555555555555553 * s_q2 * s_q3 - 0.0002773150462411893 * c_q2 * s_q3;
-    let t89 = 1.2 * t71 * t81 + 1.2 * t72 * t82 + 1.2 * t87 * t88 + 0.002 * t73 * t83
-        + 0.013 * t75 * t85 + 0.0002 * t74 * t85 + 0.0002 * t75 * t84
-        + 0.0003 * t73 * t85 + 0.0003 * t75 * t83 - 0.0004 * t73 * t84
-        - 0.0004 * t74 * t83 + 0.0125 * t74 * t84;
+    let t83 = 1.2 * t62 * t75 + 1.2 * t63 * t76 + 1.2 * t81 * t82 + 0.002 * t64 * t77
+        + 0.013 * t66 * t79 + 0.0002 * t65 * t79 + 0.0002 * t66 * t78
+        + 0.0003 * t64 * t79 + 0.0003 * t66 * t77 - 0.0004 * t64 * t78
+        - 0.0004 * t65 * t77 + 0.0125 * t65 * t78;
     let value = ReducedDynamics {
         mass: [
             [
-                1.2 * t64 * t64 + 1.2 * t67 * t67 + 2.0 * t45 * t45 + 2.0 * t63 * t63
-                    + 0.002 * t17 * t17 + 0.013 * t19 * t19 + 0.0004 * t18 * t19
-                    + 0.0006 * t17 * t19 - 0.0008 * t17 * t18 + 0.0125 * t18 * t18
+                1.2 * t48 * t48 + 1.2 * t51 * t51 + 2.0 * t46 * t46 + 2.0 * t47 * t47
+                    + 0.002 * t43 * t43 + 0.013 * t45 * t45 + 0.0004 * t44 * t45
+                    + 0.0006 * t43 * t45 - 0.0008 * t43 * t44 + 0.0125 * t44 * t44
                     + 0.004 * s_q2 * s_q2 - 0.0004 * c_q2 * s_q2 + 0.0285 * c_q2 * c_q2
                     + 0.015,
-                t76,
-                t86,
+                t67,
+                t80,
             ],
             [
-                t76,
-                1.2 * t71 * t71 + 1.2 * t72 * t72 + 1.2 * t87 * t87 + 2.0 * t68 * t68
-                    + 2.0 * t69 * t69 + 0.002 * t73 * t73 + 0.013 * t75 * t75
-                    + 0.028 * t70 * t70 + 0.0004 * t74 * t75 + 0.0006 * t73 * t75
-                    - 0.0008 * t73 * t74 + 0.0125 * t74 * t74
+                t67,
+                1.2 * t62 * t62 + 1.2 * t63 * t63 + 1.2 * t81 * t81 + 2.0 * t59 * t59
+                    + 2.0 * t60 * t60 + 0.002 * t64 * t64 + 0.013 * t66 * t66
+                    + 0.028 * t61 * t61 + 0.0004 * t65 * t66 + 0.0006 * t64 * t66
+                    - 0.0008 * t64 * t65 + 0.0125 * t65 * t65
                     + 2.0 * (-0.2 * c_q2 - 0.01 * s_q2) * (-0.2 * c_q2 - 0.01 * s_q2),
-                t89,
+                t83,
             ],
             [
-                t86,
-                t89,
-                1.2 * t81 * t81 + 1.2 * t82 * t82 + 1.2 * t88 * t88 + 0.002 * t83 * t83
-                    + 0.013 * t85 * t85 + 0.0004 * t84 * t85 + 0.0006 * t83 * t85
-                    - 0.0008 * t83 * t84 + 0.0125 * t84 * t84,
+                t80,
+                t83,
+                1.2 * t75 * t75 + 1.2 * t76 * t76 + 1.2 * t82 * t82 + 0.002 * t77 * t77
+                    + 0.013 * t79 * t79 + 0.0004 * t78 * t79 + 0.0006 * t77 * t79
+                    - 0.0008 * t77 * t78 + 0.0125 * t78 * t78,
             ],
         ],
         bias: [
-            n_upper_arm_z_1,
-            c_q1 * n_upper_arm_y_1 - s_q1 * n_upper_arm_x_1,
-            t0 * n_forearm_x_1 + t1 * n_forearm_y_1 + t2 * n_forearm_z_1,
+            n_turret_z_2,
+            n_upper_arm_y_2,
+            0.3333333333333333 * n_forearm_x_2 + 0.6666666666666666 * n_forearm_y_2
+                + 0.6666666666666666 * n_forearm_z_2,
         ],
         gravity: [
             0.0,
-            -0.1962 * s_q2 - 8.6328 * c_q2 - 2.0601 * t8 * c_q2 - 0.05886 * t10 * c_q2
-                - 2.049808080889261 * t10 * s_q2 - 0.2056668216341307 * t11 * s_q2
-                - 0.058565945168264605 * t15 * s_q2 - 0.0058761949038323045 * t12 * s_q2,
-            -0.05886 * t78 * s_q2 + 2.049808080889261 * t78 * c_q2
-                + 0.2056668216341307 * t79 * c_q2 + 1.8311999999999997 * s_q2 * s_q3
-                + 0.058565945168264605 * t80 * c_q2 - 0.0032645527243512803 * c_q2 * s_q3,
+            -0.1962 * s_q2 - 8.6328 * c_q2 - 2.0601 * t0 * c_q2 - 0.05886 * t2 * c_q2
+                - 2.049808080889261 * t2 * s_q2 - 0.2056668216341307 * t3 * s_q2
+                - 0.058565945168264605 * t41 * s_q2 - 0.0058761949038323045 * t38 * s_q2,
+            -0.05886 * t72 * s_q2 + 2.049808080889261 * t72 * c_q2
+                + 0.2056668216341307 * t73 * c_q2 + 1.8311999999999997 * s_q2 * s_q3
+                + 0.058565945168264605 * t74 * c_q2 - 0.0032645527243512803 * c_q2 * s_q3,
         ],
     };
     if !(::model_kernel::all_finite_rows(&value.mass)
@@ -1229,7 +1191,7 @@ pub fn reduced_dynamics(
 /// [`reduced_dynamics`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
 /// is computed here (a controller computes them once per cycle).
 ///
-/// Cost: 387 add, 877 mul, 0 div, 0 trig, 0 sqrt.
+/// Cost: 309 add, 603 mul, 0 div, 0 trig, 0 sqrt.
 pub fn reduced_dynamics_at(
     _p: &Params,
     kin: &Kinematics,
@@ -1239,265 +1201,227 @@ pub fn reduced_dynamics_at(
         return Err(ModelError::NonFinite);
     }
     let [q1_dot, q2_dot, q3_dot] = *qd_a;
-    let s_q1 = kin.sin[0];
-    let c_q1 = kin.cos[0];
     let s_q2 = kin.sin[1];
     let c_q2 = kin.cos[1];
-    let w_upper_arm_x = -s_q1 * q2_dot;
-    let w_upper_arm_y = c_q1 * q2_dot;
-    let w_forearm_z = q1_dot
-        + q3_dot * (0.729891721283236 * c_q2 - 0.3333333333333333 * s_q2);
-    let dw_upper_arm_x_1 = -c_q1 * q1_dot * q2_dot;
-    let dw_upper_arm_y_1 = -s_q1 * q1_dot * q2_dot;
-    let t0 = -0.5967804990874651 * s_q1 + 0.729891721283236 * c_q1 * s_q2
-        + 0.3333333333333333 * c_q1 * c_q2;
-    let t1 = 0.5967804990874651 * c_q1 + 0.729891721283236 * s_q1 * s_q2
-        + 0.3333333333333333 * c_q2 * s_q1;
-    let t2 = 0.729891721283236 * c_q2 - 0.3333333333333333 * s_q2;
-    let t3 = 0.4 * c_q1 * c_q2 * q1_dot + 0.4 * s_q2 * w_upper_arm_x;
-    let t4 = -0.4 * c_q1 * c_q2 * w_upper_arm_y + 0.4 * c_q2 * s_q1 * w_upper_arm_x;
-    let t5 = -0.4 * c_q2 * s_q1 * q1_dot - 0.4 * s_q2 * w_upper_arm_y;
-    let w_forearm_x = t0 * q3_dot + w_upper_arm_x;
-    let w_forearm_y = t1 * q3_dot + w_upper_arm_y;
-    let dw_forearm_x_1 = dw_upper_arm_x_1 - t1 * q1_dot * q3_dot
-        + t2 * q3_dot * w_upper_arm_y;
-    let dw_forearm_y_1 = dw_upper_arm_y_1 + t0 * q1_dot * q3_dot
-        - t2 * q3_dot * w_upper_arm_x;
-    let dw_forearm_z_1 = -t0 * q3_dot * w_upper_arm_y + t1 * q3_dot * w_upper_arm_x;
-    let a_forearm_x_1 = -t3 * q1_dot + t4 * w_upper_arm_y
-        - 0.4 * s_q2 * dw_upper_arm_y_1;
-    let a_forearm_y_1 = t5 * q1_dot - t4 * w_upper_arm_x + 0.4 * s_q2 * dw_upper_arm_x_1;
-    let a_forearm_z_1 = t3 * w_upper_arm_x - t5 * w_upper_arm_y
-        - 0.4 * c_q1 * c_q2 * dw_upper_arm_y_1 + 0.4 * c_q2 * s_q1 * dw_upper_arm_x_1
-        + 9.81;
+    let w_upper_arm_x_1 = -s_q2 * q1_dot;
+    let w_upper_arm_z = c_q2 * q1_dot;
+    let a_upper_arm_x = -9.81 * s_q2;
+    let a_upper_arm_z = 9.81 * c_q2;
+    let dw_upper_arm_x_2 = -c_q2 * q1_dot * q2_dot;
+    let dw_upper_arm_z_1 = -s_q2 * q1_dot * q2_dot;
     let s_q3 = kin.sin[2];
     let c_q3 = kin.cos[2];
-    let t6 = -0.9950041652780258 * s_q1 + 0.09983341664682815 * c_q1 * s_q2;
-    let t7 = 0.09983341664682815 * s_q1 + 0.9950041652780258 * c_q1 * s_q2;
-    let t8 = 0.8888888888888888 * c_q3 + 0.11111111111111116;
-    let t9 = -0.2222222222222222 * c_q3;
-    let t10 = t9 - 0.6666666666666666 * s_q3 + 0.2222222222222222;
-    let t11 = t9 + 0.6666666666666666 * s_q3 + 0.2222222222222222;
-    let t12 = 0.5555555555555556 * c_q3 + 0.4444444444444444;
-    let t13 = -0.4444444444444444 * c_q3;
-    let t14 = t13 - 0.3333333333333333 * s_q3 + 0.4444444444444444;
-    let t15 = t13 + 0.3333333333333333 * s_q3 + 0.4444444444444444;
-    let t16 = t6 * t11 + t7 * t10 + t8 * c_q1 * c_q2;
-    let t17 = -t8 * s_q2 + 0.9950041652780258 * t10 * c_q2
-        + 0.09983341664682815 * t11 * c_q2;
-    let t18 = -t10 * s_q2 + 0.9950041652780258 * t15 * c_q2
-        + 0.09983341664682815 * t12 * c_q2;
-    let t19 = -t11 * s_q2 + 0.9950041652780258 * t12 * c_q2
-        + 0.09983341664682815 * t14 * c_q2;
-    let t20 = 0.9950041652780258 * c_q1 + 0.09983341664682815 * s_q1 * s_q2;
-    let t21 = -0.09983341664682815 * c_q1 + 0.9950041652780258 * s_q1 * s_q2;
-    let t22 = t6 * t12 + t7 * t15 + t10 * c_q1 * c_q2;
-    let t23 = t6 * t14 + t7 * t12 + t11 * c_q1 * c_q2;
-    let t24 = t10 * t21 + t11 * t20 + t8 * c_q2 * s_q1;
-    let t25 = t12 * t20 + t15 * t21 + t10 * c_q2 * s_q1;
-    let t26 = t12 * t21 + t14 * t20 + t11 * c_q2 * s_q1;
-    let t27 = 0.005 * t6 * t12 + 0.005 * t7 * t15 + 0.175 * t6 * t11 + 0.175 * t7 * t10
-        + 0.175 * t8 * c_q1 * c_q2 + 0.005 * t10 * c_q1 * c_q2;
-    let t28 = 0.005 * t12 * t20 + 0.005 * t15 * t21 + 0.175 * t10 * t21
-        + 0.175 * t11 * t20 + 0.175 * t8 * c_q2 * s_q1 + 0.005 * t10 * c_q2 * s_q1;
-    let t29 = -0.175 * t8 * s_q2 - 0.005 * t10 * s_q2 + 0.17412572892365452 * t10 * c_q2
-        + 0.004975020826390129 * t15 * c_q2 + 0.017470847913194927 * t11 * c_q2
-        + 0.0004991670832341407 * t12 * c_q2;
-    let t30 = t27 * w_forearm_z - t29 * w_forearm_x;
-    let t31 = -t27 * w_forearm_y + t28 * w_forearm_x;
-    let t32 = -t28 * w_forearm_z + t29 * w_forearm_y;
-    let t33 = t16 * w_forearm_x + t17 * w_forearm_z + t24 * w_forearm_y;
-    let t34 = t18 * w_forearm_z + t22 * w_forearm_x + t25 * w_forearm_y;
-    let t35 = t19 * w_forearm_z + t23 * w_forearm_x + t26 * w_forearm_y;
-    let t36 = 0.002 * t16 * w_forearm_x + 0.002 * t17 * w_forearm_z
-        + 0.002 * t24 * w_forearm_y + 0.0003 * t19 * w_forearm_z
-        + 0.0003 * t23 * w_forearm_x + 0.0003 * t26 * w_forearm_y
-        - 0.0004 * t18 * w_forearm_z - 0.0004 * t22 * w_forearm_x
-        - 0.0004 * t25 * w_forearm_y;
-    let t37 = 0.0002 * t19 * w_forearm_z + 0.0002 * t23 * w_forearm_x
-        + 0.0002 * t26 * w_forearm_y - 0.0004 * t16 * w_forearm_x
-        - 0.0004 * t17 * w_forearm_z - 0.0004 * t24 * w_forearm_y
-        + 0.0125 * t18 * w_forearm_z + 0.0125 * t22 * w_forearm_x
-        + 0.0125 * t25 * w_forearm_y;
-    let t38 = 0.013 * t19 * w_forearm_z + 0.013 * t23 * w_forearm_x
-        + 0.013 * t26 * w_forearm_y + 0.0002 * t18 * w_forearm_z
-        + 0.0002 * t22 * w_forearm_x + 0.0002 * t25 * w_forearm_y
-        + 0.0003 * t16 * w_forearm_x + 0.0003 * t17 * w_forearm_z
-        + 0.0003 * t24 * w_forearm_y;
-    let t39 = 1.2 * a_forearm_x_1 - 1.2 * t30 * w_forearm_z + 1.2 * t31 * w_forearm_y
-        - 1.2 * t28 * dw_forearm_z_1 + 1.2 * t29 * dw_forearm_y_1;
-    let t40 = 1.2 * a_forearm_y_1 - 1.2 * t31 * w_forearm_x + 1.2 * t32 * w_forearm_z
-        + 1.2 * t27 * dw_forearm_z_1 - 1.2 * t29 * dw_forearm_x_1;
-    let t41 = 1.2 * a_forearm_z_1 + 1.2 * t30 * w_forearm_x - 1.2 * t32 * w_forearm_y
-        - 1.2 * t27 * dw_forearm_y_1 + 1.2 * t28 * dw_forearm_x_1;
-    let t42 = t34 * t38 - t35 * t37 + 0.002 * t16 * dw_forearm_x_1
-        + 0.002 * t17 * dw_forearm_z_1 + 0.002 * t24 * dw_forearm_y_1
-        + 0.0003 * t19 * dw_forearm_z_1 + 0.0003 * t23 * dw_forearm_x_1
-        + 0.0003 * t26 * dw_forearm_y_1 - 0.0004 * t18 * dw_forearm_z_1
-        - 0.0004 * t22 * dw_forearm_x_1 - 0.0004 * t25 * dw_forearm_y_1;
-    let t43 = -t33 * t38 + t35 * t36 + 0.0002 * t19 * dw_forearm_z_1
-        + 0.0002 * t23 * dw_forearm_x_1 + 0.0002 * t26 * dw_forearm_y_1
-        - 0.0004 * t16 * dw_forearm_x_1 - 0.0004 * t17 * dw_forearm_z_1
-        - 0.0004 * t24 * dw_forearm_y_1 + 0.0125 * t18 * dw_forearm_z_1
-        + 0.0125 * t22 * dw_forearm_x_1 + 0.0125 * t25 * dw_forearm_y_1;
-    let t44 = t33 * t37 - t34 * t36 + 0.013 * t19 * dw_forearm_z_1
-        + 0.013 * t23 * dw_forearm_x_1 + 0.013 * t26 * dw_forearm_y_1
-        + 0.0002 * t18 * dw_forearm_z_1 + 0.0002 * t22 * dw_forearm_x_1
-        + 0.0002 * t25 * dw_forearm_y_1 + 0.0003 * t16 * dw_forearm_x_1
-        + 0.0003 * t17 * dw_forearm_z_1 + 0.0003 * t24 * dw_forearm_y_1;
-    let f_forearm_x_1 = t39;
-    let f_forearm_y_1 = t40;
-    let f_forearm_z_1 = t41;
-    let n_forearm_x_1 = t16 * t42 + t22 * t43 + t23 * t44 + t28 * t41 - t29 * t40;
-    let n_forearm_y_1 = t24 * t42 + t25 * t43 + t26 * t44 - t27 * t41 + t29 * t39;
-    let n_forearm_z_1 = t17 * t42 + t18 * t43 + t19 * t44 + t27 * t40 - t28 * t39;
-    let t45 = 0.2 * c_q1 * c_q2 + 0.01 * c_q1 * s_q2;
-    let t46 = 0.2 * c_q2 * s_q1 + 0.01 * s_q1 * s_q2;
-    let t47 = -0.2 * s_q2 + 0.01 * c_q2;
-    let t48 = t45 * q1_dot - t47 * w_upper_arm_x;
-    let t49 = -t45 * w_upper_arm_y + t46 * w_upper_arm_x;
-    let t50 = -t46 * q1_dot + t47 * w_upper_arm_y;
-    let t51 = -s_q2 * q1_dot + c_q1 * c_q2 * w_upper_arm_x + c_q2 * s_q1 * w_upper_arm_y;
-    let t52 = c_q1 * w_upper_arm_y - s_q1 * w_upper_arm_x;
-    let t53 = c_q2 * q1_dot + c_q1 * s_q2 * w_upper_arm_x + s_q1 * s_q2 * w_upper_arm_y;
-    let t54 = -0.004 * s_q2 * q1_dot + 0.0002 * c_q2 * q1_dot
-        + 0.0008 * c_q1 * w_upper_arm_y - 0.0008 * s_q1 * w_upper_arm_x
-        + 0.004 * c_q1 * c_q2 * w_upper_arm_x + 0.004 * c_q2 * s_q1 * w_upper_arm_y
-        + 0.0002 * c_q1 * s_q2 * w_upper_arm_x + 0.0002 * s_q1 * s_q2 * w_upper_arm_y;
-    let t55 = 0.0001 * c_q2 * q1_dot - 0.0008 * s_q2 * q1_dot
-        + 0.028 * c_q1 * w_upper_arm_y - 0.028 * s_q1 * w_upper_arm_x
-        + 0.0001 * c_q1 * s_q2 * w_upper_arm_x + 0.0001 * s_q1 * s_q2 * w_upper_arm_y
-        + 0.0008 * c_q1 * c_q2 * w_upper_arm_x + 0.0008 * c_q2 * s_q1 * w_upper_arm_y;
-    let t56 = -0.0002 * s_q2 * q1_dot + 0.0285 * c_q2 * q1_dot
-        + 0.0001 * c_q1 * w_upper_arm_y - 0.0001 * s_q1 * w_upper_arm_x
-        + 0.0002 * c_q1 * c_q2 * w_upper_arm_x + 0.0002 * c_q2 * s_q1 * w_upper_arm_y
-        + 0.0285 * c_q1 * s_q2 * w_upper_arm_x + 0.0285 * s_q1 * s_q2 * w_upper_arm_y;
-    let t57 = 2.0 * t50 * q1_dot - 2.0 * t49 * w_upper_arm_x
-        - 2.0 * t47 * dw_upper_arm_x_1;
-    let t58 = 2.0 * t48 * w_upper_arm_x - 2.0 * t50 * w_upper_arm_y
-        - 2.0 * t45 * dw_upper_arm_y_1 + 2.0 * t46 * dw_upper_arm_x_1 + 19.62;
-    let t59 = t52 * t56 - t53 * t55 + 0.0008 * c_q1 * dw_upper_arm_y_1
-        - 0.0008 * s_q1 * dw_upper_arm_x_1 + 0.004 * c_q1 * c_q2 * dw_upper_arm_x_1
-        + 0.004 * c_q2 * s_q1 * dw_upper_arm_y_1
-        + 0.0002 * c_q1 * s_q2 * dw_upper_arm_x_1
-        + 0.0002 * s_q1 * s_q2 * dw_upper_arm_y_1;
-    let t60 = -t51 * t56 + t53 * t54 + 0.028 * c_q1 * dw_upper_arm_y_1
-        - 0.028 * s_q1 * dw_upper_arm_x_1 + 0.0001 * c_q1 * s_q2 * dw_upper_arm_x_1
-        + 0.0001 * s_q1 * s_q2 * dw_upper_arm_y_1
-        + 0.0008 * c_q1 * c_q2 * dw_upper_arm_x_1
-        + 0.0008 * c_q2 * s_q1 * dw_upper_arm_y_1;
-    let t61 = t51 * t55 - t52 * t54 + 0.0001 * c_q1 * dw_upper_arm_y_1
-        - 0.0001 * s_q1 * dw_upper_arm_x_1 + 0.0002 * c_q1 * c_q2 * dw_upper_arm_x_1
-        + 0.0002 * c_q2 * s_q1 * dw_upper_arm_y_1
-        + 0.0285 * c_q1 * s_q2 * dw_upper_arm_x_1
-        + 0.0285 * s_q1 * s_q2 * dw_upper_arm_y_1;
-    let t62 = -2.0 * t48 * q1_dot + 2.0 * t49 * w_upper_arm_y
-        + 2.0 * t47 * dw_upper_arm_y_1;
-    let n_upper_arm_x_1 = t46 * t58 - t47 * t57 - t60 * s_q1 + n_forearm_x_1
-        + t59 * c_q1 * c_q2 + t61 * c_q1 * s_q2 + 0.4 * s_q2 * f_forearm_y_1
-        + 0.4 * c_q2 * s_q1 * f_forearm_z_1;
-    let n_upper_arm_y_1 = -t45 * t58 + t47 * t62 + t60 * c_q1 + n_forearm_y_1
-        + t59 * c_q2 * s_q1 + t61 * s_q1 * s_q2 - 0.4 * s_q2 * f_forearm_x_1
-        - 0.4 * c_q1 * c_q2 * f_forearm_z_1;
-    let n_upper_arm_z_1 = t45 * t57 - t46 * t62 - t59 * s_q2 + t61 * c_q2 + n_forearm_z_1
-        + 0.4 * c_q1 * c_q2 * f_forearm_y_1 - 0.4 * c_q2 * s_q1 * f_forearm_x_1;
-    let t63 = -0.2 * c_q2 * s_q1 - 0.01 * s_q1 * s_q2;
-    let t64 = 0.005 * t6 * t12 + 0.005 * t7 * t15 + 0.175 * t6 * t11 + 0.175 * t7 * t10
-        + 0.4 * c_q1 * c_q2 + 0.175 * t8 * c_q1 * c_q2 + 0.005 * t10 * c_q1 * c_q2;
-    let t65 = -0.9950041652780258 * c_q1 - 0.09983341664682815 * s_q1 * s_q2;
-    let t66 = 0.09983341664682815 * c_q1 - 0.9950041652780258 * s_q1 * s_q2;
-    let t67 = 0.005 * t12 * t65 + 0.005 * t15 * t66 + 0.175 * t10 * t66
-        + 0.175 * t11 * t65 - 0.4 * c_q2 * s_q1 - 0.175 * t8 * c_q2 * s_q1
-        - 0.005 * t10 * c_q2 * s_q1;
-    let t68 = -0.2 * c_q1 * s_q2 + 0.01 * c_q1 * c_q2;
-    let t69 = -0.2 * s_q1 * s_q2 + 0.01 * c_q2 * s_q1;
-    let t70 = c_q1 * c_q1 + s_q1 * s_q1;
-    let t71 = -0.4 * c_q1 * s_q2 - 0.175 * t8 * c_q1 * s_q2 - 0.005 * t10 * c_q1 * s_q2
-        + 0.17412572892365452 * t10 * c_q1 * c_q2
-        + 0.004975020826390129 * t15 * c_q1 * c_q2
-        + 0.017470847913194927 * t11 * c_q1 * c_q2
-        + 0.0004991670832341407 * t12 * c_q1 * c_q2;
-    let t72 = -0.4 * s_q1 * s_q2 - 0.175 * t8 * s_q1 * s_q2 - 0.005 * t10 * s_q1 * s_q2
-        + 0.17412572892365452 * t10 * c_q2 * s_q1
-        + 0.004975020826390129 * t15 * c_q2 * s_q1
-        + 0.017470847913194927 * t11 * c_q2 * s_q1
-        + 0.0004991670832341407 * t12 * c_q2 * s_q1;
-    let t73 = -t16 * s_q1 + t24 * c_q1;
-    let t74 = -t22 * s_q1 + t25 * c_q1;
-    let t75 = -t23 * s_q1 + t26 * c_q1;
-    let t76 = 1.2 * t64 * t72 + 1.2 * t67 * t71 + 2.0 * t45 * t69 + 2.0 * t63 * t68
-        + 0.002 * t17 * t73 + 0.013 * t19 * t75 + 0.0002 * t18 * t75 + 0.0002 * t19 * t74
-        + 0.0003 * t17 * t75 + 0.0003 * t19 * t73 - 0.0004 * t17 * t74
-        - 0.0004 * t18 * t73 + 0.0125 * t18 * t74 + 0.0001 * t70 * c_q2
-        - 0.0008 * t70 * s_q2;
-    let t77 = 0.2222222222222222 * s_q3;
-    let t78 = t77 - 0.6666666666666666 * c_q3;
-    let t79 = t77 + 0.6666666666666666 * c_q3;
-    let t80 = 0.3333333333333333 * c_q3 + 0.4444444444444444 * s_q3;
-    let t81 = 0.005 * t7 * t80 + 0.175 * t6 * t79 + 0.175 * t7 * t78
-        + 0.005 * t78 * c_q1 * c_q2 - 0.002777777777777778 * t6 * s_q3
+    let t0 = 0.8888888888888888 * c_q3 + 0.11111111111111116;
+    let t1 = -0.2222222222222222 * c_q3;
+    let t2 = t1 - 0.6666666666666666 * s_q3 + 0.2222222222222222;
+    let t3 = t1 + 0.6666666666666666 * s_q3 + 0.2222222222222222;
+    let t4 = 0.6666666666666666 * q3_dot;
+    let t5 = 0.729891721283236 * s_q3 - 0.19892683302915504 * c_q3 + 0.19892683302915504;
+    let t6 = -0.2432972404277453 * c_q3 - 0.5967804990874651 * s_q3 + 0.2432972404277453;
+    let t7 = t0 * w_upper_arm_x_1;
+    let t8 = t5 * q2_dot;
+    let t9 = t6 * w_upper_arm_z;
+    let t10 = -0.03327780554894272 * s_q3;
+    let t11 = t10 + 0.5971504992197159 * c_q3 + 0.3978536660583101;
+    let t12 = 0.3316680550926753 * s_q3 - 0.38676106420866246 * c_q3
+        + 0.4865944808554906;
+    let t13 = t2 * w_upper_arm_x_1;
+    let t14 = t11 * q2_dot;
+    let t15 = t12 * w_upper_arm_z;
+    let t16 = -0.3316680550926753 * s_q3 - 0.49768708270513823 * c_q3
+        + 0.3978536660583101;
+    let t17 = t10 + 0.5084096844225352 * c_q3 + 0.4865944808554906;
+    let t18 = t3 * w_upper_arm_x_1;
+    let t19 = t16 * q2_dot;
+    let t20 = t17 * w_upper_arm_z;
+    let t21 = t13 + t14 + t15;
+    let t22 = t18 + t19 + t20;
+    let t23 = t7 + t8 + t9;
+    let t24 = a_upper_arm_x - 0.4 * q2_dot * q2_dot
+        - 0.4 * w_upper_arm_z * w_upper_arm_z;
+    let t25 = 0.4 * dw_upper_arm_z_1 + 0.4 * q2_dot * w_upper_arm_x_1;
+    let t26 = a_upper_arm_z + 0.4 * w_upper_arm_z * w_upper_arm_x_1;
+    let w_forearm_x_1 = t7 + t8 + t9 + 0.3333333333333333 * q3_dot;
+    let w_forearm_y_1 = t4 + t13 + t14 + t15;
+    let w_forearm_z_1 = t4 + t18 + t19 + t20;
+    let dw_forearm_x_2 = t0 * dw_upper_arm_x_2 + t6 * dw_upper_arm_z_1
+        + 0.6666666666666666 * t21 * q3_dot - 0.6666666666666666 * t22 * q3_dot;
+    let dw_forearm_y_2 = t2 * dw_upper_arm_x_2 + t12 * dw_upper_arm_z_1
+        + 0.3333333333333333 * t22 * q3_dot - 0.6666666666666666 * t23 * q3_dot;
+    let dw_forearm_z_2 = t3 * dw_upper_arm_x_2 + t17 * dw_upper_arm_z_1
+        - 0.3333333333333333 * t21 * q3_dot + 0.6666666666666666 * t23 * q3_dot;
+    let a_forearm_x_2 = t0 * t24 + t5 * t25 + t6 * t26;
+    let a_forearm_y_2 = t2 * t24 + t11 * t25 + t12 * t26;
+    let a_forearm_z_2 = t3 * t24 + t16 * t25 + t17 * t26;
+    let t27 = w_forearm_z_1 * w_forearm_z_1;
+    let t28 = 0.002 * w_forearm_x_1 + 0.0003 * w_forearm_z_1 - 0.0004 * w_forearm_y_1;
+    let t29 = 0.0002 * w_forearm_z_1 - 0.0004 * w_forearm_x_1 + 0.0125 * w_forearm_y_1;
+    let t30 = 0.013 * w_forearm_z_1 + 0.0002 * w_forearm_y_1 + 0.0003 * w_forearm_x_1;
+    let t31 = 0.005 * w_forearm_x_1 - 0.175 * w_forearm_y_1;
+    let f_forearm_x_2 = -0.21 * t27 + 1.2 * a_forearm_x_2 - 0.006 * dw_forearm_z_2
+        + 1.2 * t31 * w_forearm_y_1;
+    let f_forearm_y_2 = -0.006 * t27 + 1.2 * a_forearm_y_2 + 0.21 * dw_forearm_z_2
+        - 1.2 * t31 * w_forearm_x_1;
+    let f_forearm_z_2 = 1.2 * a_forearm_z_2 - 0.21 * dw_forearm_y_2
+        + 0.006 * dw_forearm_x_2 + 0.21 * w_forearm_x_1 * w_forearm_z_1
+        + 0.006 * w_forearm_y_1 * w_forearm_z_1;
+    let n_forearm_x_2 = -t29 * w_forearm_z_1 + t30 * w_forearm_y_1
+        + 0.006 * a_forearm_z_2 + 0.0003 * dw_forearm_z_2 - 0.00145 * dw_forearm_y_2
+        + 0.00203 * dw_forearm_x_2 + 0.00003 * w_forearm_y_1 * w_forearm_z_1
+        + 0.00105 * w_forearm_x_1 * w_forearm_z_1;
+    let n_forearm_y_2 = t28 * w_forearm_z_1 - t30 * w_forearm_x_1 - 0.21 * a_forearm_z_2
+        + 0.0002 * dw_forearm_z_2 - 0.00145 * dw_forearm_x_2 + 0.04925 * dw_forearm_y_2
+        - 0.00105 * w_forearm_y_1 * w_forearm_z_1
+        - 0.03675 * w_forearm_x_1 * w_forearm_z_1;
+    let n_forearm_z_2 = -t28 * w_forearm_y_1 + t29 * w_forearm_x_1 + 0.21 * a_forearm_y_2
+        - 0.006 * a_forearm_x_2 + 0.0002 * dw_forearm_y_2 + 0.0003 * dw_forearm_x_2
+        + 0.04978 * dw_forearm_z_2 - 0.21 * t31 * w_forearm_x_1
+        - 0.006 * t31 * w_forearm_y_1;
+    let t32 = 0.0008 * q2_dot + 0.0002 * w_upper_arm_z + 0.004 * w_upper_arm_x_1;
+    let t33 = 0.028 * q2_dot + 0.0001 * w_upper_arm_z + 0.0008 * w_upper_arm_x_1;
+    let t34 = 0.0001 * q2_dot + 0.0285 * w_upper_arm_z + 0.0002 * w_upper_arm_x_1;
+    let t35 = 0.2 * w_upper_arm_z - 0.01 * w_upper_arm_x_1;
+    let n_upper_arm_x_2 = t34 * q2_dot + t0 * n_forearm_x_2 + t2 * n_forearm_y_2
+        + t3 * n_forearm_z_2 - t33 * w_upper_arm_z - 0.0038 * dw_upper_arm_z_1
+        + 0.0042 * dw_upper_arm_x_2 - 0.0002 * q2_dot * w_upper_arm_z
+        - 0.004 * q2_dot * w_upper_arm_x_1;
+    let n_upper_arm_y_2 = t5 * n_forearm_x_2 - 0.4 * a_upper_arm_z + t11 * n_forearm_y_2
+        + t16 * n_forearm_z_2 + t32 * w_upper_arm_z + 0.02 * a_upper_arm_x
+        - t34 * w_upper_arm_x_1 - 0.4 * t6 * f_forearm_x_2 + 0.0001 * dw_upper_arm_z_1
+        + 0.0008 * dw_upper_arm_x_2 - 0.4 * t12 * f_forearm_y_2
+        - 0.4 * t17 * f_forearm_z_2 - 0.02 * t35 * w_upper_arm_z
+        - 0.4 * t35 * w_upper_arm_x_1;
+    let n_upper_arm_z_2 = -t32 * q2_dot + t6 * n_forearm_x_2 + t12 * n_forearm_y_2
+        + t17 * n_forearm_z_2 + t33 * w_upper_arm_x_1 + 0.4 * t5 * f_forearm_x_2
+        - 0.0038 * dw_upper_arm_x_2 + 0.1085 * dw_upper_arm_z_1
+        + 0.4 * t11 * f_forearm_y_2 + 0.4 * t16 * f_forearm_z_2
+        + 0.004 * q2_dot * w_upper_arm_z + 0.08 * q2_dot * w_upper_arm_x_1;
+    let n_turret_z_2 = c_q2 * n_upper_arm_z_2 - s_q2 * n_upper_arm_x_2;
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let t36 = -0.9950041652780258 * s_q1 + 0.09983341664682815 * c_q1 * s_q2;
+    let t37 = 0.09983341664682815 * s_q1 + 0.9950041652780258 * c_q1 * s_q2;
+    let t38 = 0.5555555555555556 * c_q3 + 0.4444444444444444;
+    let t39 = -0.4444444444444444 * c_q3;
+    let t40 = t39 - 0.3333333333333333 * s_q3 + 0.4444444444444444;
+    let t41 = t39 + 0.3333333333333333 * s_q3 + 0.4444444444444444;
+    let t42 = t2 * t37 + t3 * t36 + t0 * c_q1 * c_q2;
+    let t43 = -t0 * s_q2 + 0.9950041652780258 * t2 * c_q2
+        + 0.09983341664682815 * t3 * c_q2;
+    let t44 = -t2 * s_q2 + 0.9950041652780258 * t41 * c_q2
+        + 0.09983341664682815 * t38 * c_q2;
+    let t45 = -t3 * s_q2 + 0.9950041652780258 * t38 * c_q2
+        + 0.09983341664682815 * t40 * c_q2;
+    let t46 = 0.2 * c_q1 * c_q2 + 0.01 * c_q1 * s_q2;
+    let t47 = -0.2 * c_q2 * s_q1 - 0.01 * s_q1 * s_q2;
+    let t48 = 0.175 * t2 * t37 + 0.175 * t3 * t36 + 0.005 * t36 * t38 + 0.005 * t37 * t41
+        + 0.4 * c_q1 * c_q2 + 0.005 * t2 * c_q1 * c_q2 + 0.175 * t0 * c_q1 * c_q2;
+    let t49 = -0.9950041652780258 * c_q1 - 0.09983341664682815 * s_q1 * s_q2;
+    let t50 = 0.09983341664682815 * c_q1 - 0.9950041652780258 * s_q1 * s_q2;
+    let t51 = 0.175 * t2 * t50 + 0.175 * t3 * t49 + 0.005 * t38 * t49 + 0.005 * t41 * t50
+        - 0.4 * c_q2 * s_q1 - 0.005 * t2 * c_q2 * s_q1 - 0.175 * t0 * c_q2 * s_q1;
+    let t52 = 0.9950041652780258 * c_q1 + 0.09983341664682815 * s_q1 * s_q2;
+    let t53 = -0.09983341664682815 * c_q1 + 0.9950041652780258 * s_q1 * s_q2;
+    let t54 = t36 * t38 + t37 * t41 + t2 * c_q1 * c_q2;
+    let t55 = t36 * t40 + t37 * t38 + t3 * c_q1 * c_q2;
+    let t56 = t2 * t53 + t3 * t52 + t0 * c_q2 * s_q1;
+    let t57 = t38 * t52 + t41 * t53 + t2 * c_q2 * s_q1;
+    let t58 = t38 * t53 + t40 * t52 + t3 * c_q2 * s_q1;
+    let t59 = -0.2 * c_q1 * s_q2 + 0.01 * c_q1 * c_q2;
+    let t60 = -0.2 * s_q1 * s_q2 + 0.01 * c_q2 * s_q1;
+    let t61 = c_q1 * c_q1 + s_q1 * s_q1;
+    let t62 = -0.4 * c_q1 * s_q2 - 0.005 * t2 * c_q1 * s_q2 - 0.175 * t0 * c_q1 * s_q2
+        + 0.17412572892365452 * t2 * c_q1 * c_q2
+        + 0.017470847913194927 * t3 * c_q1 * c_q2
+        + 0.004975020826390129 * t41 * c_q1 * c_q2
+        + 0.0004991670832341407 * t38 * c_q1 * c_q2;
+    let t63 = -0.4 * s_q1 * s_q2 - 0.005 * t2 * s_q1 * s_q2 - 0.175 * t0 * s_q1 * s_q2
+        + 0.17412572892365452 * t2 * c_q2 * s_q1
+        + 0.017470847913194927 * t3 * c_q2 * s_q1
+        + 0.004975020826390129 * t41 * c_q2 * s_q1
+        + 0.0004991670832341407 * t38 * c_q2 * s_q1;
+    let t64 = -t42 * s_q1 + t56 * c_q1;
+    let t65 = -t54 * s_q1 + t57 * c_q1;
+    let t66 = -t55 * s_q1 + t58 * c_q1;
+    let t67 = 1.2 * t48 * t63 + 1.2 * t51 * t62 + 2.0 * t46 * t60 + 2.0 * t47 * t59
+        + 0.002 * t43 * t64 + 0.013 * t45 * t66 + 0.0002 * t44 * t66 + 0.0002 * t45 * t65
+        + 0.0003 * t43 * t66 + 0.0003 * t45 * t64 - 0.0004 * t43 * t65
+        - 0.0004 * t44 * t64 + 0.0125 * t44 * t65 + 0.0001 * t61 * c_q2
+        - 0.0008 * t61 * s_q2;
+    let t68 = -0.5967804990874651 * s_q1 + 0.729891721283236 * c_q1 * s_q2
+        + 0.3333333333333333 * c_q1 * c_q2;
+    let t69 = 0.5967804990874651 * c_q1 + 0.729891721283236 * s_q1 * s_q2
+        + 0.3333333333333333 * c_q2 * s_q1;
+    let t70 = 0.729891721283236 * c_q2 - 0.3333333333333333 * s_q2;
+    let t71 = 0.2222222222222222 * s_q3;
+    let t72 = t71 - 0.6666666666666666 * c_q3;
+    let t73 = t71 + 0.6666666666666666 * c_q3;
+    let t74 = 0.3333333333333333 * c_q3 + 0.4444444444444444 * s_q3;
+    let t75 = 0.005 * t37 * t74 + 0.175 * t36 * t73 + 0.175 * t37 * t72
+        + 0.005 * t72 * c_q1 * c_q2 - 0.002777777777777778 * t36 * s_q3
         - 0.15555555555555553 * c_q1 * c_q2 * s_q3;
-    let t82 = 0.005 * t21 * t80 + 0.175 * t20 * t79 + 0.175 * t21 * t78
-        + 0.005 * t78 * c_q2 * s_q1 - 0.002777777777777778 * t20 * s_q3
+    let t76 = 0.005 * t53 * t74 + 0.175 * t52 * t73 + 0.175 * t53 * t72
+        + 0.005 * t72 * c_q2 * s_q1 - 0.002777777777777778 * t52 * s_q3
         - 0.15555555555555553 * c_q2 * s_q1 * s_q3;
-    let t83 = t0 * t16 + t1 * t24 + t2 * t17;
-    let t84 = t0 * t22 + t1 * t25 + t2 * t18;
-    let t85 = t0 * t23 + t1 * t26 + t2 * t19;
-    let t86 = 1.2 * t64 * t82 + 1.2 * t67 * t81 + 0.002 * t17 * t83 + 0.013 * t19 * t85
-        + 0.0002 * t18 * t85 + 0.0002 * t19 * t84 + 0.0003 * t17 * t85
-        + 0.0003 * t19 * t83 - 0.0004 * t17 * t84 - 0.0004 * t18 * t83
-        + 0.0125 * t18 * t84;
-    let t87 = -0.4 * c_q2 - 0.175 * t8 * c_q2 - 0.005 * t10 * c_q2
-        - 0.17412572892365452 * t10 * s_q2 - 0.004975020826390129 * t15 * s_q2
-        - 0.017470847913194927 * t11 * s_q2 - 0.0004991670832341407 * t12 * s_q2;
-    let t88 = -0.005 * t78 * s_q2 + 0.17412572892365452 * t78 * c_q2
-        + 0.004975020826390129 * t80 * c_q2 + 0.017470847913194927 * t79 * c_q2
+    let t77 = t42 * t68 + t43 * t70 + t56 * t69;
+    let t78 = t44 * t70 + t54 * t68 + t57 * t69;
+    let t79 = t45 * t70 + t55 * t68 + t58 * t69;
+    let t80 = 1.2 * t48 * t76 + 1.2 * t51 * t75 + 0.002 * t43 * t77 + 0.013 * t45 * t79
+        + 0.0002 * t44 * t79 + 0.0002 * t45 * t78 + 0.0003 * t43 * t79
+        + 0.0003 * t45 * t77 - 0.0004 * t43 * t78 - 0.0004 * t44 * t77
+        + 0.0125 * t44 * t78;
+    let t81 = -0.4 * c_q2 - 0.005 * t2 * c_q2 - 0.175 * t0 * c_q2
+        - 0.17412572892365452 * t2 * s_q2 - 0.017470847913194927 * t3 * s_q2
+        - 0.004975020826390129 * t41 * s_q2 - 0.0004991670832341407 * t38 * s_q2;
+    let t82 = -0.005 * t72 * s_q2 + 0.17412572892365452 * t72 * c_q2
+        + 0.004975020826390129 * t74 * c_q2 + 0.017470847913194927 * t73 * c_q2
         + 0.15555555555555553 * s_q2 * s_q3 - 0.0002773150462411893 * c_q2 * s_q3;
-    let t89 = 1.2 * t71 * t81 + 1.2 * t72 * t82 + 1.2 * t87 * t88 + 0.002 * t73 * t83
-        + 0.013 * t75 * t85 + 0.0002 * t74 * t85 + 0.0002 * t75 * t84
-        + 0.0003 * t73 * t85 + 0.0003 * t75 * t83 - 0.0004 * t73 * t84
-        - 0.0004 * t74 * t83 + 0.0125 * t74 * t84;
+    let t83 = 1.2 * t62 * t75 + 1.2 * t63 * t76 + 1.2 * t81 * t82 + 0.002 * t64 * t77
+        + 0.013 * t66 * t79 + 0.0002 * t65 * t79 + 0.0002 * t66 * t78
+        + 0.0003 * t64 * t79 + 0.0003 * t66 * t77 - 0.0004 * t64 * t78
+        - 0.0004 * t65 * t77 + 0.0125 * t65 * t78;
     let value = ReducedDynamics {
         mass: [
             [
-                1.2 * t64 * t64 + 1.2 * t67 * t67 + 2.0 * t45 * t45 + 2.0 * t63 * t63
-                    + 0.002 * t17 * t17 + 0.013 * t19 * t19 + 0.0004 * t18 * t19
-                    + 0.0006 * t17 * t19 - 0.0008 * t17 * t18 + 0.0125 * t18 * t18
+                1.2 * t48 * t48 + 1.2 * t51 * t51 + 2.0 * t46 * t46 + 2.0 * t47 * t47
+                    + 0.002 * t43 * t43 + 0.013 * t45 * t45 + 0.0004 * t44 * t45
+                    + 0.0006 * t43 * t45 - 0.0008 * t43 * t44 + 0.0125 * t44 * t44
                     + 0.004 * s_q2 * s_q2 - 0.0004 * c_q2 * s_q2 + 0.0285 * c_q2 * c_q2
                     + 0.015,
-                t76,
-                t86,
+                t67,
+                t80,
             ],
             [
-                t76,
-                1.2 * t71 * t71 + 1.2 * t72 * t72 + 1.2 * t87 * t87 + 2.0 * t68 * t68
-                    + 2.0 * t69 * t69 + 0.002 * t73 * t73 + 0.013 * t75 * t75
-                    + 0.028 * t70 * t70 + 0.0004 * t74 * t75 + 0.0006 * t73 * t75
-                    - 0.0008 * t73 * t74 + 0.0125 * t74 * t74
+                t67,
+                1.2 * t62 * t62 + 1.2 * t63 * t63 + 1.2 * t81 * t81 + 2.0 * t59 * t59
+                    + 2.0 * t60 * t60 + 0.002 * t64 * t64 + 0.013 * t66 * t66
+                    + 0.028 * t61 * t61 + 0.0004 * t65 * t66 + 0.0006 * t64 * t66
+                    - 0.0008 * t64 * t65 + 0.0125 * t65 * t65
                     + 2.0 * (-0.2 * c_q2 - 0.01 * s_q2) * (-0.2 * c_q2 - 0.01 * s_q2),
-                t89,
+                t83,
             ],
             [
-                t86,
-                t89,
-                1.2 * t81 * t81 + 1.2 * t82 * t82 + 1.2 * t88 * t88 + 0.002 * t83 * t83
-                    + 0.013 * t85 * t85 + 0.0004 * t84 * t85 + 0.0006 * t83 * t85
-                    - 0.0008 * t83 * t84 + 0.0125 * t84 * t84,
+                t80,
+                t83,
+                1.2 * t75 * t75 + 1.2 * t76 * t76 + 1.2 * t82 * t82 + 0.002 * t77 * t77
+                    + 0.013 * t79 * t79 + 0.0004 * t78 * t79 + 0.0006 * t77 * t79
+                    - 0.0008 * t77 * t78 + 0.0125 * t78 * t78,
             ],
         ],
         bias: [
-            n_upper_arm_z_1,
-            c_q1 * n_upper_arm_y_1 - s_q1 * n_upper_arm_x_1,
-            t0 * n_forearm_x_1 + t1 * n_forearm_y_1 + t2 * n_forearm_z_1,
+            n_turret_z_2,
+            n_upper_arm_y_2,
+            0.3333333333333333 * n_forearm_x_2 + 0.6666666666666666 * n_forearm_y_2
+                + 0.6666666666666666 * n_forearm_z_2,
         ],
         gravity: [
             0.0,
-            -0.1962 * s_q2 - 8.6328 * c_q2 - 2.0601 * t8 * c_q2 - 0.05886 * t10 * c_q2
-                - 2.049808080889261 * t10 * s_q2 - 0.2056668216341307 * t11 * s_q2
-                - 0.058565945168264605 * t15 * s_q2 - 0.0058761949038323045 * t12 * s_q2,
-            -0.05886 * t78 * s_q2 + 2.049808080889261 * t78 * c_q2
-                + 0.2056668216341307 * t79 * c_q2 + 1.8311999999999997 * s_q2 * s_q3
-                + 0.058565945168264605 * t80 * c_q2 - 0.0032645527243512803 * c_q2 * s_q3,
+            -0.1962 * s_q2 - 8.6328 * c_q2 - 2.0601 * t0 * c_q2 - 0.05886 * t2 * c_q2
+                - 2.049808080889261 * t2 * s_q2 - 0.2056668216341307 * t3 * s_q2
+                - 0.058565945168264605 * t41 * s_q2 - 0.0058761949038323045 * t38 * s_q2,
+            -0.05886 * t72 * s_q2 + 2.049808080889261 * t72 * c_q2
+                + 0.2056668216341307 * t73 * c_q2 + 1.8311999999999997 * s_q2 * s_q3
+                + 0.058565945168264605 * t74 * c_q2 - 0.0032645527243512803 * c_q2 * s_q3,
         ],
     };
     if !(::model_kernel::all_finite_rows(&value.mass)
@@ -1511,7 +1435,7 @@ pub fn reduced_dynamics_at(
 /// Inverse dynamics τ = M_r q̈_a + h_r (actuator torques or forces), as
 /// τ = Sᵀ(M q̈ + C q̇ + G) with q̈ = S q̈_a + Ṡq̇_a.
 ///
-/// Cost: 260 add, 566 mul, 0 div, 3 trig, 0 sqrt.
+/// Cost: 145 add, 205 mul, 0 div, 2 trig, 0 sqrt.
 pub fn inverse_dynamics(
     _p: &Params,
     q: &[Real; N],
@@ -1523,171 +1447,112 @@ pub fn inverse_dynamics(
     {
         return Err(ModelError::NonFinite);
     }
-    let [q1, q2, q3] = *q;
+    let [_, q2, q3] = *q;
     let [q1_dot, q2_dot, q3_dot] = *qd_a;
     let [q1_ddot, q2_ddot, q3_ddot] = *qdd_a;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
     let (s_q2, c_q2) = ::libm::sincos(q2);
-    let w_upper_arm_x = -s_q1 * q2_dot;
-    let w_upper_arm_y = c_q1 * q2_dot;
-    let dw_upper_arm_x = -s_q1 * q2_ddot - c_q1 * q1_dot * q2_dot;
-    let dw_upper_arm_y = c_q1 * q2_ddot - s_q1 * q1_dot * q2_dot;
-    let w_forearm_z = q1_dot
-        + q3_dot * (0.729891721283236 * c_q2 - 0.3333333333333333 * s_q2);
-    let t0 = -0.5967804990874651 * s_q1 + 0.729891721283236 * c_q1 * s_q2
-        + 0.3333333333333333 * c_q1 * c_q2;
-    let t1 = 0.5967804990874651 * c_q1 + 0.729891721283236 * s_q1 * s_q2
-        + 0.3333333333333333 * c_q2 * s_q1;
-    let t2 = 0.729891721283236 * c_q2 - 0.3333333333333333 * s_q2;
-    let t3 = 0.4 * c_q1 * c_q2 * q1_dot + 0.4 * s_q2 * w_upper_arm_x;
-    let t4 = -0.4 * c_q1 * c_q2 * w_upper_arm_y + 0.4 * c_q2 * s_q1 * w_upper_arm_x;
-    let t5 = -0.4 * c_q2 * s_q1 * q1_dot - 0.4 * s_q2 * w_upper_arm_y;
-    let w_forearm_x = t0 * q3_dot + w_upper_arm_x;
-    let w_forearm_y = t1 * q3_dot + w_upper_arm_y;
-    let dw_forearm_x = t0 * q3_ddot + dw_upper_arm_x - t1 * q1_dot * q3_dot
-        + t2 * q3_dot * w_upper_arm_y;
-    let dw_forearm_y = t1 * q3_ddot + dw_upper_arm_y + t0 * q1_dot * q3_dot
-        - t2 * q3_dot * w_upper_arm_x;
-    let dw_forearm_z = q1_ddot + t2 * q3_ddot - t0 * q3_dot * w_upper_arm_y
-        + t1 * q3_dot * w_upper_arm_x;
-    let a_forearm_x = -t3 * q1_dot + t4 * w_upper_arm_y - 0.4 * c_q2 * s_q1 * q1_ddot
-        - 0.4 * s_q2 * dw_upper_arm_y;
-    let a_forearm_y = t5 * q1_dot - t4 * w_upper_arm_x + 0.4 * c_q1 * c_q2 * q1_ddot
-        + 0.4 * s_q2 * dw_upper_arm_x;
-    let a_forearm_z = t3 * w_upper_arm_x - t5 * w_upper_arm_y
-        - 0.4 * c_q1 * c_q2 * dw_upper_arm_y + 0.4 * c_q2 * s_q1 * dw_upper_arm_x + 9.81;
+    let w_upper_arm_x_1 = -s_q2 * q1_dot;
+    let w_upper_arm_z = c_q2 * q1_dot;
+    let dw_upper_arm_x_1 = -s_q2 * q1_ddot - c_q2 * q1_dot * q2_dot;
+    let dw_upper_arm_z = c_q2 * q1_ddot - s_q2 * q1_dot * q2_dot;
+    let a_upper_arm_x = -9.81 * s_q2;
+    let a_upper_arm_z = 9.81 * c_q2;
     let (s_q3, c_q3) = ::libm::sincos(q3);
-    let t6 = -0.9950041652780258 * s_q1 + 0.09983341664682815 * c_q1 * s_q2;
-    let t7 = 0.09983341664682815 * s_q1 + 0.9950041652780258 * c_q1 * s_q2;
-    let t8 = 0.8888888888888888 * c_q3 + 0.11111111111111116;
-    let t9 = -0.2222222222222222 * c_q3;
-    let t10 = t9 - 0.6666666666666666 * s_q3 + 0.2222222222222222;
-    let t11 = t9 + 0.6666666666666666 * s_q3 + 0.2222222222222222;
-    let t12 = 0.5555555555555556 * c_q3 + 0.4444444444444444;
-    let t13 = -0.4444444444444444 * c_q3;
-    let t14 = t13 - 0.3333333333333333 * s_q3 + 0.4444444444444444;
-    let t15 = t13 + 0.3333333333333333 * s_q3 + 0.4444444444444444;
-    let t16 = t6 * t11 + t7 * t10 + t8 * c_q1 * c_q2;
-    let t17 = -t8 * s_q2 + 0.9950041652780258 * t10 * c_q2
-        + 0.09983341664682815 * t11 * c_q2;
-    let t18 = -t10 * s_q2 + 0.9950041652780258 * t15 * c_q2
-        + 0.09983341664682815 * t12 * c_q2;
-    let t19 = -t11 * s_q2 + 0.9950041652780258 * t12 * c_q2
-        + 0.09983341664682815 * t14 * c_q2;
-    let t20 = 0.9950041652780258 * c_q1 + 0.09983341664682815 * s_q1 * s_q2;
-    let t21 = -0.09983341664682815 * c_q1 + 0.9950041652780258 * s_q1 * s_q2;
-    let t22 = t6 * t12 + t7 * t15 + t10 * c_q1 * c_q2;
-    let t23 = t6 * t14 + t7 * t12 + t11 * c_q1 * c_q2;
-    let t24 = t10 * t21 + t11 * t20 + t8 * c_q2 * s_q1;
-    let t25 = t12 * t20 + t15 * t21 + t10 * c_q2 * s_q1;
-    let t26 = t12 * t21 + t14 * t20 + t11 * c_q2 * s_q1;
-    let t27 = 0.005 * t6 * t12 + 0.005 * t7 * t15 + 0.175 * t6 * t11 + 0.175 * t7 * t10
-        + 0.175 * t8 * c_q1 * c_q2 + 0.005 * t10 * c_q1 * c_q2;
-    let t28 = 0.005 * t12 * t20 + 0.005 * t15 * t21 + 0.175 * t10 * t21
-        + 0.175 * t11 * t20 + 0.175 * t8 * c_q2 * s_q1 + 0.005 * t10 * c_q2 * s_q1;
-    let t29 = -0.175 * t8 * s_q2 - 0.005 * t10 * s_q2 + 0.17412572892365452 * t10 * c_q2
-        + 0.004975020826390129 * t15 * c_q2 + 0.017470847913194927 * t11 * c_q2
-        + 0.0004991670832341407 * t12 * c_q2;
-    let t30 = t27 * w_forearm_z - t29 * w_forearm_x;
-    let t31 = -t27 * w_forearm_y + t28 * w_forearm_x;
-    let t32 = 1.2 * a_forearm_x - 1.2 * t30 * w_forearm_z + 1.2 * t31 * w_forearm_y
-        - 1.2 * t28 * dw_forearm_z + 1.2 * t29 * dw_forearm_y;
-    let t33 = -t28 * w_forearm_z + t29 * w_forearm_y;
-    let t34 = 1.2 * a_forearm_y - 1.2 * t31 * w_forearm_x + 1.2 * t33 * w_forearm_z
-        + 1.2 * t27 * dw_forearm_z - 1.2 * t29 * dw_forearm_x;
-    let t35 = 1.2 * a_forearm_z + 1.2 * t30 * w_forearm_x - 1.2 * t33 * w_forearm_y
-        - 1.2 * t27 * dw_forearm_y + 1.2 * t28 * dw_forearm_x;
-    let t36 = t16 * w_forearm_x + t17 * w_forearm_z + t24 * w_forearm_y;
-    let t37 = t18 * w_forearm_z + t22 * w_forearm_x + t25 * w_forearm_y;
-    let t38 = t19 * w_forearm_z + t23 * w_forearm_x + t26 * w_forearm_y;
-    let t39 = 0.002 * t16 * w_forearm_x + 0.002 * t17 * w_forearm_z
-        + 0.002 * t24 * w_forearm_y + 0.0003 * t19 * w_forearm_z
-        + 0.0003 * t23 * w_forearm_x + 0.0003 * t26 * w_forearm_y
-        - 0.0004 * t18 * w_forearm_z - 0.0004 * t22 * w_forearm_x
-        - 0.0004 * t25 * w_forearm_y;
-    let t40 = 0.0002 * t19 * w_forearm_z + 0.0002 * t23 * w_forearm_x
-        + 0.0002 * t26 * w_forearm_y - 0.0004 * t16 * w_forearm_x
-        - 0.0004 * t17 * w_forearm_z - 0.0004 * t24 * w_forearm_y
-        + 0.0125 * t18 * w_forearm_z + 0.0125 * t22 * w_forearm_x
-        + 0.0125 * t25 * w_forearm_y;
-    let t41 = 0.013 * t19 * w_forearm_z + 0.013 * t23 * w_forearm_x
-        + 0.013 * t26 * w_forearm_y + 0.0002 * t18 * w_forearm_z
-        + 0.0002 * t22 * w_forearm_x + 0.0002 * t25 * w_forearm_y
-        + 0.0003 * t16 * w_forearm_x + 0.0003 * t17 * w_forearm_z
-        + 0.0003 * t24 * w_forearm_y;
-    let t42 = t37 * t41 - t38 * t40 + 0.002 * t16 * dw_forearm_x
-        + 0.002 * t17 * dw_forearm_z + 0.002 * t24 * dw_forearm_y
-        + 0.0003 * t19 * dw_forearm_z + 0.0003 * t23 * dw_forearm_x
-        + 0.0003 * t26 * dw_forearm_y - 0.0004 * t18 * dw_forearm_z
-        - 0.0004 * t22 * dw_forearm_x - 0.0004 * t25 * dw_forearm_y;
-    let t43 = -t36 * t41 + t38 * t39 + 0.0002 * t19 * dw_forearm_z
-        + 0.0002 * t23 * dw_forearm_x + 0.0002 * t26 * dw_forearm_y
-        - 0.0004 * t16 * dw_forearm_x - 0.0004 * t17 * dw_forearm_z
-        - 0.0004 * t24 * dw_forearm_y + 0.0125 * t18 * dw_forearm_z
-        + 0.0125 * t22 * dw_forearm_x + 0.0125 * t25 * dw_forearm_y;
-    let t44 = t36 * t40 - t37 * t39 + 0.013 * t19 * dw_forearm_z
-        + 0.013 * t23 * dw_forearm_x + 0.013 * t26 * dw_forearm_y
-        + 0.0002 * t18 * dw_forearm_z + 0.0002 * t22 * dw_forearm_x
-        + 0.0002 * t25 * dw_forearm_y + 0.0003 * t16 * dw_forearm_x
-        + 0.0003 * t17 * dw_forearm_z + 0.0003 * t24 * dw_forearm_y;
-    let f_forearm_x = t32;
-    let f_forearm_y = t34;
-    let f_forearm_z = t35;
-    let n_forearm_x = t16 * t42 + t22 * t43 + t23 * t44 + t28 * t35 - t29 * t34;
-    let n_forearm_y = t24 * t42 + t25 * t43 + t26 * t44 - t27 * t35 + t29 * t32;
-    let n_forearm_z = t17 * t42 + t18 * t43 + t19 * t44 + t27 * t34 - t28 * t32;
-    let t45 = 0.2 * c_q1 * c_q2 + 0.01 * c_q1 * s_q2;
-    let t46 = 0.2 * c_q2 * s_q1 + 0.01 * s_q1 * s_q2;
-    let t47 = -0.2 * s_q2 + 0.01 * c_q2;
-    let t48 = t45 * q1_dot - t47 * w_upper_arm_x;
-    let t49 = -t45 * w_upper_arm_y + t46 * w_upper_arm_x;
-    let t50 = -t46 * q1_dot + t47 * w_upper_arm_y;
-    let t51 = 2.0 * t50 * q1_dot + 2.0 * t45 * q1_ddot - 2.0 * t49 * w_upper_arm_x
-        - 2.0 * t47 * dw_upper_arm_x;
-    let t52 = 2.0 * t48 * w_upper_arm_x - 2.0 * t50 * w_upper_arm_y
-        - 2.0 * t45 * dw_upper_arm_y + 2.0 * t46 * dw_upper_arm_x + 19.62;
-    let t53 = -s_q2 * q1_dot + c_q1 * c_q2 * w_upper_arm_x + c_q2 * s_q1 * w_upper_arm_y;
-    let t54 = c_q1 * w_upper_arm_y - s_q1 * w_upper_arm_x;
-    let t55 = c_q2 * q1_dot + c_q1 * s_q2 * w_upper_arm_x + s_q1 * s_q2 * w_upper_arm_y;
-    let t56 = -0.004 * s_q2 * q1_dot + 0.0002 * c_q2 * q1_dot
-        + 0.0008 * c_q1 * w_upper_arm_y - 0.0008 * s_q1 * w_upper_arm_x
-        + 0.004 * c_q1 * c_q2 * w_upper_arm_x + 0.004 * c_q2 * s_q1 * w_upper_arm_y
-        + 0.0002 * c_q1 * s_q2 * w_upper_arm_x + 0.0002 * s_q1 * s_q2 * w_upper_arm_y;
-    let t57 = 0.0001 * c_q2 * q1_dot - 0.0008 * s_q2 * q1_dot
-        + 0.028 * c_q1 * w_upper_arm_y - 0.028 * s_q1 * w_upper_arm_x
-        + 0.0001 * c_q1 * s_q2 * w_upper_arm_x + 0.0001 * s_q1 * s_q2 * w_upper_arm_y
-        + 0.0008 * c_q1 * c_q2 * w_upper_arm_x + 0.0008 * c_q2 * s_q1 * w_upper_arm_y;
-    let t58 = -0.0002 * s_q2 * q1_dot + 0.0285 * c_q2 * q1_dot
-        + 0.0001 * c_q1 * w_upper_arm_y - 0.0001 * s_q1 * w_upper_arm_x
-        + 0.0002 * c_q1 * c_q2 * w_upper_arm_x + 0.0002 * c_q2 * s_q1 * w_upper_arm_y
-        + 0.0285 * c_q1 * s_q2 * w_upper_arm_x + 0.0285 * s_q1 * s_q2 * w_upper_arm_y;
-    let t59 = t54 * t58 - t55 * t57 - 0.004 * s_q2 * q1_ddot + 0.0002 * c_q2 * q1_ddot
-        + 0.0008 * c_q1 * dw_upper_arm_y - 0.0008 * s_q1 * dw_upper_arm_x
-        + 0.004 * c_q1 * c_q2 * dw_upper_arm_x + 0.004 * c_q2 * s_q1 * dw_upper_arm_y
-        + 0.0002 * c_q1 * s_q2 * dw_upper_arm_x + 0.0002 * s_q1 * s_q2 * dw_upper_arm_y;
-    let t60 = -t53 * t58 + t55 * t56 + 0.0001 * c_q2 * q1_ddot - 0.0008 * s_q2 * q1_ddot
-        + 0.028 * c_q1 * dw_upper_arm_y - 0.028 * s_q1 * dw_upper_arm_x
-        + 0.0001 * c_q1 * s_q2 * dw_upper_arm_x + 0.0001 * s_q1 * s_q2 * dw_upper_arm_y
-        + 0.0008 * c_q1 * c_q2 * dw_upper_arm_x + 0.0008 * c_q2 * s_q1 * dw_upper_arm_y;
-    let t61 = t53 * t57 - t54 * t56 - 0.0002 * s_q2 * q1_ddot + 0.0285 * c_q2 * q1_ddot
-        + 0.0001 * c_q1 * dw_upper_arm_y - 0.0001 * s_q1 * dw_upper_arm_x
-        + 0.0002 * c_q1 * c_q2 * dw_upper_arm_x + 0.0002 * c_q2 * s_q1 * dw_upper_arm_y
-        + 0.0285 * c_q1 * s_q2 * dw_upper_arm_x + 0.0285 * s_q1 * s_q2 * dw_upper_arm_y;
-    let t62 = -2.0 * t48 * q1_dot - 2.0 * t46 * q1_ddot + 2.0 * t49 * w_upper_arm_y
-        + 2.0 * t47 * dw_upper_arm_y;
-    let n_upper_arm_x = t46 * t52 - t47 * t51 - t60 * s_q1 + n_forearm_x
-        + t59 * c_q1 * c_q2 + t61 * c_q1 * s_q2 + 0.4 * s_q2 * f_forearm_y
-        + 0.4 * c_q2 * s_q1 * f_forearm_z;
-    let n_upper_arm_y = -t45 * t52 + t47 * t62 + t60 * c_q1 + n_forearm_y
-        + t59 * c_q2 * s_q1 + t61 * s_q1 * s_q2 - 0.4 * s_q2 * f_forearm_x
-        - 0.4 * c_q1 * c_q2 * f_forearm_z;
-    let n_upper_arm_z = t45 * t51 - t46 * t62 - t59 * s_q2 + t61 * c_q2 + n_forearm_z
-        + 0.4 * c_q1 * c_q2 * f_forearm_y - 0.4 * c_q2 * s_q1 * f_forearm_x;
-    let n_turret_z = n_upper_arm_z + 0.015 * q1_ddot;
+    let t0 = 0.8888888888888888 * c_q3 + 0.11111111111111116;
+    let t1 = -0.2222222222222222 * c_q3;
+    let t2 = t1 - 0.6666666666666666 * s_q3 + 0.2222222222222222;
+    let t3 = t1 + 0.6666666666666666 * s_q3 + 0.2222222222222222;
+    let t4 = 0.6666666666666666 * q3_dot;
+    let t5 = 0.6666666666666666 * q3_ddot;
+    let t6 = 0.729891721283236 * s_q3 - 0.19892683302915504 * c_q3 + 0.19892683302915504;
+    let t7 = -0.2432972404277453 * c_q3 - 0.5967804990874651 * s_q3 + 0.2432972404277453;
+    let t8 = t0 * w_upper_arm_x_1;
+    let t9 = t6 * q2_dot;
+    let t10 = t7 * w_upper_arm_z;
+    let t11 = -0.03327780554894272 * s_q3;
+    let t12 = t11 + 0.5971504992197159 * c_q3 + 0.3978536660583101;
+    let t13 = 0.3316680550926753 * s_q3 - 0.38676106420866246 * c_q3
+        + 0.4865944808554906;
+    let t14 = t2 * w_upper_arm_x_1;
+    let t15 = t12 * q2_dot;
+    let t16 = t13 * w_upper_arm_z;
+    let t17 = -0.3316680550926753 * s_q3 - 0.49768708270513823 * c_q3
+        + 0.3978536660583101;
+    let t18 = t11 + 0.5084096844225352 * c_q3 + 0.4865944808554906;
+    let t19 = t3 * w_upper_arm_x_1;
+    let t20 = t17 * q2_dot;
+    let t21 = t18 * w_upper_arm_z;
+    let t22 = t14 + t15 + t16;
+    let t23 = t19 + t20 + t21;
+    let t24 = t8 + t9 + t10;
+    let t25 = a_upper_arm_x - 0.4 * q2_dot * q2_dot
+        - 0.4 * w_upper_arm_z * w_upper_arm_z;
+    let t26 = 0.4 * dw_upper_arm_z + 0.4 * q2_dot * w_upper_arm_x_1;
+    let t27 = -0.4 * q2_ddot + a_upper_arm_z + 0.4 * w_upper_arm_z * w_upper_arm_x_1;
+    let w_forearm_x_1 = t8 + t9 + t10 + 0.3333333333333333 * q3_dot;
+    let w_forearm_y_1 = t4 + t14 + t15 + t16;
+    let w_forearm_z_1 = t4 + t19 + t20 + t21;
+    let dw_forearm_x_1 = t6 * q2_ddot + t7 * dw_upper_arm_z + t0 * dw_upper_arm_x_1
+        + 0.3333333333333333 * q3_ddot + 0.6666666666666666 * t22 * q3_dot
+        - 0.6666666666666666 * t23 * q3_dot;
+    let dw_forearm_y_1 = t5 + t12 * q2_ddot + t13 * dw_upper_arm_z
+        + t2 * dw_upper_arm_x_1 + 0.3333333333333333 * t23 * q3_dot
+        - 0.6666666666666666 * t24 * q3_dot;
+    let dw_forearm_z_1 = t5 + t17 * q2_ddot + t18 * dw_upper_arm_z
+        + t3 * dw_upper_arm_x_1 - 0.3333333333333333 * t22 * q3_dot
+        + 0.6666666666666666 * t24 * q3_dot;
+    let a_forearm_x_1 = t0 * t25 + t6 * t26 + t7 * t27;
+    let a_forearm_y_1 = t2 * t25 + t12 * t26 + t13 * t27;
+    let a_forearm_z_1 = t3 * t25 + t17 * t26 + t18 * t27;
+    let t28 = w_forearm_z_1 * w_forearm_z_1;
+    let t29 = 0.002 * w_forearm_x_1 + 0.0003 * w_forearm_z_1 - 0.0004 * w_forearm_y_1;
+    let t30 = 0.0002 * w_forearm_z_1 - 0.0004 * w_forearm_x_1 + 0.0125 * w_forearm_y_1;
+    let t31 = 0.013 * w_forearm_z_1 + 0.0002 * w_forearm_y_1 + 0.0003 * w_forearm_x_1;
+    let t32 = 0.005 * w_forearm_x_1 - 0.175 * w_forearm_y_1;
+    let f_forearm_x_1 = -0.21 * t28 + 1.2 * a_forearm_x_1 - 0.006 * dw_forearm_z_1
+        + 1.2 * t32 * w_forearm_y_1;
+    let f_forearm_y_1 = -0.006 * t28 + 1.2 * a_forearm_y_1 + 0.21 * dw_forearm_z_1
+        - 1.2 * t32 * w_forearm_x_1;
+    let f_forearm_z_1 = 1.2 * a_forearm_z_1 - 0.21 * dw_forearm_y_1
+        + 0.006 * dw_forearm_x_1 + 0.21 * w_forearm_x_1 * w_forearm_z_1
+        + 0.006 * w_forearm_y_1 * w_forearm_z_1;
+    let n_forearm_x_1 = -t30 * w_forearm_z_1 + t31 * w_forearm_y_1
+        + 0.006 * a_forearm_z_1 + 0.0003 * dw_forearm_z_1 - 0.00145 * dw_forearm_y_1
+        + 0.00203 * dw_forearm_x_1 + 0.00003 * w_forearm_y_1 * w_forearm_z_1
+        + 0.00105 * w_forearm_x_1 * w_forearm_z_1;
+    let n_forearm_y_1 = t29 * w_forearm_z_1 - t31 * w_forearm_x_1 - 0.21 * a_forearm_z_1
+        + 0.0002 * dw_forearm_z_1 - 0.00145 * dw_forearm_x_1 + 0.04925 * dw_forearm_y_1
+        - 0.00105 * w_forearm_y_1 * w_forearm_z_1
+        - 0.03675 * w_forearm_x_1 * w_forearm_z_1;
+    let n_forearm_z_1 = -t29 * w_forearm_y_1 + t30 * w_forearm_x_1 + 0.21 * a_forearm_y_1
+        - 0.006 * a_forearm_x_1 + 0.0002 * dw_forearm_y_1 + 0.0003 * dw_forearm_x_1
+        + 0.04978 * dw_forearm_z_1 - 0.21 * t32 * w_forearm_x_1
+        - 0.006 * t32 * w_forearm_y_1;
+    let t33 = 0.0008 * q2_dot + 0.0002 * w_upper_arm_z + 0.004 * w_upper_arm_x_1;
+    let t34 = 0.028 * q2_dot + 0.0001 * w_upper_arm_z + 0.0008 * w_upper_arm_x_1;
+    let t35 = 0.0001 * q2_dot + 0.0285 * w_upper_arm_z + 0.0002 * w_upper_arm_x_1;
+    let t36 = 0.2 * w_upper_arm_z - 0.01 * w_upper_arm_x_1;
+    let n_upper_arm_x_1 = t35 * q2_dot + 0.0008 * q2_ddot + t0 * n_forearm_x_1
+        + t2 * n_forearm_y_1 + t3 * n_forearm_z_1 - t34 * w_upper_arm_z
+        - 0.0038 * dw_upper_arm_z + 0.0042 * dw_upper_arm_x_1
+        - 0.0002 * q2_dot * w_upper_arm_z - 0.004 * q2_dot * w_upper_arm_x_1;
+    let n_upper_arm_y_1 = 0.1082 * q2_ddot + t6 * n_forearm_x_1 - 0.4 * a_upper_arm_z
+        + t12 * n_forearm_y_1 + t17 * n_forearm_z_1 + t33 * w_upper_arm_z
+        + 0.02 * a_upper_arm_x - t35 * w_upper_arm_x_1 + 0.0001 * dw_upper_arm_z
+        - 0.4 * t7 * f_forearm_x_1 + 0.0008 * dw_upper_arm_x_1
+        - 0.4 * t13 * f_forearm_y_1 - 0.4 * t18 * f_forearm_z_1
+        - 0.02 * t36 * w_upper_arm_z - 0.4 * t36 * w_upper_arm_x_1;
+    let n_upper_arm_z_1 = -t33 * q2_dot + 0.0001 * q2_ddot + t7 * n_forearm_x_1
+        + t13 * n_forearm_y_1 + t18 * n_forearm_z_1 + t34 * w_upper_arm_x_1
+        + 0.1085 * dw_upper_arm_z + 0.4 * t6 * f_forearm_x_1 - 0.0038 * dw_upper_arm_x_1
+        + 0.4 * t12 * f_forearm_y_1 + 0.4 * t17 * f_forearm_z_1
+        + 0.004 * q2_dot * w_upper_arm_z + 0.08 * q2_dot * w_upper_arm_x_1;
+    let n_turret_z_1 = 0.015 * q1_ddot + c_q2 * n_upper_arm_z_1 - s_q2 * n_upper_arm_x_1;
     let value = [
-        n_turret_z,
-        c_q1 * n_upper_arm_y - s_q1 * n_upper_arm_x,
-        t0 * n_forearm_x + t1 * n_forearm_y + t2 * n_forearm_z,
+        n_turret_z_1,
+        n_upper_arm_y_1,
+        0.3333333333333333 * n_forearm_x_1 + 0.6666666666666666 * n_forearm_y_1
+            + 0.6666666666666666 * n_forearm_z_1,
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);
@@ -1697,7 +1562,7 @@ pub fn inverse_dynamics(
 /// [`inverse_dynamics`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
 /// is computed here (a controller computes them once per cycle).
 ///
-/// Cost: 260 add, 566 mul, 0 div, 0 trig, 0 sqrt.
+/// Cost: 145 add, 205 mul, 0 div, 0 trig, 0 sqrt.
 pub fn inverse_dynamics_at(
     _p: &Params,
     kin: &Kinematics,
@@ -1711,171 +1576,111 @@ pub fn inverse_dynamics_at(
     }
     let [q1_dot, q2_dot, q3_dot] = *qd_a;
     let [q1_ddot, q2_ddot, q3_ddot] = *qdd_a;
-    let s_q1 = kin.sin[0];
-    let c_q1 = kin.cos[0];
     let s_q2 = kin.sin[1];
     let c_q2 = kin.cos[1];
-    let w_upper_arm_x = -s_q1 * q2_dot;
-    let w_upper_arm_y = c_q1 * q2_dot;
-    let dw_upper_arm_x = -s_q1 * q2_ddot - c_q1 * q1_dot * q2_dot;
-    let dw_upper_arm_y = c_q1 * q2_ddot - s_q1 * q1_dot * q2_dot;
-    let w_forearm_z = q1_dot
-        + q3_dot * (0.729891721283236 * c_q2 - 0.3333333333333333 * s_q2);
-    let t0 = -0.5967804990874651 * s_q1 + 0.729891721283236 * c_q1 * s_q2
-        + 0.3333333333333333 * c_q1 * c_q2;
-    let t1 = 0.5967804990874651 * c_q1 + 0.729891721283236 * s_q1 * s_q2
-        + 0.3333333333333333 * c_q2 * s_q1;
-    let t2 = 0.729891721283236 * c_q2 - 0.3333333333333333 * s_q2;
-    let t3 = 0.4 * c_q1 * c_q2 * q1_dot + 0.4 * s_q2 * w_upper_arm_x;
-    let t4 = -0.4 * c_q1 * c_q2 * w_upper_arm_y + 0.4 * c_q2 * s_q1 * w_upper_arm_x;
-    let t5 = -0.4 * c_q2 * s_q1 * q1_dot - 0.4 * s_q2 * w_upper_arm_y;
-    let w_forearm_x = t0 * q3_dot + w_upper_arm_x;
-    let w_forearm_y = t1 * q3_dot + w_upper_arm_y;
-    let dw_forearm_x = t0 * q3_ddot + dw_upper_arm_x - t1 * q1_dot * q3_dot
-        + t2 * q3_dot * w_upper_arm_y;
-    let dw_forearm_y = t1 * q3_ddot + dw_upper_arm_y + t0 * q1_dot * q3_dot
-        - t2 * q3_dot * w_upper_arm_x;
-    let dw_forearm_z = q1_ddot + t2 * q3_ddot - t0 * q3_dot * w_upper_arm_y
-        + t1 * q3_dot * w_upper_arm_x;
-    let a_forearm_x = -t3 * q1_dot + t4 * w_upper_arm_y - 0.4 * c_q2 * s_q1 * q1_ddot
-        - 0.4 * s_q2 * dw_upper_arm_y;
-    let a_forearm_y = t5 * q1_dot - t4 * w_upper_arm_x + 0.4 * c_q1 * c_q2 * q1_ddot
-        + 0.4 * s_q2 * dw_upper_arm_x;
-    let a_forearm_z = t3 * w_upper_arm_x - t5 * w_upper_arm_y
-        - 0.4 * c_q1 * c_q2 * dw_upper_arm_y + 0.4 * c_q2 * s_q1 * dw_upper_arm_x + 9.81;
+    let w_upper_arm_x_1 = -s_q2 * q1_dot;
+    let w_upper_arm_z = c_q2 * q1_dot;
+    let dw_upper_arm_x_1 = -s_q2 * q1_ddot - c_q2 * q1_dot * q2_dot;
+    let dw_upper_arm_z = c_q2 * q1_ddot - s_q2 * q1_dot * q2_dot;
+    let a_upper_arm_x = -9.81 * s_q2;
+    let a_upper_arm_z = 9.81 * c_q2;
     let s_q3 = kin.sin[2];
     let c_q3 = kin.cos[2];
-    let t6 = -0.9950041652780258 * s_q1 + 0.09983341664682815 * c_q1 * s_q2;
-    let t7 = 0.09983341664682815 * s_q1 + 0.9950041652780258 * c_q1 * s_q2;
-    let t8 = 0.8888888888888888 * c_q3 + 0.11111111111111116;
-    let t9 = -0.2222222222222222 * c_q3;
-    let t10 = t9 - 0.6666666666666666 * s_q3 + 0.2222222222222222;
-    let t11 = t9 + 0.6666666666666666 * s_q3 + 0.2222222222222222;
-    let t12 = 0.5555555555555556 * c_q3 + 0.4444444444444444;
-    let t13 = -0.4444444444444444 * c_q3;
-    let t14 = t13 - 0.3333333333333333 * s_q3 + 0.4444444444444444;
-    let t15 = t13 + 0.3333333333333333 * s_q3 + 0.4444444444444444;
-    let t16 = t6 * t11 + t7 * t10 + t8 * c_q1 * c_q2;
-    let t17 = -t8 * s_q2 + 0.9950041652780258 * t10 * c_q2
-        + 0.09983341664682815 * t11 * c_q2;
-    let t18 = -t10 * s_q2 + 0.9950041652780258 * t15 * c_q2
-        + 0.09983341664682815 * t12 * c_q2;
-    let t19 = -t11 * s_q2 + 0.9950041652780258 * t12 * c_q2
-        + 0.09983341664682815 * t14 * c_q2;
-    let t20 = 0.9950041652780258 * c_q1 + 0.09983341664682815 * s_q1 * s_q2;
-    let t21 = -0.09983341664682815 * c_q1 + 0.9950041652780258 * s_q1 * s_q2;
-    let t22 = t6 * t12 + t7 * t15 + t10 * c_q1 * c_q2;
-    let t23 = t6 * t14 + t7 * t12 + t11 * c_q1 * c_q2;
-    let t24 = t10 * t21 + t11 * t20 + t8 * c_q2 * s_q1;
-    let t25 = t12 * t20 + t15 * t21 + t10 * c_q2 * s_q1;
-    let t26 = t12 * t21 + t14 * t20 + t11 * c_q2 * s_q1;
-    let t27 = 0.005 * t6 * t12 + 0.005 * t7 * t15 + 0.175 * t6 * t11 + 0.175 * t7 * t10
-        + 0.175 * t8 * c_q1 * c_q2 + 0.005 * t10 * c_q1 * c_q2;
-    let t28 = 0.005 * t12 * t20 + 0.005 * t15 * t21 + 0.175 * t10 * t21
-        + 0.175 * t11 * t20 + 0.175 * t8 * c_q2 * s_q1 + 0.005 * t10 * c_q2 * s_q1;
-    let t29 = -0.175 * t8 * s_q2 - 0.005 * t10 * s_q2 + 0.17412572892365452 * t10 * c_q2
-        + 0.004975020826390129 * t15 * c_q2 + 0.017470847913194927 * t11 * c_q2
-        + 0.0004991670832341407 * t12 * c_q2;
-    let t30 = t27 * w_forearm_z - t29 * w_forearm_x;
-    let t31 = -t27 * w_forearm_y + t28 * w_forearm_x;
-    let t32 = 1.2 * a_forearm_x - 1.2 * t30 * w_forearm_z + 1.2 * t31 * w_forearm_y
-        - 1.2 * t28 * dw_forearm_z + 1.2 * t29 * dw_forearm_y;
-    let t33 = -t28 * w_forearm_z + t29 * w_forearm_y;
-    let t34 = 1.2 * a_forearm_y - 1.2 * t31 * w_forearm_x + 1.2 * t33 * w_forearm_z
-        + 1.2 * t27 * dw_forearm_z - 1.2 * t29 * dw_forearm_x;
-    let t35 = 1.2 * a_forearm_z + 1.2 * t30 * w_forearm_x - 1.2 * t33 * w_forearm_y
-        - 1.2 * t27 * dw_forearm_y + 1.2 * t28 * dw_forearm_x;
-    let t36 = t16 * w_forearm_x + t17 * w_forearm_z + t24 * w_forearm_y;
-    let t37 = t18 * w_forearm_z + t22 * w_forearm_x + t25 * w_forearm_y;
-    let t38 = t19 * w_forearm_z + t23 * w_forearm_x + t26 * w_forearm_y;
-    let t39 = 0.002 * t16 * w_forearm_x + 0.002 * t17 * w_forearm_z
-        + 0.002 * t24 * w_forearm_y + 0.0003 * t19 * w_forearm_z
-        + 0.0003 * t23 * w_forearm_x + 0.0003 * t26 * w_forearm_y
-        - 0.0004 * t18 * w_forearm_z - 0.0004 * t22 * w_forearm_x
-        - 0.0004 * t25 * w_forearm_y;
-    let t40 = 0.0002 * t19 * w_forearm_z + 0.0002 * t23 * w_forearm_x
-        + 0.0002 * t26 * w_forearm_y - 0.0004 * t16 * w_forearm_x
-        - 0.0004 * t17 * w_forearm_z - 0.0004 * t24 * w_forearm_y
-        + 0.0125 * t18 * w_forearm_z + 0.0125 * t22 * w_forearm_x
-        + 0.0125 * t25 * w_forearm_y;
-    let t41 = 0.013 * t19 * w_forearm_z + 0.013 * t23 * w_forearm_x
-        + 0.013 * t26 * w_forearm_y + 0.0002 * t18 * w_forearm_z
-        + 0.0002 * t22 * w_forearm_x + 0.0002 * t25 * w_forearm_y
-        + 0.0003 * t16 * w_forearm_x + 0.0003 * t17 * w_forearm_z
-        + 0.0003 * t24 * w_forearm_y;
-    let t42 = t37 * t41 - t38 * t40 + 0.002 * t16 * dw_forearm_x
-        + 0.002 * t17 * dw_forearm_z + 0.002 * t24 * dw_forearm_y
-        + 0.0003 * t19 * dw_forearm_z + 0.0003 * t23 * dw_forearm_x
-        + 0.0003 * t26 * dw_forearm_y - 0.0004 * t18 * dw_forearm_z
-        - 0.0004 * t22 * dw_forearm_x - 0.0004 * t25 * dw_forearm_y;
-    let t43 = -t36 * t41 + t38 * t39 + 0.0002 * t19 * dw_forearm_z
-        + 0.0002 * t23 * dw_forearm_x + 0.0002 * t26 * dw_forearm_y
-        - 0.0004 * t16 * dw_forearm_x - 0.0004 * t17 * dw_forearm_z
-        - 0.0004 * t24 * dw_forearm_y + 0.0125 * t18 * dw_forearm_z
-        + 0.0125 * t22 * dw_forearm_x + 0.0125 * t25 * dw_forearm_y;
-    let t44 = t36 * t40 - t37 * t39 + 0.013 * t19 * dw_forearm_z
-        + 0.013 * t23 * dw_forearm_x + 0.013 * t26 * dw_forearm_y
-        + 0.0002 * t18 * dw_forearm_z + 0.0002 * t22 * dw_forearm_x
-        + 0.0002 * t25 * dw_forearm_y + 0.0003 * t16 * dw_forearm_x
-        + 0.0003 * t17 * dw_forearm_z + 0.0003 * t24 * dw_forearm_y;
-    let f_forearm_x = t32;
-    let f_forearm_y = t34;
-    let f_forearm_z = t35;
-    let n_forearm_x = t16 * t42 + t22 * t43 + t23 * t44 + t28 * t35 - t29 * t34;
-    let n_forearm_y = t24 * t42 + t25 * t43 + t26 * t44 - t27 * t35 + t29 * t32;
-    let n_forearm_z = t17 * t42 + t18 * t43 + t19 * t44 + t27 * t34 - t28 * t32;
-    let t45 = 0.2 * c_q1 * c_q2 + 0.01 * c_q1 * s_q2;
-    let t46 = 0.2 * c_q2 * s_q1 + 0.01 * s_q1 * s_q2;
-    let t47 = -0.2 * s_q2 + 0.01 * c_q2;
-    let t48 = t45 * q1_dot - t47 * w_upper_arm_x;
-    let t49 = -t45 * w_upper_arm_y + t46 * w_upper_arm_x;
-    let t50 = -t46 * q1_dot + t47 * w_upper_arm_y;
-    let t51 = 2.0 * t50 * q1_dot + 2.0 * t45 * q1_ddot - 2.0 * t49 * w_upper_arm_x
-        - 2.0 * t47 * dw_upper_arm_x;
-    let t52 = 2.0 * t48 * w_upper_arm_x - 2.0 * t50 * w_upper_arm_y
-        - 2.0 * t45 * dw_upper_arm_y + 2.0 * t46 * dw_upper_arm_x + 19.62;
-    let t53 = -s_q2 * q1_dot + c_q1 * c_q2 * w_upper_arm_x + c_q2 * s_q1 * w_upper_arm_y;
-    let t54 = c_q1 * w_upper_arm_y - s_q1 * w_upper_arm_x;
-    let t55 = c_q2 * q1_dot + c_q1 * s_q2 * w_upper_arm_x + s_q1 * s_q2 * w_upper_arm_y;
-    let t56 = -0.004 * s_q2 * q1_dot + 0.0002 * c_q2 * q1_dot
-        + 0.0008 * c_q1 * w_upper_arm_y - 0.0008 * s_q1 * w_upper_arm_x
-        + 0.004 * c_q1 * c_q2 * w_upper_arm_x + 0.004 * c_q2 * s_q1 * w_upper_arm_y
-        + 0.0002 * c_q1 * s_q2 * w_upper_arm_x + 0.0002 * s_q1 * s_q2 * w_upper_arm_y;
-    let t57 = 0.0001 * c_q2 * q1_dot - 0.0008 * s_q2 * q1_dot
-        + 0.028 * c_q1 * w_upper_arm_y - 0.028 * s_q1 * w_upper_arm_x
-        + 0.0001 * c_q1 * s_q2 * w_upper_arm_x + 0.0001 * s_q1 * s_q2 * w_upper_arm_y
-        + 0.0008 * c_q1 * c_q2 * w_upper_arm_x + 0.0008 * c_q2 * s_q1 * w_upper_arm_y;
-    let t58 = -0.0002 * s_q2 * q1_dot + 0.0285 * c_q2 * q1_dot
-        + 0.0001 * c_q1 * w_upper_arm_y - 0.0001 * s_q1 * w_upper_arm_x
-        + 0.0002 * c_q1 * c_q2 * w_upper_arm_x + 0.0002 * c_q2 * s_q1 * w_upper_arm_y
-        + 0.0285 * c_q1 * s_q2 * w_upper_arm_x + 0.0285 * s_q1 * s_q2 * w_upper_arm_y;
-    let t59 = t54 * t58 - t55 * t57 - 0.004 * s_q2 * q1_ddot + 0.0002 * c_q2 * q1_ddot
-        + 0.0008 * c_q1 * dw_upper_arm_y - 0.0008 * s_q1 * dw_upper_arm_x
-        + 0.004 * c_q1 * c_q2 * dw_upper_arm_x + 0.004 * c_q2 * s_q1 * dw_upper_arm_y
-        + 0.0002 * c_q1 * s_q2 * dw_upper_arm_x + 0.0002 * s_q1 * s_q2 * dw_upper_arm_y;
-    let t60 = -t53 * t58 + t55 * t56 + 0.0001 * c_q2 * q1_ddot - 0.0008 * s_q2 * q1_ddot
-        + 0.028 * c_q1 * dw_upper_arm_y - 0.028 * s_q1 * dw_upper_arm_x
-        + 0.0001 * c_q1 * s_q2 * dw_upper_arm_x + 0.0001 * s_q1 * s_q2 * dw_upper_arm_y
-        + 0.0008 * c_q1 * c_q2 * dw_upper_arm_x + 0.0008 * c_q2 * s_q1 * dw_upper_arm_y;
-    let t61 = t53 * t57 - t54 * t56 - 0.0002 * s_q2 * q1_ddot + 0.0285 * c_q2 * q1_ddot
-        + 0.0001 * c_q1 * dw_upper_arm_y - 0.0001 * s_q1 * dw_upper_arm_x
-        + 0.0002 * c_q1 * c_q2 * dw_upper_arm_x + 0.0002 * c_q2 * s_q1 * dw_upper_arm_y
-        + 0.0285 * c_q1 * s_q2 * dw_upper_arm_x + 0.0285 * s_q1 * s_q2 * dw_upper_arm_y;
-    let t62 = -2.0 * t48 * q1_dot - 2.0 * t46 * q1_ddot + 2.0 * t49 * w_upper_arm_y
-        + 2.0 * t47 * dw_upper_arm_y;
-    let n_upper_arm_x = t46 * t52 - t47 * t51 - t60 * s_q1 + n_forearm_x
-        + t59 * c_q1 * c_q2 + t61 * c_q1 * s_q2 + 0.4 * s_q2 * f_forearm_y
-        + 0.4 * c_q2 * s_q1 * f_forearm_z;
-    let n_upper_arm_y = -t45 * t52 + t47 * t62 + t60 * c_q1 + n_forearm_y
-        + t59 * c_q2 * s_q1 + t61 * s_q1 * s_q2 - 0.4 * s_q2 * f_forearm_x
-        - 0.4 * c_q1 * c_q2 * f_forearm_z;
-    let n_upper_arm_z = t45 * t51 - t46 * t62 - t59 * s_q2 + t61 * c_q2 + n_forearm_z
-        + 0.4 * c_q1 * c_q2 * f_forearm_y - 0.4 * c_q2 * s_q1 * f_forearm_x;
-    let n_turret_z = n_upper_arm_z + 0.015 * q1_ddot;
+    let t0 = 0.8888888888888888 * c_q3 + 0.11111111111111116;
+    let t1 = -0.2222222222222222 * c_q3;
+    let t2 = t1 - 0.6666666666666666 * s_q3 + 0.2222222222222222;
+    let t3 = t1 + 0.6666666666666666 * s_q3 + 0.2222222222222222;
+    let t4 = 0.6666666666666666 * q3_dot;
+    let t5 = 0.6666666666666666 * q3_ddot;
+    let t6 = 0.729891721283236 * s_q3 - 0.19892683302915504 * c_q3 + 0.19892683302915504;
+    let t7 = -0.2432972404277453 * c_q3 - 0.5967804990874651 * s_q3 + 0.2432972404277453;
+    let t8 = t0 * w_upper_arm_x_1;
+    let t9 = t6 * q2_dot;
+    let t10 = t7 * w_upper_arm_z;
+    let t11 = -0.03327780554894272 * s_q3;
+    let t12 = t11 + 0.5971504992197159 * c_q3 + 0.3978536660583101;
+    let t13 = 0.3316680550926753 * s_q3 - 0.38676106420866246 * c_q3
+        + 0.4865944808554906;
+    let t14 = t2 * w_upper_arm_x_1;
+    let t15 = t12 * q2_dot;
+    let t16 = t13 * w_upper_arm_z;
+    let t17 = -0.3316680550926753 * s_q3 - 0.49768708270513823 * c_q3
+        + 0.3978536660583101;
+    let t18 = t11 + 0.5084096844225352 * c_q3 + 0.4865944808554906;
+    let t19 = t3 * w_upper_arm_x_1;
+    let t20 = t17 * q2_dot;
+    let t21 = t18 * w_upper_arm_z;
+    let t22 = t14 + t15 + t16;
+    let t23 = t19 + t20 + t21;
+    let t24 = t8 + t9 + t10;
+    let t25 = a_upper_arm_x - 0.4 * q2_dot * q2_dot
+        - 0.4 * w_upper_arm_z * w_upper_arm_z;
+    let t26 = 0.4 * dw_upper_arm_z + 0.4 * q2_dot * w_upper_arm_x_1;
+    let t27 = -0.4 * q2_ddot + a_upper_arm_z + 0.4 * w_upper_arm_z * w_upper_arm_x_1;
+    let w_forearm_x_1 = t8 + t9 + t10 + 0.3333333333333333 * q3_dot;
+    let w_forearm_y_1 = t4 + t14 + t15 + t16;
+    let w_forearm_z_1 = t4 + t19 + t20 + t21;
+    let dw_forearm_x_1 = t6 * q2_ddot + t7 * dw_upper_arm_z + t0 * dw_upper_arm_x_1
+        + 0.3333333333333333 * q3_ddot + 0.6666666666666666 * t22 * q3_dot
+        - 0.6666666666666666 * t23 * q3_dot;
+    let dw_forearm_y_1 = t5 + t12 * q2_ddot + t13 * dw_upper_arm_z
+        + t2 * dw_upper_arm_x_1 + 0.3333333333333333 * t23 * q3_dot
+        - 0.6666666666666666 * t24 * q3_dot;
+    let dw_forearm_z_1 = t5 + t17 * q2_ddot + t18 * dw_upper_arm_z
+        + t3 * dw_upper_arm_x_1 - 0.3333333333333333 * t22 * q3_dot
+        + 0.6666666666666666 * t24 * q3_dot;
+    let a_forearm_x_1 = t0 * t25 + t6 * t26 + t7 * t27;
+    let a_forearm_y_1 = t2 * t25 + t12 * t26 + t13 * t27;
+    let a_forearm_z_1 = t3 * t25 + t17 * t26 + t18 * t27;
+    let t28 = w_forearm_z_1 * w_forearm_z_1;
+    let t29 = 0.002 * w_forearm_x_1 + 0.0003 * w_forearm_z_1 - 0.0004 * w_forearm_y_1;
+    let t30 = 0.0002 * w_forearm_z_1 - 0.0004 * w_forearm_x_1 + 0.0125 * w_forearm_y_1;
+    let t31 = 0.013 * w_forearm_z_1 + 0.0002 * w_forearm_y_1 + 0.0003 * w_forearm_x_1;
+    let t32 = 0.005 * w_forearm_x_1 - 0.175 * w_forearm_y_1;
+    let f_forearm_x_1 = -0.21 * t28 + 1.2 * a_forearm_x_1 - 0.006 * dw_forearm_z_1
+        + 1.2 * t32 * w_forearm_y_1;
+    let f_forearm_y_1 = -0.006 * t28 + 1.2 * a_forearm_y_1 + 0.21 * dw_forearm_z_1
+        - 1.2 * t32 * w_forearm_x_1;
+    let f_forearm_z_1 = 1.2 * a_forearm_z_1 - 0.21 * dw_forearm_y_1
+        + 0.006 * dw_forearm_x_1 + 0.21 * w_forearm_x_1 * w_forearm_z_1
+        + 0.006 * w_forearm_y_1 * w_forearm_z_1;
+    let n_forearm_x_1 = -t30 * w_forearm_z_1 + t31 * w_forearm_y_1
+        + 0.006 * a_forearm_z_1 + 0.0003 * dw_forearm_z_1 - 0.00145 * dw_forearm_y_1
+        + 0.00203 * dw_forearm_x_1 + 0.00003 * w_forearm_y_1 * w_forearm_z_1
+        + 0.00105 * w_forearm_x_1 * w_forearm_z_1;
+    let n_forearm_y_1 = t29 * w_forearm_z_1 - t31 * w_forearm_x_1 - 0.21 * a_forearm_z_1
+        + 0.0002 * dw_forearm_z_1 - 0.00145 * dw_forearm_x_1 + 0.04925 * dw_forearm_y_1
+        - 0.00105 * w_forearm_y_1 * w_forearm_z_1
+        - 0.03675 * w_forearm_x_1 * w_forearm_z_1;
+    let n_forearm_z_1 = -t29 * w_forearm_y_1 + t30 * w_forearm_x_1 + 0.21 * a_forearm_y_1
+        - 0.006 * a_forearm_x_1 + 0.0002 * dw_forearm_y_1 + 0.0003 * dw_forearm_x_1
+        + 0.04978 * dw_forearm_z_1 - 0.21 * t32 * w_forearm_x_1
+        - 0.006 * t32 * w_forearm_y_1;
+    let t33 = 0.0008 * q2_dot + 0.0002 * w_upper_arm_z + 0.004 * w_upper_arm_x_1;
+    let t34 = 0.028 * q2_dot + 0.0001 * w_upper_arm_z + 0.0008 * w_upper_arm_x_1;
+    let t35 = 0.0001 * q2_dot + 0.0285 * w_upper_arm_z + 0.0002 * w_upper_arm_x_1;
+    let t36 = 0.2 * w_upper_arm_z - 0.01 * w_upper_arm_x_1;
+    let n_upper_arm_x_1 = t35 * q2_dot + 0.0008 * q2_ddot + t0 * n_forearm_x_1
+        + t2 * n_forearm_y_1 + t3 * n_forearm_z_1 - t34 * w_upper_arm_z
+        - 0.0038 * dw_upper_arm_z + 0.0042 * dw_upper_arm_x_1
+        - 0.0002 * q2_dot * w_upper_arm_z - 0.004 * q2_dot * w_upper_arm_x_1;
+    let n_upper_arm_y_1 = 0.1082 * q2_ddot + t6 * n_forearm_x_1 - 0.4 * a_upper_arm_z
+        + t12 * n_forearm_y_1 + t17 * n_forearm_z_1 + t33 * w_upper_arm_z
+        + 0.02 * a_upper_arm_x - t35 * w_upper_arm_x_1 + 0.0001 * dw_upper_arm_z
+        - 0.4 * t7 * f_forearm_x_1 + 0.0008 * dw_upper_arm_x_1
+        - 0.4 * t13 * f_forearm_y_1 - 0.4 * t18 * f_forearm_z_1
+        - 0.02 * t36 * w_upper_arm_z - 0.4 * t36 * w_upper_arm_x_1;
+    let n_upper_arm_z_1 = -t33 * q2_dot + 0.0001 * q2_ddot + t7 * n_forearm_x_1
+        + t13 * n_forearm_y_1 + t18 * n_forearm_z_1 + t34 * w_upper_arm_x_1
+        + 0.1085 * dw_upper_arm_z + 0.4 * t6 * f_forearm_x_1 - 0.0038 * dw_upper_arm_x_1
+        + 0.4 * t12 * f_forearm_y_1 + 0.4 * t17 * f_forearm_z_1
+        + 0.004 * q2_dot * w_upper_arm_z + 0.08 * q2_dot * w_upper_arm_x_1;
+    let n_turret_z_1 = 0.015 * q1_ddot + c_q2 * n_upper_arm_z_1 - s_q2 * n_upper_arm_x_1;
     let value = [
-        n_turret_z,
-        c_q1 * n_upper_arm_y - s_q1 * n_upper_arm_x,
-        t0 * n_forearm_x + t1 * n_forearm_y + t2 * n_forearm_z,
+        n_turret_z_1,
+        n_upper_arm_y_1,
+        0.3333333333333333 * n_forearm_x_1 + 0.6666666666666666 * n_forearm_y_1
+            + 0.6666666666666666 * n_forearm_z_1,
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);
@@ -1884,7 +1689,7 @@ pub fn inverse_dynamics_at(
 }
 /// Forward dynamics q̈_a = M_r⁻¹ (τ − h_r), in closed form (adjugate of M_r).
 ///
-/// Cost: 397 add, 886 mul, 1 div, 3 trig, 1 sqrt.
+/// Cost: 319 add, 612 mul, 1 div, 3 trig, 1 sqrt.
 pub fn forward_dynamics(
     _p: &Params,
     q: &[Real; N],
@@ -1899,261 +1704,223 @@ pub fn forward_dynamics(
     let [q1, q2, q3] = *q;
     let [q1_dot, q2_dot, q3_dot] = *qd_a;
     let [tau_q1, tau_q2, tau_q3] = *tau;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
     let (s_q2, c_q2) = ::libm::sincos(q2);
-    let w_upper_arm_x = -s_q1 * q2_dot;
-    let w_upper_arm_y = c_q1 * q2_dot;
-    let w_forearm_z = q1_dot
-        + q3_dot * (0.729891721283236 * c_q2 - 0.3333333333333333 * s_q2);
-    let dw_upper_arm_x_1 = -c_q1 * q1_dot * q2_dot;
-    let dw_upper_arm_y_1 = -s_q1 * q1_dot * q2_dot;
-    let t0 = -0.5967804990874651 * s_q1 + 0.729891721283236 * c_q1 * s_q2
-        + 0.3333333333333333 * c_q1 * c_q2;
-    let t1 = 0.5967804990874651 * c_q1 + 0.729891721283236 * s_q1 * s_q2
-        + 0.3333333333333333 * c_q2 * s_q1;
-    let t2 = 0.729891721283236 * c_q2 - 0.3333333333333333 * s_q2;
-    let t3 = 0.4 * c_q1 * c_q2 * q1_dot + 0.4 * s_q2 * w_upper_arm_x;
-    let t4 = -0.4 * c_q1 * c_q2 * w_upper_arm_y + 0.4 * c_q2 * s_q1 * w_upper_arm_x;
-    let t5 = -0.4 * c_q2 * s_q1 * q1_dot - 0.4 * s_q2 * w_upper_arm_y;
-    let w_forearm_x = t0 * q3_dot + w_upper_arm_x;
-    let w_forearm_y = t1 * q3_dot + w_upper_arm_y;
-    let dw_forearm_x_1 = dw_upper_arm_x_1 - t1 * q1_dot * q3_dot
-        + t2 * q3_dot * w_upper_arm_y;
-    let dw_forearm_y_1 = dw_upper_arm_y_1 + t0 * q1_dot * q3_dot
-        - t2 * q3_dot * w_upper_arm_x;
-    let dw_forearm_z_1 = -t0 * q3_dot * w_upper_arm_y + t1 * q3_dot * w_upper_arm_x;
-    let a_forearm_x_1 = -t3 * q1_dot + t4 * w_upper_arm_y
-        - 0.4 * s_q2 * dw_upper_arm_y_1;
-    let a_forearm_y_1 = t5 * q1_dot - t4 * w_upper_arm_x + 0.4 * s_q2 * dw_upper_arm_x_1;
-    let a_forearm_z_1 = t3 * w_upper_arm_x - t5 * w_upper_arm_y
-        - 0.4 * c_q1 * c_q2 * dw_upper_arm_y_1 + 0.4 * c_q2 * s_q1 * dw_upper_arm_x_1
-        + 9.81;
+    let w_upper_arm_x_1 = -s_q2 * q1_dot;
+    let w_upper_arm_z = c_q2 * q1_dot;
+    let a_upper_arm_x = -9.81 * s_q2;
+    let a_upper_arm_z = 9.81 * c_q2;
+    let dw_upper_arm_x_2 = -c_q2 * q1_dot * q2_dot;
+    let dw_upper_arm_z_1 = -s_q2 * q1_dot * q2_dot;
     let (s_q3, c_q3) = ::libm::sincos(q3);
-    let t6 = -0.9950041652780258 * s_q1 + 0.09983341664682815 * c_q1 * s_q2;
-    let t7 = 0.09983341664682815 * s_q1 + 0.9950041652780258 * c_q1 * s_q2;
-    let t8 = 0.8888888888888888 * c_q3 + 0.11111111111111116;
-    let t9 = -0.2222222222222222 * c_q3;
-    let t10 = t9 - 0.6666666666666666 * s_q3 + 0.2222222222222222;
-    let t11 = t9 + 0.6666666666666666 * s_q3 + 0.2222222222222222;
-    let t12 = 0.5555555555555556 * c_q3 + 0.4444444444444444;
-    let t13 = -0.4444444444444444 * c_q3;
-    let t14 = t13 - 0.3333333333333333 * s_q3 + 0.4444444444444444;
-    let t15 = t13 + 0.3333333333333333 * s_q3 + 0.4444444444444444;
-    let t16 = t6 * t11 + t7 * t10 + t8 * c_q1 * c_q2;
-    let t17 = -t8 * s_q2 + 0.9950041652780258 * t10 * c_q2
-        + 0.09983341664682815 * t11 * c_q2;
-    let t18 = -t10 * s_q2 + 0.9950041652780258 * t15 * c_q2
-        + 0.09983341664682815 * t12 * c_q2;
-    let t19 = -t11 * s_q2 + 0.9950041652780258 * t12 * c_q2
-        + 0.09983341664682815 * t14 * c_q2;
-    let t20 = 0.9950041652780258 * c_q1 + 0.09983341664682815 * s_q1 * s_q2;
-    let t21 = -0.09983341664682815 * c_q1 + 0.9950041652780258 * s_q1 * s_q2;
-    let t22 = t6 * t12 + t7 * t15 + t10 * c_q1 * c_q2;
-    let t23 = t6 * t14 + t7 * t12 + t11 * c_q1 * c_q2;
-    let t24 = t10 * t21 + t11 * t20 + t8 * c_q2 * s_q1;
-    let t25 = t12 * t20 + t15 * t21 + t10 * c_q2 * s_q1;
-    let t26 = t12 * t21 + t14 * t20 + t11 * c_q2 * s_q1;
-    let t27 = 0.005 * t6 * t12 + 0.005 * t7 * t15 + 0.175 * t6 * t11 + 0.175 * t7 * t10
-        + 0.175 * t8 * c_q1 * c_q2 + 0.005 * t10 * c_q1 * c_q2;
-    let t28 = 0.005 * t12 * t20 + 0.005 * t15 * t21 + 0.175 * t10 * t21
-        + 0.175 * t11 * t20 + 0.175 * t8 * c_q2 * s_q1 + 0.005 * t10 * c_q2 * s_q1;
-    let t29 = -0.175 * t8 * s_q2 - 0.005 * t10 * s_q2 + 0.17412572892365452 * t10 * c_q2
-        + 0.004975020826390129 * t15 * c_q2 + 0.017470847913194927 * t11 * c_q2
-        + 0.0004991670832341407 * t12 * c_q2;
-    let t30 = t27 * w_forearm_z - t29 * w_forearm_x;
-    let t31 = -t27 * w_forearm_y + t28 * w_forearm_x;
-    let t32 = -t28 * w_forearm_z + t29 * w_forearm_y;
-    let t33 = t16 * w_forearm_x + t17 * w_forearm_z + t24 * w_forearm_y;
-    let t34 = t18 * w_forearm_z + t22 * w_forearm_x + t25 * w_forearm_y;
-    let t35 = t19 * w_forearm_z + t23 * w_forearm_x + t26 * w_forearm_y;
-    let t36 = 0.002 * t16 * w_forearm_x + 0.002 * t17 * w_forearm_z
-        + 0.002 * t24 * w_forearm_y + 0.0003 * t19 * w_forearm_z
-        + 0.0003 * t23 * w_forearm_x + 0.0003 * t26 * w_forearm_y
-        - 0.0004 * t18 * w_forearm_z - 0.0004 * t22 * w_forearm_x
-        - 0.0004 * t25 * w_forearm_y;
-    let t37 = 0.0002 * t19 * w_forearm_z + 0.0002 * t23 * w_forearm_x
-        + 0.0002 * t26 * w_forearm_y - 0.0004 * t16 * w_forearm_x
-        - 0.0004 * t17 * w_forearm_z - 0.0004 * t24 * w_forearm_y
-        + 0.0125 * t18 * w_forearm_z + 0.0125 * t22 * w_forearm_x
-        + 0.0125 * t25 * w_forearm_y;
-    let t38 = 0.013 * t19 * w_forearm_z + 0.013 * t23 * w_forearm_x
-        + 0.013 * t26 * w_forearm_y + 0.0002 * t18 * w_forearm_z
-        + 0.0002 * t22 * w_forearm_x + 0.0002 * t25 * w_forearm_y
-        + 0.0003 * t16 * w_forearm_x + 0.0003 * t17 * w_forearm_z
-        + 0.0003 * t24 * w_forearm_y;
-    let t39 = 1.2 * a_forearm_x_1 - 1.2 * t30 * w_forearm_z + 1.2 * t31 * w_forearm_y
-        - 1.2 * t28 * dw_forearm_z_1 + 1.2 * t29 * dw_forearm_y_1;
-    let t40 = 1.2 * a_forearm_y_1 - 1.2 * t31 * w_forearm_x + 1.2 * t32 * w_forearm_z
-        + 1.2 * t27 * dw_forearm_z_1 - 1.2 * t29 * dw_forearm_x_1;
-    let t41 = 1.2 * a_forearm_z_1 + 1.2 * t30 * w_forearm_x - 1.2 * t32 * w_forearm_y
-        - 1.2 * t27 * dw_forearm_y_1 + 1.2 * t28 * dw_forearm_x_1;
-    let t42 = t34 * t38 - t35 * t37 + 0.002 * t16 * dw_forearm_x_1
-        + 0.002 * t17 * dw_forearm_z_1 + 0.002 * t24 * dw_forearm_y_1
-        + 0.0003 * t19 * dw_forearm_z_1 + 0.0003 * t23 * dw_forearm_x_1
-        + 0.0003 * t26 * dw_forearm_y_1 - 0.0004 * t18 * dw_forearm_z_1
-        - 0.0004 * t22 * dw_forearm_x_1 - 0.0004 * t25 * dw_forearm_y_1;
-    let t43 = -t33 * t38 + t35 * t36 + 0.0002 * t19 * dw_forearm_z_1
-        + 0.0002 * t23 * dw_forearm_x_1 + 0.0002 * t26 * dw_forearm_y_1
-        - 0.0004 * t16 * dw_forearm_x_1 - 0.0004 * t17 * dw_forearm_z_1
-        - 0.0004 * t24 * dw_forearm_y_1 + 0.0125 * t18 * dw_forearm_z_1
-        + 0.0125 * t22 * dw_forearm_x_1 + 0.0125 * t25 * dw_forearm_y_1;
-    let t44 = t33 * t37 - t34 * t36 + 0.013 * t19 * dw_forearm_z_1
-        + 0.013 * t23 * dw_forearm_x_1 + 0.013 * t26 * dw_forearm_y_1
-        + 0.0002 * t18 * dw_forearm_z_1 + 0.0002 * t22 * dw_forearm_x_1
-        + 0.0002 * t25 * dw_forearm_y_1 + 0.0003 * t16 * dw_forearm_x_1
-        + 0.0003 * t17 * dw_forearm_z_1 + 0.0003 * t24 * dw_forearm_y_1;
-    let f_forearm_x_1 = t39;
-    let f_forearm_y_1 = t40;
-    let f_forearm_z_1 = t41;
-    let n_forearm_x_1 = t16 * t42 + t22 * t43 + t23 * t44 + t28 * t41 - t29 * t40;
-    let n_forearm_y_1 = t24 * t42 + t25 * t43 + t26 * t44 - t27 * t41 + t29 * t39;
-    let n_forearm_z_1 = t17 * t42 + t18 * t43 + t19 * t44 + t27 * t40 - t28 * t39;
-    let t45 = 0.2 * c_q1 * c_q2 + 0.01 * c_q1 * s_q2;
-    let t46 = 0.2 * c_q2 * s_q1 + 0.01 * s_q1 * s_q2;
-    let t47 = -0.2 * s_q2 + 0.01 * c_q2;
-    let t48 = t45 * q1_dot - t47 * w_upper_arm_x;
-    let t49 = -t45 * w_upper_arm_y + t46 * w_upper_arm_x;
-    let t50 = -t46 * q1_dot + t47 * w_upper_arm_y;
-    let t51 = -s_q2 * q1_dot + c_q1 * c_q2 * w_upper_arm_x + c_q2 * s_q1 * w_upper_arm_y;
-    let t52 = c_q1 * w_upper_arm_y - s_q1 * w_upper_arm_x;
-    let t53 = c_q2 * q1_dot + c_q1 * s_q2 * w_upper_arm_x + s_q1 * s_q2 * w_upper_arm_y;
-    let t54 = -0.004 * s_q2 * q1_dot + 0.0002 * c_q2 * q1_dot
-        + 0.0008 * c_q1 * w_upper_arm_y - 0.0008 * s_q1 * w_upper_arm_x
-        + 0.004 * c_q1 * c_q2 * w_upper_arm_x + 0.004 * c_q2 * s_q1 * w_upper_arm_y
-        + 0.0002 * c_q1 * s_q2 * w_upper_arm_x + 0.0002 * s_q1 * s_q2 * w_upper_arm_y;
-    let t55 = 0.0001 * c_q2 * q1_dot - 0.0008 * s_q2 * q1_dot
-        + 0.028 * c_q1 * w_upper_arm_y - 0.028 * s_q1 * w_upper_arm_x
-        + 0.0001 * c_q1 * s_q2 * w_upper_arm_x + 0.0001 * s_q1 * s_q2 * w_upper_arm_y
-        + 0.0008 * c_q1 * c_q2 * w_upper_arm_x + 0.0008 * c_q2 * s_q1 * w_upper_arm_y;
-    let t56 = -0.0002 * s_q2 * q1_dot + 0.0285 * c_q2 * q1_dot
-        + 0.0001 * c_q1 * w_upper_arm_y - 0.0001 * s_q1 * w_upper_arm_x
-        + 0.0002 * c_q1 * c_q2 * w_upper_arm_x + 0.0002 * c_q2 * s_q1 * w_upper_arm_y
-        + 0.0285 * c_q1 * s_q2 * w_upper_arm_x + 0.0285 * s_q1 * s_q2 * w_upper_arm_y;
-    let t57 = 2.0 * t50 * q1_dot - 2.0 * t49 * w_upper_arm_x
-        - 2.0 * t47 * dw_upper_arm_x_1;
-    let t58 = 2.0 * t48 * w_upper_arm_x - 2.0 * t50 * w_upper_arm_y
-        - 2.0 * t45 * dw_upper_arm_y_1 + 2.0 * t46 * dw_upper_arm_x_1 + 19.62;
-    let t59 = t52 * t56 - t53 * t55 + 0.0008 * c_q1 * dw_upper_arm_y_1
-        - 0.0008 * s_q1 * dw_upper_arm_x_1 + 0.004 * c_q1 * c_q2 * dw_upper_arm_x_1
-        + 0.004 * c_q2 * s_q1 * dw_upper_arm_y_1
-        + 0.0002 * c_q1 * s_q2 * dw_upper_arm_x_1
-        + 0.0002 * s_q1 * s_q2 * dw_upper_arm_y_1;
-    let t60 = -t51 * t56 + t53 * t54 + 0.028 * c_q1 * dw_upper_arm_y_1
-        - 0.028 * s_q1 * dw_upper_arm_x_1 + 0.0001 * c_q1 * s_q2 * dw_upper_arm_x_1
-        + 0.0001 * s_q1 * s_q2 * dw_upper_arm_y_1
-        + 0.0008 * c_q1 * c_q2 * dw_upper_arm_x_1
-        + 0.0008 * c_q2 * s_q1 * dw_upper_arm_y_1;
-    let t61 = t51 * t55 - t52 * t54 + 0.0001 * c_q1 * dw_upper_arm_y_1
-        - 0.0001 * s_q1 * dw_upper_arm_x_1 + 0.0002 * c_q1 * c_q2 * dw_upper_arm_x_1
-        + 0.0002 * c_q2 * s_q1 * dw_upper_arm_y_1
-        + 0.0285 * c_q1 * s_q2 * dw_upper_arm_x_1
-        + 0.0285 * s_q1 * s_q2 * dw_upper_arm_y_1;
-    let t62 = -2.0 * t48 * q1_dot + 2.0 * t49 * w_upper_arm_y
-        + 2.0 * t47 * dw_upper_arm_y_1;
-    let n_upper_arm_x_1 = t46 * t58 - t47 * t57 - t60 * s_q1 + n_forearm_x_1
-        + t59 * c_q1 * c_q2 + t61 * c_q1 * s_q2 + 0.4 * s_q2 * f_forearm_y_1
-        + 0.4 * c_q2 * s_q1 * f_forearm_z_1;
-    let n_upper_arm_y_1 = -t45 * t58 + t47 * t62 + t60 * c_q1 + n_forearm_y_1
-        + t59 * c_q2 * s_q1 + t61 * s_q1 * s_q2 - 0.4 * s_q2 * f_forearm_x_1
-        - 0.4 * c_q1 * c_q2 * f_forearm_z_1;
-    let n_upper_arm_z_1 = t45 * t57 - t46 * t62 - t59 * s_q2 + t61 * c_q2 + n_forearm_z_1
-        + 0.4 * c_q1 * c_q2 * f_forearm_y_1 - 0.4 * c_q2 * s_q1 * f_forearm_x_1;
-    let t63 = -0.2 * c_q2 * s_q1 - 0.01 * s_q1 * s_q2;
-    let t64 = 0.005 * t6 * t12 + 0.005 * t7 * t15 + 0.175 * t6 * t11 + 0.175 * t7 * t10
-        + 0.4 * c_q1 * c_q2 + 0.175 * t8 * c_q1 * c_q2 + 0.005 * t10 * c_q1 * c_q2;
-    let t65 = -0.9950041652780258 * c_q1 - 0.09983341664682815 * s_q1 * s_q2;
-    let t66 = 0.09983341664682815 * c_q1 - 0.9950041652780258 * s_q1 * s_q2;
-    let t67 = 0.005 * t12 * t65 + 0.005 * t15 * t66 + 0.175 * t10 * t66
-        + 0.175 * t11 * t65 - 0.4 * c_q2 * s_q1 - 0.175 * t8 * c_q2 * s_q1
-        - 0.005 * t10 * c_q2 * s_q1;
-    let t68 = 1.2 * t64 * t64 + 1.2 * t67 * t67 + 2.0 * t45 * t45 + 2.0 * t63 * t63
-        + 0.002 * t17 * t17 + 0.013 * t19 * t19 + 0.0004 * t18 * t19 + 0.0006 * t17 * t19
-        - 0.0008 * t17 * t18 + 0.0125 * t18 * t18 + 0.004 * s_q2 * s_q2
+    let t0 = 0.8888888888888888 * c_q3 + 0.11111111111111116;
+    let t1 = -0.2222222222222222 * c_q3;
+    let t2 = t1 - 0.6666666666666666 * s_q3 + 0.2222222222222222;
+    let t3 = t1 + 0.6666666666666666 * s_q3 + 0.2222222222222222;
+    let t4 = 0.6666666666666666 * q3_dot;
+    let t5 = 0.729891721283236 * s_q3 - 0.19892683302915504 * c_q3 + 0.19892683302915504;
+    let t6 = -0.2432972404277453 * c_q3 - 0.5967804990874651 * s_q3 + 0.2432972404277453;
+    let t7 = t0 * w_upper_arm_x_1;
+    let t8 = t5 * q2_dot;
+    let t9 = t6 * w_upper_arm_z;
+    let t10 = -0.03327780554894272 * s_q3;
+    let t11 = t10 + 0.5971504992197159 * c_q3 + 0.3978536660583101;
+    let t12 = 0.3316680550926753 * s_q3 - 0.38676106420866246 * c_q3
+        + 0.4865944808554906;
+    let t13 = t2 * w_upper_arm_x_1;
+    let t14 = t11 * q2_dot;
+    let t15 = t12 * w_upper_arm_z;
+    let t16 = -0.3316680550926753 * s_q3 - 0.49768708270513823 * c_q3
+        + 0.3978536660583101;
+    let t17 = t10 + 0.5084096844225352 * c_q3 + 0.4865944808554906;
+    let t18 = t3 * w_upper_arm_x_1;
+    let t19 = t16 * q2_dot;
+    let t20 = t17 * w_upper_arm_z;
+    let t21 = t13 + t14 + t15;
+    let t22 = t18 + t19 + t20;
+    let t23 = t7 + t8 + t9;
+    let t24 = a_upper_arm_x - 0.4 * q2_dot * q2_dot
+        - 0.4 * w_upper_arm_z * w_upper_arm_z;
+    let t25 = 0.4 * dw_upper_arm_z_1 + 0.4 * q2_dot * w_upper_arm_x_1;
+    let t26 = a_upper_arm_z + 0.4 * w_upper_arm_z * w_upper_arm_x_1;
+    let w_forearm_x_1 = t7 + t8 + t9 + 0.3333333333333333 * q3_dot;
+    let w_forearm_y_1 = t4 + t13 + t14 + t15;
+    let w_forearm_z_1 = t4 + t18 + t19 + t20;
+    let dw_forearm_x_2 = t0 * dw_upper_arm_x_2 + t6 * dw_upper_arm_z_1
+        + 0.6666666666666666 * t21 * q3_dot - 0.6666666666666666 * t22 * q3_dot;
+    let dw_forearm_y_2 = t2 * dw_upper_arm_x_2 + t12 * dw_upper_arm_z_1
+        + 0.3333333333333333 * t22 * q3_dot - 0.6666666666666666 * t23 * q3_dot;
+    let dw_forearm_z_2 = t3 * dw_upper_arm_x_2 + t17 * dw_upper_arm_z_1
+        - 0.3333333333333333 * t21 * q3_dot + 0.6666666666666666 * t23 * q3_dot;
+    let a_forearm_x_2 = t0 * t24 + t5 * t25 + t6 * t26;
+    let a_forearm_y_2 = t2 * t24 + t11 * t25 + t12 * t26;
+    let a_forearm_z_2 = t3 * t24 + t16 * t25 + t17 * t26;
+    let t27 = w_forearm_z_1 * w_forearm_z_1;
+    let t28 = 0.002 * w_forearm_x_1 + 0.0003 * w_forearm_z_1 - 0.0004 * w_forearm_y_1;
+    let t29 = 0.0002 * w_forearm_z_1 - 0.0004 * w_forearm_x_1 + 0.0125 * w_forearm_y_1;
+    let t30 = 0.013 * w_forearm_z_1 + 0.0002 * w_forearm_y_1 + 0.0003 * w_forearm_x_1;
+    let t31 = 0.005 * w_forearm_x_1 - 0.175 * w_forearm_y_1;
+    let f_forearm_x_2 = -0.21 * t27 + 1.2 * a_forearm_x_2 - 0.006 * dw_forearm_z_2
+        + 1.2 * t31 * w_forearm_y_1;
+    let f_forearm_y_2 = -0.006 * t27 + 1.2 * a_forearm_y_2 + 0.21 * dw_forearm_z_2
+        - 1.2 * t31 * w_forearm_x_1;
+    let f_forearm_z_2 = 1.2 * a_forearm_z_2 - 0.21 * dw_forearm_y_2
+        + 0.006 * dw_forearm_x_2 + 0.21 * w_forearm_x_1 * w_forearm_z_1
+        + 0.006 * w_forearm_y_1 * w_forearm_z_1;
+    let n_forearm_x_2 = -t29 * w_forearm_z_1 + t30 * w_forearm_y_1
+        + 0.006 * a_forearm_z_2 + 0.0003 * dw_forearm_z_2 - 0.00145 * dw_forearm_y_2
+        + 0.00203 * dw_forearm_x_2 + 0.00003 * w_forearm_y_1 * w_forearm_z_1
+        + 0.00105 * w_forearm_x_1 * w_forearm_z_1;
+    let n_forearm_y_2 = t28 * w_forearm_z_1 - t30 * w_forearm_x_1 - 0.21 * a_forearm_z_2
+        + 0.0002 * dw_forearm_z_2 - 0.00145 * dw_forearm_x_2 + 0.04925 * dw_forearm_y_2
+        - 0.00105 * w_forearm_y_1 * w_forearm_z_1
+        - 0.03675 * w_forearm_x_1 * w_forearm_z_1;
+    let n_forearm_z_2 = -t28 * w_forearm_y_1 + t29 * w_forearm_x_1 + 0.21 * a_forearm_y_2
+        - 0.006 * a_forearm_x_2 + 0.0002 * dw_forearm_y_2 + 0.0003 * dw_forearm_x_2
+        + 0.04978 * dw_forearm_z_2 - 0.21 * t31 * w_forearm_x_1
+        - 0.006 * t31 * w_forearm_y_1;
+    let t32 = 0.0008 * q2_dot + 0.0002 * w_upper_arm_z + 0.004 * w_upper_arm_x_1;
+    let t33 = 0.028 * q2_dot + 0.0001 * w_upper_arm_z + 0.0008 * w_upper_arm_x_1;
+    let t34 = 0.0001 * q2_dot + 0.0285 * w_upper_arm_z + 0.0002 * w_upper_arm_x_1;
+    let t35 = 0.2 * w_upper_arm_z - 0.01 * w_upper_arm_x_1;
+    let n_upper_arm_x_2 = t34 * q2_dot + t0 * n_forearm_x_2 + t2 * n_forearm_y_2
+        + t3 * n_forearm_z_2 - t33 * w_upper_arm_z - 0.0038 * dw_upper_arm_z_1
+        + 0.0042 * dw_upper_arm_x_2 - 0.0002 * q2_dot * w_upper_arm_z
+        - 0.004 * q2_dot * w_upper_arm_x_1;
+    let n_upper_arm_y_2 = t5 * n_forearm_x_2 - 0.4 * a_upper_arm_z + t11 * n_forearm_y_2
+        + t16 * n_forearm_z_2 + t32 * w_upper_arm_z + 0.02 * a_upper_arm_x
+        - t34 * w_upper_arm_x_1 - 0.4 * t6 * f_forearm_x_2 + 0.0001 * dw_upper_arm_z_1
+        + 0.0008 * dw_upper_arm_x_2 - 0.4 * t12 * f_forearm_y_2
+        - 0.4 * t17 * f_forearm_z_2 - 0.02 * t35 * w_upper_arm_z
+        - 0.4 * t35 * w_upper_arm_x_1;
+    let n_upper_arm_z_2 = -t32 * q2_dot + t6 * n_forearm_x_2 + t12 * n_forearm_y_2
+        + t17 * n_forearm_z_2 + t33 * w_upper_arm_x_1 + 0.4 * t5 * f_forearm_x_2
+        - 0.0038 * dw_upper_arm_x_2 + 0.1085 * dw_upper_arm_z_1
+        + 0.4 * t11 * f_forearm_y_2 + 0.4 * t16 * f_forearm_z_2
+        + 0.004 * q2_dot * w_upper_arm_z + 0.08 * q2_dot * w_upper_arm_x_1;
+    let n_turret_z_2 = c_q2 * n_upper_arm_z_2 - s_q2 * n_upper_arm_x_2;
+    let (s_q1, c_q1) = ::libm::sincos(q1);
+    let t36 = -0.9950041652780258 * s_q1 + 0.09983341664682815 * c_q1 * s_q2;
+    let t37 = 0.09983341664682815 * s_q1 + 0.9950041652780258 * c_q1 * s_q2;
+    let t38 = 0.5555555555555556 * c_q3 + 0.4444444444444444;
+    let t39 = -0.4444444444444444 * c_q3;
+    let t40 = t39 - 0.3333333333333333 * s_q3 + 0.4444444444444444;
+    let t41 = t39 + 0.3333333333333333 * s_q3 + 0.4444444444444444;
+    let t42 = t2 * t37 + t3 * t36 + t0 * c_q1 * c_q2;
+    let t43 = -t0 * s_q2 + 0.9950041652780258 * t2 * c_q2
+        + 0.09983341664682815 * t3 * c_q2;
+    let t44 = -t2 * s_q2 + 0.9950041652780258 * t41 * c_q2
+        + 0.09983341664682815 * t38 * c_q2;
+    let t45 = -t3 * s_q2 + 0.9950041652780258 * t38 * c_q2
+        + 0.09983341664682815 * t40 * c_q2;
+    let t46 = 0.2 * c_q1 * c_q2 + 0.01 * c_q1 * s_q2;
+    let t47 = -0.2 * c_q2 * s_q1 - 0.01 * s_q1 * s_q2;
+    let t48 = 0.175 * t2 * t37 + 0.175 * t3 * t36 + 0.005 * t36 * t38 + 0.005 * t37 * t41
+        + 0.4 * c_q1 * c_q2 + 0.005 * t2 * c_q1 * c_q2 + 0.175 * t0 * c_q1 * c_q2;
+    let t49 = -0.9950041652780258 * c_q1 - 0.09983341664682815 * s_q1 * s_q2;
+    let t50 = 0.09983341664682815 * c_q1 - 0.9950041652780258 * s_q1 * s_q2;
+    let t51 = 0.175 * t2 * t50 + 0.175 * t3 * t49 + 0.005 * t38 * t49 + 0.005 * t41 * t50
+        - 0.4 * c_q2 * s_q1 - 0.005 * t2 * c_q2 * s_q1 - 0.175 * t0 * c_q2 * s_q1;
+    let t52 = 1.2 * t48 * t48 + 1.2 * t51 * t51 + 2.0 * t46 * t46 + 2.0 * t47 * t47
+        + 0.002 * t43 * t43 + 0.013 * t45 * t45 + 0.0004 * t44 * t45 + 0.0006 * t43 * t45
+        - 0.0008 * t43 * t44 + 0.0125 * t44 * t44 + 0.004 * s_q2 * s_q2
         - 0.0004 * c_q2 * s_q2 + 0.0285 * c_q2 * c_q2 + 0.015;
-    let t69 = -0.2 * c_q1 * s_q2 + 0.01 * c_q1 * c_q2;
-    let t70 = -0.2 * s_q1 * s_q2 + 0.01 * c_q2 * s_q1;
-    let t71 = c_q1 * c_q1 + s_q1 * s_q1;
-    let t72 = -0.4 * c_q1 * s_q2 - 0.175 * t8 * c_q1 * s_q2 - 0.005 * t10 * c_q1 * s_q2
-        + 0.17412572892365452 * t10 * c_q1 * c_q2
-        + 0.004975020826390129 * t15 * c_q1 * c_q2
-        + 0.017470847913194927 * t11 * c_q1 * c_q2
-        + 0.0004991670832341407 * t12 * c_q1 * c_q2;
-    let t73 = -0.4 * s_q1 * s_q2 - 0.175 * t8 * s_q1 * s_q2 - 0.005 * t10 * s_q1 * s_q2
-        + 0.17412572892365452 * t10 * c_q2 * s_q1
-        + 0.004975020826390129 * t15 * c_q2 * s_q1
-        + 0.017470847913194927 * t11 * c_q2 * s_q1
-        + 0.0004991670832341407 * t12 * c_q2 * s_q1;
-    let t74 = -t16 * s_q1 + t24 * c_q1;
-    let t75 = -t22 * s_q1 + t25 * c_q1;
-    let t76 = -t23 * s_q1 + t26 * c_q1;
-    let t77 = 1.2 * t64 * t73 + 1.2 * t67 * t72 + 2.0 * t45 * t70 + 2.0 * t63 * t69
-        + 0.002 * t17 * t74 + 0.013 * t19 * t76 + 0.0002 * t18 * t76 + 0.0002 * t19 * t75
-        + 0.0003 * t17 * t76 + 0.0003 * t19 * t74 - 0.0004 * t17 * t75
-        - 0.0004 * t18 * t74 + 0.0125 * t18 * t75 + 0.0001 * t71 * c_q2
-        - 0.0008 * t71 * s_q2;
-    let t78 = 0.2222222222222222 * s_q3;
-    let t79 = t78 - 0.6666666666666666 * c_q3;
-    let t80 = t78 + 0.6666666666666666 * c_q3;
-    let t81 = 0.3333333333333333 * c_q3 + 0.4444444444444444 * s_q3;
-    let t82 = 0.005 * t7 * t81 + 0.175 * t6 * t80 + 0.175 * t7 * t79
-        + 0.005 * t79 * c_q1 * c_q2 - 0.002777777777777778 * t6 * s_q3
+    let t53 = 0.9950041652780258 * c_q1 + 0.09983341664682815 * s_q1 * s_q2;
+    let t54 = -0.09983341664682815 * c_q1 + 0.9950041652780258 * s_q1 * s_q2;
+    let t55 = t36 * t38 + t37 * t41 + t2 * c_q1 * c_q2;
+    let t56 = t36 * t40 + t37 * t38 + t3 * c_q1 * c_q2;
+    let t57 = t2 * t54 + t3 * t53 + t0 * c_q2 * s_q1;
+    let t58 = t38 * t53 + t41 * t54 + t2 * c_q2 * s_q1;
+    let t59 = t38 * t54 + t40 * t53 + t3 * c_q2 * s_q1;
+    let t60 = -0.2 * c_q1 * s_q2 + 0.01 * c_q1 * c_q2;
+    let t61 = -0.2 * s_q1 * s_q2 + 0.01 * c_q2 * s_q1;
+    let t62 = c_q1 * c_q1 + s_q1 * s_q1;
+    let t63 = -0.4 * c_q1 * s_q2 - 0.005 * t2 * c_q1 * s_q2 - 0.175 * t0 * c_q1 * s_q2
+        + 0.17412572892365452 * t2 * c_q1 * c_q2
+        + 0.017470847913194927 * t3 * c_q1 * c_q2
+        + 0.004975020826390129 * t41 * c_q1 * c_q2
+        + 0.0004991670832341407 * t38 * c_q1 * c_q2;
+    let t64 = -0.4 * s_q1 * s_q2 - 0.005 * t2 * s_q1 * s_q2 - 0.175 * t0 * s_q1 * s_q2
+        + 0.17412572892365452 * t2 * c_q2 * s_q1
+        + 0.017470847913194927 * t3 * c_q2 * s_q1
+        + 0.004975020826390129 * t41 * c_q2 * s_q1
+        + 0.0004991670832341407 * t38 * c_q2 * s_q1;
+    let t65 = -t42 * s_q1 + t57 * c_q1;
+    let t66 = -t55 * s_q1 + t58 * c_q1;
+    let t67 = -t56 * s_q1 + t59 * c_q1;
+    let t68 = 1.2 * t48 * t64 + 1.2 * t51 * t63 + 2.0 * t46 * t61 + 2.0 * t47 * t60
+        + 0.002 * t43 * t65 + 0.013 * t45 * t67 + 0.0002 * t44 * t67 + 0.0002 * t45 * t66
+        + 0.0003 * t43 * t67 + 0.0003 * t45 * t65 - 0.0004 * t43 * t66
+        - 0.0004 * t44 * t65 + 0.0125 * t44 * t66 + 0.0001 * t62 * c_q2
+        - 0.0008 * t62 * s_q2;
+    let t69 = -0.5967804990874651 * s_q1 + 0.729891721283236 * c_q1 * s_q2
+        + 0.3333333333333333 * c_q1 * c_q2;
+    let t70 = 0.5967804990874651 * c_q1 + 0.729891721283236 * s_q1 * s_q2
+        + 0.3333333333333333 * c_q2 * s_q1;
+    let t71 = 0.729891721283236 * c_q2 - 0.3333333333333333 * s_q2;
+    let t72 = 0.2222222222222222 * s_q3;
+    let t73 = t72 - 0.6666666666666666 * c_q3;
+    let t74 = t72 + 0.6666666666666666 * c_q3;
+    let t75 = 0.3333333333333333 * c_q3 + 0.4444444444444444 * s_q3;
+    let t76 = 0.005 * t37 * t75 + 0.175 * t36 * t74 + 0.175 * t37 * t73
+        + 0.005 * t73 * c_q1 * c_q2 - 0.002777777777777778 * t36 * s_q3
         - 0.15555555555555553 * c_q1 * c_q2 * s_q3;
-    let t83 = 0.005 * t21 * t81 + 0.175 * t20 * t80 + 0.175 * t21 * t79
-        + 0.005 * t79 * c_q2 * s_q1 - 0.002777777777777778 * t20 * s_q3
+    let t77 = 0.005 * t54 * t75 + 0.175 * t53 * t74 + 0.175 * t54 * t73
+        + 0.005 * t73 * c_q2 * s_q1 - 0.002777777777777778 * t53 * s_q3
         - 0.15555555555555553 * c_q2 * s_q1 * s_q3;
-    let t84 = t0 * t16 + t1 * t24 + t2 * t17;
-    let t85 = t0 * t22 + t1 * t25 + t2 * t18;
-    let t86 = t0 * t23 + t1 * t26 + t2 * t19;
-    let t87 = 1.2 * t64 * t83 + 1.2 * t67 * t82 + 0.002 * t17 * t84 + 0.013 * t19 * t86
-        + 0.0002 * t18 * t86 + 0.0002 * t19 * t85 + 0.0003 * t17 * t86
-        + 0.0003 * t19 * t84 - 0.0004 * t17 * t85 - 0.0004 * t18 * t84
-        + 0.0125 * t18 * t85;
-    let t88 = -0.4 * c_q2 - 0.175 * t8 * c_q2 - 0.005 * t10 * c_q2
-        - 0.17412572892365452 * t10 * s_q2 - 0.004975020826390129 * t15 * s_q2
-        - 0.017470847913194927 * t11 * s_q2 - 0.0004991670832341407 * t12 * s_q2;
-    let t89 = 1.2 * t72 * t72 + 1.2 * t73 * t73 + 1.2 * t88 * t88 + 2.0 * t69 * t69
-        + 2.0 * t70 * t70 + 0.002 * t74 * t74 + 0.013 * t76 * t76 + 0.028 * t71 * t71
-        + 0.0004 * t75 * t76 + 0.0006 * t74 * t76 - 0.0008 * t74 * t75
-        + 0.0125 * t75 * t75
+    let t78 = t42 * t69 + t43 * t71 + t57 * t70;
+    let t79 = t44 * t71 + t55 * t69 + t58 * t70;
+    let t80 = t45 * t71 + t56 * t69 + t59 * t70;
+    let t81 = 1.2 * t48 * t77 + 1.2 * t51 * t76 + 0.002 * t43 * t78 + 0.013 * t45 * t80
+        + 0.0002 * t44 * t80 + 0.0002 * t45 * t79 + 0.0003 * t43 * t80
+        + 0.0003 * t45 * t78 - 0.0004 * t43 * t79 - 0.0004 * t44 * t78
+        + 0.0125 * t44 * t79;
+    let t82 = -0.4 * c_q2 - 0.005 * t2 * c_q2 - 0.175 * t0 * c_q2
+        - 0.17412572892365452 * t2 * s_q2 - 0.017470847913194927 * t3 * s_q2
+        - 0.004975020826390129 * t41 * s_q2 - 0.0004991670832341407 * t38 * s_q2;
+    let t83 = 1.2 * t63 * t63 + 1.2 * t64 * t64 + 1.2 * t82 * t82 + 2.0 * t60 * t60
+        + 2.0 * t61 * t61 + 0.002 * t65 * t65 + 0.013 * t67 * t67 + 0.028 * t62 * t62
+        + 0.0004 * t66 * t67 + 0.0006 * t65 * t67 - 0.0008 * t65 * t66
+        + 0.0125 * t66 * t66
         + 2.0 * (-0.2 * c_q2 - 0.01 * s_q2) * (-0.2 * c_q2 - 0.01 * s_q2);
-    let t90 = -0.005 * t79 * s_q2 + 0.17412572892365452 * t79 * c_q2
-        + 0.004975020826390129 * t81 * c_q2 + 0.017470847913194927 * t80 * c_q2
+    let t84 = -0.005 * t73 * s_q2 + 0.17412572892365452 * t73 * c_q2
+        + 0.004975020826390129 * t75 * c_q2 + 0.017470847913194927 * t74 * c_q2
         + 0.15555555555555553 * s_q2 * s_q3 - 0.0002773150462411893 * c_q2 * s_q3;
-    let t91 = 1.2 * t72 * t82 + 1.2 * t73 * t83 + 1.2 * t88 * t90 + 0.002 * t74 * t84
-        + 0.013 * t76 * t86 + 0.0002 * t75 * t86 + 0.0002 * t76 * t85
-        + 0.0003 * t74 * t86 + 0.0003 * t76 * t84 - 0.0004 * t74 * t85
-        - 0.0004 * t75 * t84 + 0.0125 * t75 * t85;
-    let t92 = 1.2 * t82 * t82 + 1.2 * t83 * t83 + 1.2 * t90 * t90 + 0.002 * t84 * t84
-        + 0.013 * t86 * t86 + 0.0004 * t85 * t86 + 0.0006 * t84 * t86
-        - 0.0008 * t84 * t85 + 0.0125 * t85 * t85;
-    let t93 = tau_q1 - n_upper_arm_z_1;
-    let t94 = tau_q2 - c_q1 * n_upper_arm_y_1 + s_q1 * n_upper_arm_x_1;
-    let t95 = tau_q3 - t0 * n_forearm_x_1 - t1 * n_forearm_y_1 - t2 * n_forearm_z_1;
-    let t96 = t91 * t91;
-    let t97 = -t96 + t89 * t92;
-    let t98 = -t77 * t92 + t87 * t91;
-    let t99 = t77 * t91 - t87 * t89;
-    let t100 = t87 * t87;
-    let t101 = -t68 * t91 + t77 * t87;
-    let t102 = t77 * t77;
-    let t103 = t68 * t97 + t77 * t98 + t87 * t99;
-    let t104 = 1.0 / t103;
-    let pivot_scale = (2.0 * t96 + t68 * t68 + t89 * t89 + t92 * t92 + 2.0 * t100
-        + 2.0 * t102)
+    let t85 = 1.2 * t63 * t76 + 1.2 * t64 * t77 + 1.2 * t82 * t84 + 0.002 * t65 * t78
+        + 0.013 * t67 * t80 + 0.0002 * t66 * t80 + 0.0002 * t67 * t79
+        + 0.0003 * t65 * t80 + 0.0003 * t67 * t78 - 0.0004 * t65 * t79
+        - 0.0004 * t66 * t78 + 0.0125 * t66 * t79;
+    let t86 = 1.2 * t76 * t76 + 1.2 * t77 * t77 + 1.2 * t84 * t84 + 0.002 * t78 * t78
+        + 0.013 * t80 * t80 + 0.0004 * t79 * t80 + 0.0006 * t78 * t80
+        - 0.0008 * t78 * t79 + 0.0125 * t79 * t79;
+    let t87 = tau_q1 - n_turret_z_2;
+    let t88 = tau_q2 - n_upper_arm_y_2;
+    let t89 = tau_q3 - 0.3333333333333333 * n_forearm_x_2
+        - 0.6666666666666666 * n_forearm_y_2 - 0.6666666666666666 * n_forearm_z_2;
+    let t90 = t85 * t85;
+    let t91 = -t90 + t83 * t86;
+    let t92 = -t68 * t86 + t81 * t85;
+    let t93 = t68 * t85 - t81 * t83;
+    let t94 = t81 * t81;
+    let t95 = -t52 * t85 + t68 * t81;
+    let t96 = t68 * t68;
+    let t97 = t52 * t91 + t68 * t92 + t81 * t93;
+    let t98 = 1.0 / t97;
+    let pivot_scale = (2.0 * t90 + 2.0 * t94 + 2.0 * t96 + t52 * t52 + t83 * t83
+        + t86 * t86)
         * ::libm::sqrt(
-            2.0 * t96 + t68 * t68 + t89 * t89 + t92 * t92 + 2.0 * t100 + 2.0 * t102,
+            2.0 * t90 + 2.0 * t94 + 2.0 * t96 + t52 * t52 + t83 * t83 + t86 * t86,
         );
-    if !(::libm::fabs(t103)
+    if !(::libm::fabs(t97)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
     {
         return Err(ModelError::Singular {
-            measure: (t103) / pivot_scale,
+            measure: (t97) / pivot_scale,
         });
     }
     let value = [
-        t104 * (t93 * t97 + t94 * t98 + t95 * t99),
-        t104 * (t93 * t98 + t95 * t101 + t94 * (-t100 + t68 * t92)),
-        t104 * (t93 * t99 + t94 * t101 + t95 * (-t102 + t68 * t89)),
+        t98 * (t87 * t91 + t88 * t92 + t89 * t93),
+        t98 * (t87 * t92 + t89 * t95 + t88 * (-t94 + t52 * t86)),
+        t98 * (t87 * t93 + t88 * t95 + t89 * (-t96 + t52 * t83)),
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);
@@ -2163,7 +1930,7 @@ pub fn forward_dynamics(
 /// [`forward_dynamics`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
 /// is computed here (a controller computes them once per cycle).
 ///
-/// Cost: 397 add, 886 mul, 1 div, 0 trig, 1 sqrt.
+/// Cost: 319 add, 612 mul, 1 div, 0 trig, 1 sqrt.
 pub fn forward_dynamics_at(
     _p: &Params,
     kin: &Kinematics,
@@ -2177,264 +1944,226 @@ pub fn forward_dynamics_at(
     }
     let [q1_dot, q2_dot, q3_dot] = *qd_a;
     let [tau_q1, tau_q2, tau_q3] = *tau;
-    let s_q1 = kin.sin[0];
-    let c_q1 = kin.cos[0];
     let s_q2 = kin.sin[1];
     let c_q2 = kin.cos[1];
-    let w_upper_arm_x = -s_q1 * q2_dot;
-    let w_upper_arm_y = c_q1 * q2_dot;
-    let w_forearm_z = q1_dot
-        + q3_dot * (0.729891721283236 * c_q2 - 0.3333333333333333 * s_q2);
-    let dw_upper_arm_x_1 = -c_q1 * q1_dot * q2_dot;
-    let dw_upper_arm_y_1 = -s_q1 * q1_dot * q2_dot;
-    let t0 = -0.5967804990874651 * s_q1 + 0.729891721283236 * c_q1 * s_q2
-        + 0.3333333333333333 * c_q1 * c_q2;
-    let t1 = 0.5967804990874651 * c_q1 + 0.729891721283236 * s_q1 * s_q2
-        + 0.3333333333333333 * c_q2 * s_q1;
-    let t2 = 0.729891721283236 * c_q2 - 0.3333333333333333 * s_q2;
-    let t3 = 0.4 * c_q1 * c_q2 * q1_dot + 0.4 * s_q2 * w_upper_arm_x;
-    let t4 = -0.4 * c_q1 * c_q2 * w_upper_arm_y + 0.4 * c_q2 * s_q1 * w_upper_arm_x;
-    let t5 = -0.4 * c_q2 * s_q1 * q1_dot - 0.4 * s_q2 * w_upper_arm_y;
-    let w_forearm_x = t0 * q3_dot + w_upper_arm_x;
-    let w_forearm_y = t1 * q3_dot + w_upper_arm_y;
-    let dw_forearm_x_1 = dw_upper_arm_x_1 - t1 * q1_dot * q3_dot
-        + t2 * q3_dot * w_upper_arm_y;
-    let dw_forearm_y_1 = dw_upper_arm_y_1 + t0 * q1_dot * q3_dot
-        - t2 * q3_dot * w_upper_arm_x;
-    let dw_forearm_z_1 = -t0 * q3_dot * w_upper_arm_y + t1 * q3_dot * w_upper_arm_x;
-    let a_forearm_x_1 = -t3 * q1_dot + t4 * w_upper_arm_y
-        - 0.4 * s_q2 * dw_upper_arm_y_1;
-    let a_forearm_y_1 = t5 * q1_dot - t4 * w_upper_arm_x + 0.4 * s_q2 * dw_upper_arm_x_1;
-    let a_forearm_z_1 = t3 * w_upper_arm_x - t5 * w_upper_arm_y
-        - 0.4 * c_q1 * c_q2 * dw_upper_arm_y_1 + 0.4 * c_q2 * s_q1 * dw_upper_arm_x_1
-        + 9.81;
+    let w_upper_arm_x_1 = -s_q2 * q1_dot;
+    let w_upper_arm_z = c_q2 * q1_dot;
+    let a_upper_arm_x = -9.81 * s_q2;
+    let a_upper_arm_z = 9.81 * c_q2;
+    let dw_upper_arm_x_2 = -c_q2 * q1_dot * q2_dot;
+    let dw_upper_arm_z_1 = -s_q2 * q1_dot * q2_dot;
     let s_q3 = kin.sin[2];
     let c_q3 = kin.cos[2];
-    let t6 = -0.9950041652780258 * s_q1 + 0.09983341664682815 * c_q1 * s_q2;
-    let t7 = 0.09983341664682815 * s_q1 + 0.9950041652780258 * c_q1 * s_q2;
-    let t8 = 0.8888888888888888 * c_q3 + 0.11111111111111116;
-    let t9 = -0.2222222222222222 * c_q3;
-    let t10 = t9 - 0.6666666666666666 * s_q3 + 0.2222222222222222;
-    let t11 = t9 + 0.6666666666666666 * s_q3 + 0.2222222222222222;
-    let t12 = 0.5555555555555556 * c_q3 + 0.4444444444444444;
-    let t13 = -0.4444444444444444 * c_q3;
-    let t14 = t13 - 0.3333333333333333 * s_q3 + 0.4444444444444444;
-    let t15 = t13 + 0.3333333333333333 * s_q3 + 0.4444444444444444;
-    let t16 = t6 * t11 + t7 * t10 + t8 * c_q1 * c_q2;
-    let t17 = -t8 * s_q2 + 0.9950041652780258 * t10 * c_q2
-        + 0.09983341664682815 * t11 * c_q2;
-    let t18 = -t10 * s_q2 + 0.9950041652780258 * t15 * c_q2
-        + 0.09983341664682815 * t12 * c_q2;
-    let t19 = -t11 * s_q2 + 0.9950041652780258 * t12 * c_q2
-        + 0.09983341664682815 * t14 * c_q2;
-    let t20 = 0.9950041652780258 * c_q1 + 0.09983341664682815 * s_q1 * s_q2;
-    let t21 = -0.09983341664682815 * c_q1 + 0.9950041652780258 * s_q1 * s_q2;
-    let t22 = t6 * t12 + t7 * t15 + t10 * c_q1 * c_q2;
-    let t23 = t6 * t14 + t7 * t12 + t11 * c_q1 * c_q2;
-    let t24 = t10 * t21 + t11 * t20 + t8 * c_q2 * s_q1;
-    let t25 = t12 * t20 + t15 * t21 + t10 * c_q2 * s_q1;
-    let t26 = t12 * t21 + t14 * t20 + t11 * c_q2 * s_q1;
-    let t27 = 0.005 * t6 * t12 + 0.005 * t7 * t15 + 0.175 * t6 * t11 + 0.175 * t7 * t10
-        + 0.175 * t8 * c_q1 * c_q2 + 0.005 * t10 * c_q1 * c_q2;
-    let t28 = 0.005 * t12 * t20 + 0.005 * t15 * t21 + 0.175 * t10 * t21
-        + 0.175 * t11 * t20 + 0.175 * t8 * c_q2 * s_q1 + 0.005 * t10 * c_q2 * s_q1;
-    let t29 = -0.175 * t8 * s_q2 - 0.005 * t10 * s_q2 + 0.17412572892365452 * t10 * c_q2
-        + 0.004975020826390129 * t15 * c_q2 + 0.017470847913194927 * t11 * c_q2
-        + 0.0004991670832341407 * t12 * c_q2;
-    let t30 = t27 * w_forearm_z - t29 * w_forearm_x;
-    let t31 = -t27 * w_forearm_y + t28 * w_forearm_x;
-    let t32 = -t28 * w_forearm_z + t29 * w_forearm_y;
-    let t33 = t16 * w_forearm_x + t17 * w_forearm_z + t24 * w_forearm_y;
-    let t34 = t18 * w_forearm_z + t22 * w_forearm_x + t25 * w_forearm_y;
-    let t35 = t19 * w_forearm_z + t23 * w_forearm_x + t26 * w_forearm_y;
-    let t36 = 0.002 * t16 * w_forearm_x + 0.002 * t17 * w_forearm_z
-        + 0.002 * t24 * w_forearm_y + 0.0003 * t19 * w_forearm_z
-        + 0.0003 * t23 * w_forearm_x + 0.0003 * t26 * w_forearm_y
-        - 0.0004 * t18 * w_forearm_z - 0.0004 * t22 * w_forearm_x
-        - 0.0004 * t25 * w_forearm_y;
-    let t37 = 0.0002 * t19 * w_forearm_z + 0.0002 * t23 * w_forearm_x
-        + 0.0002 * t26 * w_forearm_y - 0.0004 * t16 * w_forearm_x
-        - 0.0004 * t17 * w_forearm_z - 0.0004 * t24 * w_forearm_y
-        + 0.0125 * t18 * w_forearm_z + 0.0125 * t22 * w_forearm_x
-        + 0.0125 * t25 * w_forearm_y;
-    let t38 = 0.013 * t19 * w_forearm_z + 0.013 * t23 * w_forearm_x
-        + 0.013 * t26 * w_forearm_y + 0.0002 * t18 * w_forearm_z
-        + 0.0002 * t22 * w_forearm_x + 0.0002 * t25 * w_forearm_y
-        + 0.0003 * t16 * w_forearm_x + 0.0003 * t17 * w_forearm_z
-        + 0.0003 * t24 * w_forearm_y;
-    let t39 = 1.2 * a_forearm_x_1 - 1.2 * t30 * w_forearm_z + 1.2 * t31 * w_forearm_y
-        - 1.2 * t28 * dw_forearm_z_1 + 1.2 * t29 * dw_forearm_y_1;
-    let t40 = 1.2 * a_forearm_y_1 - 1.2 * t31 * w_forearm_x + 1.2 * t32 * w_forearm_z
-        + 1.2 * t27 * dw_forearm_z_1 - 1.2 * t29 * dw_forearm_x_1;
-    let t41 = 1.2 * a_forearm_z_1 + 1.2 * t30 * w_forearm_x - 1.2 * t32 * w_forearm_y
-        - 1.2 * t27 * dw_forearm_y_1 + 1.2 * t28 * dw_forearm_x_1;
-    let t42 = t34 * t38 - t35 * t37 + 0.002 * t16 * dw_forearm_x_1
-        + 0.002 * t17 * dw_forearm_z_1 + 0.002 * t24 * dw_forearm_y_1
-        + 0.0003 * t19 * dw_forearm_z_1 + 0.0003 * t23 * dw_forearm_x_1
-        + 0.0003 * t26 * dw_forearm_y_1 - 0.0004 * t18 * dw_forearm_z_1
-        - 0.0004 * t22 * dw_forearm_x_1 - 0.0004 * t25 * dw_forearm_y_1;
-    let t43 = -t33 * t38 + t35 * t36 + 0.0002 * t19 * dw_forearm_z_1
-        + 0.0002 * t23 * dw_forearm_x_1 + 0.0002 * t26 * dw_forearm_y_1
-        - 0.0004 * t16 * dw_forearm_x_1 - 0.0004 * t17 * dw_forearm_z_1
-        - 0.0004 * t24 * dw_forearm_y_1 + 0.0125 * t18 * dw_forearm_z_1
-        + 0.0125 * t22 * dw_forearm_x_1 + 0.0125 * t25 * dw_forearm_y_1;
-    let t44 = t33 * t37 - t34 * t36 + 0.013 * t19 * dw_forearm_z_1
-        + 0.013 * t23 * dw_forearm_x_1 + 0.013 * t26 * dw_forearm_y_1
-        + 0.0002 * t18 * dw_forearm_z_1 + 0.0002 * t22 * dw_forearm_x_1
-        + 0.0002 * t25 * dw_forearm_y_1 + 0.0003 * t16 * dw_forearm_x_1
-        + 0.0003 * t17 * dw_forearm_z_1 + 0.0003 * t24 * dw_forearm_y_1;
-    let f_forearm_x_1 = t39;
-    let f_forearm_y_1 = t40;
-    let f_forearm_z_1 = t41;
-    let n_forearm_x_1 = t16 * t42 + t22 * t43 + t23 * t44 + t28 * t41 - t29 * t40;
-    let n_forearm_y_1 = t24 * t42 + t25 * t43 + t26 * t44 - t27 * t41 + t29 * t39;
-    let n_forearm_z_1 = t17 * t42 + t18 * t43 + t19 * t44 + t27 * t40 - t28 * t39;
-    let t45 = 0.2 * c_q1 * c_q2 + 0.01 * c_q1 * s_q2;
-    let t46 = 0.2 * c_q2 * s_q1 + 0.01 * s_q1 * s_q2;
-    let t47 = -0.2 * s_q2 + 0.01 * c_q2;
-    let t48 = t45 * q1_dot - t47 * w_upper_arm_x;
-    let t49 = -t45 * w_upper_arm_y + t46 * w_upper_arm_x;
-    let t50 = -t46 * q1_dot + t47 * w_upper_arm_y;
-    let t51 = -s_q2 * q1_dot + c_q1 * c_q2 * w_upper_arm_x + c_q2 * s_q1 * w_upper_arm_y;
-    let t52 = c_q1 * w_upper_arm_y - s_q1 * w_upper_arm_x;
-    let t53 = c_q2 * q1_dot + c_q1 * s_q2 * w_upper_arm_x + s_q1 * s_q2 * w_upper_arm_y;
-    let t54 = -0.004 * s_q2 * q1_dot + 0.0002 * c_q2 * q1_dot
-        + 0.0008 * c_q1 * w_upper_arm_y - 0.0008 * s_q1 * w_upper_arm_x
-        + 0.004 * c_q1 * c_q2 * w_upper_arm_x + 0.004 * c_q2 * s_q1 * w_upper_arm_y
-        + 0.0002 * c_q1 * s_q2 * w_upper_arm_x + 0.0002 * s_q1 * s_q2 * w_upper_arm_y;
-    let t55 = 0.0001 * c_q2 * q1_dot - 0.0008 * s_q2 * q1_dot
-        + 0.028 * c_q1 * w_upper_arm_y - 0.028 * s_q1 * w_upper_arm_x
-        + 0.0001 * c_q1 * s_q2 * w_upper_arm_x + 0.0001 * s_q1 * s_q2 * w_upper_arm_y
-        + 0.0008 * c_q1 * c_q2 * w_upper_arm_x + 0.0008 * c_q2 * s_q1 * w_upper_arm_y;
-    let t56 = -0.0002 * s_q2 * q1_dot + 0.0285 * c_q2 * q1_dot
-        + 0.0001 * c_q1 * w_upper_arm_y - 0.0001 * s_q1 * w_upper_arm_x
-        + 0.0002 * c_q1 * c_q2 * w_upper_arm_x + 0.0002 * c_q2 * s_q1 * w_upper_arm_y
-        + 0.0285 * c_q1 * s_q2 * w_upper_arm_x + 0.0285 * s_q1 * s_q2 * w_upper_arm_y;
-    let t57 = 2.0 * t50 * q1_dot - 2.0 * t49 * w_upper_arm_x
-        - 2.0 * t47 * dw_upper_arm_x_1;
-    let t58 = 2.0 * t48 * w_upper_arm_x - 2.0 * t50 * w_upper_arm_y
-        - 2.0 * t45 * dw_upper_arm_y_1 + 2.0 * t46 * dw_upper_arm_x_1 + 19.62;
-    let t59 = t52 * t56 - t53 * t55 + 0.0008 * c_q1 * dw_upper_arm_y_1
-        - 0.0008 * s_q1 * dw_upper_arm_x_1 + 0.004 * c_q1 * c_q2 * dw_upper_arm_x_1
-        + 0.004 * c_q2 * s_q1 * dw_upper_arm_y_1
-        + 0.0002 * c_q1 * s_q2 * dw_upper_arm_x_1
-        + 0.0002 * s_q1 * s_q2 * dw_upper_arm_y_1;
-    let t60 = -t51 * t56 + t53 * t54 + 0.028 * c_q1 * dw_upper_arm_y_1
-        - 0.028 * s_q1 * dw_upper_arm_x_1 + 0.0001 * c_q1 * s_q2 * dw_upper_arm_x_1
-        + 0.0001 * s_q1 * s_q2 * dw_upper_arm_y_1
-        + 0.0008 * c_q1 * c_q2 * dw_upper_arm_x_1
-        + 0.0008 * c_q2 * s_q1 * dw_upper_arm_y_1;
-    let t61 = t51 * t55 - t52 * t54 + 0.0001 * c_q1 * dw_upper_arm_y_1
-        - 0.0001 * s_q1 * dw_upper_arm_x_1 + 0.0002 * c_q1 * c_q2 * dw_upper_arm_x_1
-        + 0.0002 * c_q2 * s_q1 * dw_upper_arm_y_1
-        + 0.0285 * c_q1 * s_q2 * dw_upper_arm_x_1
-        + 0.0285 * s_q1 * s_q2 * dw_upper_arm_y_1;
-    let t62 = -2.0 * t48 * q1_dot + 2.0 * t49 * w_upper_arm_y
-        + 2.0 * t47 * dw_upper_arm_y_1;
-    let n_upper_arm_x_1 = t46 * t58 - t47 * t57 - t60 * s_q1 + n_forearm_x_1
-        + t59 * c_q1 * c_q2 + t61 * c_q1 * s_q2 + 0.4 * s_q2 * f_forearm_y_1
-        + 0.4 * c_q2 * s_q1 * f_forearm_z_1;
-    let n_upper_arm_y_1 = -t45 * t58 + t47 * t62 + t60 * c_q1 + n_forearm_y_1
-        + t59 * c_q2 * s_q1 + t61 * s_q1 * s_q2 - 0.4 * s_q2 * f_forearm_x_1
-        - 0.4 * c_q1 * c_q2 * f_forearm_z_1;
-    let n_upper_arm_z_1 = t45 * t57 - t46 * t62 - t59 * s_q2 + t61 * c_q2 + n_forearm_z_1
-        + 0.4 * c_q1 * c_q2 * f_forearm_y_1 - 0.4 * c_q2 * s_q1 * f_forearm_x_1;
-    let t63 = -0.2 * c_q2 * s_q1 - 0.01 * s_q1 * s_q2;
-    let t64 = 0.005 * t6 * t12 + 0.005 * t7 * t15 + 0.175 * t6 * t11 + 0.175 * t7 * t10
-        + 0.4 * c_q1 * c_q2 + 0.175 * t8 * c_q1 * c_q2 + 0.005 * t10 * c_q1 * c_q2;
-    let t65 = -0.9950041652780258 * c_q1 - 0.09983341664682815 * s_q1 * s_q2;
-    let t66 = 0.09983341664682815 * c_q1 - 0.9950041652780258 * s_q1 * s_q2;
-    let t67 = 0.005 * t12 * t65 + 0.005 * t15 * t66 + 0.175 * t10 * t66
-        + 0.175 * t11 * t65 - 0.4 * c_q2 * s_q1 - 0.175 * t8 * c_q2 * s_q1
-        - 0.005 * t10 * c_q2 * s_q1;
-    let t68 = 1.2 * t64 * t64 + 1.2 * t67 * t67 + 2.0 * t45 * t45 + 2.0 * t63 * t63
-        + 0.002 * t17 * t17 + 0.013 * t19 * t19 + 0.0004 * t18 * t19 + 0.0006 * t17 * t19
-        - 0.0008 * t17 * t18 + 0.0125 * t18 * t18 + 0.004 * s_q2 * s_q2
+    let t0 = 0.8888888888888888 * c_q3 + 0.11111111111111116;
+    let t1 = -0.2222222222222222 * c_q3;
+    let t2 = t1 - 0.6666666666666666 * s_q3 + 0.2222222222222222;
+    let t3 = t1 + 0.6666666666666666 * s_q3 + 0.2222222222222222;
+    let t4 = 0.6666666666666666 * q3_dot;
+    let t5 = 0.729891721283236 * s_q3 - 0.19892683302915504 * c_q3 + 0.19892683302915504;
+    let t6 = -0.2432972404277453 * c_q3 - 0.5967804990874651 * s_q3 + 0.2432972404277453;
+    let t7 = t0 * w_upper_arm_x_1;
+    let t8 = t5 * q2_dot;
+    let t9 = t6 * w_upper_arm_z;
+    let t10 = -0.03327780554894272 * s_q3;
+    let t11 = t10 + 0.5971504992197159 * c_q3 + 0.3978536660583101;
+    let t12 = 0.3316680550926753 * s_q3 - 0.38676106420866246 * c_q3
+        + 0.4865944808554906;
+    let t13 = t2 * w_upper_arm_x_1;
+    let t14 = t11 * q2_dot;
+    let t15 = t12 * w_upper_arm_z;
+    let t16 = -0.3316680550926753 * s_q3 - 0.49768708270513823 * c_q3
+        + 0.3978536660583101;
+    let t17 = t10 + 0.5084096844225352 * c_q3 + 0.4865944808554906;
+    let t18 = t3 * w_upper_arm_x_1;
+    let t19 = t16 * q2_dot;
+    let t20 = t17 * w_upper_arm_z;
+    let t21 = t13 + t14 + t15;
+    let t22 = t18 + t19 + t20;
+    let t23 = t7 + t8 + t9;
+    let t24 = a_upper_arm_x - 0.4 * q2_dot * q2_dot
+        - 0.4 * w_upper_arm_z * w_upper_arm_z;
+    let t25 = 0.4 * dw_upper_arm_z_1 + 0.4 * q2_dot * w_upper_arm_x_1;
+    let t26 = a_upper_arm_z + 0.4 * w_upper_arm_z * w_upper_arm_x_1;
+    let w_forearm_x_1 = t7 + t8 + t9 + 0.3333333333333333 * q3_dot;
+    let w_forearm_y_1 = t4 + t13 + t14 + t15;
+    let w_forearm_z_1 = t4 + t18 + t19 + t20;
+    let dw_forearm_x_2 = t0 * dw_upper_arm_x_2 + t6 * dw_upper_arm_z_1
+        + 0.6666666666666666 * t21 * q3_dot - 0.6666666666666666 * t22 * q3_dot;
+    let dw_forearm_y_2 = t2 * dw_upper_arm_x_2 + t12 * dw_upper_arm_z_1
+        + 0.3333333333333333 * t22 * q3_dot - 0.6666666666666666 * t23 * q3_dot;
+    let dw_forearm_z_2 = t3 * dw_upper_arm_x_2 + t17 * dw_upper_arm_z_1
+        - 0.3333333333333333 * t21 * q3_dot + 0.6666666666666666 * t23 * q3_dot;
+    let a_forearm_x_2 = t0 * t24 + t5 * t25 + t6 * t26;
+    let a_forearm_y_2 = t2 * t24 + t11 * t25 + t12 * t26;
+    let a_forearm_z_2 = t3 * t24 + t16 * t25 + t17 * t26;
+    let t27 = w_forearm_z_1 * w_forearm_z_1;
+    let t28 = 0.002 * w_forearm_x_1 + 0.0003 * w_forearm_z_1 - 0.0004 * w_forearm_y_1;
+    let t29 = 0.0002 * w_forearm_z_1 - 0.0004 * w_forearm_x_1 + 0.0125 * w_forearm_y_1;
+    let t30 = 0.013 * w_forearm_z_1 + 0.0002 * w_forearm_y_1 + 0.0003 * w_forearm_x_1;
+    let t31 = 0.005 * w_forearm_x_1 - 0.175 * w_forearm_y_1;
+    let f_forearm_x_2 = -0.21 * t27 + 1.2 * a_forearm_x_2 - 0.006 * dw_forearm_z_2
+        + 1.2 * t31 * w_forearm_y_1;
+    let f_forearm_y_2 = -0.006 * t27 + 1.2 * a_forearm_y_2 + 0.21 * dw_forearm_z_2
+        - 1.2 * t31 * w_forearm_x_1;
+    let f_forearm_z_2 = 1.2 * a_forearm_z_2 - 0.21 * dw_forearm_y_2
+        + 0.006 * dw_forearm_x_2 + 0.21 * w_forearm_x_1 * w_forearm_z_1
+        + 0.006 * w_forearm_y_1 * w_forearm_z_1;
+    let n_forearm_x_2 = -t29 * w_forearm_z_1 + t30 * w_forearm_y_1
+        + 0.006 * a_forearm_z_2 + 0.0003 * dw_forearm_z_2 - 0.00145 * dw_forearm_y_2
+        + 0.00203 * dw_forearm_x_2 + 0.00003 * w_forearm_y_1 * w_forearm_z_1
+        + 0.00105 * w_forearm_x_1 * w_forearm_z_1;
+    let n_forearm_y_2 = t28 * w_forearm_z_1 - t30 * w_forearm_x_1 - 0.21 * a_forearm_z_2
+        + 0.0002 * dw_forearm_z_2 - 0.00145 * dw_forearm_x_2 + 0.04925 * dw_forearm_y_2
+        - 0.00105 * w_forearm_y_1 * w_forearm_z_1
+        - 0.03675 * w_forearm_x_1 * w_forearm_z_1;
+    let n_forearm_z_2 = -t28 * w_forearm_y_1 + t29 * w_forearm_x_1 + 0.21 * a_forearm_y_2
+        - 0.006 * a_forearm_x_2 + 0.0002 * dw_forearm_y_2 + 0.0003 * dw_forearm_x_2
+        + 0.04978 * dw_forearm_z_2 - 0.21 * t31 * w_forearm_x_1
+        - 0.006 * t31 * w_forearm_y_1;
+    let t32 = 0.0008 * q2_dot + 0.0002 * w_upper_arm_z + 0.004 * w_upper_arm_x_1;
+    let t33 = 0.028 * q2_dot + 0.0001 * w_upper_arm_z + 0.0008 * w_upper_arm_x_1;
+    let t34 = 0.0001 * q2_dot + 0.0285 * w_upper_arm_z + 0.0002 * w_upper_arm_x_1;
+    let t35 = 0.2 * w_upper_arm_z - 0.01 * w_upper_arm_x_1;
+    let n_upper_arm_x_2 = t34 * q2_dot + t0 * n_forearm_x_2 + t2 * n_forearm_y_2
+        + t3 * n_forearm_z_2 - t33 * w_upper_arm_z - 0.0038 * dw_upper_arm_z_1
+        + 0.0042 * dw_upper_arm_x_2 - 0.0002 * q2_dot * w_upper_arm_z
+        - 0.004 * q2_dot * w_upper_arm_x_1;
+    let n_upper_arm_y_2 = t5 * n_forearm_x_2 - 0.4 * a_upper_arm_z + t11 * n_forearm_y_2
+        + t16 * n_forearm_z_2 + t32 * w_upper_arm_z + 0.02 * a_upper_arm_x
+        - t34 * w_upper_arm_x_1 - 0.4 * t6 * f_forearm_x_2 + 0.0001 * dw_upper_arm_z_1
+        + 0.0008 * dw_upper_arm_x_2 - 0.4 * t12 * f_forearm_y_2
+        - 0.4 * t17 * f_forearm_z_2 - 0.02 * t35 * w_upper_arm_z
+        - 0.4 * t35 * w_upper_arm_x_1;
+    let n_upper_arm_z_2 = -t32 * q2_dot + t6 * n_forearm_x_2 + t12 * n_forearm_y_2
+        + t17 * n_forearm_z_2 + t33 * w_upper_arm_x_1 + 0.4 * t5 * f_forearm_x_2
+        - 0.0038 * dw_upper_arm_x_2 + 0.1085 * dw_upper_arm_z_1
+        + 0.4 * t11 * f_forearm_y_2 + 0.4 * t16 * f_forearm_z_2
+        + 0.004 * q2_dot * w_upper_arm_z + 0.08 * q2_dot * w_upper_arm_x_1;
+    let n_turret_z_2 = c_q2 * n_upper_arm_z_2 - s_q2 * n_upper_arm_x_2;
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let t36 = -0.9950041652780258 * s_q1 + 0.09983341664682815 * c_q1 * s_q2;
+    let t37 = 0.09983341664682815 * s_q1 + 0.9950041652780258 * c_q1 * s_q2;
+    let t38 = 0.5555555555555556 * c_q3 + 0.4444444444444444;
+    let t39 = -0.4444444444444444 * c_q3;
+    let t40 = t39 - 0.3333333333333333 * s_q3 + 0.4444444444444444;
+    let t41 = t39 + 0.3333333333333333 * s_q3 + 0.4444444444444444;
+    let t42 = t2 * t37 + t3 * t36 + t0 * c_q1 * c_q2;
+    let t43 = -t0 * s_q2 + 0.9950041652780258 * t2 * c_q2
+        + 0.09983341664682815 * t3 * c_q2;
+    let t44 = -t2 * s_q2 + 0.9950041652780258 * t41 * c_q2
+        + 0.09983341664682815 * t38 * c_q2;
+    let t45 = -t3 * s_q2 + 0.9950041652780258 * t38 * c_q2
+        + 0.09983341664682815 * t40 * c_q2;
+    let t46 = 0.2 * c_q1 * c_q2 + 0.01 * c_q1 * s_q2;
+    let t47 = -0.2 * c_q2 * s_q1 - 0.01 * s_q1 * s_q2;
+    let t48 = 0.175 * t2 * t37 + 0.175 * t3 * t36 + 0.005 * t36 * t38 + 0.005 * t37 * t41
+        + 0.4 * c_q1 * c_q2 + 0.005 * t2 * c_q1 * c_q2 + 0.175 * t0 * c_q1 * c_q2;
+    let t49 = -0.9950041652780258 * c_q1 - 0.09983341664682815 * s_q1 * s_q2;
+    let t50 = 0.09983341664682815 * c_q1 - 0.9950041652780258 * s_q1 * s_q2;
+    let t51 = 0.175 * t2 * t50 + 0.175 * t3 * t49 + 0.005 * t38 * t49 + 0.005 * t41 * t50
+        - 0.4 * c_q2 * s_q1 - 0.005 * t2 * c_q2 * s_q1 - 0.175 * t0 * c_q2 * s_q1;
+    let t52 = 1.2 * t48 * t48 + 1.2 * t51 * t51 + 2.0 * t46 * t46 + 2.0 * t47 * t47
+        + 0.002 * t43 * t43 + 0.013 * t45 * t45 + 0.0004 * t44 * t45 + 0.0006 * t43 * t45
+        - 0.0008 * t43 * t44 + 0.0125 * t44 * t44 + 0.004 * s_q2 * s_q2
         - 0.0004 * c_q2 * s_q2 + 0.0285 * c_q2 * c_q2 + 0.015;
-    let t69 = -0.2 * c_q1 * s_q2 + 0.01 * c_q1 * c_q2;
-    let t70 = -0.2 * s_q1 * s_q2 + 0.01 * c_q2 * s_q1;
-    let t71 = c_q1 * c_q1 + s_q1 * s_q1;
-    let t72 = -0.4 * c_q1 * s_q2 - 0.175 * t8 * c_q1 * s_q2 - 0.005 * t10 * c_q1 * s_q2
-        + 0.17412572892365452 * t10 * c_q1 * c_q2
-        + 0.004975020826390129 * t15 * c_q1 * c_q2
-        + 0.017470847913194927 * t11 * c_q1 * c_q2
-        + 0.0004991670832341407 * t12 * c_q1 * c_q2;
-    let t73 = -0.4 * s_q1 * s_q2 - 0.175 * t8 * s_q1 * s_q2 - 0.005 * t10 * s_q1 * s_q2
-        + 0.17412572892365452 * t10 * c_q2 * s_q1
-        + 0.004975020826390129 * t15 * c_q2 * s_q1
-        + 0.017470847913194927 * t11 * c_q2 * s_q1
-        + 0.0004991670832341407 * t12 * c_q2 * s_q1;
-    let t74 = -t16 * s_q1 + t24 * c_q1;
-    let t75 = -t22 * s_q1 + t25 * c_q1;
-    let t76 = -t23 * s_q1 + t26 * c_q1;
-    let t77 = 1.2 * t64 * t73 + 1.2 * t67 * t72 + 2.0 * t45 * t70 + 2.0 * t63 * t69
-        + 0.002 * t17 * t74 + 0.013 * t19 * t76 + 0.0002 * t18 * t76 + 0.0002 * t19 * t75
-        + 0.0003 * t17 * t76 + 0.0003 * t19 * t74 - 0.0004 * t17 * t75
-        - 0.0004 * t18 * t74 + 0.0125 * t18 * t75 + 0.0001 * t71 * c_q2
-        - 0.0008 * t71 * s_q2;
-    let t78 = 0.2222222222222222 * s_q3;
-    let t79 = t78 - 0.6666666666666666 * c_q3;
-    let t80 = t78 + 0.6666666666666666 * c_q3;
-    let t81 = 0.3333333333333333 * c_q3 + 0.4444444444444444 * s_q3;
-    let t82 = 0.005 * t7 * t81 + 0.175 * t6 * t80 + 0.175 * t7 * t79
-        + 0.005 * t79 * c_q1 * c_q2 - 0.002777777777777778 * t6 * s_q3
+    let t53 = 0.9950041652780258 * c_q1 + 0.09983341664682815 * s_q1 * s_q2;
+    let t54 = -0.09983341664682815 * c_q1 + 0.9950041652780258 * s_q1 * s_q2;
+    let t55 = t36 * t38 + t37 * t41 + t2 * c_q1 * c_q2;
+    let t56 = t36 * t40 + t37 * t38 + t3 * c_q1 * c_q2;
+    let t57 = t2 * t54 + t3 * t53 + t0 * c_q2 * s_q1;
+    let t58 = t38 * t53 + t41 * t54 + t2 * c_q2 * s_q1;
+    let t59 = t38 * t54 + t40 * t53 + t3 * c_q2 * s_q1;
+    let t60 = -0.2 * c_q1 * s_q2 + 0.01 * c_q1 * c_q2;
+    let t61 = -0.2 * s_q1 * s_q2 + 0.01 * c_q2 * s_q1;
+    let t62 = c_q1 * c_q1 + s_q1 * s_q1;
+    let t63 = -0.4 * c_q1 * s_q2 - 0.005 * t2 * c_q1 * s_q2 - 0.175 * t0 * c_q1 * s_q2
+        + 0.17412572892365452 * t2 * c_q1 * c_q2
+        + 0.017470847913194927 * t3 * c_q1 * c_q2
+        + 0.004975020826390129 * t41 * c_q1 * c_q2
+        + 0.0004991670832341407 * t38 * c_q1 * c_q2;
+    let t64 = -0.4 * s_q1 * s_q2 - 0.005 * t2 * s_q1 * s_q2 - 0.175 * t0 * s_q1 * s_q2
+        + 0.17412572892365452 * t2 * c_q2 * s_q1
+        + 0.017470847913194927 * t3 * c_q2 * s_q1
+        + 0.004975020826390129 * t41 * c_q2 * s_q1
+        + 0.0004991670832341407 * t38 * c_q2 * s_q1;
+    let t65 = -t42 * s_q1 + t57 * c_q1;
+    let t66 = -t55 * s_q1 + t58 * c_q1;
+    let t67 = -t56 * s_q1 + t59 * c_q1;
+    let t68 = 1.2 * t48 * t64 + 1.2 * t51 * t63 + 2.0 * t46 * t61 + 2.0 * t47 * t60
+        + 0.002 * t43 * t65 + 0.013 * t45 * t67 + 0.0002 * t44 * t67 + 0.0002 * t45 * t66
+        + 0.0003 * t43 * t67 + 0.0003 * t45 * t65 - 0.0004 * t43 * t66
+        - 0.0004 * t44 * t65 + 0.0125 * t44 * t66 + 0.0001 * t62 * c_q2
+        - 0.0008 * t62 * s_q2;
+    let t69 = -0.5967804990874651 * s_q1 + 0.729891721283236 * c_q1 * s_q2
+        + 0.3333333333333333 * c_q1 * c_q2;
+    let t70 = 0.5967804990874651 * c_q1 + 0.729891721283236 * s_q1 * s_q2
+        + 0.3333333333333333 * c_q2 * s_q1;
+    let t71 = 0.729891721283236 * c_q2 - 0.3333333333333333 * s_q2;
+    let t72 = 0.2222222222222222 * s_q3;
+    let t73 = t72 - 0.6666666666666666 * c_q3;
+    let t74 = t72 + 0.6666666666666666 * c_q3;
+    let t75 = 0.3333333333333333 * c_q3 + 0.4444444444444444 * s_q3;
+    let t76 = 0.005 * t37 * t75 + 0.175 * t36 * t74 + 0.175 * t37 * t73
+        + 0.005 * t73 * c_q1 * c_q2 - 0.002777777777777778 * t36 * s_q3
         - 0.15555555555555553 * c_q1 * c_q2 * s_q3;
-    let t83 = 0.005 * t21 * t81 + 0.175 * t20 * t80 + 0.175 * t21 * t79
-        + 0.005 * t79 * c_q2 * s_q1 - 0.002777777777777778 * t20 * s_q3
+    let t77 = 0.005 * t54 * t75 + 0.175 * t53 * t74 + 0.175 * t54 * t73
+        + 0.005 * t73 * c_q2 * s_q1 - 0.002777777777777778 * t53 * s_q3
         - 0.15555555555555553 * c_q2 * s_q1 * s_q3;
-    let t84 = t0 * t16 + t1 * t24 + t2 * t17;
-    let t85 = t0 * t22 + t1 * t25 + t2 * t18;
-    let t86 = t0 * t23 + t1 * t26 + t2 * t19;
-    let t87 = 1.2 * t64 * t83 + 1.2 * t67 * t82 + 0.002 * t17 * t84 + 0.013 * t19 * t86
-        + 0.0002 * t18 * t86 + 0.0002 * t19 * t85 + 0.0003 * t17 * t86
-        + 0.0003 * t19 * t84 - 0.0004 * t17 * t85 - 0.0004 * t18 * t84
-        + 0.0125 * t18 * t85;
-    let t88 = -0.4 * c_q2 - 0.175 * t8 * c_q2 - 0.005 * t10 * c_q2
-        - 0.17412572892365452 * t10 * s_q2 - 0.004975020826390129 * t15 * s_q2
-        - 0.017470847913194927 * t11 * s_q2 - 0.0004991670832341407 * t12 * s_q2;
-    let t89 = 1.2 * t72 * t72 + 1.2 * t73 * t73 + 1.2 * t88 * t88 + 2.0 * t69 * t69
-        + 2.0 * t70 * t70 + 0.002 * t74 * t74 + 0.013 * t76 * t76 + 0.028 * t71 * t71
-        + 0.0004 * t75 * t76 + 0.0006 * t74 * t76 - 0.0008 * t74 * t75
-        + 0.0125 * t75 * t75
+    let t78 = t42 * t69 + t43 * t71 + t57 * t70;
+    let t79 = t44 * t71 + t55 * t69 + t58 * t70;
+    let t80 = t45 * t71 + t56 * t69 + t59 * t70;
+    let t81 = 1.2 * t48 * t77 + 1.2 * t51 * t76 + 0.002 * t43 * t78 + 0.013 * t45 * t80
+        + 0.0002 * t44 * t80 + 0.0002 * t45 * t79 + 0.0003 * t43 * t80
+        + 0.0003 * t45 * t78 - 0.0004 * t43 * t79 - 0.0004 * t44 * t78
+        + 0.0125 * t44 * t79;
+    let t82 = -0.4 * c_q2 - 0.005 * t2 * c_q2 - 0.175 * t0 * c_q2
+        - 0.17412572892365452 * t2 * s_q2 - 0.017470847913194927 * t3 * s_q2
+        - 0.004975020826390129 * t41 * s_q2 - 0.0004991670832341407 * t38 * s_q2;
+    let t83 = 1.2 * t63 * t63 + 1.2 * t64 * t64 + 1.2 * t82 * t82 + 2.0 * t60 * t60
+        + 2.0 * t61 * t61 + 0.002 * t65 * t65 + 0.013 * t67 * t67 + 0.028 * t62 * t62
+        + 0.0004 * t66 * t67 + 0.0006 * t65 * t67 - 0.0008 * t65 * t66
+        + 0.0125 * t66 * t66
         + 2.0 * (-0.2 * c_q2 - 0.01 * s_q2) * (-0.2 * c_q2 - 0.01 * s_q2);
-    let t90 = -0.005 * t79 * s_q2 + 0.17412572892365452 * t79 * c_q2
-        + 0.004975020826390129 * t81 * c_q2 + 0.017470847913194927 * t80 * c_q2
+    let t84 = -0.005 * t73 * s_q2 + 0.17412572892365452 * t73 * c_q2
+        + 0.004975020826390129 * t75 * c_q2 + 0.017470847913194927 * t74 * c_q2
         + 0.15555555555555553 * s_q2 * s_q3 - 0.0002773150462411893 * c_q2 * s_q3;
-    let t91 = 1.2 * t72 * t82 + 1.2 * t73 * t83 + 1.2 * t88 * t90 + 0.002 * t74 * t84
-        + 0.013 * t76 * t86 + 0.0002 * t75 * t86 + 0.0002 * t76 * t85
-        + 0.0003 * t74 * t86 + 0.0003 * t76 * t84 - 0.0004 * t74 * t85
-        - 0.0004 * t75 * t84 + 0.0125 * t75 * t85;
-    let t92 = 1.2 * t82 * t82 + 1.2 * t83 * t83 + 1.2 * t90 * t90 + 0.002 * t84 * t84
-        + 0.013 * t86 * t86 + 0.0004 * t85 * t86 + 0.0006 * t84 * t86
-        - 0.0008 * t84 * t85 + 0.0125 * t85 * t85;
-    let t93 = tau_q1 - n_upper_arm_z_1;
-    let t94 = tau_q2 - c_q1 * n_upper_arm_y_1 + s_q1 * n_upper_arm_x_1;
-    let t95 = tau_q3 - t0 * n_forearm_x_1 - t1 * n_forearm_y_1 - t2 * n_forearm_z_1;
-    let t96 = t91 * t91;
-    let t97 = -t96 + t89 * t92;
-    let t98 = -t77 * t92 + t87 * t91;
-    let t99 = t77 * t91 - t87 * t89;
-    let t100 = t87 * t87;
-    let t101 = -t68 * t91 + t77 * t87;
-    let t102 = t77 * t77;
-    let t103 = t68 * t97 + t77 * t98 + t87 * t99;
-    let t104 = 1.0 / t103;
-    let pivot_scale = (2.0 * t96 + t68 * t68 + t89 * t89 + t92 * t92 + 2.0 * t100
-        + 2.0 * t102)
+    let t85 = 1.2 * t63 * t76 + 1.2 * t64 * t77 + 1.2 * t82 * t84 + 0.002 * t65 * t78
+        + 0.013 * t67 * t80 + 0.0002 * t66 * t80 + 0.0002 * t67 * t79
+        + 0.0003 * t65 * t80 + 0.0003 * t67 * t78 - 0.0004 * t65 * t79
+        - 0.0004 * t66 * t78 + 0.0125 * t66 * t79;
+    let t86 = 1.2 * t76 * t76 + 1.2 * t77 * t77 + 1.2 * t84 * t84 + 0.002 * t78 * t78
+        + 0.013 * t80 * t80 + 0.0004 * t79 * t80 + 0.0006 * t78 * t80
+        - 0.0008 * t78 * t79 + 0.0125 * t79 * t79;
+    let t87 = tau_q1 - n_turret_z_2;
+    let t88 = tau_q2 - n_upper_arm_y_2;
+    let t89 = tau_q3 - 0.3333333333333333 * n_forearm_x_2
+        - 0.6666666666666666 * n_forearm_y_2 - 0.6666666666666666 * n_forearm_z_2;
+    let t90 = t85 * t85;
+    let t91 = -t90 + t83 * t86;
+    let t92 = -t68 * t86 + t81 * t85;
+    let t93 = t68 * t85 - t81 * t83;
+    let t94 = t81 * t81;
+    let t95 = -t52 * t85 + t68 * t81;
+    let t96 = t68 * t68;
+    let t97 = t52 * t91 + t68 * t92 + t81 * t93;
+    let t98 = 1.0 / t97;
+    let pivot_scale = (2.0 * t90 + 2.0 * t94 + 2.0 * t96 + t52 * t52 + t83 * t83
+        + t86 * t86)
         * ::libm::sqrt(
-            2.0 * t96 + t68 * t68 + t89 * t89 + t92 * t92 + 2.0 * t100 + 2.0 * t102,
+            2.0 * t90 + 2.0 * t94 + 2.0 * t96 + t52 * t52 + t83 * t83 + t86 * t86,
         );
-    if !(::libm::fabs(t103)
+    if !(::libm::fabs(t97)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
     {
         return Err(ModelError::Singular {
-            measure: (t103) / pivot_scale,
+            measure: (t97) / pivot_scale,
         });
     }
     let value = [
-        t104 * (t93 * t97 + t94 * t98 + t95 * t99),
-        t104 * (t93 * t98 + t95 * t101 + t94 * (-t100 + t68 * t92)),
-        t104 * (t93 * t99 + t94 * t101 + t95 * (-t102 + t68 * t89)),
+        t98 * (t87 * t91 + t88 * t92 + t89 * t93),
+        t98 * (t87 * t92 + t89 * t95 + t88 * (-t94 + t52 * t86)),
+        t98 * (t87 * t93 + t88 * t95 + t89 * (-t96 + t52 * t83)),
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);

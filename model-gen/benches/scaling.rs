@@ -97,8 +97,13 @@ fn benches(c: &mut Criterion) {
         model_spec::load(&model_spec::shipped_specs_dir().join("spatial_arm.toml")).expect("loads");
     let counts = op_counts(&Model::derive(&arm).expect("derives")).expect("emits");
     for (name, c) in &counts {
-        if ["mass_matrix", "coriolis_matrix", "gravity_vector", "inverse_dynamics"]
-            .contains(&name.as_str())
+        if [
+            "mass_matrix",
+            "coriolis_matrix",
+            "gravity_vector",
+            "inverse_dynamics",
+        ]
+        .contains(&name.as_str())
         {
             println!("spatial_arm {name}: {c} (total {})", c.total());
         }

@@ -1109,15 +1109,22 @@ mod tests {
 
     #[test]
     fn every_golden_function_has_a_call() {
-        for name in [
-            "double_pendulum",
-            "four_bar",
-            "knee_5bar",
-            "knee_5bar_leg",
-            "serial_chain_7",
-            "slider_crank",
-            "spatial_arm",
-        ] {
+        // Every golden module (one per shipped spec), not a list that could fall behind.
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../generated/golden");
+        let mut names: Vec<String> = std::fs::read_dir(&dir)
+            .unwrap()
+            .filter_map(|e| e.ok())
+            .filter_map(|e| {
+                let p = e.path();
+                (p.extension().is_some_and(|x| x == "rs"))
+                    .then(|| p.file_stem().map(|s| s.to_string_lossy().into_owned()))
+                    .flatten()
+            })
+            .collect();
+        names.sort();
+        assert!(names.len() >= 8, "golden modules: {names:?}");
+        for name in &names {
+            let name = name.as_str();
             let module = analyse(&golden(name)).unwrap();
             let names: Vec<&str> = module.functions.iter().map(|f| f.name.as_str()).collect();
             for f in ["mass_matrix", "forward_dynamics", "passive_coordinates_in"] {

@@ -868,3 +868,10 @@ fn spatial_arm_formulas() {
     let code = generated!(spatial_arm, tasks: [(tip_position, tip_jacobian_tree, tip_bias_tree)]);
     assert!(check("spatial_arm", &code) > 100);
 }
+
+/// The UR5's formulas (six revolutes; like the spatial arm, only the expressions are checked).
+#[test]
+fn ur5_formulas() {
+    let code = generated!(ur5, tasks: [(tool0_position, tool0_jacobian_tree, tool0_bias_tree)]);
+    assert!(check("ur5", &code) > 100);
+}

@@ -34,7 +34,8 @@ fn the_shipped_set_is_the_expected_one() {
             "knee_5bar_leg",
             "serial_chain_7",
             "slider_crank",
-            "spatial_arm"
+            "spatial_arm",
+            "ur5"
         ]
     );
 }
@@ -319,6 +320,103 @@ fn generality_specs_have_the_expected_structure() {
             l.name
         );
     }
+}
+
+#[test]
+fn ur5_has_the_published_parameters() {
+    // Universal_Robots_ROS2_Description 2.4.5, config/ur5/: default_kinematics.yaml (UR's DH
+    // table), physical_parameters.yaml, joint_limits.yaml (see the spec's header).
+    let l = spec("ur5");
+    assert_eq!(l.kind, Kind::Spatial);
+    assert_eq!(coordinates(&l), ["q1", "q2", "q3", "q4", "q5", "q6"]);
+    assert_eq!((l.actuated_count(), l.closures.len()), (6, 0));
+    let v = l.parameter_values(&BTreeMap::new()).unwrap();
+    for (name, want) in [
+        ("d1", 0.089159),
+        ("a2", -0.425),
+        ("a3", -0.39225),
+        ("d4", 0.10915),
+        ("d5", 0.09465),
+        ("d6", 0.0823),
+        ("g", 9.81),
+    ] {
+        assert_eq!(v[name], want, "{name}");
+    }
+    assert_eq!(l.gravity[2], Expr::Neg(Box::new(Expr::Param("g".into()))));
+    let joints: Vec<&str> = l.joints.iter().map(|j| j.name.as_str()).collect();
+    assert_eq!(
+        joints,
+        [
+            "shoulder_pan_joint",
+            "shoulder_lift_joint",
+            "elbow_joint",
+            "wrist_1_joint",
+            "wrist_2_joint",
+            "wrist_3_joint"
+        ]
+    );
+    // A serial chain, every joint about its child frame's z, each body's parent the previous.
+    for (i, j) in l.joints.iter().enumerate() {
+        assert_eq!(j.joint_type, JointType::Revolute);
+        assert_eq!(j.axis, [0.0, 0.0, 1.0], "{}", j.name);
+        assert_eq!(j.child, i);
+        let parent = if i == 0 {
+            BodyRef::Ground
+        } else {
+            BodyRef::Body(i - 1)
+        };
+        assert_eq!(j.parent, parent, "{}", j.name);
+        // The manufacturer's range: ±360° on every joint (UR5 User Manual).
+        let (lo, hi) = j.limits.unwrap();
+        let deg = (lo.to_degrees(), hi.to_degrees());
+        assert!((deg.0 + 360.0).abs() < 1e-9 && (deg.1 - 360.0).abs() < 1e-9);
+        assert!(j.actuated);
+    }
+    // Joint origins in the parent link frame, as ur_macro.xacro builds them from the DH table.
+    let origin = |i: usize| -> Vec<f64> { l.joints[i].origin.iter().map(|e| e.eval(&v)).collect() };
+    assert_eq!(origin(0), [0.0, 0.0, v["d1"]]);
+    assert_eq!(origin(1), [0.0, 0.0, 0.0]);
+    assert_eq!(origin(2), [v["a2"], 0.0, 0.0]);
+    assert_eq!(origin(3), [v["a3"], 0.0, v["d4"]]);
+    assert_eq!(origin(4), [0.0, -v["d5"], 0.0]);
+    assert_eq!(origin(5), [0.0, v["d6"], 0.0]);
+    let masses: Vec<f64> = l.bodies.iter().map(|b| b.mass.eval(&v)).collect();
+    assert_eq!(masses, [3.7, 8.393, 2.33, 1.219, 1.219, 0.1879]);
+    let coms: Vec<Vec<f64>> = l
+        .bodies
+        .iter()
+        .map(|b| b.com.iter().map(|e| e.eval(&v)).collect())
+        .collect();
+    assert_eq!(
+        coms,
+        [
+            vec![0.0, -0.00193, -0.02561],
+            vec![-0.2125, 0.0, 0.11336],
+            vec![-0.24225, 0.0, 0.0265],
+            vec![0.0, -0.01634, -0.0018],
+            vec![0.0, 0.01634, -0.0018],
+            vec![0.0, 0.0, -0.001159],
+        ]
+    );
+    // Cylinder inertias (no products), the upper arm and forearm long along x.
+    for b in &l.bodies {
+        let Inertia::Full(c) = &b.inertia else {
+            panic!("planar inertia in a spatial spec")
+        };
+        let c: Vec<f64> = c.iter().map(|e| e.eval(&v)).collect();
+        assert!(c[3..].iter().all(|e| *e == 0.0), "{}: products", b.name);
+        if b.name == "upper_arm_link" || b.name == "forearm_link" {
+            assert!(c[0] < c[1] && c[1] == c[2], "{}: {c:?}", b.name);
+        } else {
+            assert!(c[0] == c[1], "{}: {c:?}", b.name);
+        }
+    }
+    let tool0 = &l.task_points[0];
+    assert_eq!(l.task_points.len(), 1);
+    assert_eq!(tool0.name, "tool0");
+    assert_eq!(l.bodies[tool0.at.body].name, "wrist_3_link");
+    assert!(tool0.at.position.iter().all(|e| e.eval(&v) == 0.0));
+    assert!(tool0.working_modes.is_empty());
 }
 
 #[test]

@@ -226,6 +226,7 @@ benches! {
     slider_crank: TipPoint;
     serial_chain_7: TipPoint;
     spatial_arm: TipPoint;
+    ur5: Tool0Point;
 }
 
 criterion_group! {

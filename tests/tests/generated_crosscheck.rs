@@ -110,6 +110,7 @@ crosscheck_tests! {
     slider_crank: 35, &[];
     serial_chain_7: 36, &[];
     spatial_arm: 37, &[];
+    ur5: 38, &[];
 }
 
 /// Every spec the `generated` crate ships (`generated::SPECS`, which are the spec files) has an

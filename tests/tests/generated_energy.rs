@@ -395,6 +395,7 @@ energy_tests! {
     slider_crank: 105;
     serial_chain_7: 106;
     spatial_arm: 107;
+    ur5: 108;
 }
 
 #[test]

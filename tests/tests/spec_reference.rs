@@ -59,6 +59,7 @@ spec_tests! {
     slider_crank: 5, FreeFromRest;
     serial_chain_7: 6, FreeFromRest;
     spatial_arm: 7, FreeFromRest;
+    ur5: 8, FreeFromRest;
 }
 
 #[test]

@@ -1488,7 +1488,7 @@ impl<'r> Builder<'r> {
             title: "Operation counts of the emitted functions".into(),
             blocks: vec![
                 self.text(&format!(
-                    "Floating-point operations of the straight-line code of each symbolic function of `generated::{}` (after folding the fixed parameters, one `sincos` per angle with angle sums by the addition formulas, and common-subexpression elimination), as in the `Cost:` line of each function's documentation; `trig` counts `libm` calls (a `sincos` is one). The reduction onto the actuated coordinates (`velocity_map`, `reduced_dynamics`, `inverse_dynamics`, …) is fused into the same straight-line code where the loops allow the closed form, and counted; the `*_at` twins read the coordinates' sines and cosines from a `Kinematics` state instead of computing them.",
+                    "Floating-point operations of the straight-line code of each symbolic function of `generated::{}` (after folding the fixed parameters, one `sincos` per angle with angle sums by the addition formulas, and common-subexpression elimination), as in the `Cost:` line of each function's documentation; `trig` counts `libm` calls (a `sincos` is one). The reduction onto the actuated coordinates (`velocity_map`, `reduced_dynamics`, `inverse_dynamics` and the rest) is fused into the same straight-line code where the loops allow the closed form, and counted; the `*_at` twins read the coordinates' sines and cosines from a `Kinematics` state instead of computing them.",
                     self.report.model.linkage.name
                 )),
                 self.table(&["Function", "add", "mul", "div", "trig", "sqrt", "total"], "lrrrrrr", rows),

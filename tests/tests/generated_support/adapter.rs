@@ -491,6 +491,7 @@ shipped! {
     serial_chain_7: point TipPoint;
     slider_crank: point TipPoint;
     spatial_arm: point TipPoint;
+    ur5: point Tool0Point;
 }
 
 /// The adapter of the shipped spec `name` at its defaults, if the table lists it.
