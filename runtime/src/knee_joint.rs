@@ -24,7 +24,7 @@ use model_kernel::ModelError as KernelError;
 use serde::Serialize;
 
 use crate::model::linalg::{dot2, solve2_transposed, sub2};
-use crate::model::{LegModel, ModelError, NA, RHO2};
+use crate::model::{Configuration, LegModel, ModelError, NA, RHO2};
 
 /// The largest knee torque the controller assumes a patient holds, N·m.
 pub const MAX_ASSUMED_KNEE_TORQUE_NM: f64 = 60.0;
@@ -84,7 +84,17 @@ pub fn knee_torque_actuated<M: LegModel>(
     q: &[f64; 6],
     knee_torque: f64,
 ) -> Result<[f64; NA], ModelError> {
-    let s = model.velocity_map(q)?;
+    knee_torque_actuated_at(model, &model.kinematics(q)?, knee_torque)
+}
+
+/// [`knee_torque_actuated`] at a configuration's state
+/// ([`kinematics`](crate::model::Mechanism::kinematics)).
+pub fn knee_torque_actuated_at<M: LegModel>(
+    model: &M,
+    kin: &M::Kinematics,
+    knee_torque: f64,
+) -> Result<[f64; NA], ModelError> {
+    let s = model.velocity_map_at(kin)?;
     Ok([s[RHO2][0] * knee_torque, s[RHO2][1] * knee_torque])
 }
 
@@ -98,17 +108,47 @@ pub fn heel_force<M: LegModel>(
     qdd_a: &[f64; NA],
     knee_torque: f64,
 ) -> Result<[f64; 2], ModelError> {
-    let lambda = model.constraint_forces(q, qd_a, qdd_a)?;
+    heel_force_at(model, &model.kinematics(q)?, qd_a, qdd_a, knee_torque)
+}
+
+/// [`heel_force`] at a configuration's state
+/// ([`kinematics`](crate::model::Mechanism::kinematics)).
+pub fn heel_force_at<M: LegModel>(
+    model: &M,
+    kin: &M::Kinematics,
+    qd_a: &[f64; NA],
+    qdd_a: &[f64; NA],
+    knee_torque: f64,
+) -> Result<[f64; 2], ModelError> {
+    let lambda = model.constraint_forces_at(kin, qd_a, qdd_a)?;
+    with_knee_torque(model, kin.q(), &lambda, None, knee_torque)
+}
+
+/// The heel force of the closure forces `lambda` (knee free) with the knee torque τ_k acting;
+/// `direction` is [`knee_force_direction`] at q when already known.
+pub(crate) fn with_knee_torque<M: LegModel>(
+    model: &M,
+    q: &[f64; 6],
+    lambda: &[f64; 4],
+    direction: Option<[f64; 2]>,
+    knee_torque: f64,
+) -> Result<[f64; 2], ModelError> {
     let free = [lambda[2], lambda[3]];
     if knee_torque == 0.0 {
         return Ok(free);
     }
-    let w = knee_force_direction(model, q)?;
+    let w = match direction {
+        Some(w) => w,
+        None => knee_force_direction(model, q)?,
+    };
     Ok([free[0] - w[0] * knee_torque, free[1] - w[1] * knee_torque])
 }
 
 /// Φ_ρ⁻ᵀ e_2: the change of the heel force per unit knee torque (with the sign of −λ).
-fn knee_force_direction<M: LegModel>(model: &M, q: &[f64; 6]) -> Result<[f64; 2], ModelError> {
+pub(crate) fn knee_force_direction<M: LegModel>(
+    model: &M,
+    q: &[f64; 6],
+) -> Result<[f64; 2], ModelError> {
     let jac = model.closure_jacobian(q);
     let phi_rho = [[jac[2][4], jac[2][5]], [jac[3][4], jac[3][5]]];
     solve2_transposed(&phi_rho, &[0.0, 1.0])
@@ -122,7 +162,18 @@ pub fn locked_knee_share<M: LegModel>(
     qd_a: &[f64; NA],
     qdd_a: &[f64; NA],
 ) -> Result<f64, ModelError> {
-    let lambda = model.constraint_forces(q, qd_a, qdd_a)?;
+    let kin = model.kinematics(q)?;
+    let lambda = model.constraint_forces_at(&kin, qd_a, qdd_a)?;
+    Ok(locked_share(model, q, &lambda)?.0)
+}
+
+/// [`locked_knee_share`] from the closure forces `lambda` of the motion at q (knee free), with
+/// the [`knee_force_direction`] it used.
+pub(crate) fn locked_share<M: LegModel>(
+    model: &M,
+    q: &[f64; 6],
+    lambda: &[f64; 4],
+) -> Result<(f64, [f64; 2]), ModelError> {
     let free = [lambda[2], lambda[3]];
     let heel = model.foot_position(q);
     let axis = sub2(&heel, &model.hip());
@@ -134,11 +185,14 @@ pub fn locked_knee_share<M: LegModel>(
     let w = knee_force_direction(model, q)?;
     let along = dot2(&u, &w);
     if along.abs() < 1e-9 {
-        return Ok(0.0);
+        return Ok((0.0, w));
     }
     let share = dot2(&u, &free) / along;
     if !share.is_finite() {
         return Err(KernelError::NonFinite.into());
     }
-    Ok(share.clamp(-MAX_ASSUMED_KNEE_TORQUE_NM, MAX_ASSUMED_KNEE_TORQUE_NM))
+    Ok((
+        share.clamp(-MAX_ASSUMED_KNEE_TORQUE_NM, MAX_ASSUMED_KNEE_TORQUE_NM),
+        w,
+    ))
 }

@@ -5,7 +5,7 @@
 
 use serde::Serialize;
 
-use crate::model::linalg::solve2;
+use crate::model::linalg::Factored2;
 use crate::model::{LegModel, ModelError, NA, RHO1, RHO2};
 use crate::routine::{Phase, TrajectorySample};
 
@@ -59,6 +59,17 @@ pub fn device_reference<M: LegModel>(
     model: &M,
     sample: &TrajectorySample,
 ) -> Result<DeviceReference, ModelError> {
+    Ok(device_reference_at(model, sample)?.0)
+}
+
+/// [`device_reference`] with the model's state at the reference configuration
+/// ([`kinematics`](crate::model::Mechanism::kinematics)): J and J̇ q̇_a read it, and so can every
+/// later call at the same configuration (the feedforward, the reduced inertia).
+#[inline]
+pub fn device_reference_at<M: LegModel>(
+    model: &M,
+    sample: &TrajectorySample,
+) -> Result<(DeviceReference, M::Kinematics), ModelError> {
     let p = model.leg_parameters();
     let leg = sample.leg;
     let (heel, heel_velocity, heel_acceleration) = heel_motion(
@@ -79,17 +90,15 @@ pub fn device_reference<M: LegModel>(
             "IK leg angles differ from the routine's by {mismatch:e} rad"
         )));
     }
-    let j = model.foot_jacobian(&q)?;
-    let qd_a = solve2(&j, &heel_velocity)?;
-    let bias = model.foot_jdot_qd(&q, &qd_a)?;
-    let qdd_a = solve2(
-        &j,
-        &[
-            heel_acceleration[0] - bias[0],
-            heel_acceleration[1] - bias[1],
-        ],
-    )?;
-    Ok(DeviceReference {
+    let kin = model.kinematics(&q)?;
+    let j = Factored2::new(&model.foot_jacobian_at(&kin)?)?;
+    let qd_a = j.solve(&heel_velocity)?;
+    let bias = model.foot_jdot_qd_at(&kin, &qd_a)?;
+    let qdd_a = j.solve(&[
+        heel_acceleration[0] - bias[0],
+        heel_acceleration[1] - bias[1],
+    ])?;
+    let reference = DeviceReference {
         time_s: sample.time_s,
         q,
         qd_a,
@@ -97,5 +106,6 @@ pub fn device_reference<M: LegModel>(
         heel,
         patient: sample.patient.position,
         phase: sample.phase,
-    })
+    };
+    Ok((reference, kin))
 }

@@ -1,7 +1,8 @@
 //! The `knee-rehab` binary: `simulate` writes the CSV with the required columns, the summary with
 //! the required keys and the SVG figures; `model --json` has its keys and takes negative pairs in
 //! both argument forms; `configure` sets a patient up and refuses one outside the design range;
-//! `bench --json` reports the generated functions and their numeric baseline.
+//! `bench --json` reports the generated functions and their numeric baseline, and one control
+//! cycle (`controller/step`).
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -271,4 +272,7 @@ fn bench_reports_generated_and_baseline_ns_per_call() {
         let b = v[format!("baseline/{f}")].as_f64().unwrap();
         assert!(g > 0.0 && b > g, "{f}: {g} vs {b}");
     }
+    // One whole control cycle of the default heel slide (no numeric baseline for it).
+    assert!(v["controller/step"].as_f64().unwrap() > 0.0);
+    assert!(v.get("baseline/controller/step").is_none());
 }

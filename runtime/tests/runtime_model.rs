@@ -331,3 +331,61 @@ fn setup_places_the_default_patient_where_the_geometry_analysis_did() {
         assert!(s.margin >= 0.3, "{h}: {}", s.margin);
     }
 }
+
+/// The `*_at` calls read one configuration's state and give exactly the calls at q (generated:
+/// the fused `<name>_at` functions; numeric: the defaults), and a device state made from the leg
+/// model's sines and cosines is the device model's own.
+#[test]
+fn calls_at_a_configurations_state_are_the_calls_at_q() {
+    let p = leg(1.70, 65.0, 0.5815);
+    let g = GeneratedLeg::new(p).unwrap();
+    let d = GeneratedDevice::new();
+    let n = NumericLeg::new(p).unwrap();
+    let (qd, qdd) = ([0.1, -0.2], [0.3, 0.4]);
+    for heel in heel_targets(&p) {
+        let q = g
+            .foot_inverse_kinematics(&heel, &g.working_modes())
+            .unwrap();
+        let kin = g.kinematics(&q).unwrap();
+        assert_eq!(g.velocity_map_at(&kin), g.velocity_map(&q));
+        assert_eq!(g.full_velocity_at(&kin, &qd), g.full_velocity(&q, &qd));
+        assert_eq!(
+            g.reduced_dynamics_at(&kin, &qd),
+            g.reduced_dynamics(&q, &qd)
+        );
+        assert_eq!(
+            g.inverse_dynamics_at(&kin, &qd, &qdd),
+            g.inverse_dynamics(&q, &qd, &qdd)
+        );
+        assert_eq!(
+            g.forward_dynamics_at(&kin, &qd, &qdd),
+            g.forward_dynamics(&q, &qd, &qdd)
+        );
+        assert_eq!(
+            g.constraint_forces_at(&kin, &qd, &qdd),
+            g.constraint_forces(&q, &qd, &qdd)
+        );
+        assert_eq!(g.foot_jacobian_at(&kin), g.foot_jacobian(&q));
+        assert_eq!(g.foot_jdot_qd_at(&kin, &qd), g.foot_jdot_qd(&q, &qd));
+
+        let q4 = [q[0], q[1], q[2], q[3]];
+        let (sin, cos) = runtime::model::Configuration::sin_cos(&kin).unwrap();
+        let first = |v: &[f64; 6]| [v[0], v[1], v[2], v[3]];
+        let from_leg = d.kinematics_from(&q4, &first(sin), &first(cos)).unwrap();
+        assert_eq!(from_leg, d.kinematics(&q4).unwrap());
+        assert_eq!(
+            d.inverse_dynamics_at(&from_leg, &qd, &qdd),
+            d.inverse_dynamics(&q4, &qd, &qdd)
+        );
+        assert_eq!(d.foot_jacobian_at(&from_leg), d.foot_jacobian(&q4));
+
+        let nk = n.kinematics(&q).unwrap();
+        assert_eq!(
+            n.inverse_dynamics_at(&nk, &qd, &qdd),
+            n.inverse_dynamics(&q, &qd, &qdd)
+        );
+        assert_eq!(n.foot_jacobian_at(&nk), n.foot_jacobian(&q));
+    }
+    let bad = [f64::NAN, 0.0, 0.0, 0.0, 0.0, 0.0];
+    assert!(g.kinematics(&bad).is_err() && n.kinematics(&bad).is_err());
+}

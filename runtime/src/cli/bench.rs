@@ -1,17 +1,22 @@
 //! `knee-rehab bench`: ns per call of the generated functions and of the numeric-Lagrangian
-//! baseline (the `baseline` feature, on by default), measured in the same run.
+//! baseline (the `baseline` feature, on by default), measured in the same run, and
+//! `controller/step`: one whole control cycle of the session `simulate` runs by default.
 
 use std::time::Duration;
 
 use clap::Args as ClapArgs;
 use serde_json::{Map, Value, json};
 
+use runtime::bench::StepSession;
+
 use super::CliError;
+use super::simulate::{SimulateArgs, settings, targets};
 
 #[derive(Debug, ClapArgs)]
 pub struct BenchArgs {
     /// Print JSON: an object from function name to ns per call (`baseline/<name>` for the
-    /// numeric Lagrangian).
+    /// numeric Lagrangian; `controller/step`: median ns of one control cycle of the default
+    /// heel slide).
     #[arg(long)]
     pub json: bool,
     /// Measuring time per function and implementation, ms.
@@ -19,8 +24,31 @@ pub struct BenchArgs {
     pub budget_ms: u64,
 }
 
+/// What `knee-rehab simulate --routine knee-flexion` runs with every other option at its default.
+fn simulate_defaults() -> Result<StepSession, CliError> {
+    #[derive(clap::Parser)]
+    struct Simulate {
+        #[command(flatten)]
+        args: SimulateArgs,
+    }
+    let s = <Simulate as clap::Parser>::try_parse_from([
+        "simulate",
+        "--routine",
+        "knee-flexion",
+        "--out",
+        ".",
+    ])
+    .map_err(|e| CliError::Usage(e.to_string()))?;
+    Ok(StepSession {
+        patient: s.args.patient.build()?,
+        settings: settings(&s.args),
+        targets: targets(&s.args),
+    })
+}
+
 pub fn run(a: &BenchArgs) -> Result<(), CliError> {
-    let results = runtime::bench::run(Duration::from_millis(a.budget_ms.max(1)))?;
+    let budget = Duration::from_millis(a.budget_ms.max(1));
+    let results = runtime::bench::run_with(budget, &simulate_defaults()?)?;
     if a.json {
         let mut out = Map::new();
         for r in &results {
@@ -52,4 +80,19 @@ pub fn run(a: &BenchArgs) -> Result<(), CliError> {
         println!("(built without the `baseline` feature: no numeric-Lagrangian figures)");
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The library's description of the default heel slide (what `runtime::bench::run` times)
+    /// is what `simulate` runs by default.
+    #[test]
+    fn step_session_is_simulates_default() {
+        assert_eq!(
+            simulate_defaults().unwrap(),
+            StepSession::default_heel_slide().unwrap()
+        );
+    }
 }

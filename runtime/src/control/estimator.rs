@@ -79,8 +79,8 @@ impl Default for EstimatorConfig {
 /// The estimator's memory between cycles.
 #[derive(Debug, Clone)]
 pub struct Estimator {
-    config: EstimatorConfig,
     period: f64,
+    factors: Factors,
     stiffness: [f64; NA],
     q: [f64; 6],
     previous_qa: Option<[f64; NA]>,
@@ -95,6 +95,26 @@ fn smoothing(dt: f64, tau: f64) -> f64 {
     if tau > 0.0 { dt / (tau + dt) } else { 1.0 }
 }
 
+/// The filters' factors for one period (fixed for a session).
+#[derive(Debug, Clone, Copy)]
+struct Factors {
+    velocity: f64,
+    motor_velocity: f64,
+    patient_rate: f64,
+    imu_residual: f64,
+}
+
+impl Factors {
+    fn new(config: &EstimatorConfig, period: f64) -> Self {
+        Self {
+            velocity: smoothing(period, config.velocity_filter_s),
+            motor_velocity: smoothing(period, config.motor_velocity_filter_s),
+            patient_rate: smoothing(period, config.patient_rate_filter_s),
+            imu_residual: smoothing(model_imu_period(period), config.imu_residual_filter_s),
+        }
+    }
+}
+
 impl Estimator {
     /// `initial` seeds the first loop solve (the pose the session starts in).
     pub fn new(
@@ -104,8 +124,8 @@ impl Estimator {
         initial: [f64; 6],
     ) -> Self {
         Self {
-            config,
             period,
+            factors: Factors::new(&config, period),
             stiffness,
             q: initial,
             previous_qa: None,
@@ -130,8 +150,21 @@ impl Estimator {
         r: &Readings,
         theta_dot: [f64; NA],
     ) -> (Estimate, Option<ModelError>) {
+        let (estimate, error, _) = self.update_at(model, r, theta_dot);
+        (estimate, error)
+    }
+
+    /// [`Self::update`], with the model's state at the estimated configuration `q` (None if it
+    /// could not be made: q not finite).
+    #[inline]
+    pub fn update_at<M: LegModel>(
+        &mut self,
+        model: &M,
+        r: &Readings,
+        theta_dot: [f64; NA],
+    ) -> (Estimate, Option<ModelError>, Option<M::Kinematics>) {
         let qa: [f64; NA] = std::array::from_fn(|i| r.theta[i] - r.deflection[i]);
-        let alpha = smoothing(self.period, self.config.velocity_filter_s);
+        let alpha = self.factors.velocity;
         if let Some(prev) = self.previous_qa {
             for i in 0..NA {
                 let raw = (qa[i] - prev[i]) / self.period;
@@ -141,7 +174,7 @@ impl Estimator {
             }
         }
         self.previous_qa = Some(qa);
-        let gamma = smoothing(self.period, self.config.motor_velocity_filter_s);
+        let gamma = self.factors.motor_velocity;
         let theta_dot = match self.theta_dot {
             None => theta_dot,
             Some(old) => std::array::from_fn(|i| {
@@ -166,14 +199,19 @@ impl Estimator {
                 error = Some(e);
             }
         }
-        let qd = match model.full_velocity(&self.q, &self.qd_a) {
+        let kin = model.kinematics(&self.q);
+        let qd = match kin
+            .as_ref()
+            .map_err(Clone::clone)
+            .and_then(|kin| model.full_velocity_at(kin, &self.qd_a))
+        {
             Ok(v) => v,
             Err(e) => {
                 error.get_or_insert(e);
                 [self.qd_a[0], self.qd_a[1], 0.0, 0.0, 0.0, 0.0]
             }
         };
-        let beta = smoothing(self.period, self.config.patient_rate_filter_s);
+        let beta = self.factors.patient_rate;
         let rates = [-qd[RHO1], qd[RHO2]];
         for (f, raw) in self.patient_rate.iter_mut().zip(rates) {
             if raw.is_finite() {
@@ -192,10 +230,7 @@ impl Estimator {
             let phi = model.closure_residual(&measured);
             let residual = phi[0].hypot(phi[1]);
             if residual.is_finite() {
-                let gamma = smoothing(
-                    model_imu_period(self.period),
-                    self.config.imu_residual_filter_s,
-                );
+                let gamma = self.factors.imu_residual;
                 self.residual = Some(match self.residual {
                     None => residual,
                     Some(old) => old + gamma * (residual - old),
@@ -219,7 +254,7 @@ impl Estimator {
             ],
             closed,
         };
-        (estimate, error)
+        (estimate, error, kin.ok())
     }
 }
 

@@ -7,8 +7,8 @@
 use model_kernel::ModelError as KernelError;
 use serde::Serialize;
 
-use crate::knee_joint::{KneeBehaviour, heel_force, knee_torque_actuated, locked_knee_share};
-use crate::model::{LegModel, ModelError, NA};
+use crate::knee_joint::{KneeBehaviour, knee_torque_actuated_at, locked_share, with_knee_torque};
+use crate::model::{Configuration, LegModel, ModelError, NA};
 
 /// The feedforward at one reference state.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
@@ -29,14 +29,37 @@ pub fn feedforward<M: LegModel>(
     qd_a: &[f64; NA],
     qdd_a: &[f64; NA],
 ) -> Result<Feedforward, ModelError> {
-    let free = model.inverse_dynamics(q, qd_a, qdd_a)?;
-    let knee_torque = match knee {
-        KneeBehaviour::Locked => locked_knee_share(model, q, qd_a, qdd_a)?,
-        KneeBehaviour::Relaxed => 0.0,
+    feedforward_at(model, knee, &model.kinematics(q)?, qd_a, qdd_a)
+}
+
+/// [`feedforward`] at a configuration's state
+/// ([`kinematics`](crate::model::Mechanism::kinematics)): τ and λ each evaluated once, reading
+/// the sines and cosines from `kin`; S only where a knee torque acts.
+pub fn feedforward_at<M: LegModel>(
+    model: &M,
+    knee: KneeBehaviour,
+    kin: &M::Kinematics,
+    qd_a: &[f64; NA],
+    qdd_a: &[f64; NA],
+) -> Result<Feedforward, ModelError> {
+    let q = kin.q();
+    let free = model.inverse_dynamics_at(kin, qd_a, qdd_a)?;
+    let lambda = model.constraint_forces_at(kin, qd_a, qdd_a)?;
+    let (knee_torque, direction) = match knee {
+        KneeBehaviour::Locked => {
+            let (share, w) = locked_share(model, q, &lambda)?;
+            (share, Some(w))
+        }
+        KneeBehaviour::Relaxed => (0.0, None),
     };
-    let share = knee_torque_actuated(model, q, knee_torque)?;
-    let tau = [free[0] - share[0], free[1] - share[1]];
-    let heel_force = heel_force(model, q, qd_a, qdd_a, knee_torque)?;
+    // Sᵀ e_ρ2 τ_k: nothing to subtract without a knee torque.
+    let tau = if knee_torque == 0.0 {
+        free
+    } else {
+        let share = knee_torque_actuated_at(model, kin, knee_torque)?;
+        [free[0] - share[0], free[1] - share[1]]
+    };
+    let heel_force = with_knee_torque(model, q, &lambda, direction, knee_torque)?;
     if tau.iter().chain(&heel_force).all(|v| v.is_finite()) {
         Ok(Feedforward {
             tau,

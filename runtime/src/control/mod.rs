@@ -18,6 +18,14 @@
 //!
 //! A drive that cannot be read or commanded leaves nothing to hold the leg with: the loop then
 //! asks every drive for its own quick stop and commands nothing more.
+//!
+//! Cost per cycle: the law needs the reference at two instants, t (feedback, inner loops, the
+//! feedforward's rate and the heel force expected now) and t + t_lead (the feedforward). At each,
+//! the model's state at the configuration ([`crate::model::Mechanism::kinematics`]: every sine and
+//! cosine) is computed once, right after the IK, and J, J̇ q̇_a, τ, λ and M_r read it (the fused
+//! `*_at` calls); the estimator's state serves the estimate's velocities and, cut to the device's
+//! coordinates, the heel-force estimate. Filter factors are computed once per session. A cycle
+//! allocates nothing.
 
 // Joint-indexed arrays are walked in parallel (both actuators, or x and y): an index reads
 // more plainly than zipped iterators.
@@ -32,8 +40,8 @@ use serde::Serialize;
 use crate::drivers::hal::{Actuator, LinkAngleSensor};
 use crate::knee_joint::KneeBehaviour;
 use crate::model::linalg::solve2_transposed;
-use crate::model::{DeviceModel, LegModel, ModelError, NA};
-use crate::reference::device_reference;
+use crate::model::{Configuration, DeviceModel, LegModel, ModelError, NA};
+use crate::reference::{device_reference, device_reference_at};
 use crate::routine::{Phase, Trajectory};
 use crate::safety::events::{EventKind, EventLog};
 use crate::safety::stop::{JointState, StopProfile};
@@ -43,11 +51,15 @@ use crate::sea::{
     SeaSensors, TorqueController, TorqueDemand, TorqueLoopDesign,
 };
 use estimator::{Estimate, Estimator, EstimatorConfig, Readings};
-use feedforward::{Feedforward, feedforward};
+use feedforward::{Feedforward, feedforward, feedforward_at};
 use io::DeviceIo;
 
 /// How long the reference takes to blend from where the device starts into the routine, s.
 pub const START_BLEND_S: f64 = 1.0;
+
+/// The two instants the loop samples its reference at: now, and the feedforward's look-ahead.
+const NOW: usize = 0;
+const LEAD: usize = 1;
 
 /// The SEA inner loop that turns a link torque demand into a motor torque.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -181,6 +193,7 @@ fn modal_gains(
 }
 
 /// The inner loops of both actuators.
+#[derive(Clone)]
 enum Inner {
     Deflection([DeflectionController; NA]),
     TorqueFeedback([TorqueController; NA]),
@@ -244,6 +257,7 @@ pub enum ControllerError {
     Period(f64),
 }
 
+#[derive(Clone)]
 struct Watchdogs {
     actuators: [Watchdog; NA],
     deflection: [Watchdog; NA],
@@ -259,16 +273,52 @@ struct Target {
     phase: Option<Phase>,
 }
 
-/// The device's controller for one session.
+/// What the loop computes once per session from its configuration: the filter factors of one
+/// period and the softest spring.
+#[derive(Debug, Clone, Copy)]
+struct Factors {
+    /// Heel force low-pass.
+    heel_force: f64,
+    /// Outer feedback and resonance damping low-passes.
+    feedback: f64,
+    resonance: f64,
+    /// min(k₁, k₂), N·m/rad.
+    softest_spring: f64,
+}
+
+impl Factors {
+    fn new(config: &ControllerConfig, stiffness: &[f64; NA]) -> Self {
+        let period = config.period_s;
+        let smoothing = |tau: f64| {
+            if tau > 0.0 {
+                period / (tau + period)
+            } else {
+                1.0
+            }
+        };
+        Self {
+            heel_force: period / (config.heel_force_filter_s + period),
+            feedback: smoothing(config.feedback_filter_s),
+            resonance: smoothing(config.resonance_filter_s),
+            softest_spring: stiffness[0].min(stiffness[1]),
+        }
+    }
+}
+
+/// The device's controller for one session (`Clone`: a snapshot of its whole state).
+#[derive(Clone)]
 pub struct Controller<M: LegModel, D: DeviceModel> {
     model: M,
     device: D,
     config: ControllerConfig,
+    factors: Factors,
     inner: Inner,
     estimator: Estimator,
     supervisor: Supervisor,
     watchdogs: Watchdogs,
     trajectory: Trajectory,
+    /// Where in the trajectory the reference and its look-ahead were sampled last.
+    sample_hints: [usize; 2],
     knee: KneeBehaviour,
     mode: Mode,
     stop: Option<StopProfile>,
@@ -343,15 +393,18 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
                 Watchdog::new("IMU L4", limits.imu_timeout_s, 0.0),
             ],
         };
+        let stiffness = [sea[0].stiffness, sea[1].stiffness];
         Ok(Self {
             model,
             device,
             config,
+            factors: Factors::new(&config, &stiffness),
             inner,
             estimator,
             supervisor: Supervisor::new(limits),
             watchdogs,
             trajectory,
+            sample_hints: [0; 2],
             knee,
             mode: Mode::Idle,
             stop: None,
@@ -362,7 +415,7 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
             last_imu_counter: [None; NA],
             last_theta: [None; NA],
             rejected_theta: [0; NA],
-            stiffness: [sea[0].stiffness, sea[1].stiffness],
+            stiffness,
             heel_force_started: false,
             feedback: [0.0; NA],
             resonance_feedback: [0.0; NA],
@@ -533,28 +586,19 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
         self.mode = Mode::DriveStopped;
     }
 
-    /// The reference at `t` for the current mode; a routine reference that cannot be computed
-    /// latches a stop and returns the stop's reference instead.
-    fn target(&mut self, t: f64, guess: &[f64; 6], estimate: Option<&Estimate>) -> Option<Target> {
+    /// The reference at `t` for the current mode, with the model's state at its configuration;
+    /// a routine reference that cannot be computed latches a stop and returns the stop's
+    /// reference instead.
+    #[inline]
+    fn target(
+        &mut self,
+        t: f64,
+        guess: &[f64; 6],
+        estimate: Option<&Estimate>,
+    ) -> Option<(Target, M::Kinematics)> {
         if matches!(self.mode, Mode::Running | Mode::Finished | Mode::Idle) {
-            let routine = self
-                .trajectory
-                .sample(t)
-                .map_err(|e| ModelError::Backend(e.to_string()))
-                .and_then(|s| device_reference(&self.model, &s).map(|r| (r, s.phase)));
-            match routine {
-                Ok((r, phase)) => {
-                    return Some(Target {
-                        joints: JointState {
-                            q: [r.q[0], r.q[1]],
-                            qd: r.qd_a,
-                            qdd: r.qdd_a,
-                        },
-                        q: r.q,
-                        patient: Some(r.patient),
-                        phase: Some(phase),
-                    });
-                }
+            match self.routine_target(t, NOW) {
+                Ok(target) => return Some(target),
                 Err(e) => self.protective_stop(
                     t,
                     Violation {
@@ -565,15 +609,56 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
                 ),
             }
         }
+        self.stop_target(t, guess)
+    }
+
+    /// The reference at `t` without side effects (for the feedforward's look-ahead).
+    #[inline]
+    fn target_quiet(&mut self, t: f64, guess: &[f64; 6]) -> Option<(Target, M::Kinematics)> {
+        if matches!(self.mode, Mode::Running | Mode::Finished) {
+            return self.routine_target(t, LEAD).ok();
+        }
+        self.stop_target(t, guess)
+    }
+
+    /// The routine's reference at `t` (`which`: [`NOW`] or [`LEAD`], whose sampling hint to use).
+    #[inline]
+    fn routine_target(
+        &mut self,
+        t: f64,
+        which: usize,
+    ) -> Result<(Target, M::Kinematics), ModelError> {
+        let s = self
+            .trajectory
+            .sample_with_hint(t, &mut self.sample_hints[which])
+            .map_err(|e| ModelError::Backend(e.to_string()))?;
+        let (r, kin) = device_reference_at(&self.model, &s)?;
+        let target = Target {
+            joints: JointState {
+                q: [r.q[0], r.q[1]],
+                qd: r.qd_a,
+                qdd: r.qdd_a,
+            },
+            q: r.q,
+            patient: Some(r.patient),
+            phase: Some(s.phase),
+        };
+        Ok((target, kin))
+    }
+
+    /// The protective stop's reference at `t`, if one is under way.
+    fn stop_target(&self, t: f64, guess: &[f64; 6]) -> Option<(Target, M::Kinematics)> {
         let stop = self.stop.as_ref()?;
         let joints = stop.at(t);
         let q = self.model.passive_coordinates(&joints.q, guess).ok()?;
-        Some(Target {
+        let kin = self.model.kinematics(&q).ok()?;
+        let target = Target {
             joints,
             q,
             patient: None,
             phase: None,
-        })
+        };
+        Some((target, kin))
     }
 
     /// One control cycle at time `t` (s, on the loop's clock).
@@ -705,7 +790,8 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
         }
 
         // Estimate.
-        let (estimate, model_error) = self.estimator.update(&self.model, &readings, theta_dot);
+        let (estimate, model_error, estimate_kin) =
+            self.estimator.update_at(&self.model, &readings, theta_dot);
         if let Some(e) = model_error {
             violations.push(Violation {
                 kind: EventKind::ModelError,
@@ -722,7 +808,7 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
         // Bumpless start: the plant rests a little off the routine's first pose (a held knee
         // bends under the leg's weight), so the reference starts where the device is and blends
         // into the routine's over `START_BLEND_S`.
-        if let Some(tg) = target.as_mut() {
+        if let Some((tg, _)) = target.as_mut() {
             if self.start_offset.is_none() && self.mode == Mode::Running {
                 self.start_offset = Some((
                     [
@@ -742,16 +828,16 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
                 }
             }
         }
-        let lead_target = target.and_then(|_| {
-            let lead = t + self.config.feedforward_lead_s;
-            self.target_quiet(lead, &guess)
+        let lead_target = match target {
+            Some(_) => self.target_quiet(t + self.config.feedforward_lead_s, &guess),
+            None => None,
+        };
+        // Each instant's model calls read the state its reference came with.
+        let ff_now = target.as_ref().and_then(|(tg, kin)| {
+            feedforward_at(&self.model, self.knee, kin, &tg.joints.qd, &tg.joints.qdd).ok()
         });
-        let mut ff_now = None;
-        if let Some(tg) = target {
-            ff_now = feedforward(&self.model, self.knee, &tg.q, &tg.joints.qd, &tg.joints.qdd).ok();
-        }
-        let ff_lead = lead_target.and_then(|tg| {
-            feedforward(&self.model, self.knee, &tg.q, &tg.joints.qd, &tg.joints.qdd).ok()
+        let ff_lead = lead_target.as_ref().and_then(|(tg, kin)| {
+            feedforward_at(&self.model, self.knee, kin, &tg.joints.qd, &tg.joints.qdd).ok()
         });
         // The reference's own torque rate, for the inner loop's setpoint rate.
         let lead = self.config.feedforward_lead_s;
@@ -768,12 +854,15 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
         // have to overcome; compensating it where the leg is removes it.
         let ff = ff.map(|mut f| {
             let zero = [0.0; NA];
-            let reference = lead_target.or(target).map(|tg| tg.q);
-            if let (true, true, Some(q_ref)) =
+            let reference = lead_target.as_ref().or(target.as_ref()).map(|(_, kin)| kin);
+            if let (true, true, Some(kin_ref)) =
                 (self.config.gravity_at_estimate, estimate.closed, reference)
             {
-                let here = feedforward(&self.model, self.knee, &estimate.q, &zero, &zero);
-                let there = feedforward(&self.model, self.knee, &q_ref, &zero, &zero);
+                let here = match &estimate_kin {
+                    Some(kin) => feedforward_at(&self.model, self.knee, kin, &zero, &zero),
+                    None => feedforward(&self.model, self.knee, &estimate.q, &zero, &zero),
+                };
+                let there = feedforward_at(&self.model, self.knee, kin_ref, &zero, &zero);
                 if let (Ok(here), Ok(there)) = (here, there) {
                     for i in 0..NA {
                         f.tau[i] += here.tau[i] - there.tau[i];
@@ -789,7 +878,9 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
             }
             None => self.last_feedforward,
         };
-        let target = target.or(self.last_target);
+        // This cycle's model state at the reference (none for a held last reference).
+        let kin = target.as_ref().map(|(_, kin)| kin);
+        let target = target.as_ref().map(|(tg, _)| *tg).or(self.last_target);
         let joints = target.map(|tg| tg.joints).unwrap_or(JointState {
             q: [estimate.q[0], estimate.q[1]],
             qd: [0.0; NA],
@@ -800,20 +891,29 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
         }
 
         // Heel force from the measured spring torques through the device model.
-        let alpha = period / (self.config.heel_force_filter_s + period);
+        let alpha = self.factors.heel_force;
         let qdev = [estimate.q[0], estimate.q[1], estimate.q[2], estimate.q[3]];
-        if let Ok(f) = self
-            .device
-            .inverse_dynamics(&qdev, &estimate.qd_a, &joints.qdd)
-            .and_then(|tau_dev| {
-                let j = self.device.foot_jacobian(&qdev)?;
-                let diff = [
-                    estimate.spring_torque[0] - tau_dev[0],
-                    estimate.spring_torque[1] - tau_dev[1],
-                ];
-                solve2_transposed(&j, &diff)
-            })
-        {
+        // The device's coordinates are the first four of the estimate's: their sines and
+        // cosines are already known.
+        let device_kin = match estimate_kin.as_ref().and_then(|k| k.sin_cos()) {
+            Some((sin, cos)) => self.device.kinematics_from(
+                &qdev,
+                &[sin[0], sin[1], sin[2], sin[3]],
+                &[cos[0], cos[1], cos[2], cos[3]],
+            ),
+            None => self.device.kinematics(&qdev),
+        };
+        if let Ok(f) = device_kin.and_then(|kin| {
+            let tau_dev = self
+                .device
+                .inverse_dynamics_at(&kin, &estimate.qd_a, &joints.qdd)?;
+            let j = self.device.foot_jacobian_at(&kin)?;
+            let diff = [
+                estimate.spring_torque[0] - tau_dev[0],
+                estimate.spring_torque[1] - tau_dev[1],
+            ];
+            solve2_transposed(&j, &diff)
+        }) {
             if self.heel_force_started {
                 for k in 0..2 {
                     self.heel_force[k] += alpha * (f[k] - self.heel_force[k]);
@@ -832,34 +932,24 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
             [0.0, self.config.mass_bounds[0]],
         ];
         let mass = target
-            .and_then(|tg| self.model.reduced_dynamics(&tg.q, &tg.joints.qd).ok())
+            .and_then(|tg| match kin {
+                Some(kin) => self.model.reduced_dynamics_at(kin, &tg.joints.qd).ok(),
+                None => self.model.reduced_dynamics(&tg.q, &tg.joints.qd).ok(),
+            })
             .map(|r| r.mass)
             .unwrap_or(lightest);
         let gains = modal_gains(
             &mass,
             self.config.mass_bounds,
             (self.config.outer_bandwidth, self.config.outer_damping),
-            (
-                self.stiffness[0].min(self.stiffness[1]),
-                self.config.spring_mode_damping,
-            ),
+            (self.factors.softest_spring, self.config.spring_mode_damping),
         );
         let e = [joints.q[0] - estimate.q[0], joints.q[1] - estimate.q[1]];
         let ed = [
             joints.qd[0] - estimate.qd_a[0],
             joints.qd[1] - estimate.qd_a[1],
         ];
-        let smoothing = |tau: f64| {
-            if tau > 0.0 {
-                period / (tau + period)
-            } else {
-                1.0
-            }
-        };
-        let (slow, fast) = (
-            smoothing(self.config.feedback_filter_s),
-            smoothing(self.config.resonance_filter_s),
-        );
+        let (slow, fast) = (self.factors.feedback, self.factors.resonance);
         for i in 0..NA {
             let (k, d, r) = (
                 gains.stiffness[i],
@@ -1048,32 +1138,5 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
             load,
             phase: target.and_then(|tg| tg.phase),
         }
-    }
-
-    /// The reference at `t` without side effects (for the feedforward's look-ahead).
-    fn target_quiet(&self, t: f64, guess: &[f64; 6]) -> Option<Target> {
-        if matches!(self.mode, Mode::Running | Mode::Finished) {
-            let s = self.trajectory.sample(t).ok()?;
-            let r = device_reference(&self.model, &s).ok()?;
-            return Some(Target {
-                joints: JointState {
-                    q: [r.q[0], r.q[1]],
-                    qd: r.qd_a,
-                    qdd: r.qdd_a,
-                },
-                q: r.q,
-                patient: Some(r.patient),
-                phase: Some(s.phase),
-            });
-        }
-        let stop = self.stop.as_ref()?;
-        let joints = stop.at(t);
-        let q = self.model.passive_coordinates(&joints.q, guess).ok()?;
-        Some(Target {
-            joints,
-            q,
-            patient: None,
-            phase: None,
-        })
     }
 }

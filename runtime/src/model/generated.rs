@@ -6,13 +6,188 @@
 //! from measured torques and `knee-rehab model --device-only`). Thin: each call forwards to the
 //! module's function of the same name, the loops in the module's `DEFAULT_ASSEMBLY` and the
 //! chains given the foot's `DEFAULT_WORKING_MODES` as [`Mechanism::working_modes`].
+//!
+//! The `*_at` calls ([`Mechanism::kinematics`] and the rest) forward to the module's `Kinematics`
+//! and `<name>_at` functions, which the kernel's traits do not name: [`FusedLinkage`] and
+//! [`FusedTaskPoint`] give them to the adapter, implemented here for the two modules above.
 
 use std::marker::PhantomData;
 
 use generated::{knee_5bar as dev, knee_5bar_leg as leg};
 use model_kernel::{InverseKinematics, Linkage};
 
-use super::{Branch, LegModel, LegPlacement, Mechanism, ModelError, NA, ReducedDynamics};
+use super::{
+    Branch, Configuration, LegModel, LegPlacement, Mechanism, ModelError, NA, ReducedDynamics,
+};
+
+type KernelResult<T> = Result<T, model_kernel::ModelError>;
+
+/// A module's per-configuration state and its fused `<name>_at` functions (the same values as
+/// the functions at q, the sines and cosines read instead of computed).
+pub trait FusedLinkage<const N: usize, const NC: usize, const NL: usize>:
+    Linkage<N, NA, NC, NL>
+{
+    /// The module's `Kinematics`.
+    type Kinematics: Configuration<N>;
+    /// `Kinematics::new`.
+    fn kinematics(q: &[f64; N]) -> KernelResult<Self::Kinematics>;
+    /// The `Kinematics` of q with these sines and cosines of its entries (q checked finite).
+    fn kinematics_from(
+        q: &[f64; N],
+        sin: &[f64; N],
+        cos: &[f64; N],
+    ) -> KernelResult<Self::Kinematics>;
+    fn velocity_map_at(p: &Self::Params, kin: &Self::Kinematics) -> KernelResult<[[f64; NA]; N]>;
+    fn full_velocity_at(
+        p: &Self::Params,
+        kin: &Self::Kinematics,
+        qd_a: &[f64; NA],
+    ) -> KernelResult<[f64; N]>;
+    fn reduced_dynamics_at(
+        p: &Self::Params,
+        kin: &Self::Kinematics,
+        qd_a: &[f64; NA],
+    ) -> KernelResult<ReducedDynamics>;
+    fn inverse_dynamics_at(
+        p: &Self::Params,
+        kin: &Self::Kinematics,
+        qd_a: &[f64; NA],
+        qdd_a: &[f64; NA],
+    ) -> KernelResult<[f64; NA]>;
+    fn forward_dynamics_at(
+        p: &Self::Params,
+        kin: &Self::Kinematics,
+        qd_a: &[f64; NA],
+        tau: &[f64; NA],
+    ) -> KernelResult<[f64; NA]>;
+    fn constraint_forces_at(
+        p: &Self::Params,
+        kin: &Self::Kinematics,
+        qd_a: &[f64; NA],
+        qdd_a: &[f64; NA],
+    ) -> KernelResult<[f64; NC]>;
+}
+
+/// A task point's fused `<task>_jacobian_at` and `<task>_jdot_qd_at`.
+pub trait FusedTaskPoint<const N: usize> {
+    type Params;
+    /// The module's `Kinematics`.
+    type Kinematics;
+    fn jacobian_at(p: &Self::Params, kin: &Self::Kinematics) -> KernelResult<[[f64; NA]; 2]>;
+    fn jdot_qd_at(
+        p: &Self::Params,
+        kin: &Self::Kinematics,
+        qd_a: &[f64; NA],
+    ) -> KernelResult<[f64; 2]>;
+}
+
+/// [`FusedLinkage`] for a module's `Model` and [`FusedTaskPoint`] for its `FootPoint`.
+macro_rules! fused_module {
+    ($m:ident) => {
+        impl Configuration<{ $m::N }> for $m::Kinematics {
+            fn q(&self) -> &[f64; $m::N] {
+                &self.q
+            }
+
+            fn sin_cos(&self) -> Option<(&[f64; $m::N], &[f64; $m::N])> {
+                Some((&self.sin, &self.cos))
+            }
+        }
+
+        impl FusedLinkage<{ $m::N }, { $m::NC }, { $m::NL }> for $m::Model {
+            type Kinematics = $m::Kinematics;
+
+            fn kinematics(q: &[f64; $m::N]) -> KernelResult<$m::Kinematics> {
+                $m::Kinematics::new(q)
+            }
+
+            fn kinematics_from(
+                q: &[f64; $m::N],
+                sin: &[f64; $m::N],
+                cos: &[f64; $m::N],
+            ) -> KernelResult<$m::Kinematics> {
+                if !model_kernel::all_finite(q) {
+                    return Err(model_kernel::ModelError::NonFinite);
+                }
+                Ok($m::Kinematics {
+                    q: *q,
+                    sin: *sin,
+                    cos: *cos,
+                })
+            }
+
+            fn velocity_map_at(
+                p: &$m::Params,
+                kin: &$m::Kinematics,
+            ) -> KernelResult<[[f64; NA]; $m::N]> {
+                $m::velocity_map_at(p, kin)
+            }
+
+            fn full_velocity_at(
+                p: &$m::Params,
+                kin: &$m::Kinematics,
+                qd_a: &[f64; NA],
+            ) -> KernelResult<[f64; $m::N]> {
+                $m::full_velocity_at(p, kin, qd_a)
+            }
+
+            fn reduced_dynamics_at(
+                p: &$m::Params,
+                kin: &$m::Kinematics,
+                qd_a: &[f64; NA],
+            ) -> KernelResult<ReducedDynamics> {
+                $m::reduced_dynamics_at(p, kin, qd_a)
+            }
+
+            fn inverse_dynamics_at(
+                p: &$m::Params,
+                kin: &$m::Kinematics,
+                qd_a: &[f64; NA],
+                qdd_a: &[f64; NA],
+            ) -> KernelResult<[f64; NA]> {
+                $m::inverse_dynamics_at(p, kin, qd_a, qdd_a)
+            }
+
+            fn forward_dynamics_at(
+                p: &$m::Params,
+                kin: &$m::Kinematics,
+                qd_a: &[f64; NA],
+                tau: &[f64; NA],
+            ) -> KernelResult<[f64; NA]> {
+                $m::forward_dynamics_at(p, kin, qd_a, tau)
+            }
+
+            fn constraint_forces_at(
+                p: &$m::Params,
+                kin: &$m::Kinematics,
+                qd_a: &[f64; NA],
+                qdd_a: &[f64; NA],
+            ) -> KernelResult<[f64; $m::NC]> {
+                $m::constraint_forces_at(p, kin, qd_a, qdd_a)
+            }
+        }
+
+        impl FusedTaskPoint<{ $m::N }> for $m::FootPoint {
+            type Params = $m::Params;
+            type Kinematics = $m::Kinematics;
+
+            fn jacobian_at(p: &$m::Params, kin: &$m::Kinematics) -> KernelResult<[[f64; NA]; 2]> {
+                $m::foot_jacobian_at(p, kin)
+            }
+
+            fn jdot_qd_at(
+                p: &$m::Params,
+                kin: &$m::Kinematics,
+                qd_a: &[f64; NA],
+            ) -> KernelResult<[f64; 2]> {
+                $m::foot_jdot_qd_at(p, kin, qd_a)
+            }
+        }
+    };
+}
+
+fused_module!(leg);
+fused_module!(dev);
 
 /// A generated model for one set of runtime parameters: `M` the module's `Model`, `T` its foot
 /// task point, `P` their `Params` (the bounds of [`Generated::checked`] and of the
@@ -73,8 +248,9 @@ impl GeneratedDevice {
 impl<M, T, P, const N: usize, const NC: usize, const K: usize, const NL: usize>
     Mechanism<N, NC, K, NL> for Generated<M, T, P>
 where
-    M: Linkage<N, NA, NC, NL, Params = P>,
-    T: InverseKinematics<N, NA, K, Params = P>,
+    M: Linkage<N, NA, NC, NL, Params = P> + FusedLinkage<N, NC, NL>,
+    T: InverseKinematics<N, NA, K, Params = P>
+        + FusedTaskPoint<N, Params = P, Kinematics = <M as FusedLinkage<N, NC, NL>>::Kinematics>,
 {
     fn name(&self) -> &'static str {
         M::NAME
@@ -189,6 +365,80 @@ where
 
     fn full_velocity(&self, q: &[f64; N], qd_a: &[f64; NA]) -> Result<[f64; N], ModelError> {
         Ok(M::full_velocity(&self.params, q, qd_a)?)
+    }
+
+    type Kinematics = <M as FusedLinkage<N, NC, NL>>::Kinematics;
+
+    fn kinematics(&self, q: &[f64; N]) -> Result<Self::Kinematics, ModelError> {
+        Ok(M::kinematics(q)?)
+    }
+
+    fn kinematics_from(
+        &self,
+        q: &[f64; N],
+        sin: &[f64; N],
+        cos: &[f64; N],
+    ) -> Result<Self::Kinematics, ModelError> {
+        Ok(M::kinematics_from(q, sin, cos)?)
+    }
+
+    fn velocity_map_at(&self, kin: &Self::Kinematics) -> Result<[[f64; NA]; N], ModelError> {
+        Ok(M::velocity_map_at(&self.params, kin)?)
+    }
+
+    fn full_velocity_at(
+        &self,
+        kin: &Self::Kinematics,
+        qd_a: &[f64; NA],
+    ) -> Result<[f64; N], ModelError> {
+        Ok(M::full_velocity_at(&self.params, kin, qd_a)?)
+    }
+
+    fn reduced_dynamics_at(
+        &self,
+        kin: &Self::Kinematics,
+        qd_a: &[f64; NA],
+    ) -> Result<ReducedDynamics, ModelError> {
+        Ok(M::reduced_dynamics_at(&self.params, kin, qd_a)?)
+    }
+
+    fn inverse_dynamics_at(
+        &self,
+        kin: &Self::Kinematics,
+        qd_a: &[f64; NA],
+        qdd_a: &[f64; NA],
+    ) -> Result<[f64; NA], ModelError> {
+        Ok(M::inverse_dynamics_at(&self.params, kin, qd_a, qdd_a)?)
+    }
+
+    fn forward_dynamics_at(
+        &self,
+        kin: &Self::Kinematics,
+        qd_a: &[f64; NA],
+        tau: &[f64; NA],
+    ) -> Result<[f64; NA], ModelError> {
+        Ok(M::forward_dynamics_at(&self.params, kin, qd_a, tau)?)
+    }
+
+    fn constraint_forces_at(
+        &self,
+        kin: &Self::Kinematics,
+        qd_a: &[f64; NA],
+        qdd_a: &[f64; NA],
+    ) -> Result<[f64; NC], ModelError> {
+        Ok(M::constraint_forces_at(&self.params, kin, qd_a, qdd_a)?)
+    }
+
+    fn foot_jacobian_at(&self, kin: &Self::Kinematics) -> Result<[[f64; NA]; 2], ModelError> {
+        Ok(T::jacobian_at(&self.params, kin)?)
+    }
+
+    fn foot_jdot_qd_at(
+        &self,
+        kin: &Self::Kinematics,
+        qd_a: &[f64; NA],
+    ) -> Result<[f64; 2], ModelError> {
+        Ok(T::jdot_qd_at(&self.params, kin, qd_a)?)
     }
 }
 

@@ -20,6 +20,11 @@
 //! (tests/tests/device_geometry.rs): chain L1–L3 with sin Q3 < 0, chain L2–L4 with sin Q4 > 0,
 //! the leg with sin ρ2 > 0 (knee above the table); device loop det ∂Φ/∂(Q3, Q4) < 0, leg loop
 //! det ∂Φ/∂(ρ1, ρ2) = T S sin ρ2 > 0. The joint limits are `knee_5bar_leg::JOINT_LIMITS`.
+//!
+//! Where several calls read the same configuration (a control cycle's reference, the plant's
+//! stages), [`Mechanism::kinematics`] computes its state once (the generated modules'
+//! `Kinematics`: every sine and cosine) and the `*_at` twins read it, with the same values as the
+//! calls at q; the numeric baseline has no such state and keeps the trait's defaults.
 
 pub mod generated;
 pub mod linalg;
@@ -65,6 +70,25 @@ pub enum ModelError {
 
 /// M_r q̈_a + h_r = τ_a in the actuated coordinates, and the gravity part G_r of h_r.
 pub type ReducedDynamics = model_kernel::ReducedDynamics<NA>;
+
+/// One configuration as a model's `*_at` methods read it: q with whatever the model computes once
+/// per configuration (for the generated modules their `Kinematics`, every coordinate's sine and
+/// cosine; for a model without such state, q itself). Made by [`Mechanism::kinematics`].
+pub trait Configuration<const N: usize>: Copy + core::fmt::Debug {
+    /// The configuration, in model order.
+    fn q(&self) -> &[f64; N];
+    /// sin q and cos q, where the state holds them (so that another model's state at some of
+    /// the same coordinates can be made from them: [`Mechanism::kinematics_from`]).
+    fn sin_cos(&self) -> Option<(&[f64; N], &[f64; N])> {
+        None
+    }
+}
+
+impl<const N: usize> Configuration<N> for [f64; N] {
+    fn q(&self) -> &[f64; N] {
+        self
+    }
+}
 
 /// One closed-chain model with two actuated coordinates (see the module notes for the sizes).
 /// Every method refuses non-finite input with the kernel's `ModelError::NonFinite` rather than
@@ -147,6 +171,85 @@ pub trait Mechanism<const N: usize, const NC: usize, const K: usize, const NL: u
         Ok(std::array::from_fn(|i| {
             s[i][0] * qd_a[0] + s[i][1] * qd_a[1]
         }))
+    }
+
+    // One configuration, several calls: the state of q computed once ([`Self::kinematics`]) and
+    // read by the `*_at` twins of the calls above, which give the same values (a model without
+    // per-configuration state keeps the defaults: the calls at q).
+
+    /// What the `*_at` methods read at one configuration.
+    type Kinematics: Configuration<N>;
+    /// The state of `q` (non-finite q: the kernel's `ModelError::NonFinite`).
+    fn kinematics(&self, q: &[f64; N]) -> Result<Self::Kinematics, ModelError>;
+    /// The state of `q` given `sin` and `cos`, the sines and cosines of q's entries (taken from
+    /// another model's state at the same coordinates); the default ignores them.
+    fn kinematics_from(
+        &self,
+        q: &[f64; N],
+        sin: &[f64; N],
+        cos: &[f64; N],
+    ) -> Result<Self::Kinematics, ModelError> {
+        let _ = (sin, cos);
+        self.kinematics(q)
+    }
+    /// [`Self::velocity_map`] at `kin`.
+    fn velocity_map_at(&self, kin: &Self::Kinematics) -> Result<[[f64; NA]; N], ModelError> {
+        self.velocity_map(kin.q())
+    }
+    /// [`Self::full_velocity`] at `kin`.
+    fn full_velocity_at(
+        &self,
+        kin: &Self::Kinematics,
+        qd_a: &[f64; NA],
+    ) -> Result<[f64; N], ModelError> {
+        self.full_velocity(kin.q(), qd_a)
+    }
+    /// [`Self::reduced_dynamics`] at `kin`.
+    fn reduced_dynamics_at(
+        &self,
+        kin: &Self::Kinematics,
+        qd_a: &[f64; NA],
+    ) -> Result<ReducedDynamics, ModelError> {
+        self.reduced_dynamics(kin.q(), qd_a)
+    }
+    /// [`Self::inverse_dynamics`] at `kin`.
+    fn inverse_dynamics_at(
+        &self,
+        kin: &Self::Kinematics,
+        qd_a: &[f64; NA],
+        qdd_a: &[f64; NA],
+    ) -> Result<[f64; NA], ModelError> {
+        self.inverse_dynamics(kin.q(), qd_a, qdd_a)
+    }
+    /// [`Self::forward_dynamics`] at `kin`.
+    fn forward_dynamics_at(
+        &self,
+        kin: &Self::Kinematics,
+        qd_a: &[f64; NA],
+        tau: &[f64; NA],
+    ) -> Result<[f64; NA], ModelError> {
+        self.forward_dynamics(kin.q(), qd_a, tau)
+    }
+    /// [`Self::constraint_forces`] at `kin`.
+    fn constraint_forces_at(
+        &self,
+        kin: &Self::Kinematics,
+        qd_a: &[f64; NA],
+        qdd_a: &[f64; NA],
+    ) -> Result<[f64; NC], ModelError> {
+        self.constraint_forces(kin.q(), qd_a, qdd_a)
+    }
+    /// [`Self::foot_jacobian`] at `kin`.
+    fn foot_jacobian_at(&self, kin: &Self::Kinematics) -> Result<[[f64; NA]; 2], ModelError> {
+        self.foot_jacobian(kin.q())
+    }
+    /// [`Self::foot_jdot_qd`] at `kin`.
+    fn foot_jdot_qd_at(
+        &self,
+        kin: &Self::Kinematics,
+        qd_a: &[f64; NA],
+    ) -> Result<[f64; 2], ModelError> {
+        self.foot_jdot_qd(kin.q(), qd_a)
     }
 }
 

@@ -466,6 +466,14 @@ impl<const N: usize, const NC: usize, const K: usize, const NL: usize, X> Mechan
     fn potential_energy(&self, q: &[f64; N]) -> f64 {
         self.model.potential_energy(q).unwrap_or(f64::NAN)
     }
+
+    /// No per-configuration state: the `*_at` calls are the calls at q (the trait's defaults).
+    type Kinematics = [f64; N];
+
+    fn kinematics(&self, q: &[f64; N]) -> Result<[f64; N], ModelError> {
+        check_finite(q)?;
+        Ok(*q)
+    }
 }
 
 impl LegModel for NumericLeg {

@@ -218,8 +218,19 @@ impl Trajectory {
     /// The state at time `t` (s, session clock); before the start and after the end the leg is
     /// at rest at the first and last positions.
     pub fn sample(&self, t: f64) -> Result<TrajectorySample, RoutineError> {
+        self.sample_with_hint(t, &mut 0)
+    }
+
+    /// [`Self::sample`], the piece under way looked up from `hint` first (the index it was at
+    /// last time, updated): a loop sampling forward in time skips the search. Any hint gives
+    /// the same sample.
+    pub fn sample_with_hint(
+        &self,
+        t: f64,
+        hint: &mut usize,
+    ) -> Result<TrajectorySample, RoutineError> {
         let t = finite_time(t)?;
-        let (state, phase) = self.path_state(t);
+        let (state, phase) = self.path_state(t, hint);
         let patient = self.path.joint_motion(state[0], state[1], state[2]);
         Ok(TrajectorySample {
             time_s: t,
@@ -243,7 +254,7 @@ impl Trajectory {
         };
         let reversal = |motion| Phase::Reversal { motion };
         let mut rest_at = self.final_position;
-        if let Some(piece) = self.piece_at(t) {
+        if let Some(piece) = self.piece_at(t, &mut 0) {
             let [p, v, a] = piece.eval(t);
             rest_at = p;
             if let PieceKind::Move(seg) = piece.kind {
@@ -329,7 +340,7 @@ impl Trajectory {
 
     /// The pose the leg must be in, at rest, before the trajectory starts.
     pub fn start_pose(&self) -> JointMotion {
-        let (state, _) = self.path_state(self.t_start);
+        let (state, _) = self.path_state(self.t_start, &mut 0);
         self.path.joint_motion(state[0], state[1], state[2])
     }
 
@@ -343,17 +354,27 @@ impl Trajectory {
         (self.limits.speed, self.limits.acceleration)
     }
 
-    fn piece_at(&self, t: f64) -> Option<&Piece> {
+    /// The piece under way at `t`: the first whose end is after `t` (the pieces follow each
+    /// other, their ends increase), tried at `hint` and the next before searching.
+    fn piece_at(&self, t: f64, hint: &mut usize) -> Option<&Piece> {
         if t >= self.t_end {
             return None;
         }
+        let after = |i: usize| self.pieces.get(i).map(|p| p.end_time() > t);
+        for i in [*hint, *hint + 1] {
+            if after(i) == Some(true) && (i == 0 || after(i - 1) == Some(false)) {
+                *hint = i;
+                return self.pieces.get(i);
+            }
+        }
         let index = self.pieces.partition_point(|p| p.end_time() <= t);
+        *hint = index;
         self.pieces.get(index)
     }
 
-    fn path_state(&self, t: f64) -> ([f64; 3], Phase) {
+    fn path_state(&self, t: f64, hint: &mut usize) -> ([f64; 3], Phase) {
         let t = t.max(self.t_start);
-        match self.piece_at(t) {
+        match self.piece_at(t, hint) {
             Some(piece) => (piece.eval(t), piece.phase),
             None => ([self.final_position, 0.0, 0.0], Phase::Finished),
         }

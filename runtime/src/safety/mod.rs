@@ -171,7 +171,7 @@ impl Supervisor {
 
     /// The first violated limit, if any.
     pub fn check(&mut self, x: &SupervisorInputs) -> Option<Violation> {
-        let l = self.limits;
+        let l = &self.limits;
         let deg = f64::to_degrees;
         for (i, (lo, hi)) in l.joint_limits.iter().enumerate() {
             let q = x.q[i];
@@ -275,12 +275,15 @@ impl Supervisor {
                 ),
             );
         }
-        let force = x.heel_force[0].hypot(x.heel_force[1]);
-        if Self::persists(
-            &mut self.force_count,
-            force > l.max_heel_force,
-            l.persistence_cycles,
-        ) {
+        let force = || x.heel_force[0].hypot(x.heel_force[1]);
+        // |F|² well below the limit² needs no hypot (the same answer: a 2 % margin on the
+        // square is far beyond its rounding).
+        let [fx, fy] = x.heel_force;
+        let limit = l.max_heel_force;
+        let clearly_below = limit > 0.0 && fx * fx + fy * fy < 0.98 * limit * limit;
+        let over = !clearly_below && force() > limit;
+        if Self::persists(&mut self.force_count, over, l.persistence_cycles) {
+            let force = force();
             return violation(
                 EventKind::FootForceLimit,
                 format!("heel force {force:.0} N above {:.0} N", l.max_heel_force),

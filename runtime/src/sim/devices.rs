@@ -508,13 +508,16 @@ impl LinkAngleSensor for SimImu {
     fn read_angle(&mut self) -> Result<LinkAngleSample, SimDeviceError> {
         let b = self.bus.inner.borrow();
         let channel = &b.imu[self.index.min(NA - 1)];
-        let device = format!("IMU of L{}", self.index + 3);
+        // Named only when failing: a read allocates nothing.
+        let device = || format!("IMU of L{}", self.index + 3);
         if channel.failed {
-            return Err(SimDeviceError::Failed { device });
+            return Err(SimDeviceError::Failed { device: device() });
         }
         if channel.dropped {
-            return Err(SimDeviceError::Timeout { device });
+            return Err(SimDeviceError::Timeout { device: device() });
         }
-        channel.sample.ok_or(SimDeviceError::NoSample { device })
+        channel
+            .sample
+            .ok_or_else(|| SimDeviceError::NoSample { device: device() })
     }
 }

@@ -13,8 +13,8 @@
 
 use serde::Serialize;
 
-use crate::knee_joint::{KneeJoint, heel_force};
-use crate::model::{LegModel, ModelError, NA, RHO2};
+use crate::knee_joint::{KneeJoint, heel_force_at};
+use crate::model::{Configuration, LegModel, ModelError, NA, RHO2};
 use crate::sea::SeaParameters;
 
 /// The plant's integrated state.
@@ -173,19 +173,20 @@ impl<M: LegModel> Plant<M> {
         self.knee.torque(q[RHO2], qd[RHO2]) + self.knee_disturbance
     }
 
-    /// q̈_a under spring torques `tau_s` and the knee at (q, q̇_a).
+    /// q̈_a under spring torques `tau_s` and the knee at (q, q̇_a), `kin` the model's state at q.
     fn link_acceleration(
         &self,
-        q: &[f64; 6],
+        kin: &M::Kinematics,
         qd_a: &[f64; NA],
         tau_s: &[f64; NA],
     ) -> Result<([f64; NA], [f64; 6], f64), ModelError> {
-        let s = self.model.velocity_map(q)?;
+        let q = kin.q();
+        let s = self.model.velocity_map_at(kin)?;
         let qd: [f64; 6] = std::array::from_fn(|i| s[i][0] * qd_a[0] + s[i][1] * qd_a[1]);
         let tau_k = self.knee_torque(q, &qd);
         let generalised = [tau_s[0] + s[RHO2][0] * tau_k, tau_s[1] + s[RHO2][1] * tau_k];
         Ok((
-            self.model.forward_dynamics(q, qd_a, &generalised)?,
+            self.model.forward_dynamics_at(kin, qd_a, &generalised)?,
             qd,
             tau_k,
         ))
@@ -194,7 +195,8 @@ impl<M: LegModel> Plant<M> {
     fn rate(&self, x: &PlantState, guess: &[f64; 6]) -> Result<Rate, ModelError> {
         let q = self.model.passive_coordinates(&x.qa, guess)?;
         let tau_s = self.spring(x);
-        let (qdd_a, _, _) = self.link_acceleration(&q, &x.qd_a, &tau_s)?;
+        let kin = self.model.kinematics(&q)?;
+        let (qdd_a, _, _) = self.link_acceleration(&kin, &x.qd_a, &tau_s)?;
         let theta_ddot = std::array::from_fn(|i| {
             let p = &self.sea[i];
             (self.motor_torque[i] - p.damping * x.theta_dot[i] - tau_s[i]) / p.reflected_inertia()
@@ -278,8 +280,10 @@ impl<M: LegModel> Plant<M> {
         let x = &self.state;
         let q = self.q;
         let tau_s = self.spring(x);
-        let (qdd_a, qd, knee_torque) = self.link_acceleration(&q, &x.qd_a, &tau_s).map_err(err)?;
-        let heel = heel_force(&self.model, &q, &x.qd_a, &qdd_a, knee_torque).map_err(err)?;
+        let kin = self.model.kinematics(&q).map_err(err)?;
+        let (qdd_a, qd, knee_torque) =
+            self.link_acceleration(&kin, &x.qd_a, &tau_s).map_err(err)?;
+        let heel = heel_force_at(&self.model, &kin, &x.qd_a, &qdd_a, knee_torque).map_err(err)?;
         let mut energy = self.model.kinetic_energy(&q, &qd) + self.model.potential_energy(&q);
         let mut power_in = 0.0;
         for i in 0..NA {
