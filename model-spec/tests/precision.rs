@@ -4,8 +4,9 @@
 use model_spec::{Precision, parse_str, to_toml};
 
 fn spec(precision_line: &str) -> String {
-    let base = std::fs::read_to_string(model_spec::shipped_specs_dir().join("double_pendulum.toml"))
-        .expect("the shipped double pendulum");
+    let base =
+        std::fs::read_to_string(model_spec::shipped_specs_dir().join("double_pendulum.toml"))
+            .expect("the shipped double pendulum");
     base.replacen(
         "kind = \"planar\"",
         &format!("kind = \"planar\"\n{precision_line}"),

@@ -232,6 +232,8 @@ impl Reduction {
         for (i, row) in s.iter_mut().enumerate().take(na) {
             row[i] = low.arena.one();
         }
+        // Column by column: `c` indexes the Jacobian's columns and S's alike.
+        #[allow(clippy::needless_range_loop)]
         for c in 0..na {
             let rhs: Vec<ExprId> = (0..r.jac.len())
                 .map(|row| low.arena.neg(r.jac[row][c]))
