@@ -96,6 +96,14 @@ pub fn mass_matrix(_p: &Params, q: &[Real; N]) -> [[Real; 2]; 2] {
     let t0 = 0.08 * c_q2 + 0.042666666666666665;
     [[0.16 * c_q2 + 0.3426666666666667, t0], [t0, 0.042666666666666665]]
 }
+/// [`mass_matrix`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 2 add, 2 mul, 0 div, 0 trig, 0 sqrt.
+pub fn mass_matrix_at(_p: &Params, kin: &Kinematics) -> [[Real; 2]; 2] {
+    let c_q2 = kin.cos[1];
+    let t0 = 0.08 * c_q2 + 0.042666666666666665;
+    [[0.16 * c_q2 + 0.3426666666666667, t0], [t0, 0.042666666666666665]]
+}
 /// Coriolis matrix C(q, q̇) from the Christoffel symbols of M, so that Ṁ − 2C is skew-symmetric.
 ///
 /// Cost: 1 add, 6 mul, 0 div, 1 trig, 0 sqrt.
@@ -106,6 +114,19 @@ pub fn coriolis_matrix(_p: &Params, q: &[Real; N], qd: &[Real; N]) -> [[Real; 2]
     let t0 = -0.08 * s_q2 * q2_dot;
     [[t0, t0 - 0.08 * s_q2 * q1_dot], [0.08 * s_q2 * q1_dot, 0.0]]
 }
+/// [`coriolis_matrix`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 1 add, 6 mul, 0 div, 0 trig, 0 sqrt.
+pub fn coriolis_matrix_at(
+    _p: &Params,
+    kin: &Kinematics,
+    qd: &[Real; N],
+) -> [[Real; 2]; 2] {
+    let [q1_dot, q2_dot] = *qd;
+    let s_q2 = kin.sin[1];
+    let t0 = -0.08 * s_q2 * q2_dot;
+    [[t0, t0 - 0.08 * s_q2 * q1_dot], [0.08 * s_q2 * q1_dot, 0.0]]
+}
 /// Gravity vector G(q) = ∂V/∂q in tree coordinates.
 ///
 /// Cost: 2 add, 4 mul, 0 div, 2 trig, 0 sqrt.
@@ -113,6 +134,18 @@ pub fn gravity_vector(_p: &Params, q: &[Real; N]) -> [Real; 2] {
     let [q1, q2] = *q;
     let (s_q1, c_q1) = ::libm::sincos(q1);
     let (s_q2, c_q2) = ::libm::sincos(q2);
+    let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
+    let t0 = 1.5696 * c_q12;
+    [t0 + 6.867 * c_q1, t0]
+}
+/// [`gravity_vector`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 2 add, 4 mul, 0 div, 0 trig, 0 sqrt.
+pub fn gravity_vector_at(_p: &Params, kin: &Kinematics) -> [Real; 2] {
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
     let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
     let t0 = 1.5696 * c_q12;
     [t0 + 6.867 * c_q1, t0]
@@ -128,6 +161,16 @@ pub fn kinetic_energy(_p: &Params, q: &[Real; N], qd: &[Real; N]) -> Real {
     0.08 * t0 * c_q2 + 0.17133333333333334 * t0 + 0.08 * c_q2 * q1_dot * q2_dot
         + 0.021333333333333333 * q2_dot * q2_dot + 0.042666666666666665 * q1_dot * q2_dot
 }
+/// [`kinetic_energy`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 4 add, 11 mul, 0 div, 0 trig, 0 sqrt.
+pub fn kinetic_energy_at(_p: &Params, kin: &Kinematics, qd: &[Real; N]) -> Real {
+    let [q1_dot, q2_dot] = *qd;
+    let c_q2 = kin.cos[1];
+    let t0 = q1_dot * q1_dot;
+    0.08 * t0 * c_q2 + 0.17133333333333334 * t0 + 0.08 * c_q2 * q1_dot * q2_dot
+        + 0.021333333333333333 * q2_dot * q2_dot + 0.042666666666666665 * q1_dot * q2_dot
+}
 /// Potential energy V = −Σ m g·p_c (J).
 ///
 /// Cost: 2 add, 4 mul, 0 div, 2 trig, 0 sqrt.
@@ -138,10 +181,27 @@ pub fn potential_energy(_p: &Params, q: &[Real; N]) -> Real {
     let s_q12 = c_q1 * s_q2 + c_q2 * s_q1;
     6.867 * s_q1 + 1.5696 * s_q12
 }
+/// [`potential_energy`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 2 add, 4 mul, 0 div, 0 trig, 0 sqrt.
+pub fn potential_energy_at(_p: &Params, kin: &Kinematics) -> Real {
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q12 = c_q1 * s_q2 + c_q2 * s_q1;
+    6.867 * s_q1 + 1.5696 * s_q12
+}
 /// Loop-closure residual Φ(q) = p_a − p_b of each cut joint, stacked (m).
 ///
 /// Cost: 0 add, 0 mul, 0 div, 0 trig, 0 sqrt.
 pub fn closure_residual(_p: &Params, _q: &[Real; N]) -> [Real; 0] {
+    []
+}
+/// [`closure_residual`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 0 add, 0 mul, 0 div, 0 trig, 0 sqrt.
+pub fn closure_residual_at(_p: &Params, _kin: &Kinematics) -> [Real; 0] {
     []
 }
 /// Constraint Jacobian Φ_q = ∂Φ/∂q (NC × N).
@@ -150,10 +210,22 @@ pub fn closure_residual(_p: &Params, _q: &[Real; N]) -> [Real; 0] {
 pub fn closure_jacobian(_p: &Params, _q: &[Real; N]) -> [[Real; 2]; 0] {
     []
 }
+/// [`closure_jacobian`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 0 add, 0 mul, 0 div, 0 trig, 0 sqrt.
+pub fn closure_jacobian_at(_p: &Params, _kin: &Kinematics) -> [[Real; 2]; 0] {
+    []
+}
 /// Constraint bias Φ̇_q q̇, so that Φ_q q̈ + Φ̇_q q̇ = 0 on the manifold.
 ///
 /// Cost: 0 add, 0 mul, 0 div, 0 trig, 0 sqrt.
 pub fn closure_bias(_p: &Params, _q: &[Real; N], _qd: &[Real; N]) -> [Real; 0] {
+    []
+}
+/// [`closure_bias`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 0 add, 0 mul, 0 div, 0 trig, 0 sqrt.
+pub fn closure_bias_at(_p: &Params, _kin: &Kinematics, _qd: &[Real; N]) -> [Real; 0] {
     []
 }
 /// Forward kinematics of the loops: all coordinates from the actuated ones, in the given
@@ -188,6 +260,11 @@ pub fn passive_coordinates(
 /// the loop's passive constraint Jacobian block divided by the product of its column
 /// norms, in [−1, 1]; 0 at the singularity. Its sign is the assembly mode.
 pub fn parallel_measures(_p: &Params, _q: &[Real; N]) -> [Real; NL] {
+    []
+}
+/// [`parallel_measures`] at a configuration whose sines and cosines a [`Kinematics`]
+/// holds.
+pub fn parallel_measures_at(_p: &Params, _kin: &Kinematics) -> [Real; NL] {
     []
 }
 /// S = [I; −Φ_p⁻¹ Φ_a]: q̇ = S q̇_a on the constraint manifold (closed form: the
@@ -596,6 +673,18 @@ pub fn tip_position(_p: &Params, q: &[Real; N]) -> [Real; 2] {
     let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
     [0.5 * c_q1 + 0.4 * c_q12, 0.5 * s_q1 + 0.4 * s_q12]
 }
+/// [`tip_position`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 4 add, 8 mul, 0 div, 0 trig, 0 sqrt.
+pub fn tip_position_at(_p: &Params, kin: &Kinematics) -> [Real; 2] {
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q12 = c_q1 * s_q2 + c_q2 * s_q1;
+    let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
+    [0.5 * c_q1 + 0.4 * c_q12, 0.5 * s_q1 + 0.4 * s_q12]
+}
 /// Jacobian of `tip` with respect to all tree coordinates.
 ///
 /// Cost: 4 add, 8 mul, 0 div, 2 trig, 0 sqrt.
@@ -603,6 +692,20 @@ pub fn tip_jacobian_tree(_p: &Params, q: &[Real; N]) -> [[Real; 2]; 2] {
     let [q1, q2] = *q;
     let (s_q1, c_q1) = ::libm::sincos(q1);
     let (s_q2, c_q2) = ::libm::sincos(q2);
+    let s_q12 = c_q1 * s_q2 + c_q2 * s_q1;
+    let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
+    let t0 = 0.4 * c_q12;
+    let t1 = -0.4 * s_q12;
+    [[t1 - 0.5 * s_q1, t1], [t0 + 0.5 * c_q1, t0]]
+}
+/// [`tip_jacobian_tree`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 4 add, 8 mul, 0 div, 0 trig, 0 sqrt.
+pub fn tip_jacobian_tree_at(_p: &Params, kin: &Kinematics) -> [[Real; 2]; 2] {
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
     let s_q12 = c_q1 * s_q2 + c_q2 * s_q1;
     let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
     let t0 = 0.4 * c_q12;
@@ -617,6 +720,26 @@ pub fn tip_bias_tree(_p: &Params, q: &[Real; N], qd: &[Real; N]) -> [Real; 2] {
     let [q1_dot, q2_dot] = *qd;
     let (s_q1, c_q1) = ::libm::sincos(q1);
     let (s_q2, c_q2) = ::libm::sincos(q2);
+    let s_q12 = c_q1 * s_q2 + c_q2 * s_q1;
+    let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
+    let t0 = q1_dot * q1_dot;
+    let t1 = q2_dot * q2_dot;
+    [
+        -0.5 * t0 * c_q1 - 0.4 * t0 * c_q12 - 0.4 * t1 * c_q12
+            - 0.8 * c_q12 * q1_dot * q2_dot,
+        -0.5 * t0 * s_q1 - 0.4 * t0 * s_q12 - 0.4 * t1 * s_q12
+            - 0.8 * s_q12 * q1_dot * q2_dot,
+    ]
+}
+/// [`tip_bias_tree`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 8 add, 24 mul, 0 div, 0 trig, 0 sqrt.
+pub fn tip_bias_tree_at(_p: &Params, kin: &Kinematics, qd: &[Real; N]) -> [Real; 2] {
+    let [q1_dot, q2_dot] = *qd;
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
     let s_q12 = c_q1 * s_q2 + c_q2 * s_q1;
     let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
     let t0 = q1_dot * q1_dot;
@@ -776,6 +899,13 @@ pub fn tip_inverse_kinematics(
 pub fn tip_serial_measures(_p: &Params, q: &[Real; N]) -> [Real; 1] {
     let [_, q2] = *q;
     let s_q2 = ::libm::sin(q2);
+    [s_q2]
+}
+/// [`tip_serial_measures`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 0 add, 0 mul, 0 div, 0 trig, 0 sqrt.
+pub fn tip_serial_measures_at(_p: &Params, kin: &Kinematics) -> [Real; 1] {
+    let s_q2 = kin.sin[1];
     [s_q2]
 }
 /// This module's model through the kernel's traits (`model_kernel::Linkage`), for

@@ -119,6 +119,18 @@ pub fn mass_matrix(_p: &Params, q: &[Real; N]) -> [[Real; 3]; 3] {
         [0.0, 0.0, 0.018],
     ]
 }
+/// [`mass_matrix`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 2 add, 2 mul, 0 div, 0 trig, 0 sqrt.
+pub fn mass_matrix_at(_p: &Params, kin: &Kinematics) -> [[Real; 3]; 3] {
+    let c_phi = kin.cos[1];
+    let t0 = 0.01225 * c_phi + 0.028583333333333332;
+    [
+        [0.0245 * c_phi + 0.03625, t0, 0.0],
+        [t0, 0.028583333333333332, 0.0],
+        [0.0, 0.0, 0.018],
+    ]
+}
 /// Coriolis matrix C(q, q̇) from the Christoffel symbols of M, so that Ṁ − 2C is skew-symmetric.
 ///
 /// Cost: 1 add, 6 mul, 0 div, 1 trig, 0 sqrt.
@@ -126,6 +138,23 @@ pub fn coriolis_matrix(_p: &Params, q: &[Real; N], qd: &[Real; N]) -> [[Real; 3]
     let [_, phi, _] = *q;
     let [theta_dot, phi_dot, _] = *qd;
     let s_phi = ::libm::sin(phi);
+    let t0 = -0.01225 * s_phi * phi_dot;
+    [
+        [t0, t0 - 0.01225 * s_phi * theta_dot, 0.0],
+        [0.01225 * s_phi * theta_dot, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+    ]
+}
+/// [`coriolis_matrix`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 1 add, 6 mul, 0 div, 0 trig, 0 sqrt.
+pub fn coriolis_matrix_at(
+    _p: &Params,
+    kin: &Kinematics,
+    qd: &[Real; N],
+) -> [[Real; 3]; 3] {
+    let [theta_dot, phi_dot, _] = *qd;
+    let s_phi = kin.sin[1];
     let t0 = -0.01225 * s_phi * phi_dot;
     [
         [t0, t0 - 0.01225 * s_phi * theta_dot, 0.0],
@@ -145,6 +174,19 @@ pub fn gravity_vector(_p: &Params, q: &[Real; N]) -> [Real; 3] {
     let t0 = 1.201725 * c_theta_phi;
     [t0 + 0.7848 * c_theta, t0, 0.8829 * c_psi]
 }
+/// [`gravity_vector`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 2 add, 5 mul, 0 div, 0 trig, 0 sqrt.
+pub fn gravity_vector_at(_p: &Params, kin: &Kinematics) -> [Real; 3] {
+    let s_theta = kin.sin[0];
+    let c_theta = kin.cos[0];
+    let s_phi = kin.sin[1];
+    let c_phi = kin.cos[1];
+    let c_psi = kin.cos[2];
+    let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
+    let t0 = 1.201725 * c_theta_phi;
+    [t0 + 0.7848 * c_theta, t0, 0.8829 * c_psi]
+}
 /// Kinetic energy K = ½ q̇ᵀ M(q) q̇ (J).
 ///
 /// Cost: 5 add, 13 mul, 0 div, 1 trig, 0 sqrt.
@@ -152,6 +194,18 @@ pub fn kinetic_energy(_p: &Params, q: &[Real; N], qd: &[Real; N]) -> Real {
     let [_, phi, _] = *q;
     let [theta_dot, phi_dot, psi_dot] = *qd;
     let c_phi = ::libm::cos(phi);
+    let t0 = theta_dot * theta_dot;
+    0.018125 * t0 + 0.01225 * t0 * c_phi + 0.009 * psi_dot * psi_dot
+        + 0.01225 * c_phi * phi_dot * theta_dot
+        + 0.014291666666666666 * phi_dot * phi_dot
+        + 0.028583333333333332 * phi_dot * theta_dot
+}
+/// [`kinetic_energy`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 5 add, 13 mul, 0 div, 0 trig, 0 sqrt.
+pub fn kinetic_energy_at(_p: &Params, kin: &Kinematics, qd: &[Real; N]) -> Real {
+    let [theta_dot, phi_dot, psi_dot] = *qd;
+    let c_phi = kin.cos[1];
     let t0 = theta_dot * theta_dot;
     0.018125 * t0 + 0.01225 * t0 * c_phi + 0.009 * psi_dot * psi_dot
         + 0.01225 * c_phi * phi_dot * theta_dot
@@ -169,6 +223,18 @@ pub fn potential_energy(_p: &Params, q: &[Real; N]) -> Real {
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     0.8829 * s_psi + 0.7848 * s_theta + 1.201725 * s_theta_phi
 }
+/// [`potential_energy`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 3 add, 5 mul, 0 div, 0 trig, 0 sqrt.
+pub fn potential_energy_at(_p: &Params, kin: &Kinematics) -> Real {
+    let s_theta = kin.sin[0];
+    let c_theta = kin.cos[0];
+    let s_phi = kin.sin[1];
+    let c_phi = kin.cos[1];
+    let s_psi = kin.sin[2];
+    let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
+    0.8829 * s_psi + 0.7848 * s_theta + 1.201725 * s_theta_phi
+}
 /// Loop-closure residual Φ(q) = p_a − p_b of each cut joint, stacked (m).
 ///
 /// Cost: 7 add, 10 mul, 0 div, 3 trig, 0 sqrt.
@@ -177,6 +243,23 @@ pub fn closure_residual(_p: &Params, q: &[Real; N]) -> [Real; 2] {
     let (s_theta, c_theta) = ::libm::sincos(theta);
     let (s_phi, c_phi) = ::libm::sincos(phi);
     let (s_psi, c_psi) = ::libm::sincos(psi);
+    let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
+    let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
+    [
+        -0.3 * c_psi + 0.1 * c_theta + 0.35 * c_theta_phi - 0.4,
+        -0.3 * s_psi + 0.1 * s_theta + 0.35 * s_theta_phi,
+    ]
+}
+/// [`closure_residual`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 7 add, 10 mul, 0 div, 0 trig, 0 sqrt.
+pub fn closure_residual_at(_p: &Params, kin: &Kinematics) -> [Real; 2] {
+    let s_theta = kin.sin[0];
+    let c_theta = kin.cos[0];
+    let s_phi = kin.sin[1];
+    let c_phi = kin.cos[1];
+    let s_psi = kin.sin[2];
+    let c_psi = kin.cos[2];
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     [
@@ -198,6 +281,22 @@ pub fn closure_jacobian(_p: &Params, q: &[Real; N]) -> [[Real; 3]; 2] {
     let t1 = -0.35 * s_theta_phi;
     [[t1 - 0.1 * s_theta, t1, 0.3 * s_psi], [t0 + 0.1 * c_theta, t0, -0.3 * c_psi]]
 }
+/// [`closure_jacobian`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 4 add, 10 mul, 0 div, 0 trig, 0 sqrt.
+pub fn closure_jacobian_at(_p: &Params, kin: &Kinematics) -> [[Real; 3]; 2] {
+    let s_theta = kin.sin[0];
+    let c_theta = kin.cos[0];
+    let s_phi = kin.sin[1];
+    let c_phi = kin.cos[1];
+    let s_psi = kin.sin[2];
+    let c_psi = kin.cos[2];
+    let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
+    let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
+    let t0 = 0.35 * c_theta_phi;
+    let t1 = -0.35 * s_theta_phi;
+    [[t1 - 0.1 * s_theta, t1, 0.3 * s_psi], [t0 + 0.1 * c_theta, t0, -0.3 * c_psi]]
+}
 /// Constraint bias Φ̇_q q̇, so that Φ_q q̈ + Φ̇_q q̇ = 0 on the manifold.
 ///
 /// Cost: 10 add, 29 mul, 0 div, 3 trig, 0 sqrt.
@@ -207,6 +306,29 @@ pub fn closure_bias(_p: &Params, q: &[Real; N], qd: &[Real; N]) -> [Real; 2] {
     let (s_theta, c_theta) = ::libm::sincos(theta);
     let (s_phi, c_phi) = ::libm::sincos(phi);
     let (s_psi, c_psi) = ::libm::sincos(psi);
+    let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
+    let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
+    let t0 = theta_dot * theta_dot;
+    let t1 = phi_dot * phi_dot;
+    let t2 = psi_dot * psi_dot;
+    [
+        0.3 * t2 * c_psi - 0.1 * t0 * c_theta - 0.35 * t0 * c_theta_phi
+            - 0.35 * t1 * c_theta_phi - 0.7 * phi_dot * theta_dot * c_theta_phi,
+        0.3 * t2 * s_psi - 0.1 * t0 * s_theta - 0.35 * t0 * s_theta_phi
+            - 0.35 * t1 * s_theta_phi - 0.7 * phi_dot * theta_dot * s_theta_phi,
+    ]
+}
+/// [`closure_bias`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 10 add, 29 mul, 0 div, 0 trig, 0 sqrt.
+pub fn closure_bias_at(_p: &Params, kin: &Kinematics, qd: &[Real; N]) -> [Real; 2] {
+    let [theta_dot, phi_dot, psi_dot] = *qd;
+    let s_theta = kin.sin[0];
+    let c_theta = kin.cos[0];
+    let s_phi = kin.sin[1];
+    let c_phi = kin.cos[1];
+    let s_psi = kin.sin[2];
+    let c_psi = kin.cos[2];
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let t0 = theta_dot * theta_dot;
@@ -267,6 +389,17 @@ pub fn passive_coordinates(
 /// norms, in [−1, 1]; 0 at the singularity. Its sign is the assembly mode.
 pub fn parallel_measures(p: &Params, q: &[Real; N]) -> [Real; NL] {
     let jac = closure_jacobian(p, q);
+    [
+        ::model_kernel::normalized_determinant([
+            [jac[0][1], jac[0][2]],
+            [jac[1][1], jac[1][2]],
+        ]),
+    ]
+}
+/// [`parallel_measures`] at a configuration whose sines and cosines a [`Kinematics`]
+/// holds.
+pub fn parallel_measures_at(p: &Params, kin: &Kinematics) -> [Real; NL] {
+    let jac = closure_jacobian_at(p, kin);
     [
         ::model_kernel::normalized_determinant([
             [jac[0][1], jac[0][2]],
@@ -1104,6 +1237,21 @@ pub fn tip_position(_p: &Params, q: &[Real; N]) -> [Real; 2] {
         0.1 * s_theta + 0.08 * c_theta_phi + 0.175 * s_theta_phi,
     ]
 }
+/// [`tip_position`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 6 add, 10 mul, 0 div, 0 trig, 0 sqrt.
+pub fn tip_position_at(_p: &Params, kin: &Kinematics) -> [Real; 2] {
+    let s_theta = kin.sin[0];
+    let c_theta = kin.cos[0];
+    let s_phi = kin.sin[1];
+    let c_phi = kin.cos[1];
+    let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
+    let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
+    [
+        0.1 * c_theta - 0.08 * s_theta_phi + 0.175 * c_theta_phi,
+        0.1 * s_theta + 0.08 * c_theta_phi + 0.175 * s_theta_phi,
+    ]
+}
 /// Jacobian of `tip` with respect to all tree coordinates.
 ///
 /// Cost: 8 add, 10 mul, 0 div, 2 trig, 0 sqrt.
@@ -1111,6 +1259,22 @@ pub fn tip_jacobian_tree(_p: &Params, q: &[Real; N]) -> [[Real; 3]; 2] {
     let [theta, phi, _] = *q;
     let (s_theta, c_theta) = ::libm::sincos(theta);
     let (s_phi, c_phi) = ::libm::sincos(phi);
+    let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
+    let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
+    let t0 = 0.175 * c_theta_phi;
+    let t1 = -0.08 * s_theta_phi;
+    let t2 = -0.175 * s_theta_phi;
+    let t3 = -0.08 * c_theta_phi;
+    [[t2 + t3 - 0.1 * s_theta, t2 + t3, 0.0], [t0 + t1 + 0.1 * c_theta, t0 + t1, 0.0]]
+}
+/// [`tip_jacobian_tree`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 8 add, 10 mul, 0 div, 0 trig, 0 sqrt.
+pub fn tip_jacobian_tree_at(_p: &Params, kin: &Kinematics) -> [[Real; 3]; 2] {
+    let s_theta = kin.sin[0];
+    let c_theta = kin.cos[0];
+    let s_phi = kin.sin[1];
+    let c_phi = kin.cos[1];
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let t0 = 0.175 * c_theta_phi;
@@ -1127,6 +1291,30 @@ pub fn tip_bias_tree(_p: &Params, q: &[Real; N], qd: &[Real; N]) -> [Real; 2] {
     let [theta_dot, phi_dot, _] = *qd;
     let (s_theta, c_theta) = ::libm::sincos(theta);
     let (s_phi, c_phi) = ::libm::sincos(phi);
+    let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
+    let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
+    let t0 = theta_dot * theta_dot;
+    let t1 = phi_dot * phi_dot;
+    [
+        -0.1 * t0 * c_theta + 0.08 * t0 * s_theta_phi + 0.08 * t1 * s_theta_phi
+            - 0.175 * t0 * c_theta_phi - 0.175 * t1 * c_theta_phi
+            + 0.16 * phi_dot * theta_dot * s_theta_phi
+            - 0.35 * phi_dot * theta_dot * c_theta_phi,
+        -0.1 * t0 * s_theta - 0.08 * t0 * c_theta_phi - 0.08 * t1 * c_theta_phi
+            - 0.175 * t0 * s_theta_phi - 0.175 * t1 * s_theta_phi
+            - 0.16 * phi_dot * theta_dot * c_theta_phi
+            - 0.35 * phi_dot * theta_dot * s_theta_phi,
+    ]
+}
+/// [`tip_bias_tree`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 14 add, 38 mul, 0 div, 0 trig, 0 sqrt.
+pub fn tip_bias_tree_at(_p: &Params, kin: &Kinematics, qd: &[Real; N]) -> [Real; 2] {
+    let [theta_dot, phi_dot, _] = *qd;
+    let s_theta = kin.sin[0];
+    let c_theta = kin.cos[0];
+    let s_phi = kin.sin[1];
+    let c_phi = kin.cos[1];
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let t0 = theta_dot * theta_dot;

@@ -150,6 +150,21 @@ pub fn mass_matrix(_p: &Params, q: &[Real; N]) -> [[Real; 4]; 4] {
         [0.0, t1, 0.0, 0.0021359844965],
     ]
 }
+/// [`mass_matrix`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 4 add, 4 mul, 0 div, 0 trig, 0 sqrt.
+pub fn mass_matrix_at(_p: &Params, kin: &Kinematics) -> [[Real; 4]; 4] {
+    let c_q3 = kin.cos[2];
+    let c_q4 = kin.cos[3];
+    let t0 = 0.012876591078 * c_q3 + 0.00949154772;
+    let t1 = 0.0038102898415 * c_q4 + 0.0021359844965;
+    [
+        [0.025753182156 * c_q3 + 0.0447320695597, 0.0, t0, 0.0],
+        [0.0, 0.007620579683 * c_q4 + 0.0171696569905, 0.0, t1],
+        [t0, 0.0, 0.00949154772, 0.0],
+        [0.0, t1, 0.0, 0.0021359844965],
+    ]
+}
 /// Coriolis matrix C(q, q̇) from the Christoffel symbols of M, so that Ṁ − 2C is skew-symmetric.
 ///
 /// Cost: 2 add, 12 mul, 0 div, 2 trig, 0 sqrt.
@@ -158,6 +173,26 @@ pub fn coriolis_matrix(_p: &Params, q: &[Real; N], qd: &[Real; N]) -> [[Real; 4]
     let [q1_dot, q2_dot, q3_dot, q4_dot] = *qd;
     let s_q3 = ::libm::sin(q3);
     let s_q4 = ::libm::sin(q4);
+    let t0 = -0.012876591078 * s_q3 * q3_dot;
+    let t1 = -0.0038102898415 * s_q4 * q4_dot;
+    [
+        [t0, 0.0, t0 - 0.012876591078 * s_q3 * q1_dot, 0.0],
+        [0.0, t1, 0.0, t1 - 0.0038102898415 * s_q4 * q2_dot],
+        [0.012876591078 * s_q3 * q1_dot, 0.0, 0.0, 0.0],
+        [0.0, 0.0038102898415 * s_q4 * q2_dot, 0.0, 0.0],
+    ]
+}
+/// [`coriolis_matrix`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 2 add, 12 mul, 0 div, 0 trig, 0 sqrt.
+pub fn coriolis_matrix_at(
+    _p: &Params,
+    kin: &Kinematics,
+    qd: &[Real; N],
+) -> [[Real; 4]; 4] {
+    let [q1_dot, q2_dot, q3_dot, q4_dot] = *qd;
+    let s_q3 = kin.sin[2];
+    let s_q4 = kin.sin[3];
     let t0 = -0.012876591078 * s_q3 * q3_dot;
     let t1 = -0.0038102898415 * s_q4 * q4_dot;
     [
@@ -182,6 +217,24 @@ pub fn gravity_vector(_p: &Params, q: &[Real; N]) -> [Real; 4] {
     let t1 = 0.07988660685 * c_q24;
     [t0 + 0.61924627323 * c_q1, t1 + 0.3466398816 * c_q2, t0, t1]
 }
+/// [`gravity_vector`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 4 add, 8 mul, 0 div, 0 trig, 0 sqrt.
+pub fn gravity_vector_at(_p: &Params, kin: &Kinematics) -> [Real; 4] {
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
+    let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
+    let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
+    let t0 = 0.2064379122 * c_q13;
+    let t1 = 0.07988660685 * c_q24;
+    [t0 + 0.61924627323 * c_q1, t1 + 0.3466398816 * c_q2, t0, t1]
+}
 /// Kinetic energy K = ½ q̇ᵀ M(q) q̇ (J).
 ///
 /// Cost: 9 add, 22 mul, 0 div, 2 trig, 0 sqrt.
@@ -190,6 +243,21 @@ pub fn kinetic_energy(_p: &Params, q: &[Real; N], qd: &[Real; N]) -> Real {
     let [q1_dot, q2_dot, q3_dot, q4_dot] = *qd;
     let c_q3 = ::libm::cos(q3);
     let c_q4 = ::libm::cos(q4);
+    let t0 = q1_dot * q1_dot;
+    let t1 = q2_dot * q2_dot;
+    0.00858482849525 * t1 + 0.02236603477985 * t0 + 0.012876591078 * t0 * c_q3
+        + 0.0038102898415 * t1 * c_q4 + 0.00474577386 * q3_dot * q3_dot
+        + 0.00949154772 * q1_dot * q3_dot + 0.0021359844965 * q2_dot * q4_dot
+        + 0.00106799224825 * q4_dot * q4_dot + 0.012876591078 * c_q3 * q1_dot * q3_dot
+        + 0.0038102898415 * c_q4 * q2_dot * q4_dot
+}
+/// [`kinetic_energy`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 9 add, 22 mul, 0 div, 0 trig, 0 sqrt.
+pub fn kinetic_energy_at(_p: &Params, kin: &Kinematics, qd: &[Real; N]) -> Real {
+    let [q1_dot, q2_dot, q3_dot, q4_dot] = *qd;
+    let c_q3 = kin.cos[2];
+    let c_q4 = kin.cos[3];
     let t0 = q1_dot * q1_dot;
     let t1 = q2_dot * q2_dot;
     0.00858482849525 * t1 + 0.02236603477985 * t0 + 0.012876591078 * t0 * c_q3
@@ -212,6 +280,23 @@ pub fn potential_energy(_p: &Params, q: &[Real; N]) -> Real {
     0.3466398816 * s_q2 + 0.2064379122 * s_q13 + 0.61924627323 * s_q1
         + 0.07988660685 * s_q24
 }
+/// [`potential_energy`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 5 add, 8 mul, 0 div, 0 trig, 0 sqrt.
+pub fn potential_energy_at(_p: &Params, kin: &Kinematics) -> Real {
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
+    let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
+    let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
+    0.3466398816 * s_q2 + 0.2064379122 * s_q13 + 0.61924627323 * s_q1
+        + 0.07988660685 * s_q24
+}
 /// Loop-closure residual Φ(q) = p_a − p_b of each cut joint, stacked (m).
 ///
 /// Cost: 11 add, 16 mul, 0 div, 4 trig, 0 sqrt.
@@ -221,6 +306,27 @@ pub fn closure_residual(_p: &Params, q: &[Real; N]) -> [Real; 2] {
     let (s_q2, c_q2) = ::libm::sincos(q2);
     let (s_q3, c_q3) = ::libm::sincos(q3);
     let (s_q4, c_q4) = ::libm::sincos(q4);
+    let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
+    let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
+    let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
+    let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
+    [
+        -0.4679 * c_q2 + 0.6119 * c_q1 - 0.3419 * c_q24 + 0.6119 * c_q13 - 0.4,
+        -0.4679 * s_q2 + 0.6119 * s_q1 - 0.3419 * s_q24 + 0.6119 * s_q13,
+    ]
+}
+/// [`closure_residual`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 11 add, 16 mul, 0 div, 0 trig, 0 sqrt.
+pub fn closure_residual_at(_p: &Params, kin: &Kinematics) -> [Real; 2] {
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
@@ -252,6 +358,31 @@ pub fn closure_jacobian(_p: &Params, q: &[Real; N]) -> [[Real; 4]; 2] {
         [t0 + 0.6119 * c_q1, t1 - 0.4679 * c_q2, t0, t1],
     ]
 }
+/// [`closure_jacobian`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 8 add, 16 mul, 0 div, 0 trig, 0 sqrt.
+pub fn closure_jacobian_at(_p: &Params, kin: &Kinematics) -> [[Real; 4]; 2] {
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
+    let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
+    let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
+    let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
+    let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
+    let t0 = 0.6119 * c_q13;
+    let t1 = -0.3419 * c_q24;
+    let t2 = -0.6119 * s_q13;
+    let t3 = 0.3419 * s_q24;
+    [
+        [t2 - 0.6119 * s_q1, t3 + 0.4679 * s_q2, t2, t3],
+        [t0 + 0.6119 * c_q1, t1 - 0.4679 * c_q2, t0, t1],
+    ]
+}
 /// Constraint bias Φ̇_q q̇, so that Φ_q q̈ + Φ̇_q q̇ = 0 on the manifold.
 ///
 /// Cost: 18 add, 48 mul, 0 div, 4 trig, 0 sqrt.
@@ -262,6 +393,36 @@ pub fn closure_bias(_p: &Params, q: &[Real; N], qd: &[Real; N]) -> [Real; 2] {
     let (s_q2, c_q2) = ::libm::sincos(q2);
     let (s_q3, c_q3) = ::libm::sincos(q3);
     let (s_q4, c_q4) = ::libm::sincos(q4);
+    let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
+    let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
+    let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
+    let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
+    let t0 = q1_dot * q1_dot;
+    let t1 = q2_dot * q2_dot;
+    let t2 = q3_dot * q3_dot;
+    let t3 = q4_dot * q4_dot;
+    [
+        0.4679 * t1 * c_q2 - 0.6119 * t0 * c_q1 + 0.3419 * t1 * c_q24
+            + 0.3419 * t3 * c_q24 - 0.6119 * t0 * c_q13 - 0.6119 * t2 * c_q13
+            + 0.6838 * c_q24 * q2_dot * q4_dot - 1.2238 * c_q13 * q1_dot * q3_dot,
+        0.4679 * t1 * s_q2 - 0.6119 * t0 * s_q1 + 0.3419 * t1 * s_q24
+            + 0.3419 * t3 * s_q24 - 0.6119 * t0 * s_q13 - 0.6119 * t2 * s_q13
+            + 0.6838 * s_q24 * q2_dot * q4_dot - 1.2238 * s_q13 * q1_dot * q3_dot,
+    ]
+}
+/// [`closure_bias`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 18 add, 48 mul, 0 div, 0 trig, 0 sqrt.
+pub fn closure_bias_at(_p: &Params, kin: &Kinematics, qd: &[Real; N]) -> [Real; 2] {
+    let [q1_dot, q2_dot, q3_dot, q4_dot] = *qd;
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
@@ -328,6 +489,17 @@ pub fn passive_coordinates(
 /// norms, in [−1, 1]; 0 at the singularity. Its sign is the assembly mode.
 pub fn parallel_measures(p: &Params, q: &[Real; N]) -> [Real; NL] {
     let jac = closure_jacobian(p, q);
+    [
+        ::model_kernel::normalized_determinant([
+            [jac[0][2], jac[0][3]],
+            [jac[1][2], jac[1][3]],
+        ]),
+    ]
+}
+/// [`parallel_measures`] at a configuration whose sines and cosines a [`Kinematics`]
+/// holds.
+pub fn parallel_measures_at(p: &Params, kin: &Kinematics) -> [Real; NL] {
+    let jac = closure_jacobian_at(p, kin);
     [
         ::model_kernel::normalized_determinant([
             [jac[0][2], jac[0][3]],
@@ -1409,6 +1581,18 @@ pub fn foot_position(_p: &Params, q: &[Real; N]) -> [Real; 2] {
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     [0.6119 * c_q1 + 0.6119 * c_q13, 0.6119 * s_q1 + 0.6119 * s_q13]
 }
+/// [`foot_position`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 4 add, 8 mul, 0 div, 0 trig, 0 sqrt.
+pub fn foot_position_at(_p: &Params, kin: &Kinematics) -> [Real; 2] {
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
+    let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
+    [0.6119 * c_q1 + 0.6119 * c_q13, 0.6119 * s_q1 + 0.6119 * s_q13]
+}
 /// Jacobian of `foot` with respect to all tree coordinates.
 ///
 /// Cost: 4 add, 8 mul, 0 div, 2 trig, 0 sqrt.
@@ -1416,6 +1600,20 @@ pub fn foot_jacobian_tree(_p: &Params, q: &[Real; N]) -> [[Real; 4]; 2] {
     let [q1, _, q3, _] = *q;
     let (s_q1, c_q1) = ::libm::sincos(q1);
     let (s_q3, c_q3) = ::libm::sincos(q3);
+    let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
+    let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
+    let t0 = 0.6119 * c_q13;
+    let t1 = -0.6119 * s_q13;
+    [[t1 - 0.6119 * s_q1, 0.0, t1, 0.0], [t0 + 0.6119 * c_q1, 0.0, t0, 0.0]]
+}
+/// [`foot_jacobian_tree`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 4 add, 8 mul, 0 div, 0 trig, 0 sqrt.
+pub fn foot_jacobian_tree_at(_p: &Params, kin: &Kinematics) -> [[Real; 4]; 2] {
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let t0 = 0.6119 * c_q13;
@@ -1430,6 +1628,26 @@ pub fn foot_bias_tree(_p: &Params, q: &[Real; N], qd: &[Real; N]) -> [Real; 2] {
     let [q1_dot, _, q3_dot, _] = *qd;
     let (s_q1, c_q1) = ::libm::sincos(q1);
     let (s_q3, c_q3) = ::libm::sincos(q3);
+    let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
+    let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
+    let t0 = q1_dot * q1_dot;
+    let t1 = q3_dot * q3_dot;
+    [
+        -0.6119 * t0 * c_q1 - 0.6119 * t0 * c_q13 - 0.6119 * t1 * c_q13
+            - 1.2238 * c_q13 * q1_dot * q3_dot,
+        -0.6119 * t0 * s_q1 - 0.6119 * t0 * s_q13 - 0.6119 * t1 * s_q13
+            - 1.2238 * s_q13 * q1_dot * q3_dot,
+    ]
+}
+/// [`foot_bias_tree`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 8 add, 24 mul, 0 div, 0 trig, 0 sqrt.
+pub fn foot_bias_tree_at(_p: &Params, kin: &Kinematics, qd: &[Real; N]) -> [Real; 2] {
+    let [q1_dot, _, q3_dot, _] = *qd;
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let t0 = q1_dot * q1_dot;
@@ -1732,6 +1950,14 @@ pub fn foot_serial_measures(_p: &Params, q: &[Real; N]) -> [Real; 2] {
     let [_, _, q3, q4] = *q;
     let s_q3 = ::libm::sin(q3);
     let s_q4 = ::libm::sin(q4);
+    [s_q3, s_q4]
+}
+/// [`foot_serial_measures`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 0 add, 0 mul, 0 div, 0 trig, 0 sqrt.
+pub fn foot_serial_measures_at(_p: &Params, kin: &Kinematics) -> [Real; 2] {
+    let s_q3 = kin.sin[2];
+    let s_q4 = kin.sin[3];
     [s_q3, s_q4]
 }
 /// This module's model through the kernel's traits (`model_kernel::Linkage`), for

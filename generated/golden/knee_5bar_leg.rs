@@ -308,6 +308,36 @@ pub fn mass_matrix(p: &Params, q: &[Real; N]) -> [[Real; 6]; 6] {
         [0.0, 0.0, 0.0, 0.0, t3, t0 + p.shank_inertia],
     ]
 }
+/// [`mass_matrix`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 12 add, 17 mul, 0 div, 0 trig, 0 sqrt.
+pub fn mass_matrix_at(p: &Params, kin: &Kinematics) -> [[Real; 6]; 6] {
+    let c_q3 = kin.cos[2];
+    let c_q4 = kin.cos[3];
+    let c_rho2 = kin.cos[5];
+    let t0 = p.shank_mass * p.shank_com * p.shank_com;
+    let t1 = 0.012876591078 * c_q3 + 0.00949154772;
+    let t2 = 0.0038102898415 * c_q4 + 0.0021359844965;
+    let t3 = t0 + p.shank_inertia + c_rho2 * p.shank_com * p.shank_mass * p.thigh_length;
+    [
+        [0.025753182156 * c_q3 + 0.0447320695597, 0.0, t1, 0.0, 0.0, 0.0],
+        [0.0, 0.007620579683 * c_q4 + 0.0171696569905, 0.0, t2, 0.0, 0.0],
+        [t1, 0.0, 0.00949154772, 0.0, 0.0, 0.0],
+        [0.0, t2, 0.0, 0.0021359844965, 0.0, 0.0],
+        [
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            t0 + p.shank_inertia + p.thigh_inertia
+                + p.thigh_mass * p.thigh_com * p.thigh_com
+                + p.shank_mass * p.thigh_length * p.thigh_length
+                + 2.0 * c_rho2 * p.shank_com * p.shank_mass * p.thigh_length,
+            t3,
+        ],
+        [0.0, 0.0, 0.0, 0.0, t3, t0 + p.shank_inertia],
+    ]
+}
 /// Coriolis matrix C(q, q̇) from the Christoffel symbols of M, so that Ṁ − 2C is skew-symmetric.
 ///
 /// Cost: 3 add, 24 mul, 0 div, 3 trig, 0 sqrt.
@@ -317,6 +347,44 @@ pub fn coriolis_matrix(p: &Params, q: &[Real; N], qd: &[Real; N]) -> [[Real; 6];
     let s_q3 = ::libm::sin(q3);
     let s_q4 = ::libm::sin(q4);
     let s_rho2 = ::libm::sin(rho2);
+    let t0 = -0.012876591078 * s_q3 * q3_dot;
+    let t1 = -0.0038102898415 * s_q4 * q4_dot;
+    let t2 = -s_rho2 * rho2_dot * p.shank_com * p.shank_mass * p.thigh_length;
+    [
+        [t0, 0.0, t0 - 0.012876591078 * s_q3 * q1_dot, 0.0, 0.0, 0.0],
+        [0.0, t1, 0.0, t1 - 0.0038102898415 * s_q4 * q2_dot, 0.0, 0.0],
+        [0.012876591078 * s_q3 * q1_dot, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0038102898415 * s_q4 * q2_dot, 0.0, 0.0, 0.0, 0.0],
+        [
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            t2,
+            t2 - s_rho2 * rho1_dot * p.shank_com * p.shank_mass * p.thigh_length,
+        ],
+        [
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            s_rho2 * rho1_dot * p.shank_com * p.shank_mass * p.thigh_length,
+            0.0,
+        ],
+    ]
+}
+/// [`coriolis_matrix`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 3 add, 24 mul, 0 div, 0 trig, 0 sqrt.
+pub fn coriolis_matrix_at(
+    p: &Params,
+    kin: &Kinematics,
+    qd: &[Real; N],
+) -> [[Real; 6]; 6] {
+    let [q1_dot, q2_dot, q3_dot, q4_dot, rho1_dot, rho2_dot] = *qd;
+    let s_q3 = kin.sin[2];
+    let s_q4 = kin.sin[3];
+    let s_rho2 = kin.sin[5];
     let t0 = -0.012876591078 * s_q3 * q3_dot;
     let t1 = -0.0038102898415 * s_q4 * q4_dot;
     let t2 = -s_rho2 * rho2_dot * p.shank_com * p.shank_mass * p.thigh_length;
@@ -370,6 +438,38 @@ pub fn gravity_vector(p: &Params, q: &[Real; N]) -> [Real; 6] {
         t2,
     ]
 }
+/// [`gravity_vector`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 7 add, 19 mul, 0 div, 0 trig, 0 sqrt.
+pub fn gravity_vector_at(p: &Params, kin: &Kinematics) -> [Real; 6] {
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
+    let s_rho1 = kin.sin[4];
+    let c_rho1 = kin.cos[4];
+    let s_rho2 = kin.sin[5];
+    let c_rho2 = kin.cos[5];
+    let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
+    let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
+    let c_rho12 = c_rho1 * c_rho2 - s_rho1 * s_rho2;
+    let t0 = 0.2064379122 * c_q13;
+    let t1 = 0.07988660685 * c_q24;
+    let t2 = 9.81 * c_rho12 * p.shank_com * p.shank_mass;
+    [
+        t0 + 0.61924627323 * c_q1,
+        t1 + 0.3466398816 * c_q2,
+        t0,
+        t1,
+        t2 + 9.81 * c_rho1 * p.thigh_com * p.thigh_mass
+            + 9.81 * c_rho1 * p.shank_mass * p.thigh_length,
+        t2,
+    ]
+}
 /// Kinetic energy K = ½ q̇ᵀ M(q) q̇ (J).
 ///
 /// Cost: 20 add, 59 mul, 0 div, 3 trig, 0 sqrt.
@@ -379,6 +479,33 @@ pub fn kinetic_energy(p: &Params, q: &[Real; N], qd: &[Real; N]) -> Real {
     let c_q3 = ::libm::cos(q3);
     let c_q4 = ::libm::cos(q4);
     let c_rho2 = ::libm::cos(rho2);
+    let t0 = p.shank_com * p.shank_com;
+    let t1 = q1_dot * q1_dot;
+    let t2 = q2_dot * q2_dot;
+    let t3 = rho1_dot * rho1_dot;
+    let t4 = rho2_dot * rho2_dot;
+    0.00858482849525 * t2 + 0.02236603477985 * t1 + 0.012876591078 * t1 * c_q3
+        + 0.0038102898415 * t2 * c_q4 + 0.5 * t3 * p.shank_inertia
+        + 0.5 * t3 * p.thigh_inertia + 0.5 * t4 * p.shank_inertia
+        + 0.5 * t0 * t3 * p.shank_mass + 0.5 * t0 * t4 * p.shank_mass
+        + 0.00474577386 * q3_dot * q3_dot + 0.00949154772 * q1_dot * q3_dot
+        + 0.0021359844965 * q2_dot * q4_dot + 0.00106799224825 * q4_dot * q4_dot
+        + 0.012876591078 * c_q3 * q1_dot * q3_dot + rho1_dot * rho2_dot * p.shank_inertia
+        + 0.0038102898415 * c_q4 * q2_dot * q4_dot
+        + t0 * rho1_dot * rho2_dot * p.shank_mass
+        + 0.5 * t3 * p.thigh_mass * p.thigh_com * p.thigh_com
+        + 0.5 * t3 * p.shank_mass * p.thigh_length * p.thigh_length
+        + t3 * c_rho2 * p.shank_com * p.shank_mass * p.thigh_length
+        + c_rho2 * rho1_dot * rho2_dot * p.shank_com * p.shank_mass * p.thigh_length
+}
+/// [`kinetic_energy`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 20 add, 59 mul, 0 div, 0 trig, 0 sqrt.
+pub fn kinetic_energy_at(p: &Params, kin: &Kinematics, qd: &[Real; N]) -> Real {
+    let [q1_dot, q2_dot, q3_dot, q4_dot, rho1_dot, rho2_dot] = *qd;
+    let c_q3 = kin.cos[2];
+    let c_q4 = kin.cos[3];
+    let c_rho2 = kin.cos[5];
     let t0 = p.shank_com * p.shank_com;
     let t1 = q1_dot * q1_dot;
     let t2 = q2_dot * q2_dot;
@@ -418,6 +545,31 @@ pub fn potential_energy(p: &Params, q: &[Real; N]) -> Real {
         + 9.81 * s_rho12 * p.shank_com * p.shank_mass
         + 9.81 * s_rho1 * p.shank_mass * p.thigh_length
 }
+/// [`potential_energy`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 11 add, 23 mul, 0 div, 0 trig, 0 sqrt.
+pub fn potential_energy_at(p: &Params, kin: &Kinematics) -> Real {
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
+    let s_rho1 = kin.sin[4];
+    let c_rho1 = kin.cos[4];
+    let s_rho2 = kin.sin[5];
+    let c_rho2 = kin.cos[5];
+    let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
+    let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
+    let s_rho12 = c_rho1 * s_rho2 + c_rho2 * s_rho1;
+    0.3466398816 * s_q2 + 0.2064379122 * s_q13 + 0.61924627323 * s_q1
+        + 0.07988660685 * s_q24 + 9.81 * p.hip_y * p.shank_mass
+        + 9.81 * p.hip_y * p.thigh_mass + 9.81 * s_rho1 * p.thigh_com * p.thigh_mass
+        + 9.81 * s_rho12 * p.shank_com * p.shank_mass
+        + 9.81 * s_rho1 * p.shank_mass * p.thigh_length
+}
 /// Loop-closure residual Φ(q) = p_a − p_b of each cut joint, stacked (m).
 ///
 /// Cost: 21 add, 28 mul, 0 div, 6 trig, 0 sqrt.
@@ -431,6 +583,39 @@ pub fn closure_residual(p: &Params, q: &[Real; N]) -> [Real; 4] {
     let (s_q4, c_q4) = ::libm::sincos(q4);
     let (s_rho1, c_rho1) = ::libm::sincos(rho1);
     let (s_rho2, c_rho2) = ::libm::sincos(rho2);
+    let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
+    let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
+    let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
+    let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
+    let s_rho12 = c_rho1 * s_rho2 + c_rho2 * s_rho1;
+    let c_rho12 = c_rho1 * c_rho2 - s_rho1 * s_rho2;
+    [
+        -0.4679 * c_q2 + 0.6119 * c_q1 - 0.3419 * c_q24 + 0.6119 * c_q13 - 0.4,
+        -0.4679 * s_q2 + 0.6119 * s_q1 - 0.3419 * s_q24 + 0.6119 * s_q13,
+        hip_x - 0.6119 * c_q1 - 0.6119 * c_q13 + c_rho1 * p.thigh_length
+            + c_rho12 * p.shank_length,
+        p.hip_y - 0.6119 * s_q1 - 0.6119 * s_q13 + s_rho1 * p.thigh_length
+            + s_rho12 * p.shank_length,
+    ]
+}
+/// [`closure_residual`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 21 add, 28 mul, 0 div, 0 trig, 0 sqrt.
+pub fn closure_residual_at(p: &Params, kin: &Kinematics) -> [Real; 4] {
+    let l6 = p.x + p.shank_length + p.thigh_length;
+    let hip_x = l6;
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
+    let s_rho1 = kin.sin[4];
+    let c_rho1 = kin.cos[4];
+    let s_rho2 = kin.sin[5];
+    let c_rho2 = kin.cos[5];
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
@@ -478,6 +663,43 @@ pub fn closure_jacobian(p: &Params, q: &[Real; N]) -> [[Real; 6]; 4] {
         [t4 - 0.6119 * c_q1, 0.0, t4, 0.0, t3 + c_rho1 * p.thigh_length, t3],
     ]
 }
+/// [`closure_jacobian`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 14 add, 28 mul, 0 div, 0 trig, 0 sqrt.
+pub fn closure_jacobian_at(p: &Params, kin: &Kinematics) -> [[Real; 6]; 4] {
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
+    let s_rho1 = kin.sin[4];
+    let c_rho1 = kin.cos[4];
+    let s_rho2 = kin.sin[5];
+    let c_rho2 = kin.cos[5];
+    let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
+    let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
+    let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
+    let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
+    let s_rho12 = c_rho1 * s_rho2 + c_rho2 * s_rho1;
+    let c_rho12 = c_rho1 * c_rho2 - s_rho1 * s_rho2;
+    let t0 = 0.6119 * c_q13;
+    let t1 = -0.3419 * c_q24;
+    let t2 = 0.6119 * s_q13;
+    let t3 = c_rho12 * p.shank_length;
+    let t4 = -0.6119 * c_q13;
+    let t5 = -0.6119 * s_q13;
+    let t6 = 0.3419 * s_q24;
+    let t7 = -s_rho12 * p.shank_length;
+    [
+        [t5 - 0.6119 * s_q1, t6 + 0.4679 * s_q2, t5, t6, 0.0, 0.0],
+        [t0 + 0.6119 * c_q1, t1 - 0.4679 * c_q2, t0, t1, 0.0, 0.0],
+        [t2 + 0.6119 * s_q1, 0.0, t2, 0.0, t7 - s_rho1 * p.thigh_length, t7],
+        [t4 - 0.6119 * c_q1, 0.0, t4, 0.0, t3 + c_rho1 * p.thigh_length, t3],
+    ]
+}
 /// Constraint bias Φ̇_q q̇, so that Φ_q q̈ + Φ̇_q q̇ = 0 on the manifold.
 ///
 /// Cost: 34 add, 92 mul, 0 div, 6 trig, 0 sqrt.
@@ -490,6 +712,52 @@ pub fn closure_bias(p: &Params, q: &[Real; N], qd: &[Real; N]) -> [Real; 4] {
     let (s_q4, c_q4) = ::libm::sincos(q4);
     let (s_rho1, c_rho1) = ::libm::sincos(rho1);
     let (s_rho2, c_rho2) = ::libm::sincos(rho2);
+    let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
+    let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
+    let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
+    let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
+    let s_rho12 = c_rho1 * s_rho2 + c_rho2 * s_rho1;
+    let c_rho12 = c_rho1 * c_rho2 - s_rho1 * s_rho2;
+    let t0 = q1_dot * q1_dot;
+    let t1 = q2_dot * q2_dot;
+    let t2 = q3_dot * q3_dot;
+    let t3 = q4_dot * q4_dot;
+    let t4 = rho1_dot * rho1_dot;
+    let t5 = rho2_dot * rho2_dot;
+    [
+        0.4679 * t1 * c_q2 - 0.6119 * t0 * c_q1 + 0.3419 * t1 * c_q24
+            + 0.3419 * t3 * c_q24 - 0.6119 * t0 * c_q13 - 0.6119 * t2 * c_q13
+            + 0.6838 * c_q24 * q2_dot * q4_dot - 1.2238 * c_q13 * q1_dot * q3_dot,
+        0.4679 * t1 * s_q2 - 0.6119 * t0 * s_q1 + 0.3419 * t1 * s_q24
+            + 0.3419 * t3 * s_q24 - 0.6119 * t0 * s_q13 - 0.6119 * t2 * s_q13
+            + 0.6838 * s_q24 * q2_dot * q4_dot - 1.2238 * s_q13 * q1_dot * q3_dot,
+        0.6119 * t0 * c_q1 + 0.6119 * t0 * c_q13 + 0.6119 * t2 * c_q13
+            - t4 * c_rho1 * p.thigh_length - t4 * c_rho12 * p.shank_length
+            - t5 * c_rho12 * p.shank_length + 1.2238 * c_q13 * q1_dot * q3_dot
+            - 2.0 * c_rho12 * rho1_dot * rho2_dot * p.shank_length,
+        0.6119 * t0 * s_q1 + 0.6119 * t0 * s_q13 + 0.6119 * t2 * s_q13
+            - t4 * s_rho1 * p.thigh_length - t4 * s_rho12 * p.shank_length
+            - t5 * s_rho12 * p.shank_length + 1.2238 * s_q13 * q1_dot * q3_dot
+            - 2.0 * s_rho12 * rho1_dot * rho2_dot * p.shank_length,
+    ]
+}
+/// [`closure_bias`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 34 add, 92 mul, 0 div, 0 trig, 0 sqrt.
+pub fn closure_bias_at(p: &Params, kin: &Kinematics, qd: &[Real; N]) -> [Real; 4] {
+    let [q1_dot, q2_dot, q3_dot, q4_dot, rho1_dot, rho2_dot] = *qd;
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
+    let s_rho1 = kin.sin[4];
+    let c_rho1 = kin.cos[4];
+    let s_rho2 = kin.sin[5];
+    let c_rho2 = kin.cos[5];
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
@@ -590,6 +858,21 @@ pub fn passive_coordinates(
 /// norms, in [−1, 1]; 0 at the singularity. Its sign is the assembly mode.
 pub fn parallel_measures(p: &Params, q: &[Real; N]) -> [Real; NL] {
     let jac = closure_jacobian(p, q);
+    [
+        ::model_kernel::normalized_determinant([
+            [jac[0][2], jac[0][3]],
+            [jac[1][2], jac[1][3]],
+        ]),
+        ::model_kernel::normalized_determinant([
+            [jac[2][4], jac[2][5]],
+            [jac[3][4], jac[3][5]],
+        ]),
+    ]
+}
+/// [`parallel_measures`] at a configuration whose sines and cosines a [`Kinematics`]
+/// holds.
+pub fn parallel_measures_at(p: &Params, kin: &Kinematics) -> [Real; NL] {
+    let jac = closure_jacobian_at(p, kin);
     [
         ::model_kernel::normalized_determinant([
             [jac[0][2], jac[0][3]],
@@ -2639,6 +2922,18 @@ pub fn foot_position(_p: &Params, q: &[Real; N]) -> [Real; 2] {
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     [0.6119 * c_q1 + 0.6119 * c_q13, 0.6119 * s_q1 + 0.6119 * s_q13]
 }
+/// [`foot_position`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 4 add, 8 mul, 0 div, 0 trig, 0 sqrt.
+pub fn foot_position_at(_p: &Params, kin: &Kinematics) -> [Real; 2] {
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
+    let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
+    [0.6119 * c_q1 + 0.6119 * c_q13, 0.6119 * s_q1 + 0.6119 * s_q13]
+}
 /// Jacobian of `foot` with respect to all tree coordinates.
 ///
 /// Cost: 4 add, 8 mul, 0 div, 2 trig, 0 sqrt.
@@ -2646,6 +2941,23 @@ pub fn foot_jacobian_tree(_p: &Params, q: &[Real; N]) -> [[Real; 6]; 2] {
     let [q1, _, q3, _, _, _] = *q;
     let (s_q1, c_q1) = ::libm::sincos(q1);
     let (s_q3, c_q3) = ::libm::sincos(q3);
+    let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
+    let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
+    let t0 = 0.6119 * c_q13;
+    let t1 = -0.6119 * s_q13;
+    [
+        [t1 - 0.6119 * s_q1, 0.0, t1, 0.0, 0.0, 0.0],
+        [t0 + 0.6119 * c_q1, 0.0, t0, 0.0, 0.0, 0.0],
+    ]
+}
+/// [`foot_jacobian_tree`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 4 add, 8 mul, 0 div, 0 trig, 0 sqrt.
+pub fn foot_jacobian_tree_at(_p: &Params, kin: &Kinematics) -> [[Real; 6]; 2] {
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let t0 = 0.6119 * c_q13;
@@ -2663,6 +2975,26 @@ pub fn foot_bias_tree(_p: &Params, q: &[Real; N], qd: &[Real; N]) -> [Real; 2] {
     let [q1_dot, _, q3_dot, _, _, _] = *qd;
     let (s_q1, c_q1) = ::libm::sincos(q1);
     let (s_q3, c_q3) = ::libm::sincos(q3);
+    let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
+    let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
+    let t0 = q1_dot * q1_dot;
+    let t1 = q3_dot * q3_dot;
+    [
+        -0.6119 * t0 * c_q1 - 0.6119 * t0 * c_q13 - 0.6119 * t1 * c_q13
+            - 1.2238 * c_q13 * q1_dot * q3_dot,
+        -0.6119 * t0 * s_q1 - 0.6119 * t0 * s_q13 - 0.6119 * t1 * s_q13
+            - 1.2238 * s_q13 * q1_dot * q3_dot,
+    ]
+}
+/// [`foot_bias_tree`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 8 add, 24 mul, 0 div, 0 trig, 0 sqrt.
+pub fn foot_bias_tree_at(_p: &Params, kin: &Kinematics, qd: &[Real; N]) -> [Real; 2] {
+    let [q1_dot, _, q3_dot, _, _, _] = *qd;
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let t0 = q1_dot * q1_dot;
@@ -3064,6 +3396,18 @@ pub fn foot_serial_measures(p: &Params, q: &[Real; N]) -> [Real; 3] {
     );
     [s_q3, s_q4, s_rho2 * p.shank_length * p.thigh_length / t0]
 }
+/// [`foot_serial_measures`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 0 add, 5 mul, 2 div, 0 trig, 1 sqrt.
+pub fn foot_serial_measures_at(p: &Params, kin: &Kinematics) -> [Real; 3] {
+    let s_q3 = kin.sin[2];
+    let s_q4 = kin.sin[3];
+    let s_rho2 = kin.sin[5];
+    let t0 = ::libm::sqrt(
+        p.shank_length * p.shank_length * p.thigh_length * p.thigh_length,
+    );
+    [s_q3, s_q4, s_rho2 * p.shank_length * p.thigh_length / t0]
+}
 /// World position of the task point `knee` (m).
 ///
 /// Cost: 2 add, 2 mul, 0 div, 1 trig, 0 sqrt.
@@ -3072,6 +3416,16 @@ pub fn knee_position(p: &Params, q: &[Real; N]) -> [Real; 2] {
     let l6 = p.x + p.shank_length + p.thigh_length;
     let hip_x = l6;
     let (s_rho1, c_rho1) = ::libm::sincos(rho1);
+    [hip_x + c_rho1 * p.thigh_length, p.hip_y + s_rho1 * p.thigh_length]
+}
+/// [`knee_position`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 2 add, 2 mul, 0 div, 0 trig, 0 sqrt.
+pub fn knee_position_at(p: &Params, kin: &Kinematics) -> [Real; 2] {
+    let l6 = p.x + p.shank_length + p.thigh_length;
+    let hip_x = l6;
+    let s_rho1 = kin.sin[4];
+    let c_rho1 = kin.cos[4];
     [hip_x + c_rho1 * p.thigh_length, p.hip_y + s_rho1 * p.thigh_length]
 }
 /// Jacobian of `knee` with respect to all tree coordinates.
@@ -3085,6 +3439,17 @@ pub fn knee_jacobian_tree(p: &Params, q: &[Real; N]) -> [[Real; 6]; 2] {
         [0.0, 0.0, 0.0, 0.0, c_rho1 * p.thigh_length, 0.0],
     ]
 }
+/// [`knee_jacobian_tree`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 0 add, 2 mul, 0 div, 0 trig, 0 sqrt.
+pub fn knee_jacobian_tree_at(p: &Params, kin: &Kinematics) -> [[Real; 6]; 2] {
+    let s_rho1 = kin.sin[4];
+    let c_rho1 = kin.cos[4];
+    [
+        [0.0, 0.0, 0.0, 0.0, -s_rho1 * p.thigh_length, 0.0],
+        [0.0, 0.0, 0.0, 0.0, c_rho1 * p.thigh_length, 0.0],
+    ]
+}
 /// J̇ q̇ of `knee` over the tree coordinates.
 ///
 /// Cost: 0 add, 5 mul, 0 div, 1 trig, 0 sqrt.
@@ -3092,6 +3457,16 @@ pub fn knee_bias_tree(p: &Params, q: &[Real; N], qd: &[Real; N]) -> [Real; 2] {
     let [_, _, _, _, rho1, _] = *q;
     let [_, _, _, _, rho1_dot, _] = *qd;
     let (s_rho1, c_rho1) = ::libm::sincos(rho1);
+    let t0 = rho1_dot * rho1_dot;
+    [-t0 * c_rho1 * p.thigh_length, -t0 * s_rho1 * p.thigh_length]
+}
+/// [`knee_bias_tree`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 0 add, 5 mul, 0 div, 0 trig, 0 sqrt.
+pub fn knee_bias_tree_at(p: &Params, kin: &Kinematics, qd: &[Real; N]) -> [Real; 2] {
+    let [_, _, _, _, rho1_dot, _] = *qd;
+    let s_rho1 = kin.sin[4];
+    let c_rho1 = kin.cos[4];
     let t0 = rho1_dot * rho1_dot;
     [-t0 * c_rho1 * p.thigh_length, -t0 * s_rho1 * p.thigh_length]
 }

@@ -264,6 +264,147 @@ pub fn mass_matrix(_p: &Params, q: &[Real; N]) -> [[Real; 7]; 7] {
         [t40, t45, t49, t52, t54, t55, 0.00144],
     ]
 }
+/// [`mass_matrix`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 277 add, 92 mul, 0 div, 0 trig, 0 sqrt.
+pub fn mass_matrix_at(_p: &Params, kin: &Kinematics) -> [[Real; 7]; 7] {
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
+    let s_q5 = kin.sin[4];
+    let c_q5 = kin.cos[4];
+    let s_q6 = kin.sin[5];
+    let c_q6 = kin.cos[5];
+    let s_q7 = kin.sin[6];
+    let c_q7 = kin.cos[6];
+    let s_q23 = c_q2 * s_q3 + c_q3 * s_q2;
+    let c_q23 = c_q2 * c_q3 - s_q2 * s_q3;
+    let s_q234 = c_q4 * s_q23 + s_q4 * c_q23;
+    let c_q234 = c_q4 * c_q23 - s_q4 * s_q23;
+    let s_q34 = c_q3 * s_q4 + c_q4 * s_q3;
+    let c_q34 = c_q3 * c_q4 - s_q3 * s_q4;
+    let s_q2345 = c_q5 * s_q234 + s_q5 * c_q234;
+    let c_q2345 = c_q5 * c_q234 - s_q5 * s_q234;
+    let s_q345 = c_q5 * s_q34 + s_q5 * c_q34;
+    let c_q345 = c_q5 * c_q34 - s_q5 * s_q34;
+    let s_q45 = c_q4 * s_q5 + c_q5 * s_q4;
+    let c_q45 = c_q4 * c_q5 - s_q4 * s_q5;
+    let s_q23456 = c_q6 * s_q2345 + s_q6 * c_q2345;
+    let c_q23456 = c_q6 * c_q2345 - s_q6 * s_q2345;
+    let s_q3456 = c_q6 * s_q345 + s_q6 * c_q345;
+    let c_q3456 = c_q6 * c_q345 - s_q6 * s_q345;
+    let s_q456 = c_q6 * s_q45 + s_q6 * c_q45;
+    let c_q456 = c_q6 * c_q45 - s_q6 * s_q45;
+    let s_q56 = c_q5 * s_q6 + c_q6 * s_q5;
+    let c_q56 = c_q5 * c_q6 - s_q5 * s_q6;
+    let c_q234567 = c_q7 * c_q23456 - s_q7 * s_q23456;
+    let c_q34567 = c_q7 * c_q3456 - s_q7 * s_q3456;
+    let c_q4567 = c_q7 * c_q456 - s_q7 * s_q456;
+    let c_q567 = c_q7 * c_q56 - s_q7 * s_q56;
+    let c_q67 = c_q6 * c_q7 - s_q6 * s_q7;
+    let t0 = 0.00972 * c_q34567;
+    let t1 = 0.00864 * c_q4567;
+    let t2 = 0.00756 * c_q567;
+    let t3 = 0.00648 * c_q67;
+    let t4 = 0.0054 * c_q7;
+    let t5 = 0.44064 * c_q3;
+    let t6 = 0.21672 * c_q4;
+    let t7 = 0.24381 * c_q34;
+    let t8 = 0.09072 * c_q5;
+    let t9 = 0.11664 * c_q345;
+    let t10 = 0.10368 * c_q45;
+    let t11 = 0.0297 * c_q6;
+    let t12 = 0.04455 * c_q3456;
+    let t13 = 0.0396 * c_q456;
+    let t14 = 0.03465 * c_q56;
+    let t15 = 0.0054 * c_q234567;
+    let t16 = 0.2448 * c_q23;
+    let t17 = 0.13545 * c_q234;
+    let t18 = 0.0648 * c_q2345;
+    let t19 = 0.02475 * c_q23456;
+    let t20 = t0 + t1 + t2 + t3 + t4 + t5 + t6 + t7 + t8 + t9 + t10 + t11 + t12 + t13
+        + t14 + t15 + t16 + t17 + t18 + t19 + 0.40095 * c_q2 + 0.65583;
+    let t21 = 0.00486 * c_q34567;
+    let t22 = 0.22032 * c_q3;
+    let t23 = 0.121905 * c_q34;
+    let t24 = 0.05832 * c_q345;
+    let t25 = 0.022275 * c_q3456;
+    let t26 = t1 + t2 + t3 + t4 + t6 + t8 + t10 + t11 + t13 + t14 + t15 + t16 + t17 + t18
+        + t19 + t21 + t22 + t23 + t24 + t25 + 0.31563;
+    let t27 = 0.00432 * c_q4567;
+    let t28 = 0.10836 * c_q4;
+    let t29 = 0.05184 * c_q45;
+    let t30 = 0.0198 * c_q456;
+    let t31 = t2 + t3 + t4 + t8 + t11 + t14 + t15 + t17 + t18 + t19 + t21 + t23 + t24
+        + t25 + t27 + t28 + t29 + t30 + 0.13323;
+    let t32 = 0.00378 * c_q567;
+    let t33 = 0.04536 * c_q5;
+    let t34 = 0.017325 * c_q56;
+    let t35 = t3 + t4 + t11 + t15 + t18 + t19 + t21 + t24 + t25 + t27 + t29 + t30 + t32
+        + t33 + t34 + 0.0465;
+    let t36 = 0.00324 * c_q67;
+    let t37 = 0.01485 * c_q6;
+    let t38 = t4 + t15 + t19 + t21 + t25 + t27 + t30 + t32 + t34 + t36 + t37 + 0.01194;
+    let t39 = 0.0027 * c_q7;
+    let t40 = t15 + t21 + t27 + t32 + t36 + t39 + 0.00144;
+    let t41 = t1 + t2 + t3 + t4 + t6 + t8 + t10 + t11 + t13 + t14 + t21 + t22 + t23 + t24
+        + t25 + 0.31563;
+    let t42 = t2 + t3 + t4 + t8 + t11 + t14 + t21 + t23 + t24 + t25 + t27 + t28 + t29
+        + t30 + 0.13323;
+    let t43 = t3 + t4 + t11 + t21 + t24 + t25 + t27 + t29 + t30 + t32 + t33 + t34
+        + 0.0465;
+    let t44 = t4 + t21 + t25 + t27 + t30 + t32 + t34 + t36 + t37 + 0.01194;
+    let t45 = t21 + t27 + t32 + t36 + t39 + 0.00144;
+    let t46 = t2 + t3 + t4 + t8 + t11 + t14 + t27 + t28 + t29 + t30 + 0.13323;
+    let t47 = t3 + t4 + t11 + t27 + t29 + t30 + t32 + t33 + t34 + 0.0465;
+    let t48 = t4 + t27 + t30 + t32 + t34 + t36 + t37 + 0.01194;
+    let t49 = t27 + t32 + t36 + t39 + 0.00144;
+    let t50 = t3 + t4 + t11 + t32 + t33 + t34 + 0.0465;
+    let t51 = t4 + t32 + t34 + t36 + t37 + 0.01194;
+    let t52 = t32 + t36 + t39 + 0.00144;
+    let t53 = t4 + t36 + t37 + 0.01194;
+    let t54 = t36 + t39 + 0.00144;
+    let t55 = t39 + 0.00144;
+    [
+        [
+            t0 + t1 + t2 + t3 + t4 + t5 + t6 + t7 + t8 + t9 + t10 + t11 + t12 + t13 + t14
+                + 0.8019 * c_q2 + 0.4896 * c_q23 + 0.2709 * c_q234 + 0.1296 * c_q2345
+                + 0.0495 * c_q23456 + 0.0108 * c_q234567 + 1.23783,
+            t20,
+            t26,
+            t31,
+            t35,
+            t38,
+            t40,
+        ],
+        [
+            t20,
+            t0 + t1 + t2 + t3 + t4 + t5 + t6 + t7 + t8 + t9 + t10 + t11 + t12 + t13 + t14
+                + 0.65583,
+            t41,
+            t42,
+            t43,
+            t44,
+            t45,
+        ],
+        [
+            t26,
+            t41,
+            t1 + t2 + t3 + t4 + t6 + t8 + t10 + t11 + t13 + t14 + 0.31563,
+            t46,
+            t47,
+            t48,
+            t49,
+        ],
+        [t31, t42, t46, t2 + t3 + t4 + t8 + t11 + t14 + 0.13323, t50, t51, t52],
+        [t35, t43, t47, t50, t3 + t4 + t11 + 0.0465, t53, t54],
+        [t38, t44, t48, t51, t53, t4 + 0.01194, t55],
+        [t40, t45, t49, t52, t54, t55, 0.00144],
+    ]
+}
 /// Coriolis matrix C(q, q̇) from the Christoffel symbols of M, so that Ṁ − 2C is skew-symmetric.
 ///
 /// Cost: 1489 add, 386 mul, 0 div, 6 trig, 0 sqrt.
@@ -276,6 +417,387 @@ pub fn coriolis_matrix(_p: &Params, q: &[Real; N], qd: &[Real; N]) -> [[Real; 7]
     let (s_q5, c_q5) = ::libm::sincos(q5);
     let (s_q6, c_q6) = ::libm::sincos(q6);
     let (s_q7, c_q7) = ::libm::sincos(q7);
+    let s_q23 = c_q2 * s_q3 + c_q3 * s_q2;
+    let c_q23 = c_q2 * c_q3 - s_q2 * s_q3;
+    let s_q234 = c_q4 * s_q23 + s_q4 * c_q23;
+    let c_q234 = c_q4 * c_q23 - s_q4 * s_q23;
+    let s_q34 = c_q3 * s_q4 + c_q4 * s_q3;
+    let c_q34 = c_q3 * c_q4 - s_q3 * s_q4;
+    let s_q2345 = c_q5 * s_q234 + s_q5 * c_q234;
+    let c_q2345 = c_q5 * c_q234 - s_q5 * s_q234;
+    let s_q345 = c_q5 * s_q34 + s_q5 * c_q34;
+    let c_q345 = c_q5 * c_q34 - s_q5 * s_q34;
+    let s_q45 = c_q4 * s_q5 + c_q5 * s_q4;
+    let c_q45 = c_q4 * c_q5 - s_q4 * s_q5;
+    let s_q23456 = c_q6 * s_q2345 + s_q6 * c_q2345;
+    let c_q23456 = c_q6 * c_q2345 - s_q6 * s_q2345;
+    let s_q3456 = c_q6 * s_q345 + s_q6 * c_q345;
+    let c_q3456 = c_q6 * c_q345 - s_q6 * s_q345;
+    let s_q456 = c_q6 * s_q45 + s_q6 * c_q45;
+    let c_q456 = c_q6 * c_q45 - s_q6 * s_q45;
+    let s_q56 = c_q5 * s_q6 + c_q6 * s_q5;
+    let c_q56 = c_q5 * c_q6 - s_q5 * s_q6;
+    let s_q234567 = c_q7 * s_q23456 + s_q7 * c_q23456;
+    let s_q34567 = c_q7 * s_q3456 + s_q7 * c_q3456;
+    let s_q4567 = c_q7 * s_q456 + s_q7 * c_q456;
+    let s_q567 = c_q7 * s_q56 + s_q7 * c_q56;
+    let s_q67 = c_q6 * s_q7 + c_q7 * s_q6;
+    let t0 = -0.0054 * q2_dot * s_q234567;
+    let t1 = -0.0054 * q3_dot * s_q234567;
+    let t2 = -0.00486 * q3_dot * s_q34567;
+    let t3 = -0.0054 * q4_dot * s_q234567;
+    let t4 = -0.00486 * q4_dot * s_q34567;
+    let t5 = -0.00432 * q4_dot * s_q4567;
+    let t6 = -0.0054 * q5_dot * s_q234567;
+    let t7 = -0.00486 * q5_dot * s_q34567;
+    let t8 = -0.00432 * q5_dot * s_q4567;
+    let t9 = -0.00378 * q5_dot * s_q567;
+    let t10 = -0.0054 * q6_dot * s_q234567;
+    let t11 = -0.00486 * q6_dot * s_q34567;
+    let t12 = -0.00432 * q6_dot * s_q4567;
+    let t13 = -0.00378 * q6_dot * s_q567;
+    let t14 = -0.00324 * s_q67 * q6_dot;
+    let t15 = -0.0054 * q7_dot * s_q234567;
+    let t16 = -0.00486 * q7_dot * s_q34567;
+    let t17 = -0.00432 * q7_dot * s_q4567;
+    let t18 = -0.00378 * q7_dot * s_q567;
+    let t19 = -0.00324 * s_q67 * q7_dot;
+    let t20 = -0.0027 * s_q7 * q7_dot;
+    let t21 = -0.40095 * s_q2 * q2_dot;
+    let t22 = -0.2448 * s_q23 * q2_dot;
+    let t23 = -0.13545 * q2_dot * s_q234;
+    let t24 = -0.0648 * q2_dot * s_q2345;
+    let t25 = -0.02475 * q2_dot * s_q23456;
+    let t26 = -0.2448 * s_q23 * q3_dot;
+    let t27 = -0.13545 * q3_dot * s_q234;
+    let t28 = -0.0648 * q3_dot * s_q2345;
+    let t29 = -0.02475 * q3_dot * s_q23456;
+    let t30 = -0.22032 * s_q3 * q3_dot;
+    let t31 = -0.121905 * s_q34 * q3_dot;
+    let t32 = -0.05832 * q3_dot * s_q345;
+    let t33 = -0.022275 * q3_dot * s_q3456;
+    let t34 = -0.13545 * q4_dot * s_q234;
+    let t35 = -0.0648 * q4_dot * s_q2345;
+    let t36 = -0.02475 * q4_dot * s_q23456;
+    let t37 = -0.121905 * s_q34 * q4_dot;
+    let t38 = -0.05832 * q4_dot * s_q345;
+    let t39 = -0.022275 * q4_dot * s_q3456;
+    let t40 = -0.10836 * s_q4 * q4_dot;
+    let t41 = -0.05184 * s_q45 * q4_dot;
+    let t42 = -0.0198 * q4_dot * s_q456;
+    let t43 = -0.0648 * q5_dot * s_q2345;
+    let t44 = -0.02475 * q5_dot * s_q23456;
+    let t45 = -0.05832 * q5_dot * s_q345;
+    let t46 = -0.022275 * q5_dot * s_q3456;
+    let t47 = -0.05184 * s_q45 * q5_dot;
+    let t48 = -0.0198 * q5_dot * s_q456;
+    let t49 = -0.04536 * s_q5 * q5_dot;
+    let t50 = -0.017325 * s_q56 * q5_dot;
+    let t51 = -0.02475 * q6_dot * s_q23456;
+    let t52 = -0.022275 * q6_dot * s_q3456;
+    let t53 = -0.0198 * q6_dot * s_q456;
+    let t54 = -0.017325 * s_q56 * q6_dot;
+    let t55 = -0.01485 * s_q6 * q6_dot;
+    let t56 = -0.0054 * q1_dot * s_q234567;
+    let t57 = -0.2448 * s_q23 * q1_dot;
+    let t58 = -0.13545 * q1_dot * s_q234;
+    let t59 = -0.0648 * q1_dot * s_q2345;
+    let t60 = -0.02475 * q1_dot * s_q23456;
+    let t61 = -0.00486 * q1_dot * s_q34567;
+    let t62 = -0.00486 * q2_dot * s_q34567;
+    let t63 = -0.22032 * s_q3 * q1_dot;
+    let t64 = -0.121905 * s_q34 * q1_dot;
+    let t65 = -0.05832 * q1_dot * s_q345;
+    let t66 = -0.022275 * q1_dot * s_q3456;
+    let t67 = -0.22032 * s_q3 * q2_dot;
+    let t68 = -0.121905 * s_q34 * q2_dot;
+    let t69 = -0.05832 * q2_dot * s_q345;
+    let t70 = -0.022275 * q2_dot * s_q3456;
+    let t71 = -0.00432 * q1_dot * s_q4567;
+    let t72 = -0.00432 * q2_dot * s_q4567;
+    let t73 = -0.00432 * q3_dot * s_q4567;
+    let t74 = -0.10836 * s_q4 * q1_dot;
+    let t75 = -0.05184 * s_q45 * q1_dot;
+    let t76 = -0.0198 * q1_dot * s_q456;
+    let t77 = -0.10836 * s_q4 * q2_dot;
+    let t78 = -0.05184 * s_q45 * q2_dot;
+    let t79 = -0.0198 * q2_dot * s_q456;
+    let t80 = -0.10836 * s_q4 * q3_dot;
+    let t81 = -0.05184 * s_q45 * q3_dot;
+    let t82 = -0.0198 * q3_dot * s_q456;
+    let t83 = -0.00378 * q1_dot * s_q567;
+    let t84 = -0.00378 * q2_dot * s_q567;
+    let t85 = -0.00378 * q3_dot * s_q567;
+    let t86 = -0.00378 * q4_dot * s_q567;
+    let t87 = -0.04536 * s_q5 * q1_dot;
+    let t88 = -0.017325 * s_q56 * q1_dot;
+    let t89 = -0.04536 * s_q5 * q2_dot;
+    let t90 = -0.017325 * s_q56 * q2_dot;
+    let t91 = -0.04536 * s_q5 * q3_dot;
+    let t92 = -0.017325 * s_q56 * q3_dot;
+    let t93 = -0.04536 * s_q5 * q4_dot;
+    let t94 = -0.017325 * s_q56 * q4_dot;
+    let t95 = -0.00324 * s_q67 * q1_dot;
+    let t96 = -0.00324 * s_q67 * q2_dot;
+    let t97 = -0.00324 * s_q67 * q3_dot;
+    let t98 = -0.00324 * s_q67 * q4_dot;
+    let t99 = -0.00324 * s_q67 * q5_dot;
+    let t100 = -0.01485 * s_q6 * q1_dot;
+    let t101 = -0.01485 * s_q6 * q2_dot;
+    let t102 = -0.01485 * s_q6 * q3_dot;
+    let t103 = -0.01485 * s_q6 * q4_dot;
+    let t104 = -0.01485 * s_q6 * q5_dot;
+    let t105 = -0.0027 * s_q7 * q1_dot;
+    let t106 = -0.0027 * s_q7 * q2_dot;
+    let t107 = -0.0027 * s_q7 * q3_dot;
+    let t108 = -0.0027 * s_q7 * q4_dot;
+    let t109 = -0.0027 * s_q7 * q5_dot;
+    let t110 = -0.0027 * s_q7 * q6_dot;
+    let t111 = 0.0054 * q1_dot * s_q234567;
+    let t112 = 0.2448 * s_q23 * q1_dot;
+    let t113 = 0.13545 * q1_dot * s_q234;
+    let t114 = 0.0648 * q1_dot * s_q2345;
+    let t115 = 0.02475 * q1_dot * s_q23456;
+    let t116 = 0.00486 * q1_dot * s_q34567;
+    let t117 = 0.00486 * q2_dot * s_q34567;
+    let t118 = 0.22032 * s_q3 * q1_dot;
+    let t119 = 0.121905 * s_q34 * q1_dot;
+    let t120 = 0.05832 * q1_dot * s_q345;
+    let t121 = 0.022275 * q1_dot * s_q3456;
+    let t122 = 0.22032 * s_q3 * q2_dot;
+    let t123 = 0.121905 * s_q34 * q2_dot;
+    let t124 = 0.05832 * q2_dot * s_q345;
+    let t125 = 0.022275 * q2_dot * s_q3456;
+    let t126 = 0.00432 * q1_dot * s_q4567;
+    let t127 = 0.00432 * q2_dot * s_q4567;
+    let t128 = 0.00432 * q3_dot * s_q4567;
+    let t129 = 0.10836 * s_q4 * q1_dot;
+    let t130 = 0.05184 * s_q45 * q1_dot;
+    let t131 = 0.0198 * q1_dot * s_q456;
+    let t132 = 0.10836 * s_q4 * q2_dot;
+    let t133 = 0.05184 * s_q45 * q2_dot;
+    let t134 = 0.0198 * q2_dot * s_q456;
+    let t135 = 0.10836 * s_q4 * q3_dot;
+    let t136 = 0.05184 * s_q45 * q3_dot;
+    let t137 = 0.0198 * q3_dot * s_q456;
+    let t138 = 0.00378 * q1_dot * s_q567;
+    let t139 = 0.00378 * q2_dot * s_q567;
+    let t140 = 0.00378 * q3_dot * s_q567;
+    let t141 = 0.00378 * q4_dot * s_q567;
+    let t142 = 0.04536 * s_q5 * q1_dot;
+    let t143 = 0.017325 * s_q56 * q1_dot;
+    let t144 = 0.04536 * s_q5 * q2_dot;
+    let t145 = 0.017325 * s_q56 * q2_dot;
+    let t146 = 0.04536 * s_q5 * q3_dot;
+    let t147 = 0.017325 * s_q56 * q3_dot;
+    let t148 = 0.04536 * s_q5 * q4_dot;
+    let t149 = 0.017325 * s_q56 * q4_dot;
+    let t150 = 0.00324 * s_q67 * q1_dot;
+    let t151 = 0.00324 * s_q67 * q2_dot;
+    let t152 = 0.00324 * s_q67 * q3_dot;
+    let t153 = 0.00324 * s_q67 * q4_dot;
+    let t154 = 0.00324 * s_q67 * q5_dot;
+    let t155 = 0.01485 * s_q6 * q1_dot;
+    let t156 = 0.01485 * s_q6 * q2_dot;
+    let t157 = 0.01485 * s_q6 * q3_dot;
+    let t158 = 0.01485 * s_q6 * q4_dot;
+    let t159 = 0.01485 * s_q6 * q5_dot;
+    let t160 = 0.0027 * s_q7 * q6_dot;
+    let t161 = 0.0027 * s_q7 * q1_dot;
+    let t162 = 0.0027 * s_q7 * q2_dot;
+    let t163 = 0.0027 * s_q7 * q3_dot;
+    let t164 = 0.0027 * s_q7 * q4_dot;
+    let t165 = 0.0027 * s_q7 * q5_dot;
+    [
+        [
+            t0 + t1 + t2 + t3 + t4 + t5 + t6 + t7 + t8 + t9 + t10 + t11 + t12 + t13 + t14
+                + t15 + t16 + t17 + t18 + t19 + t20 + t21 + t22 + t23 + t24 + t25 + t26
+                + t27 + t28 + t29 + t30 + t31 + t32 + t33 + t34 + t35 + t36 + t37 + t38
+                + t39 + t40 + t41 + t42 + t43 + t44 + t45 + t46 + t47 + t48 + t49 + t50
+                + t51 + t52 + t53 + t54 + t55,
+            t0 + t1 + t2 + t3 + t4 + t5 + t6 + t7 + t8 + t9 + t10 + t11 + t12 + t13 + t14
+                + t15 + t16 + t17 + t18 + t19 + t20 + t21 + t22 + t23 + t24 + t25 + t26
+                + t27 + t28 + t29 + t30 + t31 + t32 + t33 + t34 + t35 + t36 + t37 + t38
+                + t39 + t40 + t41 + t42 + t43 + t44 + t45 + t46 + t47 + t48 + t49 + t50
+                + t51 + t52 + t53 + t54 + t55 + t56 + t57 + t58 + t59 + t60
+                - 0.40095 * s_q2 * q1_dot,
+            t0 + t1 + t2 + t3 + t4 + t5 + t6 + t7 + t8 + t9 + t10 + t11 + t12 + t13 + t14
+                + t15 + t16 + t17 + t18 + t19 + t20 + t22 + t23 + t24 + t25 + t26 + t27
+                + t28 + t29 + t30 + t31 + t32 + t33 + t34 + t35 + t36 + t37 + t38 + t39
+                + t40 + t41 + t42 + t43 + t44 + t45 + t46 + t47 + t48 + t49 + t50 + t51
+                + t52 + t53 + t54 + t55 + t56 + t57 + t58 + t59 + t60 + t61 + t62 + t63
+                + t64 + t65 + t66 + t67 + t68 + t69 + t70,
+            t0 + t1 + t2 + t3 + t4 + t5 + t6 + t7 + t8 + t9 + t10 + t11 + t12 + t13 + t14
+                + t15 + t16 + t17 + t18 + t19 + t20 + t23 + t24 + t25 + t27 + t28 + t29
+                + t31 + t32 + t33 + t34 + t35 + t36 + t37 + t38 + t39 + t40 + t41 + t42
+                + t43 + t44 + t45 + t46 + t47 + t48 + t49 + t50 + t51 + t52 + t53 + t54
+                + t55 + t56 + t58 + t59 + t60 + t61 + t62 + t64 + t65 + t66 + t68 + t69
+                + t70 + t71 + t72 + t73 + t74 + t75 + t76 + t77 + t78 + t79 + t80 + t81
+                + t82,
+            t0 + t1 + t2 + t3 + t4 + t5 + t6 + t7 + t8 + t9 + t10 + t11 + t12 + t13 + t14
+                + t15 + t16 + t17 + t18 + t19 + t20 + t24 + t25 + t28 + t29 + t32 + t33
+                + t35 + t36 + t38 + t39 + t41 + t42 + t43 + t44 + t45 + t46 + t47 + t48
+                + t49 + t50 + t51 + t52 + t53 + t54 + t55 + t56 + t59 + t60 + t61 + t62
+                + t65 + t66 + t69 + t70 + t71 + t72 + t73 + t75 + t76 + t78 + t79 + t81
+                + t82 + t83 + t84 + t85 + t86 + t87 + t88 + t89 + t90 + t91 + t92 + t93
+                + t94,
+            t0 + t1 + t2 + t3 + t4 + t5 + t6 + t7 + t8 + t9 + t10 + t11 + t12 + t13 + t14
+                + t15 + t16 + t17 + t18 + t19 + t20 + t25 + t29 + t33 + t36 + t39 + t42
+                + t44 + t46 + t48 + t50 + t51 + t52 + t53 + t54 + t55 + t56 + t60 + t61
+                + t62 + t66 + t70 + t71 + t72 + t73 + t76 + t79 + t82 + t83 + t84 + t85
+                + t86 + t88 + t90 + t92 + t94 + t95 + t96 + t97 + t98 + t99 + t100 + t101
+                + t102 + t103 + t104,
+            t0 + t1 + t2 + t3 + t4 + t5 + t6 + t7 + t8 + t9 + t10 + t11 + t12 + t13 + t14
+                + t15 + t16 + t17 + t18 + t19 + t20 + t56 + t61 + t62 + t71 + t72 + t73
+                + t83 + t84 + t85 + t86 + t95 + t96 + t97 + t98 + t99 + t105 + t106
+                + t107 + t108 + t109 + t110,
+        ],
+        [
+            t2 + t4 + t5 + t7 + t8 + t9 + t11 + t12 + t13 + t14 + t16 + t17 + t18 + t19
+                + t20 + t30 + t31 + t32 + t33 + t37 + t38 + t39 + t40 + t41 + t42 + t45
+                + t46 + t47 + t48 + t49 + t50 + t52 + t53 + t54 + t55 + t111 + t112
+                + t113 + t114 + t115 + 0.40095 * s_q2 * q1_dot,
+            t2 + t4 + t5 + t7 + t8 + t9 + t11 + t12 + t13 + t14 + t16 + t17 + t18 + t19
+                + t20 + t30 + t31 + t32 + t33 + t37 + t38 + t39 + t40 + t41 + t42 + t45
+                + t46 + t47 + t48 + t49 + t50 + t52 + t53 + t54 + t55,
+            t2 + t4 + t5 + t7 + t8 + t9 + t11 + t12 + t13 + t14 + t16 + t17 + t18 + t19
+                + t20 + t30 + t31 + t32 + t33 + t37 + t38 + t39 + t40 + t41 + t42 + t45
+                + t46 + t47 + t48 + t49 + t50 + t52 + t53 + t54 + t55 + t61 + t62 + t63
+                + t64 + t65 + t66 + t67 + t68 + t69 + t70,
+            t2 + t4 + t5 + t7 + t8 + t9 + t11 + t12 + t13 + t14 + t16 + t17 + t18 + t19
+                + t20 + t31 + t32 + t33 + t37 + t38 + t39 + t40 + t41 + t42 + t45 + t46
+                + t47 + t48 + t49 + t50 + t52 + t53 + t54 + t55 + t61 + t62 + t64 + t65
+                + t66 + t68 + t69 + t70 + t71 + t72 + t73 + t74 + t75 + t76 + t77 + t78
+                + t79 + t80 + t81 + t82,
+            t2 + t4 + t5 + t7 + t8 + t9 + t11 + t12 + t13 + t14 + t16 + t17 + t18 + t19
+                + t20 + t32 + t33 + t38 + t39 + t41 + t42 + t45 + t46 + t47 + t48 + t49
+                + t50 + t52 + t53 + t54 + t55 + t61 + t62 + t65 + t66 + t69 + t70 + t71
+                + t72 + t73 + t75 + t76 + t78 + t79 + t81 + t82 + t83 + t84 + t85 + t86
+                + t87 + t88 + t89 + t90 + t91 + t92 + t93 + t94,
+            t2 + t4 + t5 + t7 + t8 + t9 + t11 + t12 + t13 + t14 + t16 + t17 + t18 + t19
+                + t20 + t33 + t39 + t42 + t46 + t48 + t50 + t52 + t53 + t54 + t55 + t61
+                + t62 + t66 + t70 + t71 + t72 + t73 + t76 + t79 + t82 + t83 + t84 + t85
+                + t86 + t88 + t90 + t92 + t94 + t95 + t96 + t97 + t98 + t99 + t100 + t101
+                + t102 + t103 + t104,
+            t2 + t4 + t5 + t7 + t8 + t9 + t11 + t12 + t13 + t14 + t16 + t17 + t18 + t19
+                + t20 + t61 + t62 + t71 + t72 + t73 + t83 + t84 + t85 + t86 + t95 + t96
+                + t97 + t98 + t99 + t105 + t106 + t107 + t108 + t109 + t110,
+        ],
+        [
+            t5 + t8 + t9 + t12 + t13 + t14 + t17 + t18 + t19 + t20 + t40 + t41 + t42
+                + t47 + t48 + t49 + t50 + t53 + t54 + t55 + t111 + t112 + t113 + t114
+                + t115 + t116 + t117 + t118 + t119 + t120 + t121 + t122 + t123 + t124
+                + t125,
+            t5 + t8 + t9 + t12 + t13 + t14 + t17 + t18 + t19 + t20 + t40 + t41 + t42
+                + t47 + t48 + t49 + t50 + t53 + t54 + t55 + t116 + t117 + t118 + t119
+                + t120 + t121 + t122 + t123 + t124 + t125,
+            t5 + t8 + t9 + t12 + t13 + t14 + t17 + t18 + t19 + t20 + t40 + t41 + t42
+                + t47 + t48 + t49 + t50 + t53 + t54 + t55,
+            t5 + t8 + t9 + t12 + t13 + t14 + t17 + t18 + t19 + t20 + t40 + t41 + t42
+                + t47 + t48 + t49 + t50 + t53 + t54 + t55 + t71 + t72 + t73 + t74 + t75
+                + t76 + t77 + t78 + t79 + t80 + t81 + t82,
+            t5 + t8 + t9 + t12 + t13 + t14 + t17 + t18 + t19 + t20 + t41 + t42 + t47
+                + t48 + t49 + t50 + t53 + t54 + t55 + t71 + t72 + t73 + t75 + t76 + t78
+                + t79 + t81 + t82 + t83 + t84 + t85 + t86 + t87 + t88 + t89 + t90 + t91
+                + t92 + t93 + t94,
+            t5 + t8 + t9 + t12 + t13 + t14 + t17 + t18 + t19 + t20 + t42 + t48 + t50
+                + t53 + t54 + t55 + t71 + t72 + t73 + t76 + t79 + t82 + t83 + t84 + t85
+                + t86 + t88 + t90 + t92 + t94 + t95 + t96 + t97 + t98 + t99 + t100 + t101
+                + t102 + t103 + t104,
+            t5 + t8 + t9 + t12 + t13 + t14 + t17 + t18 + t19 + t20 + t71 + t72 + t73
+                + t83 + t84 + t85 + t86 + t95 + t96 + t97 + t98 + t99 + t105 + t106
+                + t107 + t108 + t109 + t110,
+        ],
+        [
+            t9 + t13 + t14 + t18 + t19 + t20 + t49 + t50 + t54 + t55 + t111 + t113 + t114
+                + t115 + t116 + t117 + t119 + t120 + t121 + t123 + t124 + t125 + t126
+                + t127 + t128 + t129 + t130 + t131 + t132 + t133 + t134 + t135 + t136
+                + t137,
+            t9 + t13 + t14 + t18 + t19 + t20 + t49 + t50 + t54 + t55 + t116 + t117 + t119
+                + t120 + t121 + t123 + t124 + t125 + t126 + t127 + t128 + t129 + t130
+                + t131 + t132 + t133 + t134 + t135 + t136 + t137,
+            t9 + t13 + t14 + t18 + t19 + t20 + t49 + t50 + t54 + t55 + t126 + t127 + t128
+                + t129 + t130 + t131 + t132 + t133 + t134 + t135 + t136 + t137,
+            t9 + t13 + t14 + t18 + t19 + t20 + t49 + t50 + t54 + t55,
+            t9 + t13 + t14 + t18 + t19 + t20 + t49 + t50 + t54 + t55 + t83 + t84 + t85
+                + t86 + t87 + t88 + t89 + t90 + t91 + t92 + t93 + t94,
+            t9 + t13 + t14 + t18 + t19 + t20 + t50 + t54 + t55 + t83 + t84 + t85 + t86
+                + t88 + t90 + t92 + t94 + t95 + t96 + t97 + t98 + t99 + t100 + t101
+                + t102 + t103 + t104,
+            t9 + t13 + t14 + t18 + t19 + t20 + t83 + t84 + t85 + t86 + t95 + t96 + t97
+                + t98 + t99 + t105 + t106 + t107 + t108 + t109 + t110,
+        ],
+        [
+            t14 + t19 + t20 + t55 + t111 + t114 + t115 + t116 + t117 + t120 + t121 + t124
+                + t125 + t126 + t127 + t128 + t130 + t131 + t133 + t134 + t136 + t137
+                + t138 + t139 + t140 + t141 + t142 + t143 + t144 + t145 + t146 + t147
+                + t148 + t149,
+            t14 + t19 + t20 + t55 + t116 + t117 + t120 + t121 + t124 + t125 + t126 + t127
+                + t128 + t130 + t131 + t133 + t134 + t136 + t137 + t138 + t139 + t140
+                + t141 + t142 + t143 + t144 + t145 + t146 + t147 + t148 + t149,
+            t14 + t19 + t20 + t55 + t126 + t127 + t128 + t130 + t131 + t133 + t134 + t136
+                + t137 + t138 + t139 + t140 + t141 + t142 + t143 + t144 + t145 + t146
+                + t147 + t148 + t149,
+            t14 + t19 + t20 + t55 + t138 + t139 + t140 + t141 + t142 + t143 + t144 + t145
+                + t146 + t147 + t148 + t149,
+            t14 + t19 + t20 + t55,
+            t14 + t19 + t20 + t55 + t95 + t96 + t97 + t98 + t99 + t100 + t101 + t102
+                + t103 + t104,
+            t14 + t19 + t20 + t95 + t96 + t97 + t98 + t99 + t105 + t106 + t107 + t108
+                + t109 + t110,
+        ],
+        [
+            t20 + t111 + t115 + t116 + t117 + t121 + t125 + t126 + t127 + t128 + t131
+                + t134 + t137 + t138 + t139 + t140 + t141 + t143 + t145 + t147 + t149
+                + t150 + t151 + t152 + t153 + t154 + t155 + t156 + t157 + t158 + t159,
+            t20 + t116 + t117 + t121 + t125 + t126 + t127 + t128 + t131 + t134 + t137
+                + t138 + t139 + t140 + t141 + t143 + t145 + t147 + t149 + t150 + t151
+                + t152 + t153 + t154 + t155 + t156 + t157 + t158 + t159,
+            t20 + t126 + t127 + t128 + t131 + t134 + t137 + t138 + t139 + t140 + t141
+                + t143 + t145 + t147 + t149 + t150 + t151 + t152 + t153 + t154 + t155
+                + t156 + t157 + t158 + t159,
+            t20 + t138 + t139 + t140 + t141 + t143 + t145 + t147 + t149 + t150 + t151
+                + t152 + t153 + t154 + t155 + t156 + t157 + t158 + t159,
+            t20 + t150 + t151 + t152 + t153 + t154 + t155 + t156 + t157 + t158 + t159,
+            t20,
+            t20 + t105 + t106 + t107 + t108 + t109 + t110,
+        ],
+        [
+            t111 + t116 + t117 + t126 + t127 + t128 + t138 + t139 + t140 + t141 + t150
+                + t151 + t152 + t153 + t154 + t160 + t161 + t162 + t163 + t164 + t165,
+            t116 + t117 + t126 + t127 + t128 + t138 + t139 + t140 + t141 + t150 + t151
+                + t152 + t153 + t154 + t160 + t161 + t162 + t163 + t164 + t165,
+            t126 + t127 + t128 + t138 + t139 + t140 + t141 + t150 + t151 + t152 + t153
+                + t154 + t160 + t161 + t162 + t163 + t164 + t165,
+            t138 + t139 + t140 + t141 + t150 + t151 + t152 + t153 + t154 + t160 + t161
+                + t162 + t163 + t164 + t165,
+            t150 + t151 + t152 + t153 + t154 + t160 + t161 + t162 + t163 + t164 + t165,
+            t160 + t161 + t162 + t163 + t164 + t165,
+            0.0,
+        ],
+    ]
+}
+/// [`coriolis_matrix`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 1489 add, 386 mul, 0 div, 0 trig, 0 sqrt.
+pub fn coriolis_matrix_at(
+    _p: &Params,
+    kin: &Kinematics,
+    qd: &[Real; N],
+) -> [[Real; 7]; 7] {
+    let [q1_dot, q2_dot, q3_dot, q4_dot, q5_dot, q6_dot, q7_dot] = *qd;
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
+    let s_q5 = kin.sin[4];
+    let c_q5 = kin.cos[4];
+    let s_q6 = kin.sin[5];
+    let c_q6 = kin.cos[5];
+    let s_q7 = kin.sin[6];
+    let c_q7 = kin.cos[6];
     let s_q23 = c_q2 * s_q3 + c_q3 * s_q2;
     let c_q23 = c_q2 * c_q3 - s_q2 * s_q3;
     let s_q234 = c_q4 * s_q23 + s_q4 * c_q23;
@@ -675,6 +1197,51 @@ pub fn gravity_vector(_p: &Params, q: &[Real; N]) -> [Real; 7] {
         t0,
     ]
 }
+/// [`gravity_vector`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 32 add, 29 mul, 0 div, 0 trig, 0 sqrt.
+pub fn gravity_vector_at(_p: &Params, kin: &Kinematics) -> [Real; 7] {
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
+    let s_q5 = kin.sin[4];
+    let c_q5 = kin.cos[4];
+    let s_q6 = kin.sin[5];
+    let c_q6 = kin.cos[5];
+    let s_q7 = kin.sin[6];
+    let c_q7 = kin.cos[6];
+    let s_q12 = c_q1 * s_q2 + c_q2 * s_q1;
+    let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
+    let s_q123 = c_q3 * s_q12 + s_q3 * c_q12;
+    let c_q123 = c_q3 * c_q12 - s_q3 * s_q12;
+    let s_q1234 = c_q4 * s_q123 + s_q4 * c_q123;
+    let c_q1234 = c_q4 * c_q123 - s_q4 * s_q123;
+    let s_q12345 = c_q5 * s_q1234 + s_q5 * c_q1234;
+    let c_q12345 = c_q5 * c_q1234 - s_q5 * s_q1234;
+    let s_q123456 = c_q6 * s_q12345 + s_q6 * c_q12345;
+    let c_q123456 = c_q6 * c_q12345 - s_q6 * s_q12345;
+    let c_q1234567 = c_q7 * c_q123456 - s_q7 * s_q123456;
+    let t0 = 0.17658 * c_q1234567;
+    let t1 = 13.111065 * c_q12;
+    let t2 = 8.00496 * c_q123;
+    let t3 = 4.429215 * c_q1234;
+    let t4 = 2.11896 * c_q12345;
+    let t5 = 0.809325 * c_q123456;
+    [
+        t0 + t1 + t2 + t3 + t4 + t5 + 20.0124 * c_q1,
+        t0 + t1 + t2 + t3 + t4 + t5,
+        t0 + t2 + t3 + t4 + t5,
+        t0 + t3 + t4 + t5,
+        t0 + t4 + t5,
+        t0 + t5,
+        t0,
+    ]
+}
 /// Kinetic energy K = ½ q̇ᵀ M(q) q̇ (J).
 ///
 /// Cost: 304 add, 806 mul, 0 div, 6 trig, 0 sqrt.
@@ -687,6 +1254,183 @@ pub fn kinetic_energy(_p: &Params, q: &[Real; N], qd: &[Real; N]) -> Real {
     let (s_q5, c_q5) = ::libm::sincos(q5);
     let (s_q6, c_q6) = ::libm::sincos(q6);
     let (s_q7, c_q7) = ::libm::sincos(q7);
+    let s_q23 = c_q2 * s_q3 + c_q3 * s_q2;
+    let c_q23 = c_q2 * c_q3 - s_q2 * s_q3;
+    let s_q234 = c_q4 * s_q23 + s_q4 * c_q23;
+    let c_q234 = c_q4 * c_q23 - s_q4 * s_q23;
+    let s_q34 = c_q3 * s_q4 + c_q4 * s_q3;
+    let c_q34 = c_q3 * c_q4 - s_q3 * s_q4;
+    let s_q2345 = c_q5 * s_q234 + s_q5 * c_q234;
+    let c_q2345 = c_q5 * c_q234 - s_q5 * s_q234;
+    let s_q345 = c_q5 * s_q34 + s_q5 * c_q34;
+    let c_q345 = c_q5 * c_q34 - s_q5 * s_q34;
+    let s_q45 = c_q4 * s_q5 + c_q5 * s_q4;
+    let c_q45 = c_q4 * c_q5 - s_q4 * s_q5;
+    let s_q23456 = c_q6 * s_q2345 + s_q6 * c_q2345;
+    let c_q23456 = c_q6 * c_q2345 - s_q6 * s_q2345;
+    let s_q3456 = c_q6 * s_q345 + s_q6 * c_q345;
+    let c_q3456 = c_q6 * c_q345 - s_q6 * s_q345;
+    let s_q456 = c_q6 * s_q45 + s_q6 * c_q45;
+    let c_q456 = c_q6 * c_q45 - s_q6 * s_q45;
+    let s_q56 = c_q5 * s_q6 + c_q6 * s_q5;
+    let c_q56 = c_q5 * c_q6 - s_q5 * s_q6;
+    let c_q234567 = c_q7 * c_q23456 - s_q7 * s_q23456;
+    let c_q34567 = c_q7 * c_q3456 - s_q7 * s_q3456;
+    let c_q4567 = c_q7 * c_q456 - s_q7 * s_q456;
+    let c_q567 = c_q7 * c_q56 - s_q7 * s_q56;
+    let c_q67 = c_q6 * c_q7 - s_q6 * s_q7;
+    let t0 = q1_dot * q1_dot;
+    let t1 = q2_dot * q2_dot;
+    let t2 = q3_dot * q3_dot;
+    let t3 = q4_dot * q4_dot;
+    let t4 = q5_dot * q5_dot;
+    let t5 = q6_dot * q6_dot;
+    0.00597 * t5 + 0.02325 * t4 + 0.066615 * t3 + 0.157815 * t2 + 0.327915 * t1
+        + 0.618915 * t0 + 0.0027 * t0 * c_q7 + 0.0027 * t1 * c_q7 + 0.0027 * t2 * c_q7
+        + 0.0027 * t3 * c_q7 + 0.0027 * t4 * c_q7 + 0.0027 * t5 * c_q7
+        + 0.01485 * t0 * c_q6 + 0.01485 * t1 * c_q6 + 0.01485 * t2 * c_q6
+        + 0.01485 * t3 * c_q6 + 0.01485 * t4 * c_q6 + 0.04536 * t0 * c_q5
+        + 0.04536 * t1 * c_q5 + 0.04536 * t2 * c_q5 + 0.04536 * t3 * c_q5
+        + 0.10836 * t0 * c_q4 + 0.10836 * t1 * c_q4 + 0.10836 * t2 * c_q4
+        + 0.22032 * t0 * c_q3 + 0.22032 * t1 * c_q3 + 0.2448 * t0 * c_q23
+        + 0.40095 * t0 * c_q2 + 0.00324 * t0 * c_q67 + 0.00324 * t1 * c_q67
+        + 0.00324 * t2 * c_q67 + 0.00324 * t3 * c_q67 + 0.00324 * t4 * c_q67
+        + 0.0198 * t0 * c_q456 + 0.0198 * t1 * c_q456 + 0.0198 * t2 * c_q456
+        + 0.05184 * t0 * c_q45 + 0.05184 * t1 * c_q45 + 0.05184 * t2 * c_q45
+        + 0.00378 * t0 * c_q567 + 0.00378 * t1 * c_q567 + 0.00378 * t2 * c_q567
+        + 0.00378 * t3 * c_q567 + 0.017325 * t0 * c_q56 + 0.017325 * t1 * c_q56
+        + 0.017325 * t2 * c_q56 + 0.017325 * t3 * c_q56 + 0.05832 * t0 * c_q345
+        + 0.05832 * t1 * c_q345 + 0.0648 * t0 * c_q2345 + 0.121905 * t0 * c_q34
+        + 0.121905 * t1 * c_q34 + 0.13545 * t0 * c_q234 + 0.00432 * t0 * c_q4567
+        + 0.00432 * t1 * c_q4567 + 0.00432 * t2 * c_q4567 + 0.00486 * t0 * c_q34567
+        + 0.00486 * t1 * c_q34567 + 0.0054 * t0 * c_q234567 + 0.022275 * t0 * c_q3456
+        + 0.022275 * t1 * c_q3456 + 0.02475 * t0 * c_q23456 + 0.0465 * q1_dot * q5_dot
+        + 0.0465 * q2_dot * q5_dot + 0.0465 * q3_dot * q5_dot + 0.0465 * q4_dot * q5_dot
+        + 0.00072 * q7_dot * q7_dot + 0.00144 * q1_dot * q7_dot
+        + 0.00144 * q2_dot * q7_dot + 0.00144 * q3_dot * q7_dot
+        + 0.00144 * q4_dot * q7_dot + 0.00144 * q5_dot * q7_dot
+        + 0.00144 * q6_dot * q7_dot + 0.01194 * q1_dot * q6_dot
+        + 0.01194 * q2_dot * q6_dot + 0.01194 * q3_dot * q6_dot
+        + 0.01194 * q4_dot * q6_dot + 0.01194 * q5_dot * q6_dot
+        + 0.13323 * q1_dot * q4_dot + 0.13323 * q2_dot * q4_dot
+        + 0.13323 * q3_dot * q4_dot + 0.31563 * q1_dot * q3_dot
+        + 0.31563 * q2_dot * q3_dot + 0.65583 * q1_dot * q2_dot
+        + 0.0027 * c_q7 * q1_dot * q7_dot + 0.0027 * c_q7 * q2_dot * q7_dot
+        + 0.0027 * c_q7 * q3_dot * q7_dot + 0.0027 * c_q7 * q4_dot * q7_dot
+        + 0.0027 * c_q7 * q5_dot * q7_dot + 0.0027 * c_q7 * q6_dot * q7_dot
+        + 0.0054 * c_q7 * q1_dot * q2_dot + 0.0054 * c_q7 * q1_dot * q3_dot
+        + 0.0054 * c_q7 * q1_dot * q4_dot + 0.0054 * c_q7 * q1_dot * q5_dot
+        + 0.0054 * c_q7 * q1_dot * q6_dot + 0.0054 * c_q7 * q2_dot * q3_dot
+        + 0.0054 * c_q7 * q2_dot * q4_dot + 0.0054 * c_q7 * q2_dot * q5_dot
+        + 0.0054 * c_q7 * q2_dot * q6_dot + 0.0054 * c_q7 * q3_dot * q4_dot
+        + 0.0054 * c_q7 * q3_dot * q5_dot + 0.0054 * c_q7 * q3_dot * q6_dot
+        + 0.0054 * c_q7 * q4_dot * q5_dot + 0.0054 * c_q7 * q4_dot * q6_dot
+        + 0.0054 * c_q7 * q5_dot * q6_dot + 0.0297 * c_q6 * q1_dot * q2_dot
+        + 0.0297 * c_q6 * q1_dot * q3_dot + 0.0297 * c_q6 * q1_dot * q4_dot
+        + 0.0297 * c_q6 * q1_dot * q5_dot + 0.0297 * c_q6 * q2_dot * q3_dot
+        + 0.0297 * c_q6 * q2_dot * q4_dot + 0.0297 * c_q6 * q2_dot * q5_dot
+        + 0.0297 * c_q6 * q3_dot * q4_dot + 0.0297 * c_q6 * q3_dot * q5_dot
+        + 0.0297 * c_q6 * q4_dot * q5_dot + 0.01485 * c_q6 * q1_dot * q6_dot
+        + 0.01485 * c_q6 * q2_dot * q6_dot + 0.01485 * c_q6 * q3_dot * q6_dot
+        + 0.01485 * c_q6 * q4_dot * q6_dot + 0.01485 * c_q6 * q5_dot * q6_dot
+        + 0.04536 * c_q5 * q1_dot * q5_dot + 0.04536 * c_q5 * q2_dot * q5_dot
+        + 0.04536 * c_q5 * q3_dot * q5_dot + 0.04536 * c_q5 * q4_dot * q5_dot
+        + 0.09072 * c_q5 * q1_dot * q2_dot + 0.09072 * c_q5 * q1_dot * q3_dot
+        + 0.09072 * c_q5 * q1_dot * q4_dot + 0.09072 * c_q5 * q2_dot * q3_dot
+        + 0.09072 * c_q5 * q2_dot * q4_dot + 0.09072 * c_q5 * q3_dot * q4_dot
+        + 0.10836 * c_q4 * q1_dot * q4_dot + 0.10836 * c_q4 * q2_dot * q4_dot
+        + 0.10836 * c_q4 * q3_dot * q4_dot + 0.21672 * c_q4 * q1_dot * q2_dot
+        + 0.21672 * c_q4 * q1_dot * q3_dot + 0.21672 * c_q4 * q2_dot * q3_dot
+        + 0.22032 * c_q3 * q1_dot * q3_dot + 0.22032 * c_q3 * q2_dot * q3_dot
+        + 0.2448 * c_q23 * q1_dot * q2_dot + 0.2448 * c_q23 * q1_dot * q3_dot
+        + 0.40095 * c_q2 * q1_dot * q2_dot + 0.44064 * c_q3 * q1_dot * q2_dot
+        + 0.00324 * c_q67 * q1_dot * q6_dot + 0.00324 * c_q67 * q1_dot * q7_dot
+        + 0.00324 * c_q67 * q2_dot * q6_dot + 0.00324 * c_q67 * q2_dot * q7_dot
+        + 0.00324 * c_q67 * q3_dot * q6_dot + 0.00324 * c_q67 * q3_dot * q7_dot
+        + 0.00324 * c_q67 * q4_dot * q6_dot + 0.00324 * c_q67 * q4_dot * q7_dot
+        + 0.00324 * c_q67 * q5_dot * q6_dot + 0.00324 * c_q67 * q5_dot * q7_dot
+        + 0.00648 * c_q67 * q1_dot * q2_dot + 0.00648 * c_q67 * q1_dot * q3_dot
+        + 0.00648 * c_q67 * q1_dot * q4_dot + 0.00648 * c_q67 * q1_dot * q5_dot
+        + 0.00648 * c_q67 * q2_dot * q3_dot + 0.00648 * c_q67 * q2_dot * q4_dot
+        + 0.00648 * c_q67 * q2_dot * q5_dot + 0.00648 * c_q67 * q3_dot * q4_dot
+        + 0.00648 * c_q67 * q3_dot * q5_dot + 0.00648 * c_q67 * q4_dot * q5_dot
+        + 0.0198 * c_q456 * q1_dot * q4_dot + 0.0198 * c_q456 * q1_dot * q5_dot
+        + 0.0198 * c_q456 * q1_dot * q6_dot + 0.0198 * c_q456 * q2_dot * q4_dot
+        + 0.0198 * c_q456 * q2_dot * q5_dot + 0.0198 * c_q456 * q2_dot * q6_dot
+        + 0.0198 * c_q456 * q3_dot * q4_dot + 0.0198 * c_q456 * q3_dot * q5_dot
+        + 0.0198 * c_q456 * q3_dot * q6_dot + 0.03465 * c_q56 * q1_dot * q2_dot
+        + 0.03465 * c_q56 * q1_dot * q3_dot + 0.03465 * c_q56 * q1_dot * q4_dot
+        + 0.03465 * c_q56 * q2_dot * q3_dot + 0.03465 * c_q56 * q2_dot * q4_dot
+        + 0.03465 * c_q56 * q3_dot * q4_dot + 0.0396 * c_q456 * q1_dot * q2_dot
+        + 0.0396 * c_q456 * q1_dot * q3_dot + 0.0396 * c_q456 * q2_dot * q3_dot
+        + 0.05184 * c_q45 * q1_dot * q4_dot + 0.05184 * c_q45 * q1_dot * q5_dot
+        + 0.05184 * c_q45 * q2_dot * q4_dot + 0.05184 * c_q45 * q2_dot * q5_dot
+        + 0.05184 * c_q45 * q3_dot * q4_dot + 0.05184 * c_q45 * q3_dot * q5_dot
+        + 0.10368 * c_q45 * q1_dot * q2_dot + 0.10368 * c_q45 * q1_dot * q3_dot
+        + 0.10368 * c_q45 * q2_dot * q3_dot + 0.24381 * c_q34 * q1_dot * q2_dot
+        + 0.00378 * c_q567 * q1_dot * q5_dot + 0.00378 * c_q567 * q1_dot * q6_dot
+        + 0.00378 * c_q567 * q1_dot * q7_dot + 0.00378 * c_q567 * q2_dot * q5_dot
+        + 0.00378 * c_q567 * q2_dot * q6_dot + 0.00378 * c_q567 * q2_dot * q7_dot
+        + 0.00378 * c_q567 * q3_dot * q5_dot + 0.00378 * c_q567 * q3_dot * q6_dot
+        + 0.00378 * c_q567 * q3_dot * q7_dot + 0.00378 * c_q567 * q4_dot * q5_dot
+        + 0.00378 * c_q567 * q4_dot * q6_dot + 0.00378 * c_q567 * q4_dot * q7_dot
+        + 0.00756 * c_q567 * q1_dot * q2_dot + 0.00756 * c_q567 * q1_dot * q3_dot
+        + 0.00756 * c_q567 * q1_dot * q4_dot + 0.00756 * c_q567 * q2_dot * q3_dot
+        + 0.00756 * c_q567 * q2_dot * q4_dot + 0.00756 * c_q567 * q3_dot * q4_dot
+        + 0.017325 * c_q56 * q1_dot * q5_dot + 0.017325 * c_q56 * q1_dot * q6_dot
+        + 0.017325 * c_q56 * q2_dot * q5_dot + 0.017325 * c_q56 * q2_dot * q6_dot
+        + 0.017325 * c_q56 * q3_dot * q5_dot + 0.017325 * c_q56 * q3_dot * q6_dot
+        + 0.017325 * c_q56 * q4_dot * q5_dot + 0.017325 * c_q56 * q4_dot * q6_dot
+        + 0.05832 * c_q345 * q1_dot * q3_dot + 0.05832 * c_q345 * q1_dot * q4_dot
+        + 0.05832 * c_q345 * q1_dot * q5_dot + 0.05832 * c_q345 * q2_dot * q3_dot
+        + 0.05832 * c_q345 * q2_dot * q4_dot + 0.05832 * c_q345 * q2_dot * q5_dot
+        + 0.0648 * q1_dot * q2_dot * c_q2345 + 0.0648 * q1_dot * q3_dot * c_q2345
+        + 0.0648 * q1_dot * q4_dot * c_q2345 + 0.0648 * q1_dot * q5_dot * c_q2345
+        + 0.11664 * c_q345 * q1_dot * q2_dot + 0.121905 * c_q34 * q1_dot * q3_dot
+        + 0.121905 * c_q34 * q1_dot * q4_dot + 0.121905 * c_q34 * q2_dot * q3_dot
+        + 0.121905 * c_q34 * q2_dot * q4_dot + 0.13545 * c_q234 * q1_dot * q2_dot
+        + 0.13545 * c_q234 * q1_dot * q3_dot + 0.13545 * c_q234 * q1_dot * q4_dot
+        + 0.00432 * q1_dot * q4_dot * c_q4567 + 0.00432 * q1_dot * q5_dot * c_q4567
+        + 0.00432 * q1_dot * q6_dot * c_q4567 + 0.00432 * q1_dot * q7_dot * c_q4567
+        + 0.00432 * q2_dot * q4_dot * c_q4567 + 0.00432 * q2_dot * q5_dot * c_q4567
+        + 0.00432 * q2_dot * q6_dot * c_q4567 + 0.00432 * q2_dot * q7_dot * c_q4567
+        + 0.00432 * q3_dot * q4_dot * c_q4567 + 0.00432 * q3_dot * q5_dot * c_q4567
+        + 0.00432 * q3_dot * q6_dot * c_q4567 + 0.00432 * q3_dot * q7_dot * c_q4567
+        + 0.00864 * q1_dot * q2_dot * c_q4567 + 0.00864 * q1_dot * q3_dot * c_q4567
+        + 0.00864 * q2_dot * q3_dot * c_q4567 + 0.04455 * q1_dot * q2_dot * c_q3456
+        + 0.00486 * q1_dot * q3_dot * c_q34567 + 0.00486 * q1_dot * q4_dot * c_q34567
+        + 0.00486 * q1_dot * q5_dot * c_q34567 + 0.00486 * q1_dot * q6_dot * c_q34567
+        + 0.00486 * q1_dot * q7_dot * c_q34567 + 0.00486 * q2_dot * q3_dot * c_q34567
+        + 0.00486 * q2_dot * q4_dot * c_q34567 + 0.00486 * q2_dot * q5_dot * c_q34567
+        + 0.00486 * q2_dot * q6_dot * c_q34567 + 0.00486 * q2_dot * q7_dot * c_q34567
+        + 0.0054 * q1_dot * q2_dot * c_q234567 + 0.0054 * q1_dot * q3_dot * c_q234567
+        + 0.0054 * q1_dot * q4_dot * c_q234567 + 0.0054 * q1_dot * q5_dot * c_q234567
+        + 0.0054 * q1_dot * q6_dot * c_q234567 + 0.0054 * q1_dot * q7_dot * c_q234567
+        + 0.00972 * q1_dot * q2_dot * c_q34567 + 0.022275 * q1_dot * q3_dot * c_q3456
+        + 0.022275 * q1_dot * q4_dot * c_q3456 + 0.022275 * q1_dot * q5_dot * c_q3456
+        + 0.022275 * q1_dot * q6_dot * c_q3456 + 0.022275 * q2_dot * q3_dot * c_q3456
+        + 0.022275 * q2_dot * q4_dot * c_q3456 + 0.022275 * q2_dot * q5_dot * c_q3456
+        + 0.022275 * q2_dot * q6_dot * c_q3456 + 0.02475 * q1_dot * q2_dot * c_q23456
+        + 0.02475 * q1_dot * q3_dot * c_q23456 + 0.02475 * q1_dot * q4_dot * c_q23456
+        + 0.02475 * q1_dot * q5_dot * c_q23456 + 0.02475 * q1_dot * q6_dot * c_q23456
+}
+/// [`kinetic_energy`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 304 add, 806 mul, 0 div, 0 trig, 0 sqrt.
+pub fn kinetic_energy_at(_p: &Params, kin: &Kinematics, qd: &[Real; N]) -> Real {
+    let [q1_dot, q2_dot, q3_dot, q4_dot, q5_dot, q6_dot, q7_dot] = *qd;
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
+    let s_q5 = kin.sin[4];
+    let c_q5 = kin.cos[4];
+    let s_q6 = kin.sin[5];
+    let c_q6 = kin.cos[5];
+    let s_q7 = kin.sin[6];
+    let c_q7 = kin.cos[6];
     let s_q23 = c_q2 * s_q3 + c_q3 * s_q2;
     let c_q23 = c_q2 * c_q3 - s_q2 * s_q3;
     let s_q234 = c_q4 * s_q23 + s_q4 * c_q23;
@@ -873,10 +1617,48 @@ pub fn potential_energy(_p: &Params, q: &[Real; N]) -> Real {
     20.0124 * s_q1 + 8.00496 * s_q123 + 13.111065 * s_q12 + 2.11896 * s_q12345
         + 4.429215 * s_q1234 + 0.17658 * s_q1234567 + 0.809325 * s_q123456
 }
+/// [`potential_energy`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 17 add, 29 mul, 0 div, 0 trig, 0 sqrt.
+pub fn potential_energy_at(_p: &Params, kin: &Kinematics) -> Real {
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
+    let s_q5 = kin.sin[4];
+    let c_q5 = kin.cos[4];
+    let s_q6 = kin.sin[5];
+    let c_q6 = kin.cos[5];
+    let s_q7 = kin.sin[6];
+    let c_q7 = kin.cos[6];
+    let s_q12 = c_q1 * s_q2 + c_q2 * s_q1;
+    let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
+    let s_q123 = c_q3 * s_q12 + s_q3 * c_q12;
+    let c_q123 = c_q3 * c_q12 - s_q3 * s_q12;
+    let s_q1234 = c_q4 * s_q123 + s_q4 * c_q123;
+    let c_q1234 = c_q4 * c_q123 - s_q4 * s_q123;
+    let s_q12345 = c_q5 * s_q1234 + s_q5 * c_q1234;
+    let c_q12345 = c_q5 * c_q1234 - s_q5 * s_q1234;
+    let s_q123456 = c_q6 * s_q12345 + s_q6 * c_q12345;
+    let c_q123456 = c_q6 * c_q12345 - s_q6 * s_q12345;
+    let s_q1234567 = c_q7 * s_q123456 + s_q7 * c_q123456;
+    20.0124 * s_q1 + 8.00496 * s_q123 + 13.111065 * s_q12 + 2.11896 * s_q12345
+        + 4.429215 * s_q1234 + 0.17658 * s_q1234567 + 0.809325 * s_q123456
+}
 /// Loop-closure residual Φ(q) = p_a − p_b of each cut joint, stacked (m).
 ///
 /// Cost: 0 add, 0 mul, 0 div, 0 trig, 0 sqrt.
 pub fn closure_residual(_p: &Params, _q: &[Real; N]) -> [Real; 0] {
+    []
+}
+/// [`closure_residual`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 0 add, 0 mul, 0 div, 0 trig, 0 sqrt.
+pub fn closure_residual_at(_p: &Params, _kin: &Kinematics) -> [Real; 0] {
     []
 }
 /// Constraint Jacobian Φ_q = ∂Φ/∂q (NC × N).
@@ -885,10 +1667,22 @@ pub fn closure_residual(_p: &Params, _q: &[Real; N]) -> [Real; 0] {
 pub fn closure_jacobian(_p: &Params, _q: &[Real; N]) -> [[Real; 7]; 0] {
     []
 }
+/// [`closure_jacobian`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 0 add, 0 mul, 0 div, 0 trig, 0 sqrt.
+pub fn closure_jacobian_at(_p: &Params, _kin: &Kinematics) -> [[Real; 7]; 0] {
+    []
+}
 /// Constraint bias Φ̇_q q̇, so that Φ_q q̈ + Φ̇_q q̇ = 0 on the manifold.
 ///
 /// Cost: 0 add, 0 mul, 0 div, 0 trig, 0 sqrt.
 pub fn closure_bias(_p: &Params, _q: &[Real; N], _qd: &[Real; N]) -> [Real; 0] {
+    []
+}
+/// [`closure_bias`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 0 add, 0 mul, 0 div, 0 trig, 0 sqrt.
+pub fn closure_bias_at(_p: &Params, _kin: &Kinematics, _qd: &[Real; N]) -> [Real; 0] {
     []
 }
 /// Forward kinematics of the loops: all coordinates from the actuated ones, in the given
@@ -923,6 +1717,11 @@ pub fn passive_coordinates(
 /// the loop's passive constraint Jacobian block divided by the product of its column
 /// norms, in [−1, 1]; 0 at the singularity. Its sign is the assembly mode.
 pub fn parallel_measures(_p: &Params, _q: &[Real; N]) -> [Real; NL] {
+    []
+}
+/// [`parallel_measures`] at a configuration whose sines and cosines a [`Kinematics`]
+/// holds.
+pub fn parallel_measures_at(_p: &Params, _kin: &Kinematics) -> [Real; NL] {
     []
 }
 /// S = [I; −Φ_p⁻¹ Φ_a]: q̇ = S q̇_a on the constraint manifold (closed form: the
@@ -1862,6 +2661,43 @@ pub fn tip_position(_p: &Params, q: &[Real; N]) -> [Real; 2] {
             + 0.15 * s_q123456 + 0.12 * s_q1234567,
     ]
 }
+/// [`tip_position`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 24 add, 38 mul, 0 div, 0 trig, 0 sqrt.
+pub fn tip_position_at(_p: &Params, kin: &Kinematics) -> [Real; 2] {
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
+    let s_q5 = kin.sin[4];
+    let c_q5 = kin.cos[4];
+    let s_q6 = kin.sin[5];
+    let c_q6 = kin.cos[5];
+    let s_q7 = kin.sin[6];
+    let c_q7 = kin.cos[6];
+    let s_q12 = c_q1 * s_q2 + c_q2 * s_q1;
+    let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
+    let s_q123 = c_q3 * s_q12 + s_q3 * c_q12;
+    let c_q123 = c_q3 * c_q12 - s_q3 * s_q12;
+    let s_q1234 = c_q4 * s_q123 + s_q4 * c_q123;
+    let c_q1234 = c_q4 * c_q123 - s_q4 * s_q123;
+    let s_q12345 = c_q5 * s_q1234 + s_q5 * c_q1234;
+    let c_q12345 = c_q5 * c_q1234 - s_q5 * s_q1234;
+    let s_q123456 = c_q6 * s_q12345 + s_q6 * c_q12345;
+    let c_q123456 = c_q6 * c_q12345 - s_q6 * s_q12345;
+    let s_q1234567 = c_q7 * s_q123456 + s_q7 * c_q123456;
+    let c_q1234567 = c_q7 * c_q123456 - s_q7 * s_q123456;
+    [
+        0.3 * c_q1 + 0.27 * c_q12 + 0.24 * c_q123 + 0.21 * c_q1234 + 0.18 * c_q12345
+            + 0.15 * c_q123456 + 0.12 * c_q1234567,
+        0.3 * s_q1 + 0.27 * s_q12 + 0.24 * s_q123 + 0.21 * s_q1234 + 0.18 * s_q12345
+            + 0.15 * s_q123456 + 0.12 * s_q1234567,
+    ]
+}
 /// Jacobian of `tip` with respect to all tree coordinates.
 ///
 /// Cost: 54 add, 38 mul, 0 div, 7 trig, 0 sqrt.
@@ -1874,6 +2710,69 @@ pub fn tip_jacobian_tree(_p: &Params, q: &[Real; N]) -> [[Real; 7]; 2] {
     let (s_q5, c_q5) = ::libm::sincos(q5);
     let (s_q6, c_q6) = ::libm::sincos(q6);
     let (s_q7, c_q7) = ::libm::sincos(q7);
+    let s_q12 = c_q1 * s_q2 + c_q2 * s_q1;
+    let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
+    let s_q123 = c_q3 * s_q12 + s_q3 * c_q12;
+    let c_q123 = c_q3 * c_q12 - s_q3 * s_q12;
+    let s_q1234 = c_q4 * s_q123 + s_q4 * c_q123;
+    let c_q1234 = c_q4 * c_q123 - s_q4 * s_q123;
+    let s_q12345 = c_q5 * s_q1234 + s_q5 * c_q1234;
+    let c_q12345 = c_q5 * c_q1234 - s_q5 * s_q1234;
+    let s_q123456 = c_q6 * s_q12345 + s_q6 * c_q12345;
+    let c_q123456 = c_q6 * c_q12345 - s_q6 * s_q12345;
+    let s_q1234567 = c_q7 * s_q123456 + s_q7 * c_q123456;
+    let c_q1234567 = c_q7 * c_q123456 - s_q7 * s_q123456;
+    let t0 = 0.27 * c_q12;
+    let t1 = 0.24 * c_q123;
+    let t2 = 0.21 * c_q1234;
+    let t3 = 0.18 * c_q12345;
+    let t4 = 0.15 * c_q123456;
+    let t5 = 0.12 * c_q1234567;
+    let t6 = -0.27 * s_q12;
+    let t7 = -0.24 * s_q123;
+    let t8 = -0.21 * s_q1234;
+    let t9 = -0.18 * s_q12345;
+    let t10 = -0.15 * s_q123456;
+    let t11 = -0.12 * s_q1234567;
+    [
+        [
+            t6 + t7 + t8 + t9 + t10 + t11 - 0.3 * s_q1,
+            t6 + t7 + t8 + t9 + t10 + t11,
+            t7 + t8 + t9 + t10 + t11,
+            t8 + t9 + t10 + t11,
+            t9 + t10 + t11,
+            t10 + t11,
+            t11,
+        ],
+        [
+            t0 + t1 + t2 + t3 + t4 + t5 + 0.3 * c_q1,
+            t0 + t1 + t2 + t3 + t4 + t5,
+            t1 + t2 + t3 + t4 + t5,
+            t2 + t3 + t4 + t5,
+            t3 + t4 + t5,
+            t4 + t5,
+            t5,
+        ],
+    ]
+}
+/// [`tip_jacobian_tree`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 54 add, 38 mul, 0 div, 0 trig, 0 sqrt.
+pub fn tip_jacobian_tree_at(_p: &Params, kin: &Kinematics) -> [[Real; 7]; 2] {
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
+    let s_q5 = kin.sin[4];
+    let c_q5 = kin.cos[4];
+    let s_q6 = kin.sin[5];
+    let c_q6 = kin.cos[5];
+    let s_q7 = kin.sin[6];
+    let c_q7 = kin.cos[6];
     let s_q12 = c_q1 * s_q2 + c_q2 * s_q1;
     let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
     let s_q123 = c_q3 * s_q12 + s_q3 * c_q12;
@@ -1932,6 +2831,121 @@ pub fn tip_bias_tree(_p: &Params, q: &[Real; N], qd: &[Real; N]) -> [Real; 2] {
     let (s_q5, c_q5) = ::libm::sincos(q5);
     let (s_q6, c_q6) = ::libm::sincos(q6);
     let (s_q7, c_q7) = ::libm::sincos(q7);
+    let s_q12 = c_q1 * s_q2 + c_q2 * s_q1;
+    let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
+    let s_q123 = c_q3 * s_q12 + s_q3 * c_q12;
+    let c_q123 = c_q3 * c_q12 - s_q3 * s_q12;
+    let s_q1234 = c_q4 * s_q123 + s_q4 * c_q123;
+    let c_q1234 = c_q4 * c_q123 - s_q4 * s_q123;
+    let s_q12345 = c_q5 * s_q1234 + s_q5 * c_q1234;
+    let c_q12345 = c_q5 * c_q1234 - s_q5 * s_q1234;
+    let s_q123456 = c_q6 * s_q12345 + s_q6 * c_q12345;
+    let c_q123456 = c_q6 * c_q12345 - s_q6 * s_q12345;
+    let s_q1234567 = c_q7 * s_q123456 + s_q7 * c_q123456;
+    let c_q1234567 = c_q7 * c_q123456 - s_q7 * s_q123456;
+    let t0 = q1_dot * q1_dot;
+    let t1 = q2_dot * q2_dot;
+    let t2 = q3_dot * q3_dot;
+    let t3 = q4_dot * q4_dot;
+    let t4 = q5_dot * q5_dot;
+    let t5 = q6_dot * q6_dot;
+    let t6 = q7_dot * q7_dot;
+    [
+        -0.3 * t0 * c_q1 - 0.27 * t0 * c_q12 - 0.27 * t1 * c_q12 - 0.24 * t0 * c_q123
+            - 0.24 * t1 * c_q123 - 0.24 * t2 * c_q123 - 0.21 * t0 * c_q1234
+            - 0.21 * t1 * c_q1234 - 0.21 * t2 * c_q1234 - 0.21 * t3 * c_q1234
+            - 0.18 * t0 * c_q12345 - 0.18 * t1 * c_q12345 - 0.18 * t2 * c_q12345
+            - 0.18 * t3 * c_q12345 - 0.18 * t4 * c_q12345 - 0.15 * t0 * c_q123456
+            - 0.15 * t1 * c_q123456 - 0.15 * t2 * c_q123456 - 0.15 * t3 * c_q123456
+            - 0.15 * t4 * c_q123456 - 0.15 * t5 * c_q123456 - 0.12 * t0 * c_q1234567
+            - 0.12 * t1 * c_q1234567 - 0.12 * t2 * c_q1234567 - 0.12 * t3 * c_q1234567
+            - 0.12 * t4 * c_q1234567 - 0.12 * t5 * c_q1234567 - 0.12 * t6 * c_q1234567
+            - 0.54 * c_q12 * q1_dot * q2_dot - 0.48 * c_q123 * q1_dot * q2_dot
+            - 0.48 * c_q123 * q1_dot * q3_dot - 0.48 * c_q123 * q2_dot * q3_dot
+            - 0.42 * q1_dot * q2_dot * c_q1234 - 0.42 * q1_dot * q3_dot * c_q1234
+            - 0.42 * q1_dot * q4_dot * c_q1234 - 0.42 * q2_dot * q3_dot * c_q1234
+            - 0.42 * q2_dot * q4_dot * c_q1234 - 0.42 * q3_dot * q4_dot * c_q1234
+            - 0.3 * q1_dot * q2_dot * c_q123456 - 0.3 * q1_dot * q3_dot * c_q123456
+            - 0.3 * q1_dot * q4_dot * c_q123456 - 0.3 * q1_dot * q5_dot * c_q123456
+            - 0.3 * q1_dot * q6_dot * c_q123456 - 0.3 * q2_dot * q3_dot * c_q123456
+            - 0.3 * q2_dot * q4_dot * c_q123456 - 0.3 * q2_dot * q5_dot * c_q123456
+            - 0.3 * q2_dot * q6_dot * c_q123456 - 0.3 * q3_dot * q4_dot * c_q123456
+            - 0.3 * q3_dot * q5_dot * c_q123456 - 0.3 * q3_dot * q6_dot * c_q123456
+            - 0.3 * q4_dot * q5_dot * c_q123456 - 0.3 * q4_dot * q6_dot * c_q123456
+            - 0.3 * q5_dot * q6_dot * c_q123456 - 0.36 * q1_dot * q2_dot * c_q12345
+            - 0.36 * q1_dot * q3_dot * c_q12345 - 0.36 * q1_dot * q4_dot * c_q12345
+            - 0.36 * q1_dot * q5_dot * c_q12345 - 0.36 * q2_dot * q3_dot * c_q12345
+            - 0.36 * q2_dot * q4_dot * c_q12345 - 0.36 * q2_dot * q5_dot * c_q12345
+            - 0.36 * q3_dot * q4_dot * c_q12345 - 0.36 * q3_dot * q5_dot * c_q12345
+            - 0.36 * q4_dot * q5_dot * c_q12345 - 0.24 * q1_dot * q2_dot * c_q1234567
+            - 0.24 * q1_dot * q3_dot * c_q1234567 - 0.24 * q1_dot * q4_dot * c_q1234567
+            - 0.24 * q1_dot * q5_dot * c_q1234567 - 0.24 * q1_dot * q6_dot * c_q1234567
+            - 0.24 * q1_dot * q7_dot * c_q1234567 - 0.24 * q2_dot * q3_dot * c_q1234567
+            - 0.24 * q2_dot * q4_dot * c_q1234567 - 0.24 * q2_dot * q5_dot * c_q1234567
+            - 0.24 * q2_dot * q6_dot * c_q1234567 - 0.24 * q2_dot * q7_dot * c_q1234567
+            - 0.24 * q3_dot * q4_dot * c_q1234567 - 0.24 * q3_dot * q5_dot * c_q1234567
+            - 0.24 * q3_dot * q6_dot * c_q1234567 - 0.24 * q3_dot * q7_dot * c_q1234567
+            - 0.24 * q4_dot * q5_dot * c_q1234567 - 0.24 * q4_dot * q6_dot * c_q1234567
+            - 0.24 * q4_dot * q7_dot * c_q1234567 - 0.24 * q5_dot * q6_dot * c_q1234567
+            - 0.24 * q5_dot * q7_dot * c_q1234567 - 0.24 * q6_dot * q7_dot * c_q1234567,
+        -0.3 * t0 * s_q1 - 0.27 * t0 * s_q12 - 0.27 * t1 * s_q12 - 0.24 * t0 * s_q123
+            - 0.24 * t1 * s_q123 - 0.24 * t2 * s_q123 - 0.21 * t0 * s_q1234
+            - 0.21 * t1 * s_q1234 - 0.21 * t2 * s_q1234 - 0.21 * t3 * s_q1234
+            - 0.18 * t0 * s_q12345 - 0.18 * t1 * s_q12345 - 0.18 * t2 * s_q12345
+            - 0.18 * t3 * s_q12345 - 0.18 * t4 * s_q12345 - 0.15 * t0 * s_q123456
+            - 0.15 * t1 * s_q123456 - 0.15 * t2 * s_q123456 - 0.15 * t3 * s_q123456
+            - 0.15 * t4 * s_q123456 - 0.15 * t5 * s_q123456 - 0.12 * t0 * s_q1234567
+            - 0.12 * t1 * s_q1234567 - 0.12 * t2 * s_q1234567 - 0.12 * t3 * s_q1234567
+            - 0.12 * t4 * s_q1234567 - 0.12 * t5 * s_q1234567 - 0.12 * t6 * s_q1234567
+            - 0.54 * s_q12 * q1_dot * q2_dot - 0.48 * q1_dot * q2_dot * s_q123
+            - 0.48 * q1_dot * q3_dot * s_q123 - 0.48 * q2_dot * q3_dot * s_q123
+            - 0.42 * q1_dot * q2_dot * s_q1234 - 0.42 * q1_dot * q3_dot * s_q1234
+            - 0.42 * q1_dot * q4_dot * s_q1234 - 0.42 * q2_dot * q3_dot * s_q1234
+            - 0.42 * q2_dot * q4_dot * s_q1234 - 0.42 * q3_dot * q4_dot * s_q1234
+            - 0.3 * q1_dot * q2_dot * s_q123456 - 0.3 * q1_dot * q3_dot * s_q123456
+            - 0.3 * q1_dot * q4_dot * s_q123456 - 0.3 * q1_dot * q5_dot * s_q123456
+            - 0.3 * q1_dot * q6_dot * s_q123456 - 0.3 * q2_dot * q3_dot * s_q123456
+            - 0.3 * q2_dot * q4_dot * s_q123456 - 0.3 * q2_dot * q5_dot * s_q123456
+            - 0.3 * q2_dot * q6_dot * s_q123456 - 0.3 * q3_dot * q4_dot * s_q123456
+            - 0.3 * q3_dot * q5_dot * s_q123456 - 0.3 * q3_dot * q6_dot * s_q123456
+            - 0.3 * q4_dot * q5_dot * s_q123456 - 0.3 * q4_dot * q6_dot * s_q123456
+            - 0.3 * q5_dot * q6_dot * s_q123456 - 0.36 * q1_dot * q2_dot * s_q12345
+            - 0.36 * q1_dot * q3_dot * s_q12345 - 0.36 * q1_dot * q4_dot * s_q12345
+            - 0.36 * q1_dot * q5_dot * s_q12345 - 0.36 * q2_dot * q3_dot * s_q12345
+            - 0.36 * q2_dot * q4_dot * s_q12345 - 0.36 * q2_dot * q5_dot * s_q12345
+            - 0.36 * q3_dot * q4_dot * s_q12345 - 0.36 * q3_dot * q5_dot * s_q12345
+            - 0.36 * q4_dot * q5_dot * s_q12345 - 0.24 * q1_dot * q2_dot * s_q1234567
+            - 0.24 * q1_dot * q3_dot * s_q1234567 - 0.24 * q1_dot * q4_dot * s_q1234567
+            - 0.24 * q1_dot * q5_dot * s_q1234567 - 0.24 * q1_dot * q6_dot * s_q1234567
+            - 0.24 * q1_dot * q7_dot * s_q1234567 - 0.24 * q2_dot * q3_dot * s_q1234567
+            - 0.24 * q2_dot * q4_dot * s_q1234567 - 0.24 * q2_dot * q5_dot * s_q1234567
+            - 0.24 * q2_dot * q6_dot * s_q1234567 - 0.24 * q2_dot * q7_dot * s_q1234567
+            - 0.24 * q3_dot * q4_dot * s_q1234567 - 0.24 * q3_dot * q5_dot * s_q1234567
+            - 0.24 * q3_dot * q6_dot * s_q1234567 - 0.24 * q3_dot * q7_dot * s_q1234567
+            - 0.24 * q4_dot * q5_dot * s_q1234567 - 0.24 * q4_dot * q6_dot * s_q1234567
+            - 0.24 * q4_dot * q7_dot * s_q1234567 - 0.24 * q5_dot * q6_dot * s_q1234567
+            - 0.24 * q5_dot * q7_dot * s_q1234567 - 0.24 * q6_dot * q7_dot * s_q1234567,
+    ]
+}
+/// [`tip_bias_tree`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 178 add, 479 mul, 0 div, 0 trig, 0 sqrt.
+pub fn tip_bias_tree_at(_p: &Params, kin: &Kinematics, qd: &[Real; N]) -> [Real; 2] {
+    let [q1_dot, q2_dot, q3_dot, q4_dot, q5_dot, q6_dot, q7_dot] = *qd;
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
+    let s_q5 = kin.sin[4];
+    let c_q5 = kin.cos[4];
+    let s_q6 = kin.sin[5];
+    let c_q6 = kin.cos[5];
+    let s_q7 = kin.sin[6];
+    let c_q7 = kin.cos[6];
     let s_q12 = c_q1 * s_q2 + c_q2 * s_q1;
     let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
     let s_q123 = c_q3 * s_q12 + s_q3 * c_q12;

@@ -99,6 +99,14 @@ pub fn mass_matrix(_p: &Params, q: &[Real; N]) -> [[Real; 3]; 3] {
     let t0 = 0.0015 * c_phi + 0.004;
     [[0.003 * c_phi + 0.005083333333333333, t0, 0.0], [t0, 0.004, 0.0], [0.0, 0.0, 0.5]]
 }
+/// [`mass_matrix`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 2 add, 2 mul, 0 div, 0 trig, 0 sqrt.
+pub fn mass_matrix_at(_p: &Params, kin: &Kinematics) -> [[Real; 3]; 3] {
+    let c_phi = kin.cos[1];
+    let t0 = 0.0015 * c_phi + 0.004;
+    [[0.003 * c_phi + 0.005083333333333333, t0, 0.0], [t0, 0.004, 0.0], [0.0, 0.0, 0.5]]
+}
 /// Coriolis matrix C(q, q̇) from the Christoffel symbols of M, so that Ṁ − 2C is skew-symmetric.
 ///
 /// Cost: 1 add, 6 mul, 0 div, 1 trig, 0 sqrt.
@@ -106,6 +114,23 @@ pub fn coriolis_matrix(_p: &Params, q: &[Real; N], qd: &[Real; N]) -> [[Real; 3]
     let [_, phi, _] = *q;
     let [theta_dot, phi_dot, _] = *qd;
     let s_phi = ::libm::sin(phi);
+    let t0 = -0.0015 * s_phi * phi_dot;
+    [
+        [t0, t0 - 0.0015 * s_phi * theta_dot, 0.0],
+        [0.0015 * s_phi * theta_dot, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+    ]
+}
+/// [`coriolis_matrix`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 1 add, 6 mul, 0 div, 0 trig, 0 sqrt.
+pub fn coriolis_matrix_at(
+    _p: &Params,
+    kin: &Kinematics,
+    qd: &[Real; N],
+) -> [[Real; 3]; 3] {
+    let [theta_dot, phi_dot, _] = *qd;
+    let s_phi = kin.sin[1];
     let t0 = -0.0015 * s_phi * phi_dot;
     [
         [t0, t0 - 0.0015 * s_phi * theta_dot, 0.0],
@@ -124,6 +149,18 @@ pub fn gravity_vector(_p: &Params, q: &[Real; N]) -> [Real; 3] {
     let t0 = 0.2943 * c_theta_phi;
     [t0 + 0.24525 * c_theta, t0, 0.0]
 }
+/// [`gravity_vector`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 2 add, 4 mul, 0 div, 0 trig, 0 sqrt.
+pub fn gravity_vector_at(_p: &Params, kin: &Kinematics) -> [Real; 3] {
+    let s_theta = kin.sin[0];
+    let c_theta = kin.cos[0];
+    let s_phi = kin.sin[1];
+    let c_phi = kin.cos[1];
+    let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
+    let t0 = 0.2943 * c_theta_phi;
+    [t0 + 0.24525 * c_theta, t0, 0.0]
+}
 /// Kinetic energy K = ½ q̇ᵀ M(q) q̇ (J).
 ///
 /// Cost: 5 add, 13 mul, 0 div, 1 trig, 0 sqrt.
@@ -131,6 +168,17 @@ pub fn kinetic_energy(_p: &Params, q: &[Real; N], qd: &[Real; N]) -> Real {
     let [_, phi, _] = *q;
     let [theta_dot, phi_dot, s_dot] = *qd;
     let c_phi = ::libm::cos(phi);
+    let t0 = theta_dot * theta_dot;
+    0.0015 * t0 * c_phi + 0.25 * s_dot * s_dot + 0.002 * phi_dot * phi_dot
+        + 0.0025416666666666665 * t0 + 0.004 * phi_dot * theta_dot
+        + 0.0015 * c_phi * phi_dot * theta_dot
+}
+/// [`kinetic_energy`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 5 add, 13 mul, 0 div, 0 trig, 0 sqrt.
+pub fn kinetic_energy_at(_p: &Params, kin: &Kinematics, qd: &[Real; N]) -> Real {
+    let [theta_dot, phi_dot, s_dot] = *qd;
+    let c_phi = kin.cos[1];
     let t0 = theta_dot * theta_dot;
     0.0015 * t0 * c_phi + 0.25 * s_dot * s_dot + 0.002 * phi_dot * phi_dot
         + 0.0025416666666666665 * t0 + 0.004 * phi_dot * theta_dot
@@ -146,6 +194,17 @@ pub fn potential_energy(_p: &Params, q: &[Real; N]) -> Real {
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     0.24525 * s_theta + 0.2943 * s_theta_phi
 }
+/// [`potential_energy`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 2 add, 4 mul, 0 div, 0 trig, 0 sqrt.
+pub fn potential_energy_at(_p: &Params, kin: &Kinematics) -> Real {
+    let s_theta = kin.sin[0];
+    let c_theta = kin.cos[0];
+    let s_phi = kin.sin[1];
+    let c_phi = kin.cos[1];
+    let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
+    0.24525 * s_theta + 0.2943 * s_theta_phi
+}
 /// Loop-closure residual Φ(q) = p_a − p_b of each cut joint, stacked (m).
 ///
 /// Cost: 5 add, 8 mul, 0 div, 2 trig, 0 sqrt.
@@ -153,6 +212,19 @@ pub fn closure_residual(_p: &Params, q: &[Real; N]) -> [Real; 2] {
     let [theta, phi, s] = *q;
     let (s_theta, c_theta) = ::libm::sincos(theta);
     let (s_phi, c_phi) = ::libm::sincos(phi);
+    let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
+    let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
+    [-s + 0.05 * c_theta + 0.2 * c_theta_phi, 0.05 * s_theta + 0.2 * s_theta_phi]
+}
+/// [`closure_residual`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 5 add, 8 mul, 0 div, 0 trig, 0 sqrt.
+pub fn closure_residual_at(_p: &Params, kin: &Kinematics) -> [Real; 2] {
+    let [_, _, s] = *(&kin.q);
+    let s_theta = kin.sin[0];
+    let c_theta = kin.cos[0];
+    let s_phi = kin.sin[1];
+    let c_phi = kin.cos[1];
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     [-s + 0.05 * c_theta + 0.2 * c_theta_phi, 0.05 * s_theta + 0.2 * s_theta_phi]
@@ -170,6 +242,20 @@ pub fn closure_jacobian(_p: &Params, q: &[Real; N]) -> [[Real; 3]; 2] {
     let t1 = -0.2 * s_theta_phi;
     [[t1 - 0.05 * s_theta, t1, -1.0], [t0 + 0.05 * c_theta, t0, 0.0]]
 }
+/// [`closure_jacobian`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 4 add, 8 mul, 0 div, 0 trig, 0 sqrt.
+pub fn closure_jacobian_at(_p: &Params, kin: &Kinematics) -> [[Real; 3]; 2] {
+    let s_theta = kin.sin[0];
+    let c_theta = kin.cos[0];
+    let s_phi = kin.sin[1];
+    let c_phi = kin.cos[1];
+    let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
+    let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
+    let t0 = 0.2 * c_theta_phi;
+    let t1 = -0.2 * s_theta_phi;
+    [[t1 - 0.05 * s_theta, t1, -1.0], [t0 + 0.05 * c_theta, t0, 0.0]]
+}
 /// Constraint bias Φ̇_q q̇, so that Φ_q q̈ + Φ̇_q q̇ = 0 on the manifold.
 ///
 /// Cost: 8 add, 24 mul, 0 div, 2 trig, 0 sqrt.
@@ -178,6 +264,26 @@ pub fn closure_bias(_p: &Params, q: &[Real; N], qd: &[Real; N]) -> [Real; 2] {
     let [theta_dot, phi_dot, _] = *qd;
     let (s_theta, c_theta) = ::libm::sincos(theta);
     let (s_phi, c_phi) = ::libm::sincos(phi);
+    let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
+    let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
+    let t0 = theta_dot * theta_dot;
+    let t1 = phi_dot * phi_dot;
+    [
+        -0.05 * t0 * c_theta - 0.2 * t0 * c_theta_phi - 0.2 * t1 * c_theta_phi
+            - 0.4 * phi_dot * theta_dot * c_theta_phi,
+        -0.05 * t0 * s_theta - 0.2 * t0 * s_theta_phi - 0.2 * t1 * s_theta_phi
+            - 0.4 * phi_dot * theta_dot * s_theta_phi,
+    ]
+}
+/// [`closure_bias`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 8 add, 24 mul, 0 div, 0 trig, 0 sqrt.
+pub fn closure_bias_at(_p: &Params, kin: &Kinematics, qd: &[Real; N]) -> [Real; 2] {
+    let [theta_dot, phi_dot, _] = *qd;
+    let s_theta = kin.sin[0];
+    let c_theta = kin.cos[0];
+    let s_phi = kin.sin[1];
+    let c_phi = kin.cos[1];
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let t0 = theta_dot * theta_dot;
@@ -256,6 +362,17 @@ pub fn passive_coordinates(
 /// norms, in [−1, 1]; 0 at the singularity. Its sign is the assembly mode.
 pub fn parallel_measures(p: &Params, q: &[Real; N]) -> [Real; NL] {
     let jac = closure_jacobian(p, q);
+    [
+        ::model_kernel::normalized_determinant([
+            [jac[0][1], jac[0][2]],
+            [jac[1][1], jac[1][2]],
+        ]),
+    ]
+}
+/// [`parallel_measures`] at a configuration whose sines and cosines a [`Kinematics`]
+/// holds.
+pub fn parallel_measures_at(p: &Params, kin: &Kinematics) -> [Real; NL] {
+    let jac = closure_jacobian_at(p, kin);
     [
         ::model_kernel::normalized_determinant([
             [jac[0][1], jac[0][2]],
@@ -1067,16 +1184,35 @@ pub fn tip_position(_p: &Params, q: &[Real; N]) -> [Real; 2] {
     let [_, _, s] = *q;
     [s, 0.0]
 }
+/// [`tip_position`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 0 add, 0 mul, 0 div, 0 trig, 0 sqrt.
+pub fn tip_position_at(_p: &Params, kin: &Kinematics) -> [Real; 2] {
+    let [_, _, s] = *(&kin.q);
+    [s, 0.0]
+}
 /// Jacobian of `tip` with respect to all tree coordinates.
 ///
 /// Cost: 0 add, 0 mul, 0 div, 0 trig, 0 sqrt.
 pub fn tip_jacobian_tree(_p: &Params, _q: &[Real; N]) -> [[Real; 3]; 2] {
     [[0.0, 0.0, 1.0], [0.0, 0.0, 0.0]]
 }
+/// [`tip_jacobian_tree`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 0 add, 0 mul, 0 div, 0 trig, 0 sqrt.
+pub fn tip_jacobian_tree_at(_p: &Params, _kin: &Kinematics) -> [[Real; 3]; 2] {
+    [[0.0, 0.0, 1.0], [0.0, 0.0, 0.0]]
+}
 /// J̇ q̇ of `tip` over the tree coordinates.
 ///
 /// Cost: 0 add, 0 mul, 0 div, 0 trig, 0 sqrt.
 pub fn tip_bias_tree(_p: &Params, _q: &[Real; N], _qd: &[Real; N]) -> [Real; 2] {
+    [0.0, 0.0]
+}
+/// [`tip_bias_tree`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 0 add, 0 mul, 0 div, 0 trig, 0 sqrt.
+pub fn tip_bias_tree_at(_p: &Params, _kin: &Kinematics, _qd: &[Real; N]) -> [Real; 2] {
     [0.0, 0.0]
 }
 /// Jacobian of `tip` with respect to the actuated coordinates: J S.

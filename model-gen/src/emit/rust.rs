@@ -249,6 +249,22 @@ const ITEMS: &[(&str, &str)] = &[
     ("inverse_dynamics", "function"),
     ("forward_dynamics", "function"),
     ("constraint_forces", "function"),
+    ("mass_matrix_at", "function"),
+    ("coriolis_matrix_at", "function"),
+    ("gravity_vector_at", "function"),
+    ("kinetic_energy_at", "function"),
+    ("potential_energy_at", "function"),
+    ("closure_residual_at", "function"),
+    ("closure_jacobian_at", "function"),
+    ("closure_bias_at", "function"),
+    ("parallel_measures_at", "function"),
+    ("velocity_map_at", "function"),
+    ("full_velocity_at", "function"),
+    ("acceleration_bias_at", "function"),
+    ("reduced_dynamics_at", "function"),
+    ("inverse_dynamics_at", "function"),
+    ("forward_dynamics_at", "function"),
+    ("constraint_forces_at", "function"),
 ];
 
 struct Emitter<'m> {
@@ -338,10 +354,15 @@ impl<'m> Emitter<'m> {
             let base = t.name.to_lowercase();
             let mut public: Vec<String> = [
                 "position",
+                "position_at",
                 "jacobian_tree",
+                "jacobian_tree_at",
                 "bias_tree",
+                "bias_tree_at",
                 "jacobian",
+                "jacobian_at",
                 "jdot_qd",
+                "jdot_qd_at",
             ]
             .iter()
             .map(|s| format!("{base}_{s}"))
@@ -349,6 +370,7 @@ impl<'m> Emitter<'m> {
             if t.ik.is_some() {
                 public.push(format!("{base}_inverse_kinematics"));
                 public.push(format!("{base}_serial_measures"));
+                public.push(format!("{base}_serial_measures_at"));
                 public.push(format!("{}_CHAINS", t.name.to_uppercase()));
                 public.push(format!("{}_DEFAULT_WORKING_MODES", t.name.to_uppercase()));
             }
@@ -784,7 +806,9 @@ impl<'m> Emitter<'m> {
         }
     }
 
-    /// A pure function of (p, q[, qd]) returning a scalar, vector or matrix of expressions.
+    /// A pure function of (p, q[, qd]) returning a scalar, vector or matrix of expressions, and
+    /// its `<name>_at` twin of (p, kin[, qd]) reading the coordinates' sines and cosines from a
+    /// `Kinematics`.
     fn symbolic_fn(
         &mut self,
         name: &str,
@@ -792,6 +816,33 @@ impl<'m> Emitter<'m> {
         with_qd: bool,
         rows: &[Vec<ExprId>],
         shape: Shape,
+    ) -> Result<TokenStream, EmitError> {
+        let plain = self.symbolic_variant(name, summary, with_qd, rows, shape, false)?;
+        let at_summary = format!(
+            "[`{name}`] at a configuration whose sines and cosines a [`Kinematics`] holds."
+        );
+        self.trig_from_state = true;
+        let at = self.symbolic_variant(
+            &format!("{name}_at"),
+            &at_summary,
+            with_qd,
+            rows,
+            shape,
+            true,
+        );
+        self.trig_from_state = false;
+        let at = at?;
+        Ok(quote!(#plain #at))
+    }
+
+    fn symbolic_variant(
+        &mut self,
+        name: &str,
+        summary: &str,
+        with_qd: bool,
+        rows: &[Vec<ExprId>],
+        shape: Shape,
+        at: bool,
     ) -> Result<TokenStream, EmitError> {
         self.begin_function();
         let flat: Vec<ExprId> = rows.iter().flatten().map(|e| self.low.lower(*e)).collect();
@@ -831,17 +882,20 @@ impl<'m> Emitter<'m> {
                 quote!([[Real; #c]; #r])
             }
         };
-        let q_bind = self.bind(&quote!(q), &self.q_syms(), &used);
+        let q_source = if at { quote!((&kin.q)) } else { quote!(q) };
+        let q_bind = self.bind(&q_source, &self.q_syms(), &used);
         let qd_bind = if with_qd {
             self.bind(&quote!(qd), &self.qd_syms(), &used)
         } else {
             quote!()
         };
         let p_arg = Self::params_arg(&used);
-        let q_arg = if q_bind.is_empty() {
-            quote!(_q: &[Real; N])
-        } else {
-            quote!(q: &[Real; N])
+        let reads_kin = at && (!q_bind.is_empty() || used.contains("kin"));
+        let q_arg = match (at, q_bind.is_empty()) {
+            (true, _) if reads_kin => quote!(kin: &Kinematics),
+            (true, _) => quote!(_kin: &Kinematics),
+            (false, true) => quote!(_q: &[Real; N]),
+            (false, false) => quote!(q: &[Real; N]),
         };
         let qd_arg = match (with_qd, qd_bind.is_empty()) {
             (false, _) => quote!(),
@@ -1493,15 +1547,24 @@ impl<'m> Emitter<'m> {
                 .collect();
             parts.push(quote!(::model_kernel::normalized_determinant([#(#m),*])));
         }
-        let body = if parts.is_empty() {
-            quote!([])
+        let (body, body_at) = if parts.is_empty() {
+            (quote!([]), quote!([]))
         } else {
-            quote!(let jac = closure_jacobian(p, q); [#(#parts),*])
+            (
+                quote!(let jac = closure_jacobian(p, q); [#(#parts),*]),
+                quote!(let jac = closure_jacobian_at(p, kin); [#(#parts),*]),
+            )
         };
-        let args = if parts.is_empty() {
-            quote!(_p: &Params, _q: &[Real; N])
+        let (args, args_at) = if parts.is_empty() {
+            (
+                quote!(_p: &Params, _q: &[Real; N]),
+                quote!(_p: &Params, _kin: &Kinematics),
+            )
         } else {
-            quote!(p: &Params, q: &[Real; N])
+            (
+                quote!(p: &Params, q: &[Real; N]),
+                quote!(p: &Params, kin: &Kinematics),
+            )
         };
         quote! {
             /// Parallel (type II) singularity measure of each loop solve step: the determinant of
@@ -1509,6 +1572,11 @@ impl<'m> Emitter<'m> {
             /// norms, in [−1, 1]; 0 at the singularity. Its sign is the assembly mode.
             pub fn parallel_measures(#args) -> [Real; NL] {
                 #body
+            }
+            /// [`parallel_measures`] at a configuration whose sines and cosines a [`Kinematics`]
+            /// holds.
+            pub fn parallel_measures_at(#args_at) -> [Real; NL] {
+                #body_at
             }
         }
     }
