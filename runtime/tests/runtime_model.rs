@@ -367,6 +367,8 @@ fn calls_at_a_configurations_state_are_the_calls_at_q() {
         );
         assert_eq!(g.foot_jacobian_at(&kin), g.foot_jacobian(&q));
         assert_eq!(g.foot_jdot_qd_at(&kin, &qd), g.foot_jdot_qd(&q, &qd));
+        assert_eq!(g.serial_measures_at(&kin), g.serial_measures(&q));
+        assert_eq!(g.parallel_measures_at(&kin), g.parallel_measures(&q));
 
         let q4 = [q[0], q[1], q[2], q[3]];
         let (sin, cos) = runtime::model::Configuration::sin_cos(&kin).unwrap();

@@ -245,8 +245,15 @@ impl Estimator {
             theta_dot,
             spring_torque: std::array::from_fn(|i| self.stiffness[i] * r.deflection[i]),
             patient_rate: self.patient_rate,
-            serial: model.serial_measures(&self.q),
-            parallel: model.parallel_measures(&self.q),
+            // The sines and cosines of this configuration, once (the same values as at q).
+            serial: match &kin {
+                Ok(k) => model.serial_measures_at(k),
+                Err(_) => model.serial_measures(&self.q),
+            },
+            parallel: match &kin {
+                Ok(k) => model.parallel_measures_at(k),
+                Err(_) => model.parallel_measures(&self.q),
+            },
             imu_residual: self.residual,
             imu_deviation: [
                 self.imu[0].map(|a| a - self.q[2]),

@@ -38,6 +38,8 @@ pub trait FusedLinkage<const N: usize, const NC: usize, const NL: usize>:
         cos: &[f64; N],
     ) -> KernelResult<Self::Kinematics>;
     fn velocity_map_at(p: &Self::Params, kin: &Self::Kinematics) -> KernelResult<[[f64; NA]; N]>;
+    /// `parallel_measures_at`.
+    fn parallel_measures_at(p: &Self::Params, kin: &Self::Kinematics) -> [f64; NL];
     fn full_velocity_at(
         p: &Self::Params,
         kin: &Self::Kinematics,
@@ -69,7 +71,7 @@ pub trait FusedLinkage<const N: usize, const NC: usize, const NL: usize>:
 }
 
 /// A task point's fused `<task>_jacobian_at` and `<task>_jdot_qd_at`.
-pub trait FusedTaskPoint<const N: usize> {
+pub trait FusedTaskPoint<const N: usize, const K: usize> {
     type Params;
     /// The module's `Kinematics`.
     type Kinematics;
@@ -79,6 +81,8 @@ pub trait FusedTaskPoint<const N: usize> {
         kin: &Self::Kinematics,
         qd_a: &[f64; NA],
     ) -> KernelResult<[f64; 2]>;
+    /// `<task>_serial_measures_at`.
+    fn serial_measures_at(p: &Self::Params, kin: &Self::Kinematics) -> [f64; K];
 }
 
 /// [`FusedLinkage`] for a module's `Model` and [`FusedTaskPoint`] for its `FootPoint`.
@@ -114,6 +118,10 @@ macro_rules! fused_module {
                     sin: *sin,
                     cos: *cos,
                 })
+            }
+
+            fn parallel_measures_at(p: &$m::Params, kin: &$m::Kinematics) -> [f64; $m::NL] {
+                $m::parallel_measures_at(p, kin)
             }
 
             fn velocity_map_at(
@@ -167,7 +175,7 @@ macro_rules! fused_module {
             }
         }
 
-        impl FusedTaskPoint<{ $m::N }> for $m::FootPoint {
+        impl FusedTaskPoint<{ $m::N }, { $m::FOOT_CHAINS }> for $m::FootPoint {
             type Params = $m::Params;
             type Kinematics = $m::Kinematics;
 
@@ -181,6 +189,10 @@ macro_rules! fused_module {
                 qd_a: &[f64; NA],
             ) -> KernelResult<[f64; 2]> {
                 $m::foot_jdot_qd_at(p, kin, qd_a)
+            }
+
+            fn serial_measures_at(p: &$m::Params, kin: &$m::Kinematics) -> [f64; $m::FOOT_CHAINS] {
+                $m::foot_serial_measures_at(p, kin)
             }
         }
     };
@@ -250,7 +262,7 @@ impl<M, T, P, const N: usize, const NC: usize, const K: usize, const NL: usize>
 where
     M: Linkage<N, NA, NC, NL, Params = P> + FusedLinkage<N, NC, NL>,
     T: InverseKinematics<N, NA, K, Params = P>
-        + FusedTaskPoint<N, Params = P, Kinematics = <M as FusedLinkage<N, NC, NL>>::Kinematics>,
+        + FusedTaskPoint<N, K, Params = P, Kinematics = <M as FusedLinkage<N, NC, NL>>::Kinematics>,
 {
     fn name(&self) -> &'static str {
         M::NAME
@@ -384,6 +396,14 @@ where
 
     fn velocity_map_at(&self, kin: &Self::Kinematics) -> Result<[[f64; NA]; N], ModelError> {
         Ok(M::velocity_map_at(&self.params, kin)?)
+    }
+
+    fn serial_measures_at(&self, kin: &Self::Kinematics) -> [f64; K] {
+        T::serial_measures_at(&self.params, kin)
+    }
+
+    fn parallel_measures_at(&self, kin: &Self::Kinematics) -> [f64; NL] {
+        M::parallel_measures_at(&self.params, kin)
     }
 
     fn full_velocity_at(

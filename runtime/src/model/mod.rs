@@ -239,6 +239,14 @@ pub trait Mechanism<const N: usize, const NC: usize, const K: usize, const NL: u
     ) -> Result<[f64; NC], ModelError> {
         self.constraint_forces(kin.q(), qd_a, qdd_a)
     }
+    /// [`Self::serial_measures`] at `kin`.
+    fn serial_measures_at(&self, kin: &Self::Kinematics) -> [f64; K] {
+        self.serial_measures(kin.q())
+    }
+    /// [`Self::parallel_measures`] at `kin`.
+    fn parallel_measures_at(&self, kin: &Self::Kinematics) -> [f64; NL] {
+        self.parallel_measures(kin.q())
+    }
     /// [`Self::foot_jacobian`] at `kin`.
     fn foot_jacobian_at(&self, kin: &Self::Kinematics) -> Result<[[f64; NA]; 2], ModelError> {
         self.foot_jacobian(kin.q())
