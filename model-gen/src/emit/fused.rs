@@ -13,7 +13,7 @@
 //! `None` and the emitter keeps the kernel's numeric factorisation.
 
 use super::lower::Lowering;
-use crate::mechanics::{LoopSolve, Model, rnea};
+use crate::mechanics::{Model, rnea};
 use crate::sym::{Arena, ExprId, SymbolId};
 use std::collections::HashMap;
 
@@ -129,30 +129,14 @@ impl Reduction {
         let mut steps = Vec::new();
         let mut labels = Vec::new();
         for step in &model.loops {
-            let closures: Vec<usize> = match step {
-                LoopSolve::Dyad { closure, .. } => vec![*closure],
-                LoopSolve::Newton { closures, .. } => closures.clone(),
-            };
-            let names: Vec<String> = closures
+            let names: Vec<String> = step
+                .closures()
                 .iter()
                 .map(|c| model.linkage.closures[*c].name.to_lowercase())
                 .collect();
             labels.push(format!("det_{}", names.join("_")));
-            let (rows, mut cols): (Vec<usize>, Vec<usize>) = match step {
-                LoopSolve::Dyad { closure, dyad, .. } => (
-                    model.closures.rows[*closure].clone().collect(),
-                    dyad.unknowns.to_vec(),
-                ),
-                LoopSolve::Newton {
-                    closures, unknowns, ..
-                } => (
-                    closures
-                        .iter()
-                        .flat_map(|c| model.closures.rows[*c].clone())
-                        .collect(),
-                    unknowns.clone(),
-                ),
-            };
+            let rows = step.rows(&model.closures.rows);
+            let mut cols = step.unknowns();
             cols.sort_unstable();
             if rows.len() != cols.len() || rows.len() > MAX_CLOSED_FORM {
                 return None;

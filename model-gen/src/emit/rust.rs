@@ -1515,22 +1515,13 @@ impl<'m> Emitter<'m> {
         let model = self.model;
         let mut parts = Vec::new();
         for step in &model.loops {
-            let (rows, cols): (Vec<usize>, Vec<usize>) = match step {
-                LoopSolve::Dyad { closure, dyad, .. } => {
-                    let mut cols = dyad.unknowns.to_vec();
-                    cols.sort_unstable();
-                    (model.closures.rows[*closure].clone().collect(), cols)
-                }
-                LoopSolve::Newton {
-                    closures, unknowns, ..
-                } => (
-                    closures
-                        .iter()
-                        .flat_map(|c| model.closures.rows[*c].clone())
-                        .collect(),
-                    unknowns.clone(),
-                ),
-            };
+            let rows = step.rows(&model.closures.rows);
+            let mut cols = step.unknowns();
+            // A dyad's columns in coordinate order; a Newton step's in solve order (the order
+            // its assembly check uses).
+            if matches!(step, LoopSolve::Dyad { .. }) {
+                cols.sort_unstable();
+            }
             let m: Vec<TokenStream> = rows
                 .iter()
                 .map(|r| {

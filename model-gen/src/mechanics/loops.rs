@@ -38,6 +38,23 @@ impl LoopSolve {
             LoopSolve::Newton { unknowns, .. } => unknowns.clone(),
         }
     }
+
+    /// The closures this step solves.
+    pub fn closures(&self) -> Vec<usize> {
+        match self {
+            LoopSolve::Dyad { closure, .. } => vec![*closure],
+            LoopSolve::Newton { closures, .. } => closures.clone(),
+        }
+    }
+
+    /// The rows of Φ this step solves (its closures' equations, in closure order), given each
+    /// closure's rows (`ClosureModel::rows`).
+    pub fn rows(&self, closure_rows: &[std::ops::Range<usize>]) -> Vec<usize> {
+        self.closures()
+            .iter()
+            .flat_map(|c| closure_rows[*c].clone())
+            .collect()
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

@@ -70,6 +70,39 @@ fn dot(a: &mut Arena, x: &V3, y: &V3) -> ExprId {
     a.add(&t)
 }
 
+/// The acceleration of the point at `r` from a frame's origin: a + α × r + ω × (ω × r).
+fn point_acceleration(a: &mut Arena, accel: &V3, alpha: &V3, omega: &V3, r: &V3) -> V3 {
+    let ar = cross(a, alpha, r);
+    let wr = cross(a, omega, r);
+    let wwr = cross(a, omega, &wr);
+    let sum = add(a, accel, &ar);
+    add(a, &sum, &wwr)
+}
+
+/// A body's moment about its centre of mass, I α + ω × I ω, with ω, α and the inertia I in
+/// the same frame; a planar body turns about z only (I_zz α, no gyroscopic term).
+fn inertial_moment(
+    a: &mut Arena,
+    body: &model_spec::Body,
+    planar: bool,
+    omega: &V3,
+    alpha: &V3,
+) -> V3 {
+    let z = a.zero();
+    if planar {
+        let izz = match &body.inertia {
+            Inertia::Planar(e) => translate(a, e),
+            Inertia::Full(v) => translate(a, &v[2]),
+        };
+        return [z, z, a.mul2(izz, alpha[2])];
+    }
+    let inertia = body_inertia(a, &body.inertia);
+    let iw = rotate(a, &inertia, omega, false);
+    let ia = rotate(a, &inertia, alpha, false);
+    let gyro = cross(a, omega, &iw);
+    add(a, &ia, &gyro)
+}
+
 /// Rᵀ v (world to body frame) and R v (body to world).
 fn rotate(a: &mut Arena, r: &[[ExprId; 3]; 3], v: &V3, transpose: bool) -> V3 {
     let mut out = [a.zero(); 3];
@@ -136,11 +169,7 @@ pub fn generalized_forces(
         let a = namer.arena();
         // The child frame's origin as a point moving with the parent (its joint point).
         let r = sub(a, &origin, &parent.origin);
-        let ar = cross(a, &parent.alpha, &r);
-        let wr = cross(a, &parent.omega, &r);
-        let wwr = cross(a, &parent.omega, &wr);
-        let mut accel = add(a, &parent.accel, &ar);
-        accel = add(a, &accel, &wwr);
+        let mut accel = point_acceleration(a, &parent.accel, &parent.alpha, &parent.omega, &r);
         let (omega, alpha) = match joint.joint_type {
             JointType::Revolute => {
                 let zv = scale(a, &axis, v);
@@ -179,28 +208,16 @@ pub fn generalized_forces(
         let a = namer.arena();
         let mass = translate(a, &body.mass);
         let r = sub(a, &com[bi], &m.origin);
-        let ar = cross(a, &m.alpha, &r);
-        let wr = cross(a, &m.omega, &r);
-        let wwr = cross(a, &m.omega, &wr);
-        let mut ac = add(a, &m.accel, &ar);
-        ac = add(a, &ac, &wwr);
+        let ac = point_acceleration(a, &m.accel, &m.alpha, &m.omega, &r);
         let f = scale(a, &ac, mass);
         let n = if planar {
-            // Rotation about z only: I α, and ω × I ω = 0.
-            let izz = match &body.inertia {
-                Inertia::Planar(e) => translate(a, e),
-                Inertia::Full(v) => translate(a, &v[2]),
-            };
-            [z, z, a.mul2(izz, m.alpha[2])]
+            inertial_moment(a, body, true, &m.omega, &m.alpha)
         } else {
+            // Formed in the body frame, where the inertia is the spec's constant tensor.
             let rot = tree.bodies[bi].rotation;
-            let inertia = body_inertia(a, &body.inertia);
             let wl = rotate(a, &rot, &m.omega, true);
             let al = rotate(a, &rot, &m.alpha, true);
-            let iw = rotate(a, &inertia, &wl, false);
-            let ia = rotate(a, &inertia, &al, false);
-            let gyro = cross(a, &wl, &iw);
-            let nl = add(a, &ia, &gyro);
+            let nl = inertial_moment(a, body, false, &wl, &al);
             rotate(a, &rot, &nl, false)
         };
         let rf = cross(a, &r, &f);
@@ -323,11 +340,7 @@ pub fn generalized_forces_local(
         };
         // Parent's motion carried to the child's origin, in parent coordinates, then into the
         // child's: E = Rᵀ.
-        let ar = cross(a, &parent.alpha, &r_off);
-        let wr = cross(a, &parent.omega, &r_off);
-        let wwr = cross(a, &parent.omega, &wr);
-        let mut carried = add(a, &parent.accel, &ar);
-        carried = add(a, &carried, &wwr);
+        let carried = point_acceleration(a, &parent.accel, &parent.alpha, &parent.omega, &r_off);
         let mut accel = rotate(a, &r_pc, &carried, true);
         let omega_p = rotate(a, &r_pc, &parent.omega, true);
         let alpha_p = rotate(a, &r_pc, &parent.alpha, true);
@@ -369,25 +382,9 @@ pub fn generalized_forces_local(
         let a = namer.arena();
         let mass = translate(a, &body.mass);
         let c = vec3(a, &body.com);
-        let ar = cross(a, &m.alpha, &c);
-        let wr = cross(a, &m.omega, &c);
-        let wwr = cross(a, &m.omega, &wr);
-        let mut ac = add(a, &m.accel, &ar);
-        ac = add(a, &ac, &wwr);
+        let ac = point_acceleration(a, &m.accel, &m.alpha, &m.omega, &c);
         let f = scale(a, &ac, mass);
-        let n = if planar {
-            let izz = match &body.inertia {
-                Inertia::Planar(e) => translate(a, e),
-                Inertia::Full(v) => translate(a, &v[2]),
-            };
-            [z, z, a.mul2(izz, m.alpha[2])]
-        } else {
-            let inertia = body_inertia(a, &body.inertia);
-            let iw = rotate(a, &inertia, &m.omega, false);
-            let ia = rotate(a, &inertia, &m.alpha, false);
-            let gyro = cross(a, &m.omega, &iw);
-            add(a, &ia, &gyro)
-        };
+        let n = inertial_moment(a, body, planar, &m.omega, &m.alpha);
         let cf = cross(a, &c, &f);
         moment.push(add(a, &n, &cf));
         force.push(f);

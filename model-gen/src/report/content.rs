@@ -393,18 +393,12 @@ impl Report {
                         mode: *mode,
                         sign: branch(*mode).dyad_side(dyad.positive_is_plus),
                     });
-                    (
-                        model.closures.rows[*closure].clone().collect(),
-                        dyad.unknowns.to_vec(),
-                    )
+                    (s.rows(&model.closures.rows), s.unknowns())
                 }
                 LoopSolve::Newton {
                     closures, unknowns, ..
                 } => {
-                    let rows: Vec<usize> = closures
-                        .iter()
-                        .flat_map(|c| model.closures.rows[*c].clone())
-                        .collect();
+                    let rows = s.rows(&model.closures.rows);
                     loops.push(LoopRecipe::Newton {
                         closures: closures.clone(),
                         rows: rows.clone(),
