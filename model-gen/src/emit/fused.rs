@@ -14,7 +14,7 @@
 
 use super::lower::Lowering;
 use crate::mechanics::{Model, rnea};
-use crate::sym::{Arena, ExprId, SymbolId};
+use crate::sym::{Arena, ExprId};
 use std::collections::HashMap;
 
 /// The largest passive block (and reduced mass matrix) inverted in closed form. A 3×3 adjugate
@@ -540,9 +540,4 @@ pub fn solve_small(a: &mut Arena, m: &[Vec<ExprId>], v: &[ExprId]) -> (Vec<ExprI
             size: m.len(),
         },
     )
-}
-
-/// The symbols a fused function reads, for binding its inputs.
-pub fn symbols_of(a: &Arena, exprs: &[ExprId]) -> Vec<SymbolId> {
-    a.free_symbols(exprs)
 }

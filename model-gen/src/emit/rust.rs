@@ -1651,7 +1651,6 @@ impl<'m> Emitter<'m> {
                     t.push(bias);
                     jd.push(a.add(&t));
                 }
-                let dn = task.position.len();
                 let jac_fn = self.fused_fn(
                     &format!("{tn}_jacobian"),
                     doc_j,
@@ -1670,7 +1669,6 @@ impl<'m> Emitter<'m> {
                     quote!([Real; #d]),
                     Layout::Vector,
                 )?;
-                let _ = dn;
                 out.push(jac_fn);
                 out.push(jd_fn);
             }
