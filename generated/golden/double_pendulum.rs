@@ -77,13 +77,7 @@ impl Kinematics {
         if !::model_kernel::all_finite(q) {
             return Err(ModelError::NonFinite);
         }
-        let mut sin = [0.0; N];
-        let mut cos = [0.0; N];
-        for i in 0..N {
-            let (s, c) = ::libm::sincos(q[i]);
-            sin[i] = s;
-            cos[i] = c;
-        }
+        let (sin, cos) = ::model_kernel::sincos(*q);
         Ok(Kinematics { q: *q, sin, cos })
     }
 }
@@ -92,17 +86,17 @@ impl Kinematics {
 /// Cost: 2 add, 2 mul, 0 div, 1 trig, 0 sqrt.
 pub fn mass_matrix(_p: &Params, q: &[Real; N]) -> [[Real; 2]; 2] {
     let [_, q2] = *q;
-    let c_q2 = ::libm::cos(q2);
-    let t0 = 0.08 * c_q2 + 0.042666666666666665;
-    [[0.16 * c_q2 + 0.3426666666666667, t0], [t0, 0.042666666666666665]]
+    let ([_], [c_q2]) = ::model_kernel::sincos([q2]);
+    let t0 = 0.042666666666666665 + 0.08 * c_q2;
+    [[0.3426666666666667 + 0.16 * c_q2, t0], [t0, 0.042666666666666665]]
 }
 /// [`mass_matrix`] at a configuration whose sines and cosines a [`Kinematics`] holds.
 ///
 /// Cost: 2 add, 2 mul, 0 div, 0 trig, 0 sqrt.
 pub fn mass_matrix_at(_p: &Params, kin: &Kinematics) -> [[Real; 2]; 2] {
     let c_q2 = kin.cos[1];
-    let t0 = 0.08 * c_q2 + 0.042666666666666665;
-    [[0.16 * c_q2 + 0.3426666666666667, t0], [t0, 0.042666666666666665]]
+    let t0 = 0.042666666666666665 + 0.08 * c_q2;
+    [[0.3426666666666667 + 0.16 * c_q2, t0], [t0, 0.042666666666666665]]
 }
 /// Coriolis matrix C(q, q̇) from the Christoffel symbols of M, so that Ṁ − 2C is skew-symmetric.
 ///
@@ -110,9 +104,9 @@ pub fn mass_matrix_at(_p: &Params, kin: &Kinematics) -> [[Real; 2]; 2] {
 pub fn coriolis_matrix(_p: &Params, q: &[Real; N], qd: &[Real; N]) -> [[Real; 2]; 2] {
     let [_, q2] = *q;
     let [q1_dot, q2_dot] = *qd;
-    let s_q2 = ::libm::sin(q2);
-    let t0 = -0.08 * s_q2 * q2_dot;
-    [[t0, t0 - 0.08 * s_q2 * q1_dot], [0.08 * s_q2 * q1_dot, 0.0]]
+    let ([s_q2], [_]) = ::model_kernel::sincos([q2]);
+    let t0 = -0.08 * q2_dot * s_q2;
+    [[t0, t0 - 0.08 * q1_dot * s_q2], [0.08 * q1_dot * s_q2, 0.0]]
 }
 /// [`coriolis_matrix`] at a configuration whose sines and cosines a [`Kinematics`] holds.
 ///
@@ -124,19 +118,18 @@ pub fn coriolis_matrix_at(
 ) -> [[Real; 2]; 2] {
     let [q1_dot, q2_dot] = *qd;
     let s_q2 = kin.sin[1];
-    let t0 = -0.08 * s_q2 * q2_dot;
-    [[t0, t0 - 0.08 * s_q2 * q1_dot], [0.08 * s_q2 * q1_dot, 0.0]]
+    let t0 = -0.08 * q2_dot * s_q2;
+    [[t0, t0 - 0.08 * q1_dot * s_q2], [0.08 * q1_dot * s_q2, 0.0]]
 }
 /// Gravity vector G(q) = ∂V/∂q in tree coordinates.
 ///
 /// Cost: 2 add, 4 mul, 0 div, 2 trig, 0 sqrt.
 pub fn gravity_vector(_p: &Params, q: &[Real; N]) -> [Real; 2] {
     let [q1, q2] = *q;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
-    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let ([s_q1, s_q2], [c_q1, c_q2]) = ::model_kernel::sincos([q1, q2]);
     let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
     let t0 = 1.5696 * c_q12;
-    [t0 + 6.867 * c_q1, t0]
+    [6.867 * c_q1 + t0, t0]
 }
 /// [`gravity_vector`] at a configuration whose sines and cosines a [`Kinematics`] holds.
 ///
@@ -148,7 +141,7 @@ pub fn gravity_vector_at(_p: &Params, kin: &Kinematics) -> [Real; 2] {
     let c_q2 = kin.cos[1];
     let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
     let t0 = 1.5696 * c_q12;
-    [t0 + 6.867 * c_q1, t0]
+    [6.867 * c_q1 + t0, t0]
 }
 /// Kinetic energy K = ½ q̇ᵀ M(q) q̇ (J).
 ///
@@ -156,10 +149,12 @@ pub fn gravity_vector_at(_p: &Params, kin: &Kinematics) -> [Real; 2] {
 pub fn kinetic_energy(_p: &Params, q: &[Real; N], qd: &[Real; N]) -> Real {
     let [_, q2] = *q;
     let [q1_dot, q2_dot] = *qd;
-    let c_q2 = ::libm::cos(q2);
+    let ([_], [c_q2]) = ::model_kernel::sincos([q2]);
     let t0 = q1_dot * q1_dot;
-    0.08 * t0 * c_q2 + 0.17133333333333334 * t0 + 0.08 * c_q2 * q1_dot * q2_dot
-        + 0.021333333333333333 * q2_dot * q2_dot + 0.042666666666666665 * q1_dot * q2_dot
+    0.08 * q1_dot * q2_dot * c_q2
+        + (0.042666666666666665 * q1_dot * q2_dot
+            + (0.17133333333333334 * t0 + 0.021333333333333333 * q2_dot * q2_dot)
+            + 0.08 * t0 * c_q2)
 }
 /// [`kinetic_energy`] at a configuration whose sines and cosines a [`Kinematics`] holds.
 ///
@@ -168,16 +163,17 @@ pub fn kinetic_energy_at(_p: &Params, kin: &Kinematics, qd: &[Real; N]) -> Real 
     let [q1_dot, q2_dot] = *qd;
     let c_q2 = kin.cos[1];
     let t0 = q1_dot * q1_dot;
-    0.08 * t0 * c_q2 + 0.17133333333333334 * t0 + 0.08 * c_q2 * q1_dot * q2_dot
-        + 0.021333333333333333 * q2_dot * q2_dot + 0.042666666666666665 * q1_dot * q2_dot
+    0.08 * q1_dot * q2_dot * c_q2
+        + (0.042666666666666665 * q1_dot * q2_dot
+            + (0.17133333333333334 * t0 + 0.021333333333333333 * q2_dot * q2_dot)
+            + 0.08 * t0 * c_q2)
 }
 /// Potential energy V = −Σ m g·p_c (J).
 ///
 /// Cost: 2 add, 4 mul, 0 div, 2 trig, 0 sqrt.
 pub fn potential_energy(_p: &Params, q: &[Real; N]) -> Real {
     let [q1, q2] = *q;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
-    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let ([s_q1, s_q2], [c_q1, c_q2]) = ::model_kernel::sincos([q1, q2]);
     let s_q12 = c_q1 * s_q2 + c_q2 * s_q1;
     6.867 * s_q1 + 1.5696 * s_q12
 }
@@ -384,20 +380,20 @@ pub fn reduced_dynamics(
     }
     let [q1, q2] = *q;
     let [q1_dot, q2_dot] = *qd_a;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
-    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let ([s_q1, s_q2], [c_q1, c_q2]) = ::model_kernel::sincos([q1, q2]);
     let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
-    let t0 = 0.08 * c_q2 + 0.042666666666666665;
+    let t0 = 0.042666666666666665 + 0.08 * c_q2;
     let t1 = 1.5696 * c_q12;
     let t2 = 6.867 * c_q1;
     let value = ReducedDynamics {
-        mass: [[0.16 * c_q2 + 0.3426666666666667, t0], [t0, 0.042666666666666665]],
+        mass: [[0.3426666666666667 + 0.16 * c_q2, t0], [t0, 0.042666666666666665]],
         bias: [
-            t1 + t2 - 0.08 * s_q2 * q1_dot * q2_dot
-                + q2_dot * (-0.08 * s_q2 * q1_dot - 0.08 * s_q2 * q2_dot),
-            t1 + 0.08 * s_q2 * q1_dot * q1_dot,
+            t1
+                + (t2 - 0.08 * q1_dot * q2_dot * s_q2
+                    + q2_dot * (-0.08 * q1_dot * s_q2 - 0.08 * q2_dot * s_q2)),
+            0.08 * q1_dot * q1_dot * s_q2 + t1,
         ],
-        gravity: [t1 + t2, t1],
+        gravity: [t2 + t1, t1],
     };
     if !(::model_kernel::all_finite_rows(&value.mass)
         && ::model_kernel::all_finite(&value.bias)
@@ -425,17 +421,18 @@ pub fn reduced_dynamics_at(
     let s_q2 = kin.sin[1];
     let c_q2 = kin.cos[1];
     let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
-    let t0 = 0.08 * c_q2 + 0.042666666666666665;
+    let t0 = 0.042666666666666665 + 0.08 * c_q2;
     let t1 = 1.5696 * c_q12;
     let t2 = 6.867 * c_q1;
     let value = ReducedDynamics {
-        mass: [[0.16 * c_q2 + 0.3426666666666667, t0], [t0, 0.042666666666666665]],
+        mass: [[0.3426666666666667 + 0.16 * c_q2, t0], [t0, 0.042666666666666665]],
         bias: [
-            t1 + t2 - 0.08 * s_q2 * q1_dot * q2_dot
-                + q2_dot * (-0.08 * s_q2 * q1_dot - 0.08 * s_q2 * q2_dot),
-            t1 + 0.08 * s_q2 * q1_dot * q1_dot,
+            t1
+                + (t2 - 0.08 * q1_dot * q2_dot * s_q2
+                    + q2_dot * (-0.08 * q1_dot * s_q2 - 0.08 * q2_dot * s_q2)),
+            0.08 * q1_dot * q1_dot * s_q2 + t1,
         ],
-        gravity: [t1 + t2, t1],
+        gravity: [t2 + t1, t1],
     };
     if !(::model_kernel::all_finite_rows(&value.mass)
         && ::model_kernel::all_finite(&value.bias)
@@ -463,17 +460,17 @@ pub fn inverse_dynamics(
     let [q1, q2] = *q;
     let [q1_dot, q2_dot] = *qd_a;
     let [q1_ddot, q2_ddot] = *qdd_a;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
-    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let ([s_q1, s_q2], [c_q1, c_q2]) = ::model_kernel::sincos([q1, q2]);
     let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
-    let t0 = 0.08 * c_q2 + 0.042666666666666665;
+    let t0 = 0.042666666666666665 + 0.08 * c_q2;
     let t1 = 1.5696 * c_q12;
     let value = [
-        t1 + 6.867 * c_q1 + t0 * q2_ddot - 0.08 * s_q2 * q1_dot * q2_dot
-            + q1_ddot * (0.16 * c_q2 + 0.3426666666666667)
-            + q2_dot * (-0.08 * s_q2 * q1_dot - 0.08 * s_q2 * q2_dot),
-        t1 + t0 * q1_ddot + 0.08 * s_q2 * q1_dot * q1_dot
-            + 0.042666666666666665 * q2_ddot,
+        q1_ddot * (0.3426666666666667 + 0.16 * c_q2)
+            + q2_dot * (-0.08 * q1_dot * s_q2 - 0.08 * q2_dot * s_q2)
+            + (t1 + (6.867 * c_q1 - 0.08 * q1_dot * q2_dot * s_q2 + q2_ddot * t0)),
+        t1
+            + (0.042666666666666665 * q2_ddot + 0.08 * q1_dot * q1_dot * s_q2
+                + q1_ddot * t0),
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);
@@ -502,14 +499,15 @@ pub fn inverse_dynamics_at(
     let s_q2 = kin.sin[1];
     let c_q2 = kin.cos[1];
     let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
-    let t0 = 0.08 * c_q2 + 0.042666666666666665;
+    let t0 = 0.042666666666666665 + 0.08 * c_q2;
     let t1 = 1.5696 * c_q12;
     let value = [
-        t1 + 6.867 * c_q1 + t0 * q2_ddot - 0.08 * s_q2 * q1_dot * q2_dot
-            + q1_ddot * (0.16 * c_q2 + 0.3426666666666667)
-            + q2_dot * (-0.08 * s_q2 * q1_dot - 0.08 * s_q2 * q2_dot),
-        t1 + t0 * q1_ddot + 0.08 * s_q2 * q1_dot * q1_dot
-            + 0.042666666666666665 * q2_ddot,
+        q1_ddot * (0.3426666666666667 + 0.16 * c_q2)
+            + q2_dot * (-0.08 * q1_dot * s_q2 - 0.08 * q2_dot * s_q2)
+            + (t1 + (6.867 * c_q1 - 0.08 * q1_dot * q2_dot * s_q2 + q2_ddot * t0)),
+        t1
+            + (0.042666666666666665 * q2_ddot + 0.08 * q1_dot * q1_dot * s_q2
+                + q1_ddot * t0),
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);
@@ -533,18 +531,17 @@ pub fn forward_dynamics(
     let [q1, q2] = *q;
     let [q1_dot, q2_dot] = *qd_a;
     let [tau_q1, tau_q2] = *tau;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
-    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let ([s_q1, s_q2], [c_q1, c_q2]) = ::model_kernel::sincos([q1, q2]);
     let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
-    let t0 = 0.16 * c_q2 + 0.3426666666666667;
-    let t1 = -0.08 * s_q2 * q1_dot - 0.08 * s_q2 * q2_dot;
+    let t0 = 0.3426666666666667 + 0.16 * c_q2;
+    let t1 = -0.08 * q1_dot * s_q2 - 0.08 * q2_dot * s_q2;
     let t2 = -1.5696 * c_q12;
-    let t3 = t2 + tau_q2 - 0.08 * s_q2 * q1_dot * q1_dot;
-    let t4 = (0.08 * c_q2 + 0.042666666666666665) * (0.08 * c_q2 + 0.042666666666666665);
-    let t5 = -t4 + 0.006826666666666667 * c_q2 + 0.014620444444444445;
-    let t6 = -0.08 * c_q2 - 0.042666666666666665;
+    let t3 = tau_q2 - 0.08 * q1_dot * q1_dot * s_q2 + t2;
+    let t4 = (0.042666666666666665 + 0.08 * c_q2) * (0.042666666666666665 + 0.08 * c_q2);
+    let t5 = 0.014620444444444445 + 0.006826666666666667 * c_q2 - t4;
+    let t6 = -0.042666666666666665 - 0.08 * c_q2;
     let t7 = 1.0 / t5;
-    let pivot_scale = t0 * t0 + 2.0 * t4 + 0.0018204444444444444;
+    let pivot_scale = 2.0 * t4 + (0.0018204444444444444 + t0 * t0);
     if !(::libm::fabs(t5) > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
     {
         return Err(ModelError::Singular {
@@ -552,15 +549,14 @@ pub fn forward_dynamics(
         });
     }
     let value = [
-        t7
-            * (t3 * t6 - 0.292992 * c_q1 - 0.0669696 * c_q12
-                + 0.042666666666666665 * tau_q1 - 0.042666666666666665 * t1 * q2_dot
-                + 0.0034133333333333333 * s_q2 * q1_dot * q2_dot),
-        t7
-            * (t0 * t3
-                + t6
-                    * (t2 + tau_q1 - t1 * q2_dot - 6.867 * c_q1
-                        + 0.08 * s_q2 * q1_dot * q2_dot)),
+        (0.0034133333333333333 * q1_dot * q2_dot * s_q2
+            + (0.042666666666666665 * tau_q1 - 0.292992 * c_q1)
+            - 0.042666666666666665 * q2_dot * t1 - 0.0669696 * c_q12 + t6 * t3) * t7,
+        (t0 * t3
+            + t6
+                * (t2
+                    + (0.08 * q1_dot * q2_dot * s_q2 + (tau_q1 - 6.867 * c_q1)
+                        - q2_dot * t1))) * t7,
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);
@@ -589,15 +585,15 @@ pub fn forward_dynamics_at(
     let s_q2 = kin.sin[1];
     let c_q2 = kin.cos[1];
     let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
-    let t0 = 0.16 * c_q2 + 0.3426666666666667;
-    let t1 = -0.08 * s_q2 * q1_dot - 0.08 * s_q2 * q2_dot;
+    let t0 = 0.3426666666666667 + 0.16 * c_q2;
+    let t1 = -0.08 * q1_dot * s_q2 - 0.08 * q2_dot * s_q2;
     let t2 = -1.5696 * c_q12;
-    let t3 = t2 + tau_q2 - 0.08 * s_q2 * q1_dot * q1_dot;
-    let t4 = (0.08 * c_q2 + 0.042666666666666665) * (0.08 * c_q2 + 0.042666666666666665);
-    let t5 = -t4 + 0.006826666666666667 * c_q2 + 0.014620444444444445;
-    let t6 = -0.08 * c_q2 - 0.042666666666666665;
+    let t3 = tau_q2 - 0.08 * q1_dot * q1_dot * s_q2 + t2;
+    let t4 = (0.042666666666666665 + 0.08 * c_q2) * (0.042666666666666665 + 0.08 * c_q2);
+    let t5 = 0.014620444444444445 + 0.006826666666666667 * c_q2 - t4;
+    let t6 = -0.042666666666666665 - 0.08 * c_q2;
     let t7 = 1.0 / t5;
-    let pivot_scale = t0 * t0 + 2.0 * t4 + 0.0018204444444444444;
+    let pivot_scale = 2.0 * t4 + (0.0018204444444444444 + t0 * t0);
     if !(::libm::fabs(t5) > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
     {
         return Err(ModelError::Singular {
@@ -605,15 +601,14 @@ pub fn forward_dynamics_at(
         });
     }
     let value = [
-        t7
-            * (t3 * t6 - 0.292992 * c_q1 - 0.0669696 * c_q12
-                + 0.042666666666666665 * tau_q1 - 0.042666666666666665 * t1 * q2_dot
-                + 0.0034133333333333333 * s_q2 * q1_dot * q2_dot),
-        t7
-            * (t0 * t3
-                + t6
-                    * (t2 + tau_q1 - t1 * q2_dot - 6.867 * c_q1
-                        + 0.08 * s_q2 * q1_dot * q2_dot)),
+        (0.0034133333333333333 * q1_dot * q2_dot * s_q2
+            + (0.042666666666666665 * tau_q1 - 0.292992 * c_q1)
+            - 0.042666666666666665 * q2_dot * t1 - 0.0669696 * c_q12 + t6 * t3) * t7,
+        (t0 * t3
+            + t6
+                * (t2
+                    + (0.08 * q1_dot * q2_dot * s_q2 + (tau_q1 - 6.867 * c_q1)
+                        - q2_dot * t1))) * t7,
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);
@@ -667,8 +662,7 @@ pub fn constraint_forces_at(
 /// Cost: 4 add, 8 mul, 0 div, 2 trig, 0 sqrt.
 pub fn tip_position(_p: &Params, q: &[Real; N]) -> [Real; 2] {
     let [q1, q2] = *q;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
-    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let ([s_q1, s_q2], [c_q1, c_q2]) = ::model_kernel::sincos([q1, q2]);
     let s_q12 = c_q1 * s_q2 + c_q2 * s_q1;
     let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
     [0.5 * c_q1 + 0.4 * c_q12, 0.5 * s_q1 + 0.4 * s_q12]
@@ -690,13 +684,12 @@ pub fn tip_position_at(_p: &Params, kin: &Kinematics) -> [Real; 2] {
 /// Cost: 4 add, 8 mul, 0 div, 2 trig, 0 sqrt.
 pub fn tip_jacobian_tree(_p: &Params, q: &[Real; N]) -> [[Real; 2]; 2] {
     let [q1, q2] = *q;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
-    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let ([s_q1, s_q2], [c_q1, c_q2]) = ::model_kernel::sincos([q1, q2]);
     let s_q12 = c_q1 * s_q2 + c_q2 * s_q1;
     let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
     let t0 = 0.4 * c_q12;
     let t1 = -0.4 * s_q12;
-    [[t1 - 0.5 * s_q1, t1], [t0 + 0.5 * c_q1, t0]]
+    [[t1 - 0.5 * s_q1, t1], [0.5 * c_q1 + t0, t0]]
 }
 /// [`tip_jacobian_tree`] at a configuration whose sines and cosines a [`Kinematics`] holds.
 ///
@@ -710,7 +703,7 @@ pub fn tip_jacobian_tree_at(_p: &Params, kin: &Kinematics) -> [[Real; 2]; 2] {
     let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
     let t0 = 0.4 * c_q12;
     let t1 = -0.4 * s_q12;
-    [[t1 - 0.5 * s_q1, t1], [t0 + 0.5 * c_q1, t0]]
+    [[t1 - 0.5 * s_q1, t1], [0.5 * c_q1 + t0, t0]]
 }
 /// J̇ q̇ of `tip` over the tree coordinates.
 ///
@@ -718,17 +711,16 @@ pub fn tip_jacobian_tree_at(_p: &Params, kin: &Kinematics) -> [[Real; 2]; 2] {
 pub fn tip_bias_tree(_p: &Params, q: &[Real; N], qd: &[Real; N]) -> [Real; 2] {
     let [q1, q2] = *q;
     let [q1_dot, q2_dot] = *qd;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
-    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let ([s_q1, s_q2], [c_q1, c_q2]) = ::model_kernel::sincos([q1, q2]);
     let s_q12 = c_q1 * s_q2 + c_q2 * s_q1;
     let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
     let t0 = q1_dot * q1_dot;
     let t1 = q2_dot * q2_dot;
     [
-        -0.5 * t0 * c_q1 - 0.4 * t0 * c_q12 - 0.4 * t1 * c_q12
-            - 0.8 * c_q12 * q1_dot * q2_dot,
-        -0.5 * t0 * s_q1 - 0.4 * t0 * s_q12 - 0.4 * t1 * s_q12
-            - 0.8 * s_q12 * q1_dot * q2_dot,
+        -0.5 * t0 * c_q1 - 0.4 * t0 * c_q12
+            + (-0.4 * t1 * c_q12 - 0.8 * q1_dot * q2_dot * c_q12),
+        -0.5 * t0 * s_q1 - 0.4 * t0 * s_q12
+            + (-0.4 * t1 * s_q12 - 0.8 * q1_dot * q2_dot * s_q12),
     ]
 }
 /// [`tip_bias_tree`] at a configuration whose sines and cosines a [`Kinematics`] holds.
@@ -745,10 +737,10 @@ pub fn tip_bias_tree_at(_p: &Params, kin: &Kinematics, qd: &[Real; N]) -> [Real;
     let t0 = q1_dot * q1_dot;
     let t1 = q2_dot * q2_dot;
     [
-        -0.5 * t0 * c_q1 - 0.4 * t0 * c_q12 - 0.4 * t1 * c_q12
-            - 0.8 * c_q12 * q1_dot * q2_dot,
-        -0.5 * t0 * s_q1 - 0.4 * t0 * s_q12 - 0.4 * t1 * s_q12
-            - 0.8 * s_q12 * q1_dot * q2_dot,
+        -0.5 * t0 * c_q1 - 0.4 * t0 * c_q12
+            + (-0.4 * t1 * c_q12 - 0.8 * q1_dot * q2_dot * c_q12),
+        -0.5 * t0 * s_q1 - 0.4 * t0 * s_q12
+            + (-0.4 * t1 * s_q12 - 0.8 * q1_dot * q2_dot * s_q12),
     ]
 }
 /// Jacobian of `tip` with respect to the actuated coordinates: J S.
@@ -759,13 +751,12 @@ pub fn tip_jacobian(_p: &Params, q: &[Real; N]) -> Result<[[Real; NA]; 2], Model
         return Err(ModelError::NonFinite);
     }
     let [q1, q2] = *q;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
-    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let ([s_q1, s_q2], [c_q1, c_q2]) = ::model_kernel::sincos([q1, q2]);
     let s_q12 = c_q1 * s_q2 + c_q2 * s_q1;
     let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
     let t0 = 0.4 * c_q12;
     let t1 = -0.4 * s_q12;
-    let value = [[t1 - 0.5 * s_q1, t1], [t0 + 0.5 * c_q1, t0]];
+    let value = [[t1 - 0.5 * s_q1, t1], [0.5 * c_q1 + t0, t0]];
     if !(::model_kernel::all_finite_rows(&value)) {
         return Err(ModelError::NonFinite);
     }
@@ -790,7 +781,7 @@ pub fn tip_jacobian_at(
     let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
     let t0 = 0.4 * c_q12;
     let t1 = -0.4 * s_q12;
-    let value = [[t1 - 0.5 * s_q1, t1], [t0 + 0.5 * c_q1, t0]];
+    let value = [[t1 - 0.5 * s_q1, t1], [0.5 * c_q1 + t0, t0]];
     if !(::model_kernel::all_finite_rows(&value)) {
         return Err(ModelError::NonFinite);
     }
@@ -809,17 +800,16 @@ pub fn tip_jdot_qd(
     }
     let [q1, q2] = *q;
     let [q1_dot, q2_dot] = *qd_a;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
-    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let ([s_q1, s_q2], [c_q1, c_q2]) = ::model_kernel::sincos([q1, q2]);
     let s_q12 = c_q1 * s_q2 + c_q2 * s_q1;
     let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
     let t0 = q1_dot * q1_dot;
     let t1 = q2_dot * q2_dot;
     let value = [
-        -0.5 * t0 * c_q1 - 0.4 * t0 * c_q12 - 0.4 * t1 * c_q12
-            - 0.8 * c_q12 * q1_dot * q2_dot,
-        -0.5 * t0 * s_q1 - 0.4 * t0 * s_q12 - 0.4 * t1 * s_q12
-            - 0.8 * s_q12 * q1_dot * q2_dot,
+        -0.5 * t0 * c_q1 - 0.4 * t0 * c_q12
+            + (-0.4 * t1 * c_q12 - 0.8 * q1_dot * q2_dot * c_q12),
+        -0.5 * t0 * s_q1 - 0.4 * t0 * s_q12
+            + (-0.4 * t1 * s_q12 - 0.8 * q1_dot * q2_dot * s_q12),
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);
@@ -848,10 +838,10 @@ pub fn tip_jdot_qd_at(
     let t0 = q1_dot * q1_dot;
     let t1 = q2_dot * q2_dot;
     let value = [
-        -0.5 * t0 * c_q1 - 0.4 * t0 * c_q12 - 0.4 * t1 * c_q12
-            - 0.8 * c_q12 * q1_dot * q2_dot,
-        -0.5 * t0 * s_q1 - 0.4 * t0 * s_q12 - 0.4 * t1 * s_q12
-            - 0.8 * s_q12 * q1_dot * q2_dot,
+        -0.5 * t0 * c_q1 - 0.4 * t0 * c_q12
+            + (-0.4 * t1 * c_q12 - 0.8 * q1_dot * q2_dot * c_q12),
+        -0.5 * t0 * s_q1 - 0.4 * t0 * s_q12
+            + (-0.4 * t1 * s_q12 - 0.8 * q1_dot * q2_dot * s_q12),
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);
@@ -885,8 +875,8 @@ pub fn tip_inverse_kinematics(
     )?;
     let t0 = ::libm::atan2(ik_tip_0_y, ik_tip_0_x);
     let q1 = ::model_kernel::wrap_angle(t0, 0.0);
-    let t1 = ::libm::atan2(-ik_tip_0_y + tip_target_y, -ik_tip_0_x + tip_target_x);
-    let q2 = ::model_kernel::wrap_angle(-q1 + t1, 0.0);
+    let t1 = ::libm::atan2(tip_target_y - ik_tip_0_y, tip_target_x - ik_tip_0_x);
+    let q2 = ::model_kernel::wrap_angle(t1 - q1, 0.0);
     let q = [q1, q2];
     if !::model_kernel::all_finite(&q) {
         return Err(ModelError::NonFinite);
@@ -898,7 +888,7 @@ pub fn tip_inverse_kinematics(
 /// Cost: 0 add, 0 mul, 0 div, 1 trig, 0 sqrt.
 pub fn tip_serial_measures(_p: &Params, q: &[Real; N]) -> [Real; 1] {
     let [_, q2] = *q;
-    let s_q2 = ::libm::sin(q2);
+    let ([s_q2], [_]) = ::model_kernel::sincos([q2]);
     [s_q2]
 }
 /// [`tip_serial_measures`] at a configuration whose sines and cosines a [`Kinematics`] holds.

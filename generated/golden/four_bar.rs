@@ -96,13 +96,7 @@ impl Kinematics {
         if !::model_kernel::all_finite(q) {
             return Err(ModelError::NonFinite);
         }
-        let mut sin = [0.0; N];
-        let mut cos = [0.0; N];
-        for i in 0..N {
-            let (s, c) = ::libm::sincos(q[i]);
-            sin[i] = s;
-            cos[i] = c;
-        }
+        let (sin, cos) = ::model_kernel::sincos(*q);
         Ok(Kinematics { q: *q, sin, cos })
     }
 }
@@ -111,10 +105,10 @@ impl Kinematics {
 /// Cost: 2 add, 2 mul, 0 div, 1 trig, 0 sqrt.
 pub fn mass_matrix(_p: &Params, q: &[Real; N]) -> [[Real; 3]; 3] {
     let [_, phi, _] = *q;
-    let c_phi = ::libm::cos(phi);
-    let t0 = 0.01225 * c_phi + 0.028583333333333332;
+    let ([_], [c_phi]) = ::model_kernel::sincos([phi]);
+    let t0 = 0.028583333333333332 + 0.01225 * c_phi;
     [
-        [0.0245 * c_phi + 0.03625, t0, 0.0],
+        [0.03625 + 0.0245 * c_phi, t0, 0.0],
         [t0, 0.028583333333333332, 0.0],
         [0.0, 0.0, 0.018],
     ]
@@ -124,9 +118,9 @@ pub fn mass_matrix(_p: &Params, q: &[Real; N]) -> [[Real; 3]; 3] {
 /// Cost: 2 add, 2 mul, 0 div, 0 trig, 0 sqrt.
 pub fn mass_matrix_at(_p: &Params, kin: &Kinematics) -> [[Real; 3]; 3] {
     let c_phi = kin.cos[1];
-    let t0 = 0.01225 * c_phi + 0.028583333333333332;
+    let t0 = 0.028583333333333332 + 0.01225 * c_phi;
     [
-        [0.0245 * c_phi + 0.03625, t0, 0.0],
+        [0.03625 + 0.0245 * c_phi, t0, 0.0],
         [t0, 0.028583333333333332, 0.0],
         [0.0, 0.0, 0.018],
     ]
@@ -137,11 +131,11 @@ pub fn mass_matrix_at(_p: &Params, kin: &Kinematics) -> [[Real; 3]; 3] {
 pub fn coriolis_matrix(_p: &Params, q: &[Real; N], qd: &[Real; N]) -> [[Real; 3]; 3] {
     let [_, phi, _] = *q;
     let [theta_dot, phi_dot, _] = *qd;
-    let s_phi = ::libm::sin(phi);
-    let t0 = -0.01225 * s_phi * phi_dot;
+    let ([s_phi], [_]) = ::model_kernel::sincos([phi]);
+    let t0 = -0.01225 * phi_dot * s_phi;
     [
-        [t0, t0 - 0.01225 * s_phi * theta_dot, 0.0],
-        [0.01225 * s_phi * theta_dot, 0.0, 0.0],
+        [t0, t0 - 0.01225 * theta_dot * s_phi, 0.0],
+        [0.01225 * theta_dot * s_phi, 0.0, 0.0],
         [0.0, 0.0, 0.0],
     ]
 }
@@ -155,10 +149,10 @@ pub fn coriolis_matrix_at(
 ) -> [[Real; 3]; 3] {
     let [theta_dot, phi_dot, _] = *qd;
     let s_phi = kin.sin[1];
-    let t0 = -0.01225 * s_phi * phi_dot;
+    let t0 = -0.01225 * phi_dot * s_phi;
     [
-        [t0, t0 - 0.01225 * s_phi * theta_dot, 0.0],
-        [0.01225 * s_phi * theta_dot, 0.0, 0.0],
+        [t0, t0 - 0.01225 * theta_dot * s_phi, 0.0],
+        [0.01225 * theta_dot * s_phi, 0.0, 0.0],
         [0.0, 0.0, 0.0],
     ]
 }
@@ -167,12 +161,14 @@ pub fn coriolis_matrix_at(
 /// Cost: 2 add, 5 mul, 0 div, 3 trig, 0 sqrt.
 pub fn gravity_vector(_p: &Params, q: &[Real; N]) -> [Real; 3] {
     let [theta, phi, psi] = *q;
-    let (s_theta, c_theta) = ::libm::sincos(theta);
-    let (s_phi, c_phi) = ::libm::sincos(phi);
-    let c_psi = ::libm::cos(psi);
+    let ([s_theta, s_phi, _], [c_theta, c_phi, c_psi]) = ::model_kernel::sincos([
+        theta,
+        phi,
+        psi,
+    ]);
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let t0 = 1.201725 * c_theta_phi;
-    [t0 + 0.7848 * c_theta, t0, 0.8829 * c_psi]
+    [0.7848 * c_theta + t0, t0, 0.8829 * c_psi]
 }
 /// [`gravity_vector`] at a configuration whose sines and cosines a [`Kinematics`] holds.
 ///
@@ -185,7 +181,7 @@ pub fn gravity_vector_at(_p: &Params, kin: &Kinematics) -> [Real; 3] {
     let c_psi = kin.cos[2];
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let t0 = 1.201725 * c_theta_phi;
-    [t0 + 0.7848 * c_theta, t0, 0.8829 * c_psi]
+    [0.7848 * c_theta + t0, t0, 0.8829 * c_psi]
 }
 /// Kinetic energy K = ½ q̇ᵀ M(q) q̇ (J).
 ///
@@ -193,12 +189,12 @@ pub fn gravity_vector_at(_p: &Params, kin: &Kinematics) -> [Real; 3] {
 pub fn kinetic_energy(_p: &Params, q: &[Real; N], qd: &[Real; N]) -> Real {
     let [_, phi, _] = *q;
     let [theta_dot, phi_dot, psi_dot] = *qd;
-    let c_phi = ::libm::cos(phi);
+    let ([_], [c_phi]) = ::model_kernel::sincos([phi]);
     let t0 = theta_dot * theta_dot;
-    0.018125 * t0 + 0.01225 * t0 * c_phi + 0.009 * psi_dot * psi_dot
-        + 0.01225 * c_phi * phi_dot * theta_dot
-        + 0.014291666666666666 * phi_dot * phi_dot
-        + 0.028583333333333332 * phi_dot * theta_dot
+    0.01225 * phi_dot * theta_dot * c_phi
+        + (0.018125 * t0 + 0.009 * psi_dot * psi_dot
+            + (0.014291666666666666 * phi_dot * phi_dot
+                + 0.028583333333333332 * phi_dot * theta_dot) + 0.01225 * t0 * c_phi)
 }
 /// [`kinetic_energy`] at a configuration whose sines and cosines a [`Kinematics`] holds.
 ///
@@ -207,19 +203,21 @@ pub fn kinetic_energy_at(_p: &Params, kin: &Kinematics, qd: &[Real; N]) -> Real 
     let [theta_dot, phi_dot, psi_dot] = *qd;
     let c_phi = kin.cos[1];
     let t0 = theta_dot * theta_dot;
-    0.018125 * t0 + 0.01225 * t0 * c_phi + 0.009 * psi_dot * psi_dot
-        + 0.01225 * c_phi * phi_dot * theta_dot
-        + 0.014291666666666666 * phi_dot * phi_dot
-        + 0.028583333333333332 * phi_dot * theta_dot
+    0.01225 * phi_dot * theta_dot * c_phi
+        + (0.018125 * t0 + 0.009 * psi_dot * psi_dot
+            + (0.014291666666666666 * phi_dot * phi_dot
+                + 0.028583333333333332 * phi_dot * theta_dot) + 0.01225 * t0 * c_phi)
 }
 /// Potential energy V = −Σ m g·p_c (J).
 ///
 /// Cost: 3 add, 5 mul, 0 div, 3 trig, 0 sqrt.
 pub fn potential_energy(_p: &Params, q: &[Real; N]) -> Real {
     let [theta, phi, psi] = *q;
-    let (s_theta, c_theta) = ::libm::sincos(theta);
-    let (s_phi, c_phi) = ::libm::sincos(phi);
-    let s_psi = ::libm::sin(psi);
+    let ([s_theta, s_phi, s_psi], [c_theta, c_phi, _]) = ::model_kernel::sincos([
+        theta,
+        phi,
+        psi,
+    ]);
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     0.8829 * s_psi + 0.7848 * s_theta + 1.201725 * s_theta_phi
 }
@@ -240,14 +238,16 @@ pub fn potential_energy_at(_p: &Params, kin: &Kinematics) -> Real {
 /// Cost: 7 add, 10 mul, 0 div, 3 trig, 0 sqrt.
 pub fn closure_residual(_p: &Params, q: &[Real; N]) -> [Real; 2] {
     let [theta, phi, psi] = *q;
-    let (s_theta, c_theta) = ::libm::sincos(theta);
-    let (s_phi, c_phi) = ::libm::sincos(phi);
-    let (s_psi, c_psi) = ::libm::sincos(psi);
+    let ([s_theta, s_phi, s_psi], [c_theta, c_phi, c_psi]) = ::model_kernel::sincos([
+        theta,
+        phi,
+        psi,
+    ]);
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     [
-        -0.3 * c_psi + 0.1 * c_theta + 0.35 * c_theta_phi - 0.4,
-        -0.3 * s_psi + 0.1 * s_theta + 0.35 * s_theta_phi,
+        0.1 * c_theta + (-0.4 - 0.3 * c_psi) + 0.35 * c_theta_phi,
+        0.1 * s_theta - 0.3 * s_psi + 0.35 * s_theta_phi,
     ]
 }
 /// [`closure_residual`] at a configuration whose sines and cosines a [`Kinematics`] holds.
@@ -263,8 +263,8 @@ pub fn closure_residual_at(_p: &Params, kin: &Kinematics) -> [Real; 2] {
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     [
-        -0.3 * c_psi + 0.1 * c_theta + 0.35 * c_theta_phi - 0.4,
-        -0.3 * s_psi + 0.1 * s_theta + 0.35 * s_theta_phi,
+        0.1 * c_theta + (-0.4 - 0.3 * c_psi) + 0.35 * c_theta_phi,
+        0.1 * s_theta - 0.3 * s_psi + 0.35 * s_theta_phi,
     ]
 }
 /// Constraint Jacobian Φ_q = ∂Φ/∂q (NC × N).
@@ -272,14 +272,16 @@ pub fn closure_residual_at(_p: &Params, kin: &Kinematics) -> [Real; 2] {
 /// Cost: 4 add, 10 mul, 0 div, 3 trig, 0 sqrt.
 pub fn closure_jacobian(_p: &Params, q: &[Real; N]) -> [[Real; 3]; 2] {
     let [theta, phi, psi] = *q;
-    let (s_theta, c_theta) = ::libm::sincos(theta);
-    let (s_phi, c_phi) = ::libm::sincos(phi);
-    let (s_psi, c_psi) = ::libm::sincos(psi);
+    let ([s_theta, s_phi, s_psi], [c_theta, c_phi, c_psi]) = ::model_kernel::sincos([
+        theta,
+        phi,
+        psi,
+    ]);
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let t0 = 0.35 * c_theta_phi;
     let t1 = -0.35 * s_theta_phi;
-    [[t1 - 0.1 * s_theta, t1, 0.3 * s_psi], [t0 + 0.1 * c_theta, t0, -0.3 * c_psi]]
+    [[t1 - 0.1 * s_theta, t1, 0.3 * s_psi], [0.1 * c_theta + t0, t0, -0.3 * c_psi]]
 }
 /// [`closure_jacobian`] at a configuration whose sines and cosines a [`Kinematics`] holds.
 ///
@@ -295,7 +297,7 @@ pub fn closure_jacobian_at(_p: &Params, kin: &Kinematics) -> [[Real; 3]; 2] {
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let t0 = 0.35 * c_theta_phi;
     let t1 = -0.35 * s_theta_phi;
-    [[t1 - 0.1 * s_theta, t1, 0.3 * s_psi], [t0 + 0.1 * c_theta, t0, -0.3 * c_psi]]
+    [[t1 - 0.1 * s_theta, t1, 0.3 * s_psi], [0.1 * c_theta + t0, t0, -0.3 * c_psi]]
 }
 /// Constraint bias Φ̇_q q̇, so that Φ_q q̈ + Φ̇_q q̇ = 0 on the manifold.
 ///
@@ -303,9 +305,11 @@ pub fn closure_jacobian_at(_p: &Params, kin: &Kinematics) -> [[Real; 3]; 2] {
 pub fn closure_bias(_p: &Params, q: &[Real; N], qd: &[Real; N]) -> [Real; 2] {
     let [theta, phi, psi] = *q;
     let [theta_dot, phi_dot, psi_dot] = *qd;
-    let (s_theta, c_theta) = ::libm::sincos(theta);
-    let (s_phi, c_phi) = ::libm::sincos(phi);
-    let (s_psi, c_psi) = ::libm::sincos(psi);
+    let ([s_theta, s_phi, s_psi], [c_theta, c_phi, c_psi]) = ::model_kernel::sincos([
+        theta,
+        phi,
+        psi,
+    ]);
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let t0 = theta_dot * theta_dot;
@@ -313,9 +317,9 @@ pub fn closure_bias(_p: &Params, q: &[Real; N], qd: &[Real; N]) -> [Real; 2] {
     let t2 = psi_dot * psi_dot;
     [
         0.3 * t2 * c_psi - 0.1 * t0 * c_theta - 0.35 * t0 * c_theta_phi
-            - 0.35 * t1 * c_theta_phi - 0.7 * phi_dot * theta_dot * c_theta_phi,
+            + (-0.35 * t1 * c_theta_phi - 0.7 * phi_dot * theta_dot * c_theta_phi),
         0.3 * t2 * s_psi - 0.1 * t0 * s_theta - 0.35 * t0 * s_theta_phi
-            - 0.35 * t1 * s_theta_phi - 0.7 * phi_dot * theta_dot * s_theta_phi,
+            + (-0.35 * t1 * s_theta_phi - 0.7 * phi_dot * theta_dot * s_theta_phi),
     ]
 }
 /// [`closure_bias`] at a configuration whose sines and cosines a [`Kinematics`] holds.
@@ -336,9 +340,9 @@ pub fn closure_bias_at(_p: &Params, kin: &Kinematics, qd: &[Real; N]) -> [Real; 
     let t2 = psi_dot * psi_dot;
     [
         0.3 * t2 * c_psi - 0.1 * t0 * c_theta - 0.35 * t0 * c_theta_phi
-            - 0.35 * t1 * c_theta_phi - 0.7 * phi_dot * theta_dot * c_theta_phi,
+            + (-0.35 * t1 * c_theta_phi - 0.7 * phi_dot * theta_dot * c_theta_phi),
         0.3 * t2 * s_psi - 0.1 * t0 * s_theta - 0.35 * t0 * s_theta_phi
-            - 0.35 * t1 * s_theta_phi - 0.7 * phi_dot * theta_dot * s_theta_phi,
+            + (-0.35 * t1 * s_theta_phi - 0.7 * phi_dot * theta_dot * s_theta_phi),
     ]
 }
 /// Forward kinematics of the loops: all coordinates from the actuated ones, in the given
@@ -355,7 +359,7 @@ pub fn passive_coordinates_in(
         return Err(ModelError::NonFinite);
     }
     let [theta] = *qa;
-    let (s_theta, c_theta) = ::libm::sincos(theta);
+    let ([s_theta], [c_theta]) = ::model_kernel::sincos([theta]);
     let [loop_coupler_rocker_x, loop_coupler_rocker_y] = ::model_kernel::circle_intersection(
         [0.1 * c_theta, 0.1 * s_theta],
         [0.4, 0.0],
@@ -364,8 +368,8 @@ pub fn passive_coordinates_in(
         modes[0].dyad_side(false),
     )?;
     let t0 = ::libm::atan2(
-        -0.1 * s_theta + loop_coupler_rocker_y,
-        -0.1 * c_theta + loop_coupler_rocker_x,
+        loop_coupler_rocker_y - 0.1 * s_theta,
+        loop_coupler_rocker_x - 0.1 * c_theta,
     );
     let phi = ::model_kernel::wrap_angle(t0 - theta, 0.0);
     let t1 = ::libm::atan2(loop_coupler_rocker_y, loop_coupler_rocker_x - 0.4);
@@ -416,17 +420,19 @@ pub fn velocity_map(_p: &Params, q: &[Real; N]) -> Result<[[Real; NA]; N], Model
         return Err(ModelError::NonFinite);
     }
     let [theta, phi, psi] = *q;
-    let (s_theta, c_theta) = ::libm::sincos(theta);
-    let (s_phi, c_phi) = ::libm::sincos(phi);
-    let (s_psi, c_psi) = ::libm::sincos(psi);
+    let ([s_theta, s_phi, s_psi], [c_theta, c_phi, c_psi]) = ::model_kernel::sincos([
+        theta,
+        phi,
+        psi,
+    ]);
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let det_coupler_rocker = 0.105 * c_psi * s_theta_phi - 0.105 * s_psi * c_theta_phi;
     let t0 = 1.0 / det_coupler_rocker;
     let t1 = 0.1 * s_theta + 0.35 * s_theta_phi;
     let t2 = -0.1 * c_theta - 0.35 * c_theta_phi;
-    let dphi_dtheta = t0 * (-0.3 * t1 * c_psi - 0.3 * t2 * s_psi);
-    let dpsi_dtheta = t0 * (-0.35 * t1 * c_theta_phi - 0.35 * t2 * s_theta_phi);
+    let dphi_dtheta = (-0.3 * c_psi * t1 - 0.3 * s_psi * t2) * t0;
+    let dpsi_dtheta = (-0.35 * c_theta_phi * t1 - 0.35 * s_theta_phi * t2) * t0;
     let pivot_scale = 0.2125;
     if !(::libm::fabs(det_coupler_rocker)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -464,8 +470,8 @@ pub fn velocity_map_at(
     let t0 = 1.0 / det_coupler_rocker;
     let t1 = 0.1 * s_theta + 0.35 * s_theta_phi;
     let t2 = -0.1 * c_theta - 0.35 * c_theta_phi;
-    let dphi_dtheta = t0 * (-0.3 * t1 * c_psi - 0.3 * t2 * s_psi);
-    let dpsi_dtheta = t0 * (-0.35 * t1 * c_theta_phi - 0.35 * t2 * s_theta_phi);
+    let dphi_dtheta = (-0.3 * c_psi * t1 - 0.3 * s_psi * t2) * t0;
+    let dpsi_dtheta = (-0.35 * c_theta_phi * t1 - 0.35 * s_theta_phi * t2) * t0;
     let pivot_scale = 0.2125;
     if !(::libm::fabs(det_coupler_rocker)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -493,17 +499,19 @@ pub fn full_velocity(
     }
     let [theta, phi, psi] = *q;
     let [theta_dot] = *qd_a;
-    let (s_theta, c_theta) = ::libm::sincos(theta);
-    let (s_phi, c_phi) = ::libm::sincos(phi);
-    let (s_psi, c_psi) = ::libm::sincos(psi);
+    let ([s_theta, s_phi, s_psi], [c_theta, c_phi, c_psi]) = ::model_kernel::sincos([
+        theta,
+        phi,
+        psi,
+    ]);
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let det_coupler_rocker = 0.105 * c_psi * s_theta_phi - 0.105 * s_psi * c_theta_phi;
     let t0 = 1.0 / det_coupler_rocker;
     let t1 = 0.1 * s_theta + 0.35 * s_theta_phi;
     let t2 = -0.1 * c_theta - 0.35 * c_theta_phi;
-    let dphi_dtheta = t0 * (-0.3 * t1 * c_psi - 0.3 * t2 * s_psi);
-    let dpsi_dtheta = t0 * (-0.35 * t1 * c_theta_phi - 0.35 * t2 * s_theta_phi);
+    let dphi_dtheta = (-0.3 * c_psi * t1 - 0.3 * s_psi * t2) * t0;
+    let dpsi_dtheta = (-0.35 * c_theta_phi * t1 - 0.35 * s_theta_phi * t2) * t0;
     let pivot_scale = 0.2125;
     if !(::libm::fabs(det_coupler_rocker)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -543,8 +551,8 @@ pub fn full_velocity_at(
     let t0 = 1.0 / det_coupler_rocker;
     let t1 = 0.1 * s_theta + 0.35 * s_theta_phi;
     let t2 = -0.1 * c_theta - 0.35 * c_theta_phi;
-    let dphi_dtheta = t0 * (-0.3 * t1 * c_psi - 0.3 * t2 * s_psi);
-    let dpsi_dtheta = t0 * (-0.35 * t1 * c_theta_phi - 0.35 * t2 * s_theta_phi);
+    let dphi_dtheta = (-0.3 * c_psi * t1 - 0.3 * s_psi * t2) * t0;
+    let dpsi_dtheta = (-0.35 * c_theta_phi * t1 - 0.35 * s_theta_phi * t2) * t0;
     let pivot_scale = 0.2125;
     if !(::libm::fabs(det_coupler_rocker)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -572,26 +580,30 @@ pub fn acceleration_bias(
     }
     let [theta, phi, psi] = *q;
     let [theta_dot] = *qd_a;
-    let (s_theta, c_theta) = ::libm::sincos(theta);
-    let (s_phi, c_phi) = ::libm::sincos(phi);
-    let (s_psi, c_psi) = ::libm::sincos(psi);
+    let ([s_theta, s_phi, s_psi], [c_theta, c_phi, c_psi]) = ::model_kernel::sincos([
+        theta,
+        phi,
+        psi,
+    ]);
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let det_coupler_rocker = 0.105 * c_psi * s_theta_phi - 0.105 * s_psi * c_theta_phi;
     let t0 = 1.0 / det_coupler_rocker;
     let t1 = 0.1 * s_theta + 0.35 * s_theta_phi;
     let t2 = -0.1 * c_theta - 0.35 * c_theta_phi;
-    let dphi_dtheta = t0 * (-0.3 * t1 * c_psi - 0.3 * t2 * s_psi);
-    let dpsi_dtheta = t0 * (-0.35 * t1 * c_theta_phi - 0.35 * t2 * s_theta_phi);
+    let dphi_dtheta = (-0.3 * c_psi * t1 - 0.3 * s_psi * t2) * t0;
+    let dpsi_dtheta = (-0.35 * c_theta_phi * t1 - 0.35 * s_theta_phi * t2) * t0;
     let t3 = theta_dot * theta_dot;
     let t4 = dphi_dtheta * dphi_dtheta;
     let t5 = dpsi_dtheta * dpsi_dtheta;
-    let t6 = 0.1 * t3 * c_theta - 0.3 * t3 * t5 * c_psi + 0.35 * t3 * c_theta_phi
-        + 0.35 * t3 * t4 * c_theta_phi + 0.7 * t3 * c_theta_phi * dphi_dtheta;
-    let t7 = 0.1 * t3 * s_theta - 0.3 * t3 * t5 * s_psi + 0.35 * t3 * s_theta_phi
-        + 0.35 * t3 * t4 * s_theta_phi + 0.7 * t3 * dphi_dtheta * s_theta_phi;
-    let phi_ddot_bias = t0 * (-0.3 * t6 * c_psi - 0.3 * t7 * s_psi);
-    let psi_ddot_bias = t0 * (-0.35 * t6 * c_theta_phi - 0.35 * t7 * s_theta_phi);
+    let t6 = 0.1 * t3 * c_theta + 0.35 * t3 * c_theta_phi
+        + 0.7 * t3 * c_theta_phi * dphi_dtheta
+        + (0.35 * t3 * c_theta_phi * t4 - 0.3 * t3 * c_psi * t5);
+    let t7 = 0.1 * t3 * s_theta + 0.35 * t3 * s_theta_phi
+        + 0.7 * t3 * s_theta_phi * dphi_dtheta
+        + (0.35 * t3 * s_theta_phi * t4 - 0.3 * t3 * s_psi * t5);
+    let phi_ddot_bias = t0 * (-0.3 * c_psi * t6 - 0.3 * s_psi * t7);
+    let psi_ddot_bias = t0 * (-0.35 * c_theta_phi * t6 - 0.35 * s_theta_phi * t7);
     let pivot_scale = 0.2125;
     if !(::libm::fabs(det_coupler_rocker)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -631,17 +643,19 @@ pub fn acceleration_bias_at(
     let t0 = 1.0 / det_coupler_rocker;
     let t1 = 0.1 * s_theta + 0.35 * s_theta_phi;
     let t2 = -0.1 * c_theta - 0.35 * c_theta_phi;
-    let dphi_dtheta = t0 * (-0.3 * t1 * c_psi - 0.3 * t2 * s_psi);
-    let dpsi_dtheta = t0 * (-0.35 * t1 * c_theta_phi - 0.35 * t2 * s_theta_phi);
+    let dphi_dtheta = (-0.3 * c_psi * t1 - 0.3 * s_psi * t2) * t0;
+    let dpsi_dtheta = (-0.35 * c_theta_phi * t1 - 0.35 * s_theta_phi * t2) * t0;
     let t3 = theta_dot * theta_dot;
     let t4 = dphi_dtheta * dphi_dtheta;
     let t5 = dpsi_dtheta * dpsi_dtheta;
-    let t6 = 0.1 * t3 * c_theta - 0.3 * t3 * t5 * c_psi + 0.35 * t3 * c_theta_phi
-        + 0.35 * t3 * t4 * c_theta_phi + 0.7 * t3 * c_theta_phi * dphi_dtheta;
-    let t7 = 0.1 * t3 * s_theta - 0.3 * t3 * t5 * s_psi + 0.35 * t3 * s_theta_phi
-        + 0.35 * t3 * t4 * s_theta_phi + 0.7 * t3 * dphi_dtheta * s_theta_phi;
-    let phi_ddot_bias = t0 * (-0.3 * t6 * c_psi - 0.3 * t7 * s_psi);
-    let psi_ddot_bias = t0 * (-0.35 * t6 * c_theta_phi - 0.35 * t7 * s_theta_phi);
+    let t6 = 0.1 * t3 * c_theta + 0.35 * t3 * c_theta_phi
+        + 0.7 * t3 * c_theta_phi * dphi_dtheta
+        + (0.35 * t3 * c_theta_phi * t4 - 0.3 * t3 * c_psi * t5);
+    let t7 = 0.1 * t3 * s_theta + 0.35 * t3 * s_theta_phi
+        + 0.7 * t3 * s_theta_phi * dphi_dtheta
+        + (0.35 * t3 * s_theta_phi * t4 - 0.3 * t3 * s_psi * t5);
+    let phi_ddot_bias = t0 * (-0.3 * c_psi * t6 - 0.3 * s_psi * t7);
+    let psi_ddot_bias = t0 * (-0.35 * c_theta_phi * t6 - 0.35 * s_theta_phi * t7);
     let pivot_scale = 0.2125;
     if !(::libm::fabs(det_coupler_rocker)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -670,28 +684,32 @@ pub fn reduced_dynamics(
     }
     let [theta, phi, psi] = *q;
     let [theta_dot] = *qd_a;
-    let (s_theta, c_theta) = ::libm::sincos(theta);
-    let (s_phi, c_phi) = ::libm::sincos(phi);
-    let (s_psi, c_psi) = ::libm::sincos(psi);
+    let ([s_theta, s_phi, s_psi], [c_theta, c_phi, c_psi]) = ::model_kernel::sincos([
+        theta,
+        phi,
+        psi,
+    ]);
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let det_coupler_rocker = 0.105 * c_psi * s_theta_phi - 0.105 * s_psi * c_theta_phi;
     let t0 = 1.0 / det_coupler_rocker;
     let t1 = 0.1 * s_theta + 0.35 * s_theta_phi;
     let t2 = -0.1 * c_theta - 0.35 * c_theta_phi;
-    let dphi_dtheta = t0 * (-0.3 * t1 * c_psi - 0.3 * t2 * s_psi);
-    let dpsi_dtheta = t0 * (-0.35 * t1 * c_theta_phi - 0.35 * t2 * s_theta_phi);
+    let dphi_dtheta = (-0.3 * c_psi * t1 - 0.3 * s_psi * t2) * t0;
+    let dpsi_dtheta = (-0.35 * c_theta_phi * t1 - 0.35 * s_theta_phi * t2) * t0;
     let t3 = theta_dot * theta_dot;
     let t4 = dphi_dtheta * dphi_dtheta;
     let t5 = dpsi_dtheta * dpsi_dtheta;
-    let t6 = 0.1 * t3 * c_theta - 0.3 * t3 * t5 * c_psi + 0.35 * t3 * c_theta_phi
-        + 0.35 * t3 * t4 * c_theta_phi + 0.7 * t3 * c_theta_phi * dphi_dtheta;
-    let t7 = 0.1 * t3 * s_theta - 0.3 * t3 * t5 * s_psi + 0.35 * t3 * s_theta_phi
-        + 0.35 * t3 * t4 * s_theta_phi + 0.7 * t3 * dphi_dtheta * s_theta_phi;
-    let phi_ddot_bias = t0 * (-0.3 * t6 * c_psi - 0.3 * t7 * s_psi);
-    let psi_ddot_bias = t0 * (-0.35 * t6 * c_theta_phi - 0.35 * t7 * s_theta_phi);
+    let t6 = 0.1 * t3 * c_theta + 0.35 * t3 * c_theta_phi
+        + 0.7 * t3 * c_theta_phi * dphi_dtheta
+        + (0.35 * t3 * c_theta_phi * t4 - 0.3 * t3 * c_psi * t5);
+    let t7 = 0.1 * t3 * s_theta + 0.35 * t3 * s_theta_phi
+        + 0.7 * t3 * s_theta_phi * dphi_dtheta
+        + (0.35 * t3 * s_theta_phi * t4 - 0.3 * t3 * s_psi * t5);
+    let phi_ddot_bias = t0 * (-0.3 * c_psi * t6 - 0.3 * s_psi * t7);
+    let psi_ddot_bias = t0 * (-0.35 * c_theta_phi * t6 - 0.35 * s_theta_phi * t7);
     let t8 = 0.01225 * c_phi;
-    let t9 = t8 + 0.028583333333333332;
+    let t9 = 0.028583333333333332 + t8;
     let t10 = 1.201725 * c_theta_phi;
     let t11 = 0.7848 * c_theta;
     let pivot_scale = 0.2125;
@@ -705,24 +723,24 @@ pub fn reduced_dynamics(
     let value = ReducedDynamics {
         mass: [
             [
-                0.018 * t5 + 0.0245 * c_phi + t9 * dphi_dtheta
-                    + dphi_dtheta
-                        * (t8 + 0.028583333333333332 * dphi_dtheta
-                            + 0.028583333333333332) + 0.03625,
+                dphi_dtheta
+                    * (0.028583333333333332 + t8 + 0.028583333333333332 * dphi_dtheta)
+                    + (0.018 * t5 + (0.03625 + 0.0245 * c_phi + t9 * dphi_dtheta)),
             ],
         ],
         bias: [
-            t10 + t11 + t9 * phi_ddot_bias - 0.01225 * t3 * s_phi * dphi_dtheta
-                + dpsi_dtheta * (0.8829 * c_psi + 0.018 * psi_ddot_bias)
-                + dphi_dtheta
-                    * (t10 + 0.01225 * t3 * s_phi + 0.028583333333333332 * phi_ddot_bias)
-                + theta_dot * dphi_dtheta
-                    * (-0.01225 * s_phi * theta_dot
-                        - 0.01225 * s_phi * theta_dot * dphi_dtheta),
+            dphi_dtheta
+                * (0.01225 * t3 * s_phi + t10 + 0.028583333333333332 * phi_ddot_bias)
+                + (t11 + t10 - 0.01225 * t3 * s_phi * dphi_dtheta
+                    + theta_dot * dphi_dtheta
+                        * (-0.01225 * theta_dot * s_phi
+                            - 0.01225 * theta_dot * s_phi * dphi_dtheta)
+                    + t9 * phi_ddot_bias
+                    + dpsi_dtheta * (0.8829 * c_psi + 0.018 * psi_ddot_bias)),
         ],
         gravity: [
-            t10 + t11 + 0.8829 * c_psi * dpsi_dtheta
-                + 1.201725 * c_theta_phi * dphi_dtheta,
+            1.201725 * c_theta_phi * dphi_dtheta
+                + (t11 + t10 + 0.8829 * c_psi * dpsi_dtheta),
         ],
     };
     if !(::model_kernel::all_finite_rows(&value.mass)
@@ -758,19 +776,21 @@ pub fn reduced_dynamics_at(
     let t0 = 1.0 / det_coupler_rocker;
     let t1 = 0.1 * s_theta + 0.35 * s_theta_phi;
     let t2 = -0.1 * c_theta - 0.35 * c_theta_phi;
-    let dphi_dtheta = t0 * (-0.3 * t1 * c_psi - 0.3 * t2 * s_psi);
-    let dpsi_dtheta = t0 * (-0.35 * t1 * c_theta_phi - 0.35 * t2 * s_theta_phi);
+    let dphi_dtheta = (-0.3 * c_psi * t1 - 0.3 * s_psi * t2) * t0;
+    let dpsi_dtheta = (-0.35 * c_theta_phi * t1 - 0.35 * s_theta_phi * t2) * t0;
     let t3 = theta_dot * theta_dot;
     let t4 = dphi_dtheta * dphi_dtheta;
     let t5 = dpsi_dtheta * dpsi_dtheta;
-    let t6 = 0.1 * t3 * c_theta - 0.3 * t3 * t5 * c_psi + 0.35 * t3 * c_theta_phi
-        + 0.35 * t3 * t4 * c_theta_phi + 0.7 * t3 * c_theta_phi * dphi_dtheta;
-    let t7 = 0.1 * t3 * s_theta - 0.3 * t3 * t5 * s_psi + 0.35 * t3 * s_theta_phi
-        + 0.35 * t3 * t4 * s_theta_phi + 0.7 * t3 * dphi_dtheta * s_theta_phi;
-    let phi_ddot_bias = t0 * (-0.3 * t6 * c_psi - 0.3 * t7 * s_psi);
-    let psi_ddot_bias = t0 * (-0.35 * t6 * c_theta_phi - 0.35 * t7 * s_theta_phi);
+    let t6 = 0.1 * t3 * c_theta + 0.35 * t3 * c_theta_phi
+        + 0.7 * t3 * c_theta_phi * dphi_dtheta
+        + (0.35 * t3 * c_theta_phi * t4 - 0.3 * t3 * c_psi * t5);
+    let t7 = 0.1 * t3 * s_theta + 0.35 * t3 * s_theta_phi
+        + 0.7 * t3 * s_theta_phi * dphi_dtheta
+        + (0.35 * t3 * s_theta_phi * t4 - 0.3 * t3 * s_psi * t5);
+    let phi_ddot_bias = t0 * (-0.3 * c_psi * t6 - 0.3 * s_psi * t7);
+    let psi_ddot_bias = t0 * (-0.35 * c_theta_phi * t6 - 0.35 * s_theta_phi * t7);
     let t8 = 0.01225 * c_phi;
-    let t9 = t8 + 0.028583333333333332;
+    let t9 = 0.028583333333333332 + t8;
     let t10 = 1.201725 * c_theta_phi;
     let t11 = 0.7848 * c_theta;
     let pivot_scale = 0.2125;
@@ -784,24 +804,24 @@ pub fn reduced_dynamics_at(
     let value = ReducedDynamics {
         mass: [
             [
-                0.018 * t5 + 0.0245 * c_phi + t9 * dphi_dtheta
-                    + dphi_dtheta
-                        * (t8 + 0.028583333333333332 * dphi_dtheta
-                            + 0.028583333333333332) + 0.03625,
+                dphi_dtheta
+                    * (0.028583333333333332 + t8 + 0.028583333333333332 * dphi_dtheta)
+                    + (0.018 * t5 + (0.03625 + 0.0245 * c_phi + t9 * dphi_dtheta)),
             ],
         ],
         bias: [
-            t10 + t11 + t9 * phi_ddot_bias - 0.01225 * t3 * s_phi * dphi_dtheta
-                + dpsi_dtheta * (0.8829 * c_psi + 0.018 * psi_ddot_bias)
-                + dphi_dtheta
-                    * (t10 + 0.01225 * t3 * s_phi + 0.028583333333333332 * phi_ddot_bias)
-                + theta_dot * dphi_dtheta
-                    * (-0.01225 * s_phi * theta_dot
-                        - 0.01225 * s_phi * theta_dot * dphi_dtheta),
+            dphi_dtheta
+                * (0.01225 * t3 * s_phi + t10 + 0.028583333333333332 * phi_ddot_bias)
+                + (t11 + t10 - 0.01225 * t3 * s_phi * dphi_dtheta
+                    + theta_dot * dphi_dtheta
+                        * (-0.01225 * theta_dot * s_phi
+                            - 0.01225 * theta_dot * s_phi * dphi_dtheta)
+                    + t9 * phi_ddot_bias
+                    + dpsi_dtheta * (0.8829 * c_psi + 0.018 * psi_ddot_bias)),
         ],
         gravity: [
-            t10 + t11 + 0.8829 * c_psi * dpsi_dtheta
-                + 1.201725 * c_theta_phi * dphi_dtheta,
+            1.201725 * c_theta_phi * dphi_dtheta
+                + (t11 + t10 + 0.8829 * c_psi * dpsi_dtheta),
         ],
     };
     if !(::model_kernel::all_finite_rows(&value.mass)
@@ -830,27 +850,31 @@ pub fn inverse_dynamics(
     let [theta, phi, psi] = *q;
     let [theta_dot] = *qd_a;
     let [theta_ddot] = *qdd_a;
-    let (s_theta, c_theta) = ::libm::sincos(theta);
-    let (s_phi, c_phi) = ::libm::sincos(phi);
-    let (s_psi, c_psi) = ::libm::sincos(psi);
+    let ([s_theta, s_phi, s_psi], [c_theta, c_phi, c_psi]) = ::model_kernel::sincos([
+        theta,
+        phi,
+        psi,
+    ]);
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let det_coupler_rocker = 0.105 * c_psi * s_theta_phi - 0.105 * s_psi * c_theta_phi;
     let t0 = 1.0 / det_coupler_rocker;
     let t1 = 0.1 * s_theta + 0.35 * s_theta_phi;
     let t2 = -0.1 * c_theta - 0.35 * c_theta_phi;
-    let dphi_dtheta = t0 * (-0.3 * t1 * c_psi - 0.3 * t2 * s_psi);
-    let dpsi_dtheta = t0 * (-0.35 * t1 * c_theta_phi - 0.35 * t2 * s_theta_phi);
+    let dphi_dtheta = (-0.3 * c_psi * t1 - 0.3 * s_psi * t2) * t0;
+    let dpsi_dtheta = (-0.35 * c_theta_phi * t1 - 0.35 * s_theta_phi * t2) * t0;
     let t3 = theta_dot * theta_dot;
     let t4 = dphi_dtheta * dphi_dtheta;
     let t5 = dpsi_dtheta * dpsi_dtheta;
-    let t6 = 0.1 * t3 * c_theta - 0.3 * t3 * t5 * c_psi + 0.35 * t3 * c_theta_phi
-        + 0.35 * t3 * t4 * c_theta_phi + 0.7 * t3 * c_theta_phi * dphi_dtheta;
-    let t7 = 0.1 * t3 * s_theta - 0.3 * t3 * t5 * s_psi + 0.35 * t3 * s_theta_phi
-        + 0.35 * t3 * t4 * s_theta_phi + 0.7 * t3 * dphi_dtheta * s_theta_phi;
-    let phi_ddot_bias = t0 * (-0.3 * t6 * c_psi - 0.3 * t7 * s_psi);
-    let psi_ddot_bias = t0 * (-0.35 * t6 * c_theta_phi - 0.35 * t7 * s_theta_phi);
-    let t8 = 0.01225 * c_phi + 0.028583333333333332;
+    let t6 = 0.1 * t3 * c_theta + 0.35 * t3 * c_theta_phi
+        + 0.7 * t3 * c_theta_phi * dphi_dtheta
+        + (0.35 * t3 * c_theta_phi * t4 - 0.3 * t3 * c_psi * t5);
+    let t7 = 0.1 * t3 * s_theta + 0.35 * t3 * s_theta_phi
+        + 0.7 * t3 * s_theta_phi * dphi_dtheta
+        + (0.35 * t3 * s_theta_phi * t4 - 0.3 * t3 * s_psi * t5);
+    let phi_ddot_bias = t0 * (-0.3 * c_psi * t6 - 0.3 * s_psi * t7);
+    let psi_ddot_bias = t0 * (-0.35 * c_theta_phi * t6 - 0.35 * s_theta_phi * t7);
+    let t8 = 0.028583333333333332 + 0.01225 * c_phi;
     let t9 = 1.201725 * c_theta_phi;
     let pivot_scale = 0.2125;
     if !(::libm::fabs(det_coupler_rocker)
@@ -861,19 +885,19 @@ pub fn inverse_dynamics(
         });
     }
     let value = [
-        t9 + 0.7848 * c_theta - 0.01225 * t3 * s_phi * dphi_dtheta
-            + theta_ddot * (0.0245 * c_phi + 0.03625)
-            + t8 * (phi_ddot_bias + theta_ddot * dphi_dtheta)
-            + dpsi_dtheta
-                * (0.8829 * c_psi + 0.018 * psi_ddot_bias
-                    + 0.018 * theta_ddot * dpsi_dtheta)
+        t9 + (0.7848 * c_theta + theta_ddot * (0.03625 + 0.0245 * c_phi))
+            - 0.01225 * t3 * s_phi * dphi_dtheta
             + theta_dot * dphi_dtheta
-                * (-0.01225 * s_phi * theta_dot
-                    - 0.01225 * s_phi * theta_dot * dphi_dtheta)
-            + dphi_dtheta
-                * (t9 + t8 * theta_ddot + 0.01225 * t3 * s_phi
-                    + 0.028583333333333332 * phi_ddot_bias
-                    + 0.028583333333333332 * theta_ddot * dphi_dtheta),
+                * (-0.01225 * theta_dot * s_phi
+                    - 0.01225 * theta_dot * s_phi * dphi_dtheta)
+            + t8 * (theta_ddot * dphi_dtheta + phi_ddot_bias)
+            + (dpsi_dtheta
+                * (0.8829 * c_psi + 0.018 * theta_ddot * dpsi_dtheta
+                    + 0.018 * psi_ddot_bias)
+                + dphi_dtheta
+                    * (t9 + (0.01225 * t3 * s_phi + theta_ddot * t8)
+                        + 0.028583333333333332 * theta_ddot * dphi_dtheta
+                        + 0.028583333333333332 * phi_ddot_bias)),
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);
@@ -909,18 +933,20 @@ pub fn inverse_dynamics_at(
     let t0 = 1.0 / det_coupler_rocker;
     let t1 = 0.1 * s_theta + 0.35 * s_theta_phi;
     let t2 = -0.1 * c_theta - 0.35 * c_theta_phi;
-    let dphi_dtheta = t0 * (-0.3 * t1 * c_psi - 0.3 * t2 * s_psi);
-    let dpsi_dtheta = t0 * (-0.35 * t1 * c_theta_phi - 0.35 * t2 * s_theta_phi);
+    let dphi_dtheta = (-0.3 * c_psi * t1 - 0.3 * s_psi * t2) * t0;
+    let dpsi_dtheta = (-0.35 * c_theta_phi * t1 - 0.35 * s_theta_phi * t2) * t0;
     let t3 = theta_dot * theta_dot;
     let t4 = dphi_dtheta * dphi_dtheta;
     let t5 = dpsi_dtheta * dpsi_dtheta;
-    let t6 = 0.1 * t3 * c_theta - 0.3 * t3 * t5 * c_psi + 0.35 * t3 * c_theta_phi
-        + 0.35 * t3 * t4 * c_theta_phi + 0.7 * t3 * c_theta_phi * dphi_dtheta;
-    let t7 = 0.1 * t3 * s_theta - 0.3 * t3 * t5 * s_psi + 0.35 * t3 * s_theta_phi
-        + 0.35 * t3 * t4 * s_theta_phi + 0.7 * t3 * dphi_dtheta * s_theta_phi;
-    let phi_ddot_bias = t0 * (-0.3 * t6 * c_psi - 0.3 * t7 * s_psi);
-    let psi_ddot_bias = t0 * (-0.35 * t6 * c_theta_phi - 0.35 * t7 * s_theta_phi);
-    let t8 = 0.01225 * c_phi + 0.028583333333333332;
+    let t6 = 0.1 * t3 * c_theta + 0.35 * t3 * c_theta_phi
+        + 0.7 * t3 * c_theta_phi * dphi_dtheta
+        + (0.35 * t3 * c_theta_phi * t4 - 0.3 * t3 * c_psi * t5);
+    let t7 = 0.1 * t3 * s_theta + 0.35 * t3 * s_theta_phi
+        + 0.7 * t3 * s_theta_phi * dphi_dtheta
+        + (0.35 * t3 * s_theta_phi * t4 - 0.3 * t3 * s_psi * t5);
+    let phi_ddot_bias = t0 * (-0.3 * c_psi * t6 - 0.3 * s_psi * t7);
+    let psi_ddot_bias = t0 * (-0.35 * c_theta_phi * t6 - 0.35 * s_theta_phi * t7);
+    let t8 = 0.028583333333333332 + 0.01225 * c_phi;
     let t9 = 1.201725 * c_theta_phi;
     let pivot_scale = 0.2125;
     if !(::libm::fabs(det_coupler_rocker)
@@ -931,19 +957,19 @@ pub fn inverse_dynamics_at(
         });
     }
     let value = [
-        t9 + 0.7848 * c_theta - 0.01225 * t3 * s_phi * dphi_dtheta
-            + theta_ddot * (0.0245 * c_phi + 0.03625)
-            + t8 * (phi_ddot_bias + theta_ddot * dphi_dtheta)
-            + dpsi_dtheta
-                * (0.8829 * c_psi + 0.018 * psi_ddot_bias
-                    + 0.018 * theta_ddot * dpsi_dtheta)
+        t9 + (0.7848 * c_theta + theta_ddot * (0.03625 + 0.0245 * c_phi))
+            - 0.01225 * t3 * s_phi * dphi_dtheta
             + theta_dot * dphi_dtheta
-                * (-0.01225 * s_phi * theta_dot
-                    - 0.01225 * s_phi * theta_dot * dphi_dtheta)
-            + dphi_dtheta
-                * (t9 + t8 * theta_ddot + 0.01225 * t3 * s_phi
-                    + 0.028583333333333332 * phi_ddot_bias
-                    + 0.028583333333333332 * theta_ddot * dphi_dtheta),
+                * (-0.01225 * theta_dot * s_phi
+                    - 0.01225 * theta_dot * s_phi * dphi_dtheta)
+            + t8 * (theta_ddot * dphi_dtheta + phi_ddot_bias)
+            + (dpsi_dtheta
+                * (0.8829 * c_psi + 0.018 * theta_ddot * dpsi_dtheta
+                    + 0.018 * psi_ddot_bias)
+                + dphi_dtheta
+                    * (t9 + (0.01225 * t3 * s_phi + theta_ddot * t8)
+                        + 0.028583333333333332 * theta_ddot * dphi_dtheta
+                        + 0.028583333333333332 * phi_ddot_bias)),
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);
@@ -967,31 +993,35 @@ pub fn forward_dynamics(
     let [theta, phi, psi] = *q;
     let [theta_dot] = *qd_a;
     let [tau_theta] = *tau;
-    let (s_theta, c_theta) = ::libm::sincos(theta);
-    let (s_phi, c_phi) = ::libm::sincos(phi);
-    let (s_psi, c_psi) = ::libm::sincos(psi);
+    let ([s_theta, s_phi, s_psi], [c_theta, c_phi, c_psi]) = ::model_kernel::sincos([
+        theta,
+        phi,
+        psi,
+    ]);
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let det_coupler_rocker = 0.105 * c_psi * s_theta_phi - 0.105 * s_psi * c_theta_phi;
     let t0 = 1.0 / det_coupler_rocker;
     let t1 = 0.1 * s_theta + 0.35 * s_theta_phi;
     let t2 = -0.1 * c_theta - 0.35 * c_theta_phi;
-    let dphi_dtheta = t0 * (-0.3 * t1 * c_psi - 0.3 * t2 * s_psi);
-    let dpsi_dtheta = t0 * (-0.35 * t1 * c_theta_phi - 0.35 * t2 * s_theta_phi);
+    let dphi_dtheta = (-0.3 * c_psi * t1 - 0.3 * s_psi * t2) * t0;
+    let dpsi_dtheta = (-0.35 * c_theta_phi * t1 - 0.35 * s_theta_phi * t2) * t0;
     let t3 = theta_dot * theta_dot;
     let t4 = dphi_dtheta * dphi_dtheta;
     let t5 = dpsi_dtheta * dpsi_dtheta;
-    let t6 = 0.1 * t3 * c_theta - 0.3 * t3 * t5 * c_psi + 0.35 * t3 * c_theta_phi
-        + 0.35 * t3 * t4 * c_theta_phi + 0.7 * t3 * c_theta_phi * dphi_dtheta;
-    let t7 = 0.1 * t3 * s_theta - 0.3 * t3 * t5 * s_psi + 0.35 * t3 * s_theta_phi
-        + 0.35 * t3 * t4 * s_theta_phi + 0.7 * t3 * dphi_dtheta * s_theta_phi;
-    let phi_ddot_bias = t0 * (-0.3 * t6 * c_psi - 0.3 * t7 * s_psi);
-    let psi_ddot_bias = t0 * (-0.35 * t6 * c_theta_phi - 0.35 * t7 * s_theta_phi);
+    let t6 = 0.1 * t3 * c_theta + 0.35 * t3 * c_theta_phi
+        + 0.7 * t3 * c_theta_phi * dphi_dtheta
+        + (0.35 * t3 * c_theta_phi * t4 - 0.3 * t3 * c_psi * t5);
+    let t7 = 0.1 * t3 * s_theta + 0.35 * t3 * s_theta_phi
+        + 0.7 * t3 * s_theta_phi * dphi_dtheta
+        + (0.35 * t3 * s_theta_phi * t4 - 0.3 * t3 * s_psi * t5);
+    let phi_ddot_bias = t0 * (-0.3 * c_psi * t6 - 0.3 * s_psi * t7);
+    let psi_ddot_bias = t0 * (-0.35 * c_theta_phi * t6 - 0.35 * s_theta_phi * t7);
     let t8 = 0.01225 * c_phi;
-    let t9 = t8 + 0.028583333333333332;
-    let t10 = 0.018 * t5 + 0.0245 * c_phi + t9 * dphi_dtheta
-        + dphi_dtheta * (t8 + 0.028583333333333332 * dphi_dtheta + 0.028583333333333332)
-        + 0.03625;
+    let t9 = 0.028583333333333332 + t8;
+    let t10 = dphi_dtheta
+        * (0.028583333333333332 + t8 + 0.028583333333333332 * dphi_dtheta)
+        + (0.018 * t5 + (0.03625 + 0.0245 * c_phi + t9 * dphi_dtheta));
     let pivot_scale = 0.2125;
     if !(::libm::fabs(det_coupler_rocker)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -1009,15 +1039,15 @@ pub fn forward_dynamics(
         });
     }
     let value = [
-        (tau_theta - 0.7848 * c_theta - t9 * phi_ddot_bias - 1.201725 * c_theta_phi
+        (tau_theta - 0.7848 * c_theta - 1.201725 * c_theta_phi
             + 0.01225 * t3 * s_phi * dphi_dtheta
+            - theta_dot * dphi_dtheta
+                * (-0.01225 * theta_dot * s_phi
+                    - 0.01225 * theta_dot * s_phi * dphi_dtheta) - t9 * phi_ddot_bias
             - dpsi_dtheta * (0.8829 * c_psi + 0.018 * psi_ddot_bias)
             - dphi_dtheta
                 * (0.01225 * t3 * s_phi + 1.201725 * c_theta_phi
-                    + 0.028583333333333332 * phi_ddot_bias)
-            - theta_dot * dphi_dtheta
-                * (-0.01225 * s_phi * theta_dot
-                    - 0.01225 * s_phi * theta_dot * dphi_dtheta)) / t10,
+                    + 0.028583333333333332 * phi_ddot_bias)) / t10,
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);
@@ -1053,22 +1083,24 @@ pub fn forward_dynamics_at(
     let t0 = 1.0 / det_coupler_rocker;
     let t1 = 0.1 * s_theta + 0.35 * s_theta_phi;
     let t2 = -0.1 * c_theta - 0.35 * c_theta_phi;
-    let dphi_dtheta = t0 * (-0.3 * t1 * c_psi - 0.3 * t2 * s_psi);
-    let dpsi_dtheta = t0 * (-0.35 * t1 * c_theta_phi - 0.35 * t2 * s_theta_phi);
+    let dphi_dtheta = (-0.3 * c_psi * t1 - 0.3 * s_psi * t2) * t0;
+    let dpsi_dtheta = (-0.35 * c_theta_phi * t1 - 0.35 * s_theta_phi * t2) * t0;
     let t3 = theta_dot * theta_dot;
     let t4 = dphi_dtheta * dphi_dtheta;
     let t5 = dpsi_dtheta * dpsi_dtheta;
-    let t6 = 0.1 * t3 * c_theta - 0.3 * t3 * t5 * c_psi + 0.35 * t3 * c_theta_phi
-        + 0.35 * t3 * t4 * c_theta_phi + 0.7 * t3 * c_theta_phi * dphi_dtheta;
-    let t7 = 0.1 * t3 * s_theta - 0.3 * t3 * t5 * s_psi + 0.35 * t3 * s_theta_phi
-        + 0.35 * t3 * t4 * s_theta_phi + 0.7 * t3 * dphi_dtheta * s_theta_phi;
-    let phi_ddot_bias = t0 * (-0.3 * t6 * c_psi - 0.3 * t7 * s_psi);
-    let psi_ddot_bias = t0 * (-0.35 * t6 * c_theta_phi - 0.35 * t7 * s_theta_phi);
+    let t6 = 0.1 * t3 * c_theta + 0.35 * t3 * c_theta_phi
+        + 0.7 * t3 * c_theta_phi * dphi_dtheta
+        + (0.35 * t3 * c_theta_phi * t4 - 0.3 * t3 * c_psi * t5);
+    let t7 = 0.1 * t3 * s_theta + 0.35 * t3 * s_theta_phi
+        + 0.7 * t3 * s_theta_phi * dphi_dtheta
+        + (0.35 * t3 * s_theta_phi * t4 - 0.3 * t3 * s_psi * t5);
+    let phi_ddot_bias = t0 * (-0.3 * c_psi * t6 - 0.3 * s_psi * t7);
+    let psi_ddot_bias = t0 * (-0.35 * c_theta_phi * t6 - 0.35 * s_theta_phi * t7);
     let t8 = 0.01225 * c_phi;
-    let t9 = t8 + 0.028583333333333332;
-    let t10 = 0.018 * t5 + 0.0245 * c_phi + t9 * dphi_dtheta
-        + dphi_dtheta * (t8 + 0.028583333333333332 * dphi_dtheta + 0.028583333333333332)
-        + 0.03625;
+    let t9 = 0.028583333333333332 + t8;
+    let t10 = dphi_dtheta
+        * (0.028583333333333332 + t8 + 0.028583333333333332 * dphi_dtheta)
+        + (0.018 * t5 + (0.03625 + 0.0245 * c_phi + t9 * dphi_dtheta));
     let pivot_scale = 0.2125;
     if !(::libm::fabs(det_coupler_rocker)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -1086,15 +1118,15 @@ pub fn forward_dynamics_at(
         });
     }
     let value = [
-        (tau_theta - 0.7848 * c_theta - t9 * phi_ddot_bias - 1.201725 * c_theta_phi
+        (tau_theta - 0.7848 * c_theta - 1.201725 * c_theta_phi
             + 0.01225 * t3 * s_phi * dphi_dtheta
+            - theta_dot * dphi_dtheta
+                * (-0.01225 * theta_dot * s_phi
+                    - 0.01225 * theta_dot * s_phi * dphi_dtheta) - t9 * phi_ddot_bias
             - dpsi_dtheta * (0.8829 * c_psi + 0.018 * psi_ddot_bias)
             - dphi_dtheta
                 * (0.01225 * t3 * s_phi + 1.201725 * c_theta_phi
-                    + 0.028583333333333332 * phi_ddot_bias)
-            - theta_dot * dphi_dtheta
-                * (-0.01225 * s_phi * theta_dot
-                    - 0.01225 * s_phi * theta_dot * dphi_dtheta)) / t10,
+                    + 0.028583333333333332 * phi_ddot_bias)) / t10,
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);
@@ -1119,31 +1151,35 @@ pub fn constraint_forces(
     let [theta, phi, psi] = *q;
     let [theta_dot] = *qd_a;
     let [theta_ddot] = *qdd_a;
-    let (s_theta, c_theta) = ::libm::sincos(theta);
-    let (s_phi, c_phi) = ::libm::sincos(phi);
-    let (s_psi, c_psi) = ::libm::sincos(psi);
+    let ([s_theta, s_phi, s_psi], [c_theta, c_phi, c_psi]) = ::model_kernel::sincos([
+        theta,
+        phi,
+        psi,
+    ]);
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let det_coupler_rocker = 0.105 * c_psi * s_theta_phi - 0.105 * s_psi * c_theta_phi;
     let t0 = 1.0 / det_coupler_rocker;
     let t1 = 0.1 * s_theta + 0.35 * s_theta_phi;
     let t2 = -0.1 * c_theta - 0.35 * c_theta_phi;
-    let dphi_dtheta = t0 * (-0.3 * t1 * c_psi - 0.3 * t2 * s_psi);
-    let dpsi_dtheta = t0 * (-0.35 * t1 * c_theta_phi - 0.35 * t2 * s_theta_phi);
+    let dphi_dtheta = (-0.3 * c_psi * t1 - 0.3 * s_psi * t2) * t0;
+    let dpsi_dtheta = (-0.35 * c_theta_phi * t1 - 0.35 * s_theta_phi * t2) * t0;
     let t3 = theta_dot * theta_dot;
     let t4 = dphi_dtheta * dphi_dtheta;
     let t5 = dpsi_dtheta * dpsi_dtheta;
-    let t6 = 0.1 * t3 * c_theta - 0.3 * t3 * t5 * c_psi + 0.35 * t3 * c_theta_phi
-        + 0.35 * t3 * t4 * c_theta_phi + 0.7 * t3 * c_theta_phi * dphi_dtheta;
-    let t7 = 0.1 * t3 * s_theta - 0.3 * t3 * t5 * s_psi + 0.35 * t3 * s_theta_phi
-        + 0.35 * t3 * t4 * s_theta_phi + 0.7 * t3 * dphi_dtheta * s_theta_phi;
-    let phi_ddot_bias = t0 * (-0.3 * t6 * c_psi - 0.3 * t7 * s_psi);
-    let psi_ddot_bias = t0 * (-0.35 * t6 * c_theta_phi - 0.35 * t7 * s_theta_phi);
-    let t8 = 0.01225 * t3 * s_phi + 1.201725 * c_theta_phi
-        + 0.028583333333333332 * phi_ddot_bias
+    let t6 = 0.1 * t3 * c_theta + 0.35 * t3 * c_theta_phi
+        + 0.7 * t3 * c_theta_phi * dphi_dtheta
+        + (0.35 * t3 * c_theta_phi * t4 - 0.3 * t3 * c_psi * t5);
+    let t7 = 0.1 * t3 * s_theta + 0.35 * t3 * s_theta_phi
+        + 0.7 * t3 * s_theta_phi * dphi_dtheta
+        + (0.35 * t3 * s_theta_phi * t4 - 0.3 * t3 * s_psi * t5);
+    let phi_ddot_bias = t0 * (-0.3 * c_psi * t6 - 0.3 * s_psi * t7);
+    let psi_ddot_bias = t0 * (-0.35 * c_theta_phi * t6 - 0.35 * s_theta_phi * t7);
+    let t8 = 1.201725 * c_theta_phi
+        + (0.01225 * t3 * s_phi + theta_ddot * (0.028583333333333332 + 0.01225 * c_phi))
         + 0.028583333333333332 * theta_ddot * dphi_dtheta
-        + theta_ddot * (0.01225 * c_phi + 0.028583333333333332);
-    let t9 = 0.8829 * c_psi + 0.018 * psi_ddot_bias + 0.018 * theta_ddot * dpsi_dtheta;
+        + 0.028583333333333332 * phi_ddot_bias;
+    let t9 = 0.8829 * c_psi + 0.018 * theta_ddot * dpsi_dtheta + 0.018 * psi_ddot_bias;
     let pivot_scale = 0.2125;
     if !(::libm::fabs(det_coupler_rocker)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -1153,8 +1189,8 @@ pub fn constraint_forces(
         });
     }
     let value = [
-        t0 * (-0.3 * t8 * c_psi - 0.35 * t9 * c_theta_phi),
-        t0 * (-0.3 * t8 * s_psi - 0.35 * t9 * s_theta_phi),
+        t0 * (-0.3 * c_psi * t8 - 0.35 * c_theta_phi * t9),
+        t0 * (-0.3 * s_psi * t8 - 0.35 * s_theta_phi * t9),
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);
@@ -1190,22 +1226,24 @@ pub fn constraint_forces_at(
     let t0 = 1.0 / det_coupler_rocker;
     let t1 = 0.1 * s_theta + 0.35 * s_theta_phi;
     let t2 = -0.1 * c_theta - 0.35 * c_theta_phi;
-    let dphi_dtheta = t0 * (-0.3 * t1 * c_psi - 0.3 * t2 * s_psi);
-    let dpsi_dtheta = t0 * (-0.35 * t1 * c_theta_phi - 0.35 * t2 * s_theta_phi);
+    let dphi_dtheta = (-0.3 * c_psi * t1 - 0.3 * s_psi * t2) * t0;
+    let dpsi_dtheta = (-0.35 * c_theta_phi * t1 - 0.35 * s_theta_phi * t2) * t0;
     let t3 = theta_dot * theta_dot;
     let t4 = dphi_dtheta * dphi_dtheta;
     let t5 = dpsi_dtheta * dpsi_dtheta;
-    let t6 = 0.1 * t3 * c_theta - 0.3 * t3 * t5 * c_psi + 0.35 * t3 * c_theta_phi
-        + 0.35 * t3 * t4 * c_theta_phi + 0.7 * t3 * c_theta_phi * dphi_dtheta;
-    let t7 = 0.1 * t3 * s_theta - 0.3 * t3 * t5 * s_psi + 0.35 * t3 * s_theta_phi
-        + 0.35 * t3 * t4 * s_theta_phi + 0.7 * t3 * dphi_dtheta * s_theta_phi;
-    let phi_ddot_bias = t0 * (-0.3 * t6 * c_psi - 0.3 * t7 * s_psi);
-    let psi_ddot_bias = t0 * (-0.35 * t6 * c_theta_phi - 0.35 * t7 * s_theta_phi);
-    let t8 = 0.01225 * t3 * s_phi + 1.201725 * c_theta_phi
-        + 0.028583333333333332 * phi_ddot_bias
+    let t6 = 0.1 * t3 * c_theta + 0.35 * t3 * c_theta_phi
+        + 0.7 * t3 * c_theta_phi * dphi_dtheta
+        + (0.35 * t3 * c_theta_phi * t4 - 0.3 * t3 * c_psi * t5);
+    let t7 = 0.1 * t3 * s_theta + 0.35 * t3 * s_theta_phi
+        + 0.7 * t3 * s_theta_phi * dphi_dtheta
+        + (0.35 * t3 * s_theta_phi * t4 - 0.3 * t3 * s_psi * t5);
+    let phi_ddot_bias = t0 * (-0.3 * c_psi * t6 - 0.3 * s_psi * t7);
+    let psi_ddot_bias = t0 * (-0.35 * c_theta_phi * t6 - 0.35 * s_theta_phi * t7);
+    let t8 = 1.201725 * c_theta_phi
+        + (0.01225 * t3 * s_phi + theta_ddot * (0.028583333333333332 + 0.01225 * c_phi))
         + 0.028583333333333332 * theta_ddot * dphi_dtheta
-        + theta_ddot * (0.01225 * c_phi + 0.028583333333333332);
-    let t9 = 0.8829 * c_psi + 0.018 * psi_ddot_bias + 0.018 * theta_ddot * dpsi_dtheta;
+        + 0.028583333333333332 * phi_ddot_bias;
+    let t9 = 0.8829 * c_psi + 0.018 * theta_ddot * dpsi_dtheta + 0.018 * psi_ddot_bias;
     let pivot_scale = 0.2125;
     if !(::libm::fabs(det_coupler_rocker)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -1215,8 +1253,8 @@ pub fn constraint_forces_at(
         });
     }
     let value = [
-        t0 * (-0.3 * t8 * c_psi - 0.35 * t9 * c_theta_phi),
-        t0 * (-0.3 * t8 * s_psi - 0.35 * t9 * s_theta_phi),
+        t0 * (-0.3 * c_psi * t8 - 0.35 * c_theta_phi * t9),
+        t0 * (-0.3 * s_psi * t8 - 0.35 * s_theta_phi * t9),
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);
@@ -1228,13 +1266,12 @@ pub fn constraint_forces_at(
 /// Cost: 6 add, 10 mul, 0 div, 2 trig, 0 sqrt.
 pub fn tip_position(_p: &Params, q: &[Real; N]) -> [Real; 2] {
     let [theta, phi, _] = *q;
-    let (s_theta, c_theta) = ::libm::sincos(theta);
-    let (s_phi, c_phi) = ::libm::sincos(phi);
+    let ([s_theta, s_phi], [c_theta, c_phi]) = ::model_kernel::sincos([theta, phi]);
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     [
-        0.1 * c_theta - 0.08 * s_theta_phi + 0.175 * c_theta_phi,
-        0.1 * s_theta + 0.08 * c_theta_phi + 0.175 * s_theta_phi,
+        0.175 * c_theta_phi + (0.1 * c_theta - 0.08 * s_theta_phi),
+        0.08 * c_theta_phi + (0.1 * s_theta + 0.175 * s_theta_phi),
     ]
 }
 /// [`tip_position`] at a configuration whose sines and cosines a [`Kinematics`] holds.
@@ -1248,8 +1285,8 @@ pub fn tip_position_at(_p: &Params, kin: &Kinematics) -> [Real; 2] {
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     [
-        0.1 * c_theta - 0.08 * s_theta_phi + 0.175 * c_theta_phi,
-        0.1 * s_theta + 0.08 * c_theta_phi + 0.175 * s_theta_phi,
+        0.175 * c_theta_phi + (0.1 * c_theta - 0.08 * s_theta_phi),
+        0.08 * c_theta_phi + (0.1 * s_theta + 0.175 * s_theta_phi),
     ]
 }
 /// Jacobian of `tip` with respect to all tree coordinates.
@@ -1257,15 +1294,17 @@ pub fn tip_position_at(_p: &Params, kin: &Kinematics) -> [Real; 2] {
 /// Cost: 8 add, 10 mul, 0 div, 2 trig, 0 sqrt.
 pub fn tip_jacobian_tree(_p: &Params, q: &[Real; N]) -> [[Real; 3]; 2] {
     let [theta, phi, _] = *q;
-    let (s_theta, c_theta) = ::libm::sincos(theta);
-    let (s_phi, c_phi) = ::libm::sincos(phi);
+    let ([s_theta, s_phi], [c_theta, c_phi]) = ::model_kernel::sincos([theta, phi]);
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let t0 = 0.175 * c_theta_phi;
     let t1 = -0.08 * s_theta_phi;
     let t2 = -0.175 * s_theta_phi;
     let t3 = -0.08 * c_theta_phi;
-    [[t2 + t3 - 0.1 * s_theta, t2 + t3, 0.0], [t0 + t1 + 0.1 * c_theta, t0 + t1, 0.0]]
+    [
+        [t3 + (t2 - 0.1 * s_theta), t2 + t3, 0.0],
+        [t0 + (0.1 * c_theta + t1), t1 + t0, 0.0],
+    ]
 }
 /// [`tip_jacobian_tree`] at a configuration whose sines and cosines a [`Kinematics`] holds.
 ///
@@ -1281,7 +1320,10 @@ pub fn tip_jacobian_tree_at(_p: &Params, kin: &Kinematics) -> [[Real; 3]; 2] {
     let t1 = -0.08 * s_theta_phi;
     let t2 = -0.175 * s_theta_phi;
     let t3 = -0.08 * c_theta_phi;
-    [[t2 + t3 - 0.1 * s_theta, t2 + t3, 0.0], [t0 + t1 + 0.1 * c_theta, t0 + t1, 0.0]]
+    [
+        [t3 + (t2 - 0.1 * s_theta), t2 + t3, 0.0],
+        [t0 + (0.1 * c_theta + t1), t1 + t0, 0.0],
+    ]
 }
 /// J̇ q̇ of `tip` over the tree coordinates.
 ///
@@ -1289,21 +1331,20 @@ pub fn tip_jacobian_tree_at(_p: &Params, kin: &Kinematics) -> [[Real; 3]; 2] {
 pub fn tip_bias_tree(_p: &Params, q: &[Real; N], qd: &[Real; N]) -> [Real; 2] {
     let [theta, phi, _] = *q;
     let [theta_dot, phi_dot, _] = *qd;
-    let (s_theta, c_theta) = ::libm::sincos(theta);
-    let (s_phi, c_phi) = ::libm::sincos(phi);
+    let ([s_theta, s_phi], [c_theta, c_phi]) = ::model_kernel::sincos([theta, phi]);
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let t0 = theta_dot * theta_dot;
     let t1 = phi_dot * phi_dot;
     [
-        -0.1 * t0 * c_theta + 0.08 * t0 * s_theta_phi + 0.08 * t1 * s_theta_phi
-            - 0.175 * t0 * c_theta_phi - 0.175 * t1 * c_theta_phi
-            + 0.16 * phi_dot * theta_dot * s_theta_phi
-            - 0.35 * phi_dot * theta_dot * c_theta_phi,
-        -0.1 * t0 * s_theta - 0.08 * t0 * c_theta_phi - 0.08 * t1 * c_theta_phi
-            - 0.175 * t0 * s_theta_phi - 0.175 * t1 * s_theta_phi
+        0.08 * t0 * s_theta_phi - 0.1 * t0 * c_theta
+            - 0.35 * phi_dot * theta_dot * c_theta_phi
+            + (0.08 * t1 * s_theta_phi + 0.16 * phi_dot * theta_dot * s_theta_phi
+                + (-0.175 * t0 * c_theta_phi - 0.175 * t1 * c_theta_phi)),
+        -0.1 * t0 * s_theta - 0.175 * t0 * s_theta_phi
             - 0.16 * phi_dot * theta_dot * c_theta_phi
-            - 0.35 * phi_dot * theta_dot * s_theta_phi,
+            + (-0.175 * t1 * s_theta_phi - 0.35 * phi_dot * theta_dot * s_theta_phi
+                + (-0.08 * t0 * c_theta_phi - 0.08 * t1 * c_theta_phi)),
     ]
 }
 /// [`tip_bias_tree`] at a configuration whose sines and cosines a [`Kinematics`] holds.
@@ -1320,14 +1361,14 @@ pub fn tip_bias_tree_at(_p: &Params, kin: &Kinematics, qd: &[Real; N]) -> [Real;
     let t0 = theta_dot * theta_dot;
     let t1 = phi_dot * phi_dot;
     [
-        -0.1 * t0 * c_theta + 0.08 * t0 * s_theta_phi + 0.08 * t1 * s_theta_phi
-            - 0.175 * t0 * c_theta_phi - 0.175 * t1 * c_theta_phi
-            + 0.16 * phi_dot * theta_dot * s_theta_phi
-            - 0.35 * phi_dot * theta_dot * c_theta_phi,
-        -0.1 * t0 * s_theta - 0.08 * t0 * c_theta_phi - 0.08 * t1 * c_theta_phi
-            - 0.175 * t0 * s_theta_phi - 0.175 * t1 * s_theta_phi
+        0.08 * t0 * s_theta_phi - 0.1 * t0 * c_theta
+            - 0.35 * phi_dot * theta_dot * c_theta_phi
+            + (0.08 * t1 * s_theta_phi + 0.16 * phi_dot * theta_dot * s_theta_phi
+                + (-0.175 * t0 * c_theta_phi - 0.175 * t1 * c_theta_phi)),
+        -0.1 * t0 * s_theta - 0.175 * t0 * s_theta_phi
             - 0.16 * phi_dot * theta_dot * c_theta_phi
-            - 0.35 * phi_dot * theta_dot * s_theta_phi,
+            + (-0.175 * t1 * s_theta_phi - 0.35 * phi_dot * theta_dot * s_theta_phi
+                + (-0.08 * t0 * c_theta_phi - 0.08 * t1 * c_theta_phi)),
     ]
 }
 /// Jacobian of `tip` with respect to the actuated coordinates: J S.
@@ -1338,9 +1379,11 @@ pub fn tip_jacobian(_p: &Params, q: &[Real; N]) -> Result<[[Real; NA]; 2], Model
         return Err(ModelError::NonFinite);
     }
     let [theta, phi, psi] = *q;
-    let (s_theta, c_theta) = ::libm::sincos(theta);
-    let (s_phi, c_phi) = ::libm::sincos(phi);
-    let (s_psi, c_psi) = ::libm::sincos(psi);
+    let ([s_theta, s_phi, s_psi], [c_theta, c_phi, c_psi]) = ::model_kernel::sincos([
+        theta,
+        phi,
+        psi,
+    ]);
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let det_coupler_rocker = 0.105 * c_psi * s_theta_phi - 0.105 * s_psi * c_theta_phi;
@@ -1359,8 +1402,8 @@ pub fn tip_jacobian(_p: &Params, q: &[Real; N]) -> Result<[[Real; NA]; 2], Model
         });
     }
     let value = [
-        [t2 + t3 - 0.1 * s_theta + (t2 + t3) * dphi_dtheta],
-        [t0 + t1 + 0.1 * c_theta + (t0 + t1) * dphi_dtheta],
+        [t3 + (t2 - 0.1 * s_theta) + (t2 + t3) * dphi_dtheta],
+        [t0 + (0.1 * c_theta + t1) + (t1 + t0) * dphi_dtheta],
     ];
     if !(::model_kernel::all_finite_rows(&value)) {
         return Err(ModelError::NonFinite);
@@ -1402,8 +1445,8 @@ pub fn tip_jacobian_at(
         });
     }
     let value = [
-        [t2 + t3 - 0.1 * s_theta + (t2 + t3) * dphi_dtheta],
-        [t0 + t1 + 0.1 * c_theta + (t0 + t1) * dphi_dtheta],
+        [t3 + (t2 - 0.1 * s_theta) + (t2 + t3) * dphi_dtheta],
+        [t0 + (0.1 * c_theta + t1) + (t1 + t0) * dphi_dtheta],
     ];
     if !(::model_kernel::all_finite_rows(&value)) {
         return Err(ModelError::NonFinite);
@@ -1423,28 +1466,31 @@ pub fn tip_jdot_qd(
     }
     let [theta, phi, psi] = *q;
     let [theta_dot] = *qd_a;
-    let (s_theta, c_theta) = ::libm::sincos(theta);
-    let (s_phi, c_phi) = ::libm::sincos(phi);
-    let (s_psi, c_psi) = ::libm::sincos(psi);
+    let ([s_theta, s_phi, s_psi], [c_theta, c_phi, c_psi]) = ::model_kernel::sincos([
+        theta,
+        phi,
+        psi,
+    ]);
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let det_coupler_rocker = 0.105 * c_psi * s_theta_phi - 0.105 * s_psi * c_theta_phi;
     let t0 = 1.0 / det_coupler_rocker;
     let t1 = 0.1 * s_theta + 0.35 * s_theta_phi;
     let t2 = -0.1 * c_theta - 0.35 * c_theta_phi;
-    let dphi_dtheta = t0 * (-0.3 * t1 * c_psi - 0.3 * t2 * s_psi);
-    let dpsi_dtheta = t0 * (-0.35 * t1 * c_theta_phi - 0.35 * t2 * s_theta_phi);
+    let dphi_dtheta = (-0.3 * c_psi * t1 - 0.3 * s_psi * t2) * t0;
+    let dpsi_dtheta = (-0.35 * c_theta_phi * t1 - 0.35 * s_theta_phi * t2) * t0;
     let t3 = theta_dot * theta_dot;
     let t4 = dphi_dtheta * dphi_dtheta;
     let t5 = dpsi_dtheta * dpsi_dtheta;
     let phi_ddot_bias = t0
         * (-0.3 * c_psi
-            * (0.1 * t3 * c_theta - 0.3 * t3 * t5 * c_psi + 0.35 * t3 * c_theta_phi
-                + 0.35 * t3 * t4 * c_theta_phi + 0.7 * t3 * c_theta_phi * dphi_dtheta)
+            * (0.1 * t3 * c_theta + 0.35 * t3 * c_theta_phi
+                + 0.7 * t3 * c_theta_phi * dphi_dtheta
+                + (0.35 * t3 * c_theta_phi * t4 - 0.3 * t3 * c_psi * t5))
             - 0.3 * s_psi
-                * (0.1 * t3 * s_theta - 0.3 * t3 * t5 * s_psi + 0.35 * t3 * s_theta_phi
-                    + 0.35 * t3 * t4 * s_theta_phi
-                    + 0.7 * t3 * dphi_dtheta * s_theta_phi));
+                * (0.1 * t3 * s_theta + 0.35 * t3 * s_theta_phi
+                    + 0.7 * t3 * s_theta_phi * dphi_dtheta
+                    + (0.35 * t3 * s_theta_phi * t4 - 0.3 * t3 * s_psi * t5)));
     let pivot_scale = 0.2125;
     if !(::libm::fabs(det_coupler_rocker)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -1454,16 +1500,14 @@ pub fn tip_jdot_qd(
         });
     }
     let value = [
-        -0.1 * t3 * c_theta + 0.08 * t3 * s_theta_phi - 0.175 * t3 * c_theta_phi
-            + 0.08 * t3 * t4 * s_theta_phi - 0.175 * t3 * t4 * c_theta_phi
-            + 0.16 * t3 * dphi_dtheta * s_theta_phi
-            - 0.35 * t3 * c_theta_phi * dphi_dtheta
-            + phi_ddot_bias * (-0.08 * c_theta_phi - 0.175 * s_theta_phi),
-        -0.1 * t3 * s_theta - 0.08 * t3 * c_theta_phi - 0.175 * t3 * s_theta_phi
-            - 0.08 * t3 * t4 * c_theta_phi - 0.175 * t3 * t4 * s_theta_phi
-            - 0.16 * t3 * c_theta_phi * dphi_dtheta
-            - 0.35 * t3 * dphi_dtheta * s_theta_phi
-            + phi_ddot_bias * (-0.08 * s_theta_phi + 0.175 * c_theta_phi),
+        0.08 * t3 * s_theta_phi * t4 - 0.35 * t3 * c_theta_phi * dphi_dtheta
+            + (0.08 * t3 * s_theta_phi - 0.1 * t3 * c_theta - 0.175 * t3 * c_theta_phi
+                + 0.16 * t3 * s_theta_phi * dphi_dtheta - 0.175 * t3 * c_theta_phi * t4)
+            + (-0.175 * s_theta_phi - 0.08 * c_theta_phi) * phi_ddot_bias,
+        -0.35 * t3 * s_theta_phi * dphi_dtheta - 0.08 * t3 * c_theta_phi * t4
+            + (-0.1 * t3 * s_theta - 0.175 * t3 * s_theta_phi - 0.08 * t3 * c_theta_phi
+                - 0.16 * t3 * c_theta_phi * dphi_dtheta - 0.175 * t3 * s_theta_phi * t4)
+            + (0.175 * c_theta_phi - 0.08 * s_theta_phi) * phi_ddot_bias,
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);
@@ -1495,19 +1539,20 @@ pub fn tip_jdot_qd_at(
     let t0 = 1.0 / det_coupler_rocker;
     let t1 = 0.1 * s_theta + 0.35 * s_theta_phi;
     let t2 = -0.1 * c_theta - 0.35 * c_theta_phi;
-    let dphi_dtheta = t0 * (-0.3 * t1 * c_psi - 0.3 * t2 * s_psi);
-    let dpsi_dtheta = t0 * (-0.35 * t1 * c_theta_phi - 0.35 * t2 * s_theta_phi);
+    let dphi_dtheta = (-0.3 * c_psi * t1 - 0.3 * s_psi * t2) * t0;
+    let dpsi_dtheta = (-0.35 * c_theta_phi * t1 - 0.35 * s_theta_phi * t2) * t0;
     let t3 = theta_dot * theta_dot;
     let t4 = dphi_dtheta * dphi_dtheta;
     let t5 = dpsi_dtheta * dpsi_dtheta;
     let phi_ddot_bias = t0
         * (-0.3 * c_psi
-            * (0.1 * t3 * c_theta - 0.3 * t3 * t5 * c_psi + 0.35 * t3 * c_theta_phi
-                + 0.35 * t3 * t4 * c_theta_phi + 0.7 * t3 * c_theta_phi * dphi_dtheta)
+            * (0.1 * t3 * c_theta + 0.35 * t3 * c_theta_phi
+                + 0.7 * t3 * c_theta_phi * dphi_dtheta
+                + (0.35 * t3 * c_theta_phi * t4 - 0.3 * t3 * c_psi * t5))
             - 0.3 * s_psi
-                * (0.1 * t3 * s_theta - 0.3 * t3 * t5 * s_psi + 0.35 * t3 * s_theta_phi
-                    + 0.35 * t3 * t4 * s_theta_phi
-                    + 0.7 * t3 * dphi_dtheta * s_theta_phi));
+                * (0.1 * t3 * s_theta + 0.35 * t3 * s_theta_phi
+                    + 0.7 * t3 * s_theta_phi * dphi_dtheta
+                    + (0.35 * t3 * s_theta_phi * t4 - 0.3 * t3 * s_psi * t5)));
     let pivot_scale = 0.2125;
     if !(::libm::fabs(det_coupler_rocker)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -1517,16 +1562,14 @@ pub fn tip_jdot_qd_at(
         });
     }
     let value = [
-        -0.1 * t3 * c_theta + 0.08 * t3 * s_theta_phi - 0.175 * t3 * c_theta_phi
-            + 0.08 * t3 * t4 * s_theta_phi - 0.175 * t3 * t4 * c_theta_phi
-            + 0.16 * t3 * dphi_dtheta * s_theta_phi
-            - 0.35 * t3 * c_theta_phi * dphi_dtheta
-            + phi_ddot_bias * (-0.08 * c_theta_phi - 0.175 * s_theta_phi),
-        -0.1 * t3 * s_theta - 0.08 * t3 * c_theta_phi - 0.175 * t3 * s_theta_phi
-            - 0.08 * t3 * t4 * c_theta_phi - 0.175 * t3 * t4 * s_theta_phi
-            - 0.16 * t3 * c_theta_phi * dphi_dtheta
-            - 0.35 * t3 * dphi_dtheta * s_theta_phi
-            + phi_ddot_bias * (-0.08 * s_theta_phi + 0.175 * c_theta_phi),
+        0.08 * t3 * s_theta_phi * t4 - 0.35 * t3 * c_theta_phi * dphi_dtheta
+            + (0.08 * t3 * s_theta_phi - 0.1 * t3 * c_theta - 0.175 * t3 * c_theta_phi
+                + 0.16 * t3 * s_theta_phi * dphi_dtheta - 0.175 * t3 * c_theta_phi * t4)
+            + (-0.175 * s_theta_phi - 0.08 * c_theta_phi) * phi_ddot_bias,
+        -0.35 * t3 * s_theta_phi * dphi_dtheta - 0.08 * t3 * c_theta_phi * t4
+            + (-0.1 * t3 * s_theta - 0.175 * t3 * s_theta_phi - 0.08 * t3 * c_theta_phi
+                - 0.16 * t3 * c_theta_phi * dphi_dtheta - 0.175 * t3 * s_theta_phi * t4)
+            + (0.175 * c_theta_phi - 0.08 * s_theta_phi) * phi_ddot_bias,
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);

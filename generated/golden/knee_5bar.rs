@@ -124,13 +124,7 @@ impl Kinematics {
         if !::model_kernel::all_finite(q) {
             return Err(ModelError::NonFinite);
         }
-        let mut sin = [0.0; N];
-        let mut cos = [0.0; N];
-        for i in 0..N {
-            let (s, c) = ::libm::sincos(q[i]);
-            sin[i] = s;
-            cos[i] = c;
-        }
+        let (sin, cos) = ::model_kernel::sincos(*q);
         Ok(Kinematics { q: *q, sin, cos })
     }
 }
@@ -139,13 +133,12 @@ impl Kinematics {
 /// Cost: 4 add, 4 mul, 0 div, 2 trig, 0 sqrt.
 pub fn mass_matrix(_p: &Params, q: &[Real; N]) -> [[Real; 4]; 4] {
     let [_, _, q3, q4] = *q;
-    let c_q3 = ::libm::cos(q3);
-    let c_q4 = ::libm::cos(q4);
-    let t0 = 0.012876591078 * c_q3 + 0.00949154772;
-    let t1 = 0.0038102898415 * c_q4 + 0.0021359844965;
+    let ([_, _], [c_q3, c_q4]) = ::model_kernel::sincos([q3, q4]);
+    let t0 = 0.00949154772 + 0.012876591078 * c_q3;
+    let t1 = 0.0021359844965 + 0.0038102898415 * c_q4;
     [
-        [0.025753182156 * c_q3 + 0.0447320695597, 0.0, t0, 0.0],
-        [0.0, 0.007620579683 * c_q4 + 0.0171696569905, 0.0, t1],
+        [0.0447320695597 + 0.025753182156 * c_q3, 0.0, t0, 0.0],
+        [0.0, 0.0171696569905 + 0.007620579683 * c_q4, 0.0, t1],
         [t0, 0.0, 0.00949154772, 0.0],
         [0.0, t1, 0.0, 0.0021359844965],
     ]
@@ -156,11 +149,11 @@ pub fn mass_matrix(_p: &Params, q: &[Real; N]) -> [[Real; 4]; 4] {
 pub fn mass_matrix_at(_p: &Params, kin: &Kinematics) -> [[Real; 4]; 4] {
     let c_q3 = kin.cos[2];
     let c_q4 = kin.cos[3];
-    let t0 = 0.012876591078 * c_q3 + 0.00949154772;
-    let t1 = 0.0038102898415 * c_q4 + 0.0021359844965;
+    let t0 = 0.00949154772 + 0.012876591078 * c_q3;
+    let t1 = 0.0021359844965 + 0.0038102898415 * c_q4;
     [
-        [0.025753182156 * c_q3 + 0.0447320695597, 0.0, t0, 0.0],
-        [0.0, 0.007620579683 * c_q4 + 0.0171696569905, 0.0, t1],
+        [0.0447320695597 + 0.025753182156 * c_q3, 0.0, t0, 0.0],
+        [0.0, 0.0171696569905 + 0.007620579683 * c_q4, 0.0, t1],
         [t0, 0.0, 0.00949154772, 0.0],
         [0.0, t1, 0.0, 0.0021359844965],
     ]
@@ -171,15 +164,14 @@ pub fn mass_matrix_at(_p: &Params, kin: &Kinematics) -> [[Real; 4]; 4] {
 pub fn coriolis_matrix(_p: &Params, q: &[Real; N], qd: &[Real; N]) -> [[Real; 4]; 4] {
     let [_, _, q3, q4] = *q;
     let [q1_dot, q2_dot, q3_dot, q4_dot] = *qd;
-    let s_q3 = ::libm::sin(q3);
-    let s_q4 = ::libm::sin(q4);
-    let t0 = -0.012876591078 * s_q3 * q3_dot;
-    let t1 = -0.0038102898415 * s_q4 * q4_dot;
+    let ([s_q3, s_q4], [_, _]) = ::model_kernel::sincos([q3, q4]);
+    let t0 = -0.012876591078 * q3_dot * s_q3;
+    let t1 = -0.0038102898415 * q4_dot * s_q4;
     [
-        [t0, 0.0, t0 - 0.012876591078 * s_q3 * q1_dot, 0.0],
-        [0.0, t1, 0.0, t1 - 0.0038102898415 * s_q4 * q2_dot],
-        [0.012876591078 * s_q3 * q1_dot, 0.0, 0.0, 0.0],
-        [0.0, 0.0038102898415 * s_q4 * q2_dot, 0.0, 0.0],
+        [t0, 0.0, t0 - 0.012876591078 * q1_dot * s_q3, 0.0],
+        [0.0, t1, 0.0, t1 - 0.0038102898415 * q2_dot * s_q4],
+        [0.012876591078 * q1_dot * s_q3, 0.0, 0.0, 0.0],
+        [0.0, 0.0038102898415 * q2_dot * s_q4, 0.0, 0.0],
     ]
 }
 /// [`coriolis_matrix`] at a configuration whose sines and cosines a [`Kinematics`] holds.
@@ -193,13 +185,13 @@ pub fn coriolis_matrix_at(
     let [q1_dot, q2_dot, q3_dot, q4_dot] = *qd;
     let s_q3 = kin.sin[2];
     let s_q4 = kin.sin[3];
-    let t0 = -0.012876591078 * s_q3 * q3_dot;
-    let t1 = -0.0038102898415 * s_q4 * q4_dot;
+    let t0 = -0.012876591078 * q3_dot * s_q3;
+    let t1 = -0.0038102898415 * q4_dot * s_q4;
     [
-        [t0, 0.0, t0 - 0.012876591078 * s_q3 * q1_dot, 0.0],
-        [0.0, t1, 0.0, t1 - 0.0038102898415 * s_q4 * q2_dot],
-        [0.012876591078 * s_q3 * q1_dot, 0.0, 0.0, 0.0],
-        [0.0, 0.0038102898415 * s_q4 * q2_dot, 0.0, 0.0],
+        [t0, 0.0, t0 - 0.012876591078 * q1_dot * s_q3, 0.0],
+        [0.0, t1, 0.0, t1 - 0.0038102898415 * q2_dot * s_q4],
+        [0.012876591078 * q1_dot * s_q3, 0.0, 0.0, 0.0],
+        [0.0, 0.0038102898415 * q2_dot * s_q4, 0.0, 0.0],
     ]
 }
 /// Gravity vector G(q) = ∂V/∂q in tree coordinates.
@@ -207,15 +199,17 @@ pub fn coriolis_matrix_at(
 /// Cost: 4 add, 8 mul, 0 div, 4 trig, 0 sqrt.
 pub fn gravity_vector(_p: &Params, q: &[Real; N]) -> [Real; 4] {
     let [q1, q2, q3, q4] = *q;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
-    let (s_q2, c_q2) = ::libm::sincos(q2);
-    let (s_q3, c_q3) = ::libm::sincos(q3);
-    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let ([s_q1, s_q2, s_q3, s_q4], [c_q1, c_q2, c_q3, c_q4]) = ::model_kernel::sincos([
+        q1,
+        q2,
+        q3,
+        q4,
+    ]);
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
     let t0 = 0.2064379122 * c_q13;
     let t1 = 0.07988660685 * c_q24;
-    [t0 + 0.61924627323 * c_q1, t1 + 0.3466398816 * c_q2, t0, t1]
+    [0.61924627323 * c_q1 + t0, 0.3466398816 * c_q2 + t1, t0, t1]
 }
 /// [`gravity_vector`] at a configuration whose sines and cosines a [`Kinematics`] holds.
 ///
@@ -233,7 +227,7 @@ pub fn gravity_vector_at(_p: &Params, kin: &Kinematics) -> [Real; 4] {
     let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
     let t0 = 0.2064379122 * c_q13;
     let t1 = 0.07988660685 * c_q24;
-    [t0 + 0.61924627323 * c_q1, t1 + 0.3466398816 * c_q2, t0, t1]
+    [0.61924627323 * c_q1 + t0, 0.3466398816 * c_q2 + t1, t0, t1]
 }
 /// Kinetic energy K = ½ q̇ᵀ M(q) q̇ (J).
 ///
@@ -241,15 +235,16 @@ pub fn gravity_vector_at(_p: &Params, kin: &Kinematics) -> [Real; 4] {
 pub fn kinetic_energy(_p: &Params, q: &[Real; N], qd: &[Real; N]) -> Real {
     let [_, _, q3, q4] = *q;
     let [q1_dot, q2_dot, q3_dot, q4_dot] = *qd;
-    let c_q3 = ::libm::cos(q3);
-    let c_q4 = ::libm::cos(q4);
+    let ([_, _], [c_q3, c_q4]) = ::model_kernel::sincos([q3, q4]);
     let t0 = q1_dot * q1_dot;
     let t1 = q2_dot * q2_dot;
-    0.00858482849525 * t1 + 0.02236603477985 * t0 + 0.012876591078 * t0 * c_q3
-        + 0.0038102898415 * t1 * c_q4 + 0.00474577386 * q3_dot * q3_dot
-        + 0.00949154772 * q1_dot * q3_dot + 0.0021359844965 * q2_dot * q4_dot
-        + 0.00106799224825 * q4_dot * q4_dot + 0.012876591078 * c_q3 * q1_dot * q3_dot
-        + 0.0038102898415 * c_q4 * q2_dot * q4_dot
+    0.0038102898415 * t1 * c_q4 + 0.012876591078 * q1_dot * q3_dot * c_q3
+        + (0.0038102898415 * q2_dot * q4_dot * c_q4
+            + (0.0021359844965 * q2_dot * q4_dot + 0.00106799224825 * q4_dot * q4_dot
+                + (0.00858482849525 * t1 + 0.02236603477985 * t0
+                    + (0.00474577386 * q3_dot * q3_dot
+                        + 0.00949154772 * q1_dot * q3_dot))
+                + 0.012876591078 * t0 * c_q3))
 }
 /// [`kinetic_energy`] at a configuration whose sines and cosines a [`Kinematics`] holds.
 ///
@@ -260,25 +255,29 @@ pub fn kinetic_energy_at(_p: &Params, kin: &Kinematics, qd: &[Real; N]) -> Real 
     let c_q4 = kin.cos[3];
     let t0 = q1_dot * q1_dot;
     let t1 = q2_dot * q2_dot;
-    0.00858482849525 * t1 + 0.02236603477985 * t0 + 0.012876591078 * t0 * c_q3
-        + 0.0038102898415 * t1 * c_q4 + 0.00474577386 * q3_dot * q3_dot
-        + 0.00949154772 * q1_dot * q3_dot + 0.0021359844965 * q2_dot * q4_dot
-        + 0.00106799224825 * q4_dot * q4_dot + 0.012876591078 * c_q3 * q1_dot * q3_dot
-        + 0.0038102898415 * c_q4 * q2_dot * q4_dot
+    0.0038102898415 * t1 * c_q4 + 0.012876591078 * q1_dot * q3_dot * c_q3
+        + (0.0038102898415 * q2_dot * q4_dot * c_q4
+            + (0.0021359844965 * q2_dot * q4_dot + 0.00106799224825 * q4_dot * q4_dot
+                + (0.00858482849525 * t1 + 0.02236603477985 * t0
+                    + (0.00474577386 * q3_dot * q3_dot
+                        + 0.00949154772 * q1_dot * q3_dot))
+                + 0.012876591078 * t0 * c_q3))
 }
 /// Potential energy V = −Σ m g·p_c (J).
 ///
 /// Cost: 5 add, 8 mul, 0 div, 4 trig, 0 sqrt.
 pub fn potential_energy(_p: &Params, q: &[Real; N]) -> Real {
     let [q1, q2, q3, q4] = *q;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
-    let (s_q2, c_q2) = ::libm::sincos(q2);
-    let (s_q3, c_q3) = ::libm::sincos(q3);
-    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let ([s_q1, s_q2, s_q3, s_q4], [c_q1, c_q2, c_q3, c_q4]) = ::model_kernel::sincos([
+        q1,
+        q2,
+        q3,
+        q4,
+    ]);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
-    0.3466398816 * s_q2 + 0.2064379122 * s_q13 + 0.61924627323 * s_q1
-        + 0.07988660685 * s_q24
+    0.07988660685 * s_q24
+        + (0.3466398816 * s_q2 + 0.61924627323 * s_q1 + 0.2064379122 * s_q13)
 }
 /// [`potential_energy`] at a configuration whose sines and cosines a [`Kinematics`] holds.
 ///
@@ -294,25 +293,27 @@ pub fn potential_energy_at(_p: &Params, kin: &Kinematics) -> Real {
     let c_q4 = kin.cos[3];
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
-    0.3466398816 * s_q2 + 0.2064379122 * s_q13 + 0.61924627323 * s_q1
-        + 0.07988660685 * s_q24
+    0.07988660685 * s_q24
+        + (0.3466398816 * s_q2 + 0.61924627323 * s_q1 + 0.2064379122 * s_q13)
 }
 /// Loop-closure residual Φ(q) = p_a − p_b of each cut joint, stacked (m).
 ///
 /// Cost: 11 add, 16 mul, 0 div, 4 trig, 0 sqrt.
 pub fn closure_residual(_p: &Params, q: &[Real; N]) -> [Real; 2] {
     let [q1, q2, q3, q4] = *q;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
-    let (s_q2, c_q2) = ::libm::sincos(q2);
-    let (s_q3, c_q3) = ::libm::sincos(q3);
-    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let ([s_q1, s_q2, s_q3, s_q4], [c_q1, c_q2, c_q3, c_q4]) = ::model_kernel::sincos([
+        q1,
+        q2,
+        q3,
+        q4,
+    ]);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
     let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
     [
-        -0.4679 * c_q2 + 0.6119 * c_q1 - 0.3419 * c_q24 + 0.6119 * c_q13 - 0.4,
-        -0.4679 * s_q2 + 0.6119 * s_q1 - 0.3419 * s_q24 + 0.6119 * s_q13,
+        0.6119 * c_q13 + (0.6119 * c_q1 + (-0.4 - 0.4679 * c_q2) - 0.3419 * c_q24),
+        0.6119 * s_q13 + (0.6119 * s_q1 - 0.4679 * s_q2 - 0.3419 * s_q24),
     ]
 }
 /// [`closure_residual`] at a configuration whose sines and cosines a [`Kinematics`] holds.
@@ -332,8 +333,8 @@ pub fn closure_residual_at(_p: &Params, kin: &Kinematics) -> [Real; 2] {
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
     let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
     [
-        -0.4679 * c_q2 + 0.6119 * c_q1 - 0.3419 * c_q24 + 0.6119 * c_q13 - 0.4,
-        -0.4679 * s_q2 + 0.6119 * s_q1 - 0.3419 * s_q24 + 0.6119 * s_q13,
+        0.6119 * c_q13 + (0.6119 * c_q1 + (-0.4 - 0.4679 * c_q2) - 0.3419 * c_q24),
+        0.6119 * s_q13 + (0.6119 * s_q1 - 0.4679 * s_q2 - 0.3419 * s_q24),
     ]
 }
 /// Constraint Jacobian Φ_q = ∂Φ/∂q (NC × N).
@@ -341,10 +342,12 @@ pub fn closure_residual_at(_p: &Params, kin: &Kinematics) -> [Real; 2] {
 /// Cost: 8 add, 16 mul, 0 div, 4 trig, 0 sqrt.
 pub fn closure_jacobian(_p: &Params, q: &[Real; N]) -> [[Real; 4]; 2] {
     let [q1, q2, q3, q4] = *q;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
-    let (s_q2, c_q2) = ::libm::sincos(q2);
-    let (s_q3, c_q3) = ::libm::sincos(q3);
-    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let ([s_q1, s_q2, s_q3, s_q4], [c_q1, c_q2, c_q3, c_q4]) = ::model_kernel::sincos([
+        q1,
+        q2,
+        q3,
+        q4,
+    ]);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
@@ -354,8 +357,8 @@ pub fn closure_jacobian(_p: &Params, q: &[Real; N]) -> [[Real; 4]; 2] {
     let t2 = -0.6119 * s_q13;
     let t3 = 0.3419 * s_q24;
     [
-        [t2 - 0.6119 * s_q1, t3 + 0.4679 * s_q2, t2, t3],
-        [t0 + 0.6119 * c_q1, t1 - 0.4679 * c_q2, t0, t1],
+        [t2 - 0.6119 * s_q1, 0.4679 * s_q2 + t3, t2, t3],
+        [0.6119 * c_q1 + t0, t1 - 0.4679 * c_q2, t0, t1],
     ]
 }
 /// [`closure_jacobian`] at a configuration whose sines and cosines a [`Kinematics`] holds.
@@ -379,8 +382,8 @@ pub fn closure_jacobian_at(_p: &Params, kin: &Kinematics) -> [[Real; 4]; 2] {
     let t2 = -0.6119 * s_q13;
     let t3 = 0.3419 * s_q24;
     [
-        [t2 - 0.6119 * s_q1, t3 + 0.4679 * s_q2, t2, t3],
-        [t0 + 0.6119 * c_q1, t1 - 0.4679 * c_q2, t0, t1],
+        [t2 - 0.6119 * s_q1, 0.4679 * s_q2 + t3, t2, t3],
+        [0.6119 * c_q1 + t0, t1 - 0.4679 * c_q2, t0, t1],
     ]
 }
 /// Constraint bias Φ̇_q q̇, so that Φ_q q̈ + Φ̇_q q̇ = 0 on the manifold.
@@ -389,10 +392,12 @@ pub fn closure_jacobian_at(_p: &Params, kin: &Kinematics) -> [[Real; 4]; 2] {
 pub fn closure_bias(_p: &Params, q: &[Real; N], qd: &[Real; N]) -> [Real; 2] {
     let [q1, q2, q3, q4] = *q;
     let [q1_dot, q2_dot, q3_dot, q4_dot] = *qd;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
-    let (s_q2, c_q2) = ::libm::sincos(q2);
-    let (s_q3, c_q3) = ::libm::sincos(q3);
-    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let ([s_q1, s_q2, s_q3, s_q4], [c_q1, c_q2, c_q3, c_q4]) = ::model_kernel::sincos([
+        q1,
+        q2,
+        q3,
+        q4,
+    ]);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
@@ -403,11 +408,13 @@ pub fn closure_bias(_p: &Params, q: &[Real; N], qd: &[Real; N]) -> [Real; 2] {
     let t3 = q4_dot * q4_dot;
     [
         0.4679 * t1 * c_q2 - 0.6119 * t0 * c_q1 + 0.3419 * t1 * c_q24
-            + 0.3419 * t3 * c_q24 - 0.6119 * t0 * c_q13 - 0.6119 * t2 * c_q13
-            + 0.6838 * c_q24 * q2_dot * q4_dot - 1.2238 * c_q13 * q1_dot * q3_dot,
+            - 1.2238 * q1_dot * q3_dot * c_q13
+            + (0.3419 * t3 * c_q24 - 0.6119 * t0 * c_q13
+                + (0.6838 * q2_dot * q4_dot * c_q24 - 0.6119 * t2 * c_q13)),
         0.4679 * t1 * s_q2 - 0.6119 * t0 * s_q1 + 0.3419 * t1 * s_q24
-            + 0.3419 * t3 * s_q24 - 0.6119 * t0 * s_q13 - 0.6119 * t2 * s_q13
-            + 0.6838 * s_q24 * q2_dot * q4_dot - 1.2238 * s_q13 * q1_dot * q3_dot,
+            - 1.2238 * q1_dot * q3_dot * s_q13
+            + (0.3419 * t3 * s_q24 - 0.6119 * t0 * s_q13
+                + (0.6838 * q2_dot * q4_dot * s_q24 - 0.6119 * t2 * s_q13)),
     ]
 }
 /// [`closure_bias`] at a configuration whose sines and cosines a [`Kinematics`] holds.
@@ -433,11 +440,13 @@ pub fn closure_bias_at(_p: &Params, kin: &Kinematics, qd: &[Real; N]) -> [Real; 
     let t3 = q4_dot * q4_dot;
     [
         0.4679 * t1 * c_q2 - 0.6119 * t0 * c_q1 + 0.3419 * t1 * c_q24
-            + 0.3419 * t3 * c_q24 - 0.6119 * t0 * c_q13 - 0.6119 * t2 * c_q13
-            + 0.6838 * c_q24 * q2_dot * q4_dot - 1.2238 * c_q13 * q1_dot * q3_dot,
+            - 1.2238 * q1_dot * q3_dot * c_q13
+            + (0.3419 * t3 * c_q24 - 0.6119 * t0 * c_q13
+                + (0.6838 * q2_dot * q4_dot * c_q24 - 0.6119 * t2 * c_q13)),
         0.4679 * t1 * s_q2 - 0.6119 * t0 * s_q1 + 0.3419 * t1 * s_q24
-            + 0.3419 * t3 * s_q24 - 0.6119 * t0 * s_q13 - 0.6119 * t2 * s_q13
-            + 0.6838 * s_q24 * q2_dot * q4_dot - 1.2238 * s_q13 * q1_dot * q3_dot,
+            - 1.2238 * q1_dot * q3_dot * s_q13
+            + (0.3419 * t3 * s_q24 - 0.6119 * t0 * s_q13
+                + (0.6838 * q2_dot * q4_dot * s_q24 - 0.6119 * t2 * s_q13)),
     ]
 }
 /// Forward kinematics of the loops: all coordinates from the actuated ones, in the given
@@ -454,22 +463,21 @@ pub fn passive_coordinates_in(
         return Err(ModelError::NonFinite);
     }
     let [q1, q2] = *qa;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
-    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let ([s_q1, s_q2], [c_q1, c_q2]) = ::model_kernel::sincos([q1, q2]);
     let [loop_foot_x, loop_foot_y] = ::model_kernel::circle_intersection(
         [0.6119 * c_q1, 0.6119 * s_q1],
-        [0.4679 * c_q2 + 0.4, 0.4679 * s_q2],
+        [0.4 + 0.4679 * c_q2, 0.4679 * s_q2],
         0.37442161,
         0.11689561,
         modes[0].dyad_side(false),
     )?;
     let t0 = ::libm::atan2(loop_foot_y - 0.6119 * s_q1, loop_foot_x - 0.6119 * c_q1);
-    let q3 = ::model_kernel::wrap_angle(-q1 + t0, -1.4398966328953218);
+    let q3 = ::model_kernel::wrap_angle(t0 - q1, -1.4398966328953218);
     let t1 = ::libm::atan2(
         loop_foot_y - 0.4679 * s_q2,
-        loop_foot_x - 0.4679 * c_q2 - 0.4,
+        loop_foot_x - 0.4 - 0.4679 * c_q2,
     );
-    let q4 = ::model_kernel::wrap_angle(-q2 + t1, 1.5271630954950381);
+    let q4 = ::model_kernel::wrap_angle(t1 - q2, 1.5271630954950381);
     let q = [q1, q2, q3, q4];
     if !::model_kernel::all_finite(&q) {
         return Err(ModelError::NonFinite);
@@ -516,24 +524,26 @@ pub fn velocity_map(_p: &Params, q: &[Real; N]) -> Result<[[Real; NA]; N], Model
         return Err(ModelError::NonFinite);
     }
     let [q1, q2, q3, q4] = *q;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
-    let (s_q2, c_q2) = ::libm::sincos(q2);
-    let (s_q3, c_q3) = ::libm::sincos(q3);
-    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let ([s_q1, s_q2, s_q3, s_q4], [c_q1, c_q2, c_q3, c_q4]) = ::model_kernel::sincos([
+        q1,
+        q2,
+        q3,
+        q4,
+    ]);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
     let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
-    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
     let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
     let t1 = 1.0 / det_foot;
     let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
     let t3 = -0.4679 * s_q2 - 0.3419 * s_q24;
     let t4 = 0.4679 * c_q2 + 0.3419 * c_q24;
-    let dq3_dq1 = t1 * (-0.3419 * t0 * c_q24 - 0.3419 * t2 * s_q24);
-    let dq4_dq1 = t1 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
-    let dq3_dq2 = t1 * (-0.3419 * t3 * c_q24 - 0.3419 * t4 * s_q24);
-    let dq4_dq2 = t1 * (-0.6119 * t3 * c_q13 - 0.6119 * t4 * s_q13);
+    let dq3_dq1 = (-0.3419 * c_q24 * t0 - 0.3419 * s_q24 * t2) * t1;
+    let dq4_dq1 = (-0.6119 * c_q13 * t0 - 0.6119 * s_q13 * t2) * t1;
+    let dq3_dq2 = (-0.3419 * c_q24 * t3 - 0.3419 * s_q24 * t4) * t1;
+    let dq4_dq2 = (-0.6119 * c_q13 * t3 - 0.6119 * s_q13 * t4) * t1;
     let pivot_scale = 0.49131722;
     if !(::libm::fabs(det_foot)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -571,16 +581,16 @@ pub fn velocity_map_at(
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
     let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
-    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
     let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
     let t1 = 1.0 / det_foot;
     let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
     let t3 = -0.4679 * s_q2 - 0.3419 * s_q24;
     let t4 = 0.4679 * c_q2 + 0.3419 * c_q24;
-    let dq3_dq1 = t1 * (-0.3419 * t0 * c_q24 - 0.3419 * t2 * s_q24);
-    let dq4_dq1 = t1 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
-    let dq3_dq2 = t1 * (-0.3419 * t3 * c_q24 - 0.3419 * t4 * s_q24);
-    let dq4_dq2 = t1 * (-0.6119 * t3 * c_q13 - 0.6119 * t4 * s_q13);
+    let dq3_dq1 = (-0.3419 * c_q24 * t0 - 0.3419 * s_q24 * t2) * t1;
+    let dq4_dq1 = (-0.6119 * c_q13 * t0 - 0.6119 * s_q13 * t2) * t1;
+    let dq3_dq2 = (-0.3419 * c_q24 * t3 - 0.3419 * s_q24 * t4) * t1;
+    let dq4_dq2 = (-0.6119 * c_q13 * t3 - 0.6119 * s_q13 * t4) * t1;
     let pivot_scale = 0.49131722;
     if !(::libm::fabs(det_foot)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -608,24 +618,26 @@ pub fn full_velocity(
     }
     let [q1, q2, q3, q4] = *q;
     let [q1_dot, q2_dot] = *qd_a;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
-    let (s_q2, c_q2) = ::libm::sincos(q2);
-    let (s_q3, c_q3) = ::libm::sincos(q3);
-    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let ([s_q1, s_q2, s_q3, s_q4], [c_q1, c_q2, c_q3, c_q4]) = ::model_kernel::sincos([
+        q1,
+        q2,
+        q3,
+        q4,
+    ]);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
     let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
-    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
     let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
     let t1 = 1.0 / det_foot;
     let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
     let t3 = -0.4679 * s_q2 - 0.3419 * s_q24;
     let t4 = 0.4679 * c_q2 + 0.3419 * c_q24;
-    let dq3_dq1 = t1 * (-0.3419 * t0 * c_q24 - 0.3419 * t2 * s_q24);
-    let dq4_dq1 = t1 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
-    let dq3_dq2 = t1 * (-0.3419 * t3 * c_q24 - 0.3419 * t4 * s_q24);
-    let dq4_dq2 = t1 * (-0.6119 * t3 * c_q13 - 0.6119 * t4 * s_q13);
+    let dq3_dq1 = (-0.3419 * c_q24 * t0 - 0.3419 * s_q24 * t2) * t1;
+    let dq4_dq1 = (-0.6119 * c_q13 * t0 - 0.6119 * s_q13 * t2) * t1;
+    let dq3_dq2 = (-0.3419 * c_q24 * t3 - 0.3419 * s_q24 * t4) * t1;
+    let dq4_dq2 = (-0.6119 * c_q13 * t3 - 0.6119 * s_q13 * t4) * t1;
     let pivot_scale = 0.49131722;
     if !(::libm::fabs(det_foot)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -670,16 +682,16 @@ pub fn full_velocity_at(
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
     let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
-    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
     let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
     let t1 = 1.0 / det_foot;
     let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
     let t3 = -0.4679 * s_q2 - 0.3419 * s_q24;
     let t4 = 0.4679 * c_q2 + 0.3419 * c_q24;
-    let dq3_dq1 = t1 * (-0.3419 * t0 * c_q24 - 0.3419 * t2 * s_q24);
-    let dq4_dq1 = t1 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
-    let dq3_dq2 = t1 * (-0.3419 * t3 * c_q24 - 0.3419 * t4 * s_q24);
-    let dq4_dq2 = t1 * (-0.6119 * t3 * c_q13 - 0.6119 * t4 * s_q13);
+    let dq3_dq1 = (-0.3419 * c_q24 * t0 - 0.3419 * s_q24 * t2) * t1;
+    let dq4_dq1 = (-0.6119 * c_q13 * t0 - 0.6119 * s_q13 * t2) * t1;
+    let dq3_dq2 = (-0.3419 * c_q24 * t3 - 0.3419 * s_q24 * t4) * t1;
+    let dq4_dq2 = (-0.6119 * c_q13 * t3 - 0.6119 * s_q13 * t4) * t1;
     let pivot_scale = 0.49131722;
     if !(::libm::fabs(det_foot)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -712,38 +724,42 @@ pub fn acceleration_bias(
     }
     let [q1, q2, q3, q4] = *q;
     let [q1_dot, q2_dot] = *qd_a;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
-    let (s_q2, c_q2) = ::libm::sincos(q2);
-    let (s_q3, c_q3) = ::libm::sincos(q3);
-    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let ([s_q1, s_q2, s_q3, s_q4], [c_q1, c_q2, c_q3, c_q4]) = ::model_kernel::sincos([
+        q1,
+        q2,
+        q3,
+        q4,
+    ]);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
     let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
-    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
     let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
     let t1 = 1.0 / det_foot;
     let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
     let t3 = -0.4679 * s_q2 - 0.3419 * s_q24;
     let t4 = 0.4679 * c_q2 + 0.3419 * c_q24;
-    let dq3_dq1 = t1 * (-0.3419 * t0 * c_q24 - 0.3419 * t2 * s_q24);
-    let dq4_dq1 = t1 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
-    let dq3_dq2 = t1 * (-0.3419 * t3 * c_q24 - 0.3419 * t4 * s_q24);
-    let dq4_dq2 = t1 * (-0.6119 * t3 * c_q13 - 0.6119 * t4 * s_q13);
+    let dq3_dq1 = (-0.3419 * c_q24 * t0 - 0.3419 * s_q24 * t2) * t1;
+    let dq4_dq1 = (-0.6119 * c_q13 * t0 - 0.6119 * s_q13 * t2) * t1;
+    let dq3_dq2 = (-0.3419 * c_q24 * t3 - 0.3419 * s_q24 * t4) * t1;
+    let dq4_dq2 = (-0.6119 * c_q13 * t3 - 0.6119 * s_q13 * t4) * t1;
     let t5 = q1_dot * q1_dot;
     let t6 = q2_dot * q2_dot;
     let t7 = q1_dot * dq3_dq1 + q2_dot * dq3_dq2;
     let t8 = q1_dot * dq4_dq1 + q2_dot * dq4_dq2;
     let t9 = t7 * t7;
     let t10 = t8 * t8;
-    let t11 = -0.4679 * t6 * c_q2 + 0.6119 * t5 * c_q1 - 0.3419 * t6 * c_q24
-        + 0.6119 * t5 * c_q13 + 0.6119 * t9 * c_q13 - 0.3419 * t10 * c_q24
-        - 0.6838 * t8 * c_q24 * q2_dot + 1.2238 * t7 * c_q13 * q1_dot;
-    let t12 = -0.4679 * t6 * s_q2 + 0.6119 * t5 * s_q1 - 0.3419 * t6 * s_q24
-        + 0.6119 * t5 * s_q13 + 0.6119 * t9 * s_q13 - 0.3419 * t10 * s_q24
-        - 0.6838 * t8 * s_q24 * q2_dot + 1.2238 * t7 * s_q13 * q1_dot;
-    let q3_ddot_bias = t1 * (-0.3419 * t11 * c_q24 - 0.3419 * t12 * s_q24);
-    let q4_ddot_bias = t1 * (-0.6119 * t11 * c_q13 - 0.6119 * t12 * s_q13);
+    let t11 = 1.2238 * q1_dot * c_q13 * t7 + 0.6119 * c_q13 * t9
+        + (0.6119 * t5 * c_q13
+            + (0.6119 * t5 * c_q1 - 0.4679 * t6 * c_q2 - 0.3419 * t6 * c_q24)
+            - 0.6838 * q2_dot * c_q24 * t8 - 0.3419 * c_q24 * t10);
+    let t12 = 1.2238 * q1_dot * s_q13 * t7 + 0.6119 * s_q13 * t9
+        + (0.6119 * t5 * s_q13
+            + (0.6119 * t5 * s_q1 - 0.4679 * t6 * s_q2 - 0.3419 * t6 * s_q24)
+            - 0.6838 * q2_dot * s_q24 * t8 - 0.3419 * s_q24 * t10);
+    let q3_ddot_bias = t1 * (-0.3419 * c_q24 * t11 - 0.3419 * s_q24 * t12);
+    let q4_ddot_bias = t1 * (-0.6119 * c_q13 * t11 - 0.6119 * s_q13 * t12);
     let pivot_scale = 0.49131722;
     if !(::libm::fabs(det_foot)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -783,30 +799,32 @@ pub fn acceleration_bias_at(
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
     let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
-    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
     let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
     let t1 = 1.0 / det_foot;
     let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
     let t3 = -0.4679 * s_q2 - 0.3419 * s_q24;
     let t4 = 0.4679 * c_q2 + 0.3419 * c_q24;
-    let dq3_dq1 = t1 * (-0.3419 * t0 * c_q24 - 0.3419 * t2 * s_q24);
-    let dq4_dq1 = t1 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
-    let dq3_dq2 = t1 * (-0.3419 * t3 * c_q24 - 0.3419 * t4 * s_q24);
-    let dq4_dq2 = t1 * (-0.6119 * t3 * c_q13 - 0.6119 * t4 * s_q13);
+    let dq3_dq1 = (-0.3419 * c_q24 * t0 - 0.3419 * s_q24 * t2) * t1;
+    let dq4_dq1 = (-0.6119 * c_q13 * t0 - 0.6119 * s_q13 * t2) * t1;
+    let dq3_dq2 = (-0.3419 * c_q24 * t3 - 0.3419 * s_q24 * t4) * t1;
+    let dq4_dq2 = (-0.6119 * c_q13 * t3 - 0.6119 * s_q13 * t4) * t1;
     let t5 = q1_dot * q1_dot;
     let t6 = q2_dot * q2_dot;
     let t7 = q1_dot * dq3_dq1 + q2_dot * dq3_dq2;
     let t8 = q1_dot * dq4_dq1 + q2_dot * dq4_dq2;
     let t9 = t7 * t7;
     let t10 = t8 * t8;
-    let t11 = -0.4679 * t6 * c_q2 + 0.6119 * t5 * c_q1 - 0.3419 * t6 * c_q24
-        + 0.6119 * t5 * c_q13 + 0.6119 * t9 * c_q13 - 0.3419 * t10 * c_q24
-        - 0.6838 * t8 * c_q24 * q2_dot + 1.2238 * t7 * c_q13 * q1_dot;
-    let t12 = -0.4679 * t6 * s_q2 + 0.6119 * t5 * s_q1 - 0.3419 * t6 * s_q24
-        + 0.6119 * t5 * s_q13 + 0.6119 * t9 * s_q13 - 0.3419 * t10 * s_q24
-        - 0.6838 * t8 * s_q24 * q2_dot + 1.2238 * t7 * s_q13 * q1_dot;
-    let q3_ddot_bias = t1 * (-0.3419 * t11 * c_q24 - 0.3419 * t12 * s_q24);
-    let q4_ddot_bias = t1 * (-0.6119 * t11 * c_q13 - 0.6119 * t12 * s_q13);
+    let t11 = 1.2238 * q1_dot * c_q13 * t7 + 0.6119 * c_q13 * t9
+        + (0.6119 * t5 * c_q13
+            + (0.6119 * t5 * c_q1 - 0.4679 * t6 * c_q2 - 0.3419 * t6 * c_q24)
+            - 0.6838 * q2_dot * c_q24 * t8 - 0.3419 * c_q24 * t10);
+    let t12 = 1.2238 * q1_dot * s_q13 * t7 + 0.6119 * s_q13 * t9
+        + (0.6119 * t5 * s_q13
+            + (0.6119 * t5 * s_q1 - 0.4679 * t6 * s_q2 - 0.3419 * t6 * s_q24)
+            - 0.6838 * q2_dot * s_q24 * t8 - 0.3419 * s_q24 * t10);
+    let q3_ddot_bias = t1 * (-0.3419 * c_q24 * t11 - 0.3419 * s_q24 * t12);
+    let q4_ddot_bias = t1 * (-0.6119 * c_q13 * t11 - 0.6119 * s_q13 * t12);
     let pivot_scale = 0.49131722;
     if !(::libm::fabs(det_foot)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -835,50 +853,54 @@ pub fn reduced_dynamics(
     }
     let [q1, q2, q3, q4] = *q;
     let [q1_dot, q2_dot] = *qd_a;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
-    let (s_q2, c_q2) = ::libm::sincos(q2);
-    let (s_q3, c_q3) = ::libm::sincos(q3);
-    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let ([s_q1, s_q2, s_q3, s_q4], [c_q1, c_q2, c_q3, c_q4]) = ::model_kernel::sincos([
+        q1,
+        q2,
+        q3,
+        q4,
+    ]);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
     let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
-    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
     let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
     let t1 = 1.0 / det_foot;
     let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
     let t3 = -0.4679 * s_q2 - 0.3419 * s_q24;
     let t4 = 0.4679 * c_q2 + 0.3419 * c_q24;
-    let dq3_dq1 = t1 * (-0.3419 * t0 * c_q24 - 0.3419 * t2 * s_q24);
-    let dq4_dq1 = t1 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
-    let dq3_dq2 = t1 * (-0.3419 * t3 * c_q24 - 0.3419 * t4 * s_q24);
-    let dq4_dq2 = t1 * (-0.6119 * t3 * c_q13 - 0.6119 * t4 * s_q13);
+    let dq3_dq1 = (-0.3419 * c_q24 * t0 - 0.3419 * s_q24 * t2) * t1;
+    let dq4_dq1 = (-0.6119 * c_q13 * t0 - 0.6119 * s_q13 * t2) * t1;
+    let dq3_dq2 = (-0.3419 * c_q24 * t3 - 0.3419 * s_q24 * t4) * t1;
+    let dq4_dq2 = (-0.6119 * c_q13 * t3 - 0.6119 * s_q13 * t4) * t1;
     let t5 = q1_dot * q1_dot;
     let t6 = q2_dot * q2_dot;
     let t7 = q1_dot * dq3_dq1 + q2_dot * dq3_dq2;
     let t8 = q1_dot * dq4_dq1 + q2_dot * dq4_dq2;
     let t9 = t7 * t7;
     let t10 = t8 * t8;
-    let t11 = -0.4679 * t6 * c_q2 + 0.6119 * t5 * c_q1 - 0.3419 * t6 * c_q24
-        + 0.6119 * t5 * c_q13 + 0.6119 * t9 * c_q13 - 0.3419 * t10 * c_q24
-        - 0.6838 * t8 * c_q24 * q2_dot + 1.2238 * t7 * c_q13 * q1_dot;
-    let t12 = -0.4679 * t6 * s_q2 + 0.6119 * t5 * s_q1 - 0.3419 * t6 * s_q24
-        + 0.6119 * t5 * s_q13 + 0.6119 * t9 * s_q13 - 0.3419 * t10 * s_q24
-        - 0.6838 * t8 * s_q24 * q2_dot + 1.2238 * t7 * s_q13 * q1_dot;
-    let q3_ddot_bias = t1 * (-0.3419 * t11 * c_q24 - 0.3419 * t12 * s_q24);
-    let q4_ddot_bias = t1 * (-0.6119 * t11 * c_q13 - 0.6119 * t12 * s_q13);
+    let t11 = 1.2238 * q1_dot * c_q13 * t7 + 0.6119 * c_q13 * t9
+        + (0.6119 * t5 * c_q13
+            + (0.6119 * t5 * c_q1 - 0.4679 * t6 * c_q2 - 0.3419 * t6 * c_q24)
+            - 0.6838 * q2_dot * c_q24 * t8 - 0.3419 * c_q24 * t10);
+    let t12 = 1.2238 * q1_dot * s_q13 * t7 + 0.6119 * s_q13 * t9
+        + (0.6119 * t5 * s_q13
+            + (0.6119 * t5 * s_q1 - 0.4679 * t6 * s_q2 - 0.3419 * t6 * s_q24)
+            - 0.6838 * q2_dot * s_q24 * t8 - 0.3419 * s_q24 * t10);
+    let q3_ddot_bias = t1 * (-0.3419 * c_q24 * t11 - 0.3419 * s_q24 * t12);
+    let q4_ddot_bias = t1 * (-0.6119 * c_q13 * t11 - 0.6119 * s_q13 * t12);
     let t13 = 0.012876591078 * c_q3;
-    let t14 = t13 + 0.00949154772;
+    let t14 = 0.00949154772 + t13;
     let t15 = 0.0038102898415 * c_q4;
-    let t16 = t15 + 0.0021359844965;
+    let t16 = 0.0021359844965 + t15;
     let t17 = 0.2064379122 * c_q13;
     let t18 = 0.61924627323 * c_q1;
     let t19 = 0.07988660685 * c_q24;
     let t20 = 0.3466398816 * c_q2;
-    let t21 = t13 + 0.00949154772 * dq3_dq1 + 0.00949154772;
-    let t22 = t15 + 0.0021359844965 * dq4_dq2 + 0.0021359844965;
-    let t23 = t17 + 0.012876591078 * t5 * s_q3 + 0.00949154772 * q3_ddot_bias;
-    let t24 = t19 + 0.0038102898415 * t6 * s_q4 + 0.0021359844965 * q4_ddot_bias;
+    let t21 = 0.00949154772 + t13 + 0.00949154772 * dq3_dq1;
+    let t22 = 0.0021359844965 + t15 + 0.0021359844965 * dq4_dq2;
+    let t23 = 0.012876591078 * t5 * s_q3 + t17 + 0.00949154772 * q3_ddot_bias;
+    let t24 = 0.0038102898415 * t6 * s_q4 + t19 + 0.0021359844965 * q4_ddot_bias;
     let pivot_scale = 0.49131722;
     if !(::libm::fabs(det_foot)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -890,27 +912,35 @@ pub fn reduced_dynamics(
     let value = ReducedDynamics {
         mass: [
             [
-                t14 * dq3_dq1 + t21 * dq3_dq1 + 0.025753182156 * c_q3
-                    + 0.0021359844965 * dq4_dq1 * dq4_dq1 + 0.0447320695597,
-                t14 * dq3_dq2 + t22 * dq4_dq1 + 0.00949154772 * dq3_dq1 * dq3_dq2,
+                dq3_dq1 * t21
+                    + (0.0021359844965 * dq4_dq1 * dq4_dq1
+                        + (0.0447320695597 + 0.025753182156 * c_q3 + t14 * dq3_dq1)),
+                dq4_dq1 * t22 + (t14 * dq3_dq2 + 0.00949154772 * dq3_dq1 * dq3_dq2),
             ],
             [
-                t16 * dq4_dq1 + t21 * dq3_dq2 + 0.0021359844965 * dq4_dq1 * dq4_dq2,
-                t16 * dq4_dq2 + t22 * dq4_dq2 + 0.007620579683 * c_q4
-                    + 0.00949154772 * dq3_dq2 * dq3_dq2 + 0.0171696569905,
+                dq3_dq2 * t21 + (t16 * dq4_dq1 + 0.0021359844965 * dq4_dq1 * dq4_dq2),
+                dq4_dq2 * t22
+                    + (0.00949154772 * dq3_dq2 * dq3_dq2
+                        + (0.0171696569905 + 0.007620579683 * c_q4 + t16 * dq4_dq2)),
             ],
         ],
         bias: [
-            t17 + t18 + t23 * dq3_dq1 + t24 * dq4_dq1 + t14 * q3_ddot_bias
-                - 0.012876591078 * t7 * s_q3 * q1_dot
-                + t7 * (-0.012876591078 * t7 * s_q3 - 0.012876591078 * s_q3 * q1_dot),
-            t19 + t20 + t23 * dq3_dq2 + t24 * dq4_dq2 + t16 * q4_ddot_bias
-                - 0.0038102898415 * t8 * s_q4 * q2_dot
-                + t8 * (-0.0038102898415 * t8 * s_q4 - 0.0038102898415 * s_q4 * q2_dot),
+            dq4_dq1 * t24
+                + (t18 + t17 - 0.012876591078 * q1_dot * s_q3 * t7
+                    + t7 * (-0.012876591078 * q1_dot * s_q3 - 0.012876591078 * s_q3 * t7)
+                    + t14 * q3_ddot_bias + dq3_dq1 * t23),
+            dq4_dq2 * t24
+                + (t20 + t19 - 0.0038102898415 * q2_dot * s_q4 * t8
+                    + t8
+                        * (-0.0038102898415 * q2_dot * s_q4
+                            - 0.0038102898415 * s_q4 * t8) + t16 * q4_ddot_bias
+                    + dq3_dq2 * t23),
         ],
         gravity: [
-            t17 + t18 + 0.2064379122 * c_q13 * dq3_dq1 + 0.07988660685 * c_q24 * dq4_dq1,
-            t19 + t20 + 0.2064379122 * c_q13 * dq3_dq2 + 0.07988660685 * c_q24 * dq4_dq2,
+            0.07988660685 * c_q24 * dq4_dq1
+                + (t18 + t17 + 0.2064379122 * c_q13 * dq3_dq1),
+            0.07988660685 * c_q24 * dq4_dq2
+                + (t20 + t19 + 0.2064379122 * c_q13 * dq3_dq2),
         ],
     };
     if !(::model_kernel::all_finite_rows(&value.mass)
@@ -946,42 +976,44 @@ pub fn reduced_dynamics_at(
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
     let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
-    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
     let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
     let t1 = 1.0 / det_foot;
     let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
     let t3 = -0.4679 * s_q2 - 0.3419 * s_q24;
     let t4 = 0.4679 * c_q2 + 0.3419 * c_q24;
-    let dq3_dq1 = t1 * (-0.3419 * t0 * c_q24 - 0.3419 * t2 * s_q24);
-    let dq4_dq1 = t1 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
-    let dq3_dq2 = t1 * (-0.3419 * t3 * c_q24 - 0.3419 * t4 * s_q24);
-    let dq4_dq2 = t1 * (-0.6119 * t3 * c_q13 - 0.6119 * t4 * s_q13);
+    let dq3_dq1 = (-0.3419 * c_q24 * t0 - 0.3419 * s_q24 * t2) * t1;
+    let dq4_dq1 = (-0.6119 * c_q13 * t0 - 0.6119 * s_q13 * t2) * t1;
+    let dq3_dq2 = (-0.3419 * c_q24 * t3 - 0.3419 * s_q24 * t4) * t1;
+    let dq4_dq2 = (-0.6119 * c_q13 * t3 - 0.6119 * s_q13 * t4) * t1;
     let t5 = q1_dot * q1_dot;
     let t6 = q2_dot * q2_dot;
     let t7 = q1_dot * dq3_dq1 + q2_dot * dq3_dq2;
     let t8 = q1_dot * dq4_dq1 + q2_dot * dq4_dq2;
     let t9 = t7 * t7;
     let t10 = t8 * t8;
-    let t11 = -0.4679 * t6 * c_q2 + 0.6119 * t5 * c_q1 - 0.3419 * t6 * c_q24
-        + 0.6119 * t5 * c_q13 + 0.6119 * t9 * c_q13 - 0.3419 * t10 * c_q24
-        - 0.6838 * t8 * c_q24 * q2_dot + 1.2238 * t7 * c_q13 * q1_dot;
-    let t12 = -0.4679 * t6 * s_q2 + 0.6119 * t5 * s_q1 - 0.3419 * t6 * s_q24
-        + 0.6119 * t5 * s_q13 + 0.6119 * t9 * s_q13 - 0.3419 * t10 * s_q24
-        - 0.6838 * t8 * s_q24 * q2_dot + 1.2238 * t7 * s_q13 * q1_dot;
-    let q3_ddot_bias = t1 * (-0.3419 * t11 * c_q24 - 0.3419 * t12 * s_q24);
-    let q4_ddot_bias = t1 * (-0.6119 * t11 * c_q13 - 0.6119 * t12 * s_q13);
+    let t11 = 1.2238 * q1_dot * c_q13 * t7 + 0.6119 * c_q13 * t9
+        + (0.6119 * t5 * c_q13
+            + (0.6119 * t5 * c_q1 - 0.4679 * t6 * c_q2 - 0.3419 * t6 * c_q24)
+            - 0.6838 * q2_dot * c_q24 * t8 - 0.3419 * c_q24 * t10);
+    let t12 = 1.2238 * q1_dot * s_q13 * t7 + 0.6119 * s_q13 * t9
+        + (0.6119 * t5 * s_q13
+            + (0.6119 * t5 * s_q1 - 0.4679 * t6 * s_q2 - 0.3419 * t6 * s_q24)
+            - 0.6838 * q2_dot * s_q24 * t8 - 0.3419 * s_q24 * t10);
+    let q3_ddot_bias = t1 * (-0.3419 * c_q24 * t11 - 0.3419 * s_q24 * t12);
+    let q4_ddot_bias = t1 * (-0.6119 * c_q13 * t11 - 0.6119 * s_q13 * t12);
     let t13 = 0.012876591078 * c_q3;
-    let t14 = t13 + 0.00949154772;
+    let t14 = 0.00949154772 + t13;
     let t15 = 0.0038102898415 * c_q4;
-    let t16 = t15 + 0.0021359844965;
+    let t16 = 0.0021359844965 + t15;
     let t17 = 0.2064379122 * c_q13;
     let t18 = 0.61924627323 * c_q1;
     let t19 = 0.07988660685 * c_q24;
     let t20 = 0.3466398816 * c_q2;
-    let t21 = t13 + 0.00949154772 * dq3_dq1 + 0.00949154772;
-    let t22 = t15 + 0.0021359844965 * dq4_dq2 + 0.0021359844965;
-    let t23 = t17 + 0.012876591078 * t5 * s_q3 + 0.00949154772 * q3_ddot_bias;
-    let t24 = t19 + 0.0038102898415 * t6 * s_q4 + 0.0021359844965 * q4_ddot_bias;
+    let t21 = 0.00949154772 + t13 + 0.00949154772 * dq3_dq1;
+    let t22 = 0.0021359844965 + t15 + 0.0021359844965 * dq4_dq2;
+    let t23 = 0.012876591078 * t5 * s_q3 + t17 + 0.00949154772 * q3_ddot_bias;
+    let t24 = 0.0038102898415 * t6 * s_q4 + t19 + 0.0021359844965 * q4_ddot_bias;
     let pivot_scale = 0.49131722;
     if !(::libm::fabs(det_foot)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -993,27 +1025,35 @@ pub fn reduced_dynamics_at(
     let value = ReducedDynamics {
         mass: [
             [
-                t14 * dq3_dq1 + t21 * dq3_dq1 + 0.025753182156 * c_q3
-                    + 0.0021359844965 * dq4_dq1 * dq4_dq1 + 0.0447320695597,
-                t14 * dq3_dq2 + t22 * dq4_dq1 + 0.00949154772 * dq3_dq1 * dq3_dq2,
+                dq3_dq1 * t21
+                    + (0.0021359844965 * dq4_dq1 * dq4_dq1
+                        + (0.0447320695597 + 0.025753182156 * c_q3 + t14 * dq3_dq1)),
+                dq4_dq1 * t22 + (t14 * dq3_dq2 + 0.00949154772 * dq3_dq1 * dq3_dq2),
             ],
             [
-                t16 * dq4_dq1 + t21 * dq3_dq2 + 0.0021359844965 * dq4_dq1 * dq4_dq2,
-                t16 * dq4_dq2 + t22 * dq4_dq2 + 0.007620579683 * c_q4
-                    + 0.00949154772 * dq3_dq2 * dq3_dq2 + 0.0171696569905,
+                dq3_dq2 * t21 + (t16 * dq4_dq1 + 0.0021359844965 * dq4_dq1 * dq4_dq2),
+                dq4_dq2 * t22
+                    + (0.00949154772 * dq3_dq2 * dq3_dq2
+                        + (0.0171696569905 + 0.007620579683 * c_q4 + t16 * dq4_dq2)),
             ],
         ],
         bias: [
-            t17 + t18 + t23 * dq3_dq1 + t24 * dq4_dq1 + t14 * q3_ddot_bias
-                - 0.012876591078 * t7 * s_q3 * q1_dot
-                + t7 * (-0.012876591078 * t7 * s_q3 - 0.012876591078 * s_q3 * q1_dot),
-            t19 + t20 + t23 * dq3_dq2 + t24 * dq4_dq2 + t16 * q4_ddot_bias
-                - 0.0038102898415 * t8 * s_q4 * q2_dot
-                + t8 * (-0.0038102898415 * t8 * s_q4 - 0.0038102898415 * s_q4 * q2_dot),
+            dq4_dq1 * t24
+                + (t18 + t17 - 0.012876591078 * q1_dot * s_q3 * t7
+                    + t7 * (-0.012876591078 * q1_dot * s_q3 - 0.012876591078 * s_q3 * t7)
+                    + t14 * q3_ddot_bias + dq3_dq1 * t23),
+            dq4_dq2 * t24
+                + (t20 + t19 - 0.0038102898415 * q2_dot * s_q4 * t8
+                    + t8
+                        * (-0.0038102898415 * q2_dot * s_q4
+                            - 0.0038102898415 * s_q4 * t8) + t16 * q4_ddot_bias
+                    + dq3_dq2 * t23),
         ],
         gravity: [
-            t17 + t18 + 0.2064379122 * c_q13 * dq3_dq1 + 0.07988660685 * c_q24 * dq4_dq1,
-            t19 + t20 + 0.2064379122 * c_q13 * dq3_dq2 + 0.07988660685 * c_q24 * dq4_dq2,
+            0.07988660685 * c_q24 * dq4_dq1
+                + (t18 + t17 + 0.2064379122 * c_q13 * dq3_dq1),
+            0.07988660685 * c_q24 * dq4_dq2
+                + (t20 + t19 + 0.2064379122 * c_q13 * dq3_dq2),
         ],
     };
     if !(::model_kernel::all_finite_rows(&value.mass)
@@ -1042,48 +1082,52 @@ pub fn inverse_dynamics(
     let [q1, q2, q3, q4] = *q;
     let [q1_dot, q2_dot] = *qd_a;
     let [q1_ddot, q2_ddot] = *qdd_a;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
-    let (s_q2, c_q2) = ::libm::sincos(q2);
-    let (s_q3, c_q3) = ::libm::sincos(q3);
-    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let ([s_q1, s_q2, s_q3, s_q4], [c_q1, c_q2, c_q3, c_q4]) = ::model_kernel::sincos([
+        q1,
+        q2,
+        q3,
+        q4,
+    ]);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
     let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
-    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
     let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
     let t1 = 1.0 / det_foot;
     let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
     let t3 = -0.4679 * s_q2 - 0.3419 * s_q24;
     let t4 = 0.4679 * c_q2 + 0.3419 * c_q24;
-    let dq3_dq1 = t1 * (-0.3419 * t0 * c_q24 - 0.3419 * t2 * s_q24);
-    let dq4_dq1 = t1 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
-    let dq3_dq2 = t1 * (-0.3419 * t3 * c_q24 - 0.3419 * t4 * s_q24);
-    let dq4_dq2 = t1 * (-0.6119 * t3 * c_q13 - 0.6119 * t4 * s_q13);
+    let dq3_dq1 = (-0.3419 * c_q24 * t0 - 0.3419 * s_q24 * t2) * t1;
+    let dq4_dq1 = (-0.6119 * c_q13 * t0 - 0.6119 * s_q13 * t2) * t1;
+    let dq3_dq2 = (-0.3419 * c_q24 * t3 - 0.3419 * s_q24 * t4) * t1;
+    let dq4_dq2 = (-0.6119 * c_q13 * t3 - 0.6119 * s_q13 * t4) * t1;
     let t5 = q1_dot * q1_dot;
     let t6 = q2_dot * q2_dot;
     let t7 = q1_dot * dq3_dq1 + q2_dot * dq3_dq2;
     let t8 = q1_dot * dq4_dq1 + q2_dot * dq4_dq2;
     let t9 = t7 * t7;
     let t10 = t8 * t8;
-    let t11 = -0.4679 * t6 * c_q2 + 0.6119 * t5 * c_q1 - 0.3419 * t6 * c_q24
-        + 0.6119 * t5 * c_q13 + 0.6119 * t9 * c_q13 - 0.3419 * t10 * c_q24
-        - 0.6838 * t8 * c_q24 * q2_dot + 1.2238 * t7 * c_q13 * q1_dot;
-    let t12 = -0.4679 * t6 * s_q2 + 0.6119 * t5 * s_q1 - 0.3419 * t6 * s_q24
-        + 0.6119 * t5 * s_q13 + 0.6119 * t9 * s_q13 - 0.3419 * t10 * s_q24
-        - 0.6838 * t8 * s_q24 * q2_dot + 1.2238 * t7 * s_q13 * q1_dot;
-    let q3_ddot_bias = t1 * (-0.3419 * t11 * c_q24 - 0.3419 * t12 * s_q24);
-    let q4_ddot_bias = t1 * (-0.6119 * t11 * c_q13 - 0.6119 * t12 * s_q13);
-    let t13 = 0.012876591078 * c_q3 + 0.00949154772;
-    let t14 = 0.0038102898415 * c_q4 + 0.0021359844965;
+    let t11 = 1.2238 * q1_dot * c_q13 * t7 + 0.6119 * c_q13 * t9
+        + (0.6119 * t5 * c_q13
+            + (0.6119 * t5 * c_q1 - 0.4679 * t6 * c_q2 - 0.3419 * t6 * c_q24)
+            - 0.6838 * q2_dot * c_q24 * t8 - 0.3419 * c_q24 * t10);
+    let t12 = 1.2238 * q1_dot * s_q13 * t7 + 0.6119 * s_q13 * t9
+        + (0.6119 * t5 * s_q13
+            + (0.6119 * t5 * s_q1 - 0.4679 * t6 * s_q2 - 0.3419 * t6 * s_q24)
+            - 0.6838 * q2_dot * s_q24 * t8 - 0.3419 * s_q24 * t10);
+    let q3_ddot_bias = t1 * (-0.3419 * c_q24 * t11 - 0.3419 * s_q24 * t12);
+    let q4_ddot_bias = t1 * (-0.6119 * c_q13 * t11 - 0.6119 * s_q13 * t12);
+    let t13 = 0.00949154772 + 0.012876591078 * c_q3;
+    let t14 = 0.0021359844965 + 0.0038102898415 * c_q4;
     let t15 = 0.2064379122 * c_q13;
     let t16 = 0.07988660685 * c_q24;
-    let t17 = t15 + t13 * q1_ddot + 0.012876591078 * t5 * s_q3
-        + 0.00949154772 * q3_ddot_bias + 0.00949154772 * dq3_dq1 * q1_ddot
-        + 0.00949154772 * dq3_dq2 * q2_ddot;
-    let t18 = t16 + t14 * q2_ddot + 0.0038102898415 * t6 * s_q4
-        + 0.0021359844965 * q4_ddot_bias + 0.0021359844965 * dq4_dq1 * q1_ddot
-        + 0.0021359844965 * dq4_dq2 * q2_ddot;
+    let t17 = 0.00949154772 * q2_ddot * dq3_dq2
+        + (t15 + (0.012876591078 * t5 * s_q3 + q1_ddot * t13)
+            + 0.00949154772 * q1_ddot * dq3_dq1) + 0.00949154772 * q3_ddot_bias;
+    let t18 = 0.0021359844965 * q2_ddot * dq4_dq2
+        + (t16 + (0.0038102898415 * t6 * s_q4 + q2_ddot * t14)
+            + 0.0021359844965 * q1_ddot * dq4_dq1) + 0.0021359844965 * q4_ddot_bias;
     let pivot_scale = 0.49131722;
     if !(::libm::fabs(det_foot)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -1093,16 +1137,18 @@ pub fn inverse_dynamics(
         });
     }
     let value = [
-        t15 + t17 * dq3_dq1 + t18 * dq4_dq1 + 0.61924627323 * c_q1
-            - 0.012876591078 * t7 * s_q3 * q1_dot
-            + q1_ddot * (0.025753182156 * c_q3 + 0.0447320695597)
-            + t13 * (q3_ddot_bias + dq3_dq1 * q1_ddot + dq3_dq2 * q2_ddot)
-            + t7 * (-0.012876591078 * t7 * s_q3 - 0.012876591078 * s_q3 * q1_dot),
-        t16 + t17 * dq3_dq2 + t18 * dq4_dq2 + 0.3466398816 * c_q2
-            - 0.0038102898415 * t8 * s_q4 * q2_dot
-            + q2_ddot * (0.007620579683 * c_q4 + 0.0171696569905)
-            + t14 * (q4_ddot_bias + dq4_dq1 * q1_ddot + dq4_dq2 * q2_ddot)
-            + t8 * (-0.0038102898415 * t8 * s_q4 - 0.0038102898415 * s_q4 * q2_dot),
+        t15
+            + (0.61924627323 * c_q1
+                + q1_ddot * (0.0447320695597 + 0.025753182156 * c_q3))
+            - 0.012876591078 * q1_dot * s_q3 * t7
+            + t7 * (-0.012876591078 * q1_dot * s_q3 - 0.012876591078 * s_q3 * t7)
+            + t13 * (q1_ddot * dq3_dq1 + q2_ddot * dq3_dq2 + q3_ddot_bias)
+            + (dq3_dq1 * t17 + dq4_dq1 * t18),
+        t16 + (0.3466398816 * c_q2 + q2_ddot * (0.0171696569905 + 0.007620579683 * c_q4))
+            - 0.0038102898415 * q2_dot * s_q4 * t8
+            + t8 * (-0.0038102898415 * q2_dot * s_q4 - 0.0038102898415 * s_q4 * t8)
+            + t14 * (q1_ddot * dq4_dq1 + q2_ddot * dq4_dq2 + q4_ddot_bias)
+            + (dq3_dq2 * t17 + dq4_dq2 * t18),
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);
@@ -1138,40 +1184,42 @@ pub fn inverse_dynamics_at(
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
     let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
-    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
     let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
     let t1 = 1.0 / det_foot;
     let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
     let t3 = -0.4679 * s_q2 - 0.3419 * s_q24;
     let t4 = 0.4679 * c_q2 + 0.3419 * c_q24;
-    let dq3_dq1 = t1 * (-0.3419 * t0 * c_q24 - 0.3419 * t2 * s_q24);
-    let dq4_dq1 = t1 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
-    let dq3_dq2 = t1 * (-0.3419 * t3 * c_q24 - 0.3419 * t4 * s_q24);
-    let dq4_dq2 = t1 * (-0.6119 * t3 * c_q13 - 0.6119 * t4 * s_q13);
+    let dq3_dq1 = (-0.3419 * c_q24 * t0 - 0.3419 * s_q24 * t2) * t1;
+    let dq4_dq1 = (-0.6119 * c_q13 * t0 - 0.6119 * s_q13 * t2) * t1;
+    let dq3_dq2 = (-0.3419 * c_q24 * t3 - 0.3419 * s_q24 * t4) * t1;
+    let dq4_dq2 = (-0.6119 * c_q13 * t3 - 0.6119 * s_q13 * t4) * t1;
     let t5 = q1_dot * q1_dot;
     let t6 = q2_dot * q2_dot;
     let t7 = q1_dot * dq3_dq1 + q2_dot * dq3_dq2;
     let t8 = q1_dot * dq4_dq1 + q2_dot * dq4_dq2;
     let t9 = t7 * t7;
     let t10 = t8 * t8;
-    let t11 = -0.4679 * t6 * c_q2 + 0.6119 * t5 * c_q1 - 0.3419 * t6 * c_q24
-        + 0.6119 * t5 * c_q13 + 0.6119 * t9 * c_q13 - 0.3419 * t10 * c_q24
-        - 0.6838 * t8 * c_q24 * q2_dot + 1.2238 * t7 * c_q13 * q1_dot;
-    let t12 = -0.4679 * t6 * s_q2 + 0.6119 * t5 * s_q1 - 0.3419 * t6 * s_q24
-        + 0.6119 * t5 * s_q13 + 0.6119 * t9 * s_q13 - 0.3419 * t10 * s_q24
-        - 0.6838 * t8 * s_q24 * q2_dot + 1.2238 * t7 * s_q13 * q1_dot;
-    let q3_ddot_bias = t1 * (-0.3419 * t11 * c_q24 - 0.3419 * t12 * s_q24);
-    let q4_ddot_bias = t1 * (-0.6119 * t11 * c_q13 - 0.6119 * t12 * s_q13);
-    let t13 = 0.012876591078 * c_q3 + 0.00949154772;
-    let t14 = 0.0038102898415 * c_q4 + 0.0021359844965;
+    let t11 = 1.2238 * q1_dot * c_q13 * t7 + 0.6119 * c_q13 * t9
+        + (0.6119 * t5 * c_q13
+            + (0.6119 * t5 * c_q1 - 0.4679 * t6 * c_q2 - 0.3419 * t6 * c_q24)
+            - 0.6838 * q2_dot * c_q24 * t8 - 0.3419 * c_q24 * t10);
+    let t12 = 1.2238 * q1_dot * s_q13 * t7 + 0.6119 * s_q13 * t9
+        + (0.6119 * t5 * s_q13
+            + (0.6119 * t5 * s_q1 - 0.4679 * t6 * s_q2 - 0.3419 * t6 * s_q24)
+            - 0.6838 * q2_dot * s_q24 * t8 - 0.3419 * s_q24 * t10);
+    let q3_ddot_bias = t1 * (-0.3419 * c_q24 * t11 - 0.3419 * s_q24 * t12);
+    let q4_ddot_bias = t1 * (-0.6119 * c_q13 * t11 - 0.6119 * s_q13 * t12);
+    let t13 = 0.00949154772 + 0.012876591078 * c_q3;
+    let t14 = 0.0021359844965 + 0.0038102898415 * c_q4;
     let t15 = 0.2064379122 * c_q13;
     let t16 = 0.07988660685 * c_q24;
-    let t17 = t15 + t13 * q1_ddot + 0.012876591078 * t5 * s_q3
-        + 0.00949154772 * q3_ddot_bias + 0.00949154772 * dq3_dq1 * q1_ddot
-        + 0.00949154772 * dq3_dq2 * q2_ddot;
-    let t18 = t16 + t14 * q2_ddot + 0.0038102898415 * t6 * s_q4
-        + 0.0021359844965 * q4_ddot_bias + 0.0021359844965 * dq4_dq1 * q1_ddot
-        + 0.0021359844965 * dq4_dq2 * q2_ddot;
+    let t17 = 0.00949154772 * q2_ddot * dq3_dq2
+        + (t15 + (0.012876591078 * t5 * s_q3 + q1_ddot * t13)
+            + 0.00949154772 * q1_ddot * dq3_dq1) + 0.00949154772 * q3_ddot_bias;
+    let t18 = 0.0021359844965 * q2_ddot * dq4_dq2
+        + (t16 + (0.0038102898415 * t6 * s_q4 + q2_ddot * t14)
+            + 0.0021359844965 * q1_ddot * dq4_dq1) + 0.0021359844965 * q4_ddot_bias;
     let pivot_scale = 0.49131722;
     if !(::libm::fabs(det_foot)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -1181,16 +1229,18 @@ pub fn inverse_dynamics_at(
         });
     }
     let value = [
-        t15 + t17 * dq3_dq1 + t18 * dq4_dq1 + 0.61924627323 * c_q1
-            - 0.012876591078 * t7 * s_q3 * q1_dot
-            + q1_ddot * (0.025753182156 * c_q3 + 0.0447320695597)
-            + t13 * (q3_ddot_bias + dq3_dq1 * q1_ddot + dq3_dq2 * q2_ddot)
-            + t7 * (-0.012876591078 * t7 * s_q3 - 0.012876591078 * s_q3 * q1_dot),
-        t16 + t17 * dq3_dq2 + t18 * dq4_dq2 + 0.3466398816 * c_q2
-            - 0.0038102898415 * t8 * s_q4 * q2_dot
-            + q2_ddot * (0.007620579683 * c_q4 + 0.0171696569905)
-            + t14 * (q4_ddot_bias + dq4_dq1 * q1_ddot + dq4_dq2 * q2_ddot)
-            + t8 * (-0.0038102898415 * t8 * s_q4 - 0.0038102898415 * s_q4 * q2_dot),
+        t15
+            + (0.61924627323 * c_q1
+                + q1_ddot * (0.0447320695597 + 0.025753182156 * c_q3))
+            - 0.012876591078 * q1_dot * s_q3 * t7
+            + t7 * (-0.012876591078 * q1_dot * s_q3 - 0.012876591078 * s_q3 * t7)
+            + t13 * (q1_ddot * dq3_dq1 + q2_ddot * dq3_dq2 + q3_ddot_bias)
+            + (dq3_dq1 * t17 + dq4_dq1 * t18),
+        t16 + (0.3466398816 * c_q2 + q2_ddot * (0.0171696569905 + 0.007620579683 * c_q4))
+            - 0.0038102898415 * q2_dot * s_q4 * t8
+            + t8 * (-0.0038102898415 * q2_dot * s_q4 - 0.0038102898415 * s_q4 * t8)
+            + t14 * (q1_ddot * dq4_dq1 + q2_ddot * dq4_dq2 + q4_ddot_bias)
+            + (dq3_dq2 * t17 + dq4_dq2 * t18),
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);
@@ -1214,62 +1264,68 @@ pub fn forward_dynamics(
     let [q1, q2, q3, q4] = *q;
     let [q1_dot, q2_dot] = *qd_a;
     let [tau_q1, tau_q2] = *tau;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
-    let (s_q2, c_q2) = ::libm::sincos(q2);
-    let (s_q3, c_q3) = ::libm::sincos(q3);
-    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let ([s_q1, s_q2, s_q3, s_q4], [c_q1, c_q2, c_q3, c_q4]) = ::model_kernel::sincos([
+        q1,
+        q2,
+        q3,
+        q4,
+    ]);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
     let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
-    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
     let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
     let t1 = 1.0 / det_foot;
     let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
     let t3 = -0.4679 * s_q2 - 0.3419 * s_q24;
     let t4 = 0.4679 * c_q2 + 0.3419 * c_q24;
-    let dq3_dq1 = t1 * (-0.3419 * t0 * c_q24 - 0.3419 * t2 * s_q24);
-    let dq4_dq1 = t1 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
-    let dq3_dq2 = t1 * (-0.3419 * t3 * c_q24 - 0.3419 * t4 * s_q24);
-    let dq4_dq2 = t1 * (-0.6119 * t3 * c_q13 - 0.6119 * t4 * s_q13);
+    let dq3_dq1 = (-0.3419 * c_q24 * t0 - 0.3419 * s_q24 * t2) * t1;
+    let dq4_dq1 = (-0.6119 * c_q13 * t0 - 0.6119 * s_q13 * t2) * t1;
+    let dq3_dq2 = (-0.3419 * c_q24 * t3 - 0.3419 * s_q24 * t4) * t1;
+    let dq4_dq2 = (-0.6119 * c_q13 * t3 - 0.6119 * s_q13 * t4) * t1;
     let t5 = q1_dot * q1_dot;
     let t6 = q2_dot * q2_dot;
     let t7 = q1_dot * dq3_dq1 + q2_dot * dq3_dq2;
     let t8 = q1_dot * dq4_dq1 + q2_dot * dq4_dq2;
     let t9 = t7 * t7;
     let t10 = t8 * t8;
-    let t11 = -0.4679 * t6 * c_q2 + 0.6119 * t5 * c_q1 - 0.3419 * t6 * c_q24
-        + 0.6119 * t5 * c_q13 + 0.6119 * t9 * c_q13 - 0.3419 * t10 * c_q24
-        - 0.6838 * t8 * c_q24 * q2_dot + 1.2238 * t7 * c_q13 * q1_dot;
-    let t12 = -0.4679 * t6 * s_q2 + 0.6119 * t5 * s_q1 - 0.3419 * t6 * s_q24
-        + 0.6119 * t5 * s_q13 + 0.6119 * t9 * s_q13 - 0.3419 * t10 * s_q24
-        - 0.6838 * t8 * s_q24 * q2_dot + 1.2238 * t7 * s_q13 * q1_dot;
-    let q3_ddot_bias = t1 * (-0.3419 * t11 * c_q24 - 0.3419 * t12 * s_q24);
-    let q4_ddot_bias = t1 * (-0.6119 * t11 * c_q13 - 0.6119 * t12 * s_q13);
+    let t11 = 1.2238 * q1_dot * c_q13 * t7 + 0.6119 * c_q13 * t9
+        + (0.6119 * t5 * c_q13
+            + (0.6119 * t5 * c_q1 - 0.4679 * t6 * c_q2 - 0.3419 * t6 * c_q24)
+            - 0.6838 * q2_dot * c_q24 * t8 - 0.3419 * c_q24 * t10);
+    let t12 = 1.2238 * q1_dot * s_q13 * t7 + 0.6119 * s_q13 * t9
+        + (0.6119 * t5 * s_q13
+            + (0.6119 * t5 * s_q1 - 0.4679 * t6 * s_q2 - 0.3419 * t6 * s_q24)
+            - 0.6838 * q2_dot * s_q24 * t8 - 0.3419 * s_q24 * t10);
+    let q3_ddot_bias = t1 * (-0.3419 * c_q24 * t11 - 0.3419 * s_q24 * t12);
+    let q4_ddot_bias = t1 * (-0.6119 * c_q13 * t11 - 0.6119 * s_q13 * t12);
     let t13 = 0.012876591078 * c_q3;
-    let t14 = t13 + 0.00949154772;
+    let t14 = 0.00949154772 + t13;
     let t15 = 0.0038102898415 * c_q4;
-    let t16 = t15 + 0.0021359844965;
-    let t17 = t13 + 0.00949154772 * dq3_dq1 + 0.00949154772;
-    let t18 = t15 + 0.0021359844965 * dq4_dq2 + 0.0021359844965;
-    let t19 = t14 * dq3_dq1 + t17 * dq3_dq1 + 0.025753182156 * c_q3
-        + 0.0021359844965 * dq4_dq1 * dq4_dq1 + 0.0447320695597;
-    let t20 = t14 * dq3_dq2 + t18 * dq4_dq1 + 0.00949154772 * dq3_dq1 * dq3_dq2;
-    let t21 = t16 * dq4_dq1 + t17 * dq3_dq2 + 0.0021359844965 * dq4_dq1 * dq4_dq2;
-    let t22 = t16 * dq4_dq2 + t18 * dq4_dq2 + 0.007620579683 * c_q4
-        + 0.00949154772 * dq3_dq2 * dq3_dq2 + 0.0171696569905;
-    let t23 = 0.2064379122 * c_q13 + 0.012876591078 * t5 * s_q3
+    let t16 = 0.0021359844965 + t15;
+    let t17 = 0.00949154772 + t13 + 0.00949154772 * dq3_dq1;
+    let t18 = 0.0021359844965 + t15 + 0.0021359844965 * dq4_dq2;
+    let t19 = dq3_dq1 * t17
+        + (0.0021359844965 * dq4_dq1 * dq4_dq1
+            + (0.0447320695597 + 0.025753182156 * c_q3 + t14 * dq3_dq1));
+    let t20 = dq4_dq1 * t18 + (t14 * dq3_dq2 + 0.00949154772 * dq3_dq1 * dq3_dq2);
+    let t21 = dq3_dq2 * t17 + (t16 * dq4_dq1 + 0.0021359844965 * dq4_dq1 * dq4_dq2);
+    let t22 = dq4_dq2 * t18
+        + (0.00949154772 * dq3_dq2 * dq3_dq2
+            + (0.0171696569905 + 0.007620579683 * c_q4 + t16 * dq4_dq2));
+    let t23 = 0.012876591078 * t5 * s_q3 + 0.2064379122 * c_q13
         + 0.00949154772 * q3_ddot_bias;
-    let t24 = 0.07988660685 * c_q24 + 0.0038102898415 * t6 * s_q4
+    let t24 = 0.0038102898415 * t6 * s_q4 + 0.07988660685 * c_q24
         + 0.0021359844965 * q4_ddot_bias;
-    let t25 = tau_q1 - t23 * dq3_dq1 - t24 * dq4_dq1 - t14 * q3_ddot_bias
-        - 0.2064379122 * c_q13 - 0.61924627323 * c_q1
-        + 0.012876591078 * t7 * s_q3 * q1_dot
-        - t7 * (-0.012876591078 * t7 * s_q3 - 0.012876591078 * s_q3 * q1_dot);
-    let t26 = tau_q2 - t23 * dq3_dq2 - t24 * dq4_dq2 - t16 * q4_ddot_bias
-        - 0.3466398816 * c_q2 - 0.07988660685 * c_q24
-        + 0.0038102898415 * t8 * s_q4 * q2_dot
-        - t8 * (-0.0038102898415 * t8 * s_q4 - 0.0038102898415 * s_q4 * q2_dot);
+    let t25 = tau_q1 - 0.61924627323 * c_q1 - 0.2064379122 * c_q13
+        + 0.012876591078 * q1_dot * s_q3 * t7
+        - t7 * (-0.012876591078 * q1_dot * s_q3 - 0.012876591078 * s_q3 * t7)
+        - t14 * q3_ddot_bias - dq3_dq1 * t23 - dq4_dq1 * t24;
+    let t26 = tau_q2 - 0.3466398816 * c_q2 - 0.07988660685 * c_q24
+        + 0.0038102898415 * q2_dot * s_q4 * t8
+        - t8 * (-0.0038102898415 * q2_dot * s_q4 - 0.0038102898415 * s_q4 * t8)
+        - t16 * q4_ddot_bias - dq3_dq2 * t23 - dq4_dq2 * t24;
     let t27 = t19 * t22 - t20 * t21;
     let t28 = 1.0 / t27;
     let pivot_scale = 0.49131722;
@@ -1280,7 +1336,7 @@ pub fn forward_dynamics(
             measure: (det_foot) / pivot_scale,
         });
     }
-    let pivot_scale_1 = t19 * t19 + t20 * t20 + t21 * t21 + t22 * t22;
+    let pivot_scale_1 = t19 * t19 + t20 * t20 + (t21 * t21 + t22 * t22);
     if !(::libm::fabs(t27)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale_1)
     {
@@ -1291,14 +1347,12 @@ pub fn forward_dynamics(
     let value = [
         t28
             * (t22 * t25
-                + t26
-                    * (-t14 * dq3_dq2 - t18 * dq4_dq1
-                        - 0.00949154772 * dq3_dq1 * dq3_dq2)),
+                + (-t14 * dq3_dq2 - 0.00949154772 * dq3_dq1 * dq3_dq2 - dq4_dq1 * t18)
+                    * t26),
         t28
             * (t19 * t26
-                + t25
-                    * (-t16 * dq4_dq1 - t17 * dq3_dq2
-                        - 0.0021359844965 * dq4_dq1 * dq4_dq2)),
+                + (-t16 * dq4_dq1 - 0.0021359844965 * dq4_dq1 * dq4_dq2 - dq3_dq2 * t17)
+                    * t25),
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);
@@ -1334,54 +1388,58 @@ pub fn forward_dynamics_at(
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
     let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
-    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
     let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
     let t1 = 1.0 / det_foot;
     let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
     let t3 = -0.4679 * s_q2 - 0.3419 * s_q24;
     let t4 = 0.4679 * c_q2 + 0.3419 * c_q24;
-    let dq3_dq1 = t1 * (-0.3419 * t0 * c_q24 - 0.3419 * t2 * s_q24);
-    let dq4_dq1 = t1 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
-    let dq3_dq2 = t1 * (-0.3419 * t3 * c_q24 - 0.3419 * t4 * s_q24);
-    let dq4_dq2 = t1 * (-0.6119 * t3 * c_q13 - 0.6119 * t4 * s_q13);
+    let dq3_dq1 = (-0.3419 * c_q24 * t0 - 0.3419 * s_q24 * t2) * t1;
+    let dq4_dq1 = (-0.6119 * c_q13 * t0 - 0.6119 * s_q13 * t2) * t1;
+    let dq3_dq2 = (-0.3419 * c_q24 * t3 - 0.3419 * s_q24 * t4) * t1;
+    let dq4_dq2 = (-0.6119 * c_q13 * t3 - 0.6119 * s_q13 * t4) * t1;
     let t5 = q1_dot * q1_dot;
     let t6 = q2_dot * q2_dot;
     let t7 = q1_dot * dq3_dq1 + q2_dot * dq3_dq2;
     let t8 = q1_dot * dq4_dq1 + q2_dot * dq4_dq2;
     let t9 = t7 * t7;
     let t10 = t8 * t8;
-    let t11 = -0.4679 * t6 * c_q2 + 0.6119 * t5 * c_q1 - 0.3419 * t6 * c_q24
-        + 0.6119 * t5 * c_q13 + 0.6119 * t9 * c_q13 - 0.3419 * t10 * c_q24
-        - 0.6838 * t8 * c_q24 * q2_dot + 1.2238 * t7 * c_q13 * q1_dot;
-    let t12 = -0.4679 * t6 * s_q2 + 0.6119 * t5 * s_q1 - 0.3419 * t6 * s_q24
-        + 0.6119 * t5 * s_q13 + 0.6119 * t9 * s_q13 - 0.3419 * t10 * s_q24
-        - 0.6838 * t8 * s_q24 * q2_dot + 1.2238 * t7 * s_q13 * q1_dot;
-    let q3_ddot_bias = t1 * (-0.3419 * t11 * c_q24 - 0.3419 * t12 * s_q24);
-    let q4_ddot_bias = t1 * (-0.6119 * t11 * c_q13 - 0.6119 * t12 * s_q13);
+    let t11 = 1.2238 * q1_dot * c_q13 * t7 + 0.6119 * c_q13 * t9
+        + (0.6119 * t5 * c_q13
+            + (0.6119 * t5 * c_q1 - 0.4679 * t6 * c_q2 - 0.3419 * t6 * c_q24)
+            - 0.6838 * q2_dot * c_q24 * t8 - 0.3419 * c_q24 * t10);
+    let t12 = 1.2238 * q1_dot * s_q13 * t7 + 0.6119 * s_q13 * t9
+        + (0.6119 * t5 * s_q13
+            + (0.6119 * t5 * s_q1 - 0.4679 * t6 * s_q2 - 0.3419 * t6 * s_q24)
+            - 0.6838 * q2_dot * s_q24 * t8 - 0.3419 * s_q24 * t10);
+    let q3_ddot_bias = t1 * (-0.3419 * c_q24 * t11 - 0.3419 * s_q24 * t12);
+    let q4_ddot_bias = t1 * (-0.6119 * c_q13 * t11 - 0.6119 * s_q13 * t12);
     let t13 = 0.012876591078 * c_q3;
-    let t14 = t13 + 0.00949154772;
+    let t14 = 0.00949154772 + t13;
     let t15 = 0.0038102898415 * c_q4;
-    let t16 = t15 + 0.0021359844965;
-    let t17 = t13 + 0.00949154772 * dq3_dq1 + 0.00949154772;
-    let t18 = t15 + 0.0021359844965 * dq4_dq2 + 0.0021359844965;
-    let t19 = t14 * dq3_dq1 + t17 * dq3_dq1 + 0.025753182156 * c_q3
-        + 0.0021359844965 * dq4_dq1 * dq4_dq1 + 0.0447320695597;
-    let t20 = t14 * dq3_dq2 + t18 * dq4_dq1 + 0.00949154772 * dq3_dq1 * dq3_dq2;
-    let t21 = t16 * dq4_dq1 + t17 * dq3_dq2 + 0.0021359844965 * dq4_dq1 * dq4_dq2;
-    let t22 = t16 * dq4_dq2 + t18 * dq4_dq2 + 0.007620579683 * c_q4
-        + 0.00949154772 * dq3_dq2 * dq3_dq2 + 0.0171696569905;
-    let t23 = 0.2064379122 * c_q13 + 0.012876591078 * t5 * s_q3
+    let t16 = 0.0021359844965 + t15;
+    let t17 = 0.00949154772 + t13 + 0.00949154772 * dq3_dq1;
+    let t18 = 0.0021359844965 + t15 + 0.0021359844965 * dq4_dq2;
+    let t19 = dq3_dq1 * t17
+        + (0.0021359844965 * dq4_dq1 * dq4_dq1
+            + (0.0447320695597 + 0.025753182156 * c_q3 + t14 * dq3_dq1));
+    let t20 = dq4_dq1 * t18 + (t14 * dq3_dq2 + 0.00949154772 * dq3_dq1 * dq3_dq2);
+    let t21 = dq3_dq2 * t17 + (t16 * dq4_dq1 + 0.0021359844965 * dq4_dq1 * dq4_dq2);
+    let t22 = dq4_dq2 * t18
+        + (0.00949154772 * dq3_dq2 * dq3_dq2
+            + (0.0171696569905 + 0.007620579683 * c_q4 + t16 * dq4_dq2));
+    let t23 = 0.012876591078 * t5 * s_q3 + 0.2064379122 * c_q13
         + 0.00949154772 * q3_ddot_bias;
-    let t24 = 0.07988660685 * c_q24 + 0.0038102898415 * t6 * s_q4
+    let t24 = 0.0038102898415 * t6 * s_q4 + 0.07988660685 * c_q24
         + 0.0021359844965 * q4_ddot_bias;
-    let t25 = tau_q1 - t23 * dq3_dq1 - t24 * dq4_dq1 - t14 * q3_ddot_bias
-        - 0.2064379122 * c_q13 - 0.61924627323 * c_q1
-        + 0.012876591078 * t7 * s_q3 * q1_dot
-        - t7 * (-0.012876591078 * t7 * s_q3 - 0.012876591078 * s_q3 * q1_dot);
-    let t26 = tau_q2 - t23 * dq3_dq2 - t24 * dq4_dq2 - t16 * q4_ddot_bias
-        - 0.3466398816 * c_q2 - 0.07988660685 * c_q24
-        + 0.0038102898415 * t8 * s_q4 * q2_dot
-        - t8 * (-0.0038102898415 * t8 * s_q4 - 0.0038102898415 * s_q4 * q2_dot);
+    let t25 = tau_q1 - 0.61924627323 * c_q1 - 0.2064379122 * c_q13
+        + 0.012876591078 * q1_dot * s_q3 * t7
+        - t7 * (-0.012876591078 * q1_dot * s_q3 - 0.012876591078 * s_q3 * t7)
+        - t14 * q3_ddot_bias - dq3_dq1 * t23 - dq4_dq1 * t24;
+    let t26 = tau_q2 - 0.3466398816 * c_q2 - 0.07988660685 * c_q24
+        + 0.0038102898415 * q2_dot * s_q4 * t8
+        - t8 * (-0.0038102898415 * q2_dot * s_q4 - 0.0038102898415 * s_q4 * t8)
+        - t16 * q4_ddot_bias - dq3_dq2 * t23 - dq4_dq2 * t24;
     let t27 = t19 * t22 - t20 * t21;
     let t28 = 1.0 / t27;
     let pivot_scale = 0.49131722;
@@ -1392,7 +1450,7 @@ pub fn forward_dynamics_at(
             measure: (det_foot) / pivot_scale,
         });
     }
-    let pivot_scale_1 = t19 * t19 + t20 * t20 + t21 * t21 + t22 * t22;
+    let pivot_scale_1 = t19 * t19 + t20 * t20 + (t21 * t21 + t22 * t22);
     if !(::libm::fabs(t27)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale_1)
     {
@@ -1403,14 +1461,12 @@ pub fn forward_dynamics_at(
     let value = [
         t28
             * (t22 * t25
-                + t26
-                    * (-t14 * dq3_dq2 - t18 * dq4_dq1
-                        - 0.00949154772 * dq3_dq1 * dq3_dq2)),
+                + (-t14 * dq3_dq2 - 0.00949154772 * dq3_dq1 * dq3_dq2 - dq4_dq1 * t18)
+                    * t26),
         t28
             * (t19 * t26
-                + t25
-                    * (-t16 * dq4_dq1 - t17 * dq3_dq2
-                        - 0.0021359844965 * dq4_dq1 * dq4_dq2)),
+                + (-t16 * dq4_dq1 - 0.0021359844965 * dq4_dq1 * dq4_dq2 - dq3_dq2 * t17)
+                    * t25),
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);
@@ -1435,46 +1491,52 @@ pub fn constraint_forces(
     let [q1, q2, q3, q4] = *q;
     let [q1_dot, q2_dot] = *qd_a;
     let [q1_ddot, q2_ddot] = *qdd_a;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
-    let (s_q2, c_q2) = ::libm::sincos(q2);
-    let (s_q3, c_q3) = ::libm::sincos(q3);
-    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let ([s_q1, s_q2, s_q3, s_q4], [c_q1, c_q2, c_q3, c_q4]) = ::model_kernel::sincos([
+        q1,
+        q2,
+        q3,
+        q4,
+    ]);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
     let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
-    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
     let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
     let t1 = 1.0 / det_foot;
     let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
     let t3 = -0.4679 * s_q2 - 0.3419 * s_q24;
     let t4 = 0.4679 * c_q2 + 0.3419 * c_q24;
-    let dq3_dq1 = t1 * (-0.3419 * t0 * c_q24 - 0.3419 * t2 * s_q24);
-    let dq4_dq1 = t1 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
-    let dq3_dq2 = t1 * (-0.3419 * t3 * c_q24 - 0.3419 * t4 * s_q24);
-    let dq4_dq2 = t1 * (-0.6119 * t3 * c_q13 - 0.6119 * t4 * s_q13);
+    let dq3_dq1 = (-0.3419 * c_q24 * t0 - 0.3419 * s_q24 * t2) * t1;
+    let dq4_dq1 = (-0.6119 * c_q13 * t0 - 0.6119 * s_q13 * t2) * t1;
+    let dq3_dq2 = (-0.3419 * c_q24 * t3 - 0.3419 * s_q24 * t4) * t1;
+    let dq4_dq2 = (-0.6119 * c_q13 * t3 - 0.6119 * s_q13 * t4) * t1;
     let t5 = q1_dot * q1_dot;
     let t6 = q2_dot * q2_dot;
     let t7 = q1_dot * dq3_dq1 + q2_dot * dq3_dq2;
     let t8 = q1_dot * dq4_dq1 + q2_dot * dq4_dq2;
     let t9 = t7 * t7;
     let t10 = t8 * t8;
-    let t11 = -0.4679 * t6 * c_q2 + 0.6119 * t5 * c_q1 - 0.3419 * t6 * c_q24
-        + 0.6119 * t5 * c_q13 + 0.6119 * t9 * c_q13 - 0.3419 * t10 * c_q24
-        - 0.6838 * t8 * c_q24 * q2_dot + 1.2238 * t7 * c_q13 * q1_dot;
-    let t12 = -0.4679 * t6 * s_q2 + 0.6119 * t5 * s_q1 - 0.3419 * t6 * s_q24
-        + 0.6119 * t5 * s_q13 + 0.6119 * t9 * s_q13 - 0.3419 * t10 * s_q24
-        - 0.6838 * t8 * s_q24 * q2_dot + 1.2238 * t7 * s_q13 * q1_dot;
-    let q3_ddot_bias = t1 * (-0.3419 * t11 * c_q24 - 0.3419 * t12 * s_q24);
-    let q4_ddot_bias = t1 * (-0.6119 * t11 * c_q13 - 0.6119 * t12 * s_q13);
-    let t13 = 0.2064379122 * c_q13 + 0.012876591078 * t5 * s_q3
-        + 0.00949154772 * q3_ddot_bias + 0.00949154772 * dq3_dq1 * q1_ddot
-        + 0.00949154772 * dq3_dq2 * q2_ddot
-        + q1_ddot * (0.012876591078 * c_q3 + 0.00949154772);
-    let t14 = 0.07988660685 * c_q24 + 0.0038102898415 * t6 * s_q4
-        + 0.0021359844965 * q4_ddot_bias + 0.0021359844965 * dq4_dq1 * q1_ddot
-        + 0.0021359844965 * dq4_dq2 * q2_ddot
-        + q2_ddot * (0.0038102898415 * c_q4 + 0.0021359844965);
+    let t11 = 1.2238 * q1_dot * c_q13 * t7 + 0.6119 * c_q13 * t9
+        + (0.6119 * t5 * c_q13
+            + (0.6119 * t5 * c_q1 - 0.4679 * t6 * c_q2 - 0.3419 * t6 * c_q24)
+            - 0.6838 * q2_dot * c_q24 * t8 - 0.3419 * c_q24 * t10);
+    let t12 = 1.2238 * q1_dot * s_q13 * t7 + 0.6119 * s_q13 * t9
+        + (0.6119 * t5 * s_q13
+            + (0.6119 * t5 * s_q1 - 0.4679 * t6 * s_q2 - 0.3419 * t6 * s_q24)
+            - 0.6838 * q2_dot * s_q24 * t8 - 0.3419 * s_q24 * t10);
+    let q3_ddot_bias = t1 * (-0.3419 * c_q24 * t11 - 0.3419 * s_q24 * t12);
+    let q4_ddot_bias = t1 * (-0.6119 * c_q13 * t11 - 0.6119 * s_q13 * t12);
+    let t13 = 0.00949154772 * q2_ddot * dq3_dq2
+        + (0.2064379122 * c_q13
+            + (0.012876591078 * t5 * s_q3
+                + q1_ddot * (0.00949154772 + 0.012876591078 * c_q3))
+            + 0.00949154772 * q1_ddot * dq3_dq1) + 0.00949154772 * q3_ddot_bias;
+    let t14 = 0.0021359844965 * q2_ddot * dq4_dq2
+        + (0.07988660685 * c_q24
+            + (0.0038102898415 * t6 * s_q4
+                + q2_ddot * (0.0021359844965 + 0.0038102898415 * c_q4))
+            + 0.0021359844965 * q1_ddot * dq4_dq1) + 0.0021359844965 * q4_ddot_bias;
     let pivot_scale = 0.49131722;
     if !(::libm::fabs(det_foot)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -1484,8 +1546,8 @@ pub fn constraint_forces(
         });
     }
     let value = [
-        t1 * (-0.3419 * t13 * c_q24 - 0.6119 * t14 * c_q13),
-        t1 * (-0.3419 * t13 * s_q24 - 0.6119 * t14 * s_q13),
+        t1 * (-0.3419 * c_q24 * t13 - 0.6119 * c_q13 * t14),
+        t1 * (-0.3419 * s_q24 * t13 - 0.6119 * s_q13 * t14),
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);
@@ -1521,38 +1583,42 @@ pub fn constraint_forces_at(
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
     let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
-    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
     let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
     let t1 = 1.0 / det_foot;
     let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
     let t3 = -0.4679 * s_q2 - 0.3419 * s_q24;
     let t4 = 0.4679 * c_q2 + 0.3419 * c_q24;
-    let dq3_dq1 = t1 * (-0.3419 * t0 * c_q24 - 0.3419 * t2 * s_q24);
-    let dq4_dq1 = t1 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
-    let dq3_dq2 = t1 * (-0.3419 * t3 * c_q24 - 0.3419 * t4 * s_q24);
-    let dq4_dq2 = t1 * (-0.6119 * t3 * c_q13 - 0.6119 * t4 * s_q13);
+    let dq3_dq1 = (-0.3419 * c_q24 * t0 - 0.3419 * s_q24 * t2) * t1;
+    let dq4_dq1 = (-0.6119 * c_q13 * t0 - 0.6119 * s_q13 * t2) * t1;
+    let dq3_dq2 = (-0.3419 * c_q24 * t3 - 0.3419 * s_q24 * t4) * t1;
+    let dq4_dq2 = (-0.6119 * c_q13 * t3 - 0.6119 * s_q13 * t4) * t1;
     let t5 = q1_dot * q1_dot;
     let t6 = q2_dot * q2_dot;
     let t7 = q1_dot * dq3_dq1 + q2_dot * dq3_dq2;
     let t8 = q1_dot * dq4_dq1 + q2_dot * dq4_dq2;
     let t9 = t7 * t7;
     let t10 = t8 * t8;
-    let t11 = -0.4679 * t6 * c_q2 + 0.6119 * t5 * c_q1 - 0.3419 * t6 * c_q24
-        + 0.6119 * t5 * c_q13 + 0.6119 * t9 * c_q13 - 0.3419 * t10 * c_q24
-        - 0.6838 * t8 * c_q24 * q2_dot + 1.2238 * t7 * c_q13 * q1_dot;
-    let t12 = -0.4679 * t6 * s_q2 + 0.6119 * t5 * s_q1 - 0.3419 * t6 * s_q24
-        + 0.6119 * t5 * s_q13 + 0.6119 * t9 * s_q13 - 0.3419 * t10 * s_q24
-        - 0.6838 * t8 * s_q24 * q2_dot + 1.2238 * t7 * s_q13 * q1_dot;
-    let q3_ddot_bias = t1 * (-0.3419 * t11 * c_q24 - 0.3419 * t12 * s_q24);
-    let q4_ddot_bias = t1 * (-0.6119 * t11 * c_q13 - 0.6119 * t12 * s_q13);
-    let t13 = 0.2064379122 * c_q13 + 0.012876591078 * t5 * s_q3
-        + 0.00949154772 * q3_ddot_bias + 0.00949154772 * dq3_dq1 * q1_ddot
-        + 0.00949154772 * dq3_dq2 * q2_ddot
-        + q1_ddot * (0.012876591078 * c_q3 + 0.00949154772);
-    let t14 = 0.07988660685 * c_q24 + 0.0038102898415 * t6 * s_q4
-        + 0.0021359844965 * q4_ddot_bias + 0.0021359844965 * dq4_dq1 * q1_ddot
-        + 0.0021359844965 * dq4_dq2 * q2_ddot
-        + q2_ddot * (0.0038102898415 * c_q4 + 0.0021359844965);
+    let t11 = 1.2238 * q1_dot * c_q13 * t7 + 0.6119 * c_q13 * t9
+        + (0.6119 * t5 * c_q13
+            + (0.6119 * t5 * c_q1 - 0.4679 * t6 * c_q2 - 0.3419 * t6 * c_q24)
+            - 0.6838 * q2_dot * c_q24 * t8 - 0.3419 * c_q24 * t10);
+    let t12 = 1.2238 * q1_dot * s_q13 * t7 + 0.6119 * s_q13 * t9
+        + (0.6119 * t5 * s_q13
+            + (0.6119 * t5 * s_q1 - 0.4679 * t6 * s_q2 - 0.3419 * t6 * s_q24)
+            - 0.6838 * q2_dot * s_q24 * t8 - 0.3419 * s_q24 * t10);
+    let q3_ddot_bias = t1 * (-0.3419 * c_q24 * t11 - 0.3419 * s_q24 * t12);
+    let q4_ddot_bias = t1 * (-0.6119 * c_q13 * t11 - 0.6119 * s_q13 * t12);
+    let t13 = 0.00949154772 * q2_ddot * dq3_dq2
+        + (0.2064379122 * c_q13
+            + (0.012876591078 * t5 * s_q3
+                + q1_ddot * (0.00949154772 + 0.012876591078 * c_q3))
+            + 0.00949154772 * q1_ddot * dq3_dq1) + 0.00949154772 * q3_ddot_bias;
+    let t14 = 0.0021359844965 * q2_ddot * dq4_dq2
+        + (0.07988660685 * c_q24
+            + (0.0038102898415 * t6 * s_q4
+                + q2_ddot * (0.0021359844965 + 0.0038102898415 * c_q4))
+            + 0.0021359844965 * q1_ddot * dq4_dq1) + 0.0021359844965 * q4_ddot_bias;
     let pivot_scale = 0.49131722;
     if !(::libm::fabs(det_foot)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -1562,8 +1628,8 @@ pub fn constraint_forces_at(
         });
     }
     let value = [
-        t1 * (-0.3419 * t13 * c_q24 - 0.6119 * t14 * c_q13),
-        t1 * (-0.3419 * t13 * s_q24 - 0.6119 * t14 * s_q13),
+        t1 * (-0.3419 * c_q24 * t13 - 0.6119 * c_q13 * t14),
+        t1 * (-0.3419 * s_q24 * t13 - 0.6119 * s_q13 * t14),
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);
@@ -1575,8 +1641,7 @@ pub fn constraint_forces_at(
 /// Cost: 4 add, 8 mul, 0 div, 2 trig, 0 sqrt.
 pub fn foot_position(_p: &Params, q: &[Real; N]) -> [Real; 2] {
     let [q1, _, q3, _] = *q;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
-    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let ([s_q1, s_q3], [c_q1, c_q3]) = ::model_kernel::sincos([q1, q3]);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     [0.6119 * c_q1 + 0.6119 * c_q13, 0.6119 * s_q1 + 0.6119 * s_q13]
@@ -1598,13 +1663,12 @@ pub fn foot_position_at(_p: &Params, kin: &Kinematics) -> [Real; 2] {
 /// Cost: 4 add, 8 mul, 0 div, 2 trig, 0 sqrt.
 pub fn foot_jacobian_tree(_p: &Params, q: &[Real; N]) -> [[Real; 4]; 2] {
     let [q1, _, q3, _] = *q;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
-    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let ([s_q1, s_q3], [c_q1, c_q3]) = ::model_kernel::sincos([q1, q3]);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let t0 = 0.6119 * c_q13;
     let t1 = -0.6119 * s_q13;
-    [[t1 - 0.6119 * s_q1, 0.0, t1, 0.0], [t0 + 0.6119 * c_q1, 0.0, t0, 0.0]]
+    [[t1 - 0.6119 * s_q1, 0.0, t1, 0.0], [0.6119 * c_q1 + t0, 0.0, t0, 0.0]]
 }
 /// [`foot_jacobian_tree`] at a configuration whose sines and cosines a [`Kinematics`] holds.
 ///
@@ -1618,7 +1682,7 @@ pub fn foot_jacobian_tree_at(_p: &Params, kin: &Kinematics) -> [[Real; 4]; 2] {
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let t0 = 0.6119 * c_q13;
     let t1 = -0.6119 * s_q13;
-    [[t1 - 0.6119 * s_q1, 0.0, t1, 0.0], [t0 + 0.6119 * c_q1, 0.0, t0, 0.0]]
+    [[t1 - 0.6119 * s_q1, 0.0, t1, 0.0], [0.6119 * c_q1 + t0, 0.0, t0, 0.0]]
 }
 /// J̇ q̇ of `foot` over the tree coordinates.
 ///
@@ -1626,17 +1690,16 @@ pub fn foot_jacobian_tree_at(_p: &Params, kin: &Kinematics) -> [[Real; 4]; 2] {
 pub fn foot_bias_tree(_p: &Params, q: &[Real; N], qd: &[Real; N]) -> [Real; 2] {
     let [q1, _, q3, _] = *q;
     let [q1_dot, _, q3_dot, _] = *qd;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
-    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let ([s_q1, s_q3], [c_q1, c_q3]) = ::model_kernel::sincos([q1, q3]);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let t0 = q1_dot * q1_dot;
     let t1 = q3_dot * q3_dot;
     [
-        -0.6119 * t0 * c_q1 - 0.6119 * t0 * c_q13 - 0.6119 * t1 * c_q13
-            - 1.2238 * c_q13 * q1_dot * q3_dot,
-        -0.6119 * t0 * s_q1 - 0.6119 * t0 * s_q13 - 0.6119 * t1 * s_q13
-            - 1.2238 * s_q13 * q1_dot * q3_dot,
+        -0.6119 * t0 * c_q1 - 0.6119 * t0 * c_q13
+            + (-0.6119 * t1 * c_q13 - 1.2238 * q1_dot * q3_dot * c_q13),
+        -0.6119 * t0 * s_q1 - 0.6119 * t0 * s_q13
+            + (-0.6119 * t1 * s_q13 - 1.2238 * q1_dot * q3_dot * s_q13),
     ]
 }
 /// [`foot_bias_tree`] at a configuration whose sines and cosines a [`Kinematics`] holds.
@@ -1653,10 +1716,10 @@ pub fn foot_bias_tree_at(_p: &Params, kin: &Kinematics, qd: &[Real; N]) -> [Real
     let t0 = q1_dot * q1_dot;
     let t1 = q3_dot * q3_dot;
     [
-        -0.6119 * t0 * c_q1 - 0.6119 * t0 * c_q13 - 0.6119 * t1 * c_q13
-            - 1.2238 * c_q13 * q1_dot * q3_dot,
-        -0.6119 * t0 * s_q1 - 0.6119 * t0 * s_q13 - 0.6119 * t1 * s_q13
-            - 1.2238 * s_q13 * q1_dot * q3_dot,
+        -0.6119 * t0 * c_q1 - 0.6119 * t0 * c_q13
+            + (-0.6119 * t1 * c_q13 - 1.2238 * q1_dot * q3_dot * c_q13),
+        -0.6119 * t0 * s_q1 - 0.6119 * t0 * s_q13
+            + (-0.6119 * t1 * s_q13 - 1.2238 * q1_dot * q3_dot * s_q13),
     ]
 }
 /// Jacobian of `foot` with respect to the actuated coordinates: J S.
@@ -1667,22 +1730,22 @@ pub fn foot_jacobian(_p: &Params, q: &[Real; N]) -> Result<[[Real; NA]; 2], Mode
         return Err(ModelError::NonFinite);
     }
     let [q1, q2, q3, q4] = *q;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
-    let (s_q2, c_q2) = ::libm::sincos(q2);
-    let (s_q3, c_q3) = ::libm::sincos(q3);
-    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let ([s_q1, s_q2, s_q3, s_q4], [c_q1, c_q2, c_q3, c_q4]) = ::model_kernel::sincos([
+        q1,
+        q2,
+        q3,
+        q4,
+    ]);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
     let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
-    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
     let t0 = 1.0 / det_foot;
-    let dq3_dq1 = t0
-        * (-0.3419 * c_q24 * (0.6119 * s_q1 + 0.6119 * s_q13)
-            - 0.3419 * s_q24 * (-0.6119 * c_q1 - 0.6119 * c_q13));
-    let dq3_dq2 = t0
-        * (-0.3419 * s_q24 * (0.4679 * c_q2 + 0.3419 * c_q24)
-            - 0.3419 * c_q24 * (-0.4679 * s_q2 - 0.3419 * s_q24));
+    let dq3_dq1 = (-0.3419 * c_q24 * (0.6119 * s_q1 + 0.6119 * s_q13)
+        - 0.3419 * s_q24 * (-0.6119 * c_q1 - 0.6119 * c_q13)) * t0;
+    let dq3_dq2 = (-0.3419 * c_q24 * (-0.4679 * s_q2 - 0.3419 * s_q24)
+        - 0.3419 * s_q24 * (0.4679 * c_q2 + 0.3419 * c_q24)) * t0;
     let pivot_scale = 0.49131722;
     if !(::libm::fabs(det_foot)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -1729,14 +1792,12 @@ pub fn foot_jacobian_at(
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
     let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
-    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
     let t0 = 1.0 / det_foot;
-    let dq3_dq1 = t0
-        * (-0.3419 * c_q24 * (0.6119 * s_q1 + 0.6119 * s_q13)
-            - 0.3419 * s_q24 * (-0.6119 * c_q1 - 0.6119 * c_q13));
-    let dq3_dq2 = t0
-        * (-0.3419 * s_q24 * (0.4679 * c_q2 + 0.3419 * c_q24)
-            - 0.3419 * c_q24 * (-0.4679 * s_q2 - 0.3419 * s_q24));
+    let dq3_dq1 = (-0.3419 * c_q24 * (0.6119 * s_q1 + 0.6119 * s_q13)
+        - 0.3419 * s_q24 * (-0.6119 * c_q1 - 0.6119 * c_q13)) * t0;
+    let dq3_dq2 = (-0.3419 * c_q24 * (-0.4679 * s_q2 - 0.3419 * s_q24)
+        - 0.3419 * s_q24 * (0.4679 * c_q2 + 0.3419 * c_q24)) * t0;
     let pivot_scale = 0.49131722;
     if !(::libm::fabs(det_foot)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -1773,24 +1834,26 @@ pub fn foot_jdot_qd(
     }
     let [q1, q2, q3, q4] = *q;
     let [q1_dot, q2_dot] = *qd_a;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
-    let (s_q2, c_q2) = ::libm::sincos(q2);
-    let (s_q3, c_q3) = ::libm::sincos(q3);
-    let (s_q4, c_q4) = ::libm::sincos(q4);
+    let ([s_q1, s_q2, s_q3, s_q4], [c_q1, c_q2, c_q3, c_q4]) = ::model_kernel::sincos([
+        q1,
+        q2,
+        q3,
+        q4,
+    ]);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
     let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
-    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
     let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
     let t1 = 1.0 / det_foot;
     let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
     let t3 = -0.4679 * s_q2 - 0.3419 * s_q24;
     let t4 = 0.4679 * c_q2 + 0.3419 * c_q24;
-    let dq3_dq1 = t1 * (-0.3419 * t0 * c_q24 - 0.3419 * t2 * s_q24);
-    let dq4_dq1 = t1 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
-    let dq3_dq2 = t1 * (-0.3419 * t3 * c_q24 - 0.3419 * t4 * s_q24);
-    let dq4_dq2 = t1 * (-0.6119 * t3 * c_q13 - 0.6119 * t4 * s_q13);
+    let dq3_dq1 = (-0.3419 * c_q24 * t0 - 0.3419 * s_q24 * t2) * t1;
+    let dq4_dq1 = (-0.6119 * c_q13 * t0 - 0.6119 * s_q13 * t2) * t1;
+    let dq3_dq2 = (-0.3419 * c_q24 * t3 - 0.3419 * s_q24 * t4) * t1;
+    let dq4_dq2 = (-0.6119 * c_q13 * t3 - 0.6119 * s_q13 * t4) * t1;
     let t5 = q1_dot * q1_dot;
     let t6 = q2_dot * q2_dot;
     let t7 = q1_dot * dq3_dq1 + q2_dot * dq3_dq2;
@@ -1799,13 +1862,15 @@ pub fn foot_jdot_qd(
     let t10 = t8 * t8;
     let q3_ddot_bias = t1
         * (-0.3419 * c_q24
-            * (-0.4679 * t6 * c_q2 + 0.6119 * t5 * c_q1 - 0.3419 * t6 * c_q24
-                + 0.6119 * t5 * c_q13 + 0.6119 * t9 * c_q13 - 0.3419 * t10 * c_q24
-                - 0.6838 * t8 * c_q24 * q2_dot + 1.2238 * t7 * c_q13 * q1_dot)
+            * (1.2238 * q1_dot * c_q13 * t7 + 0.6119 * c_q13 * t9
+                + (0.6119 * t5 * c_q13
+                    + (0.6119 * t5 * c_q1 - 0.4679 * t6 * c_q2 - 0.3419 * t6 * c_q24)
+                    - 0.6838 * q2_dot * c_q24 * t8 - 0.3419 * c_q24 * t10))
             - 0.3419 * s_q24
-                * (-0.4679 * t6 * s_q2 + 0.6119 * t5 * s_q1 - 0.3419 * t6 * s_q24
-                    + 0.6119 * t5 * s_q13 + 0.6119 * t9 * s_q13 - 0.3419 * t10 * s_q24
-                    - 0.6838 * t8 * s_q24 * q2_dot + 1.2238 * t7 * s_q13 * q1_dot));
+                * (1.2238 * q1_dot * s_q13 * t7 + 0.6119 * s_q13 * t9
+                    + (0.6119 * t5 * s_q13
+                        + (0.6119 * t5 * s_q1 - 0.4679 * t6 * s_q2 - 0.3419 * t6 * s_q24)
+                        - 0.6838 * q2_dot * s_q24 * t8 - 0.3419 * s_q24 * t10)));
     let pivot_scale = 0.49131722;
     if !(::libm::fabs(det_foot)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -1815,10 +1880,10 @@ pub fn foot_jdot_qd(
         });
     }
     let value = [
-        -0.6119 * t5 * c_q1 - 0.6119 * t5 * c_q13 - 0.6119 * t9 * c_q13
-            - 1.2238 * t7 * c_q13 * q1_dot - 0.6119 * s_q13 * q3_ddot_bias,
-        -0.6119 * t5 * s_q1 - 0.6119 * t5 * s_q13 - 0.6119 * t9 * s_q13
-            - 1.2238 * t7 * s_q13 * q1_dot + 0.6119 * c_q13 * q3_ddot_bias,
+        -0.6119 * t5 * c_q1 - 0.6119 * t5 * c_q13 - 1.2238 * q1_dot * c_q13 * t7
+            - 0.6119 * c_q13 * t9 - 0.6119 * s_q13 * q3_ddot_bias,
+        -0.6119 * t5 * s_q1 - 0.6119 * t5 * s_q13 - 1.2238 * q1_dot * s_q13 * t7
+            - 0.6119 * s_q13 * t9 + 0.6119 * c_q13 * q3_ddot_bias,
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);
@@ -1850,16 +1915,16 @@ pub fn foot_jdot_qd_at(
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
     let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
-    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
     let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
     let t1 = 1.0 / det_foot;
     let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
     let t3 = -0.4679 * s_q2 - 0.3419 * s_q24;
     let t4 = 0.4679 * c_q2 + 0.3419 * c_q24;
-    let dq3_dq1 = t1 * (-0.3419 * t0 * c_q24 - 0.3419 * t2 * s_q24);
-    let dq4_dq1 = t1 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
-    let dq3_dq2 = t1 * (-0.3419 * t3 * c_q24 - 0.3419 * t4 * s_q24);
-    let dq4_dq2 = t1 * (-0.6119 * t3 * c_q13 - 0.6119 * t4 * s_q13);
+    let dq3_dq1 = (-0.3419 * c_q24 * t0 - 0.3419 * s_q24 * t2) * t1;
+    let dq4_dq1 = (-0.6119 * c_q13 * t0 - 0.6119 * s_q13 * t2) * t1;
+    let dq3_dq2 = (-0.3419 * c_q24 * t3 - 0.3419 * s_q24 * t4) * t1;
+    let dq4_dq2 = (-0.6119 * c_q13 * t3 - 0.6119 * s_q13 * t4) * t1;
     let t5 = q1_dot * q1_dot;
     let t6 = q2_dot * q2_dot;
     let t7 = q1_dot * dq3_dq1 + q2_dot * dq3_dq2;
@@ -1868,13 +1933,15 @@ pub fn foot_jdot_qd_at(
     let t10 = t8 * t8;
     let q3_ddot_bias = t1
         * (-0.3419 * c_q24
-            * (-0.4679 * t6 * c_q2 + 0.6119 * t5 * c_q1 - 0.3419 * t6 * c_q24
-                + 0.6119 * t5 * c_q13 + 0.6119 * t9 * c_q13 - 0.3419 * t10 * c_q24
-                - 0.6838 * t8 * c_q24 * q2_dot + 1.2238 * t7 * c_q13 * q1_dot)
+            * (1.2238 * q1_dot * c_q13 * t7 + 0.6119 * c_q13 * t9
+                + (0.6119 * t5 * c_q13
+                    + (0.6119 * t5 * c_q1 - 0.4679 * t6 * c_q2 - 0.3419 * t6 * c_q24)
+                    - 0.6838 * q2_dot * c_q24 * t8 - 0.3419 * c_q24 * t10))
             - 0.3419 * s_q24
-                * (-0.4679 * t6 * s_q2 + 0.6119 * t5 * s_q1 - 0.3419 * t6 * s_q24
-                    + 0.6119 * t5 * s_q13 + 0.6119 * t9 * s_q13 - 0.3419 * t10 * s_q24
-                    - 0.6838 * t8 * s_q24 * q2_dot + 1.2238 * t7 * s_q13 * q1_dot));
+                * (1.2238 * q1_dot * s_q13 * t7 + 0.6119 * s_q13 * t9
+                    + (0.6119 * t5 * s_q13
+                        + (0.6119 * t5 * s_q1 - 0.4679 * t6 * s_q2 - 0.3419 * t6 * s_q24)
+                        - 0.6838 * q2_dot * s_q24 * t8 - 0.3419 * s_q24 * t10)));
     let pivot_scale = 0.49131722;
     if !(::libm::fabs(det_foot)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -1884,10 +1951,10 @@ pub fn foot_jdot_qd_at(
         });
     }
     let value = [
-        -0.6119 * t5 * c_q1 - 0.6119 * t5 * c_q13 - 0.6119 * t9 * c_q13
-            - 1.2238 * t7 * c_q13 * q1_dot - 0.6119 * s_q13 * q3_ddot_bias,
-        -0.6119 * t5 * s_q1 - 0.6119 * t5 * s_q13 - 0.6119 * t9 * s_q13
-            - 1.2238 * t7 * s_q13 * q1_dot + 0.6119 * c_q13 * q3_ddot_bias,
+        -0.6119 * t5 * c_q1 - 0.6119 * t5 * c_q13 - 1.2238 * q1_dot * c_q13 * t7
+            - 0.6119 * c_q13 * t9 - 0.6119 * s_q13 * q3_ddot_bias,
+        -0.6119 * t5 * s_q1 - 0.6119 * t5 * s_q13 - 1.2238 * q1_dot * s_q13 * t7
+            - 0.6119 * s_q13 * t9 + 0.6119 * c_q13 * q3_ddot_bias,
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);
@@ -1924,8 +1991,8 @@ pub fn foot_inverse_kinematics(
     )?;
     let t0 = ::libm::atan2(ik_foot_0_y, ik_foot_0_x);
     let q1 = ::model_kernel::wrap_angle(t0, 0.5235987755982989);
-    let t1 = ::libm::atan2(-ik_foot_0_y + foot_target_y, -ik_foot_0_x + foot_target_x);
-    let q3 = ::model_kernel::wrap_angle(-q1 + t1, -1.4398966328953218);
+    let t1 = ::libm::atan2(foot_target_y - ik_foot_0_y, foot_target_x - ik_foot_0_x);
+    let q3 = ::model_kernel::wrap_angle(t1 - q1, -1.4398966328953218);
     let [ik_foot_1_x, ik_foot_1_y] = ::model_kernel::circle_intersection(
         [0.4, 0.0],
         [foot_target_x, foot_target_y],
@@ -1935,8 +2002,8 @@ pub fn foot_inverse_kinematics(
     )?;
     let t2 = ::libm::atan2(ik_foot_1_y, ik_foot_1_x - 0.4);
     let q2 = ::model_kernel::wrap_angle(t2, -0.7853981633974484);
-    let t3 = ::libm::atan2(-ik_foot_1_y + foot_target_y, -ik_foot_1_x + foot_target_x);
-    let q4 = ::model_kernel::wrap_angle(-q2 + t3, 1.5271630954950381);
+    let t3 = ::libm::atan2(foot_target_y - ik_foot_1_y, foot_target_x - ik_foot_1_x);
+    let q4 = ::model_kernel::wrap_angle(t3 - q2, 1.5271630954950381);
     let q = [q1, q2, q3, q4];
     if !::model_kernel::all_finite(&q) {
         return Err(ModelError::NonFinite);
@@ -1948,8 +2015,7 @@ pub fn foot_inverse_kinematics(
 /// Cost: 0 add, 0 mul, 0 div, 2 trig, 0 sqrt.
 pub fn foot_serial_measures(_p: &Params, q: &[Real; N]) -> [Real; 2] {
     let [_, _, q3, q4] = *q;
-    let s_q3 = ::libm::sin(q3);
-    let s_q4 = ::libm::sin(q4);
+    let ([s_q3, s_q4], [_, _]) = ::model_kernel::sincos([q3, q4]);
     [s_q3, s_q4]
 }
 /// [`foot_serial_measures`] at a configuration whose sines and cosines a [`Kinematics`] holds.

@@ -208,7 +208,7 @@ impl Params {
     /// Every parameter value (fixed, runtime and derived), in the order of `PARAMETERS`.
     pub fn values(&self) -> [Real; 30] {
         let p = self;
-        let l6 = p.x + p.shank_length + p.thigh_length;
+        let l6 = p.thigh_length + (p.x + p.shank_length);
         let hip_x = l6;
         [
             L1,
@@ -267,13 +267,7 @@ impl Kinematics {
         if !::model_kernel::all_finite(q) {
             return Err(ModelError::NonFinite);
         }
-        let mut sin = [0.0; N];
-        let mut cos = [0.0; N];
-        for i in 0..N {
-            let (s, c) = ::libm::sincos(q[i]);
-            sin[i] = s;
-            cos[i] = c;
-        }
+        let (sin, cos) = ::model_kernel::sincos(*q);
         Ok(Kinematics { q: *q, sin, cos })
     }
 }
@@ -282,16 +276,14 @@ impl Kinematics {
 /// Cost: 12 add, 17 mul, 0 div, 3 trig, 0 sqrt.
 pub fn mass_matrix(p: &Params, q: &[Real; N]) -> [[Real; 6]; 6] {
     let [_, _, q3, q4, _, rho2] = *q;
-    let c_q3 = ::libm::cos(q3);
-    let c_q4 = ::libm::cos(q4);
-    let c_rho2 = ::libm::cos(rho2);
+    let ([_, _, _], [c_q3, c_q4, c_rho2]) = ::model_kernel::sincos([q3, q4, rho2]);
     let t0 = p.shank_mass * p.shank_com * p.shank_com;
-    let t1 = 0.012876591078 * c_q3 + 0.00949154772;
-    let t2 = 0.0038102898415 * c_q4 + 0.0021359844965;
-    let t3 = t0 + p.shank_inertia + c_rho2 * p.shank_com * p.shank_mass * p.thigh_length;
+    let t1 = 0.00949154772 + 0.012876591078 * c_q3;
+    let t2 = 0.0021359844965 + 0.0038102898415 * c_q4;
+    let t3 = p.shank_inertia + t0 + p.shank_com * p.shank_mass * p.thigh_length * c_rho2;
     [
-        [0.025753182156 * c_q3 + 0.0447320695597, 0.0, t1, 0.0, 0.0, 0.0],
-        [0.0, 0.007620579683 * c_q4 + 0.0171696569905, 0.0, t2, 0.0, 0.0],
+        [0.0447320695597 + 0.025753182156 * c_q3, 0.0, t1, 0.0, 0.0, 0.0],
+        [0.0, 0.0171696569905 + 0.007620579683 * c_q4, 0.0, t2, 0.0, 0.0],
         [t1, 0.0, 0.00949154772, 0.0, 0.0, 0.0],
         [0.0, t2, 0.0, 0.0021359844965, 0.0, 0.0],
         [
@@ -299,13 +291,13 @@ pub fn mass_matrix(p: &Params, q: &[Real; N]) -> [[Real; 6]; 6] {
             0.0,
             0.0,
             0.0,
-            t0 + p.shank_inertia + p.thigh_inertia
-                + p.thigh_mass * p.thigh_com * p.thigh_com
-                + p.shank_mass * p.thigh_length * p.thigh_length
-                + 2.0 * c_rho2 * p.shank_com * p.shank_mass * p.thigh_length,
+            p.shank_inertia + p.thigh_inertia + t0
+                + (p.thigh_mass * p.thigh_com * p.thigh_com
+                    + p.shank_mass * p.thigh_length * p.thigh_length)
+                + 2.0 * p.shank_com * p.shank_mass * p.thigh_length * c_rho2,
             t3,
         ],
-        [0.0, 0.0, 0.0, 0.0, t3, t0 + p.shank_inertia],
+        [0.0, 0.0, 0.0, 0.0, t3, p.shank_inertia + t0],
     ]
 }
 /// [`mass_matrix`] at a configuration whose sines and cosines a [`Kinematics`] holds.
@@ -316,12 +308,12 @@ pub fn mass_matrix_at(p: &Params, kin: &Kinematics) -> [[Real; 6]; 6] {
     let c_q4 = kin.cos[3];
     let c_rho2 = kin.cos[5];
     let t0 = p.shank_mass * p.shank_com * p.shank_com;
-    let t1 = 0.012876591078 * c_q3 + 0.00949154772;
-    let t2 = 0.0038102898415 * c_q4 + 0.0021359844965;
-    let t3 = t0 + p.shank_inertia + c_rho2 * p.shank_com * p.shank_mass * p.thigh_length;
+    let t1 = 0.00949154772 + 0.012876591078 * c_q3;
+    let t2 = 0.0021359844965 + 0.0038102898415 * c_q4;
+    let t3 = p.shank_inertia + t0 + p.shank_com * p.shank_mass * p.thigh_length * c_rho2;
     [
-        [0.025753182156 * c_q3 + 0.0447320695597, 0.0, t1, 0.0, 0.0, 0.0],
-        [0.0, 0.007620579683 * c_q4 + 0.0171696569905, 0.0, t2, 0.0, 0.0],
+        [0.0447320695597 + 0.025753182156 * c_q3, 0.0, t1, 0.0, 0.0, 0.0],
+        [0.0, 0.0171696569905 + 0.007620579683 * c_q4, 0.0, t2, 0.0, 0.0],
         [t1, 0.0, 0.00949154772, 0.0, 0.0, 0.0],
         [0.0, t2, 0.0, 0.0021359844965, 0.0, 0.0],
         [
@@ -329,13 +321,13 @@ pub fn mass_matrix_at(p: &Params, kin: &Kinematics) -> [[Real; 6]; 6] {
             0.0,
             0.0,
             0.0,
-            t0 + p.shank_inertia + p.thigh_inertia
-                + p.thigh_mass * p.thigh_com * p.thigh_com
-                + p.shank_mass * p.thigh_length * p.thigh_length
-                + 2.0 * c_rho2 * p.shank_com * p.shank_mass * p.thigh_length,
+            p.shank_inertia + p.thigh_inertia + t0
+                + (p.thigh_mass * p.thigh_com * p.thigh_com
+                    + p.shank_mass * p.thigh_length * p.thigh_length)
+                + 2.0 * p.shank_com * p.shank_mass * p.thigh_length * c_rho2,
             t3,
         ],
-        [0.0, 0.0, 0.0, 0.0, t3, t0 + p.shank_inertia],
+        [0.0, 0.0, 0.0, 0.0, t3, p.shank_inertia + t0],
     ]
 }
 /// Coriolis matrix C(q, q̇) from the Christoffel symbols of M, so that Ṁ − 2C is skew-symmetric.
@@ -344,31 +336,29 @@ pub fn mass_matrix_at(p: &Params, kin: &Kinematics) -> [[Real; 6]; 6] {
 pub fn coriolis_matrix(p: &Params, q: &[Real; N], qd: &[Real; N]) -> [[Real; 6]; 6] {
     let [_, _, q3, q4, _, rho2] = *q;
     let [q1_dot, q2_dot, q3_dot, q4_dot, rho1_dot, rho2_dot] = *qd;
-    let s_q3 = ::libm::sin(q3);
-    let s_q4 = ::libm::sin(q4);
-    let s_rho2 = ::libm::sin(rho2);
-    let t0 = -0.012876591078 * s_q3 * q3_dot;
-    let t1 = -0.0038102898415 * s_q4 * q4_dot;
-    let t2 = -s_rho2 * rho2_dot * p.shank_com * p.shank_mass * p.thigh_length;
+    let ([s_q3, s_q4, s_rho2], [_, _, _]) = ::model_kernel::sincos([q3, q4, rho2]);
+    let t0 = -0.012876591078 * q3_dot * s_q3;
+    let t1 = -0.0038102898415 * q4_dot * s_q4;
+    let t2 = -rho2_dot * p.shank_com * p.shank_mass * p.thigh_length * s_rho2;
     [
-        [t0, 0.0, t0 - 0.012876591078 * s_q3 * q1_dot, 0.0, 0.0, 0.0],
-        [0.0, t1, 0.0, t1 - 0.0038102898415 * s_q4 * q2_dot, 0.0, 0.0],
-        [0.012876591078 * s_q3 * q1_dot, 0.0, 0.0, 0.0, 0.0, 0.0],
-        [0.0, 0.0038102898415 * s_q4 * q2_dot, 0.0, 0.0, 0.0, 0.0],
+        [t0, 0.0, t0 - 0.012876591078 * q1_dot * s_q3, 0.0, 0.0, 0.0],
+        [0.0, t1, 0.0, t1 - 0.0038102898415 * q2_dot * s_q4, 0.0, 0.0],
+        [0.012876591078 * q1_dot * s_q3, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0038102898415 * q2_dot * s_q4, 0.0, 0.0, 0.0, 0.0],
         [
             0.0,
             0.0,
             0.0,
             0.0,
             t2,
-            t2 - s_rho2 * rho1_dot * p.shank_com * p.shank_mass * p.thigh_length,
+            t2 - rho1_dot * p.shank_com * p.shank_mass * p.thigh_length * s_rho2,
         ],
         [
             0.0,
             0.0,
             0.0,
             0.0,
-            s_rho2 * rho1_dot * p.shank_com * p.shank_mass * p.thigh_length,
+            rho1_dot * p.shank_com * p.shank_mass * p.thigh_length * s_rho2,
             0.0,
         ],
     ]
@@ -385,28 +375,28 @@ pub fn coriolis_matrix_at(
     let s_q3 = kin.sin[2];
     let s_q4 = kin.sin[3];
     let s_rho2 = kin.sin[5];
-    let t0 = -0.012876591078 * s_q3 * q3_dot;
-    let t1 = -0.0038102898415 * s_q4 * q4_dot;
-    let t2 = -s_rho2 * rho2_dot * p.shank_com * p.shank_mass * p.thigh_length;
+    let t0 = -0.012876591078 * q3_dot * s_q3;
+    let t1 = -0.0038102898415 * q4_dot * s_q4;
+    let t2 = -rho2_dot * p.shank_com * p.shank_mass * p.thigh_length * s_rho2;
     [
-        [t0, 0.0, t0 - 0.012876591078 * s_q3 * q1_dot, 0.0, 0.0, 0.0],
-        [0.0, t1, 0.0, t1 - 0.0038102898415 * s_q4 * q2_dot, 0.0, 0.0],
-        [0.012876591078 * s_q3 * q1_dot, 0.0, 0.0, 0.0, 0.0, 0.0],
-        [0.0, 0.0038102898415 * s_q4 * q2_dot, 0.0, 0.0, 0.0, 0.0],
+        [t0, 0.0, t0 - 0.012876591078 * q1_dot * s_q3, 0.0, 0.0, 0.0],
+        [0.0, t1, 0.0, t1 - 0.0038102898415 * q2_dot * s_q4, 0.0, 0.0],
+        [0.012876591078 * q1_dot * s_q3, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0038102898415 * q2_dot * s_q4, 0.0, 0.0, 0.0, 0.0],
         [
             0.0,
             0.0,
             0.0,
             0.0,
             t2,
-            t2 - s_rho2 * rho1_dot * p.shank_com * p.shank_mass * p.thigh_length,
+            t2 - rho1_dot * p.shank_com * p.shank_mass * p.thigh_length * s_rho2,
         ],
         [
             0.0,
             0.0,
             0.0,
             0.0,
-            s_rho2 * rho1_dot * p.shank_com * p.shank_mass * p.thigh_length,
+            rho1_dot * p.shank_com * p.shank_mass * p.thigh_length * s_rho2,
             0.0,
         ],
     ]
@@ -416,25 +406,35 @@ pub fn coriolis_matrix_at(
 /// Cost: 7 add, 19 mul, 0 div, 6 trig, 0 sqrt.
 pub fn gravity_vector(p: &Params, q: &[Real; N]) -> [Real; 6] {
     let [q1, q2, q3, q4, rho1, rho2] = *q;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
-    let (s_q2, c_q2) = ::libm::sincos(q2);
-    let (s_q3, c_q3) = ::libm::sincos(q3);
-    let (s_q4, c_q4) = ::libm::sincos(q4);
-    let (s_rho1, c_rho1) = ::libm::sincos(rho1);
-    let (s_rho2, c_rho2) = ::libm::sincos(rho2);
+    let (
+        [s_q1,
+        s_q2,
+        s_q3,
+        s_q4,
+        s_rho1,
+        s_rho2,
+        ],
+        [c_q1,
+        c_q2,
+        c_q3,
+        c_q4,
+        c_rho1,
+        c_rho2,
+        ],
+    ) = ::model_kernel::sincos([q1, q2, q3, q4, rho1, rho2]);
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
     let c_rho12 = c_rho1 * c_rho2 - s_rho1 * s_rho2;
     let t0 = 0.2064379122 * c_q13;
     let t1 = 0.07988660685 * c_q24;
-    let t2 = 9.81 * c_rho12 * p.shank_com * p.shank_mass;
+    let t2 = 9.81 * p.shank_com * p.shank_mass * c_rho12;
     [
-        t0 + 0.61924627323 * c_q1,
-        t1 + 0.3466398816 * c_q2,
+        0.61924627323 * c_q1 + t0,
+        0.3466398816 * c_q2 + t1,
         t0,
         t1,
-        t2 + 9.81 * c_rho1 * p.thigh_com * p.thigh_mass
-            + 9.81 * c_rho1 * p.shank_mass * p.thigh_length,
+        9.81 * p.thigh_com * p.thigh_mass * c_rho1
+            + 9.81 * p.shank_mass * p.thigh_length * c_rho1 + t2,
         t2,
     ]
 }
@@ -459,14 +459,14 @@ pub fn gravity_vector_at(p: &Params, kin: &Kinematics) -> [Real; 6] {
     let c_rho12 = c_rho1 * c_rho2 - s_rho1 * s_rho2;
     let t0 = 0.2064379122 * c_q13;
     let t1 = 0.07988660685 * c_q24;
-    let t2 = 9.81 * c_rho12 * p.shank_com * p.shank_mass;
+    let t2 = 9.81 * p.shank_com * p.shank_mass * c_rho12;
     [
-        t0 + 0.61924627323 * c_q1,
-        t1 + 0.3466398816 * c_q2,
+        0.61924627323 * c_q1 + t0,
+        0.3466398816 * c_q2 + t1,
         t0,
         t1,
-        t2 + 9.81 * c_rho1 * p.thigh_com * p.thigh_mass
-            + 9.81 * c_rho1 * p.shank_mass * p.thigh_length,
+        9.81 * p.thigh_com * p.thigh_mass * c_rho1
+            + 9.81 * p.shank_mass * p.thigh_length * c_rho1 + t2,
         t2,
     ]
 }
@@ -476,27 +476,27 @@ pub fn gravity_vector_at(p: &Params, kin: &Kinematics) -> [Real; 6] {
 pub fn kinetic_energy(p: &Params, q: &[Real; N], qd: &[Real; N]) -> Real {
     let [_, _, q3, q4, _, rho2] = *q;
     let [q1_dot, q2_dot, q3_dot, q4_dot, rho1_dot, rho2_dot] = *qd;
-    let c_q3 = ::libm::cos(q3);
-    let c_q4 = ::libm::cos(q4);
-    let c_rho2 = ::libm::cos(rho2);
+    let ([_, _, _], [c_q3, c_q4, c_rho2]) = ::model_kernel::sincos([q3, q4, rho2]);
     let t0 = p.shank_com * p.shank_com;
     let t1 = q1_dot * q1_dot;
     let t2 = q2_dot * q2_dot;
     let t3 = rho1_dot * rho1_dot;
     let t4 = rho2_dot * rho2_dot;
-    0.00858482849525 * t2 + 0.02236603477985 * t1 + 0.012876591078 * t1 * c_q3
-        + 0.0038102898415 * t2 * c_q4 + 0.5 * t3 * p.shank_inertia
-        + 0.5 * t3 * p.thigh_inertia + 0.5 * t4 * p.shank_inertia
-        + 0.5 * t0 * t3 * p.shank_mass + 0.5 * t0 * t4 * p.shank_mass
-        + 0.00474577386 * q3_dot * q3_dot + 0.00949154772 * q1_dot * q3_dot
-        + 0.0021359844965 * q2_dot * q4_dot + 0.00106799224825 * q4_dot * q4_dot
-        + 0.012876591078 * c_q3 * q1_dot * q3_dot + rho1_dot * rho2_dot * p.shank_inertia
-        + 0.0038102898415 * c_q4 * q2_dot * q4_dot
-        + t0 * rho1_dot * rho2_dot * p.shank_mass
-        + 0.5 * t3 * p.thigh_mass * p.thigh_com * p.thigh_com
-        + 0.5 * t3 * p.shank_mass * p.thigh_length * p.thigh_length
-        + t3 * c_rho2 * p.shank_com * p.shank_mass * p.thigh_length
-        + c_rho2 * rho1_dot * rho2_dot * p.shank_com * p.shank_mass * p.thigh_length
+    rho1_dot * rho2_dot * p.shank_com * p.shank_mass * p.thigh_length * c_rho2
+        + (0.5 * p.shank_mass * t3 * p.thigh_length * p.thigh_length
+            + (0.00858482849525 * t2 + 0.02236603477985 * t1)
+            + (0.5 * p.shank_inertia * t3 + 0.5 * p.shank_inertia * t4
+                + (0.5 * p.thigh_inertia * t3 + 0.00474577386 * q3_dot * q3_dot))
+            + (0.00949154772 * q1_dot * q3_dot + 0.0021359844965 * q2_dot * q4_dot
+                + (0.00106799224825 * q4_dot * q4_dot
+                    + rho1_dot * rho2_dot * p.shank_inertia)
+                + (0.5 * p.shank_mass * t0 * t3 + 0.5 * p.shank_mass * t0 * t4
+                    + (rho1_dot * rho2_dot * p.shank_mass * t0
+                        + 0.5 * p.thigh_mass * t3 * p.thigh_com * p.thigh_com)))
+            + 0.012876591078 * t1 * c_q3)
+        + (0.0038102898415 * t2 * c_q4 + 0.012876591078 * q1_dot * q3_dot * c_q3
+            + (0.0038102898415 * q2_dot * q4_dot * c_q4
+                + p.shank_com * p.shank_mass * p.thigh_length * t3 * c_rho2))
 }
 /// [`kinetic_energy`] at a configuration whose sines and cosines a [`Kinematics`] holds.
 ///
@@ -511,39 +511,52 @@ pub fn kinetic_energy_at(p: &Params, kin: &Kinematics, qd: &[Real; N]) -> Real {
     let t2 = q2_dot * q2_dot;
     let t3 = rho1_dot * rho1_dot;
     let t4 = rho2_dot * rho2_dot;
-    0.00858482849525 * t2 + 0.02236603477985 * t1 + 0.012876591078 * t1 * c_q3
-        + 0.0038102898415 * t2 * c_q4 + 0.5 * t3 * p.shank_inertia
-        + 0.5 * t3 * p.thigh_inertia + 0.5 * t4 * p.shank_inertia
-        + 0.5 * t0 * t3 * p.shank_mass + 0.5 * t0 * t4 * p.shank_mass
-        + 0.00474577386 * q3_dot * q3_dot + 0.00949154772 * q1_dot * q3_dot
-        + 0.0021359844965 * q2_dot * q4_dot + 0.00106799224825 * q4_dot * q4_dot
-        + 0.012876591078 * c_q3 * q1_dot * q3_dot + rho1_dot * rho2_dot * p.shank_inertia
-        + 0.0038102898415 * c_q4 * q2_dot * q4_dot
-        + t0 * rho1_dot * rho2_dot * p.shank_mass
-        + 0.5 * t3 * p.thigh_mass * p.thigh_com * p.thigh_com
-        + 0.5 * t3 * p.shank_mass * p.thigh_length * p.thigh_length
-        + t3 * c_rho2 * p.shank_com * p.shank_mass * p.thigh_length
-        + c_rho2 * rho1_dot * rho2_dot * p.shank_com * p.shank_mass * p.thigh_length
+    rho1_dot * rho2_dot * p.shank_com * p.shank_mass * p.thigh_length * c_rho2
+        + (0.5 * p.shank_mass * t3 * p.thigh_length * p.thigh_length
+            + (0.00858482849525 * t2 + 0.02236603477985 * t1)
+            + (0.5 * p.shank_inertia * t3 + 0.5 * p.shank_inertia * t4
+                + (0.5 * p.thigh_inertia * t3 + 0.00474577386 * q3_dot * q3_dot))
+            + (0.00949154772 * q1_dot * q3_dot + 0.0021359844965 * q2_dot * q4_dot
+                + (0.00106799224825 * q4_dot * q4_dot
+                    + rho1_dot * rho2_dot * p.shank_inertia)
+                + (0.5 * p.shank_mass * t0 * t3 + 0.5 * p.shank_mass * t0 * t4
+                    + (rho1_dot * rho2_dot * p.shank_mass * t0
+                        + 0.5 * p.thigh_mass * t3 * p.thigh_com * p.thigh_com)))
+            + 0.012876591078 * t1 * c_q3)
+        + (0.0038102898415 * t2 * c_q4 + 0.012876591078 * q1_dot * q3_dot * c_q3
+            + (0.0038102898415 * q2_dot * q4_dot * c_q4
+                + p.shank_com * p.shank_mass * p.thigh_length * t3 * c_rho2))
 }
 /// Potential energy V = −Σ m g·p_c (J).
 ///
 /// Cost: 11 add, 23 mul, 0 div, 6 trig, 0 sqrt.
 pub fn potential_energy(p: &Params, q: &[Real; N]) -> Real {
     let [q1, q2, q3, q4, rho1, rho2] = *q;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
-    let (s_q2, c_q2) = ::libm::sincos(q2);
-    let (s_q3, c_q3) = ::libm::sincos(q3);
-    let (s_q4, c_q4) = ::libm::sincos(q4);
-    let (s_rho1, c_rho1) = ::libm::sincos(rho1);
-    let (s_rho2, c_rho2) = ::libm::sincos(rho2);
+    let (
+        [s_q1,
+        s_q2,
+        s_q3,
+        s_q4,
+        s_rho1,
+        s_rho2,
+        ],
+        [c_q1,
+        c_q2,
+        c_q3,
+        c_q4,
+        c_rho1,
+        c_rho2,
+        ],
+    ) = ::model_kernel::sincos([q1, q2, q3, q4, rho1, rho2]);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
     let s_rho12 = c_rho1 * s_rho2 + c_rho2 * s_rho1;
-    0.3466398816 * s_q2 + 0.2064379122 * s_q13 + 0.61924627323 * s_q1
-        + 0.07988660685 * s_q24 + 9.81 * p.hip_y * p.shank_mass
-        + 9.81 * p.hip_y * p.thigh_mass + 9.81 * s_rho1 * p.thigh_com * p.thigh_mass
-        + 9.81 * s_rho12 * p.shank_com * p.shank_mass
-        + 9.81 * s_rho1 * p.shank_mass * p.thigh_length
+    0.07988660685 * s_q24 + 9.81 * p.shank_com * p.shank_mass * s_rho12
+        + (9.81 * p.shank_mass * p.thigh_length * s_rho1
+            + (9.81 * p.hip_y * p.shank_mass + 9.81 * p.hip_y * p.thigh_mass
+                + 0.3466398816 * s_q2)
+            + (0.61924627323 * s_q1 + 9.81 * p.thigh_com * p.thigh_mass * s_rho1
+                + 0.2064379122 * s_q13))
 }
 /// [`potential_energy`] at a configuration whose sines and cosines a [`Kinematics`] holds.
 ///
@@ -564,25 +577,36 @@ pub fn potential_energy_at(p: &Params, kin: &Kinematics) -> Real {
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
     let s_rho12 = c_rho1 * s_rho2 + c_rho2 * s_rho1;
-    0.3466398816 * s_q2 + 0.2064379122 * s_q13 + 0.61924627323 * s_q1
-        + 0.07988660685 * s_q24 + 9.81 * p.hip_y * p.shank_mass
-        + 9.81 * p.hip_y * p.thigh_mass + 9.81 * s_rho1 * p.thigh_com * p.thigh_mass
-        + 9.81 * s_rho12 * p.shank_com * p.shank_mass
-        + 9.81 * s_rho1 * p.shank_mass * p.thigh_length
+    0.07988660685 * s_q24 + 9.81 * p.shank_com * p.shank_mass * s_rho12
+        + (9.81 * p.shank_mass * p.thigh_length * s_rho1
+            + (9.81 * p.hip_y * p.shank_mass + 9.81 * p.hip_y * p.thigh_mass
+                + 0.3466398816 * s_q2)
+            + (0.61924627323 * s_q1 + 9.81 * p.thigh_com * p.thigh_mass * s_rho1
+                + 0.2064379122 * s_q13))
 }
 /// Loop-closure residual Φ(q) = p_a − p_b of each cut joint, stacked (m).
 ///
 /// Cost: 21 add, 28 mul, 0 div, 6 trig, 0 sqrt.
 pub fn closure_residual(p: &Params, q: &[Real; N]) -> [Real; 4] {
     let [q1, q2, q3, q4, rho1, rho2] = *q;
-    let l6 = p.x + p.shank_length + p.thigh_length;
+    let l6 = p.thigh_length + (p.x + p.shank_length);
     let hip_x = l6;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
-    let (s_q2, c_q2) = ::libm::sincos(q2);
-    let (s_q3, c_q3) = ::libm::sincos(q3);
-    let (s_q4, c_q4) = ::libm::sincos(q4);
-    let (s_rho1, c_rho1) = ::libm::sincos(rho1);
-    let (s_rho2, c_rho2) = ::libm::sincos(rho2);
+    let (
+        [s_q1,
+        s_q2,
+        s_q3,
+        s_q4,
+        s_rho1,
+        s_rho2,
+        ],
+        [c_q1,
+        c_q2,
+        c_q3,
+        c_q4,
+        c_rho1,
+        c_rho2,
+        ],
+    ) = ::model_kernel::sincos([q1, q2, q3, q4, rho1, rho2]);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
@@ -590,19 +614,19 @@ pub fn closure_residual(p: &Params, q: &[Real; N]) -> [Real; 4] {
     let s_rho12 = c_rho1 * s_rho2 + c_rho2 * s_rho1;
     let c_rho12 = c_rho1 * c_rho2 - s_rho1 * s_rho2;
     [
-        -0.4679 * c_q2 + 0.6119 * c_q1 - 0.3419 * c_q24 + 0.6119 * c_q13 - 0.4,
-        -0.4679 * s_q2 + 0.6119 * s_q1 - 0.3419 * s_q24 + 0.6119 * s_q13,
-        hip_x - 0.6119 * c_q1 - 0.6119 * c_q13 + c_rho1 * p.thigh_length
-            + c_rho12 * p.shank_length,
-        p.hip_y - 0.6119 * s_q1 - 0.6119 * s_q13 + s_rho1 * p.thigh_length
-            + s_rho12 * p.shank_length,
+        0.6119 * c_q13 + (0.6119 * c_q1 + (-0.4 - 0.4679 * c_q2) - 0.3419 * c_q24),
+        0.6119 * s_q13 + (0.6119 * s_q1 - 0.4679 * s_q2 - 0.3419 * s_q24),
+        p.shank_length * c_rho12
+            + (p.thigh_length * c_rho1 + (hip_x - 0.6119 * c_q1) - 0.6119 * c_q13),
+        p.thigh_length * s_rho1 + (p.hip_y - 0.6119 * s_q1)
+            + (p.shank_length * s_rho12 - 0.6119 * s_q13),
     ]
 }
 /// [`closure_residual`] at a configuration whose sines and cosines a [`Kinematics`] holds.
 ///
 /// Cost: 21 add, 28 mul, 0 div, 0 trig, 0 sqrt.
 pub fn closure_residual_at(p: &Params, kin: &Kinematics) -> [Real; 4] {
-    let l6 = p.x + p.shank_length + p.thigh_length;
+    let l6 = p.thigh_length + (p.x + p.shank_length);
     let hip_x = l6;
     let s_q1 = kin.sin[0];
     let c_q1 = kin.cos[0];
@@ -623,12 +647,12 @@ pub fn closure_residual_at(p: &Params, kin: &Kinematics) -> [Real; 4] {
     let s_rho12 = c_rho1 * s_rho2 + c_rho2 * s_rho1;
     let c_rho12 = c_rho1 * c_rho2 - s_rho1 * s_rho2;
     [
-        -0.4679 * c_q2 + 0.6119 * c_q1 - 0.3419 * c_q24 + 0.6119 * c_q13 - 0.4,
-        -0.4679 * s_q2 + 0.6119 * s_q1 - 0.3419 * s_q24 + 0.6119 * s_q13,
-        hip_x - 0.6119 * c_q1 - 0.6119 * c_q13 + c_rho1 * p.thigh_length
-            + c_rho12 * p.shank_length,
-        p.hip_y - 0.6119 * s_q1 - 0.6119 * s_q13 + s_rho1 * p.thigh_length
-            + s_rho12 * p.shank_length,
+        0.6119 * c_q13 + (0.6119 * c_q1 + (-0.4 - 0.4679 * c_q2) - 0.3419 * c_q24),
+        0.6119 * s_q13 + (0.6119 * s_q1 - 0.4679 * s_q2 - 0.3419 * s_q24),
+        p.shank_length * c_rho12
+            + (p.thigh_length * c_rho1 + (hip_x - 0.6119 * c_q1) - 0.6119 * c_q13),
+        p.thigh_length * s_rho1 + (p.hip_y - 0.6119 * s_q1)
+            + (p.shank_length * s_rho12 - 0.6119 * s_q13),
     ]
 }
 /// Constraint Jacobian Φ_q = ∂Φ/∂q (NC × N).
@@ -636,12 +660,22 @@ pub fn closure_residual_at(p: &Params, kin: &Kinematics) -> [Real; 4] {
 /// Cost: 14 add, 28 mul, 0 div, 6 trig, 0 sqrt.
 pub fn closure_jacobian(p: &Params, q: &[Real; N]) -> [[Real; 6]; 4] {
     let [q1, q2, q3, q4, rho1, rho2] = *q;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
-    let (s_q2, c_q2) = ::libm::sincos(q2);
-    let (s_q3, c_q3) = ::libm::sincos(q3);
-    let (s_q4, c_q4) = ::libm::sincos(q4);
-    let (s_rho1, c_rho1) = ::libm::sincos(rho1);
-    let (s_rho2, c_rho2) = ::libm::sincos(rho2);
+    let (
+        [s_q1,
+        s_q2,
+        s_q3,
+        s_q4,
+        s_rho1,
+        s_rho2,
+        ],
+        [c_q1,
+        c_q2,
+        c_q3,
+        c_q4,
+        c_rho1,
+        c_rho2,
+        ],
+    ) = ::model_kernel::sincos([q1, q2, q3, q4, rho1, rho2]);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
@@ -651,16 +685,16 @@ pub fn closure_jacobian(p: &Params, q: &[Real; N]) -> [[Real; 6]; 4] {
     let t0 = 0.6119 * c_q13;
     let t1 = -0.3419 * c_q24;
     let t2 = 0.6119 * s_q13;
-    let t3 = c_rho12 * p.shank_length;
+    let t3 = p.shank_length * c_rho12;
     let t4 = -0.6119 * c_q13;
     let t5 = -0.6119 * s_q13;
     let t6 = 0.3419 * s_q24;
-    let t7 = -s_rho12 * p.shank_length;
+    let t7 = -p.shank_length * s_rho12;
     [
-        [t5 - 0.6119 * s_q1, t6 + 0.4679 * s_q2, t5, t6, 0.0, 0.0],
-        [t0 + 0.6119 * c_q1, t1 - 0.4679 * c_q2, t0, t1, 0.0, 0.0],
-        [t2 + 0.6119 * s_q1, 0.0, t2, 0.0, t7 - s_rho1 * p.thigh_length, t7],
-        [t4 - 0.6119 * c_q1, 0.0, t4, 0.0, t3 + c_rho1 * p.thigh_length, t3],
+        [t5 - 0.6119 * s_q1, 0.4679 * s_q2 + t6, t5, t6, 0.0, 0.0],
+        [0.6119 * c_q1 + t0, t1 - 0.4679 * c_q2, t0, t1, 0.0, 0.0],
+        [0.6119 * s_q1 + t2, 0.0, t2, 0.0, t7 - p.thigh_length * s_rho1, t7],
+        [t4 - 0.6119 * c_q1, 0.0, t4, 0.0, p.thigh_length * c_rho1 + t3, t3],
     ]
 }
 /// [`closure_jacobian`] at a configuration whose sines and cosines a [`Kinematics`] holds.
@@ -688,16 +722,16 @@ pub fn closure_jacobian_at(p: &Params, kin: &Kinematics) -> [[Real; 6]; 4] {
     let t0 = 0.6119 * c_q13;
     let t1 = -0.3419 * c_q24;
     let t2 = 0.6119 * s_q13;
-    let t3 = c_rho12 * p.shank_length;
+    let t3 = p.shank_length * c_rho12;
     let t4 = -0.6119 * c_q13;
     let t5 = -0.6119 * s_q13;
     let t6 = 0.3419 * s_q24;
-    let t7 = -s_rho12 * p.shank_length;
+    let t7 = -p.shank_length * s_rho12;
     [
-        [t5 - 0.6119 * s_q1, t6 + 0.4679 * s_q2, t5, t6, 0.0, 0.0],
-        [t0 + 0.6119 * c_q1, t1 - 0.4679 * c_q2, t0, t1, 0.0, 0.0],
-        [t2 + 0.6119 * s_q1, 0.0, t2, 0.0, t7 - s_rho1 * p.thigh_length, t7],
-        [t4 - 0.6119 * c_q1, 0.0, t4, 0.0, t3 + c_rho1 * p.thigh_length, t3],
+        [t5 - 0.6119 * s_q1, 0.4679 * s_q2 + t6, t5, t6, 0.0, 0.0],
+        [0.6119 * c_q1 + t0, t1 - 0.4679 * c_q2, t0, t1, 0.0, 0.0],
+        [0.6119 * s_q1 + t2, 0.0, t2, 0.0, t7 - p.thigh_length * s_rho1, t7],
+        [t4 - 0.6119 * c_q1, 0.0, t4, 0.0, p.thigh_length * c_rho1 + t3, t3],
     ]
 }
 /// Constraint bias Φ̇_q q̇, so that Φ_q q̈ + Φ̇_q q̇ = 0 on the manifold.
@@ -706,12 +740,22 @@ pub fn closure_jacobian_at(p: &Params, kin: &Kinematics) -> [[Real; 6]; 4] {
 pub fn closure_bias(p: &Params, q: &[Real; N], qd: &[Real; N]) -> [Real; 4] {
     let [q1, q2, q3, q4, rho1, rho2] = *q;
     let [q1_dot, q2_dot, q3_dot, q4_dot, rho1_dot, rho2_dot] = *qd;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
-    let (s_q2, c_q2) = ::libm::sincos(q2);
-    let (s_q3, c_q3) = ::libm::sincos(q3);
-    let (s_q4, c_q4) = ::libm::sincos(q4);
-    let (s_rho1, c_rho1) = ::libm::sincos(rho1);
-    let (s_rho2, c_rho2) = ::libm::sincos(rho2);
+    let (
+        [s_q1,
+        s_q2,
+        s_q3,
+        s_q4,
+        s_rho1,
+        s_rho2,
+        ],
+        [c_q1,
+        c_q2,
+        c_q3,
+        c_q4,
+        c_rho1,
+        c_rho2,
+        ],
+    ) = ::model_kernel::sincos([q1, q2, q3, q4, rho1, rho2]);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
@@ -726,19 +770,21 @@ pub fn closure_bias(p: &Params, q: &[Real; N], qd: &[Real; N]) -> [Real; 4] {
     let t5 = rho2_dot * rho2_dot;
     [
         0.4679 * t1 * c_q2 - 0.6119 * t0 * c_q1 + 0.3419 * t1 * c_q24
-            + 0.3419 * t3 * c_q24 - 0.6119 * t0 * c_q13 - 0.6119 * t2 * c_q13
-            + 0.6838 * c_q24 * q2_dot * q4_dot - 1.2238 * c_q13 * q1_dot * q3_dot,
+            - 1.2238 * q1_dot * q3_dot * c_q13
+            + (0.3419 * t3 * c_q24 - 0.6119 * t0 * c_q13
+                + (0.6838 * q2_dot * q4_dot * c_q24 - 0.6119 * t2 * c_q13)),
         0.4679 * t1 * s_q2 - 0.6119 * t0 * s_q1 + 0.3419 * t1 * s_q24
-            + 0.3419 * t3 * s_q24 - 0.6119 * t0 * s_q13 - 0.6119 * t2 * s_q13
-            + 0.6838 * s_q24 * q2_dot * q4_dot - 1.2238 * s_q13 * q1_dot * q3_dot,
-        0.6119 * t0 * c_q1 + 0.6119 * t0 * c_q13 + 0.6119 * t2 * c_q13
-            - t4 * c_rho1 * p.thigh_length - t4 * c_rho12 * p.shank_length
-            - t5 * c_rho12 * p.shank_length + 1.2238 * c_q13 * q1_dot * q3_dot
-            - 2.0 * c_rho12 * rho1_dot * rho2_dot * p.shank_length,
-        0.6119 * t0 * s_q1 + 0.6119 * t0 * s_q13 + 0.6119 * t2 * s_q13
-            - t4 * s_rho1 * p.thigh_length - t4 * s_rho12 * p.shank_length
-            - t5 * s_rho12 * p.shank_length + 1.2238 * s_q13 * q1_dot * q3_dot
-            - 2.0 * s_rho12 * rho1_dot * rho2_dot * p.shank_length,
+            - 1.2238 * q1_dot * q3_dot * s_q13
+            + (0.3419 * t3 * s_q24 - 0.6119 * t0 * s_q13
+                + (0.6838 * q2_dot * q4_dot * s_q24 - 0.6119 * t2 * s_q13)),
+        0.6119 * t0 * c_q1 - p.thigh_length * t4 * c_rho1 + 0.6119 * t0 * c_q13
+            - 2.0 * rho1_dot * rho2_dot * p.shank_length * c_rho12
+            + (0.6119 * t2 * c_q13 - p.shank_length * t4 * c_rho12
+                + (1.2238 * q1_dot * q3_dot * c_q13 - p.shank_length * t5 * c_rho12)),
+        0.6119 * t0 * s_q1 - p.thigh_length * t4 * s_rho1 + 0.6119 * t0 * s_q13
+            - 2.0 * rho1_dot * rho2_dot * p.shank_length * s_rho12
+            + (0.6119 * t2 * s_q13 - p.shank_length * t4 * s_rho12
+                + (1.2238 * q1_dot * q3_dot * s_q13 - p.shank_length * t5 * s_rho12)),
     ]
 }
 /// [`closure_bias`] at a configuration whose sines and cosines a [`Kinematics`] holds.
@@ -772,19 +818,21 @@ pub fn closure_bias_at(p: &Params, kin: &Kinematics, qd: &[Real; N]) -> [Real; 4
     let t5 = rho2_dot * rho2_dot;
     [
         0.4679 * t1 * c_q2 - 0.6119 * t0 * c_q1 + 0.3419 * t1 * c_q24
-            + 0.3419 * t3 * c_q24 - 0.6119 * t0 * c_q13 - 0.6119 * t2 * c_q13
-            + 0.6838 * c_q24 * q2_dot * q4_dot - 1.2238 * c_q13 * q1_dot * q3_dot,
+            - 1.2238 * q1_dot * q3_dot * c_q13
+            + (0.3419 * t3 * c_q24 - 0.6119 * t0 * c_q13
+                + (0.6838 * q2_dot * q4_dot * c_q24 - 0.6119 * t2 * c_q13)),
         0.4679 * t1 * s_q2 - 0.6119 * t0 * s_q1 + 0.3419 * t1 * s_q24
-            + 0.3419 * t3 * s_q24 - 0.6119 * t0 * s_q13 - 0.6119 * t2 * s_q13
-            + 0.6838 * s_q24 * q2_dot * q4_dot - 1.2238 * s_q13 * q1_dot * q3_dot,
-        0.6119 * t0 * c_q1 + 0.6119 * t0 * c_q13 + 0.6119 * t2 * c_q13
-            - t4 * c_rho1 * p.thigh_length - t4 * c_rho12 * p.shank_length
-            - t5 * c_rho12 * p.shank_length + 1.2238 * c_q13 * q1_dot * q3_dot
-            - 2.0 * c_rho12 * rho1_dot * rho2_dot * p.shank_length,
-        0.6119 * t0 * s_q1 + 0.6119 * t0 * s_q13 + 0.6119 * t2 * s_q13
-            - t4 * s_rho1 * p.thigh_length - t4 * s_rho12 * p.shank_length
-            - t5 * s_rho12 * p.shank_length + 1.2238 * s_q13 * q1_dot * q3_dot
-            - 2.0 * s_rho12 * rho1_dot * rho2_dot * p.shank_length,
+            - 1.2238 * q1_dot * q3_dot * s_q13
+            + (0.3419 * t3 * s_q24 - 0.6119 * t0 * s_q13
+                + (0.6838 * q2_dot * q4_dot * s_q24 - 0.6119 * t2 * s_q13)),
+        0.6119 * t0 * c_q1 - p.thigh_length * t4 * c_rho1 + 0.6119 * t0 * c_q13
+            - 2.0 * rho1_dot * rho2_dot * p.shank_length * c_rho12
+            + (0.6119 * t2 * c_q13 - p.shank_length * t4 * c_rho12
+                + (1.2238 * q1_dot * q3_dot * c_q13 - p.shank_length * t5 * c_rho12)),
+        0.6119 * t0 * s_q1 - p.thigh_length * t4 * s_rho1 + 0.6119 * t0 * s_q13
+            - 2.0 * rho1_dot * rho2_dot * p.shank_length * s_rho12
+            + (0.6119 * t2 * s_q13 - p.shank_length * t4 * s_rho12
+                + (1.2238 * q1_dot * q3_dot * s_q13 - p.shank_length * t5 * s_rho12)),
     ]
 }
 /// Forward kinematics of the loops: all coordinates from the actuated ones, in the given
@@ -801,25 +849,24 @@ pub fn passive_coordinates_in(
         return Err(ModelError::NonFinite);
     }
     let [q1, q2] = *qa;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
-    let (s_q2, c_q2) = ::libm::sincos(q2);
+    let ([s_q1, s_q2], [c_q1, c_q2]) = ::model_kernel::sincos([q1, q2]);
     let [loop_foot_x, loop_foot_y] = ::model_kernel::circle_intersection(
         [0.6119 * c_q1, 0.6119 * s_q1],
-        [0.4679 * c_q2 + 0.4, 0.4679 * s_q2],
+        [0.4 + 0.4679 * c_q2, 0.4679 * s_q2],
         0.37442161,
         0.11689561,
         modes[0].dyad_side(false),
     )?;
     let t0 = ::libm::atan2(loop_foot_y - 0.6119 * s_q1, loop_foot_x - 0.6119 * c_q1);
-    let q3 = ::model_kernel::wrap_angle(-q1 + t0, -1.4398966328953218);
+    let q3 = ::model_kernel::wrap_angle(t0 - q1, -1.4398966328953218);
     let t1 = ::libm::atan2(
         loop_foot_y - 0.4679 * s_q2,
-        loop_foot_x - 0.4679 * c_q2 - 0.4,
+        loop_foot_x - 0.4 - 0.4679 * c_q2,
     );
-    let q4 = ::model_kernel::wrap_angle(-q2 + t1, 1.5271630954950381);
-    let l6 = p.x + p.shank_length + p.thigh_length;
+    let q4 = ::model_kernel::wrap_angle(t1 - q2, 1.5271630954950381);
+    let l6 = p.thigh_length + (p.x + p.shank_length);
     let hip_x = l6;
-    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let ([s_q3], [c_q3]) = ::model_kernel::sincos([q3]);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let [loop_heel_x, loop_heel_y] = ::model_kernel::circle_intersection(
@@ -829,15 +876,15 @@ pub fn passive_coordinates_in(
         p.shank_length * p.shank_length,
         modes[1].dyad_side(false),
     )?;
-    let t2 = ::libm::atan2(-p.hip_y + loop_heel_y, -hip_x + loop_heel_x);
+    let t2 = ::libm::atan2(loop_heel_y - p.hip_y, loop_heel_x - hip_x);
     let t3 = ::libm::atan2(0.0, p.thigh_length);
     let rho1 = ::model_kernel::wrap_angle(t2 - t3, 2.2);
-    let (s_rho1, c_rho1) = ::libm::sincos(rho1);
+    let ([s_rho1], [c_rho1]) = ::model_kernel::sincos([rho1]);
     let t4 = ::libm::atan2(
-        -loop_heel_y + 0.6119 * s_q1 + 0.6119 * s_q13,
-        -loop_heel_x + 0.6119 * c_q1 + 0.6119 * c_q13,
+        0.6119 * s_q1 - loop_heel_y + 0.6119 * s_q13,
+        0.6119 * c_q1 - loop_heel_x + 0.6119 * c_q13,
     );
-    let t5 = ::libm::atan2(s_rho1 * p.shank_length, c_rho1 * p.shank_length);
+    let t5 = ::libm::atan2(p.shank_length * s_rho1, p.shank_length * c_rho1);
     let rho2 = ::model_kernel::wrap_angle(t4 - t5, 1.15);
     let q = [q1, q2, q3, q4, rho1, rho2];
     if !::model_kernel::all_finite(&q) {
@@ -893,46 +940,56 @@ pub fn velocity_map(p: &Params, q: &[Real; N]) -> Result<[[Real; NA]; N], ModelE
         return Err(ModelError::NonFinite);
     }
     let [q1, q2, q3, q4, rho1, rho2] = *q;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
-    let (s_q2, c_q2) = ::libm::sincos(q2);
-    let (s_q3, c_q3) = ::libm::sincos(q3);
-    let (s_q4, c_q4) = ::libm::sincos(q4);
-    let (s_rho1, c_rho1) = ::libm::sincos(rho1);
-    let (s_rho2, c_rho2) = ::libm::sincos(rho2);
+    let (
+        [s_q1,
+        s_q2,
+        s_q3,
+        s_q4,
+        s_rho1,
+        s_rho2,
+        ],
+        [c_q1,
+        c_q2,
+        c_q3,
+        c_q4,
+        c_rho1,
+        c_rho2,
+        ],
+    ) = ::model_kernel::sincos([q1, q2, q3, q4, rho1, rho2]);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
     let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
     let s_rho12 = c_rho1 * s_rho2 + c_rho2 * s_rho1;
     let c_rho12 = c_rho1 * c_rho2 - s_rho1 * s_rho2;
-    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
-    let det_heel = s_rho12 * p.shank_length
-        * (c_rho1 * p.thigh_length + c_rho12 * p.shank_length)
-        + c_rho12 * p.shank_length
-            * (-s_rho1 * p.thigh_length - s_rho12 * p.shank_length);
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
+    let det_heel = p.shank_length * c_rho12
+        * (-p.thigh_length * s_rho1 - p.shank_length * s_rho12)
+        + p.shank_length * s_rho12
+            * (p.thigh_length * c_rho1 + p.shank_length * c_rho12);
     let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
-    let t1 = -s_rho1 * p.thigh_length - s_rho12 * p.shank_length;
+    let t1 = -p.thigh_length * s_rho1 - p.shank_length * s_rho12;
     let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
     let t3 = 1.0 / det_foot;
-    let t4 = -c_rho1 * p.thigh_length - c_rho12 * p.shank_length;
+    let t4 = -p.thigh_length * c_rho1 - p.shank_length * c_rho12;
     let t5 = 1.0 / det_heel;
-    let t6 = -0.3419 * t0 * c_q24 - 0.3419 * t2 * s_q24;
-    let t7 = -0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * t3 * t6 * s_q13;
-    let t8 = 0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * t3 * t6 * c_q13;
+    let t6 = -0.3419 * c_q24 * t0 - 0.3419 * s_q24 * t2;
+    let t7 = -0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * s_q13 * t6 * t3;
+    let t8 = 0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * c_q13 * t6 * t3;
     let t9 = -0.4679 * s_q2 - 0.3419 * s_q24;
     let t10 = 0.4679 * c_q2 + 0.3419 * c_q24;
-    let t11 = -0.3419 * t9 * c_q24 - 0.3419 * t10 * s_q24;
-    let dq3_dq1 = t3 * t6;
-    let dq4_dq1 = t3 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
-    let drho1_dq1 = t5 * (t7 * c_rho12 * p.shank_length + t8 * s_rho12 * p.shank_length);
+    let t11 = -0.3419 * c_q24 * t9 - 0.3419 * s_q24 * t10;
+    let dq3_dq1 = t6 * t3;
+    let dq4_dq1 = (-0.6119 * c_q13 * t0 - 0.6119 * s_q13 * t2) * t3;
+    let drho1_dq1 = t5 * (p.shank_length * c_rho12 * t7 + p.shank_length * s_rho12 * t8);
     let drho2_dq1 = t5 * (t1 * t8 + t4 * t7);
-    let dq3_dq2 = t3 * t11;
-    let dq4_dq2 = t3 * (-0.6119 * t9 * c_q13 - 0.6119 * t10 * s_q13);
+    let dq3_dq2 = t11 * t3;
+    let dq4_dq2 = (-0.6119 * c_q13 * t9 - 0.6119 * s_q13 * t10) * t3;
     let drho1_dq2 = t5
-        * (0.6119 * t3 * t11 * c_q13 * s_rho12 * p.shank_length
-            - 0.6119 * t3 * t11 * s_q13 * c_rho12 * p.shank_length);
+        * (0.6119 * p.shank_length * s_rho12 * c_q13 * t11 * t3
+            - 0.6119 * p.shank_length * s_q13 * c_rho12 * t11 * t3);
     let drho2_dq2 = t5
-        * (0.6119 * t1 * t3 * t11 * c_q13 - 0.6119 * t3 * t4 * t11 * s_q13);
+        * (0.6119 * c_q13 * t1 * t11 * t3 - 0.6119 * s_q13 * t4 * t11 * t3);
     let pivot_scale = 0.49131722;
     if !(::libm::fabs(det_foot)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -943,7 +1000,7 @@ pub fn velocity_map(p: &Params, q: &[Real; N]) -> Result<[[Real; NA]; N], ModelE
     }
     let pivot_scale_1 = p.thigh_length * p.thigh_length
         + 2.0 * p.shank_length * p.shank_length
-        + 2.0 * c_rho2 * p.shank_length * p.thigh_length;
+        + 2.0 * p.shank_length * p.thigh_length * c_rho2;
     if !(::libm::fabs(det_heel)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale_1)
     {
@@ -993,34 +1050,34 @@ pub fn velocity_map_at(
     let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
     let s_rho12 = c_rho1 * s_rho2 + c_rho2 * s_rho1;
     let c_rho12 = c_rho1 * c_rho2 - s_rho1 * s_rho2;
-    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
-    let det_heel = s_rho12 * p.shank_length
-        * (c_rho1 * p.thigh_length + c_rho12 * p.shank_length)
-        + c_rho12 * p.shank_length
-            * (-s_rho1 * p.thigh_length - s_rho12 * p.shank_length);
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
+    let det_heel = p.shank_length * c_rho12
+        * (-p.thigh_length * s_rho1 - p.shank_length * s_rho12)
+        + p.shank_length * s_rho12
+            * (p.thigh_length * c_rho1 + p.shank_length * c_rho12);
     let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
-    let t1 = -s_rho1 * p.thigh_length - s_rho12 * p.shank_length;
+    let t1 = -p.thigh_length * s_rho1 - p.shank_length * s_rho12;
     let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
     let t3 = 1.0 / det_foot;
-    let t4 = -c_rho1 * p.thigh_length - c_rho12 * p.shank_length;
+    let t4 = -p.thigh_length * c_rho1 - p.shank_length * c_rho12;
     let t5 = 1.0 / det_heel;
-    let t6 = -0.3419 * t0 * c_q24 - 0.3419 * t2 * s_q24;
-    let t7 = -0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * t3 * t6 * s_q13;
-    let t8 = 0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * t3 * t6 * c_q13;
+    let t6 = -0.3419 * c_q24 * t0 - 0.3419 * s_q24 * t2;
+    let t7 = -0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * s_q13 * t6 * t3;
+    let t8 = 0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * c_q13 * t6 * t3;
     let t9 = -0.4679 * s_q2 - 0.3419 * s_q24;
     let t10 = 0.4679 * c_q2 + 0.3419 * c_q24;
-    let t11 = -0.3419 * t9 * c_q24 - 0.3419 * t10 * s_q24;
-    let dq3_dq1 = t3 * t6;
-    let dq4_dq1 = t3 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
-    let drho1_dq1 = t5 * (t7 * c_rho12 * p.shank_length + t8 * s_rho12 * p.shank_length);
+    let t11 = -0.3419 * c_q24 * t9 - 0.3419 * s_q24 * t10;
+    let dq3_dq1 = t6 * t3;
+    let dq4_dq1 = (-0.6119 * c_q13 * t0 - 0.6119 * s_q13 * t2) * t3;
+    let drho1_dq1 = t5 * (p.shank_length * c_rho12 * t7 + p.shank_length * s_rho12 * t8);
     let drho2_dq1 = t5 * (t1 * t8 + t4 * t7);
-    let dq3_dq2 = t3 * t11;
-    let dq4_dq2 = t3 * (-0.6119 * t9 * c_q13 - 0.6119 * t10 * s_q13);
+    let dq3_dq2 = t11 * t3;
+    let dq4_dq2 = (-0.6119 * c_q13 * t9 - 0.6119 * s_q13 * t10) * t3;
     let drho1_dq2 = t5
-        * (0.6119 * t3 * t11 * c_q13 * s_rho12 * p.shank_length
-            - 0.6119 * t3 * t11 * s_q13 * c_rho12 * p.shank_length);
+        * (0.6119 * p.shank_length * s_rho12 * c_q13 * t11 * t3
+            - 0.6119 * p.shank_length * s_q13 * c_rho12 * t11 * t3);
     let drho2_dq2 = t5
-        * (0.6119 * t1 * t3 * t11 * c_q13 - 0.6119 * t3 * t4 * t11 * s_q13);
+        * (0.6119 * c_q13 * t1 * t11 * t3 - 0.6119 * s_q13 * t4 * t11 * t3);
     let pivot_scale = 0.49131722;
     if !(::libm::fabs(det_foot)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -1031,7 +1088,7 @@ pub fn velocity_map_at(
     }
     let pivot_scale_1 = p.thigh_length * p.thigh_length
         + 2.0 * p.shank_length * p.shank_length
-        + 2.0 * c_rho2 * p.shank_length * p.thigh_length;
+        + 2.0 * p.shank_length * p.thigh_length * c_rho2;
     if !(::libm::fabs(det_heel)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale_1)
     {
@@ -1065,46 +1122,56 @@ pub fn full_velocity(
     }
     let [q1, q2, q3, q4, rho1, rho2] = *q;
     let [q1_dot, q2_dot] = *qd_a;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
-    let (s_q2, c_q2) = ::libm::sincos(q2);
-    let (s_q3, c_q3) = ::libm::sincos(q3);
-    let (s_q4, c_q4) = ::libm::sincos(q4);
-    let (s_rho1, c_rho1) = ::libm::sincos(rho1);
-    let (s_rho2, c_rho2) = ::libm::sincos(rho2);
+    let (
+        [s_q1,
+        s_q2,
+        s_q3,
+        s_q4,
+        s_rho1,
+        s_rho2,
+        ],
+        [c_q1,
+        c_q2,
+        c_q3,
+        c_q4,
+        c_rho1,
+        c_rho2,
+        ],
+    ) = ::model_kernel::sincos([q1, q2, q3, q4, rho1, rho2]);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
     let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
     let s_rho12 = c_rho1 * s_rho2 + c_rho2 * s_rho1;
     let c_rho12 = c_rho1 * c_rho2 - s_rho1 * s_rho2;
-    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
-    let det_heel = s_rho12 * p.shank_length
-        * (c_rho1 * p.thigh_length + c_rho12 * p.shank_length)
-        + c_rho12 * p.shank_length
-            * (-s_rho1 * p.thigh_length - s_rho12 * p.shank_length);
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
+    let det_heel = p.shank_length * c_rho12
+        * (-p.thigh_length * s_rho1 - p.shank_length * s_rho12)
+        + p.shank_length * s_rho12
+            * (p.thigh_length * c_rho1 + p.shank_length * c_rho12);
     let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
-    let t1 = -s_rho1 * p.thigh_length - s_rho12 * p.shank_length;
+    let t1 = -p.thigh_length * s_rho1 - p.shank_length * s_rho12;
     let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
     let t3 = 1.0 / det_foot;
-    let t4 = -c_rho1 * p.thigh_length - c_rho12 * p.shank_length;
+    let t4 = -p.thigh_length * c_rho1 - p.shank_length * c_rho12;
     let t5 = 1.0 / det_heel;
-    let t6 = -0.3419 * t0 * c_q24 - 0.3419 * t2 * s_q24;
-    let t7 = -0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * t3 * t6 * s_q13;
-    let t8 = 0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * t3 * t6 * c_q13;
+    let t6 = -0.3419 * c_q24 * t0 - 0.3419 * s_q24 * t2;
+    let t7 = -0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * s_q13 * t6 * t3;
+    let t8 = 0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * c_q13 * t6 * t3;
     let t9 = -0.4679 * s_q2 - 0.3419 * s_q24;
     let t10 = 0.4679 * c_q2 + 0.3419 * c_q24;
-    let t11 = -0.3419 * t9 * c_q24 - 0.3419 * t10 * s_q24;
-    let dq3_dq1 = t3 * t6;
-    let dq4_dq1 = t3 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
-    let drho1_dq1 = t5 * (t7 * c_rho12 * p.shank_length + t8 * s_rho12 * p.shank_length);
+    let t11 = -0.3419 * c_q24 * t9 - 0.3419 * s_q24 * t10;
+    let dq3_dq1 = t6 * t3;
+    let dq4_dq1 = (-0.6119 * c_q13 * t0 - 0.6119 * s_q13 * t2) * t3;
+    let drho1_dq1 = t5 * (p.shank_length * c_rho12 * t7 + p.shank_length * s_rho12 * t8);
     let drho2_dq1 = t5 * (t1 * t8 + t4 * t7);
-    let dq3_dq2 = t3 * t11;
-    let dq4_dq2 = t3 * (-0.6119 * t9 * c_q13 - 0.6119 * t10 * s_q13);
+    let dq3_dq2 = t11 * t3;
+    let dq4_dq2 = (-0.6119 * c_q13 * t9 - 0.6119 * s_q13 * t10) * t3;
     let drho1_dq2 = t5
-        * (0.6119 * t3 * t11 * c_q13 * s_rho12 * p.shank_length
-            - 0.6119 * t3 * t11 * s_q13 * c_rho12 * p.shank_length);
+        * (0.6119 * p.shank_length * s_rho12 * c_q13 * t11 * t3
+            - 0.6119 * p.shank_length * s_q13 * c_rho12 * t11 * t3);
     let drho2_dq2 = t5
-        * (0.6119 * t1 * t3 * t11 * c_q13 - 0.6119 * t3 * t4 * t11 * s_q13);
+        * (0.6119 * c_q13 * t1 * t11 * t3 - 0.6119 * s_q13 * t4 * t11 * t3);
     let pivot_scale = 0.49131722;
     if !(::libm::fabs(det_foot)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -1115,7 +1182,7 @@ pub fn full_velocity(
     }
     let pivot_scale_1 = p.thigh_length * p.thigh_length
         + 2.0 * p.shank_length * p.shank_length
-        + 2.0 * c_rho2 * p.shank_length * p.thigh_length;
+        + 2.0 * p.shank_length * p.thigh_length * c_rho2;
     if !(::libm::fabs(det_heel)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale_1)
     {
@@ -1128,8 +1195,8 @@ pub fn full_velocity(
         q2_dot,
         q1_dot * dq3_dq1 + q2_dot * dq3_dq2,
         q1_dot * dq4_dq1 + q2_dot * dq4_dq2,
-        q1_dot * drho1_dq1 + q2_dot * drho1_dq2,
-        q1_dot * drho2_dq1 + q2_dot * drho2_dq2,
+        q2_dot * drho1_dq2 + q1_dot * drho1_dq1,
+        q2_dot * drho2_dq2 + q1_dot * drho2_dq1,
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);
@@ -1167,34 +1234,34 @@ pub fn full_velocity_at(
     let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
     let s_rho12 = c_rho1 * s_rho2 + c_rho2 * s_rho1;
     let c_rho12 = c_rho1 * c_rho2 - s_rho1 * s_rho2;
-    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
-    let det_heel = s_rho12 * p.shank_length
-        * (c_rho1 * p.thigh_length + c_rho12 * p.shank_length)
-        + c_rho12 * p.shank_length
-            * (-s_rho1 * p.thigh_length - s_rho12 * p.shank_length);
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
+    let det_heel = p.shank_length * c_rho12
+        * (-p.thigh_length * s_rho1 - p.shank_length * s_rho12)
+        + p.shank_length * s_rho12
+            * (p.thigh_length * c_rho1 + p.shank_length * c_rho12);
     let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
-    let t1 = -s_rho1 * p.thigh_length - s_rho12 * p.shank_length;
+    let t1 = -p.thigh_length * s_rho1 - p.shank_length * s_rho12;
     let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
     let t3 = 1.0 / det_foot;
-    let t4 = -c_rho1 * p.thigh_length - c_rho12 * p.shank_length;
+    let t4 = -p.thigh_length * c_rho1 - p.shank_length * c_rho12;
     let t5 = 1.0 / det_heel;
-    let t6 = -0.3419 * t0 * c_q24 - 0.3419 * t2 * s_q24;
-    let t7 = -0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * t3 * t6 * s_q13;
-    let t8 = 0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * t3 * t6 * c_q13;
+    let t6 = -0.3419 * c_q24 * t0 - 0.3419 * s_q24 * t2;
+    let t7 = -0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * s_q13 * t6 * t3;
+    let t8 = 0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * c_q13 * t6 * t3;
     let t9 = -0.4679 * s_q2 - 0.3419 * s_q24;
     let t10 = 0.4679 * c_q2 + 0.3419 * c_q24;
-    let t11 = -0.3419 * t9 * c_q24 - 0.3419 * t10 * s_q24;
-    let dq3_dq1 = t3 * t6;
-    let dq4_dq1 = t3 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
-    let drho1_dq1 = t5 * (t7 * c_rho12 * p.shank_length + t8 * s_rho12 * p.shank_length);
+    let t11 = -0.3419 * c_q24 * t9 - 0.3419 * s_q24 * t10;
+    let dq3_dq1 = t6 * t3;
+    let dq4_dq1 = (-0.6119 * c_q13 * t0 - 0.6119 * s_q13 * t2) * t3;
+    let drho1_dq1 = t5 * (p.shank_length * c_rho12 * t7 + p.shank_length * s_rho12 * t8);
     let drho2_dq1 = t5 * (t1 * t8 + t4 * t7);
-    let dq3_dq2 = t3 * t11;
-    let dq4_dq2 = t3 * (-0.6119 * t9 * c_q13 - 0.6119 * t10 * s_q13);
+    let dq3_dq2 = t11 * t3;
+    let dq4_dq2 = (-0.6119 * c_q13 * t9 - 0.6119 * s_q13 * t10) * t3;
     let drho1_dq2 = t5
-        * (0.6119 * t3 * t11 * c_q13 * s_rho12 * p.shank_length
-            - 0.6119 * t3 * t11 * s_q13 * c_rho12 * p.shank_length);
+        * (0.6119 * p.shank_length * s_rho12 * c_q13 * t11 * t3
+            - 0.6119 * p.shank_length * s_q13 * c_rho12 * t11 * t3);
     let drho2_dq2 = t5
-        * (0.6119 * t1 * t3 * t11 * c_q13 - 0.6119 * t3 * t4 * t11 * s_q13);
+        * (0.6119 * c_q13 * t1 * t11 * t3 - 0.6119 * s_q13 * t4 * t11 * t3);
     let pivot_scale = 0.49131722;
     if !(::libm::fabs(det_foot)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -1205,7 +1272,7 @@ pub fn full_velocity_at(
     }
     let pivot_scale_1 = p.thigh_length * p.thigh_length
         + 2.0 * p.shank_length * p.shank_length
-        + 2.0 * c_rho2 * p.shank_length * p.thigh_length;
+        + 2.0 * p.shank_length * p.thigh_length * c_rho2;
     if !(::libm::fabs(det_heel)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale_1)
     {
@@ -1218,8 +1285,8 @@ pub fn full_velocity_at(
         q2_dot,
         q1_dot * dq3_dq1 + q2_dot * dq3_dq2,
         q1_dot * dq4_dq1 + q2_dot * dq4_dq2,
-        q1_dot * drho1_dq1 + q2_dot * drho1_dq2,
-        q1_dot * drho2_dq1 + q2_dot * drho2_dq2,
+        q2_dot * drho1_dq2 + q1_dot * drho1_dq1,
+        q2_dot * drho2_dq2 + q1_dot * drho2_dq1,
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);
@@ -1239,75 +1306,89 @@ pub fn acceleration_bias(
     }
     let [q1, q2, q3, q4, rho1, rho2] = *q;
     let [q1_dot, q2_dot] = *qd_a;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
-    let (s_q2, c_q2) = ::libm::sincos(q2);
-    let (s_q3, c_q3) = ::libm::sincos(q3);
-    let (s_q4, c_q4) = ::libm::sincos(q4);
-    let (s_rho1, c_rho1) = ::libm::sincos(rho1);
-    let (s_rho2, c_rho2) = ::libm::sincos(rho2);
+    let (
+        [s_q1,
+        s_q2,
+        s_q3,
+        s_q4,
+        s_rho1,
+        s_rho2,
+        ],
+        [c_q1,
+        c_q2,
+        c_q3,
+        c_q4,
+        c_rho1,
+        c_rho2,
+        ],
+    ) = ::model_kernel::sincos([q1, q2, q3, q4, rho1, rho2]);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
     let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
     let s_rho12 = c_rho1 * s_rho2 + c_rho2 * s_rho1;
     let c_rho12 = c_rho1 * c_rho2 - s_rho1 * s_rho2;
-    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
-    let det_heel = s_rho12 * p.shank_length
-        * (c_rho1 * p.thigh_length + c_rho12 * p.shank_length)
-        + c_rho12 * p.shank_length
-            * (-s_rho1 * p.thigh_length - s_rho12 * p.shank_length);
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
+    let det_heel = p.shank_length * c_rho12
+        * (-p.thigh_length * s_rho1 - p.shank_length * s_rho12)
+        + p.shank_length * s_rho12
+            * (p.thigh_length * c_rho1 + p.shank_length * c_rho12);
     let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
-    let t1 = -s_rho1 * p.thigh_length - s_rho12 * p.shank_length;
+    let t1 = -p.thigh_length * s_rho1 - p.shank_length * s_rho12;
     let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
     let t3 = 1.0 / det_foot;
-    let t4 = -c_rho1 * p.thigh_length - c_rho12 * p.shank_length;
+    let t4 = -p.thigh_length * c_rho1 - p.shank_length * c_rho12;
     let t5 = 1.0 / det_heel;
-    let t6 = -0.3419 * t0 * c_q24 - 0.3419 * t2 * s_q24;
-    let t7 = -0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * t3 * t6 * s_q13;
-    let t8 = 0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * t3 * t6 * c_q13;
+    let t6 = -0.3419 * c_q24 * t0 - 0.3419 * s_q24 * t2;
+    let t7 = -0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * s_q13 * t6 * t3;
+    let t8 = 0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * c_q13 * t6 * t3;
     let t9 = -0.4679 * s_q2 - 0.3419 * s_q24;
     let t10 = 0.4679 * c_q2 + 0.3419 * c_q24;
-    let t11 = -0.3419 * t9 * c_q24 - 0.3419 * t10 * s_q24;
-    let dq3_dq1 = t3 * t6;
-    let dq4_dq1 = t3 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
-    let drho1_dq1 = t5 * (t7 * c_rho12 * p.shank_length + t8 * s_rho12 * p.shank_length);
+    let t11 = -0.3419 * c_q24 * t9 - 0.3419 * s_q24 * t10;
+    let dq3_dq1 = t6 * t3;
+    let dq4_dq1 = (-0.6119 * c_q13 * t0 - 0.6119 * s_q13 * t2) * t3;
+    let drho1_dq1 = t5 * (p.shank_length * c_rho12 * t7 + p.shank_length * s_rho12 * t8);
     let drho2_dq1 = t5 * (t1 * t8 + t4 * t7);
-    let dq3_dq2 = t3 * t11;
-    let dq4_dq2 = t3 * (-0.6119 * t9 * c_q13 - 0.6119 * t10 * s_q13);
+    let dq3_dq2 = t11 * t3;
+    let dq4_dq2 = (-0.6119 * c_q13 * t9 - 0.6119 * s_q13 * t10) * t3;
     let drho1_dq2 = t5
-        * (0.6119 * t3 * t11 * c_q13 * s_rho12 * p.shank_length
-            - 0.6119 * t3 * t11 * s_q13 * c_rho12 * p.shank_length);
+        * (0.6119 * p.shank_length * s_rho12 * c_q13 * t11 * t3
+            - 0.6119 * p.shank_length * s_q13 * c_rho12 * t11 * t3);
     let drho2_dq2 = t5
-        * (0.6119 * t1 * t3 * t11 * c_q13 - 0.6119 * t3 * t4 * t11 * s_q13);
+        * (0.6119 * c_q13 * t1 * t11 * t3 - 0.6119 * s_q13 * t4 * t11 * t3);
     let t12 = q1_dot * q1_dot;
     let t13 = q2_dot * q2_dot;
     let t14 = q1_dot * dq3_dq1 + q2_dot * dq3_dq2;
     let t15 = q1_dot * dq4_dq1 + q2_dot * dq4_dq2;
-    let t16 = q1_dot * drho1_dq1 + q2_dot * drho1_dq2;
-    let t17 = q1_dot * drho2_dq1 + q2_dot * drho2_dq2;
+    let t16 = q2_dot * drho1_dq2 + q1_dot * drho1_dq1;
+    let t17 = q2_dot * drho2_dq2 + q1_dot * drho2_dq1;
     let t18 = t14 * t14;
     let t19 = t15 * t15;
-    let t20 = -0.4679 * t13 * c_q2 + 0.6119 * t12 * c_q1 - 0.3419 * t13 * c_q24
-        - 0.3419 * t19 * c_q24 + 0.6119 * t12 * c_q13 + 0.6119 * t18 * c_q13
-        - 0.6838 * t15 * c_q24 * q2_dot + 1.2238 * t14 * c_q13 * q1_dot;
-    let t21 = -0.4679 * t13 * s_q2 + 0.6119 * t12 * s_q1 - 0.3419 * t13 * s_q24
-        - 0.3419 * t19 * s_q24 + 0.6119 * t12 * s_q13 + 0.6119 * t18 * s_q13
-        - 0.6838 * t15 * s_q24 * q2_dot + 1.2238 * t14 * s_q13 * q1_dot;
+    let t20 = 1.2238 * q1_dot * c_q13 * t14 - 0.3419 * c_q24 * t19
+        + (0.6119 * c_q13 * t18
+            + (0.6119 * t12 * c_q13
+                + (0.6119 * t12 * c_q1 - 0.4679 * t13 * c_q2 - 0.3419 * t13 * c_q24)
+                - 0.6838 * q2_dot * c_q24 * t15));
+    let t21 = 1.2238 * q1_dot * s_q13 * t14 - 0.3419 * s_q24 * t19
+        + (0.6119 * s_q13 * t18
+            + (0.6119 * t12 * s_q13
+                + (0.6119 * t12 * s_q1 - 0.4679 * t13 * s_q2 - 0.3419 * t13 * s_q24)
+                - 0.6838 * q2_dot * s_q24 * t15));
     let t22 = t16 * t16;
     let t23 = t17 * t17;
-    let t24 = -0.3419 * t20 * c_q24 - 0.3419 * t21 * s_q24;
-    let t25 = -0.6119 * t12 * c_q1 - 0.6119 * t12 * c_q13 - 0.6119 * t18 * c_q13
-        - 0.6119 * t3 * t24 * s_q13 - 1.2238 * t14 * c_q13 * q1_dot
-        + t22 * c_rho1 * p.thigh_length + t22 * c_rho12 * p.shank_length
-        + t23 * c_rho12 * p.shank_length + 2.0 * t16 * t17 * c_rho12 * p.shank_length;
-    let t26 = -0.6119 * t12 * s_q1 - 0.6119 * t12 * s_q13 - 0.6119 * t18 * s_q13
-        + 0.6119 * t3 * t24 * c_q13 - 1.2238 * t14 * s_q13 * q1_dot
-        + t22 * s_rho1 * p.thigh_length + t22 * s_rho12 * p.shank_length
-        + t23 * s_rho12 * p.shank_length + 2.0 * t16 * t17 * s_rho12 * p.shank_length;
+    let t24 = -0.3419 * c_q24 * t20 - 0.3419 * s_q24 * t21;
+    let t25 = 2.0 * p.shank_length * c_rho12 * t16 * t17 - 0.6119 * s_q13 * t3 * t24
+        + (-0.6119 * t12 * c_q1 - 0.6119 * t12 * c_q13 - 1.2238 * q1_dot * c_q13 * t14
+            - 0.6119 * c_q13 * t18 + p.thigh_length * c_rho1 * t22
+            + (p.shank_length * c_rho12 * t22 + p.shank_length * c_rho12 * t23));
+    let t26 = 2.0 * p.shank_length * s_rho12 * t16 * t17 + 0.6119 * c_q13 * t3 * t24
+        + (-0.6119 * t12 * s_q1 - 0.6119 * t12 * s_q13 - 1.2238 * q1_dot * s_q13 * t14
+            - 0.6119 * s_q13 * t18 + p.thigh_length * s_rho1 * t22
+            + (p.shank_length * s_rho12 * t22 + p.shank_length * s_rho12 * t23));
     let q3_ddot_bias = t3 * t24;
-    let q4_ddot_bias = t3 * (-0.6119 * t20 * c_q13 - 0.6119 * t21 * s_q13);
+    let q4_ddot_bias = t3 * (-0.6119 * c_q13 * t20 - 0.6119 * s_q13 * t21);
     let rho1_ddot_bias = t5
-        * (t25 * c_rho12 * p.shank_length + t26 * s_rho12 * p.shank_length);
+        * (p.shank_length * c_rho12 * t25 + p.shank_length * s_rho12 * t26);
     let rho2_ddot_bias = t5 * (t1 * t26 + t4 * t25);
     let pivot_scale = 0.49131722;
     if !(::libm::fabs(det_foot)
@@ -1319,7 +1400,7 @@ pub fn acceleration_bias(
     }
     let pivot_scale_1 = p.thigh_length * p.thigh_length
         + 2.0 * p.shank_length * p.shank_length
-        + 2.0 * c_rho2 * p.shank_length * p.thigh_length;
+        + 2.0 * p.shank_length * p.thigh_length * c_rho2;
     if !(::libm::fabs(det_heel)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale_1)
     {
@@ -1364,63 +1445,67 @@ pub fn acceleration_bias_at(
     let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
     let s_rho12 = c_rho1 * s_rho2 + c_rho2 * s_rho1;
     let c_rho12 = c_rho1 * c_rho2 - s_rho1 * s_rho2;
-    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
-    let det_heel = s_rho12 * p.shank_length
-        * (c_rho1 * p.thigh_length + c_rho12 * p.shank_length)
-        + c_rho12 * p.shank_length
-            * (-s_rho1 * p.thigh_length - s_rho12 * p.shank_length);
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
+    let det_heel = p.shank_length * c_rho12
+        * (-p.thigh_length * s_rho1 - p.shank_length * s_rho12)
+        + p.shank_length * s_rho12
+            * (p.thigh_length * c_rho1 + p.shank_length * c_rho12);
     let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
-    let t1 = -s_rho1 * p.thigh_length - s_rho12 * p.shank_length;
+    let t1 = -p.thigh_length * s_rho1 - p.shank_length * s_rho12;
     let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
     let t3 = 1.0 / det_foot;
-    let t4 = -c_rho1 * p.thigh_length - c_rho12 * p.shank_length;
+    let t4 = -p.thigh_length * c_rho1 - p.shank_length * c_rho12;
     let t5 = 1.0 / det_heel;
-    let t6 = -0.3419 * t0 * c_q24 - 0.3419 * t2 * s_q24;
-    let t7 = -0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * t3 * t6 * s_q13;
-    let t8 = 0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * t3 * t6 * c_q13;
+    let t6 = -0.3419 * c_q24 * t0 - 0.3419 * s_q24 * t2;
+    let t7 = -0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * s_q13 * t6 * t3;
+    let t8 = 0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * c_q13 * t6 * t3;
     let t9 = -0.4679 * s_q2 - 0.3419 * s_q24;
     let t10 = 0.4679 * c_q2 + 0.3419 * c_q24;
-    let t11 = -0.3419 * t9 * c_q24 - 0.3419 * t10 * s_q24;
-    let dq3_dq1 = t3 * t6;
-    let dq4_dq1 = t3 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
-    let drho1_dq1 = t5 * (t7 * c_rho12 * p.shank_length + t8 * s_rho12 * p.shank_length);
+    let t11 = -0.3419 * c_q24 * t9 - 0.3419 * s_q24 * t10;
+    let dq3_dq1 = t6 * t3;
+    let dq4_dq1 = (-0.6119 * c_q13 * t0 - 0.6119 * s_q13 * t2) * t3;
+    let drho1_dq1 = t5 * (p.shank_length * c_rho12 * t7 + p.shank_length * s_rho12 * t8);
     let drho2_dq1 = t5 * (t1 * t8 + t4 * t7);
-    let dq3_dq2 = t3 * t11;
-    let dq4_dq2 = t3 * (-0.6119 * t9 * c_q13 - 0.6119 * t10 * s_q13);
+    let dq3_dq2 = t11 * t3;
+    let dq4_dq2 = (-0.6119 * c_q13 * t9 - 0.6119 * s_q13 * t10) * t3;
     let drho1_dq2 = t5
-        * (0.6119 * t3 * t11 * c_q13 * s_rho12 * p.shank_length
-            - 0.6119 * t3 * t11 * s_q13 * c_rho12 * p.shank_length);
+        * (0.6119 * p.shank_length * s_rho12 * c_q13 * t11 * t3
+            - 0.6119 * p.shank_length * s_q13 * c_rho12 * t11 * t3);
     let drho2_dq2 = t5
-        * (0.6119 * t1 * t3 * t11 * c_q13 - 0.6119 * t3 * t4 * t11 * s_q13);
+        * (0.6119 * c_q13 * t1 * t11 * t3 - 0.6119 * s_q13 * t4 * t11 * t3);
     let t12 = q1_dot * q1_dot;
     let t13 = q2_dot * q2_dot;
     let t14 = q1_dot * dq3_dq1 + q2_dot * dq3_dq2;
     let t15 = q1_dot * dq4_dq1 + q2_dot * dq4_dq2;
-    let t16 = q1_dot * drho1_dq1 + q2_dot * drho1_dq2;
-    let t17 = q1_dot * drho2_dq1 + q2_dot * drho2_dq2;
+    let t16 = q2_dot * drho1_dq2 + q1_dot * drho1_dq1;
+    let t17 = q2_dot * drho2_dq2 + q1_dot * drho2_dq1;
     let t18 = t14 * t14;
     let t19 = t15 * t15;
-    let t20 = -0.4679 * t13 * c_q2 + 0.6119 * t12 * c_q1 - 0.3419 * t13 * c_q24
-        - 0.3419 * t19 * c_q24 + 0.6119 * t12 * c_q13 + 0.6119 * t18 * c_q13
-        - 0.6838 * t15 * c_q24 * q2_dot + 1.2238 * t14 * c_q13 * q1_dot;
-    let t21 = -0.4679 * t13 * s_q2 + 0.6119 * t12 * s_q1 - 0.3419 * t13 * s_q24
-        - 0.3419 * t19 * s_q24 + 0.6119 * t12 * s_q13 + 0.6119 * t18 * s_q13
-        - 0.6838 * t15 * s_q24 * q2_dot + 1.2238 * t14 * s_q13 * q1_dot;
+    let t20 = 1.2238 * q1_dot * c_q13 * t14 - 0.3419 * c_q24 * t19
+        + (0.6119 * c_q13 * t18
+            + (0.6119 * t12 * c_q13
+                + (0.6119 * t12 * c_q1 - 0.4679 * t13 * c_q2 - 0.3419 * t13 * c_q24)
+                - 0.6838 * q2_dot * c_q24 * t15));
+    let t21 = 1.2238 * q1_dot * s_q13 * t14 - 0.3419 * s_q24 * t19
+        + (0.6119 * s_q13 * t18
+            + (0.6119 * t12 * s_q13
+                + (0.6119 * t12 * s_q1 - 0.4679 * t13 * s_q2 - 0.3419 * t13 * s_q24)
+                - 0.6838 * q2_dot * s_q24 * t15));
     let t22 = t16 * t16;
     let t23 = t17 * t17;
-    let t24 = -0.3419 * t20 * c_q24 - 0.3419 * t21 * s_q24;
-    let t25 = -0.6119 * t12 * c_q1 - 0.6119 * t12 * c_q13 - 0.6119 * t18 * c_q13
-        - 0.6119 * t3 * t24 * s_q13 - 1.2238 * t14 * c_q13 * q1_dot
-        + t22 * c_rho1 * p.thigh_length + t22 * c_rho12 * p.shank_length
-        + t23 * c_rho12 * p.shank_length + 2.0 * t16 * t17 * c_rho12 * p.shank_length;
-    let t26 = -0.6119 * t12 * s_q1 - 0.6119 * t12 * s_q13 - 0.6119 * t18 * s_q13
-        + 0.6119 * t3 * t24 * c_q13 - 1.2238 * t14 * s_q13 * q1_dot
-        + t22 * s_rho1 * p.thigh_length + t22 * s_rho12 * p.shank_length
-        + t23 * s_rho12 * p.shank_length + 2.0 * t16 * t17 * s_rho12 * p.shank_length;
+    let t24 = -0.3419 * c_q24 * t20 - 0.3419 * s_q24 * t21;
+    let t25 = 2.0 * p.shank_length * c_rho12 * t16 * t17 - 0.6119 * s_q13 * t3 * t24
+        + (-0.6119 * t12 * c_q1 - 0.6119 * t12 * c_q13 - 1.2238 * q1_dot * c_q13 * t14
+            - 0.6119 * c_q13 * t18 + p.thigh_length * c_rho1 * t22
+            + (p.shank_length * c_rho12 * t22 + p.shank_length * c_rho12 * t23));
+    let t26 = 2.0 * p.shank_length * s_rho12 * t16 * t17 + 0.6119 * c_q13 * t3 * t24
+        + (-0.6119 * t12 * s_q1 - 0.6119 * t12 * s_q13 - 1.2238 * q1_dot * s_q13 * t14
+            - 0.6119 * s_q13 * t18 + p.thigh_length * s_rho1 * t22
+            + (p.shank_length * s_rho12 * t22 + p.shank_length * s_rho12 * t23));
     let q3_ddot_bias = t3 * t24;
-    let q4_ddot_bias = t3 * (-0.6119 * t20 * c_q13 - 0.6119 * t21 * s_q13);
+    let q4_ddot_bias = t3 * (-0.6119 * c_q13 * t20 - 0.6119 * s_q13 * t21);
     let rho1_ddot_bias = t5
-        * (t25 * c_rho12 * p.shank_length + t26 * s_rho12 * p.shank_length);
+        * (p.shank_length * c_rho12 * t25 + p.shank_length * s_rho12 * t26);
     let rho2_ddot_bias = t5 * (t1 * t26 + t4 * t25);
     let pivot_scale = 0.49131722;
     if !(::libm::fabs(det_foot)
@@ -1432,7 +1517,7 @@ pub fn acceleration_bias_at(
     }
     let pivot_scale_1 = p.thigh_length * p.thigh_length
         + 2.0 * p.shank_length * p.shank_length
-        + 2.0 * c_rho2 * p.shank_length * p.thigh_length;
+        + 2.0 * p.shank_length * p.thigh_length * c_rho2;
     if !(::libm::fabs(det_heel)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale_1)
     {
@@ -1460,23 +1545,33 @@ pub fn reduced_dynamics(
     }
     let [q1, q2, q3, q4, rho1, rho2] = *q;
     let [q1_dot, q2_dot] = *qd_a;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
-    let (s_q2, c_q2) = ::libm::sincos(q2);
-    let (s_q3, c_q3) = ::libm::sincos(q3);
-    let (s_q4, c_q4) = ::libm::sincos(q4);
-    let (s_rho1, c_rho1) = ::libm::sincos(rho1);
-    let (s_rho2, c_rho2) = ::libm::sincos(rho2);
+    let (
+        [s_q1,
+        s_q2,
+        s_q3,
+        s_q4,
+        s_rho1,
+        s_rho2,
+        ],
+        [c_q1,
+        c_q2,
+        c_q3,
+        c_q4,
+        c_rho1,
+        c_rho2,
+        ],
+    ) = ::model_kernel::sincos([q1, q2, q3, q4, rho1, rho2]);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
     let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
     let s_rho12 = c_rho1 * s_rho2 + c_rho2 * s_rho1;
     let c_rho12 = c_rho1 * c_rho2 - s_rho1 * s_rho2;
-    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
-    let det_heel = s_rho12 * p.shank_length
-        * (c_rho1 * p.thigh_length + c_rho12 * p.shank_length)
-        + c_rho12 * p.shank_length
-            * (-s_rho1 * p.thigh_length - s_rho12 * p.shank_length);
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
+    let det_heel = p.shank_length * c_rho12
+        * (-p.thigh_length * s_rho1 - p.shank_length * s_rho12)
+        + p.shank_length * s_rho12
+            * (p.thigh_length * c_rho1 + p.shank_length * c_rho12);
     let a_link1_x = 9.81 * s_q1;
     let a_link1_y = 9.81 * c_q1;
     let a_link2_x = 9.81 * s_q2;
@@ -1484,34 +1579,34 @@ pub fn reduced_dynamics(
     let a_thigh_x = 9.81 * s_rho1;
     let a_thigh_y = 9.81 * c_rho1;
     let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
-    let t1 = -s_rho1 * p.thigh_length - s_rho12 * p.shank_length;
+    let t1 = -p.thigh_length * s_rho1 - p.shank_length * s_rho12;
     let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
     let t3 = 1.0 / det_foot;
-    let t4 = -c_rho1 * p.thigh_length - c_rho12 * p.shank_length;
+    let t4 = -p.thigh_length * c_rho1 - p.shank_length * c_rho12;
     let t5 = 1.0 / det_heel;
-    let t6 = -0.3419 * t0 * c_q24 - 0.3419 * t2 * s_q24;
-    let t7 = -0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * t3 * t6 * s_q13;
-    let t8 = 0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * t3 * t6 * c_q13;
+    let t6 = -0.3419 * c_q24 * t0 - 0.3419 * s_q24 * t2;
+    let t7 = -0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * s_q13 * t6 * t3;
+    let t8 = 0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * c_q13 * t6 * t3;
     let t9 = -0.4679 * s_q2 - 0.3419 * s_q24;
     let t10 = 0.4679 * c_q2 + 0.3419 * c_q24;
-    let t11 = -0.3419 * t9 * c_q24 - 0.3419 * t10 * s_q24;
+    let t11 = -0.3419 * c_q24 * t9 - 0.3419 * s_q24 * t10;
     let t12 = a_link1_x - 0.6119 * q1_dot * q1_dot;
     let t13 = a_link2_x - 0.4679 * q2_dot * q2_dot;
-    let dq3_dq1 = t3 * t6;
-    let dq4_dq1 = t3 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
-    let drho1_dq1 = t5 * (t7 * c_rho12 * p.shank_length + t8 * s_rho12 * p.shank_length);
+    let dq3_dq1 = t6 * t3;
+    let dq4_dq1 = (-0.6119 * c_q13 * t0 - 0.6119 * s_q13 * t2) * t3;
+    let drho1_dq1 = t5 * (p.shank_length * c_rho12 * t7 + p.shank_length * s_rho12 * t8);
     let drho2_dq1 = t5 * (t1 * t8 + t4 * t7);
-    let dq3_dq2 = t3 * t11;
-    let dq4_dq2 = t3 * (-0.6119 * t9 * c_q13 - 0.6119 * t10 * s_q13);
+    let dq3_dq2 = t11 * t3;
+    let dq4_dq2 = (-0.6119 * c_q13 * t9 - 0.6119 * s_q13 * t10) * t3;
     let drho1_dq2 = t5
-        * (0.6119 * t3 * t11 * c_q13 * s_rho12 * p.shank_length
-            - 0.6119 * t3 * t11 * s_q13 * c_rho12 * p.shank_length);
+        * (0.6119 * p.shank_length * s_rho12 * c_q13 * t11 * t3
+            - 0.6119 * p.shank_length * s_q13 * c_rho12 * t11 * t3);
     let drho2_dq2 = t5
-        * (0.6119 * t1 * t3 * t11 * c_q13 - 0.6119 * t3 * t4 * t11 * s_q13);
-    let a_link3_x_2 = t12 * c_q3 + s_q3 * a_link1_y;
-    let a_link3_y_2 = -t12 * s_q3 + c_q3 * a_link1_y;
-    let a_link4_x_2 = t13 * c_q4 + s_q4 * a_link2_y;
-    let a_link4_y_2 = -t13 * s_q4 + c_q4 * a_link2_y;
+        * (0.6119 * c_q13 * t1 * t11 * t3 - 0.6119 * s_q13 * t4 * t11 * t3);
+    let a_link3_x_2 = s_q3 * a_link1_y + c_q3 * t12;
+    let a_link3_y_2 = c_q3 * a_link1_y - s_q3 * t12;
+    let a_link4_x_2 = s_q4 * a_link2_y + c_q4 * t13;
+    let a_link4_y_2 = c_q4 * a_link2_y - s_q4 * t13;
     let t14 = q1_dot * q1_dot;
     let t15 = q2_dot * q2_dot;
     let t16 = q1_dot * dq3_dq1;
@@ -1520,75 +1615,79 @@ pub fn reduced_dynamics(
     let t19 = q1_dot * dq4_dq1;
     let t20 = q2_dot * dq4_dq2;
     let t21 = t19 + t20;
-    let t22 = q1_dot * drho1_dq1 + q2_dot * drho1_dq2;
-    let t23 = q1_dot * drho2_dq1 + q2_dot * drho2_dq2;
+    let t22 = q2_dot * drho1_dq2 + q1_dot * drho1_dq1;
+    let t23 = q2_dot * drho2_dq2 + q1_dot * drho2_dq1;
     let t24 = t18 * t18;
     let t25 = t21 * t21;
-    let t26 = -0.4679 * t15 * c_q2 + 0.6119 * t14 * c_q1 - 0.3419 * t15 * c_q24
-        - 0.3419 * t25 * c_q24 + 0.6119 * t14 * c_q13 + 0.6119 * t24 * c_q13
-        - 0.6838 * t21 * c_q24 * q2_dot + 1.2238 * t18 * c_q13 * q1_dot;
-    let t27 = -0.4679 * t15 * s_q2 + 0.6119 * t14 * s_q1 - 0.3419 * t15 * s_q24
-        - 0.3419 * t25 * s_q24 + 0.6119 * t14 * s_q13 + 0.6119 * t24 * s_q13
-        - 0.6838 * t21 * s_q24 * q2_dot + 1.2238 * t18 * s_q13 * q1_dot;
+    let t26 = 1.2238 * q1_dot * c_q13 * t18 - 0.3419 * c_q24 * t25
+        + (0.6119 * c_q13 * t24
+            + (0.6119 * t14 * c_q13
+                + (0.6119 * t14 * c_q1 - 0.4679 * t15 * c_q2 - 0.3419 * t15 * c_q24)
+                - 0.6838 * q2_dot * c_q24 * t21));
+    let t27 = 1.2238 * q1_dot * s_q13 * t18 - 0.3419 * s_q24 * t25
+        + (0.6119 * s_q13 * t24
+            + (0.6119 * t14 * s_q13
+                + (0.6119 * t14 * s_q1 - 0.4679 * t15 * s_q2 - 0.3419 * t15 * s_q24)
+                - 0.6838 * q2_dot * s_q24 * t21));
     let t28 = t22 * t22;
     let t29 = t23 * t23;
-    let t30 = -0.3419 * t26 * c_q24 - 0.3419 * t27 * s_q24;
-    let t31 = -0.6119 * t14 * c_q1 - 0.6119 * t14 * c_q13 - 0.6119 * t24 * c_q13
-        - 0.6119 * t3 * t30 * s_q13 - 1.2238 * t18 * c_q13 * q1_dot
-        + t28 * c_rho1 * p.thigh_length + t28 * c_rho12 * p.shank_length
-        + t29 * c_rho12 * p.shank_length + 2.0 * t22 * t23 * c_rho12 * p.shank_length;
-    let t32 = -0.6119 * t14 * s_q1 - 0.6119 * t14 * s_q13 - 0.6119 * t24 * s_q13
-        + 0.6119 * t3 * t30 * c_q13 - 1.2238 * t18 * s_q13 * q1_dot
-        + t28 * s_rho1 * p.thigh_length + t28 * s_rho12 * p.shank_length
-        + t29 * s_rho12 * p.shank_length + 2.0 * t22 * t23 * s_rho12 * p.shank_length;
+    let t30 = -0.3419 * c_q24 * t26 - 0.3419 * s_q24 * t27;
+    let t31 = 2.0 * p.shank_length * c_rho12 * t22 * t23 - 0.6119 * s_q13 * t3 * t30
+        + (-0.6119 * t14 * c_q1 - 0.6119 * t14 * c_q13 - 1.2238 * q1_dot * c_q13 * t18
+            - 0.6119 * c_q13 * t24 + p.thigh_length * c_rho1 * t28
+            + (p.shank_length * c_rho12 * t28 + p.shank_length * c_rho12 * t29));
+    let t32 = 2.0 * p.shank_length * s_rho12 * t22 * t23 + 0.6119 * c_q13 * t3 * t30
+        + (-0.6119 * t14 * s_q1 - 0.6119 * t14 * s_q13 - 1.2238 * q1_dot * s_q13 * t18
+            - 0.6119 * s_q13 * t24 + p.thigh_length * s_rho1 * t28
+            + (p.shank_length * s_rho12 * t28 + p.shank_length * s_rho12 * t29));
     let q3_ddot_bias = t3 * t30;
-    let q4_ddot_bias = t3 * (-0.6119 * t26 * c_q13 - 0.6119 * t27 * s_q13);
+    let q4_ddot_bias = t3 * (-0.6119 * c_q13 * t26 - 0.6119 * s_q13 * t27);
     let rho1_ddot_bias = t5
-        * (t31 * c_rho12 * p.shank_length + t32 * s_rho12 * p.shank_length);
+        * (p.shank_length * c_rho12 * t31 + p.shank_length * s_rho12 * t32);
     let rho2_ddot_bias = t5 * (t1 * t32 + t4 * t31);
-    let w_link3_z = t16 + t17 + q1_dot;
-    let w_link4_z = t19 + t20 + q2_dot;
+    let w_link3_z = t17 + (q1_dot + t16);
+    let w_link4_z = t20 + (q2_dot + t19);
     let w_thigh_z = t22;
     let t33 = a_thigh_x - p.thigh_length * w_thigh_z * w_thigh_z;
-    let t34 = a_thigh_y + rho1_ddot_bias * p.thigh_length;
-    let w_shank_z = w_thigh_z + q1_dot * drho2_dq1 + q2_dot * drho2_dq2;
+    let t34 = a_thigh_y + p.thigh_length * rho1_ddot_bias;
+    let w_shank_z = w_thigh_z + (q2_dot * drho2_dq2 + q1_dot * drho2_dq1);
     let dw_shank_z_1 = rho1_ddot_bias + rho2_ddot_bias;
-    let a_shank_x_2 = t33 * c_rho2 + t34 * s_rho2;
-    let a_shank_y_2 = -t33 * s_rho2 + t34 * c_rho2;
+    let a_shank_x_2 = c_rho2 * t33 + s_rho2 * t34;
+    let a_shank_y_2 = c_rho2 * t34 - s_rho2 * t33;
     let f_link4_x_2 = 0.04765 * a_link4_x_2 - 0.008143385 * w_link4_z * w_link4_z;
     let f_link4_y_2 = 0.04765 * a_link4_y_2 + 0.008143385 * q4_ddot_bias;
     let n_link4_z_2 = 0.008143385 * a_link4_y_2 + 0.0021359844965 * q4_ddot_bias;
     let f_link3_x_2 = 0.06877 * a_link3_x_2 - 0.02104362 * w_link3_z * w_link3_z;
     let f_link3_y_2 = 0.06877 * a_link3_y_2 + 0.02104362 * q3_ddot_bias;
     let n_link3_z_2 = 0.02104362 * a_link3_y_2 + 0.00949154772 * q3_ddot_bias;
-    let t35 = a_shank_y_2 + dw_shank_z_1 * p.shank_com;
+    let t35 = p.shank_com * dw_shank_z_1 + a_shank_y_2;
     let f_shank_x_2 = p.shank_mass * (a_shank_x_2 - p.shank_com * w_shank_z * w_shank_z);
-    let f_shank_y_2 = t35 * p.shank_mass;
-    let n_shank_z_2 = dw_shank_z_1 * p.shank_inertia + t35 * p.shank_com * p.shank_mass;
-    let n_link2_z_2 = n_link4_z_2 + 0.013039925 * a_link2_y + 0.4679 * c_q4 * f_link4_y_2
-        + 0.4679 * s_q4 * f_link4_x_2;
-    let n_link1_z_2 = n_link3_z_2 + 0.02104362 * a_link1_y + 0.6119 * c_q3 * f_link3_y_2
-        + 0.6119 * s_q3 * f_link3_x_2;
-    let n_thigh_z_2 = n_shank_z_2 + rho1_ddot_bias * p.thigh_inertia
-        + p.thigh_length * (c_rho2 * f_shank_y_2 + s_rho2 * f_shank_x_2)
-        + p.thigh_com * p.thigh_mass * (a_thigh_y + p.thigh_com * rho1_ddot_bias);
+    let f_shank_y_2 = p.shank_mass * t35;
+    let n_shank_z_2 = p.shank_inertia * dw_shank_z_1 + p.shank_com * p.shank_mass * t35;
+    let n_link2_z_2 = 0.4679 * c_q4 * f_link4_y_2
+        + (0.013039925 * a_link2_y + 0.4679 * s_q4 * f_link4_x_2 + n_link4_z_2);
+    let n_link1_z_2 = 0.6119 * c_q3 * f_link3_y_2
+        + (0.02104362 * a_link1_y + 0.6119 * s_q3 * f_link3_x_2 + n_link3_z_2);
+    let n_thigh_z_2 = p.thigh_inertia * rho1_ddot_bias
+        + p.thigh_com * p.thigh_mass * (a_thigh_y + p.thigh_com * rho1_ddot_bias)
+        + n_shank_z_2 + p.thigh_length * (c_rho2 * f_shank_y_2 + s_rho2 * f_shank_x_2);
     let t36 = p.thigh_length * p.thigh_length;
     let t37 = p.shank_mass * p.shank_com * p.shank_com;
-    let t38 = t37 + p.shank_inertia;
+    let t38 = p.shank_inertia + t37;
     let t39 = 0.012876591078 * c_q3;
-    let t40 = t39 + 0.00949154772;
+    let t40 = 0.00949154772 + t39;
     let t41 = 0.0038102898415 * c_q4;
-    let t42 = t41 + 0.0021359844965;
-    let t43 = t37 + p.shank_inertia + p.thigh_inertia + t36 * p.shank_mass
-        + p.thigh_mass * p.thigh_com * p.thigh_com
-        + 2.0 * c_rho2 * p.shank_com * p.shank_mass * p.thigh_length;
-    let t44 = t37 + p.shank_inertia
-        + c_rho2 * p.shank_com * p.shank_mass * p.thigh_length;
-    let t45 = 9.81 * c_rho1 * p.thigh_com * p.thigh_mass
-        + 9.81 * c_rho12 * p.shank_com * p.shank_mass
-        + 9.81 * c_rho1 * p.shank_mass * p.thigh_length;
-    let t46 = t39 + 0.00949154772 * dq3_dq1 + 0.00949154772;
-    let t47 = t41 + 0.0021359844965 * dq4_dq2 + 0.0021359844965;
+    let t42 = 0.0021359844965 + t41;
+    let t43 = p.shank_inertia + p.thigh_inertia + t37
+        + (p.shank_mass * t36 + p.thigh_mass * p.thigh_com * p.thigh_com)
+        + 2.0 * p.shank_com * p.shank_mass * p.thigh_length * c_rho2;
+    let t44 = p.shank_inertia + t37
+        + p.shank_com * p.shank_mass * p.thigh_length * c_rho2;
+    let t45 = 9.81 * p.thigh_com * p.thigh_mass * c_rho1
+        + 9.81 * p.shank_mass * p.thigh_length * c_rho1
+        + 9.81 * p.shank_com * p.shank_mass * c_rho12;
+    let t46 = 0.00949154772 + t39 + 0.00949154772 * dq3_dq1;
+    let t47 = 0.0021359844965 + t41 + 0.0021359844965 * dq4_dq2;
     let t48 = t43 * drho1_dq1 + t44 * drho2_dq1;
     let t49 = t43 * drho1_dq2 + t44 * drho2_dq2;
     let t50 = t38 * drho2_dq1 + t44 * drho1_dq1;
@@ -1602,7 +1701,7 @@ pub fn reduced_dynamics(
         });
     }
     let pivot_scale_1 = t36 + 2.0 * p.shank_length * p.shank_length
-        + 2.0 * c_rho2 * p.shank_length * p.thigh_length;
+        + 2.0 * p.shank_length * p.thigh_length * c_rho2;
     if !(::libm::fabs(det_heel)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale_1)
     {
@@ -1613,33 +1712,43 @@ pub fn reduced_dynamics(
     let value = ReducedDynamics {
         mass: [
             [
-                t40 * dq3_dq1 + t46 * dq3_dq1 + t48 * drho1_dq1 + t50 * drho2_dq1
-                    + 0.025753182156 * c_q3 + 0.0021359844965 * dq4_dq1 * dq4_dq1
-                    + 0.0447320695597,
-                t40 * dq3_dq2 + t47 * dq4_dq1 + t49 * drho1_dq1 + t51 * drho2_dq1
-                    + 0.00949154772 * dq3_dq1 * dq3_dq2,
+                drho2_dq1 * t50
+                    + (dq3_dq1 * t46
+                        + (0.0021359844965 * dq4_dq1 * dq4_dq1
+                            + (0.0447320695597 + 0.025753182156 * c_q3 + t40 * dq3_dq1))
+                        + drho1_dq1 * t48),
+                t51 * drho2_dq1
+                    + (dq4_dq1 * t47
+                        + (t40 * dq3_dq2 + 0.00949154772 * dq3_dq1 * dq3_dq2)
+                        + t49 * drho1_dq1),
             ],
             [
-                t42 * dq4_dq1 + t46 * dq3_dq2 + t48 * drho1_dq2 + t50 * drho2_dq2
-                    + 0.0021359844965 * dq4_dq1 * dq4_dq2,
-                t42 * dq4_dq2 + t47 * dq4_dq2 + t49 * drho1_dq2 + t51 * drho2_dq2
-                    + 0.007620579683 * c_q4 + 0.00949154772 * dq3_dq2 * dq3_dq2
-                    + 0.0171696569905,
+                drho2_dq2 * t50
+                    + (dq3_dq2 * t46
+                        + (t42 * dq4_dq1 + 0.0021359844965 * dq4_dq1 * dq4_dq2)
+                        + drho1_dq2 * t48),
+                drho2_dq2 * t51
+                    + (dq4_dq2 * t47
+                        + (0.00949154772 * dq3_dq2 * dq3_dq2
+                            + (0.0171696569905 + 0.007620579683 * c_q4 + t42 * dq4_dq2))
+                        + drho1_dq2 * t49),
             ],
         ],
         bias: [
-            n_link1_z_2 + dq3_dq1 * n_link3_z_2 + dq4_dq1 * n_link4_z_2
-                + drho1_dq1 * n_thigh_z_2 + drho2_dq1 * n_shank_z_2,
-            n_link2_z_2 + dq3_dq2 * n_link3_z_2 + dq4_dq2 * n_link4_z_2
-                + drho1_dq2 * n_thigh_z_2 + drho2_dq2 * n_shank_z_2,
+            n_link1_z_2 + (dq3_dq1 * n_link3_z_2 + dq4_dq1 * n_link4_z_2)
+                + drho2_dq1 * n_shank_z_2 + drho1_dq1 * n_thigh_z_2,
+            n_link2_z_2 + (dq3_dq2 * n_link3_z_2 + dq4_dq2 * n_link4_z_2)
+                + drho2_dq2 * n_shank_z_2 + drho1_dq2 * n_thigh_z_2,
         ],
         gravity: [
-            t45 * drho1_dq1 + 0.2064379122 * c_q13 + 0.61924627323 * c_q1
-                + 0.2064379122 * c_q13 * dq3_dq1 + 0.07988660685 * c_q24 * dq4_dq1
-                + 9.81 * c_rho12 * drho2_dq1 * p.shank_com * p.shank_mass,
-            t45 * drho1_dq2 + 0.3466398816 * c_q2 + 0.07988660685 * c_q24
-                + 0.2064379122 * c_q13 * dq3_dq2 + 0.07988660685 * c_q24 * dq4_dq2
-                + 9.81 * c_rho12 * drho2_dq2 * p.shank_com * p.shank_mass,
+            9.81 * p.shank_com * p.shank_mass * c_rho12 * drho2_dq1
+                + (0.07988660685 * c_q24 * dq4_dq1
+                    + (0.61924627323 * c_q1 + 0.2064379122 * c_q13
+                        + 0.2064379122 * c_q13 * dq3_dq1) + t45 * drho1_dq1),
+            9.81 * p.shank_com * p.shank_mass * c_rho12 * drho2_dq2
+                + (0.07988660685 * c_q24 * dq4_dq2
+                    + (0.3466398816 * c_q2 + 0.07988660685 * c_q24
+                        + 0.2064379122 * c_q13 * dq3_dq2) + t45 * drho1_dq2),
         ],
     };
     if !(::model_kernel::all_finite_rows(&value.mass)
@@ -1681,11 +1790,11 @@ pub fn reduced_dynamics_at(
     let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
     let s_rho12 = c_rho1 * s_rho2 + c_rho2 * s_rho1;
     let c_rho12 = c_rho1 * c_rho2 - s_rho1 * s_rho2;
-    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
-    let det_heel = s_rho12 * p.shank_length
-        * (c_rho1 * p.thigh_length + c_rho12 * p.shank_length)
-        + c_rho12 * p.shank_length
-            * (-s_rho1 * p.thigh_length - s_rho12 * p.shank_length);
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
+    let det_heel = p.shank_length * c_rho12
+        * (-p.thigh_length * s_rho1 - p.shank_length * s_rho12)
+        + p.shank_length * s_rho12
+            * (p.thigh_length * c_rho1 + p.shank_length * c_rho12);
     let a_link1_x = 9.81 * s_q1;
     let a_link1_y = 9.81 * c_q1;
     let a_link2_x = 9.81 * s_q2;
@@ -1693,34 +1802,34 @@ pub fn reduced_dynamics_at(
     let a_thigh_x = 9.81 * s_rho1;
     let a_thigh_y = 9.81 * c_rho1;
     let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
-    let t1 = -s_rho1 * p.thigh_length - s_rho12 * p.shank_length;
+    let t1 = -p.thigh_length * s_rho1 - p.shank_length * s_rho12;
     let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
     let t3 = 1.0 / det_foot;
-    let t4 = -c_rho1 * p.thigh_length - c_rho12 * p.shank_length;
+    let t4 = -p.thigh_length * c_rho1 - p.shank_length * c_rho12;
     let t5 = 1.0 / det_heel;
-    let t6 = -0.3419 * t0 * c_q24 - 0.3419 * t2 * s_q24;
-    let t7 = -0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * t3 * t6 * s_q13;
-    let t8 = 0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * t3 * t6 * c_q13;
+    let t6 = -0.3419 * c_q24 * t0 - 0.3419 * s_q24 * t2;
+    let t7 = -0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * s_q13 * t6 * t3;
+    let t8 = 0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * c_q13 * t6 * t3;
     let t9 = -0.4679 * s_q2 - 0.3419 * s_q24;
     let t10 = 0.4679 * c_q2 + 0.3419 * c_q24;
-    let t11 = -0.3419 * t9 * c_q24 - 0.3419 * t10 * s_q24;
+    let t11 = -0.3419 * c_q24 * t9 - 0.3419 * s_q24 * t10;
     let t12 = a_link1_x - 0.6119 * q1_dot * q1_dot;
     let t13 = a_link2_x - 0.4679 * q2_dot * q2_dot;
-    let dq3_dq1 = t3 * t6;
-    let dq4_dq1 = t3 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
-    let drho1_dq1 = t5 * (t7 * c_rho12 * p.shank_length + t8 * s_rho12 * p.shank_length);
+    let dq3_dq1 = t6 * t3;
+    let dq4_dq1 = (-0.6119 * c_q13 * t0 - 0.6119 * s_q13 * t2) * t3;
+    let drho1_dq1 = t5 * (p.shank_length * c_rho12 * t7 + p.shank_length * s_rho12 * t8);
     let drho2_dq1 = t5 * (t1 * t8 + t4 * t7);
-    let dq3_dq2 = t3 * t11;
-    let dq4_dq2 = t3 * (-0.6119 * t9 * c_q13 - 0.6119 * t10 * s_q13);
+    let dq3_dq2 = t11 * t3;
+    let dq4_dq2 = (-0.6119 * c_q13 * t9 - 0.6119 * s_q13 * t10) * t3;
     let drho1_dq2 = t5
-        * (0.6119 * t3 * t11 * c_q13 * s_rho12 * p.shank_length
-            - 0.6119 * t3 * t11 * s_q13 * c_rho12 * p.shank_length);
+        * (0.6119 * p.shank_length * s_rho12 * c_q13 * t11 * t3
+            - 0.6119 * p.shank_length * s_q13 * c_rho12 * t11 * t3);
     let drho2_dq2 = t5
-        * (0.6119 * t1 * t3 * t11 * c_q13 - 0.6119 * t3 * t4 * t11 * s_q13);
-    let a_link3_x_2 = t12 * c_q3 + s_q3 * a_link1_y;
-    let a_link3_y_2 = -t12 * s_q3 + c_q3 * a_link1_y;
-    let a_link4_x_2 = t13 * c_q4 + s_q4 * a_link2_y;
-    let a_link4_y_2 = -t13 * s_q4 + c_q4 * a_link2_y;
+        * (0.6119 * c_q13 * t1 * t11 * t3 - 0.6119 * s_q13 * t4 * t11 * t3);
+    let a_link3_x_2 = s_q3 * a_link1_y + c_q3 * t12;
+    let a_link3_y_2 = c_q3 * a_link1_y - s_q3 * t12;
+    let a_link4_x_2 = s_q4 * a_link2_y + c_q4 * t13;
+    let a_link4_y_2 = c_q4 * a_link2_y - s_q4 * t13;
     let t14 = q1_dot * q1_dot;
     let t15 = q2_dot * q2_dot;
     let t16 = q1_dot * dq3_dq1;
@@ -1729,75 +1838,79 @@ pub fn reduced_dynamics_at(
     let t19 = q1_dot * dq4_dq1;
     let t20 = q2_dot * dq4_dq2;
     let t21 = t19 + t20;
-    let t22 = q1_dot * drho1_dq1 + q2_dot * drho1_dq2;
-    let t23 = q1_dot * drho2_dq1 + q2_dot * drho2_dq2;
+    let t22 = q2_dot * drho1_dq2 + q1_dot * drho1_dq1;
+    let t23 = q2_dot * drho2_dq2 + q1_dot * drho2_dq1;
     let t24 = t18 * t18;
     let t25 = t21 * t21;
-    let t26 = -0.4679 * t15 * c_q2 + 0.6119 * t14 * c_q1 - 0.3419 * t15 * c_q24
-        - 0.3419 * t25 * c_q24 + 0.6119 * t14 * c_q13 + 0.6119 * t24 * c_q13
-        - 0.6838 * t21 * c_q24 * q2_dot + 1.2238 * t18 * c_q13 * q1_dot;
-    let t27 = -0.4679 * t15 * s_q2 + 0.6119 * t14 * s_q1 - 0.3419 * t15 * s_q24
-        - 0.3419 * t25 * s_q24 + 0.6119 * t14 * s_q13 + 0.6119 * t24 * s_q13
-        - 0.6838 * t21 * s_q24 * q2_dot + 1.2238 * t18 * s_q13 * q1_dot;
+    let t26 = 1.2238 * q1_dot * c_q13 * t18 - 0.3419 * c_q24 * t25
+        + (0.6119 * c_q13 * t24
+            + (0.6119 * t14 * c_q13
+                + (0.6119 * t14 * c_q1 - 0.4679 * t15 * c_q2 - 0.3419 * t15 * c_q24)
+                - 0.6838 * q2_dot * c_q24 * t21));
+    let t27 = 1.2238 * q1_dot * s_q13 * t18 - 0.3419 * s_q24 * t25
+        + (0.6119 * s_q13 * t24
+            + (0.6119 * t14 * s_q13
+                + (0.6119 * t14 * s_q1 - 0.4679 * t15 * s_q2 - 0.3419 * t15 * s_q24)
+                - 0.6838 * q2_dot * s_q24 * t21));
     let t28 = t22 * t22;
     let t29 = t23 * t23;
-    let t30 = -0.3419 * t26 * c_q24 - 0.3419 * t27 * s_q24;
-    let t31 = -0.6119 * t14 * c_q1 - 0.6119 * t14 * c_q13 - 0.6119 * t24 * c_q13
-        - 0.6119 * t3 * t30 * s_q13 - 1.2238 * t18 * c_q13 * q1_dot
-        + t28 * c_rho1 * p.thigh_length + t28 * c_rho12 * p.shank_length
-        + t29 * c_rho12 * p.shank_length + 2.0 * t22 * t23 * c_rho12 * p.shank_length;
-    let t32 = -0.6119 * t14 * s_q1 - 0.6119 * t14 * s_q13 - 0.6119 * t24 * s_q13
-        + 0.6119 * t3 * t30 * c_q13 - 1.2238 * t18 * s_q13 * q1_dot
-        + t28 * s_rho1 * p.thigh_length + t28 * s_rho12 * p.shank_length
-        + t29 * s_rho12 * p.shank_length + 2.0 * t22 * t23 * s_rho12 * p.shank_length;
+    let t30 = -0.3419 * c_q24 * t26 - 0.3419 * s_q24 * t27;
+    let t31 = 2.0 * p.shank_length * c_rho12 * t22 * t23 - 0.6119 * s_q13 * t3 * t30
+        + (-0.6119 * t14 * c_q1 - 0.6119 * t14 * c_q13 - 1.2238 * q1_dot * c_q13 * t18
+            - 0.6119 * c_q13 * t24 + p.thigh_length * c_rho1 * t28
+            + (p.shank_length * c_rho12 * t28 + p.shank_length * c_rho12 * t29));
+    let t32 = 2.0 * p.shank_length * s_rho12 * t22 * t23 + 0.6119 * c_q13 * t3 * t30
+        + (-0.6119 * t14 * s_q1 - 0.6119 * t14 * s_q13 - 1.2238 * q1_dot * s_q13 * t18
+            - 0.6119 * s_q13 * t24 + p.thigh_length * s_rho1 * t28
+            + (p.shank_length * s_rho12 * t28 + p.shank_length * s_rho12 * t29));
     let q3_ddot_bias = t3 * t30;
-    let q4_ddot_bias = t3 * (-0.6119 * t26 * c_q13 - 0.6119 * t27 * s_q13);
+    let q4_ddot_bias = t3 * (-0.6119 * c_q13 * t26 - 0.6119 * s_q13 * t27);
     let rho1_ddot_bias = t5
-        * (t31 * c_rho12 * p.shank_length + t32 * s_rho12 * p.shank_length);
+        * (p.shank_length * c_rho12 * t31 + p.shank_length * s_rho12 * t32);
     let rho2_ddot_bias = t5 * (t1 * t32 + t4 * t31);
-    let w_link3_z = t16 + t17 + q1_dot;
-    let w_link4_z = t19 + t20 + q2_dot;
+    let w_link3_z = t17 + (q1_dot + t16);
+    let w_link4_z = t20 + (q2_dot + t19);
     let w_thigh_z = t22;
     let t33 = a_thigh_x - p.thigh_length * w_thigh_z * w_thigh_z;
-    let t34 = a_thigh_y + rho1_ddot_bias * p.thigh_length;
-    let w_shank_z = w_thigh_z + q1_dot * drho2_dq1 + q2_dot * drho2_dq2;
+    let t34 = a_thigh_y + p.thigh_length * rho1_ddot_bias;
+    let w_shank_z = w_thigh_z + (q2_dot * drho2_dq2 + q1_dot * drho2_dq1);
     let dw_shank_z_1 = rho1_ddot_bias + rho2_ddot_bias;
-    let a_shank_x_2 = t33 * c_rho2 + t34 * s_rho2;
-    let a_shank_y_2 = -t33 * s_rho2 + t34 * c_rho2;
+    let a_shank_x_2 = c_rho2 * t33 + s_rho2 * t34;
+    let a_shank_y_2 = c_rho2 * t34 - s_rho2 * t33;
     let f_link4_x_2 = 0.04765 * a_link4_x_2 - 0.008143385 * w_link4_z * w_link4_z;
     let f_link4_y_2 = 0.04765 * a_link4_y_2 + 0.008143385 * q4_ddot_bias;
     let n_link4_z_2 = 0.008143385 * a_link4_y_2 + 0.0021359844965 * q4_ddot_bias;
     let f_link3_x_2 = 0.06877 * a_link3_x_2 - 0.02104362 * w_link3_z * w_link3_z;
     let f_link3_y_2 = 0.06877 * a_link3_y_2 + 0.02104362 * q3_ddot_bias;
     let n_link3_z_2 = 0.02104362 * a_link3_y_2 + 0.00949154772 * q3_ddot_bias;
-    let t35 = a_shank_y_2 + dw_shank_z_1 * p.shank_com;
+    let t35 = p.shank_com * dw_shank_z_1 + a_shank_y_2;
     let f_shank_x_2 = p.shank_mass * (a_shank_x_2 - p.shank_com * w_shank_z * w_shank_z);
-    let f_shank_y_2 = t35 * p.shank_mass;
-    let n_shank_z_2 = dw_shank_z_1 * p.shank_inertia + t35 * p.shank_com * p.shank_mass;
-    let n_link2_z_2 = n_link4_z_2 + 0.013039925 * a_link2_y + 0.4679 * c_q4 * f_link4_y_2
-        + 0.4679 * s_q4 * f_link4_x_2;
-    let n_link1_z_2 = n_link3_z_2 + 0.02104362 * a_link1_y + 0.6119 * c_q3 * f_link3_y_2
-        + 0.6119 * s_q3 * f_link3_x_2;
-    let n_thigh_z_2 = n_shank_z_2 + rho1_ddot_bias * p.thigh_inertia
-        + p.thigh_length * (c_rho2 * f_shank_y_2 + s_rho2 * f_shank_x_2)
-        + p.thigh_com * p.thigh_mass * (a_thigh_y + p.thigh_com * rho1_ddot_bias);
+    let f_shank_y_2 = p.shank_mass * t35;
+    let n_shank_z_2 = p.shank_inertia * dw_shank_z_1 + p.shank_com * p.shank_mass * t35;
+    let n_link2_z_2 = 0.4679 * c_q4 * f_link4_y_2
+        + (0.013039925 * a_link2_y + 0.4679 * s_q4 * f_link4_x_2 + n_link4_z_2);
+    let n_link1_z_2 = 0.6119 * c_q3 * f_link3_y_2
+        + (0.02104362 * a_link1_y + 0.6119 * s_q3 * f_link3_x_2 + n_link3_z_2);
+    let n_thigh_z_2 = p.thigh_inertia * rho1_ddot_bias
+        + p.thigh_com * p.thigh_mass * (a_thigh_y + p.thigh_com * rho1_ddot_bias)
+        + n_shank_z_2 + p.thigh_length * (c_rho2 * f_shank_y_2 + s_rho2 * f_shank_x_2);
     let t36 = p.thigh_length * p.thigh_length;
     let t37 = p.shank_mass * p.shank_com * p.shank_com;
-    let t38 = t37 + p.shank_inertia;
+    let t38 = p.shank_inertia + t37;
     let t39 = 0.012876591078 * c_q3;
-    let t40 = t39 + 0.00949154772;
+    let t40 = 0.00949154772 + t39;
     let t41 = 0.0038102898415 * c_q4;
-    let t42 = t41 + 0.0021359844965;
-    let t43 = t37 + p.shank_inertia + p.thigh_inertia + t36 * p.shank_mass
-        + p.thigh_mass * p.thigh_com * p.thigh_com
-        + 2.0 * c_rho2 * p.shank_com * p.shank_mass * p.thigh_length;
-    let t44 = t37 + p.shank_inertia
-        + c_rho2 * p.shank_com * p.shank_mass * p.thigh_length;
-    let t45 = 9.81 * c_rho1 * p.thigh_com * p.thigh_mass
-        + 9.81 * c_rho12 * p.shank_com * p.shank_mass
-        + 9.81 * c_rho1 * p.shank_mass * p.thigh_length;
-    let t46 = t39 + 0.00949154772 * dq3_dq1 + 0.00949154772;
-    let t47 = t41 + 0.0021359844965 * dq4_dq2 + 0.0021359844965;
+    let t42 = 0.0021359844965 + t41;
+    let t43 = p.shank_inertia + p.thigh_inertia + t37
+        + (p.shank_mass * t36 + p.thigh_mass * p.thigh_com * p.thigh_com)
+        + 2.0 * p.shank_com * p.shank_mass * p.thigh_length * c_rho2;
+    let t44 = p.shank_inertia + t37
+        + p.shank_com * p.shank_mass * p.thigh_length * c_rho2;
+    let t45 = 9.81 * p.thigh_com * p.thigh_mass * c_rho1
+        + 9.81 * p.shank_mass * p.thigh_length * c_rho1
+        + 9.81 * p.shank_com * p.shank_mass * c_rho12;
+    let t46 = 0.00949154772 + t39 + 0.00949154772 * dq3_dq1;
+    let t47 = 0.0021359844965 + t41 + 0.0021359844965 * dq4_dq2;
     let t48 = t43 * drho1_dq1 + t44 * drho2_dq1;
     let t49 = t43 * drho1_dq2 + t44 * drho2_dq2;
     let t50 = t38 * drho2_dq1 + t44 * drho1_dq1;
@@ -1811,7 +1924,7 @@ pub fn reduced_dynamics_at(
         });
     }
     let pivot_scale_1 = t36 + 2.0 * p.shank_length * p.shank_length
-        + 2.0 * c_rho2 * p.shank_length * p.thigh_length;
+        + 2.0 * p.shank_length * p.thigh_length * c_rho2;
     if !(::libm::fabs(det_heel)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale_1)
     {
@@ -1822,33 +1935,43 @@ pub fn reduced_dynamics_at(
     let value = ReducedDynamics {
         mass: [
             [
-                t40 * dq3_dq1 + t46 * dq3_dq1 + t48 * drho1_dq1 + t50 * drho2_dq1
-                    + 0.025753182156 * c_q3 + 0.0021359844965 * dq4_dq1 * dq4_dq1
-                    + 0.0447320695597,
-                t40 * dq3_dq2 + t47 * dq4_dq1 + t49 * drho1_dq1 + t51 * drho2_dq1
-                    + 0.00949154772 * dq3_dq1 * dq3_dq2,
+                drho2_dq1 * t50
+                    + (dq3_dq1 * t46
+                        + (0.0021359844965 * dq4_dq1 * dq4_dq1
+                            + (0.0447320695597 + 0.025753182156 * c_q3 + t40 * dq3_dq1))
+                        + drho1_dq1 * t48),
+                t51 * drho2_dq1
+                    + (dq4_dq1 * t47
+                        + (t40 * dq3_dq2 + 0.00949154772 * dq3_dq1 * dq3_dq2)
+                        + t49 * drho1_dq1),
             ],
             [
-                t42 * dq4_dq1 + t46 * dq3_dq2 + t48 * drho1_dq2 + t50 * drho2_dq2
-                    + 0.0021359844965 * dq4_dq1 * dq4_dq2,
-                t42 * dq4_dq2 + t47 * dq4_dq2 + t49 * drho1_dq2 + t51 * drho2_dq2
-                    + 0.007620579683 * c_q4 + 0.00949154772 * dq3_dq2 * dq3_dq2
-                    + 0.0171696569905,
+                drho2_dq2 * t50
+                    + (dq3_dq2 * t46
+                        + (t42 * dq4_dq1 + 0.0021359844965 * dq4_dq1 * dq4_dq2)
+                        + drho1_dq2 * t48),
+                drho2_dq2 * t51
+                    + (dq4_dq2 * t47
+                        + (0.00949154772 * dq3_dq2 * dq3_dq2
+                            + (0.0171696569905 + 0.007620579683 * c_q4 + t42 * dq4_dq2))
+                        + drho1_dq2 * t49),
             ],
         ],
         bias: [
-            n_link1_z_2 + dq3_dq1 * n_link3_z_2 + dq4_dq1 * n_link4_z_2
-                + drho1_dq1 * n_thigh_z_2 + drho2_dq1 * n_shank_z_2,
-            n_link2_z_2 + dq3_dq2 * n_link3_z_2 + dq4_dq2 * n_link4_z_2
-                + drho1_dq2 * n_thigh_z_2 + drho2_dq2 * n_shank_z_2,
+            n_link1_z_2 + (dq3_dq1 * n_link3_z_2 + dq4_dq1 * n_link4_z_2)
+                + drho2_dq1 * n_shank_z_2 + drho1_dq1 * n_thigh_z_2,
+            n_link2_z_2 + (dq3_dq2 * n_link3_z_2 + dq4_dq2 * n_link4_z_2)
+                + drho2_dq2 * n_shank_z_2 + drho1_dq2 * n_thigh_z_2,
         ],
         gravity: [
-            t45 * drho1_dq1 + 0.2064379122 * c_q13 + 0.61924627323 * c_q1
-                + 0.2064379122 * c_q13 * dq3_dq1 + 0.07988660685 * c_q24 * dq4_dq1
-                + 9.81 * c_rho12 * drho2_dq1 * p.shank_com * p.shank_mass,
-            t45 * drho1_dq2 + 0.3466398816 * c_q2 + 0.07988660685 * c_q24
-                + 0.2064379122 * c_q13 * dq3_dq2 + 0.07988660685 * c_q24 * dq4_dq2
-                + 9.81 * c_rho12 * drho2_dq2 * p.shank_com * p.shank_mass,
+            9.81 * p.shank_com * p.shank_mass * c_rho12 * drho2_dq1
+                + (0.07988660685 * c_q24 * dq4_dq1
+                    + (0.61924627323 * c_q1 + 0.2064379122 * c_q13
+                        + 0.2064379122 * c_q13 * dq3_dq1) + t45 * drho1_dq1),
+            9.81 * p.shank_com * p.shank_mass * c_rho12 * drho2_dq2
+                + (0.07988660685 * c_q24 * dq4_dq2
+                    + (0.3466398816 * c_q2 + 0.07988660685 * c_q24
+                        + 0.2064379122 * c_q13 * dq3_dq2) + t45 * drho1_dq2),
         ],
     };
     if !(::model_kernel::all_finite_rows(&value.mass)
@@ -1877,23 +2000,33 @@ pub fn inverse_dynamics(
     let [q1, q2, q3, q4, rho1, rho2] = *q;
     let [q1_dot, q2_dot] = *qd_a;
     let [q1_ddot, q2_ddot] = *qdd_a;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
-    let (s_q2, c_q2) = ::libm::sincos(q2);
-    let (s_q3, c_q3) = ::libm::sincos(q3);
-    let (s_q4, c_q4) = ::libm::sincos(q4);
-    let (s_rho1, c_rho1) = ::libm::sincos(rho1);
-    let (s_rho2, c_rho2) = ::libm::sincos(rho2);
+    let (
+        [s_q1,
+        s_q2,
+        s_q3,
+        s_q4,
+        s_rho1,
+        s_rho2,
+        ],
+        [c_q1,
+        c_q2,
+        c_q3,
+        c_q4,
+        c_rho1,
+        c_rho2,
+        ],
+    ) = ::model_kernel::sincos([q1, q2, q3, q4, rho1, rho2]);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
     let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
     let s_rho12 = c_rho1 * s_rho2 + c_rho2 * s_rho1;
     let c_rho12 = c_rho1 * c_rho2 - s_rho1 * s_rho2;
-    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
-    let det_heel = s_rho12 * p.shank_length
-        * (c_rho1 * p.thigh_length + c_rho12 * p.shank_length)
-        + c_rho12 * p.shank_length
-            * (-s_rho1 * p.thigh_length - s_rho12 * p.shank_length);
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
+    let det_heel = p.shank_length * c_rho12
+        * (-p.thigh_length * s_rho1 - p.shank_length * s_rho12)
+        + p.shank_length * s_rho12
+            * (p.thigh_length * c_rho1 + p.shank_length * c_rho12);
     let a_link1_x = 9.81 * s_q1;
     let a_link1_y = 9.81 * c_q1;
     let a_link2_x = 9.81 * s_q2;
@@ -1901,36 +2034,36 @@ pub fn inverse_dynamics(
     let a_thigh_x = 9.81 * s_rho1;
     let a_thigh_y = 9.81 * c_rho1;
     let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
-    let t1 = -s_rho1 * p.thigh_length - s_rho12 * p.shank_length;
+    let t1 = -p.thigh_length * s_rho1 - p.shank_length * s_rho12;
     let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
     let t3 = 1.0 / det_foot;
-    let t4 = -c_rho1 * p.thigh_length - c_rho12 * p.shank_length;
+    let t4 = -p.thigh_length * c_rho1 - p.shank_length * c_rho12;
     let t5 = 1.0 / det_heel;
-    let t6 = -0.3419 * t0 * c_q24 - 0.3419 * t2 * s_q24;
-    let t7 = -0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * t3 * t6 * s_q13;
-    let t8 = 0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * t3 * t6 * c_q13;
+    let t6 = -0.3419 * c_q24 * t0 - 0.3419 * s_q24 * t2;
+    let t7 = -0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * s_q13 * t6 * t3;
+    let t8 = 0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * c_q13 * t6 * t3;
     let t9 = -0.4679 * s_q2 - 0.3419 * s_q24;
     let t10 = 0.4679 * c_q2 + 0.3419 * c_q24;
-    let t11 = -0.3419 * t9 * c_q24 - 0.3419 * t10 * s_q24;
-    let t12 = a_link1_y + 0.6119 * q1_ddot;
+    let t11 = -0.3419 * c_q24 * t9 - 0.3419 * s_q24 * t10;
+    let t12 = 0.6119 * q1_ddot + a_link1_y;
     let t13 = a_link1_x - 0.6119 * q1_dot * q1_dot;
-    let t14 = a_link2_y + 0.4679 * q2_ddot;
+    let t14 = 0.4679 * q2_ddot + a_link2_y;
     let t15 = a_link2_x - 0.4679 * q2_dot * q2_dot;
-    let dq3_dq1 = t3 * t6;
-    let dq4_dq1 = t3 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
-    let drho1_dq1 = t5 * (t7 * c_rho12 * p.shank_length + t8 * s_rho12 * p.shank_length);
+    let dq3_dq1 = t6 * t3;
+    let dq4_dq1 = (-0.6119 * c_q13 * t0 - 0.6119 * s_q13 * t2) * t3;
+    let drho1_dq1 = t5 * (p.shank_length * c_rho12 * t7 + p.shank_length * s_rho12 * t8);
     let drho2_dq1 = t5 * (t1 * t8 + t4 * t7);
-    let dq3_dq2 = t3 * t11;
-    let dq4_dq2 = t3 * (-0.6119 * t9 * c_q13 - 0.6119 * t10 * s_q13);
+    let dq3_dq2 = t11 * t3;
+    let dq4_dq2 = (-0.6119 * c_q13 * t9 - 0.6119 * s_q13 * t10) * t3;
     let drho1_dq2 = t5
-        * (0.6119 * t3 * t11 * c_q13 * s_rho12 * p.shank_length
-            - 0.6119 * t3 * t11 * s_q13 * c_rho12 * p.shank_length);
+        * (0.6119 * p.shank_length * s_rho12 * c_q13 * t11 * t3
+            - 0.6119 * p.shank_length * s_q13 * c_rho12 * t11 * t3);
     let drho2_dq2 = t5
-        * (0.6119 * t1 * t3 * t11 * c_q13 - 0.6119 * t3 * t4 * t11 * s_q13);
-    let a_link3_x_1 = t12 * s_q3 + t13 * c_q3;
-    let a_link3_y_1 = t12 * c_q3 - t13 * s_q3;
-    let a_link4_x_1 = t14 * s_q4 + t15 * c_q4;
-    let a_link4_y_1 = t14 * c_q4 - t15 * s_q4;
+        * (0.6119 * c_q13 * t1 * t11 * t3 - 0.6119 * s_q13 * t4 * t11 * t3);
+    let a_link3_x_1 = c_q3 * t13 + s_q3 * t12;
+    let a_link3_y_1 = c_q3 * t12 - s_q3 * t13;
+    let a_link4_x_1 = c_q4 * t15 + s_q4 * t14;
+    let a_link4_y_1 = c_q4 * t14 - s_q4 * t15;
     let t16 = q1_dot * q1_dot;
     let t17 = q2_dot * q2_dot;
     let t18 = q1_dot * dq3_dq1;
@@ -1939,62 +2072,68 @@ pub fn inverse_dynamics(
     let t21 = q1_dot * dq4_dq1;
     let t22 = q2_dot * dq4_dq2;
     let t23 = t21 + t22;
-    let t24 = q1_dot * drho1_dq1 + q2_dot * drho1_dq2;
-    let t25 = q1_dot * drho2_dq1 + q2_dot * drho2_dq2;
+    let t24 = q2_dot * drho1_dq2 + q1_dot * drho1_dq1;
+    let t25 = q2_dot * drho2_dq2 + q1_dot * drho2_dq1;
     let t26 = t20 * t20;
     let t27 = t23 * t23;
-    let t28 = -0.4679 * t17 * c_q2 + 0.6119 * t16 * c_q1 - 0.3419 * t17 * c_q24
-        - 0.3419 * t27 * c_q24 + 0.6119 * t16 * c_q13 + 0.6119 * t26 * c_q13
-        - 0.6838 * t23 * c_q24 * q2_dot + 1.2238 * t20 * c_q13 * q1_dot;
-    let t29 = -0.4679 * t17 * s_q2 + 0.6119 * t16 * s_q1 - 0.3419 * t17 * s_q24
-        - 0.3419 * t27 * s_q24 + 0.6119 * t16 * s_q13 + 0.6119 * t26 * s_q13
-        - 0.6838 * t23 * s_q24 * q2_dot + 1.2238 * t20 * s_q13 * q1_dot;
+    let t28 = 1.2238 * q1_dot * c_q13 * t20 - 0.3419 * c_q24 * t27
+        + (0.6119 * c_q13 * t26
+            + (0.6119 * t16 * c_q13
+                + (0.6119 * t16 * c_q1 - 0.4679 * t17 * c_q2 - 0.3419 * t17 * c_q24)
+                - 0.6838 * q2_dot * c_q24 * t23));
+    let t29 = 1.2238 * q1_dot * s_q13 * t20 - 0.3419 * s_q24 * t27
+        + (0.6119 * s_q13 * t26
+            + (0.6119 * t16 * s_q13
+                + (0.6119 * t16 * s_q1 - 0.4679 * t17 * s_q2 - 0.3419 * t17 * s_q24)
+                - 0.6838 * q2_dot * s_q24 * t23));
     let t30 = t24 * t24;
     let t31 = t25 * t25;
-    let t32 = -0.3419 * t28 * c_q24 - 0.3419 * t29 * s_q24;
-    let t33 = -0.6119 * t16 * c_q1 - 0.6119 * t16 * c_q13 - 0.6119 * t26 * c_q13
-        - 0.6119 * t3 * t32 * s_q13 - 1.2238 * t20 * c_q13 * q1_dot
-        + t30 * c_rho1 * p.thigh_length + t30 * c_rho12 * p.shank_length
-        + t31 * c_rho12 * p.shank_length + 2.0 * t24 * t25 * c_rho12 * p.shank_length;
-    let t34 = -0.6119 * t16 * s_q1 - 0.6119 * t16 * s_q13 - 0.6119 * t26 * s_q13
-        + 0.6119 * t3 * t32 * c_q13 - 1.2238 * t20 * s_q13 * q1_dot
-        + t30 * s_rho1 * p.thigh_length + t30 * s_rho12 * p.shank_length
-        + t31 * s_rho12 * p.shank_length + 2.0 * t24 * t25 * s_rho12 * p.shank_length;
+    let t32 = -0.3419 * c_q24 * t28 - 0.3419 * s_q24 * t29;
+    let t33 = 2.0 * p.shank_length * c_rho12 * t24 * t25 - 0.6119 * s_q13 * t3 * t32
+        + (-0.6119 * t16 * c_q1 - 0.6119 * t16 * c_q13 - 1.2238 * q1_dot * c_q13 * t20
+            - 0.6119 * c_q13 * t26 + p.thigh_length * c_rho1 * t30
+            + (p.shank_length * c_rho12 * t30 + p.shank_length * c_rho12 * t31));
+    let t34 = 2.0 * p.shank_length * s_rho12 * t24 * t25 + 0.6119 * c_q13 * t3 * t32
+        + (-0.6119 * t16 * s_q1 - 0.6119 * t16 * s_q13 - 1.2238 * q1_dot * s_q13 * t20
+            - 0.6119 * s_q13 * t26 + p.thigh_length * s_rho1 * t30
+            + (p.shank_length * s_rho12 * t30 + p.shank_length * s_rho12 * t31));
     let q3_ddot_bias = t3 * t32;
-    let q4_ddot_bias = t3 * (-0.6119 * t28 * c_q13 - 0.6119 * t29 * s_q13);
+    let q4_ddot_bias = t3 * (-0.6119 * c_q13 * t28 - 0.6119 * s_q13 * t29);
     let rho1_ddot_bias = t5
-        * (t33 * c_rho12 * p.shank_length + t34 * s_rho12 * p.shank_length);
+        * (p.shank_length * c_rho12 * t33 + p.shank_length * s_rho12 * t34);
     let rho2_ddot_bias = t5 * (t1 * t34 + t4 * t33);
-    let w_link3_z = t18 + t19 + q1_dot;
-    let w_link4_z = t21 + t22 + q2_dot;
+    let w_link3_z = t19 + (q1_dot + t18);
+    let w_link4_z = t22 + (q2_dot + t21);
     let w_thigh_z = t24;
-    let w_shank_z = w_thigh_z + q1_dot * drho2_dq1 + q2_dot * drho2_dq2;
+    let w_shank_z = w_thigh_z + (q2_dot * drho2_dq2 + q1_dot * drho2_dq1);
     let f_link4_x_1 = 0.04765 * a_link4_x_1 - 0.008143385 * w_link4_z * w_link4_z;
     let f_link3_x_1 = 0.06877 * a_link3_x_1 - 0.02104362 * w_link3_z * w_link3_z;
-    let dw_link3_z_1 = q1_ddot + q3_ddot_bias + dq3_dq1 * q1_ddot + dq3_dq2 * q2_ddot;
-    let dw_link4_z_1 = q2_ddot + q4_ddot_bias + dq4_dq1 * q1_ddot + dq4_dq2 * q2_ddot;
-    let dw_thigh_z = rho1_ddot_bias + q1_ddot * drho1_dq1 + q2_ddot * drho1_dq2;
+    let dw_link3_z_1 = q2_ddot * dq3_dq2 + (q1_ddot + q1_ddot * dq3_dq1) + q3_ddot_bias;
+    let dw_link4_z_1 = q2_ddot * dq4_dq2 + (q2_ddot + q1_ddot * dq4_dq1) + q4_ddot_bias;
+    let dw_thigh_z = q2_ddot * drho1_dq2 + q1_ddot * drho1_dq1 + rho1_ddot_bias;
     let t35 = a_thigh_x - p.thigh_length * w_thigh_z * w_thigh_z;
-    let t36 = a_thigh_y + dw_thigh_z * p.thigh_length;
-    let dw_shank_z_2 = dw_thigh_z + rho2_ddot_bias + q1_ddot * drho2_dq1
-        + q2_ddot * drho2_dq2;
-    let a_shank_x_3 = t35 * c_rho2 + t36 * s_rho2;
-    let a_shank_y_3 = -t35 * s_rho2 + t36 * c_rho2;
+    let t36 = a_thigh_y + p.thigh_length * dw_thigh_z;
+    let dw_shank_z_2 = dw_thigh_z
+        + (q2_ddot * drho2_dq2 + q1_ddot * drho2_dq1 + rho2_ddot_bias);
+    let a_shank_x_3 = c_rho2 * t35 + s_rho2 * t36;
+    let a_shank_y_3 = c_rho2 * t36 - s_rho2 * t35;
     let f_link4_y_3 = 0.04765 * a_link4_y_1 + 0.008143385 * dw_link4_z_1;
     let n_link4_z_3 = 0.008143385 * a_link4_y_1 + 0.0021359844965 * dw_link4_z_1;
     let f_link3_y_3 = 0.06877 * a_link3_y_1 + 0.02104362 * dw_link3_z_1;
     let n_link3_z_3 = 0.02104362 * a_link3_y_1 + 0.00949154772 * dw_link3_z_1;
-    let t37 = a_shank_y_3 + dw_shank_z_2 * p.shank_com;
+    let t37 = p.shank_com * dw_shank_z_2 + a_shank_y_3;
     let f_shank_x_3 = p.shank_mass * (a_shank_x_3 - p.shank_com * w_shank_z * w_shank_z);
-    let f_shank_y_3 = t37 * p.shank_mass;
-    let n_shank_z_3 = dw_shank_z_2 * p.shank_inertia + t37 * p.shank_com * p.shank_mass;
-    let n_link2_z_3 = n_link4_z_3 + 0.013039925 * a_link2_y + 0.0046016384575 * q2_ddot
-        + 0.4679 * c_q4 * f_link4_y_3 + 0.4679 * s_q4 * f_link4_x_1;
-    let n_link1_z_3 = n_link3_z_3 + 0.02104362 * a_link1_y + 0.00949154772 * q1_ddot
-        + 0.6119 * c_q3 * f_link3_y_3 + 0.6119 * s_q3 * f_link3_x_1;
-    let n_thigh_z_3 = n_shank_z_3 + dw_thigh_z * p.thigh_inertia
-        + p.thigh_length * (c_rho2 * f_shank_y_3 + s_rho2 * f_shank_x_3)
-        + p.thigh_com * p.thigh_mass * (a_thigh_y + dw_thigh_z * p.thigh_com);
+    let f_shank_y_3 = p.shank_mass * t37;
+    let n_shank_z_3 = p.shank_inertia * dw_shank_z_2 + p.shank_com * p.shank_mass * t37;
+    let n_link2_z_3 = 0.4679 * c_q4 * f_link4_y_3
+        + (0.0046016384575 * q2_ddot + 0.013039925 * a_link2_y
+            + 0.4679 * s_q4 * f_link4_x_1 + n_link4_z_3);
+    let n_link1_z_3 = 0.6119 * c_q3 * f_link3_y_3
+        + (0.00949154772 * q1_ddot + 0.02104362 * a_link1_y + 0.6119 * s_q3 * f_link3_x_1
+            + n_link3_z_3);
+    let n_thigh_z_3 = p.thigh_inertia * dw_thigh_z
+        + p.thigh_com * p.thigh_mass * (a_thigh_y + p.thigh_com * dw_thigh_z)
+        + n_shank_z_3 + p.thigh_length * (c_rho2 * f_shank_y_3 + s_rho2 * f_shank_x_3);
     let pivot_scale = 0.49131722;
     if !(::libm::fabs(det_foot)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -2005,7 +2144,7 @@ pub fn inverse_dynamics(
     }
     let pivot_scale_1 = p.thigh_length * p.thigh_length
         + 2.0 * p.shank_length * p.shank_length
-        + 2.0 * c_rho2 * p.shank_length * p.thigh_length;
+        + 2.0 * p.shank_length * p.thigh_length * c_rho2;
     if !(::libm::fabs(det_heel)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale_1)
     {
@@ -2014,10 +2153,10 @@ pub fn inverse_dynamics(
         });
     }
     let value = [
-        n_link1_z_3 + dq3_dq1 * n_link3_z_3 + dq4_dq1 * n_link4_z_3
-            + drho1_dq1 * n_thigh_z_3 + drho2_dq1 * n_shank_z_3,
-        n_link2_z_3 + dq3_dq2 * n_link3_z_3 + dq4_dq2 * n_link4_z_3
-            + drho1_dq2 * n_thigh_z_3 + drho2_dq2 * n_shank_z_3,
+        n_link1_z_3 + (dq3_dq1 * n_link3_z_3 + dq4_dq1 * n_link4_z_3)
+            + drho2_dq1 * n_shank_z_3 + drho1_dq1 * n_thigh_z_3,
+        n_link2_z_3 + (dq3_dq2 * n_link3_z_3 + dq4_dq2 * n_link4_z_3)
+            + drho2_dq2 * n_shank_z_3 + drho1_dq2 * n_thigh_z_3,
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);
@@ -2059,11 +2198,11 @@ pub fn inverse_dynamics_at(
     let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
     let s_rho12 = c_rho1 * s_rho2 + c_rho2 * s_rho1;
     let c_rho12 = c_rho1 * c_rho2 - s_rho1 * s_rho2;
-    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
-    let det_heel = s_rho12 * p.shank_length
-        * (c_rho1 * p.thigh_length + c_rho12 * p.shank_length)
-        + c_rho12 * p.shank_length
-            * (-s_rho1 * p.thigh_length - s_rho12 * p.shank_length);
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
+    let det_heel = p.shank_length * c_rho12
+        * (-p.thigh_length * s_rho1 - p.shank_length * s_rho12)
+        + p.shank_length * s_rho12
+            * (p.thigh_length * c_rho1 + p.shank_length * c_rho12);
     let a_link1_x = 9.81 * s_q1;
     let a_link1_y = 9.81 * c_q1;
     let a_link2_x = 9.81 * s_q2;
@@ -2071,36 +2210,36 @@ pub fn inverse_dynamics_at(
     let a_thigh_x = 9.81 * s_rho1;
     let a_thigh_y = 9.81 * c_rho1;
     let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
-    let t1 = -s_rho1 * p.thigh_length - s_rho12 * p.shank_length;
+    let t1 = -p.thigh_length * s_rho1 - p.shank_length * s_rho12;
     let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
     let t3 = 1.0 / det_foot;
-    let t4 = -c_rho1 * p.thigh_length - c_rho12 * p.shank_length;
+    let t4 = -p.thigh_length * c_rho1 - p.shank_length * c_rho12;
     let t5 = 1.0 / det_heel;
-    let t6 = -0.3419 * t0 * c_q24 - 0.3419 * t2 * s_q24;
-    let t7 = -0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * t3 * t6 * s_q13;
-    let t8 = 0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * t3 * t6 * c_q13;
+    let t6 = -0.3419 * c_q24 * t0 - 0.3419 * s_q24 * t2;
+    let t7 = -0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * s_q13 * t6 * t3;
+    let t8 = 0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * c_q13 * t6 * t3;
     let t9 = -0.4679 * s_q2 - 0.3419 * s_q24;
     let t10 = 0.4679 * c_q2 + 0.3419 * c_q24;
-    let t11 = -0.3419 * t9 * c_q24 - 0.3419 * t10 * s_q24;
-    let t12 = a_link1_y + 0.6119 * q1_ddot;
+    let t11 = -0.3419 * c_q24 * t9 - 0.3419 * s_q24 * t10;
+    let t12 = 0.6119 * q1_ddot + a_link1_y;
     let t13 = a_link1_x - 0.6119 * q1_dot * q1_dot;
-    let t14 = a_link2_y + 0.4679 * q2_ddot;
+    let t14 = 0.4679 * q2_ddot + a_link2_y;
     let t15 = a_link2_x - 0.4679 * q2_dot * q2_dot;
-    let dq3_dq1 = t3 * t6;
-    let dq4_dq1 = t3 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
-    let drho1_dq1 = t5 * (t7 * c_rho12 * p.shank_length + t8 * s_rho12 * p.shank_length);
+    let dq3_dq1 = t6 * t3;
+    let dq4_dq1 = (-0.6119 * c_q13 * t0 - 0.6119 * s_q13 * t2) * t3;
+    let drho1_dq1 = t5 * (p.shank_length * c_rho12 * t7 + p.shank_length * s_rho12 * t8);
     let drho2_dq1 = t5 * (t1 * t8 + t4 * t7);
-    let dq3_dq2 = t3 * t11;
-    let dq4_dq2 = t3 * (-0.6119 * t9 * c_q13 - 0.6119 * t10 * s_q13);
+    let dq3_dq2 = t11 * t3;
+    let dq4_dq2 = (-0.6119 * c_q13 * t9 - 0.6119 * s_q13 * t10) * t3;
     let drho1_dq2 = t5
-        * (0.6119 * t3 * t11 * c_q13 * s_rho12 * p.shank_length
-            - 0.6119 * t3 * t11 * s_q13 * c_rho12 * p.shank_length);
+        * (0.6119 * p.shank_length * s_rho12 * c_q13 * t11 * t3
+            - 0.6119 * p.shank_length * s_q13 * c_rho12 * t11 * t3);
     let drho2_dq2 = t5
-        * (0.6119 * t1 * t3 * t11 * c_q13 - 0.6119 * t3 * t4 * t11 * s_q13);
-    let a_link3_x_1 = t12 * s_q3 + t13 * c_q3;
-    let a_link3_y_1 = t12 * c_q3 - t13 * s_q3;
-    let a_link4_x_1 = t14 * s_q4 + t15 * c_q4;
-    let a_link4_y_1 = t14 * c_q4 - t15 * s_q4;
+        * (0.6119 * c_q13 * t1 * t11 * t3 - 0.6119 * s_q13 * t4 * t11 * t3);
+    let a_link3_x_1 = c_q3 * t13 + s_q3 * t12;
+    let a_link3_y_1 = c_q3 * t12 - s_q3 * t13;
+    let a_link4_x_1 = c_q4 * t15 + s_q4 * t14;
+    let a_link4_y_1 = c_q4 * t14 - s_q4 * t15;
     let t16 = q1_dot * q1_dot;
     let t17 = q2_dot * q2_dot;
     let t18 = q1_dot * dq3_dq1;
@@ -2109,62 +2248,68 @@ pub fn inverse_dynamics_at(
     let t21 = q1_dot * dq4_dq1;
     let t22 = q2_dot * dq4_dq2;
     let t23 = t21 + t22;
-    let t24 = q1_dot * drho1_dq1 + q2_dot * drho1_dq2;
-    let t25 = q1_dot * drho2_dq1 + q2_dot * drho2_dq2;
+    let t24 = q2_dot * drho1_dq2 + q1_dot * drho1_dq1;
+    let t25 = q2_dot * drho2_dq2 + q1_dot * drho2_dq1;
     let t26 = t20 * t20;
     let t27 = t23 * t23;
-    let t28 = -0.4679 * t17 * c_q2 + 0.6119 * t16 * c_q1 - 0.3419 * t17 * c_q24
-        - 0.3419 * t27 * c_q24 + 0.6119 * t16 * c_q13 + 0.6119 * t26 * c_q13
-        - 0.6838 * t23 * c_q24 * q2_dot + 1.2238 * t20 * c_q13 * q1_dot;
-    let t29 = -0.4679 * t17 * s_q2 + 0.6119 * t16 * s_q1 - 0.3419 * t17 * s_q24
-        - 0.3419 * t27 * s_q24 + 0.6119 * t16 * s_q13 + 0.6119 * t26 * s_q13
-        - 0.6838 * t23 * s_q24 * q2_dot + 1.2238 * t20 * s_q13 * q1_dot;
+    let t28 = 1.2238 * q1_dot * c_q13 * t20 - 0.3419 * c_q24 * t27
+        + (0.6119 * c_q13 * t26
+            + (0.6119 * t16 * c_q13
+                + (0.6119 * t16 * c_q1 - 0.4679 * t17 * c_q2 - 0.3419 * t17 * c_q24)
+                - 0.6838 * q2_dot * c_q24 * t23));
+    let t29 = 1.2238 * q1_dot * s_q13 * t20 - 0.3419 * s_q24 * t27
+        + (0.6119 * s_q13 * t26
+            + (0.6119 * t16 * s_q13
+                + (0.6119 * t16 * s_q1 - 0.4679 * t17 * s_q2 - 0.3419 * t17 * s_q24)
+                - 0.6838 * q2_dot * s_q24 * t23));
     let t30 = t24 * t24;
     let t31 = t25 * t25;
-    let t32 = -0.3419 * t28 * c_q24 - 0.3419 * t29 * s_q24;
-    let t33 = -0.6119 * t16 * c_q1 - 0.6119 * t16 * c_q13 - 0.6119 * t26 * c_q13
-        - 0.6119 * t3 * t32 * s_q13 - 1.2238 * t20 * c_q13 * q1_dot
-        + t30 * c_rho1 * p.thigh_length + t30 * c_rho12 * p.shank_length
-        + t31 * c_rho12 * p.shank_length + 2.0 * t24 * t25 * c_rho12 * p.shank_length;
-    let t34 = -0.6119 * t16 * s_q1 - 0.6119 * t16 * s_q13 - 0.6119 * t26 * s_q13
-        + 0.6119 * t3 * t32 * c_q13 - 1.2238 * t20 * s_q13 * q1_dot
-        + t30 * s_rho1 * p.thigh_length + t30 * s_rho12 * p.shank_length
-        + t31 * s_rho12 * p.shank_length + 2.0 * t24 * t25 * s_rho12 * p.shank_length;
+    let t32 = -0.3419 * c_q24 * t28 - 0.3419 * s_q24 * t29;
+    let t33 = 2.0 * p.shank_length * c_rho12 * t24 * t25 - 0.6119 * s_q13 * t3 * t32
+        + (-0.6119 * t16 * c_q1 - 0.6119 * t16 * c_q13 - 1.2238 * q1_dot * c_q13 * t20
+            - 0.6119 * c_q13 * t26 + p.thigh_length * c_rho1 * t30
+            + (p.shank_length * c_rho12 * t30 + p.shank_length * c_rho12 * t31));
+    let t34 = 2.0 * p.shank_length * s_rho12 * t24 * t25 + 0.6119 * c_q13 * t3 * t32
+        + (-0.6119 * t16 * s_q1 - 0.6119 * t16 * s_q13 - 1.2238 * q1_dot * s_q13 * t20
+            - 0.6119 * s_q13 * t26 + p.thigh_length * s_rho1 * t30
+            + (p.shank_length * s_rho12 * t30 + p.shank_length * s_rho12 * t31));
     let q3_ddot_bias = t3 * t32;
-    let q4_ddot_bias = t3 * (-0.6119 * t28 * c_q13 - 0.6119 * t29 * s_q13);
+    let q4_ddot_bias = t3 * (-0.6119 * c_q13 * t28 - 0.6119 * s_q13 * t29);
     let rho1_ddot_bias = t5
-        * (t33 * c_rho12 * p.shank_length + t34 * s_rho12 * p.shank_length);
+        * (p.shank_length * c_rho12 * t33 + p.shank_length * s_rho12 * t34);
     let rho2_ddot_bias = t5 * (t1 * t34 + t4 * t33);
-    let w_link3_z = t18 + t19 + q1_dot;
-    let w_link4_z = t21 + t22 + q2_dot;
+    let w_link3_z = t19 + (q1_dot + t18);
+    let w_link4_z = t22 + (q2_dot + t21);
     let w_thigh_z = t24;
-    let w_shank_z = w_thigh_z + q1_dot * drho2_dq1 + q2_dot * drho2_dq2;
+    let w_shank_z = w_thigh_z + (q2_dot * drho2_dq2 + q1_dot * drho2_dq1);
     let f_link4_x_1 = 0.04765 * a_link4_x_1 - 0.008143385 * w_link4_z * w_link4_z;
     let f_link3_x_1 = 0.06877 * a_link3_x_1 - 0.02104362 * w_link3_z * w_link3_z;
-    let dw_link3_z_1 = q1_ddot + q3_ddot_bias + dq3_dq1 * q1_ddot + dq3_dq2 * q2_ddot;
-    let dw_link4_z_1 = q2_ddot + q4_ddot_bias + dq4_dq1 * q1_ddot + dq4_dq2 * q2_ddot;
-    let dw_thigh_z = rho1_ddot_bias + q1_ddot * drho1_dq1 + q2_ddot * drho1_dq2;
+    let dw_link3_z_1 = q2_ddot * dq3_dq2 + (q1_ddot + q1_ddot * dq3_dq1) + q3_ddot_bias;
+    let dw_link4_z_1 = q2_ddot * dq4_dq2 + (q2_ddot + q1_ddot * dq4_dq1) + q4_ddot_bias;
+    let dw_thigh_z = q2_ddot * drho1_dq2 + q1_ddot * drho1_dq1 + rho1_ddot_bias;
     let t35 = a_thigh_x - p.thigh_length * w_thigh_z * w_thigh_z;
-    let t36 = a_thigh_y + dw_thigh_z * p.thigh_length;
-    let dw_shank_z_2 = dw_thigh_z + rho2_ddot_bias + q1_ddot * drho2_dq1
-        + q2_ddot * drho2_dq2;
-    let a_shank_x_3 = t35 * c_rho2 + t36 * s_rho2;
-    let a_shank_y_3 = -t35 * s_rho2 + t36 * c_rho2;
+    let t36 = a_thigh_y + p.thigh_length * dw_thigh_z;
+    let dw_shank_z_2 = dw_thigh_z
+        + (q2_ddot * drho2_dq2 + q1_ddot * drho2_dq1 + rho2_ddot_bias);
+    let a_shank_x_3 = c_rho2 * t35 + s_rho2 * t36;
+    let a_shank_y_3 = c_rho2 * t36 - s_rho2 * t35;
     let f_link4_y_3 = 0.04765 * a_link4_y_1 + 0.008143385 * dw_link4_z_1;
     let n_link4_z_3 = 0.008143385 * a_link4_y_1 + 0.0021359844965 * dw_link4_z_1;
     let f_link3_y_3 = 0.06877 * a_link3_y_1 + 0.02104362 * dw_link3_z_1;
     let n_link3_z_3 = 0.02104362 * a_link3_y_1 + 0.00949154772 * dw_link3_z_1;
-    let t37 = a_shank_y_3 + dw_shank_z_2 * p.shank_com;
+    let t37 = p.shank_com * dw_shank_z_2 + a_shank_y_3;
     let f_shank_x_3 = p.shank_mass * (a_shank_x_3 - p.shank_com * w_shank_z * w_shank_z);
-    let f_shank_y_3 = t37 * p.shank_mass;
-    let n_shank_z_3 = dw_shank_z_2 * p.shank_inertia + t37 * p.shank_com * p.shank_mass;
-    let n_link2_z_3 = n_link4_z_3 + 0.013039925 * a_link2_y + 0.0046016384575 * q2_ddot
-        + 0.4679 * c_q4 * f_link4_y_3 + 0.4679 * s_q4 * f_link4_x_1;
-    let n_link1_z_3 = n_link3_z_3 + 0.02104362 * a_link1_y + 0.00949154772 * q1_ddot
-        + 0.6119 * c_q3 * f_link3_y_3 + 0.6119 * s_q3 * f_link3_x_1;
-    let n_thigh_z_3 = n_shank_z_3 + dw_thigh_z * p.thigh_inertia
-        + p.thigh_length * (c_rho2 * f_shank_y_3 + s_rho2 * f_shank_x_3)
-        + p.thigh_com * p.thigh_mass * (a_thigh_y + dw_thigh_z * p.thigh_com);
+    let f_shank_y_3 = p.shank_mass * t37;
+    let n_shank_z_3 = p.shank_inertia * dw_shank_z_2 + p.shank_com * p.shank_mass * t37;
+    let n_link2_z_3 = 0.4679 * c_q4 * f_link4_y_3
+        + (0.0046016384575 * q2_ddot + 0.013039925 * a_link2_y
+            + 0.4679 * s_q4 * f_link4_x_1 + n_link4_z_3);
+    let n_link1_z_3 = 0.6119 * c_q3 * f_link3_y_3
+        + (0.00949154772 * q1_ddot + 0.02104362 * a_link1_y + 0.6119 * s_q3 * f_link3_x_1
+            + n_link3_z_3);
+    let n_thigh_z_3 = p.thigh_inertia * dw_thigh_z
+        + p.thigh_com * p.thigh_mass * (a_thigh_y + p.thigh_com * dw_thigh_z)
+        + n_shank_z_3 + p.thigh_length * (c_rho2 * f_shank_y_3 + s_rho2 * f_shank_x_3);
     let pivot_scale = 0.49131722;
     if !(::libm::fabs(det_foot)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -2175,7 +2320,7 @@ pub fn inverse_dynamics_at(
     }
     let pivot_scale_1 = p.thigh_length * p.thigh_length
         + 2.0 * p.shank_length * p.shank_length
-        + 2.0 * c_rho2 * p.shank_length * p.thigh_length;
+        + 2.0 * p.shank_length * p.thigh_length * c_rho2;
     if !(::libm::fabs(det_heel)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale_1)
     {
@@ -2184,10 +2329,10 @@ pub fn inverse_dynamics_at(
         });
     }
     let value = [
-        n_link1_z_3 + dq3_dq1 * n_link3_z_3 + dq4_dq1 * n_link4_z_3
-            + drho1_dq1 * n_thigh_z_3 + drho2_dq1 * n_shank_z_3,
-        n_link2_z_3 + dq3_dq2 * n_link3_z_3 + dq4_dq2 * n_link4_z_3
-            + drho1_dq2 * n_thigh_z_3 + drho2_dq2 * n_shank_z_3,
+        n_link1_z_3 + (dq3_dq1 * n_link3_z_3 + dq4_dq1 * n_link4_z_3)
+            + drho2_dq1 * n_shank_z_3 + drho1_dq1 * n_thigh_z_3,
+        n_link2_z_3 + (dq3_dq2 * n_link3_z_3 + dq4_dq2 * n_link4_z_3)
+            + drho2_dq2 * n_shank_z_3 + drho1_dq2 * n_thigh_z_3,
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);
@@ -2211,23 +2356,33 @@ pub fn forward_dynamics(
     let [q1, q2, q3, q4, rho1, rho2] = *q;
     let [q1_dot, q2_dot] = *qd_a;
     let [tau_q1, tau_q2] = *tau;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
-    let (s_q2, c_q2) = ::libm::sincos(q2);
-    let (s_q3, c_q3) = ::libm::sincos(q3);
-    let (s_q4, c_q4) = ::libm::sincos(q4);
-    let (s_rho1, c_rho1) = ::libm::sincos(rho1);
-    let (s_rho2, c_rho2) = ::libm::sincos(rho2);
+    let (
+        [s_q1,
+        s_q2,
+        s_q3,
+        s_q4,
+        s_rho1,
+        s_rho2,
+        ],
+        [c_q1,
+        c_q2,
+        c_q3,
+        c_q4,
+        c_rho1,
+        c_rho2,
+        ],
+    ) = ::model_kernel::sincos([q1, q2, q3, q4, rho1, rho2]);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
     let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
     let s_rho12 = c_rho1 * s_rho2 + c_rho2 * s_rho1;
     let c_rho12 = c_rho1 * c_rho2 - s_rho1 * s_rho2;
-    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
-    let det_heel = s_rho12 * p.shank_length
-        * (c_rho1 * p.thigh_length + c_rho12 * p.shank_length)
-        + c_rho12 * p.shank_length
-            * (-s_rho1 * p.thigh_length - s_rho12 * p.shank_length);
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
+    let det_heel = p.shank_length * c_rho12
+        * (-p.thigh_length * s_rho1 - p.shank_length * s_rho12)
+        + p.shank_length * s_rho12
+            * (p.thigh_length * c_rho1 + p.shank_length * c_rho12);
     let a_link1_x = 9.81 * s_q1;
     let a_link1_y = 9.81 * c_q1;
     let a_link2_x = 9.81 * s_q2;
@@ -2235,34 +2390,34 @@ pub fn forward_dynamics(
     let a_thigh_x = 9.81 * s_rho1;
     let a_thigh_y = 9.81 * c_rho1;
     let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
-    let t1 = -s_rho1 * p.thigh_length - s_rho12 * p.shank_length;
+    let t1 = -p.thigh_length * s_rho1 - p.shank_length * s_rho12;
     let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
     let t3 = 1.0 / det_foot;
-    let t4 = -c_rho1 * p.thigh_length - c_rho12 * p.shank_length;
+    let t4 = -p.thigh_length * c_rho1 - p.shank_length * c_rho12;
     let t5 = 1.0 / det_heel;
-    let t6 = -0.3419 * t0 * c_q24 - 0.3419 * t2 * s_q24;
-    let t7 = -0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * t3 * t6 * s_q13;
-    let t8 = 0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * t3 * t6 * c_q13;
+    let t6 = -0.3419 * c_q24 * t0 - 0.3419 * s_q24 * t2;
+    let t7 = -0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * s_q13 * t6 * t3;
+    let t8 = 0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * c_q13 * t6 * t3;
     let t9 = -0.4679 * s_q2 - 0.3419 * s_q24;
     let t10 = 0.4679 * c_q2 + 0.3419 * c_q24;
-    let t11 = -0.3419 * t9 * c_q24 - 0.3419 * t10 * s_q24;
+    let t11 = -0.3419 * c_q24 * t9 - 0.3419 * s_q24 * t10;
     let t12 = a_link1_x - 0.6119 * q1_dot * q1_dot;
     let t13 = a_link2_x - 0.4679 * q2_dot * q2_dot;
-    let dq3_dq1 = t3 * t6;
-    let dq4_dq1 = t3 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
-    let drho1_dq1 = t5 * (t7 * c_rho12 * p.shank_length + t8 * s_rho12 * p.shank_length);
+    let dq3_dq1 = t6 * t3;
+    let dq4_dq1 = (-0.6119 * c_q13 * t0 - 0.6119 * s_q13 * t2) * t3;
+    let drho1_dq1 = t5 * (p.shank_length * c_rho12 * t7 + p.shank_length * s_rho12 * t8);
     let drho2_dq1 = t5 * (t1 * t8 + t4 * t7);
-    let dq3_dq2 = t3 * t11;
-    let dq4_dq2 = t3 * (-0.6119 * t9 * c_q13 - 0.6119 * t10 * s_q13);
+    let dq3_dq2 = t11 * t3;
+    let dq4_dq2 = (-0.6119 * c_q13 * t9 - 0.6119 * s_q13 * t10) * t3;
     let drho1_dq2 = t5
-        * (0.6119 * t3 * t11 * c_q13 * s_rho12 * p.shank_length
-            - 0.6119 * t3 * t11 * s_q13 * c_rho12 * p.shank_length);
+        * (0.6119 * p.shank_length * s_rho12 * c_q13 * t11 * t3
+            - 0.6119 * p.shank_length * s_q13 * c_rho12 * t11 * t3);
     let drho2_dq2 = t5
-        * (0.6119 * t1 * t3 * t11 * c_q13 - 0.6119 * t3 * t4 * t11 * s_q13);
-    let a_link3_x_2 = t12 * c_q3 + s_q3 * a_link1_y;
-    let a_link3_y_2 = -t12 * s_q3 + c_q3 * a_link1_y;
-    let a_link4_x_2 = t13 * c_q4 + s_q4 * a_link2_y;
-    let a_link4_y_2 = -t13 * s_q4 + c_q4 * a_link2_y;
+        * (0.6119 * c_q13 * t1 * t11 * t3 - 0.6119 * s_q13 * t4 * t11 * t3);
+    let a_link3_x_2 = s_q3 * a_link1_y + c_q3 * t12;
+    let a_link3_y_2 = c_q3 * a_link1_y - s_q3 * t12;
+    let a_link4_x_2 = s_q4 * a_link2_y + c_q4 * t13;
+    let a_link4_y_2 = c_q4 * a_link2_y - s_q4 * t13;
     let t14 = q1_dot * q1_dot;
     let t15 = q2_dot * q2_dot;
     let t16 = q1_dot * dq3_dq1;
@@ -2271,89 +2426,101 @@ pub fn forward_dynamics(
     let t19 = q1_dot * dq4_dq1;
     let t20 = q2_dot * dq4_dq2;
     let t21 = t19 + t20;
-    let t22 = q1_dot * drho1_dq1 + q2_dot * drho1_dq2;
-    let t23 = q1_dot * drho2_dq1 + q2_dot * drho2_dq2;
+    let t22 = q2_dot * drho1_dq2 + q1_dot * drho1_dq1;
+    let t23 = q2_dot * drho2_dq2 + q1_dot * drho2_dq1;
     let t24 = t18 * t18;
     let t25 = t21 * t21;
-    let t26 = -0.4679 * t15 * c_q2 + 0.6119 * t14 * c_q1 - 0.3419 * t15 * c_q24
-        - 0.3419 * t25 * c_q24 + 0.6119 * t14 * c_q13 + 0.6119 * t24 * c_q13
-        - 0.6838 * t21 * c_q24 * q2_dot + 1.2238 * t18 * c_q13 * q1_dot;
-    let t27 = -0.4679 * t15 * s_q2 + 0.6119 * t14 * s_q1 - 0.3419 * t15 * s_q24
-        - 0.3419 * t25 * s_q24 + 0.6119 * t14 * s_q13 + 0.6119 * t24 * s_q13
-        - 0.6838 * t21 * s_q24 * q2_dot + 1.2238 * t18 * s_q13 * q1_dot;
+    let t26 = 1.2238 * q1_dot * c_q13 * t18 - 0.3419 * c_q24 * t25
+        + (0.6119 * c_q13 * t24
+            + (0.6119 * t14 * c_q13
+                + (0.6119 * t14 * c_q1 - 0.4679 * t15 * c_q2 - 0.3419 * t15 * c_q24)
+                - 0.6838 * q2_dot * c_q24 * t21));
+    let t27 = 1.2238 * q1_dot * s_q13 * t18 - 0.3419 * s_q24 * t25
+        + (0.6119 * s_q13 * t24
+            + (0.6119 * t14 * s_q13
+                + (0.6119 * t14 * s_q1 - 0.4679 * t15 * s_q2 - 0.3419 * t15 * s_q24)
+                - 0.6838 * q2_dot * s_q24 * t21));
     let t28 = t22 * t22;
     let t29 = t23 * t23;
-    let t30 = -0.3419 * t26 * c_q24 - 0.3419 * t27 * s_q24;
-    let t31 = -0.6119 * t14 * c_q1 - 0.6119 * t14 * c_q13 - 0.6119 * t24 * c_q13
-        - 0.6119 * t3 * t30 * s_q13 - 1.2238 * t18 * c_q13 * q1_dot
-        + t28 * c_rho1 * p.thigh_length + t28 * c_rho12 * p.shank_length
-        + t29 * c_rho12 * p.shank_length + 2.0 * t22 * t23 * c_rho12 * p.shank_length;
-    let t32 = -0.6119 * t14 * s_q1 - 0.6119 * t14 * s_q13 - 0.6119 * t24 * s_q13
-        + 0.6119 * t3 * t30 * c_q13 - 1.2238 * t18 * s_q13 * q1_dot
-        + t28 * s_rho1 * p.thigh_length + t28 * s_rho12 * p.shank_length
-        + t29 * s_rho12 * p.shank_length + 2.0 * t22 * t23 * s_rho12 * p.shank_length;
+    let t30 = -0.3419 * c_q24 * t26 - 0.3419 * s_q24 * t27;
+    let t31 = 2.0 * p.shank_length * c_rho12 * t22 * t23 - 0.6119 * s_q13 * t3 * t30
+        + (-0.6119 * t14 * c_q1 - 0.6119 * t14 * c_q13 - 1.2238 * q1_dot * c_q13 * t18
+            - 0.6119 * c_q13 * t24 + p.thigh_length * c_rho1 * t28
+            + (p.shank_length * c_rho12 * t28 + p.shank_length * c_rho12 * t29));
+    let t32 = 2.0 * p.shank_length * s_rho12 * t22 * t23 + 0.6119 * c_q13 * t3 * t30
+        + (-0.6119 * t14 * s_q1 - 0.6119 * t14 * s_q13 - 1.2238 * q1_dot * s_q13 * t18
+            - 0.6119 * s_q13 * t24 + p.thigh_length * s_rho1 * t28
+            + (p.shank_length * s_rho12 * t28 + p.shank_length * s_rho12 * t29));
     let q3_ddot_bias = t3 * t30;
-    let q4_ddot_bias = t3 * (-0.6119 * t26 * c_q13 - 0.6119 * t27 * s_q13);
+    let q4_ddot_bias = t3 * (-0.6119 * c_q13 * t26 - 0.6119 * s_q13 * t27);
     let rho1_ddot_bias = t5
-        * (t31 * c_rho12 * p.shank_length + t32 * s_rho12 * p.shank_length);
+        * (p.shank_length * c_rho12 * t31 + p.shank_length * s_rho12 * t32);
     let rho2_ddot_bias = t5 * (t1 * t32 + t4 * t31);
-    let w_link3_z = t16 + t17 + q1_dot;
-    let w_link4_z = t19 + t20 + q2_dot;
+    let w_link3_z = t17 + (q1_dot + t16);
+    let w_link4_z = t20 + (q2_dot + t19);
     let w_thigh_z = t22;
     let t33 = a_thigh_x - p.thigh_length * w_thigh_z * w_thigh_z;
-    let t34 = a_thigh_y + rho1_ddot_bias * p.thigh_length;
-    let w_shank_z = w_thigh_z + q1_dot * drho2_dq1 + q2_dot * drho2_dq2;
+    let t34 = a_thigh_y + p.thigh_length * rho1_ddot_bias;
+    let w_shank_z = w_thigh_z + (q2_dot * drho2_dq2 + q1_dot * drho2_dq1);
     let dw_shank_z_1 = rho1_ddot_bias + rho2_ddot_bias;
-    let a_shank_x_2 = t33 * c_rho2 + t34 * s_rho2;
-    let a_shank_y_2 = -t33 * s_rho2 + t34 * c_rho2;
+    let a_shank_x_2 = c_rho2 * t33 + s_rho2 * t34;
+    let a_shank_y_2 = c_rho2 * t34 - s_rho2 * t33;
     let f_link4_x_2 = 0.04765 * a_link4_x_2 - 0.008143385 * w_link4_z * w_link4_z;
     let f_link4_y_2 = 0.04765 * a_link4_y_2 + 0.008143385 * q4_ddot_bias;
     let n_link4_z_2 = 0.008143385 * a_link4_y_2 + 0.0021359844965 * q4_ddot_bias;
     let f_link3_x_2 = 0.06877 * a_link3_x_2 - 0.02104362 * w_link3_z * w_link3_z;
     let f_link3_y_2 = 0.06877 * a_link3_y_2 + 0.02104362 * q3_ddot_bias;
     let n_link3_z_2 = 0.02104362 * a_link3_y_2 + 0.00949154772 * q3_ddot_bias;
-    let t35 = a_shank_y_2 + dw_shank_z_1 * p.shank_com;
+    let t35 = p.shank_com * dw_shank_z_1 + a_shank_y_2;
     let f_shank_x_2 = p.shank_mass * (a_shank_x_2 - p.shank_com * w_shank_z * w_shank_z);
-    let f_shank_y_2 = t35 * p.shank_mass;
-    let n_shank_z_2 = dw_shank_z_1 * p.shank_inertia + t35 * p.shank_com * p.shank_mass;
-    let n_link2_z_2 = n_link4_z_2 + 0.013039925 * a_link2_y + 0.4679 * c_q4 * f_link4_y_2
-        + 0.4679 * s_q4 * f_link4_x_2;
-    let n_link1_z_2 = n_link3_z_2 + 0.02104362 * a_link1_y + 0.6119 * c_q3 * f_link3_y_2
-        + 0.6119 * s_q3 * f_link3_x_2;
-    let n_thigh_z_2 = n_shank_z_2 + rho1_ddot_bias * p.thigh_inertia
-        + p.thigh_length * (c_rho2 * f_shank_y_2 + s_rho2 * f_shank_x_2)
-        + p.thigh_com * p.thigh_mass * (a_thigh_y + p.thigh_com * rho1_ddot_bias);
+    let f_shank_y_2 = p.shank_mass * t35;
+    let n_shank_z_2 = p.shank_inertia * dw_shank_z_1 + p.shank_com * p.shank_mass * t35;
+    let n_link2_z_2 = 0.4679 * c_q4 * f_link4_y_2
+        + (0.013039925 * a_link2_y + 0.4679 * s_q4 * f_link4_x_2 + n_link4_z_2);
+    let n_link1_z_2 = 0.6119 * c_q3 * f_link3_y_2
+        + (0.02104362 * a_link1_y + 0.6119 * s_q3 * f_link3_x_2 + n_link3_z_2);
+    let n_thigh_z_2 = p.thigh_inertia * rho1_ddot_bias
+        + p.thigh_com * p.thigh_mass * (a_thigh_y + p.thigh_com * rho1_ddot_bias)
+        + n_shank_z_2 + p.thigh_length * (c_rho2 * f_shank_y_2 + s_rho2 * f_shank_x_2);
     let t36 = p.thigh_length * p.thigh_length;
     let t37 = p.shank_mass * p.shank_com * p.shank_com;
-    let t38 = t37 + p.shank_inertia;
+    let t38 = p.shank_inertia + t37;
     let t39 = 0.012876591078 * c_q3;
-    let t40 = t39 + 0.00949154772;
+    let t40 = 0.00949154772 + t39;
     let t41 = 0.0038102898415 * c_q4;
-    let t42 = t41 + 0.0021359844965;
-    let t43 = t37 + p.shank_inertia + p.thigh_inertia + t36 * p.shank_mass
-        + p.thigh_mass * p.thigh_com * p.thigh_com
-        + 2.0 * c_rho2 * p.shank_com * p.shank_mass * p.thigh_length;
-    let t44 = t37 + p.shank_inertia
-        + c_rho2 * p.shank_com * p.shank_mass * p.thigh_length;
-    let t45 = t39 + 0.00949154772 * dq3_dq1 + 0.00949154772;
-    let t46 = t41 + 0.0021359844965 * dq4_dq2 + 0.0021359844965;
+    let t42 = 0.0021359844965 + t41;
+    let t43 = p.shank_inertia + p.thigh_inertia + t37
+        + (p.shank_mass * t36 + p.thigh_mass * p.thigh_com * p.thigh_com)
+        + 2.0 * p.shank_com * p.shank_mass * p.thigh_length * c_rho2;
+    let t44 = p.shank_inertia + t37
+        + p.shank_com * p.shank_mass * p.thigh_length * c_rho2;
+    let t45 = 0.00949154772 + t39 + 0.00949154772 * dq3_dq1;
+    let t46 = 0.0021359844965 + t41 + 0.0021359844965 * dq4_dq2;
     let t47 = t43 * drho1_dq1 + t44 * drho2_dq1;
     let t48 = t43 * drho1_dq2 + t44 * drho2_dq2;
     let t49 = t38 * drho2_dq1 + t44 * drho1_dq1;
     let t50 = t38 * drho2_dq2 + t44 * drho1_dq2;
-    let t51 = t40 * dq3_dq1 + t45 * dq3_dq1 + t47 * drho1_dq1 + t49 * drho2_dq1
-        + 0.025753182156 * c_q3 + 0.0021359844965 * dq4_dq1 * dq4_dq1 + 0.0447320695597;
-    let t52 = t40 * dq3_dq2 + t46 * dq4_dq1 + t48 * drho1_dq1 + t50 * drho2_dq1
-        + 0.00949154772 * dq3_dq1 * dq3_dq2;
-    let t53 = t42 * dq4_dq1 + t45 * dq3_dq2 + t47 * drho1_dq2 + t49 * drho2_dq2
-        + 0.0021359844965 * dq4_dq1 * dq4_dq2;
-    let t54 = t42 * dq4_dq2 + t46 * dq4_dq2 + t48 * drho1_dq2 + t50 * drho2_dq2
-        + 0.007620579683 * c_q4 + 0.00949154772 * dq3_dq2 * dq3_dq2 + 0.0171696569905;
-    let t55 = tau_q1 - n_link1_z_2 - dq3_dq1 * n_link3_z_2 - dq4_dq1 * n_link4_z_2
-        - drho1_dq1 * n_thigh_z_2 - drho2_dq1 * n_shank_z_2;
-    let t56 = tau_q2 - n_link2_z_2 - dq3_dq2 * n_link3_z_2 - dq4_dq2 * n_link4_z_2
-        - drho1_dq2 * n_thigh_z_2 - drho2_dq2 * n_shank_z_2;
-    let t57 = t51 * t54 - t52 * t53;
+    let t51 = drho2_dq1 * t49
+        + (dq3_dq1 * t45
+            + (0.0021359844965 * dq4_dq1 * dq4_dq1
+                + (0.0447320695597 + 0.025753182156 * c_q3 + t40 * dq3_dq1))
+            + drho1_dq1 * t47);
+    let t52 = t50 * drho2_dq1
+        + (dq4_dq1 * t46 + (t40 * dq3_dq2 + 0.00949154772 * dq3_dq1 * dq3_dq2)
+            + t48 * drho1_dq1);
+    let t53 = drho2_dq2 * t49
+        + (dq3_dq2 * t45 + (t42 * dq4_dq1 + 0.0021359844965 * dq4_dq1 * dq4_dq2)
+            + drho1_dq2 * t47);
+    let t54 = drho2_dq2 * t50
+        + (dq4_dq2 * t46
+            + (0.00949154772 * dq3_dq2 * dq3_dq2
+                + (0.0171696569905 + 0.007620579683 * c_q4 + t42 * dq4_dq2))
+            + drho1_dq2 * t48);
+    let t55 = tau_q1 - dq3_dq1 * n_link3_z_2 - dq4_dq1 * n_link4_z_2 - n_link1_z_2
+        - drho2_dq1 * n_shank_z_2 - drho1_dq1 * n_thigh_z_2;
+    let t56 = tau_q2 - dq3_dq2 * n_link3_z_2 - dq4_dq2 * n_link4_z_2 - n_link2_z_2
+        - drho2_dq2 * n_shank_z_2 - drho1_dq2 * n_thigh_z_2;
+    let t57 = t54 * t51 - t52 * t53;
     let t58 = 1.0 / t57;
     let pivot_scale = 0.49131722;
     if !(::libm::fabs(det_foot)
@@ -2364,7 +2531,7 @@ pub fn forward_dynamics(
         });
     }
     let pivot_scale_1 = t36 + 2.0 * p.shank_length * p.shank_length
-        + 2.0 * c_rho2 * p.shank_length * p.thigh_length;
+        + 2.0 * p.shank_length * p.thigh_length * c_rho2;
     if !(::libm::fabs(det_heel)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale_1)
     {
@@ -2372,7 +2539,7 @@ pub fn forward_dynamics(
             measure: (det_heel) / pivot_scale_1,
         });
     }
-    let pivot_scale_2 = t51 * t51 + t52 * t52 + t53 * t53 + t54 * t54;
+    let pivot_scale_2 = t53 * t53 + (t52 * t52 + t54 * t54 + t51 * t51);
     if !(::libm::fabs(t57)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale_2)
     {
@@ -2383,14 +2550,12 @@ pub fn forward_dynamics(
     let value = [
         t58
             * (t54 * t55
-                + t56
-                    * (-t40 * dq3_dq2 - t46 * dq4_dq1 - t48 * drho1_dq1 - t50 * drho2_dq1
-                        - 0.00949154772 * dq3_dq1 * dq3_dq2)),
+                + (-t40 * dq3_dq2 - 0.00949154772 * dq3_dq1 * dq3_dq2 - dq4_dq1 * t46
+                    - t48 * drho1_dq1 - t50 * drho2_dq1) * t56),
         t58
             * (t51 * t56
-                + t55
-                    * (-t42 * dq4_dq1 - t45 * dq3_dq2 - t47 * drho1_dq2 - t49 * drho2_dq2
-                        - 0.0021359844965 * dq4_dq1 * dq4_dq2)),
+                + (-t42 * dq4_dq1 - 0.0021359844965 * dq4_dq1 * dq4_dq2 - dq3_dq2 * t45
+                    - drho1_dq2 * t47 - drho2_dq2 * t49) * t55),
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);
@@ -2432,11 +2597,11 @@ pub fn forward_dynamics_at(
     let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
     let s_rho12 = c_rho1 * s_rho2 + c_rho2 * s_rho1;
     let c_rho12 = c_rho1 * c_rho2 - s_rho1 * s_rho2;
-    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
-    let det_heel = s_rho12 * p.shank_length
-        * (c_rho1 * p.thigh_length + c_rho12 * p.shank_length)
-        + c_rho12 * p.shank_length
-            * (-s_rho1 * p.thigh_length - s_rho12 * p.shank_length);
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
+    let det_heel = p.shank_length * c_rho12
+        * (-p.thigh_length * s_rho1 - p.shank_length * s_rho12)
+        + p.shank_length * s_rho12
+            * (p.thigh_length * c_rho1 + p.shank_length * c_rho12);
     let a_link1_x = 9.81 * s_q1;
     let a_link1_y = 9.81 * c_q1;
     let a_link2_x = 9.81 * s_q2;
@@ -2444,34 +2609,34 @@ pub fn forward_dynamics_at(
     let a_thigh_x = 9.81 * s_rho1;
     let a_thigh_y = 9.81 * c_rho1;
     let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
-    let t1 = -s_rho1 * p.thigh_length - s_rho12 * p.shank_length;
+    let t1 = -p.thigh_length * s_rho1 - p.shank_length * s_rho12;
     let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
     let t3 = 1.0 / det_foot;
-    let t4 = -c_rho1 * p.thigh_length - c_rho12 * p.shank_length;
+    let t4 = -p.thigh_length * c_rho1 - p.shank_length * c_rho12;
     let t5 = 1.0 / det_heel;
-    let t6 = -0.3419 * t0 * c_q24 - 0.3419 * t2 * s_q24;
-    let t7 = -0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * t3 * t6 * s_q13;
-    let t8 = 0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * t3 * t6 * c_q13;
+    let t6 = -0.3419 * c_q24 * t0 - 0.3419 * s_q24 * t2;
+    let t7 = -0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * s_q13 * t6 * t3;
+    let t8 = 0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * c_q13 * t6 * t3;
     let t9 = -0.4679 * s_q2 - 0.3419 * s_q24;
     let t10 = 0.4679 * c_q2 + 0.3419 * c_q24;
-    let t11 = -0.3419 * t9 * c_q24 - 0.3419 * t10 * s_q24;
+    let t11 = -0.3419 * c_q24 * t9 - 0.3419 * s_q24 * t10;
     let t12 = a_link1_x - 0.6119 * q1_dot * q1_dot;
     let t13 = a_link2_x - 0.4679 * q2_dot * q2_dot;
-    let dq3_dq1 = t3 * t6;
-    let dq4_dq1 = t3 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
-    let drho1_dq1 = t5 * (t7 * c_rho12 * p.shank_length + t8 * s_rho12 * p.shank_length);
+    let dq3_dq1 = t6 * t3;
+    let dq4_dq1 = (-0.6119 * c_q13 * t0 - 0.6119 * s_q13 * t2) * t3;
+    let drho1_dq1 = t5 * (p.shank_length * c_rho12 * t7 + p.shank_length * s_rho12 * t8);
     let drho2_dq1 = t5 * (t1 * t8 + t4 * t7);
-    let dq3_dq2 = t3 * t11;
-    let dq4_dq2 = t3 * (-0.6119 * t9 * c_q13 - 0.6119 * t10 * s_q13);
+    let dq3_dq2 = t11 * t3;
+    let dq4_dq2 = (-0.6119 * c_q13 * t9 - 0.6119 * s_q13 * t10) * t3;
     let drho1_dq2 = t5
-        * (0.6119 * t3 * t11 * c_q13 * s_rho12 * p.shank_length
-            - 0.6119 * t3 * t11 * s_q13 * c_rho12 * p.shank_length);
+        * (0.6119 * p.shank_length * s_rho12 * c_q13 * t11 * t3
+            - 0.6119 * p.shank_length * s_q13 * c_rho12 * t11 * t3);
     let drho2_dq2 = t5
-        * (0.6119 * t1 * t3 * t11 * c_q13 - 0.6119 * t3 * t4 * t11 * s_q13);
-    let a_link3_x_2 = t12 * c_q3 + s_q3 * a_link1_y;
-    let a_link3_y_2 = -t12 * s_q3 + c_q3 * a_link1_y;
-    let a_link4_x_2 = t13 * c_q4 + s_q4 * a_link2_y;
-    let a_link4_y_2 = -t13 * s_q4 + c_q4 * a_link2_y;
+        * (0.6119 * c_q13 * t1 * t11 * t3 - 0.6119 * s_q13 * t4 * t11 * t3);
+    let a_link3_x_2 = s_q3 * a_link1_y + c_q3 * t12;
+    let a_link3_y_2 = c_q3 * a_link1_y - s_q3 * t12;
+    let a_link4_x_2 = s_q4 * a_link2_y + c_q4 * t13;
+    let a_link4_y_2 = c_q4 * a_link2_y - s_q4 * t13;
     let t14 = q1_dot * q1_dot;
     let t15 = q2_dot * q2_dot;
     let t16 = q1_dot * dq3_dq1;
@@ -2480,89 +2645,101 @@ pub fn forward_dynamics_at(
     let t19 = q1_dot * dq4_dq1;
     let t20 = q2_dot * dq4_dq2;
     let t21 = t19 + t20;
-    let t22 = q1_dot * drho1_dq1 + q2_dot * drho1_dq2;
-    let t23 = q1_dot * drho2_dq1 + q2_dot * drho2_dq2;
+    let t22 = q2_dot * drho1_dq2 + q1_dot * drho1_dq1;
+    let t23 = q2_dot * drho2_dq2 + q1_dot * drho2_dq1;
     let t24 = t18 * t18;
     let t25 = t21 * t21;
-    let t26 = -0.4679 * t15 * c_q2 + 0.6119 * t14 * c_q1 - 0.3419 * t15 * c_q24
-        - 0.3419 * t25 * c_q24 + 0.6119 * t14 * c_q13 + 0.6119 * t24 * c_q13
-        - 0.6838 * t21 * c_q24 * q2_dot + 1.2238 * t18 * c_q13 * q1_dot;
-    let t27 = -0.4679 * t15 * s_q2 + 0.6119 * t14 * s_q1 - 0.3419 * t15 * s_q24
-        - 0.3419 * t25 * s_q24 + 0.6119 * t14 * s_q13 + 0.6119 * t24 * s_q13
-        - 0.6838 * t21 * s_q24 * q2_dot + 1.2238 * t18 * s_q13 * q1_dot;
+    let t26 = 1.2238 * q1_dot * c_q13 * t18 - 0.3419 * c_q24 * t25
+        + (0.6119 * c_q13 * t24
+            + (0.6119 * t14 * c_q13
+                + (0.6119 * t14 * c_q1 - 0.4679 * t15 * c_q2 - 0.3419 * t15 * c_q24)
+                - 0.6838 * q2_dot * c_q24 * t21));
+    let t27 = 1.2238 * q1_dot * s_q13 * t18 - 0.3419 * s_q24 * t25
+        + (0.6119 * s_q13 * t24
+            + (0.6119 * t14 * s_q13
+                + (0.6119 * t14 * s_q1 - 0.4679 * t15 * s_q2 - 0.3419 * t15 * s_q24)
+                - 0.6838 * q2_dot * s_q24 * t21));
     let t28 = t22 * t22;
     let t29 = t23 * t23;
-    let t30 = -0.3419 * t26 * c_q24 - 0.3419 * t27 * s_q24;
-    let t31 = -0.6119 * t14 * c_q1 - 0.6119 * t14 * c_q13 - 0.6119 * t24 * c_q13
-        - 0.6119 * t3 * t30 * s_q13 - 1.2238 * t18 * c_q13 * q1_dot
-        + t28 * c_rho1 * p.thigh_length + t28 * c_rho12 * p.shank_length
-        + t29 * c_rho12 * p.shank_length + 2.0 * t22 * t23 * c_rho12 * p.shank_length;
-    let t32 = -0.6119 * t14 * s_q1 - 0.6119 * t14 * s_q13 - 0.6119 * t24 * s_q13
-        + 0.6119 * t3 * t30 * c_q13 - 1.2238 * t18 * s_q13 * q1_dot
-        + t28 * s_rho1 * p.thigh_length + t28 * s_rho12 * p.shank_length
-        + t29 * s_rho12 * p.shank_length + 2.0 * t22 * t23 * s_rho12 * p.shank_length;
+    let t30 = -0.3419 * c_q24 * t26 - 0.3419 * s_q24 * t27;
+    let t31 = 2.0 * p.shank_length * c_rho12 * t22 * t23 - 0.6119 * s_q13 * t3 * t30
+        + (-0.6119 * t14 * c_q1 - 0.6119 * t14 * c_q13 - 1.2238 * q1_dot * c_q13 * t18
+            - 0.6119 * c_q13 * t24 + p.thigh_length * c_rho1 * t28
+            + (p.shank_length * c_rho12 * t28 + p.shank_length * c_rho12 * t29));
+    let t32 = 2.0 * p.shank_length * s_rho12 * t22 * t23 + 0.6119 * c_q13 * t3 * t30
+        + (-0.6119 * t14 * s_q1 - 0.6119 * t14 * s_q13 - 1.2238 * q1_dot * s_q13 * t18
+            - 0.6119 * s_q13 * t24 + p.thigh_length * s_rho1 * t28
+            + (p.shank_length * s_rho12 * t28 + p.shank_length * s_rho12 * t29));
     let q3_ddot_bias = t3 * t30;
-    let q4_ddot_bias = t3 * (-0.6119 * t26 * c_q13 - 0.6119 * t27 * s_q13);
+    let q4_ddot_bias = t3 * (-0.6119 * c_q13 * t26 - 0.6119 * s_q13 * t27);
     let rho1_ddot_bias = t5
-        * (t31 * c_rho12 * p.shank_length + t32 * s_rho12 * p.shank_length);
+        * (p.shank_length * c_rho12 * t31 + p.shank_length * s_rho12 * t32);
     let rho2_ddot_bias = t5 * (t1 * t32 + t4 * t31);
-    let w_link3_z = t16 + t17 + q1_dot;
-    let w_link4_z = t19 + t20 + q2_dot;
+    let w_link3_z = t17 + (q1_dot + t16);
+    let w_link4_z = t20 + (q2_dot + t19);
     let w_thigh_z = t22;
     let t33 = a_thigh_x - p.thigh_length * w_thigh_z * w_thigh_z;
-    let t34 = a_thigh_y + rho1_ddot_bias * p.thigh_length;
-    let w_shank_z = w_thigh_z + q1_dot * drho2_dq1 + q2_dot * drho2_dq2;
+    let t34 = a_thigh_y + p.thigh_length * rho1_ddot_bias;
+    let w_shank_z = w_thigh_z + (q2_dot * drho2_dq2 + q1_dot * drho2_dq1);
     let dw_shank_z_1 = rho1_ddot_bias + rho2_ddot_bias;
-    let a_shank_x_2 = t33 * c_rho2 + t34 * s_rho2;
-    let a_shank_y_2 = -t33 * s_rho2 + t34 * c_rho2;
+    let a_shank_x_2 = c_rho2 * t33 + s_rho2 * t34;
+    let a_shank_y_2 = c_rho2 * t34 - s_rho2 * t33;
     let f_link4_x_2 = 0.04765 * a_link4_x_2 - 0.008143385 * w_link4_z * w_link4_z;
     let f_link4_y_2 = 0.04765 * a_link4_y_2 + 0.008143385 * q4_ddot_bias;
     let n_link4_z_2 = 0.008143385 * a_link4_y_2 + 0.0021359844965 * q4_ddot_bias;
     let f_link3_x_2 = 0.06877 * a_link3_x_2 - 0.02104362 * w_link3_z * w_link3_z;
     let f_link3_y_2 = 0.06877 * a_link3_y_2 + 0.02104362 * q3_ddot_bias;
     let n_link3_z_2 = 0.02104362 * a_link3_y_2 + 0.00949154772 * q3_ddot_bias;
-    let t35 = a_shank_y_2 + dw_shank_z_1 * p.shank_com;
+    let t35 = p.shank_com * dw_shank_z_1 + a_shank_y_2;
     let f_shank_x_2 = p.shank_mass * (a_shank_x_2 - p.shank_com * w_shank_z * w_shank_z);
-    let f_shank_y_2 = t35 * p.shank_mass;
-    let n_shank_z_2 = dw_shank_z_1 * p.shank_inertia + t35 * p.shank_com * p.shank_mass;
-    let n_link2_z_2 = n_link4_z_2 + 0.013039925 * a_link2_y + 0.4679 * c_q4 * f_link4_y_2
-        + 0.4679 * s_q4 * f_link4_x_2;
-    let n_link1_z_2 = n_link3_z_2 + 0.02104362 * a_link1_y + 0.6119 * c_q3 * f_link3_y_2
-        + 0.6119 * s_q3 * f_link3_x_2;
-    let n_thigh_z_2 = n_shank_z_2 + rho1_ddot_bias * p.thigh_inertia
-        + p.thigh_length * (c_rho2 * f_shank_y_2 + s_rho2 * f_shank_x_2)
-        + p.thigh_com * p.thigh_mass * (a_thigh_y + p.thigh_com * rho1_ddot_bias);
+    let f_shank_y_2 = p.shank_mass * t35;
+    let n_shank_z_2 = p.shank_inertia * dw_shank_z_1 + p.shank_com * p.shank_mass * t35;
+    let n_link2_z_2 = 0.4679 * c_q4 * f_link4_y_2
+        + (0.013039925 * a_link2_y + 0.4679 * s_q4 * f_link4_x_2 + n_link4_z_2);
+    let n_link1_z_2 = 0.6119 * c_q3 * f_link3_y_2
+        + (0.02104362 * a_link1_y + 0.6119 * s_q3 * f_link3_x_2 + n_link3_z_2);
+    let n_thigh_z_2 = p.thigh_inertia * rho1_ddot_bias
+        + p.thigh_com * p.thigh_mass * (a_thigh_y + p.thigh_com * rho1_ddot_bias)
+        + n_shank_z_2 + p.thigh_length * (c_rho2 * f_shank_y_2 + s_rho2 * f_shank_x_2);
     let t36 = p.thigh_length * p.thigh_length;
     let t37 = p.shank_mass * p.shank_com * p.shank_com;
-    let t38 = t37 + p.shank_inertia;
+    let t38 = p.shank_inertia + t37;
     let t39 = 0.012876591078 * c_q3;
-    let t40 = t39 + 0.00949154772;
+    let t40 = 0.00949154772 + t39;
     let t41 = 0.0038102898415 * c_q4;
-    let t42 = t41 + 0.0021359844965;
-    let t43 = t37 + p.shank_inertia + p.thigh_inertia + t36 * p.shank_mass
-        + p.thigh_mass * p.thigh_com * p.thigh_com
-        + 2.0 * c_rho2 * p.shank_com * p.shank_mass * p.thigh_length;
-    let t44 = t37 + p.shank_inertia
-        + c_rho2 * p.shank_com * p.shank_mass * p.thigh_length;
-    let t45 = t39 + 0.00949154772 * dq3_dq1 + 0.00949154772;
-    let t46 = t41 + 0.0021359844965 * dq4_dq2 + 0.0021359844965;
+    let t42 = 0.0021359844965 + t41;
+    let t43 = p.shank_inertia + p.thigh_inertia + t37
+        + (p.shank_mass * t36 + p.thigh_mass * p.thigh_com * p.thigh_com)
+        + 2.0 * p.shank_com * p.shank_mass * p.thigh_length * c_rho2;
+    let t44 = p.shank_inertia + t37
+        + p.shank_com * p.shank_mass * p.thigh_length * c_rho2;
+    let t45 = 0.00949154772 + t39 + 0.00949154772 * dq3_dq1;
+    let t46 = 0.0021359844965 + t41 + 0.0021359844965 * dq4_dq2;
     let t47 = t43 * drho1_dq1 + t44 * drho2_dq1;
     let t48 = t43 * drho1_dq2 + t44 * drho2_dq2;
     let t49 = t38 * drho2_dq1 + t44 * drho1_dq1;
     let t50 = t38 * drho2_dq2 + t44 * drho1_dq2;
-    let t51 = t40 * dq3_dq1 + t45 * dq3_dq1 + t47 * drho1_dq1 + t49 * drho2_dq1
-        + 0.025753182156 * c_q3 + 0.0021359844965 * dq4_dq1 * dq4_dq1 + 0.0447320695597;
-    let t52 = t40 * dq3_dq2 + t46 * dq4_dq1 + t48 * drho1_dq1 + t50 * drho2_dq1
-        + 0.00949154772 * dq3_dq1 * dq3_dq2;
-    let t53 = t42 * dq4_dq1 + t45 * dq3_dq2 + t47 * drho1_dq2 + t49 * drho2_dq2
-        + 0.0021359844965 * dq4_dq1 * dq4_dq2;
-    let t54 = t42 * dq4_dq2 + t46 * dq4_dq2 + t48 * drho1_dq2 + t50 * drho2_dq2
-        + 0.007620579683 * c_q4 + 0.00949154772 * dq3_dq2 * dq3_dq2 + 0.0171696569905;
-    let t55 = tau_q1 - n_link1_z_2 - dq3_dq1 * n_link3_z_2 - dq4_dq1 * n_link4_z_2
-        - drho1_dq1 * n_thigh_z_2 - drho2_dq1 * n_shank_z_2;
-    let t56 = tau_q2 - n_link2_z_2 - dq3_dq2 * n_link3_z_2 - dq4_dq2 * n_link4_z_2
-        - drho1_dq2 * n_thigh_z_2 - drho2_dq2 * n_shank_z_2;
-    let t57 = t51 * t54 - t52 * t53;
+    let t51 = drho2_dq1 * t49
+        + (dq3_dq1 * t45
+            + (0.0021359844965 * dq4_dq1 * dq4_dq1
+                + (0.0447320695597 + 0.025753182156 * c_q3 + t40 * dq3_dq1))
+            + drho1_dq1 * t47);
+    let t52 = t50 * drho2_dq1
+        + (dq4_dq1 * t46 + (t40 * dq3_dq2 + 0.00949154772 * dq3_dq1 * dq3_dq2)
+            + t48 * drho1_dq1);
+    let t53 = drho2_dq2 * t49
+        + (dq3_dq2 * t45 + (t42 * dq4_dq1 + 0.0021359844965 * dq4_dq1 * dq4_dq2)
+            + drho1_dq2 * t47);
+    let t54 = drho2_dq2 * t50
+        + (dq4_dq2 * t46
+            + (0.00949154772 * dq3_dq2 * dq3_dq2
+                + (0.0171696569905 + 0.007620579683 * c_q4 + t42 * dq4_dq2))
+            + drho1_dq2 * t48);
+    let t55 = tau_q1 - dq3_dq1 * n_link3_z_2 - dq4_dq1 * n_link4_z_2 - n_link1_z_2
+        - drho2_dq1 * n_shank_z_2 - drho1_dq1 * n_thigh_z_2;
+    let t56 = tau_q2 - dq3_dq2 * n_link3_z_2 - dq4_dq2 * n_link4_z_2 - n_link2_z_2
+        - drho2_dq2 * n_shank_z_2 - drho1_dq2 * n_thigh_z_2;
+    let t57 = t54 * t51 - t52 * t53;
     let t58 = 1.0 / t57;
     let pivot_scale = 0.49131722;
     if !(::libm::fabs(det_foot)
@@ -2573,7 +2750,7 @@ pub fn forward_dynamics_at(
         });
     }
     let pivot_scale_1 = t36 + 2.0 * p.shank_length * p.shank_length
-        + 2.0 * c_rho2 * p.shank_length * p.thigh_length;
+        + 2.0 * p.shank_length * p.thigh_length * c_rho2;
     if !(::libm::fabs(det_heel)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale_1)
     {
@@ -2581,7 +2758,7 @@ pub fn forward_dynamics_at(
             measure: (det_heel) / pivot_scale_1,
         });
     }
-    let pivot_scale_2 = t51 * t51 + t52 * t52 + t53 * t53 + t54 * t54;
+    let pivot_scale_2 = t53 * t53 + (t52 * t52 + t54 * t54 + t51 * t51);
     if !(::libm::fabs(t57)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale_2)
     {
@@ -2592,14 +2769,12 @@ pub fn forward_dynamics_at(
     let value = [
         t58
             * (t54 * t55
-                + t56
-                    * (-t40 * dq3_dq2 - t46 * dq4_dq1 - t48 * drho1_dq1 - t50 * drho2_dq1
-                        - 0.00949154772 * dq3_dq1 * dq3_dq2)),
+                + (-t40 * dq3_dq2 - 0.00949154772 * dq3_dq1 * dq3_dq2 - dq4_dq1 * t46
+                    - t48 * drho1_dq1 - t50 * drho2_dq1) * t56),
         t58
             * (t51 * t56
-                + t55
-                    * (-t42 * dq4_dq1 - t45 * dq3_dq2 - t47 * drho1_dq2 - t49 * drho2_dq2
-                        - 0.0021359844965 * dq4_dq1 * dq4_dq2)),
+                + (-t42 * dq4_dq1 - 0.0021359844965 * dq4_dq1 * dq4_dq2 - dq3_dq2 * t45
+                    - drho1_dq2 * t47 - drho2_dq2 * t49) * t55),
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);
@@ -2624,23 +2799,33 @@ pub fn constraint_forces(
     let [q1, q2, q3, q4, rho1, rho2] = *q;
     let [q1_dot, q2_dot] = *qd_a;
     let [q1_ddot, q2_ddot] = *qdd_a;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
-    let (s_q2, c_q2) = ::libm::sincos(q2);
-    let (s_q3, c_q3) = ::libm::sincos(q3);
-    let (s_q4, c_q4) = ::libm::sincos(q4);
-    let (s_rho1, c_rho1) = ::libm::sincos(rho1);
-    let (s_rho2, c_rho2) = ::libm::sincos(rho2);
+    let (
+        [s_q1,
+        s_q2,
+        s_q3,
+        s_q4,
+        s_rho1,
+        s_rho2,
+        ],
+        [c_q1,
+        c_q2,
+        c_q3,
+        c_q4,
+        c_rho1,
+        c_rho2,
+        ],
+    ) = ::model_kernel::sincos([q1, q2, q3, q4, rho1, rho2]);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
     let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
     let s_rho12 = c_rho1 * s_rho2 + c_rho2 * s_rho1;
     let c_rho12 = c_rho1 * c_rho2 - s_rho1 * s_rho2;
-    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
-    let det_heel = s_rho12 * p.shank_length
-        * (c_rho1 * p.thigh_length + c_rho12 * p.shank_length)
-        + c_rho12 * p.shank_length
-            * (-s_rho1 * p.thigh_length - s_rho12 * p.shank_length);
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
+    let det_heel = p.shank_length * c_rho12
+        * (-p.thigh_length * s_rho1 - p.shank_length * s_rho12)
+        + p.shank_length * s_rho12
+            * (p.thigh_length * c_rho1 + p.shank_length * c_rho12);
     let a_link1_x = 9.81 * s_q1;
     let a_link1_y = 9.81 * c_q1;
     let a_link2_x = 9.81 * s_q2;
@@ -2648,85 +2833,89 @@ pub fn constraint_forces(
     let a_thigh_x = 9.81 * s_rho1;
     let a_thigh_y = 9.81 * c_rho1;
     let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
-    let t1 = -s_rho1 * p.thigh_length - s_rho12 * p.shank_length;
+    let t1 = -p.thigh_length * s_rho1 - p.shank_length * s_rho12;
     let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
     let t3 = 1.0 / det_foot;
-    let t4 = -c_rho1 * p.thigh_length - c_rho12 * p.shank_length;
+    let t4 = -p.thigh_length * c_rho1 - p.shank_length * c_rho12;
     let t5 = 1.0 / det_heel;
-    let t6 = -0.3419 * t0 * c_q24 - 0.3419 * t2 * s_q24;
-    let t7 = -0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * t3 * t6 * s_q13;
-    let t8 = 0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * t3 * t6 * c_q13;
+    let t6 = -0.3419 * c_q24 * t0 - 0.3419 * s_q24 * t2;
+    let t7 = -0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * s_q13 * t6 * t3;
+    let t8 = 0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * c_q13 * t6 * t3;
     let t9 = -0.4679 * s_q2 - 0.3419 * s_q24;
     let t10 = 0.4679 * c_q2 + 0.3419 * c_q24;
-    let t11 = -0.3419 * t9 * c_q24 - 0.3419 * t10 * s_q24;
-    let dq3_dq1 = t3 * t6;
-    let dq4_dq1 = t3 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
-    let drho1_dq1 = t5 * (t7 * c_rho12 * p.shank_length + t8 * s_rho12 * p.shank_length);
+    let t11 = -0.3419 * c_q24 * t9 - 0.3419 * s_q24 * t10;
+    let dq3_dq1 = t6 * t3;
+    let dq4_dq1 = (-0.6119 * c_q13 * t0 - 0.6119 * s_q13 * t2) * t3;
+    let drho1_dq1 = t5 * (p.shank_length * c_rho12 * t7 + p.shank_length * s_rho12 * t8);
     let drho2_dq1 = t5 * (t1 * t8 + t4 * t7);
-    let dq3_dq2 = t3 * t11;
-    let dq4_dq2 = t3 * (-0.6119 * t9 * c_q13 - 0.6119 * t10 * s_q13);
+    let dq3_dq2 = t11 * t3;
+    let dq4_dq2 = (-0.6119 * c_q13 * t9 - 0.6119 * s_q13 * t10) * t3;
     let drho1_dq2 = t5
-        * (0.6119 * t3 * t11 * c_q13 * s_rho12 * p.shank_length
-            - 0.6119 * t3 * t11 * s_q13 * c_rho12 * p.shank_length);
+        * (0.6119 * p.shank_length * s_rho12 * c_q13 * t11 * t3
+            - 0.6119 * p.shank_length * s_q13 * c_rho12 * t11 * t3);
     let drho2_dq2 = t5
-        * (0.6119 * t1 * t3 * t11 * c_q13 - 0.6119 * t3 * t4 * t11 * s_q13);
-    let a_link3_y_1 = c_q3 * (a_link1_y + 0.6119 * q1_ddot)
+        * (0.6119 * c_q13 * t1 * t11 * t3 - 0.6119 * s_q13 * t4 * t11 * t3);
+    let a_link3_y_1 = c_q3 * (0.6119 * q1_ddot + a_link1_y)
         - s_q3 * (a_link1_x - 0.6119 * q1_dot * q1_dot);
-    let a_link4_y_1 = c_q4 * (a_link2_y + 0.4679 * q2_ddot)
+    let a_link4_y_1 = c_q4 * (0.4679 * q2_ddot + a_link2_y)
         - s_q4 * (a_link2_x - 0.4679 * q2_dot * q2_dot);
     let t12 = q1_dot * q1_dot;
     let t13 = q2_dot * q2_dot;
     let t14 = q1_dot * dq3_dq1 + q2_dot * dq3_dq2;
     let t15 = q1_dot * dq4_dq1 + q2_dot * dq4_dq2;
-    let t16 = q1_dot * drho1_dq1 + q2_dot * drho1_dq2;
-    let t17 = q1_dot * drho2_dq1 + q2_dot * drho2_dq2;
+    let t16 = q2_dot * drho1_dq2 + q1_dot * drho1_dq1;
+    let t17 = q2_dot * drho2_dq2 + q1_dot * drho2_dq1;
     let t18 = t14 * t14;
     let t19 = t15 * t15;
-    let t20 = -0.4679 * t13 * c_q2 + 0.6119 * t12 * c_q1 - 0.3419 * t13 * c_q24
-        - 0.3419 * t19 * c_q24 + 0.6119 * t12 * c_q13 + 0.6119 * t18 * c_q13
-        - 0.6838 * t15 * c_q24 * q2_dot + 1.2238 * t14 * c_q13 * q1_dot;
-    let t21 = -0.4679 * t13 * s_q2 + 0.6119 * t12 * s_q1 - 0.3419 * t13 * s_q24
-        - 0.3419 * t19 * s_q24 + 0.6119 * t12 * s_q13 + 0.6119 * t18 * s_q13
-        - 0.6838 * t15 * s_q24 * q2_dot + 1.2238 * t14 * s_q13 * q1_dot;
+    let t20 = 1.2238 * q1_dot * c_q13 * t14 - 0.3419 * c_q24 * t19
+        + (0.6119 * c_q13 * t18
+            + (0.6119 * t12 * c_q13
+                + (0.6119 * t12 * c_q1 - 0.4679 * t13 * c_q2 - 0.3419 * t13 * c_q24)
+                - 0.6838 * q2_dot * c_q24 * t15));
+    let t21 = 1.2238 * q1_dot * s_q13 * t14 - 0.3419 * s_q24 * t19
+        + (0.6119 * s_q13 * t18
+            + (0.6119 * t12 * s_q13
+                + (0.6119 * t12 * s_q1 - 0.4679 * t13 * s_q2 - 0.3419 * t13 * s_q24)
+                - 0.6838 * q2_dot * s_q24 * t15));
     let t22 = t16 * t16;
     let t23 = t17 * t17;
-    let t24 = -0.3419 * t20 * c_q24 - 0.3419 * t21 * s_q24;
-    let t25 = -0.6119 * t12 * c_q1 - 0.6119 * t12 * c_q13 - 0.6119 * t18 * c_q13
-        - 0.6119 * t3 * t24 * s_q13 - 1.2238 * t14 * c_q13 * q1_dot
-        + t22 * c_rho1 * p.thigh_length + t22 * c_rho12 * p.shank_length
-        + t23 * c_rho12 * p.shank_length + 2.0 * t16 * t17 * c_rho12 * p.shank_length;
-    let t26 = -0.6119 * t12 * s_q1 - 0.6119 * t12 * s_q13 - 0.6119 * t18 * s_q13
-        + 0.6119 * t3 * t24 * c_q13 - 1.2238 * t14 * s_q13 * q1_dot
-        + t22 * s_rho1 * p.thigh_length + t22 * s_rho12 * p.shank_length
-        + t23 * s_rho12 * p.shank_length + 2.0 * t16 * t17 * s_rho12 * p.shank_length;
+    let t24 = -0.3419 * c_q24 * t20 - 0.3419 * s_q24 * t21;
+    let t25 = 2.0 * p.shank_length * c_rho12 * t16 * t17 - 0.6119 * s_q13 * t3 * t24
+        + (-0.6119 * t12 * c_q1 - 0.6119 * t12 * c_q13 - 1.2238 * q1_dot * c_q13 * t14
+            - 0.6119 * c_q13 * t18 + p.thigh_length * c_rho1 * t22
+            + (p.shank_length * c_rho12 * t22 + p.shank_length * c_rho12 * t23));
+    let t26 = 2.0 * p.shank_length * s_rho12 * t16 * t17 + 0.6119 * c_q13 * t3 * t24
+        + (-0.6119 * t12 * s_q1 - 0.6119 * t12 * s_q13 - 1.2238 * q1_dot * s_q13 * t14
+            - 0.6119 * s_q13 * t18 + p.thigh_length * s_rho1 * t22
+            + (p.shank_length * s_rho12 * t22 + p.shank_length * s_rho12 * t23));
     let q3_ddot_bias = t3 * t24;
-    let q4_ddot_bias = t3 * (-0.6119 * t20 * c_q13 - 0.6119 * t21 * s_q13);
+    let q4_ddot_bias = t3 * (-0.6119 * c_q13 * t20 - 0.6119 * s_q13 * t21);
     let rho1_ddot_bias = t5
-        * (t25 * c_rho12 * p.shank_length + t26 * s_rho12 * p.shank_length);
+        * (p.shank_length * c_rho12 * t25 + p.shank_length * s_rho12 * t26);
     let rho2_ddot_bias = t5 * (t1 * t26 + t4 * t25);
     let w_thigh_z = t16;
-    let w_shank_z = w_thigh_z + q1_dot * drho2_dq1 + q2_dot * drho2_dq2;
-    let dw_link3_z_1 = q1_ddot + q3_ddot_bias + dq3_dq1 * q1_ddot + dq3_dq2 * q2_ddot;
-    let dw_link4_z_1 = q2_ddot + q4_ddot_bias + dq4_dq1 * q1_ddot + dq4_dq2 * q2_ddot;
-    let dw_thigh_z = rho1_ddot_bias + q1_ddot * drho1_dq1 + q2_ddot * drho1_dq2;
+    let w_shank_z = w_thigh_z + (q2_dot * drho2_dq2 + q1_dot * drho2_dq1);
+    let dw_link3_z_1 = q2_ddot * dq3_dq2 + (q1_ddot + q1_ddot * dq3_dq1) + q3_ddot_bias;
+    let dw_link4_z_1 = q2_ddot * dq4_dq2 + (q2_ddot + q1_ddot * dq4_dq1) + q4_ddot_bias;
+    let dw_thigh_z = q2_ddot * drho1_dq2 + q1_ddot * drho1_dq1 + rho1_ddot_bias;
     let t27 = a_thigh_x - p.thigh_length * w_thigh_z * w_thigh_z;
-    let t28 = a_thigh_y + dw_thigh_z * p.thigh_length;
-    let dw_shank_z_2 = dw_thigh_z + rho2_ddot_bias + q1_ddot * drho2_dq1
-        + q2_ddot * drho2_dq2;
-    let a_shank_x_3 = t27 * c_rho2 + t28 * s_rho2;
-    let a_shank_y_3 = -t27 * s_rho2 + t28 * c_rho2;
+    let t28 = a_thigh_y + p.thigh_length * dw_thigh_z;
+    let dw_shank_z_2 = dw_thigh_z
+        + (q2_ddot * drho2_dq2 + q1_ddot * drho2_dq1 + rho2_ddot_bias);
+    let a_shank_x_3 = c_rho2 * t27 + s_rho2 * t28;
+    let a_shank_y_3 = c_rho2 * t28 - s_rho2 * t27;
     let n_link4_z_3 = 0.008143385 * a_link4_y_1 + 0.0021359844965 * dw_link4_z_1;
     let n_link3_z_3 = 0.02104362 * a_link3_y_1 + 0.00949154772 * dw_link3_z_1;
-    let t29 = a_shank_y_3 + dw_shank_z_2 * p.shank_com;
+    let t29 = p.shank_com * dw_shank_z_2 + a_shank_y_3;
     let f_shank_x_3 = p.shank_mass * (a_shank_x_3 - p.shank_com * w_shank_z * w_shank_z);
-    let f_shank_y_3 = t29 * p.shank_mass;
-    let n_shank_z_3 = dw_shank_z_2 * p.shank_inertia + t29 * p.shank_com * p.shank_mass;
-    let n_thigh_z_3 = n_shank_z_3 + dw_thigh_z * p.thigh_inertia
-        + p.thigh_length * (c_rho2 * f_shank_y_3 + s_rho2 * f_shank_x_3)
-        + p.thigh_com * p.thigh_mass * (a_thigh_y + dw_thigh_z * p.thigh_com);
-    let t30 = t4 * n_shank_z_3 + c_rho12 * n_thigh_z_3 * p.shank_length;
-    let t31 = t1 * n_shank_z_3 + s_rho12 * n_thigh_z_3 * p.shank_length;
-    let t32 = n_link3_z_3 - 0.6119 * t5 * t30 * s_q13 + 0.6119 * t5 * t31 * c_q13;
+    let f_shank_y_3 = p.shank_mass * t29;
+    let n_shank_z_3 = p.shank_inertia * dw_shank_z_2 + p.shank_com * p.shank_mass * t29;
+    let n_thigh_z_3 = p.thigh_inertia * dw_thigh_z
+        + p.thigh_com * p.thigh_mass * (a_thigh_y + p.thigh_com * dw_thigh_z)
+        + n_shank_z_3 + p.thigh_length * (c_rho2 * f_shank_y_3 + s_rho2 * f_shank_x_3);
+    let t30 = t4 * n_shank_z_3 + p.shank_length * c_rho12 * n_thigh_z_3;
+    let t31 = t1 * n_shank_z_3 + p.shank_length * s_rho12 * n_thigh_z_3;
+    let t32 = n_link3_z_3 + 0.6119 * c_q13 * t5 * t31 - 0.6119 * s_q13 * t5 * t30;
     let pivot_scale = 0.49131722;
     if !(::libm::fabs(det_foot)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -2737,7 +2926,7 @@ pub fn constraint_forces(
     }
     let pivot_scale_1 = p.thigh_length * p.thigh_length
         + 2.0 * p.shank_length * p.shank_length
-        + 2.0 * c_rho2 * p.shank_length * p.thigh_length;
+        + 2.0 * p.shank_length * p.thigh_length * c_rho2;
     if !(::libm::fabs(det_heel)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale_1)
     {
@@ -2746,8 +2935,8 @@ pub fn constraint_forces(
         });
     }
     let value = [
-        t3 * (-0.3419 * t32 * c_q24 - 0.6119 * c_q13 * n_link4_z_3),
-        t3 * (-0.3419 * t32 * s_q24 - 0.6119 * s_q13 * n_link4_z_3),
+        t3 * (-0.6119 * c_q13 * n_link4_z_3 - 0.3419 * c_q24 * t32),
+        t3 * (-0.6119 * s_q13 * n_link4_z_3 - 0.3419 * s_q24 * t32),
         t5 * t30,
         t5 * t31,
     ];
@@ -2791,11 +2980,11 @@ pub fn constraint_forces_at(
     let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
     let s_rho12 = c_rho1 * s_rho2 + c_rho2 * s_rho1;
     let c_rho12 = c_rho1 * c_rho2 - s_rho1 * s_rho2;
-    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
-    let det_heel = s_rho12 * p.shank_length
-        * (c_rho1 * p.thigh_length + c_rho12 * p.shank_length)
-        + c_rho12 * p.shank_length
-            * (-s_rho1 * p.thigh_length - s_rho12 * p.shank_length);
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
+    let det_heel = p.shank_length * c_rho12
+        * (-p.thigh_length * s_rho1 - p.shank_length * s_rho12)
+        + p.shank_length * s_rho12
+            * (p.thigh_length * c_rho1 + p.shank_length * c_rho12);
     let a_link1_x = 9.81 * s_q1;
     let a_link1_y = 9.81 * c_q1;
     let a_link2_x = 9.81 * s_q2;
@@ -2803,85 +2992,89 @@ pub fn constraint_forces_at(
     let a_thigh_x = 9.81 * s_rho1;
     let a_thigh_y = 9.81 * c_rho1;
     let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
-    let t1 = -s_rho1 * p.thigh_length - s_rho12 * p.shank_length;
+    let t1 = -p.thigh_length * s_rho1 - p.shank_length * s_rho12;
     let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
     let t3 = 1.0 / det_foot;
-    let t4 = -c_rho1 * p.thigh_length - c_rho12 * p.shank_length;
+    let t4 = -p.thigh_length * c_rho1 - p.shank_length * c_rho12;
     let t5 = 1.0 / det_heel;
-    let t6 = -0.3419 * t0 * c_q24 - 0.3419 * t2 * s_q24;
-    let t7 = -0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * t3 * t6 * s_q13;
-    let t8 = 0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * t3 * t6 * c_q13;
+    let t6 = -0.3419 * c_q24 * t0 - 0.3419 * s_q24 * t2;
+    let t7 = -0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * s_q13 * t6 * t3;
+    let t8 = 0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * c_q13 * t6 * t3;
     let t9 = -0.4679 * s_q2 - 0.3419 * s_q24;
     let t10 = 0.4679 * c_q2 + 0.3419 * c_q24;
-    let t11 = -0.3419 * t9 * c_q24 - 0.3419 * t10 * s_q24;
-    let dq3_dq1 = t3 * t6;
-    let dq4_dq1 = t3 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
-    let drho1_dq1 = t5 * (t7 * c_rho12 * p.shank_length + t8 * s_rho12 * p.shank_length);
+    let t11 = -0.3419 * c_q24 * t9 - 0.3419 * s_q24 * t10;
+    let dq3_dq1 = t6 * t3;
+    let dq4_dq1 = (-0.6119 * c_q13 * t0 - 0.6119 * s_q13 * t2) * t3;
+    let drho1_dq1 = t5 * (p.shank_length * c_rho12 * t7 + p.shank_length * s_rho12 * t8);
     let drho2_dq1 = t5 * (t1 * t8 + t4 * t7);
-    let dq3_dq2 = t3 * t11;
-    let dq4_dq2 = t3 * (-0.6119 * t9 * c_q13 - 0.6119 * t10 * s_q13);
+    let dq3_dq2 = t11 * t3;
+    let dq4_dq2 = (-0.6119 * c_q13 * t9 - 0.6119 * s_q13 * t10) * t3;
     let drho1_dq2 = t5
-        * (0.6119 * t3 * t11 * c_q13 * s_rho12 * p.shank_length
-            - 0.6119 * t3 * t11 * s_q13 * c_rho12 * p.shank_length);
+        * (0.6119 * p.shank_length * s_rho12 * c_q13 * t11 * t3
+            - 0.6119 * p.shank_length * s_q13 * c_rho12 * t11 * t3);
     let drho2_dq2 = t5
-        * (0.6119 * t1 * t3 * t11 * c_q13 - 0.6119 * t3 * t4 * t11 * s_q13);
-    let a_link3_y_1 = c_q3 * (a_link1_y + 0.6119 * q1_ddot)
+        * (0.6119 * c_q13 * t1 * t11 * t3 - 0.6119 * s_q13 * t4 * t11 * t3);
+    let a_link3_y_1 = c_q3 * (0.6119 * q1_ddot + a_link1_y)
         - s_q3 * (a_link1_x - 0.6119 * q1_dot * q1_dot);
-    let a_link4_y_1 = c_q4 * (a_link2_y + 0.4679 * q2_ddot)
+    let a_link4_y_1 = c_q4 * (0.4679 * q2_ddot + a_link2_y)
         - s_q4 * (a_link2_x - 0.4679 * q2_dot * q2_dot);
     let t12 = q1_dot * q1_dot;
     let t13 = q2_dot * q2_dot;
     let t14 = q1_dot * dq3_dq1 + q2_dot * dq3_dq2;
     let t15 = q1_dot * dq4_dq1 + q2_dot * dq4_dq2;
-    let t16 = q1_dot * drho1_dq1 + q2_dot * drho1_dq2;
-    let t17 = q1_dot * drho2_dq1 + q2_dot * drho2_dq2;
+    let t16 = q2_dot * drho1_dq2 + q1_dot * drho1_dq1;
+    let t17 = q2_dot * drho2_dq2 + q1_dot * drho2_dq1;
     let t18 = t14 * t14;
     let t19 = t15 * t15;
-    let t20 = -0.4679 * t13 * c_q2 + 0.6119 * t12 * c_q1 - 0.3419 * t13 * c_q24
-        - 0.3419 * t19 * c_q24 + 0.6119 * t12 * c_q13 + 0.6119 * t18 * c_q13
-        - 0.6838 * t15 * c_q24 * q2_dot + 1.2238 * t14 * c_q13 * q1_dot;
-    let t21 = -0.4679 * t13 * s_q2 + 0.6119 * t12 * s_q1 - 0.3419 * t13 * s_q24
-        - 0.3419 * t19 * s_q24 + 0.6119 * t12 * s_q13 + 0.6119 * t18 * s_q13
-        - 0.6838 * t15 * s_q24 * q2_dot + 1.2238 * t14 * s_q13 * q1_dot;
+    let t20 = 1.2238 * q1_dot * c_q13 * t14 - 0.3419 * c_q24 * t19
+        + (0.6119 * c_q13 * t18
+            + (0.6119 * t12 * c_q13
+                + (0.6119 * t12 * c_q1 - 0.4679 * t13 * c_q2 - 0.3419 * t13 * c_q24)
+                - 0.6838 * q2_dot * c_q24 * t15));
+    let t21 = 1.2238 * q1_dot * s_q13 * t14 - 0.3419 * s_q24 * t19
+        + (0.6119 * s_q13 * t18
+            + (0.6119 * t12 * s_q13
+                + (0.6119 * t12 * s_q1 - 0.4679 * t13 * s_q2 - 0.3419 * t13 * s_q24)
+                - 0.6838 * q2_dot * s_q24 * t15));
     let t22 = t16 * t16;
     let t23 = t17 * t17;
-    let t24 = -0.3419 * t20 * c_q24 - 0.3419 * t21 * s_q24;
-    let t25 = -0.6119 * t12 * c_q1 - 0.6119 * t12 * c_q13 - 0.6119 * t18 * c_q13
-        - 0.6119 * t3 * t24 * s_q13 - 1.2238 * t14 * c_q13 * q1_dot
-        + t22 * c_rho1 * p.thigh_length + t22 * c_rho12 * p.shank_length
-        + t23 * c_rho12 * p.shank_length + 2.0 * t16 * t17 * c_rho12 * p.shank_length;
-    let t26 = -0.6119 * t12 * s_q1 - 0.6119 * t12 * s_q13 - 0.6119 * t18 * s_q13
-        + 0.6119 * t3 * t24 * c_q13 - 1.2238 * t14 * s_q13 * q1_dot
-        + t22 * s_rho1 * p.thigh_length + t22 * s_rho12 * p.shank_length
-        + t23 * s_rho12 * p.shank_length + 2.0 * t16 * t17 * s_rho12 * p.shank_length;
+    let t24 = -0.3419 * c_q24 * t20 - 0.3419 * s_q24 * t21;
+    let t25 = 2.0 * p.shank_length * c_rho12 * t16 * t17 - 0.6119 * s_q13 * t3 * t24
+        + (-0.6119 * t12 * c_q1 - 0.6119 * t12 * c_q13 - 1.2238 * q1_dot * c_q13 * t14
+            - 0.6119 * c_q13 * t18 + p.thigh_length * c_rho1 * t22
+            + (p.shank_length * c_rho12 * t22 + p.shank_length * c_rho12 * t23));
+    let t26 = 2.0 * p.shank_length * s_rho12 * t16 * t17 + 0.6119 * c_q13 * t3 * t24
+        + (-0.6119 * t12 * s_q1 - 0.6119 * t12 * s_q13 - 1.2238 * q1_dot * s_q13 * t14
+            - 0.6119 * s_q13 * t18 + p.thigh_length * s_rho1 * t22
+            + (p.shank_length * s_rho12 * t22 + p.shank_length * s_rho12 * t23));
     let q3_ddot_bias = t3 * t24;
-    let q4_ddot_bias = t3 * (-0.6119 * t20 * c_q13 - 0.6119 * t21 * s_q13);
+    let q4_ddot_bias = t3 * (-0.6119 * c_q13 * t20 - 0.6119 * s_q13 * t21);
     let rho1_ddot_bias = t5
-        * (t25 * c_rho12 * p.shank_length + t26 * s_rho12 * p.shank_length);
+        * (p.shank_length * c_rho12 * t25 + p.shank_length * s_rho12 * t26);
     let rho2_ddot_bias = t5 * (t1 * t26 + t4 * t25);
     let w_thigh_z = t16;
-    let w_shank_z = w_thigh_z + q1_dot * drho2_dq1 + q2_dot * drho2_dq2;
-    let dw_link3_z_1 = q1_ddot + q3_ddot_bias + dq3_dq1 * q1_ddot + dq3_dq2 * q2_ddot;
-    let dw_link4_z_1 = q2_ddot + q4_ddot_bias + dq4_dq1 * q1_ddot + dq4_dq2 * q2_ddot;
-    let dw_thigh_z = rho1_ddot_bias + q1_ddot * drho1_dq1 + q2_ddot * drho1_dq2;
+    let w_shank_z = w_thigh_z + (q2_dot * drho2_dq2 + q1_dot * drho2_dq1);
+    let dw_link3_z_1 = q2_ddot * dq3_dq2 + (q1_ddot + q1_ddot * dq3_dq1) + q3_ddot_bias;
+    let dw_link4_z_1 = q2_ddot * dq4_dq2 + (q2_ddot + q1_ddot * dq4_dq1) + q4_ddot_bias;
+    let dw_thigh_z = q2_ddot * drho1_dq2 + q1_ddot * drho1_dq1 + rho1_ddot_bias;
     let t27 = a_thigh_x - p.thigh_length * w_thigh_z * w_thigh_z;
-    let t28 = a_thigh_y + dw_thigh_z * p.thigh_length;
-    let dw_shank_z_2 = dw_thigh_z + rho2_ddot_bias + q1_ddot * drho2_dq1
-        + q2_ddot * drho2_dq2;
-    let a_shank_x_3 = t27 * c_rho2 + t28 * s_rho2;
-    let a_shank_y_3 = -t27 * s_rho2 + t28 * c_rho2;
+    let t28 = a_thigh_y + p.thigh_length * dw_thigh_z;
+    let dw_shank_z_2 = dw_thigh_z
+        + (q2_ddot * drho2_dq2 + q1_ddot * drho2_dq1 + rho2_ddot_bias);
+    let a_shank_x_3 = c_rho2 * t27 + s_rho2 * t28;
+    let a_shank_y_3 = c_rho2 * t28 - s_rho2 * t27;
     let n_link4_z_3 = 0.008143385 * a_link4_y_1 + 0.0021359844965 * dw_link4_z_1;
     let n_link3_z_3 = 0.02104362 * a_link3_y_1 + 0.00949154772 * dw_link3_z_1;
-    let t29 = a_shank_y_3 + dw_shank_z_2 * p.shank_com;
+    let t29 = p.shank_com * dw_shank_z_2 + a_shank_y_3;
     let f_shank_x_3 = p.shank_mass * (a_shank_x_3 - p.shank_com * w_shank_z * w_shank_z);
-    let f_shank_y_3 = t29 * p.shank_mass;
-    let n_shank_z_3 = dw_shank_z_2 * p.shank_inertia + t29 * p.shank_com * p.shank_mass;
-    let n_thigh_z_3 = n_shank_z_3 + dw_thigh_z * p.thigh_inertia
-        + p.thigh_length * (c_rho2 * f_shank_y_3 + s_rho2 * f_shank_x_3)
-        + p.thigh_com * p.thigh_mass * (a_thigh_y + dw_thigh_z * p.thigh_com);
-    let t30 = t4 * n_shank_z_3 + c_rho12 * n_thigh_z_3 * p.shank_length;
-    let t31 = t1 * n_shank_z_3 + s_rho12 * n_thigh_z_3 * p.shank_length;
-    let t32 = n_link3_z_3 - 0.6119 * t5 * t30 * s_q13 + 0.6119 * t5 * t31 * c_q13;
+    let f_shank_y_3 = p.shank_mass * t29;
+    let n_shank_z_3 = p.shank_inertia * dw_shank_z_2 + p.shank_com * p.shank_mass * t29;
+    let n_thigh_z_3 = p.thigh_inertia * dw_thigh_z
+        + p.thigh_com * p.thigh_mass * (a_thigh_y + p.thigh_com * dw_thigh_z)
+        + n_shank_z_3 + p.thigh_length * (c_rho2 * f_shank_y_3 + s_rho2 * f_shank_x_3);
+    let t30 = t4 * n_shank_z_3 + p.shank_length * c_rho12 * n_thigh_z_3;
+    let t31 = t1 * n_shank_z_3 + p.shank_length * s_rho12 * n_thigh_z_3;
+    let t32 = n_link3_z_3 + 0.6119 * c_q13 * t5 * t31 - 0.6119 * s_q13 * t5 * t30;
     let pivot_scale = 0.49131722;
     if !(::libm::fabs(det_foot)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -2892,7 +3085,7 @@ pub fn constraint_forces_at(
     }
     let pivot_scale_1 = p.thigh_length * p.thigh_length
         + 2.0 * p.shank_length * p.shank_length
-        + 2.0 * c_rho2 * p.shank_length * p.thigh_length;
+        + 2.0 * p.shank_length * p.thigh_length * c_rho2;
     if !(::libm::fabs(det_heel)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale_1)
     {
@@ -2901,8 +3094,8 @@ pub fn constraint_forces_at(
         });
     }
     let value = [
-        t3 * (-0.3419 * t32 * c_q24 - 0.6119 * c_q13 * n_link4_z_3),
-        t3 * (-0.3419 * t32 * s_q24 - 0.6119 * s_q13 * n_link4_z_3),
+        t3 * (-0.6119 * c_q13 * n_link4_z_3 - 0.3419 * c_q24 * t32),
+        t3 * (-0.6119 * s_q13 * n_link4_z_3 - 0.3419 * s_q24 * t32),
         t5 * t30,
         t5 * t31,
     ];
@@ -2916,8 +3109,7 @@ pub fn constraint_forces_at(
 /// Cost: 4 add, 8 mul, 0 div, 2 trig, 0 sqrt.
 pub fn foot_position(_p: &Params, q: &[Real; N]) -> [Real; 2] {
     let [q1, _, q3, _, _, _] = *q;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
-    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let ([s_q1, s_q3], [c_q1, c_q3]) = ::model_kernel::sincos([q1, q3]);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     [0.6119 * c_q1 + 0.6119 * c_q13, 0.6119 * s_q1 + 0.6119 * s_q13]
@@ -2939,15 +3131,14 @@ pub fn foot_position_at(_p: &Params, kin: &Kinematics) -> [Real; 2] {
 /// Cost: 4 add, 8 mul, 0 div, 2 trig, 0 sqrt.
 pub fn foot_jacobian_tree(_p: &Params, q: &[Real; N]) -> [[Real; 6]; 2] {
     let [q1, _, q3, _, _, _] = *q;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
-    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let ([s_q1, s_q3], [c_q1, c_q3]) = ::model_kernel::sincos([q1, q3]);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let t0 = 0.6119 * c_q13;
     let t1 = -0.6119 * s_q13;
     [
         [t1 - 0.6119 * s_q1, 0.0, t1, 0.0, 0.0, 0.0],
-        [t0 + 0.6119 * c_q1, 0.0, t0, 0.0, 0.0, 0.0],
+        [0.6119 * c_q1 + t0, 0.0, t0, 0.0, 0.0, 0.0],
     ]
 }
 /// [`foot_jacobian_tree`] at a configuration whose sines and cosines a [`Kinematics`] holds.
@@ -2964,7 +3155,7 @@ pub fn foot_jacobian_tree_at(_p: &Params, kin: &Kinematics) -> [[Real; 6]; 2] {
     let t1 = -0.6119 * s_q13;
     [
         [t1 - 0.6119 * s_q1, 0.0, t1, 0.0, 0.0, 0.0],
-        [t0 + 0.6119 * c_q1, 0.0, t0, 0.0, 0.0, 0.0],
+        [0.6119 * c_q1 + t0, 0.0, t0, 0.0, 0.0, 0.0],
     ]
 }
 /// J̇ q̇ of `foot` over the tree coordinates.
@@ -2973,17 +3164,16 @@ pub fn foot_jacobian_tree_at(_p: &Params, kin: &Kinematics) -> [[Real; 6]; 2] {
 pub fn foot_bias_tree(_p: &Params, q: &[Real; N], qd: &[Real; N]) -> [Real; 2] {
     let [q1, _, q3, _, _, _] = *q;
     let [q1_dot, _, q3_dot, _, _, _] = *qd;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
-    let (s_q3, c_q3) = ::libm::sincos(q3);
+    let ([s_q1, s_q3], [c_q1, c_q3]) = ::model_kernel::sincos([q1, q3]);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let t0 = q1_dot * q1_dot;
     let t1 = q3_dot * q3_dot;
     [
-        -0.6119 * t0 * c_q1 - 0.6119 * t0 * c_q13 - 0.6119 * t1 * c_q13
-            - 1.2238 * c_q13 * q1_dot * q3_dot,
-        -0.6119 * t0 * s_q1 - 0.6119 * t0 * s_q13 - 0.6119 * t1 * s_q13
-            - 1.2238 * s_q13 * q1_dot * q3_dot,
+        -0.6119 * t0 * c_q1 - 0.6119 * t0 * c_q13
+            + (-0.6119 * t1 * c_q13 - 1.2238 * q1_dot * q3_dot * c_q13),
+        -0.6119 * t0 * s_q1 - 0.6119 * t0 * s_q13
+            + (-0.6119 * t1 * s_q13 - 1.2238 * q1_dot * q3_dot * s_q13),
     ]
 }
 /// [`foot_bias_tree`] at a configuration whose sines and cosines a [`Kinematics`] holds.
@@ -3000,10 +3190,10 @@ pub fn foot_bias_tree_at(_p: &Params, kin: &Kinematics, qd: &[Real; N]) -> [Real
     let t0 = q1_dot * q1_dot;
     let t1 = q3_dot * q3_dot;
     [
-        -0.6119 * t0 * c_q1 - 0.6119 * t0 * c_q13 - 0.6119 * t1 * c_q13
-            - 1.2238 * c_q13 * q1_dot * q3_dot,
-        -0.6119 * t0 * s_q1 - 0.6119 * t0 * s_q13 - 0.6119 * t1 * s_q13
-            - 1.2238 * s_q13 * q1_dot * q3_dot,
+        -0.6119 * t0 * c_q1 - 0.6119 * t0 * c_q13
+            + (-0.6119 * t1 * c_q13 - 1.2238 * q1_dot * q3_dot * c_q13),
+        -0.6119 * t0 * s_q1 - 0.6119 * t0 * s_q13
+            + (-0.6119 * t1 * s_q13 - 1.2238 * q1_dot * q3_dot * s_q13),
     ]
 }
 /// Jacobian of `foot` with respect to the actuated coordinates: J S.
@@ -3014,30 +3204,38 @@ pub fn foot_jacobian(p: &Params, q: &[Real; N]) -> Result<[[Real; NA]; 2], Model
         return Err(ModelError::NonFinite);
     }
     let [q1, q2, q3, q4, rho1, rho2] = *q;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
-    let (s_q2, c_q2) = ::libm::sincos(q2);
-    let (s_q3, c_q3) = ::libm::sincos(q3);
-    let (s_q4, c_q4) = ::libm::sincos(q4);
-    let (s_rho1, c_rho1) = ::libm::sincos(rho1);
-    let (s_rho2, c_rho2) = ::libm::sincos(rho2);
+    let (
+        [s_q1,
+        s_q2,
+        s_q3,
+        s_q4,
+        s_rho1,
+        s_rho2,
+        ],
+        [c_q1,
+        c_q2,
+        c_q3,
+        c_q4,
+        c_rho1,
+        c_rho2,
+        ],
+    ) = ::model_kernel::sincos([q1, q2, q3, q4, rho1, rho2]);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
     let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
     let s_rho12 = c_rho1 * s_rho2 + c_rho2 * s_rho1;
     let c_rho12 = c_rho1 * c_rho2 - s_rho1 * s_rho2;
-    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
-    let det_heel = s_rho12 * p.shank_length
-        * (c_rho1 * p.thigh_length + c_rho12 * p.shank_length)
-        + c_rho12 * p.shank_length
-            * (-s_rho1 * p.thigh_length - s_rho12 * p.shank_length);
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
+    let det_heel = p.shank_length * c_rho12
+        * (-p.thigh_length * s_rho1 - p.shank_length * s_rho12)
+        + p.shank_length * s_rho12
+            * (p.thigh_length * c_rho1 + p.shank_length * c_rho12);
     let t0 = 1.0 / det_foot;
-    let dq3_dq1 = t0
-        * (-0.3419 * c_q24 * (0.6119 * s_q1 + 0.6119 * s_q13)
-            - 0.3419 * s_q24 * (-0.6119 * c_q1 - 0.6119 * c_q13));
-    let dq3_dq2 = t0
-        * (-0.3419 * s_q24 * (0.4679 * c_q2 + 0.3419 * c_q24)
-            - 0.3419 * c_q24 * (-0.4679 * s_q2 - 0.3419 * s_q24));
+    let dq3_dq1 = (-0.3419 * c_q24 * (0.6119 * s_q1 + 0.6119 * s_q13)
+        - 0.3419 * s_q24 * (-0.6119 * c_q1 - 0.6119 * c_q13)) * t0;
+    let dq3_dq2 = (-0.3419 * c_q24 * (-0.4679 * s_q2 - 0.3419 * s_q24)
+        - 0.3419 * s_q24 * (0.4679 * c_q2 + 0.3419 * c_q24)) * t0;
     let pivot_scale = 0.49131722;
     if !(::libm::fabs(det_foot)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -3048,7 +3246,7 @@ pub fn foot_jacobian(p: &Params, q: &[Real; N]) -> Result<[[Real; NA]; 2], Model
     }
     let pivot_scale_1 = p.thigh_length * p.thigh_length
         + 2.0 * p.shank_length * p.shank_length
-        + 2.0 * c_rho2 * p.shank_length * p.thigh_length;
+        + 2.0 * p.shank_length * p.thigh_length * c_rho2;
     if !(::libm::fabs(det_heel)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale_1)
     {
@@ -3100,18 +3298,16 @@ pub fn foot_jacobian_at(
     let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
     let s_rho12 = c_rho1 * s_rho2 + c_rho2 * s_rho1;
     let c_rho12 = c_rho1 * c_rho2 - s_rho1 * s_rho2;
-    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
-    let det_heel = s_rho12 * p.shank_length
-        * (c_rho1 * p.thigh_length + c_rho12 * p.shank_length)
-        + c_rho12 * p.shank_length
-            * (-s_rho1 * p.thigh_length - s_rho12 * p.shank_length);
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
+    let det_heel = p.shank_length * c_rho12
+        * (-p.thigh_length * s_rho1 - p.shank_length * s_rho12)
+        + p.shank_length * s_rho12
+            * (p.thigh_length * c_rho1 + p.shank_length * c_rho12);
     let t0 = 1.0 / det_foot;
-    let dq3_dq1 = t0
-        * (-0.3419 * c_q24 * (0.6119 * s_q1 + 0.6119 * s_q13)
-            - 0.3419 * s_q24 * (-0.6119 * c_q1 - 0.6119 * c_q13));
-    let dq3_dq2 = t0
-        * (-0.3419 * s_q24 * (0.4679 * c_q2 + 0.3419 * c_q24)
-            - 0.3419 * c_q24 * (-0.4679 * s_q2 - 0.3419 * s_q24));
+    let dq3_dq1 = (-0.3419 * c_q24 * (0.6119 * s_q1 + 0.6119 * s_q13)
+        - 0.3419 * s_q24 * (-0.6119 * c_q1 - 0.6119 * c_q13)) * t0;
+    let dq3_dq2 = (-0.3419 * c_q24 * (-0.4679 * s_q2 - 0.3419 * s_q24)
+        - 0.3419 * s_q24 * (0.4679 * c_q2 + 0.3419 * c_q24)) * t0;
     let pivot_scale = 0.49131722;
     if !(::libm::fabs(det_foot)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -3122,7 +3318,7 @@ pub fn foot_jacobian_at(
     }
     let pivot_scale_1 = p.thigh_length * p.thigh_length
         + 2.0 * p.shank_length * p.shank_length
-        + 2.0 * c_rho2 * p.shank_length * p.thigh_length;
+        + 2.0 * p.shank_length * p.thigh_length * c_rho2;
     if !(::libm::fabs(det_heel)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale_1)
     {
@@ -3158,32 +3354,42 @@ pub fn foot_jdot_qd(
     }
     let [q1, q2, q3, q4, rho1, rho2] = *q;
     let [q1_dot, q2_dot] = *qd_a;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
-    let (s_q2, c_q2) = ::libm::sincos(q2);
-    let (s_q3, c_q3) = ::libm::sincos(q3);
-    let (s_q4, c_q4) = ::libm::sincos(q4);
-    let (s_rho1, c_rho1) = ::libm::sincos(rho1);
-    let (s_rho2, c_rho2) = ::libm::sincos(rho2);
+    let (
+        [s_q1,
+        s_q2,
+        s_q3,
+        s_q4,
+        s_rho1,
+        s_rho2,
+        ],
+        [c_q1,
+        c_q2,
+        c_q3,
+        c_q4,
+        c_rho1,
+        c_rho2,
+        ],
+    ) = ::model_kernel::sincos([q1, q2, q3, q4, rho1, rho2]);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
     let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
     let s_rho12 = c_rho1 * s_rho2 + c_rho2 * s_rho1;
     let c_rho12 = c_rho1 * c_rho2 - s_rho1 * s_rho2;
-    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
-    let det_heel = s_rho12 * p.shank_length
-        * (c_rho1 * p.thigh_length + c_rho12 * p.shank_length)
-        + c_rho12 * p.shank_length
-            * (-s_rho1 * p.thigh_length - s_rho12 * p.shank_length);
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
+    let det_heel = p.shank_length * c_rho12
+        * (-p.thigh_length * s_rho1 - p.shank_length * s_rho12)
+        + p.shank_length * s_rho12
+            * (p.thigh_length * c_rho1 + p.shank_length * c_rho12);
     let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
     let t1 = -0.6119 * c_q1 - 0.6119 * c_q13;
     let t2 = 1.0 / det_foot;
     let t3 = -0.4679 * s_q2 - 0.3419 * s_q24;
     let t4 = 0.4679 * c_q2 + 0.3419 * c_q24;
-    let dq3_dq1 = t2 * (-0.3419 * t0 * c_q24 - 0.3419 * t1 * s_q24);
-    let dq4_dq1 = t2 * (-0.6119 * t0 * c_q13 - 0.6119 * t1 * s_q13);
-    let dq3_dq2 = t2 * (-0.3419 * t3 * c_q24 - 0.3419 * t4 * s_q24);
-    let dq4_dq2 = t2 * (-0.6119 * t3 * c_q13 - 0.6119 * t4 * s_q13);
+    let dq3_dq1 = (-0.3419 * c_q24 * t0 - 0.3419 * s_q24 * t1) * t2;
+    let dq4_dq1 = (-0.6119 * c_q13 * t0 - 0.6119 * s_q13 * t1) * t2;
+    let dq3_dq2 = (-0.3419 * c_q24 * t3 - 0.3419 * s_q24 * t4) * t2;
+    let dq4_dq2 = (-0.6119 * c_q13 * t3 - 0.6119 * s_q13 * t4) * t2;
     let t5 = q1_dot * q1_dot;
     let t6 = q2_dot * q2_dot;
     let t7 = q1_dot * dq3_dq1 + q2_dot * dq3_dq2;
@@ -3192,13 +3398,15 @@ pub fn foot_jdot_qd(
     let t10 = t8 * t8;
     let q3_ddot_bias = t2
         * (-0.3419 * c_q24
-            * (-0.4679 * t6 * c_q2 + 0.6119 * t5 * c_q1 - 0.3419 * t6 * c_q24
-                + 0.6119 * t5 * c_q13 + 0.6119 * t9 * c_q13 - 0.3419 * t10 * c_q24
-                - 0.6838 * t8 * c_q24 * q2_dot + 1.2238 * t7 * c_q13 * q1_dot)
+            * (1.2238 * q1_dot * c_q13 * t7 + 0.6119 * c_q13 * t9
+                + (0.6119 * t5 * c_q13
+                    + (0.6119 * t5 * c_q1 - 0.4679 * t6 * c_q2 - 0.3419 * t6 * c_q24)
+                    - 0.6838 * q2_dot * c_q24 * t8 - 0.3419 * c_q24 * t10))
             - 0.3419 * s_q24
-                * (-0.4679 * t6 * s_q2 + 0.6119 * t5 * s_q1 - 0.3419 * t6 * s_q24
-                    + 0.6119 * t5 * s_q13 + 0.6119 * t9 * s_q13 - 0.3419 * t10 * s_q24
-                    - 0.6838 * t8 * s_q24 * q2_dot + 1.2238 * t7 * s_q13 * q1_dot));
+                * (1.2238 * q1_dot * s_q13 * t7 + 0.6119 * s_q13 * t9
+                    + (0.6119 * t5 * s_q13
+                        + (0.6119 * t5 * s_q1 - 0.4679 * t6 * s_q2 - 0.3419 * t6 * s_q24)
+                        - 0.6838 * q2_dot * s_q24 * t8 - 0.3419 * s_q24 * t10)));
     let pivot_scale = 0.49131722;
     if !(::libm::fabs(det_foot)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -3209,7 +3417,7 @@ pub fn foot_jdot_qd(
     }
     let pivot_scale_1 = p.thigh_length * p.thigh_length
         + 2.0 * p.shank_length * p.shank_length
-        + 2.0 * c_rho2 * p.shank_length * p.thigh_length;
+        + 2.0 * p.shank_length * p.thigh_length * c_rho2;
     if !(::libm::fabs(det_heel)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale_1)
     {
@@ -3218,10 +3426,10 @@ pub fn foot_jdot_qd(
         });
     }
     let value = [
-        -0.6119 * t5 * c_q1 - 0.6119 * t5 * c_q13 - 0.6119 * t9 * c_q13
-            - 1.2238 * t7 * c_q13 * q1_dot - 0.6119 * s_q13 * q3_ddot_bias,
-        -0.6119 * t5 * s_q1 - 0.6119 * t5 * s_q13 - 0.6119 * t9 * s_q13
-            - 1.2238 * t7 * s_q13 * q1_dot + 0.6119 * c_q13 * q3_ddot_bias,
+        -0.6119 * t5 * c_q1 - 0.6119 * t5 * c_q13 - 1.2238 * q1_dot * c_q13 * t7
+            - 0.6119 * c_q13 * t9 - 0.6119 * s_q13 * q3_ddot_bias,
+        -0.6119 * t5 * s_q1 - 0.6119 * t5 * s_q13 - 1.2238 * q1_dot * s_q13 * t7
+            - 0.6119 * s_q13 * t9 + 0.6119 * c_q13 * q3_ddot_bias,
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);
@@ -3259,20 +3467,20 @@ pub fn foot_jdot_qd_at(
     let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
     let s_rho12 = c_rho1 * s_rho2 + c_rho2 * s_rho1;
     let c_rho12 = c_rho1 * c_rho2 - s_rho1 * s_rho2;
-    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
-    let det_heel = s_rho12 * p.shank_length
-        * (c_rho1 * p.thigh_length + c_rho12 * p.shank_length)
-        + c_rho12 * p.shank_length
-            * (-s_rho1 * p.thigh_length - s_rho12 * p.shank_length);
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
+    let det_heel = p.shank_length * c_rho12
+        * (-p.thigh_length * s_rho1 - p.shank_length * s_rho12)
+        + p.shank_length * s_rho12
+            * (p.thigh_length * c_rho1 + p.shank_length * c_rho12);
     let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
     let t1 = -0.6119 * c_q1 - 0.6119 * c_q13;
     let t2 = 1.0 / det_foot;
     let t3 = -0.4679 * s_q2 - 0.3419 * s_q24;
     let t4 = 0.4679 * c_q2 + 0.3419 * c_q24;
-    let dq3_dq1 = t2 * (-0.3419 * t0 * c_q24 - 0.3419 * t1 * s_q24);
-    let dq4_dq1 = t2 * (-0.6119 * t0 * c_q13 - 0.6119 * t1 * s_q13);
-    let dq3_dq2 = t2 * (-0.3419 * t3 * c_q24 - 0.3419 * t4 * s_q24);
-    let dq4_dq2 = t2 * (-0.6119 * t3 * c_q13 - 0.6119 * t4 * s_q13);
+    let dq3_dq1 = (-0.3419 * c_q24 * t0 - 0.3419 * s_q24 * t1) * t2;
+    let dq4_dq1 = (-0.6119 * c_q13 * t0 - 0.6119 * s_q13 * t1) * t2;
+    let dq3_dq2 = (-0.3419 * c_q24 * t3 - 0.3419 * s_q24 * t4) * t2;
+    let dq4_dq2 = (-0.6119 * c_q13 * t3 - 0.6119 * s_q13 * t4) * t2;
     let t5 = q1_dot * q1_dot;
     let t6 = q2_dot * q2_dot;
     let t7 = q1_dot * dq3_dq1 + q2_dot * dq3_dq2;
@@ -3281,13 +3489,15 @@ pub fn foot_jdot_qd_at(
     let t10 = t8 * t8;
     let q3_ddot_bias = t2
         * (-0.3419 * c_q24
-            * (-0.4679 * t6 * c_q2 + 0.6119 * t5 * c_q1 - 0.3419 * t6 * c_q24
-                + 0.6119 * t5 * c_q13 + 0.6119 * t9 * c_q13 - 0.3419 * t10 * c_q24
-                - 0.6838 * t8 * c_q24 * q2_dot + 1.2238 * t7 * c_q13 * q1_dot)
+            * (1.2238 * q1_dot * c_q13 * t7 + 0.6119 * c_q13 * t9
+                + (0.6119 * t5 * c_q13
+                    + (0.6119 * t5 * c_q1 - 0.4679 * t6 * c_q2 - 0.3419 * t6 * c_q24)
+                    - 0.6838 * q2_dot * c_q24 * t8 - 0.3419 * c_q24 * t10))
             - 0.3419 * s_q24
-                * (-0.4679 * t6 * s_q2 + 0.6119 * t5 * s_q1 - 0.3419 * t6 * s_q24
-                    + 0.6119 * t5 * s_q13 + 0.6119 * t9 * s_q13 - 0.3419 * t10 * s_q24
-                    - 0.6838 * t8 * s_q24 * q2_dot + 1.2238 * t7 * s_q13 * q1_dot));
+                * (1.2238 * q1_dot * s_q13 * t7 + 0.6119 * s_q13 * t9
+                    + (0.6119 * t5 * s_q13
+                        + (0.6119 * t5 * s_q1 - 0.4679 * t6 * s_q2 - 0.3419 * t6 * s_q24)
+                        - 0.6838 * q2_dot * s_q24 * t8 - 0.3419 * s_q24 * t10)));
     let pivot_scale = 0.49131722;
     if !(::libm::fabs(det_foot)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -3298,7 +3508,7 @@ pub fn foot_jdot_qd_at(
     }
     let pivot_scale_1 = p.thigh_length * p.thigh_length
         + 2.0 * p.shank_length * p.shank_length
-        + 2.0 * c_rho2 * p.shank_length * p.thigh_length;
+        + 2.0 * p.shank_length * p.thigh_length * c_rho2;
     if !(::libm::fabs(det_heel)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale_1)
     {
@@ -3307,10 +3517,10 @@ pub fn foot_jdot_qd_at(
         });
     }
     let value = [
-        -0.6119 * t5 * c_q1 - 0.6119 * t5 * c_q13 - 0.6119 * t9 * c_q13
-            - 1.2238 * t7 * c_q13 * q1_dot - 0.6119 * s_q13 * q3_ddot_bias,
-        -0.6119 * t5 * s_q1 - 0.6119 * t5 * s_q13 - 0.6119 * t9 * s_q13
-            - 1.2238 * t7 * s_q13 * q1_dot + 0.6119 * c_q13 * q3_ddot_bias,
+        -0.6119 * t5 * c_q1 - 0.6119 * t5 * c_q13 - 1.2238 * q1_dot * c_q13 * t7
+            - 0.6119 * c_q13 * t9 - 0.6119 * s_q13 * q3_ddot_bias,
+        -0.6119 * t5 * s_q1 - 0.6119 * t5 * s_q13 - 1.2238 * q1_dot * s_q13 * t7
+            - 0.6119 * s_q13 * t9 + 0.6119 * c_q13 * q3_ddot_bias,
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);
@@ -3348,8 +3558,8 @@ pub fn foot_inverse_kinematics(
     )?;
     let t0 = ::libm::atan2(ik_foot_0_y, ik_foot_0_x);
     let q1 = ::model_kernel::wrap_angle(t0, 0.5235987755982989);
-    let t1 = ::libm::atan2(-ik_foot_0_y + foot_target_y, -ik_foot_0_x + foot_target_x);
-    let q3 = ::model_kernel::wrap_angle(-q1 + t1, -1.4398966328953218);
+    let t1 = ::libm::atan2(foot_target_y - ik_foot_0_y, foot_target_x - ik_foot_0_x);
+    let q3 = ::model_kernel::wrap_angle(t1 - q1, -1.4398966328953218);
     let [ik_foot_1_x, ik_foot_1_y] = ::model_kernel::circle_intersection(
         [0.4, 0.0],
         [foot_target_x, foot_target_y],
@@ -3359,9 +3569,9 @@ pub fn foot_inverse_kinematics(
     )?;
     let t2 = ::libm::atan2(ik_foot_1_y, ik_foot_1_x - 0.4);
     let q2 = ::model_kernel::wrap_angle(t2, -0.7853981633974484);
-    let t3 = ::libm::atan2(-ik_foot_1_y + foot_target_y, -ik_foot_1_x + foot_target_x);
-    let q4 = ::model_kernel::wrap_angle(-q2 + t3, 1.5271630954950381);
-    let l6 = p.x + p.shank_length + p.thigh_length;
+    let t3 = ::libm::atan2(foot_target_y - ik_foot_1_y, foot_target_x - ik_foot_1_x);
+    let q4 = ::model_kernel::wrap_angle(t3 - q2, 1.5271630954950381);
+    let l6 = p.thigh_length + (p.x + p.shank_length);
     let hip_x = l6;
     let [ik_foot_2_x, ik_foot_2_y] = ::model_kernel::circle_intersection(
         [hip_x, p.hip_y],
@@ -3371,11 +3581,11 @@ pub fn foot_inverse_kinematics(
         modes[2].dyad_side(false),
     )?;
     let t4 = ::libm::atan2(0.0, p.thigh_length);
-    let t5 = ::libm::atan2(-p.hip_y + ik_foot_2_y, -hip_x + ik_foot_2_x);
-    let rho1 = ::model_kernel::wrap_angle(-t4 + t5, 2.2);
-    let (s_rho1, c_rho1) = ::libm::sincos(rho1);
-    let t6 = ::libm::atan2(-ik_foot_2_y + foot_target_y, -ik_foot_2_x + foot_target_x);
-    let t7 = ::libm::atan2(s_rho1 * p.shank_length, c_rho1 * p.shank_length);
+    let t5 = ::libm::atan2(ik_foot_2_y - p.hip_y, ik_foot_2_x - hip_x);
+    let rho1 = ::model_kernel::wrap_angle(t5 - t4, 2.2);
+    let ([s_rho1], [c_rho1]) = ::model_kernel::sincos([rho1]);
+    let t6 = ::libm::atan2(foot_target_y - ik_foot_2_y, foot_target_x - ik_foot_2_x);
+    let t7 = ::libm::atan2(p.shank_length * s_rho1, p.shank_length * c_rho1);
     let rho2 = ::model_kernel::wrap_angle(t6 - t7, 1.15);
     let q = [q1, q2, q3, q4, rho1, rho2];
     if !::model_kernel::all_finite(&q) {
@@ -3388,13 +3598,11 @@ pub fn foot_inverse_kinematics(
 /// Cost: 0 add, 5 mul, 2 div, 3 trig, 1 sqrt.
 pub fn foot_serial_measures(p: &Params, q: &[Real; N]) -> [Real; 3] {
     let [_, _, q3, q4, _, rho2] = *q;
-    let s_q3 = ::libm::sin(q3);
-    let s_q4 = ::libm::sin(q4);
-    let s_rho2 = ::libm::sin(rho2);
+    let ([s_q3, s_q4, s_rho2], [_, _, _]) = ::model_kernel::sincos([q3, q4, rho2]);
     let t0 = ::libm::sqrt(
         p.shank_length * p.shank_length * p.thigh_length * p.thigh_length,
     );
-    [s_q3, s_q4, s_rho2 * p.shank_length * p.thigh_length / t0]
+    [s_q3, s_q4, p.shank_length * p.thigh_length * s_rho2 / t0]
 }
 /// [`foot_serial_measures`] at a configuration whose sines and cosines a [`Kinematics`] holds.
 ///
@@ -3406,37 +3614,37 @@ pub fn foot_serial_measures_at(p: &Params, kin: &Kinematics) -> [Real; 3] {
     let t0 = ::libm::sqrt(
         p.shank_length * p.shank_length * p.thigh_length * p.thigh_length,
     );
-    [s_q3, s_q4, s_rho2 * p.shank_length * p.thigh_length / t0]
+    [s_q3, s_q4, p.shank_length * p.thigh_length * s_rho2 / t0]
 }
 /// World position of the task point `knee` (m).
 ///
 /// Cost: 2 add, 2 mul, 0 div, 1 trig, 0 sqrt.
 pub fn knee_position(p: &Params, q: &[Real; N]) -> [Real; 2] {
     let [_, _, _, _, rho1, _] = *q;
-    let l6 = p.x + p.shank_length + p.thigh_length;
+    let l6 = p.thigh_length + (p.x + p.shank_length);
     let hip_x = l6;
-    let (s_rho1, c_rho1) = ::libm::sincos(rho1);
-    [hip_x + c_rho1 * p.thigh_length, p.hip_y + s_rho1 * p.thigh_length]
+    let ([s_rho1], [c_rho1]) = ::model_kernel::sincos([rho1]);
+    [hip_x + p.thigh_length * c_rho1, p.hip_y + p.thigh_length * s_rho1]
 }
 /// [`knee_position`] at a configuration whose sines and cosines a [`Kinematics`] holds.
 ///
 /// Cost: 2 add, 2 mul, 0 div, 0 trig, 0 sqrt.
 pub fn knee_position_at(p: &Params, kin: &Kinematics) -> [Real; 2] {
-    let l6 = p.x + p.shank_length + p.thigh_length;
+    let l6 = p.thigh_length + (p.x + p.shank_length);
     let hip_x = l6;
     let s_rho1 = kin.sin[4];
     let c_rho1 = kin.cos[4];
-    [hip_x + c_rho1 * p.thigh_length, p.hip_y + s_rho1 * p.thigh_length]
+    [hip_x + p.thigh_length * c_rho1, p.hip_y + p.thigh_length * s_rho1]
 }
 /// Jacobian of `knee` with respect to all tree coordinates.
 ///
 /// Cost: 0 add, 2 mul, 0 div, 1 trig, 0 sqrt.
 pub fn knee_jacobian_tree(p: &Params, q: &[Real; N]) -> [[Real; 6]; 2] {
     let [_, _, _, _, rho1, _] = *q;
-    let (s_rho1, c_rho1) = ::libm::sincos(rho1);
+    let ([s_rho1], [c_rho1]) = ::model_kernel::sincos([rho1]);
     [
-        [0.0, 0.0, 0.0, 0.0, -s_rho1 * p.thigh_length, 0.0],
-        [0.0, 0.0, 0.0, 0.0, c_rho1 * p.thigh_length, 0.0],
+        [0.0, 0.0, 0.0, 0.0, -p.thigh_length * s_rho1, 0.0],
+        [0.0, 0.0, 0.0, 0.0, p.thigh_length * c_rho1, 0.0],
     ]
 }
 /// [`knee_jacobian_tree`] at a configuration whose sines and cosines a [`Kinematics`] holds.
@@ -3446,8 +3654,8 @@ pub fn knee_jacobian_tree_at(p: &Params, kin: &Kinematics) -> [[Real; 6]; 2] {
     let s_rho1 = kin.sin[4];
     let c_rho1 = kin.cos[4];
     [
-        [0.0, 0.0, 0.0, 0.0, -s_rho1 * p.thigh_length, 0.0],
-        [0.0, 0.0, 0.0, 0.0, c_rho1 * p.thigh_length, 0.0],
+        [0.0, 0.0, 0.0, 0.0, -p.thigh_length * s_rho1, 0.0],
+        [0.0, 0.0, 0.0, 0.0, p.thigh_length * c_rho1, 0.0],
     ]
 }
 /// J̇ q̇ of `knee` over the tree coordinates.
@@ -3456,9 +3664,9 @@ pub fn knee_jacobian_tree_at(p: &Params, kin: &Kinematics) -> [[Real; 6]; 2] {
 pub fn knee_bias_tree(p: &Params, q: &[Real; N], qd: &[Real; N]) -> [Real; 2] {
     let [_, _, _, _, rho1, _] = *q;
     let [_, _, _, _, rho1_dot, _] = *qd;
-    let (s_rho1, c_rho1) = ::libm::sincos(rho1);
+    let ([s_rho1], [c_rho1]) = ::model_kernel::sincos([rho1]);
     let t0 = rho1_dot * rho1_dot;
-    [-t0 * c_rho1 * p.thigh_length, -t0 * s_rho1 * p.thigh_length]
+    [-p.thigh_length * t0 * c_rho1, -p.thigh_length * t0 * s_rho1]
 }
 /// [`knee_bias_tree`] at a configuration whose sines and cosines a [`Kinematics`] holds.
 ///
@@ -3468,7 +3676,7 @@ pub fn knee_bias_tree_at(p: &Params, kin: &Kinematics, qd: &[Real; N]) -> [Real;
     let s_rho1 = kin.sin[4];
     let c_rho1 = kin.cos[4];
     let t0 = rho1_dot * rho1_dot;
-    [-t0 * c_rho1 * p.thigh_length, -t0 * s_rho1 * p.thigh_length]
+    [-p.thigh_length * t0 * c_rho1, -p.thigh_length * t0 * s_rho1]
 }
 /// Jacobian of `knee` with respect to the actuated coordinates: J S.
 ///
@@ -3478,37 +3686,47 @@ pub fn knee_jacobian(p: &Params, q: &[Real; N]) -> Result<[[Real; NA]; 2], Model
         return Err(ModelError::NonFinite);
     }
     let [q1, q2, q3, q4, rho1, rho2] = *q;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
-    let (s_q2, c_q2) = ::libm::sincos(q2);
-    let (s_q3, c_q3) = ::libm::sincos(q3);
-    let (s_q4, c_q4) = ::libm::sincos(q4);
-    let (s_rho1, c_rho1) = ::libm::sincos(rho1);
-    let (s_rho2, c_rho2) = ::libm::sincos(rho2);
+    let (
+        [s_q1,
+        s_q2,
+        s_q3,
+        s_q4,
+        s_rho1,
+        s_rho2,
+        ],
+        [c_q1,
+        c_q2,
+        c_q3,
+        c_q4,
+        c_rho1,
+        c_rho2,
+        ],
+    ) = ::model_kernel::sincos([q1, q2, q3, q4, rho1, rho2]);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
     let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
     let s_rho12 = c_rho1 * s_rho2 + c_rho2 * s_rho1;
     let c_rho12 = c_rho1 * c_rho2 - s_rho1 * s_rho2;
-    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
-    let det_heel = s_rho12 * p.shank_length
-        * (c_rho1 * p.thigh_length + c_rho12 * p.shank_length)
-        + c_rho12 * p.shank_length
-            * (-s_rho1 * p.thigh_length - s_rho12 * p.shank_length);
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
+    let det_heel = p.shank_length * c_rho12
+        * (-p.thigh_length * s_rho1 - p.shank_length * s_rho12)
+        + p.shank_length * s_rho12
+            * (p.thigh_length * c_rho1 + p.shank_length * c_rho12);
     let t0 = 1.0 / det_foot;
     let t1 = 1.0 / det_heel;
     let t2 = -0.3419 * c_q24 * (0.6119 * s_q1 + 0.6119 * s_q13)
         - 0.3419 * s_q24 * (-0.6119 * c_q1 - 0.6119 * c_q13);
-    let t3 = -0.3419 * s_q24 * (0.4679 * c_q2 + 0.3419 * c_q24)
-        - 0.3419 * c_q24 * (-0.4679 * s_q2 - 0.3419 * s_q24);
+    let t3 = -0.3419 * c_q24 * (-0.4679 * s_q2 - 0.3419 * s_q24)
+        - 0.3419 * s_q24 * (0.4679 * c_q2 + 0.3419 * c_q24);
     let drho1_dq1 = t1
-        * (s_rho12 * p.shank_length
-            * (0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * t0 * t2 * c_q13)
-            + c_rho12 * p.shank_length
-                * (-0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * t0 * t2 * s_q13));
+        * (p.shank_length * s_rho12
+            * (0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * c_q13 * t2 * t0)
+            + p.shank_length * c_rho12
+                * (-0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * s_q13 * t2 * t0));
     let drho1_dq2 = t1
-        * (0.6119 * t0 * t3 * c_q13 * s_rho12 * p.shank_length
-            - 0.6119 * t0 * t3 * s_q13 * c_rho12 * p.shank_length);
+        * (0.6119 * p.shank_length * s_rho12 * c_q13 * t3 * t0
+            - 0.6119 * p.shank_length * s_q13 * c_rho12 * t3 * t0);
     let pivot_scale = 0.49131722;
     if !(::libm::fabs(det_foot)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -3519,7 +3737,7 @@ pub fn knee_jacobian(p: &Params, q: &[Real; N]) -> Result<[[Real; NA]; 2], Model
     }
     let pivot_scale_1 = p.thigh_length * p.thigh_length
         + 2.0 * p.shank_length * p.shank_length
-        + 2.0 * c_rho2 * p.shank_length * p.thigh_length;
+        + 2.0 * p.shank_length * p.thigh_length * c_rho2;
     if !(::libm::fabs(det_heel)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale_1)
     {
@@ -3528,8 +3746,8 @@ pub fn knee_jacobian(p: &Params, q: &[Real; N]) -> Result<[[Real; NA]; 2], Model
         });
     }
     let value = [
-        [-s_rho1 * drho1_dq1 * p.thigh_length, -s_rho1 * drho1_dq2 * p.thigh_length],
-        [c_rho1 * drho1_dq1 * p.thigh_length, c_rho1 * drho1_dq2 * p.thigh_length],
+        [-p.thigh_length * s_rho1 * drho1_dq1, -p.thigh_length * s_rho1 * drho1_dq2],
+        [p.thigh_length * c_rho1 * drho1_dq1, p.thigh_length * c_rho1 * drho1_dq2],
     ];
     if !(::model_kernel::all_finite_rows(&value)) {
         return Err(ModelError::NonFinite);
@@ -3565,25 +3783,25 @@ pub fn knee_jacobian_at(
     let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
     let s_rho12 = c_rho1 * s_rho2 + c_rho2 * s_rho1;
     let c_rho12 = c_rho1 * c_rho2 - s_rho1 * s_rho2;
-    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
-    let det_heel = s_rho12 * p.shank_length
-        * (c_rho1 * p.thigh_length + c_rho12 * p.shank_length)
-        + c_rho12 * p.shank_length
-            * (-s_rho1 * p.thigh_length - s_rho12 * p.shank_length);
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
+    let det_heel = p.shank_length * c_rho12
+        * (-p.thigh_length * s_rho1 - p.shank_length * s_rho12)
+        + p.shank_length * s_rho12
+            * (p.thigh_length * c_rho1 + p.shank_length * c_rho12);
     let t0 = 1.0 / det_foot;
     let t1 = 1.0 / det_heel;
     let t2 = -0.3419 * c_q24 * (0.6119 * s_q1 + 0.6119 * s_q13)
         - 0.3419 * s_q24 * (-0.6119 * c_q1 - 0.6119 * c_q13);
-    let t3 = -0.3419 * s_q24 * (0.4679 * c_q2 + 0.3419 * c_q24)
-        - 0.3419 * c_q24 * (-0.4679 * s_q2 - 0.3419 * s_q24);
+    let t3 = -0.3419 * c_q24 * (-0.4679 * s_q2 - 0.3419 * s_q24)
+        - 0.3419 * s_q24 * (0.4679 * c_q2 + 0.3419 * c_q24);
     let drho1_dq1 = t1
-        * (s_rho12 * p.shank_length
-            * (0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * t0 * t2 * c_q13)
-            + c_rho12 * p.shank_length
-                * (-0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * t0 * t2 * s_q13));
+        * (p.shank_length * s_rho12
+            * (0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * c_q13 * t2 * t0)
+            + p.shank_length * c_rho12
+                * (-0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * s_q13 * t2 * t0));
     let drho1_dq2 = t1
-        * (0.6119 * t0 * t3 * c_q13 * s_rho12 * p.shank_length
-            - 0.6119 * t0 * t3 * s_q13 * c_rho12 * p.shank_length);
+        * (0.6119 * p.shank_length * s_rho12 * c_q13 * t3 * t0
+            - 0.6119 * p.shank_length * s_q13 * c_rho12 * t3 * t0);
     let pivot_scale = 0.49131722;
     if !(::libm::fabs(det_foot)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -3594,7 +3812,7 @@ pub fn knee_jacobian_at(
     }
     let pivot_scale_1 = p.thigh_length * p.thigh_length
         + 2.0 * p.shank_length * p.shank_length
-        + 2.0 * c_rho2 * p.shank_length * p.thigh_length;
+        + 2.0 * p.shank_length * p.thigh_length * c_rho2;
     if !(::libm::fabs(det_heel)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale_1)
     {
@@ -3603,8 +3821,8 @@ pub fn knee_jacobian_at(
         });
     }
     let value = [
-        [-s_rho1 * drho1_dq1 * p.thigh_length, -s_rho1 * drho1_dq2 * p.thigh_length],
-        [c_rho1 * drho1_dq1 * p.thigh_length, c_rho1 * drho1_dq2 * p.thigh_length],
+        [-p.thigh_length * s_rho1 * drho1_dq1, -p.thigh_length * s_rho1 * drho1_dq2],
+        [p.thigh_length * c_rho1 * drho1_dq1, p.thigh_length * c_rho1 * drho1_dq2],
     ];
     if !(::model_kernel::all_finite_rows(&value)) {
         return Err(ModelError::NonFinite);
@@ -3624,77 +3842,92 @@ pub fn knee_jdot_qd(
     }
     let [q1, q2, q3, q4, rho1, rho2] = *q;
     let [q1_dot, q2_dot] = *qd_a;
-    let (s_q1, c_q1) = ::libm::sincos(q1);
-    let (s_q2, c_q2) = ::libm::sincos(q2);
-    let (s_q3, c_q3) = ::libm::sincos(q3);
-    let (s_q4, c_q4) = ::libm::sincos(q4);
-    let (s_rho1, c_rho1) = ::libm::sincos(rho1);
-    let (s_rho2, c_rho2) = ::libm::sincos(rho2);
+    let (
+        [s_q1,
+        s_q2,
+        s_q3,
+        s_q4,
+        s_rho1,
+        s_rho2,
+        ],
+        [c_q1,
+        c_q2,
+        c_q3,
+        c_q4,
+        c_rho1,
+        c_rho2,
+        ],
+    ) = ::model_kernel::sincos([q1, q2, q3, q4, rho1, rho2]);
     let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
     let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
     let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
     let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
     let s_rho12 = c_rho1 * s_rho2 + c_rho2 * s_rho1;
     let c_rho12 = c_rho1 * c_rho2 - s_rho1 * s_rho2;
-    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
-    let det_heel = s_rho12 * p.shank_length
-        * (c_rho1 * p.thigh_length + c_rho12 * p.shank_length)
-        + c_rho12 * p.shank_length
-            * (-s_rho1 * p.thigh_length - s_rho12 * p.shank_length);
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
+    let det_heel = p.shank_length * c_rho12
+        * (-p.thigh_length * s_rho1 - p.shank_length * s_rho12)
+        + p.shank_length * s_rho12
+            * (p.thigh_length * c_rho1 + p.shank_length * c_rho12);
     let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
-    let t1 = -s_rho1 * p.thigh_length - s_rho12 * p.shank_length;
+    let t1 = -p.thigh_length * s_rho1 - p.shank_length * s_rho12;
     let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
     let t3 = 1.0 / det_foot;
-    let t4 = -c_rho1 * p.thigh_length - c_rho12 * p.shank_length;
+    let t4 = -p.thigh_length * c_rho1 - p.shank_length * c_rho12;
     let t5 = 1.0 / det_heel;
-    let t6 = -0.3419 * t0 * c_q24 - 0.3419 * t2 * s_q24;
-    let t7 = -0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * t3 * t6 * s_q13;
-    let t8 = 0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * t3 * t6 * c_q13;
+    let t6 = -0.3419 * c_q24 * t0 - 0.3419 * s_q24 * t2;
+    let t7 = -0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * s_q13 * t6 * t3;
+    let t8 = 0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * c_q13 * t6 * t3;
     let t9 = -0.4679 * s_q2 - 0.3419 * s_q24;
     let t10 = 0.4679 * c_q2 + 0.3419 * c_q24;
-    let t11 = -0.3419 * t9 * c_q24 - 0.3419 * t10 * s_q24;
-    let dq3_dq1 = t3 * t6;
-    let dq4_dq1 = t3 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
-    let drho1_dq1 = t5 * (t7 * c_rho12 * p.shank_length + t8 * s_rho12 * p.shank_length);
+    let t11 = -0.3419 * c_q24 * t9 - 0.3419 * s_q24 * t10;
+    let dq3_dq1 = t6 * t3;
+    let dq4_dq1 = (-0.6119 * c_q13 * t0 - 0.6119 * s_q13 * t2) * t3;
+    let drho1_dq1 = t5 * (p.shank_length * c_rho12 * t7 + p.shank_length * s_rho12 * t8);
     let drho2_dq1 = t5 * (t1 * t8 + t4 * t7);
-    let dq3_dq2 = t3 * t11;
-    let dq4_dq2 = t3 * (-0.6119 * t9 * c_q13 - 0.6119 * t10 * s_q13);
+    let dq3_dq2 = t11 * t3;
+    let dq4_dq2 = (-0.6119 * c_q13 * t9 - 0.6119 * s_q13 * t10) * t3;
     let drho1_dq2 = t5
-        * (0.6119 * t3 * t11 * c_q13 * s_rho12 * p.shank_length
-            - 0.6119 * t3 * t11 * s_q13 * c_rho12 * p.shank_length);
+        * (0.6119 * p.shank_length * s_rho12 * c_q13 * t11 * t3
+            - 0.6119 * p.shank_length * s_q13 * c_rho12 * t11 * t3);
     let drho2_dq2 = t5
-        * (0.6119 * t1 * t3 * t11 * c_q13 - 0.6119 * t3 * t4 * t11 * s_q13);
+        * (0.6119 * c_q13 * t1 * t11 * t3 - 0.6119 * s_q13 * t4 * t11 * t3);
     let t12 = q1_dot * q1_dot;
     let t13 = q2_dot * q2_dot;
     let t14 = q1_dot * dq3_dq1 + q2_dot * dq3_dq2;
     let t15 = q1_dot * dq4_dq1 + q2_dot * dq4_dq2;
-    let t16 = q1_dot * drho1_dq1 + q2_dot * drho1_dq2;
-    let t17 = q1_dot * drho2_dq1 + q2_dot * drho2_dq2;
+    let t16 = q2_dot * drho1_dq2 + q1_dot * drho1_dq1;
+    let t17 = q2_dot * drho2_dq2 + q1_dot * drho2_dq1;
     let t18 = t14 * t14;
     let t19 = t15 * t15;
     let t20 = t16 * t16;
     let t21 = t17 * t17;
     let t22 = -0.3419 * c_q24
-        * (-0.4679 * t13 * c_q2 + 0.6119 * t12 * c_q1 - 0.3419 * t13 * c_q24
-            - 0.3419 * t19 * c_q24 + 0.6119 * t12 * c_q13 + 0.6119 * t18 * c_q13
-            - 0.6838 * t15 * c_q24 * q2_dot + 1.2238 * t14 * c_q13 * q1_dot)
+        * (1.2238 * q1_dot * c_q13 * t14 - 0.3419 * c_q24 * t19
+            + (0.6119 * c_q13 * t18
+                + (0.6119 * t12 * c_q13
+                    + (0.6119 * t12 * c_q1 - 0.4679 * t13 * c_q2 - 0.3419 * t13 * c_q24)
+                    - 0.6838 * q2_dot * c_q24 * t15)))
         - 0.3419 * s_q24
-            * (-0.4679 * t13 * s_q2 + 0.6119 * t12 * s_q1 - 0.3419 * t13 * s_q24
-                - 0.3419 * t19 * s_q24 + 0.6119 * t12 * s_q13 + 0.6119 * t18 * s_q13
-                - 0.6838 * t15 * s_q24 * q2_dot + 1.2238 * t14 * s_q13 * q1_dot);
+            * (1.2238 * q1_dot * s_q13 * t14 - 0.3419 * s_q24 * t19
+                + (0.6119 * s_q13 * t18
+                    + (0.6119 * t12 * s_q13
+                        + (0.6119 * t12 * s_q1 - 0.4679 * t13 * s_q2
+                            - 0.3419 * t13 * s_q24) - 0.6838 * q2_dot * s_q24 * t15)));
     let rho1_ddot_bias = t5
-        * (c_rho12 * p.shank_length
-            * (-0.6119 * t12 * c_q1 - 0.6119 * t12 * c_q13 - 0.6119 * t18 * c_q13
-                - 0.6119 * t3 * t22 * s_q13 - 1.2238 * t14 * c_q13 * q1_dot
-                + t20 * c_rho1 * p.thigh_length + t20 * c_rho12 * p.shank_length
-                + t21 * c_rho12 * p.shank_length
-                + 2.0 * t16 * t17 * c_rho12 * p.shank_length)
-            + s_rho12 * p.shank_length
-                * (-0.6119 * t12 * s_q1 - 0.6119 * t12 * s_q13 - 0.6119 * t18 * s_q13
-                    + 0.6119 * t3 * t22 * c_q13 - 1.2238 * t14 * s_q13 * q1_dot
-                    + t20 * s_rho1 * p.thigh_length + t20 * s_rho12 * p.shank_length
-                    + t21 * s_rho12 * p.shank_length
-                    + 2.0 * t16 * t17 * s_rho12 * p.shank_length));
+        * (p.shank_length * c_rho12
+            * (2.0 * p.shank_length * c_rho12 * t16 * t17 - 0.6119 * s_q13 * t3 * t22
+                + (-0.6119 * t12 * c_q1 - 0.6119 * t12 * c_q13
+                    - 1.2238 * q1_dot * c_q13 * t14 - 0.6119 * c_q13 * t18
+                    + p.thigh_length * c_rho1 * t20
+                    + (p.shank_length * c_rho12 * t20 + p.shank_length * c_rho12 * t21)))
+            + p.shank_length * s_rho12
+                * (2.0 * p.shank_length * s_rho12 * t16 * t17 + 0.6119 * c_q13 * t3 * t22
+                    + (-0.6119 * t12 * s_q1 - 0.6119 * t12 * s_q13
+                        - 1.2238 * q1_dot * s_q13 * t14 - 0.6119 * s_q13 * t18
+                        + p.thigh_length * s_rho1 * t20
+                        + (p.shank_length * s_rho12 * t20
+                            + p.shank_length * s_rho12 * t21))));
     let pivot_scale = 0.49131722;
     if !(::libm::fabs(det_foot)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -3705,7 +3938,7 @@ pub fn knee_jdot_qd(
     }
     let pivot_scale_1 = p.thigh_length * p.thigh_length
         + 2.0 * p.shank_length * p.shank_length
-        + 2.0 * c_rho2 * p.shank_length * p.thigh_length;
+        + 2.0 * p.shank_length * p.thigh_length * c_rho2;
     if !(::libm::fabs(det_heel)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale_1)
     {
@@ -3714,8 +3947,8 @@ pub fn knee_jdot_qd(
         });
     }
     let value = [
-        -t20 * c_rho1 * p.thigh_length - s_rho1 * rho1_ddot_bias * p.thigh_length,
-        -t20 * s_rho1 * p.thigh_length + c_rho1 * rho1_ddot_bias * p.thigh_length,
+        -p.thigh_length * c_rho1 * t20 - p.thigh_length * s_rho1 * rho1_ddot_bias,
+        p.thigh_length * c_rho1 * rho1_ddot_bias - p.thigh_length * s_rho1 * t20,
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);
@@ -3753,65 +3986,70 @@ pub fn knee_jdot_qd_at(
     let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
     let s_rho12 = c_rho1 * s_rho2 + c_rho2 * s_rho1;
     let c_rho12 = c_rho1 * c_rho2 - s_rho1 * s_rho2;
-    let det_foot = -0.20920861 * c_q13 * s_q24 + 0.20920861 * c_q24 * s_q13;
-    let det_heel = s_rho12 * p.shank_length
-        * (c_rho1 * p.thigh_length + c_rho12 * p.shank_length)
-        + c_rho12 * p.shank_length
-            * (-s_rho1 * p.thigh_length - s_rho12 * p.shank_length);
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
+    let det_heel = p.shank_length * c_rho12
+        * (-p.thigh_length * s_rho1 - p.shank_length * s_rho12)
+        + p.shank_length * s_rho12
+            * (p.thigh_length * c_rho1 + p.shank_length * c_rho12);
     let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
-    let t1 = -s_rho1 * p.thigh_length - s_rho12 * p.shank_length;
+    let t1 = -p.thigh_length * s_rho1 - p.shank_length * s_rho12;
     let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
     let t3 = 1.0 / det_foot;
-    let t4 = -c_rho1 * p.thigh_length - c_rho12 * p.shank_length;
+    let t4 = -p.thigh_length * c_rho1 - p.shank_length * c_rho12;
     let t5 = 1.0 / det_heel;
-    let t6 = -0.3419 * t0 * c_q24 - 0.3419 * t2 * s_q24;
-    let t7 = -0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * t3 * t6 * s_q13;
-    let t8 = 0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * t3 * t6 * c_q13;
+    let t6 = -0.3419 * c_q24 * t0 - 0.3419 * s_q24 * t2;
+    let t7 = -0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * s_q13 * t6 * t3;
+    let t8 = 0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * c_q13 * t6 * t3;
     let t9 = -0.4679 * s_q2 - 0.3419 * s_q24;
     let t10 = 0.4679 * c_q2 + 0.3419 * c_q24;
-    let t11 = -0.3419 * t9 * c_q24 - 0.3419 * t10 * s_q24;
-    let dq3_dq1 = t3 * t6;
-    let dq4_dq1 = t3 * (-0.6119 * t0 * c_q13 - 0.6119 * t2 * s_q13);
-    let drho1_dq1 = t5 * (t7 * c_rho12 * p.shank_length + t8 * s_rho12 * p.shank_length);
+    let t11 = -0.3419 * c_q24 * t9 - 0.3419 * s_q24 * t10;
+    let dq3_dq1 = t6 * t3;
+    let dq4_dq1 = (-0.6119 * c_q13 * t0 - 0.6119 * s_q13 * t2) * t3;
+    let drho1_dq1 = t5 * (p.shank_length * c_rho12 * t7 + p.shank_length * s_rho12 * t8);
     let drho2_dq1 = t5 * (t1 * t8 + t4 * t7);
-    let dq3_dq2 = t3 * t11;
-    let dq4_dq2 = t3 * (-0.6119 * t9 * c_q13 - 0.6119 * t10 * s_q13);
+    let dq3_dq2 = t11 * t3;
+    let dq4_dq2 = (-0.6119 * c_q13 * t9 - 0.6119 * s_q13 * t10) * t3;
     let drho1_dq2 = t5
-        * (0.6119 * t3 * t11 * c_q13 * s_rho12 * p.shank_length
-            - 0.6119 * t3 * t11 * s_q13 * c_rho12 * p.shank_length);
+        * (0.6119 * p.shank_length * s_rho12 * c_q13 * t11 * t3
+            - 0.6119 * p.shank_length * s_q13 * c_rho12 * t11 * t3);
     let drho2_dq2 = t5
-        * (0.6119 * t1 * t3 * t11 * c_q13 - 0.6119 * t3 * t4 * t11 * s_q13);
+        * (0.6119 * c_q13 * t1 * t11 * t3 - 0.6119 * s_q13 * t4 * t11 * t3);
     let t12 = q1_dot * q1_dot;
     let t13 = q2_dot * q2_dot;
     let t14 = q1_dot * dq3_dq1 + q2_dot * dq3_dq2;
     let t15 = q1_dot * dq4_dq1 + q2_dot * dq4_dq2;
-    let t16 = q1_dot * drho1_dq1 + q2_dot * drho1_dq2;
-    let t17 = q1_dot * drho2_dq1 + q2_dot * drho2_dq2;
+    let t16 = q2_dot * drho1_dq2 + q1_dot * drho1_dq1;
+    let t17 = q2_dot * drho2_dq2 + q1_dot * drho2_dq1;
     let t18 = t14 * t14;
     let t19 = t15 * t15;
     let t20 = t16 * t16;
     let t21 = t17 * t17;
     let t22 = -0.3419 * c_q24
-        * (-0.4679 * t13 * c_q2 + 0.6119 * t12 * c_q1 - 0.3419 * t13 * c_q24
-            - 0.3419 * t19 * c_q24 + 0.6119 * t12 * c_q13 + 0.6119 * t18 * c_q13
-            - 0.6838 * t15 * c_q24 * q2_dot + 1.2238 * t14 * c_q13 * q1_dot)
+        * (1.2238 * q1_dot * c_q13 * t14 - 0.3419 * c_q24 * t19
+            + (0.6119 * c_q13 * t18
+                + (0.6119 * t12 * c_q13
+                    + (0.6119 * t12 * c_q1 - 0.4679 * t13 * c_q2 - 0.3419 * t13 * c_q24)
+                    - 0.6838 * q2_dot * c_q24 * t15)))
         - 0.3419 * s_q24
-            * (-0.4679 * t13 * s_q2 + 0.6119 * t12 * s_q1 - 0.3419 * t13 * s_q24
-                - 0.3419 * t19 * s_q24 + 0.6119 * t12 * s_q13 + 0.6119 * t18 * s_q13
-                - 0.6838 * t15 * s_q24 * q2_dot + 1.2238 * t14 * s_q13 * q1_dot);
+            * (1.2238 * q1_dot * s_q13 * t14 - 0.3419 * s_q24 * t19
+                + (0.6119 * s_q13 * t18
+                    + (0.6119 * t12 * s_q13
+                        + (0.6119 * t12 * s_q1 - 0.4679 * t13 * s_q2
+                            - 0.3419 * t13 * s_q24) - 0.6838 * q2_dot * s_q24 * t15)));
     let rho1_ddot_bias = t5
-        * (c_rho12 * p.shank_length
-            * (-0.6119 * t12 * c_q1 - 0.6119 * t12 * c_q13 - 0.6119 * t18 * c_q13
-                - 0.6119 * t3 * t22 * s_q13 - 1.2238 * t14 * c_q13 * q1_dot
-                + t20 * c_rho1 * p.thigh_length + t20 * c_rho12 * p.shank_length
-                + t21 * c_rho12 * p.shank_length
-                + 2.0 * t16 * t17 * c_rho12 * p.shank_length)
-            + s_rho12 * p.shank_length
-                * (-0.6119 * t12 * s_q1 - 0.6119 * t12 * s_q13 - 0.6119 * t18 * s_q13
-                    + 0.6119 * t3 * t22 * c_q13 - 1.2238 * t14 * s_q13 * q1_dot
-                    + t20 * s_rho1 * p.thigh_length + t20 * s_rho12 * p.shank_length
-                    + t21 * s_rho12 * p.shank_length
-                    + 2.0 * t16 * t17 * s_rho12 * p.shank_length));
+        * (p.shank_length * c_rho12
+            * (2.0 * p.shank_length * c_rho12 * t16 * t17 - 0.6119 * s_q13 * t3 * t22
+                + (-0.6119 * t12 * c_q1 - 0.6119 * t12 * c_q13
+                    - 1.2238 * q1_dot * c_q13 * t14 - 0.6119 * c_q13 * t18
+                    + p.thigh_length * c_rho1 * t20
+                    + (p.shank_length * c_rho12 * t20 + p.shank_length * c_rho12 * t21)))
+            + p.shank_length * s_rho12
+                * (2.0 * p.shank_length * s_rho12 * t16 * t17 + 0.6119 * c_q13 * t3 * t22
+                    + (-0.6119 * t12 * s_q1 - 0.6119 * t12 * s_q13
+                        - 1.2238 * q1_dot * s_q13 * t14 - 0.6119 * s_q13 * t18
+                        + p.thigh_length * s_rho1 * t20
+                        + (p.shank_length * s_rho12 * t20
+                            + p.shank_length * s_rho12 * t21))));
     let pivot_scale = 0.49131722;
     if !(::libm::fabs(det_foot)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -3822,7 +4060,7 @@ pub fn knee_jdot_qd_at(
     }
     let pivot_scale_1 = p.thigh_length * p.thigh_length
         + 2.0 * p.shank_length * p.shank_length
-        + 2.0 * c_rho2 * p.shank_length * p.thigh_length;
+        + 2.0 * p.shank_length * p.thigh_length * c_rho2;
     if !(::libm::fabs(det_heel)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale_1)
     {
@@ -3831,8 +4069,8 @@ pub fn knee_jdot_qd_at(
         });
     }
     let value = [
-        -t20 * c_rho1 * p.thigh_length - s_rho1 * rho1_ddot_bias * p.thigh_length,
-        -t20 * s_rho1 * p.thigh_length + c_rho1 * rho1_ddot_bias * p.thigh_length,
+        -p.thigh_length * c_rho1 * t20 - p.thigh_length * s_rho1 * rho1_ddot_bias,
+        p.thigh_length * c_rho1 * rho1_ddot_bias - p.thigh_length * s_rho1 * t20,
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);

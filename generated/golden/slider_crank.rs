@@ -80,13 +80,7 @@ impl Kinematics {
         if !::model_kernel::all_finite(q) {
             return Err(ModelError::NonFinite);
         }
-        let mut sin = [0.0; N];
-        let mut cos = [0.0; N];
-        for i in 0..N {
-            let (s, c) = ::libm::sincos(q[i]);
-            sin[i] = s;
-            cos[i] = c;
-        }
+        let (sin, cos) = ::model_kernel::sincos(*q);
         Ok(Kinematics { q: *q, sin, cos })
     }
 }
@@ -95,17 +89,17 @@ impl Kinematics {
 /// Cost: 2 add, 2 mul, 0 div, 1 trig, 0 sqrt.
 pub fn mass_matrix(_p: &Params, q: &[Real; N]) -> [[Real; 3]; 3] {
     let [_, phi, _] = *q;
-    let c_phi = ::libm::cos(phi);
-    let t0 = 0.0015 * c_phi + 0.004;
-    [[0.003 * c_phi + 0.005083333333333333, t0, 0.0], [t0, 0.004, 0.0], [0.0, 0.0, 0.5]]
+    let ([_], [c_phi]) = ::model_kernel::sincos([phi]);
+    let t0 = 0.004 + 0.0015 * c_phi;
+    [[0.005083333333333333 + 0.003 * c_phi, t0, 0.0], [t0, 0.004, 0.0], [0.0, 0.0, 0.5]]
 }
 /// [`mass_matrix`] at a configuration whose sines and cosines a [`Kinematics`] holds.
 ///
 /// Cost: 2 add, 2 mul, 0 div, 0 trig, 0 sqrt.
 pub fn mass_matrix_at(_p: &Params, kin: &Kinematics) -> [[Real; 3]; 3] {
     let c_phi = kin.cos[1];
-    let t0 = 0.0015 * c_phi + 0.004;
-    [[0.003 * c_phi + 0.005083333333333333, t0, 0.0], [t0, 0.004, 0.0], [0.0, 0.0, 0.5]]
+    let t0 = 0.004 + 0.0015 * c_phi;
+    [[0.005083333333333333 + 0.003 * c_phi, t0, 0.0], [t0, 0.004, 0.0], [0.0, 0.0, 0.5]]
 }
 /// Coriolis matrix C(q, q̇) from the Christoffel symbols of M, so that Ṁ − 2C is skew-symmetric.
 ///
@@ -113,11 +107,11 @@ pub fn mass_matrix_at(_p: &Params, kin: &Kinematics) -> [[Real; 3]; 3] {
 pub fn coriolis_matrix(_p: &Params, q: &[Real; N], qd: &[Real; N]) -> [[Real; 3]; 3] {
     let [_, phi, _] = *q;
     let [theta_dot, phi_dot, _] = *qd;
-    let s_phi = ::libm::sin(phi);
-    let t0 = -0.0015 * s_phi * phi_dot;
+    let ([s_phi], [_]) = ::model_kernel::sincos([phi]);
+    let t0 = -0.0015 * phi_dot * s_phi;
     [
-        [t0, t0 - 0.0015 * s_phi * theta_dot, 0.0],
-        [0.0015 * s_phi * theta_dot, 0.0, 0.0],
+        [t0, t0 - 0.0015 * theta_dot * s_phi, 0.0],
+        [0.0015 * theta_dot * s_phi, 0.0, 0.0],
         [0.0, 0.0, 0.0],
     ]
 }
@@ -131,10 +125,10 @@ pub fn coriolis_matrix_at(
 ) -> [[Real; 3]; 3] {
     let [theta_dot, phi_dot, _] = *qd;
     let s_phi = kin.sin[1];
-    let t0 = -0.0015 * s_phi * phi_dot;
+    let t0 = -0.0015 * phi_dot * s_phi;
     [
-        [t0, t0 - 0.0015 * s_phi * theta_dot, 0.0],
-        [0.0015 * s_phi * theta_dot, 0.0, 0.0],
+        [t0, t0 - 0.0015 * theta_dot * s_phi, 0.0],
+        [0.0015 * theta_dot * s_phi, 0.0, 0.0],
         [0.0, 0.0, 0.0],
     ]
 }
@@ -143,11 +137,10 @@ pub fn coriolis_matrix_at(
 /// Cost: 2 add, 4 mul, 0 div, 2 trig, 0 sqrt.
 pub fn gravity_vector(_p: &Params, q: &[Real; N]) -> [Real; 3] {
     let [theta, phi, _] = *q;
-    let (s_theta, c_theta) = ::libm::sincos(theta);
-    let (s_phi, c_phi) = ::libm::sincos(phi);
+    let ([s_theta, s_phi], [c_theta, c_phi]) = ::model_kernel::sincos([theta, phi]);
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let t0 = 0.2943 * c_theta_phi;
-    [t0 + 0.24525 * c_theta, t0, 0.0]
+    [0.24525 * c_theta + t0, t0, 0.0]
 }
 /// [`gravity_vector`] at a configuration whose sines and cosines a [`Kinematics`] holds.
 ///
@@ -159,7 +152,7 @@ pub fn gravity_vector_at(_p: &Params, kin: &Kinematics) -> [Real; 3] {
     let c_phi = kin.cos[1];
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let t0 = 0.2943 * c_theta_phi;
-    [t0 + 0.24525 * c_theta, t0, 0.0]
+    [0.24525 * c_theta + t0, t0, 0.0]
 }
 /// Kinetic energy K = ½ q̇ᵀ M(q) q̇ (J).
 ///
@@ -167,11 +160,12 @@ pub fn gravity_vector_at(_p: &Params, kin: &Kinematics) -> [Real; 3] {
 pub fn kinetic_energy(_p: &Params, q: &[Real; N], qd: &[Real; N]) -> Real {
     let [_, phi, _] = *q;
     let [theta_dot, phi_dot, s_dot] = *qd;
-    let c_phi = ::libm::cos(phi);
+    let ([_], [c_phi]) = ::model_kernel::sincos([phi]);
     let t0 = theta_dot * theta_dot;
-    0.0015 * t0 * c_phi + 0.25 * s_dot * s_dot + 0.002 * phi_dot * phi_dot
-        + 0.0025416666666666665 * t0 + 0.004 * phi_dot * theta_dot
-        + 0.0015 * c_phi * phi_dot * theta_dot
+    0.0015 * phi_dot * theta_dot * c_phi
+        + (0.25 * s_dot * s_dot + 0.002 * phi_dot * phi_dot
+            + (0.0025416666666666665 * t0 + 0.004 * phi_dot * theta_dot)
+            + 0.0015 * t0 * c_phi)
 }
 /// [`kinetic_energy`] at a configuration whose sines and cosines a [`Kinematics`] holds.
 ///
@@ -180,17 +174,17 @@ pub fn kinetic_energy_at(_p: &Params, kin: &Kinematics, qd: &[Real; N]) -> Real 
     let [theta_dot, phi_dot, s_dot] = *qd;
     let c_phi = kin.cos[1];
     let t0 = theta_dot * theta_dot;
-    0.0015 * t0 * c_phi + 0.25 * s_dot * s_dot + 0.002 * phi_dot * phi_dot
-        + 0.0025416666666666665 * t0 + 0.004 * phi_dot * theta_dot
-        + 0.0015 * c_phi * phi_dot * theta_dot
+    0.0015 * phi_dot * theta_dot * c_phi
+        + (0.25 * s_dot * s_dot + 0.002 * phi_dot * phi_dot
+            + (0.0025416666666666665 * t0 + 0.004 * phi_dot * theta_dot)
+            + 0.0015 * t0 * c_phi)
 }
 /// Potential energy V = −Σ m g·p_c (J).
 ///
 /// Cost: 2 add, 4 mul, 0 div, 2 trig, 0 sqrt.
 pub fn potential_energy(_p: &Params, q: &[Real; N]) -> Real {
     let [theta, phi, _] = *q;
-    let (s_theta, c_theta) = ::libm::sincos(theta);
-    let (s_phi, c_phi) = ::libm::sincos(phi);
+    let ([s_theta, s_phi], [c_theta, c_phi]) = ::model_kernel::sincos([theta, phi]);
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     0.24525 * s_theta + 0.2943 * s_theta_phi
 }
@@ -210,11 +204,10 @@ pub fn potential_energy_at(_p: &Params, kin: &Kinematics) -> Real {
 /// Cost: 5 add, 8 mul, 0 div, 2 trig, 0 sqrt.
 pub fn closure_residual(_p: &Params, q: &[Real; N]) -> [Real; 2] {
     let [theta, phi, s] = *q;
-    let (s_theta, c_theta) = ::libm::sincos(theta);
-    let (s_phi, c_phi) = ::libm::sincos(phi);
+    let ([s_theta, s_phi], [c_theta, c_phi]) = ::model_kernel::sincos([theta, phi]);
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
-    [-s + 0.05 * c_theta + 0.2 * c_theta_phi, 0.05 * s_theta + 0.2 * s_theta_phi]
+    [0.05 * c_theta - s + 0.2 * c_theta_phi, 0.05 * s_theta + 0.2 * s_theta_phi]
 }
 /// [`closure_residual`] at a configuration whose sines and cosines a [`Kinematics`] holds.
 ///
@@ -227,20 +220,19 @@ pub fn closure_residual_at(_p: &Params, kin: &Kinematics) -> [Real; 2] {
     let c_phi = kin.cos[1];
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
-    [-s + 0.05 * c_theta + 0.2 * c_theta_phi, 0.05 * s_theta + 0.2 * s_theta_phi]
+    [0.05 * c_theta - s + 0.2 * c_theta_phi, 0.05 * s_theta + 0.2 * s_theta_phi]
 }
 /// Constraint Jacobian Φ_q = ∂Φ/∂q (NC × N).
 ///
 /// Cost: 4 add, 8 mul, 0 div, 2 trig, 0 sqrt.
 pub fn closure_jacobian(_p: &Params, q: &[Real; N]) -> [[Real; 3]; 2] {
     let [theta, phi, _] = *q;
-    let (s_theta, c_theta) = ::libm::sincos(theta);
-    let (s_phi, c_phi) = ::libm::sincos(phi);
+    let ([s_theta, s_phi], [c_theta, c_phi]) = ::model_kernel::sincos([theta, phi]);
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let t0 = 0.2 * c_theta_phi;
     let t1 = -0.2 * s_theta_phi;
-    [[t1 - 0.05 * s_theta, t1, -1.0], [t0 + 0.05 * c_theta, t0, 0.0]]
+    [[t1 - 0.05 * s_theta, t1, -1.0], [0.05 * c_theta + t0, t0, 0.0]]
 }
 /// [`closure_jacobian`] at a configuration whose sines and cosines a [`Kinematics`] holds.
 ///
@@ -254,7 +246,7 @@ pub fn closure_jacobian_at(_p: &Params, kin: &Kinematics) -> [[Real; 3]; 2] {
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let t0 = 0.2 * c_theta_phi;
     let t1 = -0.2 * s_theta_phi;
-    [[t1 - 0.05 * s_theta, t1, -1.0], [t0 + 0.05 * c_theta, t0, 0.0]]
+    [[t1 - 0.05 * s_theta, t1, -1.0], [0.05 * c_theta + t0, t0, 0.0]]
 }
 /// Constraint bias Φ̇_q q̇, so that Φ_q q̈ + Φ̇_q q̇ = 0 on the manifold.
 ///
@@ -262,17 +254,16 @@ pub fn closure_jacobian_at(_p: &Params, kin: &Kinematics) -> [[Real; 3]; 2] {
 pub fn closure_bias(_p: &Params, q: &[Real; N], qd: &[Real; N]) -> [Real; 2] {
     let [theta, phi, _] = *q;
     let [theta_dot, phi_dot, _] = *qd;
-    let (s_theta, c_theta) = ::libm::sincos(theta);
-    let (s_phi, c_phi) = ::libm::sincos(phi);
+    let ([s_theta, s_phi], [c_theta, c_phi]) = ::model_kernel::sincos([theta, phi]);
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let t0 = theta_dot * theta_dot;
     let t1 = phi_dot * phi_dot;
     [
-        -0.05 * t0 * c_theta - 0.2 * t0 * c_theta_phi - 0.2 * t1 * c_theta_phi
-            - 0.4 * phi_dot * theta_dot * c_theta_phi,
-        -0.05 * t0 * s_theta - 0.2 * t0 * s_theta_phi - 0.2 * t1 * s_theta_phi
-            - 0.4 * phi_dot * theta_dot * s_theta_phi,
+        -0.05 * t0 * c_theta - 0.2 * t0 * c_theta_phi
+            + (-0.2 * t1 * c_theta_phi - 0.4 * phi_dot * theta_dot * c_theta_phi),
+        -0.05 * t0 * s_theta - 0.2 * t0 * s_theta_phi
+            + (-0.2 * t1 * s_theta_phi - 0.4 * phi_dot * theta_dot * s_theta_phi),
     ]
 }
 /// [`closure_bias`] at a configuration whose sines and cosines a [`Kinematics`] holds.
@@ -289,10 +280,10 @@ pub fn closure_bias_at(_p: &Params, kin: &Kinematics, qd: &[Real; N]) -> [Real; 
     let t0 = theta_dot * theta_dot;
     let t1 = phi_dot * phi_dot;
     [
-        -0.05 * t0 * c_theta - 0.2 * t0 * c_theta_phi - 0.2 * t1 * c_theta_phi
-            - 0.4 * phi_dot * theta_dot * c_theta_phi,
-        -0.05 * t0 * s_theta - 0.2 * t0 * s_theta_phi - 0.2 * t1 * s_theta_phi
-            - 0.4 * phi_dot * theta_dot * s_theta_phi,
+        -0.05 * t0 * c_theta - 0.2 * t0 * c_theta_phi
+            + (-0.2 * t1 * c_theta_phi - 0.4 * phi_dot * theta_dot * c_theta_phi),
+        -0.05 * t0 * s_theta - 0.2 * t0 * s_theta_phi
+            + (-0.2 * t1 * s_theta_phi - 0.4 * phi_dot * theta_dot * s_theta_phi),
     ]
 }
 /// Forward kinematics of the loops: all coordinates from the actuated ones, in the given
@@ -310,17 +301,17 @@ pub fn passive_coordinates_in(
     }
     let [theta] = *qa;
     let [_, guess_phi, guess_s] = *guess;
-    let (s_theta, c_theta) = ::libm::sincos(theta);
+    let ([s_theta], [c_theta]) = ::model_kernel::sincos([theta]);
     let mut unknowns: [Real; 2] = [guess_phi, guess_s];
     let mut residual_norm = Real::INFINITY;
     let mut measure = 0.0;
     for _ in 0..::model_kernel::NEWTON_ITERATIONS {
         let [phi, s] = unknowns;
-        let (s_phi, c_phi) = ::libm::sincos(phi);
+        let ([s_phi], [c_phi]) = ::model_kernel::sincos([phi]);
         let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
         let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
         let t0 = 0.2 * c_theta_phi;
-        let residual = [-s + t0 + 0.05 * c_theta, 0.05 * s_theta + 0.2 * s_theta_phi];
+        let residual = [0.05 * c_theta - s + t0, 0.05 * s_theta + 0.2 * s_theta_phi];
         let jac = [[-0.2 * s_theta_phi, -1.0], [t0, 0.0]];
         measure = ::model_kernel::normalized_determinant(jac);
         residual_norm = ::model_kernel::norm(&residual);
@@ -389,17 +380,15 @@ pub fn velocity_map(_p: &Params, q: &[Real; N]) -> Result<[[Real; NA]; N], Model
         return Err(ModelError::NonFinite);
     }
     let [theta, phi, _] = *q;
-    let (s_theta, c_theta) = ::libm::sincos(theta);
-    let (s_phi, c_phi) = ::libm::sincos(phi);
+    let ([s_theta, s_phi], [c_theta, c_phi]) = ::model_kernel::sincos([theta, phi]);
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let det_wrist_pin = 0.2 * c_theta_phi;
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let t0 = 1.0 / det_wrist_pin;
     let t1 = -0.05 * c_theta - 0.2 * c_theta_phi;
-    let dphi_dtheta = t0 * t1;
-    let ds_dtheta = t0
-        * (-0.2 * t1 * s_theta_phi
-            - 0.2 * c_theta_phi * (0.05 * s_theta + 0.2 * s_theta_phi));
+    let dphi_dtheta = t1 * t0;
+    let ds_dtheta = (-0.2 * c_theta_phi * (0.05 * s_theta + 0.2 * s_theta_phi)
+        - 0.2 * s_theta_phi * t1) * t0;
     let pivot_scale = 1.04;
     if !(::libm::fabs(det_wrist_pin)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -434,10 +423,9 @@ pub fn velocity_map_at(
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let t0 = 1.0 / det_wrist_pin;
     let t1 = -0.05 * c_theta - 0.2 * c_theta_phi;
-    let dphi_dtheta = t0 * t1;
-    let ds_dtheta = t0
-        * (-0.2 * t1 * s_theta_phi
-            - 0.2 * c_theta_phi * (0.05 * s_theta + 0.2 * s_theta_phi));
+    let dphi_dtheta = t1 * t0;
+    let ds_dtheta = (-0.2 * c_theta_phi * (0.05 * s_theta + 0.2 * s_theta_phi)
+        - 0.2 * s_theta_phi * t1) * t0;
     let pivot_scale = 1.04;
     if !(::libm::fabs(det_wrist_pin)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -465,17 +453,15 @@ pub fn full_velocity(
     }
     let [theta, phi, _] = *q;
     let [theta_dot] = *qd_a;
-    let (s_theta, c_theta) = ::libm::sincos(theta);
-    let (s_phi, c_phi) = ::libm::sincos(phi);
+    let ([s_theta, s_phi], [c_theta, c_phi]) = ::model_kernel::sincos([theta, phi]);
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let det_wrist_pin = 0.2 * c_theta_phi;
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let t0 = 1.0 / det_wrist_pin;
     let t1 = -0.05 * c_theta - 0.2 * c_theta_phi;
-    let dphi_dtheta = t0 * t1;
-    let ds_dtheta = t0
-        * (-0.2 * t1 * s_theta_phi
-            - 0.2 * c_theta_phi * (0.05 * s_theta + 0.2 * s_theta_phi));
+    let dphi_dtheta = t1 * t0;
+    let ds_dtheta = (-0.2 * c_theta_phi * (0.05 * s_theta + 0.2 * s_theta_phi)
+        - 0.2 * s_theta_phi * t1) * t0;
     let pivot_scale = 1.04;
     if !(::libm::fabs(det_wrist_pin)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -484,7 +470,7 @@ pub fn full_velocity(
             measure: (det_wrist_pin) / pivot_scale,
         });
     }
-    let value = [theta_dot, theta_dot * dphi_dtheta, ds_dtheta * theta_dot];
+    let value = [theta_dot, theta_dot * dphi_dtheta, theta_dot * ds_dtheta];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);
     }
@@ -512,10 +498,9 @@ pub fn full_velocity_at(
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let t0 = 1.0 / det_wrist_pin;
     let t1 = -0.05 * c_theta - 0.2 * c_theta_phi;
-    let dphi_dtheta = t0 * t1;
-    let ds_dtheta = t0
-        * (-0.2 * t1 * s_theta_phi
-            - 0.2 * c_theta_phi * (0.05 * s_theta + 0.2 * s_theta_phi));
+    let dphi_dtheta = t1 * t0;
+    let ds_dtheta = (-0.2 * c_theta_phi * (0.05 * s_theta + 0.2 * s_theta_phi)
+        - 0.2 * s_theta_phi * t1) * t0;
     let pivot_scale = 1.04;
     if !(::libm::fabs(det_wrist_pin)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -524,7 +509,7 @@ pub fn full_velocity_at(
             measure: (det_wrist_pin) / pivot_scale,
         });
     }
-    let value = [theta_dot, theta_dot * dphi_dtheta, ds_dtheta * theta_dot];
+    let value = [theta_dot, theta_dot * dphi_dtheta, theta_dot * ds_dtheta];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);
     }
@@ -543,8 +528,7 @@ pub fn acceleration_bias(
     }
     let [theta, phi, _] = *q;
     let [theta_dot] = *qd_a;
-    let (s_theta, c_theta) = ::libm::sincos(theta);
-    let (s_phi, c_phi) = ::libm::sincos(phi);
+    let ([s_theta, s_phi], [c_theta, c_phi]) = ::model_kernel::sincos([theta, phi]);
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let det_wrist_pin = 0.2 * c_theta_phi;
     let dphi_dtheta = (-0.05 * c_theta - 0.2 * c_theta_phi) / det_wrist_pin;
@@ -552,15 +536,16 @@ pub fn acceleration_bias(
     let t0 = theta_dot * theta_dot;
     let t1 = 1.0 / det_wrist_pin;
     let t2 = dphi_dtheta * dphi_dtheta;
-    let t3 = 0.05 * t0 * s_theta + 0.2 * t0 * s_theta_phi + 0.2 * t0 * t2 * s_theta_phi
-        + 0.4 * t0 * dphi_dtheta * s_theta_phi;
+    let t3 = 0.2 * t0 * s_theta_phi * t2
+        + (0.05 * t0 * s_theta + 0.2 * t0 * s_theta_phi
+            + 0.4 * t0 * s_theta_phi * dphi_dtheta);
     let phi_ddot_bias = t1 * t3;
     let s_ddot_bias = t1
-        * (-0.2 * t3 * s_theta_phi
+        * (-0.2 * s_theta_phi * t3
             - 0.2 * c_theta_phi
-                * (0.05 * t0 * c_theta + 0.2 * t0 * c_theta_phi
-                    + 0.2 * t0 * t2 * c_theta_phi
-                    + 0.4 * t0 * c_theta_phi * dphi_dtheta));
+                * (0.2 * t0 * c_theta_phi * t2
+                    + (0.05 * t0 * c_theta + 0.2 * t0 * c_theta_phi
+                        + 0.4 * t0 * c_theta_phi * dphi_dtheta)));
     let pivot_scale = 1.04;
     if !(::libm::fabs(det_wrist_pin)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -599,15 +584,16 @@ pub fn acceleration_bias_at(
     let t0 = theta_dot * theta_dot;
     let t1 = 1.0 / det_wrist_pin;
     let t2 = dphi_dtheta * dphi_dtheta;
-    let t3 = 0.05 * t0 * s_theta + 0.2 * t0 * s_theta_phi + 0.2 * t0 * t2 * s_theta_phi
-        + 0.4 * t0 * dphi_dtheta * s_theta_phi;
+    let t3 = 0.2 * t0 * s_theta_phi * t2
+        + (0.05 * t0 * s_theta + 0.2 * t0 * s_theta_phi
+            + 0.4 * t0 * s_theta_phi * dphi_dtheta);
     let phi_ddot_bias = t1 * t3;
     let s_ddot_bias = t1
-        * (-0.2 * t3 * s_theta_phi
+        * (-0.2 * s_theta_phi * t3
             - 0.2 * c_theta_phi
-                * (0.05 * t0 * c_theta + 0.2 * t0 * c_theta_phi
-                    + 0.2 * t0 * t2 * c_theta_phi
-                    + 0.4 * t0 * c_theta_phi * dphi_dtheta));
+                * (0.2 * t0 * c_theta_phi * t2
+                    + (0.05 * t0 * c_theta + 0.2 * t0 * c_theta_phi
+                        + 0.4 * t0 * c_theta_phi * dphi_dtheta)));
     let pivot_scale = 1.04;
     if !(::libm::fabs(det_wrist_pin)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -636,30 +622,29 @@ pub fn reduced_dynamics(
     }
     let [theta, phi, _] = *q;
     let [theta_dot] = *qd_a;
-    let (s_theta, c_theta) = ::libm::sincos(theta);
-    let (s_phi, c_phi) = ::libm::sincos(phi);
+    let ([s_theta, s_phi], [c_theta, c_phi]) = ::model_kernel::sincos([theta, phi]);
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let det_wrist_pin = 0.2 * c_theta_phi;
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let t0 = 1.0 / det_wrist_pin;
     let t1 = -0.05 * c_theta - 0.2 * c_theta_phi;
-    let dphi_dtheta = t0 * t1;
-    let ds_dtheta = t0
-        * (-0.2 * t1 * s_theta_phi
-            - 0.2 * c_theta_phi * (0.05 * s_theta + 0.2 * s_theta_phi));
+    let dphi_dtheta = t1 * t0;
+    let ds_dtheta = (-0.2 * c_theta_phi * (0.05 * s_theta + 0.2 * s_theta_phi)
+        - 0.2 * s_theta_phi * t1) * t0;
     let t2 = theta_dot * theta_dot;
     let t3 = dphi_dtheta * dphi_dtheta;
-    let t4 = 0.05 * t2 * s_theta + 0.2 * t2 * s_theta_phi + 0.2 * t2 * t3 * s_theta_phi
-        + 0.4 * t2 * dphi_dtheta * s_theta_phi;
+    let t4 = 0.2 * t2 * s_theta_phi * t3
+        + (0.05 * t2 * s_theta + 0.2 * t2 * s_theta_phi
+            + 0.4 * t2 * s_theta_phi * dphi_dtheta);
     let phi_ddot_bias = t0 * t4;
     let s_ddot_bias = t0
-        * (-0.2 * t4 * s_theta_phi
+        * (-0.2 * s_theta_phi * t4
             - 0.2 * c_theta_phi
-                * (0.05 * t2 * c_theta + 0.2 * t2 * c_theta_phi
-                    + 0.2 * t2 * t3 * c_theta_phi
-                    + 0.4 * t2 * c_theta_phi * dphi_dtheta));
+                * (0.2 * t2 * c_theta_phi * t3
+                    + (0.05 * t2 * c_theta + 0.2 * t2 * c_theta_phi
+                        + 0.4 * t2 * c_theta_phi * dphi_dtheta)));
     let t5 = 0.0015 * c_phi;
-    let t6 = t5 + 0.004;
+    let t6 = 0.004 + t5;
     let t7 = 0.2943 * c_theta_phi;
     let t8 = 0.24525 * c_theta;
     let pivot_scale = 1.04;
@@ -673,20 +658,20 @@ pub fn reduced_dynamics(
     let value = ReducedDynamics {
         mass: [
             [
-                0.003 * c_phi + t6 * dphi_dtheta + 0.5 * ds_dtheta * ds_dtheta
-                    + dphi_dtheta * (t5 + 0.004 * dphi_dtheta + 0.004)
-                    + 0.005083333333333333,
+                0.5 * ds_dtheta * ds_dtheta
+                    + (0.005083333333333333 + 0.003 * c_phi + t6 * dphi_dtheta
+                        + dphi_dtheta * (0.004 + t5 + 0.004 * dphi_dtheta)),
             ],
         ],
         bias: [
-            t7 + t8 + t6 * phi_ddot_bias + 0.5 * ds_dtheta * s_ddot_bias
-                - 0.0015 * t2 * s_phi * dphi_dtheta
-                + dphi_dtheta * (t7 + 0.0015 * t2 * s_phi + 0.004 * phi_ddot_bias)
-                + theta_dot * dphi_dtheta
-                    * (-0.0015 * s_phi * theta_dot
-                        - 0.0015 * s_phi * theta_dot * dphi_dtheta),
+            dphi_dtheta * (0.0015 * t2 * s_phi + t7 + 0.004 * phi_ddot_bias)
+                + (t8 + t7 - 0.0015 * t2 * s_phi * dphi_dtheta
+                    + theta_dot * dphi_dtheta
+                        * (-0.0015 * theta_dot * s_phi
+                            - 0.0015 * theta_dot * s_phi * dphi_dtheta)
+                    + t6 * phi_ddot_bias + 0.5 * ds_dtheta * s_ddot_bias),
         ],
-        gravity: [t7 + t8 + 0.2943 * c_theta_phi * dphi_dtheta],
+        gravity: [t8 + t7 + 0.2943 * c_theta_phi * dphi_dtheta],
     };
     if !(::model_kernel::all_finite_rows(&value.mass)
         && ::model_kernel::all_finite(&value.bias)
@@ -718,23 +703,23 @@ pub fn reduced_dynamics_at(
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let t0 = 1.0 / det_wrist_pin;
     let t1 = -0.05 * c_theta - 0.2 * c_theta_phi;
-    let dphi_dtheta = t0 * t1;
-    let ds_dtheta = t0
-        * (-0.2 * t1 * s_theta_phi
-            - 0.2 * c_theta_phi * (0.05 * s_theta + 0.2 * s_theta_phi));
+    let dphi_dtheta = t1 * t0;
+    let ds_dtheta = (-0.2 * c_theta_phi * (0.05 * s_theta + 0.2 * s_theta_phi)
+        - 0.2 * s_theta_phi * t1) * t0;
     let t2 = theta_dot * theta_dot;
     let t3 = dphi_dtheta * dphi_dtheta;
-    let t4 = 0.05 * t2 * s_theta + 0.2 * t2 * s_theta_phi + 0.2 * t2 * t3 * s_theta_phi
-        + 0.4 * t2 * dphi_dtheta * s_theta_phi;
+    let t4 = 0.2 * t2 * s_theta_phi * t3
+        + (0.05 * t2 * s_theta + 0.2 * t2 * s_theta_phi
+            + 0.4 * t2 * s_theta_phi * dphi_dtheta);
     let phi_ddot_bias = t0 * t4;
     let s_ddot_bias = t0
-        * (-0.2 * t4 * s_theta_phi
+        * (-0.2 * s_theta_phi * t4
             - 0.2 * c_theta_phi
-                * (0.05 * t2 * c_theta + 0.2 * t2 * c_theta_phi
-                    + 0.2 * t2 * t3 * c_theta_phi
-                    + 0.4 * t2 * c_theta_phi * dphi_dtheta));
+                * (0.2 * t2 * c_theta_phi * t3
+                    + (0.05 * t2 * c_theta + 0.2 * t2 * c_theta_phi
+                        + 0.4 * t2 * c_theta_phi * dphi_dtheta)));
     let t5 = 0.0015 * c_phi;
-    let t6 = t5 + 0.004;
+    let t6 = 0.004 + t5;
     let t7 = 0.2943 * c_theta_phi;
     let t8 = 0.24525 * c_theta;
     let pivot_scale = 1.04;
@@ -748,20 +733,20 @@ pub fn reduced_dynamics_at(
     let value = ReducedDynamics {
         mass: [
             [
-                0.003 * c_phi + t6 * dphi_dtheta + 0.5 * ds_dtheta * ds_dtheta
-                    + dphi_dtheta * (t5 + 0.004 * dphi_dtheta + 0.004)
-                    + 0.005083333333333333,
+                0.5 * ds_dtheta * ds_dtheta
+                    + (0.005083333333333333 + 0.003 * c_phi + t6 * dphi_dtheta
+                        + dphi_dtheta * (0.004 + t5 + 0.004 * dphi_dtheta)),
             ],
         ],
         bias: [
-            t7 + t8 + t6 * phi_ddot_bias + 0.5 * ds_dtheta * s_ddot_bias
-                - 0.0015 * t2 * s_phi * dphi_dtheta
-                + dphi_dtheta * (t7 + 0.0015 * t2 * s_phi + 0.004 * phi_ddot_bias)
-                + theta_dot * dphi_dtheta
-                    * (-0.0015 * s_phi * theta_dot
-                        - 0.0015 * s_phi * theta_dot * dphi_dtheta),
+            dphi_dtheta * (0.0015 * t2 * s_phi + t7 + 0.004 * phi_ddot_bias)
+                + (t8 + t7 - 0.0015 * t2 * s_phi * dphi_dtheta
+                    + theta_dot * dphi_dtheta
+                        * (-0.0015 * theta_dot * s_phi
+                            - 0.0015 * theta_dot * s_phi * dphi_dtheta)
+                    + t6 * phi_ddot_bias + 0.5 * ds_dtheta * s_ddot_bias),
         ],
-        gravity: [t7 + t8 + 0.2943 * c_theta_phi * dphi_dtheta],
+        gravity: [t8 + t7 + 0.2943 * c_theta_phi * dphi_dtheta],
     };
     if !(::model_kernel::all_finite_rows(&value.mass)
         && ::model_kernel::all_finite(&value.bias)
@@ -789,29 +774,28 @@ pub fn inverse_dynamics(
     let [theta, phi, _] = *q;
     let [theta_dot] = *qd_a;
     let [theta_ddot] = *qdd_a;
-    let (s_theta, c_theta) = ::libm::sincos(theta);
-    let (s_phi, c_phi) = ::libm::sincos(phi);
+    let ([s_theta, s_phi], [c_theta, c_phi]) = ::model_kernel::sincos([theta, phi]);
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let det_wrist_pin = 0.2 * c_theta_phi;
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let t0 = 1.0 / det_wrist_pin;
     let t1 = -0.05 * c_theta - 0.2 * c_theta_phi;
-    let dphi_dtheta = t0 * t1;
-    let ds_dtheta = t0
-        * (-0.2 * t1 * s_theta_phi
-            - 0.2 * c_theta_phi * (0.05 * s_theta + 0.2 * s_theta_phi));
+    let dphi_dtheta = t1 * t0;
+    let ds_dtheta = (-0.2 * c_theta_phi * (0.05 * s_theta + 0.2 * s_theta_phi)
+        - 0.2 * s_theta_phi * t1) * t0;
     let t2 = theta_dot * theta_dot;
     let t3 = dphi_dtheta * dphi_dtheta;
-    let t4 = 0.05 * t2 * s_theta + 0.2 * t2 * s_theta_phi + 0.2 * t2 * t3 * s_theta_phi
-        + 0.4 * t2 * dphi_dtheta * s_theta_phi;
+    let t4 = 0.2 * t2 * s_theta_phi * t3
+        + (0.05 * t2 * s_theta + 0.2 * t2 * s_theta_phi
+            + 0.4 * t2 * s_theta_phi * dphi_dtheta);
     let phi_ddot_bias = t0 * t4;
     let s_ddot_bias = t0
-        * (-0.2 * t4 * s_theta_phi
+        * (-0.2 * s_theta_phi * t4
             - 0.2 * c_theta_phi
-                * (0.05 * t2 * c_theta + 0.2 * t2 * c_theta_phi
-                    + 0.2 * t2 * t3 * c_theta_phi
-                    + 0.4 * t2 * c_theta_phi * dphi_dtheta));
-    let t5 = 0.0015 * c_phi + 0.004;
+                * (0.2 * t2 * c_theta_phi * t3
+                    + (0.05 * t2 * c_theta + 0.2 * t2 * c_theta_phi
+                        + 0.4 * t2 * c_theta_phi * dphi_dtheta)));
+    let t5 = 0.004 + 0.0015 * c_phi;
     let t6 = 0.2943 * c_theta_phi;
     let pivot_scale = 1.04;
     if !(::libm::fabs(det_wrist_pin)
@@ -822,16 +806,18 @@ pub fn inverse_dynamics(
         });
     }
     let value = [
-        t6 + 0.24525 * c_theta - 0.0015 * t2 * s_phi * dphi_dtheta
-            + t5 * (phi_ddot_bias + theta_ddot * dphi_dtheta)
-            + theta_ddot * (0.003 * c_phi + 0.005083333333333333)
-            + ds_dtheta * (0.5 * s_ddot_bias + 0.5 * ds_dtheta * theta_ddot)
-            + theta_dot * dphi_dtheta
-                * (-0.0015 * s_phi * theta_dot
-                    - 0.0015 * s_phi * theta_dot * dphi_dtheta)
-            + dphi_dtheta
-                * (t6 + t5 * theta_ddot + 0.0015 * t2 * s_phi + 0.004 * phi_ddot_bias
-                    + 0.004 * theta_ddot * dphi_dtheta),
+        dphi_dtheta
+            * (t6 + (0.0015 * t2 * s_phi + theta_ddot * t5)
+                + 0.004 * theta_ddot * dphi_dtheta + 0.004 * phi_ddot_bias)
+            + (t6
+                + (0.24525 * c_theta
+                    + theta_ddot * (0.005083333333333333 + 0.003 * c_phi))
+                - 0.0015 * t2 * s_phi * dphi_dtheta
+                + theta_dot * dphi_dtheta
+                    * (-0.0015 * theta_dot * s_phi
+                        - 0.0015 * theta_dot * s_phi * dphi_dtheta)
+                + t5 * (theta_ddot * dphi_dtheta + phi_ddot_bias))
+            + ds_dtheta * (0.5 * theta_ddot * ds_dtheta + 0.5 * s_ddot_bias),
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);
@@ -864,22 +850,22 @@ pub fn inverse_dynamics_at(
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let t0 = 1.0 / det_wrist_pin;
     let t1 = -0.05 * c_theta - 0.2 * c_theta_phi;
-    let dphi_dtheta = t0 * t1;
-    let ds_dtheta = t0
-        * (-0.2 * t1 * s_theta_phi
-            - 0.2 * c_theta_phi * (0.05 * s_theta + 0.2 * s_theta_phi));
+    let dphi_dtheta = t1 * t0;
+    let ds_dtheta = (-0.2 * c_theta_phi * (0.05 * s_theta + 0.2 * s_theta_phi)
+        - 0.2 * s_theta_phi * t1) * t0;
     let t2 = theta_dot * theta_dot;
     let t3 = dphi_dtheta * dphi_dtheta;
-    let t4 = 0.05 * t2 * s_theta + 0.2 * t2 * s_theta_phi + 0.2 * t2 * t3 * s_theta_phi
-        + 0.4 * t2 * dphi_dtheta * s_theta_phi;
+    let t4 = 0.2 * t2 * s_theta_phi * t3
+        + (0.05 * t2 * s_theta + 0.2 * t2 * s_theta_phi
+            + 0.4 * t2 * s_theta_phi * dphi_dtheta);
     let phi_ddot_bias = t0 * t4;
     let s_ddot_bias = t0
-        * (-0.2 * t4 * s_theta_phi
+        * (-0.2 * s_theta_phi * t4
             - 0.2 * c_theta_phi
-                * (0.05 * t2 * c_theta + 0.2 * t2 * c_theta_phi
-                    + 0.2 * t2 * t3 * c_theta_phi
-                    + 0.4 * t2 * c_theta_phi * dphi_dtheta));
-    let t5 = 0.0015 * c_phi + 0.004;
+                * (0.2 * t2 * c_theta_phi * t3
+                    + (0.05 * t2 * c_theta + 0.2 * t2 * c_theta_phi
+                        + 0.4 * t2 * c_theta_phi * dphi_dtheta)));
+    let t5 = 0.004 + 0.0015 * c_phi;
     let t6 = 0.2943 * c_theta_phi;
     let pivot_scale = 1.04;
     if !(::libm::fabs(det_wrist_pin)
@@ -890,16 +876,18 @@ pub fn inverse_dynamics_at(
         });
     }
     let value = [
-        t6 + 0.24525 * c_theta - 0.0015 * t2 * s_phi * dphi_dtheta
-            + t5 * (phi_ddot_bias + theta_ddot * dphi_dtheta)
-            + theta_ddot * (0.003 * c_phi + 0.005083333333333333)
-            + ds_dtheta * (0.5 * s_ddot_bias + 0.5 * ds_dtheta * theta_ddot)
-            + theta_dot * dphi_dtheta
-                * (-0.0015 * s_phi * theta_dot
-                    - 0.0015 * s_phi * theta_dot * dphi_dtheta)
-            + dphi_dtheta
-                * (t6 + t5 * theta_ddot + 0.0015 * t2 * s_phi + 0.004 * phi_ddot_bias
-                    + 0.004 * theta_ddot * dphi_dtheta),
+        dphi_dtheta
+            * (t6 + (0.0015 * t2 * s_phi + theta_ddot * t5)
+                + 0.004 * theta_ddot * dphi_dtheta + 0.004 * phi_ddot_bias)
+            + (t6
+                + (0.24525 * c_theta
+                    + theta_ddot * (0.005083333333333333 + 0.003 * c_phi))
+                - 0.0015 * t2 * s_phi * dphi_dtheta
+                + theta_dot * dphi_dtheta
+                    * (-0.0015 * theta_dot * s_phi
+                        - 0.0015 * theta_dot * s_phi * dphi_dtheta)
+                + t5 * (theta_ddot * dphi_dtheta + phi_ddot_bias))
+            + ds_dtheta * (0.5 * theta_ddot * ds_dtheta + 0.5 * s_ddot_bias),
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);
@@ -923,32 +911,32 @@ pub fn forward_dynamics(
     let [theta, phi, _] = *q;
     let [theta_dot] = *qd_a;
     let [tau_theta] = *tau;
-    let (s_theta, c_theta) = ::libm::sincos(theta);
-    let (s_phi, c_phi) = ::libm::sincos(phi);
+    let ([s_theta, s_phi], [c_theta, c_phi]) = ::model_kernel::sincos([theta, phi]);
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let det_wrist_pin = 0.2 * c_theta_phi;
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let t0 = 1.0 / det_wrist_pin;
     let t1 = -0.05 * c_theta - 0.2 * c_theta_phi;
-    let dphi_dtheta = t0 * t1;
-    let ds_dtheta = t0
-        * (-0.2 * t1 * s_theta_phi
-            - 0.2 * c_theta_phi * (0.05 * s_theta + 0.2 * s_theta_phi));
+    let dphi_dtheta = t1 * t0;
+    let ds_dtheta = (-0.2 * c_theta_phi * (0.05 * s_theta + 0.2 * s_theta_phi)
+        - 0.2 * s_theta_phi * t1) * t0;
     let t2 = theta_dot * theta_dot;
     let t3 = dphi_dtheta * dphi_dtheta;
-    let t4 = 0.05 * t2 * s_theta + 0.2 * t2 * s_theta_phi + 0.2 * t2 * t3 * s_theta_phi
-        + 0.4 * t2 * dphi_dtheta * s_theta_phi;
+    let t4 = 0.2 * t2 * s_theta_phi * t3
+        + (0.05 * t2 * s_theta + 0.2 * t2 * s_theta_phi
+            + 0.4 * t2 * s_theta_phi * dphi_dtheta);
     let phi_ddot_bias = t0 * t4;
     let s_ddot_bias = t0
-        * (-0.2 * t4 * s_theta_phi
+        * (-0.2 * s_theta_phi * t4
             - 0.2 * c_theta_phi
-                * (0.05 * t2 * c_theta + 0.2 * t2 * c_theta_phi
-                    + 0.2 * t2 * t3 * c_theta_phi
-                    + 0.4 * t2 * c_theta_phi * dphi_dtheta));
+                * (0.2 * t2 * c_theta_phi * t3
+                    + (0.05 * t2 * c_theta + 0.2 * t2 * c_theta_phi
+                        + 0.4 * t2 * c_theta_phi * dphi_dtheta)));
     let t5 = 0.0015 * c_phi;
-    let t6 = t5 + 0.004;
-    let t7 = 0.003 * c_phi + t6 * dphi_dtheta + 0.5 * ds_dtheta * ds_dtheta
-        + dphi_dtheta * (t5 + 0.004 * dphi_dtheta + 0.004) + 0.005083333333333333;
+    let t6 = 0.004 + t5;
+    let t7 = 0.5 * ds_dtheta * ds_dtheta
+        + (0.005083333333333333 + 0.003 * c_phi + t6 * dphi_dtheta
+            + dphi_dtheta * (0.004 + t5 + 0.004 * dphi_dtheta));
     let pivot_scale = 1.04;
     if !(::libm::fabs(det_wrist_pin)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -966,13 +954,15 @@ pub fn forward_dynamics(
         });
     }
     let value = [
-        (tau_theta - 0.24525 * c_theta - t6 * phi_ddot_bias - 0.2943 * c_theta_phi
-            - 0.5 * ds_dtheta * s_ddot_bias + 0.0015 * t2 * s_phi * dphi_dtheta
-            - dphi_dtheta
-                * (0.0015 * t2 * s_phi + 0.2943 * c_theta_phi + 0.004 * phi_ddot_bias)
+        (tau_theta - 0.24525 * c_theta - 0.2943 * c_theta_phi
+            + 0.0015 * t2 * s_phi * dphi_dtheta
             - theta_dot * dphi_dtheta
-                * (-0.0015 * s_phi * theta_dot
-                    - 0.0015 * s_phi * theta_dot * dphi_dtheta)) / t7,
+                * (-0.0015 * theta_dot * s_phi
+                    - 0.0015 * theta_dot * s_phi * dphi_dtheta) - t6 * phi_ddot_bias
+            - 0.5 * ds_dtheta * s_ddot_bias
+            - dphi_dtheta
+                * (0.0015 * t2 * s_phi + 0.2943 * c_theta_phi + 0.004 * phi_ddot_bias))
+            / t7,
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);
@@ -1005,25 +995,26 @@ pub fn forward_dynamics_at(
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let t0 = 1.0 / det_wrist_pin;
     let t1 = -0.05 * c_theta - 0.2 * c_theta_phi;
-    let dphi_dtheta = t0 * t1;
-    let ds_dtheta = t0
-        * (-0.2 * t1 * s_theta_phi
-            - 0.2 * c_theta_phi * (0.05 * s_theta + 0.2 * s_theta_phi));
+    let dphi_dtheta = t1 * t0;
+    let ds_dtheta = (-0.2 * c_theta_phi * (0.05 * s_theta + 0.2 * s_theta_phi)
+        - 0.2 * s_theta_phi * t1) * t0;
     let t2 = theta_dot * theta_dot;
     let t3 = dphi_dtheta * dphi_dtheta;
-    let t4 = 0.05 * t2 * s_theta + 0.2 * t2 * s_theta_phi + 0.2 * t2 * t3 * s_theta_phi
-        + 0.4 * t2 * dphi_dtheta * s_theta_phi;
+    let t4 = 0.2 * t2 * s_theta_phi * t3
+        + (0.05 * t2 * s_theta + 0.2 * t2 * s_theta_phi
+            + 0.4 * t2 * s_theta_phi * dphi_dtheta);
     let phi_ddot_bias = t0 * t4;
     let s_ddot_bias = t0
-        * (-0.2 * t4 * s_theta_phi
+        * (-0.2 * s_theta_phi * t4
             - 0.2 * c_theta_phi
-                * (0.05 * t2 * c_theta + 0.2 * t2 * c_theta_phi
-                    + 0.2 * t2 * t3 * c_theta_phi
-                    + 0.4 * t2 * c_theta_phi * dphi_dtheta));
+                * (0.2 * t2 * c_theta_phi * t3
+                    + (0.05 * t2 * c_theta + 0.2 * t2 * c_theta_phi
+                        + 0.4 * t2 * c_theta_phi * dphi_dtheta)));
     let t5 = 0.0015 * c_phi;
-    let t6 = t5 + 0.004;
-    let t7 = 0.003 * c_phi + t6 * dphi_dtheta + 0.5 * ds_dtheta * ds_dtheta
-        + dphi_dtheta * (t5 + 0.004 * dphi_dtheta + 0.004) + 0.005083333333333333;
+    let t6 = 0.004 + t5;
+    let t7 = 0.5 * ds_dtheta * ds_dtheta
+        + (0.005083333333333333 + 0.003 * c_phi + t6 * dphi_dtheta
+            + dphi_dtheta * (0.004 + t5 + 0.004 * dphi_dtheta));
     let pivot_scale = 1.04;
     if !(::libm::fabs(det_wrist_pin)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -1041,13 +1032,15 @@ pub fn forward_dynamics_at(
         });
     }
     let value = [
-        (tau_theta - 0.24525 * c_theta - t6 * phi_ddot_bias - 0.2943 * c_theta_phi
-            - 0.5 * ds_dtheta * s_ddot_bias + 0.0015 * t2 * s_phi * dphi_dtheta
-            - dphi_dtheta
-                * (0.0015 * t2 * s_phi + 0.2943 * c_theta_phi + 0.004 * phi_ddot_bias)
+        (tau_theta - 0.24525 * c_theta - 0.2943 * c_theta_phi
+            + 0.0015 * t2 * s_phi * dphi_dtheta
             - theta_dot * dphi_dtheta
-                * (-0.0015 * s_phi * theta_dot
-                    - 0.0015 * s_phi * theta_dot * dphi_dtheta)) / t7,
+                * (-0.0015 * theta_dot * s_phi
+                    - 0.0015 * theta_dot * s_phi * dphi_dtheta) - t6 * phi_ddot_bias
+            - 0.5 * ds_dtheta * s_ddot_bias
+            - dphi_dtheta
+                * (0.0015 * t2 * s_phi + 0.2943 * c_theta_phi + 0.004 * phi_ddot_bias))
+            / t7,
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);
@@ -1072,29 +1065,28 @@ pub fn constraint_forces(
     let [theta, phi, _] = *q;
     let [theta_dot] = *qd_a;
     let [theta_ddot] = *qdd_a;
-    let (s_theta, c_theta) = ::libm::sincos(theta);
-    let (s_phi, c_phi) = ::libm::sincos(phi);
+    let ([s_theta, s_phi], [c_theta, c_phi]) = ::model_kernel::sincos([theta, phi]);
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let det_wrist_pin = 0.2 * c_theta_phi;
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let t0 = 1.0 / det_wrist_pin;
     let t1 = -0.05 * c_theta - 0.2 * c_theta_phi;
-    let dphi_dtheta = t0 * t1;
-    let ds_dtheta = t0
-        * (-0.2 * t1 * s_theta_phi
-            - 0.2 * c_theta_phi * (0.05 * s_theta + 0.2 * s_theta_phi));
+    let dphi_dtheta = t1 * t0;
+    let ds_dtheta = (-0.2 * c_theta_phi * (0.05 * s_theta + 0.2 * s_theta_phi)
+        - 0.2 * s_theta_phi * t1) * t0;
     let t2 = theta_dot * theta_dot;
     let t3 = dphi_dtheta * dphi_dtheta;
-    let t4 = 0.05 * t2 * s_theta + 0.2 * t2 * s_theta_phi + 0.2 * t2 * t3 * s_theta_phi
-        + 0.4 * t2 * dphi_dtheta * s_theta_phi;
+    let t4 = 0.2 * t2 * s_theta_phi * t3
+        + (0.05 * t2 * s_theta + 0.2 * t2 * s_theta_phi
+            + 0.4 * t2 * s_theta_phi * dphi_dtheta);
     let phi_ddot_bias = t0 * t4;
     let s_ddot_bias = t0
-        * (-0.2 * t4 * s_theta_phi
+        * (-0.2 * s_theta_phi * t4
             - 0.2 * c_theta_phi
-                * (0.05 * t2 * c_theta + 0.2 * t2 * c_theta_phi
-                    + 0.2 * t2 * t3 * c_theta_phi
-                    + 0.4 * t2 * c_theta_phi * dphi_dtheta));
-    let t5 = 0.5 * s_ddot_bias + 0.5 * ds_dtheta * theta_ddot;
+                * (0.2 * t2 * c_theta_phi * t3
+                    + (0.05 * t2 * c_theta + 0.2 * t2 * c_theta_phi
+                        + 0.4 * t2 * c_theta_phi * dphi_dtheta)));
+    let t5 = 0.5 * theta_ddot * ds_dtheta + 0.5 * s_ddot_bias;
     let pivot_scale = 1.04;
     if !(::libm::fabs(det_wrist_pin)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -1104,11 +1096,12 @@ pub fn constraint_forces(
         });
     }
     let value = [
-        -0.2 * t0 * t5 * c_theta_phi,
+        -0.2 * c_theta_phi * t0 * t5,
         t0
-            * (0.0015 * t2 * s_phi + 0.2943 * c_theta_phi + 0.004 * phi_ddot_bias
-                - 0.2 * t5 * s_theta_phi + 0.004 * theta_ddot * dphi_dtheta
-                + theta_ddot * (0.0015 * c_phi + 0.004)),
+            * (0.2943 * c_theta_phi
+                + (0.0015 * t2 * s_phi + theta_ddot * (0.004 + 0.0015 * c_phi))
+                + 0.004 * theta_ddot * dphi_dtheta + 0.004 * phi_ddot_bias
+                - 0.2 * s_theta_phi * t5),
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);
@@ -1141,22 +1134,22 @@ pub fn constraint_forces_at(
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
     let t0 = 1.0 / det_wrist_pin;
     let t1 = -0.05 * c_theta - 0.2 * c_theta_phi;
-    let dphi_dtheta = t0 * t1;
-    let ds_dtheta = t0
-        * (-0.2 * t1 * s_theta_phi
-            - 0.2 * c_theta_phi * (0.05 * s_theta + 0.2 * s_theta_phi));
+    let dphi_dtheta = t1 * t0;
+    let ds_dtheta = (-0.2 * c_theta_phi * (0.05 * s_theta + 0.2 * s_theta_phi)
+        - 0.2 * s_theta_phi * t1) * t0;
     let t2 = theta_dot * theta_dot;
     let t3 = dphi_dtheta * dphi_dtheta;
-    let t4 = 0.05 * t2 * s_theta + 0.2 * t2 * s_theta_phi + 0.2 * t2 * t3 * s_theta_phi
-        + 0.4 * t2 * dphi_dtheta * s_theta_phi;
+    let t4 = 0.2 * t2 * s_theta_phi * t3
+        + (0.05 * t2 * s_theta + 0.2 * t2 * s_theta_phi
+            + 0.4 * t2 * s_theta_phi * dphi_dtheta);
     let phi_ddot_bias = t0 * t4;
     let s_ddot_bias = t0
-        * (-0.2 * t4 * s_theta_phi
+        * (-0.2 * s_theta_phi * t4
             - 0.2 * c_theta_phi
-                * (0.05 * t2 * c_theta + 0.2 * t2 * c_theta_phi
-                    + 0.2 * t2 * t3 * c_theta_phi
-                    + 0.4 * t2 * c_theta_phi * dphi_dtheta));
-    let t5 = 0.5 * s_ddot_bias + 0.5 * ds_dtheta * theta_ddot;
+                * (0.2 * t2 * c_theta_phi * t3
+                    + (0.05 * t2 * c_theta + 0.2 * t2 * c_theta_phi
+                        + 0.4 * t2 * c_theta_phi * dphi_dtheta)));
+    let t5 = 0.5 * theta_ddot * ds_dtheta + 0.5 * s_ddot_bias;
     let pivot_scale = 1.04;
     if !(::libm::fabs(det_wrist_pin)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -1166,11 +1159,12 @@ pub fn constraint_forces_at(
         });
     }
     let value = [
-        -0.2 * t0 * t5 * c_theta_phi,
+        -0.2 * c_theta_phi * t0 * t5,
         t0
-            * (0.0015 * t2 * s_phi + 0.2943 * c_theta_phi + 0.004 * phi_ddot_bias
-                - 0.2 * t5 * s_theta_phi + 0.004 * theta_ddot * dphi_dtheta
-                + theta_ddot * (0.0015 * c_phi + 0.004)),
+            * (0.2943 * c_theta_phi
+                + (0.0015 * t2 * s_phi + theta_ddot * (0.004 + 0.0015 * c_phi))
+                + 0.004 * theta_ddot * dphi_dtheta + 0.004 * phi_ddot_bias
+                - 0.2 * s_theta_phi * t5),
     ];
     if !(::model_kernel::all_finite(&value)) {
         return Err(ModelError::NonFinite);
@@ -1223,8 +1217,7 @@ pub fn tip_jacobian(_p: &Params, q: &[Real; N]) -> Result<[[Real; NA]; 2], Model
         return Err(ModelError::NonFinite);
     }
     let [theta, phi, _] = *q;
-    let (s_theta, c_theta) = ::libm::sincos(theta);
-    let (s_phi, c_phi) = ::libm::sincos(phi);
+    let ([s_theta, s_phi], [c_theta, c_phi]) = ::model_kernel::sincos([theta, phi]);
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let det_wrist_pin = 0.2 * c_theta_phi;
     let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
@@ -1291,8 +1284,7 @@ pub fn tip_jdot_qd(
     }
     let [theta, phi, _] = *q;
     let [theta_dot] = *qd_a;
-    let (s_theta, c_theta) = ::libm::sincos(theta);
-    let (s_phi, c_phi) = ::libm::sincos(phi);
+    let ([s_theta, s_phi], [c_theta, c_phi]) = ::model_kernel::sincos([theta, phi]);
     let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
     let det_wrist_pin = 0.2 * c_theta_phi;
     let dphi_dtheta = (-0.05 * c_theta - 0.2 * c_theta_phi) / det_wrist_pin;
@@ -1300,11 +1292,13 @@ pub fn tip_jdot_qd(
     let t0 = theta_dot * theta_dot;
     let t1 = dphi_dtheta * dphi_dtheta;
     let s_ddot_bias = (-0.2 * c_theta_phi
-        * (0.05 * t0 * c_theta + 0.2 * t0 * c_theta_phi + 0.2 * t0 * t1 * c_theta_phi
-            + 0.4 * t0 * c_theta_phi * dphi_dtheta)
+        * (0.2 * t0 * c_theta_phi * t1
+            + (0.05 * t0 * c_theta + 0.2 * t0 * c_theta_phi
+                + 0.4 * t0 * c_theta_phi * dphi_dtheta))
         - 0.2 * s_theta_phi
-            * (0.05 * t0 * s_theta + 0.2 * t0 * s_theta_phi + 0.2 * t0 * t1 * s_theta_phi
-                + 0.4 * t0 * dphi_dtheta * s_theta_phi)) / det_wrist_pin;
+            * (0.2 * t0 * s_theta_phi * t1
+                + (0.05 * t0 * s_theta + 0.2 * t0 * s_theta_phi
+                    + 0.4 * t0 * s_theta_phi * dphi_dtheta))) / det_wrist_pin;
     let pivot_scale = 1.04;
     if !(::libm::fabs(det_wrist_pin)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
@@ -1343,11 +1337,13 @@ pub fn tip_jdot_qd_at(
     let t0 = theta_dot * theta_dot;
     let t1 = dphi_dtheta * dphi_dtheta;
     let s_ddot_bias = (-0.2 * c_theta_phi
-        * (0.05 * t0 * c_theta + 0.2 * t0 * c_theta_phi + 0.2 * t0 * t1 * c_theta_phi
-            + 0.4 * t0 * c_theta_phi * dphi_dtheta)
+        * (0.2 * t0 * c_theta_phi * t1
+            + (0.05 * t0 * c_theta + 0.2 * t0 * c_theta_phi
+                + 0.4 * t0 * c_theta_phi * dphi_dtheta))
         - 0.2 * s_theta_phi
-            * (0.05 * t0 * s_theta + 0.2 * t0 * s_theta_phi + 0.2 * t0 * t1 * s_theta_phi
-                + 0.4 * t0 * dphi_dtheta * s_theta_phi)) / det_wrist_pin;
+            * (0.2 * t0 * s_theta_phi * t1
+                + (0.05 * t0 * s_theta + 0.2 * t0 * s_theta_phi
+                    + 0.4 * t0 * s_theta_phi * dphi_dtheta))) / det_wrist_pin;
     let pivot_scale = 1.04;
     if !(::libm::fabs(det_wrist_pin)
         > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)

@@ -7,12 +7,16 @@
 //! - [`linalg`]: the fixed-size solve and the normalised determinant (the singularity measure).
 //! - [`geometry`]: circle intersection (the closed-form dyad) and angle wrapping.
 //! - [`projection`]: the numeric reduction onto the actuated coordinates through the closures.
+//! - [`trig`]: [`sincos`], the sines and cosines of a function's angles in one vectorisable pass.
 //! - [`traits`]: [`Linkage`], [`TaskPoint`] and [`InverseKinematics`], implemented by every
 //!   generated module on top of its free functions, so that callers can be generic over specs.
 #![no_std]
 // `!(x > y)` is deliberate throughout: unlike `x <= y` it is true for NaN, so a NaN measure is
 // refused. Index loops over fixed-size arrays read as the formulas they implement.
 #![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)]
+
+#[cfg(test)]
+extern crate std;
 
 pub mod error;
 pub mod geometry;
@@ -21,6 +25,7 @@ pub mod mode;
 pub mod projection;
 pub mod real;
 pub mod traits;
+pub mod trig;
 
 pub use error::ModelError;
 pub use geometry::{circle_intersection, wrap_angle};
@@ -31,6 +36,7 @@ pub use mode::Branch;
 pub use projection::ReducedDynamics;
 pub use real::Real;
 pub use traits::{InverseKinematics, Linkage, TaskPoint};
+pub use trig::sincos;
 
 /// Newton iterations of a loop solve that has no closed form.
 pub const NEWTON_ITERATIONS: usize = 30;

@@ -41,6 +41,8 @@ pub trait Real:
     fn is_finite(self) -> bool;
     /// For error values, which are always `f64`.
     fn to_f64(self) -> f64;
+    /// sin and cos of every angle (see [`crate::trig`]).
+    fn sincos_all<const K: usize>(x: [Self; K]) -> ([Self; K], [Self; K]);
 }
 
 impl Real for f64 {
@@ -67,6 +69,10 @@ impl Real for f64 {
     }
     fn to_f64(self) -> f64 {
         self
+    }
+    #[inline(always)]
+    fn sincos_all<const K: usize>(x: [f64; K]) -> ([f64; K], [f64; K]) {
+        crate::trig::sincos_f64(x)
     }
 }
 
@@ -96,5 +102,9 @@ impl Real for f32 {
     }
     fn to_f64(self) -> f64 {
         f64::from(self)
+    }
+    #[inline(always)]
+    fn sincos_all<const K: usize>(x: [f32; K]) -> ([f32; K], [f32; K]) {
+        crate::trig::sincos_f32(x)
     }
 }

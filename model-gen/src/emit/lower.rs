@@ -8,7 +8,9 @@
 //! Dyad angles (always wrapped into a joint's range afterwards) also get
 //! `atan2(k s_θ, k c_θ) → θ` for k > 0, which holds modulo 2π.
 
+use super::tokens;
 use crate::sym::{Arena, ExprId, Node, SymbolId, SymbolKind};
+use std::cell::RefCell;
 use std::collections::{BTreeMap, HashMap};
 
 /// A linear angle sum: (integer multiple, angle symbol), the first multiple positive.
@@ -36,7 +38,13 @@ pub struct Lowering {
     /// lowered expressions and earlier named values. A product with a named value stays a
     /// product with one factor, so the value is computed once however often it is used.
     pub defs: BTreeMap<SymbolId, ExprId>,
+    /// When each named value is ready ([`Lowering::symbol_ready`]), once computed.
+    ready: RefCell<HashMap<SymbolId, u32>>,
 }
+
+/// When the sines and cosines of the single angles are ready, in the cycles of
+/// [`tokens::ready_time`]: the batched `sincos` is about this long.
+const SINCOS_READY: u32 = 50;
 
 impl Lowering {
     pub fn new(arena: Arena, fixed: HashMap<SymbolId, f64>) -> Lowering {
@@ -47,7 +55,31 @@ impl Lowering {
             sums: HashMap::new(),
             trig: BTreeMap::new(),
             defs: BTreeMap::new(),
+            ready: RefCell::new(HashMap::new()),
         }
+    }
+
+    /// When a symbol's value is ready: 0 for inputs, [`SINCOS_READY`] for a single angle's sine
+    /// or cosine, and for a trig sum or a named value the ready time of its definition. The
+    /// emitter orders additions and multiplications by it (see [`tokens::ready_time`]).
+    pub fn symbol_ready(&self, s: SymbolId) -> u32 {
+        if let Some(r) = self.ready.borrow().get(&s) {
+            return *r;
+        }
+        let definition = match self.trig.get(&s) {
+            Some(v) => v.definition,
+            None => self.defs.get(&s).copied(),
+        };
+        let r = match (definition, self.trig.contains_key(&s)) {
+            (Some(d), _) => {
+                let mut memo = HashMap::new();
+                tokens::ready_time(&self.arena, d, &|t| self.symbol_ready(t), &mut memo)
+            }
+            (None, true) => SINCOS_READY,
+            (None, false) => 0,
+        };
+        self.ready.borrow_mut().insert(s, r);
+        r
     }
 
     /// `e` as a named value (itself if it is a number or a symbol already).

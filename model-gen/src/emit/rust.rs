@@ -559,6 +559,7 @@ impl<'m> Emitter<'m> {
     ) -> Result<TokenStream, EmitError> {
         let names = &self.names;
         let symbol = |s: SymbolId| names.get(&s).cloned();
+        let low = &self.low;
         tokens::expr(
             &self.low.arena,
             e,
@@ -566,6 +567,7 @@ impl<'m> Emitter<'m> {
                 symbol: &symbol,
                 temp: temps,
                 single: self.single,
+                symbol_ready: &|s| low.symbol_ready(s),
             },
         )
         .map_err(|source| EmitError::Expression {
@@ -684,17 +686,51 @@ impl<'m> Emitter<'m> {
                 Some(_) => (1, *s, false, *s),
             }
         });
-        // The sine and cosine of one angle come from one `sincos` (one argument reduction).
-        let pair_of = |low: &Lowering, s: SymbolId| -> Option<SymbolId> {
-            let v = &low.trig[&s];
-            low.trig
-                .iter()
-                .find(|(o, w)| {
-                    **o != s && w.definition.is_none() && w.angle == v.angle && w.is_sin != v.is_sin
-                })
-                .map(|(o, _)| *o)
-        };
-        let wanted: HashSet<SymbolId> = trig.iter().copied().collect();
+        // Every angle's sine and cosine come from one batched `sincos` over all the block's
+        // angles (one vectorised argument reduction; see model_kernel::trig), a lone sine or
+        // cosine included: its partner lane costs less than a separate call.
+        let mut batch: Vec<(SymbolId, Option<TokenStream>, Option<TokenStream>)> = Vec::new();
+        for &s in &trig {
+            let v = &self.low.trig[&s];
+            if v.definition.is_some() || have.contains(&s) {
+                continue;
+            }
+            let base = v.angle[0].1;
+            let from_state = matches!(
+                self.low.arena.symbol(base).kind,
+                SymbolKind::Coordinate(_) if self.trig_from_state
+            );
+            if from_state {
+                continue;
+            }
+            let slot = match batch.iter().position(|(b, _, _)| *b == base) {
+                Some(i) => i,
+                None => {
+                    batch.push((base, None, None));
+                    counts.trig += 1;
+                    batch.len() - 1
+                }
+            };
+            let n = self.names[&s].clone();
+            if v.is_sin {
+                batch[slot].1 = Some(n);
+            } else {
+                batch[slot].2 = Some(n);
+            }
+            have.insert(s);
+        }
+        if !batch.is_empty() {
+            let angles = batch.iter().map(|(b, _, _)| self.names[b].clone());
+            let pattern = |n: &Option<TokenStream>| match n {
+                Some(n) => quote!(#n),
+                None => quote!(_),
+            };
+            let sines = batch.iter().map(|(_, s, _)| pattern(s));
+            let cosines = batch.iter().map(|(_, _, c)| pattern(c));
+            stmts.push(quote!(
+                let ([#(#sines),*], [#(#cosines),*]) = ::model_kernel::sincos([#(#angles),*]);
+            ));
+        }
         for s in trig {
             if !have.insert(s) {
                 continue;
@@ -703,33 +739,13 @@ impl<'m> Emitter<'m> {
             let n = self.names[&s].clone();
             match v.definition {
                 None => {
-                    let base = v.angle[0].1;
-                    let from_state = match self.low.arena.symbol(base).kind {
-                        SymbolKind::Coordinate(i) if self.trig_from_state => Some(usize_lit(i)),
-                        _ => None,
+                    // Only the state's own sines and cosines are left: read from `kin`.
+                    let SymbolKind::Coordinate(i) = self.low.arena.symbol(v.angle[0].1).kind else {
+                        continue; // every other single angle went into the batch
                     };
-                    let angle = &self.names[&base];
-                    let partner =
-                        pair_of(&self.low, s).filter(|o| wanted.contains(o) && !have.contains(o));
-                    match (from_state, partner) {
-                        (Some(i), _) => {
-                            let f = if v.is_sin { quote!(sin) } else { quote!(cos) };
-                            stmts.push(quote!(let #n = kin.#f[#i];));
-                        }
-                        (None, Some(o)) => {
-                            have.insert(o);
-                            let m = self.names[&o].clone();
-                            let (sn, cn) = if v.is_sin { (n, m) } else { (m, n) };
-                            let f = self.libm("sincos");
-                            stmts.push(quote!(let (#sn, #cn) = ::libm::#f(#angle);));
-                            counts.trig += 1;
-                        }
-                        (None, None) => {
-                            let f = self.libm(if v.is_sin { "sin" } else { "cos" });
-                            stmts.push(quote!(let #n = ::libm::#f(#angle);));
-                            counts.trig += 1;
-                        }
-                    }
+                    let i = usize_lit(i);
+                    let f = if v.is_sin { quote!(sin) } else { quote!(cos) };
+                    stmts.push(quote!(let #n = kin.#f[#i];));
                 }
                 Some(def) => {
                     let value = self.expr_tokens(def, &HashMap::new())?;
@@ -970,13 +986,12 @@ impl<'m> Emitter<'m> {
                 LoopSolve::Newton { .. } => branch(AssemblyMode::Positive),
             })
             .collect();
-        let (real_ty, real_doc, sincos) = if self.single {
+        let (real_ty, real_doc) = if self.single {
             (
                 quote!(f32),
                 doc(
                     "The floating-point type of this module: single precision (`[model] precision = \"f32\"`).",
                 ),
-                ident("sincosf"),
             )
         } else {
             (
@@ -984,7 +999,6 @@ impl<'m> Emitter<'m> {
                 doc(
                     "The floating-point type of this module (`[model] precision`, `f64` by default).",
                 ),
-                ident("sincos"),
             )
         };
         let mut items = vec![quote! {
@@ -1033,13 +1047,7 @@ impl<'m> Emitter<'m> {
                     if !::model_kernel::all_finite(q) {
                         return Err(ModelError::NonFinite);
                     }
-                    let mut sin = [0.0; N];
-                    let mut cos = [0.0; N];
-                    for i in 0..N {
-                        let (s, c) = ::libm::#sincos(q[i]);
-                        sin[i] = s;
-                        cos[i] = c;
-                    }
+                    let (sin, cos) = ::model_kernel::sincos(*q);
                     Ok(Kinematics { q: *q, sin, cos })
                 }
             }

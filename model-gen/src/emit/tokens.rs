@@ -45,15 +45,115 @@ pub struct Names<'a> {
     pub temp: &'a HashMap<ExprId, TokenStream>,
     /// Single precision: `libm`'s `f32` functions (`sinf`, …).
     pub single: bool,
+    /// When a symbol's value is ready, in the cycles of [`ready_time`]'s model (0 for inputs).
+    pub symbol_ready: &'a dyn Fn(SymbolId) -> u32,
+}
+
+/// Latencies, in cycles, of a simple model of a pipelined FPU (about a current x86 or
+/// Cortex-M7): what [`ready_time`] adds per operation.
+const ADD: u32 = 3;
+const MUL: u32 = 3;
+const DIV: u32 = 13;
+const SQRT: u32 = 20;
+const CALL: u32 = 40;
+
+/// When `e` is ready if every operation starts as soon as its operands are: the length of its
+/// longest dependent chain, evaluated the way [`expr`] writes it (sums as the trees of
+/// [`sum_order`], products with their latest factor last). Ids below `e` are created before
+/// it, so ascending id order is an evaluation order.
+pub fn ready_time(
+    arena: &Arena,
+    e: ExprId,
+    symbol_ready: &dyn Fn(SymbolId) -> u32,
+    memo: &mut HashMap<ExprId, u32>,
+) -> u32 {
+    if let Some(r) = memo.get(&e) {
+        return *r;
+    }
+    for n in arena.reachable(&[e]) {
+        if memo.contains_key(&n) {
+            continue;
+        }
+        let r = node_ready(arena, n, symbol_ready, memo);
+        memo.insert(n, r);
+    }
+    memo[&e]
+}
+
+fn node_ready(
+    arena: &Arena,
+    n: ExprId,
+    symbol_ready: &dyn Fn(SymbolId) -> u32,
+    memo: &HashMap<ExprId, u32>,
+) -> u32 {
+    let of = |c: &ExprId| memo[c];
+    match arena.node(n) {
+        Node::Num(_) => 0,
+        Node::Sym(s) => symbol_ready(*s),
+        Node::Add(ts) => {
+            let ready: Vec<u32> = ts.iter().map(of).collect();
+            sum_order(&ready).1
+        }
+        Node::Mul(fs) => {
+            let (mut num, mut den): (Vec<u32>, Vec<u32>) = (Vec::new(), Vec::new());
+            for f in fs.iter() {
+                match arena.node(*f) {
+                    Node::Pow(b, k) if *k < 0 => den.push(of(b) + MUL * (k.unsigned_abs() - 1)),
+                    _ => num.push(of(f)),
+                }
+            }
+            let numer = product_ready(&mut num);
+            match den.is_empty() {
+                true => numer,
+                false => numer.max(product_ready(&mut den)) + DIV,
+            }
+        }
+        Node::Pow(b, k) if *k < 0 => of(b) + MUL * (k.unsigned_abs() - 1) + DIV,
+        Node::Pow(b, k) => of(b) + MUL * (k.unsigned_abs().max(1) - 1),
+        Node::Sin(a) | Node::Cos(a) => of(a) + CALL,
+        Node::Atan2([y, x]) => of(y).max(of(x)) + CALL,
+        Node::Sqrt(a) => of(a) + SQRT,
+        Node::Abs(a) => of(a) + 1,
+    }
+}
+
+/// A chain of multiplications with its factors in ready order.
+fn product_ready(factors: &mut [u32]) -> u32 {
+    factors.sort_unstable();
+    let mut it = factors.iter();
+    let first = it.next().copied().unwrap_or(0);
+    it.fold(first, |acc, r| acc.max(*r) + MUL)
+}
+
+/// The order in which a sum adds its terms, given when each is ready: repeatedly the two
+/// earliest (ties by position; a pair takes the next position). Returns the pairs, as indices
+/// into the terms followed by the pairs formed so far, and when the sum is ready. The latest
+/// term then meets the rest in one addition, and n terms ready together form a balanced tree
+/// (about log₂ n deep instead of the n − 1 of a chain).
+fn sum_order(ready: &[u32]) -> (Vec<(usize, usize)>, u32) {
+    let mut open: Vec<(u32, usize)> = ready.iter().copied().zip(0..).collect();
+    let mut pairs = Vec::new();
+    let mut next = ready.len();
+    while open.len() > 1 {
+        open.sort_unstable();
+        let (ra, a) = open.remove(0);
+        let (rb, b) = open.remove(0);
+        pairs.push((a, b));
+        open.push((ra.max(rb) + ADD, next));
+        next += 1;
+    }
+    (pairs, open.first().map_or(0, |o| o.0))
 }
 
 /// The tokens of `e`; a bound temporary (other than `e` itself) prints as its name.
 pub fn expr(arena: &Arena, e: ExprId, names: &Names) -> Result<TokenStream, ExprTokensError> {
     let mut done: HashMap<ExprId, (TokenStream, Prec)> = HashMap::new();
+    let mut ready: HashMap<ExprId, u32> = HashMap::new();
+    ready_time(arena, e, names.symbol_ready, &mut ready);
     for n in arena.reachable(&[e]) {
         let printed = match names.temp.get(&n) {
             Some(t) if n != e => (t.clone(), Prec::Atom),
-            _ => node(arena, n, names, &done)?,
+            _ => node(arena, n, names, &done, &ready)?,
         };
         done.insert(n, printed);
     }
@@ -91,6 +191,7 @@ fn node(
     n: ExprId,
     names: &Names,
     done: &HashMap<ExprId, (TokenStream, Prec)>,
+    ready: &HashMap<ExprId, u32>,
 ) -> Result<(TokenStream, Prec), ExprTokensError> {
     let call = |f: &str, args: &[ExprId]| -> (TokenStream, Prec) {
         let f = if names.single {
@@ -115,32 +216,32 @@ fn node(
             None => return Err(ExprTokensError::Unnamed(arena.symbol(*s).name.clone())),
         },
         Node::Add(ts) => {
-            // Numbers last, then shorter terms first, then by text: a stable reading order.
-            let mut parts: Vec<(bool, String, TokenStream, bool)> = Vec::with_capacity(ts.len());
+            // Numbers last, then shorter terms first, then by text: a stable reading order,
+            // which also breaks ties in the order of addition.
+            let mut parts: Vec<(bool, String, TokenStream, bool, u32)> =
+                Vec::with_capacity(ts.len());
             for t in ts.iter() {
                 let named = names.temp.contains_key(t);
                 let negative =
                     !named && arena.reads_negative(*t) && !matches!(arena.node(*t), Node::Add(_));
                 let tokens = if negative {
                     let (c, rest) = split(arena, *t);
-                    term(arena, c.neg(), &rest, names, done)?
+                    term(arena, c.neg(), &rest, names, done, ready)?
                 } else {
                     wrap(done, *t, Prec::Product)
                 };
                 let key = tokens.to_string();
-                parts.push((arena.as_number(*t).is_some(), key, tokens, negative));
+                let r = ready[t];
+                parts.push((arena.as_number(*t).is_some(), key, tokens, negative, r));
             }
             parts.sort_by(|a, b| (a.0, a.1.len(), &a.1).cmp(&(b.0, b.1.len(), &b.1)));
-            let mut out = TokenStream::new();
-            for (i, (_, _, t, negative)) in parts.into_iter().enumerate() {
-                out.extend(match (i, negative) {
-                    (0, true) => quote!(-#t),
-                    (0, false) => t,
-                    (_, true) => quote!(- #t),
-                    (_, false) => quote!(+ #t),
-                });
-            }
-            (out, Prec::Sum)
+            let times: Vec<u32> = parts.iter().map(|p| p.4).collect();
+            let (pairs, _) = sum_order(&times);
+            let terms: Vec<(TokenStream, bool)> = parts
+                .into_iter()
+                .map(|(_, _, t, negative, _)| (t, negative))
+                .collect();
+            (sum_tokens(terms, &pairs), Prec::Sum)
         }
         Node::Mul(_) => {
             let (c, rest) = split(arena, n);
@@ -149,7 +250,7 @@ fn node(
             } else {
                 Prec::Product
             };
-            (term(arena, c, &rest, names, done)?, prec)
+            (term(arena, c, &rest, names, done, ready)?, prec)
         }
         Node::Pow(b, k) => {
             let base = wrap(done, *b, Prec::Atom);
@@ -161,6 +262,54 @@ fn node(
         Node::Abs(a) => call("fabs", &[*a]),
         Node::Atan2([y, x]) => call("atan2", &[*y, *x]),
     })
+}
+
+/// A sum's tokens, added in the order of [`sum_order`]'s pairs: `a + b` or `a - b`, the right
+/// operand in parentheses when it is a sum itself. A pair of two subtracted terms stays
+/// subtracted as a whole (`-(a + b)` folds into the next addition as `c - (a + b)`), so the
+/// only unary minus left is that of a sum whose every term is subtracted.
+fn sum_tokens(terms: Vec<(TokenStream, bool)>, pairs: &[(usize, usize)]) -> TokenStream {
+    // Each item: its tokens, whether it is subtracted, whether it is a sum itself.
+    let mut items: Vec<Option<(TokenStream, bool, bool)>> = terms
+        .into_iter()
+        .map(|(t, n)| Some((t, n, false)))
+        .collect();
+    let operand = |t: TokenStream, compound: bool| if compound { quote!((#t)) } else { t };
+    for (a, b) in pairs {
+        let (Some((ta, na, ca)), Some((tb, nb, cb))) = (items[*a].take(), items[*b].take()) else {
+            break; // not reached: sum_order forms and uses every index once
+        };
+        items.push(Some(match (na, nb) {
+            (false, false) => {
+                let tb = operand(tb, cb);
+                (quote!(#ta + #tb), false, true)
+            }
+            (false, true) => {
+                let tb = operand(tb, cb);
+                (quote!(#ta - #tb), false, true)
+            }
+            (true, false) => {
+                let ta = operand(ta, ca);
+                (quote!(#tb - #ta), false, true)
+            }
+            // Both subtracted: `-a - b` when one of them is a single term (its minus then
+            // folds into its coefficient), else `-(a + b)`, one negation later.
+            (true, true) if !ca => {
+                let tb = operand(tb, cb);
+                (quote!(-#ta - #tb), false, true)
+            }
+            (true, true) if !cb => (quote!(-#tb - (#ta)), false, true),
+            (true, true) => (quote!(#ta + (#tb)), true, true),
+        }));
+    }
+    match items.into_iter().flatten().next() {
+        Some((t, true, compound)) => {
+            let t = operand(t, compound);
+            quote!(-#t)
+        }
+        Some((t, false, _)) => t,
+        None => quote!(0.0),
+    }
 }
 
 /// `x * x * x` for a positive power, `1.0 / (x * x)` for a negative one.
@@ -184,8 +333,9 @@ fn term(
     factors: &[ExprId],
     names: &Names,
     done: &HashMap<ExprId, (TokenStream, Prec)>,
+    ready: &HashMap<ExprId, u32>,
 ) -> Result<TokenStream, ExprTokensError> {
-    let mut num: Vec<(String, TokenStream)> = Vec::new();
+    let mut num: Vec<(u32, String, TokenStream)> = Vec::new();
     let mut den: Vec<TokenStream> = Vec::new();
     for f in factors {
         match arena.node(*f) {
@@ -200,18 +350,20 @@ fn term(
             }
             _ => {
                 let t = wrap(done, *f, Prec::Product);
-                num.push((t.to_string(), t));
+                num.push((ready[f], t.to_string(), t));
             }
         }
     }
-    num.sort_by(|a, b| (a.0.len(), &a.0).cmp(&(b.0.len(), &b.0)));
+    // The factor ready last is multiplied in last (one multiplication after it is ready);
+    // ties in reading order.
+    num.sort_by(|a, b| (a.0, a.1.len(), &a.1).cmp(&(b.0, b.1.len(), &b.1)));
     let negative = c.is_negative();
     let mag = if negative { c.neg() } else { c };
     let mut head: Vec<TokenStream> = Vec::new();
     if !mag.is_one() || num.is_empty() {
         head.push(float(mag.to_f64())?);
     }
-    head.extend(num.into_iter().map(|(_, t)| t));
+    head.extend(num.into_iter().map(|(_, _, t)| t));
     let mut it = head.into_iter();
     let first = it.next().unwrap_or_default();
     let numer = it.fold(first, |acc, f| quote!(#acc * #f));
@@ -260,6 +412,7 @@ mod tests {
             symbol: &sym,
             temp: &temps,
             single: false,
+            symbol_ready: &|_| 0,
         };
         let t = expr(&a, e, &names).unwrap();
         let parsed: syn::Expr = syn::parse2(t.clone()).unwrap();
