@@ -11,7 +11,12 @@
 //!
 //! Single precision keeps `libm::sincosf` per angle: an MCU's FPU has no vector lanes to fill.
 
+// The constants are written with fdlibm's published digits, so that they can be checked
+// against its sources; they round to the same doubles.
+#![allow(clippy::excessive_precision)]
+
 use crate::Real;
+use core::f64::consts::FRAC_2_PI;
 
 /// sin xᵢ and cos xᵢ of every angle, in order.
 ///
@@ -28,8 +33,6 @@ pub fn sincos<T: Real, const K: usize>(x: [T; K]) -> ([T; K], [T; K]) {
 /// 20 bits, so k·P1 and k·P2 (33-bit constants) are exact products.
 const REDUCTION_LIMIT: f64 = 8.23549e5;
 
-/// 2/π.
-const FRAC_2_PI: f64 = 6.36619772367581382433e-01;
 /// π/2 in three parts: the first 33 bits, the next 33 bits, and the rest (fdlibm's `pio2_1`,
 /// `pio2_2`, `pio2_2t`).
 const P1: f64 = 1.57079632673412561417e+00;
