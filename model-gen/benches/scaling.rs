@@ -1,5 +1,5 @@
 //! How the generator's cost grows: generation time and emitted op counts of planar serial
-//! chains of 2–16 links (specs built in memory, the same shape as `serial_chain_7.toml`) and of
+//! chains of 2–20 links (specs built in memory, the same shape as `serial_chain_7.toml`) and of
 //! the shipped spatial arm. Prints a table per chain length — derive and emit time (one run
 //! each), op counts of M, C (Christoffel), G and of the fused inverse dynamics — then times
 //! generation of 2–12 links with criterion.
@@ -18,8 +18,8 @@ fn chain_spec(n: usize) -> String {
         "[model]\nname = \"chain_{n}\"\ndescription = \"{n}-link planar serial chain\"\nkind = \"planar\"\ngravity = [0.0, \"-g\"]\n\n[parameters.g]\nvalue = 9.81\nunit = \"m/s^2\"\n\n"
     );
     for i in 1..=n {
-        let l = 0.3 - 0.015 * i as f64;
-        let m = 2.0 - 0.1 * i as f64;
+        let l = 0.3 * 0.95f64.powi(i as i32 - 1);
+        let m = 2.0 * 0.93f64.powi(i as i32 - 1);
         let _ = write!(
             s,
             "[parameters.L{i}]\nvalue = {l}\nunit = \"m\"\npositive = true\n\n[parameters.m{i}]\nvalue = {m}\nunit = \"kg\"\npositive = true\n\n"
@@ -56,7 +56,7 @@ fn benches(c: &mut Criterion) {
     println!(
         "links | derive ms | emit ms | mass_matrix | coriolis_matrix | gravity_vector | inverse_dynamics"
     );
-    for n in (2..=16).step_by(2) {
+    for n in (2..=20).step_by(2) {
         let start = std::time::Instant::now();
         let model = model_of(n);
         let derived = start.elapsed();

@@ -131,18 +131,23 @@ fn product_ready(factors: &mut [u32]) -> u32 {
 /// term then meets the rest in one addition, and n terms ready together form a balanced tree
 /// (about log₂ n deep instead of the n − 1 of a chain).
 fn sum_order(ready: &[u32]) -> (Vec<(usize, usize)>, u32) {
-    let mut open: Vec<(u32, usize)> = ready.iter().copied().zip(0..).collect();
-    let mut pairs = Vec::new();
+    use std::cmp::Reverse;
+    use std::collections::BinaryHeap;
+    let mut open: BinaryHeap<Reverse<(u32, usize)>> =
+        ready.iter().copied().zip(0..).map(Reverse).collect();
+    let mut pairs = Vec::with_capacity(ready.len().saturating_sub(1));
     let mut next = ready.len();
-    while open.len() > 1 {
-        open.sort_unstable();
-        let (ra, a) = open.remove(0);
-        let (rb, b) = open.remove(0);
-        pairs.push((a, b));
-        open.push((ra.max(rb) + ADD, next));
-        next += 1;
+    loop {
+        match (open.pop(), open.pop()) {
+            (Some(Reverse((ra, a))), Some(Reverse((rb, b)))) => {
+                pairs.push((a, b));
+                open.push(Reverse((ra.max(rb) + ADD, next)));
+                next += 1;
+            }
+            (Some(Reverse((r, _))), None) => return (pairs, r),
+            _ => return (pairs, 0),
+        }
     }
-    (pairs, open.first().map_or(0, |o| o.0))
 }
 
 /// The tokens of `e`; a bound temporary (other than `e` itself) prints as its name.

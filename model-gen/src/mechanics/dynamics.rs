@@ -1,5 +1,6 @@
 //! Lagrangian dynamics of the kinematic tree: the mass matrix M(q) from the centre-of-mass and
-//! angular-velocity Jacobians, the Coriolis matrix C(q, q̇) from Christoffel symbols of M (so that
+//! angular-velocity Jacobians (chains longer than [`EXPANDED_UP_TO`] take it from the
+//! composite-rigid-body pass of [`super::crba`]), the Coriolis matrix C(q, q̇) from Christoffel symbols of M (so that
 //! Ṁ − 2C is skew-symmetric by construction), gravity G(q) = ∂V/∂q, and the energies. Every
 //! entry is expanded so that it reads in relative angles (cos Q3) like the paper.
 
@@ -8,6 +9,7 @@ use model_spec::{Inertia, JointType, Kind, Linkage};
 
 use super::kinematics::{M3, TreeKinematics, V3, path_to_ground, vec3};
 use super::symbols::{CoordinateSymbols, translate};
+use super::{EXPANDED_UP_TO, crba};
 
 /// The tree-coordinate dynamics.
 #[derive(Debug, Clone)]
@@ -151,7 +153,10 @@ pub fn derive(
             arena.expand(d)
         })
         .collect();
-    // ∂M_ij/∂q_k, memoised by the arena.
+    // ∂M_ij/∂q_k of the Jacobian form, memoised by the arena. A long chain's emitted M comes
+    // from the composite-rigid-body pass (about n² operations against n³), but its
+    // derivatives are larger than these: C of a 20-link chain costs 37k operations from the
+    // Jacobian form and 234k from the composite one.
     let mut dm = vec![vec![vec![zero; n]; n]; n];
     for i in 0..n {
         for j in i..n {
@@ -180,6 +185,11 @@ pub fn derive(
             let s = arena.add(&terms);
             coriolis[i][j] = arena.expand(s);
         }
+    }
+    // Long chains take M from the composite-rigid-body pass; up to EXPANDED_UP_TO joints the
+    // Jacobian form costs fewer operations after CSE (the UR5's M: 1169 against 1598).
+    if n > EXPANDED_UP_TO {
+        mass = crba::mass_matrix(arena, linkage, coords, tree, &com_world);
     }
     let mut ke_terms = Vec::new();
     for i in 0..n {

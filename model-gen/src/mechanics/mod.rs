@@ -5,6 +5,7 @@
 //! numeric factorisations in the emitted code, never a symbolic inverse.
 
 pub mod closure;
+pub mod crba;
 pub mod dyad;
 pub mod dynamics;
 pub mod kinematics;
@@ -15,6 +16,16 @@ pub mod tasks;
 
 use crate::sym::Arena;
 use model_spec::Linkage;
+
+/// Planar mechanisms with up to this many joints are derived in expanded form: M entries
+/// multiplied out into sines and cosines of relative angles, which reads like the paper and,
+/// for short chains, costs fewer operations (a 4-link chain's M: 57 against 174 factored).
+/// Longer chains stay factored (as every spatial mechanism does), and their M comes from the
+/// composite-rigid-body pass of [`crba`]: expansion grows as n⁵ (16 links took 5.5 s to derive)
+/// and stops paying beyond about 8 links (8 links: C 3412 operations expanded, 2549 factored),
+/// and the composite pass beats the factored Jacobian form beyond it (20 links: M 7074
+/// operations against 12110) but not below (the UR5's M: 1598 against 1169).
+pub const EXPANDED_UP_TO: usize = 8;
 
 pub use closure::ClosureModel;
 pub use dyad::{Dyad, DyadShape};
@@ -50,7 +61,8 @@ impl Model {
     /// Derives the whole model.
     pub fn derive(linkage: &Linkage) -> Result<Model, MechanicsError> {
         let mut arena = Arena::new();
-        arena.keep_factored = linkage.kind == model_spec::Kind::Spatial;
+        arena.keep_factored =
+            linkage.kind == model_spec::Kind::Spatial || linkage.joints.len() > EXPANDED_UP_TO;
         let (parameters, coordinates) = symbols::declare(&mut arena, linkage);
         let tree = kinematics::tree(&mut arena, linkage, &coordinates);
         let dynamics = dynamics::derive(&mut arena, linkage, &coordinates, &tree);
