@@ -107,14 +107,18 @@ fn composite(a: &mut Arena, shares: &[Share], carried: &[usize]) -> Share {
         let t: Vec<ExprId> = carried.iter().map(|b| f(&shares[*b])).collect();
         a.add(&t)
     };
+    // Symmetric: the upper triangle summed, the lower mirrored.
     let z = a.zero();
-    let mut inertia = [[z; 3]; 3];
-    for i in 0..3 {
-        for j in i..3 {
-            inertia[i][j] = sum(a, &|s| s.inertia[i][j]);
-            inertia[j][i] = inertia[i][j];
-        }
-    }
+    let upper: [[ExprId; 3]; 3] = [0, 1, 2].map(|i| {
+        [0, 1, 2].map(|j| {
+            if j >= i {
+                sum(a, &|s| s.inertia[i][j])
+            } else {
+                z
+            }
+        })
+    });
+    let inertia = [0, 1, 2].map(|i| [0, 1, 2].map(|j| upper[i.min(j)][i.max(j)]));
     Share {
         mass: sum(a, &|s| s.mass),
         moment: [
