@@ -3,6 +3,7 @@
 //! these expressions and the tests evaluate the very same ones against the generated code, so
 //! what a reviewer reads is what was checked.
 
+use super::points::{PointName, Points, is_paper_model, points};
 use super::simplify::readable;
 use super::svg::{Geometry, geometry};
 use crate::emit::rust::{EmitError, op_counts};
@@ -195,6 +196,28 @@ pub struct IkRecipe {
     pub sign: f64,
 }
 
+/// How the report writes a symbol it introduces, and what the symbol means.
+#[derive(Debug, Clone)]
+pub struct Override {
+    pub tex: String,
+    pub meaning: String,
+}
+
+/// The point a loop step's circle intersection solves for: the pinned point of a split dyad,
+/// the middle joint of a serial one.
+pub fn loop_point<'p>(model: &Model, points: &'p Points, recipe: &LoopRecipe) -> &'p PointName {
+    match recipe {
+        LoopRecipe::Dyad {
+            closure,
+            shape: DyadShape::Split,
+            ..
+        } => &points.closures[*closure],
+        LoopRecipe::Dyad { unknowns, .. } => &points.joints[model.coordinates[unknowns[1]].joint],
+        // Newton steps have no named point: the first cut joint's stands in.
+        LoopRecipe::Newton { closures, .. } => &points.closures[closures[0]],
+    }
+}
+
 /// The content of a report.
 #[derive(Debug, Clone)]
 pub struct Report {
@@ -212,7 +235,9 @@ pub struct Report {
     /// The closure multipliers λ_r (one symbol per row of Φ).
     pub multipliers: Vec<SymbolId>,
     /// How the report writes the symbols it introduces (dyad points, targets, λ).
-    pub overrides: HashMap<SymbolId, String>,
+    pub overrides: HashMap<SymbolId, Override>,
+    /// Names of the mechanism's points (joints and cut joints).
+    pub points: Points,
     /// Op counts of each emitted function, in emission order.
     pub op_counts: Vec<(String, OpCounts)>,
     /// Positions to draw (symbolic, evaluated at the reference pose).
@@ -551,27 +576,61 @@ impl Report {
             });
             ik.push(chains);
         }
-        let mut overrides: HashMap<SymbolId, String> = HashMap::new();
+        let points = points(&model);
+        // Each symbol the report introduces, with what it means (for the symbol table): the
+        // solved point of each circle intersection is written as the mechanism point it is.
+        let mut overrides: HashMap<SymbolId, Override> = HashMap::new();
+        let mut name_point = |xy: [SymbolId; 2], p: &PointName| {
+            for (s, tex, axis) in [(xy[0], &p.x, "x"), (xy[1], &p.y, "y")] {
+                overrides.insert(
+                    s,
+                    Override {
+                        tex: tex.clone(),
+                        meaning: format!("{axis} of {}", p.meaning),
+                    },
+                );
+            }
+        };
         for l in &loops {
             if let LoopRecipe::Dyad { point, .. } = l {
-                overrides.insert(point[0], "X_{x}".into());
-                overrides.insert(point[1], "X_{y}".into());
+                name_point(*point, loop_point(&model, &points, l));
             }
         }
         for chain in ik.iter().flatten().flatten() {
-            overrides.insert(chain.point[0], "X_{x}".into());
-            overrides.insert(chain.point[1], "X_{y}".into());
+            let joint = model.coordinates[chain.unknowns[1]].joint;
+            name_point(chain.point, &points.joints[joint]);
         }
-        for t in &targets {
-            overrides.insert(t[0], "X_{e}".into());
-            overrides.insert(t[1], "Y_{e}".into());
+        let paper = is_paper_model(&model);
+        for (t, target) in targets.iter().enumerate() {
+            let task = &linkage.task_points[t].name;
+            let foot = paper && task == "foot";
+            for (s, tex, axis) in [(target[0], "X_{e}", "x"), (target[1], "Y_{e}", "y")] {
+                let meaning = match foot {
+                    // The target of the foot is where the foot is: the paper's (X_e, Y_e).
+                    true => format!("{axis} of {}", points.closures[0].meaning),
+                    false => format!("{axis} of the inverse-kinematics target of `{task}`"),
+                };
+                overrides.insert(
+                    s,
+                    Override {
+                        tex: tex.into(),
+                        meaning,
+                    },
+                );
+            }
         }
         let multipliers: Vec<SymbolId> = (0..model.nc())
             .map(|r| {
                 let s = model
                     .arena
                     .declare(&format!("report_lambda_{}", r + 1), SymbolKind::Other);
-                overrides.insert(s, format!("\\lambda_{{{}}}", r + 1));
+                overrides.insert(
+                    s,
+                    Override {
+                        tex: format!("\\lambda_{{{}}}", r + 1),
+                        meaning: format!("cut-joint force, row {} of Phi", r + 1),
+                    },
+                );
                 s
             })
             .collect();
@@ -621,6 +680,7 @@ impl Report {
         let geometry = geometry(&mut model);
         Ok(Report {
             multipliers,
+            points,
             overrides,
             model,
             values,

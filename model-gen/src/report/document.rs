@@ -4,10 +4,11 @@
 //! plain ASCII text), and converted for LaTeX; every formula is printed from the report's
 //! expressions by [`Notation`].
 
-use super::content::{HalfAnglePart, LoopRecipe, Quantity, Report, Side};
+use super::content::{HalfAnglePart, LoopRecipe, Quantity, Report, Side, loop_point};
 use super::notation::{Notation, Target, break_lines, name_tex, text_in_math, visual_width};
 use super::numeric::{Evaluator, SolveError};
 use super::paper;
+use super::points::PointName;
 use super::svg::{Drawing, draw};
 use crate::mechanics::DyadShape;
 use crate::sym::ExprId;
@@ -17,6 +18,29 @@ use std::collections::HashMap;
 
 /// Heading of the Markdown appendix with the plain-text formulas (the tests read it).
 pub const PLAIN_TEXT_HEADING: &str = "Plain text of the emitted formulas";
+
+/// Operations of one call of `model_kernel::circle_intersection`, counted by hand from
+/// `generated/kernel/src/geometry.rs` (the emitter's op counts stop at the call): dx, dy and
+/// d² (2 sub, 2 mul, 1 add), d = √d², a = (r1² − r2² + d²)/(2d) (2 add, 1 mul, 1 div),
+/// h² = r1² − a² (1 mul, 1 sub), h = side·√h² (1 mul), X = C1 + (a D ± h R90 D)/d
+/// (4 mul, 4 add, 2 div).
+const CIRCLE_INTERSECTION_OPS: crate::sym::OpCounts = crate::sym::OpCounts {
+    adds: 10,
+    muls: 9,
+    divs: 3,
+    trig: 0,
+    sqrts: 2,
+};
+
+/// Operations of one call of `model_kernel::wrap_angle`: (centre + π − angle) / 2π, floored,
+/// times 2π, plus the angle (the `floor` itself is not in any column).
+const WRAP_ANGLE_OPS: crate::sym::OpCounts = crate::sym::OpCounts {
+    adds: 3,
+    muls: 1,
+    divs: 1,
+    trig: 0,
+    sqrts: 0,
+};
 
 /// Printed characters per line of a display equation.
 const BUDGET: usize = 78;
@@ -66,6 +90,8 @@ pub struct Doc {
     pub title: String,
     pub intro: Vec<Block>,
     pub sections: Vec<Section>,
+    /// Every symbol the document prints or defines, with its meanings.
+    pub symbols: super::symbols::SymbolTable,
 }
 
 #[derive(Template)]
@@ -324,13 +350,120 @@ impl<'r> Builder<'r> {
         display(self.target, lhs, rhs, tag)
     }
 
-    /// `lhs = <formula q>`, if the report has it.
+    /// `lhs = <formula q>`, if the report has it; the left-hand side is recorded in the symbol
+    /// table as meaning `q`.
     pub(super) fn eq_of(&self, lhs: &str, q: Quantity) -> Option<String> {
+        if let Some(meaning) = self.meaning(q) {
+            // `G_{1} = \partial V / \partial Q_{1}` defines G_{1}.
+            let symbol = lhs.split(" = ").next().unwrap_or(lhs);
+            self.notation.define(symbol, &meaning);
+        }
         self.tex(q).map(|rhs| self.eq(lhs, &rhs))
+    }
+
+    /// Records a hand-written symbol of the document.
+    pub(super) fn define(&self, symbol: &str, meaning: &str) {
+        self.notation.define(symbol, meaning);
+    }
+
+    /// What the left-hand side of a printed formula of `q` means (`None` when it is not a new
+    /// symbol: a coordinate solved for, a distance between named points).
+    fn meaning(&self, q: Quantity) -> Option<String> {
+        let l = &self.report.model.linkage;
+        let axis = |a: usize| Self::axis_name(a);
+        let coord = |i: usize| self.report.model.coordinates[i].name.clone();
+        Some(match q {
+            Quantity::ParameterDefinition { parameter } => {
+                format!("parameter {}", l.parameters[parameter].name)
+            }
+            Quantity::ComPosition { body, axis: a } => {
+                format!("{} of the centroid of {}", axis(a), l.bodies[body].name)
+            }
+            Quantity::ComVelocity { body, axis: a } => format!(
+                "velocity along {} of the centroid of {}",
+                axis(a),
+                l.bodies[body].name
+            ),
+            Quantity::AngularVelocity { body } => {
+                format!("angular velocity of {}", l.bodies[body].name)
+            }
+            Quantity::KineticEnergy => "kinetic energy".into(),
+            Quantity::PotentialEnergy => "potential energy".into(),
+            Quantity::KineticEnergyPartial { coordinate } => {
+                format!("dK/d{}", coord(coordinate))
+            }
+            Quantity::MassMatrix { row, col } => format!("mass matrix entry ({row}, {col})"),
+            Quantity::Coriolis { row, col } => format!("Coriolis matrix entry ({row}, {col})"),
+            Quantity::CoriolisForce { row } => format!("Coriolis force, row {row}"),
+            Quantity::Gravity { row } => format!("gravity torque, row {row}"),
+            Quantity::ClosurePoint {
+                closure,
+                side,
+                axis: a,
+            } => format!(
+                "{} of point {} of the cut joint {}",
+                axis(a),
+                if side == Side::A { "a" } else { "b" },
+                l.closures[closure].name
+            ),
+            Quantity::ClosureResidual { row } => format!("closure residual, row {row}"),
+            Quantity::ClosureJacobian { row, col } => {
+                format!("closure Jacobian entry ({row}, {col})")
+            }
+            Quantity::ClosureBias { row } => format!("closure bias, row {row}"),
+            Quantity::ParallelMeasure { step } => format!("parallel measure of loop step {step}"),
+            Quantity::TaskPosition { task, axis: a } => {
+                format!("{} of task point {}", axis(a), l.task_points[task].name)
+            }
+            Quantity::TaskJacobian { task, row, col } => format!(
+                "Jacobian entry ({row}, {col}) of task point {}",
+                l.task_points[task].name
+            ),
+            Quantity::TaskBias { task, row } => {
+                format!("bias row {row} of task point {}", l.task_points[task].name)
+            }
+            Quantity::SerialMeasure { task, chain } => format!(
+                "serial measure of chain {chain} of task point {}",
+                l.task_points[task].name
+            ),
+            Quantity::ConstraintLhs { coordinate } => {
+                format!("cut-joint forces on the row of {}", coord(coordinate))
+            }
+            Quantity::ConstraintRhs { coordinate } => {
+                format!("tree dynamics on the row of {}", coord(coordinate))
+            }
+            // Centres are named points (recorded by `point_eq`); radii are distances between
+            // them; angles are the coordinates they solve for.
+            Quantity::LoopCentre { .. }
+            | Quantity::IkCentre { .. }
+            | Quantity::LoopRadiusSq { .. }
+            | Quantity::IkRadiusSq { .. }
+            | Quantity::LoopAngle { .. }
+            | Quantity::IkAngle { .. }
+            | Quantity::HalfAngle { .. } => return None,
+        })
     }
 
     pub(super) fn coordinate(&self, i: usize) -> String {
         self.notation.symbol(self.report.model.coordinates[i].q)
+    }
+
+    /// The wrapping centre of coordinate `i` (the midpoint of its limits), `\bar Q_{3}`.
+    fn bar(&self, i: usize) -> String {
+        let c = self.coordinate(i);
+        let bar = if c.starts_with("\\text") || !c.starts_with('\\') {
+            format!("\\bar{{{c}}}")
+        } else {
+            format!("\\bar{c}")
+        };
+        self.define(
+            &bar,
+            &format!(
+                "wrapping centre of {}",
+                self.report.model.coordinates[i].name
+            ),
+        );
+        bar
     }
 
     /// The symbol of parameter `name`.
@@ -401,7 +534,7 @@ impl<'r> Builder<'r> {
     fn intro(&self) -> Vec<Block> {
         let l = &self.report.model.linkage;
         let mut out = vec![self.text(&format!(
-            "{} Generated by `model-gen report` from `{}`. Every formula below is printed by the symbolic engine of `model-gen` from the model it derives from the spec: the very expressions the Rust emitter turns into `generated::{}` (API: `docs/generated-api.md`). For reading, the terms of each expression are grouped by their trigonometric and velocity factors, and $|k|$, $\\sqrt{{k^{{2}}}}$ and $\\operatorname{{atan2}}(k \\sin\\theta, k \\cos\\theta)$ are reduced to $k$ and $\\theta$ for products $k$ of parameters the spec declares positive. The test `model-gen/tests/report_formulas.rs` evaluates each printed expression, and parses and evaluates the plain-text forms at the end of the Markdown version, against the generated code at random states.",
+            "{} Generated by `model-gen report` from `{}`. Every formula below is printed by the symbolic engine of `model-gen` from the model it derives from the spec: the very expressions the Rust emitter turns into `generated::{}` (API: `docs/generated-api.md`). For reading, the terms of each expression are grouped by their trigonometric and velocity factors, and $|\\kappa|$, $\\sqrt{{\\kappa^{{2}}}}$ and $\\operatorname{{atan2}}(\\kappa \\sin\\vartheta, \\kappa \\cos\\vartheta)$ are reduced to $\\kappa$ and $\\vartheta$ for products $\\kappa$ of parameters the spec declares positive. The test `model-gen/tests/report_formulas.rs` evaluates each printed expression, and parses and evaluates the plain-text forms at the end of the Markdown version, against the generated code at random states.",
             if l.description.is_empty() { String::new() } else { format!("{}.", l.description.trim_end_matches('.')) },
             l.source,
             l.name
@@ -413,7 +546,7 @@ impl<'r> Builder<'r> {
             notation.push_str("as in the paper, $C_{1} = \\cos Q_{1}$, $S_{13} = \\sin(Q_{1} + Q_{3})$ and $S_{13-24} = \\sin(Q_{1} + Q_{3} - Q_{2} - Q_{4})$; ");
         }
         notation.push_str(
-            "parameters are written as in the spec (`lc3` is $L_{c3}$, names with underscores upright). Units are SI (m, kg, s, rad).",
+            "parameters are written as in the spec (`lc3` is $L_{c3}$, names with underscores upright); $M_{ij}$, $c_{ij}$ and $G_i$ are the entries of the mass matrix $M$, the Coriolis matrix $C$ and the gravity vector $G$; points of the mechanism have the names of the point table of section 1 and of the drawing. Every symbol has one meaning in the whole report (the test `report_symbols` checks it). Units are SI (m, kg, s, rad).",
         );
         out.push(self.text(&notation));
         out.push(self.text(&format!(
@@ -457,10 +590,68 @@ impl<'r> Builder<'r> {
                 .collect();
             blocks.push(self.table(&["Coordinate", "", "Reference pose"], "lll", rows));
         }
+        blocks.extend(self.point_table());
         Section {
             title: "Mechanism and reference pose".into(),
             blocks,
         }
+    }
+
+    /// The named points (section 1): what each is and where it is at the reference pose.
+    fn point_table(&self) -> Vec<Block> {
+        let report = self.report;
+        let geometry = &report.geometry;
+        let place = |p: [ExprId; 2]| -> String {
+            let Ok(q) = &self.pose else {
+                return "-".into();
+            };
+            let zero = vec![0.0; q.len()];
+            match self.eval.eval_many(&p, q, &zero, &HashMap::new()) {
+                Ok(v) => format!("({}, {})", fmt_num(v[0]), fmt_num(v[1])),
+                Err(_) => "-".into(),
+            }
+        };
+        let mut rows: Vec<Vec<String>> = Vec::new();
+        let mut seen = Vec::new();
+        let named = report
+            .points
+            .joints
+            .iter()
+            .zip(geometry.joints.iter().map(|j| j.at))
+            .chain(
+                report
+                    .points
+                    .closures
+                    .iter()
+                    .zip(geometry.cuts.iter().map(|c| c.at)),
+            );
+        for (name, at) in named {
+            if seen.contains(&name.symbol) {
+                continue;
+            }
+            seen.push(name.symbol.clone());
+            self.define(&name.symbol, &name.meaning);
+            rows.push(vec![
+                format!("${}$", name.symbol),
+                name.label.clone(),
+                name.meaning.clone(),
+                place(at),
+            ]);
+        }
+        if rows.is_empty() {
+            return vec![];
+        }
+        vec![
+            self.text(&format!(
+                "Points: the equations and the drawing name the mechanism's points as below ({}world frame, m).",
+                if geometry.projected { "projected onto the x-y plane; " } else { "" }
+            )),
+            self.table(
+                &["Point", "In the drawing", "What", "At the reference pose"],
+                "llp{0.45\\textwidth}l",
+                rows,
+            ),
+        ]
     }
 
     fn parameters(&self) -> Section {
@@ -703,6 +894,31 @@ impl<'r> Builder<'r> {
         }
     }
 
+    /// The world position of point a or b of cut joint `k` (one axis, or the vector): `p_{a}`,
+    /// `p_{b,x}`, with the cut joint's number `p_{a}^{(2)}` when there are several.
+    pub(super) fn closure_point(&self, k: usize, side: Side, axis: Option<usize>) -> String {
+        let end = if side == Side::A { "a" } else { "b" };
+        let sub = match axis {
+            Some(a) => format!("{end},{}", Self::axis_name(a)),
+            None => end.to_string(),
+        };
+        let symbol = if self.report.model.linkage.closures.len() > 1 {
+            format!("p_{{{sub}}}^{{({})}}", k + 1)
+        } else {
+            format!("p_{{{sub}}}")
+        };
+        if axis.is_none() {
+            self.define(
+                &symbol,
+                &format!(
+                    "point {end} of the cut joint {}",
+                    self.report.model.linkage.closures[k].name
+                ),
+            );
+        }
+        symbol
+    }
+
     fn vector_eq(&self, lhs: &str, qs: &[Quantity]) -> Option<String> {
         let parts: Option<Vec<String>> = qs.iter().map(|q| self.tex(*q)).collect();
         let parts = parts?;
@@ -726,7 +942,7 @@ impl<'r> Builder<'r> {
         let knee = paper::is_paper_device(self.report);
         for (k, c) in l.closures.iter().enumerate() {
             let mut eqs = Vec::new();
-            for (side, name) in [(Side::A, "a"), (Side::B, "b")] {
+            for side in [Side::A, Side::B] {
                 let qs: Vec<Quantity> = (0..dims)
                     .map(|axis| Quantity::ClosurePoint {
                         closure: k,
@@ -734,13 +950,13 @@ impl<'r> Builder<'r> {
                         axis,
                     })
                     .collect();
-                let lhs = format!("p_{{{name}}}");
+                let lhs = self.closure_point(k, side, None);
                 match self.vector_eq(&lhs, &qs) {
                     Some(e) => eqs.push(e),
                     None => {
                         for (axis, q) in qs.iter().enumerate() {
                             if let Some(e) =
-                                self.eq_of(&format!("p_{{{name},{}}}", Self::axis_name(axis)), *q)
+                                self.eq_of(&self.closure_point(k, side, Some(axis)), *q)
                             {
                                 eqs.push(e);
                             }
@@ -764,7 +980,7 @@ impl<'r> Builder<'r> {
         }
         let na = model.na();
         blocks.push(self.text(&format!(
-            "The constraint Jacobian $\\Phi_q = \\partial\\Phi/\\partial q = [\\Phi_a \\; \\Phi_p]$: its first {na} columns ($\\Phi_a$) belong to the actuated coordinates, the others ($\\Phi_p$) to the passive ones. Its non-zero entries:"
+            "The constraint Jacobian $\\Phi_q = \\partial\\Phi/\\partial q = [\\Phi_a \\quad \\Phi_p]$: its first {na} columns ($\\Phi_a$) belong to the actuated coordinates, the others ($\\Phi_p$) to the passive ones. Its non-zero entries:"
         )));
         let mut eqs = Vec::new();
         for r in 0..model.nc() {
@@ -801,38 +1017,130 @@ impl<'r> Builder<'r> {
         })
     }
 
+    /// The circle intersection, written once with formal centres, radii and result (the steps
+    /// and chains below say which named points they stand for).
     fn recipe_equations(&self) -> Vec<String> {
+        for (symbol, meaning) in [
+            ("O_{1}", "first centre of the circle intersection (formal)"),
+            ("O_{2}", "second centre of the circle intersection (formal)"),
+            ("r_{1}", "first radius of the circle intersection (formal)"),
+            ("r_{2}", "second radius of the circle intersection (formal)"),
+            (
+                "d_{12}",
+                "distance between the centres of the circle intersection",
+            ),
+            (
+                "\\ell",
+                "distance along O1 -> O2 to the foot of X in the circle intersection",
+            ),
+            (
+                "h",
+                "signed distance of X from the line O1 -> O2 in the circle intersection",
+            ),
+            ("\\sigma", "branch sign of the circle intersection"),
+            ("X", "the point the circle intersection solves for (formal)"),
+            ("R_{90}", "rotation by +90 degrees"),
+        ] {
+            self.define(symbol, meaning);
+        }
         vec![
-            self.eq("D", "O_{2} - O_{1}, \\qquad d = |D|"),
-            self.eq("a", "\\frac{r_{1}^{2} - r_{2}^{2} + d^{2}}{2 d}, \\qquad h = \\sigma \\sqrt{r_{1}^{2} - a^{2}}"),
-            self.eq("X", "O_{1} + \\frac{a D + h R_{90} D}{d}, \\qquad R_{90} (x, y) = (-y, x)"),
+            self.eq("d_{12}", "\\left|O_{2} - O_{1}\\right|, \\qquad \\ell = \\frac{r_{1}^{2} - r_{2}^{2} + d_{12}^{2}}{2 d_{12}}, \\qquad h = \\sigma \\sqrt{r_{1}^{2} - \\ell^{2}}"),
+            self.eq("X", "O_{1} + \\frac{\\ell \\left(O_{2} - O_{1}\\right) + h R_{90} \\left(O_{2} - O_{1}\\right)}{d_{12}}, \\qquad R_{90} (x, y) = (-y, x)"),
         ]
     }
 
+    /// A named point's defining equation (a circle centre of a step or chain).
+    fn point_eq(&self, name: &PointName, qs: &[Quantity; 2]) -> Option<String> {
+        self.define(&name.symbol, &name.meaning);
+        self.vector_eq(&name.symbol, qs)
+    }
+
+    /// The centres and radii of one circle intersection: `centre1`, `centre2` named points (the
+    /// second `None` for an IK target, already named), `x` the point solved for.
     fn circle(
         &self,
-        c1: [Quantity; 2],
-        c2: Option<[Quantity; 2]>,
+        c1: (&PointName, [Quantity; 2]),
+        c2: (&PointName, Option<[Quantity; 2]>),
+        x: &PointName,
         r: [Quantity; 2],
     ) -> Vec<String> {
         let mut eqs = Vec::new();
-        if let Some(e) = self.vector_eq("O_{1}", &c1) {
-            eqs.push(e);
-        }
-        match c2 {
-            Some(c2) => {
-                if let Some(e) = self.vector_eq("O_{2}", &c2) {
-                    eqs.push(e);
-                }
+        eqs.extend(self.point_eq(c1.0, &c1.1));
+        match c2.1 {
+            Some(q) => eqs.extend(self.point_eq(c2.0, &q)),
+            None => {
+                self.define(&c2.0.symbol, &c2.0.meaning);
+                eqs.push(self.eq(
+                    &c2.0.symbol,
+                    &format!("\\left({}, {}\\right)", c2.0.x, c2.0.y),
+                ));
             }
-            None => eqs.push(self.eq("O_{2}", "\\left(X_{e}, Y_{e}\\right)")),
         }
-        for (k, q) in r.iter().enumerate() {
-            if let Some(e) = self.eq_of(&format!("r_{{{}}}^{{2}}", k + 1), *q) {
-                eqs.push(e);
-            }
+        for (centre, q) in [c1.0, c2.0].iter().zip(r) {
+            let lhs = format!("\\left|{} - {}\\right|^{{2}}", x.symbol, centre.symbol);
+            eqs.extend(self.eq_of(&lhs, q));
         }
         eqs
+    }
+
+    /// The position of a drawn point at the reference pose.
+    fn at_reference(&self, p: [ExprId; 2]) -> Option<[f64; 2]> {
+        let q = self.pose.as_ref().ok()?;
+        let v = self
+            .eval
+            .eval_many(&p, q, &vec![0.0; q.len()], &HashMap::new())
+            .ok()?;
+        Some([v[0], v[1]])
+    }
+
+    /// A mode in mechanical words: on which side of the line `from → to` the point `x` lies
+    /// for the sign `sigma` of h (+1: left, counter-clockwise), and how far off the line it is
+    /// at the reference pose.
+    pub(super) fn side_words(
+        &self,
+        x: (&PointName, [ExprId; 2]),
+        from: (&PointName, [ExprId; 2]),
+        to: (&PointName, [ExprId; 2]),
+        sigma: f64,
+    ) -> String {
+        let left = sigma > 0.0;
+        let mut words = format!(
+            "${}$ lies {} of the line ${} \\to {}$",
+            x.0.symbol,
+            if left { "left" } else { "right" },
+            from.0.symbol,
+            to.0.symbol
+        );
+        if let (Some(px), Some(pa), Some(pb)) = (
+            self.at_reference(x.1),
+            self.at_reference(from.1),
+            self.at_reference(to.1),
+        ) {
+            let (dx, dy) = (pb[0] - pa[0], pb[1] - pa[1]);
+            let length = dx.hypot(dy);
+            if length > 1e-12 {
+                let cross = dx * (px[1] - pa[1]) - dy * (px[0] - pa[0]);
+                // Where that side is on the page, for a line closer to horizontal or vertical.
+                let page = if dx.abs() >= dy.abs() {
+                    if (dx > 0.0) == left { "above" } else { "below" }
+                } else if (dy > 0.0) == left {
+                    "left of"
+                } else {
+                    "right of"
+                };
+                words.push_str(&format!(
+                    " (looking from ${}$ to ${}$; on the page, {page} it), {} m off it at the reference pose",
+                    from.0.symbol,
+                    to.0.symbol,
+                    fmt_num((cross / length).abs())
+                ));
+                if (cross > 0.0) != left {
+                    words
+                        .push_str(" (where it is on the other side: the pose is not in this mode)");
+                }
+            }
+        }
+        words
     }
 
     fn forward_kinematics(&self) -> Option<Section> {
@@ -842,10 +1150,17 @@ impl<'r> Builder<'r> {
             return None;
         }
         let mut blocks = vec![
-            self.text("The passive coordinates follow from the actuated ones loop by loop, in dependency order. A loop with two unknown revolutes is a 2R dyad, solved in closed form by intersecting two circles (centres $O_1$, $O_2$, radii $r_1$, $r_2$); the sign $\\sigma$ of $h$ is the branch:"),
+            self.text("The passive coordinates follow from the actuated ones loop by loop, in dependency order. A loop with two unknown revolutes is a 2R dyad, solved in closed form by intersecting two circles, written once here with formal centres $O_1$, $O_2$, radii $r_1$, $r_2$ and result $X$ (each step below says which points of the mechanism they are); the sign $\\sigma$ of $h$ is the branch:"),
             Block::Equations(self.recipe_equations()),
-            self.text("The sign $\\sigma = +1$ puts $X$ counter-clockwise of $O_1 \\to O_2$. Each angle is then the difference of two directions, evaluated in order, and wrapped by whole turns into $(c - \\pi, c + \\pi]$, $c$ the midpoint of the coordinate's limits (0 without limits). A circle intersection that does not exist ($r_1^2 - a^2 < 0$) is reported as unreachable, never NaN."),
+            self.text("The sign $\\sigma = +1$ puts $X$ left of the line $O_1 \\to O_2$ (counter-clockwise of it), $\\sigma = -1$ right of it. Each angle is then the difference of two directions, evaluated in order, and wrapped by whole turns into $(\\bar q - \\pi, \\bar q + \\pi]$, $\\bar q$ the midpoint of the coordinate's limits (0 without limits). A circle intersection that does not exist ($r_1^2 - \\ell^2 < 0$) is reported as unreachable, never NaN."),
         ];
+        self.define(
+            "\\bar q",
+            "midpoint of a coordinate's limits (wrapping centre)",
+        );
+        let points = &self.report.points;
+        let geometry = &self.report.geometry;
+        let joint_of = |u: usize| model.coordinates[u].joint;
         for (step, recipe) in self.report.loops.iter().enumerate() {
             match recipe {
                 LoopRecipe::Dyad {
@@ -860,49 +1175,51 @@ impl<'r> Builder<'r> {
                         .iter()
                         .map(|u| format!("${}$", self.coordinate(*u)))
                         .collect();
+                    let x = loop_point(model, points, recipe);
+                    let x_at = match shape {
+                        DyadShape::Split => geometry.cuts[*closure].at,
+                        DyadShape::Serial => geometry.joints[joint_of(unknowns[1])].at,
+                    };
+                    let c1 = (
+                        &points.joints[joint_of(unknowns[0])],
+                        geometry.joints[joint_of(unknowns[0])].at,
+                    );
+                    let c2 = match shape {
+                        DyadShape::Split => (
+                            &points.joints[joint_of(unknowns[1])],
+                            geometry.joints[joint_of(unknowns[1])].at,
+                        ),
+                        DyadShape::Serial => {
+                            (&points.closures[*closure], geometry.cuts[*closure].at)
+                        }
+                    };
                     let what = match shape {
                         DyadShape::Split => format!(
-                            "a split dyad: {} turns the link of point a, {} the link of point b, and $X$ is the pinned point",
-                            u[0], u[1]
+                            "a split dyad: {} turns the link of point a about ${}$, {} the link of point b about ${}$, and the pinned point ${}$ is the intersection",
+                            u[0], c1.0.symbol, u[1], c2.0.symbol, x.symbol
                         ),
                         DyadShape::Serial => format!(
-                            "a serial dyad: {} and {} turn two links in series on one side, the other side is known, and $X$ is the joint between them",
-                            u[0], u[1]
+                            "a serial dyad: {} and {} turn two links in series from ${}$, the other end is pinned at the known ${}$, and the joint ${}$ between the two links is the intersection",
+                            u[0], u[1], c1.0.symbol, c2.0.symbol, x.symbol
                         ),
                     };
                     blocks.push(self.text(&format!(
-                        "Step {}: cut joint `{}`, {}. Assembly mode {} (spec), so $\\sigma = {}$.",
+                        "Step {}: cut joint `{}`, {}: $O_1 = {}$, $O_2 = {}$, $X = {}$. Assembly mode {} (spec), so $\\sigma = {}$: {}.",
                         step + 1,
                         l.closures[*closure].name,
                         what,
+                        c1.0.symbol,
+                        c2.0.symbol,
+                        x.symbol,
                         mode_word(*mode),
-                        if *sign > 0.0 { "+1" } else { "-1" }
+                        if *sign > 0.0 { "+1" } else { "-1" },
+                        self.side_words((x, x_at), c1, c2, *sign)
                     )));
+                    let centre = |centre, axis| Quantity::LoopCentre { step, centre, axis };
                     let mut eqs = self.circle(
-                        [
-                            Quantity::LoopCentre {
-                                step,
-                                centre: 0,
-                                axis: 0,
-                            },
-                            Quantity::LoopCentre {
-                                step,
-                                centre: 0,
-                                axis: 1,
-                            },
-                        ],
-                        Some([
-                            Quantity::LoopCentre {
-                                step,
-                                centre: 1,
-                                axis: 0,
-                            },
-                            Quantity::LoopCentre {
-                                step,
-                                centre: 1,
-                                axis: 1,
-                            },
-                        ]),
+                        (c1.0, [centre(0, 0), centre(0, 1)]),
+                        (c2.0, Some([centre(1, 0), centre(1, 1)])),
+                        x,
                         [
                             Quantity::LoopRadiusSq { step, centre: 0 },
                             Quantity::LoopRadiusSq { step, centre: 1 },
@@ -920,11 +1237,8 @@ impl<'r> Builder<'r> {
                     let centres: Vec<String> = unknowns
                         .iter()
                         .map(|u| {
-                            format!(
-                                "$c = {}$ for ${}$",
-                                fmt_num(self.report.limit_midpoint(*u)),
-                                self.coordinate(*u)
-                            )
+                            let bar = self.bar(*u);
+                            format!("${bar} = {}$", fmt_num(self.report.limit_midpoint(*u)))
                         })
                         .collect();
                     blocks.push(self.text(&format!(
@@ -992,7 +1306,15 @@ impl<'r> Builder<'r> {
                     self.vector_code(&task.at.position)
                 ),
             };
-            blocks.push(self.text(&format!("Task point `{}` at {place}: position, Jacobian over the tree coordinates, and its bias $\\dot J \\dot q$.", task.name)));
+            let jacobian = format!("J_{{{}}}", text_in_math(&task.name, self.target));
+            self.define(
+                &jacobian,
+                &format!(
+                    "Jacobian of task point {} over the tree coordinates",
+                    task.name
+                ),
+            );
+            blocks.push(self.text(&format!("Task point `{}` at {place}: position, Jacobian ${jacobian}$ over the tree coordinates, and its bias ${}$.", task.name, format_args!("\\dot {jacobian} \\dot q"))));
             let mut eqs = Vec::new();
             let name = |axis: usize| {
                 format!(
@@ -1030,44 +1352,48 @@ impl<'r> Builder<'r> {
             for axis in 0..dims {
                 let q = Quantity::TaskBias { task: t, row: axis };
                 if let Some(e) = self.eq_of(
-                    &format!("(\\dot J \\dot q)_{{{}}}", Self::axis_name(axis)),
+                    &format!("(\\dot {jacobian} \\dot q)_{{{}}}", Self::axis_name(axis)),
                     q,
                 ) {
                     eqs.push(e);
                 }
             }
             blocks.push(Block::Equations(eqs));
-            blocks.push(self.text("Over the actuated coordinates: $J_a = J S$ and $\\dot J_a \\dot q_a = J \\dot S \\dot q_a + \\dot J \\dot q$, with $S$ of the reduced dynamics section (in closed form in the generated code, where every loop's passive block has at most three unknowns)."));
+            blocks.push(self.text(&format!("Over the actuated coordinates the Jacobian is ${jacobian} S$ and its bias ${jacobian} \\dot S \\dot q_a + \\dot {jacobian} \\dot q$, with $S$ of the reduced dynamics section (in closed form in the generated code, where every loop's passive block has at most three unknowns).")));
             if let Some(chains) = self.report.ik.get(t).and_then(|c| c.as_ref()) {
+                let target = self.target_point(t);
                 blocks.push(self.text(&format!(
-                    "Inverse kinematics of `{}`: every chain reaching the point (the point's own chain first, then those pinned to it by cut joints) is a 2R dyad from the ground; each is solved for the target $(X_e, Y_e)$ by the circle intersection of the forward kinematics section with $O_2 = (X_e, Y_e)$, its elbow being $X$. The working mode of a chain is the sign of $\\det \\partial P / \\partial(q_{{proximal}}, q_{{distal}})$, the sign of the sine of its elbow angle. The proximal angle also has the half-angle form of the paper's Eq. 9 as corrected in errata 5, printed below each chain from the same circle data: $N = 2 r_1 Y' \\pm \\sqrt{{\\Delta}}$ and $D = r_1^2 + 2 r_1 X' - r_2^2 + \\rho^2$, with $(X', Y') = (X_e, Y_e) - O_1$, $\\rho^2 = X'^2 + Y'^2$ and $\\Delta = ((r_1 + r_2)^2 - \\rho^2)(\\rho^2 - (r_1 - r_2)^2)$; the sign of the root is $\\sigma$.",
-                    task.name
+                    "Inverse kinematics of `{}`: every chain reaching the point (the point's own chain first, then those pinned to it by cut joints) is a 2R dyad from the ground; each is solved for the target ${}$ by the circle intersection of the forward kinematics section with $O_1$ the chain's ground pivot, $O_2 = {}$ and $X$ its elbow. The working mode of a chain is the sign of $\\det \\partial {} / \\partial(q_{{proximal}}, q_{{distal}})$, the sign of the sine of its elbow angle. The proximal angle also has the half-angle form of the paper's Eq. 9 as corrected in errata 5, printed below chain $c$ from the same circle data: $\\tan(q_{{proximal}}/2) = u_c / v_c$ with $u_c = 2 r_1 Y' + \\sigma \\sqrt{{\\Delta_c}}$ and $v_c = r_1^2 + 2 r_1 X' - r_2^2 + d_{{12}}^2$, where $(X', Y') = {} - O_1$, $d_{{12}}^2 = X'^2 + Y'^2$ (the distance $d_{{12}}$ of the circle intersection) and $\\Delta_c = ((r_1 + r_2)^2 - d_{{12}}^2)(d_{{12}}^2 - (r_1 - r_2)^2)$.",
+                    task.name,
+                    target.symbol,
+                    target.symbol,
+                    target.symbol,
+                    target.symbol,
                 )));
                 for (c, chain) in chains.iter().enumerate() {
                     let u0 = self.coordinate(chain.unknowns[0]);
                     let u1 = self.coordinate(chain.unknowns[1]);
+                    let (pivot, elbow) = self.chain_points(chain);
                     blocks.push(self.text(&format!(
-                        "Chain {} through `{}` (${u0}$ proximal, ${u1}$ distal): working mode {}{}, so $\\sigma = {}$.",
+                        "Chain {} through `{}` (${u0}$ proximal about ${}$, ${u1}$ distal about the elbow ${}$): working mode {}{}, so $\\sigma = {}$: {}.",
                         c + 1,
                         chain.body,
+                        pivot.0.symbol,
+                        elbow.0.symbol,
                         mode_word(chain.mode),
                         if chain.mode_from_spec { " (spec)" } else { " (default: the spec gives none)" },
-                        if chain.sign > 0.0 { "+1" } else { "-1" }
+                        if chain.sign > 0.0 { "+1" } else { "-1" },
+                        self.side_words(elbow, pivot, (&target, self.report.geometry.tasks[t].at), chain.sign)
                     )));
+                    let centre = |axis| Quantity::IkCentre {
+                        task: t,
+                        chain: c,
+                        axis,
+                    };
                     let mut eqs = self.circle(
-                        [
-                            Quantity::IkCentre {
-                                task: t,
-                                chain: c,
-                                axis: 0,
-                            },
-                            Quantity::IkCentre {
-                                task: t,
-                                chain: c,
-                                axis: 1,
-                            },
-                        ],
-                        None,
+                        (pivot.0, [centre(0), centre(1)]),
+                        (&target, None),
+                        elbow.0,
                         [
                             Quantity::IkRadiusSq {
                                 task: t,
@@ -1106,7 +1432,49 @@ impl<'r> Builder<'r> {
         })
     }
 
-    /// `q = 2 tan⁻¹(N / D) + offset`, N = 2 r1 Y′ ± √Δ, and Δ.
+    /// The IK target of task point `t` as a named point: the paper's foot E, or `T_{name}`.
+    pub(super) fn target_point(&self, t: usize) -> PointName {
+        let task = &self.report.model.linkage.task_points[t].name;
+        if paper::is_paper_device(self.report) && task == "foot" {
+            return self.report.points.closures[0].clone();
+        }
+        PointName {
+            symbol: format!("T_{{{}}}", text_in_math(task, self.target)),
+            x: "X_{e}".into(),
+            y: "Y_{e}".into(),
+            meaning: format!("the inverse-kinematics target of `{task}`"),
+            label: task.clone(),
+        }
+    }
+
+    /// The ground pivot and the elbow of an IK chain, with their drawn positions.
+    pub(super) fn chain_points(
+        &self,
+        chain: &super::content::IkRecipe,
+    ) -> ((&'r PointName, [ExprId; 2]), (&'r PointName, [ExprId; 2])) {
+        let report = self.report;
+        let joint = |k: usize| report.model.coordinates[chain.unknowns[k]].joint;
+        let point = |k: usize| {
+            (
+                &report.points.joints[joint(k)],
+                report.geometry.joints[joint(k)].at,
+            )
+        };
+        (point(0), point(1))
+    }
+
+    /// The index of chain `chain` of task `task` in the names of its half-angle parts and
+    /// serial measure: the chain number, prefixed by the task's when several tasks have IK.
+    pub(super) fn chain_index(&self, task: usize, chain: usize) -> String {
+        let with_ik = self.report.ik.iter().filter(|c| c.is_some()).count();
+        if with_ik > 1 {
+            format!("{},{}", task + 1, chain + 1)
+        } else {
+            format!("{}", chain + 1)
+        }
+    }
+
+    /// `q = 2 tan⁻¹(u_c / v_c) + offset`, u_c = 2 r1 Y′ ± √Δ_c, and Δ_c.
     pub(super) fn half_angle_eq(&self, task: usize, chain: usize, lhs: &str) -> Option<String> {
         let expr = |p| {
             self.report.expr(Quantity::HalfAngle {
@@ -1129,7 +1497,24 @@ impl<'r> Builder<'r> {
         } else {
             format!(" + {o}")
         };
-        let names = HashMap::from([(disc, "\\Delta".to_string())]);
+        let index = self.chain_index(task, chain);
+        let task_name = &self.report.model.linkage.task_points[task].name;
+        let (u, v, delta) = (
+            format!("u_{{{index}}}"),
+            format!("v_{{{index}}}"),
+            format!("\\Delta_{{{index}}}"),
+        );
+        for (symbol, what) in [
+            (&u, "numerator"),
+            (&v, "denominator"),
+            (&delta, "discriminant"),
+        ] {
+            self.define(
+                symbol,
+                &format!("{what} of the half-angle form of chain {index} of {task_name}"),
+            );
+        }
+        let names = HashMap::from([(disc, delta.clone())]);
         let n = self.notation.tex_with(n, &names);
         let d = self.notation.tex(d);
         // Δ is a product of two sums: one row each.
@@ -1150,18 +1535,18 @@ impl<'r> Builder<'r> {
             }
             s
         };
-        let mut delta = rows("\\Delta", &factors[0]);
+        let mut delta_rows = rows(&delta, &factors[0]);
         for f in &factors[1..] {
             for (k, l) in break_lines(f, BUDGET - 4).iter().enumerate() {
                 let lead = if k == 0 { "\\cdot " } else { "" };
-                delta.push_str(&format!(" \\\\\n&\\quad {lead}{l}"));
+                delta_rows.push_str(&format!(" \\\\\n&\\quad {lead}{l}"));
             }
         }
         let body = format!(
-            "{lhs} &= 2 \\tan^{{-1}}\\left(\\frac{{N}}{{D}}\\right){offset}, \\\\\n{}, \\\\\n{}, \\\\\n{}",
-            rows("N", &n),
-            rows("D", &d),
-            delta
+            "{lhs} &= 2 \\tan^{{-1}}\\left(\\frac{{{u}}}{{{v}}}\\right){offset}, \\\\\n{}, \\\\\n{}, \\\\\n{}",
+            rows(&u, &n),
+            rows(&v, &d),
+            delta_rows
         );
         Some(match self.target {
             Target::Markdown => format!("\\begin{{aligned}}\n{body}\n\\end{{aligned}}"),
@@ -1174,7 +1559,8 @@ impl<'r> Builder<'r> {
         let l = &model.linkage;
         let dims = self.dims();
         let mut blocks = vec![self.text(&format!(
-            "Centroid of body $b$ (numbered as in the kinematic tree section) in the world frame, its velocity $\\dot p = \\sum_k \\partial p / \\partial q_k \\, \\dot q_k${}.",
+            "Centroid $(X_b, Y_b{})$ of body $b$ (numbered as in the kinematic tree section) in the world frame, its velocity $\\dot X_b = \\sum_k (\\partial X_b / \\partial q_k) \\dot q_k$ (likewise for the other axes){}.",
+            if dims == 3 { ", Z_b" } else { "" },
             if dims == 2 { ", and the body's absolute angular velocity $\\omega_b$" } else { "" }
         ))];
         let letters = ["X", "Y", "Z"];
@@ -1233,7 +1619,7 @@ impl<'r> Builder<'r> {
                     "Kinetic energy, with $J_b$ the inertia about the centroid, $m_b$ the mass and $\\omega_b$ the absolute angular velocity of body $b$ (the centroid section): ${definition}$."
                 )),
                 Block::Equations(eqs),
-                self.text("Potential energy, $V = -\\sum_b m_b \\, g \\cdot p_b$ with $g$ the gravity vector (see the parameters):"),
+                self.text(&format!("Potential energy, $V = -\\sum_b m_b (g_x X_b + g_y Y_b{})$ with $(g_x, g_y{})$ the gravity vector of the parameters section:", if planar { "" } else { " + g_z Z_b" }, if planar { "" } else { ", g_z" })),
                 Block::Equations(eqv),
             ],
         }
@@ -1258,7 +1644,7 @@ impl<'r> Builder<'r> {
             for j in 0..n {
                 let q = Quantity::Coriolis { row: i, col: j };
                 if !self.is_zero(q)
-                    && let Some(e) = self.eq_of(&format!("C_{{{}}}", self.ij(i, j)), q)
+                    && let Some(e) = self.eq_of(&format!("c_{{{}}}", self.ij(i, j)), q)
                 {
                     c.push(e);
                 }
@@ -1274,9 +1660,9 @@ impl<'r> Builder<'r> {
                 if zeros_m > 0 { "the entries not listed are zero" } else { "every entry of the upper triangle" }
             )),
             Block::Equations(m),
-            self.text("Coriolis and centrifugal matrix from the Christoffel symbols of $M$, so that $\\dot M - 2C$ is skew-symmetric:"),
+            self.text("Coriolis and centrifugal matrix $C$ from the Christoffel symbols of $M$, so that $\\dot M - 2C$ is skew-symmetric; its entries are written $c_{ij}$ (lower case: $C_{13}$ is $\\cos(Q_1 + Q_3)$ in the paper's notation):"),
             Block::Equations(vec![self.eq(
-                "C_{ij}",
+                "c_{ij}",
                 "\\frac{1}{2} \\sum_{k} \\left(\\frac{\\partial M_{ij}}{\\partial q_{k}} + \\frac{\\partial M_{ik}}{\\partial q_{j}} - \\frac{\\partial M_{jk}}{\\partial q_{i}}\\right) \\dot q_{k}",
             )]),
             self.text("The entries not listed are zero:"),
@@ -1405,20 +1791,38 @@ impl<'r> Builder<'r> {
         for (t, chains) in self.report.ik.iter().enumerate() {
             let Some(chains) = chains else { continue };
             any = true;
+            let target = self.target_point(t);
+            let which: Vec<String> = chains
+                .iter()
+                .enumerate()
+                .map(|(c, chain)| {
+                    let (pivot, elbow) = self.chain_points(chain);
+                    format!(
+                        "$s_{{{}}}$: $O_1 = {}$, $X = {}$",
+                        self.chain_index(t, c),
+                        pivot.0.symbol,
+                        elbow.0.symbol
+                    )
+                })
+                .collect();
             blocks.push(self.text(&format!(
-                "Serial (type I) singularities of the chains reaching `{}`: the sine of each chain's elbow, $(J_2 - J_1) \\times (P - J_2) / (r_1 r_2)$, zero when the chain is stretched or folded; its sign is the working mode (`{}_serial_measures`).",
+                "Serial (type I) singularities of the chains reaching `{}`: the sine of each chain's elbow angle, $(X - O_1) \\times (O_2 - X) / (r_1 r_2)$ with the circle intersection of the chain ($O_2 = {}$; {}), zero when the chain is stretched or folded; its sign is the working mode (`{}_serial_measures`).",
                 l.task_points[t].name,
+                target.symbol,
+                which.join(", "),
                 l.task_points[t].name.to_lowercase()
             )));
             let eqs = (0..chains.len())
                 .filter_map(|c| {
                     let q = Quantity::SerialMeasure { task: t, chain: c };
+                    let lhs = format!("s_{{{}}}", self.chain_index(t, c));
+                    self.eq_of(&lhs, q)?;
                     let rhs = self.tex(q)?;
                     let at = self
                         .at_pose(q)
                         .map(|v| format!(" \\qquad \\text{{(reference pose: {})}}", fmt_num(v)))
                         .unwrap_or_default();
-                    Some(self.eq(&format!("s_{{{}}}", c + 1), &format!("{rhs}{at}")))
+                    Some(self.eq(&lhs, &format!("{rhs}{at}")))
                 })
                 .collect();
             blocks.push(Block::Equations(eqs));
@@ -1429,6 +1833,10 @@ impl<'r> Builder<'r> {
             let eqs = (0..self.report.loops.len())
                 .map(|k| {
                     let q = Quantity::ParallelMeasure { step: k };
+                    self.define(
+                        &format!("p_{{{}}}", k + 1),
+                        &format!("parallel measure of loop step {k}"),
+                    );
                     let at = self
                         .at_pose(q)
                         .map(|v| format!(" \\qquad \\text{{(reference pose: {})}}", fmt_num(v)))
@@ -1484,16 +1892,100 @@ impl<'r> Builder<'r> {
             total.sqrts.to_string(),
             total.total().to_string(),
         ]);
-        Section {
-            title: "Operation counts of the emitted functions".into(),
-            blocks: vec![
+        let helpers = self.kernel_calls();
+        let mut blocks_after = Vec::new();
+        if !helpers.is_empty() {
+            let (ci, wa) = (CIRCLE_INTERSECTION_OPS, WRAP_ANGLE_OPS);
+            let mut rows = vec![
+                vec![
+                    "`model_kernel::circle_intersection`, per call".to_string(),
+                    ci.adds.to_string(),
+                    ci.muls.to_string(),
+                    ci.divs.to_string(),
+                    ci.trig.to_string(),
+                    ci.sqrts.to_string(),
+                    ci.total().to_string(),
+                ],
+                vec![
+                    "`model_kernel::wrap_angle`, per call (and one `floor`)".to_string(),
+                    wa.adds.to_string(),
+                    wa.muls.to_string(),
+                    wa.divs.to_string(),
+                    wa.trig.to_string(),
+                    wa.sqrts.to_string(),
+                    wa.total().to_string(),
+                ],
+            ];
+            for (name, circles, wraps) in &helpers {
+                let Some((_, own)) = self.report.op_counts.iter().find(|(n, _)| n == name) else {
+                    continue;
+                };
+                let mut with = *own;
+                for _ in 0..*circles {
+                    with = with.plus(ci);
+                }
+                for _ in 0..*wraps {
+                    with = with.plus(wa);
+                }
+                rows.push(vec![
+                    format!(
+                        "{} with its {circles} + {wraps} kernel calls",
+                        self.code(name)
+                    ),
+                    with.adds.to_string(),
+                    with.muls.to_string(),
+                    with.divs.to_string(),
+                    with.trig.to_string(),
+                    with.sqrts.to_string(),
+                    with.total().to_string(),
+                ]);
+            }
+            blocks_after.push(self.text("The rows above count the generated straight-line code only. The closed-form solvers also call two functions of the kernel crate, not counted there: the circle intersection of each loop step and IK chain (its square roots and divisions: $d$, $h$ and the division by $d$) and the wrapping of each angle. Their operations, counted by hand from `generated/kernel/src/geometry.rs` (finiteness checks and comparisons left out), and the solvers' totals with them:"));
+            blocks_after.push(self.table(
+                &["Function", "add", "mul", "div", "trig", "sqrt", "total"],
+                "lrrrrrr",
+                rows,
+            ));
+        }
+        let mut blocks = vec![
                 self.text(&format!(
                     "Floating-point operations of the straight-line code of each symbolic function of `generated::{}` (after folding the fixed parameters, one `sincos` per angle with angle sums by the addition formulas, and common-subexpression elimination), as in the `Cost:` line of each function's documentation; `trig` counts `libm` calls (a `sincos` is one). The reduction onto the actuated coordinates (`velocity_map`, `reduced_dynamics`, `inverse_dynamics` and the rest) is fused into the same straight-line code where the loops allow the closed form, and counted; the `*_at` twins read the coordinates' sines and cosines from a `Kinematics` state instead of computing them.",
                     self.report.model.linkage.name
                 )),
                 self.table(&["Function", "add", "mul", "div", "trig", "sqrt", "total"], "lrrrrrr", rows),
-            ],
+        ];
+        blocks.extend(blocks_after);
+        Section {
+            title: "Operation counts of the emitted functions".into(),
+            blocks,
         }
+    }
+
+    /// The emitted functions that call the kernel's circle intersection and angle wrapping in
+    /// closed form: `(function, circle intersections, wrapped angles)`. Newton steps call
+    /// neither (their iterations are not straight-line code and are not counted at all).
+    fn kernel_calls(&self) -> Vec<(String, usize, usize)> {
+        let mut out = Vec::new();
+        let dyads = self
+            .report
+            .loops
+            .iter()
+            .filter(|l| matches!(l, LoopRecipe::Dyad { .. }))
+            .count();
+        if dyads > 0 {
+            out.push(("passive_coordinates".to_string(), dyads, 2 * dyads));
+        }
+        for (t, chains) in self.report.ik.iter().enumerate() {
+            if let Some(chains) = chains {
+                let name = self.report.model.linkage.task_points[t].name.to_lowercase();
+                out.push((
+                    format!("{name}_inverse_kinematics"),
+                    chains.len(),
+                    2 * chains.len(),
+                ));
+            }
+        }
+        out
     }
 
     fn plain(&self) -> Section {
@@ -1519,7 +2011,7 @@ impl<'r> Builder<'r> {
         Section {
             title: PLAIN_TEXT_HEADING.into(),
             blocks: vec![
-                self.text("The formulas above that have a generated counterpart, in plain text (every entry, zeros included), labelled with the generated function and its 0-based indices; the same expressions, ready for a computer-algebra system."),
+                self.text("The formulas above that have a generated counterpart, in plain text, labelled with the generated function and its 0-based indices; the same expressions, ready for a computer-algebra system. Every entry is listed, zeros included, except the lower triangle of the symmetric mass matrix: `mass_matrix[j][i]` is `mass_matrix[i][j]`, listed for $i \\le j$ only."),
                 Block::Plain(Plain {
                     summary: "Plain text".into(),
                     lines: sorted.into_iter().map(|(_, l)| l).collect(),
@@ -1550,22 +2042,68 @@ impl Doc {
     pub fn build(report: &Report, target: Target) -> Doc {
         let b = Builder::new(report, target);
         let l = &report.model.linkage;
-        let mut sections = vec![b.mechanism(), b.parameters(), b.coordinates(), b.tree()];
-        sections.extend(b.closures());
-        sections.extend(b.forward_kinematics());
-        sections.extend(b.task_points());
-        sections.push(b.centroids());
-        sections.push(b.energies());
-        sections.push(b.dynamics());
-        sections.extend(b.reduced());
-        sections.extend(b.constraint_forces());
-        sections.push(b.singularities());
-        sections.push(b.op_counts());
+        // Each section in order, with its name for the symbol table's records.
+        type Part<'b, 'r> = (
+            &'static str,
+            Box<dyn Fn(&'b Builder<'r>) -> Option<Section> + 'b>,
+        );
+        let mut parts: Vec<Part<'_, '_>> = vec![
+            (
+                "intro",
+                Box::new(|b: &Builder| {
+                    Some(Section {
+                        title: String::new(),
+                        blocks: b.intro(),
+                    })
+                }),
+            ),
+            ("mechanism", Box::new(|b: &Builder| Some(b.mechanism()))),
+            ("parameters", Box::new(|b: &Builder| Some(b.parameters()))),
+            ("coordinates", Box::new(|b: &Builder| Some(b.coordinates()))),
+            ("kinematic tree", Box::new(|b: &Builder| Some(b.tree()))),
+            ("loop closures", Box::new(|b: &Builder| b.closures())),
+            (
+                "forward kinematics",
+                Box::new(|b: &Builder| b.forward_kinematics()),
+            ),
+            ("task points", Box::new(|b: &Builder| b.task_points())),
+            ("centroids", Box::new(|b: &Builder| Some(b.centroids()))),
+            ("energies", Box::new(|b: &Builder| Some(b.energies()))),
+            ("dynamics", Box::new(|b: &Builder| Some(b.dynamics()))),
+            ("reduced dynamics", Box::new(|b: &Builder| b.reduced())),
+            (
+                "constraint forces",
+                Box::new(|b: &Builder| b.constraint_forces()),
+            ),
+            (
+                "singularities",
+                Box::new(|b: &Builder| Some(b.singularities())),
+            ),
+            (
+                "operation counts",
+                Box::new(|b: &Builder| Some(b.op_counts())),
+            ),
+        ];
         if paper::is_paper_device(report) {
-            sections.push(paper::comparison(&b));
+            parts.push((
+                "paper comparison",
+                Box::new(|b: &Builder| Some(paper::comparison(b))),
+            ));
         }
         if target == Target::Markdown {
-            sections.push(b.plain());
+            parts.push(("plain text", Box::new(|b: &Builder| Some(b.plain()))));
+        }
+        let mut intro = Vec::new();
+        let mut sections = Vec::new();
+        for (place, build) in &parts {
+            b.notation.set_place(place);
+            if let Some(section) = build(&b) {
+                if *place == "intro" {
+                    intro = section.blocks;
+                } else {
+                    sections.push(section);
+                }
+            }
         }
         // Number the sections (the prose refers to them by number).
         for (i, s) in sections.iter_mut().enumerate() {
@@ -1580,8 +2118,9 @@ impl Doc {
                 super::refresh_command(&l.source, &l.name)
             ),
             title: prose(&format!("{}: equations for audit", l.name), target),
-            intro: b.intro(),
+            intro,
             sections,
+            symbols: b.notation.table(),
         }
     }
 }

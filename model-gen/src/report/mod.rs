@@ -17,16 +17,20 @@ mod document;
 mod notation;
 mod numeric;
 mod paper;
+mod points;
 mod simplify;
 mod svg;
+mod symbols;
 
-pub use content::{HalfAnglePart, IkRecipe, LoopRecipe, Quantity, Report, Side};
+pub use content::{HalfAnglePart, IkRecipe, LoopRecipe, Override, Quantity, Report, Side};
 pub use document::{Doc, PLAIN_TEXT_HEADING, plain_label};
 /// The angle wrapping of the report's recipes and of the generated code (the kernel's), for
 /// the tests that compare wrapped angles.
 pub use model_kernel::wrap_angle;
 pub use notation::{Notation, Target, paper_trig};
 pub use numeric::{Evaluator, Reduced, SolveError};
+pub use points::{PointName, Points};
+pub use symbols::{Clash, SymbolTable};
 
 use crate::mechanics::{MechanicsError, Model};
 use askama::Template;

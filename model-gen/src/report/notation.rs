@@ -11,7 +11,10 @@
 //! sees it: backslash-escaped punctuation (`\_`, `\{`, `\,`) and `}_`, which can open an
 //! emphasis span. The LaTeX target is plain amsmath.
 
+use super::content::Override;
+use super::symbols::SymbolTable;
 use crate::sym::{Arena, ExprId, Naming, Node, Style, SymbolId, SymbolKind, latex_symbol};
+use std::cell::RefCell;
 use std::collections::HashMap;
 
 /// The document an expression is printed for.
@@ -89,6 +92,11 @@ fn q_digit(name: &str) -> Option<char> {
 /// The paper's name of sin/cos of a sum of `Q<digit>` coordinates with coefficients ±1:
 /// `C_{13}`, `S_{13-24}`.
 pub fn paper_trig(arena: &Arena, e: ExprId) -> Option<String> {
+    paper_trig_meaning(arena, e).map(|(name, _)| name)
+}
+
+/// [`paper_trig`] and what the name stands for (`cos(Q1 + Q3)`), for the symbol table.
+fn paper_trig_meaning(arena: &Arena, e: ExprId) -> Option<(String, String)> {
     let (letter, arg) = match arena.node(e) {
         Node::Sin(a) => ('S', *a),
         Node::Cos(a) => ('C', *a),
@@ -127,12 +135,19 @@ pub fn paper_trig(arena: &Arena, e: ExprId) -> Option<String> {
     if plus.is_empty() {
         return None;
     }
+    let mut argument: Vec<String> = plus.iter().map(|d| format!("Q{d}")).collect();
+    argument.extend(minus.iter().map(|d| format!("- Q{d}")));
+    let meaning = format!(
+        "{}({})",
+        if letter == 'S' { "sin" } else { "cos" },
+        argument.join(" + ").replace("+ -", "-")
+    );
     let mut index: String = plus.into_iter().collect();
     if !minus.is_empty() {
         index.push('-');
         index.extend(minus);
     }
-    Some(format!("{letter}_{{{index}}}"))
+    Some((format!("{letter}_{{{index}}}"), meaning))
 }
 
 /// The engine orders the factors of a product by printed length: padding a trig name with
@@ -146,21 +161,57 @@ fn pad(name: &str) -> String {
     s
 }
 
-/// Printing of one model's expressions for one target.
+/// `\text{a_b}` of the Markdown form as LaTeX needs it (`\text{a\_b}`).
+fn text_for(tex: &str, target: Target) -> String {
+    if target == Target::Markdown {
+        return tex.to_string();
+    }
+    let mut out = String::new();
+    let mut rest = tex;
+    while let Some(i) = rest.find("\\text{") {
+        out.push_str(&rest[..i + 6]);
+        rest = &rest[i + 6..];
+        let j = rest.find('}').unwrap_or(rest.len());
+        out.push_str(&rest[..j].replace("\\_", "_").replace('_', "\\_"));
+        rest = &rest[j..];
+    }
+    out.push_str(rest);
+    out
+}
+
+/// What a symbol of the arena means, for the symbol table.
+fn meaning_of(sym: &crate::sym::Symbol) -> String {
+    match sym.kind {
+        SymbolKind::Coordinate(_) => format!("coordinate {}", sym.name),
+        SymbolKind::Velocity(_) => format!("velocity {}", sym.name),
+        SymbolKind::Acceleration(_) => format!("acceleration {}", sym.name),
+        SymbolKind::Parameter => format!("parameter {}", sym.name),
+        SymbolKind::Other => format!("symbol {}", sym.name),
+    }
+}
+
+/// Printing of one model's expressions for one target. Every symbol and trig name it prints is
+/// recorded in its [`SymbolTable`] with what it means.
 pub struct Notation<'a> {
     arena: &'a Arena,
     target: Target,
-    symbols: HashMap<SymbolId, String>,
+    /// Written form and meaning of each symbol.
+    symbols: HashMap<SymbolId, (String, String)>,
+    table: RefCell<SymbolTable>,
+    /// Where the document is (the section being built), for the table's records.
+    place: RefCell<String>,
 }
 
 impl<'a> Notation<'a> {
     /// `overrides` names symbols the report introduces (dyad points, IK targets).
-    pub fn new(arena: &'a Arena, target: Target, overrides: &HashMap<SymbolId, String>) -> Self {
+    pub fn new(arena: &'a Arena, target: Target, overrides: &HashMap<SymbolId, Override>) -> Self {
         let mut symbols = HashMap::new();
         for (id, sym) in arena.symbols() {
-            let text = if let Some(t) = overrides.get(&id) {
-                t.clone()
-            } else {
+            if let Some(o) = overrides.get(&id) {
+                symbols.insert(id, (text_for(&o.tex, target), o.meaning.clone()));
+                continue;
+            }
+            let text = {
                 match sym.kind {
                     SymbolKind::Coordinate(_) | SymbolKind::Parameter | SymbolKind::Other => {
                         name_tex(&sym.name, target)
@@ -175,13 +226,31 @@ impl<'a> Notation<'a> {
                     }
                 }
             };
-            symbols.insert(id, text);
+            symbols.insert(id, (text, meaning_of(sym)));
         }
         Notation {
             arena,
             target,
             symbols,
+            table: RefCell::new(SymbolTable::default()),
+            place: RefCell::new(String::new()),
         }
+    }
+
+    /// Records that the printed `symbol` means `meaning`.
+    pub fn define(&self, symbol: &str, meaning: &str) {
+        let place = self.place.borrow();
+        self.table.borrow_mut().define(symbol, meaning, &place);
+    }
+
+    /// Sets where the following records come from.
+    pub fn set_place(&self, place: &str) {
+        *self.place.borrow_mut() = place.to_string();
+    }
+
+    /// The symbols printed and defined so far.
+    pub fn table(&self) -> SymbolTable {
+        self.table.borrow().clone()
     }
 
     pub fn target(&self) -> Target {
@@ -190,7 +259,20 @@ impl<'a> Notation<'a> {
 
     /// The written form of a symbol.
     pub fn symbol(&self, s: SymbolId) -> String {
-        self.symbols.get(&s).cloned().unwrap_or_default()
+        match self.symbols.get(&s) {
+            Some((text, meaning)) => {
+                self.define(text, meaning);
+                text.clone()
+            }
+            None => String::new(),
+        }
+    }
+
+    /// A trig name of the paper's notation, recorded.
+    fn trig(&self, e: ExprId) -> Option<String> {
+        let (name, meaning) = paper_trig_meaning(self.arena, e)?;
+        self.define(&name, &meaning);
+        Some(name)
     }
 
     /// One-line LaTeX of `e` in the paper's notation.
@@ -200,15 +282,15 @@ impl<'a> Notation<'a> {
 
     /// Like [`Notation::tex`], with some subexpressions printed as names (`\Delta`).
     pub fn tex_with(&self, e: ExprId, names: &HashMap<ExprId, String>) -> String {
-        if let Some(name) = paper_trig(self.arena, e) {
+        if let Some(name) = self.trig(e) {
             return name;
         }
-        let symbol = |s: SymbolId| self.symbols.get(&s).cloned();
+        let symbol = |s: SymbolId| self.symbols.contains_key(&s).then(|| self.symbol(s));
         let node = |n: ExprId| {
             names
                 .get(&n)
                 .cloned()
-                .or_else(|| paper_trig(self.arena, n).map(|t| pad(&t)))
+                .or_else(|| self.trig(n).map(|t| pad(&t)))
         };
         let naming = Naming {
             symbol: &symbol,
