@@ -29,6 +29,7 @@ pub use document::{Doc, PLAIN_TEXT_HEADING, plain_label};
 pub use model_kernel::wrap_angle;
 pub use notation::{Notation, Target, paper_trig};
 pub use numeric::{Evaluator, Reduced, SolveError};
+pub use paper::{DESIGN_MARGIN, MIN_DEVICE_MARGIN, TRANSITION_EXAMPLE_DEG};
 pub use points::{PointName, Points};
 pub use symbols::{Clash, SymbolTable};
 

@@ -9,14 +9,7 @@ use super::notation::text_in_math;
 
 /// The specs of the paper's device: coordinates Q1..Q4 with the foot loop first.
 pub fn is_paper_device(report: &Report) -> bool {
-    matches!(
-        report.model.linkage.name.as_str(),
-        "knee_5bar" | "knee_5bar_leg"
-    ) && report.model.coordinates.len() >= 4
-        && report.model.coordinates[..4]
-            .iter()
-            .zip(["Q1", "Q2", "Q3", "Q4"])
-            .all(|(c, n)| c.name == n)
+    super::points::is_paper_model(&report.model)
 }
 
 /// One item: a heading, the paper's equations, the derived ones, and the explanation.
@@ -91,24 +84,17 @@ pub fn comparison(b: &Builder) -> Section {
         &format!("Y_{{{foot}}}"),
         Quantity::TaskPosition { task: 0, axis: 1 },
     ));
-    derived.extend(f(
-        b,
-        "p_{b,x}",
-        Quantity::ClosurePoint {
-            closure: 0,
-            side: Side::B,
-            axis: 0,
-        },
-    ));
-    derived.extend(f(
-        b,
-        "p_{b,y}",
-        Quantity::ClosurePoint {
-            closure: 0,
-            side: Side::B,
-            axis: 1,
-        },
-    ));
+    for axis in 0..2 {
+        derived.extend(f(
+            b,
+            &b.closure_point(0, Side::B, Some(axis)),
+            Quantity::ClosurePoint {
+                closure: 0,
+                side: Side::B,
+                axis,
+            },
+        ));
+    }
     push(b, &mut blocks, Item {
         title: "Eqs. 7-8, the foot through each open chain.".into(),
         paper: vec![
@@ -138,19 +124,31 @@ pub fn comparison(b: &Builder) -> Section {
             },
         ));
     }
-    let modes: Vec<String> = report
-        .ik
-        .first()
-        .and_then(|c| c.as_ref())
+    // The paper's signs (+α, +γ in the proximal angles, −2 tan⁻¹ in the distal ones) select
+    // sin Q3 < 0 and sin Q4 < 0 (errata 11); the spec's working mode of each chain is the sign
+    // of the sine of its distal angle.
+    let chains = report.ik.first().and_then(|c| c.as_ref());
+    let modes: Vec<String> = chains
         .map(|chains| {
             chains
                 .iter()
-                .map(|c| {
+                .take(2)
+                .enumerate()
+                .map(|(c, chain)| {
+                    let distal = q(chain.unknowns[1]);
+                    let negative = chain.mode == model_spec::AssemblyMode::Negative;
                     format!(
-                        "through `{}` {} ($\\sigma = {}$)",
-                        c.body,
-                        super::document::mode_word(c.mode),
-                        if c.sign > 0.0 { "+1" } else { "-1" }
+                        "chain {} (through `{}`) is {} ($\\sin {distal} {} 0$, $\\sigma = {}$): {}",
+                        c + 1,
+                        chain.body,
+                        super::document::mode_word(chain.mode),
+                        if negative { "<" } else { ">" },
+                        if chain.sign > 0.0 { "+1" } else { "-1" },
+                        if negative {
+                            "the paper's choice"
+                        } else {
+                            "the opposite of the paper's, whose sign of the root and of the distal angle would put the elbow on the other side"
+                        }
                     )
                 })
                 .collect()
@@ -169,7 +167,7 @@ pub fn comparison(b: &Builder) -> Section {
         b,
         &mut blocks,
         Item {
-            title: "Eq. 9, inverse kinematics (errata 5).".into(),
+            title: "Eq. 9, inverse kinematics (errata 5 and 11).".into(),
             paper: vec![
                 paper_eq(
                     b,
@@ -199,8 +197,8 @@ pub fn comparison(b: &Builder) -> Section {
             ],
             derived,
             why: format!(
-                "The paper's $\\alpha$ closes a parenthesis too early: $\\beta (L_1^2 + 2 L_1 L_3) + L_3^2 - r^2$ adds a fourth power of length to squares. With $r^2 = X_e^2 + Y_e^2$ and $\\beta = r^2 - (L_1 - L_3)^2$, the radicand is $\\beta ((L_1 + L_3)^2 - r^2) = ((L_1 + L_3)^2 - r^2)(r^2 - (L_1 - L_3)^2)$, which is $\\Delta$ above (likewise $\\gamma$ with $P_a = X_e - L_5$). The sign in front of the root is the working mode, which the paper leaves implicit; this spec uses {}. {}The distal angles are computed from the elbow $X$ of the circle intersection (the task-point section) rather than from $\\alpha / \\sqrt{{\\beta}}$, which loses the quadrant.",
-                modes.join(" and "),
+                "The paper's $\\alpha$ closes a parenthesis too early: $\\beta (L_1^2 + 2 L_1 L_3) + L_3^2 - X_e^2 - Y_e^2$ adds a fourth power of length to squares. With $\\beta = X_e^2 + Y_e^2 - (L_1 - L_3)^2$, the radicand is $\\beta ((L_1 + L_3)^2 - X_e^2 - Y_e^2)$, which is $\\Delta_1$ above (likewise $\\gamma^2 = \\Delta_2$ with $P_a = X_e - L_5$). The sign in front of the root is the working mode, which the paper leaves implicit: its $+\\alpha$, $+\\gamma$ and $-2 \\tan^{{-1}}$ select $\\sin Q_3 < 0$ and $\\sin Q_4 < 0$. In this spec {}. {}The paper's distal form $-2 \\tan^{{-1}}(\\alpha \\sqrt{{\\beta}} / \\beta) = -2 \\tan^{{-1}}(\\alpha / \\sqrt{{\\beta}})$ is wrong even with $\\alpha$ corrected, not merely short of the quadrant: $\\alpha / \\sqrt{{\\beta}}$ is a length, not a tangent. The consistent half-angle form is $\\tan(Q_3 / 2) = \\mp \\alpha / \\beta = \\mp \\sqrt{{((L_1 + L_3)^2 - X_e^2 - Y_e^2) / (X_e^2 + Y_e^2 - (L_1 - L_3)^2)}}$ (the upper sign for the paper's branch). The printed form is off by 2e-3 to 1.2 rad over the device's range (errata 11); within the joint limits the test `report_paper` finds it off by 2.7e-3 to 0.64 rad. The derivation computes the distal angles from the elbows $B_1$, $B_2$ of the circle intersections (the task-point section) instead; the test `report_paper` checks the consistent form against them.",
+                modes.join("; "),
                 if half(HalfAnglePart::Numerator) {
                     "The half-angle form is printed from the same chains as the generated inverse kinematics and evaluated against it by the tests. "
                 } else {
@@ -223,7 +221,7 @@ pub fn comparison(b: &Builder) -> Section {
             Quantity::ComPosition { body, axis: 1 },
         ));
     }
-    for body in [2usize, 3] {
+    for body in 0..4 {
         derived.extend(f(
             b,
             &format!("\\dot X_{{{}}}", body + 1),
@@ -238,13 +236,14 @@ pub fn comparison(b: &Builder) -> Section {
     push(b, &mut blocks, Item {
         title: "Section 4.3, centroid positions and velocities.".into(),
         paper: vec![
+            paper_eq(b, "X_1 = L_{c1} C_1, \\quad Y_1 = L_{c1} S_1, \\quad X_2 = L_{c2} C_2, \\quad Y_2 = L_{c2} S_2", "Sec. 4.3"),
             paper_eq(b, "X_3 = L_{c3} C_{13} + L_1 C_1, \\quad Y_3 = L_{c3} S_{13} + L_1 S_1", "Sec. 4.3"),
             paper_eq(b, "X_4 = L_{c4} C_{24} + L_2 C_2, \\quad Y_4 = L_{c4} S_{24} + L_2 S_2", "Sec. 4.3"),
             paper_eq(b, "\\dot X_3 = -L_{c3} S_{13} (\\dot Q_1 + \\dot Q_3) - L_1 S_1 \\dot Q_1, \\quad \\dot Y_3 = L_{c3} C_{13} (\\dot Q_1 + \\dot Q_3) + L_1 C_1 \\dot Q_1", "Sec. 4.3"),
             paper_eq(b, "\\dot X_4 = -L_{c4} S_{24} (\\dot Q_2 + \\dot Q_4) - L_2 S_2 \\dot Q_2, \\quad \\dot Y_4 = L_{c4} C_{24} (\\dot Q_2 + \\dot Q_4) + L_2 C_2 \\dot Q_2", "Sec. 4.3"),
         ],
         derived,
-        why: "Agree (links 1 and 2 likewise, see the centroid section). The paper says the centroids are assumed at mid-link; the spec uses Table 3's $L_{ci}$, which are half the lengths to within 0.3 mm.".into(),
+        why: "Links 1 and 3 agree. Links 2 and 4 do not: the paper's $X_2 = L_{c2} C_2$ and $X_4 = L_{c4} C_{24} + L_2 C_2$ measure from $A_2$, while its own Eqs. 4 and 8 put $A_2$ at $(L_5, 0)$ in the frame of $A_1$; the derivation adds $L_5$ to both. The velocities agree (the constant drops out), so $K$ is unaffected, and $V$ uses the heights $Y_i$ only, which agree: the omission is harmless for the dynamics but is not agreement. The paper says the centroids are assumed at mid-link; the spec uses Table 3's $L_{ci}$, which are half the lengths to within 0.3 mm.".into(),
     });
     // Eq. 10.
     let mut derived = Vec::new();
@@ -296,7 +295,7 @@ pub fn comparison(b: &Builder) -> Section {
         Quantity::Gravity { row: 1 },
     ));
     push(b, &mut blocks, Item {
-        title: "$dP_1$, $dP_2$, gravity torques (errata 3).".into(),
+        title: "dP1 and dP2, the gravity torques (errata 3).".into(),
         paper: vec![
             paper_eq(b, "dP_1 = g M_1 L_{c1} C_1 + M_3 L_{c3} C_{13} Q_1 + L_1 C_1", "Sec. 5.1"),
             paper_eq(b, "dP_2 = g (M_1 L_{c2} C_2 + M_4 L_{c4} C_{24} Q_2 + L_2 C_2)", "Sec. 5.1"),
@@ -321,7 +320,7 @@ pub fn comparison(b: &Builder) -> Section {
         ));
     }
     push(b, &mut blocks, Item {
-        title: "$dK_1$, $dK_2$, velocity terms.".into(),
+        title: "dK1 and dK2, the velocity terms.".into(),
         paper: vec![
             paper_eq(b, "dK_1 = L_1 L_{c4} M_3 \\dot Q_1 \\dot Q_4 S_{2-14} - L_{c3} L_{c4} M_4 \\dot Q_2 \\dot Q_3 S_\\phi - L_{c3} L_{c4} \\dot Q_3 \\dot Q_4 S_\\phi (M_3 + M_4) - L_{c3} L_{c4} M_3 \\dot Q_1 \\dot Q_4 S_\\phi - L_2 L_{c3} M_4 \\dot Q_2 \\dot Q_3 S_{13-4}", "Sec. 5.1"),
             paper_eq(b, "dK_2 = L_{c3} L_{c4} M_3 \\dot Q_1 \\dot Q_4 S_\\phi - L_2 L_{c4} M_4 \\dot Q_2^2 S_2 + L_{c3} L_{c4} M_4 \\dot Q_3 S_\\phi (M_4 \\dot Q_2 + M_3 \\dot Q_4) + L_{c3} L_{c4} M_4 \\dot Q_3 \\dot Q_4 S_\\phi - L_1 L_{c4} M_3 \\dot Q_1 \\dot Q_4 S_{2-14} - L_2 L_{c4} M_4 \\dot Q_2 \\dot Q_4 S_2", "Sec. 5.1"),
@@ -342,17 +341,20 @@ pub fn comparison(b: &Builder) -> Section {
         "\\tau",
         "M_{r}(q) \\ddot q_{a} + h_{r}(q, \\dot q_{a}), \\qquad M_{r} = S^{T} M S",
     ));
-    let mut why = "The reduced model has a full $2 \\times 2$ inertia matrix in the actuated coordinates, configuration-dependent through $S$, plus velocity and gravity terms: the passive links couple the two actuators. The scalar $I_i \\ddot Q_i$ per actuator drops that coupling (and the tree entries $M_{13}$, $M_{24}$ above). The equation number 13 is used three times (Eqs. 13, 14 and the second formulation).".to_string();
+    let mut why = "The reduced model has a full $2 \\times 2$ inertia matrix in the actuated coordinates, configuration-dependent through $S$, plus velocity and gravity terms: the passive links couple the two actuators. The scalar $I_i \\ddot Q_i$ per actuator drops that coupling (and the tree entries $M_{13}$, $M_{24}$ above). The second formulation (Sec. 5.2) writes a matrix $D$, the paper's generalised inertia matrix, which is the right structure ($D$ plays the part of $M_r$) but is not given. The number (13) labels three equations: Eq. 13 itself and both equations of the second formulation, all printed above; Eq. 14 is used once.".to_string();
     if let Ok(pose) = &b.pose {
         let na = report.model.na();
         if let Ok(r) = b.eval.reduced(pose, &vec![0.0; na]) {
+            let mean = (r.mass[0][0] * r.mass[1][1]).sqrt();
             why.push_str(&format!(
-                " At the reference pose, $M_r$ = [[{}, {}], [{}, {}]] kg m^2: the off-diagonal entry is {} of the diagonal's geometric mean.",
+                " At the reference pose, $M_r$ = [[{}, {}], [{}, {}]] kg m^2: the off-diagonal entry {} kg m^2 is {} times the geometric mean {} kg m^2 of the diagonal entries.",
                 fmt_num(r.mass[0][0]),
                 fmt_num(r.mass[0][1]),
                 fmt_num(r.mass[1][0]),
                 fmt_num(r.mass[1][1]),
-                fmt_num((r.mass[0][1] / (r.mass[0][0] * r.mass[1][1]).sqrt()).abs())
+                fmt_num(r.mass[0][1]),
+                fmt_num(r.mass[0][1] / mean),
+                fmt_num(mean)
             ));
         }
     }
@@ -367,7 +369,12 @@ pub fn comparison(b: &Builder) -> Section {
                 paper_eq(
                     b,
                     "D \\ddot Q_1 + \\dot D \\dot Q_1 - dK_1 + G_1 = \\tau_1",
-                    "Eq. 13 again",
+                    "Sec. 5.2, numbered 13",
+                ),
+                paper_eq(
+                    b,
+                    "D \\ddot Q_2 + \\dot D \\dot Q_2 - dK_2 + G_2 = \\tau_2",
+                    "Sec. 5.2, numbered 13",
                 ),
             ],
             derived,
@@ -420,24 +427,17 @@ pub fn comparison(b: &Builder) -> Section {
     blocks.push(b.text("The $J_i$ of Table 3 are neither a uniform bar's inertia about its centroid nor about its end (the links carry motors, bearings and clamps): the spec takes them as given, about the centroid."));
     if leg {
         let mut derived = f(b, &b.param("L6"), quantity_of_parameter(report, "L6"));
-        derived.extend(f(
-            b,
-            "p_{a,x}",
-            Quantity::ClosurePoint {
-                closure: 1,
-                side: Side::A,
-                axis: 0,
-            },
-        ));
-        derived.extend(f(
-            b,
-            "p_{a,y}",
-            Quantity::ClosurePoint {
-                closure: 1,
-                side: Side::A,
-                axis: 1,
-            },
-        ));
+        for axis in 0..2 {
+            derived.extend(f(
+                b,
+                &b.closure_point(1, Side::A, Some(axis)),
+                Quantity::ClosurePoint {
+                    closure: 1,
+                    side: Side::A,
+                    axis,
+                },
+            ));
+        }
         push(b, &mut blocks, Item {
             title: "Eqs. 3 and 6, the patient's leg.".into(),
             paper: vec![
@@ -462,30 +462,51 @@ pub fn comparison(b: &Builder) -> Section {
                 paper: vec![],
                 derived: vec![],
                 why: format!(
-                    "The paper simulates $L_{{thigh}}$ = 0.42 m and $L_{{leg}}$ = 0.32 m for $h$ = 1.70 m, below Table 2's own leg range (0.342-0.465 m), and Table 2's widths are perimeters. The spec's segment lengths are runtime parameters with defaults from an anthropometric table and ranges that include the paper's case (`shank_length`: {}).",
+                    "The paper simulates $L_{{thigh}}$ = 0.42 m and $L_{{leg}}$ = 0.32 m for a patient 1.70 m tall, below Table 2's own leg range (0.342-0.465 m). The spec's segment lengths are runtime parameters with defaults from an anthropometric table and ranges that include the paper's case (`shank_length`: {}). Erratum 9: Table 2's \"thigh width 0.473-0.639 m\" and \"leg width 0.30-0.408 m\" are perimeters (a thigh 0.5 m wide is not a thigh; Figure 1 names them $L_{{utp}}$, the upper thigh perimeter, and $L_{{ml}}$, the middle leg perimeter). They size the device's cuffs, not the dynamics: the spec uses neither, taking the segments' masses and inertias from the anthropometric table.",
                     shank.unwrap_or_default()
                 ),
             },
         );
     } else {
-        blocks.push(b.text("**Eqs. 1-2 and Section 6.1, the patient (errata 7 to 9).** Eq. 2, $M_l = 0.0226 M_b + L_{pf} L_{ml}^2 - 0.016$, lacks the coefficient of its volume term (Eq. 1 has 12.76) and adds cubic metres to kilograms; Section 6.1's $L_{leg}$ = 0.32 m is below Table 2's range. This spec has no patient: `knee_5bar_leg` takes the segment lengths, masses and inertias as runtime parameters with defaults from a standard anthropometric table."));
+        blocks.push(b.text("**Eqs. 1-2, Section 6.1 and Table 2, the patient (errata 7 to 9).**"));
+        blocks.push(b.text("Erratum 7: Eq. 2, $M_l = 0.0226 M_b + L_{pf} L_{ml}^2 - 0.016$, lacks the coefficient of its volume term (Eq. 1 has 12.76) and adds cubic metres to kilograms. Erratum 8: Section 6.1's $L_{leg}$ = 0.32 m is below Table 2's own range for the leg (0.342-0.465 m). Erratum 9: Table 2's \"thigh width 0.473-0.639 m\" and \"leg width 0.30-0.408 m\" are perimeters, not widths (Figure 1 names them $L_{utp}$, the upper thigh perimeter, and $L_{ml}$, the middle leg perimeter): they size the cuffs, not the dynamics. This spec has no patient: `knee_5bar_leg` takes the segment lengths, masses and inertias as runtime parameters with defaults from a standard anthropometric table, and uses neither perimeter."));
     }
     // The transition.
     let mut derived = f(b, "p_{1}", Quantity::ParallelMeasure { step: 0 });
     if let Some(v) = b.at_pose(Quantity::ParallelMeasure { step: 0 }) {
         derived.push(b.eq("p_{1}(q_{\\text{ref}})", &fmt_num(v)));
     }
-    push(b, &mut blocks, Item {
-        title: "Section 6.1, the \"transition\" (errata 10).".into(),
-        paper: vec![],
-        derived,
-        why: "The paper's transition, where $L_3$ and $L_4$ are parallel and \"the torque needed is very high\", is the parallel (type II) singularity of the loop: the normalised determinant of $\\partial \\Phi / \\partial (Q_3, Q_4)$ above vanishes when the two distal links are aligned, and the constraint forces grow without bound. Its sign is the assembly mode; the spec's joint limits keep it away from zero.".into(),
-    });
+    push(
+        b,
+        &mut blocks,
+        Item {
+            title: "Section 6.1, the \"transition\" (errata 10).".into(),
+            paper: vec![],
+            derived,
+            why: format!(
+                "The paper's transition, where $L_3$ and $L_4$ are parallel and \"the torque needed is very high\", is the parallel (type II) singularity of the loop: the normalised determinant $p_1$ of $\\partial \\Phi / \\partial (Q_3, Q_4)$ above vanishes when the two distal links are aligned ($B_1$, $E$ and $B_2$ on one line), and the constraint forces grow without bound. Its sign is the assembly mode. The joint limits do not keep the device away from it: at $Q$ = ({}), inside all four limits, $L_3$ and $L_4$ are collinear ($p_1 \\approx 10^{{-16}}$), and both assembly modes occur within the limits (the test `report_paper` checks both). What keeps the device away from it is the runtime: the safety supervisor (`runtime/src/safety`) latches a protective stop when the device's singularity margin, the smallest of $|\\sin Q_3|$, $|\\sin Q_4|$ and $p_1$ taken with the sign of the spec's assembly mode, falls below `min_device_margin` ({} by default), and the set-up (`runtime/src/setup.rs`) places each patient so that both routines keep a margin of at least {} (`DESIGN_MARGIN`).",
+                TRANSITION_EXAMPLE_DEG
+                    .map(|d| format!("{d} deg"))
+                    .join(", "),
+                MIN_DEVICE_MARGIN,
+                DESIGN_MARGIN
+            ),
+        },
+    );
     Section {
         title: "Comparison with the paper".into(),
         blocks,
     }
 }
+
+/// A configuration inside the device's joint limits where L3 and L4 are collinear (Q1..Q4 in
+/// degrees, rounded to 0.01 deg); `tests/report_paper.rs` solves for the exact one next to it.
+pub const TRANSITION_EXAMPLE_DEG: [f64; 4] = [75.0, -6.04, -117.17, 143.87];
+
+/// The runtime's margins the comparison quotes (`runtime/src/safety/mod.rs`,
+/// `runtime/src/setup.rs`); `tests/report_paper.rs` checks that the runtime still uses them.
+pub const MIN_DEVICE_MARGIN: f64 = 0.15;
+pub const DESIGN_MARGIN: f64 = 0.3;
 
 fn quantity_of_parameter(report: &Report, name: &str) -> Quantity {
     let i = report

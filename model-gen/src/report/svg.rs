@@ -2,7 +2,13 @@
 //! joint to the points it carries, joints as circles named by their coordinate (ground pivots
 //! with a base), cut joints as double circles named by their closure, task points as squares,
 //! centroids as dots. Positions are the model's own symbolic kinematics evaluated at the pose;
-//! spatial specs are drawn projected onto the x–y plane.
+//! spatial specs are drawn projected onto the x–y plane. The paper's device also names its
+//! points A1, A2, B1, B2, E as the equations do (`points.rs`).
+//!
+//! Labels are placed after everything else is drawn, each at the first of a ring of candidate
+//! positions around its anchor whose text box meets no placed label, no link and no joint
+//! marker (widening the ring until one does), so that a mechanism with many bodies stays
+//! readable; `tests/report_svg.rs` checks the boxes of every shipped spec and a Watt six-bar.
 
 use crate::mechanics::Model;
 use crate::sym::{Arena, ExprId};
@@ -28,6 +34,8 @@ pub struct GeoBody {
 #[derive(Debug, Clone)]
 pub struct GeoJoint {
     pub label: String,
+    /// The point's name in the equations, when it has a letter of the paper (`A1`).
+    pub letter: Option<String>,
     pub at: [ExprId; 2],
     pub on_ground: bool,
     pub prismatic: bool,
@@ -42,6 +50,8 @@ pub struct Geometry {
     pub bodies: Vec<GeoBody>,
     pub joints: Vec<GeoJoint>,
     pub cuts: Vec<GeoPoint>,
+    /// Per cut joint: its point's letter of the paper (`E`), if any.
+    pub cut_letters: Vec<Option<String>>,
     pub tasks: Vec<GeoPoint>,
     pub projected: bool,
 }
@@ -102,12 +112,16 @@ pub fn geometry(model: &mut Model) -> Geometry {
             com,
         });
     }
+    let paper = super::points::is_paper_model(model);
+    let names = super::points::points(model);
+    let letter = |p: &super::points::PointName| paper.then(|| p.label.clone());
     let joints = linkage
         .joints
         .iter()
         .enumerate()
         .map(|(j, joint)| GeoJoint {
             label: joint.coordinate.clone(),
+            letter: letter(&names.joints[j]),
             at: xy(tree.joint_frames[j].position),
             on_ground: joint.parent == BodyRef::Ground,
             prismatic: joint.joint_type == JointType::Prismatic,
@@ -133,10 +147,18 @@ pub fn geometry(model: &mut Model) -> Geometry {
         })
         .collect();
     model.arena = arena;
+    let mut cut_letters: Vec<Option<String>> = names.closures.iter().map(letter).collect();
+    // Cut joints pinning one point (the paper's foot and heel) name it once.
+    for k in 1..cut_letters.len() {
+        if cut_letters[..k].contains(&cut_letters[k]) {
+            cut_letters[k] = None;
+        }
+    }
     Geometry {
         bodies,
         joints,
         cuts,
+        cut_letters,
         tasks,
         projected: linkage.kind == Kind::Spatial,
     }
@@ -278,27 +300,11 @@ pub fn draw(
     let mut circles = Vec::new();
     let mut polygons = Vec::new();
     let mut labels = Vec::new();
-    let mut placed: Vec<(f64, f64)> = Vec::new();
-    let mut right = width;
-    let mut bottom = height;
-    let mut label = |x: f64, y: f64, text: &str, class: &'static str| {
-        // Coincident points (a cut joint, its two ends, a task point) would print their names
-        // on top of each other: stack them instead.
-        let mut y = y;
-        while placed
-            .iter()
-            .any(|(px, py)| (px - x).abs() < 60.0 && (py - y).abs() < 13.0)
-        {
-            y += 14.0;
-        }
-        placed.push((x, y));
-        // About 7 px per character at 12 px: grow the canvas to hold the text.
-        right = right.max(x + 7.0 * text.chars().count() as f64 + 10.0);
-        bottom = bottom.max(y + 40.0);
-        labels.push(Label {
-            x: num(x),
-            y: num(y),
-            text: xml_text(text),
+    let mut requests: Vec<Request> = Vec::new();
+    let mut label = |anchor: Anchor, text: &str, class: &'static str| {
+        requests.push(Request {
+            anchor,
+            text: text.to_string(),
             class,
         });
     };
@@ -331,9 +337,7 @@ pub fn draw(
         match longest {
             Some((len, (x1, y1), (x2, y2))) if len > 1.0 => {
                 // Name the link beside the middle of its longest segment.
-                let (mx, my) = ((x1 + x2) / 2.0, (y1 + y2) / 2.0);
-                let (nx, ny) = (-(y2 - y1) / len, (x2 - x1) / len);
-                label(mx + 14.0 * nx, my + 14.0 * ny + 4.0, &b.name, "body");
+                label(Anchor::Segment((x1, y1), (x2, y2)), &b.name, "body");
             }
             _ => {
                 // A body with nothing to reach (a slider): a block at its frame.
@@ -351,7 +355,7 @@ pub fn draw(
                     ),
                     class: "block",
                 });
-                label(ox - 16.0, oy - 16.0, &b.name, "body");
+                label(Anchor::Point(ox, oy, 18.0), &b.name, "body");
             }
         }
         let (cx, cy) = px(b.com);
@@ -370,7 +374,7 @@ pub fn draw(
                     r: "2.5".into(),
                     class: "point",
                 });
-                label(x + 8.0, y + 16.0, name, "point");
+                label(Anchor::Point(x, y, 6.0), name, "point");
             }
         }
     }
@@ -413,15 +417,19 @@ pub fn draw(
             r: if j.prismatic { "4.0" } else { "6.0" }.into(),
             class: if j.actuated { "actuated" } else { "joint" },
         });
-        let text = if j.actuated {
-            format!("{} (actuated)", j.label)
-        } else {
-            j.label.clone()
+        let text = match (&j.letter, j.actuated) {
+            (Some(l), true) => format!("{} ({l}, actuated)", j.label),
+            (Some(l), false) => format!("{} ({l})", j.label),
+            (None, true) => format!("{} (actuated)", j.label),
+            (None, false) => j.label.clone(),
         };
-        label(x + 10.0, y - 10.0, &text, "joint");
+        label(Anchor::Point(x, y, 10.0), &text, "joint");
     }
-    for (name, p) in &cuts {
+    for (k, (name, p)) in cuts.iter().enumerate() {
         let (x, y) = px(*p);
+        if let Some(letter) = geometry.cut_letters.get(k).cloned().flatten() {
+            label(Anchor::Point(x, y, 12.0), &letter, "letter");
+        }
         for r in ["9.0", "5.0"] {
             circles.push(Circle {
                 cx: num(x),
@@ -430,7 +438,11 @@ pub fn draw(
                 class: "cut",
             });
         }
-        label(x + 12.0, y + 4.0, &format!("cut joint {name}"), "cut");
+        label(
+            Anchor::Point(x, y, 12.0),
+            &format!("cut joint {name}"),
+            "cut",
+        );
     }
     for (name, p) in &tasks {
         let (x, y) = px(*p);
@@ -448,7 +460,89 @@ pub fn draw(
             ),
             class: "task",
         });
-        label(x - 12.0, y - 12.0, &format!("task point {name}"), "task");
+        label(
+            Anchor::Point(x, y, 8.0),
+            &format!("task point {name}"),
+            "task",
+        );
+    }
+    // Place the labels: joints and named points first (nearest their anchors), bodies last.
+    let rank = |c: &str| match c {
+        "letter" => 0,
+        "joint" => 1,
+        "cut" => 2,
+        "task" => 3,
+        "point" => 4,
+        _ => 5,
+    };
+    requests.sort_by_key(|r| rank(r.class));
+    let segments: Vec<Segment> = lines
+        .iter()
+        .filter(|l| l.class == "link" || l.class == "slide")
+        .map(|l| {
+            let v = |s: &str| s.parse::<f64>().unwrap_or(0.0);
+            ((v(&l.x1), v(&l.y1)), (v(&l.x2), v(&l.y2)))
+        })
+        .collect();
+    let markers: Vec<TextBox> = circles
+        .iter()
+        .filter(|c| c.class != "com" && c.class != "point")
+        .map(|c| {
+            let v = |s: &str| s.parse::<f64>().unwrap_or(0.0);
+            let (x, y, r) = (v(&c.cx), v(&c.cy), v(&c.r));
+            TextBox {
+                x0: x - r,
+                y0: y - r,
+                x1: x + r,
+                y1: y + r,
+            }
+        })
+        .collect();
+    // Ground bases, task squares and slider blocks are obstacles too (their bounding boxes).
+    let mut markers = markers;
+    for p in &polygons {
+        let (mut lo, mut hi) = (
+            (f64::INFINITY, f64::INFINITY),
+            (f64::NEG_INFINITY, f64::NEG_INFINITY),
+        );
+        for pair in p.points.split(' ') {
+            if let Some((x, y)) = pair.split_once(',')
+                && let (Ok(x), Ok(y)) = (x.parse::<f64>(), y.parse::<f64>())
+            {
+                lo = (lo.0.min(x), lo.1.min(y));
+                hi = (hi.0.max(x), hi.1.max(y));
+            }
+        }
+        if lo.0.is_finite() {
+            // The ground line under a base reaches 6 px beyond its triangle, whose apex is
+            // under the joint's circle (already an obstacle).
+            let (wide, apex) = if p.class == "ground" {
+                (6.0, 6.0)
+            } else {
+                (0.0, 0.0)
+            };
+            markers.push(TextBox {
+                x0: lo.0 - wide,
+                y0: lo.1 + apex,
+                x1: hi.0 + wide,
+                y1: hi.1,
+            });
+        }
+    }
+    let mut placed: Vec<TextBox> = Vec::new();
+    let (mut right, mut bottom) = (width, height);
+    for r in &requests {
+        let (x, y) = place(&r.anchor, &r.text, &placed, &segments, &markers);
+        let b = text_box(x, y, &r.text);
+        right = right.max(b.x1 + 10.0);
+        bottom = bottom.max(b.y1 + 40.0);
+        placed.push(b);
+        labels.push(Label {
+            x: num(x),
+            y: num(y),
+            text: xml_text(&r.text),
+            class: r.class,
+        });
     }
     let caption = if geometry.projected {
         format!("{caption} (projected onto the x-y plane)")
@@ -466,4 +560,165 @@ pub fn draw(
         polygons,
         labels,
     })
+}
+
+/// Where a label goes: beside a point (keeping `gap` px from it, more than the marker drawn
+/// there plus the 2 px clearance) or beside a segment's middle.
+enum Anchor {
+    Point(f64, f64, f64),
+    Segment((f64, f64), (f64, f64)),
+}
+
+struct Request {
+    anchor: Anchor,
+    text: String,
+    class: &'static str,
+}
+
+type Segment = ((f64, f64), (f64, f64));
+
+/// A label's text box in SVG coordinates.
+#[derive(Debug, Clone, Copy)]
+pub struct TextBox {
+    pub x0: f64,
+    pub y0: f64,
+    pub x1: f64,
+    pub y1: f64,
+}
+
+/// Width of one character of the 12 px sans-serif labels: a generous estimate (most glyphs are
+/// narrower), so that boxes that do not meet here do not meet on screen.
+pub const CHAR_WIDTH: f64 = 7.0;
+/// Height of a label above and below its baseline.
+pub const ASCENT: f64 = 10.0;
+pub const DESCENT: f64 = 3.0;
+
+/// The box of `text` written with its baseline starting at (x, y).
+pub fn text_box(x: f64, y: f64, text: &str) -> TextBox {
+    TextBox {
+        x0: x,
+        y0: y - ASCENT,
+        x1: x + CHAR_WIDTH * text.chars().count() as f64,
+        y1: y + DESCENT,
+    }
+}
+
+impl TextBox {
+    pub fn overlaps(&self, o: &TextBox) -> bool {
+        self.x0 < o.x1 && o.x0 < self.x1 && self.y0 < o.y1 && o.y0 < self.y1
+    }
+
+    fn grown(&self, by: f64) -> TextBox {
+        TextBox {
+            x0: self.x0 - by,
+            y0: self.y0 - by,
+            x1: self.x1 + by,
+            y1: self.y1 + by,
+        }
+    }
+
+    /// Whether the segment a–b passes through the box (Liang–Barsky clipping).
+    pub fn meets_segment(&self, a: (f64, f64), b: (f64, f64)) -> bool {
+        let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+        let (mut t0, mut t1) = (0.0f64, 1.0f64);
+        for (p, q) in [
+            (-dx, a.0 - self.x0),
+            (dx, self.x1 - a.0),
+            (-dy, a.1 - self.y0),
+            (dy, self.y1 - a.1),
+        ] {
+            if p == 0.0 {
+                if q < 0.0 {
+                    return false;
+                }
+            } else {
+                let t = q / p;
+                if p < 0.0 {
+                    t0 = t0.max(t);
+                } else {
+                    t1 = t1.min(t);
+                }
+                if t0 > t1 {
+                    return false;
+                }
+            }
+        }
+        true
+    }
+}
+
+/// The baseline start of a label: the first candidate, ring by ring outwards from the anchor,
+/// whose box (with a 2 px clearance) meets no placed label, link or joint marker and stays
+/// right of and below the canvas's top-left corner; failing all, the candidate meeting fewest.
+fn place(
+    anchor: &Anchor,
+    text: &str,
+    placed: &[TextBox],
+    segments: &[Segment],
+    markers: &[TextBox],
+) -> (f64, f64) {
+    let w = CHAR_WIDTH * text.chars().count() as f64;
+    let h = ASCENT + DESCENT;
+    // Candidate box centres: along the segment on both sides, then (or for a point) rings
+    // around the point, wider and wider: the canvas grows to the right and down, so one is
+    // eventually free.
+    let mut centres: Vec<(f64, f64)> = Vec::new();
+    let around = |centres: &mut Vec<(f64, f64)>, x: f64, y: f64, gap: f64| {
+        for ring in 0..30 {
+            let extra = 12.0 * ring as f64;
+            let (rx, ry) = (gap + extra + w / 2.0, gap + extra + h / 2.0);
+            for (cx, cy) in [
+                (1.0, -0.6),
+                (1.0, 0.6),
+                (0.0, -1.0),
+                (0.0, 1.0),
+                (-1.0, -0.6),
+                (-1.0, 0.6),
+                (1.0, 0.0),
+                (-1.0, 0.0),
+            ] {
+                centres.push((x + cx * rx, y + cy * ry));
+            }
+        }
+    };
+    match anchor {
+        Anchor::Point(x, y, gap) => around(&mut centres, *x, *y, *gap),
+        Anchor::Segment((x1, y1), (x2, y2)) => {
+            let len = (x2 - x1).hypot(y2 - y1).max(1e-9);
+            let (nx, ny) = (-(y2 - y1) / len, (x2 - x1) / len);
+            for ring in 0..6 {
+                // Clear the line by half the box's extent along the normal.
+                let reach = 8.0 + 12.0 * ring as f64 + 0.5 * (w * nx.abs() + h * ny.abs());
+                for t in [0.5, 0.35, 0.65, 0.2, 0.8] {
+                    let (mx, my) = (x1 + t * (x2 - x1), y1 + t * (y2 - y1));
+                    for side in [1.0, -1.0] {
+                        centres.push((mx + side * reach * nx, my + side * reach * ny));
+                    }
+                }
+            }
+            around(&mut centres, (x1 + x2) / 2.0, (y1 + y2) / 2.0, 20.0);
+        }
+    }
+    let mut best: Option<((f64, f64), usize)> = None;
+    for (cx, cy) in centres {
+        let (x, y) = (cx - w / 2.0, cy + h / 2.0 - DESCENT);
+        let b = text_box(x, y, text);
+        if b.x0 < 2.0 || b.y0 < 2.0 {
+            continue;
+        }
+        let c = b.grown(2.0);
+        let hits = placed.iter().filter(|p| p.overlaps(&c)).count()
+            + markers.iter().filter(|m| m.overlaps(&c)).count()
+            + segments
+                .iter()
+                .filter(|(a, e)| c.meets_segment(*a, *e))
+                .count();
+        if hits == 0 {
+            return (x, y);
+        }
+        if best.is_none_or(|(_, n)| hits < n) {
+            best = Some(((x, y), hits));
+        }
+    }
+    best.map(|(p, _)| p).unwrap_or((2.0, 14.0))
 }
