@@ -1,8 +1,10 @@
 //! The three files of every shipped spec's report are well formed, without needing a LaTeX
 //! installation or a browser: the LaTeX is ASCII with balanced environments, braces and
 //! `\left`/`\right` and no blank line inside a display; the Markdown's display math avoids what
-//! GitHub's Markdown pass mangles before MathJax (`}_`, `\_`, `\{`, `\,`) and its tables are
-//! rectangular; the SVG names every body, joint, cut joint and task point. When `pdflatex` is on
+//! GitHub's Markdown pass mangles before MathJax (`}_`, `\_`, `\{`, `\,`), its inline math has
+//! no backslash escape of punctuation at all (`\;`, `\,`: a CommonMark renderer turns
+//! `[\Phi_a \; \Phi_p]` into `[\Phi_a ; \Phi_p]`) and no bold heading holds math, and its tables
+//! are rectangular; the SVG names every body, joint, cut joint and task point. When `pdflatex` is on
 //! the PATH, the LaTeX is also compiled.
 
 use model_gen::report::render;
@@ -162,6 +164,79 @@ fn markdown_math_survives_github() {
                 }
             } else {
                 columns = None;
+            }
+        }
+    }
+}
+
+/// The inline `$…$` segments of Markdown prose (outside display math and code).
+fn inline_math(md: &str) -> Vec<(String, String)> {
+    let mut prose = String::new();
+    let mut rest = md;
+    // Display blocks and fenced code go first: their `$` and backquotes are not prose.
+    loop {
+        let display = rest.find("$$\n");
+        let fence = rest.find("```");
+        let (start, close) = match (display, fence) {
+            (Some(d), Some(f)) if f < d => (f, "```"),
+            (Some(d), _) => (d, "\n$$"),
+            (None, Some(f)) => (f, "```"),
+            (None, None) => break,
+        };
+        prose.push_str(&rest[..start]);
+        let body = &rest[start + 3..];
+        let end = body.find(close).expect("closed block");
+        rest = &body[end + close.len()..];
+    }
+    prose.push_str(rest);
+    let mut out = Vec::new();
+    for line in prose.lines() {
+        // Code spans are not math.
+        let text: String = line
+            .split('`')
+            .enumerate()
+            .filter(|(i, _)| i % 2 == 0)
+            .map(|(_, s)| s)
+            .collect::<Vec<_>>()
+            .join(" ");
+        for (i, seg) in text.split('$').enumerate() {
+            if i % 2 == 1 {
+                out.push((seg.to_string(), line.to_string()));
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn markdown_avoids_forms_github_may_mangle() {
+    for (name, _, files) in reports() {
+        let md = &files["equations.md"];
+        let segments = inline_math(md);
+        assert!(!segments.is_empty(), "{name}: inline math found");
+        for (math, line) in &segments {
+            // Markdown's backslash escapes apply to any ASCII punctuation: only a backslash
+            // before a letter (a command) reaches MathJax unchanged.
+            let b = math.as_bytes();
+            for (i, c) in b.iter().enumerate() {
+                if *c == b'\\' {
+                    let next = b.get(i + 1).copied().unwrap_or(b' ');
+                    assert!(
+                        next.is_ascii_alphabetic(),
+                        "{name}: `\\{}` in inline math `{math}` (line `{line}`)",
+                        next as char
+                    );
+                }
+            }
+        }
+        // No math inside bold (`**… $x$ …**`): the emphasis and the math delimiters nest
+        // differently in different renderers.
+        for line in md.lines() {
+            for (i, part) in line.split("**").enumerate() {
+                assert!(
+                    i % 2 == 0 || !part.contains('$'),
+                    "{name}: math inside bold: `{line}`"
+                );
             }
         }
     }
