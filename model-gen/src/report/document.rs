@@ -280,6 +280,8 @@ pub struct Builder<'r> {
     pub(super) notation: Notation<'r>,
     pub(super) target: Target,
     pub(super) pose: Result<Vec<f64>, SolveError>,
+    /// The names of the mechanism's points, written for the target.
+    pub(super) points: super::points::Points,
 }
 
 impl<'r> Builder<'r> {
@@ -292,6 +294,7 @@ impl<'r> Builder<'r> {
             notation: Notation::new(&report.model.arena, target, &report.overrides),
             target,
             pose,
+            points: report.points.for_target(target),
         }
     }
 
@@ -613,14 +616,13 @@ impl<'r> Builder<'r> {
         };
         let mut rows: Vec<Vec<String>> = Vec::new();
         let mut seen = Vec::new();
-        let named = report
+        let named = self
             .points
             .joints
             .iter()
             .zip(geometry.joints.iter().map(|j| j.at))
             .chain(
-                report
-                    .points
+                self.points
                     .closures
                     .iter()
                     .zip(geometry.cuts.iter().map(|c| c.at)),
@@ -873,7 +875,7 @@ impl<'r> Builder<'r> {
                 })
                 .collect();
             blocks.push(self.text(&format!(
-                "Cut joints: each pins point a to point b ({} in the plane, {} in space), so the tree above plus the cuts is the mechanism. The assembly mode is the sign of the determinant of the loop's passive block of $\\Phi_q$ (see the singularity measures) in the configuration to use.",
+                "Cut joints: each pins point a to point b ({} in the plane, {} in space), so the tree above plus the cuts is the mechanism. The assembly mode is the sign of the determinant of the loop's passive block of $\\Phi_q$ (see the singularity measures) in the configuration to use; the forward kinematics section says what it means for the mechanism (which side of which line the solved point lies on, and how far at the reference pose).",
                 "a revolute pin", "a ball joint"
             )));
             blocks.push(self.table(
@@ -1158,7 +1160,7 @@ impl<'r> Builder<'r> {
             "\\bar q",
             "midpoint of a coordinate's limits (wrapping centre)",
         );
-        let points = &self.report.points;
+        let points = &self.points;
         let geometry = &self.report.geometry;
         let joint_of = |u: usize| model.coordinates[u].joint;
         for (step, recipe) in self.report.loops.iter().enumerate() {
@@ -1436,7 +1438,7 @@ impl<'r> Builder<'r> {
     pub(super) fn target_point(&self, t: usize) -> PointName {
         let task = &self.report.model.linkage.task_points[t].name;
         if paper::is_paper_device(self.report) && task == "foot" {
-            return self.report.points.closures[0].clone();
+            return self.points.closures[0].clone();
         }
         PointName {
             symbol: format!("T_{{{}}}", text_in_math(task, self.target)),
@@ -1451,12 +1453,12 @@ impl<'r> Builder<'r> {
     pub(super) fn chain_points(
         &self,
         chain: &super::content::IkRecipe,
-    ) -> ((&'r PointName, [ExprId; 2]), (&'r PointName, [ExprId; 2])) {
+    ) -> ((&PointName, [ExprId; 2]), (&PointName, [ExprId; 2])) {
         let report = self.report;
         let joint = |k: usize| report.model.coordinates[chain.unknowns[k]].joint;
         let point = |k: usize| {
             (
-                &report.points.joints[joint(k)],
+                &self.points.joints[joint(k)],
                 report.geometry.joints[joint(k)].at,
             )
         };

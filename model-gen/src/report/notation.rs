@@ -162,7 +162,7 @@ fn pad(name: &str) -> String {
 }
 
 /// `\text{a_b}` of the Markdown form as LaTeX needs it (`\text{a\_b}`).
-fn text_for(tex: &str, target: Target) -> String {
+pub fn text_for(tex: &str, target: Target) -> String {
     if target == Target::Markdown {
         return tex.to_string();
     }

@@ -10,7 +10,7 @@
 //! specs name a joint's point after its coordinate (`P_{θ2}`) and a cut joint's after the cut
 //! joint (`P_{pin}`).
 
-use super::notation::{Target, name_tex, text_in_math};
+use super::notation::{Target, name_tex, text_for, text_in_math};
 use crate::mechanics::Model;
 
 /// How one point is written.
@@ -52,6 +52,23 @@ pub struct Points {
     pub joints: Vec<PointName>,
     /// Per cut joint (spec order): the point it pins.
     pub closures: Vec<PointName>,
+}
+
+impl Points {
+    /// The names written for `target` (LaTeX escapes the underscores of `\text{…}`).
+    pub fn for_target(&self, target: Target) -> Points {
+        let convert = |p: &PointName| PointName {
+            symbol: text_for(&p.symbol, target),
+            x: text_for(&p.x, target),
+            y: text_for(&p.y, target),
+            meaning: p.meaning.clone(),
+            label: p.label.clone(),
+        };
+        Points {
+            joints: self.joints.iter().map(convert).collect(),
+            closures: self.closures.iter().map(convert).collect(),
+        }
+    }
 }
 
 /// The paper's letters for the device's joints, by coordinate name: (symbol, label, what).
