@@ -22,8 +22,10 @@ fn attribute(element: &str, name: &str) -> f64 {
     element[start..].split('"').next().unwrap().parse().unwrap()
 }
 
+type Segment = ((f64, f64), (f64, f64));
+
 /// The text boxes and link segments of a drawing.
-fn parse(svg: &str) -> (Vec<(String, TextBox)>, Vec<((f64, f64), (f64, f64))>) {
+fn parse(svg: &str) -> (Vec<(String, TextBox)>, Vec<Segment>) {
     let mut labels = Vec::new();
     for part in svg.split("<text").skip(1) {
         let (head, rest) = part.split_once('>').unwrap();
@@ -68,7 +70,7 @@ fn overlap(a: &TextBox, b: &TextBox) -> bool {
 
 /// Whether the segment passes through the box (sampled finely: an independent check of the
 /// drawing's clipping).
-fn crosses(b: &TextBox, (p, q): ((f64, f64), (f64, f64))) -> bool {
+fn crosses(b: &TextBox, (p, q): Segment) -> bool {
     (0..=400).any(|k| {
         let t = k as f64 / 400.0;
         let (x, y) = (p.0 + t * (q.0 - p.0), p.1 + t * (q.1 - p.1));

@@ -273,6 +273,9 @@ fn display(target: Target, lhs: &str, rhs: &str, tag: Option<&str>) -> String {
     }
 }
 
+/// A named point and its symbolic position (for the reference pose).
+pub(super) type DrawnPoint<'p> = (&'p PointName, [ExprId; 2]);
+
 /// Builds the document of a report.
 pub struct Builder<'r> {
     report: &'r Report,
@@ -1100,9 +1103,9 @@ impl<'r> Builder<'r> {
     /// at the reference pose.
     pub(super) fn side_words(
         &self,
-        x: (&PointName, [ExprId; 2]),
-        from: (&PointName, [ExprId; 2]),
-        to: (&PointName, [ExprId; 2]),
+        x: DrawnPoint<'_>,
+        from: DrawnPoint<'_>,
+        to: DrawnPoint<'_>,
         sigma: f64,
     ) -> String {
         let left = sigma > 0.0;
@@ -1453,7 +1456,7 @@ impl<'r> Builder<'r> {
     pub(super) fn chain_points(
         &self,
         chain: &super::content::IkRecipe,
-    ) -> ((&PointName, [ExprId; 2]), (&PointName, [ExprId; 2])) {
+    ) -> (DrawnPoint<'_>, DrawnPoint<'_>) {
         let report = self.report;
         let joint = |k: usize| report.model.coordinates[chain.unknowns[k]].joint;
         let point = |k: usize| {
@@ -1942,7 +1945,7 @@ impl<'r> Builder<'r> {
                     with.total().to_string(),
                 ]);
             }
-            blocks_after.push(self.text("The rows above count the generated straight-line code only. The closed-form solvers also call two functions of the kernel crate, not counted there: the circle intersection of each loop step and IK chain (its square roots and divisions: $d$, $h$ and the division by $d$) and the wrapping of each angle. Their operations, counted by hand from `generated/kernel/src/geometry.rs` (finiteness checks and comparisons left out), and the solvers' totals with them:"));
+            blocks_after.push(self.text("The rows above count the generated straight-line code only. The closed-form solvers also call two functions of the kernel crate, not counted there: the circle intersection of each loop step and IK chain (its square roots and divisions: $d_{12}$, $h$, $\\ell$ and the division by $d_{12}$) and the wrapping of each angle. Their operations, counted by hand from `generated/kernel/src/geometry.rs` (finiteness checks and comparisons left out), and the solvers' totals with them:"));
             blocks_after.push(self.table(
                 &["Function", "add", "mul", "div", "trig", "sqrt", "total"],
                 "lrrrrrr",

@@ -462,7 +462,7 @@ pub fn comparison(b: &Builder) -> Section {
                 paper: vec![],
                 derived: vec![],
                 why: format!(
-                    "The paper simulates $L_{{thigh}}$ = 0.42 m and $L_{{leg}}$ = 0.32 m for a patient 1.70 m tall, below Table 2's own leg range (0.342-0.465 m). The spec's segment lengths are runtime parameters with defaults from an anthropometric table and ranges that include the paper's case (`shank_length`: {}). Erratum 9: Table 2's \"thigh width 0.473-0.639 m\" and \"leg width 0.30-0.408 m\" are perimeters (a thigh 0.5 m wide is not a thigh; Figure 1 names them $L_{{utp}}$, the upper thigh perimeter, and $L_{{ml}}$, the middle leg perimeter). They size the device's cuffs, not the dynamics: the spec uses neither, taking the segments' masses and inertias from the anthropometric table.",
+                    "The paper simulates $L_{{thigh}}$ = 0.42 m and $L_{{leg}}$ = 0.32 m for a patient 1.70 m tall, below Table 2's own leg range (0.342-0.465 m). The spec's segment lengths are runtime parameters with defaults from an anthropometric table and ranges that include the paper's case (`shank_length`: {}). Erratum 9: Table 2's \"thigh width 0.473-0.639 m\" and \"leg width 0.30-0.408 m\" are perimeters, not widths (0.47-0.64 m across would be no thigh's width; Figure 1 names them $L_{{utp}}$, the upper thigh perimeter, and $L_{{ml}}$, the middle leg perimeter). They size the device's cuffs, not the dynamics: the spec uses neither, taking the segments' masses and inertias from the anthropometric table.",
                     shank.unwrap_or_default()
                 ),
             },
