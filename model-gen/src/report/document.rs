@@ -19,12 +19,12 @@ use std::collections::HashMap;
 /// Heading of the Markdown appendix with the plain-text formulas (the tests read it).
 pub const PLAIN_TEXT_HEADING: &str = "Plain text of the emitted formulas";
 
-/// Operations of one call of `model_kernel::circle_intersection`, counted by hand from
-/// `generated/kernel/src/geometry.rs` (the emitter's op counts stop at the call): dx, dy and
-/// d² (2 sub, 2 mul, 1 add), d = √d², a = (r1² − r2² + d²)/(2d) (2 add, 1 mul, 1 div),
-/// h² = r1² − a² (1 mul, 1 sub), h = side·√h² (1 mul), X = C1 + (a D ± h R90 D)/d
-/// (4 mul, 4 add, 2 div).
-const CIRCLE_INTERSECTION_OPS: crate::sym::OpCounts = crate::sym::OpCounts {
+/// Operations of one call of `model_kernel::circle_intersection` (the emitter's op counts stop
+/// at the call), from `generated/kernel/src/geometry.rs`: dx, dy and d² (2 sub, 2 mul, 1 add),
+/// d = √d², a = (r1² − r2² + d²)/(2d) (2 add, 1 mul, 1 div), h² = r1² − a² (1 mul, 1 sub),
+/// h = side·√h² (1 mul), X = C1 + (a D ± h R90 D)/d (4 mul, 4 add, 2 div). The test
+/// `report_counts` runs the kernel on a counting number type and checks these.
+pub const CIRCLE_INTERSECTION_OPS: crate::sym::OpCounts = crate::sym::OpCounts {
     adds: 10,
     muls: 9,
     divs: 3,
@@ -32,11 +32,12 @@ const CIRCLE_INTERSECTION_OPS: crate::sym::OpCounts = crate::sym::OpCounts {
     sqrts: 2,
 };
 
-/// Operations of one call of `model_kernel::wrap_angle`: (centre + π − angle) / 2π, floored,
-/// times 2π, plus the angle (the `floor` itself is not in any column).
-const WRAP_ANGLE_OPS: crate::sym::OpCounts = crate::sym::OpCounts {
+/// Operations of one call of `model_kernel::wrap_angle`: 2π (a product of constants, folded by
+/// the compiler but counted as the source writes it), (centre + π − angle) / 2π, floored, times
+/// 2π, plus the angle (the `floor` itself is not in any column).
+pub const WRAP_ANGLE_OPS: crate::sym::OpCounts = crate::sym::OpCounts {
     adds: 3,
-    muls: 1,
+    muls: 2,
     divs: 1,
     trig: 0,
     sqrts: 0,
@@ -1945,7 +1946,7 @@ impl<'r> Builder<'r> {
                     with.total().to_string(),
                 ]);
             }
-            blocks_after.push(self.text("The rows above count the generated straight-line code only. The closed-form solvers also call two functions of the kernel crate, not counted there: the circle intersection of each loop step and IK chain (its square roots and divisions: $d_{12}$, $h$, $\\ell$ and the division by $d_{12}$) and the wrapping of each angle. Their operations, counted by hand from `generated/kernel/src/geometry.rs` (finiteness checks and comparisons left out), and the solvers' totals with them:"));
+            blocks_after.push(self.text("The rows above count the generated straight-line code only. The closed-form solvers also call two functions of the kernel crate, not counted there: the circle intersection of each loop step and IK chain (its square roots and divisions: $d_{12}$, $h$, $\\ell$ and the division by $d_{12}$) and the wrapping of each angle. Their operations as `generated/kernel/src/geometry.rs` writes them (finiteness checks and comparisons left out; the test `report_counts` runs them on a number type that counts), and the solvers' totals with them:"));
             blocks_after.push(self.table(
                 &["Function", "add", "mul", "div", "trig", "sqrt", "total"],
                 "lrrrrrr",

@@ -23,7 +23,7 @@ mod svg;
 mod symbols;
 
 pub use content::{HalfAnglePart, IkRecipe, LoopRecipe, Override, Quantity, Report, Side};
-pub use document::{Doc, PLAIN_TEXT_HEADING, plain_label};
+pub use document::{CIRCLE_INTERSECTION_OPS, Doc, PLAIN_TEXT_HEADING, WRAP_ANGLE_OPS, plain_label};
 /// The angle wrapping of the report's recipes and of the generated code (the kernel's), for
 /// the tests that compare wrapped angles.
 pub use model_kernel::wrap_angle;
