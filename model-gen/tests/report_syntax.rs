@@ -10,8 +10,14 @@
 use model_gen::report::render;
 use std::collections::BTreeMap;
 
+/// Every shipped spec's report, and the Watt six-bar fixture's (two loops of a kind the shipped
+/// specs lack, cut joints with underscores in their names).
 fn reports() -> Vec<(String, model_spec::Linkage, BTreeMap<&'static str, String>)> {
-    model_spec::shipped_specs()
+    let mut paths = model_spec::shipped_specs();
+    paths.push(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/watt_six_bar.toml"),
+    );
+    paths
         .into_iter()
         .map(|path| {
             let name = path.file_stem().unwrap().to_string_lossy().into_owned();
