@@ -27,7 +27,7 @@ pub enum HalfAnglePart {
     Numerator,
     Denominator,
     Offset,
-    /// The radicand of the numerator, ((r1 + r2)² − ρ²)(ρ² − (r1 − r2)²).
+    /// The radicand of the numerator, ((r1 + r2)² − d₁₂²)(d₁₂² − (r1 − r2)²).
     Discriminant,
 }
 
@@ -782,8 +782,8 @@ fn normalized_determinant(arena: &mut crate::sym::Arena, b: &[Vec<ExprId>]) -> O
 }
 
 /// The half-angle form of a chain's proximal angle (errata 5, the paper's Eq. 9 corrected):
-/// with (X′, Y′) = target − C1 and ρ² = X′² + Y′²,
-/// tan(φ/2) = (2 r1 Y′ ∓ √(((r1 + r2)² − ρ²)(ρ² − (r1 − r2)²))) / (r1² + 2 r1 X′ − r2² + ρ²),
+/// with (X′, Y′) = target − C1 and d₁₂² = X′² + Y′² (printed as u_c / v_c, with Δ_c),
+/// tan(φ/2) = (2 r1 Y′ ∓ √(((r1 + r2)² − d₁₂²)(d₁₂² − (r1 − r2)²))) / (r1² + 2 r1 X′ − r2² + d₁₂²),
 /// φ the direction of the proximal link; the coordinate is φ plus the chain's frame offset.
 /// The sign of the root is the sign of h of the same chain's circle intersection: h > 0 puts
 /// the elbow X counter-clockwise of C1 → target, so φ is the larger of the two solutions.

@@ -385,7 +385,7 @@ impl<'r> Evaluator<'r> {
         Ok(q)
     }
 
-    /// The half-angle form of chain `chain`'s proximal angle, 2 tan⁻¹(N/D) + offset, wrapped.
+    /// The half-angle form of chain `chain`'s proximal angle, 2 tan⁻¹(u_c / v_c) + offset, wrapped.
     pub fn half_angle(
         &self,
         task: usize,
