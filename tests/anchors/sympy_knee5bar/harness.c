@@ -17,7 +17,7 @@
  * 4. Trig floor, in the same rounds: the sines and cosines alone, per state, as each side needs
  *    them: glibc sincos of q1, q2, q1+q3, q2+q4 (what gcc makes of sympy's 4 sin + 4 cos) and
  *    Rust libm sin and cos of q1..q4 (ours_trig_floor), and Kinematics::new alone
- *    (ours_kinematics_new: 4 libm sincos and a finite check; the split of inverse_dynamics into
+ *    (ours_kinematics_new: one kernel sincos over 4 angles and a finite check; the split of inverse_dynamics into
  *    Kinematics::new + inverse_dynamics_at).
  *
  * Usage: ./harness [rounds [reps [states]]]   (defaults 25, 4, 1000)

@@ -284,7 +284,7 @@ printf 'trig alone (min): glibc 4 sincos %s ns, libm 4 sin + 4 cos %s ns   per-r
     "$("$PYTHON" -c "print(f'{0.5 * $(val sympy_min):.1f}')")"
 printf 'given the cycle'"'"'s sin/cos (Kinematics): inverse_dynamics_at %s / %s ns (min / median)   ratio to sympy cse C (full function) %s / %s   per-round paired ratio (median) %s\n' \
     "$(val at_min)" "$(val at_med)" "$(val ratio_at_min)" "$(val ratio_at_med)" "$(val ratio_at_paired_med)"
-printf 'Kinematics::new alone (4 libm sincos + finite check): %s / %s ns per call (min / median)\n' \
+printf 'Kinematics::new alone (kernel sincos of 4 angles + finite check): %s / %s ns per call (min / median)\n' \
     "$(val kin_new_min)" "$(val kin_new_med)"
 echo "sympy ops: $SYMPY_OPS_LINE   generated ops: $GEN_OPS"
 REV="$(git -C "$ROOT" rev-parse --short HEAD 2>/dev/null || echo '?')"
