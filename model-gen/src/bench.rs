@@ -35,8 +35,6 @@ pub const DEFAULT_SEED: u64 = 0x5eed_b0a7_2024_0001;
 pub enum BenchError {
     #[error(transparent)]
     Parameter(#[from] ParamError),
-    #[error("parameter `{name}` = {value} must be positive (the spec marks it `positive = true`)")]
-    NotPositive { name: String, value: f64 },
     #[error(
         "cannot benchmark `{function}`: no rule for its argument `{argument}: {ty}` \
          (model-gen bench knows p, q, qd, guess, qa, qd_a, qdd_a, tau, modes and an IK target)"
@@ -128,8 +126,9 @@ pub struct Overrides {
     pub runtime: Vec<(String, f64)>,
 }
 
-/// Splits `--param` overrides by kind (see [`Overrides`]). Unknown and derived names, runtime
-/// values outside their range, and non-positive values of positive parameters are refused.
+/// Splits `--param` overrides by kind (see [`Overrides`]). What `Linkage::parameter_values`
+/// refuses is refused: unknown and derived names, runtime values outside their range,
+/// non-positive values of positive parameters, and bodies that would not be real.
 pub fn split_overrides(
     linkage: &Linkage,
     overrides: &BTreeMap<String, f64>,
@@ -141,13 +140,7 @@ pub fn split_overrides(
         let Some(&v) = overrides.get(&p.name) else {
             continue;
         };
-        // Finite: `parameter_values` checked.
-        if p.positive && v <= 0.0 {
-            return Err(BenchError::NotPositive {
-                name: p.name.clone(),
-                value: v,
-            });
-        }
+        // Finite, positive where marked, bodies still real: `parameter_values` checked.
         match &mut p.kind {
             ParamKind::Fixed { value } => {
                 *value = v;

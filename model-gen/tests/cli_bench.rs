@@ -173,7 +173,7 @@ fn bad_input_is_a_clear_error() {
         (
             vec!["bench", spec, "--param", "a=-1"],
             1,
-            "must be positive",
+            "breaks the spec's rule `positive = true`",
         ),
     ] {
         let out = run(&args);

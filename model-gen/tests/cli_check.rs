@@ -181,3 +181,36 @@ fn garbage_never_panics_or_hangs() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `eval`, `export` and `bench` refuse an override that breaks a rule of the spec (a mass,
+/// an inertia or a length marked `positive`), before any output, naming the parameter.
+#[test]
+fn overrides_that_break_the_spec_rules_are_refused() {
+    let spec = model_spec::shipped_specs_dir().join("knee_5bar.toml");
+    let spec = spec.to_str().expect("UTF-8 path");
+    for (args, name) in [
+        (
+            vec!["eval", spec, "--q", "1.0,2.0", "--param", "m1=-1"],
+            "m1",
+        ),
+        (
+            vec!["export", spec, "--format", "mjcf", "--param", "J1=-1"],
+            "J1",
+        ),
+        (vec!["bench", spec, "--param", "L1=0"], "L1"),
+    ] {
+        let out = cli_support::run(&args);
+        assert_eq!(out.code, Some(1), "{args:?}: {}", out.stderr);
+        assert!(
+            out.stdout.is_empty(),
+            "{args:?} wrote output: {}",
+            out.stdout
+        );
+        assert!(
+            out.stderr.contains(&format!("parameter `{name}`"))
+                && out.stderr.contains("positive = true"),
+            "{args:?}: {}",
+            out.stderr
+        );
+    }
+}

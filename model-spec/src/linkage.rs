@@ -6,6 +6,7 @@
 //! a problem with a name in the spec itself.
 
 use crate::expr::Expr;
+use crate::validate::inertia::{InertiaFault, check_tensor};
 use std::collections::BTreeMap;
 use std::ops::Range;
 
@@ -381,9 +382,65 @@ impl Linkage {
             if !v.is_finite() {
                 return Err(ParamError::NonFinite(p.name.clone()));
             }
+            if p.positive && !(v > 0.0) {
+                return Err(ParamError::NotPositive {
+                    name: p.name.clone(),
+                    value: v,
+                });
+            }
             values.insert(p.name.clone(), v);
         }
+        self.check_bodies(&values)?;
         Ok(values)
+    }
+
+    /// The rules the spec's validation applies to its bodies at the defaults, applied to
+    /// `values`: a mass that is given is positive (a body written without one is massless), a
+    /// planar Izz is not negative, a spatial tensor is positive semidefinite and meets the
+    /// triangle inequality.
+    fn check_bodies(&self, values: &BTreeMap<String, f64>) -> Result<(), ParamError> {
+        for b in &self.bodies {
+            let massless = matches!(b.mass, Expr::Num(m) if m == 0.0);
+            let mass = b.mass.eval(values);
+            if !massless && !(mass > 0.0) {
+                return Err(ParamError::Body {
+                    body: b.name.clone(),
+                    problem: format!("its mass would be {mass}, it must be > 0"),
+                });
+            }
+            match &b.inertia {
+                Inertia::Planar(e) => {
+                    let izz = e.eval(values);
+                    if !(izz >= 0.0) {
+                        return Err(ParamError::Body {
+                            body: b.name.clone(),
+                            problem: format!("its inertia Izz would be {izz}, it must be >= 0"),
+                        });
+                    }
+                }
+                Inertia::Full(es) => {
+                    let c: [f64; 6] = std::array::from_fn(|i| es[i].eval(values));
+                    let fault = match c.iter().all(|v| v.is_finite()) {
+                        false => Some(format!("its inertia would not be finite: {c:?}")),
+                        true => check_tensor(c).map(|f| match f {
+                            InertiaFault::NotPositiveSemidefinite { principal } => format!(
+                                "its inertia would not be positive semidefinite (principal moments {principal:?})"
+                            ),
+                            InertiaFault::Triangle { principal } => format!(
+                                "its inertia would violate the triangle inequality (principal moments {principal:?})"
+                            ),
+                        }),
+                    };
+                    if let Some(problem) = fault {
+                        return Err(ParamError::Body {
+                            body: b.name.clone(),
+                            problem,
+                        });
+                    }
+                }
+            }
+        }
+        Ok(())
     }
 }
 
@@ -426,4 +483,8 @@ pub enum ParamError {
     },
     #[error("parameter `{0}` evaluates to a non-finite value")]
     NonFinite(String),
+    #[error("parameter `{name}` = {value} breaks the spec's rule `positive = true` (must be > 0)")]
+    NotPositive { name: String, value: f64 },
+    #[error("with these parameter values body `{body}` is not a real body: {problem}")]
+    Body { body: String, problem: String },
 }
