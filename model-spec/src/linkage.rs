@@ -382,7 +382,7 @@ impl Linkage {
             if !v.is_finite() {
                 return Err(ParamError::NonFinite(p.name.clone()));
             }
-            if p.positive && !(v > 0.0) {
+            if p.positive && v <= 0.0 {
                 return Err(ParamError::NotPositive {
                     name: p.name.clone(),
                     value: v,
@@ -398,6 +398,8 @@ impl Linkage {
     /// `values`: a mass that is given is positive (a body written without one is massless), a
     /// planar Izz is not negative, a spatial tensor is positive semidefinite and meets the
     /// triangle inequality.
+    // `!(x > 0.0)` rather than `x <= 0.0`: a NaN mass or moment is refused too.
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
     fn check_bodies(&self, values: &BTreeMap<String, f64>) -> Result<(), ParamError> {
         for b in &self.bodies {
             let massless = matches!(b.mass, Expr::Num(m) if m == 0.0);
