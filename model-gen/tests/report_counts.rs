@@ -89,6 +89,10 @@ impl Real for Counted {
     fn to_f64(self) -> f64 {
         self.0
     }
+    // Not used by the helpers counted here; the emitter counts trig itself.
+    fn sincos_all<const K: usize>(x: [Counted; K]) -> ([Counted; K], [Counted; K]) {
+        (x.map(|v| Counted(v.0.sin())), x.map(|v| Counted(v.0.cos())))
+    }
 }
 
 fn counted(f: impl FnOnce()) -> [usize; 4] {
