@@ -353,7 +353,9 @@ pub fn spatial_loop() -> Linkage {
             "fore",
             0.7,
             [0.2, -0.01, 0.0],
-            [0.0003, 0.009, 0.0092, 0.0, 0.0001, 0.0002],
+            // ixx 0.0003 broke the triangle inequality (principal moments 0.00030, 0.00888,
+            // 0.00932): a body no material makes, refused once overrides were checked.
+            [0.0006, 0.009, 0.0092, 0.0, 0.0001, 0.0002],
             [0.4, 0.0, 0.0],
         ),
     ];
