@@ -81,6 +81,8 @@ pub struct Evaluator<'m> {
     constraints: Program,
     /// M (N × N), C (N × N), G (N), Φ̇_q q̇ (NC).
     dynamics: Program,
+    /// Each task point's position (D) then tree Jacobian (D × N), in task order.
+    tasks: Program,
 }
 
 /// A configuration closing every loop, with the closure Jacobian there.
@@ -96,6 +98,24 @@ pub struct Assembly {
     pub transmission: f64,
     /// Passive coordinates that came out outside their joint limits.
     pub outside_limits: Vec<usize>,
+}
+
+/// A task point's position and reduced Jacobian at an evaluated state.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TaskValue {
+    pub name: String,
+    pub position: Vec<f64>,
+    pub jacobian: Matrix,
+}
+
+/// What the motion's acceleration is given by, if anything.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Acceleration<'a> {
+    None,
+    /// q̈_a: the actuator forces follow (inverse dynamics).
+    Given(&'a [f64]),
+    /// τ_a: the accelerations follow (forward dynamics).
+    Forces(&'a [f64]),
 }
 
 /// Everything `model-gen eval` reports for one state.
@@ -119,6 +139,19 @@ pub struct Evaluation {
     pub tau: Option<Vec<f64>>,
     /// Φ at the solved configuration.
     pub closure_residual: Vec<f64>,
+    /// Tree-coordinate M (N × N), C q̇ (N) and G (N), at the full q and q̇.
+    pub tree_mass_matrix: Matrix,
+    pub tree_coriolis: Vec<f64>,
+    pub tree_gravity: Vec<f64>,
+    /// q̈_a: given (`--qdd`) or from the actuator forces (`--tau`: M_r⁻¹ (τ − h_r)).
+    pub qdd: Option<Vec<f64>>,
+    /// The whole tree's q̈ = S q̈_a + Ṡ q̇_a, when q̈_a is known.
+    pub qdd_tree: Option<Vec<f64>>,
+    /// Closure forces λ (NC), when q̈_a is known: M q̈ + C q̇ + G = [τ; 0] + Φ_qᵀ λ, the force of
+    /// each cut joint on its closure's point `a`, as the generated `constraint_forces` reports.
+    pub lambda: Option<Vec<f64>>,
+    /// Each task point: its world position and reduced Jacobian ∂p/∂q_a = J S (D × NA).
+    pub tasks: Vec<TaskValue>,
     /// See [`Assembly::transmission`].
     pub transmission: f64,
     /// Things worth knowing about the state that do not make it invalid (a passive coordinate
@@ -148,6 +181,12 @@ impl<'m> Evaluator<'m> {
         roots.extend(&d.gravity);
         roots.extend(&closures.bias);
         let dynamics = Program::new(&model.arena, &roots);
+        let mut roots = Vec::new();
+        for t in &model.tasks {
+            roots.extend(&t.position);
+            roots.extend(t.jacobian.iter().flatten());
+        }
+        let tasks = Program::new(&model.arena, &roots);
         Ok(Evaluator {
             model,
             params,
@@ -155,6 +194,7 @@ impl<'m> Evaluator<'m> {
             steps: assembly::compile(model),
             constraints,
             dynamics,
+            tasks,
         })
     }
 
@@ -303,9 +343,25 @@ impl<'m> Evaluator<'m> {
         qda: &[f64],
         qdda: Option<&[f64]>,
     ) -> Result<Evaluation, EvalError> {
+        let acceleration = match qdda {
+            Some(a) => Acceleration::Given(a),
+            None => Acceleration::None,
+        };
+        self.evaluate_with(qa, qda, acceleration)
+    }
+
+    /// [`Evaluator::evaluate`], with the acceleration given either way (see [`Acceleration`]).
+    pub fn evaluate_with(
+        &self,
+        qa: &[f64],
+        qda: &[f64],
+        acceleration: Acceleration,
+    ) -> Result<Evaluation, EvalError> {
         self.check_values("the actuated velocity", qda, true)?;
-        if let Some(a) = qdda {
-            self.check_values("the actuated acceleration", a, true)?;
+        match acceleration {
+            Acceleration::Given(a) => self.check_values("the actuated acceleration", a, true)?,
+            Acceleration::Forces(t) => self.check_values("the actuator force", t, true)?,
+            Acceleration::None => {}
         }
         let asm = self.assemble(qa)?;
         let at = self.describe(qa);
@@ -366,13 +422,61 @@ impl<'m> Evaluator<'m> {
         let full: Vec<f64> = (0..n).map(|i| m_sdot[i] + c_qd[i] + gravity[i]).collect();
         let h_r = st.mul_vec(&full);
         let g_r = st.mul_vec(&gravity);
-        let tau = qdda.map(|a| {
-            let m_a = mass_r.mul_vec(a);
-            m_a.iter()
-                .zip(&h_r)
-                .map(|(x, h)| x + h)
-                .collect::<Vec<f64>>()
+        let (qdda, tau): (Option<Vec<f64>>, Option<Vec<f64>>) = match acceleration {
+            Acceleration::None => (None, None),
+            Acceleration::Given(a) => {
+                let m_a = mass_r.mul_vec(a);
+                let tau = m_a.iter().zip(&h_r).map(|(x, h)| x + h).collect();
+                (Some(a.to_vec()), Some(tau))
+            }
+            Acceleration::Forces(t) => {
+                let lu = Lu::factor(&mass_r).ok_or_else(|| EvalError::Singular {
+                    at: at.clone(),
+                    reason: "the reduced mass matrix M_r has a zero pivot".into(),
+                })?;
+                let rhs: Vec<f64> = t.iter().zip(&h_r).map(|(x, h)| x - h).collect();
+                (Some(lu.solve(&rhs)), Some(t.to_vec()))
+            }
+        };
+        // With q̈_a: the tree's q̈ and the closure forces from the passive rows,
+        // Φ_pᵀ λ = (M q̈ + C q̇ + G)_p.
+        let qdd_tree: Option<Vec<f64>> = qdda.as_ref().map(|a| {
+            let sa = s.mul_vec(a);
+            (0..n).map(|i| sa[i] + sdot_qd[i]).collect()
         });
+        let lambda = match (&qdd_tree, nc > 0) {
+            (Some(qdd), true) => {
+                let mq = mass.mul_vec(qdd);
+                let rows: Vec<f64> = (na..n).map(|i| mq[i] + c_qd[i] + gravity[i]).collect();
+                let phi_pt = asm.jacobian.columns(na, n).transpose();
+                let lu = Lu::factor(&phi_pt).ok_or_else(|| EvalError::Singular {
+                    at: at.clone(),
+                    reason: "the passive constraint Jacobian Φ_p has a zero pivot".into(),
+                })?;
+                Some(lu.solve(&rows))
+            }
+            (Some(_), false) => Some(Vec::new()),
+            (None, _) => None,
+        };
+        let mut env_q = HashMap::new();
+        for (c, v) in model.coordinates.iter().zip(&asm.q) {
+            env_q.insert(c.q, *v);
+        }
+        let task_out = self.run(&self.tasks, &env_q, "the task points")?;
+        let mut tasks = Vec::new();
+        let mut at_value = 0;
+        for t in &model.tasks {
+            let d = t.position.len();
+            let position = task_out[at_value..at_value + d].to_vec();
+            at_value += d;
+            let tree = Matrix::from_rows(d, n, task_out[at_value..at_value + d * n].to_vec());
+            at_value += d * n;
+            tasks.push(TaskValue {
+                name: t.name.clone(),
+                position,
+                jacobian: tree.mul(&s),
+            });
+        }
         let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
         for (what, ok) in [
             ("passive velocity", finite(&qd)),
@@ -380,6 +484,14 @@ impl<'m> Evaluator<'m> {
             ("bias h", finite(&h_r)),
             ("gravity term", finite(&g_r)),
             ("actuator force", tau.as_deref().is_none_or(finite)),
+            ("acceleration", qdd_tree.as_deref().is_none_or(finite)),
+            ("closure force", lambda.as_deref().is_none_or(finite)),
+            (
+                "task point",
+                tasks
+                    .iter()
+                    .all(|t| finite(&t.position) && t.jacobian.is_finite()),
+            ),
         ] {
             if !ok {
                 return Err(EvalError::NonFiniteResult {
@@ -427,6 +539,13 @@ impl<'m> Evaluator<'m> {
             tau,
             closure_residual: asm.residual,
             transmission: asm.transmission,
+            tree_mass_matrix: mass,
+            tree_coriolis: c_qd,
+            tree_gravity: gravity,
+            qdd: qdda,
+            qdd_tree,
+            lambda,
+            tasks,
             notes,
         })
     }

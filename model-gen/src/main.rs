@@ -5,7 +5,7 @@
 //! state is infeasible; 2: usage, or a feature not available yet).
 
 use clap::{Parser, Subcommand, ValueEnum};
-use model_gen::eval::Evaluator;
+use model_gen::eval::{Acceleration, Evaluator};
 use model_gen::mechanics::Model;
 use std::collections::BTreeMap;
 use std::io::IsTerminal;
@@ -92,9 +92,14 @@ struct EvalArgs {
     /// Actuated velocities (default: zero).
     #[arg(long, value_name = "QD1,QD2,...", allow_hyphen_values = true, value_parser = parse_numbers)]
     qd: Option<Numbers>,
-    /// Actuated accelerations: also report the actuator forces tau = M qdd + h.
+    /// Actuated accelerations: also report the actuator forces tau = M qdd + h, the whole
+    /// tree's acceleration and the closure forces lambda.
     #[arg(long, value_name = "QDD1,QDD2,...", allow_hyphen_values = true, value_parser = parse_numbers)]
     qdd: Option<Numbers>,
+    /// Actuator forces: also report the accelerations qdd = M⁻¹ (tau − h) (forward dynamics),
+    /// the whole tree's acceleration and the closure forces lambda.
+    #[arg(long, value_name = "TAU1,TAU2,...", allow_hyphen_values = true, value_parser = parse_numbers, conflicts_with = "qdd")]
+    tau: Option<Numbers>,
     /// Override a parameter's default (repeatable).
     #[arg(long = "param", value_name = "NAME=VALUE", value_parser = parse_param)]
     params: Vec<(String, f64)>,
@@ -379,8 +384,12 @@ fn eval(args: &EvalArgs) -> Result<(), Failure> {
         Some(Numbers(v)) => v.clone(),
         None => vec![0.0; model.na()],
     };
-    let qdd = args.qdd.as_ref().map(|Numbers(v)| v.as_slice());
-    let result = ev.evaluate(&qa, &qd, qdd).map_err(fail)?;
+    let acceleration = match (&args.qdd, &args.tau) {
+        (Some(Numbers(a)), _) => Acceleration::Given(a),
+        (None, Some(Numbers(t))) => Acceleration::Forces(t),
+        (None, None) => Acceleration::None,
+    };
+    let result = ev.evaluate_with(&qa, &qd, acceleration).map_err(fail)?;
     if args.json {
         for note in &result.notes {
             eprintln!("note: {note}");

@@ -15,15 +15,23 @@ use cli_support::{run, shipped, spec};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 
-const KEYS: [&str; 9] = [
+const KEYS: [&str; 17] = [
+    "C_qd_tree",
     "G",
+    "G_tree",
     "M",
+    "M_tree",
     "closure_residual",
     "coordinates",
     "h",
+    "lambda",
+    "notes",
     "params",
     "q",
     "qd",
+    "qdd",
+    "qdd_tree",
+    "tasks",
     "tau",
 ];
 
@@ -495,4 +503,73 @@ fn bad_arguments_are_refused_with_the_cause() {
         "{}",
         out.stderr
     );
+}
+
+/// `eval --json` reports the whole state (issue 13 item 9): `--qdd` gives τ, the tree's q̈ and
+/// λ; `--tau` gives q̈_a back (forward dynamics); the tree's M, C q̇, G; each task point's
+/// position and reduced Jacobian; and the notes. Checked against the generated module of the
+/// same spec (`constraint_forces`, `foot_position`, `foot_jacobian`, `mass_matrix`).
+#[test]
+fn json_reports_accelerations_closure_forces_tasks_and_the_tree() {
+    use generated::knee_5bar as k;
+    let spec = spec("knee_5bar");
+    let spec = spec.to_str().expect("UTF-8 path");
+    let json = |extra: &[&str]| -> Value {
+        let mut args = vec!["eval", spec, "--q", "1.0,0.2", "--qd", "0.5,-0.3", "--json"];
+        args.extend_from_slice(extra);
+        let out = run(&args);
+        assert!(out.ok(), "{args:?}: {}", out.stderr);
+        serde_json::from_str(&out.stdout).expect("JSON")
+    };
+    let nums = |v: &Value| -> Vec<f64> {
+        v.as_array()
+            .expect("array")
+            .iter()
+            .map(|x| x.as_f64().expect("number"))
+            .collect()
+    };
+    let close = |a: &[f64], b: &[f64], what: &str| {
+        assert_eq!(a.len(), b.len(), "{what}");
+        for (x, y) in a.iter().zip(b) {
+            assert!(
+                (x - y).abs() <= 1e-9 * (1.0 + y.abs()),
+                "{what}: {a:?} vs {b:?}"
+            );
+        }
+    };
+    let inverse = json(&["--qdd", "1.5,-2.0"]);
+    let q: [f64; 4] = nums(&inverse["q"]).try_into().expect("4 coordinates");
+    let p = k::Params::default();
+    let lambda = k::constraint_forces(&p, &q, &[0.5, -0.3], &[1.5, -2.0]).expect("solves");
+    close(&nums(&inverse["lambda"]), &lambda, "lambda");
+    let qdd_tree = nums(&inverse["qdd_tree"]);
+    close(&qdd_tree[..2], &[1.5, -2.0], "qdd_tree, actuated rows");
+    let tau = nums(&inverse["tau"]);
+    let arg = format!("{},{}", tau[0], tau[1]);
+    let forward = json(&["--tau", &arg]);
+    close(&nums(&forward["qdd"]), &[1.5, -2.0], "qdd from --tau");
+    close(&nums(&forward["lambda"]), &lambda, "lambda from --tau");
+    let foot = &inverse["tasks"]["foot"];
+    close(
+        &nums(&foot["position"]),
+        &k::foot_position(&p, &q),
+        "foot position",
+    );
+    let jac = k::foot_jacobian(&p, &q).expect("jacobian");
+    for (row, want) in foot["jacobian"].as_array().expect("rows").iter().zip(jac) {
+        close(&nums(row), &want, "foot jacobian");
+    }
+    let m = k::mass_matrix(&p, &q);
+    for (row, want) in inverse["M_tree"].as_array().expect("rows").iter().zip(m) {
+        close(&nums(row), &want, "M_tree");
+    }
+    assert_eq!(nums(&inverse["G_tree"]).len(), 4);
+    assert_eq!(nums(&inverse["C_qd_tree"]).len(), 4);
+    assert!(inverse["notes"].is_array());
+    // Without an acceleration there is nothing to report for q̈ and λ.
+    let plain = json(&[]);
+    assert!(plain.get("qdd").is_none() && plain.get("lambda").is_none());
+    // --qdd and --tau together are a usage error.
+    let out = run(&["eval", spec, "--qdd", "1,2", "--tau", "1,2"]);
+    assert_eq!(out.code, Some(2), "{}", out.stderr);
 }

@@ -21,6 +21,27 @@ impl Evaluation {
             out.insert("tau".into(), json!(tau));
         }
         out.insert("closure_residual".into(), json!(self.closure_residual));
+        out.insert("M_tree".into(), json!(self.tree_mass_matrix.to_nested()));
+        out.insert("C_qd_tree".into(), json!(self.tree_coriolis));
+        out.insert("G_tree".into(), json!(self.tree_gravity));
+        if let Some(qdd) = &self.qdd {
+            out.insert("qdd".into(), json!(qdd));
+        }
+        if let Some(qdd) = &self.qdd_tree {
+            out.insert("qdd_tree".into(), json!(qdd));
+        }
+        if let Some(lambda) = &self.lambda {
+            out.insert("lambda".into(), json!(lambda));
+        }
+        let mut tasks = Map::new();
+        for t in &self.tasks {
+            tasks.insert(
+                t.name.clone(),
+                json!({"position": t.position, "jacobian": t.jacobian.to_nested()}),
+            );
+        }
+        out.insert("tasks".into(), Value::Object(tasks));
+        out.insert("notes".into(), json!(self.notes));
         Value::Object(out)
     }
 
@@ -58,6 +79,27 @@ impl Evaluation {
         let _ = writeln!(s, "  G = [{}]", numbers(&self.gravity));
         if let Some(tau) = &self.tau {
             let _ = writeln!(s, "  tau = [{}]   (M q̈ + h)", numbers(tau));
+        }
+        if let Some(qdd) = &self.qdd {
+            let _ = writeln!(s, "  qdd = [{}]", numbers(qdd));
+        }
+        if let Some(qdd) = &self.qdd_tree {
+            let _ = writeln!(s, "  qdd (tree) = [{}]   S q̈ + Ṡ q̇", numbers(qdd));
+        }
+        if let Some(lambda) = self.lambda.as_ref().filter(|l| !l.is_empty()) {
+            let _ = writeln!(s, "  lambda = [{}]   closure forces", numbers(lambda));
+        }
+        for t in &self.tasks {
+            let _ = writeln!(
+                s,
+                "
+task point `{}`: position [{}]",
+                t.name,
+                numbers(&t.position)
+            );
+            for row in t.jacobian.to_nested() {
+                let _ = writeln!(s, "    J [{}]", numbers(&row));
+            }
         }
         if !self.closure_residual.is_empty() {
             let worst = self
