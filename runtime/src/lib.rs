@@ -7,6 +7,7 @@ pub mod hardware;
 pub mod knee_joint;
 pub mod model;
 pub mod patient;
+pub mod plan;
 pub mod plots;
 pub mod reference;
 pub mod report;

@@ -234,6 +234,8 @@ pub fn summary_json<M: LegModel>(
     if let Some(f) = &run.plant_failure {
         out.insert("plant_failure".into(), json!(f));
     }
+    // How it went: "completed", "stopped_held", "interrupted" or "failed", with the reasons.
+    out.insert("outcome".into(), serde_json::to_value(&run.outcome)?);
     Ok(Value::Object(out))
 }
 

@@ -20,11 +20,11 @@ use crate::control::io::DeviceIo;
 use crate::control::{Controller, ControllerConfig, ControllerError, CycleReport, Mode};
 use crate::knee_joint::KneeJoint;
 use crate::model::{DeviceModel, LegModel, ModelError, NA};
-use crate::patient::LegGeometry;
-use crate::reference::device_reference;
-use crate::routine::{Exercise, RoutineError, TherapySettings, Trajectory};
-use crate::safety::SafetyLimits;
-use crate::safety::events::Event;
+use crate::plan::{EndReason, PlanError, SessionPlan, StopRule, at_rest, plan_session};
+use crate::routine::{Exercise, RoutineError, TherapySettings};
+use crate::safety::events::{Event, EventKind};
+use crate::safety::hold::{HOLD_TOLERANCE_DEG, describe_drift, pose_distance};
+use crate::safety::{SafetyLimits, within};
 use crate::sea::SeaParameters;
 use crate::setup::device_within_limits;
 use crate::sim::devices::{SimActuator, SimDeflectionSensor, SimImu};
@@ -122,6 +122,54 @@ pub struct SessionStats {
     pub wall_s: f64,
 }
 
+/// How the session went, as `summary.json` and the exit status report it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SessionStatus {
+    /// The routine ran to its end.
+    Completed,
+    /// A protective stop latched and the leg was held at rest (what a stop is for).
+    StoppedHeld,
+    /// The maximum time cut the running session short.
+    Interrupted,
+    /// The leg was not held, the record does not end at rest, or the simulation failed.
+    Failed,
+}
+
+/// The hold after a latched stop, from the plant's truth.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct HoldFigures {
+    /// When the controller saw the leg at rest in the stop, s.
+    pub rest_t: f64,
+    /// Hip and knee flexion then and at the end of the record, °.
+    pub rest_deg: [f64; 2],
+    pub final_deg: [f64; 2],
+    /// The largest move of hip or knee away from the pose the device holds, beyond where the
+    /// leg was when it came to rest in the stop, °.
+    pub max_drift_deg: f64,
+    /// The heel's largest distance from its rest position, mm.
+    pub heel_moved_mm: f64,
+}
+
+/// The session's outcome.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Outcome {
+    pub status: SessionStatus,
+    /// Why the run ended (None when the plant failed).
+    pub ended: Option<EndReason>,
+    /// What makes the session failed, one sentence each (empty otherwise).
+    pub reasons: Vec<String>,
+    pub hold: Option<HoldFigures>,
+    /// The largest joint speed at the end of the record, rad/s.
+    pub final_speed_rad_s: f64,
+}
+
+impl Outcome {
+    pub fn failed(&self) -> bool {
+        self.status == SessionStatus::Failed
+    }
+}
+
 /// A finished run.
 #[derive(Debug, Clone, Serialize)]
 pub struct SessionRun {
@@ -134,6 +182,7 @@ pub struct SessionRun {
     pub controller: ControllerConfig,
     /// Set when the plant itself could not be advanced (the run ends there).
     pub plant_failure: Option<String>,
+    pub outcome: Outcome,
 }
 
 /// Why a session could not be run.
@@ -147,6 +196,19 @@ pub enum SessionError {
     Controller(#[from] ControllerError),
     #[error("simulation: {0}")]
     Plant(#[from] PlantError),
+    #[error("{0}")]
+    Options(String),
+}
+
+impl From<PlanError> for SessionError {
+    fn from(e: PlanError) -> Self {
+        match e {
+            PlanError::Routine(e) => Self::Routine(e),
+            PlanError::Model(e) => Self::Model(e),
+            PlanError::Controller(e) => Self::Controller(e),
+            PlanError::Options(e) => Self::Options(e),
+        }
+    }
 }
 
 /// The knee the plant's patient has in this exercise.
@@ -212,13 +274,14 @@ impl<M: LegModel + Clone, D: DeviceModel> Rig<M, D> {
     /// Plans the routine, starts the plant at rest in its first pose (the springs carrying the
     /// holding torques) and starts the controller.
     pub fn new(model: M, device: D, spec: &SessionSpec) -> Result<Self, SessionError> {
-        let p = *model.leg_parameters();
-        let leg = LegGeometry::new(p.thigh_length, p.shank_length)
-            .map_err(|e| ModelError::Backend(e.to_string()))?;
-        let trajectory = Trajectory::plan(&spec.settings, &leg)?;
         let knee = patient_knee(&spec.settings);
-        let period = spec.sim.control_period_s;
-        let start = device_reference(&model, &trajectory.sample(trajectory.start_time())?)?;
+        let SessionPlan {
+            mut controller,
+            start,
+            limits,
+            config,
+            end_planned,
+        } = plan_session(model.clone(), device, spec)?;
         let (q0, hold) = resting_start(&model, &knee, &start.q)?;
         let state = PlantState {
             qa: [q0[0], q0[1]],
@@ -226,22 +289,8 @@ impl<M: LegModel + Clone, D: DeviceModel> Rig<M, D> {
             theta: std::array::from_fn(|i| q0[i] + hold[i] / spec.sea.stiffness),
             theta_dot: [0.0; NA],
         };
-        let plant = Plant::new(model.clone(), [spec.sea; NA], knee, state, q0)?;
+        let plant = Plant::new(model, [spec.sea; NA], knee, state, q0)?;
         let world = World::new(plant, spec.sim, spec.faults.clone());
-        let config = spec
-            .controller
-            .unwrap_or_else(|| ControllerConfig::for_actuator(&spec.sea, period));
-        let limits = SafetyLimits::for_session(&spec.settings, period);
-        let end_planned = trajectory.end_time() + spec.settle_s;
-        let mut controller = Controller::new(
-            model,
-            device,
-            [spec.sea; NA],
-            config,
-            limits,
-            trajectory,
-            knee.behaviour,
-        )?;
         let mut io = world.io();
         // A refused start is recorded in the controller's events; the loop then holds nothing.
         let _ = controller.start(&mut io, world.time());
@@ -307,11 +356,27 @@ where
     };
     let mut square_error = [0.0; NA];
     let mut running_cycles = 0usize;
-    let mut rest_since: Option<f64> = None;
+    let mut stop_rule = StopRule::new(spec, end_planned);
+    let mut ended = None;
     let mut last_progress = 0.0;
     let mut plant_failure = None;
+    // The session's own events (the plant's truth), merged with the controller's at the end.
+    let mut session_events: Vec<Event> = Vec::new();
+    // The plant's truth about the hold: the rest pose and heel when the controller saw the
+    // leg at rest in its stop, and the largest drift since.
+    let mut hold_truth: Option<(f64, [f64; 2], [f64; 2])> = None;
+    let mut max_drift = 0.0f64;
+    let mut heel_moved = 0.0f64;
+    let mut last_patient = [f64::NAN; 2];
+    let mut last_speed = 0.0f64;
     loop {
         if let Err(e) = world.advance() {
+            let cause = format!("the plant could not be advanced: {e}");
+            session_events.push(Event {
+                t: world.time(),
+                kind: EventKind::SimulationFailure,
+                cause: cause.clone(),
+            });
             plant_failure = Some(e.to_string());
             break;
         }
@@ -329,12 +394,28 @@ where
         let sample = match world.sample() {
             Ok(s) => s,
             Err(e) => {
+                session_events.push(Event {
+                    t,
+                    kind: EventKind::SimulationFailure,
+                    cause: format!("the plant could not be sampled: {e}"),
+                });
                 plant_failure = Some(e.to_string());
                 break;
             }
         };
         let hip = (std::f64::consts::PI - sample.q[4]).to_degrees();
         let knee_deg = sample.q[5].to_degrees();
+        let patient = [std::f64::consts::PI - sample.q[4], sample.q[5]];
+        last_patient = patient;
+        last_speed = sample.qd.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        if let Some(h) = controller.hold() {
+            // The controller's criterion on the plant's truth: how much farther from the
+            // held pose the leg gets than it was when the watch started.
+            let (_, rest, heel) = *hold_truth.get_or_insert((h.since, patient, sample.foot));
+            let from_held = |p: [f64; 2]| pose_distance(p, h.held);
+            max_drift = max_drift.max(from_held(patient) - from_held(rest));
+            heel_moved = heel_moved.max((sample.foot[0] - heel[0]).hypot(sample.foot[1] - heel[1]));
+        }
         if report.mode == Mode::Running {
             running_cycles += 1;
             for i in 0..NA {
@@ -400,16 +481,8 @@ where
             last_progress = t;
             progress(t, end_planned);
         }
-        let mode = controller.mode();
-        if matches!(mode, Mode::Stopped | Mode::DriveStopped) {
-            let since = *rest_since.get_or_insert(t);
-            if t - since >= spec.hold_after_stop_s {
-                break;
-            }
-        } else if !mode.latched() && t >= end_planned {
-            break;
-        }
-        if spec.max_duration_s.is_some_and(|max| t >= max) {
+        if let Some(reason) = stop_rule.over(t, controller.mode(), at_rest(&sample.qd)) {
+            ended = Some(reason);
             break;
         }
     }
@@ -421,14 +494,82 @@ where
     }
     stats.simulated_s = world.time();
     stats.wall_s = wall.elapsed().as_secs_f64();
+
+    // What happened, told plainly: the plant's truth decides.
+    let mut reasons = Vec::new();
+    if let Some(f) = &plant_failure {
+        reasons.push(format!("the simulation failed: {f}"));
+    }
+    let hold = hold_truth.map(|(rest_t, rest, _)| HoldFigures {
+        rest_t,
+        rest_deg: rest.map(f64::to_degrees),
+        final_deg: last_patient.map(f64::to_degrees),
+        max_drift_deg: max_drift.to_degrees(),
+        heel_moved_mm: heel_moved * 1e3,
+    });
+    if let (Some(h), Some((_, rest, _))) = (&hold, hold_truth)
+        && !within(h.max_drift_deg, HOLD_TOLERANCE_DEG)
+    {
+        let cause = format!(
+            "leg not held (plant): {}, heel moved {:.0} mm after the rest at {:.3} s \
+             (tolerance {HOLD_TOLERANCE_DEG:.0}°)",
+            describe_drift(rest, last_patient),
+            h.heel_moved_mm,
+            h.rest_t
+        );
+        reasons.push(cause.clone());
+        session_events.push(Event {
+            t: world.time(),
+            kind: EventKind::LegNotHeld,
+            cause,
+        });
+    }
+    let mut events = controller.events().events().to_vec();
+    if let Some(e) = events.iter().find(|e| e.kind == EventKind::LegNotHeld)
+        && hold.is_none_or(|h| h.max_drift_deg <= HOLD_TOLERANCE_DEG)
+    {
+        reasons.push(format!("the controller reports: {}", e.cause));
+    }
+    let latched = controller.mode().latched();
+    if latched && !at_rest(&[last_speed]) && plant_failure.is_none() {
+        reasons.push(format!(
+            "the record ends with the device still moving ({last_speed:.2} rad/s) after the \
+             stop"
+        ));
+    }
+    if stats.non_finite_commands > 0 {
+        reasons.push(format!(
+            "{} non-finite motor torque commands",
+            stats.non_finite_commands
+        ));
+    }
+    let status = if !reasons.is_empty() {
+        SessionStatus::Failed
+    } else if latched {
+        SessionStatus::StoppedHeld
+    } else if ended == Some(EndReason::Completed) {
+        SessionStatus::Completed
+    } else {
+        SessionStatus::Interrupted
+    };
+    events.extend(session_events);
+    events.sort_by(|a, b| a.t.total_cmp(&b.t));
+    let outcome = Outcome {
+        status,
+        ended,
+        reasons,
+        hold,
+        final_speed_rad_s: last_speed,
+    };
     Ok(SessionRun {
         records,
-        events: controller.events().events().to_vec(),
+        events,
         stats,
         limits,
         final_mode: controller.mode(),
         knee,
         controller: config,
         plant_failure,
+        outcome,
     })
 }

@@ -110,6 +110,21 @@ pub enum CliError {
     Usage(String),
     #[error("hardware: {0}")]
     Hardware(#[from] runtime::hardware::run::RunError),
+    /// The session ran (its outputs are written) but failed: the leg was not held, the record
+    /// does not end at rest, or the simulation failed.
+    #[error("the session failed: {0}")]
+    SessionFailed(String),
+}
+
+impl CliError {
+    /// The exit status: 2 for a session that ran and failed, 1 for anything that stopped the
+    /// command before or while running it.
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            CliError::SessionFailed(_) => 2,
+            _ => 1,
+        }
+    }
 }
 
 /// A pair "a,b" of numbers (negative values allowed: `--qd -0.3,0.5` or `--qd=-0.3,0.5`).

@@ -12,7 +12,7 @@ use runtime::report::{SummaryInputs, write_session};
 use runtime::routine::TherapySettings;
 use runtime::routine::settings::{DEFAULT_HEEL_SLIDE_KNEE_MIN_DEG, DEFAULT_SLR_KNEE_FLEXION_DEG};
 use runtime::safety::events::EventKind;
-use runtime::session::{SessionRun, SessionSpec, run_session};
+use runtime::session::{SessionRun, SessionSpec, SessionStatus, run_session};
 use runtime::setup::{SetupTargets, place_patient};
 use runtime::sim::{FaultKind, ScheduledFault};
 
@@ -183,6 +183,9 @@ fn simulate_session(
     };
     let written = write_session(out, &model, &device, &run, &inputs, title)?;
     report(title, out, &setup, &run, &written);
+    if run.outcome.failed() {
+        return Err(CliError::SessionFailed(run.outcome.reasons.join("; ")));
+    }
     Ok(run)
 }
 
@@ -221,15 +224,37 @@ fn report(
     for e in &run.events {
         println!("  {:9.3} s  {:?}: {}", e.t, e.kind, e.cause);
     }
-    if run
+    let stopped = run
         .events
         .iter()
-        .any(|e| e.kind == EventKind::ProtectiveStop)
-    {
-        println!("  the session ended in a protective stop (latched; leg held at rest)");
-    }
-    if let Some(f) = &run.plant_failure {
-        println!("  the simulation itself stopped: {f}");
+        .any(|e| e.kind == EventKind::ProtectiveStop);
+    match run.outcome.status {
+        SessionStatus::Completed => println!("  the session completed"),
+        SessionStatus::Interrupted => println!("  the session was cut short by --max-time"),
+        SessionStatus::StoppedHeld => {
+            let speed = run.outcome.final_speed_rad_s;
+            match run.outcome.hold {
+                Some(h) => println!(
+                    "  the session ended in a protective stop: leg held at rest (hip/knee drift \
+                     at most {:.1}°, heel {:.0} mm; {speed:.3} rad/s at the end)",
+                    h.max_drift_deg, h.heel_moved_mm
+                ),
+                None => println!("  the session ended in a protective stop ({speed:.3} rad/s)"),
+            }
+        }
+        SessionStatus::Failed => {
+            println!(
+                "  FAILED{}:",
+                if stopped {
+                    " after a protective stop"
+                } else {
+                    ""
+                }
+            );
+            for r in &run.outcome.reasons {
+                println!("    {r}");
+            }
+        }
     }
 }
 
@@ -237,6 +262,13 @@ pub fn run(a: &SimulateArgs) -> Result<(), CliError> {
     let patient = a.patient.build()?;
     for w in &patient.warnings {
         eprintln!("warning: {w}");
+    }
+    if let Some(t) = a.max_time
+        && !(t.is_finite() && t > 0.0)
+    {
+        return Err(CliError::Usage(format!(
+            "--max-time {t}: must be a finite number of seconds above 0"
+        )));
     }
     let faults = a
         .faults

@@ -44,6 +44,7 @@ use crate::model::{Configuration, DeviceModel, LegModel, ModelError, NA};
 use crate::reference::{device_reference, device_reference_at};
 use crate::routine::{Phase, Trajectory};
 use crate::safety::events::{EventKind, EventLog};
+use crate::safety::hold::HoldWatch;
 use crate::safety::stop::{JointState, StopProfile};
 use crate::safety::{SafetyLimits, Supervisor, SupervisorInputs, Violation, Watchdog};
 use crate::sea::{
@@ -60,6 +61,10 @@ pub const START_BLEND_S: f64 = 1.0;
 /// The two instants the loop samples its reference at: now, and the feedforward's look-ahead.
 const NOW: usize = 0;
 const LEAD: usize = 1;
+
+/// The sources of the sensor violations, per joint (see [`Violation::source`]).
+const MOTOR_ENCODERS: [&str; NA] = ["motor encoder Q1", "motor encoder Q2"];
+const DEFLECTION_ENCODERS: [&str; NA] = ["deflection encoder Q1", "deflection encoder Q2"];
 
 /// The SEA inner loop that turns a link torque demand into a motor torque.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -340,7 +345,12 @@ pub struct Controller<M: LegModel, D: DeviceModel> {
     heel_force: [f64; 2],
     load_time: f64,
     events: EventLog,
-    reported_since_stop: Vec<EventKind>,
+    /// When the latched stop began, s.
+    latched_at: Option<f64>,
+    /// The rest pose of a latched stop, watched every cycle.
+    hold: Option<HoldWatch>,
+    /// This cycle's violations (kept to reuse its storage: a cycle allocates nothing).
+    violations: Vec<Violation>,
     reversed: bool,
 }
 
@@ -424,7 +434,9 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
             heel_force: [0.0; 2],
             load_time: 0.0,
             events: EventLog::default(),
-            reported_since_stop: Vec::new(),
+            latched_at: None,
+            hold: None,
+            violations: Vec::with_capacity(16),
             reversed: false,
         })
     }
@@ -449,6 +461,17 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
         self.supervisor.limits()
     }
 
+    /// The rest pose of the latched stop and the leg's drift from it (None before the leg
+    /// came to rest in a stop).
+    pub fn hold(&self) -> Option<&HoldWatch> {
+        self.hold.as_ref()
+    }
+
+    /// When the latched stop began, s.
+    pub fn latched_at(&self) -> Option<f64> {
+        self.latched_at
+    }
+
     pub fn config(&self) -> &ControllerConfig {
         &self.config
     }
@@ -465,10 +488,7 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
                 "a protective stop is latched: no restart without a new session".to_string();
             self.events
                 .record(t, EventKind::RestartRefused, cause.clone());
-            return Err(Violation {
-                kind: EventKind::RestartRefused,
-                cause,
-            });
+            return Err(Violation::new(EventKind::RestartRefused, "start", cause));
         }
         // A bumpless start: each torque loop starts in equilibrium with the load its spring
         // already carries.
@@ -485,10 +505,7 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
             if let Err(e) = a.enable() {
                 let cause = format!("drive Q{}: enable failed: {e}", i + 1);
                 self.drive_stop(io, t, cause.clone());
-                return Err(Violation {
-                    kind: EventKind::DriveQuickStop,
-                    cause,
-                });
+                return Err(Violation::new(EventKind::DriveQuickStop, "enable", cause));
             }
         }
         for w in self
@@ -515,17 +532,30 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
         Ok(())
     }
 
-    /// Latches a protective stop at `t` for `violation` (recorded either way).
-    pub fn protective_stop(&mut self, t: f64, violation: Violation, estimate: Option<&Estimate>) {
-        if self.mode.latched() {
-            if !self.reported_since_stop.contains(&violation.kind) {
-                self.reported_since_stop.push(violation.kind);
-                self.events.record(t, violation.kind, violation.cause);
-            }
+    /// Records `v` unless it repeats a violation under way ([`EventLog::starts_episode`]);
+    /// while a stop is latched the cause says so, since a limit crossed then follows from the
+    /// stop's cause and must not read as a fault of its own.
+    fn record_violation(&mut self, t: f64, v: &Violation) {
+        if !self.events.starts_episode(t, v.kind, v.source) {
             return;
         }
-        self.events
-            .record(t, violation.kind, violation.cause.clone());
+        let cause = match self.latched_at {
+            // The hold's own event is about the stop: nothing to add.
+            Some(t0) if self.mode.latched() && v.kind != EventKind::LegNotHeld => {
+                format!("{} [during the stop latched at {t0:.3} s]", v.cause)
+            }
+            _ => v.cause.clone(),
+        };
+        self.events.record(t, v.kind, cause);
+    }
+
+    /// Latches a protective stop at `t` for `violation`; every violation is recorded, also
+    /// while a stop is latched (identical repeats of one under way collapsed).
+    pub fn protective_stop(&mut self, t: f64, violation: Violation, estimate: Option<&Estimate>) {
+        self.record_violation(t, &violation);
+        if self.mode.latched() {
+            return;
+        }
         let from = match (self.last_target, estimate) {
             (Some(target), _) => target.joints,
             (None, Some(e)) => JointState {
@@ -547,7 +577,7 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
         );
         self.stop = Some(stop);
         self.mode = Mode::Stopping;
-        self.reported_since_stop.push(violation.kind);
+        self.latched_at = Some(t);
     }
 
     fn drive_stop<A, S, I>(&mut self, io: &mut DeviceIo<A, S, I>, t: f64, cause: String)
@@ -582,6 +612,7 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
                 EventKind::ProtectiveStop,
                 format!("{cause} — drive-side quick stop (motor brakes hold the leg)"),
             );
+            self.latched_at = Some(t);
         }
         self.mode = Mode::DriveStopped;
     }
@@ -601,10 +632,11 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
                 Ok(target) => return Some(target),
                 Err(e) => self.protective_stop(
                     t,
-                    Violation {
-                        kind: EventKind::ModelError,
-                        cause: format!("reference at t = {t:.3} s: {e}"),
-                    },
+                    Violation::new(
+                        EventKind::ModelError,
+                        "reference",
+                        format!("reference at t = {t:.3} s: {e}"),
+                    ),
                     estimate,
                 ),
             }
@@ -673,14 +705,15 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
         if let Some(last) = self.last_step_t {
             let gap = t - last;
             if gap > self.supervisor.limits().deadline_s {
-                violations.push(Violation {
-                    kind: EventKind::Deadline,
-                    cause: format!(
+                violations.push(Violation::new(
+                    EventKind::Deadline,
+                    "deadline",
+                    format!(
                         "control cycle late: {:.1} ms since the last (limit {:.1} ms)",
                         gap * 1e3,
                         self.supervisor.limits().deadline_s * 1e3
                     ),
-                });
+                ));
             }
         }
         self.last_step_t = Some(t);
@@ -701,16 +734,17 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
                             if !s.position.is_finite() || (s.position - last).abs() > step =>
                         {
                             self.rejected_theta[i] += 1;
-                            violations.push(Violation {
-                                kind: EventKind::Plausibility,
-                                cause: format!(
+                            violations.push(Violation::new(
+                                EventKind::Plausibility,
+                                MOTOR_ENCODERS[i],
+                                format!(
                                     "motor encoder Q{}: jumped {:.2}° in one cycle (at most \
                                      {:.2}° plausible); reading rejected",
                                     i + 1,
                                     (s.position - last).to_degrees(),
                                     step.to_degrees()
                                 ),
-                            });
+                            ));
                             (last, v)
                         }
                         last => {
@@ -742,13 +776,18 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
                     if let Some(v) = self.watchdogs.actuators[i].observe(s.stamp.counter, t) {
                         // Without the motor angle neither the link angle nor the motor loop
                         // can be trusted: the drives hold on their own (quick stop).
-                        if self.mode != Mode::DriveStopped {
-                            self.events.record(t, v.kind, v.cause.clone());
-                        }
+                        self.record_violation(t, &v);
                         self.drive_stop(io, t, v.cause);
                     }
                 }
                 Err(e) => {
+                    // An unreadable drive is quick-stopped, its motor on the holding brake:
+                    // the last angle read is where the brake holds it, so the link angle
+                    // stays observable through the spring (θ − δ) and the hold can be
+                    // watched; a zero here would read as a leap of the whole device.
+                    if let Some((last, _)) = self.last_theta[i] {
+                        readings.theta[i] = last;
+                    }
                     let cause = format!("drive Q{} unreadable: {e}", i + 1);
                     self.drive_stop(io, t, cause);
                 }
@@ -764,10 +803,11 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
                 Err(e) => {
                     // Hold the last deflection: q̂ then errs by at most the torque change / k.
                     readings.deflection[i] = self.last_deflection[i];
-                    violations.push(Violation {
-                        kind: EventKind::SensorFault,
-                        cause: format!("deflection encoder Q{}: {e}", i + 1),
-                    });
+                    violations.push(Violation::new(
+                        EventKind::SensorFault,
+                        DEFLECTION_ENCODERS[i],
+                        format!("deflection encoder Q{}: {e}", i + 1),
+                    ));
                 }
             }
             match io.imus[i].read_angle() {
@@ -793,10 +833,11 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
         let (estimate, model_error, estimate_kin) =
             self.estimator.update_at(&self.model, &readings, theta_dot);
         if let Some(e) = model_error {
-            violations.push(Violation {
-                kind: EventKind::ModelError,
-                cause: format!("state estimate: {e}"),
-            });
+            violations.push(Violation::new(
+                EventKind::ModelError,
+                "state estimate",
+                format!("state estimate: {e}"),
+            ));
         }
         for v in violations.drain(..) {
             self.protective_stop(t, v, Some(&estimate));
@@ -978,9 +1019,31 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
                 heel_force: self.heel_force,
                 imu_residual: estimate.imu_residual,
             };
-            if let Some(v) = self.supervisor.check(&inputs) {
+            let mut found = std::mem::take(&mut self.violations);
+            self.supervisor.check(&inputs, &mut found);
+            for v in found.drain(..) {
                 self.protective_stop(t, v, Some(&estimate));
             }
+            // Once the leg is at rest in a latched stop, watch that it stays there.
+            if matches!(self.mode, Mode::Stopped | Mode::DriveStopped) && estimate.closed {
+                let leg = estimate.patient();
+                // The pose the device holds: the stop profile's end (the last reference), or
+                // where the leg was when the drives quick-stopped onto their brakes.
+                let held = match (self.mode, self.last_target) {
+                    (Mode::Stopped, Some(tg)) => [std::f64::consts::PI - tg.q[4], tg.q[5]],
+                    _ => leg,
+                };
+                let hold = self
+                    .hold
+                    .get_or_insert_with(|| HoldWatch::new(t, held, leg));
+                if let Some(v) = hold.observe(estimate.patient()) {
+                    found.push(v);
+                }
+            }
+            for v in found.drain(..) {
+                self.record_violation(t, &v);
+            }
+            self.violations = found;
         }
 
         // Reverse on load.
@@ -997,13 +1060,14 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
                     if load > 1.5 * threshold {
                         self.protective_stop(
                             t,
-                            Violation {
-                                kind: EventKind::FootForceLimit,
-                                cause: format!(
+                            Violation::new(
+                                EventKind::FootForceLimit,
+                                "reverse on load",
+                                format!(
                                     "load {load:.0} N persists during the reversal (threshold \
                                      {threshold:.0} N)"
                                 ),
-                            },
+                            ),
                             Some(&estimate),
                         );
                     }
@@ -1023,10 +1087,11 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
                         }
                         Err(e) => self.protective_stop(
                             t,
-                            Violation {
-                                kind: EventKind::ModelError,
-                                cause: format!("reversal could not be planned: {e}"),
-                            },
+                            Violation::new(
+                                EventKind::ModelError,
+                                "reversal plan",
+                                format!("reversal could not be planned: {e}"),
+                            ),
                             Some(&estimate),
                         ),
                     }
@@ -1103,10 +1168,11 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
             if !ok {
                 self.protective_stop(
                     t,
-                    Violation {
-                        kind: EventKind::ModelError,
-                        cause: "torque loop produced no finite command (held the last)".into(),
-                    },
+                    Violation::new(
+                        EventKind::ModelError,
+                        "torque loop",
+                        "torque loop produced no finite command (held the last)",
+                    ),
                     Some(&estimate),
                 );
             }

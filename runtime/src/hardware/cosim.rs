@@ -36,6 +36,7 @@ use crate::drivers::sim::{
     ImuFault, MotorModel, NoDelay, SimBno055, SimEpos4, SimEpos4Config, SimEpos4Handle,
 };
 use crate::model::{DeviceModel, LegModel, ModelError, NA};
+use crate::plan::StopRule;
 use crate::routine::RoutineError;
 use crate::safety::SafetyLimits;
 use crate::safety::events::Event;
@@ -297,7 +298,7 @@ where
     let mut sq = [0.0; NA];
     let mut running = 0usize;
     let mut cycles = 0usize;
-    let mut rest_since: Option<f64> = None;
+    let mut stop_rule = StopRule::new(spec, end_planned);
     let mut hold_ref: Option<[f64; NA]> = None;
     let mut drift = [0.0f64; NA];
     let mut plant_failure = None;
@@ -356,16 +357,10 @@ where
                 drift[i] = drift[i].max((q[i] - r[i]).abs());
             }
         }
-        let mode = controller.mode();
-        if mode.latched() {
-            let since = *rest_since.get_or_insert(t);
-            if t - since >= spec.hold_after_stop_s {
-                break;
-            }
-        } else if t >= end_planned {
-            break;
-        }
-        if spec.max_duration_s.is_some_and(|max| t >= max) {
+        // The co-simulation knows the plant's truth.
+        // (q̇ = S q̇_a: the actuated joints at rest are the whole device at rest.)
+        let at_rest = crate::plan::at_rest(&plant.state().qd_a);
+        if stop_rule.over(t, controller.mode(), at_rest).is_some() {
             break;
         }
     }

@@ -11,16 +11,14 @@
 
 use super::backend::{HardwareBackend, HardwareError, QuickStopRecord};
 use super::dry_run::DryRunReport;
-use crate::control::{Controller, ControllerConfig, ControllerError, Mode};
+use crate::control::{ControllerError, Mode};
 use crate::drivers::can::{BusError, CanBus};
 use crate::drivers::clock::Clock;
 use crate::model::{DeviceModel, LegModel, ModelError, NA};
-use crate::patient::LegGeometry;
-use crate::reference::{DeviceReference, device_reference};
-use crate::routine::{RoutineError, Trajectory};
-use crate::safety::SafetyLimits;
+use crate::plan::{PlanError, StopRule};
+use crate::routine::RoutineError;
 use crate::safety::events::Event;
-use crate::session::{SessionSpec, patient_knee};
+use crate::session::SessionSpec;
 use embedded_hal::delay::DelayNs;
 use embedded_hal::i2c::I2c;
 use std::time::Duration;
@@ -80,49 +78,24 @@ pub enum RunError {
     Model(#[from] ModelError),
     #[error("controller: {0}")]
     Controller(#[from] ControllerError),
+    #[error("{0}")]
+    Options(String),
 }
 
-/// A session's controller, its start pose and its planned end (trajectory end + settling).
-pub struct SessionPlan<M: LegModel, D: DeviceModel> {
-    pub controller: Controller<M, D>,
-    pub start: DeviceReference,
-    pub limits: SafetyLimits,
-    pub end_planned: f64,
-}
+pub use crate::plan::SessionPlan;
 
-/// Plans the routine of `spec` for the patient in `model` and builds its controller (as
-/// the simulator does).
+/// Plans the routine of `spec` for the patient in `model` and builds its controller: the
+/// simulator's plan ([`crate::plan::plan_session`]).
 pub fn plan_session<M: LegModel + Clone, D: DeviceModel>(
     model: M,
     device: D,
     spec: &SessionSpec,
 ) -> Result<SessionPlan<M, D>, RunError> {
-    let p = *model.leg_parameters();
-    let leg = LegGeometry::new(p.thigh_length, p.shank_length)
-        .map_err(|e| ModelError::Backend(e.to_string()))?;
-    let trajectory = Trajectory::plan(&spec.settings, &leg)?;
-    let start = device_reference(&model, &trajectory.sample(trajectory.start_time())?)?;
-    let end_planned = trajectory.end_time() + spec.settle_s;
-    let period = spec.sim.control_period_s;
-    let limits = SafetyLimits::for_session(&spec.settings, period);
-    let config = spec
-        .controller
-        .unwrap_or_else(|| ControllerConfig::for_actuator(&spec.sea, period));
-    let knee = patient_knee(&spec.settings);
-    let controller = Controller::new(
-        model,
-        device,
-        [spec.sea; NA],
-        config,
-        limits,
-        trajectory,
-        knee.behaviour,
-    )?;
-    Ok(SessionPlan {
-        controller,
-        start,
-        limits,
-        end_planned,
+    crate::plan::plan_session(model, device, spec).map_err(|e| match e {
+        PlanError::Routine(e) => RunError::Routine(e),
+        PlanError::Model(e) => RunError::Model(e),
+        PlanError::Controller(e) => RunError::Controller(e),
+        PlanError::Options(e) => RunError::Options(e),
     })
 }
 
@@ -184,7 +157,7 @@ where
     let mut late = 0;
     let mut longest = 0.0f64;
     let mut last: Option<f64> = None;
-    let mut rest_since: Option<f64> = None;
+    let mut stop_rule = StopRule::new(spec, end_planned);
     let mut next = clock.now();
     loop {
         let t = now();
@@ -195,18 +168,11 @@ where
             }
         }
         last = Some(t);
-        backend.cycle(&mut controller, t);
+        let report = backend.cycle(&mut controller, t);
         cycles += 1;
-        let mode = controller.mode();
-        if mode.latched() {
-            let since = *rest_since.get_or_insert(t);
-            if t - since >= spec.hold_after_stop_s {
-                break;
-            }
-        } else if t >= end_planned {
-            break;
-        }
-        if spec.max_duration_s.is_some_and(|max| t >= max) {
+        // The hardware knows the device's speed from its estimate.
+        let at_rest = crate::plan::at_rest(&report.estimate.qd);
+        if stop_rule.over(t, controller.mode(), at_rest).is_some() {
             break;
         }
         next += period;

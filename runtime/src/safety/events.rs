@@ -29,6 +29,11 @@ pub enum EventKind {
     DriveQuickStop,
     /// A request refused because the stop is latched.
     RestartRefused,
+    /// After a stop came to rest the leg moved beyond the hold tolerance
+    /// ([`crate::safety::hold::HOLD_TOLERANCE_DEG`]): the stop did not hold it.
+    LegNotHeld,
+    /// The simulated plant (or its solver) could not be advanced: the session ends there.
+    SimulationFailure,
 }
 
 /// One entry of the record.
@@ -40,13 +45,42 @@ pub struct Event {
     pub cause: String,
 }
 
+/// A violation seen again within this time of its last sighting is the same episode (one
+/// event): a limit exceeded for a second is one entry, not a thousand, while a different check,
+/// or the same one after it cleared, is a new entry.
+pub const REPEAT_WINDOW_S: f64 = 0.05;
+
 /// The events of one session.
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct EventLog {
     events: Vec<Event>,
+    /// (kind, source, last seen) of the violations under way.
+    #[serde(skip)]
+    ongoing: Vec<(EventKind, &'static str, f64)>,
 }
 
 impl EventLog {
+    /// Notes that the check `source` of `kind` is violated at `t`; true when this starts a new
+    /// episode (to be recorded), false for an identical repeat of one under way.
+    pub fn starts_episode(&mut self, t: f64, kind: EventKind, source: &'static str) -> bool {
+        self.ongoing
+            .retain(|(_, _, seen)| t - *seen <= REPEAT_WINDOW_S);
+        match self
+            .ongoing
+            .iter_mut()
+            .find(|(k, s, _)| *k == kind && *s == source)
+        {
+            Some(entry) => {
+                entry.2 = t;
+                false
+            }
+            None => {
+                self.ongoing.push((kind, source, t));
+                true
+            }
+        }
+    }
+
     pub fn record(&mut self, t: f64, kind: EventKind, cause: impl Into<String>) {
         self.events.push(Event {
             t,

@@ -22,6 +22,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod events;
+pub mod hold;
 pub mod stop;
 
 use generated::knee_5bar_leg as leg;
@@ -129,10 +130,31 @@ pub struct SupervisorInputs {
 pub struct Violation {
     pub kind: EventKind,
     pub cause: String,
+    /// Which check or device raised it (e.g. "Q1 speed", "IMU L3"): a violation that goes on
+    /// cycle after cycle is one event, recorded once, while a different check of the same
+    /// kind is another.
+    #[serde(skip)]
+    pub source: &'static str,
 }
 
-fn violation(kind: EventKind, cause: String) -> Option<Violation> {
-    Some(Violation { kind, cause })
+impl Violation {
+    pub fn new(kind: EventKind, source: &'static str, cause: impl Into<String>) -> Self {
+        Self {
+            kind,
+            cause: cause.into(),
+            source,
+        }
+    }
+}
+
+/// `value` within `limit`; NaN is not (a comparison `value > limit` would let it through).
+pub fn within(value: f64, limit: f64) -> bool {
+    value <= limit
+}
+
+/// `value` at least `min`; NaN is not.
+pub fn at_least(value: f64, min: f64) -> bool {
+    value >= min
 }
 
 /// The per-cycle checks with their persistence counters.
@@ -169,15 +191,18 @@ impl Supervisor {
         *count >= cycles
     }
 
-    /// The first violated limit, if any.
-    pub fn check(&mut self, x: &SupervisorInputs) -> Option<Violation> {
+    /// Every violated limit of this cycle, appended to `out` (a NaN or infinite input violates
+    /// every check it enters: no comparison lets it through).
+    pub fn check(&mut self, x: &SupervisorInputs, out: &mut Vec<Violation>) {
         let l = &self.limits;
         let deg = f64::to_degrees;
+        const LIMIT_SOURCES: [&str; 4] = ["Q1 limit", "Q2 limit", "Q3 limit", "Q4 limit"];
         for (i, (lo, hi)) in l.joint_limits.iter().enumerate() {
             let q = x.q[i];
             if !(*lo..=*hi).contains(&q) {
-                return violation(
+                out.push(Violation::new(
                     EventKind::JointLimit,
+                    LIMIT_SOURCES[i],
                     format!(
                         "{} = {:.2}° outside {:.1}°..{:.1}°",
                         JOINT_NAMES[i],
@@ -185,28 +210,30 @@ impl Supervisor {
                         deg(*lo),
                         deg(*hi)
                     ),
-                );
+                ));
             }
         }
         let hip = std::f64::consts::PI - x.q[4];
         let knee = x.q[5];
         for (name, value, [lo, hi]) in [("hip", hip, l.hip_rom), ("knee", knee, l.knee_rom)] {
             if !(lo..=hi).contains(&value) {
-                return violation(
+                out.push(Violation::new(
                     EventKind::RomLimit,
+                    if name == "hip" { "hip ROM" } else { "knee ROM" },
                     format!(
                         "{name} flexion {:.2}° outside the patient's {:.1}°..{:.1}°",
                         deg(value),
                         deg(lo),
                         deg(hi)
                     ),
-                );
+                ));
             }
         }
         let device = x.serial[0].abs().min(x.serial[1].abs()).min(-x.parallel[0]);
-        if device < l.min_device_margin {
-            return violation(
+        if !at_least(device, l.min_device_margin) {
+            out.push(Violation::new(
                 EventKind::Singularity,
+                "device margin",
                 format!(
                     "device margin {device:.3} below {:.2} (|sin Q3| {:.3}, |sin Q4| {:.3}, \
                      parallel {:.3})",
@@ -215,98 +242,110 @@ impl Supervisor {
                     x.serial[1].abs(),
                     -x.parallel[0]
                 ),
-            );
+            ));
         }
-        if x.serial[2] < l.min_leg_margin {
-            return violation(
+        if !at_least(x.serial[2], l.min_leg_margin) {
+            out.push(Violation::new(
                 EventKind::Singularity,
+                "leg margin",
                 format!(
                     "knee within {:.2}° of extension (leg loop singular at 0)",
                     deg(x.serial[2].clamp(-1.0, 1.0).asin())
                 ),
-            );
+            ));
         }
+        const SPEED_SOURCES: [&str; 2] = ["Q1 speed", "Q2 speed"];
         for i in 0..2 {
-            if x.qd_a[i].abs() > l.max_joint_speed {
-                return violation(
+            if !within(x.qd_a[i].abs(), l.max_joint_speed) {
+                out.push(Violation::new(
                     EventKind::SpeedLimit,
+                    SPEED_SOURCES[i],
                     format!(
                         "{} speed {:.3} rad/s above {:.2} rad/s",
                         JOINT_NAMES[i],
                         x.qd_a[i].abs(),
                         l.max_joint_speed
                     ),
-                );
+                ));
             }
         }
-        for (name, rate) in [("hip", x.patient_rate[0]), ("knee", x.patient_rate[1])] {
-            if rate.abs() > l.max_patient_speed {
-                return violation(
+        for (name, source, rate) in [
+            ("hip", "hip speed", x.patient_rate[0]),
+            ("knee", "knee speed", x.patient_rate[1]),
+        ] {
+            if !within(rate.abs(), l.max_patient_speed) {
+                out.push(Violation::new(
                     EventKind::SpeedLimit,
+                    source,
                     format!(
                         "{name} speed {:.1}°/s above {:.1}°/s",
                         deg(rate.abs()),
                         deg(l.max_patient_speed)
                     ),
-                );
+                ));
             }
         }
         let measured = x.spring_torque[0].abs().max(x.spring_torque[1].abs());
-        if measured > l.max_spring_torque {
-            return violation(
+        // `max` drops a NaN operand: test both.
+        if !(within(x.spring_torque[0].abs(), l.max_spring_torque)
+            && within(x.spring_torque[1].abs(), l.max_spring_torque))
+        {
+            out.push(Violation::new(
                 EventKind::TorqueLimit,
+                "spring torque",
                 format!(
                     "spring torque {measured:.1} N·m above {:.0} N·m",
                     l.max_spring_torque
                 ),
-            );
+            ));
         }
         let demand = x.tau_demand[0].abs().max(x.tau_demand[1].abs());
-        if Self::persists(
-            &mut self.torque_count,
-            demand > l.max_link_torque,
-            l.persistence_cycles,
-        ) {
-            return violation(
+        let demand_finite = x.tau_demand.iter().all(|t| t.is_finite());
+        let over = !(demand_finite && within(demand, l.max_link_torque));
+        // A non-finite demand is no transient: it trips at once.
+        if Self::persists(&mut self.torque_count, over, l.persistence_cycles) || !demand_finite {
+            out.push(Violation::new(
                 EventKind::TorqueLimit,
+                "link torque demand",
                 format!(
-                    "link torque demand {demand:.1} N·m above {:.0} N·m",
-                    l.max_link_torque
+                    "link torque demand {:.1} / {:.1} N·m above {:.0} N·m",
+                    x.tau_demand[0], x.tau_demand[1], l.max_link_torque
                 ),
-            );
+            ));
         }
         let force = || x.heel_force[0].hypot(x.heel_force[1]);
         // |F|² well below the limit² needs no hypot (the same answer: a 2 % margin on the
         // square is far beyond its rounding).
         let [fx, fy] = x.heel_force;
         let limit = l.max_heel_force;
+        let finite = fx.is_finite() && fy.is_finite();
         let clearly_below = limit > 0.0 && fx * fx + fy * fy < 0.98 * limit * limit;
-        let over = !clearly_below && force() > limit;
-        if Self::persists(&mut self.force_count, over, l.persistence_cycles) {
+        let over = !clearly_below && !within(force(), limit);
+        if Self::persists(&mut self.force_count, over, l.persistence_cycles) || !finite {
             let force = force();
-            return violation(
+            out.push(Violation::new(
                 EventKind::FootForceLimit,
+                "heel force",
                 format!("heel force {force:.0} N above {:.0} N", l.max_heel_force),
-            );
+            ));
         }
-        if let Some(r) = x.imu_residual
-            && Self::persists(
-                &mut self.residual_count,
-                r > l.max_imu_residual,
-                l.persistence_cycles,
-            )
-        {
-            return violation(
-                EventKind::Plausibility,
-                format!(
-                    "IMU angles disagree with the encoders: foot closure residual {:.1} mm \
+        if let Some(r) = x.imu_residual {
+            let over = !within(r, l.max_imu_residual);
+            if Self::persists(&mut self.residual_count, over, l.persistence_cycles)
+                || !r.is_finite()
+            {
+                out.push(Violation::new(
+                    EventKind::Plausibility,
+                    "IMU residual",
+                    format!(
+                        "IMU angles disagree with the encoders: foot closure residual {:.1} mm \
                          above {:.0} mm",
-                    r * 1e3,
-                    l.max_imu_residual * 1e3
-                ),
-            );
+                        r * 1e3,
+                        l.max_imu_residual * 1e3
+                    ),
+                ));
+            }
         }
-        None
     }
 }
 
@@ -349,15 +388,16 @@ impl Watchdog {
     pub fn stale(&self, now: f64) -> Option<Violation> {
         let age = now - self.last_change_s;
         if age > self.timeout_s {
-            violation(
+            Some(Violation::new(
                 EventKind::SensorTimeout,
+                self.name,
                 format!(
                     "{}: no new sample for {:.0} ms (limit {:.0} ms)",
                     self.name,
                     age * 1e3,
                     self.timeout_s * 1e3
                 ),
-            )
+            ))
         } else {
             None
         }
