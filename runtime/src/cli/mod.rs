@@ -117,11 +117,11 @@ pub enum CliError {
 }
 
 impl CliError {
-    /// The exit status: 2 for a session that ran and failed, 1 for anything that stopped the
-    /// command before or while running it.
+    /// The exit status: 3 for a session that ran and failed, 1 for anything that stopped the
+    /// command before or while running it (2 is clap's, for a malformed command line).
     pub fn exit_code(&self) -> u8 {
         match self {
-            CliError::SessionFailed(_) => 2,
+            CliError::SessionFailed(_) => 3,
             _ => 1,
         }
     }
