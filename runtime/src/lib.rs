@@ -1,6 +1,7 @@
 //! The knee-rehab runtime: links the generated model to drivers, control and safety.
 
 pub mod bench;
+pub mod capacity;
 pub mod control;
 pub mod drivers;
 pub mod hardware;

@@ -29,7 +29,8 @@ use thiserror::Error;
 pub const DESIGN_HEIGHT_RANGE_M: (f64, f64) = (1.40, 1.90);
 /// Heights refused even when forced: no adult the tables describe is outside.
 pub const PLAUSIBLE_HEIGHT_RANGE_M: (f64, f64) = (0.50, 2.50);
-/// Body masses accepted at all.
+/// Body masses accepted as input at all (a guard against typos). The masses a routine can
+/// serve follow from the device's capacity at the patient's height ([`crate::capacity`]).
 pub const PLAUSIBLE_BODY_MASS_RANGE_KG: (f64, f64) = (20.0, 250.0);
 /// The normal body-mass index range the paper designs for (BMI = M / H²).
 pub const NORMAL_BMI_RANGE: (f64, f64) = (20.0, 25.0);

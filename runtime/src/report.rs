@@ -167,6 +167,8 @@ pub struct SummaryInputs<'a> {
     pub settings: &'a TherapySettings,
     pub setup: &'a Setup,
     pub model_name: &'a str,
+    /// The set-up's capacity check of this patient and routine.
+    pub capacity: Option<&'a crate::capacity::Capacity>,
 }
 
 /// Builds `summary.json`'s object.
@@ -195,6 +197,9 @@ pub fn summary_json<M: LegModel>(
         }),
     );
     out.insert("setup".into(), serde_json::to_value(inputs.setup)?);
+    if let Some(c) = inputs.capacity {
+        out.insert("capacity".into(), serde_json::to_value(c)?);
+    }
     out.insert(
         "rom_limits".into(),
         json!({

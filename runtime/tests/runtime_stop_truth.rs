@@ -256,6 +256,7 @@ fn the_cli_reports_a_dropped_leg_as_failed_with_exit_status_3() {
             "--max-time",
             "3",
             "--quiet",
+            "--allow-over-capacity",
             "--out",
         ])
         .arg(&dir)

@@ -5,7 +5,10 @@ use clap::Args as ClapArgs;
 use generated::knee_5bar_leg as leg;
 use serde_json::{Map, Value, json};
 
+use runtime::capacity::check_capacity;
 use runtime::model::LegPlacement;
+use runtime::routine::TherapySettings;
+use runtime::safety::SafetyLimits;
 use runtime::setup::{DESIGN_MARGIN, SetupTargets, place_patient};
 
 use super::{CliError, PatientArgs};
@@ -20,6 +23,9 @@ pub struct ConfigureArgs {
     /// Heel slide target, knee flexion °.
     #[arg(long, default_value_t = 120.0)]
     pub knee_max: f64,
+    /// Peak joint speed the routines will run at, °/min (the capacity check's motion).
+    #[arg(long, default_value_t = 120.0)]
+    pub speed: f64,
     /// Print JSON.
     #[arg(long)]
     pub json: bool,
@@ -43,14 +49,52 @@ pub fn run(a: &ConfigureArgs) -> Result<(), CliError> {
         ..SetupTargets::default()
     };
     let (setup, leg) = place_patient(&patient, &targets)?;
+    // Capacity for both routines at their set-up ranges and the given speed.
+    let routines = [
+        (
+            "straight_leg_raise",
+            TherapySettings {
+                speed_deg_per_min: a.speed,
+                ..TherapySettings::straight_leg_raise(a.hip_max)
+            },
+        ),
+        (
+            "heel_slide",
+            TherapySettings {
+                speed_deg_per_min: a.speed,
+                knee_rom_deg: targets.heel_slide_knee_deg,
+                ..TherapySettings::heel_slide(a.knee_max)
+            },
+        ),
+    ];
+    let mut capacity = Vec::new();
+    for (name, settings) in &routines {
+        settings.validate()?;
+        let limits = SafetyLimits::for_session(settings, 0.001);
+        capacity.push((
+            *name,
+            check_capacity(&leg, patient.body_mass_kg, settings, &limits)?,
+        ));
+    }
+    let refusals: Vec<String> = capacity
+        .iter()
+        .filter_map(|(name, c)| {
+            c.refusal(patient.body_mass_kg)
+                .map(|r| format!("{name}: {r}"))
+        })
+        .collect();
     if a.json {
         let value = json!({
             "patient": patient,
             "params": params_json(&leg),
             "setup": setup,
             "hip": leg.hip(),
+            "capacity": capacity.iter().map(|(n, c)| (n.to_string(), json!(c))).collect::<Map<String, Value>>(),
         });
         println!("{}", serde_json::to_string_pretty(&value)?);
+        if !refusals.is_empty() {
+            return Err(CliError::Capacity(refusals.join("; ")));
+        }
         return Ok(());
     }
     println!(
@@ -96,5 +140,31 @@ pub fn run(a: &ConfigureArgs) -> Result<(), CliError> {
          knee is never driven straight",
         setup.leg_margin
     );
+    for (name, c) in &capacity {
+        let worst = |needs: &[runtime::capacity::TorqueNeed; 2]| {
+            needs
+                .iter()
+                .max_by(|x, y| x.torque_nm.total_cmp(&y.torque_nm))
+                .copied()
+        };
+        println!(
+            "capacity, {name} ({} {:.0}–{:.0}°, {:.0}°/min): {:.0} N·m available; {}; {}; body \
+             mass served at this height {}",
+            c.driven_joint,
+            c.rom_deg[0],
+            c.rom_deg[1],
+            a.speed,
+            c.usable_nm,
+            worst(&c.hold).map_or_else(String::new, |n| n.to_string()),
+            worst(&c.motion).map_or_else(String::new, |n| n.to_string()),
+            match c.body_mass_range_kg {
+                Some([lo, hi]) => format!("{lo:.1}–{hi:.1} kg"),
+                None => "none".into(),
+            }
+        );
+    }
+    if !refusals.is_empty() {
+        return Err(CliError::Capacity(refusals.join("; ")));
+    }
     Ok(())
 }

@@ -114,6 +114,10 @@ pub enum CliError {
     /// does not end at rest, or the simulation failed.
     #[error("the session failed: {0}")]
     SessionFailed(String),
+    #[error("capacity: {0}")]
+    Capacity(String),
+    #[error("capacity check: {0}")]
+    CapacityCheck(#[from] runtime::capacity::CapacityError),
 }
 
 impl CliError {

@@ -6,11 +6,13 @@ use std::path::{Path, PathBuf};
 use clap::Args as ClapArgs;
 use indicatif::{ProgressBar, ProgressStyle};
 
+use runtime::capacity::check_capacity;
 use runtime::model::generated::{GeneratedDevice, GeneratedLeg};
 use runtime::patient::Patient;
 use runtime::report::{SummaryInputs, write_session};
 use runtime::routine::TherapySettings;
 use runtime::routine::settings::{DEFAULT_HEEL_SLIDE_KNEE_MIN_DEG, DEFAULT_SLR_KNEE_FLEXION_DEG};
+use runtime::safety::SafetyLimits;
 use runtime::safety::events::EventKind;
 use runtime::session::{SessionRun, SessionSpec, SessionStatus, run_session};
 use runtime::setup::{SetupTargets, place_patient};
@@ -69,6 +71,10 @@ pub struct SimulateArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Run even if the set-up's capacity check finds the device too weak for this patient
+    /// (to see what would happen: the session is reported failed if the leg is not held).
+    #[arg(long)]
+    pub allow_over_capacity: bool,
 }
 
 fn parse_fault(s: &str) -> Result<ScheduledFault, CliError> {
@@ -148,9 +154,22 @@ fn simulate_session(
     out: &Path,
     title: &str,
     quiet: bool,
+    allow_over_capacity: bool,
 ) -> Result<SessionRun, CliError> {
     settings.validate()?;
     let (setup, leg) = place_patient(patient, targets)?;
+    // Before any motion: can the device move and hold this leg through this routine?
+    let limits = SafetyLimits::for_session(
+        &settings,
+        SessionSpec::new(settings.clone()).sim.control_period_s,
+    );
+    let capacity = check_capacity(&leg, patient.body_mass_kg, &settings, &limits)?;
+    if let Some(refusal) = capacity.refusal(patient.body_mass_kg) {
+        if !allow_over_capacity {
+            return Err(CliError::Capacity(refusal));
+        }
+        eprintln!("warning: {refusal} (running anyway: --allow-over-capacity)");
+    }
     let model = GeneratedLeg::new(leg)?;
     let device = GeneratedDevice::new();
     let mut spec = SessionSpec::new(settings.clone());
@@ -180,6 +199,7 @@ fn simulate_session(
         settings: &settings,
         setup: &setup,
         model_name: "knee_5bar_leg (generated)",
+        capacity: Some(&capacity),
     };
     let written = write_session(out, &model, &device, &run, &inputs, title)?;
     report(title, out, &setup, &run, &written);
@@ -288,6 +308,7 @@ pub fn run(a: &SimulateArgs) -> Result<(), CliError> {
         &a.out,
         title,
         a.quiet,
+        a.allow_over_capacity,
     )?;
     Ok(())
 }
@@ -329,6 +350,7 @@ pub fn demo(out: &Path) -> Result<(), CliError> {
             None,
             &out.join(name),
             title,
+            false,
             false,
         )?;
     }
