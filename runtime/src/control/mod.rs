@@ -1,5 +1,7 @@
 //! The control loop: one call of [`Controller::step`] per period reads every sensor through the
-//! driver traits, estimates the state, asks the supervisor, and commands both drives.
+//! driver traits, estimates the state, asks the supervisor, and commands both drives. The cycle's
+//! phases (sense, reference, feed-forward, heel force, feedback, supervise, command) each live
+//! in their own file under `cycle/`; `step` is their sequence.
 //!
 //! Law, per actuated joint i (link side):
 //! τ_d = τ_ff(t + t_lead) + K_p (q_d − q̂) + K_d (q̇_d − q̂̇), with τ_ff the computed-torque
@@ -31,6 +33,7 @@
 // more plainly than zipped iterators.
 #![allow(clippy::needless_range_loop)]
 
+mod cycle;
 pub mod estimator;
 pub mod feedforward;
 pub mod io;
@@ -39,20 +42,19 @@ use serde::Serialize;
 
 use crate::drivers::hal::{Actuator, LinkAngleSensor};
 use crate::knee_joint::KneeBehaviour;
-use crate::model::linalg::solve2_transposed;
-use crate::model::{Configuration, DeviceModel, LegModel, ModelError, NA};
-use crate::reference::{device_reference, device_reference_at};
+use crate::model::{DeviceModel, LegModel, ModelError, NA};
+use crate::reference::device_reference;
 use crate::routine::{Phase, Trajectory};
 use crate::safety::events::{EventKind, EventLog};
 use crate::safety::hold::HoldWatch;
 use crate::safety::stop::{JointState, StopProfile};
-use crate::safety::{SafetyLimits, Supervisor, SupervisorInputs, Violation, Watchdog};
+use crate::safety::{SafetyLimits, Supervisor, Violation, Watchdog};
 use crate::sea::{
-    DeflectionController, DeflectionDemand, DeflectionLoopDesign, SeaError, SeaParameters,
-    SeaSensors, TorqueController, TorqueDemand, TorqueLoopDesign,
+    DeflectionController, DeflectionLoopDesign, SeaError, SeaParameters, TorqueController,
+    TorqueLoopDesign,
 };
-use estimator::{Estimate, Estimator, EstimatorConfig, Readings};
-use feedforward::{Feedforward, feedforward, feedforward_at};
+use estimator::{Estimate, Estimator, EstimatorConfig};
+use feedforward::Feedforward;
 use io::DeviceIo;
 
 /// How long the reference takes to blend from where the device starts into the routine, s.
@@ -617,82 +619,6 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
         self.mode = Mode::DriveStopped;
     }
 
-    /// The reference at `t` for the current mode, with the model's state at its configuration;
-    /// a routine reference that cannot be computed latches a stop and returns the stop's
-    /// reference instead.
-    #[inline]
-    fn target(
-        &mut self,
-        t: f64,
-        guess: &[f64; 6],
-        estimate: Option<&Estimate>,
-    ) -> Option<(Target, M::Kinematics)> {
-        if matches!(self.mode, Mode::Running | Mode::Finished | Mode::Idle) {
-            match self.routine_target(t, NOW) {
-                Ok(target) => return Some(target),
-                Err(e) => self.protective_stop(
-                    t,
-                    Violation::new(
-                        EventKind::ModelError,
-                        "reference",
-                        format!("reference at t = {t:.3} s: {e}"),
-                    ),
-                    estimate,
-                ),
-            }
-        }
-        self.stop_target(t, guess)
-    }
-
-    /// The reference at `t` without side effects (for the feedforward's look-ahead).
-    #[inline]
-    fn target_quiet(&mut self, t: f64, guess: &[f64; 6]) -> Option<(Target, M::Kinematics)> {
-        if matches!(self.mode, Mode::Running | Mode::Finished) {
-            return self.routine_target(t, LEAD).ok();
-        }
-        self.stop_target(t, guess)
-    }
-
-    /// The routine's reference at `t` (`which`: [`NOW`] or [`LEAD`], whose sampling hint to use).
-    #[inline]
-    fn routine_target(
-        &mut self,
-        t: f64,
-        which: usize,
-    ) -> Result<(Target, M::Kinematics), ModelError> {
-        let s = self
-            .trajectory
-            .sample_with_hint(t, &mut self.sample_hints[which])
-            .map_err(|e| ModelError::Backend(e.to_string()))?;
-        let (r, kin) = device_reference_at(&self.model, &s)?;
-        let target = Target {
-            joints: JointState {
-                q: [r.q[0], r.q[1]],
-                qd: r.qd_a,
-                qdd: r.qdd_a,
-            },
-            q: r.q,
-            patient: Some(r.patient),
-            phase: Some(s.phase),
-        };
-        Ok((target, kin))
-    }
-
-    /// The protective stop's reference at `t`, if one is under way.
-    fn stop_target(&self, t: f64, guess: &[f64; 6]) -> Option<(Target, M::Kinematics)> {
-        let stop = self.stop.as_ref()?;
-        let joints = stop.at(t);
-        let q = self.model.passive_coordinates(&joints.q, guess).ok()?;
-        let kin = self.model.kinematics(&q).ok()?;
-        let target = Target {
-            joints,
-            q,
-            patient: None,
-            phase: None,
-        };
-        Some((target, kin))
-    }
-
     /// One control cycle at time `t` (s, on the loop's clock).
     pub fn step<A, S, I>(&mut self, io: &mut DeviceIo<A, S, I>, t: f64) -> CycleReport
     where
@@ -700,496 +626,17 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
         S: LinkAngleSensor,
         I: LinkAngleSensor,
     {
-        let period = self.config.period_s;
-        let mut violations: Vec<Violation> = Vec::new();
-        if let Some(last) = self.last_step_t {
-            let gap = t - last;
-            if gap > self.supervisor.limits().deadline_s {
-                violations.push(Violation::new(
-                    EventKind::Deadline,
-                    "deadline",
-                    format!(
-                        "control cycle late: {:.1} ms since the last (limit {:.1} ms)",
-                        gap * 1e3,
-                        self.supervisor.limits().deadline_s * 1e3
-                    ),
-                ));
-            }
-        }
-        self.last_step_t = Some(t);
-
-        // Sensors.
-        let mut readings = Readings::default();
-        let mut theta_dot = [0.0; NA];
-        for i in 0..NA {
-            match io.actuators[i].read() {
-                Ok(s) => {
-                    // A motor encoder cannot move farther in one cycle than the drive can
-                    // turn: a larger jump is a glitch, rejected (the last plausible reading
-                    // stands in) and a protective stop; rejected for longer than the encoder
-                    // timeout, the encoder is lost and the drives quick-stop.
-                    let step = self.supervisor.limits().max_encoder_step_rad;
-                    let (position, velocity) = match self.last_theta[i] {
-                        Some((last, v))
-                            if !s.position.is_finite() || (s.position - last).abs() > step =>
-                        {
-                            self.rejected_theta[i] += 1;
-                            violations.push(Violation::new(
-                                EventKind::Plausibility,
-                                MOTOR_ENCODERS[i],
-                                format!(
-                                    "motor encoder Q{}: jumped {:.2}° in one cycle (at most \
-                                     {:.2}° plausible); reading rejected",
-                                    i + 1,
-                                    (s.position - last).to_degrees(),
-                                    step.to_degrees()
-                                ),
-                            ));
-                            (last, v)
-                        }
-                        last => {
-                            self.rejected_theta[i] = 0;
-                            let v = match last {
-                                Some((_, v))
-                                    if !s.velocity.is_finite()
-                                        || s.velocity.abs() > step / period =>
-                                {
-                                    v
-                                }
-                                _ => s.velocity,
-                            };
-                            self.last_theta[i] = Some((s.position, v));
-                            (s.position, v)
-                        }
-                    };
-                    readings.theta[i] = position;
-                    theta_dot[i] = velocity;
-                    let lost = f64::from(self.rejected_theta[i]) * period
-                        > self.supervisor.limits().encoder_timeout_s;
-                    if lost {
-                        self.drive_stop(
-                            io,
-                            t,
-                            format!("motor encoder Q{}: implausible for too long", i + 1),
-                        );
-                    }
-                    if let Some(v) = self.watchdogs.actuators[i].observe(s.stamp.counter, t) {
-                        // Without the motor angle neither the link angle nor the motor loop
-                        // can be trusted: the drives hold on their own (quick stop).
-                        self.record_violation(t, &v);
-                        self.drive_stop(io, t, v.cause);
-                    }
-                }
-                Err(e) => {
-                    // An unreadable drive is quick-stopped, its motor on the holding brake:
-                    // the last angle read is where the brake holds it, so the link angle
-                    // stays observable through the spring (θ − δ) and the hold can be
-                    // watched; a zero here would read as a leap of the whole device.
-                    if let Some((last, _)) = self.last_theta[i] {
-                        readings.theta[i] = last;
-                    }
-                    let cause = format!("drive Q{} unreadable: {e}", i + 1);
-                    self.drive_stop(io, t, cause);
-                }
-            }
-            match io.deflection[i].read_angle() {
-                Ok(s) => {
-                    readings.deflection[i] = s.angle;
-                    self.last_deflection[i] = s.angle;
-                    if let Some(v) = self.watchdogs.deflection[i].observe(s.stamp.counter, t) {
-                        violations.push(v);
-                    }
-                }
-                Err(e) => {
-                    // Hold the last deflection: q̂ then errs by at most the torque change / k.
-                    readings.deflection[i] = self.last_deflection[i];
-                    violations.push(Violation::new(
-                        EventKind::SensorFault,
-                        DEFLECTION_ENCODERS[i],
-                        format!("deflection encoder Q{}: {e}", i + 1),
-                    ));
-                }
-            }
-            match io.imus[i].read_angle() {
-                Ok(s) => {
-                    if self.last_imu_counter[i] != Some(s.stamp.counter) {
-                        self.last_imu_counter[i] = Some(s.stamp.counter);
-                        readings.imu[i] = Some(s.angle);
-                    }
-                    if let Some(v) = self.watchdogs.imus[i].observe(s.stamp.counter, t) {
-                        violations.push(v);
-                    }
-                }
-                Err(e) => {
-                    if let Some(mut v) = self.watchdogs.imus[i].stale(t) {
-                        v.cause = format!("{} ({e})", v.cause);
-                        violations.push(v);
-                    }
-                }
-            }
-        }
-
-        // Estimate.
-        let (estimate, model_error, estimate_kin) =
-            self.estimator.update_at(&self.model, &readings, theta_dot);
-        if let Some(e) = model_error {
-            violations.push(Violation::new(
-                EventKind::ModelError,
-                "state estimate",
-                format!("state estimate: {e}"),
-            ));
-        }
-        for v in violations.drain(..) {
-            self.protective_stop(t, v, Some(&estimate));
-        }
-
-        // Reference and feedforward.
-        let guess = *self.estimator.coordinates();
-        let mut target = self.target(t, &guess, Some(&estimate));
-        // Bumpless start: the plant rests a little off the routine's first pose (a held knee
-        // bends under the leg's weight), so the reference starts where the device is and blends
-        // into the routine's over `START_BLEND_S`.
-        if let Some((tg, _)) = target.as_mut() {
-            if self.start_offset.is_none() && self.mode == Mode::Running {
-                self.start_offset = Some((
-                    [
-                        estimate.q[0] - tg.joints.q[0],
-                        estimate.q[1] - tg.joints.q[1],
-                    ],
-                    t,
-                ));
-            }
-            if let (Some((offset, t0)), true) = (self.start_offset, tg.patient.is_some()) {
-                let u = ((t - t0) / START_BLEND_S).clamp(0.0, 1.0);
-                let s = 1.0 - u * u * u * (10.0 - 15.0 * u + 6.0 * u * u);
-                let ds = -30.0 * u * u * (1.0 - u) * (1.0 - u) / START_BLEND_S;
-                for i in 0..NA {
-                    tg.joints.q[i] += offset[i] * s;
-                    tg.joints.qd[i] += offset[i] * ds;
-                }
-            }
-        }
-        let lead_target = match target {
-            Some(_) => self.target_quiet(t + self.config.feedforward_lead_s, &guess),
-            None => None,
-        };
-        // Each instant's model calls read the state its reference came with.
-        let ff_now = target.as_ref().and_then(|(tg, kin)| {
-            feedforward_at(&self.model, self.knee, kin, &tg.joints.qd, &tg.joints.qdd).ok()
-        });
-        let ff_lead = lead_target.as_ref().and_then(|(tg, kin)| {
-            feedforward_at(&self.model, self.knee, kin, &tg.joints.qd, &tg.joints.qdd).ok()
-        });
-        // The reference's own torque rate, for the inner loop's setpoint rate.
-        let lead = self.config.feedforward_lead_s;
-        let feed_rate: [f64; NA] = match (ff_lead, ff_now, lead > 0.0) {
-            (Some(ahead), Some(now), true) => {
-                std::array::from_fn(|i| (ahead.tau[i] - now.tau[i]) / lead)
-            }
-            _ => [0.0; NA],
-        };
-        let ff = ff_lead.or(ff_now);
-        // Gravity (and the knee's static share) at the estimated state instead of the
-        // reference's: the leg near extension has a negative gravity stiffness along its axis
-        // (the arch thrust grows as the knee straightens), which position feedback alone would
-        // have to overcome; compensating it where the leg is removes it.
-        let ff = ff.map(|mut f| {
-            let zero = [0.0; NA];
-            let reference = lead_target.as_ref().or(target.as_ref()).map(|(_, kin)| kin);
-            if let (true, true, Some(kin_ref)) =
-                (self.config.gravity_at_estimate, estimate.closed, reference)
-            {
-                let here = match &estimate_kin {
-                    Some(kin) => feedforward_at(&self.model, self.knee, kin, &zero, &zero),
-                    None => feedforward(&self.model, self.knee, &estimate.q, &zero, &zero),
-                };
-                let there = feedforward_at(&self.model, self.knee, kin_ref, &zero, &zero);
-                if let (Ok(here), Ok(there)) = (here, there) {
-                    for i in 0..NA {
-                        f.tau[i] += here.tau[i] - there.tau[i];
-                    }
-                }
-            }
-            f
-        });
-        let feed = match ff {
-            Some(f) => {
-                self.last_feedforward = f;
-                f
-            }
-            None => self.last_feedforward,
-        };
+        let (estimate, estimate_kin) = self.sense(io, t);
+        let refs = self.reference(t, &estimate);
+        let ff = self.feed_forward(&refs, &estimate, estimate_kin.as_ref());
         // This cycle's model state at the reference (none for a held last reference).
-        let kin = target.as_ref().map(|(_, kin)| kin);
-        let target = target.as_ref().map(|(tg, _)| *tg).or(self.last_target);
-        let joints = target.map(|tg| tg.joints).unwrap_or(JointState {
-            q: [estimate.q[0], estimate.q[1]],
-            qd: [0.0; NA],
-            qdd: [0.0; NA],
-        });
-        if let Some(tg) = target {
-            self.last_target = Some(tg);
-        }
-
-        // Heel force from the measured spring torques through the device model.
-        let alpha = self.factors.heel_force;
-        let qdev = [estimate.q[0], estimate.q[1], estimate.q[2], estimate.q[3]];
-        // The device's coordinates are the first four of the estimate's: their sines and
-        // cosines are already known.
-        let device_kin = match estimate_kin.as_ref().and_then(|k| k.sin_cos()) {
-            Some((sin, cos)) => self.device.kinematics_from(
-                &qdev,
-                &[sin[0], sin[1], sin[2], sin[3]],
-                &[cos[0], cos[1], cos[2], cos[3]],
-            ),
-            None => self.device.kinematics(&qdev),
-        };
-        if let Ok(f) = device_kin.and_then(|kin| {
-            let tau_dev = self
-                .device
-                .inverse_dynamics_at(&kin, &estimate.qd_a, &joints.qdd)?;
-            let j = self.device.foot_jacobian_at(&kin)?;
-            let diff = [
-                estimate.spring_torque[0] - tau_dev[0],
-                estimate.spring_torque[1] - tau_dev[1],
-            ];
-            solve2_transposed(&j, &diff)
-        }) {
-            if self.heel_force_started {
-                for k in 0..2 {
-                    self.heel_force[k] += alpha * (f[k] - self.heel_force[k]);
-                }
-            } else {
-                self.heel_force = f;
-                self.heel_force_started = true;
-            }
-        }
-        let expected = ff_now.map(|f| f.heel_force).unwrap_or(self.heel_force);
-        let load = (self.heel_force[0] - expected[0]).hypot(self.heel_force[1] - expected[1]);
-
-        // Feedback: PD on the actuated joints, scaled by the (clamped) reduced inertia.
-        let lightest = [
-            [self.config.mass_bounds[0], 0.0],
-            [0.0, self.config.mass_bounds[0]],
-        ];
-        let mass = target
-            .and_then(|tg| match kin {
-                Some(kin) => self.model.reduced_dynamics_at(kin, &tg.joints.qd).ok(),
-                None => self.model.reduced_dynamics(&tg.q, &tg.joints.qd).ok(),
-            })
-            .map(|r| r.mass)
-            .unwrap_or(lightest);
-        let gains = modal_gains(
-            &mass,
-            self.config.mass_bounds,
-            (self.config.outer_bandwidth, self.config.outer_damping),
-            (self.factors.softest_spring, self.config.spring_mode_damping),
-        );
-        let e = [joints.q[0] - estimate.q[0], joints.q[1] - estimate.q[1]];
-        let ed = [
-            joints.qd[0] - estimate.qd_a[0],
-            joints.qd[1] - estimate.qd_a[1],
-        ];
-        let (slow, fast) = (self.factors.feedback, self.factors.resonance);
-        for i in 0..NA {
-            let (k, d, r) = (
-                gains.stiffness[i],
-                gains.damping[i],
-                gains.resonance_damping[i],
-            );
-            let outer = k[0] * e[0] + k[1] * e[1] + d[0] * ed[0] + d[1] * ed[1];
-            let resonance = r[0] * ed[0] + r[1] * ed[1];
-            if outer.is_finite() && resonance.is_finite() {
-                self.feedback[i] += slow * (outer - self.feedback[i]);
-                self.resonance_feedback[i] += fast * (resonance - self.resonance_feedback[i]);
-            }
-        }
-        let tau_demand: [f64; NA] =
-            std::array::from_fn(|i| feed.tau[i] + self.feedback[i] + self.resonance_feedback[i]);
-        // Supervisor.
-        if self.mode != Mode::Idle {
-            let inputs = SupervisorInputs {
-                q: estimate.q,
-                qd_a: estimate.qd_a,
-                patient_rate: estimate.patient_rate,
-                serial: estimate.serial,
-                parallel: estimate.parallel,
-                tau_demand,
-                spring_torque: estimate.spring_torque,
-                heel_force: self.heel_force,
-                imu_residual: estimate.imu_residual,
-            };
-            let mut found = std::mem::take(&mut self.violations);
-            self.supervisor.check(&inputs, &mut found);
-            for v in found.drain(..) {
-                self.protective_stop(t, v, Some(&estimate));
-            }
-            // Once the leg is at rest in a latched stop, watch that it stays there.
-            if matches!(self.mode, Mode::Stopped | Mode::DriveStopped) && estimate.closed {
-                let leg = estimate.patient();
-                // The pose the device holds: the stop profile's end (the last reference), or
-                // where the leg was when the drives quick-stopped onto their brakes.
-                let held = match (self.mode, self.last_target) {
-                    (Mode::Stopped, Some(tg)) => [std::f64::consts::PI - tg.q[4], tg.q[5]],
-                    _ => leg,
-                };
-                let hold = self
-                    .hold
-                    .get_or_insert_with(|| HoldWatch::new(t, held, leg));
-                if let Some(v) = hold.observe(estimate.patient()) {
-                    found.push(v);
-                }
-            }
-            for v in found.drain(..) {
-                self.record_violation(t, &v);
-            }
-            self.violations = found;
-        }
-
-        // Reverse on load.
-        if self.mode == Mode::Running {
-            let threshold = self.trajectory.reverse_on_load_threshold_n();
-            if load > threshold {
-                self.load_time += period;
-            } else {
-                self.load_time = 0.0;
-            }
-            if self.load_time >= self.config.reverse_on_load_persistence_s {
-                self.load_time = 0.0;
-                if self.reversed {
-                    if load > 1.5 * threshold {
-                        self.protective_stop(
-                            t,
-                            Violation::new(
-                                EventKind::FootForceLimit,
-                                "reverse on load",
-                                format!(
-                                    "load {load:.0} N persists during the reversal (threshold \
-                                     {threshold:.0} N)"
-                                ),
-                            ),
-                            Some(&estimate),
-                        );
-                    }
-                } else {
-                    match self.trajectory.reverse_on_load(t) {
-                        Ok(reversal) => {
-                            self.events.record(
-                                t,
-                                EventKind::ReverseOnLoad,
-                                format!(
-                                    "load {load:.0} N above {threshold:.0} N: returning to the \
-                                     extension end"
-                                ),
-                            );
-                            self.trajectory = reversal;
-                            self.reversed = true;
-                        }
-                        Err(e) => self.protective_stop(
-                            t,
-                            Violation::new(
-                                EventKind::ModelError,
-                                "reversal plan",
-                                format!("reversal could not be planned: {e}"),
-                            ),
-                            Some(&estimate),
-                        ),
-                    }
-                }
-            }
-            if self.mode == Mode::Running && t >= self.trajectory.end_time() {
-                self.mode = Mode::Finished;
-                self.events.record(
-                    t,
-                    EventKind::SessionEnd,
-                    "trajectory complete: holding at the extension end",
-                );
-            }
-        }
-        if self.mode == Mode::Stopping
-            && let Some(stop) = &self.stop
-            && t >= stop.end_time()
-        {
-            self.mode = Mode::Stopped;
-            self.events.record(
-                t,
-                EventKind::AtRest,
-                "protective stop complete: at rest, holding the leg (latched)",
-            );
-        }
-
-        // Torque loops and commands.
-        let mut motor_torque = None;
-        if matches!(
-            self.mode,
-            Mode::Running | Mode::Finished | Mode::Stopping | Mode::Stopped
-        ) {
-            let limit = self.supervisor.limits().max_link_torque;
-            let mut command = [0.0; NA];
-            let mut ok = true;
-            for i in 0..NA {
-                let link_torque = tau_demand[i].clamp(-limit, limit);
-                let sensors = SeaSensors {
-                    motor_angle: estimate.theta[i],
-                    motor_velocity: estimate.theta_dot[i],
-                    link_angle: estimate.q[i],
-                    link_velocity: estimate.qd_a[i],
-                };
-                let result = match &mut self.inner {
-                    Inner::Deflection(loops) => loops[i].step(
-                        DeflectionDemand {
-                            link_torque,
-                            link_torque_rate: feed_rate[i],
-                            link_reference: joints.q[i],
-                            link_reference_rate: joints.qd[i],
-                            link_reference_acceleration: joints.qdd[i],
-                        },
-                        &sensors,
-                        period,
-                    ),
-                    Inner::TorqueFeedback(loops) => loops[i].step(
-                        TorqueDemand {
-                            link_torque,
-                            link_acceleration: joints.qdd[i],
-                        },
-                        &sensors,
-                        period,
-                    ),
-                };
-                match result {
-                    Ok(c) if c.motor_torque.is_finite() => command[i] = c.motor_torque,
-                    Ok(_) | Err(_) => {
-                        // Never a non-finite torque to a motor: keep the last command.
-                        command[i] = self.last_motor_torque[i];
-                        ok = false;
-                    }
-                }
-            }
-            if !ok {
-                self.protective_stop(
-                    t,
-                    Violation::new(
-                        EventKind::ModelError,
-                        "torque loop",
-                        "torque loop produced no finite command (held the last)",
-                    ),
-                    Some(&estimate),
-                );
-            }
-            let mut failed = None;
-            for (i, a) in io.actuators.iter_mut().enumerate() {
-                if let Err(e) = a.command_torque(command[i]) {
-                    failed = Some(format!("drive Q{} refused a torque command: {e}", i + 1));
-                }
-            }
-            match failed {
-                Some(cause) => self.drive_stop(io, t, cause),
-                None => {
-                    self.last_motor_torque = command;
-                    motor_torque = Some(command);
-                }
-            }
-        }
+        let kin = refs.now.as_ref().map(|(_, kin)| kin);
+        let (target, joints) = self.held_reference(refs.now.as_ref().map(|(tg, _)| tg), &estimate);
+        let load =
+            self.estimate_heel_force(&estimate, estimate_kin.as_ref(), &joints, ff.now.as_ref());
+        let tau_demand = self.feedback_demand(target, kin, &joints, &estimate, &ff.feed);
+        self.supervise(t, &estimate, tau_demand, load);
+        let motor_torque = self.command(io, t, &estimate, &joints, tau_demand, ff.rate);
 
         CycleReport {
             t,
@@ -1197,7 +644,7 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
             reference: joints,
             reference_patient: target.and_then(|tg| tg.patient),
             estimate,
-            feedforward: feed,
+            feedforward: ff.feed,
             tau_demand,
             motor_torque,
             heel_force: self.heel_force,
