@@ -58,8 +58,11 @@ pub struct SimulateArgs {
     /// encoder-glitch (Q1's motor encoder 5000 counts off for 3 readings), motor-fault (drive
     /// Q1 to its fault state), can-timeout (the CAN link to both drives goes silent), spasm (an
     /// extensor knee torque of 35 N·m within 0.2 s, 1.5 s long: a protective stop on the
-    /// knee's speed; held with the knee flexed ≳ 65°), spasm-mild (25 N·m over 1 s: the routine only reverses), imu-freeze, imu-failure,
-    /// deflection-freeze, encoder-freeze (on the first device).
+    /// knee's speed; held with the knee flexed ≳ 65°), spasm-mild (25 N·m over 1 s: the routine
+    /// only reverses), imu-freeze, imu-failure, imus-failure (both IMUs), deflection-freeze,
+    /// encoder-freeze; sensors that lie with live frames: encoder-stuck, deflection-stuck,
+    /// imu-stuck, encoder-nan, deflection-nan, imu-nan, imu-inf (on the first device). Repeat
+    /// --fault for combined faults (e.g. one during the stop's deceleration).
     #[arg(long = "fault")]
     pub faults: Vec<String>,
     /// Stop the simulation after this many seconds whatever happens.
@@ -77,7 +80,7 @@ pub struct SimulateArgs {
     pub allow_over_capacity: bool,
 }
 
-fn parse_fault(s: &str) -> Result<ScheduledFault, CliError> {
+fn parse_fault(s: &str) -> Result<Vec<ScheduledFault>, CliError> {
     let (kind, at) = s
         .split_once('@')
         .ok_or_else(|| CliError::Usage(format!("--fault {s:?}: expected KIND@SECONDS")))?;
@@ -97,15 +100,48 @@ fn parse_fault(s: &str) -> Result<ScheduledFault, CliError> {
         "imu-failure" => FaultKind::ImuFailure { imu: 0 },
         "deflection-freeze" => FaultKind::DeflectionFreeze { joint: 0 },
         "encoder-freeze" => FaultKind::EncoderFreeze { joint: 0 },
+        "encoder-stuck" => FaultKind::EncoderStuck { joint: 0 },
+        "deflection-stuck" => FaultKind::DeflectionStuck { joint: 0 },
+        "imu-stuck" => FaultKind::ImuStuck { imu: 0 },
+        "encoder-nan" => FaultKind::EncoderNonFinite {
+            joint: 0,
+            value: f64::NAN,
+        },
+        "deflection-nan" => FaultKind::DeflectionNonFinite {
+            joint: 0,
+            value: f64::NAN,
+        },
+        "imu-nan" => FaultKind::ImuNonFinite {
+            imu: 0,
+            value: f64::NAN,
+        },
+        "imu-inf" => FaultKind::ImuNonFinite {
+            imu: 0,
+            value: f64::INFINITY,
+        },
+        // Both IMUs at once (a shared bus or supply).
+        "imus-failure" => {
+            return Ok(vec![
+                ScheduledFault {
+                    at_s,
+                    fault: FaultKind::ImuFailure { imu: 0 },
+                },
+                ScheduledFault {
+                    at_s,
+                    fault: FaultKind::ImuFailure { imu: 1 },
+                },
+            ]);
+        }
         other => {
             return Err(CliError::Usage(format!(
                 "--fault {s:?}: unknown fault {other:?} (imu-dropout, encoder-glitch, \
                  motor-fault, can-timeout, spasm, spasm-mild, imu-freeze, imu-failure, \
-                 deflection-freeze, encoder-freeze)"
+                 imus-failure, deflection-freeze, encoder-freeze, encoder-stuck, \
+                 deflection-stuck, imu-stuck, encoder-nan, deflection-nan, imu-nan, imu-inf)"
             )));
         }
     };
-    Ok(ScheduledFault { at_s, fault })
+    Ok(vec![ScheduledFault { at_s, fault }])
 }
 
 pub(super) fn settings(a: &SimulateArgs) -> TherapySettings {
@@ -294,7 +330,8 @@ pub fn run(a: &SimulateArgs) -> Result<(), CliError> {
         .faults
         .iter()
         .map(|f| parse_fault(f))
-        .collect::<Result<Vec<_>, _>>()?;
+        .collect::<Result<Vec<_>, _>>()?
+        .concat();
     let title = match a.routine {
         RoutineArg::LegRaise => "Straight-leg raise",
         RoutineArg::KneeFlexion => "Knee flexion (heel slide)",

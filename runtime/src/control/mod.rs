@@ -45,6 +45,7 @@ use crate::knee_joint::KneeBehaviour;
 use crate::model::{DeviceModel, LegModel, ModelError, NA};
 use crate::reference::device_reference;
 use crate::routine::{Phase, Trajectory};
+use crate::safety::cross_check::{ImuCrossCheck, TorqueBalance};
 use crate::safety::events::{EventKind, EventLog};
 use crate::safety::hold::HoldWatch;
 use crate::safety::stop::{JointState, StopProfile};
@@ -353,6 +354,12 @@ pub struct Controller<M: LegModel, D: DeviceModel> {
     hold: Option<HoldWatch>,
     /// This cycle's violations (kept to reuse its storage: a cycle allocates nothing).
     violations: Vec<Violation>,
+    /// Cross-checks for sensors stuck at a plausible value.
+    torque_balance: TorqueBalance,
+    imu_check: ImuCrossCheck,
+    /// Cycles each motor encoder and spring encoder reading has not changed.
+    unchanged_theta: [u32; NA],
+    unchanged_deflection: [u32; NA],
     reversed: bool,
 }
 
@@ -439,6 +446,15 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
             latched_at: None,
             hold: None,
             violations: Vec::with_capacity(16),
+            torque_balance: TorqueBalance::new(
+                config.period_s,
+                [sea[0].reflected_inertia(), sea[1].reflected_inertia()],
+                [sea[0].damping, sea[1].damping],
+                stiffness,
+            ),
+            imu_check: ImuCrossCheck::default(),
+            unchanged_theta: [0; NA],
+            unchanged_deflection: [0; NA],
             reversed: false,
         })
     }
@@ -472,6 +488,11 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
     /// When the latched stop began, s.
     pub fn latched_at(&self) -> Option<f64> {
         self.latched_at
+    }
+
+    /// The largest motor–spring torque-balance residual of each actuator so far, N·m.
+    pub fn torque_balance_peak(&self) -> [f64; NA] {
+        self.torque_balance.peak
     }
 
     pub fn config(&self) -> &ControllerConfig {

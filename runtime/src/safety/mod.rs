@@ -21,6 +21,7 @@
 // more plainly than zipped iterators.
 #![allow(clippy::needless_range_loop)]
 
+pub mod cross_check;
 pub mod events;
 pub mod hold;
 pub mod stop;

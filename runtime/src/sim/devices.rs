@@ -88,6 +88,20 @@ pub enum SimDeviceError {
     DriveFault { joint: usize },
 }
 
+/// How a sensor that still answers lies (fault injection): frames keep coming, the value is
+/// wrong.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+#[serde(rename_all = "snake_case", tag = "lie", content = "value")]
+pub enum Lie {
+    /// Tells the truth.
+    #[default]
+    None,
+    /// Repeats the value it had when it stuck, with fresh stamps.
+    Stuck,
+    /// Reads this non-finite value (NaN, ±inf), with fresh stamps.
+    NonFinite(f64),
+}
+
 #[derive(Debug, Clone, Default)]
 struct ImuChannel {
     /// (time, true angle), oldest first, covering at least the latency.
@@ -99,6 +113,7 @@ struct ImuChannel {
     failed: bool,
     /// Dropped out: no new samples and every read times out.
     dropped: bool,
+    lie: Lie,
 }
 
 impl ImuChannel {
@@ -129,6 +144,8 @@ struct BusState {
     deflection: [f64; NA],
     deflection_frozen: [bool; NA],
     encoder_frozen: [bool; NA],
+    encoder_lie: [Lie; NA],
+    deflection_lie: [Lie; NA],
     /// An encoder glitch under way: (offset in counts, readings left).
     encoder_glitch: [(f64, u32); NA],
     /// The drive is in its fault state.
@@ -196,6 +213,8 @@ impl SimBus {
                 deflection: [0.0; NA],
                 deflection_frozen: [false; NA],
                 encoder_frozen: [false; NA],
+                encoder_lie: [Lie::None; NA],
+                deflection_lie: [Lie::None; NA],
                 encoder_glitch: [(0.0, 0); NA],
                 faulted: [false; NA],
                 link_silent_since: None,
@@ -218,6 +237,33 @@ impl SimBus {
             if b.encoder_frozen[i] {
                 continue;
             }
+            match b.deflection_lie[i] {
+                Lie::None => {}
+                // Stuck: the value is simply not updated below.
+                Lie::Stuck => {}
+                Lie::NonFinite(v) => b.deflection[i] = v,
+            }
+            match b.encoder_lie[i] {
+                Lie::None => {}
+                // A stuck encoder: the drive's velocity (a difference of its counts) is 0.
+                Lie::Stuck => {
+                    b.velocity[i] = 0.0;
+                    if b.deflection_lie[i] == Lie::None && !b.deflection_frozen[i] {
+                        b.deflection[i] =
+                            quantise(deflection[i], config.deflection_counts_per_turn);
+                    }
+                    continue;
+                }
+                Lie::NonFinite(v) => {
+                    b.position[i] = v;
+                    b.velocity[i] = v;
+                    if b.deflection_lie[i] == Lie::None && !b.deflection_frozen[i] {
+                        b.deflection[i] =
+                            quantise(deflection[i], config.deflection_counts_per_turn);
+                    }
+                    continue;
+                }
+            }
             let mut p = quantise(theta[i], config.motor_counts_per_turn);
             let (offset, left) = b.encoder_glitch[i];
             if left > 0 {
@@ -230,7 +276,7 @@ impl SimBus {
                 0.0
             };
             b.position[i] = p;
-            if !b.deflection_frozen[i] {
+            if !b.deflection_frozen[i] && b.deflection_lie[i] == Lie::None {
                 b.deflection[i] = quantise(deflection[i], config.deflection_counts_per_turn);
             }
         }
@@ -256,10 +302,16 @@ impl SimBus {
                 if channel.frozen || channel.failed || channel.dropped {
                     continue;
                 }
-                if let Some(angle) = seen {
+                let angle = match (channel.lie, channel.sample) {
+                    (Lie::None, _) => seen.map(|a| a + noise),
+                    (Lie::Stuck, Some(last)) => Some(last.angle),
+                    (Lie::Stuck, None) => seen.map(|a| a + noise),
+                    (Lie::NonFinite(v), _) => Some(v),
+                };
+                if let Some(angle) = angle {
                     channel.counter += 1;
                     channel.sample = Some(LinkAngleSample {
-                        angle: angle + noise,
+                        angle,
                         stamp: stamp(channel.counter, due),
                     });
                 }
@@ -355,6 +407,27 @@ impl SimBus {
     pub fn freeze_deflection(&self, joint: usize) {
         if let Some(f) = self.inner.borrow_mut().deflection_frozen.get_mut(joint) {
             *f = true;
+        }
+    }
+
+    /// Fault injection: the motor encoder of `joint` lies (its frames keep coming).
+    pub fn lie_encoder(&self, joint: usize, lie: Lie) {
+        if let Some(l) = self.inner.borrow_mut().encoder_lie.get_mut(joint) {
+            *l = lie;
+        }
+    }
+
+    /// Fault injection: the spring deflection encoder of `joint` lies.
+    pub fn lie_deflection(&self, joint: usize, lie: Lie) {
+        if let Some(l) = self.inner.borrow_mut().deflection_lie.get_mut(joint) {
+            *l = lie;
+        }
+    }
+
+    /// Fault injection: IMU `index` lies.
+    pub fn lie_imu(&self, index: usize, lie: Lie) {
+        if let Some(c) = self.inner.borrow_mut().imu.get_mut(index) {
+            c.lie = lie;
         }
     }
 

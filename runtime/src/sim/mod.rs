@@ -13,7 +13,7 @@ use serde::Serialize;
 
 use crate::control::io::DeviceIo;
 use crate::model::{LegModel, NA};
-use devices::{SensorConfig, SimActuator, SimBus, SimDeflectionSensor, SimImu};
+use devices::{Lie, SensorConfig, SimActuator, SimBus, SimDeflectionSensor, SimImu};
 use plant::{Plant, PlantError, PlantSample};
 
 /// A fault injected at a given time.
@@ -40,6 +40,19 @@ pub enum FaultKind {
     MotorFault { joint: usize },
     /// The CAN link to both drives goes silent: reads, commands and quick stops time out.
     CanTimeout,
+    /// The motor encoder of joint 0 or 1 sticks at its value; its frames keep coming (the
+    /// drive's velocity, a difference of its counts, reads 0).
+    EncoderStuck { joint: usize },
+    /// The spring deflection encoder of joint 0 or 1 sticks at its value, frames live.
+    DeflectionStuck { joint: usize },
+    /// IMU 0 or 1 repeats its last angle with fresh samples.
+    ImuStuck { imu: usize },
+    /// The motor encoder of joint 0 or 1 reads `value` (NaN or ±inf), frames live.
+    EncoderNonFinite { joint: usize, value: f64 },
+    /// The deflection encoder of joint 0 or 1 reads `value`.
+    DeflectionNonFinite { joint: usize, value: f64 },
+    /// IMU 0 or 1 reads `value`.
+    ImuNonFinite { imu: usize, value: f64 },
     /// The patient's knee pushes with an extra torque for a while (a spasm): it rises smoothly
     /// to `knee_torque` over `rise_s`, holds, and falls as smoothly by `duration_s`.
     Spasm {
@@ -216,6 +229,18 @@ impl<M: LegModel> World<M> {
                 }
                 FaultKind::MotorFault { joint } => self.bus.fault_drive(joint),
                 FaultKind::CanTimeout => self.bus.silence_link(),
+                FaultKind::EncoderStuck { joint } => self.bus.lie_encoder(joint, Lie::Stuck),
+                FaultKind::DeflectionStuck { joint } => self.bus.lie_deflection(joint, Lie::Stuck),
+                FaultKind::ImuStuck { imu } => self.bus.lie_imu(imu, Lie::Stuck),
+                FaultKind::EncoderNonFinite { joint, value } => {
+                    self.bus.lie_encoder(joint, Lie::NonFinite(value))
+                }
+                FaultKind::DeflectionNonFinite { joint, value } => {
+                    self.bus.lie_deflection(joint, Lie::NonFinite(value))
+                }
+                FaultKind::ImuNonFinite { imu, value } => {
+                    self.bus.lie_imu(imu, Lie::NonFinite(value))
+                }
                 FaultKind::Spasm {
                     knee_torque,
                     rise_s,

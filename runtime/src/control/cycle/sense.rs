@@ -5,11 +5,24 @@
 
 use crate::control::estimator::{Estimate, Readings};
 use crate::control::io::DeviceIo;
-use crate::control::{Controller, DEFLECTION_ENCODERS, MOTOR_ENCODERS};
+use crate::control::{Controller, DEFLECTION_ENCODERS, MOTOR_ENCODERS, Mode};
 use crate::drivers::hal::{Actuator, LinkAngleSensor};
 use crate::model::{DeviceModel, LegModel, NA};
 use crate::safety::Violation;
+use crate::safety::cross_check::{
+    BALANCE_BOUND_NM, IMU_DEVIATION_BOUND_DEG, IMU_DEVIATION_SAMPLES,
+};
 use crate::safety::events::EventKind;
+
+/// The sources of this phase's own violations, per joint or IMU (see `Violation::source`).
+const MOTOR_VALUES: [&str; NA] = ["drive Q1 values", "drive Q2 values"];
+const DEFLECTION_VALUES: [&str; NA] = ["deflection Q1 values", "deflection Q2 values"];
+const IMU_VALUES: [&str; NA] = ["IMU L3 values", "IMU L4 values"];
+/// How long a reading must not have changed to be the stuck one when the torque balance
+/// fails, s (in motion a motor encoder changes by several counts per cycle).
+const STILL_S: f64 = 0.005;
+const BALANCE_SOURCES: [&str; NA] = ["Q1 torque balance", "Q2 torque balance"];
+const IMU_CROSS_SOURCES: [&str; NA] = ["IMU L3 cross-check", "IMU L4 cross-check"];
 
 impl<M: LegModel, D: DeviceModel> Controller<M, D> {
     /// Reads and checks every sensor at `t` and estimates the state; returns the estimate and
@@ -46,9 +59,43 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
         // Sensors.
         let mut readings = Readings::default();
         let mut theta_dot = [0.0; NA];
+        // The drives' measured torques, for the torque balance (None: a drive not read).
+        let mut measured_torque = Some([0.0; NA]);
         for i in 0..NA {
             match io.actuators[i].read() {
-                Ok(s) => {
+                Ok(mut s) => {
+                    // A non-finite value from a sensor is no measurement: a stop at once, and
+                    // the reading replaced by the last good one (or, before any, by the
+                    // estimate's link angle plus the spring's deflection).
+                    let finite =
+                        s.position.is_finite() && s.velocity.is_finite() && s.torque.is_finite();
+                    if !finite {
+                        violations.push(Violation::new(
+                            EventKind::SensorFault,
+                            MOTOR_VALUES[i],
+                            format!(
+                                "drive Q{}: non-finite reading (position {}, velocity {}, \
+                                 torque {}): reading rejected",
+                                i + 1,
+                                s.position,
+                                s.velocity,
+                                s.torque
+                            ),
+                        ));
+                        // With a last good reading the rejection below stands it in (and gives the
+                        // encoder up after its timeout); before any, θ ≈ q̂_a + δ.
+                        if self.last_theta[i].is_none() {
+                            s.position = self.estimator.coordinates()[i] + self.last_deflection[i];
+                            s.velocity = 0.0;
+                        } else {
+                            s.position = f64::NAN;
+                        }
+                        s.torque = f64::NAN;
+                    }
+                    match measured_torque.as_mut() {
+                        Some(m) if s.torque.is_finite() => m[i] = s.torque,
+                        _ => measured_torque = None,
+                    }
                     // A motor encoder cannot move farther in one cycle than the drive can
                     // turn: a larger jump is a glitch, rejected (the last plausible reading
                     // stands in) and a protective stop; rejected for longer than the encoder
@@ -59,17 +106,20 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
                             if !s.position.is_finite() || (s.position - last).abs() > step =>
                         {
                             self.rejected_theta[i] += 1;
-                            violations.push(Violation::new(
-                                EventKind::Plausibility,
-                                MOTOR_ENCODERS[i],
-                                format!(
-                                    "motor encoder Q{}: jumped {:.2}° in one cycle (at most \
+                            // (A non-finite value has its own event above.)
+                            if finite {
+                                violations.push(Violation::new(
+                                    EventKind::Plausibility,
+                                    MOTOR_ENCODERS[i],
+                                    format!(
+                                        "motor encoder Q{}: jumped {:.2}° in one cycle (at most \
                                      {:.2}° plausible); reading rejected",
-                                    i + 1,
-                                    (s.position - last).to_degrees(),
-                                    step.to_degrees()
-                                ),
-                            ));
+                                        i + 1,
+                                        (s.position - last).to_degrees(),
+                                        step.to_degrees()
+                                    ),
+                                ));
+                            }
                             (last, v)
                         }
                         last => {
@@ -83,6 +133,12 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
                                 }
                                 _ => s.velocity,
                             };
+                            // How long the reading has not changed, for the torque balance to
+                            // tell a stuck encoder.
+                            match self.last_theta[i] {
+                                Some((p, _)) if p == s.position => self.unchanged_theta[i] += 1,
+                                _ => self.unchanged_theta[i] = 0,
+                            }
                             self.last_theta[i] = Some((s.position, v));
                             (s.position, v)
                         }
@@ -106,6 +162,7 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
                     }
                 }
                 Err(e) => {
+                    measured_torque = None;
                     // An unreadable drive is quick-stopped, its motor on the holding brake:
                     // the last angle read is where the brake holds it, so the link angle
                     // stays observable through the spring (θ − δ) and the hold can be
@@ -118,8 +175,25 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
                 }
             }
             match io.deflection[i].read_angle() {
+                Ok(s) if !s.angle.is_finite() => {
+                    readings.deflection[i] = self.last_deflection[i];
+                    violations.push(Violation::new(
+                        EventKind::SensorFault,
+                        DEFLECTION_VALUES[i],
+                        format!(
+                            "deflection encoder Q{}: non-finite reading {}: the last held",
+                            i + 1,
+                            s.angle
+                        ),
+                    ));
+                }
                 Ok(s) => {
                     readings.deflection[i] = s.angle;
+                    if s.angle == self.last_deflection[i] {
+                        self.unchanged_deflection[i] += 1;
+                    } else {
+                        self.unchanged_deflection[i] = 0;
+                    }
                     self.last_deflection[i] = s.angle;
                     if let Some(v) = self.watchdogs.deflection[i].observe(s.stamp.counter, t) {
                         violations.push(v);
@@ -136,6 +210,16 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
                 }
             }
             match io.imus[i].read_angle() {
+                Ok(s) if !s.angle.is_finite() => {
+                    violations.push(Violation::new(
+                        EventKind::SensorFault,
+                        IMU_VALUES[i],
+                        format!("IMU L{}: non-finite angle {}: dropped", i + 3, s.angle),
+                    ));
+                    if let Some(v) = self.watchdogs.imus[i].stale(t) {
+                        violations.push(v);
+                    }
+                }
                 Ok(s) => {
                     if self.last_imu_counter[i] != Some(s.stamp.counter) {
                         self.last_imu_counter[i] = Some(s.stamp.counter);
@@ -163,6 +247,73 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
                 "state estimate",
                 format!("state estimate: {e}"),
             ));
+        }
+
+        // Cross-checks of sensors that may answer with a stuck value.
+        let drives_act = matches!(
+            self.mode,
+            Mode::Running | Mode::Finished | Mode::Stopping | Mode::Stopped
+        );
+        match measured_torque {
+            Some(torque) if drives_act => {
+                let residual = self
+                    .torque_balance
+                    .observe(torque, theta_dot, readings.deflection);
+                for i in 0..NA {
+                    let Some(r) = residual[i] else { continue };
+                    // Which one: a reading that has not changed for `STILL_S` while
+                    // the balance says the motor accelerates is the stuck one.
+                    let still = (STILL_S / period) as u32;
+                    let suspect = if self.unchanged_theta[i] >= still {
+                        "the motor encoder reads the same value"
+                    } else if self.unchanged_deflection[i] >= still {
+                        "the spring encoder reads the same value"
+                    } else {
+                        "one of them is wrong"
+                    };
+                    let cause = format!(
+                        "Q{}: drive torque, motor encoder and spring encoder disagree by \
+                         {r:.1} N·m (bound {BALANCE_BOUND_NM:.0} N·m): {suspect}",
+                        i + 1
+                    );
+                    if self.unchanged_theta[i] >= still {
+                        // Without the motor angle the motor loop is blind: the drives hold
+                        // on their own (quick stop, brakes).
+                        let v = Violation::new(EventKind::Plausibility, BALANCE_SOURCES[i], cause);
+                        self.record_violation(t, &v);
+                        self.drive_stop(io, t, v.cause);
+                    } else {
+                        violations.push(Violation::new(
+                            EventKind::Plausibility,
+                            BALANCE_SOURCES[i],
+                            cause,
+                        ));
+                    }
+                }
+            }
+            _ => self.torque_balance.reset(),
+        }
+        if estimate.closed && self.mode != Mode::Idle {
+            let new: [Option<f64>; NA] =
+                std::array::from_fn(|i| readings.imu[i].map(|a| a - estimate.q[2 + i]));
+            let deviation = self.imu_check.observe(new);
+            for i in 0..NA {
+                if let Some(d) = deviation[i] {
+                    violations.push(Violation::new(
+                        EventKind::Plausibility,
+                        IMU_CROSS_SOURCES[i],
+                        format!(
+                            "IMU L{}: Q{} {:.1}° against {:.1}° from the encoders' kinematics \
+                             (bound {IMU_DEVIATION_BOUND_DEG:.0}° on {IMU_DEVIATION_SAMPLES} \
+                             samples)",
+                            i + 3,
+                            i + 3,
+                            (estimate.q[2 + i] + d).to_degrees(),
+                            estimate.q[2 + i].to_degrees()
+                        ),
+                    ));
+                }
+            }
         }
         for v in violations.drain(..) {
             self.protective_stop(t, v, Some(&estimate));
