@@ -177,6 +177,7 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
             match io.deflection[i].read_angle() {
                 Ok(s) if !s.angle.is_finite() => {
                     readings.deflection[i] = self.last_deflection[i];
+                    self.unchanged_deflection[i] += 1;
                     violations.push(Violation::new(
                         EventKind::SensorFault,
                         DEFLECTION_VALUES[i],
@@ -264,10 +265,15 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
                     // Which one: a reading that has not changed for `STILL_S` while
                     // the balance says the motor accelerates is the stuck one.
                     let still = (STILL_S / period) as u32;
-                    let suspect = if self.unchanged_theta[i] >= still {
-                        "the motor encoder reads the same value"
-                    } else if self.unchanged_deflection[i] >= still {
+                    // A spring reading that does not change is suspected first: a motor at rest
+                    // legitimately reads the same, while a stuck motor encoder in motion leaves
+                    // the spring's reading changing.
+                    let motor_stuck =
+                        self.unchanged_theta[i] >= still && self.unchanged_deflection[i] < still;
+                    let suspect = if self.unchanged_deflection[i] >= still {
                         "the spring encoder reads the same value"
+                    } else if motor_stuck {
+                        "the motor encoder reads the same value"
                     } else {
                         "one of them is wrong"
                     };
@@ -276,7 +282,7 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
                          {r:.1} N·m (bound {BALANCE_BOUND_NM:.0} N·m): {suspect}",
                         i + 1
                     );
-                    if self.unchanged_theta[i] >= still {
+                    if motor_stuck {
                         // Without the motor angle the motor loop is blind: the drives hold
                         // on their own (quick stop, brakes).
                         let v = Violation::new(EventKind::Plausibility, BALANCE_SOURCES[i], cause);
