@@ -128,7 +128,7 @@ fn a_stuck_motor_encoder_with_live_frames_is_caught_by_the_torque_balance() {
 fn a_stuck_imu_with_live_frames_is_caught_against_the_kinematics() {
     let r = run(&[(AT, FaultKind::ImuStuck { imu: 0 })], AT + 5.0);
     let s = stop(&r);
-    assert_eq!(s.t > AT, true);
+    assert!(s.t > AT);
     assert!(s.t - AT < 1.5, "{}", s.t - AT);
     assert!(s.cause.contains("IMU"), "{}", s.cause);
     held(&r);
