@@ -357,6 +357,8 @@ pub struct Controller<M: LegModel, D: DeviceModel> {
     /// Cross-checks for sensors stuck at a plausible value.
     torque_balance: TorqueBalance,
     imu_check: ImuCrossCheck,
+    /// Why the supervise phase wants the drives on their brakes (the command phase acts).
+    brake_request: Option<String>,
     /// Cycles each motor encoder and spring encoder reading has not changed.
     unchanged_theta: [u32; NA],
     unchanged_deflection: [u32; NA],
@@ -453,6 +455,7 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
                 stiffness,
             ),
             imu_check: ImuCrossCheck::default(),
+            brake_request: None,
             unchanged_theta: [0; NA],
             unchanged_deflection: [0; NA],
             reversed: false,

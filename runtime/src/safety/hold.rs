@@ -13,6 +13,12 @@ use crate::safety::{Violation, within};
 /// motor (≈ 1° at 230°/min), well below anything a patient would call a drop.
 pub const HOLD_TOLERANCE_DEG: f64 = 3.0;
 
+/// How far hip or knee flexion may be from the stop's reference while the controller stops
+/// and holds the leg before the drives are quick-stopped onto their brakes, °: tighter than the
+/// hold tolerance, so that a leg pushed (a spasm) or too heavy is locked within the ROM ± 2°
+/// where it can be.
+pub const FOLLOW_TOLERANCE_DEG: f64 = 1.5;
+
 /// The rest pose of a latched stop and how far the leg has moved from it.
 ///
 /// Two poses: the one the device holds (the stop profile's end for a controller stop; the

@@ -2,7 +2,13 @@
 //! simulated drives and sensors ([`devices`]) updated after every control period, and fault
 //! injection on a schedule. A quick-stopped or faulted drive's motor is held by its holding
 //! brake, modelled here on the true motor state as a stiff, critically damped lock at the
-//! angle where it engaged, slipping beyond the brake's torque ([`BRAKE_STIFFNESS`]). [`World::io`] hands the control loop its devices through the
+//! angle where it engaged, slipping beyond the brake's torque ([`BRAKE_STIFFNESS`]); the joint
+//! output is held at the same time by a link-side brake beside the spring
+//! ([`plant::LINK_BRAKE_STIFFNESS`]). Why both: near extension the leg's negative gravity
+//! stiffness along its axis (the arch thrust grows as the knee straightens) exceeds the springs'
+//! 800 N·m/rad against locked motors below a knee of ≈ 26°, so motor brakes alone let the leg
+//! fall straight; locking both device joints on the output fixes the heel, and with the hip
+//! fixed the leg is then rigid wherever it is. [`World::io`] hands the control loop its devices through the
 //! driver traits, exactly as the hardware backends would.
 
 pub mod devices;
@@ -187,6 +193,12 @@ impl<M: LegModel> World<M> {
         for _ in 0..self.config.substeps.max(1) {
             let torque = self.motor_torque(commanded);
             self.plant.set_motor_torque(torque)?;
+            // The link-side brakes are power-off brakes like the motors': engaged whenever the
+            // drive is quick-stopped or faulted.
+            for i in 0..NA {
+                let braking = self.bus.braking(i);
+                self.plant.set_link_brake(i, braking);
+            }
             if let Some((start, rise, duration, peak)) = self.spasm {
                 let t = self.plant.time() - start;
                 let rise = rise.clamp(1e-3, 0.5 * duration);

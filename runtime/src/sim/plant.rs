@@ -87,8 +87,38 @@ pub struct Plant<M: LegModel> {
     motor_torque: [f64; NA],
     /// An extra knee torque (a patient's spasm in fault tests), N·m.
     knee_disturbance: f64,
+    /// The link angle each engaged link-side brake holds, rad.
+    link_brake: [Option<f64>; NA],
     t: f64,
 }
+
+/// The knee's own extension limit (ligaments, joint capsule), modelled as a stiff, damped
+/// contact from [`KNEE_STOP_RAD`] on: a knee pushed straight (an extensor spasm against a held
+/// heel) stops there instead of the leg model reaching its singular straight pose, which it
+/// cannot represent (the leg loop cannot be assembled at κ = 0). 1° stands in for 0°: the
+/// contact's give then keeps the knee short of the singularity.
+pub const KNEE_STOP_RAD: f64 = 0.0175;
+/// The contact's stiffness, N·m/rad, and damping, N·m·s/rad.
+pub const KNEE_STOP_STIFFNESS: f64 = 3000.0;
+pub const KNEE_STOP_DAMPING: f64 = 30.0;
+
+/// The knee extension stop's torque at (q, q̇) (0 off contact; it only pushes).
+fn knee_extension_stop(q: &[f64; 6], qd: &[f64; 6]) -> f64 {
+    let depth = KNEE_STOP_RAD - q[RHO2];
+    if depth > 0.0 {
+        (KNEE_STOP_STIFFNESS * depth - KNEE_STOP_DAMPING * qd[RHO2]).max(0.0)
+    } else {
+        0.0
+    }
+}
+
+/// The link-side holding brake's lock stiffness on the joint output, N·m/rad: a power-off
+/// (spring-applied) brake of the 200 N·m class, its give in the shaft and the hub.
+pub const LINK_BRAKE_STIFFNESS: f64 = 1.0e5;
+/// Its damping, N·m·s/rad (about critical for ≈ 0.5 kg·m² of reduced inertia).
+pub const LINK_BRAKE_DAMPING: f64 = 400.0;
+/// Its slip torque, N·m: above the link-torque limit, so it holds whatever the drives could.
+pub const LINK_BRAKE_SLIP_NM: f64 = 500.0;
 
 impl<M: LegModel> Plant<M> {
     /// A plant at `state`, with `guess` seeding the first loop solve.
@@ -116,6 +146,7 @@ impl<M: LegModel> Plant<M> {
             q,
             motor_torque: [0.0; NA],
             knee_disturbance: 0.0,
+            link_brake: [None; NA],
             t: 0.0,
         })
     }
@@ -158,6 +189,34 @@ impl<M: LegModel> Plant<M> {
         Ok(())
     }
 
+    /// Engages (at the link angle it has now) or releases the link-side brake of `joint`.
+    pub fn set_link_brake(&mut self, joint: usize, engaged: bool) {
+        if joint >= NA {
+            return;
+        }
+        if !engaged {
+            self.link_brake[joint] = None;
+        } else if self.link_brake[joint].is_none() {
+            self.link_brake[joint] = Some(self.state.qa[joint]);
+        }
+    }
+
+    /// Whether the link-side brake of `joint` is engaged.
+    pub fn link_braked(&self, joint: usize) -> bool {
+        self.link_brake.get(joint).is_some_and(|b| b.is_some())
+    }
+
+    /// The link-side brakes' torques at `x` (0 where released).
+    fn link_brake_torque(&self, x: &PlantState) -> [f64; NA] {
+        std::array::from_fn(|i| match self.link_brake[i] {
+            Some(lock) => {
+                let t = -LINK_BRAKE_STIFFNESS * (x.qa[i] - lock) - LINK_BRAKE_DAMPING * x.qd_a[i];
+                t.clamp(-LINK_BRAKE_SLIP_NM, LINK_BRAKE_SLIP_NM)
+            }
+            None => 0.0,
+        })
+    }
+
     /// An additional knee torque from now on (0 to remove).
     pub fn set_knee_disturbance(&mut self, torque: f64) {
         if torque.is_finite() {
@@ -170,7 +229,7 @@ impl<M: LegModel> Plant<M> {
     }
 
     fn knee_torque(&self, q: &[f64; 6], qd: &[f64; 6]) -> f64 {
-        self.knee.torque(q[RHO2], qd[RHO2]) + self.knee_disturbance
+        self.knee.torque(q[RHO2], qd[RHO2]) + self.knee_disturbance + knee_extension_stop(q, qd)
     }
 
     /// q̈_a under spring torques `tau_s` and the knee at (q, q̇_a), `kin` the model's state at q.
@@ -196,7 +255,11 @@ impl<M: LegModel> Plant<M> {
         let q = self.model.passive_coordinates(&x.qa, guess)?;
         let tau_s = self.spring(x);
         let kin = self.model.kinematics(&q)?;
-        let (qdd_a, _, _) = self.link_acceleration(&kin, &x.qd_a, &tau_s)?;
+        // The link-side brakes act on the joint outputs, beside the springs; evaluated at each
+        // stage (they are stiff).
+        let brake = self.link_brake_torque(x);
+        let tau_link = [tau_s[0] + brake[0], tau_s[1] + brake[1]];
+        let (qdd_a, _, _) = self.link_acceleration(&kin, &x.qd_a, &tau_link)?;
         let theta_ddot = std::array::from_fn(|i| {
             let p = &self.sea[i];
             (self.motor_torque[i] - p.damping * x.theta_dot[i] - tau_s[i]) / p.reflected_inertia()
@@ -281,8 +344,11 @@ impl<M: LegModel> Plant<M> {
         let q = self.q;
         let tau_s = self.spring(x);
         let kin = self.model.kinematics(&q).map_err(err)?;
-        let (qdd_a, qd, knee_torque) =
-            self.link_acceleration(&kin, &x.qd_a, &tau_s).map_err(err)?;
+        let brake = self.link_brake_torque(x);
+        let tau_link = [tau_s[0] + brake[0], tau_s[1] + brake[1]];
+        let (qdd_a, qd, knee_torque) = self
+            .link_acceleration(&kin, &x.qd_a, &tau_link)
+            .map_err(err)?;
         let heel = heel_force_at(&self.model, &kin, &x.qd_a, &qdd_a, knee_torque).map_err(err)?;
         let mut energy = self.model.kinetic_energy(&q, &qd) + self.model.potential_energy(&q);
         let mut power_in = 0.0;

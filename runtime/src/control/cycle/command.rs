@@ -32,6 +32,9 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
         I: LinkAngleSensor,
     {
         let period = self.config.period_s;
+        if let Some(cause) = self.brake_request.take() {
+            self.drive_stop(io, t, cause);
+        }
         let mut motor_torque = None;
         if matches!(
             self.mode,

@@ -6,8 +6,8 @@ use crate::control::estimator::Estimate;
 use crate::control::{Controller, Mode};
 use crate::model::{DeviceModel, LegModel, NA};
 use crate::safety::events::EventKind;
-use crate::safety::hold::HoldWatch;
-use crate::safety::{SupervisorInputs, Violation};
+use crate::safety::hold::{FOLLOW_TOLERANCE_DEG, HoldWatch, describe_drift, pose_distance};
+use crate::safety::{SupervisorInputs, Violation, within};
 
 impl<M: LegModel, D: DeviceModel> Controller<M, D> {
     #[inline]
@@ -56,6 +56,25 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
                 self.record_violation(t, &v);
             }
             self.violations = found;
+            // A leg that does not follow the stop (pushed by a spasm, or too heavy for the
+            // drives) is locked where it is: the command phase quick-stops the drives onto
+            // their motor and link-side brakes, which hold it rigidly (heel fixed, hip fixed).
+            if let (true, true, Some(tg), None) = (
+                matches!(self.mode, Mode::Stopping | Mode::Stopped),
+                estimate.closed,
+                self.last_target,
+                &self.brake_request,
+            ) {
+                let reference = [std::f64::consts::PI - tg.q[4], tg.q[5]];
+                let off = pose_distance(estimate.patient(), reference);
+                if !within(off, FOLLOW_TOLERANCE_DEG.to_radians()) {
+                    self.brake_request = Some(format!(
+                        "the leg does not follow the stop: {} against the stop's reference, \
+                         beyond {FOLLOW_TOLERANCE_DEG}°",
+                        describe_drift(reference, estimate.patient())
+                    ));
+                }
+            }
         }
 
         // Reverse on load.
