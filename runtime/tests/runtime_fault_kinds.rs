@@ -6,7 +6,8 @@
 //! reaches a motor; the run goes on to rest; and the leg is held afterwards — by the controller
 //! (stop profile, then hold, the springs carrying the leg) where the drives still act, by the
 //! drives' quick stop and the motors' holding brakes (the springs against locked motors) where
-//! they do not (motor-fault, can-timeout).
+//! they do not (motor-fault, can-timeout) or the leg does not follow the stop (spasm): the
+//! link-side brakes then lock the joint outputs beside the springs.
 //!
 //! Measured stop latencies (fault → `protective_stop`, 1 kHz loop): imu-dropout 40 ms (the 50 ms
 //! IMU watchdog, less the age of the last sample), encoder-glitch 0 ms (the same cycle: the jump
@@ -15,14 +16,13 @@
 //! crosses 20°/s). An encoder that stays implausible is given up after the 5 ms encoder timeout
 //! (drive quick stop).
 //!
-//! Limits found, not asserted here: with the motors on their brakes the springs alone hold the
-//! leg from a knee of ≈ 26° on (faults at 8–12 s of this routine); at ≤ 24° (the start pose at
-//! 20°) the leg's negative gravity stiffness near extension beats the locked springs and the
-//! knee is forced to extension within ≈ 0.5 s (the plant model then fails). The spasm's stop
-//! cause names what the supervisor measures (the knee's speed): it cannot tell a spasm from
-//! other unexpected knee motion. At a knee of ≈ 55° the drives' 120 N·m cannot resist the
-//! 35 N·m spasm through the leg's arch either: the stop latches but the knee is forced towards
-//! extension.
+//! Limits found before the link-side brakes (issue 12): with the motors alone on their brakes
+//! the springs held the leg only from a knee of ≈ 26° on; nearer extension the leg's negative
+//! gravity stiffness beat the locked springs and the knee was forced straight within ≈ 0.5 s,
+//! and at a knee of ≈ 55° the drives' 120 N·m could not resist the 35 N·m spasm through the
+//! leg's arch. Locking the joint outputs holds the leg anywhere (`tests/runtime_safe_state.rs`
+//! sweeps every kind over both routines). The spasm's stop cause names what the supervisor
+//! measures (the knee's speed): it cannot tell a spasm from other unexpected knee motion.
 
 use std::process::Command;
 
@@ -216,18 +216,9 @@ fn check(
         pushed * 1e3
     );
     if matches!(fault, FaultKind::Spasm { .. }) {
-        // The hold is compliant (springs, position feedback): the spasm pushes the heel off
-        // the stop's rest point while it lasts, by a few centimetres, and the hold brings it
-        // back onto the stop's reference.
-        assert!(pushed < 0.05, "{name}: pushed {pushed} m");
-        for i in 0..2 {
-            let off = (last.q[i] - last.reference_q[i]).abs();
-            assert!(
-                off < 0.05f64.to_radians(),
-                "{name}: Q{} {off} rad off",
-                i + 1
-            );
-        }
+        // Locked by the brakes once the leg left the stop's reference by 1.5°: the heel stays
+        // within a few millimetres (the brakes' give) through the spasm.
+        assert!(pushed < 5e-3, "{name}: pushed {pushed} m");
     } else {
         assert!(pushed < 3e-3, "{name}: moved {pushed} m after rest");
     }
@@ -296,14 +287,16 @@ fn a_can_timeout_quick_stops_the_drives_on_their_own_and_the_brakes_hold() {
 #[test]
 fn a_strong_spasm_ends_in_a_protective_stop_not_only_a_reversal() {
     // 35 N·m of knee extension within 0.2 s at a knee of 66°: the knee is pushed faster than
-    // the patient speed limit before the reverse on load (150 N for its persistence) acts.
+    // the patient speed limit before the reverse on load (150 N for its persistence) acts. The
+    // leg then does not follow the stop's deceleration (1.5°): the drives quick-stop onto their
+    // motor and link-side brakes, which hold it through the rest of the spasm.
     let latency = check(
         "spasm",
         FaultKind::STRONG_SPASM,
         20.0,
         &["knee speed"],
         0.15,
-        Held::ByController,
+        Held::ByBrakes,
     );
     assert!(latency > 0.0);
     // The spasm is over (1.5 s) within the recorded hold: the leg was held through it.
@@ -318,7 +311,7 @@ fn a_strong_spasm_ends_in_a_protective_stop_not_only_a_reversal() {
             at,
             &["knee speed"],
             0.15,
-            Held::ByController,
+            Held::ByBrakes,
         );
     }
 }

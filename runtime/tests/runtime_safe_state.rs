@@ -49,7 +49,7 @@ fn sweep(name: &str, settings: TherapySettings, instants: usize) {
     let model = model();
     let duration = {
         let s = SessionSpec::new(settings.clone());
-        runtime::plan::plan_session(model.clone(), GeneratedDevice::new(), &s)
+        runtime::plan::plan_session(model, GeneratedDevice::new(), &s)
             .unwrap()
             .end_planned
             - s.settle_s
@@ -68,7 +68,7 @@ fn sweep(name: &str, settings: TherapySettings, instants: usize) {
                 FaultKind::Spasm { duration_s, .. } => 1.0 + duration_s,
                 _ => 1.0,
             };
-            let r = run_session(model.clone(), GeneratedDevice::new(), &s, &mut |_, _| {}).unwrap();
+            let r = run_session(model, GeneratedDevice::new(), &s, &mut |_, _| {}).unwrap();
             let label = format!("{name} {kind}@{at:.2}");
             let mut problems = Vec::new();
             if r.outcome.status != SessionStatus::StoppedHeld {
@@ -80,7 +80,7 @@ fn sweep(name: &str, settings: TherapySettings, instants: usize) {
                 .find(|e| e.kind == EventKind::ProtectiveStop)
                 .map(|e| e.t);
             let latency = stop.map_or(f64::NAN, |t| t - at);
-            if !(latency <= bound) {
+            if !runtime::safety::within(latency, bound) {
                 problems.push(format!(
                     "latency {:.0} ms > {:.0} ms",
                     latency * 1e3,
@@ -105,7 +105,7 @@ fn sweep(name: &str, settings: TherapySettings, instants: usize) {
             let settled = r
                 .records
                 .iter()
-                .rposition(|x| !(speed(x) <= 0.05))
+                .rposition(|x| !runtime::safety::within(speed(x), 0.05))
                 .map_or(r.records.first().map_or(0.0, |x| x.t), |i| {
                     r.records.get(i + 1).map_or(f64::INFINITY, |x| x.t)
                 });
@@ -114,7 +114,7 @@ fn sweep(name: &str, settings: TherapySettings, instants: usize) {
                 _ => f64::NEG_INFINITY,
             };
             // Against a spasm the leg is at rest once it is over.
-            if !(settled <= last_stop + 2.0 || settled <= spasm_end + 2.0) {
+            if !(runtime::safety::within(settled, last_stop + 2.0) || settled <= spasm_end + 2.0) {
                 problems.push(format!(
                     "at rest only from {settled:.2} s (stop {last_stop:.2} s)"
                 ));
