@@ -34,8 +34,26 @@ fn short_heel_slide() -> TherapySettings {
     }
 }
 
-fn run(height: f64, mass: f64, faults: &[(f64, FaultKind)], max_s: f64) -> SessionRun {
+/// Which device: as built (motor and link-side brakes), or without its link-side brakes (the
+/// motors' brakes alone holding through the springs: a stop that cannot always hold, to show
+/// what the session then reports).
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Device {
+    AsBuilt,
+    WithoutLinkBrakes,
+}
+
+fn run(
+    device: Device,
+    height: f64,
+    mass: f64,
+    faults: &[(f64, FaultKind)],
+    max_s: f64,
+) -> SessionRun {
     let mut s = SessionSpec::new(short_heel_slide());
+    if device == Device::WithoutLinkBrakes {
+        s.sim.sensors.link_brake_torque_limit = 0.0;
+    }
     s.faults = faults
         .iter()
         .map(|&(at_s, fault)| ScheduledFault { at_s, fault })
@@ -66,10 +84,10 @@ fn knee_rehab() -> Command {
 
 #[test]
 fn a_heavy_patient_the_stop_cannot_hold_is_reported_dropped_and_failed() {
-    // 1.90 m, 125 kg: the leg needs more than the 110 N·m link-torque limit at the 20° start;
-    // the stop latches at once and cannot hold the leg, which falls to extension until the
-    // plant's leg loop can no longer be assembled.
-    let r = run(1.90, 125.0, &[], 3.0);
+    // 1.90 m, 125 kg (refused at set-up; run anyway): the leg needs more than the 110 N·m
+    // link-torque limit at the 20° start; the stop latches at once, and without link-side
+    // brakes nothing can hold the leg, which falls to extension.
+    let r = run(Device::WithoutLinkBrakes, 1.90, 125.0, &[], 3.0);
     assert_eq!(r.outcome.status, SessionStatus::Failed);
     let dropped = of_kind(&r.events, EventKind::LegNotHeld);
     // The controller sees it from its estimate, the session from the plant, with figures.
@@ -106,6 +124,7 @@ fn a_heavy_patient_the_stop_cannot_hold_is_reported_dropped_and_failed() {
 fn a_held_stop_is_not_a_failure_and_its_hold_figures_say_so() {
     // A motor fault at a knee of ≈ 66° (the springs against the braked motors hold there).
     let r = run(
+        Device::AsBuilt,
         1.70,
         65.0,
         &[(20.0, FaultKind::MotorFault { joint: 0 })],
@@ -133,8 +152,16 @@ fn the_outcome_follows_the_plants_truth_for_drive_faults_near_extension() {
     // A motor fault and a CAN timeout at a knee of ≈ 25° (6 s into the short heel slide):
     // whatever the device does there, failed exactly when the plant's leg moved beyond the
     // tolerance after coming to rest, or was still moving at the end.
-    for fault in [FaultKind::MotorFault { joint: 0 }, FaultKind::CanTimeout] {
-        let r = run(1.70, 65.0, &[(6.0, fault)], 12.0);
+    for (device, fault) in [
+        (
+            Device::WithoutLinkBrakes,
+            FaultKind::MotorFault { joint: 0 },
+        ),
+        (Device::WithoutLinkBrakes, FaultKind::CanTimeout),
+        (Device::AsBuilt, FaultKind::MotorFault { joint: 0 }),
+        (Device::AsBuilt, FaultKind::CanTimeout),
+    ] {
+        let r = run(device, 1.70, 65.0, &[(6.0, fault)], 12.0);
         let h = r.outcome.hold.unwrap();
         let moved = h.max_drift_deg > HOLD_TOLERANCE_DEG || r.outcome.final_speed_rad_s > 0.05;
         assert_eq!(r.outcome.failed(), moved, "{fault:?}: {:?}", r.outcome);
@@ -151,6 +178,7 @@ fn a_second_fault_during_a_latched_stop_is_recorded_and_repeats_collapse() {
     // An IMU dropout latches a stop (sensor timeout of IMU L3); 0.5 s later the spring
     // encoder of Q2 freezes: another sensor timeout, of another device, during the stop.
     let r = run(
+        Device::AsBuilt,
         1.70,
         65.0,
         &[
@@ -257,6 +285,7 @@ fn the_cli_reports_a_dropped_leg_as_failed_with_exit_status_3() {
             "3",
             "--quiet",
             "--allow-over-capacity",
+            "--no-link-brakes",
             "--out",
         ])
         .arg(&dir)

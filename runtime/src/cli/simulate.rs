@@ -74,6 +74,10 @@ pub struct SimulateArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Simulate the device without its link-side brakes (the motors' brakes alone holding
+    /// through the springs, as before issue 12): to see what they are for.
+    #[arg(long)]
+    pub no_link_brakes: bool,
     /// Run even if the set-up's capacity check finds the device too weak for this patient
     /// (to see what would happen: the session is reported failed if the leg is not held).
     #[arg(long)]
@@ -179,6 +183,14 @@ pub(super) fn targets(a: &SimulateArgs) -> SetupTargets {
     t
 }
 
+/// How to run one session.
+#[derive(Debug, Clone, Copy, Default)]
+struct Options {
+    quiet: bool,
+    allow_over_capacity: bool,
+    no_link_brakes: bool,
+}
+
 /// Runs one session and writes it to `out`.
 #[allow(clippy::too_many_arguments)]
 fn simulate_session(
@@ -189,9 +201,13 @@ fn simulate_session(
     max_time: Option<f64>,
     out: &Path,
     title: &str,
-    quiet: bool,
-    allow_over_capacity: bool,
+    options: Options,
 ) -> Result<SessionRun, CliError> {
+    let Options {
+        quiet,
+        allow_over_capacity,
+        no_link_brakes,
+    } = options;
     settings.validate()?;
     let (setup, leg) = place_patient(patient, targets)?;
     // Before any motion: can the device move and hold this leg through this routine?
@@ -211,6 +227,9 @@ fn simulate_session(
     let mut spec = SessionSpec::new(settings.clone());
     spec.faults = faults;
     spec.max_duration_s = max_time;
+    if no_link_brakes {
+        spec.sim.sensors.link_brake_torque_limit = 0.0;
+    }
     let bar = if quiet {
         ProgressBar::hidden()
     } else {
@@ -344,8 +363,11 @@ pub fn run(a: &SimulateArgs) -> Result<(), CliError> {
         a.max_time,
         &a.out,
         title,
-        a.quiet,
-        a.allow_over_capacity,
+        Options {
+            quiet: a.quiet,
+            allow_over_capacity: a.allow_over_capacity,
+            no_link_brakes: a.no_link_brakes,
+        },
     )?;
     Ok(())
 }
@@ -387,8 +409,7 @@ pub fn demo(out: &Path) -> Result<(), CliError> {
             None,
             &out.join(name),
             title,
-            false,
-            false,
+            Options::default(),
         )?;
     }
     println!(

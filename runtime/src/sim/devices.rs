@@ -50,6 +50,9 @@ pub struct SensorConfig {
     pub drive_torque_limit: f64,
     /// The holding brake's slip torque (gearbox output), N·m.
     pub brake_torque_limit: f64,
+    /// The link-side (joint output) brake's slip torque, N·m; 0: the device without link-side
+    /// brakes (the motors' brakes alone, holding through the springs).
+    pub link_brake_torque_limit: f64,
     /// How long a drive keeps its last command without hearing from the master, s.
     pub drive_link_timeout_s: f64,
     pub seed: u64,
@@ -65,6 +68,7 @@ impl Default for SensorConfig {
             imu_period_s: 0.010,
             drive_torque_limit: 120.0,
             brake_torque_limit: 150.0,
+            link_brake_torque_limit: crate::sim::plant::LINK_BRAKE_SLIP_NM,
             drive_link_timeout_s: 0.010,
             seed: 0x5EED_2024,
         }

@@ -138,8 +138,9 @@ pub struct World<M: LegModel> {
 }
 
 impl<M: LegModel> World<M> {
-    pub fn new(plant: Plant<M>, config: SimConfig, mut faults: Vec<ScheduledFault>) -> Self {
+    pub fn new(mut plant: Plant<M>, config: SimConfig, mut faults: Vec<ScheduledFault>) -> Self {
         faults.sort_by(|a, b| a.at_s.total_cmp(&b.at_s));
+        plant.set_link_brake_slip(config.sensors.link_brake_torque_limit);
         let bus = SimBus::new(config.sensors);
         let world = Self {
             plant,
@@ -195,8 +196,9 @@ impl<M: LegModel> World<M> {
             self.plant.set_motor_torque(torque)?;
             // The link-side brakes are power-off brakes like the motors': engaged whenever the
             // drive is quick-stopped or faulted.
+            let fitted = self.config.sensors.link_brake_torque_limit > 0.0;
             for i in 0..NA {
-                let braking = self.bus.braking(i);
+                let braking = fitted && self.bus.braking(i);
                 self.plant.set_link_brake(i, braking);
             }
             if let Some((start, rise, duration, peak)) = self.spasm {

@@ -89,6 +89,8 @@ pub struct Plant<M: LegModel> {
     knee_disturbance: f64,
     /// The link angle each engaged link-side brake holds, rad.
     link_brake: [Option<f64>; NA],
+    /// The link-side brakes' slip torque, N·m.
+    link_brake_slip: f64,
     t: f64,
 }
 
@@ -147,6 +149,7 @@ impl<M: LegModel> Plant<M> {
             motor_torque: [0.0; NA],
             knee_disturbance: 0.0,
             link_brake: [None; NA],
+            link_brake_slip: LINK_BRAKE_SLIP_NM,
             t: 0.0,
         })
     }
@@ -201,6 +204,11 @@ impl<M: LegModel> Plant<M> {
         }
     }
 
+    /// The link-side brakes' slip torque, N·m (a non-finite or negative value: none).
+    pub fn set_link_brake_slip(&mut self, slip: f64) {
+        self.link_brake_slip = if slip.is_finite() { slip.max(0.0) } else { 0.0 };
+    }
+
     /// Whether the link-side brake of `joint` is engaged.
     pub fn link_braked(&self, joint: usize) -> bool {
         self.link_brake.get(joint).is_some_and(|b| b.is_some())
@@ -211,7 +219,7 @@ impl<M: LegModel> Plant<M> {
         std::array::from_fn(|i| match self.link_brake[i] {
             Some(lock) => {
                 let t = -LINK_BRAKE_STIFFNESS * (x.qa[i] - lock) - LINK_BRAKE_DAMPING * x.qd_a[i];
-                t.clamp(-LINK_BRAKE_SLIP_NM, LINK_BRAKE_SLIP_NM)
+                t.clamp(-self.link_brake_slip, self.link_brake_slip)
             }
             None => 0.0,
         })
