@@ -6,7 +6,7 @@
 use crate::control::estimator::{Estimate, Readings};
 use crate::control::io::DeviceIo;
 use crate::control::{Controller, DEFLECTION_ENCODERS, MOTOR_ENCODERS, Mode};
-use crate::drivers::hal::{Actuator, LinkAngleSensor};
+use crate::drivers::hal::{Actuator, ActuatorState, LinkAngleSensor};
 use crate::model::{DeviceModel, LegModel, NA};
 use crate::safety::Violation;
 use crate::safety::cross_check::{
@@ -70,18 +70,7 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
                     let finite =
                         s.position.is_finite() && s.velocity.is_finite() && s.torque.is_finite();
                     if !finite {
-                        violations.push(Violation::new(
-                            EventKind::SensorFault,
-                            MOTOR_VALUES[i],
-                            format!(
-                                "drive Q{}: non-finite reading (position {}, velocity {}, \
-                                 torque {}): reading rejected",
-                                i + 1,
-                                s.position,
-                                s.velocity,
-                                s.torque
-                            ),
-                        ));
+                        violations.push(non_finite_drive(i, &s));
                         // With a last good reading the rejection below stands it in (and gives the
                         // encoder up after its timeout); before any, θ ≈ q̂_a + δ.
                         if self.last_theta[i].is_none() {
@@ -178,15 +167,7 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
                 Ok(s) if !s.angle.is_finite() => {
                     readings.deflection[i] = self.last_deflection[i];
                     self.unchanged_deflection[i] += 1;
-                    violations.push(Violation::new(
-                        EventKind::SensorFault,
-                        DEFLECTION_VALUES[i],
-                        format!(
-                            "deflection encoder Q{}: non-finite reading {}: the last held",
-                            i + 1,
-                            s.angle
-                        ),
-                    ));
+                    violations.push(non_finite_deflection(i, s.angle));
                 }
                 Ok(s) => {
                     readings.deflection[i] = s.angle;
@@ -212,11 +193,7 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
             }
             match io.imus[i].read_angle() {
                 Ok(s) if !s.angle.is_finite() => {
-                    violations.push(Violation::new(
-                        EventKind::SensorFault,
-                        IMU_VALUES[i],
-                        format!("IMU L{}: non-finite angle {}: dropped", i + 3, s.angle),
-                    ));
+                    violations.push(non_finite_imu(i, s.angle));
                     if let Some(v) = self.watchdogs.imus[i].stale(t) {
                         violations.push(v);
                     }
@@ -277,23 +254,14 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
                     } else {
                         "one of them is wrong"
                     };
-                    let cause = format!(
-                        "Q{}: drive torque, motor encoder and spring encoder disagree by \
-                         {r:.1} N·m (bound {BALANCE_BOUND_NM:.0} N·m): {suspect}",
-                        i + 1
-                    );
+                    let v = torque_imbalance(i, r, suspect);
                     if motor_stuck {
                         // Without the motor angle the motor loop is blind: the drives hold
                         // on their own (quick stop, brakes).
-                        let v = Violation::new(EventKind::Plausibility, BALANCE_SOURCES[i], cause);
                         self.record_violation(t, &v);
                         self.drive_stop(io, t, v.cause);
                     } else {
-                        violations.push(Violation::new(
-                            EventKind::Plausibility,
-                            BALANCE_SOURCES[i],
-                            cause,
-                        ));
+                        violations.push(v);
                     }
                 }
             }
@@ -305,19 +273,7 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
             let deviation = self.imu_check.observe(new);
             for i in 0..NA {
                 if let Some(d) = deviation[i] {
-                    violations.push(Violation::new(
-                        EventKind::Plausibility,
-                        IMU_CROSS_SOURCES[i],
-                        format!(
-                            "IMU L{}: Q{} {:.1}° against {:.1}° from the encoders' kinematics \
-                             (bound {IMU_DEVIATION_BOUND_DEG:.0}° on {IMU_DEVIATION_SAMPLES} \
-                             samples)",
-                            i + 3,
-                            i + 3,
-                            (estimate.q[2 + i] + d).to_degrees(),
-                            estimate.q[2 + i].to_degrees()
-                        ),
-                    ));
+                    violations.push(imu_disagrees(i, estimate.q[2 + i], d));
                 }
             }
         }
@@ -327,4 +283,77 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
         self.violations = violations;
         (estimate, estimate_kin)
     }
+}
+
+// The violations this phase builds, out of the cycle's hot path (they format their causes).
+
+#[cold]
+#[inline(never)]
+fn non_finite_drive(i: usize, s: &ActuatorState) -> Violation {
+    Violation::new(
+        EventKind::SensorFault,
+        MOTOR_VALUES[i],
+        format!(
+            "drive Q{}: non-finite reading (position {}, velocity {}, torque {}): reading \
+             rejected",
+            i + 1,
+            s.position,
+            s.velocity,
+            s.torque
+        ),
+    )
+}
+
+#[cold]
+#[inline(never)]
+fn non_finite_deflection(i: usize, angle: f64) -> Violation {
+    Violation::new(
+        EventKind::SensorFault,
+        DEFLECTION_VALUES[i],
+        format!(
+            "deflection encoder Q{}: non-finite reading {angle}: the last held",
+            i + 1
+        ),
+    )
+}
+
+#[cold]
+#[inline(never)]
+fn non_finite_imu(i: usize, angle: f64) -> Violation {
+    Violation::new(
+        EventKind::SensorFault,
+        IMU_VALUES[i],
+        format!("IMU L{}: non-finite angle {angle}: dropped", i + 3),
+    )
+}
+
+#[cold]
+#[inline(never)]
+fn torque_imbalance(i: usize, residual: f64, suspect: &str) -> Violation {
+    Violation::new(
+        EventKind::Plausibility,
+        BALANCE_SOURCES[i],
+        format!(
+            "Q{}: drive torque, motor encoder and spring encoder disagree by {residual:.1} N·m \
+             (bound {BALANCE_BOUND_NM:.0} N·m): {suspect}",
+            i + 1
+        ),
+    )
+}
+
+#[cold]
+#[inline(never)]
+fn imu_disagrees(i: usize, kinematic: f64, deviation: f64) -> Violation {
+    Violation::new(
+        EventKind::Plausibility,
+        IMU_CROSS_SOURCES[i],
+        format!(
+            "IMU L{}: Q{} {:.1}° against {:.1}° from the encoders' kinematics (bound \
+             {IMU_DEVIATION_BOUND_DEG:.0}° on {IMU_DEVIATION_SAMPLES} samples)",
+            i + 3,
+            i + 3,
+            (kinematic + deviation).to_degrees(),
+            kinematic.to_degrees()
+        ),
+    )
 }
