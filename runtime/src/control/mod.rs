@@ -650,12 +650,26 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
         S: LinkAngleSensor,
         I: LinkAngleSensor,
     {
-        let (estimate, estimate_kin) = self.sense(io, t);
-        let refs = self.reference(t, &estimate);
-        let ff = self.feed_forward(&refs, &estimate, estimate_kin.as_ref());
+        // Sense (the estimate made here, in this frame, between the reads and its checks).
+        let sensed = self.read_sensors(io, t);
+        let (estimate, model_error, estimate_kin) =
+            self.estimator
+                .update_at(&self.model, &sensed.readings, sensed.theta_dot);
+        self.check_estimate(io, t, &sensed, &estimate, model_error);
+        // Reference, now and ahead.
+        let guess = *self.estimator.coordinates();
+        let mut now = self.target(t, &guess, Some(&estimate));
+        self.bumpless_start(t, &estimate, &mut now);
+        let lead = self.lead_target(t, &guess, now.is_some());
+        let ff = self.feed_forward(
+            now.as_ref(),
+            lead.as_ref(),
+            &estimate,
+            estimate_kin.as_ref(),
+        );
         // This cycle's model state at the reference (none for a held last reference).
-        let kin = refs.now.as_ref().map(|(_, kin)| kin);
-        let (target, joints) = self.held_reference(refs.now.as_ref().map(|(tg, _)| tg), &estimate);
+        let kin = now.as_ref().map(|(_, kin)| kin);
+        let (target, joints) = self.held_reference(now.as_ref().map(|(tg, _)| tg), &estimate);
         let load =
             self.estimate_heel_force(&estimate, estimate_kin.as_ref(), &joints, ff.now.as_ref());
         let tau_demand = self.feedback_demand(target, kin, &joints, &estimate, &ff.feed);

@@ -34,8 +34,8 @@ pub const IMU_DEVIATION_SAMPLES: u32 = 3;
 #[derive(Debug, Clone)]
 pub struct TorqueBalance {
     alpha: f64,
-    filter_s: f64,
-    inertia: [f64; NA],
+    /// B (1 − α)/τ: the filtered B θ̈ per change of θ̇ against its low-pass (see `observe`).
+    accel_gain: [f64; NA],
     damping: [f64; NA],
     stiffness: [f64; NA],
     /// Low-passed τ_m − D θ̇ − k δ and θ̇.
@@ -54,10 +54,10 @@ impl TorqueBalance {
         damping: [f64; NA],
         stiffness: [f64; NA],
     ) -> Self {
+        let alpha = period_s / (BALANCE_FILTER_S + period_s);
         Self {
-            alpha: period_s / (BALANCE_FILTER_S + period_s),
-            filter_s: BALANCE_FILTER_S,
-            inertia,
+            alpha,
+            accel_gain: inertia.map(|b| b * (1.0 - alpha) / BALANCE_FILTER_S),
             damping,
             stiffness,
             drive: [0.0; NA],
@@ -100,8 +100,7 @@ impl TorqueBalance {
             self.speed[i] += self.alpha * (motor_velocity[i] - self.speed[i]);
             // The filter's derivative of θ̇: (θ̇ − LP θ̇)/τ, evaluated before this update so the
             // two sides of the balance carry the same delay.
-            let acceleration = (motor_velocity[i] - speed_before) / self.filter_s;
-            let residual = self.drive[i] - self.inertia[i] * acceleration * (1.0 - self.alpha);
+            let residual = self.drive[i] - self.accel_gain[i] * (motor_velocity[i] - speed_before);
             let magnitude = residual.abs();
             if magnitude > self.peak[i] || magnitude.is_nan() {
                 self.peak[i] = magnitude;

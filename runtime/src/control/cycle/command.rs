@@ -16,7 +16,7 @@ use crate::sea::{DeflectionDemand, SeaSensors, TorqueDemand};
 impl<M: LegModel, D: DeviceModel> Controller<M, D> {
     /// Runs the inner loops and commands the drives; the motor torques sent, if any.
     #[allow(clippy::too_many_arguments)]
-    #[inline]
+    #[inline(always)]
     pub(in crate::control) fn command<A, S, I>(
         &mut self,
         io: &mut DeviceIo<A, S, I>,

@@ -4,10 +4,9 @@
 //! estimated state. The feedforward at t itself is returned too: the heel force the reference
 //! motion should produce, which reverse-on-load compares with the estimate.
 
-use crate::control::Controller;
-use crate::control::cycle::reference::References;
 use crate::control::estimator::Estimate;
 use crate::control::feedforward::{Feedforward, feedforward, feedforward_at};
+use crate::control::{Controller, Target};
 use crate::model::{DeviceModel, LegModel, NA};
 
 /// The feed-forward of one cycle.
@@ -21,18 +20,19 @@ pub(in crate::control) struct FeedForward {
 }
 
 impl<M: LegModel, D: DeviceModel> Controller<M, D> {
-    #[inline]
+    #[inline(always)]
     pub(in crate::control) fn feed_forward(
         &mut self,
-        refs: &References<M::Kinematics>,
+        reference_now: Option<&(Target, M::Kinematics)>,
+        reference_ahead: Option<&(Target, M::Kinematics)>,
         estimate: &Estimate,
         estimate_kin: Option<&M::Kinematics>,
     ) -> FeedForward {
         // Each instant's model calls read the state its reference came with.
-        let ff_now = refs.now.as_ref().and_then(|(tg, kin)| {
+        let ff_now = reference_now.and_then(|(tg, kin)| {
             feedforward_at(&self.model, self.knee, kin, &tg.joints.qd, &tg.joints.qdd).ok()
         });
-        let ff_lead = refs.lead.as_ref().and_then(|(tg, kin)| {
+        let ff_lead = reference_ahead.and_then(|(tg, kin)| {
             feedforward_at(&self.model, self.knee, kin, &tg.joints.qd, &tg.joints.qdd).ok()
         });
         // The reference's own torque rate, for the inner loop's setpoint rate.
@@ -50,7 +50,7 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
         // have to overcome; compensating it where the leg is removes it.
         let ff = ff.map(|mut f| {
             let zero = [0.0; NA];
-            let reference = refs.lead.as_ref().or(refs.now.as_ref()).map(|(_, kin)| kin);
+            let reference = reference_ahead.or(reference_now).map(|(_, kin)| kin);
             if let (true, true, Some(kin_ref)) =
                 (self.config.gravity_at_estimate, estimate.closed, reference)
             {

@@ -10,7 +10,7 @@ use crate::safety::stop::JointState;
 
 impl<M: LegModel, D: DeviceModel> Controller<M, D> {
     /// The link torque demanded this cycle, N·m.
-    #[inline]
+    #[inline(always)]
     pub(in crate::control) fn feedback_demand(
         &mut self,
         target: Option<Target>,

@@ -12,7 +12,7 @@ use crate::safety::stop::JointState;
 
 impl<M: LegModel, D: DeviceModel> Controller<M, D> {
     /// Updates the heel-force estimate; returns the load |F̂ − F_expected|, N.
-    #[inline]
+    #[inline(always)]
     pub(in crate::control) fn estimate_heel_force(
         &mut self,
         estimate: &Estimate,

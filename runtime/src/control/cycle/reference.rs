@@ -11,25 +11,17 @@ use crate::safety::Violation;
 use crate::safety::events::EventKind;
 use crate::safety::stop::JointState;
 
-/// The references of one cycle, each with the model's state at its configuration.
-pub(in crate::control) struct References<K> {
-    pub now: Option<(Target, K)>,
-    pub lead: Option<(Target, K)>,
-}
-
 impl<M: LegModel, D: DeviceModel> Controller<M, D> {
-    /// The references at `t` and at `t` plus the feedforward's lead.
-    #[inline]
-    pub(in crate::control) fn reference(
+    /// Bumpless start: the plant rests a little off the routine's first pose (a held knee bends
+    /// under the leg's weight), so the reference starts where the device is and blends into
+    /// the routine's over `START_BLEND_S`.
+    #[inline(always)]
+    pub(in crate::control) fn bumpless_start(
         &mut self,
         t: f64,
         estimate: &Estimate,
-    ) -> References<M::Kinematics> {
-        let guess = *self.estimator.coordinates();
-        let mut target = self.target(t, &guess, Some(estimate));
-        // Bumpless start: the plant rests a little off the routine's first pose (a held knee
-        // bends under the leg's weight), so the reference starts where the device is and blends
-        // into the routine's over `START_BLEND_S`.
+        target: &mut Option<(Target, M::Kinematics)>,
+    ) {
         if let Some((tg, _)) = target.as_mut() {
             if self.start_offset.is_none() && self.mode == Mode::Running {
                 self.start_offset = Some((
@@ -50,19 +42,26 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
                 }
             }
         }
-        let lead_target = match target {
-            Some(_) => self.target_quiet(t + self.config.feedforward_lead_s, &guess),
-            None => None,
-        };
-        References {
-            now: target,
-            lead: lead_target,
+    }
+
+    /// The reference the feedforward's lead ahead of `t`, when there is one now.
+    #[inline(always)]
+    pub(in crate::control) fn lead_target(
+        &mut self,
+        t: f64,
+        guess: &[f64; 6],
+        now: bool,
+    ) -> Option<(Target, M::Kinematics)> {
+        if now {
+            self.target_quiet(t + self.config.feedforward_lead_s, guess)
+        } else {
+            None
         }
     }
 
     /// The reference this cycle follows: this cycle's, else the last one held; without any,
     /// rest where the device is.
-    #[inline]
+    #[inline(always)]
     pub(in crate::control) fn held_reference(
         &mut self,
         now: Option<&Target>,
@@ -83,7 +82,7 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
     /// The reference at `t` for the current mode, with the model's state at its configuration;
     /// a routine reference that cannot be computed latches a stop and returns the stop's
     /// reference instead.
-    #[inline]
+    #[inline(always)]
     pub(in crate::control) fn target(
         &mut self,
         t: f64,
@@ -108,7 +107,7 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
     }
 
     /// The reference at `t` without side effects (for the feedforward's look-ahead).
-    #[inline]
+    #[inline(always)]
     fn target_quiet(&mut self, t: f64, guess: &[f64; 6]) -> Option<(Target, M::Kinematics)> {
         if matches!(self.mode, Mode::Running | Mode::Finished) {
             return self.routine_target(t, LEAD).ok();
@@ -117,7 +116,7 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
     }
 
     /// The routine's reference at `t` (`which`: [`NOW`] or [`LEAD`], whose sampling hint to use).
-    #[inline]
+    #[inline(always)]
     fn routine_target(
         &mut self,
         t: f64,

@@ -7,7 +7,7 @@ use crate::control::estimator::{Estimate, Readings};
 use crate::control::io::DeviceIo;
 use crate::control::{Controller, DEFLECTION_ENCODERS, MOTOR_ENCODERS, Mode};
 use crate::drivers::hal::{Actuator, ActuatorState, LinkAngleSensor};
-use crate::model::{DeviceModel, LegModel, NA};
+use crate::model::{DeviceModel, LegModel, ModelError, NA};
 use crate::safety::Violation;
 use crate::safety::cross_check::{
     BALANCE_BOUND_NM, IMU_DEVIATION_BOUND_DEG, IMU_DEVIATION_SAMPLES,
@@ -24,15 +24,25 @@ const STILL_S: f64 = 0.005;
 const BALANCE_SOURCES: [&str; NA] = ["Q1 torque balance", "Q2 torque balance"];
 const IMU_CROSS_SOURCES: [&str; NA] = ["IMU L3 cross-check", "IMU L4 cross-check"];
 
+/// What the sensors gave this cycle.
+#[derive(Debug, Clone, Copy)]
+pub(in crate::control) struct Sensed {
+    pub readings: Readings,
+    /// Motor velocities (gearbox output), rad/s.
+    pub theta_dot: [f64; NA],
+    /// The drives' measured torques (None: a drive not read or not finite).
+    pub measured_torque: Option<[f64; NA]>,
+}
+
 impl<M: LegModel, D: DeviceModel> Controller<M, D> {
-    /// Reads and checks every sensor at `t` and estimates the state; returns the estimate and
-    /// the model's state at its configuration (None when the loops did not close).
-    #[inline]
-    pub(in crate::control) fn sense<A, S, I>(
+    /// Reads and checks every sensor at `t` (the violations found wait in `self.violations`
+    /// for [`Self::check_estimate`]).
+    #[inline(always)]
+    pub(in crate::control) fn read_sensors<A, S, I>(
         &mut self,
         io: &mut DeviceIo<A, S, I>,
         t: f64,
-    ) -> (Estimate, Option<M::Kinematics>)
+    ) -> Sensed
     where
         A: Actuator,
         S: LinkAngleSensor,
@@ -216,9 +226,38 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
             }
         }
 
-        // Estimate.
-        let (estimate, model_error, estimate_kin) =
-            self.estimator.update_at(&self.model, &readings, theta_dot);
+        self.violations = violations;
+        Sensed {
+            readings,
+            theta_dot,
+            measured_torque,
+        }
+    }
+
+    /// The checks on this cycle's estimate (its loop solve, the cross-checks of sensors that may
+    /// answer with a stuck value); every violation of the sense phase then latches the stop.
+    /// (The estimate itself is made by the caller, so that it lives in the cycle's frame: no
+    /// copy of it on the way.)
+    #[inline(always)]
+    pub(in crate::control) fn check_estimate<A, S, I>(
+        &mut self,
+        io: &mut DeviceIo<A, S, I>,
+        t: f64,
+        sensed: &Sensed,
+        estimate: &Estimate,
+        model_error: Option<ModelError>,
+    ) where
+        A: Actuator,
+        S: LinkAngleSensor,
+        I: LinkAngleSensor,
+    {
+        let period = self.config.period_s;
+        let Sensed {
+            readings,
+            theta_dot,
+            measured_torque,
+        } = *sensed;
+        let mut violations = std::mem::take(&mut self.violations);
         if let Some(e) = model_error {
             violations.push(Violation::new(
                 EventKind::ModelError,
@@ -278,10 +317,9 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
             }
         }
         for v in violations.drain(..) {
-            self.protective_stop(t, v, Some(&estimate));
+            self.protective_stop(t, v, Some(estimate));
         }
         self.violations = violations;
-        (estimate, estimate_kin)
     }
 }
 

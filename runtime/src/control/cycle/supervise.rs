@@ -10,7 +10,7 @@ use crate::safety::hold::{FOLLOW_TOLERANCE_DEG, HoldWatch, describe_drift, pose_
 use crate::safety::{SupervisorInputs, Violation, within};
 
 impl<M: LegModel, D: DeviceModel> Controller<M, D> {
-    #[inline]
+    #[inline(always)]
     pub(in crate::control) fn supervise(
         &mut self,
         t: f64,
