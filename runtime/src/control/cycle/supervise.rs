@@ -59,12 +59,11 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
             // A leg that does not follow the stop (pushed by a spasm, or too heavy for the
             // drives) is locked where it is: the command phase quick-stops the drives onto
             // their motor and link-side brakes, which hold it rigidly (heel fixed, hip fixed).
-            if let (true, true, Some(tg), None) = (
-                matches!(self.mode, Mode::Stopping | Mode::Stopped),
-                estimate.closed,
-                self.last_target,
-                &self.brake_request,
-            ) {
+            if matches!(self.mode, Mode::Stopping | Mode::Stopped)
+                && estimate.closed
+                && self.brake_request.is_none()
+                && let Some(tg) = self.last_target.as_ref()
+            {
                 let reference = [std::f64::consts::PI - tg.q[4], tg.q[5]];
                 let off = pose_distance(estimate.patient(), reference);
                 if !within(off, FOLLOW_TOLERANCE_DEG.to_radians()) {
