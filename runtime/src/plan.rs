@@ -173,3 +173,54 @@ impl StopRule {
 pub fn at_rest(qd: &[f64]) -> bool {
     qd.iter().all(|v| v.abs() <= AT_REST_SPEED)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::routine::TherapySettings;
+
+    fn rule() -> StopRule {
+        let mut spec = SessionSpec::new(TherapySettings::heel_slide(90.0));
+        spec.hold_after_stop_s = 1.0;
+        spec.max_duration_s = Some(100.0);
+        StopRule::new(&spec, 50.0)
+    }
+
+    #[test]
+    fn a_latched_stop_ends_only_at_rest_or_after_the_rest_timeout() {
+        let mut r = rule();
+        assert_eq!(r.over(10.0, Mode::Stopping, true), None);
+        // The hold time is over but the device still moves: go on.
+        assert_eq!(r.over(11.5, Mode::Stopped, false), None);
+        assert_eq!(
+            r.over(11.6, Mode::Stopped, true),
+            Some(EndReason::HeldAtRest)
+        );
+        let mut r = rule();
+        assert_eq!(r.over(10.0, Mode::DriveStopped, false), None);
+        assert_eq!(
+            r.over(11.0 + REST_TIMEOUT_S, Mode::DriveStopped, false),
+            Some(EndReason::StillMoving)
+        );
+        // Still decelerating is not at rest, whatever the speed says.
+        let mut r = rule();
+        assert_eq!(r.over(10.0, Mode::Stopping, true), None);
+        assert_eq!(r.over(12.0, Mode::Stopping, true), None);
+    }
+
+    #[test]
+    fn a_running_session_ends_at_its_planned_end_or_its_maximum_time() {
+        let mut r = rule();
+        assert_eq!(r.over(49.9, Mode::Running, false), None);
+        assert_eq!(
+            r.over(50.0, Mode::Finished, false),
+            Some(EndReason::Completed)
+        );
+        assert_eq!(
+            r.over(100.0, Mode::Stopping, false),
+            Some(EndReason::MaxTime)
+        );
+        assert!(at_rest(&[0.0, 0.05, -0.05]));
+        assert!(!at_rest(&[0.0, f64::NAN]));
+    }
+}
