@@ -322,6 +322,14 @@ where
             plant_failure = Some(e.to_string());
             break;
         }
+        // The link-side brakes, power-off like the motors': engaged while a drive is out of
+        // operation enabled (quick stop active, fault) once the session has started.
+        for (i, d) in devices.drives.iter().enumerate() {
+            let engaged = controller.mode() != Mode::Idle
+                && spec.sim.sensors.link_brake_torque_limit > 0.0
+                && d.drive_state() != DriveState::OperationEnabled;
+            plant.set_link_brake(i, engaged);
+        }
         let dt = period / substeps as f64;
         let stepped: Result<(), PlantError> = (0..substeps).try_for_each(|_| plant.step(dt));
         if let Err(e) = stepped {
