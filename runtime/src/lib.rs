@@ -1,12 +1,14 @@
 //! The knee-rehab runtime: links the generated model to drivers, control and safety.
 
 pub mod bench;
+pub mod capacity;
 pub mod control;
 pub mod drivers;
 pub mod hardware;
 pub mod knee_joint;
 pub mod model;
 pub mod patient;
+pub mod plan;
 pub mod plots;
 pub mod reference;
 pub mod report;

@@ -167,6 +167,8 @@ pub struct SummaryInputs<'a> {
     pub settings: &'a TherapySettings,
     pub setup: &'a Setup,
     pub model_name: &'a str,
+    /// The set-up's capacity check of this patient and routine.
+    pub capacity: Option<&'a crate::capacity::Capacity>,
 }
 
 /// Builds `summary.json`'s object.
@@ -195,6 +197,9 @@ pub fn summary_json<M: LegModel>(
         }),
     );
     out.insert("setup".into(), serde_json::to_value(inputs.setup)?);
+    if let Some(c) = inputs.capacity {
+        out.insert("capacity".into(), serde_json::to_value(c)?);
+    }
     out.insert(
         "rom_limits".into(),
         json!({
@@ -234,6 +239,8 @@ pub fn summary_json<M: LegModel>(
     if let Some(f) = &run.plant_failure {
         out.insert("plant_failure".into(), json!(f));
     }
+    // How it went: "completed", "stopped_held", "interrupted" or "failed", with the reasons.
+    out.insert("outcome".into(), serde_json::to_value(&run.outcome)?);
     Ok(Value::Object(out))
 }
 

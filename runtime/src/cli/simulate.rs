@@ -6,13 +6,15 @@ use std::path::{Path, PathBuf};
 use clap::Args as ClapArgs;
 use indicatif::{ProgressBar, ProgressStyle};
 
+use runtime::capacity::check_capacity;
 use runtime::model::generated::{GeneratedDevice, GeneratedLeg};
 use runtime::patient::Patient;
 use runtime::report::{SummaryInputs, write_session};
 use runtime::routine::TherapySettings;
 use runtime::routine::settings::{DEFAULT_HEEL_SLIDE_KNEE_MIN_DEG, DEFAULT_SLR_KNEE_FLEXION_DEG};
+use runtime::safety::SafetyLimits;
 use runtime::safety::events::EventKind;
-use runtime::session::{SessionRun, SessionSpec, run_session};
+use runtime::session::{SessionRun, SessionSpec, SessionStatus, run_session};
 use runtime::setup::{SetupTargets, place_patient};
 use runtime::sim::{FaultKind, ScheduledFault};
 
@@ -56,8 +58,11 @@ pub struct SimulateArgs {
     /// encoder-glitch (Q1's motor encoder 5000 counts off for 3 readings), motor-fault (drive
     /// Q1 to its fault state), can-timeout (the CAN link to both drives goes silent), spasm (an
     /// extensor knee torque of 35 N·m within 0.2 s, 1.5 s long: a protective stop on the
-    /// knee's speed; held with the knee flexed ≳ 65°), spasm-mild (25 N·m over 1 s: the routine only reverses), imu-freeze, imu-failure,
-    /// deflection-freeze, encoder-freeze (on the first device).
+    /// knee's speed; held with the knee flexed ≳ 65°), spasm-mild (25 N·m over 1 s: the routine
+    /// only reverses), imu-freeze, imu-failure, imus-failure (both IMUs), deflection-freeze,
+    /// encoder-freeze; sensors that lie with live frames: encoder-stuck, deflection-stuck,
+    /// imu-stuck, encoder-nan, deflection-nan, imu-nan, imu-inf (on the first device). Repeat
+    /// --fault for combined faults (e.g. one during the stop's deceleration).
     #[arg(long = "fault")]
     pub faults: Vec<String>,
     /// Stop the simulation after this many seconds whatever happens.
@@ -69,9 +74,17 @@ pub struct SimulateArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Simulate the device without its link-side brakes (the motors' brakes alone holding
+    /// through the springs, as before issue 12): to see what they are for.
+    #[arg(long)]
+    pub no_link_brakes: bool,
+    /// Run even if the set-up's capacity check finds the device too weak for this patient
+    /// (to see what would happen: the session is reported failed if the leg is not held).
+    #[arg(long)]
+    pub allow_over_capacity: bool,
 }
 
-fn parse_fault(s: &str) -> Result<ScheduledFault, CliError> {
+fn parse_fault(s: &str) -> Result<Vec<ScheduledFault>, CliError> {
     let (kind, at) = s
         .split_once('@')
         .ok_or_else(|| CliError::Usage(format!("--fault {s:?}: expected KIND@SECONDS")))?;
@@ -91,15 +104,48 @@ fn parse_fault(s: &str) -> Result<ScheduledFault, CliError> {
         "imu-failure" => FaultKind::ImuFailure { imu: 0 },
         "deflection-freeze" => FaultKind::DeflectionFreeze { joint: 0 },
         "encoder-freeze" => FaultKind::EncoderFreeze { joint: 0 },
+        "encoder-stuck" => FaultKind::EncoderStuck { joint: 0 },
+        "deflection-stuck" => FaultKind::DeflectionStuck { joint: 0 },
+        "imu-stuck" => FaultKind::ImuStuck { imu: 0 },
+        "encoder-nan" => FaultKind::EncoderNonFinite {
+            joint: 0,
+            value: f64::NAN,
+        },
+        "deflection-nan" => FaultKind::DeflectionNonFinite {
+            joint: 0,
+            value: f64::NAN,
+        },
+        "imu-nan" => FaultKind::ImuNonFinite {
+            imu: 0,
+            value: f64::NAN,
+        },
+        "imu-inf" => FaultKind::ImuNonFinite {
+            imu: 0,
+            value: f64::INFINITY,
+        },
+        // Both IMUs at once (a shared bus or supply).
+        "imus-failure" => {
+            return Ok(vec![
+                ScheduledFault {
+                    at_s,
+                    fault: FaultKind::ImuFailure { imu: 0 },
+                },
+                ScheduledFault {
+                    at_s,
+                    fault: FaultKind::ImuFailure { imu: 1 },
+                },
+            ]);
+        }
         other => {
             return Err(CliError::Usage(format!(
                 "--fault {s:?}: unknown fault {other:?} (imu-dropout, encoder-glitch, \
                  motor-fault, can-timeout, spasm, spasm-mild, imu-freeze, imu-failure, \
-                 deflection-freeze, encoder-freeze)"
+                 imus-failure, deflection-freeze, encoder-freeze, encoder-stuck, \
+                 deflection-stuck, imu-stuck, encoder-nan, deflection-nan, imu-nan, imu-inf)"
             )));
         }
     };
-    Ok(ScheduledFault { at_s, fault })
+    Ok(vec![ScheduledFault { at_s, fault }])
 }
 
 pub(super) fn settings(a: &SimulateArgs) -> TherapySettings {
@@ -137,6 +183,14 @@ pub(super) fn targets(a: &SimulateArgs) -> SetupTargets {
     t
 }
 
+/// How to run one session.
+#[derive(Debug, Clone, Copy, Default)]
+struct Options {
+    quiet: bool,
+    allow_over_capacity: bool,
+    no_link_brakes: bool,
+}
+
 /// Runs one session and writes it to `out`.
 #[allow(clippy::too_many_arguments)]
 fn simulate_session(
@@ -147,15 +201,35 @@ fn simulate_session(
     max_time: Option<f64>,
     out: &Path,
     title: &str,
-    quiet: bool,
+    options: Options,
 ) -> Result<SessionRun, CliError> {
+    let Options {
+        quiet,
+        allow_over_capacity,
+        no_link_brakes,
+    } = options;
     settings.validate()?;
     let (setup, leg) = place_patient(patient, targets)?;
+    // Before any motion: can the device move and hold this leg through this routine?
+    let limits = SafetyLimits::for_session(
+        &settings,
+        SessionSpec::new(settings.clone()).sim.control_period_s,
+    );
+    let capacity = check_capacity(&leg, patient.body_mass_kg, &settings, &limits)?;
+    if let Some(refusal) = capacity.refusal(patient.body_mass_kg) {
+        if !allow_over_capacity {
+            return Err(CliError::Capacity(refusal));
+        }
+        eprintln!("warning: {refusal} (running anyway: --allow-over-capacity)");
+    }
     let model = GeneratedLeg::new(leg)?;
     let device = GeneratedDevice::new();
     let mut spec = SessionSpec::new(settings.clone());
     spec.faults = faults;
     spec.max_duration_s = max_time;
+    if no_link_brakes {
+        spec.sim.sensors.link_brake_torque_limit = 0.0;
+    }
     let bar = if quiet {
         ProgressBar::hidden()
     } else {
@@ -180,9 +254,13 @@ fn simulate_session(
         settings: &settings,
         setup: &setup,
         model_name: "knee_5bar_leg (generated)",
+        capacity: Some(&capacity),
     };
     let written = write_session(out, &model, &device, &run, &inputs, title)?;
     report(title, out, &setup, &run, &written);
+    if run.outcome.failed() {
+        return Err(CliError::SessionFailed(run.outcome.reasons.join("; ")));
+    }
     Ok(run)
 }
 
@@ -221,15 +299,37 @@ fn report(
     for e in &run.events {
         println!("  {:9.3} s  {:?}: {}", e.t, e.kind, e.cause);
     }
-    if run
+    let stopped = run
         .events
         .iter()
-        .any(|e| e.kind == EventKind::ProtectiveStop)
-    {
-        println!("  the session ended in a protective stop (latched; leg held at rest)");
-    }
-    if let Some(f) = &run.plant_failure {
-        println!("  the simulation itself stopped: {f}");
+        .any(|e| e.kind == EventKind::ProtectiveStop);
+    match run.outcome.status {
+        SessionStatus::Completed => println!("  the session completed"),
+        SessionStatus::Interrupted => println!("  the session was cut short by --max-time"),
+        SessionStatus::StoppedHeld => {
+            let speed = run.outcome.final_speed_rad_s;
+            match run.outcome.hold {
+                Some(h) => println!(
+                    "  the session ended in a protective stop: leg held at rest (hip/knee drift \
+                     at most {:.1}°, heel {:.0} mm; {speed:.3} rad/s at the end)",
+                    h.max_drift_deg, h.heel_moved_mm
+                ),
+                None => println!("  the session ended in a protective stop ({speed:.3} rad/s)"),
+            }
+        }
+        SessionStatus::Failed => {
+            println!(
+                "  FAILED{}:",
+                if stopped {
+                    " after a protective stop"
+                } else {
+                    ""
+                }
+            );
+            for r in &run.outcome.reasons {
+                println!("    {r}");
+            }
+        }
     }
 }
 
@@ -238,11 +338,19 @@ pub fn run(a: &SimulateArgs) -> Result<(), CliError> {
     for w in &patient.warnings {
         eprintln!("warning: {w}");
     }
+    if let Some(t) = a.max_time
+        && !(t.is_finite() && t > 0.0)
+    {
+        return Err(CliError::Usage(format!(
+            "--max-time {t}: must be a finite number of seconds above 0"
+        )));
+    }
     let faults = a
         .faults
         .iter()
         .map(|f| parse_fault(f))
-        .collect::<Result<Vec<_>, _>>()?;
+        .collect::<Result<Vec<_>, _>>()?
+        .concat();
     let title = match a.routine {
         RoutineArg::LegRaise => "Straight-leg raise",
         RoutineArg::KneeFlexion => "Knee flexion (heel slide)",
@@ -255,7 +363,11 @@ pub fn run(a: &SimulateArgs) -> Result<(), CliError> {
         a.max_time,
         &a.out,
         title,
-        a.quiet,
+        Options {
+            quiet: a.quiet,
+            allow_over_capacity: a.allow_over_capacity,
+            no_link_brakes: a.no_link_brakes,
+        },
     )?;
     Ok(())
 }
@@ -297,7 +409,7 @@ pub fn demo(out: &Path) -> Result<(), CliError> {
             None,
             &out.join(name),
             title,
-            false,
+            Options::default(),
         )?;
     }
     println!(

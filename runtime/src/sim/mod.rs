@@ -2,7 +2,13 @@
 //! simulated drives and sensors ([`devices`]) updated after every control period, and fault
 //! injection on a schedule. A quick-stopped or faulted drive's motor is held by its holding
 //! brake, modelled here on the true motor state as a stiff, critically damped lock at the
-//! angle where it engaged, slipping beyond the brake's torque ([`BRAKE_STIFFNESS`]). [`World::io`] hands the control loop its devices through the
+//! angle where it engaged, slipping beyond the brake's torque ([`BRAKE_STIFFNESS`]); the joint
+//! output is held at the same time by a link-side brake beside the spring
+//! ([`plant::LINK_BRAKE_STIFFNESS`]). Why both: near extension the leg's negative gravity
+//! stiffness along its axis (the arch thrust grows as the knee straightens) exceeds the springs'
+//! 800 N·m/rad against locked motors below a knee of ≈ 26°, so motor brakes alone let the leg
+//! fall straight; locking both device joints on the output fixes the heel, and with the hip
+//! fixed the leg is then rigid wherever it is. [`World::io`] hands the control loop its devices through the
 //! driver traits, exactly as the hardware backends would.
 
 pub mod devices;
@@ -13,7 +19,7 @@ use serde::Serialize;
 
 use crate::control::io::DeviceIo;
 use crate::model::{LegModel, NA};
-use devices::{SensorConfig, SimActuator, SimBus, SimDeflectionSensor, SimImu};
+use devices::{Lie, SensorConfig, SimActuator, SimBus, SimDeflectionSensor, SimImu};
 use plant::{Plant, PlantError, PlantSample};
 
 /// A fault injected at a given time.
@@ -40,6 +46,19 @@ pub enum FaultKind {
     MotorFault { joint: usize },
     /// The CAN link to both drives goes silent: reads, commands and quick stops time out.
     CanTimeout,
+    /// The motor encoder of joint 0 or 1 sticks at its value; its frames keep coming (the
+    /// drive's velocity, a difference of its counts, reads 0).
+    EncoderStuck { joint: usize },
+    /// The spring deflection encoder of joint 0 or 1 sticks at its value, frames live.
+    DeflectionStuck { joint: usize },
+    /// IMU 0 or 1 repeats its last angle with fresh samples.
+    ImuStuck { imu: usize },
+    /// The motor encoder of joint 0 or 1 reads `value` (NaN or ±inf), frames live.
+    EncoderNonFinite { joint: usize, value: f64 },
+    /// The deflection encoder of joint 0 or 1 reads `value`.
+    DeflectionNonFinite { joint: usize, value: f64 },
+    /// IMU 0 or 1 reads `value`.
+    ImuNonFinite { imu: usize, value: f64 },
     /// The patient's knee pushes with an extra torque for a while (a spasm): it rises smoothly
     /// to `knee_torque` over `rise_s`, holds, and falls as smoothly by `duration_s`.
     Spasm {
@@ -119,8 +138,9 @@ pub struct World<M: LegModel> {
 }
 
 impl<M: LegModel> World<M> {
-    pub fn new(plant: Plant<M>, config: SimConfig, mut faults: Vec<ScheduledFault>) -> Self {
+    pub fn new(mut plant: Plant<M>, config: SimConfig, mut faults: Vec<ScheduledFault>) -> Self {
         faults.sort_by(|a, b| a.at_s.total_cmp(&b.at_s));
+        plant.set_link_brake_slip(config.sensors.link_brake_torque_limit);
         let bus = SimBus::new(config.sensors);
         let world = Self {
             plant,
@@ -174,6 +194,13 @@ impl<M: LegModel> World<M> {
         for _ in 0..self.config.substeps.max(1) {
             let torque = self.motor_torque(commanded);
             self.plant.set_motor_torque(torque)?;
+            // The link-side brakes are power-off brakes like the motors': engaged whenever the
+            // drive is quick-stopped or faulted.
+            let fitted = self.config.sensors.link_brake_torque_limit > 0.0;
+            for i in 0..NA {
+                let braking = fitted && self.bus.braking(i);
+                self.plant.set_link_brake(i, braking);
+            }
             if let Some((start, rise, duration, peak)) = self.spasm {
                 let t = self.plant.time() - start;
                 let rise = rise.clamp(1e-3, 0.5 * duration);
@@ -216,6 +243,18 @@ impl<M: LegModel> World<M> {
                 }
                 FaultKind::MotorFault { joint } => self.bus.fault_drive(joint),
                 FaultKind::CanTimeout => self.bus.silence_link(),
+                FaultKind::EncoderStuck { joint } => self.bus.lie_encoder(joint, Lie::Stuck),
+                FaultKind::DeflectionStuck { joint } => self.bus.lie_deflection(joint, Lie::Stuck),
+                FaultKind::ImuStuck { imu } => self.bus.lie_imu(imu, Lie::Stuck),
+                FaultKind::EncoderNonFinite { joint, value } => {
+                    self.bus.lie_encoder(joint, Lie::NonFinite(value))
+                }
+                FaultKind::DeflectionNonFinite { joint, value } => {
+                    self.bus.lie_deflection(joint, Lie::NonFinite(value))
+                }
+                FaultKind::ImuNonFinite { imu, value } => {
+                    self.bus.lie_imu(imu, Lie::NonFinite(value))
+                }
                 FaultKind::Spasm {
                     knee_torque,
                     rise_s,
