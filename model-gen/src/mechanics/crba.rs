@@ -14,28 +14,10 @@
 
 use super::dynamics::body_inertia;
 use super::kinematics::{M3, TreeKinematics, V3, path_to_ground};
+use super::rnea::{cross, dot, rotate};
 use super::symbols::{CoordinateSymbols, translate};
 use crate::sym::{Arena, ExprId};
 use model_spec::{Inertia, JointType, Kind, Linkage};
-
-fn cross(a: &mut Arena, x: &V3, y: &V3) -> V3 {
-    let c = |a: &mut Arena, i: usize, j: usize| {
-        let p = a.mul2(x[i], y[j]);
-        let q = a.mul2(x[j], y[i]);
-        a.sub(p, q)
-    };
-    [c(a, 1, 2), c(a, 2, 0), c(a, 0, 1)]
-}
-
-fn dot(a: &mut Arena, x: &V3, y: &V3) -> ExprId {
-    let t: Vec<ExprId> = (0..3).map(|i| a.mul2(x[i], y[i])).collect();
-    a.add(&t)
-}
-
-fn mat_vec(a: &mut Arena, m: &M3, v: &V3) -> V3 {
-    let row = |a: &mut Arena, r: &[ExprId; 3]| dot(a, r, v);
-    [row(a, &m[0]), row(a, &m[1]), row(a, &m[2])]
-}
 
 /// A body's inertia tensor about its centre of mass in world axes, R I Rᵀ (a planar body's
 /// I_zz needs no rotation: it turns about z).
@@ -179,7 +161,7 @@ pub fn mass_matrix(
         // The composite's momentum about the origin when joint k moves at unit rate:
         // H = I ω + h × v, L = M v + ω × h.
         let (omega, v) = motions[k];
-        let iw = mat_vec(arena, &c.inertia, &omega);
+        let iw = rotate(arena, &c.inertia, &omega, false);
         let hv = cross(arena, &c.moment, &v);
         let wh = cross(arena, &omega, &c.moment);
         let h: V3 = [0, 1, 2].map(|d| arena.add2(iw[d], hv[d]));

@@ -56,7 +56,7 @@ fn scale(a: &mut Arena, x: &V3, s: ExprId) -> V3 {
     [a.mul2(x[0], s), a.mul2(x[1], s), a.mul2(x[2], s)]
 }
 
-fn cross(a: &mut Arena, x: &V3, y: &V3) -> V3 {
+pub(super) fn cross(a: &mut Arena, x: &V3, y: &V3) -> V3 {
     let c = |a: &mut Arena, i: usize, j: usize| {
         let p = a.mul2(x[i], y[j]);
         let q = a.mul2(x[j], y[i]);
@@ -65,7 +65,7 @@ fn cross(a: &mut Arena, x: &V3, y: &V3) -> V3 {
     [c(a, 1, 2), c(a, 2, 0), c(a, 0, 1)]
 }
 
-fn dot(a: &mut Arena, x: &V3, y: &V3) -> ExprId {
+pub(super) fn dot(a: &mut Arena, x: &V3, y: &V3) -> ExprId {
     let t: Vec<ExprId> = (0..3).map(|i| a.mul2(x[i], y[i])).collect();
     a.add(&t)
 }
@@ -104,7 +104,7 @@ fn inertial_moment(
 }
 
 /// Rᵀ v (world to body frame) and R v (body to world).
-fn rotate(a: &mut Arena, r: &[[ExprId; 3]; 3], v: &V3, transpose: bool) -> V3 {
+pub(super) fn rotate(a: &mut Arena, r: &[[ExprId; 3]; 3], v: &V3, transpose: bool) -> V3 {
     let mut out = [a.zero(); 3];
     for (i, o) in out.iter_mut().enumerate() {
         let t: Vec<ExprId> = (0..3)
