@@ -94,11 +94,45 @@ impl From<Diagnostics> for LoadError {
 /// Reads and validates the spec at `path`; [`Linkage::source`] is `path` as given.
 pub fn load(path: &Path) -> Result<Linkage, LoadError> {
     let name = path.to_string_lossy().into_owned();
-    let source = std::fs::read_to_string(path).map_err(|source| LoadError::Io {
+    let source = read_spec(path).map_err(|source| LoadError::Io {
         path: name.clone(),
         source,
     })?;
     parse_str(&source, &name).map_err(LoadError::Invalid)
+}
+
+/// The largest spec file read, in bytes: the shipped specs are under 20 kB, and a larger file
+/// is not a linkage someone wrote.
+pub const MAX_SPEC_BYTES: u64 = 1 << 20;
+
+/// A spec file's text: a regular file (not a device, a FIFO or a directory, which could be
+/// read forever or not at all) of at most [`MAX_SPEC_BYTES`], read only that far even if it
+/// grows meanwhile.
+fn read_spec(path: &Path) -> std::io::Result<String> {
+    use std::io::{Error, ErrorKind, Read};
+    let file = std::fs::File::open(path)?;
+    let meta = file.metadata()?;
+    if !meta.is_file() {
+        return Err(Error::new(
+            ErrorKind::InvalidInput,
+            "not a regular file (a spec is a TOML file)",
+        ));
+    }
+    let too_large = |bytes: u64| {
+        Error::new(
+            ErrorKind::FileTooLarge,
+            format!("{bytes} bytes, more than a spec's {MAX_SPEC_BYTES}"),
+        )
+    };
+    if meta.len() > MAX_SPEC_BYTES {
+        return Err(too_large(meta.len()));
+    }
+    let mut text = String::new();
+    file.take(MAX_SPEC_BYTES + 1).read_to_string(&mut text)?;
+    if text.len() as u64 > MAX_SPEC_BYTES {
+        return Err(too_large(text.len() as u64));
+    }
+    Ok(text)
 }
 
 /// The directory of the specs shipped with this crate.

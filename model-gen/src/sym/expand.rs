@@ -9,6 +9,11 @@
 
 use super::arena::{Arena, ExprId, Node};
 
+/// The most terms one multiplication step of an expansion may form, and a tenth of the most one
+/// product may form over all its steps (products of sums with more stay factored). The shipped
+/// specs' largest step forms a few hundred.
+pub const EXPANSION_BUDGET: usize = 20_000;
+
 impl Arena {
     /// The expanded, trig-linearised form of `e` (memoised).
     pub fn expand(&mut self, e: ExprId) -> ExprId {
@@ -61,8 +66,19 @@ impl Arena {
     /// Multiplies expanded factors out into an expanded sum.
     fn expand_product(&mut self, factors: &[ExprId]) -> ExprId {
         let mut acc: Vec<ExprId> = vec![self.one()];
-        for &f in factors {
+        let mut work = 0usize;
+        for (i, &f) in factors.iter().enumerate() {
             let fts = self.terms_of(f);
+            // Beyond the budget the rest of the product stays factored: the value is the same,
+            // only not multiplied out (a spec's `((a + b)^60)^60` must not take minutes and
+            // gigabytes to read).
+            let step = acc.len().saturating_mul(fts.len());
+            work = work.saturating_add(step);
+            if step > EXPANSION_BUDGET || work > 10 * EXPANSION_BUDGET {
+                let mut rest = vec![self.add(&acc)];
+                rest.extend_from_slice(&factors[i..]);
+                return self.mul(&rest);
+            }
             let mut next = Vec::with_capacity(acc.len() * fts.len());
             for &a in &acc {
                 for &b in &fts {

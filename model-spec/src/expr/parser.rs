@@ -27,6 +27,10 @@ use std::ops::Range;
 /// and of the syntax tree it builds (a flat sum of 100 terms is 100 levels deep).
 pub const MAX_DEPTH: usize = 64;
 
+/// The largest |n| of a power `x^n`: the generated code writes it as n − 1 multiplications
+/// and the engine expands it, so `r^2000000000` would exhaust memory instead of failing.
+pub const MAX_EXPONENT: u32 = 64;
+
 /// Names an expression may not use for a parameter: they mean something else in the grammar.
 pub const RESERVED_NAMES: [&str; 5] = ["pi", "sin", "cos", "sqrt", "abs"];
 
@@ -375,6 +379,7 @@ impl Parser {
 
     /// `"-"? INTEGER ("^" exponent)?`, evaluated right to left as an integer.
     fn exponent(&mut self) -> Result<i32, ExprError> {
+        let first_span = self.peek().span.clone();
         let mut chain: Vec<(i64, Range<usize>)> = Vec::new();
         loop {
             let first = self.peek().clone();
@@ -445,11 +450,17 @@ impl Parser {
                     span: span.clone(),
                 })?;
         }
-        i32::try_from(acc).map_err(|_| ExprError {
-            message: "exponent too large".into(),
-            label: "exponents must fit in a 32-bit integer".into(),
-            span: self.peek().span.clone(),
-        })
+        let whole = first_span.start..self.peek().span.start.max(first_span.end);
+        match i32::try_from(acc) {
+            Ok(n) if n.unsigned_abs() <= MAX_EXPONENT => Ok(n),
+            _ => Err(ExprError {
+                message: format!("exponent too large ({acc})"),
+                label: format!(
+                    "at most {MAX_EXPONENT} in magnitude: a mechanism's quantities need small powers, and the generated code multiplies them out"
+                ),
+                span: whole,
+            }),
+        }
     }
 
     fn unary(&mut self) -> Result<Node, ExprError> {
