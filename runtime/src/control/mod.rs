@@ -631,12 +631,13 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
             EventKind::DriveQuickStop,
             format!("{cause}: drive-side quick stop on both drives{detail}"),
         );
-        // The same latched stop, the drives doing the stopping.
+        // The same latched stop, the drives doing the stopping. The event says what was done
+        // (the brakes engaged), not that the leg is held: the hold watch reports that.
         if !self.mode.latched() {
             self.events.record(
                 t,
                 EventKind::ProtectiveStop,
-                format!("{cause} — drive-side quick stop (motor brakes hold the leg)"),
+                format!("{cause} — drive-side quick stop, brakes engaged"),
             );
             self.latched_at = Some(t);
         }
