@@ -5,21 +5,16 @@
 //! message with a non-zero exit. The hidden `--states`/`--rounds` keep it quick (the default
 //! is more rounds, never fewer than 1000 states).
 
+mod cli_support;
+
+use cli_support::Output;
 use serde_json::Value;
 use std::collections::BTreeSet;
-use std::io::Read;
 use std::path::PathBuf;
-use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 /// The first run builds the kernel and a harness in release (LTO) on a shared machine.
 const DEADLINE: Duration = Duration::from_secs(900);
-
-struct Output {
-    code: Option<i32>,
-    stdout: String,
-    stderr: String,
-}
 
 fn workspace() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
@@ -27,42 +22,7 @@ fn workspace() -> PathBuf {
 
 /// Runs `model-gen ARGS` from the workspace root, killed at the deadline.
 fn run(args: &[&str]) -> Output {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_model-gen"))
-        .args(args)
-        .current_dir(workspace())
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("model-gen starts");
-    let reader = |mut pipe: Box<dyn Read + Send>| {
-        std::thread::spawn(move || {
-            let mut s = String::new();
-            pipe.read_to_string(&mut s).expect("output is UTF-8");
-            s
-        })
-    };
-    let out = reader(Box::new(child.stdout.take().unwrap()));
-    let err = reader(Box::new(child.stderr.take().unwrap()));
-    let start = Instant::now();
-    let status = loop {
-        if let Some(status) = child.try_wait().unwrap() {
-            break status;
-        }
-        if start.elapsed() > DEADLINE {
-            let _ = child.kill();
-            panic!(
-                "model-gen {} did not finish within {DEADLINE:?}",
-                args.join(" ")
-            );
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    };
-    Output {
-        code: status.code(),
-        stdout: out.join().unwrap(),
-        stderr: err.join().unwrap(),
-    }
+    cli_support::run_in(args, Some(&workspace()), DEADLINE)
 }
 
 /// The public free functions of SPEC's generated module.

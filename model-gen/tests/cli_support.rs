@@ -26,7 +26,20 @@ impl Output {
 }
 
 pub fn run<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> Output {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_model-gen"))
+    run_in(args, None, DEADLINE)
+}
+
+/// [`run`] from the directory `dir` (the test's own by default), killed after `deadline`.
+pub fn run_in<S: AsRef<std::ffi::OsStr>>(
+    args: &[S],
+    dir: Option<&Path>,
+    deadline: Duration,
+) -> Output {
+    let mut command = Command::new(env!("CARGO_BIN_EXE_model-gen"));
+    if let Some(dir) = dir {
+        command.current_dir(dir);
+    }
+    let mut child = command
         .args(args)
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
@@ -47,14 +60,14 @@ pub fn run<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> Output {
         if let Some(status) = child.try_wait().unwrap() {
             break status;
         }
-        if start.elapsed() > DEADLINE {
+        if start.elapsed() > deadline {
             let _ = child.kill();
             let args: Vec<_> = args
                 .iter()
                 .map(|a| a.as_ref().to_string_lossy().into_owned())
                 .collect();
             panic!(
-                "model-gen {} did not finish within {DEADLINE:?}",
+                "model-gen {} did not finish within {deadline:?}",
                 args.join(" ")
             );
         }
