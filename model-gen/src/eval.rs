@@ -444,25 +444,17 @@ impl<'m> Evaluator<'m> {
             let sa = s.mul_vec(a);
             (0..n).map(|i| sa[i] + sdot_qd[i]).collect()
         });
-        let lambda = match (&qdd_tree, nc > 0) {
-            (Some(qdd), true) => {
+        // Φ_p was factored for S above; its transpose solve needs no second factorisation.
+        let lambda = match (&qdd_tree, &passive) {
+            (Some(qdd), Some(lu)) => {
                 let mq = mass.mul_vec(qdd);
                 let rows: Vec<f64> = (na..n).map(|i| mq[i] + c_qd[i] + gravity[i]).collect();
-                let phi_pt = asm.jacobian.columns(na, n).transpose();
-                let lu = Lu::factor(&phi_pt).ok_or_else(|| EvalError::Singular {
-                    at: at.clone(),
-                    reason: "the passive constraint Jacobian Φ_p has a zero pivot".into(),
-                })?;
-                Some(lu.solve(&rows))
+                Some(lu.solve_transposed(&rows))
             }
-            (Some(_), false) => Some(Vec::new()),
+            (Some(_), None) => Some(Vec::new()),
             (None, _) => None,
         };
-        let mut env_q = HashMap::new();
-        for (c, v) in model.coordinates.iter().zip(&asm.q) {
-            env_q.insert(c.q, *v);
-        }
-        let task_out = self.run(&self.tasks, &env_q, "the task points")?;
+        let task_out = self.run(&self.tasks, &env, "the task points")?;
         let mut tasks = Vec::new();
         let mut at_value = 0;
         for t in &model.tasks {

@@ -235,6 +235,28 @@ impl Lu {
         x
     }
 
+    /// Solves Aᵀ x = b with the same factors: A = Pᵀ L U, so Uᵀ y = b, Lᵀ z = y, x = Pᵀ z.
+    pub fn solve_transposed(&self, b: &[f64]) -> Vec<f64> {
+        let n = self.lu.rows;
+        let mut y = b.to_vec();
+        for r in 0..n {
+            for c in 0..r {
+                y[r] -= self.lu[(c, r)] * y[c];
+            }
+            y[r] /= self.lu[(r, r)];
+        }
+        for r in (0..n).rev() {
+            for c in r + 1..n {
+                y[r] -= self.lu[(c, r)] * y[c];
+            }
+        }
+        let mut x = vec![0.0; n];
+        for (i, p) in self.perm.iter().enumerate() {
+            x[*p] = y[i];
+        }
+        x
+    }
+
     /// Solves A X = B column by column.
     pub fn solve_matrix(&self, b: &Matrix) -> Matrix {
         let mut out = Matrix::zeros(b.rows, b.cols);
@@ -290,6 +312,11 @@ mod tests {
         let x = [1.0, -2.0, 0.5];
         let b = a.mul_vec(&x);
         for (got, want) in lu.solve(&b).iter().zip(x) {
+            assert!((got - want).abs() < 1e-12);
+        }
+        // Aᵀ x = c with the same factors (the swap makes P ≠ I).
+        let c = a.transpose().mul_vec(&x);
+        for (got, want) in lu.solve_transposed(&c).iter().zip(x) {
             assert!((got - want).abs() < 1e-12);
         }
         let inv = lu.solve_matrix(&Matrix::identity(3));
