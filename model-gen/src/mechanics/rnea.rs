@@ -70,6 +70,13 @@ pub(super) fn dot(a: &mut Arena, x: &V3, y: &V3) -> ExprId {
     a.add(&t)
 }
 
+/// The ground's acceleration in both passes, −g: the ground accelerates upward at g, so every
+/// body carries its weight as inertia.
+fn ground_acceleration(a: &mut Arena, linkage: &Linkage) -> V3 {
+    let g: V3 = [0, 1, 2].map(|d| translate(a, &linkage.gravity[d]));
+    [a.neg(g[0]), a.neg(g[1]), a.neg(g[2])]
+}
+
 /// The acceleration of the point at `r` from a frame's origin: a + α × r + ω × (ω × r).
 fn point_acceleration(a: &mut Arena, accel: &V3, alpha: &V3, omega: &V3, r: &V3) -> V3 {
     let ar = cross(a, alpha, r);
@@ -142,17 +149,11 @@ pub fn generalized_forces(
 ) -> Vec<ExprId> {
     let a = namer.arena();
     let z = a.zero();
-    let gravity: V3 = [
-        translate(a, &linkage.gravity[0]),
-        translate(a, &linkage.gravity[1]),
-        translate(a, &linkage.gravity[2]),
-    ];
-    // The ground accelerates upward at g: every body then carries its weight as inertia.
     let ground = Motion {
         origin: [z; 3],
         omega: [z; 3],
         alpha: [z; 3],
-        accel: [a.neg(gravity[0]), a.neg(gravity[1]), a.neg(gravity[2])],
+        accel: ground_acceleration(a, linkage),
     };
     let nb = linkage.bodies.len();
     let mut motion: Vec<Option<Motion>> = vec![None; nb];
@@ -279,15 +280,10 @@ pub fn generalized_forces_local(
     let planar = linkage.kind == Kind::Planar;
     let a = namer.arena();
     let z = a.zero();
-    let gravity: V3 = [
-        translate(a, &linkage.gravity[0]),
-        translate(a, &linkage.gravity[1]),
-        translate(a, &linkage.gravity[2]),
-    ];
     let ground = LocalMotion {
         omega: [z; 3],
         alpha: [z; 3],
-        accel: [a.neg(gravity[0]), a.neg(gravity[1]), a.neg(gravity[2])],
+        accel: ground_acceleration(a, linkage),
     };
     let nb = linkage.bodies.len();
     let mut motion: Vec<Option<LocalMotion>> = vec![None; nb];
