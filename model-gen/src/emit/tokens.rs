@@ -270,9 +270,10 @@ fn node(
 }
 
 /// A sum's tokens, added in the order of [`sum_order`]'s pairs: `a + b` or `a - b`, the right
-/// operand in parentheses when it is a sum itself. A pair of two subtracted terms stays
-/// subtracted as a whole (`-(a + b)` folds into the next addition as `c - (a + b)`), so the
-/// only unary minus left is that of a sum whose every term is subtracted.
+/// operand in parentheses when it is a sum itself. Two subtracted items become `-a - b` when
+/// one of them is a single term (its minus folds into its coefficient), else they stay
+/// subtracted as a whole (`-(a + b)` folds into the next addition as `c - (a + b)`), so a
+/// unary minus is left only where no coefficient can take it.
 fn sum_tokens(terms: Vec<(TokenStream, bool)>, pairs: &[(usize, usize)]) -> TokenStream {
     // Each item: its tokens, whether it is subtracted, whether it is a sum itself.
     let mut items: Vec<Option<(TokenStream, bool, bool)>> = terms
