@@ -70,7 +70,7 @@ fn main() {
 
 /// The spec's description and its generated module, in double and in single precision.
 fn generate(path: &Path, shown: &str) -> Result<(String, String, String), String> {
-    let source = std::fs::read_to_string(path).map_err(|e| format!("error: {shown}: {e}"))?;
+    let source = model_spec::read_spec(path).map_err(|e| format!("error: {shown}: {e}"))?;
     let linkage = model_spec::parse_str(&source, shown).map_err(|d| d.to_string())?;
     let mut model =
         model_gen::mechanics::Model::derive(&linkage).map_err(|e| format!("error: {e}"))?;

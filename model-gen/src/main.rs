@@ -222,7 +222,7 @@ fn check(specs: &[PathBuf]) -> ExitCode {
                 // The names the generated module would have are part of what is checked.
                 Ok(model) if let Err(e) = model_gen::emit::rust::generate(&model) => {
                     problems += 1;
-                    let source = std::fs::read_to_string(path).unwrap_or_default();
+                    let source = model_spec::read_spec(path).unwrap_or_default();
                     eprintln!("{}\n", model_gen::emit::rust::explain(&e, &model, &source));
                 }
                 Ok(model) => {
@@ -286,7 +286,7 @@ fn load_model(spec: &Path) -> Result<Model, Failure> {
 /// The Rust emitter (`model_gen::emit::rust`); a name clash is located in the spec.
 fn emit_rust(model: &Model, spec: &Path) -> Result<String, Failure> {
     model_gen::emit::rust::generate(model).map_err(|e| {
-        let source = std::fs::read_to_string(spec).unwrap_or_default();
+        let source = model_spec::read_spec(spec).unwrap_or_default();
         Failure::input(model_gen::emit::rust::explain(&e, model, &source))
     })
 }

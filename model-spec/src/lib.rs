@@ -107,8 +107,9 @@ pub const MAX_SPEC_BYTES: u64 = 1 << 20;
 
 /// A spec file's text: a regular file (not a device, a FIFO or a directory, which could be
 /// read forever or not at all) of at most [`MAX_SPEC_BYTES`], read only that far even if it
-/// grows meanwhile.
-fn read_spec(path: &Path) -> std::io::Result<String> {
+/// grows meanwhile. [`load`] reads with it; so does every other reader of a spec file (the
+/// report, `generated/build.rs`, the CLI's located name clashes).
+pub fn read_spec(path: &Path) -> std::io::Result<String> {
     use std::io::{Error, ErrorKind, Read};
     let file = std::fs::File::open(path)?;
     let meta = file.metadata()?;

@@ -2,7 +2,7 @@
 //! located error rather than an allocation the process dies of, and `load` reads only regular
 //! files of at most `MAX_SPEC_BYTES` (a device such as /dev/zero would be read forever).
 
-use model_spec::{LoadError, MAX_SPEC_BYTES, load, parse_str};
+use model_spec::{LoadError, MAX_SPEC_BYTES, load, parse_str, read_spec};
 
 const SPEC: &str = r#"
 [model]
@@ -78,6 +78,8 @@ fn only_regular_files_of_bounded_size_are_read() {
         }
         other => panic!("big file: {other:?}"),
     }
+    // The readers that parse themselves (the report, generated/build.rs) use read_spec.
+    assert!(read_spec(std::path::Path::new("/dev/zero")).is_err());
     // Refused at once, not after reading.
     assert!(started.elapsed().as_secs() < 5);
 }

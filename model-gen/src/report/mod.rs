@@ -110,7 +110,7 @@ pub fn write_report(spec: &Path, out_dir: &Path) -> Result<Vec<PathBuf>, ReportE
         .ok()
         .and_then(|cwd| spec.strip_prefix(cwd).ok().map(Path::to_path_buf))
         .unwrap_or_else(|| spec.to_path_buf());
-    let source = std::fs::read_to_string(spec).map_err(|source| {
+    let source = model_spec::read_spec(spec).map_err(|source| {
         ReportError::Spec(model_spec::LoadError::Io {
             path: shown.display().to_string(),
             source,
