@@ -12,12 +12,12 @@
 //! about each joint's own point, every body would need its offset from every joint, n² vectors
 //! that the engine's flat sums cannot share.
 
-use super::dynamics::body_inertia;
-use super::kinematics::{M3, TreeKinematics, V3, path_to_ground};
+use super::dynamics::{body_inertia, planar_izz};
+use super::kinematics::{M3, TreeKinematics, V3, mat_mul, path_to_ground};
 use super::rnea::{cross, dot, rotate};
 use super::symbols::{CoordinateSymbols, translate};
 use crate::sym::{Arena, ExprId};
-use model_spec::{Inertia, JointType, Kind, Linkage};
+use model_spec::{JointType, Kind, Linkage};
 
 /// A body's inertia tensor about its centre of mass in world axes, R I Rᵀ (a planar body's
 /// I_zz needs no rotation: it turns about z).
@@ -25,30 +25,14 @@ fn world_inertia(a: &mut Arena, linkage: &Linkage, tree: &TreeKinematics, body: 
     let z = a.zero();
     let b = &linkage.bodies[body];
     if linkage.kind == Kind::Planar {
-        let izz = match &b.inertia {
-            Inertia::Planar(e) => translate(a, e),
-            Inertia::Full(v) => translate(a, &v[2]),
-        };
+        let izz = planar_izz(a, &b.inertia);
         return [[z, z, z], [z, z, z], [z, z, izz]];
     }
     let local = body_inertia(a, &b.inertia);
     let r = tree.bodies[body].rotation;
-    let mut ri = [[z; 3]; 3];
-    for i in 0..3 {
-        for j in 0..3 {
-            let t: Vec<ExprId> = (0..3).map(|k| a.mul2(r[i][k], local[k][j])).collect();
-            ri[i][j] = a.add(&t);
-        }
-    }
-    let mut out = [[z; 3]; 3];
-    for i in 0..3 {
-        for j in i..3 {
-            let t: Vec<ExprId> = (0..3).map(|k| a.mul2(ri[i][k], r[j][k])).collect();
-            out[i][j] = a.add(&t);
-            out[j][i] = out[i][j];
-        }
-    }
-    out
+    let rt = [0, 1, 2].map(|i| [0, 1, 2].map(|j| r[j][i]));
+    let ri = mat_mul(a, &r, &local);
+    mat_mul(a, &ri, &rt)
 }
 
 /// A body's own share of a composite about the world origin: m, m c and I + m (|c|² E − c cᵀ).

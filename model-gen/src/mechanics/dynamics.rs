@@ -42,6 +42,15 @@ pub(crate) fn body_inertia(arena: &mut Arena, inertia: &Inertia) -> M3 {
     }
 }
 
+/// A planar body's moment of inertia about z through its centre of mass (a full tensor's
+/// I_zz when one is given).
+pub(crate) fn planar_izz(arena: &mut Arena, inertia: &Inertia) -> ExprId {
+    match inertia {
+        Inertia::Planar(e) => translate(arena, e),
+        Inertia::Full(v) => translate(arena, &v[2]),
+    }
+}
+
 pub fn derive(
     arena: &mut Arena,
     linkage: &Linkage,
@@ -90,10 +99,7 @@ pub fn derive(
         // inertia stays the spec's constant tensor instead of a rotated symbolic one.
         let z = arena.zero();
         let iw = if planar {
-            let izz = match &body.inertia {
-                Inertia::Planar(e) => translate(arena, e),
-                Inertia::Full(v) => translate(arena, &v[2]),
-            };
+            let izz = planar_izz(arena, &body.inertia);
             [[z, z, z], [z, z, z], [z, z, izz]]
         } else {
             body_inertia(arena, &body.inertia)

@@ -13,7 +13,7 @@
 //! in the number of bodies rather than quadratic (the engine's canonical n-ary sums would
 //! otherwise flatten ω₁ + q̇₂ + … into every descendant).
 
-use super::dynamics::body_inertia;
+use super::dynamics::{body_inertia, planar_izz};
 
 /// Where the pass builds its expressions, and how it names its intermediate vectors.
 pub trait Namer {
@@ -42,7 +42,7 @@ fn name3(n: &mut dyn Namer, label: &str, v: V3) -> V3 {
 use super::kinematics::{TreeKinematics, V3};
 use super::symbols::{CoordinateSymbols, translate};
 use crate::sym::{Arena, ExprId};
-use model_spec::{BodyRef, Inertia, JointType, Kind, Linkage};
+use model_spec::{BodyRef, JointType, Kind, Linkage};
 
 fn add(a: &mut Arena, x: &V3, y: &V3) -> V3 {
     [a.add2(x[0], y[0]), a.add2(x[1], y[1]), a.add2(x[2], y[2])]
@@ -97,10 +97,7 @@ fn inertial_moment(
 ) -> V3 {
     let z = a.zero();
     if planar {
-        let izz = match &body.inertia {
-            Inertia::Planar(e) => translate(a, e),
-            Inertia::Full(v) => translate(a, &v[2]),
-        };
+        let izz = planar_izz(a, &body.inertia);
         return [z, z, a.mul2(izz, alpha[2])];
     }
     let inertia = body_inertia(a, &body.inertia);
