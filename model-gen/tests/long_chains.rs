@@ -158,3 +158,51 @@ fn long_chains_match_an_independent_numeric_model() {
         );
     }
 }
+
+/// The composite-rigid-body pass on spatial mechanisms (full inertia tensors rotated into the
+/// world, skewed and prismatic-free axes), which the long planar chains above do not reach:
+/// on the shipped spatial specs it must give the M of the Jacobian form they are derived with.
+#[test]
+fn composite_pass_matches_the_jacobian_form_on_spatial_specs() {
+    for name in ["spatial_arm", "ur5"] {
+        let path = model_spec::shipped_specs_dir().join(format!("{name}.toml"));
+        let linkage = model_spec::load(&path).unwrap_or_else(|e| panic!("{}", e.render()));
+        let mut model = Model::derive(&linkage).expect("derives");
+        let (coords, tree, com) = (
+            model.coordinates.clone(),
+            model.tree.clone(),
+            model.dynamics.com.clone(),
+        );
+        let crba = model_gen::mechanics::crba::mass_matrix(
+            &mut model.arena,
+            &linkage,
+            &coords,
+            &tree,
+            &com,
+        );
+        let values = linkage
+            .parameter_values(&Default::default())
+            .expect("defaults");
+        let mut seed = 0xc0ffee_u64;
+        let n = coords.len();
+        for _ in 0..10 {
+            let mut env: HashMap<String, f64> = values.clone().into_iter().collect();
+            for c in &coords {
+                env.insert(c.name.clone(), -3.0 + 6.0 * splitmix(&mut seed));
+            }
+            for i in 0..n {
+                for j in 0..n {
+                    let want = model
+                        .arena
+                        .eval_f64(model.dynamics.mass_matrix[i][j], &env)
+                        .expect("evaluates");
+                    let got = model.arena.eval_f64(crba[i][j], &env).expect("evaluates");
+                    assert!(
+                        (got - want).abs() < 1e-12 * (1.0 + want.abs()),
+                        "{name} M[{i}][{j}]: composite {got} vs Jacobian form {want}"
+                    );
+                }
+            }
+        }
+    }
+}
