@@ -184,19 +184,15 @@ fn composite_pass_matches_the_jacobian_form_on_spatial_specs() {
             .parameter_values(&Default::default())
             .expect("defaults");
         let mut seed = 0xc0ffee_u64;
-        let n = coords.len();
         for _ in 0..10 {
             let mut env: HashMap<String, f64> = values.clone().into_iter().collect();
             for c in &coords {
                 env.insert(c.name.clone(), -3.0 + 6.0 * splitmix(&mut seed));
             }
-            for i in 0..n {
-                for j in 0..n {
-                    let want = model
-                        .arena
-                        .eval_f64(model.dynamics.mass_matrix[i][j], &env)
-                        .expect("evaluates");
-                    let got = model.arena.eval_f64(crba[i][j], &env).expect("evaluates");
+            for (i, (row, crba_row)) in model.dynamics.mass_matrix.iter().zip(&crba).enumerate() {
+                for (j, (m, c)) in row.iter().zip(crba_row).enumerate() {
+                    let want = model.arena.eval_f64(*m, &env).expect("evaluates");
+                    let got = model.arena.eval_f64(*c, &env).expect("evaluates");
                     assert!(
                         (got - want).abs() < 1e-12 * (1.0 + want.abs()),
                         "{name} M[{i}][{j}]: composite {got} vs Jacobian form {want}"
