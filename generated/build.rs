@@ -71,14 +71,20 @@ fn main() {
 /// The spec's description and its generated module, in double and in single precision.
 fn generate(path: &Path, shown: &str) -> Result<(String, String, String), String> {
     let source = model_spec::read_spec(path).map_err(|e| format!("error: {shown}: {e}"))?;
-    let linkage = model_spec::parse_str(&source, shown).map_err(|d| d.to_string())?;
+    let linkage = model_spec::parse_at(&source, shown, path).map_err(|d| d.to_string())?;
+    // A spec that extends another is made of several files: each one is an input (those in
+    // the spec directory are watched with it; one outside, e.g. `../x.toml`, needs its own).
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    for file in linkage.sources().files().iter().skip(1) {
+        println!("cargo:rerun-if-changed={}", root.join(&file.name).display());
+    }
     let mut model =
         model_gen::mechanics::Model::derive(&linkage).map_err(|e| format!("error: {e}"))?;
     // A name clash is rendered located in the spec, like a validation error.
     model.linkage.precision = model_spec::Precision::F64;
-    let code = model_gen::emit::rust::generate_or_explain(&model, &source)?;
+    let code = model_gen::emit::rust::generate_or_explain(&model)?;
     model.linkage.precision = model_spec::Precision::F32;
-    let single = model_gen::emit::rust::generate_or_explain(&model, &source)?;
+    let single = model_gen::emit::rust::generate_or_explain(&model)?;
     Ok((linkage.description, code, single))
 }
 

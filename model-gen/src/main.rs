@@ -222,8 +222,7 @@ fn check(specs: &[PathBuf]) -> ExitCode {
                 // The names the generated module would have are part of what is checked.
                 Ok(model) if let Err(e) = model_gen::emit::rust::generate(&model) => {
                     problems += 1;
-                    let source = model_spec::read_spec(path).unwrap_or_default();
-                    eprintln!("{}\n", model_gen::emit::rust::explain(&e, &model, &source));
+                    eprintln!("{}\n", model_gen::emit::rust::explain(&e, &model));
                 }
                 Ok(model) => {
                     clean += 1;
@@ -284,11 +283,9 @@ fn load_model(spec: &Path) -> Result<Model, Failure> {
 }
 
 /// The Rust emitter (`model_gen::emit::rust`); a name clash is located in the spec.
-fn emit_rust(model: &Model, spec: &Path) -> Result<String, Failure> {
-    model_gen::emit::rust::generate(model).map_err(|e| {
-        let source = model_spec::read_spec(spec).unwrap_or_default();
-        Failure::input(model_gen::emit::rust::explain(&e, model, &source))
-    })
+fn emit_rust(model: &Model) -> Result<String, Failure> {
+    model_gen::emit::rust::generate(model)
+        .map_err(|e| Failure::input(model_gen::emit::rust::explain(&e, model)))
 }
 
 /// Writes `contents` to `path` unless the file already holds exactly that (so build systems
@@ -351,7 +348,7 @@ fn generate(
         Some(PrecisionArg::F32) => model.linkage.precision = model_spec::Precision::F32,
         None => {}
     }
-    let code = emit_rust(&model, spec)?;
+    let code = emit_rust(&model)?;
     write_output(output, &code)
 }
 
@@ -429,7 +426,7 @@ fn bench(args: &BenchArgs) -> Result<(), Failure> {
     if let Some(linkage) = &split.linkage {
         model = Model::derive(linkage).map_err(|e| Failure::input(format!("error: {e}")))?;
     }
-    let code = emit_rust(&model, &args.spec)?;
+    let code = emit_rust(&model)?;
     let options = model_gen::bench::Options {
         states: args.states,
         rounds: args.rounds,

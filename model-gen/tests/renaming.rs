@@ -475,7 +475,7 @@ fn judge(spec: &Spec, r: &Renaming, strict: bool) -> Result<Outcome, String> {
             let EmitError::NameClash { clash, .. } = &e else {
                 unreachable!()
             };
-            let message = explain(&e, &model, &text);
+            let message = explain(&e, &model);
             let fail = |why: &str| Err(format!("{}: {why}; the explanation:\n{message}", what()));
             let Origin::Spec { kind, name, .. } = &clash.second else {
                 return fail("the clash is not attributed to a spec name");

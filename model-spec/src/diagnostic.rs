@@ -2,9 +2,12 @@
 //! failed parse returns. Rendered rustc-style with `annotate-snippets` (a title, the offending
 //! line with a labelled underline, related locations, notes), and in a one-line
 //! `file:line:col: error: message` form for editors and logs. Problems found after validation
-//! (by a code generator) are [`Located`] in the spec the same way and rendered the same way.
+//! (by a code generator) are [`Located`] in the spec the same way and rendered the same way. A
+//! spec that extends another spans several files ([`Sources`]): each diagnostic names the file
+//! its problem is in, and a related location in another file is shown in a snippet of its own.
 
-use annotate_snippets::{AnnotationKind, Group, Level, Renderer, Snippet};
+use crate::sources::Sources;
+use annotate_snippets::{AnnotationKind, Level, Renderer, Snippet};
 use std::borrow::Cow;
 use std::fmt;
 use std::ops::Range;
@@ -12,6 +15,8 @@ use std::ops::Range;
 /// A secondary location of a diagnostic (e.g. where a duplicated name was first defined).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Related {
+    /// The file the location is in (the diagnostic's own file, unless the spec extends another).
+    pub file: String,
     /// 1-based line.
     pub line: usize,
     /// 1-based column, in characters.
@@ -52,22 +57,89 @@ impl Diagnostic {
     }
 
     /// Renders this diagnostic against the source it was found in (plain text, no colour).
+    /// Related locations are taken to be in the same source; [`Diagnostics::render`] shows
+    /// those in other files of the spec against their own.
     pub fn render(&self, source: &str) -> String {
-        Renderer::plain().render(&[self.group(&self.excerpt(source))])
+        self.render_with(&Renderer::plain(), &|_| Some(source))
     }
 
     /// Renders with ANSI colours, for a terminal.
     pub fn render_styled(&self, source: &str) -> String {
-        Renderer::styled().render(&[self.group(&self.excerpt(source))])
+        self.render_with(&Renderer::styled(), &|_| Some(source))
     }
 
-    /// The lines the annotations touch: the renderer is handed only those, so that rendering
-    /// many diagnostics of a large file stays linear in what is shown.
-    fn excerpt<'s>(&self, source: &'s str) -> Excerpt<'s> {
-        let spans: Vec<Range<usize>> = std::iter::once(&self.span)
-            .chain(self.related.iter().map(|r| &r.span))
-            .map(|s| clamp(source, s))
+    /// Renders with `text_of` giving each file's text: the primary location and the related
+    /// ones in its file in one snippet, each other file's related locations in a snippet of
+    /// their own.
+    fn render_with<'s>(
+        &self,
+        renderer: &Renderer,
+        text_of: &dyn Fn(&str) -> Option<&'s str>,
+    ) -> String {
+        let own: Vec<Range<usize>> = std::iter::once(self.span.clone())
+            .chain(
+                self.related
+                    .iter()
+                    .filter(|r| r.file == self.file)
+                    .map(|r| r.span.clone()),
+            )
             .collect();
+        let main = Excerpt::of(text_of(&self.file).unwrap_or(""), &own);
+        let mut others: Vec<(&str, Excerpt<'_>, Vec<&Related>)> = Vec::new();
+        for r in self.related.iter().filter(|r| r.file != self.file) {
+            match others.iter_mut().find(|(f, _, _)| *f == r.file) {
+                Some((_, _, rs)) => rs.push(r),
+                None => others.push((r.file.as_str(), Excerpt::default(), vec![r])),
+            }
+        }
+        for (file, excerpt, rs) in &mut others {
+            let spans: Vec<Range<usize>> = rs.iter().map(|r| r.span.clone()).collect();
+            *excerpt = Excerpt::of(text_of(file).unwrap_or(""), &spans);
+        }
+        let mut snippet = Snippet::source(main.text.as_ref())
+            .line_start(main.line_start)
+            .path(self.file.as_str())
+            .annotation(
+                AnnotationKind::Primary
+                    .span(main.spans[0].clone())
+                    .label(self.label.as_str()),
+            );
+        let same_file = self.related.iter().filter(|r| r.file == self.file);
+        for (r, span) in same_file.zip(&main.spans[1..]) {
+            snippet = snippet.annotation(
+                AnnotationKind::Context
+                    .span(span.clone())
+                    .label(r.label.as_str()),
+            );
+        }
+        let mut group = Level::ERROR
+            .primary_title(self.message.as_str())
+            .element(snippet);
+        for (file, excerpt, rs) in &others {
+            let mut snippet = Snippet::source(excerpt.text.as_ref())
+                .line_start(excerpt.line_start)
+                .path(*file);
+            for (r, span) in rs.iter().zip(&excerpt.spans) {
+                snippet = snippet.annotation(
+                    AnnotationKind::Context
+                        .span(span.clone())
+                        .label(r.label.as_str()),
+                );
+            }
+            group = group.element(snippet);
+        }
+        for note in &self.notes {
+            group = group.element(Level::NOTE.message(note.as_str()));
+        }
+        renderer.render(&[group])
+    }
+}
+
+impl<'s> Excerpt<'s> {
+    /// The lines of `source` that `spans` touch: the renderer is handed only those, so that
+    /// rendering many diagnostics of a large file stays linear in what is shown.
+    fn of(source: &'s str, spans: &[Range<usize>]) -> Self {
+        let spans: Vec<Range<usize>> = spans.iter().map(|s| clamp(source, s)).collect();
         let first = spans.iter().map(|s| s.start).min().unwrap_or(0);
         let last = spans.iter().map(|s| s.end).max().unwrap_or(0);
         let from = source[..first].rfind('\n').map_or(0, |i| i + 1);
@@ -92,33 +164,10 @@ impl Diagnostic {
         }
     }
 
-    fn group<'a>(&'a self, excerpt: &'a Excerpt<'_>) -> Group<'a> {
-        let mut snippet = Snippet::source(excerpt.text.as_ref())
-            .line_start(excerpt.line_start)
-            .path(self.file.as_str())
-            .annotation(
-                AnnotationKind::Primary
-                    .span(excerpt.spans[0].clone())
-                    .label(self.label.as_str()),
-            );
-        for (r, span) in self.related.iter().zip(&excerpt.spans[1..]) {
-            snippet = snippet.annotation(
-                AnnotationKind::Context
-                    .span(span.clone())
-                    .label(r.label.as_str()),
-            );
-        }
-        let mut group = Level::ERROR
-            .primary_title(self.message.as_str())
-            .element(snippet);
-        for note in &self.notes {
-            group = group.element(Level::NOTE.message(note.as_str()));
-        }
-        group
-    }
 }
 
 /// The source lines a diagnostic shows, safe to print, and its spans (primary first) in them.
+#[derive(Default)]
 struct Excerpt<'s> {
     text: Cow<'s, str>,
     line_start: usize,
@@ -175,15 +224,18 @@ fn clamp(source: &str, span: &Range<usize>) -> Range<usize> {
     start..end
 }
 
-/// Every problem found in one spec file, in file order, with the source text so that the whole
-/// set can be rendered (`Display` renders every diagnostic).
+/// Every problem found in one spec, in file order (the main file's first, then those of each
+/// file it extends), with the source texts so that the whole set can be rendered (`Display`
+/// renders every diagnostic).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Diagnostics {
-    /// The file as given to the parser.
+    /// The main file, as given to the parser.
     pub file: String,
-    /// The spec text the spans point into.
+    /// The main file's text.
     pub source: String,
     pub items: Vec<Diagnostic>,
+    /// Every file of the spec (the main one first), which the diagnostics' spans point into.
+    pub sources: Sources,
 }
 
 impl Diagnostics {
@@ -213,7 +265,11 @@ impl Diagnostics {
         let groups: Vec<String> = self
             .items
             .iter()
-            .map(|d| renderer.render(&[d.group(&d.excerpt(&self.source))]))
+            .map(|d| {
+                d.render_with(&renderer, &|file| {
+                    self.sources.file(file).map(|f| f.text.as_str())
+                })
+            })
             .collect();
         groups.join("\n\n")
     }
@@ -297,7 +353,14 @@ pub(crate) type Problem = Located;
 /// labels and notes on one line. Spans are byte ranges of `source`, such as
 /// [`Linkage::name_span`](crate::Linkage::name_span) gives.
 pub fn located_diagnostics(source: &str, file: &str, problems: Vec<Located>) -> Diagnostics {
-    Problems(problems).into_diagnostics(source, file)
+    Problems(problems).into_diagnostics(&Sources::single(file, source))
+}
+
+/// Like [`located_diagnostics`], for a spec of several files: spans in the span space of
+/// `sources` (such as [`Linkage::sources`](crate::Linkage::sources) and
+/// [`Linkage::name_span`](crate::Linkage::name_span) give), each diagnostic in its own file.
+pub fn located_in(sources: &Sources, problems: Vec<Located>) -> Diagnostics {
+    Problems(problems).into_diagnostics(sources)
 }
 
 /// The collector every check pushes into.
@@ -313,10 +376,27 @@ impl Problems {
         self.0.is_empty()
     }
 
-    /// Locates every problem in `source`, in file order (stable for problems at one place),
-    /// without exact duplicates.
-    pub fn into_diagnostics(self, source: &str, file: &str) -> Diagnostics {
-        let index = LineIndex::new(source);
+    /// Locates every problem in its file of `sources`, in file order (stable for problems at
+    /// one place), without exact duplicates.
+    pub fn into_diagnostics(self, sources: &Sources) -> Diagnostics {
+        let indexes: Vec<LineIndex> = sources
+            .files()
+            .iter()
+            .map(|f| LineIndex::new(&f.text))
+            .collect();
+        let locate = |span: &Range<usize>| -> (String, usize, usize, Range<usize>) {
+            let Some((file, local)) = sources.locate(span) else {
+                return (String::new(), 1, 1, 0..0);
+            };
+            let i = sources
+                .files()
+                .iter()
+                .position(|g| g.start == file.start)
+                .unwrap_or(0);
+            let span = clamp(&file.text, &local);
+            let (line, col) = indexes[i].locate(&file.text, span.start);
+            (file.name.clone(), line, col, span)
+        };
         let mut problems = self.0;
         problems.sort_by_key(|p| (p.span.start, p.span.end));
         let mut items: Vec<Diagnostic> = Vec::with_capacity(problems.len());
@@ -326,24 +406,23 @@ impl Problems {
             if !seen.insert((p.span.start, p.span.end, p.message.clone(), p.label.clone())) {
                 continue;
             }
-            let span = clamp(source, &p.span);
-            let (line, col) = index.locate(source, span.start);
+            let (file, line, col, span) = locate(&p.span);
             let related = p
                 .related
                 .into_iter()
                 .map(|(s, label)| {
-                    let s = clamp(source, &s);
-                    let (line, col) = index.locate(source, s.start);
+                    let (file, line, col, span) = locate(&s);
                     Related {
+                        file,
                         line,
                         col,
                         label: single_line(&label),
-                        span: s,
+                        span,
                     }
                 })
                 .collect();
             let d = Diagnostic {
-                file: file.to_string(),
+                file,
                 line,
                 col,
                 message: single_line(&p.message),
@@ -354,10 +433,12 @@ impl Problems {
             };
             items.push(d);
         }
+        let main = sources.files().first();
         Diagnostics {
-            file: file.to_string(),
-            source: source.to_string(),
+            file: main.map(|f| f.name.clone()).unwrap_or_default(),
+            source: main.map(|f| f.text.clone()).unwrap_or_default(),
             items,
+            sources: sources.clone(),
         }
     }
 }

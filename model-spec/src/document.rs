@@ -62,6 +62,16 @@ impl Keys {
     pub fn span(&self, key: &str) -> Option<Span> {
         self.0.get(key).cloned()
     }
+
+    /// The keys of a table written over this one (an extending spec's parameter over the
+    /// inherited one): `other`'s keys win, and a value or an expression drops both of ours.
+    pub fn override_with(&mut self, other: Keys) {
+        if other.has("value") || other.has("expr") {
+            self.0.remove("value");
+            self.0.remove("expr");
+        }
+        self.0.extend(other.0);
+    }
 }
 
 #[derive(Debug, Clone)]
@@ -116,6 +126,9 @@ pub(crate) struct RawBody {
     pub inertia: Option<RawInertia>,
     /// Named points, in file order.
     pub points: Vec<(Sp<String>, Vector)>,
+    /// `replaces = true`: in a spec that extends another, this item replaces the inherited
+    /// one of the same name.
+    pub replaces: Option<Sp<bool>>,
 }
 
 #[derive(Debug, Clone)]
@@ -133,6 +146,9 @@ pub(crate) struct RawJoint {
     pub axis: Option<Vector>,
     pub actuated: Option<Sp<bool>>,
     pub limits: Option<Pair>,
+    /// `replaces = true`: in a spec that extends another, this item replaces the inherited
+    /// one of the same name.
+    pub replaces: Option<Sp<bool>>,
 }
 
 /// A point on a body: `{ body = "...", point = "..." }` or `{ body = "...", position = [...] }`.
@@ -151,6 +167,9 @@ pub(crate) struct RawClosure {
     pub a: Option<RawBodyPoint>,
     pub b: Option<RawBodyPoint>,
     pub assembly_mode: Option<Sp<AssemblyMode>>,
+    /// `replaces = true`: in a spec that extends another, this item replaces the inherited
+    /// one of the same name.
+    pub replaces: Option<Sp<bool>>,
 }
 
 #[derive(Debug, Clone)]
@@ -160,6 +179,9 @@ pub(crate) struct RawTaskPoint {
     /// `working_modes = [...]` and the array's span. `None` when the key is absent, or when it
     /// did not read (reported).
     pub working_modes: Option<Sp<Vec<AssemblyMode>>>,
+    /// `replaces = true`: in a spec that extends another, this item replaces the inherited
+    /// one of the same name.
+    pub replaces: Option<Sp<bool>>,
 }
 
 #[derive(Debug, Clone)]
@@ -169,11 +191,16 @@ pub(crate) struct RawSensor {
     pub kind: Option<Sp<String>>,
     pub body: Option<Sp<String>>,
     pub relative_to: Option<Sp<String>>,
+    /// `replaces = true`: in a spec that extends another, this item replaces the inherited
+    /// one of the same name.
+    pub replaces: Option<Sp<bool>>,
 }
 
 /// The spec as written.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct RawSpec {
+    /// `extends = "base.toml"`: the spec this one starts from (see `compose`).
+    pub extends: Option<Sp<String>>,
     pub model: Option<RawModel>,
     pub parameters: Vec<RawParam>,
     pub bodies: Vec<RawBody>,
@@ -185,6 +212,8 @@ pub(crate) struct RawSpec {
 
 /// Every key the format knows, in any table: a key outside this set is a misspelling.
 const ALL_KEYS: &[&str] = &[
+    "extends",
+    "replaces",
     "model",
     "parameters",
     "bodies",
@@ -264,6 +293,7 @@ pub(crate) fn read(source: &str, problems: &mut Problems) -> Option<RawSpec> {
     };
     root.keys(
         &[
+            "extends",
             "model",
             "parameters",
             "bodies",
@@ -274,9 +304,15 @@ pub(crate) fn read(source: &str, problems: &mut Problems) -> Option<RawSpec> {
         ],
         problems,
     );
-    let mut spec = RawSpec::default();
+    let mut spec = RawSpec {
+        extends: root.text("extends", problems),
+        ..RawSpec::default()
+    };
+    // A spec that extends another inherits its `[model]`: the table and its keys are optional.
+    let extending = spec.extends.is_some();
     match root.table_field("model", problems) {
-        Some(t) => spec.model = Some(cx.model(&t, problems)),
+        Some(t) => spec.model = Some(cx.model(&t, extending, problems)),
+        None if extending => {}
         None if root.get("model").is_none() => problems.push(
             Problem::new(
                 root_span,
@@ -848,7 +884,7 @@ impl Reader<'_> {
         })
     }
 
-    fn model(&self, t: &Table, problems: &mut Problems) -> RawModel {
+    fn model(&self, t: &Table, extending: bool, problems: &mut Problems) -> RawModel {
         let mut t = Table {
             table: t.table,
             header: t.header.clone(),
@@ -858,7 +894,11 @@ impl Reader<'_> {
             &["name", "description", "kind", "gravity", "precision"],
             problems,
         );
-        let name = t.required_string("name", problems);
+        let name = if extending {
+            t.string("name", problems)
+        } else {
+            t.required_string("name", problems)
+        };
         t.what = "`[model]`".into();
         RawModel {
             header: t.header.clone(),
@@ -867,7 +907,7 @@ impl Reader<'_> {
             kind: t.word(
                 "kind",
                 &[("planar", Kind::Planar), ("spatial", Kind::Spatial)],
-                true,
+                !extending,
                 problems,
             ),
             gravity: self.field_vector(&t, "gravity", problems),
@@ -922,7 +962,10 @@ impl Reader<'_> {
         };
         let name = t.required_string("name", problems);
         t.rename("body", name.as_ref());
-        t.keys(&["name", "mass", "com", "inertia", "points"], problems);
+        t.keys(
+            &["name", "mass", "com", "inertia", "points", "replaces"],
+            problems,
+        );
         if t.get("mass").is_none() {
             t.missing("mass", problems);
         }
@@ -954,6 +997,7 @@ impl Reader<'_> {
             }
         }
         RawBody {
+            replaces: t.boolean("replaces", problems),
             header: t.header.clone(),
             mass: self.field_number(&t, "mass", problems),
             com: self.field_vector(&t, "com", problems),
@@ -984,10 +1028,12 @@ impl Reader<'_> {
                 "axis",
                 "actuated",
                 "limits",
+                "replaces",
             ],
             problems,
         );
         RawJoint {
+            replaces: t.boolean("replaces", problems),
             header: t.header.clone(),
             name: t.string("name", problems),
             joint_type: t.word(
@@ -1047,7 +1093,7 @@ impl Reader<'_> {
         };
         let name = t.required_string("name", problems);
         t.rename("closure", name.as_ref());
-        t.keys(&["name", "a", "b", "assembly_mode"], problems);
+        t.keys(&["name", "a", "b", "assembly_mode", "replaces"], problems);
         let end = |key: &str, problems: &mut Problems| {
             let Some(v) = t.get(key) else {
                 t.missing(key, problems);
@@ -1061,6 +1107,7 @@ impl Reader<'_> {
         let a = end("a", problems);
         let b = end("b", problems);
         RawClosure {
+            replaces: t.boolean("replaces", problems),
             a,
             b,
             assembly_mode: t.word("assembly_mode", MODE_WORDS, true, problems),
@@ -1077,10 +1124,18 @@ impl Reader<'_> {
         let name = t.required_string("name", problems);
         t.rename("task point", name.as_ref());
         t.keys(
-            &["name", "body", "point", "position", "working_modes"],
+            &[
+                "name",
+                "body",
+                "point",
+                "position",
+                "working_modes",
+                "replaces",
+            ],
             problems,
         );
         RawTaskPoint {
+            replaces: t.boolean("replaces", problems),
             at: self.body_point(&t, problems),
             working_modes: t.words("working_modes", MODE_WORDS, problems),
             name,
@@ -1095,8 +1150,12 @@ impl Reader<'_> {
         };
         let name = t.required_string("name", problems);
         t.rename("sensor", name.as_ref());
-        t.keys(&["name", "kind", "body", "relative_to"], problems);
+        t.keys(
+            &["name", "kind", "body", "relative_to", "replaces"],
+            problems,
+        );
         RawSensor {
+            replaces: t.boolean("replaces", problems),
             kind: t.text("kind", problems),
             body: t.required_string("body", problems),
             relative_to: t.string("relative_to", problems),

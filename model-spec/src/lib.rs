@@ -5,15 +5,19 @@
 //! problem later (a code generator, about the names it derives) locates it with
 //! [`Linkage::name_span`] and reports it the same way with [`located_diagnostics`].
 
+mod compose;
 mod diagnostic;
 mod document;
 pub mod expr;
 pub mod linkage;
+mod sources;
 mod text;
 mod validate;
 mod writer;
 
-pub use diagnostic::{Diagnostic, Diagnostics, Located, Related, located_diagnostics};
+pub use compose::MAX_EXTENDS_DEPTH;
+pub use diagnostic::{Diagnostic, Diagnostics, Located, Related, located_diagnostics, located_in};
+pub use sources::{SourceFile, Sources};
 pub use expr::{Expr, ExprError, Func};
 pub use linkage::*;
 pub use writer::to_toml;
@@ -21,14 +25,28 @@ pub use writer::to_toml;
 use std::path::{Path, PathBuf};
 
 /// Parses and validates a spec. `file` names it in diagnostics and becomes
-/// [`Linkage::source`].
+/// [`Linkage::source`]; a spec it `extends` is read relative to `file`'s directory.
 pub fn parse_str(source: &str, file: &str) -> Result<Linkage, Diagnostics> {
+    parse_at(source, file, Path::new(file))
+}
+
+/// Like [`parse_str`], for a spec whose name in diagnostics (`file`) is not where it is on disk
+/// (`path`): a spec it `extends` is read relative to `path`'s directory and named relative to
+/// `file`'s (so that a build script can show stable relative names).
+pub fn parse_at(source: &str, file: &str, path: &Path) -> Result<Linkage, Diagnostics> {
     let mut problems = diagnostic::Problems::default();
-    let linkage = document::read(source, &mut problems)
+    let mut sources = Sources::single(file, source);
+    let origin = compose::Origin {
+        dir: path.parent().unwrap_or(Path::new("")),
+        shown_dir: Path::new(file).parent().unwrap_or(Path::new("")),
+        path: path.is_file().then(|| path.to_path_buf()),
+    };
+    let linkage = compose::read(&mut sources, &origin, &mut problems)
         .and_then(|raw| validate::validate(&raw, &mut problems));
     match linkage {
         Some(mut l) if problems.is_empty() => {
             l.source = file.to_string();
+            l.name_spans.sources = sources;
             Ok(l)
         }
         _ => {
@@ -41,7 +59,7 @@ pub fn parse_str(source: &str, file: &str) -> Result<Linkage, Diagnostics> {
                     "here",
                 ));
             }
-            Err(problems.into_diagnostics(source, file))
+            Err(problems.into_diagnostics(&sources))
         }
     }
 }
@@ -98,7 +116,7 @@ pub fn load(path: &Path) -> Result<Linkage, LoadError> {
         path: name.clone(),
         source,
     })?;
-    parse_str(&source, &name).map_err(LoadError::Invalid)
+    parse_at(&source, &name, path).map_err(LoadError::Invalid)
 }
 
 /// The largest spec file read, in bytes: the shipped specs are under 20 kB, and a larger file

@@ -213,6 +213,8 @@ pub enum NameKind {
 #[derive(Debug, Clone, Default)]
 pub struct NameSpans {
     spans: BTreeMap<NameKind, BTreeMap<String, Range<usize>>>,
+    /// The files the spans point into (more than one when the spec extends another).
+    pub sources: crate::Sources,
 }
 
 impl NameSpans {
@@ -285,6 +287,13 @@ impl Linkage {
     /// `body.point` ([`NameKind::Point`]).
     pub fn name_span(&self, kind: NameKind, name: &str) -> Option<Range<usize>> {
         self.name_spans.get(kind, name)
+    }
+
+    /// The files the spec was read from, the main one first (more than one when it extends
+    /// another): the span space of [`Linkage::name_span`], for
+    /// [`located_in`](crate::located_in). Empty for a linkage built by hand.
+    pub fn sources(&self) -> &crate::Sources {
+        &self.name_spans.sources
     }
 
     /// The coordinates in model order: actuated first, then passive.

@@ -329,7 +329,6 @@ pub fn camel_case(name: &str) -> String {
 pub fn clash_diagnostics(
     clash: &NameClash,
     linkage: &model_spec::Linkage,
-    source: &str,
 ) -> model_spec::Diagnostics {
     let span_of = |o: &Origin| match o {
         Origin::Spec { kind, name, .. } => linkage.name_span(*kind, name),
@@ -355,7 +354,7 @@ pub fn clash_diagnostics(
     problem = problem.note(
         "public names of the generated module (constants, functions and types derived from the spec) must be distinct, and distinct from the generator's own; rename one of them",
     );
-    model_spec::located_diagnostics(source, &linkage.source, vec![problem])
+    model_spec::located_in(linkage.sources(), vec![problem])
 }
 
 #[cfg(test)]

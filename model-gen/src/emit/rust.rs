@@ -54,17 +54,17 @@ pub fn generate(model: &Model) -> Result<String, EmitError> {
     Ok(out)
 }
 
-/// [`generate`], with a name clash rendered as a located diagnostic against the spec's
-/// `source` (rustc-style, then its one-line form); other errors as one `error:` line.
-pub fn generate_or_explain(model: &Model, source: &str) -> Result<String, String> {
-    generate(model).map_err(|e| explain(&e, model, source))
+/// [`generate`], with a name clash rendered as a located diagnostic in the spec's files
+/// (rustc-style, then its one-line form); other errors as one `error:` line.
+pub fn generate_or_explain(model: &Model) -> Result<String, String> {
+    generate(model).map_err(|e| explain(&e, model))
 }
 
-/// An emitter error for a person: located in the spec where it can be.
-pub fn explain(e: &EmitError, model: &Model, source: &str) -> String {
+/// An emitter error for a person: located in the spec (the file of each name) where it can be.
+pub fn explain(e: &EmitError, model: &Model) -> String {
     match e {
         EmitError::NameClash { clash, .. } => {
-            let d = namespace::clash_diagnostics(clash, &model.linkage, source);
+            let d = namespace::clash_diagnostics(clash, &model.linkage);
             format!("{}\n\n{}", d.render(), d.one_line())
         }
         other => format!("error: {other}"),

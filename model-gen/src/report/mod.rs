@@ -116,7 +116,7 @@ pub fn write_report(spec: &Path, out_dir: &Path) -> Result<Vec<PathBuf>, ReportE
             source,
         })
     })?;
-    let linkage = model_spec::parse_str(&source, &shown.to_string_lossy())
+    let linkage = model_spec::parse_at(&source, &shown.to_string_lossy(), spec)
         .map_err(|d| ReportError::Spec(model_spec::LoadError::Invalid(d)))?;
     let files = render(&linkage)?;
     std::fs::create_dir_all(out_dir).map_err(|source| ReportError::Io {
