@@ -154,6 +154,19 @@ pub fn gravity_vector_at(_p: &Params, kin: &Kinematics) -> [Real; 3] {
     let t0 = 0.2943 * c_theta_phi;
     [0.24525 * c_theta + t0, t0, 0.0]
 }
+/// Joint friction τ_f(q̇) = viscous·q̇ + coulomb·σ(q̇), σ(v) = v / √(v² + v_s²), of each coordinate's
+/// drive, in tree coordinates (zero without drives); part of the generalized forces beside C q̇ + G.
+///
+/// Cost: 0 add, 0 mul, 0 div, 0 trig, 0 sqrt.
+pub fn joint_friction(_p: &Params, _q: &[Real; N], _qd: &[Real; N]) -> [Real; 3] {
+    [0.0, 0.0, 0.0]
+}
+/// [`joint_friction`] at a configuration whose sines and cosines a [`Kinematics`] holds.
+///
+/// Cost: 0 add, 0 mul, 0 div, 0 trig, 0 sqrt.
+pub fn joint_friction_at(_p: &Params, _kin: &Kinematics, _qd: &[Real; N]) -> [Real; 3] {
+    [0.0, 0.0, 0.0]
+}
 /// Kinetic energy K = ½ q̇ᵀ M(q) q̇ (J).
 ///
 /// Cost: 5 add, 13 mul, 0 div, 1 trig, 0 sqrt.

@@ -131,10 +131,14 @@ pub struct Evaluation {
     pub qd: Vec<f64>,
     /// M_r (NA × NA).
     pub mass_matrix: Matrix,
-    /// h_r = Sᵀ (M Ṡ q̇_a + C q̇ + G).
+    /// h_r = Sᵀ (M Ṡ q̇_a + C q̇ + G + τ_f), τ_f the joint friction (zero without drives).
     pub bias: Vec<f64>,
     /// G_r = Sᵀ G.
     pub gravity: Vec<f64>,
+    /// The joint friction on the actuated coordinates, Sᵀ τ_f(q̇) (part of `bias`).
+    pub friction: Vec<f64>,
+    /// τ_f(q̇) in tree coordinates.
+    pub tree_friction: Vec<f64>,
     /// τ_a = M_r q̈_a + h_r, when q̈_a was given.
     pub tau: Option<Vec<f64>>,
     /// Φ at the solved configuration.
@@ -179,6 +183,7 @@ impl<'m> Evaluator<'m> {
         let mut roots: Vec<_> = d.mass_matrix.iter().flatten().copied().collect();
         roots.extend(d.coriolis.iter().flatten());
         roots.extend(&d.gravity);
+        roots.extend(&d.friction);
         roots.extend(&closures.bias);
         let dynamics = Program::new(&model.arena, &roots);
         let mut roots = Vec::new();
@@ -408,7 +413,8 @@ impl<'m> Evaluator<'m> {
         let mass = Matrix::from_rows(n, n, out[..n * n].to_vec());
         let coriolis = Matrix::from_rows(n, n, out[n * n..2 * n * n].to_vec());
         let gravity = out[2 * n * n..2 * n * n + n].to_vec();
-        let bias = &out[2 * n * n + n..];
+        let friction_tree = out[2 * n * n + n..2 * n * n + 2 * n].to_vec();
+        let bias = &out[2 * n * n + 2 * n..];
         // Ṡ q̇_a: zero in the actuated rows; Φ_p (Ṡ q̇_a)_p = −Φ̇_q q̇ below.
         let mut sdot_qd = vec![0.0; n];
         if let Some(lu) = &passive {
@@ -419,9 +425,12 @@ impl<'m> Evaluator<'m> {
         let mass_r = st.mul(&mass).mul(&s);
         let m_sdot = mass.mul_vec(&sdot_qd);
         let c_qd = coriolis.mul_vec(&qd);
-        let full: Vec<f64> = (0..n).map(|i| m_sdot[i] + c_qd[i] + gravity[i]).collect();
+        let full: Vec<f64> = (0..n)
+            .map(|i| m_sdot[i] + c_qd[i] + gravity[i] + friction_tree[i])
+            .collect();
         let h_r = st.mul_vec(&full);
         let g_r = st.mul_vec(&gravity);
+        let friction = st.mul_vec(&friction_tree);
         let (qdda, tau): (Option<Vec<f64>>, Option<Vec<f64>>) = match acceleration {
             Acceleration::None => (None, None),
             Acceleration::Given(a) => {
@@ -448,7 +457,9 @@ impl<'m> Evaluator<'m> {
         let lambda = match (&qdd_tree, &passive) {
             (Some(qdd), Some(lu)) => {
                 let mq = mass.mul_vec(qdd);
-                let rows: Vec<f64> = (na..n).map(|i| mq[i] + c_qd[i] + gravity[i]).collect();
+                let rows: Vec<f64> = (na..n)
+                    .map(|i| mq[i] + c_qd[i] + gravity[i] + friction_tree[i])
+                    .collect();
                 Some(lu.solve_transposed(&rows))
             }
             (Some(_), None) => Some(Vec::new()),
@@ -528,6 +539,8 @@ impl<'m> Evaluator<'m> {
             mass_matrix: mass_r,
             bias: h_r,
             gravity: g_r,
+            friction,
+            tree_friction: friction_tree,
             tau,
             closure_residual: asm.residual,
             transmission: asm.transmission,

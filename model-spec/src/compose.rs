@@ -46,7 +46,10 @@ pub(crate) fn read(
             problems.push(
                 Problem::new(
                     extends.span.clone(),
-                    format!("a spec may extend at most {} others in a chain", MAX_EXTENDS_DEPTH - 1),
+                    format!(
+                        "a spec may extend at most {} others in a chain",
+                        MAX_EXTENDS_DEPTH - 1
+                    ),
                     "one `extends` too many",
                 )
                 .note("make the chain shorter: merge two of its specs"),
@@ -192,7 +195,10 @@ fn merge_model(base: RawModel, spec: RawModel, problems: &mut Problems) -> RawMo
 /// The keys the extending spec gives for an inherited parameter replace the base's; a value
 /// or an expression replaces both (a parameter has one or the other).
 fn override_parameter(base: &mut RawParam, spec: RawParam) {
-    if spec.value.is_some() || spec.expr.is_some() || spec.keys.has("value") || spec.keys.has("expr")
+    if spec.value.is_some()
+        || spec.expr.is_some()
+        || spec.keys.has("value")
+        || spec.keys.has("expr")
     {
         base.value = spec.value;
         base.expr = spec.expr;

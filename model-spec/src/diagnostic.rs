@@ -163,7 +163,6 @@ impl<'s> Excerpt<'s> {
                 .collect(),
         }
     }
-
 }
 
 /// The source lines a diagnostic shows, safe to print, and its spans (primary first) in them.

@@ -146,10 +146,37 @@ pub(crate) struct RawJoint {
     pub axis: Option<Vector>,
     pub actuated: Option<Sp<bool>>,
     pub limits: Option<Pair>,
+    /// `drive = { ... }` (or a `[joints.drive]` table).
+    pub drive: Option<RawDrive>,
+    /// `armature = ...`: shorthand for a drive with only an armature.
+    pub armature: Option<Num>,
     /// `replaces = true`: in a spec that extends another, this item replaces the inherited
     /// one of the same name.
     pub replaces: Option<Sp<bool>>,
 }
+
+/// A joint's drive as written: every key optional (defaults in `validate::drives`).
+#[derive(Debug, Clone)]
+pub(crate) struct RawDrive {
+    pub gear_ratio: Option<Num>,
+    pub rotor_inertia: Option<Num>,
+    pub armature: Option<Num>,
+    pub viscous: Option<Num>,
+    pub coulomb: Option<Num>,
+    pub coulomb_velocity: Option<Num>,
+    pub stiffness: Option<Num>,
+}
+
+/// The keys of a drive table.
+pub(crate) const DRIVE_KEYS: [&str; 7] = [
+    "gear_ratio",
+    "rotor_inertia",
+    "armature",
+    "viscous",
+    "coulomb",
+    "coulomb_velocity",
+    "stiffness",
+];
 
 /// A point on a body: `{ body = "...", point = "..." }` or `{ body = "...", position = [...] }`.
 #[derive(Debug, Clone)]
@@ -254,6 +281,14 @@ const ALL_KEYS: &[&str] = &[
     "position",
     "relative_to",
     "working_modes",
+    "drive",
+    "armature",
+    "gear_ratio",
+    "rotor_inertia",
+    "viscous",
+    "coulomb",
+    "coulomb_velocity",
+    "stiffness",
 ];
 
 /// Most TOML syntax errors reported for one file: after a real syntax error the parser's
@@ -1029,9 +1064,26 @@ impl Reader<'_> {
                 "actuated",
                 "limits",
                 "replaces",
+                "drive",
+                "armature",
             ],
             problems,
         );
+        let drive = t.table_field("drive", problems).map(|d| {
+            let mut d = d;
+            d.what = format!("the drive of {}", t.what);
+            d.keys(&DRIVE_KEYS, problems);
+            let num = |key: &str, problems: &mut Problems| self.field_number(&d, key, problems);
+            RawDrive {
+                gear_ratio: num("gear_ratio", problems),
+                rotor_inertia: num("rotor_inertia", problems),
+                armature: num("armature", problems),
+                viscous: num("viscous", problems),
+                coulomb: num("coulomb", problems),
+                coulomb_velocity: num("coulomb_velocity", problems),
+                stiffness: num("stiffness", problems),
+            }
+        });
         RawJoint {
             replaces: t.boolean("replaces", problems),
             header: t.header.clone(),
@@ -1053,6 +1105,8 @@ impl Reader<'_> {
             axis: self.field_vector(&t, "axis", problems),
             actuated: t.boolean("actuated", problems),
             limits: self.field_pair(&t, "limits", problems),
+            drive,
+            armature: self.field_number(&t, "armature", problems),
             keys,
             coordinate,
         }

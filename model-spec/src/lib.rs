@@ -17,9 +17,9 @@ mod writer;
 
 pub use compose::MAX_EXTENDS_DEPTH;
 pub use diagnostic::{Diagnostic, Diagnostics, Located, Related, located_diagnostics, located_in};
-pub use sources::{SourceFile, Sources};
 pub use expr::{Expr, ExprError, Func};
 pub use linkage::*;
+pub use sources::{SourceFile, Sources};
 pub use writer::to_toml;
 
 use std::path::{Path, PathBuf};

@@ -110,7 +110,73 @@ pub struct Joint {
     pub actuated: bool,
     /// Allowed coordinate range `[min, max]` (rad or m), if given.
     pub limits: Option<(f64, f64)>,
+    /// The drive at this joint (motor and gear inertia, friction), if the spec gives one.
+    pub drive: Option<Drive>,
 }
+
+/// A joint's drive: a motor behind a gear, and the joint's friction. Every value is an
+/// expression over the parameters (so that identification can set it). Units are those of
+/// the joint's coordinate: rad and N·m for a revolute joint, m and N for a prismatic one.
+///
+/// The drive enters the dynamics as Pinocchio's `armature` does: the joint's diagonal entry
+/// of M gains the reflected inertia [`Drive::reflected_inertia`] (constant, so C and G are
+/// unchanged), and the generalized forces gain the friction τ_f = viscous·q̇ + coulomb·σ(q̇),
+/// σ(v) = v / √(v² + v_s²), a smooth sign (|σ| < 1, σ(±v_s) = ±0.71, ±0.995 at 10 v_s).
+/// Neglected: the rotor's own motion with the link that carries the motor (the gyroscopic
+/// and parent-rotation terms of a rotor model, of relative order 1/G), gear elasticity and
+/// backlash, and friction that depends on load.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Drive {
+    /// Motor turns per joint turn (G; default 1).
+    pub gear_ratio: Expr,
+    /// Rotor (and gear input) inertia on the motor side, kg·m² (default 0).
+    pub rotor_inertia: Expr,
+    /// Inertia at the joint beside the rotor's (default 0), kg·m² or kg.
+    pub armature: Expr,
+    /// Viscous friction at the joint (default 0), N·m·s/rad or N·s/m.
+    pub viscous: Expr,
+    /// Coulomb friction at the joint (default 0), N·m or N.
+    pub coulomb: Expr,
+    /// v_s of the smooth sign (default 0.01 rad/s or m/s): below it Coulomb friction fades.
+    pub coulomb_velocity: Expr,
+    /// A series elastic drive's spring stiffness (N·m/rad or N/m): the rotor then sits behind
+    /// the spring, its inertia is the drive's own state and is not reflected into M.
+    pub stiffness: Option<Expr>,
+}
+
+impl Drive {
+    /// A drive with only an inertia at the joint (`armature = …`).
+    pub fn armature(armature: Expr) -> Self {
+        Drive {
+            gear_ratio: Expr::Num(1.0),
+            rotor_inertia: Expr::Num(0.0),
+            armature,
+            viscous: Expr::Num(0.0),
+            coulomb: Expr::Num(0.0),
+            coulomb_velocity: Expr::Num(DEFAULT_COULOMB_VELOCITY),
+            stiffness: None,
+        }
+    }
+
+    /// The inertia the drive adds to its coordinate's diagonal of M: armature + G²·J_rotor
+    /// for a rigid drive, the armature alone behind a spring.
+    pub fn reflected_inertia(&self) -> Expr {
+        if self.stiffness.is_some() {
+            return self.armature.clone();
+        }
+        let g2 = Expr::Pow(Box::new(self.gear_ratio.clone()), 2);
+        Expr::Add(
+            Box::new(self.armature.clone()),
+            Box::new(Expr::Mul(
+                Box::new(g2),
+                Box::new(self.rotor_inertia.clone()),
+            )),
+        )
+    }
+}
+
+/// The default `coulomb_velocity` v_s of a drive's smooth sign (rad/s or m/s).
+pub const DEFAULT_COULOMB_VELOCITY: f64 = 0.01;
 
 /// Default assembly mode of a loop: the sign of the determinant of that loop's passive
 /// constraint Jacobian (∂Φ/∂q_p for the passive coordinates the loop determines) at the
@@ -400,7 +466,37 @@ impl Linkage {
             values.insert(p.name.clone(), v);
         }
         self.check_bodies(&values)?;
+        self.check_drives(&values)?;
         Ok(values)
+    }
+
+    /// The rules validation applies to each drive at the defaults, applied to `values`.
+    fn check_drives(&self, values: &BTreeMap<String, f64>) -> Result<(), ParamError> {
+        for j in &self.joints {
+            let Some(d) = &j.drive else { continue };
+            let mut items = vec![
+                ("gear_ratio", &d.gear_ratio),
+                ("rotor_inertia", &d.rotor_inertia),
+                ("armature", &d.armature),
+                ("viscous", &d.viscous),
+                ("coulomb", &d.coulomb),
+                ("coulomb_velocity", &d.coulomb_velocity),
+            ];
+            if let Some(k) = &d.stiffness {
+                items.push(("stiffness", k));
+            }
+            for (key, e) in items {
+                let v = e.eval(values);
+                let rule = crate::validate::drive_rule(key);
+                if !v.is_finite() || !rule.holds(v) {
+                    return Err(ParamError::Drive {
+                        joint: j.name.clone(),
+                        problem: format!("its `{key}` would be {v}, it {}", rule.words()),
+                    });
+                }
+            }
+        }
+        Ok(())
     }
 
     /// The rules the spec's validation applies to its bodies at the defaults, applied to
@@ -498,4 +594,8 @@ pub enum ParamError {
     NotPositive { name: String, value: f64 },
     #[error("with these parameter values body `{body}` is not a real body: {problem}")]
     Body { body: String, problem: String },
+    #[error(
+        "with these parameter values the drive of joint `{joint}` is not a real drive: {problem}"
+    )]
+    Drive { joint: String, problem: String },
 }

@@ -227,6 +227,23 @@ impl Writer {
                 let limits = self.floats(&[min, max]);
                 self.line("limits", limits);
             }
+            if let Some(d) = &j.drive {
+                let mut parts: Vec<String> = [
+                    ("gear_ratio", &d.gear_ratio),
+                    ("rotor_inertia", &d.rotor_inertia),
+                    ("armature", &d.armature),
+                    ("viscous", &d.viscous),
+                    ("coulomb", &d.coulomb),
+                    ("coulomb_velocity", &d.coulomb_velocity),
+                ]
+                .iter()
+                .map(|(k, e)| format!("{k} = {}", number(e)))
+                .collect();
+                if let Some(k) = &d.stiffness {
+                    parts.push(format!("stiffness = {}", number(k)));
+                }
+                self.line("drive", format!("{{ {} }}", parts.join(", ")));
+            }
         }
 
         for c in &l.closures {

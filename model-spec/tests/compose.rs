@@ -8,7 +8,8 @@ use std::path::{Path, PathBuf};
 
 /// A scratch directory of its own per test (tests run in parallel).
 fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("model-spec-compose-{}-{name}", std::process::id()));
+    let dir =
+        std::env::temp_dir().join(format!("model-spec-compose-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     dir
@@ -21,7 +22,12 @@ fn write(dir: &Path, file: &str, text: &str) -> PathBuf {
 }
 
 fn param(l: &Linkage, name: &str) -> f64 {
-    match l.parameters.iter().find(|p| p.name == name).map(|p| &p.kind) {
+    match l
+        .parameters
+        .iter()
+        .find(|p| p.name == name)
+        .map(|p| &p.kind)
+    {
         Some(ParamKind::Fixed { value }) => *value,
         Some(ParamKind::Runtime { default, .. }) => *default,
         other => panic!("parameter {name}: {other:?}"),
@@ -81,9 +87,15 @@ fn the_leg_model_takes_the_device_dimensions_from_the_device_spec() {
     let device = std::fs::read_to_string(shipped_specs_dir().join("knee_5bar.toml")).unwrap();
     let leg = std::fs::read_to_string(shipped_specs_dir().join("knee_5bar_leg.toml")).unwrap();
     assert!(leg.contains("extends = \"knee_5bar.toml\""));
-    assert!(!leg.contains("[parameters.L1]"), "L1 is written twice again");
+    assert!(
+        !leg.contains("[parameters.L1]"),
+        "L1 is written twice again"
+    );
     let edited = device.replacen("value = 0.6119", "value = 0.65", 1);
-    assert_ne!(edited, device, "knee_5bar.toml no longer gives L1 = 0.6119 first");
+    assert_ne!(
+        edited, device,
+        "knee_5bar.toml no longer gives L1 = 0.6119 first"
+    );
     write(&dir, "knee_5bar.toml", &edited);
     let leg_path = write(&dir, "knee_5bar_leg.toml", &leg);
     let device = load(&dir.join("knee_5bar.toml")).unwrap();
@@ -102,7 +114,12 @@ fn the_leg_model_takes_the_device_dimensions_from_the_device_spec() {
     assert_eq!(leg.task_points[0].working_modes.len(), 3);
     assert_eq!(device.task_points[0].working_modes.len(), 2);
     // Both files are the leg model's sources, the leg first.
-    let names: Vec<&str> = leg.sources().files().iter().map(|f| f.name.as_str()).collect();
+    let names: Vec<&str> = leg
+        .sources()
+        .files()
+        .iter()
+        .map(|f| f.name.as_str())
+        .collect();
     assert_eq!(names.len(), 2);
     assert!(names[1].ends_with("knee_5bar.toml"), "{names:?}");
 }
@@ -176,7 +193,10 @@ fn a_reused_name_needs_replaces_and_replaces_needs_a_name() {
     let item = &d.items[0];
     assert!(item.file.ends_with("dup.toml"), "{d}");
     assert!(item.message.contains("already defined"), "{d}");
-    assert!(item.notes.iter().any(|n| n.contains("replaces = true")), "{d}");
+    assert!(
+        item.notes.iter().any(|n| n.contains("replaces = true")),
+        "{d}"
+    );
     assert!(item.related[0].file.ends_with("base.toml"), "{d}");
     // Both files appear in the rendering, each with its own line.
     let rendered = d.render();
@@ -226,7 +246,11 @@ fn cycles_missing_files_long_chains_and_a_new_kind_are_refused() {
 
     // Not a regular file: refused before reading.
     let device = write(&dir, "device.toml", "extends = \"/dev/zero\"\n");
-    assert!(errors(&device).items[0].message.contains("not a regular file"));
+    assert!(
+        errors(&device).items[0]
+            .message
+            .contains("not a regular file")
+    );
 
     write(&dir, "s0.toml", BASE);
     for i in 1..=MAX_EXTENDS_DEPTH {

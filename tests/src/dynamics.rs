@@ -25,6 +25,8 @@ pub struct TreeDynamics {
     /// C(q, q̇) q̇, from Lagrange's equations: Ṁ q̇ − ∂K/∂q.
     pub coriolis: DVector<f64>,
     pub gravity: DVector<f64>,
+    /// Joint friction τ_f(q̇) of the drives (zero without drives).
+    pub friction: DVector<f64>,
 }
 
 /// Checks that a coordinate vector has the model's length.
@@ -91,6 +93,10 @@ impl NumericModel {
                 + w.dot(&(self.world_inertia(b, &m.rotation) * w)))
                 * constant::<T>(0.5);
         }
+        // Each drive's inertia turns with its own coordinate: ½ a q̇².
+        for (d, v) in self.drives.iter().zip(qd) {
+            k += *v * *v * constant::<T>(0.5 * d.inertia);
+        }
         k
     }
 
@@ -131,6 +137,9 @@ impl NumericModel {
                     }
                 }
             }
+        }
+        for (k, d) in self.drives.iter().enumerate() {
+            m[(k, k)] += constant::<T>(d.inertia);
         }
         m
     }
@@ -245,6 +254,14 @@ impl NumericModel {
             mass: self.mass_from_columns(&columns),
             coriolis: self.coriolis_vector(q, qd)?,
             gravity: self.gravity_from_columns(&columns),
+            friction: self.friction(qd),
+        })
+    }
+
+    /// τ_f(q̇), per coordinate.
+    pub fn friction(&self, qd: &[f64]) -> DVector<f64> {
+        DVector::from_fn(self.n(), |k, _| {
+            self.drives.get(k).map_or(0.0, |d| d.friction(qd[k]))
         })
     }
 }

@@ -53,6 +53,29 @@ pub struct ClosurePoints {
     pub passive: Vec<usize>,
 }
 
+/// A coordinate's drive, evaluated: the inertia it adds at the joint and its friction.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct DriveValues {
+    /// G² J_rotor + armature (rigid drive) or the armature alone (behind a series spring).
+    pub inertia: f64,
+    pub viscous: f64,
+    pub coulomb: f64,
+    /// v_s of the smooth sign v / √(v² + v_s²).
+    pub coulomb_velocity: f64,
+}
+
+impl DriveValues {
+    /// τ_f at the joint velocity `v`.
+    pub fn friction(&self, v: f64) -> f64 {
+        let smooth_sign = if self.coulomb == 0.0 {
+            0.0
+        } else {
+            v / v.hypot(self.coulomb_velocity)
+        };
+        self.viscous * v + self.coulomb * smooth_sign
+    }
+}
+
 /// The numeric model of a linkage.
 #[derive(Debug, Clone)]
 pub struct NumericModel {
@@ -74,6 +97,8 @@ pub struct NumericModel {
     pub limits: Vec<Option<(f64, f64)>>,
     /// Per coordinate (model order): whether it is a prismatic coordinate.
     pub prismatic: Vec<bool>,
+    /// Per coordinate (model order): its drive (zero without one).
+    pub drives: Vec<DriveValues>,
     /// A characteristic length of the mechanism (largest distance in the spec), for ranges
     /// of prismatic coordinates and for scaling tolerances.
     pub length_scale: f64,
@@ -246,8 +271,30 @@ impl NumericModel {
         for j in &joints {
             prismatic[j.coordinate] = j.prismatic;
         }
+        let mut drives = vec![DriveValues::default(); n];
         for (k, c) in coords.iter().enumerate() {
-            limits[k] = linkage.joints[c.joint].limits;
+            let j = &linkage.joints[c.joint];
+            limits[k] = j.limits;
+            if let Some(d) = &j.drive {
+                let what = |key: &str| format!("`{key}` of the drive of joint `{}`", j.name);
+                let gear = eval(&d.gear_ratio, &values, || what("gear_ratio"))?;
+                let rotor = eval(&d.rotor_inertia, &values, || what("rotor_inertia"))?;
+                let armature = eval(&d.armature, &values, || what("armature"))?;
+                // Behind a series spring the rotor is the drive's own state, not the link's.
+                let reflected = if d.stiffness.is_some() {
+                    0.0
+                } else {
+                    gear * gear * rotor
+                };
+                drives[k] = DriveValues {
+                    inertia: armature + reflected,
+                    viscous: eval(&d.viscous, &values, || what("viscous"))?,
+                    coulomb: eval(&d.coulomb, &values, || what("coulomb"))?,
+                    coulomb_velocity: eval(&d.coulomb_velocity, &values, || {
+                        what("coulomb_velocity")
+                    })?,
+                };
+            }
         }
 
         let mut length_scale: f64 = 0.0;
@@ -281,6 +328,7 @@ impl NumericModel {
             parameters: values,
             limits,
             prismatic,
+            drives,
             length_scale,
         };
         let dim = model.dim();

@@ -128,7 +128,7 @@ impl NumericModel {
         let st = s.transpose();
         Ok(ReducedDynamics {
             mass: &st * &tree.mass * &s,
-            bias: &st * (&tree.mass * sdot_qd + &tree.coriolis + &tree.gravity),
+            bias: &st * (&tree.mass * sdot_qd + &tree.coriolis + &tree.gravity + &tree.friction),
             gravity: &st * &tree.gravity,
         })
     }
@@ -194,7 +194,7 @@ impl NumericModel {
         let mut tau_full = DVector::zeros(n);
         tau_full.rows_mut(0, self.na()).copy_from_slice(tau);
         rhs.rows_mut(0, n)
-            .copy_from(&(tau_full - &tree.coriolis - &tree.gravity));
+            .copy_from(&(tau_full - &tree.coriolis - &tree.gravity - &tree.friction));
         if nc > 0 {
             rhs.rows_mut(n, nc)
                 .copy_from(&(-self.closure_bias(q, qd.as_slice())?));

@@ -57,6 +57,9 @@ pub struct Reduction {
     pub mass: Vec<Vec<ExprId>>,
     pub coriolis_qd: Vec<ExprId>,
     pub gravity: Vec<ExprId>,
+    /// Lowered drive inertia (on M's diagonal) and joint friction at q̇ = S q̇_a.
+    pub drive_inertia: Vec<ExprId>,
+    pub friction: Vec<ExprId>,
     /// Lowered Φ_q, and the loop steps as (closure rows, unknown columns).
     jac: Vec<Vec<ExprId>>,
     steps: Vec<(Vec<usize>, Vec<usize>)>,
@@ -205,6 +208,8 @@ impl Reduction {
             mass: Vec::new(),
             coriolis_qd: Vec::new(),
             gravity: Vec::new(),
+            drive_inertia: Vec::new(),
+            friction: Vec::new(),
             jac,
             steps,
             inverses,
@@ -286,6 +291,21 @@ impl Reduction {
             .gravity
             .iter()
             .map(|e| low.lower(*e))
+            .collect();
+        r.drive_inertia = model
+            .dynamics
+            .drive_inertia
+            .iter()
+            .map(|e| low.lower(*e))
+            .collect();
+        r.friction = model
+            .dynamics
+            .friction
+            .iter()
+            .map(|e| {
+                let l = low.lower(*e);
+                r.at_velocity(&mut low.arena, l)
+            })
             .collect();
         r.mass = mass;
         r.qd = qd;
@@ -451,9 +471,21 @@ impl Reduction {
             .collect()
     }
 
-    /// M w + C q̇ + G: the generalized forces of the motion with accelerations `w`, by the
-    /// Newton–Euler pass (no mass matrix, no Christoffel symbols) or the Lagrangian terms.
+    /// M w + C q̇ + G + τ_f: the generalized forces of the motion with accelerations `w`, by
+    /// the Newton–Euler pass (no mass matrix, no Christoffel symbols) plus the drives'
+    /// inertia, or the Lagrangian terms (whose M holds it); the joint friction in both.
     pub fn forces(&self, low: &mut Lowering, model: &Model, w: &[ExprId]) -> Vec<ExprId> {
+        let rigid = self.rigid_forces(low, model, w);
+        let a = &mut low.arena;
+        rigid
+            .iter()
+            .zip(&self.friction)
+            .map(|(f, t)| a.add2(*f, *t))
+            .collect()
+    }
+
+    /// M w + C q̇ + G without friction.
+    fn rigid_forces(&self, low: &mut Lowering, model: &Model, w: &[ExprId]) -> Vec<ExprId> {
         // The Newton–Euler passes run at q̇ = S q̇_a and q̈ = `w`, each body's vectors named.
         let raw = match self.forces_by {
             ForceForm::Lagrange => return self.lagrange_forces(&mut low.arena, w),
@@ -475,7 +507,21 @@ impl Reduction {
                 w,
             ),
         };
-        raw.iter().map(|e| low.lower(*e)).collect()
+        let lowered: Vec<ExprId> = raw.iter().map(|e| low.lower(*e)).collect();
+        let a = &mut low.arena;
+        lowered
+            .iter()
+            .zip(&self.drive_inertia)
+            .zip(w)
+            .map(|((f, i), w)| {
+                if a.is_zero(*i) {
+                    *f
+                } else {
+                    let t = a.mul2(*i, *w);
+                    a.add2(*f, t)
+                }
+            })
+            .collect()
     }
 
     /// M w + C q̇ + G from the Lagrangian's M, C and G.

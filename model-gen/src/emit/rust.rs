@@ -234,6 +234,7 @@ const ITEMS: &[(&str, &str)] = &[
     ("mass_matrix", "function"),
     ("coriolis_matrix", "function"),
     ("gravity_vector", "function"),
+    ("joint_friction", "function"),
     ("kinetic_energy", "function"),
     ("potential_energy", "function"),
     ("closure_residual", "function"),
@@ -252,6 +253,7 @@ const ITEMS: &[(&str, &str)] = &[
     ("mass_matrix_at", "function"),
     ("coriolis_matrix_at", "function"),
     ("gravity_vector_at", "function"),
+    ("joint_friction_at", "function"),
     ("kinetic_energy_at", "function"),
     ("potential_energy_at", "function"),
     ("closure_residual_at", "function"),
@@ -1054,7 +1056,7 @@ impl<'m> Emitter<'m> {
         }];
         let dynamics = model.dynamics.clone();
         let closures = model.closures.clone();
-        let symbolic: [SymbolicFn; 8] = [
+        let symbolic: [SymbolicFn; 9] = [
             (
                 "mass_matrix",
                 "Mass matrix M(q) in tree coordinates (symmetric positive definite).",
@@ -1074,6 +1076,13 @@ impl<'m> Emitter<'m> {
                 "Gravity vector G(q) = ∂V/∂q in tree coordinates.",
                 false,
                 vec![dynamics.gravity],
+                Shape::Vector,
+            ),
+            (
+                "joint_friction",
+                "Joint friction τ_f(q̇) = viscous·q̇ + coulomb·σ(q̇), σ(v) = v / √(v² + v_s²), of each coordinate's\ndrive, in tree coordinates (zero without drives); part of the generalized forces beside C q̇ + G.",
+                true,
+                vec![dynamics.friction],
                 Shape::Vector,
             ),
             (
@@ -2261,7 +2270,10 @@ fn projection() -> TokenStream {
             let sqd = ::model_kernel::projection::acceleration_bias::<_, N, NA, NP, NC>(&jac, &closure_bias(p, q, &qd))?;
             let mass = mass_matrix(p, q);
             let gravity = gravity_vector(p, q);
-            let tree_bias = ::model_kernel::projection::generalized_forces(&mass, &sqd, &coriolis_matrix(p, q, &qd), &qd, &gravity);
+            let mut tree_bias = ::model_kernel::projection::generalized_forces(&mass, &sqd, &coriolis_matrix(p, q, &qd), &qd, &gravity);
+            for (b, f) in tree_bias.iter_mut().zip(joint_friction(p, q, &qd)) {
+                *b += f;
+            }
             ::model_kernel::projection::reduce(&mass, &vel_map, &tree_bias, &gravity)
         }
         /// Inverse dynamics τ = M_r q̈_a + h_r (actuator torques or forces).
@@ -2289,7 +2301,10 @@ fn projection() -> TokenStream {
             let jac = closure_jacobian(p, q);
             let sqd = ::model_kernel::projection::acceleration_bias::<_, N, NA, NP, NC>(&jac, &closure_bias(p, q, &qd))?;
             let qdd = ::model_kernel::projection::full_acceleration(&vel_map, qdd_a, &sqd);
-            let forces = ::model_kernel::projection::generalized_forces(&mass_matrix(p, q), &qdd, &coriolis_matrix(p, q, &qd), &qd, &gravity_vector(p, q));
+            let mut forces = ::model_kernel::projection::generalized_forces(&mass_matrix(p, q), &qdd, &coriolis_matrix(p, q, &qd), &qd, &gravity_vector(p, q));
+            for (b, f) in forces.iter_mut().zip(joint_friction(p, q, &qd)) {
+                *b += f;
+            }
             ::model_kernel::projection::closure_multipliers::<_, N, NA, NP, NC>(&jac, &forces)
         }
     }

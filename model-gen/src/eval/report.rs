@@ -17,6 +17,8 @@ impl Evaluation {
         out.insert("M".into(), json!(self.mass_matrix.to_nested()));
         out.insert("h".into(), json!(self.bias));
         out.insert("G".into(), json!(self.gravity));
+        out.insert("friction".into(), json!(self.friction));
+        out.insert("friction_tree".into(), json!(self.tree_friction));
         if let Some(tau) = &self.tau {
             out.insert("tau".into(), json!(tau));
         }
@@ -77,6 +79,13 @@ impl Evaluation {
         }
         let _ = writeln!(s, "  h = [{}]   Sᵀ(M Ṡq̇ + C q̇ + G)", numbers(&self.bias));
         let _ = writeln!(s, "  G = [{}]", numbers(&self.gravity));
+        if self.tree_friction.iter().any(|f| *f != 0.0) {
+            let _ = writeln!(
+                s,
+                "  friction = [{}]   Sᵀ τ_f (joint friction, included in h)",
+                numbers(&self.friction)
+            );
+        }
         if let Some(tau) = &self.tau {
             let _ = writeln!(s, "  tau = [{}]   (M q̈ + h)", numbers(tau));
         }

@@ -9,7 +9,7 @@ use model_spec::{Inertia, JointType, Kind, Linkage};
 
 use super::kinematics::{M3, TreeKinematics, V3, path_to_ground, vec3};
 use super::symbols::{CoordinateSymbols, translate};
-use super::{EXPANDED_UP_TO, crba};
+use super::{EXPANDED_UP_TO, crba, drives};
 
 /// The tree-coordinate dynamics.
 #[derive(Debug, Clone)]
@@ -22,6 +22,10 @@ pub struct TreeDynamics {
     pub coriolis: Vec<Vec<ExprId>>,
     /// G(q) = ∂V/∂q.
     pub gravity: Vec<ExprId>,
+    /// Each coordinate's drive inertia (already on M's diagonal; zero without a drive).
+    pub drive_inertia: Vec<ExprId>,
+    /// Joint friction τ_f(q̇), in the velocity symbols (zero without a drive).
+    pub friction: Vec<ExprId>,
     pub kinetic_energy: ExprId,
     pub potential_energy: ExprId,
 }
@@ -197,6 +201,16 @@ pub fn derive(
     if n > EXPANDED_UP_TO {
         mass = crba::mass_matrix(arena, linkage, coords, tree, &com_world);
     }
+    // Drive inertia on the diagonal (constant: C and G do not change).
+    let drive_inertia = drives::inertia(arena, linkage, coords);
+    for (i, a) in drive_inertia.iter().enumerate() {
+        if !arena.is_zero(*a) {
+            let m = arena.add2(mass[i][i], *a);
+            mass[i][i] = arena.expand(m);
+        }
+    }
+    let qd_syms: Vec<ExprId> = coords.iter().map(|c| arena.sym(c.qd)).collect();
+    let friction = drives::friction(arena, linkage, coords, &qd_syms);
     let mut ke_terms = Vec::new();
     for i in 0..n {
         for j in 0..n {
@@ -211,6 +225,8 @@ pub fn derive(
         mass_matrix: mass,
         coriolis,
         gravity,
+        drive_inertia,
+        friction,
         kinetic_energy,
         potential_energy: potential,
     }

@@ -6,6 +6,7 @@
 
 pub mod closure;
 pub mod crba;
+pub mod drives;
 pub mod dyad;
 pub mod dynamics;
 pub mod kinematics;

@@ -136,7 +136,14 @@ pub(crate) fn check(cx: &Cx, raw: &[RawBody], problems: &mut Problems) -> (Vec<B
                 .unwrap_or(b.header.clone()),
         });
 
+        // `mass = 0` written as a number: a massless body (a U-joint's cross, a frame of a
+        // URDF link without `<inertial>`), which must then have no inertia either.
+        let massless = b
+            .mass
+            .as_ref()
+            .is_some_and(|m| matches!(m.expr, Expr::Num(v) if v == 0.0));
         let mass = match &b.mass {
+            Some(m) if massless => m.expr.clone(),
             Some(m) => {
                 let (e, v) = cx.scalar(m, &format!("the mass of {what}"), problems);
                 if let Some(v) = v
@@ -265,4 +272,13 @@ fn inertia(cx: &Cx, b: &RawBody, what: &str, problems: &mut Problems) -> Inertia
 
 fn fmt3(v: [f64; 3]) -> String {
     format!("{:.4e}, {:.4e}, {:.4e}", v[0], v[1], v[2])
+}
+
+/// Whether every inertia component is the literal 0.
+pub(crate) fn inertia_is_zero(inertia: &Inertia) -> bool {
+    let zero = |e: &Expr| matches!(e, Expr::Num(v) if *v == 0.0);
+    match inertia {
+        Inertia::Planar(e) => zero(e),
+        Inertia::Full(es) => es.iter().all(zero),
+    }
 }

@@ -111,6 +111,7 @@ pub(crate) fn check(
                 None
             }
         });
+        let drive = super::drives::check(cx, j, &what, problems);
         let header = j.header.clone();
         out.edges.push(Edge {
             parent,
@@ -139,6 +140,7 @@ pub(crate) fn check(
             axis,
             actuated: j.actuated.as_ref().is_some_and(|a| a.value),
             limits,
+            drive,
         });
     }
     out

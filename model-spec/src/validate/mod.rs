@@ -6,6 +6,7 @@
 
 mod attach;
 mod bodies;
+mod drives;
 pub(crate) mod inertia;
 mod joints;
 mod names;
@@ -18,6 +19,14 @@ use crate::expr::Expr;
 use crate::linkage::{Kind, Linkage, Vec3};
 use names::check_identifier;
 use params::ParamEnv;
+
+/// The rule a drive key's value follows (`Linkage::parameter_values` holds overrides to it).
+pub(crate) fn drive_rule(key: &str) -> drives::Rule {
+    drives::RULES
+        .iter()
+        .find(|(k, _)| *k == key)
+        .map_or(drives::Rule::NotNegative, |(_, r)| *r)
+}
 
 /// What the checks share: the spec kind (if it is valid) and the parameter environment.
 pub(crate) struct Cx {
@@ -152,6 +161,9 @@ pub(crate) fn validate(raw: &RawSpec, problems: &mut Problems) -> Option<Linkage
         mobility(kind, &joints.joints, closures.len(), &model_span, problems);
     }
 
+    if problems.is_empty() && closures.is_empty() {
+        massless_subtrees(&bodies, &joints.joints, &raw.joints, problems);
+    }
     if !problems.is_empty() {
         return None;
     }
@@ -175,6 +187,60 @@ pub(crate) fn validate(raw: &RawSpec, problems: &mut Problems) -> Option<Linkage
         sensors,
         name_spans: names::spans(raw),
     })
+}
+
+/// In a tree, a joint that moves only massless bodies and carries no drive inertia gives M a
+/// zero row: nothing resists its acceleration, and forward dynamics has no answer. (In a
+/// closed chain the loop may couple such a coordinate to others; there it is allowed.)
+fn massless_subtrees(
+    bodies: &[crate::linkage::Body],
+    joints: &[crate::linkage::Joint],
+    raw: &[crate::document::RawJoint],
+    problems: &mut Problems,
+) {
+    use crate::linkage::BodyRef;
+    let literal_zero = |e: &Expr| matches!(e, Expr::Num(v) if *v == 0.0);
+    // Whether each body's subtree (itself and everything it carries) has mass.
+    let mut has_mass: Vec<bool> = bodies
+        .iter()
+        .map(|b| !literal_zero(&b.mass) || !bodies::inertia_is_zero(&b.inertia))
+        .collect();
+    // Children before parents: repeat until nothing changes (bounded by the depth).
+    for _ in 0..joints.len() {
+        let mut changed = false;
+        for j in joints {
+            if let BodyRef::Body(p) = j.parent
+                && has_mass.get(j.child).copied().unwrap_or(false)
+                && !has_mass[p]
+            {
+                has_mass[p] = true;
+                changed = true;
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
+    for (j, r) in joints.iter().zip(raw) {
+        let drive_inertia = j.drive.as_ref().is_some_and(|d| {
+            !literal_zero(&d.armature) || (d.stiffness.is_none() && !literal_zero(&d.rotor_inertia))
+        });
+        if !has_mass.get(j.child).copied().unwrap_or(true) && !drive_inertia {
+            problems.push(
+                Problem::new(
+                    r.header.clone(),
+                    format!(
+                        "joint `{}` moves only massless bodies: M would have a zero row for `{}`",
+                        j.name, j.coordinate
+                    ),
+                    "nothing with mass or inertia moves with this joint",
+                )
+                .note(
+                    "give a body it carries a mass, or the joint a drive inertia (`armature = …`)",
+                ),
+            );
+        }
+    }
 }
 
 /// Mobility (coordinates − closure equations) must equal the number of actuated coordinates:

@@ -72,6 +72,7 @@ fn joint(
         axis,
         actuated,
         limits: None,
+        drive: None,
     }
 }
 
