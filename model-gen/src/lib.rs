@@ -3,7 +3,7 @@
 //!
 //! The default features are what a build script needs (engine, mechanics, emission); the `cli`
 //! feature adds the `model-gen` binary and the modules behind it: numeric evaluation
-//! (`eval`), audit reports (`report`) and export (`export`).
+//! (`eval`), audit reports (`report`), export (`export`) and URDF import (`import`).
 
 #[cfg(feature = "cli")]
 pub mod bench;
@@ -12,6 +12,8 @@ pub mod emit;
 pub mod eval;
 #[cfg(feature = "cli")]
 pub mod export;
+#[cfg(feature = "cli")]
+pub mod import;
 pub mod mechanics;
 #[cfg(feature = "cli")]
 pub mod report;

@@ -69,6 +69,17 @@ enum Command {
     },
     /// Time every function of the generated module (release build of a timing harness).
     Bench(BenchArgs),
+    /// Import a URDF robot description as a spec (checked before it is written).
+    Import {
+        /// The URDF file.
+        urdf: PathBuf,
+        /// Write the spec here instead of stdout.
+        #[arg(short, long, value_name = "FILE")]
+        output: Option<PathBuf>,
+        /// The model's name (default: the output's or the URDF's file stem).
+        #[arg(long)]
+        name: Option<String>,
+    },
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -195,6 +206,7 @@ fn main() -> ExitCode {
         } => export_mjcf(&spec, output.as_deref(), &params),
         Command::Report { spec, out } => report(&spec, &out),
         Command::Bench(args) => bench(&args),
+        Command::Import { urdf, output, name } => import(&urdf, output.as_deref(), name.as_deref()),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -408,6 +420,49 @@ fn export_mjcf(
     let xml = model_gen::export::mjcf::to_mjcf(&model, &overrides(params)?)
         .map_err(|e| Failure::input(format!("error: {}: {e}", spec.display())))?;
     write_output(output, &xml)
+}
+
+/// The largest URDF read, in bytes: descriptions with inline meshes aside, robots are far
+/// smaller, and a larger file is not one.
+const MAX_URDF_BYTES: u64 = 16 << 20;
+
+/// `import`: URDF → linkage → spec text, which must parse and validate (and derive) before it
+/// is written.
+fn import(urdf: &Path, output: Option<&Path>, name: Option<&str>) -> Result<(), Failure> {
+    use std::io::Read;
+    let shown = urdf.display().to_string();
+    let read = || -> std::io::Result<String> {
+        let file = std::fs::File::open(urdf)?;
+        let meta = file.metadata()?;
+        if !meta.is_file() || meta.len() > MAX_URDF_BYTES {
+            return Err(std::io::Error::new(
+                std::io::ErrorKind::InvalidInput,
+                format!("not a regular file of at most {MAX_URDF_BYTES} bytes"),
+            ));
+        }
+        let mut text = String::new();
+        file.take(MAX_URDF_BYTES + 1).read_to_string(&mut text)?;
+        Ok(text)
+    };
+    let text = read().map_err(|e| Failure::input(format!("error: cannot read `{shown}`: {e}")))?;
+    let stem = |p: &Path| p.file_stem().map(|s| s.to_string_lossy().into_owned());
+    let name = name
+        .map(str::to_string)
+        .or_else(|| output.and_then(stem))
+        .or_else(|| stem(urdf))
+        .unwrap_or_else(|| "robot".into());
+    let linkage = model_gen::import::urdf::import(&text, &shown, &name)
+        .map_err(|e| Failure::input(e.to_string()))?;
+    let spec = model_spec::to_toml(&linkage);
+    let target = output.map_or("<stdout>".to_string(), |p| p.display().to_string());
+    let checked = model_spec::parse_str(&spec, &target).map_err(|d| {
+        Failure::input(format!(
+            "{}\n\nerror: the spec imported from `{shown}` breaks the rules above (the URDF's own values); nothing was written",
+            render(&d)
+        ))
+    })?;
+    Model::derive(&checked).map_err(|e| Failure::input(format!("error: {e}")))?;
+    write_output(output, &spec)
 }
 
 /// `bench`: generate, build with a timing harness, time every public function.
