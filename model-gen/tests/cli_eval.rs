@@ -15,7 +15,7 @@ use cli_support::{run, shipped, spec};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 
-const KEYS: [&str; 17] = [
+const KEYS: [&str; 19] = [
     "C_qd_tree",
     "G",
     "G_tree",
@@ -23,6 +23,8 @@ const KEYS: [&str; 17] = [
     "M_tree",
     "closure_residual",
     "coordinates",
+    "friction",
+    "friction_tree",
     "h",
     "lambda",
     "notes",

@@ -141,7 +141,7 @@ macro_rules! generated {
 fn load(name: &str) -> Linkage {
     let path = model_spec::shipped_specs_dir().join(format!("{name}.toml"));
     let source = std::fs::read_to_string(&path).unwrap();
-    model_spec::parse_str(&source, &format!("model-spec/specs/{name}.toml")).unwrap()
+    model_spec::parse_at(&source, &format!("model-spec/specs/{name}.toml"), &path).unwrap()
 }
 
 fn close(a: f64, b: f64, tol: f64) -> bool {

@@ -14,7 +14,7 @@ fn linkages() -> Vec<(String, model_spec::Linkage)> {
         .map(|path| {
             let name = path.file_stem().unwrap().to_string_lossy().into_owned();
             let source = std::fs::read_to_string(&path).unwrap();
-            let linkage = model_spec::parse_str(&source, &format!("{name}.toml")).unwrap();
+            let linkage = model_spec::parse_at(&source, &format!("{name}.toml"), &path).unwrap();
             (name, linkage)
         })
         .collect();

@@ -23,7 +23,7 @@ fn reports() -> Vec<(String, model_spec::Linkage, BTreeMap<&'static str, String>
             let name = path.file_stem().unwrap().to_string_lossy().into_owned();
             let source = std::fs::read_to_string(&path).unwrap();
             let shown = format!("model-spec/specs/{name}.toml");
-            let linkage = model_spec::parse_str(&source, &shown).unwrap();
+            let linkage = model_spec::parse_at(&source, &shown, &path).unwrap();
             let files = render(&linkage).unwrap().into_iter().collect();
             (name, linkage, files)
         })

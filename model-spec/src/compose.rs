@@ -25,6 +25,9 @@ pub(crate) struct Origin<'a> {
     /// The directory as shown in diagnostics (the main file's name without its last part).
     pub shown_dir: &'a Path,
     pub path: Option<PathBuf>,
+    /// Specs held in memory (a binary that embeds its specs), by their shown names: when given,
+    /// `extends` is looked up here and nothing is read from disk.
+    pub embedded: Option<&'a [(&'a str, &'a str)]>,
 }
 
 /// Reads the main file (already in `sources` as file 0) and every spec it extends, into one
@@ -37,6 +40,13 @@ pub(crate) fn read(
 ) -> Option<RawSpec> {
     let main = document::read(&sources.padded(0), problems)?;
     let mut chain: Vec<PathBuf> = origin.path.iter().filter_map(canonical).collect();
+    let mut shown_chain: Vec<PathBuf> = vec![normal(
+        &origin.shown_dir.join(
+            Path::new(&sources.files()[0].name)
+                .file_name()
+                .unwrap_or_default(),
+        ),
+    )];
     let mut dir = origin.dir.to_path_buf();
     let mut shown_dir = origin.shown_dir.to_path_buf();
     // The chain, the main spec first.
@@ -60,9 +70,11 @@ pub(crate) fn read(
         let path = dir.join(relative);
         let shown = shown_dir.join(relative);
         let shown_name = shown.to_string_lossy().into_owned();
-        if let Some(c) = canonical(&path)
-            && chain.contains(&c)
-        {
+        let repeated = match origin.embedded {
+            Some(_) => shown_chain.contains(&normal(&shown)),
+            None => canonical(&path).is_some_and(|c| chain.contains(&c)),
+        };
+        if repeated {
             problems.push(
                 Problem::new(
                     extends.span.clone(),
@@ -73,7 +85,15 @@ pub(crate) fn read(
             );
             return None;
         }
-        let text = match crate::read_spec(&path) {
+        let read = match origin.embedded {
+            Some(files) => files
+                .iter()
+                .find(|(name, _)| normal(Path::new(name)) == normal(&shown))
+                .map(|(_, text)| (*text).to_string())
+                .ok_or_else(|| "not among the embedded specs".to_string()),
+            None => crate::read_spec(&path).map_err(|e| e.to_string()),
+        };
+        let text = match read {
             Ok(text) => text,
             Err(e) => {
                 problems.push(Problem::new(
@@ -87,6 +107,7 @@ pub(crate) fn read(
         let index = sources.add(&shown_name, &text);
         let base = document::read(&sources.padded(index), problems)?;
         chain.extend(canonical(&path));
+        shown_chain.push(normal(&shown));
         dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
         shown_dir = shown.parent().map(Path::to_path_buf).unwrap_or_default();
         specs.push(base);
@@ -98,6 +119,22 @@ pub(crate) fn read(
         merged = merge(merged, spec, problems);
     }
     Some(merged)
+}
+
+/// A path with its `.` parts dropped and `dir/..` pairs folded, for comparing names of
+/// embedded specs (which are not on disk to canonicalise).
+fn normal(path: &Path) -> PathBuf {
+    let mut out = PathBuf::new();
+    for part in path.components() {
+        match part {
+            std::path::Component::CurDir => {}
+            std::path::Component::ParentDir if out.file_name().is_some() => {
+                out.pop();
+            }
+            other => out.push(other),
+        }
+    }
+    out
 }
 
 fn canonical(path: &PathBuf) -> Option<PathBuf> {

@@ -34,13 +34,45 @@ pub fn parse_str(source: &str, file: &str) -> Result<Linkage, Diagnostics> {
 /// (`path`): a spec it `extends` is read relative to `path`'s directory and named relative to
 /// `file`'s (so that a build script can show stable relative names).
 pub fn parse_at(source: &str, file: &str, path: &Path) -> Result<Linkage, Diagnostics> {
+    parse_origin(
+        source,
+        file,
+        compose::Origin {
+            dir: path.parent().unwrap_or(Path::new("")),
+            shown_dir: Path::new(file).parent().unwrap_or(Path::new("")),
+            path: path.is_file().then(|| path.to_path_buf()),
+            embedded: None,
+        },
+    )
+}
+
+/// Like [`parse_str`], for a spec and the specs it extends all held in memory (a binary that
+/// embeds its specs with `include_str!`): each `extends` path, taken relative to `file`'s
+/// directory, is looked up among `bases` (name, text) and nothing is read from disk.
+pub fn parse_embedded(
+    source: &str,
+    file: &str,
+    bases: &[(&str, &str)],
+) -> Result<Linkage, Diagnostics> {
+    parse_origin(
+        source,
+        file,
+        compose::Origin {
+            dir: Path::new(""),
+            shown_dir: Path::new(file).parent().unwrap_or(Path::new("")),
+            path: None,
+            embedded: Some(bases),
+        },
+    )
+}
+
+fn parse_origin(
+    source: &str,
+    file: &str,
+    origin: compose::Origin<'_>,
+) -> Result<Linkage, Diagnostics> {
     let mut problems = diagnostic::Problems::default();
     let mut sources = Sources::single(file, source);
-    let origin = compose::Origin {
-        dir: path.parent().unwrap_or(Path::new("")),
-        shown_dir: Path::new(file).parent().unwrap_or(Path::new("")),
-        path: path.is_file().then(|| path.to_path_buf()),
-    };
     let linkage = compose::read(&mut sources, &origin, &mut problems)
         .and_then(|raw| validate::validate(&raw, &mut problems));
     match linkage {

@@ -277,3 +277,34 @@ fn cycles_missing_files_long_chains_and_a_new_kind_are_refused() {
         "{d}"
     );
 }
+
+/// A binary that embeds its specs composes them in memory: the same linkage as from disk,
+/// nothing read from disk, and a base it was not given is refused at the `extends` line.
+#[test]
+fn embedded_specs_compose_without_the_disk() {
+    let dir = shipped_specs_dir();
+    let leg = std::fs::read_to_string(dir.join("knee_5bar_leg.toml")).unwrap();
+    let device = std::fs::read_to_string(dir.join("knee_5bar.toml")).unwrap();
+    let from_disk = load(&dir.join("knee_5bar_leg.toml")).unwrap();
+    let embedded = model_spec::parse_embedded(
+        &leg,
+        "knee_5bar_leg.toml",
+        &[("knee_5bar.toml", device.as_str())],
+    )
+    .unwrap_or_else(|d| panic!("{d}"));
+    assert_eq!(embedded.bodies, from_disk.bodies);
+    assert_eq!(embedded.joints, from_disk.joints);
+    assert_eq!(embedded.closures, from_disk.closures);
+    assert_eq!(embedded.parameters, from_disk.parameters);
+    let d = model_spec::parse_embedded(&leg, "knee_5bar_leg.toml", &[]).unwrap_err();
+    let text = d.to_string();
+    assert!(
+        text.contains("knee_5bar_leg.toml:") && text.contains("not among the embedded specs"),
+        "{text}"
+    );
+    // A chain that comes back to the main file is a cycle, in memory too.
+    let a = "extends = \"b.toml\"\n";
+    let b = "extends = \"a.toml\"\n";
+    let d = model_spec::parse_embedded(a, "a.toml", &[("b.toml", b), ("a.toml", a)]).unwrap_err();
+    assert!(d.to_string().contains("extends itself"), "{d}");
+}

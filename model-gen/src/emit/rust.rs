@@ -978,15 +978,9 @@ impl<'m> Emitter<'m> {
         let modes: Vec<TokenStream> = model
             .loops
             .iter()
-            .map(|s| match s {
-                LoopSolve::Dyad { mode, .. } => branch(*mode),
-                // A single-closure Newton step has the closure's mode (checked once it
-                // converges); a coupled group's mode is not checked and reads Positive.
-                LoopSolve::Newton { closures, .. } if closures.len() == 1 => {
-                    branch(model.linkage.closures[closures[0]].assembly_mode)
-                }
-                LoopSolve::Newton { .. } => branch(AssemblyMode::Positive),
-            })
+            // A Newton step's mode is checked once it converges (a coupled group's: the
+            // product of its loops' declared modes, `LoopSolve::assembly_mode`).
+            .map(|s| branch(s.assembly_mode(&model.linkage)))
             .collect();
         let (real_ty, real_doc) = if self.single {
             (
@@ -1358,7 +1352,7 @@ impl<'m> Emitter<'m> {
                         .collect();
                     let stmts = &b.stmts;
                     let residual_f64 = self.to_f64(quote!(residual_norm));
-                    let mode_check = if closures.len() == 1 {
+                    let mode_check = {
                         let kl = usize_lit(k);
                         let measure_f64 = self.to_f64(quote!(measure));
                         // Newton keeps the guess's branch: refuse a result in the other mode.
@@ -1367,8 +1361,6 @@ impl<'m> Emitter<'m> {
                                 return Err(ModelError::WrongAssembly { measure: #measure_f64 });
                             }
                         }
-                    } else {
-                        quote!()
                     };
                     body.push(quote! {
                         let mut unknowns: [Real; #k_u] = [#(#inits),*];

@@ -12,8 +12,10 @@
 //! A Newton step iterates on the step's residual and Jacobian from the limits' midpoints, with
 //! the step halved until the residual decreases. A single-loop step must land in the loop's
 //! assembly mode (the sign of the determinant of its Jacobian, columns in model order); other
-//! starting guesses (angles turned by ±π/2, π) are tried when it does not, and a solution
-//! within the joint limits is preferred.
+//! starting guesses (angles turned by ±π/2, π, then seeds spread over the limit box) are tried
+//! when it does not, and a solution within the joint limits is preferred (one outside them is
+//! returned only when none is found inside, and the evaluation's notes say so). A coupled group
+//! of loops lands in the product of its loops' modes (`LoopSolve::assembly_mode`).
 
 use super::{EvalError, Evaluator, Lu, Matrix, branch};
 use crate::mechanics::{Dyad, DyadShape, LoopSolve, Model};
@@ -22,6 +24,23 @@ use model_kernel::{ModelError, circle_intersection, wrap_angle};
 use model_spec::AssemblyMode;
 use std::collections::HashMap;
 use std::f64::consts::{FRAC_PI_2, PI};
+
+/// Seeds spread over the limit box, after the guesses around the midpoints.
+const SPREAD_SEEDS: usize = 48;
+
+/// Bases of the Halton sequence, one per unknown (cycled beyond).
+const PRIMES: [usize; 8] = [2, 3, 5, 7, 11, 13, 17, 19];
+
+/// The `i`-th element of the van der Corput sequence in base `b`, in (0, 1).
+fn halton(mut i: usize, b: usize) -> f64 {
+    let (mut f, mut r) = (1.0, 0.0);
+    while i > 0 {
+        f /= b as f64;
+        r += f * (i % b) as f64;
+        i /= b;
+    }
+    r
+}
 
 /// Newton iterations per starting guess.
 const MAX_ITERATIONS: usize = 100;
@@ -88,8 +107,7 @@ pub(super) fn compile(model: &Model) -> Vec<Step> {
                     closures: closures.clone(),
                     unknowns: unknowns.clone(),
                     system: Program::new(arena, &roots),
-                    mode: (closures.len() == 1)
-                        .then(|| model.linkage.closures[closures[0]].assembly_mode),
+                    mode: Some(step.assembly_mode(&model.linkage)),
                 }
             }
         })
@@ -389,7 +407,30 @@ fn solve_newton(
             guesses.push(g);
         }
     }
-    // Model-order column permutation, for the assembly-mode sign.
+    // Then seeds spread over the limit box (a Halton sequence, so the same every run): a loop
+    // whose branches have both determinant signs (a U-joint, a ball joint) or that closes far
+    // from the midpoints is still found in the declared mode, within the limits when it can be.
+    let span: Vec<(f64, f64)> = unknowns
+        .iter()
+        .zip(&base)
+        .map(
+            |(u, m)| match model.linkage.joints[model.coordinates[*u].joint].limits {
+                Some((lo, hi)) => (lo, hi),
+                None if ev.is_angle(*u) => (m - PI, m + PI),
+                None => (m - 1.0, m + 1.0),
+            },
+        )
+        .collect();
+    for i in 1..=SPREAD_SEEDS {
+        guesses.push(
+            span.iter()
+                .enumerate()
+                .map(|(d, (lo, hi))| lo + (hi - lo) * halton(i, PRIMES[d % PRIMES.len()]))
+                .collect(),
+        );
+    }
+    // Model-order column permutation, for the assembly-mode sign (the unknowns are in model
+    // order already; the permutation keeps the sign right should that change).
     let mut order: Vec<usize> = (0..unknowns.len()).collect();
     order.sort_by_key(|k| unknowns[*k]);
     let mut system = NewtonSystem {

@@ -32,6 +32,28 @@ pub enum LoopSolve {
 }
 
 impl LoopSolve {
+    /// The assembly mode this step must land in: the sign of det ∂Φ/∂q_p over its passive
+    /// coordinates (columns in model order). A dyad or a single loop has its closure's
+    /// declared mode; loops solved together (a coupled group, whose Jacobian does not split
+    /// into one block per loop) have the product of their declared modes, which is the sign
+    /// of the group's determinant whenever the group does split (det = Π of the blocks').
+    pub fn assembly_mode(&self, linkage: &model_spec::Linkage) -> AssemblyMode {
+        match self {
+            LoopSolve::Dyad { mode, .. } => *mode,
+            LoopSolve::Newton { closures, .. } => {
+                let negatives = closures
+                    .iter()
+                    .filter(|c| linkage.closures[**c].assembly_mode == AssemblyMode::Negative)
+                    .count();
+                if negatives % 2 == 0 {
+                    AssemblyMode::Positive
+                } else {
+                    AssemblyMode::Negative
+                }
+            }
+        }
+    }
+
     pub fn unknowns(&self) -> Vec<usize> {
         match self {
             LoopSolve::Dyad { dyad, .. } => dyad.unknowns.to_vec(),

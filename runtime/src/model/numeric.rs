@@ -109,7 +109,8 @@ fn load<const K: usize, const NL: usize>(
     file: &str,
     overrides: &BTreeMap<String, f64>,
 ) -> Result<Loaded<K, NL>, ModelError> {
-    let linkage = model_spec::parse_str(source, file)
+    // The leg model extends the device's spec: both are embedded, so nothing is read from disk.
+    let linkage = model_spec::parse_embedded(source, file, &[("knee_5bar.toml", DEVICE_SPEC)])
         .map_err(|d| ModelError::Backend(format!("{file}: {}", d.render())))?;
     let foot = linkage
         .task_points

@@ -1,0 +1,463 @@
+//! Loops keep their declared assembly modes (issue 13): over dense grids of the input, the
+//! evaluator's loop solve is compared with an independent search. The test has its own forward
+//! kinematics (nalgebra rotations, written from the spec's frame convention), scans the passive
+//! coordinates' limit box on a grid, polishes every promising cell by Newton's method on its own
+//! finite-difference Jacobian, and so knows which assemblies exist at each input: inside the
+//! limits or not, and with which sign of det ∂Φ/∂q_p (columns in model order). Wherever an
+//! assembly in the declared mode exists inside the limits, the evaluator must return one (not a
+//! refusal, not a state outside the limits); whatever it returns must close and be in the
+//! declared mode.
+//!
+//! Mechanisms: a spatial RUSR four-bar (a crank, a universal joint, a ball-joint closure, a
+//! rocker: each U-joint branch has both determinant signs) and a Stephenson-style triad (a
+//! ternary link held by three binary links: two loops that only close together, one coupled
+//! Newton group whose mode is the product of its loops' declared modes).
+
+use model_gen::eval::Evaluator;
+use model_gen::mechanics::Model;
+use nalgebra::{Matrix3, Rotation3, Unit, Vector3};
+use std::collections::BTreeMap;
+
+/// The independent side: the residual Φ(q_p) at one input, and the passive box.
+struct Loop {
+    residual: Box<dyn Fn(f64, &[f64]) -> Vec<f64>>,
+    limits: Vec<(f64, f64)>,
+}
+
+/// A found assembly.
+#[derive(Debug, Clone)]
+struct Found {
+    qp: Vec<f64>,
+    positive: bool,
+    in_limits: bool,
+}
+
+fn jacobian(l: &Loop, qa: f64, qp: &[f64]) -> Vec<Vec<f64>> {
+    let n = qp.len();
+    let h = 1e-7;
+    let mut cols = Vec::new();
+    for k in 0..n {
+        let mut up = qp.to_vec();
+        let mut dn = qp.to_vec();
+        up[k] += h;
+        dn[k] -= h;
+        let (ru, rd) = ((l.residual)(qa, &up), (l.residual)(qa, &dn));
+        cols.push(
+            ru.iter()
+                .zip(&rd)
+                .map(|(u, d)| (u - d) / (2.0 * h))
+                .collect::<Vec<_>>(),
+        );
+    }
+    // rows × cols
+    (0..n)
+        .map(|r| (0..n).map(|c| cols[c][r]).collect())
+        .collect()
+}
+
+fn det(m: &[Vec<f64>]) -> f64 {
+    let n = m.len();
+    let a = nalgebra::DMatrix::from_fn(n, n, |r, c| m[r][c]);
+    a.determinant()
+}
+
+fn norm(v: &[f64]) -> f64 {
+    v.iter().map(|x| x * x).sum::<f64>().sqrt()
+}
+
+/// Newton from `start`; the converged point, if any.
+fn polish(l: &Loop, qa: f64, start: &[f64]) -> Option<Vec<f64>> {
+    let mut x = start.to_vec();
+    for _ in 0..50 {
+        let r = (l.residual)(qa, &x);
+        if norm(&r) < 1e-13 {
+            return Some(x);
+        }
+        let j = jacobian(l, qa, &x);
+        let n = x.len();
+        let a = nalgebra::DMatrix::from_fn(n, n, |r, c| j[r][c]);
+        let b = nalgebra::DVector::from_vec(r);
+        let dx = a.lu().solve(&b)?;
+        for k in 0..n {
+            x[k] -= dx[k];
+        }
+    }
+    (norm(&(l.residual)(qa, &x)) < 1e-11).then_some(x)
+}
+
+/// Every assembly the grid search finds at `qa` (angles wrapped to the limits' window).
+fn search(l: &Loop, qa: f64, cells: usize) -> Vec<Found> {
+    let n = l.limits.len();
+    let mut found: Vec<Found> = Vec::new();
+    let total = cells.pow(n as u32);
+    let mut scored: Vec<(f64, Vec<f64>)> = Vec::new();
+    for i in 0..total {
+        let mut idx = i;
+        let x: Vec<f64> = l
+            .limits
+            .iter()
+            .map(|(lo, hi)| {
+                let c = idx % cells;
+                idx /= cells;
+                // Cells extend a little past the limits, so assemblies just outside are found.
+                let (lo, hi) = (lo - 0.3, hi + 0.3);
+                lo + (hi - lo) * (c as f64 + 0.5) / cells as f64
+            })
+            .collect();
+        scored.push((norm(&(l.residual)(qa, &x)), x));
+    }
+    scored.sort_by(|a, b| a.0.total_cmp(&b.0));
+    for (_, x) in scored.iter().take(400) {
+        let Some(mut qp) = polish(l, qa, x) else {
+            continue;
+        };
+        for (k, (lo, hi)) in l.limits.iter().enumerate() {
+            let mid = 0.5 * (lo + hi);
+            qp[k] = mid + (qp[k] - mid + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+                - std::f64::consts::PI;
+        }
+        if found
+            .iter()
+            .any(|f| f.qp.iter().zip(&qp).all(|(a, b)| (a - b).abs() < 1e-6))
+        {
+            continue;
+        }
+        let d = det(&jacobian(l, qa, &qp));
+        if d.abs() < 1e-6 {
+            continue; // at a singularity the mode is not defined
+        }
+        let in_limits = qp
+            .iter()
+            .zip(&l.limits)
+            .all(|(v, (lo, hi))| *v >= *lo && *v <= *hi);
+        found.push(Found {
+            qp,
+            positive: d > 0.0,
+            in_limits,
+        });
+    }
+    found
+}
+
+/// Checks the evaluator against the search over `inputs`; returns how many inputs had an
+/// in-limits assembly in the declared mode (so the grid is known to exercise the rule).
+fn check(spec: &str, l: &Loop, declared_positive: bool, inputs: &[f64], cells: usize) -> usize {
+    let linkage = model_spec::parse_str(spec, "loop_modes.toml").expect("the test spec parses");
+    let model = Model::derive(&linkage).expect("derives");
+    let ev = Evaluator::new(&model, &BTreeMap::new()).expect("evaluator");
+    let na = model.na();
+    assert_eq!(na, 1);
+    let mut exercised = 0;
+    for &qa in inputs {
+        let found = search(l, qa, cells);
+        let wanted: Vec<&Found> = found
+            .iter()
+            .filter(|f| f.positive == declared_positive && f.in_limits)
+            .collect();
+        let got = ev.assemble(&[qa]);
+        if !wanted.is_empty() {
+            exercised += 1;
+            let asm = got.as_ref().unwrap_or_else(|e| {
+                panic!("q = {qa}: refused ({e}) though {:?} closes in the declared mode inside the limits", wanted[0].qp)
+            });
+            assert!(
+                asm.outside_limits.is_empty(),
+                "q = {qa}: returned {:?} outside the limits though {:?} is inside",
+                &asm.q[na..],
+                wanted[0].qp
+            );
+        }
+        if let Ok(asm) = got {
+            let qp = &asm.q[na..];
+            assert!(
+                norm(&(l.residual)(qa, qp)) < 1e-9,
+                "q = {qa}: {qp:?} does not close"
+            );
+            let d = det(&jacobian(l, qa, qp));
+            assert_eq!(
+                d > 0.0,
+                declared_positive,
+                "q = {qa}: {qp:?} is in the other assembly mode (det {d:.3e}); found {found:?}"
+            );
+        }
+    }
+    exercised
+}
+
+fn rot(axis: [f64; 3], q: f64) -> Matrix3<f64> {
+    *Rotation3::from_axis_angle(&Unit::new_normalize(Vector3::from(axis)), q).matrix()
+}
+
+const RUSR: &str = r#"
+[model]
+name = "rusr"
+kind = "spatial"
+gravity = [0.0, 0.0, -9.81]
+
+[[bodies]]
+name = "crank"
+mass = 0.5
+com = [0.05, 0.0, 0.0]
+inertia = [0.0002, 0.001, 0.001, 0.0, 0.0, 0.0]
+
+[[bodies]]
+name = "yoke"
+mass = 0.05
+com = [0.0, 0.0, 0.0]
+inertia = [0.00001, 0.00001, 0.00001, 0.0, 0.0, 0.0]
+
+[[bodies]]
+name = "coupler"
+mass = 0.4
+com = [0.0, 0.0, 0.225]
+inertia = [0.007, 0.007, 0.0001, 0.0, 0.0, 0.0]
+points = { ball = [0.0, 0.0, 0.45] }
+
+[[bodies]]
+name = "rocker"
+mass = 0.6
+com = [0.125, 0.0, 0.0]
+inertia = [0.0001, 0.003, 0.003, 0.0, 0.0, 0.0]
+points = { tip = [0.25, 0.0, 0.0] }
+
+[[joints]]
+coordinate = "q1"
+type = "revolute"
+parent = "ground"
+child = "crank"
+axis = [0.0, 0.0, 1.0]
+actuated = true
+limits = [-1.2, 1.2]
+
+[[joints]]
+coordinate = "q2"
+type = "revolute"
+parent = "ground"
+child = "rocker"
+origin = [0.3, 0.0, 0.2]
+axis = [0.0, 1.0, 0.0]
+limits = [-2.2, 1.2]
+
+[[joints]]
+coordinate = "q3"
+type = "revolute"
+parent = "crank"
+child = "yoke"
+origin = [0.1, 0.0, 0.0]
+axis = [1.0, 0.0, 0.0]
+limits = [-3.0, 3.0]
+
+[[joints]]
+coordinate = "q4"
+type = "revolute"
+parent = "yoke"
+child = "coupler"
+axis = [0.0, 1.0, 0.0]
+limits = [-2.5, 2.5]
+
+[[closures]]
+name = "ball"
+a = { body = "coupler", point = "ball" }
+b = { body = "rocker", point = "tip" }
+assembly_mode = "MODE"
+"#;
+
+/// The RUSR's Φ = p_ball − p_tip over (q2, q3, q4), model order.
+fn rusr_loop() -> Loop {
+    Loop {
+        residual: Box::new(|q1, p| {
+            let (q2, q3, q4) = (p[0], p[1], p[2]);
+            let r1 = rot([0.0, 0.0, 1.0], q1);
+            let u = r1 * Vector3::new(0.1, 0.0, 0.0);
+            let rc = r1 * rot([1.0, 0.0, 0.0], q3) * rot([0.0, 1.0, 0.0], q4);
+            let ball = u + rc * Vector3::new(0.0, 0.0, 0.45);
+            let tip = Vector3::new(0.3, 0.0, 0.2)
+                + rot([0.0, 1.0, 0.0], q2) * Vector3::new(0.25, 0.0, 0.0);
+            (ball - tip).iter().copied().collect()
+        }),
+        limits: vec![(-2.2, 1.2), (-3.0, 3.0), (-2.5, 2.5)],
+    }
+}
+
+fn grid(lo: f64, hi: f64, n: usize) -> Vec<f64> {
+    (0..n)
+        .map(|i| lo + (hi - lo) * i as f64 / (n - 1) as f64)
+        .collect()
+}
+
+#[test]
+fn rusr_finds_the_declared_mode_inside_the_limits() {
+    let l = rusr_loop();
+    let inputs = grid(-1.2, 1.2, 25);
+    for (mode, positive) in [("positive", true), ("negative", false)] {
+        let spec = RUSR.replace("MODE", mode);
+        let exercised = check(&spec, &l, positive, &inputs, 18);
+        eprintln!(
+            "RUSR `{mode}`: {exercised} of {} inputs have an in-limits assembly in the mode",
+            inputs.len()
+        );
+        assert!(
+            exercised >= 5,
+            "the grid exercises `{mode}` at {exercised} inputs only"
+        );
+    }
+}
+
+/// The triad's reference assembly at q1 = 0, from which the ground pivots are placed: crank
+/// 0.15, binary link b1 0.4 at 0.8 rad, the ternary link at −0.3 rad (absolute) with its
+/// points at (0.3, 0) and (0.15, 0.25), b2 (0.35) at 1.9 rad, b3 (0.3) at −0.5 rad.
+fn triad_pivots() -> ([f64; 2], [f64; 2]) {
+    let e = [0.15 + 0.4 * 0.8f64.cos(), 0.4 * 0.8f64.sin()];
+    let (c, s) = ((-0.3f64).cos(), (-0.3f64).sin());
+    let p2 = [e[0] + 0.3 * c, e[1] + 0.3 * s];
+    let p3 = [e[0] + 0.15 * c - 0.25 * s, e[1] + 0.15 * s + 0.25 * c];
+    let g2 = [p2[0] - 0.35 * 1.9f64.cos(), p2[1] - 0.35 * 1.9f64.sin()];
+    let g3 = [p3[0] - 0.3 * (-0.5f64).cos(), p3[1] - 0.3 * (-0.5f64).sin()];
+    (g2, g3)
+}
+
+fn triad_spec(mode2: &str, mode3: &str) -> String {
+    let (g2, g3) = triad_pivots();
+    format!(
+        r#"
+[model]
+name = "triad"
+kind = "planar"
+gravity = [0.0, -9.81]
+
+[[bodies]]
+name = "crank"
+mass = 0.3
+com = [0.075, 0.0]
+inertia = 0.0006
+points = {{ tip = [0.15, 0.0] }}
+
+[[bodies]]
+name = "b1"
+mass = 0.4
+com = [0.2, 0.0]
+inertia = 0.005
+points = {{ end = [0.4, 0.0] }}
+
+[[bodies]]
+name = "ternary"
+mass = 0.8
+com = [0.15, 0.08]
+inertia = 0.01
+points = {{ p2 = [0.3, 0.0], p3 = [0.15, 0.25] }}
+
+[[bodies]]
+name = "b2"
+mass = 0.35
+com = [0.175, 0.0]
+inertia = 0.0036
+points = {{ end = [0.35, 0.0] }}
+
+[[bodies]]
+name = "b3"
+mass = 0.3
+com = [0.15, 0.0]
+inertia = 0.0023
+points = {{ end = [0.3, 0.0] }}
+
+[[joints]]
+coordinate = "q1"
+type = "revolute"
+parent = "ground"
+child = "crank"
+actuated = true
+limits = [-0.6, 0.6]
+
+[[joints]]
+coordinate = "qb1"
+type = "revolute"
+parent = "crank"
+child = "b1"
+origin = [0.15, 0.0]
+limits = [0.0, 1.6]
+
+[[joints]]
+coordinate = "qt"
+type = "revolute"
+parent = "b1"
+child = "ternary"
+origin = [0.4, 0.0]
+limits = [-2.2, 0.0]
+
+[[joints]]
+coordinate = "qb2"
+type = "revolute"
+parent = "ground"
+child = "b2"
+origin = [{}, {}]
+limits = [1.0, 2.8]
+
+[[joints]]
+coordinate = "qb3"
+type = "revolute"
+parent = "ground"
+child = "b3"
+origin = [{}, {}]
+limits = [-1.4, 0.4]
+
+[[closures]]
+name = "c2"
+a = {{ body = "ternary", point = "p2" }}
+b = {{ body = "b2", point = "end" }}
+assembly_mode = "{mode2}"
+
+[[closures]]
+name = "c3"
+a = {{ body = "ternary", point = "p3" }}
+b = {{ body = "b3", point = "end" }}
+assembly_mode = "{mode3}"
+"#,
+        g2[0], g2[1], g3[0], g3[1]
+    )
+}
+
+/// The triad's Φ = (p2 − end_b2, p3 − end_b3) over (qb1, qt, qb2, qb3), model order.
+fn triad_loop() -> Loop {
+    let (g2, g3) = triad_pivots();
+    Loop {
+        residual: Box::new(move |q1, p| {
+            let (qb1, qt, qb2, qb3) = (p[0], p[1], p[2], p[3]);
+            let c = [0.15 * q1.cos(), 0.15 * q1.sin()];
+            let a1 = q1 + qb1;
+            let e = [c[0] + 0.4 * a1.cos(), c[1] + 0.4 * a1.sin()];
+            let th = a1 + qt;
+            let (ct, st) = (th.cos(), th.sin());
+            let p2 = [e[0] + 0.3 * ct, e[1] + 0.3 * st];
+            let p3 = [e[0] + 0.15 * ct - 0.25 * st, e[1] + 0.15 * st + 0.25 * ct];
+            let e2 = [g2[0] + 0.35 * qb2.cos(), g2[1] + 0.35 * qb2.sin()];
+            let e3 = [g3[0] + 0.3 * qb3.cos(), g3[1] + 0.3 * qb3.sin()];
+            vec![p2[0] - e2[0], p2[1] - e2[1], p3[0] - e3[0], p3[1] - e3[1]]
+        }),
+        limits: vec![(0.0, 1.6), (-2.2, 0.0), (1.0, 2.8), (-1.4, 0.4)],
+    }
+}
+
+#[test]
+fn coupled_triad_lands_in_the_product_of_its_loops_modes() {
+    let l = triad_loop();
+    let inputs = grid(-0.6, 0.6, 13);
+    for (m2, m3, positive) in [
+        ("positive", "positive", true),
+        ("negative", "negative", true),
+        ("positive", "negative", false),
+    ] {
+        let spec = triad_spec(m2, m3);
+        // The group is one Newton step over both loops.
+        let model = Model::derive(&model_spec::parse_str(&spec, "triad.toml").unwrap()).unwrap();
+        assert_eq!(model.loops.len(), 1, "one coupled group");
+        let exercised = check(&spec, &l, positive, &inputs, 9);
+        eprintln!(
+            "triad ({m2}, {m3}): {exercised} of {} inputs have an in-limits assembly in the mode",
+            inputs.len()
+        );
+        assert!(
+            exercised >= 2,
+            "the grid exercises ({m2}, {m3}) at {exercised} inputs only"
+        );
+    }
+}
