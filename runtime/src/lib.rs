@@ -18,3 +18,4 @@ pub mod sea;
 pub mod session;
 pub mod setup;
 pub mod sim;
+pub mod store;

@@ -54,6 +54,27 @@ pub struct MechanismDrawing {
     pub poses: Vec<Pose>,
 }
 
+/// One session's range of one joint, for [`range_progress_svg`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct RangeBar {
+    /// Under the bar (the session's number).
+    pub label: String,
+    /// [lo, hi] reached; None when nothing was recorded.
+    pub reached: Option<[f64; 2]>,
+    /// [lo, hi] prescribed.
+    pub prescribed: Option<[f64; 2]>,
+    /// Marked: a protective stop ended or interrupted the session.
+    pub stopped: bool,
+}
+
+/// The range of one joint over sessions, against the range prescribed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RangeProgressChart {
+    pub title: String,
+    pub y_label: String,
+    pub bars: Vec<RangeBar>,
+}
+
 /// Why a figure could not be drawn or written.
 #[derive(Debug, Error)]
 pub enum PlotError {
@@ -148,6 +169,99 @@ pub fn time_series_svg(chart: &TimeSeriesChart) -> Result<String, PlotError> {
         }
         ctx.configure_series_labels()
             .position(SeriesLabelPosition::UpperRight)
+            .label_font((FONT, 14))
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw()
+            .map_err(&fail)?;
+        root.present().map_err(&fail)?;
+    }
+    Ok(svg)
+}
+
+/// Renders a range-over-sessions chart to an SVG string: per session, the prescribed range as
+/// a grey box, the range reached as a blue bar inside it, a red cross over a session a
+/// protective stop ended.
+pub fn range_progress_svg(chart: &RangeProgressChart) -> Result<String, PlotError> {
+    let figure = &chart.title;
+    let ends = |b: &RangeBar| {
+        b.reached
+            .into_iter()
+            .chain(b.prescribed)
+            .flat_map(|[lo, hi]| [(0.0, lo), (0.0, hi)])
+            .collect::<Vec<_>>()
+    };
+    for (i, b) in chart.bars.iter().enumerate() {
+        check_finite(figure, &format!("session {i} ({})", b.label), &ends(b))?;
+    }
+    let all: Vec<(f64, f64)> = chart.bars.iter().flat_map(ends).collect();
+    let (_, y_range) = bounds(all.into_iter()).ok_or_else(|| PlotError::NoData {
+        figure: figure.clone(),
+    })?;
+    let y_range = padded(y_range, 0.1);
+    let n = chart.bars.len();
+    let x_range = (-0.6, n as f64 - 0.4);
+    let labels: Vec<String> = chart.bars.iter().map(|b| b.label.clone()).collect();
+    let label_of = move |x: &f64| {
+        let i = x.round();
+        if (x - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < labels.len() {
+            labels[i as usize].clone()
+        } else {
+            String::new()
+        }
+    };
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, TIME_SERIES_SIZE).into_drawing_area();
+        let fail = drawing_error(figure);
+        root.fill(&WHITE).map_err(&fail)?;
+        let mut ctx = drawing_chart(&root, &chart.title, x_range, y_range).map_err(&fail)?;
+        ctx.configure_mesh()
+            .x_desc("session (in start order)")
+            .y_desc(chart.y_label.as_str())
+            .x_labels(n.clamp(1, 24))
+            .x_label_formatter(&label_of)
+            .y_label_formatter(&tick_label)
+            .disable_x_mesh()
+            .label_style((FONT, 14))
+            .draw()
+            .map_err(&fail)?;
+        let grey = RGBColor(200, 200, 200);
+        let blue = colour(0);
+        let red = colour(3);
+        let boxes = chart.bars.iter().enumerate().filter_map(|(i, b)| {
+            b.prescribed.map(|[lo, hi]| {
+                let x = i as f64;
+                Rectangle::new([(x - 0.4, lo), (x + 0.4, hi)], grey.mix(0.6).filled())
+            })
+        });
+        ctx.draw_series(boxes)
+            .map_err(&fail)?
+            .label("prescribed")
+            .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 24, y + 6)], grey.filled()));
+        let bars = chart.bars.iter().enumerate().filter_map(|(i, b)| {
+            b.reached.map(|[lo, hi]| {
+                let x = i as f64;
+                Rectangle::new([(x - 0.18, lo), (x + 0.18, hi)], blue.filled())
+            })
+        });
+        ctx.draw_series(bars)
+            .map_err(&fail)?
+            .label("reached")
+            .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 24, y + 6)], blue.filled()));
+        let top = y_range.1 - 0.04 * (y_range.1 - y_range.0);
+        let stops = chart
+            .bars
+            .iter()
+            .enumerate()
+            .filter(|(_, b)| b.stopped)
+            .map(|(i, _)| Cross::new((i as f64, top), 8, red.stroke_width(3)));
+        ctx.draw_series(stops)
+            .map_err(&fail)?
+            .label("protective stop")
+            .legend(move |(x, y)| Cross::new((x + 12, y), 6, red.stroke_width(3)));
+        ctx.configure_series_labels()
+            .position(SeriesLabelPosition::LowerRight)
             .label_font((FONT, 14))
             .background_style(WHITE.mix(0.85))
             .border_style(BLACK)

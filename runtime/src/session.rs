@@ -313,6 +313,28 @@ impl<M: LegModel + Clone, D: DeviceModel> Rig<M, D> {
     }
 }
 
+/// Told what a session does while it runs, so that a store can write it as it happens. Each
+/// call is made from the control loop: an observer must not block (the session store hands
+/// everything to its own writer thread).
+pub trait SessionObserver {
+    /// Now and then: (simulated time, planned end), s.
+    fn progress(&mut self, _t: f64, _end_planned: f64) {}
+    /// Each recorded sample, with the session's figures so far.
+    fn sample(&mut self, _record: &Record, _stats: &SessionStats) {}
+    /// Events as they are logged, each once, in the order logged. The final list (merged and
+    /// in time order) is [`SessionRun::events`].
+    fn events(&mut self, _new: &[Event]) {}
+}
+
+/// An observer that only forwards progress (what [`run_session`] takes).
+pub struct ProgressOnly<'a>(pub &'a mut dyn FnMut(f64, f64));
+
+impl SessionObserver for ProgressOnly<'_> {
+    fn progress(&mut self, t: f64, end_planned: f64) {
+        (self.0)(t, end_planned);
+    }
+}
+
 /// Runs one session of `spec` on the patient placed in `model` (`device`: the device model for
 /// the heel force estimate). `progress` is told (simulated time, planned end) now and then.
 pub fn run_session<M, D>(
@@ -320,6 +342,20 @@ pub fn run_session<M, D>(
     device: D,
     spec: &SessionSpec,
     progress: &mut dyn FnMut(f64, f64),
+) -> Result<SessionRun, SessionError>
+where
+    M: LegModel + Clone,
+    D: DeviceModel,
+{
+    run_session_observed(model, device, spec, &mut ProgressOnly(progress))
+}
+
+/// [`run_session`], telling `observer` every sample and event as it happens.
+pub fn run_session_observed<M, D>(
+    model: M,
+    device: D,
+    spec: &SessionSpec,
+    observer: &mut dyn SessionObserver,
 ) -> Result<SessionRun, SessionError>
 where
     M: LegModel + Clone,
@@ -369,6 +405,8 @@ where
     let mut heel_moved = 0.0f64;
     let mut last_patient = [f64::NAN; 2];
     let mut last_speed = 0.0f64;
+    // How many of the controller's events the observer has been told.
+    let mut events_told = 0;
     loop {
         if let Err(e) = world.advance() {
             let cause = format!("the plant could not be advanced: {e}");
@@ -377,12 +415,18 @@ where
                 kind: EventKind::SimulationFailure,
                 cause: cause.clone(),
             });
+            observer.events(&session_events[session_events.len() - 1..]);
             plant_failure = Some(e.to_string());
             break;
         }
         let t = world.time();
         let report = controller.step(&mut io, t);
         stats.control_cycles += 1;
+        let logged = controller.events().events();
+        if logged.len() > events_told {
+            observer.events(&logged[events_told..]);
+            events_told = logged.len();
+        }
         if let Some(m) = report.motor_torque {
             for i in 0..NA {
                 if !m[i].is_finite() {
@@ -399,6 +443,7 @@ where
                     kind: EventKind::SimulationFailure,
                     cause: format!("the plant could not be sampled: {e}"),
                 });
+                observer.events(&session_events[session_events.len() - 1..]);
                 plant_failure = Some(e.to_string());
                 break;
             }
@@ -476,17 +521,20 @@ where
                 mode: report.mode,
                 energy: sample.energy,
             });
+            if let Some(r) = records.last() {
+                observer.sample(r, &stats);
+            }
         }
         if t - last_progress >= 0.5 {
             last_progress = t;
-            progress(t, end_planned);
+            observer.progress(t, end_planned);
         }
         if let Some(reason) = stop_rule.over(t, controller.mode(), at_rest(&sample.qd)) {
             ended = Some(reason);
             break;
         }
     }
-    progress(world.time(), end_planned);
+    observer.progress(world.time(), end_planned);
     if running_cycles > 0 {
         for i in 0..NA {
             stats.rms_tracking_error_rad[i] = (square_error[i] / running_cycles as f64).sqrt();
@@ -523,6 +571,7 @@ where
             kind: EventKind::LegNotHeld,
             cause,
         });
+        observer.events(&session_events[session_events.len() - 1..]);
     }
     let mut events = controller.events().events().to_vec();
     if let Some(e) = events.iter().find(|e| e.kind == EventKind::LegNotHeld)

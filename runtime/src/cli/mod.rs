@@ -4,6 +4,7 @@
 mod bench;
 mod configure;
 mod model;
+mod records;
 mod run;
 mod simulate;
 
@@ -35,6 +36,10 @@ pub enum Command {
     /// Run the same session as `simulate` on the hardware (EPOS4 drives over SocketCAN, BNO055
     /// IMUs over Linux I²C; needs the `linux-can` feature), or only check it with --dry-run.
     Run(run::RunArgs),
+    /// The patients of the session store: add one, list them, show one.
+    Patients(records::PatientsArgs),
+    /// A patient's sessions from the store, in start order (--json, --html OUT.html).
+    History(records::HistoryArgs),
     /// The demonstration session (also what runs without a command).
     Demo {
         /// Where to write the outputs.
@@ -46,12 +51,12 @@ pub enum Command {
 /// The patient, as `configure`, `model` and `simulate` take it.
 #[derive(Debug, Clone, ClapArgs)]
 pub struct PatientArgs {
-    /// Body height, m (1.40–1.90).
-    #[arg(long, default_value_t = 1.70)]
-    pub height: f64,
-    /// Body mass, kg.
-    #[arg(long, default_value_t = 65.0)]
-    pub mass: f64,
+    /// Body height, m (1.40–1.90) [default: 1.70].
+    #[arg(long)]
+    pub height: Option<f64>,
+    /// Body mass, kg [default: 65].
+    #[arg(long)]
+    pub mass: Option<f64>,
     /// Measured thigh length (hip to knee), m; replaces the table's estimate.
     #[arg(long)]
     pub thigh: Option<f64>,
@@ -64,9 +69,25 @@ pub struct PatientArgs {
     pub force_height: bool,
 }
 
+/// The default patient's height and mass.
+pub const DEFAULT_HEIGHT_M: f64 = 1.70;
+pub const DEFAULT_MASS_KG: f64 = 65.0;
+
 impl PatientArgs {
-    pub fn build(&self) -> Result<Patient, CliError> {
-        let mut spec = PatientSpec::new(self.height, self.mass);
+    /// Whether any anthropometry was given (a stored patient brings their own).
+    pub fn given(&self) -> bool {
+        self.height.is_some()
+            || self.mass.is_some()
+            || self.thigh.is_some()
+            || self.shank.is_some()
+            || self.force_height
+    }
+
+    pub fn spec(&self) -> PatientSpec {
+        let mut spec = PatientSpec::new(
+            self.height.unwrap_or(DEFAULT_HEIGHT_M),
+            self.mass.unwrap_or(DEFAULT_MASS_KG),
+        );
         if let Some(t) = self.thigh {
             spec = spec.measured_thigh(t);
         }
@@ -76,7 +97,11 @@ impl PatientArgs {
         if self.force_height {
             spec = spec.force_height();
         }
-        Ok(spec.build()?)
+        spec
+    }
+
+    pub fn build(&self) -> Result<Patient, CliError> {
+        Ok(self.spec().build()?)
     }
 }
 
@@ -118,6 +143,14 @@ pub enum CliError {
     Capacity(String),
     #[error("capacity check: {0}")]
     CapacityCheck(#[from] runtime::capacity::CapacityError),
+    #[error("{0}")]
+    Store(#[from] runtime::store::StoreError),
+    #[error("cannot write {path}: {source}")]
+    Write {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
 }
 
 impl CliError {
@@ -159,6 +192,8 @@ pub fn run(args: Args) -> Result<(), CliError> {
         Some(Command::Configure(a)) => configure::run(&a),
         Some(Command::Bench(a)) => bench::run(&a),
         Some(Command::Run(a)) => run::run(&a),
+        Some(Command::Patients(a)) => records::patients(&a),
+        Some(Command::History(a)) => records::history(&a),
         Some(Command::Demo { out }) => simulate::demo(&out),
         None => simulate::demo(&PathBuf::from("out")),
     }

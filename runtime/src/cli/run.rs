@@ -1,14 +1,19 @@
 //! `knee-rehab run`: the session `simulate` would run, on the hardware. The patient is placed
 //! and the routine planned exactly as for the simulator; the hardware backend always performs
 //! the dry run first (bus, drives, spring encoders, IMUs) and refuses to start away from the
-//! routine's first pose. A hardware session writes its events to `OUT/events.json`.
+//! routine's first pose. A hardware session writes its events to `OUT/events.json` and, with
+//! `--patient`, is recorded in the session store as it happens (its events and heartbeat; the
+//! hardware has no plant truth to sample, so no ROM figures).
 
 use clap::Args as ClapArgs;
 
-use runtime::hardware::run::{RunArgs as HardwareArgs, RunOutcome, run as run_hardware};
+use runtime::hardware::run::{RunArgs as HardwareArgs, RunOutcome, run_observed};
 use runtime::model::generated::{GeneratedDevice, GeneratedLeg};
+use runtime::safety::events::EventKind;
+use runtime::session::ProgressOnly;
 use runtime::session::SessionSpec;
 use runtime::setup::place_patient;
+use runtime::store::recorder::{SessionEnd, SessionRecorder, SessionStart, StoredStatus};
 
 use super::CliError;
 use super::simulate::{SimulateArgs, settings, targets};
@@ -35,7 +40,7 @@ pub fn run(a: &RunArgs) -> Result<(), CliError> {
             "--fault injects faults into the simulator; it has no meaning on hardware".into(),
         ));
     }
-    let patient = s.patient.build()?;
+    let (patient, recording) = s.patient_and_recording("hardware")?;
     for w in &patient.warnings {
         eprintln!("warning: {w}");
     }
@@ -53,7 +58,66 @@ pub fn run(a: &RunArgs) -> Result<(), CliError> {
         imu: a.imu.clone(),
         dry_run: a.dry_run,
     };
-    match run_hardware(&args, model, GeneratedDevice::new(), &spec)? {
+    // A session is recorded only when one can start: not for the dry run, nor on a build
+    // without the hardware backend (which refuses at once).
+    let recording = recording.filter(|_| !a.dry_run && cfg!(feature = "linux-can"));
+    let outcome = match recording {
+        None => run_observed(
+            &args,
+            model,
+            GeneratedDevice::new(),
+            &spec,
+            &mut ProgressOnly(&mut |_, _| {}),
+        ),
+        Some(r) => {
+            let faults: Vec<String> = Vec::new();
+            let start = SessionStart {
+                patient_id: &r.patient_id,
+                backend: r.backend,
+                settings: &spec.settings,
+                model: "knee_5bar_leg (generated)",
+                params: runtime::model::Mechanism::parameters(&model),
+                faults: &faults,
+                out_dir: Some(&s.out),
+            };
+            let mut recorder = SessionRecorder::start(r.store, &start)?;
+            let outcome = {
+                let mut quiet = |_: f64, _: f64| {};
+                let mut observer = recorder.observer(&mut quiet);
+                run_observed(&args, model, GeneratedDevice::new(), &spec, &mut observer)
+            };
+            let end = match &outcome {
+                Ok(RunOutcome::Session(run)) => {
+                    let stop = run
+                        .events
+                        .iter()
+                        .find(|e| e.kind == EventKind::ProtectiveStop)
+                        .map(|e| e.cause.clone());
+                    SessionEnd {
+                        status: if run.final_mode.latched() {
+                            StoredStatus::Stopped
+                        } else {
+                            StoredStatus::Completed
+                        },
+                        cause: if run.final_mode.latched() {
+                            Some(stop.unwrap_or_else(|| "protective stop".into()))
+                        } else {
+                            None
+                        },
+                        events: Some(run.events.clone()),
+                        stats: None,
+                        outcome: None,
+                    }
+                }
+                Ok(RunOutcome::DryRun(_)) => SessionEnd::not_run("only the dry run was made"),
+                Err(e) => SessionEnd::not_run(format!("the session could not run: {e}")),
+            };
+            let (_, id) = recorder.finish(end)?;
+            println!("recorded as session #{id}");
+            outcome
+        }
+    };
+    match outcome? {
         RunOutcome::DryRun(report) => println!("{report}"),
         RunOutcome::Session(r) => {
             for e in &r.events {

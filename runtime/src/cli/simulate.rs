@@ -14,10 +14,15 @@ use runtime::routine::TherapySettings;
 use runtime::routine::settings::{DEFAULT_HEEL_SLIDE_KNEE_MIN_DEG, DEFAULT_SLR_KNEE_FLEXION_DEG};
 use runtime::safety::SafetyLimits;
 use runtime::safety::events::EventKind;
-use runtime::session::{SessionRun, SessionSpec, SessionStatus, run_session};
+use runtime::session::{
+    ProgressOnly, SessionRun, SessionSpec, SessionStatus, run_session_observed,
+};
 use runtime::setup::{SetupTargets, place_patient};
 use runtime::sim::{FaultKind, ScheduledFault};
+use runtime::store::Store;
+use runtime::store::recorder::{SessionEnd, SessionRecorder, SessionStart, routine_name};
 
+use super::records::DbArgs;
 use super::{CliError, PatientArgs, RoutineArg};
 
 #[derive(Debug, ClapArgs)]
@@ -82,6 +87,55 @@ pub struct SimulateArgs {
     /// (to see what would happen: the session is reported failed if the leg is not held).
     #[arg(long)]
     pub allow_over_capacity: bool,
+    /// Record the session in the session store under this patient (added beforehand with
+    /// `knee-rehab patients add`; their stored anthropometry is used).
+    #[arg(long = "patient", value_name = "ID")]
+    pub patient_id: Option<String>,
+    #[command(flatten)]
+    pub db: DbArgs,
+}
+
+/// A session to be recorded in the store.
+pub(super) struct Recording {
+    pub store: Store,
+    pub patient_id: String,
+    pub faults: Vec<String>,
+    pub backend: &'static str,
+}
+
+impl SimulateArgs {
+    /// The patient (stored under `--patient`, or from the anthropometry options) and, with
+    /// `--patient`, the open store to record the session in.
+    pub(super) fn patient_and_recording(
+        &self,
+        backend: &'static str,
+    ) -> Result<(Patient, Option<Recording>), CliError> {
+        let Some(id) = &self.patient_id else {
+            if self.db.db.is_some() {
+                return Err(CliError::Usage(
+                    "--db names the store to record in: give --patient ID too".into(),
+                ));
+            }
+            return Ok((self.patient.build()?, None));
+        };
+        if self.patient.given() {
+            return Err(CliError::Usage(format!(
+                "--patient {id:?} brings the stored anthropometry: drop --height, --mass, \
+                 --thigh, --shank and --force-height (or add a new patient)"
+            )));
+        }
+        let mut store = self.db.open_existing()?;
+        let (_, patient) = store.build_patient(id)?;
+        Ok((
+            patient,
+            Some(Recording {
+                store,
+                patient_id: id.clone(),
+                faults: self.faults.clone(),
+                backend,
+            }),
+        ))
+    }
 }
 
 fn parse_fault(s: &str) -> Result<Vec<ScheduledFault>, CliError> {
@@ -202,6 +256,7 @@ fn simulate_session(
     out: &Path,
     title: &str,
     options: Options,
+    recording: Option<Recording>,
 ) -> Result<SessionRun, CliError> {
     let Options {
         quiet,
@@ -218,6 +273,21 @@ fn simulate_session(
     let capacity = check_capacity(&leg, patient.body_mass_kg, &settings, &limits)?;
     if let Some(refusal) = capacity.refusal(patient.body_mass_kg) {
         if !allow_over_capacity {
+            // Refused before any motion: recorded as a refusal, not as a session.
+            if let Some(mut r) = recording {
+                let settings_json = serde_json::to_string(&settings)?;
+                r.store.record_refusal(
+                    &r.patient_id,
+                    routine_name(&settings),
+                    &settings_json,
+                    &refusal,
+                )?;
+                eprintln!(
+                    "the refusal is recorded for patient {:?} in {}",
+                    r.patient_id,
+                    r.store.location()
+                );
+            }
             return Err(CliError::Capacity(refusal));
         }
         eprintln!("warning: {refusal} (running anyway: --allow-over-capacity)");
@@ -242,22 +312,61 @@ fn simulate_session(
         bar.set_message(title.to_string());
         bar
     };
-    let run = run_session(model, device, &spec, &mut |t, end| {
+    let mut progress = |t: f64, end: f64| {
         if end > 0.0 {
             bar.set_position((1000.0 * (t / end).clamp(0.0, 1.0)) as u64);
             bar.set_prefix(format!("{t:.0}/{end:.0} s"));
         }
-    })?;
+    };
+    let model_name = "knee_5bar_leg (generated)";
+    let (run, recorded) = match recording {
+        None => {
+            let mut observer = ProgressOnly(&mut progress);
+            (
+                run_session_observed(model, device, &spec, &mut observer),
+                None,
+            )
+        }
+        Some(r) => {
+            let params = runtime::model::Mechanism::parameters(&model);
+            let start = SessionStart {
+                patient_id: &r.patient_id,
+                backend: r.backend,
+                settings: &settings,
+                model: model_name,
+                params,
+                faults: &r.faults,
+                out_dir: Some(out),
+            };
+            let mut recorder = SessionRecorder::start(r.store, &start)?;
+            let run = {
+                let mut observer = recorder.observer(&mut progress);
+                run_session_observed(model, device, &spec, &mut observer)
+            };
+            // The store is told how it ended before anything else can fail.
+            let end = match &run {
+                Ok(run) => SessionEnd::from_run(run, max_time),
+                Err(e) => SessionEnd::not_run(format!("the session could not run: {e}")),
+            };
+            (run, Some(recorder.finish(end)))
+        }
+    };
     bar.finish_and_clear();
+    let run = run?;
+    let recorded = recorded.transpose()?;
     let inputs = SummaryInputs {
         patient,
         settings: &settings,
         setup: &setup,
-        model_name: "knee_5bar_leg (generated)",
+        model_name,
         capacity: Some(&capacity),
     };
     let written = write_session(out, &model, &device, &run, &inputs, title)?;
     report(title, out, &setup, &run, &written);
+    if let Some((mut store, id)) = recorded {
+        store.record_files(id, &written)?;
+        println!("  recorded as session #{id} in {}", store.location());
+    }
     if run.outcome.failed() {
         return Err(CliError::SessionFailed(run.outcome.reasons.join("; ")));
     }
@@ -334,7 +443,7 @@ fn report(
 }
 
 pub fn run(a: &SimulateArgs) -> Result<(), CliError> {
-    let patient = a.patient.build()?;
+    let (patient, recording) = a.patient_and_recording("simulator")?;
     for w in &patient.warnings {
         eprintln!("warning: {w}");
     }
@@ -368,6 +477,7 @@ pub fn run(a: &SimulateArgs) -> Result<(), CliError> {
             allow_over_capacity: a.allow_over_capacity,
             no_link_brakes: a.no_link_brakes,
         },
+        recording,
     )?;
     Ok(())
 }
@@ -410,6 +520,7 @@ pub fn demo(out: &Path) -> Result<(), CliError> {
             &out.join(name),
             title,
             Options::default(),
+            None,
         )?;
     }
     println!(

@@ -18,7 +18,7 @@ use crate::model::{DeviceModel, LegModel, ModelError, NA};
 use crate::plan::{PlanError, StopRule};
 use crate::routine::RoutineError;
 use crate::safety::events::Event;
-use crate::session::SessionSpec;
+use crate::session::{SessionObserver, SessionSpec};
 use embedded_hal::delay::DelayNs;
 use embedded_hal::i2c::I2c;
 use std::time::Duration;
@@ -112,6 +112,11 @@ pub struct HardwareRun {
     pub duration_s: f64,
 }
 
+/// Observes nothing.
+struct Unobserved;
+
+impl SessionObserver for Unobserved {}
+
 /// Brings `backend` to the start of the session: checks the start pose, calibrates the IMUs,
 /// enables the drives (the controller's start). Then runs the loop in real time on `clock`.
 pub fn run_session_on<B, I, Dl, C, M, D>(
@@ -120,6 +125,28 @@ pub fn run_session_on<B, I, Dl, C, M, D>(
     plan: SessionPlan<M, D>,
     spec: &SessionSpec,
     clock: &C,
+) -> Result<HardwareRun, RunError>
+where
+    B: CanBus,
+    I: I2c,
+    Dl: DelayNs,
+    C: Clock + Clone,
+    M: LegModel + Clone,
+    D: DeviceModel,
+{
+    run_session_on_observed(backend, model, plan, spec, clock, &mut Unobserved)
+}
+
+/// [`run_session_on`], telling `observer` each event as it is logged and the session's time
+/// now and then (the session store records a hardware session as it happens too; the observer
+/// must not block the real-time loop).
+pub fn run_session_on_observed<B, I, Dl, C, M, D>(
+    backend: &mut HardwareBackend<B, I, Dl, C>,
+    model: &M,
+    plan: SessionPlan<M, D>,
+    spec: &SessionSpec,
+    clock: &C,
+    observer: &mut dyn SessionObserver,
 ) -> Result<HardwareRun, RunError>
 where
     B: CanBus,
@@ -159,6 +186,7 @@ where
     let mut last: Option<f64> = None;
     let mut stop_rule = StopRule::new(spec, end_planned);
     let mut next = clock.now();
+    let (mut events_told, mut last_progress) = (0, 0.0);
     loop {
         let t = now();
         if let Some(l) = last {
@@ -170,6 +198,15 @@ where
         last = Some(t);
         let report = backend.cycle(&mut controller, t);
         cycles += 1;
+        let logged = controller.events().events();
+        if logged.len() > events_told {
+            observer.events(&logged[events_told..]);
+            events_told = logged.len();
+        }
+        if t - last_progress >= 0.5 {
+            last_progress = t;
+            observer.progress(t, end_planned);
+        }
         // The hardware knows the device's speed from its estimate.
         let at_rest = crate::plan::at_rest(&report.estimate.qd);
         if stop_rule.over(t, controller.mode(), at_rest).is_some() {
@@ -208,24 +245,35 @@ pub enum RunOutcome {
 
 /// `knee-rehab run`: the session `spec` for the patient in `model` on the hardware at
 /// `args.can` / `args.imu`, or only the dry run.
-#[cfg(not(feature = "linux-can"))]
-pub fn run<M: LegModel + Clone, D: DeviceModel>(
-    _args: &RunArgs,
-    _model: M,
-    _device: D,
-    _spec: &SessionSpec,
-) -> Result<RunOutcome, RunError> {
-    Err(RunError::NotCompiledIn)
-}
-
-/// `knee-rehab run`: the session `spec` for the patient in `model` on the hardware at
-/// `args.can` / `args.imu`, or only the dry run.
-#[cfg(feature = "linux-can")]
 pub fn run<M: LegModel + Clone, D: DeviceModel>(
     args: &RunArgs,
     model: M,
     device: D,
     spec: &SessionSpec,
+) -> Result<RunOutcome, RunError> {
+    run_observed(args, model, device, spec, &mut Unobserved)
+}
+
+/// [`run`], telling `observer` what the session does (see [`run_session_on_observed`]).
+#[cfg(not(feature = "linux-can"))]
+pub fn run_observed<M: LegModel + Clone, D: DeviceModel>(
+    _args: &RunArgs,
+    _model: M,
+    _device: D,
+    _spec: &SessionSpec,
+    _observer: &mut dyn SessionObserver,
+) -> Result<RunOutcome, RunError> {
+    Err(RunError::NotCompiledIn)
+}
+
+/// [`run`], telling `observer` what the session does (see [`run_session_on_observed`]).
+#[cfg(feature = "linux-can")]
+pub fn run_observed<M: LegModel + Clone, D: DeviceModel>(
+    args: &RunArgs,
+    model: M,
+    device: D,
+    spec: &SessionSpec,
+    observer: &mut dyn SessionObserver,
 ) -> Result<RunOutcome, RunError> {
     use super::backend::HardwareConfig;
     use super::dry_run::{DryRunTargets, dry_run};
@@ -274,7 +322,7 @@ pub fn run<M: LegModel + Clone, D: DeviceModel>(
         [LinuxDelay; NA],
         clock,
     )?;
-    let run = run_session_on(&mut backend, &model, plan, spec, &clock)?;
+    let run = run_session_on_observed(&mut backend, &model, plan, spec, &clock, observer)?;
     Ok(RunOutcome::Session(run))
 }
 
