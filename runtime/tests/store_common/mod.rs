@@ -54,7 +54,8 @@ pub fn unique_patient(name: &str) -> String {
         .duration_since(UNIX_EPOCH)
         .unwrap()
         .as_nanos();
-    format!("{name}-{}-{nanos}", std::process::id())
+    // Short: identifiers are at most 64 characters, and some tests add a payload.
+    format!("{name}-{}-{:x}", std::process::id(), nanos % (1 << 40))
 }
 
 pub fn bin() -> Command {
