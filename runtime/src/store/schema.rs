@@ -106,6 +106,9 @@ CREATE INDEX refusals_by_patient ON refusals (patient_id, id);
 ",
 }];
 
+/// The PostgreSQL advisory lock that serialises migrations (an arbitrary, fixed number).
+const MIGRATION_LOCK: i64 = 1_488_214;
+
 /// The schema version this program writes and reads.
 pub const SCHEMA_VERSION: i64 = 1;
 
@@ -135,7 +138,15 @@ pub(super) fn migrate(store: &mut Store) -> Result<(), StoreError> {
     debug_assert_eq!(MIGRATIONS.last().map(|m| m.version), Some(SCHEMA_VERSION));
     let create = "CREATE TABLE IF NOT EXISTS schema_migrations (version BIGINT PRIMARY KEY, \
                   name TEXT NOT NULL, applied TEXT NOT NULL)";
-    let r = store.conn.batch(create);
+    let r = match store.dialect() {
+        // SQLite serialises schema changes itself.
+        Dialect::Sqlite => store.conn.batch(create),
+        // PostgreSQL's IF NOT EXISTS races between two sessions creating the table at once
+        // (a duplicate type): the first creates it under the lock, the second finds it.
+        Dialect::Postgres => store.conn.batch(&format!(
+            "BEGIN; SELECT pg_advisory_xact_lock({MIGRATION_LOCK}); {create}; COMMIT"
+        )),
+    };
     r.map_err(store.query_error("creating the migrations table"))?;
     let found = current_version(store)?;
     if found > SCHEMA_VERSION {
@@ -151,7 +162,11 @@ pub(super) fn migrate(store: &mut Store) -> Result<(), StoreError> {
             if s.dialect() == Dialect::Postgres {
                 // Two programs opening a new server store at once: the second waits here,
                 // then finds the step applied.
-                s.query(&what, "SELECT pg_advisory_xact_lock(1488214)", &[])?;
+                s.query(
+                    &what,
+                    &format!("SELECT pg_advisory_xact_lock({MIGRATION_LOCK})"),
+                    &[],
+                )?;
             }
             // Re-read under the writer's lock: another program may have migrated meanwhile.
             if current_version(s)? >= m.version {
