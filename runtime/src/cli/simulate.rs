@@ -353,7 +353,9 @@ fn simulate_session(
     };
     bar.finish_and_clear();
     let run = run?;
-    let recorded = recorded.transpose()?;
+    // A store that failed does not unmake the session: its files are written and reported,
+    // then the store's error.
+    let recorded = recorded.transpose();
     let inputs = SummaryInputs {
         patient,
         settings: &settings,
@@ -363,7 +365,7 @@ fn simulate_session(
     };
     let written = write_session(out, &model, &device, &run, &inputs, title)?;
     report(title, out, &setup, &run, &written);
-    if let Some((mut store, id)) = recorded {
+    if let Some((mut store, id)) = recorded? {
         store.record_files(id, &written)?;
         println!("  recorded as session #{id} in {}", store.location());
     }

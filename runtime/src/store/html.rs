@@ -57,16 +57,16 @@ fn pair(r: [Option<f64>; 2]) -> Option<[f64; 2]> {
 fn figure(out: &mut String, id: &str, caption: &str, svg: Result<String, PlotError>) {
     match svg {
         Ok(svg) => {
-            let _ = write!(
+            let _ = writeln!(
                 out,
-                "<figure id=\"{id}\" class=\"plot\">{svg}<figcaption>{}</figcaption></figure>\n",
+                "<figure id=\"{id}\" class=\"plot\">{svg}<figcaption>{}</figcaption></figure>",
                 escape(caption)
             );
         }
         Err(e) => {
-            let _ = write!(
+            let _ = writeln!(
                 out,
-                "<p class=\"missing\" id=\"{id}\">{}: {}</p>\n",
+                "<p class=\"missing\" id=\"{id}\">{}: {}</p>",
                 escape(caption),
                 escape(&e.to_string())
             );

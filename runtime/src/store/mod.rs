@@ -20,7 +20,7 @@ mod schema;
 mod sqlite;
 
 use std::fmt;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::{SystemTime, UNIX_EPOCH};
 
 use serde::Serialize;
@@ -636,14 +636,6 @@ pub(crate) fn host_name() -> String {
         .ok()
         .filter(|s| !s.is_empty())
         .unwrap_or_else(|| "unknown".into())
-}
-
-/// The file a SQLite store lives in, if it is one.
-pub fn sqlite_path(location: &StoreLocation) -> Option<&Path> {
-    match location {
-        StoreLocation::Sqlite(p) => Some(p),
-        StoreLocation::Postgres(_) => None,
-    }
 }
 
 #[cfg(test)]

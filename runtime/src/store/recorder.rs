@@ -257,29 +257,18 @@ impl Store {
         })
     }
 
-    fn commit_progress(
-        &mut self,
-        session_id: i64,
-        samples: &[StoredSample],
-        next_sample: &mut i64,
-        events: &[Event],
-        next_event: &mut i64,
-        figures: Option<Figures>,
-        recorded_s: f64,
-    ) -> Result<(), StoreError> {
+    /// Commits what the writer holds (samples, events, figures, heartbeat) in one
+    /// transaction; on success the rows are numbered on and the buffers emptied.
+    fn commit_progress(&mut self, session_id: i64, p: &mut Pending) -> Result<(), StoreError> {
         let what = "writing the running session";
         self.transaction(what, |s| {
-            let mut seq = *next_sample;
-            for x in samples {
-                insert_sample(s, session_id, seq, x)?;
-                seq += 1;
+            for (i, x) in p.samples.iter().enumerate() {
+                insert_sample(s, session_id, p.next_sample + i as i64, x)?;
             }
-            let mut ev = *next_event;
-            for e in events {
-                insert_event(s, session_id, ev, e)?;
-                ev += 1;
+            for (i, e) in p.events.iter().enumerate() {
+                insert_event(s, session_id, p.next_event + i as i64, e)?;
             }
-            if let Some(f) = figures {
+            if let Some(f) = p.figures {
                 update_figures(s, session_id, &f)?;
             }
             // After the figures: the session's time may have run on past the last sample.
@@ -288,24 +277,26 @@ impl Store {
                 "UPDATE sessions SET heartbeat_ms = $1, recorded_s = $2 WHERE id = $3",
                 &[
                     SqlValue::int(now_ms()),
-                    SqlValue::real(recorded_s),
+                    SqlValue::real(p.recorded_s),
                     SqlValue::int(session_id),
                 ],
             )?;
-            *next_sample = seq;
-            *next_event = ev;
             Ok(())
-        })
+        })?;
+        p.next_sample += p.samples.len() as i64;
+        p.next_event += p.events.len() as i64;
+        p.samples.clear();
+        p.events.clear();
+        Ok(())
     }
 
     fn finish_session(
         &mut self,
         session_id: i64,
         end: &SessionEnd,
-        samples: &[StoredSample],
-        next_sample: i64,
-        figures: Option<Figures>,
+        p: &Pending,
     ) -> Result<(), StoreError> {
+        let (samples, next_sample, figures) = (&p.samples, p.next_sample, p.figures);
         let what = "closing the session";
         self.transaction(what, |s| {
             for (i, x) in samples.iter().enumerate() {
@@ -629,30 +620,38 @@ impl SessionObserver for Observer<'_> {
     }
 }
 
+/// What the writer has received and not yet committed, and where the next rows go.
+#[derive(Default)]
+struct Pending {
+    samples: Vec<StoredSample>,
+    events: Vec<Event>,
+    figures: Option<Figures>,
+    recorded_s: f64,
+    next_sample: i64,
+    next_event: i64,
+}
+
 /// The writer thread: commits what the session sends (see the module's text).
 fn write_session(
     mut store: Store,
     session_id: i64,
     receiver: Receiver<Message>,
 ) -> Result<Store, StoreError> {
-    let mut samples: Vec<StoredSample> = Vec::new();
-    let mut events: Vec<Event> = Vec::new();
-    let mut figures: Option<Figures> = None;
-    let (mut next_sample, mut next_event) = (0i64, 0i64);
+    let mut p = Pending::default();
     let mut last_commit = Instant::now();
-    let mut recorded_s = 0.0f64;
     loop {
-        let message = receiver.recv_timeout(COMMIT_PERIOD);
-        match message {
+        match receiver.recv_timeout(COMMIT_PERIOD) {
             Ok(Message::Sample(s, f)) => {
-                samples.push(s);
-                recorded_s = recorded_s.max(f.recorded_s);
-                figures = Some(f);
+                p.samples.push(s);
+                p.recorded_s = p.recorded_s.max(f.recorded_s);
+                p.figures = Some(f);
             }
-            Ok(Message::Progress(t)) => recorded_s = recorded_s.max(t),
-            Ok(Message::Events(e)) => events.extend(e),
+            Ok(Message::Progress(t)) => p.recorded_s = p.recorded_s.max(t),
+            Ok(Message::Events(e)) => p.events.extend(e),
             Ok(Message::Finish(end)) => {
-                store.finish_session(session_id, &end, &samples, next_sample, figures)?;
+                // Events are committed as they come, so none wait here; samples may, and go
+                // in with the end, in one transaction.
+                store.finish_session(session_id, &end, &p)?;
                 return Ok(store);
             }
             Err(RecvTimeoutError::Timeout) => {}
@@ -665,31 +664,12 @@ fn write_session(
                     stats: None,
                     outcome: None,
                 };
-                store.commit_progress(
-                    session_id,
-                    &samples,
-                    &mut next_sample,
-                    &events,
-                    &mut next_event,
-                    figures,
-                    recorded_s,
-                )?;
-                store.finish_session(session_id, &end, &[], next_sample, figures)?;
+                store.finish_session(session_id, &end, &p)?;
                 return Ok(store);
             }
         }
-        if !events.is_empty() || last_commit.elapsed() >= COMMIT_PERIOD {
-            store.commit_progress(
-                session_id,
-                &samples,
-                &mut next_sample,
-                &events,
-                &mut next_event,
-                figures,
-                recorded_s,
-            )?;
-            samples.clear();
-            events.clear();
+        if !p.events.is_empty() || last_commit.elapsed() >= COMMIT_PERIOD {
+            store.commit_progress(session_id, &mut p)?;
             last_commit = Instant::now();
         }
     }

@@ -68,7 +68,7 @@ fn prepare_file(path: &Path) -> Result<(), StoreError> {
     let n = file
         .read(&mut header)
         .map_err(|e| open_error(path, format!("cannot read it: {e}")))?;
-    if n > 0 && &header[..n.min(16)] != &b"SQLite format 3\0"[..n.min(16)] {
+    if n > 0 && header[..n] != b"SQLite format 3\0"[..n] {
         return Err(open_error(
             path,
             "not an SQLite database (its header is not \"SQLite format 3\"): \
