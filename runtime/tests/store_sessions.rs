@@ -120,6 +120,16 @@ fn a_patient_through_completed_stopped_and_killed_sessions() {
     child.kill().unwrap(); // SIGKILL: no handler, no clean-up, mid-transaction or not
     let status = child.wait().unwrap();
     assert!(!status.success());
+    if let Some(file) = &store.file {
+        // The killed writer left its write-ahead log behind: it too is the owner's only.
+        use std::os::unix::fs::PermissionsExt;
+        for suffix in ["", "-wal", "-shm"] {
+            let path = format!("{}{suffix}", file.display());
+            let meta = std::fs::metadata(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
+            let mode = meta.permissions().mode() & 0o777;
+            assert_eq!(mode, 0o600, "{path}: {mode:o}");
+        }
+    }
 
     // The next open marks it interrupted; everything committed is there.
     let mut reopened = open(&store);
