@@ -458,3 +458,58 @@ fn the_sqlite_file_is_private_and_bad_stores_are_refused_with_where_and_why() {
         "{stderr}"
     );
 }
+
+#[test]
+fn the_default_store_is_in_the_users_data_directory() {
+    use std::os::unix::fs::PermissionsExt;
+    let store = test_store("default_location");
+    let xdg = store.dir.join("xdg");
+    let home = store.dir.join("home");
+    let added = bin()
+        .args(["patients", "add", "D1", "--height", "1.70", "--mass", "65"])
+        .env("XDG_DATA_HOME", &xdg)
+        .output()
+        .unwrap();
+    assert!(added.status.success(), "{added:?}");
+    let file = xdg.join("knee-rehab").join("sessions.db");
+    assert!(String::from_utf8_lossy(&added.stdout).contains(&file.display().to_string()));
+    let dir_mode = std::fs::metadata(file.parent().unwrap())
+        .unwrap()
+        .permissions()
+        .mode();
+    assert_eq!(dir_mode & 0o777, 0o700);
+    // Without XDG_DATA_HOME: ~/.local/share.
+    let added = bin()
+        .args(["patients", "add", "D2", "--height", "1.70", "--mass", "65"])
+        .env_remove("XDG_DATA_HOME")
+        .env("HOME", &home)
+        .output()
+        .unwrap();
+    assert!(added.status.success(), "{added:?}");
+    assert!(home.join(".local/share/knee-rehab/sessions.db").is_file());
+    // Neither: a clear error asking for --db.
+    let none = bin()
+        .args(["patients", "list"])
+        .env_remove("XDG_DATA_HOME")
+        .env_remove("HOME")
+        .output()
+        .unwrap();
+    assert_eq!(none.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&none.stderr).contains("give --db PATH"));
+}
+
+#[test]
+fn a_session_cut_short_by_max_time_is_interrupted_with_that_cause() {
+    let store = test_store("max_time");
+    let patient = unique_patient("cut");
+    add_patient(&store, &patient, "1.70", "65");
+    let out = short_session(&store, &patient, "cut", &["--max-time", "5"]);
+    assert!(out.status.success(), "{out:?}");
+    let json = history_json(&store, &patient);
+    let s = &json["sessions"][0];
+    check_contract(s);
+    assert_eq!(s["status"], "interrupted");
+    assert_eq!(s["cause"], "cut short by --max-time 5 s");
+    let recorded = s["recorded_s"].as_f64().unwrap();
+    assert!((recorded - 5.0).abs() < 0.01, "{recorded}");
+}
