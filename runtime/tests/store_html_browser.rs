@@ -177,7 +177,17 @@ fn the_progress_page_shows_its_figures_in_a_browser() {
     let end = start + dom[start..].find("</pre>").unwrap();
     let result: Value = serde_json::from_str(&unescape(&dom[start..end]))
         .unwrap_or_else(|e| panic!("{e}: {}", &dom[start..end]));
-    eprintln!("{}", serde_json::to_string_pretty(&result).unwrap());
+    for f in result["figures"].as_array().into_iter().flatten() {
+        eprintln!(
+            "rendered figure {}: {}×{} px, {} shapes, {} texts",
+            f["id"],
+            f["width"],
+            f["height"],
+            f["shapes"],
+            f["texts"].as_array().map_or(0, Vec::len)
+        );
+    }
+    eprintln!("rendered patient identifier: {}", result["patient"]);
 
     assert_eq!(
         result["patient"],
