@@ -185,6 +185,14 @@ fn a_patient_through_completed_stopped_and_killed_sessions() {
     assert_eq!(statuses, ["completed", "stopped", "interrupted"]);
     let [first, second, _] = [&sessions[0], &sessions[1], &sessions[2]];
     assert!(first["cause"].is_null());
+    assert_eq!(first["settings"]["speed_deg_per_min"], 230.0);
+    assert_eq!(first["settings"]["knee_rom_deg"][1], 60.0);
+    assert!(
+        first["params"]["L5"].as_f64().unwrap() > 0.0,
+        "{}",
+        first["params"]
+    );
+    assert_eq!(second["faults"][0], "motor-fault@5");
     assert_eq!(kinds(first), ["session_start", "session_end"]);
     let knee = first["rom_reached"]["knee_deg"].as_array().unwrap();
     assert!((knee[0].as_f64().unwrap() - 20.0).abs() < 0.5, "{knee:?}");

@@ -56,6 +56,10 @@ pub struct SessionHistory {
     pub peak_motor_torque_nm: [Option<f64>; 2],
     pub max_tracking_error_deg: [Option<f64>; 2],
     pub model: String,
+    /// The model's parameters, by the spec's names.
+    pub params: serde_json::Value,
+    /// The routine's settings, as `summary.json` has them.
+    pub settings: serde_json::Value,
     pub faults: Vec<String>,
     pub out_dir: Option<String>,
     pub files: Vec<String>,
@@ -82,7 +86,7 @@ const SESSION_COLUMNS: &str = "id, started, routine, status, cause, hip_lo_deg, 
     prescribed_hip_hi_deg, prescribed_knee_lo_deg, prescribed_knee_hi_deg, speed_deg_per_min, \
     warm_up_cycles, repetitions, recorded_s, peak_link_torque_q1_nm, peak_link_torque_q2_nm, \
     peak_motor_torque_q1_nm, peak_motor_torque_q2_nm, max_tracking_error_q1_deg, \
-    max_tracking_error_q2_deg, model, faults_json, out_dir";
+    max_tracking_error_q2_deg, model, faults_json, out_dir, params_json, settings_json";
 
 fn text(v: &SqlValue) -> String {
     v.as_str().unwrap_or_default().to_string()
@@ -116,6 +120,8 @@ fn session_from_row(r: &[SqlValue]) -> SessionHistory {
         peak_motor_torque_nm: [f(22), f(23)],
         max_tracking_error_deg: [f(24), f(25)],
         model: text(&r[26]),
+        params: serde_json::from_str(&text(&r[29])).unwrap_or_default(),
+        settings: serde_json::from_str(&text(&r[30])).unwrap_or_default(),
         faults: serde_json::from_str(&text(&r[27])).unwrap_or_default(),
         out_dir: r[28].as_str().map(str::to_owned),
         files: Vec::new(),
