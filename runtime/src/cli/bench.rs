@@ -1,5 +1,5 @@
 //! `knee-rehab bench`: ns per call of the generated functions and of the numeric-Lagrangian
-//! baseline (the `baseline` feature, on by default), measured in the same run, and
+//! baseline (the `baseline` feature, off in the production binary), measured in the same run, and
 //! `controller/step`: one whole control cycle of the session `simulate` runs by default.
 
 use std::time::Duration;
@@ -77,7 +77,10 @@ pub fn run(a: &BenchArgs) -> Result<(), CliError> {
         );
     }
     if results.iter().all(|r| r.baseline_ns.is_none()) {
-        println!("(built without the `baseline` feature: no numeric-Lagrangian figures)");
+        println!(
+            "(built without the `baseline` feature: no numeric-Lagrangian figures; \
+             `cargo run --release --features baseline -- bench` adds them)"
+        );
     }
     Ok(())
 }
