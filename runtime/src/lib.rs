@@ -3,7 +3,8 @@
 pub mod bench;
 pub mod capacity;
 pub mod control;
-pub mod drivers;
+/// The device drivers and simulated devices, a crate of their own (`runtime/drivers`).
+pub use drivers;
 pub mod hardware;
 pub mod knee_joint;
 pub mod model;

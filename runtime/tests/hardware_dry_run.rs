@@ -6,10 +6,10 @@
 
 use runtime::drivers::can::MemoryBus;
 use runtime::drivers::canopen::NodeId;
+use runtime::drivers::sim::SimI2cBus;
+use runtime::drivers::sim::SimSpringEncoder;
 use runtime::drivers::sim::{ImuFault, SimBno055, SimEpos4, SimEpos4Config, SimEpos4Handle};
 use runtime::hardware::dry_run::{DryRunTargets, dry_run_memory};
-use runtime::hardware::links::SimI2cBus;
-use runtime::hardware::spring_encoder::SimSpringEncoder;
 use std::time::Duration;
 
 struct Bench {

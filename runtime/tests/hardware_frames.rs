@@ -4,14 +4,16 @@
 //! position TPDO, and the backend's quick stop of both drives. Also the spring encoder's
 //! reading: sign and wrap-around of small negative deflections, staleness after 3 SYNCs.
 
+use embedded_hal_bus::i2c::RcDevice;
 use runtime::drivers::can::{MemoryBus, TraceEntry};
 use runtime::drivers::canopen::NodeId;
 use runtime::drivers::hal::{Actuator, LinkAngleSensor};
+use runtime::drivers::sim::SimI2cBus;
 use runtime::drivers::sim::{MotorModel, NoDelay, SimBno055, SimEpos4, SimEpos4Config};
+use runtime::drivers::sim::{SimSpringEncoder, SimSpringEncoderHandle};
 use runtime::hardware::HardwareConfig;
 use runtime::hardware::backend::HardwareBackend;
-use runtime::hardware::links::{SharedI2c, SimI2cBus};
-use runtime::hardware::spring_encoder::{SimSpringEncoder, SimSpringEncoderHandle};
+use runtime::hardware::links::share_i2c;
 use runtime::routine::TherapySettings;
 use runtime::safety::SafetyLimits;
 use runtime::sea::SeaParameters;
@@ -19,7 +21,7 @@ use std::time::Duration;
 
 type Backend = HardwareBackend<
     runtime::drivers::can::BusPort,
-    SharedI2c<SimI2cBus>,
+    RcDevice<SimI2cBus>,
     NoDelay,
     runtime::drivers::clock::SimClock,
 >;
@@ -46,7 +48,7 @@ fn setup() -> (MemoryBus, Backend, [SimSpringEncoderHandle; 2]) {
     let backend = HardwareBackend::connect(
         config,
         || Ok(bus.port()),
-        SharedI2c::split(i2c),
+        share_i2c(i2c),
         [NoDelay; 2],
         bus.clock(),
     )

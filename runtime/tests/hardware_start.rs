@@ -7,7 +7,7 @@ use runtime::drivers::sim::NoDelay;
 use runtime::hardware::HardwareConfig;
 use runtime::hardware::backend::HardwareBackend;
 use runtime::hardware::cosim::{CoSimDevices, SimHardware};
-use runtime::hardware::links::SharedI2c;
+use runtime::hardware::links::share_i2c;
 use runtime::hardware::run::{RunError, plan_session, run_session_on};
 use runtime::model::generated::{GeneratedDevice, GeneratedLeg};
 use runtime::patient::PatientSpec;
@@ -35,7 +35,7 @@ fn refuses_a_routine_that_does_not_start_where_the_device_rests() {
     let mut backend: SimHardware = HardwareBackend::connect(
         config,
         || Ok(bus.port()),
-        SharedI2c::split(devices.i2c()),
+        share_i2c(devices.i2c()),
         [NoDelay; 2],
         devices.bus.clock(),
     )

@@ -6,7 +6,7 @@
 //!   ([`drive_limits`]), a 20 ms drive heartbeat watched by the host, the host's heartbeat
 //!   watched by the drives (connection loss → quick stop), and quick stop option 6 (decelerate
 //!   and *stay* in quick stop active, so the drive keeps holding the leg).
-//! - Spring deflections: CiA 406 encoders (nodes 3 and 4, see [`super::spring_encoder`]).
+//! - Spring deflections: CiA 406 encoders (nodes 3 and 4, see [`crate::drivers::cia406`]).
 //! - Q3 and Q4: two BNO055s (0x28 on L3, 0x29 on L4) on one I²C bus, through
 //!   [`ImuLinkSensor`] with the device frame as reference and [`LinkImu`] for the relative
 //!   angle; zero-calibrated at the start pose, which the encoders and the model's loop
@@ -22,7 +22,6 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::links::{BoardedDeflection, DrivenJoint, JointBoard, LinkImu};
-use super::spring_encoder::{SpringEncoder, SpringEncoderConfig, SpringEncoderError};
 use crate::control::io::DeviceIo;
 use crate::control::{Controller, CycleReport};
 use crate::drivers::can::{BusError, CanBus};
@@ -32,6 +31,7 @@ use crate::drivers::canopen::{BusMaster, NodeId};
 use crate::drivers::cia402::epos4::broadcast_quick_stop;
 use crate::drivers::cia402::objects as obj;
 use crate::drivers::cia402::{DriveError, Epos4Config, Epos4Drive, JointLimits};
+use crate::drivers::cia406::{SpringEncoder, SpringEncoderConfig, SpringEncoderError};
 use crate::drivers::clock::Clock;
 use crate::drivers::hal::Actuator;
 use crate::drivers::imu::link_angle::AngleMethod;

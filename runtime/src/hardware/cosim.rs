@@ -5,7 +5,7 @@
 //! On one [`MemoryBus`]: two [`SimEpos4`](crate::drivers::sim::SimEpos4) nodes (1, 2) with the
 //! external-plant hook — each SYNC they apply the latest RPDO torque, which the plant then
 //! integrates on its motor side for one control period, and the plant reports θ and θ̇ back —
-//! and two [`SimSpringEncoder`](super::spring_encoder::SimSpringEncoder)s (3, 4) fed θ − q.
+//! and two [`SimSpringEncoder`]s (3, 4) fed θ − q.
 //! On one simulated I²C bus: two [`SimBno055`]s fed the absolute orientations of L3 (Q1 + Q3)
 //! and L4 (Q2 + Q4) about the plane normal, fusing at 100 Hz of the bus's clock with 0.2° of
 //! noise, like the simulator's IMUs.
@@ -22,9 +22,8 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::backend::{HardwareBackend, HardwareConfig, HardwareError, QuickStopRecord};
-use super::links::{SharedI2c, SimI2cBus};
+use super::links::share_i2c;
 use super::run::{RunError, SessionPlan, plan_session};
-use super::spring_encoder::{SimSpringEncoder, SimSpringEncoderHandle};
 use crate::control::{ControllerError, Mode};
 use crate::drivers::can::{BusPort, FrameFilter, MemoryBus};
 use crate::drivers::canopen::cob::{self, PdoNumber};
@@ -33,7 +32,8 @@ use crate::drivers::cia402::DriveState;
 use crate::drivers::clock::SimClock;
 use crate::drivers::imu::Quaternion;
 use crate::drivers::sim::{
-    ImuFault, MotorModel, NoDelay, SimBno055, SimEpos4, SimEpos4Config, SimEpos4Handle,
+    ImuFault, MotorModel, NoDelay, SimBno055, SimEpos4, SimEpos4Config, SimEpos4Handle, SimI2cBus,
+    SimSpringEncoder, SimSpringEncoderHandle,
 };
 use crate::model::{DeviceModel, LegModel, ModelError, NA};
 use crate::plan::StopRule;
@@ -42,6 +42,7 @@ use crate::safety::SafetyLimits;
 use crate::safety::events::Event;
 use crate::session::{Rig, SessionError, SessionSpec};
 use crate::sim::plant::{Plant, PlantError};
+use embedded_hal_bus::i2c::RcDevice;
 use std::time::{Duration, Instant};
 
 /// Output-side damping (N·m·s/rad) of the simulated drives' quick stop and fault reaction:
@@ -54,7 +55,7 @@ pub const SPRING_ENCODER_COUNTS: u32 = 1 << 20;
 pub const IMU_I2C_ADDRESSES: [u8; NA] = [0x28, 0x29];
 
 /// The co-simulated hardware backend.
-pub type SimHardware = HardwareBackend<BusPort, SharedI2c<SimI2cBus>, NoDelay, SimClock>;
+pub type SimHardware = HardwareBackend<BusPort, RcDevice<SimI2cBus>, NoDelay, SimClock>;
 
 /// The simulated devices and their bus.
 pub struct CoSimDevices {
@@ -275,7 +276,7 @@ where
     let mut backend: SimHardware = HardwareBackend::connect(
         config,
         || Ok(bus.port()),
-        SharedI2c::split(devices.i2c()),
+        share_i2c(devices.i2c()),
         [NoDelay; NA],
         devices.bus.clock(),
     )?;

@@ -8,17 +8,17 @@
 //! readers share a [`JointBoard`] on which [`DrivenJoint`] and [`BoardedDeflection`] leave the
 //! θ and δ they read (the controller reads actuators and springs before the IMUs).
 //!
-//! Two BNO055s share one I²C bus at 0x28 and 0x29: [`SharedI2c`] hands each driver a handle
-//! to the bus, [`SimI2cBus`] routes a simulated bus's transactions to the device addressed.
+//! Two BNO055s share one I²C bus at 0x28 and 0x29: [`share_i2c`] hands each driver a handle to
+//! the bus (the simulated bus, routing to the device addressed, is `drivers::sim::SimI2cBus`).
 
 use crate::drivers::clock::Clock;
 use crate::drivers::hal::{Actuator, ActuatorState, LinkAngleSample, LinkAngleSensor};
 use crate::drivers::imu::bno055::QuaternionSource;
 use crate::drivers::imu::quaternion::wrap_angle;
 use crate::drivers::imu::sensor::{ImuLinkSensor, LinkSensorError};
-use crate::drivers::sim::SimBno055;
 use crate::model::NA;
-use embedded_hal::i2c::{ErrorKind, ErrorType, I2c, NoAcknowledgeSource, Operation};
+use embedded_hal::i2c::I2c;
+use embedded_hal_bus::i2c::RcDevice;
 use std::cell::{Cell, RefCell};
 use std::rc::Rc;
 
@@ -172,65 +172,9 @@ impl<R: QuaternionSource, L: QuaternionSource, C: Clock> LinkAngleSensor for Lin
     }
 }
 
-/// One handle to an I²C bus shared by several device drivers (single-threaded).
-pub struct SharedI2c<I> {
-    bus: Rc<RefCell<I>>,
-}
-
-impl<I> SharedI2c<I> {
-    /// Handles of one bus, as many as asked.
-    pub fn split<const N: usize>(bus: I) -> [SharedI2c<I>; N] {
-        let bus = Rc::new(RefCell::new(bus));
-        std::array::from_fn(|_| SharedI2c { bus: bus.clone() })
-    }
-}
-
-impl<I: ErrorType> ErrorType for SharedI2c<I> {
-    type Error = I::Error;
-}
-
-impl<I: I2c> I2c for SharedI2c<I> {
-    fn transaction(
-        &mut self,
-        address: u8,
-        operations: &mut [Operation<'_>],
-    ) -> Result<(), Self::Error> {
-        self.bus.borrow_mut().transaction(address, operations)
-    }
-}
-
-/// A simulated I²C bus carrying several simulated BNO055s (each answers its own address).
-#[derive(Clone, Default)]
-pub struct SimI2cBus {
-    devices: Vec<(u8, SimBno055)>,
-}
-
-impl SimI2cBus {
-    pub fn new() -> Self {
-        Self::default()
-    }
-    /// Adds a device answering at `address` (its own address must be the same).
-    pub fn with(mut self, address: u8, device: SimBno055) -> Self {
-        self.devices.push((address, device));
-        self
-    }
-}
-
-impl ErrorType for SimI2cBus {
-    type Error = crate::drivers::sim::bno055::SimI2cError;
-}
-
-impl I2c for SimI2cBus {
-    fn transaction(
-        &mut self,
-        address: u8,
-        operations: &mut [Operation<'_>],
-    ) -> Result<(), Self::Error> {
-        match self.devices.iter_mut().find(|(a, _)| *a == address) {
-            Some((_, device)) => device.transaction(address, operations),
-            None => Err(crate::drivers::sim::bno055::SimI2cError(
-                ErrorKind::NoAcknowledge(NoAcknowledgeSource::Address),
-            )),
-        }
-    }
+/// One handle to the IMUs' I²C bus for each of `N` drivers: embedded-hal-bus's [`RcDevice`]
+/// (single-threaded sharing, as the control loop is).
+pub fn share_i2c<I: I2c, const N: usize>(bus: I) -> [RcDevice<I>; N] {
+    let bus = Rc::new(RefCell::new(bus));
+    std::array::from_fn(|_| RcDevice::new(Rc::clone(&bus)))
 }

@@ -56,7 +56,7 @@ pub enum RunError {
     I2c {
         path: String,
         #[source]
-        source: std::io::Error,
+        source: Box<dyn std::error::Error + Send + Sync>,
     },
     #[error("dry run failed:\n{0}")]
     DryRunFailed(DryRunReport),
@@ -229,10 +229,9 @@ pub fn run<M: LegModel + Clone, D: DeviceModel>(
 ) -> Result<RunOutcome, RunError> {
     use super::backend::HardwareConfig;
     use super::dry_run::{DryRunTargets, dry_run};
-    use super::links::SharedI2c;
-    use super::linux_i2c::LinuxI2c;
-    use crate::drivers::can::SocketCanBus;
+    use super::links::share_i2c;
     use crate::drivers::clock::MonotonicClock;
+    use crate::drivers::linux::{I2cdev, SocketCanBus};
 
     let open_can = || {
         SocketCanBus::open(&args.can).map_err(|source| RunError::Can {
@@ -241,9 +240,9 @@ pub fn run<M: LegModel + Clone, D: DeviceModel>(
         })
     };
     let open_i2c = || {
-        LinuxI2c::open(&args.imu).map_err(|source| RunError::I2c {
+        I2cdev::new(&args.imu).map_err(|source| RunError::I2c {
             path: args.imu.clone(),
-            source,
+            source: Box::new(source),
         })
     };
     let mut bus = open_can()?;
@@ -270,7 +269,7 @@ pub fn run<M: LegModel + Clone, D: DeviceModel>(
     let mut backend = HardwareBackend::connect(
         config,
         || SocketCanBus::open(&args.can),
-        SharedI2c::split(i2c),
+        share_i2c(i2c),
         [LinuxDelay; NA],
         clock,
     )?;

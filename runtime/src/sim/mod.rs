@@ -11,8 +11,8 @@
 //! fixed the leg is then rigid wherever it is. [`World::io`] hands the control loop its devices through the
 //! driver traits, exactly as the hardware backends would.
 
-pub mod devices;
-pub mod noise;
+/// The simulated devices behind the driver traits, in the drivers crate with the others.
+pub use crate::drivers::sim::plant_devices as devices;
 pub mod plant;
 
 use serde::Serialize;

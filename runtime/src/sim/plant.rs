@@ -120,7 +120,7 @@ pub const LINK_BRAKE_STIFFNESS: f64 = 1.0e5;
 /// Its damping, N·m·s/rad (about critical for ≈ 0.5 kg·m² of reduced inertia).
 pub const LINK_BRAKE_DAMPING: f64 = 400.0;
 /// Its slip torque, N·m: above the link-torque limit, so it holds whatever the drives could.
-pub const LINK_BRAKE_SLIP_NM: f64 = 500.0;
+pub const LINK_BRAKE_SLIP_NM: f64 = crate::drivers::sim::plant_devices::LINK_BRAKE_SLIP_NM;
 
 impl<M: LegModel> Plant<M> {
     /// A plant at `state`, with `guess` seeding the first loop solve.
