@@ -5,6 +5,7 @@ pub mod capacity;
 pub mod control;
 /// The device drivers and simulated devices, a crate of their own (`runtime/drivers`).
 pub use drivers;
+pub mod figures;
 pub mod hardware;
 pub mod knee_joint;
 pub mod model;

@@ -11,15 +11,13 @@ use serde::Serialize;
 use serde_json::{Map, Value, json};
 use thiserror::Error;
 
-use crate::model::{DeviceModel, LegModel, device_margin};
+pub use crate::figures::{workspace_outline, write_figures};
+use crate::model::{DeviceModel, LegModel};
 use crate::patient::Patient;
-use crate::plots::{
-    MechanismDrawing, PlotError, Pose, Series, TimeSeriesChart, write_mechanism_drawing,
-    write_time_series,
-};
+use crate::plots::PlotError;
 use crate::routine::TherapySettings;
 use crate::session::{Record, SessionRun};
-use crate::setup::{Setup, device_within_limits};
+use crate::setup::Setup;
 
 /// Why the outputs could not be written.
 #[derive(Debug, Error)]
@@ -244,206 +242,6 @@ pub fn summary_json<M: LegModel>(
     Ok(Value::Object(out))
 }
 
-fn series(records: &[Record], name: &str, f: impl Fn(&Record) -> f64) -> Series {
-    Series::new(name, records.iter().map(|r| (r.t, f(r))).collect())
-}
-
-fn reference_series(records: &[Record], name: &str, k: usize) -> Series {
-    Series::new(
-        name,
-        records
-            .iter()
-            .filter_map(|r| r.reference_patient_deg.map(|p| (r.t, p[k])))
-            .collect(),
-    )
-}
-
-/// The mechanism's polylines at `q`: ground, both device chains, the leg.
-fn pose_lines<M: LegModel>(model: &M, q: &[f64; 6]) -> Vec<Vec<(f64, f64)>> {
-    let p = model.parameters();
-    let get = |n: &str| p.iter().find(|(k, _)| k == n).map_or(f64::NAN, |(_, v)| *v);
-    let (l1, l2, l5) = (get("L1"), get("L2"), get("L5"));
-    let leg = model.leg_parameters();
-    let foot = model.foot_position(q);
-    let b1 = (l1 * q[0].cos(), l1 * q[0].sin());
-    let b2 = (l5 + l2 * q[1].cos(), l2 * q[1].sin());
-    let hip = model.hip();
-    let knee = (
-        hip[0] + leg.thigh_length * q[4].cos(),
-        hip[1] + leg.thigh_length * q[4].sin(),
-    );
-    vec![
-        vec![(0.0, 0.0), b1, (foot[0], foot[1])],
-        vec![(l5, 0.0), b2, (foot[0], foot[1])],
-        vec![(hip[0], hip[1]), knee, (foot[0], foot[1])],
-        vec![(0.0, 0.0), (l5, 0.0)],
-    ]
-}
-
-/// The foot's workspace in the device's working modes, inside the joint limits and with the
-/// device margin ≥ 0.1, as a polygon around `centre` (radial search, 120 directions).
-pub fn workspace_outline<D: DeviceModel>(device: &D, centre: [f64; 2]) -> Vec<(f64, f64)> {
-    let modes = device.working_modes();
-    let ok = |p: [f64; 2]| match device.foot_inverse_kinematics(&p, &modes) {
-        Ok(q) => {
-            device_within_limits(&q)
-                && device_margin(&device.serial_measures(&q), device.parallel_measures(&q)[0])
-                    >= 0.1
-        }
-        Err(_) => false,
-    };
-    if !ok(centre) {
-        return Vec::new();
-    }
-    let mut out = Vec::new();
-    for i in 0..120 {
-        let a = std::f64::consts::TAU * f64::from(i) / 120.0;
-        let (dx, dy) = (a.cos(), a.sin());
-        let (mut lo, mut hi) = (0.0, 1.5);
-        for _ in 0..30 {
-            let mid = 0.5 * (lo + hi);
-            if ok([centre[0] + mid * dx, centre[1] + mid * dy]) {
-                lo = mid;
-            } else {
-                hi = mid;
-            }
-        }
-        out.push((centre[0] + lo * dx, centre[1] + lo * dy));
-    }
-    out
-}
-
-/// Writes the SVG figures into `dir`; returns their paths.
-pub fn write_figures<M: LegModel, D: DeviceModel>(
-    dir: &Path,
-    model: &M,
-    device: &D,
-    run: &SessionRun,
-    title: &str,
-) -> Result<Vec<PathBuf>, ReportError> {
-    let r = &run.records;
-    let mut written = Vec::new();
-    let deg = f64::to_degrees;
-    let path = dir.join("joint_angles.svg");
-    write_time_series(
-        &path,
-        &TimeSeriesChart {
-            title: format!("{title}: device joints"),
-            x_label: "time (s)".into(),
-            y_label: "angle (deg)".into(),
-            series: vec![
-                series(r, "Q1", |x| deg(x.q[0])),
-                series(r, "Q2", |x| deg(x.q[1])),
-                series(r, "Q3", |x| deg(x.q[2])),
-                series(r, "Q4", |x| deg(x.q[3])),
-            ],
-        },
-    )?;
-    written.push(path);
-    let path = dir.join("hip_knee.svg");
-    write_time_series(
-        &path,
-        &TimeSeriesChart {
-            title: format!("{title}: hip and knee flexion"),
-            x_label: "time (s)".into(),
-            y_label: "flexion (deg)".into(),
-            series: vec![
-                series(r, "hip", |x| x.hip_flexion_deg),
-                series(r, "knee", |x| x.knee_flexion_deg),
-                reference_series(r, "hip (routine)", 0),
-                reference_series(r, "knee (routine)", 1),
-            ],
-        },
-    )?;
-    written.push(path);
-    let path = dir.join("torques.svg");
-    write_time_series(
-        &path,
-        &TimeSeriesChart {
-            title: format!("{title}: torques"),
-            x_label: "time (s)".into(),
-            y_label: "torque (N m)".into(),
-            series: vec![
-                // Motors first: their ripple (the stiff motor loop on quantised sensors) would
-                // hide the spring torques the links feel.
-                series(r, "motor Q1", |x| x.tau_motor[0]),
-                series(r, "motor Q2", |x| x.tau_motor[1]),
-                series(r, "spring Q1", |x| x.tau_link[0]),
-                series(r, "spring Q2", |x| x.tau_link[1]),
-                series(r, "knee (patient)", |x| x.knee_torque),
-            ],
-        },
-    )?;
-    written.push(path);
-    let path = dir.join("heel_force.svg");
-    write_time_series(
-        &path,
-        &TimeSeriesChart {
-            title: format!("{title}: force of the foot plate on the heel"),
-            x_label: "time (s)".into(),
-            y_label: "force (N)".into(),
-            series: vec![
-                series(r, "x", |x| x.heel_force[0]),
-                series(r, "y", |x| x.heel_force[1]),
-                series(r, "|F| estimated", |x| {
-                    x.heel_force_estimate[0].hypot(x.heel_force_estimate[1])
-                }),
-            ],
-        },
-    )?;
-    written.push(path);
-
-    let foot_path: Vec<(f64, f64)> = r.iter().map(|x| (x.foot[0], x.foot[1])).collect();
-    let centre = if foot_path.is_empty() {
-        [0.8, -0.4]
-    } else {
-        let n = foot_path.len() as f64;
-        [
-            foot_path.iter().map(|p| p.0).sum::<f64>() / n,
-            foot_path.iter().map(|p| p.1).sum::<f64>() / n,
-        ]
-    };
-    let mut poses = Vec::new();
-    if !r.is_empty() {
-        // The start, the furthest flexion, and two in between.
-        let furthest = r
-            .iter()
-            .enumerate()
-            .max_by(|a, b| {
-                (a.1.hip_flexion_deg + a.1.knee_flexion_deg)
-                    .total_cmp(&(b.1.hip_flexion_deg + b.1.knee_flexion_deg))
-            })
-            .map_or(0, |(i, _)| i);
-        for (label, i) in [
-            ("start", 0),
-            ("1/3", furthest / 3),
-            ("2/3", 2 * furthest / 3),
-            ("furthest", furthest),
-        ] {
-            let x = &r[i];
-            poses.push(Pose {
-                label: format!(
-                    "{label}: t {:.1} s, hip {:.0}°, knee {:.0}°",
-                    x.t, x.hip_flexion_deg, x.knee_flexion_deg
-                ),
-                polylines: pose_lines(model, &x.q),
-            });
-        }
-    }
-    let path = dir.join("foot_path.svg");
-    write_mechanism_drawing(
-        &path,
-        &MechanismDrawing {
-            title: format!("{title}: foot path over the workspace"),
-            workspace_outline: workspace_outline(device, centre),
-            foot_path,
-            poses,
-        },
-    )?;
-    written.push(path);
-    Ok(written)
-}
-
 /// Writes the CSV, the summary and the figures into `dir` (created if needed).
 pub fn write_session<M: LegModel, D: DeviceModel>(
     dir: &Path,
@@ -462,6 +260,13 @@ pub fn write_session<M: LegModel, D: DeviceModel>(
     file.write_all(serde_json::to_string_pretty(&value)?.as_bytes())
         .map_err(io_error(&summary))?;
     let mut written = vec![csv, summary];
-    written.extend(write_figures(dir, model, device, run, title)?);
+    written.extend(crate::figures::write_session_figures(
+        dir,
+        model,
+        device,
+        run,
+        Some(inputs.settings),
+        title,
+    )?);
     Ok(written)
 }
