@@ -1,72 +1,59 @@
-//! A minimal XML writer: nested elements with attributes, escaped text, two-space indentation.
-//! Enough for MJCF, and well-formed by construction (every element opened here is closed here,
-//! every attribute value is escaped and every comment made safe).
+//! The XML writer of the MJCF export, over quick-xml's [`Writer`]: nested elements with
+//! attributes, comments, two-space indentation. quick-xml escapes every attribute value; what
+//! XML forbids even escaped is removed here: control characters (from values and comments)
+//! and `--` inside a comment. Well-formed by construction: every element opened here is closed
+//! here.
 
-use std::fmt::Write;
+use quick_xml::Writer;
+use quick_xml::events::{BytesDecl, BytesEnd, BytesStart, BytesText, Event};
 
-#[derive(Debug, Default)]
 pub struct XmlWriter {
-    out: String,
+    out: Writer<Vec<u8>>,
     open: Vec<String>,
 }
 
-/// Escapes text for an attribute value in double quotes (and for element text).
-pub fn escape(text: &str) -> String {
-    let mut s = String::with_capacity(text.len());
-    for ch in text.chars() {
-        match ch {
-            '&' => s.push_str("&amp;"),
-            '<' => s.push_str("&lt;"),
-            '>' => s.push_str("&gt;"),
-            '"' => s.push_str("&quot;"),
-            '\'' => s.push_str("&apos;"),
-            // XML 1.0 forbids most control characters even escaped; drop them.
-            c if (c as u32) < 0x20 && !matches!(c, '\t' | '\n' | '\r') => {}
-            c => s.push(c),
-        }
+/// `text` without the control characters XML 1.0 forbids even as character references.
+fn legal(text: &str) -> String {
+    text.chars()
+        .filter(|&c| (c as u32) >= 0x20 || matches!(c, '\t' | '\n' | '\r'))
+        .collect()
+}
+
+fn start<'a>(name: &'a str, attrs: &[(&str, String)]) -> BytesStart<'a> {
+    let mut element = BytesStart::new(name);
+    for (key, value) in attrs {
+        // quick-xml escapes the value (& < > " ').
+        element.push_attribute((*key, legal(value).as_str()));
     }
-    s
+    element
 }
 
 impl XmlWriter {
     pub fn new() -> XmlWriter {
-        let mut w = XmlWriter::default();
-        w.out
-            .push_str("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n");
-        w
-    }
-
-    fn indent(&mut self) {
-        for _ in 0..self.open.len() {
-            self.out.push_str("  ");
+        let mut out = Writer::new_with_indent(Vec::new(), b' ', 2);
+        // Writing into memory cannot fail: here and below the io::Result is always Ok.
+        let _ = out.write_event(Event::Decl(BytesDecl::new("1.0", Some("UTF-8"), None)));
+        XmlWriter {
+            out,
+            open: Vec::new(),
         }
-    }
-
-    fn tag(&mut self, name: &str, attrs: &[(&str, String)], end: &str) {
-        self.indent();
-        let _ = write!(self.out, "<{name}");
-        for (key, value) in attrs {
-            let _ = write!(self.out, " {key}=\"{}\"", escape(value));
-        }
-        let _ = writeln!(self.out, "{end}");
     }
 
     /// `<name attrs>`; closed by [`XmlWriter::close`].
     pub fn open(&mut self, name: &str, attrs: &[(&str, String)]) {
-        self.tag(name, attrs, ">");
+        let _ = self.out.write_event(Event::Start(start(name, attrs)));
         self.open.push(name.to_string());
     }
 
     /// `<name attrs/>`.
     pub fn empty(&mut self, name: &str, attrs: &[(&str, String)]) {
-        self.tag(name, attrs, "/>");
+        let _ = self.out.write_event(Event::Empty(start(name, attrs)));
     }
 
     /// Closes the innermost open element.
     pub fn close(&mut self) {
         if let Some(name) = self.open.pop() {
-            self.indent();
-            let _ = writeln!(self.out, "</{name}>");
+            let _ = self.out.write_event(Event::End(BytesEnd::new(name)));
         }
     }
 
@@ -83,8 +70,9 @@ impl XmlWriter {
             while safe.contains("--") {
                 safe = safe.replace("--", "- -");
             }
-            self.indent();
-            let _ = writeln!(self.out, "<!-- {safe} -->");
+            let _ = self
+                .out
+                .write_event(Event::Comment(BytesText::from_escaped(format!(" {safe} "))));
         }
     }
 
@@ -93,7 +81,10 @@ impl XmlWriter {
         while !self.open.is_empty() {
             self.close();
         }
-        self.out
+        let mut bytes = self.out.into_inner();
+        bytes.push(b'\n');
+        // Only &str went in, so the bytes are UTF-8.
+        String::from_utf8_lossy(&bytes).into_owned()
     }
 }
 
@@ -104,12 +95,17 @@ mod tests {
     #[test]
     fn names_and_comments_are_escaped() {
         let mut w = XmlWriter::new();
-        w.open("a", &[("name", "x<&\"'>y".into())]);
+        w.open("a", &[("name", "x<&\"'>y\u{1}".into())]);
         w.comment("a -- b --- c -");
         w.empty("b", &[]);
         let s = w.finish();
+        assert!(
+            s.starts_with("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n"),
+            "{s}"
+        );
         assert!(s.contains("name=\"x&lt;&amp;&quot;&apos;&gt;y\""), "{s}");
         assert!(!s.contains("a -- b"), "{s}");
+        assert!(s.contains("\n  <b/>"), "indented: {s}");
         assert!(s.trim_end().ends_with("</a>"), "{s}");
     }
 }
