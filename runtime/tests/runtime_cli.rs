@@ -32,21 +32,21 @@ fn run_ok(cmd: &mut Command) -> String {
 }
 
 const REQUIRED_COLUMNS: [&str; 17] = [
-    "t",
-    "q1",
-    "q2",
-    "q3",
-    "q4",
-    "rho1",
-    "rho2",
-    "qd1",
-    "qd2",
-    "qdd1",
-    "qdd2",
-    "tau_link1",
-    "tau_link2",
-    "foot_x",
-    "foot_y",
+    "t_s",
+    "q1_rad",
+    "q2_rad",
+    "q3_rad",
+    "q4_rad",
+    "rho1_rad",
+    "rho2_rad",
+    "qd1_rad_s",
+    "qd2_rad_s",
+    "qdd1_rad_s2",
+    "qdd2_rad_s2",
+    "tau_link1_nm",
+    "tau_link2_nm",
+    "foot_x_m",
+    "foot_y_m",
     "hip_flexion_deg",
     "knee_flexion_deg",
 ];
@@ -98,11 +98,11 @@ fn simulate_writes_the_csv_the_summary_and_the_figures() {
             let v: f64 = row[index(c)].parse().unwrap();
             assert!(v.is_finite(), "{c} = {v}");
         }
-        let t: f64 = row[index("t")].parse().unwrap();
+        let t: f64 = row[index("t_s")].parse().unwrap();
         assert!(t > last_t);
         last_t = t;
         // The patient angles are the leg coordinates in degrees.
-        let rho1: f64 = row[index("rho1")].parse().unwrap();
+        let rho1: f64 = row[index("rho1_rad")].parse().unwrap();
         let hip: f64 = row[index("hip_flexion_deg")].parse().unwrap();
         assert!((hip - (std::f64::consts::PI - rho1).to_degrees()).abs() < 1e-6);
         rows += 1;
@@ -275,4 +275,80 @@ fn bench_reports_generated_and_baseline_ns_per_call() {
     // One whole control cycle of the default heel slide (no numeric baseline for it).
     assert!(v["controller/step"].as_f64().unwrap() > 0.0);
     assert!(v.get("baseline/controller/step").is_none());
+}
+
+/// The rows of `trajectory.csv` in `dir`, with the first and last `t_s`.
+fn csv_rows(dir: &std::path::Path) -> (usize, f64, f64) {
+    let mut csv = csv::Reader::from_path(dir.join("trajectory.csv")).unwrap();
+    let t = csv
+        .headers()
+        .unwrap()
+        .iter()
+        .position(|h| h == "t_s")
+        .unwrap();
+    let times: Vec<f64> = csv
+        .records()
+        .map(|r| r.unwrap()[t].parse().unwrap())
+        .collect();
+    (times.len(), times[0], times[times.len() - 1])
+}
+
+#[test]
+fn sample_rate_sets_the_rows_of_the_csv_and_bad_rates_are_refused() {
+    let short = [
+        "simulate",
+        "--routine",
+        "knee-flexion",
+        "--knee-max",
+        "40",
+        "--reps",
+        "1",
+        "--warm-up",
+        "0",
+        "--pause",
+        "0.5",
+        "--quiet",
+    ];
+    let mut rows = Vec::new();
+    for (name, rate) in [("rate_default", None), ("rate_500", Some("500"))] {
+        let dir = out_dir(name);
+        let mut cmd = bin();
+        cmd.args(short);
+        if let Some(r) = rate {
+            cmd.args(["--sample-rate", r]);
+        }
+        run_ok(cmd.arg("--out").arg(&dir));
+        rows.push(csv_rows(&dir));
+    }
+    let (default_rows, t0, t1) = rows[0];
+    let (fast_rows, u0, u1) = rows[1];
+    // The same session, sampled at 100 Hz (the default) and at 500 Hz.
+    assert!((t0 - u0).abs() < 1e-3 && (t1 - u1).abs() < 0.01, "{rows:?}");
+    let expected = |hz: f64| (t1 - t0) * hz;
+    assert!(
+        (default_rows as f64 - expected(100.0)).abs() <= 2.0,
+        "{default_rows} rows at 100 Hz over {} s",
+        t1 - t0
+    );
+    assert!(
+        (fast_rows as f64 - expected(500.0)).abs() <= 2.0,
+        "{fast_rows} rows at 500 Hz over {} s",
+        t1 - t0
+    );
+
+    for bad in ["0", "-5", "NaN", "inf", "2000"] {
+        let out = bin()
+            .args(short)
+            .arg(format!("--sample-rate={bad}"))
+            .arg("--out")
+            .arg(out_dir("rate_bad"))
+            .output()
+            .unwrap();
+        assert!(!out.status.success(), "--sample-rate {bad} accepted");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            err.contains("--sample-rate") && err.contains("1000 Hz"),
+            "--sample-rate {bad}: {err}"
+        );
+    }
 }

@@ -68,6 +68,9 @@ pub struct SimulateArgs {
     /// Stop the simulation after this many seconds whatever happens.
     #[arg(long)]
     pub max_time: Option<f64>,
+    /// Rows of trajectory.csv per second (default 100; at most the control rate, 1000).
+    #[arg(long, value_name = "HZ")]
+    pub sample_rate: Option<f64>,
     /// Output directory.
     #[arg(long)]
     pub out: PathBuf,
@@ -189,6 +192,8 @@ struct Options {
     quiet: bool,
     allow_over_capacity: bool,
     no_link_brakes: bool,
+    /// trajectory.csv's rows per second (None: the session's default).
+    sample_rate_hz: Option<f64>,
 }
 
 /// Runs one session and writes it to `out`.
@@ -207,6 +212,7 @@ fn simulate_session(
         quiet,
         allow_over_capacity,
         no_link_brakes,
+        sample_rate_hz,
     } = options;
     settings.validate()?;
     let (setup, leg) = place_patient(patient, targets)?;
@@ -227,6 +233,9 @@ fn simulate_session(
     let mut spec = SessionSpec::new(settings.clone());
     spec.faults = faults;
     spec.max_duration_s = max_time;
+    if let Some(hz) = sample_rate_hz {
+        spec.record_period_s = 1.0 / hz;
+    }
     if no_link_brakes {
         spec.sim.sensors.link_brake_torque_limit = 0.0;
     }
@@ -345,6 +354,15 @@ pub fn run(a: &SimulateArgs) -> Result<(), CliError> {
             "--max-time {t}: must be a finite number of seconds above 0"
         )));
     }
+    if let Some(hz) = a.sample_rate {
+        let control_hz = 1.0 / SessionSpec::new(settings(a)).sim.control_period_s;
+        if !(hz.is_finite() && hz > 0.0 && hz <= control_hz * (1.0 + 1e-9)) {
+            return Err(CliError::Usage(format!(
+                "--sample-rate {hz}: must be a finite number of samples per second above 0 and \
+                 at most the control rate, {control_hz:.0} Hz (one row per control cycle)"
+            )));
+        }
+    }
     let faults = a
         .faults
         .iter()
@@ -367,6 +385,7 @@ pub fn run(a: &SimulateArgs) -> Result<(), CliError> {
             quiet: a.quiet,
             allow_over_capacity: a.allow_over_capacity,
             no_link_brakes: a.no_link_brakes,
+            sample_rate_hz: a.sample_rate,
         },
     )?;
     Ok(())
