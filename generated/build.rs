@@ -80,6 +80,12 @@ fn generate(path: &Path, shown: &str) -> Result<(String, String, String), String
     }
     let mut model =
         model_gen::mechanics::Model::derive(&linkage).map_err(|e| format!("error: {e}"))?;
+    // What the spec declares but the generated code will not use: cargo shows these.
+    for w in model_gen::warnings::of(&model) {
+        for line in w.to_string().lines() {
+            println!("cargo:warning={line}");
+        }
+    }
     // A name clash is rendered located in the spec, like a validation error.
     model.linkage.precision = model_spec::Precision::F64;
     let code = model_gen::emit::rust::generate_or_explain(&model)?;

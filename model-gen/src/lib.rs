@@ -18,3 +18,4 @@ pub mod mechanics;
 #[cfg(feature = "cli")]
 pub mod report;
 pub mod sym;
+pub mod warnings;

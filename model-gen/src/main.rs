@@ -230,7 +230,13 @@ fn check(specs: &[PathBuf]) -> ExitCode {
     let (mut clean, mut problems) = (0usize, 0usize);
     for path in specs {
         match model_spec::load(path) {
-            Ok(linkage) => match Model::derive(&linkage) {
+            Ok(linkage) => match {
+                let progress =
+                    Progress::start(&path.display().to_string(), "deriving the mechanics");
+                let model = Model::derive(&linkage);
+                progress.finish();
+                model
+            } {
                 // The names the generated module would have are part of what is checked.
                 Ok(model) if let Err(e) = model_gen::emit::rust::generate(&model) => {
                     problems += 1;
@@ -238,6 +244,9 @@ fn check(specs: &[PathBuf]) -> ExitCode {
                 }
                 Ok(model) => {
                     clean += 1;
+                    for w in model_gen::warnings::of(&model) {
+                        eprintln!("{w}");
+                    }
                     eprintln!(
                         "ok: {} (`{}`: {} coordinates, {} actuated, {} closure{})",
                         path.display(),
@@ -291,7 +300,10 @@ fn load_model(spec: &Path) -> Result<Model, Failure> {
         )),
         None => Failure::input(format!("error: {e}")),
     })?;
-    Model::derive(&linkage).map_err(|e| Failure::input(format!("error: {e}")))
+    let progress = Progress::start(&spec.display().to_string(), "deriving the mechanics");
+    let model = Model::derive(&linkage);
+    progress.finish();
+    model.map_err(|e| Failure::input(format!("error: {e}")))
 }
 
 /// The Rust emitter (`model_gen::emit::rust`); a name clash is located in the spec.
@@ -360,8 +372,70 @@ fn generate(
         Some(PrecisionArg::F32) => model.linkage.precision = model_spec::Precision::F32,
         None => {}
     }
-    let code = emit_rust(&model)?;
-    write_output(output, &code)
+    for w in model_gen::warnings::of(&model) {
+        eprintln!("{w}");
+    }
+    let progress = Progress::start(&spec.display().to_string(), "emitting Rust");
+    let code = emit_rust(&model);
+    progress.finish();
+    write_output(output, &code?)
+}
+
+/// Progress on stderr for a step that takes long (a long chain derives for seconds): nothing for
+/// the first two seconds, then a line every two seconds saying what is being done and for how
+/// long, and one when it is done, so that a slow step is never mistaken for a hung one.
+struct Progress {
+    done: std::sync::mpsc::Sender<()>,
+    ticker: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Progress {
+    const EVERY: std::time::Duration = std::time::Duration::from_secs(2);
+
+    /// The quiet period: 2 s, or `MODEL_GEN_PROGRESS_AFTER` seconds (the tests set 0).
+    fn quiet() -> std::time::Duration {
+        std::env::var("MODEL_GEN_PROGRESS_AFTER")
+            .ok()
+            .and_then(|v| v.parse::<f64>().ok())
+            .filter(|s| s.is_finite() && *s >= 0.0 && *s < 3600.0)
+            .map_or(Self::EVERY, std::time::Duration::from_secs_f64)
+    }
+
+    fn start(what: &str, stage: &str) -> Self {
+        let (done, wait) = std::sync::mpsc::channel::<()>();
+        let label = format!("{what}: {stage}");
+        let quiet = Self::quiet();
+        let ticker = std::thread::spawn(move || {
+            let started = std::time::Instant::now();
+            let mut spoke = false;
+            loop {
+                let next = if spoke { Self::EVERY } else { quiet };
+                match wait.recv_timeout(next) {
+                    Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {
+                        spoke = true;
+                        eprintln!("{label}… ({:.0} s)", started.elapsed().as_secs_f64());
+                    }
+                    _ => {
+                        if spoke {
+                            eprintln!("{label}: done in {:.1} s", started.elapsed().as_secs_f64());
+                        }
+                        return;
+                    }
+                }
+            }
+        });
+        Progress {
+            done,
+            ticker: Some(ticker),
+        }
+    }
+
+    fn finish(mut self) {
+        let _ = self.done.send(());
+        if let Some(t) = self.ticker.take() {
+            let _ = t.join();
+        }
+    }
 }
 
 fn overrides(params: &[(String, f64)]) -> Result<BTreeMap<String, f64>, Failure> {

@@ -50,6 +50,7 @@ fn every_shipped_spec_is_clean() {
         let out = run(&[Path::new("check"), &spec]);
         assert!(out.ok(), "{}:\n{}", spec.display(), out.stderr);
         assert!(out.stderr.contains("ok: "), "{}", out.stderr);
+        assert!(!out.stderr.contains("warning:"), "{}", out.stderr);
         assert!(
             out.stderr.contains("checked 1 spec: 1 ok, 0 with problems"),
             "{}",
@@ -213,4 +214,129 @@ fn overrides_that_break_the_spec_rules_are_refused() {
             out.stderr
         );
     }
+}
+
+const UNUSED_MODES: &str = r#"
+[model]
+name = "slider_arm"
+kind = "planar"
+gravity = [0.0, -9.81]
+
+[[bodies]]
+name = "carriage"
+mass = 1.0
+com = [0.0, 0.0]
+inertia = 0.01
+
+[[bodies]]
+name = "arm"
+mass = 0.5
+com = [0.2, 0.0]
+inertia = 0.01
+points = { tip = [0.4, 0.0] }
+
+[[joints]]
+coordinate = "s"
+type = "prismatic"
+parent = "ground"
+child = "carriage"
+actuated = true
+
+[[joints]]
+coordinate = "q"
+type = "revolute"
+parent = "carriage"
+child = "arm"
+actuated = true
+
+[[task_points]]
+name = "tip"
+body = "arm"
+point = "tip"
+working_modes = ["positive"]
+"#;
+
+/// `working_modes` no generated IK will use (a prismatic-revolute chain has none) is a warning
+/// at the task point, from `check` and from `generate`; the spec is still valid.
+#[test]
+fn unused_working_modes_are_a_located_warning() {
+    let dir = std::env::temp_dir().join(format!("model-gen-check-modes-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let spec = dir.join("slider_arm.toml");
+    std::fs::write(&spec, UNUSED_MODES).unwrap();
+    let line = UNUSED_MODES
+        .lines()
+        .position(|l| l == "name = \"tip\"")
+        .unwrap()
+        + 1;
+    let out = run(&[Path::new("check"), &spec]);
+    assert!(out.ok(), "{}", out.stderr);
+    let expected = format!(
+        "{}:{line}:8: warning: task point `tip` gives `working_modes`, but no inverse kinematics is generated for it",
+        spec.display()
+    );
+    assert!(out.stderr.contains(&expected), "{}", out.stderr);
+    let out = run(&[
+        Path::new("generate"),
+        &spec,
+        Path::new("-o"),
+        &dir.join("m.rs"),
+    ]);
+    assert!(out.ok(), "{}", out.stderr);
+    assert!(out.stderr.contains(&expected), "{}", out.stderr);
+    // Without the key, no warning.
+    let plain = dir.join("plain.toml");
+    std::fs::write(
+        &plain,
+        UNUSED_MODES.replace("working_modes = [\"positive\"]\n", ""),
+    )
+    .unwrap();
+    let out = run(&[Path::new("check"), &plain]);
+    assert!(
+        out.ok() && !out.stderr.contains("warning:"),
+        "{}",
+        out.stderr
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A step that takes longer than the quiet period says what it is doing and when it is done
+/// (the period is 2 s; the test sets it to 0 so that a fast machine shows it too).
+#[test]
+fn slow_steps_show_progress() {
+    let spec = shipped()
+        .into_iter()
+        .find(|p| p.ends_with("ur5.toml"))
+        .unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_model-gen"))
+        .arg("check")
+        .arg(&spec)
+        .env("MODEL_GEN_PROGRESS_AFTER", "0")
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(
+        stderr.contains(&format!(
+            "{}: deriving the mechanics… (0 s)",
+            spec.display()
+        )),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains("deriving the mechanics: done in "),
+        "{stderr}"
+    );
+    // Without the override a quick check (the double pendulum derives in milliseconds) says
+    // nothing of the kind.
+    let quick = shipped()
+        .into_iter()
+        .find(|p| p.ends_with("double_pendulum.toml"))
+        .unwrap();
+    let out = run(&[Path::new("check"), &quick]);
+    assert!(
+        !out.stderr.contains("deriving the mechanics"),
+        "{}",
+        out.stderr
+    );
 }

@@ -97,7 +97,9 @@ fn drawings() -> Vec<(String, String)> {
     specs
         .into_iter()
         .map(|(name, source)| {
-            let linkage = model_spec::parse_str(&source, &format!("{name}.toml")).unwrap();
+            // `extends` is read beside the shipped specs (the fixture extends nothing).
+            let at = model_spec::shipped_specs_dir().join(format!("{name}.toml"));
+            let linkage = model_spec::parse_at(&source, &format!("{name}.toml"), &at).unwrap();
             let files = render(&linkage).unwrap();
             let svg = files
                 .into_iter()
