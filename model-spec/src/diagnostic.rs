@@ -76,12 +76,12 @@ impl Diagnostic {
         renderer: &Renderer,
         text_of: &dyn Fn(&str) -> Option<&'s str>,
     ) -> String {
-        let own: Vec<Range<usize>> = std::iter::once(self.span.clone())
+        let own: Vec<(Range<usize>, usize)> = std::iter::once((self.span.clone(), self.line))
             .chain(
                 self.related
                     .iter()
                     .filter(|r| r.file == self.file)
-                    .map(|r| r.span.clone()),
+                    .map(|r| (r.span.clone(), r.line)),
             )
             .collect();
         let main = Excerpt::of(text_of(&self.file).unwrap_or(""), &own);
@@ -93,7 +93,8 @@ impl Diagnostic {
             }
         }
         for (file, excerpt, rs) in &mut others {
-            let spans: Vec<Range<usize>> = rs.iter().map(|r| r.span.clone()).collect();
+            let spans: Vec<(Range<usize>, usize)> =
+                rs.iter().map(|r| (r.span.clone(), r.line)).collect();
             *excerpt = Excerpt::of(text_of(file).unwrap_or(""), &spans);
         }
         let mut snippet = Snippet::source(main.text.as_ref())
@@ -138,9 +139,17 @@ impl Diagnostic {
 impl<'s> Excerpt<'s> {
     /// The lines of `source` that `spans` touch: the renderer is handed only those, so that
     /// rendering many diagnostics of a large file stays linear in what is shown.
-    fn of(source: &'s str, spans: &[Range<usize>]) -> Self {
-        let spans: Vec<Range<usize>> = spans.iter().map(|s| clamp(source, s)).collect();
+    /// Each span comes with its 1-based line (already located), so that the excerpt's first
+    /// line number is known without counting the newlines before it (which, for every
+    /// diagnostic of a large file, made rendering quadratic in the file's size).
+    fn of(source: &'s str, located: &[(Range<usize>, usize)]) -> Self {
+        let spans: Vec<Range<usize>> = located.iter().map(|(s, _)| clamp(source, s)).collect();
         let first = spans.iter().map(|s| s.start).min().unwrap_or(0);
+        let first_line = spans
+            .iter()
+            .zip(located)
+            .min_by_key(|(s, _)| s.start)
+            .map_or(1, |(_, (_, line))| *line);
         let last = spans.iter().map(|s| s.end).max().unwrap_or(0);
         let from = source[..first].rfind('\n').map_or(0, |i| i + 1);
         let to = source[last..].find('\n').map_or(source.len(), |i| last + i);
@@ -156,7 +165,7 @@ impl<'s> Excerpt<'s> {
         };
         Excerpt {
             text,
-            line_start: source[..from].matches('\n').count() + 1,
+            line_start: first_line,
             spans: spans
                 .iter()
                 .map(|s| local(s.start)..local(s.end.min(to)))

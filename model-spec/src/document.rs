@@ -492,10 +492,15 @@ pub(crate) fn closest<'c>(
     if word.len() > 64 {
         return None;
     }
+    let length = word.chars().count();
     candidates
         .into_iter()
         .take(1000)
         .filter(|c| c.len() <= 64)
+        // Names whose lengths differ by more than the limit cannot be within it: skipped
+        // before the quadratic distance (thousands of unknown names against thousands of
+        // candidates made error reporting quadratic in the spec's size).
+        .filter(|c| c.chars().count().abs_diff(length) <= limit)
         .map(|c| (edit_distance(word, c), c))
         .filter(|(d, _)| *d <= limit)
         .min_by_key(|(d, _)| *d)

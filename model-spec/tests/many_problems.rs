@@ -35,3 +35,36 @@ fn every_problem_of_a_spec_is_reported_at_once() {
     }
     insta::assert_snapshot!(d.render());
 }
+
+/// Thousands of problems in one large file: each reported, and each rendered snippet numbered
+/// from its own line (the renderer is handed the located lines, not left to count the newlines
+/// before each one, which made reporting quadratic in the file's size: 4000 bodies took 25 s
+/// here, now 1.5 s for `model-gen check`).
+#[test]
+fn thousands_of_problems_are_located_and_rendered() {
+    let n = 3000;
+    let mut source =
+        String::from("[model]\nname = \"many\"\nkind = \"planar\"\ngravity = [0.0, -9.81]\n");
+    for i in 0..n {
+        source.push_str(&format!(
+            "\n[[bodies]]\nname = \"b{i}\"\nmass = 1.0\ncom = [0.0, 0.0]\ninertia = 0.01\n\n[[joints]]\ncoordinate = \"q{i}\"\ntype = \"revolute\"\nparent = \"nobody{i}\"\nchild = \"b{i}\"\n"
+        ));
+    }
+    let d = parse_str(&source, "many.toml").unwrap_err();
+    let unknown: Vec<_> = d
+        .iter()
+        .filter(|x| x.message.starts_with("unknown body `nobody"))
+        .collect();
+    assert_eq!(unknown.len(), n, "{}", d.one_line());
+    let lines: Vec<&str> = source.lines().collect();
+    for x in unknown.iter().step_by(97) {
+        assert!(lines[x.line - 1].contains("parent = \"nobody"), "{x:?}");
+        let rendered = model_spec::Diagnostics {
+            items: vec![(*x).clone()],
+            ..d.clone()
+        }
+        .render();
+        let shown = format!("{} | {}", x.line, lines[x.line - 1]);
+        assert!(rendered.contains(&shown), "{rendered}\nwants {shown:?}");
+    }
+}
