@@ -461,3 +461,77 @@ fn coupled_triad_lands_in_the_product_of_its_loops_modes() {
         );
     }
 }
+
+/// `spec` with its `[[joints]]` blocks in the order `order` (indices into the listed blocks).
+fn relisted(spec: &str, order: &[usize]) -> String {
+    let mut parts: Vec<&str> = spec.split("\n[[joints]]\n").collect();
+    let head = parts.remove(0);
+    // The last joint block runs into the closures: split it off.
+    let last = parts.pop().unwrap();
+    let (last_joint, tail) = last.split_at(last.find("\n[[closures]]").unwrap());
+    parts.push(last_joint);
+    let mut out = head.to_string();
+    for i in order {
+        out.push_str("\n[[joints]]\n");
+        out.push_str(parts[*i]);
+        out.push('\n');
+    }
+    out.push_str(tail);
+    out
+}
+
+/// The assembly at each input, by coordinate name.
+fn assemblies(spec: &str, inputs: &[f64]) -> Vec<BTreeMap<String, f64>> {
+    let model = Model::derive(&model_spec::parse_str(spec, "relisted.toml").unwrap()).unwrap();
+    let ev = Evaluator::new(&model, &BTreeMap::new()).unwrap();
+    inputs
+        .iter()
+        .map(|qa| {
+            let asm = ev.assemble(&[*qa]).unwrap();
+            model
+                .coordinates
+                .iter()
+                .map(|c| c.name.clone())
+                .zip(asm.q)
+                .collect()
+        })
+        .collect()
+}
+
+/// A mode means the same whatever order the joints are listed in: relisting the joints
+/// (passive model order becoming an odd permutation of the old one) assembles every input to
+/// the same configuration, coordinate by coordinate (before the spec's own column order, the
+/// RUSR and the four-bar flipped to the other branch).
+#[test]
+fn listing_order_does_not_change_a_mode() {
+    let rusr = RUSR.replace("MODE", "positive");
+    let four_bar =
+        std::fs::read_to_string(model_spec::shipped_specs_dir().join("four_bar.toml")).unwrap();
+    let four_bar_joints = four_bar.matches("[[joints]]").count();
+    assert_eq!(four_bar_joints, 3);
+    for (name, spec, order, inputs) in [
+        // q1, q2, q3, q4 -> q1, q4, q3, q2: passive (q2, q3, q4) -> (q4, q3, q2), odd.
+        ("rusr", rusr.clone(), vec![0, 3, 2, 1], grid(-1.0, 1.0, 9)),
+        // theta, phi, psi -> theta, psi, phi: passive (phi, psi) -> (psi, phi), odd.
+        (
+            "four_bar",
+            four_bar.clone(),
+            vec![0, 2, 1],
+            grid(-2.5, 2.5, 11),
+        ),
+    ] {
+        let again = relisted(&spec, &order);
+        assert_ne!(again, spec);
+        let a = assemblies(&spec, &inputs);
+        let b = assemblies(&again, &inputs);
+        for ((x, y), qa) in a.iter().zip(&b).zip(&inputs) {
+            for (k, v) in x {
+                assert!(
+                    (v - y[k]).abs() < 1e-9,
+                    "{name} at {qa}: `{k}` = {v} listed as written, {} relisted",
+                    y[k]
+                );
+            }
+        }
+    }
+}

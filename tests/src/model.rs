@@ -397,24 +397,28 @@ impl NumericModel {
     }
 
     /// Assigns each loop the passive coordinates it determines: the passive coordinates on
-    /// the tree path between its two points, minus those claimed by earlier loops, in model
-    /// order. Left empty for every loop when the count does not match the loop's equations
-    /// (then only the whole passive determinant is meaningful).
+    /// the tree path between its two points, minus those claimed by earlier loops, in the
+    /// spec's order for assembly modes (along the path from the ground to point `a`, proximal
+    /// first, then to point `b`; docs/spec-format.md), which does not depend on the order in
+    /// which the joints are listed. Left empty for every loop when the count does not match the
+    /// loop's equations (then only the whole passive determinant is meaningful).
     fn assign_loop_coordinates(&mut self) {
         let dim = self.dim();
         let mut claimed = vec![false; self.n()];
         let mut assigned = Vec::with_capacity(self.closures.len());
         for c in &self.closures {
-            let pa = self.path_to_ground(c.a.body);
-            let pb = self.path_to_ground(c.b.body);
-            let mut mine: Vec<usize> = pa
+            // Proximal first (path_to_ground lists from the body down).
+            let mut pa = self.path_to_ground(c.a.body);
+            let mut pb = self.path_to_ground(c.b.body);
+            pa.reverse();
+            pb.reverse();
+            let mine: Vec<usize> = pa
                 .iter()
                 .filter(|k| !pb.contains(k))
                 .chain(pb.iter().filter(|k| !pa.contains(k)))
                 .copied()
                 .filter(|&k| k >= self.actuated && !claimed[k])
                 .collect();
-            mine.sort_unstable();
             if mine.len() != dim {
                 return;
             }

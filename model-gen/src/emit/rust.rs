@@ -980,7 +980,7 @@ impl<'m> Emitter<'m> {
             .iter()
             // A Newton step's mode is checked once it converges (a coupled group's: the
             // product of its loops' declared modes, `LoopSolve::assembly_mode`).
-            .map(|s| branch(s.assembly_mode(&model.linkage)))
+            .map(|s| branch(s.assembly_mode()))
             .collect();
         let (real_ty, real_doc) = if self.single {
             (
@@ -1296,6 +1296,7 @@ impl<'m> Emitter<'m> {
                     unknowns,
                     residual,
                     jacobian,
+                    ..
                 } => {
                     let list: Vec<String> = closures
                         .iter()

@@ -100,6 +100,7 @@ pub(super) fn compile(model: &Model) -> Vec<Step> {
                 unknowns,
                 residual,
                 jacobian,
+                ..
             } => {
                 let mut roots = residual.clone();
                 roots.extend(jacobian.iter().flatten());
@@ -107,7 +108,7 @@ pub(super) fn compile(model: &Model) -> Vec<Step> {
                     closures: closures.clone(),
                     unknowns: unknowns.clone(),
                     system: Program::new(arena, &roots),
-                    mode: Some(step.assembly_mode(&model.linkage)),
+                    mode: Some(step.assembly_mode()),
                 }
             }
         })

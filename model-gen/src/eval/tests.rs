@@ -57,10 +57,9 @@ fn every_loop_lands_in_its_assembly_mode() {
             for step in &model.loops {
                 let (closure, mode) = match step {
                     LoopSolve::Dyad { closure, mode, .. } => (*closure, *mode),
-                    LoopSolve::Newton { closures, .. } if closures.len() == 1 => (
-                        closures[0],
-                        model.linkage.closures[closures[0]].assembly_mode,
-                    ),
+                    LoopSolve::Newton { closures, .. } if closures.len() == 1 => {
+                        (closures[0], step.assembly_mode())
+                    }
                     LoopSolve::Newton { .. } => continue,
                 };
                 let mut cols = step.unknowns();

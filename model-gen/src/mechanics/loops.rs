@@ -28,29 +28,20 @@ pub enum LoopSolve {
         residual: Vec<ExprId>,
         /// ∂residual/∂unknowns.
         jacobian: Vec<Vec<ExprId>>,
+        /// The mode to land in, columns in model order ([`LoopSolve::assembly_mode`]).
+        mode: AssemblyMode,
     },
 }
 
 impl LoopSolve {
-    /// The assembly mode this step must land in: the sign of det ∂Φ/∂q_p over its passive
-    /// coordinates (columns in model order). A dyad or a single loop has its closure's
-    /// declared mode; loops solved together (a coupled group, whose Jacobian does not split
-    /// into one block per loop) have the product of their declared modes, which is the sign
-    /// of the group's determinant whenever the group does split (det = Π of the blocks').
-    pub fn assembly_mode(&self, linkage: &model_spec::Linkage) -> AssemblyMode {
+    /// The assembly mode this step must land in, as the sign of det ∂Φ/∂q_p with its columns
+    /// in model order (what the solvers compute). The spec declares each loop's mode with the
+    /// columns in its own order ([`spec_order_is_odd`]); a coupled group of loops (whose
+    /// Jacobian does not split into one block per loop) has the product of their declared
+    /// modes, which is the sign of the group's determinant whenever the group does split.
+    pub fn assembly_mode(&self) -> AssemblyMode {
         match self {
-            LoopSolve::Dyad { mode, .. } => *mode,
-            LoopSolve::Newton { closures, .. } => {
-                let negatives = closures
-                    .iter()
-                    .filter(|c| linkage.closures[**c].assembly_mode == AssemblyMode::Negative)
-                    .count();
-                if negatives % 2 == 0 {
-                    AssemblyMode::Positive
-                } else {
-                    AssemblyMode::Negative
-                }
-            }
+            LoopSolve::Dyad { mode, .. } | LoopSolve::Newton { mode, .. } => *mode,
         }
     }
 
@@ -141,6 +132,7 @@ pub fn plan(
             )
             .unwrap_or_else(|| {
                 newton(
+                    linkage,
                     coords,
                     closures,
                     vec![c],
@@ -171,7 +163,7 @@ pub fn plan(
                 equations,
             });
         }
-        steps.push(newton(coords, closures, remaining, unknowns));
+        steps.push(newton(linkage, coords, closures, remaining, unknowns));
     } else if known.iter().any(|k| !k) {
         return Err(LoopError::Unbalanced {
             unknowns: known.iter().filter(|k| !**k).count(),
@@ -181,7 +173,71 @@ pub fn plan(
     Ok(steps)
 }
 
+/// The declared modes of `which` as one mode with the determinant's columns in model order:
+/// their product, flipped when the spec's column order is an odd permutation of model order.
+fn model_order_mode(
+    linkage: &Linkage,
+    coords: &[CoordinateSymbols],
+    which: &[usize],
+    unknowns: &[usize],
+) -> AssemblyMode {
+    let negatives = which
+        .iter()
+        .filter(|c| linkage.closures[**c].assembly_mode == AssemblyMode::Negative)
+        .count();
+    let odd = (negatives % 2 == 1) != spec_order_is_odd(linkage, coords, which, unknowns);
+    if odd {
+        AssemblyMode::Negative
+    } else {
+        AssemblyMode::Positive
+    }
+}
+
+/// Whether the spec's column order of a step's mode determinant is an odd permutation of
+/// model order. The spec's order (docs/spec-format.md, "Assembly modes") takes the unknowns as
+/// they are met along each closure's tree path from the ground to its point `a`, then to its
+/// point `b`, proximal joint first, closures in spec order: it depends on the mechanism and on
+/// which end is `a`, not on the order in which the joints are listed nor on their names. Model
+/// order is the listing order (actuated first), so without this a mode's meaning flipped when
+/// two joints were listed the other way round.
+pub fn spec_order_is_odd(
+    linkage: &Linkage,
+    coords: &[CoordinateSymbols],
+    which: &[usize],
+    unknowns: &[usize],
+) -> bool {
+    let coordinate_of_joint = |j: usize| coords.iter().position(|c| c.joint == j);
+    let mut order: Vec<usize> = Vec::with_capacity(unknowns.len());
+    for c in which {
+        let closure = &linkage.closures[*c];
+        for body in [closure.a.body, closure.b.body] {
+            for k in path_to_ground(linkage, body)
+                .into_iter()
+                .filter_map(coordinate_of_joint)
+            {
+                if unknowns.contains(&k) && !order.contains(&k) {
+                    order.push(k);
+                }
+            }
+        }
+    }
+    // Unknowns off every path (none in a valid loop) keep their model order, last.
+    let mut rest: Vec<usize> = unknowns
+        .iter()
+        .filter(|k| !order.contains(k))
+        .copied()
+        .collect();
+    rest.sort_unstable();
+    order.extend(rest);
+    let inversions = (0..order.len())
+        .flat_map(|i| (i + 1..order.len()).map(move |j| (i, j)))
+        .filter(|&(i, j)| order[i] > order[j])
+        .count();
+    inversions % 2 == 1
+}
+
 fn newton(
+    linkage: &Linkage,
     coords: &[CoordinateSymbols],
     closures: &ClosureModel,
     which: Vec<usize>,
@@ -196,12 +252,13 @@ fn newton(
         .iter()
         .map(|r| unknowns.iter().map(|u| closures.jacobian[*r][*u]).collect())
         .collect();
-    let _ = coords;
+    let mode = model_order_mode(linkage, coords, &which, &unknowns);
     LoopSolve::Newton {
         closures: which,
         unknowns,
         residual,
         jacobian,
+        mode,
     }
 }
 
@@ -294,9 +351,10 @@ fn closed_form(
             positive_is_plus: q1 > q2,
         }
     };
+    let mode = model_order_mode(linkage, coords, &[c], &dyad.unknowns);
     Some(LoopSolve::Dyad {
         closure: c,
         dyad,
-        mode: linkage.closures[c].assembly_mode,
+        mode,
     })
 }

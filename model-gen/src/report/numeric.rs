@@ -296,8 +296,8 @@ impl<'r> Evaluator<'r> {
                     }
                     // Newton keeps the guess's branch: a single loop must land in its
                     // assembly mode (the sign of det ∂Φ/∂u over the unknowns in this order).
-                    if let [c] = closures.as_slice() {
-                        let wanted = branch(model.linkage.closures[*c].assembly_mode);
+                    if let [_] = closures.as_slice() {
+                        let wanted = branch(model.loops[step].assembly_mode());
                         let qs: Vec<Quantity> = rows
                             .iter()
                             .flat_map(|r| {
