@@ -16,6 +16,8 @@ pub mod export;
 pub mod import;
 pub mod mechanics;
 #[cfg(feature = "cli")]
+pub mod refresh;
+#[cfg(feature = "cli")]
 pub mod report;
 pub mod sym;
 pub mod warnings;

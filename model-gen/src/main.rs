@@ -80,6 +80,9 @@ enum Command {
         #[arg(long)]
         name: Option<String>,
     },
+    /// Update every committed derived copy (golden modules, audit reports, snapshots) after a
+    /// spec or the generator changed, by the tests that own them, in the release profile.
+    Refresh,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -207,6 +210,10 @@ fn main() -> ExitCode {
         Command::Report { spec, out } => report(&spec, &out),
         Command::Bench(args) => bench(&args),
         Command::Import { urdf, output, name } => import(&urdf, output.as_deref(), name.as_deref()),
+        Command::Refresh => {
+            model_gen::refresh::run(&model_gen::refresh::workspace(), &mut |l| eprintln!("{l}"))
+                .map_err(Failure::input)
+        }
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

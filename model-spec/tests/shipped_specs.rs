@@ -119,7 +119,11 @@ fn knee_5bar_matches_the_paper() {
         ("g", 9.81),
     ];
     for (name, want) in table3 {
-        assert!((v[name] - want).abs() < 1e-12, "{name} = {}", v[name]);
+        assert!(
+            (v[name] - want).abs() < 1e-12,
+            "knee_5bar.toml's `{name}` is {} but the paper's Table 3 says {want}: this test pins the shipped spec to the paper; if the device really has another value, change it in this table too (the generated code, reports and snapshots then follow with `cargo run -p model-gen --release -- refresh`)",
+            v[name]
+        );
         assert!(l.parameter(name).unwrap().positive, "{name} positive");
     }
     // Q3 rides on link1's tip, Q4 on link2's tip; Q2 sits at (L5, 0).
