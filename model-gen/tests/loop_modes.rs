@@ -18,9 +18,12 @@ use model_gen::mechanics::Model;
 use nalgebra::{Matrix3, Rotation3, Unit, Vector3};
 use std::collections::BTreeMap;
 
+/// Φ(q_p) at one input.
+type Residual = Box<dyn Fn(f64, &[f64]) -> Vec<f64>>;
+
 /// The independent side: the residual Φ(q_p) at one input, and the passive box.
 struct Loop {
-    residual: Box<dyn Fn(f64, &[f64]) -> Vec<f64>>,
+    residual: Residual,
     limits: Vec<(f64, f64)>,
 }
 
