@@ -20,6 +20,7 @@
 mod assembly;
 pub mod linalg;
 mod reference;
+#[cfg(feature = "cli")]
 mod report;
 
 use crate::mechanics::Model;

@@ -8,12 +8,12 @@
 #[cfg(feature = "cli")]
 pub mod bench;
 pub mod emit;
-#[cfg(feature = "cli")]
 pub mod eval;
 #[cfg(feature = "cli")]
 pub mod export;
 #[cfg(feature = "cli")]
 pub mod import;
+pub mod identify;
 pub mod mechanics;
 #[cfg(feature = "cli")]
 pub mod report;
