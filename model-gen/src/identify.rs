@@ -14,14 +14,15 @@
 //!
 //! Exactness: β is a function of the geometry. With the runtime geometry (the parameters the
 //! regressor depends on that the controller sets, e.g. a patient's thigh length) held, β is a
-//! number; each β is fitted as a polynomial of degree ≤ 2 in those runtime parameters over
-//! random parameter samples and verified at fresh ones, and every coefficient is recognised,
+//! number; each β is fitted as a polynomial of degree ≤ 3 in those runtime parameters (and
+//! the reciprocals of those that cannot be 0) over random parameter samples and verified at
+//! fresh ones, and every coefficient is recognised,
 //! where it is one within 1e-9, as a small rational times 1, a parameter, a product of two or
 //! a square (so that `L1` reads `L1` and is folded by the emitter as the spec's value). A
 //! coefficient that is none of these stays the number fitted. Every random draw comes from a
 //! fixed seed, so the generated code is reproducible.
 
-use crate::eval::{Evaluator, Matrix};
+use crate::eval::{Assembly, Evaluator, Matrix};
 use crate::mechanics::Model;
 use crate::sym::{Arena, ExprId, Number, Program, Rational, SymbolId};
 use model_spec::ParamKind;
@@ -38,8 +39,18 @@ const ZERO_COLUMN: f64 = 1e-11;
 const GOOD_TRANSMISSION: f64 = 0.05;
 /// Largest relative misfit of a recognised coefficient.
 const RECOGNISED: f64 = 1e-9;
+/// Largest relative misfit of a recognised coefficient fitted over parameter samples (each
+/// sample's β carries the stack's rounding, amplified by its condition).
+const FITTED_RECOGNISED: f64 = 1e-6;
+/// Thresholds (relative contribution) below which a fitted monomial is taken for noise, tried
+/// from the sparsest.
+const PRUNE: [f64; 5] = [1e-3, 1e-4, 1e-5, 1e-6, 0.0];
 /// Largest relative misfit of the fitted polynomial at fresh parameter samples.
 const FITTED: f64 = 1e-7;
+/// Degree of the polynomials in the runtime geometry (and its reciprocals) a regrouping
+/// coefficient is fitted with: a first moment carried through the patient's leg loop brings
+/// terms such as l_t² / l_s.
+const DEGREE: usize = 3;
 /// Relative half-width of the box the runtime geometry is sampled in.
 const SPREAD: f64 = 0.1;
 
@@ -56,7 +67,7 @@ pub enum IdentifyError {
         reason: String,
     },
     #[error(
-        "spec `{spec}`: the regrouping of `{dependent}` into `{base}` is not a polynomial of degree ≤ 2 in the runtime parameters {parameters} (misfit {misfit:.1e})"
+        "spec `{spec}`: the regrouping of `{dependent}` into `{base}` is not a polynomial of degree ≤ 3 in the runtime parameters and their reciprocals {parameters} (misfit {misfit:.1e})"
     )]
     NotPolynomial {
         spec: String,
@@ -69,12 +80,12 @@ pub enum IdentifyError {
     Numeric { spec: String, message: String },
 }
 
-/// One monomial of a regrouping coefficient: c · Π parameters (indices into
-/// `Model::parameters`, a repeated index a square).
+/// One monomial of a regrouping coefficient: c · Π pᵢ^kᵢ (indices into `Model::parameters`,
+/// ascending, powers non-zero; a negative power only of a parameter whose range excludes 0).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Monomial {
     pub coefficient: Number,
-    pub parameters: Vec<usize>,
+    pub parameters: Vec<(usize, i32)>,
 }
 
 /// How much of a standard parameter a base parameter holds.
@@ -151,7 +162,60 @@ impl<'m> Stacker<'m> {
         }
     }
 
-    /// Sᵀ Y at `states` random consistent states: (rows, NS) row-major.
+    /// Sᵀ Y (NA × NS) at an assembled state, or why not (a reason to draw another state).
+    fn at(
+        &self,
+        param_env: &HashMap<SymbolId, f64>,
+        asm: &Assembly,
+        qda: &[f64],
+        qdda: &[f64],
+    ) -> Result<Result<DMatrix<f64>, String>, IdentifyError> {
+        let m = self.model;
+        let (n, na, nc, ns) = (m.n(), m.na(), m.nc(), m.regressor.columns.len());
+        let Some(s) = velocity_map(&asm.jacobian, n, na) else {
+            return Ok(Err("Φ_p could not be solved".into()));
+        };
+        let qd = &s * DVector::from_column_slice(qda);
+        let mut env = param_env.clone();
+        for (i, c) in m.coordinates.iter().enumerate() {
+            env.insert(c.q, asm.q[i]);
+            env.insert(c.qd, qd[i]);
+            env.insert(c.qdd, 0.0);
+        }
+        let run = |env: &HashMap<SymbolId, f64>| {
+            self.program
+                .run(&m.arena, &|sym| env.get(&sym).copied())
+                .map_err(|e| IdentifyError::Numeric {
+                    spec: m.linkage.name.clone(),
+                    message: e.to_string(),
+                })
+        };
+        let first = run(&env)?;
+        // q̈ = S q̈_a + Ṡq̇_a, Φ_p (Ṡq̇_a)_p = −Φ̇_q q̇.
+        let mut qdd = &s * DVector::from_column_slice(qdda);
+        if nc > 0 {
+            let phi_p = DMatrix::from_fn(nc, n - na, |r, c| asm.jacobian[(r, na + c)]);
+            let rhs = DVector::from_iterator(nc, first[..nc].iter().map(|b| -b));
+            let Some(x) = phi_p.lu().solve(&rhs) else {
+                return Ok(Err("Φ_p could not be solved".into()));
+            };
+            for r in 0..nc {
+                qdd[na + r] += x[r];
+            }
+        }
+        for (i, c) in m.coordinates.iter().enumerate() {
+            env.insert(c.qdd, qdd[i]);
+        }
+        let out = run(&env)?;
+        let y_tree = DMatrix::from_fn(n, ns, |i, k| out[nc + k * n + i]);
+        let y = s.transpose() * y_tree;
+        if y.iter().any(|v| !v.is_finite()) {
+            return Ok(Err("a non-finite regressor".into()));
+        }
+        Ok(Ok(y))
+    }
+
+    /// Sᵀ Y at `states` random consistent states: (rows, NS).
     fn stack(
         &self,
         overrides: &BTreeMap<String, f64>,
@@ -164,13 +228,8 @@ impl<'m> Stacker<'m> {
             spec: spec(),
             message: e.to_string(),
         })?;
-        let mut param_env: HashMap<SymbolId, f64> = HashMap::new();
-        for p in &m.parameters {
-            if let Some(v) = ev.params().get(&p.name) {
-                param_env.insert(p.sym, *v);
-            }
-        }
-        let (n, na, nc, ns) = (m.n(), m.na(), m.nc(), m.regressor.columns.len());
+        let param_env = parameter_env(m, &ev);
+        let (na, nc, ns) = (m.na(), m.nc(), m.regressor.columns.len());
         let mut rows: Vec<f64> = Vec::with_capacity(states * na * ns);
         let mut found = 0;
         let mut last_reason = String::from("no attempt");
@@ -197,52 +256,15 @@ impl<'m> Stacker<'m> {
                 last_reason = "near a parallel singularity".into();
                 continue;
             }
-            let s = velocity_map(&asm.jacobian, n, na);
-            let Some(s) = s else {
-                last_reason = "Φ_p could not be solved".into();
-                continue;
-            };
             let qda: Vec<f64> = (0..na).map(|_| draws.between(-2.0, 2.0)).collect();
             let qdda: Vec<f64> = (0..na).map(|_| draws.between(-5.0, 5.0)).collect();
-            let qd = &s * DVector::from_column_slice(&qda);
-            let mut env = param_env.clone();
-            for (i, c) in m.coordinates.iter().enumerate() {
-                env.insert(c.q, asm.q[i]);
-                env.insert(c.qd, qd[i]);
-                env.insert(c.qdd, 0.0);
-            }
-            let run = |env: &HashMap<SymbolId, f64>| {
-                self.program
-                    .run(&m.arena, &|sym| env.get(&sym).copied())
-                    .map_err(|e| IdentifyError::Numeric {
-                        spec: spec(),
-                        message: e.to_string(),
-                    })
-            };
-            let first = run(&env)?;
-            // q̈ = S q̈_a + Ṡq̇_a, Φ_p (Ṡq̇_a)_p = −Φ̇_q q̇.
-            let mut qdd = &s * DVector::from_column_slice(&qdda);
-            if nc > 0 {
-                let phi_p = DMatrix::from_fn(nc, n - na, |r, c| asm.jacobian[(r, na + c)]);
-                let rhs = DVector::from_iterator(nc, first[..nc].iter().map(|b| -b));
-                let Some(x) = phi_p.lu().solve(&rhs) else {
-                    last_reason = "Φ_p could not be solved".into();
+            let y = match self.at(&param_env, &asm, &qda, &qdda)? {
+                Ok(y) => y,
+                Err(reason) => {
+                    last_reason = reason;
                     continue;
-                };
-                for r in 0..nc {
-                    qdd[na + r] += x[r];
                 }
-            }
-            for (i, c) in m.coordinates.iter().enumerate() {
-                env.insert(c.qdd, qdd[i]);
-            }
-            let out = run(&env)?;
-            let y_tree = DMatrix::from_fn(n, ns, |i, k| out[nc + k * n + i]);
-            let y = s.transpose() * y_tree;
-            if y.iter().any(|v| !v.is_finite()) {
-                last_reason = "a non-finite regressor".into();
-                continue;
-            }
+            };
             for r in 0..na {
                 rows.extend((0..ns).map(|k| y[(r, k)]));
             }
@@ -258,6 +280,50 @@ impl<'m> Stacker<'m> {
         }
         Ok(DMatrix::from_row_slice(states * na, ns, &rows))
     }
+}
+
+/// Every parameter symbol's value under an evaluator's parameters.
+fn parameter_env(m: &Model, ev: &Evaluator) -> HashMap<SymbolId, f64> {
+    m.parameters
+        .iter()
+        .filter_map(|p| ev.params().get(&p.name).map(|v| (p.sym, *v)))
+        .collect()
+}
+
+/// The base regressor (NA × NB) and the base values at one state, numerically: what `model-gen
+/// eval` reports beside the inverse dynamics, so that `regressor · values = tau` can be read off.
+pub fn evaluate(
+    model: &Model,
+    base: &BaseParameters,
+    ev: &Evaluator,
+    qa: &[f64],
+    qda: &[f64],
+    qdda: &[f64],
+) -> Result<(Vec<Vec<f64>>, Vec<f64>), String> {
+    let asm = ev.assemble(qa).map_err(|e| e.to_string())?;
+    let env = parameter_env(model, ev);
+    let stacker = Stacker::new(model);
+    let y = stacker
+        .at(&env, &asm, qda, qdda)
+        .map_err(|e| e.to_string())?
+        .map_err(|reason| {
+            format!(
+                "the regressor cannot be evaluated at {}: {reason}",
+                ev.describe(qa)
+            )
+        })?;
+    let columns = base.columns();
+    let rows = (0..y.nrows())
+        .map(|r| columns.iter().map(|k| y[(r, *k)]).collect())
+        .collect();
+    let mut arena = model.arena.clone();
+    let roots: Vec<ExprId> = (0..base.parameters.len())
+        .map(|j| base.value(model, &mut arena, j))
+        .collect();
+    let values = Program::new(&arena, &roots)
+        .run(&arena, &|s| env.get(&s).copied())
+        .map_err(|e| e.to_string())?;
+    Ok((rows, values))
 }
 
 /// The range actuated coordinates are drawn from: the joint limits, else a turn (or ±0.5 m).
@@ -347,14 +413,20 @@ fn scaled_rank_and_condition(y: &DMatrix<f64>, columns: &[usize]) -> (usize, f64
 
 /// β: dependent columns as combinations of the kept ones, (dependent, kept) in physical units.
 fn regrouping(y: &DMatrix<f64>, kept: &[usize], dependent: &[usize]) -> DMatrix<f64> {
-    let yk = DMatrix::from_fn(y.nrows(), kept.len(), |r, j| y[(r, kept[j])]);
+    // Columns scaled to unit norm: the stack's ill-conditioning is mostly units and lever
+    // arms, and the scaled solve keeps β to a few ulps of the condition.
+    let norms: Vec<f64> = kept
+        .iter()
+        .map(|k| y.column(*k).norm().max(f64::MIN_POSITIVE))
+        .collect();
+    let yk = DMatrix::from_fn(y.nrows(), kept.len(), |r, j| y[(r, kept[j])] / norms[j]);
     let svd = yk.svd(true, true);
     let mut beta = DMatrix::zeros(dependent.len(), kept.len());
     for (i, d) in dependent.iter().enumerate() {
         let rhs = y.column(*d).into_owned();
         if let Ok(x) = svd.solve(&rhs, 0.0) {
             for j in 0..kept.len() {
-                beta[(i, j)] = x[j];
+                beta[(i, j)] = x[j] / norms[j];
             }
         }
     }
@@ -364,7 +436,15 @@ fn regrouping(y: &DMatrix<f64>, kept: &[usize], dependent: &[usize]) -> DMatrix<
 /// The runtime parameters the regressor depends on (directly or through derived ones).
 fn runtime_geometry(model: &Model) -> Vec<usize> {
     let mut roots: Vec<ExprId> = model.regressor.columns.iter().flatten().copied().collect();
-    roots.extend(&model.closures.jacobian.iter().flatten().copied().collect::<Vec<_>>());
+    roots.extend(
+        &model
+            .closures
+            .jacobian
+            .iter()
+            .flatten()
+            .copied()
+            .collect::<Vec<_>>(),
+    );
     let mut syms: BTreeSet<SymbolId> = model.arena.free_symbols(&roots).into_iter().collect();
     // Through derived parameters, until nothing new appears.
     loop {
@@ -389,20 +469,40 @@ fn runtime_geometry(model: &Model) -> Vec<usize> {
         .collect()
 }
 
-/// Monomials of degree ≤ 2 over `vars` (indices into the model's parameters).
-fn monomials(vars: &[usize]) -> Vec<Vec<usize>> {
-    let mut out = vec![Vec::new()];
-    for (i, a) in vars.iter().enumerate() {
-        out.push(vec![*a]);
-        for b in &vars[i..] {
-            out.push(vec![*a, *b]);
+/// Π pᵢ^kᵢ as sorted (index, power) pairs without zero powers.
+fn product(factors: &[(usize, i32)]) -> Vec<(usize, i32)> {
+    let mut map: BTreeMap<usize, i32> = BTreeMap::new();
+    for (i, k) in factors {
+        *map.entry(*i).or_insert(0) += k;
+    }
+    map.into_iter().filter(|(_, k)| *k != 0).collect()
+}
+
+/// Monomials of degree ≤ [`DEGREE`] over the variables (a parameter or its reciprocal),
+/// distinct (p · 1/p is 1).
+fn monomials(vars: &[(usize, i32)]) -> Vec<Vec<(usize, i32)>> {
+    let mut out: Vec<Vec<(usize, i32)>> = vec![Vec::new()];
+    let mut frontier: Vec<(usize, Vec<(usize, i32)>)> = vec![(0, Vec::new())];
+    for _ in 0..DEGREE {
+        let mut next = Vec::new();
+        for (start, factors) in &frontier {
+            for (i, v) in vars.iter().enumerate().skip(*start) {
+                let mut f = factors.clone();
+                f.push(*v);
+                let m = product(&f);
+                if !out.contains(&m) {
+                    out.push(m);
+                }
+                next.push((i, f));
+            }
         }
+        frontier = next;
     }
     out
 }
 
-fn monomial_value(m: &[usize], values: &[f64]) -> f64 {
-    m.iter().map(|i| values[*i]).product()
+fn monomial_value(m: &[(usize, i32)], values: &[f64]) -> f64 {
+    m.iter().map(|(i, k)| values[*i].powi(*k)).product()
 }
 
 /// The model's parameter values under `overrides`, by parameter index.
@@ -415,48 +515,76 @@ fn parameter_vector(model: &Model, overrides: &BTreeMap<String, f64>) -> Option<
         .collect()
 }
 
-/// A small rational r with |v − r| ≤ tol·max(1, |v|), denominators up to 24.
+/// A small non-zero rational r with |v − r| ≤ tol·|v|, denominators up to 24.
 fn small_rational(v: f64, tol: f64) -> Option<Rational> {
     for den in 1..=24i128 {
         let num = (v * den as f64).round();
         if num.abs() > 1e6 {
             continue;
         }
-        if (v - num / den as f64).abs() <= tol * v.abs().max(1.0) {
+        if num != 0.0 && (v - num / den as f64).abs() <= tol * v.abs() {
             return Rational::new(num as i128, den);
         }
     }
     None
 }
 
-/// `c` as a recognised monomial over the fixed parameters (times `known`, the runtime
-/// monomial it multiplies), or the number itself.
-fn recognise(c: f64, known: &[usize], fixed: &[(usize, f64)]) -> Monomial {
-    let exact = |coefficient: Rational, extra: &[usize]| {
-        let mut parameters = known.to_vec();
-        parameters.extend(extra);
-        parameters.sort_unstable();
-        Monomial {
-            coefficient: Number::Rational(coefficient),
-            parameters,
-        }
-    };
-    if let Some(r) = small_rational(c, RECOGNISED) {
-        return exact(r, &[]);
-    }
+/// `c` as a recognised monomial over the fixed parameters (r, r·P, r·P·Q, r·P/Q, r·P·Q/R,
+/// r a small rational), times `known` (the runtime monomial it multiplies), or the number
+/// itself.
+fn recognise(c: f64, known: &[(usize, i32)], fixed: &[(usize, f64)], tol: f64) -> Monomial {
+    // Every candidate that fits, the simplest kept: `L1^2`, not `3/10*L1` when L1 = 0.3.
+    let mut candidates: Vec<(Vec<(usize, i32)>, f64)> = vec![(Vec::new(), 1.0)];
     for (i, (a, va)) in fixed.iter().enumerate() {
-        if let Some(r) = small_rational(c / va, RECOGNISED) {
-            return exact(r, &[*a]);
-        }
+        candidates.push((vec![(*a, 1)], *va));
         for (b, vb) in &fixed[i..] {
-            if let Some(r) = small_rational(c / (va * vb), RECOGNISED) {
-                return exact(r, &[*a, *b]);
+            candidates.push((vec![(*a, 1), (*b, 1)], va * vb));
+        }
+        for (b, vb) in fixed {
+            if a != b {
+                candidates.push((vec![(*a, 1), (*b, -1)], va / vb));
             }
         }
     }
-    Monomial {
-        coefficient: Number::Float(c),
-        parameters: known.to_vec(),
+    for (i, (a, va)) in fixed.iter().enumerate() {
+        for (b, vb) in &fixed[i..] {
+            for (d, vd) in fixed {
+                if d != a && d != b {
+                    candidates.push((vec![(*a, 1), (*b, 1), (*d, -1)], va * vb / vd));
+                }
+            }
+        }
+    }
+    let mut best: Option<(i128, Rational, Vec<(usize, i32)>)> = None;
+    for (factors, value) in candidates {
+        let Some(r) = small_rational(c / value, tol) else {
+            continue;
+        };
+        // Simple numbers first, then few distinct parameters (a square before a product of
+        // two that happens to equal it), then few factors.
+        let distinct = factors
+            .iter()
+            .map(|(p, _)| *p)
+            .collect::<BTreeSet<_>>()
+            .len() as i128;
+        let cost = 3 * (r.numer().abs() + r.denom() - 2) + 2 * distinct + factors.len() as i128;
+        if best.as_ref().is_none_or(|(b, _, _)| cost < *b) {
+            best = Some((cost, r, factors));
+        }
+    }
+    match best {
+        Some((_, r, factors)) => {
+            let mut all = known.to_vec();
+            all.extend(factors);
+            Monomial {
+                coefficient: Number::Rational(r),
+                parameters: product(&all),
+            }
+        }
+        None => Monomial {
+            coefficient: Number::Float(c),
+            parameters: known.to_vec(),
+        },
     }
 }
 
@@ -503,7 +631,23 @@ impl BaseParameters {
                 .collect()
         };
         // β(p): one value per parameter sample; with no runtime geometry one sample is exact.
-        let basis = monomials(&geometry);
+        // The variables: each runtime parameter, and its reciprocal where its range excludes 0
+        // (a first moment moved through a closure scales with 1 / a length).
+        let variables: Vec<(usize, i32)> = geometry
+            .iter()
+            .flat_map(|g| {
+                let positive = matches!(
+                    model.linkage.parameters[*g].kind,
+                    ParamKind::Runtime { min, max, .. } if min > 0.0 || max < 0.0
+                );
+                let mut v = vec![(*g, 1)];
+                if positive {
+                    v.push((*g, -1));
+                }
+                v
+            })
+            .collect();
+        let basis = monomials(&variables);
         let samples = if geometry.is_empty() {
             1
         } else {
@@ -545,8 +689,11 @@ impl BaseParameters {
             let Some(values) = parameter_vector(model, &overrides) else {
                 continue;
             };
-            let Ok(y) = stacker.stack(&overrides, states_for(kept.len() + dependent.len(), na), &mut draws)
-            else {
+            let Ok(y) = stacker.stack(
+                &overrides,
+                states_for(kept.len() + dependent.len(), na),
+                &mut draws,
+            ) else {
                 continue;
             };
             betas.push(regrouping(&y, &kept, &dependent));
@@ -575,19 +722,47 @@ impl BaseParameters {
                     continue;
                 }
                 let coefficient = if geometry.is_empty() {
-                    vec![recognise(values[0], &[], &fixed)]
+                    vec![recognise(values[0], &[], &fixed, RECOGNISED)]
                 } else {
-                    let fit = fit_polynomial(&basis, &points, &values, samples);
-                    let misfit = (samples..points.len())
-                        .map(|s| {
-                            let v: f64 = fit
-                                .iter()
-                                .zip(&basis)
-                                .map(|(c, m)| c * monomial_value(m, &points[s]))
-                                .sum();
-                            (v - values[s]).abs() / scale
-                        })
-                        .fold(0.0, f64::max);
+                    let misfit_of = |fit: &[f64], support: &[Vec<(usize, i32)>]| {
+                        (samples..points.len())
+                            .map(|s| {
+                                let v: f64 = fit
+                                    .iter()
+                                    .zip(support)
+                                    .map(|(c, m)| c * monomial_value(m, &points[s]))
+                                    .sum();
+                                (v - values[s]).abs() / scale
+                            })
+                            .fold(0.0, f64::max)
+                    };
+                    let fit = fit_polynomial(&basis, &points, &values, samples, &points[0]);
+                    // The sparsest support that still fits: the monomials that matter, refitted
+                    // alone (the others are the samples' noise), the threshold lowered until
+                    // the refit holds at the fresh samples.
+                    let mut best: Option<(f64, Vec<f64>, Vec<Vec<(usize, i32)>>)> = None;
+                    for prune in PRUNE {
+                        let support: Vec<Vec<(usize, i32)>> = fit
+                            .iter()
+                            .zip(&basis)
+                            .filter(|(c, m)| {
+                                (*c * monomial_value(m, &points[0])).abs() > prune * scale
+                            })
+                            .map(|(_, m)| m.clone())
+                            .collect();
+                        let refit = fit_polynomial(&support, &points, &values, samples, &points[0]);
+                        let misfit = misfit_of(&refit, &support);
+                        let better = best.as_ref().is_none_or(|(b, _, _)| misfit < *b);
+                        if misfit <= FITTED || better {
+                            best = Some((misfit, refit, support));
+                        }
+                        if misfit <= FITTED {
+                            break;
+                        }
+                    }
+                    let Some((misfit, refit, support)) = best else {
+                        unreachable!("PRUNE is not empty")
+                    };
                     if !(misfit <= FITTED) {
                         return Err(IdentifyError::NotPolynomial {
                             spec,
@@ -601,10 +776,10 @@ impl BaseParameters {
                             misfit,
                         });
                     }
-                    fit.iter()
-                        .zip(&basis)
-                        .filter(|(c, _)| c.abs() > 1e-9 * scale)
-                        .map(|(c, m)| recognise(*c, m, &fixed))
+                    refit
+                        .iter()
+                        .zip(&support)
+                        .map(|(c, m)| recognise(*c, m, &fixed, FITTED_RECOGNISED))
                         .collect()
                 };
                 base.terms.push(Term {
@@ -650,62 +825,113 @@ fn coefficient_expr(model: &Model, arena: &mut Arena, c: &[Monomial]) -> ExprId 
         .iter()
         .map(|m| {
             let mut f = vec![arena.num(m.coefficient)];
-            f.extend(m.parameters.iter().map(|p| arena.sym(model.parameters[*p].sym)));
+            for (p, k) in &m.parameters {
+                let x = arena.sym(model.parameters[*p].sym);
+                f.push(arena.pow(x, *k));
+            }
             arena.mul(&f)
         })
         .collect();
     arena.add(&terms)
 }
 
-/// Least squares of `values[..samples]` over the monomials at `points`.
+/// Least squares of `values[..samples]` over the monomials at `points`, in the variables
+/// scaled by their values at `unit` (so that p and 1/p are both near 1 and the fit is well
+/// conditioned); the coefficients returned are those of the unscaled monomials.
 fn fit_polynomial(
-    basis: &[Vec<usize>],
+    basis: &[Vec<(usize, i32)>],
     points: &[Vec<f64>],
     values: &[f64],
     samples: usize,
+    unit: &[f64],
 ) -> Vec<f64> {
+    let scale = |m: &[(usize, i32)]| monomial_value(m, unit);
     let a = DMatrix::from_fn(samples, basis.len(), |s, k| {
-        monomial_value(&basis[k], &points[s])
+        monomial_value(&basis[k], &points[s]) / scale(&basis[k])
     });
     let b = DVector::from_column_slice(&values[..samples]);
     match a.svd(true, true).solve(&b, 0.0) {
-        Ok(x) => x.iter().copied().collect(),
+        Ok(x) => x.iter().zip(basis).map(|(c, m)| c / scale(m)).collect(),
         Err(_) => vec![0.0; basis.len()],
     }
 }
 
-/// `L1`, `L1sq`, `L1_L2`, `2`, `1/2`, `0.4251`: a monomial's text (`*` in a definition).
-fn monomial_text(model: &Model, m: &Monomial, sep: &str, square: &str) -> String {
-    let mut parts = Vec::new();
+/// How a monomial is written: in a name (`L1sq_per_L4`) or a definition (`L1^2/L4`).
+struct Style {
+    sep: &'static str,
+    per: &'static str,
+    square: &'static str,
+    power: &'static str,
+}
+
+const NAME: Style = Style {
+    sep: "_",
+    per: "_per_",
+    square: "sq",
+    power: "_pow",
+};
+const DEFINITION: Style = Style {
+    sep: "*",
+    per: "/",
+    square: "^2",
+    power: "^",
+};
+
+/// `L1`, `L1sq`, `L1_L2_per_L4`, `2`, `1/2`, `0.425100`: a monomial's text (empty for 1).
+fn monomial_text(model: &Model, m: &Monomial, style: &Style) -> String {
     let c = m.coefficient;
     let number = match c {
         Number::Rational(r) if r.is_integer() => r.numer().abs().to_string(),
         Number::Rational(r) => format!("{}/{}", r.numer().abs(), r.denom()),
         Number::Float(v) => format!("{:.6}", v.abs()),
     };
-    // A unit coefficient is not written: `m_link3`, not `1_m_link3`.
-    if c.to_f64().abs() != 1.0 {
-        parts.push(number);
-    }
-    let mut i = 0;
-    while i < m.parameters.len() {
-        let p = &model.parameters[m.parameters[i]].name;
-        if i + 1 < m.parameters.len() && m.parameters[i + 1] == m.parameters[i] {
-            parts.push(format!("{p}{square}"));
-            i += 2;
-        } else {
-            parts.push(p.clone());
-            i += 1;
+    let factor = |p: usize, k: i32| {
+        let name = &model.parameters[p].name;
+        match k {
+            1 => name.clone(),
+            2 => format!("{name}{}", style.square),
+            _ => format!("{name}{}{k}", style.power),
         }
+    };
+    // A unit coefficient is not written: `m_link3`, not `1_m_link3`.
+    let mut up: Vec<String> = Vec::new();
+    if c.to_f64().abs() != 1.0 {
+        up.push(number);
     }
-    parts.join(sep)
+    up.extend(
+        m.parameters
+            .iter()
+            .filter(|(_, k)| *k > 0)
+            .map(|(p, k)| factor(*p, *k)),
+    );
+    let down: Vec<String> = m
+        .parameters
+        .iter()
+        .filter(|(_, k)| *k < 0)
+        .map(|(p, k)| factor(*p, -k))
+        .collect();
+    let mut text = up.join(style.sep);
+    for d in down {
+        if text.is_empty() {
+            text.push('1');
+        }
+        text.push_str(style.per);
+        text.push_str(&d);
+    }
+    text
 }
 
 /// `(L3_plus_thigh_length)` for several monomials; the sign of a single one is returned apart.
-fn coefficient_text(model: &Model, c: &[Monomial], sep: &str, square: &str, plus: &str, minus: &str) -> (bool, String) {
+fn coefficient_text(
+    model: &Model,
+    c: &[Monomial],
+    style: &Style,
+    plus: &str,
+    minus: &str,
+) -> (bool, String) {
     if c.len() == 1 {
         let negative = c[0].coefficient.is_negative();
-        return (negative, monomial_text(model, &c[0], sep, square));
+        return (negative, monomial_text(model, &c[0], style));
     }
     let mut s = String::from("(");
     for (i, m) in c.iter().enumerate() {
@@ -713,7 +939,7 @@ fn coefficient_text(model: &Model, c: &[Monomial], sep: &str, square: &str, plus
         if i > 0 || neg {
             s.push_str(if neg { minus } else { plus });
         }
-        let text = monomial_text(model, m, sep, square);
+        let text = monomial_text(model, m, style);
         s.push_str(if text.is_empty() { "1" } else { &text });
     }
     s.push(')');
@@ -721,18 +947,17 @@ fn coefficient_text(model: &Model, c: &[Monomial], sep: &str, square: &str, plus
 }
 
 fn name_of(model: &Model, b: &BaseParameter) -> String {
-    join_terms(model, b, "_", "sq", "_plus_", "_minus_", "_")
+    join_terms(model, b, &NAME, "_plus_", "_minus_", "_")
 }
 
 fn definition_of(model: &Model, b: &BaseParameter) -> String {
-    join_terms(model, b, "*", "^2", " + ", " - ", "*")
+    join_terms(model, b, &DEFINITION, " + ", " - ", "*")
 }
 
 fn join_terms(
     model: &Model,
     b: &BaseParameter,
-    sep: &str,
-    square: &str,
+    style: &Style,
     plus: &str,
     minus: &str,
     times: &str,
@@ -745,7 +970,7 @@ fn join_terms(
             out.push_str(name);
             continue;
         }
-        let (negative, text) = coefficient_text(model, &t.coefficient, sep, square, plus, minus);
+        let (negative, text) = coefficient_text(model, &t.coefficient, style, plus, minus);
         out.push_str(if negative { minus } else { plus });
         if text.is_empty() {
             out.push_str(name);

@@ -11,9 +11,9 @@ pub mod emit;
 pub mod eval;
 #[cfg(feature = "cli")]
 pub mod export;
+pub mod identify;
 #[cfg(feature = "cli")]
 pub mod import;
-pub mod identify;
 pub mod mechanics;
 #[cfg(feature = "cli")]
 pub mod report;

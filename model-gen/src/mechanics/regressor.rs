@@ -28,15 +28,29 @@ use model_spec::{JointType, Kind, Linkage};
 /// What a standard parameter is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum StandardKind {
-    Mass { body: usize },
+    Mass {
+        body: usize,
+    },
     /// m·c along body axis 0, 1 or 2.
-    FirstMoment { body: usize, axis: usize },
+    FirstMoment {
+        body: usize,
+        axis: usize,
+    },
     /// I_o entry (row, column), row ≤ column, about the body-frame origin.
-    Inertia { body: usize, axes: (usize, usize) },
+    Inertia {
+        body: usize,
+        axes: (usize, usize),
+    },
     /// A drive's inertia at its joint (armature + G²·J_rotor, or the armature behind a spring).
-    DriveInertia { coordinate: usize },
-    Viscous { coordinate: usize },
-    Coulomb { coordinate: usize },
+    DriveInertia {
+        coordinate: usize,
+    },
+    Viscous {
+        coordinate: usize,
+    },
+    Coulomb {
+        coordinate: usize,
+    },
 }
 
 /// One standard parameter: its readable name and its value under the spec's parameters.
@@ -253,7 +267,10 @@ pub fn derive(
             columns.push(motion.project(a, &[zero; 3], &n_world));
             parameters.push(StandardParameter {
                 name,
-                kind: StandardKind::Inertia { body: bi, axes: (r, s) },
+                kind: StandardKind::Inertia {
+                    body: bi,
+                    axes: (r, s),
+                },
                 value,
             });
         }
