@@ -223,6 +223,15 @@ fn with_bodies(num: &NumericModel, bodies: &[(f64, Vector3<f64>, Matrix3<f64>)])
     out
 }
 
+/// The drive coefficient a standard parameter stands for.
+fn drive_field(d: &mut crosscheck::DriveValues, s: Standard) -> &mut f64 {
+    match s {
+        Standard::DriveInertia(_) => &mut d.inertia,
+        Standard::Viscous(_) => &mut d.viscous,
+        _ => &mut d.coulomb,
+    }
+}
+
 /// The numeric standard regressor (NA × NS) at a state, by central differences.
 fn numeric_standard(
     num: &NumericModel,
@@ -265,15 +274,8 @@ fn numeric_standard(
             Standard::DriveInertia(i) | Standard::Viscous(i) | Standard::Coulomb(i) => {
                 let mut p = with_bodies(num, &base);
                 let mut m = p.clone();
-                let field = |d: &mut crosscheck::DriveValues| -> &mut f64 {
-                    match s {
-                        Standard::DriveInertia(_) => &mut d.inertia,
-                        Standard::Viscous(_) => &mut d.viscous,
-                        _ => &mut d.coulomb,
-                    }
-                };
-                *field(&mut p.drives[i]) += step;
-                *field(&mut m.drives[i]) -= step;
+                *drive_field(&mut p.drives[i], *s) += step;
+                *drive_field(&mut m.drives[i], *s) -= step;
                 (p, m)
             }
         };
