@@ -5,6 +5,7 @@ pub mod capacity;
 pub mod control;
 pub mod drivers;
 pub mod hardware;
+pub mod identify;
 pub mod knee_joint;
 pub mod model;
 pub mod patient;

@@ -3,6 +3,7 @@
 
 mod bench;
 mod configure;
+mod identify;
 mod model;
 mod run;
 mod simulate;
@@ -35,6 +36,9 @@ pub enum Command {
     /// Run the same session as `simulate` on the hardware (EPOS4 drives over SocketCAN, BNO055
     /// IMUs over Linux I²C; needs the `linux-can` feature), or only check it with --dry-run.
     Run(run::RunArgs),
+    /// Identify the patient's leg (masses, first moments, inertias, with standard errors) from
+    /// a session's trajectory.csv and summary.json.
+    Identify(identify::IdentifyArgs),
     /// The demonstration session (also what runs without a command).
     Demo {
         /// Where to write the outputs.
@@ -159,6 +163,7 @@ pub fn run(args: Args) -> Result<(), CliError> {
         Some(Command::Configure(a)) => configure::run(&a),
         Some(Command::Bench(a)) => bench::run(&a),
         Some(Command::Run(a)) => run::run(&a),
+        Some(Command::Identify(a)) => identify::run(&a),
         Some(Command::Demo { out }) => simulate::demo(&out),
         None => simulate::demo(&PathBuf::from("out")),
     }

@@ -14,7 +14,7 @@ use runtime::routine::TherapySettings;
 use runtime::routine::settings::{DEFAULT_HEEL_SLIDE_KNEE_MIN_DEG, DEFAULT_SLR_KNEE_FLEXION_DEG};
 use runtime::safety::SafetyLimits;
 use runtime::safety::events::EventKind;
-use runtime::session::{SessionRun, SessionSpec, SessionStatus, run_session};
+use runtime::session::{SessionRun, SessionSpec, SessionStatus, run_session_with_plant};
 use runtime::setup::{SetupTargets, place_patient};
 use runtime::sim::{FaultKind, ScheduledFault};
 
@@ -82,6 +82,13 @@ pub struct SimulateArgs {
     /// (to see what would happen: the session is reported failed if the leg is not held).
     #[arg(long)]
     pub allow_over_capacity: bool,
+    /// The simulated patient's thigh mass, kg, away from the table's (the controller keeps
+    /// the table's model): a patient to identify.
+    #[arg(long)]
+    pub thigh_mass: Option<f64>,
+    /// The simulated patient's shank mass (shank and foot), kg, away from the table's.
+    #[arg(long)]
+    pub shank_mass: Option<f64>,
 }
 
 fn parse_fault(s: &str) -> Result<Vec<ScheduledFault>, CliError> {
@@ -189,6 +196,38 @@ struct Options {
     quiet: bool,
     allow_over_capacity: bool,
     no_link_brakes: bool,
+    /// The simulated patient's segment masses, when not the table's.
+    plant_masses: [Option<f64>; 2],
+}
+
+/// The simulated patient's leg: `leg` with the segment masses replaced (each inertia scaled
+/// with its mass: the same shape, a heavier or lighter segment), checked against the spec.
+pub fn plant_leg(
+    leg: &generated::knee_5bar_leg::Params,
+    masses: [Option<f64>; 2],
+) -> Result<generated::knee_5bar_leg::Params, CliError> {
+    let mut p = *leg;
+    if let Some(m) = masses[0] {
+        if !(m.is_finite() && m > 0.0) {
+            return Err(CliError::Usage(format!(
+                "--thigh-mass {m}: not a mass in kg"
+            )));
+        }
+        p.thigh_inertia *= m / p.thigh_mass;
+        p.thigh_mass = m;
+    }
+    if let Some(m) = masses[1] {
+        if !(m.is_finite() && m > 0.0) {
+            return Err(CliError::Usage(format!(
+                "--shank-mass {m}: not a mass in kg"
+            )));
+        }
+        p.shank_inertia *= m / p.shank_mass;
+        p.shank_mass = m;
+    }
+    p.check()
+        .map_err(|e| CliError::Usage(format!("the simulated patient: {e}")))?;
+    Ok(p)
 }
 
 /// Runs one session and writes it to `out`.
@@ -207,6 +246,7 @@ fn simulate_session(
         quiet,
         allow_over_capacity,
         no_link_brakes,
+        plant_masses,
     } = options;
     settings.validate()?;
     let (setup, leg) = place_patient(patient, targets)?;
@@ -222,7 +262,9 @@ fn simulate_session(
         }
         eprintln!("warning: {refusal} (running anyway: --allow-over-capacity)");
     }
+    let plant_params = plant_leg(&leg, plant_masses)?;
     let model = GeneratedLeg::new(leg)?;
+    let plant = GeneratedLeg::new(plant_params)?;
     let device = GeneratedDevice::new();
     let mut spec = SessionSpec::new(settings.clone());
     spec.faults = faults;
@@ -242,7 +284,7 @@ fn simulate_session(
         bar.set_message(title.to_string());
         bar
     };
-    let run = run_session(model, device, &spec, &mut |t, end| {
+    let run = run_session_with_plant(model.clone(), plant, device, &spec, &mut |t, end| {
         if end > 0.0 {
             bar.set_position((1000.0 * (t / end).clamp(0.0, 1.0)) as u64);
             bar.set_prefix(format!("{t:.0}/{end:.0} s"));
@@ -255,6 +297,7 @@ fn simulate_session(
         setup: &setup,
         model_name: "knee_5bar_leg (generated)",
         capacity: Some(&capacity),
+        simulated_patient: (plant_params != leg).then_some(&plant_params),
     };
     let written = write_session(out, &model, &device, &run, &inputs, title)?;
     report(title, out, &setup, &run, &written);
@@ -367,6 +410,7 @@ pub fn run(a: &SimulateArgs) -> Result<(), CliError> {
             quiet: a.quiet,
             allow_over_capacity: a.allow_over_capacity,
             no_link_brakes: a.no_link_brakes,
+            plant_masses: [a.thigh_mass, a.shank_mass],
         },
     )?;
     Ok(())
