@@ -173,6 +173,8 @@ pub struct SummaryInputs<'a> {
     /// truth an identification is checked against).
     #[serde(skip)]
     pub simulated_patient: Option<&'a generated::knee_5bar_leg::Params>,
+    /// What the controller's leg model is (the table, or an identification's file).
+    pub model_source: &'a str,
 }
 
 /// Builds `summary.json`'s object.
@@ -205,7 +207,7 @@ pub fn summary_json<M: LegModel>(
     // two differ.
     out.insert(
         "controller_model".into(),
-        json!({"leg": "anthropometric table (the set-up's patient)", "params": "params"}),
+        json!({"leg": inputs.model_source, "params": "params"}),
     );
     if let Some(p) = inputs.simulated_patient {
         use crate::model::LegPlacement;

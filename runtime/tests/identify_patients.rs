@@ -139,3 +139,72 @@ fn three_patients_are_identified_from_noisy_sessions() {
         }
     }
 }
+
+/// The identified model in use: a patient lighter in the thigh and heavier in the shank than
+/// the table, one heel slide with the table's model, the leg identified from it, the same
+/// session again with the identified model in the controller. The heel-force estimate (what
+/// reverse-on-load watches) is compared with the plant's heel force over the running samples.
+#[test]
+fn the_identified_model_improves_the_heel_force_estimate() {
+    let patient = PatientSpec::new(1.70, 65.0).build().unwrap();
+    let (_, table) = place_patient(&patient, &SetupTargets::default()).unwrap();
+    let mut truth = table;
+    truth.thigh_mass *= 0.85;
+    truth.thigh_inertia *= 0.85;
+    truth.shank_mass *= 1.2;
+    truth.shank_inertia *= 1.2;
+    let settings = TherapySettings {
+        speed_deg_per_min: 230.0,
+        warm_up_cycles: 0,
+        repetitions: 1,
+        pause_at_extension_s: 0.5,
+        pause_at_flexion_s: 0.5,
+        ..TherapySettings::heel_slide(110.0)
+    };
+    let spec = SessionSpec::new(settings);
+    let session = |model: generated::knee_5bar_leg::Params| {
+        run_session_with_plant(
+            GeneratedLeg::new(model).unwrap(),
+            GeneratedLeg::new(truth).unwrap(),
+            GeneratedDevice::new(),
+            &spec,
+            &mut |_, _| {},
+        )
+        .unwrap()
+    };
+    let heel_error = |run: &runtime::session::SessionRun| {
+        run.records
+            .iter()
+            .filter(|r| r.mode == runtime::control::Mode::Running)
+            .map(|r| {
+                (r.heel_force_estimate[0] - r.heel_force[0])
+                    .hypot(r.heel_force_estimate[1] - r.heel_force[1])
+            })
+            .fold(0.0, f64::max)
+    };
+    let with_table = session(table);
+    assert!(!with_table.outcome.failed());
+    let dir = directory("in-use");
+    write_trajectory_csv(&dir.join("trajectory.csv"), &with_table.records).unwrap();
+    let traj = Trajectory::read(&dir.join("trajectory.csv")).unwrap();
+    std::fs::remove_dir_all(&dir).ok();
+    let id = identify(&traj, &table).unwrap();
+    let identified = generated::knee_5bar_leg::Params {
+        thigh_mass: id.params["thigh_mass"],
+        shank_mass: id.params["shank_mass"],
+        thigh_inertia: id.params["thigh_inertia"],
+        shank_inertia: id.params["shank_inertia"],
+        ..table
+    };
+    let with_identified = session(identified);
+    assert!(!with_identified.outcome.failed());
+    let (a, b) = (heel_error(&with_table), heel_error(&with_identified));
+    let track =
+        |r: &runtime::session::SessionRun| r.stats.max_tracking_error_rad.map(f64::to_degrees);
+    println!(
+        "heel-force estimate error (max over running samples): table {a:.2} N, identified {b:.2} N; max tracking error Q1/Q2: table {:?}°, identified {:?}°",
+        track(&with_table),
+        track(&with_identified)
+    );
+    assert!(b < a / 3.0, "identified {b} N against the table's {a} N");
+}

@@ -89,6 +89,47 @@ pub struct SimulateArgs {
     /// The simulated patient's shank mass (shank and foot), kg, away from the table's.
     #[arg(long)]
     pub shank_mass: Option<f64>,
+    /// The leg model the controller uses (feed-forward, heel-force estimate, capacity check):
+    /// an identification's JSON (`knee-rehab identify --json`), whose segment masses, COM
+    /// positions and inertias replace the table's; the placement's geometry is kept.
+    #[arg(long)]
+    pub leg_params: Option<PathBuf>,
+}
+
+/// The leg model the controller uses: the set-up's (table) leg, or with `--leg-params` its
+/// segments' masses, COM positions and inertias from an identification; and what it is, for
+/// the session's summary.
+pub(super) fn controller_leg(
+    table: &generated::knee_5bar_leg::Params,
+    file: Option<&Path>,
+) -> Result<(generated::knee_5bar_leg::Params, String), CliError> {
+    let Some(file) = file else {
+        return Ok((*table, "anthropometric table (the set-up's patient)".into()));
+    };
+    let place = file.display().to_string();
+    let text = std::fs::read_to_string(file)
+        .map_err(|e| CliError::Usage(format!("--leg-params {place}: {e}")))?;
+    let json: serde_json::Value = serde_json::from_str(&text).map_err(|e| {
+        CliError::Usage(format!(
+            "--leg-params {place}:{}:{}: {e}",
+            e.line(),
+            e.column()
+        ))
+    })?;
+    let id = runtime::identify::params_from_json(&json, "params", &place)
+        .map_err(|e| CliError::Usage(format!("--leg-params: {e}")))?;
+    let leg = generated::knee_5bar_leg::Params {
+        thigh_mass: id.thigh_mass,
+        shank_mass: id.shank_mass,
+        thigh_com: id.thigh_com,
+        shank_com: id.shank_com,
+        thigh_inertia: id.thigh_inertia,
+        shank_inertia: id.shank_inertia,
+        ..*table
+    };
+    leg.check()
+        .map_err(|e| CliError::Usage(format!("--leg-params {place}: {e}")))?;
+    Ok((leg, format!("identified ({place})")))
 }
 
 fn parse_fault(s: &str) -> Result<Vec<ScheduledFault>, CliError> {
@@ -200,6 +241,12 @@ struct Options {
     plant_masses: [Option<f64>; 2],
 }
 
+/// [`Options`] and the `--leg-params` file.
+#[derive(Debug, Clone, Copy, Default)]
+struct Models<'a> {
+    leg_params: Option<&'a Path>,
+}
+
 /// The simulated patient's leg: `leg` with the segment masses replaced (each inertia scaled
 /// with its mass: the same shape, a heavier or lighter segment), checked against the spec.
 pub fn plant_leg(
@@ -241,6 +288,7 @@ fn simulate_session(
     out: &Path,
     title: &str,
     options: Options,
+    models: Models,
 ) -> Result<SessionRun, CliError> {
     let Options {
         quiet,
@@ -249,7 +297,11 @@ fn simulate_session(
         plant_masses,
     } = options;
     settings.validate()?;
-    let (setup, leg) = place_patient(patient, targets)?;
+    let (setup, table) = place_patient(patient, targets)?;
+    // The simulated patient is the table's (or has the masses asked for); the controller
+    // computes with the table or the identified leg.
+    let plant_params = plant_leg(&table, plant_masses)?;
+    let (leg, model_source) = controller_leg(&table, models.leg_params)?;
     // Before any motion: can the device move and hold this leg through this routine?
     let limits = SafetyLimits::for_session(
         &settings,
@@ -262,7 +314,6 @@ fn simulate_session(
         }
         eprintln!("warning: {refusal} (running anyway: --allow-over-capacity)");
     }
-    let plant_params = plant_leg(&leg, plant_masses)?;
     let model = GeneratedLeg::new(leg)?;
     let plant = GeneratedLeg::new(plant_params)?;
     let device = GeneratedDevice::new();
@@ -298,6 +349,7 @@ fn simulate_session(
         model_name: "knee_5bar_leg (generated)",
         capacity: Some(&capacity),
         simulated_patient: (plant_params != leg).then_some(&plant_params),
+        model_source: &model_source,
     };
     let written = write_session(out, &model, &device, &run, &inputs, title)?;
     report(title, out, &setup, &run, &written);
@@ -412,6 +464,9 @@ pub fn run(a: &SimulateArgs) -> Result<(), CliError> {
             no_link_brakes: a.no_link_brakes,
             plant_masses: [a.thigh_mass, a.shank_mass],
         },
+        Models {
+            leg_params: a.leg_params.as_deref(),
+        },
     )?;
     Ok(())
 }
@@ -454,6 +509,7 @@ pub fn demo(out: &Path) -> Result<(), CliError> {
             &out.join(name),
             title,
             Options::default(),
+            Models::default(),
         )?;
     }
     println!(
