@@ -370,12 +370,13 @@ fn select(y: &DMatrix<f64>) -> (Vec<usize>, Vec<usize>) {
     let largest = norms.iter().copied().fold(0.0, f64::max);
     let mut basis: Vec<DVector<f64>> = Vec::new();
     let (mut kept, mut zero) = (Vec::new(), Vec::new());
-    for k in 0..y.ncols() {
-        if !(norms[k] > ZERO_COLUMN * largest) {
+    for (k, norm) in norms.iter().enumerate() {
+        // A NaN norm counts as zero: never kept.
+        if norm.is_nan() || *norm <= ZERO_COLUMN * largest {
             zero.push(k);
             continue;
         }
-        let mut r: DVector<f64> = y.column(k) / norms[k];
+        let mut r: DVector<f64> = y.column(k) / *norm;
         for _ in 0..2 {
             for b in &basis {
                 let d = b.dot(&r);
@@ -515,6 +516,9 @@ fn parameter_vector(model: &Model, overrides: &BTreeMap<String, f64>) -> Option<
         .collect()
 }
 
+/// A monomial's factors: (parameter index, power), ascending.
+type Factors = Vec<(usize, i32)>;
+
 /// A small non-zero rational r with |v − r| ≤ tol·|v|, denominators up to 24.
 fn small_rational(v: f64, tol: f64) -> Option<Rational> {
     for den in 1..=24i128 {
@@ -555,7 +559,7 @@ fn recognise(c: f64, known: &[(usize, i32)], fixed: &[(usize, f64)], tol: f64) -
             }
         }
     }
-    let mut best: Option<(i128, Rational, Vec<(usize, i32)>)> = None;
+    let mut best: Option<(i128, Rational, Factors)> = None;
     for (factors, value) in candidates {
         let Some(r) = small_rational(c / value, tol) else {
             continue;
@@ -670,10 +674,11 @@ impl BaseParameters {
             } else {
                 geometry
                     .iter()
-                    .map(|i| {
+                    .filter_map(|i| {
                         let p = &model.linkage.parameters[*i];
+                        // The runtime geometry holds runtime parameters only.
                         let ParamKind::Runtime { default, min, max } = p.kind else {
-                            unreachable!("runtime geometry holds runtime parameters only")
+                            return None;
                         };
                         let half = if default.abs() > 1e-6 {
                             SPREAD * default.abs()
@@ -682,7 +687,7 @@ impl BaseParameters {
                         };
                         let lo = (default - half).max(min);
                         let hi = (default + half).min(max);
-                        (p.name.clone(), draws.between(lo, hi))
+                        Some((p.name.clone(), draws.between(lo, hi)))
                     })
                     .collect()
             };
@@ -740,7 +745,7 @@ impl BaseParameters {
                     // The sparsest support that still fits: the monomials that matter, refitted
                     // alone (the others are the samples' noise), the threshold lowered until
                     // the refit holds at the fresh samples.
-                    let mut best: Option<(f64, Vec<f64>, Vec<Vec<(usize, i32)>>)> = None;
+                    let mut best: Option<(f64, Vec<f64>, Vec<Factors>)> = None;
                     for prune in PRUNE {
                         let support: Vec<Vec<(usize, i32)>> = fit
                             .iter()
@@ -760,10 +765,9 @@ impl BaseParameters {
                             break;
                         }
                     }
-                    let Some((misfit, refit, support)) = best else {
-                        unreachable!("PRUNE is not empty")
-                    };
-                    if !(misfit <= FITTED) {
+                    let (misfit, refit, support) =
+                        best.unwrap_or_else(|| (f64::INFINITY, fit.clone(), basis.clone()));
+                    if misfit.is_nan() || misfit > FITTED {
                         return Err(IdentifyError::NotPolynomial {
                             spec,
                             dependent: standard[*d].name.clone(),

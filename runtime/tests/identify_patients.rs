@@ -208,3 +208,36 @@ fn the_identified_model_improves_the_heel_force_estimate() {
     );
     assert!(b < a / 3.0, "identified {b} N against the table's {a} N");
 }
+
+/// The calibration routine is the best-conditioned of its candidates, inside the range and the
+/// speed asked for, and its condition number is what `excitation_condition` computes for it.
+#[test]
+fn the_calibration_routine_is_the_best_conditioned_candidate() {
+    use runtime::identify::calibration::{calibration, excitation_condition};
+    let patient = PatientSpec::new(1.70, 65.0).build().unwrap();
+    let (_, table) = place_patient(&patient, &SetupTargets::default()).unwrap();
+    let model = GeneratedLeg::new(table).unwrap();
+    let c = calibration(&model, [20.0, 120.0], 230.0).unwrap();
+    assert!(c.candidates.len() >= 10, "{} candidates", c.candidates.len());
+    let best = c
+        .candidates
+        .iter()
+        .map(|k| k.condition_number)
+        .fold(f64::INFINITY, f64::min);
+    let worst = c
+        .candidates
+        .iter()
+        .map(|k| k.condition_number)
+        .fold(0.0, f64::max);
+    println!(
+        "calibration: knee {:?}° at {}°/min, {:.1} s, condition {:.2} (candidates {best:.2}–{worst:.2})",
+        c.chosen.knee_deg, c.chosen.speed_deg_per_min, c.chosen.duration_s, c.chosen.condition_number
+    );
+    assert_eq!(c.chosen.condition_number, best);
+    assert!(worst > 1.2 * best, "the choice matters: {best} against {worst}");
+    assert!(c.chosen.knee_deg[0] >= 20.0 && c.chosen.knee_deg[1] <= 120.0);
+    assert!(c.chosen.speed_deg_per_min <= 230.0);
+    assert!(c.settings.validate().is_ok());
+    let (again, _) = excitation_condition(&model, &c.settings).unwrap();
+    assert!((again - best).abs() <= 1e-12 * best);
+}

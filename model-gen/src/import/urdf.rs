@@ -289,7 +289,7 @@ impl Reader<'_> {
             Some(a) => Vector3::from(self.numbers(a, "xyz", [1.0, 0.0, 0.0])?),
             None => Vector3::new(1.0, 0.0, 0.0),
         };
-        if kind != JointKind::Fixed && !(axis.norm() > 0.0) {
+        if kind != JointKind::Fixed && (axis.norm().is_nan() || axis.norm() <= 0.0) {
             return Err(self.error(at, format!("joint `{name}` has a zero axis")));
         }
         let limits = match (kind, child(node, "limit")) {

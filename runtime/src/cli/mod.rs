@@ -91,6 +91,9 @@ pub enum RoutineArg {
     LegRaise,
     /// Knee flexion–extension as a heel slide: hip and knee flex together, heel on the table.
     KneeFlexion,
+    /// A short heel slide chosen to excite the leg's parameters (smallest condition number of
+    /// the identification regressor), for `identify`.
+    Calibration,
 }
 
 /// Why a command failed.

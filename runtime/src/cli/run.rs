@@ -44,7 +44,7 @@ pub fn run(a: &RunArgs) -> Result<(), CliError> {
     for w in &patient.warnings {
         eprintln!("warning: {w}");
     }
-    let therapy = settings(s);
+    let therapy = super::simulate::calibrated(s, &patient, settings(s))?;
     therapy.validate()?;
     let (setup, table) = place_patient(&patient, &targets(s))?;
     let (leg, model_source) = super::simulate::controller_leg(&table, s.leg_params.as_deref())?;

@@ -202,11 +202,16 @@ pub(super) fn settings(a: &SimulateArgs) -> TherapySettings {
             slr_knee_flexion_deg: a.knee_hold,
             ..TherapySettings::straight_leg_raise(a.hip_max)
         },
-        RoutineArg::KneeFlexion => TherapySettings {
+        // The calibration's range and speed are chosen by `calibrated` once the patient is
+        // placed; it starts from the heel slide over the set range.
+        RoutineArg::KneeFlexion | RoutineArg::Calibration => TherapySettings {
             knee_rom_deg: [a.knee_min, a.knee_max],
             ..TherapySettings::heel_slide(a.knee_max)
         },
     };
+    if a.routine == RoutineArg::Calibration {
+        return base;
+    }
     TherapySettings {
         speed_deg_per_min: a.speed,
         warm_up_cycles: a.warm_up,
@@ -226,7 +231,9 @@ pub(super) fn targets(a: &SimulateArgs) -> SetupTargets {
             t.slr_hip_max_deg = a.hip_max;
             t.slr_knee_deg = a.knee_hold;
         }
-        RoutineArg::KneeFlexion => t.heel_slide_knee_deg = [a.knee_min, a.knee_max],
+        RoutineArg::KneeFlexion | RoutineArg::Calibration => {
+            t.heel_slide_knee_deg = [a.knee_min, a.knee_max]
+        }
     }
     t
 }
@@ -335,7 +342,7 @@ fn simulate_session(
         bar.set_message(title.to_string());
         bar
     };
-    let run = run_session_with_plant(model.clone(), plant, device, &spec, &mut |t, end| {
+    let run = run_session_with_plant(model, plant, device, &spec, &mut |t, end| {
         if end > 0.0 {
             bar.set_position((1000.0 * (t / end).clamp(0.0, 1.0)) as u64);
             bar.set_prefix(format!("{t:.0}/{end:.0} s"));
@@ -449,10 +456,12 @@ pub fn run(a: &SimulateArgs) -> Result<(), CliError> {
     let title = match a.routine {
         RoutineArg::LegRaise => "Straight-leg raise",
         RoutineArg::KneeFlexion => "Knee flexion (heel slide)",
+        RoutineArg::Calibration => "Calibration (excitation heel slide)",
     };
+    let therapy = calibrated(a, &patient, settings(a))?;
     simulate_session(
         &patient,
-        settings(a),
+        therapy,
         &targets(a),
         faults,
         a.max_time,
@@ -469,6 +478,41 @@ pub fn run(a: &SimulateArgs) -> Result<(), CliError> {
         },
     )?;
     Ok(())
+}
+
+/// The session's settings: `settings` as they are, or for `--routine calibration` the heel
+/// slide the calibration chooses for this patient (placed as the session will be, with the
+/// leg model the controller will use), printed with its condition number.
+pub(super) fn calibrated(
+    a: &SimulateArgs,
+    patient: &Patient,
+    settings: TherapySettings,
+) -> Result<TherapySettings, CliError> {
+    if a.routine != RoutineArg::Calibration {
+        return Ok(settings);
+    }
+    let (_, table) = place_patient(patient, &targets(a))?;
+    let (leg, _) = controller_leg(&table, a.leg_params.as_deref())?;
+    let model = GeneratedLeg::new(leg)?;
+    let c = runtime::identify::calibration::calibration(&model, settings.knee_rom_deg, a.speed)
+        .map_err(|e| CliError::Usage(format!("calibration: {e}")))?;
+    println!(
+        "calibration: knee {:.0}°–{:.0}° at {:.0}°/min ({:.1} s), condition number {:.2} (best of {} candidates; worst {:.2})",
+        c.chosen.knee_deg[0],
+        c.chosen.knee_deg[1],
+        c.chosen.speed_deg_per_min,
+        c.chosen.duration_s,
+        c.chosen.condition_number,
+        c.candidates.len(),
+        c.candidates
+            .iter()
+            .map(|k| k.condition_number)
+            .fold(0.0, f64::max)
+    );
+    Ok(TherapySettings {
+        reverse_on_load_n: settings.reverse_on_load_n,
+        ..c.settings
+    })
 }
 
 /// The demonstration: both routines for the default patient (1.70 m, 65 kg), one warm-up cycle

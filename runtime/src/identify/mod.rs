@@ -18,6 +18,7 @@
 //! column-scaled weighted regressor; samples where the controller was not following the
 //! routine (brakes may hold the links there) are left out.
 
+pub mod calibration;
 pub mod trajectory;
 
 use std::collections::BTreeMap;
@@ -110,7 +111,7 @@ fn psi_of(p: &leg::Params) -> [f64; 4] {
 }
 
 /// A = ∂θ_b/∂ψ (NB × 4).
-fn sensitivity(p: &leg::Params) -> DMatrix<f64> {
+pub(crate) fn sensitivity(p: &leg::Params) -> DMatrix<f64> {
     let psi0 = psi_of(p);
     let mut a = DMatrix::zeros(leg::NB, 4);
     for k in 0..4 {
@@ -193,12 +194,11 @@ pub fn identify_session(dir: &Path) -> Result<LegIdentification, IdentifyError> 
     identify(&trajectory, &p)
 }
 
-/// The regression rows of the usable samples: (W, r) with W ψ = r.
-fn rows(
-    traj: &Trajectory,
-    p: &leg::Params,
-    a: &DMatrix<f64>,
-) -> (Vec<[f64; 4]>, Vec<f64>, Vec<usize>) {
+/// Regression rows W ψ = r and the joint of each row.
+type Rows = (Vec<[f64; 4]>, Vec<f64>, Vec<usize>);
+
+/// The regression rows of the usable samples.
+fn rows(traj: &Trajectory, p: &leg::Params, a: &DMatrix<f64>) -> Rows {
     let theta0 = DVector::from_column_slice(&leg::base_parameter_values(p));
     let psi0 = DVector::from_column_slice(&psi_of(p));
     // θ_b(ψ) = c + A ψ.
@@ -210,7 +210,7 @@ fn rows(
             continue;
         }
         let dt = traj.t[k + 1] - traj.t[k - 1];
-        if !(dt > 0.0) {
+        if dt.is_nan() || dt <= 0.0 {
             continue;
         }
         let qdd_a = [
@@ -239,18 +239,17 @@ fn rows(
     (w, r, joint)
 }
 
-/// Least squares of `w ψ = r` with row weights: (ψ, covariance, residuals, condition).
-fn weighted_fit(
-    w: &[[f64; 4]],
-    r: &[f64],
-    weights: &[f64],
-) -> Option<(DVector<f64>, DMatrix<f64>, Vec<f64>, f64)> {
+/// A weighted fit: ψ, its covariance, the residuals (unweighted) and the condition number.
+type Fit = (DVector<f64>, DMatrix<f64>, Vec<f64>, f64);
+
+/// Least squares of `w ψ = r` with row weights.
+fn weighted_fit(w: &[[f64; 4]], r: &[f64], weights: &[f64]) -> Option<Fit> {
     let m = w.len();
     let wm = DMatrix::from_fn(m, 4, |i, j| w[i][j] * weights[i]);
     let rv = DVector::from_fn(m, |i, _| r[i] * weights[i]);
     // Column scaling for the condition number (units differ: kg and kg·m²).
     let norms: Vec<f64> = (0..4).map(|j| wm.column(j).norm()).collect();
-    if norms.iter().any(|n| !(*n > 0.0)) {
+    if norms.iter().any(|n| n.is_nan() || *n <= 0.0) {
         return None;
     }
     let scaled = DMatrix::from_fn(m, 4, |i, j| wm[(i, j)] / norms[j]);
@@ -309,7 +308,7 @@ pub fn identify(traj: &Trajectory, p: &leg::Params) -> Result<LegIdentification,
             usable,
             condition: f64::INFINITY,
         })?;
-    if !(condition <= MAX_CONDITION) || psi.iter().any(|v| !v.is_finite()) {
+    if condition.is_nan() || condition > MAX_CONDITION || psi.iter().any(|v| !v.is_finite()) {
         return Err(IdentifyError::NotExcited { usable, condition });
     }
     let rms: Vec<f64> = (0..2)
