@@ -592,119 +592,234 @@ fn recognise(c: f64, known: &[(usize, i32)], fixed: &[(usize, f64)], tol: f64) -
     }
 }
 
-impl BaseParameters {
-    /// Finds the base parameters of `model`.
-    pub fn find(model: &Model) -> Result<BaseParameters, IdentifyError> {
-        let spec = model.linkage.name.clone();
-        let standard = &model.regressor.parameters;
-        let ns = standard.len();
-        let na = model.na();
-        let stacker = Stacker::new(model);
-        let mut draws = Draws::new(0x5EED_0016);
-        let defaults = BTreeMap::new();
-        let states = states_for(ns, na);
-        let y = stacker.stack(&defaults, states, &mut draws)?;
-        let (kept, zero) = select(&y);
-        let nonzero: Vec<usize> = (0..ns).filter(|k| !zero.contains(k)).collect();
-        let (rank, _) = scaled_rank_and_condition(&y, &nonzero);
-        let (kept_rank, condition) = scaled_rank_and_condition(&y, &kept);
-        if rank != kept.len() || kept_rank != kept.len() {
+/// The rank-revealing step's outcome at the spec's defaults.
+struct Selection {
+    kept: Vec<usize>,
+    zero: Vec<usize>,
+    dependent: Vec<usize>,
+    rank: usize,
+    condition: f64,
+}
+
+/// The stack at the defaults, its kept, zero and dependent columns, checked against the SVD.
+fn selection(
+    model: &Model,
+    stacker: &Stacker,
+    draws: &mut Draws,
+) -> Result<Selection, IdentifyError> {
+    let ns = model.regressor.parameters.len();
+    let y = stacker.stack(&BTreeMap::new(), states_for(ns, model.na()), draws)?;
+    let (kept, zero) = select(&y);
+    let nonzero: Vec<usize> = (0..ns).filter(|k| !zero.contains(k)).collect();
+    let (rank, _) = scaled_rank_and_condition(&y, &nonzero);
+    let (kept_rank, condition) = scaled_rank_and_condition(&y, &kept);
+    if rank != kept.len() || kept_rank != kept.len() {
+        return Err(IdentifyError::Numeric {
+            spec: model.linkage.name.clone(),
+            message: format!(
+                "the rank-revealing step disagrees with the SVD: {} columns kept, rank {rank} of the standard stack, {kept_rank} of the kept",
+                kept.len()
+            ),
+        });
+    }
+    let dependent = nonzero
+        .iter()
+        .copied()
+        .filter(|k| !kept.contains(k))
+        .collect();
+    Ok(Selection {
+        kept,
+        zero,
+        dependent,
+        rank,
+        condition,
+    })
+}
+
+/// β at random values of the runtime geometry: the first `fitted` samples are fitted, the
+/// others check the fit.
+struct Regroupings {
+    basis: Vec<Factors>,
+    /// Every parameter's value at each sample (the first: the defaults).
+    points: Vec<Vec<f64>>,
+    /// (dependent, kept) at each sample.
+    betas: Vec<DMatrix<f64>>,
+    fitted: usize,
+}
+
+/// The monomial basis of the runtime geometry: each parameter, and its reciprocal where its
+/// range excludes 0 (a first moment moved through a closure scales with 1 / a length).
+fn geometry_basis(model: &Model, geometry: &[usize]) -> Vec<Factors> {
+    let variables: Vec<(usize, i32)> = geometry
+        .iter()
+        .flat_map(|g| {
+            let positive = matches!(
+                model.linkage.parameters[*g].kind,
+                ParamKind::Runtime { min, max, .. } if min > 0.0 || max < 0.0
+            );
+            let mut v = vec![(*g, 1)];
+            if positive {
+                v.push((*g, -1));
+            }
+            v
+        })
+        .collect();
+    monomials(&variables)
+}
+
+/// Random values of the runtime geometry within ±[`SPREAD`] of the defaults and the ranges.
+fn geometry_sample(model: &Model, geometry: &[usize], draws: &mut Draws) -> BTreeMap<String, f64> {
+    geometry
+        .iter()
+        .filter_map(|i| {
+            let p = &model.linkage.parameters[*i];
+            // The runtime geometry holds runtime parameters only.
+            let ParamKind::Runtime { default, min, max } = p.kind else {
+                return None;
+            };
+            let half = if default.abs() > 1e-6 {
+                SPREAD * default.abs()
+            } else {
+                SPREAD * (max - min).min(1.0)
+            };
+            let lo = (default - half).max(min);
+            let hi = (default + half).min(max);
+            Some((p.name.clone(), draws.between(lo, hi)))
+        })
+        .collect()
+}
+
+/// β at the defaults and (with runtime geometry) at enough random samples to fit and check.
+fn regroupings(
+    model: &Model,
+    stacker: &Stacker,
+    sel: &Selection,
+    geometry: &[usize],
+    draws: &mut Draws,
+) -> Result<Regroupings, IdentifyError> {
+    let basis = geometry_basis(model, geometry);
+    // With no runtime geometry one sample is exact.
+    let (fitted, checks) = if geometry.is_empty() {
+        (1, 0)
+    } else {
+        (2 * basis.len() + 4, 4)
+    };
+    let states = states_for(sel.kept.len() + sel.dependent.len(), model.na());
+    let mut points: Vec<Vec<f64>> = Vec::new();
+    let mut betas: Vec<DMatrix<f64>> = Vec::new();
+    let mut tries = 0;
+    while points.len() < fitted + checks {
+        tries += 1;
+        if tries > 20 * (fitted + checks) {
             return Err(IdentifyError::Numeric {
-                spec,
-                message: format!(
-                    "the rank-revealing step disagrees with the SVD: {} columns kept, rank {rank} of the standard stack, {kept_rank} of the kept",
-                    kept.len()
-                ),
+                spec: model.linkage.name.clone(),
+                message: "no parameter sample around the defaults could be assembled".into(),
             });
         }
-        let dependent: Vec<usize> = nonzero
-            .iter()
-            .copied()
-            .filter(|k| !kept.contains(k))
-            .collect();
-        let geometry = runtime_geometry(model);
-        let fixed: Vec<(usize, f64)> = {
-            let values = parameter_vector(model, &defaults).unwrap_or_default();
-            model
-                .parameters
-                .iter()
-                .enumerate()
-                .filter(|(_, p)| !p.runtime)
-                .filter_map(|(i, _)| values.get(i).map(|v| (i, *v)))
-                .filter(|(_, v)| v.abs() > 1e-9 && v.is_finite())
-                .collect()
-        };
-        // β(p): one value per parameter sample; with no runtime geometry one sample is exact.
-        // The variables: each runtime parameter, and its reciprocal where its range excludes 0
-        // (a first moment moved through a closure scales with 1 / a length).
-        let variables: Vec<(usize, i32)> = geometry
-            .iter()
-            .flat_map(|g| {
-                let positive = matches!(
-                    model.linkage.parameters[*g].kind,
-                    ParamKind::Runtime { min, max, .. } if min > 0.0 || max < 0.0
-                );
-                let mut v = vec![(*g, 1)];
-                if positive {
-                    v.push((*g, -1));
-                }
-                v
-            })
-            .collect();
-        let basis = monomials(&variables);
-        let samples = if geometry.is_empty() {
-            1
+        let overrides = if points.is_empty() {
+            BTreeMap::new()
         } else {
-            2 * basis.len() + 4
+            geometry_sample(model, geometry, draws)
         };
-        let checks = if geometry.is_empty() { 0 } else { 4 };
-        let mut points: Vec<Vec<f64>> = Vec::new();
-        let mut betas: Vec<DMatrix<f64>> = Vec::new();
-        let mut tries = 0;
-        while points.len() < samples + checks {
-            tries += 1;
-            if tries > 20 * (samples + checks) {
-                return Err(IdentifyError::Numeric {
-                    spec,
-                    message: "no parameter sample around the defaults could be assembled".into(),
-                });
+        let Some(values) = parameter_vector(model, &overrides) else {
+            continue;
+        };
+        let Ok(y) = stacker.stack(&overrides, states, draws) else {
+            continue;
+        };
+        betas.push(regrouping(&y, &sel.kept, &sel.dependent));
+        points.push(values);
+    }
+    Ok(Regroupings {
+        basis,
+        points,
+        betas,
+        fitted,
+    })
+}
+
+impl Regroupings {
+    /// The coefficient whose samples are `values` (largest |value| `scale`) as monomials:
+    /// the sparsest support that still fits (the monomials that matter, refitted alone, the
+    /// others being the samples' noise; the threshold lowered until the refit holds at the
+    /// fresh samples), each recognised; or the misfit of the best attempt.
+    fn coefficient(
+        &self,
+        values: &[f64],
+        scale: f64,
+        fixed: &[(usize, f64)],
+    ) -> Result<Vec<Monomial>, f64> {
+        let (points, fitted) = (&self.points, self.fitted);
+        let misfit_of = |fit: &[f64], support: &[Factors]| {
+            (fitted..points.len())
+                .map(|s| {
+                    let v: f64 = fit
+                        .iter()
+                        .zip(support)
+                        .map(|(c, m)| c * monomial_value(m, &points[s]))
+                        .sum();
+                    (v - values[s]).abs() / scale
+                })
+                .fold(0.0, f64::max)
+        };
+        let fit = fit_polynomial(&self.basis, points, values, fitted, &points[0]);
+        let mut best: Option<(f64, Vec<f64>, Vec<Factors>)> = None;
+        for prune in PRUNE {
+            let support: Vec<Factors> = fit
+                .iter()
+                .zip(&self.basis)
+                .filter(|(c, m)| (*c * monomial_value(m, &points[0])).abs() > prune * scale)
+                .map(|(_, m)| m.clone())
+                .collect();
+            let refit = fit_polynomial(&support, points, values, fitted, &points[0]);
+            let misfit = misfit_of(&refit, &support);
+            let better = best.as_ref().is_none_or(|(b, _, _)| misfit < *b);
+            if misfit <= FITTED || better {
+                best = Some((misfit, refit, support));
             }
-            let overrides: BTreeMap<String, f64> = if points.is_empty() {
-                BTreeMap::new()
-            } else {
-                geometry
-                    .iter()
-                    .filter_map(|i| {
-                        let p = &model.linkage.parameters[*i];
-                        // The runtime geometry holds runtime parameters only.
-                        let ParamKind::Runtime { default, min, max } = p.kind else {
-                            return None;
-                        };
-                        let half = if default.abs() > 1e-6 {
-                            SPREAD * default.abs()
-                        } else {
-                            SPREAD * (max - min).min(1.0)
-                        };
-                        let lo = (default - half).max(min);
-                        let hi = (default + half).min(max);
-                        Some((p.name.clone(), draws.between(lo, hi)))
-                    })
-                    .collect()
-            };
-            let Some(values) = parameter_vector(model, &overrides) else {
-                continue;
-            };
-            let Ok(y) = stacker.stack(
-                &overrides,
-                states_for(kept.len() + dependent.len(), na),
-                &mut draws,
-            ) else {
-                continue;
-            };
-            betas.push(regrouping(&y, &kept, &dependent));
-            points.push(values);
+            if misfit <= FITTED {
+                break;
+            }
         }
-        let mut parameters: Vec<BaseParameter> = kept
+        let (misfit, refit, support) =
+            best.unwrap_or_else(|| (f64::INFINITY, fit.clone(), self.basis.clone()));
+        if misfit.is_nan() || misfit > FITTED {
+            return Err(misfit);
+        }
+        Ok(refit
+            .iter()
+            .zip(&support)
+            .map(|(c, m)| recognise(*c, m, fixed, FITTED_RECOGNISED))
+            .collect())
+    }
+}
+
+/// The fixed (not runtime) parameters' values at the defaults, the candidates of recognition.
+fn fixed_values(model: &Model) -> Vec<(usize, f64)> {
+    let values = parameter_vector(model, &BTreeMap::new()).unwrap_or_default();
+    model
+        .parameters
+        .iter()
+        .enumerate()
+        .filter(|(_, p)| !p.runtime)
+        .filter_map(|(i, _)| values.get(i).map(|v| (i, *v)))
+        .filter(|(_, v)| v.abs() > 1e-9 && v.is_finite())
+        .collect()
+}
+
+impl BaseParameters {
+    /// Finds the base parameters of `model`: select the columns at the defaults, sample the
+    /// regroupings over the runtime geometry, fit and recognise each coefficient, name.
+    pub fn find(model: &Model) -> Result<BaseParameters, IdentifyError> {
+        let standard = &model.regressor.parameters;
+        let stacker = Stacker::new(model);
+        let mut draws = Draws::new(0x5EED_0016);
+        let sel = selection(model, &stacker, &mut draws)?;
+        let geometry = runtime_geometry(model);
+        let samples = regroupings(model, &stacker, &sel, &geometry, &mut draws)?;
+        let fixed = fixed_values(model);
+        let mut parameters: Vec<BaseParameter> = sel
+            .kept
             .iter()
             .map(|k| BaseParameter {
                 name: String::new(),
@@ -719,9 +834,9 @@ impl BaseParameters {
                 }],
             })
             .collect();
-        for (i, d) in dependent.iter().enumerate() {
+        for (i, d) in sel.dependent.iter().enumerate() {
             for (j, base) in parameters.iter_mut().enumerate() {
-                let values: Vec<f64> = betas.iter().map(|b| b[(i, j)]).collect();
+                let values: Vec<f64> = samples.betas.iter().map(|b| b[(i, j)]).collect();
                 let scale = values.iter().fold(0.0f64, |m, v| m.max(v.abs()));
                 if scale <= 1e-10 {
                     continue;
@@ -729,47 +844,10 @@ impl BaseParameters {
                 let coefficient = if geometry.is_empty() {
                     vec![recognise(values[0], &[], &fixed, RECOGNISED)]
                 } else {
-                    let misfit_of = |fit: &[f64], support: &[Vec<(usize, i32)>]| {
-                        (samples..points.len())
-                            .map(|s| {
-                                let v: f64 = fit
-                                    .iter()
-                                    .zip(support)
-                                    .map(|(c, m)| c * monomial_value(m, &points[s]))
-                                    .sum();
-                                (v - values[s]).abs() / scale
-                            })
-                            .fold(0.0, f64::max)
-                    };
-                    let fit = fit_polynomial(&basis, &points, &values, samples, &points[0]);
-                    // The sparsest support that still fits: the monomials that matter, refitted
-                    // alone (the others are the samples' noise), the threshold lowered until
-                    // the refit holds at the fresh samples.
-                    let mut best: Option<(f64, Vec<f64>, Vec<Factors>)> = None;
-                    for prune in PRUNE {
-                        let support: Vec<Vec<(usize, i32)>> = fit
-                            .iter()
-                            .zip(&basis)
-                            .filter(|(c, m)| {
-                                (*c * monomial_value(m, &points[0])).abs() > prune * scale
-                            })
-                            .map(|(_, m)| m.clone())
-                            .collect();
-                        let refit = fit_polynomial(&support, &points, &values, samples, &points[0]);
-                        let misfit = misfit_of(&refit, &support);
-                        let better = best.as_ref().is_none_or(|(b, _, _)| misfit < *b);
-                        if misfit <= FITTED || better {
-                            best = Some((misfit, refit, support));
-                        }
-                        if misfit <= FITTED {
-                            break;
-                        }
-                    }
-                    let (misfit, refit, support) =
-                        best.unwrap_or_else(|| (f64::INFINITY, fit.clone(), basis.clone()));
-                    if misfit.is_nan() || misfit > FITTED {
-                        return Err(IdentifyError::NotPolynomial {
-                            spec,
+                    samples
+                        .coefficient(&values, scale, &fixed)
+                        .map_err(|misfit| IdentifyError::NotPolynomial {
+                            spec: model.linkage.name.clone(),
                             dependent: standard[*d].name.clone(),
                             base: standard[base.column].name.clone(),
                             parameters: geometry
@@ -778,13 +856,7 @@ impl BaseParameters {
                                 .collect::<Vec<_>>()
                                 .join(", "),
                             misfit,
-                        });
-                    }
-                    refit
-                        .iter()
-                        .zip(&support)
-                        .map(|(c, m)| recognise(*c, m, &fixed, FITTED_RECOGNISED))
-                        .collect()
+                        })?
                 };
                 base.terms.push(Term {
                     standard: *d,
@@ -798,9 +870,9 @@ impl BaseParameters {
         }
         Ok(BaseParameters {
             parameters,
-            unidentifiable: zero,
-            rank,
-            condition,
+            unidentifiable: sel.zero,
+            rank: sel.rank,
+            condition: sel.condition,
         })
     }
 

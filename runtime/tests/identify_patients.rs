@@ -218,7 +218,11 @@ fn the_calibration_routine_is_the_best_conditioned_candidate() {
     let (_, table) = place_patient(&patient, &SetupTargets::default()).unwrap();
     let model = GeneratedLeg::new(table).unwrap();
     let c = calibration(&model, [20.0, 120.0], 230.0).unwrap();
-    assert!(c.candidates.len() >= 10, "{} candidates", c.candidates.len());
+    assert!(
+        c.candidates.len() >= 10,
+        "{} candidates",
+        c.candidates.len()
+    );
     let best = c
         .candidates
         .iter()
@@ -231,10 +235,16 @@ fn the_calibration_routine_is_the_best_conditioned_candidate() {
         .fold(0.0, f64::max);
     println!(
         "calibration: knee {:?}° at {}°/min, {:.1} s, condition {:.2} (candidates {best:.2}–{worst:.2})",
-        c.chosen.knee_deg, c.chosen.speed_deg_per_min, c.chosen.duration_s, c.chosen.condition_number
+        c.chosen.knee_deg,
+        c.chosen.speed_deg_per_min,
+        c.chosen.duration_s,
+        c.chosen.condition_number
     );
     assert_eq!(c.chosen.condition_number, best);
-    assert!(worst > 1.2 * best, "the choice matters: {best} against {worst}");
+    assert!(
+        worst > 1.2 * best,
+        "the choice matters: {best} against {worst}"
+    );
     assert!(c.chosen.knee_deg[0] >= 20.0 && c.chosen.knee_deg[1] <= 120.0);
     assert!(c.chosen.speed_deg_per_min <= 230.0);
     assert!(c.settings.validate().is_ok());
