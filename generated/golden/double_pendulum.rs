@@ -678,7 +678,7 @@ pub const NB: usize = 6;
 /// plus what regroups into it (see [`base_parameter_values`]).
 pub const BASE_PARAMETERS: [&str; NB] = [
     "izz_upper_plus_L1sq_m_lower",
-    "mx_upper_plus_1/2_m_lower",
+    "mx_upper_plus_L1_m_lower",
     "my_upper",
     "izz_lower",
     "mx_lower",
@@ -689,7 +689,7 @@ pub const BASE_PARAMETERS: [&str; NB] = [
 /// each drive's inertia and friction) to the base ones:
 ///
 /// - `izz_upper_plus_L1sq_m_lower` = izz_upper + L1^2*m_lower
-/// - `mx_upper_plus_1/2_m_lower` = mx_upper + 1/2*m_lower
+/// - `mx_upper_plus_L1_m_lower` = mx_upper + L1*m_lower
 /// - `my_upper` = my_upper
 /// - `izz_lower` = izz_lower
 /// - `mx_lower` = mx_lower

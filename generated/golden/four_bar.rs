@@ -1282,7 +1282,7 @@ pub const NB: usize = 8;
 /// plus what regroups into it (see [`base_parameter_values`]).
 pub const BASE_PARAMETERS: [&str; NB] = [
     "izz_crank_plus_asq_m_coupler_plus_asq_per_c_mx_rocker",
-    "mx_crank_plus_a_m_coupler_plus_1/3_mx_rocker",
+    "mx_crank_plus_a_m_coupler_plus_a_per_c_mx_rocker",
     "my_crank",
     "izz_coupler_plus_bsq_per_c_mx_rocker",
     "mx_coupler_plus_b_per_c_mx_rocker",
@@ -1295,7 +1295,7 @@ pub const BASE_PARAMETERS: [&str; NB] = [
 /// each drive's inertia and friction) to the base ones:
 ///
 /// - `izz_crank_plus_asq_m_coupler_plus_asq_per_c_mx_rocker` = izz_crank + a^2*m_coupler + a^2/c*mx_rocker
-/// - `mx_crank_plus_a_m_coupler_plus_1/3_mx_rocker` = mx_crank + a*m_coupler + 1/3*mx_rocker
+/// - `mx_crank_plus_a_m_coupler_plus_a_per_c_mx_rocker` = mx_crank + a*m_coupler + a/c*mx_rocker
 /// - `my_crank` = my_crank
 /// - `izz_coupler_plus_bsq_per_c_mx_rocker` = izz_coupler + b^2/c*mx_rocker
 /// - `mx_coupler_plus_b_per_c_mx_rocker` = mx_coupler + b/c*mx_rocker

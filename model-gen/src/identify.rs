@@ -564,14 +564,15 @@ fn recognise(c: f64, known: &[(usize, i32)], fixed: &[(usize, f64)], tol: f64) -
         let Some(r) = small_rational(c / value, tol) else {
             continue;
         };
-        // Simple numbers first, then few distinct parameters (a square before a product of
-        // two that happens to equal it), then few factors.
+        // Few distinct parameters (a square before a product of two that happens to equal
+        // it), few factors, and a parameter before a number equal to it (`L1`, not `1/2`,
+        // when L1 = 0.5: the name then says where the term comes from).
         let distinct = factors
             .iter()
             .map(|(p, _)| *p)
             .collect::<BTreeSet<_>>()
             .len() as i128;
-        let cost = 3 * (r.numer().abs() + r.denom() - 2) + 2 * distinct + factors.len() as i128;
+        let cost = 4 * (r.numer().abs() + r.denom() - 2) + 2 * distinct + factors.len() as i128;
         if best.as_ref().is_none_or(|(b, _, _)| cost < *b) {
             best = Some((cost, r, factors));
         }

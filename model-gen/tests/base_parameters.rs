@@ -66,5 +66,29 @@ fn every_shipped_spec_has_exact_minimal_base_parameters() {
             .collect();
         let out = program.run(&arena, &|s| env.get(&s).copied()).unwrap();
         assert!(out.iter().all(|v| v.is_finite()), "{file}");
+        // Each base value is its standard value plus what regroups into it.
+        for (j, b) in base.parameters.iter().enumerate() {
+            assert_eq!(b.terms[0].standard, b.column, "{file}: {}", b.name);
+            if b.terms.len() == 1 {
+                assert_eq!(out[j], out[values.len() + b.column], "{file}: {}", b.name);
+            }
+        }
+        // The regrouping rules of a planar 2R chain (Gautier and Khalil): the lower link's
+        // mass moves to the upper link's joint, m2 L1² into I_zz1 and m2 L1 into mx1.
+        if file == "double_pendulum.toml" {
+            let names: Vec<&str> = base.parameters.iter().map(|b| b.name.as_str()).collect();
+            assert_eq!(
+                names,
+                [
+                    "izz_upper_plus_L1sq_m_lower",
+                    "mx_upper_plus_L1_m_lower",
+                    "my_upper",
+                    "izz_lower",
+                    "mx_lower",
+                    "my_lower"
+                ]
+            );
+            assert_eq!(base.unidentifiable.len(), 1, "m_upper");
+        }
     }
 }
