@@ -169,6 +169,14 @@ pub fn to_mjcf(model: &Model, overrides: &BTreeMap<String, f64>) -> Result<Strin
     if !linkage.closures.is_empty() {
         w.open("equality", &[]);
         for c in &linkage.closures {
+            // A `connect` pins points: a slot or a revolute cut would export as the wrong
+            // mechanism, so it is refused rather than approximated.
+            if c.joint != model_spec::CutJoint::Pin {
+                return Err(ExportError::Unsupported {
+                    closure: c.name.clone(),
+                    joint: c.joint.word(linkage.kind),
+                });
+            }
             let anchor = values.vec3(&c.a.position, &|| format!("closure `{}` point a", c.name))?;
             w.empty(
                 "connect",
