@@ -651,7 +651,10 @@ pub fn pinned_points(closures: &[Closure], at: &BodyPoint) -> Vec<BodyPoint> {
     loop {
         let mut grew = false;
         // A slot's points do not coincide: its point `a` only runs along b's line.
-        for c in closures.iter().filter(|c| !matches!(c.joint, CutJoint::Slot { .. })) {
+        for c in closures
+            .iter()
+            .filter(|c| !matches!(c.joint, CutJoint::Slot { .. }))
+        {
             for (this, other) in [(&c.a, &c.b), (&c.b, &c.a)] {
                 if found.iter().any(|p| same(p, this)) && !found.iter().any(|p| same(p, other)) {
                     found.push(other.clone());

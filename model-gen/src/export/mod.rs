@@ -18,5 +18,8 @@ pub enum ExportError {
     #[error(
         "closure `{closure}` is a `{joint}` cut joint, which MJCF's `connect` equality cannot express (only a pin or ball closure exports)"
     )]
-    Unsupported { closure: String, joint: &'static str },
+    Unsupported {
+        closure: String,
+        joint: &'static str,
+    },
 }

@@ -4,10 +4,10 @@
 
 use super::Cx;
 use super::bodies::BodyIndex;
+use super::joints::{constant_components, normalise};
 use super::names::{Namespace, check_identifier};
 use super::tree::Tree;
 use crate::diagnostic::{Problem, Problems};
-use super::joints::{constant_components, normalise};
 use crate::document::{CutWord, RawBodyPoint, RawClosure, RawSensor, RawTaskPoint, Sp, Vector};
 use crate::expr::Expr;
 use crate::linkage::{
@@ -204,7 +204,10 @@ fn cut_joint(cx: &Cx, c: &RawClosure, name: &str, problems: &mut Problems) -> Cu
                 problems.push(
                     Problem::new(
                         v.span.clone(),
-                        format!("{label} has an `axis`, which a `{}` closure does not use", cut_name(word)),
+                        format!(
+                            "{label} has an `axis`, which a `{}` closure does not use",
+                            cut_name(word)
+                        ),
                         "remove it",
                     )
                     .note(what),
@@ -217,8 +220,12 @@ fn cut_joint(cx: &Cx, c: &RawClosure, name: &str, problems: &mut Problems) -> Cu
                         raw.span.clone(),
                         format!("missing `axis` in {label}"),
                         match kind {
-                            Kind::Planar => "the slot's direction, `axis = [ax, ay]` in body b's frame",
-                            Kind::Spatial => "the revolute's axis, `axis = [x, y, z]` in this body's frame",
+                            Kind::Planar => {
+                                "the slot's direction, `axis = [ax, ay]` in body b's frame"
+                            }
+                            Kind::Spatial => {
+                                "the revolute's axis, `axis = [x, y, z]` in this body's frame"
+                            }
                         },
                     )
                     .note(what),

@@ -180,7 +180,11 @@ fn rotation(cx: &Cx, j: &RawJoint, what: &str, problems: &mut Problems) -> [Expr
 }
 
 /// Axis components are constants: the generated code treats the axis as fixed.
-pub(crate) fn constant_components(v: &Vector, what: &str, problems: &mut Problems) -> Option<Vec<f64>> {
+pub(crate) fn constant_components(
+    v: &Vector,
+    what: &str,
+    problems: &mut Problems,
+) -> Option<Vec<f64>> {
     let mut out = Vec::with_capacity(v.items.len());
     let mut ok = true;
     for item in &v.items {

@@ -3,8 +3,8 @@
 //! a spatial arm and spatial RSSR-like loop with full inertia tensors.
 
 use model_spec::{
-    AssemblyMode, CutJoint, Body, BodyPoint, BodyRef, Closure, Expr, Inertia, Joint, JointType, Kind,
-    Linkage, ParamKind, Parameter, TaskPoint,
+    AssemblyMode, Body, BodyPoint, BodyRef, Closure, CutJoint, Expr, Inertia, Joint, JointType,
+    Kind, Linkage, ParamKind, Parameter, TaskPoint,
 };
 use std::collections::BTreeMap;
 
