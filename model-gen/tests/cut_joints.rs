@@ -119,9 +119,12 @@ body = "ram"
 position = [0.1, 0.0]
 "#;
 
-/// The 7R's tree: (parent, origin, rpy, axis) per joint, chain A (q1 driven, q2, q3) then
-/// chain B (q4, q5, q6); body k is the child of joint k.
-const SEVEN_R: [(Option<usize>, [f64; 3], [f64; 3], [f64; 3]); 6] = [
+/// A joint of the 7R's tree: its parent body (`None`: the ground), origin, rpy and axis.
+type TreeJoint = (Option<usize>, [f64; 3], [f64; 3], [f64; 3]);
+
+/// The 7R's tree, chain A (q1 driven, q2, q3) then chain B (q4, q5, q6); body k is the child of
+/// joint k.
+const SEVEN_R: [TreeJoint; 6] = [
     (None, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 1.0]),
     (Some(0), [0.3, 0.0, 0.1], [0.3, 0.0, 0.0], [0.0, 1.0, 0.0]),
     (Some(1), [0.25, 0.0, 0.0], [0.0, 0.2, 0.0], [1.0, 0.0, 0.2]),

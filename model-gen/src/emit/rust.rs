@@ -1110,7 +1110,16 @@ impl<'m> Emitter<'m> {
             ),
             (
                 "closure_residual",
-                "Loop-closure residual Φ(q) = p_a − p_b of each cut joint, stacked (m).",
+                if model
+                    .linkage
+                    .closures
+                    .iter()
+                    .all(|c| c.joint == model_spec::CutJoint::Pin)
+                {
+                    "Loop-closure residual Φ(q) = p_a − p_b of each cut joint, stacked (m)."
+                } else {
+                    "Loop-closure residual Φ(q) of each cut joint, stacked: a pin's or ball's p_a − p_b (m), a slot's (R_b n)·(p_a − p_b) (m), a revolute's p_a − p_b (m) then (R_a u_a)·(R_b e₁), (R_a u_a)·(R_b e₂) (docs/spec-format.md, \"Cut joints\")."
+                },
                 false,
                 vec![closures.residual],
                 Shape::Vector,
