@@ -654,3 +654,18 @@ fn emitted_code_matches_the_numeric_lagrangian_with_cut_joints() {
     }
     eprintln!("cut joints: emitted code vs numeric Lagrangian, worst relative {w:e}");
 }
+
+#[test]
+fn mjcf_export_refuses_cut_joints_it_cannot_express() {
+    for case in cases() {
+        let model = Model::derive(&linkage(&case)).unwrap();
+        let e = model_gen::export::mjcf::to_mjcf(&model, &BTreeMap::new())
+            .expect_err("a `connect` cannot hold a slot or a revolute");
+        let word = if case.stem == "quick_return" {
+            "`slot`"
+        } else {
+            "`revolute`"
+        };
+        assert!(e.to_string().contains(word), "{e}");
+    }
+}
