@@ -23,6 +23,9 @@ use super::{
     check_finite,
 };
 
+/// Where the shipped specs are: a spec that `extends` another (the leg extends the device) reads
+/// its base from there.
+const SPECS_DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../model-spec/specs");
 const LEG_SPEC: &str = include_str!(concat!(
     env!("CARGO_MANIFEST_DIR"),
     "/../model-spec/specs/knee_5bar_leg.toml"
@@ -109,7 +112,8 @@ fn load<const K: usize, const NL: usize>(
     file: &str,
     overrides: &BTreeMap<String, f64>,
 ) -> Result<Loaded<K, NL>, ModelError> {
-    let linkage = model_spec::parse_str(source, file)
+    let path = std::path::Path::new(SPECS_DIR).join(file);
+    let linkage = model_spec::parse_at(source, file, &path)
         .map_err(|d| ModelError::Backend(format!("{file}: {}", d.render())))?;
     let foot = linkage
         .task_points
