@@ -379,6 +379,44 @@ pub fn acceleration_bias_at(
     }
     Ok(value)
 }
+/// The reduced mass matrix M_r = SᵀMS alone (the `mass` of [`reduced_dynamics`]).
+///
+/// Cost: 2 add, 2 mul, 0 div, 1 trig, 0 sqrt.
+pub fn reduced_mass_matrix(
+    _p: &Params,
+    q: &[Real; N],
+) -> Result<[[Real; NA]; NA], ModelError> {
+    if !::model_kernel::all_finite(q) {
+        return Err(ModelError::NonFinite);
+    }
+    let [_, q2] = *q;
+    let ([_], [c_q2]) = ::model_kernel::sincos([q2]);
+    let t0 = 0.042666666666666665 + 0.08 * c_q2;
+    let value = [[0.3426666666666667 + 0.16 * c_q2, t0], [t0, 0.042666666666666665]];
+    if !(::model_kernel::all_finite_rows(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`reduced_mass_matrix`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 2 add, 2 mul, 0 div, 0 trig, 0 sqrt.
+pub fn reduced_mass_matrix_at(
+    _p: &Params,
+    kin: &Kinematics,
+) -> Result<[[Real; NA]; NA], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) {
+        return Err(ModelError::NonFinite);
+    }
+    let c_q2 = kin.cos[1];
+    let t0 = 0.042666666666666665 + 0.08 * c_q2;
+    let value = [[0.3426666666666667 + 0.16 * c_q2, t0], [t0, 0.042666666666666665]];
+    if !(::model_kernel::all_finite_rows(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
 /// M_r, h_r and G_r at a state on the constraint manifold: M_r = SᵀMS,
 /// h_r = Sᵀ(M Ṡq̇_a + C q̇ + G), G_r = SᵀG.
 ///
@@ -666,6 +704,83 @@ pub fn constraint_forces_at(
     }
     let value = [];
     if !(::model_kernel::all_finite(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`inverse_dynamics`] and [`constraint_forces`] of one motion in one body: (τ, λ).
+///
+/// Cost: 12 add, 21 mul, 0 div, 2 trig, 0 sqrt.
+pub fn inverse_dynamics_with_constraint_forces(
+    _p: &Params,
+    q: &[Real; N],
+    qd_a: &[Real; NA],
+    qdd_a: &[Real; NA],
+) -> Result<([Real; NA], [Real; NC]), ModelError> {
+    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a)
+        || !::model_kernel::all_finite(qdd_a)
+    {
+        return Err(ModelError::NonFinite);
+    }
+    let [q1, q2] = *q;
+    let [q1_dot, q2_dot] = *qd_a;
+    let [q1_ddot, q2_ddot] = *qdd_a;
+    let ([s_q1, s_q2], [c_q1, c_q2]) = ::model_kernel::sincos([q1, q2]);
+    let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
+    let t0 = 0.042666666666666665 + 0.08 * c_q2;
+    let t1 = 1.5696 * c_q12;
+    let value = (
+        [
+            q1_ddot * (0.3426666666666667 + 0.16 * c_q2)
+                + q2_dot * (-0.08 * q1_dot * s_q2 - 0.08 * q2_dot * s_q2)
+                + (t1 + (6.867 * c_q1 - 0.08 * q1_dot * q2_dot * s_q2 + q2_ddot * t0)),
+            t1
+                + (0.042666666666666665 * q2_ddot + 0.08 * q1_dot * q1_dot * s_q2
+                    + q1_ddot * t0),
+        ],
+        [],
+    );
+    if !(::model_kernel::all_finite(&value.0) && ::model_kernel::all_finite(&value.1)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`inverse_dynamics_with_constraint_forces`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 12 add, 21 mul, 0 div, 0 trig, 0 sqrt.
+pub fn inverse_dynamics_with_constraint_forces_at(
+    _p: &Params,
+    kin: &Kinematics,
+    qd_a: &[Real; NA],
+    qdd_a: &[Real; NA],
+) -> Result<([Real; NA], [Real; NC]), ModelError> {
+    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a)
+        || !::model_kernel::all_finite(qdd_a)
+    {
+        return Err(ModelError::NonFinite);
+    }
+    let [q1_dot, q2_dot] = *qd_a;
+    let [q1_ddot, q2_ddot] = *qdd_a;
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
+    let t0 = 0.042666666666666665 + 0.08 * c_q2;
+    let t1 = 1.5696 * c_q12;
+    let value = (
+        [
+            q1_ddot * (0.3426666666666667 + 0.16 * c_q2)
+                + q2_dot * (-0.08 * q1_dot * s_q2 - 0.08 * q2_dot * s_q2)
+                + (t1 + (6.867 * c_q1 - 0.08 * q1_dot * q2_dot * s_q2 + q2_ddot * t0)),
+            t1
+                + (0.042666666666666665 * q2_ddot + 0.08 * q1_dot * q1_dot * s_q2
+                    + q1_ddot * t0),
+        ],
+        [],
+    );
+    if !(::model_kernel::all_finite(&value.0) && ::model_kernel::all_finite(&value.1)) {
         return Err(ModelError::NonFinite);
     }
     Ok(value)
