@@ -17,7 +17,9 @@ fn workspace() -> PathBuf {
 fn rendered(spec: &str, shown: &str) -> Vec<(&'static str, String)> {
     let path = model_spec::shipped_specs_dir().join(format!("{spec}.toml"));
     let source = std::fs::read_to_string(&path).expect("shipped spec");
-    let linkage = model_spec::parse_str(&source, shown).expect("valid spec");
+    // Parsed at its real place, so that a spec it extends is found whatever the test's
+    // working directory; `shown` only names it in the report.
+    let linkage = model_spec::parse_at(&source, shown, &path).expect("valid spec");
     render(&linkage).expect("report renders")
 }
 

@@ -1434,7 +1434,7 @@ impl<'m> Emitter<'m> {
             quote!(let [#(#qa),*] = *qa;)
         };
         let fn_body = quote! {
-            if !::model_kernel::all_finite(qa) || !::model_kernel::all_finite(guess) {
+            if !::model_kernel::all_finite(qa) | !::model_kernel::all_finite(guess) {
                 return Err(ModelError::NonFinite);
             }
             #qa_bind
@@ -2013,11 +2013,13 @@ impl<'m> Emitter<'m> {
             binds.push(b);
         }
         self.end_function();
+        // `|`, not `||`: every input is checked without a branch each (see
+        // `model_kernel::all_finite`).
         let guard = if guards.is_empty() {
             quote!()
         } else {
             quote! {
-                if #(#guards)||* {
+                if #(#guards)|* {
                     return Err(ModelError::NonFinite);
                 }
             }
@@ -2335,7 +2337,7 @@ fn projection() -> TokenStream {
         /// The closure multipliers λ (forces in the cut joints, world frame) with the convention
         /// M q̈ + C q̇ + G = τ + Φ_qᵀ λ, from the passive rows: Φ_pᵀ λ = (M q̈ + C q̇ + G)_p.
         pub fn constraint_forces(p: &Params, q: &[Real; N], qd_a: &[Real; NA], qdd_a: &[Real; NA]) -> Result<[Real; NC], ModelError> {
-            if !::model_kernel::all_finite(qd_a) || !::model_kernel::all_finite(qdd_a) {
+            if !::model_kernel::all_finite(qd_a) | !::model_kernel::all_finite(qdd_a) {
                 return Err(ModelError::NonFinite);
             }
             let vel_map = velocity_map(p, q)?;
