@@ -289,7 +289,10 @@ impl Reader<'_> {
             Some(a) => Vector3::from(self.numbers(a, "xyz", [1.0, 0.0, 0.0])?),
             None => Vector3::new(1.0, 0.0, 0.0),
         };
-        if kind != JointKind::Fixed && !(axis.norm() > 0.0) {
+        // Not `> 0`: a NaN norm is refused too.
+        if kind != JointKind::Fixed
+            && axis.norm().partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater)
+        {
             return Err(self.error(at, format!("joint `{name}` has a zero axis")));
         }
         let limits = match (kind, child(node, "limit")) {
