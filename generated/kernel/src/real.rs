@@ -61,17 +61,8 @@ impl Real for f64 {
     fn sqrt(self) -> f64 {
         libm::sqrt(self)
     }
-    #[inline]
     fn floor(self) -> f64 {
-        // Below 2⁵² in magnitude the truncation through i64 is exact and one step down fixes
-        // a negative non-integer: libm's value, bit for bit, without its branches on the bits.
-        // Zero (whose sign the conversion would lose), NaN and larger values take libm's.
-        if libm::fabs(self) < 4_503_599_627_370_496.0 && self != 0.0 {
-            let t = self as i64 as f64;
-            if t > self { t - 1.0 } else { t }
-        } else {
-            libm::floor(self)
-        }
+        libm::floor(self)
     }
     fn is_finite(self) -> bool {
         f64::is_finite(self)
@@ -115,41 +106,5 @@ impl Real for f32 {
     #[inline(always)]
     fn sincos_all<const K: usize>(x: [f32; K]) -> ([f32; K], [f32; K]) {
         crate::trig::sincos_f32(x)
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::Real;
-
-    #[test]
-    fn floor_is_libms_bit_for_bit() {
-        let mut seed = 0x2545_f491_4f6c_dd1d_u64;
-        let mut values = std::vec![
-            0.0, -0.0, 0.5, -0.5, 1.0, -1.0, 4.5e15, -4.5e15, 1e300, -1e300
-        ];
-        values.extend([
-            f64::NAN,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            f64::MIN_POSITIVE,
-            -f64::MIN_POSITIVE,
-        ]);
-        values.extend([
-            4_503_599_627_370_495.5,
-            -4_503_599_627_370_495.5,
-            4_503_599_627_370_496.0,
-        ]);
-        for _ in 0..100_000 {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            let u = (seed >> 11) as f64 / (1u64 << 53) as f64;
-            values.push((u - 0.5) * [8.0, 1e3, 1e-3, 1e16][(seed % 4) as usize]);
-            values.push(f64::from_bits(seed));
-        }
-        for x in values {
-            assert_eq!(Real::floor(x).to_bits(), libm::floor(x).to_bits(), "{x:e}");
-        }
     }
 }
