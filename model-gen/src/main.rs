@@ -232,18 +232,23 @@ fn render(d: &model_spec::Diagnostics) -> String {
     }
 }
 
+/// [`Model::derive`], with [`Progress`] should it take long.
+fn derive_showing_progress(
+    path: &Path,
+    linkage: &model_spec::Linkage,
+) -> Result<Model, model_gen::mechanics::MechanicsError> {
+    let progress = Progress::start(&path.display().to_string(), "deriving the mechanics");
+    let model = Model::derive(linkage);
+    progress.finish();
+    model
+}
+
 /// `check`: every spec's diagnostics (rendered, then one line each), then a summary.
 fn check(specs: &[PathBuf]) -> ExitCode {
     let (mut clean, mut problems) = (0usize, 0usize);
     for path in specs {
         match model_spec::load(path) {
-            Ok(linkage) => match {
-                let progress =
-                    Progress::start(&path.display().to_string(), "deriving the mechanics");
-                let model = Model::derive(&linkage);
-                progress.finish();
-                model
-            } {
+            Ok(linkage) => match derive_showing_progress(path, &linkage) {
                 // The names the generated module would have are part of what is checked.
                 Ok(model) if let Err(e) = model_gen::emit::rust::generate(&model) => {
                     problems += 1;
