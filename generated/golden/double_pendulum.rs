@@ -247,7 +247,7 @@ pub fn passive_coordinates_in(
     guess: &[Real; N],
     _modes: &[Branch; NL],
 ) -> Result<[Real; N], ModelError> {
-    if !::model_kernel::all_finite(qa) || !::model_kernel::all_finite(guess) {
+    if !::model_kernel::all_finite(qa) | !::model_kernel::all_finite(guess) {
         return Err(ModelError::NonFinite);
     }
     let [q1, q2] = *qa;
@@ -315,7 +315,7 @@ pub fn full_velocity(
     q: &[Real; N],
     qd_a: &[Real; NA],
 ) -> Result<[Real; N], ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [q1_dot, q2_dot] = *qd_a;
@@ -334,7 +334,7 @@ pub fn full_velocity_at(
     kin: &Kinematics,
     qd_a: &[Real; NA],
 ) -> Result<[Real; N], ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [q1_dot, q2_dot] = *qd_a;
@@ -352,7 +352,7 @@ pub fn acceleration_bias(
     q: &[Real; N],
     qd_a: &[Real; NA],
 ) -> Result<[Real; N], ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let value = [0.0, 0.0];
@@ -370,11 +370,49 @@ pub fn acceleration_bias_at(
     kin: &Kinematics,
     qd_a: &[Real; NA],
 ) -> Result<[Real; N], ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let value = [0.0, 0.0];
     if !(::model_kernel::all_finite(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// The reduced mass matrix M_r = SᵀMS alone (the `mass` of [`reduced_dynamics`]).
+///
+/// Cost: 2 add, 2 mul, 0 div, 1 trig, 0 sqrt.
+pub fn reduced_mass_matrix(
+    _p: &Params,
+    q: &[Real; N],
+) -> Result<[[Real; NA]; NA], ModelError> {
+    if !::model_kernel::all_finite(q) {
+        return Err(ModelError::NonFinite);
+    }
+    let [_, q2] = *q;
+    let ([_], [c_q2]) = ::model_kernel::sincos([q2]);
+    let t0 = 0.042666666666666665 + 0.08 * c_q2;
+    let value = [[0.3426666666666667 + 0.16 * c_q2, t0], [t0, 0.042666666666666665]];
+    if !(::model_kernel::all_finite_rows(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`reduced_mass_matrix`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 2 add, 2 mul, 0 div, 0 trig, 0 sqrt.
+pub fn reduced_mass_matrix_at(
+    _p: &Params,
+    kin: &Kinematics,
+) -> Result<[[Real; NA]; NA], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) {
+        return Err(ModelError::NonFinite);
+    }
+    let c_q2 = kin.cos[1];
+    let t0 = 0.042666666666666665 + 0.08 * c_q2;
+    let value = [[0.3426666666666667 + 0.16 * c_q2, t0], [t0, 0.042666666666666665]];
+    if !(::model_kernel::all_finite_rows(&value)) {
         return Err(ModelError::NonFinite);
     }
     Ok(value)
@@ -388,7 +426,7 @@ pub fn reduced_dynamics(
     q: &[Real; N],
     qd_a: &[Real; NA],
 ) -> Result<ReducedDynamics, ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [q1, q2] = *q;
@@ -425,7 +463,7 @@ pub fn reduced_dynamics_at(
     kin: &Kinematics,
     qd_a: &[Real; NA],
 ) -> Result<ReducedDynamics, ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [q1_dot, q2_dot] = *qd_a;
@@ -465,8 +503,8 @@ pub fn inverse_dynamics(
     qd_a: &[Real; NA],
     qdd_a: &[Real; NA],
 ) -> Result<[Real; NA], ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a)
-        || !::model_kernel::all_finite(qdd_a)
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
     {
         return Err(ModelError::NonFinite);
     }
@@ -500,8 +538,8 @@ pub fn inverse_dynamics_at(
     qd_a: &[Real; NA],
     qdd_a: &[Real; NA],
 ) -> Result<[Real; NA], ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a)
-        || !::model_kernel::all_finite(qdd_a)
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
     {
         return Err(ModelError::NonFinite);
     }
@@ -536,8 +574,8 @@ pub fn forward_dynamics(
     qd_a: &[Real; NA],
     tau: &[Real; NA],
 ) -> Result<[Real; NA], ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a)
-        || !::model_kernel::all_finite(tau)
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(tau)
     {
         return Err(ModelError::NonFinite);
     }
@@ -586,8 +624,8 @@ pub fn forward_dynamics_at(
     qd_a: &[Real; NA],
     tau: &[Real; NA],
 ) -> Result<[Real; NA], ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a)
-        || !::model_kernel::all_finite(tau)
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(tau)
     {
         return Err(ModelError::NonFinite);
     }
@@ -638,8 +676,8 @@ pub fn constraint_forces(
     qd_a: &[Real; NA],
     qdd_a: &[Real; NA],
 ) -> Result<[Real; NC], ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a)
-        || !::model_kernel::all_finite(qdd_a)
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
     {
         return Err(ModelError::NonFinite);
     }
@@ -659,13 +697,90 @@ pub fn constraint_forces_at(
     qd_a: &[Real; NA],
     qdd_a: &[Real; NA],
 ) -> Result<[Real; NC], ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a)
-        || !::model_kernel::all_finite(qdd_a)
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
     {
         return Err(ModelError::NonFinite);
     }
     let value = [];
     if !(::model_kernel::all_finite(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`inverse_dynamics`] and [`constraint_forces`] of one motion in one body: (τ, λ).
+///
+/// Cost: 12 add, 21 mul, 0 div, 2 trig, 0 sqrt.
+pub fn inverse_dynamics_with_constraint_forces(
+    _p: &Params,
+    q: &[Real; N],
+    qd_a: &[Real; NA],
+    qdd_a: &[Real; NA],
+) -> Result<([Real; NA], [Real; NC]), ModelError> {
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
+    {
+        return Err(ModelError::NonFinite);
+    }
+    let [q1, q2] = *q;
+    let [q1_dot, q2_dot] = *qd_a;
+    let [q1_ddot, q2_ddot] = *qdd_a;
+    let ([s_q1, s_q2], [c_q1, c_q2]) = ::model_kernel::sincos([q1, q2]);
+    let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
+    let t0 = 0.042666666666666665 + 0.08 * c_q2;
+    let t1 = 1.5696 * c_q12;
+    let value = (
+        [
+            q1_ddot * (0.3426666666666667 + 0.16 * c_q2)
+                + q2_dot * (-0.08 * q1_dot * s_q2 - 0.08 * q2_dot * s_q2)
+                + (t1 + (6.867 * c_q1 - 0.08 * q1_dot * q2_dot * s_q2 + q2_ddot * t0)),
+            t1
+                + (0.042666666666666665 * q2_ddot + 0.08 * q1_dot * q1_dot * s_q2
+                    + q1_ddot * t0),
+        ],
+        [],
+    );
+    if !(::model_kernel::all_finite(&value.0) && ::model_kernel::all_finite(&value.1)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`inverse_dynamics_with_constraint_forces`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 12 add, 21 mul, 0 div, 0 trig, 0 sqrt.
+pub fn inverse_dynamics_with_constraint_forces_at(
+    _p: &Params,
+    kin: &Kinematics,
+    qd_a: &[Real; NA],
+    qdd_a: &[Real; NA],
+) -> Result<([Real; NA], [Real; NC]), ModelError> {
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
+    {
+        return Err(ModelError::NonFinite);
+    }
+    let [q1_dot, q2_dot] = *qd_a;
+    let [q1_ddot, q2_ddot] = *qdd_a;
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
+    let t0 = 0.042666666666666665 + 0.08 * c_q2;
+    let t1 = 1.5696 * c_q12;
+    let value = (
+        [
+            q1_ddot * (0.3426666666666667 + 0.16 * c_q2)
+                + q2_dot * (-0.08 * q1_dot * s_q2 - 0.08 * q2_dot * s_q2)
+                + (t1 + (6.867 * c_q1 - 0.08 * q1_dot * q2_dot * s_q2 + q2_ddot * t0)),
+            t1
+                + (0.042666666666666665 * q2_ddot + 0.08 * q1_dot * q1_dot * s_q2
+                    + q1_ddot * t0),
+        ],
+        [],
+    );
+    if !(::model_kernel::all_finite(&value.0) && ::model_kernel::all_finite(&value.1)) {
         return Err(ModelError::NonFinite);
     }
     Ok(value)
@@ -808,7 +923,7 @@ pub fn tip_jdot_qd(
     q: &[Real; N],
     qd_a: &[Real; NA],
 ) -> Result<[Real; 2], ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [q1, q2] = *q;
@@ -838,7 +953,7 @@ pub fn tip_jdot_qd_at(
     kin: &Kinematics,
     qd_a: &[Real; NA],
 ) -> Result<[Real; 2], ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [q1_dot, q2_dot] = *qd_a;

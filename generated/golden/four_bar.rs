@@ -368,7 +368,7 @@ pub fn passive_coordinates_in(
     guess: &[Real; N],
     modes: &[Branch; NL],
 ) -> Result<[Real; N], ModelError> {
-    if !::model_kernel::all_finite(qa) || !::model_kernel::all_finite(guess) {
+    if !::model_kernel::all_finite(qa) | !::model_kernel::all_finite(guess) {
         return Err(ModelError::NonFinite);
     }
     let [theta] = *qa;
@@ -507,7 +507,7 @@ pub fn full_velocity(
     q: &[Real; N],
     qd_a: &[Real; NA],
 ) -> Result<[Real; N], ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [theta, phi, psi] = *q;
@@ -548,7 +548,7 @@ pub fn full_velocity_at(
     kin: &Kinematics,
     qd_a: &[Real; NA],
 ) -> Result<[Real; N], ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [theta_dot] = *qd_a;
@@ -588,7 +588,7 @@ pub fn acceleration_bias(
     q: &[Real; N],
     qd_a: &[Real; NA],
 ) -> Result<[Real; N], ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [theta, phi, psi] = *q;
@@ -640,7 +640,7 @@ pub fn acceleration_bias_at(
     kin: &Kinematics,
     qd_a: &[Real; NA],
 ) -> Result<[Real; N], ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [theta_dot] = *qd_a;
@@ -683,6 +683,101 @@ pub fn acceleration_bias_at(
     }
     Ok(value)
 }
+/// The reduced mass matrix M_r = SᵀMS alone (the `mass` of [`reduced_dynamics`]).
+///
+/// Cost: 14 add, 30 mul, 1 div, 3 trig, 0 sqrt.
+pub fn reduced_mass_matrix(
+    _p: &Params,
+    q: &[Real; N],
+) -> Result<[[Real; NA]; NA], ModelError> {
+    if !::model_kernel::all_finite(q) {
+        return Err(ModelError::NonFinite);
+    }
+    let [theta, phi, psi] = *q;
+    let ([s_theta, s_phi, s_psi], [c_theta, c_phi, c_psi]) = ::model_kernel::sincos([
+        theta,
+        phi,
+        psi,
+    ]);
+    let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
+    let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
+    let det_coupler_rocker = 0.105 * c_psi * s_theta_phi - 0.105 * s_psi * c_theta_phi;
+    let t0 = 1.0 / det_coupler_rocker;
+    let t1 = 0.1 * s_theta + 0.35 * s_theta_phi;
+    let t2 = -0.1 * c_theta - 0.35 * c_theta_phi;
+    let dphi_dtheta = (-0.3 * c_psi * t1 - 0.3 * s_psi * t2) * t0;
+    let dpsi_dtheta = (-0.35 * c_theta_phi * t1 - 0.35 * s_theta_phi * t2) * t0;
+    let t3 = 0.01225 * c_phi;
+    let pivot_scale = 0.2125;
+    if !(::libm::fabs(det_coupler_rocker)
+        > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
+    {
+        return Err(ModelError::Singular {
+            measure: (det_coupler_rocker) / pivot_scale,
+        });
+    }
+    let value = [
+        [
+            dphi_dtheta
+                * (0.028583333333333332 + t3 + 0.028583333333333332 * dphi_dtheta)
+                + (0.018 * dpsi_dtheta * dpsi_dtheta
+                    + (0.03625 + 0.0245 * c_phi
+                        + (0.028583333333333332 + t3) * dphi_dtheta)),
+        ],
+    ];
+    if !(::model_kernel::all_finite_rows(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`reduced_mass_matrix`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 14 add, 30 mul, 1 div, 0 trig, 0 sqrt.
+pub fn reduced_mass_matrix_at(
+    _p: &Params,
+    kin: &Kinematics,
+) -> Result<[[Real; NA]; NA], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) {
+        return Err(ModelError::NonFinite);
+    }
+    let s_theta = kin.sin[0];
+    let c_theta = kin.cos[0];
+    let s_phi = kin.sin[1];
+    let c_phi = kin.cos[1];
+    let s_psi = kin.sin[2];
+    let c_psi = kin.cos[2];
+    let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
+    let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
+    let det_coupler_rocker = 0.105 * c_psi * s_theta_phi - 0.105 * s_psi * c_theta_phi;
+    let t0 = 1.0 / det_coupler_rocker;
+    let t1 = 0.1 * s_theta + 0.35 * s_theta_phi;
+    let t2 = -0.1 * c_theta - 0.35 * c_theta_phi;
+    let dphi_dtheta = (-0.3 * c_psi * t1 - 0.3 * s_psi * t2) * t0;
+    let dpsi_dtheta = (-0.35 * c_theta_phi * t1 - 0.35 * s_theta_phi * t2) * t0;
+    let t3 = 0.01225 * c_phi;
+    let pivot_scale = 0.2125;
+    if !(::libm::fabs(det_coupler_rocker)
+        > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
+    {
+        return Err(ModelError::Singular {
+            measure: (det_coupler_rocker) / pivot_scale,
+        });
+    }
+    let value = [
+        [
+            dphi_dtheta
+                * (0.028583333333333332 + t3 + 0.028583333333333332 * dphi_dtheta)
+                + (0.018 * dpsi_dtheta * dpsi_dtheta
+                    + (0.03625 + 0.0245 * c_phi
+                        + (0.028583333333333332 + t3) * dphi_dtheta)),
+        ],
+    ];
+    if !(::model_kernel::all_finite_rows(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
 /// M_r, h_r and G_r at a state on the constraint manifold: M_r = SᵀMS,
 /// h_r = Sᵀ(M Ṡq̇_a + C q̇ + G), G_r = SᵀG.
 ///
@@ -692,7 +787,7 @@ pub fn reduced_dynamics(
     q: &[Real; N],
     qd_a: &[Real; NA],
 ) -> Result<ReducedDynamics, ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [theta, phi, psi] = *q;
@@ -773,7 +868,7 @@ pub fn reduced_dynamics_at(
     kin: &Kinematics,
     qd_a: &[Real; NA],
 ) -> Result<ReducedDynamics, ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [theta_dot] = *qd_a;
@@ -855,8 +950,8 @@ pub fn inverse_dynamics(
     qd_a: &[Real; NA],
     qdd_a: &[Real; NA],
 ) -> Result<[Real; NA], ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a)
-        || !::model_kernel::all_finite(qdd_a)
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
     {
         return Err(ModelError::NonFinite);
     }
@@ -927,8 +1022,8 @@ pub fn inverse_dynamics_at(
     qd_a: &[Real; NA],
     qdd_a: &[Real; NA],
 ) -> Result<[Real; NA], ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a)
-        || !::model_kernel::all_finite(qdd_a)
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
     {
         return Err(ModelError::NonFinite);
     }
@@ -998,8 +1093,8 @@ pub fn forward_dynamics(
     qd_a: &[Real; NA],
     tau: &[Real; NA],
 ) -> Result<[Real; NA], ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a)
-        || !::model_kernel::all_finite(tau)
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(tau)
     {
         return Err(ModelError::NonFinite);
     }
@@ -1077,8 +1172,8 @@ pub fn forward_dynamics_at(
     qd_a: &[Real; NA],
     tau: &[Real; NA],
 ) -> Result<[Real; NA], ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a)
-        || !::model_kernel::all_finite(tau)
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(tau)
     {
         return Err(ModelError::NonFinite);
     }
@@ -1156,8 +1251,8 @@ pub fn constraint_forces(
     qd_a: &[Real; NA],
     qdd_a: &[Real; NA],
 ) -> Result<[Real; NC], ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a)
-        || !::model_kernel::all_finite(qdd_a)
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
     {
         return Err(ModelError::NonFinite);
     }
@@ -1220,8 +1315,8 @@ pub fn constraint_forces_at(
     qd_a: &[Real; NA],
     qdd_a: &[Real; NA],
 ) -> Result<[Real; NC], ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a)
-        || !::model_kernel::all_finite(qdd_a)
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
     {
         return Err(ModelError::NonFinite);
     }
@@ -1270,6 +1365,157 @@ pub fn constraint_forces_at(
         t0 * (-0.3 * s_psi * t8 - 0.35 * s_theta_phi * t9),
     ];
     if !(::model_kernel::all_finite(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`inverse_dynamics`] and [`constraint_forces`] of one motion in one body: (τ, λ).
+///
+/// Cost: 36 add, 101 mul, 1 div, 3 trig, 0 sqrt.
+pub fn inverse_dynamics_with_constraint_forces(
+    _p: &Params,
+    q: &[Real; N],
+    qd_a: &[Real; NA],
+    qdd_a: &[Real; NA],
+) -> Result<([Real; NA], [Real; NC]), ModelError> {
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
+    {
+        return Err(ModelError::NonFinite);
+    }
+    let [theta, phi, psi] = *q;
+    let [theta_dot] = *qd_a;
+    let [theta_ddot] = *qdd_a;
+    let ([s_theta, s_phi, s_psi], [c_theta, c_phi, c_psi]) = ::model_kernel::sincos([
+        theta,
+        phi,
+        psi,
+    ]);
+    let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
+    let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
+    let det_coupler_rocker = 0.105 * c_psi * s_theta_phi - 0.105 * s_psi * c_theta_phi;
+    let t0 = 1.0 / det_coupler_rocker;
+    let t1 = 0.1 * s_theta + 0.35 * s_theta_phi;
+    let t2 = -0.1 * c_theta - 0.35 * c_theta_phi;
+    let dphi_dtheta = (-0.3 * c_psi * t1 - 0.3 * s_psi * t2) * t0;
+    let dpsi_dtheta = (-0.35 * c_theta_phi * t1 - 0.35 * s_theta_phi * t2) * t0;
+    let t3 = theta_dot * theta_dot;
+    let t4 = dphi_dtheta * dphi_dtheta;
+    let t5 = dpsi_dtheta * dpsi_dtheta;
+    let t6 = 0.1 * t3 * c_theta + 0.35 * t3 * c_theta_phi
+        + 0.7 * t3 * c_theta_phi * dphi_dtheta
+        + (0.35 * t3 * c_theta_phi * t4 - 0.3 * t3 * c_psi * t5);
+    let t7 = 0.1 * t3 * s_theta + 0.35 * t3 * s_theta_phi
+        + 0.7 * t3 * s_theta_phi * dphi_dtheta
+        + (0.35 * t3 * s_theta_phi * t4 - 0.3 * t3 * s_psi * t5);
+    let phi_ddot_bias = t0 * (-0.3 * c_psi * t6 - 0.3 * s_psi * t7);
+    let psi_ddot_bias = t0 * (-0.35 * c_theta_phi * t6 - 0.35 * s_theta_phi * t7);
+    let t8 = 0.028583333333333332 + 0.01225 * c_phi;
+    let t9 = 1.201725 * c_theta_phi;
+    let t10 = t9 + (0.01225 * t3 * s_phi + theta_ddot * t8)
+        + 0.028583333333333332 * theta_ddot * dphi_dtheta
+        + 0.028583333333333332 * phi_ddot_bias;
+    let t11 = 0.8829 * c_psi + 0.018 * theta_ddot * dpsi_dtheta + 0.018 * psi_ddot_bias;
+    let pivot_scale = 0.2125;
+    if !(::libm::fabs(det_coupler_rocker)
+        > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
+    {
+        return Err(ModelError::Singular {
+            measure: (det_coupler_rocker) / pivot_scale,
+        });
+    }
+    let value = (
+        [
+            t9 + (0.7848 * c_theta + theta_ddot * (0.03625 + 0.0245 * c_phi))
+                - 0.01225 * t3 * s_phi * dphi_dtheta
+                + theta_dot * dphi_dtheta
+                    * (-0.01225 * theta_dot * s_phi
+                        - 0.01225 * theta_dot * s_phi * dphi_dtheta)
+                + t8 * (theta_ddot * dphi_dtheta + phi_ddot_bias)
+                + (dphi_dtheta * t10 + dpsi_dtheta * t11),
+        ],
+        [
+            t0 * (-0.3 * c_psi * t10 - 0.35 * c_theta_phi * t11),
+            t0 * (-0.3 * s_psi * t10 - 0.35 * s_theta_phi * t11),
+        ],
+    );
+    if !(::model_kernel::all_finite(&value.0) && ::model_kernel::all_finite(&value.1)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`inverse_dynamics_with_constraint_forces`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 36 add, 101 mul, 1 div, 0 trig, 0 sqrt.
+pub fn inverse_dynamics_with_constraint_forces_at(
+    _p: &Params,
+    kin: &Kinematics,
+    qd_a: &[Real; NA],
+    qdd_a: &[Real; NA],
+) -> Result<([Real; NA], [Real; NC]), ModelError> {
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
+    {
+        return Err(ModelError::NonFinite);
+    }
+    let [theta_dot] = *qd_a;
+    let [theta_ddot] = *qdd_a;
+    let s_theta = kin.sin[0];
+    let c_theta = kin.cos[0];
+    let s_phi = kin.sin[1];
+    let c_phi = kin.cos[1];
+    let s_psi = kin.sin[2];
+    let c_psi = kin.cos[2];
+    let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
+    let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
+    let det_coupler_rocker = 0.105 * c_psi * s_theta_phi - 0.105 * s_psi * c_theta_phi;
+    let t0 = 1.0 / det_coupler_rocker;
+    let t1 = 0.1 * s_theta + 0.35 * s_theta_phi;
+    let t2 = -0.1 * c_theta - 0.35 * c_theta_phi;
+    let dphi_dtheta = (-0.3 * c_psi * t1 - 0.3 * s_psi * t2) * t0;
+    let dpsi_dtheta = (-0.35 * c_theta_phi * t1 - 0.35 * s_theta_phi * t2) * t0;
+    let t3 = theta_dot * theta_dot;
+    let t4 = dphi_dtheta * dphi_dtheta;
+    let t5 = dpsi_dtheta * dpsi_dtheta;
+    let t6 = 0.1 * t3 * c_theta + 0.35 * t3 * c_theta_phi
+        + 0.7 * t3 * c_theta_phi * dphi_dtheta
+        + (0.35 * t3 * c_theta_phi * t4 - 0.3 * t3 * c_psi * t5);
+    let t7 = 0.1 * t3 * s_theta + 0.35 * t3 * s_theta_phi
+        + 0.7 * t3 * s_theta_phi * dphi_dtheta
+        + (0.35 * t3 * s_theta_phi * t4 - 0.3 * t3 * s_psi * t5);
+    let phi_ddot_bias = t0 * (-0.3 * c_psi * t6 - 0.3 * s_psi * t7);
+    let psi_ddot_bias = t0 * (-0.35 * c_theta_phi * t6 - 0.35 * s_theta_phi * t7);
+    let t8 = 0.028583333333333332 + 0.01225 * c_phi;
+    let t9 = 1.201725 * c_theta_phi;
+    let t10 = t9 + (0.01225 * t3 * s_phi + theta_ddot * t8)
+        + 0.028583333333333332 * theta_ddot * dphi_dtheta
+        + 0.028583333333333332 * phi_ddot_bias;
+    let t11 = 0.8829 * c_psi + 0.018 * theta_ddot * dpsi_dtheta + 0.018 * psi_ddot_bias;
+    let pivot_scale = 0.2125;
+    if !(::libm::fabs(det_coupler_rocker)
+        > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
+    {
+        return Err(ModelError::Singular {
+            measure: (det_coupler_rocker) / pivot_scale,
+        });
+    }
+    let value = (
+        [
+            t9 + (0.7848 * c_theta + theta_ddot * (0.03625 + 0.0245 * c_phi))
+                - 0.01225 * t3 * s_phi * dphi_dtheta
+                + theta_dot * dphi_dtheta
+                    * (-0.01225 * theta_dot * s_phi
+                        - 0.01225 * theta_dot * s_phi * dphi_dtheta)
+                + t8 * (theta_ddot * dphi_dtheta + phi_ddot_bias)
+                + (dphi_dtheta * t10 + dpsi_dtheta * t11),
+        ],
+        [
+            t0 * (-0.3 * c_psi * t10 - 0.35 * c_theta_phi * t11),
+            t0 * (-0.3 * s_psi * t10 - 0.35 * s_theta_phi * t11),
+        ],
+    );
+    if !(::model_kernel::all_finite(&value.0) && ::model_kernel::all_finite(&value.1)) {
         return Err(ModelError::NonFinite);
     }
     Ok(value)
@@ -1474,7 +1720,7 @@ pub fn tip_jdot_qd(
     q: &[Real; N],
     qd_a: &[Real; NA],
 ) -> Result<[Real; 2], ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [theta, phi, psi] = *q;
@@ -1536,7 +1782,7 @@ pub fn tip_jdot_qd_at(
     kin: &Kinematics,
     qd_a: &[Real; NA],
 ) -> Result<[Real; 2], ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [theta_dot] = *qd_a;

@@ -472,7 +472,7 @@ pub fn passive_coordinates_in(
     guess: &[Real; N],
     modes: &[Branch; NL],
 ) -> Result<[Real; N], ModelError> {
-    if !::model_kernel::all_finite(qa) || !::model_kernel::all_finite(guess) {
+    if !::model_kernel::all_finite(qa) | !::model_kernel::all_finite(guess) {
         return Err(ModelError::NonFinite);
     }
     let [q1, q2] = *qa;
@@ -626,7 +626,7 @@ pub fn full_velocity(
     q: &[Real; N],
     qd_a: &[Real; NA],
 ) -> Result<[Real; N], ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [q1, q2, q3, q4] = *q;
@@ -679,7 +679,7 @@ pub fn full_velocity_at(
     kin: &Kinematics,
     qd_a: &[Real; NA],
 ) -> Result<[Real; N], ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [q1_dot, q2_dot] = *qd_a;
@@ -732,7 +732,7 @@ pub fn acceleration_bias(
     q: &[Real; N],
     qd_a: &[Real; NA],
 ) -> Result<[Real; N], ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [q1, q2, q3, q4] = *q;
@@ -796,7 +796,7 @@ pub fn acceleration_bias_at(
     kin: &Kinematics,
     qd_a: &[Real; NA],
 ) -> Result<[Real; N], ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [q1_dot, q2_dot] = *qd_a;
@@ -852,6 +852,136 @@ pub fn acceleration_bias_at(
     }
     Ok(value)
 }
+/// The reduced mass matrix M_r = SᵀMS alone (the `mass` of [`reduced_dynamics`]).
+///
+/// Cost: 31 add, 63 mul, 1 div, 4 trig, 0 sqrt.
+pub fn reduced_mass_matrix(
+    _p: &Params,
+    q: &[Real; N],
+) -> Result<[[Real; NA]; NA], ModelError> {
+    if !::model_kernel::all_finite(q) {
+        return Err(ModelError::NonFinite);
+    }
+    let [q1, q2, q3, q4] = *q;
+    let ([s_q1, s_q2, s_q3, s_q4], [c_q1, c_q2, c_q3, c_q4]) = ::model_kernel::sincos([
+        q1,
+        q2,
+        q3,
+        q4,
+    ]);
+    let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
+    let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
+    let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
+    let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
+    let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
+    let t1 = 1.0 / det_foot;
+    let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
+    let t3 = -0.4679 * s_q2 - 0.3419 * s_q24;
+    let t4 = 0.4679 * c_q2 + 0.3419 * c_q24;
+    let dq3_dq1 = (-0.3419 * c_q24 * t0 - 0.3419 * s_q24 * t2) * t1;
+    let dq4_dq1 = (-0.6119 * c_q13 * t0 - 0.6119 * s_q13 * t2) * t1;
+    let dq3_dq2 = (-0.3419 * c_q24 * t3 - 0.3419 * s_q24 * t4) * t1;
+    let dq4_dq2 = (-0.6119 * c_q13 * t3 - 0.6119 * s_q13 * t4) * t1;
+    let t5 = 0.012876591078 * c_q3;
+    let t6 = 0.00949154772 + t5;
+    let t7 = 0.0038102898415 * c_q4;
+    let t8 = 0.0021359844965 + t7;
+    let t9 = 0.00949154772 + t5 + 0.00949154772 * dq3_dq1;
+    let t10 = 0.0021359844965 + t7 + 0.0021359844965 * dq4_dq2;
+    let pivot_scale = 0.49131722;
+    if !(::libm::fabs(det_foot)
+        > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
+    {
+        return Err(ModelError::Singular {
+            measure: (det_foot) / pivot_scale,
+        });
+    }
+    let value = [
+        [
+            dq3_dq1 * t9
+                + (0.0021359844965 * dq4_dq1 * dq4_dq1
+                    + (0.0447320695597 + 0.025753182156 * c_q3 + t6 * dq3_dq1)),
+            dq4_dq1 * t10 + (t6 * dq3_dq2 + 0.00949154772 * dq3_dq1 * dq3_dq2),
+        ],
+        [
+            dq3_dq2 * t9 + (t8 * dq4_dq1 + 0.0021359844965 * dq4_dq1 * dq4_dq2),
+            dq4_dq2 * t10
+                + (0.00949154772 * dq3_dq2 * dq3_dq2
+                    + (0.0171696569905 + 0.007620579683 * c_q4 + t8 * dq4_dq2)),
+        ],
+    ];
+    if !(::model_kernel::all_finite_rows(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`reduced_mass_matrix`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 31 add, 63 mul, 1 div, 0 trig, 0 sqrt.
+pub fn reduced_mass_matrix_at(
+    _p: &Params,
+    kin: &Kinematics,
+) -> Result<[[Real; NA]; NA], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) {
+        return Err(ModelError::NonFinite);
+    }
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
+    let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
+    let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
+    let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
+    let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
+    let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
+    let t1 = 1.0 / det_foot;
+    let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
+    let t3 = -0.4679 * s_q2 - 0.3419 * s_q24;
+    let t4 = 0.4679 * c_q2 + 0.3419 * c_q24;
+    let dq3_dq1 = (-0.3419 * c_q24 * t0 - 0.3419 * s_q24 * t2) * t1;
+    let dq4_dq1 = (-0.6119 * c_q13 * t0 - 0.6119 * s_q13 * t2) * t1;
+    let dq3_dq2 = (-0.3419 * c_q24 * t3 - 0.3419 * s_q24 * t4) * t1;
+    let dq4_dq2 = (-0.6119 * c_q13 * t3 - 0.6119 * s_q13 * t4) * t1;
+    let t5 = 0.012876591078 * c_q3;
+    let t6 = 0.00949154772 + t5;
+    let t7 = 0.0038102898415 * c_q4;
+    let t8 = 0.0021359844965 + t7;
+    let t9 = 0.00949154772 + t5 + 0.00949154772 * dq3_dq1;
+    let t10 = 0.0021359844965 + t7 + 0.0021359844965 * dq4_dq2;
+    let pivot_scale = 0.49131722;
+    if !(::libm::fabs(det_foot)
+        > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
+    {
+        return Err(ModelError::Singular {
+            measure: (det_foot) / pivot_scale,
+        });
+    }
+    let value = [
+        [
+            dq3_dq1 * t9
+                + (0.0021359844965 * dq4_dq1 * dq4_dq1
+                    + (0.0447320695597 + 0.025753182156 * c_q3 + t6 * dq3_dq1)),
+            dq4_dq1 * t10 + (t6 * dq3_dq2 + 0.00949154772 * dq3_dq1 * dq3_dq2),
+        ],
+        [
+            dq3_dq2 * t9 + (t8 * dq4_dq1 + 0.0021359844965 * dq4_dq1 * dq4_dq2),
+            dq4_dq2 * t10
+                + (0.00949154772 * dq3_dq2 * dq3_dq2
+                    + (0.0171696569905 + 0.007620579683 * c_q4 + t8 * dq4_dq2)),
+        ],
+    ];
+    if !(::model_kernel::all_finite_rows(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
 /// M_r, h_r and G_r at a state on the constraint manifold: M_r = SᵀMS,
 /// h_r = Sᵀ(M Ṡq̇_a + C q̇ + G), G_r = SᵀG.
 ///
@@ -861,7 +991,7 @@ pub fn reduced_dynamics(
     q: &[Real; N],
     qd_a: &[Real; NA],
 ) -> Result<ReducedDynamics, ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [q1, q2, q3, q4] = *q;
@@ -973,7 +1103,7 @@ pub fn reduced_dynamics_at(
     kin: &Kinematics,
     qd_a: &[Real; NA],
 ) -> Result<ReducedDynamics, ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [q1_dot, q2_dot] = *qd_a;
@@ -1087,8 +1217,8 @@ pub fn inverse_dynamics(
     qd_a: &[Real; NA],
     qdd_a: &[Real; NA],
 ) -> Result<[Real; NA], ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a)
-        || !::model_kernel::all_finite(qdd_a)
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
     {
         return Err(ModelError::NonFinite);
     }
@@ -1178,8 +1308,8 @@ pub fn inverse_dynamics_at(
     qd_a: &[Real; NA],
     qdd_a: &[Real; NA],
 ) -> Result<[Real; NA], ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a)
-        || !::model_kernel::all_finite(qdd_a)
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
     {
         return Err(ModelError::NonFinite);
     }
@@ -1269,8 +1399,8 @@ pub fn forward_dynamics(
     qd_a: &[Real; NA],
     tau: &[Real; NA],
 ) -> Result<[Real; NA], ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a)
-        || !::model_kernel::all_finite(tau)
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(tau)
     {
         return Err(ModelError::NonFinite);
     }
@@ -1382,8 +1512,8 @@ pub fn forward_dynamics_at(
     qd_a: &[Real; NA],
     tau: &[Real; NA],
 ) -> Result<[Real; NA], ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a)
-        || !::model_kernel::all_finite(tau)
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(tau)
     {
         return Err(ModelError::NonFinite);
     }
@@ -1496,8 +1626,8 @@ pub fn constraint_forces(
     qd_a: &[Real; NA],
     qdd_a: &[Real; NA],
 ) -> Result<[Real; NC], ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a)
-        || !::model_kernel::all_finite(qdd_a)
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
     {
         return Err(ModelError::NonFinite);
     }
@@ -1577,8 +1707,8 @@ pub fn constraint_forces_at(
     qd_a: &[Real; NA],
     qdd_a: &[Real; NA],
 ) -> Result<[Real; NC], ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a)
-        || !::model_kernel::all_finite(qdd_a)
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
     {
         return Err(ModelError::NonFinite);
     }
@@ -1645,6 +1775,204 @@ pub fn constraint_forces_at(
         t1 * (-0.3419 * s_q24 * t13 - 0.6119 * s_q13 * t14),
     ];
     if !(::model_kernel::all_finite(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`inverse_dynamics`] and [`constraint_forces`] of one motion in one body: (τ, λ).
+///
+/// Cost: 67 add, 157 mul, 1 div, 4 trig, 0 sqrt.
+pub fn inverse_dynamics_with_constraint_forces(
+    _p: &Params,
+    q: &[Real; N],
+    qd_a: &[Real; NA],
+    qdd_a: &[Real; NA],
+) -> Result<([Real; NA], [Real; NC]), ModelError> {
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
+    {
+        return Err(ModelError::NonFinite);
+    }
+    let [q1, q2, q3, q4] = *q;
+    let [q1_dot, q2_dot] = *qd_a;
+    let [q1_ddot, q2_ddot] = *qdd_a;
+    let ([s_q1, s_q2, s_q3, s_q4], [c_q1, c_q2, c_q3, c_q4]) = ::model_kernel::sincos([
+        q1,
+        q2,
+        q3,
+        q4,
+    ]);
+    let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
+    let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
+    let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
+    let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
+    let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
+    let t1 = 1.0 / det_foot;
+    let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
+    let t3 = -0.4679 * s_q2 - 0.3419 * s_q24;
+    let t4 = 0.4679 * c_q2 + 0.3419 * c_q24;
+    let dq3_dq1 = (-0.3419 * c_q24 * t0 - 0.3419 * s_q24 * t2) * t1;
+    let dq4_dq1 = (-0.6119 * c_q13 * t0 - 0.6119 * s_q13 * t2) * t1;
+    let dq3_dq2 = (-0.3419 * c_q24 * t3 - 0.3419 * s_q24 * t4) * t1;
+    let dq4_dq2 = (-0.6119 * c_q13 * t3 - 0.6119 * s_q13 * t4) * t1;
+    let t5 = q1_dot * q1_dot;
+    let t6 = q2_dot * q2_dot;
+    let t7 = q1_dot * dq3_dq1 + q2_dot * dq3_dq2;
+    let t8 = q1_dot * dq4_dq1 + q2_dot * dq4_dq2;
+    let t9 = t7 * t7;
+    let t10 = t8 * t8;
+    let t11 = 1.2238 * q1_dot * c_q13 * t7 + 0.6119 * c_q13 * t9
+        + (0.6119 * t5 * c_q13
+            + (0.6119 * t5 * c_q1 - 0.4679 * t6 * c_q2 - 0.3419 * t6 * c_q24)
+            - 0.6838 * q2_dot * c_q24 * t8 - 0.3419 * c_q24 * t10);
+    let t12 = 1.2238 * q1_dot * s_q13 * t7 + 0.6119 * s_q13 * t9
+        + (0.6119 * t5 * s_q13
+            + (0.6119 * t5 * s_q1 - 0.4679 * t6 * s_q2 - 0.3419 * t6 * s_q24)
+            - 0.6838 * q2_dot * s_q24 * t8 - 0.3419 * s_q24 * t10);
+    let q3_ddot_bias = t1 * (-0.3419 * c_q24 * t11 - 0.3419 * s_q24 * t12);
+    let q4_ddot_bias = t1 * (-0.6119 * c_q13 * t11 - 0.6119 * s_q13 * t12);
+    let t13 = 0.00949154772 + 0.012876591078 * c_q3;
+    let t14 = 0.0021359844965 + 0.0038102898415 * c_q4;
+    let t15 = 0.2064379122 * c_q13;
+    let t16 = 0.07988660685 * c_q24;
+    let t17 = 0.00949154772 * q2_ddot * dq3_dq2
+        + (t15 + (0.012876591078 * t5 * s_q3 + q1_ddot * t13)
+            + 0.00949154772 * q1_ddot * dq3_dq1) + 0.00949154772 * q3_ddot_bias;
+    let t18 = 0.0021359844965 * q2_ddot * dq4_dq2
+        + (t16 + (0.0038102898415 * t6 * s_q4 + q2_ddot * t14)
+            + 0.0021359844965 * q1_ddot * dq4_dq1) + 0.0021359844965 * q4_ddot_bias;
+    let pivot_scale = 0.49131722;
+    if !(::libm::fabs(det_foot)
+        > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
+    {
+        return Err(ModelError::Singular {
+            measure: (det_foot) / pivot_scale,
+        });
+    }
+    let value = (
+        [
+            t15
+                + (0.61924627323 * c_q1
+                    + q1_ddot * (0.0447320695597 + 0.025753182156 * c_q3))
+                - 0.012876591078 * q1_dot * s_q3 * t7
+                + t7 * (-0.012876591078 * q1_dot * s_q3 - 0.012876591078 * s_q3 * t7)
+                + t13 * (q1_ddot * dq3_dq1 + q2_ddot * dq3_dq2 + q3_ddot_bias)
+                + (dq3_dq1 * t17 + dq4_dq1 * t18),
+            t16
+                + (0.3466398816 * c_q2
+                    + q2_ddot * (0.0171696569905 + 0.007620579683 * c_q4))
+                - 0.0038102898415 * q2_dot * s_q4 * t8
+                + t8 * (-0.0038102898415 * q2_dot * s_q4 - 0.0038102898415 * s_q4 * t8)
+                + t14 * (q1_ddot * dq4_dq1 + q2_ddot * dq4_dq2 + q4_ddot_bias)
+                + (dq3_dq2 * t17 + dq4_dq2 * t18),
+        ],
+        [
+            t1 * (-0.3419 * c_q24 * t17 - 0.6119 * c_q13 * t18),
+            t1 * (-0.3419 * s_q24 * t17 - 0.6119 * s_q13 * t18),
+        ],
+    );
+    if !(::model_kernel::all_finite(&value.0) && ::model_kernel::all_finite(&value.1)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`inverse_dynamics_with_constraint_forces`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 67 add, 157 mul, 1 div, 0 trig, 0 sqrt.
+pub fn inverse_dynamics_with_constraint_forces_at(
+    _p: &Params,
+    kin: &Kinematics,
+    qd_a: &[Real; NA],
+    qdd_a: &[Real; NA],
+) -> Result<([Real; NA], [Real; NC]), ModelError> {
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
+    {
+        return Err(ModelError::NonFinite);
+    }
+    let [q1_dot, q2_dot] = *qd_a;
+    let [q1_ddot, q2_ddot] = *qdd_a;
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
+    let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
+    let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
+    let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
+    let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
+    let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
+    let t1 = 1.0 / det_foot;
+    let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
+    let t3 = -0.4679 * s_q2 - 0.3419 * s_q24;
+    let t4 = 0.4679 * c_q2 + 0.3419 * c_q24;
+    let dq3_dq1 = (-0.3419 * c_q24 * t0 - 0.3419 * s_q24 * t2) * t1;
+    let dq4_dq1 = (-0.6119 * c_q13 * t0 - 0.6119 * s_q13 * t2) * t1;
+    let dq3_dq2 = (-0.3419 * c_q24 * t3 - 0.3419 * s_q24 * t4) * t1;
+    let dq4_dq2 = (-0.6119 * c_q13 * t3 - 0.6119 * s_q13 * t4) * t1;
+    let t5 = q1_dot * q1_dot;
+    let t6 = q2_dot * q2_dot;
+    let t7 = q1_dot * dq3_dq1 + q2_dot * dq3_dq2;
+    let t8 = q1_dot * dq4_dq1 + q2_dot * dq4_dq2;
+    let t9 = t7 * t7;
+    let t10 = t8 * t8;
+    let t11 = 1.2238 * q1_dot * c_q13 * t7 + 0.6119 * c_q13 * t9
+        + (0.6119 * t5 * c_q13
+            + (0.6119 * t5 * c_q1 - 0.4679 * t6 * c_q2 - 0.3419 * t6 * c_q24)
+            - 0.6838 * q2_dot * c_q24 * t8 - 0.3419 * c_q24 * t10);
+    let t12 = 1.2238 * q1_dot * s_q13 * t7 + 0.6119 * s_q13 * t9
+        + (0.6119 * t5 * s_q13
+            + (0.6119 * t5 * s_q1 - 0.4679 * t6 * s_q2 - 0.3419 * t6 * s_q24)
+            - 0.6838 * q2_dot * s_q24 * t8 - 0.3419 * s_q24 * t10);
+    let q3_ddot_bias = t1 * (-0.3419 * c_q24 * t11 - 0.3419 * s_q24 * t12);
+    let q4_ddot_bias = t1 * (-0.6119 * c_q13 * t11 - 0.6119 * s_q13 * t12);
+    let t13 = 0.00949154772 + 0.012876591078 * c_q3;
+    let t14 = 0.0021359844965 + 0.0038102898415 * c_q4;
+    let t15 = 0.2064379122 * c_q13;
+    let t16 = 0.07988660685 * c_q24;
+    let t17 = 0.00949154772 * q2_ddot * dq3_dq2
+        + (t15 + (0.012876591078 * t5 * s_q3 + q1_ddot * t13)
+            + 0.00949154772 * q1_ddot * dq3_dq1) + 0.00949154772 * q3_ddot_bias;
+    let t18 = 0.0021359844965 * q2_ddot * dq4_dq2
+        + (t16 + (0.0038102898415 * t6 * s_q4 + q2_ddot * t14)
+            + 0.0021359844965 * q1_ddot * dq4_dq1) + 0.0021359844965 * q4_ddot_bias;
+    let pivot_scale = 0.49131722;
+    if !(::libm::fabs(det_foot)
+        > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
+    {
+        return Err(ModelError::Singular {
+            measure: (det_foot) / pivot_scale,
+        });
+    }
+    let value = (
+        [
+            t15
+                + (0.61924627323 * c_q1
+                    + q1_ddot * (0.0447320695597 + 0.025753182156 * c_q3))
+                - 0.012876591078 * q1_dot * s_q3 * t7
+                + t7 * (-0.012876591078 * q1_dot * s_q3 - 0.012876591078 * s_q3 * t7)
+                + t13 * (q1_ddot * dq3_dq1 + q2_ddot * dq3_dq2 + q3_ddot_bias)
+                + (dq3_dq1 * t17 + dq4_dq1 * t18),
+            t16
+                + (0.3466398816 * c_q2
+                    + q2_ddot * (0.0171696569905 + 0.007620579683 * c_q4))
+                - 0.0038102898415 * q2_dot * s_q4 * t8
+                + t8 * (-0.0038102898415 * q2_dot * s_q4 - 0.0038102898415 * s_q4 * t8)
+                + t14 * (q1_ddot * dq4_dq1 + q2_ddot * dq4_dq2 + q4_ddot_bias)
+                + (dq3_dq2 * t17 + dq4_dq2 * t18),
+        ],
+        [
+            t1 * (-0.3419 * c_q24 * t17 - 0.6119 * c_q13 * t18),
+            t1 * (-0.3419 * s_q24 * t17 - 0.6119 * s_q13 * t18),
+        ],
+    );
+    if !(::model_kernel::all_finite(&value.0) && ::model_kernel::all_finite(&value.1)) {
         return Err(ModelError::NonFinite);
     }
     Ok(value)
@@ -1842,7 +2170,7 @@ pub fn foot_jdot_qd(
     q: &[Real; N],
     qd_a: &[Real; NA],
 ) -> Result<[Real; 2], ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [q1, q2, q3, q4] = *q;
@@ -1912,7 +2240,7 @@ pub fn foot_jdot_qd_at(
     kin: &Kinematics,
     qd_a: &[Real; NA],
 ) -> Result<[Real; 2], ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [q1_dot, q2_dot] = *qd_a;

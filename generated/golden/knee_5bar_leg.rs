@@ -858,7 +858,7 @@ pub fn passive_coordinates_in(
     guess: &[Real; N],
     modes: &[Branch; NL],
 ) -> Result<[Real; N], ModelError> {
-    if !::model_kernel::all_finite(qa) || !::model_kernel::all_finite(guess) {
+    if !::model_kernel::all_finite(qa) | !::model_kernel::all_finite(guess) {
         return Err(ModelError::NonFinite);
     }
     let [q1, q2] = *qa;
@@ -890,7 +890,7 @@ pub fn passive_coordinates_in(
         modes[1].dyad_side(false),
     )?;
     let t2 = ::libm::atan2(loop_heel_y - p.hip_y, loop_heel_x - hip_x);
-    let t3 = ::libm::atan2(0.0, p.thigh_length);
+    let t3 = if p.thigh_length > 0.0 { 0.0 } else { ::libm::atan2(0.0, p.thigh_length) };
     let rho1 = ::model_kernel::wrap_angle(t2 - t3, 2.2);
     let ([s_rho1], [c_rho1]) = ::model_kernel::sincos([rho1]);
     let t4 = ::libm::atan2(
@@ -1130,7 +1130,7 @@ pub fn full_velocity(
     q: &[Real; N],
     qd_a: &[Real; NA],
 ) -> Result<[Real; N], ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [q1, q2, q3, q4, rho1, rho2] = *q;
@@ -1225,7 +1225,7 @@ pub fn full_velocity_at(
     kin: &Kinematics,
     qd_a: &[Real; NA],
 ) -> Result<[Real; N], ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [q1_dot, q2_dot] = *qd_a;
@@ -1314,7 +1314,7 @@ pub fn acceleration_bias(
     q: &[Real; N],
     qd_a: &[Real; NA],
 ) -> Result<[Real; N], ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [q1, q2, q3, q4, rho1, rho2] = *q;
@@ -1436,7 +1436,7 @@ pub fn acceleration_bias_at(
     kin: &Kinematics,
     qd_a: &[Real; NA],
 ) -> Result<[Real; N], ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [q1_dot, q2_dot] = *qd_a;
@@ -1544,6 +1544,248 @@ pub fn acceleration_bias_at(
     }
     Ok(value)
 }
+/// The reduced mass matrix M_r = SᵀMS alone (the `mass` of [`reduced_dynamics`]).
+///
+/// Cost: 68 add, 152 mul, 2 div, 6 trig, 0 sqrt.
+pub fn reduced_mass_matrix(
+    p: &Params,
+    q: &[Real; N],
+) -> Result<[[Real; NA]; NA], ModelError> {
+    if !::model_kernel::all_finite(q) {
+        return Err(ModelError::NonFinite);
+    }
+    let [q1, q2, q3, q4, rho1, rho2] = *q;
+    let (
+        [s_q1,
+        s_q2,
+        s_q3,
+        s_q4,
+        s_rho1,
+        s_rho2,
+        ],
+        [c_q1,
+        c_q2,
+        c_q3,
+        c_q4,
+        c_rho1,
+        c_rho2,
+        ],
+    ) = ::model_kernel::sincos([q1, q2, q3, q4, rho1, rho2]);
+    let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
+    let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
+    let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
+    let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
+    let s_rho12 = c_rho1 * s_rho2 + c_rho2 * s_rho1;
+    let c_rho12 = c_rho1 * c_rho2 - s_rho1 * s_rho2;
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
+    let det_heel = p.shank_length * c_rho12
+        * (-p.thigh_length * s_rho1 - p.shank_length * s_rho12)
+        + p.shank_length * s_rho12
+            * (p.thigh_length * c_rho1 + p.shank_length * c_rho12);
+    let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
+    let t1 = -p.thigh_length * s_rho1 - p.shank_length * s_rho12;
+    let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
+    let t3 = 1.0 / det_foot;
+    let t4 = -p.thigh_length * c_rho1 - p.shank_length * c_rho12;
+    let t5 = 1.0 / det_heel;
+    let t6 = -0.3419 * c_q24 * t0 - 0.3419 * s_q24 * t2;
+    let t7 = -0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * s_q13 * t6 * t3;
+    let t8 = 0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * c_q13 * t6 * t3;
+    let t9 = -0.4679 * s_q2 - 0.3419 * s_q24;
+    let t10 = 0.4679 * c_q2 + 0.3419 * c_q24;
+    let t11 = -0.3419 * c_q24 * t9 - 0.3419 * s_q24 * t10;
+    let dq3_dq1 = t6 * t3;
+    let dq4_dq1 = (-0.6119 * c_q13 * t0 - 0.6119 * s_q13 * t2) * t3;
+    let drho1_dq1 = t5 * (p.shank_length * c_rho12 * t7 + p.shank_length * s_rho12 * t8);
+    let drho2_dq1 = t5 * (t1 * t8 + t4 * t7);
+    let dq3_dq2 = t11 * t3;
+    let dq4_dq2 = (-0.6119 * c_q13 * t9 - 0.6119 * s_q13 * t10) * t3;
+    let drho1_dq2 = t5
+        * (0.6119 * p.shank_length * s_rho12 * c_q13 * t11 * t3
+            - 0.6119 * p.shank_length * s_q13 * c_rho12 * t11 * t3);
+    let drho2_dq2 = t5
+        * (0.6119 * c_q13 * t1 * t11 * t3 - 0.6119 * s_q13 * t4 * t11 * t3);
+    let t12 = p.thigh_length * p.thigh_length;
+    let t13 = p.shank_mass * p.shank_com * p.shank_com;
+    let t14 = p.shank_inertia + t13;
+    let t15 = 0.012876591078 * c_q3;
+    let t16 = 0.00949154772 + t15;
+    let t17 = 0.0038102898415 * c_q4;
+    let t18 = 0.0021359844965 + t17;
+    let t19 = p.shank_inertia + p.thigh_inertia + t13
+        + (p.shank_mass * t12 + p.thigh_mass * p.thigh_com * p.thigh_com)
+        + 2.0 * p.shank_com * p.shank_mass * p.thigh_length * c_rho2;
+    let t20 = p.shank_inertia + t13
+        + p.shank_com * p.shank_mass * p.thigh_length * c_rho2;
+    let t21 = 0.00949154772 + t15 + 0.00949154772 * dq3_dq1;
+    let t22 = 0.0021359844965 + t17 + 0.0021359844965 * dq4_dq2;
+    let t23 = t19 * drho1_dq1 + t20 * drho2_dq1;
+    let t24 = t19 * drho1_dq2 + t20 * drho2_dq2;
+    let t25 = t14 * drho2_dq1 + t20 * drho1_dq1;
+    let t26 = t14 * drho2_dq2 + t20 * drho1_dq2;
+    let pivot_scale = 0.49131722;
+    if !(::libm::fabs(det_foot)
+        > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
+    {
+        return Err(ModelError::Singular {
+            measure: (det_foot) / pivot_scale,
+        });
+    }
+    let pivot_scale_1 = t12 + 2.0 * p.shank_length * p.shank_length
+        + 2.0 * p.shank_length * p.thigh_length * c_rho2;
+    if !(::libm::fabs(det_heel)
+        > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale_1)
+    {
+        return Err(ModelError::Singular {
+            measure: (det_heel) / pivot_scale_1,
+        });
+    }
+    let value = [
+        [
+            drho2_dq1 * t25
+                + (dq3_dq1 * t21
+                    + (0.0021359844965 * dq4_dq1 * dq4_dq1
+                        + (0.0447320695597 + 0.025753182156 * c_q3 + t16 * dq3_dq1))
+                    + drho1_dq1 * t23),
+            t26 * drho2_dq1
+                + (dq4_dq1 * t22 + (t16 * dq3_dq2 + 0.00949154772 * dq3_dq1 * dq3_dq2)
+                    + t24 * drho1_dq1),
+        ],
+        [
+            drho2_dq2 * t25
+                + (dq3_dq2 * t21 + (t18 * dq4_dq1 + 0.0021359844965 * dq4_dq1 * dq4_dq2)
+                    + drho1_dq2 * t23),
+            drho2_dq2 * t26
+                + (dq4_dq2 * t22
+                    + (0.00949154772 * dq3_dq2 * dq3_dq2
+                        + (0.0171696569905 + 0.007620579683 * c_q4 + t18 * dq4_dq2))
+                    + drho1_dq2 * t24),
+        ],
+    ];
+    if !(::model_kernel::all_finite_rows(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`reduced_mass_matrix`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 68 add, 152 mul, 2 div, 0 trig, 0 sqrt.
+pub fn reduced_mass_matrix_at(
+    p: &Params,
+    kin: &Kinematics,
+) -> Result<[[Real; NA]; NA], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) {
+        return Err(ModelError::NonFinite);
+    }
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
+    let s_rho1 = kin.sin[4];
+    let c_rho1 = kin.cos[4];
+    let s_rho2 = kin.sin[5];
+    let c_rho2 = kin.cos[5];
+    let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
+    let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
+    let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
+    let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
+    let s_rho12 = c_rho1 * s_rho2 + c_rho2 * s_rho1;
+    let c_rho12 = c_rho1 * c_rho2 - s_rho1 * s_rho2;
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
+    let det_heel = p.shank_length * c_rho12
+        * (-p.thigh_length * s_rho1 - p.shank_length * s_rho12)
+        + p.shank_length * s_rho12
+            * (p.thigh_length * c_rho1 + p.shank_length * c_rho12);
+    let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
+    let t1 = -p.thigh_length * s_rho1 - p.shank_length * s_rho12;
+    let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
+    let t3 = 1.0 / det_foot;
+    let t4 = -p.thigh_length * c_rho1 - p.shank_length * c_rho12;
+    let t5 = 1.0 / det_heel;
+    let t6 = -0.3419 * c_q24 * t0 - 0.3419 * s_q24 * t2;
+    let t7 = -0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * s_q13 * t6 * t3;
+    let t8 = 0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * c_q13 * t6 * t3;
+    let t9 = -0.4679 * s_q2 - 0.3419 * s_q24;
+    let t10 = 0.4679 * c_q2 + 0.3419 * c_q24;
+    let t11 = -0.3419 * c_q24 * t9 - 0.3419 * s_q24 * t10;
+    let dq3_dq1 = t6 * t3;
+    let dq4_dq1 = (-0.6119 * c_q13 * t0 - 0.6119 * s_q13 * t2) * t3;
+    let drho1_dq1 = t5 * (p.shank_length * c_rho12 * t7 + p.shank_length * s_rho12 * t8);
+    let drho2_dq1 = t5 * (t1 * t8 + t4 * t7);
+    let dq3_dq2 = t11 * t3;
+    let dq4_dq2 = (-0.6119 * c_q13 * t9 - 0.6119 * s_q13 * t10) * t3;
+    let drho1_dq2 = t5
+        * (0.6119 * p.shank_length * s_rho12 * c_q13 * t11 * t3
+            - 0.6119 * p.shank_length * s_q13 * c_rho12 * t11 * t3);
+    let drho2_dq2 = t5
+        * (0.6119 * c_q13 * t1 * t11 * t3 - 0.6119 * s_q13 * t4 * t11 * t3);
+    let t12 = p.thigh_length * p.thigh_length;
+    let t13 = p.shank_mass * p.shank_com * p.shank_com;
+    let t14 = p.shank_inertia + t13;
+    let t15 = 0.012876591078 * c_q3;
+    let t16 = 0.00949154772 + t15;
+    let t17 = 0.0038102898415 * c_q4;
+    let t18 = 0.0021359844965 + t17;
+    let t19 = p.shank_inertia + p.thigh_inertia + t13
+        + (p.shank_mass * t12 + p.thigh_mass * p.thigh_com * p.thigh_com)
+        + 2.0 * p.shank_com * p.shank_mass * p.thigh_length * c_rho2;
+    let t20 = p.shank_inertia + t13
+        + p.shank_com * p.shank_mass * p.thigh_length * c_rho2;
+    let t21 = 0.00949154772 + t15 + 0.00949154772 * dq3_dq1;
+    let t22 = 0.0021359844965 + t17 + 0.0021359844965 * dq4_dq2;
+    let t23 = t19 * drho1_dq1 + t20 * drho2_dq1;
+    let t24 = t19 * drho1_dq2 + t20 * drho2_dq2;
+    let t25 = t14 * drho2_dq1 + t20 * drho1_dq1;
+    let t26 = t14 * drho2_dq2 + t20 * drho1_dq2;
+    let pivot_scale = 0.49131722;
+    if !(::libm::fabs(det_foot)
+        > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
+    {
+        return Err(ModelError::Singular {
+            measure: (det_foot) / pivot_scale,
+        });
+    }
+    let pivot_scale_1 = t12 + 2.0 * p.shank_length * p.shank_length
+        + 2.0 * p.shank_length * p.thigh_length * c_rho2;
+    if !(::libm::fabs(det_heel)
+        > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale_1)
+    {
+        return Err(ModelError::Singular {
+            measure: (det_heel) / pivot_scale_1,
+        });
+    }
+    let value = [
+        [
+            drho2_dq1 * t25
+                + (dq3_dq1 * t21
+                    + (0.0021359844965 * dq4_dq1 * dq4_dq1
+                        + (0.0447320695597 + 0.025753182156 * c_q3 + t16 * dq3_dq1))
+                    + drho1_dq1 * t23),
+            t26 * drho2_dq1
+                + (dq4_dq1 * t22 + (t16 * dq3_dq2 + 0.00949154772 * dq3_dq1 * dq3_dq2)
+                    + t24 * drho1_dq1),
+        ],
+        [
+            drho2_dq2 * t25
+                + (dq3_dq2 * t21 + (t18 * dq4_dq1 + 0.0021359844965 * dq4_dq1 * dq4_dq2)
+                    + drho1_dq2 * t23),
+            drho2_dq2 * t26
+                + (dq4_dq2 * t22
+                    + (0.00949154772 * dq3_dq2 * dq3_dq2
+                        + (0.0171696569905 + 0.007620579683 * c_q4 + t18 * dq4_dq2))
+                    + drho1_dq2 * t24),
+        ],
+    ];
+    if !(::model_kernel::all_finite_rows(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
 /// M_r, h_r and G_r at a state on the constraint manifold: M_r = SᵀMS,
 /// h_r = Sᵀ(M Ṡq̇_a + C q̇ + G), G_r = SᵀG.
 ///
@@ -1553,7 +1795,7 @@ pub fn reduced_dynamics(
     q: &[Real; N],
     qd_a: &[Real; NA],
 ) -> Result<ReducedDynamics, ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [q1, q2, q3, q4, rho1, rho2] = *q;
@@ -1781,7 +2023,7 @@ pub fn reduced_dynamics_at(
     kin: &Kinematics,
     qd_a: &[Real; NA],
 ) -> Result<ReducedDynamics, ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [q1_dot, q2_dot] = *qd_a;
@@ -2005,8 +2247,8 @@ pub fn inverse_dynamics(
     qd_a: &[Real; NA],
     qdd_a: &[Real; NA],
 ) -> Result<[Real; NA], ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a)
-        || !::model_kernel::all_finite(qdd_a)
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
     {
         return Err(ModelError::NonFinite);
     }
@@ -2186,8 +2428,8 @@ pub fn inverse_dynamics_at(
     qd_a: &[Real; NA],
     qdd_a: &[Real; NA],
 ) -> Result<[Real; NA], ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a)
-        || !::model_kernel::all_finite(qdd_a)
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
     {
         return Err(ModelError::NonFinite);
     }
@@ -2361,8 +2603,8 @@ pub fn forward_dynamics(
     qd_a: &[Real; NA],
     tau: &[Real; NA],
 ) -> Result<[Real; NA], ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a)
-        || !::model_kernel::all_finite(tau)
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(tau)
     {
         return Err(ModelError::NonFinite);
     }
@@ -2585,8 +2827,8 @@ pub fn forward_dynamics_at(
     qd_a: &[Real; NA],
     tau: &[Real; NA],
 ) -> Result<[Real; NA], ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a)
-        || !::model_kernel::all_finite(tau)
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(tau)
     {
         return Err(ModelError::NonFinite);
     }
@@ -2804,8 +3046,8 @@ pub fn constraint_forces(
     qd_a: &[Real; NA],
     qdd_a: &[Real; NA],
 ) -> Result<[Real; NC], ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a)
-        || !::model_kernel::all_finite(qdd_a)
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
     {
         return Err(ModelError::NonFinite);
     }
@@ -2968,8 +3210,8 @@ pub fn constraint_forces_at(
     qd_a: &[Real; NA],
     qdd_a: &[Real; NA],
 ) -> Result<[Real; NC], ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a)
-        || !::model_kernel::all_finite(qdd_a)
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
     {
         return Err(ModelError::NonFinite);
     }
@@ -3113,6 +3355,384 @@ pub fn constraint_forces_at(
         t5 * t31,
     ];
     if !(::model_kernel::all_finite(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`inverse_dynamics`] and [`constraint_forces`] of one motion in one body: (τ, λ).
+///
+/// Cost: 133 add, 324 mul, 2 div, 6 trig, 0 sqrt.
+pub fn inverse_dynamics_with_constraint_forces(
+    p: &Params,
+    q: &[Real; N],
+    qd_a: &[Real; NA],
+    qdd_a: &[Real; NA],
+) -> Result<([Real; NA], [Real; NC]), ModelError> {
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
+    {
+        return Err(ModelError::NonFinite);
+    }
+    let [q1, q2, q3, q4, rho1, rho2] = *q;
+    let [q1_dot, q2_dot] = *qd_a;
+    let [q1_ddot, q2_ddot] = *qdd_a;
+    let (
+        [s_q1,
+        s_q2,
+        s_q3,
+        s_q4,
+        s_rho1,
+        s_rho2,
+        ],
+        [c_q1,
+        c_q2,
+        c_q3,
+        c_q4,
+        c_rho1,
+        c_rho2,
+        ],
+    ) = ::model_kernel::sincos([q1, q2, q3, q4, rho1, rho2]);
+    let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
+    let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
+    let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
+    let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
+    let s_rho12 = c_rho1 * s_rho2 + c_rho2 * s_rho1;
+    let c_rho12 = c_rho1 * c_rho2 - s_rho1 * s_rho2;
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
+    let det_heel = p.shank_length * c_rho12
+        * (-p.thigh_length * s_rho1 - p.shank_length * s_rho12)
+        + p.shank_length * s_rho12
+            * (p.thigh_length * c_rho1 + p.shank_length * c_rho12);
+    let a_link1_x = 9.81 * s_q1;
+    let a_link1_y = 9.81 * c_q1;
+    let a_link2_x = 9.81 * s_q2;
+    let a_link2_y = 9.81 * c_q2;
+    let a_thigh_x = 9.81 * s_rho1;
+    let a_thigh_y = 9.81 * c_rho1;
+    let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
+    let t1 = -p.thigh_length * s_rho1 - p.shank_length * s_rho12;
+    let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
+    let t3 = 1.0 / det_foot;
+    let t4 = -p.thigh_length * c_rho1 - p.shank_length * c_rho12;
+    let t5 = 1.0 / det_heel;
+    let t6 = -0.3419 * c_q24 * t0 - 0.3419 * s_q24 * t2;
+    let t7 = -0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * s_q13 * t6 * t3;
+    let t8 = 0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * c_q13 * t6 * t3;
+    let t9 = -0.4679 * s_q2 - 0.3419 * s_q24;
+    let t10 = 0.4679 * c_q2 + 0.3419 * c_q24;
+    let t11 = -0.3419 * c_q24 * t9 - 0.3419 * s_q24 * t10;
+    let t12 = 0.6119 * q1_ddot + a_link1_y;
+    let t13 = a_link1_x - 0.6119 * q1_dot * q1_dot;
+    let t14 = 0.4679 * q2_ddot + a_link2_y;
+    let t15 = a_link2_x - 0.4679 * q2_dot * q2_dot;
+    let dq3_dq1 = t6 * t3;
+    let dq4_dq1 = (-0.6119 * c_q13 * t0 - 0.6119 * s_q13 * t2) * t3;
+    let drho1_dq1 = t5 * (p.shank_length * c_rho12 * t7 + p.shank_length * s_rho12 * t8);
+    let drho2_dq1 = t5 * (t1 * t8 + t4 * t7);
+    let dq3_dq2 = t11 * t3;
+    let dq4_dq2 = (-0.6119 * c_q13 * t9 - 0.6119 * s_q13 * t10) * t3;
+    let drho1_dq2 = t5
+        * (0.6119 * p.shank_length * s_rho12 * c_q13 * t11 * t3
+            - 0.6119 * p.shank_length * s_q13 * c_rho12 * t11 * t3);
+    let drho2_dq2 = t5
+        * (0.6119 * c_q13 * t1 * t11 * t3 - 0.6119 * s_q13 * t4 * t11 * t3);
+    let a_link3_x_1 = c_q3 * t13 + s_q3 * t12;
+    let a_link3_y_1 = c_q3 * t12 - s_q3 * t13;
+    let a_link4_x_1 = c_q4 * t15 + s_q4 * t14;
+    let a_link4_y_1 = c_q4 * t14 - s_q4 * t15;
+    let t16 = q1_dot * q1_dot;
+    let t17 = q2_dot * q2_dot;
+    let t18 = q1_dot * dq3_dq1;
+    let t19 = q2_dot * dq3_dq2;
+    let t20 = t18 + t19;
+    let t21 = q1_dot * dq4_dq1;
+    let t22 = q2_dot * dq4_dq2;
+    let t23 = t21 + t22;
+    let t24 = q2_dot * drho1_dq2 + q1_dot * drho1_dq1;
+    let t25 = q2_dot * drho2_dq2 + q1_dot * drho2_dq1;
+    let t26 = t20 * t20;
+    let t27 = t23 * t23;
+    let t28 = 1.2238 * q1_dot * c_q13 * t20 - 0.3419 * c_q24 * t27
+        + (0.6119 * c_q13 * t26
+            + (0.6119 * t16 * c_q13
+                + (0.6119 * t16 * c_q1 - 0.4679 * t17 * c_q2 - 0.3419 * t17 * c_q24)
+                - 0.6838 * q2_dot * c_q24 * t23));
+    let t29 = 1.2238 * q1_dot * s_q13 * t20 - 0.3419 * s_q24 * t27
+        + (0.6119 * s_q13 * t26
+            + (0.6119 * t16 * s_q13
+                + (0.6119 * t16 * s_q1 - 0.4679 * t17 * s_q2 - 0.3419 * t17 * s_q24)
+                - 0.6838 * q2_dot * s_q24 * t23));
+    let t30 = t24 * t24;
+    let t31 = t25 * t25;
+    let t32 = -0.3419 * c_q24 * t28 - 0.3419 * s_q24 * t29;
+    let t33 = 2.0 * p.shank_length * c_rho12 * t24 * t25 - 0.6119 * s_q13 * t3 * t32
+        + (-0.6119 * t16 * c_q1 - 0.6119 * t16 * c_q13 - 1.2238 * q1_dot * c_q13 * t20
+            - 0.6119 * c_q13 * t26 + p.thigh_length * c_rho1 * t30
+            + (p.shank_length * c_rho12 * t30 + p.shank_length * c_rho12 * t31));
+    let t34 = 2.0 * p.shank_length * s_rho12 * t24 * t25 + 0.6119 * c_q13 * t3 * t32
+        + (-0.6119 * t16 * s_q1 - 0.6119 * t16 * s_q13 - 1.2238 * q1_dot * s_q13 * t20
+            - 0.6119 * s_q13 * t26 + p.thigh_length * s_rho1 * t30
+            + (p.shank_length * s_rho12 * t30 + p.shank_length * s_rho12 * t31));
+    let q3_ddot_bias = t3 * t32;
+    let q4_ddot_bias = t3 * (-0.6119 * c_q13 * t28 - 0.6119 * s_q13 * t29);
+    let rho1_ddot_bias = t5
+        * (p.shank_length * c_rho12 * t33 + p.shank_length * s_rho12 * t34);
+    let rho2_ddot_bias = t5 * (t1 * t34 + t4 * t33);
+    let w_link3_z = t19 + (q1_dot + t18);
+    let w_link4_z = t22 + (q2_dot + t21);
+    let w_thigh_z = t24;
+    let w_shank_z = w_thigh_z + (q2_dot * drho2_dq2 + q1_dot * drho2_dq1);
+    let f_link4_x_1 = 0.04765 * a_link4_x_1 - 0.008143385 * w_link4_z * w_link4_z;
+    let f_link3_x_1 = 0.06877 * a_link3_x_1 - 0.02104362 * w_link3_z * w_link3_z;
+    let dw_link3_z_1 = q2_ddot * dq3_dq2 + (q1_ddot + q1_ddot * dq3_dq1) + q3_ddot_bias;
+    let dw_link4_z_1 = q2_ddot * dq4_dq2 + (q2_ddot + q1_ddot * dq4_dq1) + q4_ddot_bias;
+    let dw_thigh_z = q2_ddot * drho1_dq2 + q1_ddot * drho1_dq1 + rho1_ddot_bias;
+    let t35 = a_thigh_x - p.thigh_length * w_thigh_z * w_thigh_z;
+    let t36 = a_thigh_y + p.thigh_length * dw_thigh_z;
+    let dw_shank_z_2 = dw_thigh_z
+        + (q2_ddot * drho2_dq2 + q1_ddot * drho2_dq1 + rho2_ddot_bias);
+    let a_shank_x_3 = c_rho2 * t35 + s_rho2 * t36;
+    let a_shank_y_3 = c_rho2 * t36 - s_rho2 * t35;
+    let f_link4_y_3 = 0.04765 * a_link4_y_1 + 0.008143385 * dw_link4_z_1;
+    let n_link4_z_3 = 0.008143385 * a_link4_y_1 + 0.0021359844965 * dw_link4_z_1;
+    let f_link3_y_3 = 0.06877 * a_link3_y_1 + 0.02104362 * dw_link3_z_1;
+    let n_link3_z_3 = 0.02104362 * a_link3_y_1 + 0.00949154772 * dw_link3_z_1;
+    let t37 = p.shank_com * dw_shank_z_2 + a_shank_y_3;
+    let f_shank_x_3 = p.shank_mass * (a_shank_x_3 - p.shank_com * w_shank_z * w_shank_z);
+    let f_shank_y_3 = p.shank_mass * t37;
+    let n_shank_z_3 = p.shank_inertia * dw_shank_z_2 + p.shank_com * p.shank_mass * t37;
+    let n_link2_z_3 = 0.4679 * c_q4 * f_link4_y_3
+        + (0.0046016384575 * q2_ddot + 0.013039925 * a_link2_y
+            + 0.4679 * s_q4 * f_link4_x_1 + n_link4_z_3);
+    let n_link1_z_3 = 0.6119 * c_q3 * f_link3_y_3
+        + (0.00949154772 * q1_ddot + 0.02104362 * a_link1_y + 0.6119 * s_q3 * f_link3_x_1
+            + n_link3_z_3);
+    let n_thigh_z_3 = p.thigh_inertia * dw_thigh_z
+        + p.thigh_com * p.thigh_mass * (a_thigh_y + p.thigh_com * dw_thigh_z)
+        + n_shank_z_3 + p.thigh_length * (c_rho2 * f_shank_y_3 + s_rho2 * f_shank_x_3);
+    let t38 = t4 * n_shank_z_3 + p.shank_length * c_rho12 * n_thigh_z_3;
+    let t39 = t1 * n_shank_z_3 + p.shank_length * s_rho12 * n_thigh_z_3;
+    let t40 = n_link3_z_3 + 0.6119 * c_q13 * t5 * t39 - 0.6119 * s_q13 * t5 * t38;
+    let pivot_scale = 0.49131722;
+    if !(::libm::fabs(det_foot)
+        > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
+    {
+        return Err(ModelError::Singular {
+            measure: (det_foot) / pivot_scale,
+        });
+    }
+    let pivot_scale_1 = p.thigh_length * p.thigh_length
+        + 2.0 * p.shank_length * p.shank_length
+        + 2.0 * p.shank_length * p.thigh_length * c_rho2;
+    if !(::libm::fabs(det_heel)
+        > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale_1)
+    {
+        return Err(ModelError::Singular {
+            measure: (det_heel) / pivot_scale_1,
+        });
+    }
+    let value = (
+        [
+            n_link1_z_3 + (dq3_dq1 * n_link3_z_3 + dq4_dq1 * n_link4_z_3)
+                + drho2_dq1 * n_shank_z_3 + drho1_dq1 * n_thigh_z_3,
+            n_link2_z_3 + (dq3_dq2 * n_link3_z_3 + dq4_dq2 * n_link4_z_3)
+                + drho2_dq2 * n_shank_z_3 + drho1_dq2 * n_thigh_z_3,
+        ],
+        [
+            t3 * (-0.6119 * c_q13 * n_link4_z_3 - 0.3419 * c_q24 * t40),
+            t3 * (-0.6119 * s_q13 * n_link4_z_3 - 0.3419 * s_q24 * t40),
+            t5 * t38,
+            t5 * t39,
+        ],
+    );
+    if !(::model_kernel::all_finite(&value.0) && ::model_kernel::all_finite(&value.1)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`inverse_dynamics_with_constraint_forces`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 133 add, 324 mul, 2 div, 0 trig, 0 sqrt.
+pub fn inverse_dynamics_with_constraint_forces_at(
+    p: &Params,
+    kin: &Kinematics,
+    qd_a: &[Real; NA],
+    qdd_a: &[Real; NA],
+) -> Result<([Real; NA], [Real; NC]), ModelError> {
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
+    {
+        return Err(ModelError::NonFinite);
+    }
+    let [q1_dot, q2_dot] = *qd_a;
+    let [q1_ddot, q2_ddot] = *qdd_a;
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
+    let s_rho1 = kin.sin[4];
+    let c_rho1 = kin.cos[4];
+    let s_rho2 = kin.sin[5];
+    let c_rho2 = kin.cos[5];
+    let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
+    let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
+    let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
+    let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
+    let s_rho12 = c_rho1 * s_rho2 + c_rho2 * s_rho1;
+    let c_rho12 = c_rho1 * c_rho2 - s_rho1 * s_rho2;
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
+    let det_heel = p.shank_length * c_rho12
+        * (-p.thigh_length * s_rho1 - p.shank_length * s_rho12)
+        + p.shank_length * s_rho12
+            * (p.thigh_length * c_rho1 + p.shank_length * c_rho12);
+    let a_link1_x = 9.81 * s_q1;
+    let a_link1_y = 9.81 * c_q1;
+    let a_link2_x = 9.81 * s_q2;
+    let a_link2_y = 9.81 * c_q2;
+    let a_thigh_x = 9.81 * s_rho1;
+    let a_thigh_y = 9.81 * c_rho1;
+    let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
+    let t1 = -p.thigh_length * s_rho1 - p.shank_length * s_rho12;
+    let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
+    let t3 = 1.0 / det_foot;
+    let t4 = -p.thigh_length * c_rho1 - p.shank_length * c_rho12;
+    let t5 = 1.0 / det_heel;
+    let t6 = -0.3419 * c_q24 * t0 - 0.3419 * s_q24 * t2;
+    let t7 = -0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * s_q13 * t6 * t3;
+    let t8 = 0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * c_q13 * t6 * t3;
+    let t9 = -0.4679 * s_q2 - 0.3419 * s_q24;
+    let t10 = 0.4679 * c_q2 + 0.3419 * c_q24;
+    let t11 = -0.3419 * c_q24 * t9 - 0.3419 * s_q24 * t10;
+    let t12 = 0.6119 * q1_ddot + a_link1_y;
+    let t13 = a_link1_x - 0.6119 * q1_dot * q1_dot;
+    let t14 = 0.4679 * q2_ddot + a_link2_y;
+    let t15 = a_link2_x - 0.4679 * q2_dot * q2_dot;
+    let dq3_dq1 = t6 * t3;
+    let dq4_dq1 = (-0.6119 * c_q13 * t0 - 0.6119 * s_q13 * t2) * t3;
+    let drho1_dq1 = t5 * (p.shank_length * c_rho12 * t7 + p.shank_length * s_rho12 * t8);
+    let drho2_dq1 = t5 * (t1 * t8 + t4 * t7);
+    let dq3_dq2 = t11 * t3;
+    let dq4_dq2 = (-0.6119 * c_q13 * t9 - 0.6119 * s_q13 * t10) * t3;
+    let drho1_dq2 = t5
+        * (0.6119 * p.shank_length * s_rho12 * c_q13 * t11 * t3
+            - 0.6119 * p.shank_length * s_q13 * c_rho12 * t11 * t3);
+    let drho2_dq2 = t5
+        * (0.6119 * c_q13 * t1 * t11 * t3 - 0.6119 * s_q13 * t4 * t11 * t3);
+    let a_link3_x_1 = c_q3 * t13 + s_q3 * t12;
+    let a_link3_y_1 = c_q3 * t12 - s_q3 * t13;
+    let a_link4_x_1 = c_q4 * t15 + s_q4 * t14;
+    let a_link4_y_1 = c_q4 * t14 - s_q4 * t15;
+    let t16 = q1_dot * q1_dot;
+    let t17 = q2_dot * q2_dot;
+    let t18 = q1_dot * dq3_dq1;
+    let t19 = q2_dot * dq3_dq2;
+    let t20 = t18 + t19;
+    let t21 = q1_dot * dq4_dq1;
+    let t22 = q2_dot * dq4_dq2;
+    let t23 = t21 + t22;
+    let t24 = q2_dot * drho1_dq2 + q1_dot * drho1_dq1;
+    let t25 = q2_dot * drho2_dq2 + q1_dot * drho2_dq1;
+    let t26 = t20 * t20;
+    let t27 = t23 * t23;
+    let t28 = 1.2238 * q1_dot * c_q13 * t20 - 0.3419 * c_q24 * t27
+        + (0.6119 * c_q13 * t26
+            + (0.6119 * t16 * c_q13
+                + (0.6119 * t16 * c_q1 - 0.4679 * t17 * c_q2 - 0.3419 * t17 * c_q24)
+                - 0.6838 * q2_dot * c_q24 * t23));
+    let t29 = 1.2238 * q1_dot * s_q13 * t20 - 0.3419 * s_q24 * t27
+        + (0.6119 * s_q13 * t26
+            + (0.6119 * t16 * s_q13
+                + (0.6119 * t16 * s_q1 - 0.4679 * t17 * s_q2 - 0.3419 * t17 * s_q24)
+                - 0.6838 * q2_dot * s_q24 * t23));
+    let t30 = t24 * t24;
+    let t31 = t25 * t25;
+    let t32 = -0.3419 * c_q24 * t28 - 0.3419 * s_q24 * t29;
+    let t33 = 2.0 * p.shank_length * c_rho12 * t24 * t25 - 0.6119 * s_q13 * t3 * t32
+        + (-0.6119 * t16 * c_q1 - 0.6119 * t16 * c_q13 - 1.2238 * q1_dot * c_q13 * t20
+            - 0.6119 * c_q13 * t26 + p.thigh_length * c_rho1 * t30
+            + (p.shank_length * c_rho12 * t30 + p.shank_length * c_rho12 * t31));
+    let t34 = 2.0 * p.shank_length * s_rho12 * t24 * t25 + 0.6119 * c_q13 * t3 * t32
+        + (-0.6119 * t16 * s_q1 - 0.6119 * t16 * s_q13 - 1.2238 * q1_dot * s_q13 * t20
+            - 0.6119 * s_q13 * t26 + p.thigh_length * s_rho1 * t30
+            + (p.shank_length * s_rho12 * t30 + p.shank_length * s_rho12 * t31));
+    let q3_ddot_bias = t3 * t32;
+    let q4_ddot_bias = t3 * (-0.6119 * c_q13 * t28 - 0.6119 * s_q13 * t29);
+    let rho1_ddot_bias = t5
+        * (p.shank_length * c_rho12 * t33 + p.shank_length * s_rho12 * t34);
+    let rho2_ddot_bias = t5 * (t1 * t34 + t4 * t33);
+    let w_link3_z = t19 + (q1_dot + t18);
+    let w_link4_z = t22 + (q2_dot + t21);
+    let w_thigh_z = t24;
+    let w_shank_z = w_thigh_z + (q2_dot * drho2_dq2 + q1_dot * drho2_dq1);
+    let f_link4_x_1 = 0.04765 * a_link4_x_1 - 0.008143385 * w_link4_z * w_link4_z;
+    let f_link3_x_1 = 0.06877 * a_link3_x_1 - 0.02104362 * w_link3_z * w_link3_z;
+    let dw_link3_z_1 = q2_ddot * dq3_dq2 + (q1_ddot + q1_ddot * dq3_dq1) + q3_ddot_bias;
+    let dw_link4_z_1 = q2_ddot * dq4_dq2 + (q2_ddot + q1_ddot * dq4_dq1) + q4_ddot_bias;
+    let dw_thigh_z = q2_ddot * drho1_dq2 + q1_ddot * drho1_dq1 + rho1_ddot_bias;
+    let t35 = a_thigh_x - p.thigh_length * w_thigh_z * w_thigh_z;
+    let t36 = a_thigh_y + p.thigh_length * dw_thigh_z;
+    let dw_shank_z_2 = dw_thigh_z
+        + (q2_ddot * drho2_dq2 + q1_ddot * drho2_dq1 + rho2_ddot_bias);
+    let a_shank_x_3 = c_rho2 * t35 + s_rho2 * t36;
+    let a_shank_y_3 = c_rho2 * t36 - s_rho2 * t35;
+    let f_link4_y_3 = 0.04765 * a_link4_y_1 + 0.008143385 * dw_link4_z_1;
+    let n_link4_z_3 = 0.008143385 * a_link4_y_1 + 0.0021359844965 * dw_link4_z_1;
+    let f_link3_y_3 = 0.06877 * a_link3_y_1 + 0.02104362 * dw_link3_z_1;
+    let n_link3_z_3 = 0.02104362 * a_link3_y_1 + 0.00949154772 * dw_link3_z_1;
+    let t37 = p.shank_com * dw_shank_z_2 + a_shank_y_3;
+    let f_shank_x_3 = p.shank_mass * (a_shank_x_3 - p.shank_com * w_shank_z * w_shank_z);
+    let f_shank_y_3 = p.shank_mass * t37;
+    let n_shank_z_3 = p.shank_inertia * dw_shank_z_2 + p.shank_com * p.shank_mass * t37;
+    let n_link2_z_3 = 0.4679 * c_q4 * f_link4_y_3
+        + (0.0046016384575 * q2_ddot + 0.013039925 * a_link2_y
+            + 0.4679 * s_q4 * f_link4_x_1 + n_link4_z_3);
+    let n_link1_z_3 = 0.6119 * c_q3 * f_link3_y_3
+        + (0.00949154772 * q1_ddot + 0.02104362 * a_link1_y + 0.6119 * s_q3 * f_link3_x_1
+            + n_link3_z_3);
+    let n_thigh_z_3 = p.thigh_inertia * dw_thigh_z
+        + p.thigh_com * p.thigh_mass * (a_thigh_y + p.thigh_com * dw_thigh_z)
+        + n_shank_z_3 + p.thigh_length * (c_rho2 * f_shank_y_3 + s_rho2 * f_shank_x_3);
+    let t38 = t4 * n_shank_z_3 + p.shank_length * c_rho12 * n_thigh_z_3;
+    let t39 = t1 * n_shank_z_3 + p.shank_length * s_rho12 * n_thigh_z_3;
+    let t40 = n_link3_z_3 + 0.6119 * c_q13 * t5 * t39 - 0.6119 * s_q13 * t5 * t38;
+    let pivot_scale = 0.49131722;
+    if !(::libm::fabs(det_foot)
+        > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
+    {
+        return Err(ModelError::Singular {
+            measure: (det_foot) / pivot_scale,
+        });
+    }
+    let pivot_scale_1 = p.thigh_length * p.thigh_length
+        + 2.0 * p.shank_length * p.shank_length
+        + 2.0 * p.shank_length * p.thigh_length * c_rho2;
+    if !(::libm::fabs(det_heel)
+        > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale_1)
+    {
+        return Err(ModelError::Singular {
+            measure: (det_heel) / pivot_scale_1,
+        });
+    }
+    let value = (
+        [
+            n_link1_z_3 + (dq3_dq1 * n_link3_z_3 + dq4_dq1 * n_link4_z_3)
+                + drho2_dq1 * n_shank_z_3 + drho1_dq1 * n_thigh_z_3,
+            n_link2_z_3 + (dq3_dq2 * n_link3_z_3 + dq4_dq2 * n_link4_z_3)
+                + drho2_dq2 * n_shank_z_3 + drho1_dq2 * n_thigh_z_3,
+        ],
+        [
+            t3 * (-0.6119 * c_q13 * n_link4_z_3 - 0.3419 * c_q24 * t40),
+            t3 * (-0.6119 * s_q13 * n_link4_z_3 - 0.3419 * s_q24 * t40),
+            t5 * t38,
+            t5 * t39,
+        ],
+    );
+    if !(::model_kernel::all_finite(&value.0) && ::model_kernel::all_finite(&value.1)) {
         return Err(ModelError::NonFinite);
     }
     Ok(value)
@@ -3362,7 +3982,7 @@ pub fn foot_jdot_qd(
     q: &[Real; N],
     qd_a: &[Real; NA],
 ) -> Result<[Real; 2], ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [q1, q2, q3, q4, rho1, rho2] = *q;
@@ -3458,7 +4078,7 @@ pub fn foot_jdot_qd_at(
     kin: &Kinematics,
     qd_a: &[Real; NA],
 ) -> Result<[Real; 2], ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [q1_dot, q2_dot] = *qd_a;
@@ -3593,7 +4213,7 @@ pub fn foot_inverse_kinematics(
         p.shank_length * p.shank_length,
         modes[2].dyad_side(false),
     )?;
-    let t4 = ::libm::atan2(0.0, p.thigh_length);
+    let t4 = if p.thigh_length > 0.0 { 0.0 } else { ::libm::atan2(0.0, p.thigh_length) };
     let t5 = ::libm::atan2(ik_foot_2_y - p.hip_y, ik_foot_2_x - hip_x);
     let rho1 = ::model_kernel::wrap_angle(t5 - t4, 2.2);
     let ([s_rho1], [c_rho1]) = ::model_kernel::sincos([rho1]);
@@ -3850,7 +4470,7 @@ pub fn knee_jdot_qd(
     q: &[Real; N],
     qd_a: &[Real; NA],
 ) -> Result<[Real; 2], ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [q1, q2, q3, q4, rho1, rho2] = *q;
@@ -3977,7 +4597,7 @@ pub fn knee_jdot_qd_at(
     kin: &Kinematics,
     qd_a: &[Real; NA],
 ) -> Result<[Real; 2], ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [q1_dot, q2_dot] = *qd_a;

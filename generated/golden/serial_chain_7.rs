@@ -2276,7 +2276,7 @@ pub fn passive_coordinates_in(
     guess: &[Real; N],
     _modes: &[Branch; NL],
 ) -> Result<[Real; N], ModelError> {
-    if !::model_kernel::all_finite(qa) || !::model_kernel::all_finite(guess) {
+    if !::model_kernel::all_finite(qa) | !::model_kernel::all_finite(guess) {
         return Err(ModelError::NonFinite);
     }
     let [q1, q2, q3, q4, q5, q6, q7] = *qa;
@@ -2360,7 +2360,7 @@ pub fn full_velocity(
     q: &[Real; N],
     qd_a: &[Real; NA],
 ) -> Result<[Real; N], ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [q1_dot, q2_dot, q3_dot, q4_dot, q5_dot, q6_dot, q7_dot] = *qd_a;
@@ -2379,7 +2379,7 @@ pub fn full_velocity_at(
     kin: &Kinematics,
     qd_a: &[Real; NA],
 ) -> Result<[Real; N], ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [q1_dot, q2_dot, q3_dot, q4_dot, q5_dot, q6_dot, q7_dot] = *qd_a;
@@ -2397,7 +2397,7 @@ pub fn acceleration_bias(
     q: &[Real; N],
     qd_a: &[Real; NA],
 ) -> Result<[Real; N], ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let value = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
@@ -2415,11 +2415,365 @@ pub fn acceleration_bias_at(
     kin: &Kinematics,
     qd_a: &[Real; NA],
 ) -> Result<[Real; N], ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let value = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
     if !(::model_kernel::all_finite(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// The reduced mass matrix M_r = SᵀMS alone (the `mass` of [`reduced_dynamics`]).
+///
+/// Cost: 277 add, 92 mul, 0 div, 6 trig, 0 sqrt.
+pub fn reduced_mass_matrix(
+    _p: &Params,
+    q: &[Real; N],
+) -> Result<[[Real; NA]; NA], ModelError> {
+    if !::model_kernel::all_finite(q) {
+        return Err(ModelError::NonFinite);
+    }
+    let [_, q2, q3, q4, q5, q6, q7] = *q;
+    let ([s_q2, s_q3, s_q4, s_q5, s_q6, s_q7], [c_q2, c_q3, c_q4, c_q5, c_q6, c_q7]) = ::model_kernel::sincos([
+        q2,
+        q3,
+        q4,
+        q5,
+        q6,
+        q7,
+    ]);
+    let s_q23 = c_q2 * s_q3 + c_q3 * s_q2;
+    let c_q23 = c_q2 * c_q3 - s_q2 * s_q3;
+    let s_q234 = c_q4 * s_q23 + s_q4 * c_q23;
+    let c_q234 = c_q4 * c_q23 - s_q4 * s_q23;
+    let s_q34 = c_q3 * s_q4 + c_q4 * s_q3;
+    let c_q34 = c_q3 * c_q4 - s_q3 * s_q4;
+    let s_q2345 = c_q5 * s_q234 + s_q5 * c_q234;
+    let c_q2345 = c_q5 * c_q234 - s_q5 * s_q234;
+    let s_q345 = c_q5 * s_q34 + s_q5 * c_q34;
+    let c_q345 = c_q5 * c_q34 - s_q5 * s_q34;
+    let s_q45 = c_q4 * s_q5 + c_q5 * s_q4;
+    let c_q45 = c_q4 * c_q5 - s_q4 * s_q5;
+    let s_q23456 = c_q6 * s_q2345 + s_q6 * c_q2345;
+    let c_q23456 = c_q6 * c_q2345 - s_q6 * s_q2345;
+    let s_q3456 = c_q6 * s_q345 + s_q6 * c_q345;
+    let c_q3456 = c_q6 * c_q345 - s_q6 * s_q345;
+    let s_q456 = c_q6 * s_q45 + s_q6 * c_q45;
+    let c_q456 = c_q6 * c_q45 - s_q6 * s_q45;
+    let s_q56 = c_q5 * s_q6 + c_q6 * s_q5;
+    let c_q56 = c_q5 * c_q6 - s_q5 * s_q6;
+    let c_q234567 = c_q7 * c_q23456 - s_q7 * s_q23456;
+    let c_q34567 = c_q7 * c_q3456 - s_q7 * s_q3456;
+    let c_q4567 = c_q7 * c_q456 - s_q7 * s_q456;
+    let c_q567 = c_q7 * c_q56 - s_q7 * s_q56;
+    let c_q67 = c_q6 * c_q7 - s_q6 * s_q7;
+    let t0 = 0.00972 * c_q34567;
+    let t1 = 0.00864 * c_q4567;
+    let t2 = 0.00756 * c_q567;
+    let t3 = 0.00648 * c_q67;
+    let t4 = 0.0054 * c_q7;
+    let t5 = 0.44064 * c_q3;
+    let t6 = 0.21672 * c_q4;
+    let t7 = 0.24381 * c_q34;
+    let t8 = 0.09072 * c_q5;
+    let t9 = 0.11664 * c_q345;
+    let t10 = 0.10368 * c_q45;
+    let t11 = 0.0297 * c_q6;
+    let t12 = 0.04455 * c_q3456;
+    let t13 = 0.0396 * c_q456;
+    let t14 = 0.03465 * c_q56;
+    let t15 = 0.0054 * c_q234567;
+    let t16 = 0.2448 * c_q23;
+    let t17 = 0.13545 * c_q234;
+    let t18 = 0.0648 * c_q2345;
+    let t19 = 0.02475 * c_q23456;
+    let t20 = t15
+        + (t12 + t18 + t0
+            + (t19
+                + (t16 + (0.40095 * c_q2 + (0.65583 + t4) + (t5 + t6 + (t8 + t11))) + t2
+                    + (t9 + t13) + (t17 + (t3 + t7 + (t10 + t14)) + t1))));
+    let t21 = 0.00486 * c_q34567;
+    let t22 = 0.22032 * c_q3;
+    let t23 = 0.121905 * c_q34;
+    let t24 = 0.05832 * c_q345;
+    let t25 = 0.022275 * c_q3456;
+    let t26 = t15
+        + (t18 + t25 + t19
+            + (t21
+                + (t23 + (t11 + t22 + (0.31563 + t4 + (t6 + t8))) + t2 + (t13 + t17)
+                    + (t24 + (t3 + t10 + (t14 + t16)) + t1))));
+    let t27 = 0.00432 * c_q4567;
+    let t28 = 0.10836 * c_q4;
+    let t29 = 0.05184 * c_q45;
+    let t30 = 0.0198 * c_q456;
+    let t31 = t15
+        + (t25 + t27 + t19
+            + (t21
+                + (t23 + t29 + t2 + (t17 + t24)
+                    + (t30 + (t8 + t11 + (t28 + (0.13323 + t4)) + (t3 + t14)) + t18))));
+    let t32 = 0.00378 * c_q567;
+    let t33 = 0.04536 * c_q5;
+    let t34 = 0.017325 * c_q56;
+    let t35 = t15
+        + (t18 + t25
+            + (t27
+                + (t24 + t30 + (t32 + (0.0465 + t4 + (t11 + t33) + t3 + (t29 + t34)))))
+            + (t19 + t21));
+    let t36 = 0.00324 * c_q67;
+    let t37 = 0.01485 * c_q6;
+    let t38 = t15
+        + (t36 + (t37 + (0.01194 + t4) + t34) + (t30 + t32) + (t25 + t27) + (t19 + t21));
+    let t39 = 0.0027 * c_q7;
+    let t40 = 0.00144 + t39 + t36 + t32 + t27 + t21 + t15;
+    let t41 = t21
+        + (t13 + t24 + t1
+            + (t25
+                + (t11 + t22 + (0.31563 + t4 + (t6 + t8)) + (t3 + t10)
+                    + (t14 + t23 + t2))));
+    let t42 = t21
+        + (t24 + t30 + t25
+            + (t27
+                + (t8 + t11 + (t28 + (0.13323 + t4)) + (t3 + t14) + (t23 + t29 + t2))));
+    let t43 = t21
+        + (t24 + t30 + (t32 + (0.0465 + t4 + (t11 + t33) + t3 + (t29 + t34)))
+            + (t25 + t27));
+    let t44 = t21 + (t36 + (t37 + (0.01194 + t4) + t34) + (t30 + t32) + (t25 + t27));
+    let t45 = 0.00144 + t39 + t36 + t32 + t27 + t21;
+    let t46 = t27
+        + (t3 + t14 + (t29 + (t8 + t11 + (t28 + (0.13323 + t4)))) + (t2 + t30));
+    let t47 = t27 + (0.0465 + t4 + (t11 + t33) + t3 + (t29 + t34) + (t30 + t32));
+    let t48 = t27 + (t36 + (t37 + (0.01194 + t4) + t34) + (t30 + t32));
+    let t49 = 0.00144 + t39 + t36 + t32 + t27;
+    let t50 = t32 + (t34 + (0.0465 + t4 + (t11 + t33) + t3));
+    let t51 = t32 + (t36 + (t37 + (0.01194 + t4) + t34));
+    let t52 = 0.00144 + t39 + t36 + t32;
+    let t53 = t37 + (0.01194 + t4) + t36;
+    let t54 = 0.00144 + t39 + t36;
+    let t55 = 0.00144 + t39;
+    let value = [
+        [
+            0.0108 * c_q234567
+                + (t12 + 0.1296 * c_q2345 + t0
+                    + (0.0495 * c_q23456
+                        + (0.4896 * c_q23
+                            + (0.8019 * c_q2 + (1.23783 + t4) + (t5 + t6 + (t8 + t11)))
+                            + t2 + (t9 + t13)
+                            + (0.2709 * c_q234 + (t3 + t7 + (t10 + t14)) + t1)))),
+            t20,
+            t26,
+            t31,
+            t35,
+            t38,
+            t40,
+        ],
+        [
+            t20,
+            t0
+                + (t9 + t13 + t1
+                    + (t12
+                        + (t8 + t11 + (0.65583 + t4 + (t5 + t6)) + (t3 + t7)
+                            + (t10 + t14 + t2)))),
+            t41,
+            t42,
+            t43,
+            t44,
+            t45,
+        ],
+        [
+            t26,
+            t41,
+            t1 + (t3 + t10 + (t14 + (t6 + t8 + (t11 + (0.31563 + t4)))) + (t2 + t13)),
+            t46,
+            t47,
+            t48,
+            t49,
+        ],
+        [t31, t42, t46, t2 + (t14 + (0.13323 + t4 + (t8 + t11) + t3)), t50, t51, t52],
+        [t35, t43, t47, t50, t11 + (0.0465 + t4) + t3, t53, t54],
+        [t38, t44, t48, t51, t53, 0.01194 + t4, t55],
+        [t40, t45, t49, t52, t54, t55, 0.00144],
+    ];
+    if !(::model_kernel::all_finite_rows(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`reduced_mass_matrix`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 277 add, 92 mul, 0 div, 0 trig, 0 sqrt.
+pub fn reduced_mass_matrix_at(
+    _p: &Params,
+    kin: &Kinematics,
+) -> Result<[[Real; NA]; NA], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) {
+        return Err(ModelError::NonFinite);
+    }
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
+    let s_q5 = kin.sin[4];
+    let c_q5 = kin.cos[4];
+    let s_q6 = kin.sin[5];
+    let c_q6 = kin.cos[5];
+    let s_q7 = kin.sin[6];
+    let c_q7 = kin.cos[6];
+    let s_q23 = c_q2 * s_q3 + c_q3 * s_q2;
+    let c_q23 = c_q2 * c_q3 - s_q2 * s_q3;
+    let s_q234 = c_q4 * s_q23 + s_q4 * c_q23;
+    let c_q234 = c_q4 * c_q23 - s_q4 * s_q23;
+    let s_q34 = c_q3 * s_q4 + c_q4 * s_q3;
+    let c_q34 = c_q3 * c_q4 - s_q3 * s_q4;
+    let s_q2345 = c_q5 * s_q234 + s_q5 * c_q234;
+    let c_q2345 = c_q5 * c_q234 - s_q5 * s_q234;
+    let s_q345 = c_q5 * s_q34 + s_q5 * c_q34;
+    let c_q345 = c_q5 * c_q34 - s_q5 * s_q34;
+    let s_q45 = c_q4 * s_q5 + c_q5 * s_q4;
+    let c_q45 = c_q4 * c_q5 - s_q4 * s_q5;
+    let s_q23456 = c_q6 * s_q2345 + s_q6 * c_q2345;
+    let c_q23456 = c_q6 * c_q2345 - s_q6 * s_q2345;
+    let s_q3456 = c_q6 * s_q345 + s_q6 * c_q345;
+    let c_q3456 = c_q6 * c_q345 - s_q6 * s_q345;
+    let s_q456 = c_q6 * s_q45 + s_q6 * c_q45;
+    let c_q456 = c_q6 * c_q45 - s_q6 * s_q45;
+    let s_q56 = c_q5 * s_q6 + c_q6 * s_q5;
+    let c_q56 = c_q5 * c_q6 - s_q5 * s_q6;
+    let c_q234567 = c_q7 * c_q23456 - s_q7 * s_q23456;
+    let c_q34567 = c_q7 * c_q3456 - s_q7 * s_q3456;
+    let c_q4567 = c_q7 * c_q456 - s_q7 * s_q456;
+    let c_q567 = c_q7 * c_q56 - s_q7 * s_q56;
+    let c_q67 = c_q6 * c_q7 - s_q6 * s_q7;
+    let t0 = 0.00972 * c_q34567;
+    let t1 = 0.00864 * c_q4567;
+    let t2 = 0.00756 * c_q567;
+    let t3 = 0.00648 * c_q67;
+    let t4 = 0.0054 * c_q7;
+    let t5 = 0.44064 * c_q3;
+    let t6 = 0.21672 * c_q4;
+    let t7 = 0.24381 * c_q34;
+    let t8 = 0.09072 * c_q5;
+    let t9 = 0.11664 * c_q345;
+    let t10 = 0.10368 * c_q45;
+    let t11 = 0.0297 * c_q6;
+    let t12 = 0.04455 * c_q3456;
+    let t13 = 0.0396 * c_q456;
+    let t14 = 0.03465 * c_q56;
+    let t15 = 0.0054 * c_q234567;
+    let t16 = 0.2448 * c_q23;
+    let t17 = 0.13545 * c_q234;
+    let t18 = 0.0648 * c_q2345;
+    let t19 = 0.02475 * c_q23456;
+    let t20 = t15
+        + (t12 + t18 + t0
+            + (t19
+                + (t16 + (0.40095 * c_q2 + (0.65583 + t4) + (t5 + t6 + (t8 + t11))) + t2
+                    + (t9 + t13) + (t17 + (t3 + t7 + (t10 + t14)) + t1))));
+    let t21 = 0.00486 * c_q34567;
+    let t22 = 0.22032 * c_q3;
+    let t23 = 0.121905 * c_q34;
+    let t24 = 0.05832 * c_q345;
+    let t25 = 0.022275 * c_q3456;
+    let t26 = t15
+        + (t18 + t25 + t19
+            + (t21
+                + (t23 + (t11 + t22 + (0.31563 + t4 + (t6 + t8))) + t2 + (t13 + t17)
+                    + (t24 + (t3 + t10 + (t14 + t16)) + t1))));
+    let t27 = 0.00432 * c_q4567;
+    let t28 = 0.10836 * c_q4;
+    let t29 = 0.05184 * c_q45;
+    let t30 = 0.0198 * c_q456;
+    let t31 = t15
+        + (t25 + t27 + t19
+            + (t21
+                + (t23 + t29 + t2 + (t17 + t24)
+                    + (t30 + (t8 + t11 + (t28 + (0.13323 + t4)) + (t3 + t14)) + t18))));
+    let t32 = 0.00378 * c_q567;
+    let t33 = 0.04536 * c_q5;
+    let t34 = 0.017325 * c_q56;
+    let t35 = t15
+        + (t18 + t25
+            + (t27
+                + (t24 + t30 + (t32 + (0.0465 + t4 + (t11 + t33) + t3 + (t29 + t34)))))
+            + (t19 + t21));
+    let t36 = 0.00324 * c_q67;
+    let t37 = 0.01485 * c_q6;
+    let t38 = t15
+        + (t36 + (t37 + (0.01194 + t4) + t34) + (t30 + t32) + (t25 + t27) + (t19 + t21));
+    let t39 = 0.0027 * c_q7;
+    let t40 = 0.00144 + t39 + t36 + t32 + t27 + t21 + t15;
+    let t41 = t21
+        + (t13 + t24 + t1
+            + (t25
+                + (t11 + t22 + (0.31563 + t4 + (t6 + t8)) + (t3 + t10)
+                    + (t14 + t23 + t2))));
+    let t42 = t21
+        + (t24 + t30 + t25
+            + (t27
+                + (t8 + t11 + (t28 + (0.13323 + t4)) + (t3 + t14) + (t23 + t29 + t2))));
+    let t43 = t21
+        + (t24 + t30 + (t32 + (0.0465 + t4 + (t11 + t33) + t3 + (t29 + t34)))
+            + (t25 + t27));
+    let t44 = t21 + (t36 + (t37 + (0.01194 + t4) + t34) + (t30 + t32) + (t25 + t27));
+    let t45 = 0.00144 + t39 + t36 + t32 + t27 + t21;
+    let t46 = t27
+        + (t3 + t14 + (t29 + (t8 + t11 + (t28 + (0.13323 + t4)))) + (t2 + t30));
+    let t47 = t27 + (0.0465 + t4 + (t11 + t33) + t3 + (t29 + t34) + (t30 + t32));
+    let t48 = t27 + (t36 + (t37 + (0.01194 + t4) + t34) + (t30 + t32));
+    let t49 = 0.00144 + t39 + t36 + t32 + t27;
+    let t50 = t32 + (t34 + (0.0465 + t4 + (t11 + t33) + t3));
+    let t51 = t32 + (t36 + (t37 + (0.01194 + t4) + t34));
+    let t52 = 0.00144 + t39 + t36 + t32;
+    let t53 = t37 + (0.01194 + t4) + t36;
+    let t54 = 0.00144 + t39 + t36;
+    let t55 = 0.00144 + t39;
+    let value = [
+        [
+            0.0108 * c_q234567
+                + (t12 + 0.1296 * c_q2345 + t0
+                    + (0.0495 * c_q23456
+                        + (0.4896 * c_q23
+                            + (0.8019 * c_q2 + (1.23783 + t4) + (t5 + t6 + (t8 + t11)))
+                            + t2 + (t9 + t13)
+                            + (0.2709 * c_q234 + (t3 + t7 + (t10 + t14)) + t1)))),
+            t20,
+            t26,
+            t31,
+            t35,
+            t38,
+            t40,
+        ],
+        [
+            t20,
+            t0
+                + (t9 + t13 + t1
+                    + (t12
+                        + (t8 + t11 + (0.65583 + t4 + (t5 + t6)) + (t3 + t7)
+                            + (t10 + t14 + t2)))),
+            t41,
+            t42,
+            t43,
+            t44,
+            t45,
+        ],
+        [
+            t26,
+            t41,
+            t1 + (t3 + t10 + (t14 + (t6 + t8 + (t11 + (0.31563 + t4)))) + (t2 + t13)),
+            t46,
+            t47,
+            t48,
+            t49,
+        ],
+        [t31, t42, t46, t2 + (t14 + (0.13323 + t4 + (t8 + t11) + t3)), t50, t51, t52],
+        [t35, t43, t47, t50, t11 + (0.0465 + t4) + t3, t53, t54],
+        [t38, t44, t48, t51, t53, 0.01194 + t4, t55],
+        [t40, t45, t49, t52, t54, t55, 0.00144],
+    ];
+    if !(::model_kernel::all_finite_rows(&value)) {
         return Err(ModelError::NonFinite);
     }
     Ok(value)
@@ -2433,7 +2787,7 @@ pub fn reduced_dynamics(
     q: &[Real; N],
     qd_a: &[Real; NA],
 ) -> Result<ReducedDynamics, ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [q1, q2, q3, q4, q5, q6, q7] = *q;
@@ -2719,7 +3073,7 @@ pub fn reduced_dynamics_at(
     kin: &Kinematics,
     qd_a: &[Real; NA],
 ) -> Result<ReducedDynamics, ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [q1_dot, q2_dot, q3_dot, q4_dot, q5_dot, q6_dot, q7_dot] = *qd_a;
@@ -3012,8 +3366,8 @@ pub fn inverse_dynamics(
     qd_a: &[Real; NA],
     qdd_a: &[Real; NA],
 ) -> Result<[Real; NA], ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a)
-        || !::model_kernel::all_finite(qdd_a)
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
     {
         return Err(ModelError::NonFinite);
     }
@@ -3124,8 +3478,8 @@ pub fn inverse_dynamics_at(
     qd_a: &[Real; NA],
     qdd_a: &[Real; NA],
 ) -> Result<[Real; NA], ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a)
-        || !::model_kernel::all_finite(qdd_a)
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
     {
         return Err(ModelError::NonFinite);
     }
@@ -3257,8 +3611,8 @@ pub fn constraint_forces(
     qd_a: &[Real; NA],
     qdd_a: &[Real; NA],
 ) -> Result<[Real; NC], ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a)
-        || !::model_kernel::all_finite(qdd_a)
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
     {
         return Err(ModelError::NonFinite);
     }
@@ -3278,13 +3632,248 @@ pub fn constraint_forces_at(
     qd_a: &[Real; NA],
     qdd_a: &[Real; NA],
 ) -> Result<[Real; NC], ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a)
-        || !::model_kernel::all_finite(qdd_a)
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
     {
         return Err(ModelError::NonFinite);
     }
     let value = [];
     if !(::model_kernel::all_finite(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`inverse_dynamics`] and [`constraint_forces`] of one motion in one body: (τ, λ).
+///
+/// Cost: 93 add, 132 mul, 0 div, 7 trig, 0 sqrt.
+pub fn inverse_dynamics_with_constraint_forces(
+    _p: &Params,
+    q: &[Real; N],
+    qd_a: &[Real; NA],
+    qdd_a: &[Real; NA],
+) -> Result<([Real; NA], [Real; NC]), ModelError> {
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
+    {
+        return Err(ModelError::NonFinite);
+    }
+    let [q1, q2, q3, q4, q5, q6, q7] = *q;
+    let [q1_dot, q2_dot, q3_dot, q4_dot, q5_dot, q6_dot, q7_dot] = *qd_a;
+    let [q1_ddot, q2_ddot, q3_ddot, q4_ddot, q5_ddot, q6_ddot, q7_ddot] = *qdd_a;
+    let ([s_q1], [c_q1]) = ::model_kernel::sincos([q1]);
+    let w_link2_z = q1_dot + q2_dot;
+    let dw_link2_z = q1_ddot + q2_ddot;
+    let a_link1_x = 9.81 * s_q1;
+    let a_link1_y = 9.81 * c_q1;
+    let ([s_q2], [c_q2]) = ::model_kernel::sincos([q2]);
+    let t0 = 0.3 * q1_ddot + a_link1_y;
+    let t1 = a_link1_x - 0.3 * q1_dot * q1_dot;
+    let w_link3_z = q3_dot + w_link2_z;
+    let dw_link3_z = q3_ddot + dw_link2_z;
+    let a_link2_x_1 = c_q2 * t1 + s_q2 * t0;
+    let a_link2_y_1 = c_q2 * t0 - s_q2 * t1;
+    let ([s_q3], [c_q3]) = ::model_kernel::sincos([q3]);
+    let t2 = 0.27 * dw_link2_z + a_link2_y_1;
+    let t3 = a_link2_x_1 - 0.27 * w_link2_z * w_link2_z;
+    let w_link4_z = q4_dot + w_link3_z;
+    let dw_link4_z = q4_ddot + dw_link3_z;
+    let a_link3_x_1 = c_q3 * t3 + s_q3 * t2;
+    let a_link3_y_1 = c_q3 * t2 - s_q3 * t3;
+    let ([s_q4], [c_q4]) = ::model_kernel::sincos([q4]);
+    let t4 = 0.24 * dw_link3_z + a_link3_y_1;
+    let t5 = a_link3_x_1 - 0.24 * w_link3_z * w_link3_z;
+    let w_link5_z = q5_dot + w_link4_z;
+    let dw_link5_z = q5_ddot + dw_link4_z;
+    let a_link4_x_1 = c_q4 * t5 + s_q4 * t4;
+    let a_link4_y_1 = c_q4 * t4 - s_q4 * t5;
+    let ([s_q5], [c_q5]) = ::model_kernel::sincos([q5]);
+    let t6 = 0.21 * dw_link4_z + a_link4_y_1;
+    let t7 = a_link4_x_1 - 0.21 * w_link4_z * w_link4_z;
+    let w_link6_z = q6_dot + w_link5_z;
+    let dw_link6_z = q6_ddot + dw_link5_z;
+    let a_link5_x_1 = c_q5 * t7 + s_q5 * t6;
+    let a_link5_y_1 = c_q5 * t6 - s_q5 * t7;
+    let ([s_q6], [c_q6]) = ::model_kernel::sincos([q6]);
+    let t8 = 0.18 * dw_link5_z + a_link5_y_1;
+    let t9 = a_link5_x_1 - 0.18 * w_link5_z * w_link5_z;
+    let w_link7_z = q7_dot + w_link6_z;
+    let dw_link7_z = q7_ddot + dw_link6_z;
+    let a_link6_x_1 = c_q6 * t9 + s_q6 * t8;
+    let a_link6_y_1 = c_q6 * t8 - s_q6 * t9;
+    let ([s_q7], [c_q7]) = ::model_kernel::sincos([q7]);
+    let t10 = 0.15 * dw_link6_z + a_link6_y_1;
+    let t11 = a_link6_x_1 - 0.15 * w_link6_z * w_link6_z;
+    let a_link7_x_1 = c_q7 * t11 + s_q7 * t10;
+    let a_link7_y_1 = c_q7 * t10 - s_q7 * t11;
+    let f_link7_x_1 = 0.3 * a_link7_x_1 - 0.018 * w_link7_z * w_link7_z;
+    let f_link7_y_1 = 0.018 * dw_link7_z + 0.3 * a_link7_y_1;
+    let n_link7_z_1 = 0.00144 * dw_link7_z + 0.018 * a_link7_y_1;
+    let f_link6_x_1 = 0.5 * a_link6_x_1 - 0.0375 * w_link6_z * w_link6_z
+        + c_q7 * f_link7_x_1 - s_q7 * f_link7_y_1;
+    let f_link6_y_1 = s_q7 * f_link7_x_1
+        + (0.0375 * dw_link6_z + 0.5 * a_link6_y_1 + c_q7 * f_link7_y_1);
+    let n_link6_z_1 = 0.00375 * dw_link6_z + 0.0375 * a_link6_y_1 + n_link7_z_1
+        + (0.15 * c_q7 * f_link7_y_1 + 0.15 * s_q7 * f_link7_x_1);
+    let f_link5_x_1 = 0.8 * a_link5_x_1 - 0.072 * w_link5_z * w_link5_z
+        + c_q6 * f_link6_x_1 - s_q6 * f_link6_y_1;
+    let f_link5_y_1 = s_q6 * f_link6_x_1
+        + (0.072 * dw_link5_z + 0.8 * a_link5_y_1 + c_q6 * f_link6_y_1);
+    let n_link5_z_1 = 0.00864 * dw_link5_z + 0.072 * a_link5_y_1 + n_link6_z_1
+        + (0.18 * c_q6 * f_link6_y_1 + 0.18 * s_q6 * f_link6_x_1);
+    let f_link4_x_1 = 1.1 * a_link4_x_1 - 0.1155 * w_link4_z * w_link4_z
+        + c_q5 * f_link5_x_1 - s_q5 * f_link5_y_1;
+    let f_link4_y_1 = s_q5 * f_link5_x_1
+        + (0.1155 * dw_link4_z + 1.1 * a_link4_y_1 + c_q5 * f_link5_y_1);
+    let n_link4_z_1 = 0.01617 * dw_link4_z + 0.1155 * a_link4_y_1 + n_link5_z_1
+        + (0.21 * c_q5 * f_link5_y_1 + 0.21 * s_q5 * f_link5_x_1);
+    let f_link3_x_1 = 1.4 * a_link3_x_1 - 0.168 * w_link3_z * w_link3_z
+        + c_q4 * f_link4_x_1 - s_q4 * f_link4_y_1;
+    let f_link3_y_1 = s_q4 * f_link4_x_1
+        + (0.168 * dw_link3_z + 1.4 * a_link3_y_1 + c_q4 * f_link4_y_1);
+    let n_link3_z_1 = 0.02688 * dw_link3_z + 0.168 * a_link3_y_1 + n_link4_z_1
+        + (0.24 * c_q4 * f_link4_y_1 + 0.24 * s_q4 * f_link4_x_1);
+    let f_link2_x_1 = 1.7 * a_link2_x_1 - 0.2295 * w_link2_z * w_link2_z
+        + c_q3 * f_link3_x_1 - s_q3 * f_link3_y_1;
+    let f_link2_y_1 = s_q3 * f_link3_x_1
+        + (0.2295 * dw_link2_z + 1.7 * a_link2_y_1 + c_q3 * f_link3_y_1);
+    let n_link2_z_1 = 0.04131 * dw_link2_z + 0.2295 * a_link2_y_1 + n_link3_z_1
+        + (0.27 * c_q3 * f_link3_y_1 + 0.27 * s_q3 * f_link3_x_1);
+    let n_link1_z_1 = 0.06 * q1_ddot + 0.3 * a_link1_y + n_link2_z_1
+        + (0.3 * c_q2 * f_link2_y_1 + 0.3 * s_q2 * f_link2_x_1);
+    let value = (
+        [
+            n_link1_z_1,
+            n_link2_z_1,
+            n_link3_z_1,
+            n_link4_z_1,
+            n_link5_z_1,
+            n_link6_z_1,
+            n_link7_z_1,
+        ],
+        [],
+    );
+    if !(::model_kernel::all_finite(&value.0) && ::model_kernel::all_finite(&value.1)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`inverse_dynamics_with_constraint_forces`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 93 add, 132 mul, 0 div, 0 trig, 0 sqrt.
+pub fn inverse_dynamics_with_constraint_forces_at(
+    _p: &Params,
+    kin: &Kinematics,
+    qd_a: &[Real; NA],
+    qdd_a: &[Real; NA],
+) -> Result<([Real; NA], [Real; NC]), ModelError> {
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
+    {
+        return Err(ModelError::NonFinite);
+    }
+    let [q1_dot, q2_dot, q3_dot, q4_dot, q5_dot, q6_dot, q7_dot] = *qd_a;
+    let [q1_ddot, q2_ddot, q3_ddot, q4_ddot, q5_ddot, q6_ddot, q7_ddot] = *qdd_a;
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let w_link2_z = q1_dot + q2_dot;
+    let dw_link2_z = q1_ddot + q2_ddot;
+    let a_link1_x = 9.81 * s_q1;
+    let a_link1_y = 9.81 * c_q1;
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let t0 = 0.3 * q1_ddot + a_link1_y;
+    let t1 = a_link1_x - 0.3 * q1_dot * q1_dot;
+    let w_link3_z = q3_dot + w_link2_z;
+    let dw_link3_z = q3_ddot + dw_link2_z;
+    let a_link2_x_1 = c_q2 * t1 + s_q2 * t0;
+    let a_link2_y_1 = c_q2 * t0 - s_q2 * t1;
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let t2 = 0.27 * dw_link2_z + a_link2_y_1;
+    let t3 = a_link2_x_1 - 0.27 * w_link2_z * w_link2_z;
+    let w_link4_z = q4_dot + w_link3_z;
+    let dw_link4_z = q4_ddot + dw_link3_z;
+    let a_link3_x_1 = c_q3 * t3 + s_q3 * t2;
+    let a_link3_y_1 = c_q3 * t2 - s_q3 * t3;
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
+    let t4 = 0.24 * dw_link3_z + a_link3_y_1;
+    let t5 = a_link3_x_1 - 0.24 * w_link3_z * w_link3_z;
+    let w_link5_z = q5_dot + w_link4_z;
+    let dw_link5_z = q5_ddot + dw_link4_z;
+    let a_link4_x_1 = c_q4 * t5 + s_q4 * t4;
+    let a_link4_y_1 = c_q4 * t4 - s_q4 * t5;
+    let s_q5 = kin.sin[4];
+    let c_q5 = kin.cos[4];
+    let t6 = 0.21 * dw_link4_z + a_link4_y_1;
+    let t7 = a_link4_x_1 - 0.21 * w_link4_z * w_link4_z;
+    let w_link6_z = q6_dot + w_link5_z;
+    let dw_link6_z = q6_ddot + dw_link5_z;
+    let a_link5_x_1 = c_q5 * t7 + s_q5 * t6;
+    let a_link5_y_1 = c_q5 * t6 - s_q5 * t7;
+    let s_q6 = kin.sin[5];
+    let c_q6 = kin.cos[5];
+    let t8 = 0.18 * dw_link5_z + a_link5_y_1;
+    let t9 = a_link5_x_1 - 0.18 * w_link5_z * w_link5_z;
+    let w_link7_z = q7_dot + w_link6_z;
+    let dw_link7_z = q7_ddot + dw_link6_z;
+    let a_link6_x_1 = c_q6 * t9 + s_q6 * t8;
+    let a_link6_y_1 = c_q6 * t8 - s_q6 * t9;
+    let s_q7 = kin.sin[6];
+    let c_q7 = kin.cos[6];
+    let t10 = 0.15 * dw_link6_z + a_link6_y_1;
+    let t11 = a_link6_x_1 - 0.15 * w_link6_z * w_link6_z;
+    let a_link7_x_1 = c_q7 * t11 + s_q7 * t10;
+    let a_link7_y_1 = c_q7 * t10 - s_q7 * t11;
+    let f_link7_x_1 = 0.3 * a_link7_x_1 - 0.018 * w_link7_z * w_link7_z;
+    let f_link7_y_1 = 0.018 * dw_link7_z + 0.3 * a_link7_y_1;
+    let n_link7_z_1 = 0.00144 * dw_link7_z + 0.018 * a_link7_y_1;
+    let f_link6_x_1 = 0.5 * a_link6_x_1 - 0.0375 * w_link6_z * w_link6_z
+        + c_q7 * f_link7_x_1 - s_q7 * f_link7_y_1;
+    let f_link6_y_1 = s_q7 * f_link7_x_1
+        + (0.0375 * dw_link6_z + 0.5 * a_link6_y_1 + c_q7 * f_link7_y_1);
+    let n_link6_z_1 = 0.00375 * dw_link6_z + 0.0375 * a_link6_y_1 + n_link7_z_1
+        + (0.15 * c_q7 * f_link7_y_1 + 0.15 * s_q7 * f_link7_x_1);
+    let f_link5_x_1 = 0.8 * a_link5_x_1 - 0.072 * w_link5_z * w_link5_z
+        + c_q6 * f_link6_x_1 - s_q6 * f_link6_y_1;
+    let f_link5_y_1 = s_q6 * f_link6_x_1
+        + (0.072 * dw_link5_z + 0.8 * a_link5_y_1 + c_q6 * f_link6_y_1);
+    let n_link5_z_1 = 0.00864 * dw_link5_z + 0.072 * a_link5_y_1 + n_link6_z_1
+        + (0.18 * c_q6 * f_link6_y_1 + 0.18 * s_q6 * f_link6_x_1);
+    let f_link4_x_1 = 1.1 * a_link4_x_1 - 0.1155 * w_link4_z * w_link4_z
+        + c_q5 * f_link5_x_1 - s_q5 * f_link5_y_1;
+    let f_link4_y_1 = s_q5 * f_link5_x_1
+        + (0.1155 * dw_link4_z + 1.1 * a_link4_y_1 + c_q5 * f_link5_y_1);
+    let n_link4_z_1 = 0.01617 * dw_link4_z + 0.1155 * a_link4_y_1 + n_link5_z_1
+        + (0.21 * c_q5 * f_link5_y_1 + 0.21 * s_q5 * f_link5_x_1);
+    let f_link3_x_1 = 1.4 * a_link3_x_1 - 0.168 * w_link3_z * w_link3_z
+        + c_q4 * f_link4_x_1 - s_q4 * f_link4_y_1;
+    let f_link3_y_1 = s_q4 * f_link4_x_1
+        + (0.168 * dw_link3_z + 1.4 * a_link3_y_1 + c_q4 * f_link4_y_1);
+    let n_link3_z_1 = 0.02688 * dw_link3_z + 0.168 * a_link3_y_1 + n_link4_z_1
+        + (0.24 * c_q4 * f_link4_y_1 + 0.24 * s_q4 * f_link4_x_1);
+    let f_link2_x_1 = 1.7 * a_link2_x_1 - 0.2295 * w_link2_z * w_link2_z
+        + c_q3 * f_link3_x_1 - s_q3 * f_link3_y_1;
+    let f_link2_y_1 = s_q3 * f_link3_x_1
+        + (0.2295 * dw_link2_z + 1.7 * a_link2_y_1 + c_q3 * f_link3_y_1);
+    let n_link2_z_1 = 0.04131 * dw_link2_z + 0.2295 * a_link2_y_1 + n_link3_z_1
+        + (0.27 * c_q3 * f_link3_y_1 + 0.27 * s_q3 * f_link3_x_1);
+    let n_link1_z_1 = 0.06 * q1_ddot + 0.3 * a_link1_y + n_link2_z_1
+        + (0.3 * c_q2 * f_link2_y_1 + 0.3 * s_q2 * f_link2_x_1);
+    let value = (
+        [
+            n_link1_z_1,
+            n_link2_z_1,
+            n_link3_z_1,
+            n_link4_z_1,
+            n_link5_z_1,
+            n_link6_z_1,
+            n_link7_z_1,
+        ],
+        [],
+    );
+    if !(::model_kernel::all_finite(&value.0) && ::model_kernel::all_finite(&value.1)) {
         return Err(ModelError::NonFinite);
     }
     Ok(value)
@@ -4007,7 +4596,7 @@ pub fn tip_jdot_qd(
     q: &[Real; N],
     qd_a: &[Real; NA],
 ) -> Result<[Real; 2], ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [q1, q2, q3, q4, q5, q6, q7] = *q;
@@ -4197,7 +4786,7 @@ pub fn tip_jdot_qd_at(
     kin: &Kinematics,
     qd_a: &[Real; NA],
 ) -> Result<[Real; 2], ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [q1_dot, q2_dot, q3_dot, q4_dot, q5_dot, q6_dot, q7_dot] = *qd_a;

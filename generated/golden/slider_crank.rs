@@ -309,7 +309,7 @@ pub fn passive_coordinates_in(
     guess: &[Real; N],
     modes: &[Branch; NL],
 ) -> Result<[Real; N], ModelError> {
-    if !::model_kernel::all_finite(qa) || !::model_kernel::all_finite(guess) {
+    if !::model_kernel::all_finite(qa) | !::model_kernel::all_finite(guess) {
         return Err(ModelError::NonFinite);
     }
     let [theta] = *qa;
@@ -461,7 +461,7 @@ pub fn full_velocity(
     q: &[Real; N],
     qd_a: &[Real; NA],
 ) -> Result<[Real; N], ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [theta, phi, _] = *q;
@@ -498,7 +498,7 @@ pub fn full_velocity_at(
     kin: &Kinematics,
     qd_a: &[Real; NA],
 ) -> Result<[Real; N], ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [theta_dot] = *qd_a;
@@ -536,7 +536,7 @@ pub fn acceleration_bias(
     q: &[Real; N],
     qd_a: &[Real; NA],
 ) -> Result<[Real; N], ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [theta, phi, _] = *q;
@@ -582,7 +582,7 @@ pub fn acceleration_bias_at(
     kin: &Kinematics,
     qd_a: &[Real; NA],
 ) -> Result<[Real; N], ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [theta_dot] = *qd_a;
@@ -621,6 +621,91 @@ pub fn acceleration_bias_at(
     }
     Ok(value)
 }
+/// The reduced mass matrix M_r = SᵀMS alone (the `mass` of [`reduced_dynamics`]).
+///
+/// Cost: 12 add, 23 mul, 1 div, 2 trig, 0 sqrt.
+pub fn reduced_mass_matrix(
+    _p: &Params,
+    q: &[Real; N],
+) -> Result<[[Real; NA]; NA], ModelError> {
+    if !::model_kernel::all_finite(q) {
+        return Err(ModelError::NonFinite);
+    }
+    let [theta, phi, _] = *q;
+    let ([s_theta, s_phi], [c_theta, c_phi]) = ::model_kernel::sincos([theta, phi]);
+    let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
+    let det_wrist_pin = 0.2 * c_theta_phi;
+    let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
+    let t0 = 1.0 / det_wrist_pin;
+    let t1 = -0.05 * c_theta - 0.2 * c_theta_phi;
+    let dphi_dtheta = t1 * t0;
+    let ds_dtheta = (-0.2 * c_theta_phi * (0.05 * s_theta + 0.2 * s_theta_phi)
+        - 0.2 * s_theta_phi * t1) * t0;
+    let t2 = 0.0015 * c_phi;
+    let pivot_scale = 1.04;
+    if !(::libm::fabs(det_wrist_pin)
+        > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
+    {
+        return Err(ModelError::Singular {
+            measure: (det_wrist_pin) / pivot_scale,
+        });
+    }
+    let value = [
+        [
+            0.5 * ds_dtheta * ds_dtheta
+                + (0.005083333333333333 + 0.003 * c_phi + (0.004 + t2) * dphi_dtheta
+                    + dphi_dtheta * (0.004 + t2 + 0.004 * dphi_dtheta)),
+        ],
+    ];
+    if !(::model_kernel::all_finite_rows(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`reduced_mass_matrix`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 12 add, 23 mul, 1 div, 0 trig, 0 sqrt.
+pub fn reduced_mass_matrix_at(
+    _p: &Params,
+    kin: &Kinematics,
+) -> Result<[[Real; NA]; NA], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) {
+        return Err(ModelError::NonFinite);
+    }
+    let s_theta = kin.sin[0];
+    let c_theta = kin.cos[0];
+    let s_phi = kin.sin[1];
+    let c_phi = kin.cos[1];
+    let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
+    let det_wrist_pin = 0.2 * c_theta_phi;
+    let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
+    let t0 = 1.0 / det_wrist_pin;
+    let t1 = -0.05 * c_theta - 0.2 * c_theta_phi;
+    let dphi_dtheta = t1 * t0;
+    let ds_dtheta = (-0.2 * c_theta_phi * (0.05 * s_theta + 0.2 * s_theta_phi)
+        - 0.2 * s_theta_phi * t1) * t0;
+    let t2 = 0.0015 * c_phi;
+    let pivot_scale = 1.04;
+    if !(::libm::fabs(det_wrist_pin)
+        > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
+    {
+        return Err(ModelError::Singular {
+            measure: (det_wrist_pin) / pivot_scale,
+        });
+    }
+    let value = [
+        [
+            0.5 * ds_dtheta * ds_dtheta
+                + (0.005083333333333333 + 0.003 * c_phi + (0.004 + t2) * dphi_dtheta
+                    + dphi_dtheta * (0.004 + t2 + 0.004 * dphi_dtheta)),
+        ],
+    ];
+    if !(::model_kernel::all_finite_rows(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
 /// M_r, h_r and G_r at a state on the constraint manifold: M_r = SᵀMS,
 /// h_r = Sᵀ(M Ṡq̇_a + C q̇ + G), G_r = SᵀG.
 ///
@@ -630,7 +715,7 @@ pub fn reduced_dynamics(
     q: &[Real; N],
     qd_a: &[Real; NA],
 ) -> Result<ReducedDynamics, ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [theta, phi, _] = *q;
@@ -703,7 +788,7 @@ pub fn reduced_dynamics_at(
     kin: &Kinematics,
     qd_a: &[Real; NA],
 ) -> Result<ReducedDynamics, ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [theta_dot] = *qd_a;
@@ -779,8 +864,8 @@ pub fn inverse_dynamics(
     qd_a: &[Real; NA],
     qdd_a: &[Real; NA],
 ) -> Result<[Real; NA], ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a)
-        || !::model_kernel::all_finite(qdd_a)
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
     {
         return Err(ModelError::NonFinite);
     }
@@ -847,8 +932,8 @@ pub fn inverse_dynamics_at(
     qd_a: &[Real; NA],
     qdd_a: &[Real; NA],
 ) -> Result<[Real; NA], ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a)
-        || !::model_kernel::all_finite(qdd_a)
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
     {
         return Err(ModelError::NonFinite);
     }
@@ -916,8 +1001,8 @@ pub fn forward_dynamics(
     qd_a: &[Real; NA],
     tau: &[Real; NA],
 ) -> Result<[Real; NA], ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a)
-        || !::model_kernel::all_finite(tau)
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(tau)
     {
         return Err(ModelError::NonFinite);
     }
@@ -992,8 +1077,8 @@ pub fn forward_dynamics_at(
     qd_a: &[Real; NA],
     tau: &[Real; NA],
 ) -> Result<[Real; NA], ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a)
-        || !::model_kernel::all_finite(tau)
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(tau)
     {
         return Err(ModelError::NonFinite);
     }
@@ -1070,8 +1155,8 @@ pub fn constraint_forces(
     qd_a: &[Real; NA],
     qdd_a: &[Real; NA],
 ) -> Result<[Real; NC], ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a)
-        || !::model_kernel::all_finite(qdd_a)
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
     {
         return Err(ModelError::NonFinite);
     }
@@ -1131,8 +1216,8 @@ pub fn constraint_forces_at(
     qd_a: &[Real; NA],
     qdd_a: &[Real; NA],
 ) -> Result<[Real; NC], ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a)
-        || !::model_kernel::all_finite(qdd_a)
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
     {
         return Err(ModelError::NonFinite);
     }
@@ -1180,6 +1265,159 @@ pub fn constraint_forces_at(
                 - 0.2 * s_theta_phi * t5),
     ];
     if !(::model_kernel::all_finite(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`inverse_dynamics`] and [`constraint_forces`] of one motion in one body: (τ, λ).
+///
+/// Cost: 33 add, 78 mul, 1 div, 2 trig, 0 sqrt.
+pub fn inverse_dynamics_with_constraint_forces(
+    _p: &Params,
+    q: &[Real; N],
+    qd_a: &[Real; NA],
+    qdd_a: &[Real; NA],
+) -> Result<([Real; NA], [Real; NC]), ModelError> {
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
+    {
+        return Err(ModelError::NonFinite);
+    }
+    let [theta, phi, _] = *q;
+    let [theta_dot] = *qd_a;
+    let [theta_ddot] = *qdd_a;
+    let ([s_theta, s_phi], [c_theta, c_phi]) = ::model_kernel::sincos([theta, phi]);
+    let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
+    let det_wrist_pin = 0.2 * c_theta_phi;
+    let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
+    let t0 = 1.0 / det_wrist_pin;
+    let t1 = -0.05 * c_theta - 0.2 * c_theta_phi;
+    let dphi_dtheta = t1 * t0;
+    let ds_dtheta = (-0.2 * c_theta_phi * (0.05 * s_theta + 0.2 * s_theta_phi)
+        - 0.2 * s_theta_phi * t1) * t0;
+    let t2 = theta_dot * theta_dot;
+    let t3 = dphi_dtheta * dphi_dtheta;
+    let t4 = 0.2 * t2 * s_theta_phi * t3
+        + (0.05 * t2 * s_theta + 0.2 * t2 * s_theta_phi
+            + 0.4 * t2 * s_theta_phi * dphi_dtheta);
+    let phi_ddot_bias = t0 * t4;
+    let s_ddot_bias = t0
+        * (-0.2 * s_theta_phi * t4
+            - 0.2 * c_theta_phi
+                * (0.2 * t2 * c_theta_phi * t3
+                    + (0.05 * t2 * c_theta + 0.2 * t2 * c_theta_phi
+                        + 0.4 * t2 * c_theta_phi * dphi_dtheta)));
+    let t5 = 0.004 + 0.0015 * c_phi;
+    let t6 = 0.2943 * c_theta_phi;
+    let t7 = 0.0015 * t2 * s_phi;
+    let t8 = theta_ddot * t5;
+    let t9 = 0.004 * phi_ddot_bias;
+    let t10 = 0.004 * theta_ddot * dphi_dtheta;
+    let t11 = 0.5 * theta_ddot * ds_dtheta + 0.5 * s_ddot_bias;
+    let pivot_scale = 1.04;
+    if !(::libm::fabs(det_wrist_pin)
+        > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
+    {
+        return Err(ModelError::Singular {
+            measure: (det_wrist_pin) / pivot_scale,
+        });
+    }
+    let value = (
+        [
+            dphi_dtheta * (t6 + (t7 + t8) + t10 + t9)
+                + (t6
+                    + (0.24525 * c_theta
+                        + theta_ddot * (0.005083333333333333 + 0.003 * c_phi))
+                    - 0.0015 * t2 * s_phi * dphi_dtheta
+                    + theta_dot * dphi_dtheta
+                        * (-0.0015 * theta_dot * s_phi
+                            - 0.0015 * theta_dot * s_phi * dphi_dtheta)
+                    + t5 * (theta_ddot * dphi_dtheta + phi_ddot_bias)) + ds_dtheta * t11,
+        ],
+        [
+            -0.2 * c_theta_phi * t0 * t11,
+            t0 * (t6 + (t7 + t8) + t10 + t9 - 0.2 * s_theta_phi * t11),
+        ],
+    );
+    if !(::model_kernel::all_finite(&value.0) && ::model_kernel::all_finite(&value.1)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`inverse_dynamics_with_constraint_forces`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 33 add, 78 mul, 1 div, 0 trig, 0 sqrt.
+pub fn inverse_dynamics_with_constraint_forces_at(
+    _p: &Params,
+    kin: &Kinematics,
+    qd_a: &[Real; NA],
+    qdd_a: &[Real; NA],
+) -> Result<([Real; NA], [Real; NC]), ModelError> {
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
+    {
+        return Err(ModelError::NonFinite);
+    }
+    let [theta_dot] = *qd_a;
+    let [theta_ddot] = *qdd_a;
+    let s_theta = kin.sin[0];
+    let c_theta = kin.cos[0];
+    let s_phi = kin.sin[1];
+    let c_phi = kin.cos[1];
+    let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
+    let det_wrist_pin = 0.2 * c_theta_phi;
+    let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
+    let t0 = 1.0 / det_wrist_pin;
+    let t1 = -0.05 * c_theta - 0.2 * c_theta_phi;
+    let dphi_dtheta = t1 * t0;
+    let ds_dtheta = (-0.2 * c_theta_phi * (0.05 * s_theta + 0.2 * s_theta_phi)
+        - 0.2 * s_theta_phi * t1) * t0;
+    let t2 = theta_dot * theta_dot;
+    let t3 = dphi_dtheta * dphi_dtheta;
+    let t4 = 0.2 * t2 * s_theta_phi * t3
+        + (0.05 * t2 * s_theta + 0.2 * t2 * s_theta_phi
+            + 0.4 * t2 * s_theta_phi * dphi_dtheta);
+    let phi_ddot_bias = t0 * t4;
+    let s_ddot_bias = t0
+        * (-0.2 * s_theta_phi * t4
+            - 0.2 * c_theta_phi
+                * (0.2 * t2 * c_theta_phi * t3
+                    + (0.05 * t2 * c_theta + 0.2 * t2 * c_theta_phi
+                        + 0.4 * t2 * c_theta_phi * dphi_dtheta)));
+    let t5 = 0.004 + 0.0015 * c_phi;
+    let t6 = 0.2943 * c_theta_phi;
+    let t7 = 0.0015 * t2 * s_phi;
+    let t8 = theta_ddot * t5;
+    let t9 = 0.004 * phi_ddot_bias;
+    let t10 = 0.004 * theta_ddot * dphi_dtheta;
+    let t11 = 0.5 * theta_ddot * ds_dtheta + 0.5 * s_ddot_bias;
+    let pivot_scale = 1.04;
+    if !(::libm::fabs(det_wrist_pin)
+        > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
+    {
+        return Err(ModelError::Singular {
+            measure: (det_wrist_pin) / pivot_scale,
+        });
+    }
+    let value = (
+        [
+            dphi_dtheta * (t6 + (t7 + t8) + t10 + t9)
+                + (t6
+                    + (0.24525 * c_theta
+                        + theta_ddot * (0.005083333333333333 + 0.003 * c_phi))
+                    - 0.0015 * t2 * s_phi * dphi_dtheta
+                    + theta_dot * dphi_dtheta
+                        * (-0.0015 * theta_dot * s_phi
+                            - 0.0015 * theta_dot * s_phi * dphi_dtheta)
+                    + t5 * (theta_ddot * dphi_dtheta + phi_ddot_bias)) + ds_dtheta * t11,
+        ],
+        [
+            -0.2 * c_theta_phi * t0 * t11,
+            t0 * (t6 + (t7 + t8) + t10 + t9 - 0.2 * s_theta_phi * t11),
+        ],
+    );
+    if !(::model_kernel::all_finite(&value.0) && ::model_kernel::all_finite(&value.1)) {
         return Err(ModelError::NonFinite);
     }
     Ok(value)
@@ -1292,7 +1530,7 @@ pub fn tip_jdot_qd(
     q: &[Real; N],
     qd_a: &[Real; NA],
 ) -> Result<[Real; 2], ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [theta, phi, _] = *q;
@@ -1335,7 +1573,7 @@ pub fn tip_jdot_qd_at(
     kin: &Kinematics,
     qd_a: &[Real; NA],
 ) -> Result<[Real; 2], ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [theta_dot] = *qd_a;

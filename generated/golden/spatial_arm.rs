@@ -1725,7 +1725,7 @@ pub fn passive_coordinates_in(
     guess: &[Real; N],
     _modes: &[Branch; NL],
 ) -> Result<[Real; N], ModelError> {
-    if !::model_kernel::all_finite(qa) || !::model_kernel::all_finite(guess) {
+    if !::model_kernel::all_finite(qa) | !::model_kernel::all_finite(guess) {
         return Err(ModelError::NonFinite);
     }
     let [q1, q2, q3] = *qa;
@@ -1793,7 +1793,7 @@ pub fn full_velocity(
     q: &[Real; N],
     qd_a: &[Real; NA],
 ) -> Result<[Real; N], ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [q1_dot, q2_dot, q3_dot] = *qd_a;
@@ -1812,7 +1812,7 @@ pub fn full_velocity_at(
     kin: &Kinematics,
     qd_a: &[Real; NA],
 ) -> Result<[Real; N], ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [q1_dot, q2_dot, q3_dot] = *qd_a;
@@ -1830,7 +1830,7 @@ pub fn acceleration_bias(
     q: &[Real; N],
     qd_a: &[Real; NA],
 ) -> Result<[Real; N], ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let value = [0.0, 0.0, 0.0];
@@ -1848,11 +1848,298 @@ pub fn acceleration_bias_at(
     kin: &Kinematics,
     qd_a: &[Real; NA],
 ) -> Result<[Real; N], ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let value = [0.0, 0.0, 0.0];
     if !(::model_kernel::all_finite(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// The reduced mass matrix M_r = SᵀMS alone (the `mass` of [`reduced_dynamics`]).
+///
+/// Cost: 170 add, 388 mul, 0 div, 3 trig, 0 sqrt.
+pub fn reduced_mass_matrix(
+    _p: &Params,
+    q: &[Real; N],
+) -> Result<[[Real; NA]; NA], ModelError> {
+    if !::model_kernel::all_finite(q) {
+        return Err(ModelError::NonFinite);
+    }
+    let [q1, q2, q3] = *q;
+    let ([s_q1, s_q2, s_q3], [c_q1, c_q2, c_q3]) = ::model_kernel::sincos([q1, q2, q3]);
+    let t0 = 0.09983341664682815 * c_q1 * s_q2 - 0.9950041652780258 * s_q1;
+    let t1 = 0.09983341664682815 * s_q1 + 0.9950041652780258 * c_q1 * s_q2;
+    let t2 = 0.11111111111111116 + 0.8888888888888888 * c_q3;
+    let t3 = -0.2222222222222222 * c_q3;
+    let t4 = 0.2222222222222222 + t3 - 0.6666666666666666 * s_q3;
+    let t5 = 0.6666666666666666 * s_q3 + (0.2222222222222222 + t3);
+    let t6 = 0.4444444444444444 + 0.5555555555555556 * c_q3;
+    let t7 = -0.4444444444444444 * c_q3;
+    let t8 = 0.4444444444444444 + t7 - 0.3333333333333333 * s_q3;
+    let t9 = 0.3333333333333333 * s_q3 + (0.4444444444444444 + t7);
+    let t10 = t1 * t4 + (c_q1 * c_q2 * t2 + t0 * t5);
+    let t11 = 0.09983341664682815 * c_q2 * t5
+        + (0.9950041652780258 * c_q2 * t4 - s_q2 * t2);
+    let t12 = 0.9950041652780258 * c_q2 * t9
+        + (0.09983341664682815 * c_q2 * t6 - s_q2 * t4);
+    let t13 = 0.09983341664682815 * c_q2 * t8
+        + (0.9950041652780258 * c_q2 * t6 - s_q2 * t5);
+    let t14 = 0.2 * c_q1 * c_q2 + 0.01 * c_q1 * s_q2;
+    let t15 = -0.2 * c_q2 * s_q1 - 0.01 * s_q1 * s_q2;
+    let t16 = 0.175 * t0 * t5 + 0.175 * t1 * t4
+        + (0.005 * t6 * t0 + 0.005 * c_q1 * c_q2 * t4
+            + (0.4 * c_q1 * c_q2 + 0.175 * c_q1 * c_q2 * t2 + 0.005 * t1 * t9));
+    let t17 = -0.9950041652780258 * c_q1 - 0.09983341664682815 * s_q1 * s_q2;
+    let t18 = 0.09983341664682815 * c_q1 - 0.9950041652780258 * s_q1 * s_q2;
+    let t19 = 0.175 * t4 * t18 + 0.175 * t5 * t17
+        + (0.005 * t6 * t17 - 0.005 * c_q2 * s_q1 * t4
+            + (-0.4 * c_q2 * s_q1 - 0.175 * c_q2 * s_q1 * t2 + 0.005 * t9 * t18));
+    let t20 = 0.9950041652780258 * c_q1 + 0.09983341664682815 * s_q1 * s_q2;
+    let t21 = 0.9950041652780258 * s_q1 * s_q2 - 0.09983341664682815 * c_q1;
+    let t22 = c_q1 * c_q2 * t4 + (t1 * t9 + t6 * t0);
+    let t23 = c_q1 * c_q2 * t5 + (t0 * t8 + t6 * t1);
+    let t24 = t5 * t20 + (c_q2 * s_q1 * t2 + t4 * t21);
+    let t25 = c_q2 * s_q1 * t4 + (t6 * t20 + t9 * t21);
+    let t26 = c_q2 * s_q1 * t5 + (t6 * t21 + t8 * t20);
+    let t27 = 0.01 * c_q1 * c_q2 - 0.2 * c_q1 * s_q2;
+    let t28 = 0.01 * c_q2 * s_q1 - 0.2 * s_q1 * s_q2;
+    let t29 = c_q1 * c_q1 + s_q1 * s_q1;
+    let t30 = 0.017470847913194927 * c_q1 * c_q2 * t5
+        + (-0.4 * c_q1 * s_q2 - 0.175 * c_q1 * s_q2 * t2)
+        + (0.0004991670832341407 * c_q1 * c_q2 * t6 - 0.005 * c_q1 * s_q2 * t4
+            + (0.17412572892365452 * c_q1 * c_q2 * t4
+                + 0.004975020826390129 * c_q1 * c_q2 * t9));
+    let t31 = 0.017470847913194927 * c_q2 * s_q1 * t5
+        + (-0.4 * s_q1 * s_q2 - 0.175 * s_q1 * s_q2 * t2)
+        + (0.0004991670832341407 * c_q2 * s_q1 * t6 - 0.005 * s_q1 * s_q2 * t4
+            + (0.17412572892365452 * c_q2 * s_q1 * t4
+                + 0.004975020826390129 * c_q2 * s_q1 * t9));
+    let t32 = c_q1 * t24 - s_q1 * t10;
+    let t33 = c_q1 * t25 - s_q1 * t22;
+    let t34 = c_q1 * t26 - s_q1 * t23;
+    let t35 = 0.0003 * t13 * t32 - 0.0004 * t11 * t33
+        + (0.0125 * t12 * t33 - 0.0004 * t12 * t32)
+        + (2.0 * t15 * t27
+            + (0.0001 * c_q2 * t29 - 0.0008 * s_q2 * t29 + 2.0 * t14 * t28)
+            + 1.2 * t30 * t19 + (1.2 * t31 * t16 + 0.002 * t11 * t32)
+            + (0.013 * t13 * t34 + 0.0002 * t12 * t34
+                + (0.0002 * t13 * t33 + 0.0003 * t11 * t34)));
+    let t36 = 0.3333333333333333 * c_q1 * c_q2
+        + (0.729891721283236 * c_q1 * s_q2 - 0.5967804990874651 * s_q1);
+    let t37 = 0.3333333333333333 * c_q2 * s_q1
+        + (0.5967804990874651 * c_q1 + 0.729891721283236 * s_q1 * s_q2);
+    let t38 = 0.729891721283236 * c_q2 - 0.3333333333333333 * s_q2;
+    let t39 = 0.2222222222222222 * s_q3;
+    let t40 = t39 - 0.6666666666666666 * c_q3;
+    let t41 = t39 + 0.6666666666666666 * c_q3;
+    let t42 = 0.3333333333333333 * c_q3 + 0.4444444444444444 * s_q3;
+    let t43 = 0.175 * t41 * t0 - 0.002777777777777778 * s_q3 * t0
+        + (0.005 * c_q1 * c_q2 * t40 - 0.15555555555555553 * c_q1 * c_q2 * s_q3
+            + (0.005 * t42 * t1 + 0.175 * t40 * t1));
+    let t44 = 0.175 * t41 * t20 - 0.002777777777777778 * s_q3 * t20
+        + (0.005 * c_q2 * s_q1 * t40 - 0.15555555555555553 * c_q2 * s_q1 * s_q3
+            + (0.005 * t42 * t21 + 0.175 * t40 * t21));
+    let t45 = t38 * t11 + (t36 * t10 + t37 * t24);
+    let t46 = t38 * t12 + (t36 * t22 + t37 * t25);
+    let t47 = t38 * t13 + (t36 * t23 + t37 * t26);
+    let t48 = 0.0003 * t11 * t47 + 0.0003 * t13 * t45
+        + (-0.0004 * t11 * t46 - 0.0004 * t12 * t45)
+        + (0.0125 * t12 * t46 + (1.2 * t43 * t19 + 1.2 * t44 * t16)
+            + (0.002 * t11 * t45 + 0.013 * t13 * t47
+                + (0.0002 * t12 * t47 + 0.0002 * t13 * t46)));
+    let t49 = -0.4 * c_q2 - 0.175 * c_q2 * t2 - 0.017470847913194927 * s_q2 * t5
+        + (-0.0004991670832341407 * s_q2 * t6 - 0.005 * c_q2 * t4
+            + (-0.17412572892365452 * s_q2 * t4 - 0.004975020826390129 * s_q2 * t9));
+    let t50 = 0.004975020826390129 * c_q2 * t42 + 0.017470847913194927 * c_q2 * t41
+        + (0.15555555555555553 * s_q2 * s_q3 - 0.0002773150462411893 * c_q2 * s_q3
+            + (0.17412572892365452 * c_q2 * t40 - 0.005 * s_q2 * t40));
+    let t51 = 0.0003 * t34 * t45 - 0.0004 * t32 * t46
+        + (0.0125 * t33 * t46 - 0.0004 * t33 * t45)
+        + (1.2 * t50 * t49 + 1.2 * t30 * t43 + (1.2 * t31 * t44 + 0.002 * t32 * t45)
+            + (0.013 * t34 * t47 + 0.0002 * t33 * t47
+                + (0.0002 * t34 * t46 + 0.0003 * t32 * t47)));
+    let value = [
+        [
+            1.2 * t16 * t16 + 1.2 * t19 * t19
+                + (0.0125 * t12 * t12
+                    + (2.0 * t15 * t15
+                        + (0.015 + 0.004 * s_q2 * s_q2
+                            + (0.0285 * c_q2 * c_q2 - 0.0004 * c_q2 * s_q2)
+                            + 2.0 * t14 * t14) + 0.002 * t11 * t11)
+                    + (0.013 * t13 * t13 + 0.0004 * t12 * t13
+                        + (0.0006 * t11 * t13 - 0.0008 * t11 * t12))),
+            t35,
+            t48,
+        ],
+        [
+            t35,
+            0.002 * t32 * t32 + 0.013 * t34 * t34
+                + (0.0004 * t33 * t34 + 0.0006 * t32 * t34)
+                + (0.0125 * t33 * t33 - 0.0008 * t32 * t33
+                    + (0.028 * t29 * t29
+                        + 2.0 * (-0.2 * c_q2 - 0.01 * s_q2) * (-0.2 * c_q2 - 0.01 * s_q2)
+                        + (2.0 * t27 * t27 + 2.0 * t28 * t28) + 1.2 * t30 * t30
+                        + (1.2 * t31 * t31 + 1.2 * t49 * t49))),
+            t51,
+        ],
+        [
+            t48,
+            t51,
+            1.2 * t44 * t44 + (1.2 * t50 * t50 + 1.2 * t43 * t43)
+                + (0.002 * t45 * t45 + 0.013 * t47 * t47)
+                + (0.0004 * t46 * t47 + 0.0006 * t45 * t47
+                    + (0.0125 * t46 * t46 - 0.0008 * t45 * t46)),
+        ],
+    ];
+    if !(::model_kernel::all_finite_rows(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`reduced_mass_matrix`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 170 add, 388 mul, 0 div, 0 trig, 0 sqrt.
+pub fn reduced_mass_matrix_at(
+    _p: &Params,
+    kin: &Kinematics,
+) -> Result<[[Real; NA]; NA], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) {
+        return Err(ModelError::NonFinite);
+    }
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let t0 = 0.09983341664682815 * c_q1 * s_q2 - 0.9950041652780258 * s_q1;
+    let t1 = 0.09983341664682815 * s_q1 + 0.9950041652780258 * c_q1 * s_q2;
+    let t2 = 0.11111111111111116 + 0.8888888888888888 * c_q3;
+    let t3 = -0.2222222222222222 * c_q3;
+    let t4 = 0.2222222222222222 + t3 - 0.6666666666666666 * s_q3;
+    let t5 = 0.6666666666666666 * s_q3 + (0.2222222222222222 + t3);
+    let t6 = 0.4444444444444444 + 0.5555555555555556 * c_q3;
+    let t7 = -0.4444444444444444 * c_q3;
+    let t8 = 0.4444444444444444 + t7 - 0.3333333333333333 * s_q3;
+    let t9 = 0.3333333333333333 * s_q3 + (0.4444444444444444 + t7);
+    let t10 = t1 * t4 + (c_q1 * c_q2 * t2 + t0 * t5);
+    let t11 = 0.09983341664682815 * c_q2 * t5
+        + (0.9950041652780258 * c_q2 * t4 - s_q2 * t2);
+    let t12 = 0.9950041652780258 * c_q2 * t9
+        + (0.09983341664682815 * c_q2 * t6 - s_q2 * t4);
+    let t13 = 0.09983341664682815 * c_q2 * t8
+        + (0.9950041652780258 * c_q2 * t6 - s_q2 * t5);
+    let t14 = 0.2 * c_q1 * c_q2 + 0.01 * c_q1 * s_q2;
+    let t15 = -0.2 * c_q2 * s_q1 - 0.01 * s_q1 * s_q2;
+    let t16 = 0.175 * t0 * t5 + 0.175 * t1 * t4
+        + (0.005 * t6 * t0 + 0.005 * c_q1 * c_q2 * t4
+            + (0.4 * c_q1 * c_q2 + 0.175 * c_q1 * c_q2 * t2 + 0.005 * t1 * t9));
+    let t17 = -0.9950041652780258 * c_q1 - 0.09983341664682815 * s_q1 * s_q2;
+    let t18 = 0.09983341664682815 * c_q1 - 0.9950041652780258 * s_q1 * s_q2;
+    let t19 = 0.175 * t4 * t18 + 0.175 * t5 * t17
+        + (0.005 * t6 * t17 - 0.005 * c_q2 * s_q1 * t4
+            + (-0.4 * c_q2 * s_q1 - 0.175 * c_q2 * s_q1 * t2 + 0.005 * t9 * t18));
+    let t20 = 0.9950041652780258 * c_q1 + 0.09983341664682815 * s_q1 * s_q2;
+    let t21 = 0.9950041652780258 * s_q1 * s_q2 - 0.09983341664682815 * c_q1;
+    let t22 = c_q1 * c_q2 * t4 + (t1 * t9 + t6 * t0);
+    let t23 = c_q1 * c_q2 * t5 + (t0 * t8 + t6 * t1);
+    let t24 = t5 * t20 + (c_q2 * s_q1 * t2 + t4 * t21);
+    let t25 = c_q2 * s_q1 * t4 + (t6 * t20 + t9 * t21);
+    let t26 = c_q2 * s_q1 * t5 + (t6 * t21 + t8 * t20);
+    let t27 = 0.01 * c_q1 * c_q2 - 0.2 * c_q1 * s_q2;
+    let t28 = 0.01 * c_q2 * s_q1 - 0.2 * s_q1 * s_q2;
+    let t29 = c_q1 * c_q1 + s_q1 * s_q1;
+    let t30 = 0.017470847913194927 * c_q1 * c_q2 * t5
+        + (-0.4 * c_q1 * s_q2 - 0.175 * c_q1 * s_q2 * t2)
+        + (0.0004991670832341407 * c_q1 * c_q2 * t6 - 0.005 * c_q1 * s_q2 * t4
+            + (0.17412572892365452 * c_q1 * c_q2 * t4
+                + 0.004975020826390129 * c_q1 * c_q2 * t9));
+    let t31 = 0.017470847913194927 * c_q2 * s_q1 * t5
+        + (-0.4 * s_q1 * s_q2 - 0.175 * s_q1 * s_q2 * t2)
+        + (0.0004991670832341407 * c_q2 * s_q1 * t6 - 0.005 * s_q1 * s_q2 * t4
+            + (0.17412572892365452 * c_q2 * s_q1 * t4
+                + 0.004975020826390129 * c_q2 * s_q1 * t9));
+    let t32 = c_q1 * t24 - s_q1 * t10;
+    let t33 = c_q1 * t25 - s_q1 * t22;
+    let t34 = c_q1 * t26 - s_q1 * t23;
+    let t35 = 0.0003 * t13 * t32 - 0.0004 * t11 * t33
+        + (0.0125 * t12 * t33 - 0.0004 * t12 * t32)
+        + (2.0 * t15 * t27
+            + (0.0001 * c_q2 * t29 - 0.0008 * s_q2 * t29 + 2.0 * t14 * t28)
+            + 1.2 * t30 * t19 + (1.2 * t31 * t16 + 0.002 * t11 * t32)
+            + (0.013 * t13 * t34 + 0.0002 * t12 * t34
+                + (0.0002 * t13 * t33 + 0.0003 * t11 * t34)));
+    let t36 = 0.3333333333333333 * c_q1 * c_q2
+        + (0.729891721283236 * c_q1 * s_q2 - 0.5967804990874651 * s_q1);
+    let t37 = 0.3333333333333333 * c_q2 * s_q1
+        + (0.5967804990874651 * c_q1 + 0.729891721283236 * s_q1 * s_q2);
+    let t38 = 0.729891721283236 * c_q2 - 0.3333333333333333 * s_q2;
+    let t39 = 0.2222222222222222 * s_q3;
+    let t40 = t39 - 0.6666666666666666 * c_q3;
+    let t41 = t39 + 0.6666666666666666 * c_q3;
+    let t42 = 0.3333333333333333 * c_q3 + 0.4444444444444444 * s_q3;
+    let t43 = 0.175 * t41 * t0 - 0.002777777777777778 * s_q3 * t0
+        + (0.005 * c_q1 * c_q2 * t40 - 0.15555555555555553 * c_q1 * c_q2 * s_q3
+            + (0.005 * t42 * t1 + 0.175 * t40 * t1));
+    let t44 = 0.175 * t41 * t20 - 0.002777777777777778 * s_q3 * t20
+        + (0.005 * c_q2 * s_q1 * t40 - 0.15555555555555553 * c_q2 * s_q1 * s_q3
+            + (0.005 * t42 * t21 + 0.175 * t40 * t21));
+    let t45 = t38 * t11 + (t36 * t10 + t37 * t24);
+    let t46 = t38 * t12 + (t36 * t22 + t37 * t25);
+    let t47 = t38 * t13 + (t36 * t23 + t37 * t26);
+    let t48 = 0.0003 * t11 * t47 + 0.0003 * t13 * t45
+        + (-0.0004 * t11 * t46 - 0.0004 * t12 * t45)
+        + (0.0125 * t12 * t46 + (1.2 * t43 * t19 + 1.2 * t44 * t16)
+            + (0.002 * t11 * t45 + 0.013 * t13 * t47
+                + (0.0002 * t12 * t47 + 0.0002 * t13 * t46)));
+    let t49 = -0.4 * c_q2 - 0.175 * c_q2 * t2 - 0.017470847913194927 * s_q2 * t5
+        + (-0.0004991670832341407 * s_q2 * t6 - 0.005 * c_q2 * t4
+            + (-0.17412572892365452 * s_q2 * t4 - 0.004975020826390129 * s_q2 * t9));
+    let t50 = 0.004975020826390129 * c_q2 * t42 + 0.017470847913194927 * c_q2 * t41
+        + (0.15555555555555553 * s_q2 * s_q3 - 0.0002773150462411893 * c_q2 * s_q3
+            + (0.17412572892365452 * c_q2 * t40 - 0.005 * s_q2 * t40));
+    let t51 = 0.0003 * t34 * t45 - 0.0004 * t32 * t46
+        + (0.0125 * t33 * t46 - 0.0004 * t33 * t45)
+        + (1.2 * t50 * t49 + 1.2 * t30 * t43 + (1.2 * t31 * t44 + 0.002 * t32 * t45)
+            + (0.013 * t34 * t47 + 0.0002 * t33 * t47
+                + (0.0002 * t34 * t46 + 0.0003 * t32 * t47)));
+    let value = [
+        [
+            1.2 * t16 * t16 + 1.2 * t19 * t19
+                + (0.0125 * t12 * t12
+                    + (2.0 * t15 * t15
+                        + (0.015 + 0.004 * s_q2 * s_q2
+                            + (0.0285 * c_q2 * c_q2 - 0.0004 * c_q2 * s_q2)
+                            + 2.0 * t14 * t14) + 0.002 * t11 * t11)
+                    + (0.013 * t13 * t13 + 0.0004 * t12 * t13
+                        + (0.0006 * t11 * t13 - 0.0008 * t11 * t12))),
+            t35,
+            t48,
+        ],
+        [
+            t35,
+            0.002 * t32 * t32 + 0.013 * t34 * t34
+                + (0.0004 * t33 * t34 + 0.0006 * t32 * t34)
+                + (0.0125 * t33 * t33 - 0.0008 * t32 * t33
+                    + (0.028 * t29 * t29
+                        + 2.0 * (-0.2 * c_q2 - 0.01 * s_q2) * (-0.2 * c_q2 - 0.01 * s_q2)
+                        + (2.0 * t27 * t27 + 2.0 * t28 * t28) + 1.2 * t30 * t30
+                        + (1.2 * t31 * t31 + 1.2 * t49 * t49))),
+            t51,
+        ],
+        [
+            t48,
+            t51,
+            1.2 * t44 * t44 + (1.2 * t50 * t50 + 1.2 * t43 * t43)
+                + (0.002 * t45 * t45 + 0.013 * t47 * t47)
+                + (0.0004 * t46 * t47 + 0.0006 * t45 * t47
+                    + (0.0125 * t46 * t46 - 0.0008 * t45 * t46)),
+        ],
+    ];
+    if !(::model_kernel::all_finite_rows(&value)) {
         return Err(ModelError::NonFinite);
     }
     Ok(value)
@@ -1866,7 +2153,7 @@ pub fn reduced_dynamics(
     q: &[Real; N],
     qd_a: &[Real; NA],
 ) -> Result<ReducedDynamics, ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [q1, q2, q3] = *q;
@@ -2129,7 +2416,7 @@ pub fn reduced_dynamics_at(
     kin: &Kinematics,
     qd_a: &[Real; NA],
 ) -> Result<ReducedDynamics, ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [q1_dot, q2_dot, q3_dot] = *qd_a;
@@ -2395,8 +2682,8 @@ pub fn inverse_dynamics(
     qd_a: &[Real; NA],
     qdd_a: &[Real; NA],
 ) -> Result<[Real; NA], ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a)
-        || !::model_kernel::all_finite(qdd_a)
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
     {
         return Err(ModelError::NonFinite);
     }
@@ -2529,8 +2816,8 @@ pub fn inverse_dynamics_at(
     qd_a: &[Real; NA],
     qdd_a: &[Real; NA],
 ) -> Result<[Real; NA], ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a)
-        || !::model_kernel::all_finite(qdd_a)
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
     {
         return Err(ModelError::NonFinite);
     }
@@ -2663,8 +2950,8 @@ pub fn forward_dynamics(
     qd_a: &[Real; NA],
     tau: &[Real; NA],
 ) -> Result<[Real; NA], ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a)
-        || !::model_kernel::all_finite(tau)
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(tau)
     {
         return Err(ModelError::NonFinite);
     }
@@ -2923,8 +3210,8 @@ pub fn forward_dynamics_at(
     qd_a: &[Real; NA],
     tau: &[Real; NA],
 ) -> Result<[Real; NA], ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a)
-        || !::model_kernel::all_finite(tau)
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(tau)
     {
         return Err(ModelError::NonFinite);
     }
@@ -3185,8 +3472,8 @@ pub fn constraint_forces(
     qd_a: &[Real; NA],
     qdd_a: &[Real; NA],
 ) -> Result<[Real; NC], ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a)
-        || !::model_kernel::all_finite(qdd_a)
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
     {
         return Err(ModelError::NonFinite);
     }
@@ -3206,13 +3493,289 @@ pub fn constraint_forces_at(
     qd_a: &[Real; NA],
     qdd_a: &[Real; NA],
 ) -> Result<[Real; NC], ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a)
-        || !::model_kernel::all_finite(qdd_a)
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
     {
         return Err(ModelError::NonFinite);
     }
     let value = [];
     if !(::model_kernel::all_finite(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`inverse_dynamics`] and [`constraint_forces`] of one motion in one body: (τ, λ).
+///
+/// Cost: 145 add, 205 mul, 0 div, 2 trig, 0 sqrt.
+pub fn inverse_dynamics_with_constraint_forces(
+    _p: &Params,
+    q: &[Real; N],
+    qd_a: &[Real; NA],
+    qdd_a: &[Real; NA],
+) -> Result<([Real; NA], [Real; NC]), ModelError> {
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
+    {
+        return Err(ModelError::NonFinite);
+    }
+    let [_, q2, q3] = *q;
+    let [q1_dot, q2_dot, q3_dot] = *qd_a;
+    let [q1_ddot, q2_ddot, q3_ddot] = *qdd_a;
+    let ([s_q2], [c_q2]) = ::model_kernel::sincos([q2]);
+    let w_upper_arm_x_1 = -q1_dot * s_q2;
+    let w_upper_arm_z = q1_dot * c_q2;
+    let dw_upper_arm_x_1 = -q1_ddot * s_q2 - q1_dot * q2_dot * c_q2;
+    let dw_upper_arm_z = q1_ddot * c_q2 - q1_dot * q2_dot * s_q2;
+    let a_upper_arm_x = -9.81 * s_q2;
+    let a_upper_arm_z = 9.81 * c_q2;
+    let ([s_q3], [c_q3]) = ::model_kernel::sincos([q3]);
+    let t0 = 0.11111111111111116 + 0.8888888888888888 * c_q3;
+    let t1 = -0.2222222222222222 * c_q3;
+    let t2 = 0.2222222222222222 + t1 - 0.6666666666666666 * s_q3;
+    let t3 = 0.6666666666666666 * s_q3 + (0.2222222222222222 + t1);
+    let t4 = 0.6666666666666666 * q3_dot;
+    let t5 = 0.6666666666666666 * q3_ddot;
+    let t6 = 0.19892683302915504 + 0.729891721283236 * s_q3 - 0.19892683302915504 * c_q3;
+    let t7 = 0.2432972404277453 - 0.2432972404277453 * c_q3 - 0.5967804990874651 * s_q3;
+    let t8 = w_upper_arm_x_1 * t0;
+    let t9 = q2_dot * t6;
+    let t10 = w_upper_arm_z * t7;
+    let t11 = -0.03327780554894272 * s_q3;
+    let t12 = 0.5971504992197159 * c_q3 + (0.3978536660583101 + t11);
+    let t13 = 0.4865944808554906 + 0.3316680550926753 * s_q3
+        - 0.38676106420866246 * c_q3;
+    let t14 = w_upper_arm_x_1 * t2;
+    let t15 = q2_dot * t12;
+    let t16 = w_upper_arm_z * t13;
+    let t17 = 0.3978536660583101 - 0.3316680550926753 * s_q3
+        - 0.49768708270513823 * c_q3;
+    let t18 = 0.5084096844225352 * c_q3 + (0.4865944808554906 + t11);
+    let t19 = w_upper_arm_x_1 * t3;
+    let t20 = q2_dot * t17;
+    let t21 = w_upper_arm_z * t18;
+    let t22 = t16 + (t14 + t15);
+    let t23 = t21 + (t19 + t20);
+    let t24 = t10 + (t8 + t9);
+    let t25 = a_upper_arm_x - 0.4 * q2_dot * q2_dot
+        - 0.4 * w_upper_arm_z * w_upper_arm_z;
+    let t26 = 0.4 * q2_dot * w_upper_arm_x_1 + 0.4 * dw_upper_arm_z;
+    let t27 = a_upper_arm_z - 0.4 * q2_ddot + 0.4 * w_upper_arm_z * w_upper_arm_x_1;
+    let w_forearm_x_1 = 0.3333333333333333 * q3_dot + t8 + (t9 + t10);
+    let w_forearm_y_1 = t4 + t14 + (t15 + t16);
+    let w_forearm_z_1 = t4 + t19 + (t20 + t21);
+    let dw_forearm_x_1 = 0.3333333333333333 * q3_ddot + t0 * dw_upper_arm_x_1
+        + (q2_ddot * t6 + dw_upper_arm_z * t7) + 0.6666666666666666 * q3_dot * t22
+        - 0.6666666666666666 * q3_dot * t23;
+    let dw_forearm_y_1 = t5 + q2_ddot * t12
+        + (dw_upper_arm_z * t13 + dw_upper_arm_x_1 * t2)
+        + 0.3333333333333333 * q3_dot * t23 - 0.6666666666666666 * q3_dot * t24;
+    let dw_forearm_z_1 = 0.6666666666666666 * q3_dot * t24
+        + (t5 + q2_ddot * t17 + (dw_upper_arm_z * t18 + dw_upper_arm_x_1 * t3)
+            - 0.3333333333333333 * q3_dot * t22);
+    let a_forearm_x_1 = t7 * t27 + (t0 * t25 + t6 * t26);
+    let a_forearm_y_1 = t13 * t27 + (t2 * t25 + t12 * t26);
+    let a_forearm_z_1 = t18 * t27 + (t3 * t25 + t17 * t26);
+    let t28 = w_forearm_z_1 * w_forearm_z_1;
+    let t29 = 0.002 * w_forearm_x_1 + 0.0003 * w_forearm_z_1 - 0.0004 * w_forearm_y_1;
+    let t30 = 0.0125 * w_forearm_y_1 + (0.0002 * w_forearm_z_1 - 0.0004 * w_forearm_x_1);
+    let t31 = 0.0003 * w_forearm_x_1 + (0.013 * w_forearm_z_1 + 0.0002 * w_forearm_y_1);
+    let t32 = 0.005 * w_forearm_x_1 - 0.175 * w_forearm_y_1;
+    let f_forearm_x_1 = 1.2 * w_forearm_y_1 * t32 + (1.2 * a_forearm_x_1 - 0.21 * t28)
+        - 0.006 * dw_forearm_z_1;
+    let f_forearm_y_1 = 0.21 * dw_forearm_z_1
+        + (1.2 * a_forearm_y_1 - 0.006 * t28 - 1.2 * w_forearm_x_1 * t32);
+    let f_forearm_z_1 = 0.006 * w_forearm_y_1 * w_forearm_z_1
+        + (1.2 * a_forearm_z_1 + 0.21 * w_forearm_x_1 * w_forearm_z_1)
+        + (0.006 * dw_forearm_x_1 - 0.21 * dw_forearm_y_1);
+    let n_forearm_x_1 = 0.00203 * dw_forearm_x_1
+        + (0.00105 * w_forearm_x_1 * w_forearm_z_1
+            + (0.006 * a_forearm_z_1 + 0.00003 * w_forearm_y_1 * w_forearm_z_1))
+        + (w_forearm_y_1 * t31 - w_forearm_z_1 * t30
+            + (0.0003 * dw_forearm_z_1 - 0.00145 * dw_forearm_y_1));
+    let n_forearm_y_1 = 0.04925 * dw_forearm_y_1
+        + (-0.21 * a_forearm_z_1 - 0.00105 * w_forearm_y_1 * w_forearm_z_1
+            - 0.03675 * w_forearm_x_1 * w_forearm_z_1)
+        + (w_forearm_z_1 * t29 - w_forearm_x_1 * t31
+            + (0.0002 * dw_forearm_z_1 - 0.00145 * dw_forearm_x_1));
+    let n_forearm_z_1 = -0.21 * w_forearm_x_1 * t32 - 0.006 * w_forearm_y_1 * t32
+        + (0.21 * a_forearm_y_1 - 0.006 * a_forearm_x_1 + w_forearm_x_1 * t30)
+        + (0.0002 * dw_forearm_y_1 - w_forearm_y_1 * t29
+            + (0.0003 * dw_forearm_x_1 + 0.04978 * dw_forearm_z_1));
+    let t33 = 0.004 * w_upper_arm_x_1 + (0.0008 * q2_dot + 0.0002 * w_upper_arm_z);
+    let t34 = 0.0008 * w_upper_arm_x_1 + (0.028 * q2_dot + 0.0001 * w_upper_arm_z);
+    let t35 = 0.0002 * w_upper_arm_x_1 + (0.0001 * q2_dot + 0.0285 * w_upper_arm_z);
+    let t36 = 0.2 * w_upper_arm_z - 0.01 * w_upper_arm_x_1;
+    let n_upper_arm_x_1 = -0.004 * q2_dot * w_upper_arm_x_1 - 0.0038 * dw_upper_arm_z
+        + (0.0042 * dw_upper_arm_x_1
+            + (0.0008 * q2_ddot - 0.0002 * q2_dot * w_upper_arm_z))
+        + (q2_dot * t35 - w_upper_arm_z * t34) + t0 * n_forearm_x_1
+        + (t2 * n_forearm_y_1 + t3 * n_forearm_z_1);
+    let n_upper_arm_y_1 = t12 * n_forearm_y_1 + t17 * n_forearm_z_1
+        + (-0.4 * t13 * f_forearm_y_1 - 0.4 * t18 * f_forearm_z_1
+            + (w_upper_arm_z * t33 - w_upper_arm_x_1 * t35
+                + (-0.02 * w_upper_arm_z * t36 - 0.4 * w_upper_arm_x_1 * t36
+                    + (0.02 * a_upper_arm_x + 0.0001 * dw_upper_arm_z
+                        + (0.0008 * dw_upper_arm_x_1
+                            + (0.1082 * q2_ddot - 0.4 * a_upper_arm_z))))
+                - 0.4 * t7 * f_forearm_x_1 + t6 * n_forearm_x_1));
+    let n_upper_arm_z_1 = t13 * n_forearm_y_1 + t18 * n_forearm_z_1
+        + (0.4 * t12 * f_forearm_y_1 + 0.4 * t17 * f_forearm_z_1
+            + (0.08 * q2_dot * w_upper_arm_x_1 + 0.1085 * dw_upper_arm_z
+                + (0.0001 * q2_ddot + 0.004 * q2_dot * w_upper_arm_z
+                    - 0.0038 * dw_upper_arm_x_1) + (w_upper_arm_x_1 * t34 - q2_dot * t33)
+                + 0.4 * t6 * f_forearm_x_1 + t7 * n_forearm_x_1));
+    let n_turret_z_1 = c_q2 * n_upper_arm_z_1
+        + (0.015 * q1_ddot - s_q2 * n_upper_arm_x_1);
+    let value = (
+        [
+            n_turret_z_1,
+            n_upper_arm_y_1,
+            0.6666666666666666 * n_forearm_z_1
+                + (0.3333333333333333 * n_forearm_x_1
+                    + 0.6666666666666666 * n_forearm_y_1),
+        ],
+        [],
+    );
+    if !(::model_kernel::all_finite(&value.0) && ::model_kernel::all_finite(&value.1)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`inverse_dynamics_with_constraint_forces`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 145 add, 205 mul, 0 div, 0 trig, 0 sqrt.
+pub fn inverse_dynamics_with_constraint_forces_at(
+    _p: &Params,
+    kin: &Kinematics,
+    qd_a: &[Real; NA],
+    qdd_a: &[Real; NA],
+) -> Result<([Real; NA], [Real; NC]), ModelError> {
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
+    {
+        return Err(ModelError::NonFinite);
+    }
+    let [q1_dot, q2_dot, q3_dot] = *qd_a;
+    let [q1_ddot, q2_ddot, q3_ddot] = *qdd_a;
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let w_upper_arm_x_1 = -q1_dot * s_q2;
+    let w_upper_arm_z = q1_dot * c_q2;
+    let dw_upper_arm_x_1 = -q1_ddot * s_q2 - q1_dot * q2_dot * c_q2;
+    let dw_upper_arm_z = q1_ddot * c_q2 - q1_dot * q2_dot * s_q2;
+    let a_upper_arm_x = -9.81 * s_q2;
+    let a_upper_arm_z = 9.81 * c_q2;
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let t0 = 0.11111111111111116 + 0.8888888888888888 * c_q3;
+    let t1 = -0.2222222222222222 * c_q3;
+    let t2 = 0.2222222222222222 + t1 - 0.6666666666666666 * s_q3;
+    let t3 = 0.6666666666666666 * s_q3 + (0.2222222222222222 + t1);
+    let t4 = 0.6666666666666666 * q3_dot;
+    let t5 = 0.6666666666666666 * q3_ddot;
+    let t6 = 0.19892683302915504 + 0.729891721283236 * s_q3 - 0.19892683302915504 * c_q3;
+    let t7 = 0.2432972404277453 - 0.2432972404277453 * c_q3 - 0.5967804990874651 * s_q3;
+    let t8 = w_upper_arm_x_1 * t0;
+    let t9 = q2_dot * t6;
+    let t10 = w_upper_arm_z * t7;
+    let t11 = -0.03327780554894272 * s_q3;
+    let t12 = 0.5971504992197159 * c_q3 + (0.3978536660583101 + t11);
+    let t13 = 0.4865944808554906 + 0.3316680550926753 * s_q3
+        - 0.38676106420866246 * c_q3;
+    let t14 = w_upper_arm_x_1 * t2;
+    let t15 = q2_dot * t12;
+    let t16 = w_upper_arm_z * t13;
+    let t17 = 0.3978536660583101 - 0.3316680550926753 * s_q3
+        - 0.49768708270513823 * c_q3;
+    let t18 = 0.5084096844225352 * c_q3 + (0.4865944808554906 + t11);
+    let t19 = w_upper_arm_x_1 * t3;
+    let t20 = q2_dot * t17;
+    let t21 = w_upper_arm_z * t18;
+    let t22 = t16 + (t14 + t15);
+    let t23 = t21 + (t19 + t20);
+    let t24 = t10 + (t8 + t9);
+    let t25 = a_upper_arm_x - 0.4 * q2_dot * q2_dot
+        - 0.4 * w_upper_arm_z * w_upper_arm_z;
+    let t26 = 0.4 * q2_dot * w_upper_arm_x_1 + 0.4 * dw_upper_arm_z;
+    let t27 = a_upper_arm_z - 0.4 * q2_ddot + 0.4 * w_upper_arm_z * w_upper_arm_x_1;
+    let w_forearm_x_1 = 0.3333333333333333 * q3_dot + t8 + (t9 + t10);
+    let w_forearm_y_1 = t4 + t14 + (t15 + t16);
+    let w_forearm_z_1 = t4 + t19 + (t20 + t21);
+    let dw_forearm_x_1 = 0.3333333333333333 * q3_ddot + t0 * dw_upper_arm_x_1
+        + (q2_ddot * t6 + dw_upper_arm_z * t7) + 0.6666666666666666 * q3_dot * t22
+        - 0.6666666666666666 * q3_dot * t23;
+    let dw_forearm_y_1 = t5 + q2_ddot * t12
+        + (dw_upper_arm_z * t13 + dw_upper_arm_x_1 * t2)
+        + 0.3333333333333333 * q3_dot * t23 - 0.6666666666666666 * q3_dot * t24;
+    let dw_forearm_z_1 = 0.6666666666666666 * q3_dot * t24
+        + (t5 + q2_ddot * t17 + (dw_upper_arm_z * t18 + dw_upper_arm_x_1 * t3)
+            - 0.3333333333333333 * q3_dot * t22);
+    let a_forearm_x_1 = t7 * t27 + (t0 * t25 + t6 * t26);
+    let a_forearm_y_1 = t13 * t27 + (t2 * t25 + t12 * t26);
+    let a_forearm_z_1 = t18 * t27 + (t3 * t25 + t17 * t26);
+    let t28 = w_forearm_z_1 * w_forearm_z_1;
+    let t29 = 0.002 * w_forearm_x_1 + 0.0003 * w_forearm_z_1 - 0.0004 * w_forearm_y_1;
+    let t30 = 0.0125 * w_forearm_y_1 + (0.0002 * w_forearm_z_1 - 0.0004 * w_forearm_x_1);
+    let t31 = 0.0003 * w_forearm_x_1 + (0.013 * w_forearm_z_1 + 0.0002 * w_forearm_y_1);
+    let t32 = 0.005 * w_forearm_x_1 - 0.175 * w_forearm_y_1;
+    let f_forearm_x_1 = 1.2 * w_forearm_y_1 * t32 + (1.2 * a_forearm_x_1 - 0.21 * t28)
+        - 0.006 * dw_forearm_z_1;
+    let f_forearm_y_1 = 0.21 * dw_forearm_z_1
+        + (1.2 * a_forearm_y_1 - 0.006 * t28 - 1.2 * w_forearm_x_1 * t32);
+    let f_forearm_z_1 = 0.006 * w_forearm_y_1 * w_forearm_z_1
+        + (1.2 * a_forearm_z_1 + 0.21 * w_forearm_x_1 * w_forearm_z_1)
+        + (0.006 * dw_forearm_x_1 - 0.21 * dw_forearm_y_1);
+    let n_forearm_x_1 = 0.00203 * dw_forearm_x_1
+        + (0.00105 * w_forearm_x_1 * w_forearm_z_1
+            + (0.006 * a_forearm_z_1 + 0.00003 * w_forearm_y_1 * w_forearm_z_1))
+        + (w_forearm_y_1 * t31 - w_forearm_z_1 * t30
+            + (0.0003 * dw_forearm_z_1 - 0.00145 * dw_forearm_y_1));
+    let n_forearm_y_1 = 0.04925 * dw_forearm_y_1
+        + (-0.21 * a_forearm_z_1 - 0.00105 * w_forearm_y_1 * w_forearm_z_1
+            - 0.03675 * w_forearm_x_1 * w_forearm_z_1)
+        + (w_forearm_z_1 * t29 - w_forearm_x_1 * t31
+            + (0.0002 * dw_forearm_z_1 - 0.00145 * dw_forearm_x_1));
+    let n_forearm_z_1 = -0.21 * w_forearm_x_1 * t32 - 0.006 * w_forearm_y_1 * t32
+        + (0.21 * a_forearm_y_1 - 0.006 * a_forearm_x_1 + w_forearm_x_1 * t30)
+        + (0.0002 * dw_forearm_y_1 - w_forearm_y_1 * t29
+            + (0.0003 * dw_forearm_x_1 + 0.04978 * dw_forearm_z_1));
+    let t33 = 0.004 * w_upper_arm_x_1 + (0.0008 * q2_dot + 0.0002 * w_upper_arm_z);
+    let t34 = 0.0008 * w_upper_arm_x_1 + (0.028 * q2_dot + 0.0001 * w_upper_arm_z);
+    let t35 = 0.0002 * w_upper_arm_x_1 + (0.0001 * q2_dot + 0.0285 * w_upper_arm_z);
+    let t36 = 0.2 * w_upper_arm_z - 0.01 * w_upper_arm_x_1;
+    let n_upper_arm_x_1 = -0.004 * q2_dot * w_upper_arm_x_1 - 0.0038 * dw_upper_arm_z
+        + (0.0042 * dw_upper_arm_x_1
+            + (0.0008 * q2_ddot - 0.0002 * q2_dot * w_upper_arm_z))
+        + (q2_dot * t35 - w_upper_arm_z * t34) + t0 * n_forearm_x_1
+        + (t2 * n_forearm_y_1 + t3 * n_forearm_z_1);
+    let n_upper_arm_y_1 = t12 * n_forearm_y_1 + t17 * n_forearm_z_1
+        + (-0.4 * t13 * f_forearm_y_1 - 0.4 * t18 * f_forearm_z_1
+            + (w_upper_arm_z * t33 - w_upper_arm_x_1 * t35
+                + (-0.02 * w_upper_arm_z * t36 - 0.4 * w_upper_arm_x_1 * t36
+                    + (0.02 * a_upper_arm_x + 0.0001 * dw_upper_arm_z
+                        + (0.0008 * dw_upper_arm_x_1
+                            + (0.1082 * q2_ddot - 0.4 * a_upper_arm_z))))
+                - 0.4 * t7 * f_forearm_x_1 + t6 * n_forearm_x_1));
+    let n_upper_arm_z_1 = t13 * n_forearm_y_1 + t18 * n_forearm_z_1
+        + (0.4 * t12 * f_forearm_y_1 + 0.4 * t17 * f_forearm_z_1
+            + (0.08 * q2_dot * w_upper_arm_x_1 + 0.1085 * dw_upper_arm_z
+                + (0.0001 * q2_ddot + 0.004 * q2_dot * w_upper_arm_z
+                    - 0.0038 * dw_upper_arm_x_1) + (w_upper_arm_x_1 * t34 - q2_dot * t33)
+                + 0.4 * t6 * f_forearm_x_1 + t7 * n_forearm_x_1));
+    let n_turret_z_1 = c_q2 * n_upper_arm_z_1
+        + (0.015 * q1_ddot - s_q2 * n_upper_arm_x_1);
+    let value = (
+        [
+            n_turret_z_1,
+            n_upper_arm_y_1,
+            0.6666666666666666 * n_forearm_z_1
+                + (0.3333333333333333 * n_forearm_x_1
+                    + 0.6666666666666666 * n_forearm_y_1),
+        ],
+        [],
+    );
+    if !(::model_kernel::all_finite(&value.0) && ::model_kernel::all_finite(&value.1)) {
         return Err(ModelError::NonFinite);
     }
     Ok(value)
@@ -3679,7 +4242,7 @@ pub fn tip_jdot_qd(
     q: &[Real; N],
     qd_a: &[Real; NA],
 ) -> Result<[Real; 3], ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [q1, q2, q3] = *q;
@@ -3784,7 +4347,7 @@ pub fn tip_jdot_qd_at(
     kin: &Kinematics,
     qd_a: &[Real; NA],
 ) -> Result<[Real; 3], ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [q1_dot, q2_dot, q3_dot] = *qd_a;

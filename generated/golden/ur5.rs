@@ -4868,7 +4868,7 @@ pub fn passive_coordinates_in(
     guess: &[Real; N],
     _modes: &[Branch; NL],
 ) -> Result<[Real; N], ModelError> {
-    if !::model_kernel::all_finite(qa) || !::model_kernel::all_finite(guess) {
+    if !::model_kernel::all_finite(qa) | !::model_kernel::all_finite(guess) {
         return Err(ModelError::NonFinite);
     }
     let [q1, q2, q3, q4, q5, q6] = *qa;
@@ -4950,7 +4950,7 @@ pub fn full_velocity(
     q: &[Real; N],
     qd_a: &[Real; NA],
 ) -> Result<[Real; N], ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [q1_dot, q2_dot, q3_dot, q4_dot, q5_dot, q6_dot] = *qd_a;
@@ -4969,7 +4969,7 @@ pub fn full_velocity_at(
     kin: &Kinematics,
     qd_a: &[Real; NA],
 ) -> Result<[Real; N], ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [q1_dot, q2_dot, q3_dot, q4_dot, q5_dot, q6_dot] = *qd_a;
@@ -4987,7 +4987,7 @@ pub fn acceleration_bias(
     q: &[Real; N],
     qd_a: &[Real; NA],
 ) -> Result<[Real; N], ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let value = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
@@ -5005,11 +5005,763 @@ pub fn acceleration_bias_at(
     kin: &Kinematics,
     qd_a: &[Real; NA],
 ) -> Result<[Real; N], ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let value = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
     if !(::model_kernel::all_finite(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// The reduced mass matrix M_r = SᵀMS alone (the `mass` of [`reduced_dynamics`]).
+///
+/// Cost: 446 add, 723 mul, 0 div, 6 trig, 0 sqrt.
+pub fn reduced_mass_matrix(
+    _p: &Params,
+    q: &[Real; N],
+) -> Result<[[Real; NA]; NA], ModelError> {
+    if !::model_kernel::all_finite(q) {
+        return Err(ModelError::NonFinite);
+    }
+    let [q1, q2, q3, q4, q5, q6] = *q;
+    let ([s_q1, s_q2, s_q3, s_q4, s_q5, s_q6], [c_q1, c_q2, c_q3, c_q4, c_q5, c_q6]) = ::model_kernel::sincos([
+        q1,
+        q2,
+        q3,
+        q4,
+        q5,
+        q6,
+    ]);
+    let t0 = -0.425 * c_q1 * c_q2;
+    let t1 = c_q1 * c_q2 * c_q3 - c_q1 * s_q2 * s_q3;
+    let t2 = -c_q1 * c_q2 * s_q3 - c_q1 * c_q3 * s_q2;
+    let t3 = c_q2 * s_q3 + c_q3 * s_q2;
+    let t4 = c_q2 * c_q3 - s_q2 * s_q3;
+    let t5 = -0.39225 * c_q1 * c_q2 * c_q3;
+    let t6 = 0.39225 * c_q1 * s_q2 * s_q3;
+    let t7 = 0.10915 * s_q1;
+    let t8 = 0.10915 * c_q1;
+    let t9 = c_q4 * t1 + s_q4 * t2;
+    let t10 = c_q4 * t2;
+    let t11 = t10 - s_q4 * t1;
+    let t12 = c_q4 * t3 + s_q4 * t4;
+    let t13 = c_q4 * t4;
+    let t14 = t13 - s_q4 * t3;
+    let t15 = s_q4 * t3 - c_q4 * t4;
+    let t16 = c_q5 * s_q1 - s_q5 * t9;
+    let t17 = s_q6 * t14 + c_q5 * c_q6 * t12;
+    let t18 = c_q6 * t14 - c_q5 * s_q6 * t12;
+    let t19 = c_q1 * c_q1;
+    let t20 = s_q1 * s_q1;
+    let t21 = 0.11336 * s_q1 - 0.2125 * c_q1 * c_q2;
+    let t22 = 0.11336 * c_q1 + 0.2125 * c_q2 * s_q1;
+    let t23 = s_q2 * s_q2;
+    let t24 = c_q2 * c_q2;
+    let t25 = 0.0265 * s_q1 + t0
+        + (0.24225 * c_q1 * s_q2 * s_q3 - 0.24225 * c_q1 * c_q2 * c_q3);
+    let t26 = 0.425 * c_q2 * s_q1;
+    let t27 = 0.0265 * c_q1 + t26
+        + (0.24225 * c_q2 * c_q3 * s_q1 - 0.24225 * s_q1 * s_q2 * s_q3);
+    let t28 = 0.10735 * s_q1 + t0 + (t5 + t6)
+        + (0.01634 * s_q4 * t1 - 0.01634 * c_q4 * t2);
+    let t29 = s_q1 * s_q2 * s_q3 - c_q2 * c_q3 * s_q1;
+    let t30 = c_q2 * s_q1 * s_q3 + c_q3 * s_q1 * s_q2;
+    let t31 = -0.39225 * s_q1 * s_q2 * s_q3;
+    let t32 = 0.39225 * c_q2 * c_q3 * s_q1;
+    let t33 = 0.10735 * c_q1 + t26 - 0.01634 * c_q4 * t30
+        + (t31 + t32 + 0.01634 * s_q4 * t29);
+    let t34 = t12 * t12;
+    let t35 = 0.01634 * c_q5 * s_q1 + t5 + (t6 + (t7 + t0))
+        + (0.09285 * s_q4 * t1 - 0.09285 * c_q4 * t2) - 0.01634 * s_q5 * t9;
+    let t36 = s_q4 * t30 + c_q4 * t29;
+    let t37 = 0.01634 * c_q1 * c_q5 + t31 - 0.09285 * c_q4 * t30
+        + (t32 + (t8 + t26) + 0.09285 * s_q4 * t29) - 0.01634 * s_q5 * t36;
+    let t38 = t15 * t15;
+    let t39 = c_q5 * c_q5;
+    let t40 = s_q5 * s_q5;
+    let t41 = 0.081141 * c_q5 * s_q1 + t5 + (t6 + (t7 + t0))
+        + (0.09465 * s_q4 * t1 - 0.09465 * c_q4 * t2) - 0.081141 * s_q5 * t9;
+    let t42 = 0.081141 * c_q1 * c_q5 + t31 - 0.09465 * c_q4 * t30
+        + (t32 + (t8 + t26) + 0.09465 * s_q4 * t29) - 0.081141 * s_q5 * t36;
+    let t43 = c_q2 * c_q3 * s_q1 - s_q1 * s_q2 * s_q3;
+    let t44 = -c_q2 * s_q1 * s_q3 - c_q3 * s_q1 * s_q2;
+    let t45 = c_q4 * t43 + s_q4 * t44;
+    let t46 = c_q4 * t44;
+    let t47 = t46 - s_q4 * t43;
+    let t48 = s_q4 * t1 - c_q4 * t2;
+    let t49 = s_q4 * t43 - c_q4 * t44;
+    let t50 = s_q1 * s_q5 + c_q5 * t9;
+    let t51 = c_q5 * t45 - c_q1 * s_q5;
+    let t52 = -c_q1 * c_q5 - s_q5 * t45;
+    let t53 = s_q6 * t11 + c_q6 * t50;
+    let t54 = c_q6 * t11 - s_q6 * t50;
+    let t55 = s_q6 * t47 + c_q6 * t51;
+    let t56 = c_q6 * t47 - s_q6 * t51;
+    let t57 = 0.425 * c_q1 * s_q2;
+    let t58 = 0.24225 * c_q1 * c_q3 * s_q2;
+    let t59 = 0.24225 * c_q1 * c_q2 * s_q3;
+    let t60 = t59 + (t57 + t58);
+    let t61 = 0.425 * s_q1 * s_q2;
+    let t62 = 0.24225 * c_q3 * s_q1 * s_q2;
+    let t63 = 0.24225 * c_q2 * s_q1 * s_q3;
+    let t64 = t63 + (t61 + t62);
+    let t65 = s_q1 * t1 - c_q1 * t43;
+    let t66 = s_q1 * t2 - c_q1 * t44;
+    let t67 = 0.004095 * t3 * t65;
+    let t68 = 0.031216803515624995 * t4 * t66;
+    let t69 = c_q1 * s_q2 * s_q3 - c_q1 * c_q2 * c_q3;
+    let t70 = 0.39225 * c_q1 * c_q2 * s_q3;
+    let t71 = 0.39225 * c_q1 * c_q3 * s_q2;
+    let t72 = 0.01634 * s_q4 * t2;
+    let t73 = -0.01634 * c_q4 * t69;
+    let t74 = t71 + (t57 + t70) + (t72 + t73);
+    let t75 = 0.39225 * c_q2 * s_q1 * s_q3;
+    let t76 = 0.39225 * c_q3 * s_q1 * s_q2;
+    let t77 = 0.01634 * s_q4 * t44;
+    let t78 = -0.01634 * c_q4 * t29;
+    let t79 = t76 + (t61 + t75) + (t77 + t78);
+    let t80 = s_q1 * t9 - c_q1 * t45;
+    let t81 = s_q1 * t11 - c_q1 * t47;
+    let t82 = 0.002013889583333333 * t12 * t80;
+    let t83 = 0.002013889583333333 * t14 * t81;
+    let t84 = t10 + s_q4 * t69;
+    let t85 = -0.09465 * c_q4 * t69;
+    let t86 = 0.09465 * s_q4 * t2;
+    let t87 = -0.01634 * s_q5 * t84;
+    let t88 = 0.09285 * s_q4 * t2;
+    let t89 = -0.09285 * c_q4 * t69;
+    let t90 = t87 + (t71 + (t57 + t70) + (t88 + t89));
+    let t91 = t46 + s_q4 * t29;
+    let t92 = -0.09465 * c_q4 * t29;
+    let t93 = 0.09465 * s_q4 * t44;
+    let t94 = -0.01634 * s_q5 * t91;
+    let t95 = -0.09285 * c_q4 * t29;
+    let t96 = 0.09285 * s_q4 * t44;
+    let t97 = t94 + (t76 + (t61 + t75) + (t95 + t96));
+    let t98 = s_q1 * t50 - c_q1 * t51;
+    let t99 = s_q1 * t16 - c_q1 * t52;
+    let t100 = s_q1 * t48 - c_q1 * t49;
+    let t101 = 0.0018310395833333333 * c_q5 * t12 * t98;
+    let t102 = 0.0021942 * t15 * t100;
+    let t103 = -0.081141 * s_q5 * t84;
+    let t104 = t103 + (t71 + (t57 + t70) + (t85 + t86));
+    let t105 = -0.081141 * s_q5 * t91;
+    let t106 = t105 + (t76 + (t61 + t75) + (t92 + t93));
+    let t107 = s_q1 * t53 - c_q1 * t55;
+    let t108 = s_q1 * t54 - c_q1 * t56;
+    let t109 = 0.00008062475833333332 * t17 * t107;
+    let t110 = 0.00008062475833333332 * t18 * t108;
+    let t111 = -0.001963156770833333 * s_q5 * t12 * t99;
+    let t112 = 0.1879 * t42 * t104 + (t68 + 2.33 * t25 * t64 + t82)
+        + (t83 + t102 + (1.219 * t28 * t79 + 1.219 * t33 * t74)) + t109
+        + (t110
+            + (t101 + t111
+                + (2.33 * t27 * t60
+                    + (1.7835125 * c_q1 * s_q2 * t22 + 1.7835125 * s_q1 * s_q2 * t21
+                        + t67) + 1.219 * t35 * t97
+                    + (1.219 * t37 * t90 + 0.1879 * t41 * t106))));
+    let t113 = t58 + t59;
+    let t114 = t62 + t63;
+    let t115 = t73 + (t70 + t71 + t72);
+    let t116 = t78 + (t75 + t76 + t77);
+    let t117 = t87 + (t89 + (t70 + t71 + t88));
+    let t118 = t94 + (t96 + (t75 + t76 + t95));
+    let t119 = t103 + (t86 + (t70 + t71 + t85));
+    let t120 = t105 + (t93 + (t75 + t76 + t92));
+    let t121 = 0.1879 * t41 * t120 + 0.1879 * t42 * t119
+        + (t82 + t83 + (t102 + 1.219 * t28 * t116)) + t109
+        + (t110
+            + (1.219 * t33 * t115 + (2.33 * t113 * t27 + 2.33 * t114 * t25 + (t67 + t68))
+                + t101 + (t111 + (1.219 * t35 * t118 + 1.219 * t37 * t117))));
+    let t122 = t72 + 0.01634 * c_q4 * t1;
+    let t123 = t77 + 0.01634 * c_q4 * t43;
+    let t124 = t88 + 0.09285 * c_q4 * t1 - 0.01634 * s_q5 * t11;
+    let t125 = t96 + 0.09285 * c_q4 * t43 - 0.01634 * s_q5 * t47;
+    let t126 = t86 + 0.09465 * c_q4 * t1 - 0.081141 * s_q5 * t11;
+    let t127 = t93 + 0.09465 * c_q4 * t43 - 0.081141 * s_q5 * t47;
+    let t128 = 1.219 * t35 * t125 + 1.219 * t37 * t124
+        + (0.1879 * t41 * t127 + 0.1879 * t42 * t126) + t109
+        + (t110
+            + (t82 + t83 + (t102 + (1.219 * t122 * t33 + 1.219 * t123 * t28))
+                + (t101 + t111)));
+    let t129 = -0.01634 * s_q1 * s_q5 - 0.01634 * c_q5 * t9;
+    let t130 = 0.01634 * c_q1 * s_q5 - 0.01634 * c_q5 * t45;
+    let t131 = t49 * t51 + (c_q5 * t12 * t15 + t48 * t50);
+    let t132 = t49 * t52 + (t48 * t16 - s_q5 * t12 * t15);
+    let t133 = t49 * t49 + (t38 + t48 * t48);
+    let t134 = -0.081141 * s_q1 * s_q5 - 0.081141 * c_q5 * t9;
+    let t135 = 0.081141 * c_q1 * s_q5 - 0.081141 * c_q5 * t45;
+    let t136 = t49 * t55 + (t15 * t17 + t48 * t53);
+    let t137 = t49 * t56 + (t15 * t18 + t48 * t54);
+    let t138 = 0.1879 * t41 * t135 + 0.1879 * t42 * t134
+        - 0.001963156770833333 * s_q5 * t12 * t132
+        + (0.0018310395833333333 * c_q5 * t12 * t131
+            + (0.0021942 * t15 * t133 + (1.219 * t35 * t130 + 1.219 * t37 * t129)))
+        + (0.00008062475833333332 * t17 * t136 + 0.00008062475833333332 * t18 * t137);
+    let t139 = t52 * t55 + (t16 * t53 - s_q5 * t12 * t17);
+    let t140 = t52 * t56 + (t16 * t54 - s_q5 * t12 * t18);
+    let t141 = t52 * t52 + (t40 * t34 + t16 * t16);
+    let t142 = 0.00008062475833333332 * t18 * t140
+        + (0.00008062475833333332 * t17 * t139 - 0.0001321171875 * s_q5 * t12 * t141);
+    let t143 = (t19 + t20) * (t19 + t20);
+    let t144 = -0.425 * c_q2;
+    let t145 = -0.24225 * c_q2 * c_q3;
+    let t146 = 0.24225 * s_q2 * s_q3;
+    let t147 = t146 + (t144 + t145);
+    let t148 = 0.004095 * t65 * t65;
+    let t149 = 0.031216803515624995 * t66 * t66;
+    let t150 = -c_q2 * s_q3 - c_q3 * s_q2;
+    let t151 = 0.39225 * s_q2 * s_q3;
+    let t152 = -0.39225 * c_q2 * c_q3;
+    let t153 = 0.01634 * s_q4 * t4;
+    let t154 = -0.01634 * c_q4 * t150;
+    let t155 = t152 + (t144 + t151) + (t153 + t154);
+    let t156 = 0.002013889583333333 * t80 * t80;
+    let t157 = 0.002013889583333333 * t81 * t81;
+    let t158 = t13 + s_q4 * t150;
+    let t159 = -0.09465 * c_q4 * t150;
+    let t160 = 0.09465 * s_q4 * t4;
+    let t161 = -0.01634 * s_q5 * t158;
+    let t162 = 0.09285 * s_q4 * t4;
+    let t163 = -0.09285 * c_q4 * t150;
+    let t164 = t161 + (t152 + (t144 + t151) + (t162 + t163));
+    let t165 = 0.0018310395833333333 * t98 * t98;
+    let t166 = 0.0021942 * t100 * t100;
+    let t167 = -0.081141 * s_q5 * t158;
+    let t168 = t167 + (t152 + (t144 + t151) + (t159 + t160));
+    let t169 = 0.00008062475833333332 * t107 * t107;
+    let t170 = 0.00008062475833333332 * t108 * t108;
+    let t171 = 0.001963156770833333 * t99 * t99;
+    let t172 = t145 + t146;
+    let t173 = t154 + (t151 + t152 + t153);
+    let t174 = 0.033411003515624996 * t143;
+    let t175 = t161 + (t163 + (t151 + t152 + t162));
+    let t176 = t167 + (t160 + (t151 + t152 + t159));
+    let t177 = t171 + (t156 + t157 + (t166 + 1.219 * t90 * t117)) + t169
+        + (t170
+            + (1.219 * t97 * t118 + 0.1879 * t104 * t119
+                + (0.1879 * t106 * t120 + (1.219 * t74 * t115 + 1.219 * t79 * t116))
+                + (1.219 * t164 * t175 + 0.1879 * t168 * t176
+                    + (t148 + t149
+                        + (1.219 * t155 * t173
+                            + (t174 + 2.33 * t172 * t147
+                                + (2.33 * t113 * t60 + 2.33 * t114 * t64)))) + t165)));
+    let t178 = 0.01634 * c_q4 * t3 + t153;
+    let t179 = 0.0021942 * t143;
+    let t180 = 0.09285 * c_q4 * t3 + t162 - 0.01634 * s_q5 * t14;
+    let t181 = 0.09465 * c_q4 * t3 + t160 - 0.081141 * s_q5 * t14;
+    let t182 = t171
+        + (0.1879 * t168 * t181 + (1.219 * t122 * t74 + 1.219 * t123 * t79)
+            + (t156 + t157)) + t169
+        + (t170
+            + (t166 + 1.219 * t90 * t124 + (1.219 * t97 * t125 + 0.1879 * t104 * t126)
+                + (0.1879 * t106 * t127
+                    + (t179 + 1.219 * t178 * t155 + 1.219 * t164 * t180) + t165)));
+    let t183 = 0.0018310395833333333 * t98 * t131;
+    let t184 = 0.0021942 * t100 * t133;
+    let t185 = 0.00008062475833333332 * t107 * t136;
+    let t186 = 0.00008062475833333332 * t108 * t137;
+    let t187 = 0.001963156770833333 * t99 * t132;
+    let t188 = 0.1879 * t104 * t134 + 0.1879 * t106 * t135 + t183
+        + (t187
+            + (-0.01991846 * c_q5 * t12 * t164 - 0.0152463939 * c_q5 * t12 * t168 + t184
+                + (1.219 * t90 * t129 + 1.219 * t97 * t130))) + (t185 + t186);
+    let t189 = 0.00008062475833333332 * t108 * t140
+        + (0.0001321171875 * t99 * t141 + 0.00008062475833333332 * t107 * t139);
+    let t190 = t171
+        + (0.1879 * t176 * t181 + (1.219 * t122 * t115 + 1.219 * t123 * t116)
+            + (t156 + t157)) + t169
+        + (t170
+            + (t166 + 1.219 * t117 * t124 + (1.219 * t118 * t125 + 0.1879 * t119 * t126)
+                + (0.1879 * t120 * t127
+                    + (t179 + 1.219 * t178 * t173 + 1.219 * t175 * t180) + t165)));
+    let t191 = 0.1879 * t119 * t134 + 0.1879 * t120 * t135 + t183
+        + (t187
+            + (-0.01991846 * c_q5 * t12 * t175 - 0.0152463939 * c_q5 * t12 * t176 + t184
+                + (1.219 * t117 * t129 + 1.219 * t118 * t130))) + (t185 + t186);
+    let t192 = 0.1879 * t126 * t134 + 0.1879 * t127 * t135 + t183
+        + (t187
+            + (-0.01991846 * c_q5 * t12 * t180 - 0.0152463939 * c_q5 * t12 * t181 + t184
+                + (1.219 * t124 * t129 + 1.219 * t125 * t130))) + (t185 + t186);
+    let t193 = 0.00008062475833333332 * t137 * t140
+        + (0.0001321171875 * t132 * t141 + 0.00008062475833333332 * t136 * t139);
+    let value = [
+        [
+            2.33 * t25 * t25 + 2.33 * t27 * t27
+                + (0.002013889583333333 * t34 + 0.001963156770833333 * t40 * t34)
+                + 1.219 * t35 * t35 + (1.219 * t37 * t37 + 0.1879 * t41 * t41)
+                + (0.1879 * t42 * t42
+                    + (0.002013889583333333 * t14 * t14
+                        + 0.0018310395833333333 * t39 * t34 + 1.219 * t28 * t28)
+                    + (1.219 * t33 * t33 + 0.00008062475833333332 * t17 * t17
+                        + (0.00008062475833333332 * t18 * t18
+                            + (0.00001378213 * t19 + 0.00001378213 * t20
+                                + 0.004095 * t3 * t3
+                                + (0.13388583541666665 * t24
+                                    + (0.01040625 + 0.0151074 * t23) + 8.393 * t21 * t21)
+                                + (8.393 * t22 * t22 + 0.031216803515624995 * t4 * t4
+                                    + 0.0021942 * t38))))),
+            t112,
+            t121,
+            t128,
+            t138,
+            t142,
+        ],
+        [
+            t112,
+            0.1879 * t168 * t168
+                + (2.33 * t147 * t147
+                    + (0.37899640625 * t24 + 0.37899640625 * t19 * t23
+                        + (0.37899640625 * t20 * t23 + 0.16729683893229166 * t143))
+                    + t148) + (t149 + 1.219 * t155 * t155 + t156)
+                + (t157 + t166 + (1.219 * t90 * t90 + 1.219 * t97 * t97)) + t169
+                + (t170
+                    + (0.1879 * t104 * t104 + 0.1879 * t106 * t106
+                        + (2.33 * t60 * t60 + 2.33 * t64 * t64 + 1.219 * t74 * t74
+                            + (1.219 * t79 * t79 + 1.219 * t164 * t164))
+                        + (t165 + t171))),
+            t177,
+            t182,
+            t188,
+            t189,
+        ],
+        [
+            t121,
+            t177,
+            t171 + (t156 + t157 + (t166 + 1.219 * t117 * t117)) + t169
+                + (t170
+                    + (1.219 * t118 * t118 + 0.1879 * t119 * t119
+                        + (0.1879 * t120 * t120
+                            + (1.219 * t115 * t115 + 1.219 * t116 * t116))
+                        + (1.219 * t175 * t175 + 0.1879 * t176 * t176
+                            + (t148 + t149
+                                + (1.219 * t173 * t173
+                                    + (t174 + 2.33 * t172 * t172
+                                        + (2.33 * t113 * t113 + 2.33 * t114 * t114)))) + t165))),
+            t190,
+            t191,
+            t189,
+        ],
+        [
+            t128,
+            t182,
+            t190,
+            t171
+                + (0.1879 * t181 * t181 + (1.219 * t122 * t122 + 1.219 * t123 * t123)
+                    + (t156 + t157)) + t169
+                + (t170
+                    + (t166 + 1.219 * t124 * t124
+                        + (1.219 * t125 * t125 + 0.1879 * t126 * t126)
+                        + (0.1879 * t127 * t127
+                            + (t179 + 1.219 * t178 * t178 + 1.219 * t180 * t180)
+                            + t165))),
+            t192,
+            t189,
+        ],
+        [
+            t138,
+            t188,
+            t191,
+            t192,
+            0.1879 * t135 * t135 + 0.0021942 * t133 * t133
+                + (0.0015625752838399 * t39 * t34 + 1.219 * t129 * t129
+                    + (1.219 * t130 * t130 + 0.1879 * t134 * t134))
+                + (0.001963156770833333 * t132 * t132
+                    + 0.0018310395833333333 * t131 * t131)
+                + (0.00008062475833333332 * t136 * t136
+                    + 0.00008062475833333332 * t137 * t137),
+            t193,
+        ],
+        [
+            t142,
+            t189,
+            t189,
+            t189,
+            t193,
+            0.00008062475833333332 * t140 * t140
+                + (0.0001321171875 * t141 * t141 + 0.00008062475833333332 * t139 * t139),
+        ],
+    ];
+    if !(::model_kernel::all_finite_rows(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`reduced_mass_matrix`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 446 add, 723 mul, 0 div, 0 trig, 0 sqrt.
+pub fn reduced_mass_matrix_at(
+    _p: &Params,
+    kin: &Kinematics,
+) -> Result<[[Real; NA]; NA], ModelError> {
+    if !::model_kernel::all_finite(&kin.q) {
+        return Err(ModelError::NonFinite);
+    }
+    let s_q1 = kin.sin[0];
+    let c_q1 = kin.cos[0];
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
+    let s_q5 = kin.sin[4];
+    let c_q5 = kin.cos[4];
+    let s_q6 = kin.sin[5];
+    let c_q6 = kin.cos[5];
+    let t0 = -0.425 * c_q1 * c_q2;
+    let t1 = c_q1 * c_q2 * c_q3 - c_q1 * s_q2 * s_q3;
+    let t2 = -c_q1 * c_q2 * s_q3 - c_q1 * c_q3 * s_q2;
+    let t3 = c_q2 * s_q3 + c_q3 * s_q2;
+    let t4 = c_q2 * c_q3 - s_q2 * s_q3;
+    let t5 = -0.39225 * c_q1 * c_q2 * c_q3;
+    let t6 = 0.39225 * c_q1 * s_q2 * s_q3;
+    let t7 = 0.10915 * s_q1;
+    let t8 = 0.10915 * c_q1;
+    let t9 = c_q4 * t1 + s_q4 * t2;
+    let t10 = c_q4 * t2;
+    let t11 = t10 - s_q4 * t1;
+    let t12 = c_q4 * t3 + s_q4 * t4;
+    let t13 = c_q4 * t4;
+    let t14 = t13 - s_q4 * t3;
+    let t15 = s_q4 * t3 - c_q4 * t4;
+    let t16 = c_q5 * s_q1 - s_q5 * t9;
+    let t17 = s_q6 * t14 + c_q5 * c_q6 * t12;
+    let t18 = c_q6 * t14 - c_q5 * s_q6 * t12;
+    let t19 = c_q1 * c_q1;
+    let t20 = s_q1 * s_q1;
+    let t21 = 0.11336 * s_q1 - 0.2125 * c_q1 * c_q2;
+    let t22 = 0.11336 * c_q1 + 0.2125 * c_q2 * s_q1;
+    let t23 = s_q2 * s_q2;
+    let t24 = c_q2 * c_q2;
+    let t25 = 0.0265 * s_q1 + t0
+        + (0.24225 * c_q1 * s_q2 * s_q3 - 0.24225 * c_q1 * c_q2 * c_q3);
+    let t26 = 0.425 * c_q2 * s_q1;
+    let t27 = 0.0265 * c_q1 + t26
+        + (0.24225 * c_q2 * c_q3 * s_q1 - 0.24225 * s_q1 * s_q2 * s_q3);
+    let t28 = 0.10735 * s_q1 + t0 + (t5 + t6)
+        + (0.01634 * s_q4 * t1 - 0.01634 * c_q4 * t2);
+    let t29 = s_q1 * s_q2 * s_q3 - c_q2 * c_q3 * s_q1;
+    let t30 = c_q2 * s_q1 * s_q3 + c_q3 * s_q1 * s_q2;
+    let t31 = -0.39225 * s_q1 * s_q2 * s_q3;
+    let t32 = 0.39225 * c_q2 * c_q3 * s_q1;
+    let t33 = 0.10735 * c_q1 + t26 - 0.01634 * c_q4 * t30
+        + (t31 + t32 + 0.01634 * s_q4 * t29);
+    let t34 = t12 * t12;
+    let t35 = 0.01634 * c_q5 * s_q1 + t5 + (t6 + (t7 + t0))
+        + (0.09285 * s_q4 * t1 - 0.09285 * c_q4 * t2) - 0.01634 * s_q5 * t9;
+    let t36 = s_q4 * t30 + c_q4 * t29;
+    let t37 = 0.01634 * c_q1 * c_q5 + t31 - 0.09285 * c_q4 * t30
+        + (t32 + (t8 + t26) + 0.09285 * s_q4 * t29) - 0.01634 * s_q5 * t36;
+    let t38 = t15 * t15;
+    let t39 = c_q5 * c_q5;
+    let t40 = s_q5 * s_q5;
+    let t41 = 0.081141 * c_q5 * s_q1 + t5 + (t6 + (t7 + t0))
+        + (0.09465 * s_q4 * t1 - 0.09465 * c_q4 * t2) - 0.081141 * s_q5 * t9;
+    let t42 = 0.081141 * c_q1 * c_q5 + t31 - 0.09465 * c_q4 * t30
+        + (t32 + (t8 + t26) + 0.09465 * s_q4 * t29) - 0.081141 * s_q5 * t36;
+    let t43 = c_q2 * c_q3 * s_q1 - s_q1 * s_q2 * s_q3;
+    let t44 = -c_q2 * s_q1 * s_q3 - c_q3 * s_q1 * s_q2;
+    let t45 = c_q4 * t43 + s_q4 * t44;
+    let t46 = c_q4 * t44;
+    let t47 = t46 - s_q4 * t43;
+    let t48 = s_q4 * t1 - c_q4 * t2;
+    let t49 = s_q4 * t43 - c_q4 * t44;
+    let t50 = s_q1 * s_q5 + c_q5 * t9;
+    let t51 = c_q5 * t45 - c_q1 * s_q5;
+    let t52 = -c_q1 * c_q5 - s_q5 * t45;
+    let t53 = s_q6 * t11 + c_q6 * t50;
+    let t54 = c_q6 * t11 - s_q6 * t50;
+    let t55 = s_q6 * t47 + c_q6 * t51;
+    let t56 = c_q6 * t47 - s_q6 * t51;
+    let t57 = 0.425 * c_q1 * s_q2;
+    let t58 = 0.24225 * c_q1 * c_q3 * s_q2;
+    let t59 = 0.24225 * c_q1 * c_q2 * s_q3;
+    let t60 = t59 + (t57 + t58);
+    let t61 = 0.425 * s_q1 * s_q2;
+    let t62 = 0.24225 * c_q3 * s_q1 * s_q2;
+    let t63 = 0.24225 * c_q2 * s_q1 * s_q3;
+    let t64 = t63 + (t61 + t62);
+    let t65 = s_q1 * t1 - c_q1 * t43;
+    let t66 = s_q1 * t2 - c_q1 * t44;
+    let t67 = 0.004095 * t3 * t65;
+    let t68 = 0.031216803515624995 * t4 * t66;
+    let t69 = c_q1 * s_q2 * s_q3 - c_q1 * c_q2 * c_q3;
+    let t70 = 0.39225 * c_q1 * c_q2 * s_q3;
+    let t71 = 0.39225 * c_q1 * c_q3 * s_q2;
+    let t72 = 0.01634 * s_q4 * t2;
+    let t73 = -0.01634 * c_q4 * t69;
+    let t74 = t71 + (t57 + t70) + (t72 + t73);
+    let t75 = 0.39225 * c_q2 * s_q1 * s_q3;
+    let t76 = 0.39225 * c_q3 * s_q1 * s_q2;
+    let t77 = 0.01634 * s_q4 * t44;
+    let t78 = -0.01634 * c_q4 * t29;
+    let t79 = t76 + (t61 + t75) + (t77 + t78);
+    let t80 = s_q1 * t9 - c_q1 * t45;
+    let t81 = s_q1 * t11 - c_q1 * t47;
+    let t82 = 0.002013889583333333 * t12 * t80;
+    let t83 = 0.002013889583333333 * t14 * t81;
+    let t84 = t10 + s_q4 * t69;
+    let t85 = -0.09465 * c_q4 * t69;
+    let t86 = 0.09465 * s_q4 * t2;
+    let t87 = -0.01634 * s_q5 * t84;
+    let t88 = 0.09285 * s_q4 * t2;
+    let t89 = -0.09285 * c_q4 * t69;
+    let t90 = t87 + (t71 + (t57 + t70) + (t88 + t89));
+    let t91 = t46 + s_q4 * t29;
+    let t92 = -0.09465 * c_q4 * t29;
+    let t93 = 0.09465 * s_q4 * t44;
+    let t94 = -0.01634 * s_q5 * t91;
+    let t95 = -0.09285 * c_q4 * t29;
+    let t96 = 0.09285 * s_q4 * t44;
+    let t97 = t94 + (t76 + (t61 + t75) + (t95 + t96));
+    let t98 = s_q1 * t50 - c_q1 * t51;
+    let t99 = s_q1 * t16 - c_q1 * t52;
+    let t100 = s_q1 * t48 - c_q1 * t49;
+    let t101 = 0.0018310395833333333 * c_q5 * t12 * t98;
+    let t102 = 0.0021942 * t15 * t100;
+    let t103 = -0.081141 * s_q5 * t84;
+    let t104 = t103 + (t71 + (t57 + t70) + (t85 + t86));
+    let t105 = -0.081141 * s_q5 * t91;
+    let t106 = t105 + (t76 + (t61 + t75) + (t92 + t93));
+    let t107 = s_q1 * t53 - c_q1 * t55;
+    let t108 = s_q1 * t54 - c_q1 * t56;
+    let t109 = 0.00008062475833333332 * t17 * t107;
+    let t110 = 0.00008062475833333332 * t18 * t108;
+    let t111 = -0.001963156770833333 * s_q5 * t12 * t99;
+    let t112 = 0.1879 * t42 * t104 + (t68 + 2.33 * t25 * t64 + t82)
+        + (t83 + t102 + (1.219 * t28 * t79 + 1.219 * t33 * t74)) + t109
+        + (t110
+            + (t101 + t111
+                + (2.33 * t27 * t60
+                    + (1.7835125 * c_q1 * s_q2 * t22 + 1.7835125 * s_q1 * s_q2 * t21
+                        + t67) + 1.219 * t35 * t97
+                    + (1.219 * t37 * t90 + 0.1879 * t41 * t106))));
+    let t113 = t58 + t59;
+    let t114 = t62 + t63;
+    let t115 = t73 + (t70 + t71 + t72);
+    let t116 = t78 + (t75 + t76 + t77);
+    let t117 = t87 + (t89 + (t70 + t71 + t88));
+    let t118 = t94 + (t96 + (t75 + t76 + t95));
+    let t119 = t103 + (t86 + (t70 + t71 + t85));
+    let t120 = t105 + (t93 + (t75 + t76 + t92));
+    let t121 = 0.1879 * t41 * t120 + 0.1879 * t42 * t119
+        + (t82 + t83 + (t102 + 1.219 * t28 * t116)) + t109
+        + (t110
+            + (1.219 * t33 * t115 + (2.33 * t113 * t27 + 2.33 * t114 * t25 + (t67 + t68))
+                + t101 + (t111 + (1.219 * t35 * t118 + 1.219 * t37 * t117))));
+    let t122 = t72 + 0.01634 * c_q4 * t1;
+    let t123 = t77 + 0.01634 * c_q4 * t43;
+    let t124 = t88 + 0.09285 * c_q4 * t1 - 0.01634 * s_q5 * t11;
+    let t125 = t96 + 0.09285 * c_q4 * t43 - 0.01634 * s_q5 * t47;
+    let t126 = t86 + 0.09465 * c_q4 * t1 - 0.081141 * s_q5 * t11;
+    let t127 = t93 + 0.09465 * c_q4 * t43 - 0.081141 * s_q5 * t47;
+    let t128 = 1.219 * t35 * t125 + 1.219 * t37 * t124
+        + (0.1879 * t41 * t127 + 0.1879 * t42 * t126) + t109
+        + (t110
+            + (t82 + t83 + (t102 + (1.219 * t122 * t33 + 1.219 * t123 * t28))
+                + (t101 + t111)));
+    let t129 = -0.01634 * s_q1 * s_q5 - 0.01634 * c_q5 * t9;
+    let t130 = 0.01634 * c_q1 * s_q5 - 0.01634 * c_q5 * t45;
+    let t131 = t49 * t51 + (c_q5 * t12 * t15 + t48 * t50);
+    let t132 = t49 * t52 + (t48 * t16 - s_q5 * t12 * t15);
+    let t133 = t49 * t49 + (t38 + t48 * t48);
+    let t134 = -0.081141 * s_q1 * s_q5 - 0.081141 * c_q5 * t9;
+    let t135 = 0.081141 * c_q1 * s_q5 - 0.081141 * c_q5 * t45;
+    let t136 = t49 * t55 + (t15 * t17 + t48 * t53);
+    let t137 = t49 * t56 + (t15 * t18 + t48 * t54);
+    let t138 = 0.1879 * t41 * t135 + 0.1879 * t42 * t134
+        - 0.001963156770833333 * s_q5 * t12 * t132
+        + (0.0018310395833333333 * c_q5 * t12 * t131
+            + (0.0021942 * t15 * t133 + (1.219 * t35 * t130 + 1.219 * t37 * t129)))
+        + (0.00008062475833333332 * t17 * t136 + 0.00008062475833333332 * t18 * t137);
+    let t139 = t52 * t55 + (t16 * t53 - s_q5 * t12 * t17);
+    let t140 = t52 * t56 + (t16 * t54 - s_q5 * t12 * t18);
+    let t141 = t52 * t52 + (t40 * t34 + t16 * t16);
+    let t142 = 0.00008062475833333332 * t18 * t140
+        + (0.00008062475833333332 * t17 * t139 - 0.0001321171875 * s_q5 * t12 * t141);
+    let t143 = (t19 + t20) * (t19 + t20);
+    let t144 = -0.425 * c_q2;
+    let t145 = -0.24225 * c_q2 * c_q3;
+    let t146 = 0.24225 * s_q2 * s_q3;
+    let t147 = t146 + (t144 + t145);
+    let t148 = 0.004095 * t65 * t65;
+    let t149 = 0.031216803515624995 * t66 * t66;
+    let t150 = -c_q2 * s_q3 - c_q3 * s_q2;
+    let t151 = 0.39225 * s_q2 * s_q3;
+    let t152 = -0.39225 * c_q2 * c_q3;
+    let t153 = 0.01634 * s_q4 * t4;
+    let t154 = -0.01634 * c_q4 * t150;
+    let t155 = t152 + (t144 + t151) + (t153 + t154);
+    let t156 = 0.002013889583333333 * t80 * t80;
+    let t157 = 0.002013889583333333 * t81 * t81;
+    let t158 = t13 + s_q4 * t150;
+    let t159 = -0.09465 * c_q4 * t150;
+    let t160 = 0.09465 * s_q4 * t4;
+    let t161 = -0.01634 * s_q5 * t158;
+    let t162 = 0.09285 * s_q4 * t4;
+    let t163 = -0.09285 * c_q4 * t150;
+    let t164 = t161 + (t152 + (t144 + t151) + (t162 + t163));
+    let t165 = 0.0018310395833333333 * t98 * t98;
+    let t166 = 0.0021942 * t100 * t100;
+    let t167 = -0.081141 * s_q5 * t158;
+    let t168 = t167 + (t152 + (t144 + t151) + (t159 + t160));
+    let t169 = 0.00008062475833333332 * t107 * t107;
+    let t170 = 0.00008062475833333332 * t108 * t108;
+    let t171 = 0.001963156770833333 * t99 * t99;
+    let t172 = t145 + t146;
+    let t173 = t154 + (t151 + t152 + t153);
+    let t174 = 0.033411003515624996 * t143;
+    let t175 = t161 + (t163 + (t151 + t152 + t162));
+    let t176 = t167 + (t160 + (t151 + t152 + t159));
+    let t177 = t171 + (t156 + t157 + (t166 + 1.219 * t90 * t117)) + t169
+        + (t170
+            + (1.219 * t97 * t118 + 0.1879 * t104 * t119
+                + (0.1879 * t106 * t120 + (1.219 * t74 * t115 + 1.219 * t79 * t116))
+                + (1.219 * t164 * t175 + 0.1879 * t168 * t176
+                    + (t148 + t149
+                        + (1.219 * t155 * t173
+                            + (t174 + 2.33 * t172 * t147
+                                + (2.33 * t113 * t60 + 2.33 * t114 * t64)))) + t165)));
+    let t178 = 0.01634 * c_q4 * t3 + t153;
+    let t179 = 0.0021942 * t143;
+    let t180 = 0.09285 * c_q4 * t3 + t162 - 0.01634 * s_q5 * t14;
+    let t181 = 0.09465 * c_q4 * t3 + t160 - 0.081141 * s_q5 * t14;
+    let t182 = t171
+        + (0.1879 * t168 * t181 + (1.219 * t122 * t74 + 1.219 * t123 * t79)
+            + (t156 + t157)) + t169
+        + (t170
+            + (t166 + 1.219 * t90 * t124 + (1.219 * t97 * t125 + 0.1879 * t104 * t126)
+                + (0.1879 * t106 * t127
+                    + (t179 + 1.219 * t178 * t155 + 1.219 * t164 * t180) + t165)));
+    let t183 = 0.0018310395833333333 * t98 * t131;
+    let t184 = 0.0021942 * t100 * t133;
+    let t185 = 0.00008062475833333332 * t107 * t136;
+    let t186 = 0.00008062475833333332 * t108 * t137;
+    let t187 = 0.001963156770833333 * t99 * t132;
+    let t188 = 0.1879 * t104 * t134 + 0.1879 * t106 * t135 + t183
+        + (t187
+            + (-0.01991846 * c_q5 * t12 * t164 - 0.0152463939 * c_q5 * t12 * t168 + t184
+                + (1.219 * t90 * t129 + 1.219 * t97 * t130))) + (t185 + t186);
+    let t189 = 0.00008062475833333332 * t108 * t140
+        + (0.0001321171875 * t99 * t141 + 0.00008062475833333332 * t107 * t139);
+    let t190 = t171
+        + (0.1879 * t176 * t181 + (1.219 * t122 * t115 + 1.219 * t123 * t116)
+            + (t156 + t157)) + t169
+        + (t170
+            + (t166 + 1.219 * t117 * t124 + (1.219 * t118 * t125 + 0.1879 * t119 * t126)
+                + (0.1879 * t120 * t127
+                    + (t179 + 1.219 * t178 * t173 + 1.219 * t175 * t180) + t165)));
+    let t191 = 0.1879 * t119 * t134 + 0.1879 * t120 * t135 + t183
+        + (t187
+            + (-0.01991846 * c_q5 * t12 * t175 - 0.0152463939 * c_q5 * t12 * t176 + t184
+                + (1.219 * t117 * t129 + 1.219 * t118 * t130))) + (t185 + t186);
+    let t192 = 0.1879 * t126 * t134 + 0.1879 * t127 * t135 + t183
+        + (t187
+            + (-0.01991846 * c_q5 * t12 * t180 - 0.0152463939 * c_q5 * t12 * t181 + t184
+                + (1.219 * t124 * t129 + 1.219 * t125 * t130))) + (t185 + t186);
+    let t193 = 0.00008062475833333332 * t137 * t140
+        + (0.0001321171875 * t132 * t141 + 0.00008062475833333332 * t136 * t139);
+    let value = [
+        [
+            2.33 * t25 * t25 + 2.33 * t27 * t27
+                + (0.002013889583333333 * t34 + 0.001963156770833333 * t40 * t34)
+                + 1.219 * t35 * t35 + (1.219 * t37 * t37 + 0.1879 * t41 * t41)
+                + (0.1879 * t42 * t42
+                    + (0.002013889583333333 * t14 * t14
+                        + 0.0018310395833333333 * t39 * t34 + 1.219 * t28 * t28)
+                    + (1.219 * t33 * t33 + 0.00008062475833333332 * t17 * t17
+                        + (0.00008062475833333332 * t18 * t18
+                            + (0.00001378213 * t19 + 0.00001378213 * t20
+                                + 0.004095 * t3 * t3
+                                + (0.13388583541666665 * t24
+                                    + (0.01040625 + 0.0151074 * t23) + 8.393 * t21 * t21)
+                                + (8.393 * t22 * t22 + 0.031216803515624995 * t4 * t4
+                                    + 0.0021942 * t38))))),
+            t112,
+            t121,
+            t128,
+            t138,
+            t142,
+        ],
+        [
+            t112,
+            0.1879 * t168 * t168
+                + (2.33 * t147 * t147
+                    + (0.37899640625 * t24 + 0.37899640625 * t19 * t23
+                        + (0.37899640625 * t20 * t23 + 0.16729683893229166 * t143))
+                    + t148) + (t149 + 1.219 * t155 * t155 + t156)
+                + (t157 + t166 + (1.219 * t90 * t90 + 1.219 * t97 * t97)) + t169
+                + (t170
+                    + (0.1879 * t104 * t104 + 0.1879 * t106 * t106
+                        + (2.33 * t60 * t60 + 2.33 * t64 * t64 + 1.219 * t74 * t74
+                            + (1.219 * t79 * t79 + 1.219 * t164 * t164))
+                        + (t165 + t171))),
+            t177,
+            t182,
+            t188,
+            t189,
+        ],
+        [
+            t121,
+            t177,
+            t171 + (t156 + t157 + (t166 + 1.219 * t117 * t117)) + t169
+                + (t170
+                    + (1.219 * t118 * t118 + 0.1879 * t119 * t119
+                        + (0.1879 * t120 * t120
+                            + (1.219 * t115 * t115 + 1.219 * t116 * t116))
+                        + (1.219 * t175 * t175 + 0.1879 * t176 * t176
+                            + (t148 + t149
+                                + (1.219 * t173 * t173
+                                    + (t174 + 2.33 * t172 * t172
+                                        + (2.33 * t113 * t113 + 2.33 * t114 * t114)))) + t165))),
+            t190,
+            t191,
+            t189,
+        ],
+        [
+            t128,
+            t182,
+            t190,
+            t171
+                + (0.1879 * t181 * t181 + (1.219 * t122 * t122 + 1.219 * t123 * t123)
+                    + (t156 + t157)) + t169
+                + (t170
+                    + (t166 + 1.219 * t124 * t124
+                        + (1.219 * t125 * t125 + 0.1879 * t126 * t126)
+                        + (0.1879 * t127 * t127
+                            + (t179 + 1.219 * t178 * t178 + 1.219 * t180 * t180)
+                            + t165))),
+            t192,
+            t189,
+        ],
+        [
+            t138,
+            t188,
+            t191,
+            t192,
+            0.1879 * t135 * t135 + 0.0021942 * t133 * t133
+                + (0.0015625752838399 * t39 * t34 + 1.219 * t129 * t129
+                    + (1.219 * t130 * t130 + 0.1879 * t134 * t134))
+                + (0.001963156770833333 * t132 * t132
+                    + 0.0018310395833333333 * t131 * t131)
+                + (0.00008062475833333332 * t136 * t136
+                    + 0.00008062475833333332 * t137 * t137),
+            t193,
+        ],
+        [
+            t142,
+            t189,
+            t189,
+            t189,
+            t193,
+            0.00008062475833333332 * t140 * t140
+                + (0.0001321171875 * t141 * t141 + 0.00008062475833333332 * t139 * t139),
+        ],
+    ];
+    if !(::model_kernel::all_finite_rows(&value)) {
         return Err(ModelError::NonFinite);
     }
     Ok(value)
@@ -5023,7 +5775,7 @@ pub fn reduced_dynamics(
     q: &[Real; N],
     qd_a: &[Real; NA],
 ) -> Result<ReducedDynamics, ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [q1, q2, q3, q4, q5, q6] = *q;
@@ -5630,7 +6382,7 @@ pub fn reduced_dynamics_at(
     kin: &Kinematics,
     qd_a: &[Real; NA],
 ) -> Result<ReducedDynamics, ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [q1_dot, q2_dot, q3_dot, q4_dot, q5_dot, q6_dot] = *qd_a;
@@ -6243,8 +6995,8 @@ pub fn inverse_dynamics(
     qd_a: &[Real; NA],
     qdd_a: &[Real; NA],
 ) -> Result<[Real; NA], ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a)
-        || !::model_kernel::all_finite(qdd_a)
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
     {
         return Err(ModelError::NonFinite);
     }
@@ -6502,8 +7254,8 @@ pub fn inverse_dynamics_at(
     qd_a: &[Real; NA],
     qdd_a: &[Real; NA],
 ) -> Result<[Real; NA], ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a)
-        || !::model_kernel::all_finite(qdd_a)
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
     {
         return Err(ModelError::NonFinite);
     }
@@ -6780,8 +7532,8 @@ pub fn constraint_forces(
     qd_a: &[Real; NA],
     qdd_a: &[Real; NA],
 ) -> Result<[Real; NC], ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a)
-        || !::model_kernel::all_finite(qdd_a)
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
     {
         return Err(ModelError::NonFinite);
     }
@@ -6801,13 +7553,540 @@ pub fn constraint_forces_at(
     qd_a: &[Real; NA],
     qdd_a: &[Real; NA],
 ) -> Result<[Real; NC], ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a)
-        || !::model_kernel::all_finite(qdd_a)
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
     {
         return Err(ModelError::NonFinite);
     }
     let value = [];
     if !(::model_kernel::all_finite(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`inverse_dynamics`] and [`constraint_forces`] of one motion in one body: (τ, λ).
+///
+/// Cost: 220 add, 350 mul, 0 div, 5 trig, 0 sqrt.
+pub fn inverse_dynamics_with_constraint_forces(
+    _p: &Params,
+    q: &[Real; N],
+    qd_a: &[Real; NA],
+    qdd_a: &[Real; NA],
+) -> Result<([Real; NA], [Real; NC]), ModelError> {
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
+    {
+        return Err(ModelError::NonFinite);
+    }
+    let [_, q2, q3, q4, q5, q6] = *q;
+    let [q1_dot, q2_dot, q3_dot, q4_dot, q5_dot, q6_dot] = *qd_a;
+    let [q1_ddot, q2_ddot, q3_ddot, q4_ddot, q5_ddot, q6_ddot] = *qdd_a;
+    let ([s_q2], [c_q2]) = ::model_kernel::sincos([q2]);
+    let w_upper_arm_link_x_1 = q1_dot * s_q2;
+    let w_upper_arm_link_y_1 = q1_dot * c_q2;
+    let dw_upper_arm_link_x_1 = q1_ddot * s_q2 + q1_dot * q2_dot * c_q2;
+    let dw_upper_arm_link_y_1 = q1_ddot * c_q2 - q1_dot * q2_dot * s_q2;
+    let a_upper_arm_link_x = 9.81 * s_q2;
+    let a_upper_arm_link_y = 9.81 * c_q2;
+    let w_forearm_link_z = q2_dot + q3_dot;
+    let dw_forearm_link_z_1 = q2_ddot + q3_ddot;
+    let ([s_q3], [c_q3]) = ::model_kernel::sincos([q3]);
+    let t0 = c_q3 * w_upper_arm_link_x_1 + s_q3 * w_upper_arm_link_y_1;
+    let t1 = c_q3 * w_upper_arm_link_y_1 - s_q3 * w_upper_arm_link_x_1;
+    let t2 = 0.425 * q2_dot * q2_dot + a_upper_arm_link_x
+        + 0.425 * w_upper_arm_link_y_1 * w_upper_arm_link_y_1;
+    let t3 = a_upper_arm_link_y - 0.425 * q2_ddot
+        - 0.425 * w_upper_arm_link_x_1 * w_upper_arm_link_y_1;
+    let w_forearm_link_x_1 = t0;
+    let w_forearm_link_y_1 = t1;
+    let dw_forearm_link_x_1 = q3_dot * t1
+        + (c_q3 * dw_upper_arm_link_x_1 + s_q3 * dw_upper_arm_link_y_1);
+    let dw_forearm_link_y_1 = c_q3 * dw_upper_arm_link_y_1 - s_q3 * dw_upper_arm_link_x_1
+        - q3_dot * t0;
+    let a_forearm_link_x_1 = c_q3 * t2 + s_q3 * t3;
+    let a_forearm_link_y_1 = c_q3 * t3 - s_q3 * t2;
+    let a_forearm_link_z_1 = 0.425 * dw_upper_arm_link_y_1
+        - 0.425 * q2_dot * w_upper_arm_link_x_1;
+    let w_wrist_1_link_z = q4_dot + w_forearm_link_z;
+    let dw_wrist_1_link_z_1 = q4_ddot + dw_forearm_link_z_1;
+    let ([s_q4], [c_q4]) = ::model_kernel::sincos([q4]);
+    let t4 = w_forearm_link_y_1 * w_forearm_link_y_1;
+    let t5 = c_q4 * w_forearm_link_x_1 + s_q4 * w_forearm_link_y_1;
+    let t6 = c_q4 * w_forearm_link_y_1 - s_q4 * w_forearm_link_x_1;
+    let t7 = -0.39225 * w_forearm_link_z - 0.10915 * w_forearm_link_x_1;
+    let t8 = 0.39225 * t4 + a_forearm_link_x_1
+        + (0.10915 * dw_forearm_link_y_1 - w_forearm_link_z * t7);
+    let t9 = 0.10915 * w_forearm_link_z * w_forearm_link_y_1
+        - 0.39225 * dw_forearm_link_z_1
+        - 0.39225 * w_forearm_link_x_1 * w_forearm_link_y_1
+        + (a_forearm_link_y_1 - 0.10915 * dw_forearm_link_x_1);
+    let w_wrist_1_link_x_1 = t5;
+    let w_wrist_1_link_y_1 = t6;
+    let dw_wrist_1_link_x_1 = s_q4 * dw_forearm_link_y_1
+        + (q4_dot * t6 + c_q4 * dw_forearm_link_x_1);
+    let dw_wrist_1_link_y_1 = c_q4 * dw_forearm_link_y_1 - q4_dot * t5
+        - s_q4 * dw_forearm_link_x_1;
+    let a_wrist_1_link_x_1 = c_q4 * t8 + s_q4 * t9;
+    let a_wrist_1_link_y_1 = c_q4 * t9 - s_q4 * t8;
+    let a_wrist_1_link_z_1 = a_forearm_link_z_1 - 0.10915 * t4
+        + (w_forearm_link_x_1 * t7 + 0.39225 * dw_forearm_link_y_1);
+    let ([s_q5], [c_q5]) = ::model_kernel::sincos([q5]);
+    let t10 = w_wrist_1_link_z * s_q5 + c_q5 * w_wrist_1_link_x_1;
+    let t11 = w_wrist_1_link_z * c_q5 - s_q5 * w_wrist_1_link_x_1;
+    let t12 = 0.09465 * dw_wrist_1_link_z_1
+        - 0.09465 * w_wrist_1_link_x_1 * w_wrist_1_link_y_1 + a_wrist_1_link_x_1;
+    let t13 = a_wrist_1_link_z_1 - 0.09465 * w_wrist_1_link_z * w_wrist_1_link_y_1
+        - 0.09465 * dw_wrist_1_link_x_1;
+    let w_wrist_2_link_x_1 = t10;
+    let w_wrist_2_link_y_1 = t11;
+    let w_wrist_2_link_z_1 = q5_dot - w_wrist_1_link_y_1;
+    let dw_wrist_2_link_x_1 = c_q5 * dw_wrist_1_link_x_1
+        + (dw_wrist_1_link_z_1 * s_q5 + q5_dot * t11);
+    let dw_wrist_2_link_y_1 = dw_wrist_1_link_z_1 * c_q5 - q5_dot * t10
+        - s_q5 * dw_wrist_1_link_x_1;
+    let dw_wrist_2_link_z_1 = q5_ddot - dw_wrist_1_link_y_1;
+    let a_wrist_2_link_x_1 = s_q5 * t13 + c_q5 * t12;
+    let a_wrist_2_link_y_1 = c_q5 * t13 - s_q5 * t12;
+    let a_wrist_2_link_z_1 = -0.09465 * w_wrist_1_link_z * w_wrist_1_link_z
+        - 0.09465 * w_wrist_1_link_x_1 * w_wrist_1_link_x_1 - a_wrist_1_link_y_1;
+    let ([s_q6], [c_q6]) = ::model_kernel::sincos([q6]);
+    let t14 = c_q6 * w_wrist_2_link_x_1 - s_q6 * w_wrist_2_link_z_1;
+    let t15 = -c_q6 * w_wrist_2_link_z_1 - s_q6 * w_wrist_2_link_x_1;
+    let t16 = 0.0823 * w_wrist_2_link_x_1 * w_wrist_2_link_y_1
+        - 0.0823 * dw_wrist_2_link_z_1 + a_wrist_2_link_x_1;
+    let t17 = a_wrist_2_link_z_1
+        + (0.0823 * w_wrist_2_link_y_1 * w_wrist_2_link_z_1
+            + 0.0823 * dw_wrist_2_link_x_1);
+    let w_wrist_3_link_x_1 = t14;
+    let w_wrist_3_link_y_1 = t15;
+    let w_wrist_3_link_z_1 = q6_dot + w_wrist_2_link_y_1;
+    let dw_wrist_3_link_x_1 = q6_dot * t15 + c_q6 * dw_wrist_2_link_x_1
+        - s_q6 * dw_wrist_2_link_z_1;
+    let dw_wrist_3_link_y_1 = -q6_dot * t14 - c_q6 * dw_wrist_2_link_z_1
+        - s_q6 * dw_wrist_2_link_x_1;
+    let dw_wrist_3_link_z_1 = q6_ddot + dw_wrist_2_link_y_1;
+    let a_wrist_3_link_x_1 = c_q6 * t16 - s_q6 * t17;
+    let a_wrist_3_link_y_1 = -c_q6 * t17 - s_q6 * t16;
+    let a_wrist_3_link_z_1 = -0.0823 * w_wrist_2_link_x_1 * w_wrist_2_link_x_1
+        - 0.0823 * w_wrist_2_link_z_1 * w_wrist_2_link_z_1 + a_wrist_2_link_y_1;
+    let f_wrist_3_link_x_1 = -0.0002177761 * w_wrist_3_link_z_1 * w_wrist_3_link_x_1
+        - 0.0002177761 * dw_wrist_3_link_y_1 + 0.1879 * a_wrist_3_link_x_1;
+    let f_wrist_3_link_y_1 = 0.0002177761 * dw_wrist_3_link_x_1
+        - 0.0002177761 * w_wrist_3_link_z_1 * w_wrist_3_link_y_1
+        + 0.1879 * a_wrist_3_link_y_1;
+    let f_wrist_3_link_z_1 = 0.0002177761 * w_wrist_3_link_x_1 * w_wrist_3_link_x_1
+        + 0.0002177761 * w_wrist_3_link_y_1 * w_wrist_3_link_y_1
+        + 0.1879 * a_wrist_3_link_z_1;
+    let n_wrist_3_link_x_1 = 0.00005124002666676667 * w_wrist_3_link_z_1
+        * w_wrist_3_link_y_1 + 0.00008087716083323332 * dw_wrist_3_link_x_1
+        + 0.0002177761 * a_wrist_3_link_y_1;
+    let n_wrist_3_link_y_1 = 0.00008087716083323332 * dw_wrist_3_link_y_1
+        - 0.00005124002666676667 * w_wrist_3_link_z_1 * w_wrist_3_link_x_1
+        - 0.0002177761 * a_wrist_3_link_x_1;
+    let n_wrist_3_link_z_1 = 0.0001321171875 * dw_wrist_3_link_z_1;
+    let t18 = w_wrist_2_link_x_1 * w_wrist_2_link_x_1;
+    let t19 = -0.0018 * w_wrist_2_link_y_1 - 0.01634 * w_wrist_2_link_z_1;
+    let f_wrist_2_link_x_1 = 0.01991846 * w_wrist_2_link_x_1 * w_wrist_2_link_y_1
+        - 0.0021942 * w_wrist_2_link_x_1 * w_wrist_2_link_z_1
+        - 0.0021942 * dw_wrist_2_link_y_1 - 0.01991846 * dw_wrist_2_link_z_1
+        + 1.219 * a_wrist_2_link_x_1 + c_q6 * f_wrist_3_link_x_1
+        - s_q6 * f_wrist_3_link_y_1;
+    let f_wrist_2_link_y_1 = 0.0021942 * dw_wrist_2_link_x_1
+        + (1.219 * w_wrist_2_link_z_1 * t19 - 0.01991846 * t18)
+        + 1.219 * a_wrist_2_link_y_1 + f_wrist_3_link_z_1;
+    let f_wrist_2_link_z_1 = 0.01991846 * dw_wrist_2_link_x_1
+        + (0.0021942 * t18 - 1.219 * w_wrist_2_link_y_1 * t19)
+        + 1.219 * a_wrist_2_link_z_1 - c_q6 * f_wrist_3_link_y_1
+        - s_q6 * f_wrist_3_link_x_1;
+    let n_wrist_2_link_x_1 = -s_q6 * n_wrist_3_link_y_1
+        - 0.0823 * c_q6 * f_wrist_3_link_y_1
+        + (0.0021942 * a_wrist_2_link_y_1
+            + (0.01991846 * a_wrist_2_link_z_1
+                + (0.0003631604166666666 * w_wrist_2_link_y_1 * w_wrist_2_link_z_1
+                    + 0.0021942 * w_wrist_2_link_z_1 * t19
+                    + (0.0021604567797333333 * dw_wrist_2_link_x_1
+                        - 0.01991846 * w_wrist_2_link_y_1 * t19)))
+            + c_q6 * n_wrist_3_link_x_1 - 0.0823 * s_q6 * f_wrist_3_link_x_1);
+    let n_wrist_2_link_y_1 = -0.000035853228 * w_wrist_2_link_x_1 * w_wrist_2_link_y_1
+        - 0.00035921085666666664 * w_wrist_2_link_x_1 * w_wrist_2_link_z_1
+        + 0.000035853228 * dw_wrist_2_link_z_1
+        + (0.0018349891433333332 * dw_wrist_2_link_y_1 + n_wrist_3_link_z_1)
+        - 0.0021942 * a_wrist_2_link_x_1;
+    let n_wrist_2_link_z_1 = -s_q6 * n_wrist_3_link_x_1
+        - 0.0823 * c_q6 * f_wrist_3_link_x_1
+        + (0.0823 * s_q6 * f_wrist_3_link_y_1
+            + (0.0025196676364 * dw_wrist_2_link_z_1
+                + (0.000035853228 * w_wrist_2_link_x_1 * w_wrist_2_link_z_1
+                    - 0.0003254676364 * w_wrist_2_link_x_1 * w_wrist_2_link_y_1
+                    + 0.000035853228 * dw_wrist_2_link_y_1)
+                - 0.01991846 * a_wrist_2_link_x_1 - c_q6 * n_wrist_3_link_y_1));
+    let t20 = w_wrist_1_link_x_1 * w_wrist_1_link_x_1;
+    let t21 = 0.01634 * w_wrist_1_link_z - 0.0018 * w_wrist_1_link_y_1;
+    let f_wrist_1_link_x_1 = 0.01991846 * dw_wrist_1_link_z_1
+        - 0.0021942 * w_wrist_1_link_z * w_wrist_1_link_x_1
+        - 0.01991846 * w_wrist_1_link_x_1 * w_wrist_1_link_y_1
+        - 0.0021942 * dw_wrist_1_link_y_1 + 1.219 * a_wrist_1_link_x_1
+        - s_q5 * f_wrist_2_link_y_1 + c_q5 * f_wrist_2_link_x_1;
+    let f_wrist_1_link_y_1 = 0.0021942 * dw_wrist_1_link_x_1
+        + (0.01991846 * t20 + 1.219 * w_wrist_1_link_z * t21)
+        + 1.219 * a_wrist_1_link_y_1 - f_wrist_2_link_z_1;
+    let f_wrist_1_link_z_1 = 0.0021942 * t20 - 1.219 * w_wrist_1_link_y_1 * t21
+        + (1.219 * a_wrist_1_link_z_1 - 0.01991846 * dw_wrist_1_link_x_1)
+        + c_q5 * f_wrist_2_link_y_1 + s_q5 * f_wrist_2_link_x_1;
+    let n_wrist_1_link_x_1 = c_q5 * n_wrist_2_link_x_1
+        + (0.0021942 * a_wrist_1_link_y_1
+            + (0.01991846 * w_wrist_1_link_y_1 * t21 - 0.01991846 * a_wrist_1_link_z_1
+                + (0.002343306779733333 * dw_wrist_1_link_x_1
+                    + (0.0001803104166666668 * w_wrist_1_link_z * w_wrist_1_link_y_1
+                        + 0.0021942 * w_wrist_1_link_z * t21)))
+            - s_q5 * n_wrist_2_link_y_1 - 0.09465 * c_q5 * f_wrist_2_link_y_1
+            - 0.09465 * s_q5 * f_wrist_2_link_x_1);
+    let n_wrist_1_link_y_1 = 0.000035853228 * w_wrist_1_link_x_1 * w_wrist_1_link_y_1
+        + (-0.000035853228 * dw_wrist_1_link_z_1
+            - 0.0001763608566666668 * w_wrist_1_link_z * w_wrist_1_link_x_1)
+        + 0.002017839143333333 * dw_wrist_1_link_y_1 - 0.0021942 * a_wrist_1_link_x_1
+        - n_wrist_2_link_z_1;
+    let n_wrist_1_link_z_1 = s_q5 * n_wrist_2_link_x_1
+        + (0.0025196676364 * dw_wrist_1_link_z_1
+            - 0.000035853228 * w_wrist_1_link_z * w_wrist_1_link_x_1
+            - 0.0003254676364 * w_wrist_1_link_x_1 * w_wrist_1_link_y_1
+            - 0.000035853228 * dw_wrist_1_link_y_1 + 0.01991846 * a_wrist_1_link_x_1
+            + c_q5 * n_wrist_2_link_y_1 - 0.09465 * s_q5 * f_wrist_2_link_y_1
+            + 0.09465 * c_q5 * f_wrist_2_link_x_1);
+    let t22 = -0.24225 * w_forearm_link_z - 0.0265 * w_forearm_link_x_1;
+    let f_forearm_link_x_1 = 0.5644425 * t4 - 2.33 * w_forearm_link_z * t22
+        + (0.061745 * dw_forearm_link_y_1 + 2.33 * a_forearm_link_x_1)
+        + c_q4 * f_wrist_1_link_x_1 - s_q4 * f_wrist_1_link_y_1;
+    let f_forearm_link_y_1 = s_q4 * f_wrist_1_link_x_1
+        + (2.33 * a_forearm_link_y_1
+            + (0.061745 * w_forearm_link_z * w_forearm_link_y_1
+                - 0.5644425 * dw_forearm_link_z_1
+                - 0.5644425 * w_forearm_link_x_1 * w_forearm_link_y_1
+                - 0.061745 * dw_forearm_link_x_1) + c_q4 * f_wrist_1_link_y_1);
+    let f_forearm_link_z_1 = 2.33 * a_forearm_link_z_1 - 0.061745 * t4
+        + (0.5644425 * dw_forearm_link_y_1 + 2.33 * w_forearm_link_x_1 * t22)
+        + f_wrist_1_link_z_1;
+    let n_forearm_link_x_1 = c_q4 * n_wrist_1_link_x_1
+        - 0.10915 * s_q4 * f_wrist_1_link_x_1
+        + (0.0057312425 * dw_forearm_link_x_1
+            + (0.01495772625 * w_forearm_link_x_1 * w_forearm_link_y_1
+                + (0.01495772625 * dw_forearm_link_z_1
+                    - 0.0016362425 * w_forearm_link_z * w_forearm_link_y_1))
+            - 0.061745 * a_forearm_link_y_1 - 0.10915 * c_q4 * f_wrist_1_link_y_1
+            - s_q4 * n_wrist_1_link_y_1);
+    let n_forearm_link_y_1 = c_q4 * n_wrist_1_link_y_1 + s_q4 * n_wrist_1_link_x_1
+        + (0.169589241640625 * dw_forearm_link_y_1
+            + (0.5644425 * a_forearm_link_z_1
+                - 0.027121803515624994 * w_forearm_link_z * w_forearm_link_x_1)
+            + (0.061745 * a_forearm_link_x_1
+                + (0.5644425 * w_forearm_link_x_1 * t22
+                    - 0.061745 * w_forearm_link_z * t22)) + 0.39225 * f_wrist_1_link_z_1
+            + (0.10915 * c_q4 * f_wrist_1_link_x_1
+                - 0.10915 * s_q4 * f_wrist_1_link_y_1));
+    let n_forearm_link_z_1 = 0.01495772625 * dw_forearm_link_x_1
+        + (0.163857999140625 * w_forearm_link_x_1 * w_forearm_link_y_1
+            + (0.167952999140625 * dw_forearm_link_z_1
+                - 0.01495772625 * w_forearm_link_z * w_forearm_link_y_1))
+        - 0.5644425 * a_forearm_link_y_1 + n_wrist_1_link_z_1
+        + (-0.39225 * c_q4 * f_wrist_1_link_y_1 - 0.39225 * s_q4 * f_wrist_1_link_x_1);
+    let t23 = -0.2125 * q2_dot - 0.11336 * w_upper_arm_link_x_1;
+    let n_upper_arm_link_x_1 = 0.1229615592128 * dw_upper_arm_link_x_1
+        - 0.1078541592128 * q2_dot * w_upper_arm_link_y_1
+        + (0.202178977 * w_upper_arm_link_x_1 * w_upper_arm_link_y_1
+            + (0.202178977 * q2_ddot - 0.95143048 * a_upper_arm_link_y))
+        + c_q3 * n_forearm_link_x_1 - s_q3 * n_forearm_link_y_1;
+    let n_upper_arm_link_y_1 = s_q3 * n_forearm_link_x_1
+        + (0.6207364008794667 * dw_upper_arm_link_y_1
+            + (0.95143048 * a_upper_arm_link_x
+                - 0.11877843541666666 * q2_dot * w_upper_arm_link_x_1)
+            + (1.7835125 * w_upper_arm_link_x_1 * t23 - 0.95143048 * q2_dot * t23)
+            + 0.425 * f_forearm_link_z_1 + c_q3 * n_forearm_link_y_1);
+    let n_upper_arm_link_z_1 = 0.202178977 * dw_upper_arm_link_x_1
+        - 0.202178977 * q2_dot * w_upper_arm_link_y_1
+        + (0.49777484166666663 * w_upper_arm_link_x_1 * w_upper_arm_link_y_1
+            + (0.5128822416666666 * q2_ddot - 1.7835125 * a_upper_arm_link_y))
+        + n_forearm_link_z_1
+        + (-0.425 * c_q3 * f_forearm_link_y_1 - 0.425 * s_q3 * f_forearm_link_x_1);
+    let n_shoulder_link_z_1 = s_q2 * n_upper_arm_link_x_1
+        + (0.01042003213 * q1_ddot + c_q2 * n_upper_arm_link_y_1);
+    let value = (
+        [
+            n_shoulder_link_z_1,
+            n_upper_arm_link_z_1,
+            n_forearm_link_z_1,
+            n_wrist_1_link_z_1,
+            n_wrist_2_link_z_1,
+            n_wrist_3_link_z_1,
+        ],
+        [],
+    );
+    if !(::model_kernel::all_finite(&value.0) && ::model_kernel::all_finite(&value.1)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
+/// [`inverse_dynamics_with_constraint_forces`] at a configuration whose sines and cosines a [`Kinematics`] holds: none
+/// is computed here (a controller computes them once per cycle).
+///
+/// Cost: 220 add, 350 mul, 0 div, 0 trig, 0 sqrt.
+pub fn inverse_dynamics_with_constraint_forces_at(
+    _p: &Params,
+    kin: &Kinematics,
+    qd_a: &[Real; NA],
+    qdd_a: &[Real; NA],
+) -> Result<([Real; NA], [Real; NC]), ModelError> {
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
+    {
+        return Err(ModelError::NonFinite);
+    }
+    let [q1_dot, q2_dot, q3_dot, q4_dot, q5_dot, q6_dot] = *qd_a;
+    let [q1_ddot, q2_ddot, q3_ddot, q4_ddot, q5_ddot, q6_ddot] = *qdd_a;
+    let s_q2 = kin.sin[1];
+    let c_q2 = kin.cos[1];
+    let w_upper_arm_link_x_1 = q1_dot * s_q2;
+    let w_upper_arm_link_y_1 = q1_dot * c_q2;
+    let dw_upper_arm_link_x_1 = q1_ddot * s_q2 + q1_dot * q2_dot * c_q2;
+    let dw_upper_arm_link_y_1 = q1_ddot * c_q2 - q1_dot * q2_dot * s_q2;
+    let a_upper_arm_link_x = 9.81 * s_q2;
+    let a_upper_arm_link_y = 9.81 * c_q2;
+    let w_forearm_link_z = q2_dot + q3_dot;
+    let dw_forearm_link_z_1 = q2_ddot + q3_ddot;
+    let s_q3 = kin.sin[2];
+    let c_q3 = kin.cos[2];
+    let t0 = c_q3 * w_upper_arm_link_x_1 + s_q3 * w_upper_arm_link_y_1;
+    let t1 = c_q3 * w_upper_arm_link_y_1 - s_q3 * w_upper_arm_link_x_1;
+    let t2 = 0.425 * q2_dot * q2_dot + a_upper_arm_link_x
+        + 0.425 * w_upper_arm_link_y_1 * w_upper_arm_link_y_1;
+    let t3 = a_upper_arm_link_y - 0.425 * q2_ddot
+        - 0.425 * w_upper_arm_link_x_1 * w_upper_arm_link_y_1;
+    let w_forearm_link_x_1 = t0;
+    let w_forearm_link_y_1 = t1;
+    let dw_forearm_link_x_1 = q3_dot * t1
+        + (c_q3 * dw_upper_arm_link_x_1 + s_q3 * dw_upper_arm_link_y_1);
+    let dw_forearm_link_y_1 = c_q3 * dw_upper_arm_link_y_1 - s_q3 * dw_upper_arm_link_x_1
+        - q3_dot * t0;
+    let a_forearm_link_x_1 = c_q3 * t2 + s_q3 * t3;
+    let a_forearm_link_y_1 = c_q3 * t3 - s_q3 * t2;
+    let a_forearm_link_z_1 = 0.425 * dw_upper_arm_link_y_1
+        - 0.425 * q2_dot * w_upper_arm_link_x_1;
+    let w_wrist_1_link_z = q4_dot + w_forearm_link_z;
+    let dw_wrist_1_link_z_1 = q4_ddot + dw_forearm_link_z_1;
+    let s_q4 = kin.sin[3];
+    let c_q4 = kin.cos[3];
+    let t4 = w_forearm_link_y_1 * w_forearm_link_y_1;
+    let t5 = c_q4 * w_forearm_link_x_1 + s_q4 * w_forearm_link_y_1;
+    let t6 = c_q4 * w_forearm_link_y_1 - s_q4 * w_forearm_link_x_1;
+    let t7 = -0.39225 * w_forearm_link_z - 0.10915 * w_forearm_link_x_1;
+    let t8 = 0.39225 * t4 + a_forearm_link_x_1
+        + (0.10915 * dw_forearm_link_y_1 - w_forearm_link_z * t7);
+    let t9 = 0.10915 * w_forearm_link_z * w_forearm_link_y_1
+        - 0.39225 * dw_forearm_link_z_1
+        - 0.39225 * w_forearm_link_x_1 * w_forearm_link_y_1
+        + (a_forearm_link_y_1 - 0.10915 * dw_forearm_link_x_1);
+    let w_wrist_1_link_x_1 = t5;
+    let w_wrist_1_link_y_1 = t6;
+    let dw_wrist_1_link_x_1 = s_q4 * dw_forearm_link_y_1
+        + (q4_dot * t6 + c_q4 * dw_forearm_link_x_1);
+    let dw_wrist_1_link_y_1 = c_q4 * dw_forearm_link_y_1 - q4_dot * t5
+        - s_q4 * dw_forearm_link_x_1;
+    let a_wrist_1_link_x_1 = c_q4 * t8 + s_q4 * t9;
+    let a_wrist_1_link_y_1 = c_q4 * t9 - s_q4 * t8;
+    let a_wrist_1_link_z_1 = a_forearm_link_z_1 - 0.10915 * t4
+        + (w_forearm_link_x_1 * t7 + 0.39225 * dw_forearm_link_y_1);
+    let s_q5 = kin.sin[4];
+    let c_q5 = kin.cos[4];
+    let t10 = w_wrist_1_link_z * s_q5 + c_q5 * w_wrist_1_link_x_1;
+    let t11 = w_wrist_1_link_z * c_q5 - s_q5 * w_wrist_1_link_x_1;
+    let t12 = 0.09465 * dw_wrist_1_link_z_1
+        - 0.09465 * w_wrist_1_link_x_1 * w_wrist_1_link_y_1 + a_wrist_1_link_x_1;
+    let t13 = a_wrist_1_link_z_1 - 0.09465 * w_wrist_1_link_z * w_wrist_1_link_y_1
+        - 0.09465 * dw_wrist_1_link_x_1;
+    let w_wrist_2_link_x_1 = t10;
+    let w_wrist_2_link_y_1 = t11;
+    let w_wrist_2_link_z_1 = q5_dot - w_wrist_1_link_y_1;
+    let dw_wrist_2_link_x_1 = c_q5 * dw_wrist_1_link_x_1
+        + (dw_wrist_1_link_z_1 * s_q5 + q5_dot * t11);
+    let dw_wrist_2_link_y_1 = dw_wrist_1_link_z_1 * c_q5 - q5_dot * t10
+        - s_q5 * dw_wrist_1_link_x_1;
+    let dw_wrist_2_link_z_1 = q5_ddot - dw_wrist_1_link_y_1;
+    let a_wrist_2_link_x_1 = s_q5 * t13 + c_q5 * t12;
+    let a_wrist_2_link_y_1 = c_q5 * t13 - s_q5 * t12;
+    let a_wrist_2_link_z_1 = -0.09465 * w_wrist_1_link_z * w_wrist_1_link_z
+        - 0.09465 * w_wrist_1_link_x_1 * w_wrist_1_link_x_1 - a_wrist_1_link_y_1;
+    let s_q6 = kin.sin[5];
+    let c_q6 = kin.cos[5];
+    let t14 = c_q6 * w_wrist_2_link_x_1 - s_q6 * w_wrist_2_link_z_1;
+    let t15 = -c_q6 * w_wrist_2_link_z_1 - s_q6 * w_wrist_2_link_x_1;
+    let t16 = 0.0823 * w_wrist_2_link_x_1 * w_wrist_2_link_y_1
+        - 0.0823 * dw_wrist_2_link_z_1 + a_wrist_2_link_x_1;
+    let t17 = a_wrist_2_link_z_1
+        + (0.0823 * w_wrist_2_link_y_1 * w_wrist_2_link_z_1
+            + 0.0823 * dw_wrist_2_link_x_1);
+    let w_wrist_3_link_x_1 = t14;
+    let w_wrist_3_link_y_1 = t15;
+    let w_wrist_3_link_z_1 = q6_dot + w_wrist_2_link_y_1;
+    let dw_wrist_3_link_x_1 = q6_dot * t15 + c_q6 * dw_wrist_2_link_x_1
+        - s_q6 * dw_wrist_2_link_z_1;
+    let dw_wrist_3_link_y_1 = -q6_dot * t14 - c_q6 * dw_wrist_2_link_z_1
+        - s_q6 * dw_wrist_2_link_x_1;
+    let dw_wrist_3_link_z_1 = q6_ddot + dw_wrist_2_link_y_1;
+    let a_wrist_3_link_x_1 = c_q6 * t16 - s_q6 * t17;
+    let a_wrist_3_link_y_1 = -c_q6 * t17 - s_q6 * t16;
+    let a_wrist_3_link_z_1 = -0.0823 * w_wrist_2_link_x_1 * w_wrist_2_link_x_1
+        - 0.0823 * w_wrist_2_link_z_1 * w_wrist_2_link_z_1 + a_wrist_2_link_y_1;
+    let f_wrist_3_link_x_1 = -0.0002177761 * w_wrist_3_link_z_1 * w_wrist_3_link_x_1
+        - 0.0002177761 * dw_wrist_3_link_y_1 + 0.1879 * a_wrist_3_link_x_1;
+    let f_wrist_3_link_y_1 = 0.0002177761 * dw_wrist_3_link_x_1
+        - 0.0002177761 * w_wrist_3_link_z_1 * w_wrist_3_link_y_1
+        + 0.1879 * a_wrist_3_link_y_1;
+    let f_wrist_3_link_z_1 = 0.0002177761 * w_wrist_3_link_x_1 * w_wrist_3_link_x_1
+        + 0.0002177761 * w_wrist_3_link_y_1 * w_wrist_3_link_y_1
+        + 0.1879 * a_wrist_3_link_z_1;
+    let n_wrist_3_link_x_1 = 0.00005124002666676667 * w_wrist_3_link_z_1
+        * w_wrist_3_link_y_1 + 0.00008087716083323332 * dw_wrist_3_link_x_1
+        + 0.0002177761 * a_wrist_3_link_y_1;
+    let n_wrist_3_link_y_1 = 0.00008087716083323332 * dw_wrist_3_link_y_1
+        - 0.00005124002666676667 * w_wrist_3_link_z_1 * w_wrist_3_link_x_1
+        - 0.0002177761 * a_wrist_3_link_x_1;
+    let n_wrist_3_link_z_1 = 0.0001321171875 * dw_wrist_3_link_z_1;
+    let t18 = w_wrist_2_link_x_1 * w_wrist_2_link_x_1;
+    let t19 = -0.0018 * w_wrist_2_link_y_1 - 0.01634 * w_wrist_2_link_z_1;
+    let f_wrist_2_link_x_1 = 0.01991846 * w_wrist_2_link_x_1 * w_wrist_2_link_y_1
+        - 0.0021942 * w_wrist_2_link_x_1 * w_wrist_2_link_z_1
+        - 0.0021942 * dw_wrist_2_link_y_1 - 0.01991846 * dw_wrist_2_link_z_1
+        + 1.219 * a_wrist_2_link_x_1 + c_q6 * f_wrist_3_link_x_1
+        - s_q6 * f_wrist_3_link_y_1;
+    let f_wrist_2_link_y_1 = 0.0021942 * dw_wrist_2_link_x_1
+        + (1.219 * w_wrist_2_link_z_1 * t19 - 0.01991846 * t18)
+        + 1.219 * a_wrist_2_link_y_1 + f_wrist_3_link_z_1;
+    let f_wrist_2_link_z_1 = 0.01991846 * dw_wrist_2_link_x_1
+        + (0.0021942 * t18 - 1.219 * w_wrist_2_link_y_1 * t19)
+        + 1.219 * a_wrist_2_link_z_1 - c_q6 * f_wrist_3_link_y_1
+        - s_q6 * f_wrist_3_link_x_1;
+    let n_wrist_2_link_x_1 = -s_q6 * n_wrist_3_link_y_1
+        - 0.0823 * c_q6 * f_wrist_3_link_y_1
+        + (0.0021942 * a_wrist_2_link_y_1
+            + (0.01991846 * a_wrist_2_link_z_1
+                + (0.0003631604166666666 * w_wrist_2_link_y_1 * w_wrist_2_link_z_1
+                    + 0.0021942 * w_wrist_2_link_z_1 * t19
+                    + (0.0021604567797333333 * dw_wrist_2_link_x_1
+                        - 0.01991846 * w_wrist_2_link_y_1 * t19)))
+            + c_q6 * n_wrist_3_link_x_1 - 0.0823 * s_q6 * f_wrist_3_link_x_1);
+    let n_wrist_2_link_y_1 = -0.000035853228 * w_wrist_2_link_x_1 * w_wrist_2_link_y_1
+        - 0.00035921085666666664 * w_wrist_2_link_x_1 * w_wrist_2_link_z_1
+        + 0.000035853228 * dw_wrist_2_link_z_1
+        + (0.0018349891433333332 * dw_wrist_2_link_y_1 + n_wrist_3_link_z_1)
+        - 0.0021942 * a_wrist_2_link_x_1;
+    let n_wrist_2_link_z_1 = -s_q6 * n_wrist_3_link_x_1
+        - 0.0823 * c_q6 * f_wrist_3_link_x_1
+        + (0.0823 * s_q6 * f_wrist_3_link_y_1
+            + (0.0025196676364 * dw_wrist_2_link_z_1
+                + (0.000035853228 * w_wrist_2_link_x_1 * w_wrist_2_link_z_1
+                    - 0.0003254676364 * w_wrist_2_link_x_1 * w_wrist_2_link_y_1
+                    + 0.000035853228 * dw_wrist_2_link_y_1)
+                - 0.01991846 * a_wrist_2_link_x_1 - c_q6 * n_wrist_3_link_y_1));
+    let t20 = w_wrist_1_link_x_1 * w_wrist_1_link_x_1;
+    let t21 = 0.01634 * w_wrist_1_link_z - 0.0018 * w_wrist_1_link_y_1;
+    let f_wrist_1_link_x_1 = 0.01991846 * dw_wrist_1_link_z_1
+        - 0.0021942 * w_wrist_1_link_z * w_wrist_1_link_x_1
+        - 0.01991846 * w_wrist_1_link_x_1 * w_wrist_1_link_y_1
+        - 0.0021942 * dw_wrist_1_link_y_1 + 1.219 * a_wrist_1_link_x_1
+        - s_q5 * f_wrist_2_link_y_1 + c_q5 * f_wrist_2_link_x_1;
+    let f_wrist_1_link_y_1 = 0.0021942 * dw_wrist_1_link_x_1
+        + (0.01991846 * t20 + 1.219 * w_wrist_1_link_z * t21)
+        + 1.219 * a_wrist_1_link_y_1 - f_wrist_2_link_z_1;
+    let f_wrist_1_link_z_1 = 0.0021942 * t20 - 1.219 * w_wrist_1_link_y_1 * t21
+        + (1.219 * a_wrist_1_link_z_1 - 0.01991846 * dw_wrist_1_link_x_1)
+        + c_q5 * f_wrist_2_link_y_1 + s_q5 * f_wrist_2_link_x_1;
+    let n_wrist_1_link_x_1 = c_q5 * n_wrist_2_link_x_1
+        + (0.0021942 * a_wrist_1_link_y_1
+            + (0.01991846 * w_wrist_1_link_y_1 * t21 - 0.01991846 * a_wrist_1_link_z_1
+                + (0.002343306779733333 * dw_wrist_1_link_x_1
+                    + (0.0001803104166666668 * w_wrist_1_link_z * w_wrist_1_link_y_1
+                        + 0.0021942 * w_wrist_1_link_z * t21)))
+            - s_q5 * n_wrist_2_link_y_1 - 0.09465 * c_q5 * f_wrist_2_link_y_1
+            - 0.09465 * s_q5 * f_wrist_2_link_x_1);
+    let n_wrist_1_link_y_1 = 0.000035853228 * w_wrist_1_link_x_1 * w_wrist_1_link_y_1
+        + (-0.000035853228 * dw_wrist_1_link_z_1
+            - 0.0001763608566666668 * w_wrist_1_link_z * w_wrist_1_link_x_1)
+        + 0.002017839143333333 * dw_wrist_1_link_y_1 - 0.0021942 * a_wrist_1_link_x_1
+        - n_wrist_2_link_z_1;
+    let n_wrist_1_link_z_1 = s_q5 * n_wrist_2_link_x_1
+        + (0.0025196676364 * dw_wrist_1_link_z_1
+            - 0.000035853228 * w_wrist_1_link_z * w_wrist_1_link_x_1
+            - 0.0003254676364 * w_wrist_1_link_x_1 * w_wrist_1_link_y_1
+            - 0.000035853228 * dw_wrist_1_link_y_1 + 0.01991846 * a_wrist_1_link_x_1
+            + c_q5 * n_wrist_2_link_y_1 - 0.09465 * s_q5 * f_wrist_2_link_y_1
+            + 0.09465 * c_q5 * f_wrist_2_link_x_1);
+    let t22 = -0.24225 * w_forearm_link_z - 0.0265 * w_forearm_link_x_1;
+    let f_forearm_link_x_1 = 0.5644425 * t4 - 2.33 * w_forearm_link_z * t22
+        + (0.061745 * dw_forearm_link_y_1 + 2.33 * a_forearm_link_x_1)
+        + c_q4 * f_wrist_1_link_x_1 - s_q4 * f_wrist_1_link_y_1;
+    let f_forearm_link_y_1 = s_q4 * f_wrist_1_link_x_1
+        + (2.33 * a_forearm_link_y_1
+            + (0.061745 * w_forearm_link_z * w_forearm_link_y_1
+                - 0.5644425 * dw_forearm_link_z_1
+                - 0.5644425 * w_forearm_link_x_1 * w_forearm_link_y_1
+                - 0.061745 * dw_forearm_link_x_1) + c_q4 * f_wrist_1_link_y_1);
+    let f_forearm_link_z_1 = 2.33 * a_forearm_link_z_1 - 0.061745 * t4
+        + (0.5644425 * dw_forearm_link_y_1 + 2.33 * w_forearm_link_x_1 * t22)
+        + f_wrist_1_link_z_1;
+    let n_forearm_link_x_1 = c_q4 * n_wrist_1_link_x_1
+        - 0.10915 * s_q4 * f_wrist_1_link_x_1
+        + (0.0057312425 * dw_forearm_link_x_1
+            + (0.01495772625 * w_forearm_link_x_1 * w_forearm_link_y_1
+                + (0.01495772625 * dw_forearm_link_z_1
+                    - 0.0016362425 * w_forearm_link_z * w_forearm_link_y_1))
+            - 0.061745 * a_forearm_link_y_1 - 0.10915 * c_q4 * f_wrist_1_link_y_1
+            - s_q4 * n_wrist_1_link_y_1);
+    let n_forearm_link_y_1 = c_q4 * n_wrist_1_link_y_1 + s_q4 * n_wrist_1_link_x_1
+        + (0.169589241640625 * dw_forearm_link_y_1
+            + (0.5644425 * a_forearm_link_z_1
+                - 0.027121803515624994 * w_forearm_link_z * w_forearm_link_x_1)
+            + (0.061745 * a_forearm_link_x_1
+                + (0.5644425 * w_forearm_link_x_1 * t22
+                    - 0.061745 * w_forearm_link_z * t22)) + 0.39225 * f_wrist_1_link_z_1
+            + (0.10915 * c_q4 * f_wrist_1_link_x_1
+                - 0.10915 * s_q4 * f_wrist_1_link_y_1));
+    let n_forearm_link_z_1 = 0.01495772625 * dw_forearm_link_x_1
+        + (0.163857999140625 * w_forearm_link_x_1 * w_forearm_link_y_1
+            + (0.167952999140625 * dw_forearm_link_z_1
+                - 0.01495772625 * w_forearm_link_z * w_forearm_link_y_1))
+        - 0.5644425 * a_forearm_link_y_1 + n_wrist_1_link_z_1
+        + (-0.39225 * c_q4 * f_wrist_1_link_y_1 - 0.39225 * s_q4 * f_wrist_1_link_x_1);
+    let t23 = -0.2125 * q2_dot - 0.11336 * w_upper_arm_link_x_1;
+    let n_upper_arm_link_x_1 = 0.1229615592128 * dw_upper_arm_link_x_1
+        - 0.1078541592128 * q2_dot * w_upper_arm_link_y_1
+        + (0.202178977 * w_upper_arm_link_x_1 * w_upper_arm_link_y_1
+            + (0.202178977 * q2_ddot - 0.95143048 * a_upper_arm_link_y))
+        + c_q3 * n_forearm_link_x_1 - s_q3 * n_forearm_link_y_1;
+    let n_upper_arm_link_y_1 = s_q3 * n_forearm_link_x_1
+        + (0.6207364008794667 * dw_upper_arm_link_y_1
+            + (0.95143048 * a_upper_arm_link_x
+                - 0.11877843541666666 * q2_dot * w_upper_arm_link_x_1)
+            + (1.7835125 * w_upper_arm_link_x_1 * t23 - 0.95143048 * q2_dot * t23)
+            + 0.425 * f_forearm_link_z_1 + c_q3 * n_forearm_link_y_1);
+    let n_upper_arm_link_z_1 = 0.202178977 * dw_upper_arm_link_x_1
+        - 0.202178977 * q2_dot * w_upper_arm_link_y_1
+        + (0.49777484166666663 * w_upper_arm_link_x_1 * w_upper_arm_link_y_1
+            + (0.5128822416666666 * q2_ddot - 1.7835125 * a_upper_arm_link_y))
+        + n_forearm_link_z_1
+        + (-0.425 * c_q3 * f_forearm_link_y_1 - 0.425 * s_q3 * f_forearm_link_x_1);
+    let n_shoulder_link_z_1 = s_q2 * n_upper_arm_link_x_1
+        + (0.01042003213 * q1_ddot + c_q2 * n_upper_arm_link_y_1);
+    let value = (
+        [
+            n_shoulder_link_z_1,
+            n_upper_arm_link_z_1,
+            n_forearm_link_z_1,
+            n_wrist_1_link_z_1,
+            n_wrist_2_link_z_1,
+            n_wrist_3_link_z_1,
+        ],
+        [],
+    );
+    if !(::model_kernel::all_finite(&value.0) && ::model_kernel::all_finite(&value.1)) {
         return Err(ModelError::NonFinite);
     }
     Ok(value)
@@ -7517,7 +8796,7 @@ pub fn tool0_jdot_qd(
     q: &[Real; N],
     qd_a: &[Real; NA],
 ) -> Result<[Real; 3], ModelError> {
-    if !::model_kernel::all_finite(q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [q1, q2, q3, q4, q5, _] = *q;
@@ -7687,7 +8966,7 @@ pub fn tool0_jdot_qd_at(
     kin: &Kinematics,
     qd_a: &[Real; NA],
 ) -> Result<[Real; 3], ModelError> {
-    if !::model_kernel::all_finite(&kin.q) || !::model_kernel::all_finite(qd_a) {
+    if !::model_kernel::all_finite(&kin.q) | !::model_kernel::all_finite(qd_a) {
         return Err(ModelError::NonFinite);
     }
     let [q1_dot, q2_dot, q3_dot, q4_dot, q5_dot, _] = *qd_a;

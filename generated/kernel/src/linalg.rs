@@ -9,13 +9,20 @@ use crate::{ModelError, Real};
 pub const SINGULAR_PIVOT: f64 = <f64 as Real>::SINGULAR_PIVOT;
 
 /// Whether every value is finite.
+///
+/// Every value is tested and the results are and-ed, without stopping at the first failure:
+/// the inputs of a generated function are nearly always finite, and a branch per entry would
+/// move the values through integer registers and back (a function's whole arithmetic then
+/// waits on the reload).
+#[inline]
 pub fn all_finite<T: Real>(values: &[T]) -> bool {
-    values.iter().all(|v| v.is_finite())
+    values.iter().fold(true, |all, v| all & v.is_finite())
 }
 
 /// Whether every entry of a matrix is finite.
+#[inline]
 pub fn all_finite_rows<T: Real, const R: usize, const C: usize>(m: &[[T; C]; R]) -> bool {
-    m.iter().all(|row| all_finite(row))
+    m.iter().fold(true, |all, row| all & all_finite(row))
 }
 
 /// The Euclidean norm of `v`.

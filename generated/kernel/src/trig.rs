@@ -94,9 +94,103 @@ fn sincos_reduced<const K: usize>(x: [f64; K]) -> ([f64; K], [f64; K]) {
 pub(crate) fn sincos_f64<const K: usize>(x: [f64; K]) -> ([f64; K], [f64; K]) {
     // `v < limit` is false for NaN: such an array takes the scalar path, which returns NaN.
     if x.iter().all(|v| libm::fabs(*v) < REDUCTION_LIMIT) {
+        #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+        if K >= 2 {
+            return avx2::sincos_reduced(x);
+        }
         sincos_reduced(x)
     } else {
         sincos_scalar(x)
+    }
+}
+
+/// [`sincos_reduced`] four lanes at a time in 256-bit registers, where the target has AVX2:
+/// the same operations in the same order (no fused multiply-add), so the same bits. Left to
+/// itself the compiler splits the lanes into 128-bit pairs that follow how the results are
+/// used, which costs about twice the instructions.
+#[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+mod avx2 {
+    use super::*;
+    use core::arch::x86_64::*;
+
+    #[inline(always)]
+    pub(super) fn sincos_reduced<const K: usize>(x: [f64; K]) -> ([f64; K], [f64; K]) {
+        let mut sin = [0.0; K];
+        let mut cos = [0.0; K];
+        let mut i = 0;
+        while i < K {
+            let n = (K - i).min(4);
+            let lane = |j: usize| if j < n { x[i + j] } else { 0.0 };
+            let (s, c) = four(lane(0), lane(1), lane(2), lane(3));
+            sin[i..i + n].copy_from_slice(&s[..n]);
+            cos[i..i + n].copy_from_slice(&c[..n]);
+            i += 4;
+        }
+        (sin, cos)
+    }
+
+    /// Four lanes of [`super::sincos_reduced`]'s loop body. The lanes come in as scalars and
+    /// the vector is built from them: the angles usually sit in registers, and a vector load
+    /// of scalars just stored would wait for the stores.
+    #[inline(always)]
+    fn four(x0: f64, x1: f64, x2: f64, x3: f64) -> ([f64; 4], [f64; 4]) {
+        // SAFETY: this module is compiled only for targets with AVX2 (the cfg above), which is
+        // all these intrinsics need; the two stores write 4-lane arrays.
+        unsafe {
+            let x = _mm256_set_pd(x3, x2, x1, x0);
+            let t = _mm256_add_pd(
+                _mm256_mul_pd(x, _mm256_set1_pd(FRAC_2_PI)),
+                _mm256_set1_pd(ROUNDER),
+            );
+            let k = _mm256_sub_pd(t, _mm256_set1_pd(ROUNDER));
+            let r = _mm256_sub_pd(
+                _mm256_sub_pd(
+                    _mm256_sub_pd(x, _mm256_mul_pd(k, _mm256_set1_pd(P1))),
+                    _mm256_mul_pd(k, _mm256_set1_pd(P2)),
+                ),
+                _mm256_mul_pd(k, _mm256_set1_pd(P3)),
+            );
+            let z = _mm256_mul_pd(r, r);
+            let z2 = _mm256_mul_pd(z, z);
+            let z4 = _mm256_mul_pd(z2, z2);
+            // (a + z b) for the polynomials' pairs of coefficients.
+            let pair = |a: f64, b: f64| {
+                _mm256_add_pd(_mm256_set1_pd(a), _mm256_mul_pd(z, _mm256_set1_pd(b)))
+            };
+            let sp = _mm256_add_pd(
+                _mm256_add_pd(pair(S1, S2), _mm256_mul_pd(z2, pair(S3, S4))),
+                _mm256_mul_pd(z4, pair(S5, S6)),
+            );
+            let s = _mm256_add_pd(r, _mm256_mul_pd(_mm256_mul_pd(r, z), sp));
+            let cp = _mm256_add_pd(
+                _mm256_add_pd(pair(C1, C2), _mm256_mul_pd(z2, pair(C3, C4))),
+                _mm256_mul_pd(z4, pair(C5, C6)),
+            );
+            let one = _mm256_set1_pd(1.0);
+            let hz = _mm256_mul_pd(_mm256_set1_pd(0.5), z);
+            let one_minus_hz = _mm256_sub_pd(one, hz);
+            let c = _mm256_add_pd(
+                one_minus_hz,
+                _mm256_add_pd(
+                    _mm256_sub_pd(_mm256_sub_pd(one, one_minus_hz), hz),
+                    _mm256_mul_pd(z2, cp),
+                ),
+            );
+            let quadrant = _mm256_castpd_si256(t);
+            let bit0 = _mm256_set1_epi64x(1);
+            let bit1 = _mm256_set1_epi64x(2);
+            let odd =
+                _mm256_castsi256_pd(_mm256_cmpeq_epi64(_mm256_and_si256(quadrant, bit0), bit0));
+            let sin_sign = _mm256_slli_epi64(_mm256_and_si256(quadrant, bit1), 62);
+            let cos_sign =
+                _mm256_slli_epi64(_mm256_and_si256(_mm256_add_epi64(quadrant, bit0), bit1), 62);
+            let sin = _mm256_xor_pd(_mm256_blendv_pd(s, c, odd), _mm256_castsi256_pd(sin_sign));
+            let cos = _mm256_xor_pd(_mm256_blendv_pd(c, s, odd), _mm256_castsi256_pd(cos_sign));
+            let (mut sv, mut cv) = ([0.0; 4], [0.0; 4]);
+            _mm256_storeu_pd(sv.as_mut_ptr(), sin);
+            _mm256_storeu_pd(cv.as_mut_ptr(), cos);
+            (sv, cv)
+        }
     }
 }
 
@@ -174,6 +268,33 @@ mod tests {
         }
         let worst = check(&angles);
         assert!(worst <= 2.0, "worst disagreement {worst} ulp");
+    }
+
+    /// The 256-bit path gives the portable path's bits (run with `-C target-cpu=native` on an
+    /// AVX2 machine to exercise it; elsewhere both sides are the portable path).
+    #[test]
+    fn vector_path_is_bit_identical() {
+        let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for _ in 0..20_000 {
+            let x: [f64; 7] =
+                core::array::from_fn(|i| (next() - 0.5) * [8.0, 1e3, 1e-3, 16.0, 7.0, 2e5, 3.0][i]);
+            let (s, c) = sincos(x);
+            let (rs, rc) = sincos_reduced(x);
+            for i in 0..7 {
+                assert_eq!(
+                    (s[i].to_bits(), c[i].to_bits()),
+                    (rs[i].to_bits(), rc[i].to_bits()),
+                    "{}",
+                    x[i]
+                );
+            }
+        }
     }
 
     #[test]

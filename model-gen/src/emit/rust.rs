@@ -180,6 +180,8 @@ enum Layout {
     Matrix(usize),
     /// `ReducedDynamics` with this many actuated coordinates.
     Reduced(usize),
+    /// Two vectors, the first of this many entries: `([..], [..])`.
+    Pair(usize),
 }
 
 /// The generator's names: function arguments and module items, reserved before any spec name.
@@ -250,6 +252,8 @@ const ITEMS: &[(&str, &str)] = &[
     ("inverse_dynamics", "function"),
     ("forward_dynamics", "function"),
     ("constraint_forces", "function"),
+    ("inverse_dynamics_with_constraint_forces", "function"),
+    ("reduced_mass_matrix", "function"),
     ("mass_matrix_at", "function"),
     ("coriolis_matrix_at", "function"),
     ("gravity_vector_at", "function"),
@@ -267,6 +271,8 @@ const ITEMS: &[(&str, &str)] = &[
     ("inverse_dynamics_at", "function"),
     ("forward_dynamics_at", "function"),
     ("constraint_forces_at", "function"),
+    ("inverse_dynamics_with_constraint_forces_at", "function"),
+    ("reduced_mass_matrix_at", "function"),
 ];
 
 struct Emitter<'m> {
@@ -1421,7 +1427,7 @@ impl<'m> Emitter<'m> {
             quote!(let [#(#qa),*] = *qa;)
         };
         let fn_body = quote! {
-            if !::model_kernel::all_finite(qa) || !::model_kernel::all_finite(guess) {
+            if !::model_kernel::all_finite(qa) | !::model_kernel::all_finite(guess) {
                 return Err(ModelError::NonFinite);
             }
             #qa_bind
@@ -1967,6 +1973,16 @@ impl<'m> Emitter<'m> {
                     ),
                 )
             }
+            Layout::Pair(first) => {
+                let (a, b) = outs.split_at(first);
+                (
+                    quote!(([#(#a),*], [#(#b),*])),
+                    quote!(
+                        ::model_kernel::all_finite(&value.0)
+                            && ::model_kernel::all_finite(&value.1)
+                    ),
+                )
+            }
         };
         let body = quote!(#(#stmts)* #(#checks)* let value = #value;);
         let mut used = HashSet::new();
@@ -1990,11 +2006,13 @@ impl<'m> Emitter<'m> {
             binds.push(b);
         }
         self.end_function();
+        // `|`, not `||`: every input is checked without a branch each (see
+        // `model_kernel::all_finite`).
         let guard = if guards.is_empty() {
             quote!()
         } else {
             quote! {
-                if #(#guards)||* {
+                if #(#guards)|* {
                     return Err(ModelError::NonFinite);
                 }
             }
@@ -2099,6 +2117,17 @@ impl<'m> Emitter<'m> {
         let mut reduced: Vec<ExprId> = mr.iter().flatten().copied().collect();
         reduced.extend(&hr);
         reduced.extend(&gr);
+        // M_r alone, for what needs only the inertia (a controller's gains): the entries of
+        // `reduced_dynamics`'s mass, without Ṡq̇_a and the forces.
+        items.push(self.fused_fn(
+            "reduced_mass_matrix",
+            doc("The reduced mass matrix M_r = SᵀMS alone (the `mass` of [`reduced_dynamics`])."),
+            &[Input::Q],
+            r,
+            mr.iter().flatten().copied().collect(),
+            quote!([[Real; NA]; NA]),
+            Layout::Matrix(na),
+        )?);
         items.push(self.fused_fn(
             "reduced_dynamics",
             doc("M_r, h_r and G_r at a state on the constraint manifold: M_r = SᵀMS,\nh_r = Sᵀ(M Ṡq̇_a + C q̇ + G), G_r = SᵀG."),
@@ -2122,7 +2151,7 @@ impl<'m> Emitter<'m> {
             doc("Inverse dynamics τ = M_r q̈_a + h_r (actuator torques or forces), as\nτ = Sᵀ(M q̈ + C q̇ + G) with q̈ = S q̈_a + Ṡq̇_a."),
             &[Input::Q, Input::QdA, Input::QddA],
             r,
-            tau,
+            tau.clone(),
             quote!([Real; NA]),
             Layout::Vector,
         )?);
@@ -2169,9 +2198,24 @@ impl<'m> Emitter<'m> {
             doc("The closure multipliers λ (forces in the cut joints, world frame) with the convention\nM q̈ + C q̇ + G = τ + Φ_qᵀ λ, from the passive rows: Φ_pᵀ λ = (M q̈ + C q̇ + G)_p."),
             &[Input::Q, Input::QdA, Input::QddA],
             r,
-            lambda,
+            lambda.clone(),
             quote!([Real; NC]),
             Layout::Vector,
+        )?);
+        // Both of one motion in one body (a controller's feedforward needs τ and the heel force
+        // it should produce): they share S, Ṡq̇_a and M q̈ + C q̇ + G.
+        let mut both = tau;
+        both.extend(lambda);
+        items.push(self.fused_fn(
+            "inverse_dynamics_with_constraint_forces",
+            doc(
+                "[`inverse_dynamics`] and [`constraint_forces`] of one motion in one body: (τ, λ).",
+            ),
+            &[Input::Q, Input::QdA, Input::QddA],
+            r,
+            both,
+            quote!(([Real; NA], [Real; NC])),
+            Layout::Pair(na),
         )?);
         Ok(quote!(#(#items)*))
     }
@@ -2286,7 +2330,7 @@ fn projection() -> TokenStream {
         /// The closure multipliers λ (forces in the cut joints, world frame) with the convention
         /// M q̈ + C q̇ + G = τ + Φ_qᵀ λ, from the passive rows: Φ_pᵀ λ = (M q̈ + C q̇ + G)_p.
         pub fn constraint_forces(p: &Params, q: &[Real; N], qd_a: &[Real; NA], qdd_a: &[Real; NA]) -> Result<[Real; NC], ModelError> {
-            if !::model_kernel::all_finite(qd_a) || !::model_kernel::all_finite(qdd_a) {
+            if !::model_kernel::all_finite(qd_a) | !::model_kernel::all_finite(qdd_a) {
                 return Err(ModelError::NonFinite);
             }
             let vel_map = velocity_map(p, q)?;
@@ -2299,6 +2343,14 @@ fn projection() -> TokenStream {
                 *b += f;
             }
             ::model_kernel::projection::closure_multipliers::<_, N, NA, NP, NC>(&jac, &forces)
+        }
+        /// The reduced mass matrix M_r = SᵀMS alone (the `mass` of [`reduced_dynamics`]).
+        pub fn reduced_mass_matrix(p: &Params, q: &[Real; N]) -> Result<[[Real; NA]; NA], ModelError> {
+            Ok(reduced_dynamics(p, q, &[0.0; NA])?.mass)
+        }
+        /// [`inverse_dynamics`] and [`constraint_forces`] of one motion: (τ, λ).
+        pub fn inverse_dynamics_with_constraint_forces(p: &Params, q: &[Real; N], qd_a: &[Real; NA], qdd_a: &[Real; NA]) -> Result<([Real; NA], [Real; NC]), ModelError> {
+            Ok((inverse_dynamics(p, q, qd_a, qdd_a)?, constraint_forces(p, q, qd_a, qdd_a)?))
         }
     }
 }

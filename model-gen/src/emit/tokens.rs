@@ -265,6 +265,17 @@ fn node(
         Node::Cos(a) => call("cos", &[*a]),
         Node::Sqrt(a) => call("sqrt", &[*a]),
         Node::Abs(a) => call("fabs", &[*a]),
+        // atan2(+0, x), the angle of a point on a link's own x axis: 0 for x > 0 without the
+        // call, bit for bit what the call returns (and the call for any other x, NaN included).
+        Node::Atan2([y, x])
+            if arena
+                .as_number(*y)
+                .is_some_and(|v| v.is_zero() && v.to_f64().is_sign_positive()) =>
+        {
+            let (atan2, _) = call("atan2", &[*y, *x]);
+            let x = &done[x].0;
+            (quote!(if #x > 0.0 { 0.0 } else { #atan2 }), Prec::Sum)
+        }
         Node::Atan2([y, x]) => call("atan2", &[*y, *x]),
     })
 }

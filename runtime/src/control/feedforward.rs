@@ -34,7 +34,8 @@ pub fn feedforward<M: LegModel>(
 
 /// [`feedforward`] at a configuration's state
 /// ([`kinematics`](crate::model::Mechanism::kinematics)): τ and λ each evaluated once, reading
-/// the sines and cosines from `kin`; S only where a knee torque acts.
+/// the sines and cosines from `kin` (τ and λ in one call, which shares their work); S only where
+/// a knee torque acts.
 pub fn feedforward_at<M: LegModel>(
     model: &M,
     knee: KneeBehaviour,
@@ -43,8 +44,7 @@ pub fn feedforward_at<M: LegModel>(
     qdd_a: &[f64; NA],
 ) -> Result<Feedforward, ModelError> {
     let q = kin.q();
-    let free = model.inverse_dynamics_at(kin, qd_a, qdd_a)?;
-    let lambda = model.constraint_forces_at(kin, qd_a, qdd_a)?;
+    let (free, lambda) = model.inverse_dynamics_with_constraint_forces_at(kin, qd_a, qdd_a)?;
     let (knee_torque, direction) = match knee {
         KneeBehaviour::Locked => {
             let (share, w) = locked_share(model, q, &lambda)?;

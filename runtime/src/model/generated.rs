@@ -68,6 +68,19 @@ pub trait FusedLinkage<const N: usize, const NC: usize, const NL: usize>:
         qd_a: &[f64; NA],
         qdd_a: &[f64; NA],
     ) -> KernelResult<[f64; NC]>;
+    /// `inverse_dynamics_with_constraint_forces_at`: (τ, λ) in one body.
+    #[allow(clippy::type_complexity)]
+    fn inverse_dynamics_with_constraint_forces_at(
+        p: &Self::Params,
+        kin: &Self::Kinematics,
+        qd_a: &[f64; NA],
+        qdd_a: &[f64; NA],
+    ) -> KernelResult<([f64; NA], [f64; NC])>;
+    /// `reduced_mass_matrix_at`: M_r alone.
+    fn reduced_mass_matrix_at(
+        p: &Self::Params,
+        kin: &Self::Kinematics,
+    ) -> KernelResult<[[f64; NA]; NA]>;
 }
 
 /// A task point's fused `<task>_jacobian_at` and `<task>_jdot_qd_at`.
@@ -172,6 +185,22 @@ macro_rules! fused_module {
                 qdd_a: &[f64; NA],
             ) -> KernelResult<[f64; $m::NC]> {
                 $m::constraint_forces_at(p, kin, qd_a, qdd_a)
+            }
+
+            fn inverse_dynamics_with_constraint_forces_at(
+                p: &$m::Params,
+                kin: &$m::Kinematics,
+                qd_a: &[f64; NA],
+                qdd_a: &[f64; NA],
+            ) -> KernelResult<([f64; NA], [f64; $m::NC])> {
+                $m::inverse_dynamics_with_constraint_forces_at(p, kin, qd_a, qdd_a)
+            }
+
+            fn reduced_mass_matrix_at(
+                p: &$m::Params,
+                kin: &$m::Kinematics,
+            ) -> KernelResult<[[f64; NA]; NA]> {
+                $m::reduced_mass_matrix_at(p, kin)
             }
         }
 
@@ -447,6 +476,27 @@ where
         qdd_a: &[f64; NA],
     ) -> Result<[f64; NC], ModelError> {
         Ok(M::constraint_forces_at(&self.params, kin, qd_a, qdd_a)?)
+    }
+
+    fn inverse_dynamics_with_constraint_forces_at(
+        &self,
+        kin: &Self::Kinematics,
+        qd_a: &[f64; NA],
+        qdd_a: &[f64; NA],
+    ) -> Result<([f64; NA], [f64; NC]), ModelError> {
+        Ok(M::inverse_dynamics_with_constraint_forces_at(
+            &self.params,
+            kin,
+            qd_a,
+            qdd_a,
+        )?)
+    }
+
+    fn reduced_mass_matrix_at(
+        &self,
+        kin: &Self::Kinematics,
+    ) -> Result<[[f64; NA]; NA], ModelError> {
+        Ok(M::reduced_mass_matrix_at(&self.params, kin)?)
     }
 
     fn foot_jacobian_at(&self, kin: &Self::Kinematics) -> Result<[[f64; NA]; 2], ModelError> {

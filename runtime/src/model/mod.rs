@@ -239,6 +239,27 @@ pub trait Mechanism<const N: usize, const NC: usize, const K: usize, const NL: u
     ) -> Result<[f64; NC], ModelError> {
         self.constraint_forces(kin.q(), qd_a, qdd_a)
     }
+    /// [`Self::inverse_dynamics_at`] and [`Self::constraint_forces_at`] of one motion, (τ, λ):
+    /// the same values, the work they share done once where the model can.
+    fn inverse_dynamics_with_constraint_forces_at(
+        &self,
+        kin: &Self::Kinematics,
+        qd_a: &[f64; NA],
+        qdd_a: &[f64; NA],
+    ) -> Result<([f64; NA], [f64; NC]), ModelError> {
+        Ok((
+            self.inverse_dynamics_at(kin, qd_a, qdd_a)?,
+            self.constraint_forces_at(kin, qd_a, qdd_a)?,
+        ))
+    }
+    /// The reduced mass matrix M_r at `kin` (the `mass` of [`Self::reduced_dynamics_at`], which
+    /// it equals; the default computes all of it).
+    fn reduced_mass_matrix_at(
+        &self,
+        kin: &Self::Kinematics,
+    ) -> Result<[[f64; NA]; NA], ModelError> {
+        Ok(self.reduced_dynamics_at(kin, &[0.0; NA])?.mass)
+    }
     /// [`Self::serial_measures`] at `kin`.
     fn serial_measures_at(&self, kin: &Self::Kinematics) -> [f64; K] {
         self.serial_measures(kin.q())

@@ -23,12 +23,20 @@ impl<M: LegModel, D: DeviceModel> Controller<M, D> {
             [self.config.mass_bounds[0], 0.0],
             [0.0, self.config.mass_bounds[0]],
         ];
+        // Only M_r is used: at the reference's state it is read alone (the reduced dynamics
+        // would also refuse a non-finite q̇, so that is checked here).
         let mass = target
             .and_then(|tg| match kin {
-                Some(kin) => self.model.reduced_dynamics_at(kin, &tg.joints.qd).ok(),
-                None => self.model.reduced_dynamics(&tg.q, &tg.joints.qd).ok(),
+                Some(kin) if tg.joints.qd.iter().all(|v| v.is_finite()) => {
+                    self.model.reduced_mass_matrix_at(kin).ok()
+                }
+                Some(_) => None,
+                None => self
+                    .model
+                    .reduced_dynamics(&tg.q, &tg.joints.qd)
+                    .ok()
+                    .map(|r| r.mass),
             })
-            .map(|r| r.mass)
             .unwrap_or(lightest);
         let gains = modal_gains(
             &mass,
