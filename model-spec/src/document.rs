@@ -194,10 +194,30 @@ pub(crate) struct RawClosure {
     pub a: Option<RawBodyPoint>,
     pub b: Option<RawBodyPoint>,
     pub assembly_mode: Option<Sp<AssemblyMode>>,
+    /// `joint = "pin" | "ball" | "slot" | "revolute"`; `None` when absent (a pin or ball).
+    pub joint: Option<Sp<CutWord>>,
+    /// The `axis` written in the tables of `a` and `b`.
+    pub axes: [Option<Vector>; 2],
     /// `replaces = true`: in a spec that extends another, this item replaces the inherited
     /// one of the same name.
     pub replaces: Option<Sp<bool>>,
 }
+
+/// A closure's `joint` as written (whether it suits the spec's kind is validation's call).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum CutWord {
+    Pin,
+    Ball,
+    Slot,
+    Revolute,
+}
+
+const CUT_WORDS: &[(&str, CutWord)] = &[
+    ("pin", CutWord::Pin),
+    ("ball", CutWord::Ball),
+    ("slot", CutWord::Slot),
+    ("revolute", CutWord::Revolute),
+];
 
 #[derive(Debug, Clone)]
 pub(crate) struct RawTaskPoint {
@@ -276,6 +296,7 @@ const ALL_KEYS: &[&str] = &[
     "a",
     "b",
     "assembly_mode",
+    "joint",
     "body",
     "point",
     "position",
@@ -1152,7 +1173,10 @@ impl Reader<'_> {
         };
         let name = t.required_string("name", problems);
         t.rename("closure", name.as_ref());
-        t.keys(&["name", "a", "b", "assembly_mode", "replaces"], problems);
+        t.keys(
+            &["name", "a", "b", "assembly_mode", "joint", "replaces"],
+            problems,
+        );
         let end = |key: &str, problems: &mut Problems| {
             let Some(v) = t.get(key) else {
                 t.missing(key, problems);
@@ -1160,16 +1184,19 @@ impl Reader<'_> {
             };
             let what = format!("point `{key}` of {}", t.what);
             let et = Table::of(v, what, problems)?;
-            et.keys(&["body", "point", "position"], problems);
-            Some(self.body_point(&et, problems))
+            et.keys(&["body", "point", "position", "axis"], problems);
+            let axis = self.field_vector(&et, "axis", problems);
+            Some((self.body_point(&et, problems), axis))
         };
-        let a = end("a", problems);
-        let b = end("b", problems);
+        let (a, axis_a) = end("a", problems).unzip();
+        let (b, axis_b) = end("b", problems).unzip();
         RawClosure {
             replaces: t.boolean("replaces", problems),
             a,
             b,
             assembly_mode: t.word("assembly_mode", MODE_WORDS, true, problems),
+            joint: t.word("joint", CUT_WORDS, false, problems),
+            axes: [axis_a.flatten(), axis_b.flatten()],
             name,
         }
     }

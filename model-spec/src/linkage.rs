@@ -208,14 +208,106 @@ pub struct BodyPoint {
     pub position: Vec3,
 }
 
-/// A loop closure: a cut revolute (planar: 2 equations) or spherical (spatial: 3 equations)
-/// joint pinning point `a` to point `b`.
+/// A loop closure: a cut joint between point `a` and point `b` (see [`CutJoint`] for what it
+/// leaves free and its equations Φ).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Closure {
     pub name: String,
     pub a: BodyPoint,
     pub b: BodyPoint,
     pub assembly_mode: AssemblyMode,
+    /// The cut joint (`joint = …` in the spec; a pin or ball by default).
+    pub joint: CutJoint,
+}
+
+impl Closure {
+    /// How many scalar equations this closure adds to Φ.
+    pub fn equations(&self, kind: Kind) -> usize {
+        self.joint.equations(kind)
+    }
+}
+
+/// The joint a closure cuts, and so its equations Φ (rows in this order; world axes; R_a, R_b
+/// the bodies' world rotations, p_a, p_b the points' world positions):
+///
+/// | joint | spec | rows |
+/// |---|---|---|
+/// | [`CutJoint::Pin`] | `"pin"` (planar), `"ball"` (spatial) | p_a − p_b (x, y; or x, y, z) |
+/// | [`CutJoint::Slot`] | `"slot"` (planar) | (R_b n)·(p_a − p_b), n = axis turned +90° |
+/// | [`CutJoint::Revolute`] | `"revolute"` (spatial) | p_a − p_b, then (R_a u_a)·(R_b e₁), (R_a u_a)·(R_b e₂) |
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum CutJoint {
+    /// The two points coincide: a revolute pin in the plane (2 equations), a ball joint in
+    /// space (3 equations).
+    Pin,
+    /// Planar only: point `a` stays on the line of body `b` through point `b` along `axis`
+    /// (a unit vector in b's frame, z = 0), turning and sliding freely: 1 equation, the
+    /// offset along the line's normal n = (−axis_y, axis_x).
+    Slot { axis: [f64; 3] },
+    /// Spatial only: the points coincide and a's axis (`axis_a`, unit, in a's frame) stays
+    /// parallel to b's (`axis_b`, unit, in b's frame): 5 equations, the last two a's axis
+    /// dotted with `normals_b` (e₁, e₂: unit, perpendicular to `axis_b` and to each other, in
+    /// b's frame; from [`CutJoint::normals_of`]).
+    Revolute {
+        axis_a: [f64; 3],
+        axis_b: [f64; 3],
+        normals_b: [[f64; 3]; 2],
+    },
+}
+
+impl CutJoint {
+    /// Number of scalar equations of this cut joint in a mechanism of `kind`.
+    pub fn equations(&self, kind: Kind) -> usize {
+        match (self, kind) {
+            (CutJoint::Pin, Kind::Planar) => 2,
+            (CutJoint::Pin, Kind::Spatial) => 3,
+            (CutJoint::Slot { .. }, _) => 1,
+            (CutJoint::Revolute { .. }, _) => 5,
+        }
+    }
+
+    /// The spec's word for this joint in a mechanism of `kind`.
+    pub fn word(&self, kind: Kind) -> &'static str {
+        match (self, kind) {
+            (CutJoint::Pin, Kind::Planar) => "pin",
+            (CutJoint::Pin, Kind::Spatial) => "ball",
+            (CutJoint::Slot { .. }, _) => "slot",
+            (CutJoint::Revolute { .. }, _) => "revolute",
+        }
+    }
+
+    /// The slot's normal n = (−axis_y, axis_x, 0) in b's frame (`None` for other joints).
+    pub fn slot_normal(&self) -> Option<[f64; 3]> {
+        match self {
+            CutJoint::Slot { axis } => Some([-axis[1], axis[0], 0.0]),
+            _ => None,
+        }
+    }
+
+    /// Two unit vectors perpendicular to the unit vector `u` and to each other, fixed by `u`
+    /// alone: e₁ = normalise(u × c) with c the coordinate axis along which u has its smallest
+    /// component (the first such of x, y, z), e₂ = u × e₁ (so (e₁, e₂, u) is right-handed).
+    pub fn normals_of(u: [f64; 3]) -> [[f64; 3]; 2] {
+        let cross = |a: [f64; 3], b: [f64; 3]| {
+            [
+                a[1] * b[2] - a[2] * b[1],
+                a[2] * b[0] - a[0] * b[2],
+                a[0] * b[1] - a[1] * b[0],
+            ]
+        };
+        let mut k = 0;
+        for i in 1..3 {
+            if u[i].abs() < u[k].abs() {
+                k = i;
+            }
+        }
+        let mut c = [0.0; 3];
+        c[k] = 1.0;
+        let e1 = cross(u, c);
+        let n = (e1[0] * e1[0] + e1[1] * e1[1] + e1[2] * e1[2]).sqrt();
+        let e1 = e1.map(|x| x / n);
+        [e1, cross(u, e1)]
+    }
 }
 
 /// A point whose position, Jacobian and inverse kinematics the model provides (e.g. the foot).
@@ -384,13 +476,10 @@ impl Linkage {
         self.joints.iter().filter(|j| j.actuated).count()
     }
 
-    /// Number of scalar closure equations: 2 per closure in the plane, 3 in space.
+    /// Number of scalar closure equations: per closure, 2 for a planar pin, 3 for a ball, 1
+    /// for a slot, 5 for a spatial revolute ([`CutJoint::equations`]).
     pub fn closure_equations(&self) -> usize {
-        let per = match self.kind {
-            Kind::Planar => 2,
-            Kind::Spatial => 3,
-        };
-        per * self.closures.len()
+        self.closures.iter().map(|c| c.equations(self.kind)).sum()
     }
 
     /// The points pinned to `at` through closures, `at` first: for a task point, the chains
@@ -553,14 +642,19 @@ impl Linkage {
 
 /// The points that coincide with `at` through `closures`, `at` first, then each point a closure
 /// pins to one already found, the closures taken in order and the pass repeated until nothing
-/// is added (transitively pinned points come after directly pinned ones). Points compare by
+/// is added (transitively pinned points come after directly pinned ones; slots pin nothing).
+/// Points compare by
 /// body and position expression. The order is the chain order of [`TaskPoint::working_modes`].
 pub fn pinned_points(closures: &[Closure], at: &BodyPoint) -> Vec<BodyPoint> {
     let same = |p: &BodyPoint, q: &BodyPoint| p.body == q.body && p.position == q.position;
     let mut found = vec![at.clone()];
     loop {
         let mut grew = false;
-        for c in closures {
+        // A slot's points do not coincide: its point `a` only runs along b's line.
+        for c in closures
+            .iter()
+            .filter(|c| !matches!(c.joint, CutJoint::Slot { .. }))
+        {
             for (this, other) in [(&c.a, &c.b), (&c.b, &c.a)] {
                 if found.iter().any(|p| same(p, this)) && !found.iter().any(|p| same(p, other)) {
                     found.push(other.clone());

@@ -5,7 +5,7 @@
 
 use crate::expr::Expr;
 use crate::linkage::{
-    AssemblyMode, BodyPoint, BodyRef, Inertia, JointType, Kind, Linkage, ParamKind, Vec3,
+    AssemblyMode, BodyPoint, BodyRef, CutJoint, Inertia, JointType, Kind, Linkage, ParamKind, Vec3,
 };
 use std::fmt::Write;
 
@@ -104,6 +104,19 @@ impl Writer {
                 "{{ body = {}, position = {} }}",
                 string(body),
                 self.vector(&p.position)
+            ),
+        }
+    }
+
+    /// A closure end: its point, and the cut joint's axis on that body when it has one.
+    fn closure_end(&self, l: &Linkage, p: &BodyPoint, axis: Option<&[f64]>) -> String {
+        let point = self.body_point(l, p);
+        match axis {
+            None => point,
+            Some(a) => format!(
+                "{}, axis = {} }}",
+                point.trim_end_matches(" }"),
+                self.floats(a)
             ),
         }
     }
@@ -249,9 +262,17 @@ impl Writer {
         for c in &l.closures {
             self.out.push_str("\n[[closures]]\n");
             self.line("name", string(&c.name));
-            let a = self.body_point(l, &c.a);
+            let (axis_a, axis_b) = match &c.joint {
+                CutJoint::Pin => (None, None),
+                CutJoint::Slot { axis } => (None, Some(&axis[..2])),
+                CutJoint::Revolute { axis_a, axis_b, .. } => (Some(&axis_a[..]), Some(&axis_b[..])),
+            };
+            if c.joint != CutJoint::Pin {
+                self.line("joint", string(c.joint.word(l.kind)));
+            }
+            let a = self.closure_end(l, &c.a, axis_a);
             self.line("a", a);
-            let b = self.body_point(l, &c.b);
+            let b = self.closure_end(l, &c.b, axis_b);
             self.line("b", b);
             self.line("assembly_mode", string(mode_word(c.assembly_mode)));
         }

@@ -41,14 +41,23 @@ impl NumericModel {
     fn loop_blocks(&self, q: &[f64]) -> Result<Vec<DMatrix<f64>>, Error> {
         let j = self.closure_jacobian(q)?;
         let dim = self.dim();
-        if self.closures.iter().any(|c| c.passive.len() != dim) {
+        if self
+            .closures
+            .iter()
+            .any(|c| c.passive.len() != c.cut.equations(dim))
+        {
             return Ok(Vec::new());
         }
+        let mut start = 0;
         Ok(self
             .closures
             .iter()
-            .enumerate()
-            .map(|(l, c)| DMatrix::from_fn(dim, dim, |r, k| j[(l * dim + r, c.passive[k])]))
+            .map(|c| {
+                let k = c.cut.equations(dim);
+                let block = DMatrix::from_fn(k, k, |r, col| j[(start + r, c.passive[col])]);
+                start += k;
+                block
+            })
             .collect())
     }
 

@@ -1,10 +1,12 @@
-//! Loop closures: Φ(q) = world(a) − world(b) per closure (x, y in the plane; x, y, z in space;
-//! closures in spec order), its Jacobian Φ_q by dual numbers, and the bias Φ̇_q q̇ as the second
-//! time derivative of Φ along q(t) = q + t q̇ (a second-order dual number).
+//! Loop closures: Φ(q) per closure in spec order, in world axes: a pin or ball world(a) −
+//! world(b) (x, y in the plane; x, y, z in space), a slot the normal's component of that gap,
+//! a revolute the gap then a's axis against b's two normals; its Jacobian Φ_q by dual numbers,
+//! and the bias Φ̇_q q̇ as the second time derivative of Φ along q(t) = q + t q̇ (a second-order
+//! dual number).
 
 use crate::dynamics::check_len;
 use crate::error::Error;
-use crate::model::NumericModel;
+use crate::model::{Cut, NumericModel};
 use crate::number::{Real, seed_axis};
 use nalgebra::{DMatrix, DVector};
 use num_dual::Dual2;
@@ -16,7 +18,20 @@ impl NumericModel {
         let mut out = Vec::with_capacity(self.nc());
         for c in &self.closures {
             let d = self.point_in_world(&poses, &c.a) - self.point_in_world(&poses, &c.b);
-            out.extend(d.iter().take(dim).copied());
+            let in_world = |body: usize, v: &nalgebra::Vector3<f64>| {
+                poses[body].rotation * v.map(crate::number::constant::<T>)
+            };
+            match &c.cut {
+                Cut::Pin => out.extend(d.iter().take(dim).copied()),
+                Cut::Slot { normal_b } => out.push(in_world(c.b.body, normal_b).dot(&d)),
+                Cut::Revolute { axis_a, normals_b } => {
+                    out.extend(d.iter().copied());
+                    let ua = in_world(c.a.body, axis_a);
+                    for e in normals_b {
+                        out.push(ua.dot(&in_world(c.b.body, e)));
+                    }
+                }
+            }
         }
         out
     }

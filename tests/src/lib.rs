@@ -27,7 +27,7 @@ pub use assembly::normalised_determinant;
 pub use dynamics::TreeDynamics;
 pub use error::Error;
 pub use kinematics::Pose;
-pub use model::{DriveValues, NumericModel};
+pub use model::{Cut, DriveValues, NumericModel};
 pub use projection::{ConstraintSolution, ReducedDynamics};
 pub use sampling::{Acceptance, SplitMix64, State, StateSampler};
 pub use simulate::{Free, Sample, Torque};

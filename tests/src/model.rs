@@ -48,9 +48,59 @@ pub struct ClosurePoints {
     pub b: PointOnBody,
     /// +1 or −1: the sign of this loop's passive determinant at the default assembly.
     pub assembly_sign: f64,
+    /// What the cut joint leaves free, and so its equations.
+    pub cut: Cut,
     /// The passive coordinates (model order) this loop determines, if they could be assigned:
     /// those on the loop's tree path not already claimed by an earlier loop.
     pub passive: Vec<usize>,
+}
+
+/// A closure's cut joint, as this model writes its equations (its own reading of the spec
+/// format's definitions, not model-spec's or model-gen's code).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Cut {
+    /// The points coincide (planar pin: x, y; spatial ball: x, y, z).
+    Pin,
+    /// Planar slot: one row, the slot's normal (b's axis turned +90°, in b's frame) dotted
+    /// with the gap p_a − p_b in world axes.
+    Slot { normal_b: Vector3<f64> },
+    /// Spatial revolute: the points coincide (3 rows), then a's axis dotted with b's two
+    /// normals e₁, e₂ (2 rows), every vector in its own body's frame.
+    Revolute {
+        axis_a: Vector3<f64>,
+        normals_b: [Vector3<f64>; 2],
+    },
+}
+
+impl Cut {
+    fn of(joint: &model_spec::CutJoint) -> Cut {
+        match joint {
+            model_spec::CutJoint::Pin => Cut::Pin,
+            model_spec::CutJoint::Slot { axis } => Cut::Slot {
+                normal_b: Vector3::new(-axis[1], axis[0], 0.0),
+            },
+            model_spec::CutJoint::Revolute { axis_a, axis_b, .. } => {
+                let u = Vector3::from_column_slice(axis_b);
+                // The spec's rule: e₁ = u × (the coordinate axis of u's smallest component,
+                // the first of x, y, z on a tie), normalised; e₂ = u × e₁.
+                let smallest = (0..3).fold(0, |k, i| if u[i].abs() < u[k].abs() { i } else { k });
+                let e1 = u.cross(&Vector3::ith(smallest, 1.0)).normalize();
+                Cut::Revolute {
+                    axis_a: Vector3::from_column_slice(axis_a),
+                    normals_b: [e1, u.cross(&e1)],
+                }
+            }
+        }
+    }
+
+    /// Rows this cut adds to Φ in a mechanism whose points have `dim` components.
+    pub fn equations(&self, dim: usize) -> usize {
+        match self {
+            Cut::Pin => dim,
+            Cut::Slot { .. } => 1,
+            Cut::Revolute { .. } => 5,
+        }
+    }
 }
 
 /// A coordinate's drive, evaluated: the inertia it adds at the joint and its friction.
@@ -253,6 +303,7 @@ impl NumericModel {
                 a: point(&c.a, &format!("closure `{}` point a", c.name))?,
                 b: point(&c.b, &format!("closure `{}` point b", c.name))?,
                 assembly_sign: c.assembly_mode.sign(),
+                cut: Cut::of(&c.joint),
                 passive: Vec::new(),
             });
         }
@@ -331,12 +382,11 @@ impl NumericModel {
             drives,
             length_scale,
         };
-        let dim = model.dim();
-        if model.n() != model.actuated + dim * model.closures.len() {
+        if model.n() != model.actuated + model.nc() {
             return Err(Error::Structure(format!(
                 "{} coordinates, {} closure equations and {} actuated coordinates do not balance",
                 model.n(),
-                dim * model.closures.len(),
+                model.nc(),
                 model.actuated
             )));
         }
@@ -356,7 +406,8 @@ impl NumericModel {
 
     /// Number of closure equations.
     pub fn nc(&self) -> usize {
-        self.dim() * self.closures.len()
+        let dim = self.dim();
+        self.closures.iter().map(|c| c.cut.equations(dim)).sum()
     }
 
     /// Components of a point kept by closures and task points: 2 (x, y) in the plane, 3 in space.
@@ -419,7 +470,7 @@ impl NumericModel {
                 .copied()
                 .filter(|&k| k >= self.actuated && !claimed[k])
                 .collect();
-            if mine.len() != dim {
+            if mine.len() != c.cut.equations(dim) {
                 return;
             }
             for &k in &mine {

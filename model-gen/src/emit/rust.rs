@@ -489,17 +489,29 @@ impl<'m> Emitter<'m> {
         for e in all {
             self.low.lower(e);
         }
-        let trig: Vec<(SymbolId, super::lower::TrigValue)> =
-            self.low.trig.iter().map(|(k, v)| (*k, v.clone())).collect();
-        for (sym, value) in trig {
-            let angle = self.angle_name(&value.angle);
-            let prefix = if value.is_sin { "s" } else { "c" };
-            let id = self.ns.fresh(
-                &format!("{prefix}_{angle}"),
-                Origin::Generator("sine or cosine"),
-            );
-            self.names.insert(sym, quote!(#id));
+        let trig: Vec<SymbolId> = self.low.trig.keys().copied().collect();
+        for sym in trig {
+            self.name_trig_value(sym);
         }
+    }
+
+    /// Names a sine or cosine (`s_q1`, `c_q13`) unless it has a name. Besides the ones named
+    /// up front, an expression built while emitting (the closed-form reduction's expanded
+    /// Frobenius norms, say) can bring a new angle sum: it is named at its first use.
+    fn name_trig_value(&mut self, sym: SymbolId) {
+        if self.names.contains_key(&sym) {
+            return;
+        }
+        let Some(value) = self.low.trig.get(&sym).cloned() else {
+            return;
+        };
+        let angle = self.angle_name(&value.angle);
+        let prefix = if value.is_sin { "s" } else { "c" };
+        let id = self.ns.fresh(
+            &format!("{prefix}_{angle}"),
+            Origin::Generator("sine or cosine"),
+        );
+        self.names.insert(sym, quote!(#id));
     }
 
     /// Names of the named intermediate values, from their labels (module-wide, so that a
@@ -698,6 +710,9 @@ impl<'m> Emitter<'m> {
         // angles (one vectorised argument reduction; see model_kernel::trig), a lone sine or
         // cosine included: its partner lane costs less than a separate call.
         let mut batch: Vec<(SymbolId, Option<TokenStream>, Option<TokenStream>)> = Vec::new();
+        for &s in &trig {
+            self.name_trig_value(s);
+        }
         for &s in &trig {
             let v = &self.low.trig[&s];
             if v.definition.is_some() || have.contains(&s) {
@@ -1101,7 +1116,16 @@ impl<'m> Emitter<'m> {
             ),
             (
                 "closure_residual",
-                "Loop-closure residual Φ(q) = p_a − p_b of each cut joint, stacked (m).",
+                if model
+                    .linkage
+                    .closures
+                    .iter()
+                    .all(|c| c.joint == model_spec::CutJoint::Pin)
+                {
+                    "Loop-closure residual Φ(q) = p_a − p_b of each cut joint, stacked (m)."
+                } else {
+                    "Loop-closure residual Φ(q) of each cut joint, stacked: a pin's or ball's p_a − p_b (m), a slot's (R_b n)·(p_a − p_b) (m), a revolute's p_a − p_b (m) then (R_a u_a)·(R_b e₁), (R_a u_a)·(R_b e₂) (docs/spec-format.md, \"Cut joints\")."
+                },
                 false,
                 vec![closures.residual],
                 Shape::Vector,

@@ -107,6 +107,19 @@ impl Values<'_> {
 
 /// The MJCF document for `model` with `overrides` applied to the parameter defaults.
 pub fn to_mjcf(model: &Model, overrides: &BTreeMap<String, f64>) -> Result<String, ExportError> {
+    // A `connect` pins points: a slot or a revolute cut would export as the wrong mechanism,
+    // so it is refused (before any assembly is searched for) rather than approximated.
+    if let Some(c) = model
+        .linkage
+        .closures
+        .iter()
+        .find(|c| c.joint != model_spec::CutJoint::Pin)
+    {
+        return Err(ExportError::Unsupported {
+            closure: c.name.clone(),
+            joint: c.joint.word(model.linkage.kind),
+        });
+    }
     let ev = Evaluator::new(model, overrides)?;
     let qa = ev.reference_state()?;
     let assembly = ev.assemble(&qa)?;

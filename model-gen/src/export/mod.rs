@@ -15,4 +15,11 @@ pub enum ExportError {
     Eval(#[from] EvalError),
     #[error("{what} evaluates to {value}, which MJCF cannot take")]
     NotFinite { what: String, value: f64 },
+    #[error(
+        "closure `{closure}` is a `{joint}` cut joint, which MJCF's `connect` equality cannot express (only a pin or ball closure exports)"
+    )]
+    Unsupported {
+        closure: String,
+        joint: &'static str,
+    },
 }

@@ -1,11 +1,14 @@
-//! Loop closures: Φ(q) = p_a(q) − p_b(q) for each cut joint (2 equations in the plane, 3 in space),
-//! the constraint Jacobian Φ_q, and the bias Φ̇_q q̇ that the acceleration-level constraint
-//! Φ_q q̈ + Φ̇_q q̇ = 0 needs. Also the loop structure: which joints each loop contains.
+//! Loop closures: the equations Φ(q) of each cut joint (rows per closure in the order of
+//! [`model_spec::CutJoint`]: a pin or ball p_a − p_b, 2 rows in the plane and 3 in space; a
+//! planar slot the one row (R_b n)·(p_a − p_b); a spatial revolute p_a − p_b then
+//! (R_a u_a)·(R_b e₁) and (R_a u_a)·(R_b e₂)), the constraint Jacobian Φ_q, and the bias Φ̇_q q̇
+//! that the acceleration-level constraint Φ_q q̈ + Φ̇_q q̇ = 0 needs. Also the loop structure:
+//! which joints each loop contains.
 
 use crate::sym::{Arena, ExprId};
-use model_spec::{Kind, Linkage};
+use model_spec::{CutJoint, Linkage};
 
-use super::kinematics::{TreeKinematics, V3, path_to_ground, vec3};
+use super::kinematics::{TreeKinematics, V3, mat_vec, path_to_ground, vec3};
 use super::symbols::CoordinateSymbols;
 
 #[derive(Debug, Clone)]
@@ -22,12 +25,9 @@ pub struct ClosureModel {
     pub points: Vec<(V3, V3)>,
 }
 
-/// Number of equations one closure contributes.
-pub fn equations_per_closure(linkage: &Linkage) -> usize {
-    match linkage.kind {
-        Kind::Planar => 2,
-        Kind::Spatial => 3,
-    }
+/// Number of equations closure `c` contributes.
+pub fn closure_equations(linkage: &Linkage, c: usize) -> usize {
+    linkage.closures[c].equations(linkage.kind)
 }
 
 /// The joints of a closure's loop, split by side: the joints on the path from the ground to each
@@ -46,7 +46,10 @@ pub fn derive(
     coords: &[CoordinateSymbols],
     tree: &TreeKinematics,
 ) -> ClosureModel {
-    let dims = equations_per_closure(linkage);
+    let dims = match linkage.kind {
+        model_spec::Kind::Planar => 2,
+        model_spec::Kind::Spatial => 3,
+    };
     let mut residual = Vec::new();
     let mut rows = Vec::new();
     let mut points = Vec::new();
@@ -56,9 +59,29 @@ pub fn derive(
         let pa = tree.point(arena, c.a.body, &la);
         let pb = tree.point(arena, c.b.body, &lb);
         let start = residual.len();
-        for d in 0..dims {
-            let e = arena.sub(pa[d], pb[d]);
-            residual.push(arena.expand(e));
+        let gap: Vec<ExprId> = (0..dims)
+            .map(|d| {
+                let e = arena.sub(pa[d], pb[d]);
+                arena.expand(e)
+            })
+            .collect();
+        match &c.joint {
+            CutJoint::Pin => residual.extend(gap),
+            CutJoint::Slot { .. } => {
+                let n = c.joint.slot_normal().unwrap_or([0.0, 1.0, 0.0]);
+                let n = world_direction(arena, tree, c.b.body, n);
+                residual.push(dot(arena, &n[..2], &gap));
+            }
+            CutJoint::Revolute {
+                axis_a, normals_b, ..
+            } => {
+                residual.extend(gap);
+                let ua = world_direction(arena, tree, c.a.body, *axis_a);
+                for e in normals_b {
+                    let e = world_direction(arena, tree, c.b.body, *e);
+                    residual.push(dot(arena, &ua, &e));
+                }
+            }
         }
         rows.push(start..residual.len());
         points.push((pa, pb));
@@ -71,6 +94,19 @@ pub fn derive(
         rows,
         points,
     }
+}
+
+/// A direction fixed in a body (constant components in its frame), in world axes.
+fn world_direction(arena: &mut Arena, tree: &TreeKinematics, body: usize, v: [f64; 3]) -> V3 {
+    let local = v.map(|x| arena.float(x));
+    let w = mat_vec(arena, &tree.bodies[body].rotation, &local);
+    w.map(|x| arena.expand(x))
+}
+
+fn dot(arena: &mut Arena, a: &[ExprId], b: &[ExprId]) -> ExprId {
+    let terms: Vec<ExprId> = a.iter().zip(b).map(|(x, y)| arena.mul2(*x, *y)).collect();
+    let s = arena.add(&terms);
+    arena.expand(s)
 }
 
 /// The Jacobian ∂f/∂q of a vector of expressions and its bias (d/dt ∂f/∂q) q̇: shared by the

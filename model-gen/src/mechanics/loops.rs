@@ -1,14 +1,16 @@
 //! Forward kinematics of the loops: how the passive coordinates follow from the actuated ones.
 //! Closures are solved in dependency order (a loop whose other coordinates are all known comes
-//! first: the device loop before the leg loop); a planar loop with two unknown revolutes is a
-//! closed-form dyad with an explicit assembly mode; anything else becomes a fixed-iteration
-//! Newton solve, emitted with its own residual and Jacobian.
+//! first: the device loop before the leg loop); a planar pin loop with two unknown revolutes is
+//! a closed-form dyad with an explicit assembly mode; anything else (slots, spatial cuts, other
+//! joint types, coupled loops) becomes a fixed-iteration Newton solve, emitted with its own
+//! residual and Jacobian. A loop is solved on its own when it has exactly as many unknowns as
+//! its cut has equations.
 
 use crate::sym::{Arena, ExprId};
-use model_spec::{AssemblyMode, JointType, Kind, Linkage};
+use model_spec::{AssemblyMode, CutJoint, JointType, Kind, Linkage};
 use std::collections::HashMap;
 
-use super::closure::{ClosureModel, equations_per_closure, loop_sides};
+use super::closure::{ClosureModel, closure_equations, loop_sides};
 use super::dyad::{Dyad, DyadShape, diff2, direction, norm_sq, x_symbols};
 use super::kinematics::{TreeKinematics, V3, path_to_ground};
 use super::symbols::CoordinateSymbols;
@@ -98,7 +100,6 @@ pub fn plan(
     let mut known: Vec<bool> = coords.iter().map(|c| c.actuated).collect();
     let mut remaining: Vec<usize> = (0..linkage.closures.len()).collect();
     let mut steps = Vec::new();
-    let per = equations_per_closure(linkage);
     loop {
         let mut progressed = false;
         for k in 0..remaining.len() {
@@ -116,7 +117,7 @@ pub fn plan(
             let blocked = all
                 .iter()
                 .any(|j| !known[coordinate_of_joint(*j)] && !unknown_joints.contains(j));
-            if blocked || unknown_joints.len() != per {
+            if blocked || unknown_joints.len() != closure_equations(linkage, c) {
                 continue;
             }
             let step = closed_form(
@@ -156,7 +157,10 @@ pub fn plan(
     }
     if !remaining.is_empty() {
         let unknowns: Vec<usize> = (0..coords.len()).filter(|i| !known[*i]).collect();
-        let equations = remaining.len() * per;
+        let equations = remaining
+            .iter()
+            .map(|c| closure_equations(linkage, *c))
+            .sum();
         if unknowns.len() != equations {
             return Err(LoopError::Unbalanced {
                 unknowns: unknowns.len(),
@@ -274,7 +278,9 @@ fn closed_form(
     side_b: &[usize],
     unknown_joints: &[usize],
 ) -> Option<LoopSolve> {
+    // Only a pin is a circle intersection: a slot or a spatial cut goes through Newton.
     if linkage.kind != Kind::Planar
+        || linkage.closures[c].joint != CutJoint::Pin
         || unknown_joints
             .iter()
             .any(|j| linkage.joints[*j].joint_type != JointType::Revolute)

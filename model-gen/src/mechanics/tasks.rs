@@ -104,7 +104,12 @@ fn coincident_points(
     let mut set: Vec<(usize, V3)> = vec![(body, *local)];
     loop {
         let mut grew = false;
-        for c in &linkage.closures {
+        // A slot's points do not coincide (point `a` runs along b's line): it pins nothing.
+        for c in linkage
+            .closures
+            .iter()
+            .filter(|c| !matches!(c.joint, model_spec::CutJoint::Slot { .. }))
+        {
             let la = vec3(arena, &c.a.position);
             let lb = vec3(arena, &c.b.position);
             let has =

@@ -855,7 +855,7 @@ impl<'r> Builder<'r> {
         if l.closures.is_empty() {
             blocks.push(self.text("No cut joints: the mechanism is a tree."));
         } else {
-            let per = if planar { 2 } else { 3 };
+            let all_rows = &self.report.model.closures.rows;
             let rows = l
                 .closures
                 .iter()
@@ -873,13 +873,33 @@ impl<'r> Builder<'r> {
                         self.code(&c.name),
                         end(&c.a),
                         end(&c.b),
-                        format!("{}..{}", k * per + 1, k * per + per),
+                        match all_rows[k].len() {
+                            1 => format!("{}", all_rows[k].start + 1),
+                            _ => format!("{}..{}", all_rows[k].start + 1, all_rows[k].end),
+                        },
                         mode_word(c.assembly_mode).into(),
                     ]
                 })
                 .collect();
+            let kinds = if l
+                .closures
+                .iter()
+                .all(|c| c.joint == model_spec::CutJoint::Pin)
+            {
+                String::new()
+            } else {
+                let each: Vec<String> = l
+                    .closures
+                    .iter()
+                    .map(|c| format!("{} is a {}", self.code(&c.name), c.joint.word(l.kind)))
+                    .collect();
+                format!(
+                    " (except where a slot keeps point a on a line of body b, or a revolute also keeps their axes parallel: {})",
+                    each.join(", ")
+                )
+            };
             blocks.push(self.text(&format!(
-                "Cut joints: each pins point a to point b ({} in the plane, {} in space), so the tree above plus the cuts is the mechanism. The assembly mode is the sign of the determinant of the loop's passive block of $\\Phi_q$ (see the singularity measures) in the configuration to use; the forward kinematics section says what it means for the mechanism (which side of which line the solved point lies on, and how far at the reference pose).",
+                "Cut joints: each pins point a to point b ({} in the plane, {} in space){kinds}, so the tree above plus the cuts is the mechanism. The assembly mode is the sign of the determinant of the loop's passive block of $\\Phi_q$ (see the singularity measures) in the configuration to use; the forward kinematics section says what it means for the mechanism (which side of which line the solved point lies on, and how far at the reference pose).",
                 "a revolute pin", "a ball joint"
             )));
             blocks.push(self.table(
@@ -942,9 +962,16 @@ impl<'r> Builder<'r> {
             return None;
         }
         let dims = self.dims();
-        let mut blocks = vec![self.text(
-            "For each cut joint, $\\Phi = p_a - p_b = 0$ with $p_a$, $p_b$ the world positions of its two points through the tree; the equations of all cut joints are stacked in spec order.",
-        )];
+        let intro = if l
+            .closures
+            .iter()
+            .all(|c| c.joint == model_spec::CutJoint::Pin)
+        {
+            "For each cut joint, $\\Phi = p_a - p_b = 0$ with $p_a$, $p_b$ the world positions of its two points through the tree; the equations of all cut joints are stacked in spec order."
+        } else {
+            "For each cut joint, $\\Phi = 0$ with $p_a$, $p_b$ the world positions of its two points through the tree and $R_a$, $R_b$ their bodies' world rotations: a pin or ball $\\Phi = p_a - p_b$; a slot $\\Phi = (R_b n) \\cdot (p_a - p_b)$, $n$ the slot's direction turned by +90° in body b's frame; a revolute $p_a - p_b$, then $(R_a u_a) \\cdot (R_b e_1)$ and $(R_a u_a) \\cdot (R_b e_2)$, $e_1$, $e_2$ perpendicular to b's axis $u_b$ (docs/spec-format.md, \"Cut joints\"). The equations of all cut joints are stacked in spec order."
+        };
+        let mut blocks = vec![self.text(intro)];
         let knee = paper::is_paper_device(self.report);
         for (k, c) in l.closures.iter().enumerate() {
             let mut eqs = Vec::new();
@@ -981,7 +1008,34 @@ impl<'r> Builder<'r> {
                     eqs.push(self.eq_tagged(&format!("\\Phi_{{{}}}", r + 1), &rhs, tag));
                 }
             }
-            blocks.push(self.text(&format!("Cut joint `{}`:", c.name)));
+            let fmt = |v: &[f64]| {
+                let parts: Vec<String> = v.iter().map(|x| format!("{x:.6}")).collect();
+                format!("({})", parts.join(", "))
+            };
+            let label = match &c.joint {
+                model_spec::CutJoint::Pin => format!("Cut joint `{}`:", c.name),
+                model_spec::CutJoint::Slot { axis } => format!(
+                    "Cut joint `{}`, a slot along {} in the frame of `{}`:",
+                    c.name,
+                    fmt(&axis[..2]),
+                    l.bodies[c.b.body].name
+                ),
+                model_spec::CutJoint::Revolute {
+                    axis_a,
+                    axis_b,
+                    normals_b,
+                } => format!(
+                    "Cut joint `{}`, a revolute: $u_a$ = {} in `{}`, $u_b$ = {}, $e_1$ = {}, $e_2$ = {} in `{}`:",
+                    c.name,
+                    fmt(axis_a),
+                    l.bodies[c.a.body].name,
+                    fmt(axis_b),
+                    fmt(&normals_b[0]),
+                    fmt(&normals_b[1]),
+                    l.bodies[c.b.body].name
+                ),
+            };
+            blocks.push(self.text(&label));
             blocks.push(Block::Equations(eqs));
         }
         let na = model.na();

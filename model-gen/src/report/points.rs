@@ -156,7 +156,13 @@ pub fn points(model: &Model) -> Points {
                 PointName::new(
                     format!("P_{{{}}}", text_in_math(&c.name, Target::Markdown)),
                     format!("cut joint {}", c.name),
-                    format!("the point pinned by the cut joint {}", c.name),
+                    match c.joint {
+                        // A slot's point `a` runs along b's line: nothing is pinned there.
+                        model_spec::CutJoint::Slot { .. } => {
+                            format!("the point that runs in the slot of cut joint {}", c.name)
+                        }
+                        _ => format!("the point pinned by the cut joint {}", c.name),
+                    },
                 )
             }
         })

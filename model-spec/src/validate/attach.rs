@@ -4,12 +4,15 @@
 
 use super::Cx;
 use super::bodies::BodyIndex;
+use super::joints::{constant_components, normalise};
 use super::names::{Namespace, check_identifier};
 use super::tree::Tree;
 use crate::diagnostic::{Problem, Problems};
-use crate::document::{RawBodyPoint, RawClosure, RawSensor, RawTaskPoint, Sp};
+use crate::document::{CutWord, RawBodyPoint, RawClosure, RawSensor, RawTaskPoint, Sp, Vector};
 use crate::expr::Expr;
-use crate::linkage::{AssemblyMode, BodyPoint, Closure, Kind, Sensor, TaskPoint, pinned_points};
+use crate::linkage::{
+    AssemblyMode, BodyPoint, Closure, CutJoint, Kind, Sensor, TaskPoint, pinned_points,
+};
 
 /// Resolves `{ body, point | position }`; `what` is e.g. "point `a` of closure `foot`".
 fn body_point(
@@ -129,6 +132,7 @@ pub(crate) fn closures(
             }
         }
         resolved &= a.is_some() && b.is_some();
+        let joint = cut_joint(cx, c, &name, problems);
         out.push(Closure {
             name,
             a: a.unwrap_or_else(placeholder_point),
@@ -138,9 +142,154 @@ pub(crate) fn closures(
                 .as_ref()
                 .map(|m| m.value)
                 .unwrap_or(AssemblyMode::Positive),
+            joint,
         });
     }
     (out, resolved)
+}
+
+/// The closure's cut joint: `joint` (default the pin or ball of the spec's kind) suited to the
+/// spec's kind, with an `axis` in the tables of the ends that need one and in no other.
+fn cut_joint(cx: &Cx, c: &RawClosure, name: &str, problems: &mut Problems) -> CutJoint {
+    let Some(kind) = cx.kind else {
+        return CutJoint::Pin;
+    };
+    let word = c.joint.as_ref().map(|w| w.value);
+    let suits = match word {
+        None => true,
+        Some(CutWord::Pin | CutWord::Slot) => kind == Kind::Planar,
+        Some(CutWord::Ball | CutWord::Revolute) => kind == Kind::Spatial,
+    };
+    if let (false, Some(w)) = (suits, &c.joint) {
+        let (this, other, hint) = match kind {
+            Kind::Planar => (
+                "spatial",
+                "planar",
+                "a planar closure is `pin` (the default) or `slot`",
+            ),
+            Kind::Spatial => (
+                "planar",
+                "spatial",
+                "a spatial closure is `ball` (the default) or `revolute`",
+            ),
+        };
+        problems.push(Problem::new(
+            w.span.clone(),
+            format!("closure `{name}` is a {this} cut joint in a {other} spec"),
+            hint,
+        ));
+        return CutJoint::Pin;
+    }
+    let word = word.unwrap_or(match kind {
+        Kind::Planar => CutWord::Pin,
+        Kind::Spatial => CutWord::Ball,
+    });
+    // Which ends take an axis: a slot's line is on b; a revolute's axis is on each body.
+    let (needs, what) = match word {
+        CutWord::Pin | CutWord::Ball => ([false, false], "a point-on-point joint has no axis"),
+        CutWord::Slot => ([false, true], "a slot's line is on body `b`"),
+        CutWord::Revolute => ([true, true], "each body carries the revolute's axis"),
+    };
+    let ends = [c.a.as_ref(), c.b.as_ref()];
+    let mut axes = [[0.0, 0.0, 1.0]; 2];
+    let mut ok = true;
+    for (k, end) in ["a", "b"].iter().enumerate() {
+        let Some(raw) = ends[k] else {
+            ok = false;
+            continue;
+        };
+        let label = format!("point `{end}` of closure `{name}`");
+        match (&c.axes[k], needs[k]) {
+            (Some(v), false) => {
+                problems.push(
+                    Problem::new(
+                        v.span.clone(),
+                        format!(
+                            "{label} has an `axis`, which a `{}` closure does not use",
+                            cut_name(word)
+                        ),
+                        "remove it",
+                    )
+                    .note(what),
+                );
+                ok = false;
+            }
+            (None, true) => {
+                problems.push(
+                    Problem::new(
+                        raw.span.clone(),
+                        format!("missing `axis` in {label}"),
+                        match kind {
+                            Kind::Planar => {
+                                "the slot's direction, `axis = [ax, ay]` in body b's frame"
+                            }
+                            Kind::Spatial => {
+                                "the revolute's axis, `axis = [x, y, z]` in this body's frame"
+                            }
+                        },
+                    )
+                    .note(what),
+                );
+                ok = false;
+            }
+            (Some(v), true) => match cut_axis(v, kind, &label, problems) {
+                Some(a) => axes[k] = a,
+                None => ok = false,
+            },
+            (None, false) => {}
+        }
+    }
+    match word {
+        _ if !ok => CutJoint::Pin,
+        CutWord::Pin | CutWord::Ball => CutJoint::Pin,
+        CutWord::Slot => CutJoint::Slot { axis: axes[1] },
+        CutWord::Revolute => CutJoint::Revolute {
+            axis_a: axes[0],
+            axis_b: axes[1],
+            normals_b: CutJoint::normals_of(axes[1]),
+        },
+    }
+}
+
+fn cut_name(word: CutWord) -> &'static str {
+    match word {
+        CutWord::Pin => "pin",
+        CutWord::Ball => "ball",
+        CutWord::Slot => "slot",
+        CutWord::Revolute => "revolute",
+    }
+}
+
+/// A closure end's `axis`: constant, 2 components in the plane (z = 0), 3 in space, non-zero;
+/// normalised.
+fn cut_axis(v: &Vector, kind: Kind, label: &str, problems: &mut Problems) -> Option<[f64; 3]> {
+    let what = format!("the axis of {label}");
+    let c = constant_components(v, label, problems)?;
+    let n = match kind {
+        Kind::Planar => 2,
+        Kind::Spatial => 3,
+    };
+    if c.len() != n {
+        problems.push(Problem::new(
+            v.span.clone(),
+            format!("{what} has {} components, expected {n}", c.len()),
+            match kind {
+                Kind::Planar => "a slot's axis is [ax, ay]",
+                Kind::Spatial => "a spatial axis is [x, y, z]",
+            },
+        ));
+        return None;
+    }
+    let full = [c[0], c[1], c.get(2).copied().unwrap_or(0.0)];
+    let unit = normalise(full);
+    if unit.is_none() {
+        problems.push(Problem::new(
+            v.span.clone(),
+            format!("{what} is zero"),
+            "an axis needs a direction",
+        ));
+    }
+    unit
 }
 
 fn placeholder_point() -> BodyPoint {

@@ -180,7 +180,11 @@ fn rotation(cx: &Cx, j: &RawJoint, what: &str, problems: &mut Problems) -> [Expr
 }
 
 /// Axis components are constants: the generated code treats the axis as fixed.
-fn constant_components(v: &Vector, what: &str, problems: &mut Problems) -> Option<Vec<f64>> {
+pub(crate) fn constant_components(
+    v: &Vector,
+    what: &str,
+    problems: &mut Problems,
+) -> Option<Vec<f64>> {
     let mut out = Vec::with_capacity(v.items.len());
     let mut ok = true;
     for item in &v.items {
@@ -212,7 +216,7 @@ fn constant_components(v: &Vector, what: &str, problems: &mut Problems) -> Optio
 
 /// A unit axis; an axis already of unit length (to rounding) is kept bit for bit, so that a
 /// written-back spec reads back identical.
-fn normalise(v: [f64; 3]) -> Option<[f64; 3]> {
+pub(crate) fn normalise(v: [f64; 3]) -> Option<[f64; 3]> {
     let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
     if n.is_nan() || n <= 1e-12 || !n.is_finite() {
         return None;

@@ -16,7 +16,7 @@ mod tree;
 use crate::diagnostic::{Problem, Problems};
 use crate::document::{Num, RawSpec, Span, Vector};
 use crate::expr::Expr;
-use crate::linkage::{Kind, Linkage, Vec3};
+use crate::linkage::{CutJoint, Kind, Linkage, Vec3};
 use names::check_identifier;
 use params::ParamEnv;
 
@@ -158,7 +158,7 @@ pub(crate) fn validate(raw: &RawSpec, problems: &mut Problems) -> Option<Linkage
     if let Some(kind) = kind
         && actuation_known
     {
-        mobility(kind, &joints.joints, closures.len(), &model_span, problems);
+        mobility(kind, &joints.joints, &closures, &model_span, problems);
     }
 
     if problems.is_empty() && closures.is_empty() {
@@ -245,10 +245,13 @@ fn massless_subtrees(
 
 /// Mobility (coordinates − closure equations) must equal the number of actuated coordinates:
 /// each degree of freedom is driven by exactly one actuator, and nothing is over-constrained.
+/// The count is Grübler's: closure equations are taken to be independent. A mechanism whose
+/// mobility comes from its geometry (a Bennett linkage: a spatial 4R whose 5 revolute-cut
+/// equations have rank 2) counts as over-constrained and is refused.
 fn mobility(
     kind: Kind,
     joints: &[crate::linkage::Joint],
-    closures: usize,
+    closures: &[crate::linkage::Closure],
     at: &Span,
     problems: &mut Problems,
 ) {
@@ -257,7 +260,7 @@ fn mobility(
         Kind::Spatial => 3,
     };
     let coordinates = joints.len() as i64;
-    let equations = (per * closures) as i64;
+    let equations = closures.iter().map(|c| c.equations(kind)).sum::<usize>() as i64;
     let mobility = coordinates - equations;
     let actuated: Vec<&str> = joints
         .iter()
@@ -271,23 +274,39 @@ fn mobility(
         Kind::Planar => "planar",
         Kind::Spatial => "spatial",
     };
-    problems.push(
-        Problem::new(
-            at.clone(),
-            format!(
-                "mobility is {mobility} but {} coordinate{} actuated",
-                actuated.len(),
-                if actuated.len() == 1 { " is" } else { "s are" }
-            ),
-            format!("this mechanism has {mobility} degree(s) of freedom"),
-        )
-        .note(format!(
-            "mobility = {coordinates} coordinates − {equations} closure equations ({per} per {kind_word} closure)"
-        ))
-        .note(if actuated.is_empty() {
-            "no joint has `actuated = true`".to_string()
-        } else {
-            format!("actuated: {}", actuated.join(", "))
-        }),
-    );
+    let count = if closures.iter().all(|c| c.joint == CutJoint::Pin) {
+        format!("{per} per {kind_word} closure")
+    } else {
+        let each: Vec<String> = closures
+            .iter()
+            .map(|c| format!("`{}` {} {}", c.name, c.joint.word(kind), c.equations(kind)))
+            .collect();
+        each.join(", ")
+    };
+    let mut problem = Problem::new(
+        at.clone(),
+        format!(
+            "mobility is {mobility} but {} coordinate{} actuated",
+            actuated.len(),
+            if actuated.len() == 1 { " is" } else { "s are" }
+        ),
+        format!("this mechanism has {mobility} degree(s) of freedom"),
+    )
+    .note(format!(
+        "mobility = {coordinates} coordinates − {equations} closure equations ({count})"
+    ))
+    .note(if actuated.is_empty() {
+        "no joint has `actuated = true`".to_string()
+    } else {
+        format!("actuated: {}", actuated.join(", "))
+    });
+    let revolute_cut = closures
+        .iter()
+        .any(|c| matches!(c.joint, CutJoint::Revolute { .. }));
+    if mobility < actuated.len() as i64 && revolute_cut {
+        problem = problem.note(
+            "closure equations are counted as independent: an over-constrained mechanism that moves by its geometry (a Bennett linkage) is not supported; cut it with fewer equations (a `ball` instead of a `revolute`, say)",
+        );
+    }
+    problems.push(problem);
 }

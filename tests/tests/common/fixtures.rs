@@ -3,8 +3,8 @@
 //! a spatial arm and spatial RSSR-like loop with full inertia tensors.
 
 use model_spec::{
-    AssemblyMode, Body, BodyPoint, BodyRef, Closure, Expr, Inertia, Joint, JointType, Kind,
-    Linkage, ParamKind, Parameter, TaskPoint,
+    AssemblyMode, Body, BodyPoint, BodyRef, Closure, CutJoint, Expr, Inertia, Joint, JointType,
+    Kind, Linkage, ParamKind, Parameter, TaskPoint,
 };
 use std::collections::BTreeMap;
 
@@ -224,6 +224,7 @@ pub fn four_bar() -> Linkage {
         a: point(1, Some("tip"), [param("b"), num(0.0), num(0.0)]),
         b: point(2, Some("tip"), [param("c"), num(0.0), num(0.0)]),
         assembly_mode: AssemblyMode::Negative,
+        joint: CutJoint::Pin,
     }];
     l.task_points = vec![TaskPoint {
         name: "coupler_mid".into(),
@@ -407,6 +408,7 @@ pub fn spatial_loop() -> Linkage {
         a: point(3, Some("tip"), v3(0.4, 0.0, 0.0)),
         b: point(0, Some("tip"), v3(0.2, 0.0, 0.0)),
         assembly_mode: AssemblyMode::Positive,
+        joint: CutJoint::Pin,
     }];
     l.task_points = vec![TaskPoint {
         name: "elbow".into(),

@@ -1,0 +1,671 @@
+//! Cut joints beyond the pin and the ball (`joint = "slot"` in a planar spec, `joint =
+//! "revolute"` in a spatial one) against the independent numeric Lagrangian of `crosscheck`,
+//! which writes the cut equations itself: `eval`'s assembly, reduced dynamics, forward
+//! dynamics and closure forces, and the emitted Rust (built offline in a scratch crate), at
+//! states the numeric model assembled.
+//!
+//! The mechanisms: a Whitworth-style quick-return shaper (a crank whose pin slides in the slot
+//! of a rocker, the rocker driving a ram through a link: one slot loop and one pin loop with a
+//! prismatic joint, both solved by Newton), and a spatial single-loop 7R (six revolutes in two
+//! chains from the ground, closed by a revolute cut: 5 independent equations, mobility 1), its
+//! cut placed where the chains meet at a chosen configuration. A Bennett linkage (a 4R whose 5
+//! cut equations have rank 2) is over-constrained by Grübler's count and refused, with a note
+//! saying why.
+
+use crosscheck::{Acceptance, NumericModel, StateSampler};
+use model_gen::eval::{Acceleration, Evaluator};
+use model_gen::mechanics::Model;
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// Crank (Q1, driven) about the origin; its pin slides in the slot of the rocker (pivot 0.25 m
+/// below); the rocker's tip drives a link whose far end is pinned to a horizontal ram.
+const SHAPER: &str = r#"
+[model]
+name = "quick_return"
+kind = "planar"
+gravity = [0.0, "-g"]
+
+[parameters.g]
+value = 9.81
+[parameters.r]
+value = 0.1
+positive = true
+[parameters.rocker_pivot]
+value = 0.25
+positive = true
+
+[[bodies]]
+name = "crank"
+mass = 0.5
+com = [0.04, 0.0]
+inertia = 0.0008
+points = { pin = ["r", 0.0] }
+
+[[bodies]]
+name = "rocker"
+mass = 1.2
+com = [0.25, 0.01]
+inertia = 0.03
+points = { tip = [0.5, 0.0] }
+
+[[bodies]]
+name = "link"
+mass = 0.4
+com = [0.15, 0.0]
+inertia = 0.003
+points = { end = [0.3, 0.0] }
+
+[[bodies]]
+name = "ram"
+mass = 2.0
+com = [0.05, 0.02]
+inertia = 0.01
+
+[[joints]]
+coordinate = "Q1"
+type = "revolute"
+parent = "ground"
+child = "crank"
+actuated = true
+limits = [-3.1, 3.1]
+
+[[joints]]
+coordinate = "Q2"
+type = "revolute"
+parent = "ground"
+child = "rocker"
+origin = [0.0, "-rocker_pivot"]
+limits = [0.5, 2.7]
+
+[[joints]]
+coordinate = "Q3"
+type = "revolute"
+parent = "rocker"
+child = "link"
+origin = [0.5, 0.0]
+limits = [-3.0, 0.0]
+
+[[joints]]
+coordinate = "Q4"
+type = "prismatic"
+parent = "ground"
+child = "ram"
+origin = [0.0, 0.3]
+axis = [1.0, 0.0]
+limits = [-0.8, 0.8]
+
+# The crank's pin runs along the rocker's x axis: det ∂Φ/∂Q2 = −(distance along the slot) < 0
+# with the rocker pointing at the pin.
+[[closures]]
+name = "slot"
+joint = "slot"
+a = { body = "crank", point = "pin" }
+b = { body = "rocker", position = [0.0, 0.0], axis = [1.0, 0.0] }
+assembly_mode = "negative"
+
+# det ∂Φ/∂(Q3, Q4) = the link's x extent: positive with the ram ahead of the rocker's tip.
+[[closures]]
+name = "ram_pin"
+a = { body = "link", point = "end" }
+b = { body = "ram", position = [0.0, 0.0] }
+assembly_mode = "positive"
+
+[[task_points]]
+name = "tool"
+body = "ram"
+position = [0.1, 0.0]
+"#;
+
+/// A joint of the 7R's tree: its parent body (`None`: the ground), origin, rpy and axis.
+type TreeJoint = (Option<usize>, [f64; 3], [f64; 3], [f64; 3]);
+
+/// The 7R's tree, chain A (q1 driven, q2, q3) then chain B (q4, q5, q6); body k is the child of
+/// joint k.
+const SEVEN_R: [TreeJoint; 6] = [
+    (None, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 1.0]),
+    (Some(0), [0.3, 0.0, 0.1], [0.3, 0.0, 0.0], [0.0, 1.0, 0.0]),
+    (Some(1), [0.25, 0.0, 0.0], [0.0, 0.2, 0.0], [1.0, 0.0, 0.2]),
+    (None, [0.6, 0.1, 0.0], [0.0, 0.0, 0.4], [0.3, 0.2, 1.0]),
+    (Some(3), [0.0, 0.0, 0.3], [0.0, 0.0, 0.0], [1.0, 0.0, 0.2]),
+    (Some(4), [0.0, 0.25, 0.0], [0.1, 0.0, 0.0], [0.0, 0.1, 1.0]),
+];
+
+/// The configuration the 7R's cut is placed to close at.
+const SEVEN_R_AT: [f64; 6] = [0.3, -0.4, 0.5, 0.2, 0.6, -0.3];
+
+/// The cut's point and axis on body 2 (chain A's last), in its frame.
+const SEVEN_R_CUT_A: ([f64; 3], [f64; 3]) = ([0.2, 0.05, 0.0], [0.0, 0.0, 1.0]);
+
+/// The 7R's spec text, with the cut's end on body 5 given as `b` (point, axis in its frame) and
+/// the assembly mode `mode`.
+fn seven_r_text(b: ([f64; 3], [f64; 3]), mode: &str) -> String {
+    let mut t = String::from(
+        "[model]\nname = \"spatial_7r\"\nkind = \"spatial\"\ngravity = [0.0, 0.0, -9.81]\n",
+    );
+    for (k, (parent, origin, rpy, axis)) in SEVEN_R.iter().enumerate() {
+        let mass = 0.5 + 0.1 * k as f64;
+        let _ = write!(
+            t,
+            "\n[[bodies]]\nname = \"b{k}\"\nmass = {mass:?}\ncom = [0.1, 0.02, {:?}]\n\
+             inertia = [0.004, 0.005, 0.003, 0.0002, 0.0, -0.0001]\n",
+            0.01 * k as f64
+        );
+        let parent = parent.map_or("ground".to_string(), |p| format!("b{p}"));
+        // The passive joints swing far for a small turn of q1 (the loop's transmission is
+        // about 0.04 at its cut): a narrow range for q1, wide ones for the others.
+        let half = if k == 0 { 0.2 } else { 1.5 };
+        let (lo, hi) = (SEVEN_R_AT[k] - half, SEVEN_R_AT[k] + half);
+        let _ = write!(
+            t,
+            "\n[[joints]]\ncoordinate = \"q{}\"\ntype = \"revolute\"\nparent = \"{parent}\"\n\
+             child = \"b{k}\"\norigin = {origin:?}\nrpy = {rpy:?}\naxis = {axis:?}\n\
+             limits = [{lo:?}, {hi:?}]\nactuated = {}\n",
+            k + 1,
+            k == 0
+        );
+    }
+    let (pa, ua) = SEVEN_R_CUT_A;
+    let _ = write!(
+        t,
+        "\n[[closures]]\nname = \"cut\"\njoint = \"revolute\"\n\
+         a = {{ body = \"b2\", position = {pa:?}, axis = {ua:?} }}\n\
+         b = {{ body = \"b5\", position = {:?}, axis = {:?} }}\nassembly_mode = \"{mode}\"\n",
+        b.0, b.1
+    );
+    t
+}
+
+/// The 7R spec, its cut's `b` end placed where `a`'s point and axis are at [`SEVEN_R_AT`] and
+/// its assembly mode the sign of the loop's determinant there.
+fn seven_r() -> String {
+    // A provisional cut (b at b5's origin) only to get the bodies' poses from the numeric model.
+    let provisional = seven_r_text(([0.0; 3], [0.0, 0.0, 1.0]), "positive");
+    let l =
+        model_spec::parse_str(&provisional, "spatial_7r.toml").unwrap_or_else(|d| panic!("{d}"));
+    let num = NumericModel::new(&l, &BTreeMap::new()).unwrap();
+    let poses = num.body_poses(&SEVEN_R_AT);
+    let (pa, ua) = SEVEN_R_CUT_A;
+    let (pa, ua) = (nalgebra::Vector3::from(pa), nalgebra::Vector3::from(ua));
+    let world_p = poses[2].transform_point(&pa);
+    let world_u = poses[2].rotation * ua;
+    let rb = poses[5].rotation.transpose();
+    let pb = rb * (world_p - poses[5].translation);
+    let ub = rb * world_u;
+    let b = ([pb.x, pb.y, pb.z], [ub.x, ub.y, ub.z]);
+    let placed = seven_r_text(b, "positive");
+    let l = model_spec::parse_str(&placed, "spatial_7r.toml").unwrap_or_else(|d| panic!("{d}"));
+    let num = NumericModel::new(&l, &BTreeMap::new()).unwrap();
+    assert!(num.closure_residual(&SEVEN_R_AT).unwrap().amax() < 1e-12);
+    let det = num.loop_determinants(&SEVEN_R_AT).unwrap()[0];
+    let measure = num.transmission(&SEVEN_R_AT).unwrap();
+    assert!(
+        measure > 1e-3,
+        "the 7R is near-singular at its cut: {measure}"
+    );
+    seven_r_text(b, if det > 0.0 { "positive" } else { "negative" })
+}
+
+struct Case {
+    stem: &'static str,
+    text: String,
+}
+
+fn cases() -> Vec<Case> {
+    vec![
+        Case {
+            stem: "quick_return",
+            text: SHAPER.to_string(),
+        },
+        Case {
+            stem: "spatial_7r",
+            text: seven_r(),
+        },
+    ]
+}
+
+fn linkage(case: &Case) -> model_spec::Linkage {
+    model_spec::parse_str(&case.text, &format!("{}.toml", case.stem))
+        .unwrap_or_else(|d| panic!("{d}"))
+}
+
+/// Sampled states: full q, q̇_a, q̈_a, and τ for forward dynamics.
+struct Sample {
+    q: Vec<f64>,
+    qd_a: Vec<f64>,
+    qdd_a: Vec<f64>,
+    tau: Vec<f64>,
+}
+
+fn samples(m: &NumericModel, seed: u64, count: usize) -> Vec<Sample> {
+    // A 5×5 normalised determinant is smaller than a 2×2 one at the same distance from a
+    // singularity: accept down to 0.02.
+    let accept = Acceptance {
+        min_transmission: 0.02,
+        passive_limits: true,
+    };
+    let mut sampler = StateSampler::with_acceptance(m, seed, accept).expect("a sampler");
+    (0..count)
+        .map(|_| {
+            let s = sampler.state().expect("a state");
+            let na = m.na();
+            Sample {
+                q: s.q.as_slice().to_vec(),
+                qd_a: s.qd_a.as_slice().to_vec(),
+                qdd_a: sampler.vector(na, 2.0).as_slice().to_vec(),
+                tau: sampler.vector(na, 3.0).as_slice().to_vec(),
+            }
+        })
+        .collect()
+}
+
+fn worst(a: &[f64], b: &[f64]) -> f64 {
+    assert_eq!(a.len(), b.len());
+    let scale = b.iter().fold(1.0f64, |m, x| m.max(x.abs()));
+    a.iter()
+        .zip(b)
+        .fold(0.0f64, |w, (x, y)| w.max((x - y).abs() / scale))
+}
+
+#[test]
+fn cut_joints_parse_count_and_write_back() {
+    for case in cases() {
+        let l = linkage(&case);
+        let equations = match case.stem {
+            "quick_return" => 1 + 2,
+            _ => 5,
+        };
+        assert_eq!(l.closure_equations(), equations, "{}", case.stem);
+        let mut again = model_spec::parse_str(&model_spec::to_toml(&l), "again.toml")
+            .unwrap_or_else(|d| panic!("{}: {d}\n{}", case.stem, model_spec::to_toml(&l)));
+        again.source = l.source.clone();
+        assert_eq!(again, l, "{}", case.stem);
+    }
+    let l = linkage(&cases()[0]);
+    assert_eq!(
+        l.closures[0].joint,
+        model_spec::CutJoint::Slot {
+            axis: [1.0, 0.0, 0.0]
+        }
+    );
+    // The slot pins nothing: the tool's chain is its own only.
+    assert_eq!(l.pinned_points(&l.closures[0].a).len(), 1);
+    let l = linkage(&cases()[1]);
+    let model_spec::CutJoint::Revolute {
+        axis_b, normals_b, ..
+    } = l.closures[0].joint
+    else {
+        panic!("a revolute cut: {:?}", l.closures[0].joint)
+    };
+    let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    for e in normals_b {
+        assert!(dot(e, axis_b).abs() < 1e-15 && (dot(e, e) - 1.0).abs() < 1e-15);
+    }
+    assert!(dot(normals_b[0], normals_b[1]).abs() < 1e-15);
+}
+
+/// Each malformed closure, its message's key phrase and the text on its line.
+#[test]
+fn bad_cut_joints_are_located_errors() {
+    let seven = seven_r();
+    let bad: Vec<(String, &str, &str)> = vec![
+        (
+            SHAPER.replacen("joint = \"slot\"", "joint = \"revolute\"", 1),
+            "spatial cut joint in a planar spec",
+            "joint = \"revolute\"",
+        ),
+        (
+            SHAPER.replacen("joint = \"slot\"", "joint = \"hinge\"", 1),
+            "joint",
+            "joint = \"hinge\"",
+        ),
+        (
+            SHAPER.replacen("axis = [1.0, 0.0] }", "axis = [0.0, 0.0] }", 1),
+            "is zero",
+            "axis = [0.0, 0.0]",
+        ),
+        (
+            SHAPER.replacen("axis = [1.0, 0.0] }", "axis = [1.0, 0.0, 0.0] }", 1),
+            "expected 2",
+            "axis = [1.0, 0.0, 0.0]",
+        ),
+        (
+            SHAPER.replacen("axis = [1.0, 0.0] }", "axis = [\"r\", 0.0] }", 1),
+            "must be constant",
+            "axis = [\"r\", 0.0]",
+        ),
+        (
+            SHAPER.replacen(", axis = [1.0, 0.0] }", " }", 1),
+            "missing `axis` in point `b` of closure `slot`",
+            "b = { body = \"rocker\"",
+        ),
+        (
+            SHAPER.replacen(
+                "a = { body = \"crank\", point = \"pin\" }",
+                "a = { body = \"crank\", point = \"pin\", axis = [1.0, 0.0] }",
+                1,
+            ),
+            "does not use",
+            "a = { body = \"crank\"",
+        ),
+        (
+            SHAPER.replacen(
+                "b = { body = \"ram\", position = [0.0, 0.0] }",
+                "b = { body = \"ram\", position = [0.0, 0.0], axis = [1.0, 0.0] }",
+                1,
+            ),
+            "does not use",
+            "b = { body = \"ram\"",
+        ),
+        (
+            seven.replacen("joint = \"revolute\"", "joint = \"slot\"", 1),
+            "planar cut joint in a spatial spec",
+            "joint = \"slot\"",
+        ),
+    ];
+    for (text, phrase, on_line) in &bad {
+        let d = model_spec::parse_str(text, "bad.toml").expect_err(phrase);
+        let item = d
+            .items
+            .iter()
+            .find(|i| i.message.contains(phrase))
+            .unwrap_or_else(|| panic!("no `{phrase}` in\n{d}"));
+        let line = text.lines().position(|l| l.contains(on_line)).unwrap() + 1;
+        assert_eq!(item.line, line, "{phrase}: {d}");
+    }
+    // A slot where a pin was counts one equation, not two: the mobility no longer balances.
+    let extra = SHAPER.replacen(
+        "assembly_mode = \"positive\"",
+        "assembly_mode = \"positive\"\njoint = \"slot\"",
+        1,
+    );
+    let extra = extra.replacen(
+        "b = { body = \"ram\", position = [0.0, 0.0] }",
+        "b = { body = \"ram\", position = [0.0, 0.0], axis = [1.0, 0.0] }",
+        1,
+    );
+    let d = model_spec::parse_str(&extra, "extra.toml").expect_err("mobility 2");
+    assert!(
+        d.render().contains("`slot` slot 1, `ram_pin` slot 1"),
+        "{}",
+        d.render()
+    );
+}
+
+/// A Bennett linkage (Denavit–Hartenberg links i from axis i to axis i+1: a₁ = a₃ = 0.3 m,
+/// α₁ = α₃ = 60°; a₂ = a₄ = 0.3 m / sin 60° = 0.2√3 m, α₂ = α₄ = 90°, so a₁/sin α₁ = a₂/sin α₂)
+/// moves by its geometry: its revolute cut's 5 equations have rank 2, where Grübler counts 3
+/// coordinates − 5 equations = −2. Refused, and the note says why.
+#[test]
+fn a_bennett_linkage_is_refused_as_over_constrained() {
+    // Ground is link 4; l1, l2 follow axes 1, 2; l3 hangs from axis 4 (its frame DH's F4,
+    // coordinate −θ₄); the cut is axis 3, on l2 at (a₂, 0, 0) along Rx(α₂) z and on l3 at
+    // (−a₃, 0, 0) along Rx(−α₃) z.
+    let text = r#"
+[model]
+name = "bennett"
+kind = "spatial"
+
+[parameters.a]
+value = 0.3
+[parameters.b]
+expr = "0.2 * sqrt(3)"
+
+[[bodies]]
+name = "l1"
+mass = 1.0
+inertia = [0.01, 0.01, 0.01, 0.0, 0.0, 0.0]
+[[bodies]]
+name = "l2"
+mass = 1.0
+inertia = [0.01, 0.01, 0.01, 0.0, 0.0, 0.0]
+[[bodies]]
+name = "l3"
+mass = 1.0
+inertia = [0.01, 0.01, 0.01, 0.0, 0.0, 0.0]
+
+[[joints]]
+coordinate = "t1"
+type = "revolute"
+parent = "ground"
+child = "l1"
+axis = [0.0, 0.0, 1.0]
+actuated = true
+[[joints]]
+coordinate = "t2"
+type = "revolute"
+parent = "l1"
+child = "l2"
+origin = ["a", 0.0, 0.0]
+rpy = ["pi / 3", 0.0, 0.0]
+axis = [0.0, 0.0, 1.0]
+[[joints]]
+coordinate = "t4"
+type = "revolute"
+parent = "ground"
+child = "l3"
+origin = ["-b", 0.0, 0.0]
+rpy = ["-pi / 2", 0.0, 0.0]
+axis = [0.0, 0.0, 1.0]
+
+[[closures]]
+name = "axis3"
+joint = "revolute"
+a = { body = "l2", position = ["b", 0.0, 0.0], axis = [0.0, -1.0, 0.0] }
+b = { body = "l3", position = ["-a", 0.0, 0.0], axis = [0.0, "sqrt(3) / 2", 0.5] }
+assembly_mode = "positive"
+"#;
+    let d = model_spec::parse_str(text, "bennett.toml").expect_err("over-constrained");
+    let r = d.render();
+    assert!(
+        r.contains("mobility is -2 but 1 coordinate is actuated"),
+        "{r}"
+    );
+    assert!(r.contains("Bennett"), "{r}");
+}
+
+#[test]
+fn eval_matches_the_numeric_lagrangian_with_cut_joints() {
+    for (k, case) in cases().iter().enumerate() {
+        let l = linkage(case);
+        let model = Model::derive(&l).unwrap();
+        assert!(
+            model
+                .loops
+                .iter()
+                .all(|s| matches!(s, model_gen::mechanics::LoopSolve::Newton { .. })),
+            "{}: a slot, a ram on a prismatic joint and a spatial cut are Newton solves",
+            case.stem
+        );
+        let ev = Evaluator::new(&model, &BTreeMap::new()).unwrap();
+        let num = NumericModel::new(&l, &BTreeMap::new()).unwrap();
+        let na = num.na();
+        let mut w: f64 = 0.0;
+        let mut assembled: f64 = 0.0;
+        for s in samples(&num, 90 + k as u64, 12) {
+            // The assembly: eval finds the numeric model's configuration from q_a alone.
+            let asm = ev.assemble(&s.q[..na]).unwrap();
+            assembled = assembled.max(worst(&asm.q, &s.q));
+            let e = ev
+                .evaluate_with(&s.q[..na], &s.qd_a, Acceleration::Given(&s.qdd_a))
+                .unwrap();
+            assert!(e.closure_residual.iter().all(|r| r.abs() < 1e-11));
+            let tau = num.inverse_dynamics(&s.q, &s.qd_a, &s.qdd_a).unwrap();
+            w = w.max(worst(e.tau.as_ref().unwrap(), tau.as_slice()));
+            let r = num.reduced_dynamics(&s.q, &s.qd_a).unwrap();
+            w = w.max(worst(&e.bias, r.bias.as_slice()));
+            w = w.max(worst(&e.gravity, r.gravity.as_slice()));
+            w = w.max(worst(
+                e.mass_matrix.to_nested().concat().as_slice(),
+                r.mass.transpose().as_slice(),
+            ));
+            let sol = num
+                .constraint_forces(&s.q, &s.qd_a, tau.as_slice())
+                .unwrap();
+            w = w.max(worst(e.lambda.as_ref().unwrap(), sol.lambda.as_slice()));
+            w = w.max(worst(e.qdd_tree.as_ref().unwrap(), sol.qdd.as_slice()));
+            let fd = ev
+                .evaluate_with(&s.q[..na], &s.qd_a, Acceleration::Forces(&s.tau))
+                .unwrap();
+            let qdd = num.forward_dynamics(&s.q, &s.qd_a, &s.tau).unwrap();
+            w = w.max(worst(fd.qdd.as_ref().unwrap(), qdd.as_slice()));
+        }
+        eprintln!(
+            "{}: eval vs numeric worst {w:e}, assembly {assembled:e}",
+            case.stem
+        );
+        assert!(
+            assembled < 1e-9,
+            "{}: assembly differs by {assembled:e}",
+            case.stem
+        );
+        assert!(w < 1e-9, "{}: eval vs numeric, worst {w:e}", case.stem);
+    }
+}
+
+const HARNESS: &str = r#"
+fn show(label: &str, v: &[f64]) {
+    let parts: Vec<String> = v.iter().map(|x| format!("{x:e}")).collect();
+    println!("{label} {}", parts.join(" "));
+}
+"#;
+
+fn write_if_changed(path: &Path, text: &str) {
+    if std::fs::read_to_string(path).ok().as_deref() != Some(text) {
+        std::fs::write(path, text).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    }
+}
+
+fn array(v: &[f64]) -> String {
+    let items: Vec<String> = v.iter().map(|x| format!("{x:e}")).collect();
+    format!("[{}]", items.join(", "))
+}
+
+#[test]
+fn emitted_code_matches_the_numeric_lagrangian_with_cut_joints() {
+    let root = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("cut-joints-scratch");
+    let src = root.join("src");
+    std::fs::create_dir_all(&src).unwrap();
+    let workspace = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
+    let kernel = workspace.join("generated").join("kernel");
+    write_if_changed(
+        &root.join("Cargo.toml"),
+        &format!(
+            "[package]\nname = \"cut-joints-scratch\"\nversion = \"0.0.0\"\nedition = \"2024\"\n\
+             publish = false\n\n[dependencies]\nmodel-kernel = {{ path = {:?} }}\nlibm = \"0.2\"\n\n\
+             # Not a member of the model-gen workspace.\n[workspace]\n",
+            kernel.display().to_string()
+        ),
+    );
+    let lock = std::fs::read_to_string(workspace.join("Cargo.lock")).unwrap();
+    write_if_changed(&root.join("Cargo.lock"), &lock);
+    let mut main = String::from(HARNESS);
+    let mut expected: Vec<(String, Vec<f64>)> = Vec::new();
+    let mut body = String::new();
+    for (k, case) in cases().iter().enumerate() {
+        let l = linkage(case);
+        let model = Model::derive(&l).unwrap();
+        let code = model_gen::emit::rust::generate(&model).unwrap();
+        write_if_changed(&src.join(format!("{}.rs", case.stem)), &code);
+        let _ = writeln!(main, "mod {};", case.stem);
+        let num = NumericModel::new(&l, &BTreeMap::new()).unwrap();
+        let na = num.na();
+        for (i, s) in samples(&num, 70 + k as u64, 6).iter().enumerate() {
+            let m = case.stem;
+            // The emitted Newton starts from a guess 0.05 away from the numeric assembly.
+            let guess: Vec<f64> = s.q.iter().map(|x| x + 0.05).collect();
+            let _ = writeln!(
+                body,
+                "{{ use {m}::*; let p = Params::default(); let q = {}; let qd_a = {}; let qdd_a = {}; let tau = {};\n\
+                 show(\"{m}/{i}/q\", &passive_coordinates(&p, &{}, &{}).unwrap());\n\
+                 show(\"{m}/{i}/phi\", &closure_residual(&p, &q));\n\
+                 show(\"{m}/{i}/id\", &inverse_dynamics(&p, &q, &qd_a, &qdd_a).unwrap());\n\
+                 show(\"{m}/{i}/fd\", &forward_dynamics(&p, &q, &qd_a, &tau).unwrap());\n\
+                 show(\"{m}/{i}/lambda\", &constraint_forces(&p, &q, &qd_a, &qdd_a).unwrap());\n\
+                 show(\"{m}/{i}/jac\", &closure_jacobian(&p, &q).concat()); }}",
+                array(&s.q),
+                array(&s.qd_a),
+                array(&s.qdd_a),
+                array(&s.tau),
+                array(&s.q[..na]),
+                array(&guess),
+            );
+            expected.push((format!("{m}/{i}/q"), s.q.clone()));
+            let phi = num.closure_residual(&s.q).unwrap();
+            // Φ = 0 to round-off: compared absolutely below.
+            expected.push((format!("{m}/{i}/phi"), vec![0.0; phi.len()]));
+            let id = num.inverse_dynamics(&s.q, &s.qd_a, &s.qdd_a).unwrap();
+            expected.push((format!("{m}/{i}/id"), id.as_slice().to_vec()));
+            let fd = num.forward_dynamics(&s.q, &s.qd_a, &s.tau).unwrap();
+            expected.push((format!("{m}/{i}/fd"), fd.as_slice().to_vec()));
+            let sol = num.constraint_forces(&s.q, &s.qd_a, id.as_slice()).unwrap();
+            expected.push((format!("{m}/{i}/lambda"), sol.lambda.as_slice().to_vec()));
+            let jac = num.closure_jacobian(&s.q).unwrap();
+            expected.push((format!("{m}/{i}/jac"), jac.transpose().as_slice().to_vec()));
+        }
+    }
+    let _ = writeln!(main, "fn main() {{\n{body}\n}}");
+    write_if_changed(&src.join("main.rs"), &main);
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".to_string());
+    let output = Command::new(cargo)
+        .args([
+            "run",
+            "--release",
+            "--offline",
+            "--quiet",
+            "--manifest-path",
+        ])
+        .arg(root.join("Cargo.toml"))
+        .arg("--target-dir")
+        .arg(root.join("target"))
+        .env_remove("CARGO_TARGET_DIR")
+        .env_remove("CARGO_BUILD_TARGET_DIR")
+        .output()
+        .expect("runs cargo");
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        output.status.success(),
+        "the scratch crate at {} does not build or run:\n{}\n{stdout}",
+        root.display(),
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let got: BTreeMap<&str, Vec<f64>> = stdout
+        .lines()
+        .filter_map(|l| {
+            let mut parts = l.split(' ');
+            let label = parts.next()?;
+            let values = parts
+                .filter(|x| !x.is_empty())
+                .map(|x| x.parse::<f64>().unwrap());
+            Some((label, values.collect()))
+        })
+        .collect();
+    assert_eq!(got.len(), expected.len(), "{stdout}");
+    let mut w: f64 = 0.0;
+    for (label, want) in &expected {
+        let have = got
+            .get(label.as_str())
+            .unwrap_or_else(|| panic!("no {label}"));
+        let e = worst(have, want);
+        assert!(e < 1e-9, "{label}: generated {have:?} vs numeric {want:?}");
+        w = w.max(e);
+    }
+    eprintln!("cut joints: emitted code vs numeric Lagrangian, worst relative {w:e}");
+}
+
+#[test]
+fn mjcf_export_refuses_cut_joints_it_cannot_express() {
+    for case in cases() {
+        let model = Model::derive(&linkage(&case)).unwrap();
+        let e = model_gen::export::mjcf::to_mjcf(&model, &BTreeMap::new())
+            .expect_err("a `connect` cannot hold a slot or a revolute");
+        let word = if case.stem == "quick_return" {
+            "`slot`"
+        } else {
+            "`revolute`"
+        };
+        assert!(e.to_string().contains(word), "{e}");
+    }
+}
