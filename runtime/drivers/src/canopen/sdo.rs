@@ -9,6 +9,7 @@
 //! toggle), `n` (bits 3..1: bytes of the 7 that hold no data) and `c` (bit 0: last segment).
 //! Bytes 1–2 are the index (little-endian), byte 3 the sub-index.
 
+use alloc::borrow::Cow;
 use alloc::vec::Vec;
 use core::fmt;
 
@@ -172,6 +173,8 @@ pub enum SdoFrameError {
     ExpeditedLength(usize),
     #[error("SDO segment data of {0} bytes (must be 0..=7)")]
     SegmentLength(usize),
+    #[error("{0} bytes do not fit an SDO size field")]
+    SizeField(usize),
 }
 
 fn multiplexer(bytes: &mut [u8; 8], index: u16, subindex: u8) {
@@ -185,218 +188,261 @@ fn read_multiplexer(data: &[u8]) -> (u16, u8) {
     (u16::from_le_bytes([data[1], data[2]]), data[3])
 }
 
-/// Initiate frame body shared by download requests and upload responses.
-fn encode_initiate(
-    command: u8,
-    index: u16,
-    subindex: u8,
-    initiate: &Initiate,
-) -> Result<[u8; 8], SdoFrameError> {
-    let mut bytes = [0u8; 8];
-    multiplexer(&mut bytes, index, subindex);
-    match initiate {
-        Initiate::Expedited(data) => {
-            if data.is_empty() || data.len() > EXPEDITED_DATA {
-                return Err(SdoFrameError::ExpeditedLength(data.len()));
-            }
-            let n = (EXPEDITED_DATA - data.len()) as u8;
-            bytes[0] = command << 5 | n << 2 | 0b11;
-            bytes[4..4 + data.len()].copy_from_slice(data);
-        }
-        Initiate::Segmented { size } => {
-            bytes[0] = command << 5 | u8::from(size.is_some());
-            if let Some(size) = size {
-                bytes[4..8].copy_from_slice(&size.to_le_bytes());
-            }
-        }
+/// How a value of `data`'s length is initiated, by client and server alike: expedited when it
+/// fits the initiate frame (1..=4 bytes), segmented with its size otherwise (a zero-length value
+/// too: an expedited frame cannot say "no bytes").
+pub fn initiate_for(data: &[u8]) -> Result<Initiate, SdoFrameError> {
+    if !data.is_empty() && data.len() <= EXPEDITED_DATA {
+        return Ok(Initiate::Expedited(data.to_vec()));
     }
-    Ok(bytes)
+    let size = u32::try_from(data.len()).map_err(|_| SdoFrameError::SizeField(data.len()))?;
+    Ok(Initiate::Segmented { size: Some(size) })
 }
 
-fn decode_initiate(data: &[u8]) -> Initiate {
-    let cs = data[0];
-    let expedited = cs & 0b10 != 0;
-    let size_indicated = cs & 0b01 != 0;
-    if expedited {
-        // Without a size the whole 4-byte field is data (CiA 301: "unspecified number of bytes").
-        let len = if size_indicated {
-            EXPEDITED_DATA - usize::from((cs >> 2) & 0b11)
-        } else {
-            EXPEDITED_DATA
-        };
-        Initiate::Expedited(data[4..4 + len].to_vec())
-    } else if size_indicated {
-        Initiate::Segmented {
-            size: Some(u32::from_le_bytes([data[4], data[5], data[6], data[7]])),
-        }
-    } else {
-        Initiate::Segmented { size: None }
-    }
+/// The segment of a segmented value that starts at byte `sent`, and whether it is the last: at
+/// most [`SEGMENT_DATA`] bytes each, a zero-length value one empty last segment.
+pub fn segment_at(data: &[u8], sent: usize) -> (&[u8], bool) {
+    let end = (sent + SEGMENT_DATA).min(data.len());
+    (&data[sent.min(end)..end], end == data.len())
 }
 
-fn encode_segment(
-    command: u8,
-    toggle: bool,
-    data: &[u8],
-    last: bool,
-) -> Result<[u8; 8], SdoFrameError> {
-    if data.len() > SEGMENT_DATA {
-        return Err(SdoFrameError::SegmentLength(data.len()));
-    }
-    let mut bytes = [0u8; 8];
-    let n = (SEGMENT_DATA - data.len()) as u8;
-    bytes[0] = command << 5 | u8::from(toggle) << 4 | n << 1 | u8::from(last);
-    bytes[1..1 + data.len()].copy_from_slice(data);
-    Ok(bytes)
+/// The five layouts of an SDO frame. Requests and responses use all five and differ only in
+/// the command specifier that names each ([`Commands`]), so one encoder and one decoder serve
+/// both directions.
+enum Layout<'a> {
+    /// Segment data, its toggle and whether it is the last (command 0 both ways).
+    Segment {
+        toggle: bool,
+        data: Cow<'a, [u8]>,
+        last: bool,
+    },
+    /// An initiate with its expedited data or its size: download request, upload response.
+    Initiate {
+        index: u16,
+        subindex: u8,
+        initiate: Cow<'a, Initiate>,
+    },
+    /// The multiplexer alone: upload request, download confirmation.
+    Multiplexer { index: u16, subindex: u8 },
+    /// The toggle alone: upload-segment request, download-segment confirmation.
+    Toggle { toggle: bool },
+    /// An abort (command 4 both ways).
+    Abort {
+        index: u16,
+        subindex: u8,
+        code: SdoAbortCode,
+    },
 }
 
-fn decode_segment(data: &[u8]) -> (bool, Vec<u8>, bool) {
-    let cs = data[0];
-    let len = SEGMENT_DATA - usize::from((cs >> 1) & 0b111);
-    (cs & 0x10 != 0, data[1..1 + len].to_vec(), cs & 0x01 != 0)
+/// The command (byte 0, bits 7..5) of a segment and of an abort, in both directions.
+const SEGMENT_COMMAND: u8 = 0;
+const ABORT_COMMAND: u8 = 4;
+
+/// The commands of the layouts whose command depends on the direction.
+struct Commands {
+    initiate: u8,
+    multiplexer: u8,
+    toggle: u8,
 }
 
-fn encode_abort(index: u16, subindex: u8, code: SdoAbortCode) -> [u8; 8] {
-    let mut bytes = [0u8; 8];
-    bytes[0] = 0x80;
-    multiplexer(&mut bytes, index, subindex);
-    bytes[4..8].copy_from_slice(&code.0.to_le_bytes());
-    bytes
-}
+/// Client to server: initiate download 1, initiate upload 2, upload segment 3.
+const REQUEST: Commands = Commands {
+    initiate: 1,
+    multiplexer: 2,
+    toggle: 3,
+};
 
-fn decode_abort(data: &[u8]) -> (u16, u8, SdoAbortCode) {
-    let (index, subindex) = read_multiplexer(data);
-    (
-        index,
-        subindex,
-        SdoAbortCode(u32::from_le_bytes([data[4], data[5], data[6], data[7]])),
-    )
-}
+/// Server to client: initiate upload 2, initiate download 3, download segment 1.
+const RESPONSE: Commands = Commands {
+    initiate: 2,
+    multiplexer: 3,
+    toggle: 1,
+};
 
-fn check_len(data: &[u8]) -> Result<(), SdoFrameError> {
-    if data.len() == 8 {
-        Ok(())
-    } else {
-        Err(SdoFrameError::WrongLength(data.len()))
-    }
-}
-
-impl SdoRequest {
-    pub fn encode(&self) -> Result<[u8; 8], SdoFrameError> {
+impl Layout<'_> {
+    fn encode(&self, commands: &Commands) -> Result<[u8; 8], SdoFrameError> {
+        let mut bytes = [0u8; 8];
         match self {
-            SdoRequest::InitiateDownload {
+            Layout::Segment { toggle, data, last } => {
+                if data.len() > SEGMENT_DATA {
+                    return Err(SdoFrameError::SegmentLength(data.len()));
+                }
+                let n = (SEGMENT_DATA - data.len()) as u8;
+                bytes[0] = SEGMENT_COMMAND << 5 | u8::from(*toggle) << 4 | n << 1 | u8::from(*last);
+                bytes[1..1 + data.len()].copy_from_slice(data);
+            }
+            Layout::Initiate {
                 index,
                 subindex,
                 initiate,
-            } => encode_initiate(1, *index, *subindex, initiate),
-            SdoRequest::DownloadSegment { toggle, data, last } => {
-                encode_segment(0, *toggle, data, *last)
-            }
-            SdoRequest::InitiateUpload { index, subindex } => {
-                let mut bytes = [0u8; 8];
-                bytes[0] = 2 << 5;
+            } => {
                 multiplexer(&mut bytes, *index, *subindex);
-                Ok(bytes)
+                bytes[0] = commands.initiate << 5;
+                match &**initiate {
+                    Initiate::Expedited(data) => {
+                        if data.is_empty() || data.len() > EXPEDITED_DATA {
+                            return Err(SdoFrameError::ExpeditedLength(data.len()));
+                        }
+                        let n = (EXPEDITED_DATA - data.len()) as u8;
+                        bytes[0] |= n << 2 | 0b11;
+                        bytes[4..4 + data.len()].copy_from_slice(data);
+                    }
+                    Initiate::Segmented { size } => {
+                        bytes[0] |= u8::from(size.is_some());
+                        if let Some(size) = size {
+                            bytes[4..8].copy_from_slice(&size.to_le_bytes());
+                        }
+                    }
+                }
             }
-            SdoRequest::UploadSegment { toggle } => {
-                let mut bytes = [0u8; 8];
-                bytes[0] = 3 << 5 | u8::from(*toggle) << 4;
-                Ok(bytes)
+            Layout::Multiplexer { index, subindex } => {
+                bytes[0] = commands.multiplexer << 5;
+                multiplexer(&mut bytes, *index, *subindex);
             }
-            SdoRequest::Abort {
+            Layout::Toggle { toggle } => bytes[0] = commands.toggle << 5 | u8::from(*toggle) << 4,
+            Layout::Abort {
                 index,
                 subindex,
                 code,
-            } => Ok(encode_abort(*index, *subindex, *code)),
+            } => {
+                bytes[0] = ABORT_COMMAND << 5;
+                multiplexer(&mut bytes, *index, *subindex);
+                bytes[4..8].copy_from_slice(&code.0.to_le_bytes());
+            }
         }
+        Ok(bytes)
     }
 
-    pub fn decode(data: &[u8]) -> Result<Self, SdoFrameError> {
-        check_len(data)?;
+    fn decode(data: &[u8], commands: &Commands) -> Result<Layout<'static>, SdoFrameError> {
+        if data.len() != 8 {
+            return Err(SdoFrameError::WrongLength(data.len()));
+        }
+        let cs = data[0];
         let (index, subindex) = read_multiplexer(data);
-        Ok(match data[0] >> 5 {
-            0 => {
-                let (toggle, data, last) = decode_segment(data);
-                SdoRequest::DownloadSegment { toggle, data, last }
-            }
-            1 => SdoRequest::InitiateDownload {
-                index,
-                subindex,
-                initiate: decode_initiate(data),
-            },
-            2 => SdoRequest::InitiateUpload { index, subindex },
-            3 => SdoRequest::UploadSegment {
-                toggle: data[0] & 0x10 != 0,
-            },
-            4 => {
-                let (index, subindex, code) = decode_abort(data);
-                SdoRequest::Abort {
-                    index,
-                    subindex,
-                    code,
+        let last_four = u32::from_le_bytes([data[4], data[5], data[6], data[7]]);
+        let toggle = cs & 0x10 != 0;
+        Ok(match cs >> 5 {
+            SEGMENT_COMMAND => {
+                let len = SEGMENT_DATA - usize::from((cs >> 1) & 0b111);
+                Layout::Segment {
+                    toggle,
+                    data: Cow::Owned(data[1..1 + len].to_vec()),
+                    last: cs & 0x01 != 0,
                 }
             }
-            _ => return Err(SdoFrameError::UnknownCommand(data[0])),
+            ABORT_COMMAND => Layout::Abort {
+                index,
+                subindex,
+                code: SdoAbortCode(last_four),
+            },
+            c if c == commands.initiate => {
+                let (expedited, size_indicated) = (cs & 0b10 != 0, cs & 0b01 != 0);
+                let initiate = if expedited {
+                    // Without a size the whole 4-byte field is data (CiA 301: "unspecified
+                    // number of bytes").
+                    let len = if size_indicated {
+                        EXPEDITED_DATA - usize::from((cs >> 2) & 0b11)
+                    } else {
+                        EXPEDITED_DATA
+                    };
+                    Initiate::Expedited(data[4..4 + len].to_vec())
+                } else {
+                    Initiate::Segmented {
+                        size: size_indicated.then_some(last_four),
+                    }
+                };
+                Layout::Initiate {
+                    index,
+                    subindex,
+                    initiate: Cow::Owned(initiate),
+                }
+            }
+            c if c == commands.multiplexer => Layout::Multiplexer { index, subindex },
+            c if c == commands.toggle => Layout::Toggle { toggle },
+            _ => return Err(SdoFrameError::UnknownCommand(cs)),
         })
     }
 }
 
-impl SdoResponse {
-    pub fn encode(&self) -> Result<[u8; 8], SdoFrameError> {
-        match self {
-            SdoResponse::InitiateDownload { index, subindex } => {
-                let mut bytes = [0u8; 8];
-                bytes[0] = 3 << 5;
-                multiplexer(&mut bytes, *index, *subindex);
-                Ok(bytes)
+/// `encode` and `decode` of one direction's frame type through [`Layout`], given which of its
+/// variants has which layout.
+macro_rules! frame_codec {
+    ($frame:ident, $commands:ident, segment: $segment:ident, initiate: $initiate:ident,
+     multiplexer: $multiplexer:ident, toggle: $toggle:ident) => {
+        impl $frame {
+            /// The frame's eight bytes; data too long (or, expedited, empty) for its layout is
+            /// an error.
+            pub fn encode(&self) -> Result<[u8; 8], SdoFrameError> {
+                let layout = match self {
+                    $frame::$segment { toggle, data, last } => Layout::Segment {
+                        toggle: *toggle,
+                        data: Cow::Borrowed(data),
+                        last: *last,
+                    },
+                    $frame::$initiate {
+                        index,
+                        subindex,
+                        initiate,
+                    } => Layout::Initiate {
+                        index: *index,
+                        subindex: *subindex,
+                        initiate: Cow::Borrowed(initiate),
+                    },
+                    $frame::$multiplexer { index, subindex } => Layout::Multiplexer {
+                        index: *index,
+                        subindex: *subindex,
+                    },
+                    $frame::$toggle { toggle } => Layout::Toggle { toggle: *toggle },
+                    $frame::Abort {
+                        index,
+                        subindex,
+                        code,
+                    } => Layout::Abort {
+                        index: *index,
+                        subindex: *subindex,
+                        code: *code,
+                    },
+                };
+                layout.encode(&$commands)
             }
-            SdoResponse::DownloadSegment { toggle } => {
-                let mut bytes = [0u8; 8];
-                bytes[0] = 1 << 5 | u8::from(*toggle) << 4;
-                Ok(bytes)
-            }
-            SdoResponse::InitiateUpload {
-                index,
-                subindex,
-                initiate,
-            } => encode_initiate(2, *index, *subindex, initiate),
-            SdoResponse::UploadSegment { toggle, data, last } => {
-                encode_segment(0, *toggle, data, *last)
-            }
-            SdoResponse::Abort {
-                index,
-                subindex,
-                code,
-            } => Ok(encode_abort(*index, *subindex, *code)),
-        }
-    }
 
-    pub fn decode(data: &[u8]) -> Result<Self, SdoFrameError> {
-        check_len(data)?;
-        let (index, subindex) = read_multiplexer(data);
-        Ok(match data[0] >> 5 {
-            0 => {
-                let (toggle, data, last) = decode_segment(data);
-                SdoResponse::UploadSegment { toggle, data, last }
+            /// The frame in eight bytes; another length or an unknown command is an error.
+            pub fn decode(data: &[u8]) -> Result<Self, SdoFrameError> {
+                Ok(match Layout::decode(data, &$commands)? {
+                    Layout::Segment { toggle, data, last } => $frame::$segment {
+                        toggle,
+                        data: data.into_owned(),
+                        last,
+                    },
+                    Layout::Initiate {
+                        index,
+                        subindex,
+                        initiate,
+                    } => $frame::$initiate {
+                        index,
+                        subindex,
+                        initiate: initiate.into_owned(),
+                    },
+                    Layout::Multiplexer { index, subindex } => {
+                        $frame::$multiplexer { index, subindex }
+                    }
+                    Layout::Toggle { toggle } => $frame::$toggle { toggle },
+                    Layout::Abort {
+                        index,
+                        subindex,
+                        code,
+                    } => $frame::Abort {
+                        index,
+                        subindex,
+                        code,
+                    },
+                })
             }
-            1 => SdoResponse::DownloadSegment {
-                toggle: data[0] & 0x10 != 0,
-            },
-            2 => SdoResponse::InitiateUpload {
-                index,
-                subindex,
-                initiate: decode_initiate(data),
-            },
-            3 => SdoResponse::InitiateDownload { index, subindex },
-            4 => {
-                let (index, subindex, code) = decode_abort(data);
-                SdoResponse::Abort {
-                    index,
-                    subindex,
-                    code,
-                }
-            }
-            _ => return Err(SdoFrameError::UnknownCommand(data[0])),
-        })
-    }
+        }
+    };
 }
+
+frame_codec!(SdoRequest, REQUEST, segment: DownloadSegment, initiate: InitiateDownload,
+    multiplexer: InitiateUpload, toggle: UploadSegment);
+frame_codec!(SdoResponse, RESPONSE, segment: UploadSegment, initiate: InitiateUpload,
+    multiplexer: InitiateDownload, toggle: DownloadSegment);

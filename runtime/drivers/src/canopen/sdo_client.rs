@@ -8,7 +8,7 @@
 //! the server does not stay in a half-finished transfer.
 
 use super::cob::{self, NodeId};
-use super::sdo::{Initiate, SEGMENT_DATA, SdoAbortCode, SdoRequest, SdoResponse};
+use super::sdo::{Initiate, SdoAbortCode, SdoRequest, SdoResponse, initiate_for, segment_at};
 use crate::can::{BusError, CanBus, CanFrame};
 use alloc::format;
 use alloc::string::{String, ToString};
@@ -214,18 +214,13 @@ impl SdoClient {
             bus,
             other,
         };
-        let expedited = !data.is_empty() && data.len() <= 4;
-        let initiate = if expedited {
-            Initiate::Expedited(data.to_vec())
-        } else {
-            let size = u32::try_from(data.len()).map_err(|_| SdoError::Protocol {
-                node: self.node,
-                index,
-                subindex,
-                what: format!("{} bytes do not fit an SDO size field", data.len()),
-            })?;
-            Initiate::Segmented { size: Some(size) }
-        };
+        let initiate = initiate_for(data).map_err(|e| SdoError::Protocol {
+            node: self.node,
+            index,
+            subindex,
+            what: e.to_string(),
+        })?;
+        let expedited = matches!(initiate, Initiate::Expedited(_));
         t.send(&SdoRequest::InitiateDownload {
             index,
             subindex,
@@ -243,28 +238,21 @@ impl SdoClient {
         if expedited {
             return Ok(());
         }
-        let mut toggle = false;
-        let mut chunks = data.chunks(SEGMENT_DATA).peekable();
-        if data.is_empty() {
-            // A zero-length value still needs one (empty, last) segment.
-            t.send(&SdoRequest::DownloadSegment {
-                toggle,
-                data: Vec::new(),
-                last: true,
-            })?;
-            return expect_download_ack(&mut t, toggle);
-        }
-        while let Some(chunk) = chunks.next() {
-            let last = chunks.peek().is_none();
+        let (mut sent, mut toggle) = (0, false);
+        loop {
+            let (chunk, last) = segment_at(data, sent);
             t.send(&SdoRequest::DownloadSegment {
                 toggle,
                 data: chunk.to_vec(),
                 last,
             })?;
             expect_download_ack(&mut t, toggle)?;
+            if last {
+                return Ok(());
+            }
+            sent += chunk.len();
             toggle = !toggle;
         }
-        Ok(())
     }
 
     /// Reads `index:subindex` (the server chooses expedited or segmented).

@@ -4,7 +4,7 @@
 //! the client has evidently given up on it.
 
 use crate::canopen::sdo::{
-    EXPEDITED_DATA, Initiate, SEGMENT_DATA, SdoAbortCode, SdoRequest, SdoResponse,
+    Initiate, SdoAbortCode, SdoRequest, SdoResponse, initiate_for, segment_at,
 };
 
 /// What the server reads from and writes to: the node's dictionary plus its meaning.
@@ -65,9 +65,10 @@ impl SdoServer {
     }
 
     /// Handles one request payload; `None` when no response is due (an abort from the client).
+    /// Every abort the server sends ends the open transfer.
     pub fn handle(&mut self, payload: &[u8], od: &mut dyn ObjectAccess) -> Option<SdoResponse> {
-        let request = match SdoRequest::decode(payload) {
-            Ok(r) => r,
+        let response = match SdoRequest::decode(payload) {
+            Ok(request) => self.respond(request, od),
             Err(_) => {
                 let (index, subindex) = match self.transfer {
                     Transfer::Download {
@@ -78,14 +79,25 @@ impl SdoServer {
                     } => (index, subindex),
                     Transfer::Idle => (0, 0),
                 };
-                self.transfer = Transfer::Idle;
-                return Some(abort(index, subindex, SdoAbortCode::INVALID_COMMAND));
+                Err(abort(index, subindex, SdoAbortCode::INVALID_COMMAND))
             }
         };
+        response.unwrap_or_else(|aborted| {
+            self.transfer = Transfer::Idle;
+            Some(aborted)
+        })
+    }
+
+    /// The response to `request`, or the abort that ends the transfer.
+    fn respond(
+        &mut self,
+        request: SdoRequest,
+        od: &mut dyn ObjectAccess,
+    ) -> Result<Option<SdoResponse>, SdoResponse> {
         match request {
             SdoRequest::Abort { .. } => {
                 self.transfer = Transfer::Idle;
-                None
+                Ok(None)
             }
             SdoRequest::InitiateDownload {
                 index,
@@ -93,16 +105,12 @@ impl SdoServer {
                 initiate,
             } => {
                 self.transfer = Transfer::Idle;
+                let fail = |code| abort(index, subindex, code);
                 match initiate {
-                    Initiate::Expedited(data) => Some(match od.write(index, subindex, &data) {
-                        Ok(()) => SdoResponse::InitiateDownload { index, subindex },
-                        Err(code) => abort(index, subindex, code),
-                    }),
+                    Initiate::Expedited(data) => od.write(index, subindex, &data).map_err(fail)?,
                     Initiate::Segmented { size } => {
-                        if let Err(code) = od.check_write(index, subindex, size.map(|s| s as usize))
-                        {
-                            return Some(abort(index, subindex, code));
-                        }
+                        od.check_write(index, subindex, size.map(|s| s as usize))
+                            .map_err(fail)?;
                         self.transfer = Transfer::Download {
                             index,
                             subindex,
@@ -110,9 +118,9 @@ impl SdoServer {
                             buffer: Vec::new(),
                             toggle: false,
                         };
-                        Some(SdoResponse::InitiateDownload { index, subindex })
                     }
                 }
+                Ok(Some(SdoResponse::InitiateDownload { index, subindex }))
             }
             SdoRequest::DownloadSegment { toggle, data, last } => {
                 let Transfer::Download {
@@ -123,24 +131,19 @@ impl SdoServer {
                     toggle: expected,
                 } = &mut self.transfer
                 else {
-                    self.transfer = Transfer::Idle;
-                    return Some(abort(0, 0, SdoAbortCode::INVALID_COMMAND));
+                    return Err(abort(0, 0, SdoAbortCode::INVALID_COMMAND));
                 };
                 let (index, subindex) = (*index, *subindex);
-                if toggle != *expected {
-                    self.transfer = Transfer::Idle;
-                    return Some(abort(index, subindex, SdoAbortCode::TOGGLE_NOT_ALTERNATED));
-                }
+                let fail = |code| abort(index, subindex, code);
+                check_toggle(toggle, expected).map_err(fail)?;
                 buffer.extend_from_slice(&data);
                 if let Some(size) = size
                     && buffer.len() > *size as usize
                 {
-                    self.transfer = Transfer::Idle;
-                    return Some(abort(index, subindex, SdoAbortCode::LENGTH_TOO_HIGH));
+                    return Err(fail(SdoAbortCode::LENGTH_TOO_HIGH));
                 }
-                *expected = !*expected;
                 if !last {
-                    return Some(SdoResponse::DownloadSegment { toggle });
+                    return Ok(Some(SdoResponse::DownloadSegment { toggle }));
                 }
                 let value = std::mem::take(buffer);
                 let announced = *size;
@@ -148,39 +151,31 @@ impl SdoServer {
                 if let Some(size) = announced
                     && value.len() != size as usize
                 {
-                    return Some(abort(index, subindex, SdoAbortCode::LENGTH_MISMATCH));
+                    return Err(fail(SdoAbortCode::LENGTH_MISMATCH));
                 }
-                Some(match od.write(index, subindex, &value) {
-                    Ok(()) => SdoResponse::DownloadSegment { toggle },
-                    Err(code) => abort(index, subindex, code),
-                })
+                od.write(index, subindex, &value).map_err(fail)?;
+                Ok(Some(SdoResponse::DownloadSegment { toggle }))
             }
             SdoRequest::InitiateUpload { index, subindex } => {
                 self.transfer = Transfer::Idle;
-                let data = match od.read(index, subindex) {
-                    Ok(d) => d,
-                    Err(code) => return Some(abort(index, subindex, code)),
-                };
-                if !data.is_empty() && data.len() <= EXPEDITED_DATA {
-                    return Some(SdoResponse::InitiateUpload {
+                let fail = |code| abort(index, subindex, code);
+                let data = od.read(index, subindex).map_err(fail)?;
+                let initiate =
+                    initiate_for(&data).map_err(|_| fail(SdoAbortCode::LENGTH_TOO_HIGH))?;
+                if let Initiate::Segmented { .. } = initiate {
+                    self.transfer = Transfer::Upload {
                         index,
                         subindex,
-                        initiate: Initiate::Expedited(data),
-                    });
+                        data,
+                        sent: 0,
+                        toggle: false,
+                    };
                 }
-                let size = data.len() as u32;
-                self.transfer = Transfer::Upload {
+                Ok(Some(SdoResponse::InitiateUpload {
                     index,
                     subindex,
-                    data,
-                    sent: 0,
-                    toggle: false,
-                };
-                Some(SdoResponse::InitiateUpload {
-                    index,
-                    subindex,
-                    initiate: Initiate::Segmented { size: Some(size) },
-                })
+                    initiate,
+                }))
             }
             SdoRequest::UploadSegment { toggle } => {
                 let Transfer::Upload {
@@ -191,28 +186,30 @@ impl SdoServer {
                     toggle: expected,
                 } = &mut self.transfer
                 else {
-                    self.transfer = Transfer::Idle;
-                    return Some(abort(0, 0, SdoAbortCode::INVALID_COMMAND));
+                    return Err(abort(0, 0, SdoAbortCode::INVALID_COMMAND));
                 };
-                let (index, subindex) = (*index, *subindex);
-                if toggle != *expected {
-                    self.transfer = Transfer::Idle;
-                    return Some(abort(index, subindex, SdoAbortCode::TOGGLE_NOT_ALTERNATED));
-                }
-                let end = (*sent + SEGMENT_DATA).min(data.len());
-                let chunk = data[*sent..end].to_vec();
-                *sent = end;
-                *expected = !*expected;
-                let last = end == data.len();
+                check_toggle(toggle, expected).map_err(|code| abort(*index, *subindex, code))?;
+                let (chunk, last) = segment_at(data, *sent);
+                let chunk = chunk.to_vec();
+                *sent += chunk.len();
                 if last {
                     self.transfer = Transfer::Idle;
                 }
-                Some(SdoResponse::UploadSegment {
+                Ok(Some(SdoResponse::UploadSegment {
                     toggle,
                     data: chunk,
                     last,
-                })
+                }))
             }
         }
     }
+}
+
+/// A segment request's toggle against the one the transfer expects next, which it flips.
+fn check_toggle(toggle: bool, expected: &mut bool) -> Result<(), SdoAbortCode> {
+    if toggle != *expected {
+        return Err(SdoAbortCode::TOGGLE_NOT_ALTERNATED);
+    }
+    *expected = !*expected;
+    Ok(())
 }
