@@ -118,18 +118,9 @@ fn midpoints(linkage: &model_spec::Linkage) -> Vec<f64> {
 
 fn cholesky_ok(m: &[Vec<f64>]) -> bool {
     let n = m.len();
-    let mut l = vec![vec![0.0; n]; n];
-    for j in 0..n {
-        let d = m[j][j] - (0..j).map(|k| l[j][k] * l[j][k]).sum::<f64>();
-        if d <= 0.0 {
-            return false;
-        }
-        l[j][j] = d.sqrt();
-        for i in j + 1..n {
-            l[i][j] = (m[i][j] - (0..j).map(|k| l[i][k] * l[j][k]).sum::<f64>()) / l[j][j];
-        }
-    }
-    true
+    nalgebra::DMatrix::from_fn(n, n, |r, c| m[r][c])
+        .cholesky()
+        .is_some()
 }
 
 fn close(a: f64, b: f64, tol: f64) -> bool {

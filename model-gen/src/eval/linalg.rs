@@ -1,14 +1,21 @@
 //! The small dense linear algebra the numeric evaluators (`eval` and the report's recipes) need,
-//! sized at run time: row-major matrices, products, and one LU factorisation with partial
-//! pivoting for the closure Jacobian's passive block and the Newton steps over k unknowns.
+//! sized at run time: row-major matrices and their products, and the factorisations — LU with
+//! partial pivoting for the closure Jacobian's passive block and the Newton steps over k
+//! unknowns, Cholesky for definiteness — which are nalgebra's.
 //!
 //! The generated modules do the same with `model_kernel`'s fixed-size `solve` and
 //! `normalized_determinant`; the sizes here come from the spec at run time, so this is their
-//! dynamically sized counterpart, kept to the kernel's rules (the same pivot choice, the same
-//! refusals, the same Hadamard ratio) so that an evaluator and the generated code it is checked
-//! against round alike. The matrices are at most a few dozen rows, so clarity beats blocking.
+//! dynamically sized counterpart, held to the kernel's rules where they decide an outcome: the
+//! same pivot choice (nalgebra's, like the kernel's, takes the first of equally large
+//! candidates), the same refusals (a non-finite entry; a pivot not above `SINGULAR_PIVOT`
+//! relative to the largest entry) and the same Hadamard ratio. The rounding is nalgebra's, so
+//! an evaluator and the generated code agree to round-off, not to the bit. The products stay
+//! plain loops: nalgebra's dynamically sized products may hand over to `matrixmultiply`, whose
+//! kernels are chosen by the CPU's features, and an evaluator's output should not depend on
+//! the machine.
 
 use model_kernel::{ModelError, SINGULAR_PIVOT};
+use nalgebra::{DMatrix, DVector, Dyn};
 
 /// A dense row-major matrix.
 #[derive(Debug, Clone, PartialEq)]
@@ -99,6 +106,15 @@ impl Matrix {
             .collect()
     }
 
+    /// The same matrix in nalgebra's (column-major) storage.
+    fn to_dmatrix(&self) -> DMatrix<f64> {
+        DMatrix::from_row_slice(self.rows, self.cols, &self.data)
+    }
+
+    fn from_dmatrix(m: &DMatrix<f64>) -> Matrix {
+        Matrix::from_rows(m.nrows(), m.ncols(), m.transpose().as_slice().to_vec())
+    }
+
     pub fn is_finite(&self) -> bool {
         self.data.iter().all(|x| x.is_finite())
     }
@@ -143,15 +159,10 @@ impl std::ops::IndexMut<(usize, usize)> for Matrix {
     }
 }
 
-/// PA = LU with partial pivoting of a square matrix.
+/// PA = LU with partial pivoting of a square matrix (nalgebra's), checked by the kernel's rules.
 #[derive(Debug, Clone)]
 pub struct Lu {
-    /// L (unit diagonal, below) and U (on and above the diagonal) in one matrix.
-    lu: Matrix,
-    /// Row `i` of PA is row `perm[i]` of A.
-    perm: Vec<usize>,
-    /// +1 or −1: the permutation's sign.
-    sign: f64,
+    lu: nalgebra::LU<f64, Dyn, Dyn>,
 }
 
 impl Lu {
@@ -160,113 +171,69 @@ impl Lu {
         Lu::factor_refusing(a, 0.0).ok()
     }
 
-    /// Factors `a` as `model_kernel::solve` eliminates: a non-finite entry is
+    /// Factors `a` and refuses it as `model_kernel::solve` does: a non-finite entry is
     /// [`ModelError::NonFinite`], and a pivot whose magnitude relative to the largest entry of
-    /// `a` is not above `min_pivot` is [`ModelError::Singular`] with that relative pivot.
+    /// `a` is not above `min_pivot` is [`ModelError::Singular`] with that relative pivot (the
+    /// first such, in elimination order, as the kernel stops at it).
     fn factor_refusing(a: &Matrix, min_pivot: f64) -> Result<Lu, ModelError> {
         debug_assert_eq!(a.rows, a.cols);
         if !a.is_finite() {
             return Err(ModelError::NonFinite);
         }
-        let n = a.rows;
-        let mut scale = a.largest_magnitude();
-        if scale == 0.0 {
-            scale = 1.0;
-        }
-        let mut lu = a.clone();
-        let mut perm: Vec<usize> = (0..n).collect();
-        let mut sign = 1.0;
-        for k in 0..n {
-            // The first of equally large candidates, as the kernel picks it: on a tie the choice
-            // decides the rounding, and the evaluators are held to the generated code.
-            let mut pivot = k;
-            for r in k + 1..n {
-                if lu[(r, k)].abs() > lu[(pivot, k)].abs() {
-                    pivot = r;
-                }
-            }
-            let p = lu[(pivot, k)];
-            let measure = p / scale;
-            // Finite input can still overflow during elimination.
+        let scale = match a.largest_magnitude() {
+            0.0 => 1.0,
+            s => s,
+        };
+        let lu = a.to_dmatrix().lu();
+        // nalgebra passes over a zero pivot instead of stopping, so the pivots are checked
+        // afterwards, in order. Finite input can still overflow during elimination.
+        for pivot in lu.u().diagonal().iter() {
+            let measure = pivot / scale;
             if !measure.is_finite() {
                 return Err(ModelError::NonFinite);
             }
             if measure.abs() <= min_pivot {
                 return Err(ModelError::Singular { measure });
             }
-            if pivot != k {
-                for c in 0..n {
-                    lu.data.swap(k * n + c, pivot * n + c);
-                }
-                perm.swap(k, pivot);
-                sign = -sign;
-            }
-            for r in k + 1..n {
-                let f = lu[(r, k)] / p;
-                lu[(r, k)] = f;
-                for c in k + 1..n {
-                    let u = lu[(k, c)];
-                    lu[(r, c)] -= f * u;
-                }
-            }
         }
-        Ok(Lu { lu, perm, sign })
+        Ok(Lu { lu })
     }
 
     pub fn determinant(&self) -> f64 {
-        (0..self.lu.rows).map(|i| self.lu[(i, i)]).product::<f64>() * self.sign
+        self.lu.determinant()
     }
 
     /// Solves A x = b.
     pub fn solve(&self, b: &[f64]) -> Vec<f64> {
-        let n = self.lu.rows;
-        let mut x: Vec<f64> = self.perm.iter().map(|p| b[*p]).collect();
-        for r in 0..n {
-            for c in 0..r {
-                x[r] -= self.lu[(r, c)] * x[c];
-            }
+        let mut x = DVector::from_column_slice(b);
+        // No pivot is zero (`factor` refused those), so the solve cannot fail: were it to, the
+        // NaNs it leaves are refused by every caller's finiteness check.
+        if !self.lu.solve_mut(&mut x) {
+            x.fill(f64::NAN);
         }
-        for r in (0..n).rev() {
-            for c in r + 1..n {
-                x[r] -= self.lu[(r, c)] * x[c];
-            }
-            x[r] /= self.lu[(r, r)];
-        }
-        x
+        x.as_slice().to_vec()
     }
 
-    /// Solves Aᵀ x = b with the same factors: A = Pᵀ L U, so Uᵀ y = b, Lᵀ z = y, x = Pᵀ z.
+    /// Solves Aᵀ x = b with the same factors: PA = LU, so Aᵀ = Uᵀ Lᵀ P and Uᵀ y = b,
+    /// Lᵀ z = y, x = P⁻¹ z.
     pub fn solve_transposed(&self, b: &[f64]) -> Vec<f64> {
-        let n = self.lu.rows;
-        let mut y = b.to_vec();
-        for r in 0..n {
-            for c in 0..r {
-                y[r] -= self.lu[(c, r)] * y[c];
-            }
-            y[r] /= self.lu[(r, r)];
+        let mut x = DVector::from_column_slice(b);
+        let solved = self.lu.u().tr_solve_upper_triangular_mut(&mut x)
+            && self.lu.l().tr_solve_lower_triangular_mut(&mut x);
+        if !solved {
+            x.fill(f64::NAN);
         }
-        for r in (0..n).rev() {
-            for c in r + 1..n {
-                y[r] -= self.lu[(c, r)] * y[c];
-            }
-        }
-        let mut x = vec![0.0; n];
-        for (i, p) in self.perm.iter().enumerate() {
-            x[*p] = y[i];
-        }
-        x
+        self.lu.p().inv_permute_rows(&mut x);
+        x.as_slice().to_vec()
     }
 
-    /// Solves A X = B column by column.
+    /// Solves A X = B.
     pub fn solve_matrix(&self, b: &Matrix) -> Matrix {
-        let mut out = Matrix::zeros(b.rows, b.cols);
-        for c in 0..b.cols {
-            let col: Vec<f64> = (0..b.rows).map(|r| b[(r, c)]).collect();
-            for (r, v) in self.solve(&col).into_iter().enumerate() {
-                out[(r, c)] = v;
-            }
+        let mut x = b.to_dmatrix();
+        if !self.lu.solve_mut(&mut x) {
+            x.fill(f64::NAN);
         }
-        out
+        Matrix::from_dmatrix(&x)
     }
 }
 
@@ -280,22 +247,9 @@ pub fn solve(a: &Matrix, b: &Matrix) -> Result<Matrix, ModelError> {
     Ok(Lu::factor_refusing(a, SINGULAR_PIVOT)?.solve_matrix(b))
 }
 
-/// Whether a symmetric matrix is positive definite (Cholesky succeeds).
+/// Whether a symmetric matrix is positive definite (Cholesky succeeds; NaN fails).
 pub fn is_positive_definite(a: &Matrix) -> bool {
-    let n = a.rows;
-    let mut l = Matrix::zeros(n, n);
-    for j in 0..n {
-        let d = a[(j, j)] - (0..j).map(|k| l[(j, k)].powi(2)).sum::<f64>();
-        if d.is_nan() || d <= 0.0 {
-            return false;
-        }
-        l[(j, j)] = d.sqrt();
-        for i in j + 1..n {
-            let s = a[(i, j)] - (0..j).map(|k| l[(i, k)] * l[(j, k)]).sum::<f64>();
-            l[(i, j)] = s / l[(j, j)];
-        }
-    }
-    true
+    a.to_dmatrix().cholesky().is_some()
 }
 
 #[cfg(test)]
@@ -364,27 +318,31 @@ mod tests {
         out
     }
 
+    /// The same outcome as the kernel on every awkward matrix (refused alike, for the same
+    /// reason), and the same values to round-off: nalgebra multiplies by the pivot's reciprocal
+    /// where the kernel divides, so the last bits may differ.
     #[test]
-    fn agrees_with_the_kernel_to_the_bit() {
+    fn agrees_with_the_kernel() {
+        let close = |x: f64, y: f64| (x - y).abs() <= 1e-13 * (1.0 + x.abs().max(y.abs()));
         for a in awkward_matrices() {
             let m = Matrix::from_rows(3, 3, a.concat());
             let (ours, kernel) = (
                 m.normalized_determinant(),
                 model_kernel::normalized_determinant(a),
             );
-            assert_eq!(
-                ours.to_bits(),
-                kernel.to_bits(),
-                "{a:?}: {ours} vs {kernel}"
-            );
+            assert!(close(ours, kernel), "{a:?}: {ours} vs {kernel}");
             let b = [[1.0, -0.5], [0.25, 2.0], [-1.5, 0.75]];
             let ours = solve(&m, &Matrix::from_rows(3, 2, b.concat()));
             match (ours, model_kernel::solve(a, b)) {
                 (Ok(x), Ok(y)) => {
-                    let y: Vec<u64> = y.concat().iter().map(|v| v.to_bits()).collect();
-                    let x: Vec<u64> = x.data.iter().map(|v| v.to_bits()).collect();
-                    assert_eq!(x, y, "{a:?}");
+                    for (x, y) in x.data.iter().zip(y.concat()) {
+                        assert!(close(*x, y), "{a:?}: {x} vs {y}");
+                    }
                 }
+                (
+                    Err(ModelError::Singular { measure: e }),
+                    Err(ModelError::Singular { measure: f }),
+                ) => assert!(close(e, f), "{a:?}: measure {e} vs {f}"),
                 (Err(e), Err(f)) => assert_eq!(e, f, "{a:?}"),
                 (x, y) => panic!("{a:?}: {x:?} vs {y:?}"),
             }
