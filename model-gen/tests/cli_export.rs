@@ -13,6 +13,7 @@ mod cli_support;
 
 use cli_support::{run, shipped, spec};
 use model_spec::{BodyRef, Linkage};
+use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion};
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -154,40 +155,17 @@ fn parse(doc: &str) -> Element {
     doc.children.pop().unwrap()
 }
 
-type Quat = [f64; 4];
-
-fn qmul(a: Quat, b: Quat) -> Quat {
-    [
-        a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
-        a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
-        a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
-        a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0],
-    ]
-}
-
-fn rotate(q: Quat, v: [f64; 3]) -> [f64; 3] {
-    let p = qmul(
-        qmul(q, [0.0, v[0], v[1], v[2]]),
-        [q[0], -q[1], -q[2], -q[3]],
-    );
-    [p[1], p[2], p[3]]
-}
-
-/// World pose of every body, by composing `pos`/`quat` down the nesting.
-fn world_poses(
-    parent: &Element,
-    at: ([f64; 3], Quat),
-    out: &mut BTreeMap<String, ([f64; 3], Quat)>,
-) {
+/// World pose of every body, by composing `pos`/`quat` (w x y z) down the nesting.
+fn world_poses(parent: &Element, at: Isometry3<f64>, out: &mut BTreeMap<String, Isometry3<f64>>) {
     for b in parent.children.iter().filter(|c| c.name == "body") {
         let (p, q) = (b.numbers("pos"), b.numbers("quat"));
-        let norm = q.iter().map(|x| x * x).sum::<f64>().sqrt();
-        assert!((norm - 1.0).abs() < 1e-12, "unit quaternion");
-        let r = rotate(at.1, [p[0], p[1], p[2]]);
-        let pose = (
-            [at.0[0] + r[0], at.0[1] + r[1], at.0[2] + r[2]],
-            qmul(at.1, [q[0], q[1], q[2], q[3]]),
+        let q = Quaternion::new(q[0], q[1], q[2], q[3]);
+        assert!((q.norm() - 1.0).abs() < 1e-12, "unit quaternion");
+        let local = Isometry3::from_parts(
+            Translation3::new(p[0], p[1], p[2]),
+            UnitQuaternion::new_unchecked(q),
         );
+        let pose = at * local;
         out.insert(b.attr("name").to_string(), pose);
         world_poses(b, pose, out);
     }
@@ -319,7 +297,7 @@ fn check(path: &Path, extra: &[&str], overrides: &BTreeMap<String, f64>) {
     let mut poses = BTreeMap::new();
     world_poses(
         doc.child("worldbody").unwrap(),
-        ([0.0; 3], [1.0, 0.0, 0.0, 0.0]),
+        Isometry3::identity(),
         &mut poses,
     );
     let mut connects = Vec::new();
@@ -331,11 +309,7 @@ fn check(path: &Path, extra: &[&str], overrides: &BTreeMap<String, f64>) {
         assert_eq!(b1, linkage.bodies[closure.a.body].name);
         assert_eq!(b2, linkage.bodies[closure.b.body].name);
         let a = el.numbers("anchor");
-        let world = |body: &str, p: [f64; 3]| {
-            let (o, q) = poses[body];
-            let r = rotate(q, p);
-            [o[0] + r[0], o[1] + r[1], o[2] + r[2]]
-        };
+        let world = |body: &str, p: [f64; 3]| poses[body] * Point3::from(p);
         let pa = world(b1, [a[0], a[1], a[2]]);
         let local_b: Vec<f64> = closure.b.position.iter().map(|e| e.eval(&params)).collect();
         let pb = world(b2, [local_b[0], local_b[1], local_b[2]]);

@@ -8,6 +8,7 @@
 use generated::knee_5bar as knee;
 use knee::Branch;
 use model_gen::report::{DESIGN_MARGIN, MIN_DEVICE_MARGIN, TRANSITION_EXAMPLE_DEG, wrap_angle};
+use nalgebra::{Matrix3, Vector3};
 
 fn inside_limits(q: &[f64; 4]) -> bool {
     q.iter()
@@ -42,7 +43,10 @@ fn the_transition_lies_inside_the_joint_limits() {
                 jac[r][k] = (fp[r] - fm[r]) / (2.0 * h);
             }
         }
-        let dx = solve3(jac, f);
+        let dx = Matrix3::from_fn(|r, c| jac[r][c])
+            .lu()
+            .solve(&Vector3::from(f))
+            .expect("the transition's Jacobian is regular near the transition");
         for k in 0..3 {
             x[k] -= dx[k];
         }
@@ -62,24 +66,6 @@ fn the_transition_lies_inside_the_joint_limits() {
     let rounded = deg.map(f64::to_radians);
     let m = knee::parallel_measures(&knee::Params::default(), &rounded)[0];
     assert!(m.abs() < 1e-12, "parallel measure at the printed Q: {m}");
-}
-
-fn solve3(a: [[f64; 3]; 3], b: [f64; 3]) -> [f64; 3] {
-    let det = |m: [[f64; 3]; 3]| {
-        m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
-            - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
-            + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
-    };
-    let d = det(a);
-    let mut x = [0.0; 3];
-    for k in 0..3 {
-        let mut m = a;
-        for r in 0..3 {
-            m[r][k] = b[r];
-        }
-        x[k] = det(m) / d;
-    }
-    x
 }
 
 #[test]

@@ -35,34 +35,15 @@ use super::xml::XmlWriter;
 use crate::eval::Evaluator;
 use crate::mechanics::Model;
 use model_spec::{BodyRef, Expr, Inertia, JointType, Kind, Linkage, Vec3};
+use nalgebra::{Unit, UnitQuaternion, Vector3};
 use std::collections::BTreeMap;
 
 /// Smallest principal moment of inertia written (kg·m²): MuJoCo refuses zero on moving bodies.
 pub const MIN_INERTIA: f64 = 1e-10;
 
-type Quat = [f64; 4];
-
-fn quat_mul(a: Quat, b: Quat) -> Quat {
-    [
-        a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
-        a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
-        a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
-        a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0],
-    ]
-}
-
-fn axis_angle(axis: [f64; 3], angle: f64) -> Quat {
-    let (s, c) = (0.5 * angle).sin_cos();
-    [c, s * axis[0], s * axis[1], s * axis[2]]
-}
-
-/// Rotates `v` by the unit quaternion `q`.
-fn rotate(q: Quat, v: [f64; 3]) -> [f64; 3] {
-    let p = quat_mul(
-        quat_mul(q, [0.0, v[0], v[1], v[2]]),
-        [q[0], -q[1], -q[2], -q[3]],
-    );
-    [p[1], p[2], p[3]]
+/// The rotation by `angle` about `axis`, which the spec's validation made a unit vector.
+fn axis_angle(axis: [f64; 3], angle: f64) -> UnitQuaternion<f64> {
+    UnitQuaternion::from_axis_angle(&Unit::new_unchecked(Vector3::from(axis)), angle)
 }
 
 /// Numbers for attributes: shortest round-trip form, with round-off dust near zero cleared.
@@ -275,25 +256,18 @@ fn write_body(
     let origin = values.vec3(&joint.origin, &|| format!("origin of {}", jname()))?;
     let r = values.vec3(&joint.rotation, &|| format!("rotation of {}", jname()))?;
     // The fixed joint-frame rotation Rz(rz) Ry(ry) Rx(rx) (planar: rz only).
-    let fixed = quat_mul(
-        quat_mul(
-            axis_angle([0.0, 0.0, 1.0], r[2]),
-            axis_angle([0.0, 1.0, 0.0], r[1]),
-        ),
-        axis_angle([1.0, 0.0, 0.0], r[0]),
-    );
+    let fixed = axis_angle([0.0, 0.0, 1.0], r[2])
+        * axis_angle([0.0, 1.0, 0.0], r[1])
+        * axis_angle([1.0, 0.0, 0.0], r[0]);
     let (pos, quat, kind) = match joint.joint_type {
-        JointType::Revolute => (origin, quat_mul(fixed, axis_angle(joint.axis, q)), "hinge"),
+        JointType::Revolute => (origin, fixed * axis_angle(joint.axis, q), "hinge"),
         JointType::Prismatic => {
-            let d = rotate(fixed, joint.axis);
-            let pos = [
-                origin[0] + d[0] * q,
-                origin[1] + d[1] * q,
-                origin[2] + d[2] * q,
-            ];
-            (pos, fixed, "slide")
+            let pos = Vector3::from(origin) + fixed * Vector3::from(joint.axis) * q;
+            (pos.into(), fixed, "slide")
         }
     };
+    // MJCF's order: w x y z.
+    let quat = [quat.w, quat.i, quat.j, quat.k];
     w.open(
         "body",
         &[
