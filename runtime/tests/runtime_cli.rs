@@ -19,6 +19,13 @@ fn out_dir(name: &str) -> PathBuf {
     dir
 }
 
+/// The coordinate names of a shipped spec, in model order (actuated first).
+fn spec_coordinates(file: &str) -> Vec<String> {
+    let path = model_spec::shipped_specs_dir().join(file);
+    let linkage = model_spec::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    linkage.coordinates().into_iter().map(|c| c.name).collect()
+}
+
 fn run_ok(cmd: &mut Command) -> String {
     let out = cmd.output().unwrap();
     assert!(
@@ -31,25 +38,26 @@ fn run_ok(cmd: &mut Command) -> String {
     String::from_utf8(out.stdout).unwrap()
 }
 
-const REQUIRED_COLUMNS: [&str; 17] = [
-    "t_s",
-    "q1_rad",
-    "q2_rad",
-    "q3_rad",
-    "q4_rad",
-    "rho1_rad",
-    "rho2_rad",
-    "qd1_rad_s",
-    "qd2_rad_s",
-    "qdd1_rad_s2",
-    "qdd2_rad_s2",
-    "tau_link1_nm",
-    "tau_link2_nm",
-    "foot_x_m",
-    "foot_y_m",
-    "hip_flexion_deg",
-    "knee_flexion_deg",
-];
+/// The required columns of `trajectory.csv` as the README documents them, the contract a
+/// reader of the file relies on (the code's own list, `report::CSV_COLUMNS`, is what is checked).
+fn required_columns() -> Vec<&'static str> {
+    let readme = include_str!("../README.md");
+    let marker = "the 17 required columns first: `";
+    let start = readme.find(marker).expect(
+        "runtime/README.md lists the required columns after `the 17 required columns first:`",
+    ) + marker.len();
+    let end = start
+        + readme[start..]
+            .find('`')
+            .expect("the column list ends with a backtick");
+    let columns: Vec<&str> = readme[start..end].split_whitespace().collect();
+    assert_eq!(
+        columns.len(),
+        17,
+        "runtime/README.md's required columns: {columns:?}"
+    );
+    columns
+}
 
 #[test]
 fn simulate_writes_the_csv_the_summary_and_the_figures() {
@@ -83,18 +91,18 @@ fn simulate_writes_the_csv_the_summary_and_the_figures() {
 
     let mut csv = csv::Reader::from_path(dir.join("trajectory.csv")).unwrap();
     let header: Vec<String> = csv.headers().unwrap().iter().map(str::to_owned).collect();
-    for c in REQUIRED_COLUMNS {
-        assert!(
-            header.iter().any(|h| h == c),
-            "missing column {c}: {header:?}"
-        );
-    }
+    let required = required_columns();
+    assert_eq!(
+        header[..required.len().min(header.len())],
+        required,
+        "trajectory.csv's first columns are not the required ones runtime/README.md lists"
+    );
     let index = |c: &str| header.iter().position(|h| h == c).unwrap();
     let mut rows = 0;
     let mut last_t = -1.0;
     for row in csv.records() {
         let row = row.unwrap();
-        for c in REQUIRED_COLUMNS {
+        for c in &required {
             let v: f64 = row[index(c)].parse().unwrap();
             assert!(v.is_finite(), "{c} = {v}");
         }
@@ -199,7 +207,11 @@ fn model_prints_the_state_in_json_with_either_argument_form() {
     ] {
         assert!(v.get(key).is_some(), "model --json lacks {key}");
     }
-    assert_eq!(v["coordinates"].as_array().unwrap().len(), 6);
+    assert_eq!(
+        v["coordinates"],
+        serde_json::json!(spec_coordinates("knee_5bar_leg.toml")),
+        "model --json's coordinates are the joints of model-spec/specs/knee_5bar_leg.toml"
+    );
     assert_eq!(v["qd"][0].as_f64().unwrap(), -0.3);
     for r in v["closure_residual"].as_array().unwrap() {
         assert!(r.as_f64().unwrap().abs() < 1e-12);
@@ -219,9 +231,19 @@ fn model_prints_the_state_in_json_with_either_argument_form() {
         "--json",
     ])))
     .unwrap();
-    assert_eq!(d["coordinates"].as_array().unwrap().len(), 4);
+    assert_eq!(
+        d["coordinates"],
+        serde_json::json!(spec_coordinates("knee_5bar.toml")),
+        "model --device-only --json's coordinates are the joints of model-spec/specs/knee_5bar.toml"
+    );
     assert!(d["foot_force"].is_null() && d.get("tau").is_none());
-    assert_eq!(d["foot"], v["foot"]);
+    // Not a pinned value: both sides are computed, from knee_5bar.toml and from
+    // knee_5bar_leg.toml, which extends it and must leave the device's geometry alone.
+    assert_eq!(
+        d["foot"], v["foot"],
+        "the device's foot at Q = (0.3, -1.9) differs between knee_5bar.toml (left) and \
+         knee_5bar_leg.toml (right): does the leg spec override a device length?"
+    );
 
     let bad = bin()
         .args(["model", "--q", "0.3", "--json"])
@@ -247,9 +269,20 @@ fn configure_places_a_patient_and_refuses_one_outside_the_range() {
         "--json",
     ])))
     .unwrap();
+    // The window is not a committed result of any command: it is where the geometry analysis
+    // (tests/tests/device_geometry.rs) put a 1.90 m patient for knee_5bar.toml's L1–L5, joint
+    // limits and hip height. A change of those moves the placement; review it and the window.
     let x = v["setup"]["x_m"].as_f64().unwrap();
-    assert!((0.5..0.65).contains(&x), "{x}");
-    assert!(v["setup"]["margin"].as_f64().unwrap() >= 0.3);
+    assert!(
+        (0.5..0.65).contains(&x),
+        "placement x = {x} m for 1.90 m, 80 kg outside 0.5–0.65 m: depends on \
+         model-spec/specs/knee_5bar.toml's L1–L5 and joint limits and knee_5bar_leg.toml's hip_y"
+    );
+    let margin = v["setup"]["margin"].as_f64().unwrap();
+    assert!(
+        margin >= 0.3,
+        "set-up margin {margin} < 0.3 for 1.90 m, 80 kg: depends on the same spec values"
+    );
     let refused = bin()
         .args(["configure", "--height", "2.05", "--mass", "90"])
         .output()
