@@ -368,7 +368,17 @@ fn knee_unreachable_state_is_refused_clearly() {
         line.contains("closure `foot` cannot be assembled at Q1=3.1416, Q2=0.0000"),
         "{err}"
     );
-    assert!(line.contains("the chains are 0.5260 m too short"), "{err}");
+    // At Q1 = π, Q2 = 0 the elbows lie on the x axis, L1 + L5 + L2 apart, and the distal links
+    // reach L3 + L4: the shortfall the message states follows from knee_5bar.toml's lengths.
+    let v = model_spec::load(&path)
+        .unwrap()
+        .parameter_values(&Default::default())
+        .unwrap();
+    let short = v["L1"] + v["L5"] + v["L2"] - (v["L3"] + v["L4"]);
+    assert!(
+        line.contains(&format!("the chains are {short:.4} m too short")),
+        "{err}\n(expected {short:.4} m = L1 + L5 + L2 − L3 − L4 of knee_5bar.toml)"
+    );
     // One chain folded inside the other.
     let err = eval(&path, Some(&[0.0, 0.0]), &[0.0, 0.0], None, &[]).unwrap_err();
     assert!(err.contains("cannot fold that close"), "{err}");
@@ -389,7 +399,12 @@ fn newton_loops_solve_and_refuse_clearly() {
     // The slider-crank's loop (a prismatic unknown) is solved by Newton: check it against the
     // closed form s = r cos θ + √(l² − r² sin² θ), φ = atan2(−r sin θ, s − r cos θ) − θ.
     let path = spec("slider_crank");
-    let (r, l) = (0.05, 0.2);
+    // The crank and the rod as slider_crank.toml sets them.
+    let v = model_spec::load(&path)
+        .unwrap()
+        .parameter_values(&Default::default())
+        .unwrap();
+    let (r, l) = (v["r"], v["l"]);
     for theta in [0.0f64, 0.7, 2.0, -2.6] {
         let s = eval(&path, Some(&[theta]), &[0.0], None, &[]).unwrap();
         let q = s.vec("q");
@@ -408,12 +423,13 @@ fn newton_loops_solve_and_refuse_clearly() {
         );
     }
     // A rod shorter than the crank cannot reach the guide at θ = π/2.
+    let rod = format!("l={}", r / 5.0);
     let err = eval(
         &path,
         Some(&[std::f64::consts::FRAC_PI_2]),
         &[0.0],
         None,
-        &["--param", "l=0.01"],
+        &["--param", &rod],
     )
     .unwrap_err();
     assert!(

@@ -227,7 +227,19 @@ fn the_heel_force_follows_from_the_device_alone() {
         let diff = [tau[0] - tau_dev[0], tau[1] - tau_dev[1]];
         let f = runtime::model::linalg::solve2_transposed(&j, &diff).unwrap();
         let lambda = g.constraint_forces(&q, &qd, &qdd).unwrap();
-        close(&f, &[lambda[2], lambda[3]], 1e-8, "heel force");
+        // Nothing here is pinned: both sides come from the specs at build time. They agree
+        // only while knee_5bar_leg.toml adds the leg to knee_5bar.toml's device without
+        // changing it (no mass or length of L1–L4 overridden) and `heel` pins L3's tip.
+        close(
+            &f,
+            &[lambda[2], lambda[3]],
+            1e-8,
+            &format!(
+                "heel force at {target:?} from the device alone (knee_5bar.toml) vs the leg \
+                 model's λ_heel (knee_5bar_leg.toml, patient 1.70 m, 65 kg): does the leg spec \
+                 change a device value?"
+            ),
+        );
     }
 }
 
@@ -317,7 +329,18 @@ fn setup_places_the_default_patient_where_the_geometry_analysis_did() {
     let p = leg(1.70, 65.0, 0.0);
     let s = choose_placement(&p, &SetupTargets::default(), GeneratedLeg::new).unwrap();
     println!("{s:#?}");
-    assert!((s.x_m - 0.58).abs() < 0.03, "{}", s.x_m);
+    // knee_5bar_leg.toml's default x is the geometry analysis's placement of this patient.
+    let spec = model_spec::load(&model_spec::shipped_specs_dir().join("knee_5bar_leg.toml"))
+        .unwrap()
+        .parameter_values(&Default::default())
+        .unwrap();
+    assert!(
+        (s.x_m - spec["x"]).abs() < 0.03,
+        "placement x = {} m, knee_5bar_leg.toml's default x = {} m (tests/tests/device_geometry.rs \
+         chose it): a change of knee_5bar.toml's L1–L5 or joint limits moves both",
+        s.x_m,
+        spec["x"]
+    );
     assert!(s.margin >= 0.3);
     assert!(s.reachable.slr_hip_max_deg >= 60.0);
     assert!(s.reachable.heel_slide_knee_max_deg >= 120.0);

@@ -197,7 +197,14 @@ fn bad_input_is_refused_with_the_cause() {
         text.contains("closure `foot` cannot be assembled at Q1=3.1416, Q2=0.0000"),
         "{text}"
     );
-    assert!(text.contains("0.5260 m too short"), "{text}");
+    // The shortfall follows from knee_5bar.toml's lengths: the elbows lie on the x axis,
+    // L1 + L5 + L2 apart, and the distal links reach L3 + L4.
+    let v = knee.linkage.parameter_values(&BTreeMap::new()).unwrap();
+    let short = v["L1"] + v["L5"] + v["L2"] - (v["L3"] + v["L4"]);
+    assert!(
+        text.contains(&format!("{short:.4} m too short")),
+        "{text}\n(expected {short:.4} m = L1 + L5 + L2 − L3 − L4 of knee_5bar.toml)"
+    );
     // At the midpoints one chain folds inside the other.
     let e = ev.assemble(&[0.0, 0.0]).unwrap_err();
     assert!(e.to_string().contains("cannot fold that close"), "{e}");
