@@ -21,6 +21,7 @@
 //!
 //! Run `cargo test -p crosscheck --test device_geometry -- --nocapture` for the tables.
 
+use nalgebra::Matrix2;
 use std::f64::consts::PI;
 
 /// Table 3: link lengths (m). L1, L2 are the actuated links at Q1 = (0, 0) and Q2 = (L5, 0);
@@ -494,7 +495,7 @@ fn passive_determinant(l5: f64, j: &Joints) -> f64 {
     };
     let c3 = d(h, 0.0);
     let c4 = d(0.0, h);
-    let det = c3.0 * c4.1 - c3.1 * c4.0;
+    let det = Matrix2::new(c3.0, c4.0, c3.1, c4.1).determinant();
     let analytic = -L3 * L4 * (j.theta4() - j.theta3()).sin();
     assert!((det - analytic).abs() < 1e-6, "{det} vs {analytic}");
     det
@@ -532,7 +533,7 @@ fn leg_loop_is_in_the_positive_knee_branch_during_the_heel_slide() {
         let d2m = phi(rho1, rho2 - e);
         let c1 = ((d1.0 - d1m.0) / (2.0 * e), (d1.1 - d1m.1) / (2.0 * e));
         let c2 = ((d2.0 - d2m.0) / (2.0 * e), (d2.1 - d2m.1) / (2.0 * e));
-        let det = c1.0 * c2.1 - c1.1 * c2.0;
+        let det = Matrix2::new(c1.0, c2.0, c1.1, c2.1).determinant();
         assert!(det > 0.0 && (det - t * s * rho2.sin()).abs() < 1e-6);
     }
 }
