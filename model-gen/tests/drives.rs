@@ -6,13 +6,14 @@
 //! viscous and Coulomb friction) and a planar four-bar whose passive coupler joint has friction
 //! and whose crank has a series elastic drive (rotor behind the spring: not in M).
 
+mod scratch_crate;
+
 use crosscheck::{NumericModel, StateSampler};
 use model_gen::eval::{Acceleration, Evaluator};
 use model_gen::mechanics::Model;
+use scratch_crate::{SHOW, ScratchCrate, array, compare_shown};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
-use std::process::Command;
 
 const ARM: &str = r#"
 [model]
@@ -311,50 +312,17 @@ fn eval_matches_the_numeric_lagrangian_with_drives() {
     }
 }
 
-const HARNESS: &str = r#"
-fn show(label: &str, v: &[f64]) {
-    let parts: Vec<String> = v.iter().map(|x| format!("{x:e}")).collect();
-    println!("{label} {}", parts.join(" "));
-}
-"#;
-
-fn write_if_changed(path: &Path, text: &str) {
-    if std::fs::read_to_string(path).ok().as_deref() != Some(text) {
-        std::fs::write(path, text).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    }
-}
-
-fn array(v: &[f64]) -> String {
-    let items: Vec<String> = v.iter().map(|x| format!("{x:e}")).collect();
-    format!("[{}]", items.join(", "))
-}
-
 #[test]
 fn emitted_code_matches_the_numeric_lagrangian_with_drives() {
-    let root = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("drives-scratch");
-    let src = root.join("src");
-    std::fs::create_dir_all(&src).unwrap();
-    let workspace = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
-    let kernel = workspace.join("generated").join("kernel");
-    write_if_changed(
-        &root.join("Cargo.toml"),
-        &format!(
-            "[package]\nname = \"drives-scratch\"\nversion = \"0.0.0\"\nedition = \"2024\"\n\
-             publish = false\n\n[dependencies]\nmodel-kernel = {{ path = {:?} }}\nlibm = \"0.2\"\n\n\
-             # Not a member of the model-gen workspace.\n[workspace]\n",
-            kernel.display().to_string()
-        ),
-    );
-    let lock = std::fs::read_to_string(workspace.join("Cargo.lock")).unwrap();
-    write_if_changed(&root.join("Cargo.lock"), &lock);
-    let mut main = String::from(HARNESS);
+    let scratch = ScratchCrate::new("drives-scratch");
+    let mut main = String::from(SHOW);
     let mut expected: Vec<(String, Vec<f64>)> = Vec::new();
     let mut body = String::new();
     for (k, case) in CASES.iter().enumerate() {
         let l = linkage(case);
         let model = Model::derive(&l).unwrap();
         let code = model_gen::emit::rust::generate(&model).unwrap();
-        write_if_changed(&src.join(format!("{}.rs", case.stem)), &code);
+        scratch.write(&format!("src/{}.rs", case.stem), &code);
         let _ = writeln!(main, "mod {};", case.stem);
         let num = NumericModel::new(&l, &BTreeMap::new()).unwrap();
         for (i, s) in samples(&num, 70 + k as u64, 8).iter().enumerate() {
@@ -388,50 +356,7 @@ fn emitted_code_matches_the_numeric_lagrangian_with_drives() {
         }
     }
     let _ = writeln!(main, "fn main() {{\n{body}\n}}");
-    write_if_changed(&src.join("main.rs"), &main);
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".to_string());
-    let output = Command::new(cargo)
-        .args([
-            "run",
-            "--release",
-            "--offline",
-            "--quiet",
-            "--manifest-path",
-        ])
-        .arg(root.join("Cargo.toml"))
-        .arg("--target-dir")
-        .arg(root.join("target"))
-        .env_remove("CARGO_TARGET_DIR")
-        .env_remove("CARGO_BUILD_TARGET_DIR")
-        .output()
-        .expect("runs cargo");
-    let stdout = String::from_utf8_lossy(&output.stdout);
-    assert!(
-        output.status.success(),
-        "the scratch crate at {} does not build or run:\n{}\n{stdout}",
-        root.display(),
-        String::from_utf8_lossy(&output.stderr)
-    );
-    let got: BTreeMap<&str, Vec<f64>> = stdout
-        .lines()
-        .filter_map(|l| {
-            let mut parts = l.split(' ');
-            let label = parts.next()?;
-            let values = parts
-                .filter(|x| !x.is_empty())
-                .map(|x| x.parse::<f64>().unwrap());
-            Some((label, values.collect()))
-        })
-        .collect();
-    assert_eq!(got.len(), expected.len(), "{stdout}");
-    let mut w: f64 = 0.0;
-    for (label, want) in &expected {
-        let have = got
-            .get(label.as_str())
-            .unwrap_or_else(|| panic!("no {label}"));
-        let e = worst(have, want);
-        assert!(e < 1e-10, "{label}: generated {have:?} vs numeric {want:?}");
-        w = w.max(e);
-    }
+    scratch.write("src/main.rs", &main);
+    let w = compare_shown(&scratch.run_ok(), &expected, 1e-10, worst);
     eprintln!("drives: emitted code vs numeric Lagrangian, worst relative {w:e}");
 }

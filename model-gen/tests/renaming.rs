@@ -22,16 +22,17 @@
 //! same floating-point operations). Neither test skips silently: the number of specs, cases,
 //! pairs and assembled states is asserted.
 
+mod scratch_crate;
+
 use model_gen::emit::namespace::{Origin, camel_case};
 use model_gen::emit::rust::{EmitError, explain, generate};
 use model_gen::mechanics::Model;
 use model_spec::{Expr, Inertia, Kind, Linkage, NameKind, ParamKind};
 use proptest::prelude::*;
 use proptest::test_runner::{Config, FileFailurePersistence, TestCaseError, TestRunner};
+use scratch_crate::ScratchCrate;
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
-use std::process::Command;
 
 /// Property cases per shipped spec.
 const CASES_PER_SPEC: u32 = 64;
@@ -748,12 +749,6 @@ struct Pair {
     planar: bool,
 }
 
-fn write_if_changed(path: &Path, text: &str) {
-    if std::fs::read_to_string(path).ok().as_deref() != Some(text) {
-        std::fs::write(path, text).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    }
-}
-
 const HARNESS: &str = r#"
 use model_kernel::{Branch, InverseKinematics, Linkage, ModelError, ReducedDynamics, TaskPoint};
 
@@ -1168,44 +1163,14 @@ fn renamed_modules_compile_and_agree() {
     }
 
     // The scratch crate.
-    let root = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("renaming-scratch");
-    let src = root.join("src");
-    std::fs::create_dir_all(&src).unwrap();
-    let workspace = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
-    let kernel = workspace.join("generated").join("kernel");
-    write_if_changed(
-        &root.join("Cargo.toml"),
-        &format!(
-            "[package]\nname = \"renaming-scratch\"\nversion = \"0.0.0\"\nedition = \"2024\"\n\
-             publish = false\n\n[dependencies]\nmodel-kernel = {{ path = {:?} }}\nlibm = \"0.2\"\n\n\
-             # Not a member of the model-gen workspace.\n[workspace]\n",
-            kernel.display().to_string()
-        ),
-    );
-    let lock = std::fs::read_to_string(workspace.join("Cargo.lock")).unwrap();
-    write_if_changed(&root.join("Cargo.lock"), &lock);
+    let scratch = ScratchCrate::new("renaming-scratch");
     for m in &modules {
-        write_if_changed(&src.join(format!("{}.rs", m.ident)), &m.code);
+        scratch.write(&format!("src/{}.rs", m.ident), &m.code);
     }
-    write_if_changed(&src.join("main.rs"), &main_rs(&modules, &pairs));
-    write_if_changed(&root.join("renamings.txt"), &manifest);
+    scratch.write("src/main.rs", &main_rs(&modules, &pairs));
+    scratch.write("renamings.txt", &manifest);
 
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".to_string());
-    let output = Command::new(cargo)
-        .args([
-            "run",
-            "--release",
-            "--offline",
-            "--quiet",
-            "--manifest-path",
-        ])
-        .arg(root.join("Cargo.toml"))
-        .arg("--target-dir")
-        .arg(root.join("target"))
-        .env_remove("CARGO_TARGET_DIR")
-        .env_remove("CARGO_BUILD_TARGET_DIR")
-        .output()
-        .expect("runs cargo");
+    let output = scratch.run();
     let stdout = String::from_utf8_lossy(&output.stdout);
     let stderr = String::from_utf8_lossy(&output.stderr);
     if !output.status.success() {
@@ -1220,7 +1185,7 @@ fn renamed_modules_compile_and_agree() {
         panic!(
             "the scratch crate at {} does not build or run ({}):\n{stderr}\n{stdout}\n\
              renamings of the modules named above:\n{}",
-            root.display(),
+            scratch.root().display(),
             output.status,
             named.join("\n")
         );
