@@ -511,7 +511,11 @@ fn listing_order_does_not_change_a_mode() {
     let four_bar =
         std::fs::read_to_string(model_spec::shipped_specs_dir().join("four_bar.toml")).unwrap();
     let four_bar_joints = four_bar.matches("[[joints]]").count();
-    assert_eq!(four_bar_joints, 3);
+    assert_eq!(
+        four_bar_joints, 3,
+        "the orders below relist model-spec/specs/four_bar.toml's three joints: a spec with \
+         more or fewer needs new orders here"
+    );
     for (name, spec, order, inputs) in [
         // q1, q2, q3, q4 -> q1, q4, q3, q2: passive (q2, q3, q4) -> (q4, q3, q2), odd.
         ("rusr", rusr.clone(), vec![0, 3, 2, 1], grid(-1.0, 1.0, 9)),

@@ -139,7 +139,11 @@ fn knee_5bar_matches_the_paper() {
     assert_eq!(l.task_points[0].name, "foot");
     // The geometry analysis (tests/tests/device_geometry.rs): L5, the assembly mode
     // det dPhi/d(Q3, Q4) < 0 and the recommended joint limits (degrees).
-    assert_eq!(v["L5"], 0.40);
+    assert_eq!(
+        v["L5"], 0.40,
+        "knee_5bar.toml's L5 is the geometry analysis's choice (const L5 in tests/tests/device_geometry.rs): change \
+         both together, then refresh with `cargo run -p model-gen --release -- refresh`"
+    );
     assert_eq!(foot.assembly_mode, AssemblyMode::Negative);
     let limits_deg: Vec<(f64, f64)> = l
         .joints
@@ -158,7 +162,9 @@ fn knee_5bar_matches_the_paper() {
     for (got, want) in limits_deg.iter().zip(want) {
         assert!(
             (got.0 - want.0).abs() < 1e-9 && (got.1 - want.1).abs() < 1e-9,
-            "{got:?} vs {want:?}"
+            "knee_5bar.toml's joint limits {got:?} deg vs {want:?} deg, the recommended limits \
+             of the geometry analysis (Q1_LIMITS.. in tests/tests/device_geometry.rs): change both together, then \
+             refresh with `cargo run -p model-gen --release -- refresh`"
         );
     }
     let sensors: Vec<(&str, &str, Option<&str>)> = l
@@ -218,8 +224,17 @@ fn knee_5bar_leg_adds_the_leg_loop() {
     let v = l.parameter_values(&BTreeMap::new()).unwrap();
     // The default patient at their best set-up offset, the table 0.45 m below the actuators
     // (tests/tests/device_geometry.rs).
-    assert!((v["hip_x"] - (0.5825 + 0.4165 + 0.4845)).abs() < 1e-12);
-    assert_eq!(v["hip_y"], -0.45);
+    assert!(
+        (v["hip_x"] - (0.5825 + 0.4165 + 0.4845)).abs() < 1e-12,
+        "knee_5bar_leg.toml's hip_x = {} is not x + thigh + shank of the default patient \
+         (0.5825 + 0.4165 + 0.4845: its best x in tests/tests/device_geometry.rs, Drillis & Contini at 1.70 m)",
+        v["hip_x"]
+    );
+    assert_eq!(
+        v["hip_y"], -0.45,
+        "knee_5bar_leg.toml's hip_y is the geometry analysis's table height (const HIP_Y in \
+         tests/tests/device_geometry.rs): change both together, then refresh with `cargo run -p model-gen --release -- refresh`"
+    );
     // Every runtime range covers 1.40–1.90 m patients (Drillis & Contini: thigh 0.245 H,
     // shank to the heel 0.285 H).
     for (name, lo, hi) in [
