@@ -163,6 +163,8 @@ impl std::ops::IndexMut<(usize, usize)> for Matrix {
 #[derive(Debug, Clone)]
 pub struct Lu {
     lu: nalgebra::LU<f64, Dyn, Dyn>,
+    /// The size of A.
+    n: usize,
 }
 
 impl Lu {
@@ -196,15 +198,24 @@ impl Lu {
                 return Err(ModelError::Singular { measure });
             }
         }
-        Ok(Lu { lu })
+        Ok(Lu { lu, n: a.rows })
     }
 
     pub fn determinant(&self) -> f64 {
         self.lu.determinant()
     }
 
+    /// Whether A is 0 × 0 (a tree without loops): nalgebra's triangular solves count down
+    /// from `n − 1`, so the empty system is answered here.
+    fn is_empty(&self) -> bool {
+        self.n == 0
+    }
+
     /// Solves A x = b.
     pub fn solve(&self, b: &[f64]) -> Vec<f64> {
+        if self.is_empty() {
+            return b.to_vec();
+        }
         let mut x = DVector::from_column_slice(b);
         // No pivot is zero (`factor` refused those), so the solve cannot fail: were it to, the
         // NaNs it leaves are refused by every caller's finiteness check.
@@ -217,6 +228,9 @@ impl Lu {
     /// Solves Aᵀ x = b with the same factors: PA = LU, so Aᵀ = Uᵀ Lᵀ P and Uᵀ y = b,
     /// Lᵀ z = y, x = P⁻¹ z.
     pub fn solve_transposed(&self, b: &[f64]) -> Vec<f64> {
+        if self.is_empty() {
+            return b.to_vec();
+        }
         let mut x = DVector::from_column_slice(b);
         let solved = self.lu.u().tr_solve_upper_triangular_mut(&mut x)
             && self.lu.l().tr_solve_lower_triangular_mut(&mut x);
@@ -229,6 +243,9 @@ impl Lu {
 
     /// Solves A X = B.
     pub fn solve_matrix(&self, b: &Matrix) -> Matrix {
+        if self.is_empty() {
+            return b.clone();
+        }
         let mut x = b.to_dmatrix();
         if !self.lu.solve_mut(&mut x) {
             x.fill(f64::NAN);
@@ -281,6 +298,15 @@ mod tests {
                 assert!((id[(r, c)] - want).abs() < 1e-12);
             }
         }
+    }
+
+    #[test]
+    fn the_empty_system_solves_to_nothing() {
+        let lu = Lu::factor(&Matrix::zeros(0, 0)).unwrap();
+        assert_eq!(lu.determinant(), 1.0);
+        assert!(lu.solve(&[]).is_empty() && lu.solve_transposed(&[]).is_empty());
+        let x = solve(&Matrix::zeros(0, 0), &Matrix::zeros(0, 3)).unwrap();
+        assert_eq!((x.rows, x.cols), (0, 3));
     }
 
     #[test]
