@@ -6,7 +6,9 @@ use drivers::can::CanFrame;
 use drivers::canopen::cob::{self, Service};
 use drivers::canopen::emcy::{Emergency, codes};
 use drivers::canopen::pdo::{MappedObject, PdoConfig, PdoDirection, PdoMapping, disable_write};
-use drivers::canopen::sdo::{Initiate, SdoFrameError, SdoRequest, SdoResponse};
+use drivers::canopen::sdo::{
+    Initiate, SdoFrameError, SdoRequest, SdoResponse, initiate_for, segment_at,
+};
 use drivers::canopen::sync::SyncProducer;
 use drivers::canopen::{
     NmtCommand, NmtState, NmtTarget, NodeId, PdoNumber, SdoAbortCode, heartbeat, nmt,
@@ -428,4 +430,30 @@ fn pdo_mapping_entries_sequence_and_payload() {
     let parts = mapping.unpack(&payload).unwrap();
     assert_eq!(parts[2].1, &[0xFB, 0xFF]);
     assert!(mapping.unpack(&payload[..7]).is_err());
+}
+
+/// The rule client and server share: expedited for 1..=4 bytes, segmented with the size
+/// otherwise (zero bytes too), in segments of at most 7 bytes, a zero-length value being one
+/// empty last segment.
+#[test]
+fn values_are_initiated_and_segmented_alike_in_both_directions() {
+    let bytes: Vec<u8> = (0..15).collect();
+    assert_eq!(
+        initiate_for(&bytes[..4]),
+        Ok(Initiate::Expedited(bytes[..4].to_vec()))
+    );
+    for len in [0, 5, 15] {
+        assert_eq!(
+            initiate_for(&bytes[..len]),
+            Ok(Initiate::Segmented {
+                size: Some(len as u32)
+            }),
+            "{len} bytes"
+        );
+    }
+    assert_eq!(segment_at(&[], 0), (&[][..], true));
+    assert_eq!(segment_at(&bytes, 0), (&bytes[..7], false));
+    assert_eq!(segment_at(&bytes, 7), (&bytes[7..14], false));
+    assert_eq!(segment_at(&bytes, 14), (&bytes[14..], true));
+    assert_eq!(segment_at(&bytes[..14], 7), (&bytes[7..14], true));
 }

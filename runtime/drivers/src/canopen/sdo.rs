@@ -202,7 +202,7 @@ pub fn initiate_for(data: &[u8]) -> Result<Initiate, SdoFrameError> {
 /// The segment of a segmented value that starts at byte `sent`, and whether it is the last: at
 /// most [`SEGMENT_DATA`] bytes each, a zero-length value one empty last segment.
 pub fn segment_at(data: &[u8], sent: usize) -> (&[u8], bool) {
-    let end = (sent + SEGMENT_DATA).min(data.len());
+    let end = sent.saturating_add(SEGMENT_DATA).min(data.len());
     (&data[sent.min(end)..end], end == data.len())
 }
 
