@@ -785,6 +785,84 @@ pub fn inverse_dynamics_with_constraint_forces_at(
     }
     Ok(value)
 }
+/// Number of base parameters: the columns of [`regressor`].
+pub const NB: usize = 6;
+/// The base parameters, in the regressor's column order: each a standard parameter
+/// (`m_<body>`, `mx_<body>` = m·c_x, `izz_<body>` about the body frame's origin,
+/// `ia_<coordinate>` a drive's inertia, `fv_`/`fc_` its viscous and Coulomb friction)
+/// plus what regroups into it (see [`base_parameter_values`]).
+pub const BASE_PARAMETERS: [&str; NB] = [
+    "izz_upper_plus_L1sq_m_lower",
+    "mx_upper_plus_L1_m_lower",
+    "my_upper",
+    "izz_lower",
+    "mx_lower",
+    "my_lower",
+];
+/// The base parameters' values under `p`, in the order of [`BASE_PARAMETERS`]: the map
+/// from the standard parameters (each body's m, m·c and inertia about its frame's origin,
+/// each drive's inertia and friction) to the base ones:
+///
+/// - `izz_upper_plus_L1sq_m_lower` = izz_upper + L1^2*m_lower
+/// - `mx_upper_plus_L1_m_lower` = mx_upper + L1*m_lower
+/// - `my_upper` = my_upper
+/// - `izz_lower` = izz_lower
+/// - `mx_lower` = mx_lower
+/// - `my_lower` = my_lower
+///
+/// Cost: 0 add, 0 mul, 0 div, 0 trig, 0 sqrt.
+pub fn base_parameter_values(_p: &Params) -> [Real; NB] {
+    [0.3, 0.7, 0.0, 0.042666666666666665, 0.16, 0.0]
+}
+/// The base regressor Y_b (NA × NB): τ = Y_b · [`base_parameter_values`]`(p)` =
+/// [`inverse_dynamics`], the forces linear in the base parameters, for identification
+/// (Y_b = Sᵀ Y(q, q̇, q̈) with q̇ = S q̇_a, q̈ = S q̈_a + Ṡq̇_a; the columns of
+/// [`BASE_PARAMETERS`]).
+///
+/// Cost: 18 add, 34 mul, 0 div, 2 trig, 0 sqrt.
+pub fn regressor(
+    _p: &Params,
+    q: &[Real; N],
+    qd_a: &[Real; NA],
+    qdd_a: &[Real; NA],
+) -> Result<[[Real; NB]; NA], ModelError> {
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
+    {
+        return Err(ModelError::NonFinite);
+    }
+    let [q1, q2] = *q;
+    let [q1_dot, q2_dot] = *qd_a;
+    let [q1_ddot, q2_ddot] = *qdd_a;
+    let ([s_q1, s_q2], [c_q1, c_q2]) = ::model_kernel::sincos([q1, q2]);
+    let s_q12 = c_q1 * s_q2 + c_q2 * s_q1;
+    let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
+    let t0 = q1_dot * q1_dot;
+    let t1 = q1_ddot + q2_ddot;
+    let t2 = (q1_dot + q2_dot) * (q1_dot + q2_dot);
+    let t3 = -0.5 * t0 * c_q1 - 0.5 * q1_ddot * s_q1;
+    let t4 = 0.5 * q1_ddot * c_q1 + (9.81 - 0.5 * t0 * s_q1);
+    let t5 = -t1 * s_q12 - t2 * c_q12;
+    let t6 = t4 * c_q12;
+    let t7 = -t3 * s_q12;
+    let t8 = -s_q12 * t4;
+    let t9 = -t3 * c_q12;
+    let value = [
+        [
+            q1_ddot,
+            9.81 * c_q1,
+            -9.81 * s_q1,
+            t1,
+            0.5 * c_q1 * (t1 * c_q12 - t2 * s_q12) + (t6 + t7 - 0.5 * s_q1 * t5),
+            t8 + t9 + 0.5 * c_q1 * t5 - 0.5 * s_q1 * (t2 * s_q12 - t1 * c_q12),
+        ],
+        [0.0, 0.0, 0.0, t1, t6 + t7, t8 + t9],
+    ];
+    if !(::model_kernel::all_finite_rows(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
 /// World position of the task point `tip` (m).
 ///
 /// Cost: 4 add, 8 mul, 0 div, 2 trig, 0 sqrt.

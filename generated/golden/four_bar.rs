@@ -1520,6 +1520,121 @@ pub fn inverse_dynamics_with_constraint_forces_at(
     }
     Ok(value)
 }
+/// Number of base parameters: the columns of [`regressor`].
+pub const NB: usize = 8;
+/// The base parameters, in the regressor's column order: each a standard parameter
+/// (`m_<body>`, `mx_<body>` = m·c_x, `izz_<body>` about the body frame's origin,
+/// `ia_<coordinate>` a drive's inertia, `fv_`/`fc_` its viscous and Coulomb friction)
+/// plus what regroups into it (see [`base_parameter_values`]).
+pub const BASE_PARAMETERS: [&str; NB] = [
+    "izz_crank_plus_asq_m_coupler_plus_asq_per_c_mx_rocker",
+    "mx_crank_plus_a_m_coupler_plus_a_per_c_mx_rocker",
+    "my_crank",
+    "izz_coupler_plus_bsq_per_c_mx_rocker",
+    "mx_coupler_plus_b_per_c_mx_rocker",
+    "my_coupler",
+    "izz_rocker_minus_c_mx_rocker",
+    "my_rocker",
+];
+/// The base parameters' values under `p`, in the order of [`BASE_PARAMETERS`]: the map
+/// from the standard parameters (each body's m, m·c and inertia about its frame's origin,
+/// each drive's inertia and friction) to the base ones:
+///
+/// - `izz_crank_plus_asq_m_coupler_plus_asq_per_c_mx_rocker` = izz_crank + a^2*m_coupler + a^2/c*mx_rocker
+/// - `mx_crank_plus_a_m_coupler_plus_a_per_c_mx_rocker` = mx_crank + a*m_coupler + a/c*mx_rocker
+/// - `my_crank` = my_crank
+/// - `izz_coupler_plus_bsq_per_c_mx_rocker` = izz_coupler + b^2/c*mx_rocker
+/// - `mx_coupler_plus_b_per_c_mx_rocker` = mx_coupler + b/c*mx_rocker
+/// - `my_coupler` = my_coupler
+/// - `izz_rocker_minus_c_mx_rocker` = izz_rocker - c*mx_rocker
+/// - `my_rocker` = my_rocker
+///
+/// Cost: 0 add, 0 mul, 0 div, 0 trig, 0 sqrt.
+pub fn base_parameter_values(_p: &Params) -> [Real; NB] {
+    [0.010666666666666666, 0.11, 0.0, 0.06533333333333333, 0.2275, 0.0, -0.009, 0.0]
+}
+/// The base regressor Y_b (NA × NB): τ = Y_b · [`base_parameter_values`]`(p)` =
+/// [`inverse_dynamics`], the forces linear in the base parameters, for identification
+/// (Y_b = Sᵀ Y(q, q̇, q̈) with q̇ = S q̇_a, q̈ = S q̈_a + Ṡq̇_a; the columns of
+/// [`BASE_PARAMETERS`]).
+///
+/// Cost: 40 add, 100 mul, 1 div, 3 trig, 0 sqrt.
+pub fn regressor(
+    _p: &Params,
+    q: &[Real; N],
+    qd_a: &[Real; NA],
+    qdd_a: &[Real; NA],
+) -> Result<[[Real; NB]; NA], ModelError> {
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
+    {
+        return Err(ModelError::NonFinite);
+    }
+    let [theta, phi, psi] = *q;
+    let [theta_dot] = *qd_a;
+    let [theta_ddot] = *qdd_a;
+    let ([s_theta, s_phi, s_psi], [c_theta, c_phi, c_psi]) = ::model_kernel::sincos([
+        theta,
+        phi,
+        psi,
+    ]);
+    let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
+    let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
+    let det_coupler_rocker = 0.105 * c_psi * s_theta_phi - 0.105 * s_psi * c_theta_phi;
+    let t0 = 1.0 / det_coupler_rocker;
+    let t1 = 0.1 * s_theta + 0.35 * s_theta_phi;
+    let t2 = -0.1 * c_theta - 0.35 * c_theta_phi;
+    let dphi_dtheta = (-0.3 * c_psi * t1 - 0.3 * s_psi * t2) * t0;
+    let dpsi_dtheta = (-0.35 * c_theta_phi * t1 - 0.35 * s_theta_phi * t2) * t0;
+    let t3 = theta_dot * theta_dot;
+    let t4 = dphi_dtheta * dphi_dtheta;
+    let t5 = dpsi_dtheta * dpsi_dtheta;
+    let t6 = 0.1 * t3 * c_theta + 0.35 * t3 * c_theta_phi
+        + 0.7 * t3 * c_theta_phi * dphi_dtheta
+        + (0.35 * t3 * c_theta_phi * t4 - 0.3 * t3 * c_psi * t5);
+    let t7 = 0.1 * t3 * s_theta + 0.35 * t3 * s_theta_phi
+        + 0.7 * t3 * s_theta_phi * dphi_dtheta
+        + (0.35 * t3 * s_theta_phi * t4 - 0.3 * t3 * s_psi * t5);
+    let phi_ddot_bias = t0 * (-0.3 * c_psi * t6 - 0.3 * s_psi * t7);
+    let psi_ddot_bias = t0 * (-0.35 * c_theta_phi * t6 - 0.35 * s_theta_phi * t7);
+    let t8 = -0.1 * t3 * c_theta - 0.1 * theta_ddot * s_theta;
+    let t9 = 0.1 * theta_ddot * c_theta + (9.81 - 0.1 * t3 * s_theta);
+    let t10 = theta_ddot * dphi_dtheta;
+    let t11 = theta_ddot + t10 + phi_ddot_bias;
+    let t12 = t9 * c_theta_phi;
+    let t13 = -t8 * s_theta_phi;
+    let t14 = (theta_dot + theta_dot * dphi_dtheta)
+        * (theta_dot + theta_dot * dphi_dtheta);
+    let t15 = -c_theta_phi * t14 - s_theta_phi * t11;
+    let t16 = -s_theta_phi * t9;
+    let t17 = -t8 * c_theta_phi;
+    let pivot_scale = 0.2125;
+    if !(::libm::fabs(det_coupler_rocker)
+        > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
+    {
+        return Err(ModelError::Singular {
+            measure: (det_coupler_rocker) / pivot_scale,
+        });
+    }
+    let value = [
+        [
+            theta_ddot,
+            9.81 * c_theta,
+            -9.81 * s_theta,
+            theta_ddot + t10 + phi_ddot_bias + dphi_dtheta * t11,
+            0.1 * c_theta * (c_theta_phi * t11 - s_theta_phi * t14)
+                + (t12 + t13 + (t12 + t13) * dphi_dtheta - 0.1 * s_theta * t15),
+            t16 + t17 + (t16 + t17) * dphi_dtheta + 0.1 * c_theta * t15
+                - 0.1 * s_theta * (s_theta_phi * t14 - c_theta_phi * t11),
+            dpsi_dtheta * (theta_ddot * dpsi_dtheta + psi_ddot_bias),
+            -9.81 * s_psi * dpsi_dtheta,
+        ],
+    ];
+    if !(::model_kernel::all_finite_rows(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
 /// World position of the task point `tip` (m).
 ///
 /// Cost: 6 add, 10 mul, 0 div, 2 trig, 0 sqrt.

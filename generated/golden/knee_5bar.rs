@@ -1977,6 +1977,180 @@ pub fn inverse_dynamics_with_constraint_forces_at(
     }
     Ok(value)
 }
+/// Number of base parameters: the columns of [`regressor`].
+pub const NB: usize = 11;
+/// The base parameters, in the regressor's column order: each a standard parameter
+/// (`m_<body>`, `mx_<body>` = m·c_x, `izz_<body>` about the body frame's origin,
+/// `ia_<coordinate>` a drive's inertia, `fv_`/`fc_` its viscous and Coulomb friction)
+/// plus what regroups into it (see [`base_parameter_values`]).
+pub const BASE_PARAMETERS: [&str; NB] = [
+    "izz_link1_plus_L1sq_m_link3_plus_L1sq_per_L4_mx_link4_plus_ia_Q1",
+    "mx_link1_plus_L1_m_link3_plus_L1_per_L4_mx_link4",
+    "my_link1",
+    "izz_link2_minus_L2sq_per_L4_mx_link4_plus_L2sq_m_link4_plus_ia_Q2",
+    "mx_link2_minus_L2_per_L4_mx_link4_plus_L2_m_link4",
+    "my_link2",
+    "izz_link3_plus_L1sq_per_L4_mx_link4",
+    "mx_link3_plus_L1_per_L4_mx_link4",
+    "my_link3",
+    "izz_link4_minus_L4_mx_link4",
+    "my_link4",
+];
+/// The base parameters' values under `p`, in the order of [`BASE_PARAMETERS`]: the map
+/// from the standard parameters (each body's m, m·c and inertia about its frame's origin,
+/// each drive's inertia and friction) to the base ones:
+///
+/// - `izz_link1_plus_L1sq_m_link3_plus_L1sq_per_L4_mx_link4_plus_ia_Q1` = izz_link1 + L1^2*m_link3 + L1^2/L4*mx_link4 + ia_Q1
+/// - `mx_link1_plus_L1_m_link3_plus_L1_per_L4_mx_link4` = mx_link1 + L1*m_link3 + L1/L4*mx_link4
+/// - `my_link1` = my_link1
+/// - `izz_link2_minus_L2sq_per_L4_mx_link4_plus_L2sq_m_link4_plus_ia_Q2` = izz_link2 - L2^2/L4*mx_link4 + L2^2*m_link4 + ia_Q2
+/// - `mx_link2_minus_L2_per_L4_mx_link4_plus_L2_m_link4` = mx_link2 - L2/L4*mx_link4 + L2*m_link4
+/// - `my_link2` = my_link2
+/// - `izz_link3_plus_L1sq_per_L4_mx_link4` = izz_link3 + L1^2/L4*mx_link4
+/// - `mx_link3_plus_L1_per_L4_mx_link4` = mx_link3 + L1/L4*mx_link4
+/// - `my_link3` = my_link3
+/// - `izz_link4_minus_L4_mx_link4` = izz_link4 - L4*mx_link4
+/// - `my_link4` = my_link4
+///
+/// Cost: 0 add, 0 mul, 0 div, 0 trig, 0 sqrt.
+pub fn base_parameter_values(_p: &Params) -> [Real; NB] {
+    [
+        0.04415850757397859,
+        0.0776982365288096,
+        0.0,
+        0.009819181073005995,
+        0.024190903019888858,
+        0.0,
+        0.01840953345427859,
+        0.035617873528809595,
+        0.0,
+        -0.000648238835,
+        0.0,
+    ]
+}
+/// The base regressor Y_b (NA × NB): τ = Y_b · [`base_parameter_values`]`(p)` =
+/// [`inverse_dynamics`], the forces linear in the base parameters, for identification
+/// (Y_b = Sᵀ Y(q, q̇, q̈) with q̇ = S q̇_a, q̈ = S q̈_a + Ṡq̇_a; the columns of
+/// [`BASE_PARAMETERS`]).
+///
+/// Cost: 75 add, 163 mul, 1 div, 4 trig, 0 sqrt.
+pub fn regressor(
+    _p: &Params,
+    q: &[Real; N],
+    qd_a: &[Real; NA],
+    qdd_a: &[Real; NA],
+) -> Result<[[Real; NB]; NA], ModelError> {
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
+    {
+        return Err(ModelError::NonFinite);
+    }
+    let [q1, q2, q3, q4] = *q;
+    let [q1_dot, q2_dot] = *qd_a;
+    let [q1_ddot, q2_ddot] = *qdd_a;
+    let ([s_q1, s_q2, s_q3, s_q4], [c_q1, c_q2, c_q3, c_q4]) = ::model_kernel::sincos([
+        q1,
+        q2,
+        q3,
+        q4,
+    ]);
+    let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
+    let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
+    let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
+    let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
+    let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
+    let t1 = 1.0 / det_foot;
+    let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
+    let t3 = -0.4679 * s_q2 - 0.3419 * s_q24;
+    let t4 = 0.4679 * c_q2 + 0.3419 * c_q24;
+    let dq3_dq1 = (-0.3419 * c_q24 * t0 - 0.3419 * s_q24 * t2) * t1;
+    let dq4_dq1 = (-0.6119 * c_q13 * t0 - 0.6119 * s_q13 * t2) * t1;
+    let dq3_dq2 = (-0.3419 * c_q24 * t3 - 0.3419 * s_q24 * t4) * t1;
+    let dq4_dq2 = (-0.6119 * c_q13 * t3 - 0.6119 * s_q13 * t4) * t1;
+    let t5 = q1_dot * q1_dot;
+    let t6 = q2_dot * q2_dot;
+    let t7 = q1_dot * dq3_dq1 + q2_dot * dq3_dq2;
+    let t8 = q1_dot * dq4_dq1 + q2_dot * dq4_dq2;
+    let t9 = t7 * t7;
+    let t10 = t8 * t8;
+    let t11 = 1.2238 * q1_dot * c_q13 * t7 + 0.6119 * c_q13 * t9
+        + (0.6119 * t5 * c_q13
+            + (0.6119 * t5 * c_q1 - 0.4679 * t6 * c_q2 - 0.3419 * t6 * c_q24)
+            - 0.6838 * q2_dot * c_q24 * t8 - 0.3419 * c_q24 * t10);
+    let t12 = 1.2238 * q1_dot * s_q13 * t7 + 0.6119 * s_q13 * t9
+        + (0.6119 * t5 * s_q13
+            + (0.6119 * t5 * s_q1 - 0.4679 * t6 * s_q2 - 0.3419 * t6 * s_q24)
+            - 0.6838 * q2_dot * s_q24 * t8 - 0.3419 * s_q24 * t10);
+    let q3_ddot_bias = t1 * (-0.3419 * c_q24 * t11 - 0.3419 * s_q24 * t12);
+    let q4_ddot_bias = t1 * (-0.6119 * c_q13 * t11 - 0.6119 * s_q13 * t12);
+    let t13 = -0.6119 * t5 * c_q1 - 0.6119 * q1_ddot * s_q1;
+    let t14 = 0.6119 * q1_ddot * c_q1 + (9.81 - 0.6119 * t5 * s_q1);
+    let t15 = q1_ddot * dq3_dq1;
+    let t16 = q2_ddot * dq3_dq2;
+    let t17 = q1_ddot * dq4_dq1;
+    let t18 = q2_ddot * dq4_dq2;
+    let t19 = t16 + (q1_ddot + t15) + q3_ddot_bias;
+    let t20 = t14 * c_q13;
+    let t21 = -t13 * s_q13;
+    let t22 = (q2_dot * dq3_dq2 + (q1_dot + q1_dot * dq3_dq1))
+        * (q2_dot * dq3_dq2 + (q1_dot + q1_dot * dq3_dq1));
+    let t23 = -c_q13 * t22 - s_q13 * t19;
+    let t24 = t20 + t21;
+    let t25 = -s_q13 * t14;
+    let t26 = -t13 * c_q13;
+    let t27 = t25 + t26;
+    let t28 = t18 + (q2_ddot + t17) + q4_ddot_bias;
+    let t29 = -s_q24 * (0.4679 * q2_ddot * c_q2 + (9.81 - 0.4679 * t6 * s_q2));
+    let t30 = -(-0.4679 * t6 * c_q2 - 0.4679 * q2_ddot * s_q2) * c_q24;
+    let t31 = (q2_dot * dq4_dq2 + (q2_dot + q1_dot * dq4_dq1))
+        * (q2_dot * dq4_dq2 + (q2_dot + q1_dot * dq4_dq1));
+    let t32 = t29 + t30;
+    let pivot_scale = 0.49131722;
+    if !(::libm::fabs(det_foot)
+        > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
+    {
+        return Err(ModelError::Singular {
+            measure: (det_foot) / pivot_scale,
+        });
+    }
+    let value = [
+        [
+            q1_ddot,
+            9.81 * c_q1,
+            -9.81 * s_q1,
+            0.0,
+            0.0,
+            0.0,
+            t16 + (q1_ddot + t15) + q3_ddot_bias + dq3_dq1 * t19,
+            0.6119 * c_q1 * (c_q13 * t19 - s_q13 * t22)
+                + (t20 + t21 + t24 * dq3_dq1 - 0.6119 * s_q1 * t23),
+            t25 + t26 + t27 * dq3_dq1 + 0.6119 * c_q1 * t23
+                - 0.6119 * s_q1 * (s_q13 * t22 - c_q13 * t19),
+            dq4_dq1 * t28,
+            t32 * dq4_dq1,
+        ],
+        [
+            0.0,
+            0.0,
+            0.0,
+            q2_ddot,
+            9.81 * c_q2,
+            -9.81 * s_q2,
+            dq3_dq2 * t19,
+            t24 * dq3_dq2,
+            t27 * dq3_dq2,
+            t18 + (q2_ddot + t17) + q4_ddot_bias + dq4_dq2 * t28,
+            0.4679 * c_q2 * (-c_q24 * t31 - s_q24 * t28)
+                + (t29 + t30 + t32 * dq4_dq2
+                    - 0.4679 * s_q2 * (s_q24 * t31 - c_q24 * t28)),
+        ],
+    ];
+    if !(::model_kernel::all_finite_rows(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
 /// World position of the task point `foot` (m).
 ///
 /// Cost: 4 add, 8 mul, 0 div, 2 trig, 0 sqrt.

@@ -3737,6 +3737,287 @@ pub fn inverse_dynamics_with_constraint_forces_at(
     }
     Ok(value)
 }
+/// Number of base parameters: the columns of [`regressor`].
+pub const NB: usize = 16;
+/// The base parameters, in the regressor's column order: each a standard parameter
+/// (`m_<body>`, `mx_<body>` = m·c_x, `izz_<body>` about the body frame's origin,
+/// `ia_<coordinate>` a drive's inertia, `fv_`/`fc_` its viscous and Coulomb friction)
+/// plus what regroups into it (see [`base_parameter_values`]).
+pub const BASE_PARAMETERS: [&str; NB] = [
+    "izz_link1_plus_L1sq_m_link3_plus_L1sq_per_L4_mx_link4_plus_L1sq_per_shank_length_mx_shank_plus_ia_Q1",
+    "mx_link1_plus_L1_m_link3_plus_L1_per_L4_mx_link4_plus_L1_per_shank_length_mx_shank",
+    "my_link1",
+    "izz_link2_minus_L2sq_per_L4_mx_link4_plus_L2sq_m_link4_plus_ia_Q2",
+    "mx_link2_minus_L2_per_L4_mx_link4_plus_L2_m_link4",
+    "my_link2",
+    "izz_link3_plus_L1sq_per_L4_mx_link4_plus_L1sq_per_shank_length_mx_shank",
+    "mx_link3_plus_L1_per_L4_mx_link4_plus_L1_per_shank_length_mx_shank",
+    "my_link3",
+    "izz_link4_minus_L4_mx_link4",
+    "my_link4",
+    "izz_thigh_minus_thigh_lengthsq_per_shank_length_mx_shank_plus_thigh_lengthsq_m_shank",
+    "mx_thigh_minus_thigh_length_per_shank_length_mx_shank_plus_thigh_length_m_shank",
+    "my_thigh",
+    "izz_shank_minus_shank_length_mx_shank",
+    "my_shank",
+];
+/// The base parameters' values under `p`, in the order of [`BASE_PARAMETERS`]: the map
+/// from the standard parameters (each body's m, m·c and inertia about its frame's origin,
+/// each drive's inertia and friction) to the base ones:
+///
+/// - `izz_link1_plus_L1sq_m_link3_plus_L1sq_per_L4_mx_link4_plus_L1sq_per_shank_length_mx_shank_plus_ia_Q1` = izz_link1 + L1^2*m_link3 + L1^2/L4*mx_link4 + L1^2/shank_length*mx_shank + ia_Q1
+/// - `mx_link1_plus_L1_m_link3_plus_L1_per_L4_mx_link4_plus_L1_per_shank_length_mx_shank` = mx_link1 + L1*m_link3 + L1/L4*mx_link4 + L1/shank_length*mx_shank
+/// - `my_link1` = my_link1
+/// - `izz_link2_minus_L2sq_per_L4_mx_link4_plus_L2sq_m_link4_plus_ia_Q2` = izz_link2 - L2^2/L4*mx_link4 + L2^2*m_link4 + ia_Q2
+/// - `mx_link2_minus_L2_per_L4_mx_link4_plus_L2_m_link4` = mx_link2 - L2/L4*mx_link4 + L2*m_link4
+/// - `my_link2` = my_link2
+/// - `izz_link3_plus_L1sq_per_L4_mx_link4_plus_L1sq_per_shank_length_mx_shank` = izz_link3 + L1^2/L4*mx_link4 + L1^2/shank_length*mx_shank
+/// - `mx_link3_plus_L1_per_L4_mx_link4_plus_L1_per_shank_length_mx_shank` = mx_link3 + L1/L4*mx_link4 + L1/shank_length*mx_shank
+/// - `my_link3` = my_link3
+/// - `izz_link4_minus_L4_mx_link4` = izz_link4 - L4*mx_link4
+/// - `my_link4` = my_link4
+/// - `izz_thigh_minus_thigh_lengthsq_per_shank_length_mx_shank_plus_thigh_lengthsq_m_shank` = izz_thigh - thigh_length^2/shank_length*mx_shank + thigh_length^2*m_shank
+/// - `mx_thigh_minus_thigh_length_per_shank_length_mx_shank_plus_thigh_length_m_shank` = mx_thigh - thigh_length/shank_length*mx_shank + thigh_length*m_shank
+/// - `my_thigh` = my_thigh
+/// - `izz_shank_minus_shank_length_mx_shank` = izz_shank - shank_length*mx_shank
+/// - `my_shank` = my_shank
+///
+/// Cost: 11 add, 22 mul, 1 div, 0 trig, 0 sqrt.
+pub fn base_parameter_values(p: &Params) -> [Real; NB] {
+    let t0 = p.thigh_length * p.thigh_length;
+    let t1 = 1.0 / p.shank_length;
+    let t2 = 0.37442161 * p.shank_com * p.shank_mass * t1;
+    let t3 = 0.6119 * p.shank_com * p.shank_mass * t1;
+    [
+        0.04415850757397859 + t2,
+        0.0776982365288096 + t3,
+        0.0,
+        0.009819181073005995,
+        0.024190903019888858,
+        0.0,
+        0.01840953345427859 + t2,
+        0.035617873528809595 + t3,
+        0.0,
+        -0.000648238835,
+        0.0,
+        p.thigh_mass * p.thigh_com * p.thigh_com + (p.thigh_inertia + p.shank_mass * t0)
+            - p.shank_com * p.shank_mass * t0 * t1,
+        p.thigh_com * p.thigh_mass + p.shank_mass * p.thigh_length
+            - p.shank_com * p.shank_mass * p.thigh_length * t1,
+        0.0,
+        p.shank_inertia + p.shank_mass * p.shank_com * p.shank_com
+            - p.shank_com * p.shank_mass * p.shank_length,
+        0.0,
+    ]
+}
+/// The base regressor Y_b (NA × NB): τ = Y_b · [`base_parameter_values`]`(p)` =
+/// [`inverse_dynamics`], the forces linear in the base parameters, for identification
+/// (Y_b = Sᵀ Y(q, q̇, q̈) with q̇ = S q̇_a, q̈ = S q̈_a + Ṡq̇_a; the columns of
+/// [`BASE_PARAMETERS`]).
+///
+/// Cost: 135 add, 327 mul, 2 div, 6 trig, 0 sqrt.
+pub fn regressor(
+    p: &Params,
+    q: &[Real; N],
+    qd_a: &[Real; NA],
+    qdd_a: &[Real; NA],
+) -> Result<[[Real; NB]; NA], ModelError> {
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
+    {
+        return Err(ModelError::NonFinite);
+    }
+    let [q1, q2, q3, q4, rho1, rho2] = *q;
+    let [q1_dot, q2_dot] = *qd_a;
+    let [q1_ddot, q2_ddot] = *qdd_a;
+    let (
+        [s_q1,
+        s_q2,
+        s_q3,
+        s_q4,
+        s_rho1,
+        s_rho2,
+        ],
+        [c_q1,
+        c_q2,
+        c_q3,
+        c_q4,
+        c_rho1,
+        c_rho2,
+        ],
+    ) = ::model_kernel::sincos([q1, q2, q3, q4, rho1, rho2]);
+    let s_q13 = c_q1 * s_q3 + c_q3 * s_q1;
+    let c_q13 = c_q1 * c_q3 - s_q1 * s_q3;
+    let s_q24 = c_q2 * s_q4 + c_q4 * s_q2;
+    let c_q24 = c_q2 * c_q4 - s_q2 * s_q4;
+    let s_rho12 = c_rho1 * s_rho2 + c_rho2 * s_rho1;
+    let c_rho12 = c_rho1 * c_rho2 - s_rho1 * s_rho2;
+    let det_foot = 0.20920861 * s_q13 * c_q24 - 0.20920861 * s_q24 * c_q13;
+    let det_heel = p.shank_length * c_rho12
+        * (-p.thigh_length * s_rho1 - p.shank_length * s_rho12)
+        + p.shank_length * s_rho12
+            * (p.thigh_length * c_rho1 + p.shank_length * c_rho12);
+    let t0 = 0.6119 * s_q1 + 0.6119 * s_q13;
+    let t1 = -p.thigh_length * s_rho1 - p.shank_length * s_rho12;
+    let t2 = -0.6119 * c_q1 - 0.6119 * c_q13;
+    let t3 = 1.0 / det_foot;
+    let t4 = -p.thigh_length * c_rho1 - p.shank_length * c_rho12;
+    let t5 = 1.0 / det_heel;
+    let t6 = -0.3419 * c_q24 * t0 - 0.3419 * s_q24 * t2;
+    let t7 = -0.6119 * s_q1 - 0.6119 * s_q13 - 0.6119 * s_q13 * t6 * t3;
+    let t8 = 0.6119 * c_q1 + 0.6119 * c_q13 + 0.6119 * c_q13 * t6 * t3;
+    let t9 = -0.4679 * s_q2 - 0.3419 * s_q24;
+    let t10 = 0.4679 * c_q2 + 0.3419 * c_q24;
+    let t11 = -0.3419 * c_q24 * t9 - 0.3419 * s_q24 * t10;
+    let dq3_dq1 = t6 * t3;
+    let dq4_dq1 = (-0.6119 * c_q13 * t0 - 0.6119 * s_q13 * t2) * t3;
+    let drho1_dq1 = t5 * (p.shank_length * c_rho12 * t7 + p.shank_length * s_rho12 * t8);
+    let drho2_dq1 = t5 * (t1 * t8 + t4 * t7);
+    let dq3_dq2 = t11 * t3;
+    let dq4_dq2 = (-0.6119 * c_q13 * t9 - 0.6119 * s_q13 * t10) * t3;
+    let drho1_dq2 = t5
+        * (0.6119 * p.shank_length * s_rho12 * c_q13 * t11 * t3
+            - 0.6119 * p.shank_length * s_q13 * c_rho12 * t11 * t3);
+    let drho2_dq2 = t5
+        * (0.6119 * c_q13 * t1 * t11 * t3 - 0.6119 * s_q13 * t4 * t11 * t3);
+    let t12 = q1_dot * q1_dot;
+    let t13 = q2_dot * q2_dot;
+    let t14 = q1_dot * dq3_dq1 + q2_dot * dq3_dq2;
+    let t15 = q1_dot * dq4_dq1 + q2_dot * dq4_dq2;
+    let t16 = q2_dot * drho1_dq2 + q1_dot * drho1_dq1;
+    let t17 = q2_dot * drho2_dq2 + q1_dot * drho2_dq1;
+    let t18 = t14 * t14;
+    let t19 = t15 * t15;
+    let t20 = 1.2238 * q1_dot * c_q13 * t14 - 0.3419 * c_q24 * t19
+        + (0.6119 * c_q13 * t18
+            + (0.6119 * t12 * c_q13
+                + (0.6119 * t12 * c_q1 - 0.4679 * t13 * c_q2 - 0.3419 * t13 * c_q24)
+                - 0.6838 * q2_dot * c_q24 * t15));
+    let t21 = 1.2238 * q1_dot * s_q13 * t14 - 0.3419 * s_q24 * t19
+        + (0.6119 * s_q13 * t18
+            + (0.6119 * t12 * s_q13
+                + (0.6119 * t12 * s_q1 - 0.4679 * t13 * s_q2 - 0.3419 * t13 * s_q24)
+                - 0.6838 * q2_dot * s_q24 * t15));
+    let t22 = t16 * t16;
+    let t23 = t17 * t17;
+    let t24 = -0.3419 * c_q24 * t20 - 0.3419 * s_q24 * t21;
+    let t25 = 2.0 * p.shank_length * c_rho12 * t16 * t17 - 0.6119 * s_q13 * t3 * t24
+        + (-0.6119 * t12 * c_q1 - 0.6119 * t12 * c_q13 - 1.2238 * q1_dot * c_q13 * t14
+            - 0.6119 * c_q13 * t18 + p.thigh_length * c_rho1 * t22
+            + (p.shank_length * c_rho12 * t22 + p.shank_length * c_rho12 * t23));
+    let t26 = 2.0 * p.shank_length * s_rho12 * t16 * t17 + 0.6119 * c_q13 * t3 * t24
+        + (-0.6119 * t12 * s_q1 - 0.6119 * t12 * s_q13 - 1.2238 * q1_dot * s_q13 * t14
+            - 0.6119 * s_q13 * t18 + p.thigh_length * s_rho1 * t22
+            + (p.shank_length * s_rho12 * t22 + p.shank_length * s_rho12 * t23));
+    let q3_ddot_bias = t3 * t24;
+    let q4_ddot_bias = t3 * (-0.6119 * c_q13 * t20 - 0.6119 * s_q13 * t21);
+    let rho1_ddot_bias = t5
+        * (p.shank_length * c_rho12 * t25 + p.shank_length * s_rho12 * t26);
+    let rho2_ddot_bias = t5 * (t1 * t26 + t4 * t25);
+    let t27 = -0.6119 * t12 * c_q1 - 0.6119 * q1_ddot * s_q1;
+    let t28 = 0.6119 * q1_ddot * c_q1 + (9.81 - 0.6119 * t12 * s_q1);
+    let t29 = q1_ddot * dq3_dq1;
+    let t30 = q2_ddot * dq3_dq2;
+    let t31 = q1_ddot * dq4_dq1;
+    let t32 = q2_ddot * dq4_dq2;
+    let t33 = q1_ddot * drho1_dq1;
+    let t34 = q2_ddot * drho1_dq2;
+    let t35 = t34 + t33 + rho1_ddot_bias;
+    let t36 = t30 + (q1_ddot + t29) + q3_ddot_bias;
+    let t37 = t32 + (q2_ddot + t31) + q4_ddot_bias;
+    let t38 = t28 * c_q13;
+    let t39 = -t27 * s_q13;
+    let t40 = (q2_dot * dq3_dq2 + (q1_dot + q1_dot * dq3_dq1))
+        * (q2_dot * dq3_dq2 + (q1_dot + q1_dot * dq3_dq1));
+    let t41 = -c_q13 * t40 - s_q13 * t36;
+    let t42 = t38 + t39;
+    let t43 = -s_q13 * t28;
+    let t44 = -t27 * c_q13;
+    let t45 = t43 + t44;
+    let t46 = -s_q24 * (0.4679 * q2_ddot * c_q2 + (9.81 - 0.4679 * t13 * s_q2));
+    let t47 = -(-0.4679 * t13 * c_q2 - 0.4679 * q2_ddot * s_q2) * c_q24;
+    let t48 = (q2_dot * dq4_dq2 + (q2_dot + q1_dot * dq4_dq1))
+        * (q2_dot * dq4_dq2 + (q2_dot + q1_dot * dq4_dq1));
+    let t49 = t46 + t47;
+    let t50 = rho2_ddot_bias
+        + (q1_ddot * drho2_dq1 + (t34 + q2_ddot * drho2_dq2 + t33) + rho1_ddot_bias);
+    let t51 = (q1_dot * drho2_dq1
+        + (q2_dot * drho1_dq2 + q2_dot * drho2_dq2 + q1_dot * drho1_dq1))
+        * (q1_dot * drho2_dq1
+            + (q2_dot * drho1_dq2 + q2_dot * drho2_dq2 + q1_dot * drho1_dq1));
+    let t52 = -s_rho12
+        * (9.81 - p.thigh_length * s_rho1 * t22 + p.thigh_length * c_rho1 * t35);
+    let t53 = -c_rho12
+        * (-p.thigh_length * c_rho1 * t22 - p.thigh_length * s_rho1 * t35);
+    let t54 = t52 + t53
+        + (p.thigh_length * c_rho1 * (-c_rho12 * t51 - s_rho12 * t50)
+            - p.thigh_length * s_rho1 * (s_rho12 * t51 - c_rho12 * t50));
+    let t55 = t52 + t53;
+    let pivot_scale = 0.49131722;
+    if !(::libm::fabs(det_foot)
+        > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
+    {
+        return Err(ModelError::Singular {
+            measure: (det_foot) / pivot_scale,
+        });
+    }
+    let pivot_scale_1 = p.thigh_length * p.thigh_length
+        + 2.0 * p.shank_length * p.shank_length
+        + 2.0 * p.shank_length * p.thigh_length * c_rho2;
+    if !(::libm::fabs(det_heel)
+        > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale_1)
+    {
+        return Err(ModelError::Singular {
+            measure: (det_heel) / pivot_scale_1,
+        });
+    }
+    let value = [
+        [
+            q1_ddot,
+            9.81 * c_q1,
+            -9.81 * s_q1,
+            0.0,
+            0.0,
+            0.0,
+            t30 + (q1_ddot + t29) + q3_ddot_bias + dq3_dq1 * t36,
+            0.6119 * c_q1 * (c_q13 * t36 - s_q13 * t40)
+                + (t38 + t39 + t42 * dq3_dq1 - 0.6119 * s_q1 * t41),
+            t43 + t44 + t45 * dq3_dq1 + 0.6119 * c_q1 * t41
+                - 0.6119 * s_q1 * (s_q13 * t40 - c_q13 * t36),
+            dq4_dq1 * t37,
+            t49 * dq4_dq1,
+            drho1_dq1 * t35,
+            9.81 * c_rho1 * drho1_dq1,
+            -9.81 * s_rho1 * drho1_dq1,
+            drho1_dq1 * t50 + drho2_dq1 * t50,
+            drho2_dq1 * t55 + drho1_dq1 * t54,
+        ],
+        [
+            0.0,
+            0.0,
+            0.0,
+            q2_ddot,
+            9.81 * c_q2,
+            -9.81 * s_q2,
+            dq3_dq2 * t36,
+            t42 * dq3_dq2,
+            t45 * dq3_dq2,
+            t32 + (q2_ddot + t31) + q4_ddot_bias + dq4_dq2 * t37,
+            0.4679 * c_q2 * (-c_q24 * t48 - s_q24 * t37)
+                + (t46 + t47 + t49 * dq4_dq2
+                    - 0.4679 * s_q2 * (s_q24 * t48 - c_q24 * t37)),
+            drho1_dq2 * t35,
+            9.81 * c_rho1 * drho1_dq2,
+            -9.81 * s_rho1 * drho1_dq2,
+            drho1_dq2 * t50 + drho2_dq2 * t50,
+            drho2_dq2 * t55 + drho1_dq2 * t54,
+        ],
+    ];
+    if !(::model_kernel::all_finite_rows(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
 /// World position of the task point `foot` (m).
 ///
 /// Cost: 4 add, 8 mul, 0 div, 2 trig, 0 sqrt.

@@ -3878,6 +3878,540 @@ pub fn inverse_dynamics_with_constraint_forces_at(
     }
     Ok(value)
 }
+/// Number of base parameters: the columns of [`regressor`].
+pub const NB: usize = 21;
+/// The base parameters, in the regressor's column order: each a standard parameter
+/// (`m_<body>`, `mx_<body>` = m·c_x, `izz_<body>` about the body frame's origin,
+/// `ia_<coordinate>` a drive's inertia, `fv_`/`fc_` its viscous and Coulomb friction)
+/// plus what regroups into it (see [`base_parameter_values`]).
+pub const BASE_PARAMETERS: [&str; NB] = [
+    "izz_link1_plus_L1sq_m_link2_plus_L1sq_m_link3_plus_L1sq_m_link4_plus_L1sq_m_link5_plus_L1sq_m_link6_plus_L1sq_m_link7",
+    "mx_link1_plus_L1_m_link2_plus_L1_m_link3_plus_L1_m_link4_plus_L1_m_link5_plus_L1_m_link6_plus_L1_m_link7",
+    "my_link1",
+    "izz_link2_plus_L2sq_m_link3_plus_L2sq_m_link4_plus_L2sq_m_link5_plus_L2sq_m_link6_plus_L2sq_m_link7",
+    "mx_link2_plus_L2_m_link3_plus_L2_m_link4_plus_L2_m_link5_plus_L2_m_link6_plus_L2_m_link7",
+    "my_link2",
+    "izz_link3_plus_L3sq_m_link4_plus_L3sq_m_link5_plus_L3sq_m_link6_plus_L3sq_m_link7",
+    "mx_link3_plus_L3_m_link4_plus_L3_m_link5_plus_L3_m_link6_plus_L3_m_link7",
+    "my_link3",
+    "izz_link4_plus_L4sq_m_link5_plus_L4sq_m_link6_plus_L4sq_m_link7",
+    "mx_link4_plus_L4_m_link5_plus_L4_m_link6_plus_L4_m_link7",
+    "my_link4",
+    "izz_link5_plus_L5sq_m_link6_plus_L5sq_m_link7",
+    "mx_link5_plus_L5_m_link6_plus_L5_m_link7",
+    "my_link5",
+    "izz_link6_plus_L6sq_m_link7",
+    "mx_link6_plus_L6_m_link7",
+    "my_link6",
+    "izz_link7",
+    "mx_link7",
+    "my_link7",
+];
+/// The base parameters' values under `p`, in the order of [`BASE_PARAMETERS`]: the map
+/// from the standard parameters (each body's m, m·c and inertia about its frame's origin,
+/// each drive's inertia and friction) to the base ones:
+///
+/// - `izz_link1_plus_L1sq_m_link2_plus_L1sq_m_link3_plus_L1sq_m_link4_plus_L1sq_m_link5_plus_L1sq_m_link6_plus_L1sq_m_link7` = izz_link1 + L1^2*m_link2 + L1^2*m_link3 + L1^2*m_link4 + L1^2*m_link5 + L1^2*m_link6 + L1^2*m_link7
+/// - `mx_link1_plus_L1_m_link2_plus_L1_m_link3_plus_L1_m_link4_plus_L1_m_link5_plus_L1_m_link6_plus_L1_m_link7` = mx_link1 + L1*m_link2 + L1*m_link3 + L1*m_link4 + L1*m_link5 + L1*m_link6 + L1*m_link7
+/// - `my_link1` = my_link1
+/// - `izz_link2_plus_L2sq_m_link3_plus_L2sq_m_link4_plus_L2sq_m_link5_plus_L2sq_m_link6_plus_L2sq_m_link7` = izz_link2 + L2^2*m_link3 + L2^2*m_link4 + L2^2*m_link5 + L2^2*m_link6 + L2^2*m_link7
+/// - `mx_link2_plus_L2_m_link3_plus_L2_m_link4_plus_L2_m_link5_plus_L2_m_link6_plus_L2_m_link7` = mx_link2 + L2*m_link3 + L2*m_link4 + L2*m_link5 + L2*m_link6 + L2*m_link7
+/// - `my_link2` = my_link2
+/// - `izz_link3_plus_L3sq_m_link4_plus_L3sq_m_link5_plus_L3sq_m_link6_plus_L3sq_m_link7` = izz_link3 + L3^2*m_link4 + L3^2*m_link5 + L3^2*m_link6 + L3^2*m_link7
+/// - `mx_link3_plus_L3_m_link4_plus_L3_m_link5_plus_L3_m_link6_plus_L3_m_link7` = mx_link3 + L3*m_link4 + L3*m_link5 + L3*m_link6 + L3*m_link7
+/// - `my_link3` = my_link3
+/// - `izz_link4_plus_L4sq_m_link5_plus_L4sq_m_link6_plus_L4sq_m_link7` = izz_link4 + L4^2*m_link5 + L4^2*m_link6 + L4^2*m_link7
+/// - `mx_link4_plus_L4_m_link5_plus_L4_m_link6_plus_L4_m_link7` = mx_link4 + L4*m_link5 + L4*m_link6 + L4*m_link7
+/// - `my_link4` = my_link4
+/// - `izz_link5_plus_L5sq_m_link6_plus_L5sq_m_link7` = izz_link5 + L5^2*m_link6 + L5^2*m_link7
+/// - `mx_link5_plus_L5_m_link6_plus_L5_m_link7` = mx_link5 + L5*m_link6 + L5*m_link7
+/// - `my_link5` = my_link5
+/// - `izz_link6_plus_L6sq_m_link7` = izz_link6 + L6^2*m_link7
+/// - `mx_link6_plus_L6_m_link7` = mx_link6 + L6*m_link7
+/// - `my_link6` = my_link6
+/// - `izz_link7` = izz_link7
+/// - `mx_link7` = mx_link7
+/// - `my_link7` = my_link7
+///
+/// Cost: 0 add, 0 mul, 0 div, 0 trig, 0 sqrt.
+pub fn base_parameter_values(_p: &Params) -> [Real; NB] {
+    [
+        0.582,
+        2.04,
+        0.0,
+        0.3402,
+        1.3365,
+        0.0,
+        0.1824,
+        0.816,
+        0.0,
+        0.08673,
+        0.4515,
+        0.0,
+        0.03456,
+        0.216,
+        0.0,
+        0.0105,
+        0.0825,
+        0.0,
+        0.00144,
+        0.018,
+        0.0,
+    ]
+}
+/// The base regressor Y_b (NA × NB): τ = Y_b · [`base_parameter_values`]`(p)` =
+/// [`inverse_dynamics`], the forces linear in the base parameters, for identification
+/// (Y_b = Sᵀ Y(q, q̇, q̈) with q̇ = S q̇_a, q̈ = S q̈_a + Ṡq̇_a; the columns of
+/// [`BASE_PARAMETERS`]).
+///
+/// Cost: 533 add, 467 mul, 0 div, 7 trig, 0 sqrt.
+pub fn regressor(
+    _p: &Params,
+    q: &[Real; N],
+    qd_a: &[Real; NA],
+    qdd_a: &[Real; NA],
+) -> Result<[[Real; NB]; NA], ModelError> {
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
+    {
+        return Err(ModelError::NonFinite);
+    }
+    let [q1, q2, q3, q4, q5, q6, q7] = *q;
+    let [q1_dot, q2_dot, q3_dot, q4_dot, q5_dot, q6_dot, q7_dot] = *qd_a;
+    let [q1_ddot, q2_ddot, q3_ddot, q4_ddot, q5_ddot, q6_ddot, q7_ddot] = *qdd_a;
+    let (
+        [s_q1,
+        s_q2,
+        s_q3,
+        s_q4,
+        s_q5,
+        s_q6,
+        s_q7,
+        ],
+        [c_q1,
+        c_q2,
+        c_q3,
+        c_q4,
+        c_q5,
+        c_q6,
+        c_q7,
+        ],
+    ) = ::model_kernel::sincos([q1, q2, q3, q4, q5, q6, q7]);
+    let s_q12 = c_q1 * s_q2 + c_q2 * s_q1;
+    let c_q12 = c_q1 * c_q2 - s_q1 * s_q2;
+    let s_q123 = c_q3 * s_q12 + s_q3 * c_q12;
+    let c_q123 = c_q3 * c_q12 - s_q3 * s_q12;
+    let s_q1234 = c_q4 * s_q123 + s_q4 * c_q123;
+    let c_q1234 = c_q4 * c_q123 - s_q4 * s_q123;
+    let s_q12345 = c_q5 * s_q1234 + s_q5 * c_q1234;
+    let c_q12345 = c_q5 * c_q1234 - s_q5 * s_q1234;
+    let s_q123456 = c_q6 * s_q12345 + s_q6 * c_q12345;
+    let c_q123456 = c_q6 * c_q12345 - s_q6 * s_q12345;
+    let s_q1234567 = c_q7 * s_q123456 + s_q7 * c_q123456;
+    let c_q1234567 = c_q7 * c_q123456 - s_q7 * s_q123456;
+    let t0 = q1_dot * q1_dot;
+    let t1 = q1_ddot + q2_ddot;
+    let t2 = (q1_dot + q2_dot) * (q1_dot + q2_dot);
+    let t3 = q3_ddot + (q1_ddot + q2_ddot);
+    let t4 = (q3_dot + (q1_dot + q2_dot)) * (q3_dot + (q1_dot + q2_dot));
+    let t5 = q1_ddot + q2_ddot + (q3_ddot + q4_ddot);
+    let t6 = (q1_dot + q2_dot + (q3_dot + q4_dot))
+        * (q1_dot + q2_dot + (q3_dot + q4_dot));
+    let t7 = q3_ddot + q4_ddot + (q5_ddot + (q1_ddot + q2_ddot));
+    let t8 = (q3_dot + q4_dot + (q5_dot + (q1_dot + q2_dot)))
+        * (q3_dot + q4_dot + (q5_dot + (q1_dot + q2_dot)));
+    let t9 = q5_ddot + q6_ddot + (q1_ddot + q2_ddot + (q3_ddot + q4_ddot));
+    let t10 = (q5_dot + q6_dot + (q1_dot + q2_dot + (q3_dot + q4_dot)))
+        * (q5_dot + q6_dot + (q1_dot + q2_dot + (q3_dot + q4_dot)));
+    let t11 = q7_ddot + (q1_ddot + q2_ddot) + (q3_ddot + q4_ddot + (q5_ddot + q6_ddot));
+    let t12 = (q7_dot + (q1_dot + q2_dot) + (q3_dot + q4_dot + (q5_dot + q6_dot)))
+        * (q7_dot + (q1_dot + q2_dot) + (q3_dot + q4_dot + (q5_dot + q6_dot)));
+    let t13 = 0.3 * c_q1;
+    let t14 = 0.27 * c_q12;
+    let t15 = 0.24 * c_q123;
+    let t16 = 0.21 * c_q1234;
+    let t17 = 0.18 * c_q12345;
+    let t18 = 0.15 * c_q123456;
+    let t19 = -0.3 * s_q1;
+    let t20 = -0.27 * s_q12;
+    let t21 = -0.24 * s_q123;
+    let t22 = -0.21 * s_q1234;
+    let t23 = -0.18 * s_q12345;
+    let t24 = -0.15 * s_q123456;
+    let t25 = -0.3 * t0 * c_q1 - 0.3 * q1_ddot * s_q1;
+    let t26 = 0.3 * q1_ddot * c_q1 + (9.81 - 0.3 * t0 * s_q1);
+    let t27 = -t1 * s_q12 - t2 * c_q12;
+    let t28 = t26 * c_q12;
+    let t29 = -t25 * s_q12;
+    let t30 = -s_q12 * t26;
+    let t31 = -t25 * c_q12;
+    let t32 = t13 + t14;
+    let t33 = -0.3 * c_q1;
+    let t34 = -0.27 * c_q12;
+    let t35 = -0.27 * q2_dot * c_q12;
+    let t36 = -0.27 * q2_dot * s_q12;
+    let t37 = t19 + t20;
+    let t38 = q2_dot * (t35 - 0.27 * q1_dot * c_q12)
+        + (q1_ddot * t37 - 0.27 * q2_ddot * s_q12)
+        + q1_dot * (t35 + q1_dot * (t33 + t34));
+    let t39 = q1_dot * (t36 + q1_dot * t37)
+        + (q1_ddot * t32
+            + (q2_dot * (t36 - 0.27 * q1_dot * s_q12)
+                + (9.81 + 0.27 * q2_ddot * c_q12)));
+    let t40 = -t3 * s_q123 - t4 * c_q123;
+    let t41 = t3 * c_q123 - t4 * s_q123;
+    let t42 = c_q123 * t39;
+    let t43 = -s_q123 * t38;
+    let t44 = t4 * s_q123 - t3 * c_q123;
+    let t45 = -s_q123 * t39;
+    let t46 = -c_q123 * t38;
+    let t47 = t13 + t14 + t15;
+    let t48 = -0.24 * c_q123;
+    let t49 = -0.24 * q3_dot * c_q123;
+    let t50 = -0.24 * q3_dot * s_q123;
+    let t51 = t19 + t20 + t21;
+    let t52 = t20 + t21;
+    let t53 = t14 + t15;
+    let t54 = q2_dot * t52;
+    let t55 = t34 + t48;
+    let t56 = q2_dot * t55;
+    let t57 = q1_ddot * t51 - 0.24 * q3_ddot * s_q123
+        + (q2_ddot * t52
+            + q3_dot * (t49 - 0.24 * q1_dot * c_q123 - 0.24 * q2_dot * c_q123))
+        + (q2_dot * (q1_dot * t55 + (t49 + t56))
+            + q1_dot * (q1_dot * (t33 + t34 + t48) + (t49 + t56)));
+    let t58 = 9.81 + 0.24 * q3_ddot * c_q123 + q1_ddot * t47
+        + (q2_ddot * t53
+            + q3_dot * (t50 - 0.24 * q1_dot * s_q123 - 0.24 * q2_dot * s_q123))
+        + (q1_dot * (q1_dot * t51 + (t50 + t54))
+            + q2_dot * (q1_dot * t52 + (t50 + t54)));
+    let t59 = -t5 * s_q1234 - t6 * c_q1234;
+    let t60 = t5 * c_q1234 - t6 * s_q1234;
+    let t61 = c_q1234 * t58;
+    let t62 = -s_q1234 * t57;
+    let t63 = t6 * s_q1234 - t5 * c_q1234;
+    let t64 = -s_q1234 * t58;
+    let t65 = -c_q1234 * t57;
+    let t66 = t13 + t14 + t15 + t16;
+    let t67 = -0.21 * c_q1234;
+    let t68 = -0.21 * q4_dot * c_q1234;
+    let t69 = -0.21 * q4_dot * s_q1234;
+    let t70 = t19 + t20 + t21 + t22;
+    let t71 = t20 + t21 + t22;
+    let t72 = t14 + t15 + t16;
+    let t73 = t21 + t22;
+    let t74 = t15 + t16;
+    let t75 = q2_dot * t71;
+    let t76 = q3_dot * t73;
+    let t77 = t34 + t48 + t67;
+    let t78 = t48 + t67;
+    let t79 = q2_dot * t77;
+    let t80 = q3_dot * t78;
+    let t81 = q2_dot * (t68 + t79 + (t80 + q1_dot * t77))
+        + q3_dot * (t68 + t80 + (q1_dot * t78 + q2_dot * t78))
+        + (q1_dot * (t68 + t79 + (t80 + q1_dot * (t33 + t34 + t48 + t67)))
+            + (q2_ddot * t71 + q3_ddot * t73
+                + (q4_dot
+                    * (t68 - 0.21 * q1_dot * c_q1234
+                        + (-0.21 * q2_dot * c_q1234 - 0.21 * q3_dot * c_q1234))
+                    + (q1_ddot * t70 - 0.21 * q4_ddot * s_q1234))));
+    let t82 = q1_dot * (t69 + t75 + (t76 + q1_dot * t70))
+        + q2_dot * (t69 + t75 + (t76 + q1_dot * t71))
+        + (q3_dot * (t69 + t76 + (q1_dot * t73 + q2_dot * t73))
+            + (q2_ddot * t72 + q3_ddot * t74
+                + (q4_dot
+                    * (t69 - 0.21 * q1_dot * s_q1234
+                        + (-0.21 * q2_dot * s_q1234 - 0.21 * q3_dot * s_q1234))
+                    + (9.81 + 0.21 * q4_ddot * c_q1234 + q1_ddot * t66))));
+    let t83 = -t7 * s_q12345 - t8 * c_q12345;
+    let t84 = t7 * c_q12345 - t8 * s_q12345;
+    let t85 = c_q12345 * t82;
+    let t86 = -s_q12345 * t81;
+    let t87 = t8 * s_q12345 - t7 * c_q12345;
+    let t88 = -s_q12345 * t82;
+    let t89 = -c_q12345 * t81;
+    let t90 = t13 + t14 + t15 + t16 + t17;
+    let t91 = -0.18 * c_q12345;
+    let t92 = -0.18 * q5_dot * c_q12345;
+    let t93 = -0.18 * q5_dot * s_q12345;
+    let t94 = t19 + t20 + t21 + t22 + t23;
+    let t95 = t20 + t21 + t22 + t23;
+    let t96 = t14 + t15 + t16 + t17;
+    let t97 = t21 + t22 + t23;
+    let t98 = t15 + t16 + t17;
+    let t99 = t22 + t23;
+    let t100 = t16 + t17;
+    let t101 = q2_dot * t95;
+    let t102 = q3_dot * t97;
+    let t103 = q4_dot * t99;
+    let t104 = t34 + t48 + t67 + t91;
+    let t105 = t48 + t67 + t91;
+    let t106 = t67 + t91;
+    let t107 = q2_dot * t104;
+    let t108 = q3_dot * t105;
+    let t109 = q4_dot * t106;
+    let t110 = q4_dot * (q1_dot * t106 + q2_dot * t106 + (q3_dot * t106 + (t92 + t109)))
+        + q1_dot
+            * (t108 + t109 + (q1_dot * (t33 + t34 + t48 + t67 + t91) + (t92 + t107)))
+        + (q4_ddot * t99 + (q1_ddot * t94 - 0.18 * q5_ddot * s_q12345)
+            + (q2_ddot * t95 + q3_ddot * t97
+                + q5_dot
+                    * (-0.18 * q2_dot * c_q12345 - 0.18 * q3_dot * c_q12345
+                        + (t92 - 0.18 * q1_dot * c_q12345 - 0.18 * q4_dot * c_q12345)))
+            + (q2_dot * (t108 + t109 + (q1_dot * t104 + (t92 + t107)))
+                + q3_dot * (t109 + q1_dot * t105 + (q2_dot * t105 + (t92 + t108)))));
+    let t111 = q3_dot * (t103 + q1_dot * t97 + (q2_dot * t97 + (t93 + t102)))
+        + q4_dot * (q1_dot * t99 + q2_dot * t99 + (q3_dot * t99 + (t93 + t103)))
+        + (q4_ddot * t100 + (9.81 + 0.18 * q5_ddot * c_q12345 + q1_ddot * t90)
+            + (q2_ddot * t96 + q3_ddot * t98
+                + q5_dot
+                    * (-0.18 * q2_dot * s_q12345 - 0.18 * q3_dot * s_q12345
+                        + (t93 - 0.18 * q1_dot * s_q12345 - 0.18 * q4_dot * s_q12345)))
+            + (q1_dot * (t102 + t103 + (q1_dot * t94 + (t93 + t101)))
+                + q2_dot * (t102 + t103 + (q1_dot * t95 + (t93 + t101)))));
+    let t112 = -t9 * s_q123456 - t10 * c_q123456;
+    let t113 = t9 * c_q123456 - t10 * s_q123456;
+    let t114 = c_q123456 * t111;
+    let t115 = -s_q123456 * t110;
+    let t116 = t10 * s_q123456 - t9 * c_q123456;
+    let t117 = -s_q123456 * t111;
+    let t118 = -c_q123456 * t110;
+    let t119 = t13 + t14 + t15 + t16 + t17 + t18;
+    let t120 = -0.15 * c_q123456;
+    let t121 = -0.15 * q6_dot * c_q123456;
+    let t122 = -0.15 * q6_dot * s_q123456;
+    let t123 = t19 + t20 + t21 + t22 + t23 + t24;
+    let t124 = t20 + t21 + t22 + t23 + t24;
+    let t125 = t14 + t15 + t16 + t17 + t18;
+    let t126 = t21 + t22 + t23 + t24;
+    let t127 = t15 + t16 + t17 + t18;
+    let t128 = t22 + t23 + t24;
+    let t129 = t16 + t17 + t18;
+    let t130 = t23 + t24;
+    let t131 = t17 + t18;
+    let t132 = q2_dot * t124;
+    let t133 = q3_dot * t126;
+    let t134 = q4_dot * t128;
+    let t135 = q5_dot * t130;
+    let t136 = t34 + t48 + t67 + t91 + t120;
+    let t137 = t48 + t67 + t91 + t120;
+    let t138 = t67 + t91 + t120;
+    let t139 = t91 + t120;
+    let t140 = q2_dot * t136;
+    let t141 = q3_dot * t137;
+    let t142 = q4_dot * t138;
+    let t143 = q5_dot * t139;
+    let t144 = q1_dot
+        * (t143 + q1_dot * (t33 + t34 + t48 + t67 + t91 + t120)
+            + (t121 + t140 + (t141 + t142)))
+        + (q1_ddot * t123 - 0.15 * q6_ddot * s_q123456
+            + (q2_ddot * t124 + q3_ddot * t126)
+            + (q4_ddot * t128 + q5_ddot * t130
+                + q6_dot
+                    * (-0.15 * q4_dot * c_q123456 - 0.15 * q5_dot * c_q123456
+                        + (t121 - 0.15 * q1_dot * c_q123456
+                            + (-0.15 * q2_dot * c_q123456
+                                - 0.15 * q3_dot * c_q123456)))))
+        + (q2_dot * (t143 + q1_dot * t136 + (t121 + t140 + (t141 + t142)))
+            + q3_dot * (q1_dot * t137 + q2_dot * t137 + (t121 + t141 + (t142 + t143)))
+            + (q4_dot
+                * (q2_dot * t138 + q3_dot * t138
+                    + (t121 + t142 + (t143 + q1_dot * t138)))
+                + q5_dot
+                    * (q3_dot * t139 + q4_dot * t139
+                        + (t121 + t143 + (q1_dot * t139 + q2_dot * t139)))));
+    let t145 = q5_dot
+        * (q3_dot * t130 + q4_dot * t130
+            + (t122 + t135 + (q1_dot * t130 + q2_dot * t130)))
+        + (9.81 + 0.15 * q6_ddot * c_q123456 + q1_ddot * t119
+            + (q2_ddot * t125 + q3_ddot * t127)
+            + (q4_ddot * t129 + q5_ddot * t131
+                + q6_dot
+                    * (-0.15 * q4_dot * s_q123456 - 0.15 * q5_dot * s_q123456
+                        + (t122 - 0.15 * q1_dot * s_q123456
+                            + (-0.15 * q2_dot * s_q123456
+                                - 0.15 * q3_dot * s_q123456)))))
+        + (q1_dot * (t135 + q1_dot * t123 + (t122 + t132 + (t133 + t134)))
+            + q2_dot * (t135 + q1_dot * t124 + (t122 + t132 + (t133 + t134)))
+            + (q3_dot * (q1_dot * t126 + q2_dot * t126 + (t122 + t133 + (t134 + t135)))
+                + q4_dot
+                    * (q2_dot * t128 + q3_dot * t128
+                        + (t122 + t134 + (t135 + q1_dot * t128)))));
+    let t146 = -t11 * s_q1234567 - t12 * c_q1234567;
+    let t147 = t11 * c_q1234567 - t12 * s_q1234567;
+    let t148 = c_q1234567 * t145;
+    let t149 = -s_q1234567 * t144;
+    let t150 = t12 * s_q1234567 - t11 * c_q1234567;
+    let t151 = -s_q1234567 * t145;
+    let t152 = -c_q1234567 * t144;
+    let value = [
+        [
+            q1_ddot,
+            9.81 * c_q1,
+            -9.81 * s_q1,
+            t1,
+            0.3 * c_q1 * (t1 * c_q12 - t2 * s_q12) + (t28 + t29 - 0.3 * s_q1 * t27),
+            t30 + t31 + 0.3 * c_q1 * t27 - 0.3 * s_q1 * (t2 * s_q12 - t1 * c_q12),
+            t3,
+            t43 + (t42 + (t32 * t41 + t37 * t40)),
+            t46 + (t45 + (t32 * t40 + t37 * t44)),
+            t5,
+            t62 + (t47 * t60 + t51 * t59 + t61),
+            t65 + (t47 * t59 + t51 * t63 + t64),
+            t7,
+            t86 + (t66 * t84 + t70 * t83 + t85),
+            t89 + (t66 * t83 + t70 * t87 + t88),
+            t9,
+            t115 + (t90 * t113 + t94 * t112 + t114),
+            t118 + (t90 * t112 + t94 * t116 + t117),
+            t11,
+            t149 + (t119 * t147 + t123 * t146 + t148),
+            t152 + (t119 * t146 + t123 * t150 + t151),
+        ],
+        [
+            0.0,
+            0.0,
+            0.0,
+            t1,
+            t28 + t29,
+            t30 + t31,
+            t3,
+            t43 + (t42 + (0.27 * c_q12 * t41 - 0.27 * s_q12 * t40)),
+            t46 + (t45 + (0.27 * c_q12 * t40 - 0.27 * s_q12 * t44)),
+            t5,
+            t62 + (t52 * t59 + t53 * t60 + t61),
+            t65 + (t52 * t63 + t53 * t59 + t64),
+            t7,
+            t86 + (t71 * t83 + t72 * t84 + t85),
+            t89 + (t71 * t87 + t72 * t83 + t88),
+            t9,
+            t115 + (t95 * t112 + t96 * t113 + t114),
+            t118 + (t95 * t116 + t96 * t112 + t117),
+            t11,
+            t149 + (t124 * t146 + t125 * t147 + t148),
+            t152 + (t124 * t150 + t125 * t146 + t151),
+        ],
+        [
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            t3,
+            t42 + t43,
+            t45 + t46,
+            t5,
+            t62 + (0.24 * c_q123 * t60 - 0.24 * s_q123 * t59 + t61),
+            t65 + (0.24 * c_q123 * t59 - 0.24 * s_q123 * t63 + t64),
+            t7,
+            t86 + (t73 * t83 + t74 * t84 + t85),
+            t89 + (t73 * t87 + t74 * t83 + t88),
+            t9,
+            t115 + (t97 * t112 + t98 * t113 + t114),
+            t118 + (t97 * t116 + t98 * t112 + t117),
+            t11,
+            t149 + (t126 * t146 + t127 * t147 + t148),
+            t152 + (t126 * t150 + t127 * t146 + t151),
+        ],
+        [
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            t5,
+            t61 + t62,
+            t64 + t65,
+            t7,
+            t86 + (0.21 * c_q1234 * t84 - 0.21 * s_q1234 * t83 + t85),
+            t89 + (0.21 * c_q1234 * t83 - 0.21 * s_q1234 * t87 + t88),
+            t9,
+            t115 + (t99 * t112 + t100 * t113 + t114),
+            t118 + (t99 * t116 + t100 * t112 + t117),
+            t11,
+            t149 + (t128 * t146 + t129 * t147 + t148),
+            t152 + (t128 * t150 + t129 * t146 + t151),
+        ],
+        [
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            t7,
+            t85 + t86,
+            t88 + t89,
+            t9,
+            t115 + (0.18 * c_q12345 * t113 - 0.18 * s_q12345 * t112 + t114),
+            t118 + (0.18 * c_q12345 * t112 - 0.18 * s_q12345 * t116 + t117),
+            t11,
+            t149 + (t130 * t146 + t131 * t147 + t148),
+            t152 + (t130 * t150 + t131 * t146 + t151),
+        ],
+        [
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            t9,
+            t114 + t115,
+            t117 + t118,
+            t11,
+            t149 + (0.15 * c_q123456 * t147 - 0.15 * s_q123456 * t146 + t148),
+            t152 + (0.15 * c_q123456 * t146 - 0.15 * s_q123456 * t150 + t151),
+        ],
+        [
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            t11,
+            t148 + t149,
+            t151 + t152,
+        ],
+    ];
+    if !(::model_kernel::all_finite_rows(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
 /// World position of the task point `tip` (m).
 ///
 /// Cost: 24 add, 38 mul, 0 div, 7 trig, 0 sqrt.

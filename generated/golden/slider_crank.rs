@@ -1422,6 +1422,100 @@ pub fn inverse_dynamics_with_constraint_forces_at(
     }
     Ok(value)
 }
+/// Number of base parameters: the columns of [`regressor`].
+pub const NB: usize = 6;
+/// The base parameters, in the regressor's column order: each a standard parameter
+/// (`m_<body>`, `mx_<body>` = m·c_x, `izz_<body>` about the body frame's origin,
+/// `ia_<coordinate>` a drive's inertia, `fv_`/`fc_` its viscous and Coulomb friction)
+/// plus what regroups into it (see [`base_parameter_values`]).
+pub const BASE_PARAMETERS: [&str; NB] = [
+    "izz_crank_plus_rsq_m_rod_plus_rsq_m_slider",
+    "mx_crank_plus_r_m_rod_plus_r_m_slider",
+    "my_crank",
+    "izz_rod_plus_lsq_m_slider",
+    "mx_rod_plus_l_m_slider",
+    "my_rod",
+];
+/// The base parameters' values under `p`, in the order of [`BASE_PARAMETERS`]: the map
+/// from the standard parameters (each body's m, m·c and inertia about its frame's origin,
+/// each drive's inertia and friction) to the base ones:
+///
+/// - `izz_crank_plus_rsq_m_rod_plus_rsq_m_slider` = izz_crank + r^2*m_rod + r^2*m_slider
+/// - `mx_crank_plus_r_m_rod_plus_r_m_slider` = mx_crank + r*m_rod + r*m_slider
+/// - `my_crank` = my_crank
+/// - `izz_rod_plus_lsq_m_slider` = izz_rod + l^2*m_slider
+/// - `mx_rod_plus_l_m_slider` = mx_rod + l*m_slider
+/// - `my_rod` = my_rod
+///
+/// Cost: 0 add, 0 mul, 0 div, 0 trig, 0 sqrt.
+pub fn base_parameter_values(_p: &Params) -> [Real; NB] {
+    [0.0023333333333333335, 0.05, 0.0, 0.024, 0.13, 0.0]
+}
+/// The base regressor Y_b (NA × NB): τ = Y_b · [`base_parameter_values`]`(p)` =
+/// [`inverse_dynamics`], the forces linear in the base parameters, for identification
+/// (Y_b = Sᵀ Y(q, q̇, q̈) with q̇ = S q̇_a, q̈ = S q̈_a + Ṡq̇_a; the columns of
+/// [`BASE_PARAMETERS`]).
+///
+/// Cost: 28 add, 54 mul, 4 div, 2 trig, 0 sqrt.
+pub fn regressor(
+    _p: &Params,
+    q: &[Real; N],
+    qd_a: &[Real; NA],
+    qdd_a: &[Real; NA],
+) -> Result<[[Real; NB]; NA], ModelError> {
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
+    {
+        return Err(ModelError::NonFinite);
+    }
+    let [theta, phi, _] = *q;
+    let [theta_dot] = *qd_a;
+    let [theta_ddot] = *qdd_a;
+    let ([s_theta, s_phi], [c_theta, c_phi]) = ::model_kernel::sincos([theta, phi]);
+    let c_theta_phi = c_phi * c_theta - s_phi * s_theta;
+    let det_wrist_pin = 0.2 * c_theta_phi;
+    let dphi_dtheta = (-0.05 * c_theta - 0.2 * c_theta_phi) / det_wrist_pin;
+    let s_theta_phi = c_phi * s_theta + s_phi * c_theta;
+    let t0 = theta_dot * theta_dot;
+    let phi_ddot_bias = (0.2 * t0 * s_theta_phi * dphi_dtheta * dphi_dtheta
+        + (0.05 * t0 * s_theta + 0.2 * t0 * s_theta_phi
+            + 0.4 * t0 * s_theta_phi * dphi_dtheta)) / det_wrist_pin;
+    let t1 = -0.05 * t0 * c_theta - 0.05 * theta_ddot * s_theta;
+    let t2 = 0.05 * theta_ddot * c_theta + (9.81 - 0.05 * t0 * s_theta);
+    let t3 = theta_ddot * dphi_dtheta;
+    let t4 = theta_ddot + t3 + phi_ddot_bias;
+    let t5 = t2 * c_theta_phi;
+    let t6 = -t1 * s_theta_phi;
+    let t7 = (theta_dot + theta_dot * dphi_dtheta)
+        * (theta_dot + theta_dot * dphi_dtheta);
+    let t8 = -c_theta_phi * t7 - s_theta_phi * t4;
+    let t9 = -s_theta_phi * t2;
+    let t10 = -t1 * c_theta_phi;
+    let pivot_scale = 1.04;
+    if !(::libm::fabs(det_wrist_pin)
+        > <Real as ::model_kernel::Real>::SINGULAR_PIVOT * pivot_scale)
+    {
+        return Err(ModelError::Singular {
+            measure: (det_wrist_pin) / pivot_scale,
+        });
+    }
+    let value = [
+        [
+            theta_ddot,
+            9.81 * c_theta,
+            -9.81 * s_theta,
+            theta_ddot + t3 + phi_ddot_bias + dphi_dtheta * t4,
+            0.05 * c_theta * (c_theta_phi * t4 - s_theta_phi * t7)
+                + (t5 + t6 + (t5 + t6) * dphi_dtheta - 0.05 * s_theta * t8),
+            t9 + t10 + (t9 + t10) * dphi_dtheta + 0.05 * c_theta * t8
+                - 0.05 * s_theta * (s_theta_phi * t7 - c_theta_phi * t4),
+        ],
+    ];
+    if !(::model_kernel::all_finite_rows(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
 /// World position of the task point `tip` (m).
 ///
 /// Cost: 0 add, 0 mul, 0 div, 0 trig, 0 sqrt.

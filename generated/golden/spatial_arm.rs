@@ -3780,6 +3780,303 @@ pub fn inverse_dynamics_with_constraint_forces_at(
     }
     Ok(value)
 }
+/// Number of base parameters: the columns of [`regressor`].
+pub const NB: usize = 15;
+/// The base parameters, in the regressor's column order: each a standard parameter
+/// (`m_<body>`, `mx_<body>` = m·c_x, `izz_<body>` about the body frame's origin,
+/// `ia_<coordinate>` a drive's inertia, `fv_`/`fc_` its viscous and Coulomb friction)
+/// plus what regroups into it (see [`base_parameter_values`]).
+pub const BASE_PARAMETERS: [&str; NB] = [
+    "izz_turret_plus_izz_upper_arm_minus_1.051331_iyz_forearm_plus_l1_mz_forearm_plus_l1sq_m_forearm",
+    "ixx_upper_arm_minus_izz_upper_arm_minus_0.948669_iyz_forearm_minus_l1_mz_forearm_minus_l1sq_m_forearm",
+    "iyy_upper_arm_minus_1.448669_iyz_forearm_plus_l1_mz_forearm_plus_l1sq_m_forearm",
+    "ixy_upper_arm_plus_0.447585_iyz_forearm_minus_0.358068_mz_forearm",
+    "ixz_upper_arm_plus_0.547419_iyz_forearm_minus_0.437935_mz_forearm",
+    "iyz_upper_arm_plus_0.980067_iyz_forearm",
+    "mx_upper_arm_plus_1/2_mz_forearm_plus_l1_m_forearm",
+    "mz_upper_arm_plus_1.094838_mz_forearm",
+    "ixx_forearm_plus_2_iyz_forearm",
+    "iyy_forearm_plus_5/4_iyz_forearm",
+    "izz_forearm_plus_5/4_iyz_forearm",
+    "ixy_forearm_minus_1/2_iyz_forearm",
+    "ixz_forearm_minus_1/2_iyz_forearm",
+    "mx_forearm_minus_1/2_mz_forearm",
+    "my_forearm_minus_mz_forearm",
+];
+/// The base parameters' values under `p`, in the order of [`BASE_PARAMETERS`]: the map
+/// from the standard parameters (each body's m, m·c and inertia about its frame's origin,
+/// each drive's inertia and friction) to the base ones:
+///
+/// - `izz_turret_plus_izz_upper_arm_minus_1.051331_iyz_forearm_plus_l1_mz_forearm_plus_l1sq_m_forearm` = izz_turret + izz_upper_arm - 1.051331*iyz_forearm + l1*mz_forearm + l1^2*m_forearm
+/// - `ixx_upper_arm_minus_izz_upper_arm_minus_0.948669_iyz_forearm_minus_l1_mz_forearm_minus_l1sq_m_forearm` = ixx_upper_arm - izz_upper_arm - 0.948669*iyz_forearm - l1*mz_forearm - l1^2*m_forearm
+/// - `iyy_upper_arm_minus_1.448669_iyz_forearm_plus_l1_mz_forearm_plus_l1sq_m_forearm` = iyy_upper_arm - 1.448669*iyz_forearm + l1*mz_forearm + l1^2*m_forearm
+/// - `ixy_upper_arm_plus_0.447585_iyz_forearm_minus_0.358068_mz_forearm` = ixy_upper_arm + 0.447585*iyz_forearm - 0.358068*mz_forearm
+/// - `ixz_upper_arm_plus_0.547419_iyz_forearm_minus_0.437935_mz_forearm` = ixz_upper_arm + 0.547419*iyz_forearm - 0.437935*mz_forearm
+/// - `iyz_upper_arm_plus_0.980067_iyz_forearm` = iyz_upper_arm + 0.980067*iyz_forearm
+/// - `mx_upper_arm_plus_1/2_mz_forearm_plus_l1_m_forearm` = mx_upper_arm + 1/2*mz_forearm + l1*m_forearm
+/// - `mz_upper_arm_plus_1.094838_mz_forearm` = mz_upper_arm + 1.094838*mz_forearm
+/// - `ixx_forearm_plus_2_iyz_forearm` = ixx_forearm + 2*iyz_forearm
+/// - `iyy_forearm_plus_5/4_iyz_forearm` = iyy_forearm + 5/4*iyz_forearm
+/// - `izz_forearm_plus_5/4_iyz_forearm` = izz_forearm + 5/4*iyz_forearm
+/// - `ixy_forearm_minus_1/2_iyz_forearm` = ixy_forearm - 1/2*iyz_forearm
+/// - `ixz_forearm_minus_1/2_iyz_forearm` = ixz_forearm - 1/2*iyz_forearm
+/// - `mx_forearm_minus_1/2_mz_forearm` = mx_forearm - 1/2*mz_forearm
+/// - `my_forearm_minus_mz_forearm` = my_forearm - mz_forearm
+///
+/// Cost: 0 add, 0 mul, 0 div, 0 trig, 0 sqrt.
+pub fn base_parameter_values(_p: &Params) -> [Real; NB] {
+    [
+        0.31528973386615905,
+        -0.296489733866159,
+        0.29991026613384103,
+        0.0008895170748631199,
+        -0.0036905162418075146,
+        0.0002960133155682484,
+        0.88,
+        0.02,
+        0.00243,
+        0.0495,
+        0.05003,
+        -0.00155,
+        0.0002,
+        0.21,
+        0.006,
+    ]
+}
+/// The base regressor Y_b (NA × NB): τ = Y_b · [`base_parameter_values`]`(p)` =
+/// [`inverse_dynamics`], the forces linear in the base parameters, for identification
+/// (Y_b = Sᵀ Y(q, q̇, q̈) with q̇ = S q̇_a, q̈ = S q̈_a + Ṡq̇_a; the columns of
+/// [`BASE_PARAMETERS`]).
+///
+/// Cost: 241 add, 478 mul, 0 div, 3 trig, 0 sqrt.
+pub fn regressor(
+    _p: &Params,
+    q: &[Real; N],
+    qd_a: &[Real; NA],
+    qdd_a: &[Real; NA],
+) -> Result<[[Real; NB]; NA], ModelError> {
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
+    {
+        return Err(ModelError::NonFinite);
+    }
+    let [q1, q2, q3] = *q;
+    let [q1_dot, q2_dot, q3_dot] = *qd_a;
+    let [q1_ddot, q2_ddot, q3_ddot] = *qdd_a;
+    let ([s_q1, s_q2, s_q3], [c_q1, c_q2, c_q3]) = ::model_kernel::sincos([q1, q2, q3]);
+    let t0 = q1_dot * q1_dot;
+    let t1 = 0.09983341664682815 * c_q1 * s_q2 - 0.9950041652780258 * s_q1;
+    let t2 = 0.09983341664682815 * s_q1 + 0.9950041652780258 * c_q1 * s_q2;
+    let t3 = 0.11111111111111116 + 0.8888888888888888 * c_q3;
+    let t4 = -0.2222222222222222 * c_q3;
+    let t5 = 0.2222222222222222 + t4 - 0.6666666666666666 * s_q3;
+    let t6 = 0.6666666666666666 * s_q3 + (0.2222222222222222 + t4);
+    let t7 = 0.4444444444444444 + 0.5555555555555556 * c_q3;
+    let t8 = -0.4444444444444444 * c_q3;
+    let t9 = 0.4444444444444444 + t8 - 0.3333333333333333 * s_q3;
+    let t10 = 0.3333333333333333 * s_q3 + (0.4444444444444444 + t8);
+    let t11 = t2 * t5 + (c_q1 * c_q2 * t3 + t1 * t6);
+    let t12 = 0.09983341664682815 * c_q2 * t6
+        + (0.9950041652780258 * c_q2 * t5 - s_q2 * t3);
+    let t13 = 0.9950041652780258 * c_q2 * t10
+        + (0.09983341664682815 * c_q2 * t7 - s_q2 * t5);
+    let t14 = 0.09983341664682815 * c_q2 * t9
+        + (0.9950041652780258 * c_q2 * t7 - s_q2 * t6);
+    let t15 = s_q2 * s_q2;
+    let t16 = c_q2 * c_q2;
+    let t17 = 0.9950041652780258 * c_q1 + 0.09983341664682815 * s_q1 * s_q2;
+    let t18 = 0.9950041652780258 * s_q1 * s_q2 - 0.09983341664682815 * c_q1;
+    let t19 = c_q1 * c_q2 * t5 + (t7 * t1 + t2 * t10);
+    let t20 = c_q1 * c_q2 * t6 + (t1 * t9 + t7 * t2);
+    let t21 = t6 * t17 + (c_q2 * s_q1 * t3 + t5 * t18);
+    let t22 = c_q2 * s_q1 * t5 + (t7 * t17 + t10 * t18);
+    let t23 = c_q2 * s_q1 * t6 + (t7 * t18 + t9 * t17);
+    let t24 = s_q1 * s_q1;
+    let t25 = c_q1 * c_q1;
+    let t26 = 0.3333333333333333 * c_q1 * c_q2
+        + (0.729891721283236 * c_q1 * s_q2 - 0.5967804990874651 * s_q1);
+    let t27 = 0.3333333333333333 * c_q2 * s_q1
+        + (0.5967804990874651 * c_q1 + 0.729891721283236 * s_q1 * s_q2);
+    let t28 = 0.729891721283236 * c_q2 - 0.3333333333333333 * s_q2;
+    let t29 = -q2_ddot * s_q1;
+    let t30 = t29 - q1_dot * q2_dot * c_q1;
+    let t31 = q2_ddot * c_q1;
+    let t32 = t31 - q1_dot * q2_dot * s_q1;
+    let t33 = q1_dot + q3_dot * t28;
+    let t34 = q1_ddot * c_q2;
+    let t35 = -q1_ddot * s_q2;
+    let t36 = q2_dot * t24 + q2_dot * t25;
+    let t37 = c_q1 * c_q2 * t30;
+    let t38 = c_q2 * s_q1 * t32;
+    let t39 = t38 + (t35 + t37);
+    let t40 = -s_q1 * t30;
+    let t41 = c_q1 * t32;
+    let t42 = t40 + t41;
+    let t43 = t36 * t36;
+    let t44 = t0 * t15 - t43;
+    let t45 = t41 + (t0 * c_q2 * s_q2 + t40);
+    let t46 = t35 + t37 + (t38 + q1_dot * c_q2 * t36);
+    let t47 = c_q1 * s_q2 * t30;
+    let t48 = s_q1 * s_q2 * t32;
+    let t49 = t34 + t47 + (t48 - q1_dot * s_q2 * t36);
+    let t50 = t35 + t37 + (t38 - q1_dot * c_q2 * t36);
+    let t51 = t0 * t16 - t0 * t15;
+    let t52 = t43 - t0 * t16;
+    let t53 = t41 + (t40 - t0 * c_q2 * s_q2);
+    let t54 = t34 + t47 + (t48 + q1_dot * s_q2 * t36);
+    let t55 = q3_dot * t26 - q2_dot * s_q1;
+    let t56 = q2_dot * c_q1 + q3_dot * t27;
+    let t57 = q3_ddot * t26
+        + (t29
+            + q2_dot * q3_dot
+                * (0.729891721283236 * c_q1 * c_q2 - 0.3333333333333333 * c_q1 * s_q2))
+        + q1_dot
+            * (q3_dot
+                * (-0.5967804990874651 * c_q1 - 0.729891721283236 * s_q1 * s_q2
+                    - 0.3333333333333333 * c_q2 * s_q1) - q2_dot * c_q1);
+    let t58 = q3_ddot * t27
+        + (t31
+            + q2_dot * q3_dot
+                * (0.729891721283236 * c_q2 * s_q1 - 0.3333333333333333 * s_q1 * s_q2))
+        + q1_dot * t55;
+    let t59 = q2_dot * q3_dot * (-0.729891721283236 * s_q2 - 0.3333333333333333 * c_q2)
+        + (q1_ddot + q3_ddot * t28);
+    let t60 = t33 * t12 + (t11 * t55 + t21 * t56);
+    let t61 = t33 * t13 + (t19 * t55 + t22 * t56);
+    let t62 = t33 * t14 + (t20 * t55 + t23 * t56);
+    let t63 = t11 * t57;
+    let t64 = t21 * t58;
+    let t65 = t59 * t12;
+    let t66 = t64 + (t65 + t63);
+    let t67 = t12 * t66 + (t13 * t60 * t62 - t14 * t60 * t61);
+    let t68 = t11 * t66 + (t19 * t60 * t62 - t20 * t60 * t61);
+    let t69 = t21 * t66 + (t22 * t60 * t62 - t23 * t60 * t61);
+    let t70 = t19 * t57;
+    let t71 = t22 * t58;
+    let t72 = t59 * t13;
+    let t73 = t71 + (t72 + t70);
+    let t74 = t13 * t73 + (t14 * t60 * t61 - t12 * t61 * t62);
+    let t75 = t19 * t73 + (t20 * t60 * t61 - t11 * t61 * t62);
+    let t76 = t22 * t73 + (t23 * t60 * t61 - t21 * t61 * t62);
+    let t77 = t20 * t57;
+    let t78 = t23 * t58;
+    let t79 = t59 * t14;
+    let t80 = t78 + (t79 + t77);
+    let t81 = t14 * t80 + (t12 * t61 * t62 - t13 * t60 * t62);
+    let t82 = t20 * t80 + (t11 * t61 * t62 - t19 * t60 * t62);
+    let t83 = t23 * t80 + (t21 * t61 * t62 - t22 * t60 * t62);
+    let t84 = t60 * t60;
+    let t85 = t84 - t61 * t61;
+    let t86 = t71 + (t72 + t70) - t60 * t62;
+    let t87 = t65 + t63 + (t64 + t61 * t62);
+    let t88 = t14 * t85 + (t12 * t86 + t13 * t87);
+    let t89 = t20 * t85 + (t11 * t86 + t19 * t87);
+    let t90 = t23 * t85 + (t21 * t86 + t22 * t87);
+    let t91 = t62 * t62 - t84;
+    let t92 = t79 + t77 + (t78 + t60 * t61);
+    let t93 = t64 + (t65 + t63) - t61 * t62;
+    let t94 = t14 * t93 + (t12 * t92 + t13 * t91);
+    let t95 = t20 * t93 + (t11 * t92 + t19 * t91);
+    let t96 = t23 * t93 + (t21 * t92 + t22 * t91);
+    let t97 = q2_dot * (0.4 * q1_dot * s_q1 * s_q2 - 0.4 * q2_dot * c_q1 * c_q2)
+        + (-0.4 * q1_ddot * c_q2 * s_q1 - 0.4 * q2_ddot * c_q1 * s_q2
+            + q1_dot * (0.4 * q2_dot * s_q1 * s_q2 - 0.4 * q1_dot * c_q1 * c_q2));
+    let t98 = q2_dot * (-0.4 * q1_dot * c_q1 * s_q2 - 0.4 * q2_dot * c_q2 * s_q1)
+        + (0.4 * q1_ddot * c_q1 * c_q2 - 0.4 * q2_ddot * s_q1 * s_q2
+            + q1_dot * (-0.4 * q1_dot * c_q2 * s_q1 - 0.4 * q2_dot * c_q1 * s_q2));
+    let t99 = t12 * t56 - t33 * t21;
+    let t100 = t33 * t11 - t12 * t55;
+    let t101 = t21 * t55 - t11 * t56;
+    let t102 = t12 * t58 - t59 * t21 + (t56 * t101 - t33 * t100);
+    let t103 = t59 * t11 - t12 * t57 + (t33 * t99 - t55 * t101);
+    let t104 = t11 * t98;
+    let t105 = -t21 * t97;
+    let t106 = 0.4 * q2_dot * q2_dot * s_q2 + (9.81 - 0.4 * q2_ddot * c_q2);
+    let t107 = t106 * t21 - t12 * t98;
+    let t108 = t12 * t97 - t106 * t11;
+    let t109 = t13 * t56 - t33 * t22;
+    let t110 = t33 * t19 - t13 * t55;
+    let t111 = t22 * t55 - t19 * t56;
+    let t112 = t13 * t58 - t59 * t22 + (t56 * t111 - t33 * t110);
+    let t113 = t59 * t19 - t13 * t57 + (t33 * t109 - t55 * t111);
+    let t114 = t19 * t98;
+    let t115 = -t22 * t97;
+    let t116 = t106 * t22 - t13 * t98;
+    let t117 = t13 * t97 - t106 * t19;
+    let value = [
+        [
+            q1_ddot,
+            q1_dot * c_q2 * s_q2 * t36 - s_q2 * t39,
+            0.0,
+            c_q2 * t44 - s_q2 * t45,
+            c_q2 * t50 - s_q2 * t49,
+            c_q2 * t53 - s_q2 * t52,
+            0.0,
+            0.0,
+            t67,
+            t74,
+            t81,
+            t88,
+            t94,
+            t104 + t105 + 0.4 * c_q1 * c_q2 * t103 - 0.4 * c_q2 * s_q1 * t102,
+            t114 + t115 + 0.4 * c_q1 * c_q2 * t113 - 0.4 * c_q2 * s_q1 * t112,
+        ],
+        [
+            0.0,
+            c_q1
+                * (q1_dot * s_q1 * t15 * t36 - t0 * c_q1 * c_q2 * s_q2
+                    + c_q2 * s_q1 * t39)
+                - s_q1
+                    * (t0 * c_q2 * s_q1 * s_q2 + q1_dot * c_q1 * t15 * t36
+                        + c_q1 * c_q2 * t39),
+            c_q1
+                * (c_q1 * t42 + (-q1_dot * s_q1 * t15 * t36 - q1_dot * s_q1 * t16 * t36))
+                - s_q1
+                    * (-q1_dot * c_q1 * t15 * t36 - q1_dot * c_q1 * t16 * t36
+                        - s_q1 * t42),
+            c_q1 * (s_q1 * s_q2 * t44 + (c_q2 * s_q1 * t45 + c_q1 * t46))
+                - s_q1 * (c_q1 * s_q2 * t44 + (c_q1 * c_q2 * t45 - s_q1 * t46)),
+            c_q1 * (s_q1 * s_q2 * t50 + (c_q1 * t51 + c_q2 * s_q1 * t49))
+                - s_q1 * (c_q1 * s_q2 * t50 + (c_q1 * c_q2 * t49 - s_q1 * t51)),
+            c_q1 * (c_q1 * t54 + (c_q2 * s_q1 * t52 + s_q1 * s_q2 * t53))
+                - s_q1 * (c_q1 * c_q2 * t52 + c_q1 * s_q2 * t53 - s_q1 * t54),
+            -9.81 * c_q2 * t24 - 9.81 * c_q2 * t25,
+            -9.81 * s_q2 * t24 - 9.81 * s_q2 * t25,
+            c_q1 * t69 - s_q1 * t68,
+            c_q1 * t76 - s_q1 * t75,
+            c_q1 * t83 - s_q1 * t82,
+            c_q1 * t90 - s_q1 * t89,
+            c_q1 * t96 - s_q1 * t95,
+            c_q1 * t108 - s_q1 * t107 - 0.4 * c_q1 * s_q2 * t102
+                + (-0.4 * s_q1 * s_q2 * t103
+                    - 0.4 * c_q2 * (t21 * t57 - t11 * t58 + (t55 * t100 - t56 * t99))),
+            c_q1 * t117 - s_q1 * t116 - 0.4 * c_q1 * s_q2 * t112
+                + (-0.4 * s_q1 * s_q2 * t113
+                    - 0.4 * c_q2 * (t22 * t57 - t19 * t58 + (t55 * t110 - t56 * t109))),
+        ],
+        [
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            t28 * t67 + (t26 * t68 + t27 * t69),
+            t28 * t74 + (t26 * t75 + t27 * t76),
+            t28 * t81 + (t26 * t82 + t27 * t83),
+            t28 * t88 + (t26 * t89 + t27 * t90),
+            t28 * t94 + (t26 * t95 + t27 * t96),
+            t28 * (t104 + t105) + (t27 * t108 + t26 * t107),
+            t28 * (t114 + t115) + (t27 * t117 + t26 * t116),
+        ],
+    ];
+    if !(::model_kernel::all_finite_rows(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
 /// World position of the task point `tip` (m).
 ///
 /// Cost: 19 add, 41 mul, 0 div, 3 trig, 0 sqrt.

@@ -8091,6 +8091,1035 @@ pub fn inverse_dynamics_with_constraint_forces_at(
     }
     Ok(value)
 }
+/// Number of base parameters: the columns of [`regressor`].
+pub const NB: usize = 36;
+/// The base parameters, in the regressor's column order: each a standard parameter
+/// (`m_<body>`, `mx_<body>` = m·c_x, `izz_<body>` about the body frame's origin,
+/// `ia_<coordinate>` a drive's inertia, `fv_`/`fc_` its viscous and Coulomb friction)
+/// plus what regroups into it (see [`base_parameter_values`]).
+pub const BASE_PARAMETERS: [&str; NB] = [
+    "izz_shoulder_link_plus_iyy_upper_arm_link_plus_iyy_forearm_link_plus_a2sq_m_forearm_link_plus_iyy_wrist_1_link_plus_2_d4_mz_wrist_1_link_plus_0.346399_m_wrist_1_link_plus_0.346399_m_wrist_2_link_plus_0.346399_m_wrist_3_link",
+    "ixx_upper_arm_link_minus_iyy_upper_arm_link_minus_a2sq_m_forearm_link_minus_a2sq_m_wrist_1_link_minus_a2sq_m_wrist_2_link_minus_a2sq_m_wrist_3_link",
+    "izz_upper_arm_link_plus_a2sq_m_forearm_link_plus_a2sq_m_wrist_1_link_plus_a2sq_m_wrist_2_link_plus_a2sq_m_wrist_3_link",
+    "ixy_upper_arm_link",
+    "ixz_upper_arm_link_minus_a2_mz_forearm_link_minus_a2_mz_wrist_1_link_minus_a2_d4_m_wrist_1_link_minus_a2_d4_m_wrist_2_link_minus_a2_d4_m_wrist_3_link",
+    "iyz_upper_arm_link",
+    "mx_upper_arm_link_plus_a2_m_forearm_link_plus_a2_m_wrist_1_link_plus_a2_m_wrist_2_link_plus_a2_m_wrist_3_link",
+    "my_upper_arm_link",
+    "ixx_forearm_link_minus_iyy_forearm_link_minus_a3sq_m_wrist_1_link_minus_a3sq_m_wrist_2_link_minus_a3sq_m_wrist_3_link",
+    "izz_forearm_link_plus_a3sq_m_wrist_1_link_plus_a3sq_m_wrist_2_link_plus_a3sq_m_wrist_3_link",
+    "ixy_forearm_link",
+    "ixz_forearm_link_minus_a3_mz_wrist_1_link_minus_a3_d4_m_wrist_1_link_minus_a3_d4_m_wrist_2_link_minus_a3_d4_m_wrist_3_link",
+    "iyz_forearm_link",
+    "mx_forearm_link_plus_a3_m_wrist_1_link_plus_a3_m_wrist_2_link_plus_a3_m_wrist_3_link",
+    "my_forearm_link",
+    "ixx_wrist_1_link_minus_iyy_wrist_1_link_plus_iyy_wrist_2_link_plus_2_d5_mz_wrist_2_link_plus_d5sq_m_wrist_2_link_plus_d5sq_m_wrist_3_link",
+    "izz_wrist_1_link_plus_iyy_wrist_2_link_plus_2_d5_mz_wrist_2_link_plus_d5sq_m_wrist_2_link_plus_d5sq_m_wrist_3_link",
+    "ixy_wrist_1_link",
+    "ixz_wrist_1_link",
+    "iyz_wrist_1_link",
+    "mx_wrist_1_link",
+    "my_wrist_1_link_minus_mz_wrist_2_link_minus_d5_m_wrist_2_link_minus_d5_m_wrist_3_link",
+    "ixx_wrist_2_link_minus_iyy_wrist_2_link_plus_iyy_wrist_3_link_plus_2_d6_mz_wrist_3_link_plus_d6sq_m_wrist_3_link",
+    "izz_wrist_2_link_plus_iyy_wrist_3_link_plus_2_d6_mz_wrist_3_link_plus_d6sq_m_wrist_3_link",
+    "ixy_wrist_2_link",
+    "ixz_wrist_2_link",
+    "iyz_wrist_2_link",
+    "mx_wrist_2_link",
+    "my_wrist_2_link_plus_mz_wrist_3_link_plus_d6_m_wrist_3_link",
+    "ixx_wrist_3_link_minus_iyy_wrist_3_link",
+    "izz_wrist_3_link",
+    "ixy_wrist_3_link",
+    "ixz_wrist_3_link",
+    "iyz_wrist_3_link",
+    "mx_wrist_3_link",
+    "my_wrist_3_link",
+];
+/// The base parameters' values under `p`, in the order of [`BASE_PARAMETERS`]: the map
+/// from the standard parameters (each body's m, m·c and inertia about its frame's origin,
+/// each drive's inertia and friction) to the base ones:
+///
+/// - `izz_shoulder_link_plus_iyy_upper_arm_link_plus_iyy_forearm_link_plus_a2sq_m_forearm_link_plus_iyy_wrist_1_link_plus_2_d4_mz_wrist_1_link_plus_0.346399_m_wrist_1_link_plus_0.346399_m_wrist_2_link_plus_0.346399_m_wrist_3_link` = izz_shoulder_link + iyy_upper_arm_link + iyy_forearm_link + a2^2*m_forearm_link + iyy_wrist_1_link + 2*d4*mz_wrist_1_link + 0.346399*m_wrist_1_link + 0.346399*m_wrist_2_link + 0.346399*m_wrist_3_link
+/// - `ixx_upper_arm_link_minus_iyy_upper_arm_link_minus_a2sq_m_forearm_link_minus_a2sq_m_wrist_1_link_minus_a2sq_m_wrist_2_link_minus_a2sq_m_wrist_3_link` = ixx_upper_arm_link - iyy_upper_arm_link - a2^2*m_forearm_link - a2^2*m_wrist_1_link - a2^2*m_wrist_2_link - a2^2*m_wrist_3_link
+/// - `izz_upper_arm_link_plus_a2sq_m_forearm_link_plus_a2sq_m_wrist_1_link_plus_a2sq_m_wrist_2_link_plus_a2sq_m_wrist_3_link` = izz_upper_arm_link + a2^2*m_forearm_link + a2^2*m_wrist_1_link + a2^2*m_wrist_2_link + a2^2*m_wrist_3_link
+/// - `ixy_upper_arm_link` = ixy_upper_arm_link
+/// - `ixz_upper_arm_link_minus_a2_mz_forearm_link_minus_a2_mz_wrist_1_link_minus_a2_d4_m_wrist_1_link_minus_a2_d4_m_wrist_2_link_minus_a2_d4_m_wrist_3_link` = ixz_upper_arm_link - a2*mz_forearm_link - a2*mz_wrist_1_link - a2*d4*m_wrist_1_link - a2*d4*m_wrist_2_link - a2*d4*m_wrist_3_link
+/// - `iyz_upper_arm_link` = iyz_upper_arm_link
+/// - `mx_upper_arm_link_plus_a2_m_forearm_link_plus_a2_m_wrist_1_link_plus_a2_m_wrist_2_link_plus_a2_m_wrist_3_link` = mx_upper_arm_link + a2*m_forearm_link + a2*m_wrist_1_link + a2*m_wrist_2_link + a2*m_wrist_3_link
+/// - `my_upper_arm_link` = my_upper_arm_link
+/// - `ixx_forearm_link_minus_iyy_forearm_link_minus_a3sq_m_wrist_1_link_minus_a3sq_m_wrist_2_link_minus_a3sq_m_wrist_3_link` = ixx_forearm_link - iyy_forearm_link - a3^2*m_wrist_1_link - a3^2*m_wrist_2_link - a3^2*m_wrist_3_link
+/// - `izz_forearm_link_plus_a3sq_m_wrist_1_link_plus_a3sq_m_wrist_2_link_plus_a3sq_m_wrist_3_link` = izz_forearm_link + a3^2*m_wrist_1_link + a3^2*m_wrist_2_link + a3^2*m_wrist_3_link
+/// - `ixy_forearm_link` = ixy_forearm_link
+/// - `ixz_forearm_link_minus_a3_mz_wrist_1_link_minus_a3_d4_m_wrist_1_link_minus_a3_d4_m_wrist_2_link_minus_a3_d4_m_wrist_3_link` = ixz_forearm_link - a3*mz_wrist_1_link - a3*d4*m_wrist_1_link - a3*d4*m_wrist_2_link - a3*d4*m_wrist_3_link
+/// - `iyz_forearm_link` = iyz_forearm_link
+/// - `mx_forearm_link_plus_a3_m_wrist_1_link_plus_a3_m_wrist_2_link_plus_a3_m_wrist_3_link` = mx_forearm_link + a3*m_wrist_1_link + a3*m_wrist_2_link + a3*m_wrist_3_link
+/// - `my_forearm_link` = my_forearm_link
+/// - `ixx_wrist_1_link_minus_iyy_wrist_1_link_plus_iyy_wrist_2_link_plus_2_d5_mz_wrist_2_link_plus_d5sq_m_wrist_2_link_plus_d5sq_m_wrist_3_link` = ixx_wrist_1_link - iyy_wrist_1_link + iyy_wrist_2_link + 2*d5*mz_wrist_2_link + d5^2*m_wrist_2_link + d5^2*m_wrist_3_link
+/// - `izz_wrist_1_link_plus_iyy_wrist_2_link_plus_2_d5_mz_wrist_2_link_plus_d5sq_m_wrist_2_link_plus_d5sq_m_wrist_3_link` = izz_wrist_1_link + iyy_wrist_2_link + 2*d5*mz_wrist_2_link + d5^2*m_wrist_2_link + d5^2*m_wrist_3_link
+/// - `ixy_wrist_1_link` = ixy_wrist_1_link
+/// - `ixz_wrist_1_link` = ixz_wrist_1_link
+/// - `iyz_wrist_1_link` = iyz_wrist_1_link
+/// - `mx_wrist_1_link` = mx_wrist_1_link
+/// - `my_wrist_1_link_minus_mz_wrist_2_link_minus_d5_m_wrist_2_link_minus_d5_m_wrist_3_link` = my_wrist_1_link - mz_wrist_2_link - d5*m_wrist_2_link - d5*m_wrist_3_link
+/// - `ixx_wrist_2_link_minus_iyy_wrist_2_link_plus_iyy_wrist_3_link_plus_2_d6_mz_wrist_3_link_plus_d6sq_m_wrist_3_link` = ixx_wrist_2_link - iyy_wrist_2_link + iyy_wrist_3_link + 2*d6*mz_wrist_3_link + d6^2*m_wrist_3_link
+/// - `izz_wrist_2_link_plus_iyy_wrist_3_link_plus_2_d6_mz_wrist_3_link_plus_d6sq_m_wrist_3_link` = izz_wrist_2_link + iyy_wrist_3_link + 2*d6*mz_wrist_3_link + d6^2*m_wrist_3_link
+/// - `ixy_wrist_2_link` = ixy_wrist_2_link
+/// - `ixz_wrist_2_link` = ixz_wrist_2_link
+/// - `iyz_wrist_2_link` = iyz_wrist_2_link
+/// - `mx_wrist_2_link` = mx_wrist_2_link
+/// - `my_wrist_2_link_plus_mz_wrist_3_link_plus_d6_m_wrist_3_link` = my_wrist_2_link + mz_wrist_3_link + d6*m_wrist_3_link
+/// - `ixx_wrist_3_link_minus_iyy_wrist_3_link` = ixx_wrist_3_link - iyy_wrist_3_link
+/// - `izz_wrist_3_link` = izz_wrist_3_link
+/// - `ixy_wrist_3_link` = ixy_wrist_3_link
+/// - `ixz_wrist_3_link` = ixz_wrist_3_link
+/// - `iyz_wrist_3_link` = iyz_wrist_3_link
+/// - `mx_wrist_3_link` = mx_wrist_3_link
+/// - `my_wrist_3_link` = my_wrist_3_link
+///
+/// Cost: 0 add, 0 mul, 0 div, 0 trig, 0 sqrt.
+pub fn base_parameter_values(_p: &Params) -> [Real; NB] {
+    [
+        2.1327493394649246,
+        -1.3929342791666668,
+        1.4080416791666668,
+        0.0,
+        0.349300285625,
+        0.0,
+        -3.88977,
+        0.0,
+        -0.567879137259375,
+        0.571974137259375,
+        0.0,
+        0.12652256366625,
+        0.0,
+        -1.594451775,
+        0.0,
+        0.014348980714983332,
+        0.016543180714983334,
+        0.0,
+        0.0,
+        -0.000035853228,
+        0.0,
+        -0.150887345,
+        0.0016432000421732335,
+        0.003837400042173234,
+        0.0,
+        0.0,
+        0.000035853228,
+        0.0,
+        0.0351648539,
+        0.0,
+        0.0001321171875,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+    ]
+}
+/// The base regressor Y_b (NA × NB): τ = Y_b · [`base_parameter_values`]`(p)` =
+/// [`inverse_dynamics`], the forces linear in the base parameters, for identification
+/// (Y_b = Sᵀ Y(q, q̇, q̈) with q̇ = S q̇_a, q̈ = S q̈_a + Ṡq̇_a; the columns of
+/// [`BASE_PARAMETERS`]).
+///
+/// Cost: 1075 add, 1569 mul, 0 div, 6 trig, 0 sqrt.
+pub fn regressor(
+    _p: &Params,
+    q: &[Real; N],
+    qd_a: &[Real; NA],
+    qdd_a: &[Real; NA],
+) -> Result<[[Real; NB]; NA], ModelError> {
+    if !::model_kernel::all_finite(q) | !::model_kernel::all_finite(qd_a)
+        | !::model_kernel::all_finite(qdd_a)
+    {
+        return Err(ModelError::NonFinite);
+    }
+    let [q1, q2, q3, q4, q5, q6] = *q;
+    let [q1_dot, q2_dot, q3_dot, q4_dot, q5_dot, q6_dot] = *qd_a;
+    let [q1_ddot, q2_ddot, q3_ddot, q4_ddot, q5_ddot, q6_ddot] = *qdd_a;
+    let ([s_q1, s_q2, s_q3, s_q4, s_q5, s_q6], [c_q1, c_q2, c_q3, c_q4, c_q5, c_q6]) = ::model_kernel::sincos([
+        q1,
+        q2,
+        q3,
+        q4,
+        q5,
+        q6,
+    ]);
+    let t0 = q1_dot * q1_dot;
+    let t1 = -0.425 * c_q1 * c_q2;
+    let t2 = c_q1 * c_q2 * c_q3 - c_q1 * s_q2 * s_q3;
+    let t3 = -c_q1 * c_q2 * s_q3 - c_q1 * c_q3 * s_q2;
+    let t4 = c_q2 * s_q3 + c_q3 * s_q2;
+    let t5 = c_q2 * c_q3 - s_q2 * s_q3;
+    let t6 = -0.39225 * c_q1 * c_q2 * c_q3;
+    let t7 = 0.39225 * c_q1 * s_q2 * s_q3;
+    let t8 = 0.10915 * s_q1;
+    let t9 = 0.10915 * c_q1;
+    let t10 = s_q4 * t3;
+    let t11 = t10 + c_q4 * t2;
+    let t12 = c_q4 * t3;
+    let t13 = t12 - s_q4 * t2;
+    let t14 = s_q4 * t5;
+    let t15 = c_q4 * t4 + t14;
+    let t16 = c_q4 * t5;
+    let t17 = t16 - s_q4 * t4;
+    let t18 = 0.09465 * s_q4 * t2;
+    let t19 = -0.09465 * c_q4 * t3;
+    let t20 = -c_q4 * t5;
+    let t21 = s_q4 * t4 + t20;
+    let t22 = c_q5 * s_q1 - s_q5 * t11;
+    let t23 = c_q1 * c_q5;
+    let t24 = s_q6 * t17 + c_q5 * c_q6 * t15;
+    let t25 = c_q6 * t17 - c_q5 * s_q6 * t15;
+    let t26 = c_q1 * c_q1;
+    let t27 = s_q1 * s_q1;
+    let t28 = s_q2 * s_q2;
+    let t29 = c_q2 * c_q2;
+    let t30 = 0.425 * c_q2 * s_q1;
+    let t31 = s_q1 * s_q2 * s_q3 - c_q2 * c_q3 * s_q1;
+    let t32 = c_q2 * s_q1 * s_q3 + c_q3 * s_q1 * s_q2;
+    let t33 = -0.39225 * s_q1 * s_q2 * s_q3;
+    let t34 = 0.39225 * c_q2 * c_q3 * s_q1;
+    let t35 = c_q4 * t32;
+    let t36 = s_q4 * t31;
+    let t37 = c_q4 * t31;
+    let t38 = s_q4 * t32 + t37;
+    let t39 = -s_q4 * t31;
+    let t40 = -0.09465 * c_q4 * t32;
+    let t41 = 0.09465 * s_q4 * t31;
+    let t42 = -0.0823 * s_q5 * t38;
+    let t43 = c_q2 * c_q3 * s_q1 - s_q1 * s_q2 * s_q3;
+    let t44 = -c_q2 * s_q1 * s_q3 - c_q3 * s_q1 * s_q2;
+    let t45 = s_q4 * t44;
+    let t46 = t45 + c_q4 * t43;
+    let t47 = c_q4 * t44;
+    let t48 = s_q4 * t43;
+    let t49 = t47 - s_q4 * t43;
+    let t50 = -c_q4 * t3;
+    let t51 = t50 + s_q4 * t2;
+    let t52 = -c_q4 * t44;
+    let t53 = t48 + t52;
+    let t54 = s_q1 * s_q5 + c_q5 * t11;
+    let t55 = -c_q1 * s_q5;
+    let t56 = t55 + c_q5 * t46;
+    let t57 = -c_q1 * c_q5 - s_q5 * t46;
+    let t58 = s_q6 * t13 + c_q6 * t54;
+    let t59 = c_q6 * t13 - s_q6 * t54;
+    let t60 = s_q6 * t49 + c_q6 * t56;
+    let t61 = c_q6 * t49 - s_q6 * t56;
+    let t62 = 0.425 * c_q1 * s_q2;
+    let t63 = 0.425 * s_q1 * s_q2;
+    let t64 = c_q1 * s_q2 * s_q3 - c_q1 * c_q2 * c_q3;
+    let t65 = 0.39225 * c_q1 * c_q2 * s_q3;
+    let t66 = 0.39225 * c_q1 * c_q3 * s_q2;
+    let t67 = c_q4 * t64;
+    let t68 = 0.39225 * c_q2 * s_q1 * s_q3;
+    let t69 = 0.39225 * c_q3 * s_q1 * s_q2;
+    let t70 = t12 + s_q4 * t64;
+    let t71 = -s_q4 * t3;
+    let t72 = -0.09465 * c_q4 * t64;
+    let t73 = 0.09465 * s_q4 * t3;
+    let t74 = t36 + t47;
+    let t75 = -s_q4 * t44;
+    let t76 = -0.09465 * c_q4 * t31;
+    let t77 = 0.09465 * s_q4 * t44;
+    let t78 = -0.0823 * s_q5 * t70;
+    let t79 = -0.0823 * s_q5 * t74;
+    let t80 = t71 - c_q4 * t2;
+    let t81 = t75 - c_q4 * t43;
+    let t82 = -s_q1 * s_q5 - c_q5 * t11;
+    let t83 = c_q1 * s_q5 - c_q5 * t46;
+    let t84 = -0.425 * c_q2;
+    let t85 = -c_q2 * s_q3 - c_q3 * s_q2;
+    let t86 = 0.39225 * s_q2 * s_q3;
+    let t87 = -0.39225 * c_q2 * c_q3;
+    let t88 = c_q4 * t85;
+    let t89 = t16 + s_q4 * t85;
+    let t90 = -s_q4 * t5;
+    let t91 = -0.09465 * c_q4 * t85;
+    let t92 = 0.09465 * s_q4 * t5;
+    let t93 = -0.0823 * s_q5 * t89;
+    let t94 = t90 - c_q4 * t4;
+    let t95 = -0.425 * s_q1 * s_q2;
+    let t96 = -0.10915 * s_q1;
+    let t97 = 0.425 * c_q1 * c_q2;
+    let t98 = c_q1 * c_q2 * s_q3 + c_q1 * c_q3 * s_q2;
+    let t99 = -0.39225 * c_q1 * s_q2 * s_q3;
+    let t100 = 0.39225 * c_q1 * c_q2 * c_q3;
+    let t101 = -0.09465 * c_q4 * t98;
+    let t102 = 0.09465 * s_q4 * t64;
+    let t103 = -0.0823 * s_q5 * (s_q4 * t98 + t67);
+    let t104 = t14 - c_q4 * t85;
+    let t105 = -0.39225 * c_q2 * s_q1 * s_q3;
+    let t106 = -0.39225 * c_q3 * s_q1 * s_q2;
+    let t107 = -0.09465 * c_q4 * t43;
+    let t108 = 0.09465 * s_q4 * t32;
+    let t109 = -0.0823 * s_q5 * (t35 + t48);
+    let t110 = -c_q4 * t31;
+    let t111 = t110 - s_q4 * t32;
+    let t112 = t55 - c_q5 * t38;
+    let t113 = t10 - c_q4 * t64;
+    let t114 = t45 + t110;
+    let t115 = t50 - s_q4 * t64;
+    let t116 = 0.09465 * c_q4 * t3;
+    let t117 = t39 + t52;
+    let t118 = 0.09465 * c_q4 * t44;
+    let t119 = 0.425 * s_q2;
+    let t120 = s_q2 * s_q3 - c_q2 * c_q3;
+    let t121 = 0.39225 * c_q2 * s_q3;
+    let t122 = 0.39225 * c_q3 * s_q2;
+    let t123 = -0.09465 * c_q4 * t120;
+    let t124 = 0.09465 * s_q4 * t85;
+    let t125 = -0.0823 * s_q5 * (t88 + s_q4 * t120);
+    let t126 = t20 - s_q4 * t85;
+    let t127 = 0.09465 * c_q4 * t5;
+    let t128 = 0.0823 * c_q5 * s_q1 + t6 + (t7 + (t8 + t1)) + (t18 + t19)
+        - 0.0823 * s_q5 * t11;
+    let t129 = t42 + (t40 + (0.0823 * c_q1 * c_q5 + t33) + (t34 + (t9 + t30) + t41));
+    let t130 = t78 + (t66 + (t62 + t65) + (t72 + t73));
+    let t131 = t78 + (t73 + (t65 + t66 + t72));
+    let t132 = t73 + 0.09465 * c_q4 * t2 - 0.0823 * s_q5 * t13;
+    let t133 = t79 + (t69 + (t63 + t68) + (t76 + t77));
+    let t134 = t79 + (t77 + (t68 + t69 + t76));
+    let t135 = t77 + 0.09465 * c_q4 * t43 - 0.0823 * s_q5 * t49;
+    let t136 = t93 + (t87 + (t84 + t86) + (t91 + t92));
+    let t137 = t93 + (t92 + (t86 + t87 + t91));
+    let t138 = 0.09465 * c_q4 * t4 + t92 - 0.0823 * s_q5 * t17;
+    let t139 = t109 + (t106 + t108 + (t95 + t105 + t107));
+    let t140 = t107 + (t108 + (t105 + t106)) + t109;
+    let t141 = t108 + 0.09465 * c_q4 * t31 - 0.0823 * s_q5 * (t35 + t39);
+    let t142 = t102 + (t101 + (t99 + t100)) + t103;
+    let t143 = t102 + t116 - 0.0823 * s_q5 * (t67 + t71);
+    let t144 = q3_dot * t142;
+    let t145 = q4_dot * t143;
+    let t146 = -0.0823 * q5_dot * c_q5 * t70;
+    let t147 = t41 + (t40 + (t33 + t34)) + t42;
+    let t148 = t41 + t118 - 0.0823 * s_q5 * (t37 + t75);
+    let t149 = q3_dot * t147;
+    let t150 = q4_dot * t148;
+    let t151 = -0.0823 * q5_dot * c_q5 * t74;
+    let t152 = t125 + (t124 + (t121 + t122 + t123));
+    let t153 = t124 + t127 - 0.0823 * s_q5 * (t88 + t90);
+    let t154 = q3_dot * t152;
+    let t155 = q4_dot * t153;
+    let t156 = -0.0823 * q5_dot * c_q5 * t89;
+    let t157 = q2_dot * s_q1;
+    let t158 = -q2_dot * c_q1;
+    let t159 = q2_ddot * s_q1;
+    let t160 = t159 + q1_dot * q2_dot * c_q1;
+    let t161 = -q2_ddot * c_q1;
+    let t162 = t161 + q1_dot * q2_dot * s_q1;
+    let t163 = q3_dot * s_q1;
+    let t164 = -q3_dot * c_q1;
+    let t165 = q3_dot * c_q1;
+    let t166 = q3_ddot * s_q1;
+    let t167 = -q3_ddot * c_q1;
+    let t168 = q4_dot * s_q1;
+    let t169 = -q4_dot * c_q1;
+    let t170 = q4_dot * c_q1;
+    let t171 = q4_ddot * s_q1;
+    let t172 = -q4_ddot * c_q1;
+    let t173 = q5_dot * t51;
+    let t174 = q5_dot * t53;
+    let t175 = q5_dot * t21;
+    let t176 = q1_dot + t175;
+    let t177 = q5_ddot * t51;
+    let t178 = q5_ddot * t53;
+    let t179 = q5_ddot * t21;
+    let t180 = q1_ddot * s_q2;
+    let t181 = q1_ddot * c_q2;
+    let t182 = q2_dot * t26 + q2_dot * t27;
+    let t183 = c_q1 * c_q2 * t160;
+    let t184 = c_q2 * s_q1 * t162;
+    let t185 = t184 + (t180 + t183);
+    let t186 = s_q1 * t160;
+    let t187 = -c_q1 * t162;
+    let t188 = t186 + t187;
+    let t189 = -c_q1 * s_q2 * t160;
+    let t190 = -s_q1 * s_q2 * t162;
+    let t191 = t181 + t189 + (t190 - q1_dot * s_q2 * t182);
+    let t192 = t180 + t183 + (t184 + q1_dot * c_q2 * t182);
+    let t193 = t0 * t28 - t0 * t29;
+    let t194 = t182 * t182;
+    let t195 = t194 - t0 * t28;
+    let t196 = t187 + (t0 * c_q2 * s_q2 + t186);
+    let t197 = t180 + t183 + (t184 - q1_dot * c_q2 * t182);
+    let t198 = t0 * t29 - t194;
+    let t199 = t187 + (t186 - t0 * c_q2 * s_q2);
+    let t200 = t181 + t189 + (t190 + q1_dot * s_q2 * t182);
+    let t201 = q2_dot * c_q1;
+    let t202 = t157 + t163;
+    let t203 = t158 + t164;
+    let t204 = t159 + t166 + q1_dot * (t165 + t201);
+    let t205 = t161 + t167 + q1_dot * t202;
+    let t206 = t203 * t43 + (q1_dot * t4 + t202 * t2);
+    let t207 = s_q1 * t202 - c_q1 * t203;
+    let t208 = t2 * t204;
+    let t209 = t43 * t205;
+    let t210 = q1_ddot * t4;
+    let t211 = t209 + (t210 + t208);
+    let t212 = t203 * t44 + (q1_dot * t5 + t202 * t3);
+    let t213 = s_q1 * (t2 * t211 + t3 * t207 * t206 - s_q1 * t206 * t212)
+        - c_q1 * (c_q1 * t206 * t212 + (t43 * t211 + t44 * t207 * t206));
+    let t214 = s_q1 * t204;
+    let t215 = -c_q1 * t205;
+    let t216 = t214 + t215;
+    let t217 = s_q1 * (s_q1 * t216 + t2 * t207 * t212 - t3 * t207 * t206)
+        - c_q1 * (t43 * t207 * t212 - c_q1 * t216 - t44 * t207 * t206);
+    let t218 = t3 * t204;
+    let t219 = t44 * t205;
+    let t220 = q1_ddot * t5;
+    let t221 = t219 + (t220 + t218) - t207 * t206;
+    let t222 = t209 + (t210 + t208) + t207 * t212;
+    let t223 = t206 * t206;
+    let t224 = t212 * t212;
+    let t225 = t223 - t224;
+    let t226 = s_q1 * (s_q1 * t225 + (t2 * t221 + t3 * t222))
+        - c_q1 * (t43 * t221 + t44 * t222 - c_q1 * t225);
+    let t227 = t207 * t207;
+    let t228 = t227 - t223;
+    let t229 = t214 + t215 + t206 * t212;
+    let t230 = t209 + (t210 + t208) - t207 * t212;
+    let t231 = s_q1 * (t3 * t228 + (t2 * t229 + s_q1 * t230))
+        - c_q1 * (t44 * t228 + (t43 * t229 - c_q1 * t230));
+    let t232 = t224 - t227;
+    let t233 = t214 + t215 - t206 * t212;
+    let t234 = t219 + (t220 + t218) + t207 * t206;
+    let t235 = s_q1 * (t3 * t233 + (t2 * t232 + s_q1 * t234))
+        - c_q1 * (t44 * t233 + (t43 * t232 - c_q1 * t234));
+    let t236 = q2_dot * (0.425 * q2_dot * c_q1 * c_q2 - 0.425 * q1_dot * s_q1 * s_q2)
+        + (0.425 * q1_ddot * c_q2 * s_q1 + 0.425 * q2_ddot * c_q1 * s_q2
+            + q1_dot * (0.425 * q1_dot * c_q1 * c_q2 - 0.425 * q2_dot * s_q1 * s_q2));
+    let t237 = q2_dot * (0.425 * q1_dot * c_q1 * s_q2 + 0.425 * q2_dot * c_q2 * s_q1)
+        + (0.425 * q2_ddot * s_q1 * s_q2 - 0.425 * q1_ddot * c_q1 * c_q2
+            + q1_dot * (0.425 * q1_dot * c_q2 * s_q1 + 0.425 * q2_dot * c_q1 * s_q2));
+    let t238 = t4 * t203 - q1_dot * t43;
+    let t239 = q1_dot * t2 - t4 * t202;
+    let t240 = t202 * t43 - t203 * t2;
+    let t241 = t4 * t205 - q1_ddot * t43 + t203 * t240 - q1_dot * t239;
+    let t242 = q1_dot * t238 + (q1_ddot * t2 - t4 * t204 - t202 * t240);
+    let t243 = 0.425 * q2_dot * q2_dot * s_q2 + (9.81 - 0.425 * q2_ddot * c_q2);
+    let t244 = s_q1 * (t243 * t43 - t4 * t237);
+    let t245 = -c_q1 * (t4 * t236 - t243 * t2);
+    let t246 = t203 * t5 - q1_dot * t44;
+    let t247 = q1_dot * t3 - t202 * t5;
+    let t248 = t202 * t44 - t203 * t3;
+    let t249 = t5 * t205 - q1_ddot * t44 + t203 * t248 - q1_dot * t247;
+    let t250 = q1_dot * t246 + (q1_ddot * t3 - t5 * t204 - t202 * t248);
+    let t251 = s_q1 * (t243 * t44 - t5 * t237);
+    let t252 = -c_q1 * (t5 * t236 - t243 * t3);
+    let t253 = t168 + (t157 + t163);
+    let t254 = t169 + (t158 + t164);
+    let t255 = t171 + (t159 + t166) + q1_dot * (t201 + (t165 + t170));
+    let t256 = t172 + (t161 + t167) + q1_dot * t253;
+    let t257 = t254 * t46 + (q1_dot * t15 + t253 * t11);
+    let t258 = s_q1 * t253 - c_q1 * t254;
+    let t259 = t255 * t11;
+    let t260 = t256 * t46;
+    let t261 = q1_ddot * t15;
+    let t262 = t260 + (t261 + t259);
+    let t263 = t254 * t49 + (q1_dot * t17 + t253 * t13);
+    let t264 = s_q1 * (t11 * t262 + t258 * t13 * t257 - s_q1 * t257 * t263)
+        - c_q1 * (c_q1 * t257 * t263 + (t46 * t262 + t258 * t49 * t257));
+    let t265 = s_q1 * t255;
+    let t266 = -c_q1 * t256;
+    let t267 = t265 + t266;
+    let t268 = s_q1 * (s_q1 * t267 + t258 * t11 * t263 - t258 * t13 * t257)
+        - c_q1 * (t258 * t46 * t263 - c_q1 * t267 - t258 * t49 * t257);
+    let t269 = t255 * t13;
+    let t270 = t256 * t49;
+    let t271 = q1_ddot * t17;
+    let t272 = t270 + (t271 + t269) - t258 * t257;
+    let t273 = t260 + (t261 + t259) + t258 * t263;
+    let t274 = t257 * t257;
+    let t275 = t263 * t263;
+    let t276 = t274 - t275;
+    let t277 = s_q1 * (s_q1 * t276 + (t11 * t272 + t13 * t273))
+        - c_q1 * (t46 * t272 + t49 * t273 - c_q1 * t276);
+    let t278 = t258 * t258;
+    let t279 = t278 - t274;
+    let t280 = t265 + t266 + t257 * t263;
+    let t281 = t260 + (t261 + t259) - t258 * t263;
+    let t282 = s_q1 * (t13 * t279 + (t11 * t280 + s_q1 * t281))
+        - c_q1 * (t49 * t279 + (t46 * t280 - c_q1 * t281));
+    let t283 = t275 - t278;
+    let t284 = t265 + t266 - t257 * t263;
+    let t285 = t270 + (t271 + t269) + t258 * t257;
+    let t286 = s_q1 * (t13 * t284 + (t11 * t283 + s_q1 * t285))
+        - c_q1 * (t49 * t284 + (t46 * t283 - c_q1 * t285));
+    let t287 = t8 + t1 + (t6 + t7);
+    let t288 = t9 + t30 + (t33 + t34);
+    let t289 = t66 + (t62 + t65);
+    let t290 = t69 + (t63 + t68);
+    let t291 = t106 + (t95 + t105);
+    let t292 = -0.39225 * q3_dot * t64;
+    let t293 = q3_dot * (t292 - 0.39225 * q1_dot * t32 - 0.39225 * q2_dot * t64)
+        + (q2_ddot * t289 + (q1_ddot * t288 - 0.39225 * q3_ddot * t3))
+        + (q2_dot * (q2_dot * (t100 + (t97 + t99)) + (t292 + q1_dot * t291))
+            + q1_dot
+                * (q1_dot * (t96 + t97 + (t99 + t100))
+                    + (q2_dot * t291 - 0.39225 * q3_dot * t32)));
+    let t294 = -0.39225 * q3_dot * t31;
+    let t295 = q3_dot * (t294 - 0.39225 * q1_dot * t3 - 0.39225 * q2_dot * t31)
+        + (q2_ddot * t290 + (q1_ddot * t287 - 0.39225 * q3_ddot * t44))
+        + (q2_dot * (q2_dot * (t34 + (t30 + t33)) + (t294 + q1_dot * t289))
+            + q1_dot * (q2_dot * t289 + (q1_dot * t288 - 0.39225 * q3_dot * t3)));
+    let t296 = t254 * t15 - q1_dot * t46;
+    let t297 = q1_dot * t11 - t253 * t15;
+    let t298 = t253 * t46 - t254 * t11;
+    let t299 = t15 * t256 - q1_ddot * t46 + t254 * t298 - q1_dot * t297;
+    let t300 = q1_dot * t296 + (q1_ddot * t11 - t15 * t255 - t253 * t298);
+    let t301 = t87 + (t84 + t86);
+    let t302 = -0.39225 * q3_dot * t85;
+    let t303 = q2_dot * (t302 + q2_dot * (t122 + (t119 + t121)))
+        + (q3_dot * (t302 - 0.39225 * q2_dot * t85)
+            + (q2_ddot * t301 + (9.81 - 0.39225 * q3_ddot * t5)));
+    let t304 = t255 * t46 - t256 * t11 + t253 * t297 - t254 * t296;
+    let t305 = s_q1 * (t46 * t303 - t15 * t295);
+    let t306 = -c_q1 * (t15 * t293 - t11 * t303);
+    let t307 = t254 * t17 - q1_dot * t49;
+    let t308 = q1_dot * t13 - t253 * t17;
+    let t309 = t253 * t49 - t254 * t13;
+    let t310 = t17 * t256 - q1_ddot * t49 + t254 * t309 - q1_dot * t308;
+    let t311 = q1_dot * t307 + (q1_ddot * t13 - t17 * t255 - t253 * t309);
+    let t312 = t255 * t49 - t256 * t13 + t253 * t308 - t254 * t307;
+    let t313 = s_q1 * (t49 * t303 - t17 * t295);
+    let t314 = -c_q1 * (t17 * t293 - t13 * t303);
+    let t315 = t168 + (t157 + t163) + t173;
+    let t316 = t169 + (t158 + t164) + t174;
+    let t317 = q5_dot * (t36 - c_q4 * t32);
+    let t318 = q3_dot * q5_dot * t113 + (t171 + (t159 + t166) + t177)
+        + (q4_dot * q5_dot * t11 + q2_dot * q5_dot * t113
+            + q1_dot * (t201 + (t165 + t170) + t317));
+    let t319 = q3_dot * q5_dot * t114 + (t172 + (t161 + t167) + t178)
+        + (q4_dot * q5_dot * t46 + q2_dot * q5_dot * t114 + q1_dot * t315);
+    let t320 = q4_dot * q5_dot * t15 + q2_dot * q5_dot * t104
+        + (q3_dot * q5_dot * t104 + (q1_ddot + t179));
+    let t321 = t56 * t316 + (c_q5 * t15 * t176 + t54 * t315);
+    let t322 = t57 * t316 + (t22 * t315 - s_q5 * t15 * t176);
+    let t323 = t53 * t316 + (t21 * t176 + t51 * t315);
+    let t324 = t54 * t318;
+    let t325 = t56 * t319;
+    let t326 = c_q5 * t15 * t320;
+    let t327 = t325 + (t326 + t324);
+    let t328 = -t21 * t321 * t322 - s_q5 * t15 * t321 * t323 + c_q5 * t15 * t327;
+    let t329 = t22 * t321 * t323 - t51 * t321 * t322 + t54 * t327;
+    let t330 = t57 * t321 * t323 - t53 * t321 * t322 + t56 * t327;
+    let t331 = s_q1 * t329 - c_q1 * t330;
+    let t332 = t51 * t318;
+    let t333 = t53 * t319;
+    let t334 = t21 * t320;
+    let t335 = t333 + (t334 + t332);
+    let t336 = c_q5 * t15 * t322 * t323 + s_q5 * t15 * t321 * t323 + t21 * t335;
+    let t337 = t54 * t322 * t323 - t22 * t321 * t323 + t51 * t335;
+    let t338 = t56 * t322 * t323 - t57 * t321 * t323 + t53 * t335;
+    let t339 = s_q1 * t337 - c_q1 * t338;
+    let t340 = t22 * t318;
+    let t341 = t57 * t319;
+    let t342 = -s_q5 * t15 * t320;
+    let t343 = t321 * t321;
+    let t344 = t322 * t322;
+    let t345 = t343 - t344;
+    let t346 = t342 + t340 + (t341 - t321 * t323);
+    let t347 = t326 + t324 + (t325 + t322 * t323);
+    let t348 = c_q5 * t15 * t346 + (t21 * t345 - s_q5 * t15 * t347);
+    let t349 = t54 * t346 + (t22 * t347 + t51 * t345);
+    let t350 = t56 * t346 + (t53 * t345 + t57 * t347);
+    let t351 = s_q1 * t349 - c_q1 * t350;
+    let t352 = t323 * t323;
+    let t353 = t352 - t343;
+    let t354 = t334 + t332 + (t333 + t321 * t322);
+    let t355 = t326 + t324 + (t325 - t322 * t323);
+    let t356 = t21 * t355 + (c_q5 * t15 * t354 - s_q5 * t15 * t353);
+    let t357 = t51 * t355 + (t22 * t353 + t54 * t354);
+    let t358 = t53 * t355 + (t56 * t354 + t57 * t353);
+    let t359 = s_q1 * t357 - c_q1 * t358;
+    let t360 = t344 - t352;
+    let t361 = t334 + t332 + (t333 - t321 * t322);
+    let t362 = t342 + t340 + (t341 + t321 * t323);
+    let t363 = t21 * t362 + c_q5 * t15 * t360 - s_q5 * t15 * t361;
+    let t364 = t22 * t361 + (t51 * t362 + t54 * t360);
+    let t365 = t57 * t361 + (t53 * t362 + t56 * t360);
+    let t366 = s_q1 * t364 - c_q1 * t365;
+    let t367 = t8 + t1 + (t6 + t7) + (t18 + t19);
+    let t368 = t9 + t30 + t40 + (t33 + t34 + t41);
+    let t369 = t66 + (t62 + t65) + (t72 + t73);
+    let t370 = t69 + (t63 + t68) + (t76 + t77);
+    let t371 = t73 + (t65 + t66 + t72);
+    let t372 = t77 + (t68 + t69 + t76);
+    let t373 = t106 + t108 + (t95 + t105 + t107);
+    let t374 = t107 + (t108 + (t105 + t106));
+    let t375 = t102 + (t101 + (t99 + t100));
+    let t376 = q3_dot * t375;
+    let t377 = -0.09465 * q4_dot * t115;
+    let t378 = q1_ddot * t368 - 0.09465 * q4_ddot * t80
+        + (q2_ddot * t369 + q3_ddot * t371)
+        + q2_dot
+            * (t376 + t377
+                + (q1_dot * t373 + q2_dot * (t100 + t101 + (t97 + t99 + t102))))
+        + (q1_dot
+            * (q3_dot * t374 - 0.09465 * q4_dot * t111
+                + (q2_dot * t373 + q1_dot * (t96 + t97 + t101 + (t99 + t100 + t102))))
+            + (q3_dot * (t376 + t377 + (q1_dot * t374 + q2_dot * t375))
+                + q4_dot
+                    * (-0.09465 * q4_dot * t51 - 0.09465 * q1_dot * t111
+                        + (-0.09465 * q2_dot * t115 - 0.09465 * q3_dot * t115))));
+    let t379 = t41 + (t40 + (t33 + t34));
+    let t380 = q3_dot * t379;
+    let t381 = -0.09465 * q4_dot * t117;
+    let t382 = q3_dot * (t380 + t381 + (q2_dot * t379 + q1_dot * t371))
+        + q1_dot
+            * (q1_dot * t368 - 0.09465 * q4_dot * t80 + (q2_dot * t369 + q3_dot * t371))
+        + (q2_dot
+            * (t380 + t381 + (q1_dot * t369 + q2_dot * (t34 + t40 + (t30 + t33 + t41))))
+            + (q4_dot
+                * (-0.09465 * q1_dot * t80 - 0.09465 * q4_dot * t53
+                    + (-0.09465 * q2_dot * t117 - 0.09465 * q3_dot * t117))
+                + (q1_ddot * t367 - 0.09465 * q4_ddot * t81
+                    + (q2_ddot * t370 + q3_ddot * t372))));
+    let t383 = c_q5 * t15 * t316 - t176 * t56;
+    let t384 = t176 * t54 - c_q5 * t15 * t315;
+    let t385 = t56 * t315 - t54 * t316;
+    let t386 = -t56 * t320 - t176 * t384 + (t316 * t385 + c_q5 * t15 * t319);
+    let t387 = t54 * t320 + t176 * t383 + (-t315 * t385 - c_q5 * t15 * t318);
+    let t388 = t54 * t382;
+    let t389 = -t56 * t378;
+    let t390 = t87 + (t84 + t86) + (t91 + t92);
+    let t391 = t92 + (t86 + t87 + t91);
+    let t392 = t124 + (t121 + t122 + t123);
+    let t393 = q3_dot * t392;
+    let t394 = -0.09465 * q4_dot * t126;
+    let t395 = q4_dot
+        * (-0.09465 * q4_dot * t21 - 0.09465 * q2_dot * t126 - 0.09465 * q3_dot * t126)
+        + (9.81 - 0.09465 * q4_ddot * t94 + (q2_ddot * t390 + q3_ddot * t391))
+        + (q3_dot * (q2_dot * t392 + (t394 + t393))
+            + q2_dot
+                * (q2_dot * (t122 + (t119 + t121) + (t123 + t124)) + (t394 + t393)));
+    let t396 = t315 * t384 - t316 * t383 + (t56 * t318 - t54 * t319);
+    let t397 = t56 * t395 - c_q5 * t15 * t382;
+    let t398 = c_q5 * t15 * t378 - t54 * t395;
+    let t399 = s_q1 * t397;
+    let t400 = -c_q1 * t398;
+    let t401 = -t176 * t57 - s_q5 * t15 * t316;
+    let t402 = t176 * t22 + s_q5 * t15 * t315;
+    let t403 = t57 * t315 - t22 * t316;
+    let t404 = -t57 * t320 - t176 * t402 + (t316 * t403 - s_q5 * t15 * t319);
+    let t405 = t22 * t320 + t176 * t401 + (s_q5 * t15 * t318 - t315 * t403);
+    let t406 = t22 * t382;
+    let t407 = -t57 * t378;
+    let t408 = t315 * t402 - t316 * t401 + (t57 * t318 - t22 * t319);
+    let t409 = t57 * t395 + s_q5 * t15 * t382;
+    let t410 = -t22 * t395 - s_q5 * t15 * t378;
+    let t411 = s_q1 * t409;
+    let t412 = -c_q1 * t410;
+    let t413 = t168 + (t157 + t163) + t173 + q6_dot * t22;
+    let t414 = t169 + (t158 + t164) + t174 + q6_dot * t57;
+    let t415 = q1_dot + t175 - q6_dot * s_q5 * t15;
+    let t416 = q5_dot * t113 - q6_dot * s_q5 * t70;
+    let t417 = t171 + (t159 + t166) + t177 + q2_dot * t416
+        + (q3_dot * t416 + q6_ddot * t22)
+        + (q5_dot * q6_dot * t82 + q4_dot * (q5_dot * t11 - q6_dot * s_q5 * t13)
+            + q1_dot * (t201 + (t165 + t170) + t317 + q6_dot * (t23 - s_q5 * t38)));
+    let t418 = q5_dot * t114 - q6_dot * s_q5 * t74;
+    let t419 = t172 + (t161 + t167) + t178 + q2_dot * t418
+        + (q3_dot * t418 + q6_ddot * t57)
+        + (q5_dot * q6_dot * t83 + q4_dot * (q5_dot * t46 - q6_dot * s_q5 * t49)
+            + q1_dot * t413);
+    let t420 = q5_dot * t104 - q6_dot * s_q5 * t89;
+    let t421 = q2_dot * t420 + q3_dot * t420
+        + (q4_dot * (q5_dot * t15 - q6_dot * s_q5 * t17)
+            + (q1_ddot + t179 + (-q6_ddot * s_q5 * t15 - q5_dot * q6_dot * c_q5 * t15)));
+    let t422 = t60 * t414 + (t24 * t415 + t58 * t413);
+    let t423 = t61 * t414 + (t25 * t415 + t59 * t413);
+    let t424 = t57 * t414 + (t22 * t413 - s_q5 * t15 * t415);
+    let t425 = t58 * t417;
+    let t426 = t60 * t419;
+    let t427 = t24 * t421;
+    let t428 = t426 + (t427 + t425);
+    let t429 = t25 * t422 * t424 + s_q5 * t15 * t422 * t423 + t24 * t428;
+    let t430 = t59 * t422 * t424 - t22 * t422 * t423 + t58 * t428;
+    let t431 = t61 * t422 * t424 - t57 * t422 * t423 + t60 * t428;
+    let t432 = s_q1 * t430 - c_q1 * t431;
+    let t433 = t22 * t417;
+    let t434 = t57 * t419;
+    let t435 = -s_q5 * t15 * t421;
+    let t436 = t434 + (t435 + t433);
+    let t437 = t24 * t423 * t424 - t25 * t422 * t424 - s_q5 * t15 * t436;
+    let t438 = t58 * t423 * t424 - t59 * t422 * t424 + t22 * t436;
+    let t439 = t60 * t423 * t424 - t61 * t422 * t424 + t57 * t436;
+    let t440 = s_q1 * t438 - c_q1 * t439;
+    let t441 = t59 * t417;
+    let t442 = t61 * t419;
+    let t443 = t25 * t421;
+    let t444 = t422 * t422;
+    let t445 = t423 * t423;
+    let t446 = t444 - t445;
+    let t447 = t443 + t441 + (t442 - t422 * t424);
+    let t448 = t427 + t425 + (t426 + t423 * t424);
+    let t449 = t24 * t447 + (t25 * t448 - s_q5 * t15 * t446);
+    let t450 = t58 * t447 + (t22 * t446 + t59 * t448);
+    let t451 = t60 * t447 + (t57 * t446 + t61 * t448);
+    let t452 = s_q1 * t450 - c_q1 * t451;
+    let t453 = t424 * t424;
+    let t454 = t453 - t444;
+    let t455 = t435 + t433 + (t434 + t422 * t423);
+    let t456 = t427 + t425 + (t426 - t423 * t424);
+    let t457 = t24 * t455 + t25 * t454 - s_q5 * t15 * t456;
+    let t458 = t22 * t456 + (t58 * t455 + t59 * t454);
+    let t459 = t57 * t456 + (t60 * t455 + t61 * t454);
+    let t460 = s_q1 * t458 - c_q1 * t459;
+    let t461 = t445 - t453;
+    let t462 = t435 + t433 + (t434 - t422 * t423);
+    let t463 = t443 + t441 + (t442 + t422 * t424);
+    let t464 = t25 * t462 + (t24 * t461 - s_q5 * t15 * t463);
+    let t465 = t59 * t462 + (t22 * t463 + t58 * t461);
+    let t466 = t61 * t462 + (t57 * t463 + t60 * t461);
+    let t467 = s_q1 * t465 - c_q1 * t466;
+    let t468 = q4_dot
+        * (q2_dot * t143 + q3_dot * t143
+            + (q4_dot * (t116 - 0.09465 * s_q4 * t2 - 0.0823 * s_q5 * t80)
+                + (q1_dot * t141 - 0.0823 * q5_dot * c_q5 * t13)))
+        + q1_dot
+            * (q4_dot * t141 + 0.0823 * q5_dot * t112
+                + (q1_dot
+                    * (t103
+                        + (t101 + (t99 - 0.0823 * c_q5 * s_q1)
+                            + (t100 + (t96 + t97) + t102)))
+                    + (q2_dot * t139 + q3_dot * t140)))
+        + (q5_dot
+            * (-0.0823 * q2_dot * c_q5 * t70 - 0.0823 * q3_dot * c_q5 * t70
+                - 0.0823 * q4_dot * c_q5 * t13
+                + (0.0823 * q1_dot * t112
+                    + 0.0823 * q5_dot * (s_q5 * t11 - c_q5 * s_q1)))
+            + (q3_ddot * t131 + q4_ddot * t132
+                + (0.0823 * q5_ddot * t82 + (q1_ddot * t129 + q2_ddot * t130)))
+            + (q3_dot * (t145 + q1_dot * t140 + (q2_dot * t142 + (t146 + t144)))
+                + q2_dot
+                    * (t145 + q1_dot * t139
+                        + (q2_dot * (t103 + (t100 + t101 + (t97 + t99 + t102)))
+                            + (t146 + t144)))));
+    let t469 = q2_dot
+        * (t150 + q1_dot * t130
+            + (q2_dot * (t42 + (t34 + t40 + (t30 + t33 + t41))) + (t151 + t149)))
+        + q4_dot
+            * (q2_dot * t148 + q3_dot * t148
+                + (q4_dot * (t118 - 0.09465 * s_q4 * t43 - 0.0823 * s_q5 * t81)
+                    + (q1_dot * t132 - 0.0823 * q5_dot * c_q5 * t49)))
+        + (q5_dot
+            * (-0.0823 * q2_dot * c_q5 * t74 - 0.0823 * q3_dot * c_q5 * t74
+                - 0.0823 * q4_dot * c_q5 * t49
+                + (0.0823 * q1_dot * t82 + 0.0823 * q5_dot * (t23 + s_q5 * t46)))
+            + (q3_ddot * t134 + q4_ddot * t135
+                + (0.0823 * q5_ddot * t83 + (q1_ddot * t128 + q2_ddot * t133)))
+            + (q3_dot * (t150 + q1_dot * t131 + (q2_dot * t147 + (t151 + t149)))
+                + q1_dot
+                    * (q3_dot * t131 + q4_dot * t132
+                        + (0.0823 * q5_dot * t82 + (q1_dot * t129 + q2_dot * t130)))));
+    let t470 = t24 * t414 - t415 * t60;
+    let t471 = t415 * t58 - t24 * t413;
+    let t472 = t60 * t413 - t58 * t414;
+    let t473 = -t60 * t421 - t415 * t471 + (t24 * t419 + t414 * t472);
+    let t474 = t58 * t421 + t415 * t470 + (-t24 * t417 - t413 * t472);
+    let t475 = t58 * t469;
+    let t476 = -t60 * t468;
+    let t477 = q3_dot * (t156 + t154 + (t155 + q2_dot * t152))
+        + q2_dot
+            * (t156 + t154
+                + (t155 + q2_dot * (t125 + (t122 + (t119 + t121) + (t123 + t124)))))
+        + (q4_dot
+            * (q2_dot * t153 - 0.0823 * q5_dot * c_q5 * t17
+                + (q3_dot * t153
+                    + q4_dot * (t127 - 0.09465 * s_q4 * t4 - 0.0823 * s_q5 * t94)))
+            + (q3_ddot * t137 + q4_ddot * t138
+                + (q5_dot
+                    * (-0.0823 * q2_dot * c_q5 * t89 - 0.0823 * q3_dot * c_q5 * t89
+                        + (0.0823 * q5_dot * s_q5 * t15 - 0.0823 * q4_dot * c_q5 * t17))
+                    + (9.81 - 0.0823 * q5_ddot * c_q5 * t15 + q2_ddot * t136))));
+    let t478 = t413 * t471 - t414 * t470 + (t60 * t417 - t58 * t419);
+    let t479 = t60 * t477 - t24 * t469;
+    let t480 = t24 * t468 - t58 * t477;
+    let t481 = s_q1 * t479;
+    let t482 = -c_q1 * t480;
+    let t483 = t475 + t476;
+    let t484 = t25 * t414 - t415 * t61;
+    let t485 = t415 * t59 - t25 * t413;
+    let t486 = t61 * t413 - t59 * t414;
+    let t487 = -t61 * t421 - t415 * t485 + (t25 * t419 + t414 * t486);
+    let t488 = t59 * t421 + t415 * t484 + (-t25 * t417 - t413 * t486);
+    let t489 = t59 * t469;
+    let t490 = -t61 * t468;
+    let t491 = t413 * t485 - t414 * t484 + (t61 * t417 - t59 * t419);
+    let t492 = t61 * t477 - t25 * t469;
+    let t493 = t25 * t468 - t59 * t477;
+    let t494 = s_q1 * t492;
+    let t495 = -c_q1 * t493;
+    let t496 = t489 + t490;
+    let value = [
+        [
+            q1_ddot,
+            q1_dot * c_q2 * s_q2 * t182 + s_q2 * t185,
+            0.0,
+            c_q2 * t192 + s_q2 * t191,
+            c_q2 * t195 + s_q2 * t196,
+            c_q2 * t199 + s_q2 * t198,
+            0.0,
+            0.0,
+            t4 * t211 + t5 * t207 * t206,
+            t4 * t207 * t212 - t5 * t207 * t206,
+            t4 * t221 + t5 * t222,
+            t4 * t229 + t5 * t228,
+            t4 * t232 + t5 * t233,
+            0.425 * c_q2 * s_q1 * t241
+                + (t2 * t237 - t43 * t236 - 0.425 * c_q1 * c_q2 * t242),
+            0.425 * c_q2 * s_q1 * t249
+                + (t3 * t237 - t44 * t236 - 0.425 * c_q1 * c_q2 * t250),
+            t15 * t262 + t17 * t258 * t257,
+            t15 * t258 * t263 - t17 * t258 * t257,
+            t15 * t272 + t17 * t273,
+            t15 * t280 + t17 * t279,
+            t15 * t283 + t17 * t284,
+            t11 * t295 - t46 * t293 + (t287 * t300 + t288 * t299),
+            t13 * t295 - t49 * t293 + (t287 * t311 + t288 * t310),
+            t328,
+            t336,
+            t348,
+            t356,
+            t363,
+            t388 + t389 + (t367 * t387 + t368 * t386),
+            t406 + t407 + (t367 * t405 + t368 * t404),
+            t429,
+            t437,
+            t449,
+            t457,
+            t464,
+            t475 + t476 + (t128 * t474 + t129 * t473),
+            t489 + t490 + (t128 * t488 + t129 * t487),
+        ],
+        [
+            0.0,
+            s_q1
+                * (-t0 * c_q2 * s_q1 * s_q2 - q1_dot * c_q1 * t28 * t182
+                    + c_q1 * c_q2 * t185)
+                - c_q1
+                    * (t0 * c_q1 * c_q2 * s_q2 - q1_dot * s_q1 * t28 * t182
+                        + c_q2 * s_q1 * t185),
+            s_q1
+                * (s_q1 * t188
+                    + (q1_dot * c_q1 * t28 * t182 + q1_dot * c_q1 * t29 * t182))
+                - c_q1
+                    * (q1_dot * s_q1 * t28 * t182 + q1_dot * s_q1 * t29 * t182
+                        - c_q1 * t188),
+            s_q1 * (s_q1 * t193 + c_q1 * c_q2 * t191 - c_q1 * s_q2 * t192)
+                - c_q1 * (c_q2 * s_q1 * t191 - c_q1 * t193 - s_q1 * s_q2 * t192),
+            s_q1 * (s_q1 * t197 + (c_q1 * c_q2 * t196 - c_q1 * s_q2 * t195))
+                - c_q1 * (c_q2 * s_q1 * t196 - s_q1 * s_q2 * t195 - c_q1 * t197),
+            s_q1 * (c_q1 * c_q2 * t198 + (s_q1 * t200 - c_q1 * s_q2 * t199))
+                - c_q1 * (c_q2 * s_q1 * t198 + (-s_q1 * s_q2 * t199 - c_q1 * t200)),
+            9.81 * c_q2 * t26 + 9.81 * c_q2 * t27,
+            -9.81 * s_q2 * t26 - 9.81 * s_q2 * t27,
+            t213,
+            t217,
+            t226,
+            t231,
+            t235,
+            0.425 * c_q1 * s_q2 * t241 + 0.425 * s_q1 * s_q2 * t242
+                + (t244 + t245
+                    - 0.425 * c_q2
+                        * (t43 * t204 - t2 * t205 + (t202 * t239 - t203 * t238))),
+            0.425 * c_q1 * s_q2 * t249 + 0.425 * s_q1 * s_q2 * t250
+                + (t251 + t252
+                    - 0.425 * c_q2
+                        * (t44 * t204 - t3 * t205 + (t202 * t247 - t203 * t246))),
+            t264,
+            t268,
+            t277,
+            t282,
+            t286,
+            t301 * t304 + (t289 * t299 + t290 * t300) + (t305 + t306),
+            t301 * t312 + (t289 * t310 + t290 * t311) + (t313 + t314),
+            t331,
+            t339,
+            t351,
+            t359,
+            t366,
+            t390 * t396 + t399 + (t400 + (t369 * t386 + t370 * t387)),
+            t390 * t408 + t411 + (t412 + (t369 * t404 + t370 * t405)),
+            t432,
+            t440,
+            t452,
+            t460,
+            t467,
+            t136 * t478 + (t130 * t473 + t133 * t474) + (t481 + t482),
+            t136 * t491 + (t130 * t487 + t133 * t488) + (t494 + t495),
+        ],
+        [
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            t213,
+            t217,
+            t226,
+            t231,
+            t235,
+            t244 + t245,
+            t251 + t252,
+            t264,
+            t268,
+            t277,
+            t282,
+            t286,
+            -0.39225 * t3 * t299 - 0.39225 * t5 * t304 - 0.39225 * t44 * t300
+                + (t305 + t306),
+            -0.39225 * t3 * t310 - 0.39225 * t5 * t312 - 0.39225 * t44 * t311
+                + (t313 + t314),
+            t331,
+            t339,
+            t351,
+            t359,
+            t366,
+            t391 * t396 + t399 + (t400 + (t371 * t386 + t372 * t387)),
+            t391 * t408 + t411 + (t412 + (t371 * t404 + t372 * t405)),
+            t432,
+            t440,
+            t452,
+            t460,
+            t467,
+            t137 * t478 + (t131 * t473 + t134 * t474) + (t481 + t482),
+            t137 * t491 + (t131 * t487 + t134 * t488) + (t494 + t495),
+        ],
+        [
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            t264,
+            t268,
+            t277,
+            t282,
+            t286,
+            t305 + t306,
+            t313 + t314,
+            t331,
+            t339,
+            t351,
+            t359,
+            t366,
+            t399 - 0.09465 * t94 * t396
+                + (t400 + (-0.09465 * t80 * t386 - 0.09465 * t81 * t387)),
+            t411 - 0.09465 * t94 * t408
+                + (t412 + (-0.09465 * t80 * t404 - 0.09465 * t81 * t405)),
+            t432,
+            t440,
+            t452,
+            t460,
+            t467,
+            t138 * t478 + (t132 * t473 + t135 * t474) + (t481 + t482),
+            t138 * t491 + (t132 * t487 + t135 * t488) + (t494 + t495),
+        ],
+        [
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            t53 * t330 + (t21 * t328 + t51 * t329),
+            t53 * t338 + (t21 * t336 + t51 * t337),
+            t53 * t350 + (t21 * t348 + t51 * t349),
+            t53 * t358 + (t21 * t356 + t51 * t357),
+            t53 * t365 + (t21 * t363 + t51 * t364),
+            t21 * (t388 + t389) + (t51 * t397 + t53 * t398),
+            t21 * (t406 + t407) + (t51 * t409 + t53 * t410),
+            t53 * t431 + (t21 * t429 + t51 * t430),
+            t53 * t439 + (t21 * t437 + t51 * t438),
+            t53 * t451 + (t21 * t449 + t51 * t450),
+            t53 * t459 + (t21 * t457 + t51 * t458),
+            t53 * t466 + (t21 * t464 + t51 * t465),
+            t21 * t483 + t51 * t479
+                + (t53 * t480
+                    + (0.0823 * t82 * t473 + 0.0823 * t83 * t474
+                        - 0.0823 * c_q5 * t15 * t478)),
+            t21 * t496 + t51 * t492
+                + (t53 * t493
+                    + (0.0823 * t82 * t487 + 0.0823 * t83 * t488
+                        - 0.0823 * c_q5 * t15 * t491)),
+        ],
+        [
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            t22 * t430 + t57 * t431 - s_q5 * t15 * t429,
+            t22 * t438 + t57 * t439 - s_q5 * t15 * t437,
+            t22 * t450 + t57 * t451 - s_q5 * t15 * t449,
+            t22 * t458 + t57 * t459 - s_q5 * t15 * t457,
+            t22 * t465 + t57 * t466 - s_q5 * t15 * t464,
+            t22 * t479 + t57 * t480 - s_q5 * t15 * t483,
+            t22 * t492 + t57 * t493 - s_q5 * t15 * t496,
+        ],
+    ];
+    if !(::model_kernel::all_finite_rows(&value)) {
+        return Err(ModelError::NonFinite);
+    }
+    Ok(value)
+}
 /// World position of the task point `tool0` (m).
 ///
 /// Cost: 29 add, 71 mul, 0 div, 5 trig, 0 sqrt.

@@ -20,6 +20,7 @@
 mod assembly;
 pub mod linalg;
 mod reference;
+#[cfg(feature = "cli")]
 mod report;
 
 use crate::mechanics::Model;
@@ -108,6 +109,15 @@ pub struct TaskValue {
     pub jacobian: Matrix,
 }
 
+/// The base regressor Y_b (NA × NB) at a state and the base parameters' values, in column
+/// order: Y_b · values = τ_a.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RegressorValue {
+    pub rows: Vec<Vec<f64>>,
+    pub names: Vec<String>,
+    pub values: Vec<f64>,
+}
+
 /// What the motion's acceleration is given by, if anything.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Acceleration<'a> {
@@ -158,6 +168,9 @@ pub struct Evaluation {
     pub tasks: Vec<TaskValue>,
     /// See [`Assembly::transmission`].
     pub transmission: f64,
+    /// The base regressor and base parameter values at this state, when asked for
+    /// ([`Evaluation::with_regressor`]).
+    pub regressor: Option<RegressorValue>,
     /// Things worth knowing about the state that do not make it invalid (a passive coordinate
     /// outside its limits, closeness to a singularity).
     pub notes: Vec<String>,
@@ -551,8 +564,39 @@ impl<'m> Evaluator<'m> {
             qdd_tree,
             lambda,
             tasks,
+            regressor: None,
             notes,
         })
+    }
+
+    /// `evaluation` with the base regressor at its state (at its q̈_a, or q̈_a = 0 when none
+    /// was known) and the base values under this evaluator's parameters.
+    pub fn with_regressor(&self, mut evaluation: Evaluation) -> Result<Evaluation, EvalError> {
+        let model = self.model;
+        let base = crate::identify::BaseParameters::find(model)
+            .map_err(|e| EvalError::Internal(e.to_string()))?;
+        let na = model.na();
+        let qdda = evaluation.qdd.clone().unwrap_or_else(|| vec![0.0; na]);
+        let qa = &evaluation.q[..na];
+        // q̇_a is the leading part of q̇ (S has the identity on the actuated rows).
+        let qda = &evaluation.qd[..na];
+        let (rows, values) = crate::identify::evaluate(model, &base, self, qa, qda, &qdda)
+            .map_err(|reason| EvalError::Singular {
+                at: self.describe(qa),
+                reason,
+            })?;
+        if rows.iter().flatten().chain(&values).any(|v| !v.is_finite()) {
+            return Err(EvalError::NonFiniteResult {
+                what: "regressor".into(),
+                at: self.describe(qa),
+            });
+        }
+        evaluation.regressor = Some(RegressorValue {
+            rows,
+            names: base.parameters.iter().map(|b| b.name.clone()).collect(),
+            values,
+        });
+        Ok(evaluation)
     }
 
     /// Whether coordinate `i` is an angle (wrapped) rather than a length.

@@ -486,6 +486,7 @@ fn eval(args: &EvalArgs) -> Result<(), Failure> {
     };
     let result = ev.evaluate_with(&qa, &qd, acceleration).map_err(fail)?;
     if args.json {
+        let result = ev.with_regressor(result).map_err(fail)?;
         for note in &result.notes {
             eprintln!("note: {note}");
         }

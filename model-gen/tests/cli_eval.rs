@@ -15,12 +15,13 @@ use cli_support::{run, shipped, spec};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 
-const KEYS: [&str; 19] = [
+const KEYS: [&str; 21] = [
     "C_qd_tree",
     "G",
     "G_tree",
     "M",
     "M_tree",
+    "base_parameters",
     "closure_residual",
     "coordinates",
     "friction",
@@ -33,6 +34,7 @@ const KEYS: [&str; 19] = [
     "qd",
     "qdd",
     "qdd_tree",
+    "regressor",
     "tasks",
     "tau",
 ];
@@ -171,6 +173,38 @@ fn every_shipped_spec_evaluates_with_all_keys() {
             .collect();
         keys.sort();
         assert_eq!(keys, KEYS, "{name}");
+        // The base regressor times the base values is the inverse dynamics.
+        let tau: Vec<f64> = s.json["tau"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
+        let values: Vec<f64> = s.json["base_parameters"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|b| {
+                assert!(b["name"].is_string(), "{name}: a base parameter's name");
+                b["value"].as_f64().unwrap()
+            })
+            .collect();
+        let rows = s.json["regressor"].as_array().unwrap();
+        assert_eq!(rows.len(), na, "{name}: regressor rows");
+        for (i, row) in rows.iter().enumerate() {
+            let row = row.as_array().unwrap();
+            assert_eq!(row.len(), values.len(), "{name}: regressor columns");
+            let t: f64 = row
+                .iter()
+                .zip(&values)
+                .map(|(y, v)| y.as_f64().unwrap() * v)
+                .sum();
+            assert!(
+                (t - tau[i]).abs() <= 1e-9 * tau[i].abs().max(1.0),
+                "{name}: regressor · base values {t} against tau {}",
+                tau[i]
+            );
+        }
         // Coordinates: actuated first, as the spec orders them.
         let coords: Vec<String> = s.json["coordinates"]
             .as_array()

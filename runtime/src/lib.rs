@@ -7,6 +7,7 @@ pub mod control;
 pub use drivers;
 pub mod figures;
 pub mod hardware;
+pub mod identify;
 pub mod knee_joint;
 pub mod model;
 pub mod patient;

@@ -169,6 +169,12 @@ pub struct SummaryInputs<'a> {
     pub model_name: &'a str,
     /// The set-up's capacity check of this patient and routine.
     pub capacity: Option<&'a crate::capacity::Capacity>,
+    /// The simulated patient's leg, when it differs from the model the controller used (the
+    /// truth an identification is checked against).
+    #[serde(skip)]
+    pub simulated_patient: Option<&'a generated::knee_5bar_leg::Params>,
+    /// What the controller's leg model is (the table, or an identification's file).
+    pub model_source: &'a str,
 }
 
 /// Builds `summary.json`'s object.
@@ -197,6 +203,20 @@ pub fn summary_json<M: LegModel>(
         }),
     );
     out.insert("setup".into(), serde_json::to_value(inputs.setup)?);
+    // Which leg model the controller computed with, and the simulated patient's own when the
+    // two differ.
+    out.insert(
+        "controller_model".into(),
+        json!({"leg": inputs.model_source, "params": "params"}),
+    );
+    if let Some(p) = inputs.simulated_patient {
+        use crate::model::LegPlacement;
+        let mut sim = Map::new();
+        for (name, value) in p.named() {
+            sim.insert(name.into(), json!(value));
+        }
+        out.insert("simulated_patient".into(), Value::Object(sim));
+    }
     if let Some(c) = inputs.capacity {
         out.insert("capacity".into(), serde_json::to_value(c)?);
     }

@@ -274,6 +274,17 @@ impl<M: LegModel + Clone, D: DeviceModel> Rig<M, D> {
     /// Plans the routine, starts the plant at rest in its first pose (the springs carrying the
     /// holding torques) and starts the controller.
     pub fn new(model: M, device: D, spec: &SessionSpec) -> Result<Self, SessionError> {
+        Self::with_plant(model.clone(), model, device, spec)
+    }
+
+    /// [`Rig::new`] with the simulated patient (`plant`) apart from the model the controller
+    /// plans and computes with (`model`): a patient away from the table the controller assumes.
+    pub fn with_plant(
+        model: M,
+        plant_model: M,
+        device: D,
+        spec: &SessionSpec,
+    ) -> Result<Self, SessionError> {
         let knee = patient_knee(&spec.settings);
         let SessionPlan {
             mut controller,
@@ -281,15 +292,15 @@ impl<M: LegModel + Clone, D: DeviceModel> Rig<M, D> {
             limits,
             config,
             end_planned,
-        } = plan_session(model.clone(), device, spec)?;
-        let (q0, hold) = resting_start(&model, &knee, &start.q)?;
+        } = plan_session(model, device, spec)?;
+        let (q0, hold) = resting_start(&plant_model, &knee, &start.q)?;
         let state = PlantState {
             qa: [q0[0], q0[1]],
             qd_a: [0.0; NA],
             theta: std::array::from_fn(|i| q0[i] + hold[i] / spec.sea.stiffness),
             theta_dot: [0.0; NA],
         };
-        let plant = Plant::new(model, [spec.sea; NA], knee, state, q0)?;
+        let plant = Plant::new(plant_model, [spec.sea; NA], knee, state, q0)?;
         let world = World::new(plant, spec.sim, spec.faults.clone());
         let mut io = world.io();
         // A refused start is recorded in the controller's events; the loop then holds nothing.
@@ -361,8 +372,24 @@ where
     M: LegModel + Clone,
     D: DeviceModel,
 {
+    run_session_with_plant(model.clone(), model, device, spec, observer)
+}
+
+/// [`run_session_observed`] with the simulated patient's leg (`plant_model`) apart from the
+/// model the controller uses (`model`): see [`Rig::with_plant`].
+pub fn run_session_with_plant<M, D>(
+    model: M,
+    plant_model: M,
+    device: D,
+    spec: &SessionSpec,
+    observer: &mut dyn SessionObserver,
+) -> Result<SessionRun, SessionError>
+where
+    M: LegModel + Clone,
+    D: DeviceModel,
+{
     let wall = Instant::now();
-    let rig = Rig::new(model, device, spec)?;
+    let rig = Rig::with_plant(model, plant_model, device, spec)?;
     let Rig {
         mut world,
         mut controller,

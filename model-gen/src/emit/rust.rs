@@ -22,6 +22,8 @@ use proc_macro2::{Ident, Literal, TokenStream, TokenTree};
 use quote::{format_ident, quote};
 use std::collections::{BTreeSet, HashMap, HashSet};
 
+mod regressor;
+
 pub use model_kernel::NEWTON_ITERATIONS;
 
 #[derive(Debug, thiserror::Error)]
@@ -39,6 +41,8 @@ pub enum EmitError {
         "spec `{spec}`: the generated code does not parse ({message}); this is a generator bug"
     )]
     Syntax { spec: String, message: String },
+    #[error(transparent)]
+    Identify(#[from] crate::identify::IdentifyError),
 }
 
 /// Generates the module for `model`.
@@ -273,6 +277,10 @@ const ITEMS: &[(&str, &str)] = &[
     ("constraint_forces_at", "function"),
     ("inverse_dynamics_with_constraint_forces_at", "function"),
     ("reduced_mass_matrix_at", "function"),
+    ("NB", "number of base parameters"),
+    ("BASE_PARAMETERS", "base parameter names"),
+    ("base_parameter_values", "function"),
+    ("regressor", "function"),
 ];
 
 struct Emitter<'m> {
@@ -1156,6 +1164,8 @@ impl<'m> Emitter<'m> {
             Some(r) => items.push(self.fused_projection(r)?),
             None => items.push(projection()),
         }
+        let base = crate::identify::BaseParameters::find(model)?;
+        items.push(self.identification_items(&base, reduction.as_ref())?);
         let mut task_impls = Vec::new();
         for t in 0..model.tasks.len() {
             let (fns, imp) = self.task_fns(t, reduction.as_ref())?;

@@ -43,6 +43,16 @@ impl Evaluation {
             );
         }
         out.insert("tasks".into(), Value::Object(tasks));
+        if let Some(r) = &self.regressor {
+            out.insert("regressor".into(), json!(r.rows));
+            let base: Vec<Value> = r
+                .names
+                .iter()
+                .zip(&r.values)
+                .map(|(name, value)| json!({"name": name, "value": value}))
+                .collect();
+            out.insert("base_parameters".into(), Value::Array(base));
+        }
         out.insert("notes".into(), json!(self.notes));
         Value::Object(out)
     }

@@ -11,6 +11,7 @@ pub mod dyad;
 pub mod dynamics;
 pub mod kinematics;
 pub mod loops;
+pub mod regressor;
 pub mod rnea;
 pub mod symbols;
 pub mod tasks;
@@ -33,6 +34,7 @@ pub use dyad::{Dyad, DyadShape};
 pub use dynamics::TreeDynamics;
 pub use kinematics::TreeKinematics;
 pub use loops::{LoopError, LoopSolve};
+pub use regressor::{StandardKind, StandardParameter, TreeRegressor};
 pub use symbols::{CoordinateSymbols, ParameterSymbol};
 pub use tasks::{IkChain, TaskModel};
 
@@ -50,6 +52,8 @@ pub struct Model {
     /// Passive-coordinate solve, in order.
     pub loops: Vec<LoopSolve>,
     pub tasks: Vec<TaskModel>,
+    /// The generalized forces linear in the standard inertial and drive parameters.
+    pub regressor: TreeRegressor,
 }
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -76,6 +80,13 @@ impl Model {
                 }
             })?;
         let tasks = tasks::derive(&mut arena, linkage, &coordinates, &tree);
+        let regressor = regressor::derive(
+            &mut arena,
+            linkage,
+            &coordinates,
+            &tree,
+            &dynamics.drive_inertia,
+        );
         Ok(Model {
             arena,
             linkage: linkage.clone(),
@@ -86,6 +97,7 @@ impl Model {
             closures,
             loops,
             tasks,
+            regressor,
         })
     }
 

@@ -1844,6 +1844,70 @@ impl<'r> Builder<'r> {
         })
     }
 
+    /// The base parameters: the minimal set the actuated forces determine, each with its
+    /// definition over the standard parameters and its value at the spec's defaults.
+    fn base_parameters(&self) -> Section {
+        let model = &self.report.model;
+        let title = "Base parameters".to_string();
+        let base = match crate::identify::BaseParameters::find(model) {
+            Ok(b) => b,
+            Err(e) => {
+                return Section {
+                    title,
+                    blocks: vec![
+                        self.text(&format!("The base parameters could not be found: {e}.")),
+                    ],
+                };
+            }
+        };
+        let standard = &model.regressor.parameters;
+        let values: std::collections::HashMap<String, f64> = self
+            .report
+            .values
+            .iter()
+            .map(|(k, v)| (k.clone(), *v))
+            .collect();
+        let mut arena = model.arena.clone();
+        let rows: Vec<Vec<String>> = base
+            .parameters
+            .iter()
+            .enumerate()
+            .map(|(j, b)| {
+                let e = base.value(model, &mut arena, j);
+                let v = arena.eval_f64(e, &values).unwrap_or(f64::NAN);
+                vec![
+                    (j + 1).to_string(),
+                    self.code(&b.name),
+                    self.code(&b.definition),
+                    format!("{v:.6e}"),
+                ]
+            })
+            .collect();
+        let unidentifiable: Vec<String> = base
+            .unidentifiable
+            .iter()
+            .map(|k| self.code(&standard[*k].name))
+            .collect();
+        let mut blocks = vec![self.text(&format!(
+            "The actuated forces are linear in the standard parameters: per body its mass `m`, first moment `m·c` (`mx`, `my`, `mz`, body frame) and inertia about its frame's origin (`ixx` … `izz`; a planar body only `izz`, `mx`, `my`, `m`), per drive its inertia `ia` and, where it has friction, `fv` and `fc`: the actuated forces are the tree regressor, projected through the closures, times the vector of these parameters. Of the {} standard parameters, {} combinations are determined by the motion (the rank of the regressor stacked over random consistent states, by a rank-revealing orthogonalisation checked against an SVD; condition number of the scaled stack {:.1e}); each dependent parameter regroups into the ones kept before it, with coefficients fitted over the runtime geometry and recognised exactly where possible. The emitted `regressor` holds the projected columns of the parameters kept, and `base_parameter_values` the map below, so that `regressor` times `base_parameter_values` is `inverse_dynamics`.",
+            standard.len(),
+            base.parameters.len(),
+            base.condition
+        ))];
+        blocks.push(self.table(
+            &["#", "base parameter", "definition", "value at the defaults"],
+            "rllr",
+            rows,
+        ));
+        if !unidentifiable.is_empty() {
+            blocks.push(self.text(&format!(
+                "No effect on the actuated forces (not identifiable): {}.",
+                unidentifiable.join(", ")
+            )));
+        }
+        Section { title, blocks }
+    }
+
     fn singularities(&self) -> Section {
         let l = &self.report.model.linkage;
         let mut blocks = Vec::new();
@@ -2142,6 +2206,10 @@ impl Doc {
             (
                 "operation counts",
                 Box::new(|b: &Builder| Some(b.op_counts())),
+            ),
+            (
+                "base parameters",
+                Box::new(|b: &Builder| Some(b.base_parameters())),
             ),
         ];
         if paper::is_paper_device(report) {

@@ -3,6 +3,7 @@
 
 mod bench;
 mod configure;
+mod identify;
 mod model;
 mod records;
 mod run;
@@ -40,6 +41,9 @@ pub enum Command {
     Patients(records::PatientsArgs),
     /// A patient's sessions from the store, in start order (--json, --html OUT.html).
     History(records::HistoryArgs),
+    /// Identify the patient's leg (masses, first moments, inertias, with standard errors) from
+    /// a session's trajectory.csv and summary.json.
+    Identify(identify::IdentifyArgs),
     /// The demonstration session (also what runs without a command).
     Demo {
         /// Where to write the outputs.
@@ -112,6 +116,9 @@ pub enum RoutineArg {
     LegRaise,
     /// Knee flexion–extension as a heel slide: hip and knee flex together, heel on the table.
     KneeFlexion,
+    /// A short heel slide chosen to excite the leg's parameters (smallest condition number of
+    /// the identification regressor), for `identify`.
+    Calibration,
 }
 
 /// Why a command failed.
@@ -194,6 +201,7 @@ pub fn run(args: Args) -> Result<(), CliError> {
         Some(Command::Run(a)) => run::run(&a),
         Some(Command::Patients(a)) => records::patients(&a),
         Some(Command::History(a)) => records::history(&a),
+        Some(Command::Identify(a)) => identify::run(&a),
         Some(Command::Demo { out }) => simulate::demo(&out),
         None => simulate::demo(&PathBuf::from("out")),
     }

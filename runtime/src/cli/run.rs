@@ -40,13 +40,20 @@ pub fn run(a: &RunArgs) -> Result<(), CliError> {
             "--fault injects faults into the simulator; it has no meaning on hardware".into(),
         ));
     }
+    if s.thigh_mass.is_some() || s.shank_mass.is_some() {
+        return Err(CliError::Usage(
+            "--thigh-mass and --shank-mass set the simulated patient; on hardware the patient is real (use --leg-params for an identified model)".into(),
+        ));
+    }
     let (patient, recording) = s.patient_and_recording("hardware")?;
     for w in &patient.warnings {
         eprintln!("warning: {w}");
     }
-    let therapy = settings(s);
+    let therapy = super::simulate::calibrated(s, &patient, settings(s))?;
     therapy.validate()?;
-    let (setup, leg) = place_patient(&patient, &targets(s))?;
+    let (setup, table) = place_patient(&patient, &targets(s))?;
+    let (leg, model_source) = super::simulate::controller_leg(&table, s.leg_params.as_deref())?;
+    println!("leg model: {model_source}");
     println!(
         "placement x = {:.4} m (design margin {:.3})",
         setup.x_m, setup.margin
@@ -137,6 +144,7 @@ pub fn run(a: &RunArgs) -> Result<(), CliError> {
                         "control_cycles": r.control_cycles,
                         "late_cycles": r.late_cycles,
                         "duration_s": r.duration_s,
+                        "leg_model": model_source,
                     });
                     std::fs::write(s.out.join("events.json"), json.to_string())
                 })

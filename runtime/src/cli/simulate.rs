@@ -15,7 +15,7 @@ use runtime::routine::settings::{DEFAULT_HEEL_SLIDE_KNEE_MIN_DEG, DEFAULT_SLR_KN
 use runtime::safety::SafetyLimits;
 use runtime::safety::events::EventKind;
 use runtime::session::{
-    ProgressOnly, SessionRun, SessionSpec, SessionStatus, run_session_observed,
+    ProgressOnly, SessionRun, SessionSpec, SessionStatus, run_session_with_plant,
 };
 use runtime::setup::{SetupTargets, place_patient};
 use runtime::sim::{FaultKind, ScheduledFault};
@@ -96,6 +96,18 @@ pub struct SimulateArgs {
     pub patient_id: Option<String>,
     #[command(flatten)]
     pub db: DbArgs,
+    /// The simulated patient's thigh mass, kg, away from the table's (the controller keeps
+    /// the table's model): a patient to identify.
+    #[arg(long)]
+    pub thigh_mass: Option<f64>,
+    /// The simulated patient's shank mass (shank and foot), kg, away from the table's.
+    #[arg(long)]
+    pub shank_mass: Option<f64>,
+    /// The leg model the controller uses (feed-forward, heel-force estimate, capacity check):
+    /// an identification's JSON (`knee-rehab identify --json`), whose segment masses, COM
+    /// positions and inertias replace the table's; the placement's geometry is kept.
+    #[arg(long)]
+    pub leg_params: Option<PathBuf>,
 }
 
 /// A session to be recorded in the store.
@@ -139,6 +151,42 @@ impl SimulateArgs {
             }),
         ))
     }
+}
+
+/// The leg model the controller uses: the set-up's (table) leg, or with `--leg-params` its
+/// segments' masses, COM positions and inertias from an identification; and what it is, for
+/// the session's summary.
+pub(super) fn controller_leg(
+    table: &generated::knee_5bar_leg::Params,
+    file: Option<&Path>,
+) -> Result<(generated::knee_5bar_leg::Params, String), CliError> {
+    let Some(file) = file else {
+        return Ok((*table, "anthropometric table (the set-up's patient)".into()));
+    };
+    let place = file.display().to_string();
+    let text = std::fs::read_to_string(file)
+        .map_err(|e| CliError::Usage(format!("--leg-params {place}: {e}")))?;
+    let json: serde_json::Value = serde_json::from_str(&text).map_err(|e| {
+        CliError::Usage(format!(
+            "--leg-params {place}:{}:{}: {e}",
+            e.line(),
+            e.column()
+        ))
+    })?;
+    let id = runtime::identify::params_from_json(&json, "params", &place)
+        .map_err(|e| CliError::Usage(format!("--leg-params: {e}")))?;
+    let leg = generated::knee_5bar_leg::Params {
+        thigh_mass: id.thigh_mass,
+        shank_mass: id.shank_mass,
+        thigh_com: id.thigh_com,
+        shank_com: id.shank_com,
+        thigh_inertia: id.thigh_inertia,
+        shank_inertia: id.shank_inertia,
+        ..*table
+    };
+    leg.check()
+        .map_err(|e| CliError::Usage(format!("--leg-params {place}: {e}")))?;
+    Ok((leg, format!("identified ({place})")))
 }
 
 fn parse_fault(s: &str) -> Result<Vec<ScheduledFault>, CliError> {
@@ -211,11 +259,16 @@ pub(super) fn settings(a: &SimulateArgs) -> TherapySettings {
             slr_knee_flexion_deg: a.knee_hold,
             ..TherapySettings::straight_leg_raise(a.hip_max)
         },
-        RoutineArg::KneeFlexion => TherapySettings {
+        // The calibration's range and speed are chosen by `calibrated` once the patient is
+        // placed; it starts from the heel slide over the set range.
+        RoutineArg::KneeFlexion | RoutineArg::Calibration => TherapySettings {
             knee_rom_deg: [a.knee_min, a.knee_max],
             ..TherapySettings::heel_slide(a.knee_max)
         },
     };
+    if a.routine == RoutineArg::Calibration {
+        return base;
+    }
     TherapySettings {
         speed_deg_per_min: a.speed,
         warm_up_cycles: a.warm_up,
@@ -235,7 +288,9 @@ pub(super) fn targets(a: &SimulateArgs) -> SetupTargets {
             t.slr_hip_max_deg = a.hip_max;
             t.slr_knee_deg = a.knee_hold;
         }
-        RoutineArg::KneeFlexion => t.heel_slide_knee_deg = [a.knee_min, a.knee_max],
+        RoutineArg::KneeFlexion | RoutineArg::Calibration => {
+            t.heel_slide_knee_deg = [a.knee_min, a.knee_max]
+        }
     }
     t
 }
@@ -248,6 +303,44 @@ struct Options {
     no_link_brakes: bool,
     /// trajectory.csv's rows per second (None: the session's default).
     sample_rate_hz: Option<f64>,
+    /// The simulated patient's segment masses, when not the table's.
+    plant_masses: [Option<f64>; 2],
+}
+
+/// [`Options`] and the `--leg-params` file.
+#[derive(Debug, Clone, Copy, Default)]
+struct Models<'a> {
+    leg_params: Option<&'a Path>,
+}
+
+/// The simulated patient's leg: `leg` with the segment masses replaced (each inertia scaled
+/// with its mass: the same shape, a heavier or lighter segment), checked against the spec.
+pub fn plant_leg(
+    leg: &generated::knee_5bar_leg::Params,
+    masses: [Option<f64>; 2],
+) -> Result<generated::knee_5bar_leg::Params, CliError> {
+    let mut p = *leg;
+    if let Some(m) = masses[0] {
+        if !(m.is_finite() && m > 0.0) {
+            return Err(CliError::Usage(format!(
+                "--thigh-mass {m}: not a mass in kg"
+            )));
+        }
+        p.thigh_inertia *= m / p.thigh_mass;
+        p.thigh_mass = m;
+    }
+    if let Some(m) = masses[1] {
+        if !(m.is_finite() && m > 0.0) {
+            return Err(CliError::Usage(format!(
+                "--shank-mass {m}: not a mass in kg"
+            )));
+        }
+        p.shank_inertia *= m / p.shank_mass;
+        p.shank_mass = m;
+    }
+    p.check()
+        .map_err(|e| CliError::Usage(format!("the simulated patient: {e}")))?;
+    Ok(p)
 }
 
 /// Runs one session and writes it to `out`.
@@ -261,6 +354,7 @@ fn simulate_session(
     out: &Path,
     title: &str,
     options: Options,
+    models: Models,
     recording: Option<Recording>,
 ) -> Result<SessionRun, CliError> {
     let Options {
@@ -268,9 +362,14 @@ fn simulate_session(
         allow_over_capacity,
         no_link_brakes,
         sample_rate_hz,
+        plant_masses,
     } = options;
     settings.validate()?;
-    let (setup, leg) = place_patient(patient, targets)?;
+    let (setup, table) = place_patient(patient, targets)?;
+    // The simulated patient is the table's (or has the masses asked for); the controller
+    // computes with the table or the identified leg.
+    let plant_params = plant_leg(&table, plant_masses)?;
+    let (leg, model_source) = controller_leg(&table, models.leg_params)?;
     // Before any motion: can the device move and hold this leg through this routine?
     let limits = SafetyLimits::for_session(
         &settings,
@@ -299,6 +398,7 @@ fn simulate_session(
         eprintln!("warning: {refusal} (running anyway: --allow-over-capacity)");
     }
     let model = GeneratedLeg::new(leg)?;
+    let plant = GeneratedLeg::new(plant_params)?;
     let device = GeneratedDevice::new();
     let mut spec = SessionSpec::new(settings.clone());
     spec.faults = faults;
@@ -332,17 +432,19 @@ fn simulate_session(
         None => {
             let mut observer = ProgressOnly(&mut progress);
             (
-                run_session_observed(model, device, &spec, &mut observer),
+                run_session_with_plant(model, plant, device, &spec, &mut observer),
                 None,
             )
         }
         Some(r) => {
             let params = runtime::model::Mechanism::parameters(&model);
+            // The store says which leg model the controller computed with, as the summary does.
+            let stored_model = format!("{model_name}; leg: {model_source}");
             let start = SessionStart {
                 patient_id: &r.patient_id,
                 backend: r.backend,
                 settings: &settings,
-                model: model_name,
+                model: &stored_model,
                 params,
                 faults: &r.faults,
                 out_dir: Some(out),
@@ -350,7 +452,7 @@ fn simulate_session(
             let mut recorder = SessionRecorder::start(r.store, &start)?;
             let run = {
                 let mut observer = recorder.observer(&mut progress);
-                run_session_observed(model, device, &spec, &mut observer)
+                run_session_with_plant(model, plant, device, &spec, &mut observer)
             };
             // The store is told how it ended before anything else can fail.
             let end = match &run {
@@ -371,6 +473,8 @@ fn simulate_session(
         setup: &setup,
         model_name,
         capacity: Some(&capacity),
+        simulated_patient: (plant_params != leg).then_some(&plant_params),
+        model_source: &model_source,
     };
     let written = write_session(out, &model, &device, &run, &inputs, title)?;
     report(title, out, &setup, &run, &written);
@@ -483,10 +587,12 @@ pub fn run(a: &SimulateArgs) -> Result<(), CliError> {
     let title = match a.routine {
         RoutineArg::LegRaise => "Straight-leg raise",
         RoutineArg::KneeFlexion => "Knee flexion (heel slide)",
+        RoutineArg::Calibration => "Calibration (excitation heel slide)",
     };
+    let therapy = calibrated(a, &patient, settings(a))?;
     simulate_session(
         &patient,
-        settings(a),
+        therapy,
         &targets(a),
         faults,
         a.max_time,
@@ -497,10 +603,49 @@ pub fn run(a: &SimulateArgs) -> Result<(), CliError> {
             allow_over_capacity: a.allow_over_capacity,
             no_link_brakes: a.no_link_brakes,
             sample_rate_hz: a.sample_rate,
+            plant_masses: [a.thigh_mass, a.shank_mass],
+        },
+        Models {
+            leg_params: a.leg_params.as_deref(),
         },
         recording,
     )?;
     Ok(())
+}
+
+/// The session's settings: `settings` as they are, or for `--routine calibration` the heel
+/// slide the calibration chooses for this patient (placed as the session will be, with the
+/// leg model the controller will use), printed with its condition number.
+pub(super) fn calibrated(
+    a: &SimulateArgs,
+    patient: &Patient,
+    settings: TherapySettings,
+) -> Result<TherapySettings, CliError> {
+    if a.routine != RoutineArg::Calibration {
+        return Ok(settings);
+    }
+    let (_, table) = place_patient(patient, &targets(a))?;
+    let (leg, _) = controller_leg(&table, a.leg_params.as_deref())?;
+    let model = GeneratedLeg::new(leg)?;
+    let c = runtime::identify::calibration::calibration(&model, settings.knee_rom_deg, a.speed)
+        .map_err(|e| CliError::Usage(format!("calibration: {e}")))?;
+    println!(
+        "calibration: knee {:.0}°–{:.0}° at {:.0}°/min ({:.1} s), condition number {:.2} (best of {} candidates; worst {:.2})",
+        c.chosen.knee_deg[0],
+        c.chosen.knee_deg[1],
+        c.chosen.speed_deg_per_min,
+        c.chosen.duration_s,
+        c.chosen.condition_number,
+        c.candidates.len(),
+        c.candidates
+            .iter()
+            .map(|k| k.condition_number)
+            .fold(0.0, f64::max)
+    );
+    Ok(TherapySettings {
+        reverse_on_load_n: settings.reverse_on_load_n,
+        ..c.settings
+    })
 }
 
 /// The demonstration: both routines for the default patient (1.70 m, 65 kg), one warm-up cycle
@@ -541,6 +686,7 @@ pub fn demo(out: &Path) -> Result<(), CliError> {
             &out.join(name),
             title,
             Options::default(),
+            Models::default(),
             None,
         )?;
     }
