@@ -2,7 +2,9 @@
 //! evaluator's loop solve is compared with an independent search. The test has its own forward
 //! kinematics (nalgebra rotations, written from the spec's frame convention), scans the passive
 //! coordinates' limit box on a grid, polishes every promising cell by Newton's method on its own
-//! finite-difference Jacobian, and so knows which assemblies exist at each input: inside the
+//! Jacobian (exact, by dual numbers through that same kinematics: the project checks
+//! derivatives with dual numbers, never with finite differences), and so knows which
+//! assemblies exist at each input: inside the
 //! limits or not, and with which sign of det ∂Φ/∂q_p (columns in model order). Wherever an
 //! assembly in the declared mode exists inside the limits, the evaluator must return one (not a
 //! refusal, not a state outside the limits); whatever it returns must close and be in the
@@ -15,11 +17,13 @@
 
 use model_gen::eval::Evaluator;
 use model_gen::mechanics::Model;
-use nalgebra::{Matrix3, Rotation3, Unit, Vector3};
+use nalgebra::{Matrix3, Vector3};
+use num_dual::{Dual64, DualNum};
 use std::collections::BTreeMap;
 
-/// Φ(q_p) at one input.
-type Residual = Box<dyn Fn(f64, &[f64]) -> Vec<f64>>;
+/// Φ(q_p) at one input, on dual numbers (so that one closure gives values and exact
+/// derivatives).
+type Residual = Box<dyn Fn(Dual64, &[Dual64]) -> Vec<Dual64>>;
 
 /// The independent side: the residual Φ(q_p) at one input, and the passive box.
 struct Loop {
@@ -35,24 +39,31 @@ struct Found {
     in_limits: bool,
 }
 
+/// Φ at `qp` (no derivative seeded).
+fn value(l: &Loop, qa: f64, qp: &[f64]) -> Vec<f64> {
+    let x: Vec<Dual64> = qp.iter().map(|v| Dual64::from(*v)).collect();
+    (l.residual)(Dual64::from(qa), &x)
+        .iter()
+        .map(|r| r.re)
+        .collect()
+}
+
+/// ∂Φ/∂q_p, rows × columns, a column per seeded coordinate.
 fn jacobian(l: &Loop, qa: f64, qp: &[f64]) -> Vec<Vec<f64>> {
     let n = qp.len();
-    let h = 1e-7;
-    let mut cols = Vec::new();
-    for k in 0..n {
-        let mut up = qp.to_vec();
-        let mut dn = qp.to_vec();
-        up[k] += h;
-        dn[k] -= h;
-        let (ru, rd) = ((l.residual)(qa, &up), (l.residual)(qa, &dn));
-        cols.push(
-            ru.iter()
-                .zip(&rd)
-                .map(|(u, d)| (u - d) / (2.0 * h))
-                .collect::<Vec<_>>(),
-        );
-    }
-    // rows × cols
+    let cols: Vec<Vec<f64>> = (0..n)
+        .map(|k| {
+            let x: Vec<Dual64> = qp
+                .iter()
+                .enumerate()
+                .map(|(i, v)| Dual64::new(*v, if i == k { 1.0 } else { 0.0 }))
+                .collect();
+            (l.residual)(Dual64::from(qa), &x)
+                .iter()
+                .map(|r| r.eps)
+                .collect()
+        })
+        .collect();
     (0..n)
         .map(|r| (0..n).map(|c| cols[c][r]).collect())
         .collect()
@@ -72,7 +83,7 @@ fn norm(v: &[f64]) -> f64 {
 fn polish(l: &Loop, qa: f64, start: &[f64]) -> Option<Vec<f64>> {
     let mut x = start.to_vec();
     for _ in 0..50 {
-        let r = (l.residual)(qa, &x);
+        let r = value(l, qa, &x);
         if norm(&r) < 1e-13 {
             return Some(x);
         }
@@ -85,7 +96,7 @@ fn polish(l: &Loop, qa: f64, start: &[f64]) -> Option<Vec<f64>> {
             x[k] -= dx[k];
         }
     }
-    (norm(&(l.residual)(qa, &x)) < 1e-11).then_some(x)
+    (norm(&value(l, qa, &x)) < 1e-11).then_some(x)
 }
 
 /// Every assembly the grid search finds at `qa` (angles wrapped to the limits' window).
@@ -107,7 +118,7 @@ fn search(l: &Loop, qa: f64, cells: usize) -> Vec<Found> {
                 lo + (hi - lo) * (c as f64 + 0.5) / cells as f64
             })
             .collect();
-        scored.push((norm(&(l.residual)(qa, &x)), x));
+        scored.push((norm(&value(l, qa, &x)), x));
     }
     scored.sort_by(|a, b| a.0.total_cmp(&b.0));
     for (_, x) in scored.iter().take(400) {
@@ -173,7 +184,7 @@ fn check(spec: &str, l: &Loop, declared_positive: bool, inputs: &[f64], cells: u
         if let Ok(asm) = got {
             let qp = &asm.q[na..];
             assert!(
-                norm(&(l.residual)(qa, qp)) < 1e-9,
+                norm(&value(l, qa, qp)) < 1e-9,
                 "q = {qa}: {qp:?} does not close"
             );
             let d = det(&jacobian(l, qa, qp));
@@ -187,8 +198,22 @@ fn check(spec: &str, l: &Loop, declared_positive: bool, inputs: &[f64], cells: u
     exercised
 }
 
-fn rot(axis: [f64; 3], q: f64) -> Matrix3<f64> {
-    *Rotation3::from_axis_angle(&Unit::new_normalize(Vector3::from(axis)), q).matrix()
+/// The rotation by `q` about the constant `axis` (Rodrigues: cos q I + (1 − cos q) u uᵀ +
+/// sin q [u]×), on dual numbers.
+fn rot(axis: [f64; 3], q: Dual64) -> Matrix3<Dual64> {
+    let u = Vector3::from(axis).normalize();
+    let (s, c) = (q.sin(), q.cos());
+    let cross = Matrix3::new(0.0, -u.z, u.y, u.z, 0.0, -u.x, -u.y, u.x, 0.0);
+    let outer = u * u.transpose();
+    Matrix3::from_fn(|r, k| {
+        let identity = if r == k { 1.0 } else { 0.0 };
+        c * identity + (-c + 1.0) * outer[(r, k)] + s * cross[(r, k)]
+    })
+}
+
+/// A constant vector on dual numbers.
+fn constant(v: [f64; 3]) -> Vector3<Dual64> {
+    Vector3::from(v).map(Dual64::from)
 }
 
 const RUSR: &str = r#"
@@ -271,11 +296,11 @@ fn rusr_loop() -> Loop {
         residual: Box::new(|q1, p| {
             let (q2, q3, q4) = (p[0], p[1], p[2]);
             let r1 = rot([0.0, 0.0, 1.0], q1);
-            let u = r1 * Vector3::new(0.1, 0.0, 0.0);
+            let u = r1 * constant([0.1, 0.0, 0.0]);
             let rc = r1 * rot([1.0, 0.0, 0.0], q3) * rot([0.0, 1.0, 0.0], q4);
-            let ball = u + rc * Vector3::new(0.0, 0.0, 0.45);
-            let tip = Vector3::new(0.3, 0.0, 0.2)
-                + rot([0.0, 1.0, 0.0], q2) * Vector3::new(0.25, 0.0, 0.0);
+            let ball = u + rc * constant([0.0, 0.0, 0.45]);
+            let tip =
+                constant([0.3, 0.0, 0.2]) + rot([0.0, 1.0, 0.0], q2) * constant([0.25, 0.0, 0.0]);
             (ball - tip).iter().copied().collect()
         }),
         limits: vec![(-2.2, 1.2), (-3.0, 3.0), (-2.5, 2.5)],
@@ -425,15 +450,15 @@ fn triad_loop() -> Loop {
     Loop {
         residual: Box::new(move |q1, p| {
             let (qb1, qt, qb2, qb3) = (p[0], p[1], p[2], p[3]);
-            let c = [0.15 * q1.cos(), 0.15 * q1.sin()];
+            let c = [q1.cos() * 0.15, q1.sin() * 0.15];
             let a1 = q1 + qb1;
-            let e = [c[0] + 0.4 * a1.cos(), c[1] + 0.4 * a1.sin()];
+            let e = [c[0] + a1.cos() * 0.4, c[1] + a1.sin() * 0.4];
             let th = a1 + qt;
             let (ct, st) = (th.cos(), th.sin());
-            let p2 = [e[0] + 0.3 * ct, e[1] + 0.3 * st];
-            let p3 = [e[0] + 0.15 * ct - 0.25 * st, e[1] + 0.15 * st + 0.25 * ct];
-            let e2 = [g2[0] + 0.35 * qb2.cos(), g2[1] + 0.35 * qb2.sin()];
-            let e3 = [g3[0] + 0.3 * qb3.cos(), g3[1] + 0.3 * qb3.sin()];
+            let p2 = [e[0] + ct * 0.3, e[1] + st * 0.3];
+            let p3 = [e[0] + ct * 0.15 - st * 0.25, e[1] + st * 0.15 + ct * 0.25];
+            let e2 = [qb2.cos() * 0.35 + g2[0], qb2.sin() * 0.35 + g2[1]];
+            let e3 = [qb3.cos() * 0.3 + g3[0], qb3.sin() * 0.3 + g3[1]];
             vec![p2[0] - e2[0], p2[1] - e2[1], p3[0] - e3[0], p3[1] - e3[1]]
         }),
         limits: vec![(0.0, 1.6), (-2.2, 0.0), (1.0, 2.8), (-1.4, 0.4)],
