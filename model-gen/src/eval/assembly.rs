@@ -28,6 +28,17 @@ use std::f64::consts::{FRAC_PI_2, PI};
 /// Seeds spread over the limit box, after the guesses around the midpoints.
 const SPREAD_SEEDS: usize = 48;
 
+/// How hard a Newton step searches for its solution.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Seeds {
+    /// The guesses around the limits' midpoints, then [`SPREAD_SEEDS`] over the limit box.
+    All,
+    /// The guesses around the midpoints only: a prefix of [`Seeds::All`]'s list, so a solution
+    /// found in the limits and the mode is the one [`Seeds::All`] returns too (the reference
+    /// search scores hundreds of candidates this way; a candidate it misses is only not scored).
+    Near,
+}
+
 /// Bases of the Halton sequence, one per unknown (cycled beyond).
 const PRIMES: [usize; 8] = [2, 3, 5, 7, 11, 13, 17, 19];
 
@@ -46,6 +57,12 @@ fn halton(mut i: usize, b: usize) -> f64 {
 const MAX_ITERATIONS: usize = 100;
 /// Step halvings before a Newton start counts as stalled.
 const MAX_HALVINGS: usize = 40;
+/// A Newton start that has not halved its residual over this many iterations is abandoned for
+/// the next: damped steps that crawl (a start wedged against a fold of the loop's
+/// configuration space) would otherwise run all [`MAX_ITERATIONS`], and in a multistart solve
+/// they were nearly all the cost (the 7R loop of model-gen/tests/cut_joints.rs: 88% of
+/// 3.6 million residual evaluations in `eval`'s reference search, at 595 per failed start).
+const STALL_WINDOW: usize = 10;
 /// Largest |Φ| entry (m) at which a Newton solve has converged. Not the kernel's
 /// `NEWTON_TOLERANCE`: this damped, multi-start solve measures the largest entry, not the norm.
 const NEWTON_TOLERANCE: f64 = 1e-12;
@@ -139,6 +156,7 @@ impl Step {
         known: &mut HashMap<SymbolId, f64>,
         q: &mut [f64],
         at: &str,
+        seeds: Seeds,
     ) -> Result<(), EvalError> {
         match self {
             Step::Dyad {
@@ -153,7 +171,7 @@ impl Step {
                 unknowns,
                 system,
                 mode,
-            } => solve_newton(ev, closures, unknowns, system, *mode, known, q, at),
+            } => solve_newton(ev, closures, unknowns, system, *mode, known, q, at, seeds),
         }
     }
 }
@@ -356,13 +374,20 @@ impl NewtonSystem<'_> {
     fn run(&mut self, mut x: Vec<f64>) -> Result<Outcome, EvalError> {
         let (mut r, mut j) = self.eval(&x)?;
         let mut size = max_abs(&r);
-        for _ in 0..MAX_ITERATIONS {
+        let mut window_start = size;
+        for iteration in 0..MAX_ITERATIONS {
             if size <= NEWTON_TOLERANCE {
                 // One more full step where it helps, so the result is exact to round-off.
                 if let Some((polished, ..)) = self.step(&x, &r, &j, size, 1)? {
                     x = polished;
                 }
                 return Ok(Outcome::Converged(x));
+            }
+            if iteration > 0 && iteration % STALL_WINDOW == 0 {
+                if size > 0.5 * window_start {
+                    break;
+                }
+                window_start = size;
             }
             match self.step(&x, &r, &j, size, MAX_HALVINGS)? {
                 Some(next) => (x, r, j, size) = next,
@@ -383,6 +408,7 @@ fn solve_newton(
     known: &mut HashMap<SymbolId, f64>,
     q: &mut [f64],
     at: &str,
+    seeds: Seeds,
 ) -> Result<(), EvalError> {
     let model = ev.model();
     let mid = ev.limit_midpoints();
@@ -422,7 +448,11 @@ fn solve_newton(
             },
         )
         .collect();
-    for i in 1..=SPREAD_SEEDS {
+    let spread = match seeds {
+        Seeds::All => SPREAD_SEEDS,
+        Seeds::Near => 0,
+    };
+    for i in 1..=spread {
         guesses.push(
             span.iter()
                 .enumerate()

@@ -3,7 +3,16 @@
 //! five-bar at Q1 = Q2 = 0 folds one chain inside the other), or close only outside the passive
 //! joints' limits or near a singularity, a deterministic Halton sample of the limits' box is
 //! searched for the acceptable state nearest the midpoints.
+//!
+//! The search visits the candidates nearest first and stops at the first acceptable one (none
+//! further can be nearer), and assembles each with the Newton guesses around the midpoints only
+//! ([`Seeds::Near`], a prefix of a full assembly's guesses: a state it accepts is assembled
+//! the same way by [`Evaluator::assemble`] afterwards). The 7R loop of
+//! model-gen/tests/cut_joints.rs, whose every state is near-singular by this measure, so that
+//! all 512 candidates are scored, took 32 s of CPU in `eval` with every seed (and every Newton
+//! start run to its last iteration); 2.3 s this way, with the stalled starts cut short.
 
+use super::assembly::Seeds;
 use super::{EvalError, Evaluator};
 
 /// Halton points tried after the midpoints.
@@ -47,29 +56,30 @@ impl Evaluator<'_> {
                 })
             })
             .collect();
-        // (penalised, distance²) of an assembled state, lower is better.
-        let score = |qa: &[f64]| -> Result<Score, EvalError> {
-            let asm = self.assemble(qa)?;
-            let penalised = !asm.outside_limits.is_empty() || asm.transmission < GOOD_TRANSMISSION;
-            let distance = qa
-                .iter()
+        let distance = |qa: &[f64]| -> f64 {
+            qa.iter()
                 .zip(&mid)
                 .zip(&spans)
                 .map(|((q, m), (lo, hi))| ((q - m) / (hi - lo)).powi(2))
-                .sum();
-            Ok((penalised, distance))
+                .sum()
         };
-        let first_error = match score(&mid) {
+        // (penalised, distance²) of an assembled state, lower is better.
+        let score = |qa: &[f64], seeds: Seeds| -> Result<Score, EvalError> {
+            let asm = self.assemble_with(qa, seeds)?;
+            let penalised = !asm.outside_limits.is_empty() || asm.transmission < GOOD_TRANSMISSION;
+            Ok((penalised, distance(qa)))
+        };
+        let first_error = match score(&mid, Seeds::All) {
             Ok((false, _)) => return Ok(mid),
             Ok(s) => {
                 let mut best = (s, mid.clone());
-                self.search(&spans, &score, &mut best);
+                self.search(&spans, &distance, &score, &mut best);
                 return Ok(best.1);
             }
             Err(e) => e,
         };
         let mut best = ((true, f64::INFINITY), mid.clone());
-        self.search(&spans, &score, &mut best);
+        self.search(&spans, &distance, &score, &mut best);
         if best.0.1.is_finite() {
             Ok(best.1)
         } else {
@@ -80,22 +90,34 @@ impl Evaluator<'_> {
     fn search(
         &self,
         spans: &[(f64, f64)],
-        score: &dyn Fn(&[f64]) -> Result<Score, EvalError>,
+        distance: &dyn Fn(&[f64]) -> f64,
+        score: &dyn Fn(&[f64], Seeds) -> Result<Score, EvalError>,
         best: &mut (Score, Vec<f64>),
     ) {
         if spans.len() > PRIMES.len() {
             return;
         }
-        for index in 1..=CANDIDATES as u64 {
-            let qa: Vec<f64> = spans
-                .iter()
-                .zip(PRIMES)
-                .map(|((lo, hi), base)| lo + (hi - lo) * radical_inverse(index, base))
-                .collect();
-            if let Ok(s) = score(&qa)
+        let mut candidates: Vec<(f64, Vec<f64>)> = (1..=CANDIDATES as u64)
+            .map(|index| {
+                let qa: Vec<f64> = spans
+                    .iter()
+                    .zip(PRIMES)
+                    .map(|((lo, hi), base)| lo + (hi - lo) * radical_inverse(index, base))
+                    .collect();
+                (distance(&qa), qa)
+            })
+            .collect();
+        // Nearest first; the sort is stable, so equal distances keep the sequence's order.
+        candidates.sort_by(|a, b| a.0.total_cmp(&b.0));
+        for (_, qa) in candidates {
+            if let Ok(s) = score(&qa, Seeds::Near)
                 && (s.0, s.1) < (best.0.0, best.0.1)
             {
                 *best = (s, qa);
+                if !s.0 {
+                    // Acceptable, and every later candidate is farther.
+                    return;
+                }
             }
         }
     }
