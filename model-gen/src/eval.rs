@@ -79,6 +79,8 @@ pub struct Evaluator<'m> {
     steps: Vec<assembly::Step>,
     /// Φ (NC), then Φ_q row-major (NC × N).
     constraints: Program,
+    /// The closure rows dropped as dependent (`ClosureModel::dependent`), checked at assembly.
+    dependent: Program,
     /// M (N × N), C (N × N), G (N), Φ̇_q q̇ (NC).
     dynamics: Program,
     /// Each task point's position (D) then tree Jacobian (D × N), in task order.
@@ -179,6 +181,8 @@ impl<'m> Evaluator<'m> {
         let mut roots = closures.residual.clone();
         roots.extend(closures.jacobian.iter().flatten());
         let constraints = Program::new(&model.arena, &roots);
+        let dependent_rows: Vec<_> = closures.dependent.iter().map(|d| d.residual).collect();
+        let dependent = Program::new(&model.arena, &dependent_rows);
         let d = &model.dynamics;
         let mut roots: Vec<_> = d.mass_matrix.iter().flatten().copied().collect();
         roots.extend(d.coriolis.iter().flatten());
@@ -198,6 +202,7 @@ impl<'m> Evaluator<'m> {
             param_env,
             steps: assembly::compile(model),
             constraints,
+            dependent,
             dynamics,
             tasks,
         })
@@ -293,6 +298,10 @@ impl<'m> Evaluator<'m> {
     /// Solves the passive coordinates for the actuated `qa` (model order) in the default
     /// assembly mode of every loop.
     pub fn assemble(&self, qa: &[f64]) -> Result<Assembly, EvalError> {
+        self.assemble_with(qa, assembly::Seeds::All)
+    }
+
+    fn assemble_with(&self, qa: &[f64], seeds: assembly::Seeds) -> Result<Assembly, EvalError> {
         self.check_values("the actuated position", qa, true)?;
         let model = self.model;
         let na = model.na();
@@ -304,11 +313,16 @@ impl<'m> Evaluator<'m> {
         }
         let at = self.describe(qa);
         for step in &self.steps {
-            step.solve(self, &mut known, &mut q, &at)?;
+            step.solve(self, &mut known, &mut q, &at, seeds)?;
         }
         let (residual, jacobian) = self.constraint_values(&q)?;
+        let mut env = HashMap::new();
+        for (c, v) in model.coordinates.iter().zip(&q) {
+            env.insert(c.q, *v);
+        }
+        let dependent = self.run(&self.dependent, &env, "the dependent closure rows")?;
         // A NaN residual counts as the worst (f64::max would skip it).
-        let worst = residual.iter().fold(0.0f64, |m, r| {
+        let worst = residual.iter().chain(&dependent).fold(0.0f64, |m, r| {
             if r.is_nan() {
                 f64::INFINITY
             } else {

@@ -8,13 +8,16 @@
 //! of a rocker, the rocker driving a ram through a link: one slot loop and one pin loop with a
 //! prismatic joint, both solved by Newton), and a spatial single-loop 7R (six revolutes in two
 //! chains from the ground, closed by a revolute cut: 5 independent equations, mobility 1), its
-//! cut placed where the chains meet at a chosen configuration. A Bennett linkage (a 4R whose 5
-//! cut equations have rank 2) is over-constrained by Grübler's count and refused, with a note
-//! saying why.
+//! cut placed where the chains meet at a chosen configuration, and a Bennett linkage (a
+//! spatial 4R whose revolute cut's 5 equations have rank 2: over-constrained by Grübler's
+//! count, mobile by its geometry). model-gen drops its 3 dependent rows; the numeric model
+//! keeps all 5 and solves by least squares, with the minimum-norm λ, so the closure forces are
+//! compared as the generalized force Φ_qᵀ λ both agree on (λ itself differs by construction:
+//! model-gen's is the kept rows', the dropped rows' taken as zero).
 
 use crosscheck::{Acceptance, NumericModel, StateSampler};
 use model_gen::eval::{Acceleration, Evaluator};
-use model_gen::mechanics::Model;
+use model_gen::mechanics::{LoopSolve, Model};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -223,6 +226,10 @@ fn cases() -> Vec<Case> {
             stem: "spatial_7r",
             text: seven_r(),
         },
+        Case {
+            stem: "bennett",
+            text: BENNETT.to_string(),
+        },
     ]
 }
 
@@ -258,6 +265,25 @@ fn samples(m: &NumericModel, seed: u64, count: usize) -> Vec<Sample> {
                 tau: sampler.vector(na, 3.0).as_slice().to_vec(),
             }
         })
+        .collect()
+}
+
+/// The rows of the numeric model's Φ (all of each closure's equations) that model-gen kept.
+fn kept_rows(model: &Model) -> Vec<usize> {
+    let kind = model.linkage.kind;
+    let mut start = 0;
+    let mut out = Vec::new();
+    for (c, kept) in model.linkage.closures.iter().zip(&model.closures.kept) {
+        out.extend(kept.iter().map(|e| start + e));
+        start += c.equations(kind);
+    }
+    out
+}
+
+/// Φ_Kᵀ λ: the generalized constraint force of multipliers λ on the rows `rows` of Φ_q.
+fn generalized_force(jac: &nalgebra::DMatrix<f64>, rows: &[usize], lambda: &[f64]) -> Vec<f64> {
+    (0..jac.ncols())
+        .map(|k| rows.iter().zip(lambda).map(|(r, l)| jac[(*r, k)] * l).sum())
         .collect()
 }
 
@@ -397,13 +423,10 @@ fn bad_cut_joints_are_located_errors() {
 /// A Bennett linkage (Denavit–Hartenberg links i from axis i to axis i+1: a₁ = a₃ = 0.3 m,
 /// α₁ = α₃ = 60°; a₂ = a₄ = 0.3 m / sin 60° = 0.2√3 m, α₂ = α₄ = 90°, so a₁/sin α₁ = a₂/sin α₂)
 /// moves by its geometry: its revolute cut's 5 equations have rank 2, where Grübler counts 3
-/// coordinates − 5 equations = −2. Refused, and the note says why.
-#[test]
-fn a_bennett_linkage_is_refused_as_over_constrained() {
-    // Ground is link 4; l1, l2 follow axes 1, 2; l3 hangs from axis 4 (its frame DH's F4,
-    // coordinate −θ₄); the cut is axis 3, on l2 at (a₂, 0, 0) along Rx(α₂) z and on l3 at
-    // (−a₃, 0, 0) along Rx(−α₃) z.
-    let text = r#"
+/// coordinates − 5 equations = −2. Ground is link 4; l1, l2 follow axes 1, 2; l3 hangs from
+/// axis 4 (its frame DH's F4, coordinate −θ₄); the cut is axis 3, on l2 at (a₂, 0, 0) along
+/// Rx(α₂) z and on l3 at (−a₃, 0, 0) along Rx(−α₃) z.
+const BENNETT: &str = r#"
 [model]
 name = "bennett"
 kind = "spatial"
@@ -433,6 +456,8 @@ parent = "ground"
 child = "l1"
 axis = [0.0, 0.0, 1.0]
 actuated = true
+# Away from the flat folds at t1 = 0 and π, where the loop is singular.
+limits = [0.4, 2.6]
 [[joints]]
 coordinate = "t2"
 type = "revolute"
@@ -455,15 +480,74 @@ name = "axis3"
 joint = "revolute"
 a = { body = "l2", position = ["b", 0.0, 0.0], axis = [0.0, -1.0, 0.0] }
 b = { body = "l3", position = ["-a", 0.0, 0.0], axis = [0.0, "sqrt(3) / 2", 0.5] }
-assembly_mode = "positive"
+# With the dependent rows dropped, the mode is the sign of det ∂(gap x, gap y)/∂(t2, t4).
+assembly_mode = "negative"
 "#;
-    let d = model_spec::parse_str(text, "bennett.toml").expect_err("over-constrained");
-    let r = d.render();
+
+/// The Bennett linkage is accepted: the rank step finds rank 2 and drops the cut's last 3
+/// equations (gap z, both axis rows: with the gap's x and y kept, they follow), says so in a
+/// located warning, and the loop is a Newton solve on the kept rows that checks the dropped
+/// ones. Broken geometry (a₂ ≠ a₁/sin α₁ · sin α₂) is refused at the closure, by its rank.
+#[test]
+fn a_bennett_linkage_drops_its_dependent_cut_equations() {
+    let l = model_spec::parse_str(BENNETT, "bennett.toml").unwrap_or_else(|d| panic!("{d}"));
+    assert_eq!(l.closure_equations(), 5);
+    let model = Model::derive(&l).unwrap();
+    assert_eq!((model.n(), model.na(), model.nc()), (3, 1, 2));
+    assert_eq!(model.closures.kept, vec![vec![0, 1]]);
+    let dropped: Vec<usize> = model
+        .closures
+        .dependent
+        .iter()
+        .map(|d| d.equation)
+        .collect();
+    assert_eq!(dropped, vec![2, 3, 4]);
+    let rank = model.closures.rank.as_ref().expect("a rank finding");
+    assert_eq!((rank.equations, rank.rank), (5, 2));
+    let warnings = model_gen::warnings::of(&model);
+    assert_eq!(warnings.len(), 1, "{warnings:?}");
+    let line = BENNETT
+        .lines()
+        .position(|t| t.contains("name = \"axis3\""))
+        .unwrap()
+        + 1;
+    assert_eq!(warnings[0].line, line, "{}", warnings[0]);
     assert!(
-        r.contains("mobility is -2 but 1 coordinate is actuated"),
-        "{r}"
+        warnings[0]
+            .message
+            .contains("equations 3 (gap z), 4 (axis · e₁), 5 (axis · e₂)"),
+        "{}",
+        warnings[0]
     );
-    assert!(r.contains("Bennett"), "{r}");
+    let LoopSolve::Newton { dependent, .. } = &model.loops[0] else {
+        panic!("a Newton solve: {:?}", model.loops[0]);
+    };
+    assert_eq!(dependent.len(), 3);
+
+    // Off the Bennett condition the 4R is a rigid structure: full rank, mobility 0.
+    let rigid = BENNETT.replace("expr = \"0.2 * sqrt(3)\"", "value = 0.4");
+    let l = model_spec::parse_str(&rigid, "rigid.toml").unwrap_or_else(|d| panic!("{d}"));
+    let e = Model::derive(&l).expect_err("a rigid 4R").to_string();
+    let line = rigid
+        .lines()
+        .position(|t| t.contains("name = \"axis3\""))
+        .unwrap()
+        + 1;
+    assert!(e.starts_with(&format!("rigid.toml:{line}:")), "{e}");
+    assert!(e.contains("closure `axis3`"), "{e}");
+    assert!(
+        e.contains("mobility 0") || e.contains("does not assemble"),
+        "{e}"
+    );
+
+    // Overriding the link length at evaluation breaks the geometry the rows were chosen for:
+    // the kept rows still have roots, the dropped ones refuse them.
+    let ev = Evaluator::new(&model, &BTreeMap::from([("a".to_string(), 0.35)])).unwrap();
+    let e = ev
+        .assemble(&[1.0])
+        .expect_err("no Bennett any more")
+        .to_string();
+    assert!(e.contains("closure `axis3` cannot be assembled"), "{e}");
 }
 
 #[test]
@@ -504,7 +588,15 @@ fn eval_matches_the_numeric_lagrangian_with_cut_joints() {
             let sol = num
                 .constraint_forces(&s.q, &s.qd_a, tau.as_slice())
                 .unwrap();
-            w = w.max(worst(e.lambda.as_ref().unwrap(), sol.lambda.as_slice()));
+            let jac = num.closure_jacobian(&s.q).unwrap();
+            let lambda = e.lambda.as_ref().unwrap();
+            w = w.max(worst(
+                &generalized_force(&jac, &kept_rows(&model), lambda),
+                (jac.transpose() * &sol.lambda).as_slice(),
+            ));
+            if model.closures.dependent.is_empty() {
+                w = w.max(worst(lambda, sol.lambda.as_slice()));
+            }
             w = w.max(worst(e.qdd_tree.as_ref().unwrap(), sol.qdd.as_slice()));
             let fd = ev
                 .evaluate_with(&s.q[..na], &s.qd_a, Acceleration::Forces(&s.tau))
@@ -583,8 +675,12 @@ fn emitted_code_matches_the_numeric_lagrangian_with_cut_joints() {
                  show(\"{m}/{i}/phi\", &closure_residual(&p, &q));\n\
                  show(\"{m}/{i}/id\", &inverse_dynamics(&p, &q, &qd_a, &qdd_a).unwrap());\n\
                  show(\"{m}/{i}/fd\", &forward_dynamics(&p, &q, &qd_a, &tau).unwrap());\n\
-                 show(\"{m}/{i}/lambda\", &constraint_forces(&p, &q, &qd_a, &qdd_a).unwrap());\n\
-                 show(\"{m}/{i}/jac\", &closure_jacobian(&p, &q).concat()); }}",
+                 let lambda = constraint_forces(&p, &q, &qd_a, &qdd_a).unwrap();\n\
+                 show(\"{m}/{i}/lambda\", &lambda);\n\
+                 let jac = closure_jacobian(&p, &q);\n\
+                 let qc: Vec<f64> = (0..N).map(|k| (0..NC).map(|r| jac[r][k] * lambda[r]).sum()).collect();\n\
+                 show(\"{m}/{i}/qc\", &qc);\n\
+                 show(\"{m}/{i}/jac\", &jac.concat()); }}",
                 array(&s.q),
                 array(&s.qd_a),
                 array(&s.qdd_a),
@@ -593,17 +689,23 @@ fn emitted_code_matches_the_numeric_lagrangian_with_cut_joints() {
                 array(&guess),
             );
             expected.push((format!("{m}/{i}/q"), s.q.clone()));
-            let phi = num.closure_residual(&s.q).unwrap();
-            // Φ = 0 to round-off: compared absolutely below.
-            expected.push((format!("{m}/{i}/phi"), vec![0.0; phi.len()]));
+            // Φ = 0 to round-off (the kept rows): compared absolutely below.
+            expected.push((format!("{m}/{i}/phi"), vec![0.0; model.nc()]));
             let id = num.inverse_dynamics(&s.q, &s.qd_a, &s.qdd_a).unwrap();
             expected.push((format!("{m}/{i}/id"), id.as_slice().to_vec()));
             let fd = num.forward_dynamics(&s.q, &s.qd_a, &s.tau).unwrap();
             expected.push((format!("{m}/{i}/fd"), fd.as_slice().to_vec()));
             let sol = num.constraint_forces(&s.q, &s.qd_a, id.as_slice()).unwrap();
-            expected.push((format!("{m}/{i}/lambda"), sol.lambda.as_slice().to_vec()));
+            if model.closures.dependent.is_empty() {
+                expected.push((format!("{m}/{i}/lambda"), sol.lambda.as_slice().to_vec()));
+            }
             let jac = num.closure_jacobian(&s.q).unwrap();
-            expected.push((format!("{m}/{i}/jac"), jac.transpose().as_slice().to_vec()));
+            let qc = jac.transpose() * &sol.lambda;
+            expected.push((format!("{m}/{i}/qc"), qc.as_slice().to_vec()));
+            let rows = kept_rows(&model);
+            let kept =
+                nalgebra::DMatrix::from_fn(rows.len(), jac.ncols(), |r, k| jac[(rows[r], k)]);
+            expected.push((format!("{m}/{i}/jac"), kept.transpose().as_slice().to_vec()));
         }
     }
     let _ = writeln!(main, "fn main() {{\n{body}\n}}");
@@ -642,7 +744,9 @@ fn emitted_code_matches_the_numeric_lagrangian_with_cut_joints() {
             Some((label, values.collect()))
         })
         .collect();
-    assert_eq!(got.len(), expected.len(), "{stdout}");
+    // The redundant case's λ is printed but not compared (see the module's note).
+    let lambdas_unchecked = cases().iter().filter(|c| c.stem == "bennett").count() * 6;
+    assert_eq!(got.len(), expected.len() + lambdas_unchecked, "{stdout}");
     let mut w: f64 = 0.0;
     for (label, want) in &expected {
         let have = got

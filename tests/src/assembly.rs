@@ -17,20 +17,42 @@ const SINGULAR: f64 = 1e-12;
 
 /// det(A) / Π ‖column‖: in [−1, 1], ±1 for orthogonal columns, 0 when singular. Scale-free, so
 /// it compares across mechanisms and units (for a 2R dyad it is the sine of the transmission
-/// angle).
+/// angle). A tall A (redundant closure rows) has no determinant: then √det(AᵀA) / Π ‖column‖,
+/// the volume its columns span, unsigned.
 pub fn normalised_determinant(a: &DMatrix<f64>) -> f64 {
-    if a.nrows() == 0 {
+    if a.ncols() == 0 {
         return 1.0;
     }
     let scale: f64 = a.column_iter().map(|c| c.norm()).product();
     if scale == 0.0 {
         return 0.0;
     }
+    if a.nrows() != a.ncols() {
+        return (a.transpose() * a).lu().determinant().max(0.0).sqrt() / scale;
+    }
     a.clone().lu().determinant() / scale
 }
 
+/// The least-squares solution of A x = b (each column of `b`) by the SVD, refusing a rank
+/// below A's column count: with consistent rows (redundant closure equations at an assembled
+/// state) it is the exact solution.
+pub(crate) fn least_squares(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Result<DMatrix<f64>, Error> {
+    let svd = a.clone().svd(true, true);
+    let largest = svd.singular_values.max();
+    let smallest = svd.singular_values.min();
+    let measure = if largest > 0.0 {
+        smallest / largest
+    } else {
+        0.0
+    };
+    if !measure.is_finite() || measure < SINGULAR || svd.singular_values.len() < a.ncols() {
+        return Err(Error::Singular { measure });
+    }
+    svd.solve(b, 0.0).map_err(|_| Error::Singular { measure })
+}
+
 impl NumericModel {
-    /// Φ_p: the closure Jacobian's passive columns (NC × NC).
+    /// Φ_p: the closure Jacobian's passive columns (NC × NP; square unless redundant).
     pub fn passive_jacobian(&self, q: &[f64]) -> Result<DMatrix<f64>, Error> {
         let j = self.closure_jacobian(q)?;
         Ok(j.columns(self.na(), self.n() - self.na()).into_owned())
@@ -140,10 +162,16 @@ impl NumericModel {
         if !measure.is_finite() || measure.abs() < SINGULAR {
             return Err(Error::Singular { measure });
         }
-        let step = jp
-            .lu()
-            .solve(&(-&residual))
-            .ok_or(Error::Singular { measure })?;
+        // Redundant rows: the Gauss–Newton step over all of them, whose only zero-residual
+        // fixed points are the mechanism's configurations.
+        let step = if self.redundant() {
+            let rhs = DMatrix::from_column_slice(residual.len(), 1, (-&residual).as_slice());
+            least_squares(&jp, &rhs)?.column(0).into_owned()
+        } else {
+            jp.lu()
+                .solve(&(-&residual))
+                .ok_or(Error::Singular { measure })?
+        };
         let mut alpha = 1.0;
         let halvings = if damped { MAX_HALVINGS } else { 1 };
         let mut best = (q.clone(), f64::INFINITY);

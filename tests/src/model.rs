@@ -382,7 +382,9 @@ impl NumericModel {
             drives,
             length_scale,
         };
-        if model.n() != model.actuated + model.nc() {
+        // More closure rows than passive coordinates is a redundant mechanism (a Bennett
+        // linkage): every solve below is then a least-squares one over all the rows.
+        if model.n() > model.actuated + model.nc() || model.n() < model.actuated {
             return Err(Error::Structure(format!(
                 "{} coordinates, {} closure equations and {} actuated coordinates do not balance",
                 model.n(),
@@ -402,6 +404,18 @@ impl NumericModel {
     /// Number of actuated coordinates.
     pub fn na(&self) -> usize {
         self.actuated
+    }
+
+    /// Number of passive coordinates (the closure equations' rank in a valid mechanism).
+    pub fn np(&self) -> usize {
+        self.n() - self.actuated
+    }
+
+    /// Whether the closures write more equations than there are passive coordinates: their
+    /// rows are then dependent (the mechanism moves by its geometry), and the passive solves
+    /// are least-squares ones (exact, the rows being consistent), λ the minimum-norm one.
+    pub fn redundant(&self) -> bool {
+        self.nc() > self.np()
     }
 
     /// Number of closure equations.

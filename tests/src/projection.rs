@@ -45,7 +45,12 @@ impl NumericModel {
         Ok(jp.lu())
     }
 
+    /// Φ_p x = rhs: by LU, or in the least-squares sense over redundant rows (exact for the
+    /// consistent right-hand sides S, Ṡ q̇_a need).
     fn solve_passive(&self, q: &[f64], rhs: &DMatrix<f64>) -> Result<DMatrix<f64>, Error> {
+        if self.redundant() {
+            return crate::assembly::least_squares(&self.passive_jacobian(q)?, rhs);
+        }
         let lu = self.passive_factor(q)?;
         lu.solve(rhs).ok_or(Error::Singular { measure: 0.0 })
     }
@@ -83,7 +88,7 @@ impl NumericModel {
                 q,
                 &DMatrix::from_column_slice(self.nc(), 1, (-bias).as_slice()),
             )?;
-            out.rows_mut(self.na(), self.nc()).copy_from(&x.column(0));
+            out.rows_mut(self.na(), self.np()).copy_from(&x.column(0));
         }
         Ok(out)
     }
@@ -112,7 +117,7 @@ impl NumericModel {
         if self.nc() > 0 {
             let rate = self.closure_jacobian_rate(q, qd.as_slice())? * &s;
             let x = self.solve_passive(q, &(-rate))?;
-            out.view_mut((self.na(), 0), (self.nc(), self.na()))
+            out.view_mut((self.na(), 0), (self.np(), self.na()))
                 .copy_from(&x);
         }
         Ok(out)
@@ -182,6 +187,9 @@ impl NumericModel {
         tau: &[f64],
     ) -> Result<ConstraintSolution, Error> {
         check_len("tau", tau, self.na())?;
+        if self.redundant() {
+            return self.minimum_norm_forces(q, qd_a, tau);
+        }
         let qd = self.velocities(q, qd_a)?;
         let tree = self.tree_dynamics(q, qd.as_slice())?;
         let (n, nc) = (self.n(), self.nc());
@@ -210,5 +218,33 @@ impl NumericModel {
             qdd: x.rows(0, n).into_owned(),
             lambda: -x.rows(n, nc).into_owned(),
         })
+    }
+
+    /// With redundant closure rows the KKT matrix is singular and λ is not unique (rigid links
+    /// split a load between dependent rows in no one way): q̈ from the reduced dynamics, then
+    /// the minimum-norm λ of Φ_qᵀ λ = M q̈ + C q̇ + G + τ_f − τ_full over all the rows, by the
+    /// SVD with singular values below 10⁻⁹ of the largest taken as zero. Φ_qᵀ λ, the
+    /// generalized constraint force, is what any choice of rows agrees on.
+    fn minimum_norm_forces(
+        &self,
+        q: &[f64],
+        qd_a: &[f64],
+        tau: &[f64],
+    ) -> Result<ConstraintSolution, Error> {
+        let qdd_a = self.forward_dynamics(q, qd_a, tau)?;
+        let qdd = self.full_acceleration(q, qd_a, qdd_a.as_slice())?;
+        let qd = self.velocities(q, qd_a)?;
+        let tree = self.tree_dynamics(q, qd.as_slice())?;
+        let mut tau_full = DVector::zeros(self.n());
+        tau_full.rows_mut(0, self.na()).copy_from_slice(tau);
+        let generalized =
+            &tree.mass * &qdd + &tree.coriolis + &tree.gravity + &tree.friction - tau_full;
+        let phi_t = self.closure_jacobian_unchecked(q).transpose();
+        let svd = phi_t.svd(true, true);
+        let cutoff = 1e-9 * svd.singular_values.max();
+        let lambda = svd
+            .solve(&generalized, cutoff)
+            .map_err(|_| Error::Singular { measure: 0.0 })?;
+        Ok(ConstraintSolution { qdd, lambda })
     }
 }

@@ -1326,6 +1326,7 @@ impl<'m> Emitter<'m> {
                     unknowns,
                     residual,
                     jacobian,
+                    dependent,
                     ..
                 } => {
                     let list: Vec<String> = closures
@@ -1347,6 +1348,8 @@ impl<'m> Emitter<'m> {
                         .map(|e| self.low.lower(*e))
                         .collect();
                     outs.extend(jac_flat);
+                    // The rows dropped as dependent ride along, checked once Newton converged.
+                    outs.extend(dependent.iter().map(|e| self.low.lower(*e)));
                     // Inside the loop the unknowns change: their sines and cosines are recomputed
                     // each iteration, and are out of scope after it.
                     let unknown_syms: HashSet<SymbolId> =
@@ -1383,6 +1386,23 @@ impl<'m> Emitter<'m> {
                         .collect();
                     let stmts = &b.stmts;
                     let residual_f64 = self.to_f64(quote!(residual_norm));
+                    let deps = &b.outputs[ku + ku * ku..];
+                    // A root of the kept rows where a dependent row does not vanish is not the
+                    // mechanism's: refused as not converged, with that row's residual.
+                    let (dep_decl, dep_update, dep_check) = if deps.is_empty() {
+                        (quote!(), quote!(), quote!())
+                    } else {
+                        let dependent_f64 = self.to_f64(quote!(dependent_norm));
+                        (
+                            quote!(let mut dependent_norm = Real::INFINITY;),
+                            quote!(dependent_norm = ::model_kernel::norm(&[#(#deps),*]);),
+                            quote! {
+                                if !(dependent_norm < <Real as ::model_kernel::Real>::NEWTON_ACCEPT) {
+                                    return Err(ModelError::NotConverged { residual: #dependent_f64 });
+                                }
+                            },
+                        )
+                    };
                     let mode_check = {
                         let kl = usize_lit(k);
                         let measure_f64 = self.to_f64(quote!(measure));
@@ -1397,6 +1417,7 @@ impl<'m> Emitter<'m> {
                         let mut unknowns: [Real; #k_u] = [#(#inits),*];
                         let mut residual_norm = Real::INFINITY;
                         let mut measure = 0.0;
+                        #dep_decl
                         for _ in 0..::model_kernel::NEWTON_ITERATIONS {
                             let [#(#names_u),*] = unknowns;
                             #(#stmts)*
@@ -1404,6 +1425,7 @@ impl<'m> Emitter<'m> {
                             let jac = [#(#jrows),*];
                             measure = ::model_kernel::normalized_determinant(jac);
                             residual_norm = ::model_kernel::norm(&residual);
+                            #dep_update
                             if !residual_norm.is_finite() {
                                 return Err(ModelError::NonFinite);
                             }
@@ -1415,6 +1437,7 @@ impl<'m> Emitter<'m> {
                         if !(residual_norm < <Real as ::model_kernel::Real>::NEWTON_ACCEPT) {
                             return Err(ModelError::NotConverged { residual: #residual_f64 });
                         }
+                        #dep_check
                         #mode_check
                         let [#(#names_u),*] = unknowns;
                     });

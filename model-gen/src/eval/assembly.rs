@@ -86,6 +86,9 @@ pub(super) enum Step {
         system: Program,
         /// The mode a single-loop step must land in.
         mode: Option<AssemblyMode>,
+        /// The step's closure rows dropped as dependent, checked at a converged start: the
+        /// kept rows alone can have roots where the dropped ones do not vanish.
+        dependent: Option<Program>,
     },
 }
 
@@ -117,6 +120,7 @@ pub(super) fn compile(model: &Model) -> Vec<Step> {
                 unknowns,
                 residual,
                 jacobian,
+                dependent,
                 ..
             } => {
                 let mut roots = residual.clone();
@@ -126,6 +130,7 @@ pub(super) fn compile(model: &Model) -> Vec<Step> {
                     unknowns: unknowns.clone(),
                     system: Program::new(arena, &roots),
                     mode: Some(step.assembly_mode()),
+                    dependent: (!dependent.is_empty()).then(|| Program::new(arena, dependent)),
                 }
             }
         })
@@ -171,7 +176,17 @@ impl Step {
                 unknowns,
                 system,
                 mode,
-            } => solve_newton(ev, closures, unknowns, system, *mode, known, q, at, seeds),
+                dependent,
+            } => {
+                let system = Newton {
+                    closures,
+                    unknowns,
+                    program: system,
+                    mode: *mode,
+                    dependent: dependent.as_ref(),
+                };
+                solve_newton(ev, &system, known, q, at, seeds)
+            }
         }
     }
 }
@@ -398,18 +413,34 @@ impl NewtonSystem<'_> {
     }
 }
 
-#[allow(clippy::too_many_arguments)]
+/// A Newton step's compiled parts.
+struct Newton<'a> {
+    closures: &'a [usize],
+    unknowns: &'a [usize],
+    program: &'a Program,
+    mode: Option<AssemblyMode>,
+    dependent: Option<&'a Program>,
+}
+
+/// Largest |Φ| entry (m) of a dependent row at a solution: the kept rows are solved to
+/// [`NEWTON_TOLERANCE`], and a dependent row follows them to round-off.
+const DEPENDENT_TOLERANCE: f64 = 1e-9;
+
 fn solve_newton(
     ev: &Evaluator,
-    closures: &[usize],
-    unknowns: &[usize],
-    program: &Program,
-    mode: Option<AssemblyMode>,
+    step: &Newton,
     known: &mut HashMap<SymbolId, f64>,
     q: &mut [f64],
     at: &str,
     seeds: Seeds,
 ) -> Result<(), EvalError> {
+    let Newton {
+        closures,
+        unknowns,
+        program,
+        mode,
+        dependent,
+    } = *step;
     let model = ev.model();
     let mid = ev.limit_midpoints();
     let base: Vec<f64> = unknowns.iter().map(|u| mid[*u]).collect();
@@ -472,6 +503,7 @@ fn solve_newton(
     };
     let mut best_residual = f64::INFINITY;
     let mut other_mode = false;
+    let mut spurious: Option<f64> = None;
     let mut chosen: Option<Vec<f64>> = None;
     for guess in &guesses {
         let x = match system.run(guess.clone())? {
@@ -492,6 +524,17 @@ fn solve_newton(
                 }
             })
             .collect();
+        if let Some(program) = dependent {
+            let mut env = system.env.clone();
+            for (u, v) in unknowns.iter().zip(&x) {
+                env.insert(model.coordinates[*u].q, *v);
+            }
+            let off = max_abs(&ev.run(program, &env, "a loop's dependent rows")?);
+            if off > DEPENDENT_TOLERANCE {
+                spurious = Some(spurious.map_or(off, |s: f64| s.min(off)));
+                continue;
+            }
+        }
         if let Some(mode) = mode {
             let (_, j) = system.eval(&x)?;
             let mut ordered = Matrix::zeros(j.rows, j.cols);
@@ -521,6 +564,9 @@ fn solve_newton(
             (true, Some(mode)) => format!(
                 "it closes only in the other assembly mode, not the spec's `{}`",
                 mode_name(mode)
+            ),
+            _ if let Some(off) = spurious => format!(
+                "Newton's method found only roots of the independent rows where the rows dropped as dependent do not vanish (smallest {off:.3e} m): the mechanism's geometry does not move there with these parameters"
             ),
             _ => format!(
                 "Newton's method did not converge from {} starting guesses (smallest residual {best_residual:.3e} m): the loop most likely cannot close there",

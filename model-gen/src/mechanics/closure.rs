@@ -4,12 +4,20 @@
 //! (R_a u_a)·(R_b e₁) and (R_a u_a)·(R_b e₂)), the constraint Jacobian Φ_q, and the bias Φ̇_q q̇
 //! that the acceleration-level constraint Φ_q q̈ + Φ̇_q q̇ = 0 needs. Also the loop structure:
 //! which joints each loop contains.
+//!
+//! When the rows outnumber the passive coordinates, the rows found dependent at assembled
+//! states ([`super::redundancy`]) are dropped: Φ, Φ_q, Φ̇_q q̇ and λ are the kept rows only
+//! (each closure's kept rows in its own order), and the dropped rows' residuals stay here,
+//! for the loop solves to check (the kept rows alone can have roots the mechanism does not).
+//! Their multipliers are taken as zero: with rigid links the split of a load between
+//! dependent rows is statically indeterminate, and the kept rows carry all of it.
 
 use crate::sym::{Arena, ExprId};
 use model_spec::{CutJoint, Linkage};
 
 use super::kinematics::{TreeKinematics, V3, mat_vec, path_to_ground, vec3};
-use super::symbols::CoordinateSymbols;
+use super::redundancy::{self, RedundancyError};
+use super::symbols::{CoordinateSymbols, ParameterSymbol};
 
 #[derive(Debug, Clone)]
 pub struct ClosureModel {
@@ -23,11 +31,53 @@ pub struct ClosureModel {
     pub rows: Vec<std::ops::Range<usize>>,
     /// For each closure: world positions of its two points.
     pub points: Vec<(V3, V3)>,
+    /// For each closure: which of its equations (0-based, in the order of
+    /// [`model_spec::CutJoint`]) are rows of Φ; all of them unless some were dependent.
+    pub kept: Vec<Vec<usize>>,
+    /// The rows dropped as dependent, with their residuals.
+    pub dependent: Vec<DependentRow>,
+    /// How the rank was found, when it was (the count said over-constrained).
+    pub rank: Option<RankFinding>,
 }
 
-/// Number of equations closure `c` contributes.
-pub fn closure_equations(linkage: &Linkage, c: usize) -> usize {
-    linkage.closures[c].equations(linkage.kind)
+/// A closure equation dropped as dependent on the kept ones.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DependentRow {
+    pub closure: usize,
+    /// The equation's index within its closure (0-based).
+    pub equation: usize,
+    pub residual: ExprId,
+}
+
+/// The rank analysis' outcome, for `check` and the report.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RankFinding {
+    /// Closure equations as written (every closure's), and their rank.
+    pub equations: usize,
+    pub rank: usize,
+    /// Assembled states the rank was found at.
+    pub states: usize,
+}
+
+/// What each equation of a cut joint is, in its row order: for messages and the report.
+pub fn equation_names(joint: &CutJoint, kind: model_spec::Kind) -> Vec<&'static str> {
+    match joint {
+        CutJoint::Pin if kind == model_spec::Kind::Planar => vec!["gap x", "gap y"],
+        CutJoint::Pin => vec!["gap x", "gap y", "gap z"],
+        CutJoint::Slot { .. } => vec!["gap along the slot's normal"],
+        CutJoint::Revolute { .. } => vec!["gap x", "gap y", "gap z", "axis · e₁", "axis · e₂"],
+    }
+}
+
+impl ClosureModel {
+    /// The dependent rows of the closures in `which`.
+    pub fn dependent_of(&self, which: &[usize]) -> Vec<ExprId> {
+        self.dependent
+            .iter()
+            .filter(|d| which.contains(&d.closure))
+            .map(|d| d.residual)
+            .collect()
+    }
 }
 
 /// The joints of a closure's loop, split by side: the joints on the path from the ground to each
@@ -43,9 +93,10 @@ pub fn loop_sides(linkage: &Linkage, closure: usize) -> (Vec<usize>, Vec<usize>)
 pub fn derive(
     arena: &mut Arena,
     linkage: &Linkage,
+    parameters: &[ParameterSymbol],
     coords: &[CoordinateSymbols],
     tree: &TreeKinematics,
-) -> ClosureModel {
+) -> Result<ClosureModel, RedundancyError> {
     let dims = match linkage.kind {
         model_spec::Kind::Planar => 2,
         model_spec::Kind::Spatial => 3,
@@ -86,14 +137,62 @@ pub fn derive(
         rows.push(start..residual.len());
         points.push((pa, pb));
     }
+    let mut kept: Vec<Vec<usize>> = rows.iter().map(|r| (0..r.len()).collect()).collect();
+    let mut dependent = Vec::new();
+    let mut rank = None;
+    if redundancy::over_constrained_by_count(linkage, residual.len()) {
+        let jacobian: Vec<Vec<ExprId>> = residual
+            .iter()
+            .map(|x| {
+                coords
+                    .iter()
+                    .map(|c| {
+                        let d = arena.diff(*x, c.q);
+                        arena.expand(d)
+                    })
+                    .collect()
+            })
+            .collect();
+        let selection =
+            redundancy::select_rows(arena, linkage, parameters, coords, &residual, &jacobian)?;
+        rank = Some(RankFinding {
+            equations: residual.len(),
+            rank: selection.rank,
+            states: selection.states,
+        });
+        let mut stacked = Vec::new();
+        let mut ranges = Vec::new();
+        for (c, range) in rows.iter().enumerate() {
+            let start = stacked.len();
+            kept[c].clear();
+            for (e, row) in range.clone().enumerate() {
+                if selection.kept.contains(&row) {
+                    kept[c].push(e);
+                    stacked.push(residual[row]);
+                } else {
+                    dependent.push(DependentRow {
+                        closure: c,
+                        equation: e,
+                        residual: residual[row],
+                    });
+                }
+            }
+            ranges.push(start..stacked.len());
+        }
+        residual = stacked;
+        rows = ranges;
+    }
     let (jacobian, bias) = jacobian_with_bias(arena, &residual, coords);
-    ClosureModel {
+    Ok(ClosureModel {
         residual,
         jacobian,
         bias,
         rows,
         points,
-    }
+        kept,
+        dependent,
+        rank,
+    })
 }
 
 /// A direction fixed in a body (constant components in its frame), in world axes.

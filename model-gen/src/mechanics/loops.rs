@@ -10,7 +10,7 @@ use crate::sym::{Arena, ExprId};
 use model_spec::{AssemblyMode, CutJoint, JointType, Kind, Linkage};
 use std::collections::HashMap;
 
-use super::closure::{ClosureModel, closure_equations, loop_sides};
+use super::closure::{ClosureModel, loop_sides};
 use super::dyad::{Dyad, DyadShape, diff2, direction, norm_sq, x_symbols};
 use super::kinematics::{TreeKinematics, V3, path_to_ground};
 use super::symbols::CoordinateSymbols;
@@ -32,6 +32,9 @@ pub enum LoopSolve {
         jacobian: Vec<Vec<ExprId>>,
         /// The mode to land in, columns in model order ([`LoopSolve::assembly_mode`]).
         mode: AssemblyMode,
+        /// The residuals of this step's closure rows dropped as dependent
+        /// ([`ClosureModel::dependent`]): zero at a true solution, checked once it converges.
+        dependent: Vec<ExprId>,
     },
 }
 
@@ -117,7 +120,7 @@ pub fn plan(
             let blocked = all
                 .iter()
                 .any(|j| !known[coordinate_of_joint(*j)] && !unknown_joints.contains(j));
-            if blocked || unknown_joints.len() != closure_equations(linkage, c) {
+            if blocked || unknown_joints.len() != closures.rows[c].len() {
                 continue;
             }
             let step = closed_form(
@@ -157,10 +160,7 @@ pub fn plan(
     }
     if !remaining.is_empty() {
         let unknowns: Vec<usize> = (0..coords.len()).filter(|i| !known[*i]).collect();
-        let equations = remaining
-            .iter()
-            .map(|c| closure_equations(linkage, *c))
-            .sum();
+        let equations = remaining.iter().map(|c| closures.rows[*c].len()).sum();
         if unknowns.len() != equations {
             return Err(LoopError::Unbalanced {
                 unknowns: unknowns.len(),
@@ -257,12 +257,14 @@ fn newton(
         .map(|r| unknowns.iter().map(|u| closures.jacobian[*r][*u]).collect())
         .collect();
     let mode = model_order_mode(linkage, coords, &which, &unknowns);
+    let dependent = closures.dependent_of(&which);
     LoopSolve::Newton {
         closures: which,
         unknowns,
         residual,
         jacobian,
         mode,
+        dependent,
     }
 }
 
@@ -281,6 +283,7 @@ fn closed_form(
     // Only a pin is a circle intersection: a slot or a spatial cut goes through Newton.
     if linkage.kind != Kind::Planar
         || linkage.closures[c].joint != CutJoint::Pin
+        || closures.rows[c].len() != 2
         || unknown_joints
             .iter()
             .any(|j| linkage.joints[*j].joint_type != JointType::Revolute)

@@ -11,6 +11,7 @@ pub mod dyad;
 pub mod dynamics;
 pub mod kinematics;
 pub mod loops;
+pub mod redundancy;
 pub mod rnea;
 pub mod symbols;
 pub mod tasks;
@@ -56,6 +57,30 @@ pub struct Model {
 pub enum MechanicsError {
     #[error("spec `{spec}`: {source}")]
     Loops { spec: String, source: LoopError },
+    /// `at`: the spec file, line and column of the first closure (`file:line:col`).
+    #[error("{at}: spec `{spec}`: {source}")]
+    Redundancy {
+        spec: String,
+        at: String,
+        source: redundancy::RedundancyError,
+    },
+}
+
+/// `file:line:col` of the first closure's declaration (the spec's file when unknown).
+fn closure_location(linkage: &Linkage) -> String {
+    let span = linkage
+        .closures
+        .first()
+        .and_then(|c| linkage.name_span(model_spec::NameKind::Closure, &c.name))
+        .unwrap_or(0..0);
+    let located = model_spec::located_in(
+        linkage.sources(),
+        vec![model_spec::Located::new(span, String::new(), "")],
+    );
+    located.items.first().map_or_else(
+        || linkage.source.clone(),
+        |d| format!("{}:{}:{}", d.file, d.line, d.col),
+    )
 }
 
 impl Model {
@@ -67,7 +92,12 @@ impl Model {
         let (parameters, coordinates) = symbols::declare(&mut arena, linkage);
         let tree = kinematics::tree(&mut arena, linkage, &coordinates);
         let dynamics = dynamics::derive(&mut arena, linkage, &coordinates, &tree);
-        let closures = closure::derive(&mut arena, linkage, &coordinates, &tree);
+        let closures = closure::derive(&mut arena, linkage, &parameters, &coordinates, &tree)
+            .map_err(|source| MechanicsError::Redundancy {
+                spec: linkage.name.clone(),
+                at: closure_location(linkage),
+                source,
+            })?;
         let loops =
             loops::plan(&mut arena, linkage, &coordinates, &tree, &closures).map_err(|source| {
                 MechanicsError::Loops {

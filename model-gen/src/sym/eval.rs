@@ -4,12 +4,51 @@
 //! operations over slots, then runs it for as many inputs as needed.
 
 use super::arena::{Arena, ExprId, Node, SymbolId};
+#[cfg(feature = "cli")]
 use num_dual::DualNum;
 use std::collections::HashMap;
 
 /// The number types expressions evaluate to.
+#[cfg(feature = "cli")]
 pub trait Scalar: DualNum<Primitive = f64> + Copy {}
+#[cfg(feature = "cli")]
 impl<T: DualNum<Primitive = f64> + Copy> Scalar for T {}
+
+/// Without the `cli` feature (generated/build.rs, which needs no dual numbers) `f64` alone: the
+/// derivation's rank analysis (mechanics/redundancy.rs) evaluates closures in f64.
+#[cfg(not(feature = "cli"))]
+pub trait Scalar:
+    Copy + From<f64> + std::ops::AddAssign + std::ops::MulAssign + std::ops::Sub<Output = Self>
+{
+    fn re(&self) -> f64;
+    fn powi(self, k: i32) -> Self;
+    fn sin(self) -> Self;
+    fn cos(self) -> Self;
+    fn sqrt(self) -> Self;
+    fn atan2(self, x: Self) -> Self;
+}
+
+#[cfg(not(feature = "cli"))]
+impl Scalar for f64 {
+    fn re(&self) -> f64 {
+        *self
+    }
+    fn powi(self, k: i32) -> f64 {
+        f64::powi(self, k)
+    }
+    fn sin(self) -> f64 {
+        f64::sin(self)
+    }
+    fn cos(self) -> f64 {
+        f64::cos(self)
+    }
+    fn sqrt(self) -> f64 {
+        f64::sqrt(self)
+    }
+    fn atan2(self, x: f64) -> f64 {
+        f64::atan2(self, x)
+    }
+}
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum EvalError {

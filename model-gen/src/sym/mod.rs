@@ -18,7 +18,6 @@ mod cse;
 mod diff;
 // Numeric evaluation (generic over num-dual numbers) serves `eval`, `report` and the tests,
 // not the emitter: it is compiled with the `cli` feature only, keeping `build.rs` lean.
-#[cfg(feature = "cli")]
 mod eval;
 mod expand;
 mod number;
@@ -26,7 +25,6 @@ mod print;
 
 pub use arena::{Arena, ExprId, Node, Symbol, SymbolId, SymbolKind};
 pub use cse::{MAX_INLINE_DEPTH, OpCounts, Ssa, node_cost};
-#[cfg(feature = "cli")]
 pub use eval::{EvalError, Program, Scalar};
 pub use number::{Number, Rational};
 pub use print::{Naming, Style, latex_symbol};

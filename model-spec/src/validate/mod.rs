@@ -244,10 +244,17 @@ fn massless_subtrees(
 }
 
 /// Mobility (coordinates − closure equations) must equal the number of actuated coordinates:
-/// each degree of freedom is driven by exactly one actuator, and nothing is over-constrained.
-/// The count is Grübler's: closure equations are taken to be independent. A mechanism whose
-/// mobility comes from its geometry (a Bennett linkage: a spatial 4R whose 5 revolute-cut
-/// equations have rank 2) counts as over-constrained and is refused.
+/// each degree of freedom is driven by exactly one actuator. The count here is Grübler's, the
+/// closure equations taken to be independent. Fewer degrees of freedom than actuators by that
+/// count (over-constrained) is not decided here: a mechanism can move by its geometry (a
+/// Bennett linkage: a spatial 4R whose 5 revolute-cut equations have rank 2), which only the
+/// closure Jacobian's rank at assembled states shows, and model-gen's derivation finds that
+/// rank (mechanics/redundancy.rs), drops the dependent rows, or refuses the spec at its
+/// closures. That is done for specs with a spatial `revolute` cut, where the classical
+/// over-constrained mechanisms live (Bennett, Goldberg, Bricard); a planar or ball-only spec
+/// over-constrained by the count is refused here, as before (a planar four-bar with one
+/// actuator too many is the usual cause, and is best said at the spec). More degrees of
+/// freedom than actuators is refused here too: dependent rows only lower the rank.
 fn mobility(
     kind: Kind,
     joints: &[crate::linkage::Joint],
@@ -267,7 +274,10 @@ fn mobility(
         .filter(|j| j.actuated)
         .map(|j| j.coordinate.as_str())
         .collect();
-    if mobility == actuated.len() as i64 {
+    let revolute_cut = closures
+        .iter()
+        .any(|c| matches!(c.joint, CutJoint::Revolute { .. }));
+    if mobility == actuated.len() as i64 || (mobility < actuated.len() as i64 && revolute_cut) {
         return;
     }
     let kind_word = match kind {
@@ -283,7 +293,7 @@ fn mobility(
             .collect();
         each.join(", ")
     };
-    let mut problem = Problem::new(
+    let problem = Problem::new(
         at.clone(),
         format!(
             "mobility is {mobility} but {} coordinate{} actuated",
@@ -300,13 +310,5 @@ fn mobility(
     } else {
         format!("actuated: {}", actuated.join(", "))
     });
-    let revolute_cut = closures
-        .iter()
-        .any(|c| matches!(c.joint, CutJoint::Revolute { .. }));
-    if mobility < actuated.len() as i64 && revolute_cut {
-        problem = problem.note(
-            "closure equations are counted as independent: an over-constrained mechanism that moves by its geometry (a Bennett linkage) is not supported; cut it with fewer equations (a `ball` instead of a `revolute`, say)",
-        );
-    }
     problems.push(problem);
 }
