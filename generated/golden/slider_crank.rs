@@ -1145,8 +1145,10 @@ pub fn forward_dynamics_at(
     }
     Ok(value)
 }
-/// The closure multipliers λ (forces in the cut joints, world frame) with the convention
-/// M q̈ + C q̇ + G = τ + Φ_qᵀ λ, from the passive rows: Φ_pᵀ λ = (M q̈ + C q̇ + G)_p.
+/// The closure multipliers λ, one per row of Φ, with the convention M q̈ + C q̇ + G = τ + Φ_qᵀ λ,
+/// from the passive rows: Φ_pᵀ λ = (M q̈ + C q̇ + G)_p. A pin's or ball's rows are the force on its point
+/// `a` (world frame), a slot's the force along its normal, a revolute's the force then two couples
+/// perpendicular to its axis; rows dropped as dependent have none (docs/spec-format.md, "Cut joints").
 ///
 /// Cost: 19 add, 61 mul, 1 div, 2 trig, 0 sqrt.
 pub fn constraint_forces(

@@ -773,3 +773,47 @@ fn mjcf_export_refuses_cut_joints_it_cannot_express() {
         assert!(e.to_string().contains(word), "{e}");
     }
 }
+
+/// The audit report says what each λ row is for these cuts: a slot's one force along its
+/// normal, a revolute's force then two couples perpendicular to the axis, and for the Bennett
+/// linkage which rows were dropped and that they carry no multiplier.
+#[test]
+fn the_report_says_what_each_closure_force_is() {
+    let lambda_text = |case: &Case| -> String {
+        let files = model_gen::report::render(&linkage(case)).unwrap();
+        let (_, md) = files
+            .iter()
+            .find(|(name, _)| name.ends_with(".md"))
+            .expect("a markdown report");
+        let start = md
+            .find("The cut-joint forces")
+            .expect("a constraint-forces section");
+        md[start..start + md[start..].find("Row by row").unwrap()].to_string()
+    };
+    let all = cases();
+    let shaper = lambda_text(&all[0]);
+    assert!(
+        shaper.contains("`slot`: $\\lambda_{1}$ the force on point a along the slot's normal"),
+        "{shaper}"
+    );
+    assert!(
+        shaper.contains("`ram_pin`: $\\lambda_{2}$ (x), $\\lambda_{3}$ (y) the force on point a"),
+        "{shaper}"
+    );
+    let seven = lambda_text(&all[1]);
+    assert!(
+        seven.contains("$\\lambda_{4}$, $\\lambda_{5}$ the couples of the axis rows"),
+        "{seven}"
+    );
+    assert!(seven.contains("perpendicular to the axis"), "{seven}");
+    let bennett = lambda_text(&all[2]);
+    assert!(
+        bennett.contains("`axis3`: $\\lambda_{1}$ (x), $\\lambda_{2}$ (y) the force on point a"),
+        "{bennett}"
+    );
+    assert!(
+        bennett.contains("were dropped as dependent (the closures' equations have rank 2), so they have no multiplier"),
+        "{bennett}"
+    );
+    assert!(!bennett.contains("couples"), "{bennett}");
+}

@@ -2242,7 +2242,7 @@ impl<'m> Emitter<'m> {
         let lambda = r.transpose_solve(a, m, &forces);
         items.push(self.fused_fn(
             "constraint_forces",
-            doc("The closure multipliers λ (forces in the cut joints, world frame) with the convention\nM q̈ + C q̇ + G = τ + Φ_qᵀ λ, from the passive rows: Φ_pᵀ λ = (M q̈ + C q̇ + G)_p."),
+            doc("The closure multipliers λ, one per row of Φ, with the convention M q̈ + C q̇ + G = τ + Φ_qᵀ λ,\nfrom the passive rows: Φ_pᵀ λ = (M q̈ + C q̇ + G)_p. A pin's or ball's rows are the force on its point\n`a` (world frame), a slot's the force along its normal, a revolute's the force then two couples\nperpendicular to its axis; rows dropped as dependent have none (docs/spec-format.md, \"Cut joints\")."),
             &[Input::Q, Input::QdA, Input::QddA],
             r,
             lambda.clone(),
@@ -2374,7 +2374,8 @@ fn projection() -> TokenStream {
             }
             ::model_kernel::projection::actuated_accelerations(&reduced_dynamics(p, q, qd_a)?, tau)
         }
-        /// The closure multipliers λ (forces in the cut joints, world frame) with the convention
+        /// The closure multipliers λ, one per row of Φ (a pin's or ball's force on point `a`, a
+        /// slot's force along its normal, a revolute's force then two couples), with the convention
         /// M q̈ + C q̇ + G = τ + Φ_qᵀ λ, from the passive rows: Φ_pᵀ λ = (M q̈ + C q̇ + G)_p.
         pub fn constraint_forces(p: &Params, q: &[Real; N], qd_a: &[Real; NA], qdd_a: &[Real; NA]) -> Result<[Real; NC], ModelError> {
             if !::model_kernel::all_finite(qd_a) | !::model_kernel::all_finite(qdd_a) {

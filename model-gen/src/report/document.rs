@@ -874,6 +874,7 @@ impl<'r> Builder<'r> {
                         end(&c.a),
                         end(&c.b),
                         match all_rows[k].len() {
+                            0 => "none (all dependent)".to_string(),
                             1 => format!("{}", all_rows[k].start + 1),
                             _ => format!("{}..{}", all_rows[k].start + 1, all_rows[k].end),
                         },
@@ -1817,15 +1818,98 @@ impl<'r> Builder<'r> {
         })
     }
 
+    /// What each λ_r is, closure by closure: λ_r is the generalized force of row r of Φ, so a
+    /// gap row's is a force on point a (its opposite on point b), a slot's the force along the
+    /// slot's normal, a revolute's axis rows couples. Rows dropped as dependent have none.
+    fn lambda_meaning(&self) -> String {
+        let model = &self.report.model;
+        let l = &model.linkage;
+        let pins_only = l
+            .closures
+            .iter()
+            .all(|c| c.joint == model_spec::CutJoint::Pin);
+        if pins_only && l.kind == model_spec::Kind::Planar && model.closures.dependent.is_empty() {
+            return "world frame; $\\lambda_{2k-1}, \\lambda_{2k}$ act on point a of the $k$-th cut joint in the plane, as $\\Phi = p_a - p_b$".into();
+        }
+        let lam = |r: usize| format!("$\\lambda_{{{}}}$", r + 1);
+        let mut parts = Vec::new();
+        for (k, c) in l.closures.iter().enumerate() {
+            let rows = &model.closures.rows[k];
+            let kept = &model.closures.kept[k];
+            let row_of = |e: usize| kept.iter().position(|x| *x == e).map(|i| rows.start + i);
+            let list = |es: &[usize]| -> Vec<String> {
+                es.iter().filter_map(|e| row_of(*e)).map(lam).collect()
+            };
+            let name = self.code(&c.name);
+            let mut said = Vec::new();
+            let gap = list(&[0, 1, 2]);
+            let axes: Vec<String> = (0..3)
+                .filter_map(|e| row_of(e).map(|r| format!("{} ({})", lam(r), ["x", "y", "z"][e])))
+                .collect();
+            match &c.joint {
+                model_spec::CutJoint::Pin | model_spec::CutJoint::Revolute { .. } if !gap.is_empty() => {
+                    said.push(format!(
+                        "{} the force on point a, world axes (its opposite on point b)",
+                        axes.join(", ")
+                    ));
+                }
+                model_spec::CutJoint::Slot { .. } if !gap.is_empty() => said.push(format!(
+                    "{} the force on point a along the slot's normal $R_b n$ (the row is a length, so the multiplier is a force; none along the slot, which is free)",
+                    gap[0]
+                )),
+                _ => {}
+            }
+            if matches!(c.joint, model_spec::CutJoint::Revolute { .. }) {
+                let couples = list(&[3, 4]);
+                if !couples.is_empty() {
+                    said.push(format!(
+                        "{} the couples of the axis rows: the moment $\\lambda (R_a u_a) \\times (R_b e_i)$ on body a, perpendicular to the axis (its opposite on body b), in N·m, none about the axis, which is free",
+                        couples.join(", ")
+                    ));
+                }
+            }
+            let dropped: Vec<usize> = model
+                .closures
+                .dependent
+                .iter()
+                .filter(|d| d.closure == k)
+                .map(|d| d.equation)
+                .collect();
+            if !dropped.is_empty() {
+                let names = crate::mechanics::closure::equation_names(&c.joint, l.kind);
+                let each: Vec<String> = dropped
+                    .iter()
+                    .map(|e| match (&c.joint, *e) {
+                        (model_spec::CutJoint::Revolute { .. }, 3) => {
+                            "$(R_a u_a) \\cdot (R_b e_1)$".to_string()
+                        }
+                        (model_spec::CutJoint::Revolute { .. }, 4) => {
+                            "$(R_a u_a) \\cdot (R_b e_2)$".to_string()
+                        }
+                        _ => names.get(*e).copied().unwrap_or("?").to_string(),
+                    })
+                    .collect();
+                said.push(format!(
+                    "its equations {} were dropped as dependent (the closures' equations have rank {}), so they have no multiplier: the kept rows carry the whole load, as rigid links leave its split between dependent rows undetermined",
+                    each.join(", "),
+                    model.closures.rank.as_ref().map_or(0, |r| r.rank)
+                ));
+            }
+            parts.push(format!("{name}: {}", said.join("; ")));
+        }
+        format!("one per row of $\\Phi$; {}", parts.join(". "))
+    }
+
     fn constraint_forces(&self) -> Option<Section> {
         let model = &self.report.model;
         let (n, na) = (model.n(), model.na());
         if model.nc() == 0 {
             return None;
         }
-        let mut blocks = vec![self.text(
-            "The cut-joint forces $\\lambda$ (world frame; $\\lambda_{2k-1}, \\lambda_{2k}$ act on point a of the $k$-th cut joint in the plane, as $\\Phi = p_a - p_b$) come from the passive rows of the tree dynamics, where no actuator acts: $\\Phi_p^T \\lambda = (M \\ddot q + C \\dot q + G)_p$ with $\\ddot q = S \\ddot q_a + \\dot S \\dot q_a$, solved numerically (`constraint_forces`). Row by row:",
-        )];
+        let mut blocks = vec![self.text(&format!(
+            "The cut-joint forces $\\lambda$ ({}) come from the passive rows of the tree dynamics, where no actuator acts: $\\Phi_p^T \\lambda = (M \\ddot q + C \\dot q + G)_p$ with $\\ddot q = S \\ddot q_a + \\dot S \\dot q_a$, solved numerically (`constraint_forces`). Row by row:",
+            self.lambda_meaning()
+        ))];
         let mut eqs = Vec::new();
         for i in na..n {
             if let (Some(l), Some(r)) = (
