@@ -26,6 +26,9 @@ const PRIMES: [u64; 16] = [2, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37, 41, 43, 4
 /// How good a candidate state is: (penalised, distance² from the midpoints), lower is better.
 type Score = (bool, f64);
 
+/// Scores an actuated state, assembling it with the given seeds.
+type Scorer<'a> = &'a dyn Fn(&[f64], Seeds) -> Result<Score, EvalError>;
+
 /// The radical inverse of `index` in `base`: the `index`-th Halton coordinate in [0, 1).
 fn radical_inverse(mut index: u64, base: u64) -> f64 {
     let (mut out, mut f) = (0.0, 1.0 / base as f64);
@@ -91,7 +94,7 @@ impl Evaluator<'_> {
         &self,
         spans: &[(f64, f64)],
         distance: &dyn Fn(&[f64]) -> f64,
-        score: &dyn Fn(&[f64], Seeds) -> Result<Score, EvalError>,
+        score: Scorer,
         best: &mut (Score, Vec<f64>),
     ) {
         if spans.len() > PRIMES.len() {

@@ -62,7 +62,8 @@ pub enum MechanicsError {
     Redundancy {
         spec: String,
         at: String,
-        source: redundancy::RedundancyError,
+        /// Boxed: the error is rare and large, and `Result<Model, _>` is everywhere.
+        source: Box<redundancy::RedundancyError>,
     },
 }
 
@@ -96,7 +97,7 @@ impl Model {
             .map_err(|source| MechanicsError::Redundancy {
                 spec: linkage.name.clone(),
                 at: closure_location(linkage),
-                source,
+                source: Box::new(source),
             })?;
         let loops =
             loops::plan(&mut arena, linkage, &coordinates, &tree, &closures).map_err(|source| {

@@ -126,7 +126,7 @@ pub fn select_rows(
             })
         })
         .collect();
-    let mut rng = SplitMix(0x5eed_0f_7a_4c);
+    let mut rng = SplitMix(0x005e_ed0f_7a4c);
     let mut found: Vec<(Vec<usize>, usize)> = Vec::new();
     let mut jacobians: Vec<Vec<Vec<f64>>> = Vec::new();
     for _ in 0..ATTEMPTS {
@@ -255,12 +255,14 @@ fn gauss_solve(mut a: Vec<Vec<f64>>, mut b: Vec<f64>) -> Option<Vec<f64>> {
         }
         a.swap(col, pivot);
         b.swap(col, pivot);
-        for r in col + 1..m {
-            let f = a[r][col] / a[col][col];
-            for c in col..m {
-                a[r][c] -= f * a[col][c];
+        let (top, bottom) = a.split_at_mut(col + 1);
+        let pivot_row = &top[col];
+        for (r, row) in bottom.iter_mut().enumerate() {
+            let f = row[col] / pivot_row[col];
+            for (x, p) in row[col..].iter_mut().zip(&pivot_row[col..]) {
+                *x -= f * p;
             }
-            b[r] -= f * b[col];
+            b[col + 1 + r] -= f * b[col];
         }
     }
     let mut x = vec![0.0; m];
