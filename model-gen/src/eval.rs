@@ -20,6 +20,7 @@
 mod assembly;
 pub mod linalg;
 mod reference;
+#[cfg(feature = "cli")]
 mod report;
 
 use crate::mechanics::Model;
@@ -79,6 +80,8 @@ pub struct Evaluator<'m> {
     steps: Vec<assembly::Step>,
     /// Φ (NC), then Φ_q row-major (NC × N).
     constraints: Program,
+    /// The closure rows dropped as dependent (`ClosureModel::dependent`), checked at assembly.
+    dependent: Program,
     /// M (N × N), C (N × N), G (N), Φ̇_q q̇ (NC).
     dynamics: Program,
     /// Each task point's position (D) then tree Jacobian (D × N), in task order.
@@ -106,6 +109,15 @@ pub struct TaskValue {
     pub name: String,
     pub position: Vec<f64>,
     pub jacobian: Matrix,
+}
+
+/// The base regressor Y_b (NA × NB) at a state and the base parameters' values, in column
+/// order: Y_b · values = τ_a.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RegressorValue {
+    pub rows: Vec<Vec<f64>>,
+    pub names: Vec<String>,
+    pub values: Vec<f64>,
 }
 
 /// What the motion's acceleration is given by, if anything.
@@ -158,6 +170,9 @@ pub struct Evaluation {
     pub tasks: Vec<TaskValue>,
     /// See [`Assembly::transmission`].
     pub transmission: f64,
+    /// The base regressor and base parameter values at this state, when asked for
+    /// ([`Evaluation::with_regressor`]).
+    pub regressor: Option<RegressorValue>,
     /// Things worth knowing about the state that do not make it invalid (a passive coordinate
     /// outside its limits, closeness to a singularity).
     pub notes: Vec<String>,
@@ -179,6 +194,8 @@ impl<'m> Evaluator<'m> {
         let mut roots = closures.residual.clone();
         roots.extend(closures.jacobian.iter().flatten());
         let constraints = Program::new(&model.arena, &roots);
+        let dependent_rows: Vec<_> = closures.dependent.iter().map(|d| d.residual).collect();
+        let dependent = Program::new(&model.arena, &dependent_rows);
         let d = &model.dynamics;
         let mut roots: Vec<_> = d.mass_matrix.iter().flatten().copied().collect();
         roots.extend(d.coriolis.iter().flatten());
@@ -198,6 +215,7 @@ impl<'m> Evaluator<'m> {
             param_env,
             steps: assembly::compile(model),
             constraints,
+            dependent,
             dynamics,
             tasks,
         })
@@ -293,6 +311,10 @@ impl<'m> Evaluator<'m> {
     /// Solves the passive coordinates for the actuated `qa` (model order) in the default
     /// assembly mode of every loop.
     pub fn assemble(&self, qa: &[f64]) -> Result<Assembly, EvalError> {
+        self.assemble_with(qa, assembly::Seeds::All)
+    }
+
+    fn assemble_with(&self, qa: &[f64], seeds: assembly::Seeds) -> Result<Assembly, EvalError> {
         self.check_values("the actuated position", qa, true)?;
         let model = self.model;
         let na = model.na();
@@ -304,11 +326,16 @@ impl<'m> Evaluator<'m> {
         }
         let at = self.describe(qa);
         for step in &self.steps {
-            step.solve(self, &mut known, &mut q, &at)?;
+            step.solve(self, &mut known, &mut q, &at, seeds)?;
         }
         let (residual, jacobian) = self.constraint_values(&q)?;
+        let mut env = HashMap::new();
+        for (c, v) in model.coordinates.iter().zip(&q) {
+            env.insert(c.q, *v);
+        }
+        let dependent = self.run(&self.dependent, &env, "the dependent closure rows")?;
         // A NaN residual counts as the worst (f64::max would skip it).
-        let worst = residual.iter().fold(0.0f64, |m, r| {
+        let worst = residual.iter().chain(&dependent).fold(0.0f64, |m, r| {
             if r.is_nan() {
                 f64::INFINITY
             } else {
@@ -551,8 +578,39 @@ impl<'m> Evaluator<'m> {
             qdd_tree,
             lambda,
             tasks,
+            regressor: None,
             notes,
         })
+    }
+
+    /// `evaluation` with the base regressor at its state (at its q̈_a, or q̈_a = 0 when none
+    /// was known) and the base values under this evaluator's parameters.
+    pub fn with_regressor(&self, mut evaluation: Evaluation) -> Result<Evaluation, EvalError> {
+        let model = self.model;
+        let base = crate::identify::BaseParameters::find(model)
+            .map_err(|e| EvalError::Internal(e.to_string()))?;
+        let na = model.na();
+        let qdda = evaluation.qdd.clone().unwrap_or_else(|| vec![0.0; na]);
+        let qa = &evaluation.q[..na];
+        // q̇_a is the leading part of q̇ (S has the identity on the actuated rows).
+        let qda = &evaluation.qd[..na];
+        let (rows, values) = crate::identify::evaluate(model, &base, self, qa, qda, &qdda)
+            .map_err(|reason| EvalError::Singular {
+                at: self.describe(qa),
+                reason,
+            })?;
+        if rows.iter().flatten().chain(&values).any(|v| !v.is_finite()) {
+            return Err(EvalError::NonFiniteResult {
+                what: "regressor".into(),
+                at: self.describe(qa),
+            });
+        }
+        evaluation.regressor = Some(RegressorValue {
+            rows,
+            names: base.parameters.iter().map(|b| b.name.clone()).collect(),
+            values,
+        });
+        Ok(evaluation)
     }
 
     /// Whether coordinate `i` is an angle (wrapped) rather than a length.

@@ -22,6 +22,8 @@ use proc_macro2::{Ident, Literal, TokenStream, TokenTree};
 use quote::{format_ident, quote};
 use std::collections::{BTreeSet, HashMap, HashSet};
 
+mod regressor;
+
 pub use model_kernel::NEWTON_ITERATIONS;
 
 #[derive(Debug, thiserror::Error)]
@@ -39,6 +41,8 @@ pub enum EmitError {
         "spec `{spec}`: the generated code does not parse ({message}); this is a generator bug"
     )]
     Syntax { spec: String, message: String },
+    #[error(transparent)]
+    Identify(#[from] crate::identify::IdentifyError),
 }
 
 /// Generates the module for `model`.
@@ -273,6 +277,10 @@ const ITEMS: &[(&str, &str)] = &[
     ("constraint_forces_at", "function"),
     ("inverse_dynamics_with_constraint_forces_at", "function"),
     ("reduced_mass_matrix_at", "function"),
+    ("NB", "number of base parameters"),
+    ("BASE_PARAMETERS", "base parameter names"),
+    ("base_parameter_values", "function"),
+    ("regressor", "function"),
 ];
 
 struct Emitter<'m> {
@@ -1156,6 +1164,8 @@ impl<'m> Emitter<'m> {
             Some(r) => items.push(self.fused_projection(r)?),
             None => items.push(projection()),
         }
+        let base = crate::identify::BaseParameters::find(model)?;
+        items.push(self.identification_items(&base, reduction.as_ref())?);
         let mut task_impls = Vec::new();
         for t in 0..model.tasks.len() {
             let (fns, imp) = self.task_fns(t, reduction.as_ref())?;
@@ -1326,6 +1336,7 @@ impl<'m> Emitter<'m> {
                     unknowns,
                     residual,
                     jacobian,
+                    dependent,
                     ..
                 } => {
                     let list: Vec<String> = closures
@@ -1347,6 +1358,8 @@ impl<'m> Emitter<'m> {
                         .map(|e| self.low.lower(*e))
                         .collect();
                     outs.extend(jac_flat);
+                    // The rows dropped as dependent ride along, checked once Newton converged.
+                    outs.extend(dependent.iter().map(|e| self.low.lower(*e)));
                     // Inside the loop the unknowns change: their sines and cosines are recomputed
                     // each iteration, and are out of scope after it.
                     let unknown_syms: HashSet<SymbolId> =
@@ -1383,6 +1396,23 @@ impl<'m> Emitter<'m> {
                         .collect();
                     let stmts = &b.stmts;
                     let residual_f64 = self.to_f64(quote!(residual_norm));
+                    let deps = &b.outputs[ku + ku * ku..];
+                    // A root of the kept rows where a dependent row does not vanish is not the
+                    // mechanism's: refused as not converged, with that row's residual.
+                    let (dep_decl, dep_update, dep_check) = if deps.is_empty() {
+                        (quote!(), quote!(), quote!())
+                    } else {
+                        let dependent_f64 = self.to_f64(quote!(dependent_norm));
+                        (
+                            quote!(let mut dependent_norm = Real::INFINITY;),
+                            quote!(dependent_norm = ::model_kernel::norm(&[#(#deps),*]);),
+                            quote! {
+                                if !(dependent_norm < <Real as ::model_kernel::Real>::NEWTON_ACCEPT) {
+                                    return Err(ModelError::NotConverged { residual: #dependent_f64 });
+                                }
+                            },
+                        )
+                    };
                     let mode_check = {
                         let kl = usize_lit(k);
                         let measure_f64 = self.to_f64(quote!(measure));
@@ -1397,6 +1427,7 @@ impl<'m> Emitter<'m> {
                         let mut unknowns: [Real; #k_u] = [#(#inits),*];
                         let mut residual_norm = Real::INFINITY;
                         let mut measure = 0.0;
+                        #dep_decl
                         for _ in 0..::model_kernel::NEWTON_ITERATIONS {
                             let [#(#names_u),*] = unknowns;
                             #(#stmts)*
@@ -1404,6 +1435,7 @@ impl<'m> Emitter<'m> {
                             let jac = [#(#jrows),*];
                             measure = ::model_kernel::normalized_determinant(jac);
                             residual_norm = ::model_kernel::norm(&residual);
+                            #dep_update
                             if !residual_norm.is_finite() {
                                 return Err(ModelError::NonFinite);
                             }
@@ -1415,6 +1447,7 @@ impl<'m> Emitter<'m> {
                         if !(residual_norm < <Real as ::model_kernel::Real>::NEWTON_ACCEPT) {
                             return Err(ModelError::NotConverged { residual: #residual_f64 });
                         }
+                        #dep_check
                         #mode_check
                         let [#(#names_u),*] = unknowns;
                     });
@@ -2219,7 +2252,7 @@ impl<'m> Emitter<'m> {
         let lambda = r.transpose_solve(a, m, &forces);
         items.push(self.fused_fn(
             "constraint_forces",
-            doc("The closure multipliers λ (forces in the cut joints, world frame) with the convention\nM q̈ + C q̇ + G = τ + Φ_qᵀ λ, from the passive rows: Φ_pᵀ λ = (M q̈ + C q̇ + G)_p."),
+            doc("The closure multipliers λ, one per row of Φ, with the convention M q̈ + C q̇ + G = τ + Φ_qᵀ λ,\nfrom the passive rows: Φ_pᵀ λ = (M q̈ + C q̇ + G)_p. A pin's or ball's rows are the force on its point\n`a` (world frame), a slot's the force along its normal, a revolute's the force then two couples\nperpendicular to its axis; rows dropped as dependent have none (docs/spec-format.md, \"Cut joints\")."),
             &[Input::Q, Input::QdA, Input::QddA],
             r,
             lambda.clone(),
@@ -2351,7 +2384,8 @@ fn projection() -> TokenStream {
             }
             ::model_kernel::projection::actuated_accelerations(&reduced_dynamics(p, q, qd_a)?, tau)
         }
-        /// The closure multipliers λ (forces in the cut joints, world frame) with the convention
+        /// The closure multipliers λ, one per row of Φ (a pin's or ball's force on point `a`, a
+        /// slot's force along its normal, a revolute's force then two couples), with the convention
         /// M q̈ + C q̇ + G = τ + Φ_qᵀ λ, from the passive rows: Φ_pᵀ λ = (M q̈ + C q̇ + G)_p.
         pub fn constraint_forces(p: &Params, q: &[Real; N], qd_a: &[Real; NA], qdd_a: &[Real; NA]) -> Result<[Real; NC], ModelError> {
             if !::model_kernel::all_finite(qd_a) | !::model_kernel::all_finite(qdd_a) {

@@ -28,6 +28,17 @@ use std::f64::consts::{FRAC_PI_2, PI};
 /// Seeds spread over the limit box, after the guesses around the midpoints.
 const SPREAD_SEEDS: usize = 48;
 
+/// How hard a Newton step searches for its solution.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Seeds {
+    /// The guesses around the limits' midpoints, then [`SPREAD_SEEDS`] over the limit box.
+    All,
+    /// The guesses around the midpoints only: a prefix of [`Seeds::All`]'s list, so a solution
+    /// found in the limits and the mode is the one [`Seeds::All`] returns too (the reference
+    /// search scores hundreds of candidates this way; a candidate it misses is only not scored).
+    Near,
+}
+
 /// Bases of the Halton sequence, one per unknown (cycled beyond).
 const PRIMES: [usize; 8] = [2, 3, 5, 7, 11, 13, 17, 19];
 
@@ -46,6 +57,12 @@ fn halton(mut i: usize, b: usize) -> f64 {
 const MAX_ITERATIONS: usize = 100;
 /// Step halvings before a Newton start counts as stalled.
 const MAX_HALVINGS: usize = 40;
+/// A Newton start that has not halved its residual over this many iterations is abandoned for
+/// the next: damped steps that crawl (a start wedged against a fold of the loop's
+/// configuration space) would otherwise run all [`MAX_ITERATIONS`], and in a multistart solve
+/// they were nearly all the cost (the 7R loop of model-gen/tests/cut_joints.rs: 88% of
+/// 3.6 million residual evaluations in `eval`'s reference search, at 595 per failed start).
+const STALL_WINDOW: usize = 10;
 /// Largest |Φ| entry (m) at which a Newton solve has converged. Not the kernel's
 /// `NEWTON_TOLERANCE`: this damped, multi-start solve measures the largest entry, not the norm.
 const NEWTON_TOLERANCE: f64 = 1e-12;
@@ -69,6 +86,9 @@ pub(super) enum Step {
         system: Program,
         /// The mode a single-loop step must land in.
         mode: Option<AssemblyMode>,
+        /// The step's closure rows dropped as dependent, checked at a converged start: the
+        /// kept rows alone can have roots where the dropped ones do not vanish.
+        dependent: Option<Program>,
     },
 }
 
@@ -100,6 +120,7 @@ pub(super) fn compile(model: &Model) -> Vec<Step> {
                 unknowns,
                 residual,
                 jacobian,
+                dependent,
                 ..
             } => {
                 let mut roots = residual.clone();
@@ -109,6 +130,7 @@ pub(super) fn compile(model: &Model) -> Vec<Step> {
                     unknowns: unknowns.clone(),
                     system: Program::new(arena, &roots),
                     mode: Some(step.assembly_mode()),
+                    dependent: (!dependent.is_empty()).then(|| Program::new(arena, dependent)),
                 }
             }
         })
@@ -139,6 +161,7 @@ impl Step {
         known: &mut HashMap<SymbolId, f64>,
         q: &mut [f64],
         at: &str,
+        seeds: Seeds,
     ) -> Result<(), EvalError> {
         match self {
             Step::Dyad {
@@ -153,7 +176,17 @@ impl Step {
                 unknowns,
                 system,
                 mode,
-            } => solve_newton(ev, closures, unknowns, system, *mode, known, q, at),
+                dependent,
+            } => {
+                let system = Newton {
+                    closures,
+                    unknowns,
+                    program: system,
+                    mode: *mode,
+                    dependent: dependent.as_ref(),
+                };
+                solve_newton(ev, &system, known, q, at, seeds)
+            }
         }
     }
 }
@@ -356,13 +389,20 @@ impl NewtonSystem<'_> {
     fn run(&mut self, mut x: Vec<f64>) -> Result<Outcome, EvalError> {
         let (mut r, mut j) = self.eval(&x)?;
         let mut size = max_abs(&r);
-        for _ in 0..MAX_ITERATIONS {
+        let mut window_start = size;
+        for iteration in 0..MAX_ITERATIONS {
             if size <= NEWTON_TOLERANCE {
                 // One more full step where it helps, so the result is exact to round-off.
                 if let Some((polished, ..)) = self.step(&x, &r, &j, size, 1)? {
                     x = polished;
                 }
                 return Ok(Outcome::Converged(x));
+            }
+            if iteration > 0 && iteration % STALL_WINDOW == 0 {
+                if size > 0.5 * window_start {
+                    break;
+                }
+                window_start = size;
             }
             match self.step(&x, &r, &j, size, MAX_HALVINGS)? {
                 Some(next) => (x, r, j, size) = next,
@@ -373,17 +413,34 @@ impl NewtonSystem<'_> {
     }
 }
 
-#[allow(clippy::too_many_arguments)]
+/// A Newton step's compiled parts.
+struct Newton<'a> {
+    closures: &'a [usize],
+    unknowns: &'a [usize],
+    program: &'a Program,
+    mode: Option<AssemblyMode>,
+    dependent: Option<&'a Program>,
+}
+
+/// Largest |Φ| entry (m) of a dependent row at a solution: the kept rows are solved to
+/// [`NEWTON_TOLERANCE`], and a dependent row follows them to round-off.
+const DEPENDENT_TOLERANCE: f64 = 1e-9;
+
 fn solve_newton(
     ev: &Evaluator,
-    closures: &[usize],
-    unknowns: &[usize],
-    program: &Program,
-    mode: Option<AssemblyMode>,
+    step: &Newton,
     known: &mut HashMap<SymbolId, f64>,
     q: &mut [f64],
     at: &str,
+    seeds: Seeds,
 ) -> Result<(), EvalError> {
+    let Newton {
+        closures,
+        unknowns,
+        program,
+        mode,
+        dependent,
+    } = *step;
     let model = ev.model();
     let mid = ev.limit_midpoints();
     let base: Vec<f64> = unknowns.iter().map(|u| mid[*u]).collect();
@@ -422,7 +479,11 @@ fn solve_newton(
             },
         )
         .collect();
-    for i in 1..=SPREAD_SEEDS {
+    let spread = match seeds {
+        Seeds::All => SPREAD_SEEDS,
+        Seeds::Near => 0,
+    };
+    for i in 1..=spread {
         guesses.push(
             span.iter()
                 .enumerate()
@@ -442,6 +503,7 @@ fn solve_newton(
     };
     let mut best_residual = f64::INFINITY;
     let mut other_mode = false;
+    let mut spurious: Option<f64> = None;
     let mut chosen: Option<Vec<f64>> = None;
     for guess in &guesses {
         let x = match system.run(guess.clone())? {
@@ -462,6 +524,17 @@ fn solve_newton(
                 }
             })
             .collect();
+        if let Some(program) = dependent {
+            let mut env = system.env.clone();
+            for (u, v) in unknowns.iter().zip(&x) {
+                env.insert(model.coordinates[*u].q, *v);
+            }
+            let off = max_abs(&ev.run(program, &env, "a loop's dependent rows")?);
+            if off > DEPENDENT_TOLERANCE {
+                spurious = Some(spurious.map_or(off, |s: f64| s.min(off)));
+                continue;
+            }
+        }
         if let Some(mode) = mode {
             let (_, j) = system.eval(&x)?;
             let mut ordered = Matrix::zeros(j.rows, j.cols);
@@ -491,6 +564,9 @@ fn solve_newton(
             (true, Some(mode)) => format!(
                 "it closes only in the other assembly mode, not the spec's `{}`",
                 mode_name(mode)
+            ),
+            _ if let Some(off) = spurious => format!(
+                "Newton's method found only roots of the independent rows where the rows dropped as dependent do not vanish (smallest {off:.3e} m): the mechanism's geometry does not move there with these parameters"
             ),
             _ => format!(
                 "Newton's method did not converge from {} starting guesses (smallest residual {best_residual:.3e} m): the loop most likely cannot close there",

@@ -11,6 +11,8 @@ pub mod dyad;
 pub mod dynamics;
 pub mod kinematics;
 pub mod loops;
+pub mod redundancy;
+pub mod regressor;
 pub mod rnea;
 pub mod symbols;
 pub mod tasks;
@@ -33,6 +35,7 @@ pub use dyad::{Dyad, DyadShape};
 pub use dynamics::TreeDynamics;
 pub use kinematics::TreeKinematics;
 pub use loops::{LoopError, LoopSolve};
+pub use regressor::{StandardKind, StandardParameter, TreeRegressor};
 pub use symbols::{CoordinateSymbols, ParameterSymbol};
 pub use tasks::{IkChain, TaskModel};
 
@@ -50,12 +53,39 @@ pub struct Model {
     /// Passive-coordinate solve, in order.
     pub loops: Vec<LoopSolve>,
     pub tasks: Vec<TaskModel>,
+    /// The generalized forces linear in the standard inertial and drive parameters.
+    pub regressor: TreeRegressor,
 }
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum MechanicsError {
     #[error("spec `{spec}`: {source}")]
     Loops { spec: String, source: LoopError },
+    /// `at`: the spec file, line and column of the first closure (`file:line:col`).
+    #[error("{at}: spec `{spec}`: {source}")]
+    Redundancy {
+        spec: String,
+        at: String,
+        /// Boxed: the error is rare and large, and `Result<Model, _>` is everywhere.
+        source: Box<redundancy::RedundancyError>,
+    },
+}
+
+/// `file:line:col` of the first closure's declaration (the spec's file when unknown).
+fn closure_location(linkage: &Linkage) -> String {
+    let span = linkage
+        .closures
+        .first()
+        .and_then(|c| linkage.name_span(model_spec::NameKind::Closure, &c.name))
+        .unwrap_or(0..0);
+    let located = model_spec::located_in(
+        linkage.sources(),
+        vec![model_spec::Located::new(span, String::new(), "")],
+    );
+    located.items.first().map_or_else(
+        || linkage.source.clone(),
+        |d| format!("{}:{}:{}", d.file, d.line, d.col),
+    )
 }
 
 impl Model {
@@ -67,7 +97,12 @@ impl Model {
         let (parameters, coordinates) = symbols::declare(&mut arena, linkage);
         let tree = kinematics::tree(&mut arena, linkage, &coordinates);
         let dynamics = dynamics::derive(&mut arena, linkage, &coordinates, &tree);
-        let closures = closure::derive(&mut arena, linkage, &coordinates, &tree);
+        let closures = closure::derive(&mut arena, linkage, &parameters, &coordinates, &tree)
+            .map_err(|source| MechanicsError::Redundancy {
+                spec: linkage.name.clone(),
+                at: closure_location(linkage),
+                source: Box::new(source),
+            })?;
         let loops =
             loops::plan(&mut arena, linkage, &coordinates, &tree, &closures).map_err(|source| {
                 MechanicsError::Loops {
@@ -76,6 +111,13 @@ impl Model {
                 }
             })?;
         let tasks = tasks::derive(&mut arena, linkage, &coordinates, &tree);
+        let regressor = regressor::derive(
+            &mut arena,
+            linkage,
+            &coordinates,
+            &tree,
+            &dynamics.drive_inertia,
+        );
         Ok(Model {
             arena,
             linkage: linkage.clone(),
@@ -86,6 +128,7 @@ impl Model {
             closures,
             loops,
             tasks,
+            regressor,
         })
     }
 

@@ -130,8 +130,20 @@ pub fn compare_shown(
     tolerance: f64,
     distance: impl Fn(&[f64], &[f64]) -> f64,
 ) -> f64 {
+    compare_shown_except(stdout, expected, 0, tolerance, distance)
+}
+
+/// [`compare_shown`] where `unchecked` more lines are shown than compared (values printed
+/// for the record that the reference does not define the same way).
+pub fn compare_shown_except(
+    stdout: &str,
+    expected: &[(String, Vec<f64>)],
+    unchecked: usize,
+    tolerance: f64,
+    distance: impl Fn(&[f64], &[f64]) -> f64,
+) -> f64 {
     let got = shown(stdout);
-    assert_eq!(got.len(), expected.len(), "{stdout}");
+    assert_eq!(got.len(), expected.len() + unchecked, "{stdout}");
     let mut worst: f64 = 0.0;
     for (label, want) in expected {
         let have = got
