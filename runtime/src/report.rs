@@ -44,8 +44,9 @@ pub enum ReportError {
 /// `_rad_s2`, `_nm`, `_m`, `_n`, `_j`, `_deg`, `_s`; `mode` and `phase_reference` are words).
 /// The first 17 are the contract; the rest add the passive rates, the torques asked for and
 /// applied at the motors, the heel force (plant and estimate, device frame), the knee torque,
-/// the reference and the controller's mode.
-pub const CSV_COLUMNS: [&str; 37] = [
+/// the reference and the controller's mode, then what the encoders read (quantised, as the
+/// drives and spring encoders report it: what identifies the springs' stiffness).
+pub const CSV_COLUMNS: [&str; 41] = [
     "t_s",
     "q1_rad",
     "q2_rad",
@@ -83,6 +84,10 @@ pub const CSV_COLUMNS: [&str; 37] = [
     "energy_j",
     "mode",
     "phase_reference",
+    "motor1_rad",
+    "motor2_rad",
+    "deflection1_rad",
+    "deflection2_rad",
 ];
 
 fn io_error(path: &Path) -> impl Fn(std::io::Error) -> ReportError + '_ {
@@ -143,6 +148,8 @@ pub fn write_trajectory_csv(path: &Path, records: &[Record]) -> Result<(), Repor
             }
             .to_string(),
         );
+        row.extend(r.motor_angle.map(number));
+        row.extend(r.deflection.map(number));
         w.write_record(&row).map_err(csv_error)?;
     }
     w.flush().map_err(io_error(path))?;
@@ -255,6 +262,14 @@ pub fn summary_json<M: LegModel>(
     out.insert("final_mode".into(), serde_json::to_value(run.final_mode)?);
     out.insert("safety_limits".into(), serde_json::to_value(run.limits)?);
     out.insert("controller".into(), serde_json::to_value(run.controller)?);
+    // The actuators the controller computed with, and the simulated springs when they differ
+    // (the truth a stiffness identification is checked against).
+    let mut sea = Map::new();
+    sea.insert("controller".into(), serde_json::to_value(run.sea)?);
+    if let Some(k) = run.plant_spring_stiffness {
+        sea.insert("simulated_spring_stiffness_nm_per_rad".into(), json!(k));
+    }
+    out.insert("sea".into(), Value::Object(sea));
     out.insert("run".into(), serde_json::to_value(s)?);
     if let Some(f) = &run.plant_failure {
         out.insert("plant_failure".into(), json!(f));

@@ -48,9 +48,31 @@ pub struct SessionSpec {
     pub max_duration_s: Option<f64>,
     /// The controller's gains and filters (default: [`ControllerConfig::for_actuator`]).
     pub controller: Option<ControllerConfig>,
+    /// The simulated springs' stiffness (N·m/rad) per joint when not `sea`'s: the plant's
+    /// SEAs apart from the ones the controller computes with (a spring to identify).
+    pub plant_spring_stiffness: Option<[f64; NA]>,
 }
 
 impl SessionSpec {
+    /// The simulated SEAs: `sea`, with the springs of `plant_spring_stiffness` when given
+    /// (each finite and positive, else refused).
+    pub fn plant_sea(&self) -> Result<[SeaParameters; NA], SessionError> {
+        let mut sea = [self.sea; NA];
+        if let Some(k) = self.plant_spring_stiffness {
+            for i in 0..NA {
+                if !(k[i].is_finite() && k[i] > 0.0) {
+                    return Err(SessionError::Options(format!(
+                        "simulated spring {} stiffness {} N·m/rad: must be finite and above 0",
+                        i + 1,
+                        k[i]
+                    )));
+                }
+                sea[i].stiffness = k[i];
+            }
+        }
+        Ok(sea)
+    }
+
     pub fn new(settings: TherapySettings) -> Self {
         Self {
             settings,
@@ -62,6 +84,7 @@ impl SessionSpec {
             record_period_s: 0.01,
             max_duration_s: None,
             controller: None,
+            plant_spring_stiffness: None,
         }
     }
 }
@@ -94,6 +117,10 @@ pub struct Record {
     pub reference_patient_deg: Option<[f64; 2]>,
     pub mode: Mode,
     pub energy: f64,
+    /// The motor encoders' readings (gearbox output, quantised), rad.
+    pub motor_angle: [f64; NA],
+    /// The spring deflection encoders' readings (quantised), rad.
+    pub deflection: [f64; NA],
 }
 
 /// Figures of a run.
@@ -180,6 +207,10 @@ pub struct SessionRun {
     pub final_mode: Mode,
     pub knee: KneeJoint,
     pub controller: ControllerConfig,
+    /// The SEA parameters the controller computed with.
+    pub sea: SeaParameters,
+    /// The simulated springs' stiffness (N·m/rad), when not `sea`'s.
+    pub plant_spring_stiffness: Option<[f64; NA]>,
     /// Set when the plant itself could not be advanced (the run ends there).
     pub plant_failure: Option<String>,
     pub outcome: Outcome,
@@ -294,13 +325,14 @@ impl<M: LegModel + Clone, D: DeviceModel> Rig<M, D> {
             end_planned,
         } = plan_session(model, device, spec)?;
         let (q0, hold) = resting_start(&plant_model, &knee, &start.q)?;
+        let plant_sea = spec.plant_sea()?;
         let state = PlantState {
             qa: [q0[0], q0[1]],
             qd_a: [0.0; NA],
-            theta: std::array::from_fn(|i| q0[i] + hold[i] / spec.sea.stiffness),
+            theta: std::array::from_fn(|i| q0[i] + hold[i] / plant_sea[i].stiffness),
             theta_dot: [0.0; NA],
         };
-        let plant = Plant::new(plant_model, [spec.sea; NA], knee, state, q0)?;
+        let plant = Plant::new(plant_model, plant_sea, knee, state, q0)?;
         let world = World::new(plant, spec.sim, spec.faults.clone());
         let mut io = world.io();
         // A refused start is recorded in the controller's events; the loop then holds nothing.
@@ -526,6 +558,7 @@ where
         }
         if t + 1e-9 >= next_record {
             next_record += spec.record_period_s;
+            let (motor_angle, deflection) = world.bus().readings();
             records.push(Record {
                 t,
                 q: sample.q,
@@ -547,6 +580,8 @@ where
                     .map(|r| [r[0].to_degrees(), r[1].to_degrees()]),
                 mode: report.mode,
                 energy: sample.energy,
+                motor_angle,
+                deflection,
             });
             if let Some(r) = records.last() {
                 observer.sample(r, &stats);
@@ -645,6 +680,8 @@ where
         final_mode: controller.mode(),
         knee,
         controller: config,
+        sea: spec.sea,
+        plant_spring_stiffness: spec.plant_spring_stiffness,
         plant_failure,
         outcome,
     })

@@ -1,12 +1,14 @@
 //! `knee-rehab identify --from DIR [--json]`: the patient's leg identified from a recorded
 //! session (see `runtime::identify`), as a table or as JSON (whose `params` object
-//! `--leg-params` reads back).
+//! `--leg-params` reads back); `--stiffness`: the SEA springs' stiffness instead
+//! (`runtime::identify::stiffness`).
 
 use std::path::PathBuf;
 
 use clap::Args as ClapArgs;
 
-use runtime::identify::{Estimate, identify_session};
+use runtime::identify::stiffness::StiffnessIdentification;
+use runtime::identify::{Estimate, identify_session, identify_stiffness_with_leg};
 
 use super::CliError;
 
@@ -18,9 +20,20 @@ pub struct IdentifyArgs {
     /// Print JSON instead of a table.
     #[arg(long)]
     pub json: bool,
+    /// Identify the two springs' stiffness (from the spring encoders' readings and the link
+    /// torques the model predicts at the recorded motion) instead of the leg.
+    #[arg(long)]
+    pub stiffness: bool,
+    /// With --stiffness on a session with a patient: the leg model predicting the link
+    /// torques, an identification's JSON (`identify --json`); default: the session's set-up leg.
+    #[arg(long, requires = "stiffness")]
+    pub leg_params: Option<PathBuf>,
 }
 
 pub fn run(a: &IdentifyArgs) -> Result<(), CliError> {
+    if a.stiffness {
+        return stiffness(a);
+    }
     let id = identify_session(&a.from).map_err(|e| CliError::Usage(format!("identify: {e}")))?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&id)?);
@@ -58,6 +71,53 @@ pub fn run(a: &IdentifyArgs) -> Result<(), CliError> {
     println!("  base parameters the leg moves:");
     for b in &id.base_parameters {
         println!("    {:<70} {:>10.5} ± {:.5}", b.name, b.value, b.std_error);
+    }
+    Ok(())
+}
+
+/// The leg of `--leg-params`, with what it is.
+fn leg_from_file(
+    file: &std::path::Path,
+) -> Result<(generated::knee_5bar_leg::Params, String), CliError> {
+    let place = file.display().to_string();
+    let json = runtime::identify::read_json(file)
+        .map_err(|e| CliError::Usage(format!("--leg-params: {e}")))?;
+    let p = runtime::identify::params_from_json(&json, "params", &place)
+        .map_err(|e| CliError::Usage(format!("--leg-params: {e}")))?;
+    Ok((p, format!("identified ({place})")))
+}
+
+fn stiffness(a: &IdentifyArgs) -> Result<(), CliError> {
+    let leg = a.leg_params.as_deref().map(leg_from_file).transpose()?;
+    let id = identify_stiffness_with_leg(&a.from, leg)
+        .map_err(|e| CliError::Usage(format!("identify --stiffness: {e}")))?;
+    print_stiffness(a, &id)
+}
+
+fn print_stiffness(a: &IdentifyArgs, id: &StiffnessIdentification) -> Result<(), CliError> {
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(id)?);
+        return Ok(());
+    }
+    println!(
+        "{}: springs from {} samples, link torques from {}",
+        a.from.display(),
+        id.samples,
+        id.torque_model
+    );
+    for s in &id.springs {
+        println!(
+            "  spring {}: k = {:.2} ± {:.2} N·m/rad (nominal {:.1}, {:+.2} %), residual RMS {:.4} N·m, \
+             deflection {:.2e}..{:.2e} rad",
+            s.joint,
+            s.stiffness_nm_per_rad.value,
+            s.stiffness_nm_per_rad.std_error,
+            s.nominal_nm_per_rad,
+            100.0 * s.relative_to_nominal,
+            s.residual_rms_nm,
+            s.deflection_range_rad[0],
+            s.deflection_range_rad[1]
+        );
     }
     Ok(())
 }

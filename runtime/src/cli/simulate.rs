@@ -108,6 +108,10 @@ pub struct SimulateArgs {
     /// positions and inertias replace the table's; the placement's geometry is kept.
     #[arg(long)]
     pub leg_params: Option<PathBuf>,
+    /// The simulated springs' stiffness K1,K2, N·m/rad, away from the SEA parameters' (the
+    /// controller keeps the nominal ones): springs to identify (`identify --stiffness`).
+    #[arg(long, value_name = "K1,K2", value_parser = super::parse_pair, allow_hyphen_values = true)]
+    pub spring_stiffness: Option<[f64; 2]>,
 }
 
 /// A session to be recorded in the store.
@@ -305,6 +309,8 @@ struct Options {
     sample_rate_hz: Option<f64>,
     /// The simulated patient's segment masses, when not the table's.
     plant_masses: [Option<f64>; 2],
+    /// The simulated springs' stiffness, when not the nominal SEA's.
+    plant_springs: Option<[f64; 2]>,
 }
 
 /// [`Options`] and the `--leg-params` file.
@@ -363,6 +369,7 @@ fn simulate_session(
         no_link_brakes,
         sample_rate_hz,
         plant_masses,
+        plant_springs,
     } = options;
     settings.validate()?;
     let (setup, table) = place_patient(patient, targets)?;
@@ -409,6 +416,8 @@ fn simulate_session(
     if no_link_brakes {
         spec.sim.sensors.link_brake_torque_limit = 0.0;
     }
+    spec.plant_spring_stiffness = plant_springs;
+    spec.plant_sea()?;
     let bar = if quiet {
         ProgressBar::hidden()
     } else {
@@ -604,6 +613,7 @@ pub fn run(a: &SimulateArgs) -> Result<(), CliError> {
             no_link_brakes: a.no_link_brakes,
             sample_rate_hz: a.sample_rate,
             plant_masses: [a.thigh_mass, a.shank_mass],
+            plant_springs: a.spring_stiffness,
         },
         Models {
             leg_params: a.leg_params.as_deref(),

@@ -19,6 +19,7 @@
 //! routine (brakes may hold the links there) are left out.
 
 pub mod calibration;
+pub mod stiffness;
 pub mod trajectory;
 
 use std::collections::BTreeMap;
@@ -38,9 +39,12 @@ pub enum IdentifyError {
     #[error("{0}")]
     Model(String),
     #[error(
-        "the recorded motion does not excite the leg's parameters: {usable} usable samples, condition number {condition:.1e}"
+        "the recorded motion does not excite the parameters to identify: {usable} usable samples, condition number {condition:.1e}"
     )]
     NotExcited { usable: usize, condition: f64 },
+    /// A spring whose deflection the recorded motion does not excite.
+    #[error("the recorded motion does not excite spring {joint}: {reason}")]
+    SpringNotExcited { joint: &'static str, reason: String },
 }
 
 /// Index of ρ2 (the knee) in the model's coordinates.
@@ -129,19 +133,80 @@ pub(crate) fn sensitivity(p: &leg::Params) -> DMatrix<f64> {
     a
 }
 
-/// The leg model's runtime parameters from `summary.json`'s `params`.
-pub fn params_from_summary(path: &Path) -> Result<leg::Params, IdentifyError> {
+/// A JSON file (`summary.json`, an identification's output), errors naming it.
+pub fn read_json(path: &Path) -> Result<serde_json::Value, IdentifyError> {
     let place = path.display().to_string();
     let text = std::fs::read_to_string(path).map_err(|e| IdentifyError::Input {
         place: place.clone(),
         reason: e.to_string(),
     })?;
-    let json: serde_json::Value =
-        serde_json::from_str(&text).map_err(|e| IdentifyError::Input {
-            place: format!("{place}:{}:{}", e.line(), e.column()),
-            reason: e.to_string(),
-        })?;
-    params_from_json(&json, "params", &place)
+    serde_json::from_str(&text).map_err(|e| IdentifyError::Input {
+        place: format!("{place}:{}:{}", e.line(), e.column()),
+        reason: e.to_string(),
+    })
+}
+
+/// The leg model's runtime parameters from `summary.json`'s `params`.
+pub fn params_from_summary(path: &Path) -> Result<leg::Params, IdentifyError> {
+    params_from_json(&read_json(path)?, "params", &path.display().to_string())
+}
+
+/// The spring stiffness the session's controller assumed (`summary.json`'s
+/// `sea.controller.stiffness`).
+pub fn nominal_stiffness(summary: &serde_json::Value, place: &str) -> Result<f64, IdentifyError> {
+    summary
+        .pointer("/sea/controller/stiffness")
+        .and_then(|v| v.as_f64())
+        .filter(|k| k.is_finite() && *k > 0.0)
+        .ok_or_else(|| IdentifyError::Input {
+            place: place.to_string(),
+            reason: "no positive number `sea.controller.stiffness` (the springs the controller \
+                     assumed; sessions recorded before it was written cannot identify the springs)"
+                .into(),
+        })
+}
+
+/// The spring encoder's step, rad (the simulator's and the device's 20-bit encoder).
+pub fn deflection_resolution_rad() -> f64 {
+    std::f64::consts::TAU
+        / crate::sim::devices::SensorConfig::default().deflection_counts_per_turn
+}
+
+/// Identifies both springs from a session with a patient: the link torques from the device +
+/// leg model with `leg` (the session's set-up leg when None), the knee's recorded torque
+/// through S.
+pub fn identify_stiffness_with_leg(
+    dir: &Path,
+    leg_params: Option<(leg::Params, String)>,
+) -> Result<stiffness::StiffnessIdentification, IdentifyError> {
+    let summary_path = dir.join("summary.json");
+    let place = summary_path.display().to_string();
+    let summary = read_json(&summary_path)?;
+    let nominal = nominal_stiffness(&summary, &place)?;
+    let (p, source) = match leg_params {
+        Some(l) => l,
+        None => (
+            params_from_json(&summary, "params", &place)?,
+            "the session's set-up leg".to_string(),
+        ),
+    };
+    let traj = Trajectory::read(&dir.join("trajectory.csv"))?;
+    let data = stiffness::spring_data(&traj, |k, qdd_a| {
+        let qa = [traj.q[k][0], traj.q[k][1]];
+        let q = leg::passive_coordinates(&p, &qa, &traj.q[k]).ok()?;
+        let tau = leg::inverse_dynamics(&p, &q, &traj.qd_a[k], &qdd_a).ok()?;
+        let s = leg::velocity_map(&p, &q).ok()?;
+        // τ_link + S_ρ2ᵀ τ_knee = τ(q, q̇_a, q̈_a): the springs carry the rest.
+        Some(std::array::from_fn(|i| {
+            tau[i] - s[RHO2][i] * traj.knee_torque[k]
+        }))
+    })?;
+    stiffness::fit_springs(
+        &data,
+        [nominal; 2],
+        deflection_resolution_rad(),
+        format!("knee_5bar_leg (device from the spec, leg: {source})"),
+    )
 }
 
 /// The leg parameters under `key` of a JSON object (`summary.json`, or an identification's

@@ -1,7 +1,10 @@
 //! Reading a session's `trajectory.csv` for identification: columns found by name, in either
 //! spelling the runtime writes or will write (`q1` or `q1_rad`, `qd1` or `qd1_rad_s`,
 //! `tau_link1` or `tau_link1_nm`, `t` or `t_s`), every cell checked: a missing column, an
-//! unparsable or non-finite number is an error naming the file, the line and the column.
+//! unparsable or non-finite number is an error naming the file, the line and the column. The
+//! encoders' readings (`motor1_rad`, `deflection1_rad`, …) are read when the file has them
+//! (sessions recorded before they were written do not); [`Trajectory::deflection`] refuses,
+//! naming the file and the columns, where they are needed and missing.
 
 use std::path::Path;
 
@@ -21,6 +24,28 @@ pub struct Trajectory {
     /// Whether the controller was following the routine (`mode` = `running`; every row when
     /// the file has no mode column). Elsewhere brakes may hold the links.
     pub running: Vec<bool>,
+    /// The motor encoders' readings (gearbox output), when the file has them.
+    pub motor: Option<Vec<[f64; 2]>>,
+    /// The spring deflection encoders' readings, when the file has them.
+    pub deflection: Option<Vec<[f64; 2]>>,
+    /// The file read, for errors.
+    pub file: String,
+}
+
+impl Trajectory {
+    /// The spring encoders' readings, or an error naming the file and the missing columns.
+    pub fn deflection(&self) -> Result<&[[f64; 2]], IdentifyError> {
+        self.deflection
+            .as_deref()
+            .ok_or_else(|| IdentifyError::Input {
+                place: format!("{}:1", self.file),
+                reason: format!(
+                    "no columns {} in the header (the spring encoders' readings: a session \
+                     recorded before they were written cannot identify the springs)",
+                    DEFLECTION.map(|n| n[0]).join(", ")
+                ),
+            })
+    }
 }
 
 /// The accepted names of each column: the present spelling first, then the one with units.
@@ -39,6 +64,11 @@ const TAU: [&[&str]; 2] = [
     &["tau_link2", "tau_link2_nm"],
 ];
 const KNEE: &[&str] = &["knee_torque", "knee_torque_nm"];
+const MOTOR: [&[&str]; 2] = [&["motor1_rad", "motor1"], &["motor2_rad", "motor2"]];
+const DEFLECTION: [&[&str]; 2] = [
+    &["deflection1_rad", "deflection1"],
+    &["deflection2_rad", "deflection2"],
+];
 const MODE: &[&str] = &["mode"];
 
 fn find(header: &csv::StringRecord, names: &[&str]) -> Option<usize> {
@@ -67,7 +97,19 @@ impl Trajectory {
         let tau: Vec<usize> = TAU.iter().map(|n| need(n)).collect::<Result<_, _>>()?;
         let knee = find(&header, KNEE);
         let mode = find(&header, MODE);
-        let mut out = Trajectory::default();
+        // Both of a pair or neither: one joint's readings alone are read as none.
+        let pair = |names: [&[&str]; 2]| match (find(&header, names[0]), find(&header, names[1])) {
+            (Some(a), Some(b)) => Some([a, b]),
+            _ => None,
+        };
+        let motor = pair(MOTOR);
+        let deflection = pair(DEFLECTION);
+        let mut out = Trajectory {
+            motor: motor.map(|_| Vec::new()),
+            deflection: deflection.map(|_| Vec::new()),
+            file: file.clone(),
+            ..Trajectory::default()
+        };
         for (row, record) in reader.records().enumerate() {
             // Line 1 is the header.
             let line = row + 2;
@@ -102,6 +144,12 @@ impl Trajectory {
                 Some(c) => record.get(c).map(str::trim) == Some("running"),
                 None => true,
             });
+            if let (Some(c), Some(v)) = (motor, out.motor.as_mut()) {
+                v.push([cell(c[0])?, cell(c[1])?]);
+            }
+            if let (Some(c), Some(v)) = (deflection, out.deflection.as_mut()) {
+                v.push([cell(c[0])?, cell(c[1])?]);
+            }
         }
         if out.t.len() < 3 {
             return Err(IdentifyError::Input {

@@ -348,6 +348,15 @@ impl SimBus {
         b.started = true;
     }
 
+    /// What the encoders read now, as the drives and the spring encoders report it (quantised,
+    /// faults included): the motor angles on the gearbox output and the spring deflections,
+    /// rad. For the record a session keeps (identification reads them, as it would on the
+    /// hardware, rather than the plant's truth).
+    pub fn readings(&self) -> ([f64; NA], [f64; NA]) {
+        let b = self.inner.borrow();
+        (b.position, b.deflection)
+    }
+
     /// The torques the drives apply now (0 when disabled, quick-stopped or faulted).
     pub fn applied_torques(&self) -> [f64; NA] {
         let b = self.inner.borrow();
