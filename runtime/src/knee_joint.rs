@@ -72,6 +72,17 @@ impl KneeJoint {
         }
     }
 
+    /// No knee at all (a device-only session): no torque, and the plant's knee stop is off
+    /// ([`crate::sim::plant::Plant::without_patient`]).
+    pub fn none() -> Self {
+        Self {
+            behaviour: KneeBehaviour::Relaxed,
+            reference: 0.0,
+            stiffness: 0.0,
+            damping: 0.0,
+        }
+    }
+
     /// τ_k at knee angle ρ2 moving at ρ̇2.
     pub fn torque(&self, rho2: f64, rho2_dot: f64) -> f64 {
         -self.stiffness * (rho2 - self.reference) - self.damping * rho2_dot

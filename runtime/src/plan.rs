@@ -91,11 +91,18 @@ pub fn plan_session<M: LegModel + Clone, D: DeviceModel>(
     let end_planned = trajectory.end_time() + spec.settle_s;
     check_options(spec, end_planned)?;
     let period = spec.sim.control_period_s;
-    let limits = SafetyLimits::for_session(&spec.settings, period);
+    let mut limits = SafetyLimits::for_session(&spec.settings, period);
+    if !spec.patient_attached {
+        limits = limits.without_patient();
+    }
     let config = spec
         .controller
         .unwrap_or_else(|| ControllerConfig::for_actuator(&spec.sea, period));
-    let knee = patient_knee(&spec.settings);
+    let knee = if spec.patient_attached {
+        patient_knee(&spec.settings)
+    } else {
+        crate::knee_joint::KneeJoint::none()
+    };
     let controller = Controller::new(
         model,
         device,

@@ -182,6 +182,11 @@ pub struct SummaryInputs<'a> {
     pub simulated_patient: Option<&'a generated::knee_5bar_leg::Params>,
     /// What the controller's leg model is (the table, or an identification's file).
     pub model_source: &'a str,
+    /// What the controller's device model is (the spec's, or an identification's file).
+    pub device_source: &'a str,
+    /// The simulated device's base parameters, when they differ from the controller's.
+    #[serde(skip)]
+    pub simulated_device: Option<&'a crate::model::device_params::DeviceParameters>,
 }
 
 /// Builds `summary.json`'s object.
@@ -214,8 +219,22 @@ pub fn summary_json<M: LegModel>(
     // two differ.
     out.insert(
         "controller_model".into(),
-        json!({"leg": inputs.model_source, "params": "params"}),
+        json!({"leg": inputs.model_source, "device": inputs.device_source, "params": "params"}),
     );
+    // Whether a patient was strapped in, and which safety checks therefore did not apply
+    // (not run, rather than passed).
+    out.insert("patient_attached".into(), json!(l.patient_attached));
+    out.insert(
+        "safety_checks_not_applicable".into(),
+        json!(l.not_applicable()),
+    );
+    if let Some(d) = inputs.simulated_device {
+        let mut sim = Map::new();
+        for (name, value) in generated::knee_5bar::BASE_PARAMETERS.iter().zip(d.base) {
+            sim.insert((*name).into(), json!(value));
+        }
+        out.insert("simulated_device".into(), Value::Object(sim));
+    }
     if let Some(p) = inputs.simulated_patient {
         use crate::model::LegPlacement;
         let mut sim = Map::new();

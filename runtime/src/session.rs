@@ -51,6 +51,10 @@ pub struct SessionSpec {
     /// The simulated springs' stiffness (N·m/rad) per joint when not `sea`'s: the plant's
     /// SEAs apart from the ones the controller computes with (a spring to identify).
     pub plant_spring_stiffness: Option<[f64; NA]>,
+    /// Whether a patient is strapped in (default). Without one the model's leg angles only
+    /// chart the foot ([`crate::model::no_patient::NoPatient`]), the plant has no knee and the
+    /// patient's safety checks do not apply.
+    pub patient_attached: bool,
 }
 
 impl SessionSpec {
@@ -85,6 +89,7 @@ impl SessionSpec {
             max_duration_s: None,
             controller: None,
             plant_spring_stiffness: None,
+            patient_attached: true,
         }
     }
 }
@@ -316,7 +321,11 @@ impl<M: LegModel + Clone, D: DeviceModel> Rig<M, D> {
         device: D,
         spec: &SessionSpec,
     ) -> Result<Self, SessionError> {
-        let knee = patient_knee(&spec.settings);
+        let knee = if spec.patient_attached {
+            patient_knee(&spec.settings)
+        } else {
+            KneeJoint::none()
+        };
         let SessionPlan {
             mut controller,
             start,
@@ -332,7 +341,10 @@ impl<M: LegModel + Clone, D: DeviceModel> Rig<M, D> {
             theta: std::array::from_fn(|i| q0[i] + hold[i] / plant_sea[i].stiffness),
             theta_dot: [0.0; NA],
         };
-        let plant = Plant::new(plant_model, plant_sea, knee, state, q0)?;
+        let mut plant = Plant::new(plant_model, plant_sea, knee, state, q0)?;
+        if !spec.patient_attached {
+            plant = plant.without_patient();
+        }
         let world = World::new(plant, spec.sim, spec.faults.clone());
         let mut io = world.io();
         // A refused start is recorded in the controller's events; the loop then holds nothing.
@@ -553,7 +565,7 @@ where
         let (h, k) = (limits.hip_rom, limits.knee_rom);
         let outside_rom = !(h[0]..=h[1]).contains(&(std::f64::consts::PI - sample.q[4]))
             || !(k[0]..=k[1]).contains(&sample.q[5]);
-        if outside_joints || outside_rom {
+        if outside_joints || (limits.patient_attached && outside_rom) {
             stats.limit_crossings += 1;
         }
         if t + 1e-9 >= next_record {

@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use clap::Args as ClapArgs;
 
 use runtime::identify::stiffness::StiffnessIdentification;
-use runtime::identify::{Estimate, identify_session, identify_stiffness_with_leg};
+use runtime::identify::{Estimate, identify_session, identify_stiffness_session};
 
 use super::CliError;
 
@@ -28,11 +28,22 @@ pub struct IdentifyArgs {
     /// torques, an identification's JSON (`identify --json`); default: the session's set-up leg.
     #[arg(long, requires = "stiffness")]
     pub leg_params: Option<PathBuf>,
+    /// Identify the device's own base parameters (`knee_5bar`'s) from a session without a
+    /// patient (`simulate --routine device-excitation`) instead of the leg.
+    #[arg(long, conflicts_with = "stiffness")]
+    pub device: bool,
+    /// With --stiffness on a session without a patient: the device model predicting the link
+    /// torques, an identification's JSON (`identify --device --json`); default: the spec's.
+    #[arg(long, requires = "stiffness")]
+    pub device_params: Option<PathBuf>,
 }
 
 pub fn run(a: &IdentifyArgs) -> Result<(), CliError> {
     if a.stiffness {
         return stiffness(a);
+    }
+    if a.device {
+        return device(a);
     }
     let id = identify_session(&a.from).map_err(|e| CliError::Usage(format!("identify: {e}")))?;
     if a.json {
@@ -87,9 +98,51 @@ fn leg_from_file(
     Ok((p, format!("identified ({place})")))
 }
 
+fn device(a: &IdentifyArgs) -> Result<(), CliError> {
+    let id = runtime::identify::identify_device_session(&a.from)
+        .map_err(|e| CliError::Usage(format!("identify --device: {e}")))?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&id)?);
+        return Ok(());
+    }
+    println!(
+        "{}: {} samples, condition number {:.1}, residual RMS {:.4} / {:.4} N·m; {} of {} base \
+         parameters identified",
+        a.from.display(),
+        id.samples,
+        id.condition_number,
+        id.residual_rms_nm[0],
+        id.residual_rms_nm[1],
+        id.identified,
+        id.base_parameters.len()
+    );
+    for b in &id.base_parameters {
+        println!(
+            "  {:<68} {:>11.6} ± {:.6} (spec {:.6}){}",
+            b.name,
+            b.value,
+            b.std_error,
+            b.spec,
+            if b.identified { "" } else { "  not identified" }
+        );
+    }
+    Ok(())
+}
+
 fn stiffness(a: &IdentifyArgs) -> Result<(), CliError> {
     let leg = a.leg_params.as_deref().map(leg_from_file).transpose()?;
-    let id = identify_stiffness_with_leg(&a.from, leg)
+    let device = match a.device_params.as_deref() {
+        Some(file) => {
+            let place = file.display().to_string();
+            let json = runtime::identify::read_json(file)
+                .map_err(|e| CliError::Usage(format!("--device-params: {e}")))?;
+            let d = runtime::identify::device::device_params_from_json(&json, &place)
+                .map_err(|e| CliError::Usage(format!("--device-params: {e}")))?;
+            Some((d, format!("identified ({place})")))
+        }
+        None => None,
+    };
+    let id = identify_stiffness_session(&a.from, leg, device)
         .map_err(|e| CliError::Usage(format!("identify --stiffness: {e}")))?;
     print_stiffness(a, &id)
 }

@@ -8,6 +8,7 @@ mod model;
 mod records;
 mod run;
 mod simulate;
+mod simulate_device;
 
 use std::path::PathBuf;
 
@@ -119,6 +120,9 @@ pub enum RoutineArg {
     /// A short heel slide chosen to excite the leg's parameters (smallest condition number of
     /// the identification regressor), for `identify`.
     Calibration,
+    /// The device alone, no patient strapped in: the foot along the heel slide's path of the
+    /// set-up's leg (which only charts it), for `identify --device` and `--stiffness`.
+    DeviceExcitation,
 }
 
 /// Why a command failed.

@@ -45,6 +45,21 @@ pub fn run(a: &RunArgs) -> Result<(), CliError> {
             "--thigh-mass and --shank-mass set the simulated patient; on hardware the patient is real (use --leg-params for an identified model)".into(),
         ));
     }
+    if s.spring_stiffness.is_some() || s.device_mass_scale.is_some() {
+        return Err(CliError::Usage(
+            "--spring-stiffness and --device-mass-scale set the simulated device; on hardware \
+             the device is real"
+                .into(),
+        ));
+    }
+    if s.routine == super::RoutineArg::DeviceExcitation || s.device_params.is_some() {
+        // The hardware backend runs the device + leg controller only (for now).
+        return Err(CliError::Usage(
+            "--routine device-excitation and --device-params run in the simulator only: the \
+             hardware backend does not run a session without a patient yet"
+                .into(),
+        ));
+    }
     let (patient, recording) = s.patient_and_recording("hardware")?;
     for w in &patient.warnings {
         eprintln!("warning: {w}");

@@ -108,6 +108,16 @@ pub struct SimulateArgs {
     /// positions and inertias replace the table's; the placement's geometry is kept.
     #[arg(long)]
     pub leg_params: Option<PathBuf>,
+    /// Device-only sessions (`--routine device-excitation`): the simulated device's links
+    /// heavier or lighter than the spec's, F (every link) or F1,F2,F3,F4 (L1..L4): each
+    /// link's mass, first moment and inertia times its factor. The controller keeps the
+    /// spec's device (or --device-params).
+    #[arg(long, value_name = "F|F1,F2,F3,F4")]
+    pub device_mass_scale: Option<String>,
+    /// Device-only sessions: the device model the controller uses (feed-forward): an
+    /// identification's JSON (`identify --device --json`), its base parameters.
+    #[arg(long, value_name = "FILE")]
+    pub device_params: Option<PathBuf>,
     /// The simulated springs' stiffness K1,K2, N·m/rad, away from the SEA parameters' (the
     /// controller keeps the nominal ones): springs to identify (`identify --stiffness`).
     #[arg(long, value_name = "K1,K2", value_parser = super::parse_pair, allow_hyphen_values = true)]
@@ -265,10 +275,12 @@ pub(super) fn settings(a: &SimulateArgs) -> TherapySettings {
         },
         // The calibration's range and speed are chosen by `calibrated` once the patient is
         // placed; it starts from the heel slide over the set range.
-        RoutineArg::KneeFlexion | RoutineArg::Calibration => TherapySettings {
-            knee_rom_deg: [a.knee_min, a.knee_max],
-            ..TherapySettings::heel_slide(a.knee_max)
-        },
+        RoutineArg::KneeFlexion | RoutineArg::Calibration | RoutineArg::DeviceExcitation => {
+            TherapySettings {
+                knee_rom_deg: [a.knee_min, a.knee_max],
+                ..TherapySettings::heel_slide(a.knee_max)
+            }
+        }
     };
     if a.routine == RoutineArg::Calibration {
         return base;
@@ -292,7 +304,7 @@ pub(super) fn targets(a: &SimulateArgs) -> SetupTargets {
             t.slr_hip_max_deg = a.hip_max;
             t.slr_knee_deg = a.knee_hold;
         }
-        RoutineArg::KneeFlexion | RoutineArg::Calibration => {
+        RoutineArg::KneeFlexion | RoutineArg::Calibration | RoutineArg::DeviceExcitation => {
             t.heel_slide_knee_deg = [a.knee_min, a.knee_max]
         }
     }
@@ -484,6 +496,8 @@ fn simulate_session(
         capacity: Some(&capacity),
         simulated_patient: (plant_params != leg).then_some(&plant_params),
         model_source: &model_source,
+        device_source: SPEC_DEVICE,
+        simulated_device: None,
     };
     let written = write_session(out, &model, &device, &run, &inputs, title)?;
     report(title, out, &setup, &run, &written);
@@ -497,7 +511,10 @@ fn simulate_session(
     Ok(run)
 }
 
-fn report(
+/// What the controller's device model is when it is the spec's.
+pub(super) const SPEC_DEVICE: &str = "the spec's (knee_5bar)";
+
+pub(super) fn report(
     title: &str,
     out: &Path,
     setup: &runtime::setup::Setup,
@@ -567,6 +584,17 @@ fn report(
 }
 
 pub fn run(a: &SimulateArgs) -> Result<(), CliError> {
+    if a.routine == RoutineArg::DeviceExcitation {
+        return super::simulate_device::run(a);
+    }
+    if a.device_mass_scale.is_some() || a.device_params.is_some() {
+        return Err(CliError::Usage(
+            "--device-mass-scale and --device-params are for sessions without a patient \
+             (--routine device-excitation); with a patient the device + leg model uses the \
+             spec's device"
+                .into(),
+        ));
+    }
     let (patient, recording) = a.patient_and_recording("simulator")?;
     for w in &patient.warnings {
         eprintln!("warning: {w}");
@@ -597,6 +625,7 @@ pub fn run(a: &SimulateArgs) -> Result<(), CliError> {
         RoutineArg::LegRaise => "Straight-leg raise",
         RoutineArg::KneeFlexion => "Knee flexion (heel slide)",
         RoutineArg::Calibration => "Calibration (excitation heel slide)",
+        RoutineArg::DeviceExcitation => "Device excitation (no patient)",
     };
     let therapy = calibrated(a, &patient, settings(a))?;
     simulate_session(

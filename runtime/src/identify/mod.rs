@@ -19,6 +19,7 @@
 //! routine (brakes may hold the links there) are left out.
 
 pub mod calibration;
+pub mod device;
 pub mod stiffness;
 pub mod trajectory;
 
@@ -168,8 +169,81 @@ pub fn nominal_stiffness(summary: &serde_json::Value, place: &str) -> Result<f64
 
 /// The spring encoder's step, rad (the simulator's and the device's 20-bit encoder).
 pub fn deflection_resolution_rad() -> f64 {
-    std::f64::consts::TAU
-        / crate::sim::devices::SensorConfig::default().deflection_counts_per_turn
+    std::f64::consts::TAU / crate::sim::devices::SensorConfig::default().deflection_counts_per_turn
+}
+
+/// Identifies the device's base parameters from a session without a patient.
+pub fn identify_device_session(dir: &Path) -> Result<device::DeviceIdentification, IdentifyError> {
+    let path = dir.join("summary.json");
+    let summary = read_json(&path)?;
+    let place = path.display().to_string();
+    if patient_attached(&summary) {
+        return Err(IdentifyError::Input {
+            place,
+            reason: "a session with a patient strapped in: the link torques include the leg's, \
+                     so the device's own parameters cannot be told from them; record a session \
+                     without a patient (`simulate --routine device-excitation`)"
+                .into(),
+        });
+    }
+    let k = nominal_stiffness(&summary, &place)?;
+    let traj = Trajectory::read(&dir.join("trajectory.csv"))?;
+    device::identify_device(&traj, k)
+}
+
+/// Identifies both springs from a session without a patient: the link torques from the device
+/// model with `device` (the spec's when None).
+pub fn identify_stiffness_device_only(
+    dir: &Path,
+    device: Option<(crate::model::device_params::DeviceParameters, String)>,
+) -> Result<stiffness::StiffnessIdentification, IdentifyError> {
+    use crate::model::device_params::regressor_times;
+    let summary_path = dir.join("summary.json");
+    let place = summary_path.display().to_string();
+    let summary = read_json(&summary_path)?;
+    let nominal = nominal_stiffness(&summary, &place)?;
+    let (d, source) = device.unwrap_or_else(|| {
+        (
+            crate::model::device_params::DeviceParameters::spec(),
+            "the spec's".into(),
+        )
+    });
+    let traj = Trajectory::read(&dir.join("trajectory.csv"))?;
+    let p = generated::knee_5bar::Params {};
+    let data = stiffness::spring_data(&traj, |k, qdd_a| {
+        let g = [traj.q[k][0], traj.q[k][1], traj.q[k][2], traj.q[k][3]];
+        let q = generated::knee_5bar::passive_coordinates(&p, &[g[0], g[1]], &g).ok()?;
+        regressor_times(&q, &traj.qd_a[k], &qdd_a, &d.base).ok()
+    })?;
+    stiffness::fit_springs(
+        &data,
+        [nominal; 2],
+        deflection_resolution_rad(),
+        format!("knee_5bar (no patient; device: {source})"),
+    )
+}
+
+/// Both springs from a session, with or without a patient (`summary.json` says which): the
+/// leg model of `leg` or the session's, the device of `device` or the spec's.
+pub fn identify_stiffness_session(
+    dir: &Path,
+    leg_params: Option<(leg::Params, String)>,
+    device: Option<(crate::model::device_params::DeviceParameters, String)>,
+) -> Result<stiffness::StiffnessIdentification, IdentifyError> {
+    let summary = read_json(&dir.join("summary.json"))?;
+    if patient_attached(&summary) {
+        if device.is_some() {
+            return Err(IdentifyError::Input {
+                place: dir.join("summary.json").display().to_string(),
+                reason: "--device-params with a patient's session: the device + leg model \
+                         uses the spec's device"
+                    .into(),
+            });
+        }
+        identify_stiffness_with_leg(dir, leg_params)
+    } else {
+        identify_stiffness_device_only(dir, device)
+    }
 }
 
 /// Identifies both springs from a session with a patient: the link torques from the device +
@@ -252,9 +326,29 @@ pub fn params_from_json(
     Ok(p)
 }
 
+/// Whether the session had a patient strapped in (`summary.json`'s `patient_attached`; a
+/// summary written before it existed had one).
+pub fn patient_attached(summary: &serde_json::Value) -> bool {
+    summary
+        .get("patient_attached")
+        .and_then(|v| v.as_bool())
+        .unwrap_or(true)
+}
+
 /// Identifies the leg from a session directory (`trajectory.csv`, `summary.json`).
 pub fn identify_session(dir: &Path) -> Result<LegIdentification, IdentifyError> {
-    let p = params_from_summary(&dir.join("summary.json"))?;
+    let path = dir.join("summary.json");
+    let summary = read_json(&path)?;
+    let place = path.display().to_string();
+    if !patient_attached(&summary) {
+        return Err(IdentifyError::Input {
+            place,
+            reason: "a session without a patient (`patient_attached`: false) has no leg to \
+                     identify: use `identify --device` for the device's own parameters"
+                .into(),
+        });
+    }
+    let p = params_from_json(&summary, "params", &place)?;
     let trajectory = Trajectory::read(&dir.join("trajectory.csv"))?;
     identify(&trajectory, &p)
 }

@@ -26,8 +26,10 @@
 //! `Kinematics`: every sine and cosine) and the `*_at` twins read it, with the same values as the
 //! calls at q; the numeric baseline has no such state and keeps the trait's defaults.
 
+pub mod device_params;
 pub mod generated;
 pub mod linalg;
+pub mod no_patient;
 mod placement;
 
 #[cfg(feature = "baseline")]

@@ -69,7 +69,19 @@ pub struct SafetyLimits {
     pub deadline_s: f64,
     /// Deceleration of the protective stop, rad/s².
     pub stop_deceleration: f64,
+    /// Whether a patient is strapped in. Without one (a device-only session) the checks about
+    /// the patient ([`PATIENT_CHECKS`]) do not apply: they are not run, and the session's
+    /// summary lists them as not applicable rather than passed.
+    pub patient_attached: bool,
 }
+
+/// The checks that are about the patient, by the names a summary gives them.
+pub const PATIENT_CHECKS: [&str; 4] = [
+    "hip and knee range of motion",
+    "leg singularity margin (knee near extension)",
+    "hip and knee speed",
+    "heel force",
+];
 
 /// Widening of the session's ROM before a limit trips, rad (tracking and estimation errors).
 pub const ROM_TOLERANCE_DEG: f64 = 3.0;
@@ -103,6 +115,25 @@ impl SafetyLimits {
             max_encoder_step_rad: 10.0 * 1.0 * period_s,
             deadline_s: 3.0 * period_s,
             stop_deceleration: 0.5,
+            patient_attached: true,
+        }
+    }
+
+    /// These limits for the device alone: the patient's checks off (see
+    /// [`Self::patient_attached`]).
+    pub fn without_patient(self) -> Self {
+        Self {
+            patient_attached: false,
+            ..self
+        }
+    }
+
+    /// The checks that do not apply to this session.
+    pub fn not_applicable(&self) -> &'static [&'static str] {
+        if self.patient_attached {
+            &[]
+        } else {
+            &PATIENT_CHECKS
         }
     }
 }
@@ -216,7 +247,13 @@ impl Supervisor {
         }
         let hip = std::f64::consts::PI - x.q[4];
         let knee = x.q[5];
-        for (name, value, [lo, hi]) in [("hip", hip, l.hip_rom), ("knee", knee, l.knee_rom)] {
+        // Without a patient the leg angles only chart the foot's path: nothing to limit.
+        let rom: &[(&str, f64, [f64; 2])] = if l.patient_attached {
+            &[("hip", hip, l.hip_rom), ("knee", knee, l.knee_rom)]
+        } else {
+            &[]
+        };
+        for &(name, value, [lo, hi]) in rom {
             if !(lo..=hi).contains(&value) {
                 out.push(Violation::new(
                     EventKind::RomLimit,
@@ -245,7 +282,7 @@ impl Supervisor {
                 ),
             ));
         }
-        if !at_least(x.serial[2], l.min_leg_margin) {
+        if l.patient_attached && !at_least(x.serial[2], l.min_leg_margin) {
             out.push(Violation::new(
                 EventKind::Singularity,
                 "leg margin",
@@ -274,7 +311,7 @@ impl Supervisor {
             ("hip", "hip speed", x.patient_rate[0]),
             ("knee", "knee speed", x.patient_rate[1]),
         ] {
-            if !within(rate.abs(), l.max_patient_speed) {
+            if l.patient_attached && !within(rate.abs(), l.max_patient_speed) {
                 out.push(Violation::new(
                     EventKind::SpeedLimit,
                     source,
@@ -321,8 +358,10 @@ impl Supervisor {
         let limit = l.max_heel_force;
         let finite = fx.is_finite() && fy.is_finite();
         let clearly_below = limit > 0.0 && fx * fx + fy * fy < 0.98 * limit * limit;
-        let over = !clearly_below && !within(force(), limit);
-        if Self::persists(&mut self.force_count, over, l.persistence_cycles) || !finite {
+        let over = l.patient_attached && !clearly_below && !within(force(), limit);
+        if l.patient_attached
+            && (Self::persists(&mut self.force_count, over, l.persistence_cycles) || !finite)
+        {
             let force = force();
             out.push(Violation::new(
                 EventKind::FootForceLimit,

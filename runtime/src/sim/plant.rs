@@ -91,6 +91,8 @@ pub struct Plant<M: LegModel> {
     link_brake: [Option<f64>; NA],
     /// The link-side brakes' slip torque, N·m.
     link_brake_slip: f64,
+    /// Whether a patient's leg is attached at the heel (else no knee torque, no knee stop).
+    patient: bool,
     t: f64,
 }
 
@@ -150,8 +152,22 @@ impl<M: LegModel> Plant<M> {
             knee_disturbance: 0.0,
             link_brake: [None; NA],
             link_brake_slip: LINK_BRAKE_SLIP_NM,
+            patient: true,
             t: 0.0,
         })
+    }
+
+    /// This plant without a patient: nothing at the heel, so no knee torque and no knee stop
+    /// (for a model whose leg angles only chart the foot, [`crate::model::no_patient`]).
+    pub fn without_patient(mut self) -> Self {
+        self.patient = false;
+        self.knee = KneeJoint::none();
+        self
+    }
+
+    /// Whether a patient is attached.
+    pub fn patient_attached(&self) -> bool {
+        self.patient
     }
 
     pub fn model(&self) -> &M {
@@ -237,6 +253,9 @@ impl<M: LegModel> Plant<M> {
     }
 
     fn knee_torque(&self, q: &[f64; 6], qd: &[f64; 6]) -> f64 {
+        if !self.patient {
+            return 0.0;
+        }
         self.knee.torque(q[RHO2], qd[RHO2]) + self.knee_disturbance + knee_extension_stop(q, qd)
     }
 
