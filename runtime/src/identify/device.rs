@@ -9,6 +9,10 @@
 //! error is under 10 % of max(|spec value|, 0.01) (kg·m or kg·m²): slow motions leave the
 //! inertias unseen, and the report says so instead of printing them as known.
 
+// Samples are walked by index: the neighbours (central differences) and several parallel
+// columns are read at once, or both joints' entries in parallel.
+#![allow(clippy::needless_range_loop)]
+
 use std::collections::BTreeMap;
 
 use generated::knee_5bar as dev;

@@ -14,6 +14,10 @@
 //! the encoder's torque resolution at the nominal stiffness, or a relative standard error above
 //! 10 %) is refused as not excited rather than reported.
 
+// Samples are walked by index: the neighbours (central differences) and several parallel
+// columns are read at once, or both joints' entries in parallel.
+#![allow(clippy::needless_range_loop)]
+
 use serde::Serialize;
 
 use super::{Estimate, IdentifyError, Trajectory};

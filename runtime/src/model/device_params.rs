@@ -106,12 +106,15 @@ pub fn regressor_times(
     }))
 }
 
-/// ΔM_r and Δh_r of a parameter change `delta` at (q, q̇_a).
+/// (ΔM_r, Δh_r, ΔG_r).
+pub type DynamicsChange = ([[f64; NA]; NA], [f64; NA], [f64; NA]);
+
+/// ΔM_r, Δh_r and ΔG_r of a parameter change `delta` at (q, q̇_a).
 pub fn reduced_dynamics_change(
     q: &[f64; dev::N],
     qd_a: &[f64; NA],
     delta: &[f64; dev::NB],
-) -> Result<([[f64; NA]; NA], [f64; NA], [f64; NA]), ModelError> {
+) -> Result<DynamicsChange, ModelError> {
     let zero = [0.0; NA];
     let c0 = regressor_times(q, &zero, &[1.0, 0.0], delta)?;
     let c1 = regressor_times(q, &zero, &[0.0, 1.0], delta)?;

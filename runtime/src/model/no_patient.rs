@@ -11,6 +11,10 @@
 //! Coordinates Q1 Q2 Q3 Q4 ρ1 ρ2; closures `foot` (the device's) and the chart's
 //! heel = foot; chains L1–L3, L2–L4 and the chart's 2R.
 
+// Samples are walked by index: the neighbours (central differences) and several parallel
+// columns are read at once, or both joints' entries in parallel.
+#![allow(clippy::needless_range_loop)]
+
 use generated::{knee_5bar as dev, knee_5bar_leg as leg};
 
 use super::device_params::{self, DeviceParameters};
