@@ -86,7 +86,17 @@ pub fn plan_session<M: LegModel + Clone, D: DeviceModel>(
     let p = *model.leg_parameters();
     let leg = LegGeometry::new(p.thigh_length, p.shank_length)
         .map_err(|e| ModelError::Backend(e.to_string()))?;
-    let trajectory = Trajectory::plan(&spec.settings, &leg)?;
+    let trajectory = match spec.unloaded_path_limits {
+        Some([speed, acceleration]) if !spec.patient_attached => {
+            Trajectory::plan_unloaded(&spec.settings, &leg, speed, acceleration)?
+        }
+        Some(_) => {
+            return Err(PlanError::Options(
+                "path limits beyond the therapy's are for the device alone (no patient)".into(),
+            ));
+        }
+        None => Trajectory::plan(&spec.settings, &leg)?,
+    };
     let start = device_reference(&model, &trajectory.sample(trajectory.start_time())?)?;
     let end_planned = trajectory.end_time() + spec.settle_s;
     check_options(spec, end_planned)?;
@@ -95,9 +105,13 @@ pub fn plan_session<M: LegModel + Clone, D: DeviceModel>(
     if !spec.patient_attached {
         limits = limits.without_patient();
     }
-    let config = spec
-        .controller
-        .unwrap_or_else(|| ControllerConfig::for_actuator(&spec.sea, period));
+    let config = spec.controller.unwrap_or_else(|| {
+        if spec.patient_attached {
+            ControllerConfig::for_actuator(&spec.sea, period)
+        } else {
+            ControllerConfig::for_device_alone(&spec.sea, period)
+        }
+    });
     let knee = if spec.patient_attached {
         patient_knee(&spec.settings)
     } else {

@@ -55,6 +55,9 @@ pub struct SessionSpec {
     /// chart the foot ([`crate::model::no_patient::NoPatient`]), the plant has no knee and the
     /// patient's safety checks do not apply.
     pub patient_attached: bool,
+    /// The path's joint speed (rad/s) and acceleration (rad/s²) limits instead of the therapy's
+    /// (only without a patient: [`crate::identify::excitation`]).
+    pub unloaded_path_limits: Option<[f64; 2]>,
 }
 
 impl SessionSpec {
@@ -90,6 +93,7 @@ impl SessionSpec {
             controller: None,
             plant_spring_stiffness: None,
             patient_attached: true,
+            unloaded_path_limits: None,
         }
     }
 }

@@ -8,12 +8,15 @@
 use std::path::Path;
 
 use runtime::identify::device::device_params_from_json;
+use runtime::identify::excitation::device_excitation;
 use runtime::model::device_params::DeviceParameters;
 use runtime::model::generated::GeneratedDevice;
 use runtime::model::no_patient::NoPatient;
 use runtime::report::{SummaryInputs, write_session};
+use runtime::safety::SafetyLimits;
 use runtime::session::{ProgressOnly, SessionSpec, run_session_with_plant};
 use runtime::setup::place_patient;
+use runtime::sim::SimConfig;
 
 use super::CliError;
 use super::simulate::{SPEC_DEVICE, SimulateArgs, report, settings, targets};
@@ -85,8 +88,26 @@ pub fn run(a: &SimulateArgs) -> Result<(), CliError> {
     println!("device model: {device_source}");
     let model = NoPatient::new(device, chart)?;
     let plant = NoPatient::new(plant_device, chart)?;
+    let limits = SafetyLimits::for_session(&therapy, SimConfig::default().control_period_s);
+    let excitation = device_excitation(&model, therapy.knee_rom_deg, limits.max_joint_speed)
+        .map_err(|e| CliError::Usage(format!("device excitation: {e}")))?;
+    let c = excitation.chosen;
+    println!(
+        "excitation: knee {:.0}°–{:.0}°, path {} rad/s, {} rad/s², {} strokes, {:.1} s, peak Q          speed {:.2} rad/s, condition number {:.1} (best of {} candidates)",
+        c.knee_deg[0],
+        c.knee_deg[1],
+        c.path_speed_rad_s,
+        c.path_acceleration_rad_s2,
+        excitation.settings.repetitions,
+        c.duration_s,
+        c.peak_joint_speed_rad_s,
+        c.condition_number,
+        excitation.candidates.len()
+    );
+    let therapy = excitation.settings.clone();
     let mut spec = SessionSpec::new(therapy.clone());
     spec.patient_attached = false;
+    spec.unloaded_path_limits = Some(excitation.path_limits);
     spec.max_duration_s = a.max_time;
     if let Some(hz) = a.sample_rate {
         let control_hz = 1.0 / spec.sim.control_period_s;

@@ -138,6 +138,32 @@ impl ControllerConfig {
         }
     }
 
+    /// The device alone (no patient at the heel): the motor position controlled at 50 rad/s
+    /// (ζ = 1) to θ_d = q_d + τ_ff/k, the spring a filter between motor and link, and no outer
+    /// feedback on the link angle. Why: the unloaded links weigh ≈ 0.01–0.04 kg·m² reduced, so
+    /// their spring mode runs at √(k/m) ≈ 140–280 rad/s with nothing but the motor to damp it;
+    /// the device alone has no gravitational instability to fight (its gravity stiffness is
+    /// ≈ 0.5 N·m/rad against the spring's 800), and link-referenced feedback reaching the motor
+    /// through its position loop is non-collocated, lagged at that mode and destabilises it
+    /// (measured: the defaults trip the 1 rad/s speed limit within 0.3 s, outer loops of 2–10
+    /// rad/s within 25–190 s; without it the heel slide's path completes with the motor loop
+    /// anywhere in 30–250 rad/s). The motor loop sits below the lightest mode so the motor is
+    /// mass-like there. The link then follows the reference to (τ − τ_ff)/k: the feed-forward's
+    /// error over the spring.
+    pub fn for_device_alone(sea: &SeaParameters, period_s: f64) -> Self {
+        let inner = DeflectionLoopDesign {
+            bandwidth: 50.0,
+            damping_ratio: 1.0,
+        };
+        Self {
+            outer_bandwidth: 0.0,
+            spring_mode_damping: 0.0,
+            inner: InnerLoop::Deflection(inner),
+            feedforward_lead_s: 2.0 * inner.damping_ratio / inner.bandwidth,
+            ..Self::for_actuator(sea, period_s)
+        }
+    }
+
     /// The same with the spring-torque feedback loop at ω = √(k/B), ζ = 1.
     pub fn with_torque_feedback(mut self, sea: &SeaParameters) -> Self {
         let design = TorqueLoopDesign::critically_damped_at_natural_frequency(sea);

@@ -20,6 +20,7 @@
 
 pub mod calibration;
 pub mod device;
+pub mod excitation;
 pub mod stiffness;
 pub mod trajectory;
 

@@ -131,6 +131,48 @@ pub struct Trajectory {
 impl Trajectory {
     /// Plans a session for a leg; the clock starts at 0.
     pub fn plan(settings: &TherapySettings, leg: &LegGeometry) -> Result<Self, RoutineError> {
+        let limits = MotionLimits {
+            speed: settings.speed_rad_per_s(),
+            acceleration: settings.max_acceleration_rad_per_s2(),
+        };
+        Self::plan_within(settings, leg, limits)
+    }
+
+    /// [`Self::plan`] with the path's joint speed (rad/s) and acceleration (rad/s²) limits given
+    /// instead of the therapy's: for the device alone, which has no patient to move gently
+    /// (`simulate --routine device-excitation`); both must be finite and positive.
+    pub fn plan_unloaded(
+        settings: &TherapySettings,
+        leg: &LegGeometry,
+        speed_rad_per_s: f64,
+        acceleration_rad_per_s2: f64,
+    ) -> Result<Self, RoutineError> {
+        for (what, v) in [
+            ("speed", speed_rad_per_s),
+            ("acceleration", acceleration_rad_per_s2),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(RoutineError::SettingOutOfRange {
+                    field: what,
+                    value: v,
+                    lo: 0.0,
+                    hi: f64::INFINITY,
+                    unit: "rad/s or rad/s² (device excitation)",
+                });
+            }
+        }
+        let limits = MotionLimits {
+            speed: speed_rad_per_s,
+            acceleration: acceleration_rad_per_s2,
+        };
+        Self::plan_within(settings, leg, limits)
+    }
+
+    fn plan_within(
+        settings: &TherapySettings,
+        leg: &LegGeometry,
+        limits: MotionLimits,
+    ) -> Result<Self, RoutineError> {
         settings.validate()?;
         for (segment, value) in [("thigh", leg.thigh), ("shank", leg.shank)] {
             if !value.is_finite() || value <= 0.0 {
@@ -151,11 +193,6 @@ impl Trajectory {
                 (JointPath::HeelSlide { leg: *leg }, knee)
             }
         };
-        let limits = MotionLimits {
-            speed: settings.speed_rad_per_s(),
-            acceleration: settings.max_acceleration_rad_per_s2(),
-        };
-
         let [lo, hi] = range;
         let mut plan = Planner {
             path: &path,

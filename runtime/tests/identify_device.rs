@@ -1,0 +1,90 @@
+//! The device alone, through the binary: `simulate --routine device-excitation` (the device
+//! controller `ControllerConfig::for_device_alone`, the excitation chosen by condition number,
+//! `identify::excitation`) completes without a protective stop for the spec's links and for
+//! links scaled by `--device-mass-scale` 0.8 and 1.25, and `identify --device --json` recovers
+//! the scale in the dominant gravity parameter (Q1's first moment). Measured 2026-12-18: that
+//! parameter within 1.0–2.4 % of the truth (tolerance 3 %); the inertias and the other first
+//! moments are *not* recovered yet (errors up to 85 %, far beyond their standard errors): the
+//! heel slide's path moves the device along one curve of (Q1, Q2) and its inertial torques
+//! (≈ 0.02 N·m) are a few steps of the 20-bit deflection encoder (0.005 N·m).
+
+use std::path::PathBuf;
+use std::process::Command;
+
+use runtime::model::device_params::DeviceParameters;
+use serde_json::Value;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_knee-rehab"))
+}
+
+fn out_dir(name: &str) -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn excitation(name: &str, scale: Option<&str>) -> (PathBuf, Value) {
+    let dir = out_dir(name);
+    let mut cmd = bin();
+    cmd.args(["simulate", "--routine", "device-excitation", "--quiet"]);
+    if let Some(s) = scale {
+        cmd.args(["--device-mass-scale", s]);
+    }
+    let out = cmd.arg("--out").arg(&dir).output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    (dir, summary)
+}
+
+fn completed_without_stop(summary: &Value) {
+    assert_eq!(summary["outcome"]["status"], "completed", "{summary:#}");
+    let kinds: Vec<&str> = summary["events"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| e["kind"].as_str().unwrap())
+        .collect();
+    assert_eq!(kinds, ["session_start", "session_end"]);
+}
+
+#[test]
+fn the_device_alone_completes_its_excitation() {
+    let (_, summary) = excitation("device_alone_spec", None);
+    completed_without_stop(&summary);
+    assert_eq!(summary["patient_attached"], false);
+}
+
+#[test]
+fn the_device_links_scale_is_identified_from_device_sessions() {
+    let spec = DeviceParameters::spec().base;
+    for (name, scale) in [("device_scale_080", 0.8), ("device_scale_125", 1.25)] {
+        let (dir, summary) = excitation(name, Some(&scale.to_string()));
+        completed_without_stop(&summary);
+        let out = bin()
+            .args(["identify", "--device", "--json", "--from"])
+            .arg(&dir)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let id: Value = serde_json::from_slice(&out.stdout).unwrap();
+        let mx1 = id["base_parameters"][1]["value"].as_f64().unwrap();
+        let truth = scale * spec[1];
+        let error = (mx1 - truth).abs() / truth;
+        println!(
+            "scale {scale}: Q1 first moment {mx1:.6} against {truth:.6} ({:.2} %), condition {:.1}",
+            100.0 * error,
+            id["condition_number"].as_f64().unwrap()
+        );
+        assert!(error < 0.03, "scale {scale}: {mx1} against {truth}");
+    }
+}
