@@ -44,8 +44,9 @@ pub enum ReportError {
 /// `_rad_s2`, `_nm`, `_m`, `_n`, `_j`, `_deg`, `_s`; `mode` and `phase_reference` are words).
 /// The first 17 are the contract; the rest add the passive rates, the torques asked for and
 /// applied at the motors, the heel force (plant and estimate, device frame), the knee torque,
-/// the reference and the controller's mode.
-pub const CSV_COLUMNS: [&str; 37] = [
+/// the reference and the controller's mode, then what the encoders read (quantised, as the
+/// drives and spring encoders report it: what identifies the springs' stiffness).
+pub const CSV_COLUMNS: [&str; 41] = [
     "t_s",
     "q1_rad",
     "q2_rad",
@@ -83,6 +84,10 @@ pub const CSV_COLUMNS: [&str; 37] = [
     "energy_j",
     "mode",
     "phase_reference",
+    "motor1_rad",
+    "motor2_rad",
+    "deflection1_rad",
+    "deflection2_rad",
 ];
 
 fn io_error(path: &Path) -> impl Fn(std::io::Error) -> ReportError + '_ {
@@ -143,6 +148,8 @@ pub fn write_trajectory_csv(path: &Path, records: &[Record]) -> Result<(), Repor
             }
             .to_string(),
         );
+        row.extend(r.motor_angle.map(number));
+        row.extend(r.deflection.map(number));
         w.write_record(&row).map_err(csv_error)?;
     }
     w.flush().map_err(io_error(path))?;
@@ -175,6 +182,11 @@ pub struct SummaryInputs<'a> {
     pub simulated_patient: Option<&'a generated::knee_5bar_leg::Params>,
     /// What the controller's leg model is (the table, or an identification's file).
     pub model_source: &'a str,
+    /// What the controller's device model is (the spec's, or an identification's file).
+    pub device_source: &'a str,
+    /// The simulated device's base parameters, when they differ from the controller's.
+    #[serde(skip)]
+    pub simulated_device: Option<&'a crate::model::device_params::DeviceParameters>,
 }
 
 /// Builds `summary.json`'s object.
@@ -207,8 +219,22 @@ pub fn summary_json<M: LegModel>(
     // two differ.
     out.insert(
         "controller_model".into(),
-        json!({"leg": inputs.model_source, "params": "params"}),
+        json!({"leg": inputs.model_source, "device": inputs.device_source, "params": "params"}),
     );
+    // Whether a patient was strapped in, and which safety checks therefore did not apply
+    // (not run, rather than passed).
+    out.insert("patient_attached".into(), json!(l.patient_attached));
+    out.insert(
+        "safety_checks_not_applicable".into(),
+        json!(l.not_applicable()),
+    );
+    if let Some(d) = inputs.simulated_device {
+        let mut sim = Map::new();
+        for (name, value) in generated::knee_5bar::BASE_PARAMETERS.iter().zip(d.base) {
+            sim.insert((*name).into(), json!(value));
+        }
+        out.insert("simulated_device".into(), Value::Object(sim));
+    }
     if let Some(p) = inputs.simulated_patient {
         use crate::model::LegPlacement;
         let mut sim = Map::new();
@@ -255,6 +281,14 @@ pub fn summary_json<M: LegModel>(
     out.insert("final_mode".into(), serde_json::to_value(run.final_mode)?);
     out.insert("safety_limits".into(), serde_json::to_value(run.limits)?);
     out.insert("controller".into(), serde_json::to_value(run.controller)?);
+    // The actuators the controller computed with, and the simulated springs when they differ
+    // (the truth a stiffness identification is checked against).
+    let mut sea = Map::new();
+    sea.insert("controller".into(), serde_json::to_value(run.sea)?);
+    if let Some(k) = run.plant_spring_stiffness {
+        sea.insert("simulated_spring_stiffness_nm_per_rad".into(), json!(k));
+    }
+    out.insert("sea".into(), Value::Object(sea));
     out.insert("run".into(), serde_json::to_value(s)?);
     if let Some(f) = &run.plant_failure {
         out.insert("plant_failure".into(), json!(f));

@@ -19,6 +19,9 @@
 //! routine (brakes may hold the links there) are left out.
 
 pub mod calibration;
+pub mod device;
+pub mod excitation;
+pub mod stiffness;
 pub mod trajectory;
 
 use std::collections::BTreeMap;
@@ -38,9 +41,12 @@ pub enum IdentifyError {
     #[error("{0}")]
     Model(String),
     #[error(
-        "the recorded motion does not excite the leg's parameters: {usable} usable samples, condition number {condition:.1e}"
+        "the recorded motion does not excite the parameters to identify: {usable} usable samples, condition number {condition:.1e}"
     )]
     NotExcited { usable: usize, condition: f64 },
+    /// A spring whose deflection the recorded motion does not excite.
+    #[error("the recorded motion does not excite spring {joint}: {reason}")]
+    SpringNotExcited { joint: &'static str, reason: String },
 }
 
 /// Index of ρ2 (the knee) in the model's coordinates.
@@ -129,19 +135,153 @@ pub(crate) fn sensitivity(p: &leg::Params) -> DMatrix<f64> {
     a
 }
 
-/// The leg model's runtime parameters from `summary.json`'s `params`.
-pub fn params_from_summary(path: &Path) -> Result<leg::Params, IdentifyError> {
+/// A JSON file (`summary.json`, an identification's output), errors naming it.
+pub fn read_json(path: &Path) -> Result<serde_json::Value, IdentifyError> {
     let place = path.display().to_string();
     let text = std::fs::read_to_string(path).map_err(|e| IdentifyError::Input {
         place: place.clone(),
         reason: e.to_string(),
     })?;
-    let json: serde_json::Value =
-        serde_json::from_str(&text).map_err(|e| IdentifyError::Input {
-            place: format!("{place}:{}:{}", e.line(), e.column()),
-            reason: e.to_string(),
-        })?;
-    params_from_json(&json, "params", &place)
+    serde_json::from_str(&text).map_err(|e| IdentifyError::Input {
+        place: format!("{place}:{}:{}", e.line(), e.column()),
+        reason: e.to_string(),
+    })
+}
+
+/// The leg model's runtime parameters from `summary.json`'s `params`.
+pub fn params_from_summary(path: &Path) -> Result<leg::Params, IdentifyError> {
+    params_from_json(&read_json(path)?, "params", &path.display().to_string())
+}
+
+/// The spring stiffness the session's controller assumed (`summary.json`'s
+/// `sea.controller.stiffness`).
+pub fn nominal_stiffness(summary: &serde_json::Value, place: &str) -> Result<f64, IdentifyError> {
+    summary
+        .pointer("/sea/controller/stiffness")
+        .and_then(|v| v.as_f64())
+        .filter(|k| k.is_finite() && *k > 0.0)
+        .ok_or_else(|| IdentifyError::Input {
+            place: place.to_string(),
+            reason: "no positive number `sea.controller.stiffness` (the springs the controller \
+                     assumed; sessions recorded before it was written cannot identify the springs)"
+                .into(),
+        })
+}
+
+/// The spring encoder's step, rad (the simulator's and the device's 20-bit encoder).
+pub fn deflection_resolution_rad() -> f64 {
+    std::f64::consts::TAU / crate::sim::devices::SensorConfig::default().deflection_counts_per_turn
+}
+
+/// Identifies the device's base parameters from a session without a patient.
+pub fn identify_device_session(dir: &Path) -> Result<device::DeviceIdentification, IdentifyError> {
+    let path = dir.join("summary.json");
+    let summary = read_json(&path)?;
+    let place = path.display().to_string();
+    if patient_attached(&summary) {
+        return Err(IdentifyError::Input {
+            place,
+            reason: "a session with a patient strapped in: the link torques include the leg's, \
+                     so the device's own parameters cannot be told from them; record a session \
+                     without a patient (`simulate --routine device-excitation`)"
+                .into(),
+        });
+    }
+    let k = nominal_stiffness(&summary, &place)?;
+    let traj = Trajectory::read(&dir.join("trajectory.csv"))?;
+    device::identify_device(&traj, k)
+}
+
+/// Identifies both springs from a session without a patient: the link torques from the device
+/// model with `device` (the spec's when None).
+pub fn identify_stiffness_device_only(
+    dir: &Path,
+    device: Option<(crate::model::device_params::DeviceParameters, String)>,
+) -> Result<stiffness::StiffnessIdentification, IdentifyError> {
+    use crate::model::device_params::regressor_times;
+    let summary_path = dir.join("summary.json");
+    let place = summary_path.display().to_string();
+    let summary = read_json(&summary_path)?;
+    let nominal = nominal_stiffness(&summary, &place)?;
+    let (d, source) = device.unwrap_or_else(|| {
+        (
+            crate::model::device_params::DeviceParameters::spec(),
+            "the spec's".into(),
+        )
+    });
+    let traj = Trajectory::read(&dir.join("trajectory.csv"))?;
+    let p = generated::knee_5bar::Params {};
+    let data = stiffness::spring_data(&traj, |k, qdd_a| {
+        let g = [traj.q[k][0], traj.q[k][1], traj.q[k][2], traj.q[k][3]];
+        let q = generated::knee_5bar::passive_coordinates(&p, &[g[0], g[1]], &g).ok()?;
+        regressor_times(&q, &traj.qd_a[k], &qdd_a, &d.base).ok()
+    })?;
+    stiffness::fit_springs(
+        &data,
+        [nominal; 2],
+        deflection_resolution_rad(),
+        format!("knee_5bar (no patient; device: {source})"),
+    )
+}
+
+/// Both springs from a session, with or without a patient (`summary.json` says which): the
+/// leg model of `leg` or the session's, the device of `device` or the spec's.
+pub fn identify_stiffness_session(
+    dir: &Path,
+    leg_params: Option<(leg::Params, String)>,
+    device: Option<(crate::model::device_params::DeviceParameters, String)>,
+) -> Result<stiffness::StiffnessIdentification, IdentifyError> {
+    let summary = read_json(&dir.join("summary.json"))?;
+    if patient_attached(&summary) {
+        if device.is_some() {
+            return Err(IdentifyError::Input {
+                place: dir.join("summary.json").display().to_string(),
+                reason: "--device-params with a patient's session: the device + leg model \
+                         uses the spec's device"
+                    .into(),
+            });
+        }
+        identify_stiffness_with_leg(dir, leg_params)
+    } else {
+        identify_stiffness_device_only(dir, device)
+    }
+}
+
+/// Identifies both springs from a session with a patient: the link torques from the device +
+/// leg model with `leg` (the session's set-up leg when None), the knee's recorded torque
+/// through S.
+pub fn identify_stiffness_with_leg(
+    dir: &Path,
+    leg_params: Option<(leg::Params, String)>,
+) -> Result<stiffness::StiffnessIdentification, IdentifyError> {
+    let summary_path = dir.join("summary.json");
+    let place = summary_path.display().to_string();
+    let summary = read_json(&summary_path)?;
+    let nominal = nominal_stiffness(&summary, &place)?;
+    let (p, source) = match leg_params {
+        Some(l) => l,
+        None => (
+            params_from_json(&summary, "params", &place)?,
+            "the session's set-up leg".to_string(),
+        ),
+    };
+    let traj = Trajectory::read(&dir.join("trajectory.csv"))?;
+    let data = stiffness::spring_data(&traj, |k, qdd_a| {
+        let qa = [traj.q[k][0], traj.q[k][1]];
+        let q = leg::passive_coordinates(&p, &qa, &traj.q[k]).ok()?;
+        let tau = leg::inverse_dynamics(&p, &q, &traj.qd_a[k], &qdd_a).ok()?;
+        let s = leg::velocity_map(&p, &q).ok()?;
+        // τ_link + S_ρ2ᵀ τ_knee = τ(q, q̇_a, q̈_a): the springs carry the rest.
+        Some(std::array::from_fn(|i| {
+            tau[i] - s[RHO2][i] * traj.knee_torque[k]
+        }))
+    })?;
+    stiffness::fit_springs(
+        &data,
+        [nominal; 2],
+        deflection_resolution_rad(),
+        format!("knee_5bar_leg (device from the spec, leg: {source})"),
+    )
 }
 
 /// The leg parameters under `key` of a JSON object (`summary.json`, or an identification's
@@ -187,9 +327,29 @@ pub fn params_from_json(
     Ok(p)
 }
 
+/// Whether the session had a patient strapped in (`summary.json`'s `patient_attached`; a
+/// summary written before it existed had one).
+pub fn patient_attached(summary: &serde_json::Value) -> bool {
+    summary
+        .get("patient_attached")
+        .and_then(|v| v.as_bool())
+        .unwrap_or(true)
+}
+
 /// Identifies the leg from a session directory (`trajectory.csv`, `summary.json`).
 pub fn identify_session(dir: &Path) -> Result<LegIdentification, IdentifyError> {
-    let p = params_from_summary(&dir.join("summary.json"))?;
+    let path = dir.join("summary.json");
+    let summary = read_json(&path)?;
+    let place = path.display().to_string();
+    if !patient_attached(&summary) {
+        return Err(IdentifyError::Input {
+            place,
+            reason: "a session without a patient (`patient_attached`: false) has no leg to \
+                     identify: use `identify --device` for the device's own parameters"
+                .into(),
+        });
+    }
+    let p = params_from_json(&summary, "params", &place)?;
     let trajectory = Trajectory::read(&dir.join("trajectory.csv"))?;
     identify(&trajectory, &p)
 }
