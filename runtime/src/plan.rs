@@ -24,6 +24,10 @@ pub const AT_REST_SPEED: f64 = 0.05;
 /// How long after a latched stop's hold time the session waits for the device to come to rest
 /// before it ends anyway (and says it did not), s.
 pub const REST_TIMEOUT_S: f64 = 3.0;
+/// How long the device must stay at rest for a latched stop to count as held at rest, s: one
+/// sample at rest can be the turning point of an oscillation (a 3 Hz swing of ±1.3 rad/s is
+/// below [`AT_REST_SPEED`] for about 1 ms of each half period).
+pub const REST_WINDOW_S: f64 = 0.25;
 
 /// Why a session could not be planned.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -156,6 +160,8 @@ pub struct StopRule {
     hold_after_stop_s: f64,
     max_duration_s: Option<f64>,
     latched_since: Option<f64>,
+    /// Since when the device has been at rest without a break, while latched.
+    rest_since: Option<f64>,
 }
 
 impl StopRule {
@@ -165,6 +171,7 @@ impl StopRule {
             hold_after_stop_s: spec.hold_after_stop_s,
             max_duration_s: spec.max_duration_s,
             latched_since: None,
+            rest_since: None,
         }
     }
 
@@ -176,8 +183,14 @@ impl StopRule {
         }
         if mode.latched() {
             let held = t - *self.latched_since.get_or_insert(t);
+            let rested = if at_rest {
+                t - *self.rest_since.get_or_insert(t)
+            } else {
+                self.rest_since = None;
+                0.0
+            };
             if held >= self.hold_after_stop_s {
-                if at_rest && !matches!(mode, Mode::Stopping) {
+                if rested >= REST_WINDOW_S && !matches!(mode, Mode::Stopping) {
                     return Some(EndReason::HeldAtRest);
                 }
                 if held >= self.hold_after_stop_s + REST_TIMEOUT_S {
@@ -213,8 +226,16 @@ mod tests {
         assert_eq!(r.over(10.0, Mode::Stopping, true), None);
         // The hold time is over but the device still moves: go on.
         assert_eq!(r.over(11.5, Mode::Stopped, false), None);
+        // At rest for one sample is not at rest: a turning point of an oscillation looks so.
+        assert_eq!(r.over(11.6, Mode::Stopped, true), None);
+        assert_eq!(r.over(11.7, Mode::Stopped, false), None);
+        assert_eq!(r.over(11.8, Mode::Stopped, true), None);
         assert_eq!(
-            r.over(11.6, Mode::Stopped, true),
+            r.over(11.8 + 0.9 * REST_WINDOW_S, Mode::Stopped, true),
+            None
+        );
+        assert_eq!(
+            r.over(11.8 + REST_WINDOW_S, Mode::Stopped, true),
             Some(EndReason::HeldAtRest)
         );
         let mut r = rule();

@@ -196,7 +196,8 @@ pub struct Outcome {
     /// What makes the session failed, one sentence each (empty otherwise).
     pub reasons: Vec<String>,
     pub hold: Option<HoldFigures>,
-    /// The largest joint speed at the end of the record, rad/s.
+    /// The largest joint speed over the record's last [`crate::plan::REST_WINDOW_S`], rad/s
+    /// (one sample can be an oscillation's turning point).
     pub final_speed_rad_s: f64,
 }
 
@@ -480,6 +481,8 @@ where
     let mut heel_moved = 0.0f64;
     let mut last_patient = [f64::NAN; 2];
     let mut last_speed = 0.0f64;
+    // (t, largest joint speed) over the last REST_WINDOW_S: what "at rest at the end" reads.
+    let mut end_window: std::collections::VecDeque<(f64, f64)> = Default::default();
     // How many of the controller's events the observer has been told.
     let mut events_told = 0;
     loop {
@@ -527,7 +530,22 @@ where
         let knee_deg = sample.q[5].to_degrees();
         let patient = [std::f64::consts::PI - sample.q[4], sample.q[5]];
         last_patient = patient;
-        last_speed = sample.qd.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let speed = sample.qd.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        end_window.push_back((t, speed));
+        while end_window
+            .front()
+            .is_some_and(|&(t0, _)| t - t0 > crate::plan::REST_WINDOW_S)
+        {
+            end_window.pop_front();
+        }
+        // NaN is kept (max would drop it): a NaN speed is not at rest.
+        last_speed = end_window.iter().fold(0.0f64, |m, &(_, v)| {
+            if v.is_nan() || m.is_nan() {
+                f64::NAN
+            } else {
+                m.max(v)
+            }
+        });
         if let Some(h) = controller.hold() {
             // The controller's criterion on the plant's truth: how much farther from the
             // held pose the leg gets than it was when the watch started.
@@ -660,8 +678,9 @@ where
     let latched = controller.mode().latched();
     if latched && !at_rest(&[last_speed]) && plant_failure.is_none() {
         reasons.push(format!(
-            "the record ends with the device still moving ({last_speed:.2} rad/s) after the \
-             stop"
+            "the record ends with the device still moving (up to {last_speed:.2} rad/s over its \
+             last {:.2} s) after the stop",
+            crate::plan::REST_WINDOW_S
         ));
     }
     if stats.non_finite_commands > 0 {

@@ -107,13 +107,14 @@ fn device(a: &IdentifyArgs) -> Result<(), CliError> {
     }
     println!(
         "{}: {} samples, condition number {:.1}, residual RMS {:.4} / {:.4} N·m; {} of {} base \
-         parameters identified",
+         parameters consistent within the session (consistency is not accuracy: the standard \
+         errors leave out the noise of the differentiated q̈; see runtime/README.md)",
         a.from.display(),
         id.samples,
         id.condition_number,
         id.residual_rms_nm[0],
         id.residual_rms_nm[1],
-        id.identified,
+        id.consistent,
         id.base_parameters.len()
     );
     for b in &id.base_parameters {
@@ -123,7 +124,7 @@ fn device(a: &IdentifyArgs) -> Result<(), CliError> {
             b.value,
             b.std_error,
             b.spec,
-            if b.identified { "" } else { "  not identified" }
+            if b.consistent { "" } else { "  inconsistent" }
         );
     }
     Ok(())

@@ -561,7 +561,7 @@ pub(super) fn report(
             match run.outcome.hold {
                 Some(h) => println!(
                     "  the session ended in a protective stop: leg held at rest (hip/knee drift \
-                     at most {:.1}°, heel {:.0} mm; {speed:.3} rad/s at the end)",
+                     at most {:.1}°, heel {:.0} mm; at most {speed:.3} rad/s over the last 0.25 s)",
                     h.max_drift_deg, h.heel_moved_mm
                 ),
                 None => println!("  the session ended in a protective stop ({speed:.3} rad/s)"),

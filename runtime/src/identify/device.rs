@@ -5,9 +5,16 @@
 //! central differences of the recorded q̇_a; samples outside `running` left out. Weighted least
 //! squares as for the leg (each joint weighted by the inverse of its residual spread from an
 //! ordinary fit), standard errors from the weighted residual, the condition number of the
-//! column-scaled weighted regressor. A base parameter counts as identified when its standard
-//! error is under 10 % of max(|spec value|, 0.01) (kg·m or kg·m²): slow motions leave the
-//! inertias unseen, and the report says so instead of printing them as known.
+//! column-scaled weighted regressor. The standard errors assume an exact regressor, but q̈_a is
+//! differentiated from quantised, noisy velocities, which biases the inertias in ways the
+//! residual does not show (measured: standard errors near 1 % on estimates 10–85 % off). So
+//! no estimate is called identified: a base parameter is `consistent` when the data agree
+//! with themselves — its standard error, the change when q̈_a is differentiated over twice
+//! the interval, and the difference between the fits of the session's first and second halves
+//! each under 10 % of max(|spec value|, 0.01) (kg·m or kg·m²); `spread` reports the larger of
+//! the last two. Consistency is necessary, not sufficient: on simulated devices a consistent
+//! first moment was still 22 % off (a bias common to the whole session), and only Q1's first
+//! moment has been validated against the truth (runtime/tests/identify_device.rs).
 
 // Samples are walked by index: the neighbours (central differences) and several parallel
 // columns are read at once, or both joints' entries in parallel.
@@ -37,8 +44,11 @@ pub struct DeviceBaseEstimate {
     pub std_error: f64,
     /// The spec's value.
     pub spec: f64,
-    /// Whether the motion determined it (standard error under 10 % of its scale).
-    pub identified: bool,
+    /// The larger of |θ(q̈ over twice the interval) − θ| and |θ(first half) − θ(second half)|.
+    pub spread: f64,
+    /// Whether the session agrees with itself on it (standard error and spread under 10 % of
+    /// its scale): necessary for an identification, not proof of one.
+    pub consistent: bool,
 }
 
 /// The identified device.
@@ -51,8 +61,8 @@ pub struct DeviceIdentification {
     /// The spring stiffness the spring torques were computed with, N·m/rad.
     pub spring_stiffness_nm_per_rad: f64,
     pub base_parameters: Vec<DeviceBaseEstimate>,
-    /// How many of them are identified.
-    pub identified: usize,
+    /// How many of them are consistent.
+    pub consistent: usize,
     /// The base parameters by name, for `--device-params`.
     pub params: BTreeMap<&'static str, f64>,
 }
@@ -62,20 +72,93 @@ pub fn identify_device(
     traj: &Trajectory,
     stiffness: f64,
 ) -> Result<DeviceIdentification, IdentifyError> {
+    let data = regression(traj, stiffness, 1)?;
+    let usable = data.rows.len() / 2;
+    let refused = |condition| IdentifyError::NotExcited { usable, condition };
+    let f = weighted(&data).ok_or(refused(f64::INFINITY))?;
+    if f.condition.is_nan() || f.condition > MAX_CONDITION || f.theta.iter().any(|v| !v.is_finite())
+    {
+        return Err(refused(f.condition));
+    }
+    // The data's own checks: q̈_a over twice the interval, and each half of the session alone.
+    let wide = weighted(&regression(traj, stiffness, 2)?);
+    let (first, second) = data.halves();
+    let halves = weighted(&first).zip(weighted(&second));
+    let spec = DeviceParameters::spec().base;
+    let base_parameters: Vec<DeviceBaseEstimate> = (0..dev::NB)
+        .map(|j| {
+            let se = f.cov[(j, j)].max(0.0).sqrt();
+            let by_interval = wide
+                .as_ref()
+                .map_or(f64::INFINITY, |w| (w.theta[j] - f.theta[j]).abs());
+            let by_half = halves
+                .as_ref()
+                .map_or(f64::INFINITY, |(a, b)| (a.theta[j] - b.theta[j]).abs());
+            let spread = by_interval.max(by_half);
+            let scale = IDENTIFIED_SHARE * spec[j].abs().max(MIN_SCALE);
+            DeviceBaseEstimate {
+                name: dev::BASE_PARAMETERS[j],
+                value: f.theta[j],
+                std_error: se,
+                spec: spec[j],
+                spread,
+                // NaN fails both comparisons: not consistent.
+                consistent: se < scale && spread < scale,
+            }
+        })
+        .collect();
+    Ok(DeviceIdentification {
+        samples: usable,
+        condition_number: f.condition,
+        residual_rms_nm: per_joint_rms(&f.residual, &data.joint),
+        spring_stiffness_nm_per_rad: stiffness,
+        consistent: base_parameters.iter().filter(|b| b.consistent).count(),
+        params: base_parameters.iter().map(|b| (b.name, b.value)).collect(),
+        base_parameters,
+    })
+}
+
+/// The stacked regression: per usable sample two rows (Q1, Q2) of the device's regressor and
+/// the measured spring torques.
+struct Regression {
+    rows: Vec<[f64; dev::NB]>,
+    r: Vec<f64>,
+    joint: Vec<usize>,
+}
+
+impl Regression {
+    /// The first and the second half of the samples (each sample's two rows kept together).
+    fn halves(&self) -> (Regression, Regression) {
+        let cut = self.rows.len() / 4 * 2;
+        let part = |range: std::ops::Range<usize>| Regression {
+            rows: self.rows[range.clone()].to_vec(),
+            r: self.r[range.clone()].to_vec(),
+            joint: self.joint[range].to_vec(),
+        };
+        (part(0..cut), part(cut..self.rows.len()))
+    }
+}
+
+/// The regression of `traj`'s running samples, q̈_a by central differences over ±`h` samples.
+fn regression(traj: &Trajectory, stiffness: f64, h: usize) -> Result<Regression, IdentifyError> {
     let deflection = traj.deflection()?;
     let p = dev::Params {};
-    let (mut rows, mut r, mut joint) = (Vec::new(), Vec::new(), Vec::new());
-    for k in 1..traj.t.len().saturating_sub(1) {
-        if !(traj.running[k - 1] && traj.running[k] && traj.running[k + 1]) {
+    let mut data = Regression {
+        rows: Vec::new(),
+        r: Vec::new(),
+        joint: Vec::new(),
+    };
+    for k in h..traj.t.len().saturating_sub(h) {
+        if !(k - h..=k + h).all(|i| traj.running[i]) {
             continue;
         }
-        let dt = traj.t[k + 1] - traj.t[k - 1];
+        let dt = traj.t[k + h] - traj.t[k - h];
         if dt.is_nan() || dt <= 0.0 {
             continue;
         }
         let qdd_a = [
-            (traj.qd_a[k + 1][0] - traj.qd_a[k - 1][0]) / dt,
-            (traj.qd_a[k + 1][1] - traj.qd_a[k - 1][1]) / dt,
+            (traj.qd_a[k + h][0] - traj.qd_a[k - h][0]) / dt,
+            (traj.qd_a[k + h][1] - traj.qd_a[k - h][1]) / dt,
         ];
         let guess = [traj.q[k][0], traj.q[k][1], traj.q[k][2], traj.q[k][3]];
         let Ok(q) = dev::passive_coordinates(&p, &[guess[0], guess[1]], &guess) else {
@@ -85,47 +168,25 @@ pub fn identify_device(
             continue;
         };
         for i in 0..2 {
-            rows.push(y[i]);
-            r.push(stiffness * deflection[k][i]);
-            joint.push(i);
+            data.rows.push(y[i]);
+            data.r.push(stiffness * deflection[k][i]);
+            data.joint.push(i);
         }
     }
-    let usable = rows.len() / 2;
-    let refused = |condition| IdentifyError::NotExcited { usable, condition };
-    if usable < 2 * dev::NB {
-        return Err(refused(f64::INFINITY));
+    Ok(data)
+}
+
+/// The weighted fit of `data` (each joint weighted by the inverse of its residual spread from
+/// an ordinary fit first); None when there are too few samples or the fit fails.
+fn weighted(data: &Regression) -> Option<Fit> {
+    if data.rows.len() / 2 < 2 * dev::NB {
+        return None;
     }
-    let ones = vec![1.0; rows.len()];
-    let first = fit(&rows, &r, &ones).ok_or(refused(f64::INFINITY))?;
-    let spread = per_joint_rms(&first.residual, &joint).map(|s| s.max(1e-9));
-    let weights: Vec<f64> = joint.iter().map(|j| 1.0 / spread[*j]).collect();
-    let f = fit(&rows, &r, &weights).ok_or(refused(f64::INFINITY))?;
-    if f.condition.is_nan() || f.condition > MAX_CONDITION || f.theta.iter().any(|v| !v.is_finite())
-    {
-        return Err(refused(f.condition));
-    }
-    let spec = DeviceParameters::spec().base;
-    let base_parameters: Vec<DeviceBaseEstimate> = (0..dev::NB)
-        .map(|j| {
-            let se = f.cov[(j, j)].max(0.0).sqrt();
-            DeviceBaseEstimate {
-                name: dev::BASE_PARAMETERS[j],
-                value: f.theta[j],
-                std_error: se,
-                spec: spec[j],
-                identified: se < IDENTIFIED_SHARE * spec[j].abs().max(MIN_SCALE),
-            }
-        })
-        .collect();
-    Ok(DeviceIdentification {
-        samples: usable,
-        condition_number: f.condition,
-        residual_rms_nm: per_joint_rms(&f.residual, &joint),
-        spring_stiffness_nm_per_rad: stiffness,
-        identified: base_parameters.iter().filter(|b| b.identified).count(),
-        params: base_parameters.iter().map(|b| (b.name, b.value)).collect(),
-        base_parameters,
-    })
+    let ones = vec![1.0; data.rows.len()];
+    let first = fit(&data.rows, &data.r, &ones)?;
+    let spread = per_joint_rms(&first.residual, &data.joint).map(|s| s.max(1e-9));
+    let weights: Vec<f64> = data.joint.iter().map(|j| 1.0 / spread[*j]).collect();
+    fit(&data.rows, &data.r, &weights)
 }
 
 /// The device's base parameters from an identification's JSON (its `params` object, every
