@@ -12,21 +12,14 @@
 //! (measured 2026-12-17: at scale 0.8 Q1's and Q2's first moments consistent, the second
 //! 22 % off; at 1.25 none, Q1's first moment's halves 11 % apart).
 
+mod cli_common;
+
+use cli_common::{bin, out_dir};
+
 use std::path::PathBuf;
-use std::process::Command;
 
 use runtime::model::device_params::DeviceParameters;
 use serde_json::Value;
-
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_knee-rehab"))
-}
-
-fn out_dir(name: &str) -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
-}
 
 fn excitation(name: &str, scale: Option<&str>) -> (PathBuf, Value) {
     let dir = out_dir(name);

@@ -4,6 +4,10 @@
 //! refusals: missing encoder columns, a patient's session given to `--device`, too little
 //! motion. Through the binary (`simulate --spring-stiffness`, `identify --stiffness --json`).
 
+mod cli_common;
+
+use cli_common::{bin, out_dir};
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -11,16 +15,6 @@ use runtime::identify::stiffness::{SpringData, fit_springs};
 use runtime::identify::{IdentifyError, Trajectory, deflection_resolution_rad};
 use runtime::model::device_params::{DeviceParameters, potential_energy};
 use serde_json::Value;
-
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_knee-rehab"))
-}
-
-fn out_dir(name: &str) -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
-}
 
 fn run(cmd: &mut Command) -> (bool, String, String) {
     let out = cmd.output().unwrap();

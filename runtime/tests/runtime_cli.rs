@@ -4,20 +4,13 @@
 //! `bench --json` reports the generated functions and their numeric baseline, and one control
 //! cycle (`controller/step`).
 
-use std::path::PathBuf;
+mod cli_common;
+
+use cli_common::{bin, out_dir};
+
 use std::process::Command;
 
 use serde_json::Value;
-
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_knee-rehab"))
-}
-
-fn out_dir(name: &str) -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
-}
 
 /// The coordinate names of a shipped spec, in model order (actuated first).
 fn spec_coordinates(file: &str) -> Vec<String> {

@@ -3,20 +3,14 @@
 //! with that identification in the controller (the summary says which model was used); and
 //! bad input to `identify`: a missing column, a non-number, unit-suffixed column names.
 
+mod cli_common;
+
+use cli_common::{bin, out_dir};
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use serde_json::Value;
-
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_knee-rehab"))
-}
-
-fn out_dir(name: &str) -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
-}
 
 fn run(cmd: &mut Command) -> (bool, String, String) {
     let out = cmd.output().unwrap();

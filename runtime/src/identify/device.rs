@@ -148,18 +148,7 @@ fn regression(traj: &Trajectory, stiffness: f64, h: usize) -> Result<Regression,
         r: Vec::new(),
         joint: Vec::new(),
     };
-    for k in h..traj.t.len().saturating_sub(h) {
-        if !(k - h..=k + h).all(|i| traj.running[i]) {
-            continue;
-        }
-        let dt = traj.t[k + h] - traj.t[k - h];
-        if dt.is_nan() || dt <= 0.0 {
-            continue;
-        }
-        let qdd_a = [
-            (traj.qd_a[k + h][0] - traj.qd_a[k - h][0]) / dt,
-            (traj.qd_a[k + h][1] - traj.qd_a[k - h][1]) / dt,
-        ];
+    for (k, qdd_a) in traj.accelerations(h) {
         let guess = [traj.q[k][0], traj.q[k][1], traj.q[k][2], traj.q[k][3]];
         let Ok(q) = dev::passive_coordinates(&p, &[guess[0], guess[1]], &guess) else {
             continue;

@@ -364,19 +364,7 @@ fn rows(traj: &Trajectory, p: &leg::Params, a: &DMatrix<f64>) -> Rows {
     // θ_b(ψ) = c + A ψ.
     let c = &theta0 - a * &psi0;
     let (mut w, mut r, mut joint) = (Vec::new(), Vec::new(), Vec::new());
-    let n = traj.t.len();
-    for k in 1..n.saturating_sub(1) {
-        if !(traj.running[k - 1] && traj.running[k] && traj.running[k + 1]) {
-            continue;
-        }
-        let dt = traj.t[k + 1] - traj.t[k - 1];
-        if dt.is_nan() || dt <= 0.0 {
-            continue;
-        }
-        let qdd_a = [
-            (traj.qd_a[k + 1][0] - traj.qd_a[k - 1][0]) / dt,
-            (traj.qd_a[k + 1][1] - traj.qd_a[k - 1][1]) / dt,
-        ];
+    for (k, qdd_a) in traj.accelerations(1) {
         let qa = [traj.q[k][0], traj.q[k][1]];
         let Ok(q) = leg::passive_coordinates(p, &qa, &traj.q[k]) else {
             continue;

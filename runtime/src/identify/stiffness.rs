@@ -71,18 +71,7 @@ pub fn spring_data(
         deflection: Vec::new(),
         torque: Vec::new(),
     };
-    for k in 1..traj.t.len().saturating_sub(1) {
-        if !(traj.running[k - 1] && traj.running[k] && traj.running[k + 1]) {
-            continue;
-        }
-        let dt = traj.t[k + 1] - traj.t[k - 1];
-        if dt.is_nan() || dt <= 0.0 {
-            continue;
-        }
-        let qdd_a = [
-            (traj.qd_a[k + 1][0] - traj.qd_a[k - 1][0]) / dt,
-            (traj.qd_a[k + 1][1] - traj.qd_a[k - 1][1]) / dt,
-        ];
+    for (k, qdd_a) in traj.accelerations(1) {
         if let Some(tau) = predict(k, qdd_a).filter(|t| t.iter().all(|v| v.is_finite())) {
             data.deflection.push(deflection[k]);
             data.torque.push(tau);

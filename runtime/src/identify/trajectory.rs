@@ -33,6 +33,23 @@ pub struct Trajectory {
 }
 
 impl Trajectory {
+    /// The usable samples k (every sample from k − h to k + h running, time increasing) with
+    /// q̈_a by central differences of the recorded q̇_a over ±h samples, as a real session
+    /// would have it: what every identification here regresses on.
+    pub fn accelerations(&self, h: usize) -> impl Iterator<Item = (usize, [f64; 2])> + '_ {
+        (h..self.t.len().saturating_sub(h)).filter_map(move |k| {
+            if !(k - h..=k + h).all(|i| self.running[i]) {
+                return None;
+            }
+            let dt = self.t[k + h] - self.t[k - h];
+            if dt.is_nan() || dt <= 0.0 {
+                return None;
+            }
+            let qdd_a = std::array::from_fn(|i| (self.qd_a[k + h][i] - self.qd_a[k - h][i]) / dt);
+            Some((k, qdd_a))
+        })
+    }
+
     /// The spring encoders' readings, or an error naming the file and the missing columns.
     pub fn deflection(&self) -> Result<&[[f64; 2]], IdentifyError> {
         self.deflection
