@@ -192,17 +192,15 @@ pub fn identify_device_session(dir: &Path) -> Result<device::DeviceIdentificatio
     device::identify_device(&traj, k)
 }
 
-/// Identifies both springs from a session without a patient: the link torques from the device
-/// model with `device` (the spec's when None).
-pub fn identify_stiffness_device_only(
+/// Identifies both springs from a session without a patient (`dir`, its springs' `nominal`
+/// stiffness read from its summary): the link torques from the device model with `device`
+/// (the spec's when None).
+fn identify_stiffness_device_only(
     dir: &Path,
+    nominal: f64,
     device: Option<(crate::model::device_params::DeviceParameters, String)>,
 ) -> Result<stiffness::StiffnessIdentification, IdentifyError> {
     use crate::model::device_params::regressor_times;
-    let summary_path = dir.join("summary.json");
-    let place = summary_path.display().to_string();
-    let summary = read_json(&summary_path)?;
-    let nominal = nominal_stiffness(&summary, &place)?;
     let (d, source) = device.unwrap_or_else(|| {
         (
             crate::model::device_params::DeviceParameters::spec(),
@@ -231,40 +229,40 @@ pub fn identify_stiffness_session(
     leg_params: Option<(leg::Params, String)>,
     device: Option<(crate::model::device_params::DeviceParameters, String)>,
 ) -> Result<stiffness::StiffnessIdentification, IdentifyError> {
-    let summary = read_json(&dir.join("summary.json"))?;
+    let summary_path = dir.join("summary.json");
+    let place = summary_path.display().to_string();
+    let summary = read_json(&summary_path)?;
+    let nominal = nominal_stiffness(&summary, &place)?;
     if patient_attached(&summary) {
         if device.is_some() {
             return Err(IdentifyError::Input {
-                place: dir.join("summary.json").display().to_string(),
+                place,
                 reason: "--device-params with a patient's session: the device + leg model \
                          uses the spec's device"
                     .into(),
             });
         }
-        identify_stiffness_with_leg(dir, leg_params)
+        let leg_params = match leg_params {
+            Some(l) => l,
+            None => (
+                params_from_json(&summary, "params", &place)?,
+                "the session's set-up leg".to_string(),
+            ),
+        };
+        identify_stiffness_with_leg(dir, nominal, leg_params)
     } else {
-        identify_stiffness_device_only(dir, device)
+        identify_stiffness_device_only(dir, nominal, device)
     }
 }
 
-/// Identifies both springs from a session with a patient: the link torques from the device +
-/// leg model with `leg` (the session's set-up leg when None), the knee's recorded torque
-/// through S.
-pub fn identify_stiffness_with_leg(
+/// Identifies both springs from a session with a patient (`dir`, its springs' `nominal`
+/// stiffness): the link torques from the device + leg model with the leg `(p, source)`, the
+/// knee's recorded torque through S.
+fn identify_stiffness_with_leg(
     dir: &Path,
-    leg_params: Option<(leg::Params, String)>,
+    nominal: f64,
+    (p, source): (leg::Params, String),
 ) -> Result<stiffness::StiffnessIdentification, IdentifyError> {
-    let summary_path = dir.join("summary.json");
-    let place = summary_path.display().to_string();
-    let summary = read_json(&summary_path)?;
-    let nominal = nominal_stiffness(&summary, &place)?;
-    let (p, source) = match leg_params {
-        Some(l) => l,
-        None => (
-            params_from_json(&summary, "params", &place)?,
-            "the session's set-up leg".to_string(),
-        ),
-    };
     let traj = Trajectory::read(&dir.join("trajectory.csv"))?;
     let data = stiffness::spring_data(&traj, |k, qdd_a| {
         let qa = [traj.q[k][0], traj.q[k][1]];
