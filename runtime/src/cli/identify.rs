@@ -86,8 +86,9 @@ pub fn run(a: &IdentifyArgs) -> Result<(), CliError> {
     Ok(())
 }
 
-/// The leg of `--leg-params`, with what it is.
-fn leg_from_file(
+/// The leg of `--leg-params` (an identification's JSON), with what it is; errors name the
+/// file, and the line and column where its JSON is malformed.
+pub(super) fn leg_from_file(
     file: &std::path::Path,
 ) -> Result<(generated::knee_5bar_leg::Params, String), CliError> {
     let place = file.display().to_string();

@@ -177,18 +177,7 @@ pub(super) fn controller_leg(
     let Some(file) = file else {
         return Ok((*table, "anthropometric table (the set-up's patient)".into()));
     };
-    let place = file.display().to_string();
-    let text = std::fs::read_to_string(file)
-        .map_err(|e| CliError::Usage(format!("--leg-params {place}: {e}")))?;
-    let json: serde_json::Value = serde_json::from_str(&text).map_err(|e| {
-        CliError::Usage(format!(
-            "--leg-params {place}:{}:{}: {e}",
-            e.line(),
-            e.column()
-        ))
-    })?;
-    let id = runtime::identify::params_from_json(&json, "params", &place)
-        .map_err(|e| CliError::Usage(format!("--leg-params: {e}")))?;
+    let (id, source) = super::identify::leg_from_file(file)?;
     let leg = generated::knee_5bar_leg::Params {
         thigh_mass: id.thigh_mass,
         shank_mass: id.shank_mass,
@@ -199,8 +188,8 @@ pub(super) fn controller_leg(
         ..*table
     };
     leg.check()
-        .map_err(|e| CliError::Usage(format!("--leg-params {place}: {e}")))?;
-    Ok((leg, format!("identified ({place})")))
+        .map_err(|e| CliError::Usage(format!("--leg-params {}: {e}", file.display())))?;
+    Ok((leg, source))
 }
 
 fn parse_fault(s: &str) -> Result<Vec<ScheduledFault>, CliError> {
